@@ -1,0 +1,37 @@
+# platoon_ros: `make demo` and `make test` set up .venv from the pinned requirements on a fresh
+# machine, then run the demo or the test suite. Every recipe sources scripts/ros_env.sh, which keeps
+# DDS on loopback.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+STAMP := $(VENV)/.installed
+ENV := source scripts/ros_env.sh &&
+OUT ?= out/demo
+
+.PHONY: venv demo test test-quick bench clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt setup.py package.xml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check pip==26.3
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(ENV) platoon sim paper_delay --json $(OUT)/sim_summary.json --plots $(OUT)/sim_plots
+
+# The whole suite, slow multi-process tests included (CI runs this).
+test: $(STAMP)
+	$(ENV) python -m pytest
+
+# The quick loop: everything but the tests marked slow.
+test-quick: $(STAMP)
+	$(ENV) python -m pytest -m "not slow"
+
+bench: $(STAMP)
+	$(ENV) python bench/bench_sim.py
+
+clean:
+	rm -rf $(VENV) build install log out .pytest_cache

@@ -1,0 +1,1 @@
+"""The ``platoon`` command and its subcommands."""

@@ -1,0 +1,31 @@
+"""ament_python build of platoon_ros: colcon installs executables to lib/platoon_ros (setup.cfg)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'platoon_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml') + glob('config/*.xml')),
+        ('share/' + PACKAGE + '/config/scenarios', glob('config/scenarios/*.yaml')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='platoon_ros developers',
+    maintainer_email='platoon_ros@example.com',
+    description='Distributed vehicle platoon on ROS 2 with the dynamics-decoupling controller.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'platoon = platoon_ros.cli.main:main',
+        ],
+    },
+)
