@@ -5,22 +5,25 @@ constant (1/m, acceleration per squared speed). The input ``u`` (m/s^2) is ``(et
 engine torque ``w`` (N m), gear ratio ``eta`` and wheel radius ``R`` (m): ``u = 3.6 * w`` for the
 paper's eta = 1.8, R = 0.5 m.
 """
-from dataclasses import dataclass
-
 import numpy as np
 
 GRAVITY_MPS2 = 9.81
 
 
-@dataclass(frozen=True)
 class VehicleModel:
     """Parameters of ``f_k``: ``gamma`` (rolling resistance, -) and ``drag`` (air drag, 1/m).
 
-    The fields may be floats (one vehicle) or arrays (a string of vehicles).
+    The fields may be floats (one vehicle) or arrays (a string of vehicles). ``rolling_mps2`` is
+    the rolling-resistance deceleration ``gamma*g`` (m/s^2), computed once.
     """
 
-    gamma: float
-    drag: float
+    def __init__(self, gamma, drag):
+        self.gamma = gamma
+        self.drag = drag
+        self.rolling_mps2 = gamma * GRAVITY_MPS2
+
+    def __repr__(self):
+        return f'VehicleModel(gamma={self.gamma!r}, drag={self.drag!r})'
 
 
 def resistance(v, model):
@@ -29,7 +32,7 @@ def resistance(v, model):
     The paper writes ``-drag*v^2``; ``v*|v|`` is the same for v >= 0 and keeps the drag opposing
     the motion if a vehicle ever reverses (NOTES.md).
     """
-    return -model.gamma * GRAVITY_MPS2 - model.drag * v * np.abs(v)
+    return -(model.rolling_mps2 + model.drag * (v * np.abs(v)))
 
 
 def lipschitz_constant(drag, v_max_mps):

@@ -1,0 +1,96 @@
+"""The physical world: every vehicle's nonlinear dynamics ``y' = v``, ``v' = f_k(v) + u`` integrated
+with a fixed-step RK4, the control held over each control period (sampled data).
+
+A real plant has actuator limits and does not reverse (NOTES.md): the applied input is clipped to
+``[u_min, u_max]`` (m/s^2), and with ``allow_reverse`` off a vehicle that comes to a standstill
+stays there while the net force pushes backwards (the brakes hold it).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from platoon_ros.core.vehicle_model import resistance
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Bounds of the applied control (m/s^2) and whether a vehicle may roll backwards."""
+
+    u_min_mps2: float = -1.0e3
+    u_max_mps2: float = 1.0e3
+    allow_reverse: bool = False
+
+
+def acceleration(v, u, model, allow_reverse):
+    """``v' = f_k(v) + u`` (m/s^2); without reverse, zero at standstill when it would be negative."""
+    a = resistance(v, model) + u
+    if allow_reverse:
+        return a
+    return np.where((v <= 0.0) & (a < 0.0), 0.0, a)
+
+
+def _rk4(y, v, accel, dt_s):
+    half = 0.5 * dt_s
+    a1 = accel(v)
+    v2 = v + half * a1
+    a2 = accel(v2)
+    v3 = v + half * a2
+    a3 = accel(v3)
+    v4 = v + dt_s * a3
+    a4 = accel(v4)
+    sixth = dt_s / 6.0
+    return y + sixth * ((v + v4) + 2.0 * (v2 + v3)), v + sixth * ((a1 + a4) + 2.0 * (a2 + a3))
+
+
+def rk4_step(y, v, u, model, dt_s, allow_reverse):
+    """One RK4 step of length ``dt_s`` (s) with the input u held; returns new ``(y, v)`` (m, m/s).
+
+    The acceleration is ``f_k(v) + u = (u - gamma*g) - drag*v*|v|`` with the held part computed once
+    per step. Without reverse, a step that starts at or ends below standstill for any vehicle is
+    taken again with the standstill rule of :func:`acceleration` in every stage and the speed
+    floored at zero; otherwise the smooth model needs no such check.
+    """
+    held = u - model.rolling_mps2
+    drag = model.drag
+    y_next, v_next = _rk4(y, v, lambda w: held - drag * (w * np.abs(w)), dt_s)
+    if allow_reverse or min(v.min(), v_next.min()) > 0.0:
+        return y_next, v_next
+    y_next, v_next = _rk4(y, v, lambda w: acceleration(w, u, model, False), dt_s)
+    return y_next, np.maximum(v_next, 0.0)
+
+
+class Plant:
+    """State of every vehicle (positions y in m, speeds v in m/s), advanced one period at a time."""
+
+    def __init__(self, y0_m, v0_mps, model, limits, substeps=1):
+        """
+        :param y0_m: initial positions (m), leader first.
+        :param v0_mps: initial speeds (m/s).
+        :param model: VehicleModel with one gamma and drag per vehicle.
+        :param limits: ActuatorLimits.
+        :param substeps: RK4 steps per control period (>= 1).
+        """
+        self.y = np.array(y0_m, dtype=float)
+        self.v = np.array(v0_mps, dtype=float)
+        self.model = model
+        self.limits = limits
+        self.substeps = int(substeps)
+
+    def apply_limits(self, u):
+        """Clip commanded controls to the actuator limits; returns ``(u_applied, saturated_mask)``."""
+        applied = np.minimum(np.maximum(u, self.limits.u_min_mps2), self.limits.u_max_mps2)
+        return applied, applied != u
+
+    def step(self, u_applied, period_s):
+        """Advance every vehicle by one control period (s) with ``u_applied`` held."""
+        dt = period_s / self.substeps
+        for _ in range(self.substeps):
+            self.y, self.v = rk4_step(self.y, self.v, u_applied, self.model, dt, self.limits.allow_reverse)
+
+    def gaps(self):
+        """Physical gaps ``y_{k-1} - y_k`` of followers 1..n (m)."""
+        return self.y[:-1] - self.y[1:]
+
+    def rel_speeds(self):
+        """Relative speeds ``v_{k-1} - v_k`` of followers 1..n (m/s)."""
+        return self.v[:-1] - self.v[1:]

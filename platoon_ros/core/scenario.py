@@ -1,0 +1,335 @@
+"""Scenarios: one YAML schema for every experiment, validated with errors that name the field.
+
+A scenario file (config/scenarios/*.yaml) holds::
+
+    name, description, seed, duration_s, control_period_s, theta_s, history, integration_substeps
+    vehicles:  count, gamma, drag, initial_gap_m, initial_speed_mps
+    limits:    u_min_mps2, u_max_mps2, allow_reverse
+    follower:  beta, sigma, potential_c, v_max_mps, feedforward, heterogeneity_compensation,
+               delay_compensation, printed_potential_sign, allow_beta_below_alpha
+    leader:    profile, gear_ratio, wheel_radius_m and the profile's own fields
+    sensors:   gap_std_m, rel_speed_std_mps, speed_std_mps
+
+``extends: other_name`` starts from another scenario of the same directory and overrides the keys
+given (mappings merge, everything else is replaced). Per-vehicle values (gamma, drag, speeds: n + 1,
+leader first; gaps and beta: one per follower) take a number for all or a list. ``initial_gap_m:
+equilibrium`` starts every follower at the potential's minimum (as a regulated gap, see
+:mod:`platoon_ros.core.measurements`). docs/scenarios.md documents every field.
+"""
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from platoon_ros.core.controller import ControlTerms, FollowerGains
+from platoon_ros.core.leader import PROFILES, LeaderProfile
+from platoon_ros.core.measurements import HISTORY_CONVENTIONS, initial_regulated_gap
+from platoon_ros.core.plant import ActuatorLimits
+from platoon_ros.core.potential import equilibrium_gap
+from platoon_ros.core.sensors import SensorNoise
+from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant, torque_gain
+
+
+class ScenarioError(ValueError):
+    """A scenario that does not fit the schema: ``field`` is the dotted path of the bad entry."""
+
+    def __init__(self, source, field, message):
+        self.source = source
+        self.field = field
+        super().__init__(f'{source}: {field}: {message}')
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. Arrays run leader first (n + 1 vehicles, n followers)."""
+
+    name: str
+    description: str
+    seed: int
+    duration_s: float
+    control_period_s: float
+    theta_s: float
+    delay_periods: int
+    history: str
+    integration_substeps: int
+    model: VehicleModel
+    initial_gaps_m: np.ndarray
+    initial_speeds_mps: np.ndarray
+    limits: ActuatorLimits
+    gains: FollowerGains
+    terms: ControlTerms
+    v_max_mps: float
+    leader: LeaderProfile
+    sensors: SensorNoise
+
+    @property
+    def n_vehicles(self):
+        """Number of vehicles, leader included."""
+        return self.initial_speeds_mps.shape[0]
+
+    @property
+    def n_followers(self):
+        """Number of followers."""
+        return self.n_vehicles - 1
+
+    @property
+    def equilibrium_gap_m(self):
+        """Regulated gap at the potential's minimum (m)."""
+        return float(equilibrium_gap(self.gains.potential_c, self.gains.sigma))
+
+    def initial_positions_m(self):
+        """Positions at t = 0 (m): the leader at 0, each follower its gap behind its predecessor."""
+        return -np.concatenate(([0.0], np.cumsum(self.initial_gaps_m)))
+
+    def follower_models(self):
+        """``(own, predecessor)`` VehicleModels of followers 1..n."""
+        own = VehicleModel(self.model.gamma[1:], self.model.drag[1:])
+        predecessor = VehicleModel(self.model.gamma[:-1], self.model.drag[:-1])
+        return own, predecessor
+
+    def alphas(self):
+        """Lipschitz-like constants ``alpha_k = 2*drag_k*v_max`` (1/s) of every vehicle."""
+        return lipschitz_constant(self.model.drag, self.v_max_mps)
+
+    def with_duration(self, duration_s):
+        """The same scenario with another duration (s)."""
+        if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0):
+            raise ScenarioError(self.name, 'duration_s', f'expected a finite number > 0, got {duration_s!r}')
+        return replace(self, duration_s=float(duration_s))
+
+
+_TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
+             'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors'}
+_VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps'}
+_LIMIT_KEYS = {'u_min_mps2', 'u_max_mps2', 'allow_reverse'}
+_FOLLOWER_KEYS = {'beta', 'sigma', 'potential_c', 'v_max_mps', 'feedforward', 'heterogeneity_compensation',
+                  'delay_compensation', 'printed_potential_sign', 'allow_beta_below_alpha'}
+_SENSOR_KEYS = {'gap_std_m', 'rel_speed_std_mps', 'speed_std_mps'}
+_LEADER_COMMON = {'profile', 'gear_ratio', 'wheel_radius_m'}
+_LEADER_KEYS = {
+    'constant': {'torque_nm'},
+    'pulses': {'low_nm', 'high_nm', 'pulses_s', 'ramp_s'},
+    'brake': {'torque_nm', 'brake_at_s', 'brake_torque_nm', 'ramp_s'},
+    'sinusoid': {'torque_nm', 'amplitude_nm', 'frequency_hz'},
+}
+
+
+class _Fields:
+    """Typed reads from a raw mapping, raising ScenarioError with the dotted field name."""
+
+    def __init__(self, source):
+        self.source = source
+
+    def fail(self, field, message):
+        raise ScenarioError(self.source, field, message)
+
+    def mapping(self, raw, field, allowed, required=()):
+        if not isinstance(raw, dict):
+            self.fail(field, f'expected a mapping, got {type(raw).__name__}')
+        for key in raw:
+            if key not in allowed:
+                self.fail(f'{field}.{key}' if field else str(key),
+                          f'unknown key; expected one of {sorted(allowed)}')
+        for key in required:
+            if key not in raw:
+                self.fail(f'{field}.{key}' if field else key, 'missing (required)')
+        return raw
+
+    def number(self, raw, field, minimum=None, above=None, maximum=None, integer=False):
+        kind = 'an integer' if integer else 'a number'
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)) or (integer and not isinstance(raw, int)):
+            self.fail(field, f'expected {kind}, got {raw!r}')
+        if not math.isfinite(raw):
+            self.fail(field, f'expected a finite number, got {raw!r}')
+        if minimum is not None and raw < minimum:
+            self.fail(field, f'expected {kind} >= {minimum}, got {raw!r}')
+        if above is not None and raw <= above:
+            self.fail(field, f'expected {kind} > {above}, got {raw!r}')
+        if maximum is not None and raw > maximum:
+            self.fail(field, f'expected {kind} <= {maximum}, got {raw!r}')
+        return int(raw) if integer else float(raw)
+
+    def boolean(self, raw, field):
+        if not isinstance(raw, bool):
+            self.fail(field, f'expected true or false, got {raw!r}')
+        return raw
+
+    def text(self, raw, field):
+        if not isinstance(raw, str):
+            self.fail(field, f'expected a string, got {raw!r}')
+        return raw
+
+    def choice(self, raw, field, choices):
+        if raw not in choices:
+            self.fail(field, f'expected one of {list(choices)}, got {raw!r}')
+        return raw
+
+    def per_vehicle(self, raw, field, count, **bounds):
+        """A number for every entry, or a list of ``count`` numbers."""
+        if isinstance(raw, list):
+            if len(raw) != count:
+                self.fail(field, f'expected {count} values (or one number for all), got {len(raw)}')
+            return np.array([self.number(x, f'{field}[{i}]', **bounds) for i, x in enumerate(raw)])
+        return np.full(count, self.number(raw, field, **bounds))
+
+
+def _merge(base, override):
+    """Deep merge of two raw scenario mappings: mappings merge, other values are replaced."""
+    merged = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = _merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def read_raw(path, _seen=()):
+    """Read a scenario file and resolve ``extends`` (relative to the file's directory)."""
+    path = Path(path)
+    source = path.name
+    if path in _seen:
+        raise ScenarioError(source, 'extends', f'cycle through {[p.name for p in _seen]}')
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(source, '(file)', f'no such scenario file: {path}') from None
+    except yaml.YAMLError as err:
+        raise ScenarioError(source, '(file)', f'not valid YAML: {err}') from None
+    if not isinstance(raw, dict):
+        raise ScenarioError(source, '(file)', f'expected a mapping at the top level, got {type(raw).__name__}')
+    base_name = raw.get('extends')
+    if base_name is None:
+        return raw
+    if not isinstance(base_name, str):
+        raise ScenarioError(source, 'extends', f'expected a scenario name, got {base_name!r}')
+    base = read_raw(path.parent / f'{base_name}.yaml', _seen + (path,))
+    base.pop('extends', None)
+    override = {k: v for k, v in raw.items() if k != 'extends'}
+    return _merge(base, override)
+
+
+def load_scenario(path):
+    """Load and validate a scenario file. Raises :class:`ScenarioError`."""
+    path = Path(path)
+    return scenario_from_dict(read_raw(path), source=path.name)
+
+
+def scenario_from_dict(raw, source='<scenario>'):
+    """Validate a raw scenario mapping (``extends`` already resolved) into a :class:`Scenario`."""
+    f = _Fields(source)
+    f.mapping(raw, '', _TOP_KEYS - {'extends'}, required=('name', 'duration_s', 'control_period_s', 'vehicles',
+                                                          'follower', 'leader'))
+    name = f.text(raw['name'], 'name')
+    description = f.text(raw.get('description', ''), 'description')
+    seed = f.number(raw.get('seed', 0), 'seed', minimum=0, integer=True)
+    duration_s = f.number(raw['duration_s'], 'duration_s', above=0.0)
+    period_s = f.number(raw['control_period_s'], 'control_period_s', above=0.0, maximum=1.0)
+    theta_s = f.number(raw.get('theta_s', 0.0), 'theta_s', minimum=0.0)
+    delay_periods = int(round(theta_s / period_s))
+    if abs(delay_periods * period_s - theta_s) > 1e-9:
+        f.fail('theta_s', f'expected a whole number of control periods ({period_s} s), got {theta_s}')
+    history = f.choice(raw.get('history', 'frozen'), 'history', HISTORY_CONVENTIONS)
+    substeps = f.number(raw.get('integration_substeps', 1), 'integration_substeps', minimum=1, integer=True)
+
+    veh = f.mapping(raw['vehicles'], 'vehicles', _VEHICLE_KEYS, required=('count', 'gamma', 'drag',
+                                                                       'initial_gap_m', 'initial_speed_mps'))
+    count = f.number(veh['count'], 'vehicles.count', minimum=2, integer=True)
+    gamma = f.per_vehicle(veh['gamma'], 'vehicles.gamma', count, minimum=0.0)
+    drag = f.per_vehicle(veh['drag'], 'vehicles.drag', count, minimum=0.0)
+    speeds = f.per_vehicle(veh['initial_speed_mps'], 'vehicles.initial_speed_mps', count, minimum=0.0)
+
+    fol = f.mapping(raw['follower'], 'follower', _FOLLOWER_KEYS, required=('beta',))
+    beta = f.per_vehicle(fol['beta'], 'follower.beta', count - 1, above=0.0)
+    sigma = f.number(fol.get('sigma', 1.0), 'follower.sigma', above=0.0)
+    potential_c = f.number(fol.get('potential_c', 100.0), 'follower.potential_c', above=0.0)
+    v_max = f.number(fol.get('v_max_mps', 60.0), 'follower.v_max_mps', above=0.0)
+    terms = ControlTerms(
+        feedforward=f.boolean(fol.get('feedforward', True), 'follower.feedforward'),
+        heterogeneity_compensation=f.boolean(fol.get('heterogeneity_compensation', True),
+                                             'follower.heterogeneity_compensation'),
+        delay_compensation=f.boolean(fol.get('delay_compensation', True), 'follower.delay_compensation'),
+        printed_potential_sign=f.boolean(fol.get('printed_potential_sign', False),
+                                         'follower.printed_potential_sign'),
+    )
+    allow_low_beta = f.boolean(fol.get('allow_beta_below_alpha', False), 'follower.allow_beta_below_alpha')
+    alphas = lipschitz_constant(drag, v_max)
+    if not allow_low_beta:
+        for k in range(1, count):
+            if beta[k - 1] <= alphas[k - 1]:
+                f.fail('follower.beta' if np.ndim(fol['beta']) == 0 else f'follower.beta[{k - 1}]',
+                       f'vehicle {k} has beta = {beta[k - 1]:g} <= alpha_{k - 1} = 2*drag_{k - 1}*v_max = '
+                       f'{alphas[k - 1]:.4g}; Theorem 1 needs beta_k > alpha_(k-1). Set '
+                       f'follower.allow_beta_below_alpha: true to run it anyway')
+
+    compensated = theta_s > 0.0 and terms.delay_compensation
+    raw_gap = veh['initial_gap_m']
+    if raw_gap == 'equilibrium':
+        delta = equilibrium_gap(potential_c, sigma)
+        headway = theta_s * speeds[1:] if (compensated and history == 'moving') else 0.0
+        gaps = np.full(count - 1, delta) + headway
+    else:
+        gaps = f.per_vehicle(raw_gap, 'vehicles.initial_gap_m', count - 1, above=0.0)
+    if compensated:
+        regulated = initial_regulated_gap(gaps, speeds[1:], theta_s, history)
+        for k in np.flatnonzero(regulated <= 0.0):
+            f.fail('vehicles.initial_gap_m',
+                   f'vehicle {k + 1}: the initial regulated gap y_{k}(-theta) - y_{k + 1}(0) = '
+                   f'{regulated[k]:.6g} m is not positive under history {history!r} (theta = {theta_s} s, '
+                   f'speed {speeds[k + 1]} m/s); the potential is singular there')
+
+    lim = f.mapping(raw.get('limits', {}), 'limits', _LIMIT_KEYS)
+    limits = ActuatorLimits(
+        u_min_mps2=f.number(lim.get('u_min_mps2', ActuatorLimits.u_min_mps2), 'limits.u_min_mps2'),
+        u_max_mps2=f.number(lim.get('u_max_mps2', ActuatorLimits.u_max_mps2), 'limits.u_max_mps2'),
+        allow_reverse=f.boolean(lim.get('allow_reverse', False), 'limits.allow_reverse'),
+    )
+    if limits.u_min_mps2 >= limits.u_max_mps2:
+        f.fail('limits.u_min_mps2', f'expected less than limits.u_max_mps2 = {limits.u_max_mps2}, '
+                                   f'got {limits.u_min_mps2}')
+
+    sen = f.mapping(raw.get('sensors', {}), 'sensors', _SENSOR_KEYS)
+    sensors = SensorNoise(**{key: f.number(sen.get(key, 0.0), f'sensors.{key}', minimum=0.0)
+                             for key in sorted(_SENSOR_KEYS)})
+
+    return Scenario(
+        name=name, description=description, seed=seed, duration_s=duration_s, control_period_s=period_s,
+        theta_s=theta_s, delay_periods=delay_periods, history=history, integration_substeps=substeps,
+        model=VehicleModel(gamma, drag), initial_gaps_m=gaps, initial_speeds_mps=speeds, limits=limits,
+        gains=FollowerGains(beta=beta, sigma=sigma, potential_c=potential_c), terms=terms, v_max_mps=v_max,
+        leader=_leader(f, raw['leader']), sensors=sensors,
+    )
+
+
+def _leader(f, raw):
+    if not isinstance(raw, dict):
+        f.fail('leader', f'expected a mapping, got {type(raw).__name__}')
+    kind = f.choice(raw.get('profile'), 'leader.profile', PROFILES)
+    own = _LEADER_KEYS[kind]
+    f.mapping(raw, 'leader', _LEADER_COMMON | own, required=tuple(sorted(own - {'ramp_s'})))
+    gain = torque_gain(f.number(raw.get('gear_ratio', 1.8), 'leader.gear_ratio', above=0.0),
+                       f.number(raw.get('wheel_radius_m', 0.5), 'leader.wheel_radius_m', above=0.0))
+    values = {}
+    for key in sorted(own - {'pulses_s'}):
+        if key in raw or key != 'ramp_s':
+            bounds = {'above': 0.0} if key in ('ramp_s', 'frequency_hz') else {}
+            values[key] = f.number(raw[key], f'leader.{key}', **bounds)
+    if kind == 'pulses':
+        values['pulses_s'] = _pulses(f, raw['pulses_s'])
+    return LeaderProfile(kind=kind, gain=gain, **values)
+
+
+def _pulses(f, raw):
+    if not isinstance(raw, list) or not raw:
+        f.fail('leader.pulses_s', f'expected a list of [start_s, end_s] pairs, got {raw!r}')
+    pulses = []
+    for i, pair in enumerate(raw):
+        field = f'leader.pulses_s[{i}]'
+        if not isinstance(pair, list) or len(pair) != 2:
+            f.fail(field, f'expected [start_s, end_s], got {pair!r}')
+        start = f.number(pair[0], f'{field}[0]', minimum=0.0)
+        end = f.number(pair[1], f'{field}[1]', above=start)
+        pulses.append((start, end))
+    return tuple(pulses)

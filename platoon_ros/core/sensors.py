@@ -1,0 +1,46 @@
+"""On-board sensors: relative LIDAR (gap in m, relative speed in m/s) and speedometer (m/s).
+
+Readings are the true values plus optional zero-mean Gaussian noise drawn from a generator seeded
+by the scenario, one draw per vehicle and period in a fixed order, so the plant node and the offline
+simulator produce the same noisy readings for the same seed.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations of the reading noise: gap (m), relative speed (m/s), speed (m/s)."""
+
+    gap_std_m: float = 0.0
+    rel_speed_std_mps: float = 0.0
+    speed_std_mps: float = 0.0
+
+    @property
+    def enabled(self):
+        """True if any standard deviation is positive."""
+        return self.gap_std_m > 0.0 or self.rel_speed_std_mps > 0.0 or self.speed_std_mps > 0.0
+
+
+class Sensors:
+    """Turns true gaps, relative speeds and speeds into readings, with seeded noise."""
+
+    def __init__(self, noise, seed):
+        """
+        :param noise: SensorNoise.
+        :param seed: seed of the noise generator (int).
+        """
+        self.noise = noise
+        self._rng = np.random.default_rng(seed)
+
+    def read(self, gaps_m, rel_speeds_mps, speeds_mps):
+        """Readings ``(gap, rel_speed, speed)`` of one period; gaps and relative speeds are the
+        followers' (n), speeds every vehicle's (n + 1)."""
+        if not self.noise.enabled:
+            return gaps_m, rel_speeds_mps, speeds_mps
+        n = gaps_m.shape[0]
+        draw = self._rng.standard_normal(3 * n + 1)
+        return (gaps_m + self.noise.gap_std_m * draw[:n],
+                rel_speeds_mps + self.noise.rel_speed_std_mps * draw[n:2 * n],
+                speeds_mps + self.noise.speed_std_mps * draw[2 * n:])
