@@ -18,14 +18,18 @@ History before t = 0 (Proposition 5 takes every state constant on (-theta, 0]):
 
 ``frozen``
     Positions stand still on (-theta, 0]: the buffers hold the t = 0 readings and the past
-    contributes no displacement, so the initial regulated gap is the initial gap.
+    contributes no displacement, so the initial regulated gap is the initial gap; the
+    predecessor's past control is zero, as eq. (ours-del) states.
 ``moving``
     The past moves at the initial speeds: the buffers hold the t = 0 readings and the past
     contributes ``v_k(0) * theta`` of displacement; the initial regulated gap is
     ``gap(0) - theta * v_k(0)`` (zero, on the potential's singularity, for 2 m gaps at 10 m/s and
-    theta = 0.2 s: such a scenario is refused).
+    theta = 0.2 s: such a scenario is refused). The predecessor's past control is the one that
+    held its speed, ``-f_{k-1}(v_{k-1}(0))``, so a string started at equilibrium stays there.
 """
 import numpy as np
+
+from platoon_ros.core.vehicle_model import resistance
 
 HISTORY_CONVENTIONS = ('frozen', 'moving')
 
@@ -35,6 +39,19 @@ def initial_regulated_gap(gap0_m, speed0_mps, theta_s, history):
     if history == 'frozen':
         return np.asarray(gap0_m, dtype=float)
     return np.asarray(gap0_m, dtype=float) - theta_s * np.asarray(speed0_mps, dtype=float)
+
+
+def history_control(predecessor, gap_rate0_mps, speed0_mps, history):
+    """The predecessor's control ``u_{k-1}(t)`` (m/s^2) for t in (-theta, 0] under a convention.
+
+    :param predecessor: VehicleModel of vehicle k-1 (``f_{k-1}``).
+    :param gap_rate0_mps: the follower's relative-speed reading at t = 0 (m/s).
+    :param speed0_mps: the follower's speed reading at t = 0 (m/s); with the relative speed it
+        gives the predecessor's speed ``v_{k-1}(0)`` from on-board readings only.
+    """
+    if history == 'frozen':
+        return np.zeros_like(np.asarray(speed0_mps, dtype=float))
+    return -resistance(speed0_mps + gap_rate0_mps, predecessor)
 
 
 class MeasurementHistory:

@@ -14,7 +14,8 @@ def summary(scenario, result):
 
     Keys: ``scenario``, ``mode``, ``vehicles`` (n + 1), ``duration_s`` (simulated), ``theta_s``,
     ``collision`` (bool), ``collision_time_s``, ``collision_follower``, ``min_gap_m`` (over every
-    period and follower), ``min_gaps_m`` (per follower), ``final_gaps_m`` (physical gaps
+    period and follower), ``min_gaps_m`` (per follower), ``min_regulated_gap_m`` (the smallest gap
+    a law regulated: at or below zero the potential is singular), ``final_gaps_m`` (physical gaps
     ``y_{k-1} - y_k`` of followers 1..n), ``final_regulated_gaps_m`` (the gaps each law regulates:
     ``y_{k-1}(t - theta) - y_k(t)`` with delay compensation), ``equilibrium_gap_m``,
     ``final_rel_speeds_mps``, ``final_speeds_mps``, ``max_abs_rel_speed_mps``, ``saturated``
@@ -32,6 +33,7 @@ def summary(scenario, result):
         'collision_follower': None if not result.collision else int(result.collision_follower),
         'min_gap_m': float(np.min(result.min_gaps_m)),
         'min_gaps_m': _floats(result.min_gaps_m),
+        'min_regulated_gap_m': float(np.min(result.min_regulated_gaps_m)),
         'final_gaps_m': _floats(gaps[-1]),
         'final_regulated_gaps_m': _floats(result.z_reg[-1]),
         'equilibrium_gap_m': scenario.equilibrium_gap_m,

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from platoon_ros.core.controller import local_control, string_controls
-from platoon_ros.core.measurements import MeasurementHistory
+from platoon_ros.core.measurements import MeasurementHistory, history_control
 from platoon_ros.core.plant import Plant, acceleration
 from platoon_ros.core.sensors import Sensors
 
@@ -27,7 +27,8 @@ class SimResult:
     ``t`` (s); ``y`` positions (m) and ``v`` speeds (m/s) of every vehicle, leader first;
     ``u`` commanded controls (m/s^2) of every vehicle; ``u_local`` the followers' local controls
     ``u_k^l`` (m/s^2); ``z_reg``, ``zv_reg`` the regulated gap (m) and relative speed (m/s) each
-    follower's law used. Statistics over every period: ``min_gaps_m`` per follower,
+    follower's law used. Statistics over every period: ``min_gaps_m`` (physical) and
+    ``min_regulated_gaps_m`` (what the potential sees: at or below zero it is singular) per follower,
     ``max_abs_rel_speed_mps``, ``saturated`` per vehicle, ``collision`` with its time and follower.
     """
 
@@ -40,6 +41,7 @@ class SimResult:
     z_reg: np.ndarray
     zv_reg: np.ndarray
     min_gaps_m: np.ndarray
+    min_regulated_gaps_m: np.ndarray
     max_abs_rel_speed_mps: float
     saturated: np.ndarray
     collision: bool = False
@@ -79,6 +81,7 @@ class SampledDataLoop:
         self._first_reading = (gaps, rel, speeds)
         self.history = MeasurementHistory(m, scenario.control_period_s, gaps, rel, speeds[1:], scenario.history)
         self._u_history = np.zeros((m + 1, scenario.n_vehicles))
+        self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:], scenario.history)
 
     @property
     def t_s(self):
@@ -104,7 +107,7 @@ class SampledDataLoop:
         if m == 0:
             u = string_controls(u_leader, u_local, None, sc.terms)
         else:
-            # u_{k-1}(t - theta): the ring slot of period n - m; zero before t = theta (eq. ours-del).
+            # u_{k-1}(t - theta): the ring slot of period n - m; before t = theta the history control.
             delayed = self._u_history[(self.period - m) % (m + 1)][:-1]
             u = string_controls(u_leader, u_local, delayed, sc.terms)
             self._u_history[self.period % (m + 1)] = u
@@ -134,6 +137,7 @@ def simulate_sampled(scenario, record_every=1, progress=False):
     y, v, u_rec = (np.full((n_rec, nv), np.nan) for _ in range(3))
     ul_rec, z_rec, zv_rec = (np.full((n_rec, nf), np.nan) for _ in range(3))
     min_gaps = np.full(nf, np.inf)
+    min_regulated = np.full(nf, np.inf)
     max_rel = np.zeros(nf)
     saturated = np.zeros(nv, dtype=bool)
     collision, collision_t, collision_k = False, float('nan'), -1
@@ -151,7 +155,8 @@ def simulate_sampled(scenario, record_every=1, progress=False):
             u_rec[rec], ul_rec[rec], z_rec[rec], zv_rec[rec] = u, u_local, z, z_v
             rec += 1
         else:
-            u = loop.controls()[0]
+            u, _, z, _ = loop.controls()
+        np.minimum(min_regulated, z, out=min_regulated)
         if collided:
             collision, collision_t, collision_k = True, loop.t_s, int(np.argmin(gaps)) + 1
             break
@@ -163,7 +168,7 @@ def simulate_sampled(scenario, record_every=1, progress=False):
     if bar is not None:
         bar.close()
     return SimResult('sampled', t[:rec], y[:rec], v[:rec], u_rec[:rec], ul_rec[:rec], z_rec[:rec], zv_rec[:rec],
-                     min_gaps, float(max_rel.max()), saturated, collision, collision_t, collision_k)
+                     min_gaps, min_regulated, float(max_rel.max()), saturated, collision, collision_t, collision_k)
 
 
 def continuous_rhs(scenario):
@@ -246,7 +251,7 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     rel = v[:, :-1] - v[:, 1:]
     saturated = np.any((u < scenario.limits.u_min_mps2) | (u > scenario.limits.u_max_mps2), axis=0)
     result = SimResult('continuous', t, y, v, u, u_local, gaps.copy(), rel.copy(), gaps.min(axis=0),
-                       float(np.max(np.abs(rel))), saturated)
+                       gaps.min(axis=0), float(np.max(np.abs(rel))), saturated)
     if t_hit is not None:
         result.collision, result.collision_time_s = True, t_hit
         result.collision_follower = int(np.argmin(gaps[-1])) + 1

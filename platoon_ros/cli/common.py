@@ -1,0 +1,86 @@
+"""Shared pieces of the ``platoon`` subcommands: scenario lookup, JSON output, summary printing."""
+import json
+import math
+from pathlib import Path
+
+from platoon_ros.core.scenario import load_scenario
+
+
+class CliError(Exception):
+    """A bad command line or input file: printed as one line, exit code 2, no traceback."""
+
+
+def scenario_dirs():
+    """Directories searched for scenario names: the source tree's, then the installed share's."""
+    dirs = [Path(__file__).resolve().parents[2] / 'config' / 'scenarios']
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        try:
+            dirs.append(Path(get_package_share_directory('platoon_ros')) / 'config' / 'scenarios')
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    return dirs
+
+
+def resolve_scenario(name_or_path):
+    """Path of a scenario given as a file path or as a name under config/scenarios/."""
+    path = Path(name_or_path)
+    if path.suffix in ('.yaml', '.yml') or path.exists():
+        if not path.is_file():
+            raise CliError(f'scenario file not found: {path}')
+        return path
+    for directory in scenario_dirs():
+        candidate = directory / f'{name_or_path}.yaml'
+        if candidate.is_file():
+            return candidate
+    known = sorted({p.stem for d in scenario_dirs() if d.is_dir() for p in d.glob('*.yaml')})
+    raise CliError(f'unknown scenario {name_or_path!r}: expected a YAML file or one of {known}')
+
+
+def load(name_or_path, duration_s=None):
+    """Load a scenario by name or path, with an optional duration override (s)."""
+    scenario = load_scenario(resolve_scenario(name_or_path))
+    if duration_s is not None:
+        scenario = scenario.with_duration(duration_s)
+    return scenario
+
+
+def write_json(path, data):
+    """Write ``data`` as indented JSON (non-finite floats as null), creating parent directories."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_finite(data), indent=2) + '\n')
+    return path
+
+
+def _finite(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
+def format_summary(summary):
+    """Human-readable lines of a run summary (see platoon_ros.core.metrics.summary)."""
+    def row(values, fmt='{:9.4f}'):
+        return ' '.join(fmt.format(x) for x in values)
+    lines = [
+        f"scenario {summary['scenario']} ({summary['mode']}): {summary['vehicles']} vehicles, "
+        f"{summary['duration_s']:g} s, theta {summary['theta_s']:g} s",
+        f"collision            {summary['collision']}"
+        + (f" (follower {summary['collision_follower']} at t = {summary['collision_time_s']:.3f} s)"
+           if summary['collision'] else ''),
+        f"min gap (m)          {summary['min_gap_m']:.4f}",
+        f"final gaps (m)       {row(summary['final_gaps_m'])}",
+        f"regulated gaps (m)   {row(summary['final_regulated_gaps_m'])}   (equilibrium "
+        f"{summary['equilibrium_gap_m']:.4f})",
+        f"final rel. speeds    {row(summary['final_rel_speeds_mps'])}  m/s",
+        f"max |rel. speed|     {summary['max_abs_rel_speed_mps']:.4f} m/s",
+        f"saturated vehicles   {summary['saturated'] or 'none'}",
+    ]
+    return '\n'.join(lines)

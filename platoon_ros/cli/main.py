@@ -1,0 +1,34 @@
+"""``platoon``: the project's command (simulate, tune; run, record, play and report come with the graph)."""
+import argparse
+import sys
+
+from platoon_ros.cli import sim, tune
+from platoon_ros.cli.common import CliError
+from platoon_ros.core.scenario import ScenarioError
+
+SUBCOMMANDS = (sim, tune)
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog='platoon', description=__doc__)
+    subparsers = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    for module in SUBCOMMANDS:
+        module.add_parser(subparsers)
+    return parser
+
+
+def main(argv=None):
+    """Entry point: returns the exit code (0 ok, 1 run failed, 2 bad input)."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (CliError, ScenarioError) as err:
+        print(f'platoon: error: {err}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('platoon: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

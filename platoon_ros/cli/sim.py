@@ -1,0 +1,50 @@
+"""``platoon sim SCENARIO``: the whole string in one process (the offline simulator)."""
+from platoon_ros.cli.common import format_summary, load, write_json
+from platoon_ros.core.metrics import summary
+from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
+
+# Runs longer than this many control periods (or samples) show a progress bar.
+PROGRESS_PERIODS = 200_000
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser('sim', help='simulate a scenario offline (one process, no ROS)',
+                              description=__doc__)
+    p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
+    p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
+    p.add_argument('--mode', choices=('sampled', 'continuous'), default='sampled',
+                   help='sampled-data loop as the ROS graph runs it (default), or the delay-free '
+                        'continuous-time loop with an adaptive solver (long runs)')
+    p.add_argument('--sample-period', type=float, metavar='S',
+                   help='continuous mode: spacing of the output samples (s); default the control period')
+    p.add_argument('--record-every', type=int, default=1, metavar='N',
+                   help='sampled mode: keep every N-th period in the time series (default 1)')
+    p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
+    p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args):
+    scenario = load(args.scenario, args.duration)
+    if args.mode == 'sampled':
+        periods = scenario.duration_s / scenario.control_period_s
+        result = simulate_sampled(scenario, record_every=max(1, args.record_every),
+                                  progress=periods > PROGRESS_PERIODS)
+    else:
+        try:
+            samples = scenario.duration_s / (args.sample_period or scenario.control_period_s)
+            result = simulate_continuous(scenario, sample_period_s=args.sample_period,
+                                         progress=samples > PROGRESS_PERIODS / 10)
+        except ValueError as err:
+            from platoon_ros.cli.common import CliError
+            raise CliError(str(err)) from None
+    report = summary(scenario, result)
+    print(format_summary(report))
+    if args.json:
+        print(f'summary: {write_json(args.json, report)}')
+    if args.plots:
+        from platoon_ros.report.plots import plot_run
+        for path in plot_run(result, scenario, args.plots):
+            print(f'plot: {path}')
+    return 0

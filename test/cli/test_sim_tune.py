@@ -1,0 +1,69 @@
+"""``platoon sim`` and ``platoon tune`` as a user runs them."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from platoon_ros.cli.main import main
+
+REQUIRED = ('vehicles', 'duration_s', 'collision', 'min_gap_m', 'final_gaps_m', 'final_rel_speeds_mps',
+            'max_abs_rel_speed_mps', 'saturated')
+
+
+def test_sim_writes_summary_json_and_plots(tmp_path, capsys):
+    out = tmp_path / 'summary.json'
+    assert main(['sim', 'paper_delay', '--duration', '3', '--json', str(out), '--plots', str(tmp_path / 'p')]) == 0
+    summary = json.loads(out.read_text())
+    assert all(key in summary for key in REQUIRED)
+    assert summary['vehicles'] == 6 and summary['duration_s'] == 3.0 and summary['collision'] is False
+    pngs = sorted(p.name for p in (tmp_path / 'p').glob('*.png'))
+    assert pngs == ['paper_delay_absolute.png', 'paper_delay_relative.png']
+    assert all((tmp_path / 'p' / p).stat().st_size > 10_000 for p in pngs)
+    assert 'min gap (m)' in capsys.readouterr().out
+
+
+def test_sim_continuous_mode(tmp_path):
+    out = tmp_path / 's.json'
+    assert main(['sim', 'paper_baseline', '--mode', 'continuous', '--duration', '2', '--json', str(out)]) == 0
+    assert json.loads(out.read_text())['mode'] == 'continuous'
+
+
+@pytest.mark.parametrize('argv,words', [
+    (['sim', 'no_such_scenario'], "unknown scenario 'no_such_scenario'"),
+    (['sim', 'missing.yaml'], 'scenario file not found'),
+    (['sim', 'paper_baseline', '--duration', '-5'], 'duration_s: expected a finite number > 0'),
+    (['sim', 'paper_delay', '--mode', 'continuous'], 'the continuous mode is delay-free'),
+    (['tune', 'paper_baseline', '--cost', 'g1', '--beta-max', '10'], 'beta_max: expected more than alpha'),
+])
+def test_bad_input_exits_2_with_one_clear_line(argv, words, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert words in err and 'Traceback' not in err and err.count('\n') == 1
+
+
+def test_bad_scenario_file_names_the_field(tmp_path, capsys):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('name: bad\nduration_s: 10\ncontrol_period_s: 0.01\nvehicles: {count: 3, gamma: 0.01, '
+                   'drag: 0.4, initial_gap_m: 5, initial_speed_mps: 10}\nfollower: {beta: 20}\n'
+                   'leader: {profile: constant, torque_nm: 10}\n')
+    assert main(['sim', str(bad)]) == 2
+    assert 'bad.yaml: follower.beta: vehicle 1 has beta = 20' in capsys.readouterr().err
+
+
+def test_tune_prints_the_table_and_writes_best_beta(tmp_path, capsys):
+    out = tmp_path / 'tune.json'
+    assert main(['tune', 'paper_baseline', '--cost', 'g2', '--grid', '3', '--duration', '10', '--json', str(out),
+                 '--plot', str(tmp_path / 'tune.png')]) == 0
+    report = json.loads(out.read_text())
+    assert len(report['grid']) == 3 and report['best_beta'] in [e['beta'] for e in report['grid']]
+    assert report['horizon_s'] == 10.0 and report['leader'] == 'pulses'
+    assert (tmp_path / 'tune.png').stat().st_size > 5_000
+    assert 'best_beta' in capsys.readouterr().out
+
+
+def test_the_platoon_command_is_installed():
+    exe = os.path.join(os.path.dirname(sys.executable), 'platoon')
+    done = subprocess.run([exe, 'sim', '--help'], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and '--plots' in done.stdout

@@ -1,0 +1,18 @@
+"""Scenario builders for the core tests: the shipped scenarios with overrides."""
+from pathlib import Path
+
+from platoon_ros.core.scenario import read_raw, scenario_from_dict
+
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / 'config' / 'scenarios'
+
+
+def shipped(name, **overrides):
+    """A shipped scenario with overrides: ``section__key=value`` or ``key=value``."""
+    raw = read_raw(SCENARIO_DIR / f'{name}.yaml')
+    for key, value in overrides.items():
+        section, _, field = key.partition('__')
+        if field:
+            raw.setdefault(section, {})[field] = value
+        else:
+            raw[section] = value
+    return scenario_from_dict(raw, source=name)

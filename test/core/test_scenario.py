@@ -1,0 +1,137 @@
+"""Scenario schema: every shipped scenario loads; invalid ones fail with the field and what was expected."""
+import copy
+
+import numpy as np
+import pytest
+import yaml
+
+from platoon_ros.core.scenario import ScenarioError, load_scenario, read_raw, scenario_from_dict
+from test.core.scenarios import SCENARIO_DIR
+
+PAPER = ['paper_baseline', 'paper_no_feedforward', 'paper_heterogeneous', 'paper_heterogeneous_uncompensated',
+         'paper_delay', 'paper_delay_naive']
+
+
+@pytest.mark.parametrize('name', PAPER)
+def test_paper_scenarios_load(name):
+    scenario = load_scenario(SCENARIO_DIR / f'{name}.yaml')
+    assert scenario.name == name and scenario.n_vehicles == 6
+    assert np.all(scenario.gains.beta == 100.0)
+
+
+def test_the_paper_settings_are_what_section_vi_says():
+    delay = load_scenario(SCENARIO_DIR / 'paper_delay.yaml')
+    assert delay.theta_s == 0.2 and delay.delay_periods == 20 and delay.terms.delay_compensation
+    assert list(delay.model.drag) == [0.3, 0.4, 0.45, 0.5, 0.6, 0.7]
+    assert list(delay.model.gamma) == [0.003, 0.007, 0.011, 0.015, 0.019, 0.023]
+    assert not load_scenario(SCENARIO_DIR / 'paper_delay_naive.yaml').terms.delay_compensation
+    assert not load_scenario(SCENARIO_DIR / 'paper_no_feedforward.yaml').terms.feedforward
+    assert not load_scenario(SCENARIO_DIR / 'paper_heterogeneous_uncompensated.yaml').terms.heterogeneity_compensation
+    base = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml')
+    assert base.alphas()[0] == pytest.approx(55.56) and base.equilibrium_gap_m == pytest.approx(10.954, abs=5e-4)
+    assert base.leader.gain == pytest.approx(3.6)
+
+
+def test_equilibrium_start_and_positions():
+    sc = scenario_from_dict(_with(read_raw(SCENARIO_DIR / 'paper_baseline.yaml'), 'vehicles.initial_gap_m',
+                                  'equilibrium'))
+    assert np.allclose(sc.initial_gaps_m, np.sqrt(120.0))
+    assert np.allclose(np.diff(-sc.initial_positions_m()), np.sqrt(120.0))
+
+
+def _with(raw, dotted, value):
+    raw = copy.deepcopy(raw)
+    *path, last = dotted.split('.')
+    node = raw
+    for key in path:
+        node = node[key]
+    if value is _DELETE:
+        del node[last]
+    else:
+        node[last] = value
+    return raw
+
+
+_DELETE = object()
+
+# (field to change, new value, field named in the error, words the message must contain)
+INVALID = [
+    ('duration_s', -1.0, 'duration_s', 'expected a number > 0.0'),
+    ('duration_s', float('nan'), 'duration_s', 'finite'),
+    ('duration_s', 'long', 'duration_s', 'expected a number'),
+    ('control_period_s', 0.0, 'control_period_s', '> 0.0'),
+    ('theta_s', -0.1, 'theta_s', '>= 0.0'),
+    ('theta_s', 0.015, 'theta_s', 'whole number of control periods'),
+    ('theta_s', float('inf'), 'theta_s', 'finite'),
+    ('history', 'later', 'history', "one of ['frozen', 'moving']"),
+    ('seed', 1.5, 'seed', 'integer'),
+    ('seed', True, 'seed', 'integer'),
+    ('colour', 'red', 'colour', 'unknown key'),
+    ('vehicles.count', 1, 'vehicles.count', '>= 2'),
+    ('vehicles.count', _DELETE, 'vehicles.count', 'missing'),
+    ('vehicles.drag', [0.3, 0.4], 'vehicles.drag', 'expected 6 values'),
+    ('vehicles.drag', -0.4, 'vehicles.drag', '>= 0.0'),
+    ('vehicles.gamma', [0.003, 0.007, None, 0.015, 0.019, 0.023], 'vehicles.gamma[2]', 'expected a number'),
+    ('vehicles.initial_gap_m', -2.0, 'vehicles.initial_gap_m', '> 0.0'),
+    ('vehicles.initial_gap_m', [2.0, 2.0, 0.0, 2.0, 2.0], 'vehicles.initial_gap_m[2]', '> 0.0'),
+    ('vehicles.initial_speed_mps', float('nan'), 'vehicles.initial_speed_mps', 'finite'),
+    ('vehicles.wheels', 4, 'vehicles.wheels', 'unknown key'),
+    ('follower.beta', 50.0, 'follower.beta', 'Theorem 1'),
+    ('follower.beta', [100.0, 100.0, 30.0, 100.0, 100.0], 'follower.beta[2]', 'Theorem 1'),
+    ('follower.beta', 0.0, 'follower.beta', '> 0.0'),
+    ('follower.sigma', 0.0, 'follower.sigma', '> 0.0'),
+    ('follower.feedforward', 'yes', 'follower.feedforward', 'true or false'),
+    ('follower.gain', 3.0, 'follower.gain', 'unknown key'),
+    ('leader.profile', 'zigzag', 'leader.profile', "one of ['constant', 'pulses', 'brake', 'sinusoid']"),
+    ('leader.pulses_s', [[10.0, 5.0]], 'leader.pulses_s[0][1]', '> 10.0'),
+    ('leader.pulses_s', [[10.0]], 'leader.pulses_s[0]', '[start_s, end_s]'),
+    ('leader.pulses_s', [], 'leader.pulses_s', 'list of [start_s, end_s] pairs'),
+    ('leader.torque_nm', 20.0, 'leader.torque_nm', 'unknown key'),
+    ('leader.high_nm', _DELETE, 'leader.high_nm', 'missing'),
+    ('limits.u_min_mps2', 2000.0, 'limits.u_min_mps2', 'less than limits.u_max_mps2'),
+    ('sensors.gap_std_m', -0.1, 'sensors.gap_std_m', '>= 0.0'),
+    ('follower', 'beta=100', 'follower', 'expected a mapping'),
+]
+
+
+@pytest.mark.parametrize('dotted,value,field,words', INVALID, ids=[f'{i[0]}={i[1]!r}' for i in INVALID])
+def test_invalid_scenarios_name_the_field(dotted, value, field, words):
+    raw = _with(read_raw(SCENARIO_DIR / 'paper_heterogeneous.yaml'), dotted, value)
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(raw, source='bad.yaml')
+    assert err.value.field == field
+    assert words in str(err.value)
+    assert str(err.value).startswith(f'bad.yaml: {field}: ')
+
+
+def test_beta_below_alpha_runs_when_asked_explicitly():
+    raw = _with(read_raw(SCENARIO_DIR / 'paper_baseline.yaml'), 'follower.beta', 50.0)
+    raw['follower']['allow_beta_below_alpha'] = True
+    assert scenario_from_dict(raw).gains.beta[0] == 50.0
+
+
+def test_initial_regulated_gap_must_be_positive():
+    raw = read_raw(SCENARIO_DIR / 'paper_delay.yaml')
+    raw['history'] = 'moving'  # 2 m gaps at 10 m/s with theta = 0.2 s: regulated gap exactly 0
+    with pytest.raises(ScenarioError, match='initial regulated gap') as err:
+        scenario_from_dict(raw)
+    assert err.value.field == 'vehicles.initial_gap_m'
+
+
+def test_extends_and_file_errors(tmp_path):
+    (tmp_path / 'base.yaml').write_text((SCENARIO_DIR / 'paper_baseline.yaml').read_text())
+    (tmp_path / 'child.yaml').write_text(yaml.safe_dump({'extends': 'base', 'name': 'child',
+                                                        'follower': {'beta': 120.0}}))
+    child = load_scenario(tmp_path / 'child.yaml')
+    assert child.name == 'child' and child.gains.beta[0] == 120.0 and child.gains.sigma == 1.0
+    (tmp_path / 'loop.yaml').write_text('extends: loop\nname: loop\n')
+    with pytest.raises(ScenarioError, match='cycle'):
+        load_scenario(tmp_path / 'loop.yaml')
+    (tmp_path / 'broken.yaml').write_text('name: [unclosed\n')
+    with pytest.raises(ScenarioError, match='not valid YAML'):
+        load_scenario(tmp_path / 'broken.yaml')
+    with pytest.raises(ScenarioError, match='no such scenario file'):
+        load_scenario(tmp_path / 'missing.yaml')
+    (tmp_path / 'list.yaml').write_text('- 1\n- 2\n')
+    with pytest.raises(ScenarioError, match='mapping at the top level'):
+        load_scenario(tmp_path / 'list.yaml')

@@ -1,0 +1,38 @@
+"""Gain tuning of Section VI-A."""
+import numpy as np
+import pytest
+
+from platoon_ros.core.tuning import beta_grid, golden_section, stage_cost, tune
+from test.core.scenarios import shipped
+
+
+def test_stage_costs():
+    z, zv, ul = np.array([10.0]), np.array([2.0]), np.array([3.0])
+    assert stage_cost('g1', z, zv, ul)[0] == 13.0
+    assert stage_cost('g2', z, zv, ul)[0] == 23.0
+    assert stage_cost('g3', -z, zv, ul)[0] == 16.0
+    with pytest.raises(ValueError, match='cost'):
+        stage_cost('g4', z, zv, ul)
+
+
+def test_grid_starts_at_alpha():
+    grid = beta_grid(shipped('paper_baseline'), 10, 200.0)
+    assert grid[0] == pytest.approx(55.56) and grid[-1] == 200.0 and len(grid) == 10
+    with pytest.raises(ValueError, match='beta_max'):
+        beta_grid(shipped('paper_baseline'), 10, 50.0)
+
+
+def test_golden_section_finds_a_minimum():
+    x, fx, evaluations = golden_section(lambda b: (b - 88.0) ** 2, 55.0, 200.0, 0.01)
+    assert x == pytest.approx(88.0, abs=0.01) and len(evaluations) < 30
+
+
+def test_tune_reports_the_best_of_the_table_with_horizon_and_leader():
+    report = tune(shipped('paper_baseline', duration_s=20.0), 'g1', points=4, beta_max=200.0, refine=True,
+                  tolerance=5.0)
+    costs = [e['cost'] for e in report['grid']]
+    assert report['best_cost'] <= min(costs)
+    assert report['horizon_s'] == 20.0 and report['leader'] == 'pulses'
+    assert report['refined'] and all(np.isfinite(e['cost']) for e in report['refined'])
+    # g1 penalises velocity disagreement and effort: the paper finds larger beta better.
+    assert costs[-1] < costs[0]
