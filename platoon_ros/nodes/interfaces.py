@@ -1,0 +1,94 @@
+"""Topic names, message types, QoS profiles and time conventions of the platoon graph, defined once.
+
+Per-vehicle topics are relative, so each vehicle's namespace (``/vehicle_<k>`` by default) and the
+usual remappings apply. docs/interfaces.md lists every topic with its publisher, subscribers and
+fields.
+
+Time. Every per-period message is stamped with the *sample time* it belongs to,
+``t_n = t0 + n * period`` (ROS time, integer nanoseconds): sim time from the plant's /clock in
+lockstep (t0 = 0), wall time in realtime (t0 aligned to a whole period, published latched on
+``/plant/start_time``). A node turns a stamp into the period index ``n = stamp_ns // period_ns``
+and looks up ``t - theta`` as ``n - theta_ns // period_ns``: exact integer arithmetic, whatever the
+link's jitter.
+"""
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, Range
+from std_msgs.msg import Float64MultiArray
+
+# --- per vehicle, relative to its namespace -------------------------------------------------------
+#: sensor_msgs/Range, plant -> follower: ``range`` = LIDAR gap ``y_{k-1} - y_k`` (m).
+GAP = 'gap'
+#: geometry_msgs/TwistStamped, plant -> follower: ``twist.linear.x`` = LIDAR relative speed
+#: ``v_{k-1} - v_k`` (m/s).
+GAP_RATE = 'gap_rate'
+#: geometry_msgs/TwistStamped, plant -> every vehicle: ``twist.linear.x`` = speedometer ``v_k`` (m/s).
+SPEED = 'speed'
+#: geometry_msgs/AccelStamped, vehicle -> plant and relay: ``accel.linear.x`` = control ``u_k``
+#: (m/s^2), stamped with the sample time it was computed for.
+CONTROL = 'control'
+#: geometry_msgs/AccelStamped, relay -> follower: the predecessor's control, original stamp kept.
+PREDECESSOR_CONTROL = 'predecessor_control'
+#: std_msgs/Float64MultiArray, latched: the vehicle's own model ``[gamma, drag]`` (-, 1/m).
+MODEL = 'model'
+#: The predecessor's MODEL topic as a follower sees it (remapped to ``/vehicle_<k-1>/model``).
+PREDECESSOR_MODEL = 'predecessor_model'
+
+# --- global ---------------------------------------------------------------------------------------
+#: sensor_msgs/JointState, plant: ground truth of every vehicle, one message per period:
+#: ``name`` vehicle_<k>, ``position`` y (m), ``velocity`` v (m/s), ``effort`` applied u (m/s^2).
+GROUND_TRUTH = '/plant/ground_truth'
+#: rosgraph_msgs/Clock, plant, latched: ``t0`` of the run (ROS time).
+START_TIME = '/plant/start_time'
+#: rosgraph_msgs/Clock, plant in lockstep: sim time, advanced one period when every control is in.
+CLOCK = '/clock'
+#: diagnostic_msgs/DiagnosticArray: a status per vehicle (``platoon/vehicle_<k>``), per link
+#: (``platoon/link_<k-1>_<k>``) and for the plant (``platoon/plant``).
+DIAGNOSTICS = '/diagnostics'
+
+MESSAGE_TYPES = {
+    GAP: Range, GAP_RATE: TwistStamped, SPEED: TwistStamped, CONTROL: AccelStamped,
+    PREDECESSOR_CONTROL: AccelStamped, MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray,
+    GROUND_TRUTH: JointState, START_TIME: Clock, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
+}
+
+# --- QoS ------------------------------------------------------------------------------------------
+#: Per-period data (readings, controls, ground truth): reliable, and transient local so a node that
+#: matches late (start-up) still receives the periods it missed; deep enough for any start-up.
+PERIODIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Latched facts (a vehicle's model, the run's start time): the last value for every late joiner.
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: /clock as the plant publishes it: reliable, so best-effort subscribers (rclpy's TimeSource) and
+#: reliable ones (the relays) both match.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+#: /diagnostics, as diagnostic_updater publishes it.
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+
+MODES = ('lockstep', 'realtime')
+
+
+def vehicle_namespace(k):
+    """Default namespace of vehicle k."""
+    return f'/vehicle_{k}'
+
+
+def stamp_ns(msg_stamp):
+    """Integer nanoseconds of a ``builtin_interfaces/Time``."""
+    return msg_stamp.sec * 1_000_000_000 + msg_stamp.nanosec
+
+
+def to_stamp(ns):
+    """``builtin_interfaces/Time`` of integer nanoseconds."""
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def seconds_to_ns(seconds):
+    """Round seconds to integer nanoseconds."""
+    return int(round(seconds * 1e9))
