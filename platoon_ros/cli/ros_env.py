@@ -1,0 +1,268 @@
+"""Environment, ROS domain ids and config files for the processes that make up a platoon run.
+
+Everything here is plain Python (no rclpy import), so the launcher and the tests can prepare a
+child's environment before any ROS library is loaded.
+
+- :func:`ros_environment` builds the environment of a child process: Fast DDS on loopback only
+  (``config/fastdds_localhost.xml``), a given ROS domain id, a headless matplotlib.
+- :class:`DomainLease` (from :func:`allocate_domain_id`) reserves a ROS domain id that no other
+  run on this machine holds at the same time, so parallel test runs and demos cannot cross-talk.
+- :func:`config_path` finds a file under the package's ``config/`` directory, in the source tree
+  or in the installed share directory.
+
+What the loopback setup does (rmw_fastrtps_cpp 8.4.3, Fast DDS 2.14; see
+test/cli/test_ros_env.py): the profile takes effect, its UDPv4 transport is whitelisted to
+127.0.0.1 and binds the participant's RTPS discovery port there (with a shared-memory-only
+control profile that port is bound on 0.0.0.0). ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST makes
+rmw_fastrtps append a shared-memory and a UDPv4 transport of its own to the profile's, with
+127.0.0.1 as initial peer and multicast off. That UDPv4 transport has no whitelist: it opens send
+sockets bound to 0.0.0.0 and to each interface's address, and may bind a user-data port on
+0.0.0.0. Every datagram the participants sent went to 127.0.0.1 (traced with strace).
+"""
+import fcntl
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+PACKAGE = 'platoon_ros'
+FASTDDS_PROFILE = 'fastdds_localhost.xml'
+
+#: Domain ids handed out by :func:`allocate_domain_id`, inclusive. 0 (everyone's default) is left
+#: out; Fast DDS's UDP ports for ids up to 101 stay below Linux's ephemeral range (32768 and up).
+FIRST_DOMAIN_ID = 1
+LAST_DOMAIN_ID = 100
+
+#: Where the domain lock files live: shared by every user and run on this machine.
+DEFAULT_LOCK_DIR = Path(tempfile.gettempdir()) / 'platoon_ros_domains'
+
+# A lock file that still holds no pid this long after creation was left by a crashed allocator (s).
+_UNWRITTEN_LOCK_S = 10.0
+
+# The repository root when this module runs from a source checkout or an editable install.
+_SOURCE_ROOT = Path(__file__).resolve().parents[2]
+
+
+def config_path(*parts: str) -> Path:
+    """Return the path of a file under the package's ``config/`` directory.
+
+    Looks in the source tree first (a checkout or an editable install), then in the installed
+    share directory ``<prefix>/share/platoon_ros/config`` found through the ament index
+    (AMENT_PREFIX_PATH), then in ``<sys.prefix>/share/platoon_ros/config`` (a pip install).
+
+    :param parts: path components below ``config/``, e.g. ``('scenarios', 'paper_delay.yaml')``.
+    :return: the absolute path of the first existing candidate.
+    :raises FileNotFoundError: naming the file and every place that was looked in.
+    """
+    if not parts:
+        raise ValueError('config_path() needs at least one path component')
+    candidates = [config_dir / Path(*parts) for config_dir in _config_dirs()]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    looked_in = ', '.join(str(c) for c in candidates)
+    raise FileNotFoundError(
+        f'{PACKAGE} config file {Path(*parts)} not found; looked in: {looked_in}')
+
+
+def _config_dirs() -> list[Path]:
+    """Candidate ``config/`` directories, most specific first (see :func:`config_path`)."""
+    dirs = []
+    if (_SOURCE_ROOT / 'package.xml').is_file():
+        dirs.append(_SOURCE_ROOT / 'config')
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        dirs.append(Path(get_package_share_directory(PACKAGE, print_warning=False)) / 'config')
+    except (ImportError, LookupError, OSError):
+        # ament_index_python missing, package not in the index, or AMENT_PREFIX_PATH unset.
+        pass
+    dirs.append(Path(sys.prefix) / 'share' / PACKAGE / 'config')
+    return list(dict.fromkeys(dirs))
+
+
+def _has_ament_index(prefix_path: str) -> bool:
+    """Whether any entry of an AMENT_PREFIX_PATH value holds a ``share/ament_index``."""
+    return any(
+        entry and (Path(entry) / 'share' / 'ament_index').is_dir()
+        for entry in prefix_path.split(os.pathsep))
+
+
+def ros_environment(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Return the environment for a child process that joins ROS domain ``domain_id``.
+
+    A copy of ``base`` (``os.environ`` by default) with:
+
+    - AMENT_PREFIX_PATH: kept when it already names a prefix with a ``share/ament_index`` (a
+      user's ROS install or colcon workspace), with ``sys.prefix`` appended when that holds an
+      ament index too; otherwise ``sys.prefix`` (the venv that ships rclpy and the RMW).
+    - RMW_IMPLEMENTATION=rmw_fastrtps_cpp.
+    - FASTDDS_DEFAULT_PROFILES_FILE and FASTRTPS_DEFAULT_PROFILES_FILE: the shipped loopback
+      profile ``config/fastdds_localhost.xml`` (shared memory plus UDPv4 whitelisted to
+      127.0.0.1; see the module docstring for what rmw_fastrtps adds).
+    - ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, ROS_DOMAIN_ID=``domain_id``.
+    - MPLBACKEND=Agg (no display needed), PYTHONUNBUFFERED=1 (logs reach files as written).
+
+    :param domain_id: ROS domain id, 0..232 (see :func:`allocate_domain_id` for a free one).
+    :param base: environment to start from; not modified.
+    :raises ValueError: if ``domain_id`` is out of range.
+    :raises FileNotFoundError: if the Fast DDS profile cannot be found.
+    """
+    if not 0 <= domain_id <= 232:
+        raise ValueError(f'domain_id must be in 0..232 (Fast DDS UDP port range), got {domain_id}')
+    env = dict(os.environ if base is None else base)
+    prefix_path = env.get('AMENT_PREFIX_PATH', '')
+    if not _has_ament_index(prefix_path):
+        env['AMENT_PREFIX_PATH'] = sys.prefix
+    elif _has_ament_index(sys.prefix) and sys.prefix not in prefix_path.split(os.pathsep):
+        env['AMENT_PREFIX_PATH'] = prefix_path + os.pathsep + sys.prefix
+    profile = str(config_path(FASTDDS_PROFILE))
+    env.update({
+        'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
+        'FASTDDS_DEFAULT_PROFILES_FILE': profile,
+        'FASTRTPS_DEFAULT_PROFILES_FILE': profile,
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'ROS_DOMAIN_ID': str(domain_id),
+        'MPLBACKEND': 'Agg',
+        'PYTHONUNBUFFERED': '1',
+    })
+    return env
+
+
+class DomainLease:
+    """A ROS domain id reserved for one run; a context manager that releases it on exit.
+
+    The reservation is the file ``<lock_dir>/domain_<id>.lock``, created with O_EXCL and holding
+    the pid of the reserving process. A lock whose pid is no longer alive is stale and is
+    reclaimed by the next allocation. Use :func:`allocate_domain_id` to get one.
+
+    The lease belongs to the process that allocated it: children started on the domain do not
+    hold it, so stop them before the allocating process exits.
+
+    :param domain_id: the reserved ROS domain id.
+    :param lock_path: the lock file that holds the reservation.
+    """
+
+    def __init__(self, domain_id: int, lock_path: Path) -> None:
+        self.domain_id = domain_id
+        self.lock_path = lock_path
+        self._pid = os.getpid()
+
+    def release(self) -> None:
+        """Give the domain id back. Idempotent; leaves a lock that another process now holds."""
+        if _lock_owner(self.lock_path) == self._pid:
+            self.lock_path.unlink(missing_ok=True)
+
+    def __enter__(self) -> 'DomainLease':
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.release()
+
+    def __repr__(self) -> str:
+        return f'DomainLease(domain_id={self.domain_id}, lock_path={str(self.lock_path)!r})'
+
+
+def allocate_domain_id(first: int = FIRST_DOMAIN_ID, last: int = LAST_DOMAIN_ID,
+                       lock_dir: Path | None = None) -> DomainLease:
+    """Reserve the lowest ROS domain id in ``first..last`` that no live process holds.
+
+    :param first: lowest id to hand out (inclusive).
+    :param last: highest id to hand out (inclusive).
+    :param lock_dir: directory of the lock files; :data:`DEFAULT_LOCK_DIR` by default, which
+        every run on the machine shares (pass another one only to test this function).
+    :return: the lease; release it (or use it as a context manager) when the run is over.
+    :raises RuntimeError: if every id in the range is held by a live process.
+    """
+    if not 0 <= first <= last <= 232:
+        raise ValueError(f'need 0 <= first <= last <= 232, got first={first}, last={last}')
+    lock_dir = DEFAULT_LOCK_DIR if lock_dir is None else Path(lock_dir)
+    _make_shared_dir(lock_dir)
+    for domain_id in range(first, last + 1):
+        lock_path = lock_dir / f'domain_{domain_id}.lock'
+        if _try_lock(lock_path):
+            return DomainLease(domain_id, lock_path)
+    raise RuntimeError(
+        f'no free ROS domain id in {first}..{last}: every lock in {lock_dir} is held by a live '
+        'process')
+
+
+def _make_shared_dir(path: Path) -> None:
+    """Create ``path`` writable by every user (sticky, like /tmp) if it does not exist."""
+    try:
+        path.mkdir(parents=True)
+    except FileExistsError:
+        return
+    try:
+        path.chmod(0o1777)
+    except PermissionError:
+        pass
+
+
+def _try_lock(lock_path: Path) -> bool:
+    """Create ``lock_path`` holding this pid, reclaiming it first if it is stale.
+
+    Creation is atomic (O_EXCL). Reclaiming (check, unlink, create) runs under an exclusive
+    ``flock`` of the lock directory's ``.reclaim`` file, so two processes cannot both reclaim the
+    same stale lock; a plain creation racing a reclaim fails one of the two O_EXCL opens.
+    """
+    if _create_exclusive(lock_path):
+        return True
+    # Read-only is enough for flock and works on a mutex file that another user created.
+    mutex_fd = os.open(lock_path.parent / '.reclaim', os.O_RDONLY | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(mutex_fd, fcntl.LOCK_EX)
+        if not _is_stale(lock_path):
+            return False
+        try:
+            lock_path.unlink()
+        except FileNotFoundError:
+            pass
+        except PermissionError:
+            return False  # another user's lock in the sticky directory: leave it to them
+        return _create_exclusive(lock_path)
+    finally:
+        os.close(mutex_fd)  # also releases the flock
+
+
+def _is_stale(lock_path: Path) -> bool:
+    """Whether a lock's owner is dead, or it has held no pid for :data:`_UNWRITTEN_LOCK_S`."""
+    owner = _lock_owner(lock_path)
+    if owner is not None:
+        return not _pid_alive(owner)
+    try:
+        age_s = time.time() - lock_path.stat().st_mtime
+    except FileNotFoundError:
+        return True
+    return age_s > _UNWRITTEN_LOCK_S
+
+
+def _create_exclusive(lock_path: Path) -> bool:
+    """Create ``lock_path`` with O_EXCL and write this pid into it; False if it exists."""
+    try:
+        fd = os.open(lock_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except FileExistsError:
+        return False
+    with os.fdopen(fd, 'w') as lock_file:
+        lock_file.write(f'{os.getpid()}\n')
+    return True
+
+
+def _lock_owner(lock_path: Path) -> int | None:
+    """The pid written in a lock file, or None if it is missing or holds no pid (yet)."""
+    try:
+        return int(lock_path.read_text().strip())
+    except (FileNotFoundError, ValueError):
+        return None
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether a process with this pid exists (a zombie counts as alive)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # exists, owned by another user
+    return True

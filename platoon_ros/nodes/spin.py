@@ -1,0 +1,209 @@
+"""How every platoon_ros node spins, ends its run, and parses its command line.
+
+Every node's ``main`` follows ``demo_nodes_py``::
+
+    def main(args=None):
+        parse_node_args(__doc__, args)   # --help exits here, before rclpy.init
+        rclpy.init(args=args)
+        node = VehicleNode()
+        try:
+            spin(node)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+
+:func:`spin` returns (it does not raise) on SIGINT, on SIGTERM, on :func:`request_shutdown`
+and on any other shutdown of the node's context.
+
+Executor
+    :func:`spin` drives ``rclpy.experimental.EventsExecutor`` with ``spin_once(timeout_sec=
+    SPIN_PERIOD_S)`` while the context is ok. ``EventsExecutor.spin()`` itself is unusable in
+    rclpy 7.1.5 (wheel ros-jazzy-rclpy 7.1.6): it busy-loops at 100 % of a core, fires no timer
+    and ignores SIGTERM (the process had to be killed). Driven by ``spin_once``, in a separate
+    process on loopback Fast DDS, it works and beats ``SingleThreadedExecutor``; the same probe
+    for both on the 2-core dev machine gave:
+
+    ================================  ===================  ========================
+    measured in the node's process    EventsExecutor       SingleThreadedExecutor
+    ================================  ===================  ========================
+    ping -> pong round trip, median   0.64-0.87 ms         0.78-1.36 ms
+    2000 pings at 1 kHz echoed        2000/2000            2000/2000
+    50 Hz timer period (std. dev.)    20.00 ms (0.1-0.5)   20.00 ms (0.2-0.8)
+    CPU at 100 Hz pings + 50 Hz       7 % of a core        13-15 % of a core
+    CPU idle (one 50 Hz timer)        2-2.5 %              4.5-5 %
+    sim-time timer, /clock at 10x     200/200, stop with   200/200, stop with
+                                      /clock               /clock
+    exit after SIGINT / SIGTERM       0.16-0.22 s          0.16-0.47 s
+    ================================  ===================  ========================
+
+    So EventsExecutor is the default; pass ``executor=`` to use another one.
+
+    Difference to know: when a signal interrupts a callback (see below), EventsExecutor logs the
+    unwinding exception at FATAL ("Exception in 'timers' callback") before :func:`spin` returns;
+    SingleThreadedExecutor stays silent. Exceptions that callbacks raise propagate out of
+    :func:`spin` with both executors.
+
+Signals
+    ``rclpy.init`` on the default context installs rclpy's C signal handlers for SIGINT and
+    SIGTERM (``SignalHandlerOptions.ALL``; other contexts get ``NO``). On either signal they
+    shut every context down from rclpy's own thread, which wakes a waiting executor
+    (``spin_once`` then raises ``ExternalShutdownException``), and then call the handler that
+    was installed before them unless it is SIG_DFL or SIG_IGN. For SIGINT that is Python's
+    handler (KeyboardInterrupt in the main thread); for SIGTERM it is SIG_DFL, so nothing
+    happens in Python: a callback that is blocked waiting (``Event.wait``, ``time.sleep``, a
+    synchronous service call) keeps the process alive for good (measured: still running 2.5 s
+    after SIGTERM with either executor, and after SIGINT too when the process was started with
+    SIGINT ignored, as a shell does for background jobs).
+
+    While :func:`spin` runs in the main thread it therefore puts a Python handler for both
+    signals underneath rclpy's: rclpy's handlers are uninstalled, the Python handlers installed,
+    and rclpy's installed again with the same options, so that they chain to the Python ones.
+    The first signal raises an exception in the main thread, which unwinds a blocked callback
+    and ends the loop; rclpy has shut the context down meanwhile. Later signals during
+    :func:`spin` are ignored. The previous handlers are restored before :func:`spin` returns.
+    Blocking inside C code that never returns to Python cannot be interrupted this way.
+    In another thread (tests), :func:`spin` touches no signal handler.
+"""
+import argparse
+import os
+import signal
+import sys
+import threading
+from collections.abc import Iterable, Sequence
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+
+#: Longest wait of one ``spin_once`` (s): bounds how late :func:`spin` notices a shutdown that
+#: does not wake the executor.
+SPIN_PERIOD_S = 0.1
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class _SignalReceived(BaseException):
+    """Raised in the main thread by SIGINT or SIGTERM while :func:`spin` runs.
+
+    A BaseException, like KeyboardInterrupt, so that ``except Exception`` in a callback does not
+    swallow it.
+    """
+
+
+class _SpinSignalHandlers:
+    """Python handlers for SIGINT and SIGTERM chained under rclpy's for the time of a spin.
+
+    :attr:`received` lists the signals received while installed. Only the first one raises
+    :class:`_SignalReceived`; none raises after :meth:`restore` has begun.
+    """
+
+    def __init__(self) -> None:
+        self.received: list[int] = []
+        self._armed = False
+        self._previous: dict[int, object] = {}
+        self._rclpy_options = rclpy.signals.get_current_signal_handlers_options()
+
+    def install(self) -> None:
+        """Put the Python handlers under rclpy's (see the module docstring)."""
+        self._armed = True
+        rclpy.signals.uninstall_signal_handlers()
+        for signum in _SIGNALS:
+            self._previous[signum] = signal.signal(signum, self._handle)
+        rclpy.signals.install_signal_handlers(self._rclpy_options)
+
+    def restore(self) -> None:
+        """Reinstate the Python handlers that were there before :meth:`install`."""
+        self._armed = False
+        rclpy.signals.uninstall_signal_handlers()
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        rclpy.signals.install_signal_handlers(self._rclpy_options)
+
+    def _handle(self, signum: int, frame) -> None:
+        first = not self.received
+        self.received.append(signum)
+        if first and self._armed:
+            raise _SignalReceived(signum)
+
+
+def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None) -> None:
+    """Execute the nodes' callbacks until shutdown; return on SIGINT, SIGTERM or shutdown.
+
+    Returns at most about :data:`SPIN_PERIOD_S` after the nodes' context is shut down (a
+    signal, :func:`request_shutdown`, ``rclpy.shutdown``), also when no message ever arrives
+    or a callback is blocked waiting (see the module docstring). Exceptions raised by
+    callbacks propagate. The nodes are removed from the executor before returning; the caller
+    still destroys them and shuts rclpy down.
+
+    :param node_or_nodes: one node, or several nodes that share one context.
+    :param executor: the executor to use; by default a new ``EventsExecutor`` on the nodes'
+        context, shut down before returning.
+    :raises ValueError: if no node is given or the nodes have different contexts.
+    """
+    nodes = [node_or_nodes] if isinstance(node_or_nodes, Node) else list(node_or_nodes)
+    if not nodes:
+        raise ValueError('spin() needs at least one node')
+    context = nodes[0].context
+    if any(node.context is not context for node in nodes):
+        raise ValueError('spin() needs nodes that share one context')
+    own_executor = executor is None
+    if own_executor:
+        executor = EventsExecutor(context=context)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    handlers = _SpinSignalHandlers() if in_main_thread else None
+    try:
+        for node in nodes:
+            executor.add_node(node)
+        try:
+            if handlers:
+                handlers.install()
+            while context.ok() and not (handlers and handlers.received):
+                executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+        finally:
+            if handlers:
+                handlers.restore()
+    except (_SignalReceived, KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+        if own_executor:
+            executor.shutdown()
+
+
+def request_shutdown(context: Context | None = None) -> None:
+    """End the run of this process: shut ``context`` down so that :func:`spin` returns.
+
+    Safe to call from a callback (e.g. a plant node whose scenario is over) or another thread,
+    and more than once. Messages published just before may not reach their subscribers; a node
+    that must deliver a last message waits for ``publisher.wait_for_all_acked(timeout)`` first.
+
+    :param context: the context to shut down; the default context if None.
+    """
+    context = rclpy.get_default_context() if context is None else context
+    context.try_shutdown()
+
+
+def parse_node_args(description: str, argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """Parse a node's command line without ROS arguments; ``--help`` prints usage and exits 0.
+
+    Call it before ``rclpy.init`` so that ``--help`` works without a ROS graph. Nodes take
+    their settings as ROS parameters, so any argument other than ``--help`` and the ROS ones
+    (after ``--ros-args``) is an error (usage on stderr, exit status 2).
+
+    :param description: what the node does; shown by ``--help``.
+    :param argv: the full command line with the program name first; ``sys.argv`` if None
+        (the same default as ``rclpy.init(args=None)``).
+    :return: the parsed (empty) namespace.
+    """
+    argv = list(sys.argv if argv is None else argv)
+    parser = argparse.ArgumentParser(
+        prog=os.path.basename(argv[0]) if argv else None,
+        description=description,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='ROS arguments follow --ros-args, e.g. '
+               '--ros-args -r __ns:=/vehicle_1 -p name:=value --params-file params.yaml')
+    return parser.parse_args(remove_ros_args(argv)[1:])

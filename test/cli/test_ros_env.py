@@ -1,0 +1,330 @@
+"""platoon_ros.cli.ros_env: child environment, domain leases, config files, loopback Fast DDS."""
+import ipaddress
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from platoon_ros.cli import ros_env
+from platoon_ros.cli.ros_env import DomainLease, allocate_domain_id, config_path, ros_environment
+from test.procs import SPIN_PROBE, wait_until
+
+REPO_CONFIG = Path(__file__).resolve().parents[2] / 'config'
+
+# A child that holds a lease from the lock directory argv[1] in argv[2]..argv[3], prints the id
+# (or 'none'), and keeps it until the file argv[4] exists (at most 20 s).
+HOLD_LEASE = '''
+import sys, time
+from pathlib import Path
+from platoon_ros.cli.ros_env import allocate_domain_id
+try:
+    lease = allocate_domain_id(int(sys.argv[2]), int(sys.argv[3]), lock_dir=Path(sys.argv[1]))
+except RuntimeError:
+    print('none', flush=True)
+    sys.exit(0)
+with lease:
+    print(lease.domain_id, flush=True)
+    deadline = time.monotonic() + 20
+    while not Path(sys.argv[4]).exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+'''
+
+
+def dead_pid() -> int:
+    """The pid of a process that has exited and been reaped."""
+    child = subprocess.Popen([sys.executable, '-c', 'pass'])
+    child.wait(timeout=10)
+    return child.pid
+
+
+# --- ros_environment ---------------------------------------------------------------------------
+
+def test_environment_has_every_variable_and_keeps_the_rest():
+    base = {'PATH': '/usr/bin', 'HOME': '/home/platoon'}
+    env = ros_environment(42, base)
+    profile = str(REPO_CONFIG / 'fastdds_localhost.xml')
+    assert env == {
+        'PATH': '/usr/bin',
+        'HOME': '/home/platoon',
+        'AMENT_PREFIX_PATH': sys.prefix,
+        'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
+        'FASTDDS_DEFAULT_PROFILES_FILE': profile,
+        'FASTRTPS_DEFAULT_PROFILES_FILE': profile,
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'ROS_DOMAIN_ID': '42',
+        'MPLBACKEND': 'Agg',
+        'PYTHONUNBUFFERED': '1',
+    }
+    assert base == {'PATH': '/usr/bin', 'HOME': '/home/platoon'}
+
+
+def test_environment_starts_from_os_environ(monkeypatch):
+    monkeypatch.setenv('PLATOON_TEST_MARKER', 'kept')
+    monkeypatch.setenv('ROS_DOMAIN_ID', '0')
+    env = ros_environment(7)
+    assert env['PLATOON_TEST_MARKER'] == 'kept'
+    assert env['ROS_DOMAIN_ID'] == '7'
+    assert os.environ['ROS_DOMAIN_ID'] == '0'
+
+
+def test_environment_keeps_a_real_ament_prefix_and_appends_the_venv(tmp_path):
+    assert (Path(sys.prefix) / 'share' / 'ament_index').is_dir(), 'the venv ships an ament index'
+    ros_install = tmp_path / 'opt_ros'
+    (ros_install / 'share' / 'ament_index').mkdir(parents=True)
+    env = ros_environment(1, {'AMENT_PREFIX_PATH': str(ros_install)})
+    assert env['AMENT_PREFIX_PATH'] == f'{ros_install}{os.pathsep}{sys.prefix}'
+    both = f'{ros_install}{os.pathsep}{sys.prefix}'
+    assert ros_environment(1, {'AMENT_PREFIX_PATH': both})['AMENT_PREFIX_PATH'] == both
+
+
+def test_environment_replaces_an_ament_prefix_without_index(tmp_path):
+    env = ros_environment(1, {'AMENT_PREFIX_PATH': str(tmp_path / 'nothing_here')})
+    assert env['AMENT_PREFIX_PATH'] == sys.prefix
+
+
+@pytest.mark.parametrize('domain_id', [-1, 233])
+def test_environment_rejects_domain_ids_outside_fast_dds_range(domain_id):
+    with pytest.raises(ValueError, match='domain_id'):
+        ros_environment(domain_id, {})
+
+
+# --- config_path -------------------------------------------------------------------------------
+
+def test_config_path_finds_the_source_tree_file_first():
+    assert config_path('fastdds_localhost.xml') == REPO_CONFIG / 'fastdds_localhost.xml'
+
+
+def test_config_path_falls_back_to_the_ament_share_directory(tmp_path, monkeypatch):
+    prefix = tmp_path / 'install'
+    (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages').mkdir(parents=True)
+    (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'platoon_ros').touch()
+    installed = prefix / 'share' / 'platoon_ros' / 'config' / 'scenarios' / 'only_installed.yaml'
+    installed.parent.mkdir(parents=True)
+    installed.write_text('{}\n')
+    monkeypatch.setenv('AMENT_PREFIX_PATH', str(prefix))
+    assert config_path('scenarios', 'only_installed.yaml') == installed
+
+
+def test_config_path_names_the_file_and_every_place_it_looked(monkeypatch):
+    monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
+    with pytest.raises(FileNotFoundError) as error:
+        config_path('scenarios', 'no_such_scenario.yaml')
+    message = str(error.value)
+    assert 'scenarios/no_such_scenario.yaml' in message
+    assert str(REPO_CONFIG / 'scenarios' / 'no_such_scenario.yaml') in message
+    assert str(Path(sys.prefix) / 'share' / 'platoon_ros' / 'config') in message
+
+
+def test_config_path_needs_a_name():
+    with pytest.raises(ValueError):
+        config_path()
+
+
+# --- domain leases -----------------------------------------------------------------------------
+
+def test_lease_holds_the_lowest_free_id_until_released(tmp_path):
+    with allocate_domain_id(3, 5, lock_dir=tmp_path) as first:
+        assert first.domain_id == 3
+        assert first.lock_path.read_text().strip() == str(os.getpid())
+        with allocate_domain_id(3, 5, lock_dir=tmp_path) as second:
+            assert second.domain_id == 4
+        assert not second.lock_path.exists()
+        with allocate_domain_id(3, 5, lock_dir=tmp_path) as third:
+            assert third.domain_id == 4
+    assert not first.lock_path.exists()
+    first.release()  # idempotent
+
+
+def test_allocation_fails_when_every_id_is_held(tmp_path):
+    with allocate_domain_id(1, 2, lock_dir=tmp_path), allocate_domain_id(1, 2, lock_dir=tmp_path):
+        with pytest.raises(RuntimeError, match=r'no free ROS domain id in 1\.\.2'):
+            allocate_domain_id(1, 2, lock_dir=tmp_path)
+
+
+def test_release_leaves_a_lock_that_another_process_holds(tmp_path):
+    lease = allocate_domain_id(1, 1, lock_dir=tmp_path)
+    lease.lock_path.write_text(f'{os.getppid()}\n')  # as if reclaimed by another process
+    lease.release()
+    assert lease.lock_path.read_text().strip() == str(os.getppid())
+
+
+def test_stale_lock_of_a_dead_pid_is_reclaimed(tmp_path):
+    stale = tmp_path / 'domain_1.lock'
+    stale.write_text(f'{dead_pid()}\n')
+    with allocate_domain_id(1, 1, lock_dir=tmp_path) as lease:
+        assert lease.domain_id == 1
+        assert stale.read_text().strip() == str(os.getpid())
+
+
+def test_lock_of_a_live_pid_is_not_reclaimed(tmp_path):
+    (tmp_path / 'domain_1.lock').write_text(f'{os.getppid()}\n')
+    with pytest.raises(RuntimeError):
+        allocate_domain_id(1, 1, lock_dir=tmp_path)
+
+
+def test_lock_without_pid_is_reclaimed_only_once_old(tmp_path):
+    unwritten = tmp_path / 'domain_1.lock'
+    unwritten.touch()
+    with pytest.raises(RuntimeError):
+        allocate_domain_id(1, 1, lock_dir=tmp_path)
+    old = unwritten.stat().st_mtime - ros_env._UNWRITTEN_LOCK_S - 1
+    os.utime(unwritten, (old, old))
+    with allocate_domain_id(1, 1, lock_dir=tmp_path) as lease:
+        assert lease.domain_id == 1
+
+
+def test_default_lock_dir_is_shared_and_ids_avoid_zero():
+    with allocate_domain_id() as lease:
+        assert lease.lock_path.parent == ros_env.DEFAULT_LOCK_DIR
+        assert ros_env.FIRST_DOMAIN_ID <= lease.domain_id <= ros_env.LAST_DOMAIN_ID
+        assert lease.domain_id != 0
+    assert isinstance(lease, DomainLease)
+
+
+def _hold_leases(process_group, tmp_path, count, first, last):
+    """Start ``count`` processes that allocate at once; return their printed ids, then free them."""
+    lock_dir, release = tmp_path / 'locks', tmp_path / 'release'
+    lock_dir.mkdir(exist_ok=True)
+    holders = [
+        process_group.start_python(f'holder_{i}', '-c', HOLD_LEASE, str(lock_dir), str(first),
+                                   str(last), str(release))
+        for i in range(count)]
+    ids = [wait_until(lambda h=h: h.stdout().strip(), 20.0, f'{h.name} printing its lease')
+           for h in holders]
+    release.touch()
+    for holder in holders:
+        assert holder.wait(10.0) == 0, holder.output_tail()
+    assert not list(lock_dir.glob('domain_*.lock')), 'leases left behind'
+    return ids
+
+
+@pytest.mark.slow
+def test_concurrent_processes_get_distinct_ids(process_group, tmp_path):
+    ids = _hold_leases(process_group, tmp_path, count=8, first=1, last=7)
+    granted = [int(i) for i in ids if i != 'none']
+    assert sorted(granted) == list(range(1, 8)), ids
+    assert ids.count('none') == 1
+
+
+@pytest.mark.slow
+def test_only_one_of_concurrent_processes_reclaims_a_stale_lock(process_group, tmp_path):
+    (tmp_path / 'locks').mkdir()
+    (tmp_path / 'locks' / 'domain_1.lock').write_text(f'{dead_pid()}\n')
+    ids = _hold_leases(process_group, tmp_path, count=6, first=1, last=1)
+    assert sorted(ids) == ['1'] + ['none'] * 5
+
+
+# --- the Fast DDS profile ----------------------------------------------------------------------
+
+SHM_ONLY_PROFILE = '''<?xml version="1.0" encoding="UTF-8" ?>
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor><transport_id>shm</transport_id><type>SHM</type></transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="shm_only" is_default_profile="true">
+      <rtps>
+        <userTransports><transport_id>shm</transport_id></userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+'''
+
+
+def udp_bindings(pid: int) -> set[tuple[str, int]]:
+    """The (address, port) pairs that the UDP sockets of process ``pid`` are bound to."""
+    inodes = set()
+    for fd in os.listdir(f'/proc/{pid}/fd'):
+        try:
+            match = re.fullmatch(r'socket:\[(\d+)\]', os.readlink(f'/proc/{pid}/fd/{fd}'))
+        except FileNotFoundError:
+            continue
+        if match:
+            inodes.add(match.group(1))
+    bindings = set()
+    for table, family in (('udp', socket.AF_INET), ('udp6', socket.AF_INET6)):
+        for line in Path(f'/proc/{pid}/net/{table}').read_text().splitlines()[1:]:
+            fields = line.split()
+            if fields[9] not in inodes:
+                continue
+            address_hex, port_hex = fields[1].split(':')
+            # /proc prints each 32-bit word of the address in host (little-endian) order.
+            raw = b''.join(int(address_hex[i:i + 8], 16).to_bytes(4, 'little')
+                           for i in range(0, len(address_hex), 8))
+            bindings.add((socket.inet_ntop(family, raw), int(port_hex, 16)))
+    return bindings
+
+
+def rtps_metatraffic_unicast_ports(domain_id: int) -> set[int]:
+    """RTPS discovery unicast ports of a domain (RTPS 9.6.1.1: PB + DG*d + d1 + PG*participant)."""
+    return {7400 + 250 * domain_id + 10 + 2 * participant for participant in range(120)}
+
+
+@pytest.mark.slow
+def test_profile_binds_discovery_to_loopback_where_an_other_profile_does_not(
+        process_group, ros_domain, tmp_path):
+    control_profile = tmp_path / 'shm_only.xml'
+    control_profile.write_text(SHM_ONLY_PROFILE)
+    ours = process_group.start_python('ours', str(SPIN_PROBE))
+    control = process_group.start_python(
+        'control', str(SPIN_PROBE), '--ros-args', '-r', '__node:=control',
+        env={'FASTDDS_DEFAULT_PROFILES_FILE': str(control_profile),
+             'FASTRTPS_DEFAULT_PROFILES_FILE': str(control_profile)})
+    for child in (ours, control):
+        wait_until(lambda c=child: 'spinning' in c.stdout(), 15.0,
+                   f'{child.name} spinning\n{child.output_tail()}')
+    discovery_ports = rtps_metatraffic_unicast_ports(ros_domain)
+
+    def discovery_addresses(child):
+        return {address for address, port in udp_bindings(child.pid) if port in discovery_ports}
+
+    # The profile's whitelisted UDPv4 transport binds the participant's discovery port on
+    # 127.0.0.1. The control profile has no UDP transport, so that port is bound by the UDPv4
+    # transport rmw_fastrtps adds for ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, on 0.0.0.0.
+    assert discovery_addresses(ours) == {'127.0.0.1'}, udp_bindings(ours.pid)
+    assert discovery_addresses(control) == {'0.0.0.0'}, udp_bindings(control.pid)
+
+
+STRACE_ADDRESS = re.compile(
+    r'sin_addr=inet_addr\("(?P<v4>[0-9.]+)"\)|inet_pton\(AF_INET6, "(?P<v6>[0-9a-fA-F:.]+)"')
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which('strace') is None, reason='needs strace to see every datagram')
+def test_participants_with_the_profile_talk_and_send_only_to_loopback(
+        process_group, rclpy_context, tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import Int64
+
+    trace = tmp_path / 'sends.strace'
+    talker = process_group.start(
+        'talker', ['strace', '-f', '--seccomp-bpf', '-e', 'trace=sendto,sendmsg,sendmmsg,connect',
+                   '-o', str(trace), sys.executable, str(SPIN_PROBE),
+                   '--ros-args', '-p', 'stop_after:=150'])
+    node = Node('profile_listener', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    counts = []
+    node.create_subscription(Int64, 'count', lambda m: counts.append(m.data), 10)
+    try:
+        wait_until(lambda: len(counts) >= 20, 20.0, f'20 counts\n{talker.output_tail()}',
+                   step=lambda: executor.spin_once(timeout_sec=0.02))
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    assert talker.wait(20.0) == 0, talker.output_tail()
+
+    destinations = [match.group('v4') or match.group('v6')
+                    for line in trace.read_text().splitlines()
+                    if 'AF_INET' in line for match in STRACE_ADDRESS.finditer(line)]
+    assert len(destinations) > 50, 'expected RTPS datagrams in the trace'
+    assert all(ipaddress.ip_address(address).is_loopback for address in destinations), (
+        sorted(set(destinations)))
