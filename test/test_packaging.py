@@ -8,19 +8,20 @@ the path (the venv's editable install of this repository would otherwise shadow 
 import ast
 import os
 import shutil
-import subprocess
 import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 import pytest
 
+from test.procs import Child, ProcessGroup
+
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = 'platoon_ros'
 REQUIRED_EXEC_DEPENDS = {
     'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rosgraph_msgs'}
-COLCON_TIMEOUT_S = 600
-RUN_TIMEOUT_S = 60
+COLCON_TIMEOUT_S = 600.0
+RUN_TIMEOUT_S = 60.0
 # Not part of the package: the venv, VCS data, build outputs and caches.
 NOT_SOURCES = shutil.ignore_patterns(
     '.venv', '.git', 'build', 'install', 'log', 'out', '__pycache__', '*.egg-info',
@@ -54,18 +55,31 @@ def test_setup_py_declares_the_platoon_command():
     assert console_scripts()['platoon'] == 'platoon_ros.cli.main:main'
 
 
+def run_to_completion(group: ProcessGroup, name: str, argv: list[str], timeout_s: float,
+                      cwd: Path) -> Child:
+    """Run ``argv`` as child ``name`` of ``group`` and wait for it to exit (at most timeout_s)."""
+    child = group.start(name, argv, cwd=cwd)
+    child.wait(timeout_s)
+    return child
+
+
 @pytest.fixture(scope='module')
 def colcon_prefix(tmp_path_factory):
     """Install prefix of ``platoon_ros`` built by colcon in a temporary workspace."""
     workspace = tmp_path_factory.mktemp('colcon_ws')
     shutil.copytree(REPO, workspace / 'src' / PACKAGE, ignore=NOT_SOURCES)
-    env = {**os.environ, 'COLCON_HOME': str(workspace / 'colcon_home')}
-    build = subprocess.run(
-        [sys.executable, '-m', 'colcon', '--log-base', 'log', 'build',
-         '--base-paths', 'src', '--build-base', 'build', '--install-base', 'install',
-         '--event-handlers', 'console_direct+'],
-        cwd=workspace, env=env, capture_output=True, text=True, timeout=COLCON_TIMEOUT_S)
-    assert build.returncode == 0, f'colcon build failed:\n{build.stdout}\n{build.stderr}'
+    group = ProcessGroup({**os.environ, 'COLCON_HOME': str(workspace / 'colcon_home')},
+                         workspace / 'output')
+    try:
+        build = run_to_completion(
+            group, 'colcon_build',
+            [sys.executable, '-m', 'colcon', '--log-base', 'log', 'build',
+             '--base-paths', 'src', '--build-base', 'build', '--install-base', 'install',
+             '--event-handlers', 'console_direct+'],
+            COLCON_TIMEOUT_S, cwd=workspace)
+    finally:
+        group.stop_all()
+    assert build.popen.returncode == 0, f'colcon build failed\n{build.output_tail(40)}'
     return workspace / 'install' / PACKAGE
 
 
@@ -93,29 +107,38 @@ def ros2_run_executables(prefix_path: str) -> dict[str, Path]:
     raise AssertionError(f'{PACKAGE} is not in the ament index of {prefix_path}')
 
 
+@pytest.fixture
+def installed_group(colcon_prefix, tmp_path):
+    """A ProcessGroup whose children resolve platoon_ros to the colcon install."""
+    group = ProcessGroup(installed_env(colcon_prefix), tmp_path / 'output')
+    try:
+        yield group
+    finally:
+        group.stop_all()
+
+
 @pytest.mark.slow
-def test_every_console_script_runs_with_help_from_the_install(colcon_prefix, tmp_path):
-    env = installed_env(colcon_prefix)
-    executables = ros2_run_executables(env['AMENT_PREFIX_PATH'])
+def test_every_console_script_runs_with_help_from_the_install(installed_group, tmp_path):
+    executables = ros2_run_executables(installed_group.env['AMENT_PREFIX_PATH'])
     assert set(console_scripts()) <= set(executables), executables
     for name in console_scripts():
-        run = subprocess.run([str(executables[name]), '--help'], cwd=tmp_path, env=env,
-                             capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
-        assert run.returncode == 0, f'{name} --help: exit {run.returncode}\n{run.stderr}'
-        assert run.stdout.startswith('usage:'), f'{name} --help printed:\n{run.stdout}'
+        run = run_to_completion(installed_group, name, [str(executables[name]), '--help'],
+                                RUN_TIMEOUT_S, cwd=tmp_path)
+        assert run.popen.returncode == 0, f'{name} --help failed\n{run.output_tail()}'
+        assert run.stdout().startswith('usage:'), f'{name} --help printed:\n{run.stdout()}'
 
 
 @pytest.mark.slow
-def test_installed_package_is_the_one_imported_and_finds_its_config(colcon_prefix, tmp_path):
+def test_installed_package_is_the_one_imported_and_finds_its_config(
+        colcon_prefix, installed_group, tmp_path):
     probe = ('import platoon_ros\n'
              'from platoon_ros.cli.ros_env import config_path\n'
              'print(platoon_ros.__file__)\n'
              'print(config_path("fastdds_localhost.xml"))\n')
-    run = subprocess.run([sys.executable, '-c', probe], cwd=tmp_path,
-                         env=installed_env(colcon_prefix), capture_output=True, text=True,
-                         timeout=RUN_TIMEOUT_S)
-    assert run.returncode == 0, run.stderr
-    module_file, profile = (Path(line) for line in run.stdout.splitlines())
+    run = run_to_completion(installed_group, 'import_probe', [sys.executable, '-c', probe],
+                            RUN_TIMEOUT_S, cwd=tmp_path)
+    assert run.popen.returncode == 0, run.output_tail()
+    module_file, profile = (Path(line) for line in run.stdout().splitlines())
     assert module_file.is_relative_to(colcon_prefix), module_file
     assert profile == colcon_prefix / 'share' / PACKAGE / 'config' / 'fastdds_localhost.xml'
 

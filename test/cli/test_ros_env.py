@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from platoon_ros.cli import ros_env
-from platoon_ros.cli.ros_env import DomainLease, allocate_domain_id, config_path, ros_environment
+from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
 from test.procs import SPIN_PROBE, wait_until
 
 REPO_CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -183,7 +183,6 @@ def test_default_lock_dir_is_shared_and_ids_avoid_zero():
         assert lease.lock_path.parent == ros_env.DEFAULT_LOCK_DIR
         assert ros_env.FIRST_DOMAIN_ID <= lease.domain_id <= ros_env.LAST_DOMAIN_ID
         assert lease.domain_id != 0
-    assert isinstance(lease, DomainLease)
 
 
 def _hold_leases(process_group, tmp_path, count, first, last):
