@@ -26,6 +26,8 @@ setup(
     entry_points={
         'console_scripts': [
             'platoon = platoon_ros.cli.main:main',
+            'plant = platoon_ros.nodes.plant:main',
+            'vehicle = platoon_ros.nodes.vehicle:main',
         ],
     },
 )

@@ -1,12 +1,12 @@
-"""``platoon``: the project's command (simulate, tune; run, record, play and report come with the graph)."""
+"""``platoon``: the project's command: simulate offline, run through the ROS graph, tune."""
 import argparse
 import sys
 
-from platoon_ros.cli import sim, tune
+from platoon_ros.cli import run, sim, tune
 from platoon_ros.cli.common import CliError
 from platoon_ros.core.scenario import ScenarioError
 
-SUBCOMMANDS = (sim, tune)
+SUBCOMMANDS = (sim, run, tune)
 
 
 def build_parser():

@@ -7,6 +7,8 @@ their timing is not given, so the scenarios state it (config/scenarios, docs/exp
 import math
 from dataclasses import dataclass
 
+from platoon_ros.core.vehicle_model import torque_gain
+
 PROFILES = ('constant', 'pulses', 'brake', 'sinusoid')
 
 
@@ -33,11 +35,12 @@ class LeaderProfile:
     sinusoid
         ``torque_nm + amplitude_nm * sin(2*pi*frequency_hz*t)``.
 
-    ``gain`` is eta/R (1/m), acceleration per torque.
+    ``gear_ratio`` (eta, -) and ``wheel_radius_m`` (R, m) give the torque gain eta/R.
     """
 
     kind: str
-    gain: float
+    gear_ratio: float
+    wheel_radius_m: float
     torque_nm: float = 0.0
     low_nm: float = 0.0
     high_nm: float = 0.0
@@ -47,6 +50,11 @@ class LeaderProfile:
     brake_torque_nm: float = 0.0
     amplitude_nm: float = 0.0
     frequency_hz: float = 0.0
+
+    @property
+    def gain(self):
+        """``eta / R`` (1/m): acceleration (m/s^2) per torque (N m)."""
+        return torque_gain(self.gear_ratio, self.wheel_radius_m)
 
     def torque(self, t):
         """Engine torque w(t) (N m) at time ``t`` (s); scalar, called once per control period."""

@@ -9,12 +9,16 @@ A scenario file (config/scenarios/*.yaml) holds::
                delay_compensation, printed_potential_sign, allow_beta_below_alpha
     leader:    profile, gear_ratio, wheel_radius_m and the profile's own fields
     sensors:   gap_std_m, rel_speed_std_mps, speed_std_mps
+    links:     delay_model, delay_s, jitter_s, min_delay_s, max_delay_s, loss_probability
 
 ``extends: other_name`` starts from another scenario of the same directory and overrides the keys
 given (mappings merge, everything else is replaced). Per-vehicle values (gamma, drag, speeds: n + 1,
 leader first; gaps and beta: one per follower) take a number for all or a list. ``initial_gap_m:
 equilibrium`` starts every follower at the potential's minimum (as a regulated gap, see
-:mod:`platoon_ros.core.measurements`). docs/scenarios.md documents every field.
+:mod:`platoon_ros.core.measurements`). ``links`` configures the delay relays of the ROS graph
+(default: a constant delay of theta_s); the offline simulator applies exactly theta_s, which the
+compensated law also sees through a jittering link as long as no delay exceeds theta_s.
+docs/scenarios.md documents every field.
 """
 import math
 from dataclasses import dataclass, replace
@@ -29,7 +33,7 @@ from platoon_ros.core.measurements import HISTORY_CONVENTIONS, initial_regulated
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.potential import equilibrium_gap
 from platoon_ros.core.sensors import SensorNoise
-from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant, torque_gain
+from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
 
 
 class ScenarioError(ValueError):
@@ -39,6 +43,21 @@ class ScenarioError(ValueError):
         self.source = source
         self.field = field
         super().__init__(f'{source}: {field}: {message}')
+
+
+LINK_MODELS = ('constant', 'uniform', 'normal')
+
+
+@dataclass(frozen=True)
+class LinkSettings:
+    """Radio link between consecutive vehicles, emulated by the delay relays (s, probability)."""
+
+    delay_model: str = 'constant'
+    delay_s: float = 0.0
+    jitter_s: float = 0.0
+    min_delay_s: float = 0.0
+    max_delay_s: float = 60.0
+    loss_probability: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -63,6 +82,7 @@ class Scenario:
     v_max_mps: float
     leader: LeaderProfile
     sensors: SensorNoise
+    links: LinkSettings
 
     @property
     def n_vehicles(self):
@@ -101,12 +121,13 @@ class Scenario:
 
 
 _TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
-             'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors'}
+             'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors', 'links'}
 _VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps'}
 _LIMIT_KEYS = {'u_min_mps2', 'u_max_mps2', 'allow_reverse'}
 _FOLLOWER_KEYS = {'beta', 'sigma', 'potential_c', 'v_max_mps', 'feedforward', 'heterogeneity_compensation',
                   'delay_compensation', 'printed_potential_sign', 'allow_beta_below_alpha'}
 _SENSOR_KEYS = {'gap_std_m', 'rel_speed_std_mps', 'speed_std_mps'}
+_LINK_KEYS = {'delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'loss_probability'}
 _LEADER_COMMON = {'profile', 'gear_ratio', 'wheel_radius_m'}
 _LEADER_KEYS = {
     'constant': {'torque_nm'},
@@ -294,13 +315,29 @@ def scenario_from_dict(raw, source='<scenario>'):
     sensors = SensorNoise(**{key: f.number(sen.get(key, 0.0), f'sensors.{key}', minimum=0.0)
                              for key in sorted(_SENSOR_KEYS)})
 
+    lnk = f.mapping(raw.get('links', {}), 'links', _LINK_KEYS)
+    links = LinkSettings(
+        delay_model=f.choice(lnk.get('delay_model', 'constant'), 'links.delay_model', LINK_MODELS),
+        delay_s=f.number(lnk.get('delay_s', theta_s), 'links.delay_s', minimum=0.0),
+        jitter_s=f.number(lnk.get('jitter_s', 0.0), 'links.jitter_s', minimum=0.0),
+        min_delay_s=f.number(lnk.get('min_delay_s', 0.0), 'links.min_delay_s', minimum=0.0),
+        max_delay_s=f.number(lnk.get('max_delay_s', 60.0), 'links.max_delay_s', minimum=0.0, maximum=60.0),
+        loss_probability=f.number(lnk.get('loss_probability', 0.0), 'links.loss_probability', minimum=0.0,
+                                  maximum=1.0),
+    )
+
     return Scenario(
         name=name, description=description, seed=seed, duration_s=duration_s, control_period_s=period_s,
         theta_s=theta_s, delay_periods=delay_periods, history=history, integration_substeps=substeps,
         model=VehicleModel(gamma, drag), initial_gaps_m=gaps, initial_speeds_mps=speeds, limits=limits,
         gains=FollowerGains(beta=beta, sigma=sigma, potential_c=potential_c), terms=terms, v_max_mps=v_max,
-        leader=_leader(f, raw['leader']), sensors=sensors,
+        leader=_leader(f, raw['leader']), sensors=sensors, links=links,
     )
+
+
+def leader_from_dict(raw, source='<leader>'):
+    """Validate a raw ``leader`` mapping (the scenario's schema) into a :class:`LeaderProfile`."""
+    return _leader(_Fields(source), raw)
 
 
 def _leader(f, raw):
@@ -309,8 +346,8 @@ def _leader(f, raw):
     kind = f.choice(raw.get('profile'), 'leader.profile', PROFILES)
     own = _LEADER_KEYS[kind]
     f.mapping(raw, 'leader', _LEADER_COMMON | own, required=tuple(sorted(own - {'ramp_s'})))
-    gain = torque_gain(f.number(raw.get('gear_ratio', 1.8), 'leader.gear_ratio', above=0.0),
-                       f.number(raw.get('wheel_radius_m', 0.5), 'leader.wheel_radius_m', above=0.0))
+    gear_ratio = f.number(raw.get('gear_ratio', 1.8), 'leader.gear_ratio', above=0.0)
+    wheel_radius_m = f.number(raw.get('wheel_radius_m', 0.5), 'leader.wheel_radius_m', above=0.0)
     values = {}
     for key in sorted(own - {'pulses_s'}):
         if key in raw or key != 'ramp_s':
@@ -318,7 +355,7 @@ def _leader(f, raw):
             values[key] = f.number(raw[key], f'leader.{key}', **bounds)
     if kind == 'pulses':
         values['pulses_s'] = _pulses(f, raw['pulses_s'])
-    return LeaderProfile(kind=kind, gain=gain, **values)
+    return LeaderProfile(kind=kind, gear_ratio=gear_ratio, wheel_radius_m=wheel_radius_m, **values)
 
 
 def _pulses(f, raw):

@@ -3,10 +3,19 @@
 Readings are the true values plus optional zero-mean Gaussian noise drawn from a generator seeded
 by the scenario, one draw per vehicle and period in a fixed order, so the plant node and the offline
 simulator produce the same noisy readings for the same seed.
+
+The LIDAR gap travels as ``sensor_msgs/Range.range``, a float32: the gap reading is rounded to
+float32 here too (a resolution of about 1e-6 m at 10 m), so the offline simulator sees exactly what
+a vehicle node receives. Speeds travel as float64.
 """
 from dataclasses import dataclass
 
 import numpy as np
+
+
+def lidar_range(gaps_m):
+    """Gap readings at the LIDAR message's float32 resolution (m), as float64."""
+    return np.asarray(gaps_m, dtype=np.float32).astype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -38,9 +47,9 @@ class Sensors:
         """Readings ``(gap, rel_speed, speed)`` of one period; gaps and relative speeds are the
         followers' (n), speeds every vehicle's (n + 1)."""
         if not self.noise.enabled:
-            return gaps_m, rel_speeds_mps, speeds_mps
+            return lidar_range(gaps_m), rel_speeds_mps, speeds_mps
         n = gaps_m.shape[0]
         draw = self._rng.standard_normal(3 * n + 1)
-        return (gaps_m + self.noise.gap_std_m * draw[:n],
+        return (lidar_range(gaps_m + self.noise.gap_std_m * draw[:n]),
                 rel_speeds_mps + self.noise.rel_speed_std_mps * draw[n:2 * n],
                 speeds_mps + self.noise.speed_std_mps * draw[2 * n:])

@@ -263,3 +263,36 @@ def _progress(total, enabled, name):
         return None
     from tqdm import tqdm
     return tqdm(total=total, desc=name, unit='period', leave=False, mininterval=0.5)
+
+
+def result_from_truth(scenario, t, y, v, u, saturated, collision=False, collision_time_s=float('nan'),
+                      collision_follower=-1, mode='graph'):
+    """A :class:`SimResult` from a ground-truth log (the plant node's, or a recorded bag's).
+
+    ``t`` (s) every control period; ``y``, ``v``, ``u`` (commanded) every vehicle. The regulated
+    measurements are computed from their definition, eq. (z-delayed) with the scenario's history
+    convention before t = theta, and ``u_local`` as ``u_k - u_{k-1}(t - theta)``.
+    """
+    t, y, v, u = (np.asarray(a, dtype=float) for a in (t, y, v, u))
+    m = scenario.delay_periods
+    gaps, rel = y[:, :-1] - y[:, 1:], v[:, :-1] - v[:, 1:]
+    if m == 0:
+        y_prev, v_prev, u_prev = y[:, :-1], v[:, :-1], u[:, :-1]
+    else:
+        moving = scenario.history == 'moving'
+        tau = t[:m, None] - scenario.theta_s  # sample times before 0 that the first m periods look at
+        y_hist = y[0, :-1] + (v[0, :-1] * tau if moving else 0.0)
+        v_hist = np.broadcast_to(v[0, :-1], (m, y.shape[1] - 1))
+        _, predecessor = scenario.follower_models()
+        u_hist = np.broadcast_to(history_control(predecessor, rel[0], v[0, 1:], scenario.history), v_hist.shape)
+        y_prev = np.vstack((y_hist, y[:-m, :-1]))[:len(t)]
+        v_prev = np.vstack((v_hist, v[:-m, :-1]))[:len(t)]
+        u_prev = np.vstack((u_hist, u[:-m, :-1]))[:len(t)]
+    if m > 0 and scenario.terms.delay_compensation:
+        z_reg, zv_reg = y_prev - y[:, 1:], v_prev - v[:, 1:]
+    else:
+        z_reg, zv_reg = gaps, rel
+    u_local = u[:, 1:] - u_prev if scenario.terms.feedforward else u[:, 1:].copy()
+    return SimResult(mode, t, y, v, u, u_local, z_reg, zv_reg, gaps.min(axis=0), z_reg.min(axis=0),
+                     float(np.max(np.abs(rel))), np.asarray(saturated, dtype=bool), bool(collision),
+                     float(collision_time_s), int(collision_follower))

@@ -17,10 +17,11 @@ def test_started_at_equilibrium_the_gaps_stay_at_the_minimum_while_the_leader_pu
 
 
 def test_sampled_data_decoupling_at_the_default_period():
-    """Homogeneous: exact to rounding. Heterogeneous: the heterogeneity term is held over each 10 ms
-    period while v_k moves, which leaves about a millimetre (docs/experiments.md)."""
+    """Homogeneous: exact but for the float32 LIDAR reading (sensor_msgs/Range), about 1e-8 m.
+    Heterogeneous: the heterogeneity term is held over each 10 ms period while v_k moves, which
+    leaves about a millimetre (docs/experiments.md)."""
     baseline = simulate_sampled(shipped('paper_baseline', vehicles__initial_gap_m='equilibrium'))
-    assert np.max(np.abs(baseline.gaps_m - DELTA)) < 1e-9
+    assert np.max(np.abs(baseline.gaps_m - DELTA)) < 1e-7
     hetero = simulate_sampled(shipped('paper_heterogeneous', vehicles__initial_gap_m='equilibrium'))
     assert 1e-5 < np.max(np.abs(hetero.gaps_m - DELTA)) < 2e-3
 

@@ -1,0 +1,128 @@
+"""Starting a node plan as OS processes over real DDS, and always stopping them.
+
+This project's stand-in for ``ros2 launch`` (not installable here): each node runs as
+``python -m <module> --ros-args -r __node:=... -r __ns:=... --params-file ... -r from:=to``, in its
+own session so that its whole process group can be signalled, with stdout and stderr in
+``<run_dir>/logs/<node>.log``. :meth:`Launcher.stop` sends SIGINT, waits, then SIGKILLs what is
+left; it runs on every exit path (a context manager), also on Ctrl-C and on failure.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+#: How long a node gets to exit after SIGINT before it is killed (s).
+STOP_TIMEOUT_S = 5.0
+
+
+class RunError(RuntimeError):
+    """A run that could not start or did not end as expected; the message names the node."""
+
+
+class Launcher:
+    """One OS process per node of ``plan`` (or one for all with ``composed``)."""
+
+    def __init__(self, plan, env, run_dir, composed=False):
+        """
+        :param plan: list of :class:`~platoon_ros.cli.plan.NodeSpec`.
+        :param env: environment of the children (platoon_ros.cli.ros_env.ros_environment).
+        :param run_dir: directory for parameter files and logs.
+        :param composed: run every node in one process (platoon_ros.nodes.composed).
+        """
+        self.plan = plan
+        self.env = dict(env)
+        self.run_dir = Path(run_dir)
+        self.composed = composed
+        self.processes = {}
+        self._logs = []
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False
+
+    def _spawn(self, name, command):
+        log_dir = self.run_dir / 'logs'
+        log_dir.mkdir(parents=True, exist_ok=True)
+        log = open(log_dir / f'{name}.log', 'wb')
+        self._logs.append(log)
+        self.processes[name] = subprocess.Popen(command, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                                stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def start(self):
+        """Write the parameter files and start every process."""
+        params_dir = self.run_dir / 'params'
+        params_dir.mkdir(parents=True, exist_ok=True)
+        if self.composed:
+            plan_file = self.run_dir / 'plan.json'
+            plan_file.write_text(json.dumps([asdict(spec) for spec in self.plan], indent=1))
+            self._spawn('composed', [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)])
+            return
+        for spec in self.plan:
+            name = spec.fqn.strip('/').replace('/', '.')
+            params_file = params_dir / f'{name}.yaml'
+            params_file.write_text(spec.params_yaml())
+            self._spawn(name, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
+
+    def log_tail(self, name, lines=15):
+        """The last lines of a process's log."""
+        path = self.run_dir / 'logs' / f'{name}.log'
+        text = path.read_text(errors='replace') if path.exists() else ''
+        return '\n'.join(text.splitlines()[-lines:])
+
+    def check_alive(self, except_for=()):
+        """Raise :class:`RunError` if a process other than ``except_for`` has exited."""
+        for name, proc in self.processes.items():
+            if name not in except_for and proc.poll() is not None:
+                raise RunError(f'node {name} exited early with status {proc.returncode}:\n{self.log_tail(name)}')
+
+    def wait(self, name, timeout_s, poll_s=0.05):
+        """Wait until process ``name`` exits, failing if another one exits first; returns its status."""
+        deadline = time.monotonic() + timeout_s
+        proc = self.processes[name]
+        while proc.poll() is None:
+            self.check_alive(except_for=(name,))
+            if time.monotonic() > deadline:
+                raise RunError(f'the run did not end within {timeout_s:g} s; last lines of {name}:\n'
+                               f'{self.log_tail(name)}')
+            time.sleep(poll_s)
+        return proc.returncode
+
+    def stop(self):
+        """Stop every process: SIGINT to its process group, then SIGKILL after STOP_TIMEOUT_S."""
+        for proc in self.processes.values():
+            if proc.poll() is None:
+                _signal_group(proc, signal.SIGINT)
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        for proc in self.processes.values():
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        for proc in self.processes.values():
+            if proc.poll() is None:
+                _signal_group(proc, signal.SIGKILL)
+                proc.wait(timeout=STOP_TIMEOUT_S)
+            else:
+                _signal_group(proc, signal.SIGKILL)  # children the node may have left in its group
+        for log in self._logs:
+            log.close()
+        self._logs = []
+
+    def exit_codes(self):
+        """Exit status of every process (None while running)."""
+        return {name: proc.poll() for name, proc in self.processes.items()}
+
+
+def _signal_group(proc, signum):
+    try:
+        os.killpg(proc.pid, signum)
+    except ProcessLookupError:
+        pass

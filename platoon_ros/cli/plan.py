@@ -1,0 +1,128 @@
+"""Node plan: a scenario turned into the nodes of the graph, each with its executable, name,
+namespace, parameters and remappings. ``platoon run`` starts it (one process per node, or all in
+one with ``--composed``); ``launch/platoon.launch.py`` builds the same plan for ROS's launch system.
+
+The graph for n + 1 vehicles::
+
+    plant (/)  --gap, gap_rate, speed-->  vehicle (/vehicle_k)  --control-->  plant
+    vehicle (/vehicle_{k-1}) --control--> delay_relay (/vehicle_k) --predecessor_control--> vehicle (/vehicle_k)
+    vehicle (/vehicle_{k-1}) --model (latched)--> vehicle (/vehicle_k) as predecessor_model
+"""
+from dataclasses import dataclass, field
+
+import yaml
+
+from platoon_ros.nodes import interfaces as ifc
+
+#: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
+EXECUTABLES = {
+    'plant': 'platoon_ros.nodes.plant',
+    'vehicle': 'platoon_ros.nodes.vehicle',
+    'delay_relay': 'platoon_ros.nodes.delay_relay',
+}
+
+
+@dataclass
+class NodeSpec:
+    """One node of the plan: ``executable`` (a key of EXECUTABLES), node ``name``, ``namespace``,
+    ``parameters`` (name -> value) and ``remappings`` (from, to)."""
+
+    executable: str
+    name: str
+    namespace: str
+    parameters: dict
+    remappings: list = field(default_factory=list)
+
+    @property
+    def fqn(self):
+        """Fully qualified node name."""
+        return f"{self.namespace.rstrip('/')}/{self.name}"
+
+    @property
+    def module(self):
+        return EXECUTABLES[self.executable]
+
+    def ros_arguments(self, params_file):
+        """The ``--ros-args`` part of the node's command line, with its parameters in ``params_file``."""
+        args = ['--ros-args', '-r', f'__node:={self.name}', '-r', f'__ns:={self.namespace}',
+                '--params-file', str(params_file)]
+        for source, target in self.remappings:
+            args += ['-r', f'{source}:={target}']
+        return args
+
+    def params_yaml(self):
+        """The node's parameters as a ROS 2 parameter file (``/**: ros__parameters:``)."""
+        return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
+
+
+def node_plan(scenario, mode='lockstep', output_path=''):
+    """The nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
+
+    :param output_path: where the plant writes its ground truth (.npz); empty for nowhere.
+    """
+    if mode not in ifc.MODES:
+        raise ValueError(f'mode: expected one of {ifc.MODES}, got {mode!r}')
+    n = scenario.n_vehicles
+    sim_time = mode == 'lockstep'
+    plan = [NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path, n - 1 if sim_time else 0))]
+    for k in range(n):
+        ns = ifc.vehicle_namespace(k)
+        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k),
+                             [] if k == 0 else [(ifc.PREDECESSOR_MODEL, f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]))
+        if k > 0:
+            plan.append(NodeSpec('delay_relay', 'delay_relay', ns, _relay_parameters(scenario, mode, k, sim_time),
+                                 [('input', f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}'),
+                                  ('output', f'{ns}/{ifc.PREDECESSOR_CONTROL}')]))
+    return plan
+
+
+def _floats(values):
+    return [float(x) for x in values]
+
+
+def _plant_parameters(sc, mode, output_path, clock_subscribers):
+    return {
+        'mode': mode, 'vehicle_count': sc.n_vehicles, 'control_period_s': sc.control_period_s,
+        'duration_s': sc.duration_s, 'integration_substeps': sc.integration_substeps, 'seed': sc.seed,
+        'gamma': _floats(sc.model.gamma), 'drag': _floats(sc.model.drag),
+        'initial_gaps_m': _floats(sc.initial_gaps_m), 'initial_speeds_mps': _floats(sc.initial_speeds_mps),
+        'u_min_mps2': sc.limits.u_min_mps2, 'u_max_mps2': sc.limits.u_max_mps2,
+        'allow_reverse': sc.limits.allow_reverse, 'gap_std_m': sc.sensors.gap_std_m,
+        'rel_speed_std_mps': sc.sensors.rel_speed_std_mps, 'speed_std_mps': sc.sensors.speed_std_mps,
+        'output_path': str(output_path), 'clock_subscribers': clock_subscribers,
+    }
+
+
+def _vehicle_parameters(sc, mode, k):
+    params = {'index': k, 'mode': mode, 'control_period_s': sc.control_period_s, 'theta_s': sc.theta_s,
+              'gamma': float(sc.model.gamma[k]), 'drag': float(sc.model.drag[k])}
+    if k == 0:
+        leader = sc.leader
+        params.update({'leader.profile': leader.kind, 'leader.gear_ratio': leader.gear_ratio,
+                       'leader.wheel_radius_m': leader.wheel_radius_m})
+        fields = {'constant': ('torque_nm',), 'pulses': ('low_nm', 'high_nm', 'ramp_s'),
+                  'brake': ('torque_nm', 'brake_at_s', 'brake_torque_nm', 'ramp_s'),
+                  'sinusoid': ('torque_nm', 'amplitude_nm', 'frequency_hz')}[leader.kind]
+        params.update({f'leader.{key}': float(getattr(leader, key)) for key in fields})
+        if leader.kind == 'pulses':
+            params['leader.pulses_s'] = [float(edge) for pulse in leader.pulses_s for edge in pulse]
+        return params
+    terms = sc.terms
+    params.update({
+        'beta': float(sc.gains.beta[k - 1]), 'sigma': sc.gains.sigma, 'potential_c': sc.gains.potential_c,
+        'v_max_mps': sc.v_max_mps, 'history': sc.history, 'feedforward': terms.feedforward,
+        'heterogeneity_compensation': terms.heterogeneity_compensation,
+        'delay_compensation': terms.delay_compensation, 'printed_potential_sign': terms.printed_potential_sign,
+        'allow_beta_below_alpha': True,  # the scenario was validated against Theorem 1 already
+    })
+    return params
+
+
+def _relay_parameters(sc, mode, k, sim_time):
+    links = sc.links
+    return {
+        'mode': mode, 'use_sim_time': sim_time, 'link_name': f'link_{k - 1}_{k}', 'seed': sc.seed * 1000 + k,
+        'delay_model': links.delay_model, 'delay_s': links.delay_s, 'jitter_s': links.jitter_s,
+        'min_delay_s': links.min_delay_s, 'max_delay_s': links.max_delay_s,
+        'loss_probability': links.loss_probability,
+    }

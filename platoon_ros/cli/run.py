@@ -1,0 +1,120 @@
+"""``platoon run SCENARIO``: the scenario through the full ROS graph, one OS process per node.
+
+Builds the node plan (platoon_ros.cli.plan), starts it over real DDS on loopback on a ROS domain of
+its own, waits until the graph is connected (the plant has announced its start), waits for the plant
+to end the run, stops every process (also on Ctrl-C and on failure) and prints the same summary as
+``platoon sim``, computed from the plant's ground truth.
+"""
+import os
+import tempfile
+import time
+from contextlib import nullcontext
+from pathlib import Path
+
+import numpy as np
+
+from platoon_ros.cli.common import CliError, format_summary, load, write_json
+from platoon_ros.cli.launcher import Launcher, RunError
+from platoon_ros.cli.plan import node_plan
+from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.core.metrics import summary
+from platoon_ros.core.simulator import result_from_truth
+
+#: How long the graph may take to connect (s, wall).
+CONNECT_TIMEOUT_S = 60.0
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser('run', help='run a scenario through the ROS graph (one process per node)',
+                              description=__doc__)
+    p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
+    p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
+    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+                   help='lockstep: the plant owns /clock and waits for every control (deterministic, default); '
+                        'realtime: wall clock and timers')
+    p.add_argument('--composed', action='store_true', help='run every node in one process')
+    p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
+    p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
+    p.add_argument('--run-dir', metavar='DIR', help='keep parameter files, logs and the ground truth here')
+    p.add_argument('--timeout', type=float, metavar='S',
+                   help='give up if the run has not ended after this long (s, wall); default from the duration')
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args):
+    scenario = load(args.scenario, args.duration)
+    run_dir = Path(args.run_dir) if args.run_dir else Path(tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
+    truth_path = run_dir / 'ground_truth.npz'
+    plan = node_plan(scenario, args.mode, output_path=truth_path)
+    timeout_s = args.timeout or (scenario.duration_s + 60.0 if args.mode == 'realtime'
+                                 else 120.0 + 10.0 * scenario.duration_s)
+    domain = os.environ.get('ROS_DOMAIN_ID')
+    lease = nullcontext(int(domain)) if domain else allocate_domain_id()
+    with lease as held:
+        domain_id = held if isinstance(held, int) else held.domain_id
+        env = ros_environment(domain_id)
+        print(f'{scenario.name}: {len(plan)} nodes, {args.mode}{" composed" if args.composed else ""}, '
+              f'ROS domain {domain_id}, run dir {run_dir}')
+        started = time.monotonic()
+        try:
+            with Launcher(plan, env, run_dir, composed=args.composed) as launcher:
+                plant = 'composed' if args.composed else 'plant'
+                wait_for_start(launcher, plant, env, domain_id)
+                status = launcher.wait(plant, timeout_s)
+                if status != 0:
+                    raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+        except RunError as err:
+            raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
+        wall_s = time.monotonic() - started
+    result = load_truth(scenario, truth_path, args.mode)
+    report = summary(scenario, result)
+    report['wall_time_s'] = wall_s
+    print(format_summary(report))
+    print(f'wall time {wall_s:.1f} s, real-time factor {report["duration_s"] / wall_s:.2f}')
+    if args.json:
+        print(f'summary: {write_json(args.json, report)}')
+    if args.plots:
+        from platoon_ros.report.plots import plot_run
+        for path in plot_run(result, scenario, args.plots):
+            print(f'plot: {path}')
+    return 0
+
+
+def wait_for_start(launcher, plant, env, domain_id, timeout_s=CONNECT_TIMEOUT_S):
+    """Wait until the plant announces its start on /plant/start_time: the graph is connected."""
+    os.environ.update({k: env[k] for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
+                                           'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from platoon_ros.nodes import interfaces as ifc
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id, signal_handler_options=rclpy.SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node('platoon_run_monitor', context=context)
+        started = []
+        node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, started.append, ifc.LATCHED_QOS)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + timeout_s
+        while not started:
+            launcher.check_alive()
+            if time.monotonic() > deadline:
+                raise RunError(f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'
+                               f'{launcher.log_tail(plant)}')
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def load_truth(scenario, path, mode):
+    """The plant's ground truth (.npz) as a SimResult."""
+    if not Path(path).is_file():
+        raise CliError(f'the plant wrote no ground truth at {path}')
+    with np.load(path) as truth:
+        return result_from_truth(scenario, truth['t'], truth['y'], truth['v'], truth['u'], truth['saturated'],
+                                 bool(truth['collision']), float(truth['collision_time_s']),
+                                 int(truth['collision_follower']), mode=f'graph-{mode}')

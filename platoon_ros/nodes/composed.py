@@ -1,0 +1,60 @@
+"""composed: every node of a node plan in one process and one executor (``platoon run --composed``).
+
+For large platoons: one process instead of one per node, the same node classes, names, namespaces,
+parameters and remappings as the separate processes. The plan comes as the JSON file that
+``platoon run`` writes (a list of NodeSpec fields); the run ends when the plant ends it.
+"""
+import json
+import sys
+
+import rclpy
+from rclpy.parameter import Parameter
+
+from platoon_ros.nodes.delay_relay import DelayRelay
+from platoon_ros.nodes.parameters import ParameterError
+from platoon_ros.nodes.plant import PlantNode
+from platoon_ros.nodes.spin import parse_node_args, spin
+from platoon_ros.nodes.vehicle import VehicleNode
+
+NODE_CLASSES = {'plant': PlantNode, 'vehicle': VehicleNode, 'delay_relay': DelayRelay}
+
+
+def build_nodes(plan):
+    """Instantiate the plan's nodes (dicts with executable, name, namespace, parameters, remappings)."""
+    nodes = []
+    for spec in plan:
+        cli_args = ['--ros-args', '-r', f"__node:={spec['name']}"]
+        for source, target in spec['remappings']:
+            cli_args += ['-r', f'{source}:={target}']
+        overrides = [Parameter(name, value=value) for name, value in spec['parameters'].items()]
+        nodes.append(NODE_CLASSES[spec['executable']](namespace=spec['namespace'], cli_args=cli_args,
+                                                      parameter_overrides=overrides))
+    return nodes
+
+
+def main(args=None):
+    argv = list(sys.argv if args is None else args)
+    parse_node_args(__doc__ + '\nUsage: composed PLAN.json [--ros-args ...]', argv[:1] + argv[2:])
+    if len(argv) < 2:
+        print('composed: expected the plan file (JSON) as the first argument', file=sys.stderr)
+        sys.exit(2)
+    with open(argv[1]) as f:
+        plan = json.load(f)
+    rclpy.init(args=argv)
+    try:
+        nodes = build_nodes(plan)
+    except ParameterError as err:
+        print(err, file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        spin(nodes)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(max(getattr(node, 'exit_code', 0) for node in nodes))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,281 @@
+"""plant: the physical world of the platoon. It integrates every vehicle's nonlinear dynamics with
+the core's RK4 plant, applies each vehicle's latest control through the actuator limits, publishes
+every vehicle's readings (speedometer, and the follower's LIDAR gap and relative speed, with
+optional seeded noise) and the ground truth, detects a collision (gap <= 0) and ends the run.
+
+lockstep (sim time)
+    The plant owns /clock. For period n it publishes /clock = t_n, the readings and the ground
+    truth stamped t_n, then waits until every vehicle's control stamped t_n is in; only then it
+    integrates one period and moves on. A run is deterministic and as fast as the graph allows.
+realtime (wall time)
+    A wall timer ticks every control period: the plant integrates the last period with the
+    newest control each vehicle sent (a control that missed its period is counted as late and the
+    previous one held), then publishes the readings stamped ``t0 + n * period``.
+
+The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
+/clock), publishing its start time ``t0`` latched on /plant/start_time. At the end (duration reached
+or collision) the ground truth goes to ``output_path`` (.npz) and the process exits.
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, Range
+
+from platoon_ros.core.plant import ActuatorLimits, Plant
+from platoon_ros.core.sensors import SensorNoise, Sensors
+from platoon_ros.core.vehicle_model import VehicleModel
+from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.parameters import ParameterError, declare
+from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
+
+# How often the plant checks, before the start, whether every subscriber is there (s, wall).
+READY_POLL_S = 0.05
+# How long the plant waits for the last messages to be acknowledged before it exits (s).
+FINAL_ACK_TIMEOUT_S = 2.0
+
+
+class PlantNode(Node):
+    """The plant simulator node."""
+
+    def __init__(self, **node_options):
+        super().__init__('plant', **node_options)
+        self._read_parameters()
+        n = self.vehicle_count
+        self.plant = Plant(self.y0, self.v0, self.model, self.limits, self.substeps)
+        self.sensors = Sensors(self.noise, self.seed)
+        self.period = 0
+        self.t0_ns = None
+        self._controls = {}
+        self._latest = np.zeros(n)
+        self._late = np.zeros(n, dtype=int)
+        self._log = {'t': [], 'y': [], 'v': [], 'u': [], 'u_applied': []}
+        self._saturated = np.zeros(n, dtype=bool)
+        self.collision = None
+        self.finished = False
+        self.exit_code = 0
+        ns = [f'{self.namespace_prefix}{k}' for k in range(n)]
+        self._speed_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', ifc.PERIODIC_QOS) for s in ns]
+        self._gap_pubs = [self.create_publisher(Range, f'{s}/{ifc.GAP}', ifc.PERIODIC_QOS) for s in ns[1:]]
+        self._rate_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS) for s in ns[1:]]
+        for k, s in enumerate(ns):
+            self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}', self._control_callback(k), ifc.PERIODIC_QOS)
+        self._truth_pub = self.create_publisher(JointState, ifc.GROUND_TRUTH, ifc.PERIODIC_QOS)
+        self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
+        self._clock_pub = self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
+        self._names = [f'vehicle_{k}' for k in range(n)]
+        self._wall = rclpy.clock.Clock()
+        self._ready_timer = self.create_timer(READY_POLL_S, self._start_when_ready, clock=self._wall)
+
+    def _read_parameters(self):
+        name = self.get_name()
+        n = declare(self, 'vehicle_count', 6, 'number of vehicles, leader included', 2, 100_000)
+        self.vehicle_count = n
+        self.mode = declare(self, 'mode', 'lockstep', 'time mode of the graph', choices=ifc.MODES)
+        self.period_s = declare(self, 'control_period_s', 0.01, 'control period (s)', 1e-6, 1.0)
+        self.period_ns = ifc.seconds_to_ns(self.period_s)
+        self.duration_s = declare(self, 'duration_s', 100.0, 'length of the run (s)', 1e-6, 1e9)
+        self.substeps = declare(self, 'integration_substeps', 1, 'RK4 steps per control period', 1, 10_000)
+        self.seed = declare(self, 'seed', 0, 'seed of the sensor noise', 0, 2**31 - 1)
+
+        def per_vehicle(param, count, default, description, positive=False, minimum=0.0):
+            values = declare(self, param, [default] * count, description)
+            if len(values) == 1:
+                values = values * count
+            if len(values) != count:
+                raise ParameterError(name, param, f'expected {count} values (or one for all), got {len(values)}')
+            bad = [x for x in values if (x <= 0.0 if positive else x < minimum)]
+            if bad:
+                raise ParameterError(name, param, f'expected values {"> 0" if positive else f">= {minimum}"}, '
+                                                  f'got {bad[0]}')
+            return np.array(values, dtype=float)
+
+        self.model = VehicleModel(per_vehicle('gamma', n, 0.011, 'rolling-resistance coefficients (-), leader first'),
+                                  per_vehicle('drag', n, 0.463, 'air-drag constants (1/m), leader first'))
+        gaps = per_vehicle('initial_gaps_m', n - 1, 2.0, 'initial gaps of followers 1..n (m)', positive=True)
+        self.v0 = per_vehicle('initial_speeds_mps', n, 10.0, 'initial speeds (m/s), leader first')
+        self.y0 = -np.concatenate(([0.0], np.cumsum(gaps)))
+        self.limits = ActuatorLimits(
+            u_min_mps2=declare(self, 'u_min_mps2', -1000.0, 'lower actuator limit (m/s^2)'),
+            u_max_mps2=declare(self, 'u_max_mps2', 1000.0, 'upper actuator limit (m/s^2)'),
+            allow_reverse=declare(self, 'allow_reverse', False, 'let a stopped vehicle roll backwards'))
+        if self.limits.u_min_mps2 >= self.limits.u_max_mps2:
+            raise ParameterError(name, 'u_min_mps2', f'expected less than u_max_mps2 = {self.limits.u_max_mps2}')
+        self.noise = SensorNoise(
+            gap_std_m=declare(self, 'gap_std_m', 0.0, 'LIDAR gap noise std (m)', 0.0, 1e3),
+            rel_speed_std_mps=declare(self, 'rel_speed_std_mps', 0.0, 'LIDAR relative-speed noise std (m/s)', 0.0, 1e3),
+            speed_std_mps=declare(self, 'speed_std_mps', 0.0, 'speedometer noise std (m/s)', 0.0, 1e3))
+        self.output_path = declare(self, 'output_path', '', 'where to write the ground truth (.npz); empty: nowhere')
+        self.clock_subscribers = declare(self, 'clock_subscribers', 0,
+                                         'nodes that must subscribe to /clock before the run starts', 0, 100_000)
+        self.namespace_prefix = declare(self, 'namespace_prefix', '/vehicle_',
+                                        'vehicle k lives in <namespace_prefix><k>')
+        self.n_periods = int(round(self.duration_s / self.period_s))
+
+    # --- start ----------------------------------------------------------------------------------------
+    def _start_when_ready(self):
+        ready = all(p.get_subscription_count() > 0 for p in self._speed_pubs + self._gap_pubs + self._rate_pubs)
+        if self._clock_pub is not None:
+            ready = ready and self._clock_pub.get_subscription_count() >= self.clock_subscribers
+        if not ready:
+            return
+        self._ready_timer.cancel()
+        if self.mode == 'lockstep':
+            self.t0_ns = 0
+        else:
+            now = self._wall.now().nanoseconds
+            self.t0_ns = (now // self.period_ns + 1) * self.period_ns
+        self._start_pub.publish(Clock(clock=ifc.to_stamp(self.t0_ns)))
+        self.get_logger().info(f'run starts: {self.vehicle_count} vehicles, {self.duration_s:g} s, {self.mode}')
+        self._publish_period()
+        if self.mode == 'realtime':
+            self.create_timer(self.period_s, self._realtime_tick, clock=self._wall)
+
+    # --- one period -----------------------------------------------------------------------------------
+    def _stamp(self):
+        return ifc.to_stamp(self.t0_ns + self.period * self.period_ns)
+
+    def _publish_period(self):
+        """Publish /clock, the readings and the ground truth of the current period."""
+        stamp = self._stamp()
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=stamp))
+        self._publish_truth(stamp)
+        if self.period >= self.n_periods:
+            self._finish('the run is complete')
+            return
+        gaps, rel, speeds = self.sensors.read(self.plant.gaps(), self.plant.rel_speeds(), self.plant.v)
+        for k, pub in enumerate(self._speed_pubs):
+            msg = TwistStamped()
+            msg.header.stamp, msg.header.frame_id = stamp, self._names[k]
+            msg.twist.linear.x = float(speeds[k])
+            pub.publish(msg)
+        for k, (gap_pub, rate_pub) in enumerate(zip(self._gap_pubs, self._rate_pubs)):
+            frame = f'{self._names[k + 1]}/lidar'
+            gap = Range(radiation_type=Range.INFRARED, min_range=0.0, max_range=float('inf'), range=float(gaps[k]))
+            gap.header.stamp, gap.header.frame_id = stamp, frame
+            gap_pub.publish(gap)
+            rate = TwistStamped()
+            rate.header.stamp, rate.header.frame_id = stamp, frame
+            rate.twist.linear.x = float(rel[k])
+            rate_pub.publish(rate)
+
+    def _publish_truth(self, stamp):
+        msg = JointState(name=self._names, position=self.plant.y.tolist(), velocity=self.plant.v.tolist(),
+                         effort=self._latest.tolist())
+        msg.header.stamp = stamp
+        self._truth_pub.publish(msg)
+
+    def _control_callback(self, k):
+        def callback(msg):
+            if self.t0_ns is None or self.finished:
+                return
+            n = (ifc.stamp_ns(msg.header.stamp) - self.t0_ns) // self.period_ns
+            if self.mode == 'realtime':
+                if n >= self.period:
+                    self._controls.setdefault(n, {})[k] = msg.accel.linear.x
+                return
+            if n == self.period:
+                self._controls.setdefault(n, {})[k] = msg.accel.linear.x
+                if len(self._controls[n]) == self.vehicle_count:
+                    received = self._controls.pop(n)
+                    u = np.array([received[j] for j in range(self.vehicle_count)])
+                    self._step(u)
+        return callback
+
+    def _realtime_tick(self):
+        if self.finished:
+            return
+        received = self._controls.pop(self.period, {})
+        u = self._latest.copy()
+        for k in range(self.vehicle_count):
+            if k in received:
+                u[k] = received[k]
+            else:
+                self._late[k] += 1
+        for old in [p for p in self._controls if p < self.period]:
+            del self._controls[old]
+        self._step(u)
+
+    def _step(self, u):
+        applied, saturated = self.plant.apply_limits(u)
+        self._saturated |= saturated
+        log = self._log
+        log['t'].append(self.period * self.period_s)
+        log['y'].append(self.plant.y.copy())
+        log['v'].append(self.plant.v.copy())
+        log['u'].append(u.copy())
+        log['u_applied'].append(applied)
+        self._latest = applied
+        self.plant.step(applied, self.period_s)
+        self.period += 1
+        gaps = self.plant.gaps()
+        if gaps.min() <= 0.0:
+            k = int(np.argmin(gaps)) + 1
+            self.collision = (self.period * self.period_s, k)
+            self._publish_truth(self._stamp())
+            self._finish(f'COLLISION: follower {k} reached its predecessor at t = {self.collision[0]:.3f} s')
+            return
+        self._publish_period()
+
+    # --- end ------------------------------------------------------------------------------------------
+    def _finish(self, reason):
+        self.finished = True
+        log = self._log
+        log['t'].append(self.period * self.period_s)
+        log['y'].append(self.plant.y.copy())
+        log['v'].append(self.plant.v.copy())
+        log['u'].append(np.full(self.vehicle_count, np.nan))
+        log['u_applied'].append(np.full(self.vehicle_count, np.nan))
+        level = DiagnosticStatus.ERROR if self.collision else DiagnosticStatus.OK
+        (self.get_logger().error if self.collision else self.get_logger().info)(reason)
+        status = DiagnosticStatus(name='platoon/plant', level=level, message=reason, values=[
+            KeyValue(key='periods', value=str(self.period)),
+            KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(self._saturated)])),
+            KeyValue(key='late_controls', value=str(self._late.tolist()))])
+        diag = DiagnosticArray(status=[status])
+        diag.header.stamp = self._stamp()
+        self._diag_pub.publish(diag)
+        if self.output_path:
+            self._write_output()
+        for pub in (self._truth_pub, self._diag_pub):
+            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=FINAL_ACK_TIMEOUT_S))
+        request_shutdown(self.context)
+
+    def _write_output(self):
+        path = Path(self.output_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        log = self._log
+        np.savez(path, t=np.array(log['t']), y=np.array(log['y']), v=np.array(log['v']), u=np.array(log['u']),
+                 u_applied=np.array(log['u_applied']), saturated=self._saturated, late_controls=self._late,
+                 collision=self.collision is not None,
+                 collision_time_s=self.collision[0] if self.collision else np.nan,
+                 collision_follower=self.collision[1] if self.collision else -1,
+                 mode=self.mode, period_s=self.period_s)
+
+
+def main(args=None):
+    parse_node_args(__doc__, args)
+    rclpy.init(args=args)
+    try:
+        node = PlantNode()
+    except ParameterError as err:
+        print(err, file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        spin(node)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(node.exit_code)
+
+
+if __name__ == '__main__':
+    main()

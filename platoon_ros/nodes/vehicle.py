@@ -1,0 +1,275 @@
+"""vehicle: one vehicle of the platoon, the leader (index 0) or a follower (index k >= 1).
+
+A follower computes ``u_k = u_{k-1}(t - theta) + u_k^l`` with the core law once per control
+period, from its own readings (``gap``, ``gap_rate``, ``speed``) and its predecessor's control
+(``predecessor_control``, through the delay relay), and publishes it on ``control`` stamped with the
+sample time. It learns its predecessor's model ``f_{k-1}`` from the predecessor's latched
+``model`` topic and publishes its own. The leader runs the leader profile on its ``speed`` samples.
+
+Periods are computed in order. In lockstep a follower waits for the predecessor's control of
+period ``n - theta/period`` (the plant waits for every control, so this is deterministic); in
+realtime it computes as soon as its readings are in and holds the last predecessor control if the
+needed one has not arrived (platoon_ros.core.follower), which /diagnostics reports.
+"""
+import sys
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
+from platoon_ros.core.controller import ControlTerms, FollowerGains
+from platoon_ros.core.follower import HELD, Follower
+from platoon_ros.core.leader import PROFILES
+from platoon_ros.core.measurements import HISTORY_CONVENTIONS
+from platoon_ros.core.scenario import ScenarioError, leader_from_dict
+from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
+from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.parameters import ParameterError, declare
+from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
+
+LEADER_FIELDS = ('torque_nm', 'low_nm', 'high_nm', 'ramp_s', 'brake_at_s', 'brake_torque_nm', 'amplitude_nm',
+                 'frequency_hz')
+# A lockstep follower that waits longer than this for its predecessor's control says so (s, wall).
+STALL_WARNING_S = 5.0
+
+
+class VehicleNode(Node):
+    """One vehicle: parameters, the core law, and the topics of platoon_ros.nodes.interfaces."""
+
+    def __init__(self, **node_options):
+        super().__init__('vehicle', **node_options)
+        self._read_parameters()
+        self._t0_ns = None
+        self._pending = {}       # stamp (ns) -> readings of that period
+        self._early_controls = []  # (stamp ns, u) received before t0 was known
+        self._next_period = 0
+        self._next_diagnostics_ns = 0
+        self._waiting_since = None
+        self.exit_code = 0
+        self._control_pub = self.create_publisher(AccelStamped, ifc.CONTROL, ifc.PERIODIC_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
+        model_pub = self.create_publisher(Float64MultiArray, ifc.MODEL, ifc.LATCHED_QOS)
+        model_pub.publish(Float64MultiArray(
+            layout=_model_layout(), data=[float(self.model.gamma), float(self.model.drag)]))
+        self._model_pub = model_pub
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, self._on_start_time,
+                                 ifc.LATCHED_QOS)
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.SPEED], ifc.SPEED, self._on_speed, ifc.PERIODIC_QOS)
+        if self.is_leader:
+            return
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP], ifc.GAP, self._on_gap, ifc.PERIODIC_QOS)
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP_RATE], ifc.GAP_RATE, self._on_gap_rate, ifc.PERIODIC_QOS)
+        self.create_subscription(AccelStamped, ifc.PREDECESSOR_CONTROL, self._on_predecessor_control,
+                                 ifc.PERIODIC_QOS)
+        self.create_subscription(Float64MultiArray, ifc.PREDECESSOR_MODEL, self._on_predecessor_model,
+                                 ifc.LATCHED_QOS)
+        if self.mode == 'lockstep':
+            self.create_timer(1.0, self._check_stall, clock=rclpy.clock.Clock())
+
+    # --- parameters -------------------------------------------------------------------------------
+    def _read_parameters(self):
+        name = self.get_name()
+        self.index = declare(self, 'index', 1, 'position in the string, 0 = leader', 0, 100_000)
+        self.mode = declare(self, 'mode', 'lockstep', 'time mode of the graph', choices=ifc.MODES)
+        period_s = declare(self, 'control_period_s', 0.01, 'control period (s)', 1e-6, 1.0)
+        theta_s = declare(self, 'theta_s', 0.0, 'communication delay the law compensates (s)', 0.0, 60.0)
+        gamma = declare(self, 'gamma', 0.011, 'own rolling-resistance coefficient (-)', 0.0, 10.0)
+        drag = declare(self, 'drag', 0.463, 'own air-drag constant (1/m)', 0.0, 100.0)
+        self.diagnostics_period_s = declare(self, 'diagnostics_period_s', 1.0,
+                                            'period of the /diagnostics status, on the stamps\' clock (s)', 1e-3, 3600.0)
+        self.model = VehicleModel(gamma, drag)
+        self.period_s = period_s
+        self.period_ns = ifc.seconds_to_ns(period_s)
+        self.delay_periods = int(round(theta_s / period_s))
+        if abs(self.delay_periods * period_s - theta_s) > 1e-9:
+            raise ParameterError(name, 'theta_s', f'expected a whole number of control periods '
+                                                  f'({period_s} s), got {theta_s}')
+        self.is_leader = self.index == 0
+        self.frame_id = f'vehicle_{self.index}'
+        if self.is_leader:
+            self.leader = self._read_leader()
+            return
+        gains = FollowerGains(
+            beta=declare(self, 'beta', 100.0, 'relative-speed gain beta_k (1/s)', 1e-9, 1e6),
+            sigma=declare(self, 'sigma', 1.0, 'constant of the sigma-norm (> 0)', 1e-9, 1e6),
+            potential_c=declare(self, 'potential_c', 100.0, 'constant c of the potential (> 0)', 1e-9, 1e9))
+        terms = ControlTerms(
+            feedforward=declare(self, 'feedforward', True, "add the predecessor's control u_{k-1}(t - theta)"),
+            heterogeneity_compensation=declare(self, 'heterogeneity_compensation', True,
+                                               'add -f_k(v_k) + f_{k-1}(v_k)'),
+            delay_compensation=declare(self, 'delay_compensation', True,
+                                       'regulate the theta-shifted measurements of Section V'),
+            printed_potential_sign=declare(self, 'printed_potential_sign', False,
+                                           'use + grad V as printed in eq. (ours-del): wrong, for the ablation'))
+        self.v_max_mps = declare(self, 'v_max_mps', 60.0, 'speed bound of the Lipschitz-like condition (m/s)', 1e-9, 1e4)
+        self.allow_beta_below_alpha = declare(self, 'allow_beta_below_alpha', False,
+                                              'run even if beta <= alpha_{k-1} (Theorem 1 does not hold)')
+        history = declare(self, 'history', 'frozen', 'convention for t in (-theta, 0]', choices=HISTORY_CONVENTIONS)
+        self.follower = Follower(self.model, gains, terms, self.delay_periods, period_s, history)
+
+    def _read_leader(self):
+        profile = declare(self, 'leader.profile', 'pulses', 'leader torque profile', choices=PROFILES)
+        raw = {'profile': profile,
+               'gear_ratio': declare(self, 'leader.gear_ratio', 1.8, 'gear ratio eta (-)', 1e-9, 1e3),
+               'wheel_radius_m': declare(self, 'leader.wheel_radius_m', 0.5, 'wheel radius R (m)', 1e-9, 1e3)}
+        values = {key: declare(self, f'leader.{key}', 0.0, f'leader profile field {key}')
+                  for key in LEADER_FIELDS}
+        pulses = declare(self, 'leader.pulses_s', [10.0, 20.0], 'pulse edges [start_0, end_0, start_1, ...] (s)')
+        wanted = {'constant': ('torque_nm',), 'pulses': ('low_nm', 'high_nm', 'ramp_s'),
+                  'brake': ('torque_nm', 'brake_at_s', 'brake_torque_nm', 'ramp_s'),
+                  'sinusoid': ('torque_nm', 'amplitude_nm', 'frequency_hz')}[profile]
+        raw.update({key: values[key] for key in wanted})
+        if profile == 'pulses':
+            if len(pulses) % 2:
+                raise ParameterError(self.get_name(), 'leader.pulses_s', f'expected pairs of edges, got {pulses}')
+            raw['pulses_s'] = [[pulses[i], pulses[i + 1]] for i in range(0, len(pulses), 2)]
+        try:
+            return leader_from_dict(raw, source=self.get_name())
+        except ScenarioError as err:
+            raise ParameterError(self.get_name(), f'leader.{err.field.split(".")[-1]}', str(err).split(': ', 2)[-1]) \
+                from None
+
+    # --- callbacks ----------------------------------------------------------------------------------
+    def _period(self, header):
+        return (ifc.stamp_ns(header.stamp) - self._t0_ns) // self.period_ns
+
+    def _on_start_time(self, msg):
+        self._t0_ns = ifc.stamp_ns(msg.clock)
+        if not self.is_leader:
+            for stamp, u in self._early_controls:
+                self.follower.add_predecessor_control((stamp - self._t0_ns) // self.period_ns, u)
+            self._early_controls = []
+        self._advance()
+
+    def _on_speed(self, msg):
+        self._store(msg.header, 'speed', msg.twist.linear.x)
+
+    def _on_gap(self, msg):
+        self._store(msg.header, 'gap', msg.range)
+
+    def _on_gap_rate(self, msg):
+        self._store(msg.header, 'rate', msg.twist.linear.x)
+
+    def _on_predecessor_control(self, msg):
+        if self._t0_ns is None:
+            self._early_controls.append((ifc.stamp_ns(msg.header.stamp), msg.accel.linear.x))
+            return
+        self.follower.add_predecessor_control(self._period(msg.header), msg.accel.linear.x)
+        self._advance()
+
+    def _on_predecessor_model(self, msg):
+        gamma, drag = msg.data
+        alpha = lipschitz_constant(drag, self.v_max_mps)
+        if self.follower.gains.beta <= alpha and not self.allow_beta_below_alpha:
+            self.get_logger().error(
+                f'refusing to drive: beta = {self.follower.gains.beta:g} <= alpha_{self.index - 1} = 2*drag*v_max = '
+                f'{alpha:.4g} of the predecessor; Theorem 1 needs beta_k > alpha_(k-1) '
+                f'(set allow_beta_below_alpha to run anyway)')
+            self.exit_code = 2
+            request_shutdown(self.context)
+            return
+        self.follower.predecessor = VehicleModel(gamma, drag)
+        self._advance()
+
+    def _store(self, header, key, value):
+        stamp = ifc.stamp_ns(header.stamp)
+        if self._t0_ns is not None and stamp < self._t0_ns + self._next_period * self.period_ns:
+            return
+        readings = self._pending.setdefault(stamp, {'stamp': header.stamp})
+        readings[key] = value
+        self._advance()
+
+    # --- the law, period by period -----------------------------------------------------------------
+    def _complete(self, n):
+        readings = self._pending.get(self._t0_ns + n * self.period_ns)
+        if readings is None or 'speed' not in readings:
+            return False
+        return self.is_leader or ('gap' in readings and 'rate' in readings)
+
+    def _advance(self):
+        if self._t0_ns is None:
+            return
+        while self._complete(self._next_period):
+            n = self._next_period
+            if not self.is_leader:
+                if self.follower.predecessor is None:
+                    return
+                newer_in = self._complete(n + 1)
+                if not self.follower.has_predecessor_control(n) and (self.mode == 'lockstep' or not newer_in):
+                    if self._waiting_since is None:
+                        self._waiting_since = self.get_clock().now()
+                    return
+            self._waiting_since = None
+            readings = self._pending.pop(self._t0_ns + n * self.period_ns)
+            if self.is_leader:
+                u = self.leader.control(n * self.period_s)
+            else:
+                u, _, _, _, source = self.follower.control(n, readings['gap'], readings['rate'], readings['speed'])
+                if source == HELD:
+                    self.get_logger().warning(
+                        f'period {n}: no predecessor control for period {self.follower.needed_period(n)}, '
+                        f'holding the last one', throttle_duration_sec=1.0)
+            msg = AccelStamped()
+            msg.header.stamp = readings['stamp']
+            msg.header.frame_id = self.frame_id
+            msg.accel.linear.x = float(u)
+            self._control_pub.publish(msg)
+            self._next_period = n + 1
+            stamp = ifc.stamp_ns(readings['stamp'])
+            if stamp >= self._next_diagnostics_ns:
+                self._publish_diagnostics(readings['stamp'], float(u))
+                self._next_diagnostics_ns = stamp + ifc.seconds_to_ns(self.diagnostics_period_s)
+
+    def _check_stall(self):
+        if self._waiting_since is None:
+            return
+        waited = (self.get_clock().now() - self._waiting_since).nanoseconds * 1e-9
+        if waited > STALL_WARNING_S:
+            self.get_logger().warning(
+                f'period {self._next_period}: still waiting for the predecessor control of period '
+                f'{self.follower.needed_period(self._next_period)} (check the relay and vehicle {self.index - 1})',
+                throttle_duration_sec=STALL_WARNING_S)
+
+    def _publish_diagnostics(self, stamp, u):
+        status = DiagnosticStatus(name=f'platoon/vehicle_{self.index}', hardware_id=self.frame_id)
+        values = {'period': self._next_period, 'control_mps2': u}
+        if self.is_leader:
+            status.level, status.message = DiagnosticStatus.OK, f'leader, profile {self.leader.kind}'
+        else:
+            counts = self.follower.counts
+            held = counts[HELD]
+            status.level = DiagnosticStatus.WARN if held else DiagnosticStatus.OK
+            status.message = 'cooperative' if not held else f'held the predecessor control in {held} periods'
+            values.update({f'predecessor_{key}': value for key, value in counts.items()})
+            values.update({f'last_{key}': value for key, value in self.follower.last.items()})
+        status.values = [KeyValue(key=key, value=str(value)) for key, value in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = stamp
+        self._diag_pub.publish(msg)
+
+
+def _model_layout():
+    return MultiArrayLayout(dim=[MultiArrayDimension(label='gamma,drag', size=2, stride=2)])
+
+
+def main(args=None):
+    parse_node_args(__doc__, args)
+    rclpy.init(args=args)
+    try:
+        node = VehicleNode()
+    except ParameterError as err:
+        print(err, file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        spin(node)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(node.exit_code)
+
+
+if __name__ == '__main__':
+    main()
