@@ -28,6 +28,7 @@ setup(
             'platoon = platoon_ros.cli.main:main',
             'plant = platoon_ros.nodes.plant:main',
             'vehicle = platoon_ros.nodes.vehicle:main',
+            'recorder = platoon_ros.nodes.recorder:main',
         ],
     },
 )

@@ -1,0 +1,89 @@
+"""``platoon play BAG``: republish a recorded bag with its timing, optionally with /clock.
+
+Each topic is published with its recorded type and the QoS its publishers offered; the
+recorded relative timing is kept, scaled by ``--rate``. ``--clock [HZ]`` also publishes
+/clock (default 100 Hz) so that nodes with ``use_sim_time`` follow the replay; put it after
+BAG. A truncated bag (a recorder that was killed) is played up to its last complete chunk.
+"""
+import sys
+
+import rclpy
+
+from platoon_ros.bag.errors import BagError
+from platoon_ros.bag.player import Player
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.cli.common import CliError
+
+DEFAULT_CLOCK_HZ = 100.0
+
+
+def add_parser(subparsers):
+    """Add the ``play`` subcommand to a ``platoon`` argparse subparsers object."""
+    p = subparsers.add_parser('play', help='replay a recorded bag onto the ROS graph',
+                              description=__doc__)
+    p.add_argument('bag', help='bag directory (metadata.yaml + .mcap files) or one .mcap file')
+    p.add_argument('--rate', type=float, default=1.0, metavar='R',
+                   help='playback speed factor (default 1)')
+    p.add_argument('--clock', type=float, nargs='?', const=DEFAULT_CLOCK_HZ, default=0.0,
+                   metavar='HZ', help=f'publish /clock at HZ (default {DEFAULT_CLOCK_HZ:g} Hz)')
+    p.add_argument('--topics', nargs='+', metavar='TOPIC', help='play only these topics')
+    p.add_argument('--loop', action='store_true', help='start again at the end, until Ctrl-C')
+    p.add_argument('--start-offset', type=float, default=0.0, metavar='S',
+                   help='skip the first S seconds of the bag')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
+                   help='publish recorded topic FROM on TO (repeatable)')
+    p.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
+                   help='before playing, wait up to S seconds for every topic to have a '
+                        'subscriber')
+    p.set_defaults(run=run)
+    return p
+
+
+def parse_remaps(remaps: list[str]) -> dict[str, str]:
+    """``['/a:=/b']`` -> ``{'/a': '/b'}``.
+
+    :raises CliError: for an entry that is not ``FROM:=TO`` with two topic names.
+    """
+    mapping = {}
+    for remap in remaps:
+        source, sep, target = remap.partition(':=')
+        if not sep or not source or not target:
+            raise CliError(f'--remap {remap!r}: expected FROM:=TO, e.g. /gap:=/replay/gap')
+        mapping[source] = target
+    return mapping
+
+
+def run(args) -> int:
+    """Play the bag; return 0 when it was played to the end."""
+    remap = parse_remaps(args.remap)
+    if args.wait_for_subscribers < 0:
+        raise CliError(f'--wait-for-subscribers must be >= 0 s, got {args.wait_for_subscribers}')
+    try:
+        bag = BagReader(args.bag)
+    except BagError as exc:
+        raise CliError(str(exc)) from exc
+    for recovery in bag.recoveries:
+        print(f'platoon play: warning: {recovery}', file=sys.stderr)
+    rclpy.init()
+    node = rclpy.create_node('player')
+    player = None
+    try:
+        try:
+            player = Player(node, bag, rate=args.rate, clock_hz=args.clock, topics=args.topics,
+                            loop=args.loop, start_offset_s=args.start_offset, remap=remap)
+        except BagError as exc:
+            raise CliError(str(exc)) from exc
+        if args.wait_for_subscribers and not player.wait_for_subscribers(
+                args.wait_for_subscribers):
+            print(f'platoon play: warning: not every topic had a subscriber after '
+                  f'{args.wait_for_subscribers:g} s; playing anyway', file=sys.stderr)
+        stats = player.play()
+        print(f'played {stats.published} messages on {len(stats.per_topic)} topics '
+              f'({stats.loops} pass(es), {stats.clock_ticks} /clock ticks); lateness mean '
+              f'{stats.mean_lateness_s * 1e3:.3f} ms, max {stats.max_lateness_s * 1e3:.3f} ms')
+    finally:
+        if player is not None:
+            player.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

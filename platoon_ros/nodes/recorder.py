@@ -1,0 +1,227 @@
+"""Recorder node: writes the topics it discovers into a rosbag2-layout MCAP bag.
+
+Every ``discovery_period_s`` it lists the graph's topics and subscribes, with serialized
+(``raw``) callbacks, to each selected topic that has publishers, with a QoS that connects to
+all of them (:func:`platoon_ros.bag.ros_qos.subscription_qos`); the publishers' offered QoS go
+into the bag. Log time is the receive time on the node clock (sim time under use_sim_time).
+The executor takes serialized messages without their message info, so the publish time
+recorded is the log time. SIGINT and SIGTERM close the bag (MCAP footer, ``metadata.yaml``); a
+SIGKILL loses at most the chunk not yet flushed (``chunk_interval_s``).
+"""
+import re
+import sys
+import time
+from dataclasses import dataclass
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from platoon_ros.bag import ros_qos
+from platoon_ros.bag.decode import message_class
+from platoon_ros.bag.errors import BagError
+from platoon_ros.bag.writer import COMPRESSIONS, BagWriter
+from platoon_ros.nodes.spin import parse_node_args, spin
+
+# Discovery lists ROS topics only; hidden ones (a name part starting with "_") are skipped.
+_HIDDEN_PART = re.compile(r'(^|/)_')
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """The recorder's validated parameters (see :class:`Recorder` for their meaning)."""
+
+    output_dir: str
+    topics: tuple[str, ...]
+    topic_regex: re.Pattern | None
+    exclude_regex: re.Pattern | None
+    compression: str
+    split_size_bytes: int
+    split_duration_s: float
+    chunk_size_bytes: int
+    chunk_interval_s: float
+    discovery_period_s: float
+    queue_depth: int
+
+    def selects(self, topic: str) -> bool:
+        """Whether ``topic`` is to be recorded: named, or matching ``topic_regex``, or every
+        visible topic when neither is set; and not matching ``exclude_regex``."""
+        if self.exclude_regex is not None and self.exclude_regex.fullmatch(topic):
+            return False
+        if not self.topics and self.topic_regex is None:
+            return _HIDDEN_PART.search(topic) is None
+        return topic in self.topics or bool(
+            self.topic_regex is not None and self.topic_regex.fullmatch(topic))
+
+
+class Recorder(Node):
+    """Discovers topics and records them into one bag.
+
+    Parameters (all read once, at start):
+    ``output_dir`` (bag directory, created; default ``rosbag2_<local date-time>``),
+    ``topics`` (names to record), ``topic_regex`` (full-match pattern of names to record;
+    with ``topics`` empty too, every visible topic is recorded), ``exclude_regex``,
+    ``compression`` (none|zstd|lz4), ``split_size_bytes``, ``split_duration_s``,
+    ``chunk_size_bytes``, ``chunk_interval_s``, ``discovery_period_s``, ``queue_depth``.
+
+    :raises ValueError: naming the parameter whose value is invalid.
+    """
+
+    def __init__(self) -> None:
+        super().__init__('recorder')
+        self.config = self._read_parameters()
+        self._writer = BagWriter(
+            self.config.output_dir, compression=self.config.compression,
+            split_size_bytes=self.config.split_size_bytes,
+            split_duration_s=self.config.split_duration_s,
+            chunk_size_bytes=self.config.chunk_size_bytes,
+            chunk_interval_s=self.config.chunk_interval_s)
+        self._recorded: dict[str, object] = {}
+        self._refused: set[str] = set()
+        self.get_logger().info(f'recording into {self._writer.path}')
+        self.create_timer(self.config.discovery_period_s, self.discover)
+        self.create_timer(self.config.chunk_interval_s / 2, self._writer.flush_if_due)
+        self.discover()
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return self._writer.message_count
+
+    def _declare(self, name: str, default: object, description: str,
+                 **descriptor: object) -> object:
+        return self.declare_parameter(
+            name, default, ParameterDescriptor(description=description, **descriptor)).value
+
+    def _read_parameters(self) -> RecorderConfig:
+        """Declare every parameter and validate them all here."""
+        output_dir = self._declare(
+            'output_dir', '', 'Bag directory to create; empty: rosbag2_<date-time> in the '
+            'working directory.')
+        # Declared by type: a [] default would be typed BYTE_ARRAY and refuse string lists.
+        topics = self._declare(
+            'topics', Parameter.Type.STRING_ARRAY, 'Topic names to record (fully qualified); '
+            'unset or empty, with topic_regex empty too: every visible topic.') or []
+        topic_regex = self._declare(
+            'topic_regex', '', 'Record topics whose full name matches this regex; with topics '
+            'also empty, record every visible topic.')
+        exclude_regex = self._declare(
+            'exclude_regex', '', 'Never record topics whose full name matches this regex.')
+        compression = self._declare(
+            'compression', 'zstd', 'MCAP chunk compression: none, zstd or lz4.')
+        split_size = self._declare(
+            'split_size_bytes', 0, 'Start a new .mcap file once one holds this many bytes; '
+            '0: never.', integer_range=[IntegerRange(from_value=0, to_value=2**62, step=1)])
+        split_duration = self._declare(
+            'split_duration_s', 0.0, 'Start a new .mcap file once one spans this many seconds '
+            'of log time; 0: never.',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)])
+        chunk_size = self._declare(
+            'chunk_size_bytes', 1 << 20, 'Write a chunk to disk once it holds this many bytes.',
+            integer_range=[IntegerRange(from_value=1, to_value=2**31, step=1)])
+        chunk_interval = self._declare(
+            'chunk_interval_s', 0.5, 'Write a chunk to disk at least this often, seconds: the '
+            'most a SIGKILL can lose.',
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=3600.0)])
+        discovery_period = self._declare(
+            'discovery_period_s', 1.0, 'How often to look for new topics, seconds.',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)])
+        queue_depth = self._declare(
+            'queue_depth', 1000, 'Subscription queue depth (KEEP_LAST), messages.',
+            integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)])
+
+        if compression not in COMPRESSIONS:
+            raise ValueError(f'parameter compression: {compression!r} is not one of '
+                             f'{sorted(COMPRESSIONS)}')
+        bad_topics = [t for t in topics if not t.startswith('/')]
+        if bad_topics:
+            raise ValueError(f'parameter topics: {bad_topics} are not fully qualified '
+                             '(they must start with "/")')
+        patterns = {}
+        for name, text in (('topic_regex', topic_regex), ('exclude_regex', exclude_regex)):
+            try:
+                patterns[name] = re.compile(text) if text else None
+            except re.error as exc:
+                raise ValueError(f'parameter {name}: {text!r} is not a regex ({exc})') from None
+        return RecorderConfig(
+            output_dir=output_dir or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S'),
+            topics=tuple(topics), topic_regex=patterns['topic_regex'],
+            exclude_regex=patterns['exclude_regex'], compression=compression,
+            split_size_bytes=split_size, split_duration_s=split_duration,
+            chunk_size_bytes=chunk_size, chunk_interval_s=chunk_interval,
+            discovery_period_s=discovery_period, queue_depth=queue_depth)
+
+    def discover(self) -> None:
+        """Subscribe to the selected topics that appeared since the last call."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or topic in self._refused:
+                continue
+            if not self.config.selects(topic):
+                continue
+            if len(types) != 1:
+                self._refuse(topic, f'it has several types {types}')
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            self._subscribe(topic, types[0], publishers)
+
+    def _subscribe(self, topic: str, type_name: str, publishers: list) -> None:
+        try:
+            msg_type = message_class(type_name)
+            self._writer.add_topic(topic, type_name,
+                                   [ros_qos.to_bag_qos(p.qos_profile) for p in publishers])
+        except BagError as exc:
+            self._refuse(topic, str(exc))
+            return
+        qos = ros_qos.subscription_qos(publishers, self.config.queue_depth)
+        write = self._writer.write
+        if self.get_parameter('use_sim_time').value:
+            clock = self.get_clock()
+
+            def record(data: bytes) -> None:
+                write(topic, data, clock.now().nanoseconds)
+        else:
+            # Without sim time the node clock reads the system clock; time_ns() reads the same
+            # value in 0.1 us instead of the 3.5 us of Clock.now(), per message.
+            def record(data: bytes) -> None:
+                write(topic, data, time.time_ns())
+
+        self._recorded[topic] = self.create_subscription(
+            msg_type, topic, record, qos, raw=True)
+        self.get_logger().info(
+            f'recording {topic} [{type_name}] from {len(publishers)} publisher(s), '
+            f'{qos.reliability.name.lower()}/{qos.durability.name.lower()}')
+
+    def _refuse(self, topic: str, reason: str) -> None:
+        self._refused.add(topic)
+        self.get_logger().error(f'not recording {topic}: {reason}')
+
+    def close(self) -> None:
+        """Finish the bag (idempotent)."""
+        self._writer.close()
+        self.get_logger().info(
+            f'closed {self._writer.path}: {self._writer.message_count} messages')
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the recorder until SIGINT or SIGTERM, then finish the bag."""
+    parse_node_args(__doc__, args)
+    rclpy.init(args=args)
+    try:
+        node = Recorder()
+    except (ValueError, BagError) as exc:
+        print(f'recorder: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        spin(node)
+    finally:
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
