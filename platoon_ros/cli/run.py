@@ -6,6 +6,7 @@ to end the run, stops every process (also on Ctrl-C and on failure) and prints t
 ``platoon sim``, computed from the plant's ground truth.
 """
 import os
+import signal
 import tempfile
 import time
 from contextlib import nullcontext
@@ -42,7 +43,14 @@ def add_parser(subparsers):
     return p
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
 def run(args):
+    # SIGTERM and SIGHUP end the run like Ctrl-C, so the launcher always stops its processes.
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _interrupt)
     scenario = load(args.scenario, args.duration)
     run_dir = Path(args.run_dir) if args.run_dir else Path(tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
     truth_path = run_dir / 'ground_truth.npz'
@@ -99,6 +107,8 @@ def wait_for_start(launcher, plant, env, domain_id, timeout_s=CONNECT_TIMEOUT_S)
         executor.add_node(node)
         deadline = time.monotonic() + timeout_s
         while not started:
+            if launcher.processes[plant].poll() == 0:
+                break  # the run was over before the announcement reached us (e.g. an early collision)
             launcher.check_alive()
             if time.monotonic() > deadline:
                 raise RunError(f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'

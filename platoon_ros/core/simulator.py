@@ -281,8 +281,8 @@ def result_from_truth(scenario, t, y, v, u, saturated, collision=False, collisio
     else:
         moving = scenario.history == 'moving'
         tau = t[:m, None] - scenario.theta_s  # sample times before 0 that the first m periods look at
-        y_hist = y[0, :-1] + (v[0, :-1] * tau if moving else 0.0)
         v_hist = np.broadcast_to(v[0, :-1], (m, y.shape[1] - 1))
+        y_hist = y[0, :-1] + (v_hist * tau if moving else np.zeros_like(v_hist))
         _, predecessor = scenario.follower_models()
         u_hist = np.broadcast_to(history_control(predecessor, rel[0], v[0, 1:], scenario.history), v_hist.shape)
         y_prev = np.vstack((y_hist, y[:-m, :-1]))[:len(t)]

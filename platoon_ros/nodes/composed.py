@@ -8,6 +8,7 @@ import json
 import sys
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 
 from platoon_ros.nodes.delay_relay import DelayRelay
@@ -19,9 +20,10 @@ from platoon_ros.nodes.vehicle import VehicleNode
 NODE_CLASSES = {'plant': PlantNode, 'vehicle': VehicleNode, 'delay_relay': DelayRelay}
 
 
-def build_nodes(plan):
-    """Instantiate the plan's nodes (dicts with executable, name, namespace, parameters, remappings)."""
-    nodes = []
+def build_nodes(plan, nodes=None):
+    """Instantiate the plan's nodes (dicts with executable, name, namespace, parameters, remappings),
+    appending each to ``nodes`` as soon as it exists so that a failure half-way can clean up."""
+    nodes = [] if nodes is None else nodes
     for spec in plan:
         cli_args = ['--ros-args', '-r', f"__node:={spec['name']}"]
         for source, target in spec['remappings']:
@@ -41,19 +43,20 @@ def main(args=None):
     with open(argv[1]) as f:
         plan = json.load(f)
     rclpy.init(args=argv)
+    nodes = []
     try:
-        nodes = build_nodes(plan)
+        build_nodes(plan, nodes)
+        spin(nodes)
     except ParameterError as err:
         print(err, file=sys.stderr)
-        rclpy.try_shutdown()
         sys.exit(2)
-    try:
-        spin(nodes)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # a signal before spin() took over (during start-up)
     finally:
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-    sys.exit(max(getattr(node, 'exit_code', 0) for node in nodes))
+    sys.exit(max([getattr(node, 'exit_code', 0) for node in nodes], default=0))
 
 
 if __name__ == '__main__':

@@ -14,7 +14,9 @@ realtime (wall time)
 
 The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
 /clock), publishing its start time ``t0`` latched on /plant/start_time. At the end (duration reached
-or collision) the ground truth goes to ``output_path`` (.npz) and the process exits.
+or collision) the ground truth goes to ``output_path`` (.npz: t, y, v, u, u_applied every period,
+the wall time ``wall_s`` at which each period was applied, saturation, late controls, collision) and
+the process exits.
 """
 import sys
 from pathlib import Path
@@ -23,6 +25,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
@@ -54,7 +57,7 @@ class PlantNode(Node):
         self._controls = {}
         self._latest = np.zeros(n)
         self._late = np.zeros(n, dtype=int)
-        self._log = {'t': [], 'y': [], 'v': [], 'u': [], 'u_applied': []}
+        self._log = {'t': [], 'y': [], 'v': [], 'u': [], 'u_applied': [], 'wall_s': []}
         self._saturated = np.zeros(n, dtype=bool)
         self.collision = None
         self.finished = False
@@ -212,6 +215,7 @@ class PlantNode(Node):
         log['v'].append(self.plant.v.copy())
         log['u'].append(u.copy())
         log['u_applied'].append(applied)
+        log['wall_s'].append(self._wall.now().nanoseconds * 1e-9)
         self._latest = applied
         self.plant.step(applied, self.period_s)
         self.period += 1
@@ -233,6 +237,7 @@ class PlantNode(Node):
         log['v'].append(self.plant.v.copy())
         log['u'].append(np.full(self.vehicle_count, np.nan))
         log['u_applied'].append(np.full(self.vehicle_count, np.nan))
+        log['wall_s'].append(self._wall.now().nanoseconds * 1e-9)
         level = DiagnosticStatus.ERROR if self.collision else DiagnosticStatus.OK
         (self.get_logger().error if self.collision else self.get_logger().info)(reason)
         status = DiagnosticStatus(name='platoon/plant', level=level, message=reason, values=[
@@ -253,7 +258,8 @@ class PlantNode(Node):
         path.parent.mkdir(parents=True, exist_ok=True)
         log = self._log
         np.savez(path, t=np.array(log['t']), y=np.array(log['y']), v=np.array(log['v']), u=np.array(log['u']),
-                 u_applied=np.array(log['u_applied']), saturated=self._saturated, late_controls=self._late,
+                 u_applied=np.array(log['u_applied']), wall_s=np.array(log['wall_s']),
+                 saturated=self._saturated, late_controls=self._late,
                  collision=self.collision is not None,
                  collision_time_s=self.collision[0] if self.collision else np.nan,
                  collision_follower=self.collision[1] if self.collision else -1,
@@ -263,18 +269,20 @@ class PlantNode(Node):
 def main(args=None):
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
+    node = None
     try:
         node = PlantNode()
+        spin(node)
     except ParameterError as err:
         print(err, file=sys.stderr)
-        rclpy.try_shutdown()
         sys.exit(2)
-    try:
-        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # a signal before spin() took over (during start-up)
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-    sys.exit(node.exit_code)
+    sys.exit(node.exit_code if node is not None else 0)
 
 
 if __name__ == '__main__':

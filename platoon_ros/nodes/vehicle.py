@@ -7,15 +7,17 @@ sample time. It learns its predecessor's model ``f_{k-1}`` from the predecessor'
 ``model`` topic and publishes its own. The leader runs the leader profile on its ``speed`` samples.
 
 Periods are computed in order. In lockstep a follower waits for the predecessor's control of
-period ``n - theta/period`` (the plant waits for every control, so this is deterministic); in
-realtime it computes as soon as its readings are in and holds the last predecessor control if the
-needed one has not arrived (platoon_ros.core.follower), which /diagnostics reports.
+period ``n - theta/period`` (the plant waits for every control, so this is deterministic). In
+realtime it waits for it at most ``realtime_wait_s`` after its own readings are in (or until the
+next period's readings are), then holds the last predecessor control it has
+(platoon_ros.core.follower); /diagnostics counts such periods.
 """
 import sys
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
@@ -29,8 +31,9 @@ from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
 
-LEADER_FIELDS = ('torque_nm', 'low_nm', 'high_nm', 'ramp_s', 'brake_at_s', 'brake_torque_nm', 'amplitude_nm',
-                 'frequency_hz')
+# Leader profile fields with their defaults: the paper's pulses (config/scenarios/paper_baseline.yaml).
+LEADER_FIELDS = {'torque_nm': 15.0, 'low_nm': 15.0, 'high_nm': 30.0, 'ramp_s': 2.0, 'brake_at_s': 10.0,
+                 'brake_torque_nm': -30.0, 'amplitude_nm': 5.0, 'frequency_hz': 0.1}
 # A lockstep follower that waits longer than this for its predecessor's control says so (s, wall).
 STALL_WARNING_S = 5.0
 
@@ -47,6 +50,7 @@ class VehicleNode(Node):
         self._next_period = 0
         self._next_diagnostics_ns = 0
         self._waiting_since = None
+        self._deadline_timer = None
         self.exit_code = 0
         self._control_pub = self.create_publisher(AccelStamped, ifc.CONTROL, ifc.PERIODIC_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
@@ -77,6 +81,9 @@ class VehicleNode(Node):
         theta_s = declare(self, 'theta_s', 0.0, 'communication delay the law compensates (s)', 0.0, 60.0)
         gamma = declare(self, 'gamma', 0.011, 'own rolling-resistance coefficient (-)', 0.0, 10.0)
         drag = declare(self, 'drag', 0.463, 'own air-drag constant (1/m)', 0.0, 100.0)
+        self.realtime_wait_s = declare(self, 'realtime_wait_s', 0.5 * period_s,
+                                       "realtime: longest wait for the predecessor's control after the own "
+                                       'readings are in (s)', 0.0, 60.0)
         self.diagnostics_period_s = declare(self, 'diagnostics_period_s', 1.0,
                                             'period of the /diagnostics status, on the stamps\' clock (s)', 1e-3, 3600.0)
         self.model = VehicleModel(gamma, drag)
@@ -114,9 +121,10 @@ class VehicleNode(Node):
         raw = {'profile': profile,
                'gear_ratio': declare(self, 'leader.gear_ratio', 1.8, 'gear ratio eta (-)', 1e-9, 1e3),
                'wheel_radius_m': declare(self, 'leader.wheel_radius_m', 0.5, 'wheel radius R (m)', 1e-9, 1e3)}
-        values = {key: declare(self, f'leader.{key}', 0.0, f'leader profile field {key}')
-                  for key in LEADER_FIELDS}
-        pulses = declare(self, 'leader.pulses_s', [10.0, 20.0], 'pulse edges [start_0, end_0, start_1, ...] (s)')
+        values = {key: declare(self, f'leader.{key}', default, f'leader profile field {key} (units in its name)')
+                  for key, default in LEADER_FIELDS.items()}
+        pulses = declare(self, 'leader.pulses_s', [10.0, 20.0, 35.0, 45.0, 60.0, 70.0],
+                         'pulse edges [start_0, end_0, start_1, ...] (s)')
         wanted = {'constant': ('torque_nm',), 'pulses': ('low_nm', 'high_nm', 'ramp_s'),
                   'brake': ('torque_nm', 'brake_at_s', 'brake_torque_nm', 'ramp_s'),
                   'sinusoid': ('torque_nm', 'amplitude_nm', 'frequency_hz')}[profile]
@@ -188,7 +196,9 @@ class VehicleNode(Node):
             return False
         return self.is_leader or ('gap' in readings and 'rate' in readings)
 
-    def _advance(self):
+    def _advance(self, give_up=False):
+        """Compute every period whose inputs are in, in order. ``give_up``: the realtime wait for the
+        predecessor's control of the next period is over."""
         if self._t0_ns is None:
             return
         while self._complete(self._next_period):
@@ -196,12 +206,19 @@ class VehicleNode(Node):
             if not self.is_leader:
                 if self.follower.predecessor is None:
                     return
-                newer_in = self._complete(n + 1)
-                if not self.follower.has_predecessor_control(n) and (self.mode == 'lockstep' or not newer_in):
+                late = give_up or self._complete(n + 1)
+                if not self.follower.has_predecessor_control(n) and (self.mode == 'lockstep' or not late):
                     if self._waiting_since is None:
                         self._waiting_since = self.get_clock().now()
+                        if self.mode == 'realtime':
+                            self._deadline_timer = self.create_timer(
+                                self.realtime_wait_s, self._wait_is_over, clock=rclpy.clock.Clock())
                     return
+                give_up = False
             self._waiting_since = None
+            if self._deadline_timer is not None:
+                self.destroy_timer(self._deadline_timer)
+                self._deadline_timer = None
             readings = self._pending.pop(self._t0_ns + n * self.period_ns)
             if self.is_leader:
                 u = self.leader.control(n * self.period_s)
@@ -221,6 +238,13 @@ class VehicleNode(Node):
             if stamp >= self._next_diagnostics_ns:
                 self._publish_diagnostics(readings['stamp'], float(u))
                 self._next_diagnostics_ns = stamp + ifc.seconds_to_ns(self.diagnostics_period_s)
+
+    def _wait_is_over(self):
+        if self._deadline_timer is None:
+            return
+        self.destroy_timer(self._deadline_timer)
+        self._deadline_timer = None
+        self._advance(give_up=True)
 
     def _check_stall(self):
         if self._waiting_since is None:
@@ -257,18 +281,20 @@ def _model_layout():
 def main(args=None):
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
+    node = None
     try:
         node = VehicleNode()
+        spin(node)
     except ParameterError as err:
         print(err, file=sys.stderr)
-        rclpy.try_shutdown()
         sys.exit(2)
-    try:
-        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # a signal before spin() took over (during start-up)
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-    sys.exit(node.exit_code)
+    sys.exit(node.exit_code if node is not None else 0)
 
 
 if __name__ == '__main__':

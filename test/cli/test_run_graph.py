@@ -1,0 +1,142 @@
+"""``platoon run``: the scenario through the real ROS graph over DDS on loopback, against the oracle.
+
+Each run starts 12 processes (plant, 6 vehicles, 5 delay relays) on the test's own ROS domain; the
+launcher waits for the graph to connect, waits for the plant to end the run and stops every
+process. The offline simulator is the oracle.
+"""
+import json
+import os
+import signal
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
+from test.core.scenarios import SCENARIO_DIR
+from test.procs import wait_until
+
+pytestmark = pytest.mark.slow
+
+PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
+RUN_TIMEOUT_S = 240.0
+
+
+def platoon_run(process_group, tmp_path, name, scenario, *options):
+    """Run ``platoon run`` to completion; returns (summary dict, ground truth dict)."""
+    run_dir = tmp_path / name
+    child = process_group.start(name, PLATOON + ['run', str(scenario), '--run-dir', str(run_dir),
+                                                 '--json', str(run_dir / 'summary.json'), *options])
+    child.wait(RUN_TIMEOUT_S)
+    assert child.popen.returncode == 0, child.output_tail(40)
+    with np.load(run_dir / 'ground_truth.npz') as truth:
+        arrays = {key: truth[key] for key in truth.files}
+    return json.loads((run_dir / 'summary.json').read_text()), arrays
+
+
+def scenario_file(tmp_path, name, **overrides):
+    """A scenario that extends a shipped one with top-level overrides (mappings merge)."""
+    path = tmp_path / f'{name}.yaml'
+    base = load_scenario(SCENARIO_DIR / f"{overrides.pop('extends')}.yaml")
+    raw = {'extends': base.name, 'name': name, **overrides}
+    (tmp_path / f'{base.name}.yaml').write_text((SCENARIO_DIR / f'{base.name}.yaml').read_text())
+    for parent in ('paper_baseline', 'paper_heterogeneous'):
+        (tmp_path / f'{parent}.yaml').write_text((SCENARIO_DIR / f'{parent}.yaml').read_text())
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def oracle(path):
+    return simulate_sampled(load_scenario(path))
+
+
+def test_lockstep_baseline_reproduces_platoon_sim_at_every_period(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'baseline_3s', extends='paper_baseline', duration_s=3.0)
+    summary, truth = platoon_run(process_group, tmp_path, 'baseline', path)
+    expected = oracle(path)
+    assert truth['y'].shape == expected.y.shape == (301, 6)
+    gaps = truth['y'][:, :-1] - truth['y'][:, 1:]
+    assert np.max(np.abs(gaps - expected.gaps_m)) < 1e-9
+    assert np.array_equal(truth['u'][:-1], expected.u[:-1]), 'controls differ from the oracle'
+    assert summary['collision'] is False and summary['final_gaps_m'] == pytest.approx(list(expected.gaps_m[-1]))
+
+
+def test_two_lockstep_runs_with_the_same_seed_publish_identical_controls(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'noisy_jitter', extends='paper_delay', duration_s=2.0, seed=11,
+                         sensors={'gap_std_m': 0.02, 'rel_speed_std_mps': 0.02, 'speed_std_mps': 0.01},
+                         links={'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.1})
+    _, first = platoon_run(process_group, tmp_path, 'first', path)
+    _, second = platoon_run(process_group, tmp_path, 'second', path)
+    assert np.array_equal(first['u'], second['u'], equal_nan=True)
+    assert np.array_equal(first['y'], second['y'])
+    # And the offline simulator with the same seed draws the same noise.
+    assert np.array_equal(first['u'][:-1], oracle(path).u[:-1])
+
+
+def test_paper_delay_through_the_relays_matches_the_offline_delayed_run(process_group, tmp_path):
+    constant = scenario_file(tmp_path, 'delay_constant', extends='paper_delay', duration_s=8.0)
+    jitter = scenario_file(tmp_path, 'delay_jitter', extends='paper_delay', duration_s=8.0,
+                           links={'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.15})
+    summary, truth = platoon_run(process_group, tmp_path, 'constant', constant)
+    expected = oracle(constant)
+    assert np.max(np.abs(truth['y'] - expected.y)) < 1e-9
+    assert summary['collision'] is False and summary['min_gap_m'] > 1.9
+    zv = np.abs(truth['v'][:, :-1] - truth['v'][:, 1:])
+    assert zv[-1].max() < 0.1 * zv[:100].max(), 'relative speeds must settle'
+    # Delays jittering in [0.05, 0.2] s below theta: the stamps absorb the jitter exactly.
+    _, jittered = platoon_run(process_group, tmp_path, 'jitter', jitter)
+    assert np.array_equal(jittered['y'], truth['y'])
+
+
+def test_composed_gives_the_same_lockstep_result(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'delay_2s', extends='paper_delay', duration_s=2.0)
+    _, separate = platoon_run(process_group, tmp_path, 'separate', path)
+    _, composed = platoon_run(process_group, tmp_path, 'composed', path, '--composed')
+    assert np.array_equal(separate['y'], composed['y'])
+    assert np.array_equal(separate['u'], composed['u'], equal_nan=True)
+
+
+def test_realtime_baseline_runs_without_collision(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'baseline_rt', extends='paper_baseline', duration_s=10.0)
+    summary, truth = platoon_run(process_group, tmp_path, 'realtime', path, '--mode', 'realtime')
+    assert summary['collision'] is False
+    wall = truth['wall_s']
+    assert wall[-1] - wall[0] >= 10.0 - 0.05, 'realtime runs on the wall clock'
+    assert np.median(np.diff(wall)) == pytest.approx(0.01, abs=0.002)
+    assert summary['min_gap_m'] > 1.5
+
+
+def test_the_launcher_stops_every_node_on_sigint_and_sigterm(process_group, tmp_path):
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        run_dir = tmp_path / f'stopped_{signum.name}'
+        child = process_group.start(f'launcher_{signum.name}', PLATOON + ['run', 'paper_delay', '--run-dir', str(run_dir)])
+        wait_until(lambda: _started(run_dir), 60.0, 'the plant to start the run')
+        nodes = _node_pids(run_dir)
+        assert len(nodes) == 12
+        os.kill(child.pid, signum)
+        child.wait(15.0)
+        assert child.popen.returncode != 0
+        wait_until(lambda: not _node_pids(run_dir), 10.0, 'every node of the run to exit')
+
+
+def _started(run_dir):
+    log = run_dir / 'logs' / 'plant.log'
+    return log.exists() and 'run starts' in log.read_text(errors='replace')
+
+
+def _node_pids(run_dir):
+    """PIDs of node processes whose command line names the run directory (from /proc)."""
+    pids = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                args = f.read().decode(errors='replace').split('\0')
+        except OSError:
+            continue
+        if any('platoon_ros.nodes' in a for a in args) and any(str(run_dir) in a for a in args):
+            pids.append(int(entry))
+    return pids
