@@ -1,0 +1,92 @@
+"""The node plan shared by ``platoon run`` and launch/platoon.launch.py."""
+import importlib.util
+import sys
+import types
+from pathlib import Path
+
+import pytest
+import yaml
+
+from platoon_ros.cli.plan import node_plan
+from platoon_ros.core.scenario import load_scenario
+from test.core.scenarios import SCENARIO_DIR
+
+LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'platoon.launch.py'
+
+
+def test_plan_of_paper_delay():
+    scenario = load_scenario(SCENARIO_DIR / 'paper_delay.yaml')
+    plan = node_plan(scenario, 'lockstep', output_path='/tmp/truth.npz')
+    fqns = [spec.fqn for spec in plan]
+    assert fqns[0] == '/plant' and len(plan) == 1 + 6 + 5
+    assert '/vehicle_3/vehicle' in fqns and '/vehicle_3/delay_relay' in fqns and '/vehicle_0/delay_relay' not in fqns
+    plant = plan[0].parameters
+    assert plant['vehicle_count'] == 6 and plant['drag'] == [0.3, 0.4, 0.45, 0.5, 0.6, 0.7]
+    assert plant['clock_subscribers'] == 5 and plant['output_path'] == '/tmp/truth.npz'
+    follower = next(s for s in plan if s.fqn == '/vehicle_3/vehicle')
+    assert follower.parameters['theta_s'] == 0.2 and follower.parameters['drag'] == 0.5
+    assert follower.parameters['beta'] == 100.0 and follower.parameters['history'] == 'frozen'
+    assert follower.remappings == [('predecessor_model', '/vehicle_2/model')]
+    # Each vehicle gets its own model, never its predecessor's: that it learns from the latched topic.
+    assert 'predecessor_drag' not in follower.parameters
+    relay = next(s for s in plan if s.fqn == '/vehicle_3/delay_relay')
+    assert relay.remappings == [('input', '/vehicle_2/control'), ('output', '/vehicle_3/predecessor_control')]
+    assert relay.parameters['delay_s'] == 0.2 and relay.parameters['use_sim_time'] is True
+    leader = next(s for s in plan if s.fqn == '/vehicle_0/vehicle').parameters
+    assert leader['leader.profile'] == 'pulses' and leader['leader.pulses_s'] == [10.0, 20.0, 35.0, 45.0, 60.0, 70.0]
+    realtime = node_plan(scenario, 'realtime')
+    assert realtime[0].parameters['clock_subscribers'] == 0
+    assert all(s.parameters.get('use_sim_time', False) is False for s in realtime)
+
+
+def test_ros_arguments_and_params_file(tmp_path):
+    spec = node_plan(load_scenario(SCENARIO_DIR / 'paper_baseline.yaml'))[3]
+    args = spec.ros_arguments(tmp_path / 'p.yaml')
+    assert args[:5] == ['--ros-args', '-r', f'__node:={spec.name}', '-r', f'__ns:={spec.namespace}']
+    params = yaml.safe_load(spec.params_yaml())
+    assert params == {'/**': {'ros__parameters': spec.parameters}}
+
+
+def test_unknown_mode_is_refused():
+    with pytest.raises(ValueError, match='mode'):
+        node_plan(load_scenario(SCENARIO_DIR / 'paper_baseline.yaml'), 'turbo')
+
+
+def test_launch_file_builds_the_same_nodes_as_the_plan(monkeypatch):
+    """launch and launch_ros are not installable here: minimal stand-ins record what the file builds."""
+    class Action:
+        def __init__(self, *args, **kwargs):
+            self.args, self.kwargs = args, kwargs
+
+    class LaunchConfiguration:
+        values = {'scenario': 'paper_delay', 'mode': 'realtime', 'duration': '12', 'output_path': ''}
+
+        def __init__(self, name):
+            self.name = name
+
+        def perform(self, context):
+            return self.values[self.name]
+
+    fake = {'launch': types.ModuleType('launch'), 'launch.actions': types.ModuleType('launch.actions'),
+            'launch.substitutions': types.ModuleType('launch.substitutions'),
+            'launch_ros': types.ModuleType('launch_ros'), 'launch_ros.actions': types.ModuleType('launch_ros.actions')}
+    fake['launch'].LaunchDescription = lambda actions: actions
+    fake['launch.actions'].DeclareLaunchArgument = Action
+    fake['launch.actions'].OpaqueFunction = Action
+    fake['launch.substitutions'].LaunchConfiguration = LaunchConfiguration
+    fake['launch_ros.actions'].Node = Action
+    for name, module in fake.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location('platoon_launch', LAUNCH_FILE)
+    launch = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(launch)
+    actions = launch.generate_launch_description()
+    declared = {a.args[0] for a in actions[:-1]}
+    assert declared == {'scenario', 'mode', 'duration', 'output_path'}
+    nodes = actions[-1].kwargs['function'](context=None)
+    expected = node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(12.0), 'realtime')
+    assert [(n.kwargs['executable'], n.kwargs['namespace'], n.kwargs['name']) for n in nodes] == \
+        [(s.executable, s.namespace, s.name) for s in expected]
+    assert [n.kwargs['parameters'][0] for n in nodes] == [s.parameters for s in expected]
+    assert [n.kwargs['remappings'] for n in nodes] == [s.remappings for s in expected]
+    assert all(n.kwargs['package'] == 'platoon_ros' for n in nodes)
