@@ -19,8 +19,10 @@ $(STAMP): requirements.txt setup.py package.xml
 	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
+# paper_delay offline (the oracle), then through the full ROS graph (12 processes, lockstep).
 demo: $(STAMP)
 	$(ENV) platoon sim paper_delay --json $(OUT)/sim_summary.json --plots $(OUT)/sim_plots
+	$(ENV) platoon run paper_delay --json $(OUT)/run_summary.json --plots $(OUT)/run_plots --run-dir $(OUT)/run
 
 # The whole suite, slow multi-process tests included (CI runs this).
 test: $(STAMP)
@@ -32,6 +34,8 @@ test-quick: $(STAMP)
 
 bench: $(STAMP)
 	$(ENV) python bench/bench_sim.py
+	$(ENV) python bench/bench_graph.py
+	$(ENV) python bench/bench_bag.py
 
 clean:
 	rm -rf $(VENV) build install log out .pytest_cache

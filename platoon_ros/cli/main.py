@@ -1,12 +1,13 @@
-"""``platoon``: the project's command: simulate offline, run through the ROS graph, tune."""
+"""``platoon``: the project's command: simulate offline, run through the ROS graph, tune, replay bags."""
 import argparse
 import sys
 
-from platoon_ros.cli import run, sim, tune
+from platoon_ros.bag.errors import BagError
+from platoon_ros.cli import play, run, sim, tune
 from platoon_ros.cli.common import CliError
 from platoon_ros.core.scenario import ScenarioError
 
-SUBCOMMANDS = (sim, run, tune)
+SUBCOMMANDS = (sim, run, tune, play)
 
 
 def build_parser():
@@ -22,7 +23,7 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except (CliError, ScenarioError) as err:
+    except (CliError, ScenarioError, BagError) as err:
         print(f'platoon: error: {err}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
