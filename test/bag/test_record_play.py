@@ -2,29 +2,19 @@
 relative timing (rate 1), and /clock following the bag time."""
 import signal
 import statistics
-import sys
-from pathlib import Path
 
 import pytest
 
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
-from test.bag.test_recorder_process import (REPO, recorded_so_far, start_publisher,
-                                            start_recorder)
+from test.bag.children import recorded_so_far, start_publisher, start_recorder
 from test.procs import wait_until
 
 pytestmark = pytest.mark.slow
-PLAYER = Path(__file__).with_name('play_child.py')
 TOPICS = ('/vehicle_1/accel', '/vehicle_1/twist', '/chatter')
 ROUNDS = 600
 RATE_HZ = 300.0  # 900 messages/s over 3 topics, 2 s
 CLOCK_HZ = 200.0
-
-
-def record(group, bag: Path, name_suffix: str, *params: str):
-    recorder = start_recorder(group, bag, *params)
-    group.children[f'recorder{name_suffix}'] = group.children.pop('recorder')
-    return recorder
 
 
 def by_topic(reader: BagReader, topics) -> dict[str, list]:
@@ -37,7 +27,7 @@ def by_topic(reader: BagReader, topics) -> dict[str, list]:
 def test_replay_keeps_payloads_order_and_timing(process_group, tmp_path):
     original, replayed = tmp_path / 'original', tmp_path / 'replayed'
     regex = 'topic_regex:=/vehicle_1/(accel|twist)|/chatter'
-    recorder = record(process_group, original, '_original', regex)
+    recorder = start_recorder(process_group, original, regex, name='recorder_original')
     publisher = start_publisher(process_group, ROUNDS, RATE_HZ, TOPICS)
     wait_until(lambda: 'acked' in publisher.stdout(), 60,
                f'the publisher to finish\n{publisher.output_tail()}')
@@ -47,10 +37,11 @@ def test_replay_keeps_payloads_order_and_timing(process_group, tmp_path):
     assert recorder.wait(15) == 0, recorder.output_tail()
     process_group.stop(publisher)
 
-    recorder = record(process_group, replayed, '_replayed', regex, 'topics:=[/clock]')
-    player = process_group.start(
-        'player', [sys.executable, str(PLAYER), str(original), '--wait-for-subscribers', '30',
-                   '--clock', str(CLOCK_HZ)], env={'PYTHONPATH': str(REPO)})
+    recorder = start_recorder(process_group, replayed, regex, 'topics:=[/clock]',
+                              name='recorder_replayed')
+    player = process_group.start_python(
+        'player', '-m', 'platoon_ros.cli.main', 'play', str(original),
+        '--wait-for-subscribers', '30', '--clock', str(CLOCK_HZ))
     assert player.wait(60) == 0, player.output_tail()
     wait_until(lambda: recorded_so_far(replayed) >= total, 30,
                f'{total} replayed messages in {replayed}\n{recorder.output_tail()}')

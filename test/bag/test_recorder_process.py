@@ -1,41 +1,15 @@
 """The recorder as a child process over DDS: SIGINT gives a complete bag, SIGKILL a readable one."""
 import signal
-import sys
-from pathlib import Path
 
 import pytest
 
 from platoon_ros.bag.decode import decode
-from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
+from test.bag.children import recorded_so_far, start_publisher, start_recorder
 from test.bag.samples import TOPICS, sample_message
 from test.procs import wait_until
 
 pytestmark = pytest.mark.slow
-PUBLISHER = Path(__file__).with_name('publisher_child.py')
-REPO = Path(__file__).resolve().parents[2]
-
-
-def start_recorder(group, bag: Path, *params: str):
-    return group.start_python(
-        'recorder', '-m', 'platoon_ros.nodes.recorder', '--ros-args',
-        '-p', f'output_dir:={bag}', '-p', 'discovery_period_s:=0.1',
-        '-p', 'chunk_interval_s:=0.1', *(arg for p in params for arg in ('-p', p)))
-
-
-def start_publisher(group, count: int, rate: float, topics=tuple(TOPICS)):
-    # The child imports test.bag.samples: run it with the repository root on its path.
-    return group.start(
-        'publisher', [sys.executable, str(PUBLISHER), '--count', str(count), '--rate', str(rate),
-                      '--topics', *topics], env={'PYTHONPATH': str(REPO)})
-
-
-def recorded_so_far(bag: Path) -> int:
-    """Messages readable from the bag on disk right now (0 before the first chunk)."""
-    try:
-        return BagReader(bag).message_count
-    except BagError:
-        return 0
 
 
 def indices_per_topic(reader: BagReader) -> dict[str, list[int]]:
