@@ -1,4 +1,5 @@
-"""The recorder as a child process over DDS: SIGINT gives a complete bag, SIGKILL a readable one."""
+"""The recorder as a child process over DDS: SIGINT or SIGTERM give a complete bag, SIGKILL a
+readable one."""
 import signal
 
 import pytest
@@ -23,7 +24,8 @@ def indices_per_topic(reader: BagReader) -> dict[str, list[int]]:
     return found
 
 
-def test_sigint_finishes_a_complete_bag(process_group, tmp_path):
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_finishes_a_complete_bag(process_group, tmp_path, signum):
     bag = tmp_path / 'bag'
     rounds = 400
     recorder = start_recorder(process_group, bag, 'topic_regex:=/vehicle_1/.*|/chatter',
@@ -35,7 +37,7 @@ def test_sigint_finishes_a_complete_bag(process_group, tmp_path):
     expected = rounds * len(TOPICS)
     wait_until(lambda: recorded_so_far(bag) >= expected, 30,
                f'{expected} messages flushed to {bag}\n{recorder.output_tail()}')
-    recorder.send_signal(signal.SIGINT)
+    recorder.send_signal(signum)
     assert recorder.wait(15) == 0, recorder.output_tail()
 
     reader = BagReader(bag)
