@@ -8,9 +8,12 @@ Each publisher process waits until the recorder subscribes to all its topics, pu
 number) on its share of the topics at the given rate for the given time, waits until the
 recorder acknowledged them (reliable QoS) and reports what it published. The recorder is then
 stopped with SIGINT and its bag read back: drops are published minus recorded messages, rates
-are taken over the recorded log-time span. The same messages are then written, in the same
-process as this script, with ``mcap.writer.Writer`` (zstd, 1 MiB chunks) and with
-:class:`platoon_ros.bag.writer.BagWriter`, for the writers' own speed.
+are taken over the recorded log-time span. This runs twice: with the project's Fast DDS
+profile and with larger shared-memory queues. A third run replaces the recorder by a process
+whose raw subscriptions only count (the rclpy floor). The messages are then written, in the
+same process as this script, with ``mcap.writer.Writer`` (zstd, 1 MiB chunks) and with
+:class:`platoon_ros.bag.writer.BagWriter`, for the writers' own speed. "per CPU-second" rows
+divide the messages taken by the CPU time (user + system) of that process's whole life.
 """
 import argparse
 import os
@@ -68,6 +71,34 @@ def publish(topics: list[str], rate_hz: float, duration_s: float, payload: int) 
     print(f'published {rounds * len(topics)} late {late_s:.3f}', flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
+    return 0
+
+
+def count_only(topics: list[str]) -> int:
+    """Floor process body: raw subscriptions like the recorder's that only count; prints
+    ``received N`` every 0.5 s and at exit. Measures what rclpy alone costs per message."""
+    import rclpy
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import String
+
+    from platoon_ros.nodes.spin import spin
+
+    rclpy.init()
+    node = rclpy.create_node('bench_counter')
+    received = [0]
+
+    def count(data: bytes) -> None:
+        received[0] += 1
+
+    for topic in topics:
+        node.create_subscription(String, topic, count, QoSProfile(depth=1000), raw=True)
+    node.create_timer(0.5, lambda: print(f'received {received[0]}', flush=True))
+    try:
+        spin(node)
+    finally:
+        print(f'received {received[0]}', flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
     return 0
 
 
@@ -131,10 +162,12 @@ def large_shm_profile(out: Path) -> Path:
     return out
 
 
-def record_run(args, work: Path, profile: Path | None) -> dict:
+def record_run(args, work: Path, profile: Path | None, counter: bool = False) -> dict:
     """Publishers + recorder processes; returns published/recorded counts and the messages.
 
     :param profile: Fast DDS profile file for every process; None keeps the project's.
+    :param counter: run the counting subscriber of :func:`count_only` instead of the recorder
+        (no bag, no messages returned).
     """
     from platoon_ros.bag.reader import BagReader
 
@@ -150,10 +183,22 @@ def record_run(args, work: Path, profile: Path | None) -> dict:
                 str(profile))
         children = []
         try:
-            recorder = start([sys.executable, '-m', 'platoon_ros.nodes.recorder', '--ros-args',
-                              '-p', f'output_dir:={bag}', '-p', 'topic_regex:=/bench/.*',
-                              '-p', f'compression:={args.compression}',
-                              '-p', 'discovery_period_s:=0.2'], env, work / 'recorder.log')
+            if counter:
+                recorder = start([sys.executable, __file__, '--count-only', *topics], env,
+                                 work / 'recorder.log')
+            else:
+                recorder = start(
+                    [sys.executable, '-m', 'platoon_ros.nodes.recorder', '--ros-args',
+                     '-p', f'output_dir:={bag}', '-p', 'topic_regex:=/bench/.*',
+                     '-p', f'compression:={args.compression}',
+                     '-p', 'discovery_period_s:=0.2'], env, work / 'recorder.log')
+
+            def taken() -> int:
+                if not counter:
+                    return on_disk(bag)
+                words = (work / 'recorder.log').read_text().split()
+                return int(words[-1]) if words else 0
+
             children.append(recorder)
             logs = []
             for k, share in enumerate(shares):
@@ -175,8 +220,8 @@ def record_run(args, work: Path, profile: Path | None) -> dict:
             # The publishers were acknowledged; give the recorder until its flushed count stops
             # growing (chunks are flushed every 0.5 s) to take the last ones from its queues.
             last = -1
-            while on_disk(bag) != last and on_disk(bag) < published:
-                last = on_disk(bag)
+            while taken() != last and taken() < published:
+                last = taken()
                 time.sleep(1.5)
             os.killpg(recorder.pid, signal.SIGINT)
             recorder_cpu_s = reap_cpu_seconds(recorder, 30.0)
@@ -186,6 +231,9 @@ def record_run(args, work: Path, profile: Path | None) -> dict:
         finally:
             for child in children:
                 stop(child)
+    if counter:
+        return {'published': published, 'late_s': late_s, 'recorder_cpu_s': recorder_cpu_s,
+                'recorded': taken()}
     reader = BagReader(bag)
     messages = list(reader.messages())
     span_s = (messages[-1].log_time_ns - messages[0].log_time_ns) / 1e9 if messages else 0.0
@@ -255,9 +303,12 @@ def main() -> int:
     parser.add_argument('--payload', type=int, default=64, help='padding bytes per message')
     parser.add_argument('--compression', default='zstd', choices=('none', 'zstd', 'lz4'))
     parser.add_argument('--publish', nargs='+', metavar='TOPIC', help=argparse.SUPPRESS)
+    parser.add_argument('--count-only', nargs='+', metavar='TOPIC', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.publish:
         return publish(args.publish, args.rate, args.duration, args.payload)
+    if args.count_only:
+        return count_only(args.count_only)
 
     offered = args.topics * args.rate
     rounds = int(args.rate * args.duration)
@@ -282,6 +333,11 @@ def main() -> int:
                          f'{where["middle"]}/{where["end"]}')
             results = (count / span, drops)
             messages = run['messages']
+        floor = record_run(args, work / 'counter', profiles[1][1], counter=True)
+        rows.append(('rclpy counting only, large SHM', None, None,
+                     f'{floor["published"] - floor["recorded"]} of {floor["published"]}'))
+        rows.append(('  same, per subscriber CPU-second',
+                     floor['recorded'] / floor['recorder_cpu_s'], None, '-'))
         raw_s = raw_mcap_rate(messages, work / 'raw.mcap')
         ours_s = bag_writer_rate(messages, work / 'ours', args.compression)
     megabytes = sum(len(m.data) for m in messages) / 1e6
@@ -293,7 +349,9 @@ def main() -> int:
           f'{os.cpu_count()} cores')
     print(f'{"":38} {"messages/s":>12} {"MB/s":>8} {"drops":>18}')
     for name, rate, mb_rate, drop in rows:
-        print(f'{name:38} {rate:12,.0f} {mb_rate:8.2f} {drop:>18}')
+        rate_text = '-' if rate is None else f'{rate:,.0f}'
+        mb_text = '-' if mb_rate is None else f'{mb_rate:.2f}'
+        print(f'{name:38} {rate_text:>12} {mb_text:>8} {drop:>18}')
     for note in notes:
         print(note)
     rate, drops = results
