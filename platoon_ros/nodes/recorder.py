@@ -199,10 +199,8 @@ class Recorder(Node):
         self.get_logger().error(f'not recording {topic}: {reason}')
 
     def close(self) -> None:
-        """Finish the bag (idempotent)."""
+        """Finish the bag (idempotent); works after the context was shut down."""
         self._writer.close()
-        self.get_logger().info(
-            f'closed {self._writer.path}: {self._writer.message_count} messages')
 
 
 def main(args: list[str] | None = None) -> None:
@@ -219,6 +217,9 @@ def main(args: list[str] | None = None) -> None:
         spin(node)
     finally:
         node.close()
+        # Printed, not logged: the context is usually shut down by now, and /rosout with it.
+        print(f'recorder: closed {node.config.output_dir}: {node.message_count} messages',
+              flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
 
