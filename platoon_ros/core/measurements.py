@@ -95,22 +95,23 @@ class MeasurementHistory:
 
     def push(self, gap_m, rel_speed_mps, speed_mps):
         """Store the readings of the next control period (the first push is t = 0)."""
-        speed = np.asarray(speed_mps, dtype=float)
-        if self._count == 0:
+        slot = self._count % (self._m + 1)
+        self._gap[slot] = gap_m
+        self._rel_speed[slot] = rel_speed_mps
+        self._speed[slot] = speed_mps
+        self._count += 1
+        if self._m == 0:
+            return  # without delay the readings are used as they are
+        speed = self._speed[slot]
+        if self._count == 1:
             step_m = self._past_step_m
         else:
             step_m = 0.5 * (self._last_speed + speed) * self._period_s
-        slot = self._count % (self._m + 1)
-        if self._m > 0:
-            # The window (t - theta, t] holds the m most recent displacement steps.
-            oldest = self._displacement[(self._count + 1) % (self._m + 1)]
-            self._window_m = (self._window_m - oldest) + step_m
-        self._gap[slot] = gap_m
-        self._rel_speed[slot] = rel_speed_mps
-        self._speed[slot] = speed
+        # The window (t - theta, t] holds the m most recent displacement steps.
+        oldest = self._displacement[self._count % (self._m + 1)]
+        self._window_m = (self._window_m - oldest) + step_m
         self._displacement[slot] = step_m
-        self._last_speed = speed
-        self._count += 1
+        self._last_speed = speed.copy()
 
     def regulated(self):
         """Regulated ``(z, z_v)`` (m, m/s) for the latest pushed period, eq. (z-delayed-equiv-bis).
