@@ -29,6 +29,7 @@ setup(
             'plant = platoon_ros.nodes.plant:main',
             'vehicle = platoon_ros.nodes.vehicle:main',
             'recorder = platoon_ros.nodes.recorder:main',
+            'delay_relay = platoon_ros.nodes.delay_relay:main',
         ],
     },
 )

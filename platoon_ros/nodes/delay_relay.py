@@ -1,0 +1,337 @@
+"""Delay relay: emulates the radio link that carries vehicle k-1's control to vehicle k (Section V).
+
+Subscribes to ``input`` (the launcher remaps it to ``/vehicle_<k-1>/control``) and publishes
+every message it does not lose on ``output`` (remapped to ``/vehicle_<k>/predecessor_control``),
+both geometry_msgs/AccelStamped with PERIODIC_QOS. A message is published unchanged: its
+``header.stamp``, the predecessor's sample time, is kept.
+
+For each message the link model (platoon_ros.core.delay, parameters ``delay_model``,
+``delay_s``, ``jitter_s``, ``min_delay_s``, ``max_delay_s``, ``loss_probability``, ``seed``)
+draws whether it is lost and its delay d. A message with stamp s is *due* at s + d on the node's
+clock, and is delivered as follows.
+
+``realtime`` (wall clock; use_sim_time must be false)
+    A dedicated thread publishes each held message at its due time, in due-time order (so
+    jitter may reorder messages). A message already overdue on arrival is published at once and
+    counted as late. Achieved delay = wall time of publication - stamp.
+
+    Timing is at the mercy of the OS scheduler. Measured on the 2-core development machine at
+    100 Hz while other processes kept its load average at 3-10, the scheduling error (achieved
+    minus drawn delay) had a p50 of 0.15-0.5 ms in every configuration. Its p99 was 1-130 ms
+    under normal scheduling, 0.5-2.6 ms with only the delivery thread under SCHED_FIFO, and
+    0.4-2 ms (mostly under 0.9 ms) with the whole process under SCHED_FIFO. So where timing
+    matters, start the relay under ``chrt -f 10`` (ROS launch: ``prefix='chrt -f 10'``; it
+    needs CAP_SYS_NICE or RLIMIT_RTPRIO). A 1 ms polling timer did worse than the thread (p50
+    0.5-0.8 ms, 16 % of a core against 8-10 %), and a one-shot timer per message did about as
+    well as the thread.
+``lockstep`` (sim time; the node sets use_sim_time)
+    The relay subscribes to /clock itself. On each tick t it publishes, in stamp order, every
+    held message due at or before t: due times round up to the next tick, and the release is
+    tied to the tick message, not to the node's clock. A message that arrives after the tick it
+    was due at is published at once; it is late if an earlier tick than the latest one was
+    already at or past its due time. Achieved delay = release tick - stamp. Two runs with the
+    same seed and the same ticks release the same messages at the same ticks.
+
+In both modes a message whose delay is 0 is published on receipt (in lockstep without waiting
+for a tick) and is never late.
+
+The relay does not know theta. A message due later than theta after its stamp is delivered
+like any other, at its due time; deciding what to do with a predecessor control that is missing
+or arrives after the follower needed it is the follower's business.
+
+Every ``stats_period_s`` of the node's clock (sim or wall) the relay publishes on /diagnostics a
+DiagnosticArray with one status ``platoon/<link_name>``: counts (received, delivered, dropped,
+late, held), achieved delay mean/p50/p99/max (s) and the configured model; level OK, WARN once
+anything was dropped or late.
+
+Invalid parameters end the node at start-up with exit status 2 and one line on stderr naming
+the parameter and what was expected. docs/interfaces.md lists parameters, ranges and defaults.
+"""
+import heapq
+import itertools
+import re
+import sys
+import threading
+from dataclasses import dataclass, field
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from platoon_ros.core.delay import DELAY_MODELS, LinkConfig, LinkModel, LinkStatistics
+from platoon_ros.nodes import interfaces
+from platoon_ros.nodes.parameters import ParameterError, declare
+from platoon_ros.nodes.spin import parse_node_args, spin
+
+NODE_NAME = 'delay_relay'
+#: Relative topic names; the launcher remaps them per link.
+INPUT = 'input'
+OUTPUT = 'output'
+
+#: Upper end of every duration parameter's range (s).
+MAX_DURATION_S = 60.0
+#: Exit status of the node when a parameter is invalid (as argparse's usage errors).
+EXIT_BAD_PARAMETER = 2
+
+_VEHICLE_NAMESPACE = re.compile(r'/vehicle_(\d+)')
+
+
+@dataclass(order=True)
+class _Held:
+    """A message waiting for its due time; ordered by due time, then stamp, then arrival."""
+
+    due_ns: int
+    stamp_ns: int
+    seq: int
+    delay_ns: int = field(compare=False)
+    msg: AccelStamped = field(compare=False)
+
+
+class DelayRelay(Node):
+    """The relay of the module docstring: one node per link.
+
+    :attr:`stats` holds the link's :class:`~platoon_ros.core.delay.LinkStatistics`; read it
+    through :meth:`diagnostic_status` (which takes the lock the delivery thread uses) while the
+    node runs.
+
+    :raises ParameterError: if a parameter is invalid.
+    """
+
+    def __init__(self, **node_options) -> None:
+        """:param node_options: keyword arguments of ``rclpy.node.Node`` (``namespace``,
+            ``cli_args``, ``parameter_overrides``...), as the composed runner passes them."""
+        super().__init__(NODE_NAME, **node_options)
+        self._read_parameters()
+        self.stats = LinkStatistics()
+        self._link = LinkModel(self.link_config, self.seed)
+        self._held: list[_Held] = []
+        self._arrivals = itertools.count()
+        # Guards _held, stats and the ticks; the realtime delivery thread waits on it.
+        self._lock = threading.Condition()
+        self._latest_tick_ns: int | None = None
+        self._previous_tick_ns: int | None = None
+        self._stopping = False
+
+        self._output = self.create_publisher(AccelStamped, OUTPUT, interfaces.PERIODIC_QOS)
+        self._diagnostics = self.create_publisher(
+            DiagnosticArray, interfaces.DIAGNOSTICS, interfaces.DIAGNOSTICS_QOS)
+        self._input = self.create_subscription(
+            AccelStamped, INPUT, self._on_input, interfaces.PERIODIC_QOS)
+        self._clock_input = None
+        self._delivery_thread = None
+        if self.mode == 'lockstep':
+            self._clock_input = self.create_subscription(
+                Clock, interfaces.CLOCK, self._on_clock, interfaces.CLOCK_QOS)
+        else:
+            self._delivery_thread = threading.Thread(
+                target=self._deliver_on_time, name=f'{self.link_name}_delivery', daemon=True)
+            self._delivery_thread.start()
+        self.create_timer(self.stats_period_s, self._publish_diagnostics)
+        self.get_logger().info(
+            f'{self.link_name}: {self.mode}, {self.link_config}, seed {self.seed}')
+
+    # --- parameters -------------------------------------------------------------------------------
+
+    def _read_parameters(self) -> None:
+        """Declare, read and check every parameter; the one place where they are validated."""
+        self.mode = declare(self, 'mode', 'realtime', 'lockstep: sim time, messages released by '
+                            '/clock ticks; realtime: the wall clock', choices=interfaces.MODES)
+        values = {
+            'delay_model': declare(self, 'delay_model', 'constant', 'delay distribution of the link',
+                                   choices=DELAY_MODELS),
+            'delay_s': declare(self, 'delay_s', 0.0, 'constant: the delay; uniform: the largest '
+                               'delay; normal: the mean delay (s)', 0.0, MAX_DURATION_S),
+            'jitter_s': declare(self, 'jitter_s', 0.0, 'uniform: delays in [delay_s - jitter_s, '
+                                'delay_s]; normal: standard deviation (s)', 0.0, MAX_DURATION_S),
+            'min_delay_s': declare(self, 'min_delay_s', 0.0, 'normal: smallest delay after '
+                                   'clipping (s)', 0.0, MAX_DURATION_S),
+            'max_delay_s': declare(self, 'max_delay_s', 1.0, 'normal: largest delay after '
+                                   'clipping (s)', 0.0, MAX_DURATION_S),
+            'loss_probability': declare(self, 'loss_probability', 0.0, 'probability that a '
+                                        'message is lost (i.i.d.)', 0.0, 1.0),
+        }
+        self.seed = declare(self, 'seed', 0, 'seed of the link model generator', 0, 2**31 - 1)
+        link_name = declare(self, 'link_name', '', 'status name platoon/<link_name> on '
+                            '/diagnostics; empty: link_<k-1>_<k> from the namespace /vehicle_<k>')
+        self.stats_period_s = declare(self, 'stats_period_s', 1.0, 'period of the /diagnostics '
+                                      'status on the node clock (s)', 0.001, 3600.0)
+        if self.mode == 'realtime' and self.get_parameter('use_sim_time').value:
+            raise ParameterError(self.get_name(), 'use_sim_time', 'expected false in realtime mode '
+                                 '(the relay runs on the wall clock), got true')
+        if self.mode == 'lockstep':
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        try:
+            self.link_config = LinkConfig(**values)
+        except ValueError as error:
+            # The core's messages start with the name of the argument, which is the parameter's.
+            name, _, message = str(error).partition(': ')
+            raise ParameterError(self.get_name(), name, message) from None
+        self.link_name = link_name or self._default_link_name()
+
+    def _default_link_name(self) -> str:
+        """``link_<k-1>_<k>`` for the namespace ``/vehicle_<k>``, k >= 1."""
+        match = _VEHICLE_NAMESPACE.fullmatch(self.get_namespace())
+        if match is None or int(match.group(1)) < 1:
+            raise ParameterError(self.get_name(), 'link_name', 'expected a name such as link_0_1 '
+                                 f'(there is no default in namespace {self.get_namespace()!r}, '
+                                 'only in /vehicle_<k>, k >= 1), got an empty string')
+        k = int(match.group(1))
+        return f'link_{k - 1}_{k}'
+
+    def _stop_delivery_thread(self) -> None:
+        """Stop the realtime delivery thread; messages still held are discarded."""
+        with self._lock:
+            self._stopping = True
+            self._lock.notify()
+        self._delivery_thread.join(timeout=1.0)
+
+    # --- messages ---------------------------------------------------------------------------------
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _on_input(self, msg: AccelStamped) -> None:
+        """Draw the message's fate; drop it, publish it now, or hold it until it is due."""
+        fate = self._link.draw()
+        stamp_ns = interfaces.stamp_ns(msg.header.stamp)
+        delay_ns = interfaces.seconds_to_ns(fate.delay_s)
+        held = _Held(due_ns=stamp_ns + delay_ns, stamp_ns=stamp_ns, seq=next(self._arrivals),
+                     delay_ns=delay_ns, msg=msg)
+        with self._lock:
+            self.stats.record_received(fate.lost)
+            if fate.lost:
+                return
+            release = self._release_on_receipt(held)
+            if release is None:
+                heapq.heappush(self._held, held)
+                self._lock.notify()
+                return
+        release_ns, late = release
+        self._deliver(held, release_ns, late)
+
+    def _release_on_receipt(self, held: _Held) -> tuple[int, bool] | None:
+        """``(release time (ns), late)`` if a message just received is to be published at once:
+        its delay is 0, or it is already due. None if it must wait."""
+        if self.mode == 'realtime':
+            now_ns = self._now_ns()
+            if held.delay_ns == 0 or held.due_ns <= now_ns:
+                return now_ns, held.delay_ns > 0
+            return None
+        latest, previous = self._latest_tick_ns, self._previous_tick_ns
+        if held.delay_ns == 0:
+            return (held.due_ns if latest is None else max(held.due_ns, latest)), False
+        if latest is not None and held.due_ns <= latest:
+            return latest, previous is not None and held.due_ns <= previous
+        return None
+
+    def _on_clock(self, msg: Clock) -> None:
+        """Lockstep: release, in stamp order, every held message due at or before the tick."""
+        tick_ns = interfaces.stamp_ns(msg.clock)
+        with self._lock:
+            self._previous_tick_ns, self._latest_tick_ns = self._latest_tick_ns, tick_ns
+            due = []
+            while self._held and self._held[0].due_ns <= tick_ns:
+                due.append(heapq.heappop(self._held))
+        for held in sorted(due, key=lambda h: (h.stamp_ns, h.seq)):
+            self._deliver(held, tick_ns, late=False)
+
+    def _deliver_on_time(self) -> None:
+        """Realtime delivery thread: publish each held message at its due time, until stopped."""
+        while True:
+            with self._lock:
+                while not self._stopping:
+                    if not self._held:
+                        self._lock.wait()
+                        continue
+                    wait_ns = self._held[0].due_ns - self._now_ns()
+                    if wait_ns <= 0:
+                        break
+                    self._lock.wait(wait_ns / 1e9)
+                if self._stopping:
+                    return
+                held = heapq.heappop(self._held)
+            self._deliver(held, self._now_ns(), late=False)
+
+    def _deliver(self, held: _Held, release_ns: int, late: bool) -> None:
+        """Publish a message released at ``release_ns`` (node clock) and count it."""
+        self._output.publish(held.msg)
+        with self._lock:
+            self.stats.record_delivery((release_ns - held.stamp_ns) / 1e9, held.delay_ns / 1e9, late)
+
+    # --- diagnostics ------------------------------------------------------------------------------
+
+    def diagnostic_status(self) -> DiagnosticStatus:
+        """The link's status ``platoon/<link_name>`` as published on /diagnostics.
+
+        Besides the statistics it reports how many publishers the relay's ``input`` (and /clock
+        in lockstep) and how many subscribers its ``output`` are matched with, at the DDS level:
+        whether the link is connected.
+        """
+        matched = {'input_publishers': self._input.get_publisher_count(),
+                   'output_subscribers': self._output.get_subscription_count()}
+        if self._clock_input is not None:
+            matched['clock_publishers'] = self._clock_input.get_publisher_count()
+        with self._lock:
+            stats = self.stats
+            counts = {'received': stats.received, 'delivered': stats.delivered,
+                      'dropped': stats.dropped, 'late': stats.late, 'held': len(self._held)}
+            achieved = stats.achieved_delays()
+            errors = stats.delivery_errors()
+            degraded = stats.degraded
+        config = self.link_config
+        values = {
+            **counts, **matched,
+            'delay_mean_s': achieved.mean_s, 'delay_p50_s': achieved.p50_s,
+            'delay_p99_s': achieved.p99_s, 'delay_max_s': achieved.max_s,
+            'delivery_error_p50_s': errors.p50_s, 'delivery_error_p99_s': errors.p99_s,
+            'delivery_error_max_s': errors.max_s,
+            'mode': self.mode, 'delay_model': config.delay_model, 'delay_s': config.delay_s,
+            'jitter_s': config.jitter_s, 'min_delay_s': config.min_delay_s,
+            'max_delay_s': config.max_delay_s, 'loss_probability': config.loss_probability,
+            'seed': self.seed,
+        }
+        if degraded:
+            level, message = DiagnosticStatus.WARN, f'{counts["dropped"]} dropped, {counts["late"]} late'
+        else:
+            level, message = DiagnosticStatus.OK, f'{counts["delivered"]} delivered'
+        return DiagnosticStatus(
+            level=level, name=f'platoon/{self.link_name}', message=message,
+            hardware_id=self.link_name,
+            values=[KeyValue(key=key, value=f'{value:.9g}' if isinstance(value, float) else str(value))
+                    for key, value in values.items()])
+
+    def _publish_diagnostics(self) -> None:
+        array = DiagnosticArray(status=[self.diagnostic_status()])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+    def destroy_node(self) -> None:
+        """Stop the realtime delivery thread (held messages are discarded), then destroy."""
+        if self._delivery_thread is not None:
+            self._stop_delivery_thread()
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    """Run one relay until SIGINT or SIGTERM; exit status 2 (one line on stderr) on a bad parameter."""
+    parse_node_args(__doc__, args)
+    rclpy.init(args=args)
+    try:
+        node = DelayRelay()
+    except ParameterError as error:
+        print(error, file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_BAD_PARAMETER
+    try:
+        spin(node)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,438 @@
+"""platoon_ros.nodes.delay_relay over real DDS: timing in realtime, tick release in lockstep,
+loss, diagnostics, parameter errors, signals.
+
+The relay runs as a child process on the test's ROS domain, namespaced and remapped as the
+launcher does for link 0 -> 1; the test process plays vehicle 0 (publishes controls), vehicle 1
+(receives them) and, in lockstep, the plant (publishes /clock).
+"""
+import math
+import os
+import shutil
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from platoon_ros.core.delay import LinkConfig, LinkModel
+from platoon_ros.nodes import interfaces
+from test.procs import wait_until
+
+INPUT_TOPIC = '/vehicle_0/control'
+OUTPUT_TOPIC = '/vehicle_1/predecessor_control'
+STATUS_NAME = 'platoon/link_0_1'
+DISCOVERY_TIMEOUT_S = 15.0  # a child starting and being discovered, on a busy 2-core machine
+EXIT_BUDGET_S = 2.0  # the relay must be gone this long after SIGINT or SIGTERM
+TIMING_TOLERANCE_S = 0.002  # realtime: p99 of achieved minus asked delay
+PERIOD_NS = 10_000_000  # lockstep: sim time between /clock ticks
+
+
+def _may_use_sched_fifo(priority):
+    """Whether this process may put a thread under SCHED_FIFO at ``priority`` (tried on a
+    short-lived thread, whose policy dies with it)."""
+    permitted = []
+
+    def probe():
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            permitted.append(True)
+        except OSError:
+            permitted.append(False)
+    thread = threading.Thread(target=probe)
+    thread.start()
+    thread.join()
+    return permitted[0]
+
+
+#: SCHED_FIFO priority of the relay process in the timing tests (``chrt -f``), where permitted:
+#: on a 2-core machine loaded by other processes, normal scheduling misses the 2 ms p99 (see the
+#: relay's module docstring). 0: normal scheduling.
+REALTIME_PRIORITY = 10 if shutil.which('chrt') and _may_use_sched_fifo(10) else 0
+
+LINK_PARAMETERS = ('delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s',
+                   'loss_probability')
+
+
+def start_relay(process_group, name='relay', priority=0, **parameters):
+    """Start the relay for link 0 -> 1 with the given ROS parameters, under ``chrt -f
+    priority`` if ``priority`` > 0."""
+    ros_params = [arg for key, value in parameters.items() for arg in ('-p', f'{key}:={value}')]
+    prefix = ['chrt', '-f', str(priority)] if priority > 0 else []
+    return process_group.start(name, [
+        *prefix, sys.executable, '-m', 'platoon_ros.nodes.delay_relay', '--ros-args',
+        '-r', '__ns:=/vehicle_1', '-r', f'input:={INPUT_TOPIC}', '-r', f'output:={OUTPUT_TOPIC}',
+        *ros_params])
+
+
+def predicted_fates(seed, **parameters):
+    """The fates the relay will draw, from the same core model: an iterator over Fate."""
+    config = LinkConfig(**{key: value for key, value in parameters.items() if key in LINK_PARAMETERS})
+    model = LinkModel(config, seed)
+    while True:
+        yield model.draw()
+
+
+def cpu_seconds(pid):
+    """User plus system CPU time (s) a process has used so far."""
+    with open(f'/proc/{pid}/stat') as stat:
+        fields = stat.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+class LinkEnds:
+    """The relay's neighbours in the test process: vehicle 0, vehicle 1 and the plant's /clock.
+
+    Records the stamps of the controls it publishes, every relayed message as ``(stamp_ns,
+    accel.linear.x, receive wall time ns, tick index)``, where the tick index is the number of
+    /clock ticks published before it arrived minus one, and the latest ``platoon/link_0_1``
+    status as a dict.
+    """
+
+    def __init__(self, context) -> None:
+        self.node = Node('link_ends', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.controls = self.node.create_publisher(AccelStamped, INPUT_TOPIC, interfaces.PERIODIC_QOS)
+        self.clock = self.node.create_publisher(Clock, interfaces.CLOCK, interfaces.CLOCK_QOS)
+        self.output = self.node.create_subscription(
+            AccelStamped, OUTPUT_TOPIC, self._on_output, interfaces.PERIODIC_QOS)
+        self.diagnostics = self.node.create_subscription(
+            DiagnosticArray, interfaces.DIAGNOSTICS, self._on_diagnostics, interfaces.DIAGNOSTICS_QOS)
+        self.sent_stamps: list[int] = []
+        self.received: list[tuple[int, float, int, int]] = []
+        self.status: dict[str, str] = {}
+        self.ticks = 0
+        self.published = 0
+
+    def _on_output(self, msg: AccelStamped) -> None:
+        self.received.append((interfaces.stamp_ns(msg.header.stamp), msg.accel.linear.x,
+                              time.time_ns(), self.ticks - 1))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == STATUS_NAME:
+                self.status = {'level': status.level[0], 'message': status.message,
+                               **{value.key: value.value for value in status.values}}
+
+    def spin_once(self) -> None:
+        self.executor.spin_once(timeout_sec=0.01)
+
+    def advance(self) -> None:
+        """Lockstep: publish the next /clock tick and spin once."""
+        self.publish_tick(self.ticks * PERIOD_NS)
+        self.spin_once()
+
+    def wait_for_relay(self, relay, lockstep=False) -> None:
+        """Wait until the link is connected in both directions: this side's endpoints matched
+        the relay's, and the relay's status says its input (and /clock) matched this side's.
+        In lockstep the status needs sim time to advance, so this publishes ticks meanwhile."""
+        def connected():
+            # In lockstep, the relay's own /clock subscription and its TimeSource's.
+            clock_subscribers = 2 if lockstep else 0
+            return (self.controls.get_subscription_count() >= 1
+                    and self.clock.get_subscription_count() >= clock_subscribers
+                    and self.output.get_publisher_count() >= 1
+                    and self.diagnostics.get_publisher_count() >= 1
+                    and int(self.status.get('input_publishers', 0)) >= 1
+                    and int(self.status.get('clock_publishers', 1)) >= 1)
+        wait_until(connected, DISCOVERY_TIMEOUT_S, f'the relay connected; last status {self.status}'
+                   f'\n{relay.output_tail()}', step=self.advance if lockstep else self.spin_once)
+
+    def publish_control(self, stamp_ns: int) -> None:
+        msg = AccelStamped()
+        msg.header.stamp = interfaces.to_stamp(stamp_ns)
+        msg.header.frame_id = 'vehicle_0'
+        msg.accel.linear.x = float(self.published)
+        self.controls.publish(msg)
+        self.sent_stamps.append(stamp_ns)
+        self.published += 1
+
+    def publish_tick(self, tick_ns: int) -> None:
+        self.clock.publish(Clock(clock=interfaces.to_stamp(tick_ns)))
+        self.ticks += 1
+
+    def publish_at_rate(self, count: int, period_s: float) -> None:
+        """Publish ``count`` controls stamped with the wall time, one every ``period_s``, from a
+        timer of this node (driven by :meth:`spin_once`)."""
+        def publish():
+            if self.published >= count:
+                timer.cancel()
+                return
+            self.publish_control(time.time_ns())
+        timer = self.node.create_timer(period_s, publish)
+
+    def wait_for_status(self, what, predicate, relay, timeout_s=10.0, step=None) -> dict:
+        return wait_until(lambda: self.status if self.status and predicate(self.status) else None,
+                          timeout_s, f'a {STATUS_NAME} status with {what}; last: {self.status}\n'
+                                     f'{relay.output_tail()}', step=step or self.spin_once)
+
+    def destroy(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def ends(rclpy_context):
+    ends = LinkEnds(rclpy_context)
+    yield ends
+    ends.destroy()
+
+
+def run_realtime(process_group, ends, count, period_s, **parameters):
+    """Start a realtime relay and publish ``count`` controls to it, one every ``period_s``;
+    return the relay."""
+    relay = start_relay(process_group, priority=REALTIME_PRIORITY, mode='realtime',
+                        stats_period_s=0.2, **parameters)
+    ends.wait_for_relay(relay)
+    ends.publish_at_rate(count, period_s)
+    wait_until(lambda: ends.published >= count, 2 * count * period_s + 10.0,
+               f'{count} controls published', step=ends.spin_once)
+    return relay
+
+
+@pytest.mark.slow
+def test_realtime_constant_delay_is_met_within_2_ms(process_group, ends):
+    count, delay_s = 600, 0.2
+    relay = start_relay(process_group, priority=REALTIME_PRIORITY, mode='realtime',
+                        delay_s=delay_s, stats_period_s=0.5)
+    ends.wait_for_relay(relay)
+    cpu_before, wall_before = cpu_seconds(relay.pid), time.monotonic()
+    ends.publish_at_rate(count, 0.01)
+    wait_until(lambda: len(ends.received) >= count, count * 0.01 + 15.0,
+               f'{count} relayed controls\n{relay.output_tail()}', step=ends.spin_once)
+    cpu_share = (cpu_seconds(relay.pid) - cpu_before) / (time.monotonic() - wall_before)
+
+    assert [stamp for stamp, _, _, _ in ends.received] == ends.sent_stamps, 'stamps changed'
+    assert [value for _, value, _, _ in ends.received] == [float(i) for i in range(count)]
+
+    # The relay's own measure: achieved delay = wall time of publication - stamp.
+    status = ends.wait_for_status(f'{count} delivered',
+                                  lambda s: s['delivered'] == str(count), relay)
+    relay_errors_ms = [float(status[f'delivery_error_{q}_s']) * 1e3 for q in ('p50', 'p99', 'max')]
+    # End to end: the relay's scheduling plus DDS and this process's Python executor.
+    errors_s = np.array([(received - stamp) / 1e9 - delay_s for stamp, _, received, _ in ends.received])
+    e2e_errors_ms = [q * 1e3 for q in (*np.percentile(errors_s, [50, 99]), errors_s.max())]
+    print('\nrealtime constant 0.2 s, {} controls at 100 Hz, SCHED_FIFO priority {}; achieved - 0.2 s '
+          'p50/p99/max: relay {:.3f}/{:.3f}/{:.3f} ms, end to end {:.3f}/{:.3f}/{:.3f} ms; relay CPU '
+          '{:.1%} of a core; load average {:.2f}'.format(count, REALTIME_PRIORITY, *relay_errors_ms,
+                                                         *e2e_errors_ms, cpu_share, os.getloadavg()[0]))
+    assert relay_errors_ms[1] < TIMING_TOLERANCE_S * 1e3, status
+    assert abs(float(status['delay_p99_s']) - delay_s) < TIMING_TOLERANCE_S, status
+    assert errors_s.min() >= 0.0, 'a control was delivered before its due time'
+    assert status['level'] == 0, status
+    assert (status['received'], status['dropped'], status['late']) == (str(count), '0', '0')
+    assert (status['mode'], status['delay_model'], status['delay_s']) == ('realtime', 'constant', '0.2')
+    assert process_group.stop(relay) == 0, relay.output_tail()
+
+
+@pytest.mark.slow
+def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_group, ends):
+    count, seed = 500, 7
+    link = dict(delay_model='uniform', delay_s=0.1, jitter_s=0.05)
+    relay = run_realtime(process_group, ends, count, 0.01, seed=seed, **link)
+    wait_until(lambda: len(ends.received) >= count, 10.0, f'{count} relayed controls\n'
+               f'{relay.output_tail()}', step=ends.spin_once)
+
+    fates = predicted_fates(seed, **link)
+    drawn = np.array([next(fates).delay_s for _ in range(count)])
+    assert drawn.min() >= 0.05 and drawn.max() <= 0.1
+    assert drawn.min() < 0.052 and drawn.max() > 0.098
+    stamps_ns = {int(value): stamp for stamp, value, _, _ in ends.received}
+    achieved_s = {int(value): (received - stamp) / 1e9 for stamp, value, received, _ in ends.received}
+    assert sorted(achieved_s) == list(range(count))
+    errors_s = np.array([achieved_s[i] for i in range(count)]) - drawn
+    assert errors_s.min() >= 0.0, 'a control was delivered before its drawn delay'
+
+    # Within the bounds, up to the scheduling error (the p99 of which the constant-delay test
+    # checks): relay side, achieved delay = wall time of publication - stamp.
+    status = ends.wait_for_status(f'{count} delivered', lambda s: s['delivered'] == str(count), relay)
+    assert float(status['delivery_error_p50_s']) < TIMING_TOLERANCE_S, status
+    assert 0.05 <= float(status['delay_p50_s']) <= 0.1, status
+    assert float(status['delay_p99_s']) <= 0.1 + TIMING_TOLERANCE_S, status
+    assert status['level'] == 0 and status['late'] == '0', status
+    # Jitter larger than the period reorders: delivery follows due times, not stamps.
+    order = [int(value) for _, value, _, _ in ends.received]
+    assert order != sorted(order)
+    assert order == sorted(range(count), key=lambda i: stamps_ns[i] + drawn[i] * 1e9)
+    assert process_group.stop(relay) == 0, relay.output_tail()
+
+
+@pytest.mark.slow
+def test_realtime_loss_drops_the_seeded_fifth_and_diagnostics_say_so(process_group, ends):
+    count, seed, probability = 1000, 3, 0.2
+    relay = run_realtime(process_group, ends, count, 0.005, seed=seed, delay_s=0.01,
+                         loss_probability=probability)
+    fates = predicted_fates(seed, delay_s=0.01, loss_probability=probability)
+    kept = [index for index in range(count) if not next(fates).lost]
+    status = ends.wait_for_status(f'{count} received', lambda s: s['received'] == str(count) and
+                                  s['delivered'] == str(len(kept)), relay)
+
+    dropped = count - len(kept)
+    assert abs(dropped / count - probability) < 4 * math.sqrt(probability * (1 - probability) / count)
+    assert sorted(int(value) for _, value, _, _ in ends.received) == kept
+    assert status['dropped'] == str(dropped)
+    assert status['level'] == 1 and f'{dropped} dropped' in status['message'], status
+    assert status['loss_probability'] == '0.2'
+    assert process_group.stop(relay) == 0, relay.output_tail()
+
+
+def first_tick_at_or_after(due_ns):
+    """Index of the first /clock tick (every PERIOD_NS from 0) at or after ``due_ns``."""
+    return -(-due_ns // PERIOD_NS)
+
+
+def run_lockstep(process_group, ends, name, count, seed, **link):
+    """Drive a lockstep relay as the plant and vehicle 0 do and return what it released.
+
+    After the warm-up ticks of :meth:`LinkEnds.wait_for_relay`, tick n0 + n publishes /clock
+    ``(n0 + n) * PERIOD_NS`` and then, for n < count, the control stamped with it (value n); the
+    next tick waits until every control that the link model makes due by this tick has
+    arrived. Returns ``[(stamp_ns - t0, value, tick index - n0)]`` in arrival order, where
+    t0 = n0 * PERIOD_NS, and the relay's last status.
+    """
+    relay = start_relay(process_group, name, mode='lockstep', seed=seed, stats_period_s=0.05, **link)
+    ends.wait_for_relay(relay, lockstep=True)
+    n0 = ends.ticks
+    fates = predicted_fates(seed, **link)
+    due_by_tick: dict[int, int] = {}
+    for n in range(count):
+        fate = next(fates)
+        if not fate.lost:
+            tick = first_tick_at_or_after(n * PERIOD_NS + interfaces.seconds_to_ns(fate.delay_s))
+            due_by_tick[tick] = due_by_tick.get(tick, 0) + 1
+    expected = 0
+    for n in range(max(due_by_tick) + 1):
+        ends.publish_tick((n0 + n) * PERIOD_NS)
+        if n < count:
+            ends.publish_control((n0 + n) * PERIOD_NS)
+        expected += due_by_tick.get(n, 0)
+        wait_until(lambda: len(ends.received) >= expected, 5.0,
+                   f'{expected} controls released by tick {n}\n{relay.output_tail()}',
+                   step=ends.spin_once)
+    delivered = sum(due_by_tick.values())
+    status = ends.wait_for_status(f'{delivered} delivered', lambda s: s['delivered'] == str(delivered),
+                                  relay, step=ends.advance)
+    assert process_group.stop(relay) == 0, relay.output_tail()
+    t0 = n0 * PERIOD_NS
+    return [(stamp - t0, value, tick - n0) for stamp, value, _, tick in ends.received], status
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('delay_s', [0.0, 0.025, 0.03])
+def test_lockstep_constant_delay_releases_at_the_first_tick_after_due(process_group, ends, delay_s):
+    count = 40
+    released, status = run_lockstep(process_group, ends, 'relay', count, 0, delay_s=delay_s)
+    delay_ticks = first_tick_at_or_after(interfaces.seconds_to_ns(delay_s))
+    assert released == [(n * PERIOD_NS, float(n), n + delay_ticks) for n in range(count)]
+    assert (status['received'], status['delivered'], status['late']) == (str(count), str(count), '0')
+    assert float(status['delay_max_s']) == pytest.approx(delay_ticks * PERIOD_NS / 1e9)
+    assert status['level'] == 0 and status['mode'] == 'lockstep'
+
+
+@pytest.mark.slow
+def test_lockstep_seeded_jitter_is_released_in_stamp_order_and_reproducibly(
+        process_group, rclpy_context):
+    count, seed = 60, 11
+    link = dict(delay_model='uniform', delay_s=0.05, jitter_s=0.045, loss_probability=0.1)
+    runs = []
+    for name in ('relay_first', 'relay_second'):
+        # Fresh ends per run: the controls publisher is transient local and would replay the
+        # first run's controls to the second relay.
+        ends = LinkEnds(rclpy_context)
+        try:
+            runs.append(run_lockstep(process_group, ends, name, count, seed, **link)[0])
+        finally:
+            ends.destroy()
+    first, second = runs
+
+    fates = predicted_fates(seed, **link)
+    expected = []
+    for n in range(count):
+        fate = next(fates)
+        if not fate.lost:
+            due_ns = n * PERIOD_NS + interfaces.seconds_to_ns(fate.delay_s)
+            expected.append((n * PERIOD_NS, float(n), first_tick_at_or_after(due_ns)))
+    expected.sort(key=lambda release: (release[2], release[0]))  # tick, then stamp order
+    assert first == expected
+    assert len({tick for _, _, tick in first}) < len(first), 'no tick released two controls'
+    assert [stamp for stamp, _, _ in first] != sorted(stamp for stamp, _, _ in first), 'no reordering'
+    assert second == first
+
+
+@pytest.mark.slow
+def test_lockstep_zero_delay_is_released_on_receipt_without_a_tick(process_group, ends):
+    relay = start_relay(process_group, mode='lockstep', delay_s=0.0, stats_period_s=0.05)
+    ends.wait_for_relay(relay, lockstep=True)
+    for n in range(5):
+        ends.publish_control((ends.ticks + 10 + n) * PERIOD_NS)  # stamps ahead of the clock
+    wait_until(lambda: len(ends.received) >= 5, 5.0, f'5 controls with delay 0, no tick published'
+               f'\n{relay.output_tail()}', step=ends.spin_once)
+    assert [stamp for stamp, _, _, _ in ends.received] == ends.sent_stamps
+    status = ends.wait_for_status('5 delivered', lambda s: s['delivered'] == '5', relay,
+                                  step=ends.advance)
+    assert status['late'] == '0' and status['level'] == 0, status
+
+
+@pytest.mark.slow
+def test_lockstep_overdue_control_is_released_on_receipt_late_if_a_tick_was_missed(
+        process_group, ends):
+    relay = start_relay(process_group, mode='lockstep', delay_s=0.03, stats_period_s=0.05)
+    ends.wait_for_relay(relay, lockstep=True)
+    for _ in range(10):
+        ends.advance()
+    latest = ends.ticks - 1
+    # Due at the latest tick: released on receipt (or on that tick, should the relay not have
+    # it yet), on time. Due 5 ticks before it: released on receipt, late.
+    ends.publish_control((latest - 3) * PERIOD_NS)
+    ends.publish_control((latest - 8) * PERIOD_NS)
+    wait_until(lambda: len(ends.received) >= 2, 5.0, f'2 overdue controls, no tick published'
+               f'\n{relay.output_tail()}', step=ends.spin_once)
+    assert [stamp for stamp, _, _, _ in ends.received] == ends.sent_stamps
+    assert {tick for _, _, _, tick in ends.received} == {latest}
+    status = ends.wait_for_status('2 delivered', lambda s: s['delivered'] == '2', relay,
+                                  step=ends.advance)
+    assert (status['late'], status['level']) == ('1', 1), status
+    assert float(status['delay_max_s']) == pytest.approx(0.08), status
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(('parameters', 'named'), [
+    ({'delay_s': -0.1}, 'delay_s'),
+    ({'loss_probability': 1.5}, 'loss_probability'),
+    ({'mode': 'fast'}, 'mode'),
+    ({'delay_s': 1}, 'delay_s'),
+    ({'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.2}, 'jitter_s'),
+])
+def test_bad_parameter_exits_non_zero_naming_it(process_group, parameters, named):
+    relay = start_relay(process_group, **parameters)
+    returncode = relay.wait(10.0)
+    assert returncode == 2, relay.output_tail()
+    assert f'delay_relay: parameter {named}: expected' in relay.stderr(), relay.output_tail()
+    assert 'Traceback' not in relay.stderr(), relay.output_tail()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('mode', ['realtime', 'lockstep'])
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_relay_holding_messages_exits_promptly_on_signal(process_group, ends, mode, signum):
+    relay = start_relay(process_group, mode=mode, delay_s=5.0, stats_period_s=0.1)
+    lockstep = mode == 'lockstep'
+    ends.wait_for_relay(relay, lockstep)
+    for _ in range(5):
+        ends.publish_control(ends.ticks * PERIOD_NS if lockstep else time.time_ns())
+    ends.wait_for_status('5 held', lambda s: s['held'] == '5', relay,
+                         step=ends.advance if lockstep else ends.spin_once)
+
+    sent_at = time.monotonic()
+    relay.send_signal(signum)
+    returncode = relay.wait(EXIT_BUDGET_S)
+    assert time.monotonic() - sent_at < EXIT_BUDGET_S
+    assert returncode == 0, relay.output_tail()
+    assert 'Traceback' not in relay.stderr(), relay.output_tail()
