@@ -58,11 +58,17 @@ Signals
     While :func:`spin` runs in the main thread it therefore puts a Python handler for both
     signals underneath rclpy's: rclpy's handlers are uninstalled, the Python handlers installed,
     and rclpy's installed again with the same options, so that they chain to the Python ones.
-    The first signal raises an exception in the main thread, which unwinds a blocked callback
-    and ends the loop; rclpy has shut the context down meanwhile. Later signals during
-    :func:`spin` are ignored. The previous handlers are restored before :func:`spin` returns.
-    Blocking inside C code that never returns to Python cannot be interrupted this way.
-    In another thread (tests), :func:`spin` touches no signal handler.
+    The first signal is only recorded: the loop sees it after the current ``spin_once`` (at
+    most :data:`SPIN_PERIOD_S`) and returns, rclpy having shut the context down meanwhile. No
+    exception is raised through the executor: one that unwinds a callback run by
+    EventsExecutor can leave the node's handle in use, and ``destroy_node`` then busy-waits
+    forever (seen here: a vehicle node at 60 % of a core hours after SIGINT, in
+    ``destroy_when_not_in_use``). Only if :func:`spin` is still running
+    :data:`ESCALATE_AFTER_S` later, because a callback is blocked, the signal is sent again and
+    this time raises in the main thread, which interrupts the wait and unwinds the callback.
+    The previous handlers are restored before :func:`spin` returns. Blocking inside C code that
+    never returns to Python cannot be interrupted this way. In another thread (tests),
+    :func:`spin` touches no signal handler.
 """
 import argparse
 import os
@@ -81,6 +87,9 @@ from rclpy.utilities import remove_ros_args
 #: Longest wait of one ``spin_once`` (s): bounds how late :func:`spin` notices a shutdown that
 #: does not wake the executor.
 SPIN_PERIOD_S = 0.1
+#: How long after a signal :func:`spin` may still be running before the signal is re-sent to
+#: interrupt a blocked callback (s).
+ESCALATE_AFTER_S = 1.0
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -96,13 +105,15 @@ class _SignalReceived(BaseException):
 class _SpinSignalHandlers:
     """Python handlers for SIGINT and SIGTERM chained under rclpy's for the time of a spin.
 
-    :attr:`received` lists the signals received while installed. Only the first one raises
-    :class:`_SignalReceived`; none raises after :meth:`restore` has begun.
+    :attr:`received` lists the signals received while installed. The first one is only
+    recorded and arms the escalation; a second one (re-sent by the escalation, or the user's)
+    raises :class:`_SignalReceived`; none raises after :meth:`restore` has begun.
     """
 
     def __init__(self) -> None:
         self.received: list[int] = []
         self._armed = False
+        self._escalation: threading.Timer | None = None
         self._previous: dict[int, object] = {}
         self._rclpy_options = rclpy.signals.get_current_signal_handlers_options()
 
@@ -117,16 +128,28 @@ class _SpinSignalHandlers:
     def restore(self) -> None:
         """Reinstate the Python handlers that were there before :meth:`install`."""
         self._armed = False
+        if self._escalation is not None:
+            self._escalation.cancel()
         rclpy.signals.uninstall_signal_handlers()
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
         rclpy.signals.install_signal_handlers(self._rclpy_options)
 
     def _handle(self, signum: int, frame) -> None:
-        first = not self.received
         self.received.append(signum)
-        if first and self._armed:
+        if not self._armed:
+            return
+        if len(self.received) == 1:
+            self._escalation = threading.Timer(ESCALATE_AFTER_S, self._escalate, args=(signum,))
+            self._escalation.daemon = True
+            self._escalation.start()
+        else:
+            self._armed = False
             raise _SignalReceived(signum)
+
+    def _escalate(self, signum: int) -> None:
+        if self._armed:
+            signal.pthread_kill(threading.main_thread().ident, signum)
 
 
 def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None) -> None:
