@@ -7,13 +7,16 @@ both geometry_msgs/AccelStamped with PERIODIC_QOS. A message is published unchan
 
 For each message the link model (platoon_ros.core.delay, parameters ``delay_model``,
 ``delay_s``, ``jitter_s``, ``min_delay_s``, ``max_delay_s``, ``loss_probability``, ``seed``)
-draws whether it is lost and its delay d. A message with stamp s is *due* at s + d on the node's
-clock, and is delivered as follows.
+draws whether it is lost and its delay d, counted from the moment the radio takes the message
+(its *origin*): the message is *due* at origin + d on the node's clock, and is delivered as
+follows.
 
 ``realtime`` (wall clock; use_sim_time must be false)
-    A dedicated thread publishes each held message at its due time, in due-time order (so
-    jitter may reorder messages). A message already overdue on arrival is published at once and
-    counted as late. Achieved delay = wall time of publication - stamp.
+    The origin is the wall time at which the relay received the message: like a real radio the
+    link adds d to whatever the sender's computation took. A dedicated thread publishes each
+    held message at its due time, in due-time order (so jitter may reorder messages). Achieved
+    delay = wall time of publication - origin. The follower still finds u_{k-1}(t - theta) by
+    the stamp; a delay that, with the sender's latency, exceeds theta makes it wait or hold.
 
     Timing is at the mercy of the OS scheduler. Measured on the 2-core development machine at
     100 Hz while other processes kept its load average at 3-10, the scheduling error (achieved
@@ -25,9 +28,10 @@ clock, and is delivered as follows.
     0.5-0.8 ms, 16 % of a core against 8-10 %), and a one-shot timer per message did about as
     well as the thread.
 ``lockstep`` (sim time; the node sets use_sim_time)
-    The relay subscribes to /clock itself. On each tick t it publishes, in stamp order, every
-    held message due at or before t: due times round up to the next tick, and the release is
-    tied to the tick message, not to the node's clock. A message that arrives after the tick it
+    The origin is the message's stamp: a control stamped t_n is sent while the sim clock stands
+    at t_n. The relay subscribes to /clock itself. On each tick t it publishes, in stamp order,
+    every held message due at or before t: due times round up to the next tick, and the release
+    is tied to the tick message, not to the node's clock. A message that arrives after the tick it
     was due at is published at once; it is late if an earlier tick than the latest one was
     already at or past its due time. Achieved delay = release tick - stamp. Two runs with the
     same seed and the same ticks release the same messages at the same ticks.
@@ -86,6 +90,7 @@ class _Held:
     due_ns: int
     stamp_ns: int
     seq: int
+    origin_ns: int = field(compare=False)
     delay_ns: int = field(compare=False)
     msg: AccelStamped = field(compare=False)
 
@@ -197,9 +202,10 @@ class DelayRelay(Node):
         """Draw the message's fate; drop it, publish it now, or hold it until it is due."""
         fate = self._link.draw()
         stamp_ns = interfaces.stamp_ns(msg.header.stamp)
+        origin_ns = self._now_ns() if self.mode == 'realtime' else stamp_ns
         delay_ns = interfaces.seconds_to_ns(fate.delay_s)
-        held = _Held(due_ns=stamp_ns + delay_ns, stamp_ns=stamp_ns, seq=next(self._arrivals),
-                     delay_ns=delay_ns, msg=msg)
+        held = _Held(due_ns=origin_ns + delay_ns, stamp_ns=stamp_ns, seq=next(self._arrivals),
+                     origin_ns=origin_ns, delay_ns=delay_ns, msg=msg)
         with self._lock:
             self.stats.record_received(fate.lost)
             if fate.lost:
@@ -259,7 +265,7 @@ class DelayRelay(Node):
         """Publish a message released at ``release_ns`` (node clock) and count it."""
         self._output.publish(held.msg)
         with self._lock:
-            self.stats.record_delivery((release_ns - held.stamp_ns) / 1e9, held.delay_ns / 1e9, late)
+            self.stats.record_delivery((release_ns - held.origin_ns) / 1e9, held.delay_ns / 1e9, late)
 
     # --- diagnostics ------------------------------------------------------------------------------
 

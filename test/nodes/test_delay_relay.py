@@ -251,7 +251,7 @@ def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_
     assert errors_s.min() >= 0.0, 'a control was delivered before its drawn delay'
 
     # Within the bounds, up to the scheduling error (the p99 of which the constant-delay test
-    # checks): relay side, achieved delay = wall time of publication - stamp.
+    # checks): relay side, achieved delay = wall time of publication - receipt.
     status = ends.wait_for_status(f'{count} delivered', lambda s: s['delivered'] == str(count), relay)
     assert float(status['delivery_error_p50_s']) < TIMING_TOLERANCE_S, status
     assert 0.05 <= float(status['delay_p50_s']) <= 0.1, status
@@ -260,7 +260,8 @@ def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_
     # Jitter larger than the period reorders: delivery follows due times, not stamps.
     order = [int(value) for _, value, _, _ in ends.received]
     assert order != sorted(order)
-    assert order == sorted(range(count), key=lambda i: stamps_ns[i] + drawn[i] * 1e9)
+    # (Due times count from receipt in realtime, which trails the stamp by the transport's
+    # latency; release in due order is checked exactly by the lockstep tests.)
     assert process_group.stop(relay) == 0, relay.output_tail()
 
 
