@@ -3,6 +3,7 @@ import json
 import math
 from pathlib import Path
 
+from platoon_ros.cli.ros_env import config_dirs
 from platoon_ros.core.scenario import load_scenario
 
 
@@ -12,16 +13,7 @@ class CliError(Exception):
 
 def scenario_dirs():
     """Directories searched for scenario names: the source tree's, then the installed share's."""
-    dirs = [Path(__file__).resolve().parents[2] / 'config' / 'scenarios']
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        try:
-            dirs.append(Path(get_package_share_directory('platoon_ros')) / 'config' / 'scenarios')
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    return dirs
+    return [directory / 'scenarios' for directory in config_dirs()]
 
 
 def resolve_scenario(name_or_path):

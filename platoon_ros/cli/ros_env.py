@@ -58,7 +58,7 @@ def config_path(*parts: str) -> Path:
     """
     if not parts:
         raise ValueError('config_path() needs at least one path component')
-    candidates = [config_dir / Path(*parts) for config_dir in _config_dirs()]
+    candidates = [config_dir / Path(*parts) for config_dir in config_dirs()]
     for candidate in candidates:
         if candidate.is_file():
             return candidate
@@ -67,7 +67,7 @@ def config_path(*parts: str) -> Path:
         f'{PACKAGE} config file {Path(*parts)} not found; looked in: {looked_in}')
 
 
-def _config_dirs() -> list[Path]:
+def config_dirs() -> list[Path]:
     """Candidate ``config/`` directories, most specific first (see :func:`config_path`)."""
     dirs = []
     if (_SOURCE_ROOT / 'package.xml').is_file():

@@ -13,12 +13,14 @@ from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
+import yaml
 
-from platoon_ros.cli.common import CliError, format_summary, load, write_json
+from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.metrics import summary
+from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
 
 #: How long the graph may take to connect (s, wall).
@@ -65,15 +67,18 @@ def run(args):
         print(f'{scenario.name}: {len(plan)} nodes, {args.mode}{" composed" if args.composed else ""}, '
               f'ROS domain {domain_id}, run dir {run_dir}')
         started = time.monotonic()
+        monitor = RunMonitor(env, domain_id, scenario_yaml(args.scenario, scenario))
         try:
             with Launcher(plan, env, run_dir, composed=args.composed) as launcher:
                 plant = 'composed' if args.composed else 'plant'
-                wait_for_start(launcher, plant, env, domain_id)
+                monitor.wait_for_start(launcher, plant)
                 status = launcher.wait(plant, timeout_s)
                 if status != 0:
                     raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
         except RunError as err:
             raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
+        finally:
+            monitor.close()
         wall_s = time.monotonic() - started
     result = load_truth(scenario, truth_path, args.mode)
     report = summary(scenario, result)
@@ -89,35 +94,59 @@ def run(args):
     return 0
 
 
-def wait_for_start(launcher, plant, env, domain_id, timeout_s=CONNECT_TIMEOUT_S):
-    """Wait until the plant announces its start on /plant/start_time: the graph is connected."""
-    os.environ.update({k: env[k] for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
-                                           'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+class RunMonitor:
+    """The launcher's own node on the run's domain: it announces the scenario and sees the start.
 
-    from platoon_ros.nodes import interfaces as ifc
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id, signal_handler_options=rclpy.SignalHandlerOptions.NO)
-    try:
-        node = rclpy.create_node('platoon_run_monitor', context=context)
-        started = []
-        node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, started.append, ifc.LATCHED_QOS)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+    It publishes the scenario as YAML, latched on /platoon/scenario, for as long as the run lasts
+    (a recorder joining at any time records it), and :meth:`wait_for_start` waits for the plant's
+    /plant/start_time: the graph is connected.
+    """
+
+    def __init__(self, env, domain_id, scenario_yaml):
+        os.environ.update({k: env[k] for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION',
+                                               'FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
+                                               'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import String
+
+        from platoon_ros.nodes import interfaces as ifc
+        self._rclpy, self._ifc = rclpy, ifc
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=rclpy.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('platoon_run', context=self.context)
+        self.node.create_publisher(String, ifc.SCENARIO, ifc.LATCHED_QOS).publish(String(data=scenario_yaml))
+        self._started = []
+        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, self._started.append,
+                                      ifc.LATCHED_QOS)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def wait_for_start(self, launcher, plant, timeout_s=CONNECT_TIMEOUT_S):
+        """Wait until the plant announces its start (or has already ended the run)."""
         deadline = time.monotonic() + timeout_s
-        while not started:
+        while not self._started:
             if launcher.processes[plant].poll() == 0:
-                break  # the run was over before the announcement reached us (e.g. an early collision)
+                return  # the run was over before the announcement reached us (e.g. an early collision)
             launcher.check_alive()
             if time.monotonic() > deadline:
                 raise RunError(f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'
                                f'{launcher.log_tail(plant)}')
-            executor.spin_once(timeout_sec=0.05)
-        executor.shutdown()
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+def scenario_yaml(name_or_path, scenario):
+    """The scenario as one YAML document: ``extends`` resolved, the duration override applied."""
+    raw = read_raw(resolve_scenario(name_or_path))
+    raw.pop('extends', None)
+    raw['duration_s'] = scenario.duration_s
+    return yaml.safe_dump(raw, sort_keys=False)
 
 
 def load_truth(scenario, path, mode):

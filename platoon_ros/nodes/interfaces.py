@@ -17,7 +17,7 @@ from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 # --- per vehicle, relative to its namespace -------------------------------------------------------
 #: sensor_msgs/Range, plant -> follower: ``range`` = LIDAR gap ``y_{k-1} - y_k`` (m).
@@ -43,6 +43,9 @@ PREDECESSOR_MODEL = 'predecessor_model'
 GROUND_TRUTH = '/plant/ground_truth'
 #: rosgraph_msgs/Clock, plant, latched: ``t0`` of the run (ROS time).
 START_TIME = '/plant/start_time'
+#: std_msgs/String, latched, published by ``platoon run`` for the whole run: the scenario as YAML
+#: (``extends`` resolved, overrides applied), so a bag holds everything its report needs.
+SCENARIO = '/platoon/scenario'
 #: rosgraph_msgs/Clock, plant in lockstep: sim time, advanced one period when every control is in.
 CLOCK = '/clock'
 #: diagnostic_msgs/DiagnosticArray: a status per vehicle (``platoon/vehicle_<k>``), per link
@@ -52,7 +55,7 @@ DIAGNOSTICS = '/diagnostics'
 MESSAGE_TYPES = {
     GAP: Range, GAP_RATE: TwistStamped, SPEED: TwistStamped, CONTROL: AccelStamped,
     PREDECESSOR_CONTROL: AccelStamped, MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray,
-    GROUND_TRUTH: JointState, START_TIME: Clock, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
+    GROUND_TRUTH: JointState, START_TIME: Clock, SCENARIO: String, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
 }
 
 # --- QoS ------------------------------------------------------------------------------------------

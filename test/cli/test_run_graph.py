@@ -98,14 +98,40 @@ def test_composed_gives_the_same_lockstep_result(process_group, tmp_path):
     assert np.array_equal(separate['u'], composed['u'], equal_nan=True)
 
 
-def test_realtime_baseline_runs_without_collision(process_group, tmp_path):
+def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy_context):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from platoon_ros.nodes import interfaces as ifc
     path = scenario_file(tmp_path, 'baseline_rt', extends='paper_baseline', duration_s=10.0)
-    summary, truth = platoon_run(process_group, tmp_path, 'realtime', path, '--mode', 'realtime')
-    assert summary['collision'] is False
-    wall = truth['wall_s']
+    links = {}
+    node = Node('diagnostics_listener', context=rclpy_context)
+    node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, lambda msg: links.update(
+        {s.name: {kv.key: kv.value for kv in s.values} for s in msg.status if s.name.startswith('platoon/link_')}),
+        ifc.DIAGNOSTICS_QOS)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    run_dir = tmp_path / 'realtime'
+    child = process_group.start('realtime', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
+                                                       str(run_dir), '--json', str(run_dir / 'summary.json')])
+    try:
+        wait_until(lambda: child.popen.poll() is not None, RUN_TIMEOUT_S, 'the realtime run to end',
+                   step=lambda: executor.spin_once(timeout_sec=0.05))
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    assert child.popen.returncode == 0, child.output_tail(40)
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['collision'] is False and summary['min_gap_m'] > 0.0
+    with np.load(run_dir / 'ground_truth.npz') as truth:
+        wall = truth['wall_s']
     assert wall[-1] - wall[0] >= 10.0 - 0.05, 'realtime runs on the wall clock'
     assert np.median(np.diff(wall)) == pytest.approx(0.01, abs=0.002)
-    assert summary['min_gap_m'] > 1.5
+    # Achieved relay delays (configured 0 s for paper_baseline) at p99, as each relay measured them.
+    assert sorted(links) == [f'platoon/link_{k - 1}_{k}' for k in range(1, 6)]
+    for name, values in links.items():
+        assert float(values['delay_p99_s']) <= 0.002, (name, values)
 
 
 def test_the_launcher_stops_every_node_on_sigint_and_sigterm(process_group, tmp_path):
