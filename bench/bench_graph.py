@@ -1,0 +1,242 @@
+"""bench_graph: lockstep speed of the platoon ROS graph beside its bare message probe.
+
+Prints, for paper_delay (10 ms period) in lockstep:
+
+- wall time per period (ms; median and 90th percentile of ``numpy.diff(wall_s)`` from the
+  plant's ground truth, the first WARMUP_PERIODS periods dropped), the real-time factor (sim time
+  / wall time over those periods) and the CPU time per period (ms, every process of the run,
+  from /proc) of the real graph as ``platoon run`` starts it (platoon_ros.cli.plan.node_plan and
+  platoon_ros.cli.launcher.Launcher), one process per node and composed, 6 vehicles;
+- the same for ``--composed`` with 20 and 50 vehicles (a scenario that ``extends: paper_delay``
+  with ``vehicles.count`` and the per-vehicle lists adapted, in a temporary directory);
+- beside each, the bare probe (bench/graph_probe.py: the same messages, no control work) run
+  right after it on the same machine with the same number of periods, and the ratio graph/probe
+  of the medians.
+
+With ``--variants`` it also prints the probe's design variants (one changed design choice per
+row, see graph_probe.ProbeConfig), one process per node and composed, median over ``--repeat``
+interleaved runs: what each change would gain.
+
+Every run uses a ROS domain of its own (platoon_ros.cli.ros_env.allocate_domain_id) and is
+stopped (SIGINT, then SIGKILL) when it ends, fails or the bench is interrupted. A run that
+fails is reported in its row, and the bench goes on. Nothing is asserted: this only prints.
+
+Usage::
+
+    python bench/bench_graph.py [--duration 5] [--large-duration 3] [--sizes 20 50]
+                                [--variants] [--repeat 3] [--composed-duration 10] [--keep DIR]
+
+(``graph_probe`` is imported from this file's directory, which Python puts first on sys.path.)
+"""
+import argparse
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+import graph_probe
+from graph_probe import CpuSampler, ProbeConfig, RunError, run_probe, stop_on_termination, timing_from_wall
+from platoon_ros.cli.common import load
+from platoon_ros.cli.launcher import Launcher
+from platoon_ros.cli.plan import node_plan
+from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
+
+SCENARIO = 'paper_delay'
+#: Wall-clock allowance of a run beyond its periods at 100 ms each (s).
+TIMEOUT_MARGIN_S = 60.0
+#: Probe design variants of ``--variants`` (graph_probe.ProbeConfig fields): one design choice
+#: changed per row, then the changes that gained most, together.
+VARIANTS = (
+    {},
+    {'readings': 1},
+    {'relay_clock': 'own'},
+    {'relays': 'none'},
+    {'qos': 'volatile'},
+    {'qos': 'best_effort'},
+    {'messages': 'reused'},
+    {'messages': 'cdr'},
+    {'spin': 'spin_timeout'},
+    {'spin': 'single'},
+    {'transport': 'udp'},
+    {'messages': 'cdr', 'readings': 1, 'relay_clock': 'own'},
+    {'messages': 'cdr', 'readings': 1, 'relay_clock': 'own', 'qos': 'volatile'},
+    {'messages': 'cdr', 'readings': 1, 'relays': 'none'},
+)
+
+
+def large_scenario(count, directory):
+    """Write ``paper_delay_<count>.yaml`` (``extends: paper_delay``, ``count`` vehicles, the
+    paper's per-vehicle gamma and drag repeated along the string) into ``directory`` beside
+    copies of the shipped scenarios it extends; return its path."""
+    shipped = config_path('scenarios', f'{SCENARIO}.yaml').parent
+    for path in shipped.glob('*.yaml'):
+        shutil.copy(path, directory)
+    base = load(SCENARIO)
+    gamma, drag = base.model.gamma.tolist(), base.model.drag.tolist()
+    raw = {'extends': SCENARIO, 'name': f'{SCENARIO}_{count}',
+           'description': f'{SCENARIO} with {count} vehicles (bench/bench_graph.py)',
+           'vehicles': {'count': count, 'gamma': [gamma[k % len(gamma)] for k in range(count)],
+                        'drag': [drag[k % len(drag)] for k in range(count)]}}
+    path = Path(directory) / f'{SCENARIO}_{count}.yaml'
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
+def run_graph(scenario, composed, env, run_dir):
+    """Run ``scenario`` through the real graph in lockstep and return its graph_probe.Timing.
+
+    :param env: the children's environment (platoon_ros.cli.ros_env.ros_environment).
+    :raises RunError: if a node fails or the run does not end in time.
+    """
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    truth_path = run_dir / 'ground_truth.npz'
+    plan = node_plan(scenario, 'lockstep', output_path=truth_path)
+    timeout_s = TIMEOUT_MARGIN_S + 0.1 * scenario.duration_s / scenario.control_period_s
+    with Launcher(plan, env, run_dir, composed=composed) as launcher, CpuSampler(launcher.processes) as sampler:
+        plant = 'composed' if composed else 'plant'
+        status = launcher.wait(plant, timeout_s)
+        if status != 0:
+            raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+    if not truth_path.is_file():
+        raise RunError(f'the plant wrote no ground truth at {truth_path}')
+    with np.load(truth_path) as truth:
+        if truth['collision']:
+            print(f'  ({scenario.name}: collision at t = {float(truth["collision_time_s"]):.2f} s, '
+                  'timed until then)', file=sys.stderr)
+        # The last entry is the end of the run (platoon_ros.nodes.plant._finish), not a period.
+        return timing_from_wall(truth['wall_s'][:-1], float(truth['period_s']), sampler.samples)
+
+
+def probe_config(scenario, periods, **changes):
+    """The probe of ``scenario``'s graph (vehicles, period, theta) for ``periods`` periods, with
+    design ``changes`` (graph_probe.ProbeConfig fields)."""
+    return ProbeConfig(vehicles=scenario.n_vehicles, periods=periods, period_s=scenario.control_period_s,
+                       delay_periods=scenario.delay_periods, **changes)
+
+
+def _probe(config, composed, env, run_dir):
+    return run_probe(config, env, run_dir, composed, TIMEOUT_MARGIN_S + 0.1 * config.periods)
+
+
+def _attempt(what, run):
+    """``run()``'s Timing, or the first line of the reason it failed (printed in the table)."""
+    try:
+        return run()
+    except RunError as err:
+        reason = str(err).splitlines()[0]
+        print(f'  ({what} failed: {err})', file=sys.stderr)
+        return f'failed: {reason}'
+
+
+def _cells(timing):
+    if isinstance(timing, str):
+        return f'{timing[:44]:<44s}'
+    return (f'{timing.median_ms:7.2f} {timing.p90_ms:7.2f} {timing.realtime_factor:6.2f} '
+            f'{timing.cpu_total_ms:7.2f}    ')
+
+
+def _ratio(graph, probe):
+    if isinstance(graph, str) or isinstance(probe, str):
+        return '   -'
+    return f'{graph.median_ms / probe.median_ms:5.2f}'
+
+
+def main_table(args, env, work):
+    """The graph beside its probe: 6 vehicles per node and composed, composed for ``args.sizes``."""
+    rows = [(load(SCENARIO, args.duration), False), (load(SCENARIO, args.duration), True)]
+    for count in args.sizes:
+        rows.append((load(str(large_scenario(count, work)), args.large_duration), True))
+    print(f'{SCENARIO}, lockstep, {rows[0][0].control_period_s * 1e3:g} ms period. Wall ms per period (median, '
+          f'p90) after {graph_probe.WARMUP_PERIODS} warm-up periods; RTF = sim time / wall time; '
+          'CPU = CPU ms per period, all processes.')
+    header = (f'{"layout":<21s} {"veh":>3s} {"nodes":>5s} {"periods":>7s} | {"graph: med":>10s} {"p90":>7s} '
+              f'{"RTF":>6s} {"CPU":>7s}    | {"probe: med":>10s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | '
+              'graph/probe')
+    print(header)
+    print('-' * len(header))
+    for i, (scenario, composed) in enumerate(rows):
+        layout = 'composed' if composed else 'one process per node'
+        periods = int(round(scenario.duration_s / scenario.control_period_s))
+        n = scenario.n_vehicles
+        graph = _attempt(f'{layout} {n} vehicles', lambda: run_graph(scenario, composed, env, work / f'graph_{i}'))
+        config = probe_config(scenario, periods)
+        probe = _attempt(f'probe {layout} {n} vehicles', lambda: _probe(config, composed, env, work / f'probe_{i}'))
+        print(f'{layout:<21s} {n:3d} {2 * n:5d} {periods:7d} | {_cells(graph)} | {_cells(probe)} | '
+              f'{_ratio(graph, probe)}', flush=True)
+
+
+def variants_table(args, env, work):
+    """The probe's design variants, per node and composed, median over ``args.repeat`` runs."""
+    scenario = load(SCENARIO)
+    periods = {composed: int(round(duration / scenario.control_period_s))
+               for composed, duration in ((False, args.duration), (True, args.composed_duration))}
+    print(f'\nprobe design variants, {SCENARIO} ({scenario.n_vehicles} vehicles), {periods[False]} periods per node, '
+          f'{periods[True]} composed; medians over {args.repeat} interleaved runs of: wall ms per period (median, '
+          'p90), RTF, CPU ms per period')
+    header = (f'{"variant (vs the real design)":<52s} | {"per node: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    '
+              f'| {"composed: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}')
+    print(header)
+    print('-' * len(header))
+    results = {}
+    for round_ in range(args.repeat):
+        for i, changes in enumerate(VARIANTS):
+            for composed in (False, True):
+                config = probe_config(scenario, periods[composed], **changes)
+                timing = _attempt(f'variant {config.differences()}',
+                                  lambda: _probe(config, composed, env, work / f'variant_{i}_{int(composed)}_{round_}'))
+                results.setdefault((i, composed), []).append(timing)
+    for i, changes in enumerate(VARIANTS):
+        name = ProbeConfig(**changes).differences() or 'none: the real graph\'s messaging'
+        cells = []
+        for composed in (False, True):
+            runs = [t for t in results[(i, composed)] if not isinstance(t, str)]
+            if not runs:
+                cells.append(f'{"failed":<13s}' + ' ' * 27)
+                continue
+            def median(field):
+                values = [getattr(t, field) for t in runs]
+                return np.nanmedian(values) if not np.all(np.isnan(values)) else float('nan')
+            cells.append(f'{median("median_ms"):13.2f} {median("p90_ms"):7.2f} {median("realtime_factor"):6.2f} '
+                         f'{median("cpu_total_ms"):7.2f}    ')
+        print(f'{name:<52s} | {cells[0]}| {cells[1]}', flush=True)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--duration', type=float, default=5.0,
+                        help='sim time of the 6-vehicle runs and the per-node variants (s, default 5)')
+    parser.add_argument('--large-duration', type=float, default=3.0,
+                        help='sim time of the runs with --sizes vehicles (s, default 3)')
+    parser.add_argument('--composed-duration', type=float, default=10.0,
+                        help='sim time of the composed variants (s, default 10: they run fast)')
+    parser.add_argument('--sizes', type=int, nargs='*', default=[20, 50],
+                        help='vehicle counts of the composed runs beyond 6 (default 20 50)')
+    parser.add_argument('--variants', action='store_true', help='also print the probe design variants')
+    parser.add_argument('--repeat', type=int, default=3, help='runs per variant (default 3)')
+    parser.add_argument('--keep', metavar='DIR', help='keep logs and run files here (default: a temp dir, removed)')
+    args = parser.parse_args(argv)
+    stop_on_termination()
+    work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix='bench_graph_'))
+    work.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    try:
+        with allocate_domain_id() as lease:
+            env = ros_environment(lease.domain_id)
+            print(f'ROS domain {lease.domain_id}, run files in {work}' + ('' if args.keep else ' (removed at the end)'))
+            main_table(args, env, work)
+            if args.variants:
+                variants_table(args, env, work)
+    finally:
+        if not args.keep:
+            shutil.rmtree(work, ignore_errors=True)
+    print(f'\nbench took {time.monotonic() - started:.0f} s')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
