@@ -4,7 +4,8 @@ This project's stand-in for ``ros2 launch`` (not installable here): each node ru
 ``python -m <module> --ros-args -r __node:=... -r __ns:=... --params-file ... -r from:=to``, in its
 own session so that its whole process group can be signalled, with stdout and stderr in
 ``<run_dir>/logs/<node>.log``. :meth:`Launcher.stop` sends SIGINT, waits, then SIGKILLs what is
-left; it runs on every exit path (a context manager), also on Ctrl-C and on failure.
+left; it runs on every exit path (a context manager), also on Ctrl-C and on failure. A recorder is
+started before the plan's nodes and stopped after them, so that it misses nothing of the run.
 """
 import json
 import os
@@ -17,6 +18,9 @@ from pathlib import Path
 
 #: How long a node gets to exit after SIGINT before it is killed (s).
 STOP_TIMEOUT_S = 5.0
+#: How long the recorder gets to finish its bag after SIGINT before it is killed (s): it writes the
+#: last chunk, each file's summary and metadata.yaml.
+RECORDER_STOP_TIMEOUT_S = 20.0
 
 
 class RunError(RuntimeError):
@@ -26,17 +30,20 @@ class RunError(RuntimeError):
 class Launcher:
     """One OS process per node of ``plan`` (or one for all with ``composed``)."""
 
-    def __init__(self, plan, env, run_dir, composed=False):
+    def __init__(self, plan, env, run_dir, composed=False, recorder=None):
         """
         :param plan: list of :class:`~platoon_ros.cli.plan.NodeSpec`.
         :param env: environment of the children (platoon_ros.cli.ros_env.ros_environment).
         :param run_dir: directory for parameter files and logs.
         :param composed: run every node in one process (platoon_ros.nodes.composed).
+        :param recorder: a recorder's NodeSpec (platoon_ros.cli.plan.recorder_spec), run in a process
+            of its own (also with ``composed``) named ``recorder``: started first, stopped last.
         """
         self.plan = plan
         self.env = dict(env)
         self.run_dir = Path(run_dir)
         self.composed = composed
+        self.recorder = recorder
         self.processes = {}
         self._logs = []
 
@@ -57,19 +64,26 @@ class Launcher:
                                                 stdin=subprocess.DEVNULL, start_new_session=True)
 
     def start(self):
-        """Write the parameter files and start every process."""
-        params_dir = self.run_dir / 'params'
-        params_dir.mkdir(parents=True, exist_ok=True)
+        """Write the parameter files and start every process, the recorder first."""
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if self.recorder is not None:
+            self._spawn_node(self.recorder)
         if self.composed:
             plan_file = self.run_dir / 'plan.json'
             plan_file.write_text(json.dumps([asdict(spec) for spec in self.plan], indent=1))
             self._spawn('composed', [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)])
             return
         for spec in self.plan:
-            name = spec.fqn.strip('/').replace('/', '.')
-            params_file = params_dir / f'{name}.yaml'
-            params_file.write_text(spec.params_yaml())
-            self._spawn(name, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
+            self._spawn_node(spec)
+
+    def _spawn_node(self, spec):
+        """Start one node as ``python -m <module> --ros-args ...``, named by its fully qualified name."""
+        params_dir = self.run_dir / 'params'
+        params_dir.mkdir(parents=True, exist_ok=True)
+        name = spec.fqn.strip('/').replace('/', '.')
+        params_file = params_dir / f'{name}.yaml'
+        params_file.write_text(spec.params_yaml())
+        self._spawn(name, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
 
     def log_tail(self, name, lines=15):
         """The last lines of a process's log."""
@@ -96,22 +110,12 @@ class Launcher:
         return proc.returncode
 
     def stop(self):
-        """Stop every process: SIGINT to its process group, then SIGKILL after STOP_TIMEOUT_S."""
-        for proc in self.processes.values():
-            if proc.poll() is None:
-                _signal_group(proc, signal.SIGINT)
-        deadline = time.monotonic() + STOP_TIMEOUT_S
-        for proc in self.processes.values():
-            try:
-                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                pass
-        for proc in self.processes.values():
-            if proc.poll() is None:
-                _signal_group(proc, signal.SIGKILL)
-                proc.wait(timeout=STOP_TIMEOUT_S)
-            else:
-                _signal_group(proc, signal.SIGKILL)  # children the node may have left in its group
+        """Stop every process: SIGINT to its process group, then SIGKILL after STOP_TIMEOUT_S; the
+        recorder only once the others are gone, with RECORDER_STOP_TIMEOUT_S to finish its bag."""
+        recorder = self.processes.get('recorder') if self.recorder is not None else None
+        _stop([proc for proc in self.processes.values() if proc is not recorder], STOP_TIMEOUT_S)
+        if recorder is not None:
+            _stop([recorder], RECORDER_STOP_TIMEOUT_S)
         for log in self._logs:
             log.close()
         self._logs = []
@@ -119,6 +123,25 @@ class Launcher:
     def exit_codes(self):
         """Exit status of every process (None while running)."""
         return {name: proc.poll() for name, proc in self.processes.items()}
+
+
+def _stop(processes, timeout_s):
+    """SIGINT to each process group, up to ``timeout_s`` for all to exit, then SIGKILL."""
+    for proc in processes:
+        if proc.poll() is None:
+            _signal_group(proc, signal.SIGINT)
+    deadline = time.monotonic() + timeout_s
+    for proc in processes:
+        try:
+            proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
+    for proc in processes:
+        if proc.poll() is None:
+            _signal_group(proc, signal.SIGKILL)
+            proc.wait(timeout=STOP_TIMEOUT_S)
+        else:
+            _signal_group(proc, signal.SIGKILL)  # children the node may have left in its group
 
 
 def _signal_group(proc, signum):

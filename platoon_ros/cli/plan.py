@@ -7,6 +7,9 @@ The graph for n + 1 vehicles::
     plant (/)  --gap, gap_rate, speed-->  vehicle (/vehicle_k)  --control-->  plant
     vehicle (/vehicle_{k-1}) --control--> delay_relay (/vehicle_k) --predecessor_control--> vehicle (/vehicle_k)
     vehicle (/vehicle_{k-1}) --model (latched)--> vehicle (/vehicle_k) as predecessor_model
+
+``platoon run --record DIR`` adds :func:`recorder_spec`, which the launcher starts before the plan
+and stops after it; the plan's plant then waits for the recorder (``recorders``).
 """
 from dataclasses import dataclass, field
 
@@ -19,7 +22,11 @@ EXECUTABLES = {
     'plant': 'platoon_ros.nodes.plant',
     'vehicle': 'platoon_ros.nodes.vehicle',
     'delay_relay': 'platoon_ros.nodes.delay_relay',
+    'recorder': 'platoon_ros.nodes.recorder',
 }
+
+#: How often the recorder of a run looks for new topics (s): the plant waits for it to subscribe.
+RECORDER_DISCOVERY_PERIOD_S = 0.1
 
 
 @dataclass
@@ -55,32 +62,42 @@ class NodeSpec:
         return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
 
 
-def node_plan(scenario, mode='lockstep', output_path=''):
+def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     """The nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
     :param output_path: where the plant writes its ground truth (.npz); empty for nowhere.
+    :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every topic of
+        the plant before it starts the run.
     """
     if mode not in ifc.MODES:
         raise ValueError(f'mode: expected one of {ifc.MODES}, got {mode!r}')
     n = scenario.n_vehicles
-    sim_time = mode == 'lockstep'
-    plan = [NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path, n - 1 if sim_time else 0))]
+    lockstep = mode == 'lockstep'
+    plan = [NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path,
+                                                             n - 1 if lockstep else 0, recorders))]
     for k in range(n):
         ns = ifc.vehicle_namespace(k)
         plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k),
                              [] if k == 0 else [(ifc.PREDECESSOR_MODEL, f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]))
         if k > 0:
-            plan.append(NodeSpec('delay_relay', 'delay_relay', ns, _relay_parameters(scenario, mode, k, sim_time),
+            plan.append(NodeSpec('delay_relay', 'delay_relay', ns, _relay_parameters(scenario, mode, k),
                                  [('input', f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}'),
                                   ('output', f'{ns}/{ifc.PREDECESSOR_CONTROL}')]))
     return plan
+
+
+def recorder_spec(output_dir):
+    """The recorder of a run: the default selection (every platoon topic, /clock, /diagnostics)
+    into the new bag directory ``output_dir``, on wall-clock log times."""
+    return NodeSpec('recorder', 'recorder', '/', {'output_dir': str(output_dir),
+                                                  'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S})
 
 
 def _floats(values):
     return [float(x) for x in values]
 
 
-def _plant_parameters(sc, mode, output_path, clock_subscribers):
+def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
     return {
         'mode': mode, 'vehicle_count': sc.n_vehicles, 'control_period_s': sc.control_period_s,
         'duration_s': sc.duration_s, 'integration_substeps': sc.integration_substeps, 'seed': sc.seed,
@@ -89,7 +106,7 @@ def _plant_parameters(sc, mode, output_path, clock_subscribers):
         'u_min_mps2': sc.limits.u_min_mps2, 'u_max_mps2': sc.limits.u_max_mps2,
         'allow_reverse': sc.limits.allow_reverse, 'gap_std_m': sc.sensors.gap_std_m,
         'rel_speed_std_mps': sc.sensors.rel_speed_std_mps, 'speed_std_mps': sc.sensors.speed_std_mps,
-        'output_path': str(output_path), 'clock_subscribers': clock_subscribers,
+        'output_path': str(output_path), 'clock_subscribers': clock_subscribers, 'recorders': recorders,
     }
 
 
@@ -118,10 +135,10 @@ def _vehicle_parameters(sc, mode, k):
     return params
 
 
-def _relay_parameters(sc, mode, k, sim_time):
+def _relay_parameters(sc, mode, k):
     links = sc.links
     return {
-        'mode': mode, 'use_sim_time': sim_time, 'link_name': f'link_{k - 1}_{k}', 'seed': sc.seed * 1000 + k,
+        'mode': mode, 'link_name': f'link_{k - 1}_{k}', 'seed': sc.seed * 1000 + k,
         'delay_model': links.delay_model, 'delay_s': links.delay_s, 'jitter_s': links.jitter_s,
         'min_delay_s': links.min_delay_s, 'max_delay_s': links.max_delay_s,
         'loss_probability': links.loss_probability,

@@ -27,7 +27,7 @@ follows.
     needs CAP_SYS_NICE or RLIMIT_RTPRIO). A 1 ms polling timer did worse than the thread (p50
     0.5-0.8 ms, 16 % of a core against 8-10 %), and a one-shot timer per message did about as
     well as the thread.
-``lockstep`` (sim time; the node sets use_sim_time)
+``lockstep`` (sim time, taken from the /clock ticks themselves; no use_sim_time)
     The origin is the message's stamp: a control stamped t_n is sent while the sim clock stands
     at t_n. The relay subscribes to /clock itself. On each tick t it publishes, in stamp order,
     every held message due at or before t: due times round up to the next tick, and the release
@@ -43,7 +43,8 @@ The relay does not know theta. A message due later than theta after its stamp is
 like any other, at its due time; deciding what to do with a predecessor control that is missing
 or arrives after the follower needed it is the follower's business.
 
-Every ``stats_period_s`` of the node's clock (sim or wall) the relay publishes on /diagnostics a
+Every ``stats_period_s`` (of wall time in realtime, of tick time in lockstep) the relay publishes on
+/diagnostics a
 DiagnosticArray with one status ``platoon/<link_name>``: counts (received, delivered, dropped,
 late, held), achieved delay mean/p50/p99/max (s) and the configured model; level OK, WARN once
 anything was dropped or late.
@@ -62,11 +63,10 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from platoon_ros.core.delay import DELAY_MODELS, LinkConfig, LinkModel, LinkStatistics
-from platoon_ros.nodes import interfaces
+from platoon_ros.nodes import _cdr, interfaces
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, spin
 
@@ -92,7 +92,7 @@ class _Held:
     seq: int
     origin_ns: int = field(compare=False)
     delay_ns: int = field(compare=False)
-    msg: AccelStamped = field(compare=False)
+    msg: bytes = field(compare=False)
 
 
 class DelayRelay(Node):
@@ -123,18 +123,20 @@ class DelayRelay(Node):
         self._output = self.create_publisher(AccelStamped, OUTPUT, interfaces.PERIODIC_QOS)
         self._diagnostics = self.create_publisher(
             DiagnosticArray, interfaces.DIAGNOSTICS, interfaces.DIAGNOSTICS_QOS)
+        # Controls and ticks are read raw and forwarded as the bytes received (nodes/_cdr.py).
         self._input = self.create_subscription(
-            AccelStamped, INPUT, self._on_input, interfaces.PERIODIC_QOS)
+            AccelStamped, INPUT, self._on_input, interfaces.PERIODIC_QOS, raw=True)
         self._clock_input = None
         self._delivery_thread = None
+        self._next_stats_tick_ns = 0
         if self.mode == 'lockstep':
             self._clock_input = self.create_subscription(
-                Clock, interfaces.CLOCK, self._on_clock, interfaces.CLOCK_QOS)
+                Clock, interfaces.CLOCK, self._on_clock, interfaces.CLOCK_QOS, raw=True)
         else:
             self._delivery_thread = threading.Thread(
                 target=self._deliver_on_time, name=f'{self.link_name}_delivery', daemon=True)
             self._delivery_thread.start()
-        self.create_timer(self.stats_period_s, self._publish_diagnostics)
+            self.create_timer(self.stats_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f'{self.link_name}: {self.mode}, {self.link_config}, seed {self.seed}')
 
@@ -166,8 +168,6 @@ class DelayRelay(Node):
         if self.mode == 'realtime' and self.get_parameter('use_sim_time').value:
             raise ParameterError(self.get_name(), 'use_sim_time', 'expected false in realtime mode '
                                  '(the relay runs on the wall clock), got true')
-        if self.mode == 'lockstep':
-            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
         try:
             self.link_config = LinkConfig(**values)
         except ValueError as error:
@@ -198,10 +198,10 @@ class DelayRelay(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _on_input(self, msg: AccelStamped) -> None:
+    def _on_input(self, msg: bytes) -> None:
         """Draw the message's fate; drop it, publish it now, or hold it until it is due."""
         fate = self._link.draw()
-        stamp_ns = interfaces.stamp_ns(msg.header.stamp)
+        stamp_ns = _cdr.stamp_ns(msg)
         origin_ns = self._now_ns() if self.mode == 'realtime' else stamp_ns
         delay_ns = interfaces.seconds_to_ns(fate.delay_s)
         held = _Held(due_ns=origin_ns + delay_ns, stamp_ns=stamp_ns, seq=next(self._arrivals),
@@ -233,9 +233,9 @@ class DelayRelay(Node):
             return latest, previous is not None and held.due_ns <= previous
         return None
 
-    def _on_clock(self, msg: Clock) -> None:
+    def _on_clock(self, msg: bytes) -> None:
         """Lockstep: release, in stamp order, every held message due at or before the tick."""
-        tick_ns = interfaces.stamp_ns(msg.clock)
+        tick_ns = _cdr.stamp_ns(msg)
         with self._lock:
             self._previous_tick_ns, self._latest_tick_ns = self._latest_tick_ns, tick_ns
             due = []
@@ -243,6 +243,9 @@ class DelayRelay(Node):
                 due.append(heapq.heappop(self._held))
         for held in sorted(due, key=lambda h: (h.stamp_ns, h.seq)):
             self._deliver(held, tick_ns, late=False)
+        if tick_ns >= self._next_stats_tick_ns:
+            self._publish_diagnostics()
+            self._next_stats_tick_ns = tick_ns + interfaces.seconds_to_ns(self.stats_period_s)
 
     def _deliver_on_time(self) -> None:
         """Realtime delivery thread: publish each held message at its due time, until stopped."""
@@ -311,7 +314,10 @@ class DelayRelay(Node):
 
     def _publish_diagnostics(self) -> None:
         array = DiagnosticArray(status=[self.diagnostic_status()])
-        array.header.stamp = self.get_clock().now().to_msg()
+        if self.mode == 'lockstep':
+            array.header.stamp = interfaces.to_stamp(self._latest_tick_ns or 0)
+        else:
+            array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(array)
 
     def destroy_node(self) -> None:

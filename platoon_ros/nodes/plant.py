@@ -13,9 +13,10 @@ realtime (wall time)
     previous one held), then publishes the readings stamped ``t0 + n * period``.
 
 The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
-/clock), publishing its start time ``t0`` latched on /plant/start_time. At the end (duration reached
-or collision) the ground truth goes to ``output_path`` (.npz: t, y, v, u, u_applied every period,
-the wall time ``wall_s`` at which each period was applied, saturation, late controls, collision) and
+/clock, and ``recorders`` nodes to every topic the plant publishes, so that a bag holds period 0),
+publishing its start time ``t0`` latched on /plant/start_time. At the end (duration reached or
+collision) the ground truth goes to ``output_path`` (.npz: t, y, v, u, u_applied every period, the
+wall time ``wall_s`` at which each period was applied, saturation, late controls, collision) and
 the process exits.
 """
 import sys
@@ -33,6 +34,7 @@ from sensor_msgs.msg import JointState, Range
 from platoon_ros.core.plant import ActuatorLimits, Plant
 from platoon_ros.core.sensors import SensorNoise, Sensors
 from platoon_ros.core.vehicle_model import VehicleModel
+from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
@@ -67,12 +69,14 @@ class PlantNode(Node):
         self._gap_pubs = [self.create_publisher(Range, f'{s}/{ifc.GAP}', ifc.PERIODIC_QOS) for s in ns[1:]]
         self._rate_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS) for s in ns[1:]]
         for k, s in enumerate(ns):
-            self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}', self._control_callback(k), ifc.PERIODIC_QOS)
+            self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}', self._control_callback(k), ifc.PERIODIC_QOS,
+                                     raw=True)
         self._truth_pub = self.create_publisher(JointState, ifc.GROUND_TRUTH, ifc.PERIODIC_QOS)
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
         self._clock_pub = self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
         self._names = [f'vehicle_{k}' for k in range(n)]
+        self._lidar_frames = [f'vehicle_{k}/lidar' for k in range(1, n)]
         self._wall = rclpy.clock.Clock()
         self._ready_timer = self.create_timer(READY_POLL_S, self._start_when_ready, clock=self._wall)
 
@@ -117,15 +121,20 @@ class PlantNode(Node):
         self.output_path = declare(self, 'output_path', '', 'where to write the ground truth (.npz); empty: nowhere')
         self.clock_subscribers = declare(self, 'clock_subscribers', 0,
                                          'nodes that must subscribe to /clock before the run starts', 0, 100_000)
+        self.recorders = declare(self, 'recorders', 0, 'nodes besides the graph\'s own that must subscribe to '
+                                 'every topic the plant publishes before the run starts (bag recorders)', 0, 100)
         self.namespace_prefix = declare(self, 'namespace_prefix', '/vehicle_',
                                         'vehicle k lives in <namespace_prefix><k>')
         self.n_periods = int(round(self.duration_s / self.period_s))
 
     # --- start ----------------------------------------------------------------------------------------
     def _start_when_ready(self):
-        ready = all(p.get_subscription_count() > 0 for p in self._speed_pubs + self._gap_pubs + self._rate_pubs)
+        readings = self._speed_pubs + self._gap_pubs + self._rate_pubs
+        ready = all(p.get_subscription_count() >= 1 + self.recorders for p in readings)
+        ready = ready and all(p.get_subscription_count() >= self.recorders
+                              for p in (self._truth_pub, self._start_pub, self._diag_pub))
         if self._clock_pub is not None:
-            ready = ready and self._clock_pub.get_subscription_count() >= self.clock_subscribers
+            ready = ready and self._clock_pub.get_subscription_count() >= self.clock_subscribers + self.recorders
         if not ready:
             return
         self._ready_timer.cancel()
@@ -141,33 +150,31 @@ class PlantNode(Node):
             self.create_timer(self.period_s, self._realtime_tick, clock=self._wall)
 
     # --- one period -----------------------------------------------------------------------------------
+    def _stamp_ns(self):
+        return self.t0_ns + self.period * self.period_ns
+
     def _stamp(self):
-        return ifc.to_stamp(self.t0_ns + self.period * self.period_ns)
+        return ifc.to_stamp(self._stamp_ns())
 
     def _publish_period(self):
-        """Publish /clock, the readings and the ground truth of the current period."""
-        stamp = self._stamp()
+        """Publish /clock, the readings and the ground truth of the current period.
+
+        The readings go out as serialized bytes (platoon_ros.nodes._cdr): the same messages,
+        without building Python message objects each period."""
+        stamp_ns = self._stamp_ns()
         if self._clock_pub is not None:
-            self._clock_pub.publish(Clock(clock=stamp))
-        self._publish_truth(stamp)
+            self._clock_pub.publish(_cdr.clock(stamp_ns))
+        self._publish_truth(self._stamp())
         if self.period >= self.n_periods:
             self._finish('the run is complete')
             return
         gaps, rel, speeds = self.sensors.read(self.plant.gaps(), self.plant.rel_speeds(), self.plant.v)
         for k, pub in enumerate(self._speed_pubs):
-            msg = TwistStamped()
-            msg.header.stamp, msg.header.frame_id = stamp, self._names[k]
-            msg.twist.linear.x = float(speeds[k])
-            pub.publish(msg)
+            pub.publish(_cdr.stamped_vector(stamp_ns, self._names[k], float(speeds[k])))
         for k, (gap_pub, rate_pub) in enumerate(zip(self._gap_pubs, self._rate_pubs)):
-            frame = f'{self._names[k + 1]}/lidar'
-            gap = Range(radiation_type=Range.INFRARED, min_range=0.0, max_range=float('inf'), range=float(gaps[k]))
-            gap.header.stamp, gap.header.frame_id = stamp, frame
-            gap_pub.publish(gap)
-            rate = TwistStamped()
-            rate.header.stamp, rate.header.frame_id = stamp, frame
-            rate.twist.linear.x = float(rel[k])
-            rate_pub.publish(rate)
+            frame = self._lidar_frames[k]
+            gap_pub.publish(_cdr.range_reading(stamp_ns, frame, Range.INFRARED, float('inf'), float(gaps[k])))
+            rate_pub.publish(_cdr.stamped_vector(stamp_ns, frame, float(rel[k])))
 
     def _publish_truth(self, stamp):
         msg = JointState(name=self._names, position=self.plant.y.tolist(), velocity=self.plant.v.tolist(),
@@ -176,16 +183,16 @@ class PlantNode(Node):
         self._truth_pub.publish(msg)
 
     def _control_callback(self, k):
-        def callback(msg):
+        def callback(data):
             if self.t0_ns is None or self.finished:
                 return
-            n = (ifc.stamp_ns(msg.header.stamp) - self.t0_ns) // self.period_ns
+            n = (_cdr.stamp_ns(data) - self.t0_ns) // self.period_ns
             if self.mode == 'realtime':
                 if n >= self.period:
-                    self._controls.setdefault(n, {})[k] = msg.accel.linear.x
+                    self._controls.setdefault(n, {})[k] = _cdr.vector_x(data)
                 return
             if n == self.period:
-                self._controls.setdefault(n, {})[k] = msg.accel.linear.x
+                self._controls.setdefault(n, {})[k] = _cdr.vector_x(data)
                 if len(self._controls[n]) == self.vehicle_count:
                     received = self._controls.pop(n)
                     u = np.array([received[j] for j in range(self.vehicle_count)])

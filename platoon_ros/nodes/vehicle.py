@@ -27,6 +27,7 @@ from platoon_ros.core.leader import PROFILES
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS
 from platoon_ros.core.scenario import ScenarioError, leader_from_dict
 from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
+from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
@@ -60,13 +61,15 @@ class VehicleNode(Node):
         self._model_pub = model_pub
         self.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, self._on_start_time,
                                  ifc.LATCHED_QOS)
-        self.create_subscription(ifc.MESSAGE_TYPES[ifc.SPEED], ifc.SPEED, self._on_speed, ifc.PERIODIC_QOS)
+        # Per-period topics are read raw: the few fields needed, straight from the bytes (nodes/_cdr.py).
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.SPEED], ifc.SPEED, self._on_speed, ifc.PERIODIC_QOS, raw=True)
         if self.is_leader:
             return
-        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP], ifc.GAP, self._on_gap, ifc.PERIODIC_QOS)
-        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP_RATE], ifc.GAP_RATE, self._on_gap_rate, ifc.PERIODIC_QOS)
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP], ifc.GAP, self._on_gap, ifc.PERIODIC_QOS, raw=True)
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP_RATE], ifc.GAP_RATE, self._on_gap_rate, ifc.PERIODIC_QOS,
+                                 raw=True)
         self.create_subscription(AccelStamped, ifc.PREDECESSOR_CONTROL, self._on_predecessor_control,
-                                 ifc.PERIODIC_QOS)
+                                 ifc.PERIODIC_QOS, raw=True)
         self.create_subscription(Float64MultiArray, ifc.PREDECESSOR_MODEL, self._on_predecessor_model,
                                  ifc.LATCHED_QOS)
         if self.mode == 'lockstep':
@@ -140,8 +143,8 @@ class VehicleNode(Node):
                 from None
 
     # --- callbacks ----------------------------------------------------------------------------------
-    def _period(self, header):
-        return (ifc.stamp_ns(header.stamp) - self._t0_ns) // self.period_ns
+    def _period(self, stamp_ns):
+        return (stamp_ns - self._t0_ns) // self.period_ns
 
     def _on_start_time(self, msg):
         self._t0_ns = ifc.stamp_ns(msg.clock)
@@ -151,20 +154,21 @@ class VehicleNode(Node):
             self._early_controls = []
         self._advance()
 
-    def _on_speed(self, msg):
-        self._store(msg.header, 'speed', msg.twist.linear.x)
+    def _on_speed(self, data):
+        self._store(_cdr.stamp_ns(data), 'speed', _cdr.vector_x(data))
 
-    def _on_gap(self, msg):
-        self._store(msg.header, 'gap', msg.range)
+    def _on_gap(self, data):
+        self._store(_cdr.stamp_ns(data), 'gap', _cdr.range_value(data))
 
-    def _on_gap_rate(self, msg):
-        self._store(msg.header, 'rate', msg.twist.linear.x)
+    def _on_gap_rate(self, data):
+        self._store(_cdr.stamp_ns(data), 'rate', _cdr.vector_x(data))
 
-    def _on_predecessor_control(self, msg):
+    def _on_predecessor_control(self, data):
+        stamp, u = _cdr.stamp_ns(data), _cdr.vector_x(data)
         if self._t0_ns is None:
-            self._early_controls.append((ifc.stamp_ns(msg.header.stamp), msg.accel.linear.x))
+            self._early_controls.append((stamp, u))
             return
-        self.follower.add_predecessor_control(self._period(msg.header), msg.accel.linear.x)
+        self.follower.add_predecessor_control(self._period(stamp), u)
         self._advance()
 
     def _on_predecessor_model(self, msg):
@@ -181,11 +185,11 @@ class VehicleNode(Node):
         self.follower.predecessor = VehicleModel(gamma, drag)
         self._advance()
 
-    def _store(self, header, key, value):
-        stamp = ifc.stamp_ns(header.stamp)
+    def _store(self, stamp, key, value):
+        """Keep one reading of the period stamped ``stamp`` (ns) and compute what is complete."""
         if self._t0_ns is not None and stamp < self._t0_ns + self._next_period * self.period_ns:
             return
-        readings = self._pending.setdefault(stamp, {'stamp': header.stamp})
+        readings = self._pending.setdefault(stamp, {'stamp': stamp})
         readings[key] = value
         self._advance()
 
@@ -228,15 +232,11 @@ class VehicleNode(Node):
                     self.get_logger().warning(
                         f'period {n}: no predecessor control for period {self.follower.needed_period(n)}, '
                         f'holding the last one', throttle_duration_sec=1.0)
-            msg = AccelStamped()
-            msg.header.stamp = readings['stamp']
-            msg.header.frame_id = self.frame_id
-            msg.accel.linear.x = float(u)
-            self._control_pub.publish(msg)
+            stamp = readings['stamp']
+            self._control_pub.publish(_cdr.stamped_vector(stamp, self.frame_id, float(u)))
             self._next_period = n + 1
-            stamp = ifc.stamp_ns(readings['stamp'])
             if stamp >= self._next_diagnostics_ns:
-                self._publish_diagnostics(readings['stamp'], float(u))
+                self._publish_diagnostics(ifc.to_stamp(stamp), float(u))
                 self._next_diagnostics_ns = stamp + ifc.seconds_to_ns(self.diagnostics_period_s)
 
     def _wait_is_over(self):

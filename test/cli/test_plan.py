@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from platoon_ros.cli.plan import node_plan
+from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.core.scenario import load_scenario
 from test.core.scenarios import SCENARIO_DIR
 
@@ -31,13 +31,22 @@ def test_plan_of_paper_delay():
     assert 'predecessor_drag' not in follower.parameters
     relay = next(s for s in plan if s.fqn == '/vehicle_3/delay_relay')
     assert relay.remappings == [('input', '/vehicle_2/control'), ('output', '/vehicle_3/predecessor_control')]
-    assert relay.parameters['delay_s'] == 0.2 and relay.parameters['use_sim_time'] is True
+    assert relay.parameters['delay_s'] == 0.2 and relay.parameters['mode'] == 'lockstep'
     leader = next(s for s in plan if s.fqn == '/vehicle_0/vehicle').parameters
     assert leader['leader.profile'] == 'pulses' and leader['leader.pulses_s'] == [10.0, 20.0, 35.0, 45.0, 60.0, 70.0]
     realtime = node_plan(scenario, 'realtime')
     assert realtime[0].parameters['clock_subscribers'] == 0
     assert all(s.parameters.get('use_sim_time', False) is False for s in realtime)
 
+
+
+def test_recording_adds_a_recorder_that_the_plant_waits_for():
+    scenario = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml')
+    assert node_plan(scenario)[0].parameters['recorders'] == 0
+    assert node_plan(scenario, recorders=1)[0].parameters['recorders'] == 1
+    recorder = recorder_spec('/tmp/bag')
+    assert recorder.fqn == '/recorder' and recorder.module == 'platoon_ros.nodes.recorder'
+    assert recorder.parameters == {'output_dir': '/tmp/bag', 'discovery_period_s': 0.1}
 
 def test_ros_arguments_and_params_file(tmp_path):
     spec = node_plan(load_scenario(SCENARIO_DIR / 'paper_baseline.yaml'))[3]

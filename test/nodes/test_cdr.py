@@ -1,0 +1,47 @@
+"""The hand-packed CDR of platoon_ros.nodes._cdr is what rclpy serializes: the same length, the same
+message when deserialized (rclpy leaves alignment padding uninitialised, so bytes may differ
+there), and the readers decode rclpy's own bytes."""
+import struct
+
+import pytest
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Range
+
+from platoon_ros.nodes import _cdr
+from platoon_ros.nodes.interfaces import to_stamp
+
+STAMPS = [0, 10_000_000, 1_797_182_402_515_284_756, 123_456_789_012]
+FRAMES = ['', 'v', 'vehicle_3', 'vehicle_12/lidar', 'abcdefg']
+
+
+@pytest.mark.parametrize('stamp', STAMPS)
+@pytest.mark.parametrize('frame', FRAMES)
+@pytest.mark.parametrize('cls', [TwistStamped, AccelStamped])
+def test_stamped_vector(cls, frame, stamp):
+    msg = cls()
+    msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame
+    vector = msg.twist.linear if cls is TwistStamped else msg.accel.linear
+    vector.x = -12.345678901234567
+    data, theirs = _cdr.stamped_vector(stamp, frame, vector.x), serialize_message(msg)
+    assert len(data) == len(theirs) and deserialize_message(data, cls) == msg
+    assert _cdr.stamp_ns(theirs) == stamp and _cdr.vector_x(theirs) == vector.x
+
+
+@pytest.mark.parametrize('stamp', STAMPS)
+@pytest.mark.parametrize('frame', FRAMES)
+def test_range(frame, stamp):
+    value = struct.unpack('<f', struct.pack('<f', 10.954451150103322))[0]  # Range.range is a float32
+    msg = Range(radiation_type=Range.INFRARED, min_range=0.0, max_range=float('inf'), range=value)
+    msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame
+    data, theirs = _cdr.range_reading(stamp, frame, Range.INFRARED, float('inf'), msg.range), serialize_message(msg)
+    assert len(data) == len(theirs) and deserialize_message(data, Range) == msg
+    assert _cdr.stamp_ns(theirs) == stamp and _cdr.range_value(theirs) == msg.range
+
+
+@pytest.mark.parametrize('stamp', STAMPS)
+def test_clock(stamp):
+    data = _cdr.clock(stamp)
+    assert data == serialize_message(Clock(clock=to_stamp(stamp)))
+    assert _cdr.stamp_ns(data) == stamp
