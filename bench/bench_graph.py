@@ -112,11 +112,16 @@ def run_graph(scenario, composed, env, run_dir):
         return timing_from_wall(truth['wall_s'][:-1], float(truth['period_s']), sampler.samples)
 
 
+#: The messaging the real nodes use (raw CDR for the per-period topics, relays timed by the /clock
+#: ticks), so that the probe is the floor of the same design.
+GRAPH_MESSAGING = {'messages': 'cdr', 'relay_clock': 'own'}
+
+
 def probe_config(scenario, periods, **changes):
-    """The probe of ``scenario``'s graph (vehicles, period, theta) for ``periods`` periods, with
-    design ``changes`` (graph_probe.ProbeConfig fields)."""
+    """The probe of ``scenario``'s graph (vehicles, period, theta) for ``periods`` periods, with the
+    graph's messaging (GRAPH_MESSAGING) and design ``changes`` (graph_probe.ProbeConfig fields)."""
     return ProbeConfig(vehicles=scenario.n_vehicles, periods=periods, period_s=scenario.control_period_s,
-                       delay_periods=scenario.delay_periods, **changes)
+                       delay_periods=scenario.delay_periods, **{**GRAPH_MESSAGING, **changes})
 
 
 def _probe(config, composed, env, run_dir):
