@@ -19,10 +19,14 @@ $(STAMP): requirements.txt setup.py package.xml
 	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
-# paper_delay offline (the oracle), then through the full ROS graph (12 processes, lockstep).
+# paper_delay offline (the oracle), then through the full ROS graph (12 processes, lockstep) recorded
+# into $(OUT)/bag, then the report of that bag ($(OUT)/report/index.html). A new bag each time.
 demo: $(STAMP)
 	$(ENV) platoon sim paper_delay --json $(OUT)/sim_summary.json --plots $(OUT)/sim_plots
-	$(ENV) platoon run paper_delay --json $(OUT)/run_summary.json --plots $(OUT)/run_plots --run-dir $(OUT)/run
+	rm -rf $(OUT)/bag
+	$(ENV) platoon run paper_delay --json $(OUT)/run_summary.json --plots $(OUT)/run_plots --run-dir $(OUT)/run \
+		--record $(OUT)/bag
+	$(ENV) platoon report $(OUT)/bag --plots $(OUT)/report --json $(OUT)/report/report.json
 
 # The whole suite, slow multi-process tests included (CI runs this).
 test: $(STAMP)

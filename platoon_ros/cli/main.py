@@ -1,13 +1,14 @@
-"""``platoon``: the project's command: simulate offline, run through the ROS graph, tune, replay bags."""
+"""``platoon``: the project's command: simulate offline, run through the ROS graph, tune, record bags,
+play them back, replay a recorded controller, report on a recorded run."""
 import argparse
 import sys
 
 from platoon_ros.bag.errors import BagError
-from platoon_ros.cli import play, run, sim, tune
+from platoon_ros.cli import play, record, replay, report, run, sim, tune
 from platoon_ros.cli.common import CliError
 from platoon_ros.core.scenario import ScenarioError
 
-SUBCOMMANDS = (sim, run, tune, play)
+SUBCOMMANDS = (sim, run, tune, record, play, replay, report)
 
 
 def build_parser():

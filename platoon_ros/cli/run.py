@@ -3,10 +3,12 @@
 Builds the node plan (platoon_ros.cli.plan), starts it over real DDS on loopback on a ROS domain of
 its own, waits until the graph is connected (the plant has announced its start), waits for the plant
 to end the run, stops every process (also on Ctrl-C and on failure) and prints the same summary as
-``platoon sim``, computed from the plant's ground truth.
+``platoon sim``, computed from the plant's ground truth. ``--record DIR`` adds a recorder, started
+first and stopped last: the plant waits for it, so the bag holds the run from period 0 to its end.
 """
 import os
 import signal
+import sys
 import tempfile
 import time
 from contextlib import nullcontext
@@ -15,9 +17,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
 from platoon_ros.cli.launcher import Launcher, RunError
-from platoon_ros.cli.plan import node_plan
+from platoon_ros.cli.plan import node_plan, recorder_spec
+from platoon_ros.cli.record import missing_messages
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import read_raw
@@ -39,6 +43,8 @@ def add_parser(subparsers):
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
     p.add_argument('--run-dir', metavar='DIR', help='keep parameter files, logs and the ground truth here')
+    p.add_argument('--record', metavar='DIR',
+                   help='record the run into the new bag directory DIR (every platoon topic, /clock, /diagnostics)')
     p.add_argument('--timeout', type=float, metavar='S',
                    help='give up if the run has not ended after this long (s, wall); default from the duration')
     p.set_defaults(run=run)
@@ -56,7 +62,10 @@ def run(args):
     scenario = load(args.scenario, args.duration)
     run_dir = Path(args.run_dir) if args.run_dir else Path(tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
     truth_path = run_dir / 'ground_truth.npz'
-    plan = node_plan(scenario, args.mode, output_path=truth_path)
+    if args.record and Path(args.record).exists():
+        raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
+    plan = node_plan(scenario, args.mode, output_path=truth_path, recorders=1 if args.record else 0)
+    recorder = recorder_spec(args.record) if args.record else None
     timeout_s = args.timeout or (scenario.duration_s + 60.0 if args.mode == 'realtime'
                                  else 120.0 + 10.0 * scenario.duration_s)
     domain = os.environ.get('ROS_DOMAIN_ID')
@@ -69,7 +78,7 @@ def run(args):
         started = time.monotonic()
         monitor = RunMonitor(env, domain_id, scenario_yaml(args.scenario, scenario))
         try:
-            with Launcher(plan, env, run_dir, composed=args.composed) as launcher:
+            with Launcher(plan, env, run_dir, composed=args.composed, recorder=recorder) as launcher:
                 plant = 'composed' if args.composed else 'plant'
                 monitor.wait_for_start(launcher, plant)
                 status = launcher.wait(plant, timeout_s)
@@ -91,6 +100,14 @@ def run(args):
         from platoon_ros.report.plots import plot_run
         for path in plot_run(result, scenario, args.plots):
             print(f'plot: {path}')
+    if args.record:
+        bag = BagReader(args.record)
+        print(f'bag: {args.record}: {bag.message_count} messages on {len(bag.topics)} topics')
+        problems = missing_messages(bag, scenario.n_vehicles, len(result.t) - 1, args.mode == 'lockstep')
+        for problem in problems:
+            print(f'platoon run: error: the bag is incomplete: {problem}', file=sys.stderr)
+        if problems:
+            return 1
     return 0
 
 

@@ -1,9 +1,12 @@
 """Metrics of a run, computed the same way from the offline simulator and from a recorded graph run.
 
 :func:`summary` gives the keys every run reports (``platoon sim``, ``platoon run``, ``platoon
-report``); the other functions are the building blocks (spacing errors, string-stability gains,
-Lyapunov-bound checks).
+report``); :func:`follower_metrics` the per-follower numbers of ``platoon report``; the other
+functions are the building blocks (spacing errors, norms, string-stability gains, Lyapunov-bound
+checks, saturation and collision of a ground-truth log).
 """
+import warnings
+
 import numpy as np
 
 from platoon_ros.core.lyapunov import local_lyapunov, lyapunov_rate_bound
@@ -80,6 +83,77 @@ def lyapunov_bound_violations(result, scenario, tolerance=1e-6):
     zv_mid = 0.5 * (result.zv_reg[1:] + result.zv_reg[:-1])
     bound = lyapunov_rate_bound(zv_mid, scenario.alphas()[:-1], scenario.gains.beta)
     return np.sum(rate > bound + tolerance, axis=0)
+
+
+def rms(signal):
+    """Root mean square of each column of ``signal`` over its finite samples (NaN if it has none)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)  # an all-NaN column gives NaN
+        return np.sqrt(np.nanmean(np.square(np.asarray(signal, dtype=float)), axis=0))
+
+
+def peak(signal):
+    """``max |x|`` of each column of ``signal`` over its finite samples (NaN if it has none)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        return np.nanmax(np.abs(np.asarray(signal, dtype=float)), axis=0)
+
+
+def follower_metrics(result, scenario):
+    """Per-follower metrics of a run sampled every control period, as a JSON-ready dict.
+
+    Lists run over followers 1..n unless said otherwise:
+
+    - ``spacing_error_rms_m``, ``spacing_error_max_m``: RMS and ``max |e_k|`` of the spacing error
+      ``e_k = z_reg - delta`` (:func:`spacing_errors`: the regulated gap minus the equilibrium gap).
+    - ``rel_speed_rms_mps``, ``rel_speed_max_mps``: the same of the relative speed ``v_{k-1} - v_k``.
+    - ``local_control_rms_mps2``, ``local_control_max_mps2``: the same of ``u_k^l``.
+    - ``spacing_error_l2``, ``spacing_error_peak_m``: the norms of :func:`signal_norms` (L2 in
+      m s^(1/2)).
+    - ``string_gain_l2``, ``string_gain_peak``: :func:`string_gains`, followers 2..n (each against
+      its predecessor; at most 1 everywhere is string stable in that norm).
+    - ``head_to_tail_l2``, ``head_to_tail_peak``: the last follower's norm over the first's.
+    - ``lyapunov_bound_violations``: :func:`lyapunov_bound_violations`, samples per follower.
+    """
+    dt_s = scenario.control_period_s
+    errors = spacing_errors(result, scenario.equilibrium_gap_m)
+    l2, peak_norm = signal_norms(errors, dt_s)
+    gains_l2, gains_peak = string_gains(errors, dt_s)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        head_to_tail_l2, head_to_tail_peak = l2[-1] / l2[0], peak_norm[-1] / peak_norm[0]
+    return {
+        'spacing_error_rms_m': _floats(rms(errors)),
+        'spacing_error_max_m': _floats(peak(errors)),
+        'rel_speed_rms_mps': _floats(rms(result.rel_speeds_mps)),
+        'rel_speed_max_mps': _floats(peak(result.rel_speeds_mps)),
+        'local_control_rms_mps2': _floats(rms(result.u_local)),
+        'local_control_max_mps2': _floats(peak(result.u_local)),
+        'spacing_error_l2': _floats(l2),
+        'spacing_error_peak_m': _floats(peak_norm),
+        'string_gain_l2': _floats(gains_l2),
+        'string_gain_peak': _floats(gains_peak),
+        'head_to_tail_l2': float(head_to_tail_l2),
+        'head_to_tail_peak': float(head_to_tail_peak),
+        'lyapunov_bound_violations': [int(x) for x in lyapunov_bound_violations(result, scenario)],
+    }
+
+
+def saturated_vehicles(u, limits):
+    """Per vehicle, whether any commanded control (samples x vehicles, m/s^2; NaN: none) lay
+    outside the actuator ``limits`` (:class:`~platoon_ros.core.plant.ActuatorLimits`), i.e. was
+    clipped by the plant."""
+    u = np.asarray(u, dtype=float)
+    with np.errstate(invalid='ignore'):
+        return np.any((u < limits.u_min_mps2) | (u > limits.u_max_mps2), axis=0)
+
+
+def collision_at_end(t, y):
+    """``(collision, time_s, follower)`` of a ground-truth log that the plant ended at a collision:
+    its last sample has a gap ``y_{k-1} - y_k <= 0``; ``(False, nan, -1)`` otherwise."""
+    gaps = np.asarray(y[-1][:-1]) - np.asarray(y[-1][1:])
+    if gaps.min() > 0.0:
+        return False, float('nan'), -1
+    return True, float(t[-1]), int(np.argmin(gaps)) + 1
 
 
 def _floats(values):

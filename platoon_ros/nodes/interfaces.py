@@ -52,6 +52,11 @@ CLOCK = '/clock'
 #: (``platoon/link_<k-1>_<k>``) and for the plant (``platoon/plant``).
 DIAGNOSTICS = '/diagnostics'
 
+#: What a recorder records when it is given no selection (full-match regex of topic names): every
+#: per-vehicle topic (``/vehicle_<k>/...``), the plant's and ``platoon run``'s topics (``/plant/...``,
+#: ``/platoon/...``), /clock and /diagnostics. ``/rosout`` and ``/parameter_events`` are left out.
+RECORD_REGEX = r'/vehicle_\d+/.+|/plant/.+|/platoon/.+|/clock|/diagnostics'
+
 MESSAGE_TYPES = {
     GAP: Range, GAP_RATE: TwistStamped, SPEED: TwistStamped, CONTROL: AccelStamped,
     PREDECESSOR_CONTROL: AccelStamped, MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray,

@@ -1,12 +1,13 @@
 """Recorder node: writes the topics it discovers into a rosbag2-layout MCAP bag.
 
 Every ``discovery_period_s`` it lists the graph's topics and subscribes, with serialized
-(``raw``) callbacks, to each selected topic that has publishers, with a QoS that connects to
-all of them (:func:`platoon_ros.bag.ros_qos.subscription_qos`); the publishers' offered QoS go
-into the bag. Log time is the receive time on the node clock (sim time under use_sim_time).
-The executor takes serialized messages without their message info, so the publish time
-recorded is the log time. SIGINT and SIGTERM close the bag (MCAP footer, ``metadata.yaml``); a
-SIGKILL loses at most the chunk not yet flushed (``chunk_interval_s``).
+(``raw``) callbacks, to each selected topic that has publishers (by default every topic of the
+platoon graph, /clock and /diagnostics: :data:`platoon_ros.nodes.interfaces.RECORD_REGEX`),
+with a QoS that connects to all of them (:func:`platoon_ros.bag.ros_qos.subscription_qos`); the
+publishers' offered QoS go into the bag. Log time is the receive time on the node clock (sim
+time under use_sim_time). The executor takes serialized messages without their message info, so
+the publish time recorded is the log time. SIGINT and SIGTERM close the bag (MCAP footer,
+``metadata.yaml``); a SIGKILL loses at most the chunk not yet flushed (``chunk_interval_s``).
 """
 import re
 import sys
@@ -22,9 +23,10 @@ from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import message_class
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.writer import COMPRESSIONS, BagWriter
+from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.spin import parse_node_args, spin
 
-# Discovery lists ROS topics only; hidden ones (a name part starting with "_") are skipped.
+# Hidden topics (a name part starting with "_") are recorded only when named in ``topics``.
 _HIDDEN_PART = re.compile(r'(^|/)_')
 
 
@@ -45,14 +47,14 @@ class RecorderConfig:
     queue_depth: int
 
     def selects(self, topic: str) -> bool:
-        """Whether ``topic`` is to be recorded: named, or matching ``topic_regex``, or every
-        visible topic when neither is set; and not matching ``exclude_regex``."""
+        """Whether ``topic`` is to be recorded: named in ``topics``, or visible and fully
+        matching ``topic_regex``; and not matching ``exclude_regex``."""
         if self.exclude_regex is not None and self.exclude_regex.fullmatch(topic):
             return False
-        if not self.topics and self.topic_regex is None:
-            return _HIDDEN_PART.search(topic) is None
-        return topic in self.topics or bool(
-            self.topic_regex is not None and self.topic_regex.fullmatch(topic))
+        if topic in self.topics:
+            return True
+        return bool(self.topic_regex is not None and self.topic_regex.fullmatch(topic)
+                    and _HIDDEN_PART.search(topic) is None)
 
 
 class Recorder(Node):
@@ -61,15 +63,18 @@ class Recorder(Node):
     Parameters (all read once, at start):
     ``output_dir`` (bag directory, created; default ``rosbag2_<local date-time>``),
     ``topics`` (names to record), ``topic_regex`` (full-match pattern of names to record;
-    with ``topics`` empty too, every visible topic is recorded), ``exclude_regex``,
+    with ``topics`` empty too, :data:`~platoon_ros.nodes.interfaces.RECORD_REGEX`; ``.*`` for
+    every visible topic), ``exclude_regex``,
     ``compression`` (none|zstd|lz4), ``split_size_bytes``, ``split_duration_s``,
     ``chunk_size_bytes``, ``chunk_interval_s``, ``discovery_period_s``, ``queue_depth``.
 
     :raises ValueError: naming the parameter whose value is invalid.
     """
 
-    def __init__(self) -> None:
-        super().__init__('recorder')
+    def __init__(self, **node_options) -> None:
+        """:param node_options: keyword arguments of ``rclpy.node.Node`` (``parameter_overrides``
+            for ``platoon record``, which runs the recorder in its own process)."""
+        super().__init__('recorder', **node_options)
         self.config = self._read_parameters()
         self._writer = BagWriter(
             self.config.output_dir, compression=self.config.compression,
@@ -102,10 +107,11 @@ class Recorder(Node):
         # Declared by type: a [] default would be typed BYTE_ARRAY and refuse string lists.
         topics = self._declare(
             'topics', Parameter.Type.STRING_ARRAY, 'Topic names to record (fully qualified); '
-            'unset or empty, with topic_regex empty too: every visible topic.') or []
+            'unset or empty, with topic_regex empty too: the platoon graph\'s topics, /clock '
+            'and /diagnostics.') or []
         topic_regex = self._declare(
-            'topic_regex', '', 'Record topics whose full name matches this regex; with topics '
-            'also empty, record every visible topic.')
+            'topic_regex', '', 'Record visible topics whose full name matches this regex (.* '
+            'for all); empty, with topics also empty: ' + ifc.RECORD_REGEX)
         exclude_regex = self._declare(
             'exclude_regex', '', 'Never record topics whose full name matches this regex.')
         compression = self._declare(
@@ -138,6 +144,8 @@ class Recorder(Node):
         if bad_topics:
             raise ValueError(f'parameter topics: {bad_topics} are not fully qualified '
                              '(they must start with "/")')
+        if not topics and not topic_regex:
+            topic_regex = ifc.RECORD_REGEX
         patterns = {}
         for name, text in (('topic_regex', topic_regex), ('exclude_regex', exclude_regex)):
             try:

@@ -1,0 +1,108 @@
+"""``platoon record``: record the ROS graph into a bag (rosbag2 Jazzy layout, MCAP) until Ctrl-C.
+
+Runs the recorder node (platoon_ros.nodes.recorder) in this process on the domain of
+ROS_DOMAIN_ID (``platoon run`` prints the domain it leased). Without ``--topics`` or ``--regex``
+it records every platoon topic (``/vehicle_<k>/...``, ``/plant/...``, ``/platoon/...``), /clock and
+/diagnostics. Ctrl-C or SIGTERM finishes the bag (MCAP summaries, ``metadata.yaml``); a SIGKILL
+loses at most the last half second.
+
+``platoon run --record DIR`` records a run from its first period to its end instead, and checks
+the bag against the run (:func:`missing_messages`).
+"""
+import rclpy
+from rclpy.parameter import Parameter
+
+from platoon_ros.bag.errors import BagError
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.bag.writer import COMPRESSIONS
+from platoon_ros.cli.common import CliError
+from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.recorder import Recorder
+from platoon_ros.nodes.spin import spin
+
+
+def add_parser(subparsers):
+    """Add the ``record`` subcommand to a ``platoon`` argparse subparsers object."""
+    p = subparsers.add_parser('record', help='record the ROS graph into a bag until Ctrl-C',
+                              description=__doc__)
+    p.add_argument('--output', '-o', metavar='DIR',
+                   help='bag directory to create (default rosbag2_<date-time>)')
+    p.add_argument('--topics', nargs='+', metavar='TOPIC', default=[],
+                   help='record these topics (fully qualified names)')
+    p.add_argument('--regex', metavar='R', default='',
+                   help='record the topics whose full name matches R (".*": every visible topic)')
+    p.add_argument('--exclude', metavar='R', default='', help='never record topics matching R')
+    p.add_argument('--compression', choices=sorted(COMPRESSIONS), default='zstd',
+                   help='MCAP chunk compression (default zstd)')
+    p.add_argument('--split-size', type=int, default=0, metavar='BYTES',
+                   help='start a new .mcap file once one holds BYTES (default 0: never)')
+    p.add_argument('--split-duration', type=float, default=0.0, metavar='S',
+                   help='start a new .mcap file once one spans S seconds (default 0: never)')
+    p.set_defaults(run=run)
+    return p
+
+
+def recorder_overrides(args):
+    """The recorder node's parameters for the command line ``args``."""
+    overrides = [
+        Parameter('topic_regex', value=args.regex),
+        Parameter('exclude_regex', value=args.exclude),
+        Parameter('compression', value=args.compression),
+        Parameter('split_size_bytes', value=args.split_size),
+        Parameter('split_duration_s', value=float(args.split_duration)),
+    ]
+    if args.output:
+        overrides.append(Parameter('output_dir', value=args.output))
+    if args.topics:
+        overrides.append(Parameter('topics', value=list(args.topics)))
+    return overrides
+
+
+def run(args):
+    """Record until Ctrl-C or SIGTERM; return 0 once the bag is finished."""
+    rclpy.init()
+    try:
+        node = Recorder(parameter_overrides=recorder_overrides(args))
+    except (ValueError, BagError) as exc:
+        rclpy.try_shutdown()
+        raise CliError(f'record: {exc}') from None
+    print(f'recording into {node.config.output_dir} (Ctrl-C to stop)', flush=True)
+    try:
+        spin(node)
+    finally:
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(f'closed {node.config.output_dir}: {node.message_count} messages')
+    return 0
+
+
+def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool) -> list[str]:
+    """What the bag of a recorded run lacks, one line per topic; empty if it holds everything.
+
+    A run of ``periods`` control periods publishes ``periods + 1`` ground-truth messages (the
+    last one is the state at the end), one reading of each kind per period and vehicle, one
+    latched model per vehicle, its start time and its scenario; in lockstep every vehicle
+    publishes one control per period (in realtime the last ones may not be computed).
+
+    :param bag: the bag, read back after the recorder finished it.
+    :param vehicles: vehicles of the run, leader included.
+    :param periods: control periods the plant integrated.
+    :param lockstep: whether the run was in lockstep mode.
+    """
+    expected = {ifc.GROUND_TRUTH: periods + 1, ifc.START_TIME: 1, ifc.SCENARIO: 1}
+    for k in range(vehicles):
+        ns = ifc.vehicle_namespace(k)
+        expected[f'{ns}/{ifc.SPEED}'] = periods
+        expected[f'{ns}/{ifc.MODEL}'] = 1
+        if k > 0:
+            expected[f'{ns}/{ifc.GAP}'] = periods
+            expected[f'{ns}/{ifc.GAP_RATE}'] = periods
+        if lockstep:
+            expected[f'{ns}/{ifc.CONTROL}'] = periods
+    problems = []
+    for topic, count in expected.items():
+        recorded = bag.topics[topic].message_count if topic in bag.topics else 0
+        if recorded < count:
+            problems.append(f'{topic}: {recorded} messages recorded, the run published {count}')
+    return problems

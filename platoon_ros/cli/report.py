@@ -1,0 +1,229 @@
+"""``platoon report BAG``: the metrics of a recorded run, from its bag alone.
+
+From the scenario on /platoon/scenario, the ground truth on /plant/ground_truth (positions and
+speeds every period), every vehicle's control and predecessor control, and /diagnostics:
+
+- the summary of ``platoon sim`` (platoon_ros.core.metrics.summary of
+  platoon_ros.core.simulator.result_from_truth: the same keys, computed the same way);
+- per follower (platoon_ros.core.metrics.follower_metrics): spacing error (regulated gap minus the
+  equilibrium gap) RMS and max, relative speed and local control RMS and max, the L2 and peak norms
+  of the spacing error, the string-stability gains against the predecessor and the head-to-tail
+  ratio, Lyapunov-bound violations;
+- per link: the relay's achieved delays and its drops as of its last /diagnostics status, and the
+  predecessor controls that arrived against those the predecessor sent;
+- message counts per topic.
+
+``--json FILE`` writes all of it (the summary keys at the top level, as ``platoon sim --json``);
+``--plots DIR`` writes the paper-style PNG plots and an ``index.html`` that shows them with the
+numbers. A truncated bag (a recorder that was killed) is reported as far as it was recovered, and
+the report says so; a bag that is not one, or lacks the scenario or the ground truth, is an error
+(exit status 2).
+"""
+import sys
+
+import numpy as np
+
+from platoon_ros.cli.common import CliError, format_summary, write_json
+from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_scenario, require_topics,
+                                      start_time_ns)
+from platoon_ros.core.metrics import collision_at_end, follower_metrics, saturated_vehicles, summary
+from platoon_ros.core.simulator import result_from_truth
+from platoon_ros.nodes import interfaces as ifc
+
+#: Values of a relay's /diagnostics status that the report keeps (platoon_ros.nodes.delay_relay).
+LINK_VALUES = ('received', 'delivered', 'dropped', 'late', 'held', 'delay_mean_s', 'delay_p50_s',
+               'delay_p99_s', 'delay_max_s')
+#: diagnostic_msgs/DiagnosticStatus levels by value.
+_LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+
+
+def add_parser(subparsers):
+    """Add the ``report`` subcommand to a ``platoon`` argparse subparsers object."""
+    p = subparsers.add_parser('report', help='metrics, plots and an HTML page of a recorded run',
+                              description=__doc__)
+    p.add_argument('bag', help='bag of a recorded run (platoon run --record)')
+    p.add_argument('--json', metavar='FILE', help='write the report as JSON')
+    p.add_argument('--plots', metavar='DIR', help='write PNG plots and index.html into DIR')
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args):
+    """Report on the bag; return 0 (bad input raises CliError)."""
+    report, result, scenario = build_report(args.bag)
+    for warning in report['warnings']:
+        print(f'platoon report: warning: {warning}', file=sys.stderr)
+    print(format_report(report))
+    if args.json:
+        print(f'report: {write_json(args.json, report)}')
+    if args.plots:
+        from platoon_ros.report.html import write_index
+        from platoon_ros.report.plots import plot_run
+        images = plot_run(result, scenario, args.plots)
+        for path in images:
+            print(f'plot: {path}')
+        print(f'html: {write_index(report, images, args.plots)}')
+    return 0
+
+
+def build_report(path):
+    """The report of the bag at ``path``: ``(report dict, SimResult, Scenario)``.
+
+    :raises CliError: naming the bag and the topic or field, for anything that is not the bag of a
+        recorded run.
+    """
+    bag = open_bag(path)
+    warnings = [f'{recovery}; the report covers what was recovered' for recovery in bag.recoveries]
+    scenario = recorded_scenario(bag)
+    n = scenario.n_vehicles
+    control_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.CONTROL}' for k in range(n)]
+    predecessor_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}' for k in range(1, n)]
+    require_topics(bag, [ifc.SCENARIO, ifc.START_TIME, ifc.GROUND_TRUTH] + control_topics, 'a report')
+    t0_ns = start_time_ns(bag)
+    period_ns = ifc.seconds_to_ns(scenario.control_period_s)
+    messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics)
+    t, y, v, truth_warnings = _ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
+    warnings += truth_warnings
+    controls = [_controls(messages[topic]) for topic in control_topics]
+    u = np.full((len(t), n), np.nan)
+    for k, by_stamp in enumerate(controls):
+        for stamp, value in by_stamp.items():
+            row = (stamp - t0_ns) // period_ns
+            if 0 <= row < len(t):
+                u[row, k] = value
+    mode = 'lockstep' if ifc.CLOCK in bag.topics else 'realtime'
+    collision, collision_time_s, collision_follower = collision_at_end(t, y)
+    result = result_from_truth(scenario, t, y, v, u, saturated_vehicles(u, scenario.limits), collision,
+                               collision_time_s, collision_follower, mode=f'graph-{mode}')
+    diagnostics = _last_statuses(messages[ifc.DIAGNOSTICS])
+    if not diagnostics:
+        warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
+    report = summary(scenario, result)
+    report.update({
+        'bag': str(bag.path),
+        'complete': not warnings,
+        'warnings': warnings,
+        'followers': follower_metrics(result, scenario),
+        'links': [_link(controls[k - 1], _controls(messages[predecessor_topics[k - 1]]), diagnostics, k)
+                  for k in range(1, n)],
+        'plant_status': diagnostics.get('platoon/plant'),
+        'topics': {name: {'type': info.type, 'messages': info.message_count}
+                   for name, info in sorted(bag.topics.items())},
+        'messages': bag.message_count,
+    })
+    return report, result, scenario
+
+
+def _ground_truth(bag, messages, scenario, t0_ns, period_ns):
+    """``(t, y, v, warnings)`` from the decoded /plant/ground_truth ``messages``: t (s) = period *
+    control period, y (m) and v (m/s) of every vehicle, leader first, over the gapless run of periods
+    from period 0."""
+    names = [f'vehicle_{k}' for k in range(scenario.n_vehicles)]
+    rows = {}
+    for _, msg in messages:
+        if list(msg.name) != names or len(msg.position) != len(names) or len(msg.velocity) != len(names):
+            raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} at stamp {ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
+                           f'expected position and velocity of {names[0]}..{names[-1]} (the scenario has '
+                           f'{len(names)} vehicles), got names {list(msg.name)}')
+        rows[period_of(msg, t0_ns, period_ns)] = (msg.position, msg.velocity)
+    if 0 not in rows:
+        raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows)}, not 0: the recording '
+                       'missed the start of the run (record it with `platoon run --record`)')
+    count = 0
+    while count in rows:
+        count += 1
+    warnings = []
+    later = [p for p in rows if p > count]
+    if later:
+        warnings.append(f'{ifc.GROUND_TRUTH}: period {count} is missing but {len(later)} later ones were '
+                        f'recorded (up to {max(later)}): the recording lost messages; the report covers '
+                        f'periods 0..{count - 1}')
+    t = np.arange(count) * scenario.control_period_s
+    y = np.array([rows[p][0] for p in range(count)], dtype=float)
+    v = np.array([rows[p][1] for p in range(count)], dtype=float)
+    return t, y, v, warnings
+
+
+def _controls(messages):
+    """``{stamp (ns): accel.linear.x (m/s^2)}`` of decoded AccelStamped ``messages``."""
+    return {ifc.stamp_ns(msg.header.stamp): msg.accel.linear.x for _, msg in messages}
+
+
+def _last_statuses(messages):
+    """The last status of each name in decoded /diagnostics ``messages``, as ``{name: {'stamp_s',
+    'level', 'message', 'values'}}`` (values as numbers where they parse)."""
+    statuses = {}
+    for _, msg in messages:
+        for status in msg.status:
+            statuses[status.name] = {
+                'stamp_s': ifc.stamp_ns(msg.header.stamp) * 1e-9,
+                'level': _LEVELS.get(ord(status.level), str(ord(status.level))),  # a ROS byte field
+                'message': status.message,
+                'values': {kv.key: _number(kv.value) for kv in status.values},
+            }
+    return statuses
+
+
+def _number(text):
+    """A diagnostic value as an int or a float when it is one, else the text."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _link(sent, received, diagnostics, k):
+    """Link k-1 -> k: the relay's last status, and of the controls vehicle k-1 ``sent`` those
+    vehicle k ``received`` (each ``{stamp: u}``)."""
+    name = f'link_{k - 1}_{k}'
+    status = diagnostics.get(f'platoon/{name}')
+    link = {
+        'link': name,
+        'controls_sent': len(sent),
+        'controls_received': len(received),
+        'controls_not_received': len(sent.keys() - received.keys()),
+        'controls_altered': sum(1 for stamp, u in received.items() if sent.get(stamp) != u),
+        'status_stamp_s': None if status is None else status['stamp_s'],
+        'status_level': None if status is None else status['level'],
+    }
+    link.update({key: None if status is None else status['values'].get(key) for key in LINK_VALUES})
+    return link
+
+
+def format_report(report):
+    """The report as text: the summary of ``platoon sim``, then followers, links and topics."""
+    followers = report['followers']
+    count = len(followers['spacing_error_rms_m'])
+    columns = [  # (header, values of followers 1..n, format); the string gains start at follower 2
+        ('e rms (m)', followers['spacing_error_rms_m'], '{:9.4f}'),
+        ('e max (m)', followers['spacing_error_max_m'], '{:9.4f}'),
+        ('z_v rms', followers['rel_speed_rms_mps'], '{:7.4f}'),
+        ('z_v max', followers['rel_speed_max_mps'], '{:7.4f}'),
+        ('u^l rms', followers['local_control_rms_mps2'], '{:7.3f}'),
+        ('u^l max', followers['local_control_max_mps2'], '{:7.3f}'),
+        ('gain L2', [float('nan')] + followers['string_gain_l2'], '{:7.4f}'),
+        ('gain peak', [float('nan')] + followers['string_gain_peak'], '{:9.4f}'),
+        ('Lyapunov', followers['lyapunov_bound_violations'], '{:8d}'),
+    ]
+    lines = [format_summary(report), '',
+             'follower  ' + '  '.join(header for header, _, _ in columns) + '  (z_v m/s, u^l m/s^2)']
+    for i in range(count):
+        lines.append(f'{i + 1:8d}  ' + '  '.join(fmt.format(values[i]) for _, values, fmt in columns))
+    lines.append(f'head-to-tail ratio   L2 {followers["head_to_tail_l2"]:.4f}, '
+                 f'peak {followers["head_to_tail_peak"]:.4f}')
+    for link in report['links']:
+        relay = ('no relay status recorded' if link['status_stamp_s'] is None else
+                 f'relay at {link["status_stamp_s"]:.2f} s: {link["delivered"]} delivered, {link["dropped"]} dropped, '
+                 f'{link["late"]} late, delay mean {_ms(link["delay_mean_s"])} p99 {_ms(link["delay_p99_s"])} '
+                 f'max {_ms(link["delay_max_s"])} ms')
+        lines.append(f'{link["link"]}: {link["controls_received"]} of {link["controls_sent"]} controls arrived, '
+                     f'{link["controls_altered"]} altered; {relay}')
+    lines.append(f'bag {report["bag"]}: {report["messages"]} messages on {len(report["topics"])} topics'
+                 + ('' if report['complete'] else ' (INCOMPLETE, see the warnings)'))
+    return '\n'.join(lines)
+
+
+def _ms(seconds):
+    return 'nan' if seconds is None or not np.isfinite(seconds) else f'{seconds * 1e3:.1f}'

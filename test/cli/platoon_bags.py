@@ -1,0 +1,117 @@
+"""Bags of platoon runs written without a ROS graph, from the offline simulator, with the topics and
+stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon report`` and of bad input."""
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, Range
+from std_msgs.msg import Float64MultiArray, String
+
+from platoon_ros.bag import ros_qos
+from platoon_ros.bag.writer import BagWriter
+from platoon_ros.cli.run import scenario_yaml
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.nodes import interfaces as ifc
+
+#: Wall time of period 0 in the log times of the written bags (ns since the epoch).
+LOG_START_NS = 1_800_000_000_000_000_000
+#: Relay statistics the written bags carry on /diagnostics, for every link.
+LINK_STATISTICS = {'received': 100, 'delivered': 99, 'dropped': 1, 'late': 0, 'held': 0,
+                   'delay_mean_s': 0.2, 'delay_p50_s': 0.2, 'delay_p99_s': 0.2, 'delay_max_s': 0.25}
+
+
+def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, ground_truth: bool = True,
+                        scenario: bool = True, chunk_size_bytes: int = 1 << 20):
+    """Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
+
+    Every period n: /clock, the ground truth (y, v of every vehicle), each vehicle's readings
+    (speed, gap, gap rate; noise-free) and control stamped ``n * period`` (no readings nor controls
+    at the final state), each follower's predecessor control ``theta`` later; /plant/start_time
+    (t0 = 0), the scenario YAML and each vehicle's model first, one /diagnostics status per link
+    (:data:`LINK_STATISTICS`) at the end. The readings are not the float32 LIDAR model of the plant:
+    a vehicle node replaying this bag computes other controls than the simulator's.
+
+    :param ground_truth: write /plant/ground_truth; ``scenario``: write /platoon/scenario.
+    :param chunk_size_bytes: the writer's chunk size (small ones leave many chunks to cut).
+    :return: the :class:`~platoon_ros.core.simulator.SimResult` written.
+    """
+    sc = load_scenario(scenario_path).with_duration(duration_s)
+    result = simulate_sampled(sc)
+    period_ns = ifc.seconds_to_ns(sc.control_period_s)
+    n, rows = sc.n_vehicles, len(result.t)
+    ns = [ifc.vehicle_namespace(k) for k in range(n)]
+    controls = [f'{s}/{ifc.CONTROL}' for s in ns]
+    predecessor = [f'{s}/{ifc.PREDECESSOR_CONTROL}' for s in ns[1:]]
+    types = {ifc.START_TIME: 'rosgraph_msgs/msg/Clock', ifc.CLOCK: 'rosgraph_msgs/msg/Clock',
+             ifc.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+             **{f'{s}/{ifc.MODEL}': 'std_msgs/msg/Float64MultiArray' for s in ns},
+             **{f'{s}/{ifc.SPEED}': 'geometry_msgs/msg/TwistStamped' for s in ns},
+             **{f'{s}/{ifc.GAP}': 'sensor_msgs/msg/Range' for s in ns[1:]},
+             **{f'{s}/{ifc.GAP_RATE}': 'geometry_msgs/msg/TwistStamped' for s in ns[1:]},
+             **{topic: 'geometry_msgs/msg/AccelStamped' for topic in controls + predecessor}}
+    if ground_truth:
+        types[ifc.GROUND_TRUTH] = 'sensor_msgs/msg/JointState'
+    if scenario:
+        types[ifc.SCENARIO] = 'std_msgs/msg/String'
+    qos = {ifc.CLOCK: ifc.CLOCK_QOS, ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS, ifc.START_TIME: ifc.LATCHED_QOS,
+           ifc.SCENARIO: ifc.LATCHED_QOS, **{f'{s}/{ifc.MODEL}': ifc.LATCHED_QOS for s in ns}}
+    log_ns = LOG_START_NS
+    with BagWriter(path, chunk_size_bytes=chunk_size_bytes) as writer:
+        for topic, type_name in types.items():
+            writer.add_topic(topic, type_name, [ros_qos.to_bag_qos(qos.get(topic, ifc.PERIODIC_QOS))])
+
+        def write(topic, msg):
+            nonlocal log_ns
+            if topic in types:
+                log_ns += 1000
+                writer.write(topic, serialize_message(msg), log_ns)
+
+        write(ifc.SCENARIO, String(data=scenario_yaml(str(scenario_path), sc)))
+        for k in range(n):
+            write(f'{ns[k]}/{ifc.MODEL}', Float64MultiArray(data=[float(sc.model.gamma[k]), float(sc.model.drag[k])]))
+        write(ifc.START_TIME, Clock(clock=ifc.to_stamp(0)))
+        for row in range(rows):
+            stamp = ifc.to_stamp(row * period_ns)
+            write(ifc.CLOCK, Clock(clock=stamp))
+            truth = JointState(name=[f'vehicle_{k}' for k in range(n)], position=result.y[row].tolist(),
+                               velocity=result.v[row].tolist())
+            truth.header.stamp = stamp
+            write(ifc.GROUND_TRUTH, truth)
+            if row == rows - 1:
+                break
+            for k in range(n):
+                write(f'{ns[k]}/{ifc.SPEED}', _twist(stamp, result.v[row, k]))
+                if k > 0:
+                    gap = Range(range=float(result.gaps_m[row, k - 1]))
+                    gap.header.stamp = stamp
+                    write(f'{ns[k]}/{ifc.GAP}', gap)
+                    write(f'{ns[k]}/{ifc.GAP_RATE}', _twist(stamp, result.rel_speeds_mps[row, k - 1]))
+            for k in range(n):
+                write(controls[k], _accel(stamp, result.u[row, k]))
+            sent = row - sc.delay_periods
+            if sent >= 0:
+                for k in range(1, n):
+                    write(predecessor[k - 1], _accel(ifc.to_stamp(sent * period_ns), result.u[sent, k - 1]))
+        statuses = [DiagnosticStatus(name=f'platoon/link_{k - 1}_{k}', values=[
+            KeyValue(key=key, value=str(value)) for key, value in LINK_STATISTICS.items()]) for k in range(1, n)]
+        diagnostics = DiagnosticArray(status=statuses)
+        diagnostics.header.stamp = ifc.to_stamp((rows - 1) * period_ns)
+        write(ifc.DIAGNOSTICS, diagnostics)
+    return result
+
+
+def _twist(stamp, x):
+    msg = TwistStamped()
+    msg.header.stamp = stamp
+    msg.twist.linear.x = float(x)
+    return msg
+
+
+def _accel(stamp, u):
+    msg = AccelStamped()
+    msg.header.stamp = stamp
+    msg.accel.linear.x = float(u)
+    return msg

@@ -1,0 +1,109 @@
+"""``platoon report`` on bags written from the offline simulator (the graph runs are in
+test_recorded_run.py): the summary of ``platoon sim``, the per-follower and per-link numbers, the
+HTML page, and a truncated bag reported as far as it was recovered."""
+import json
+import re
+
+import numpy as np
+import pytest
+
+from platoon_ros.cli.main import main
+from platoon_ros.cli.report import build_report
+from platoon_ros.core.metrics import summary
+from test.cli.platoon_bags import LINK_STATISTICS, write_simulated_bag
+from test.core.scenarios import SCENARIO_DIR
+
+#: Summary keys from the regulated gaps: ``platoon sim`` takes them from what the laws measured
+#: (float32 LIDAR readings), the report from the recorded positions (float64). Without delay they
+#: agree to float32 resolution.
+REGULATED_KEYS = ('min_regulated_gap_m', 'final_regulated_gaps_m')
+
+
+@pytest.fixture(scope='module')
+def baseline_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp('bags') / 'paper_baseline'
+    result = write_simulated_bag(path, SCENARIO_DIR / 'paper_baseline.yaml', 2.0, chunk_size_bytes=16_384)
+    return path, result
+
+
+@pytest.fixture(scope='module')
+def delay_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp('bags') / 'paper_delay'
+    result = write_simulated_bag(path, SCENARIO_DIR / 'paper_delay.yaml', 2.0)
+    return path, result
+
+
+def test_summary_is_the_summary_of_platoon_sim(baseline_bag):
+    path, result = baseline_bag
+    report, _, scenario = build_report(path)
+    expected = summary(scenario, result)
+    assert report['mode'] == 'graph-lockstep' and expected['mode'] == 'sampled'
+    for key, value in expected.items():
+        if key == 'mode':
+            continue
+        if key in REGULATED_KEYS:
+            assert report[key] == pytest.approx(value, abs=1e-6), key
+        else:
+            assert report[key] == value, key
+    assert report['complete'] and report['warnings'] == []
+
+
+def test_followers(baseline_bag):
+    path, result = baseline_bag
+    report, _, scenario = build_report(path)
+    followers = report['followers']
+    assert len(followers['spacing_error_rms_m']) == len(followers['lyapunov_bound_violations']) == 5
+    assert len(followers['string_gain_l2']) == len(followers['string_gain_peak']) == 4
+    errors = result.z_reg - scenario.equilibrium_gap_m
+    assert followers['spacing_error_max_m'] == pytest.approx(np.max(np.abs(errors), axis=0), abs=1e-6)
+    assert followers['head_to_tail_l2'] == pytest.approx(
+        followers['spacing_error_l2'][-1] / followers['spacing_error_l2'][0])
+    assert followers['local_control_max_mps2'] == pytest.approx(
+        np.max(np.abs(result.u_local[:-1]), axis=0), abs=1e-6)
+
+
+def test_links_and_topics(delay_bag):
+    path, result = delay_bag
+    report, _, _ = build_report(path)
+    sent = len(result.t) - 1
+    for k, link in enumerate(report['links'], start=1):
+        assert link['link'] == f'link_{k - 1}_{k}'
+        assert (link['controls_sent'], link['controls_received'], link['controls_altered']) == (sent, sent - 20, 0)
+        assert {key: link[key] for key in LINK_STATISTICS} == LINK_STATISTICS
+    assert report['topics']['/plant/ground_truth']['messages'] == len(result.t)
+    assert report['topics']['/vehicle_2/control'] == {'type': 'geometry_msgs/msg/AccelStamped', 'messages': sent}
+
+
+def test_json_plots_and_html(delay_bag, tmp_path, capsys):
+    path, _ = delay_bag
+    out = tmp_path / 'report'
+    assert main(['report', str(path), '--json', str(out / 'report.json'), '--plots', str(out)]) == 0
+    report = json.loads((out / 'report.json').read_text())
+    page = (out / 'index.html').read_text()
+    images = re.findall(r'<img src="([^"]+)"', page)
+    assert images == ['paper_delay_absolute.png', 'paper_delay_relative.png']
+    assert all((out / image).stat().st_size > 10_000 for image in images)
+    for key in ('min_gap_m', 'max_abs_rel_speed_mps', 'equilibrium_gap_m'):
+        assert f'{report[key]:.6g}' in page, key
+    assert ', '.join(f'{g:.6g}' for g in report['final_gaps_m']) in page
+    assert '<script' not in page
+    text = capsys.readouterr().out
+    assert f"min gap (m)          {report['min_gap_m']:.4f}" in text
+    assert 'link_4_5: 180 of 200 controls arrived, 0 altered; relay at 2.00 s: 99 delivered, 1 dropped' in text
+
+
+def test_truncated_bag_is_reported_as_far_as_it_was_recovered(baseline_bag, tmp_path, capsys):
+    path, result = baseline_bag
+    cut = tmp_path / 'cut'
+    cut.mkdir()
+    (mcap,) = path.glob('*.mcap')
+    data = mcap.read_bytes()
+    (cut / mcap.name).write_bytes(data[:len(data) // 2])  # no metadata.yaml, no footer: as after a kill
+    assert main(['report', str(cut), '--json', str(tmp_path / 'cut.json')]) == 0
+    assert 'truncated, recovered' in capsys.readouterr().err
+    report = json.loads((tmp_path / 'cut.json').read_text())
+    assert not report['complete'] and 'truncated' in report['warnings'][0]
+    periods = round(report['duration_s'] / 0.01)
+    assert 0 < periods < len(result.t) - 1
+    # What was recovered is the run up to there.
+    assert report['min_gaps_m'] == pytest.approx(np.min(result.gaps_m[:periods + 1], axis=0).tolist(), abs=0)
