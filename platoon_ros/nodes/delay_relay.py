@@ -43,8 +43,8 @@ The relay does not know theta. A message due later than theta after its stamp is
 like any other, at its due time; deciding what to do with a predecessor control that is missing
 or arrives after the follower needed it is the follower's business.
 
-Every ``stats_period_s`` (of wall time in realtime, of tick time in lockstep) the relay publishes on
-/diagnostics a
+Every ``stats_period_s`` (of wall time in realtime, of tick time in lockstep, and of wall time in
+lockstep before the first tick) the relay publishes on /diagnostics a
 DiagnosticArray with one status ``platoon/<link_name>``: counts (received, delivered, dropped,
 late, held), achieved delay mean/p50/p99/max (s) and the configured model; level OK, WARN once
 anything was dropped or late.
@@ -132,6 +132,9 @@ class DelayRelay(Node):
         if self.mode == 'lockstep':
             self._clock_input = self.create_subscription(
                 Clock, interfaces.CLOCK, self._on_clock, interfaces.CLOCK_QOS, raw=True)
+            # Until the first tick the status (is the link matched?) goes out on the wall clock.
+            self.create_timer(self.stats_period_s, self._publish_diagnostics_before_ticks,
+                              clock=rclpy.clock.Clock())
         else:
             self._delivery_thread = threading.Thread(
                 target=self._deliver_on_time, name=f'{self.link_name}_delivery', daemon=True)
@@ -311,6 +314,10 @@ class DelayRelay(Node):
             hardware_id=self.link_name,
             values=[KeyValue(key=key, value=f'{value:.9g}' if isinstance(value, float) else str(value))
                     for key, value in values.items()])
+
+    def _publish_diagnostics_before_ticks(self) -> None:
+        if self._latest_tick_ns is None:
+            self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
         array = DiagnosticArray(status=[self.diagnostic_status()])

@@ -132,10 +132,10 @@ class LinkEnds:
     def wait_for_relay(self, relay, lockstep=False) -> None:
         """Wait until the link is connected in both directions: this side's endpoints matched
         the relay's, and the relay's status says its input (and /clock) matched this side's.
-        In lockstep the status needs sim time to advance, so this publishes ticks meanwhile."""
+        In lockstep this publishes ticks meanwhile, as a plant would."""
         def connected():
-            # In lockstep, the relay's own /clock subscription and its TimeSource's.
-            clock_subscribers = 2 if lockstep else 0
+            # In lockstep, the relay's own /clock subscription (it uses no TimeSource).
+            clock_subscribers = 1 if lockstep else 0
             return (self.controls.get_subscription_count() >= 1
                     and self.clock.get_subscription_count() >= clock_subscribers
                     and self.output.get_publisher_count() >= 1
