@@ -79,6 +79,7 @@ from collections.abc import Iterable, Sequence
 
 import rclpy
 from rclpy.context import Context
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -184,7 +185,13 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
             if handlers:
                 handlers.install()
             while context.ok() and not (handlers and handlers.received):
-                executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+                try:
+                    executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+                except RCLError:
+                    # A shutdown from rclpy's signal thread between context.ok() and the wait
+                    # makes SingleThreadedExecutor fail to build its wait set: that is the shutdown.
+                    if context.ok():
+                        raise
         finally:
             if handlers:
                 handlers.restore()
