@@ -71,8 +71,6 @@ from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, spin
 
 NODE_NAME = 'delay_relay'
-#: Realtime: how often Python threads may take the GIL from each other (s).
-GIL_SWITCH_INTERVAL_S = 0.0002
 #: Relative topic names; the launcher remaps them per link.
 INPUT = 'input'
 OUTPUT = 'output'
@@ -138,9 +136,6 @@ class DelayRelay(Node):
             self.create_timer(self.stats_period_s, self._publish_diagnostics_before_ticks,
                               clock=rclpy.clock.Clock())
         else:
-            # The delivery thread and the executor share the GIL, which Python hands over every
-            # 5 ms by default: a due message could wait that long. Hand it over every 0.2 ms.
-            sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
             self._delivery_thread = threading.Thread(
                 target=self._deliver_on_time, name=f'{self.link_name}_delivery', daemon=True)
             self._delivery_thread.start()
