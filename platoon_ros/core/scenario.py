@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from platoon_ros.core.controller import ControlTerms, FollowerGains
+from platoon_ros.core.delay import DELAY_MODELS, LinkConfig
 from platoon_ros.core.leader import PROFILES, LeaderProfile
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS, initial_regulated_gap
 from platoon_ros.core.plant import ActuatorLimits
@@ -43,21 +44,6 @@ class ScenarioError(ValueError):
         self.source = source
         self.field = field
         super().__init__(f'{source}: {field}: {message}')
-
-
-LINK_MODELS = ('constant', 'uniform', 'normal')
-
-
-@dataclass(frozen=True)
-class LinkSettings:
-    """Radio link between consecutive vehicles, emulated by the delay relays (s, probability)."""
-
-    delay_model: str = 'constant'
-    delay_s: float = 0.0
-    jitter_s: float = 0.0
-    min_delay_s: float = 0.0
-    max_delay_s: float = 60.0
-    loss_probability: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -82,7 +68,7 @@ class Scenario:
     v_max_mps: float
     leader: LeaderProfile
     sensors: SensorNoise
-    links: LinkSettings
+    links: LinkConfig
 
     @property
     def n_vehicles(self):
@@ -316,15 +302,16 @@ def scenario_from_dict(raw, source='<scenario>'):
                              for key in sorted(_SENSOR_KEYS)})
 
     lnk = f.mapping(raw.get('links', {}), 'links', _LINK_KEYS)
-    links = LinkSettings(
-        delay_model=f.choice(lnk.get('delay_model', 'constant'), 'links.delay_model', LINK_MODELS),
-        delay_s=f.number(lnk.get('delay_s', theta_s), 'links.delay_s', minimum=0.0),
-        jitter_s=f.number(lnk.get('jitter_s', 0.0), 'links.jitter_s', minimum=0.0),
-        min_delay_s=f.number(lnk.get('min_delay_s', 0.0), 'links.min_delay_s', minimum=0.0),
-        max_delay_s=f.number(lnk.get('max_delay_s', 60.0), 'links.max_delay_s', minimum=0.0, maximum=60.0),
-        loss_probability=f.number(lnk.get('loss_probability', 0.0), 'links.loss_probability', minimum=0.0,
-                                  maximum=1.0),
-    )
+    link_values = {'delay_model': f.choice(lnk.get('delay_model', 'constant'), 'links.delay_model', DELAY_MODELS),
+                   'delay_s': f.number(lnk.get('delay_s', theta_s), 'links.delay_s')}
+    for key in sorted(_LINK_KEYS - {'delay_model', 'delay_s'}):
+        if key in lnk:
+            link_values[key] = f.number(lnk[key], f'links.{key}')
+    try:
+        links = LinkConfig(**link_values)
+    except ValueError as err:
+        key, _, message = str(err).partition(': ')
+        f.fail(f'links.{key}', message)
 
     return Scenario(
         name=name, description=description, seed=seed, duration_s=duration_s, control_period_s=period_s,

@@ -91,6 +91,9 @@ INVALID = [
     ('limits.u_min_mps2', 2000.0, 'limits.u_min_mps2', 'less than limits.u_max_mps2'),
     ('sensors.gap_std_m', -0.1, 'sensors.gap_std_m', '>= 0.0'),
     ('follower', 'beta=100', 'follower', 'expected a mapping'),
+    ('links', {'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.3}, 'links.jitter_s', 'at most delay_s'),
+    ('links', {'loss_probability': 1.5}, 'links.loss_probability', '[0, 1]'),
+    ('links', {'delay_model': 'pareto'}, 'links.delay_model', "one of ['constant', 'uniform', 'normal']"),
 ]
 
 
