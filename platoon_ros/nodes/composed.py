@@ -8,6 +8,7 @@ import json
 import sys
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 
@@ -52,6 +53,9 @@ def main(args=None):
         sys.exit(2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # a signal before spin() took over (during start-up)
+    except RCLError:
+        if rclpy.ok():
+            raise  # a signal during start-up shut the context while the node was being built
     finally:
         for node in nodes:
             node.destroy_node()

@@ -62,6 +62,8 @@ from dataclasses import dataclass, field
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -338,16 +340,21 @@ def main(args=None) -> int:
     """Run one relay until SIGINT or SIGTERM; exit status 2 (one line on stderr) on a bad parameter."""
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
+    node = None
     try:
         node = DelayRelay()
+        spin(node)
     except ParameterError as error:
         print(error, file=sys.stderr)
-        rclpy.try_shutdown()
         return EXIT_BAD_PARAMETER
-    try:
-        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # a signal before spin() took over (during start-up)
+    except RCLError:
+        if rclpy.ok():
+            raise  # a signal during start-up shut the context while the node was being built
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return 0
 

@@ -26,6 +26,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -285,6 +286,9 @@ def main(args=None):
         sys.exit(2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # a signal before spin() took over (during start-up)
+    except RCLError:
+        if rclpy.ok():
+            raise  # a signal during start-up shut the context while the node was being built
     finally:
         if node is not None:
             node.destroy_node()

@@ -17,6 +17,7 @@ import sys
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
@@ -290,6 +291,9 @@ def main(args=None):
         sys.exit(2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # a signal before spin() took over (during start-up)
+    except RCLError:
+        if rclpy.ok():
+            raise  # a signal during start-up shut the context while the node was being built
     finally:
         if node is not None:
             node.destroy_node()
