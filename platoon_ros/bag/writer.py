@@ -7,7 +7,9 @@ record (``serialized_metadata`` and ``ROS_DISTRO``) after its header and before 
 
 Messages are grouped in chunks that are written out and flushed to the operating system once
 they hold ``chunk_size_bytes`` or are ``chunk_interval_s`` old, so a process killed mid-way
-leaves a file whose complete chunks :class:`platoon_ros.bag.reader.BagReader` recovers.
+leaves a file whose complete chunks :class:`platoon_ros.bag.reader.BagReader` recovers. The first
+message of every topic is flushed at once: latched facts (a run's scenario, the vehicles' models,
+the start time), which are published once, survive a kill as soon as they are written.
 ``metadata.yaml`` and each file's summary section are written by :meth:`BagWriter.close`.
 """
 import os
@@ -26,14 +28,16 @@ COMPRESSIONS = {'none': '', 'zstd': 'zstd', 'lz4': 'lz4'}
 
 
 class _Topic:
-    """A topic's bag record, its channel id in the current file and its count in closed files."""
+    """A topic's bag record, its channel id in the current file, its count in closed files and
+    whether a message of it has been written."""
 
-    __slots__ = ('record', 'channel_id', 'closed_count')
+    __slots__ = ('record', 'channel_id', 'closed_count', 'written')
 
     def __init__(self, record: TopicRecord) -> None:
         self.record = record
         self.channel_id = -1
         self.closed_count = 0
+        self.written = False
 
 
 class BagWriter:
@@ -50,6 +54,7 @@ class BagWriter:
     :param chunk_size_bytes: close and flush a chunk once its messages hold this many bytes.
     :param chunk_interval_s: close and flush a chunk this long (monotonic time) after the last
         flush, at the next :meth:`write` or :meth:`flush_if_due`; this bounds what a crash loses.
+        A topic's first message is flushed at once, whatever these two say.
     :param custom_data: string pairs for ``custom_data`` in ``metadata.yaml``.
     """
 
@@ -145,7 +150,10 @@ class BagWriter:
         mcap.add_message(entry.channel_id, log_time_ns,
                          log_time_ns if publish_time_ns is None else publish_time_ns,
                          data, sequence)
-        if mcap.pending_bytes >= self._chunk_size_bytes:
+        if not entry.written:
+            entry.written = True
+            self.flush()
+        elif mcap.pending_bytes >= self._chunk_size_bytes:
             self.flush()
         elif time.monotonic() - self._last_flush >= self._chunk_interval_s:
             self.flush()

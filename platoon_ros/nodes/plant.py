@@ -13,7 +13,8 @@ realtime (wall time)
     previous one held), then publishes the readings stamped ``t0 + n * period``.
 
 The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
-/clock, and ``recorders`` nodes to every topic the plant publishes, so that a bag holds period 0),
+/clock, and ``recorders`` nodes to every topic the plant publishes and to /platoon/scenario, so that
+a bag holds period 0 and the scenario its report needs),
 publishing its start time ``t0`` latched on /plant/start_time. At the end (duration reached or
 collision) the ground truth goes to ``output_path`` (.npz: t, y, v, u, u_applied every period, the
 wall time ``wall_s`` at which each period was applied, saturation, late controls, collision) and
@@ -123,7 +124,8 @@ class PlantNode(Node):
         self.clock_subscribers = declare(self, 'clock_subscribers', 0,
                                          'nodes that must subscribe to /clock before the run starts', 0, 100_000)
         self.recorders = declare(self, 'recorders', 0, 'nodes besides the graph\'s own that must subscribe to '
-                                 'every topic the plant publishes before the run starts (bag recorders)', 0, 100)
+                                 'every topic the plant publishes and to /platoon/scenario before the run starts (bag '
+                                 'recorders of platoon run, which publishes the scenario)', 0, 100)
         self.namespace_prefix = declare(self, 'namespace_prefix', '/vehicle_',
                                         'vehicle k lives in <namespace_prefix><k>')
         self.n_periods = int(round(self.duration_s / self.period_s))
@@ -134,6 +136,7 @@ class PlantNode(Node):
         ready = all(p.get_subscription_count() >= 1 + self.recorders for p in readings)
         ready = ready and all(p.get_subscription_count() >= self.recorders
                               for p in (self._truth_pub, self._start_pub, self._diag_pub))
+        ready = ready and self.count_subscribers(ifc.SCENARIO) >= self.recorders
         if self._clock_pub is not None:
             ready = ready and self._clock_pub.get_subscription_count() >= self.clock_subscribers + self.recorders
         if not ready:

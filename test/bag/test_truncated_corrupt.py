@@ -6,7 +6,11 @@ from mcap.reader import make_reader
 
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
-from test.bag.samples import TOPICS, write_sample_bag
+from rclpy.serialization import serialize_message
+
+from platoon_ros.bag._metadata import default_qos_profile
+from platoon_ros.bag.writer import BagWriter
+from test.bag.samples import START_NS, TOPICS, sample_message, write_sample_bag
 
 
 @pytest.fixture
@@ -104,3 +108,23 @@ def test_bad_directories(bag, tmp_path):
     shutil.copy(path / 'metadata.yaml', empty / 'metadata.yaml')
     with pytest.raises(BagError, match='missing'):
         BagReader(empty)
+
+
+def test_the_first_message_of_each_topic_is_on_disk_before_any_chunk_is_due(tmp_path):
+    """A latched fact, published once, survives a kill as soon as it is written."""
+    path = tmp_path / 'live'
+    writer = BagWriter(path, chunk_size_bytes=1 << 30, chunk_interval_s=3600.0)
+    writer.add_topic('/chatter', TOPICS['/chatter'], [default_qos_profile()])
+    writer.add_topic('/clock', TOPICS['/clock'], [default_qos_profile()])
+    first = serialize_message(sample_message('/chatter', 0))
+    writer.write('/chatter', first, START_NS)
+    writer.write('/chatter', serialize_message(sample_message('/chatter', 1)), START_NS + 1)
+    # The writer is still open: read what a SIGKILL would leave now.
+    reader = BagReader(path)
+    assert reader.truncated
+    assert [(m.topic, m.log_time_ns, m.data) for m in reader.messages()] == [('/chatter', START_NS, first)]
+    # A new topic's first message flushes the chunk in progress with it.
+    writer.write('/clock', serialize_message(sample_message('/clock', 2)), START_NS + 2)
+    assert [m.log_time_ns - START_NS for m in BagReader(path).messages()] == [0, 1, 2]
+    writer.close()
+    assert BagReader(path).message_count == 3

@@ -143,7 +143,8 @@ def test_report_gives_the_metrics_of_platoon_sim(baseline, group, tmp_path):
 
 
 @pytest.mark.flaky(reruns=2)  # OPEN: once in three full-suite runs the replayed vehicle published
-# nothing for period 0 within 15 s (it passes alone every time); under investigation
+# nothing for period 0 within 15 s; it passed alone 9 of 9 times, also under load. Suspects: Fast DDS
+# shared-memory ports left by processes SIGKILLed earlier in the suite on the same (reused) domain id.
 def test_replay_reproduces_the_recorded_controls_and_catches_a_changed_gain(delay, group):
     bag, _ = delay
     same = group.start('replay_same', PLATOON + ['replay', str(bag), '--vehicle', '5'])
@@ -213,8 +214,6 @@ def test_ctrl_c_of_the_run_leaves_a_complete_bag(group, tmp_path):
     assert len(gapless_ground_truth(reader)) > 50
 
 
-@pytest.mark.flaky(reruns=2)  # OPEN: a kill before the recorder's first chunk flush loses the latched
-# /platoon/scenario; the recorder should flush once the latched facts are in
 def test_sigkill_of_the_recorder_leaves_a_bag_readable_to_its_last_chunk(group, tmp_path):
     child, bag, run_dir = start_long_run(group, tmp_path, 'recorder_killed')
     (recorder,) = _pids(f'{run_dir}/params/recorder.yaml')
