@@ -8,14 +8,12 @@ import json
 import sys
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 
 from platoon_ros.nodes.delay_relay import DelayRelay
 from platoon_ros.nodes.parameters import ParameterError
 from platoon_ros.nodes.plant import PlantNode
-from platoon_ros.nodes.spin import parse_node_args, spin
+from platoon_ros.nodes.spin import parse_node_args, run_nodes
 from platoon_ros.nodes.vehicle import VehicleNode
 
 NODE_CLASSES = {'plant': PlantNode, 'vehicle': VehicleNode, 'delay_relay': DelayRelay}
@@ -36,6 +34,7 @@ def build_nodes(plan, nodes=None):
 
 
 def main(args=None):
+    """Run every node of the plan in this process until the plant ends the run, SIGINT or SIGTERM."""
     argv = list(sys.argv if args is None else args)
     parse_node_args(__doc__ + '\nUsage: composed PLAN.json [--ros-args ...]', argv[:1] + argv[2:])
     if len(argv) < 2:
@@ -44,23 +43,7 @@ def main(args=None):
     with open(argv[1]) as f:
         plan = json.load(f)
     rclpy.init(args=argv)
-    nodes = []
-    try:
-        build_nodes(plan, nodes)
-        spin(nodes)
-    except ParameterError as err:
-        print(err, file=sys.stderr)
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # a signal before spin() took over (during start-up)
-    except RCLError:
-        if rclpy.ok():
-            raise  # a signal during start-up shut the context while the node was being built
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(max([getattr(node, 'exit_code', 0) for node in nodes], default=0))
+    sys.exit(run_nodes(lambda nodes: build_nodes(plan, nodes), bad_input=ParameterError))
 
 
 if __name__ == '__main__':

@@ -62,15 +62,13 @@ from dataclasses import dataclass, field
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
-from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from platoon_ros.core.delay import DELAY_MODELS, LinkConfig, LinkModel, LinkStatistics
 from platoon_ros.nodes import _cdr, interfaces
 from platoon_ros.nodes.parameters import ParameterError, declare
-from platoon_ros.nodes.spin import parse_node_args, spin
+from platoon_ros.nodes.spin import parse_node_args, run_nodes
 
 NODE_NAME = 'delay_relay'
 #: Relative topic names; the launcher remaps them per link.
@@ -79,9 +77,6 @@ OUTPUT = 'output'
 
 #: Upper end of every duration parameter's range (s).
 MAX_DURATION_S = 60.0
-#: Exit status of the node when a parameter is invalid (as argparse's usage errors).
-EXIT_BAD_PARAMETER = 2
-
 _VEHICLE_NAMESPACE = re.compile(r'/vehicle_(\d+)')
 
 
@@ -340,23 +335,7 @@ def main(args=None) -> int:
     """Run one relay until SIGINT or SIGTERM; exit status 2 (one line on stderr) on a bad parameter."""
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
-    node = None
-    try:
-        node = DelayRelay()
-        spin(node)
-    except ParameterError as error:
-        print(error, file=sys.stderr)
-        return EXIT_BAD_PARAMETER
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # a signal before spin() took over (during start-up)
-    except RCLError:
-        if rclpy.ok():
-            raise  # a signal during start-up shut the context while the node was being built
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_nodes(lambda nodes: nodes.append(DelayRelay()), bad_input=ParameterError)
 
 
 if __name__ == '__main__':

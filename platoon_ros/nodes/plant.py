@@ -27,8 +27,6 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
@@ -39,7 +37,7 @@ from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.parameters import ParameterError, declare
-from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
+from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
 # How often the plant checks, before the start, whether every subscriber is there (s, wall).
 READY_POLL_S = 0.05
@@ -278,25 +276,11 @@ class PlantNode(Node):
 
 
 def main(args=None):
+    """Run the plant until the run ends, SIGINT or SIGTERM; exit status 2 (one line on stderr) on a
+    bad parameter, the node's ``exit_code`` otherwise."""
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
-    node = None
-    try:
-        node = PlantNode()
-        spin(node)
-    except ParameterError as err:
-        print(err, file=sys.stderr)
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # a signal before spin() took over (during start-up)
-    except RCLError:
-        if rclpy.ok():
-            raise  # a signal during start-up shut the context while the node was being built
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(node.exit_code if node is not None else 0)
+    sys.exit(run_nodes(lambda nodes: nodes.append(PlantNode()), bad_input=ParameterError))
 
 
 if __name__ == '__main__':

@@ -1,16 +1,12 @@
 """How every platoon_ros node spins, ends its run, and parses its command line.
 
-Every node's ``main`` follows ``demo_nodes_py``::
+Every node's ``main`` follows ``demo_nodes_py``, with the start-up and shutdown cases in one place,
+:func:`run_nodes`::
 
     def main(args=None):
         parse_node_args(__doc__, args)   # --help exits here, before rclpy.init
         rclpy.init(args=args)
-        node = VehicleNode()
-        try:
-            spin(node)
-        finally:
-            node.destroy_node()
-            rclpy.try_shutdown()
+        sys.exit(run_nodes(lambda nodes: nodes.append(VehicleNode()), bad_input=ParameterError))
 
 :func:`spin` returns (it does not raise) on SIGINT, on SIGTERM, on :func:`request_shutdown`
 and on any other shutdown of the node's context.
@@ -75,7 +71,7 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import rclpy
 from rclpy.context import Context
@@ -202,6 +198,40 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
             executor.remove_node(node)
         if own_executor:
             executor.shutdown()
+
+
+def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | tuple = ()) -> int:
+    """Build a process's nodes, spin them until shutdown, destroy them and shut rclpy down.
+
+    A signal during start-up (before :func:`spin` took over) is a clean exit: it arrives as
+    KeyboardInterrupt or ExternalShutdownException, or as RCLError from a node being built on a
+    context the signal has just shut down.
+
+    :param build: creates the nodes (after ``rclpy.init``) and appends each to the list it is
+        given, so that those built before an error are destroyed too.
+    :param bad_input: exceptions that mean a bad parameter: printed (one line on stderr) instead
+        of a traceback, exit status 2.
+    :return: the exit status: 2 for bad input, else the largest ``exit_code`` of the nodes
+        (0 for a node without one).
+    """
+    nodes: list[Node] = []
+    status = 0
+    try:
+        build(nodes)
+        spin(nodes)
+    except bad_input as err:
+        print(err, file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok():
+            raise
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status or max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
 
 
 def request_shutdown(context: Context | None = None) -> None:

@@ -17,8 +17,6 @@ import sys
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
-from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
@@ -31,7 +29,7 @@ from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.parameters import ParameterError, declare
-from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
+from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
 # Leader profile fields with their defaults: the paper's pulses (config/scenarios/paper_baseline.yaml).
 LEADER_FIELDS = {'torque_nm': 15.0, 'low_nm': 15.0, 'high_nm': 30.0, 'ramp_s': 2.0, 'brake_at_s': 10.0,
@@ -280,25 +278,11 @@ def _model_layout():
 
 
 def main(args=None):
+    """Run one vehicle until SIGINT or SIGTERM; exit status 2 (one line on stderr) on a bad parameter
+    or a predecessor model it refuses to follow."""
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
-    node = None
-    try:
-        node = VehicleNode()
-        spin(node)
-    except ParameterError as err:
-        print(err, file=sys.stderr)
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # a signal before spin() took over (during start-up)
-    except RCLError:
-        if rclpy.ok():
-            raise  # a signal during start-up shut the context while the node was being built
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(node.exit_code if node is not None else 0)
+    sys.exit(run_nodes(lambda nodes: nodes.append(VehicleNode()), bad_input=ParameterError))
 
 
 if __name__ == '__main__':
