@@ -12,10 +12,19 @@ not there when the period must be computed (realtime: the next readings arrived 
 lost or delayed it beyond theta), the follower holds the newest predecessor control it has received
 for an earlier period and counts the period as ``held``; with nothing received yet it uses the
 history control. A later issue refines this policy (age limit, a communication-free fallback law).
+
+Bad predecessor controls (the checks of :mod:`platoon_ros.core.inputs`): a non-finite value, a
+stamp off the period grid, a period not newer than the last one used (``stale``; one that is late
+but newer is kept, to be held), a second control for the
+same period (``duplicate``) or one more than MAX_AHEAD_PERIODS ahead is rejected and counted; it
+never reaches ``u_k``.
 """
+import math
+
 import numpy as np
 
 from platoon_ros.core.controller import follower_control, local_control
+from platoon_ros.core.inputs import MAX_AHEAD_PERIODS
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 
 RECEIVED, HISTORY, HELD = 'received', 'history', 'held'
@@ -44,7 +53,9 @@ class Follower:
         self._history_u = None
         self._controls = {}
         self._held = None
-        self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, 'duplicate': 0, 'stale': 0}
+        self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, 'non_finite': 0, 'off_grid': 0, 'stale': 0,
+                       'duplicate': 0, 'ahead': 0}
+        self.next_period = 0
         self.last = {}
 
     def needed_period(self, n):
@@ -52,14 +63,23 @@ class Follower:
         return n - self.delay_periods
 
     def add_predecessor_control(self, n, u):
-        """Store the predecessor's control of period n (m/s^2). Duplicates and periods already
-        passed are ignored and counted."""
-        if n in self._controls:
-            self.counts['duplicate'] += 1
+        """Store the predecessor's control of period n (m/s^2; n None: a stamp off the period
+        grid). Returns None if stored, else why it was rejected (counted in :attr:`counts`)."""
+        if n is None:
+            reason = 'off_grid'
         elif self._held is not None and n <= self._held[0]:
-            self.counts['stale'] += 1
+            reason = 'stale'
+        elif n in self._controls:
+            reason = 'duplicate'
+        elif n > self.needed_period(self.next_period) + MAX_AHEAD_PERIODS:
+            reason = 'ahead'
+        elif not math.isfinite(u):
+            reason = 'non_finite'
         else:
             self._controls[n] = u
+            return None
+        self.counts[reason] += 1
+        return reason
 
     def has_predecessor_control(self, n):
         """True when period n can be computed without holding: the sample is in, or t < theta."""
@@ -84,6 +104,7 @@ class Follower:
         u_prev, source = self._predecessor_control(self.needed_period(n))
         u = follower_control(u_prev, u_local, self.terms)
         self.counts[source] += 1
+        self.next_period = n + 1
         self.last = {'period': n, 'u': float(u), 'u_local': float(u_local), 'z': float(z), 'z_v': float(z_v),
                      'source': source}
         return u, u_local, z, z_v, source

@@ -12,6 +12,7 @@ realtime it waits for it at most ``realtime_wait_s`` after its own readings are 
 next period's readings are), then holds the last predecessor control it has
 (platoon_ros.core.follower); /diagnostics counts such periods.
 """
+import math
 import sys
 
 import rclpy
@@ -22,6 +23,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.follower import HELD, Follower
+from platoon_ros.core.inputs import PeriodInputs, period_of
 from platoon_ros.core.leader import PROFILES
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS
 from platoon_ros.core.scenario import ScenarioError, leader_from_dict
@@ -44,10 +46,10 @@ class VehicleNode(Node):
     def __init__(self, **node_options):
         super().__init__('vehicle', **node_options)
         self._read_parameters()
-        self._t0_ns = None
-        self._pending = {}       # stamp (ns) -> readings of that period
+        self.inputs = PeriodInputs(self.period_ns, ('speed',) if self.is_leader else ('gap', 'rate', 'speed'))
         self._early_controls = []  # (stamp ns, u) received before t0 was known
-        self._next_period = 0
+        self.start_time_conflicts = 0
+        self.non_finite_controls = 0
         self._next_diagnostics_ns = 0
         self._waiting_since = None
         self._deadline_timer = None
@@ -88,6 +90,9 @@ class VehicleNode(Node):
                                        'readings are in (s)', 0.0, 60.0)
         self.diagnostics_period_s = declare(self, 'diagnostics_period_s', 1.0,
                                             'period of the /diagnostics status, on the stamps\' clock (s)', 1e-3, 3600.0)
+        self.fail_safe_control_mps2 = declare(self, 'fail_safe_control_mps2', -5.0,
+                                              'control published for a period whose law gives a non-finite value '
+                                              '(m/s^2, a braking command)', -1e3, 0.0)
         self.model = VehicleModel(gamma, drag)
         self.period_s = period_s
         self.period_ns = ifc.seconds_to_ns(period_s)
@@ -142,37 +147,49 @@ class VehicleNode(Node):
                 from None
 
     # --- callbacks ----------------------------------------------------------------------------------
-    def _period(self, stamp_ns):
-        return (stamp_ns - self._t0_ns) // self.period_ns
-
     def _on_start_time(self, msg):
-        self._t0_ns = ifc.stamp_ns(msg.clock)
+        t0_ns = ifc.stamp_ns(msg.clock)
+        if not self.inputs.start(t0_ns):
+            self.start_time_conflicts += 1
+            self.get_logger().error(f'ignoring a second start time {t0_ns} ns on {ifc.START_TIME}: the run started '
+                                    f'at {self.inputs.t0_ns} ns (two plants on this ROS domain?)')
+            return
         if not self.is_leader:
             for stamp, u in self._early_controls:
-                self.follower.add_predecessor_control((stamp - self._t0_ns) // self.period_ns, u)
+                self._add_predecessor_control(stamp, u)
             self._early_controls = []
         self._advance()
 
     def _on_speed(self, data):
-        self._store(_cdr.stamp_ns(data), 'speed', _cdr.vector_x(data))
+        self._offer(_cdr.stamp_ns(data), 'speed', _cdr.vector_x(data))
 
     def _on_gap(self, data):
-        self._store(_cdr.stamp_ns(data), 'gap', _cdr.range_value(data))
+        self._offer(_cdr.stamp_ns(data), 'gap', _cdr.range_value(data))
 
     def _on_gap_rate(self, data):
-        self._store(_cdr.stamp_ns(data), 'rate', _cdr.vector_x(data))
+        self._offer(_cdr.stamp_ns(data), 'rate', _cdr.vector_x(data))
 
     def _on_predecessor_control(self, data):
         stamp, u = _cdr.stamp_ns(data), _cdr.vector_x(data)
-        if self._t0_ns is None:
+        if self.inputs.t0_ns is None:
             self._early_controls.append((stamp, u))
             return
-        self.follower.add_predecessor_control(self._period(stamp), u)
+        self._add_predecessor_control(stamp, u)
         self._advance()
 
+    def _add_predecessor_control(self, stamp, u):
+        reason = self.follower.add_predecessor_control(period_of(stamp, self.inputs.t0_ns, self.period_ns), u)
+        if reason is not None:
+            self.get_logger().warning(f'rejected a predecessor control stamped {stamp} ns ({reason})',
+                                      throttle_duration_sec=1.0)
+
     def _on_predecessor_model(self, msg):
-        gamma, drag = msg.data
-        alpha = lipschitz_constant(drag, self.v_max_mps)
+        model = _model_of(msg)
+        if model is None:
+            self.get_logger().error(f'ignoring a predecessor model {list(msg.data)}: expected [gamma, drag], finite '
+                                    'and >= 0')
+            return
+        alpha = lipschitz_constant(model.drag, self.v_max_mps)
         if self.follower.gains.beta <= alpha and not self.allow_beta_below_alpha:
             self.get_logger().error(
                 f'refusing to drive: beta = {self.follower.gains.beta:g} <= alpha_{self.index - 1} = 2*drag*v_max = '
@@ -181,35 +198,29 @@ class VehicleNode(Node):
             self.exit_code = 2
             request_shutdown(self.context)
             return
-        self.follower.predecessor = VehicleModel(gamma, drag)
+        self.follower.predecessor = model
         self._advance()
 
-    def _store(self, stamp, key, value):
-        """Keep one reading of the period stamped ``stamp`` (ns) and compute what is complete."""
-        if self._t0_ns is not None and stamp < self._t0_ns + self._next_period * self.period_ns:
+    def _offer(self, stamp, key, value):
+        """Offer one reading stamped ``stamp`` (ns) and compute what is complete."""
+        reason = self.inputs.offer(stamp, key, value)
+        if reason is not None:
+            self.get_logger().warning(f'rejected a {key} reading stamped {stamp} ns ({reason})',
+                                      throttle_duration_sec=1.0)
             return
-        readings = self._pending.setdefault(stamp, {'stamp': stamp})
-        readings[key] = value
         self._advance()
 
     # --- the law, period by period -----------------------------------------------------------------
-    def _complete(self, n):
-        readings = self._pending.get(self._t0_ns + n * self.period_ns)
-        if readings is None or 'speed' not in readings:
-            return False
-        return self.is_leader or ('gap' in readings and 'rate' in readings)
-
     def _advance(self, give_up=False):
         """Compute every period whose inputs are in, in order. ``give_up``: the realtime wait for the
         predecessor's control of the next period is over."""
-        if self._t0_ns is None:
-            return
-        while self._complete(self._next_period):
-            n = self._next_period
+        inputs = self.inputs
+        while inputs.complete(inputs.next_period):
+            n = inputs.next_period
             if not self.is_leader:
                 if self.follower.predecessor is None:
                     return
-                late = give_up or self._complete(n + 1)
+                late = give_up or inputs.complete(n + 1)
                 if not self.follower.has_predecessor_control(n) and (self.mode == 'lockstep' or not late):
                     if self._waiting_since is None:
                         self._waiting_since = self.get_clock().now()
@@ -222,7 +233,7 @@ class VehicleNode(Node):
             if self._deadline_timer is not None:
                 self.destroy_timer(self._deadline_timer)
                 self._deadline_timer = None
-            readings = self._pending.pop(self._t0_ns + n * self.period_ns)
+            readings = inputs.take(n)
             if self.is_leader:
                 u = self.leader.control(n * self.period_s)
             else:
@@ -231,11 +242,17 @@ class VehicleNode(Node):
                     self.get_logger().warning(
                         f'period {n}: no predecessor control for period {self.follower.needed_period(n)}, '
                         f'holding the last one', throttle_duration_sec=1.0)
-            stamp = readings['stamp']
-            self._control_pub.publish(_cdr.stamped_vector(stamp, self.frame_id, float(u)))
-            self._next_period = n + 1
+            u = float(u)
+            if not math.isfinite(u):
+                self.non_finite_controls += 1
+                self.get_logger().error(f'period {n}: the law gave {u} (readings {readings}); publishing the '
+                                        f'fail-safe control {self.fail_safe_control_mps2} m/s^2',
+                                        throttle_duration_sec=1.0)
+                u = self.fail_safe_control_mps2
+            stamp = inputs.stamp_ns(n)
+            self._control_pub.publish(_cdr.stamped_vector(stamp, self.frame_id, u))
             if stamp >= self._next_diagnostics_ns:
-                self._publish_diagnostics(ifc.to_stamp(stamp), float(u))
+                self._publish_diagnostics(ifc.to_stamp(stamp), u)
                 self._next_diagnostics_ns = stamp + ifc.seconds_to_ns(self.diagnostics_period_s)
 
     def _wait_is_over(self):
@@ -251,22 +268,33 @@ class VehicleNode(Node):
         waited = (self.get_clock().now() - self._waiting_since).nanoseconds * 1e-9
         if waited > STALL_WARNING_S:
             self.get_logger().warning(
-                f'period {self._next_period}: still waiting for the predecessor control of period '
-                f'{self.follower.needed_period(self._next_period)} (check the relay and vehicle {self.index - 1})',
+                f'period {self.inputs.next_period}: still waiting for the predecessor control of period '
+                f'{self.follower.needed_period(self.inputs.next_period)} (check the relay and vehicle {self.index - 1})',
                 throttle_duration_sec=STALL_WARNING_S)
 
     def _publish_diagnostics(self, stamp, u):
         status = DiagnosticStatus(name=f'platoon/vehicle_{self.index}', hardware_id=self.frame_id)
-        values = {'period': self._next_period, 'control_mps2': u}
+        inputs = self.inputs
+        values = {'period': inputs.next_period, 'control_mps2': u}
+        values.update({f'rejected_{key}': count for key, count in inputs.rejected.items()})
+        values.update({'substituted_readings': inputs.substituted, 'non_finite_controls': self.non_finite_controls,
+                       'start_time_conflicts': self.start_time_conflicts})
+        problems = []
+        if sum(inputs.rejected.values()) + self.start_time_conflicts:
+            problems.append(f'rejected {sum(inputs.rejected.values()) + self.start_time_conflicts} inputs')
+        if self.non_finite_controls:
+            problems.append(f'fail-safe control in {self.non_finite_controls} periods')
         if self.is_leader:
-            status.level, status.message = DiagnosticStatus.OK, f'leader, profile {self.leader.kind}'
+            message = f'leader, profile {self.leader.kind}'
         else:
             counts = self.follower.counts
-            held = counts[HELD]
-            status.level = DiagnosticStatus.WARN if held else DiagnosticStatus.OK
-            status.message = 'cooperative' if not held else f'held the predecessor control in {held} periods'
+            if counts[HELD]:
+                problems.append(f'held the predecessor control in {counts[HELD]} periods')
+            message = 'cooperative'
             values.update({f'predecessor_{key}': value for key, value in counts.items()})
             values.update({f'last_{key}': value for key, value in self.follower.last.items()})
+        status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
+        status.message = '; '.join([message] + problems)
         status.values = [KeyValue(key=key, value=str(value)) for key, value in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = stamp
@@ -275,6 +303,14 @@ class VehicleNode(Node):
 
 def _model_layout():
     return MultiArrayLayout(dim=[MultiArrayDimension(label='gamma,drag', size=2, stride=2)])
+
+
+def _model_of(msg):
+    """The VehicleModel of a ``model`` message ``[gamma, drag]``, or None if it is not two finite
+    values >= 0."""
+    if len(msg.data) != 2 or not all(math.isfinite(x) and x >= 0.0 for x in msg.data):
+        return None
+    return VehicleModel(float(msg.data[0]), float(msg.data[1]))
 
 
 def main(args=None):
