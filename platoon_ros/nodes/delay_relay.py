@@ -11,6 +11,16 @@ draws whether it is lost and its delay d, counted from the moment the radio take
 (its *origin*): the message is *due* at origin + d on the node's clock, and is delivered as
 follows.
 
+Link faults (core.delay's module docstring; all off by default): bursty Gilbert-Elliott loss
+(``ge_p_good_to_bad``, ``ge_p_bad_to_good``, ``ge_loss_good``, ``ge_loss_bad``), delay spikes
+(``spike_probability``, ``spike_delay_s``), reordering (``reorder_probability``,
+``reorder_delay_s``: the message is simply due later than newer ones), duplicates
+(``duplicate_probability``, ``duplicate_delay_s``: the copy is a second publication of the same
+bytes, same stamp, due at origin + its own delay, delivered like any message) and outages
+(``outages_s``, flattened windows [t1_0, t2_0, t1_1, t2_1, ...]: a message whose origin is in a
+window is lost). Link time, for the outages, is the origin minus the origin of the first message
+the relay received (s): the stamp of vehicle k-1's first control is the run's start.
+
 ``realtime`` (wall clock; use_sim_time must be false)
     The origin is the wall time at which the relay received the message: like a real radio the
     link adds d to whatever the sender's computation took. A dedicated thread publishes each
@@ -46,8 +56,9 @@ or arrives after the follower needed it is the follower's business.
 Every ``stats_period_s`` (of wall time in realtime, of tick time in lockstep, and of wall time in
 lockstep before the first tick) the relay publishes on /diagnostics a
 DiagnosticArray with one status ``platoon/<link_name>``: counts (received, delivered, dropped,
-late, held), achieved delay mean/p50/p99/max (s) and the configured model; level OK, WARN once
-anything was dropped or late.
+late, held, and per fault: lost_random, lost_burst, lost_outage, spiked, reordered, duplicated,
+out_of_order), achieved delay mean/p50/p99/max (s) and the configured model; level OK, WARN once
+anything was dropped, late, spiked, held back or duplicated.
 
 Invalid parameters end the node at start-up with exit status 2 and one line on stderr naming
 the parameter and what was expected. docs/interfaces.md lists parameters, ranges and defaults.
@@ -65,6 +76,7 @@ from geometry_msgs.msg import AccelStamped
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from platoon_ros.core.delay import DELAY_MODELS, LinkConfig, LinkModel, LinkStatistics
@@ -116,6 +128,7 @@ class DelayRelay(Node):
         self._link = LinkModel(self.link_config, self.seed)
         self._held: list[_Held] = []
         self._arrivals = itertools.count()
+        self._first_origin_ns: int | None = None  # link time 0, for the outages
         # Guards _held, stats and the ticks; the realtime delivery thread waits on it.
         self._lock = threading.Condition()
         self._latest_tick_ns: int | None = None
@@ -164,7 +177,39 @@ class DelayRelay(Node):
                                    'clipping (s)', 0.0, MAX_DURATION_S),
             'loss_probability': declare(self, 'loss_probability', 0.0, 'probability that a '
                                         'message is lost (i.i.d.)', 0.0, 1.0),
+            'ge_p_good_to_bad': declare(self, 'ge_p_good_to_bad', 0.0, 'bursty loss: probability '
+                                        'that the Gilbert-Elliott chain moves from good to bad at a '
+                                        'message (0: no bursty loss)', 0.0, 1.0),
+            'ge_p_bad_to_good': declare(self, 'ge_p_bad_to_good', 1.0, 'bursty loss: probability '
+                                        'of moving from bad to good (1/mean stay in bad, messages)',
+                                        0.0, 1.0),
+            'ge_loss_good': declare(self, 'ge_loss_good', 0.0, 'bursty loss: loss probability in '
+                                    'the good state', 0.0, 1.0),
+            'ge_loss_bad': declare(self, 'ge_loss_bad', 1.0, 'bursty loss: loss probability in the '
+                                   'bad state', 0.0, 1.0),
+            'spike_probability': declare(self, 'spike_probability', 0.0, 'probability that a '
+                                         'message\'s delay spikes', 0.0, 1.0),
+            'spike_delay_s': declare(self, 'spike_delay_s', 0.0, 'what a spike adds to the delay '
+                                     '(s)', 0.0, MAX_DURATION_S),
+            'reorder_probability': declare(self, 'reorder_probability', 0.0, 'probability that a '
+                                           'message is held back behind newer ones', 0.0, 1.0),
+            'reorder_delay_s': declare(self, 'reorder_delay_s', 0.0, 'what holding back adds to '
+                                       'the delay (s; > 0 if reorder_probability > 0)', 0.0,
+                                       MAX_DURATION_S),
+            'duplicate_probability': declare(self, 'duplicate_probability', 0.0, 'probability '
+                                             'that a message is delivered twice', 0.0, 1.0),
+            'duplicate_delay_s': declare(self, 'duplicate_delay_s', 0.0, 'what the copy\'s delay '
+                                         'adds to its own draw from the delay model (s)', 0.0,
+                                         MAX_DURATION_S),
         }
+        # Declared by type: a [] default would be typed BYTE_ARRAY and refuse lists of doubles.
+        outages = declare(self, 'outages_s', Parameter.Type.DOUBLE_ARRAY, 'outage windows of link '
+                          'time [t1_0, t2_0, t1_1, t2_1, ...] (s): messages sent in [t1, t2) are '
+                          'lost; link time 0 is the first message') or []
+        if len(outages) % 2:
+            raise ParameterError(self.get_name(), 'outages_s', 'expected pairs [t1_0, t2_0, t1_1, '
+                                 f't2_1, ...] (s), got {len(outages)} values')
+        values['outages_s'] = tuple(zip(outages[::2], outages[1::2]))
         self.seed = declare(self, 'seed', 0, 'seed of the link model generator', 0, 2**31 - 1)
         link_name = declare(self, 'link_name', '', 'status name platoon/<link_name> on '
                             '/diagnostics; empty: link_<k-1>_<k> from the namespace /vehicle_<k>')
@@ -204,24 +249,32 @@ class DelayRelay(Node):
         return self.get_clock().now().nanoseconds
 
     def _on_input(self, msg: bytes) -> None:
-        """Draw the message's fate; drop it, publish it now, or hold it until it is due."""
-        fate = self._link.draw()
+        """Draw the message's fate; drop it, or publish it (and its copy) now or when due."""
         stamp_ns = _cdr.stamp_ns(msg)
         origin_ns = self._now_ns() if self.mode == 'realtime' else stamp_ns
-        delay_ns = interfaces.seconds_to_ns(fate.delay_s)
-        held = _Held(due_ns=origin_ns + delay_ns, stamp_ns=stamp_ns, seq=next(self._arrivals),
-                     origin_ns=origin_ns, delay_ns=delay_ns, msg=msg)
+        if self._first_origin_ns is None:
+            self._first_origin_ns = origin_ns
+        fate = self._link.draw((origin_ns - self._first_origin_ns) / 1e9)
+        delays_s = [fate.delay_s] if fate.duplicate_delay_s is None else [fate.delay_s,
+                                                                          fate.duplicate_delay_s]
+        now = []
         with self._lock:
-            self.stats.record_received(fate.lost)
+            self.stats.record_received(fate)
             if fate.lost:
                 return
-            release = self._release_on_receipt(held)
-            if release is None:
-                heapq.heappush(self._held, held)
-                self._lock.notify()
-                return
-        release_ns, late = release
-        self._deliver(held, release_ns, late)
+            for delay_s in delays_s:
+                delay_ns = interfaces.seconds_to_ns(delay_s)
+                held = _Held(due_ns=origin_ns + delay_ns, stamp_ns=stamp_ns,
+                             seq=next(self._arrivals), origin_ns=origin_ns, delay_ns=delay_ns,
+                             msg=msg)
+                release = self._release_on_receipt(held)
+                if release is None:
+                    heapq.heappush(self._held, held)
+                    self._lock.notify()
+                else:
+                    now.append((held, *release))
+        for held, release_ns, late in now:
+            self._deliver(held, release_ns, late)
 
     def _release_on_receipt(self, held: _Held) -> tuple[int, bool] | None:
         """``(release time (ns), late)`` if a message just received is to be published at once:
@@ -246,7 +299,7 @@ class DelayRelay(Node):
             due = []
             while self._held and self._held[0].due_ns <= tick_ns:
                 due.append(heapq.heappop(self._held))
-        for held in sorted(due, key=lambda h: (h.stamp_ns, h.seq)):
+        for held in sorted(due, key=lambda h: (h.stamp_ns, h.seq)):  # a copy after its original
             self._deliver(held, tick_ns, late=False)
         if tick_ns >= self._next_stats_tick_ns:
             self._publish_diagnostics()
@@ -273,7 +326,8 @@ class DelayRelay(Node):
         """Publish a message released at ``release_ns`` (node clock) and count it."""
         self._output.publish(held.msg)
         with self._lock:
-            self.stats.record_delivery((release_ns - held.origin_ns) / 1e9, held.delay_ns / 1e9, late)
+            self.stats.record_delivery((release_ns - held.origin_ns) / 1e9, held.delay_ns / 1e9, late,
+                                       held.stamp_ns)
 
     # --- diagnostics ------------------------------------------------------------------------------
 
@@ -291,7 +345,8 @@ class DelayRelay(Node):
         with self._lock:
             stats = self.stats
             counts = {'received': stats.received, 'delivered': stats.delivered,
-                      'dropped': stats.dropped, 'late': stats.late, 'held': len(self._held)}
+                      'dropped': stats.dropped, 'late': stats.late, 'held': len(self._held),
+                      **stats.fault_counts()}
             achieved = stats.achieved_delays()
             errors = stats.delivery_errors()
             degraded = stats.degraded
@@ -305,10 +360,21 @@ class DelayRelay(Node):
             'mode': self.mode, 'delay_model': config.delay_model, 'delay_s': config.delay_s,
             'jitter_s': config.jitter_s, 'min_delay_s': config.min_delay_s,
             'max_delay_s': config.max_delay_s, 'loss_probability': config.loss_probability,
+            'ge_p_good_to_bad': config.ge_p_good_to_bad, 'ge_p_bad_to_good': config.ge_p_bad_to_good,
+            'ge_loss_good': config.ge_loss_good, 'ge_loss_bad': config.ge_loss_bad,
+            'spike_probability': config.spike_probability, 'spike_delay_s': config.spike_delay_s,
+            'reorder_probability': config.reorder_probability,
+            'reorder_delay_s': config.reorder_delay_s,
+            'duplicate_probability': config.duplicate_probability,
+            'duplicate_delay_s': config.duplicate_delay_s,
+            'outages_s': ' '.join(f'[{t1:g}, {t2:g})' for t1, t2 in config.outages_s),
             'seed': self.seed,
         }
         if degraded:
-            level, message = DiagnosticStatus.WARN, f'{counts["dropped"]} dropped, {counts["late"]} late'
+            faults = ''.join(f', {counts[name]} {name.replace("_", " ")}'
+                             for name in ('spiked', 'reordered', 'duplicated') if counts[name])
+            level, message = (DiagnosticStatus.WARN,
+                              f'{counts["dropped"]} dropped, {counts["late"]} late{faults}')
         else:
             level, message = DiagnosticStatus.OK, f'{counts["delivered"]} delivered'
         return DiagnosticStatus(

@@ -9,6 +9,7 @@ import math
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.parameter import Parameter
 
 
 class ParameterError(ValueError):
@@ -23,7 +24,8 @@ def declare(node, name, default, description, low=None, high=None, choices=None)
     """Declare parameter ``name`` with a descriptor and return its value.
 
     :param default: the default value; its type is the parameter's type (float, int, bool, str,
-        or a list of floats).
+        or a list of floats); or a ``Parameter.Type`` for a parameter without default (its
+        value is then None when unset).
     :param low, high: inclusive range for a float or int parameter (shown by ``ros2 param describe``).
     :param choices: allowed values of a string parameter.
     """
@@ -52,7 +54,8 @@ def declare(node, name, default, description, low=None, high=None, choices=None)
 def _expected(default, low, high, choices):
     if choices is not None:
         return f'expected one of {list(choices)}'
-    kind = type(default).__name__
+    # A parameter declared by type (no default value) names the type: double_array...
+    kind = default.name.lower() if isinstance(default, Parameter.Type) else type(default).__name__
     if low is not None or high is not None:
         return f'expected a {kind} in [{low}, {high}]'
     return f'expected a {kind}'

@@ -1,10 +1,11 @@
 """platoon_ros.nodes.delay_relay over real DDS: timing in realtime, tick release in lockstep,
-loss, diagnostics, parameter errors, signals.
+loss, link faults, diagnostics, parameter errors, signals.
 
 The relay runs as a child process on the test's ROS domain, namespaced and remapped as the
 launcher does for link 0 -> 1; the test process plays vehicle 0 (publishes controls), vehicle 1
 (receives them) and, in lockstep, the plant (publishes /clock).
 """
+import itertools
 import math
 import os
 import shutil
@@ -59,7 +60,9 @@ def _may_use_sched_fifo(priority):
 REALTIME_PRIORITY = 10 if shutil.which('chrt') and _may_use_sched_fifo(10) else 0
 
 LINK_PARAMETERS = ('delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s',
-                   'loss_probability')
+                   'loss_probability', 'ge_p_good_to_bad', 'ge_p_bad_to_good', 'ge_loss_good',
+                   'ge_loss_bad', 'spike_probability', 'spike_delay_s', 'reorder_probability',
+                   'reorder_delay_s', 'duplicate_probability', 'duplicate_delay_s', 'outages_s')
 
 
 def start_relay(process_group, name='relay', priority=0, **parameters):
@@ -73,12 +76,15 @@ def start_relay(process_group, name='relay', priority=0, **parameters):
         *ros_params])
 
 
-def predicted_fates(seed, **parameters):
-    """The fates the relay will draw, from the same core model: an iterator over Fate."""
-    config = LinkConfig(**{key: value for key, value in parameters.items() if key in LINK_PARAMETERS})
+def predicted_fates(seed, period_ns=PERIOD_NS, **parameters):
+    """The fates the relay will draw, from the same core model, for messages sent every
+    ``period_ns`` of link time: an iterator over Fate. ``outages_s`` is the parameter, flat."""
+    config = {key: value for key, value in parameters.items() if key in LINK_PARAMETERS}
+    outages = config.pop('outages_s', [])
+    config = LinkConfig(**config, outages_s=tuple(zip(outages[::2], outages[1::2])))
     model = LinkModel(config, seed)
-    while True:
-        yield model.draw()
+    for n in itertools.count():
+        yield model.draw(n * period_ns / 1e9)  # as the relay computes link time
 
 
 def cpu_seconds(pid):
@@ -294,25 +300,37 @@ def first_tick_at_or_after(due_ns):
     return -(-due_ns // PERIOD_NS)
 
 
+def expected_releases(count, seed, **link):
+    """What a lockstep relay driven by :func:`run_lockstep` releases, from the core model:
+    ``[(stamp_ns - t0, value, tick index - n0)]`` in release order (tick, then stamp, then
+    arrival: a copy after its original)."""
+    fates = predicted_fates(seed, **link)
+    releases = []
+    for n in range(count):
+        fate = next(fates)
+        if not fate.lost:
+            for delay_s in [fate.delay_s] + ([] if fate.duplicate_delay_s is None
+                                             else [fate.duplicate_delay_s]):
+                due_ns = n * PERIOD_NS + interfaces.seconds_to_ns(delay_s)
+                releases.append((n * PERIOD_NS, float(n), first_tick_at_or_after(due_ns)))
+    return sorted(releases, key=lambda release: (release[2], release[0]))  # stable
+
+
 def run_lockstep(process_group, ends, name, count, seed, **link):
     """Drive a lockstep relay as the plant and vehicle 0 do and return what it released.
 
     After the warm-up ticks of :meth:`LinkEnds.wait_for_relay`, tick n0 + n publishes /clock
     ``(n0 + n) * PERIOD_NS`` and then, for n < count, the control stamped with it (value n); the
-    next tick waits until every control that the link model makes due by this tick has
-    arrived. Returns ``[(stamp_ns - t0, value, tick index - n0)]`` in arrival order, where
+    next tick waits until every control (and copy) that the link model makes due by this tick
+    has arrived. Returns ``[(stamp_ns - t0, value, tick index - n0)]`` in arrival order, where
     t0 = n0 * PERIOD_NS, and the relay's last status.
     """
     relay = start_relay(process_group, name, mode='lockstep', seed=seed, stats_period_s=0.05, **link)
     ends.wait_for_relay(relay, lockstep=True)
     n0 = ends.ticks
-    fates = predicted_fates(seed, **link)
     due_by_tick: dict[int, int] = {}
-    for n in range(count):
-        fate = next(fates)
-        if not fate.lost:
-            tick = first_tick_at_or_after(n * PERIOD_NS + interfaces.seconds_to_ns(fate.delay_s))
-            due_by_tick[tick] = due_by_tick.get(tick, 0) + 1
+    for _, _, tick in expected_releases(count, seed, **link):
+        due_by_tick[tick] = due_by_tick.get(tick, 0) + 1
     expected = 0
     for n in range(max(due_by_tick) + 1):
         ends.publish_tick((n0 + n) * PERIOD_NS)
@@ -358,18 +376,42 @@ def test_lockstep_seeded_jitter_is_released_in_stamp_order_and_reproducibly(
             ends.destroy()
     first, second = runs
 
-    fates = predicted_fates(seed, **link)
-    expected = []
-    for n in range(count):
-        fate = next(fates)
-        if not fate.lost:
-            due_ns = n * PERIOD_NS + interfaces.seconds_to_ns(fate.delay_s)
-            expected.append((n * PERIOD_NS, float(n), first_tick_at_or_after(due_ns)))
-    expected.sort(key=lambda release: (release[2], release[0]))  # tick, then stamp order
+    expected = expected_releases(count, seed, **link)
     assert first == expected
     assert len({tick for _, _, tick in first}) < len(first), 'no tick released two controls'
     assert [stamp for stamp, _, _ in first] != sorted(stamp for stamp, _, _ in first), 'no reordering'
     assert second == first
+
+
+@pytest.mark.slow
+def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(process_group, ends):
+    count, seed = 80, 21
+    link = dict(delay_s=0.02, duplicate_probability=0.25, duplicate_delay_s=0.015,
+                reorder_probability=0.2, reorder_delay_s=0.035, outages_s=[0.3, 0.4])
+    released, status = run_lockstep(process_group, ends, 'relay', count, seed, **link)
+
+    expected = expected_releases(count, seed, **link)
+    assert released == expected
+    fates = list(itertools.islice(predicted_fates(seed, **link), count))
+    # The outage loses exactly the controls sent in [0.3 s, 0.4 s) of link time, and only those.
+    assert [n for n, fate in enumerate(fates) if fate.lost] == list(range(30, 40))
+    values = [value for _, value, _ in released]
+    copies = [n for n in range(count) if values.count(float(n)) == 2]
+    assert copies == [n for n, fate in enumerate(fates) if fate.duplicate_delay_s is not None]
+    assert len(copies) >= 5, 'too few copies to show duplicates'
+    # Out of order: a control published after a newer one.
+    stamps = [stamp for stamp, _, _ in released]
+    out_of_order = sum(stamp < max(stamps[:i]) for i, stamp in enumerate(stamps) if i)
+    assert out_of_order >= 5, 'too few controls out of order to show reordering'
+    reordered = sum(fate.reordered for fate in fates if not fate.lost)
+    assert {key: status[key] for key in ('received', 'delivered', 'dropped', 'lost_outage',
+                                          'lost_burst', 'lost_random', 'duplicated', 'reordered',
+                                          'spiked', 'out_of_order')} == {
+        'received': str(count), 'delivered': str(len(expected)), 'dropped': '10',
+        'lost_outage': '10', 'lost_burst': '0', 'lost_random': '0', 'duplicated': str(len(copies)),
+        'reordered': str(reordered), 'spiked': '0', 'out_of_order': str(out_of_order)}
+    assert status['level'] == 1 and status['outages_s'] == '[0.3, 0.4)', status
+    assert '10 dropped' in status['message'] and 'duplicated' in status['message'], status
 
 
 @pytest.mark.slow
@@ -415,6 +457,10 @@ def test_lockstep_overdue_control_is_released_on_receipt_late_if_a_tick_was_miss
     ({'mode': 'fast'}, 'mode'),
     ({'delay_s': 1}, 'delay_s'),
     ({'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.2}, 'jitter_s'),
+    ({'ge_p_bad_to_good': 1.5}, 'ge_p_bad_to_good'),
+    ({'reorder_probability': 0.1}, 'reorder_delay_s'),
+    ({'outages_s': '[1.0, 2.0, 3.0]'}, 'outages_s'),
+    ({'outages_s': '[2.0, 1.0]'}, 'outages_s[0]'),
 ])
 def test_bad_parameter_exits_non_zero_naming_it(process_group, parameters, named):
     relay = start_relay(process_group, **parameters)
