@@ -135,11 +135,17 @@ def _vehicle_parameters(sc, mode, k):
     return params
 
 
+#: LinkConfig fields that are relay parameters of the same name and value.
+_RELAY_LINK_FIELDS = ('delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'loss_probability',
+                      'ge_p_good_to_bad', 'ge_p_bad_to_good', 'ge_loss_good', 'ge_loss_bad', 'spike_probability',
+                      'spike_delay_s', 'reorder_probability', 'reorder_delay_s', 'duplicate_probability',
+                      'duplicate_delay_s')
+
+
 def _relay_parameters(sc, mode, k):
     links = sc.links
-    return {
-        'mode': mode, 'link_name': f'link_{k - 1}_{k}', 'seed': sc.seed * 1000 + k,
-        'delay_model': links.delay_model, 'delay_s': links.delay_s, 'jitter_s': links.jitter_s,
-        'min_delay_s': links.min_delay_s, 'max_delay_s': links.max_delay_s,
-        'loss_probability': links.loss_probability,
-    }
+    params = {'mode': mode, 'link_name': f'link_{k - 1}_{k}', 'seed': sc.seed * 1000 + k,
+              **{name: getattr(links, name) for name in _RELAY_LINK_FIELDS}}
+    if links.outages_s:  # flat [t1_0, t2_0, ...]; an empty list would have no type in the YAML
+        params['outages_s'] = [float(t) for window in links.outages_s for t in window]
+    return params

@@ -9,7 +9,10 @@ A scenario file (config/scenarios/*.yaml) holds::
                delay_compensation, printed_potential_sign, allow_beta_below_alpha
     leader:    profile, gear_ratio, wheel_radius_m and the profile's own fields
     sensors:   gap_std_m, rel_speed_std_mps, speed_std_mps
-    links:     delay_model, delay_s, jitter_s, min_delay_s, max_delay_s, loss_probability
+    links:     delay_model, delay_s, jitter_s, min_delay_s, max_delay_s, loss_probability,
+               ge_p_good_to_bad, ge_p_bad_to_good, ge_loss_good, ge_loss_bad, spike_probability,
+               spike_delay_s, reorder_probability, reorder_delay_s, duplicate_probability,
+               duplicate_delay_s, outages_s
 
 ``extends: other_name`` starts from another scenario of the same directory and overrides the keys
 given (mappings merge, everything else is replaced). Per-vehicle values (gamma, drag, speeds: n + 1,
@@ -17,7 +20,8 @@ leader first; gaps and beta: one per follower) take a number for all or a list. 
 equilibrium`` starts every follower at the potential's minimum (as a regulated gap, see
 :mod:`platoon_ros.core.measurements`). ``links`` configures the delay relays of the ROS graph
 (default: a constant delay of theta_s); the offline simulator applies exactly theta_s, which the
-compensated law also sees through a jittering link as long as no delay exceeds theta_s.
+compensated law also sees through a jittering link as long as no delay exceeds theta_s, and
+ignores the link faults (core.delay), which only the relays apply.
 docs/scenarios.md documents every field.
 """
 import math
@@ -113,7 +117,10 @@ _LIMIT_KEYS = {'u_min_mps2', 'u_max_mps2', 'allow_reverse'}
 _FOLLOWER_KEYS = {'beta', 'sigma', 'potential_c', 'v_max_mps', 'feedforward', 'heterogeneity_compensation',
                   'delay_compensation', 'printed_potential_sign', 'allow_beta_below_alpha'}
 _SENSOR_KEYS = {'gap_std_m', 'rel_speed_std_mps', 'speed_std_mps'}
-_LINK_KEYS = {'delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'loss_probability'}
+_LINK_KEYS = {'delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'loss_probability',
+              'ge_p_good_to_bad', 'ge_p_bad_to_good', 'ge_loss_good', 'ge_loss_bad', 'spike_probability',
+              'spike_delay_s', 'reorder_probability', 'reorder_delay_s', 'duplicate_probability',
+              'duplicate_delay_s', 'outages_s'}
 _LEADER_COMMON = {'profile', 'gear_ratio', 'wheel_radius_m'}
 _LEADER_KEYS = {
     'constant': {'torque_nm'},
@@ -304,9 +311,11 @@ def scenario_from_dict(raw, source='<scenario>'):
     lnk = f.mapping(raw.get('links', {}), 'links', _LINK_KEYS)
     link_values = {'delay_model': f.choice(lnk.get('delay_model', 'constant'), 'links.delay_model', DELAY_MODELS),
                    'delay_s': f.number(lnk.get('delay_s', theta_s), 'links.delay_s')}
-    for key in sorted(_LINK_KEYS - {'delay_model', 'delay_s'}):
+    for key in sorted(_LINK_KEYS - {'delay_model', 'delay_s', 'outages_s'}):
         if key in lnk:
             link_values[key] = f.number(lnk[key], f'links.{key}')
+    if 'outages_s' in lnk:
+        link_values['outages_s'] = _windows(f, lnk['outages_s'], 'links.outages_s', allow_empty=True)
     try:
         links = LinkConfig(**link_values)
     except ValueError as err:
@@ -341,19 +350,19 @@ def _leader(f, raw):
             bounds = {'above': 0.0} if key in ('ramp_s', 'frequency_hz') else {}
             values[key] = f.number(raw[key], f'leader.{key}', **bounds)
     if kind == 'pulses':
-        values['pulses_s'] = _pulses(f, raw['pulses_s'])
+        values['pulses_s'] = _windows(f, raw['pulses_s'], 'leader.pulses_s')
     return LeaderProfile(kind=kind, gear_ratio=gear_ratio, wheel_radius_m=wheel_radius_m, **values)
 
 
-def _pulses(f, raw):
-    if not isinstance(raw, list) or not raw:
-        f.fail('leader.pulses_s', f'expected a list of [start_s, end_s] pairs, got {raw!r}')
-    pulses = []
+def _windows(f, raw, field, allow_empty=False):
+    """A list of ``[start_s, end_s]`` pairs with 0 <= start < end (leader pulses, link outages)."""
+    if not isinstance(raw, list) or not (raw or allow_empty):
+        f.fail(field, f'expected a list of [start_s, end_s] pairs, got {raw!r}')
+    windows = []
     for i, pair in enumerate(raw):
-        field = f'leader.pulses_s[{i}]'
         if not isinstance(pair, list) or len(pair) != 2:
-            f.fail(field, f'expected [start_s, end_s], got {pair!r}')
-        start = f.number(pair[0], f'{field}[0]', minimum=0.0)
-        end = f.number(pair[1], f'{field}[1]', above=start)
-        pulses.append((start, end))
-    return tuple(pulses)
+            f.fail(f'{field}[{i}]', f'expected [start_s, end_s], got {pair!r}')
+        start = f.number(pair[0], f'{field}[{i}][0]', minimum=0.0)
+        end = f.number(pair[1], f'{field}[{i}][1]', above=start)
+        windows.append((start, end))
+    return tuple(windows)

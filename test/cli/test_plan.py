@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from platoon_ros.cli.plan import node_plan, recorder_spec
-from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 from test.core.scenarios import SCENARIO_DIR
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'platoon.launch.py'
@@ -99,3 +99,19 @@ def test_launch_file_builds_the_same_nodes_as_the_plan(monkeypatch):
     assert [n.kwargs['parameters'][0] for n in nodes] == [s.parameters for s in expected]
     assert [n.kwargs['remappings'] for n in nodes] == [s.remappings for s in expected]
     assert all(n.kwargs['package'] == 'platoon_ros' for n in nodes)
+
+
+def test_link_faults_reach_every_relay_with_its_own_seed():
+    raw = read_raw(SCENARIO_DIR / 'paper_delay.yaml')
+    raw['links'] = {'ge_p_good_to_bad': 0.05, 'ge_p_bad_to_good': 0.2, 'duplicate_probability': 0.1,
+                    'outages_s': [[20.0, 21.0], [30.0, 30.5]]}
+    relays = [spec for spec in node_plan(scenario_from_dict(raw)) if spec.executable == 'delay_relay']
+    assert [relay.parameters['seed'] for relay in relays] == [raw.get('seed', 0) * 1000 + k for k in range(1, 6)]
+    for relay in relays:
+        assert relay.parameters['ge_p_good_to_bad'] == 0.05 and relay.parameters['ge_p_bad_to_good'] == 0.2
+        assert relay.parameters['duplicate_probability'] == 0.1 and relay.parameters['spike_probability'] == 0.0
+        assert relay.parameters['outages_s'] == [20.0, 21.0, 30.0, 30.5]
+        assert yaml.safe_load(relay.params_yaml())['/**']['ros__parameters']['outages_s'] == [20.0, 21.0, 30.0, 30.5]
+    # No outages: no outages_s parameter (an empty list has no parameter type).
+    assert 'outages_s' not in next(s for s in node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml'))
+                                   if s.executable == 'delay_relay').parameters

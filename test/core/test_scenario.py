@@ -94,6 +94,19 @@ INVALID = [
     ('links', {'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.3}, 'links.jitter_s', 'at most delay_s'),
     ('links', {'loss_probability': 1.5}, 'links.loss_probability', '[0, 1]'),
     ('links', {'delay_model': 'pareto'}, 'links.delay_model', "one of ['constant', 'uniform', 'normal']"),
+    ('links', {'ge_p_bad_to_good': 1.5}, 'links.ge_p_bad_to_good', 'expected a probability in [0, 1], got 1.5'),
+    ('links', {'ge_p_good_to_bad': -0.1}, 'links.ge_p_good_to_bad', '[0, 1]'),
+    ('links', {'ge_loss_bad': True}, 'links.ge_loss_bad', 'expected a number'),
+    ('links', {'spike_probability': 'often'}, 'links.spike_probability', 'expected a number'),
+    ('links', {'spike_delay_s': -1.0}, 'links.spike_delay_s', 'finite duration >= 0 s'),
+    ('links', {'reorder_probability': 0.1}, 'links.reorder_delay_s', 'duration > 0 s'),
+    ('links', {'duplicate_probability': float('nan')}, 'links.duplicate_probability', 'finite'),
+    ('links', {'duplicate_delay_s': float('inf')}, 'links.duplicate_delay_s', 'finite'),
+    ('links', {'outages_s': [[2.0, 1.0]]}, 'links.outages_s[0][1]', '> 2.0'),
+    ('links', {'outages_s': [[0.5, 1.0], [-1.0, 1.0]]}, 'links.outages_s[1][0]', '>= 0.0'),
+    ('links', {'outages_s': [[1.0]]}, 'links.outages_s[0]', '[start_s, end_s]'),
+    ('links', {'outages_s': 1.0}, 'links.outages_s', 'list of [start_s, end_s] pairs'),
+    ('links', {'burst': 5}, 'links.burst', 'unknown key'),
 ]
 
 
@@ -138,3 +151,18 @@ def test_extends_and_file_errors(tmp_path):
     (tmp_path / 'list.yaml').write_text('- 1\n- 2\n')
     with pytest.raises(ScenarioError, match='mapping at the top level'):
         load_scenario(tmp_path / 'list.yaml')
+
+
+def test_link_faults_load_into_the_link_config():
+    raw = read_raw(SCENARIO_DIR / 'paper_delay.yaml')
+    raw['links'] = {'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.1, 'ge_p_good_to_bad': 0.05,
+                    'ge_p_bad_to_good': 0.2, 'spike_probability': 0.01, 'spike_delay_s': 0.3,
+                    'reorder_probability': 0.02, 'reorder_delay_s': 0.05, 'duplicate_probability': 0.03,
+                    'duplicate_delay_s': 0.01, 'outages_s': [[20.0, 21.0]], 'ge_loss_good': 0, 'ge_loss_bad': 1}
+    links = scenario_from_dict(raw).links
+    assert (links.ge_p_good_to_bad, links.ge_p_bad_to_good, links.ge_loss_good, links.ge_loss_bad) == (0.05, 0.2, 0.0, 1.0)
+    assert (links.spike_probability, links.spike_delay_s) == (0.01, 0.3)
+    assert (links.reorder_probability, links.reorder_delay_s) == (0.02, 0.05)
+    assert (links.duplicate_probability, links.duplicate_delay_s) == (0.03, 0.01)
+    assert links.outages_s == ((20.0, 21.0),)
+    assert scenario_from_dict(read_raw(SCENARIO_DIR / 'paper_delay.yaml')).links.outages_s == ()
