@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from platoon_ros.core.potential import potential_gradient
+from platoon_ros.core.potential import equilibrium_gap, potential_constant_for_gap, potential_gradient
 from platoon_ros.core.vehicle_model import resistance
 
 
@@ -95,3 +95,23 @@ def string_controls(u_leader, u_local, u_predecessor_delayed, terms):
             return np.cumsum(np.concatenate(([u_leader], u_local)))
         return np.concatenate(([u_leader], u_local))
     return np.concatenate(([u_leader], follower_control(u_predecessor_delayed, u_local, terms)))
+
+
+def autonomous_gains(gains, margin_m):
+    """Gains of the communication-free fallback law: the potential constant moved so that V is
+    minimal ``margin_m`` (m, >= 0) beyond the cooperative equilibrium gap; ``beta`` and ``sigma``
+    unchanged. The potential still grows without bound as the gap closes."""
+    target_m = equilibrium_gap(gains.potential_c, gains.sigma) + margin_m
+    return FollowerGains(gains.beta, gains.sigma, float(potential_constant_for_gap(target_m, gains.sigma)))
+
+
+def autonomous_control(gap_m, rel_speed_mps, v, own, predecessor, fallback_gains, terms):
+    """The law a follower applies without its predecessor's control (m/s^2): the local law
+    ``beta * z_v - grad V(z) (- f_k(v_k) + f_{k-1}(v_k))`` on the *instantaneous* gap and relative
+    speed (no theta-shifted measurements: nothing communicated needs synchronising), without the
+    feed-forward term, with the potential of :func:`autonomous_gains`. It needs only the follower's
+    own sensors and the predecessor's model, which is known before the run.
+    """
+    return local_control(gap_m, rel_speed_mps, v, own, predecessor, fallback_gains,
+                         ControlTerms(feedforward=False, heterogeneity_compensation=terms.heterogeneity_compensation,
+                                      delay_compensation=False, printed_potential_sign=False))

@@ -79,3 +79,9 @@ def range_value(data):
     offset = _after_header(data) + 1
     offset += -offset % 4
     return _F32.unpack_from(data, 4 + offset + 12)[0]
+
+
+def frame_id(data):
+    """``header.frame_id`` of serialized bytes."""
+    length = _U32.unpack_from(data, 4 + 8)[0]
+    return data[4 + 12:4 + 12 + length - 1].decode(errors='replace')

@@ -65,6 +65,7 @@ the parameter and what was expected. docs/interfaces.md lists parameters, ranges
 """
 import heapq
 import itertools
+import math
 import re
 import sys
 import threading
@@ -128,6 +129,8 @@ class DelayRelay(Node):
         self._lock = threading.Condition()
         self._latest_tick_ns: int | None = None
         self._previous_tick_ns: int | None = None
+        self._latest_input_ns: int | None = None  # lockstep: stamp of the newest control received
+        self._watermark_ns: int | None = None     # lockstep: the newest watermark published
         self._stopping = False
 
         self._output = self.create_publisher(AccelStamped, OUTPUT, interfaces.PERIODIC_QOS)
@@ -255,9 +258,7 @@ class DelayRelay(Node):
         now = []
         with self._lock:
             self.stats.record_received(fate)
-            if fate.lost:
-                return
-            for delay_s in delays_s:
+            for delay_s in ([] if fate.lost else delays_s):
                 delay_ns = interfaces.seconds_to_ns(delay_s)
                 held = _Held(due_ns=origin_ns + delay_ns, stamp_ns=stamp_ns,
                              seq=next(self._arrivals), origin_ns=origin_ns, delay_ns=delay_ns,
@@ -270,6 +271,9 @@ class DelayRelay(Node):
                     now.append((held, *release))
         for held, release_ns, late in now:
             self._deliver(held, release_ns, late)
+        if self.mode == 'lockstep':
+            self._latest_input_ns = max(stamp_ns, self._latest_input_ns or stamp_ns)
+            self._publish_watermark()
 
     def _release_on_receipt(self, held: _Held) -> tuple[int, bool] | None:
         """``(release time (ns), late)`` if a message just received is to be published at once:
@@ -296,9 +300,20 @@ class DelayRelay(Node):
                 due.append(heapq.heappop(self._held))
         for held in sorted(due, key=lambda h: (h.stamp_ns, h.seq)):  # a copy after its original
             self._deliver(held, tick_ns, late=False)
+        self._publish_watermark()
         if tick_ns >= self._next_stats_tick_ns:
             self._publish_diagnostics()
             self._next_stats_tick_ns = tick_ns + interfaces.seconds_to_ns(self.stats_period_s)
+
+    def _publish_watermark(self) -> None:
+        """Lockstep: publish the watermark min(latest tick, newest control's stamp) if it is new."""
+        if self._latest_tick_ns is None or self._latest_input_ns is None:
+            return
+        watermark_ns = min(self._latest_tick_ns, self._latest_input_ns)
+        if self._watermark_ns is not None and watermark_ns <= self._watermark_ns:
+            return
+        self._watermark_ns = watermark_ns
+        self._output.publish(_cdr.stamped_vector(watermark_ns, interfaces.WATERMARK_FRAME, math.nan))
 
     def _deliver_on_time(self) -> None:
         """Realtime delivery thread: publish each held message at its due time, until stopped."""

@@ -31,7 +31,12 @@ SPEED = 'speed'
 #: (m/s^2), stamped with the sample time it was computed for.
 CONTROL = 'control'
 #: geometry_msgs/AccelStamped, relay -> follower: the predecessor's control, original stamp kept.
+#: In lockstep the relay also sends *watermarks* on it: ``header.frame_id`` WATERMARK_FRAME,
+#: ``accel.linear.x`` NaN, stamp t: every control due by t has been sent before it, so a follower
+#: that lacks the one it needs at t knows it will not come in time.
 PREDECESSOR_CONTROL = 'predecessor_control'
+#: ``header.frame_id`` of a watermark on PREDECESSOR_CONTROL.
+WATERMARK_FRAME = 'watermark'
 #: std_msgs/Float64MultiArray, latched: the vehicle's own model ``[gamma, drag]`` (-, 1/m).
 MODEL = 'model'
 #: The predecessor's MODEL topic as a follower sees it (remapped to ``/vehicle_<k-1>/model``).

@@ -7,10 +7,12 @@ sample time. It learns its predecessor's model ``f_{k-1}`` from the predecessor'
 ``model`` topic and publishes its own. The leader runs the leader profile on its ``speed`` samples.
 
 Periods are computed in order. In lockstep a follower waits for the predecessor's control of
-period ``n - theta/period`` (the plant waits for every control, so this is deterministic). In
-realtime it waits for it at most ``realtime_wait_s`` after its own readings are in (or until the
-next period's readings are), then holds the last predecessor control it has
-(platoon_ros.core.follower); /diagnostics counts such periods.
+period ``n - theta/period`` until it has it or the relay's watermark for t_n says it will not come
+in time (the plant waits for every control and the relay's releases follow the ticks, so this is
+deterministic). In realtime it waits for it at most ``realtime_wait_s`` after its own readings are
+in (or until the next period's readings are). Without it the follower holds the last one for up to
+``hold_limit_s``, then drives autonomously (platoon_ros.core.follower); the mode, when it began
+and why are on /diagnostics, published at once when the mode changes, and in the log.
 """
 import math
 import sys
@@ -22,7 +24,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from platoon_ros.core.controller import ControlTerms, FollowerGains
-from platoon_ros.core.follower import HELD, Follower
+from platoon_ros.core.follower import COOPERATIVE, FALLBACK_MARGIN_M, HOLD_LIMIT_S, Follower
 from platoon_ros.core.inputs import PeriodInputs, period_of
 from platoon_ros.core.leader import PROFILES
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS
@@ -50,6 +52,7 @@ class VehicleNode(Node):
         self._early_controls = []  # (stamp ns, u) received before t0 was known
         self.start_time_conflicts = 0
         self.non_finite_controls = 0
+        self._watermark_ns = -1  # lockstep: the newest watermark of the relay (ns)
         self._next_diagnostics_ns = 0
         self._waiting_since = None
         self._deadline_timer = None
@@ -121,7 +124,12 @@ class VehicleNode(Node):
         self.allow_beta_below_alpha = declare(self, 'allow_beta_below_alpha', False,
                                               'run even if beta <= alpha_{k-1} (Theorem 1 does not hold)')
         history = declare(self, 'history', 'frozen', 'convention for t in (-theta, 0]', choices=HISTORY_CONVENTIONS)
-        self.follower = Follower(self.model, gains, terms, self.delay_periods, period_s, history)
+        hold_limit_s = declare(self, 'hold_limit_s', HOLD_LIMIT_S, 'oldest a held predecessor control may be, '
+                               'relative to the one needed, before the autonomous law takes over (s)', 0.0, 3600.0)
+        fallback_margin_m = declare(self, 'fallback_margin_m', FALLBACK_MARGIN_M, 'how much larger the gap the '
+                                    'autonomous law keeps is than the cooperative equilibrium (m)', 0.0, 1e4)
+        self.follower = Follower(self.model, gains, terms, self.delay_periods, period_s, history, hold_limit_s,
+                                 fallback_margin_m)
 
     def _read_leader(self):
         profile = declare(self, 'leader.profile', 'pulses', 'leader torque profile', choices=PROFILES)
@@ -171,6 +179,10 @@ class VehicleNode(Node):
 
     def _on_predecessor_control(self, data):
         stamp, u = _cdr.stamp_ns(data), _cdr.vector_x(data)
+        if _cdr.frame_id(data) == ifc.WATERMARK_FRAME:
+            self._watermark_ns = max(self._watermark_ns, stamp)
+            self._advance()
+            return
         if self.inputs.t0_ns is None:
             self._early_controls.append((stamp, u))
             return
@@ -220,8 +232,12 @@ class VehicleNode(Node):
             if not self.is_leader:
                 if self.follower.predecessor is None:
                     return
-                late = give_up or inputs.complete(n + 1)
-                if not self.follower.has_predecessor_control(n) and (self.mode == 'lockstep' or not late):
+                if self.mode == 'lockstep':
+                    # The relay's watermark at t_n: what is not in by now will not come in time.
+                    late = self._watermark_ns >= inputs.stamp_ns(n)
+                else:
+                    late = give_up or inputs.complete(n + 1)
+                if not self.follower.has_predecessor_control(n) and not late:
                     if self._waiting_since is None:
                         self._waiting_since = self.get_clock().now()
                         if self.mode == 'realtime':
@@ -234,14 +250,16 @@ class VehicleNode(Node):
                 self.destroy_timer(self._deadline_timer)
                 self._deadline_timer = None
             readings = inputs.take(n)
+            mode_changed = False
             if self.is_leader:
                 u = self.leader.control(n * self.period_s)
             else:
+                mode = self.follower.mode
                 u, _, _, _, source = self.follower.control(n, readings['gap'], readings['rate'], readings['speed'])
-                if source == HELD:
-                    self.get_logger().warning(
-                        f'period {n}: no predecessor control for period {self.follower.needed_period(n)}, '
-                        f'holding the last one', throttle_duration_sec=1.0)
+                mode_changed = self.follower.mode != mode
+                if mode_changed:
+                    log = self.get_logger().info if self.follower.mode == COOPERATIVE else self.get_logger().warning
+                    log(f'period {n}: {self.follower.mode}: {self.follower.mode_reason}')
             u = float(u)
             if not math.isfinite(u):
                 self.non_finite_controls += 1
@@ -251,7 +269,7 @@ class VehicleNode(Node):
                 u = self.fail_safe_control_mps2
             stamp = inputs.stamp_ns(n)
             self._control_pub.publish(_cdr.stamped_vector(stamp, self.frame_id, u))
-            if stamp >= self._next_diagnostics_ns:
+            if stamp >= self._next_diagnostics_ns or (not self.is_leader and mode_changed):
                 self._publish_diagnostics(ifc.to_stamp(stamp), u)
                 self._next_diagnostics_ns = stamp + ifc.seconds_to_ns(self.diagnostics_period_s)
 
@@ -287,10 +305,13 @@ class VehicleNode(Node):
         if self.is_leader:
             message = f'leader, profile {self.leader.kind}'
         else:
-            counts = self.follower.counts
-            if counts[HELD]:
-                problems.append(f'held the predecessor control in {counts[HELD]} periods')
-            message = 'cooperative'
+            follower = self.follower
+            counts = follower.counts
+            message = follower.mode
+            if follower.mode != COOPERATIVE:
+                problems.append(f'since period {follower.mode_since}: {follower.mode_reason}')
+            values.update({'mode': follower.mode, 'mode_since_period': follower.mode_since,
+                           'mode_reason': follower.mode_reason, 'mode_changes': follower.mode_changes})
             values.update({f'predecessor_{key}': value for key, value in counts.items()})
             values.update({f'last_{key}': value for key, value in self.follower.last.items()})
         status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK

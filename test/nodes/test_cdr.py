@@ -27,6 +27,7 @@ def test_stamped_vector(cls, frame, stamp):
     data, theirs = _cdr.stamped_vector(stamp, frame, vector.x), serialize_message(msg)
     assert len(data) == len(theirs) and deserialize_message(data, cls) == msg
     assert _cdr.stamp_ns(theirs) == stamp and _cdr.vector_x(theirs) == vector.x
+    assert _cdr.frame_id(theirs) == frame
 
 
 @pytest.mark.parametrize('stamp', STAMPS)

@@ -97,8 +97,8 @@ def cpu_seconds(pid):
 class LinkEnds:
     """The relay's neighbours in the test process: vehicle 0, vehicle 1 and the plant's /clock.
 
-    Records the stamps of the controls it publishes, every relayed message as ``(stamp_ns,
-    accel.linear.x, receive wall time ns, tick index)``, where the tick index is the number of
+    Records the stamps of the controls it publishes, every relayed control as ``(stamp_ns,
+    accel.linear.x, receive wall time ns, tick index)``, every watermark apart, where the tick index is the number of
     /clock ticks published before it arrived minus one, and the latest ``platoon/link_0_1``
     status as a dict.
     """
@@ -115,11 +115,17 @@ class LinkEnds:
             DiagnosticArray, interfaces.DIAGNOSTICS, self._on_diagnostics, interfaces.DIAGNOSTICS_QOS)
         self.sent_stamps: list[int] = []
         self.received: list[tuple[int, float, int, int]] = []
+        #: Lockstep watermarks: (stamp ns, how many controls had arrived before it).
+        self.watermarks: list[tuple[int, int]] = []
         self.status: dict[str, str] = {}
         self.ticks = 0
         self.published = 0
 
     def _on_output(self, msg: AccelStamped) -> None:
+        if msg.header.frame_id == interfaces.WATERMARK_FRAME:
+            assert math.isnan(msg.accel.linear.x), msg
+            self.watermarks.append((interfaces.stamp_ns(msg.header.stamp), len(self.received)))
+            return
         self.received.append((interfaces.stamp_ns(msg.header.stamp), msg.accel.linear.x,
                               time.time_ns(), self.ticks - 1))
 
@@ -345,6 +351,14 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
                                   relay, step=ends.advance)
     assert process_group.stop(relay) == 0, relay.output_tail()
     t0 = n0 * PERIOD_NS
+    # Every control due by a watermark's stamp came before it; one watermark per tick with a control.
+    releases = expected_releases(count, seed, **link)
+    for stamp, before in ends.watermarks:
+        if stamp >= t0:
+            due = sum(tick <= (stamp - t0) // PERIOD_NS for _, _, tick in releases)
+            assert before >= due, f'watermark {stamp - t0} ns came after {before} controls, {due} were due'
+    assert [stamp - t0 for stamp, _ in ends.watermarks if t0 <= stamp < t0 + count * PERIOD_NS] == \
+        [n * PERIOD_NS for n in range(count)]
     return [(stamp - t0, value, tick - n0) for stamp, value, _, tick in ends.received], status
 
 
