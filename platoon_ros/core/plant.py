@@ -4,7 +4,15 @@ with a fixed-step RK4, the control held over each control period (sampled data).
 A real plant has actuator limits and does not reverse (NOTES.md): the applied input is clipped to
 ``[u_min, u_max]`` (m/s^2), and with ``allow_reverse`` off a vehicle that comes to a standstill
 stays there while the net force pushes backwards (the brakes hold it).
+
+Optional first-order actuation lag ``tau`` (s), Plexe's first-order engine model: the applied input
+``u_act`` follows the (clipped) command, ``d u_act/dt = (u_cmd - u_act) / tau``. With the command
+held over a step it is solved exactly, ``u_act(t) = u_cmd + (u_act(0) - u_cmd) * exp(-t/tau)``, and
+RK4 evaluates that input at each stage's time. ``tau = 0`` is today's plant, arithmetic unchanged.
+At t = 0 ``u_act`` is the input that holds each vehicle's initial speed, ``-f_k(v_k(0))``.
 """
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,14 +38,19 @@ def acceleration(v, u, model, allow_reverse):
 
 
 def _rk4(y, v, accel, dt_s):
+    return _rk4_timed(y, v, accel, accel, accel, dt_s)
+
+
+def _rk4_timed(y, v, accel_start, accel_mid, accel_end, dt_s):
+    """RK4 of ``y' = v``, ``v' = a(t, v)`` with ``a`` given at the step's start, middle and end."""
     half = 0.5 * dt_s
-    a1 = accel(v)
+    a1 = accel_start(v)
     v2 = v + half * a1
-    a2 = accel(v2)
+    a2 = accel_mid(v2)
     v3 = v + half * a2
-    a3 = accel(v3)
+    a3 = accel_mid(v3)
     v4 = v + dt_s * a3
-    a4 = accel(v4)
+    a4 = accel_end(v4)
     sixth = dt_s / 6.0
     return y + sixth * ((v + v4) + 2.0 * (v2 + v3)), v + sixth * ((a1 + a4) + 2.0 * (a2 + a3))
 
@@ -59,22 +72,54 @@ def rk4_step(y, v, u, model, dt_s, allow_reverse):
     return y_next, np.maximum(v_next, 0.0)
 
 
+def lagged_input(u_act, u_cmd, t_s, lag_s):
+    """Applied input ``u_cmd + (u_act - u_cmd) * exp(-t/tau)`` (m/s^2) after ``t_s`` seconds of
+    the first-order lag ``d u_act/dt = (u_cmd - u_act) / tau`` with ``u_cmd`` held."""
+    return u_cmd + (u_act - u_cmd) * math.exp(-t_s / lag_s)
+
+
+def rk4_step_lagged(y, v, u_act, u_cmd, model, dt_s, lag_s, allow_reverse):
+    """One RK4 step (s) through the actuation lag ``lag_s`` (s > 0) with the command ``u_cmd`` held.
+
+    The lag is solved exactly (:func:`lagged_input`) and RK4 evaluates the applied input at the
+    stage times 0, dt/2 and dt; returns new ``(y, v, u_act)`` (m, m/s, m/s^2). Standstill as in
+    :func:`rk4_step`.
+    """
+    inputs = [lagged_input(u_act, u_cmd, c * dt_s, lag_s) for c in (0.0, 0.5, 1.0)]
+    drag = model.drag
+
+    def smooth(u):
+        held = u - model.rolling_mps2
+        return lambda w: held - drag * (w * np.abs(w))
+    y_next, v_next = _rk4_timed(y, v, *(smooth(u) for u in inputs), dt_s)
+    if not (allow_reverse or min(v.min(), v_next.min()) > 0.0):
+        y_next, v_next = _rk4_timed(y, v, *((lambda w, u=u: acceleration(w, u, model, False)) for u in inputs),
+                                    dt_s)
+        v_next = np.maximum(v_next, 0.0)
+    return y_next, v_next, inputs[2]
+
+
 class Plant:
     """State of every vehicle (positions y in m, speeds v in m/s), advanced one period at a time."""
 
-    def __init__(self, y0_m, v0_mps, model, limits, substeps=1):
+    def __init__(self, y0_m, v0_mps, model, limits, substeps=1, actuation_lag_s=0.0):
         """
         :param y0_m: initial positions (m), leader first.
         :param v0_mps: initial speeds (m/s).
         :param model: VehicleModel with one gamma and drag per vehicle.
         :param limits: ActuatorLimits.
         :param substeps: RK4 steps per control period (>= 1).
+        :param actuation_lag_s: first-order actuation lag tau (s, >= 0; 0: none).
         """
+        if not (math.isfinite(actuation_lag_s) and actuation_lag_s >= 0.0):
+            raise ValueError(f'actuation_lag_s: expected a finite number >= 0, got {actuation_lag_s!r}')
         self.y = np.array(y0_m, dtype=float)
         self.v = np.array(v0_mps, dtype=float)
         self.model = model
         self.limits = limits
         self.substeps = int(substeps)
+        self.actuation_lag_s = float(actuation_lag_s)
+        self.u_act = -resistance(self.v, model)
 
     def apply_limits(self, u):
         """Clip commanded controls to the actuator limits; returns ``(u_applied, saturated_mask)``."""
@@ -82,8 +127,14 @@ class Plant:
         return applied, applied != u
 
     def step(self, u_applied, period_s):
-        """Advance every vehicle by one control period (s) with ``u_applied`` held."""
+        """Advance every vehicle by one control period (s) with the command ``u_applied`` held (through
+        the actuation lag if there is one; without it ``u_act`` is not tracked)."""
         dt = period_s / self.substeps
+        if self.actuation_lag_s > 0.0:
+            for _ in range(self.substeps):
+                self.y, self.v, self.u_act = rk4_step_lagged(self.y, self.v, self.u_act, u_applied, self.model, dt,
+                                                             self.actuation_lag_s, self.limits.allow_reverse)
+            return
         for _ in range(self.substeps):
             self.y, self.v = rk4_step(self.y, self.v, u_applied, self.model, dt, self.limits.allow_reverse)
 

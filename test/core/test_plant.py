@@ -46,3 +46,36 @@ def test_a_stopped_vehicle_does_not_reverse_but_may_if_allowed():
     for _ in range(300):
         reversing.step(np.array([-20.0]), 0.01)
     assert reversing.v[0] < 0.0
+
+
+def test_actuation_lag_follows_the_analytic_step_response():
+    """No resistance, u_act(0) = 0, a command step u: v(t) = v0 + u*(t - tau*(1 - exp(-t/tau))),
+    y(t) = v0*t + u*(t^2/2 - tau*t + tau^2*(1 - exp(-t/tau)))."""
+    tau, u, v0, dt = 0.5, 2.0, 10.0, 0.01
+    plant = Plant([0.0], [v0], VehicleModel(0.0, 0.0), ActuatorLimits(), actuation_lag_s=tau)
+    assert plant.u_act[0] == 0.0  # holds the speed: -f(v0) = 0 without resistance
+    for _ in range(300):
+        plant.step(np.array([u]), dt)
+    t = 3.0
+    decay = np.exp(-t / tau)
+    assert plant.u_act[0] == pytest.approx(u * (1 - decay), rel=1e-12)
+    assert plant.v[0] == pytest.approx(v0 + u * (t - tau * (1 - decay)), rel=1e-10)
+    assert plant.y[0] == pytest.approx(v0 * t + u * (t * t / 2 - tau * t + tau * tau * (1 - decay)), rel=1e-10)
+
+
+def test_lag_starts_at_the_input_holding_the_speed_and_zero_lag_is_todays_plant():
+    model = VehicleModel(np.array([0.011, 0.02]), np.array([0.463, 0.3]))
+    lagged = Plant([0.0, -10.0], [10.0, 12.0], model, ActuatorLimits(), actuation_lag_s=0.5)
+    hold = -resistance(lagged.v, model)
+    for _ in range(100):
+        lagged.step(hold, 0.01)
+    assert np.allclose(lagged.v, [10.0, 12.0], rtol=0, atol=1e-12)
+    plain, zero = (Plant([0.0, -10.0], [10.0, 12.0], model, ActuatorLimits(), **kw)
+                   for kw in ({}, {'actuation_lag_s': 0.0}))
+    for n in range(100):
+        u = np.array([50.0 + n, 60.0 - n])
+        plain.step(u, 0.01)
+        zero.step(u, 0.01)
+    assert np.array_equal(plain.y, zero.y) and np.array_equal(plain.v, zero.v)
+    with pytest.raises(ValueError, match='actuation_lag_s'):
+        Plant([0.0], [1.0], model, ActuatorLimits(), actuation_lag_s=-0.1)
