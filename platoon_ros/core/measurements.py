@@ -128,6 +128,14 @@ class MeasurementHistory:
         z_v = (self._rel_speed[delayed] - self._speed[latest]) + self._speed[delayed]
         return z, z_v
 
+    def delayed(self):
+        """The readings ``(gap, rel_speed, speed)`` (m, m/s, m/s) of period ``n - m`` for the latest
+        pushed period n: the t = 0 readings while ``n < m``, the latest ones when theta = 0."""
+        if self._count == 0:
+            raise RuntimeError('MeasurementHistory.delayed() before any push()')
+        delayed = self._count % (self._m + 1)
+        return self._gap[delayed].copy(), self._rel_speed[delayed].copy(), self._speed[delayed].copy()
+
     def latest(self):
         """The latest readings ``(gap, rel_speed, speed)`` (m, m/s, m/s)."""
         latest = (self._count - 1) % (self._m + 1)

@@ -67,3 +67,15 @@ def test_vectorised_history_matches_one_follower_at_a_time():
         z, z_v = vec.regulated()
         for k in range(4):
             assert (singles[k].regulated()[0], singles[k].regulated()[1]) == (z[k], z_v[k])
+
+
+def test_delayed_readings_are_those_of_period_n_minus_m_and_the_first_before():
+    hist = MeasurementHistory(3, H, 5.0, 0.5, 10.0)
+    for n in range(8):
+        hist.push(5.0 + n, 0.5 + n, 10.0 + n)
+        gap, rel, speed = hist.delayed()
+        old = max(n - 3, 0)
+        assert (gap, rel, speed) == (5.0 + old, 0.5 + old, 10.0 + old)
+    now = MeasurementHistory(0, H, 5.0, 0.5, 10.0)
+    now.push(6.0, 1.5, 11.0)
+    assert now.delayed() == now.latest() == (6.0, 1.5, 11.0)

@@ -1,0 +1,414 @@
+"""The comparison laws: ACC, Ploeg's CACC and the PATH CACC, on the paper's nonlinear vehicles.
+
+Each law computes a desired acceleration ``a_k`` (m/s^2); on the plant ``v' = f_k(v) + u`` the
+vehicle commands the feedback-linearising input ``u_k = a_k - f_k(v_k)`` with its own resistance
+``f_k = -gamma_k*g - drag_k*v|v|`` (:func:`linearising_command`), so every law drives the same
+vehicles as the paper's controller.
+
+acc
+    Constant time headway, no communication: Rajamani, *Vehicle Dynamics and Control*, 2nd ed.,
+    eq. (6.18), as Plexe's ``MSCFModel_CC::_acc`` (michele-segata/plexe, SUMO): ``a = -(1/h)
+    (eps_dot + lambda*delta)``, ``delta = -gap + r + h*v_k``, ``eps_dot = v_k - v_{k-1}``.
+ploeg
+    Ploeg et al., "Design and experimental evaluation of cooperative adaptive cruise control",
+    ITSC 2011, as Plexe's ``_ploeg``: ``h du/dt = -u + kp*e + kd*e_dot + u_{k-1}(t - theta)``,
+    ``e = gap - (r + h*v_k)``, ``e_dot = rel_speed - h*a_k``. ``u`` is a per-follower state (the
+    desired acceleration), discretised exactly over the control period (zero-order hold,
+    :func:`ploeg_update`). Plexe integrates it by forward Euler and uses the measured acceleration
+    in ``e_dot``; here ``a_k`` is the state itself.
+path
+    Rajamani, eq. (7.39), Plexe's ``CACC``: ``a = alpha1*a_{k-1} + alpha2*a_0 + alpha3*eps_dot
+    + alpha4*(v_k - v_0) + alpha5*eps``, ``eps = -gap + spacing``, with the alphas of
+    :func:`path_alphas` (Plexe's ``recomputeParameters``).
+
+Communicated quantity. Every vehicle transmits only its actuator command ``u_k`` (its ``control``
+topic, as for the paper's law). A follower reconstructs its predecessor's acceleration
+``a_{k-1}(t - theta) = u_{k-1}(t - theta) + f_{k-1}(v_{k-1}(t - theta))`` with the predecessor's
+model and ``v_{k-1}(t - theta) = v_k(t - theta) + rel_speed_k(t - theta)`` from its own delayed
+readings (:func:`reconstructed_acceleration`); PATH also needs the leader's ``u_0`` and speed
+``v_0`` at ``t - theta`` (a leader-speed link), and ``a_0 = u_0 + f_0(v_0)``.
+
+History before t = theta. Readings before t = 0 are the t = 0 readings; past commands are
+:func:`~platoon_ros.core.measurements.history_control`: ``frozen`` (u = 0, so the reconstructed
+``a_{k-1} = f_{k-1}(v_{k-1}(0))``, a deceleration) or ``moving`` (u = -f_{k-1}(v_{k-1}(0)), so
+``a_{k-1} = 0``: a string started at its equilibrium stays there). The leader link's past is the
+leader's initial speed with the same convention. Ploeg's state starts at 0 (steady motion).
+
+:class:`BaselineFollower` runs one follower period by period (a vehicle node);
+:class:`BaselineString` runs every follower of a string at once (the offline simulator). Both call
+the same element-wise functions in the same order, so their controls agree to the bit.
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from platoon_ros.core.measurements import MeasurementHistory, history_control
+from platoon_ros.core.vehicle_model import VehicleModel, resistance
+
+LAWS = ('paper', 'acc', 'ploeg', 'path')
+RECEIVED, HISTORY, HELD = 'received', 'history', 'held'
+
+
+@dataclass(frozen=True)
+class AccGains:
+    """ACC: time headway ``headway_s`` (h, s), ``lambda_per_s`` (lambda, 1/s; Plexe's default
+    0.1) and standstill distance ``standstill_m`` (r, m; Plexe's 2 m)."""
+
+    headway_s: float = 1.2
+    lambda_per_s: float = 0.1
+    standstill_m: float = 2.0
+
+
+@dataclass(frozen=True)
+class PloegGains:
+    """Ploeg's CACC with Plexe's defaults: ``headway_s`` (h = 0.5 s), ``kp`` (0.2 1/s^2),
+    ``kd`` (0.7 1/s), ``standstill_m`` (r = 2 m)."""
+
+    headway_s: float = 0.5
+    kp: float = 0.2
+    kd: float = 0.7
+    standstill_m: float = 2.0
+
+
+@dataclass(frozen=True)
+class PathGains:
+    """PATH CACC with Plexe's defaults: ``c1`` (0.5, -), ``xi`` (damping, 1, >= 1), ``omega_n``
+    (bandwidth, 0.2 rad/s) and the constant ``spacing_m`` (5 m)."""
+
+    c1: float = 0.5
+    xi: float = 1.0
+    omega_n: float = 0.2
+    spacing_m: float = 5.0
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Which law the followers run (``law``, one of :data:`LAWS`) and every baseline's gains."""
+
+    law: str = 'paper'
+    acc: AccGains = field(default_factory=AccGains)
+    ploeg: PloegGains = field(default_factory=PloegGains)
+    path: PathGains = field(default_factory=PathGains)
+
+
+def desired_gap(config, speed_mps, equilibrium_gap_m):
+    """The gap (m) each law regulates to at follower speed ``v_k`` (m/s).
+
+    paper: the potential's minimum ``equilibrium_gap_m`` (a regulated gap, Section V); acc and
+    ploeg: ``r + h*v_k``; path: the constant spacing.
+    """
+    speed = np.asarray(speed_mps, dtype=float)
+    if config.law == 'paper':
+        return np.full_like(speed, equilibrium_gap_m)
+    if config.law == 'path':
+        return np.full_like(speed, config.path.spacing_m)
+    gains = config.acc if config.law == 'acc' else config.ploeg
+    return gains.standstill_m + gains.headway_s * speed
+
+
+def spacing_error(config, regulated_gap_m, speed_mps, equilibrium_gap_m):
+    """Spacing error (m): the gap a law regulates (``SimResult.z_reg``: the regulated gap for the
+    paper's law, the physical gap for the baselines) minus its :func:`desired_gap`."""
+    return np.asarray(regulated_gap_m, dtype=float) - desired_gap(config, speed_mps, equilibrium_gap_m)
+
+
+def linearising_command(accel_mps2, speed_mps, own):
+    """``u_k = a_k - f_k(v_k)`` (m/s^2): the input that gives acceleration ``a_k`` on the plant."""
+    return accel_mps2 - resistance(speed_mps, own)
+
+
+def reconstructed_acceleration(u_mps2, speed_mps, model):
+    """``a = u + f(v)`` (m/s^2): a vehicle's acceleration from its command ``u`` and speed ``v``
+    (m/s) through its model ``f`` (the predecessor's, or the leader's)."""
+    return u_mps2 + resistance(speed_mps, model)
+
+
+def predecessor_speed(speed_mps, rel_speed_mps):
+    """``v_{k-1} = v_k + rel_speed_k`` (m/s) from a follower's own readings."""
+    return speed_mps + rel_speed_mps
+
+
+def acc_acceleration(gap_m, rel_speed_mps, speed_mps, gains):
+    """ACC desired acceleration (m/s^2), Rajamani eq. (6.18) / Plexe ``_acc``:
+    ``-(1/h) * (eps_dot + lambda*delta)`` with ``delta = -gap + r + h*v_k`` (m) and
+    ``eps_dot = -rel_speed = v_k - v_{k-1}`` (m/s)."""
+    delta = -gap_m + (gains.standstill_m + gains.headway_s * speed_mps)
+    return -(-rel_speed_mps + gains.lambda_per_s * delta) / gains.headway_s
+
+
+def ploeg_spacing_error(gap_m, speed_mps, gains):
+    """``e = gap - (r + h*v_k)`` (m), Ploeg's spacing error."""
+    return gap_m - (gains.standstill_m + gains.headway_s * speed_mps)
+
+
+def ploeg_spacing_error_rate(rel_speed_mps, accel_mps2, gains):
+    """``e_dot = rel_speed - h*a_k`` (m/s) with ``a_k`` the follower's desired acceleration state."""
+    return rel_speed_mps - gains.headway_s * accel_mps2
+
+
+def ploeg_drive(error_m, error_rate_mps, predecessor_accel_mps2, gains):
+    """The input of Ploeg's filter, ``kp*e + kd*e_dot + u_{k-1}(t - theta)`` (m/s^2)."""
+    return (gains.kp * error_m + gains.kd * error_rate_mps) + predecessor_accel_mps2
+
+
+def ploeg_decay(gains, period_s):
+    """``exp(-T/h)``: the zero-order-hold decay of Ploeg's filter over one period T (s)."""
+    return math.exp(-period_s / gains.headway_s)
+
+
+def ploeg_update(accel_mps2, drive_mps2, decay):
+    """Exact zero-order-hold step of ``h du/dt = -u + drive``:
+    ``u[n+1] = exp(-T/h)*u[n] + (1 - exp(-T/h))*drive[n]`` (m/s^2)."""
+    return decay * accel_mps2 + (1.0 - decay) * drive_mps2
+
+
+def path_alphas(gains):
+    """``(alpha1, ..., alpha5)`` of the PATH CACC (Rajamani ch. 7, Plexe ``recomputeParameters``):
+    ``1 - C1``, ``C1``, ``-(2 xi - C1 (xi + sqrt(xi^2 - 1))) omega_n``,
+    ``-(xi + sqrt(xi^2 - 1)) omega_n C1``, ``-omega_n^2``."""
+    root = math.sqrt(gains.xi * gains.xi - 1.0)
+    return (1.0 - gains.c1, gains.c1, -(2.0 * gains.xi - gains.c1 * (gains.xi + root)) * gains.omega_n,
+            -(gains.xi + root) * gains.omega_n * gains.c1, -gains.omega_n * gains.omega_n)
+
+
+def path_acceleration(gap_m, rel_speed_mps, speed_mps, predecessor_accel_mps2, leader_accel_mps2,
+                      leader_speed_mps, gains, alphas):
+    """PATH desired acceleration (m/s^2), Rajamani eq. (7.39) / Plexe ``_cacc``:
+    ``alpha1*a_{k-1} + alpha2*a_0 + alpha3*eps_dot + alpha4*(v_k - v_0) + alpha5*eps`` with
+    ``eps = -gap + spacing`` (m), ``eps_dot = v_k - v_{k-1} = -rel_speed`` (m/s); ``a_{k-1}``,
+    ``a_0``, ``v_0`` at ``t - theta``."""
+    a1, a2, a3, a4, a5 = alphas
+    epsilon = -gap_m + gains.spacing_m
+    return ((((a1 * predecessor_accel_mps2 + a2 * leader_accel_mps2) + a3 * (-rel_speed_mps))
+             + a4 * (speed_mps - leader_speed_mps)) + a5 * epsilon)
+
+
+class _PeriodSamples:
+    """Samples keyed by control period with the hold policy of :mod:`platoon_ros.core.follower`:
+    a missing sample is replaced by the newest earlier one (``held``), before t = theta by the
+    history value (``history``)."""
+
+    def __init__(self):
+        self._values = {}
+        self._held = None
+        self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, 'duplicate': 0, 'stale': 0}
+
+    def add(self, n, value):
+        if n in self._values:
+            self.counts['duplicate'] += 1
+        elif self._held is not None and n <= self._held[0]:
+            self.counts['stale'] += 1
+        else:
+            self._values[n] = value
+
+    def has(self, n):
+        return n < 0 or n in self._values
+
+    def take(self, needed, history_value):
+        """The sample of period ``needed`` and how it was obtained."""
+        if needed < 0:
+            source, value = HISTORY, history_value
+        else:
+            for old in [p for p in self._values if p < needed]:
+                sample = self._values.pop(old)
+                if self._held is None or old > self._held[0]:
+                    self._held = (old, sample)
+            if needed in self._values:
+                self._held = (needed, self._values.pop(needed))
+                source, value = RECEIVED, self._held[1]
+            else:
+                source, value = HELD, history_value if self._held is None else self._held[1]
+        self.counts[source] += 1
+        return value
+
+
+class BaselineFollower:
+    """One follower's comparison law over successive control periods (what a vehicle node runs).
+
+    Per period ``n``, in order: feed the predecessor's command of period ``n - m``
+    (:meth:`add_predecessor_control`, ploeg and path) and, for path, the leader's command and speed
+    of period ``n - m`` (:meth:`add_leader_state`), then call :meth:`control` with the period's own
+    readings. With theta = 0 (m = 0) those are the same period's messages, so the string is
+    computed leader first, as for the paper's law.
+    """
+
+    def __init__(self, config, own, delay_periods, period_s, history, leader=None, leader_speed0_mps=None):
+        """
+        :param config: ControllerConfig with ``law`` acc, ploeg or path.
+        :param own: VehicleModel of this vehicle (``f_k``).
+        :param delay_periods: theta in control periods (m >= 0).
+        :param period_s: control period (s).
+        :param history: ``frozen`` or ``moving`` (module docstring).
+        :param leader: VehicleModel of the leader (``f_0``), path only.
+        :param leader_speed0_mps: the leader's speed at t = 0 (m/s; the scenario's), path only: the
+            leader link's history before t = theta.
+        """
+        if config.law not in ('acc', 'ploeg', 'path'):
+            raise ValueError(f"law: expected 'acc', 'ploeg' or 'path', got {config.law!r}")
+        if config.law == 'path' and (leader is None or leader_speed0_mps is None):
+            raise ValueError('leader, leader_speed0_mps: the path law needs the leader model and initial speed')
+        self.config = config
+        self.law = config.law
+        self.own = own
+        self.delay_periods = int(delay_periods)
+        self.period_s = float(period_s)
+        self.history = history
+        self.leader = leader
+        self.predecessor = None
+        self._predecessor_u = _PeriodSamples()
+        self._leader_state = _PeriodSamples()
+        self._readings = None
+        self._history_u = None
+        self._history_leader = None
+        if self.law == 'path':
+            self._history_leader = (history_control(leader, 0.0, leader_speed0_mps, history), leader_speed0_mps)
+            self._alphas = path_alphas(config.path)
+        if self.law == 'ploeg':
+            self._decay = ploeg_decay(config.ploeg, self.period_s)
+            self._accel = np.float64(0.0)
+
+    @property
+    def counts(self):
+        """How the predecessor's commands were obtained (received, history, held, duplicate, stale)."""
+        return self._predecessor_u.counts
+
+    def needed_period(self, n):
+        """Period of the predecessor's (and leader's) samples that period n uses."""
+        return n - self.delay_periods
+
+    def add_predecessor_control(self, n, u):
+        """Store the predecessor's command ``u_{k-1}`` of period n (m/s^2)."""
+        self._predecessor_u.add(n, u)
+
+    def add_leader_state(self, n, u, speed_mps):
+        """Store the leader's command ``u_0`` (m/s^2) and speed ``v_0`` (m/s) of period n (path)."""
+        self._leader_state.add(n, (u, speed_mps))
+
+    def has_inputs(self, n):
+        """True when period n can be computed without holding a sample."""
+        needed = self.needed_period(n)
+        if self.law == 'acc':
+            return True
+        ok = self._predecessor_u.has(needed)
+        return ok and (self.law != 'path' or self._leader_state.has(needed))
+
+    def control(self, n, gap_m, rel_speed_mps, speed_mps):
+        """Push period n's readings (m, m/s, m/s) and return ``(u_k, a_k)``: the command and the
+        law's desired acceleration (m/s^2). Periods must come in order, each once."""
+        if self.law == 'acc':
+            accel = acc_acceleration(gap_m, rel_speed_mps, speed_mps, self.config.acc)
+            return linearising_command(accel, speed_mps, self.own), accel
+        if self.predecessor is None:
+            raise RuntimeError('BaselineFollower.control() before the predecessor model is known')
+        if self._readings is None:
+            self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m, rel_speed_mps, speed_mps,
+                                                self.history)
+            self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps, self.history)
+        self._readings.push(gap_m, rel_speed_mps, speed_mps)
+        _, rel_d, speed_d = self._readings.delayed()
+        needed = self.needed_period(n)
+        if self.law == 'ploeg':
+            accel = self._accel
+            u = linearising_command(accel, speed_mps, self.own)
+            a_pred = reconstructed_acceleration(self._predecessor_u.take(needed, self._history_u),
+                                                predecessor_speed(speed_d, rel_d), self.predecessor)
+            gains = self.config.ploeg
+            drive = ploeg_drive(ploeg_spacing_error(gap_m, speed_mps, gains),
+                                ploeg_spacing_error_rate(rel_speed_mps, accel, gains), a_pred, gains)
+            self._accel = ploeg_update(accel, drive, self._decay)
+            return u, accel
+        u_pred = self._predecessor_u.take(needed, self._history_u)
+        u_lead, v_lead = self._leader_state.take(needed, self._history_leader)
+        a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
+        a_lead = reconstructed_acceleration(u_lead, v_lead, self.leader)
+        accel = path_acceleration(gap_m, rel_speed_mps, speed_mps, a_pred, a_lead, v_lead, self.config.path,
+                                  self._alphas)
+        return linearising_command(accel, speed_mps, self.own), accel
+
+
+class BaselineString:
+    """Every follower's comparison law at once, period by period (the offline simulator's path).
+
+    The arithmetic is :class:`BaselineFollower`'s, element-wise over the followers; with theta = 0
+    the path law, which needs the predecessor's command of the same period, is evaluated follower
+    after follower from the leader.
+    """
+
+    def __init__(self, config, model, delay_periods, period_s, history, rel_speed0_mps, speed0_mps,
+                 leader_speed0_mps):
+        """
+        :param config: ControllerConfig with ``law`` acc, ploeg or path.
+        :param model: VehicleModel of every vehicle (arrays, leader first).
+        :param delay_periods: theta in control periods.
+        :param period_s: control period (s).
+        :param history: ``frozen`` or ``moving``.
+        :param rel_speed0_mps, speed0_mps: the followers' relative-speed and speed readings at t = 0.
+        :param leader_speed0_mps: the leader's speed at t = 0 (the scenario's, m/s).
+        """
+        self.config = config
+        self.law = config.law
+        self.m = int(delay_periods)
+        self.own = VehicleModel(model.gamma[1:], model.drag[1:])
+        self.predecessor = VehicleModel(model.gamma[:-1], model.drag[:-1])
+        self.leader = VehicleModel(model.gamma[0], model.drag[0])
+        n_followers = len(model.gamma) - 1
+        self._u_ring = np.zeros((self.m + 1, n_followers))
+        self._u_ring[:] = history_control(self.predecessor, rel_speed0_mps, speed0_mps, history)
+        self._leader_ring = np.zeros((self.m + 1, 2))
+        self._leader_ring[:] = (history_control(self.leader, 0.0, leader_speed0_mps, history), leader_speed0_mps)
+        if self.law == 'ploeg':
+            self._decay = ploeg_decay(config.ploeg, period_s)
+            self._accel = np.zeros(n_followers)
+        if self.law == 'path':
+            self._alphas = path_alphas(config.path)
+            self._own_k = [VehicleModel(g, d) for g, d in zip(self.own.gamma, self.own.drag)]
+            self._predecessor_k = [VehicleModel(g, d) for g, d in zip(self.predecessor.gamma, self.predecessor.drag)]
+
+    def controls(self, n, readings, u_leader, leader_speed_mps):
+        """Commands ``[u_0, ..., u_n]`` and desired accelerations ``a_1..a_n`` (m/s^2) of period n.
+
+        :param readings: the followers' MeasurementHistory with period n's readings pushed.
+        :param u_leader: the leader's command of period n (m/s^2).
+        :param leader_speed_mps: the leader's speed reading of period n (m/s).
+        """
+        gap, rel, speed = readings.latest()
+        _, rel_d, speed_d = readings.delayed()
+        slot = (n - self.m) % (self.m + 1)
+        if self.law == 'acc':
+            accel = acc_acceleration(gap, rel, speed, self.config.acc)
+            u = np.concatenate(([u_leader], linearising_command(accel, speed, self.own)))
+        elif self.law == 'ploeg':
+            accel = self._accel
+            u = np.concatenate(([u_leader], linearising_command(accel, speed, self.own)))
+            u_pred = u[:-1] if self.m == 0 else self._u_ring[slot]
+            a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
+            gains = self.config.ploeg
+            drive = ploeg_drive(ploeg_spacing_error(gap, speed, gains), ploeg_spacing_error_rate(rel, accel, gains),
+                                a_pred, gains)
+            self._accel = ploeg_update(accel, drive, self._decay)
+        elif self.m == 0:
+            u, accel = self._path_in_order(gap, rel, speed, rel_d, speed_d, u_leader, leader_speed_mps)
+        else:
+            u_lead, v_lead = self._leader_ring[slot]
+            a_pred = reconstructed_acceleration(self._u_ring[slot], predecessor_speed(speed_d, rel_d),
+                                                self.predecessor)
+            a_lead = reconstructed_acceleration(u_lead, v_lead, self.leader)
+            accel = path_acceleration(gap, rel, speed, a_pred, a_lead, v_lead, self.config.path, self._alphas)
+            u = np.concatenate(([u_leader], linearising_command(accel, speed, self.own)))
+        if self.m > 0:
+            self._u_ring[n % (self.m + 1)] = u[:-1]
+            self._leader_ring[n % (self.m + 1)] = (u_leader, leader_speed_mps)
+        return u, accel
+
+    def _path_in_order(self, gap, rel, speed, rel_d, speed_d, u_leader, leader_speed_mps):
+        u = np.empty(len(gap) + 1)
+        accel = np.empty(len(gap))
+        u[0] = u_leader
+        a_lead = reconstructed_acceleration(u[0], leader_speed_mps, self.leader)
+        for k in range(len(gap)):
+            a_pred = reconstructed_acceleration(u[k], predecessor_speed(speed_d[k], rel_d[k]), self._predecessor_k[k])
+            accel[k] = path_acceleration(gap[k], rel[k], speed[k], a_pred, a_lead, leader_speed_mps, self.config.path,
+                                         self._alphas)
+            u[k + 1] = linearising_command(accel[k], speed[k], self._own_k[k])
+        return u, accel
