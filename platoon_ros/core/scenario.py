@@ -10,12 +10,15 @@ A scenario file (config/scenarios/*.yaml) holds::
     leader:    profile, gear_ratio, wheel_radius_m and the profile's own fields
     sensors:   gap_std_m, rel_speed_std_mps, speed_std_mps
     links:     delay_model, delay_s, jitter_s, min_delay_s, max_delay_s, loss_probability
+    controller: law (paper, acc, ploeg, path) and the baselines' gains: acc, ploeg, path mappings
+    plant:     actuation_lag_s
 
 ``extends: other_name`` starts from another scenario of the same directory and overrides the keys
 given (mappings merge, everything else is replaced). Per-vehicle values (gamma, drag, speeds: n + 1,
 leader first; gaps and beta: one per follower) take a number for all or a list. ``initial_gap_m:
-equilibrium`` starts every follower at the potential's minimum (as a regulated gap, see
-:mod:`platoon_ros.core.measurements`). ``links`` configures the delay relays of the ROS graph
+equilibrium`` starts every follower at its law's desired gap: the potential's minimum (as a
+regulated gap, see :mod:`platoon_ros.core.measurements`) for the paper's law,
+:func:`~platoon_ros.core.baselines.desired_gap` at the initial speed for the baselines. ``links`` configures the delay relays of the ROS graph
 (default: a constant delay of theta_s); the offline simulator applies exactly theta_s, which the
 compensated law also sees through a jittering link as long as no delay exceeds theta_s.
 docs/scenarios.md documents every field.
@@ -27,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from platoon_ros.core.baselines import LAWS, AccGains, ControllerConfig, PathGains, PloegGains, desired_gap
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.delay import DELAY_MODELS, LinkConfig
 from platoon_ros.core.leader import PROFILES, LeaderProfile
@@ -69,6 +73,8 @@ class Scenario:
     leader: LeaderProfile
     sensors: SensorNoise
     links: LinkConfig
+    controller: ControllerConfig = ControllerConfig()
+    actuation_lag_s: float = 0.0
 
     @property
     def n_vehicles(self):
@@ -107,13 +113,23 @@ class Scenario:
 
 
 _TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
-             'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors', 'links'}
+             'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors', 'links',
+             'controller', 'plant'}
 _VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps'}
 _LIMIT_KEYS = {'u_min_mps2', 'u_max_mps2', 'allow_reverse'}
 _FOLLOWER_KEYS = {'beta', 'sigma', 'potential_c', 'v_max_mps', 'feedforward', 'heterogeneity_compensation',
                   'delay_compensation', 'printed_potential_sign', 'allow_beta_below_alpha'}
 _SENSOR_KEYS = {'gap_std_m', 'rel_speed_std_mps', 'speed_std_mps'}
 _LINK_KEYS = {'delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'loss_probability'}
+_PLANT_KEYS = {'actuation_lag_s'}
+# Each baseline's gains: key -> (dataclass field, bounds).
+_GAIN_KEYS = {
+    'acc': (AccGains, {'headway_s': {'above': 0.0}, 'lambda_per_s': {'above': 0.0}, 'standstill_m': {'minimum': 0.0}}),
+    'ploeg': (PloegGains, {'headway_s': {'above': 0.0}, 'kp': {'above': 0.0}, 'kd': {'above': 0.0},
+                           'standstill_m': {'minimum': 0.0}}),
+    'path': (PathGains, {'c1': {'minimum': 0.0, 'maximum': 1.0}, 'xi': {'minimum': 1.0}, 'omega_n': {'above': 0.0},
+                         'spacing_m': {'above': 0.0}}),
+}
 _LEADER_COMMON = {'profile', 'gear_ratio', 'wheel_radius_m'}
 _LEADER_KEYS = {
     'constant': {'torque_nm'},
@@ -271,9 +287,15 @@ def scenario_from_dict(raw, source='<scenario>'):
                        f'{alphas[k - 1]:.4g}; Theorem 1 needs beta_k > alpha_(k-1). Set '
                        f'follower.allow_beta_below_alpha: true to run it anyway')
 
-    compensated = theta_s > 0.0 and terms.delay_compensation
+    controller = _controller(f, raw.get('controller', {}))
+    compensated = theta_s > 0.0 and terms.delay_compensation and controller.law == 'paper'
     raw_gap = veh['initial_gap_m']
-    if raw_gap == 'equilibrium':
+    if raw_gap == 'equilibrium' and controller.law != 'paper':
+        gaps = desired_gap(controller, speeds[1:], 0.0)
+        if np.any(gaps <= 0.0):
+            f.fail('vehicles.initial_gap_m', f'equilibrium: the {controller.law} law\'s desired gap at the initial '
+                                             f'speed is not positive ({gaps.min():g} m)')
+    elif raw_gap == 'equilibrium':
         delta = equilibrium_gap(potential_c, sigma)
         headway = theta_s * speeds[1:] if (compensated and history == 'moving') else 0.0
         gaps = np.full(count - 1, delta) + headway
@@ -301,6 +323,9 @@ def scenario_from_dict(raw, source='<scenario>'):
     sensors = SensorNoise(**{key: f.number(sen.get(key, 0.0), f'sensors.{key}', minimum=0.0)
                              for key in sorted(_SENSOR_KEYS)})
 
+    plant = f.mapping(raw.get('plant', {}), 'plant', _PLANT_KEYS)
+    actuation_lag_s = f.number(plant.get('actuation_lag_s', 0.0), 'plant.actuation_lag_s', minimum=0.0)
+
     lnk = f.mapping(raw.get('links', {}), 'links', _LINK_KEYS)
     link_values = {'delay_model': f.choice(lnk.get('delay_model', 'constant'), 'links.delay_model', DELAY_MODELS),
                    'delay_s': f.number(lnk.get('delay_s', theta_s), 'links.delay_s')}
@@ -318,8 +343,20 @@ def scenario_from_dict(raw, source='<scenario>'):
         theta_s=theta_s, delay_periods=delay_periods, history=history, integration_substeps=substeps,
         model=VehicleModel(gamma, drag), initial_gaps_m=gaps, initial_speeds_mps=speeds, limits=limits,
         gains=FollowerGains(beta=beta, sigma=sigma, potential_c=potential_c), terms=terms, v_max_mps=v_max,
-        leader=_leader(f, raw['leader']), sensors=sensors, links=links,
+        leader=_leader(f, raw['leader']), sensors=sensors, links=links, controller=controller,
+        actuation_lag_s=actuation_lag_s,
     )
+
+
+def _controller(f, raw):
+    f.mapping(raw, 'controller', {'law'} | set(_GAIN_KEYS))
+    law = f.choice(raw.get('law', 'paper'), 'controller.law', LAWS)
+    gains = {}
+    for name, (cls, bounds) in _GAIN_KEYS.items():
+        section = f.mapping(raw.get(name, {}), f'controller.{name}', set(bounds))
+        gains[name] = cls(**{key: f.number(value, f'controller.{name}.{key}', **bounds[key])
+                             for key, value in section.items()})
+    return ControllerConfig(law=law, **gains)
 
 
 def leader_from_dict(raw, source='<leader>'):

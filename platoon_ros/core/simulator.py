@@ -5,7 +5,9 @@ Two modes:
 sampled-data (:func:`simulate_sampled`)
     What the ROS graph does: every control period the sensors are read, every vehicle computes
     its control with the core law (leader first), the plant applies the controls with actuator
-    limits and integrates one period with RK4, the controls held. Delays are whole periods.
+    limits (and the actuation lag, if any) and integrates one period with RK4, the controls held.
+    Delays are whole periods. The scenario's ``controller.law`` picks the paper's law or a
+    comparison law of :mod:`platoon_ros.core.baselines`.
 continuous (:func:`simulate_continuous`)
     The paper's continuous-time closed loop, delay-free, integrated by scipy's adaptive LSODA
     solver: for very long runs and for checks at integration tolerance.
@@ -14,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from platoon_ros.core.baselines import BaselineString
 from platoon_ros.core.controller import local_control, string_controls
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 from platoon_ros.core.plant import Plant, acceleration
@@ -26,8 +29,9 @@ class SimResult:
 
     ``t`` (s); ``y`` positions (m) and ``v`` speeds (m/s) of every vehicle, leader first;
     ``u`` commanded controls (m/s^2) of every vehicle; ``u_local`` the followers' local controls
-    ``u_k^l`` (m/s^2); ``z_reg``, ``zv_reg`` the regulated gap (m) and relative speed (m/s) each
-    follower's law used. Statistics over every period: ``min_gaps_m`` (physical) and
+    ``u_k^l`` (m/s^2; with a comparison law its desired acceleration ``a_k``); ``z_reg``, ``zv_reg``
+    the regulated gap (m) and relative speed (m/s) each follower's law used (the readings
+    themselves for the comparison laws). Statistics over every period: ``min_gaps_m`` (physical) and
     ``min_regulated_gaps_m`` (what the potential sees: at or below zero it is singular) per follower,
     ``max_abs_rel_speed_mps``, ``saturated`` per vehicle, ``collision`` with its time and follower.
     """
@@ -70,7 +74,7 @@ class SampledDataLoop:
     def __init__(self, scenario):
         self.scenario = scenario
         self.plant = Plant(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model,
-                           scenario.limits, scenario.integration_substeps)
+                           scenario.limits, scenario.integration_substeps, scenario.actuation_lag_s)
         self.sensors = Sensors(scenario.sensors, scenario.seed)
         self.own, self.predecessor = scenario.follower_models()
         self.period = 0
@@ -82,6 +86,10 @@ class SampledDataLoop:
         self.history = MeasurementHistory(m, scenario.control_period_s, gaps, rel, speeds[1:], scenario.history)
         self._u_history = np.zeros((m + 1, scenario.n_vehicles))
         self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:], scenario.history)
+        self.baseline = None
+        if scenario.controller.law != 'paper':
+            self.baseline = BaselineString(scenario.controller, scenario.model, m, scenario.control_period_s,
+                                           scenario.history, rel, speeds[1:], scenario.initial_speeds_mps[0])
 
     @property
     def t_s(self):
@@ -97,6 +105,9 @@ class SampledDataLoop:
         else:
             gaps, rel, speeds = self.sensors.read(self.gaps_m, self.rel_speeds_mps, self.plant.v)
         self.history.push(gaps, rel, speeds[1:])
+        if self.baseline is not None:
+            u, accel = self.baseline.controls(self.period, self.history, sc.leader.control(self.t_s), speeds[0])
+            return u, accel, gaps, rel
         if sc.terms.delay_compensation:
             z, z_v = self.history.regulated()
         else:
