@@ -12,6 +12,7 @@ A scenario file (config/scenarios/*.yaml) holds::
     links:     delay_model, delay_s, jitter_s, min_delay_s, max_delay_s, loss_probability
     controller: law (paper, acc, ploeg, path) and the baselines' gains: acc, ploeg, path mappings
     plant:     actuation_lag_s
+    manoeuvres: name -> a leader mapping (alternative leader inputs, ``platoon compare --leader``)
 
 ``extends: other_name`` starts from another scenario of the same directory and overrides the keys
 given (mappings merge, everything else is replaced). Per-vehicle values (gamma, drag, speeds: n + 1,
@@ -24,7 +25,7 @@ compensated law also sees through a jittering link as long as no delay exceeds t
 docs/scenarios.md documents every field.
 """
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +76,7 @@ class Scenario:
     links: LinkConfig
     controller: ControllerConfig = ControllerConfig()
     actuation_lag_s: float = 0.0
+    manoeuvres: dict = field(default_factory=dict)
 
     @property
     def n_vehicles(self):
@@ -114,7 +116,7 @@ class Scenario:
 
 _TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
              'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors', 'links',
-             'controller', 'plant'}
+             'controller', 'plant', 'manoeuvres'}
 _VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps'}
 _LIMIT_KEYS = {'u_min_mps2', 'u_max_mps2', 'allow_reverse'}
 _FOLLOWER_KEYS = {'beta', 'sigma', 'potential_c', 'v_max_mps', 'feedforward', 'heterogeneity_compensation',
@@ -344,8 +346,14 @@ def scenario_from_dict(raw, source='<scenario>'):
         model=VehicleModel(gamma, drag), initial_gaps_m=gaps, initial_speeds_mps=speeds, limits=limits,
         gains=FollowerGains(beta=beta, sigma=sigma, potential_c=potential_c), terms=terms, v_max_mps=v_max,
         leader=_leader(f, raw['leader']), sensors=sensors, links=links, controller=controller,
-        actuation_lag_s=actuation_lag_s,
+        actuation_lag_s=actuation_lag_s, manoeuvres=_manoeuvres(f, raw.get('manoeuvres', {})),
     )
+
+
+def _manoeuvres(f, raw):
+    if not isinstance(raw, dict):
+        f.fail('manoeuvres', f'expected a mapping of name -> leader mapping, got {type(raw).__name__}')
+    return {str(name): _leader(f, profile, f'manoeuvres.{name}') for name, profile in raw.items()}
 
 
 def _controller(f, raw):
@@ -364,30 +372,30 @@ def leader_from_dict(raw, source='<leader>'):
     return _leader(_Fields(source), raw)
 
 
-def _leader(f, raw):
+def _leader(f, raw, field='leader'):
     if not isinstance(raw, dict):
-        f.fail('leader', f'expected a mapping, got {type(raw).__name__}')
-    kind = f.choice(raw.get('profile'), 'leader.profile', PROFILES)
+        f.fail(field, f'expected a mapping, got {type(raw).__name__}')
+    kind = f.choice(raw.get('profile'), f'{field}.profile', PROFILES)
     own = _LEADER_KEYS[kind]
-    f.mapping(raw, 'leader', _LEADER_COMMON | own, required=tuple(sorted(own - {'ramp_s'})))
-    gear_ratio = f.number(raw.get('gear_ratio', 1.8), 'leader.gear_ratio', above=0.0)
-    wheel_radius_m = f.number(raw.get('wheel_radius_m', 0.5), 'leader.wheel_radius_m', above=0.0)
+    f.mapping(raw, field, _LEADER_COMMON | own, required=tuple(sorted(own - {'ramp_s'})))
+    gear_ratio = f.number(raw.get('gear_ratio', 1.8), f'{field}.gear_ratio', above=0.0)
+    wheel_radius_m = f.number(raw.get('wheel_radius_m', 0.5), f'{field}.wheel_radius_m', above=0.0)
     values = {}
     for key in sorted(own - {'pulses_s'}):
         if key in raw or key != 'ramp_s':
             bounds = {'above': 0.0} if key in ('ramp_s', 'frequency_hz') else {}
-            values[key] = f.number(raw[key], f'leader.{key}', **bounds)
+            values[key] = f.number(raw[key], f'{field}.{key}', **bounds)
     if kind == 'pulses':
-        values['pulses_s'] = _pulses(f, raw['pulses_s'])
+        values['pulses_s'] = _pulses(f, raw['pulses_s'], f'{field}.pulses_s')
     return LeaderProfile(kind=kind, gear_ratio=gear_ratio, wheel_radius_m=wheel_radius_m, **values)
 
 
-def _pulses(f, raw):
+def _pulses(f, raw, name):
     if not isinstance(raw, list) or not raw:
-        f.fail('leader.pulses_s', f'expected a list of [start_s, end_s] pairs, got {raw!r}')
+        f.fail(name, f'expected a list of [start_s, end_s] pairs, got {raw!r}')
     pulses = []
     for i, pair in enumerate(raw):
-        field = f'leader.pulses_s[{i}]'
+        field = f'{name}[{i}]'
         if not isinstance(pair, list) or len(pair) != 2:
             f.fail(field, f'expected [start_s, end_s], got {pair!r}')
         start = f.number(pair[0], f'{field}[0]', minimum=0.0)
