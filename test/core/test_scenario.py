@@ -94,6 +94,26 @@ INVALID = [
     ('links', {'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.3}, 'links.jitter_s', 'at most delay_s'),
     ('links', {'loss_probability': 1.5}, 'links.loss_probability', '[0, 1]'),
     ('links', {'delay_model': 'pareto'}, 'links.delay_model', "one of ['constant', 'uniform', 'normal']"),
+    ('controller', {'law': 'pid'}, 'controller.law', "one of ['paper', 'acc', 'ploeg', 'path']"),
+    ('controller', {'law': 'acc', 'gain': 1.0}, 'controller.gain', 'unknown key'),
+    ('controller', 'ploeg', 'controller', 'expected a mapping'),
+    ('controller', {'acc': {'headway_s': 0.0}}, 'controller.acc.headway_s', '> 0.0'),
+    ('controller', {'acc': {'headway': 1.0}}, 'controller.acc.headway', 'unknown key'),
+    ('controller', {'ploeg': {'kp': 'high'}}, 'controller.ploeg.kp', 'expected a number'),
+    ('controller', {'ploeg': {'kd': float('nan')}}, 'controller.ploeg.kd', 'finite'),
+    ('controller', {'ploeg': {'standstill_m': -1.0}}, 'controller.ploeg.standstill_m', '>= 0.0'),
+    ('controller', {'path': {'xi': 0.5}}, 'controller.path.xi', '>= 1.0'),
+    ('controller', {'path': {'c1': 1.5}}, 'controller.path.c1', '<= 1.0'),
+    ('controller', {'path': {'omega_n': float('inf')}}, 'controller.path.omega_n', 'finite'),
+    ('controller', {'path': []}, 'controller.path', 'expected a mapping'),
+    ('plant', {'actuation_lag_s': -0.1}, 'plant.actuation_lag_s', '>= 0.0'),
+    ('plant', {'actuation_lag_s': True}, 'plant.actuation_lag_s', 'expected a number'),
+    ('plant', {'lag': 0.1}, 'plant.lag', 'unknown key'),
+    ('manoeuvres', {'wave': {'profile': 'sinusoid', 'torque_nm': 1.0, 'amplitude_nm': 1.0}},
+     'manoeuvres.wave.frequency_hz', 'missing'),
+    ('manoeuvres', {'hop': {'profile': 'pulses', 'low_nm': 1.0, 'high_nm': 2.0, 'pulses_s': [[3.0, 1.0]]}},
+     'manoeuvres.hop.pulses_s[0][1]', '> 3.0'),
+    ('manoeuvres', [1, 2], 'manoeuvres', 'expected a mapping'),
 ]
 
 
@@ -105,6 +125,33 @@ def test_invalid_scenarios_name_the_field(dotted, value, field, words):
     assert err.value.field == field
     assert words in str(err.value)
     assert str(err.value).startswith(f'bad.yaml: {field}: ')
+
+
+def test_controller_defaults_are_the_papers_law_and_plexes_gains():
+    sc = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml')
+    assert sc.controller.law == 'paper' and sc.actuation_lag_s == 0.0 and sc.manoeuvres == {}
+    raw = _with(read_raw(SCENARIO_DIR / 'paper_baseline.yaml'), 'controller', {'law': 'ploeg'})
+    ploeg = scenario_from_dict(raw).controller
+    assert (ploeg.law, ploeg.ploeg.headway_s, ploeg.ploeg.kp, ploeg.ploeg.kd, ploeg.ploeg.standstill_m) == \
+        ('ploeg', 0.5, 0.2, 0.7, 2.0)
+    assert (ploeg.path.c1, ploeg.path.xi, ploeg.path.omega_n, ploeg.path.spacing_m) == (0.5, 1.0, 0.2, 5.0)
+    assert ploeg.acc.lambda_per_s == 0.1
+
+
+@pytest.mark.parametrize('law,gap', [('paper', np.sqrt(120.0)), ('acc', 2.0 + 1.2 * 10.0), ('ploeg', 7.0),
+                                     ('path', 5.0)])
+def test_an_equilibrium_start_is_each_laws_desired_gap(law, gap):
+    raw = _with(read_raw(SCENARIO_DIR / 'paper_baseline.yaml'), 'vehicles.initial_gap_m', 'equilibrium')
+    sc = scenario_from_dict(_with(raw, 'controller', {'law': law}))
+    assert np.allclose(sc.initial_gaps_m, gap)
+
+
+def test_compare_scenarios_carry_the_three_manoeuvres():
+    for name in ('compare_base', 'compare_car', 'compare_car_short_headway'):
+        sc = load_scenario(SCENARIO_DIR / f'{name}.yaml')
+        assert sorted(sc.manoeuvres) == ['brake', 'pulses', 'sinusoid']
+        assert sc.manoeuvres['sinusoid'].frequency_hz == 0.2
+    assert load_scenario(SCENARIO_DIR / 'compare_car_short_headway.yaml').actuation_lag_s == 0.5
 
 
 def test_beta_below_alpha_runs_when_asked_explicitly():
