@@ -10,6 +10,7 @@ import matplotlib
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 
 def _panels(title, rows):
@@ -76,6 +77,41 @@ def plot_tuning(report, path):
                  f"leader {report['leader']}", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_comparison_errors(times, errors, labels, path, title):
+    """Spacing errors (m) of every follower, one panel per combination of ``platoon compare``.
+
+    :param times: per combination, the sample times (s).
+    :param errors: per combination, samples x followers spacing errors (m).
+    :param labels: per combination, a panel title.
+    """
+    fig, axes = plt.subplots(len(errors), 1, figsize=(8, 1.9 * len(errors) + 0.6), sharex=True, squeeze=False)
+    fig.suptitle(title, fontsize=9)
+    for ax, t, e, label in zip(axes[:, 0], times, errors, labels):
+        for k in range(e.shape[1]):
+            ax.plot(t, e[:, k], lw=0.8, color=plt.cm.viridis(k / max(1, e.shape[1] - 1)))
+        ax.set_title(label, fontsize=8)
+        ax.set_ylabel('e (m)')
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel('t (s); colour: follower 1 (dark) to n (light)')
+    return _save(fig, path)
+
+
+def plot_string_gains(rows, labels, path, title):
+    """Peak string-stability gains of followers 2..n for every combination (1 = the stability bound)."""
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    for row, label in zip(rows, labels):
+        gains = [float('nan') if g is None else g for g in row['string_gain_peak']]
+        ax.plot(range(2, len(gains) + 2), gains, 'o-', ms=3, lw=1, label=label)
+    ax.axhline(1.0, color='k', lw=0.8, ls='--')
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel('follower k')
+    ax.set_ylabel('$\\|e_k\\|_\\infty / \\|e_{k-1}\\|_\\infty$')
+    ax.set_title(title, fontsize=8)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=6, ncol=2)
     return _save(fig, path)
 
 

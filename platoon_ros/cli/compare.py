@@ -1,0 +1,210 @@
+"""``platoon compare SCENARIO``: every controller x delay combination of a scenario, one table.
+
+Each combination is the scenario with ``controller.law`` and ``theta_s`` replaced (and optionally
+the leader manoeuvre, the number of vehicles, the actuation lag and the duration), validated like
+any scenario, run by a *runner* ``runner(scenario) -> SimResult`` (offline: the sampled-data
+simulator) and summarised by :func:`combination_metrics`. The table goes to stdout and, with the
+JSON and the plots, to ``--out``.
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+
+from platoon_ros.cli.common import CliError, resolve_scenario, write_json
+from platoon_ros.core.baselines import LAWS, spacing_error
+from platoon_ros.core.metrics import rms, signal_norms, string_gains
+from platoon_ros.core.scenario import read_raw, scenario_from_dict
+from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.core.vehicle_model import resistance
+
+# Spacing errors below this (m) are rounding (the paper's law from equilibrium, PATH at theta = 0):
+# string gains whose predecessor's peak error is smaller are not ratios of signals and are left out.
+ERROR_FLOOR_M = 1e-6
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser('compare', help='compare the controllers on one scenario (offline)',
+                              description=__doc__)
+    p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
+    p.add_argument('--controllers', default='paper,ploeg,path,acc', metavar='LAWS',
+                   help=f'comma-separated laws, of {",".join(LAWS)} (default: all)')
+    p.add_argument('--delays', default='0', metavar='S,S', help='comma-separated theta_s values (s), each a whole '
+                                                                  'number of control periods (default 0)')
+    p.add_argument('--leader', metavar='NAME', help="a leader manoeuvre of the scenario's manoeuvres section "
+                                                    '(compare_base: pulses, sinusoid, brake)')
+    p.add_argument('--vehicles', type=int, metavar='N', help='vehicles, leader included (vehicles.count)')
+    p.add_argument('--lag', type=float, metavar='S', help='actuation lag tau (s, plant.actuation_lag_s)')
+    p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
+    p.add_argument('--settle', type=float, default=0.0, metavar='S',
+                   help='leave the first S seconds out of the spacing-error metrics (default 0)')
+    p.add_argument('--record-every', type=int, default=1, metavar='N',
+                   help='keep every N-th control period for the metrics (default 1)')
+    p.add_argument('--out', default='compare_out', metavar='DIR',
+                   help='directory for comparison.md, comparison.json and the plots (default compare_out)')
+    p.set_defaults(run=run)
+    return p
+
+
+def offline_runner(record_every=1):
+    """A runner through the offline sampled-data simulator, keeping every ``record_every``-th period."""
+    def runner(scenario):
+        return simulate_sampled(scenario, record_every=record_every)
+    return runner
+
+
+def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=None, lag_s=None, duration_s=None):
+    """``[(law, theta_s, Scenario)]`` for every law and delay, from a raw scenario mapping.
+
+    :param leader: name of a manoeuvre in the scenario's ``manoeuvres`` section, or None.
+    Raises CliError for an unknown law or manoeuvre, ScenarioError for an invalid combination.
+    """
+    for law in laws:
+        if law not in LAWS:
+            raise CliError(f'--controllers: unknown law {law!r}; expected some of {list(LAWS)}')
+    base = dict(raw)
+    if leader is not None:
+        manoeuvres = raw.get('manoeuvres') or {}
+        if leader not in manoeuvres:
+            raise CliError(f'--leader: {source} has no manoeuvre {leader!r}; it has {sorted(manoeuvres)}')
+        base['leader'] = manoeuvres[leader]
+    if vehicles is not None:
+        base['vehicles'] = {**raw['vehicles'], 'count': vehicles}
+    if lag_s is not None:
+        base['plant'] = {**raw.get('plant', {}), 'actuation_lag_s': lag_s}
+    if duration_s is not None:
+        base['duration_s'] = duration_s
+    combinations = []
+    for law in laws:
+        for theta in delays_s:
+            one = {**base, 'theta_s': theta, 'controller': {**(base.get('controller') or {}), 'law': law}}
+            combinations.append((law, theta, scenario_from_dict(one, source=source)))
+    return combinations
+
+
+def law_spacing_errors(scenario, result):
+    """Each follower's spacing error (m, samples x followers) relative to its law's desired gap."""
+    regulated = result.z_reg if scenario.controller.law == 'paper' else result.gaps_m
+    return spacing_error(scenario.controller, regulated, result.v[:, 1:], scenario.equilibrium_gap_m)
+
+
+def combination_metrics(scenario, result, settle_s=0.0):
+    """The comparison's numbers for one run, as a JSON-ready dict.
+
+    The spacing error is each law's own (:func:`~platoon_ros.core.baselines.spacing_error`: the
+    regulated gap minus the potential's minimum for the paper's law, the physical gap minus
+    ``r + h*v_k`` or the constant spacing for the others), over the samples after ``settle_s``.
+    ``string_gain_peak``/``_l2`` per follower 2..n (:func:`~platoon_ros.core.metrics.string_gains`;
+    None where the predecessor's peak error is below :data:`ERROR_FLOOR_M`, i.e. rounding),
+    ``head_to_tail`` the last follower's norm over the first's (likewise); ``control_effort_rms_mps2`` the RMS
+    of the commanded acceleration ``u_k + f_k(v_k)`` of the followers (the resistance compensation
+    left out, so the laws compare on what they ask beyond holding speed).
+    """
+    law = scenario.controller.law
+    errors = law_spacing_errors(scenario, result)
+    kept = result.t >= settle_s
+    errors = errors[kept]
+    dt_s = float(result.t[1] - result.t[0]) if len(result.t) > 1 else scenario.control_period_s
+    gains_l2, gains_peak = string_gains(errors, dt_s)
+    l2, peak = signal_norms(errors, dt_s)
+    noise = peak[:-1] < ERROR_FLOOR_M
+    gains_l2[noise], gains_peak[noise] = np.nan, np.nan
+    own, _ = scenario.follower_models()
+    effort = result.u[:, 1:] + resistance(result.v[:, 1:], own)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        head_l2, head_peak = (l2[-1] / l2[0], peak[-1] / peak[0]) if peak[0] >= ERROR_FLOOR_M else (np.nan, np.nan)
+    return {
+        'law': law,
+        'theta_s': scenario.theta_s,
+        'leader': scenario.leader.kind,
+        'vehicles': scenario.n_vehicles,
+        'actuation_lag_s': scenario.actuation_lag_s,
+        'duration_s': float(result.t[-1]),
+        'settle_s': settle_s,
+        'collision': bool(result.collision),
+        'collision_time_s': float(result.collision_time_s) if result.collision else None,
+        'collision_follower': int(result.collision_follower) if result.collision else None,
+        'min_gap_m': float(np.min(result.min_gaps_m)),
+        'spacing_error_rms_m': _float(rms(errors.ravel())),
+        'spacing_error_max_m': _float(np.max(np.abs(errors))) if errors.size else None,
+        'spacing_error_max_per_follower_m': _floats(peak),
+        'string_gain_peak': _floats(gains_peak),
+        'string_gain_l2': _floats(gains_l2),
+        'max_string_gain_peak': _float(np.nanmax(gains_peak)) if np.any(np.isfinite(gains_peak)) else None,
+        'head_to_tail_peak': _float(head_peak),
+        'head_to_tail_l2': _float(head_l2),
+        'control_effort_rms_mps2': _float(rms(effort.ravel())),
+        'saturated': [int(k) for k in np.flatnonzero(result.saturated)],
+    }
+
+
+def run_comparison(combinations, runner, settle_s=0.0):
+    """Run every ``(law, theta, scenario)`` through ``runner``; returns ``(rows, results)``."""
+    rows, results = [], []
+    for _, _, scenario in combinations:
+        result = runner(scenario)
+        rows.append(combination_metrics(scenario, result, settle_s))
+        results.append(result)
+    return rows, results
+
+
+def markdown_table(rows):
+    """The comparison table in Markdown, one row per combination."""
+    def num(x, fmt='.3g'):
+        return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+    lines = ['| law | theta (s) | collision | min gap (m) | spacing error RMS (m) | max (m) | string gains (peak, '
+             'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated |',
+             '|---|---|---|---|---|---|---|---|---|---|']
+    for r in rows:
+        collision = f"yes (follower {r['collision_follower']}, {r['collision_time_s']:.2f} s)" if r['collision'] else 'no'
+        gains = ' '.join(num(g, '.3f') for g in r['string_gain_peak'])
+        lines.append(f"| {r['law']} | {r['theta_s']:g} | {collision} | {num(r['min_gap_m'], '.3f')} | "
+                     f"{num(r['spacing_error_rms_m'])} | {num(r['spacing_error_max_m'])} | {gains} | "
+                     f"{num(r['head_to_tail_peak'], '.3f')} | {num(r['control_effort_rms_mps2'])} | "
+                     f"{', '.join(map(str, r['saturated'])) or 'none'} |")
+    return '\n'.join(lines)
+
+
+def run(args, runner=None):
+    laws = [x.strip() for x in args.controllers.split(',') if x.strip()]
+    try:
+        delays = [float(x) for x in args.delays.split(',') if x.strip()]
+    except ValueError:
+        raise CliError(f'--delays: expected comma-separated numbers (s), got {args.delays!r}') from None
+    if not laws or not delays:
+        raise CliError('--controllers and --delays need at least one value each')
+    if args.record_every < 1:
+        raise CliError(f'--record-every: expected an integer >= 1, got {args.record_every}')
+    path = resolve_scenario(args.scenario)
+    raw = read_raw(path)
+    combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles, args.lag,
+                                         args.duration)
+    rows, results = run_comparison(combinations, runner or offline_runner(args.record_every), args.settle)
+    table = markdown_table(rows)
+    first = combinations[0][2]
+    title = (f"{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag {first.actuation_lag_s:g} s, "
+             f"{rows[0]['duration_s']:g} s, metrics after {args.settle:g} s")
+    print(title)
+    print(table)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'comparison.md').write_text(f'{title}\n\n{table}\n')
+    write_json(out / 'comparison.json', {'scenario': first.name, 'combinations': rows})
+    from platoon_ros.report.plots import plot_comparison_errors, plot_string_gains
+    labels = [f'{law}, theta {theta:g} s' for law, theta, _ in combinations]
+    errors = [law_spacing_errors(sc, res) for (_, _, sc), res in zip(combinations, results)]
+    paths = [plot_comparison_errors([res.t for res in results], errors, labels, out / 'spacing_errors.png', title),
+             plot_string_gains(rows, labels, out / 'string_gains.png', title)]
+    print(f"table: {out / 'comparison.md'}\njson: {out / 'comparison.json'}")
+    for p in paths:
+        print(f'plot: {p}')
+    return 0
+
+
+def _float(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _floats(values):
+    return [_float(x) for x in np.asarray(values)]
