@@ -143,7 +143,7 @@ def test_ploeg_with_plexe_gains_is_string_stable_without_delay_and_loses_it_with
     propagate with ``Gamma(s) = (K(s) + s^2 e^{-theta s}) / ((1 + h s)(s^2 + K(s)))``,
     ``K = kp + kd s``. At theta = 0 it is ``1 / (1 + h s)``, below 1 at every frequency; at the
     leader's 0.2 Hz |Gamma| rises with theta through 1 at theta = 0.30 s (0.847 at 0, 1.089 at
-    0.5 s; over all frequencies the bound is lost already above 0.06 s, near 0.08 Hz)."""
+    0.5 s; over all frequencies the bound is lost above theta = 0.086 s, near 0.08 Hz)."""
     car = dict(leader={**SINUSOID, 'torque_nm': 0.0356, 'amplitude_nm': 0.35}, duration_s=40.0,
                controller={'law': 'ploeg'})
     stable, _ = _peak_gains(shipped('compare_car', **car), after_s=15.0)
