@@ -156,7 +156,9 @@ def markdown_table(rows):
              'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated |',
              '|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
-        collision = f"yes (follower {r['collision_follower']}, {r['collision_time_s']:.2f} s)" if r['collision'] else 'no'
+        collision = 'no'
+        if r['collision']:
+            collision = f"yes (follower {r['collision_follower']}, {r['collision_time_s']:.2f} s)"
         gains = ' '.join(num(g, '.3f') for g in r['string_gain_peak'])
         lines.append(f"| {r['law']} | {r['theta_s']:g} | {collision} | {num(r['min_gap_m'], '.3f')} | "
                      f"{num(r['spacing_error_rms_m'])} | {num(r['spacing_error_max_m'])} | {gains} | "

@@ -19,9 +19,10 @@ given (mappings merge, everything else is replaced). Per-vehicle values (gamma, 
 leader first; gaps and beta: one per follower) take a number for all or a list. ``initial_gap_m:
 equilibrium`` starts every follower at its law's desired gap: the potential's minimum (as a
 regulated gap, see :mod:`platoon_ros.core.measurements`) for the paper's law,
-:func:`~platoon_ros.core.baselines.desired_gap` at the initial speed for the baselines. ``links`` configures the delay relays of the ROS graph
-(default: a constant delay of theta_s); the offline simulator applies exactly theta_s, which the
-compensated law also sees through a jittering link as long as no delay exceeds theta_s.
+:func:`~platoon_ros.core.baselines.desired_gap` at the initial speed for the baselines. ``links``
+configures the delay relays of the ROS graph (default: a constant delay of theta_s); the offline
+simulator applies exactly theta_s, which the compensated law also sees through a jittering link as
+long as no delay exceeds theta_s.
 docs/scenarios.md documents every field.
 """
 import math
