@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from platoon_ros.cli.common import CliError
 from platoon_ros.nodes import interfaces as ifc
 
 #: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
@@ -62,6 +63,17 @@ class NodeSpec:
         return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
 
 
+def _check_graph_support(scenario):
+    """Refuse what the nodes do not run yet, rather than run something else: the comparison laws
+    and the actuation lag exist offline only (platoon sim, platoon compare)."""
+    if scenario.controller.law != 'paper':
+        raise CliError(f"{scenario.name}: controller.law: the ROS graph runs the paper's law only; "
+                       f"{scenario.controller.law!r} runs offline (platoon sim, platoon compare)")
+    if scenario.actuation_lag_s > 0.0:
+        raise CliError(f'{scenario.name}: plant.actuation_lag_s: the plant node has no actuation lag yet; '
+                       f'{scenario.actuation_lag_s} s runs offline (platoon sim, platoon compare)')
+
+
 def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     """The nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
@@ -71,6 +83,7 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     """
     if mode not in ifc.MODES:
         raise ValueError(f'mode: expected one of {ifc.MODES}, got {mode!r}')
+    _check_graph_support(scenario)
     n = scenario.n_vehicles
     lockstep = mode == 'lockstep'
     plan = [NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path,

@@ -7,8 +7,9 @@ from pathlib import Path
 import pytest
 import yaml
 
+from platoon_ros.cli.common import CliError
 from platoon_ros.cli.plan import node_plan, recorder_spec
-from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 from test.core.scenarios import SCENARIO_DIR
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'platoon.launch.py'
@@ -99,3 +100,14 @@ def test_launch_file_builds_the_same_nodes_as_the_plan(monkeypatch):
     assert [n.kwargs['parameters'][0] for n in nodes] == [s.parameters for s in expected]
     assert [n.kwargs['remappings'] for n in nodes] == [s.remappings for s in expected]
     assert all(n.kwargs['package'] == 'platoon_ros' for n in nodes)
+
+
+@pytest.mark.parametrize('name,override,words', [
+    ('compare_base', {'controller': {'law': 'ploeg'}}, "controller.law: the ROS graph runs the paper's law only"),
+    ('compare_car_short_headway', {}, 'plant.actuation_lag_s: the plant node has no actuation lag yet'),
+])
+def test_the_plan_refuses_what_the_nodes_do_not_run_yet(name, override, words):
+    scenario = scenario_from_dict({**read_raw(SCENARIO_DIR / f'{name}.yaml'), **override}, source=name)
+    with pytest.raises(CliError, match=words):
+        node_plan(scenario, 'lockstep')
+    assert node_plan(load_scenario(SCENARIO_DIR / 'compare_base.yaml'), 'lockstep')
