@@ -273,6 +273,11 @@ class BaselineFollower:
         """How the predecessor's commands were obtained (received, history, held, duplicate, stale)."""
         return self._predecessor_u.counts
 
+    @property
+    def leader_counts(self):
+        """The same for the leader link's samples (path)."""
+        return self._leader_state.counts
+
     def needed_period(self, n):
         """Period of the predecessor's (and leader's) samples that period n uses."""
         return n - self.delay_periods

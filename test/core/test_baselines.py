@@ -108,6 +108,9 @@ def test_a_chain_of_followers_computes_the_simulators_controls_bit_for_bit(law, 
     assert np.ptp(simulated.u[:, 1:] + resistance(simulated.v[:, 1:], scenario.follower_models()[0])) > 0.05
     if theta > 0 and law != 'acc':
         assert followers[0].counts['history'] == scenario.delay_periods
+    if law == 'path':
+        assert followers[-1].leader_counts['held'] == 0
+        assert followers[-1].leader_counts['history'] == scenario.delay_periods
 
 
 def test_a_follower_holds_a_missing_sample_and_refuses_to_run_blind():
