@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from platoon_ros.cli.common import CliError
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 from test.core.scenarios import SCENARIO_DIR
@@ -115,3 +116,14 @@ def test_link_faults_reach_every_relay_with_its_own_seed():
     # No outages: no outages_s parameter (an empty list has no parameter type).
     assert 'outages_s' not in next(s for s in node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml'))
                                    if s.executable == 'delay_relay').parameters
+
+
+@pytest.mark.parametrize('name,override,words', [
+    ('compare_base', {'controller': {'law': 'ploeg'}}, "controller.law: the ROS graph runs the paper's law only"),
+    ('compare_car_short_headway', {}, 'plant.actuation_lag_s: the plant node has no actuation lag yet'),
+])
+def test_the_plan_refuses_what_the_nodes_do_not_run_yet(name, override, words):
+    scenario = scenario_from_dict({**read_raw(SCENARIO_DIR / f'{name}.yaml'), **override}, source=name)
+    with pytest.raises(CliError, match=words):
+        node_plan(scenario, 'lockstep')
+    assert node_plan(load_scenario(SCENARIO_DIR / 'compare_base.yaml'), 'lockstep')

@@ -261,7 +261,6 @@ def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_
     drawn = np.array([next(fates).delay_s for _ in range(count)])
     assert drawn.min() >= 0.05 and drawn.max() <= 0.1
     assert drawn.min() < 0.052 and drawn.max() > 0.098
-    stamps_ns = {int(value): stamp for stamp, value, _, _ in ends.received}
     achieved_s = {int(value): (received - stamp) / 1e9 for stamp, value, received, _ in ends.received}
     assert sorted(achieved_s) == list(range(count))
     errors_s = np.array([achieved_s[i] for i in range(count)]) - drawn
