@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import yaml
 
 from platoon_ros.cli.common import CliError
+from platoon_ros.core.delay import link_seed
 from platoon_ros.nodes import interfaces as ifc
 
 #: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
@@ -144,6 +145,7 @@ def _vehicle_parameters(sc, mode, k):
         'heterogeneity_compensation': terms.heterogeneity_compensation,
         'delay_compensation': terms.delay_compensation, 'printed_potential_sign': terms.printed_potential_sign,
         'allow_beta_below_alpha': True,  # the scenario was validated against Theorem 1 already
+        'hold_limit_s': sc.hold_limit_s, 'fallback_margin_m': sc.fallback_margin_m,
     })
     return params
 
@@ -157,7 +159,7 @@ _RELAY_LINK_FIELDS = ('delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_
 
 def _relay_parameters(sc, mode, k):
     links = sc.links
-    params = {'mode': mode, 'link_name': f'link_{k - 1}_{k}', 'seed': sc.seed * 1000 + k,
+    params = {'mode': mode, 'link_name': f'link_{k - 1}_{k}', 'seed': link_seed(sc.seed, k),
               **{name: getattr(links, name) for name in _RELAY_LINK_FIELDS}}
     if links.outages_s:  # flat [t1_0, t2_0, ...]; an empty list would have no type in the YAML
         params['outages_s'] = [float(t) for window in links.outages_s for t in window]

@@ -207,6 +207,33 @@ class LinkConfig:
         """Whether the Gilbert-Elliott chain can lose messages (it starts in the good state)."""
         return self.ge_p_good_to_bad > 0.0 or self.ge_loss_good > 0.0
 
+    def always_within(self, theta_s: float) -> bool:
+        """Whether every message surely arrives, at most ``theta_s`` (s) after it was sent: no
+        loss of any kind, and no delay (with spikes and reordering) above ``theta_s``."""
+        if self.loss_probability > 0.0 or self.bursty_loss or self.outages_s:
+            return False
+        longest_s = self.max_delay_s if self.delay_model == 'normal' else self.delay_s
+        if self.spike_probability > 0.0:
+            longest_s += self.spike_delay_s
+        if self.reorder_probability > 0.0:
+            longest_s += self.reorder_delay_s
+        return longest_s <= theta_s
+
+
+def link_seed(seed: int, k: int) -> int:
+    """Seed of the link that carries ``u_{k-1}`` to vehicle k in a run seeded ``seed``."""
+    return seed * 1000 + k
+
+
+def release_period(stamp_period: int, delay_s: float, period_ns: int) -> int:
+    """Period at whose /clock tick a lockstep relay releases a control of period ``stamp_period``
+    delayed ``delay_s`` (s): at once for a zero delay, else the first tick at or after
+    ``stamp + delay`` (platoon_ros.nodes.delay_relay, in the same integer nanoseconds)."""
+    delay_ns = int(round(delay_s * 1e9))
+    if delay_ns == 0:
+        return stamp_period
+    return -(-(stamp_period * period_ns + delay_ns) // period_ns)
+
 
 @dataclass(frozen=True)
 class Fate:

@@ -6,7 +6,8 @@ A scenario file (config/scenarios/*.yaml) holds::
     vehicles:  count, gamma, drag, initial_gap_m, initial_speed_mps
     limits:    u_min_mps2, u_max_mps2, allow_reverse
     follower:  beta, sigma, potential_c, v_max_mps, feedforward, heterogeneity_compensation,
-               delay_compensation, printed_potential_sign, allow_beta_below_alpha
+               delay_compensation, printed_potential_sign, allow_beta_below_alpha, hold_limit_s,
+               fallback_margin_m
     leader:    profile, gear_ratio, wheel_radius_m and the profile's own fields
     sensors:   gap_std_m, rel_speed_std_mps, speed_std_mps
     links:     delay_model, delay_s, jitter_s, min_delay_s, max_delay_s, loss_probability,
@@ -38,6 +39,7 @@ import yaml
 from platoon_ros.core.baselines import LAWS, AccGains, ControllerConfig, PathGains, PloegGains, desired_gap
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.delay import DELAY_MODELS, LinkConfig
+from platoon_ros.core.follower import FALLBACK_MARGIN_M, HOLD_LIMIT_S
 from platoon_ros.core.leader import PROFILES, LeaderProfile
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS, initial_regulated_gap
 from platoon_ros.core.plant import ActuatorLimits
@@ -80,6 +82,8 @@ class Scenario:
     links: LinkConfig
     controller: ControllerConfig = ControllerConfig()
     actuation_lag_s: float = 0.0
+    hold_limit_s: float = HOLD_LIMIT_S
+    fallback_margin_m: float = FALLBACK_MARGIN_M
     manoeuvres: dict = field(default_factory=dict)
 
     @property
@@ -124,7 +128,8 @@ _TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_pe
 _VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps'}
 _LIMIT_KEYS = {'u_min_mps2', 'u_max_mps2', 'allow_reverse'}
 _FOLLOWER_KEYS = {'beta', 'sigma', 'potential_c', 'v_max_mps', 'feedforward', 'heterogeneity_compensation',
-                  'delay_compensation', 'printed_potential_sign', 'allow_beta_below_alpha'}
+                  'delay_compensation', 'printed_potential_sign', 'allow_beta_below_alpha', 'hold_limit_s',
+                  'fallback_margin_m'}
 _SENSOR_KEYS = {'gap_std_m', 'rel_speed_std_mps', 'speed_std_mps'}
 _LINK_KEYS = {'delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'loss_probability',
               'ge_p_good_to_bad', 'ge_p_bad_to_good', 'ge_loss_good', 'ge_loss_bad', 'spike_probability',
@@ -287,6 +292,9 @@ def scenario_from_dict(raw, source='<scenario>'):
                                          'follower.printed_potential_sign'),
     )
     allow_low_beta = f.boolean(fol.get('allow_beta_below_alpha', False), 'follower.allow_beta_below_alpha')
+    hold_limit_s = f.number(fol.get('hold_limit_s', HOLD_LIMIT_S), 'follower.hold_limit_s', minimum=0.0)
+    fallback_margin_m = f.number(fol.get('fallback_margin_m', FALLBACK_MARGIN_M), 'follower.fallback_margin_m',
+                                 minimum=0.0)
     alphas = lipschitz_constant(drag, v_max)
     if not allow_low_beta:
         for k in range(1, count):
@@ -356,6 +364,7 @@ def scenario_from_dict(raw, source='<scenario>'):
         gains=FollowerGains(beta=beta, sigma=sigma, potential_c=potential_c), terms=terms, v_max_mps=v_max,
         leader=_leader(f, raw['leader']), sensors=sensors, links=links, controller=controller,
         actuation_lag_s=actuation_lag_s, manoeuvres=_manoeuvres(f, raw.get('manoeuvres', {})),
+        hold_limit_s=hold_limit_s, fallback_margin_m=fallback_margin_m,
     )
 
 

@@ -7,7 +7,10 @@ sampled-data (:func:`simulate_sampled`)
     its control with the core law (leader first), the plant applies the controls with actuator
     limits (and the actuation lag, if any) and integrates one period with RK4, the controls held.
     Delays are whole periods. The scenario's ``controller.law`` picks the paper's law or a
-    comparison law of :mod:`platoon_ros.core.baselines`.
+    comparison law of :mod:`platoon_ros.core.baselines`. Links that may lose a control or deliver
+    it later than theta (``links``: loss, faults, delays above theta) are emulated as the lockstep
+    relays do, with each follower's degraded modes (:mod:`platoon_ros.core.network`); otherwise
+    every follower has ``u_{k-1}(t - theta)`` in time and the string is computed vectorised.
 continuous (:func:`simulate_continuous`)
     The paper's continuous-time closed loop, delay-free, integrated by scipy's adaptive LSODA
     solver: for very long runs and for checks at integration tolerance.
@@ -19,6 +22,7 @@ import numpy as np
 from platoon_ros.core.baselines import BaselineString
 from platoon_ros.core.controller import local_control, string_controls
 from platoon_ros.core.measurements import MeasurementHistory, history_control
+from platoon_ros.core.network import LinkedString
 from platoon_ros.core.plant import Plant, acceleration
 from platoon_ros.core.sensors import Sensors
 
@@ -86,6 +90,9 @@ class SampledDataLoop:
         self.history = MeasurementHistory(m, scenario.control_period_s, gaps, rel, speeds[1:], scenario.history)
         self._u_history = np.zeros((m + 1, scenario.n_vehicles))
         self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:], scenario.history)
+        self.network = None
+        if scenario.controller.law == 'paper' and not scenario.links.always_within(scenario.theta_s):
+            self.network = LinkedString(scenario)
         self.baseline = None
         if scenario.controller.law != 'paper':
             self.baseline = BaselineString(scenario.controller, scenario.model, m, scenario.control_period_s,
@@ -108,6 +115,8 @@ class SampledDataLoop:
         if self.baseline is not None:
             u, accel = self.baseline.controls(self.period, self.history, sc.leader.control(self.t_s), speeds[0])
             return u, accel, gaps, rel
+        if self.network is not None:
+            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel, speeds)
         if sc.terms.delay_compensation:
             z, z_v = self.history.regulated()
         else:
@@ -178,8 +187,11 @@ def simulate_sampled(scenario, record_every=1, progress=False):
             bar.update(1000)
     if bar is not None:
         bar.close()
-    return SimResult('sampled', t[:rec], y[:rec], v[:rec], u_rec[:rec], ul_rec[:rec], z_rec[:rec], zv_rec[:rec],
-                     min_gaps, min_regulated, float(max_rel.max()), saturated, collision, collision_t, collision_k)
+    result = SimResult('sampled', t[:rec], y[:rec], v[:rec], u_rec[:rec], ul_rec[:rec], z_rec[:rec], zv_rec[:rec],
+                       min_gaps, min_regulated, float(max_rel.max()), saturated, collision, collision_t, collision_k)
+    if loop.network is not None:
+        result.extra['link_sources'] = loop.network.sources()
+    return result
 
 
 def continuous_rhs(scenario):

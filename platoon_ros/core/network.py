@@ -1,0 +1,73 @@
+"""The string's radio links offline, as the lockstep graph has them: the oracle for runs whose links
+can lose a control or deliver it later than theta.
+
+Each follower k runs the core :class:`~platoon_ros.core.follower.Follower` (what its vehicle node
+runs, so the degraded modes are the same), fed with the predecessor's controls through a
+:class:`~platoon_ros.core.delay.LinkModel` seeded as the run's relay k
+(:func:`~platoon_ros.core.delay.link_seed`). The lockstep relay releases a control of period s
+delayed d at the tick of period :func:`~platoon_ros.core.delay.release_period`, and its watermark
+makes the follower decide at period n with exactly the controls released by then. Here period n
+therefore computes the string leader first; after vehicle k-1's control is drawn its fate, and
+follower k gets every control released by period n before it computes its own.
+
+The link time of the outages is the run time ``n * period`` (the relay counts it from the first
+control, stamped 0). The arithmetic per follower is the vehicle node's, so a lockstep graph run
+publishes the same controls bit for bit.
+"""
+import numpy as np
+
+from platoon_ros.core.controller import FollowerGains
+from platoon_ros.core.delay import LinkModel, link_seed, release_period
+from platoon_ros.core.follower import Follower
+from platoon_ros.core.vehicle_model import VehicleModel
+
+
+class LinkedString:
+    """The followers of a paper-law scenario, each behind its emulated link, one period at a time."""
+
+    def __init__(self, scenario):
+        if scenario.controller.law != 'paper':
+            raise ValueError(f'{scenario.name}: controller.law: links that lose or delay controls beyond theta '
+                             f'are emulated offline for the paper\'s law only, got {scenario.controller.law!r}')
+        sc = scenario
+        self.period_ns = int(round(sc.control_period_s * 1e9))
+        gamma, drag = sc.model.gamma, sc.model.drag
+        self.followers = []
+        for k in range(1, sc.n_vehicles):
+            follower = Follower(VehicleModel(float(gamma[k]), float(drag[k])),
+                                FollowerGains(float(sc.gains.beta[k - 1]), sc.gains.sigma, sc.gains.potential_c),
+                                sc.terms, sc.delay_periods, sc.control_period_s, sc.history, sc.hold_limit_s,
+                                sc.fallback_margin_m)
+            follower.predecessor = VehicleModel(float(gamma[k - 1]), float(drag[k - 1]))
+            self.followers.append(follower)
+        self.links = [LinkModel(sc.links, link_seed(sc.seed, k)) for k in range(1, sc.n_vehicles)]
+        self._in_flight = [[] for _ in self.followers]  # per link: (release period, stamp period, u)
+
+    def controls(self, n, u_leader, gaps, rel, speeds):
+        """Controls of period n (leader first) and the followers' ``(u_local, z, z_v)``, from the
+        period's readings (gaps and relative speeds of followers 1..n, speeds of every vehicle)."""
+        count = len(self.followers)
+        u = np.empty(count + 1)
+        u_local, z, z_v = np.empty(count), np.empty(count), np.empty(count)
+        u[0] = u_leader
+        for i, follower in enumerate(self.followers):
+            self._send(i, n, u[i])
+            u[i + 1], u_local[i], z[i], z_v[i], _ = follower.control(n, gaps[i], rel[i], speeds[i + 1])
+        return u, u_local, z, z_v
+
+    def _send(self, i, n, u):
+        """Vehicle i's control of period n into link i + 1; deliver what is released by period n."""
+        fate = self.links[i].draw(n * self.period_ns / 1e9)
+        if not fate.lost:
+            delays = [fate.delay_s] + ([] if fate.duplicate_delay_s is None else [fate.duplicate_delay_s])
+            self._in_flight[i].extend((release_period(n, d, self.period_ns), n, u) for d in delays)
+        due = sorted((m for m in self._in_flight[i] if m[0] <= n), key=lambda m: (m[0], m[1]))
+        if due:
+            self._in_flight[i] = [m for m in self._in_flight[i] if m[0] > n]
+            for _, stamp_period, value in due:
+                self.followers[i].add_predecessor_control(stamp_period, value)
+
+    def sources(self):
+        """Per follower, how many periods used each source of ``u_{k-1}`` (received, history, held,
+        autonomous) and the rejected controls (duplicate, stale, ...)."""
+        return [dict(f.counts) for f in self.followers]
