@@ -9,6 +9,9 @@ child's environment before any ROS library is loaded.
   run on this machine holds at the same time, so parallel test runs and demos cannot cross-talk.
 - :func:`config_path` finds a file under the package's ``config/`` directory, in the source tree
   or in the installed share directory.
+- :func:`host_profile_xml` / :func:`write_host_profile` and :func:`host_environment` are the
+  cross-host variant (docs/hosts.md): one Fast DDS profile per host, UDPv4 on the host's own
+  address only, discovery by unicast to the other hosts, no shared memory and no multicast.
 
 What the loopback setup does (rmw_fastrtps_cpp 8.4.3, Fast DDS 2.14; see
 test/cli/test_ros_env.py): the profile takes effect, its UDPv4 transport is whitelisted to
@@ -20,11 +23,12 @@ sockets bound to 0.0.0.0 and to each interface's address, and may bind a user-da
 0.0.0.0. Every datagram the participants sent went to 127.0.0.1 (traced with strace).
 """
 import fcntl
+import ipaddress
 import os
 import sys
 import tempfile
 import time
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 PACKAGE = 'platoon_ros'
@@ -128,6 +132,125 @@ def ros_environment(domain_id: int, base: Mapping[str, str] | None = None) -> di
         'PYTHONUNBUFFERED': '1',
     })
     return env
+
+
+#: Default of ``participants_per_host`` in :func:`host_profile_xml`: DDS participants (node
+#: processes) on one host that the others must discover.
+HOST_PARTICIPANTS = 8
+
+
+def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
+                     participants_per_host: int = HOST_PARTICIPANTS) -> str:
+    """A Fast DDS profile for the processes of one host of a platoon spread over several hosts.
+
+    - One UDPv4 transport whitelisted to ``own_address``, builtin transports off: no shared
+      memory (processes on hosts that share /dev/shm, such as network namespaces, would talk
+      through it past the network) and nothing on any other interface.
+    - Discovery by unicast only: the metatraffic unicast locator is ``own_address`` and the
+      initial peers are ``own_address`` and every peer, each on the discovery ports of
+      participant ids 0 .. ``participants_per_host - 1``. With a metatraffic locator set, Fast
+      DDS adds no multicast locator, so nothing is sent to 239.255.0.1.
+
+    Use it with ``ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT`` (:func:`host_environment`):
+    LOCALHOST would add rmw_fastrtps's own shared-memory transport, SUBNET its multicast.
+
+    :param own_address: this host's IPv4 address on the network that joins the hosts.
+    :param peer_addresses: the other hosts' IPv4 addresses (``own_address`` may be among them).
+    :param participants_per_host: most DDS participants (one per node process) on any host.
+    :return: the profile as an XML document.
+    :raises ValueError: naming the argument, for an address that is not a unicast IPv4 address
+        other than loopback, or a participant count outside 1..120.
+    """
+    own = _host_address('own_address', own_address)
+    peers = [_host_address('peer_addresses', address) for address in peer_addresses]
+    if not 1 <= participants_per_host <= 120:
+        raise ValueError(f'participants_per_host must be in 1..120 (Fast DDS participant ids), '
+                         f'got {participants_per_host}')
+    initial_peers = '\n'.join(
+        f'            <locator><udpv4><address>{address}</address></udpv4></locator>'
+        for address in dict.fromkeys([own, *peers]))
+    return f'''<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  platoon_ros cross-host Fast DDS profile for the host {own} (platoon_ros.cli.ros_env,
+  docs/hosts.md). UDPv4 on {own} only, no shared memory, discovery by unicast to the
+  initial peers. Use with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT.
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>platoon_udp_host</transport_id>
+        <type>UDPv4</type>
+        <maxInitialPeersRange>{participants_per_host}</maxInitialPeersRange>
+        <interfaceWhiteList>
+          <address>{own}</address>
+        </interfaceWhiteList>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="platoon_host" is_default_profile="true">
+      <rtps>
+        <userTransports>
+          <transport_id>platoon_udp_host</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <builtin>
+          <metatrafficUnicastLocatorList>
+            <locator><udpv4><address>{own}</address></udpv4></locator>
+          </metatrafficUnicastLocatorList>
+          <initialPeersList>
+{initial_peers}
+          </initialPeersList>
+        </builtin>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+'''
+
+
+def write_host_profile(path: Path, own_address: str, peer_addresses: Iterable[str],
+                       participants_per_host: int = HOST_PARTICIPANTS) -> Path:
+    """Write :func:`host_profile_xml` to ``path`` (parents created) and return the path."""
+    path = Path(path)
+    xml = host_profile_xml(own_address, peer_addresses, participants_per_host)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(xml)
+    return path
+
+
+def host_environment(domain_id: int, profile: Path,
+                     base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """:func:`ros_environment` for a process on one host of a multi-host platoon.
+
+    The same as ``ros_environment(domain_id, base)`` but with FASTDDS_DEFAULT_PROFILES_FILE and
+    FASTRTPS_DEFAULT_PROFILES_FILE set to ``profile`` (from :func:`write_host_profile`) and
+    ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT, so that rmw_fastrtps adds no transport and no
+    peer of its own to the profile's.
+
+    :raises FileNotFoundError: if ``profile`` does not exist.
+    """
+    profile = Path(profile).resolve()
+    if not profile.is_file():
+        raise FileNotFoundError(f'Fast DDS host profile {profile} not found (write_host_profile writes one)')
+    env = ros_environment(domain_id, base)
+    env.update({
+        'FASTDDS_DEFAULT_PROFILES_FILE': str(profile),
+        'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile),
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
+    })
+    return env
+
+
+def _host_address(argument: str, address: str) -> str:
+    """``address`` in canonical form if it is a unicast IPv4 address other than loopback."""
+    try:
+        ip = ipaddress.IPv4Address(address)
+    except ValueError:
+        raise ValueError(f'{argument}: expected an IPv4 address, got {address!r}') from None
+    if ip.is_loopback or ip.is_multicast or ip.is_unspecified or ip == ipaddress.IPv4Address('255.255.255.255'):
+        raise ValueError(f'{argument}: expected the unicast address of a network interface that joins the '
+                         f'hosts, got {address}')
+    return str(ip)
 
 
 class DomainLease:
