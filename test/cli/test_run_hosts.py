@@ -1,0 +1,139 @@
+"""The platoon spread over separate hosts, and one host cut off mid-run (docs/hosts.md).
+
+Four test hosts (network namespaces on one switch, test/hosts.py), each with its own Fast DDS
+profile (platoon_ros.cli.ros_env.write_host_profile: UDPv4 on the host's address only, no shared
+memory, unicast discovery)::
+
+    host 0  10.213.0.1  plant, vehicle_0 (leader), the diagnostics probe
+    host k  10.213.0.k+1  vehicle_k and its delay relay (k = 1, 2, 3)
+
+The run is realtime (in lockstep the plant would wait forever for the cut vehicle's control).
+Mid-run host 1 loses its link for CUT_S: vehicle_1 gets no readings and the plant applies its last
+control; vehicle_2 still gets its readings from the plant but no control of vehicle_1, and holds
+the last one (predecessor_held on /diagnostics). When the link is back, reliable DDS delivers
+what was queued, vehicle_1 catches up, fresh controls reach vehicle_2 and its held count stops
+growing. No collision.
+"""
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from platoon_ros.cli.plan import node_plan
+from platoon_ros.cli.ros_env import host_environment, write_host_profile
+from test.core.scenarios import shipped
+from test.diagnostics_probe import read_statuses
+from test.hosts import HostNetwork, HostsUnavailable
+from test.procs import wait_until
+
+pytestmark = pytest.mark.slow
+
+VEHICLES = 4
+DURATION_S = 14.0
+#: When host 1 is cut, after the plant's start (s, wall), and for how long (s).
+CUT_AT_S = 5.0
+CUT_S = 1.5
+CUT_HOST = 1
+#: The follower whose predecessor (vehicle CUT_HOST) is cut off.
+WATCHED = CUT_HOST + 1
+#: Time after the link is back that vehicle_1's backlog takes to drain (s, wall).
+RECOVERY_S = 2.0
+CONNECT_TIMEOUT_S = 60.0
+PROBE = str(Path(__file__).resolve().parents[1] / 'diagnostics_probe.py')
+_HOST_VARIABLES = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+
+
+@pytest.fixture
+def hosts():
+    """VEHICLES test hosts, removed after the test (after process_group has stopped its children)."""
+    try:
+        network = HostNetwork.create(VEHICLES)
+    except HostsUnavailable as err:
+        pytest.skip(f'separate hosts need network namespaces: {err}')
+    try:
+        yield network
+    finally:
+        network.close()
+
+
+def host_of(spec):
+    """Where a node runs: the plant with the leader on host 0, vehicle_k and its relay on host k."""
+    return 0 if spec.namespace == '/' else int(spec.namespace.rsplit('_', 1)[1])
+
+
+def counts(status):
+    values = status['values']
+    return int(values['predecessor_held']), int(values['predecessor_received'])
+
+
+# hosts before process_group: the children are stopped before their namespaces are deleted.
+@pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
+def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, process_group, ros_domain, tmp_path):
+    scenario = shipped('paper_baseline', duration_s=DURATION_S, vehicles__count=VEHICLES)
+    truth_path = tmp_path / 'ground_truth.npz'
+    plan = node_plan(scenario, 'realtime', output_path=truth_path)
+    envs = []
+    for i, address in enumerate(hosts.addresses):
+        profile = write_host_profile(tmp_path / 'profiles' / f'host_{i}.xml', address, hosts.addresses)
+        env = host_environment(ros_domain, profile)
+        envs.append({name: env[name] for name in _HOST_VARIABLES})
+    (tmp_path / 'params').mkdir()
+
+    probe = process_group.start('diagnostics_probe', hosts.command(0, [sys.executable, PROBE]), env=envs[0])
+    wait_until(lambda: 'listening' in probe.stdout(), 30.0, 'the diagnostics probe to subscribe')
+    nodes = {}
+    for spec in plan:
+        name = spec.fqn.strip('/').replace('/', '.')
+        params = tmp_path / 'params' / f'{name}.yaml'
+        params.write_text(spec.params_yaml())
+        argv = [sys.executable, '-m', spec.module, *spec.ros_arguments(params)]
+        nodes[name] = process_group.start(name, hosts.command(host_of(spec), argv), env=envs[host_of(spec)])
+    plant = nodes['plant']
+
+    def started():
+        for name, child in nodes.items():
+            assert child.running() or name == 'plant', child.output_tail()
+        return 'run starts' in plant.stderr() + plant.stdout()
+    wait_until(started, CONNECT_TIMEOUT_S, 'the graph to connect across the hosts (the plant starts the run)')
+    start_s = time.time()
+
+    wait_until(lambda: time.time() >= start_s + CUT_AT_S, CUT_AT_S + 1.0, 'the time to cut the link')
+    cut_s = time.time()
+    hosts.cut(CUT_HOST)
+    try:
+        assert not hosts.link_up(CUT_HOST)
+        time.sleep(CUT_S)  # the deliberate outage
+    finally:
+        hosts.restore(CUT_HOST)
+    restored_s = time.time()
+
+    assert plant.wait(DURATION_S + 60.0) == 0, plant.output_tail(30)
+    for name, child in nodes.items():
+        assert child.running() or name == 'plant', f'{name} exited during the run\n{child.output_tail()}'
+
+    with np.load(truth_path) as truth:
+        collision, y = bool(truth['collision']), truth['y']
+        late = truth['late_controls']
+    assert not collision
+    assert np.min(y[:, :-1] - y[:, 1:]) > 0.0, 'every gap stays positive'
+    # The plant heard nothing from vehicle_1 during the cut and applied its last control.
+    assert late[CUT_HOST] >= 0.5 * CUT_S / scenario.control_period_s, late
+
+    statuses = read_statuses(probe.stdout_path, f'platoon/vehicle_{WATCHED}')
+    before = [s for s in statuses if s['wall_s'] < cut_s]
+    after = [s for s in statuses if s['wall_s'] > restored_s + RECOVERY_S]
+    assert before and len(after) >= 2, f'diagnostics of vehicle_{WATCHED}: {len(before)} before the cut, ' \
+                                        f'{len(after)} after the recovery'
+    held_before, received_before = counts(before[-1])
+    held_recovered, received_recovered = counts(after[0])
+    held_end, received_end = counts(after[-1])
+    cut_periods = CUT_S / scenario.control_period_s
+    # Degraded during the cut: vehicle_2 held vehicle_1's last control in most of its periods.
+    assert held_recovered - held_before >= 0.5 * cut_periods, (before[-1], after[0])
+    # Recovered: fresh controls flow again and the held count no longer grows (a few held periods
+    # from a busy machine are tolerated).
+    periods_end = int(after[-1]['values']['period']) - int(after[0]['values']['period'])
+    assert received_end - received_recovered >= 0.9 * periods_end, (after[0], after[-1])
+    assert held_end - held_recovered <= 0.05 * periods_end, (after[0], after[-1])
