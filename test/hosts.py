@@ -30,7 +30,7 @@ _NAME = re.compile(r'^pt(\d+)_(sw|h\d+)$')
 
 
 class HostsUnavailable(RuntimeError):
-    """Network namespaces cannot be created here (no ``ip``, not root, no CAP_NET_ADMIN)."""
+    """Network namespaces cannot be created here (no ``ip``, or not root: no CAP_SYS_ADMIN, CAP_NET_ADMIN)."""
 
 
 def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -83,7 +83,7 @@ class HostNetwork:
         try:
             network._add_namespace(network.switch)
         except RuntimeError as err:
-            raise HostsUnavailable(f'cannot create a network namespace (needs root or CAP_NET_ADMIN): {err}') \
+            raise HostsUnavailable(f'cannot create a network namespace (needs root: CAP_SYS_ADMIN and CAP_NET_ADMIN): {err}') \
                 from None
         try:
             network._build()
