@@ -258,8 +258,7 @@ class VehicleNode(Node):
                 u, _, _, _, source = self.follower.control(n, readings['gap'], readings['rate'], readings['speed'])
                 mode_changed = self.follower.mode != mode
                 if mode_changed:
-                    log = self.get_logger().info if self.follower.mode == COOPERATIVE else self.get_logger().warning
-                    log(f'period {n}: {self.follower.mode}: {self.follower.mode_reason}')
+                    self._log_mode(n)
             u = float(u)
             if not math.isfinite(u):
                 self.non_finite_controls += 1
@@ -272,6 +271,14 @@ class VehicleNode(Node):
             if stamp >= self._next_diagnostics_ns or (not self.is_leader and mode_changed):
                 self._publish_diagnostics(ifc.to_stamp(stamp), u)
                 self._next_diagnostics_ns = stamp + ifc.seconds_to_ns(self.diagnostics_period_s)
+
+    def _log_mode(self, n):
+        # rclpy wants one severity per logging call site.
+        text = f'period {n}: {self.follower.mode}: {self.follower.mode_reason}'
+        if self.follower.mode == COOPERATIVE:
+            self.get_logger().info(text, throttle_duration_sec=1.0)
+        else:
+            self.get_logger().warning(text, throttle_duration_sec=1.0)
 
     def _wait_is_over(self):
         if self._deadline_timer is None:
