@@ -1,0 +1,42 @@
+"""``platoon run`` through faulty links: lockstep runs under bursty loss and an outage publish what
+the offline simulator's emulated links give (core/network.py), bit for bit, and the followers say
+on /diagnostics that they degraded."""
+import numpy as np
+import pytest
+
+from platoon_ros.bag.decode import decode
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.nodes import interfaces as ifc
+from test.cli.test_run_graph import oracle, platoon_run, scenario_file
+
+pytestmark = pytest.mark.slow
+
+BURSTY = {'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.2, 'ge_p_good_to_bad': 0.05,
+          'ge_p_bad_to_good': 0.2}
+
+
+@pytest.mark.parametrize('name,links', [
+    ('bursty', BURSTY),
+    ('outage', {'outages_s': [[1.0, 1.6]], 'duplicate_probability': 0.1, 'duplicate_delay_s': 0.05}),
+])
+def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_group, tmp_path, name, links):
+    path = scenario_file(tmp_path, name, extends='paper_delay', duration_s=3.0, seed=3, links=links)
+    bag = tmp_path / f'{name}_bag'
+    summary, truth = platoon_run(process_group, tmp_path, name, path, '--record', str(bag))
+    expected = oracle(path)
+    sources = expected.extra['link_sources']
+    assert all(s['autonomous'] > 0 for s in sources), sources  # the faults made every follower degrade
+    assert np.array_equal(truth['u'][:-1], expected.u[:-1]), 'controls differ from the emulated links'
+    assert np.array_equal(truth['y'], expected.y)
+    assert summary['collision'] is False and summary['min_gap_m'] > 0.0
+    # The bag says when and why each follower degraded.
+    modes = {}
+    for message in BagReader(bag).messages([ifc.DIAGNOSTICS]):
+        for status in decode(message).status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.startswith('platoon/vehicle_') and 'mode' in values:
+                modes.setdefault(status.name, []).append((values['mode'], values['mode_reason']))
+    assert sorted(modes) == [f'platoon/vehicle_{k}' for k in range(1, 6)]
+    for name_, seen in modes.items():
+        assert any(mode == 'autonomous' and 'no predecessor control for period' in reason for mode, reason in seen), \
+            (name_, seen)
