@@ -234,7 +234,7 @@ def read_raw(path, _seen=()):
     except FileNotFoundError:
         raise ScenarioError(source, '(file)', f'no such scenario file: {path}') from None
     except yaml.YAMLError as err:
-        raise ScenarioError(source, '(file)', f'not valid YAML: {err}') from None
+        raise ScenarioError(source, '(file)', f'not valid YAML: {_one_line(err)}') from None
     if not isinstance(raw, dict):
         raise ScenarioError(source, '(file)', f'expected a mapping at the top level, got {type(raw).__name__}')
     base_name = raw.get('extends')
@@ -366,6 +366,13 @@ def scenario_from_dict(raw, source='<scenario>'):
         actuation_lag_s=actuation_lag_s, manoeuvres=_manoeuvres(f, raw.get('manoeuvres', {})),
         hold_limit_s=hold_limit_s, fallback_margin_m=fallback_margin_m,
     )
+
+
+def _one_line(err):
+    """A YAML error as one line: what is wrong and where (line and column, counted from 1)."""
+    mark = getattr(err, 'problem_mark', None)
+    where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
+    return f'{getattr(err, "problem", None) or err}{where}'
 
 
 def _manoeuvres(f, raw):
