@@ -97,12 +97,19 @@ class Launcher:
             if name not in except_for and proc.poll() is not None:
                 raise RunError(f'node {name} exited early with status {proc.returncode}:\n{self.log_tail(name)}')
 
-    def wait(self, name, timeout_s, poll_s=0.05):
-        """Wait until process ``name`` exits, failing if another one exits first; returns its status."""
+    def wait(self, name, timeout_s, poll_s=0.05, tolerated=()):
+        """Wait until process ``name`` exits, failing if another one exits first, unless it is one of
+        ``tolerated`` (said once on stderr: the run goes on without it); returns its status."""
         deadline = time.monotonic() + timeout_s
         proc = self.processes[name]
+        gone = set()
         while proc.poll() is None:
-            self.check_alive(except_for=(name,))
+            for other in tolerated:
+                if other not in gone and self.processes[other].poll() is not None:
+                    gone.add(other)
+                    print(f'platoon run: warning: node {other} exited with status '
+                          f'{self.processes[other].returncode}; the run goes on without it', file=sys.stderr)
+            self.check_alive(except_for=(name, *gone))
             if time.monotonic() > deadline:
                 raise RunError(f'the run did not end within {timeout_s:g} s; last lines of {name}:\n'
                                f'{self.log_tail(name)}')

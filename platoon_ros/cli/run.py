@@ -81,7 +81,10 @@ def run(args):
             with Launcher(plan, env, run_dir, composed=args.composed, recorder=recorder) as launcher:
                 plant = 'composed' if args.composed else 'plant'
                 monitor.wait_for_start(launcher, plant)
-                status = launcher.wait(plant, timeout_s)
+                # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
+                tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
+                    if args.mode == 'realtime' and not args.composed else []
+                status = launcher.wait(plant, timeout_s, tolerated=tolerated)
                 if status != 0:
                     raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
         except RunError as err:

@@ -17,7 +17,8 @@ per period in :attr:`Follower.counts` and shown by :attr:`Follower.mode`:
     The law of the paper with the sample for ``t - theta``.
 ``holding`` (source ``held``)
     The sample is missing, and the newest one received for an earlier period is at most
-    ``hold_limit_s`` older than the one needed: the law runs with that one instead.
+    ``hold_limit_s`` older than the one needed: the law runs with that one instead. Before any
+    control arrived, the history control stands for the predecessor's period -1.
 ``autonomous`` (source ``autonomous``)
     Nothing received, or what was received is older than ``hold_limit_s``: the follower drops the
     predecessor's control and applies :func:`~platoon_ros.core.controller.autonomous_control`,
@@ -88,6 +89,14 @@ class Follower:
         self.mode_changes = 0
         self.last = {}
 
+    def join_at(self, n):
+        """Start at period n of a run already going (a restarted node): the measurement history
+        before the first reading is the ``moving`` convention (constant speeds), whatever the
+        configured one, since the string is not at rest at its t = 0."""
+        self.next_period = n
+        self.history = 'moving'
+        self.mode_since, self.mode_reason = n, f'joined the running platoon at period {n}'
+
     def needed_period(self, n):
         """Period of the predecessor control that period n uses."""
         return n - self.delay_periods
@@ -155,8 +164,10 @@ class Follower:
         if needed in self._controls:
             self._held = (needed, self._controls.pop(needed))
             return self._held[1], RECEIVED
-        if self._held is not None and needed - self._held[0] <= self.hold_limit_periods:
-            return self._held[1], HELD
+        # Before any control arrived, the history control stands for the predecessor's period -1.
+        held = self._held if self._held is not None else (-1, self._history_u)
+        if needed - held[0] <= self.hold_limit_periods:
+            return held[1], HELD
         return None, AUTONOMOUS
 
     def _set_mode(self, n, source):
@@ -166,6 +177,8 @@ class Follower:
         needed = self.needed_period(n)
         if mode == COOPERATIVE:
             reason = f'the predecessor control of period {needed} is in'
+        elif mode == HOLDING and self._held is None:
+            reason = f'no predecessor control received up to period {needed}: holding the history control'
         elif mode == HOLDING:
             reason = f'no predecessor control for period {needed}: holding that of period {self._held[0]}'
         elif self._held is None:

@@ -120,6 +120,16 @@ class PeriodInputs:
         self.next_period = n + 1
         return readings
 
+    def skip_to(self, n):
+        """Start at period n (a vehicle that joins a running platoon): the readings of earlier
+        periods are dropped, and those still to come for them are stale."""
+        if n > self.next_period:
+            for old in [p for p in self._pending if p < n]:
+                del self._pending[old]
+            for old in [p for p in self._bad if p < n]:
+                del self._bad[old]
+            self.next_period = n
+
     def stamp_ns(self, n):
         """The sample time of period n (ns)."""
         return self.t0_ns + n * self.period_ns

@@ -12,6 +12,15 @@ realtime (wall time)
     newest control each vehicle sent (a control that missed its period is counted as late and the
     previous one held), then publishes the readings stamped ``t0 + n * period``.
 
+Watchdog. In realtime a vehicle whose newest control is more than ``watchdog_s`` older than the
+period (by its stamp) is *silent*: its node died, hangs or lost its link. The plant then applies
+``fail_safe_mps2`` to it (its own emergency controller braking it, with no reverse) until a fresh
+control comes, logs both changes and lists the silent vehicles on its /diagnostics status
+(``platoon/plant``, every ``diagnostics_period_s`` and at each change); the run goes on. In
+lockstep the plant waits for every control, so a silent vehicle stops the run: after
+``lockstep_timeout_s`` of wall time without the controls of the current period the plant ends the
+run with an error that names the vehicles it waits for, and exits with status 3.
+
 The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
 /clock, and ``recorders`` nodes to every topic the plant publishes and to /platoon/scenario, so that
 a bag holds period 0 and the scenario its report needs),
@@ -59,6 +68,11 @@ class PlantNode(Node):
         self._controls = {}
         self._latest = np.zeros(n)
         self._late = np.zeros(n, dtype=int)
+        self._newest = np.full(n, -1)       # period of each vehicle's newest control
+        self._silent = np.zeros(n, dtype=bool)
+        self._silent_periods = np.zeros(n, dtype=int)
+        self._waiting_since = None          # lockstep: wall time (s) the current period began to wait
+        self._next_status_period = 0
         self._log = {'t': [], 'y': [], 'v': [], 'u': [], 'u_applied': [], 'wall_s': []}
         self._saturated = np.zeros(n, dtype=bool)
         self.collision = None
@@ -79,6 +93,8 @@ class PlantNode(Node):
         self._lidar_frames = [f'vehicle_{k}/lidar' for k in range(1, n)]
         self._wall = rclpy.clock.Clock()
         self._ready_timer = self.create_timer(READY_POLL_S, self._start_when_ready, clock=self._wall)
+        if self.mode == 'lockstep':
+            self.create_timer(min(1.0, self.lockstep_timeout_s / 4), self._check_lockstep_progress, clock=self._wall)
 
     def _read_parameters(self):
         name = self.get_name()
@@ -126,6 +142,14 @@ class PlantNode(Node):
                                  'recorders of platoon run, which publishes the scenario)', 0, 100)
         self.namespace_prefix = declare(self, 'namespace_prefix', '/vehicle_',
                                         'vehicle k lives in <namespace_prefix><k>')
+        self.watchdog_s = declare(self, 'watchdog_s', 0.5, 'realtime: a vehicle whose newest control is this much '
+                                  'older than the period is silent and gets fail_safe_mps2 (s)', 1e-3, 3600.0)
+        self.fail_safe_mps2 = declare(self, 'fail_safe_mps2', -3.0, 'control applied to a silent vehicle (m/s^2, '
+                                      'braking)', -1e3, 0.0)
+        self.lockstep_timeout_s = declare(self, 'lockstep_timeout_s', 30.0, 'lockstep: wall time the plant waits '
+                                          'for the controls of a period before it ends the run (s)', 1e-3, 1e6)
+        self.diagnostics_period_s = declare(self, 'diagnostics_period_s', 1.0, 'period of the platoon/plant status '
+                                            'on /diagnostics, of run time (s)', 1e-3, 3600.0)
         self.n_periods = int(round(self.duration_s / self.period_s))
 
     # --- start ----------------------------------------------------------------------------------------
@@ -189,6 +213,7 @@ class PlantNode(Node):
             if self.t0_ns is None or self.finished:
                 return
             n = (_cdr.stamp_ns(data) - self.t0_ns) // self.period_ns
+            self._newest[k] = max(self._newest[k], n)
             if self.mode == 'realtime':
                 if n >= self.period:
                     self._controls.setdefault(n, {})[k] = _cdr.vector_x(data)
@@ -213,6 +238,19 @@ class PlantNode(Node):
                 self._late[k] += 1
         for old in [p for p in self._controls if p < self.period]:
             del self._controls[old]
+        silent = (self.period - self._newest) * self.period_s > self.watchdog_s
+        changed = silent != self._silent
+        for k in np.flatnonzero(changed):
+            if silent[k]:
+                self.get_logger().warning(f'vehicle {k} is silent: no control for {self.watchdog_s:g} s (its newest '
+                                          f'is of period {self._newest[k]}); applying {self.fail_safe_mps2:g} m/s^2')
+            else:
+                self.get_logger().info(f'vehicle {k} is back: control of period {self._newest[k]}')
+        self._silent = silent
+        self._silent_periods += silent
+        u[silent] = self.fail_safe_mps2
+        if changed.any() or self.period >= self._next_status_period:
+            self._publish_status()
         self._step(u)
 
     def _step(self, u):
@@ -237,6 +275,37 @@ class PlantNode(Node):
             return
         self._publish_period()
 
+    def _check_lockstep_progress(self):
+        """Lockstep watchdog (wall clock): end the run if the current period waits too long."""
+        if self.t0_ns is None or self.finished:
+            return
+        now_s = self._wall.now().nanoseconds * 1e-9
+        if self._waiting_since is None or self._waiting_since[0] != self.period:
+            self._waiting_since = (self.period, now_s)
+            return
+        if now_s - self._waiting_since[1] > self.lockstep_timeout_s:
+            have = self._controls.get(self.period, {})
+            missing = [k for k in range(self.vehicle_count) if k not in have]
+            self.exit_code = 3
+            self._finish(f'STALLED: no control of period {self.period} from vehicle(s) {missing} within '
+                         f'{self.lockstep_timeout_s:g} s of wall time; a lockstep run cannot go on without them')
+
+    def _publish_status(self):
+        """The platoon/plant status: periods, silent vehicles, late controls."""
+        silent = [int(k) for k in np.flatnonzero(self._silent)]
+        status = DiagnosticStatus(name='platoon/plant', hardware_id='plant', values=[
+            KeyValue(key='period', value=str(self.period)),
+            KeyValue(key='silent', value=str(silent)),
+            KeyValue(key='silent_periods', value=str(self._silent_periods.tolist())),
+            KeyValue(key='late_controls', value=str(self._late.tolist()))])
+        status.level = DiagnosticStatus.WARN if silent else DiagnosticStatus.OK
+        status.message = (f'silent: {silent}, fail-safe {self.fail_safe_mps2:g} m/s^2' if silent
+                          else f'running, period {self.period}')
+        diag = DiagnosticArray(status=[status])
+        diag.header.stamp = self._stamp()
+        self._diag_pub.publish(diag)
+        self._next_status_period = self.period + max(1, int(round(self.diagnostics_period_s / self.period_s)))
+
     # --- end ------------------------------------------------------------------------------------------
     def _finish(self, reason):
         self.finished = True
@@ -247,12 +316,17 @@ class PlantNode(Node):
         log['u'].append(np.full(self.vehicle_count, np.nan))
         log['u_applied'].append(np.full(self.vehicle_count, np.nan))
         log['wall_s'].append(self._wall.now().nanoseconds * 1e-9)
-        level = DiagnosticStatus.ERROR if self.collision else DiagnosticStatus.OK
-        (self.get_logger().error if self.collision else self.get_logger().info)(reason)
+        failed = self.collision is not None or self.exit_code != 0
+        level = DiagnosticStatus.ERROR if failed else DiagnosticStatus.OK
+        if failed:
+            self.get_logger().error(reason)
+        else:
+            self.get_logger().info(reason)
         status = DiagnosticStatus(name='platoon/plant', level=level, message=reason, values=[
             KeyValue(key='periods', value=str(self.period)),
             KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(self._saturated)])),
-            KeyValue(key='late_controls', value=str(self._late.tolist()))])
+            KeyValue(key='late_controls', value=str(self._late.tolist())),
+            KeyValue(key='silent_periods', value=str(self._silent_periods.tolist()))])
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self._stamp()
         self._diag_pub.publish(diag)
@@ -268,7 +342,7 @@ class PlantNode(Node):
         log = self._log
         np.savez(path, t=np.array(log['t']), y=np.array(log['y']), v=np.array(log['v']), u=np.array(log['u']),
                  u_applied=np.array(log['u_applied']), wall_s=np.array(log['wall_s']),
-                 saturated=self._saturated, late_controls=self._late,
+                 saturated=self._saturated, late_controls=self._late, silent_periods=self._silent_periods,
                  collision=self.collision is not None,
                  collision_time_s=self.collision[0] if self.collision else np.nan,
                  collision_follower=self.collision[1] if self.collision else -1,

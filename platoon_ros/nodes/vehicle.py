@@ -38,6 +38,8 @@ from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 # Leader profile fields with their defaults: the paper's pulses (config/scenarios/paper_baseline.yaml).
 LEADER_FIELDS = {'torque_nm': 15.0, 'low_nm': 15.0, 'high_nm': 30.0, 'ramp_s': 2.0, 'brake_at_s': 10.0,
                  'brake_torque_nm': -30.0, 'amplitude_nm': 5.0, 'frequency_hz': 0.1}
+# Realtime: a node that learns the start time this long after it joins the running platoon (s).
+JOIN_AFTER_S = 0.5
 # A lockstep follower that waits longer than this for its predecessor's control says so (s, wall).
 STALL_WARNING_S = 5.0
 
@@ -162,11 +164,25 @@ class VehicleNode(Node):
             self.get_logger().error(f'ignoring a second start time {t0_ns} ns on {ifc.START_TIME}: the run started '
                                     f'at {self.inputs.t0_ns} ns (two plants on this ROS domain?)')
             return
+        if self.mode == 'realtime':
+            self._join_if_running(t0_ns)
         if not self.is_leader:
             for stamp, u in self._early_controls:
                 self._add_predecessor_control(stamp, u)
             self._early_controls = []
         self._advance()
+
+    def _join_if_running(self, t0_ns):
+        """Realtime: a node started (or restarted) after the run began starts at the current period,
+        from the current measurements, instead of replaying the readings it was sent since t0."""
+        current = (rclpy.clock.Clock().now().nanoseconds - t0_ns) // self.period_ns
+        if current * self.period_s <= JOIN_AFTER_S:
+            return
+        self.inputs.skip_to(current)
+        if not self.is_leader:
+            self.follower.join_at(current)
+        self.get_logger().warning(f'joining the running platoon at period {current} ({current * self.period_s:.2f} s '
+                                  'after its start)')
 
     def _on_speed(self, data):
         self._offer(_cdr.stamp_ns(data), 'speed', _cdr.vector_x(data))

@@ -1,0 +1,104 @@
+"""A vehicle node killed mid-run and restarted: the plant's watchdog brakes it, its follower degrades,
+nobody collides, the bag stays intact, and the restarted node rejoins the running platoon."""
+import json
+import os
+import signal
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from platoon_ros.bag.decode import decode
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.nodes import interfaces as ifc
+from test.cli.test_run_graph import PLATOON, scenario_file
+from test.procs import wait_until
+
+pytestmark = pytest.mark.slow
+
+DURATION_S = 16.0
+KILL_AT_S = 4.0
+DOWN_S = 2.0  # how long vehicle 3 stays dead (the deliberate outage)
+VICTIM = 3
+
+
+def process_of(params_file):
+    """``(pid, argv, environment)`` of the process started with ``params_file`` (from /proc)."""
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                argv = f.read().decode(errors='replace').split('\0')[:-1]
+            if str(params_file) not in argv:
+                continue
+            with open(f'/proc/{entry}/environ', 'rb') as f:
+                env = dict(item.split('=', 1) for item in f.read().decode(errors='replace').split('\0') if '=' in item)
+        except OSError:
+            continue
+        return int(entry), argv, env
+    raise AssertionError(f'no process runs with {params_file}')
+
+
+def statuses(bag, name):
+    """``(stamp s, values)`` of every /diagnostics status ``name`` in the bag."""
+    found = []
+    for message in BagReader(bag).messages([ifc.DIAGNOSTICS]):
+        msg = decode(message)
+        for status in msg.status:
+            if status.name == name:
+                found.append((ifc.stamp_ns(msg.header.stamp) * 1e-9, {kv.key: kv.value for kv in status.values}))
+    return found
+
+
+@pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
+def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node_rejoins(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'kill', extends='paper_baseline', duration_s=DURATION_S)
+    run_dir, bag = tmp_path / 'run', tmp_path / 'bag'
+    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir),
+                                                '--json', str(run_dir / 'summary.json'), '--record', str(bag)])
+    plant_log = run_dir / 'logs' / 'plant.log'
+    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
+               f'the run to start\n{run.output_tail()}')
+    started = time.monotonic()
+    wait_until(lambda: time.monotonic() - started >= KILL_AT_S, KILL_AT_S + 1.0, 'the time to kill vehicle 3')
+    pid, argv, env = process_of(run_dir / 'params' / f'vehicle_{VICTIM}.vehicle.yaml')
+    os.kill(pid, signal.SIGKILL)
+    killed_s = time.time()
+    time.sleep(DOWN_S)  # vehicle 3 stays dead
+    restarted = process_group.start('vehicle_3_restarted', argv, env=env)
+    wait_until(lambda: 'joining the running platoon' in restarted.stderr() + restarted.stdout(), 20.0,
+               f'the restarted vehicle to join\n{restarted.output_tail()}')
+    assert run.wait(DURATION_S + 60.0) == 0, run.output_tail(40)
+    assert f'node vehicle_{VICTIM}.vehicle exited with status -9; the run goes on' in run.stderr()
+    assert process_group.stop(restarted) == 0, restarted.output_tail()
+
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['collision'] is False and summary['min_gap_m'] > 0.0, summary
+    with np.load(run_dir / 'ground_truth.npz') as truth:
+        silent_periods = truth['silent_periods']
+    assert silent_periods[VICTIM] > 0.5 * DOWN_S / 0.01 and silent_periods.sum() == silent_periods[VICTIM]
+
+    # The bag is intact: every message decodes, the counts are metadata.yaml's.
+    reader = BagReader(bag)
+    assert not reader.truncated and reader.metadata is not None
+    for message in reader.messages():
+        decode(message)
+    # The plant said vehicle 3 went silent and came back.
+    plant = [values['silent'] for _, values in statuses(bag, 'platoon/plant') if 'silent' in values]
+    assert f'[{VICTIM}]' in plant and plant[-1] == '[]', plant
+    # Its follower degraded (held, then autonomous) and was cooperative again at the end.
+    modes = [values['mode'] for _, values in statuses(bag, f'platoon/vehicle_{VICTIM + 1}')]
+    assert 'autonomous' in modes and modes[-1] == 'cooperative', modes
+    # The restarted node published controls again, for periods after its restart.
+    stamps = [ifc.stamp_ns(decode(m).header.stamp) for m in reader.messages([f'/vehicle_{VICTIM}/control'])]
+    with np.load(run_dir / 'ground_truth.npz') as truth:
+        wall = truth['wall_s']
+    restart_period = int(np.searchsorted(wall, killed_s + DOWN_S))
+    t0_ns = min(stamps)
+    periods = sorted({(s - t0_ns) // 10_000_000 for s in stamps})
+    assert periods[-1] > restart_period + 100, (periods[-1], restart_period)
+    # And in between it published nothing: it was dead.
+    dead = [p for p in periods if restart_period - 0.9 * DOWN_S / 0.01 < p < restart_period - 10]
+    assert not dead, dead[:10]
