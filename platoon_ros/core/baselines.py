@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from platoon_ros.core.inputs import REJECTIONS, LinkSamples
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 from platoon_ros.core.vehicle_model import VehicleModel, resistance
 
@@ -184,45 +185,6 @@ def path_acceleration(gap_m, rel_speed_mps, speed_mps, predecessor_accel_mps2, l
              + a4 * (speed_mps - leader_speed_mps)) + a5 * epsilon)
 
 
-class _PeriodSamples:
-    """Samples keyed by control period with the hold policy of :mod:`platoon_ros.core.follower`:
-    a missing sample is replaced by the newest earlier one (``held``), before t = theta by the
-    history value (``history``)."""
-
-    def __init__(self):
-        self._values = {}
-        self._held = None
-        self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, 'duplicate': 0, 'stale': 0}
-
-    def add(self, n, value):
-        if n in self._values:
-            self.counts['duplicate'] += 1
-        elif self._held is not None and n <= self._held[0]:
-            self.counts['stale'] += 1
-        else:
-            self._values[n] = value
-
-    def has(self, n):
-        return n < 0 or n in self._values
-
-    def take(self, needed, history_value):
-        """The sample of period ``needed`` and how it was obtained."""
-        if needed < 0:
-            source, value = HISTORY, history_value
-        else:
-            for old in [p for p in self._values if p < needed]:
-                sample = self._values.pop(old)
-                if self._held is None or old > self._held[0]:
-                    self._held = (old, sample)
-            if needed in self._values:
-                self._held = (needed, self._values.pop(needed))
-                source, value = RECEIVED, self._held[1]
-            else:
-                source, value = HELD, history_value if self._held is None else self._held[1]
-        self.counts[source] += 1
-        return value
-
-
 class BaselineFollower:
     """One follower's comparison law over successive control periods (what a vehicle node runs).
 
@@ -240,14 +202,16 @@ class BaselineFollower:
         :param delay_periods: theta in control periods (m >= 0).
         :param period_s: control period (s).
         :param history: ``frozen`` or ``moving`` (module docstring).
-        :param leader: VehicleModel of the leader (``f_0``), path only.
+        :param leader: VehicleModel of the leader (``f_0``), path only; may be set later as
+            :attr:`leader` (a vehicle node learns it from the leader's latched model), before the
+            first :meth:`control`.
         :param leader_speed0_mps: the leader's speed at t = 0 (m/s; the scenario's), path only: the
             leader link's history before t = theta.
         """
         if config.law not in ('acc', 'ploeg', 'path'):
             raise ValueError(f"law: expected 'acc', 'ploeg' or 'path', got {config.law!r}")
-        if config.law == 'path' and (leader is None or leader_speed0_mps is None):
-            raise ValueError('leader, leader_speed0_mps: the path law needs the leader model and initial speed')
+        if config.law == 'path' and leader_speed0_mps is None:
+            raise ValueError("leader_speed0_mps: the path law needs the leader's initial speed")
         self.config = config
         self.law = config.law
         self.own = own
@@ -255,76 +219,103 @@ class BaselineFollower:
         self.period_s = float(period_s)
         self.history = history
         self.leader = leader
+        self.leader_speed0_mps = leader_speed0_mps
         self.predecessor = None
-        self._predecessor_u = _PeriodSamples()
-        self._leader_state = _PeriodSamples()
+        self.next_period = 0
+        self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, **dict.fromkeys(REJECTIONS, 0)}
+        self.leader_counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, **dict.fromkeys(REJECTIONS, 0)}
+        self._links = {'predecessor': LinkSamples(self.counts), 'leader_control': LinkSamples(self.leader_counts),
+                       'leader_speed': LinkSamples(self.leader_counts)}
         self._readings = None
         self._history_u = None
         self._history_leader = None
         if self.law == 'path':
-            self._history_leader = (history_control(leader, 0.0, leader_speed0_mps, history), leader_speed0_mps)
             self._alphas = path_alphas(config.path)
         if self.law == 'ploeg':
             self._decay = ploeg_decay(config.ploeg, self.period_s)
             self._accel = np.float64(0.0)
 
-    @property
-    def counts(self):
-        """How the predecessor's commands were obtained (received, history, held, duplicate, stale)."""
-        return self._predecessor_u.counts
-
-    @property
-    def leader_counts(self):
-        """The same for the leader link's samples (path)."""
-        return self._leader_state.counts
+    #: The links each law needs, by name.
+    LINKS = {'acc': (), 'ploeg': ('predecessor',), 'path': ('predecessor', 'leader_control', 'leader_speed')}
 
     def needed_period(self, n):
         """Period of the predecessor's (and leader's) samples that period n uses."""
         return n - self.delay_periods
 
+    def add_sample(self, link, n, value):
+        """Store the sample of period n (None: a stamp off the grid) that ``link`` brings
+        (``predecessor``: ``u_{k-1}``; ``leader_control``: ``u_0``, m/s^2; ``leader_speed``: ``v_0``,
+        m/s). Returns None if stored, else why it was rejected (counted in :attr:`counts`, or in
+        :attr:`leader_counts` for both leader links): the checks of
+        :class:`~platoon_ros.core.inputs.LinkSamples`, as for the paper's law."""
+        return self._links[link].add(n, value, self.needed_period(self.next_period))
+
     def add_predecessor_control(self, n, u):
-        """Store the predecessor's command ``u_{k-1}`` of period n (m/s^2)."""
-        self._predecessor_u.add(n, u)
+        """Store the predecessor's command ``u_{k-1}`` of period n (m/s^2); see :meth:`add_sample`."""
+        return self.add_sample('predecessor', n, u)
 
     def add_leader_state(self, n, u, speed_mps):
         """Store the leader's command ``u_0`` (m/s^2) and speed ``v_0`` (m/s) of period n (path)."""
-        self._leader_state.add(n, (u, speed_mps))
+        rejected = (self.add_sample('leader_control', n, u), self.add_sample('leader_speed', n, speed_mps))
+        return rejected[0] or rejected[1]
+
+    def missing(self, n):
+        """The links (names of :attr:`LINKS`) whose sample period n needs is not in."""
+        needed = self.needed_period(n)
+        return tuple(link for link in self.LINKS[self.law] if not self._links[link].has(needed))
 
     def has_inputs(self, n):
         """True when period n can be computed without holding a sample."""
-        needed = self.needed_period(n)
-        if self.law == 'acc':
-            return True
-        ok = self._predecessor_u.has(needed)
-        return ok and (self.law != 'path' or self._leader_state.has(needed))
+        return not self.missing(n)
+
+    def _take(self, link, needed, history_value):
+        """The sample of ``link`` for period ``needed`` and how it was obtained: before t = theta the
+        history value, a missing one held at the newest earlier sample (the history value if none)."""
+        if needed < 0:
+            return history_value, HISTORY
+        samples = self._links[link]
+        value = samples.take(needed)
+        if value is not None:
+            return value, RECEIVED
+        return (history_value if samples.held is None else samples.held[1]), HELD
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
         """Push period n's readings (m, m/s, m/s) and return ``(u_k, a_k)``: the command and the
         law's desired acceleration (m/s^2). Periods must come in order, each once."""
+        self.next_period = n + 1
         if self.law == 'acc':
             accel = acc_acceleration(gap_m, rel_speed_mps, speed_mps, self.config.acc)
             return linearising_command(accel, speed_mps, self.own), accel
         if self.predecessor is None:
             raise RuntimeError('BaselineFollower.control() before the predecessor model is known')
+        if self.law == 'path' and self.leader is None:
+            raise RuntimeError('BaselineFollower.control() before the leader model is known')
         if self._readings is None:
             self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m, rel_speed_mps, speed_mps,
                                                 self.history)
             self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps, self.history)
+            if self.law == 'path':
+                v0 = self.leader_speed0_mps
+                self._history_leader = (history_control(self.leader, 0.0, v0, self.history), v0)
         self._readings.push(gap_m, rel_speed_mps, speed_mps)
         _, rel_d, speed_d = self._readings.delayed()
         needed = self.needed_period(n)
         if self.law == 'ploeg':
             accel = self._accel
             u = linearising_command(accel, speed_mps, self.own)
-            a_pred = reconstructed_acceleration(self._predecessor_u.take(needed, self._history_u),
-                                                predecessor_speed(speed_d, rel_d), self.predecessor)
+            u_pred, source = self._take('predecessor', needed, self._history_u)
+            self.counts[source] += 1
+            a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
             gains = self.config.ploeg
             drive = ploeg_drive(ploeg_spacing_error(gap_m, speed_mps, gains),
                                 ploeg_spacing_error_rate(rel_speed_mps, accel, gains), a_pred, gains)
             self._accel = ploeg_update(accel, drive, self._decay)
             return u, accel
-        u_pred = self._predecessor_u.take(needed, self._history_u)
-        u_lead, v_lead = self._leader_state.take(needed, self._history_leader)
+        u_pred, source = self._take('predecessor', needed, self._history_u)
+        self.counts[source] += 1
+        u_lead, source_u = self._take('leader_control', needed, self._history_leader[0])
+        v_lead, source_v = self._take('leader_speed', needed, self._history_leader[1])
+        self.leader_counts[HELD if HELD in (source_u, source_v) else source_u] += 1
         a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
         a_lead = reconstructed_acceleration(u_lead, v_lead, self.leader)
         accel = path_acceleration(gap_m, rel_speed_mps, speed_mps, a_pred, a_lead, v_lead, self.config.path,

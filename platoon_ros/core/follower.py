@@ -38,7 +38,7 @@ import math
 import numpy as np
 
 from platoon_ros.core.controller import autonomous_control, autonomous_gains, follower_control, local_control
-from platoon_ros.core.inputs import MAX_AHEAD_PERIODS
+from platoon_ros.core.inputs import REJECTIONS, LinkSamples
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 
 RECEIVED, HISTORY, HELD, AUTONOMOUS = 'received', 'history', 'held', 'autonomous'
@@ -77,10 +77,8 @@ class Follower:
         self.predecessor = None
         self._readings = None
         self._history_u = None
-        self._controls = {}
-        self._held = None
-        self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, AUTONOMOUS: 0, 'non_finite': 0, 'off_grid': 0,
-                       'stale': 0, 'duplicate': 0, 'ahead': 0}
+        self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, AUTONOMOUS: 0, **dict.fromkeys(REJECTIONS, 0)}
+        self._controls = LinkSamples(self.counts)
         self.next_period = 0
         self.mode = COOPERATIVE
         self.mode_since = 0
@@ -95,26 +93,16 @@ class Follower:
     def add_predecessor_control(self, n, u):
         """Store the predecessor's control of period n (m/s^2; n None: a stamp off the period
         grid). Returns None if stored, else why it was rejected (counted in :attr:`counts`)."""
-        if n is None:
-            reason = 'off_grid'
-        elif self._held is not None and n <= self._held[0]:
-            reason = 'stale'
-        elif n in self._controls:
-            reason = 'duplicate'
-        elif n > self.needed_period(self.next_period) + MAX_AHEAD_PERIODS:
-            reason = 'ahead'
-        elif not math.isfinite(u):
-            reason = 'non_finite'
-        else:
-            self._controls[n] = u
-            return None
-        self.counts[reason] += 1
-        return reason
+        return self._controls.add(n, u, self.needed_period(self.next_period))
 
     def has_predecessor_control(self, n):
         """True when period n can be computed cooperatively: the sample is in, or t < theta."""
-        needed = self.needed_period(n)
-        return needed < 0 or needed in self._controls
+        return self._controls.has(self.needed_period(n))
+
+    def missing(self, n):
+        """The links whose sample period n needs is not in: ``('predecessor',)`` or ``()`` (the name
+        :class:`~platoon_ros.core.baselines.BaselineFollower` shares)."""
+        return () if self.has_predecessor_control(n) else ('predecessor',)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
         """Push period n's readings and return ``(u_k, u_local, z, z_v, source)`` (m/s^2, m/s^2, m,
@@ -150,13 +138,12 @@ class Follower:
     def _predecessor_control(self, needed):
         if needed < 0:
             return self._history_u, HISTORY
-        for old in [p for p in self._controls if p < needed]:
-            self._held = (old, self._controls.pop(old)) if self._held is None or old > self._held[0] else self._held
-        if needed in self._controls:
-            self._held = (needed, self._controls.pop(needed))
-            return self._held[1], RECEIVED
-        if self._held is not None and needed - self._held[0] <= self.hold_limit_periods:
-            return self._held[1], HELD
+        u = self._controls.take(needed)
+        if u is not None:
+            return u, RECEIVED
+        held = self._controls.held
+        if held is not None and needed - held[0] <= self.hold_limit_periods:
+            return held[1], HELD
         return None, AUTONOMOUS
 
     def _set_mode(self, n, source):
@@ -164,14 +151,15 @@ class Follower:
         if mode == self.mode:
             return
         needed = self.needed_period(n)
+        held = self._controls.held
         if mode == COOPERATIVE:
             reason = f'the predecessor control of period {needed} is in'
         elif mode == HOLDING:
-            reason = f'no predecessor control for period {needed}: holding that of period {self._held[0]}'
-        elif self._held is None:
+            reason = f'no predecessor control for period {needed}: holding that of period {held[0]}'
+        elif held is None:
             reason = f'no predecessor control received up to period {needed}'
         else:
-            reason = (f'no predecessor control for period {needed}; the newest, of period {self._held[0]}, is older '
+            reason = (f'no predecessor control for period {needed}; the newest, of period {held[0]}, is older '
                       f'than the hold limit of {self.hold_limit_periods} periods')
         self.mode, self.mode_since, self.mode_reason = mode, n, reason
         self.mode_changes += 1

@@ -123,3 +123,57 @@ class PeriodInputs:
     def stamp_ns(self, n):
         """The sample time of period n (ns)."""
         return self.t0_ns + n * self.period_ns
+
+
+class LinkSamples:
+    """The samples one link brings, keyed by control period: a predecessor's controls, the leader's
+    command or speed (platoon_ros.core.follower, platoon_ros.core.baselines).
+
+    A sample is rejected, counted by reason in ``counts`` (a dict with the keys of
+    :data:`REJECTIONS`, shared with the caller's own counts), and never used when its stamp is off
+    the period grid (``n`` None), its period is not newer than the newest one already used or passed
+    over (``stale``; a late one that is newer is kept, to be held), its period already has a sample
+    (``duplicate``), it is more than :data:`MAX_AHEAD_PERIODS` ahead of the next period needed, or its
+    value is not finite.
+    """
+
+    def __init__(self, counts):
+        self.counts = counts
+        self._values = {}
+        #: ``(period, value)``: the newest sample used or passed over, what a missing one is held at.
+        self.held = None
+
+    def add(self, n, value, next_needed):
+        """Store the sample of period ``n`` (None: off the grid), ``next_needed`` being the period the
+        next computation needs. Returns None if stored, else why it was rejected."""
+        if n is None:
+            reason = 'off_grid'
+        elif self.held is not None and n <= self.held[0]:
+            reason = 'stale'
+        elif n in self._values:
+            reason = 'duplicate'
+        elif n > next_needed + MAX_AHEAD_PERIODS:
+            reason = 'ahead'
+        elif not math.isfinite(value):
+            reason = 'non_finite'
+        else:
+            self._values[n] = value
+            return None
+        self.counts[reason] += 1
+        return reason
+
+    def has(self, needed):
+        """Whether the sample of period ``needed`` is in (always true before period 0: history)."""
+        return needed < 0 or needed in self._values
+
+    def take(self, needed):
+        """The sample of period ``needed`` (>= 0), or None if it is missing; samples of earlier periods
+        are dropped, the newest of them (or the one taken) becoming :attr:`held`."""
+        for old in [p for p in self._values if p < needed]:
+            value = self._values.pop(old)
+            if self.held is None or old > self.held[0]:
+                self.held = (old, value)
+        if needed in self._values:
+            self.held = (needed, self._values.pop(needed))
+            return self.held[1]
+        return None

@@ -126,11 +126,40 @@ def test_a_follower_holds_a_missing_sample_and_refuses_to_run_blind():
     for n in range(5):
         assert follower.has_inputs(n) == (n != 4)
         follower.control(n, 11.0, 0.0, 10.0)
-    assert follower.counts == {'received': 2, 'history': 2, 'held': 1, 'duplicate': 0, 'stale': 0}
+    assert follower.counts == {'received': 2, 'history': 2, 'held': 1, 'non_finite': 0, 'off_grid': 0, 'stale': 0,
+                               'duplicate': 0, 'ahead': 0}
     with pytest.raises(ValueError, match='law'):
         bl.BaselineFollower(bl.ControllerConfig(), VehicleModel(0.0, 0.0), 0, 0.01, 'moving')
     with pytest.raises(ValueError, match='leader'):
         bl.BaselineFollower(bl.ControllerConfig(law='path'), VehicleModel(0.0, 0.0), 0, 0.01, 'moving')
+
+
+
+def test_bad_samples_are_rejected_and_counted_as_for_the_papers_law():
+    """The checks of core/inputs.py LinkSamples, on the predecessor link and on both leader links."""
+    scenario = shipped('compare_base', controller={'law': 'path'}, theta_s=0.02)
+    follower = _followers(scenario)[0]
+    assert follower.add_predecessor_control(0, math.nan) == 'non_finite'
+    assert follower.add_predecessor_control(None, 1.0) == 'off_grid'
+    assert follower.add_predecessor_control(10**6, 1.0) == 'ahead'
+    assert follower.add_predecessor_control(0, 1.0) is None
+    assert follower.add_predecessor_control(0, 2.0) == 'duplicate'
+    assert follower.add_leader_state(0, 0.5, math.inf) == 'non_finite'
+    assert follower.add_leader_state(0, 0.5, 10.0) == 'duplicate'  # the command was stored; the speed is in now
+    for n in range(3):
+        follower.control(n, 11.0, 0.0, 10.0)
+    assert follower.add_predecessor_control(0, 1.0) == 'stale'
+    counts = follower.counts
+    assert (counts['non_finite'], counts['off_grid'], counts['ahead'], counts['duplicate'], counts['stale']) == \
+        (1, 1, 1, 1, 1)
+    assert counts['history'] == 2 and counts['received'] == 1
+    assert follower.leader_counts['non_finite'] == 1 and follower.leader_counts['duplicate'] == 1
+    assert follower.leader_counts['received'] == 1 and follower.missing(3) == ('predecessor', 'leader_control',
+                                                                               'leader_speed')
+    blind = _followers(scenario)[0]
+    blind.leader = None
+    with pytest.raises(RuntimeError, match='leader model'):
+        blind.control(0, 11.0, 0.0, 10.0)
 
 
 def _peak_gains(scenario, after_s):

@@ -119,7 +119,7 @@ def test_random_out_of_order_and_non_finite_inputs_never_give_a_non_finite_law_i
         else:
             reason = inputs.offer(stamp, key, _value(kind, rng))
             assert reason in (None,) + REJECTIONS
-        assert all(math.isfinite(u) for u in follower._controls.values())
+        assert all(math.isfinite(u) for u in follower._controls._values.values())
         while inputs.complete(inputs.next_period):
             m = inputs.next_period
             readings = inputs.take(m)
