@@ -8,6 +8,16 @@ The graph for n + 1 vehicles::
     vehicle (/vehicle_{k-1}) --control--> delay_relay (/vehicle_k) --predecessor_control--> vehicle (/vehicle_k)
     vehicle (/vehicle_{k-1}) --model (latched)--> vehicle (/vehicle_k) as predecessor_model
 
+With ``controller.law: path`` each follower k also hears the leader, through two relays of its own
+in /vehicle_k (the same link configuration as the predecessor's, each its own seed)::
+
+    vehicle (/vehicle_0) --control--> leader_control_relay (/vehicle_k) --leader_control--> vehicle (/vehicle_k)
+    plant --/vehicle_0/speed--> leader_speed_relay (/vehicle_k) --leader_speed--> vehicle (/vehicle_k)
+    vehicle (/vehicle_0) --model (latched)--> vehicle (/vehicle_k) as leader_model
+
+Every law keeps the predecessor relay; an acc follower does not listen to it (no communication),
+but the link's statistics stay in the run's diagnostics.
+
 ``platoon run --record DIR`` adds :func:`recorder_spec`, which the launcher starts before the plan
 and stops after it; the plan's plant then waits for the recorder (``recorders``).
 """
@@ -15,7 +25,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from platoon_ros.cli.common import CliError
+from platoon_ros.core.scenario import GAIN_FIELDS
 from platoon_ros.nodes import interfaces as ifc
 
 #: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
@@ -63,17 +73,6 @@ class NodeSpec:
         return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
 
 
-def _check_graph_support(scenario):
-    """Refuse what the nodes do not run yet, rather than run something else: the comparison laws
-    and the actuation lag exist offline only (platoon sim, platoon compare)."""
-    if scenario.controller.law != 'paper':
-        raise CliError(f"{scenario.name}: controller.law: the ROS graph runs the paper's law only; "
-                       f"{scenario.controller.law!r} runs offline (platoon sim, platoon compare)")
-    if scenario.actuation_lag_s > 0.0:
-        raise CliError(f'{scenario.name}: plant.actuation_lag_s: the plant node has no actuation lag yet; '
-                       f'{scenario.actuation_lag_s} s runs offline (platoon sim, platoon compare)')
-
-
 def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     """The nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
@@ -83,19 +82,29 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     """
     if mode not in ifc.MODES:
         raise ValueError(f'mode: expected one of {ifc.MODES}, got {mode!r}')
-    _check_graph_support(scenario)
     n = scenario.n_vehicles
-    lockstep = mode == 'lockstep'
-    plan = [NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path,
-                                                             n - 1 if lockstep else 0, recorders))]
+    path = scenario.controller.law == 'path'
+    leader_ns = ifc.vehicle_namespace(0)
+    plant = NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path, 0, recorders))
+    plan = [plant]
     for k in range(n):
         ns = ifc.vehicle_namespace(k)
-        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k),
-                             [] if k == 0 else [(ifc.PREDECESSOR_MODEL, f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]))
-        if k > 0:
-            plan.append(NodeSpec('delay_relay', 'delay_relay', ns, _relay_parameters(scenario, mode, k),
-                                 [('input', f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}'),
-                                  ('output', f'{ns}/{ifc.PREDECESSOR_CONTROL}')]))
+        remappings = [] if k == 0 else [(ifc.PREDECESSOR_MODEL, f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]
+        if k > 0 and path:
+            remappings.append((ifc.LEADER_MODEL, f'{leader_ns}/{ifc.MODEL}'))
+        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings))
+        if k == 0:
+            continue
+        links = [('delay_relay', 'predecessor', f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}',
+                  ifc.PREDECESSOR_CONTROL)]
+        if path:
+            links += [('leader_control_relay', 'leader_control', f'{leader_ns}/{ifc.CONTROL}', ifc.LEADER_CONTROL),
+                      ('leader_speed_relay', 'leader_speed', f'{leader_ns}/{ifc.SPEED}', ifc.LEADER_SPEED)]
+        for name, link, source, output in links:
+            plan.append(NodeSpec('delay_relay', name, ns, _relay_parameters(scenario, mode, k, link),
+                                 [('input', source), ('output', f'{ns}/{output}')]))
+    if mode == 'lockstep':  # the plant waits until every relay hears /clock
+        plant.parameters['clock_subscribers'] = sum(spec.executable == 'delay_relay' for spec in plan)
     return plan
 
 
@@ -117,7 +126,8 @@ def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
         'gamma': _floats(sc.model.gamma), 'drag': _floats(sc.model.drag),
         'initial_gaps_m': _floats(sc.initial_gaps_m), 'initial_speeds_mps': _floats(sc.initial_speeds_mps),
         'u_min_mps2': sc.limits.u_min_mps2, 'u_max_mps2': sc.limits.u_max_mps2,
-        'allow_reverse': sc.limits.allow_reverse, 'gap_std_m': sc.sensors.gap_std_m,
+        'allow_reverse': sc.limits.allow_reverse, 'actuation_lag_s': sc.actuation_lag_s,
+        'gap_std_m': sc.sensors.gap_std_m,
         'rel_speed_std_mps': sc.sensors.rel_speed_std_mps, 'speed_std_mps': sc.sensors.speed_std_mps,
         'output_path': str(output_path), 'clock_subscribers': clock_subscribers, 'recorders': recorders,
     }
@@ -145,6 +155,12 @@ def _vehicle_parameters(sc, mode, k):
         'delay_compensation': terms.delay_compensation, 'printed_potential_sign': terms.printed_potential_sign,
         'allow_beta_below_alpha': True,  # the scenario was validated against Theorem 1 already
     })
+    controller = sc.controller
+    params['controller'] = controller.law
+    if controller.law != 'paper':
+        gains = getattr(controller, controller.law)
+        params.update({f'{controller.law}.{key}': float(getattr(gains, key)) for key in GAIN_FIELDS[controller.law][1]})
+        params['leader_initial_speed_mps'] = float(sc.initial_speeds_mps[0])
     return params
 
 
@@ -155,10 +171,23 @@ _RELAY_LINK_FIELDS = ('delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_
                       'duplicate_delay_s')
 
 
-def _relay_parameters(sc, mode, k):
+#: Per link of follower k: its status name on /diagnostics, what its seed adds to the predecessor
+#: link's ``seed * 1000 + k``, and the message type it carries.
+_RELAY_LINKS = {
+    'predecessor': ('link_{j}_{k}', 0, 'geometry_msgs/msg/AccelStamped'),
+    'leader_control': ('leader_control_0_{k}', 1 << 29, 'geometry_msgs/msg/AccelStamped'),
+    'leader_speed': ('leader_speed_0_{k}', 1 << 30, 'geometry_msgs/msg/TwistStamped'),
+}
+
+
+def _relay_parameters(sc, mode, k, link='predecessor'):
     links = sc.links
-    params = {'mode': mode, 'link_name': f'link_{k - 1}_{k}', 'seed': sc.seed * 1000 + k,
+    name, seed_offset, message_type = _RELAY_LINKS[link]
+    params = {'mode': mode, 'link_name': name.format(j=k - 1, k=k),
+              'seed': (sc.seed * 1000 + k + seed_offset) % (1 << 31),
               **{name: getattr(links, name) for name in _RELAY_LINK_FIELDS}}
+    if link != 'predecessor':
+        params['message_type'] = message_type
     if links.outages_s:  # flat [t1_0, t2_0, ...]; an empty list would have no type in the YAML
         params['outages_s'] = [float(t) for window in links.outages_s for t in window]
     return params

@@ -95,6 +95,13 @@ class Follower:
         grid). Returns None if stored, else why it was rejected (counted in :attr:`counts`)."""
         return self._controls.add(n, u, self.needed_period(self.next_period))
 
+    def add_sample(self, link, n, value):
+        """:meth:`add_predecessor_control` under the name BaselineFollower shares (``link`` must be
+        ``'predecessor'``, the paper's law's only link)."""
+        if link != 'predecessor':
+            raise ValueError(f"link: the paper's law has only the predecessor link, got {link!r}")
+        return self.add_predecessor_control(n, value)
+
     def has_predecessor_control(self, n):
         """True when period n can be computed cooperatively: the sample is in, or t < theta."""
         return self._controls.has(self.needed_period(n))

@@ -52,6 +52,7 @@ class ScenarioError(ValueError):
     def __init__(self, source, field, message):
         self.source = source
         self.field = field
+        self.message = message
         super().__init__(f'{source}: {field}: {message}')
 
 
@@ -131,8 +132,9 @@ _LINK_KEYS = {'delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s'
               'spike_delay_s', 'reorder_probability', 'reorder_delay_s', 'duplicate_probability',
               'duplicate_delay_s', 'outages_s'}
 _PLANT_KEYS = {'actuation_lag_s'}
-# Each baseline's gains: key -> (dataclass field, bounds).
-_GAIN_KEYS = {
+#: Each baseline's gains: section -> (gains dataclass, {field: bounds of _Fields.number}); the vehicle node
+#: declares one parameter per field (<section>.<field>) with these bounds.
+GAIN_FIELDS = {
     'acc': (AccGains, {'headway_s': {'above': 0.0}, 'lambda_per_s': {'above': 0.0}, 'standstill_m': {'minimum': 0.0}}),
     'ploeg': (PloegGains, {'headway_s': {'above': 0.0}, 'kp': {'above': 0.0}, 'kd': {'above': 0.0},
                            'standstill_m': {'minimum': 0.0}}),
@@ -333,7 +335,7 @@ def scenario_from_dict(raw, source='<scenario>'):
                              for key in sorted(_SENSOR_KEYS)})
 
     plant = f.mapping(raw.get('plant', {}), 'plant', _PLANT_KEYS)
-    actuation_lag_s = f.number(plant.get('actuation_lag_s', 0.0), 'plant.actuation_lag_s', minimum=0.0)
+    actuation_lag_s = _actuation_lag(f, plant.get('actuation_lag_s', 0.0))
 
     lnk = f.mapping(raw.get('links', {}), 'links', _LINK_KEYS)
     link_values = {'delay_model': f.choice(lnk.get('delay_model', 'constant'), 'links.delay_model', DELAY_MODELS),
@@ -366,14 +368,29 @@ def _manoeuvres(f, raw):
 
 
 def _controller(f, raw):
-    f.mapping(raw, 'controller', {'law'} | set(_GAIN_KEYS))
+    f.mapping(raw, 'controller', {'law'} | set(GAIN_FIELDS))
     law = f.choice(raw.get('law', 'paper'), 'controller.law', LAWS)
     gains = {}
-    for name, (cls, bounds) in _GAIN_KEYS.items():
+    for name, (cls, bounds) in GAIN_FIELDS.items():
         section = f.mapping(raw.get(name, {}), f'controller.{name}', set(bounds))
         gains[name] = cls(**{key: f.number(value, f'controller.{name}.{key}', **bounds[key])
                              for key, value in section.items()})
     return ControllerConfig(law=law, **gains)
+
+
+def controller_from_dict(raw, source='<controller>'):
+    """Validate a raw ``controller`` mapping (the scenario's schema: ``law`` and the ``acc``,
+    ``ploeg``, ``path`` gains) into a :class:`~platoon_ros.core.baselines.ControllerConfig`."""
+    return _controller(_Fields(source), raw)
+
+
+def actuation_lag_from_value(raw, source='<plant>'):
+    """Validate ``plant.actuation_lag_s`` (s, a finite number >= 0) as the scenario's schema does."""
+    return _actuation_lag(_Fields(source), raw)
+
+
+def _actuation_lag(f, raw):
+    return f.number(raw, 'plant.actuation_lag_s', minimum=0.0)
 
 
 def leader_from_dict(raw, source='<leader>'):

@@ -2,8 +2,10 @@
 
 Subscribes to ``input`` (the launcher remaps it to ``/vehicle_<k-1>/control``) and publishes
 every message it does not lose on ``output`` (remapped to ``/vehicle_<k>/predecessor_control``),
-both geometry_msgs/AccelStamped with PERIODIC_QOS. A message is published unchanged: its
-``header.stamp``, the predecessor's sample time, is kept.
+both of ``message_type`` (geometry_msgs/msg/AccelStamped by default; TwistStamped for a PATH
+follower's leader-speed link, ``/vehicle_0/speed`` to ``/vehicle_<k>/leader_speed``) with
+PERIODIC_QOS. A message is published unchanged: its ``header.stamp``, the sender's sample time,
+is kept.
 
 For each message the link model (platoon_ros.core.delay, parameters ``delay_model``,
 ``delay_s``, ``jitter_s``, ``min_delay_s``, ``max_delay_s``, ``loss_probability``, ``seed``)
@@ -73,7 +75,6 @@ from dataclasses import dataclass, field
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import AccelStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -133,12 +134,13 @@ class DelayRelay(Node):
         self._watermark_ns: int | None = None     # lockstep: the newest watermark published
         self._stopping = False
 
-        self._output = self.create_publisher(AccelStamped, OUTPUT, interfaces.PERIODIC_QOS)
+        message_type = interfaces.RELAY_MESSAGE_TYPES[self.message_type]
+        self._output = self.create_publisher(message_type, OUTPUT, interfaces.PERIODIC_QOS)
         self._diagnostics = self.create_publisher(
             DiagnosticArray, interfaces.DIAGNOSTICS, interfaces.DIAGNOSTICS_QOS)
         # Controls and ticks are read raw and forwarded as the bytes received (nodes/_cdr.py).
         self._input = self.create_subscription(
-            AccelStamped, INPUT, self._on_input, interfaces.PERIODIC_QOS, raw=True)
+            message_type, INPUT, self._on_input, interfaces.PERIODIC_QOS, raw=True)
         self._clock_input = None
         self._delivery_thread = None
         self._next_stats_tick_ns = 0
@@ -162,6 +164,9 @@ class DelayRelay(Node):
         """Declare, read and check every parameter; the one place where they are validated."""
         self.mode = declare(self, 'mode', 'realtime', 'lockstep: sim time, messages released by '
                             '/clock ticks; realtime: the wall clock', choices=interfaces.MODES)
+        self.message_type = declare(self, 'message_type', 'geometry_msgs/msg/AccelStamped',
+                                    'type of input and output (a header, then the value in linear.x)',
+                                    choices=tuple(interfaces.RELAY_MESSAGE_TYPES))
         values = {
             'delay_model': declare(self, 'delay_model', 'constant', 'delay distribution of the link',
                                    choices=DELAY_MODELS),

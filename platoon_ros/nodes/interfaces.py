@@ -37,10 +37,20 @@ CONTROL = 'control'
 PREDECESSOR_CONTROL = 'predecessor_control'
 #: ``header.frame_id`` of a watermark on PREDECESSOR_CONTROL.
 WATERMARK_FRAME = 'watermark'
+#: geometry_msgs/AccelStamped, relay -> PATH follower: the leader's control ``u_0`` (its CONTROL,
+#: through a relay of its own), original stamp kept, with watermarks in lockstep as on
+#: PREDECESSOR_CONTROL.
+LEADER_CONTROL = 'leader_control'
+#: geometry_msgs/TwistStamped, relay -> PATH follower: the leader's speed reading ``v_0`` (its SPEED,
+#: through a relay of its own), original stamp kept, with watermarks in lockstep (a TwistStamped
+#: with the same header and NaN value: the same CDR layout as on PREDECESSOR_CONTROL).
+LEADER_SPEED = 'leader_speed'
 #: std_msgs/Float64MultiArray, latched: the vehicle's own model ``[gamma, drag]`` (-, 1/m).
 MODEL = 'model'
 #: The predecessor's MODEL topic as a follower sees it (remapped to ``/vehicle_<k-1>/model``).
 PREDECESSOR_MODEL = 'predecessor_model'
+#: The leader's MODEL topic as a PATH follower sees it (remapped to ``/vehicle_0/model``).
+LEADER_MODEL = 'leader_model'
 
 # --- global ---------------------------------------------------------------------------------------
 #: sensor_msgs/JointState, plant: ground truth of every vehicle, one message per period:
@@ -54,7 +64,8 @@ SCENARIO = '/platoon/scenario'
 #: rosgraph_msgs/Clock, plant in lockstep: sim time, advanced one period when every control is in.
 CLOCK = '/clock'
 #: diagnostic_msgs/DiagnosticArray: a status per vehicle (``platoon/vehicle_<k>``), per link
-#: (``platoon/link_<k-1>_<k>``) and for the plant (``platoon/plant``).
+#: (``platoon/link_<k-1>_<k>``; a PATH follower's leader links ``platoon/leader_control_0_<k>`` and
+#: ``platoon/leader_speed_0_<k>``) and for the plant (``platoon/plant``).
 DIAGNOSTICS = '/diagnostics'
 
 #: What a recorder records when it is given no selection (full-match regex of topic names): every
@@ -64,7 +75,8 @@ RECORD_REGEX = r'/vehicle_\d+/.+|/plant/.+|/platoon/.+|/clock|/diagnostics'
 
 MESSAGE_TYPES = {
     GAP: Range, GAP_RATE: TwistStamped, SPEED: TwistStamped, CONTROL: AccelStamped,
-    PREDECESSOR_CONTROL: AccelStamped, MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray,
+    PREDECESSOR_CONTROL: AccelStamped, LEADER_CONTROL: AccelStamped, LEADER_SPEED: TwistStamped,
+    MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray, LEADER_MODEL: Float64MultiArray,
     GROUND_TRUTH: JointState, START_TIME: Clock, SCENARIO: String, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
 }
 
@@ -85,6 +97,11 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliabi
                              durability=DurabilityPolicy.VOLATILE)
 
 MODES = ('lockstep', 'realtime')
+
+#: What a delay relay may carry (its ``message_type`` parameter): a control or a speed reading, both
+#: a header then a 6-double vector, so the relay forwards the bytes and writes watermarks alike.
+RELAY_MESSAGE_TYPES = {'geometry_msgs/msg/AccelStamped': AccelStamped,
+                       'geometry_msgs/msg/TwistStamped': TwistStamped}
 
 
 def vehicle_namespace(k):

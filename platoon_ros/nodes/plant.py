@@ -12,6 +12,9 @@ realtime (wall time)
     newest control each vehicle sent (a control that missed its period is counted as late and the
     previous one held), then publishes the readings stamped ``t0 + n * period``.
 
+With ``actuation_lag_s`` tau > 0 each vehicle's applied input follows its (clipped) command through
+the core plant's first-order lag, as in the offline simulator.
+
 The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
 /clock, and ``recorders`` nodes to every topic the plant publishes and to /platoon/scenario, so that
 a bag holds period 0 and the scenario its report needs),
@@ -32,6 +35,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 
 from platoon_ros.core.plant import ActuatorLimits, Plant
+from platoon_ros.core.scenario import ScenarioError, actuation_lag_from_value
 from platoon_ros.core.sensors import SensorNoise, Sensors
 from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.nodes import _cdr
@@ -52,7 +56,7 @@ class PlantNode(Node):
         super().__init__('plant', **node_options)
         self._read_parameters()
         n = self.vehicle_count
-        self.plant = Plant(self.y0, self.v0, self.model, self.limits, self.substeps)
+        self.plant = Plant(self.y0, self.v0, self.model, self.limits, self.substeps, self.actuation_lag_s)
         self.sensors = Sensors(self.noise, self.seed)
         self.period = 0
         self.t0_ns = None
@@ -89,6 +93,11 @@ class PlantNode(Node):
         self.period_ns = ifc.seconds_to_ns(self.period_s)
         self.duration_s = declare(self, 'duration_s', 100.0, 'length of the run (s)', 1e-6, 1e9)
         self.substeps = declare(self, 'integration_substeps', 1, 'RK4 steps per control period', 1, 10_000)
+        lag_s = declare(self, 'actuation_lag_s', 0.0, 'first-order actuation lag tau (s; 0: none)', 0.0, 60.0)
+        try:
+            self.actuation_lag_s = actuation_lag_from_value(lag_s, source=name)
+        except ScenarioError as err:
+            raise ParameterError(name, 'actuation_lag_s', err.message) from None
         self.seed = declare(self, 'seed', 0, 'seed of the sensor noise', 0, 2**31 - 1)
 
         def per_vehicle(param, count, default, description, positive=False, minimum=0.0):

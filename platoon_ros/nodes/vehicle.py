@@ -1,19 +1,27 @@
 """vehicle: one vehicle of the platoon, the leader (index 0) or a follower (index k >= 1).
 
-A follower computes ``u_k = u_{k-1}(t - theta) + u_k^l`` with the core law once per control
-period, from its own readings (``gap``, ``gap_rate``, ``speed``) and its predecessor's control
-(``predecessor_control``, through the delay relay), and publishes it on ``control`` stamped with the
-sample time. It learns its predecessor's model ``f_{k-1}`` from the predecessor's latched
-``model`` topic and publishes its own. The leader runs the leader profile on its ``speed`` samples.
+A follower computes its control once per control period with the law of its ``controller``
+parameter and publishes it on ``control`` stamped with the sample time: ``paper`` (default),
+``u_k = u_{k-1}(t - theta) + u_k^l`` (platoon_ros.core.follower), or a comparison law of
+platoon_ros.core.baselines (``acc``, ``ploeg``, ``path``, gains ``acc.*``, ``ploeg.*``, ``path.*``).
+Its inputs are its own readings (``gap``, ``gap_rate``, ``speed``) and what its law needs over the
+radio, each link through a delay relay: the predecessor's control (``predecessor_control``; not
+acc) and, for path, the leader's control and speed (``leader_control``, ``leader_speed``) of the
+same period. It learns its predecessor's model ``f_{k-1}`` from the predecessor's latched ``model``
+topic (path also the leader's, as ``leader_model``) and publishes its own. The leader runs the
+leader profile on its ``speed`` samples.
 
-Periods are computed in order. In lockstep a follower waits for the predecessor's control of
-period ``n - theta/period`` until it has it or the relay's watermark for t_n says it will not come
-in time (the plant waits for every control and the relay's releases follow the ticks, so this is
-deterministic). In realtime it waits for it at most ``realtime_wait_s`` after its own readings are
-in (or until the next period's readings are). Without it the follower holds the last one for up to
-``hold_limit_s``, then drives autonomously (platoon_ros.core.follower); the mode, when it began
-and why are on /diagnostics, published at once when the mode changes, and in the log.
+Periods are computed in order. In lockstep a follower waits for each link's sample of period
+``n - theta/period`` until it has it or that relay's watermark for t_n says it will not come in
+time (the plant waits for every control and the relays' releases follow the ticks, so this is
+deterministic). In realtime it waits for them at most ``realtime_wait_s`` after its own readings
+are in (or until the next period's readings are). Without the predecessor's control the paper's
+law holds the last one for up to ``hold_limit_s``, then drives autonomously
+(platoon_ros.core.follower); the mode, when it began and why are on /diagnostics, published at once
+when the mode changes, and in the log. A comparison law holds a missing sample at the newest one
+received. Every link's samples go through the checks of platoon_ros.core.inputs.LinkSamples.
 """
+import functools
 import math
 import sys
 
@@ -23,12 +31,13 @@ from geometry_msgs.msg import AccelStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
+from platoon_ros.core.baselines import LAWS, BaselineFollower
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.follower import COOPERATIVE, FALLBACK_MARGIN_M, HOLD_LIMIT_S, Follower
-from platoon_ros.core.inputs import PeriodInputs, period_of
+from platoon_ros.core.inputs import REJECTIONS, PeriodInputs, period_of
 from platoon_ros.core.leader import PROFILES
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS
-from platoon_ros.core.scenario import ScenarioError, leader_from_dict
+from platoon_ros.core.scenario import GAIN_FIELDS, ScenarioError, controller_from_dict, leader_from_dict
 from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
@@ -40,6 +49,19 @@ LEADER_FIELDS = {'torque_nm': 15.0, 'low_nm': 15.0, 'high_nm': 30.0, 'ramp_s': 2
                  'brake_torque_nm': -30.0, 'amplitude_nm': 5.0, 'frequency_hz': 0.1}
 # A lockstep follower that waits longer than this for its predecessor's control says so (s, wall).
 STALL_WARNING_S = 5.0
+# The comparison laws' gain parameters (<law>.<field>; bounds from the scenario schema, GAIN_FIELDS).
+GAIN_DESCRIPTIONS = {
+    'acc.headway_s': 'ACC time headway h (s)', 'acc.lambda_per_s': 'ACC gain lambda (1/s)',
+    'acc.standstill_m': 'ACC standstill distance r (m)', 'ploeg.headway_s': "Ploeg's time headway h (s)",
+    'ploeg.kp': "Ploeg's gain kp (1/s^2)", 'ploeg.kd': "Ploeg's gain kd (1/s)",
+    'ploeg.standstill_m': "Ploeg's standstill distance r (m)", 'path.c1': 'PATH weight C1 of the leader (-)',
+    'path.xi': 'PATH damping ratio xi (>= 1)', 'path.omega_n': 'PATH bandwidth omega_n (rad/s)',
+    'path.spacing_m': 'PATH constant spacing (m)'}
+# Largest value of a gain parameter's descriptor range where the schema sets none.
+GAIN_MAX = 1e6
+# The topic and message type of each link a law may need (its relay's output).
+LINK_TOPICS = {'predecessor': ifc.PREDECESSOR_CONTROL, 'leader_control': ifc.LEADER_CONTROL,
+               'leader_speed': ifc.LEADER_SPEED}
 
 
 class VehicleNode(Node):
@@ -49,10 +71,11 @@ class VehicleNode(Node):
         super().__init__('vehicle', **node_options)
         self._read_parameters()
         self.inputs = PeriodInputs(self.period_ns, ('speed',) if self.is_leader else ('gap', 'rate', 'speed'))
-        self._early_controls = []  # (stamp ns, u) received before t0 was known
+        self._early_samples = []  # (link, stamp ns, value) received before t0 was known
         self.start_time_conflicts = 0
         self.non_finite_controls = 0
-        self._watermark_ns = -1  # lockstep: the newest watermark of the relay (ns)
+        self._watermark_ns = dict.fromkeys(self.links, -1)  # lockstep: each relay's newest watermark (ns)
+        self._waiting_for = ()
         self._next_diagnostics_ns = 0
         self._waiting_since = None
         self._deadline_timer = None
@@ -72,10 +95,14 @@ class VehicleNode(Node):
         self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP], ifc.GAP, self._on_gap, ifc.PERIODIC_QOS, raw=True)
         self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP_RATE], ifc.GAP_RATE, self._on_gap_rate, ifc.PERIODIC_QOS,
                                  raw=True)
-        self.create_subscription(AccelStamped, ifc.PREDECESSOR_CONTROL, self._on_predecessor_control,
-                                 ifc.PERIODIC_QOS, raw=True)
+        for link in self.links:
+            topic = LINK_TOPICS[link]
+            self.create_subscription(ifc.MESSAGE_TYPES[topic], topic, functools.partial(self._on_link_sample, link),
+                                     ifc.PERIODIC_QOS, raw=True)
         self.create_subscription(Float64MultiArray, ifc.PREDECESSOR_MODEL, self._on_predecessor_model,
                                  ifc.LATCHED_QOS)
+        if self.law == 'path':
+            self.create_subscription(Float64MultiArray, ifc.LEADER_MODEL, self._on_leader_model, ifc.LATCHED_QOS)
         if self.mode == 'lockstep':
             self.create_timer(1.0, self._check_stall, clock=rclpy.clock.Clock())
 
@@ -105,6 +132,7 @@ class VehicleNode(Node):
                                                   f'({period_s} s), got {theta_s}')
         self.is_leader = self.index == 0
         self.frame_id = f'vehicle_{self.index}'
+        self.law, self.links = None, ()
         if self.is_leader:
             self.leader = self._read_leader()
             return
@@ -128,8 +156,37 @@ class VehicleNode(Node):
                                'relative to the one needed, before the autonomous law takes over (s)', 0.0, 3600.0)
         fallback_margin_m = declare(self, 'fallback_margin_m', FALLBACK_MARGIN_M, 'how much larger the gap the '
                                     'autonomous law keeps is than the cooperative equilibrium (m)', 0.0, 1e4)
-        self.follower = Follower(self.model, gains, terms, self.delay_periods, period_s, history, hold_limit_s,
-                                 fallback_margin_m)
+        config = self._read_controller()
+        self.law = config.law
+        self.links = BaselineFollower.LINKS.get(self.law, ('predecessor',))
+        if self.law == 'paper':
+            self.follower = Follower(self.model, gains, terms, self.delay_periods, period_s, history, hold_limit_s,
+                                     fallback_margin_m)
+        else:
+            leader_speed0 = declare(self, 'leader_initial_speed_mps', 10.0, "path: the leader's speed at t = 0, "
+                                    "the leader links' history before t = theta (m/s)", 0.0, 1e4)
+            self.follower = BaselineFollower(config, self.model, self.delay_periods, period_s, history,
+                                             leader_speed0_mps=leader_speed0)
+
+    def _read_controller(self):
+        """The ``controller`` law and every comparison law's gains, validated as the scenario's
+        ``controller`` section is (platoon_ros.core.scenario.controller_from_dict)."""
+        raw = {'law': declare(self, 'controller', 'paper', "control law: the paper's, or a comparison law "
+                              '(platoon_ros.core.baselines)', choices=LAWS)}
+        for section, (cls, bounds) in GAIN_FIELDS.items():
+            defaults = cls()
+            raw[section] = {}
+            for key, bound in bounds.items():
+                name = f'{section}.{key}'
+                low = bound.get('minimum', bound.get('above'))
+                raw[section][key] = declare(self, name, float(getattr(defaults, key)), GAIN_DESCRIPTIONS[name], low,
+                                            bound.get('maximum', GAIN_MAX))
+        try:
+            return controller_from_dict(raw, source=self.get_name())
+        except ScenarioError as err:
+            parameter = err.field.removeprefix('controller.')
+            raise ParameterError(self.get_name(), 'controller' if parameter == 'law' else parameter,
+                                 err.message) from None
 
     def _read_leader(self):
         profile = declare(self, 'leader.profile', 'pulses', 'leader torque profile', choices=PROFILES)
@@ -162,10 +219,9 @@ class VehicleNode(Node):
             self.get_logger().error(f'ignoring a second start time {t0_ns} ns on {ifc.START_TIME}: the run started '
                                     f'at {self.inputs.t0_ns} ns (two plants on this ROS domain?)')
             return
-        if not self.is_leader:
-            for stamp, u in self._early_controls:
-                self._add_predecessor_control(stamp, u)
-            self._early_controls = []
+        for link, stamp, value in self._early_samples:
+            self._add_sample(link, stamp, value)
+        self._early_samples = []
         self._advance()
 
     def _on_speed(self, data):
@@ -177,22 +233,26 @@ class VehicleNode(Node):
     def _on_gap_rate(self, data):
         self._offer(_cdr.stamp_ns(data), 'rate', _cdr.vector_x(data))
 
-    def _on_predecessor_control(self, data):
-        stamp, u = _cdr.stamp_ns(data), _cdr.vector_x(data)
+    def _on_link_sample(self, link, data):
+        """A sample (or, in lockstep, a watermark) from the relay of ``link``."""
+        stamp, value = _cdr.stamp_ns(data), _cdr.vector_x(data)
         if _cdr.frame_id(data) == ifc.WATERMARK_FRAME:
-            self._watermark_ns = max(self._watermark_ns, stamp)
+            self._watermark_ns[link] = max(self._watermark_ns[link], stamp)
             self._advance()
             return
         if self.inputs.t0_ns is None:
-            self._early_controls.append((stamp, u))
+            self._early_samples.append((link, stamp, value))
             return
-        self._add_predecessor_control(stamp, u)
+        self._add_sample(link, stamp, value)
         self._advance()
 
-    def _add_predecessor_control(self, stamp, u):
-        reason = self.follower.add_predecessor_control(period_of(stamp, self.inputs.t0_ns, self.period_ns), u)
+    def _on_predecessor_control(self, data):
+        self._on_link_sample('predecessor', data)
+
+    def _add_sample(self, link, stamp, value):
+        reason = self.follower.add_sample(link, period_of(stamp, self.inputs.t0_ns, self.period_ns), value)
         if reason is not None:
-            self.get_logger().warning(f'rejected a predecessor control stamped {stamp} ns ({reason})',
+            self.get_logger().warning(f'rejected a {LINK_TOPICS[link]} sample stamped {stamp} ns ({reason})',
                                       throttle_duration_sec=1.0)
 
     def _on_predecessor_model(self, msg):
@@ -202,7 +262,7 @@ class VehicleNode(Node):
                                     'and >= 0')
             return
         alpha = lipschitz_constant(model.drag, self.v_max_mps)
-        if self.follower.gains.beta <= alpha and not self.allow_beta_below_alpha:
+        if self.law == 'paper' and self.follower.gains.beta <= alpha and not self.allow_beta_below_alpha:
             self.get_logger().error(
                 f'refusing to drive: beta = {self.follower.gains.beta:g} <= alpha_{self.index - 1} = 2*drag*v_max = '
                 f'{alpha:.4g} of the predecessor; Theorem 1 needs beta_k > alpha_(k-1) '
@@ -212,6 +272,21 @@ class VehicleNode(Node):
             return
         self.follower.predecessor = model
         self._advance()
+
+    def _on_leader_model(self, msg):
+        model = _model_of(msg)
+        if model is None:
+            self.get_logger().error(f'ignoring a leader model {list(msg.data)}: expected [gamma, drag], finite and '
+                                    '>= 0')
+            return
+        self.follower.leader = model
+        self._advance()
+
+    def _models_known(self):
+        """Whether the models the law needs are in: the predecessor's (not acc), the leader's (path)."""
+        follower = self.follower
+        return ((self.law == 'acc' or follower.predecessor is not None)
+                and (self.law != 'path' or follower.leader is not None))
 
     def _offer(self, stamp, key, value):
         """Offer one reading stamped ``stamp`` (ns) and compute what is complete."""
@@ -230,14 +305,16 @@ class VehicleNode(Node):
         while inputs.complete(inputs.next_period):
             n = inputs.next_period
             if not self.is_leader:
-                if self.follower.predecessor is None:
+                if not self._models_known():
                     return
+                missing = self.follower.missing(n)
                 if self.mode == 'lockstep':
-                    # The relay's watermark at t_n: what is not in by now will not come in time.
-                    late = self._watermark_ns >= inputs.stamp_ns(n)
+                    # Each relay's watermark at t_n: what is not in by now will not come in time.
+                    waiting = tuple(link for link in missing if self._watermark_ns[link] < inputs.stamp_ns(n))
                 else:
-                    late = give_up or inputs.complete(n + 1)
-                if not self.follower.has_predecessor_control(n) and not late:
+                    waiting = () if give_up or inputs.complete(n + 1) else missing
+                self._waiting_for = waiting
+                if waiting:
                     if self._waiting_since is None:
                         self._waiting_since = self.get_clock().now()
                         if self.mode == 'realtime':
@@ -253,6 +330,8 @@ class VehicleNode(Node):
             mode_changed = False
             if self.is_leader:
                 u = self.leader.control(n * self.period_s)
+            elif self.law != 'paper':
+                u, _ = self.follower.control(n, readings['gap'], readings['rate'], readings['speed'])
             else:
                 mode = self.follower.mode
                 u, _, _, _, source = self.follower.control(n, readings['gap'], readings['rate'], readings['speed'])
@@ -285,10 +364,11 @@ class VehicleNode(Node):
             return
         waited = (self.get_clock().now() - self._waiting_since).nanoseconds * 1e-9
         if waited > STALL_WARNING_S:
+            topics = ', '.join(LINK_TOPICS[link] for link in self._waiting_for)
             self.get_logger().warning(
-                f'period {self.inputs.next_period}: still waiting for the predecessor control of period '
-                f'{self.follower.needed_period(self.inputs.next_period)} (check the relay and vehicle {self.index - 1})',
-                throttle_duration_sec=STALL_WARNING_S)
+                f'period {self.inputs.next_period}: still waiting for the {topics} sample of period '
+                f'{self.follower.needed_period(self.inputs.next_period)} (check the relays and the vehicles they '
+                'carry)', throttle_duration_sec=STALL_WARNING_S)
 
     def _publish_diagnostics(self, stamp, u):
         status = DiagnosticStatus(name=f'platoon/vehicle_{self.index}', hardware_id=self.frame_id)
@@ -304,10 +384,22 @@ class VehicleNode(Node):
             problems.append(f'fail-safe control in {self.non_finite_controls} periods')
         if self.is_leader:
             message = f'leader, profile {self.leader.kind}'
+        elif self.law != 'paper':
+            follower = self.follower
+            message = f'controller {self.law}'
+            values['controller'] = self.law
+            if self.law != 'acc':
+                values.update({f'predecessor_{key}': value for key, value in follower.counts.items()})
+            if self.law == 'path':
+                values.update({f'leader_{key}': value for key, value in follower.leader_counts.items()})
+            rejected = sum(follower.counts[key] + follower.leader_counts[key] for key in REJECTIONS)
+            if rejected:
+                problems.append(f'rejected {rejected} link samples')
         else:
             follower = self.follower
             counts = follower.counts
             message = follower.mode
+            values['controller'] = self.law
             if follower.mode != COOPERATIVE:
                 problems.append(f'since period {follower.mode_since}: {follower.mode_reason}')
             values.update({'mode': follower.mode, 'mode_since_period': follower.mode_since,

@@ -7,7 +7,6 @@ from pathlib import Path
 import pytest
 import yaml
 
-from platoon_ros.cli.common import CliError
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 from test.core.scenarios import SCENARIO_DIR
@@ -118,12 +117,46 @@ def test_link_faults_reach_every_relay_with_its_own_seed():
                                    if s.executable == 'delay_relay').parameters
 
 
-@pytest.mark.parametrize('name,override,words', [
-    ('compare_base', {'controller': {'law': 'ploeg'}}, "controller.law: the ROS graph runs the paper's law only"),
-    ('compare_car_short_headway', {}, 'plant.actuation_lag_s: the plant node has no actuation lag yet'),
-])
-def test_the_plan_refuses_what_the_nodes_do_not_run_yet(name, override, words):
-    scenario = scenario_from_dict({**read_raw(SCENARIO_DIR / f'{name}.yaml'), **override}, source=name)
-    with pytest.raises(CliError, match=words):
-        node_plan(scenario, 'lockstep')
-    assert node_plan(load_scenario(SCENARIO_DIR / 'compare_base.yaml'), 'lockstep')
+def test_a_path_plan_adds_two_leader_links_per_follower_with_the_law_and_its_gains():
+    raw = read_raw(SCENARIO_DIR / 'compare_base.yaml')
+    raw.update(controller={'law': 'path', 'path': {'c1': 0.4}}, theta_s=0.02, seed=3,
+               plant={'actuation_lag_s': 0.1}, links={'delay_s': 0.02, 'loss_probability': 0.01})
+    scenario = scenario_from_dict(raw, source='compare_base')
+    plan = node_plan(scenario, 'lockstep')
+    n = scenario.n_vehicles
+    relays = [spec for spec in plan if spec.executable == 'delay_relay']
+    assert len(plan) == 1 + n + 3 * (n - 1) and len(relays) == 3 * (n - 1)
+    plant = plan[0].parameters
+    assert plant['actuation_lag_s'] == 0.1 and plant['clock_subscribers'] == 3 * (n - 1)
+    by_fqn = {spec.fqn: spec for spec in plan}
+    control = by_fqn['/vehicle_3/leader_control_relay']
+    speed = by_fqn['/vehicle_3/leader_speed_relay']
+    assert control.remappings == [('input', '/vehicle_0/control'), ('output', '/vehicle_3/leader_control')]
+    assert speed.remappings == [('input', '/vehicle_0/speed'), ('output', '/vehicle_3/leader_speed')]
+    assert speed.parameters['message_type'] == 'geometry_msgs/msg/TwistStamped'
+    assert control.parameters['message_type'] == 'geometry_msgs/msg/AccelStamped'
+    assert 'message_type' not in by_fqn['/vehicle_3/delay_relay'].parameters
+    predecessor = by_fqn['/vehicle_3/delay_relay'].parameters
+    for relay in (control.parameters, speed.parameters):  # the same link, seeded apart
+        assert {key: relay[key] for key in ('delay_s', 'loss_probability', 'mode')} == \
+            {key: predecessor[key] for key in ('delay_s', 'loss_probability', 'mode')}
+    assert control.parameters['link_name'] == 'leader_control_0_3' and speed.parameters['link_name'] == 'leader_speed_0_3'
+    seeds = [relay.parameters['seed'] for relay in relays]
+    assert len(set(seeds)) == len(seeds) and predecessor['seed'] == 3003
+    follower = by_fqn['/vehicle_3/vehicle']
+    assert follower.parameters['controller'] == 'path' and follower.parameters['path.c1'] == 0.4
+    assert follower.parameters['path.xi'] == 1.0 and 'ploeg.kp' not in follower.parameters
+    assert follower.parameters['leader_initial_speed_mps'] == float(scenario.initial_speeds_mps[0])
+    assert follower.remappings == [('predecessor_model', '/vehicle_2/model'), ('leader_model', '/vehicle_0/model')]
+    assert 'controller' not in by_fqn['/vehicle_0/vehicle'].parameters
+
+
+@pytest.mark.parametrize('law', ['acc', 'ploeg'])
+def test_acc_and_ploeg_plans_keep_one_relay_per_follower(law):
+    scenario = scenario_from_dict({**read_raw(SCENARIO_DIR / 'compare_base.yaml'), 'controller': {'law': law}})
+    plan = node_plan(scenario, 'lockstep')
+    assert len(plan) == 1 + 2 * scenario.n_vehicles - 1
+    follower = next(spec for spec in plan if spec.fqn == '/vehicle_1/vehicle').parameters
+    assert follower['controller'] == law and f'{law}.headway_s' in follower
+    assert plan[0].parameters['actuation_lag_s'] == 0.0
+    assert node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml'))[2].parameters['controller'] == 'paper'
