@@ -2,10 +2,14 @@
 
 Each combination is the scenario with ``controller.law`` and ``theta_s`` replaced (and optionally
 the leader manoeuvre, the number of vehicles, the actuation lag and the duration), validated like
-any scenario, run by a *runner* ``runner(scenario) -> SimResult`` (offline: the sampled-data
-simulator) and summarised by :func:`combination_metrics`. The table goes to stdout and, with the
-JSON and the plots, to ``--out``.
+any scenario, run by a *runner* ``runner(scenario) -> SimResult`` and summarised by
+:func:`combination_metrics`. The runner is the offline sampled-data simulator by default; with
+``--ros`` each combination goes through the ROS graph (``platoon run``'s machinery, lockstep, every
+node in one process: the same node classes and arithmetic as one process per node, only faster),
+its result the plant's ground truth. Each row names its runner. The table goes to stdout and, with
+the JSON and the plots, to ``--out`` (with ``--ros`` also each run's directory, ``runs/``).
 """
+import dataclasses
 import math
 from pathlib import Path
 
@@ -24,7 +28,7 @@ ERROR_FLOOR_M = 1e-6
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('compare', help='compare the controllers on one scenario (offline)',
+    p = subparsers.add_parser('compare', help='compare the controllers on one scenario (offline or --ros)',
                               description=__doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--controllers', default='paper,ploeg,path,acc', metavar='LAWS',
@@ -40,6 +44,8 @@ def add_parser(subparsers):
                    help='leave the first S seconds out of the spacing-error metrics (default 0)')
     p.add_argument('--record-every', type=int, default=1, metavar='N',
                    help='keep every N-th control period for the metrics (default 1)')
+    p.add_argument('--ros', action='store_true',
+                   help='run each combination through the ROS graph (lockstep, composed) instead of offline')
     p.add_argument('--out', default='compare_out', metavar='DIR',
                    help='directory for comparison.md, comparison.json and the plots (default compare_out)')
     p.set_defaults(run=run)
@@ -50,7 +56,34 @@ def offline_runner(record_every=1):
     """A runner through the offline sampled-data simulator, keeping every ``record_every``-th period."""
     def runner(scenario):
         return simulate_sampled(scenario, record_every=record_every)
+    runner.name = 'offline'
     return runner
+
+
+def graph_runner(run_root, record_every=1, composed=True):
+    """A runner through the ROS graph in lockstep (:func:`platoon_ros.cli.run.run_graph`), each run in
+    a directory of its own under ``run_root``; the ground truth is kept at the periods the offline
+    runner keeps (:func:`every_nth_period`)."""
+    from platoon_ros.cli.run import run_graph
+    runs = []
+
+    def runner(scenario):
+        run_dir = Path(run_root) / f'{len(runs):02d}_{scenario.controller.law}_theta{scenario.theta_s:g}'
+        runs.append(run_dir)
+        result, _ = run_graph(scenario, 'lockstep', run_dir, composed=composed)
+        return every_nth_period(result, record_every)
+    runner.name = f'ros-lockstep{"-composed" if composed else ""}'
+    return runner
+
+
+def every_nth_period(result, n):
+    """``result`` with its time series at periods 0, n, 2n, ... and the last, as
+    :func:`~platoon_ros.core.simulator.simulate_sampled` records them (statistics unchanged)."""
+    if n == 1:
+        return result
+    rows = sorted(set(range(0, len(result.t), n)) | {len(result.t) - 1})
+    series = ('t', 'y', 'v', 'u', 'u_local', 'z_reg', 'zv_reg')
+    return dataclasses.replace(result, **{name: getattr(result, name)[rows] for name in series})
 
 
 def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=None, lag_s=None, duration_s=None):
@@ -98,7 +131,8 @@ def combination_metrics(scenario, result, settle_s=0.0):
     None where the predecessor's peak error is below :data:`ERROR_FLOOR_M`, i.e. rounding),
     ``head_to_tail`` the last follower's norm over the first's (likewise); ``control_effort_rms_mps2`` the RMS
     of the commanded acceleration ``u_k + f_k(v_k)`` of the followers (the resistance compensation
-    left out, so the laws compare on what they ask beyond holding speed).
+    left out, so the laws compare on what they ask beyond holding speed), over the samples that have
+    a command (a graph run's last sample, the final state, has none).
     """
     law = scenario.controller.law
     errors = law_spacing_errors(scenario, result)
@@ -111,6 +145,7 @@ def combination_metrics(scenario, result, settle_s=0.0):
     gains_l2[noise], gains_peak[noise] = np.nan, np.nan
     own, _ = scenario.follower_models()
     effort = result.u[:, 1:] + resistance(result.v[:, 1:], own)
+    effort = effort[np.all(np.isfinite(effort), axis=1)]
     with np.errstate(divide='ignore', invalid='ignore'):
         head_l2, head_peak = (l2[-1] / l2[0], peak[-1] / peak[0]) if peak[0] >= ERROR_FLOOR_M else (np.nan, np.nan)
     return {
@@ -139,11 +174,12 @@ def combination_metrics(scenario, result, settle_s=0.0):
 
 
 def run_comparison(combinations, runner, settle_s=0.0):
-    """Run every ``(law, theta, scenario)`` through ``runner``; returns ``(rows, results)``."""
+    """Run every ``(law, theta, scenario)`` through ``runner``; returns ``(rows, results)``, each row
+    naming the runner (its ``name`` attribute: ``offline``, ``ros-lockstep-composed``...)."""
     rows, results = [], []
     for _, _, scenario in combinations:
         result = runner(scenario)
-        rows.append(combination_metrics(scenario, result, settle_s))
+        rows.append({**combination_metrics(scenario, result, settle_s), 'runner': getattr(runner, 'name', 'custom')})
         results.append(result)
     return rows, results
 
@@ -153,8 +189,8 @@ def markdown_table(rows):
     def num(x, fmt='.3g'):
         return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
     lines = ['| law | theta (s) | collision | min gap (m) | spacing error RMS (m) | max (m) | string gains (peak, '
-             'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated |',
-             '|---|---|---|---|---|---|---|---|---|---|']
+             'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated | runner |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         collision = 'no'
         if r['collision']:
@@ -163,7 +199,7 @@ def markdown_table(rows):
         lines.append(f"| {r['law']} | {r['theta_s']:g} | {collision} | {num(r['min_gap_m'], '.3f')} | "
                      f"{num(r['spacing_error_rms_m'])} | {num(r['spacing_error_max_m'])} | {gains} | "
                      f"{num(r['head_to_tail_peak'], '.3f')} | {num(r['control_effort_rms_mps2'])} | "
-                     f"{', '.join(map(str, r['saturated'])) or 'none'} |")
+                     f"{', '.join(map(str, r['saturated'])) or 'none'} | {r.get('runner', '-')} |")
     return '\n'.join(lines)
 
 
@@ -181,14 +217,16 @@ def run(args, runner=None):
     raw = read_raw(path)
     combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles, args.lag,
                                          args.duration)
-    rows, results = run_comparison(combinations, runner or offline_runner(args.record_every), args.settle)
+    out = Path(args.out)
+    if runner is None:
+        runner = graph_runner(out / 'runs', args.record_every) if args.ros else offline_runner(args.record_every)
+    rows, results = run_comparison(combinations, runner, args.settle)
     table = markdown_table(rows)
     first = combinations[0][2]
     title = (f"{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag {first.actuation_lag_s:g} s, "
              f"{rows[0]['duration_s']:g} s, metrics after {args.settle:g} s")
     print(title)
     print(table)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'comparison.md').write_text(f'{title}\n\n{table}\n')
     write_json(out / 'comparison.json', {'scenario': first.name, 'combinations': rows})

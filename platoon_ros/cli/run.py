@@ -61,35 +61,10 @@ def run(args):
         signal.signal(signum, _interrupt)
     scenario = load(args.scenario, args.duration)
     run_dir = Path(args.run_dir) if args.run_dir else Path(tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
-    truth_path = run_dir / 'ground_truth.npz'
     if args.record and Path(args.record).exists():
         raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
-    plan = node_plan(scenario, args.mode, output_path=truth_path, recorders=1 if args.record else 0)
-    recorder = recorder_spec(args.record) if args.record else None
-    timeout_s = args.timeout or (scenario.duration_s + 60.0 if args.mode == 'realtime'
-                                 else 120.0 + 10.0 * scenario.duration_s)
-    domain = os.environ.get('ROS_DOMAIN_ID')
-    lease = nullcontext(int(domain)) if domain else allocate_domain_id()
-    with lease as held:
-        domain_id = held if isinstance(held, int) else held.domain_id
-        env = ros_environment(domain_id)
-        print(f'{scenario.name}: {len(plan)} nodes, {args.mode}{" composed" if args.composed else ""}, '
-              f'ROS domain {domain_id}, run dir {run_dir}')
-        started = time.monotonic()
-        monitor = RunMonitor(env, domain_id, scenario_yaml(args.scenario, scenario))
-        try:
-            with Launcher(plan, env, run_dir, composed=args.composed, recorder=recorder) as launcher:
-                plant = 'composed' if args.composed else 'plant'
-                monitor.wait_for_start(launcher, plant)
-                status = launcher.wait(plant, timeout_s)
-                if status != 0:
-                    raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
-        except RunError as err:
-            raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
-        finally:
-            monitor.close()
-        wall_s = time.monotonic() - started
-    result = load_truth(scenario, truth_path, args.mode)
+    result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
+                               scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
@@ -109,6 +84,47 @@ def run(args):
         if problems:
             return 1
     return 0
+
+
+def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None):
+    """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
+    truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
+
+    :param mode: ``lockstep`` or ``realtime``.
+    :param run_dir: where the parameter files, logs and ground truth go (created).
+    :param composed: every node in one process.
+    :param record: a new bag directory to record the run into, or None.
+    :param scenario_text: the scenario as YAML, published on /platoon/scenario for the run.
+    :param timeout_s: give up after this long (s, wall); default from the duration.
+    :raises CliError: the graph did not connect, a node failed, or the run did not end in time.
+    """
+    run_dir = Path(run_dir)
+    truth_path = run_dir / 'ground_truth.npz'
+    plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0)
+    recorder = recorder_spec(record) if record else None
+    timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
+    domain = os.environ.get('ROS_DOMAIN_ID')
+    lease = nullcontext(int(domain)) if domain else allocate_domain_id()
+    with lease as held:
+        domain_id = held if isinstance(held, int) else held.domain_id
+        env = ros_environment(domain_id)
+        print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
+              f'ROS domain {domain_id}, run dir {run_dir}')
+        started = time.monotonic()
+        monitor = RunMonitor(env, domain_id, scenario_text)
+        try:
+            with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
+                plant = 'composed' if composed else 'plant'
+                monitor.wait_for_start(launcher, plant)
+                status = launcher.wait(plant, timeout_s)
+                if status != 0:
+                    raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+        except RunError as err:
+            raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
+        finally:
+            monitor.close()
+        wall_s = time.monotonic() - started
+    return load_truth(scenario, truth_path, mode), wall_s
 
 
 class RunMonitor:
