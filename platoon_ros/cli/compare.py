@@ -131,8 +131,8 @@ def combination_metrics(scenario, result, settle_s=0.0):
     None where the predecessor's peak error is below :data:`ERROR_FLOOR_M`, i.e. rounding),
     ``head_to_tail`` the last follower's norm over the first's (likewise); ``control_effort_rms_mps2`` the RMS
     of the commanded acceleration ``u_k + f_k(v_k)`` of the followers (the resistance compensation
-    left out, so the laws compare on what they ask beyond holding speed), over the samples that have
-    a command (a graph run's last sample, the final state, has none).
+    left out, so the laws compare on what they ask beyond holding speed), over the samples whose
+    command was applied: all but the last (the final state; a graph run has no command there).
     """
     law = scenario.controller.law
     errors = law_spacing_errors(scenario, result)
@@ -144,8 +144,7 @@ def combination_metrics(scenario, result, settle_s=0.0):
     noise = peak[:-1] < ERROR_FLOOR_M
     gains_l2[noise], gains_peak[noise] = np.nan, np.nan
     own, _ = scenario.follower_models()
-    effort = result.u[:, 1:] + resistance(result.v[:, 1:], own)
-    effort = effort[np.all(np.isfinite(effort), axis=1)]
+    effort = (result.u[:, 1:] + resistance(result.v[:, 1:], own))[:-1]
     with np.errstate(divide='ignore', invalid='ignore'):
         head_l2, head_peak = (l2[-1] / l2[0], peak[-1] / peak[0]) if peak[0] >= ERROR_FLOOR_M else (np.nan, np.nan)
     return {

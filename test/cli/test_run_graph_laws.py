@@ -85,11 +85,7 @@ def test_compare_ros_agrees_with_the_offline_comparison(process_group, tmp_path)
     ros = json.loads((ros_out / 'comparison.json').read_text())['combinations']
     assert [r['runner'] for r in offline] == ['offline'] * 2 and [r['runner'] for r in ros] == ['ros-lockstep-composed'] * 2
     for a, b in zip(offline, ros):
-        effort = a.pop('control_effort_rms_mps2'), b.pop('control_effort_rms_mps2')
-        a.pop('runner'), b.pop('runner')
-        assert a == b, a['law']
-        # The graph's last sample is the final state, without a command: one sample fewer.
-        assert effort[1] == pytest.approx(effort[0], rel=1e-3)
+        assert {**a, 'runner': 'ros-lockstep-composed'} == b, a['law']
     assert '| ros-lockstep-composed |' in (ros_out / 'comparison.md').read_text()
     assert sorted(p.name for p in (ros_out / 'runs').iterdir()) == ['00_ploeg_theta0.05', '01_path_theta0.05']
 
