@@ -140,7 +140,8 @@ def test_a_path_plan_adds_two_leader_links_per_follower_with_the_law_and_its_gai
     for relay in (control.parameters, speed.parameters):  # the same link, seeded apart
         assert {key: relay[key] for key in ('delay_s', 'loss_probability', 'mode')} == \
             {key: predecessor[key] for key in ('delay_s', 'loss_probability', 'mode')}
-    assert control.parameters['link_name'] == 'leader_control_0_3' and speed.parameters['link_name'] == 'leader_speed_0_3'
+    assert control.parameters['link_name'] == 'leader_control_0_3'
+    assert speed.parameters['link_name'] == 'leader_speed_0_3'
     seeds = [relay.parameters['seed'] for relay in relays]
     assert len(set(seeds)) == len(seeds) and predecessor['seed'] == 3003
     follower = by_fqn['/vehicle_3/vehicle']

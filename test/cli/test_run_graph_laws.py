@@ -83,7 +83,8 @@ def test_compare_ros_agrees_with_the_offline_comparison(process_group, tmp_path)
         assert child.popen.returncode == 0, child.output_tail(40)
     offline = json.loads((offline_out / 'comparison.json').read_text())['combinations']
     ros = json.loads((ros_out / 'comparison.json').read_text())['combinations']
-    assert [r['runner'] for r in offline] == ['offline'] * 2 and [r['runner'] for r in ros] == ['ros-lockstep-composed'] * 2
+    assert [r['runner'] for r in offline] == ['offline'] * 2
+    assert [r['runner'] for r in ros] == ['ros-lockstep-composed'] * 2
     for a, b in zip(offline, ros):
         assert {**a, 'runner': 'ros-lockstep-composed'} == b, a['law']
     assert '| ros-lockstep-composed |' in (ros_out / 'comparison.md').read_text()

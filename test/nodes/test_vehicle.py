@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -213,3 +213,33 @@ def test_a_bad_predecessor_model_is_ignored_and_a_second_start_time_refused(proc
     wait_until(lambda: len(fuzzer.controls) == 2, 10.0, f'period 1 on the first start time\n{vehicle.output_tail()}',
                step=fuzzer.spin_once)
     assert fuzzer.controls[1][0] == T0_NS + PERIOD_NS
+
+
+def test_a_path_follower_checks_every_link_and_shows_its_law_and_counts(rclpy_context):
+    """In process, no DDS traffic needed: the node's own link handling and its diagnostics status."""
+    from rclpy.parameter import Parameter
+
+    from platoon_ros.nodes.vehicle import VehicleNode
+    node = VehicleNode(context=rclpy_context, namespace=NS, parameter_overrides=[
+        Parameter('index', value=1), Parameter('controller', value='path'), Parameter('path.c1', value=0.4),
+        Parameter('leader_initial_speed_mps', value=10.0)])
+    published = []
+    node._diag_pub.publish = published.append
+    try:
+        assert node.law == 'path' and node.links == ('predecessor', 'leader_control', 'leader_speed')
+        assert node.follower.config.path.c1 == 0.4
+        node.inputs.start(T0_NS)
+        node._add_sample('leader_speed', PERIOD_NS, math.nan)
+        node._add_sample('leader_control', PERIOD_NS // 2, 1.0)
+        node._add_sample('predecessor', 0, 1.0)
+        node._add_sample('predecessor', 0, 2.0)
+        assert node.follower.missing(0) == ('leader_control', 'leader_speed')
+        node._publish_diagnostics(ifc.to_stamp(0), 0.0)
+        status = published[-1].status[0]
+        values = {kv.key: kv.value for kv in status.values}
+        assert values['controller'] == 'path' and status.message.startswith('controller path')
+        assert values['leader_non_finite'] == '1' and values['leader_off_grid'] == '1'
+        assert values['predecessor_duplicate'] == '1' and 'rejected 3 link samples' in status.message
+        assert status.level == DiagnosticStatus.WARN
+    finally:
+        node.destroy_node()
