@@ -3,7 +3,6 @@ nobody collides, the bag stays intact, and the restarted node rejoins the runnin
 import json
 import os
 import signal
-import sys
 import time
 
 import numpy as np
