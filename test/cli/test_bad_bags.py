@@ -32,14 +32,15 @@ def platoon_bag(tmp_path_factory):
 
 @pytest.fixture
 def corrupt_bag(platoon_bag, tmp_path):
-    """A copy of ``platoon_bag`` with a byte flipped in its second chunk (complete file, CRC wrong)."""
+    """A copy of ``platoon_bag`` with a byte flipped in its largest chunk (complete file, CRC wrong),
+    one that holds messages of every topic (the first chunks hold each topic's first message only)."""
     path = tmp_path / 'corrupt'
     path.mkdir()
     for source in platoon_bag.iterdir():
         (path / source.name).write_bytes(source.read_bytes())
     (mcap,) = path.glob('*.mcap')
     with open(mcap, 'rb') as stream:
-        chunk = make_reader(stream).get_summary().chunk_indexes[1]
+        chunk = max(make_reader(stream).get_summary().chunk_indexes, key=lambda c: c.chunk_length)
     data = bytearray(mcap.read_bytes())
     data[chunk.chunk_start_offset + chunk.chunk_length - 10] ^= 0xFF
     mcap.write_bytes(bytes(data))
