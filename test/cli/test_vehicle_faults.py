@@ -53,7 +53,9 @@ def statuses(bag, name):
 
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node_rejoins(process_group, tmp_path):
-    path = scenario_file(tmp_path, 'kill', extends='paper_baseline', duration_s=DURATION_S)
+    # From equilibrium: the start's transient (2 m gaps) is not what this test is about.
+    path = scenario_file(tmp_path, 'kill', extends='paper_baseline', duration_s=DURATION_S,
+                         vehicles={'initial_gap_m': 'equilibrium'})
     run_dir, bag = tmp_path / 'run', tmp_path / 'bag'
     run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir),
                                                 '--json', str(run_dir / 'summary.json'), '--record', str(bag)])
