@@ -14,7 +14,8 @@ per period the same messages and fan-out:
   readings of the period, and for a follower its predecessor's control of period
   ``n - delay_periods``, are in; it publishes /diagnostics once per second of stamps;
 - each relay holds its predecessor's control until the /clock tick ``delay_periods`` periods
-  after its stamp, then republishes it on ``predecessor_control``; it publishes /diagnostics
+  after its stamp, then republishes it on ``predecessor_control``, and sends a watermark there
+  once per period, as the real relay does in lockstep; it publishes /diagnostics
   every second of its clock (``relays='none'``: no relays, each follower subscribes to its
   predecessor's ``control`` and waits for period ``n - delay_periods`` itself);
 - the plant goes on to period n + 1 once all controls of period n are in (the lockstep handshake)
@@ -216,6 +217,9 @@ class FreshMessages:
     def range_value(self, msg):
         return msg.range
 
+    def frame_id(self, msg):
+        return msg.header.frame_id
+
 
 class ReusedMessages(FreshMessages):
     """Like :class:`FreshMessages`, but one message object per ``key`` (publisher), overwritten."""
@@ -338,6 +342,9 @@ class CdrMessages:
     def range_value(self, data):
         offset = 12 + _U32.unpack_from(data, 12)[0] + 1
         return _F32.unpack_from(data, 4 + offset + (-offset % 4) + 12)[0]
+
+    def frame_id(self, data):
+        return data[16:16 + _U32.unpack_from(data, 12)[0] - 1].decode()
 
 
 MESSAGE_CODECS = {'fresh': FreshMessages, 'reused': ReusedMessages, 'cdr': CdrMessages}
@@ -521,6 +528,8 @@ def _build_nodes(config, roles, output_path):
             return callback
 
         def _on_predecessor_control(self, msg):
+            if codec.frame_id(msg) == ifc.WATERMARK_FRAME:
+                return
             codec.accel_x(msg)
             self._predecessor.add(codec.stamp_ns(codec.header_stamp(msg)) // period_ns)
             self._advance()
@@ -561,11 +570,14 @@ def _build_nodes(config, roles, output_path):
             self.create_timer(1.0, lambda: self._diag.publish(diagnostics(name, self._released)))
 
         def _on_input(self, msg):
+            stamp = codec.header_stamp(msg)
             if delay_ns == 0:
                 self._output.publish(msg)
                 self._released += 1
-                return
-            self._held.append((codec.stamp_ns(codec.header_stamp(msg)) + delay_ns, msg))
+            else:
+                self._held.append((codec.stamp_ns(stamp) + delay_ns, msg))
+            # The real relay's watermark: one per period, after what is due by then.
+            self._output.publish(codec.stamped_vector(self._output, AccelStamped, stamp, ifc.WATERMARK_FRAME, 0.0))
 
         def _on_clock(self, msg):
             tick_ns = codec.stamp_ns(codec.clock_stamp(msg))
