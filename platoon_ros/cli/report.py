@@ -145,8 +145,10 @@ def _ground_truth(bag, messages, scenario, t0_ns, period_ns):
 
 
 def _controls(messages):
-    """``{stamp (ns): accel.linear.x (m/s^2)}`` of decoded AccelStamped ``messages``."""
-    return {ifc.stamp_ns(msg.header.stamp): msg.accel.linear.x for _, msg in messages}
+    """``{stamp (ns): accel.linear.x (m/s^2)}`` of decoded AccelStamped ``messages``, the relays'
+    watermarks left out."""
+    return {ifc.stamp_ns(msg.header.stamp): msg.accel.linear.x for _, msg in messages
+            if msg.header.frame_id != ifc.WATERMARK_FRAME}
 
 
 def _last_statuses(messages):

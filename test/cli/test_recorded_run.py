@@ -133,6 +133,7 @@ def test_report_gives_the_metrics_of_platoon_sim(baseline, group, tmp_path):
         key: value for key, value in run_summary.items() if key != 'wall_time_s'}
     assert report['complete'] and report['warnings'] == []
     assert [link['controls_received'] for link in report['links']] == [200] * 5
+    assert [link['controls_altered'] for link in report['links']] == [0] * 5  # the watermarks are no controls
     assert all(link['dropped'] == 0 and link['delay_max_s'] == 0.0 for link in report['links'])
     page = (out / 'index.html').read_text()
     for image in re.findall(r'<img src="([^"]+)"', page):
