@@ -166,7 +166,8 @@ def run(args):
 def _feed(bag, k, t0_ns, period_ns, delay_periods):
     """Vehicle ``k``'s input messages to publish, in recorded order, up to the last period whose
     inputs are all in the bag. Period n uses its readings and, for a follower with ``n >=
-    delay_periods``, the predecessor control stamped ``n - delay_periods``.
+    delay_periods``, the predecessor control stamped ``n - delay_periods`` or, when the link lost
+    it (lockstep), the relay's watermark stamped n.
 
     :return: ``([(period that uses it, topic, bytes)], last_period, what period last_period + 1
         lacks)``; latched messages (start time, model) have period -1.
@@ -174,11 +175,18 @@ def _feed(bag, k, t0_ns, period_ns, delay_periods):
     latched, predecessor = latched_inputs(k), predecessor_inputs(k)
     messages = []
     present = {topic: set() for topic in reading_inputs(k) + predecessor}
+    watermarks = {topic: set() for topic in predecessor}
     for record in bag.messages(input_topics(k)):
         if record.topic in latched:
             messages.append((-1, record.topic, record.data))
             continue
-        stamp_period = period_of(decode(record), t0_ns, period_ns)
+        msg = decode(record)
+        stamp_period = period_of(msg, t0_ns, period_ns)
+        if record.topic in predecessor and msg.header.frame_id == ifc.WATERMARK_FRAME:
+            # A lockstep relay's watermark: what period stamp_period decides on if a control is missing.
+            watermarks[record.topic].add(stamp_period)
+            messages.append((stamp_period, record.topic, record.data))
+            continue
         present[record.topic].add(stamp_period)
         used_in = stamp_period + delay_periods if record.topic in predecessor else stamp_period
         messages.append((used_in, record.topic, record.data))
@@ -186,7 +194,7 @@ def _feed(bag, k, t0_ns, period_ns, delay_periods):
     while True:
         lacking = {t: n for t in reading_inputs(k) if n not in present[t]}
         lacking.update({t: n - delay_periods for t in predecessor
-                        if n >= delay_periods and n - delay_periods not in present[t]})
+                        if n >= delay_periods and n - delay_periods not in present[t] and n not in watermarks[t]})
         if lacking:
             break
         n += 1

@@ -7,7 +7,7 @@ import pytest
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.nodes import interfaces as ifc
-from test.cli.test_run_graph import oracle, platoon_run, scenario_file
+from test.cli.test_run_graph import PLATOON, oracle, platoon_run, scenario_file
 
 pytestmark = pytest.mark.slow
 
@@ -40,3 +40,7 @@ def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_gro
     for name_, seen in modes.items():
         assert any(mode == 'autonomous' and 'no predecessor control for period' in reason for mode, reason in seen), \
             (name_, seen)
+    # A degraded follower replays exactly too: the relay's watermarks are in the bag.
+    replay = process_group.start(f'replay_{name}', PLATOON + ['replay', str(bag), '--vehicle', '3'])
+    assert replay.wait(120) == 0, replay.output_tail(20)
+    assert '300 controls compared: largest |replayed - recorded| = 0 m/s^2' in replay.stdout(), replay.stdout()
