@@ -81,6 +81,7 @@ class Follower:
         self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, AUTONOMOUS: 0, **dict.fromkeys(REJECTIONS, 0)}
         self._controls = LinkSamples(self.counts)
         self.next_period = 0
+        self.origin_period = 0  # the predecessor's controls before it are the history control
         self.mode = COOPERATIVE
         self.mode_since = 0
         self.mode_reason = 'start'
@@ -95,6 +96,30 @@ class Follower:
         self.history = 'moving'
         self.mode_since, self.mode_reason = n, f'joined the running platoon at period {n}'
 
+    def retarget(self, n, predecessor_model, reason=None):
+        """Follow another predecessor from period n on (a lane event, platoon_ros.core.lane).
+
+        The measurement history restarts from the first new reading with the ``moving`` convention
+        (the regulated gaps would otherwise mix two predecessors), and the predecessor's controls
+        for periods before n are the history control of that reading, ``-f_{k-1}(v_{k-1})``, as at
+        the start of a run: the new predecessor sent its earlier controls to someone else. The
+        predecessor link restarts empty; a control stamped before n is rejected as ``stale``.
+
+        :param n: first period with the new predecessor.
+        :param predecessor_model: VehicleModel of the new predecessor.
+        :param reason: the mode reason to record (default: says the period).
+        """
+        self.predecessor = predecessor_model
+        self.next_period = self.origin_period = int(n)
+        self.history = 'moving'
+        self._readings = None
+        self._history_u = None
+        self._controls = LinkSamples(self.counts)
+        if self.mode != COOPERATIVE:
+            self.mode_changes += 1
+        self.mode = COOPERATIVE
+        self.mode_since, self.mode_reason = n, reason or f'new predecessor from period {n}'
+
     def needed_period(self, n):
         """Period of the predecessor control that period n uses."""
         return n - self.delay_periods
@@ -102,6 +127,9 @@ class Follower:
     def add_predecessor_control(self, n, u):
         """Store the predecessor's control of period n (m/s^2; n None: a stamp off the period
         grid). Returns None if stored, else why it was rejected (counted in :attr:`counts`)."""
+        if n is not None and n < self.origin_period:
+            self.counts['stale'] += 1
+            return 'stale'
         return self._controls.add(n, u, self.needed_period(self.next_period))
 
     def add_sample(self, link, n, value):
@@ -113,7 +141,8 @@ class Follower:
 
     def has_predecessor_control(self, n):
         """True when period n can be computed cooperatively: the sample is in, or t < theta."""
-        return self._controls.has(self.needed_period(n))
+        needed = self.needed_period(n)
+        return needed < self.origin_period or self._controls.has(needed)
 
     def missing(self, n):
         """The links whose sample period n needs is not in: ``('predecessor',)`` or ``()`` (the name
@@ -152,13 +181,14 @@ class Follower:
         return u, u_local, z, z_v, source
 
     def _predecessor_control(self, needed):
-        if needed < 0:
+        if needed < self.origin_period:
             return self._history_u, HISTORY
         u = self._controls.take(needed)
         if u is not None:
             return u, RECEIVED
         # Before any control arrived, the history control stands for the predecessor's period -1.
-        held = self._controls.held if self._controls.held is not None else (-1, self._history_u)
+        held = (self._controls.held if self._controls.held is not None
+                else (self.origin_period - 1, self._history_u))
         if needed - held[0] <= self.hold_limit_periods:
             return held[1], HELD
         return None, AUTONOMOUS

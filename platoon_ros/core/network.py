@@ -32,6 +32,7 @@ class LinkedString:
         sc = scenario
         self.period_ns = int(round(sc.control_period_s * 1e9))
         gamma, drag = sc.model.gamma, sc.model.drag
+        self.models = [VehicleModel(float(gamma[k]), float(drag[k])) for k in range(sc.n_vehicles)]
         self.followers = []
         for k in range(1, sc.n_vehicles):
             follower = Follower(VehicleModel(float(gamma[k]), float(drag[k])),
@@ -43,17 +44,34 @@ class LinkedString:
         self.links = [LinkModel(sc.links, link_seed(sc.seed, k)) for k in range(1, sc.n_vehicles)]
         self._in_flight = [[] for _ in self.followers]  # per link: (release period, stamp period, u)
 
-    def controls(self, n, u_leader, gaps, rel, speeds):
+    def controls(self, n, u_leader, gaps, rel, speeds, lane=None):
         """Controls of period n (leader first) and the followers' ``(u_local, z, z_v)``, from the
-        period's readings (gaps and relative speeds of followers 1..n, speeds of every vehicle)."""
+        period's readings (gaps and relative speeds of followers 1..n, speeds of every vehicle).
+
+        With a :class:`~platoon_ros.core.lane.Lane` the followers compute in lane order, each fed
+        by its lane predecessor; a vehicle outside the lane gets control 0 and NaN for the rest."""
         count = len(self.followers)
         u = np.empty(count + 1)
         u_local, z, z_v = np.empty(count), np.empty(count), np.empty(count)
         u[0] = u_leader
-        for i, follower in enumerate(self.followers):
-            self._send(i, n, u[i])
-            u[i + 1], u_local[i], z[i], z_v[i], _ = follower.control(n, gaps[i], rel[i], speeds[i + 1])
+        if lane is None:
+            for i, follower in enumerate(self.followers):
+                self._send(i, n, u[i])
+                u[i + 1], u_local[i], z[i], z_v[i], _ = follower.control(n, gaps[i], rel[i], speeds[i + 1])
+            return u, u_local, z, z_v
+        u[1:] = 0.0
+        u_local[:], z[:], z_v[:] = np.nan, np.nan, np.nan
+        for ahead, k in zip(lane.order[:-1], lane.order[1:]):
+            i = k - 1
+            self._send(i, n, u[ahead])
+            u[k], u_local[i], z[i], z_v[i], _ = self.followers[i].control(n, gaps[i], rel[i], speeds[k])
         return u, u_local, z, z_v
+
+    def retarget(self, n, k, predecessor, reason=None):
+        """Follower k follows vehicle ``predecessor`` from period n on: its link drops what is in
+        flight (the old predecessor's controls) and its law restarts (``Follower.retarget``)."""
+        self._in_flight[k - 1] = []
+        self.followers[k - 1].retarget(n, self.models[predecessor], reason)
 
     def _send(self, i, n, u):
         """Vehicle i's control of period n into link i + 1; deliver what is released by period n."""

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from platoon_ros.core.vehicle_model import resistance
+from platoon_ros.core.vehicle_model import VehicleModel, resistance
 
 
 @dataclass(frozen=True)
@@ -126,9 +126,22 @@ class Plant:
         applied = np.minimum(np.maximum(u, self.limits.u_min_mps2), self.limits.u_max_mps2)
         return applied, applied != u
 
-    def step(self, u_applied, period_s):
+    def step(self, u_applied, period_s, moving=None):
         """Advance every vehicle by one control period (s) with the command ``u_applied`` held (through
-        the actuation lag if there is one; without it ``u_act`` is not tracked)."""
+        the actuation lag if there is one; without it ``u_act`` is not tracked).
+
+        :param moving: mask of the vehicles to integrate (default all); the others (outside the
+            lane, platoon_ros.core.lane) go on at constant speed, ``y += v * period``.
+        """
+        if moving is not None and not moving.all():
+            inner = Plant(self.y[moving], self.v[moving], VehicleModel(self.model.gamma[moving],
+                                                                       self.model.drag[moving]),
+                          self.limits, self.substeps, self.actuation_lag_s)
+            inner.u_act = self.u_act[moving]
+            inner.step(u_applied[moving], period_s)
+            self.y[~moving] += self.v[~moving] * period_s
+            self.y[moving], self.v[moving], self.u_act[moving] = inner.y, inner.v, inner.u_act
+            return
         dt = period_s / self.substeps
         if self.actuation_lag_s > 0.0:
             for _ in range(self.substeps):

@@ -16,6 +16,8 @@ A scenario file (config/scenarios/*.yaml) holds::
                duplicate_delay_s, outages_s
     controller: law (paper, acc, ploeg, path) and the baselines' gains: acc, ploeg, path mappings
     plant:     actuation_lag_s
+    events:    a list of lane events, ``{at_s, leave: K}`` or ``{at_s, merge: K, behind: J}``
+               (platoon_ros.core.lane); ``vehicles.outside`` lists the vehicles outside the lane at t = 0
     manoeuvres: name -> a leader mapping (alternative leader inputs, ``platoon compare --leader``)
 
 ``extends: other_name`` starts from another scenario of the same directory and overrides the keys
@@ -40,6 +42,7 @@ from platoon_ros.core.baselines import LAWS, AccGains, ControllerConfig, PathGai
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.delay import DELAY_MODELS, LinkConfig
 from platoon_ros.core.follower import FALLBACK_MARGIN_M, HOLD_LIMIT_S
+from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
 from platoon_ros.core.leader import PROFILES, LeaderProfile
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS, initial_regulated_gap
 from platoon_ros.core.plant import ActuatorLimits
@@ -86,6 +89,8 @@ class Scenario:
     hold_limit_s: float = HOLD_LIMIT_S
     fallback_margin_m: float = FALLBACK_MARGIN_M
     manoeuvres: dict = field(default_factory=dict)
+    outside: tuple = ()
+    events: tuple = ()
 
     @property
     def n_vehicles(self):
@@ -102,9 +107,19 @@ class Scenario:
         """Regulated gap at the potential's minimum (m)."""
         return float(equilibrium_gap(self.gains.potential_c, self.gains.sigma))
 
+    @property
+    def has_lane_events(self):
+        """True when the lane order is not the index order for the whole run."""
+        return bool(self.events or self.outside)
+
     def initial_positions_m(self):
-        """Positions at t = 0 (m): the leader at 0, each follower its gap behind its predecessor."""
-        return -np.concatenate(([0.0], np.cumsum(self.initial_gaps_m)))
+        """Positions at t = 0 (m): the leader at 0, each follower its gap behind its predecessor.
+
+        With vehicles outside the lane, each lane vehicle is its gap behind the lane vehicle ahead of
+        it, and an outside vehicle k its gap behind the lane vehicle before it in index order."""
+        if not self.outside:
+            return -np.concatenate(([0.0], np.cumsum(self.initial_gaps_m)))
+        return scenario_positions(self.initial_gaps_m, self.outside, self.n_vehicles)
 
     def follower_models(self):
         """``(own, predecessor)`` VehicleModels of followers 1..n."""
@@ -125,8 +140,8 @@ class Scenario:
 
 _TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
              'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors', 'links',
-             'controller', 'plant', 'manoeuvres'}
-_VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps'}
+             'controller', 'plant', 'manoeuvres', 'events'}
+_VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps', 'outside'}
 _LIMIT_KEYS = {'u_min_mps2', 'u_max_mps2', 'allow_reverse'}
 _FOLLOWER_KEYS = {'beta', 'sigma', 'potential_c', 'v_max_mps', 'feedforward', 'heterogeneity_compensation',
                   'delay_compensation', 'printed_potential_sign', 'allow_beta_below_alpha', 'hold_limit_s',
@@ -359,6 +374,10 @@ def scenario_from_dict(raw, source='<scenario>'):
         key, _, message = str(err).partition(': ')
         f.fail(f'links.{key}', message)
 
+    outside = _outside(f, veh.get('outside', []), count)
+    events = _events(f, raw.get('events', []), count, outside, duration_s, period_s, controller.law)
+    _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low_beta, theta_s, compensated)
+
     return Scenario(
         name=name, description=description, seed=seed, duration_s=duration_s, control_period_s=period_s,
         theta_s=theta_s, delay_periods=delay_periods, history=history, integration_substeps=substeps,
@@ -366,7 +385,7 @@ def scenario_from_dict(raw, source='<scenario>'):
         gains=FollowerGains(beta=beta, sigma=sigma, potential_c=potential_c), terms=terms, v_max_mps=v_max,
         leader=_leader(f, raw['leader']), sensors=sensors, links=links, controller=controller,
         actuation_lag_s=actuation_lag_s, manoeuvres=_manoeuvres(f, raw.get('manoeuvres', {})),
-        hold_limit_s=hold_limit_s, fallback_margin_m=fallback_margin_m,
+        hold_limit_s=hold_limit_s, fallback_margin_m=fallback_margin_m, outside=outside, events=events,
     )
 
 
@@ -375,6 +394,105 @@ def _one_line(err):
     mark = getattr(err, 'problem_mark', None)
     where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
     return f'{getattr(err, "problem", None) or err}{where}'
+
+
+def _outside(f, raw, count):
+    """``vehicles.outside``: distinct follower indices (the leader drives the lane)."""
+    if not isinstance(raw, list):
+        f.fail('vehicles.outside', f'expected a list of vehicle indices, got {raw!r}')
+    outside = []
+    for i, k in enumerate(raw):
+        k = f.number(k, f'vehicles.outside[{i}]', minimum=1, maximum=count - 1, integer=True)
+        if k in outside:
+            f.fail(f'vehicles.outside[{i}]', f'vehicle {k} is listed twice')
+        outside.append(k)
+    return tuple(sorted(outside))
+
+
+def _events(f, raw, count, outside, duration_s, period_s, law):
+    """``events``: lane events in time order, each at a whole period inside the run."""
+    if not isinstance(raw, list):
+        f.fail('events', f'expected a list of events, got {raw!r}')
+    if raw and law != 'paper':
+        f.fail('events', f"lane events are implemented for the paper's law only, got controller.law {law!r}")
+    events = []
+    for i, item in enumerate(raw):
+        field = f'events[{i}]'
+        if not isinstance(item, dict):
+            f.fail(field, f'expected a mapping {{at_s, leave}} or {{at_s, merge, behind}}, got {item!r}')
+        kind = LEAVE if 'leave' in item else MERGE if 'merge' in item else None
+        if kind is None:
+            f.fail(field, 'expected a leave or a merge key')
+        f.mapping(item, field, {'at_s', 'leave'} if kind == LEAVE else {'at_s', 'merge', 'behind'},
+                  required=('at_s',) if kind == LEAVE else ('at_s', 'behind'))
+        at_s = f.number(item['at_s'], f'{field}.at_s', above=0.0)
+        if at_s >= duration_s:
+            f.fail(f'{field}.at_s', f'expected a time inside the run (< duration_s = {duration_s:g} s), got {at_s:g}')
+        period = int(round(at_s / period_s))
+        if abs(period * period_s - at_s) > 1e-9:
+            f.fail(f'{field}.at_s', f'expected a whole number of control periods ({period_s} s), got {at_s:g}')
+        if events and period < events[-1].period:
+            f.fail(f'{field}.at_s', f'events must come in time order; the one before is at {events[-1].at_s:g} s')
+        vehicle = f.number(item[kind], f'{field}.{kind}', minimum=0, maximum=count - 1, integer=True)
+        if vehicle == 0:
+            f.fail(f'{field}.{kind}', 'the leader (vehicle 0) cannot leave or merge')
+        behind = -1
+        if kind == MERGE:
+            behind = f.number(item['behind'], f'{field}.behind', minimum=0, maximum=count - 1, integer=True)
+        events.append(LaneEvent(at_s, period, kind, vehicle, behind))
+    return tuple(events)
+
+
+def _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low_beta, theta_s, compensated):
+    """Replay the lane order through the events: who leaves is in the lane, who merges is outside
+    and merges behind a lane vehicle with a follower, into a gap whose halves keep a positive
+    regulated gap at the initial speeds; each new predecessor pair meets beta_k > alpha_(k-1)."""
+    lane = Lane(count, outside)
+    y = scenario_positions(gaps, outside, count)
+    for i, event in enumerate(events):
+        field = f'events[{i}]'
+        k = event.vehicle
+        if event.kind == LEAVE:
+            if k not in lane.order:
+                f.fail(f'{field}.leave', f'vehicle {k} is not in the lane at {event.at_s:g} s')
+        else:
+            if k in lane.order:
+                f.fail(f'{field}.merge', f'vehicle {k} is already in the lane at {event.at_s:g} s (list it in '
+                                         f'vehicles.outside, or let it leave first)')
+            j = event.behind
+            if j == k or j not in lane.order:
+                f.fail(f'{field}.behind', f'vehicle {j} is not in the lane at {event.at_s:g} s')
+            follower = lane.follower_of(j)
+            if follower is None:
+                f.fail(f'{field}.behind', f'vehicle {j} has no follower at {event.at_s:g} s: a merge needs a gap '
+                                          f'between two vehicles')
+            half = 0.5 * (y[j] - y[follower])
+            regulated = half - theta_s * speeds[follower] if compensated else half
+            if regulated <= 0.0:
+                f.fail(f'{field}.behind', f'the gap behind vehicle {j} (initially {2 * half:.6g} m) is too small: '
+                                          f'each half leaves a regulated gap of {regulated:.6g} m at the initial '
+                                          f'speed, at or below the potential\'s singularity')
+            y[k] = y[follower] + half
+        changed = lane.apply(event)
+        pred = lane.predecessors()
+        for v in (changed, k if event.kind == MERGE else None):
+            if v is None or allow_low_beta:
+                continue
+            if beta[v - 1] <= alphas[pred[v - 1]]:
+                f.fail(f'{field}', f'vehicle {v} then follows vehicle {pred[v - 1]} with beta = {beta[v - 1]:g} <= '
+                                   f'alpha_{pred[v - 1]} = {alphas[pred[v - 1]]:.4g}; Theorem 1 needs beta_k > '
+                                   f'alpha of the predecessor')
+
+
+def scenario_positions(gaps, outside, count):
+    """Positions at t = 0 (m) from the gaps (see :meth:`Scenario.initial_positions_m`)."""
+    y = np.zeros(count)
+    last = 0.0
+    for k in range(1, count):
+        y[k] = last - gaps[k - 1]
+        if k not in outside:
+            last = y[k]
+    return y
 
 
 def _manoeuvres(f, raw):

@@ -21,6 +21,7 @@ import numpy as np
 
 from platoon_ros.core.baselines import BaselineString
 from platoon_ros.core.controller import local_control, string_controls
+from platoon_ros.core.lane import MERGE, Lane, merge_state
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 from platoon_ros.core.network import LinkedString
 from platoon_ros.core.plant import Plant, acceleration
@@ -59,7 +60,10 @@ class SimResult:
 
     @property
     def gaps_m(self):
-        """Physical gaps ``y_{k-1} - y_k`` (m) of followers 1..n at every sample."""
+        """Physical gaps ``y_{k-1} - y_k`` (m) of followers 1..n at every sample; with lane events
+        (platoon_ros.core.lane) the gap to the lane predecessor, NaN while outside the lane."""
+        if 'lane_gaps_m' in self.extra:
+            return self.extra['lane_gaps_m']
         return self.y[:, :-1] - self.y[:, 1:]
 
     @property
@@ -82,8 +86,8 @@ class SampledDataLoop:
         self.sensors = Sensors(scenario.sensors, scenario.seed)
         self.own, self.predecessor = scenario.follower_models()
         self.period = 0
-        self.gaps_m = self.plant.gaps()
-        self.rel_speeds_mps = self.plant.rel_speeds()
+        self.lane = Lane(scenario.n_vehicles, scenario.outside, scenario.events) if scenario.has_lane_events else None
+        self.gaps_m, self.rel_speeds_mps = self._true_readings()
         m = scenario.delay_periods
         gaps, rel, speeds = self.sensors.read(self.gaps_m, self.rel_speeds_mps, self.plant.v)
         self._first_reading = (gaps, rel, speeds)
@@ -91,7 +95,8 @@ class SampledDataLoop:
         self._u_history = np.zeros((m + 1, scenario.n_vehicles))
         self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:], scenario.history)
         self.network = None
-        if scenario.controller.law == 'paper' and not scenario.links.always_within(scenario.theta_s):
+        if scenario.controller.law == 'paper' and (self.lane is not None
+                                                   or not scenario.links.always_within(scenario.theta_s)):
             self.network = LinkedString(scenario)
         self.baseline = None
         if scenario.controller.law != 'paper':
@@ -116,7 +121,7 @@ class SampledDataLoop:
             u, accel = self.baseline.controls(self.period, self.history, sc.leader.control(self.t_s), speeds[0])
             return u, accel, gaps, rel
         if self.network is not None:
-            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel, speeds)
+            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel, speeds, self.lane)
         if sc.terms.delay_compensation:
             z, z_v = self.history.regulated()
         else:
@@ -136,11 +141,48 @@ class SampledDataLoop:
     def advance(self, u):
         """Apply ``u`` through the actuator limits, integrate one period; returns the saturation mask."""
         applied, saturated = self.plant.apply_limits(u)
-        self.plant.step(applied, self.scenario.control_period_s)
+        if self.lane is None:
+            self.plant.step(applied, self.scenario.control_period_s)
+        else:
+            self.plant.step(applied, self.scenario.control_period_s, self.lane.in_lane())
+            saturated &= self.lane.in_lane()
         self.period += 1
-        self.gaps_m = self.plant.gaps()
-        self.rel_speeds_mps = self.plant.rel_speeds()
+        if self.lane is not None:
+            self.lane_events(self.period)
+        self.gaps_m, self.rel_speeds_mps = self._true_readings()
         return saturated
+
+    def lane_events(self, n):
+        """Apply the lane events of period n: place a merging vehicle, retarget the followers whose
+        predecessor changes (platoon_ros.core.lane)."""
+        plant, sc = self.plant, self.scenario
+        for i, event, follower in self.lane.due(n):
+            k = event.vehicle
+            if event.kind == MERGE:
+                plant.y[k], plant.v[k] = merge_state(plant.y, plant.v, event.behind, follower)
+                plant.u_act[k] = plant.u_act[follower]
+                self.network.retarget(n, k, event.behind, f'merged behind vehicle {event.behind} at period {n}')
+                self.network.retarget(n, follower, k, f'vehicle {k} merged ahead at period {n}')
+                check = (k, follower)
+            elif follower is not None:
+                ahead = self.lane.predecessors()[follower - 1]
+                self.network.retarget(n, follower, ahead, f'vehicle {k} left at period {n}: following vehicle {ahead}')
+                check = (follower,)
+            else:
+                check = ()
+            gaps, _ = self.lane.readings(plant.y, plant.v)
+            for j in check:
+                regulated = gaps[j - 1] - sc.theta_s * plant.v[j] if sc.delay_periods and sc.terms.delay_compensation \
+                    else gaps[j - 1]
+                if not regulated > 0.0:
+                    raise ValueError(f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start with a '
+                                     f'regulated gap of {regulated:.6g} m, at or below the potential\'s singularity')
+
+    def _true_readings(self):
+        """True gaps and relative speeds of followers 1..n to their predecessors (in the lane)."""
+        if self.lane is None:
+            return self.plant.gaps(), self.plant.rel_speeds()
+        return self.lane.readings(self.plant.y, self.plant.v)
 
 
 def simulate_sampled(scenario, record_every=1, progress=False):
@@ -163,22 +205,30 @@ def simulate_sampled(scenario, record_every=1, progress=False):
     collision, collision_t, collision_k = False, float('nan'), -1
     bar = _progress(n_periods, progress, scenario.name)
     rec = 0
+    # With lane events a vehicle outside the lane has NaN readings: the statistics skip them.
+    lane = loop.lane is not None
+    minimum, maximum = (np.fmin, np.fmax) if lane else (np.minimum, np.maximum)
+    lane_gaps = np.full((n_rec, nf), np.nan) if lane else None
+    predecessors = np.full((n_rec, nf), -1, dtype=int) if lane else None
     for n in range(n_periods + 1):
         gaps, rel = loop.gaps_m, loop.rel_speeds_mps
-        np.minimum(min_gaps, gaps, out=min_gaps)
-        np.maximum(max_rel, np.abs(rel), out=max_rel)
-        collided = gaps.min() <= 0.0
+        minimum(min_gaps, gaps, out=min_gaps)
+        maximum(max_rel, np.abs(rel), out=max_rel)
+        collided = (np.nanmin(gaps) if lane else gaps.min()) <= 0.0
         last = n == n_periods
         if collided or last or n % record_every == 0:
             u, u_local, z, z_v = loop.controls()
             t[rec], y[rec], v[rec] = loop.t_s, loop.plant.y, loop.plant.v
             u_rec[rec], ul_rec[rec], z_rec[rec], zv_rec[rec] = u, u_local, z, z_v
+            if lane:
+                lane_gaps[rec], predecessors[rec] = gaps, loop.lane.predecessors()
             rec += 1
         else:
             u, _, z, _ = loop.controls()
-        np.minimum(min_regulated, z, out=min_regulated)
+        minimum(min_regulated, z, out=min_regulated)
         if collided:
-            collision, collision_t, collision_k = True, loop.t_s, int(np.argmin(gaps)) + 1
+            collision, collision_t = True, loop.t_s
+            collision_k = int(np.nanargmin(gaps) if lane else np.argmin(gaps)) + 1
             break
         if last:
             break
@@ -191,6 +241,9 @@ def simulate_sampled(scenario, record_every=1, progress=False):
                        min_gaps, min_regulated, float(max_rel.max()), saturated, collision, collision_t, collision_k)
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
+    if lane:
+        result.extra['lane_gaps_m'], result.extra['predecessors'] = lane_gaps[:rec], predecessors[:rec]
+        result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes) for f in loop.network.followers]
     return result
 
 

@@ -1,0 +1,110 @@
+"""The lane: which vehicles drive in the string, in which order, and how it changes at run time.
+
+The paper's footnote on merging and exit: since each follower's law needs only its predecessor's
+model and control, a vehicle that leaves or merges reconfigures only the vehicles next to it.
+
+A scenario's ``events`` change the lane order at whole control periods (:class:`LaneEvent`):
+
+``leave``
+    Vehicle K leaves the lane at the start of period N. Its follower F (if any) now has K's
+    predecessor ahead: from period N on its LIDAR measures the gap to it, and its predecessor
+    model and control link are those of K's predecessor.
+``merge`` (``behind: J``)
+    Vehicle K, outside the lane until then, enters the gap behind vehicle J at the start of
+    period N. It is placed in the middle of the gap between J and J's follower F, at F's speed
+    (and F's applied input, with an actuation lag). K then follows J and F follows K.
+
+Only the vehicles whose predecessor changes reconfigure (``Follower.retarget``): the others'
+readings, models and links stay as they were.
+
+A vehicle outside the lane (one listed in ``vehicles.outside`` before it merges, or one that left)
+gets no readings and computes no control; the plant moves it on at constant speed (its last
+speed; ``y += v * period``), outside the RK4 integration, so its motion cannot touch the lane.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+LEAVE, MERGE = 'leave', 'merge'
+
+
+@dataclass(frozen=True)
+class LaneEvent:
+    """Vehicle ``vehicle`` leaves, or merges behind ``behind``, at the start of period ``period``."""
+
+    at_s: float
+    period: int
+    kind: str
+    vehicle: int
+    behind: int = -1
+
+
+class Lane:
+    """The lane order (vehicle indices, leader first) and its events, period by period."""
+
+    def __init__(self, n_vehicles, outside=(), events=()):
+        """
+        :param n_vehicles: number of vehicles, leader included.
+        :param outside: vehicles outside the lane at the start.
+        :param events: LaneEvents, in time order.
+        """
+        self.n_vehicles = int(n_vehicles)
+        self.order = [k for k in range(self.n_vehicles) if k not in set(outside)]
+        self.events = tuple(events)
+        self._next_event = 0
+
+    def predecessors(self):
+        """Per follower index k = 1..n: its predecessor in the lane, -1 when k is outside."""
+        pred = np.full(self.n_vehicles - 1, -1, dtype=int)
+        for ahead, k in zip(self.order[:-1], self.order[1:]):
+            pred[k - 1] = ahead
+        return pred
+
+    def in_lane(self):
+        """Mask of the vehicles in the lane, leader first."""
+        mask = np.zeros(self.n_vehicles, dtype=bool)
+        mask[self.order] = True
+        return mask
+
+    def follower_of(self, k):
+        """The vehicle behind k in the lane, or None."""
+        i = self.order.index(k)
+        return self.order[i + 1] if i + 1 < len(self.order) else None
+
+    def due(self, period):
+        """The events of ``period`` (and any earlier not yet applied), each applied to the order;
+        returns ``[(index in events, event, follower before the event), ...]``."""
+        applied = []
+        while self._next_event < len(self.events) and self.events[self._next_event].period <= period:
+            i, event = self._next_event, self.events[self._next_event]
+            self._next_event += 1
+            applied.append((i, event, self.apply(event)))
+        return applied
+
+    def apply(self, event):
+        """Change the order for one event; returns the vehicle whose predecessor it changes
+        besides the merged one (the leaving vehicle's follower, J's old follower) or None."""
+        if event.kind == LEAVE:
+            follower = self.follower_of(event.vehicle)
+            self.order.remove(event.vehicle)
+            return follower
+        follower = self.follower_of(event.behind)
+        self.order.insert(self.order.index(event.behind) + 1, event.vehicle)
+        return follower
+
+    def readings(self, y, v):
+        """True ``(gaps, rel_speeds)`` of followers 1..n to their lane predecessors (m, m/s): for
+        follower k, ``y_pred - y_k`` and ``v_pred - v_k``; NaN for a vehicle outside the lane."""
+        pred = self.predecessors()
+        inside = pred >= 0
+        gaps = np.full(self.n_vehicles - 1, np.nan)
+        rel = np.full(self.n_vehicles - 1, np.nan)
+        gaps[inside] = y[pred[inside]] - y[1:][inside]
+        rel[inside] = v[pred[inside]] - v[1:][inside]
+        return gaps, rel
+
+
+def merge_state(y, v, behind, follower):
+    """Position and speed (m, m/s) of a vehicle merging behind ``behind``: the middle of the gap
+    to ``follower``, at the follower's speed."""
+    return y[follower] + 0.5 * (y[behind] - y[follower]), v[follower]
