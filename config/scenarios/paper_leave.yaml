@@ -5,6 +5,8 @@ extends: paper_delay
 name: paper_leave
 description: paper_delay from equilibrium; vehicle 3 leaves the lane at 20 s and vehicle 4 follows vehicle 2.
 duration_s: 60.0
+leader:
+  pulses_s: [[5.0, 10.0]]   # one pulse, so the string cruises when the event comes
 vehicles:
   initial_gap_m: equilibrium
 events:

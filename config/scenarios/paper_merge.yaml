@@ -6,6 +6,8 @@ extends: paper_delay
 name: paper_merge
 description: paper_delay from equilibrium; vehicle 6, outside the lane, merges behind vehicle 2 at 20 s.
 duration_s: 60.0
+leader:
+  pulses_s: [[5.0, 10.0]]   # one pulse, so the string cruises when the event comes
 vehicles:
   count: 7
   gamma: [0.003, 0.007, 0.011, 0.015, 0.019, 0.023, 0.013]
