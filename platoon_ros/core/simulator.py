@@ -68,7 +68,12 @@ class SimResult:
 
     @property
     def rel_speeds_mps(self):
-        """Relative speeds ``v_{k-1} - v_k`` (m/s) of followers 1..n at every sample."""
+        """Relative speeds ``v_{k-1} - v_k`` (m/s) of followers 1..n at every sample; with lane events
+        to the lane predecessor, NaN while outside the lane."""
+        if 'predecessors' in self.extra:
+            pred = self.extra['predecessors']
+            rows = np.arange(pred.shape[0])[:, None]
+            return np.where(pred >= 0, self.v[rows, np.maximum(pred, 0)] - self.v[:, 1:], np.nan)
         return self.v[:, :-1] - self.v[:, 1:]
 
 
