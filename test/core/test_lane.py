@@ -52,6 +52,7 @@ def test_leave_closes_the_string_and_reconfigures_only_the_follower():
     assert all(r == 'start' for k, r in enumerate(reasons) if k != 3)
     # The new string: velocity matching, and vehicle 4's regulated gap shrinking towards the others'.
     assert np.abs(_lane_rel_speeds(result, -1)).max() < END_REL_SPEED_MPS
+    assert np.isnan(result.rel_speeds_mps[-1, 2]) and np.nanmax(np.abs(result.rel_speeds_mps[-1])) < END_REL_SPEED_MPS
     z4 = result.z_reg[EVENT_PERIOD + 500:, 3]
     assert np.all(np.diff(z4[::100]) < 0.0) and z4[-1] > result.z_reg[-1, 4]
     # The leaving vehicle goes on at constant speed outside the lane.
@@ -70,7 +71,8 @@ def test_merge_opens_the_gap_and_reconfigures_only_the_merged_vehicle_and_its_fo
     assert y[6] == y[3] + 0.5 * (y[2] - y[3]) and v[6] == v[3]
     assert result.extra['predecessors'][-1].tolist() == [0, 1, 6, 3, 4, 2]
     reasons = [mode[2] for mode in result.extra['modes']]
-    assert reasons[2] == 'vehicle 6 merged ahead at period 2000' and reasons[5] == 'merged behind vehicle 2 at period 2000'
+    assert reasons[2] == 'vehicle 6 merged ahead at period 2000'
+    assert reasons[5] == 'merged behind vehicle 2 at period 2000'
     assert all(r == 'start' for k, r in enumerate(reasons) if k not in (2, 5))
     assert np.abs(_lane_rel_speeds(result, -1)).max() < END_REL_SPEED_MPS
     for i in (2, 5):  # the two new gaps open again towards the equilibrium
