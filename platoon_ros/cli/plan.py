@@ -25,7 +25,9 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from platoon_ros.cli.common import CliError
 from platoon_ros.core.delay import link_seed
+from platoon_ros.core.lane import predecessor_schedules
 from platoon_ros.core.scenario import GAIN_FIELDS
 from platoon_ros.nodes import interfaces as ifc
 
@@ -88,6 +90,18 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     leader_ns = ifc.vehicle_namespace(0)
     plant = NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path, 0, recorders))
     plan = [plant]
+    schedules = {}
+    if scenario.has_lane_events:
+        if mode != 'lockstep':
+            raise CliError(f'{scenario.name}: events: lane events run in lockstep only (the schedules are in '
+                           f'periods of sim time), got --mode {mode}')
+        schedules = {k: [int(x) for pair in schedule for x in pair] for k, schedule in
+                     predecessor_schedules(n, scenario.outside, scenario.events).items()}
+        plant.parameters.update({
+            'initial_positions_m': _floats(scenario.initial_positions_m()),
+            'lane_events': [x for e in scenario.events for x in (e.period, e.vehicle, e.behind)]})
+        if scenario.outside:
+            plant.parameters['outside'] = [int(k) for k in scenario.outside]
     for k in range(n):
         ns = ifc.vehicle_namespace(k)
         remappings = [] if k == 0 else [(ifc.PREDECESSOR_MODEL, f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]
@@ -96,6 +110,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
         plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings))
         if k == 0:
             continue
+        if schedules:
+            plan[-1].parameters['predecessor_schedule'] = schedules[k]
         links = [('delay_relay', 'predecessor', f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}',
                   ifc.PREDECESSOR_CONTROL)]
         if path:
@@ -104,6 +120,9 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
         for name, link, source, output in links:
             plan.append(NodeSpec('delay_relay', name, ns, _relay_parameters(scenario, mode, k, link),
                                  [('input', source), ('output', f'{ns}/{output}')]))
+            if schedules and link == 'predecessor':
+                plan[-1].parameters.update({'input_schedule': schedules[k],
+                                            'control_period_s': scenario.control_period_s})
     if mode == 'lockstep':  # the plant waits until every relay hears /clock
         plant.parameters['clock_subscribers'] = sum(spec.executable == 'delay_relay' for spec in plan)
     return plan

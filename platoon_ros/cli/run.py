@@ -98,9 +98,6 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     :param timeout_s: give up after this long (s, wall); default from the duration.
     :raises CliError: the graph did not connect, a node failed, or the run did not end in time.
     """
-    if scenario.has_lane_events:
-        raise CliError(f'{scenario.name}: events: lane events (leave, merge, vehicles.outside) run offline only '
-                       f'(platoon sim); the ROS graph does not reconfigure its links yet')
     run_dir = Path(run_dir)
     truth_path = run_dir / 'ground_truth.npz'
     plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0)

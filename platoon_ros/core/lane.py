@@ -108,3 +108,27 @@ def merge_state(y, v, behind, follower):
     """Position and speed (m, m/s) of a vehicle merging behind ``behind``: the middle of the gap
     to ``follower``, at the follower's speed."""
     return y[follower] + 0.5 * (y[behind] - y[follower]), v[follower]
+
+
+def predecessor_schedules(n_vehicles, outside, events):
+    """Per follower k = 1..n, its predecessors over the run as ``[(from_period, predecessor), ...]``
+    (predecessor -1: outside the lane), the lane replayed through ``events``: what a vehicle node
+    and its relay follow in the ROS graph."""
+    lane = Lane(n_vehicles, outside, events)
+    schedules = {k: [(0, int(p))] for k, p in enumerate(lane.predecessors(), start=1)}
+    for event in lane.events:
+        lane.apply(event)
+        for k, p in enumerate(lane.predecessors(), start=1):
+            if schedules[k][-1][1] != p:
+                schedules[k].append((event.period, int(p)))
+    return schedules
+
+
+def predecessor_at(schedule, n):
+    """The predecessor a schedule of :func:`predecessor_schedules` gives for period n."""
+    current = schedule[0][1]
+    for start, predecessor in schedule:
+        if start > n:
+            break
+        current = predecessor
+    return current

@@ -139,8 +139,17 @@ class DelayRelay(Node):
         self._diagnostics = self.create_publisher(
             DiagnosticArray, interfaces.DIAGNOSTICS, interfaces.DIAGNOSTICS_QOS)
         # Controls and ticks are read raw and forwarded as the bytes received (nodes/_cdr.py).
-        self._input = self.create_subscription(
-            message_type, INPUT, self._on_input, interfaces.PERIODIC_QOS, raw=True)
+        self._expected_period = None  # with input_schedule: the next period to take, in stamp order
+        self._waiting: dict[int, bytes] = {}
+        if not self.input_schedule:
+            self._inputs = [self.create_subscription(
+                message_type, INPUT, self._on_input, interfaces.PERIODIC_QOS, raw=True)]
+        else:
+            self._expected_period = self._next_scheduled(0)
+            self._inputs = [self.create_subscription(
+                message_type, f'{interfaces.vehicle_namespace(source)}/{interfaces.CONTROL}',
+                self._scheduled_input(source), interfaces.PERIODIC_QOS, raw=True)
+                for source in sorted({source for _, source in self.input_schedule if source >= 0})]
         self._clock_input = None
         self._delivery_thread = None
         self._next_stats_tick_ns = 0
@@ -228,6 +237,19 @@ class DelayRelay(Node):
             name, _, message = str(error).partition(': ')
             raise ParameterError(self.get_name(), name, message) from None
         self.link_name = link_name or self._default_link_name()
+        flat = declare(self, 'input_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
+                       'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: none; '
+                       'unset: the input topic') or []
+        self.period_ns = interfaces.seconds_to_ns(declare(
+            self, 'control_period_s', 0.01, 'control period (s), to read periods from stamps with input_schedule',
+            1e-6, 1.0))
+        if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a for a, b in zip(flat[:-2:2], flat[2::2])):
+            raise ParameterError(self.get_name(), 'input_schedule', 'expected pairs [0, vehicle, from_period, '
+                                 f'vehicle, ...] with increasing periods, got {list(flat)}')
+        if flat and self.mode != 'lockstep':
+            raise ParameterError(self.get_name(), 'input_schedule', 'expected lockstep mode (the schedule is in '
+                                 f'periods of sim time), got mode {self.mode}')
+        self.input_schedule = tuple(zip(flat[::2], flat[1::2]))
 
     def _default_link_name(self) -> str:
         """``link_<k-1>_<k>`` for the namespace ``/vehicle_<k>``, k >= 1."""
@@ -279,6 +301,36 @@ class DelayRelay(Node):
         if self.mode == 'lockstep':
             self._latest_input_ns = max(stamp_ns, self._latest_input_ns or stamp_ns)
             self._publish_watermark()
+
+    def _source_at(self, n: int) -> int:
+        """The vehicle whose control of period n the link carries (-1: none)."""
+        source = -1
+        for start, vehicle in self.input_schedule:
+            if start > n:
+                break
+            source = vehicle
+        return source
+
+    def _next_scheduled(self, n: int) -> int | None:
+        """The first period >= n that the link carries a control for, or None."""
+        if self._source_at(n) >= 0:
+            return n
+        later = [start for start, vehicle in self.input_schedule if start > n and vehicle >= 0]
+        return later[0] if later else None
+
+    def _scheduled_input(self, source: int):
+        """Callback for ``source``'s controls: only those of the periods the schedule gives it, taken
+        in stamp order across sources (so that the link model draws as for one input)."""
+        def callback(msg: bytes) -> None:
+            n = _cdr.stamp_ns(msg) // self.period_ns
+            if self._source_at(n) != source or self._expected_period is None or n < self._expected_period:
+                return
+            self._waiting[n] = msg
+            while self._expected_period is not None and self._expected_period in self._waiting:
+                n = self._expected_period
+                self._on_input(self._waiting.pop(n))
+                self._expected_period = self._next_scheduled(n + 1)
+        return callback
 
     def _release_on_receipt(self, held: _Held) -> tuple[int, bool] | None:
         """``(release time (ns), late)`` if a message just received is to be published at once:
@@ -353,7 +405,7 @@ class DelayRelay(Node):
         in lockstep) and how many subscribers its ``output`` are matched with, at the DDS level:
         whether the link is connected.
         """
-        matched = {'input_publishers': self._input.get_publisher_count(),
+        matched = {'input_publishers': sum(sub.get_publisher_count() for sub in self._inputs),
                    'output_subscribers': self._output.get_subscription_count()}
         if self._clock_input is not None:
             matched['clock_publishers'] = self._clock_input.get_publisher_count()

@@ -40,9 +40,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 
+from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent, merge_state
 from platoon_ros.core.plant import ActuatorLimits, Plant
 from platoon_ros.core.scenario import ScenarioError, actuation_lag_from_value
 from platoon_ros.core.sensors import SensorNoise, Sensors
@@ -133,6 +135,26 @@ class PlantNode(Node):
         gaps = per_vehicle('initial_gaps_m', n - 1, 2.0, 'initial gaps of followers 1..n (m)', positive=True)
         self.v0 = per_vehicle('initial_speeds_mps', n, 10.0, 'initial speeds (m/s), leader first')
         self.y0 = -np.concatenate(([0.0], np.cumsum(gaps)))
+        positions = declare(self, 'initial_positions_m', Parameter.Type.DOUBLE_ARRAY, 'initial positions (m), '
+                            'leader first; unset: from initial_gaps_m (set with vehicles outside the lane)') or []
+        if positions:
+            if len(positions) != n:
+                raise ParameterError(name, 'initial_positions_m', f'expected {n} values, got {len(positions)}')
+            self.y0 = np.array(positions, dtype=float)
+        outside = declare(self, 'outside', Parameter.Type.INTEGER_ARRAY, 'vehicles outside the lane at t = 0 '
+                          '(platoon_ros.core.lane)') or []
+        flat = declare(self, 'lane_events', Parameter.Type.INTEGER_ARRAY, 'lane events [period, vehicle, behind, '
+                       '...]: behind -1 for a vehicle that leaves, else the vehicle it merges behind') or []
+        if len(flat) % 3:
+            raise ParameterError(name, 'lane_events', f'expected triples [period, vehicle, behind, ...], got '
+                                                      f'{len(flat)} values')
+        events = [LaneEvent(at_s=p * self.period_s, period=p, kind=LEAVE if j < 0 else MERGE, vehicle=k, behind=j)
+                  for p, k, j in zip(flat[::3], flat[1::3], flat[2::3])]
+        bad = [k for k in list(outside) + [e.vehicle for e in events] if not 0 < k < n]
+        if bad:
+            raise ParameterError(name, 'lane_events' if not set(bad) <= set(outside) else 'outside',
+                                 f'expected follower indices 1..{n - 1}, got {bad[0]}')
+        self.lane = Lane(n, outside, events) if (outside or events) else None
         self.limits = ActuatorLimits(
             u_min_mps2=declare(self, 'u_min_mps2', -1000.0, 'lower actuator limit (m/s^2)'),
             u_max_mps2=declare(self, 'u_max_mps2', 1000.0, 'upper actuator limit (m/s^2)'),
@@ -203,10 +225,14 @@ class PlantNode(Node):
         if self.period >= self.n_periods:
             self._finish('the run is complete')
             return
-        gaps, rel, speeds = self.sensors.read(self.plant.gaps(), self.plant.rel_speeds(), self.plant.v)
+        gaps, rel, speeds = self.sensors.read(*self._true_readings(), self.plant.v)
+        inside = self._in_lane()
         for k, pub in enumerate(self._speed_pubs):
-            pub.publish(_cdr.stamped_vector(stamp_ns, self._names[k], float(speeds[k])))
+            if inside[k]:
+                pub.publish(_cdr.stamped_vector(stamp_ns, self._names[k], float(speeds[k])))
         for k, (gap_pub, rate_pub) in enumerate(zip(self._gap_pubs, self._rate_pubs)):
+            if not inside[k + 1]:
+                continue  # outside the lane: no LIDAR target, no readings
             frame = self._lidar_frames[k]
             gap_pub.publish(_cdr.range_reading(stamp_ns, frame, Range.INFRARED, float('inf'), float(gaps[k])))
             rate_pub.publish(_cdr.stamped_vector(stamp_ns, frame, float(rel[k])))
@@ -229,9 +255,10 @@ class PlantNode(Node):
                 return
             if n == self.period:
                 self._controls.setdefault(n, {})[k] = _cdr.vector_x(data)
-                if len(self._controls[n]) == self.vehicle_count:
+                inside = self._in_lane()
+                if len(self._controls[n]) == int(inside.sum()):
                     received = self._controls.pop(n)
-                    u = np.array([received[j] for j in range(self.vehicle_count)])
+                    u = np.array([received[j] if inside[j] else 0.0 for j in range(self.vehicle_count)])
                     self._step(u)
         return callback
 
@@ -273,16 +300,45 @@ class PlantNode(Node):
         log['u_applied'].append(applied)
         log['wall_s'].append(self._wall.now().nanoseconds * 1e-9)
         self._latest = applied
-        self.plant.step(applied, self.period_s)
+        if self.lane is None:
+            self.plant.step(applied, self.period_s)
+        else:
+            self._saturated &= self.lane.in_lane()
+            self.plant.step(applied, self.period_s, self.lane.in_lane())
         self.period += 1
-        gaps = self.plant.gaps()
-        if gaps.min() <= 0.0:
-            k = int(np.argmin(gaps)) + 1
+        if self.lane is not None:
+            self._lane_events()
+        gaps, _ = self._true_readings()
+        if np.nanmin(gaps) <= 0.0:
+            k = int(np.nanargmin(gaps)) + 1
             self.collision = (self.period * self.period_s, k)
             self._publish_truth(self._stamp())
             self._finish(f'COLLISION: follower {k} reached its predecessor at t = {self.collision[0]:.3f} s')
             return
         self._publish_period()
+
+    # --- the lane (platoon_ros.core.lane) -------------------------------------------------------------
+    def _in_lane(self):
+        return self.lane.in_lane() if self.lane is not None else np.ones(self.vehicle_count, dtype=bool)
+
+    def _true_readings(self):
+        """True gaps and relative speeds of followers 1..n to their predecessors in the lane."""
+        if self.lane is None:
+            return self.plant.gaps(), self.plant.rel_speeds()
+        return self.lane.readings(self.plant.y, self.plant.v)
+
+    def _lane_events(self):
+        """Apply the lane events of the new period, as the offline simulator does (a merging vehicle
+        is placed in the middle of its gap)."""
+        plant = self.plant
+        for _, event, follower in self.lane.due(self.period):
+            if event.kind == MERGE:
+                plant.y[event.vehicle], plant.v[event.vehicle] = merge_state(plant.y, plant.v, event.behind, follower)
+                plant.u_act[event.vehicle] = plant.u_act[follower]
+                self.get_logger().info(f'period {self.period}: vehicle {event.vehicle} merges behind vehicle '
+                                       f'{event.behind}, ahead of vehicle {follower}')
+            else:
+                self.get_logger().info(f'period {self.period}: vehicle {event.vehicle} leaves the lane')
 
     def _check_lockstep_progress(self):
         """Lockstep watchdog (wall clock): end the run if the current period waits too long."""
@@ -294,7 +350,7 @@ class PlantNode(Node):
             return
         if now_s - self._waiting_since[1] > self.lockstep_timeout_s:
             have = self._controls.get(self.period, {})
-            missing = [k for k in range(self.vehicle_count) if k not in have]
+            missing = [k for k in range(self.vehicle_count) if k not in have and self._in_lane()[k]]
             self.exit_code = 3
             self._finish(f'STALLED: no control of period {self.period} from vehicle(s) {missing} within '
                          f'{self.lockstep_timeout_s:g} s of wall time; a lockstep run cannot go on without them')

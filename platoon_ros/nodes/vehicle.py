@@ -29,12 +29,14 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from platoon_ros.core.baselines import LAWS, BaselineFollower
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.follower import COOPERATIVE, FALLBACK_MARGIN_M, HOLD_LIMIT_S, Follower
 from platoon_ros.core.inputs import REJECTIONS, PeriodInputs, period_of
+from platoon_ros.core.lane import predecessor_at
 from platoon_ros.core.leader import PROFILES
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS
 from platoon_ros.core.scenario import GAIN_FIELDS, ScenarioError, controller_from_dict, leader_from_dict
@@ -101,8 +103,18 @@ class VehicleNode(Node):
             topic = LINK_TOPICS[link]
             self.create_subscription(ifc.MESSAGE_TYPES[topic], topic, functools.partial(self._on_link_sample, link),
                                      ifc.PERIODIC_QOS, raw=True)
-        self.create_subscription(Float64MultiArray, ifc.PREDECESSOR_MODEL, self._on_predecessor_model,
-                                 ifc.LATCHED_QOS)
+        if self.schedule is None:
+            self.create_subscription(Float64MultiArray, ifc.PREDECESSOR_MODEL, self._on_predecessor_model,
+                                     ifc.LATCHED_QOS)
+        else:
+            self._scheduled_models = {}
+            self._scheduled_source = None
+            for source in sorted({source for _, source in self.schedule if source >= 0}):
+                self.create_subscription(Float64MultiArray, f'{ifc.vehicle_namespace(source)}/{ifc.MODEL}',
+                                         functools.partial(self._on_scheduled_model, source), ifc.LATCHED_QOS)
+            if self.schedule[0][1] < 0:  # outside the lane at the start: no readings before it merges
+                later = [start for start, source in self.schedule if source >= 0]
+                self.inputs.skip_to(later[0] if later else 2**62)
         if self.law == 'path':
             self.create_subscription(Float64MultiArray, ifc.LEADER_MODEL, self._on_leader_model, ifc.LATCHED_QOS)
         if self.mode == 'lockstep':
@@ -154,6 +166,16 @@ class VehicleNode(Node):
         self.allow_beta_below_alpha = declare(self, 'allow_beta_below_alpha', False,
                                               'run even if beta <= alpha_{k-1} (Theorem 1 does not hold)')
         history = declare(self, 'history', 'frozen', 'convention for t in (-theta, 0]', choices=HISTORY_CONVENTIONS)
+        flat = declare(self, 'predecessor_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
+                       'predecessors over the run, [0, vehicle, from_period, vehicle, ...], vehicle -1 outside the '
+                       'lane; unset: predecessor_model') or []
+        if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a for a, b in zip(flat[:-2:2], flat[2::2])):
+            raise ParameterError(name, 'predecessor_schedule', 'expected pairs [0, vehicle, from_period, vehicle, '
+                                 f'...] with increasing periods, got {list(flat)}')
+        self.schedule = tuple(zip(flat[::2], flat[1::2])) or None
+        if self.schedule is not None and self.mode != 'lockstep':
+            raise ParameterError(name, 'predecessor_schedule', f'expected lockstep mode (the schedule is in periods '
+                                 f'of sim time), got mode {self.mode}')
         hold_limit_s = declare(self, 'hold_limit_s', HOLD_LIMIT_S, 'oldest a held predecessor control may be, '
                                'relative to the one needed, before the autonomous law takes over (s)', 0.0, 3600.0)
         fallback_margin_m = declare(self, 'fallback_margin_m', FALLBACK_MARGIN_M, 'how much larger the gap the '
@@ -289,6 +311,32 @@ class VehicleNode(Node):
         self.follower.predecessor = model
         self._advance()
 
+    def _on_scheduled_model(self, source, msg):
+        model = _model_of(msg)
+        if model is None:
+            self.get_logger().error(f'ignoring the model {list(msg.data)} of vehicle {source}: expected [gamma, drag], '
+                                    'finite and >= 0')
+            return
+        self._scheduled_models[source] = model
+        self._advance()
+
+    def _follow_schedule(self, n):
+        """With a predecessor schedule: follow the predecessor it gives for period n (retargeting the
+        law when it changes); False while that predecessor's model is not in yet."""
+        source = predecessor_at(self.schedule, n)
+        if source == self._scheduled_source:
+            return True
+        model = self._scheduled_models.get(source)
+        if model is None:
+            return False
+        if self._scheduled_source is None and n == 0:
+            self.follower.predecessor = model
+        else:
+            self.follower.retarget(n, model, f'following vehicle {source} from period {n} (lane event)')
+            self.get_logger().info(f'period {n}: following vehicle {source} (lane event)')
+        self._scheduled_source = source
+        return True
+
     def _on_leader_model(self, msg):
         model = _model_of(msg)
         if model is None:
@@ -321,6 +369,8 @@ class VehicleNode(Node):
         while inputs.complete(inputs.next_period):
             n = inputs.next_period
             if not self.is_leader:
+                if self.schedule is not None and not self._follow_schedule(n):
+                    return
                 if not self._models_known():
                     return
                 missing = self.follower.missing(n)

@@ -155,10 +155,3 @@ def test_events_need_the_papers_law():
     with pytest.raises(ScenarioError) as err:
         scenario_from_dict(_raw(controller={'law': 'acc'}))
     assert err.value.field == 'events'
-
-
-def test_the_graph_refuses_lane_events_for_now(tmp_path):
-    from platoon_ros.cli.common import CliError
-    from platoon_ros.cli.run import run_graph
-    with pytest.raises(CliError, match='events'):
-        run_graph(load_scenario(SCENARIO_DIR / 'paper_leave.yaml'), 'lockstep', tmp_path)

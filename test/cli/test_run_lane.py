@@ -1,0 +1,33 @@
+"""Lane events through the ROS graph: a vehicle leaves, a vehicle merges (lockstep), and the graph
+publishes what the offline simulator computes, bit for bit. Only the vehicles next to the event
+reconfigure: the plant moves the vehicles, each vehicle node and its relay follow the predecessor
+schedule that ``platoon run`` derives from the scenario's events (docs/architecture.md)."""
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
+from test.cli.test_run_graph import platoon_run
+from test.core.scenarios import SCENARIO_DIR
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.mark.parametrize('base,event,options', [
+    ('paper_leave', {'at_s': 1.0, 'leave': 3}, ()),
+    ('paper_merge', {'at_s': 1.0, 'merge': 6, 'behind': 2}, ('--composed',)),
+])
+def test_a_lane_event_through_the_graph_is_the_offline_run(process_group, tmp_path, base, event, options):
+    for source in SCENARIO_DIR.glob('*.yaml'):
+        shutil.copy(source, tmp_path)
+    path = tmp_path / f'{base}_short.yaml'
+    path.write_text(yaml.safe_dump({'extends': base, 'name': f'{base}_short', 'duration_s': 3.0, 'events': [event]}))
+    summary, truth = platoon_run(process_group, tmp_path, base, path, *options)
+    expected = simulate_sampled(load_scenario(path))
+    assert np.array_equal(truth['u'][:-1], expected.u[:-1]), 'controls differ from the offline run'
+    assert np.array_equal(truth['y'], expected.y) and np.array_equal(truth['v'], expected.v)
+    assert summary['collision'] is False
+    assert np.nanmin(expected.gaps_m) > 0.0
