@@ -19,6 +19,8 @@ import signal
 import subprocess
 from collections.abc import Sequence
 
+from platoon_ros.cli.ros_env import pid_alive
+
 #: The /24 the hosts' addresses come from: private, and only ever on veths inside the namespaces.
 DEFAULT_SUBNET = '10.213.0'
 #: Name of each host's link to the switch, inside its namespace.
@@ -41,13 +43,6 @@ def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
     return done
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
     return True
 
 
@@ -166,7 +161,7 @@ def remove_stale_namespaces() -> list[str]:
     for line in listed:
         name = line.split(' ', 1)[0]
         match = _NAME.match(name)
-        if match and not _pid_alive(int(match.group(1))):
+        if match and not pid_alive(int(match.group(1))):
             _delete_namespace(name)
             stale.append(name)
     return stale

@@ -353,7 +353,7 @@ def _is_stale(lock_path: Path) -> bool:
     """Whether a lock's owner is dead, or it has held no pid for :data:`_UNWRITTEN_LOCK_S`."""
     owner = _lock_owner(lock_path)
     if owner is not None:
-        return not _pid_alive(owner)
+        return not pid_alive(owner)
     try:
         age_s = time.time() - lock_path.stat().st_mtime
     except FileNotFoundError:
@@ -380,7 +380,7 @@ def _lock_owner(lock_path: Path) -> int | None:
         return None
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
     """Whether a process with this pid exists (a zombie counts as alive)."""
     try:
         os.kill(pid, 0)

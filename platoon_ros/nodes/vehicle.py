@@ -293,11 +293,16 @@ class VehicleNode(Node):
             self.get_logger().warning(f'rejected a {LINK_TOPICS[link]} sample stamped {stamp} ns ({reason})',
                                       throttle_duration_sec=1.0)
 
-    def _on_predecessor_model(self, msg):
+    def _model(self, msg, whose):
+        """The VehicleModel of a ``model`` message, or None (logged) if it is not two finite values >= 0."""
         model = _model_of(msg)
         if model is None:
-            self.get_logger().error(f'ignoring a predecessor model {list(msg.data)}: expected [gamma, drag], finite '
-                                    'and >= 0')
+            self.get_logger().error(f'ignoring {whose} model {list(msg.data)}: expected [gamma, drag], finite and >= 0')
+        return model
+
+    def _on_predecessor_model(self, msg):
+        model = self._model(msg, 'a predecessor')
+        if model is None:
             return
         alpha = lipschitz_constant(model.drag, self.v_max_mps)
         if self.law == 'paper' and self.follower.gains.beta <= alpha and not self.allow_beta_below_alpha:
@@ -312,10 +317,8 @@ class VehicleNode(Node):
         self._advance()
 
     def _on_scheduled_model(self, source, msg):
-        model = _model_of(msg)
+        model = self._model(msg, f'vehicle {source}\'s')
         if model is None:
-            self.get_logger().error(f'ignoring the model {list(msg.data)} of vehicle {source}: expected [gamma, drag], '
-                                    'finite and >= 0')
             return
         self._scheduled_models[source] = model
         self._advance()
@@ -338,10 +341,8 @@ class VehicleNode(Node):
         return True
 
     def _on_leader_model(self, msg):
-        model = _model_of(msg)
+        model = self._model(msg, 'a leader')
         if model is None:
-            self.get_logger().error(f'ignoring a leader model {list(msg.data)}: expected [gamma, drag], finite and '
-                                    '>= 0')
             return
         self.follower.leader = model
         self._advance()
