@@ -8,6 +8,7 @@
   fails naming what it waited for.
 - :data:`SPIN_PROBE` is a minimal node built on ``platoon_ros.nodes.spin`` to start as a child.
 """
+import itertools
 import os
 import signal
 import subprocess
@@ -132,13 +133,16 @@ class ProcessGroup:
               cwd: Path | None = None) -> Child:
         """Start ``argv`` as child ``name`` in a new session; stdin is /dev/null.
 
-        :param name: unique name of the child in this group (a file name stem).
+        :param name: name of the child in this group (a file name stem); the name of a child that has
+            exited gets a numbered suffix (``name.2``, a test rerun in a module-scoped group).
         :param argv: program and arguments.
         :param env: variables to set on top of the group's environment.
         :param cwd: working directory; :attr:`log_dir` by default.
         """
         if name in self.children:
-            raise ValueError(f'a child named {name!r} was already started in this group')
+            if self.children[name].running():
+                raise ValueError(f'a child named {name!r} is still running in this group')
+            name = next(f'{name}.{i}' for i in itertools.count(2) if f'{name}.{i}' not in self.children)
         stdout_path = self.log_dir / f'{name}.stdout'
         stderr_path = self.log_dir / f'{name}.stderr'
         with open(stdout_path, 'wb') as stdout, open(stderr_path, 'wb') as stderr:

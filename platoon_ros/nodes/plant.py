@@ -25,13 +25,15 @@ lockstep the plant waits for every control, so a silent vehicle stops the run: a
 run with an error that names the vehicles it waits for, and exits with status 3.
 
 The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
-/clock, and ``recorders`` nodes to every topic the plant publishes and to /platoon/scenario, so that
-a bag holds period 0 and the scenario its report needs),
+/clock, and ``recorders`` nodes, named ``recorder...``, to every platoon topic that has publishers
+and to /platoon/scenario, so that a bag holds every topic from period 0 and the scenario its report
+needs),
 publishing its start time ``t0`` latched on /plant/start_time. At the end (duration reached or
 collision) the ground truth goes to ``output_path`` (.npz: t, y, v, u, u_applied every period, the
 wall time ``wall_s`` at which each period was applied, saturation, late controls, collision) and
 the process exits.
 """
+import re
 import sys
 from pathlib import Path
 
@@ -56,6 +58,7 @@ from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
 # How often the plant checks, before the start, whether every subscriber is there (s, wall).
 READY_POLL_S = 0.05
+_RECORDED = re.compile(ifc.RECORD_REGEX)
 # How long the plant waits for the last messages to be acknowledged before it exits (s).
 FINAL_ACK_TIMEOUT_S = 2.0
 
@@ -190,6 +193,7 @@ class PlantNode(Node):
         ready = ready and all(p.get_subscription_count() >= self.recorders
                               for p in (self._truth_pub, self._start_pub, self._diag_pub))
         ready = ready and self.count_subscribers(ifc.SCENARIO) >= self.recorders
+        ready = ready and (self.recorders == 0 or not self._topics_without_recorder())
         if self._clock_pub is not None:
             ready = ready and self._clock_pub.get_subscription_count() >= self.clock_subscribers + self.recorders
         if not ready:
@@ -205,6 +209,19 @@ class PlantNode(Node):
         self._publish_period()
         if self.mode == 'realtime':
             self.create_timer(self.period_s, self._realtime_tick, clock=self._wall)
+
+    def _topics_without_recorder(self):
+        """The platoon topics (RECORD_REGEX) with publishers that fewer than ``recorders`` nodes named
+        ``recorder...`` subscribe to yet: a recorder that matched late would miss their first messages
+        beyond the publishers' history (a relay's output carries two messages a period in lockstep)."""
+        missing = []
+        for topic, _ in self.get_topic_names_and_types():
+            if not _RECORDED.fullmatch(topic) or not self.count_publishers(topic):
+                continue
+            recorders = sum(info.node_name.startswith('recorder') for info in self.get_subscriptions_info_by_topic(topic))
+            if recorders < self.recorders:
+                missing.append(topic)
+        return missing
 
     # --- one period -----------------------------------------------------------------------------------
     def _stamp_ns(self):
