@@ -102,7 +102,10 @@ class PeriodInputs:
         """Whether period n has every reading (accepted, or substitutable for a non-finite one)."""
         if self.t0_ns is None:
             return False
-        have = self._pending.get(n, {})
+        have = self._pending.get(n)
+        if have is not None and len(have) == len(self.keys):
+            return True
+        have = have or {}
         bad = self._bad.get(n, ())
         return all(key in have or (key in bad and key in self._last) for key in self.keys)
 

@@ -77,6 +77,7 @@ class PlantNode(Node):
         self._controls = {}
         self._latest = np.zeros(n)
         self._late = np.zeros(n, dtype=int)
+        self._everyone = [True] * n         # in the lane, without lane events
         self._newest = np.full(n, -1)       # period of each vehicle's newest control
         self._silent = np.zeros(n, dtype=bool)
         self._silent_periods = np.zeros(n, dtype=int)
@@ -272,11 +273,15 @@ class PlantNode(Node):
                 return
             if n == self.period:
                 self._controls.setdefault(n, {})[k] = _cdr.vector_x(data)
-                inside = self._in_lane()
+                if self.lane is None:
+                    if len(self._controls[n]) == self.vehicle_count:
+                        received = self._controls.pop(n)
+                        self._step(np.array([received[j] for j in range(self.vehicle_count)]))
+                    return
+                inside = self.lane.in_lane()
                 if len(self._controls[n]) == int(inside.sum()):
                     received = self._controls.pop(n)
-                    u = np.array([received[j] if inside[j] else 0.0 for j in range(self.vehicle_count)])
-                    self._step(u)
+                    self._step(np.array([received[j] if inside[j] else 0.0 for j in range(self.vehicle_count)]))
         return callback
 
     def _realtime_tick(self):
@@ -336,7 +341,8 @@ class PlantNode(Node):
 
     # --- the lane (platoon_ros.core.lane) -------------------------------------------------------------
     def _in_lane(self):
-        return self.lane.in_lane() if self.lane is not None else np.ones(self.vehicle_count, dtype=bool)
+        """Per vehicle, whether it drives in the lane (a list of bools)."""
+        return self.lane.in_lane().tolist() if self.lane is not None else self._everyone
 
     def _true_readings(self):
         """True gaps and relative speeds of followers 1..n to their predecessors in the lane."""
