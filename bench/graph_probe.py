@@ -14,8 +14,8 @@ per period the same messages and fan-out:
   readings of the period, and for a follower its predecessor's control of period
   ``n - delay_periods``, are in; it publishes /diagnostics once per second of stamps;
 - each relay holds its predecessor's control until the /clock tick ``delay_periods`` periods
-  after its stamp, then republishes it on ``predecessor_control``, and sends a watermark there
-  once per period, as the real relay does in lockstep; it publishes /diagnostics
+  after its stamp, then republishes it on ``predecessor_control`` (the real relay's watermarks go
+  out only when a needed control is lost or late: never here); it publishes /diagnostics
   every second of its clock (``relays='none'``: no relays, each follower subscribes to its
   predecessor's ``control`` and waits for period ``n - delay_periods`` itself);
 - the plant goes on to period n + 1 once all controls of period n are in (the lockstep handshake)
@@ -576,8 +576,6 @@ def _build_nodes(config, roles, output_path):
                 self._released += 1
             else:
                 self._held.append((codec.stamp_ns(stamp) + delay_ns, msg))
-            # The real relay's watermark: one per period, after what is due by then.
-            self._output.publish(codec.stamped_vector(self._output, AccelStamped, stamp, ifc.WATERMARK_FRAME, 0.0))
 
         def _on_clock(self, msg):
             tick_ns = codec.stamp_ns(codec.clock_stamp(msg))

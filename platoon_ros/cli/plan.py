@@ -121,8 +121,7 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
             plan.append(NodeSpec('delay_relay', name, ns, _relay_parameters(scenario, mode, k, link),
                                  [('input', source), ('output', f'{ns}/{output}')]))
             if schedules and link == 'predecessor':
-                plan[-1].parameters.update({'input_schedule': schedules[k],
-                                            'control_period_s': scenario.control_period_s})
+                plan[-1].parameters['input_schedule'] = schedules[k]
     if mode == 'lockstep':  # the plant waits until every relay hears /clock
         plant.parameters['clock_subscribers'] = sum(spec.executable == 'delay_relay' for spec in plan)
     return plan
@@ -204,7 +203,8 @@ _RELAY_LINKS = {
 def _relay_parameters(sc, mode, k, link='predecessor'):
     links = sc.links
     name, seed_offset, message_type = _RELAY_LINKS[link]
-    params = {'mode': mode, 'link_name': name.format(j=k - 1, k=k),
+    params = {'mode': mode, 'link_name': name.format(j=k - 1, k=k), 'theta_s': sc.theta_s,
+              'control_period_s': sc.control_period_s,
               'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31),
               **{name: getattr(links, name) for name in _RELAY_LINK_FIELDS}}
     if link != 'predecessor':

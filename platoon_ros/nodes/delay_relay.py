@@ -48,6 +48,16 @@ the relay received (s): the stamp of vehicle k-1's first control is the run's st
     already at or past its due time. Achieved delay = release tick - stamp. Two runs with the
     same seed and the same ticks release the same messages at the same ticks.
 
+    Watermarks. Once the relay has both the tick t and vehicle k-1's control stamped t (controls
+    come in stamp order, so it has every control stamped up to t), everything due by t has been
+    published. If the control the follower needs at t, stamped t - ``theta_s``, is not among
+    them (lost, or due later), the relay then publishes a *watermark* stamped t on ``output``
+    (``frame_id`` ``watermark``, value NaN; platoon_ros.nodes.interfaces); with ``theta_s`` < 0
+    it does so at every tick. On the same topic, from the same writer, it arrives after those
+    controls, so the follower learns deterministically that the control will not come in time
+    (its degraded modes, platoon_ros.core.follower) instead of waiting for it forever; a link
+    that delivers in time sends none.
+
 In both modes a message whose delay is 0 is published on receipt (in lockstep without waiting
 for a tick) and is never late.
 
@@ -131,7 +141,10 @@ class DelayRelay(Node):
         self._latest_tick_ns: int | None = None
         self._previous_tick_ns: int | None = None
         self._latest_input_ns: int | None = None  # lockstep: stamp of the newest control received
-        self._watermark_ns: int | None = None     # lockstep: the newest watermark published
+        self._watermark_ns: int | None = None     # lockstep: the newest tick decided for watermarks
+        self._first_tick_ns: int | None = None
+        self._published: set[int] = set()         # lockstep: stamps published that a tick still needs
+        self.watermarks_sent = 0
         self._stopping = False
 
         message_type = interfaces.RELAY_MESSAGE_TYPES[self.message_type]
@@ -250,6 +263,10 @@ class DelayRelay(Node):
             raise ParameterError(self.get_name(), 'input_schedule', 'expected lockstep mode (the schedule is in '
                                  f'periods of sim time), got mode {self.mode}')
         self.input_schedule = tuple(zip(flat[::2], flat[1::2]))
+        self.theta_ns = interfaces.seconds_to_ns(declare(
+            self, 'theta_s', -1.0, 'lockstep: the delay the follower compensates (s); a watermark goes out at a '
+            'tick only when the control stamped tick - theta_s has not been published by then; < 0: at every tick',
+            -1.0, MAX_DURATION_S))
 
     def _default_link_name(self) -> str:
         """``link_<k-1>_<k>`` for the namespace ``/vehicle_<k>``, k >= 1."""
@@ -350,6 +367,8 @@ class DelayRelay(Node):
     def _on_clock(self, msg: bytes) -> None:
         """Lockstep: release, in stamp order, every held message due at or before the tick."""
         tick_ns = _cdr.stamp_ns(msg)
+        if self._first_tick_ns is None:
+            self._first_tick_ns = tick_ns
         with self._lock:
             self._previous_tick_ns, self._latest_tick_ns = self._latest_tick_ns, tick_ns
             due = []
@@ -363,14 +382,23 @@ class DelayRelay(Node):
             self._next_stats_tick_ns = tick_ns + interfaces.seconds_to_ns(self.stats_period_s)
 
     def _publish_watermark(self) -> None:
-        """Lockstep: publish the watermark min(latest tick, newest control's stamp) if it is new."""
+        """Lockstep: decide every tick up to min(latest tick, newest control's stamp); for each one at
+        which the control the follower needs (stamped tick - theta) has not been published, publish
+        a watermark stamped with the tick (with theta_s < 0: at every tick)."""
         if self._latest_tick_ns is None or self._latest_input_ns is None:
             return
-        watermark_ns = min(self._latest_tick_ns, self._latest_input_ns)
-        if self._watermark_ns is not None and watermark_ns <= self._watermark_ns:
-            return
-        self._watermark_ns = watermark_ns
-        self._output.publish(_cdr.stamped_vector(watermark_ns, interfaces.WATERMARK_FRAME, math.nan))
+        decided_ns = min(self._latest_tick_ns, self._latest_input_ns)
+        if self._watermark_ns is None:
+            self._watermark_ns = self._first_tick_ns - self.period_ns
+        for tick_ns in range(self._watermark_ns + self.period_ns, decided_ns + 1, self.period_ns):
+            needed_ns = tick_ns - self.theta_ns
+            if self.theta_ns < 0 or (needed_ns >= 0 and needed_ns not in self._published):
+                self._output.publish(_cdr.stamped_vector(tick_ns, interfaces.WATERMARK_FRAME, math.nan))
+                self.watermarks_sent += 1
+            self._published.discard(needed_ns)
+            self._watermark_ns = tick_ns
+        if len(self._published) > 256:  # stamps published after the tick that needed them
+            self._published = {stamp for stamp in self._published if stamp > self._watermark_ns - self.theta_ns}
 
     def _deliver_on_time(self) -> None:
         """Realtime delivery thread: publish each held message at its due time, until stopped."""
@@ -392,6 +420,8 @@ class DelayRelay(Node):
     def _deliver(self, held: _Held, release_ns: int, late: bool) -> None:
         """Publish a message released at ``release_ns`` (node clock) and count it."""
         self._output.publish(held.msg)
+        if self.mode == 'lockstep':
+            self._published.add(held.stamp_ns)
         with self._lock:
             self.stats.record_delivery((release_ns - held.origin_ns) / 1e9, held.delay_ns / 1e9, late,
                                        held.stamp_ns)

@@ -356,8 +356,13 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
         if stamp >= t0:
             due = sum(tick <= (stamp - t0) // PERIOD_NS for _, _, tick in releases)
             assert before >= due, f'watermark {stamp - t0} ns came after {before} controls, {due} were due'
-    assert [stamp - t0 for stamp, _ in ends.watermarks if t0 <= stamp < t0 + count * PERIOD_NS] == \
-        [n * PERIOD_NS for n in range(count)]
+    watermarked = [(stamp - t0) // PERIOD_NS for stamp, _ in ends.watermarks if t0 <= stamp < t0 + count * PERIOD_NS]
+    if 'theta_s' not in link:  # a watermark at every tick
+        assert watermarked == list(range(count))
+    else:  # only at the ticks whose control (stamped tick - theta) is lost or not released yet
+        m = round(link['theta_s'] * 1e9) // PERIOD_NS
+        in_time = {stamp // PERIOD_NS for stamp, _, tick in releases if tick <= stamp // PERIOD_NS + m}
+        assert watermarked == [n for n in range(count) if n - m not in in_time]
     return [(stamp - t0, value, tick - n0) for stamp, value, _, tick in ends.received], status
 
 
@@ -425,6 +430,14 @@ def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(
         'reordered': str(reordered), 'spiked': '0', 'out_of_order': str(out_of_order)}
     assert status['level'] == 1 and status['outages_s'] == '[0.3, 0.4)', status
     assert '10 dropped' in status['message'] and 'duplicated' in status['message'], status
+
+
+@pytest.mark.slow
+def test_lockstep_watermarks_go_out_only_when_the_control_theta_ago_is_missing(process_group, ends):
+    count, seed = 80, 5
+    link = dict(delay_model='uniform', delay_s=0.03, jitter_s=0.03, loss_probability=0.2, theta_s=0.02)
+    run_lockstep(process_group, ends, 'relay', count, seed, **link)  # asserts which ticks got one
+    assert 5 < len([stamp for stamp, _ in ends.watermarks]) < count
 
 
 @pytest.mark.slow
