@@ -77,29 +77,33 @@ def run(args):
     return 0
 
 
-def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool) -> list[str]:
+def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool,
+                     in_lane: list[int] | None = None) -> list[str]:
     """What the bag of a recorded run lacks, one line per topic; empty if it holds everything.
 
     A run of ``periods`` control periods publishes ``periods + 1`` ground-truth messages (the
-    last one is the state at the end), one reading of each kind per period and vehicle, one
-    latched model per vehicle, its start time and its scenario; in lockstep every vehicle
-    publishes one control per period (in realtime the last ones may not be computed).
+    last one is the state at the end), one reading of each kind per period and vehicle in the lane,
+    one latched model per vehicle, its start time and its scenario; in lockstep every vehicle in
+    the lane publishes one control per period (in realtime the last ones may not be computed).
 
     :param bag: the bag, read back after the recorder finished it.
     :param vehicles: vehicles of the run, leader included.
     :param periods: control periods the plant integrated.
     :param lockstep: whether the run was in lockstep mode.
+    :param in_lane: with lane events, per vehicle the number of those periods it drove in the lane
+        (platoon_ros.core.lane); None: every vehicle, every period.
     """
     expected = {ifc.GROUND_TRUTH: periods + 1, ifc.START_TIME: 1, ifc.SCENARIO: 1}
     for k in range(vehicles):
         ns = ifc.vehicle_namespace(k)
-        expected[f'{ns}/{ifc.SPEED}'] = periods
+        driven = periods if in_lane is None else in_lane[k]
+        expected[f'{ns}/{ifc.SPEED}'] = driven
         expected[f'{ns}/{ifc.MODEL}'] = 1
         if k > 0:
-            expected[f'{ns}/{ifc.GAP}'] = periods
-            expected[f'{ns}/{ifc.GAP_RATE}'] = periods
+            expected[f'{ns}/{ifc.GAP}'] = driven
+            expected[f'{ns}/{ifc.GAP_RATE}'] = driven
         if lockstep:
-            expected[f'{ns}/{ifc.CONTROL}'] = periods
+            expected[f'{ns}/{ifc.CONTROL}'] = driven
     problems = []
     for topic, count in expected.items():
         recorded = bag.topics[topic].message_count if topic in bag.topics else 0

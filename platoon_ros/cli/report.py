@@ -75,6 +75,9 @@ def build_report(path):
     bag = open_bag(path)
     warnings = [f'{recovery}; the report covers what was recovered' for recovery in bag.recoveries]
     scenario = recorded_scenario(bag)
+    if scenario.has_lane_events:
+        warnings.append(f'{scenario.name}: lane events: the follower metrics and links are by vehicle index (vehicle '
+                        'k behind k-1), not by lane order; platoon sim gives the lane metrics')
     n = scenario.n_vehicles
     control_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.CONTROL}' for k in range(n)]
     predecessor_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}' for k in range(1, n)]

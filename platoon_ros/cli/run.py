@@ -23,6 +23,7 @@ from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
@@ -78,7 +79,10 @@ def run(args):
     if args.record:
         bag = BagReader(args.record)
         print(f'bag: {args.record}: {bag.message_count} messages on {len(bag.topics)} topics')
-        problems = missing_messages(bag, scenario.n_vehicles, len(result.t) - 1, args.mode == 'lockstep')
+        periods = len(result.t) - 1
+        in_lane = periods_in_lane(scenario.n_vehicles, scenario.outside, scenario.events, periods) \
+            if scenario.has_lane_events else None
+        problems = missing_messages(bag, scenario.n_vehicles, periods, args.mode == 'lockstep', in_lane)
         for problem in problems:
             print(f'platoon run: error: the bag is incomplete: {problem}', file=sys.stderr)
         if problems:

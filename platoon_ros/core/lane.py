@@ -132,3 +132,13 @@ def predecessor_at(schedule, n):
             break
         current = predecessor
     return current
+
+
+def periods_in_lane(n_vehicles, outside, events, periods):
+    """Per vehicle (leader first), how many of periods 0..periods-1 it drives in the lane."""
+    counts = [periods]
+    for k, schedule in sorted(predecessor_schedules(n_vehicles, outside, events).items()):
+        edges = [start for start, _ in schedule[1:]] + [periods]
+        counts.append(sum(max(0, min(end, periods) - min(start, periods))
+                          for (start, predecessor), end in zip(schedule, edges) if predecessor >= 0))
+    return counts

@@ -155,3 +155,10 @@ def test_events_need_the_papers_law():
     with pytest.raises(ScenarioError) as err:
         scenario_from_dict(_raw(controller={'law': 'acc'}))
     assert err.value.field == 'events'
+
+
+def test_periods_in_lane_count_what_each_vehicle_publishes():
+    from platoon_ros.core.lane import LaneEvent, periods_in_lane
+    leave = LaneEvent(at_s=1.0, period=100, kind='leave', vehicle=2)
+    merge = LaneEvent(at_s=2.0, period=200, kind='merge', vehicle=3, behind=1)
+    assert periods_in_lane(4, (3,), (leave, merge), 300) == [300, 300, 100, 100]
