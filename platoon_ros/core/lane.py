@@ -124,6 +124,18 @@ def predecessor_schedules(n_vehicles, outside, events):
     return schedules
 
 
+def schedule_from_flat(flat):
+    """A schedule ``((from_period, predecessor), ...)`` from its flat parameter form ``[0, J, N, J',
+    ...]`` (what a vehicle node and its relay are given); ``()`` for an empty one.
+
+    :raises ValueError: unless it is pairs that start at period 0 with increasing periods.
+    """
+    flat = list(flat)
+    if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a for a, b in zip(flat[:-2:2], flat[2::2])):
+        raise ValueError(f'expected pairs [0, vehicle, from_period, vehicle, ...] with increasing periods, got {flat}')
+    return tuple(zip(flat[::2], flat[1::2]))
+
+
 def predecessor_at(schedule, n):
     """The predecessor a schedule of :func:`predecessor_schedules` gives for period n."""
     current = schedule[0][1]
@@ -132,6 +144,15 @@ def predecessor_at(schedule, n):
             break
         current = predecessor
     return current
+
+
+def next_in_lane(schedule, n):
+    """The first period >= n at which a schedule gives a predecessor (the vehicle is in the lane), or
+    None if it never does again."""
+    if predecessor_at(schedule, n) >= 0:
+        return n
+    later = [start for start, predecessor in schedule if start > n and predecessor >= 0]
+    return later[0] if later else None
 
 
 def periods_in_lane(n_vehicles, outside, events, periods):

@@ -90,6 +90,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from platoon_ros.core.delay import DELAY_MODELS, LinkConfig, LinkModel, LinkStatistics
+from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
 from platoon_ros.nodes import _cdr, interfaces
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
@@ -158,7 +159,7 @@ class DelayRelay(Node):
             self._inputs = [self.create_subscription(
                 message_type, INPUT, self._on_input, interfaces.PERIODIC_QOS, raw=True)]
         else:
-            self._expected_period = self._next_scheduled(0)
+            self._expected_period = next_in_lane(self.input_schedule, 0)
             self._inputs = [self.create_subscription(
                 message_type, f'{interfaces.vehicle_namespace(source)}/{interfaces.CONTROL}',
                 self._scheduled_input(source), interfaces.PERIODIC_QOS, raw=True)
@@ -256,13 +257,13 @@ class DelayRelay(Node):
         self.period_ns = interfaces.seconds_to_ns(declare(
             self, 'control_period_s', 0.01, 'control period (s), to read periods from stamps with input_schedule',
             1e-6, 1.0))
-        if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a for a, b in zip(flat[:-2:2], flat[2::2])):
-            raise ParameterError(self.get_name(), 'input_schedule', 'expected pairs [0, vehicle, from_period, '
-                                 f'vehicle, ...] with increasing periods, got {list(flat)}')
+        try:
+            self.input_schedule = schedule_from_flat(flat)
+        except ValueError as error:
+            raise ParameterError(self.get_name(), 'input_schedule', str(error)) from None
         if flat and self.mode != 'lockstep':
             raise ParameterError(self.get_name(), 'input_schedule', 'expected lockstep mode (the schedule is in '
                                  f'periods of sim time), got mode {self.mode}')
-        self.input_schedule = tuple(zip(flat[::2], flat[1::2]))
         self.theta_ns = interfaces.seconds_to_ns(declare(
             self, 'theta_s', -1.0, 'lockstep: the delay the follower compensates (s); a watermark goes out at a '
             'tick only when the control stamped tick - theta_s has not been published by then; < 0: at every tick',
@@ -319,34 +320,19 @@ class DelayRelay(Node):
             self._latest_input_ns = max(stamp_ns, self._latest_input_ns or stamp_ns)
             self._publish_watermark()
 
-    def _source_at(self, n: int) -> int:
-        """The vehicle whose control of period n the link carries (-1: none)."""
-        source = -1
-        for start, vehicle in self.input_schedule:
-            if start > n:
-                break
-            source = vehicle
-        return source
-
-    def _next_scheduled(self, n: int) -> int | None:
-        """The first period >= n that the link carries a control for, or None."""
-        if self._source_at(n) >= 0:
-            return n
-        later = [start for start, vehicle in self.input_schedule if start > n and vehicle >= 0]
-        return later[0] if later else None
-
     def _scheduled_input(self, source: int):
         """Callback for ``source``'s controls: only those of the periods the schedule gives it, taken
         in stamp order across sources (so that the link model draws as for one input)."""
         def callback(msg: bytes) -> None:
             n = _cdr.stamp_ns(msg) // self.period_ns
-            if self._source_at(n) != source or self._expected_period is None or n < self._expected_period:
+            if (predecessor_at(self.input_schedule, n) != source or self._expected_period is None
+                    or n < self._expected_period):
                 return
             self._waiting[n] = msg
             while self._expected_period is not None and self._expected_period in self._waiting:
                 n = self._expected_period
                 self._on_input(self._waiting.pop(n))
-                self._expected_period = self._next_scheduled(n + 1)
+                self._expected_period = next_in_lane(self.input_schedule, n + 1)
         return callback
 
     def _release_on_receipt(self, held: _Held) -> tuple[int, bool] | None:

@@ -36,7 +36,7 @@ from platoon_ros.core.baselines import LAWS, BaselineFollower
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.follower import COOPERATIVE, FALLBACK_MARGIN_M, HOLD_LIMIT_S, Follower
 from platoon_ros.core.inputs import REJECTIONS, PeriodInputs, period_of
-from platoon_ros.core.lane import predecessor_at
+from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
 from platoon_ros.core.leader import PROFILES
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS
 from platoon_ros.core.scenario import GAIN_FIELDS, ScenarioError, controller_from_dict, leader_from_dict
@@ -113,8 +113,8 @@ class VehicleNode(Node):
                 self.create_subscription(Float64MultiArray, f'{ifc.vehicle_namespace(source)}/{ifc.MODEL}',
                                          functools.partial(self._on_scheduled_model, source), ifc.LATCHED_QOS)
             if self.schedule[0][1] < 0:  # outside the lane at the start: no readings before it merges
-                later = [start for start, source in self.schedule if source >= 0]
-                self.inputs.skip_to(later[0] if later else 2**62)
+                start = next_in_lane(self.schedule, 0)
+                self.inputs.skip_to(2**62 if start is None else start)
         if self.law == 'path':
             self.create_subscription(Float64MultiArray, ifc.LEADER_MODEL, self._on_leader_model, ifc.LATCHED_QOS)
         if self.mode == 'lockstep':
@@ -169,10 +169,10 @@ class VehicleNode(Node):
         flat = declare(self, 'predecessor_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
                        'predecessors over the run, [0, vehicle, from_period, vehicle, ...], vehicle -1 outside the '
                        'lane; unset: predecessor_model') or []
-        if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a for a, b in zip(flat[:-2:2], flat[2::2])):
-            raise ParameterError(name, 'predecessor_schedule', 'expected pairs [0, vehicle, from_period, vehicle, '
-                                 f'...] with increasing periods, got {list(flat)}')
-        self.schedule = tuple(zip(flat[::2], flat[1::2])) or None
+        try:
+            self.schedule = schedule_from_flat(flat) or None
+        except ValueError as error:
+            raise ParameterError(name, 'predecessor_schedule', str(error)) from None
         if self.schedule is not None and self.mode != 'lockstep':
             raise ParameterError(name, 'predecessor_schedule', f'expected lockstep mode (the schedule is in periods '
                                  f'of sim time), got mode {self.mode}')

@@ -162,3 +162,15 @@ def test_periods_in_lane_count_what_each_vehicle_publishes():
     leave = LaneEvent(at_s=1.0, period=100, kind='leave', vehicle=2)
     merge = LaneEvent(at_s=2.0, period=200, kind='merge', vehicle=3, behind=1)
     assert periods_in_lane(4, (3,), (leave, merge), 300) == [300, 300, 100, 100]
+
+
+def test_a_schedule_from_its_parameter_form_and_its_queries():
+    from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
+    schedule = schedule_from_flat([0, -1, 200, 2, 500, -1])
+    assert schedule == ((0, -1), (200, 2), (500, -1))
+    assert [predecessor_at(schedule, n) for n in (0, 199, 200, 499, 500)] == [-1, -1, 2, 2, -1]
+    assert [next_in_lane(schedule, n) for n in (0, 300, 500)] == [200, 300, None]
+    assert schedule_from_flat([]) == ()
+    for bad in ([0, 1, 2], [5, 1], [0, 1, 300, 2, 300, 3]):
+        with pytest.raises(ValueError, match='increasing periods'):
+            schedule_from_flat(bad)
