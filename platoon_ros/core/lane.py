@@ -104,6 +104,27 @@ class Lane:
         return gaps, rel
 
 
+def true_readings(plant, lane=None):
+    """True ``(gaps, rel_speeds)`` (m, m/s) of followers 1..n of a core Plant: to the vehicle ahead
+    in index order, or with a :class:`Lane` to the lane predecessor (NaN outside the lane)."""
+    if lane is None:
+        return plant.gaps(), plant.rel_speeds()
+    return lane.readings(plant.y, plant.v)
+
+
+def apply_events(lane, plant, n):
+    """Apply the lane events of period n to the lane order and to a core Plant: a merging vehicle is
+    placed with :func:`merge_state`, with its new follower's applied input. What the offline
+    simulator and the plant node both do; returns the events as :meth:`Lane.due` does."""
+    applied = lane.due(n)
+    for _, event, follower in applied:
+        if event.kind == MERGE:
+            k = event.vehicle
+            plant.y[k], plant.v[k] = merge_state(plant.y, plant.v, event.behind, follower)
+            plant.u_act[k] = plant.u_act[follower]
+    return applied
+
+
 def merge_state(y, v, behind, follower):
     """Position and speed (m, m/s) of a vehicle merging behind ``behind``: the middle of the gap
     to ``follower``, at the follower's speed."""

@@ -21,7 +21,7 @@ import numpy as np
 
 from platoon_ros.core.baselines import BaselineString
 from platoon_ros.core.controller import local_control, string_controls
-from platoon_ros.core.lane import MERGE, Lane, merge_state
+from platoon_ros.core.lane import MERGE, Lane, apply_events, true_readings
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 from platoon_ros.core.network import LinkedString
 from platoon_ros.core.plant import Plant, acceleration
@@ -92,7 +92,7 @@ class SampledDataLoop:
         self.own, self.predecessor = scenario.follower_models()
         self.period = 0
         self.lane = Lane(scenario.n_vehicles, scenario.outside, scenario.events) if scenario.has_lane_events else None
-        self.gaps_m, self.rel_speeds_mps = self._true_readings()
+        self.gaps_m, self.rel_speeds_mps = true_readings(self.plant, self.lane)
         m = scenario.delay_periods
         gaps, rel, speeds = self.sensors.read(self.gaps_m, self.rel_speeds_mps, self.plant.v)
         self._first_reading = (gaps, rel, speeds)
@@ -154,18 +154,16 @@ class SampledDataLoop:
         self.period += 1
         if self.lane is not None:
             self.lane_events(self.period)
-        self.gaps_m, self.rel_speeds_mps = self._true_readings()
+        self.gaps_m, self.rel_speeds_mps = true_readings(self.plant, self.lane)
         return saturated
 
     def lane_events(self, n):
         """Apply the lane events of period n: place a merging vehicle, retarget the followers whose
         predecessor changes (platoon_ros.core.lane)."""
         plant, sc = self.plant, self.scenario
-        for i, event, follower in self.lane.due(n):
+        for i, event, follower in apply_events(self.lane, plant, n):
             k = event.vehicle
             if event.kind == MERGE:
-                plant.y[k], plant.v[k] = merge_state(plant.y, plant.v, event.behind, follower)
-                plant.u_act[k] = plant.u_act[follower]
                 self.network.retarget(n, k, event.behind, f'merged behind vehicle {event.behind} at period {n}')
                 self.network.retarget(n, follower, k, f'vehicle {k} merged ahead at period {n}')
                 check = (k, follower)
@@ -183,11 +181,6 @@ class SampledDataLoop:
                     raise ValueError(f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start with a '
                                      f'regulated gap of {regulated:.6g} m, at or below the potential\'s singularity')
 
-    def _true_readings(self):
-        """True gaps and relative speeds of followers 1..n to their predecessors (in the lane)."""
-        if self.lane is None:
-            return self.plant.gaps(), self.plant.rel_speeds()
-        return self.lane.readings(self.plant.y, self.plant.v)
 
 
 def simulate_sampled(scenario, record_every=1, progress=False):

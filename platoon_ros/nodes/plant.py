@@ -46,7 +46,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 
-from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent, merge_state
+from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent, apply_events, true_readings
 from platoon_ros.core.plant import ActuatorLimits, Plant
 from platoon_ros.core.scenario import ScenarioError, actuation_lag_from_value
 from platoon_ros.core.sensors import SensorNoise, Sensors
@@ -243,7 +243,7 @@ class PlantNode(Node):
         if self.period >= self.n_periods:
             self._finish('the run is complete')
             return
-        gaps, rel, speeds = self.sensors.read(*self._true_readings(), self.plant.v)
+        gaps, rel, speeds = self.sensors.read(*true_readings(self.plant, self.lane), self.plant.v)
         inside = self._in_lane()
         for k, pub in enumerate(self._speed_pubs):
             if inside[k]:
@@ -322,15 +322,14 @@ class PlantNode(Node):
         log['u_applied'].append(applied)
         log['wall_s'].append(self._wall.now().nanoseconds * 1e-9)
         self._latest = applied
-        if self.lane is None:
-            self.plant.step(applied, self.period_s)
-        else:
-            self._saturated &= self.lane.in_lane()
-            self.plant.step(applied, self.period_s, self.lane.in_lane())
+        in_lane = None if self.lane is None else self.lane.in_lane()
+        if in_lane is not None:
+            self._saturated &= in_lane
+        self.plant.step(applied, self.period_s, in_lane)
         self.period += 1
         if self.lane is not None:
             self._lane_events()
-        gaps, _ = self._true_readings()
+        gaps, _ = true_readings(self.plant, self.lane)
         if np.nanmin(gaps) <= 0.0:
             k = int(np.nanargmin(gaps)) + 1
             self.collision = (self.period * self.period_s, k)
@@ -344,20 +343,11 @@ class PlantNode(Node):
         """Per vehicle, whether it drives in the lane (a list of bools)."""
         return self.lane.in_lane().tolist() if self.lane is not None else self._everyone
 
-    def _true_readings(self):
-        """True gaps and relative speeds of followers 1..n to their predecessors in the lane."""
-        if self.lane is None:
-            return self.plant.gaps(), self.plant.rel_speeds()
-        return self.lane.readings(self.plant.y, self.plant.v)
-
     def _lane_events(self):
         """Apply the lane events of the new period, as the offline simulator does (a merging vehicle
         is placed in the middle of its gap)."""
-        plant = self.plant
-        for _, event, follower in self.lane.due(self.period):
+        for _, event, follower in apply_events(self.lane, self.plant, self.period):
             if event.kind == MERGE:
-                plant.y[event.vehicle], plant.v[event.vehicle] = merge_state(plant.y, plant.v, event.behind, follower)
-                plant.u_act[event.vehicle] = plant.u_act[follower]
                 self.get_logger().info(f'period {self.period}: vehicle {event.vehicle} merges behind vehicle '
                                        f'{event.behind}, ahead of vehicle {follower}')
             else:
