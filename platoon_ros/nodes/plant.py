@@ -172,9 +172,10 @@ class PlantNode(Node):
         self.output_path = declare(self, 'output_path', '', 'where to write the ground truth (.npz); empty: nowhere')
         self.clock_subscribers = declare(self, 'clock_subscribers', 0,
                                          'nodes that must subscribe to /clock before the run starts', 0, 100_000)
-        self.recorders = declare(self, 'recorders', 0, 'nodes besides the graph\'s own that must subscribe to '
-                                 'every topic the plant publishes and to /platoon/scenario before the run starts (bag '
-                                 'recorders of platoon run, which publishes the scenario)', 0, 100)
+        self.recorders = declare(self, 'recorders', 0, 'nodes besides the graph\'s own, named recorder..., '
+                                 'that must subscribe to every platoon topic with publishers and to /platoon/scenario '
+                                 'before the run starts (bag recorders of platoon run, which publishes the scenario)',
+                                 0, 100)
         self.namespace_prefix = declare(self, 'namespace_prefix', '/vehicle_',
                                         'vehicle k lives in <namespace_prefix><k>')
         self.watchdog_s = declare(self, 'watchdog_s', 0.5, 'realtime: a vehicle whose newest control is this much '

@@ -284,9 +284,6 @@ class VehicleNode(Node):
         self._add_sample(link, stamp, value)
         self._advance()
 
-    def _on_predecessor_control(self, data):
-        self._on_link_sample('predecessor', data)
-
     def _add_sample(self, link, stamp, value):
         reason = self.follower.add_sample(link, period_of(stamp, self.inputs.t0_ns, self.period_ns), value)
         if reason is not None:
@@ -401,7 +398,7 @@ class VehicleNode(Node):
                 u, _ = self.follower.control(n, readings['gap'], readings['rate'], readings['speed'])
             else:
                 mode = self.follower.mode
-                u, _, _, _, source = self.follower.control(n, readings['gap'], readings['rate'], readings['speed'])
+                u = self.follower.control(n, readings['gap'], readings['rate'], readings['speed'])[0]
                 mode_changed = self.follower.mode != mode
                 if mode_changed:
                     self._log_mode(n)
