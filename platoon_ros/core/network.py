@@ -35,11 +35,11 @@ class LinkedString:
         self.models = [VehicleModel(float(gamma[k]), float(drag[k])) for k in range(sc.n_vehicles)]
         self.followers = []
         for k in range(1, sc.n_vehicles):
-            follower = Follower(VehicleModel(float(gamma[k]), float(drag[k])),
+            follower = Follower(self.models[k],
                                 FollowerGains(float(sc.gains.beta[k - 1]), sc.gains.sigma, sc.gains.potential_c),
                                 sc.terms, sc.delay_periods, sc.control_period_s, sc.history, sc.hold_limit_s,
                                 sc.fallback_margin_m)
-            follower.predecessor = VehicleModel(float(gamma[k - 1]), float(drag[k - 1]))
+            follower.predecessor = self.models[k - 1]
             self.followers.append(follower)
         self.links = [LinkModel(sc.links, link_seed(sc.seed, k)) for k in range(1, sc.n_vehicles)]
         self._in_flight = [[] for _ in self.followers]  # per link: (release period, stamp period, u)
@@ -51,18 +51,12 @@ class LinkedString:
         With a :class:`~platoon_ros.core.lane.Lane` the followers compute in lane order, each fed
         by its lane predecessor; a vehicle outside the lane gets control 0 and NaN for the rest."""
         count = len(self.followers)
-        u = np.empty(count + 1)
-        u_local, z, z_v = np.empty(count), np.empty(count), np.empty(count)
+        u = np.zeros(count + 1)
+        u_local, z, z_v = np.full(count, np.nan), np.full(count, np.nan), np.full(count, np.nan)
         u[0] = u_leader
-        if lane is None:
-            for i, follower in enumerate(self.followers):
-                self._send(i, n, u[i])
-                u[i + 1], u_local[i], z[i], z_v[i], _ = follower.control(n, gaps[i], rel[i], speeds[i + 1])
-            return u, u_local, z, z_v
-        u[1:] = 0.0
-        u_local[:], z[:], z_v[:] = np.nan, np.nan, np.nan
-        for ahead, k in zip(lane.order[:-1], lane.order[1:]):
-            i = k - 1
+        order = range(count + 1) if lane is None else lane.order
+        for ahead, k in zip(order[:-1], order[1:]):
+            i = k - 1  # follower k's link and law
             self._send(i, n, u[ahead])
             u[k], u_local[i], z[i], z_v[i], _ = self.followers[i].control(n, gaps[i], rel[i], speeds[k])
         return u, u_local, z, z_v
