@@ -145,7 +145,6 @@ class DelayRelay(Node):
         self._watermark_ns: int | None = None     # lockstep: the newest tick decided for watermarks
         self._first_tick_ns: int | None = None
         self._published: set[int] = set()         # lockstep: stamps published that a tick still needs
-        self.watermarks_sent = 0
         self._stopping = False
 
         message_type = interfaces.RELAY_MESSAGE_TYPES[self.message_type]
@@ -317,7 +316,7 @@ class DelayRelay(Node):
         for held, release_ns, late in now:
             self._deliver(held, release_ns, late)
         if self.mode == 'lockstep':
-            self._latest_input_ns = max(stamp_ns, self._latest_input_ns or stamp_ns)
+            self._latest_input_ns = stamp_ns if self._latest_input_ns is None else max(stamp_ns, self._latest_input_ns)
             self._publish_watermark()
 
     def _scheduled_input(self, source: int):
@@ -380,7 +379,6 @@ class DelayRelay(Node):
             needed_ns = tick_ns - self.theta_ns
             if self.theta_ns < 0 or (needed_ns >= 0 and needed_ns not in self._published):
                 self._output.publish(_cdr.stamped_vector(tick_ns, interfaces.WATERMARK_FRAME, math.nan))
-                self.watermarks_sent += 1
             self._published.discard(needed_ns)
             self._watermark_ns = tick_ns
         if len(self._published) > 256:  # stamps published after the tick that needed them
