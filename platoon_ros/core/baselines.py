@@ -306,23 +306,19 @@ class BaselineFollower:
         self._readings.push(gap_m, rel_speed_mps, speed_mps)
         _, rel_d, speed_d = self._readings.delayed()
         needed = self.needed_period(n)
+        u_pred, source = self._take('predecessor', needed, self._history_u)
+        self.counts[source] += 1
+        a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
         if self.law == 'ploeg':
             accel = self._accel
-            u = linearising_command(accel, speed_mps, self.own)
-            u_pred, source = self._take('predecessor', needed, self._history_u)
-            self.counts[source] += 1
-            a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
             gains = self.config.ploeg
             drive = ploeg_drive(ploeg_spacing_error(gap_m, speed_mps, gains),
                                 ploeg_spacing_error_rate(rel_speed_mps, accel, gains), a_pred, gains)
             self._accel = ploeg_update(accel, drive, self._decay)
-            return u, accel
-        u_pred, source = self._take('predecessor', needed, self._history_u)
-        self.counts[source] += 1
+            return linearising_command(accel, speed_mps, self.own), accel
         u_lead, source_u = self._take('leader_control', needed, self._history_leader[0])
         v_lead, source_v = self._take('leader_speed', needed, self._history_leader[1])
         self.leader_counts[HELD if HELD in (source_u, source_v) else source_u] += 1
-        a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
         a_lead = reconstructed_acceleration(u_lead, v_lead, self.leader)
         accel = path_acceleration(gap_m, rel_speed_mps, speed_mps, a_pred, a_lead, v_lead, self.config.path,
                                   self._alphas)
