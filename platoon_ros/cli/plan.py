@@ -80,8 +80,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     """The nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
     :param output_path: where the plant writes its ground truth (.npz); empty for nowhere.
-    :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every topic of
-        the plant before it starts the run.
+    :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every platoon
+        topic before the plant starts the run.
     """
     if mode not in ifc.MODES:
         raise ValueError(f'mode: expected one of {ifc.MODES}, got {mode!r}')
