@@ -61,9 +61,9 @@ their sequence of fates.
 summarises the achieved delays (:func:`summarize_delays`: mean, p50, p99, max).
 """
 import math
-from collections import deque
-from collections.abc import Iterable
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -235,9 +235,9 @@ def release_period(stamp_period: int, delay_s: float, period_ns: int) -> int:
     return -(-(stamp_period * period_ns + delay_ns) // period_ns)
 
 
-@dataclass(frozen=True)
-class Fate:
-    """What the link does to one message.
+class Fate(NamedTuple):
+    """What the link does to one message (a NamedTuple: one is made per message, and a frozen
+    dataclass cost five times as much to build).
 
     :param lost: True if the message never arrives (for any of the reasons below).
     :param delay_s: its delay (s), spike and reordering included; drawn for lost messages too,
@@ -338,14 +338,32 @@ class DelaySummary:
     max_s: float
 
 
-def summarize_delays(delays_s: Iterable[float]) -> DelaySummary:
+def summarize_delays(delays_s: Sequence[float] | np.ndarray) -> DelaySummary:
     """Mean, median, 99th percentile and maximum of ``delays_s`` (s)."""
-    delays = np.fromiter(delays_s, dtype=float)
+    delays = np.asarray(delays_s, dtype=float)
     if delays.size == 0:
         return DelaySummary(count=0, mean_s=math.nan, p50_s=math.nan, p99_s=math.nan, max_s=math.nan)
     p50, p99 = np.percentile(delays, [50.0, 99.0])
     return DelaySummary(count=int(delays.size), mean_s=float(delays.mean()), p50_s=float(p50),
                         p99_s=float(p99), max_s=float(delays.max()))
+
+
+class _Window:
+    """The latest ``size`` values appended (floats), kept in a preallocated array, so that a
+    summary reads them without copying a deque of Python floats (the relay publishes one every
+    ``stats_period_s``)."""
+
+    def __init__(self, size: int) -> None:
+        self._data = np.empty(size)
+        self._count = 0
+
+    def append(self, value: float) -> None:
+        self._data[self._count % self._data.size] = value
+        self._count += 1
+
+    def values(self) -> np.ndarray:
+        """The values kept, in storage order (not time order once it wrapped)."""
+        return self._data[:min(self._count, self._data.size)]
 
 
 class LinkStatistics:
@@ -378,8 +396,8 @@ class LinkStatistics:
         self.duplicated = 0
         self.out_of_order = 0
         self._newest_stamp_ns: int | None = None
-        self._achieved_s: deque[float] = deque(maxlen=window)
-        self._errors_s: deque[float] = deque(maxlen=window)
+        self._achieved_s = _Window(window)
+        self._errors_s = _Window(window)
 
     def record_received(self, fate: Fate) -> None:
         """Count a message that reached the relay and the :class:`Fate` the link model drew for it."""
@@ -413,13 +431,13 @@ class LinkStatistics:
 
     def achieved_delays(self) -> DelaySummary:
         """Summary of the achieved delays (s) of the latest deliveries."""
-        return summarize_delays(self._achieved_s)
+        return summarize_delays(self._achieved_s.values())
 
     def delivery_errors(self) -> DelaySummary:
         """Summary of achieved minus drawn delay (s) of the latest deliveries: how much later than
         asked the relay delivered (scheduling error in realtime, rounding up to a tick in
         lockstep, lateness of overdue messages)."""
-        return summarize_delays(self._errors_s)
+        return summarize_delays(self._errors_s.values())
 
     def fault_counts(self) -> dict[str, int]:
         """The per-fault counts, by name (:data:`FAULT_COUNTS`)."""

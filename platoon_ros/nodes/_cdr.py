@@ -10,7 +10,9 @@ other subscriber, a recorder or ``ros2 topic echo`` sees ordinary messages.
 
 Offsets count from the end of the 4-byte encapsulation header; CDR aligns each primitive to its
 size. Every message starts with a ``std_msgs/Header``: ``builtin_interfaces/Time`` (int32 sec,
-uint32 nanosec) then ``frame_id`` (uint32 length with the NUL, the characters, NUL).
+uint32 nanosec) then ``frame_id`` (uint32 length with the NUL, the characters, NUL). The writers
+pack a whole message with one ``struct.Struct`` (explicit pad bytes), built once per message kind
+and frame_id: a third of the cost of assembling the parts each time.
 """
 import struct
 
@@ -19,38 +21,76 @@ _TIME = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
 _F64 = struct.Struct('<d')
 _F32 = struct.Struct('<f')
-_SIX_F64 = struct.Struct('<6d')
-_RANGE_FIELDS = struct.Struct('<5f')  # field_of_view, min_range, max_range, range, variance
+#: Per message layout and frame_id: the Struct that packs the whole message (see :func:`_layout`).
+_LAYOUTS = {}
 
 
-def _string(text, offset):
-    """CDR string at ``offset`` (it is 4-aligned there): length with NUL, bytes, NUL."""
-    data = text.encode() + b'\x00'
-    return _U32.pack(len(data)) + data
-
-
-def _header(stamp_ns, frame_id):
-    """Header bytes and the offset just after them."""
-    head = _TIME.pack(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000) + _string(frame_id, 8)
-    return head, len(head)
+def _header_format(frame_id):
+    """``struct`` format (no alignment: ``<``) of the encapsulation and a Header whose frame_id is
+    ``frame_id``, the frame_id bytes with their NUL, and the offset (after the encapsulation) just
+    after the Header."""
+    frame = frame_id.encode() + b'\x00'
+    return f'<4siII{len(frame)}s', frame, 12 + len(frame)
 
 
 def _pad(offset, alignment):
-    return b'\x00' * (-offset % alignment)
+    """``struct`` pad bytes that align ``offset`` to ``alignment``."""
+    return f'{-offset % alignment}x'
+
+
+def _layout(kind, frame_id):
+    """``(Struct, frame bytes)`` that packs a whole ``kind`` message (``'vector'``: Twist/AccelStamped,
+    ``'range'``: sensor_msgs/Range) with this frame_id from the stamp and the fields; built once."""
+    key = (kind, frame_id)
+    layout = _LAYOUTS.get(key)
+    if layout is None:
+        head, frame, offset = _header_format(frame_id)
+        if kind == 'vector':
+            body = _pad(offset, 8) + '6d'
+        else:  # uint8 radiation_type, then five float32 from an offset aligned to 4
+            body = 'B' + _pad(offset + 1, 4) + '5f'
+        layout = _LAYOUTS[key] = (struct.Struct(head + body), frame)
+    return layout
 
 
 def stamped_vector(stamp_ns, frame_id, x):
     """geometry_msgs/TwistStamped or AccelStamped with ``linear.x = x`` and every other field 0."""
-    head, offset = _header(stamp_ns, frame_id)
-    return b''.join((_ENCAPSULATION, head, _pad(offset, 8), _SIX_F64.pack(x, 0.0, 0.0, 0.0, 0.0, 0.0)))
+    packer, frame = _layout('vector', frame_id)
+    return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame), frame,
+                       x, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def range_reading(stamp_ns, frame_id, radiation_type, max_range, value):
     """sensor_msgs/Range with ``range = value`` (float32), ``min_range`` and ``field_of_view`` 0."""
-    head, offset = _header(stamp_ns, frame_id)
-    offset += 1  # radiation_type
-    return b''.join((_ENCAPSULATION, head, bytes((radiation_type,)), _pad(offset, 4),
-                     _RANGE_FIELDS.pack(0.0, 0.0, max_range, value, 0.0)))
+    packer, frame = _layout('range', frame_id)
+    return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame), frame,
+                       radiation_type, 0.0, 0.0, max_range, value, 0.0)
+
+
+def joint_state(stamp_ns, names, position, velocity, effort):
+    """sensor_msgs/JointState with an empty frame_id, ``names`` (a tuple of str) and the three
+    float64 sequences (each as long as ``names``)."""
+    key = ('joint_state', names)
+    layout = _LAYOUTS.get(key)
+    if layout is None:
+        head, frame, offset = _header_format('')
+        fmt, strings = head + _pad(offset, 4) + 'I', []
+        offset += -offset % 4 + 4
+        for name in names:
+            data = name.encode() + b'\x00'
+            fmt += _pad(offset, 4) + f'I{len(data)}s'
+            offset += -offset % 4 + 4 + len(data)
+            strings += [len(data), data]
+        for _ in range(3):  # uint32 length, then the float64 values aligned to 8
+            fmt += _pad(offset, 4) + 'I'
+            offset += -offset % 4 + 4
+            fmt += _pad(offset, 8) + f'{len(names)}d'
+            offset += -offset % 8 + 8 * len(names)
+        layout = _LAYOUTS[key] = (struct.Struct(fmt), frame, strings)
+    packer, frame, strings = layout
+    count = len(names)
+    return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame), frame,
+                       count, *strings, count, *position, count, *velocity, count, *effort)
 
 
 def clock(stamp_ns):

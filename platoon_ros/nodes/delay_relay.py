@@ -81,7 +81,7 @@ import math
 import re
 import sys
 import threading
-from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -105,16 +105,16 @@ MAX_DURATION_S = 60.0
 _VEHICLE_NAMESPACE = re.compile(r'/vehicle_(\d+)')
 
 
-@dataclass(order=True)
-class _Held:
-    """A message waiting for its due time; ordered by due time, then stamp, then arrival."""
+class _Held(NamedTuple):
+    """A message waiting for its due time; ordered (as a tuple, in the heap) by due time, then
+    stamp, then arrival ``seq``, which is unique, so the later fields are never compared."""
 
     due_ns: int
     stamp_ns: int
     seq: int
-    origin_ns: int = field(compare=False)
-    delay_ns: int = field(compare=False)
-    msg: bytes = field(compare=False)
+    origin_ns: int
+    delay_ns: int
+    msg: bytes
 
 
 class DelayRelay(Node):
@@ -310,7 +310,8 @@ class DelayRelay(Node):
                 release = self._release_on_receipt(held)
                 if release is None:
                     heapq.heappush(self._held, held)
-                    self._lock.notify()
+                    if self._delivery_thread is not None:
+                        self._lock.notify()
                 else:
                     now.append((held, *release))
         for held, release_ns, late in now:

@@ -35,6 +35,7 @@ the process exits.
 """
 import re
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -99,7 +100,7 @@ class PlantNode(Node):
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
         self._clock_pub = self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
-        self._names = [f'vehicle_{k}' for k in range(n)]
+        self._names = tuple(f'vehicle_{k}' for k in range(n))
         self._lidar_frames = [f'vehicle_{k}/lidar' for k in range(1, n)]
         self._wall = rclpy.clock.Clock()
         self._ready_timer = self.create_timer(READY_POLL_S, self._start_when_ready, clock=self._wall)
@@ -232,19 +233,22 @@ class PlantNode(Node):
     def _stamp(self):
         return ifc.to_stamp(self._stamp_ns())
 
-    def _publish_period(self):
+    def _publish_period(self, truth=None):
         """Publish /clock, the readings and the ground truth of the current period.
 
         The readings go out as serialized bytes (platoon_ros.nodes._cdr): the same messages,
-        without building Python message objects each period."""
+        without building Python message objects each period.
+
+        :param truth: the period's true ``(gaps, rel_speeds)`` (lane.true_readings) if known."""
         stamp_ns = self._stamp_ns()
         if self._clock_pub is not None:
             self._clock_pub.publish(_cdr.clock(stamp_ns))
-        self._publish_truth(self._stamp())
+        self._publish_truth()
         if self.period >= self.n_periods:
             self._finish('the run is complete')
             return
-        gaps, rel, speeds = self.sensors.read(*true_readings(self.plant, self.lane), self.plant.v)
+        truth = true_readings(self.plant, self.lane) if truth is None else truth
+        gaps, rel, speeds = self.sensors.read(*truth, self.plant.v)
         inside = self._in_lane()
         for k, pub in enumerate(self._speed_pubs):
             if inside[k]:
@@ -256,11 +260,9 @@ class PlantNode(Node):
             gap_pub.publish(_cdr.range_reading(stamp_ns, frame, Range.INFRARED, float('inf'), float(gaps[k])))
             rate_pub.publish(_cdr.stamped_vector(stamp_ns, frame, float(rel[k])))
 
-    def _publish_truth(self, stamp):
-        msg = JointState(name=self._names, position=self.plant.y.tolist(), velocity=self.plant.v.tolist(),
-                         effort=self._latest.tolist())
-        msg.header.stamp = stamp
-        self._truth_pub.publish(msg)
+    def _publish_truth(self):
+        self._truth_pub.publish(_cdr.joint_state(self._stamp_ns(), self._names, self.plant.y.tolist(),
+                                                 self.plant.v.tolist(), self._latest.tolist()))
 
     def _control_callback(self, k):
         def callback(data):
@@ -321,7 +323,7 @@ class PlantNode(Node):
         log['v'].append(self.plant.v.copy())
         log['u'].append(u.copy())
         log['u_applied'].append(applied)
-        log['wall_s'].append(self._wall.now().nanoseconds * 1e-9)
+        log['wall_s'].append(time.time_ns() * 1e-9)  # self._wall's time, without building an rclpy Time
         self._latest = applied
         in_lane = None if self.lane is None else self.lane.in_lane()
         if in_lane is not None:
@@ -330,14 +332,14 @@ class PlantNode(Node):
         self.period += 1
         if self.lane is not None:
             self._lane_events()
-        gaps, _ = true_readings(self.plant, self.lane)
-        if np.nanmin(gaps) <= 0.0:
-            k = int(np.nanargmin(gaps)) + 1
+        truth = true_readings(self.plant, self.lane)
+        if np.fmin.reduce(truth[0]) <= 0.0:  # nanmin (NaN: outside the lane), at a quarter of its cost
+            k = int(np.nanargmin(truth[0])) + 1
             self.collision = (self.period * self.period_s, k)
-            self._publish_truth(self._stamp())
+            self._publish_truth()
             self._finish(f'COLLISION: follower {k} reached its predecessor at t = {self.collision[0]:.3f} s')
             return
-        self._publish_period()
+        self._publish_period(truth)
 
     # --- the lane (platoon_ros.core.lane) -------------------------------------------------------------
     def _in_lane(self):

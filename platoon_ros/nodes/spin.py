@@ -180,7 +180,10 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
         try:
             if handlers:
                 handlers.install()
-            while context.ok() and not (handlers and handlers.received):
+            # No context.ok() per event: spin_once itself raises ExternalShutdownException once the
+            # context is shut down (EventsExecutor and SingleThreadedExecutor alike), and the check
+            # cost a few percent of a composed graph's CPU (bench/bench_graph.py).
+            while not (handlers and handlers.received):
                 try:
                     executor.spin_once(timeout_sec=SPIN_PERIOD_S)
                 except RCLError:

@@ -24,6 +24,7 @@ received. Every link's samples go through the checks of platoon_ros.core.inputs.
 import functools
 import math
 import sys
+import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -380,7 +381,7 @@ class VehicleNode(Node):
                 self._waiting_for = waiting
                 if waiting:
                     if self._waiting_since is None:
-                        self._waiting_since = self.get_clock().now()
+                        self._waiting_since = time.monotonic()  # s, for the stall warning
                         if self.mode == 'realtime':
                             self._deadline_timer = self.create_timer(
                                 self.realtime_wait_s, self._wait_is_over, clock=rclpy.clock.Clock())
@@ -433,7 +434,7 @@ class VehicleNode(Node):
     def _check_stall(self):
         if self._waiting_since is None:
             return
-        waited = (self.get_clock().now() - self._waiting_since).nanoseconds * 1e-9
+        waited = time.monotonic() - self._waiting_since
         if waited > STALL_WARNING_S:
             topics = ', '.join(LINK_TOPICS[link] for link in self._waiting_for)
             self.get_logger().warning(

@@ -7,7 +7,7 @@ import pytest
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Range
+from sensor_msgs.msg import JointState, Range
 
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes.interfaces import to_stamp
@@ -45,4 +45,18 @@ def test_range(frame, stamp):
 def test_clock(stamp):
     data = _cdr.clock(stamp)
     assert data == serialize_message(Clock(clock=to_stamp(stamp)))
+    assert _cdr.stamp_ns(data) == stamp
+
+
+@pytest.mark.parametrize('stamp', STAMPS)
+@pytest.mark.parametrize('names', [(), ('vehicle_0',), ('v0', 'vehicle_1', 'abc', 'vehicle_10')])
+def test_joint_state(names, stamp):
+    count = len(names)
+    position = [1e3 * k - 0.123456789 for k in range(count)]
+    velocity = [20.0 + k / 3 for k in range(count)]
+    effort = [-(k + 1) / 7 for k in range(count)]
+    msg = JointState(name=list(names), position=position, velocity=velocity, effort=effort)
+    msg.header.stamp = to_stamp(stamp)
+    data, theirs = _cdr.joint_state(stamp, names, position, velocity, effort), serialize_message(msg)
+    assert len(data) == len(theirs) and deserialize_message(data, JointState) == msg
     assert _cdr.stamp_ns(data) == stamp
