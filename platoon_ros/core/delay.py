@@ -294,7 +294,7 @@ class LinkModel:
             delay_of_copy_s = self._delay_s() + config.duplicate_delay_s
             if duplicated:
                 copy_delay_s = delay_of_copy_s
-        lost_outage = any(t1 <= sent_s < t2 for t1, t2 in config.outages_s)
+        lost_outage = bool(config.outages_s) and any(t1 <= sent_s < t2 for t1, t2 in config.outages_s)
         lost = lost_random or lost_burst or lost_outage
         if spiked:
             delay_s += config.spike_delay_s

@@ -105,8 +105,10 @@ class PeriodInputs:
         have = self._pending.get(n)
         if have is not None and len(have) == len(self.keys):
             return True
+        bad = self._bad.get(n)
+        if bad is None:  # the common case: readings still to come
+            return False
         have = have or {}
-        bad = self._bad.get(n, ())
         return all(key in have or (key in bad and key in self._last) for key in self.keys)
 
     def take(self, n):

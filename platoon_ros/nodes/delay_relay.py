@@ -360,7 +360,9 @@ class DelayRelay(Node):
             due = []
             while self._held and self._held[0].due_ns <= tick_ns:
                 due.append(heapq.heappop(self._held))
-        for held in sorted(due, key=lambda h: (h.stamp_ns, h.seq)):  # a copy after its original
+        if len(due) > 1:
+            due.sort(key=lambda h: (h.stamp_ns, h.seq))  # a copy after its original
+        for held in due:
             self._deliver(held, tick_ns, late=False)
         self._publish_watermark()
         if tick_ns >= self._next_stats_tick_ns:

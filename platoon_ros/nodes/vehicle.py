@@ -375,7 +375,8 @@ class VehicleNode(Node):
                 missing = self.follower.missing(n)
                 if self.mode == 'lockstep':
                     # Each relay's watermark at t_n: what is not in by now will not come in time.
-                    waiting = tuple(link for link in missing if self._watermark_ns[link] < inputs.stamp_ns(n))
+                    waiting = (tuple(link for link in missing if self._watermark_ns[link] < inputs.stamp_ns(n))
+                               if missing else ())
                 else:
                     waiting = () if give_up or inputs.complete(n + 1) else missing
                 self._waiting_for = waiting
