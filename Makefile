@@ -39,6 +39,7 @@ test-quick: $(STAMP)
 bench: $(STAMP)
 	$(ENV) python bench/bench_sim.py
 	$(ENV) python bench/bench_graph.py
+	$(ENV) python bench/bench_node_work.py
 	$(ENV) python bench/bench_bag.py
 
 clean:

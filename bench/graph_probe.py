@@ -6,10 +6,10 @@ The probe has the real graph's nodes (plant ``/plant``, vehicles ``/vehicle_<k>/
 per period the same messages and fan-out:
 
 - the plant publishes /clock (to every relay, twice per relay with ``relay_clock='sim_time'``:
-  the relay's own subscription and rclpy's TimeSource), per vehicle ``speed`` and per follower
-  ``gap`` and ``gap_rate`` (or one merged reading per vehicle, ``readings=1``: a TwistStamped
-  ``readings`` with speed, gap and relative speed in ``twist.linear``), and the JointState
-  ground truth (no subscriber, as in ``platoon run``);
+  the relay's own subscription and rclpy's TimeSource), then vehicle by vehicle its ``speed`` and
+  for a follower its ``gap`` and ``gap_rate`` (or one merged reading per vehicle, ``readings=1``:
+  a TwistStamped ``readings`` with speed, gap and relative speed in ``twist.linear``), then the
+  JointState ground truth (no subscriber, as in ``platoon run``);
 - each vehicle publishes its ``control`` (to the plant and to its follower's relay) once all its
   readings of the period, and for a follower its predecessor's control of period
   ``n - delay_periods``, are in; it publishes /diagnostics once per second of stamps;
@@ -460,17 +460,18 @@ def _build_nodes(config, roles, output_path):
             stamp = codec.stamp(self.period * period_ns)
             value = float(self.period)
             self._clock.publish(codec.clock(self._clock, stamp))
-            self._truth.publish(codec.joint_state(self._truth, stamp, self._names, [value] * n_vehicles))
             if config.readings == 1:
                 for k, pub in enumerate(self._merged):
                     pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value, value, value))
-                return
-            for k, pub in enumerate(self._speed):
-                pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
-            for k, (gap_pub, rate_pub) in enumerate(zip(self._gap, self._rate)):
-                frame = self._frames[k + 1]
-                gap_pub.publish(codec.range(gap_pub, stamp, frame, value))
-                rate_pub.publish(codec.stamped_vector(rate_pub, TwistStamped, stamp, frame, value))
+            else:  # vehicle by vehicle, as the plant node
+                for k, pub in enumerate(self._speed):
+                    pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
+                    if k == 0:
+                        continue
+                    gap_pub, rate_pub, frame = self._gap[k - 1], self._rate[k - 1], self._frames[k]
+                    gap_pub.publish(codec.range(gap_pub, stamp, frame, value))
+                    rate_pub.publish(codec.stamped_vector(rate_pub, TwistStamped, stamp, frame, value))
+            self._truth.publish(codec.joint_state(self._truth, stamp, self._names, [value] * n_vehicles))
 
         def _on_control(self, msg):
             codec.accel_x(msg)

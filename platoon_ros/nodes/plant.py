@@ -33,6 +33,7 @@ collision) the ground truth goes to ``output_path`` (.npz: t, y, v, u, u_applied
 wall time ``wall_s`` at which each period was applied, saturation, late controls, collision) and
 the process exits.
 """
+import math
 import re
 import sys
 import time
@@ -59,6 +60,8 @@ from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
 # How often the plant checks, before the start, whether every subscriber is there (s, wall).
 READY_POLL_S = 0.05
+#: radiation_type of the gap readings (sensor_msgs/Range; a LIDAR is an infrared range finder).
+LIDAR_RADIATION = Range.INFRARED
 _RECORDED = re.compile(ifc.RECORD_REGEX)
 # How long the plant waits for the last messages to be acknowledged before it exits (s).
 FINAL_ACK_TIMEOUT_S = 2.0
@@ -243,22 +246,24 @@ class PlantNode(Node):
         stamp_ns = self._stamp_ns()
         if self._clock_pub is not None:
             self._clock_pub.publish(_cdr.clock(stamp_ns))
-        self._publish_truth()
         if self.period >= self.n_periods:
+            self._publish_truth()
             self._finish('the run is complete')
             return
         truth = true_readings(self.plant, self.lane) if truth is None else truth
-        gaps, rel, speeds = self.sensors.read(*truth, self.plant.v)
+        gaps, rel, speeds = (values.tolist() for values in self.sensors.read(*truth, self.plant.v))
         inside = self._in_lane()
+        # Vehicle by vehicle, so that each can compute while the plant publishes the next one's.
         for k, pub in enumerate(self._speed_pubs):
-            if inside[k]:
-                pub.publish(_cdr.stamped_vector(stamp_ns, self._names[k], float(speeds[k])))
-        for k, (gap_pub, rate_pub) in enumerate(zip(self._gap_pubs, self._rate_pubs)):
-            if not inside[k + 1]:
-                continue  # outside the lane: no LIDAR target, no readings
-            frame = self._lidar_frames[k]
-            gap_pub.publish(_cdr.range_reading(stamp_ns, frame, Range.INFRARED, float('inf'), float(gaps[k])))
-            rate_pub.publish(_cdr.stamped_vector(stamp_ns, frame, float(rel[k])))
+            if not inside[k]:
+                continue  # outside the lane: no readings
+            pub.publish(_cdr.stamped_vector(stamp_ns, self._names[k], speeds[k]))
+            if k == 0:
+                continue
+            frame = self._lidar_frames[k - 1]
+            self._gap_pubs[k - 1].publish(_cdr.range_reading(stamp_ns, frame, LIDAR_RADIATION, math.inf, gaps[k - 1]))
+            self._rate_pubs[k - 1].publish(_cdr.stamped_vector(stamp_ns, frame, rel[k - 1]))
+        self._publish_truth()
 
     def _publish_truth(self):
         self._truth_pub.publish(_cdr.joint_state(self._stamp_ns(), self._names, self.plant.y.tolist(),
