@@ -11,7 +11,10 @@ Prints, for paper_delay (10 ms period) in lockstep:
   with ``vehicles.count`` and the per-vehicle lists adapted, in a temporary directory);
 - beside each, the bare probe (bench/graph_probe.py: the same messages, no control work) run
   right after it on the same machine with the same number of periods, and the ratio graph/probe
-  of the medians.
+  of the medians;
+- each row ``--repeat`` times, the rows interleaved round after round (one run moves by 10-30 %
+  with the machine's load): the medians over the rounds, and the median and range of the
+  rounds' graph/probe ratios.
 
 With ``--variants`` it also prints the probe's design variants (one changed design choice per
 row, see graph_probe.ProbeConfig), one process per node and composed, median over ``--repeat``
@@ -59,7 +62,7 @@ VARIANTS = (
     {'qos': 'best_effort'},
     {'messages': 'reused'},
     {'messages': 'cdr'},
-    {'spin': 'spin_timeout'},
+    {'spin': 'spin_once'},
     {'spin': 'single'},
     {'transport': 'udp'},
     {'messages': 'cdr', 'readings': 1, 'relay_clock': 'own'},
@@ -138,41 +141,66 @@ def _attempt(what, run):
         return f'failed: {reason}'
 
 
-def _cells(timing):
-    if isinstance(timing, str):
-        return f'{timing[:44]:<44s}'
-    return (f'{timing.median_ms:7.2f} {timing.p90_ms:7.2f} {timing.realtime_factor:6.2f} '
-            f'{timing.cpu_total_ms:7.2f}    ')
+def _median(runs, field):
+    values = [getattr(t, field) for t in runs]
+    return float(np.nanmedian(values)) if not np.all(np.isnan(values)) else float('nan')
 
 
-def _ratio(graph, probe):
-    if isinstance(graph, str) or isinstance(probe, str):
+def _cells(runs):
+    """Medians over the runs that did not fail; the first failure if all did."""
+    ok = [t for t in runs if not isinstance(t, str)]
+    if not ok:
+        return f'{runs[0][:44]:<44s}'
+    return (f'{_median(ok, "median_ms"):7.2f} {_median(ok, "p90_ms"):7.2f} {_median(ok, "realtime_factor"):6.2f} '
+            f'{_median(ok, "cpu_total_ms"):7.2f}    ')
+
+
+def _ratio(graphs, probes):
+    """Median and range of graph/probe over the rounds in which neither failed (each graph run
+    against the probe run right after it)."""
+    ratios = [g.median_ms / p.median_ms for g, p in zip(graphs, probes)
+              if not isinstance(g, str) and not isinstance(p, str)]
+    if not ratios:
         return '   -'
-    return f'{graph.median_ms / probe.median_ms:5.2f}'
+    return f'{float(np.median(ratios)):5.2f} ({min(ratios):.2f}-{max(ratios):.2f})'
 
 
 def main_table(args, env, work):
-    """The graph beside its probe: 6 vehicles per node and composed, composed for ``args.sizes``."""
+    """The graph beside its probe: 6 vehicles per node and composed, composed for ``args.sizes``;
+    ``args.repeat`` interleaved rounds, medians printed."""
     rows = [(load(SCENARIO, args.duration), False), (load(SCENARIO, args.duration), True)]
     for count in args.sizes:
         rows.append((load(str(large_scenario(count, work)), args.large_duration), True))
-    print(f'{SCENARIO}, lockstep, {rows[0][0].control_period_s * 1e3:g} ms period. Wall ms per period (median, '
-          f'p90) after {graph_probe.WARMUP_PERIODS} warm-up periods; RTF = sim time / wall time; '
-          'CPU = CPU ms per period, all processes.')
+    print(f'{SCENARIO}, lockstep, {rows[0][0].control_period_s * 1e3:g} ms period. Medians over {args.repeat} '
+          f'interleaved rounds (a graph run, then its probe) of: wall ms per period (median, p90) after '
+          f'{graph_probe.WARMUP_PERIODS} warm-up periods; RTF = sim time / wall time; CPU = CPU ms per period, '
+          'all processes; graph/probe of the same round (range over the rounds).')
     header = (f'{"layout":<21s} {"veh":>3s} {"nodes":>5s} {"periods":>7s} | {"graph: med":>10s} {"p90":>7s} '
               f'{"RTF":>6s} {"CPU":>7s}    | {"probe: med":>10s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | '
               'graph/probe')
     print(header)
     print('-' * len(header))
+    results = {}
+    for round_ in range(args.repeat):
+        for i, (scenario, composed) in enumerate(rows):
+            layout = 'composed' if composed else 'one process per node'
+            periods = int(round(scenario.duration_s / scenario.control_period_s))
+            n = scenario.n_vehicles
+            graph = _attempt(f'{layout} {n} vehicles',
+                             lambda: run_graph(scenario, composed, env, work / f'graph_{i}_{round_}'))
+            config = probe_config(scenario, periods)
+            probe = _attempt(f'probe {layout} {n} vehicles',
+                             lambda: _probe(config, composed, env, work / f'probe_{i}_{round_}'))
+            results.setdefault(i, ([], []))
+            results[i][0].append(graph)
+            results[i][1].append(probe)
     for i, (scenario, composed) in enumerate(rows):
         layout = 'composed' if composed else 'one process per node'
         periods = int(round(scenario.duration_s / scenario.control_period_s))
         n = scenario.n_vehicles
-        graph = _attempt(f'{layout} {n} vehicles', lambda: run_graph(scenario, composed, env, work / f'graph_{i}'))
-        config = probe_config(scenario, periods)
-        probe = _attempt(f'probe {layout} {n} vehicles', lambda: _probe(config, composed, env, work / f'probe_{i}'))
-        print(f'{layout:<21s} {n:3d} {2 * n:5d} {periods:7d} | {_cells(graph)} | {_cells(probe)} | '
-              f'{_ratio(graph, probe)}', flush=True)
+        graphs, probes = results[i]
+        print(f'{layout:<21s} {n:3d} {2 * n:5d} {periods:7d} | {_cells(graphs)} | {_cells(probes)} | '
+              f'{_ratio(graphs, probes)}', flush=True)
 
 
 def variants_table(args, env, work):
@@ -183,8 +211,9 @@ def variants_table(args, env, work):
     print(f'\nprobe design variants, {SCENARIO} ({scenario.n_vehicles} vehicles), {periods[False]} periods per node, '
           f'{periods[True]} composed; medians over {args.repeat} interleaved runs of: wall ms per period (median, '
           'p90), RTF, CPU ms per period')
-    header = (f'{"variant (vs the real design)":<52s} | {"per node: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    '
-              f'| {"composed: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}')
+    cells = f'{"med":>7s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    '
+    print(f'{"":<52s} | {"one process per node":<34s}| composed')
+    header = f'{"variant (vs the real design)":<52s} | {cells}| {cells}'
     print(header)
     print('-' * len(header))
     results = {}
@@ -197,17 +226,8 @@ def variants_table(args, env, work):
                 results.setdefault((i, composed), []).append(timing)
     for i, changes in enumerate(VARIANTS):
         name = ProbeConfig(**changes).differences() or 'none: the real graph\'s messaging'
-        cells = []
-        for composed in (False, True):
-            runs = [t for t in results[(i, composed)] if not isinstance(t, str)]
-            if not runs:
-                cells.append(f'{"failed":<13s}' + ' ' * 27)
-                continue
-            def median(field):
-                values = [getattr(t, field) for t in runs]
-                return np.nanmedian(values) if not np.all(np.isnan(values)) else float('nan')
-            cells.append(f'{median("median_ms"):13.2f} {median("p90_ms"):7.2f} {median("realtime_factor"):6.2f} '
-                         f'{median("cpu_total_ms"):7.2f}    ')
+        cells = [_cells(results[(i, composed)]) if any(not isinstance(t, str) for t in results[(i, composed)])
+                 else f'{"failed":<13s}' + ' ' * 27 for composed in (False, True)]
         print(f'{name:<52s} | {cells[0]}| {cells[1]}', flush=True)
 
 
@@ -222,7 +242,8 @@ def main(argv=None):
     parser.add_argument('--sizes', type=int, nargs='*', default=[20, 50],
                         help='vehicle counts of the composed runs beyond 6 (default 20 50)')
     parser.add_argument('--variants', action='store_true', help='also print the probe design variants')
-    parser.add_argument('--repeat', type=int, default=3, help='runs per variant (default 3)')
+    parser.add_argument('--repeat', type=int, default=3, help='interleaved rounds of the table and of the variants '
+                        '(default 3)')
     parser.add_argument('--keep', metavar='DIR', help='keep logs and run files here (default: a temp dir, removed)')
     args = parser.parse_args(argv)
     stop_on_termination()

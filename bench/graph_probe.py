@@ -23,8 +23,8 @@ per period the same messages and fan-out:
   platoon_ros.nodes.plant does, so ``numpy.diff(wall_s)`` is the wall time per period.
 
 Nothing is computed: no dynamics, no control law, no link model; readings and controls carry
-the period index. Each process spins with platoon_ros.nodes.spin.spin (EventsExecutor driven by
-``spin_once``) unless ``spin`` says otherwise. Latched start-up facts of the real graph
+the period index. Each process spins with platoon_ros.nodes.spin.spin (EventsExecutor, every
+event of 0.1 s per call) unless ``spin`` says otherwise. Latched start-up facts of the real graph
 (/plant/start_time, ``model``) are left out; instead every node announces on the latched
 /probe/ready once all its endpoints are matched, and the plant starts when every node has, so
 that volatile QoS variants lose no message.
@@ -33,7 +33,7 @@ Usage (on a ROS domain leased with platoon_ros.cli.ros_env.allocate_domain_id)::
 
     python bench/graph_probe.py run [--composed] [--vehicles 6] [--periods 500] [--readings 3]
         [--qos periodic] [--relay-clock sim_time] [--relays nodes] [--messages fresh]
-        [--spin spin_once] [--transport default]
+        [--spin nodes] [--transport default]
 
 prints wall ms per period (median, p90), the real-time factor and CPU ms per period of each
 process. ``bench/bench_graph.py`` runs it beside ``platoon run``. The commands ``node`` and
@@ -73,7 +73,7 @@ CHOICES = {
     'relay_clock': ('sim_time', 'own'),
     'relays': ('nodes', 'none'),
     'messages': ('fresh', 'reused', 'cdr'),
-    'spin': ('spin_once', 'spin_timeout', 'single'),
+    'spin': ('nodes', 'spin_once', 'single'),
     'transport': ('default', 'udp'),
 }
 
@@ -99,9 +99,10 @@ class ProbeConfig:
         one message object per publisher, fields overwritten; ``cdr``: publishers send CDR bytes
         packed with ``struct`` and subscriptions are ``raw`` (no conversion to Python messages);
         a relay forwards the bytes it received.
-    :param spin: ``spin_once``: platoon_ros.nodes.spin.spin (the real nodes); ``spin_timeout``:
-        EventsExecutor.spin_until_future_complete(never-done future, timeout_sec=0.1) in a loop
-        (every event of 0.1 s in one call); ``single``: spin() with a SingleThreadedExecutor.
+    :param spin: ``nodes``: platoon_ros.nodes.spin.spin (the real nodes: the EventsExecutor runs
+        every event of 0.1 s per call); ``spin_once``: EventsExecutor.spin_once(timeout_sec=0.1)
+        in a loop (one event per call, what the nodes did before); ``single``: spin() with a
+        SingleThreadedExecutor.
     :param transport: ``default``: platoon_ros.cli.ros_env (SHM and UDP, see there); ``udp``:
         a UDPv4-only profile on 127.0.0.1, discovery by unicast to 127.0.0.1.
     """
@@ -115,7 +116,7 @@ class ProbeConfig:
     relay_clock: str = 'sim_time'
     relays: str = 'nodes'
     messages: str = 'fresh'
-    spin: str = 'spin_once'
+    spin: str = 'nodes'
     transport: str = 'default'
 
     def __post_init__(self):
@@ -605,10 +606,9 @@ def _spin(nodes, config):
     """Spin ``nodes`` as ``config.spin`` says until their context is shut down."""
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
-    from rclpy.task import Future
 
     from platoon_ros.nodes.spin import spin
-    if config.spin == 'spin_once':
+    if config.spin == 'nodes':
         spin(nodes)
         return
     if config.spin == 'single':
@@ -620,8 +620,7 @@ def _spin(nodes, config):
         executor.add_node(node)
     try:
         while context.ok():
-            # spin() takes no timeout in this rclpy; this call runs every event for 0.1 s.
-            executor.spin_until_future_complete(Future(), timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -12,10 +12,11 @@ Every node's ``main`` follows ``demo_nodes_py``, with the start-up and shutdown 
 and on any other shutdown of the node's context.
 
 Executor
-    :func:`spin` drives ``rclpy.experimental.EventsExecutor`` with ``spin_once(timeout_sec=
-    SPIN_PERIOD_S)`` while the context is ok. ``EventsExecutor.spin()`` itself is unusable in
-    rclpy 7.1.5 (wheel ros-jazzy-rclpy 7.1.6): it busy-loops at 100 % of a core, fires no timer
-    and ignores SIGTERM (the process had to be killed). Driven by ``spin_once``, in a separate
+    :func:`spin` drives ``rclpy.experimental.EventsExecutor`` with ``spin_until_future_complete``
+    on a future that never completes, ``timeout_sec=SPIN_PERIOD_S``, in a loop: each call runs
+    every event of that time. ``EventsExecutor.spin()`` itself is unusable in rclpy 7.1.5 (wheel
+    ros-jazzy-rclpy 7.1.6): it busy-loops at 100 % of a core, fires no timer and ignores SIGTERM
+    (the process had to be killed). Driven by ``spin_once`` (one event per call), in a separate
     process on loopback Fast DDS, it works and beats ``SingleThreadedExecutor``; the same probe
     for both on the 2-core dev machine gave:
 
@@ -32,7 +33,12 @@ Executor
     exit after SIGINT / SIGTERM       0.16-0.22 s          0.16-0.47 s
     ================================  ===================  ========================
 
-    So EventsExecutor is the default; pass ``executor=`` to use another one.
+    So EventsExecutor is the default; pass ``executor=`` to use another one. Running the events
+    of ``SPIN_PERIOD_S`` per call instead of one per ``spin_once`` spares a return to Python and
+    rclpy's checks of the context per event: the graph's bare probe (bench/graph_probe.py
+    ``--spin``) took 0.28 ms per period composed instead of 0.36-0.42 ms, and 1.9-2.4 ms instead
+    of 2.5-2.7 ms with one process per node; it delivers every message and fires timers on time
+    as ``spin_once`` did (test/nodes/test_spin.py).
 
     Difference to know: when a signal interrupts a callback (see below), EventsExecutor logs the
     unwinding exception at FATAL ("Exception in 'timers' callback") before :func:`spin` returns;
@@ -43,7 +49,7 @@ Signals
     ``rclpy.init`` on the default context installs rclpy's C signal handlers for SIGINT and
     SIGTERM (``SignalHandlerOptions.ALL``; other contexts get ``NO``). On either signal they
     shut every context down from rclpy's own thread, which wakes a waiting executor
-    (``spin_once`` then raises ``ExternalShutdownException``), and then call the handler that
+    (the executor then raises ``ExternalShutdownException``), and then call the handler that
     was installed before them unless it is SIG_DFL or SIG_IGN. For SIGINT that is Python's
     handler (KeyboardInterrupt in the main thread); for SIGTERM it is SIG_DFL, so nothing
     happens in Python: a callback that is blocked waiting (``Event.wait``, ``time.sleep``, a
@@ -54,8 +60,8 @@ Signals
     While :func:`spin` runs in the main thread it therefore puts a Python handler for both
     signals underneath rclpy's: rclpy's handlers are uninstalled, the Python handlers installed,
     and rclpy's installed again with the same options, so that they chain to the Python ones.
-    The first signal is only recorded: the loop sees it after the current ``spin_once`` (at
-    most :data:`SPIN_PERIOD_S`) and returns, rclpy having shut the context down meanwhile. No
+    The first signal is only recorded: the loop sees it after the current call (at most
+    :data:`SPIN_PERIOD_S`) and returns, rclpy having shut the context down meanwhile. No
     exception is raised through the executor: one that unwinds a callback run by
     EventsExecutor can leave the node's handle in use, and ``destroy_node`` then busy-waits
     forever (seen here: a vehicle node at 60 % of a core hours after SIGINT, in
@@ -79,9 +85,10 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
-#: Longest wait of one ``spin_once`` (s): bounds how late :func:`spin` notices a shutdown that
+#: Length of one executor call (s): bounds how late :func:`spin` notices a signal or a shutdown that
 #: does not wake the executor.
 SPIN_PERIOD_S = 0.1
 #: How long after a signal :func:`spin` may still be running before the signal is re-sent to
@@ -180,12 +187,13 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
         try:
             if handlers:
                 handlers.install()
-            # No context.ok() per event: spin_once itself raises ExternalShutdownException once the
-            # context is shut down (EventsExecutor and SingleThreadedExecutor alike), and the check
-            # cost a few percent of a composed graph's CPU (bench/bench_graph.py).
+            # Every event of SPIN_PERIOD_S in one call (a future that never completes); it raises
+            # ExternalShutdownException once the context is shut down, with EventsExecutor and
+            # SingleThreadedExecutor alike.
+            never = Future()
             while not (handlers and handlers.received):
                 try:
-                    executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+                    executor.spin_until_future_complete(never, timeout_sec=SPIN_PERIOD_S)
                 except RCLError:
                     # A shutdown from rclpy's signal thread between context.ok() and the wait
                     # makes SingleThreadedExecutor fail to build its wait set: that is the shutdown.
