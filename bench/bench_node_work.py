@@ -1,4 +1,5 @@
-"""bench_node_work: the Python work of each node per control period, without DDS in between.
+"""bench_node_work: the Python work of each node per control period, without DDS in between,
+beside the same node of the bare probe (bench/graph_probe.py).
 
 Builds the plant, a leader, a follower (vehicle 2) and a relay (link 1 -> 2) of paper_delay's
 lockstep plan (platoon_ros.cli.plan.node_plan) in this process, and feeds each one, period after
@@ -11,24 +12,34 @@ subscription callbacks directly:
   speed, gap and relative-speed readings, in the plant's order;
 - relay: the /clock tick, then its predecessor's control of the period.
 
-The start time and the models come through the nodes' own callbacks, as in a run. What each
-callback publishes goes to rclpy publishers without subscribers (the node's rclpy publish call
-is counted, no delivery: the nodes are built and timed one at a time). Prints microseconds per period (median of ``--repeat`` runs of
-``--periods`` periods after a warm-up) per node, and their sum for the 6-vehicle graph: plant,
-leader, 5 followers and 5 relays. bench_graph.py's graph/probe ratio compares with this: the
-graph costs at least its probe plus this work.
+The start time and the models come through the nodes' own callbacks, as in a run. The probe's
+nodes get the same messages. What a callback publishes goes to rclpy publishers without
+subscribers: the rclpy publish call is counted, no delivery (the nodes are built and timed one at
+a time). Prints microseconds per period (median of ``--repeat`` runs of ``--periods`` periods
+after a warm-up) per node, for the graph and for the probe, and their sums for the 6-vehicle
+graph (plant, leader, 5 followers and 5 relays). The difference of the sums is what the graph's
+nodes compute beyond the probe's each period: bench_graph.py's graph/probe ratio cannot be
+below 1 + that difference / the probe's wall time per period.
 
 Usage::
 
     python bench/bench_node_work.py [--periods 3000] [--repeat 5]
+
+(``graph_probe`` and ``bench_graph`` are imported from this file's directory, which Python puts
+first on sys.path.)
 """
 import argparse
 import dataclasses
+import shutil
 import statistics
+import tempfile
 import time
 
 import rclpy
 from rclpy.parameter import Parameter
+
+import graph_probe
+from bench_graph import probe_config
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
@@ -79,15 +90,12 @@ def plant_feed(plan, scenario, period_ns):
     return plant, period
 
 
-def vehicle_feed(plan, index, period_ns, delay_periods):
-    spec = next(s for s in plan if s['executable'] == 'vehicle' and s['parameters']['index'] == index)
-    vehicle = build(spec, VehicleNode)
-    subscription_callback(vehicle, '/plant/start_time')(Clock())
+def readings_period(vehicle, index, period_ns, delay_periods):
+    """The messages of period n for ``vehicle`` (a leader's speed; a follower's predecessor control
+    of n - theta, speed, gap and relative speed)."""
     speed = subscription_callback(vehicle, 'speed')
     if index == 0:
-        return vehicle, lambda n: [(speed, _cdr.stamped_vector(n * period_ns, 'vehicle_0', 10.0))]
-    model = Float64MultiArray(data=[0.007, 0.4])
-    subscription_callback(vehicle, f'/vehicle_{index - 1}/model')(model)
+        return lambda n: [(speed, _cdr.stamped_vector(n * period_ns, 'vehicle_0', 10.0))]
     gap, rate = subscription_callback(vehicle, 'gap'), subscription_callback(vehicle, 'gap_rate')
     link = subscription_callback(vehicle, 'predecessor_control')
     own, lidar = f'vehicle_{index}', f'vehicle_{index}/lidar'
@@ -98,25 +106,75 @@ def vehicle_feed(plan, index, period_ns, delay_periods):
             (speed, _cdr.stamped_vector(n * period_ns, own, 10.0)),
             (gap, _cdr.range_reading(n * period_ns, lidar, LIDAR_RADIATION, float('inf'), 10.95)),
             (rate, _cdr.stamped_vector(n * period_ns, lidar, 0.0))]
-    return vehicle, period
+    return period
+
+
+def relay_period(relay, index, period_ns):
+    """The messages of period n for the relay of link index - 1 -> index: the tick, the control."""
+    clock = subscription_callback(relay, '/clock')
+    control = subscription_callback(relay, f'/vehicle_{index - 1}/control')
+    return lambda n: [(clock, _cdr.clock(n * period_ns)),
+                      (control, _cdr.stamped_vector(n * period_ns, f'vehicle_{index - 1}', 0.0))]
+
+
+def vehicle_feed(plan, index, period_ns, delay_periods):
+    spec = next(s for s in plan if s['executable'] == 'vehicle' and s['parameters']['index'] == index)
+    vehicle = build(spec, VehicleNode)
+    subscription_callback(vehicle, '/plant/start_time')(Clock())
+    if index > 0:
+        subscription_callback(vehicle, f'/vehicle_{index - 1}/model')(Float64MultiArray(data=[0.007, 0.4]))
+    return vehicle, readings_period(vehicle, index, period_ns, delay_periods)
 
 
 def relay_feed(plan, index, period_ns):
     spec = next(s for s in plan if s['executable'] == 'delay_relay' and s['namespace'] == f'/vehicle_{index}')
     relay = build(spec, DelayRelay)
-    clock, control = subscription_callback(relay, '/clock'), subscription_callback(relay, f'/vehicle_{index - 1}/control')
+    return relay, relay_period(relay, index, period_ns)
+
+
+def probe_node(scenario, role, index, work):
+    """The probe's node ``role`` (plant, vehicle, relay) of vehicle ``index``, graph_probe's design
+    as bench_graph.py runs it, for more periods than the bench feeds."""
+    config = probe_config(scenario, 10 ** 9)
+    [node] = graph_probe._build_nodes(config, [(role, index)], work)
+    node._ready_timer.cancel()  # started by hand: there is no subscriber to wait for
+    return node
+
+
+def probe_plant_feed(scenario, period_ns, work):
+    plant = probe_node(scenario, 'plant', 0, work)
+    callbacks = [subscription_callback(plant, f'/vehicle_{k}/control') for k in range(scenario.n_vehicles)]
+    plant.period = 0
+    plant._publish_period()
 
     def period(n):
-        return [(clock, _cdr.clock(n * period_ns)),
-                (control, _cdr.stamped_vector(n * period_ns, f'vehicle_{index - 1}', 0.0))]
-    return relay, period
+        return [(callback, _cdr.stamped_vector(n * period_ns, f'vehicle_{k}', 0.0)) for k, callback in enumerate(callbacks)]
+    return plant, period
+
+
+def probe_vehicle_feed(scenario, index, period_ns, work):
+    vehicle = probe_node(scenario, 'vehicle', index, work)
+    return vehicle, readings_period(vehicle, index, period_ns, scenario.delay_periods)
+
+
+def probe_relay_feed(scenario, index, period_ns, work):
+    relay = probe_node(scenario, 'relay', index, work)
+    return relay, relay_period(relay, index, period_ns)
 
 
 def check_progress(name, node, periods):
-    """Raise unless ``node`` worked through all ``periods``: the plant stepped, a vehicle computed,
-    the relay received (a node stuck waiting would time nothing but its checks)."""
-    done = (node.period if isinstance(node, PlantNode) else node.inputs.next_period if isinstance(node, VehicleNode)
-            else node.stats.received)
+    """Raise unless ``node`` worked through all ``periods``: a plant stepped, a vehicle computed,
+    a relay received or released (a node stuck waiting would time nothing but its checks)."""
+    if isinstance(node, PlantNode) or hasattr(node, '_controls_in'):
+        done = node.period
+    elif isinstance(node, VehicleNode):
+        done = node.inputs.next_period
+    elif isinstance(node, DelayRelay):
+        done = node.stats.received
+    elif hasattr(node, '_released'):  # the probe's relay: released, plus the delay still held
+        done = node._released + len(node._held)
+    else:  # the probe's vehicle
+        done = node._next
     if done != periods:
         raise RuntimeError(f'{name}: worked through {done} of {periods} periods')
 
@@ -146,36 +204,47 @@ def main(argv=None):
     scenario = load(SCENARIO).with_duration((runs + 10) * load(SCENARIO).control_period_s)
     period_ns = int(round(scenario.control_period_s * 1e9))
     plan = [dataclasses.asdict(spec) for spec in node_plan(scenario, 'lockstep')]
-    with allocate_domain_id() as lease:
-        rclpy.init(domain_id=lease.domain_id)
-        try:
-            builders = {'plant': lambda: plant_feed(plan, scenario, period_ns),
-                        'leader (vehicle 0)': lambda: vehicle_feed(plan, 0, period_ns, scenario.delay_periods),
-                        f'follower (vehicle {FOLLOWER})':
-                            lambda: vehicle_feed(plan, FOLLOWER, period_ns, scenario.delay_periods),
-                        f'relay (link {FOLLOWER - 1} -> {FOLLOWER})': lambda: relay_feed(plan, FOLLOWER, period_ns)}
-            results = {}
-            for name, builder in builders.items():  # one node at a time: no subscriber of another
-                node, period = builder()
-                try:
-                    feed(period, 0, WARMUP_PERIODS)
-                    results[name] = time_per_period_us(period, WARMUP_PERIODS, args.periods, args.repeat)
-                    check_progress(name, node, WARMUP_PERIODS + args.periods * args.repeat)
-                finally:
-                    node.destroy_node()
-        finally:
-            rclpy.try_shutdown()
+    work = tempfile.mkdtemp(prefix='bench_node_work_')
+    rows = (('plant', lambda: plant_feed(plan, scenario, period_ns),
+             lambda: probe_plant_feed(scenario, period_ns, work)),
+            ('leader (vehicle 0)', lambda: vehicle_feed(plan, 0, period_ns, scenario.delay_periods),
+             lambda: probe_vehicle_feed(scenario, 0, period_ns, work)),
+            (f'follower (vehicle {FOLLOWER})', lambda: vehicle_feed(plan, FOLLOWER, period_ns, scenario.delay_periods),
+             lambda: probe_vehicle_feed(scenario, FOLLOWER, period_ns, work)),
+            (f'relay (link {FOLLOWER - 1} -> {FOLLOWER})', lambda: relay_feed(plan, FOLLOWER, period_ns),
+             lambda: probe_relay_feed(scenario, FOLLOWER, period_ns, work)))
+    results = {}
+    try:
+        with allocate_domain_id() as lease:
+            rclpy.init(domain_id=lease.domain_id)
+            try:
+                for name, *builders in rows:
+                    for side, builder in zip(('graph', 'probe'), builders):  # one node at a time
+                        node, period = builder()
+                        try:
+                            feed(period, 0, WARMUP_PERIODS)
+                            results[name, side] = time_per_period_us(period, WARMUP_PERIODS, args.periods, args.repeat)
+                            check_progress(f'{side} {name}', node, WARMUP_PERIODS + args.periods * args.repeat)
+                        finally:
+                            node.destroy_node()
+            finally:
+                rclpy.try_shutdown()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     followers = scenario.n_vehicles - 1
-    print(f'{SCENARIO}, lockstep, node callbacks called directly (no DDS delivery); median of {args.repeat} runs '
-          f'of {args.periods} periods')
-    print(f"{'node':<28} {'us/period':>10}")
-    for name, us in results.items():
-        print(f'{name:<28} {us:10.1f}')
-    names = list(results)
-    total = results[names[0]] + results[names[1]] + followers * (results[names[2]] + results[names[3]])
-    print(f"{f'graph of {scenario.n_vehicles} vehicles':<28} {total:10.1f}   (plant + leader + "
-          f'{followers} x (follower + relay))')
+    print(f'{SCENARIO}, lockstep, node callbacks called directly (no DDS delivery); us per period, median of '
+          f'{args.repeat} runs of {args.periods} periods')
+    print(f"{'node':<28} {'graph':>8} {'probe':>8} {'graph - probe':>14}")
+    for name, *_ in rows:
+        graph, probe = results[name, 'graph'], results[name, 'probe']
+        print(f'{name:<28} {graph:8.1f} {probe:8.1f} {graph - probe:14.1f}')
+    plant, leader, follower, relay = (name for name, *_ in rows)
 
+    def string_total(side):
+        return results[plant, side] + results[leader, side] + followers * (results[follower, side] + results[relay, side])
+    graph, probe = string_total('graph'), string_total('probe')
+    print(f"{f'{scenario.n_vehicles} vehicles':<28} {graph:8.1f} {probe:8.1f} {graph - probe:14.1f}   "
+          f'(plant + leader + {followers} x (follower + relay))')
 
 if __name__ == '__main__':
     main()
