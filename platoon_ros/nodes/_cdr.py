@@ -14,6 +14,7 @@ uint32 nanosec) then ``frame_id`` (uint32 length with the NUL, the characters, N
 pack a whole message with one ``struct.Struct`` (explicit pad bytes), built once per message kind
 and frame_id: a third of the cost of assembling the parts each time.
 """
+import functools
 import struct
 
 _ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little endian
@@ -21,8 +22,6 @@ _TIME = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
 _F64 = struct.Struct('<d')
 _F32 = struct.Struct('<f')
-#: Per message layout and frame_id: the Struct that packs the whole message (see :func:`_layout`).
-_LAYOUTS = {}
 
 
 def _header_format(frame_id):
@@ -38,31 +37,51 @@ def _pad(offset, alignment):
     return f'{-offset % alignment}x'
 
 
-def _layout(kind, frame_id):
-    """``(Struct, frame bytes)`` that packs a whole ``kind`` message (``'vector'``: Twist/AccelStamped,
-    ``'range'``: sensor_msgs/Range) with this frame_id from the stamp and the fields; built once."""
-    key = (kind, frame_id)
-    layout = _LAYOUTS.get(key)
-    if layout is None:
-        head, frame, offset = _header_format(frame_id)
-        if kind == 'vector':
-            body = _pad(offset, 8) + '6d'
-        else:  # uint8 radiation_type, then five float32 from an offset aligned to 4
-            body = 'B' + _pad(offset + 1, 4) + '5f'
-        layout = _LAYOUTS[key] = (struct.Struct(head + body), frame)
-    return layout
+@functools.cache
+def _vector_layout(frame_id):
+    """``(Struct, frame bytes)`` of a Twist/AccelStamped with this frame_id: six float64 aligned to 8."""
+    head, frame, offset = _header_format(frame_id)
+    return struct.Struct(head + _pad(offset, 8) + '6d'), frame
+
+
+@functools.cache
+def _range_layout(frame_id):
+    """``(Struct, frame bytes)`` of a sensor_msgs/Range with this frame_id: uint8 radiation_type,
+    then five float32 from an offset aligned to 4."""
+    head, frame, offset = _header_format(frame_id)
+    return struct.Struct(head + 'B' + _pad(offset + 1, 4) + '5f'), frame
+
+
+@functools.cache
+def _joint_state_layout(names):
+    """``(Struct, frame bytes, name fields)`` of a sensor_msgs/JointState with an empty frame_id,
+    these ``names`` (a tuple) and three float64 sequences as long."""
+    head, frame, offset = _header_format('')
+    fmt, strings = head + _pad(offset, 4) + 'I', []
+    offset += -offset % 4 + 4
+    for name in names:
+        data = name.encode() + b'\x00'
+        fmt += _pad(offset, 4) + f'I{len(data)}s'
+        offset += -offset % 4 + 4 + len(data)
+        strings += [len(data), data]
+    for _ in range(3):  # uint32 length, then the float64 values aligned to 8
+        fmt += _pad(offset, 4) + 'I'
+        offset += -offset % 4 + 4
+        fmt += _pad(offset, 8) + f'{len(names)}d'
+        offset += -offset % 8 + 8 * len(names)
+    return struct.Struct(fmt), frame, strings
 
 
 def stamped_vector(stamp_ns, frame_id, x):
     """geometry_msgs/TwistStamped or AccelStamped with ``linear.x = x`` and every other field 0."""
-    packer, frame = _layout('vector', frame_id)
+    packer, frame = _vector_layout(frame_id)
     return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame), frame,
                        x, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def range_reading(stamp_ns, frame_id, radiation_type, max_range, value):
     """sensor_msgs/Range with ``range = value`` (float32), ``min_range`` and ``field_of_view`` 0."""
-    packer, frame = _layout('range', frame_id)
+    packer, frame = _range_layout(frame_id)
     return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame), frame,
                        radiation_type, 0.0, 0.0, max_range, value, 0.0)
 
@@ -70,24 +89,7 @@ def range_reading(stamp_ns, frame_id, radiation_type, max_range, value):
 def joint_state(stamp_ns, names, position, velocity, effort):
     """sensor_msgs/JointState with an empty frame_id, ``names`` (a tuple of str) and the three
     float64 sequences (each as long as ``names``)."""
-    key = ('joint_state', names)
-    layout = _LAYOUTS.get(key)
-    if layout is None:
-        head, frame, offset = _header_format('')
-        fmt, strings = head + _pad(offset, 4) + 'I', []
-        offset += -offset % 4 + 4
-        for name in names:
-            data = name.encode() + b'\x00'
-            fmt += _pad(offset, 4) + f'I{len(data)}s'
-            offset += -offset % 4 + 4 + len(data)
-            strings += [len(data), data]
-        for _ in range(3):  # uint32 length, then the float64 values aligned to 8
-            fmt += _pad(offset, 4) + 'I'
-            offset += -offset % 4 + 4
-            fmt += _pad(offset, 8) + f'{len(names)}d'
-            offset += -offset % 8 + 8 * len(names)
-        layout = _LAYOUTS[key] = (struct.Struct(fmt), frame, strings)
-    packer, frame, strings = layout
+    packer, frame, strings = _joint_state_layout(names)
     count = len(names)
     return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame), frame,
                        count, *strings, count, *position, count, *velocity, count, *effort)
