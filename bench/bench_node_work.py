@@ -36,7 +36,6 @@ import tempfile
 import time
 
 import rclpy
-from rclpy.parameter import Parameter
 
 import graph_probe
 from bench_graph import probe_config
@@ -48,22 +47,17 @@ from platoon_ros.cli.plan import node_plan
 from platoon_ros.cli.ros_env import allocate_domain_id
 from platoon_ros.core.vehicle_model import GRAVITY_MPS2
 from platoon_ros.nodes import _cdr
-from platoon_ros.nodes.delay_relay import DelayRelay
-from platoon_ros.nodes.plant import LIDAR_RADIATION, PlantNode
-from platoon_ros.nodes.vehicle import VehicleNode
+from platoon_ros.nodes.composed import build_nodes
+from platoon_ros.nodes.plant import LIDAR_RADIATION
 
 SCENARIO = 'paper_delay'
 WARMUP_PERIODS = 500
 FOLLOWER = 2
 
 
-def build(spec, cls):
-    """A node of the plan, as platoon_ros.nodes.composed builds it."""
-    cli_args = ['--ros-args', '-r', f"__node:={spec['name']}"]
-    for source, target in spec['remappings']:
-        cli_args += ['-r', f'{source}:={target}']
-    return cls(namespace=spec['namespace'], cli_args=cli_args,
-               parameter_overrides=[Parameter(name, value=value) for name, value in spec['parameters'].items()])
+def build(spec):
+    """The node of one plan entry, as the composed runner builds it."""
+    return build_nodes([spec])[0]
 
 
 def subscription_callback(node, topic_end):
@@ -76,7 +70,7 @@ def subscription_callback(node, topic_end):
 
 
 def plant_feed(plan, scenario, period_ns):
-    plant = build(next(s for s in plan if s['executable'] == 'plant'), PlantNode)
+    plant = build(next(s for s in plan if s['executable'] == 'plant'))
     model, speeds = scenario.model, scenario.initial_speeds_mps
     hold = [float(model.gamma[k] * GRAVITY_MPS2 + model.drag[k] * speeds[k] ** 2) for k in range(scenario.n_vehicles)]
     callbacks = [subscription_callback(plant, f'/vehicle_{k}/control') for k in range(scenario.n_vehicles)]
@@ -87,7 +81,7 @@ def plant_feed(plan, scenario, period_ns):
     def period(n):
         return [(callback, _cdr.stamped_vector(n * period_ns, f'vehicle_{k}', hold[k]))
                 for k, callback in enumerate(callbacks)]
-    return plant, period
+    return plant, period, lambda: plant.period
 
 
 def readings_period(vehicle, index, period_ns, delay_periods):
@@ -119,17 +113,17 @@ def relay_period(relay, index, period_ns):
 
 def vehicle_feed(plan, index, period_ns, delay_periods):
     spec = next(s for s in plan if s['executable'] == 'vehicle' and s['parameters']['index'] == index)
-    vehicle = build(spec, VehicleNode)
+    vehicle = build(spec)
     subscription_callback(vehicle, '/plant/start_time')(Clock())
     if index > 0:
         subscription_callback(vehicle, f'/vehicle_{index - 1}/model')(Float64MultiArray(data=[0.007, 0.4]))
-    return vehicle, readings_period(vehicle, index, period_ns, delay_periods)
+    return vehicle, readings_period(vehicle, index, period_ns, delay_periods), lambda: vehicle.inputs.next_period
 
 
 def relay_feed(plan, index, period_ns):
     spec = next(s for s in plan if s['executable'] == 'delay_relay' and s['namespace'] == f'/vehicle_{index}')
-    relay = build(spec, DelayRelay)
-    return relay, relay_period(relay, index, period_ns)
+    relay = build(spec)
+    return relay, relay_period(relay, index, period_ns), lambda: relay.stats.received
 
 
 def probe_node(scenario, role, index, work):
@@ -149,34 +143,24 @@ def probe_plant_feed(scenario, period_ns, work):
 
     def period(n):
         return [(callback, _cdr.stamped_vector(n * period_ns, f'vehicle_{k}', 0.0)) for k, callback in enumerate(callbacks)]
-    return plant, period
+    return plant, period, lambda: plant.period
 
 
 def probe_vehicle_feed(scenario, index, period_ns, work):
     vehicle = probe_node(scenario, 'vehicle', index, work)
-    return vehicle, readings_period(vehicle, index, period_ns, scenario.delay_periods)
+    return vehicle, readings_period(vehicle, index, period_ns, scenario.delay_periods), lambda: vehicle._next
 
 
 def probe_relay_feed(scenario, index, period_ns, work):
     relay = probe_node(scenario, 'relay', index, work)
-    return relay, relay_period(relay, index, period_ns)
+    return relay, relay_period(relay, index, period_ns), lambda: relay._released + len(relay._held)
 
 
-def check_progress(name, node, periods):
-    """Raise unless ``node`` worked through all ``periods``: a plant stepped, a vehicle computed,
-    a relay received or released (a node stuck waiting would time nothing but its checks)."""
-    if isinstance(node, PlantNode) or hasattr(node, '_controls_in'):
-        done = node.period
-    elif isinstance(node, VehicleNode):
-        done = node.inputs.next_period
-    elif isinstance(node, DelayRelay):
-        done = node.stats.received
-    elif hasattr(node, '_released'):  # the probe's relay: released, plus the delay still held
-        done = node._released + len(node._held)
-    else:  # the probe's vehicle
-        done = node._next
-    if done != periods:
-        raise RuntimeError(f'{name}: worked through {done} of {periods} periods')
+def check_progress(name, done, periods):
+    """Raise unless the node worked through all ``periods`` (``done()``: periods its plant stepped,
+    its vehicle computed, its relay took in): a node stuck waiting would time nothing but its checks."""
+    if done() != periods:
+        raise RuntimeError(f'{name}: worked through {done()} of {periods} periods')
 
 
 def feed(period, first, periods):
@@ -220,11 +204,11 @@ def main(argv=None):
             try:
                 for name, *builders in rows:
                     for side, builder in zip(('graph', 'probe'), builders):  # one node at a time
-                        node, period = builder()
+                        node, period, done = builder()
                         try:
                             feed(period, 0, WARMUP_PERIODS)
                             results[name, side] = time_per_period_us(period, WARMUP_PERIODS, args.periods, args.repeat)
-                            check_progress(f'{side} {name}', node, WARMUP_PERIODS + args.periods * args.repeat)
+                            check_progress(f'{side} {name}', done, WARMUP_PERIODS + args.periods * args.repeat)
                         finally:
                             node.destroy_node()
             finally:
