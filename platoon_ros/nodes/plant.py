@@ -281,13 +281,8 @@ class PlantNode(Node):
                 return
             if n == self.period:
                 self._controls.setdefault(n, {})[k] = _cdr.vector_x(data)
-                if self.lane is None:
-                    if len(self._controls[n]) == self.vehicle_count:
-                        received = self._controls.pop(n)
-                        self._step(np.array([received[j] for j in range(self.vehicle_count)]))
-                    return
-                inside = self.lane.in_lane()
-                if len(self._controls[n]) == int(inside.sum()):
+                inside = self._in_lane()
+                if len(self._controls[n]) == sum(inside):  # every vehicle in the lane: step, 0 for the others
                     received = self._controls.pop(n)
                     self._step(np.array([received[j] if inside[j] else 0.0 for j in range(self.vehicle_count)]))
         return callback
