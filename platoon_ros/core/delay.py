@@ -40,8 +40,9 @@ Duplicates
 Outages
     ``outages_s`` lists windows ``(t1, t2)`` of link time (s). A message *sent* at link time t
     with ``t1 <= t < t2`` is lost; one sent before t1 still arrives, even inside the window.
-    The caller gives the send time to :meth:`LinkModel.draw`; the relay counts link time from
-    the first message of the link (the controls of period 0 in a run: link time is run time).
+    The caller gives the send time to :meth:`LinkModel.draw`; a link
+    (platoon_ros.core.link) counts link time from its first message (the controls of period 0
+    in a run: link time is run time).
 
 Reproducibility. A model owns one ``numpy.random.default_rng(seed)`` and draws, for every
 message and whatever its fate, in this order: one uniform number for the loss, then one number
@@ -223,16 +224,6 @@ class LinkConfig:
 def link_seed(seed: int, k: int) -> int:
     """Seed of the link that carries ``u_{k-1}`` to vehicle k in a run seeded ``seed``."""
     return seed * 1000 + k
-
-
-def release_period(stamp_period: int, delay_s: float, period_ns: int) -> int:
-    """Period at whose /clock tick a lockstep relay releases a control of period ``stamp_period``
-    delayed ``delay_s`` (s): at once for a zero delay, else the first tick at or after
-    ``stamp + delay`` (platoon_ros.nodes.delay_relay, in the same integer nanoseconds)."""
-    delay_ns = int(round(delay_s * 1e9))
-    if delay_ns == 0:
-        return stamp_period
-    return -(-(stamp_period * period_ns + delay_ns) // period_ns)
 
 
 class Fate(NamedTuple):

@@ -4,21 +4,21 @@ can lose a control or deliver it later than theta.
 Each follower k runs the core :class:`~platoon_ros.core.follower.Follower` (what its vehicle node
 runs, so the degraded modes are the same), fed with the predecessor's controls through a
 :class:`~platoon_ros.core.delay.LinkModel` seeded as the run's relay k
-(:func:`~platoon_ros.core.delay.link_seed`). The lockstep relay releases a control of period s
-delayed d at the tick of period :func:`~platoon_ros.core.delay.release_period`, and its watermark
-makes the follower decide at period n with exactly the controls released by then. Here period n
-therefore computes the string leader first; after vehicle k-1's control is drawn its fate, and
-follower k gets every control released by period n before it computes its own.
+(:func:`~platoon_ros.core.delay.link_seed`) and run by the relay's own rule, a
+:class:`~platoon_ros.core.link.LockstepLink`; in the graph its watermarks make the follower decide
+at period n with exactly the controls released by then. Here period n therefore computes the
+string leader first; link k gets the tick of period n, then vehicle k-1's control of period n,
+and follower k gets every control the link releases in these two steps before it computes its own.
 
-The link time of the outages is the run time ``n * period`` (the relay counts it from the first
-control, stamped 0). The arithmetic per follower is the vehicle node's, so a lockstep graph run
-publishes the same controls bit for bit.
+The arithmetic per follower is the vehicle node's, so a lockstep graph run publishes the same
+controls bit for bit.
 """
 import numpy as np
 
 from platoon_ros.core.controller import FollowerGains
-from platoon_ros.core.delay import LinkModel, link_seed, release_period
+from platoon_ros.core.delay import link_seed
 from platoon_ros.core.follower import Follower
+from platoon_ros.core.link import LockstepLink
 from platoon_ros.core.vehicle_model import VehicleModel
 
 
@@ -41,8 +41,9 @@ class LinkedString:
                                 sc.fallback_margin_m)
             follower.predecessor = self.models[k - 1]
             self.followers.append(follower)
-        self.links = [LinkModel(sc.links, link_seed(sc.seed, k)) for k in range(1, sc.n_vehicles)]
-        self._in_flight = [[] for _ in self.followers]  # per link: (release period, stamp period, u)
+        theta_ns = int(round(sc.theta_s * 1e9))
+        self.links = [LockstepLink(sc.links, link_seed(sc.seed, k), self.period_ns, theta_ns)
+                      for k in range(1, sc.n_vehicles)]
 
     def controls(self, n, u_leader, gaps, rel, speeds, lane=None):
         """Controls of period n (leader first) and the followers' ``(u_local, z, z_v)``, from the
@@ -63,21 +64,18 @@ class LinkedString:
 
     def retarget(self, n, k, predecessor, reason=None):
         """Follower k follows vehicle ``predecessor`` from period n on: its link drops what is in
-        flight (the old predecessor's controls) and its law restarts (``Follower.retarget``)."""
-        self._in_flight[k - 1] = []
+        flight (the old predecessor's controls, which a vehicle node rejects as stale) and its law
+        restarts (``Follower.retarget``)."""
+        self.links[k - 1].drop_held()
         self.followers[k - 1].retarget(n, self.models[predecessor], reason)
 
     def _send(self, i, n, u):
-        """Vehicle i's control of period n into link i + 1; deliver what is released by period n."""
-        fate = self.links[i].draw(n * self.period_ns / 1e9)
-        if not fate.lost:
-            delays = [fate.delay_s] + ([] if fate.duplicate_delay_s is None else [fate.duplicate_delay_s])
-            self._in_flight[i].extend((release_period(n, d, self.period_ns), n, u) for d in delays)
-        due = sorted((m for m in self._in_flight[i] if m[0] <= n), key=lambda m: (m[0], m[1]))
-        if due:
-            self._in_flight[i] = [m for m in self._in_flight[i] if m[0] > n]
-            for _, stamp_period, value in due:
-                self.followers[i].add_predecessor_control(stamp_period, value)
+        """Tick n, then vehicle i's control of period n, into link i + 1; follower i + 1 gets what
+        the link releases (its watermarks are what the graph needs to know this; here they go unused)."""
+        link, follower, tick_ns = self.links[i], self.followers[i], n * self.period_ns
+        for released in (link.on_tick(tick_ns).released, link.on_input(tick_ns, (n, u)).released):
+            for stamp_period, value in released:
+                follower.add_predecessor_control(stamp_period, value)
 
     def sources(self):
         """Per follower, how many periods used each source of ``u_{k-1}`` (received, history, held,

@@ -10,8 +10,11 @@ is kept.
 For each message the link model (platoon_ros.core.delay, parameters ``delay_model``,
 ``delay_s``, ``jitter_s``, ``min_delay_s``, ``max_delay_s``, ``loss_probability``, ``seed``)
 draws whether it is lost and its delay d, counted from the moment the radio takes the message
-(its *origin*): the message is *due* at origin + d on the node's clock, and is delivered as
-follows.
+(its *origin*): the message is *due* at origin + d on the node's clock. When it is published,
+and when a watermark goes out, is the rule of the core link the relay holds
+(platoon_ros.core.link: a LockstepLink or a RealtimeLink, whose module docstring states it); the
+offline string (platoon_ros.core.network) runs the same LockstepLink, so the two cannot drift.
+The node only moves bytes: a message in -> the link -> what it releases out.
 
 Link faults (core.delay's module docstring; all off by default): bursty Gilbert-Elliott loss
 (``ge_p_good_to_bad``, ``ge_p_bad_to_good``, ``ge_loss_good``, ``ge_loss_bad``), delay spikes
@@ -30,40 +33,27 @@ the relay received (s): the stamp of vehicle k-1's first control is the run's st
     delay = wall time of publication - origin. The follower still finds u_{k-1}(t - theta) by
     the stamp; a delay that, with the sender's latency, exceeds theta makes it wait or hold.
 
-    Timing is at the mercy of the OS scheduler. Measured on the 2-core development machine at
-    100 Hz while other processes kept its load average at 3-10, the scheduling error (achieved
-    minus drawn delay) had a p50 of 0.15-0.5 ms in every configuration. Its p99 was 1-130 ms
-    under normal scheduling, 0.5-2.6 ms with only the delivery thread under SCHED_FIFO, and
-    0.4-2 ms (mostly under 0.9 ms) with the whole process under SCHED_FIFO. So where timing
-    matters, start the relay under ``chrt -f 10`` (ROS launch: ``prefix='chrt -f 10'``; it
-    needs CAP_SYS_NICE or RLIMIT_RTPRIO). A 1 ms polling timer did worse than the thread (p50
-    0.5-0.8 ms, 16 % of a core against 8-10 %), and a one-shot timer per message did about as
-    well as the thread.
+    Timing is at the mercy of the OS scheduler: where it matters, start the relay under
+    ``chrt -f 10`` (ROS launch: ``prefix='chrt -f 10'``; it needs CAP_SYS_NICE or
+    RLIMIT_RTPRIO); docs/performance.md has the measurements.
 ``lockstep`` (sim time, taken from the /clock ticks themselves; no use_sim_time)
     The origin is the message's stamp: a control stamped t_n is sent while the sim clock stands
-    at t_n. The relay subscribes to /clock itself. On each tick t it publishes, in stamp order,
-    every held message due at or before t: due times round up to the next tick, and the release
-    is tied to the tick message, not to the node's clock. A message that arrives after the tick it
-    was due at is published at once; it is late if an earlier tick than the latest one was
-    already at or past its due time. Achieved delay = release tick - stamp. Two runs with the
-    same seed and the same ticks release the same messages at the same ticks.
-
-    Watermarks. Once the relay has both the tick t and vehicle k-1's control stamped t (controls
-    come in stamp order, so it has every control stamped up to t), everything due by t has been
-    published. If the control the follower needs at t, stamped t - ``theta_s``, is not among
-    them (lost, or due later), the relay then publishes a *watermark* stamped t on ``output``
-    (``frame_id`` ``watermark``, value NaN; platoon_ros.nodes.interfaces); with ``theta_s`` < 0
-    it does so at every tick. On the same topic, from the same writer, it arrives after those
-    controls, so the follower learns deterministically that the control will not come in time
-    (its degraded modes, platoon_ros.core.follower) instead of waiting for it forever; a link
-    that delivers in time sends none.
+    at t_n. The relay subscribes to /clock itself; each tick releases, in stamp order, every held
+    message due by then (due times round up to the next tick), so two runs with the same seed
+    and the same ticks release the same messages at the same ticks. After the releases of a tick
+    or of a control, the relay publishes the *watermarks* the link decides: stamped t on
+    ``output`` (``frame_id`` ``watermark``, value NaN; platoon_ros.nodes.interfaces) when the
+    control the follower needs at t, stamped t - ``theta_s``, has not been released by t (with
+    ``theta_s`` < 0: at every tick). On the same topic, from the same writer, it arrives after
+    those controls, so the follower learns deterministically that the control will not come in
+    time (its degraded modes, platoon_ros.core.follower) instead of waiting for it forever; a
+    link that delivers in time sends none. With ``input_schedule`` (lane events) the relay takes
+    each period's control from the vehicle the schedule gives (core.link.ScheduledInput).
 
 In both modes a message whose delay is 0 is published on receipt (in lockstep without waiting
-for a tick) and is never late.
-
-The relay does not know theta. A message due later than theta after its stamp is delivered
-like any other, at its due time; deciding what to do with a predecessor control that is missing
-or arrives after the follower needed it is the follower's business.
+for a tick) and is never late. A message due later than theta after its stamp is delivered like
+any other, at its due time; what to do with a predecessor control that is missing or arrives
+after the follower needed it is the follower's business.
 
 Every ``stats_period_s`` (of wall time in realtime, of tick time in lockstep, and of wall time in
 lockstep before the first tick) the relay publishes on /diagnostics a
@@ -75,13 +65,11 @@ anything was dropped, late, spiked, held back or duplicated.
 Invalid parameters end the node at start-up with exit status 2 and one line on stderr naming
 the parameter and what was expected. docs/interfaces.md lists parameters, ranges and defaults.
 """
-import heapq
-import itertools
+import functools
 import math
 import re
 import sys
 import threading
-from typing import NamedTuple
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -89,8 +77,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
-from platoon_ros.core.delay import DELAY_MODELS, LinkConfig, LinkModel, LinkStatistics
-from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
+from platoon_ros.core.delay import DELAY_MODELS, LinkConfig
+from platoon_ros.core.lane import schedule_from_flat
+from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
 from platoon_ros.nodes import _cdr, interfaces
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
@@ -105,24 +94,13 @@ MAX_DURATION_S = 60.0
 _VEHICLE_NAMESPACE = re.compile(r'/vehicle_(\d+)')
 
 
-class _Held(NamedTuple):
-    """A message waiting for its due time; ordered (as a tuple, in the heap) by due time, then
-    stamp, then arrival ``seq``, which is unique, so the later fields are never compared."""
-
-    due_ns: int
-    stamp_ns: int
-    seq: int
-    origin_ns: int
-    delay_ns: int
-    msg: bytes
-
-
 class DelayRelay(Node):
     """The relay of the module docstring: one node per link.
 
-    :attr:`stats` holds the link's :class:`~platoon_ros.core.delay.LinkStatistics`; read it
-    through :meth:`diagnostic_status` (which takes the lock the delivery thread uses) while the
-    node runs.
+    :attr:`link` is the core link (platoon_ros.core.link: a LockstepLink or a RealtimeLink), the
+    rule; the node moves bytes to and from it. Its :attr:`stats` are the link's
+    :class:`~platoon_ros.core.delay.LinkStatistics`; read them through :meth:`diagnostic_status`
+    (which takes the lock the delivery thread uses) while the node runs.
 
     :raises ParameterError: if a parameter is invalid.
     """
@@ -132,19 +110,12 @@ class DelayRelay(Node):
             ``cli_args``, ``parameter_overrides``...), as the composed runner passes them."""
         super().__init__(NODE_NAME, **node_options)
         self._read_parameters()
-        self.stats = LinkStatistics()
-        self._link = LinkModel(self.link_config, self.seed)
-        self._held: list[_Held] = []
-        self._arrivals = itertools.count()
-        self._first_origin_ns: int | None = None  # link time 0, for the outages
-        # Guards _held, stats and the ticks; the realtime delivery thread waits on it.
+        if self.mode == 'lockstep':
+            self.link = LockstepLink(self.link_config, self.seed, self.period_ns, self.theta_ns)
+        else:
+            self.link = RealtimeLink(self.link_config, self.seed)
+        # Guards the link; the realtime delivery thread waits on it.
         self._lock = threading.Condition()
-        self._latest_tick_ns: int | None = None
-        self._previous_tick_ns: int | None = None
-        self._latest_input_ns: int | None = None  # lockstep: stamp of the newest control received
-        self._watermark_ns: int | None = None     # lockstep: the newest tick decided for watermarks
-        self._first_tick_ns: int | None = None
-        self._published: set[int] = set()         # lockstep: stamps published that a tick still needs
         self._stopping = False
 
         message_type = interfaces.RELAY_MESSAGE_TYPES[self.message_type]
@@ -152,17 +123,16 @@ class DelayRelay(Node):
         self._diagnostics = self.create_publisher(
             DiagnosticArray, interfaces.DIAGNOSTICS, interfaces.DIAGNOSTICS_QOS)
         # Controls and ticks are read raw and forwarded as the bytes received (nodes/_cdr.py).
-        self._expected_period = None  # with input_schedule: the next period to take, in stamp order
-        self._waiting: dict[int, bytes] = {}
         if not self.input_schedule:
             self._inputs = [self.create_subscription(
                 message_type, INPUT, self._on_input, interfaces.PERIODIC_QOS, raw=True)]
         else:
-            self._expected_period = next_in_lane(self.input_schedule, 0)
+            self._schedule = ScheduledInput(self.input_schedule, self.period_ns)
+            topics = {source: f'{interfaces.vehicle_namespace(source)}/{interfaces.CONTROL}'
+                      for source in self._schedule.sources}
             self._inputs = [self.create_subscription(
-                message_type, f'{interfaces.vehicle_namespace(source)}/{interfaces.CONTROL}',
-                self._scheduled_input(source), interfaces.PERIODIC_QOS, raw=True)
-                for source in sorted({source for _, source in self.input_schedule if source >= 0})]
+                message_type, topic, functools.partial(self._on_scheduled_input, source),
+                interfaces.PERIODIC_QOS, raw=True) for source, topic in topics.items()]
         self._clock_input = None
         self._delivery_thread = None
         self._next_stats_tick_ns = 0
@@ -291,127 +261,53 @@ class DelayRelay(Node):
         return self.get_clock().now().nanoseconds
 
     def _on_input(self, msg: bytes) -> None:
-        """Draw the message's fate; drop it, or publish it (and its copy) now or when due."""
-        stamp_ns = _cdr.stamp_ns(msg)
-        origin_ns = self._now_ns() if self.mode == 'realtime' else stamp_ns
-        if self._first_origin_ns is None:
-            self._first_origin_ns = origin_ns
-        fate = self._link.draw((origin_ns - self._first_origin_ns) / 1e9)
-        delays_s = [fate.delay_s] if fate.duplicate_delay_s is None else [fate.delay_s,
-                                                                          fate.duplicate_delay_s]
-        now = []
+        """A message into the link: publish what it releases at once (and, in lockstep, the
+        watermarks it decides); the rest is held."""
+        self._take(_cdr.stamp_ns(msg), msg)
+
+    def _on_scheduled_input(self, source: int, msg: bytes) -> None:
+        """A control of ``source``: into the link when the lane schedule says so, in stamp order."""
+        for stamp_ns, data in self._schedule.offer(source, _cdr.stamp_ns(msg), msg):
+            self._take(stamp_ns, data)
+
+    def _take(self, stamp_ns: int, msg: bytes) -> None:
         with self._lock:
-            self.stats.record_received(fate)
-            for delay_s in ([] if fate.lost else delays_s):
-                delay_ns = interfaces.seconds_to_ns(delay_s)
-                held = _Held(due_ns=origin_ns + delay_ns, stamp_ns=stamp_ns,
-                             seq=next(self._arrivals), origin_ns=origin_ns, delay_ns=delay_ns,
-                             msg=msg)
-                release = self._release_on_receipt(held)
-                if release is None:
-                    heapq.heappush(self._held, held)
-                    if self._delivery_thread is not None:
-                        self._lock.notify()
-                else:
-                    now.append((held, *release))
-        for held, release_ns, late in now:
-            self._deliver(held, release_ns, late)
-        if self.mode == 'lockstep':
-            self._latest_input_ns = stamp_ns if self._latest_input_ns is None else max(stamp_ns, self._latest_input_ns)
-            self._publish_watermark()
-
-    def _scheduled_input(self, source: int):
-        """Callback for ``source``'s controls: only those of the periods the schedule gives it, taken
-        in stamp order across sources (so that the link model draws as for one input)."""
-        def callback(msg: bytes) -> None:
-            n = _cdr.stamp_ns(msg) // self.period_ns
-            if (predecessor_at(self.input_schedule, n) != source or self._expected_period is None
-                    or n < self._expected_period):
-                return
-            self._waiting[n] = msg
-            while self._expected_period is not None and self._expected_period in self._waiting:
-                n = self._expected_period
-                self._on_input(self._waiting.pop(n))
-                self._expected_period = next_in_lane(self.input_schedule, n + 1)
-        return callback
-
-    def _release_on_receipt(self, held: _Held) -> tuple[int, bool] | None:
-        """``(release time (ns), late)`` if a message just received is to be published at once:
-        its delay is 0, or it is already due. None if it must wait."""
-        if self.mode == 'realtime':
-            now_ns = self._now_ns()
-            if held.delay_ns == 0 or held.due_ns <= now_ns:
-                return now_ns, held.delay_ns > 0
-            return None
-        latest, previous = self._latest_tick_ns, self._previous_tick_ns
-        if held.delay_ns == 0:
-            return (held.due_ns if latest is None else max(held.due_ns, latest)), False
-        if latest is not None and held.due_ns <= latest:
-            return latest, previous is not None and held.due_ns <= previous
-        return None
+            if self.mode == 'lockstep':
+                output = self.link.on_input(stamp_ns, msg)
+            else:
+                output = Output(self.link.receive(stamp_ns, self._now_ns(), msg), [])
+                self._lock.notify()
+        self._publish(output)
 
     def _on_clock(self, msg: bytes) -> None:
-        """Lockstep: release, in stamp order, every held message due at or before the tick."""
+        """Lockstep: publish what the tick releases, then the watermarks it decides."""
         tick_ns = _cdr.stamp_ns(msg)
-        if self._first_tick_ns is None:
-            self._first_tick_ns = tick_ns
         with self._lock:
-            self._previous_tick_ns, self._latest_tick_ns = self._latest_tick_ns, tick_ns
-            due = []
-            while self._held and self._held[0].due_ns <= tick_ns:
-                due.append(heapq.heappop(self._held))
-        if len(due) > 1:
-            due.sort(key=lambda h: (h.stamp_ns, h.seq))  # a copy after its original
-        for held in due:
-            self._deliver(held, tick_ns, late=False)
-        self._publish_watermark()
+            output = self.link.on_tick(tick_ns)
+        self._publish(output)
         if tick_ns >= self._next_stats_tick_ns:
             self._publish_diagnostics()
             self._next_stats_tick_ns = tick_ns + interfaces.seconds_to_ns(self.stats_period_s)
 
-    def _publish_watermark(self) -> None:
-        """Lockstep: decide every tick up to min(latest tick, newest control's stamp); for each one at
-        which the control the follower needs (stamped tick - theta) has not been published, publish
-        a watermark stamped with the tick (with theta_s < 0: at every tick)."""
-        if self._latest_tick_ns is None or self._latest_input_ns is None:
-            return
-        decided_ns = min(self._latest_tick_ns, self._latest_input_ns)
-        if self._watermark_ns is None:
-            self._watermark_ns = self._first_tick_ns - self.period_ns
-        for tick_ns in range(self._watermark_ns + self.period_ns, decided_ns + 1, self.period_ns):
-            needed_ns = tick_ns - self.theta_ns
-            if self.theta_ns < 0 or (needed_ns >= 0 and needed_ns not in self._published):
-                self._output.publish(_cdr.stamped_vector(tick_ns, interfaces.WATERMARK_FRAME, math.nan))
-            self._published.discard(needed_ns)
-            self._watermark_ns = tick_ns
-        if len(self._published) > 256:  # stamps published after the tick that needed them
-            self._published = {stamp for stamp in self._published if stamp > self._watermark_ns - self.theta_ns}
+    def _publish(self, output: Output) -> None:
+        """The released messages, then a watermark stamped with each tick that needs one."""
+        for data in output.released:
+            self._output.publish(data)
+        for tick_ns in output.watermarks:
+            self._output.publish(_cdr.stamped_vector(tick_ns, interfaces.WATERMARK_FRAME, math.nan))
 
     def _deliver_on_time(self) -> None:
-        """Realtime delivery thread: publish each held message at its due time, until stopped."""
-        while True:
-            with self._lock:
-                while not self._stopping:
-                    if not self._held:
-                        self._lock.wait()
-                        continue
-                    wait_ns = self._held[0].due_ns - self._now_ns()
-                    if wait_ns <= 0:
-                        break
-                    self._lock.wait(wait_ns / 1e9)
-                if self._stopping:
-                    return
-                held = heapq.heappop(self._held)
-            self._deliver(held, self._now_ns(), late=False)
-
-    def _deliver(self, held: _Held, release_ns: int, late: bool) -> None:
-        """Publish a message released at ``release_ns`` (node clock) and count it."""
-        self._output.publish(held.msg)
-        if self.mode == 'lockstep':
-            self._published.add(held.stamp_ns)
+        """Realtime delivery thread: publish each held message at its due time, until stopped.
+        It publishes under the lock, so that no status counts a delivery not yet published."""
         with self._lock:
-            self.stats.record_delivery((release_ns - held.origin_ns) / 1e9, held.delay_ns / 1e9, late,
-                                       held.stamp_ns)
+            while not self._stopping:
+                now_ns = self._now_ns()
+                for data in self.link.release_due(now_ns):
+                    self._output.publish(data)
+                due_ns = self.link.next_due_ns()
+                wait_s = None if due_ns is None else (due_ns - self._now_ns()) / 1e9
+                if wait_s is None or wait_s > 0.0:
+                    self._lock.wait(wait_s)
 
     # --- diagnostics ------------------------------------------------------------------------------
 
@@ -427,9 +323,9 @@ class DelayRelay(Node):
         if self._clock_input is not None:
             matched['clock_publishers'] = self._clock_input.get_publisher_count()
         with self._lock:
-            stats = self.stats
+            stats = self.link.stats
             counts = {'received': stats.received, 'delivered': stats.delivered,
-                      'dropped': stats.dropped, 'late': stats.late, 'held': len(self._held),
+                      'dropped': stats.dropped, 'late': stats.late, 'held': self.link.held,
                       **stats.fault_counts()}
             achieved = stats.achieved_delays()
             errors = stats.delivery_errors()
@@ -467,14 +363,19 @@ class DelayRelay(Node):
             values=[KeyValue(key=key, value=f'{value:.9g}' if isinstance(value, float) else str(value))
                     for key, value in values.items()])
 
+    @property
+    def stats(self):
+        """The link's LinkStatistics."""
+        return self.link.stats
+
     def _publish_diagnostics_before_ticks(self) -> None:
-        if self._latest_tick_ns is None:
+        if self.link.latest_tick_ns is None:
             self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
         array = DiagnosticArray(status=[self.diagnostic_status()])
         if self.mode == 'lockstep':
-            array.header.stamp = interfaces.to_stamp(self._latest_tick_ns or 0)
+            array.header.stamp = interfaces.to_stamp(self.link.latest_tick_ns or 0)
         else:
             array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(array)

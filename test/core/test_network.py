@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from platoon_ros.core.delay import LinkModel, link_seed, release_period
+from platoon_ros.core.delay import LinkModel, link_seed
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled
 from test.core.scenarios import SCENARIO_DIR
@@ -10,14 +10,6 @@ from test.core.scenarios import SCENARIO_DIR
 #: Smallest physical gap paper_delay_bursty may reach (m); docs/experiments.md. paper_delay starts
 #: at 2 m gaps and its faultless minimum is that start.
 BURSTY_MIN_GAP_M = 1.5
-
-
-def test_release_period_is_the_first_tick_at_or_after_due():
-    assert release_period(7, 0.0, 10_000_000) == 7
-    assert release_period(7, 1e-9, 10_000_000) == 8
-    assert release_period(7, 0.01, 10_000_000) == 8
-    assert release_period(7, 0.2, 10_000_000) == 27
-    assert release_period(7, 0.2000001, 10_000_000) == 28
 
 
 def test_ideal_links_keep_the_vectorised_string():
