@@ -13,12 +13,24 @@ size. Every message starts with a ``std_msgs/Header``: ``builtin_interfaces/Time
 uint32 nanosec) then ``frame_id`` (uint32 length with the NUL, the characters, NUL). The writers
 pack a whole message with one ``struct.Struct`` (explicit pad bytes), built once per message kind
 and frame_id: a third of the cost of assembling the parts each time.
+
+The readers check the encapsulation header first: its representation identifier (bytes 0-1) must
+be 00 01, plain CDR little endian; anything else (big endian 00 00, XCDR2, parameter lists...)
+raises :class:`EncodingError` instead of decoding garbage. The options (bytes 2-3) only count the
+padding at the end of the message and are not checked. A node wraps its raw callbacks with
+:meth:`Rejections.guard`, which counts such messages (``rejected_encoding`` on /diagnostics) and
+logs the first one.
 """
 import functools
 import struct
 
 _ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little endian
+_CDR_LE = _ENCAPSULATION[:2]  # the representation identifier the readers accept
 _TIME = struct.Struct('<iI')
+#: What the readers unpack first: the representation identifier and the stamp, or the identifier
+#: and the length of frame_id (checked in the same call as the field read).
+_ID_TIME = struct.Struct('<2s2xiI')
+_ID_FRAME_LENGTH = struct.Struct('<2s10xI')
 _U32 = struct.Struct('<I')
 _F64 = struct.Struct('<d')
 _F32 = struct.Struct('<f')
@@ -100,14 +112,53 @@ def clock(stamp_ns):
     return _ENCAPSULATION + _TIME.pack(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
 
 
+class EncodingError(ValueError):
+    """Serialized bytes whose encapsulation is not plain CDR, little endian (module docstring)."""
+
+
+def _refuse(data):
+    raise EncodingError(f'expected the encapsulation header 00 01 (plain CDR, little endian), got '
+                        f'{bytes(data[:4]).hex(" ") or "nothing"}')
+
+
+class Rejections:
+    """The raw messages a node refused with :class:`EncodingError`: counted, the first one logged.
+
+    :param logger: the node's logger.
+    """
+
+    def __init__(self, logger):
+        self.count = 0
+        self._logger = logger
+
+    def guard(self, topic, callback):
+        """``callback`` (of a raw subscription on ``topic``) that counts an EncodingError instead
+        of raising it; the readers raise before the callback changes anything."""
+        def guarded(data):
+            try:
+                callback(data)
+            except EncodingError as error:
+                self.count += 1
+                if self.count == 1:
+                    self._logger.warning(f'{topic}: refused a message: {error}; counted as rejected_encoding on '
+                                       '/diagnostics, further ones are not logged')
+        return guarded
+
+
 def stamp_ns(data):
     """``header.stamp`` (or a Clock's ``clock``) of serialized bytes, in integer nanoseconds."""
-    sec, nanosec = _TIME.unpack_from(data, 4)
+    identifier, sec, nanosec = _ID_TIME.unpack_from(data)
+    if identifier != _CDR_LE:
+        _refuse(data)
     return sec * 1_000_000_000 + nanosec
 
 
 def _after_header(data):
-    return 8 + 4 + _U32.unpack_from(data, 4 + 8)[0]
+    """Offset (after the encapsulation) just after the Header; refuses all but little-endian CDR."""
+    identifier, length = _ID_FRAME_LENGTH.unpack_from(data)
+    if identifier != _CDR_LE:
+        _refuse(data)
+    return 8 + 4 + length
 
 
 def vector_x(data):
@@ -125,5 +176,5 @@ def range_value(data):
 
 def frame_id(data):
     """``header.frame_id`` of serialized bytes."""
-    length = _U32.unpack_from(data, 4 + 8)[0]
+    length = _after_header(data) - 12
     return data[4 + 12:4 + 12 + length - 1].decode(errors='replace')

@@ -55,12 +55,15 @@ for a tick) and is never late. A message due later than theta after its stamp is
 any other, at its due time; what to do with a predecessor control that is missing or arrives
 after the follower needed it is the follower's business.
 
+Bytes that are not plain little-endian CDR (nodes/_cdr.py) are refused: counted as
+``rejected_encoding`` in the status below, the first one logged.
+
 Every ``stats_period_s`` (of wall time in realtime, of tick time in lockstep, and of wall time in
 lockstep before the first tick) the relay publishes on /diagnostics a
 DiagnosticArray with one status ``platoon/<link_name>``: counts (received, delivered, dropped,
 late, held, and per fault: lost_random, lost_burst, lost_outage, spiked, reordered, duplicated,
-out_of_order), achieved delay mean/p50/p99/max (s) and the configured model; level OK, WARN once
-anything was dropped, late, spiked, held back or duplicated.
+out_of_order; rejected_encoding), achieved delay mean/p50/p99/max (s) and the configured model;
+level OK, WARN once anything was dropped, late, spiked, held back, duplicated or refused.
 
 Invalid parameters end the node at start-up with exit status 2 and one line on stderr naming
 the parameter and what was expected. docs/interfaces.md lists parameters, ranges and defaults.
@@ -122,23 +125,26 @@ class DelayRelay(Node):
         self._output = self.create_publisher(message_type, OUTPUT, interfaces.PERIODIC_QOS)
         self._diagnostics = self.create_publisher(
             DiagnosticArray, interfaces.DIAGNOSTICS, interfaces.DIAGNOSTICS_QOS)
-        # Controls and ticks are read raw and forwarded as the bytes received (nodes/_cdr.py).
+        # Controls and ticks are read raw and forwarded as the bytes received (nodes/_cdr.py);
+        # bytes that are not little-endian CDR are refused and counted.
+        self.rejected = _cdr.Rejections(self.get_logger())
         if not self.input_schedule:
             self._inputs = [self.create_subscription(
-                message_type, INPUT, self._on_input, interfaces.PERIODIC_QOS, raw=True)]
+                message_type, INPUT, self.rejected.guard(INPUT, self._on_input), interfaces.PERIODIC_QOS, raw=True)]
         else:
             self._schedule = ScheduledInput(self.input_schedule, self.period_ns)
             topics = {source: f'{interfaces.vehicle_namespace(source)}/{interfaces.CONTROL}'
                       for source in self._schedule.sources}
             self._inputs = [self.create_subscription(
-                message_type, topic, functools.partial(self._on_scheduled_input, source),
+                message_type, topic, self.rejected.guard(topic, functools.partial(self._on_scheduled_input, source)),
                 interfaces.PERIODIC_QOS, raw=True) for source, topic in topics.items()]
         self._clock_input = None
         self._delivery_thread = None
         self._next_stats_tick_ns = 0
         if self.mode == 'lockstep':
             self._clock_input = self.create_subscription(
-                Clock, interfaces.CLOCK, self._on_clock, interfaces.CLOCK_QOS, raw=True)
+                Clock, interfaces.CLOCK, self.rejected.guard(interfaces.CLOCK, self._on_clock), interfaces.CLOCK_QOS,
+                raw=True)
             # Until the first tick the status (is the link matched?) goes out on the wall clock.
             self.create_timer(self.stats_period_s, self._publish_diagnostics_before_ticks,
                               clock=rclpy.clock.Clock())
@@ -326,10 +332,10 @@ class DelayRelay(Node):
             stats = self.link.stats
             counts = {'received': stats.received, 'delivered': stats.delivered,
                       'dropped': stats.dropped, 'late': stats.late, 'held': self.link.held,
-                      **stats.fault_counts()}
+                      **stats.fault_counts(), 'rejected_encoding': self.rejected.count}
             achieved = stats.achieved_delays()
             errors = stats.delivery_errors()
-            degraded = stats.degraded
+            degraded = stats.degraded or counts['rejected_encoding'] > 0
         config = self.link_config
         values = {
             **counts, **matched,
@@ -352,7 +358,7 @@ class DelayRelay(Node):
         }
         if degraded:
             faults = ''.join(f', {counts[name]} {name.replace("_", " ")}'
-                             for name in ('spiked', 'reordered', 'duplicated') if counts[name])
+                             for name in ('spiked', 'reordered', 'duplicated', 'rejected_encoding') if counts[name])
             level, message = (DiagnosticStatus.WARN,
                               f'{counts["dropped"]} dropped, {counts["late"]} late{faults}')
         else:

@@ -96,9 +96,11 @@ class PlantNode(Node):
         self._speed_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', ifc.PERIODIC_QOS) for s in ns]
         self._gap_pubs = [self.create_publisher(Range, f'{s}/{ifc.GAP}', ifc.PERIODIC_QOS) for s in ns[1:]]
         self._rate_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS) for s in ns[1:]]
+        self.rejected_encoding = _cdr.Rejections(self.get_logger())  # controls that are not little-endian CDR
         for k, s in enumerate(ns):
-            self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}', self._control_callback(k), ifc.PERIODIC_QOS,
-                                     raw=True)
+            self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}',
+                                     self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
+                                     ifc.PERIODIC_QOS, raw=True)
         self._truth_pub = self.create_publisher(JointState, ifc.GROUND_TRUTH, ifc.PERIODIC_QOS)
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
@@ -378,7 +380,8 @@ class PlantNode(Node):
             KeyValue(key='period', value=str(self.period)),
             KeyValue(key='silent', value=str(silent)),
             KeyValue(key='silent_periods', value=str(self._silent_periods.tolist())),
-            KeyValue(key='late_controls', value=str(self._late.tolist()))])
+            KeyValue(key='late_controls', value=str(self._late.tolist())),
+            KeyValue(key='rejected_encoding', value=str(self.rejected_encoding.count))])
         status.level = DiagnosticStatus.WARN if silent else DiagnosticStatus.OK
         status.message = (f'silent: {silent}, fail-safe {self.fail_safe_mps2:g} m/s^2' if silent
                           else f'running, period {self.period}')

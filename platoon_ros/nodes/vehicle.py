@@ -93,17 +93,23 @@ class VehicleNode(Node):
         self._model_pub = model_pub
         self.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, self._on_start_time,
                                  ifc.LATCHED_QOS)
-        # Per-period topics are read raw: the few fields needed, straight from the bytes (nodes/_cdr.py).
-        self.create_subscription(ifc.MESSAGE_TYPES[ifc.SPEED], ifc.SPEED, self._on_speed, ifc.PERIODIC_QOS, raw=True)
+        # Per-period topics are read raw: the few fields needed, straight from the bytes (nodes/_cdr.py);
+        # bytes that are not little-endian CDR are refused and counted.
+        self.rejected_encoding = _cdr.Rejections(self.get_logger())
+        guard = self.rejected_encoding.guard
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.SPEED], ifc.SPEED, guard(ifc.SPEED, self._on_speed),
+                                 ifc.PERIODIC_QOS, raw=True)
         if self.is_leader:
             return
-        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP], ifc.GAP, self._on_gap, ifc.PERIODIC_QOS, raw=True)
-        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP_RATE], ifc.GAP_RATE, self._on_gap_rate, ifc.PERIODIC_QOS,
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP], ifc.GAP, guard(ifc.GAP, self._on_gap), ifc.PERIODIC_QOS,
                                  raw=True)
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP_RATE], ifc.GAP_RATE, guard(ifc.GAP_RATE, self._on_gap_rate),
+                                 ifc.PERIODIC_QOS, raw=True)
         for link in self.links:
             topic = LINK_TOPICS[link]
-            self.create_subscription(ifc.MESSAGE_TYPES[topic], topic, functools.partial(self._on_link_sample, link),
-                                     ifc.PERIODIC_QOS, raw=True)
+            self.create_subscription(ifc.MESSAGE_TYPES[topic], topic,
+                                     guard(topic, functools.partial(self._on_link_sample, link)), ifc.PERIODIC_QOS,
+                                     raw=True)
         if self.schedule is None:
             self.create_subscription(Float64MultiArray, ifc.PREDECESSOR_MODEL, self._on_predecessor_model,
                                      ifc.LATCHED_QOS)
@@ -448,11 +454,12 @@ class VehicleNode(Node):
         inputs = self.inputs
         values = {'period': inputs.next_period, 'control_mps2': u}
         values.update({f'rejected_{key}': count for key, count in inputs.rejected.items()})
-        values.update({'substituted_readings': inputs.substituted, 'non_finite_controls': self.non_finite_controls,
-                       'start_time_conflicts': self.start_time_conflicts})
+        values.update({'rejected_encoding': self.rejected_encoding.count, 'substituted_readings': inputs.substituted,
+                       'non_finite_controls': self.non_finite_controls, 'start_time_conflicts': self.start_time_conflicts})
         problems = []
-        if sum(inputs.rejected.values()) + self.start_time_conflicts:
-            problems.append(f'rejected {sum(inputs.rejected.values()) + self.start_time_conflicts} inputs')
+        rejected = sum(inputs.rejected.values()) + self.rejected_encoding.count + self.start_time_conflicts
+        if rejected:
+            problems.append(f'rejected {rejected} inputs')
         if self.non_finite_controls:
             problems.append(f'fail-safe control in {self.non_finite_controls} periods')
         if self.is_leader:

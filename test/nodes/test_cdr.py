@@ -60,3 +60,52 @@ def test_joint_state(names, stamp):
     data, theirs = _cdr.joint_state(stamp, names, position, velocity, effort), serialize_message(msg)
     assert len(data) == len(theirs) and deserialize_message(data, JointState) == msg
     assert _cdr.stamp_ns(data) == stamp
+
+
+def _with_identifier(data, identifier):
+    """``data`` with its encapsulation's representation identifier replaced."""
+    return identifier + data[2:]
+
+
+@pytest.mark.parametrize('identifier', [b'\x00\x00', b'\x00\x02', b'\x00\x07', b'\x01\x01'],
+                         ids=['big_endian', 'pl_cdr_big_endian', 'cdr2_little_endian', 'unknown'])
+def test_readers_refuse_anything_but_little_endian_cdr(identifier):
+    msg = TwistStamped()
+    msg.header.stamp, msg.header.frame_id = to_stamp(STAMPS[2]), 'vehicle_1'
+    twist = _with_identifier(serialize_message(msg), identifier)
+    gap = Range(range=10.5)
+    gap.header.stamp = to_stamp(STAMPS[1])
+    readings = _with_identifier(serialize_message(gap), identifier)
+    clock = _with_identifier(serialize_message(Clock(clock=to_stamp(STAMPS[3]))), identifier)
+    for read, data in ((_cdr.stamp_ns, twist), (_cdr.vector_x, twist), (_cdr.frame_id, twist),
+                       (_cdr.range_value, readings), (_cdr.stamp_ns, clock)):
+        with pytest.raises(_cdr.EncodingError, match=f'expected the encapsulation header 00 01.*got {identifier.hex(" ")}'):
+            read(data)
+
+
+def test_the_options_bytes_do_not_change_the_reading():
+    msg = AccelStamped()
+    msg.header.stamp, msg.header.frame_id = to_stamp(STAMPS[3]), 'vehicle_3'
+    msg.accel.linear.x = 1.25
+    data = serialize_message(msg)
+    data = data[:2] + b'\x00\x03' + data[4:]  # 3 bytes of padding at the end, in XTypes' terms
+    assert (_cdr.stamp_ns(data), _cdr.vector_x(data), _cdr.frame_id(data)) == (STAMPS[3], 1.25, 'vehicle_3')
+
+
+class _Logger:
+    def __init__(self):
+        self.lines = []
+
+    def warning(self, line):
+        self.lines.append(line)
+
+
+def test_a_guarded_callback_counts_refused_messages_and_logs_the_first():
+    logger, taken = _Logger(), []
+    rejections = _cdr.Rejections(logger)
+    callback = rejections.guard('/vehicle_1/speed', lambda data: taken.append(_cdr.stamp_ns(data)))
+    good = _cdr.stamped_vector(STAMPS[1], 'vehicle_1', 2.0)
+    for data in (good, _with_identifier(good, b'\x00\x00'), _with_identifier(good, b'\x00\x00'), good):
+        callback(data)
+    assert taken == [STAMPS[1], STAMPS[1]] and rejections.count == 2
+    assert len(logger.lines) == 1 and logger.lines[0].startswith('/vehicle_1/speed: refused a message: expected')

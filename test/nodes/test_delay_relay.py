@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
 from platoon_ros.core.delay import LinkConfig, LinkModel
@@ -474,6 +475,26 @@ def test_lockstep_overdue_control_is_released_on_receipt_late_if_a_tick_was_miss
                                   step=ends.advance)
     assert (status['late'], status['level']) == ('1', 1), status
     assert float(status['delay_max_s']) == pytest.approx(0.08), status
+
+
+@pytest.mark.slow
+def test_bytes_that_are_not_little_endian_cdr_are_refused_and_counted(process_group, ends):
+    relay = start_relay(process_group, mode='lockstep', delay_s=0.0, stats_period_s=0.05)
+    ends.wait_for_relay(relay, lockstep=True)
+    control = AccelStamped()
+    control.header.stamp = interfaces.to_stamp(ends.ticks * PERIOD_NS)
+    big_endian = b'\x00\x00'  # the representation identifier of plain CDR, big endian
+    ends.controls.publish(big_endian + serialize_message(control)[2:])
+    ends.clock.publish(big_endian + serialize_message(Clock(clock=control.header.stamp))[2:])
+    ends.publish_control(ends.ticks * PERIOD_NS)
+    wait_until(lambda: len(ends.received) >= 1, 5.0, f'the good control\n{relay.output_tail()}', step=ends.spin_once)
+    status = ends.wait_for_status('2 rejected_encoding', lambda s: s['rejected_encoding'] == '2', relay,
+                                  step=ends.advance)
+    assert (status['level'], status['received'], status['delivered']) == (1, '1', '1'), status
+    assert '2 rejected encoding' in status['message'], status
+    assert [stamp for stamp, _, _, _ in ends.received] == ends.sent_stamps
+    assert relay.stderr().count('refused a message: expected the encapsulation header 00 01') == 1, relay.output_tail()
+    assert process_group.stop(relay) == 0, relay.output_tail()
 
 
 @pytest.mark.slow

@@ -15,6 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Range
 from std_msgs.msg import Float64MultiArray
@@ -243,3 +244,29 @@ def test_a_path_follower_checks_every_link_and_shows_its_law_and_counts(rclpy_co
         assert status.level == DiagnosticStatus.WARN
     finally:
         node.destroy_node()
+
+
+@pytest.mark.slow
+def test_readings_and_controls_that_are_not_little_endian_cdr_are_refused_and_counted(process_group, fuzzer):
+    vehicle = start_vehicle(process_group, '-p', 'theta_s:=0.0')
+    wait_until(fuzzer.connected, DISCOVERY_TIMEOUT_S, f'the vehicle connected\n{vehicle.output_tail()}',
+               step=fuzzer.spin_once)
+    fuzzer.start.publish(Clock(clock=ifc.to_stamp(T0_NS)))
+    fuzzer.model.publish(Float64MultiArray(data=[0.011, 0.463]))
+    speed, control = TwistStamped(), AccelStamped()
+    big_endian = b'\x00\x00'  # the representation identifier of plain CDR, big endian
+    fuzzer.readings['speed'].publish(big_endian + serialize_message(speed)[2:])
+    fuzzer.control.publish(big_endian + serialize_message(control)[2:])
+    for key in ('gap', 'rate', 'speed'):
+        fuzzer.send_reading(key, T0_NS, 12.0 if key == 'gap' else 20.0)
+    fuzzer.send_control(T0_NS, 0.0)
+    wait_until(lambda: fuzzer.controls, 10.0, f'the first control\n{vehicle.output_tail()}', step=fuzzer.spin_once)
+    assert fuzzer.controls[0][0] == T0_NS and math.isfinite(fuzzer.controls[0][1])
+    wait_until(lambda: fuzzer.status.get('rejected_encoding') == '2', 10.0,
+               f'a status counting 2 refused messages; last: {fuzzer.status}', step=fuzzer.spin_once)
+    # Refused before they were read: no garbage stamp or value counted as any other rejection.
+    assert all(fuzzer.status[f'{side}_{r}'] == '0' for side in ('rejected', 'predecessor') for r in REJECTIONS), \
+        fuzzer.status
+    assert vehicle.stderr().count('refused a message: expected the encapsulation header 00 01') == 1, \
+        vehicle.output_tail()
+    assert process_group.stop(vehicle) == 0, vehicle.output_tail()
