@@ -56,18 +56,16 @@ TIMEOUT_MARGIN_S = 60.0
 VARIANTS = (
     {},
     {'readings': 1},
-    {'relay_clock': 'own'},
+    {'relay_clock': 'sim_time'},
     {'relays': 'none'},
     {'qos': 'volatile'},
     {'qos': 'best_effort'},
+    {'messages': 'fresh'},
     {'messages': 'reused'},
-    {'messages': 'cdr'},
     {'spin': 'spin_once'},
     {'spin': 'single'},
-    {'transport': 'udp'},
-    {'messages': 'cdr', 'readings': 1, 'relay_clock': 'own'},
-    {'messages': 'cdr', 'readings': 1, 'relay_clock': 'own', 'qos': 'volatile'},
-    {'messages': 'cdr', 'readings': 1, 'relays': 'none'},
+    {'readings': 1, 'qos': 'volatile'},
+    {'readings': 1, 'relays': 'none'},
 )
 
 
@@ -115,16 +113,11 @@ def run_graph(scenario, composed, env, run_dir):
         return timing_from_wall(truth['wall_s'][:-1], float(truth['period_s']), sampler.samples)
 
 
-#: The messaging the real nodes use (raw CDR for the per-period topics, relays timed by the /clock
-#: ticks), so that the probe is the floor of the same design.
-GRAPH_MESSAGING = {'messages': 'cdr', 'relay_clock': 'own'}
-
-
 def probe_config(scenario, periods, **changes):
     """The probe of ``scenario``'s graph (vehicles, period, theta) for ``periods`` periods, with the
-    graph's messaging (GRAPH_MESSAGING) and design ``changes`` (graph_probe.ProbeConfig fields)."""
+    graph's messaging (graph_probe.ProbeConfig's defaults) but for design ``changes`` (its fields)."""
     return ProbeConfig(vehicles=scenario.n_vehicles, periods=periods, period_s=scenario.control_period_s,
-                       delay_periods=scenario.delay_periods, **{**GRAPH_MESSAGING, **changes})
+                       delay_periods=scenario.delay_periods, **changes)
 
 
 def _probe(config, composed, env, run_dir):

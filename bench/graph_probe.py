@@ -23,8 +23,12 @@ per period the same messages and fan-out:
   platoon_ros.nodes.plant does, so ``numpy.diff(wall_s)`` is the wall time per period.
 
 Nothing is computed: no dynamics, no control law, no link model; readings and controls carry
-the period index. Each process spins with platoon_ros.nodes.spin.spin (EventsExecutor, every
-event of 0.1 s per call) unless ``spin`` says otherwise. Latched start-up facts of the real graph
+the period index. The messaging is the nodes' own, not a copy: topics, types and QoS from
+platoon_ros.nodes.interfaces, the CDR bytes packed and read by platoon_ros.nodes._cdr, every
+process spun by platoon_ros.nodes.spin.spin (EventsExecutor, every event of 0.1 s per call) and
+started in the environment of platoon_ros.cli.ros_env.ros_environment (the shipped Fast DDS
+profile config/fastdds_localhost.xml), unless a design variant (:class:`ProbeConfig`) says
+otherwise. Latched start-up facts of the real graph
 (/plant/start_time, ``model``) are left out; instead every node announces on the latched
 /probe/ready once all its endpoints are matched, and the plant starts when every node has, so
 that volatile QoS variants lose no message.
@@ -32,8 +36,7 @@ that volatile QoS variants lose no message.
 Usage (on a ROS domain leased with platoon_ros.cli.ros_env.allocate_domain_id)::
 
     python bench/graph_probe.py run [--composed] [--vehicles 6] [--periods 500] [--readings 3]
-        [--qos periodic] [--relay-clock sim_time] [--relays nodes] [--messages fresh]
-        [--spin nodes] [--transport default]
+        [--qos periodic] [--relay-clock own] [--relays nodes] [--messages cdr] [--spin nodes]
 
 prints wall ms per period (median, p90), the real-time factor and CPU ms per period of each
 process. ``bench/bench_graph.py`` runs it beside ``platoon run``. The commands ``node`` and
@@ -41,9 +44,9 @@ process. ``bench/bench_graph.py`` runs it beside ``platoon run``. The commands `
 """
 import argparse
 import dataclasses
+import math
 import os
 import signal
-import struct
 import sys
 import tempfile
 import threading
@@ -54,6 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from platoon_ros.cli.launcher import Launcher, RunError
+from platoon_ros.nodes import _cdr
 
 #: Periods dropped at the start of every measurement (start-up transients).
 WARMUP_PERIODS = 20
@@ -70,11 +74,10 @@ MERGED_READING = 'readings'
 CHOICES = {
     'readings': (3, 1),
     'qos': ('periodic', 'volatile', 'best_effort'),
-    'relay_clock': ('sim_time', 'own'),
+    'relay_clock': ('own', 'sim_time'),
     'relays': ('nodes', 'none'),
-    'messages': ('fresh', 'reused', 'cdr'),
+    'messages': ('cdr', 'fresh', 'reused'),
     'spin': ('nodes', 'spin_once', 'single'),
-    'transport': ('default', 'udp'),
 }
 
 
@@ -92,19 +95,17 @@ class ProbeConfig:
     :param qos: per-period QoS: ``periodic`` (interfaces.PERIODIC_QOS: reliable, transient local,
         depth 200), ``volatile`` (reliable, volatile, depth 10) or ``best_effort`` (best effort,
         volatile, depth 10: a lost message stalls the lockstep probe; for comparison only).
-    :param relay_clock: ``sim_time``: relays set use_sim_time, so rclpy's TimeSource subscribes
-        to /clock besides the relay (as the real relay); ``own``: only the relay's subscription.
+    :param relay_clock: ``own``: only the relay's /clock subscription (as the real relay);
+        ``sim_time``: relays also set use_sim_time, so rclpy's TimeSource subscribes too.
     :param relays: ``nodes``: a relay node per link (the real graph); ``none``: no relays.
-    :param messages: ``fresh``: every message built per publish (as the real nodes); ``reused``:
-        one message object per publisher, fields overwritten; ``cdr``: publishers send CDR bytes
-        packed with ``struct`` and subscriptions are ``raw`` (no conversion to Python messages);
-        a relay forwards the bytes it received.
+    :param messages: ``cdr``: as the real nodes, publishers send the CDR bytes of
+        platoon_ros.nodes._cdr, subscriptions are ``raw`` (no conversion to Python messages) and
+        a relay forwards the bytes it received; ``fresh``: rclpy message objects, one built per
+        publish; ``reused``: one message object per publisher, fields overwritten.
     :param spin: ``nodes``: platoon_ros.nodes.spin.spin (the real nodes: the EventsExecutor runs
         every event of 0.1 s per call); ``spin_once``: EventsExecutor.spin_once(timeout_sec=0.1)
         in a loop (one event per call, what the nodes did before); ``single``: spin() with a
         SingleThreadedExecutor.
-    :param transport: ``default``: platoon_ros.cli.ros_env (SHM and UDP, see there); ``udp``:
-        a UDPv4-only profile on 127.0.0.1, discovery by unicast to 127.0.0.1.
     """
 
     vehicles: int = 6
@@ -113,11 +114,10 @@ class ProbeConfig:
     delay_periods: int = 20
     readings: int = 3
     qos: str = 'periodic'
-    relay_clock: str = 'sim_time'
+    relay_clock: str = 'own'
     relays: str = 'nodes'
-    messages: str = 'fresh'
+    messages: str = 'cdr'
     spin: str = 'nodes'
-    transport: str = 'default'
 
     def __post_init__(self):
         if self.vehicles < 2:
@@ -161,16 +161,20 @@ def config_from_args(ns):
 # --- messages: built per publish, reused, or CDR bytes ---------------------------------------------
 
 class FreshMessages:
-    """Builds a new message for every publish and reads fields from received messages, as the
-    platoon_ros nodes do. ``stamp`` values are ``builtin_interfaces/Time``."""
+    """Builds a new rclpy message for every publish and reads fields from received messages.
+    ``stamp`` values are ``builtin_interfaces/Time``.
+
+    :param radiation_type: ``radiation_type`` of the gap readings (sensor_msgs/Range).
+    """
 
     raw = False
 
-    def __init__(self):
+    def __init__(self, radiation_type):
         from builtin_interfaces.msg import Time
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState, Range
         self._time, self._clock, self._joint_state, self._range = Time, Clock, JointState, Range
+        self.radiation_type = radiation_type
 
     def stamp(self, ns):
         return self._time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
@@ -181,17 +185,15 @@ class FreshMessages:
     def _new(self, key, msg_type):
         return msg_type()
 
-    def stamped_vector(self, key, msg_type, stamp, frame, x, y=0.0, z=0.0):
-        """A TwistStamped or AccelStamped with ``(x, y, z)`` in ``linear``."""
+    def stamped_vector(self, key, msg_type, stamp, frame, x):
+        """A TwistStamped or AccelStamped with ``x`` in ``linear.x``."""
         msg = self._new(key, msg_type)
         msg.header.stamp, msg.header.frame_id = stamp, frame
-        linear = msg.twist.linear if hasattr(msg, 'twist') else msg.accel.linear
-        linear.x, linear.y, linear.z = x, y, z
+        (msg.twist.linear if hasattr(msg, 'twist') else msg.accel.linear).x = x
         return msg
 
     def range(self, key, stamp, frame, value):
-        msg = self._range(radiation_type=self._range.INFRARED, min_range=0.0, max_range=float('inf'),
-                          range=value)
+        msg = self._range(radiation_type=self.radiation_type, min_range=0.0, max_range=math.inf, range=value)
         msg.header.stamp, msg.header.frame_id = stamp, frame
         return msg
 
@@ -225,8 +227,8 @@ class FreshMessages:
 class ReusedMessages(FreshMessages):
     """Like :class:`FreshMessages`, but one message object per ``key`` (publisher), overwritten."""
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, radiation_type):
+        super().__init__(radiation_type)
         self._cache = {}
 
     def _new(self, key, msg_type):
@@ -255,97 +257,41 @@ class ReusedMessages(FreshMessages):
         return msg
 
 
-_ENCAPSULATION = b'\x00\x01\x00\x00'  # CDR, little endian
-_STAMP = struct.Struct('<iI')          # builtin_interfaces/Time at data offset 0 (bytes 4..12)
-_U32 = struct.Struct('<I')
-_SIX_DOUBLES = struct.Struct('<6d')    # geometry_msgs/Vector3 linear, angular
-_F32 = struct.Struct('<f')
-_F64 = struct.Struct('<d')
-
-
-def _cdr_string(text, start, align):
-    """CDR of string ``text`` at data offset ``start``, padded so that what follows is aligned
-    to ``align`` bytes."""
-    raw = text.encode() + b'\0'
-    part = _U32.pack(len(raw)) + raw
-    return part + b'\0' * (-(start + len(part)) % align)
-
-
 class CdrMessages:
-    """Sends CDR bytes packed with ``struct`` and reads fields straight from received bytes
-    (``raw`` subscriptions), for the fixed layouts the probe exchanges (XCDR1, little endian:
-    what rmw_fastrtps sends). ``stamp`` values are the 8 packed bytes of a Time."""
+    """Publishes the nodes' own CDR bytes and reads fields straight from received bytes (``raw``
+    subscriptions) with platoon_ros.nodes._cdr, as the real nodes do. ``stamp`` values are
+    integer nanoseconds.
+
+    :param radiation_type: ``radiation_type`` of the gap readings (sensor_msgs/Range).
+    """
 
     raw = True
 
-    def __init__(self):
-        self._parts = {}
-
-    def _part(self, key, build):
-        part = self._parts.get(key)
-        if part is None:
-            part = self._parts[key] = build()
-        return part
+    def __init__(self, radiation_type):
+        self.radiation_type = radiation_type
 
     def stamp(self, ns):
-        return _STAMP.pack(ns // 1_000_000_000, ns % 1_000_000_000)
+        return ns
 
     def stamp_ns(self, stamp):
-        sec, nanosec = _STAMP.unpack(stamp)
-        return sec * 1_000_000_000 + nanosec
+        return stamp
 
-    def stamped_vector(self, key, msg_type, stamp, frame, x, y=0.0, z=0.0):
-        frame_part = self._part((key, frame), lambda: _cdr_string(frame, 8, 8))
-        return b''.join((_ENCAPSULATION, stamp, frame_part, _SIX_DOUBLES.pack(x, y, z, 0.0, 0.0, 0.0)))
+    def stamped_vector(self, key, msg_type, stamp, frame, x):
+        return _cdr.stamped_vector(stamp, frame, x)
 
     def range(self, key, stamp, frame, value):
-        def build():
-            # radiation_type (uint8), padding to 4, field_of_view, min_range, max_range.
-            head = _cdr_string(frame, 8, 1)
-            pad = b'\0' * (-(8 + len(head) + 1) % 4)
-            return head + b'\x01' + pad + struct.pack('<3f', 0.0, 0.0, float('inf'))
-        # range, variance
-        return b''.join((_ENCAPSULATION, stamp, self._part((key, frame), build), struct.pack('<2f', value, 0.0)))
+        return _cdr.range_reading(stamp, frame, self.radiation_type, math.inf, value)
 
     def clock(self, key, stamp):
-        return _ENCAPSULATION + stamp
+        return _cdr.clock(stamp)
 
     def joint_state(self, key, stamp, names, values):
-        def build():
-            # frame_id '', name[] (constant), then three float64 sequences of len(names).
-            head = _cdr_string('', 8, 4) + _U32.pack(len(names))
-            for name in names:
-                head += _cdr_string(name, 8 + len(head), 4)
-            fmt, offset = '<', 8 + len(head)
-            for _ in range(3):
-                pad = -offset % 4
-                offset += pad + 4
-                pad8 = -offset % 8
-                fmt += f'{pad}xI{pad8}x{len(names)}d'
-                offset += pad8 + 8 * len(names)
-            return head, struct.Struct(fmt)
-        head, body = self._part(key, build)
-        n = len(values)
-        return b''.join((_ENCAPSULATION, stamp, head, body.pack(n, *values, n, *values, n, *values)))
+        return _cdr.joint_state(stamp, tuple(names), values, values, values)
 
-    def header_stamp(self, data):
-        return data[4:12]
-
-    def clock_stamp(self, data):
-        return data[4:12]
-
-    def twist_x(self, data):
-        offset = 12 + _U32.unpack_from(data, 12)[0]
-        return _F64.unpack_from(data, 4 + offset + (-offset % 8))[0]
-
-    accel_x = twist_x
-
-    def range_value(self, data):
-        offset = 12 + _U32.unpack_from(data, 12)[0] + 1
-        return _F32.unpack_from(data, 4 + offset + (-offset % 4) + 12)[0]
-
-    def frame_id(self, data):
-        return data[16:16 + _U32.unpack_from(data, 12)[0] - 1].decode()
+    header_stamp = clock_stamp = staticmethod(_cdr.stamp_ns)
+    twist_x = accel_x = staticmethod(_cdr.vector_x)
+    range_value = staticmethod(_cdr.range_value)
+    frame_id = staticmethod(_cdr.frame_id)
 
 
 MESSAGE_CODECS = {'fresh': FreshMessages, 'reused': ReusedMessages, 'cdr': CdrMessages}
@@ -366,13 +312,14 @@ def _build_nodes(config, roles, output_path):
     from std_msgs.msg import String
 
     from platoon_ros.nodes import interfaces as ifc
+    from platoon_ros.nodes.plant import LIDAR_RADIATION
     from platoon_ros.nodes.spin import request_shutdown
 
     n_vehicles = config.vehicles
     period_ns = ifc.seconds_to_ns(config.period_s)
     delay_ns = config.delay_periods * period_ns
     diagnostics_every = round(1.0 / config.period_s)
-    codec = MESSAGE_CODECS[config.messages]()
+    codec = MESSAGE_CODECS[config.messages](LIDAR_RADIATION)
     raw = codec.raw
     if config.qos == 'periodic':
         periodic = ifc.PERIODIC_QOS
@@ -463,7 +410,7 @@ def _build_nodes(config, roles, output_path):
             self._clock.publish(codec.clock(self._clock, stamp))
             if config.readings == 1:
                 for k, pub in enumerate(self._merged):
-                    pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value, value, value))
+                    pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
             else:  # vehicle by vehicle, as the plant node
                 for k, pub in enumerate(self._speed):
                     pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
@@ -745,49 +692,6 @@ def timing_from_wall(wall_s, period_s, samples, first=WARMUP_PERIODS):
     return Timing(np.diff(wall_s[first:]) * 1e3, period_s, cpu_per_period(samples, wall_s, first))
 
 
-def probe_environment(env, transport, run_dir):
-    """The children's environment for ``transport`` (see :class:`ProbeConfig`), from ``env``
-    (platoon_ros.cli.ros_env.ros_environment). ``udp`` writes its Fast DDS profile to ``run_dir``."""
-    env = dict(env)
-    if transport == 'default':
-        return env
-    profile = Path(run_dir) / 'fastdds_udp_loopback.xml'
-    profile.write_text(_UDP_PROFILE)
-    env.update({'FASTDDS_DEFAULT_PROFILES_FILE': str(profile), 'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile),
-                # LOCALHOST would make rmw_fastrtps add its own SHM transport; the profile keeps
-                # discovery and data on 127.0.0.1 by itself (unicast peers, no multicast locator).
-                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT'})
-    return env
-
-
-_LOOPBACK_LOCATOR = '<locator><udpv4><address>127.0.0.1</address></udpv4></locator>'
-_UDP_PROFILE = f"""<?xml version="1.0" encoding="UTF-8" ?>
-<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <profiles>
-    <transport_descriptors>
-      <transport_descriptor>
-        <transport_id>probe_udp_loopback</transport_id>
-        <type>UDPv4</type>
-        <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
-        <maxInitialPeersRange>64</maxInitialPeersRange>
-      </transport_descriptor>
-    </transport_descriptors>
-    <participant profile_name="probe_udp_loopback" is_default_profile="true">
-      <rtps>
-        <builtin>
-          <metatrafficUnicastLocatorList>{_LOOPBACK_LOCATOR}</metatrafficUnicastLocatorList>
-          <initialPeersList>{_LOOPBACK_LOCATOR}</initialPeersList>
-        </builtin>
-        <defaultUnicastLocatorList>{_LOOPBACK_LOCATOR}</defaultUnicastLocatorList>
-        <userTransports><transport_id>probe_udp_loopback</transport_id></userTransports>
-        <useBuiltinTransports>false</useBuiltinTransports>
-      </rtps>
-    </participant>
-  </profiles>
-</dds>
-"""
-
-
 class ProbeLauncher(Launcher):
     """The probe graph as OS processes: one per node, or one for all with ``composed``.
 
@@ -804,7 +708,7 @@ class ProbeLauncher(Launcher):
         """
         run_dir = Path(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
-        super().__init__([], probe_environment(env, config.transport, run_dir), run_dir, composed)
+        super().__init__([], env, run_dir, composed)
         self.config = config
         self.output_path = run_dir / 'probe_timing.npz'
         self.plant = 'composed' if composed else 'plant'
