@@ -162,12 +162,15 @@ class LockstepLink(Link):
         if self._first_tick_ns is None:
             self._first_tick_ns = tick_ns
         self._previous_tick_ns, self._latest_tick_ns = self._latest_tick_ns, tick_ns
+        held = self._held
+        if not held or held[0].due_ns > tick_ns:
+            return Output([], self._watermarks())
         due = []
-        while self._held and self._held[0].due_ns <= tick_ns:
-            due.append(heapq.heappop(self._held))
+        while held and held[0].due_ns <= tick_ns:
+            due.append(heapq.heappop(held))
         if len(due) > 1:
             due.sort(key=lambda h: (h.stamp_ns, h.seq))  # a copy after its original
-        return Output([self._release(held, tick_ns, False) for held in due], self._watermarks())
+        return Output([self._release(copy, tick_ns, False) for copy in due], self._watermarks())
 
     def _release(self, held: Held, release_ns: int, late: bool):
         self._released.add(held.stamp_ns)
@@ -180,9 +183,11 @@ class LockstepLink(Link):
             return []
         if self._decided_ns is None:
             self._decided_ns = self._first_tick_ns - self.period_ns
+        until_ns = min(self._latest_tick_ns, self._latest_input_ns)
+        if until_ns <= self._decided_ns:  # half of the calls: a tick before its control, or the converse
+            return []
         theta_ns, released, due = self.theta_ns, self._released, []
-        for tick_ns in range(self._decided_ns + self.period_ns, min(self._latest_tick_ns, self._latest_input_ns) + 1,
-                             self.period_ns):
+        for tick_ns in range(self._decided_ns + self.period_ns, until_ns + 1, self.period_ns):
             needed_ns = tick_ns - theta_ns
             if theta_ns < 0 or (needed_ns >= 0 and needed_ns not in released):
                 due.append(tick_ns)
