@@ -277,6 +277,7 @@ class DelayRelay(Node):
             self._take(stamp_ns, data)
 
     def _take(self, stamp_ns: int, msg: bytes) -> None:
+        """``msg`` stamped ``stamp_ns`` into the link; publish what comes out at once."""
         with self._lock:
             if self.mode == 'lockstep':
                 output = self.link.on_input(stamp_ns, msg)
