@@ -1,5 +1,8 @@
 """The ament_python package as ROS users get it: package.xml, a colcon build, ``ros2 run``.
 
+package.xml declares exactly what launch/, platoon_ros/ and test/ import (derived with ``ast``,
+mapped to rosdep keys through DEPENDENCY_KEYS).
+
 The colcon test copies the source tree into a temporary workspace (build/, install/ and log/ all
 under pytest's tmp dir, never in the repository), builds it with the venv's colcon, and runs every
 console script of setup.py from ``<prefix>/lib/platoon_ros`` with the installed package first on
@@ -18,8 +21,43 @@ from test.procs import Child, ProcessGroup, wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = 'platoon_ros'
-REQUIRED_EXEC_DEPENDS = {
-    'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rosgraph_msgs'}
+# Import name (top-level module) -> its package.xml key: a ROS package by its name, a Python
+# library by its rosdep key (package.xml says why some keys end in -pip).
+DEPENDENCY_KEYS = {
+    'ament_index_python': 'ament_index_python',
+    'builtin_interfaces': 'builtin_interfaces',
+    'diagnostic_msgs': 'diagnostic_msgs',
+    'geometry_msgs': 'geometry_msgs',
+    'launch': 'launch',
+    'launch_ros': 'launch_ros',
+    'rcl_interfaces': 'rcl_interfaces',
+    'rclpy': 'rclpy',
+    'rosgraph_msgs': 'rosgraph_msgs',
+    'sensor_msgs': 'sensor_msgs',
+    'std_msgs': 'std_msgs',
+    'hypothesis': 'python3-hypothesis',
+    'lz4': 'python3-lz4',
+    'matplotlib': 'python3-matplotlib',
+    'mcap': 'python3-mcap-pip',
+    'mcap_ros2': 'python3-mcap-ros2-support-pip',
+    'numpy': 'python3-numpy',
+    'pytest': 'python3-pytest',
+    'rosbags': 'python3-rosbags-pip',
+    'scipy': 'python3-scipy',
+    'tqdm': 'python3-tqdm',
+    'yaml': 'python3-yaml',
+    'zstandard': 'python3-zstandard',
+}
+# Test dependencies that no test imports, and what needs them.
+TEST_DEPENDS_WITHOUT_IMPORT = {
+    'python3-pytest-timeout': "pytest.ini's timeout",
+    'python3-pytest-rerunfailures-pip': '@pytest.mark.flaky(reruns=...)',
+    'python3-colcon-common-extensions': "this file's colcon build",
+}
+# Whose imports are run-time (exec_depend) and test-only (test_depend) dependencies.
+RUNTIME_SOURCES = ('launch', 'platoon_ros')
+TEST_SOURCES = ('test',)
+LOCAL_MODULES = {PACKAGE, 'test'}
 COLCON_TIMEOUT_S = 600.0
 RUN_TIMEOUT_S = 60.0
 # Not part of the package: the venv, VCS data, build outputs and caches.
@@ -42,13 +80,102 @@ def console_scripts() -> dict[str, str]:
     raise AssertionError('setup.py has no setup(entry_points=...) literal')
 
 
-def test_package_xml_is_format_3_ament_python_with_the_runtime_depends():
+def imports(root: Path, directories: tuple[str, ...]) -> dict[str, list[str]]:
+    """Top-level module -> the files (relative to root) of ``directories`` that import it, outside
+    the standard library and this package: every ``import x`` and ``from x import``, also inside
+    functions; relative imports are the package's own."""
+    found: dict[str, list[str]] = {}
+    for directory in directories:
+        for path in sorted((root / directory).rglob('*.py')):
+            for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+                if isinstance(node, ast.Import):
+                    names = [alias.name for alias in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                    names = [node.module]
+                else:
+                    continue
+                for top in {name.split('.')[0] for name in names}:
+                    if top not in sys.stdlib_module_names and top not in LOCAL_MODULES:
+                        found.setdefault(top, []).append(str(path.relative_to(root)))
+    return found
+
+
+def dependency_problems(root: Path) -> list[str]:
+    """What package.xml of ``root`` gets wrong about the imports of its sources, one line each:
+    an import without a DEPENDENCY_KEYS entry or without its exec_depend (launch/, platoon_ros/) or
+    test_depend (imported only by test/), and a declared key that nothing needs."""
+    package_xml = ElementTree.parse(root / 'package.xml').getroot()
+    declared = {tag: {element.text for element in package_xml.findall(tag)}
+                for tag in ('exec_depend', 'test_depend')}
+    runtime = imports(root, RUNTIME_SOURCES)
+    test_only = {name: files for name, files in imports(root, TEST_SOURCES).items()
+                 if name not in runtime}
+    problems, needed = [], {'exec_depend': set(), 'test_depend': set(TEST_DEPENDS_WITHOUT_IMPORT)}
+    for tag, found, importers in (('exec_depend', runtime, 'no import of launch/ or platoon_ros/'),
+                                  ('test_depend', test_only, 'nothing only test/ imports')):
+        for name, files in sorted(found.items()):
+            key = DEPENDENCY_KEYS.get(name)
+            if key is None:
+                problems.append(f'{files[0]}: imports {name}, which has no package.xml key in '
+                                f'DEPENDENCY_KEYS of test/test_packaging.py')
+                continue
+            needed[tag].add(key)
+            if key not in declared[tag]:
+                problems.append(f'{files[0]}: imports {name}, but package.xml has no '
+                                f'<{tag}>{key}</{tag}>')
+        for key in sorted(declared[tag] - needed[tag]):
+            problems.append(f'package.xml: <{tag}>{key}</{tag}> is needed by {importers}')
+    return problems
+
+
+def test_package_xml_is_format_3_ament_python():
     root = ElementTree.parse(REPO / 'package.xml').getroot()
     assert root.tag == 'package' and root.get('format') == '3'
     assert root.findtext('name') == PACKAGE
     assert root.findtext('export/build_type') == 'ament_python'
-    exec_depends = {element.text for element in root.findall('exec_depend')}
-    assert REQUIRED_EXEC_DEPENDS <= exec_depends, REQUIRED_EXEC_DEPENDS - exec_depends
+
+
+def test_package_xml_declares_exactly_what_the_code_imports():
+    assert dependency_problems(REPO) == []
+
+
+def copy_sources(destination: Path) -> Path:
+    """Copy package.xml and the .py files of the checked directories into destination."""
+    shutil.copy(REPO / 'package.xml', destination / 'package.xml')
+    for directory in RUNTIME_SOURCES + TEST_SOURCES:
+        shutil.copytree(REPO / directory, destination / directory, ignore=lambda folder, names: [
+            name for name in names
+            if name == '__pycache__' or not (name.endswith('.py') or Path(folder, name).is_dir())])
+    return destination
+
+
+def test_dependency_check_names_an_import_added_without_its_dependency(tmp_path):
+    root = copy_sources(tmp_path)
+    assert dependency_problems(root) == []
+    # A library the table does not know, and a test-only library now used at run time.
+    (root / 'test' / 'test_added.py').write_text('from requests import get\n')
+    (root / 'platoon_ros' / 'added.py').write_text('def f():\n    import hypothesis.strategies\n')
+    assert dependency_problems(root) == [
+        'platoon_ros/added.py: imports hypothesis, but package.xml has no '
+        '<exec_depend>python3-hypothesis</exec_depend>',
+        'test/test_added.py: imports requests, which has no package.xml key in DEPENDENCY_KEYS '
+        'of test/test_packaging.py',
+        'package.xml: <test_depend>python3-hypothesis</test_depend> is needed by nothing only '
+        'test/ imports',
+    ]
+
+
+def test_dependency_check_names_a_missing_and_an_unused_declaration(tmp_path):
+    root = copy_sources(tmp_path)
+    package_xml = root / 'package.xml'
+    package_xml.write_text(package_xml.read_text().replace(
+        '<exec_depend>launch_ros</exec_depend>', '<exec_depend>python3-requests</exec_depend>'))
+    assert dependency_problems(root) == [
+        'launch/platoon.launch.py: imports launch_ros, but package.xml has no '
+        '<exec_depend>launch_ros</exec_depend>',
+        'package.xml: <exec_depend>python3-requests</exec_depend> is needed by no import of '
+        'launch/ or platoon_ros/',
+    ]
 
 
 def test_setup_py_declares_the_platoon_command():
