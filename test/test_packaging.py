@@ -1,7 +1,7 @@
 """The ament_python package as ROS users get it: package.xml, a colcon build, ``ros2 run``.
 
 package.xml declares exactly what launch/, platoon_ros/ and test/ import (derived with ``ast``,
-mapped to rosdep keys through DEPENDENCY_KEYS).
+mapped to rosdep keys through DEPENDENCY_KEYS), and .gitignore hides no tracked file.
 
 The colcon test copies the source tree into a temporary workspace (build/, install/ and log/ all
 under pytest's tmp dir, never in the repository), builds it with the venv's colcon, and runs every
@@ -11,6 +11,7 @@ the path (the venv's editable install of this repository would otherwise shadow 
 import ast
 import os
 import shutil
+import subprocess
 import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -176,6 +177,13 @@ def test_dependency_check_names_a_missing_and_an_unused_declaration(tmp_path):
         'package.xml: <exec_depend>python3-requests</exec_depend> is needed by no import of '
         'launch/ or platoon_ros/',
     ]
+
+
+@pytest.mark.skipif(not (REPO / '.git').exists(), reason='not a git checkout')
+def test_gitignore_ignores_no_tracked_file():
+    ignored = subprocess.run(['git', 'ls-files', '--cached', '--ignored', '--exclude-standard'],
+                             cwd=REPO, capture_output=True, text=True, check=True, timeout=60)
+    assert ignored.stdout == '', f'.gitignore matches tracked files:\n{ignored.stdout}'
 
 
 def test_setup_py_declares_the_platoon_command():
