@@ -9,7 +9,6 @@ node in one process: the same node classes and arithmetic as one process per nod
 its result the plant's ground truth. Each row names its runner. The table goes to stdout and, with
 the JSON and the plots, to ``--out`` (with ``--ros`` also each run's directory, ``runs/``).
 """
-import dataclasses
 import math
 from pathlib import Path
 
@@ -79,11 +78,7 @@ def graph_runner(run_root, record_every=1, composed=True):
 def every_nth_period(result, n):
     """``result`` with its time series at periods 0, n, 2n, ... and the last, as
     :func:`~platoon_ros.core.simulator.simulate_sampled` records them (statistics unchanged)."""
-    if n == 1:
-        return result
-    rows = sorted(set(range(0, len(result.t), n)) | {len(result.t) - 1})
-    series = ('t', 'y', 'v', 'u', 'u_local', 'z_reg', 'zv_reg')
-    return dataclasses.replace(result, **{name: getattr(result, name)[rows] for name in series})
+    return result.every_nth(n)
 
 
 def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=None, lag_s=None, duration_s=None):

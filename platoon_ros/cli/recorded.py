@@ -15,6 +15,9 @@ from platoon_ros.cli.common import CliError
 from platoon_ros.core.scenario import scenario_from_dict
 from platoon_ros.nodes import interfaces as ifc
 
+#: diagnostic_msgs/DiagnosticStatus levels by value.
+LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+
 
 def open_bag(path):
     """The bag at ``path`` (a rosbag2 directory or one .mcap file); truncated files are recovered
@@ -70,6 +73,40 @@ def decoded(bag, topics):
     return found
 
 
+def run_periods(bag, scenario):
+    """How many control periods the recorded run had: ``periods`` of the plant's last status on
+    /diagnostics (``platoon/plant``, which it publishes as it ends the run, also at a collision) if the
+    bag holds it, else the scenario's duration in periods (a bag cut before the end)."""
+    status = last_statuses(decoded(bag, [ifc.DIAGNOSTICS])[ifc.DIAGNOSTICS]).get('platoon/plant')
+    periods = None if status is None else status['values'].get('periods')
+    return periods if isinstance(periods, int) else int(round(scenario.duration_s / scenario.control_period_s))
+
+
 def period_of(msg, t0_ns, period_ns):
     """Period index ``n = (stamp - t0) // period`` of a message with a ``header``."""
     return (ifc.stamp_ns(msg.header.stamp) - t0_ns) // period_ns
+
+
+def last_statuses(messages):
+    """The last status of each name in decoded /diagnostics ``messages``, as ``{name: {'stamp_s',
+    'level', 'message', 'values'}}`` (values as numbers where they parse)."""
+    statuses = {}
+    for _, msg in messages:
+        for status in msg.status:
+            statuses[status.name] = {
+                'stamp_s': ifc.stamp_ns(msg.header.stamp) * 1e-9,
+                'level': LEVELS.get(ord(status.level), str(ord(status.level))),  # a ROS byte field
+                'message': status.message,
+                'values': {kv.key: _number(kv.value) for kv in status.values},
+            }
+    return statuses
+
+
+def _number(text):
+    """A diagnostic value as an int or a float when it is one, else the text."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text

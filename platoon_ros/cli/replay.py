@@ -16,8 +16,10 @@ the window counts only once the node can make progress, and never deadlocks.)
 
 Each control the node publishes on /vehicle_<K>/control is matched by stamp with the recorded one;
 the largest difference decides: exit status 0 within ``--tolerance`` (default 1e-9 m/s^2), 1
-beyond it or when periods are missing, 2 for bad input (no bag, a bag without the needed topics, a
-bad vehicle index or parameter). A truncated bag is replayed as far as it was recovered.
+beyond it or when periods are missing: fewer controls compared than the vehicle computed in the run
+(every period it drove in the lane, of the plant's final ``periods`` on /diagnostics or, without
+it, of the scenario's duration), 2 for bad input (no bag, a bag without the needed topics, a bad
+vehicle index or parameter). A truncated bag is replayed as far as it was recovered, and fails.
 
 A lockstep recording replays exactly (the node computes each period from stamped inputs only). A
 realtime recording replays exactly where the vehicle had its predecessor's control in time; where
@@ -40,8 +42,9 @@ from platoon_ros.cli.common import CliError
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan
 from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_scenario, require_topics,
-                                      start_time_ns)
+                                      run_periods, start_time_ns)
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.nodes import interfaces as ifc
 
 #: Default largest accepted |replayed - recorded| control (m/s^2).
@@ -144,6 +147,8 @@ def run(args):
 
     recorded = {ifc.stamp_ns(msg.header.stamp): msg.accel.linear.x
                 for _, msg in decoded(bag, [control_topic])[control_topic]}
+    periods = run_periods(bag, scenario)
+    due = periods_in_lane(scenario.n_vehicles, scenario.outside, scenario.events, periods)[k]
     feed, last_period, missing = _feed(bag, k, t0_ns, period_ns, scenario.delay_periods)
     expected = sorted(s for s in recorded if (s - t0_ns) // period_ns <= last_period)
     if not expected:
@@ -160,7 +165,8 @@ def run(args):
         topics = {topic: bag.topics[topic] for topic in inputs}
         with VehicleReplay(spec, topics, lease.domain_id, run_dir, t0_ns, period_ns) as replay:
             stalled = replay.run(feed, (expected[-1] - t0_ns) // period_ns)
-    return _compare(recorded, replay.controls, expected, t0_ns, period_ns, args.tolerance, stalled)
+    return _compare(recorded, replay.controls, expected, t0_ns, period_ns, args.tolerance, stalled,
+                    (due, f'vehicle {k} computed in the run ({periods} periods); {missing}'))
 
 
 def _feed(bag, k, t0_ns, period_ns, delay_periods):
@@ -309,10 +315,16 @@ class VehicleReplay:
             raise CliError(f'replay: {err}') from None
 
 
-def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled):
-    """Print the largest difference and return the exit status (0 within ``tolerance``, else 1)."""
+def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled, due):
+    """Print the largest difference and return the exit status: 0 if every control of the run was
+    compared and within ``tolerance``, else 1.
+
+    :param due: ``(count, what)``: how many controls the vehicle computed in the run, and a phrase
+        saying whose and what the bag lacks.
+    """
     missing = [s for s in expected if s not in replayed]
     compared = [s for s in expected if s in replayed]
+    incomplete = len(compared) < due[0]
     if stalled:
         print(f'platoon replay: {stalled}', file=sys.stderr)
     largest = 0.0
@@ -324,6 +336,8 @@ def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled)
               f'stamp {worst * 1e-9:.3f} s (period {n}): recorded {recorded[worst]!r}, replayed {replayed[worst]!r}')
     if missing:
         print(f'{len(missing)} recorded controls were not replayed (first at stamp {missing[0] * 1e-9:.3f} s)')
-    ok = bool(compared) and not missing and largest <= tolerance
+    if incomplete:
+        print(f'the bag is incomplete: {len(compared)} of the {due[0]} controls {due[1]}')
+    ok = bool(compared) and not missing and not incomplete and largest <= tolerance
     print(f'{"PASS" if ok else "FAIL"}: tolerance {tolerance:g} m/s^2')
     return 0 if ok else 1

@@ -24,17 +24,16 @@ import sys
 import numpy as np
 
 from platoon_ros.cli.common import CliError, format_summary, write_json
-from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_scenario, require_topics,
-                                      start_time_ns)
-from platoon_ros.core.metrics import collision_at_end, follower_metrics, saturated_vehicles, summary
+from platoon_ros.cli.recorded import (decoded, last_statuses, open_bag, period_of, recorded_scenario,
+                                      require_topics, start_time_ns)
+from platoon_ros.core.lane import predecessor_at, predecessor_schedules
+from platoon_ros.core.metrics import follower_metrics, summary
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.nodes import interfaces as ifc
 
 #: Values of a relay's /diagnostics status that the report keeps (platoon_ros.nodes.delay_relay).
 LINK_VALUES = ('received', 'delivered', 'dropped', 'late', 'held', 'delay_mean_s', 'delay_p50_s',
                'delay_p99_s', 'delay_max_s')
-#: diagnostic_msgs/DiagnosticStatus levels by value.
-_LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 
 
 def add_parser(subparsers):
@@ -75,9 +74,6 @@ def build_report(path):
     bag = open_bag(path)
     warnings = [f'{recovery}; the report covers what was recovered' for recovery in bag.recoveries]
     scenario = recorded_scenario(bag)
-    if scenario.has_lane_events:
-        warnings.append(f'{scenario.name}: lane events: the follower metrics and links are by vehicle index (vehicle '
-                        'k behind k-1), not by lane order; platoon sim gives the lane metrics')
     n = scenario.n_vehicles
     control_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.CONTROL}' for k in range(n)]
     predecessor_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}' for k in range(1, n)]
@@ -95,10 +91,8 @@ def build_report(path):
             if 0 <= row < len(t):
                 u[row, k] = value
     mode = 'lockstep' if ifc.CLOCK in bag.topics else 'realtime'
-    collision, collision_time_s, collision_follower = collision_at_end(t, y)
-    result = result_from_truth(scenario, t, y, v, u, saturated_vehicles(u, scenario.limits), collision,
-                               collision_time_s, collision_follower, mode=f'graph-{mode}')
-    diagnostics = _last_statuses(messages[ifc.DIAGNOSTICS])
+    result = result_from_truth(scenario, t, y, v, u, mode=f'graph-{mode}')
+    diagnostics = last_statuses(messages[ifc.DIAGNOSTICS])
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
     report = summary(scenario, result)
@@ -107,8 +101,8 @@ def build_report(path):
         'complete': not warnings,
         'warnings': warnings,
         'followers': follower_metrics(result, scenario),
-        'links': [_link(controls[k - 1], _controls(messages[predecessor_topics[k - 1]]), diagnostics, k)
-                  for k in range(1, n)],
+        'links': [_link(sent, _controls(messages[predecessor_topics[k - 1]]), diagnostics, k)
+                  for k, sent in _sent_to_followers(scenario, controls, t0_ns, period_ns).items()],
         'plant_status': diagnostics.get('platoon/plant'),
         'topics': {name: {'type': info.type, 'messages': info.message_count}
                    for name, info in sorted(bag.topics.items())},
@@ -154,34 +148,19 @@ def _controls(messages):
             if msg.header.frame_id != ifc.WATERMARK_FRAME}
 
 
-def _last_statuses(messages):
-    """The last status of each name in decoded /diagnostics ``messages``, as ``{name: {'stamp_s',
-    'level', 'message', 'values'}}`` (values as numbers where they parse)."""
-    statuses = {}
-    for _, msg in messages:
-        for status in msg.status:
-            statuses[status.name] = {
-                'stamp_s': ifc.stamp_ns(msg.header.stamp) * 1e-9,
-                'level': _LEVELS.get(ord(status.level), str(ord(status.level))),  # a ROS byte field
-                'message': status.message,
-                'values': {kv.key: _number(kv.value) for kv in status.values},
-            }
-    return statuses
-
-
-def _number(text):
-    """A diagnostic value as an int or a float when it is one, else the text."""
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
+def _sent_to_followers(scenario, controls, t0_ns, period_ns):
+    """Per follower k, ``{stamp (ns): u}`` of the controls its lane predecessor sent it: for each
+    period, those of the vehicle it followed then (platoon_ros.core.lane.predecessor_schedules)."""
+    sent = {}
+    for k, schedule in sorted(predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events).items()):
+        sent[k] = {stamp: u for j in {p for _, p in schedule if p >= 0} for stamp, u in controls[j].items()
+                   if predecessor_at(schedule, (stamp - t0_ns) // period_ns) == j}
+    return sent
 
 
 def _link(sent, received, diagnostics, k):
-    """Link k-1 -> k: the relay's last status, and of the controls vehicle k-1 ``sent`` those
-    vehicle k ``received`` (each ``{stamp: u}``)."""
+    """Link k-1 -> k (the relay into follower k): the relay's last status, and of the controls
+    follower k's predecessors ``sent`` it those it ``received`` (each ``{stamp: u}``)."""
     name = f'link_{k - 1}_{k}'
     status = diagnostics.get(f'platoon/{name}')
     link = {

@@ -2,8 +2,10 @@
 
 Builds the node plan (platoon_ros.cli.plan), starts it over real DDS on loopback on a ROS domain of
 its own, waits until the graph is connected (the plant has announced its start), waits for the plant
-to end the run, stops every process (also on Ctrl-C and on failure) and prints the same summary as
-``platoon sim``, computed from the plant's ground truth. ``--record DIR`` adds a recorder, started
+to end the run, stops every process (also on Ctrl-C and on failure) and prints the summary of
+``platoon sim``: the same keys computed by the same function (platoon_ros.core.simulator.
+result_from_truth) from the plant's ground truth (y, v and the commanded u of every period), each
+follower paired with its lane predecessor; a lockstep run gives the numbers of ``platoon sim``. ``--record DIR`` adds a recorder, started
 first and stopped last: the plant waits for it, so the bag holds the run from period 0 to its end.
 """
 import os
@@ -190,10 +192,10 @@ def scenario_yaml(name_or_path, scenario):
 
 
 def load_truth(scenario, path, mode):
-    """The plant's ground truth (.npz) as a SimResult."""
+    """The plant's ground truth (.npz: ``t``, ``y``, ``v`` and the commanded ``u`` of every period) as a
+    SimResult: :func:`~platoon_ros.core.simulator.result_from_truth`, as ``platoon sim`` and ``platoon
+    report`` compute theirs."""
     if not Path(path).is_file():
         raise CliError(f'the plant wrote no ground truth at {path}')
     with np.load(path) as truth:
-        return result_from_truth(scenario, truth['t'], truth['y'], truth['v'], truth['u'], truth['saturated'],
-                                 bool(truth['collision']), float(truth['collision_time_s']),
-                                 int(truth['collision_follower']), mode=f'graph-{mode}')
+        return result_from_truth(scenario, truth['t'], truth['y'], truth['v'], truth['u'], mode=f'graph-{mode}')

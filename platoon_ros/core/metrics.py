@@ -1,9 +1,11 @@
-"""Metrics of a run, computed the same way from the offline simulator and from a recorded graph run.
+"""Metrics of a run, from its :class:`~platoon_ros.core.simulator.SimResult`: the offline
+simulator's, a graph run's and a recorded bag's are all
+:func:`~platoon_ros.core.simulator.result_from_truth` of the run's ground truth.
 
 :func:`summary` gives the keys every run reports (``platoon sim``, ``platoon run``, ``platoon
 report``); :func:`follower_metrics` the per-follower numbers of ``platoon report``; the other
 functions are the building blocks (spacing errors, norms, string-stability gains, Lyapunov-bound
-checks, saturation and collision of a ground-truth log).
+checks).
 """
 import warnings
 
@@ -13,18 +15,21 @@ from platoon_ros.core.lyapunov import local_lyapunov, lyapunov_rate_bound
 
 
 def summary(scenario, result):
-    """Summary of a :class:`~platoon_ros.core.simulator.SimResult` as a JSON-ready dict.
+    """Summary of a :class:`~platoon_ros.core.simulator.SimResult` as a JSON-ready dict: what
+    ``platoon sim``, ``platoon run`` and ``platoon report`` print, each of
+    :func:`~platoon_ros.core.simulator.result_from_truth` of the run's ground truth.
 
     Keys: ``scenario``, ``mode``, ``vehicles`` (n + 1), ``duration_s`` (simulated), ``theta_s``,
     ``collision`` (bool), ``collision_time_s``, ``collision_follower``, ``min_gap_m`` (over every
-    period and follower), ``min_gaps_m`` (per follower), ``min_regulated_gap_m`` (the smallest gap
-    a law regulated: at or below zero the potential is singular), ``final_gaps_m`` (physical gaps
-    ``y_{k-1} - y_k`` of followers 1..n), ``final_regulated_gaps_m`` (the gaps each law regulates:
-    ``y_{k-1}(t - theta) - y_k(t)`` with delay compensation), ``equilibrium_gap_m``,
-    ``final_rel_speeds_mps``, ``final_speeds_mps``, ``max_abs_rel_speed_mps``, ``saturated``
-    (indices of vehicles whose command hit an actuator limit: the theorems do not hold there).
+    period and follower), ``min_gaps_m`` (per follower), ``min_regulated_gap_m`` (the smallest
+    regulated gap: at or below zero the potential is singular), ``final_gaps_m`` (physical gaps
+    ``y_p - y_k`` of followers 1..n to their lane predecessors p), ``final_regulated_gaps_m`` (the
+    gaps the laws regulate: ``y_p(t - theta) - y_k(t)`` with delay compensation),
+    ``equilibrium_gap_m``, ``final_rel_speeds_mps``, ``final_speeds_mps``, ``max_abs_rel_speed_mps``,
+    ``saturated`` (indices of vehicles whose command hit an actuator limit while in the lane: the
+    theorems do not hold there). A follower outside the lane at the end has NaN final values
+    (null in JSON); one never in the lane NaN minima.
     """
-    gaps = result.gaps_m
     return {
         'scenario': scenario.name,
         'mode': result.mode,
@@ -34,10 +39,10 @@ def summary(scenario, result):
         'collision': bool(result.collision),
         'collision_time_s': None if not result.collision else float(result.collision_time_s),
         'collision_follower': None if not result.collision else int(result.collision_follower),
-        'min_gap_m': float(np.min(result.min_gaps_m)),
+        'min_gap_m': _nanmin(result.min_gaps_m),
         'min_gaps_m': _floats(result.min_gaps_m),
-        'min_regulated_gap_m': float(np.min(result.min_regulated_gaps_m)),
-        'final_gaps_m': _floats(gaps[-1]),
+        'min_regulated_gap_m': _nanmin(result.min_regulated_gaps_m),
+        'final_gaps_m': _floats(result.gaps_m[-1]),
         'final_regulated_gaps_m': _floats(result.z_reg[-1]),
         'equilibrium_gap_m': scenario.equilibrium_gap_m,
         'final_rel_speeds_mps': _floats(result.rel_speeds_mps[-1]),
@@ -138,23 +143,12 @@ def follower_metrics(result, scenario):
     }
 
 
-def saturated_vehicles(u, limits):
-    """Per vehicle, whether any commanded control (samples x vehicles, m/s^2; NaN: none) lay
-    outside the actuator ``limits`` (:class:`~platoon_ros.core.plant.ActuatorLimits`), i.e. was
-    clipped by the plant."""
-    u = np.asarray(u, dtype=float)
-    with np.errstate(invalid='ignore'):
-        return np.any((u < limits.u_min_mps2) | (u > limits.u_max_mps2), axis=0)
-
-
-def collision_at_end(t, y):
-    """``(collision, time_s, follower)`` of a ground-truth log that the plant ended at a collision:
-    its last sample has a gap ``y_{k-1} - y_k <= 0``; ``(False, nan, -1)`` otherwise."""
-    gaps = np.asarray(y[-1][:-1]) - np.asarray(y[-1][1:])
-    if gaps.min() > 0.0:
-        return False, float('nan'), -1
-    return True, float(t[-1]), int(np.argmin(gaps)) + 1
-
-
 def _floats(values):
     return [float(x) for x in np.asarray(values)]
+
+
+def _nanmin(values):
+    """The smallest finite entry of ``values`` as a float (NaN if there is none)."""
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    return float(finite.min()) if finite.size else float('nan')

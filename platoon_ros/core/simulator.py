@@ -15,30 +15,35 @@ continuous (:func:`simulate_continuous`)
     The paper's continuous-time closed loop, delay-free, integrated by scipy's adaptive LSODA
     solver: for very long runs and for checks at integration tolerance.
 """
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from platoon_ros.core.baselines import BaselineString
 from platoon_ros.core.controller import local_control, string_controls
-from platoon_ros.core.lane import MERGE, Lane, apply_events, true_readings
+from platoon_ros.core.lane import MERGE, Lane, apply_events, predecessor_schedules, true_readings
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 from platoon_ros.core.network import LinkedString
 from platoon_ros.core.plant import Plant, acceleration
 from platoon_ros.core.sensors import Sensors
+from platoon_ros.core.vehicle_model import VehicleModel
 
 
 @dataclass
 class SimResult:
-    """A simulated run. Time series are sampled every ``record_every`` control periods.
+    """A run's ground truth and every quantity its summary is computed from (:func:`result_from_truth`).
 
-    ``t`` (s); ``y`` positions (m) and ``v`` speeds (m/s) of every vehicle, leader first;
-    ``u`` commanded controls (m/s^2) of every vehicle; ``u_local`` the followers' local controls
-    ``u_k^l`` (m/s^2; with a comparison law its desired acceleration ``a_k``); ``z_reg``, ``zv_reg``
-    the regulated gap (m) and relative speed (m/s) each follower's law used (the readings
-    themselves for the comparison laws). Statistics over every period: ``min_gaps_m`` (physical) and
-    ``min_regulated_gaps_m`` (what the potential sees: at or below zero it is singular) per follower,
-    ``max_abs_rel_speed_mps``, ``saturated`` per vehicle, ``collision`` with its time and follower.
+    Time series, one row per kept sample: ``t`` (s); ``y`` positions (m), ``v`` speeds (m/s) and
+    ``u`` commanded controls (m/s^2, before the actuator limits; not applied at the run's last sample
+    nor while a vehicle is outside the lane) of every vehicle, leader first; per follower 1..n, to its lane
+    predecessor ``predecessors`` (vehicle index, -1 while outside the lane, where the follower's
+    entries are NaN): ``gaps_m`` the physical gap (m), ``rel_speeds_mps`` the relative speed (m/s),
+    ``z_reg``, ``zv_reg`` the regulated gap (m) and relative speed (m/s) and ``u_local`` the local
+    control ``u_k^l`` (m/s^2). Statistics over every period of the run: ``min_gaps_m`` (physical)
+    and ``min_regulated_gaps_m`` (what the potential sees: at or below zero it is singular) per
+    follower, ``max_abs_rel_speed_mps``, ``saturated`` per vehicle, ``collision`` with its time and
+    follower. ``extra``: what only the offline simulator knows (link sources, follower modes).
     """
 
     mode: str
@@ -46,6 +51,9 @@ class SimResult:
     y: np.ndarray
     v: np.ndarray
     u: np.ndarray
+    gaps_m: np.ndarray
+    rel_speeds_mps: np.ndarray
+    predecessors: np.ndarray
     u_local: np.ndarray
     z_reg: np.ndarray
     zv_reg: np.ndarray
@@ -58,23 +66,15 @@ class SimResult:
     collision_follower: int = -1
     extra: dict = field(default_factory=dict)
 
-    @property
-    def gaps_m(self):
-        """Physical gaps ``y_{k-1} - y_k`` (m) of followers 1..n at every sample; with lane events
-        (platoon_ros.core.lane) the gap to the lane predecessor, NaN while outside the lane."""
-        if 'lane_gaps_m' in self.extra:
-            return self.extra['lane_gaps_m']
-        return self.y[:, :-1] - self.y[:, 1:]
+    #: The per-sample fields (thinned by :meth:`every_nth`).
+    SERIES = ('t', 'y', 'v', 'u', 'gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg', 'zv_reg')
 
-    @property
-    def rel_speeds_mps(self):
-        """Relative speeds ``v_{k-1} - v_k`` (m/s) of followers 1..n at every sample; with lane events
-        to the lane predecessor, NaN while outside the lane."""
-        if 'predecessors' in self.extra:
-            pred = self.extra['predecessors']
-            rows = np.arange(pred.shape[0])[:, None]
-            return np.where(pred >= 0, self.v[rows, np.maximum(pred, 0)] - self.v[:, 1:], np.nan)
-        return self.v[:, :-1] - self.v[:, 1:]
+    def every_nth(self, n):
+        """This result with its time series at samples 0, n, 2n, ... and the last (statistics unchanged)."""
+        if n == 1:
+            return self
+        rows = sorted(set(range(0, len(self.t), n)) | {len(self.t) - 1})
+        return replace(self, **{name: getattr(self, name)[rows] for name in self.SERIES})
 
 
 class SampledDataLoop:
@@ -186,63 +186,35 @@ class SampledDataLoop:
 def simulate_sampled(scenario, record_every=1, progress=False):
     """Run the sampled-data closed loop for ``scenario.duration_s``; returns a :class:`SimResult`.
 
+    The loop logs the ground truth of every period (t, y, v and the commanded u, as the plant node
+    does) and stops at the end or at a collision; the result and every statistic are
+    :func:`result_from_truth` of that log, as for a graph run.
+
     :param record_every: keep every k-th period in the time series (statistics use every period).
     :param progress: show a progress bar (tqdm) on stderr.
     """
     loop = SampledDataLoop(scenario)
     n_periods = int(round(scenario.duration_s / scenario.control_period_s))
-    n_rec = n_periods // record_every + 1
-    nv, nf = scenario.n_vehicles, scenario.n_followers
-    t = np.full(n_rec, np.nan)
-    y, v, u_rec = (np.full((n_rec, nv), np.nan) for _ in range(3))
-    ul_rec, z_rec, zv_rec = (np.full((n_rec, nf), np.nan) for _ in range(3))
-    min_gaps = np.full(nf, np.inf)
-    min_regulated = np.full(nf, np.inf)
-    max_rel = np.zeros(nf)
-    saturated = np.zeros(nv, dtype=bool)
-    collision, collision_t, collision_k = False, float('nan'), -1
+    y, v, u = (np.full((n_periods + 1, scenario.n_vehicles), np.nan) for _ in range(3))
     bar = _progress(n_periods, progress, scenario.name)
-    rec = 0
-    # With lane events a vehicle outside the lane has NaN readings: the statistics skip them.
-    lane = loop.lane is not None
-    minimum, maximum = (np.fmin, np.fmax) if lane else (np.minimum, np.maximum)
-    lane_gaps = np.full((n_rec, nf), np.nan) if lane else None
-    predecessors = np.full((n_rec, nf), -1, dtype=int) if lane else None
     for n in range(n_periods + 1):
-        gaps, rel = loop.gaps_m, loop.rel_speeds_mps
-        minimum(min_gaps, gaps, out=min_gaps)
-        maximum(max_rel, np.abs(rel), out=max_rel)
-        collided = (np.nanmin(gaps) if lane else gaps.min()) <= 0.0
-        last = n == n_periods
-        if collided or last or n % record_every == 0:
-            u, u_local, z, z_v = loop.controls()
-            t[rec], y[rec], v[rec] = loop.t_s, loop.plant.y, loop.plant.v
-            u_rec[rec], ul_rec[rec], z_rec[rec], zv_rec[rec] = u, u_local, z, z_v
-            if lane:
-                lane_gaps[rec], predecessors[rec] = gaps, loop.lane.predecessors()
-            rec += 1
-        else:
-            u, _, z, _ = loop.controls()
-        minimum(min_regulated, z, out=min_regulated)
-        if collided:
-            collision, collision_t = True, loop.t_s
-            collision_k = int(np.nanargmin(gaps) if lane else np.argmin(gaps)) + 1
-            break
-        if last:
-            break
-        saturated |= loop.advance(u)
+        y[n], v[n] = loop.plant.y, loop.plant.v
+        u[n] = loop.controls()[0]
+        if n == n_periods or np.fmin.reduce(loop.gaps_m) <= 0.0:  # the end, or a collision (NaN: outside the lane)
+            break  # the last control is computed, not applied
+        loop.advance(u[n])
         if bar is not None and n % 1000 == 999:
             bar.update(1000)
     if bar is not None:
         bar.close()
-    result = SimResult('sampled', t[:rec], y[:rec], v[:rec], u_rec[:rec], ul_rec[:rec], z_rec[:rec], zv_rec[:rec],
-                       min_gaps, min_regulated, float(max_rel.max()), saturated, collision, collision_t, collision_k)
+    rows = n + 1
+    t = np.arange(rows) * scenario.control_period_s
+    result = result_from_truth(scenario, t, y[:rows], v[:rows], u[:rows], mode='sampled')
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
-    if lane:
-        result.extra['lane_gaps_m'], result.extra['predecessors'] = lane_gaps[:rec], predecessors[:rec]
+    if loop.lane is not None:
         result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes) for f in loop.network.followers]
-    return result
+    return result.every_nth(max(1, int(record_every)))
 
 
 def continuous_rhs(scenario):
@@ -324,7 +296,8 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     gaps = y[:, :-1] - y[:, 1:]
     rel = v[:, :-1] - v[:, 1:]
     saturated = np.any((u < scenario.limits.u_min_mps2) | (u > scenario.limits.u_max_mps2), axis=0)
-    result = SimResult('continuous', t, y, v, u, u_local, gaps.copy(), rel.copy(), gaps.min(axis=0),
+    predecessors = np.broadcast_to(np.arange(nv - 1), gaps.shape)
+    result = SimResult('continuous', t, y, v, u, gaps, rel, predecessors, u_local, gaps, rel, gaps.min(axis=0),
                        gaps.min(axis=0), float(np.max(np.abs(rel))), saturated)
     if t_hit is not None:
         result.collision, result.collision_time_s = True, t_hit
@@ -339,34 +312,84 @@ def _progress(total, enabled, name):
     return tqdm(total=total, desc=name, unit='period', leave=False, mininterval=0.5)
 
 
-def result_from_truth(scenario, t, y, v, u, saturated, collision=False, collision_time_s=float('nan'),
-                      collision_follower=-1, mode='graph'):
-    """A :class:`SimResult` from a ground-truth log (the plant node's, or a recorded bag's).
+def result_from_truth(scenario, t, y, v, u, mode='graph'):
+    """A :class:`SimResult` from a ground-truth log: the one computation behind every summary key of
+    ``platoon sim``, ``platoon run`` and ``platoon report``.
 
-    ``t`` (s) every control period; ``y``, ``v``, ``u`` (commanded) every vehicle. The regulated
-    measurements are computed from their definition, eq. (z-delayed) with the scenario's history
-    convention before t = theta, and ``u_local`` as ``u_k - u_{k-1}(t - theta)``.
+    :param t: time (s) of every control period from 0, in order; the last row is the end of the run
+        (the duration or a collision): its control is not applied and is ignored.
+    :param y, v: positions (m) and speeds (m/s) of every vehicle at each row, leader first.
+    :param u: the control each vehicle commanded at each row (m/s^2, before the actuator limits; NaN
+        where there is none); ignored while the vehicle is outside the lane and at the last row.
+    :param mode: the result's ``mode`` label.
+
+    Follower k is paired with its lane predecessor p at each period n (the scenario's ``outside``
+    and ``events`` replayed, platoon_ros.core.lane.predecessor_schedules), and everything of k is
+    NaN while it is outside the lane. With theta = m periods, following p since period o:
+
+    - gap ``y_p(n) - y_k(n)``, relative speed ``v_p(n) - v_k(n)``;
+    - regulated gap and relative speed (eq. z-delayed, with delay compensation)
+      ``y_p(n - m) - y_k(n)``, ``v_p(n - m) - v_k(n)``; before o the history convention at o: the
+      scenario's ``history`` from o = 0, ``moving`` after a lane event (as ``Follower.retarget``);
+      without delay compensation, and for the comparison laws (``controller.law`` not ``paper``:
+      they regulate the physical gap), the gap and relative speed themselves;
+    - local control ``u_k^l = u_k(n) - u_p(n - m)`` with the paper's feedforward term (before o the
+      history control of eq. z-delayed), ``u_k(n)`` without it and for the comparison laws;
+    - ``saturated``: vehicles whose command lay outside the actuator limits at a period they drove
+      in the lane (the plant clipped it);
+    - ``collision``: the first row with a gap at or below 0, its time and follower.
     """
     t, y, v, u = (np.asarray(a, dtype=float) for a in (t, y, v, u))
-    m = scenario.delay_periods
-    gaps, rel = y[:, :-1] - y[:, 1:], v[:, :-1] - v[:, 1:]
-    if m == 0:
-        y_prev, v_prev, u_prev = y[:, :-1], v[:, :-1], u[:, :-1]
-    else:
-        moving = scenario.history == 'moving'
-        tau = t[:m, None] - scenario.theta_s  # sample times before 0 that the first m periods look at
-        v_hist = np.broadcast_to(v[0, :-1], (m, y.shape[1] - 1))
-        y_hist = y[0, :-1] + (v_hist * tau if moving else np.zeros_like(v_hist))
-        _, predecessor = scenario.follower_models()
-        u_hist = np.broadcast_to(history_control(predecessor, rel[0], v[0, 1:], scenario.history), v_hist.shape)
-        y_prev = np.vstack((y_hist, y[:-m, :-1]))[:len(t)]
-        v_prev = np.vstack((v_hist, v[:-m, :-1]))[:len(t)]
-        u_prev = np.vstack((u_hist, u[:-m, :-1]))[:len(t)]
-    if m > 0 and scenario.terms.delay_compensation:
-        z_reg, zv_reg = y_prev - y[:, 1:], v_prev - v[:, 1:]
+    rows, nf, m, dt = len(t), scenario.n_followers, scenario.delay_periods, scenario.control_period_s
+    pred = np.full((rows, nf), -1, dtype=int)
+    origin = np.zeros((rows, nf), dtype=int)
+    for k, schedule in predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events).items():
+        for start, p in schedule:
+            pred[start:, k - 1], origin[start:, k - 1] = p, start
+    inside = pred >= 0
+    in_lane = np.hstack((np.ones((rows, 1), dtype=bool), inside))
+    in_lane[-1] = False  # the last control is not applied
+    applied = np.where(in_lane, u, np.nan)
+    n = np.arange(rows)[:, None]
+    p = np.maximum(pred, 0)
+    k = np.arange(1, nf + 1)[None, :]
+    gaps = np.where(inside, y[n, p] - y[:, 1:], np.nan)
+    rel = np.where(inside, v[n, p] - v[:, 1:], np.nan)
+    # The predecessor m periods back, or before it was followed (period o) the history convention at o.
+    back = n - m
+    before = back < origin
+    j = np.maximum(back, 0)
+    tau_s = (back - origin) * dt
+    moving = (origin > 0) | (scenario.history == 'moving')
+    y_o, v_o = y[origin, p], v[origin, p]
+    y_delayed = np.where(before, y_o + np.where(moving, v_o * tau_s, 0.0), y[j, p])
+    v_delayed = np.where(before, v_o, v[j, p])
+    predecessor = VehicleModel(scenario.model.gamma[p], scenario.model.drag[p])
+    u_history = np.where(moving, history_control(predecessor, v_o - v[origin, k], v[origin, k], 'moving'),
+                         history_control(predecessor, v_o - v[origin, k], v[origin, k], 'frozen'))
+    u_delayed = np.where(before, u_history, applied[j, p])
+    paper = scenario.controller.law == 'paper'
+    if paper and m > 0 and scenario.terms.delay_compensation:
+        z_reg = np.where(inside, y_delayed - y[:, 1:], np.nan)
+        zv_reg = np.where(inside, v_delayed - v[:, 1:], np.nan)
     else:
         z_reg, zv_reg = gaps, rel
-    u_local = u[:, 1:] - u_prev if scenario.terms.feedforward else u[:, 1:].copy()
-    return SimResult(mode, t, y, v, u, u_local, z_reg, zv_reg, gaps.min(axis=0), z_reg.min(axis=0),
-                     float(np.max(np.abs(rel))), np.asarray(saturated, dtype=bool), bool(collision),
-                     float(collision_time_s), int(collision_follower))
+    u_local = applied[:, 1:] - u_delayed if paper and scenario.terms.feedforward else applied[:, 1:]
+    with np.errstate(invalid='ignore'):
+        saturated = np.any((applied < scenario.limits.u_min_mps2) | (applied > scenario.limits.u_max_mps2), axis=0)
+        hits = np.flatnonzero(np.fmin.reduce(gaps, axis=1) <= 0.0)
+    collision = len(hits) > 0
+    result = SimResult(mode, t, y, v, u, gaps, rel, pred, u_local, z_reg, zv_reg, _column_min(gaps),
+                       _column_min(z_reg), float(np.fmax.reduce(np.abs(rel), axis=None)), saturated, collision)
+    if collision:
+        row = hits[0]
+        result.collision_time_s, result.collision_follower = float(t[row]), int(np.nanargmin(gaps[row])) + 1
+    return result
+
+
+def _column_min(values):
+    """Smallest value of each column over its finite entries (NaN for a column without one: a follower
+    never in the lane)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)  # an all-NaN column gives NaN
+        return np.nanmin(values, axis=0)

@@ -24,7 +24,7 @@ def _run(name, **changes):
 
 
 def _lane_rel_speeds(result, i):
-    pred = result.extra['predecessors'][i]
+    pred = result.predecessors[i]
     inside = pred >= 0
     return result.v[i][pred[inside]] - result.v[i][1:][inside]
 
@@ -46,7 +46,7 @@ def test_leave_closes_the_string_and_reconfigures_only_the_follower():
     # Ahead of the event nothing changes, bit for bit; behind it nothing before the event.
     assert np.array_equal(result.y[:, :3], plain.y[:, :3]) and np.array_equal(result.u[:, :3], plain.u[:, :3])
     assert np.array_equal(result.u[:EVENT_PERIOD], plain.u[:EVENT_PERIOD])
-    assert result.extra['predecessors'][-1].tolist() == [0, 1, -1, 2, 4]
+    assert result.predecessors[-1].tolist() == [0, 1, -1, 2, 4]
     reasons = [mode[2] for mode in result.extra['modes']]
     assert reasons[3] == 'vehicle 3 left at period 2000: following vehicle 2'
     assert all(r == 'start' for k, r in enumerate(reasons) if k != 3)
@@ -69,7 +69,7 @@ def test_merge_opens_the_gap_and_reconfigures_only_the_merged_vehicle_and_its_fo
     # Placed in the middle of the gap behind vehicle 2, at vehicle 3's speed.
     y, v = result.y[EVENT_PERIOD], result.v[EVENT_PERIOD]
     assert y[6] == y[3] + 0.5 * (y[2] - y[3]) and v[6] == v[3]
-    assert result.extra['predecessors'][-1].tolist() == [0, 1, 6, 3, 4, 2]
+    assert result.predecessors[-1].tolist() == [0, 1, 6, 3, 4, 2]
     reasons = [mode[2] for mode in result.extra['modes']]
     assert reasons[2] == 'vehicle 6 merged ahead at period 2000'
     assert reasons[5] == 'merged behind vehicle 2 at period 2000'
