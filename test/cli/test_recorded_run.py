@@ -26,6 +26,7 @@ from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.nodes import interfaces as ifc
 from test.bag.children import recorded_so_far
+from test.cli.summaries import differences
 from test.core.scenarios import SCENARIO_DIR
 from test.procs import ProcessGroup, wait_until
 
@@ -34,9 +35,6 @@ pytestmark = pytest.mark.slow
 PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
 RUN_TIMEOUT_S = 240.0
 DURATION_S = 2.0
-#: Summary keys from the regulated gaps: platoon sim takes them from the followers' float32 LIDAR
-#: readings, the report from the recorded positions; without delay they agree to float32.
-REGULATED_KEYS = ('min_regulated_gap_m', 'final_regulated_gaps_m')
 
 
 @pytest.fixture(scope='module')
@@ -119,15 +117,7 @@ def test_report_gives_the_metrics_of_platoon_sim(baseline, group, tmp_path):
     report = json.loads((out / 'report.json').read_text())
     scenario = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml').with_duration(DURATION_S)
     expected = summary(scenario, simulate_sampled(scenario))
-    for key, value in expected.items():
-        if key == 'mode':
-            assert report[key] == 'graph-lockstep'
-        elif key in REGULATED_KEYS:
-            assert report[key] == pytest.approx(value, abs=1e-6), key
-        elif isinstance(value, (float, list)):
-            assert report[key] == pytest.approx(value, abs=1e-9), key
-        else:
-            assert report[key] == value, key
+    assert report['mode'] == 'graph-lockstep' and differences(expected, report) == []
     # From the bag alone the report finds what platoon run found from the plant's ground truth file.
     assert {key: report[key] for key in run_summary if key != 'wall_time_s'} == {
         key: value for key, value in run_summary.items() if key != 'wall_time_s'}
@@ -181,6 +171,24 @@ def test_replay_does_not_depend_on_the_order_across_topics(delay, group, tmp_pat
     child = group.start('replay_shifted', PLATOON + ['replay', str(shifted), '--vehicle', '5'])
     assert child.wait(120) == 0, child.output_tail(20)
     assert '200 controls compared: largest |replayed - recorded| = 0 m/s^2' in child.stdout()
+
+
+def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group, tmp_path):
+    """A bag cut in the middle (a recorder killed mid-run) holds only some of the run's periods:
+    the replay compares those and exits 1, since the run had more."""
+    bag, _ = delay
+    (mcap,) = bag.glob('*.mcap')
+    cut = tmp_path / 'cut'
+    cut.mkdir()
+    data = mcap.read_bytes()
+    (cut / mcap.name).write_bytes(data[:len(data) // 2])
+    child = group.start('replay_cut', PLATOON + ['replay', str(cut), '--vehicle', '5'])
+    assert child.wait(120) == 1, child.output_tail(20)
+    compared = int(re.search(r'(\d+) controls compared: largest \|replayed - recorded\| = 0 m/s\^2', child.stdout()).group(1))
+    assert 0 < compared < 200, child.stdout()
+    assert (f'the bag is incomplete: {compared} of the 200 controls vehicle 5 computed in the run (200 periods)'
+            in child.stdout()), child.stdout()
+    assert 'FAIL: tolerance 1e-09 m/s^2' in child.stdout() and 'truncated' in child.stderr()
 
 
 def start_long_run(group, tmp_path, name):

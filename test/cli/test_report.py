@@ -11,13 +11,8 @@ from platoon_ros.cli.main import main
 from platoon_ros.cli.report import build_report
 from platoon_ros.core.metrics import summary
 from test.cli.platoon_bags import LINK_STATISTICS, write_simulated_bag
+from test.cli.summaries import differences
 from test.core.scenarios import SCENARIO_DIR
-
-#: Summary keys from the regulated gaps: ``platoon sim`` takes them from what the laws measured
-#: (float32 LIDAR readings), the report from the recorded positions (float64). Without delay they
-#: agree to float32 resolution.
-REGULATED_KEYS = ('min_regulated_gap_m', 'final_regulated_gaps_m')
-
 
 @pytest.fixture(scope='module')
 def baseline_bag(tmp_path_factory):
@@ -38,13 +33,7 @@ def test_summary_is_the_summary_of_platoon_sim(baseline_bag):
     report, _, scenario = build_report(path)
     expected = summary(scenario, result)
     assert report['mode'] == 'graph-lockstep' and expected['mode'] == 'sampled'
-    for key, value in expected.items():
-        if key == 'mode':
-            continue
-        if key in REGULATED_KEYS:
-            assert report[key] == pytest.approx(value, abs=1e-6), key
-        else:
-            assert report[key] == value, key
+    assert differences(expected, report, tolerance=0.0) == []
     assert report['complete'] and report['warnings'] == []
 
 
