@@ -4,13 +4,17 @@ From the scenario on /platoon/scenario, the ground truth on /plant/ground_truth 
 speeds every period), every vehicle's control and predecessor control, and /diagnostics:
 
 - the summary of ``platoon sim`` (platoon_ros.core.metrics.summary of
-  platoon_ros.core.simulator.result_from_truth: the same keys, computed the same way);
+  platoon_ros.core.simulator.result_from_truth, the function ``platoon sim`` and ``platoon run``
+  use: the same keys from the same quantities, the recorded y, v and commanded u of every period,
+  each follower paired with its lane predecessor; a lockstep run's bag gives the numbers of
+  ``platoon sim``);
 - per follower (platoon_ros.core.metrics.follower_metrics): spacing error (regulated gap minus the
   equilibrium gap) RMS and max, relative speed and local control RMS and max, the L2 and peak norms
   of the spacing error, the string-stability gains against the predecessor and the head-to-tail
   ratio, Lyapunov-bound violations;
-- per link: the relay's achieved delays and its drops as of its last /diagnostics status, and the
-  predecessor controls that arrived against those the predecessor sent;
+- per link (the relay into follower k): the relay's achieved delays and its drops as of its last
+  /diagnostics status, and the predecessor controls that arrived against those its lane
+  predecessors sent;
 - message counts per topic.
 
 ``--json FILE`` writes all of it (the summary keys at the top level, as ``platoon sim --json``);

@@ -15,7 +15,6 @@ continuous (:func:`simulate_continuous`)
     The paper's continuous-time closed loop, delay-free, integrated by scipy's adaptive LSODA
     solver: for very long runs and for checks at integration tolerance.
 """
-import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -209,12 +208,13 @@ def simulate_sampled(scenario, record_every=1, progress=False):
         bar.close()
     rows = n + 1
     t = np.arange(rows) * scenario.control_period_s
-    result = result_from_truth(scenario, t, y[:rows], v[:rows], u[:rows], mode='sampled')
+    result = result_from_truth(scenario, t, y[:rows], v[:rows], u[:rows], mode='sampled',
+                               keep_every=max(1, int(record_every)))
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
     if loop.lane is not None:
         result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes) for f in loop.network.followers]
-    return result.every_nth(max(1, int(record_every)))
+    return result
 
 
 def continuous_rhs(scenario):
@@ -312,7 +312,7 @@ def _progress(total, enabled, name):
     return tqdm(total=total, desc=name, unit='period', leave=False, mininterval=0.5)
 
 
-def result_from_truth(scenario, t, y, v, u, mode='graph'):
+def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
     """A :class:`SimResult` from a ground-truth log: the one computation behind every summary key of
     ``platoon sim``, ``platoon run`` and ``platoon report``.
 
@@ -322,6 +322,8 @@ def result_from_truth(scenario, t, y, v, u, mode='graph'):
     :param u: the control each vehicle commanded at each row (m/s^2, before the actuator limits; NaN
         where there is none); ignored while the vehicle is outside the lane and at the last row.
     :param mode: the result's ``mode`` label.
+    :param keep_every: keep every k-th row and the last in the result's time series (the statistics
+        use every row).
 
     Follower k is paired with its lane predecessor p at each period n (the scenario's ``outside``
     and ``events`` replayed, platoon_ros.core.lane.predecessor_schedules), and everything of k is
@@ -340,56 +342,81 @@ def result_from_truth(scenario, t, y, v, u, mode='graph'):
     - ``collision``: the first row with a gap at or below 0, its time and follower.
     """
     t, y, v, u = (np.asarray(a, dtype=float) for a in (t, y, v, u))
-    rows, nf, m, dt = len(t), scenario.n_followers, scenario.delay_periods, scenario.control_period_s
-    pred = np.full((rows, nf), -1, dtype=int)
-    origin = np.zeros((rows, nf), dtype=int)
-    for k, schedule in predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events).items():
+    rows, nf = len(t), scenario.n_followers
+    schedules = predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events)
+    kept = np.unique(np.append(np.arange(0, rows, keep_every), rows - 1))
+    series = {name: [] for name in ('gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg', 'zv_reg')}
+    min_gaps, min_regulated = np.full(nf, np.nan), np.full(nf, np.nan)
+    max_rel, saturated, hit = np.nan, np.zeros(scenario.n_vehicles, dtype=bool), None
+    # In blocks of rows, so that a long run's temporaries stay small.
+    for a in range(0, rows, TRUTH_BLOCK_ROWS):
+        b = min(rows, a + TRUTH_BLOCK_ROWS)
+        block = _truth_block(scenario, schedules, y, v, u, a, b, rows)
+        gaps = block['gaps_m']
+        np.fmin(min_gaps, np.fmin.reduce(gaps, axis=0), out=min_gaps)
+        np.fmin(min_regulated, np.fmin.reduce(block['z_reg'], axis=0), out=min_regulated)
+        max_rel = np.fmax(max_rel, np.fmax.reduce(np.abs(block['rel_speeds_mps']), axis=None))
+        saturated |= block['saturated']
+        with np.errstate(invalid='ignore'):
+            hits = np.flatnonzero(np.fmin.reduce(gaps, axis=1) <= 0.0)
+        if hit is None and len(hits):
+            hit = (a + hits[0], int(np.nanargmin(gaps[hits[0]])) + 1)
+        rows_kept = kept[(kept >= a) & (kept < b)] - a
+        for name, values in series.items():
+            values.append(block[name][rows_kept])
+    series = {name: np.concatenate(values) for name, values in series.items()}
+    result = SimResult(mode, t[kept], y[kept], v[kept], u[kept], series['gaps_m'], series['rel_speeds_mps'],
+                       series['predecessors'], series['u_local'], series['z_reg'], series['zv_reg'], min_gaps,
+                       min_regulated, float(max_rel), saturated)
+    if hit is not None:
+        result.collision, result.collision_time_s, result.collision_follower = True, float(t[hit[0]]), hit[1]
+    return result
+
+
+#: Rows of a ground-truth log that :func:`result_from_truth` computes at a time.
+TRUTH_BLOCK_ROWS = 4096
+
+
+def _truth_block(scenario, schedules, y, v, u, a, b, rows):
+    """The per-row quantities of :func:`result_from_truth` for rows a..b-1 of a log of ``rows`` rows
+    (``saturated``: per vehicle, whether a command in these rows lay outside the limits in the lane)."""
+    nf, m, dt = scenario.n_followers, scenario.delay_periods, scenario.control_period_s
+    n = np.arange(a, b)[:, None]
+    pred = np.full((b - a, nf), -1, dtype=int)
+    origin = np.zeros((b - a, nf), dtype=int)
+    for k, schedule in schedules.items():
         for start, p in schedule:
-            pred[start:, k - 1], origin[start:, k - 1] = p, start
+            pred[max(start - a, 0):, k - 1], origin[max(start - a, 0):, k - 1] = p, start
     inside = pred >= 0
-    in_lane = np.hstack((np.ones((rows, 1), dtype=bool), inside))
-    in_lane[-1] = False  # the last control is not applied
-    applied = np.where(in_lane, u, np.nan)
-    n = np.arange(rows)[:, None]
     p = np.maximum(pred, 0)
     k = np.arange(1, nf + 1)[None, :]
-    gaps = np.where(inside, y[n, p] - y[:, 1:], np.nan)
-    rel = np.where(inside, v[n, p] - v[:, 1:], np.nan)
+    in_lane = np.hstack((np.ones((b - a, 1), dtype=bool), inside))
+    in_lane[n[:, 0] == rows - 1] = False  # the last control is not applied
+    applied = np.where(in_lane, u[a:b], np.nan)
+    y_k, v_k = y[a:b, 1:], v[a:b, 1:]
+    gaps = np.where(inside, y[n, p] - y_k, np.nan)
+    rel = np.where(inside, v[n, p] - v_k, np.nan)
     # The predecessor m periods back, or before it was followed (period o) the history convention at o.
     back = n - m
     before = back < origin
     j = np.maximum(back, 0)
-    tau_s = (back - origin) * dt
     moving = (origin > 0) | (scenario.history == 'moving')
-    y_o, v_o = y[origin, p], v[origin, p]
-    y_delayed = np.where(before, y_o + np.where(moving, v_o * tau_s, 0.0), y[j, p])
+    y_o, v_o, v_ko = y[origin, p], v[origin, p], v[origin, k]
+    y_delayed = np.where(before, y_o + np.where(moving, v_o * (back - origin) * dt, 0.0), y[j, p])
     v_delayed = np.where(before, v_o, v[j, p])
     predecessor = VehicleModel(scenario.model.gamma[p], scenario.model.drag[p])
-    u_history = np.where(moving, history_control(predecessor, v_o - v[origin, k], v[origin, k], 'moving'),
-                         history_control(predecessor, v_o - v[origin, k], v[origin, k], 'frozen'))
-    u_delayed = np.where(before, u_history, applied[j, p])
+    u_history = np.where(moving, history_control(predecessor, v_o - v_ko, v_ko, 'moving'),
+                         history_control(predecessor, v_o - v_ko, v_ko, 'frozen'))
+    # From o on p was k's predecessor, so in the lane: u_p(n - m) was applied (but at the last row).
+    u_delayed = np.where(before, u_history, u[j, p])
     paper = scenario.controller.law == 'paper'
     if paper and m > 0 and scenario.terms.delay_compensation:
-        z_reg = np.where(inside, y_delayed - y[:, 1:], np.nan)
-        zv_reg = np.where(inside, v_delayed - v[:, 1:], np.nan)
+        z_reg = np.where(inside, y_delayed - y_k, np.nan)
+        zv_reg = np.where(inside, v_delayed - v_k, np.nan)
     else:
         z_reg, zv_reg = gaps, rel
     u_local = applied[:, 1:] - u_delayed if paper and scenario.terms.feedforward else applied[:, 1:]
     with np.errstate(invalid='ignore'):
         saturated = np.any((applied < scenario.limits.u_min_mps2) | (applied > scenario.limits.u_max_mps2), axis=0)
-        hits = np.flatnonzero(np.fmin.reduce(gaps, axis=1) <= 0.0)
-    collision = len(hits) > 0
-    result = SimResult(mode, t, y, v, u, gaps, rel, pred, u_local, z_reg, zv_reg, _column_min(gaps),
-                       _column_min(z_reg), float(np.fmax.reduce(np.abs(rel), axis=None)), saturated, collision)
-    if collision:
-        row = hits[0]
-        result.collision_time_s, result.collision_follower = float(t[row]), int(np.nanargmin(gaps[row])) + 1
-    return result
-
-
-def _column_min(values):
-    """Smallest value of each column over its finite entries (NaN for a column without one: a follower
-    never in the lane)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore', RuntimeWarning)  # an all-NaN column gives NaN
-        return np.nanmin(values, axis=0)
+    return {'gaps_m': gaps, 'rel_speeds_mps': rel, 'predecessors': pred, 'u_local': u_local, 'z_reg': z_reg,
+            'zv_reg': zv_reg, 'saturated': saturated}

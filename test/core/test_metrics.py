@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from platoon_ros.core.metrics import follower_metrics, peak, rms, signal_norms, string_gains, summary
+from platoon_ros.core import simulator
 from platoon_ros.core.simulator import result_from_truth, simulate_sampled
 from platoon_ros.core.vehicle_model import VehicleModel, resistance
 from test.core.scenarios import shipped
@@ -127,3 +128,17 @@ def test_sampled_result_is_its_ground_truth_rebuilt():
     thinned = simulate_sampled(scenario, record_every=11)
     assert len(thinned.t) == len(range(0, len(result.t), 11)) + 1
     assert summary(scenario, thinned) == summary(scenario, result)
+
+
+def test_the_result_does_not_depend_on_the_block_size(monkeypatch):
+    """result_from_truth works through a long log in blocks of rows; a lane event and the delay's
+    look-back across block edges give the same result as one block."""
+    scenario = shipped('paper_merge', duration_s=0.5, events=[{'at_s': 0.1, 'merge': 6, 'behind': 2}])
+    whole = simulate_sampled(scenario)
+    monkeypatch.setattr(simulator, 'TRUTH_BLOCK_ROWS', 7)
+    blocks = result_from_truth(scenario, whole.t, whole.y, whole.v, whole.u, mode='sampled')
+    for name in whole.SERIES:
+        assert np.array_equal(getattr(blocks, name), getattr(whole, name), equal_nan=True), name
+    assert summary(scenario, blocks) == summary(scenario, whole)
+    thinned = result_from_truth(scenario, whole.t, whole.y, whole.v, whole.u, mode='sampled', keep_every=3)
+    assert np.array_equal(thinned.z_reg, whole.z_reg[list(range(0, 51, 3)) + [50]], equal_nan=True)
