@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 import yaml
 
+from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from test.cli.summaries import differences
 from test.cli.test_run_graph import platoon_run
 from test.core.scenarios import SCENARIO_DIR
 
@@ -27,9 +29,12 @@ def test_a_lane_event_through_the_graph_is_the_offline_run(process_group, tmp_pa
     path.write_text(yaml.safe_dump({'extends': base, 'name': f'{base}_short', 'duration_s': 3.0, 'events': [event]}))
     options = [str(tmp_path / 'bag') if option == 'BAG' else option for option in options]
     # With --record, platoon run also checks the bag: a vehicle outside the lane publishes nothing.
-    summary, truth = platoon_run(process_group, tmp_path, base, path, *options)
-    expected = simulate_sampled(load_scenario(path))
+    run_summary, truth = platoon_run(process_group, tmp_path, base, path, *options)
+    scenario = load_scenario(path)
+    expected = simulate_sampled(scenario)
     assert np.array_equal(truth['u'][:-1], expected.u[:-1]), 'controls differ from the offline run'
     assert np.array_equal(truth['y'], expected.y) and np.array_equal(truth['v'], expected.v)
-    assert summary['collision'] is False
+    # The graph's summary pairs the vehicles in lane order, as the offline one does.
+    assert differences(summary(scenario, expected), run_summary) == []
+    assert run_summary['collision'] is False and run_summary['min_gap_m'] > 0.0
     assert np.nanmin(expected.gaps_m) > 0.0
