@@ -74,7 +74,7 @@ def test_path_with_one_process_per_node_and_jittered_links_is_the_offline_run(pr
 
 
 def test_compare_ros_agrees_with_the_offline_comparison(process_group, tmp_path):
-    options = ['compare', 'compare_base', '--controllers', 'ploeg,path', '--delays', '0.05', '--leader', 'sinusoid',
+    options = ['compare', 'compare_base', '--controllers', 'paper,ploeg,path', '--delays', '0.05', '--leader', 'sinusoid',
                '--duration', '3', '--vehicles', '4', '--settle', '0.5', '--record-every', '2']
     offline_out, ros_out = tmp_path / 'offline', tmp_path / 'ros'
     for name, out, extra in (('offline', offline_out, []), ('ros', ros_out, ['--ros'])):
@@ -83,12 +83,13 @@ def test_compare_ros_agrees_with_the_offline_comparison(process_group, tmp_path)
         assert child.popen.returncode == 0, child.output_tail(40)
     offline = json.loads((offline_out / 'comparison.json').read_text())['combinations']
     ros = json.loads((ros_out / 'comparison.json').read_text())['combinations']
-    assert [r['runner'] for r in offline] == ['offline'] * 2
-    assert [r['runner'] for r in ros] == ['ros-lockstep-composed'] * 2
+    assert [r['runner'] for r in offline] == ['offline'] * 3
+    assert [r['runner'] for r in ros] == ['ros-lockstep-composed'] * 3
     for a, b in zip(offline, ros):
         assert {**a, 'runner': 'ros-lockstep-composed'} == b, a['law']
     assert '| ros-lockstep-composed |' in (ros_out / 'comparison.md').read_text()
-    assert sorted(p.name for p in (ros_out / 'runs').iterdir()) == ['00_ploeg_theta0.05', '01_path_theta0.05']
+    assert sorted(p.name for p in (ros_out / 'runs').iterdir()) == ['00_paper_theta0.05', '01_ploeg_theta0.05',
+                                                                 '02_path_theta0.05']
 
 
 @pytest.mark.parametrize('parameters,named', [

@@ -204,14 +204,14 @@ def test_acc_with_a_headway_below_twice_the_lag_amplifies_spacing_errors_along_t
 @pytest.mark.parametrize('theta', [0.0, 0.2])
 def test_the_papers_errors_do_not_depend_on_the_position_in_the_string(count, theta):
     """From the equilibrium start each follower's regulated gap stays at the potential's minimum
-    whatever the leader does and however long the string (decoupling, Section IV-V). With theta the
-    trapezoid integral of the speed in the regulated gap (eq. z-delayed-equiv-bis) leaves 2.3e-5 m,
-    the same for every follower."""
+    whatever the leader does and however long the string (decoupling, Section IV-V): the regulated
+    gap of the true positions, with theta too (the law's own trapezoid estimate of it is 2.3e-5 m
+    off, the same for every follower)."""
     scenario = shipped('compare_base', vehicles__count=count, theta_s=theta, duration_s=25.0, leader=SINUSOID)
     result = simulate_sampled(scenario, record_every=10)
     assert not result.collision and not result.saturated.any()
     assert np.ptp(result.v[:, 0]) > 1.5
     errors = bl.spacing_error(scenario.controller, result.z_reg, result.v[:, 1:], scenario.equilibrium_gap_m)
     peaks = np.max(np.abs(errors), axis=0)
-    assert np.max(peaks) < (1e-6 if theta == 0.0 else 1e-4)
-    assert np.ptp(peaks) < 1e-7
+    assert np.max(peaks) < 1e-8
+    assert np.ptp(peaks) < 1e-9
