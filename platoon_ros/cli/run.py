@@ -5,8 +5,9 @@ its own, waits until the graph is connected (the plant has announced its start),
 to end the run, stops every process (also on Ctrl-C and on failure) and prints the summary of
 ``platoon sim``: the same keys computed by the same function (platoon_ros.core.simulator.
 result_from_truth) from the plant's ground truth (y, v and the commanded u of every period), each
-follower paired with its lane predecessor; a lockstep run gives the numbers of ``platoon sim``. ``--record DIR`` adds a recorder, started
-first and stopped last: the plant waits for it, so the bag holds the run from period 0 to its end.
+follower paired with its lane predecessor; a lockstep run gives the numbers of ``platoon sim``.
+``--record DIR`` adds a recorder, started first and stopped last: the plant waits for it, so the
+bag holds the run from period 0 to its end.
 """
 import os
 import signal

@@ -34,10 +34,10 @@ class SimResult:
     """A run's ground truth and every quantity its summary is computed from (:func:`result_from_truth`).
 
     Time series, one row per kept sample: ``t`` (s); ``y`` positions (m), ``v`` speeds (m/s) and
-    ``u`` commanded controls (m/s^2, before the actuator limits; not applied at the run's last sample
-    nor while a vehicle is outside the lane) of every vehicle, leader first; per follower 1..n, to its lane
-    predecessor ``predecessors`` (vehicle index, -1 while outside the lane, where the follower's
-    entries are NaN): ``gaps_m`` the physical gap (m), ``rel_speeds_mps`` the relative speed (m/s),
+    ``u`` commanded controls (m/s^2, before the actuator limits; not applied at the run's last
+    sample nor while a vehicle is outside the lane) of every vehicle, leader first; per follower
+    1..n, to its lane predecessor ``predecessors`` (vehicle index, -1 while outside the lane, where
+    the follower's entries are NaN): ``gaps_m`` the physical gap (m), ``rel_speeds_mps`` the relative speed (m/s),
     ``z_reg``, ``zv_reg`` the regulated gap (m) and relative speed (m/s) and ``u_local`` the local
     control ``u_k^l`` (m/s^2). Statistics over every period of the run: ``min_gaps_m`` (physical)
     and ``min_regulated_gaps_m`` (what the potential sees: at or below zero it is singular) per
@@ -72,8 +72,14 @@ class SimResult:
         """This result with its time series at samples 0, n, 2n, ... and the last (statistics unchanged)."""
         if n == 1:
             return self
-        rows = sorted(set(range(0, len(self.t), n)) | {len(self.t) - 1})
+        rows = kept_rows(len(self.t), n)
         return replace(self, **{name: getattr(self, name)[rows] for name in self.SERIES})
+
+
+def kept_rows(count, every):
+    """Indices of the rows a series of ``count`` rows keeps when it keeps every ``every``-th: 0,
+    every, 2 every, ... and the last."""
+    return np.unique(np.append(np.arange(0, count, every), count - 1))
 
 
 class SampledDataLoop:
@@ -344,7 +350,7 @@ def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
     t, y, v, u = (np.asarray(a, dtype=float) for a in (t, y, v, u))
     rows, nf = len(t), scenario.n_followers
     schedules = predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events)
-    kept = np.unique(np.append(np.arange(0, rows, keep_every), rows - 1))
+    kept = kept_rows(rows, keep_every)
     series = {name: [] for name in ('gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg', 'zv_reg')}
     min_gaps, min_regulated = np.full(nf, np.nan), np.full(nf, np.nan)
     max_rel, saturated, hit = np.nan, np.zeros(scenario.n_vehicles, dtype=bool), None

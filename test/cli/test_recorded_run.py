@@ -184,7 +184,8 @@ def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group
     (cut / mcap.name).write_bytes(data[:len(data) // 2])
     child = group.start('replay_cut', PLATOON + ['replay', str(cut), '--vehicle', '5'])
     assert child.wait(120) == 1, child.output_tail(20)
-    compared = int(re.search(r'(\d+) controls compared: largest \|replayed - recorded\| = 0 m/s\^2', child.stdout()).group(1))
+    compared = int(re.search(r'(\d+) controls compared: largest \|replayed - recorded\| = 0 m/s\^2',
+                             child.stdout()).group(1))
     assert 0 < compared < 200, child.stdout()
     assert (f'the bag is incomplete: {compared} of the 200 controls vehicle 5 computed in the run (200 periods)'
             in child.stdout()), child.stdout()

@@ -10,6 +10,7 @@ import json
 import sys
 
 import pytest
+import yaml
 
 from platoon_ros.cli.main import main
 from platoon_ros.core.scenario import load_scenario
@@ -69,3 +70,21 @@ def sim_lines(out):
     start = next(i for i, line in enumerate(lines) if line.startswith('scenario ')) + 1
     end = next(i for i in range(start, len(lines)) if lines[i].startswith('saturated vehicles')) + 1
     return '\n'.join(lines[start:end])
+
+
+def test_a_vehicle_that_saturated_and_then_left_is_saturated_in_sim_and_run(process_group, tmp_path):
+    """Vehicle 3's command tops the 100 m/s^2 limit in its first periods, then it leaves at 1 s:
+    saturation is of the periods a vehicle drove in the lane, whichever runner logged them."""
+    scenario = tmp_path / 'leave_saturated.yaml'
+    for source in SCENARIO_DIR.glob('*.yaml'):
+        (tmp_path / source.name).write_text(source.read_text())
+    scenario.write_text(yaml.safe_dump({'extends': 'paper_leave', 'name': 'leave_saturated', 'duration_s': 2.0,
+                                        'events': [{'at_s': 1.0, 'leave': 3}],
+                                        'limits': {'u_min_mps2': -1000.0, 'u_max_mps2': 100.0}}))
+    assert main(['sim', str(scenario), '--json', str(tmp_path / 'sim.json')]) == 0
+    child = process_group.start('run', PLATOON + ['run', str(scenario), '--composed', '--run-dir',
+                                                  str(tmp_path / 'run'), '--json', str(tmp_path / 'run.json')])
+    assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
+    sim, run = (json.loads((tmp_path / f'{what}.json').read_text()) for what in ('sim', 'run'))
+    assert 3 in sim['saturated'] and differences(sim, run) == []
+    assert 'saturated vehicles   [3, 4, 5]' in child.stdout()
