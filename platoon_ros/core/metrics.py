@@ -63,15 +63,30 @@ def signal_norms(signal, dt_s):
     return np.sqrt(np.sum(np.square(signal), axis=0) * dt_s), np.max(np.abs(signal), axis=0)
 
 
-def string_gains(errors, dt_s):
-    """String-stability gains per follower k >= 2: ``||e_k|| / ||e_{k-1}||`` in the L2 and peak norms.
+def string_gains(errors, dt_s, predecessors=None):
+    """String-stability gains per follower k >= 2: ``||e_k|| / ||e_p||`` in the L2 and peak norms,
+    p the vehicle ahead of k: k - 1, or ``predecessors[k - 1]`` (a lane order, -1 outside the lane).
 
     A string is string stable (in that norm) when every gain is at most 1. Returns
-    ``(l2_gains, peak_gains)``, one entry per follower from the second on.
+    ``(l2_gains, peak_gains)``, one entry per follower from the second on; NaN for a follower behind
+    the leader or outside the lane.
     """
     l2, peak = signal_norms(errors, dt_s)
+    count = len(l2)
+    ahead = np.arange(count) if predecessors is None else np.asarray(predecessors, dtype=int)
+    ahead = ahead[1:]  # followers 2..n: their predecessor's vehicle index
+    column = np.maximum(ahead - 1, 0)
     with np.errstate(divide='ignore', invalid='ignore'):
-        return l2[1:] / l2[:-1], peak[1:] / peak[:-1]
+        return tuple(np.where(ahead >= 1, norm[1:] / norm[column], np.nan) for norm in (l2, peak))
+
+
+def lane_order(predecessors):
+    """The vehicle indices in lane order, leader first, from each follower's predecessor (-1 outside)."""
+    order = [0]
+    behind = {int(p): k for k, p in enumerate(predecessors, start=1) if p >= 0}
+    while order[-1] in behind:
+        order.append(behind[order[-1]])
+    return order
 
 
 def lyapunov_series(result, scenario):
@@ -116,16 +131,22 @@ def follower_metrics(result, scenario):
     - ``spacing_error_l2``, ``spacing_error_peak_m``: the norms of :func:`signal_norms` (L2 in
       m s^(1/2)).
     - ``string_gain_l2``, ``string_gain_peak``: :func:`string_gains`, followers 2..n (each against
-      its predecessor; at most 1 everywhere is string stable in that norm).
-    - ``head_to_tail_l2``, ``head_to_tail_peak``: the last follower's norm over the first's.
+      its lane predecessor at the end of the run; at most 1 everywhere is string stable in that norm).
+    - ``head_to_tail_l2``, ``head_to_tail_peak``: the last follower's norm over the first's (in the
+      lane order at the end of the run).
     - ``lyapunov_bound_violations``: :func:`lyapunov_bound_violations`, samples per follower.
     """
     dt_s = scenario.control_period_s
     errors = spacing_errors(result, scenario.equilibrium_gap_m)
     l2, peak_norm = signal_norms(errors, dt_s)
-    gains_l2, gains_peak = string_gains(errors, dt_s)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        head_to_tail_l2, head_to_tail_peak = l2[-1] / l2[0], peak_norm[-1] / peak_norm[0]
+    final = result.predecessors[-1]
+    gains_l2, gains_peak = string_gains(errors, dt_s, final)
+    order = lane_order(final)
+    head_to_tail_l2 = head_to_tail_peak = float('nan')  # no follower in the lane at the end
+    if len(order) > 1:
+        first, last = order[1] - 1, order[-1] - 1
+        with np.errstate(divide='ignore', invalid='ignore'):
+            head_to_tail_l2, head_to_tail_peak = l2[last] / l2[first], peak_norm[last] / peak_norm[first]
     return {
         'spacing_error_rms_m': _floats(rms(errors)),
         'spacing_error_max_m': _floats(peak(errors)),

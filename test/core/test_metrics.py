@@ -142,3 +142,16 @@ def test_the_result_does_not_depend_on_the_block_size(monkeypatch):
     assert summary(scenario, blocks) == summary(scenario, whole)
     thinned = result_from_truth(scenario, whole.t, whole.y, whole.v, whole.u, mode='sampled', keep_every=3)
     assert np.array_equal(thinned.z_reg, whole.z_reg[list(range(0, 51, 3)) + [50]], equal_nan=True)
+
+
+def test_string_gains_are_against_the_lane_predecessor():
+    scenario = shipped('paper_leave', duration_s=0.5, events=[{'at_s': 0.1, 'leave': 3}])
+    result = simulate_sampled(scenario)
+    metrics = follower_metrics(result, scenario)
+    l2, _ = signal_norms(result.z_reg - scenario.equilibrium_gap_m, scenario.control_period_s)
+    # Followers 2..5: 2 behind 1, 3 out of the lane, 4 behind 2, 5 behind 4.
+    assert metrics['string_gain_l2'] == pytest.approx([l2[1] / l2[0], np.nan, l2[3] / l2[1], l2[4] / l2[3]],
+                                                      nan_ok=True)
+    assert metrics['head_to_tail_l2'] == pytest.approx(l2[4] / l2[0])
+    without_lane = string_gains(np.array([[1.0, 2.0, 8.0]]), 1.0)
+    assert [list(g) for g in without_lane] == [[2.0, 4.0], [2.0, 4.0]]
