@@ -96,12 +96,14 @@ def lyapunov_series(result, scenario):
 
 def lyapunov_bound_violations(result, scenario, tolerance=1e-6):
     """Samples where the finite-difference rate of ``L_k`` exceeds Theorem 1's bound
-    ``(alpha_{k-1} - beta_k) * z_v^2`` by more than ``tolerance``; returns a count per follower."""
+    ``(alpha_p - beta_k) * z_v^2`` (p the lane predecessor) by more than ``tolerance``; returns a
+    count per follower."""
     lyap = lyapunov_series(result, scenario)
     dt = np.diff(result.t)[:, None]
     rate = np.diff(lyap, axis=0) / dt
     zv_mid = 0.5 * (result.zv_reg[1:] + result.zv_reg[:-1])
-    bound = lyapunov_rate_bound(zv_mid, scenario.alphas()[:-1], scenario.gains.beta)
+    alpha_predecessor = scenario.alphas()[np.maximum(result.predecessors[1:], 0)]
+    bound = lyapunov_rate_bound(zv_mid, alpha_predecessor, scenario.gains.beta)
     return np.sum(rate > bound + tolerance, axis=0)
 
 
