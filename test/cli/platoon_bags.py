@@ -29,7 +29,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
 
     Every period n: /clock, the ground truth (y, v of every vehicle), each vehicle's readings
     (speed, gap, gap rate; noise-free) and control stamped ``n * period`` (no readings nor controls
-    at the final state), each follower's predecessor control ``theta`` later; /plant/start_time
+    at the final state nor of a vehicle outside the lane), each follower's lane predecessor's
+    control ``theta`` later; /plant/start_time
     (t0 = 0), the scenario YAML and each vehicle's model first, one /diagnostics status per link
     (:data:`LINK_STATISTICS`) at the end. The readings are not the float32 LIDAR model of the plant:
     a vehicle node replaying this bag computes other controls than the simulator's.
@@ -82,19 +83,23 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
             write(ifc.GROUND_TRUTH, truth)
             if row == rows - 1:
                 break
+            inside = [True] + [p >= 0 for p in result.predecessors[row]]  # a vehicle outside the lane is silent
             for k in range(n):
+                if not inside[k]:
+                    continue
                 write(f'{ns[k]}/{ifc.SPEED}', _twist(stamp, result.v[row, k]))
                 if k > 0:
                     gap = Range(range=float(result.gaps_m[row, k - 1]))
                     gap.header.stamp = stamp
                     write(f'{ns[k]}/{ifc.GAP}', gap)
                     write(f'{ns[k]}/{ifc.GAP_RATE}', _twist(stamp, result.rel_speeds_mps[row, k - 1]))
-            for k in range(n):
                 write(controls[k], _accel(stamp, result.u[row, k]))
             sent = row - sc.delay_periods
             if sent >= 0:
-                for k in range(1, n):
-                    write(predecessor[k - 1], _accel(ifc.to_stamp(sent * period_ns), result.u[sent, k - 1]))
+                for k in range(1, n):  # each relay forwards its follower's lane predecessor at the sent period
+                    ahead = result.predecessors[sent, k - 1]
+                    if ahead >= 0:
+                        write(predecessor[k - 1], _accel(ifc.to_stamp(sent * period_ns), result.u[sent, ahead]))
         statuses = [DiagnosticStatus(name=f'platoon/link_{k - 1}_{k}', values=[
             KeyValue(key=key, value=str(value)) for key, value in LINK_STATISTICS.items()]) for k in range(1, n)]
         diagnostics = DiagnosticArray(status=statuses)

@@ -96,3 +96,22 @@ def test_truncated_bag_is_reported_as_far_as_it_was_recovered(baseline_bag, tmp_
     assert 0 < periods < len(result.t) - 1
     # What was recovered is the run up to there.
     assert report['min_gaps_m'] == pytest.approx(np.min(result.gaps_m[:periods + 1], axis=0).tolist(), abs=0)
+
+
+@pytest.mark.parametrize('base,event', [('paper_merge', {'at_s': 0.2, 'merge': 6, 'behind': 2}),
+                                        ('paper_leave', {'at_s': 0.2, 'leave': 3})])
+def test_a_lane_event_is_reported_in_lane_order_as_platoon_sim_gives_it(tmp_path, base, event):
+    for source in SCENARIO_DIR.glob('*.yaml'):
+        (tmp_path / source.name).write_text(source.read_text())
+    scenario_path = tmp_path / f'{base}_early.yaml'
+    scenario_path.write_text(f'extends: {base}\nname: {base}_early\nevents: [{json.dumps(event)}]\n')
+    result = write_simulated_bag(tmp_path / 'bag', scenario_path, 0.5)
+    report, _, scenario = build_report(tmp_path / 'bag')
+    assert differences(summary(scenario, result), report, tolerance=0.0) == []
+    assert report['complete'] and report['warnings'] == [] and report['collision'] is False
+    # Each relay's input is its follower's lane predecessor's control: only those of the last theta
+    # are in flight at the end (none for vehicle 3, which left), none is altered.
+    m = scenario.delay_periods
+    in_flight = {'paper_merge': [m] * 6, 'paper_leave': [m, m, 0, m, m]}[base]
+    assert [link['controls_not_received'] for link in report['links']] == in_flight
+    assert all(link['controls_altered'] == 0 for link in report['links'])
