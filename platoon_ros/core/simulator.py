@@ -402,19 +402,26 @@ def _truth_block(scenario, schedules, y, v, u, a, b, rows):
     y_k, v_k = y[a:b, 1:], v[a:b, 1:]
     gaps = np.where(inside, y[n, p] - y_k, np.nan)
     rel = np.where(inside, v[n, p] - v_k, np.nan)
-    # The predecessor m periods back, or before it was followed (period o) the history convention at o.
+    # The predecessor m periods back (from o on p was k's predecessor, so in the lane: u_p(n - m) was
+    # applied, but at the last row) ...
     back = n - m
-    before = back < origin
     j = np.maximum(back, 0)
-    moving = (origin > 0) | (scenario.history == 'moving')
-    y_o, v_o, v_ko = y[origin, p], v[origin, p], v[origin, k]
-    y_delayed = np.where(before, y_o + np.where(moving, v_o * (back - origin) * dt, 0.0), y[j, p])
-    v_delayed = np.where(before, v_o, v[j, p])
-    predecessor = VehicleModel(scenario.model.gamma[p], scenario.model.drag[p])
-    u_history = np.where(moving, history_control(predecessor, v_o - v_ko, v_ko, 'moving'),
-                         history_control(predecessor, v_o - v_ko, v_ko, 'frozen'))
-    # From o on p was k's predecessor, so in the lane: u_p(n - m) was applied (but at the last row).
-    u_delayed = np.where(before, u_history, u[j, p])
+    y_delayed, v_delayed, u_delayed = y[j, p], v[j, p], u[j, p]
+    # ... or, before it was followed (period o), the history convention at o: only in the rows that
+    # look back before o.
+    before = back < origin
+    early = np.flatnonzero(before.any(axis=1))
+    if len(early):
+        o, q, kk, ahead = origin[early], p[early], np.broadcast_to(k, (len(early), nf)), before[early]
+        moving = (o > 0) | (scenario.history == 'moving')
+        y_o, v_o, v_ko = y[o, q], v[o, q], v[o, kk]
+        tau_s = (back[early] - o) * dt
+        predecessor = VehicleModel(scenario.model.gamma[q], scenario.model.drag[q])
+        u_history = np.where(moving, history_control(predecessor, v_o - v_ko, v_ko, 'moving'),
+                             history_control(predecessor, v_o - v_ko, v_ko, 'frozen'))
+        y_delayed[early] = np.where(ahead, y_o + np.where(moving, v_o * tau_s, 0.0), y_delayed[early])
+        v_delayed[early] = np.where(ahead, v_o, v_delayed[early])
+        u_delayed[early] = np.where(ahead, u_history, u_delayed[early])
     paper = scenario.controller.law == 'paper'
     if paper and m > 0 and scenario.terms.delay_compensation:
         z_reg = np.where(inside, y_delayed - y_k, np.nan)
