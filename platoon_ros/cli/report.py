@@ -4,13 +4,17 @@ From the scenario on /platoon/scenario, the ground truth on /plant/ground_truth 
 speeds every period), every vehicle's control and predecessor control, and /diagnostics:
 
 - the summary of ``platoon sim`` (platoon_ros.core.metrics.summary of
-  platoon_ros.core.simulator.result_from_truth: the same keys, computed the same way);
+  platoon_ros.core.simulator.result_from_truth, the function ``platoon sim`` and ``platoon run``
+  use: the same keys from the same quantities, the recorded y, v and commanded u of every period,
+  each follower paired with its lane predecessor; a lockstep run's bag gives the numbers of
+  ``platoon sim``);
 - per follower (platoon_ros.core.metrics.follower_metrics): spacing error (regulated gap minus the
   equilibrium gap) RMS and max, relative speed and local control RMS and max, the L2 and peak norms
   of the spacing error, the string-stability gains against the predecessor and the head-to-tail
   ratio, Lyapunov-bound violations;
-- per link: the relay's achieved delays and its drops as of its last /diagnostics status, and the
-  predecessor controls that arrived against those the predecessor sent;
+- per link (the relay into follower k): the relay's achieved delays and its drops as of its last
+  /diagnostics status, and the predecessor controls that arrived against those its lane
+  predecessors sent;
 - message counts per topic.
 
 ``--json FILE`` writes all of it (the summary keys at the top level, as ``platoon sim --json``);
@@ -24,17 +28,16 @@ import sys
 import numpy as np
 
 from platoon_ros.cli.common import CliError, format_summary, write_json
-from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_scenario, require_topics,
-                                      start_time_ns)
-from platoon_ros.core.metrics import collision_at_end, follower_metrics, saturated_vehicles, summary
+from platoon_ros.cli.recorded import (decoded, last_statuses, open_bag, period_of, recorded_scenario,
+                                      require_topics, start_time_ns)
+from platoon_ros.core.lane import predecessor_at, predecessor_schedules
+from platoon_ros.core.metrics import follower_metrics, summary
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.nodes import interfaces as ifc
 
 #: Values of a relay's /diagnostics status that the report keeps (platoon_ros.nodes.delay_relay).
 LINK_VALUES = ('received', 'delivered', 'dropped', 'late', 'held', 'delay_mean_s', 'delay_p50_s',
                'delay_p99_s', 'delay_max_s')
-#: diagnostic_msgs/DiagnosticStatus levels by value.
-_LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 
 
 def add_parser(subparsers):
@@ -75,9 +78,6 @@ def build_report(path):
     bag = open_bag(path)
     warnings = [f'{recovery}; the report covers what was recovered' for recovery in bag.recoveries]
     scenario = recorded_scenario(bag)
-    if scenario.has_lane_events:
-        warnings.append(f'{scenario.name}: lane events: the follower metrics and links are by vehicle index (vehicle '
-                        'k behind k-1), not by lane order; platoon sim gives the lane metrics')
     n = scenario.n_vehicles
     control_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.CONTROL}' for k in range(n)]
     predecessor_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}' for k in range(1, n)]
@@ -95,10 +95,8 @@ def build_report(path):
             if 0 <= row < len(t):
                 u[row, k] = value
     mode = 'lockstep' if ifc.CLOCK in bag.topics else 'realtime'
-    collision, collision_time_s, collision_follower = collision_at_end(t, y)
-    result = result_from_truth(scenario, t, y, v, u, saturated_vehicles(u, scenario.limits), collision,
-                               collision_time_s, collision_follower, mode=f'graph-{mode}')
-    diagnostics = _last_statuses(messages[ifc.DIAGNOSTICS])
+    result = result_from_truth(scenario, t, y, v, u, mode=f'graph-{mode}')
+    diagnostics = last_statuses(messages[ifc.DIAGNOSTICS])
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
     report = summary(scenario, result)
@@ -107,8 +105,8 @@ def build_report(path):
         'complete': not warnings,
         'warnings': warnings,
         'followers': follower_metrics(result, scenario),
-        'links': [_link(controls[k - 1], _controls(messages[predecessor_topics[k - 1]]), diagnostics, k)
-                  for k in range(1, n)],
+        'links': [_link(sent, _controls(messages[predecessor_topics[k - 1]]), diagnostics, k)
+                  for k, sent in _sent_to_followers(scenario, controls, t0_ns, period_ns).items()],
         'plant_status': diagnostics.get('platoon/plant'),
         'topics': {name: {'type': info.type, 'messages': info.message_count}
                    for name, info in sorted(bag.topics.items())},
@@ -154,34 +152,19 @@ def _controls(messages):
             if msg.header.frame_id != ifc.WATERMARK_FRAME}
 
 
-def _last_statuses(messages):
-    """The last status of each name in decoded /diagnostics ``messages``, as ``{name: {'stamp_s',
-    'level', 'message', 'values'}}`` (values as numbers where they parse)."""
-    statuses = {}
-    for _, msg in messages:
-        for status in msg.status:
-            statuses[status.name] = {
-                'stamp_s': ifc.stamp_ns(msg.header.stamp) * 1e-9,
-                'level': _LEVELS.get(ord(status.level), str(ord(status.level))),  # a ROS byte field
-                'message': status.message,
-                'values': {kv.key: _number(kv.value) for kv in status.values},
-            }
-    return statuses
-
-
-def _number(text):
-    """A diagnostic value as an int or a float when it is one, else the text."""
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
+def _sent_to_followers(scenario, controls, t0_ns, period_ns):
+    """Per follower k, ``{stamp (ns): u}`` of the controls its lane predecessor sent it: for each
+    period, those of the vehicle it followed then (platoon_ros.core.lane.predecessor_schedules)."""
+    sent = {}
+    for k, schedule in sorted(predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events).items()):
+        sent[k] = {stamp: u for j in {p for _, p in schedule if p >= 0} for stamp, u in controls[j].items()
+                   if predecessor_at(schedule, (stamp - t0_ns) // period_ns) == j}
+    return sent
 
 
 def _link(sent, received, diagnostics, k):
-    """Link k-1 -> k: the relay's last status, and of the controls vehicle k-1 ``sent`` those
-    vehicle k ``received`` (each ``{stamp: u}``)."""
+    """Link k-1 -> k (the relay into follower k): the relay's last status, and of the controls
+    follower k's predecessors ``sent`` it those it ``received`` (each ``{stamp: u}``)."""
     name = f'link_{k - 1}_{k}'
     status = diagnostics.get(f'platoon/{name}')
     link = {

@@ -1,9 +1,11 @@
-"""Metrics of a run, computed the same way from the offline simulator and from a recorded graph run.
+"""Metrics of a run, from its :class:`~platoon_ros.core.simulator.SimResult`: the offline
+simulator's, a graph run's and a recorded bag's are all
+:func:`~platoon_ros.core.simulator.result_from_truth` of the run's ground truth.
 
 :func:`summary` gives the keys every run reports (``platoon sim``, ``platoon run``, ``platoon
 report``); :func:`follower_metrics` the per-follower numbers of ``platoon report``; the other
 functions are the building blocks (spacing errors, norms, string-stability gains, Lyapunov-bound
-checks, saturation and collision of a ground-truth log).
+checks).
 """
 import warnings
 
@@ -13,18 +15,21 @@ from platoon_ros.core.lyapunov import local_lyapunov, lyapunov_rate_bound
 
 
 def summary(scenario, result):
-    """Summary of a :class:`~platoon_ros.core.simulator.SimResult` as a JSON-ready dict.
+    """Summary of a :class:`~platoon_ros.core.simulator.SimResult` as a JSON-ready dict: what
+    ``platoon sim``, ``platoon run`` and ``platoon report`` print, each of
+    :func:`~platoon_ros.core.simulator.result_from_truth` of the run's ground truth.
 
     Keys: ``scenario``, ``mode``, ``vehicles`` (n + 1), ``duration_s`` (simulated), ``theta_s``,
     ``collision`` (bool), ``collision_time_s``, ``collision_follower``, ``min_gap_m`` (over every
-    period and follower), ``min_gaps_m`` (per follower), ``min_regulated_gap_m`` (the smallest gap
-    a law regulated: at or below zero the potential is singular), ``final_gaps_m`` (physical gaps
-    ``y_{k-1} - y_k`` of followers 1..n), ``final_regulated_gaps_m`` (the gaps each law regulates:
-    ``y_{k-1}(t - theta) - y_k(t)`` with delay compensation), ``equilibrium_gap_m``,
-    ``final_rel_speeds_mps``, ``final_speeds_mps``, ``max_abs_rel_speed_mps``, ``saturated``
-    (indices of vehicles whose command hit an actuator limit: the theorems do not hold there).
+    period and follower), ``min_gaps_m`` (per follower), ``min_regulated_gap_m`` (the smallest
+    regulated gap: at or below zero the potential is singular), ``final_gaps_m`` (physical gaps
+    ``y_p - y_k`` of followers 1..n to their lane predecessors p), ``final_regulated_gaps_m`` (the
+    gaps the laws regulate: ``y_p(t - theta) - y_k(t)`` with delay compensation),
+    ``equilibrium_gap_m``, ``final_rel_speeds_mps``, ``final_speeds_mps``, ``max_abs_rel_speed_mps``,
+    ``saturated`` (indices of vehicles whose command hit an actuator limit while in the lane: the
+    theorems do not hold there). A follower outside the lane at the end has NaN final values
+    (null in JSON); one never in the lane NaN minima.
     """
-    gaps = result.gaps_m
     return {
         'scenario': scenario.name,
         'mode': result.mode,
@@ -34,10 +39,10 @@ def summary(scenario, result):
         'collision': bool(result.collision),
         'collision_time_s': None if not result.collision else float(result.collision_time_s),
         'collision_follower': None if not result.collision else int(result.collision_follower),
-        'min_gap_m': float(np.min(result.min_gaps_m)),
+        'min_gap_m': _nanmin(result.min_gaps_m),
         'min_gaps_m': _floats(result.min_gaps_m),
-        'min_regulated_gap_m': float(np.min(result.min_regulated_gaps_m)),
-        'final_gaps_m': _floats(gaps[-1]),
+        'min_regulated_gap_m': _nanmin(result.min_regulated_gaps_m),
+        'final_gaps_m': _floats(result.gaps_m[-1]),
         'final_regulated_gaps_m': _floats(result.z_reg[-1]),
         'equilibrium_gap_m': scenario.equilibrium_gap_m,
         'final_rel_speeds_mps': _floats(result.rel_speeds_mps[-1]),
@@ -58,15 +63,30 @@ def signal_norms(signal, dt_s):
     return np.sqrt(np.sum(np.square(signal), axis=0) * dt_s), np.max(np.abs(signal), axis=0)
 
 
-def string_gains(errors, dt_s):
-    """String-stability gains per follower k >= 2: ``||e_k|| / ||e_{k-1}||`` in the L2 and peak norms.
+def string_gains(errors, dt_s, predecessors=None):
+    """String-stability gains per follower k >= 2: ``||e_k|| / ||e_p||`` in the L2 and peak norms,
+    p the vehicle ahead of k: k - 1, or ``predecessors[k - 1]`` (a lane order, -1 outside the lane).
 
     A string is string stable (in that norm) when every gain is at most 1. Returns
-    ``(l2_gains, peak_gains)``, one entry per follower from the second on.
+    ``(l2_gains, peak_gains)``, one entry per follower from the second on; NaN for a follower behind
+    the leader or outside the lane.
     """
     l2, peak = signal_norms(errors, dt_s)
+    count = len(l2)
+    ahead = np.arange(count) if predecessors is None else np.asarray(predecessors, dtype=int)
+    ahead = ahead[1:]  # followers 2..n: their predecessor's vehicle index
+    column = np.maximum(ahead - 1, 0)
     with np.errstate(divide='ignore', invalid='ignore'):
-        return l2[1:] / l2[:-1], peak[1:] / peak[:-1]
+        return tuple(np.where(ahead >= 1, norm[1:] / norm[column], np.nan) for norm in (l2, peak))
+
+
+def lane_order(predecessors):
+    """The vehicle indices in lane order, leader first, from each follower's predecessor (-1 outside)."""
+    order = [0]
+    behind = {int(p): k for k, p in enumerate(predecessors, start=1) if p >= 0}
+    while order[-1] in behind:
+        order.append(behind[order[-1]])
+    return order
 
 
 def lyapunov_series(result, scenario):
@@ -76,12 +96,14 @@ def lyapunov_series(result, scenario):
 
 def lyapunov_bound_violations(result, scenario, tolerance=1e-6):
     """Samples where the finite-difference rate of ``L_k`` exceeds Theorem 1's bound
-    ``(alpha_{k-1} - beta_k) * z_v^2`` by more than ``tolerance``; returns a count per follower."""
+    ``(alpha_p - beta_k) * z_v^2`` (p the lane predecessor) by more than ``tolerance``; returns a
+    count per follower."""
     lyap = lyapunov_series(result, scenario)
     dt = np.diff(result.t)[:, None]
     rate = np.diff(lyap, axis=0) / dt
     zv_mid = 0.5 * (result.zv_reg[1:] + result.zv_reg[:-1])
-    bound = lyapunov_rate_bound(zv_mid, scenario.alphas()[:-1], scenario.gains.beta)
+    alpha_predecessor = scenario.alphas()[np.maximum(result.predecessors[1:], 0)]
+    bound = lyapunov_rate_bound(zv_mid, alpha_predecessor, scenario.gains.beta)
     return np.sum(rate > bound + tolerance, axis=0)
 
 
@@ -111,16 +133,22 @@ def follower_metrics(result, scenario):
     - ``spacing_error_l2``, ``spacing_error_peak_m``: the norms of :func:`signal_norms` (L2 in
       m s^(1/2)).
     - ``string_gain_l2``, ``string_gain_peak``: :func:`string_gains`, followers 2..n (each against
-      its predecessor; at most 1 everywhere is string stable in that norm).
-    - ``head_to_tail_l2``, ``head_to_tail_peak``: the last follower's norm over the first's.
+      its lane predecessor at the end of the run; at most 1 everywhere is string stable in that norm).
+    - ``head_to_tail_l2``, ``head_to_tail_peak``: the last follower's norm over the first's (in the
+      lane order at the end of the run).
     - ``lyapunov_bound_violations``: :func:`lyapunov_bound_violations`, samples per follower.
     """
     dt_s = scenario.control_period_s
     errors = spacing_errors(result, scenario.equilibrium_gap_m)
     l2, peak_norm = signal_norms(errors, dt_s)
-    gains_l2, gains_peak = string_gains(errors, dt_s)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        head_to_tail_l2, head_to_tail_peak = l2[-1] / l2[0], peak_norm[-1] / peak_norm[0]
+    final = result.predecessors[-1]
+    gains_l2, gains_peak = string_gains(errors, dt_s, final)
+    order = lane_order(final)
+    head_to_tail_l2 = head_to_tail_peak = float('nan')  # no follower in the lane at the end
+    if len(order) > 1:
+        first, last = order[1] - 1, order[-1] - 1
+        with np.errstate(divide='ignore', invalid='ignore'):
+            head_to_tail_l2, head_to_tail_peak = l2[last] / l2[first], peak_norm[last] / peak_norm[first]
     return {
         'spacing_error_rms_m': _floats(rms(errors)),
         'spacing_error_max_m': _floats(peak(errors)),
@@ -138,23 +166,12 @@ def follower_metrics(result, scenario):
     }
 
 
-def saturated_vehicles(u, limits):
-    """Per vehicle, whether any commanded control (samples x vehicles, m/s^2; NaN: none) lay
-    outside the actuator ``limits`` (:class:`~platoon_ros.core.plant.ActuatorLimits`), i.e. was
-    clipped by the plant."""
-    u = np.asarray(u, dtype=float)
-    with np.errstate(invalid='ignore'):
-        return np.any((u < limits.u_min_mps2) | (u > limits.u_max_mps2), axis=0)
-
-
-def collision_at_end(t, y):
-    """``(collision, time_s, follower)`` of a ground-truth log that the plant ended at a collision:
-    its last sample has a gap ``y_{k-1} - y_k <= 0``; ``(False, nan, -1)`` otherwise."""
-    gaps = np.asarray(y[-1][:-1]) - np.asarray(y[-1][1:])
-    if gaps.min() > 0.0:
-        return False, float('nan'), -1
-    return True, float(t[-1]), int(np.argmin(gaps)) + 1
-
-
 def _floats(values):
     return [float(x) for x in np.asarray(values)]
+
+
+def _nanmin(values):
+    """The smallest finite entry of ``values`` as a float (NaN if there is none)."""
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    return float(finite.min()) if finite.size else float('nan')
