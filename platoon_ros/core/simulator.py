@@ -21,11 +21,11 @@ import numpy as np
 
 from platoon_ros.core.baselines import BaselineString
 from platoon_ros.core.controller import local_control, string_controls
-from platoon_ros.core.lane import MERGE, Lane, apply_events, true_readings
+from platoon_ros.core.lane import MERGE
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 from platoon_ros.core.network import LinkedString
-from platoon_ros.core.plant import Plant, acceleration
-from platoon_ros.core.sensors import Sensors
+from platoon_ros.core.plant import acceleration
+from platoon_ros.core.world import World
 
 
 @dataclass
@@ -86,21 +86,16 @@ class SampledDataLoop:
 
     def __init__(self, scenario):
         self.scenario = scenario
-        self.plant = Plant(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model,
-                           scenario.limits, scenario.integration_substeps, scenario.actuation_lag_s)
-        self.sensors = Sensors(scenario.sensors, scenario.seed)
+        self.world = World.from_scenario(scenario)
         self.own, self.predecessor = scenario.follower_models()
-        self.period = 0
-        self.lane = Lane(scenario.n_vehicles, scenario.outside, scenario.events) if scenario.has_lane_events else None
-        self.gaps_m, self.rel_speeds_mps = true_readings(self.plant, self.lane)
         m = scenario.delay_periods
-        gaps, rel, speeds = self.sensors.read(self.gaps_m, self.rel_speeds_mps, self.plant.v)
+        gaps, rel, speeds = self.world.readings()
         self._first_reading = (gaps, rel, speeds)
         self.history = MeasurementHistory(m, scenario.control_period_s, gaps, rel, speeds[1:], scenario.history)
         self._u_history = np.zeros((m + 1, scenario.n_vehicles))
         self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:], scenario.history)
         self.network = None
-        if scenario.controller.law == 'paper' and (self.lane is not None
+        if scenario.controller.law == 'paper' and (self.world.lane is not None
                                                    or not scenario.links.always_within(scenario.theta_s)):
             self.network = LinkedString(scenario)
         self.baseline = None
@@ -109,9 +104,14 @@ class SampledDataLoop:
                                            scenario.history, rel, speeds[1:], scenario.initial_speeds_mps[0])
 
     @property
+    def period(self):
+        """Index of the current period."""
+        return self.world.period
+
+    @property
     def t_s(self):
         """Time of the current period (s)."""
-        return self.period * self.scenario.control_period_s
+        return self.world.t_s
 
     def controls(self):
         """Read the sensors and compute ``(u, u_local, z_reg, zv_reg)`` for the current period."""
@@ -120,13 +120,14 @@ class SampledDataLoop:
             gaps, rel, speeds = self._first_reading
             self._first_reading = None
         else:
-            gaps, rel, speeds = self.sensors.read(self.gaps_m, self.rel_speeds_mps, self.plant.v)
+            gaps, rel, speeds = self.world.readings()
         self.history.push(gaps, rel, speeds[1:])
         if self.baseline is not None:
             u, accel = self.baseline.controls(self.period, self.history, sc.leader.control(self.t_s), speeds[0])
             return u, accel, gaps, rel
         if self.network is not None:
-            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel, speeds, self.lane)
+            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel, speeds,
+                                         self.world.lane)
         if sc.terms.delay_compensation:
             z, z_v = self.history.regulated()
         else:
@@ -144,43 +145,36 @@ class SampledDataLoop:
         return u, u_local, z, z_v
 
     def advance(self, u):
-        """Apply ``u`` through the actuator limits, integrate one period; returns the saturation mask."""
-        applied, saturated = self.plant.apply_limits(u)
-        if self.lane is None:
-            self.plant.step(applied, self.scenario.control_period_s)
-        else:
-            self.plant.step(applied, self.scenario.control_period_s, self.lane.in_lane())
-            saturated &= self.lane.in_lane()
-        self.period += 1
-        if self.lane is not None:
-            self.lane_events(self.period)
-        self.gaps_m, self.rel_speeds_mps = true_readings(self.plant, self.lane)
-        return saturated
+        """Step the world (platoon_ros.core.world.World.step: actuator limits, saturation, one period,
+        lane events) with the controls ``u`` and retarget the followers the lane events reconfigure."""
+        _, events = self.world.step(u)
+        if events:
+            self._retarget(events)
 
-    def lane_events(self, n):
-        """Apply the lane events of period n: place a merging vehicle, retarget the followers whose
-        predecessor changes (platoon_ros.core.lane)."""
-        plant, sc = self.plant, self.scenario
-        for i, event, follower in apply_events(self.lane, plant, n):
+    def _retarget(self, events):
+        """Retarget the followers whose predecessor the lane events of the new period change
+        (platoon_ros.core.lane), and check that each starts with a positive regulated gap."""
+        world, sc = self.world, self.scenario
+        plant, n = world.plant, world.period
+        for i, event, follower in events:
             k = event.vehicle
             if event.kind == MERGE:
                 self.network.retarget(n, k, event.behind, f'merged behind vehicle {event.behind} at period {n}')
                 self.network.retarget(n, follower, k, f'vehicle {k} merged ahead at period {n}')
                 check = (k, follower)
             elif follower is not None:
-                ahead = self.lane.predecessors()[follower - 1]
+                ahead = world.lane.predecessors()[follower - 1]
                 self.network.retarget(n, follower, ahead, f'vehicle {k} left at period {n}: following vehicle {ahead}')
                 check = (follower,)
             else:
                 check = ()
-            gaps, _ = self.lane.readings(plant.y, plant.v)
+            gaps = world.true_gaps_m
             for j in check:
                 regulated = gaps[j - 1] - sc.theta_s * plant.v[j] if sc.delay_periods and sc.terms.delay_compensation \
                     else gaps[j - 1]
                 if not regulated > 0.0:
                     raise ValueError(f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start with a '
                                      f'regulated gap of {regulated:.6g} m, at or below the potential\'s singularity')
-
 
 
 def simulate_sampled(scenario, record_every=1, progress=False):
@@ -199,44 +193,44 @@ def simulate_sampled(scenario, record_every=1, progress=False):
     min_gaps = np.full(nf, np.inf)
     min_regulated = np.full(nf, np.inf)
     max_rel = np.zeros(nf)
-    saturated = np.zeros(nv, dtype=bool)
     collision, collision_t, collision_k = False, float('nan'), -1
     bar = _progress(n_periods, progress, scenario.name)
     rec = 0
     # With lane events a vehicle outside the lane has NaN readings: the statistics skip them.
-    lane = loop.lane is not None
+    world = loop.world
+    lane = world.lane is not None
     minimum, maximum = (np.fmin, np.fmax) if lane else (np.minimum, np.maximum)
     lane_gaps = np.full((n_rec, nf), np.nan) if lane else None
     predecessors = np.full((n_rec, nf), -1, dtype=int) if lane else None
     for n in range(n_periods + 1):
-        gaps, rel = loop.gaps_m, loop.rel_speeds_mps
+        gaps, rel = world.true_gaps_m, world.true_rel_speeds_mps
         minimum(min_gaps, gaps, out=min_gaps)
         maximum(max_rel, np.abs(rel), out=max_rel)
-        collided = (np.nanmin(gaps) if lane else gaps.min()) <= 0.0
+        collided = world.collision is not None
         last = n == n_periods
         if collided or last or n % record_every == 0:
             u, u_local, z, z_v = loop.controls()
-            t[rec], y[rec], v[rec] = loop.t_s, loop.plant.y, loop.plant.v
+            t[rec], y[rec], v[rec] = world.t_s, world.plant.y, world.plant.v
             u_rec[rec], ul_rec[rec], z_rec[rec], zv_rec[rec] = u, u_local, z, z_v
             if lane:
-                lane_gaps[rec], predecessors[rec] = gaps, loop.lane.predecessors()
+                lane_gaps[rec], predecessors[rec] = gaps, world.lane.predecessors()
             rec += 1
         else:
             u, _, z, _ = loop.controls()
         minimum(min_regulated, z, out=min_regulated)
         if collided:
-            collision, collision_t = True, loop.t_s
-            collision_k = int(np.nanargmin(gaps) if lane else np.argmin(gaps)) + 1
+            collision, (collision_t, collision_k) = True, world.collision
             break
         if last:
             break
-        saturated |= loop.advance(u)
+        loop.advance(u)
         if bar is not None and n % 1000 == 999:
             bar.update(1000)
     if bar is not None:
         bar.close()
     result = SimResult('sampled', t[:rec], y[:rec], v[:rec], u_rec[:rec], ul_rec[:rec], z_rec[:rec], zv_rec[:rec],
-                       min_gaps, min_regulated, float(max_rel.max()), saturated, collision, collision_t, collision_k)
+                       min_gaps, min_regulated, float(max_rel.max()), world.saturated, collision, collision_t,
+                       collision_k)
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
     if lane:
