@@ -14,7 +14,11 @@ Prints, for paper_delay (10 ms period) in lockstep:
   of the medians;
 - each row ``--repeat`` times, the rows interleaved round after round (one run moves by 10-30 %
   with the machine's load): the medians over the rounds, and the median and range of the
-  rounds' graph/probe ratios.
+  rounds' graph/probe ratios;
+- then the same rows recorded (a recorder process that the lockstep plant waits for, as ``platoon
+  run --record`` starts it), each round an unrecorded run right before the recorded one: the
+  recorded run's wall time over the unrecorded one's, and each bag checked complete
+  (``--recorded-only``: this table alone).
 
 With ``--variants`` it also prints the probe's design variants (one changed design choice per
 row, see graph_probe.ProbeConfig), one process per node and composed, median over ``--repeat``
@@ -27,7 +31,8 @@ fails is reported in its row, and the bench goes on. Nothing is asserted: this o
 Usage::
 
     python bench/bench_graph.py [--duration 5] [--large-duration 3] [--sizes 20 50]
-                                [--variants] [--repeat 3] [--composed-duration 10] [--keep DIR]
+                                [--variants] [--recorded-only] [--repeat 3] [--composed-duration 10]
+                                [--keep DIR]
 
 (``graph_probe`` is imported from this file's directory, which Python puts first on sys.path.)
 """
@@ -45,7 +50,9 @@ import graph_probe
 from graph_probe import CpuSampler, ProbeConfig, RunError, run_probe, stop_on_termination, timing_from_wall
 from platoon_ros.cli.common import load
 from platoon_ros.cli.launcher import Launcher
-from platoon_ros.cli.plan import node_plan
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.cli.plan import node_plan, recorder_spec
+from platoon_ros.cli.record import missing_messages
 from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
 
 SCENARIO = 'paper_delay'
@@ -71,36 +78,40 @@ VARIANTS = (
 )
 
 
-def large_scenario(count, directory):
-    """Write ``paper_delay_<count>.yaml`` (``extends: paper_delay``, ``count`` vehicles, the
-    paper's per-vehicle gamma and drag repeated along the string) into ``directory`` beside
-    copies of the shipped scenarios it extends; return its path."""
-    shipped = config_path('scenarios', f'{SCENARIO}.yaml').parent
+def large_scenario(count, directory, base=SCENARIO):
+    """Write ``<base>_<count>.yaml`` (``extends: base``, ``count`` vehicles, the base's per-vehicle
+    gamma and drag repeated along the string) into ``directory`` beside copies of the shipped
+    scenarios it extends; return its path. (test/cli/test_recording_backpressure.py uses it too.)"""
+    shipped = config_path('scenarios', f'{base}.yaml').parent
     for path in shipped.glob('*.yaml'):
         shutil.copy(path, directory)
-    base = load(SCENARIO)
-    gamma, drag = base.model.gamma.tolist(), base.model.drag.tolist()
-    raw = {'extends': SCENARIO, 'name': f'{SCENARIO}_{count}',
-           'description': f'{SCENARIO} with {count} vehicles (bench/bench_graph.py)',
+    scenario = load(base)
+    gamma, drag = scenario.model.gamma.tolist(), scenario.model.drag.tolist()
+    raw = {'extends': base, 'name': f'{base}_{count}',
+           'description': f'{base} with {count} vehicles (bench/bench_graph.py)',
            'vehicles': {'count': count, 'gamma': [gamma[k % len(gamma)] for k in range(count)],
                         'drag': [drag[k % len(drag)] for k in range(count)]}}
-    path = Path(directory) / f'{SCENARIO}_{count}.yaml'
+    path = Path(directory) / f'{base}_{count}.yaml'
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     return path
 
 
-def run_graph(scenario, composed, env, run_dir):
+def run_graph(scenario, composed, env, run_dir, record=False):
     """Run ``scenario`` through the real graph in lockstep and return its graph_probe.Timing.
 
     :param env: the children's environment (platoon_ros.cli.ros_env.ros_environment).
-    :raises RunError: if a node fails or the run does not end in time.
+    :param record: record the run as ``platoon run --record`` does (a recorder process that the
+        plant waits for, run_dir/bag); the bag is checked (platoon_ros.cli.record.missing_messages).
+    :raises RunError: if a node fails, the run does not end in time or its bag lacks a message.
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     truth_path = run_dir / 'ground_truth.npz'
-    plan = node_plan(scenario, 'lockstep', output_path=truth_path)
+    plan = node_plan(scenario, 'lockstep', output_path=truth_path, recorders=int(record))
+    recorder = recorder_spec(run_dir / 'bag') if record else None
     timeout_s = TIMEOUT_MARGIN_S + 0.1 * scenario.duration_s / scenario.control_period_s
-    with Launcher(plan, env, run_dir, composed=composed) as launcher, CpuSampler(launcher.processes) as sampler:
+    with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher, \
+            CpuSampler(launcher.processes) as sampler:
         plant = 'composed' if composed else 'plant'
         status = launcher.wait(plant, timeout_s)
         if status != 0:
@@ -111,6 +122,10 @@ def run_graph(scenario, composed, env, run_dir):
         if truth['collision']:
             print(f'  ({scenario.name}: collision at t = {float(truth["collision_time_s"]):.2f} s, '
                   'timed until then)', file=sys.stderr)
+        if record:
+            missing = missing_messages(BagReader(run_dir / 'bag'), scenario.n_vehicles, len(truth['t']) - 1, True)
+            if missing:
+                raise RunError(f'the bag is incomplete: {"; ".join(missing)}')
         # The last entry is the end of the run (platoon_ros.nodes.plant._finish), not a period.
         return timing_from_wall(truth['wall_s'][:-1], float(truth['period_s']), sampler.samples)
 
@@ -203,6 +218,45 @@ def main_table(args, env, work):
               f'{_ratio(graphs, probes)}', flush=True)
 
 
+def recorded_table(args, env, work):
+    """Recorded against unrecorded runs (``platoon run --record``: a recorder process the lockstep
+    plant waits for): 6 vehicles per node and composed, composed for ``args.sizes``; ``args.repeat``
+    rounds of an unrecorded run then a recorded one, medians printed, and the recorded run's wall
+    time over the unrecorded one's (median and range over the rounds)."""
+    rows = [(load(SCENARIO, args.duration), False), (load(SCENARIO, args.duration), True)]
+    for count in args.sizes:
+        rows.append((load(str(large_scenario(count, work)), args.large_duration), True))
+    print(f'\nrecorded runs, {SCENARIO}, lockstep: medians over {args.repeat} rounds (an unrecorded run, then a '
+          'recorded one) of wall ms per period (median, p90), RTF, CPU ms per period (the recorder included); '
+          'recorded/unrecorded = wall time of the same periods, recorded over unrecorded (range over the rounds); '
+          'each bag checked complete.')
+    header = (f'{"layout":<21s} {"veh":>3s} {"periods":>7s} | {"plain: med":>10s} {"p90":>7s} {"RTF":>6s} '
+              f'{"CPU":>7s}    | {"recorded: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | recorded/unrecorded')
+    print(header)
+    print('-' * len(header))
+    results = {}
+    for round_ in range(args.repeat):
+        for i, (scenario, composed) in enumerate(rows):
+            layout = 'composed' if composed else 'one process per node'
+            n = scenario.n_vehicles
+            plain = _attempt(f'{layout} {n} vehicles',
+                             lambda: run_graph(scenario, composed, env, work / f'plain_{i}_{round_}'))
+            recorded = _attempt(f'recorded {layout} {n} vehicles',
+                                lambda: run_graph(scenario, composed, env, work / f'recorded_{i}_{round_}', True))
+            results.setdefault(i, ([], []))
+            results[i][0].append(plain)
+            results[i][1].append(recorded)
+    for i, (scenario, composed) in enumerate(rows):
+        layout = 'composed' if composed else 'one process per node'
+        periods = int(round(scenario.duration_s / scenario.control_period_s))
+        plains, recordeds = results[i]
+        ratios = [float(np.sum(r.wall_ms) / np.sum(p.wall_ms)) for p, r in zip(plains, recordeds)
+                  if not isinstance(p, str) and not isinstance(r, str)]
+        ratio = f'{float(np.median(ratios)):5.2f} ({min(ratios):.2f}-{max(ratios):.2f})' if ratios else '   -'
+        print(f'{layout:<21s} {scenario.n_vehicles:3d} {periods:7d} | {_cells(plains)} | {"":3s}{_cells(recordeds)} | '
+              f'{ratio}', flush=True)
+
+
 def variants_table(args, env, work):
     """The probe's design variants, per node and composed, median over ``args.repeat`` runs."""
     scenario = load(SCENARIO)
@@ -242,6 +296,7 @@ def main(argv=None):
     parser.add_argument('--sizes', type=int, nargs='*', default=[20, 50],
                         help='vehicle counts of the composed runs beyond 6 (default 20 50)')
     parser.add_argument('--variants', action='store_true', help='also print the probe design variants')
+    parser.add_argument('--recorded-only', action='store_true', help='print only the table of recorded runs')
     parser.add_argument('--repeat', type=int, default=3, help='interleaved rounds of the table and of the variants '
                         '(default 3)')
     parser.add_argument('--keep', metavar='DIR', help='keep logs and run files here (default: a temp dir, removed)')
@@ -254,7 +309,9 @@ def main(argv=None):
         with allocate_domain_id() as lease:
             env = ros_environment(lease.domain_id)
             print(f'ROS domain {lease.domain_id}, run files in {work}' + ('' if args.keep else ' (removed at the end)'))
-            main_table(args, env, work)
+            if not args.recorded_only:
+                main_table(args, env, work)
+            recorded_table(args, env, work)
             if args.variants:
                 variants_table(args, env, work)
     finally:

@@ -16,6 +16,9 @@ from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import COMPRESSIONS
 from platoon_ros.cli.common import CliError
+from platoon_ros.cli.recorded import recorded_scenario, start_time_ns
+from platoon_ros.core.scenario import ScenarioError
+from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.recorder import Recorder
 from platoon_ros.nodes.spin import spin
@@ -85,6 +88,8 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
     last one is the state at the end), one reading of each kind per period and vehicle in the lane,
     one latched model per vehicle, its start time and its scenario; in lockstep every vehicle in
     the lane publishes one control per period (in realtime the last ones may not be computed).
+    Each line says how many messages of the topic are in the bag against how many the run
+    published and, for a per-period topic, which periods the bag holds (:func:`recorded_periods`).
 
     :param bag: the bag, read back after the recorder finished it.
     :param vehicles: vehicles of the run, leader included.
@@ -94,6 +99,7 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
         (platoon_ros.core.lane); None: every vehicle, every period.
     """
     expected = {ifc.GROUND_TRUTH: periods + 1, ifc.START_TIME: 1, ifc.SCENARIO: 1}
+    per_period = {ifc.GROUND_TRUTH}
     for k in range(vehicles):
         ns = ifc.vehicle_namespace(k)
         driven = periods if in_lane is None else in_lane[k]
@@ -104,9 +110,30 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
             expected[f'{ns}/{ifc.GAP_RATE}'] = driven
         if lockstep:
             expected[f'{ns}/{ifc.CONTROL}'] = driven
+        per_period.update(f'{ns}/{topic}' for topic in (ifc.SPEED, ifc.GAP, ifc.GAP_RATE, ifc.CONTROL))
     problems = []
     for topic, count in expected.items():
         recorded = bag.topics[topic].message_count if topic in bag.topics else 0
         if recorded < count:
-            problems.append(f'{topic}: {recorded} messages recorded, the run published {count}')
+            problem = f'{topic}: {recorded} messages recorded, the run published {count}'
+            if topic in per_period and recorded:
+                problem += f'; periods in the bag: {recorded_periods(bag, topic)}'
+            problems.append(problem)
     return problems
+
+
+def recorded_periods(bag: BagReader, topic: str) -> str:
+    """The periods of a per-period topic's messages in the bag, as ranges (``0-1233, 1236-9999``),
+    from their stamps, the run's start time (/plant/start_time) and control period (the scenario on
+    /platoon/scenario); ``unknown`` if the bag lacks either."""
+    try:
+        t0_ns, period_ns = start_time_ns(bag), ifc.seconds_to_ns(recorded_scenario(bag).control_period_s)
+    except (CliError, ScenarioError):
+        return 'unknown'
+    found = sorted({(_cdr.stamp_ns(m.data) - t0_ns) // period_ns for m in bag.messages([topic])})
+    ranges, start = [], found[0]
+    for before, after in zip(found, found[1:] + [None]):
+        if after != before + 1:
+            ranges.append(f'{start}' if start == before else f'{start}-{before}')
+            start = after
+    return ', '.join(ranges)

@@ -17,7 +17,7 @@ from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, Header, String
 
 # --- per vehicle, relative to its namespace -------------------------------------------------------
 #: sensor_msgs/Range, plant -> follower: ``range`` = LIDAR gap ``y_{k-1} - y_k`` (m).
@@ -63,6 +63,30 @@ START_TIME = '/plant/start_time'
 SCENARIO = '/platoon/scenario'
 #: rosgraph_msgs/Clock, plant in lockstep: sim time, advanced one period when every control is in.
 CLOCK = '/clock'
+#: std_msgs/Header, latched, each recorder -> the lockstep plant: how far the recorder has recorded.
+#: ``stamp`` is the sample time of the newest /plant/ground_truth message it has written, which
+#: implies every message of the periods before it (docs/architecture.md, "Recording"); ``frame_id``
+#: is the recorder's fully qualified node name. Outside RECORD_REGEX: not recorded itself.
+RECORDER_PROGRESS = '/recorder/progress'
+#: The lockstep plant with ``recorders`` starts period n only once they hold the ground truth of
+#: period n - W, W = :func:`recorder_window_periods` (1 to RECORDER_WINDOW_PERIODS). So at most W + 1
+#: periods of any per-period topic are published and not yet received by a recorder: 5 messages of
+#: /clock (CLOCK_QOS keeps 10), about 10 of any other (PERIODIC_QOS keeps 200), and a reliable
+#: writer never overwrites one a recorder has not received.
+RECORDER_WINDOW_PERIODS = 4
+#: W is also kept so that W periods of the whole graph's messages stay within this many, half of
+#: what Fast DDS's shared-memory port of the recorder's participant queues by default (512): a fuller
+#: port drops a message at the transport, and reliability sends it again only at a heartbeat, seconds
+#: later, by when the writer may have overwritten it.
+RECORDER_BACKLOG_MESSAGES = 256
+
+
+def recorder_window_periods(messages_per_period):
+    """W of the recording backpressure for a graph that publishes ``messages_per_period`` messages a
+    period: RECORDER_WINDOW_PERIODS, less for a large graph, at least 1 (period n waits for n - 1)."""
+    return max(1, min(RECORDER_WINDOW_PERIODS, RECORDER_BACKLOG_MESSAGES // max(1, messages_per_period)))
+
+
 #: diagnostic_msgs/DiagnosticArray: a status per vehicle (``platoon/vehicle_<k>``), per link
 #: (``platoon/link_<k-1>_<k>``; a PATH follower's leader links ``platoon/leader_control_0_<k>`` and
 #: ``platoon/leader_speed_0_<k>``) and for the plant (``platoon/plant``).
@@ -78,6 +102,7 @@ MESSAGE_TYPES = {
     PREDECESSOR_CONTROL: AccelStamped, LEADER_CONTROL: AccelStamped, LEADER_SPEED: TwistStamped,
     MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray, LEADER_MODEL: Float64MultiArray,
     GROUND_TRUTH: JointState, START_TIME: Clock, SCENARIO: String, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
+    RECORDER_PROGRESS: Header,
 }
 
 # --- QoS ------------------------------------------------------------------------------------------

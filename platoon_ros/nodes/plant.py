@@ -1,7 +1,8 @@
-"""plant: the physical world of the platoon. It integrates every vehicle's nonlinear dynamics with
-the core's RK4 plant, applies each vehicle's latest control through the actuator limits, publishes
-every vehicle's readings (speedometer, and the follower's LIDAR gap and relative speed, with
-optional seeded noise) and the ground truth, detects a collision (gap <= 0) and ends the run.
+"""plant: the physical world of the platoon. It steps the core's World (platoon_ros.core.world, the
+offline simulator's too: the RK4 plant, the actuator limits and saturation, the lane and its
+events, the seeded sensor model, collisions) with each vehicle's latest control, publishes every
+vehicle's readings (speedometer, and the follower's LIDAR gap and relative speed) and the ground
+truth, and ends the run at its duration or at a collision (gap <= 0).
 
 lockstep (sim time)
     The plant owns /clock. For period n it publishes /clock = t_n, the readings and the ground
@@ -11,6 +12,12 @@ realtime (wall time)
     A wall timer ticks every control period: the plant integrates the last period with the
     newest control each vehicle sent (a control that missed its period is counted as late and the
     previous one held), then publishes the readings stamped ``t0 + n * period``.
+
+Recording backpressure. In lockstep with ``recorders`` > 0 the plant starts period n only once
+that many recorders have acknowledged on /recorder/progress the ground truth of period n - W
+(platoon_ros.nodes.interfaces.recorder_window_periods), and at the end it waits until they hold the
+last period: a recorder that falls behind holds the run instead of losing messages
+(docs/architecture.md, "Recording").
 
 With ``actuation_lag_s`` tau > 0 each vehicle's applied input follows its (clipped) command through
 the core plant's first-order lag, as in the offline simulator.
@@ -48,11 +55,12 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 
-from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent, apply_events, true_readings
-from platoon_ros.core.plant import ActuatorLimits, Plant
+from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
+from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.scenario import ScenarioError, actuation_lag_from_value
-from platoon_ros.core.sensors import SensorNoise, Sensors
+from platoon_ros.core.sensors import SensorNoise
 from platoon_ros.core.vehicle_model import VehicleModel
+from platoon_ros.core.world import World
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.parameters import ParameterError, declare
@@ -74,22 +82,21 @@ class PlantNode(Node):
         super().__init__('plant', **node_options)
         self._read_parameters()
         n = self.vehicle_count
-        self.plant = Plant(self.y0, self.v0, self.model, self.limits, self.substeps, self.actuation_lag_s)
-        self.sensors = Sensors(self.noise, self.seed)
-        self.period = 0
+        self.world = World(self.y0, self.v0, self.model, self.limits, self.period_s, self.substeps,
+                           self.actuation_lag_s, self.noise, self.seed, self.lane, keep_truth=True)
         self.t0_ns = None
         self._controls = {}
         self._latest = np.zeros(n)
         self._late = np.zeros(n, dtype=int)
-        self._everyone = [True] * n         # in the lane, without lane events
         self._newest = np.full(n, -1)       # period of each vehicle's newest control
         self._silent = np.zeros(n, dtype=bool)
         self._silent_periods = np.zeros(n, dtype=int)
         self._waiting_since = None          # lockstep: wall time (s) the current period began to wait
         self._next_status_period = 0
-        self._log = {'t': [], 'y': [], 'v': [], 'u': [], 'u_applied': [], 'wall_s': []}
-        self._saturated = np.zeros(n, dtype=bool)
-        self.collision = None
+        self._wall_s = []                   # wall time (s) at which each period was applied
+        self._recorded_ns = {}              # recorder -> stamp (ns) of the newest ground truth it holds
+        self._held = False                  # lockstep: the current period waits for the recorders
+        self._closing = False               # lockstep: the run ended, waiting for the recorders' last ack
         self.finished = False
         self.exit_code = 0
         ns = [f'{self.namespace_prefix}{k}' for k in range(n)]
@@ -103,6 +110,13 @@ class PlantNode(Node):
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
         self._clock_pub = self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
+        self._gated = self.mode == 'lockstep' and self.recorders > 0
+        # Per period: 3 readings per follower and the leader's speed, a control per vehicle, a
+        # relayed control per relay, /clock and the ground truth.
+        self.recorder_window = ifc.recorder_window_periods(4 * n + self.clock_subscribers)
+        if self._gated:
+            self.create_subscription(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS], ifc.RECORDER_PROGRESS,
+                                     self._on_recorder_progress, ifc.LATCHED_QOS, raw=True)
         self._names = tuple(f'vehicle_{k}' for k in range(n))
         self._lidar_frames = [f'vehicle_{k}/lidar' for k in range(1, n)]
         self._wall = rclpy.clock.Clock()
@@ -230,19 +244,23 @@ class PlantNode(Node):
         return missing
 
     # --- one period -----------------------------------------------------------------------------------
+    @property
+    def period(self):
+        """Index of the current period (the world's)."""
+        return self.world.period
+
     def _stamp_ns(self):
         return self.t0_ns + self.period * self.period_ns
 
     def _stamp(self):
         return ifc.to_stamp(self._stamp_ns())
 
-    def _publish_period(self, truth=None):
-        """Publish /clock, the readings and the ground truth of the current period.
+    def _publish_period(self):
+        """Publish /clock, the readings and the ground truth of the current period (the world's).
 
         The readings go out as serialized bytes (platoon_ros.nodes._cdr): the same messages,
-        without building Python message objects each period.
-
-        :param truth: the period's true ``(gaps, rel_speeds)`` (lane.true_readings) if known."""
+        without building Python message objects each period."""
+        self._held = False
         stamp_ns = self._stamp_ns()
         if self._clock_pub is not None:
             self._clock_pub.publish(_cdr.clock(stamp_ns))
@@ -250,9 +268,8 @@ class PlantNode(Node):
             self._publish_truth()
             self._finish('the run is complete')
             return
-        truth = true_readings(self.plant, self.lane) if truth is None else truth
-        gaps, rel, speeds = (values.tolist() for values in self.sensors.read(*truth, self.plant.v))
-        inside = self._in_lane()
+        gaps, rel, speeds = (values.tolist() for values in self.world.readings())
+        inside = self.world.in_lane.tolist()
         # Vehicle by vehicle, so that each can compute while the plant publishes the next one's.
         for k, pub in enumerate(self._speed_pubs):
             if not inside[k]:
@@ -266,8 +283,9 @@ class PlantNode(Node):
         self._publish_truth()
 
     def _publish_truth(self):
-        self._truth_pub.publish(_cdr.joint_state(self._stamp_ns(), self._names, self.plant.y.tolist(),
-                                                 self.plant.v.tolist(), self._latest.tolist()))
+        plant = self.world.plant
+        self._truth_pub.publish(_cdr.joint_state(self._stamp_ns(), self._names, plant.y.tolist(), plant.v.tolist(),
+                                                 self._latest.tolist()))
 
     def _control_callback(self, k):
         def callback(data):
@@ -280,11 +298,12 @@ class PlantNode(Node):
                     self._controls.setdefault(n, {})[k] = _cdr.vector_x(data)
                 return
             if n == self.period:
-                self._controls.setdefault(n, {})[k] = _cdr.vector_x(data)
-                inside = self._in_lane()
-                if len(self._controls[n]) == sum(inside):  # every vehicle in the lane: step, 0 for the others
-                    received = self._controls.pop(n)
-                    self._step(np.array([received[j] if inside[j] else 0.0 for j in range(self.vehicle_count)]))
+                received = self._controls.setdefault(n, {})
+                received[k] = _cdr.vector_x(data)
+                u = self.world.controls(received)  # every vehicle in the lane: step, 0 for the others
+                if u is not None:
+                    del self._controls[n]
+                    self._step(u)
         return callback
 
     def _realtime_tick(self):
@@ -315,61 +334,77 @@ class PlantNode(Node):
         self._step(u)
 
     def _step(self, u):
-        applied, saturated = self.plant.apply_limits(u)
-        self._saturated |= saturated
-        log = self._log
-        log['t'].append(self.period * self.period_s)
-        log['y'].append(self.plant.y.copy())
-        log['v'].append(self.plant.v.copy())
-        log['u'].append(u.copy())
-        log['u_applied'].append(applied)
-        log['wall_s'].append(time.time_ns() * 1e-9)  # self._wall's time, without building an rclpy Time
-        self._latest = applied
-        in_lane = None if self.lane is None else self.lane.in_lane()
-        if in_lane is not None:
-            self._saturated &= in_lane
-        self.plant.step(applied, self.period_s, in_lane)
-        self.period += 1
-        if self.lane is not None:
-            self._lane_events()
-        truth = true_readings(self.plant, self.lane)
-        if np.fmin.reduce(truth[0]) <= 0.0:  # nanmin (NaN: outside the lane), at a quarter of its cost
-            k = int(np.nanargmin(truth[0])) + 1
-            self.collision = (self.period * self.period_s, k)
-            self._publish_truth()
-            self._finish(f'COLLISION: follower {k} reached its predecessor at t = {self.collision[0]:.3f} s')
-            return
-        self._publish_period(truth)
-
-    # --- the lane (platoon_ros.core.lane) -------------------------------------------------------------
-    def _in_lane(self):
-        """Per vehicle, whether it drives in the lane (a list of bools)."""
-        return self.lane.in_lane().tolist() if self.lane is not None else self._everyone
-
-    def _lane_events(self):
-        """Apply the lane events of the new period, as the offline simulator does (a merging vehicle
-        is placed in the middle of its gap)."""
-        for _, event, follower in apply_events(self.lane, self.plant, self.period):
+        """One period of the world (platoon_ros.core.world) with the controls ``u``, then the next
+        period's messages, in lockstep once the recorders hold enough (:meth:`_recorders_allow`)."""
+        self._wall_s.append(time.time_ns() * 1e-9)  # self._wall's time, without building an rclpy Time
+        self._latest, events = self.world.step(u)
+        for _, event, follower in events:
             if event.kind == MERGE:
                 self.get_logger().info(f'period {self.period}: vehicle {event.vehicle} merges behind vehicle '
                                        f'{event.behind}, ahead of vehicle {follower}')
             else:
                 self.get_logger().info(f'period {self.period}: vehicle {event.vehicle} leaves the lane')
+        collision = self.world.collision
+        if collision is not None:
+            self._publish_truth()
+            self._finish(f'COLLISION: follower {collision.follower} reached its predecessor at t = '
+                         f'{collision.t_s:.3f} s')
+            return
+        if self._recorders_allow(self.period):
+            self._publish_period()
+        else:
+            self._held = True
+
+    # --- recording backpressure (lockstep, ``recorders`` > 0) --------------------------------------
+    def _recorders_allow(self, n):
+        """Whether period n may start: without a recording gate always; with one once ``recorders``
+        recorders hold the ground truth of period ``n - recorder_window``
+        (platoon_ros.nodes.interfaces.recorder_window_periods), so that no publisher of the graph
+        overwrites a message a recorder has not received yet."""
+        if not self._gated:
+            return True
+        return self._recorded_period() >= n - self.recorder_window
+
+    def _recorded_period(self):
+        """The newest period whose ground truth every one of ``recorders`` recorders holds (-1: none yet)."""
+        if not self._gated or len(self._recorded_ns) < self.recorders or self.t0_ns is None:
+            return -1
+        newest = sorted(self._recorded_ns.values())[-self.recorders]
+        return (newest - self.t0_ns) // self.period_ns
+
+    def _on_recorder_progress(self, data):
+        self._recorded_ns[_cdr.frame_id(data)] = _cdr.stamp_ns(data)
+        if self._held and self._recorders_allow(self.period):
+            self._publish_period()
+        elif self._closing and self._recorded_period() >= self.period:
+            self._close()
 
     def _check_lockstep_progress(self):
-        """Lockstep watchdog (wall clock): end the run if the current period waits too long."""
-        if self.t0_ns is None or self.finished:
+        """Lockstep watchdog (wall clock): end the run if the current period waits too long, for
+        controls or for the recorders."""
+        if self.t0_ns is None or (self.finished and not self._closing):
             return
         now_s = self._wall.now().nanoseconds * 1e-9
-        if self._waiting_since is None or self._waiting_since[0] != self.period:
-            self._waiting_since = (self.period, now_s)
+        if self._waiting_since is None or self._waiting_since[0] != (self.period, self._recorded_period()):
+            self._waiting_since = ((self.period, self._recorded_period()), now_s)
             return
-        if now_s - self._waiting_since[1] > self.lockstep_timeout_s:
-            have = self._controls.get(self.period, {})
-            missing = [k for k in range(self.vehicle_count) if k not in have and self._in_lane()[k]]
-            self.exit_code = 3
-            self._finish(f'STALLED: no control of period {self.period} from vehicle(s) {missing} within '
-                         f'{self.lockstep_timeout_s:g} s of wall time; a lockstep run cannot go on without them')
+        if now_s - self._waiting_since[1] <= self.lockstep_timeout_s:
+            return
+        self.exit_code = 3
+        if self._held or self._closing:
+            reason = (f'STALLED: the recorder(s) hold the ground truth up to period {self._recorded_period()} only, '
+                      f'period {self.period} waits for period {self.period - self.recorder_window} '
+                      f'(no progress for {self.lockstep_timeout_s:g} s of wall time)')
+            if self._closing:
+                self.get_logger().error(reason)
+                self._close()
+                return
+            self._finish(reason, wait_for_recorders=False)
+            return
+        have = self._controls.get(self.period, {})
+        missing = [k for k in range(self.vehicle_count) if k not in have and self.world.in_lane[k]]
+        self._finish(f'STALLED: no control of period {self.period} from vehicle(s) {missing} within '
+                     f'{self.lockstep_timeout_s:g} s of wall time; a lockstep run cannot go on without them')
 
     def _publish_status(self):
         """The platoon/plant status: periods, silent vehicles, late controls."""
@@ -388,16 +423,13 @@ class PlantNode(Node):
         self._next_status_period = self.period + max(1, int(round(self.diagnostics_period_s / self.period_s)))
 
     # --- end ------------------------------------------------------------------------------------------
-    def _finish(self, reason):
+    def _finish(self, reason, wait_for_recorders=True):
+        """End the run: the final status, the ground truth file; then, in lockstep with recorders,
+        wait until they hold the last period (``_close`` when they do) so that the bag is whole."""
         self.finished = True
-        log = self._log
-        log['t'].append(self.period * self.period_s)
-        log['y'].append(self.plant.y.copy())
-        log['v'].append(self.plant.v.copy())
-        log['u'].append(np.full(self.vehicle_count, np.nan))
-        log['u_applied'].append(np.full(self.vehicle_count, np.nan))
-        log['wall_s'].append(self._wall.now().nanoseconds * 1e-9)
-        failed = self.collision is not None or self.exit_code != 0
+        self._wall_s.append(self._wall.now().nanoseconds * 1e-9)
+        collision = self.world.collision
+        failed = collision is not None or self.exit_code != 0
         level = DiagnosticStatus.ERROR if failed else DiagnosticStatus.OK
         if failed:
             self.get_logger().error(reason)
@@ -405,7 +437,7 @@ class PlantNode(Node):
             self.get_logger().info(reason)
         status = DiagnosticStatus(name='platoon/plant', level=level, message=reason, values=[
             KeyValue(key='periods', value=str(self.period)),
-            KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(self._saturated)])),
+            KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(self.world.saturated)])),
             KeyValue(key='late_controls', value=str(self._late.tolist())),
             KeyValue(key='silent_periods', value=str(self._silent_periods.tolist()))])
         diag = DiagnosticArray(status=[status])
@@ -413,6 +445,14 @@ class PlantNode(Node):
         self._diag_pub.publish(diag)
         if self.output_path:
             self._write_output()
+        if wait_for_recorders and self._gated and self._recorded_period() < self.period:
+            self._closing = True  # _on_recorder_progress closes, or the lockstep watchdog gives up
+            return
+        self._close()
+
+    def _close(self):
+        """Wait (bounded) until the last messages are acknowledged, then shut down."""
+        self._closing = False
         for pub in (self._truth_pub, self._diag_pub):
             pub.wait_for_all_acked(rclpy.duration.Duration(seconds=FINAL_ACK_TIMEOUT_S))
         request_shutdown(self.context)
@@ -420,13 +460,12 @@ class PlantNode(Node):
     def _write_output(self):
         path = Path(self.output_path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        log = self._log
-        np.savez(path, t=np.array(log['t']), y=np.array(log['y']), v=np.array(log['v']), u=np.array(log['u']),
-                 u_applied=np.array(log['u_applied']), wall_s=np.array(log['wall_s']),
-                 saturated=self._saturated, late_controls=self._late, silent_periods=self._silent_periods,
-                 collision=self.collision is not None,
-                 collision_time_s=self.collision[0] if self.collision else np.nan,
-                 collision_follower=self.collision[1] if self.collision else -1,
+        collision = self.world.collision
+        np.savez(path, **self.world.truth(), wall_s=np.array(self._wall_s),
+                 saturated=self.world.saturated, late_controls=self._late, silent_periods=self._silent_periods,
+                 collision=collision is not None,
+                 collision_time_s=collision.t_s if collision else np.nan,
+                 collision_follower=collision.follower if collision else -1,
                  mode=self.mode, period_s=self.period_s)
 
 

@@ -6,7 +6,9 @@ platoon graph, /clock and /diagnostics: :data:`platoon_ros.nodes.interfaces.RECO
 with a QoS that connects to all of them (:func:`platoon_ros.bag.ros_qos.subscription_qos`); the
 publishers' offered QoS go into the bag. Log time is the receive time on the node clock (sim
 time under use_sim_time). The executor takes serialized messages without their message info, so
-the publish time recorded is the log time. SIGINT and SIGTERM close the bag (MCAP footer,
+the publish time recorded is the log time. After writing each /plant/ground_truth message it
+publishes that message's stamp on /recorder/progress: how far it has recorded, which the lockstep
+plant waits on (docs/architecture.md, "Recording"). SIGINT and SIGTERM close the bag (MCAP footer,
 ``metadata.yaml``); a SIGKILL loses at most the chunk not yet flushed (``chunk_interval_s``).
 """
 import re
@@ -23,6 +25,7 @@ from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import message_class
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.writer import COMPRESSIONS, BagWriter
+from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.spin import parse_node_args, spin
 
@@ -83,6 +86,9 @@ class Recorder(Node):
             chunk_size_bytes=self.config.chunk_size_bytes,
             chunk_interval_s=self.config.chunk_interval_s)
         self._recorded: dict[str, object] = {}
+        self._progress = self.create_publisher(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS], ifc.RECORDER_PROGRESS,
+                                               ifc.LATCHED_QOS)
+        self._progress_msg = ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS](frame_id=self.get_fully_qualified_name())
         self._refused: set[str] = set()
         self.get_logger().info(f'recording into {self._writer.path}')
         self.create_timer(self.config.discovery_period_s, self.discover)
@@ -196,11 +202,25 @@ class Recorder(Node):
             def record(data: bytes) -> None:
                 write(topic, data, time.time_ns())
 
+        if topic == ifc.GROUND_TRUTH:
+            record = self._acknowledging(record)
         self._recorded[topic] = self.create_subscription(
             msg_type, topic, record, qos, raw=True)
         self.get_logger().info(
             f'recording {topic} [{type_name}] from {len(publishers)} publisher(s), '
             f'{qos.reliability.name.lower()}/{qos.durability.name.lower()}')
+
+    def _acknowledging(self, record):
+        """``record`` followed by the acknowledgement of what is now written: the ground truth's
+        stamp on RECORDER_PROGRESS (backpressure for the lockstep plant; docs/architecture.md)."""
+        progress, message = self._progress, self._progress_msg
+
+        def record_and_acknowledge(data: bytes) -> None:
+            record(data)
+            stamp_ns = _cdr.stamp_ns(data)
+            message.stamp.sec, message.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            progress.publish(message)
+        return record_and_acknowledge
 
     def _refuse(self, topic: str, reason: str) -> None:
         self._refused.add(topic)

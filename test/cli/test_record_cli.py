@@ -6,8 +6,11 @@ import signal
 import pytest
 from rclpy.parameter import Parameter
 
+from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
+from platoon_ros.bag.writer import BagWriter
 from platoon_ros.cli import record
+from platoon_ros.nodes import interfaces as ifc
 from test.bag.children import recorded_so_far, start_publisher
 from test.cli.platoon_bags import write_simulated_bag
 from test.core.scenarios import SCENARIO_DIR
@@ -43,9 +46,25 @@ def test_missing_messages_names_each_incomplete_topic(tmp_path):
     periods = len(result.t) - 1
     assert record.missing_messages(reader, 6, periods, lockstep=True) == []
     assert record.missing_messages(reader, 6, periods + 1, lockstep=False)[0] == (
-        '/plant/ground_truth: 51 messages recorded, the run published 52')
+        '/plant/ground_truth: 51 messages recorded, the run published 52; periods in the bag: 0-50')
     assert record.missing_messages(reader, 7, periods, lockstep=True)[-1] == (
         '/vehicle_6/control: 0 messages recorded, the run published 50')
+
+
+def test_missing_messages_says_which_periods_the_bag_holds(tmp_path):
+    source, holed = tmp_path / 'bag', tmp_path / 'holed'
+    write_simulated_bag(source, SCENARIO_DIR / 'paper_baseline.yaml', 0.5)
+    reader = BagReader(source)
+    with BagWriter(holed) as writer:
+        for topic in reader.topics.values():
+            writer.add_topic(topic.name, topic.type, topic.offered_qos_profiles)
+        for message in reader.messages():
+            period = ifc.stamp_ns(decode(message).header.stamp) // 10_000_000 if message.topic == '/vehicle_2/gap' \
+                else None
+            if period not in (7, 8, 30):
+                writer.write(message.topic, message.data, message.log_time_ns)
+    assert record.missing_messages(BagReader(holed), 6, 50, lockstep=True) == [
+        '/vehicle_2/gap: 47 messages recorded, the run published 50; periods in the bag: 0-6, 9-29, 31-49']
 
 
 @pytest.mark.slow

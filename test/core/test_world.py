@@ -12,8 +12,8 @@ PERIOD_S = 0.01
 
 def three_vehicles(lane=None, keep_truth=False):
     """Leader, vehicles 1 and 2 at 10 m/s, 10 m apart, controls limited to [-5, 5] m/s^2."""
-    return World([0.0, -10.0, -20.0], [10.0] * 3, VehicleModel(np.zeros(3), np.zeros(3)), ActuatorLimits(-5.0, 5.0), PERIOD_S,
-                 lane=lane, keep_truth=keep_truth)
+    return World([0.0, -10.0, -20.0], [10.0] * 3, VehicleModel(np.zeros(3), np.zeros(3)), ActuatorLimits(-5.0, 5.0),
+                 PERIOD_S, lane=lane, keep_truth=keep_truth)
 
 
 def test_the_controls_of_a_period_are_complete_once_every_vehicle_in_the_lane_sent_one():
