@@ -53,6 +53,7 @@ from platoon_ros.cli.launcher import Launcher
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages
+from platoon_ros.cli.run import RunMonitor, scenario_yaml
 from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
 
 SCENARIO = 'paper_delay'
@@ -96,33 +97,40 @@ def large_scenario(count, directory, base=SCENARIO):
     return path
 
 
-def run_graph(scenario, composed, env, run_dir, record=False):
+def run_graph(scenario, composed, env, run_dir, record=None):
     """Run ``scenario`` through the real graph in lockstep and return its graph_probe.Timing.
 
     :param env: the children's environment (platoon_ros.cli.ros_env.ros_environment).
-    :param record: record the run as ``platoon run --record`` does (a recorder process that the
-        plant waits for, run_dir/bag); the bag is checked (platoon_ros.cli.record.missing_messages).
+    :param record: None, or the scenario as YAML (platoon_ros.cli.run.scenario_yaml): record the run
+        as ``platoon run --record`` does (the scenario published on /platoon/scenario, a recorder
+        process that the plant waits for, run_dir/bag) and check the bag
+        (platoon_ros.cli.record.missing_messages).
     :raises RunError: if a node fails, the run does not end in time or its bag lacks a message.
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     truth_path = run_dir / 'ground_truth.npz'
-    plan = node_plan(scenario, 'lockstep', output_path=truth_path, recorders=int(record))
-    recorder = recorder_spec(run_dir / 'bag') if record else None
+    plan = node_plan(scenario, 'lockstep', output_path=truth_path, recorders=int(record is not None))
+    recorder = recorder_spec(run_dir / 'bag') if record is not None else None
     timeout_s = TIMEOUT_MARGIN_S + 0.1 * scenario.duration_s / scenario.control_period_s
-    with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher, \
-            CpuSampler(launcher.processes) as sampler:
-        plant = 'composed' if composed else 'plant'
-        status = launcher.wait(plant, timeout_s)
-        if status != 0:
-            raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+    monitor = RunMonitor(env, int(env['ROS_DOMAIN_ID']), record) if record is not None else None
+    try:
+        with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher, \
+                CpuSampler(launcher.processes) as sampler:
+            plant = 'composed' if composed else 'plant'
+            status = launcher.wait(plant, timeout_s)
+            if status != 0:
+                raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+    finally:
+        if monitor is not None:
+            monitor.close()
     if not truth_path.is_file():
         raise RunError(f'the plant wrote no ground truth at {truth_path}')
     with np.load(truth_path) as truth:
         if truth['collision']:
             print(f'  ({scenario.name}: collision at t = {float(truth["collision_time_s"]):.2f} s, '
                   'timed until then)', file=sys.stderr)
-        if record:
+        if record is not None:
             missing = missing_messages(BagReader(run_dir / 'bag'), scenario.n_vehicles, len(truth['t']) - 1, True)
             if missing:
                 raise RunError(f'the bag is incomplete: {"; ".join(missing)}')
@@ -180,12 +188,40 @@ def _ratio(graphs, probes):
     return f'{float(np.median(ratios)):5.2f} ({min(ratios):.2f}-{max(ratios):.2f})'
 
 
+def _rows(args, work):
+    """The rows of the main and the recorded table: ``(scenario, composed, source)`` (source: the
+    scenario's name or file) for 6 vehicles per node and composed, then composed for each of
+    ``args.sizes``."""
+    rows = [(load(SCENARIO, args.duration), False, SCENARIO), (load(SCENARIO, args.duration), True, SCENARIO)]
+    for count in args.sizes:
+        path = str(large_scenario(count, work))
+        rows.append((load(path, args.large_duration), True, path))
+    return rows
+
+
+def _layout(composed):
+    return 'composed' if composed else 'one process per node'
+
+
+def _rounds(args, rows, runs):
+    """``args.repeat`` rounds over ``rows``, in each round every row's ``runs`` one right after the
+    other (the rows interleaved: the machine's load moves); ``runs`` are ``(name, run)`` with
+    ``run(row, round_, i)`` returning a Timing. Returns per row, per run, the Timing
+    (or the failure) of every round."""
+    results = {i: [[] for _ in runs] for i in range(len(rows))}
+    for round_ in range(args.repeat):
+        for i, row in enumerate(rows):
+            scenario, composed, _ = row
+            for j, (name, run) in enumerate(runs):
+                what = f'{name}{_layout(composed)} {scenario.n_vehicles} vehicles'
+                results[i][j].append(_attempt(what, lambda: run(row, round_, i)))
+    return results
+
+
 def main_table(args, env, work):
     """The graph beside its probe: 6 vehicles per node and composed, composed for ``args.sizes``;
     ``args.repeat`` interleaved rounds, medians printed."""
-    rows = [(load(SCENARIO, args.duration), False), (load(SCENARIO, args.duration), True)]
-    for count in args.sizes:
-        rows.append((load(str(large_scenario(count, work)), args.large_duration), True))
+    rows = _rows(args, work)
     print(f'{SCENARIO}, lockstep, {rows[0][0].control_period_s * 1e3:g} ms period. Medians over {args.repeat} '
           f'interleaved rounds (a graph run, then its probe) of: wall ms per period (median, p90) after '
           f'{graph_probe.WARMUP_PERIODS} warm-up periods; RTF = sim time / wall time; CPU = CPU ms per period, '
@@ -195,37 +231,29 @@ def main_table(args, env, work):
               'graph/probe')
     print(header)
     print('-' * len(header))
-    results = {}
-    for round_ in range(args.repeat):
-        for i, (scenario, composed) in enumerate(rows):
-            layout = 'composed' if composed else 'one process per node'
-            periods = int(round(scenario.duration_s / scenario.control_period_s))
-            n = scenario.n_vehicles
-            graph = _attempt(f'{layout} {n} vehicles',
-                             lambda: run_graph(scenario, composed, env, work / f'graph_{i}_{round_}'))
-            config = probe_config(scenario, periods)
-            probe = _attempt(f'probe {layout} {n} vehicles',
-                             lambda: _probe(config, composed, env, work / f'probe_{i}_{round_}'))
-            results.setdefault(i, ([], []))
-            results[i][0].append(graph)
-            results[i][1].append(probe)
-    for i, (scenario, composed) in enumerate(rows):
-        layout = 'composed' if composed else 'one process per node'
+
+    def graph(row, round_, i):
+        return run_graph(row[0], row[1], env, work / f'graph_{i}_{round_}')
+
+    def probe(row, round_, i):
+        scenario, composed, _ = row
+        config = probe_config(scenario, int(round(scenario.duration_s / scenario.control_period_s)))
+        return _probe(config, composed, env, work / f'probe_{i}_{round_}')
+    results = _rounds(args, rows, [('', graph), ('probe ', probe)])
+    for i, (scenario, composed, _) in enumerate(rows):
         periods = int(round(scenario.duration_s / scenario.control_period_s))
         n = scenario.n_vehicles
         graphs, probes = results[i]
-        print(f'{layout:<21s} {n:3d} {2 * n:5d} {periods:7d} | {_cells(graphs)} | {_cells(probes)} | '
+        print(f'{_layout(composed):<21s} {n:3d} {2 * n:5d} {periods:7d} | {_cells(graphs)} | {_cells(probes)} | '
               f'{_ratio(graphs, probes)}', flush=True)
 
 
 def recorded_table(args, env, work):
     """Recorded against unrecorded runs (``platoon run --record``: a recorder process the lockstep
-    plant waits for): 6 vehicles per node and composed, composed for ``args.sizes``; ``args.repeat``
-    rounds of an unrecorded run then a recorded one, medians printed, and the recorded run's wall
-    time over the unrecorded one's (median and range over the rounds)."""
-    rows = [(load(SCENARIO, args.duration), False), (load(SCENARIO, args.duration), True)]
-    for count in args.sizes:
-        rows.append((load(str(large_scenario(count, work)), args.large_duration), True))
+    plant waits for), the rows of the main table; ``args.repeat`` rounds of an unrecorded run then a
+    recorded one, medians printed, and the recorded run's wall time over the unrecorded one's
+    (median and range over the rounds)."""
+    rows = _rows(args, work)
     print(f'\nrecorded runs, {SCENARIO}, lockstep: medians over {args.repeat} rounds (an unrecorded run, then a '
           'recorded one) of wall ms per period (median, p90), RTF, CPU ms per period (the recorder included); '
           'recorded/unrecorded = wall time of the same periods, recorded over unrecorded (range over the rounds); '
@@ -234,27 +262,22 @@ def recorded_table(args, env, work):
               f'{"CPU":>7s}    | {"recorded: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | recorded/unrecorded')
     print(header)
     print('-' * len(header))
-    results = {}
-    for round_ in range(args.repeat):
-        for i, (scenario, composed) in enumerate(rows):
-            layout = 'composed' if composed else 'one process per node'
-            n = scenario.n_vehicles
-            plain = _attempt(f'{layout} {n} vehicles',
-                             lambda: run_graph(scenario, composed, env, work / f'plain_{i}_{round_}'))
-            recorded = _attempt(f'recorded {layout} {n} vehicles',
-                                lambda: run_graph(scenario, composed, env, work / f'recorded_{i}_{round_}', True))
-            results.setdefault(i, ([], []))
-            results[i][0].append(plain)
-            results[i][1].append(recorded)
-    for i, (scenario, composed) in enumerate(rows):
-        layout = 'composed' if composed else 'one process per node'
+
+    def plain(row, round_, i):
+        return run_graph(row[0], row[1], env, work / f'plain_{i}_{round_}')
+
+    def recorded(row, round_, i):
+        scenario, composed, source = row
+        return run_graph(scenario, composed, env, work / f'recorded_{i}_{round_}', scenario_yaml(source, scenario))
+    results = _rounds(args, rows, [('', plain), ('recorded ', recorded)])
+    for i, (scenario, composed, _) in enumerate(rows):
         periods = int(round(scenario.duration_s / scenario.control_period_s))
         plains, recordeds = results[i]
         ratios = [float(np.sum(r.wall_ms) / np.sum(p.wall_ms)) for p, r in zip(plains, recordeds)
                   if not isinstance(p, str) and not isinstance(r, str)]
         ratio = f'{float(np.median(ratios)):5.2f} ({min(ratios):.2f}-{max(ratios):.2f})' if ratios else '   -'
-        print(f'{layout:<21s} {scenario.n_vehicles:3d} {periods:7d} | {_cells(plains)} | {"":3s}{_cells(recordeds)} | '
-              f'{ratio}', flush=True)
+        print(f'{_layout(composed):<21s} {scenario.n_vehicles:3d} {periods:7d} | {_cells(plains)} | '
+              f'{"":3s}{_cells(recordeds)} | {ratio}', flush=True)
 
 
 def variants_table(args, env, work):
