@@ -81,7 +81,8 @@ class SampledDataLoop:
     """One control period at a time of the sampled-data closed loop (the ROS graph's arithmetic).
 
     :meth:`controls` reads the sensors and computes every vehicle's control for the current
-    period; :meth:`advance` applies them through the actuator limits and integrates one period.
+    period; :meth:`advance` steps the :class:`~platoon_ros.core.world.World` (the plant node's
+    too) with them: the actuator limits, one period, the lane events.
     """
 
     def __init__(self, scenario):
