@@ -28,6 +28,16 @@ class ActuatorLimits:
     u_max_mps2: float = 1.0e3
     allow_reverse: bool = False
 
+    def clip(self, u):
+        """The commands ``u`` (m/s^2) clipped to the limits; NaN stays NaN."""
+        return np.minimum(np.maximum(u, self.u_min_mps2), self.u_max_mps2)
+
+    def saturated(self, u):
+        """Per entry of ``u`` (m/s^2), whether the command lies outside the limits (False for NaN):
+        the one saturation rule of the plant node, the offline simulator and every run summary."""
+        with np.errstate(invalid='ignore'):
+            return (u < self.u_min_mps2) | (u > self.u_max_mps2)
+
 
 def acceleration(v, u, model, allow_reverse):
     """``v' = f_k(v) + u`` (m/s^2); without reverse, zero at standstill when it would be negative."""
@@ -123,8 +133,7 @@ class Plant:
 
     def apply_limits(self, u):
         """Clip commanded controls to the actuator limits; returns ``(u_applied, saturated_mask)``."""
-        applied = np.minimum(np.maximum(u, self.limits.u_min_mps2), self.limits.u_max_mps2)
-        return applied, applied != u
+        return self.limits.clip(u), self.limits.saturated(u)
 
     def step(self, u_applied, period_s, moving=None):
         """Advance every vehicle by one control period (s) with the command ``u_applied`` held (through

@@ -21,12 +21,12 @@ import numpy as np
 
 from platoon_ros.core.baselines import BaselineString
 from platoon_ros.core.controller import local_control, string_controls
-from platoon_ros.core.lane import MERGE, Lane, apply_events, predecessor_schedules, true_readings
+from platoon_ros.core.lane import MERGE, predecessor_schedules
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 from platoon_ros.core.network import LinkedString
-from platoon_ros.core.plant import Plant, acceleration
-from platoon_ros.core.sensors import Sensors
+from platoon_ros.core.plant import acceleration
 from platoon_ros.core.vehicle_model import VehicleModel
+from platoon_ros.core.world import World
 
 
 @dataclass
@@ -86,26 +86,22 @@ class SampledDataLoop:
     """One control period at a time of the sampled-data closed loop (the ROS graph's arithmetic).
 
     :meth:`controls` reads the sensors and computes every vehicle's control for the current
-    period; :meth:`advance` applies them through the actuator limits and integrates one period.
+    period; :meth:`advance` steps the :class:`~platoon_ros.core.world.World` (the plant node's
+    too) with them: the actuator limits, one period, the lane events.
     """
 
     def __init__(self, scenario):
         self.scenario = scenario
-        self.plant = Plant(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model,
-                           scenario.limits, scenario.integration_substeps, scenario.actuation_lag_s)
-        self.sensors = Sensors(scenario.sensors, scenario.seed)
+        self.world = World.from_scenario(scenario)
         self.own, self.predecessor = scenario.follower_models()
-        self.period = 0
-        self.lane = Lane(scenario.n_vehicles, scenario.outside, scenario.events) if scenario.has_lane_events else None
-        self.gaps_m, self.rel_speeds_mps = true_readings(self.plant, self.lane)
         m = scenario.delay_periods
-        gaps, rel, speeds = self.sensors.read(self.gaps_m, self.rel_speeds_mps, self.plant.v)
+        gaps, rel, speeds = self.world.readings()
         self._first_reading = (gaps, rel, speeds)
         self.history = MeasurementHistory(m, scenario.control_period_s, gaps, rel, speeds[1:], scenario.history)
         self._u_history = np.zeros((m + 1, scenario.n_vehicles))
         self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:], scenario.history)
         self.network = None
-        if scenario.controller.law == 'paper' and (self.lane is not None
+        if scenario.controller.law == 'paper' and (self.world.lane is not None
                                                    or not scenario.links.always_within(scenario.theta_s)):
             self.network = LinkedString(scenario)
         self.baseline = None
@@ -114,9 +110,14 @@ class SampledDataLoop:
                                            scenario.history, rel, speeds[1:], scenario.initial_speeds_mps[0])
 
     @property
+    def period(self):
+        """Index of the current period."""
+        return self.world.period
+
+    @property
     def t_s(self):
         """Time of the current period (s)."""
-        return self.period * self.scenario.control_period_s
+        return self.world.t_s
 
     def controls(self):
         """Read the sensors and compute ``(u, u_local, z_reg, zv_reg)`` for the current period."""
@@ -125,13 +126,14 @@ class SampledDataLoop:
             gaps, rel, speeds = self._first_reading
             self._first_reading = None
         else:
-            gaps, rel, speeds = self.sensors.read(self.gaps_m, self.rel_speeds_mps, self.plant.v)
+            gaps, rel, speeds = self.world.readings()
         self.history.push(gaps, rel, speeds[1:])
         if self.baseline is not None:
             u, accel = self.baseline.controls(self.period, self.history, sc.leader.control(self.t_s), speeds[0])
             return u, accel, gaps, rel
         if self.network is not None:
-            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel, speeds, self.lane)
+            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel, speeds,
+                                         self.world.lane)
         if sc.terms.delay_compensation:
             z, z_v = self.history.regulated()
         else:
@@ -149,43 +151,36 @@ class SampledDataLoop:
         return u, u_local, z, z_v
 
     def advance(self, u):
-        """Apply ``u`` through the actuator limits, integrate one period; returns the saturation mask."""
-        applied, saturated = self.plant.apply_limits(u)
-        if self.lane is None:
-            self.plant.step(applied, self.scenario.control_period_s)
-        else:
-            self.plant.step(applied, self.scenario.control_period_s, self.lane.in_lane())
-            saturated &= self.lane.in_lane()
-        self.period += 1
-        if self.lane is not None:
-            self.lane_events(self.period)
-        self.gaps_m, self.rel_speeds_mps = true_readings(self.plant, self.lane)
-        return saturated
+        """Step the world (platoon_ros.core.world.World.step: actuator limits, saturation, one period,
+        lane events) with the controls ``u`` and retarget the followers the lane events reconfigure."""
+        _, events = self.world.step(u)
+        if events:
+            self._retarget(events)
 
-    def lane_events(self, n):
-        """Apply the lane events of period n: place a merging vehicle, retarget the followers whose
-        predecessor changes (platoon_ros.core.lane)."""
-        plant, sc = self.plant, self.scenario
-        for i, event, follower in apply_events(self.lane, plant, n):
+    def _retarget(self, events):
+        """Retarget the followers whose predecessor the lane events of the new period change
+        (platoon_ros.core.lane), and check that each starts with a positive regulated gap."""
+        world, sc = self.world, self.scenario
+        plant, n = world.plant, world.period
+        for i, event, follower in events:
             k = event.vehicle
             if event.kind == MERGE:
                 self.network.retarget(n, k, event.behind, f'merged behind vehicle {event.behind} at period {n}')
                 self.network.retarget(n, follower, k, f'vehicle {k} merged ahead at period {n}')
                 check = (k, follower)
             elif follower is not None:
-                ahead = self.lane.predecessors()[follower - 1]
+                ahead = world.lane.predecessors()[follower - 1]
                 self.network.retarget(n, follower, ahead, f'vehicle {k} left at period {n}: following vehicle {ahead}')
                 check = (follower,)
             else:
                 check = ()
-            gaps, _ = self.lane.readings(plant.y, plant.v)
+            gaps = world.true_gaps_m
             for j in check:
                 regulated = gaps[j - 1] - sc.theta_s * plant.v[j] if sc.delay_periods and sc.terms.delay_compensation \
                     else gaps[j - 1]
                 if not regulated > 0.0:
                     raise ValueError(f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start with a '
                                      f'regulated gap of {regulated:.6g} m, at or below the potential\'s singularity')
-
 
 
 def simulate_sampled(scenario, record_every=1, progress=False):
@@ -202,10 +197,11 @@ def simulate_sampled(scenario, record_every=1, progress=False):
     n_periods = int(round(scenario.duration_s / scenario.control_period_s))
     y, v, u = (np.full((n_periods + 1, scenario.n_vehicles), np.nan) for _ in range(3))
     bar = _progress(n_periods, progress, scenario.name)
+    world = loop.world
     for n in range(n_periods + 1):
-        y[n], v[n] = loop.plant.y, loop.plant.v
+        y[n], v[n] = world.plant.y, world.plant.v
         u[n] = loop.controls()[0]
-        if n == n_periods or np.fmin.reduce(loop.gaps_m) <= 0.0:  # the end, or a collision (NaN: outside the lane)
+        if n == n_periods or world.collision is not None:  # the end, or a collision
             break  # the last control is computed, not applied
         loop.advance(u[n])
         if bar is not None and n % 1000 == 999:
@@ -218,7 +214,7 @@ def simulate_sampled(scenario, record_every=1, progress=False):
                                keep_every=max(1, int(record_every)))
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
-    if loop.lane is not None:
+    if world.lane is not None:
         result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes) for f in loop.network.followers]
     return result
 
@@ -237,7 +233,7 @@ def continuous_rhs(scenario):
     def rhs(t, state):
         y, v = state[:nv], state[nv:]
         u, _ = controls(t, y, v)
-        applied = np.clip(u, scenario.limits.u_min_mps2, scenario.limits.u_max_mps2)
+        applied = scenario.limits.clip(u)
         return np.concatenate((v, acceleration(v, applied, scenario.model, scenario.limits.allow_reverse)))
 
     return rhs, controls
@@ -301,7 +297,7 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
         u[i], u_local[i] = controls(t[i], y[i], v[i])
     gaps = y[:, :-1] - y[:, 1:]
     rel = v[:, :-1] - v[:, 1:]
-    saturated = np.any((u < scenario.limits.u_min_mps2) | (u > scenario.limits.u_max_mps2), axis=0)
+    saturated = np.any(scenario.limits.saturated(u), axis=0)
     predecessors = np.broadcast_to(np.arange(nv - 1), gaps.shape)
     result = SimResult('continuous', t, y, v, u, gaps, rel, predecessors, u_local, gaps, rel, gaps.min(axis=0),
                        gaps.min(axis=0), float(np.max(np.abs(rel))), saturated)
@@ -429,7 +425,6 @@ def _truth_block(scenario, schedules, y, v, u, a, b, rows):
     else:
         z_reg, zv_reg = gaps, rel
     u_local = applied[:, 1:] - u_delayed if paper and scenario.terms.feedforward else applied[:, 1:]
-    with np.errstate(invalid='ignore'):
-        saturated = np.any((applied < scenario.limits.u_min_mps2) | (applied > scenario.limits.u_max_mps2), axis=0)
+    saturated = np.any(scenario.limits.saturated(applied), axis=0)
     return {'gaps_m': gaps, 'rel_speeds_mps': rel, 'predecessors': pred, 'u_local': u_local, 'z_reg': z_reg,
             'zv_reg': zv_reg, 'saturated': saturated}
