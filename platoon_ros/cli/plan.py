@@ -21,14 +21,15 @@ but the link's statistics stay in the run's diagnostics.
 ``platoon run --record DIR`` adds :func:`recorder_spec`, which the launcher starts before the plan
 and stops after it; the plan's plant then waits for the recorder (``recorders``).
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import yaml
 
 from platoon_ros.cli.common import CliError
 from platoon_ros.core.delay import link_seed
+from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import predecessor_schedules
-from platoon_ros.core.scenario import GAIN_FIELDS
+from platoon_ros.core.leader import PROFILE_FIELDS
 from platoon_ros.nodes import interfaces as ifc
 
 #: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
@@ -152,43 +153,41 @@ def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
     }
 
 
+def _settings_parameters(settings_instance, prefix='', keys=None):
+    """The node parameters ``<prefix><key>`` of a core settings dataclass instance
+    (platoon_ros.nodes.parameters.declare_settings declares them): a windows setting flat, left out
+    when empty (an empty list has no type in the YAML); ``keys``: only those."""
+    params = {}
+    for spec in settings(type(settings_instance)):
+        if keys is not None and key(spec) not in keys:
+            continue
+        value = getattr(settings_instance, spec.name)
+        if spec.metadata.get('windows'):
+            value = [float(t) for window in value for t in window]
+            if not value:
+                continue
+        params[prefix + key(spec)] = value
+    return params
+
+
 def _vehicle_parameters(sc, mode, k):
     params = {'index': k, 'mode': mode, 'control_period_s': sc.control_period_s, 'theta_s': sc.theta_s,
               'gamma': float(sc.model.gamma[k]), 'drag': float(sc.model.drag[k])}
     if k == 0:
         leader = sc.leader
-        params.update({'leader.profile': leader.kind, 'leader.gear_ratio': leader.gear_ratio,
-                       'leader.wheel_radius_m': leader.wheel_radius_m})
-        fields = {'constant': ('torque_nm',), 'pulses': ('low_nm', 'high_nm', 'ramp_s'),
-                  'brake': ('torque_nm', 'brake_at_s', 'brake_torque_nm', 'ramp_s'),
-                  'sinusoid': ('torque_nm', 'amplitude_nm', 'frequency_hz')}[leader.kind]
-        params.update({f'leader.{key}': float(getattr(leader, key)) for key in fields})
-        if leader.kind == 'pulses':
-            params['leader.pulses_s'] = [float(edge) for pulse in leader.pulses_s for edge in pulse]
+        params.update(_settings_parameters(leader, 'leader.', {'profile', 'gear_ratio', 'wheel_radius_m',
+                                                                *PROFILE_FIELDS[leader.kind]}))
         return params
-    terms = sc.terms
-    params.update({
-        'beta': float(sc.gains.beta[k - 1]), 'sigma': sc.gains.sigma, 'potential_c': sc.gains.potential_c,
-        'v_max_mps': sc.v_max_mps, 'history': sc.history, 'feedforward': terms.feedforward,
-        'heterogeneity_compensation': terms.heterogeneity_compensation,
-        'delay_compensation': terms.delay_compensation, 'printed_potential_sign': terms.printed_potential_sign,
-        'allow_beta_below_alpha': True,  # the scenario was validated against Theorem 1 already
-        'hold_limit_s': sc.hold_limit_s, 'fallback_margin_m': sc.fallback_margin_m,
-    })
+    params.update(_settings_parameters(replace(sc.gains, beta=float(sc.gains.beta[k - 1]))))
+    params.update(_settings_parameters(sc.terms))
+    # The scenario was validated against Theorem 1 already.
+    params.update(_settings_parameters(replace(sc.options, allow_beta_below_alpha=True)))
     controller = sc.controller
-    params['controller'] = controller.law
+    params.update({'history': sc.history, 'controller': controller.law})
     if controller.law != 'paper':
-        gains = getattr(controller, controller.law)
-        params.update({f'{controller.law}.{key}': float(getattr(gains, key)) for key in GAIN_FIELDS[controller.law][1]})
+        params.update(_settings_parameters(getattr(controller, controller.law), f'{controller.law}.'))
         params['leader_initial_speed_mps'] = float(sc.initial_speeds_mps[0])
     return params
-
-
-#: LinkConfig fields that are relay parameters of the same name and value.
-_RELAY_LINK_FIELDS = ('delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'loss_probability',
-                      'ge_p_good_to_bad', 'ge_p_bad_to_good', 'ge_loss_good', 'ge_loss_bad', 'spike_probability',
-                      'spike_delay_s', 'reorder_probability', 'reorder_delay_s', 'duplicate_probability',
-                      'duplicate_delay_s')
 
 
 #: Per link of follower k: its status name on /diagnostics, what its seed adds to the predecessor
@@ -205,10 +204,7 @@ def _relay_parameters(sc, mode, k, link='predecessor'):
     name, seed_offset, message_type = _RELAY_LINKS[link]
     params = {'mode': mode, 'link_name': name.format(j=k - 1, k=k), 'theta_s': sc.theta_s,
               'control_period_s': sc.control_period_s,
-              'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31),
-              **{name: getattr(links, name) for name in _RELAY_LINK_FIELDS}}
+              'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31), **_settings_parameters(links)}
     if link != 'predecessor':
         params['message_type'] = message_type
-    if links.outages_s:  # flat [t1_0, t2_0, ...]; an empty list would have no type in the YAML
-        params['outages_s'] = [float(t) for window in links.outages_s for t in window]
     return params

@@ -34,21 +34,22 @@ History before t = theta. Readings before t = 0 are the t = 0 readings; past com
 ``a_{k-1} = 0``: a string started at its equilibrium stays there). The leader link's past is the
 leader's initial speed with the same convention. Ploeg's state starts at 0 (steady motion).
 
-:class:`BaselineFollower` runs one follower period by period (a vehicle node);
-:class:`BaselineString` runs every follower of a string at once (the offline simulator). Both call
-the same element-wise functions in the same order, so their controls agree to the bit.
+:class:`AccFollower`, :class:`PloegFollower` and :class:`PathFollower` run one follower period by
+period (a vehicle node, behind the interface of platoon_ros.core.law); :class:`BaselineString` runs
+every follower of a string at once (the offline simulator). Both call the same element-wise
+functions in the same order, so their controls agree to the bit.
 """
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from platoon_ros.core.fields import setting
 from platoon_ros.core.inputs import REJECTIONS, LinkSamples
+from platoon_ros.core.law import COOPERATIVE, HELD, HISTORY, HOLDING, MODE_OF, NO_LINK, RECEIVED, Control, LawStatus
 from platoon_ros.core.measurements import MeasurementHistory, history_control
 from platoon_ros.core.vehicle_model import VehicleModel, resistance
 
-LAWS = ('paper', 'acc', 'ploeg', 'path')
-RECEIVED, HISTORY, HELD = 'received', 'history', 'held'
 
 
 @dataclass(frozen=True)
@@ -56,9 +57,9 @@ class AccGains:
     """ACC: time headway ``headway_s`` (h, s), ``lambda_per_s`` (lambda, 1/s; Plexe's default
     0.1) and standstill distance ``standstill_m`` (r, m; Plexe's 2 m)."""
 
-    headway_s: float = 1.2
-    lambda_per_s: float = 0.1
-    standstill_m: float = 2.0
+    headway_s: float = setting(1.2, 'ACC time headway h (s)', above=0.0)
+    lambda_per_s: float = setting(0.1, 'ACC gain lambda (1/s)', above=0.0)
+    standstill_m: float = setting(2.0, 'ACC standstill distance r (m)', minimum=0.0)
 
 
 @dataclass(frozen=True)
@@ -66,10 +67,10 @@ class PloegGains:
     """Ploeg's CACC with Plexe's defaults: ``headway_s`` (h = 0.5 s), ``kp`` (0.2 1/s^2),
     ``kd`` (0.7 1/s), ``standstill_m`` (r = 2 m)."""
 
-    headway_s: float = 0.5
-    kp: float = 0.2
-    kd: float = 0.7
-    standstill_m: float = 2.0
+    headway_s: float = setting(0.5, "Ploeg's time headway h (s)", above=0.0)
+    kp: float = setting(0.2, "Ploeg's gain kp (1/s^2)", above=0.0)
+    kd: float = setting(0.7, "Ploeg's gain kd (1/s)", above=0.0)
+    standstill_m: float = setting(2.0, "Ploeg's standstill distance r (m)", minimum=0.0)
 
 
 @dataclass(frozen=True)
@@ -77,10 +78,10 @@ class PathGains:
     """PATH CACC with Plexe's defaults: ``c1`` (0.5, -), ``xi`` (damping, 1, >= 1), ``omega_n``
     (bandwidth, 0.2 rad/s) and the constant ``spacing_m`` (5 m)."""
 
-    c1: float = 0.5
-    xi: float = 1.0
-    omega_n: float = 0.2
-    spacing_m: float = 5.0
+    c1: float = setting(0.5, 'PATH weight C1 of the leader (-)', minimum=0.0, maximum=1.0)
+    xi: float = setting(1.0, 'PATH damping ratio xi (-)', minimum=1.0)
+    omega_n: float = setting(0.2, 'PATH bandwidth omega_n (rad/s)', above=0.0)
+    spacing_m: float = setting(5.0, 'PATH constant spacing (m)', above=0.0)
 
 
 @dataclass(frozen=True)
@@ -185,58 +186,41 @@ def path_acceleration(gap_m, rel_speed_mps, speed_mps, predecessor_accel_mps2, l
              + a4 * (speed_mps - leader_speed_mps)) + a5 * epsilon)
 
 
-class BaselineFollower:
-    """One follower's comparison law over successive control periods (what a vehicle node runs).
+class _LinkedFollower:
+    """What the comparison laws share as :class:`~platoon_ros.core.law.VehicleLaw`\\ s: their links'
+    samples, the history before t = theta, the readings' buffers and the diagnostics.
 
-    Per period ``n``, in order: feed the predecessor's command of period ``n - m``
-    (:meth:`add_predecessor_control`, ploeg and path) and, for path, the leader's command and speed
-    of period ``n - m`` (:meth:`add_leader_state`), then call :meth:`control` with the period's own
-    readings. With theta = 0 (m = 0) those are the same period's messages, so the string is
-    computed leader first, as for the paper's law.
+    Per period ``n``, in order: feed the samples of period ``n - m`` of each link of :attr:`LINKS`
+    (:meth:`add_sample`), then call ``control`` with the period's own readings. With theta = 0
+    (m = 0) those are the same period's messages, so the string is computed leader first, as for
+    the paper's law. A missing sample is held at the newest one received (the history value if none).
     """
 
-    def __init__(self, config, own, delay_periods, period_s, history, leader=None, leader_speed0_mps=None):
+    READINGS = ('gap', 'rate', 'speed')
+    LANE_EVENTS = False
+    LAW = ''
+
+    def __init__(self, own, delay_periods, period_s, history):
         """
-        :param config: ControllerConfig with ``law`` acc, ploeg or path.
         :param own: VehicleModel of this vehicle (``f_k``).
         :param delay_periods: theta in control periods (m >= 0).
         :param period_s: control period (s).
         :param history: ``frozen`` or ``moving`` (module docstring).
-        :param leader: VehicleModel of the leader (``f_0``), path only; may be set later as
-            :attr:`leader` (a vehicle node learns it from the leader's latched model), before the
-            first :meth:`control`.
-        :param leader_speed0_mps: the leader's speed at t = 0 (m/s; the scenario's), path only: the
-            leader link's history before t = theta.
         """
-        if config.law not in ('acc', 'ploeg', 'path'):
-            raise ValueError(f"law: expected 'acc', 'ploeg' or 'path', got {config.law!r}")
-        if config.law == 'path' and leader_speed0_mps is None:
-            raise ValueError("leader_speed0_mps: the path law needs the leader's initial speed")
-        self.config = config
-        self.law = config.law
         self.own = own
         self.delay_periods = int(delay_periods)
         self.period_s = float(period_s)
         self.history = history
-        self.leader = leader
-        self.leader_speed0_mps = leader_speed0_mps
         self.predecessor = None
+        self.leader = None
         self.next_period = 0
+        self.mode = COOPERATIVE
         self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, **dict.fromkeys(REJECTIONS, 0)}
         self.leader_counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, **dict.fromkeys(REJECTIONS, 0)}
         self._links = {'predecessor': LinkSamples(self.counts), 'leader_control': LinkSamples(self.leader_counts),
                        'leader_speed': LinkSamples(self.leader_counts)}
         self._readings = None
         self._history_u = None
-        self._history_leader = None
-        if self.law == 'path':
-            self._alphas = path_alphas(config.path)
-        if self.law == 'ploeg':
-            self._decay = ploeg_decay(config.ploeg, self.period_s)
-            self._accel = np.float64(0.0)
-
-    #: The links each law needs, by name.
-    LINKS = {'acc': (), 'ploeg': ('predecessor',), 'path': ('predecessor', 'leader_control', 'leader_speed')}
 
     def join_at(self, n):
         """Start at period n of a run already going (a restarted node): the measurement history
@@ -256,23 +240,36 @@ class BaselineFollower:
         :class:`~platoon_ros.core.inputs.LinkSamples`, as for the paper's law."""
         return self._links[link].add(n, value, self.needed_period(self.next_period))
 
-    def add_predecessor_control(self, n, u):
-        """Store the predecessor's command ``u_{k-1}`` of period n (m/s^2); see :meth:`add_sample`."""
-        return self.add_sample('predecessor', n, u)
-
-    def add_leader_state(self, n, u, speed_mps):
-        """Store the leader's command ``u_0`` (m/s^2) and speed ``v_0`` (m/s) of period n (path)."""
-        rejected = (self.add_sample('leader_control', n, u), self.add_sample('leader_speed', n, speed_mps))
-        return rejected[0] or rejected[1]
-
     def missing(self, n):
-        """The links (names of :attr:`LINKS`) whose sample period n needs is not in."""
+        """The links of :attr:`LINKS` whose sample period n needs is not in."""
         needed = self.needed_period(n)
-        return tuple(link for link in self.LINKS[self.law] if not self._links[link].has(needed))
+        return tuple(link for link in self.LINKS if not self._links[link].has(needed))
 
-    def has_inputs(self, n):
-        """True when period n can be computed without holding a sample."""
-        return not self.missing(n)
+    def set_model(self, role, model):
+        """Learn the VehicleModel of the ``predecessor`` or the ``leader``."""
+        if role not in self.MODELS:
+            raise ValueError(f'role: the {self.LAW} law needs the models of {self.MODELS}, got {role!r}')
+        setattr(self, role, model)
+
+    def refusal(self, model):
+        """None: the comparison laws follow any predecessor."""
+        return None
+
+    def models_known(self):
+        """Whether the models of :attr:`MODELS` are in."""
+        return all(getattr(self, role) is not None for role in self.MODELS)
+
+    def status(self):
+        """``controller <law>``, the counts of its links and their rejections."""
+        values = {'controller': self.LAW}
+        if 'predecessor' in self.LINKS:
+            values.update({f'predecessor_{key}': value for key, value in self.counts.items()})
+        if 'leader_control' in self.LINKS:
+            values.update({f'leader_{key}': value for key, value in self.leader_counts.items()})
+        rejected = sum(self.counts[key] + self.leader_counts[key] for key in REJECTIONS)
+        problems = (f'rejected {rejected} link samples',) if rejected else ()
+        reason = 'a link sample is missing: holding the newest' if self.mode == HOLDING else 'the link samples are in'
+        return LawStatus(f'controller {self.LAW}', reason, problems, values)
 
     def _take(self, link, needed, history_value):
         """The sample of ``link`` for period ``needed`` and how it was obtained: before t = theta the
@@ -285,50 +282,155 @@ class BaselineFollower:
             return value, RECEIVED
         return (history_value if samples.held is None else samples.held[1]), HELD
 
-    def control(self, n, gap_m, rel_speed_mps, speed_mps):
-        """Push period n's readings (m, m/s, m/s) and return ``(u_k, a_k)``: the command and the
-        law's desired acceleration (m/s^2). Periods must come in order, each once."""
-        self.next_period = n + 1
-        if self.law == 'acc':
-            accel = acc_acceleration(gap_m, rel_speed_mps, speed_mps, self.config.acc)
-            return linearising_command(accel, speed_mps, self.own), accel
-        if self.predecessor is None:
-            raise RuntimeError('BaselineFollower.control() before the predecessor model is known')
-        if self.law == 'path' and self.leader is None:
-            raise RuntimeError('BaselineFollower.control() before the leader model is known')
+    def _push(self, gap_m, rel_speed_mps, speed_mps):
+        """Push period n's readings; the first ones set the history before t = theta."""
+        for role in self.MODELS:
+            if getattr(self, role) is None:
+                raise RuntimeError(f'{type(self).__name__}.control() before the {role} model is known')
         if self._readings is None:
             self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m, rel_speed_mps, speed_mps,
                                                 self.history)
             self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps, self.history)
-            if self.law == 'path':
-                v0 = self.leader_speed0_mps
-                self._history_leader = (history_control(self.leader, 0.0, v0, self.history), v0)
+            self._start_history()
         self._readings.push(gap_m, rel_speed_mps, speed_mps)
+
+    def _start_history(self):
+        """Set what a law keeps of the history before t = theta besides the predecessor's control."""
+
+    def _predecessor_accel(self, needed):
+        """``a_{k-1}(t - theta)`` (m/s^2) from the predecessor link's sample of period ``needed``
+        (counted) and the delayed readings; the source of the sample."""
         _, rel_d, speed_d = self._readings.delayed()
-        needed = self.needed_period(n)
         u_pred, source = self._take('predecessor', needed, self._history_u)
         self.counts[source] += 1
-        a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
-        if self.law == 'ploeg':
-            accel = self._accel
-            gains = self.config.ploeg
-            drive = ploeg_drive(ploeg_spacing_error(gap_m, speed_mps, gains),
-                                ploeg_spacing_error_rate(rel_speed_mps, accel, gains), a_pred, gains)
-            self._accel = ploeg_update(accel, drive, self._decay)
-            return linearising_command(accel, speed_mps, self.own), accel
+        return reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor), source
+
+    def _control(self, n, u, gap_m, rel_speed_mps, accel, source, holding=False):
+        """Period n's Control; the law is holding if the predecessor's sample or ``holding``."""
+        self.next_period = n + 1
+        self.mode = HOLDING if holding else MODE_OF[source]
+        return Control(u, math.nan, gap_m, rel_speed_mps, accel, source, self.mode)
+
+
+class AccFollower(_LinkedFollower):
+    """ACC, no communication (module docstring): a :class:`~platoon_ros.core.law.VehicleLaw`."""
+
+    LAW = 'acc'
+    GAINS = AccGains
+    LINKS = ()
+    MODELS = ()
+
+    def __init__(self, gains, own, delay_periods, period_s, history):
+        """:param gains: AccGains; the other parameters as :class:`_LinkedFollower`'s."""
+        super().__init__(own, delay_periods, period_s, history)
+        self.gains = gains
+
+    @classmethod
+    def build(cls, config):
+        """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
+        return cls(config.controller.acc, config.own, config.delay_periods, config.period_s, config.history)
+
+    def control(self, n, gap_m, rel_speed_mps, speed_mps):
+        """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s)."""
+        accel = acc_acceleration(gap_m, rel_speed_mps, speed_mps, self.gains)
+        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m, rel_speed_mps, accel,
+                             NO_LINK)
+
+
+class PloegFollower(_LinkedFollower):
+    """Ploeg's CACC (module docstring): a :class:`~platoon_ros.core.law.VehicleLaw`."""
+
+    LAW = 'ploeg'
+    GAINS = PloegGains
+    LINKS = ('predecessor',)
+    MODELS = ('predecessor',)
+
+    def __init__(self, gains, own, delay_periods, period_s, history):
+        """:param gains: PloegGains; the other parameters as :class:`_LinkedFollower`'s."""
+        super().__init__(own, delay_periods, period_s, history)
+        self.gains = gains
+        self._decay = ploeg_decay(gains, self.period_s)
+        self._accel = np.float64(0.0)
+
+    @classmethod
+    def build(cls, config):
+        """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
+        return cls(config.controller.ploeg, config.own, config.delay_periods, config.period_s, config.history)
+
+    def control(self, n, gap_m, rel_speed_mps, speed_mps):
+        """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
+        predecessor's command of period n - m; ``accel`` is the filter's state ``a_k``."""
+        self._push(gap_m, rel_speed_mps, speed_mps)
+        a_pred, source = self._predecessor_accel(self.needed_period(n))
+        accel = self._accel
+        gains = self.gains
+        drive = ploeg_drive(ploeg_spacing_error(gap_m, speed_mps, gains),
+                            ploeg_spacing_error_rate(rel_speed_mps, accel, gains), a_pred, gains)
+        self._accel = ploeg_update(accel, drive, self._decay)
+        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m, rel_speed_mps, accel, source)
+
+
+class PathFollower(_LinkedFollower):
+    """The PATH CACC (module docstring): a :class:`~platoon_ros.core.law.VehicleLaw` that also hears
+    the leader's command and speed."""
+
+    LAW = 'path'
+    GAINS = PathGains
+    LINKS = ('predecessor', 'leader_control', 'leader_speed')
+    MODELS = ('predecessor', 'leader')
+
+    def __init__(self, gains, own, delay_periods, period_s, history, leader_speed0_mps, leader=None):
+        """
+        :param gains: PathGains; ``own`` to ``history`` as :class:`_LinkedFollower`'s.
+        :param leader_speed0_mps: the leader's speed at t = 0 (m/s; the scenario's): the leader
+            links' history before t = theta.
+        :param leader: VehicleModel of the leader (``f_0``); may be set later (:meth:`set_model`:
+            a vehicle node learns it from the leader's latched model), before the first period.
+        """
+        super().__init__(own, delay_periods, period_s, history)
+        self.gains = gains
+        self.leader = leader
+        self.leader_speed0_mps = leader_speed0_mps
+        self._alphas = path_alphas(gains)
+        self._history_leader = None
+
+    @classmethod
+    def build(cls, config):
+        """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
+        return cls(config.controller.path, config.own, config.delay_periods, config.period_s, config.history,
+                   config.leader_speed0_mps)
+
+    def _start_history(self):
+        v0 = self.leader_speed0_mps
+        self._history_leader = (history_control(self.leader, 0.0, v0, self.history), v0)
+
+    def control(self, n, gap_m, rel_speed_mps, speed_mps):
+        """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
+        predecessor's and leader's samples of period n - m; ``source`` is the predecessor link's."""
+        self._push(gap_m, rel_speed_mps, speed_mps)
+        needed = self.needed_period(n)
+        a_pred, source = self._predecessor_accel(needed)
         u_lead, source_u = self._take('leader_control', needed, self._history_leader[0])
         v_lead, source_v = self._take('leader_speed', needed, self._history_leader[1])
         self.leader_counts[HELD if HELD in (source_u, source_v) else source_u] += 1
         a_lead = reconstructed_acceleration(u_lead, v_lead, self.leader)
-        accel = path_acceleration(gap_m, rel_speed_mps, speed_mps, a_pred, a_lead, v_lead, self.config.path,
-                                  self._alphas)
-        return linearising_command(accel, speed_mps, self.own), accel
+        accel = path_acceleration(gap_m, rel_speed_mps, speed_mps, a_pred, a_lead, v_lead, self.gains, self._alphas)
+        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m, rel_speed_mps, accel, source,
+                             HELD in (source_u, source_v))
+
+
+#: The comparison laws' classes by the name of ``controller.law``, and every law's name.
+COMPARISON_LAWS = {cls.LAW: cls for cls in (AccFollower, PloegFollower, PathFollower)}
+LAWS = ('paper', *COMPARISON_LAWS)
+#: Each comparison law's gains dataclass (the ``controller`` section's mappings, ``<law>.<field>`` parameters).
+GAIN_SECTIONS = {law: cls.GAINS for law, cls in COMPARISON_LAWS.items()}
 
 
 class BaselineString:
     """Every follower's comparison law at once, period by period (the offline simulator's path).
 
-    The arithmetic is :class:`BaselineFollower`'s, element-wise over the followers; with theta = 0
+    The arithmetic is that of :class:`AccFollower`, :class:`PloegFollower` and :class:`PathFollower`,
+    element-wise over the followers; with theta = 0
     the path law, which needs the predecessor's command of the same period, is evaluated follower
     after follower from the leader.
     """

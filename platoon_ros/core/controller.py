@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platoon_ros.core.fields import setting
 from platoon_ros.core.potential import equilibrium_gap, potential_constant_for_gap, potential_gradient
 from platoon_ros.core.vehicle_model import resistance
 
@@ -22,9 +23,9 @@ from platoon_ros.core.vehicle_model import resistance
 class FollowerGains:
     """``beta`` (1/s, float or one per follower), ``sigma`` (> 0) and ``potential_c`` (> 0)."""
 
-    beta: float
-    sigma: float = 1.0
-    potential_c: float = 100.0
+    beta: float = setting(100.0, 'relative-speed gain beta_k (1/s)', above=0.0)
+    sigma: float = setting(1.0, 'constant of the sigma-norm (-)', above=0.0)
+    potential_c: float = setting(100.0, 'constant c of the potential V(s) = ln(s^2) + c/s^2 (-)', above=0.0)
 
 
 @dataclass(frozen=True)
@@ -42,10 +43,11 @@ class ControlTerms:
         Use ``+ grad V`` as printed in eq. (ours-del). Wrong (NOTES.md): the string collides.
     """
 
-    feedforward: bool = True
-    heterogeneity_compensation: bool = True
-    delay_compensation: bool = True
-    printed_potential_sign: bool = False
+    feedforward: bool = setting(True, "add the predecessor's control u_{k-1}(t - theta)")
+    heterogeneity_compensation: bool = setting(True, 'add -f_k(v_k) + f_{k-1}(v_k)')
+    delay_compensation: bool = setting(True, 'regulate the theta-shifted measurements of Section V')
+    printed_potential_sign: bool = setting(False, 'use + grad V as printed in eq. (ours-del): wrong, for the '
+                                                  'ablation')
 
 
 def local_control(z, z_v, v, own, predecessor, gains, terms):

@@ -67,7 +67,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from platoon_ros.core.fields import setting
+
 DELAY_MODELS = ('constant', 'uniform', 'normal')
+#: Upper end of every duration field's range (s).
+MAX_DELAY_S = 60.0
 
 #: The per-fault counts of :class:`LinkStatistics`.
 FAULT_COUNTS = ('lost_random', 'lost_burst', 'lost_outage', 'spiked', 'reordered', 'duplicated',
@@ -120,23 +124,33 @@ class LinkConfig:
         ``[t1, t2)`` are lost.
     """
 
-    delay_model: str = 'constant'
-    delay_s: float = 0.0
-    jitter_s: float = 0.0
-    min_delay_s: float = 0.0
-    max_delay_s: float = 1.0
-    loss_probability: float = 0.0
-    ge_p_good_to_bad: float = 0.0
-    ge_p_bad_to_good: float = 1.0
-    ge_loss_good: float = 0.0
-    ge_loss_bad: float = 1.0
-    spike_probability: float = 0.0
-    spike_delay_s: float = 0.0
-    reorder_probability: float = 0.0
-    reorder_delay_s: float = 0.0
-    duplicate_probability: float = 0.0
-    duplicate_delay_s: float = 0.0
-    outages_s: tuple[tuple[float, float], ...] = ()
+    delay_model: str = setting('constant', 'delay distribution of the link', choices=DELAY_MODELS)
+    delay_s: float = setting(0.0, 'constant: the delay; uniform: the largest delay; normal: the mean delay (s)',
+                             minimum=0.0, maximum=MAX_DELAY_S)
+    jitter_s: float = setting(0.0, 'uniform: delays in [delay_s - jitter_s, delay_s]; normal: standard deviation '
+                              '(s)', minimum=0.0, maximum=MAX_DELAY_S)
+    min_delay_s: float = setting(0.0, 'normal: smallest delay after clipping (s)', minimum=0.0, maximum=MAX_DELAY_S)
+    max_delay_s: float = setting(1.0, 'normal: largest delay after clipping (s)', minimum=0.0, maximum=MAX_DELAY_S)
+    loss_probability: float = setting(0.0, 'probability that a message is lost (i.i.d.)', minimum=0.0, maximum=1.0)
+    ge_p_good_to_bad: float = setting(0.0, 'bursty loss: probability that the Gilbert-Elliott chain moves from good '
+                                      'to bad at a message (0: no bursty loss)', minimum=0.0, maximum=1.0)
+    ge_p_bad_to_good: float = setting(1.0, 'bursty loss: probability of moving from bad to good (1/mean stay in '
+                                      'bad, messages)', minimum=0.0, maximum=1.0)
+    ge_loss_good: float = setting(0.0, 'bursty loss: loss probability in the good state', minimum=0.0, maximum=1.0)
+    ge_loss_bad: float = setting(1.0, 'bursty loss: loss probability in the bad state', minimum=0.0, maximum=1.0)
+    spike_probability: float = setting(0.0, "probability that a message's delay spikes", minimum=0.0, maximum=1.0)
+    spike_delay_s: float = setting(0.0, 'what a spike adds to the delay (s)', minimum=0.0, maximum=MAX_DELAY_S)
+    reorder_probability: float = setting(0.0, 'probability that a message is held back behind newer ones',
+                                         minimum=0.0, maximum=1.0)
+    reorder_delay_s: float = setting(0.0, 'what holding back adds to the delay (s; > 0 if reorder_probability > 0)',
+                                     minimum=0.0, maximum=MAX_DELAY_S)
+    duplicate_probability: float = setting(0.0, 'probability that a message is delivered twice', minimum=0.0,
+                                           maximum=1.0)
+    duplicate_delay_s: float = setting(0.0, "what the copy's delay adds to its own draw from the delay model (s)",
+                                       minimum=0.0, maximum=MAX_DELAY_S)
+    outages_s: tuple[tuple[float, float], ...] = setting(
+        (), 'outage windows of link time [t1_0, t2_0, t1_1, t2_1, ...] (s): messages sent in [t1, t2) are lost; '
+            'link time 0 is the first message', windows=True)
 
     def __post_init__(self) -> None:
         if self.delay_model not in DELAY_MODELS:

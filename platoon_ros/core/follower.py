@@ -1,6 +1,12 @@
 """One follower's law over time, as a vehicle node runs it: readings and the predecessor's controls
 arrive as messages, keyed by control period; the law is evaluated once per period, in order.
 
+:class:`Follower` is the paper's law behind the interface of :mod:`platoon_ros.core.law`;
+:data:`FOLLOWER_LAWS` is the table of every follower law by the name of ``controller.law`` (the
+comparison laws are :mod:`platoon_ros.core.baselines`'), and :func:`follower_law` builds one from a
+:class:`LawConfig`. :class:`FollowerOptions` declares the law's options besides its gains and terms
+(:mod:`platoon_ros.core.fields`).
+
 The arithmetic is the core's (:func:`~platoon_ros.core.controller.local_control`,
 :class:`~platoon_ros.core.measurements.MeasurementHistory`), so a chain of vehicle nodes computes
 exactly what the offline simulator computes for the whole string.
@@ -35,28 +41,55 @@ but newer is kept, to be held), a second control for the same period (``duplicat
 than MAX_AHEAD_PERIODS ahead is rejected and counted; it never reaches ``u_k``.
 """
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from platoon_ros.core.controller import autonomous_control, autonomous_gains, follower_control, local_control
+from platoon_ros.core.baselines import COMPARISON_LAWS, ControllerConfig
+from platoon_ros.core.controller import (ControlTerms, FollowerGains, autonomous_control, autonomous_gains,
+                                         follower_control, local_control)
+from platoon_ros.core.fields import setting
 from platoon_ros.core.inputs import REJECTIONS, LinkSamples
+from platoon_ros.core.law import (AUTONOMOUS, COOPERATIVE, HELD, HISTORY, HOLDING, MODE_OF, RECEIVED, Control,
+                                  LawStatus)
 from platoon_ros.core.measurements import MeasurementHistory, history_control
+from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
 
-RECEIVED, HISTORY, HELD, AUTONOMOUS = 'received', 'history', 'held', 'autonomous'
-COOPERATIVE, HOLDING = 'cooperative', 'holding'
-#: The mode each source of ``u_{k-1}`` belongs to.
-MODE_OF = {RECEIVED: COOPERATIVE, HISTORY: COOPERATIVE, HELD: HOLDING, AUTONOMOUS: AUTONOMOUS}
-#: Defaults of the degraded modes: how old a held sample may be (s), how much further back the
-#: autonomous law keeps its gap (m).
-HOLD_LIMIT_S = 0.1
-FALLBACK_MARGIN_M = 5.0
+
+@dataclass(frozen=True)
+class FollowerOptions:
+    """The paper's law besides its gains and terms: Theorem 1's check and the degraded modes."""
+
+    v_max_mps: float = setting(60.0, 'speed bound of the Lipschitz-like condition alpha_k = 2*drag_k*v_max (m/s)',
+                               above=0.0)
+    allow_beta_below_alpha: bool = setting(False, 'run even if beta_k <= alpha_{k-1} (Theorem 1 does not hold)')
+    hold_limit_s: float = setting(0.1, 'oldest a held predecessor control may be, relative to the one needed, '
+                                       'before the autonomous law takes over (s)', minimum=0.0)
+    fallback_margin_m: float = setting(5.0, 'how much larger the gap the autonomous law keeps is than the '
+                                            'cooperative equilibrium (m)', minimum=0.0)
+
+
+def theorem_1_refusal(beta, predecessor, v_max_mps):
+    """Why a follower of gain ``beta`` (1/s) must not follow a predecessor of VehicleModel
+    ``predecessor``: ``beta <= alpha_{k-1} = 2*drag_{k-1}*v_max`` (Theorem 1), or None."""
+    alpha = lipschitz_constant(predecessor.drag, v_max_mps)
+    if beta > alpha:
+        return None
+    return (f'beta = {beta:g} <= alpha_(k-1) = 2*drag*v_max = {alpha:.4g} of the predecessor; Theorem 1 needs '
+            f'beta_k > alpha_(k-1)')
 
 
 class Follower:
-    """The law of follower k over successive control periods."""
+    """The paper's law of follower k over successive control periods (a
+    :class:`~platoon_ros.core.law.VehicleLaw`)."""
 
-    def __init__(self, own, gains, terms, delay_periods, period_s, history, hold_limit_s=HOLD_LIMIT_S,
-                 fallback_margin_m=FALLBACK_MARGIN_M):
+    READINGS = ('gap', 'rate', 'speed')
+    LINKS = ('predecessor',)
+    MODELS = ('predecessor',)
+    LANE_EVENTS = True
+
+    def __init__(self, own, gains, terms, delay_periods, period_s, history, hold_limit_s=FollowerOptions.hold_limit_s,
+                 fallback_margin_m=FollowerOptions.fallback_margin_m, v_max_mps=None):
         """
         :param own: VehicleModel of this vehicle (gamma, drag).
         :param gains: FollowerGains (beta, sigma, potential_c).
@@ -66,6 +99,8 @@ class Follower:
         :param history: ``frozen`` or ``moving`` (platoon_ros.core.measurements).
         :param hold_limit_s: oldest a held predecessor control may be, relative to the one needed (s).
         :param fallback_margin_m: how much larger the autonomous law's equilibrium gap is (m).
+        :param v_max_mps: speed bound (m/s) of Theorem 1's check of a predecessor (:meth:`refusal`);
+            None: no check.
         """
         self.own = own
         self.gains = gains
@@ -86,7 +121,34 @@ class Follower:
         self.mode_since = 0
         self.mode_reason = 'start'
         self.mode_changes = 0
-        self.last = {}
+        self.v_max_mps = v_max_mps
+        self.last = None  # the Control of the last period computed
+        self._last_period = None
+
+    @classmethod
+    def build(cls, config):
+        """The law of a :class:`LawConfig`."""
+        options = config.options
+        return cls(config.own, config.gains, config.terms, config.delay_periods, config.period_s, config.history,
+                   options.hold_limit_s, options.fallback_margin_m,
+                   None if options.allow_beta_below_alpha else options.v_max_mps)
+
+    def set_model(self, role, model):
+        """Learn the predecessor's VehicleModel (the paper's law needs no other)."""
+        if role != 'predecessor':
+            raise ValueError(f"role: the paper's law needs only the predecessor's model, got {role!r}")
+        self.predecessor = model
+
+    def refusal(self, model):
+        """Theorem 1's check of a predecessor of VehicleModel ``model`` (None without ``v_max_mps``)."""
+        if self.v_max_mps is None:
+            return None
+        reason = theorem_1_refusal(self.gains.beta, model, self.v_max_mps)
+        return None if reason is None else f'{reason} (set allow_beta_below_alpha to run anyway)'
+
+    def models_known(self):
+        """Whether the predecessor's model is in."""
+        return self.predecessor is not None
 
     def join_at(self, n):
         """Start at period n of a run already going (a restarted node): the measurement history
@@ -133,7 +195,7 @@ class Follower:
         return self._controls.add(n, u, self.needed_period(self.next_period))
 
     def add_sample(self, link, n, value):
-        """:meth:`add_predecessor_control` under the name BaselineFollower shares (``link`` must be
+        """:meth:`add_predecessor_control` under the name of the law interface (``link`` must be
         ``'predecessor'``, the paper's law's only link)."""
         if link != 'predecessor':
             raise ValueError(f"link: the paper's law has only the predecessor link, got {link!r}")
@@ -145,14 +207,14 @@ class Follower:
         return needed < self.origin_period or self._controls.has(needed)
 
     def missing(self, n):
-        """The links whose sample period n needs is not in: ``('predecessor',)`` or ``()`` (the name
-        :class:`~platoon_ros.core.baselines.BaselineFollower` shares)."""
+        """The links whose sample period n needs is not in: ``('predecessor',)`` or ``()``."""
         return () if self.has_predecessor_control(n) else ('predecessor',)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
-        """Push period n's readings and return ``(u_k, u_local, z, z_v, source)`` (m/s^2, m/s^2, m,
-        m/s, how ``u_{k-1}`` was obtained: received, history, held or autonomous). Periods must come
-        in order, each once; call it when the sample is in or known to be missing."""
+        """Push period n's readings (m, m/s, m/s) and return its :class:`~platoon_ros.core.law.Control`:
+        ``u_k``, ``u_local``, the regulated ``z``, ``z_v``, the source of ``u_{k-1}`` (received,
+        history, held or autonomous) and the mode. Periods must come in order, each once; call it
+        when the sample is in or known to be missing."""
         if self.predecessor is None:
             raise RuntimeError('Follower.control() before the predecessor model is known')
         if self._readings is None:
@@ -176,9 +238,22 @@ class Follower:
         self.counts[source] += 1
         self._set_mode(n, source)
         self.next_period = n + 1
-        self.last = {'period': n, 'u': float(u), 'u_local': float(u_local), 'z': float(z), 'z_v': float(z_v),
-                     'source': source}
-        return u, u_local, z, z_v, source
+        self.last = Control(u, u_local, z, z_v, math.nan, source, self.mode)
+        self._last_period = n
+        return self.last
+
+    def status(self):
+        """The mode, since when and why, the predecessor link's counts and the last control."""
+        problems = () if self.mode == COOPERATIVE else (f'since period {self.mode_since}: {self.mode_reason}',)
+        values = {'controller': 'paper', 'mode': self.mode, 'mode_since_period': self.mode_since,
+                  'mode_reason': self.mode_reason, 'mode_changes': self.mode_changes}
+        values.update({f'predecessor_{key}': value for key, value in self.counts.items()})
+        if self.last is not None:
+            last = self.last
+            values.update({'last_period': self._last_period, 'last_u': float(last.u),
+                           'last_u_local': float(last.u_local), 'last_z': float(last.z), 'last_z_v': float(last.z_v),
+                           'last_source': last.source})
+        return LawStatus(self.mode, self.mode_reason, problems, values)
 
     def _predecessor_control(self, needed):
         if needed < self.origin_period:
@@ -212,3 +287,38 @@ class Follower:
                       f'than the hold limit of {self.hold_limit_periods} periods')
         self.mode, self.mode_since, self.mode_reason = mode, n, reason
         self.mode_changes += 1
+
+
+@dataclass(frozen=True)
+class LawConfig:
+    """Everything a follower's law, of any kind, is built from (:func:`follower_law`).
+
+    :param own: VehicleModel of the follower.
+    :param delay_periods: theta in control periods.
+    :param period_s: control period (s).
+    :param history: ``frozen`` or ``moving`` (platoon_ros.core.measurements).
+    :param controller: ControllerConfig: the law and the comparison laws' gains.
+    :param gains: FollowerGains of the paper's law (``beta`` this follower's).
+    :param terms: ControlTerms of the paper's law.
+    :param options: FollowerOptions of the paper's law.
+    :param leader_speed0_mps: the leader's speed at t = 0 (m/s): the path leader links' history.
+    """
+
+    own: VehicleModel
+    delay_periods: int
+    period_s: float
+    history: str
+    controller: ControllerConfig = ControllerConfig()
+    gains: FollowerGains = FollowerGains()
+    terms: ControlTerms = ControlTerms()
+    options: FollowerOptions = FollowerOptions()
+    leader_speed0_mps: float = 10.0
+
+
+#: Each follower law's class, by the name of ``controller.law`` (a VehicleLaw, built by ``build``).
+FOLLOWER_LAWS = {'paper': Follower, **COMPARISON_LAWS}
+
+
+def follower_law(config):
+    """The law ``config.controller.law`` of one follower, built from a :class:`LawConfig`."""
+    return FOLLOWER_LAWS[config.controller.law].build(config)

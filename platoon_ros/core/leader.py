@@ -7,9 +7,18 @@ their timing is not given, so the scenarios state it (config/scenarios, docs/exp
 import math
 from dataclasses import dataclass
 
+from platoon_ros.core.fields import setting
+from platoon_ros.core.law import LEADING, NO_LINK, Control, LawStatus
 from platoon_ros.core.vehicle_model import torque_gain
 
-PROFILES = ('constant', 'pulses', 'brake', 'sinusoid')
+#: Each profile's own fields (the scenario's ``leader`` section states them; ``ramp_s`` may be left out).
+PROFILE_FIELDS = {
+    'constant': ('torque_nm',),
+    'pulses': ('low_nm', 'high_nm', 'pulses_s', 'ramp_s'),
+    'brake': ('torque_nm', 'brake_at_s', 'brake_torque_nm', 'ramp_s'),
+    'sinusoid': ('torque_nm', 'amplitude_nm', 'frequency_hz'),
+}
+PROFILES = tuple(PROFILE_FIELDS)
 
 
 def smooth_step(x):
@@ -23,7 +32,8 @@ def smooth_step(x):
 
 @dataclass(frozen=True)
 class LeaderProfile:
-    """Torque profile of the leader. Fields used depend on ``kind``:
+    """Torque profile of the leader (defaults: the paper's pulses, config/scenarios/paper_baseline.yaml,
+    with 1 s edges). Fields used depend on ``kind`` (:data:`PROFILE_FIELDS`):
 
     constant
         ``torque_nm``.
@@ -38,18 +48,19 @@ class LeaderProfile:
     ``gear_ratio`` (eta, -) and ``wheel_radius_m`` (R, m) give the torque gain eta/R.
     """
 
-    kind: str
-    gear_ratio: float
-    wheel_radius_m: float
-    torque_nm: float = 0.0
-    low_nm: float = 0.0
-    high_nm: float = 0.0
-    pulses_s: tuple = ()
-    ramp_s: float = 1.0
-    brake_at_s: float = 0.0
-    brake_torque_nm: float = 0.0
-    amplitude_nm: float = 0.0
-    frequency_hz: float = 0.0
+    kind: str = setting('pulses', 'leader torque profile', choices=PROFILES, name='profile')
+    gear_ratio: float = setting(1.8, 'gear ratio eta (-)', above=0.0)
+    wheel_radius_m: float = setting(0.5, 'wheel radius R (m)', above=0.0)
+    torque_nm: float = setting(15.0, 'constant, brake, sinusoid: the (initial, mean) torque (N m)')
+    low_nm: float = setting(15.0, 'pulses: torque between the pulses (N m)')
+    high_nm: float = setting(30.0, 'pulses: torque during a pulse (N m)')
+    pulses_s: tuple = setting(((10.0, 20.0), (35.0, 45.0), (60.0, 70.0)),
+                              'pulses: their [start, end] edges (s)', windows=True)
+    ramp_s: float = setting(1.0, 'pulses, brake: length of each smooth edge (s)', above=0.0)
+    brake_at_s: float = setting(10.0, 'brake: when the braking ramp starts (s)')
+    brake_torque_nm: float = setting(-30.0, 'brake: the torque braked to (N m)')
+    amplitude_nm: float = setting(5.0, 'sinusoid: amplitude (N m)')
+    frequency_hz: float = setting(0.1, 'sinusoid: frequency (Hz)', above=0.0)
 
     @property
     def gain(self):
@@ -75,3 +86,58 @@ class LeaderProfile:
     def control(self, t):
         """Leader control ``u_0(t) = gain * w(t)`` (m/s^2) at time ``t`` (s)."""
         return self.gain * self.torque(t)
+
+
+class Leader:
+    """Vehicle 0's law (a :class:`~platoon_ros.core.law.VehicleLaw` of its own, not a follower's):
+    the profile's control at each period's sample time; its speed reading only triggers the period.
+
+    :param profile: LeaderProfile.
+    :param period_s: control period (s).
+    """
+
+    READINGS = ('speed',)
+    LINKS = ()
+    MODELS = ()
+    LANE_EVENTS = False
+    mode = LEADING
+
+    def __init__(self, profile, period_s):
+        self.profile = profile
+        self.period_s = float(period_s)
+
+    def needed_period(self, n):
+        """The leader needs no link sample: period n itself."""
+        return n
+
+    def add_sample(self, link, n, value):
+        """The leader has no links: always an error."""
+        raise ValueError(f'link: the leader has no links, got {link!r}')
+
+    def missing(self, n):
+        """Nothing: the leader waits for no link."""
+        return ()
+
+    def set_model(self, role, model):
+        """The leader needs no other vehicle's model: always an error."""
+        raise ValueError(f"role: the leader needs no other vehicle's model, got {role!r}")
+
+    def refusal(self, model):
+        """None: the leader follows nobody."""
+        return None
+
+    def models_known(self):
+        """True: the leader needs no model."""
+        return True
+
+    def join_at(self, n):
+        """Nothing to do: the profile depends on time only."""
+
+    def control(self, n, speed_mps):
+        """``u_0`` (m/s^2) of period n, at t = n * period."""
+        u = self.profile.control(n * self.period_s)
+        return Control(u, math.nan, math.nan, math.nan, math.nan, NO_LINK, LEADING)
+
+    def status(self):
+        """``leader, profile <kind>``."""
+        return LawStatus(f'leader, profile {self.profile.kind}', 'the leader', (), {})

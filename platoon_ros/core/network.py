@@ -58,7 +58,7 @@ class LinkedString:
         for ahead, k in zip(order[:-1], order[1:]):
             i = k - 1  # follower k's link and law
             self._send(i, n, u[ahead])
-            u[k], u_local[i], z[i], z_v[i], _ = self.followers[i].control(n, gaps[i], rel[i], speeds[k])
+            u[k], u_local[i], z[i], z_v[i] = self.followers[i].control(n, gaps[i], rel[i], speeds[k])[:4]
         return u, u_local, z, z_v
 
     def retarget(self, n, k, predecessor, reason=None):

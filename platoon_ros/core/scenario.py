@@ -38,12 +38,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from platoon_ros.core.baselines import LAWS, AccGains, ControllerConfig, PathGains, PloegGains, desired_gap
+from platoon_ros.core.baselines import GAIN_SECTIONS, LAWS, ControllerConfig, desired_gap
 from platoon_ros.core.controller import ControlTerms, FollowerGains
-from platoon_ros.core.delay import DELAY_MODELS, LinkConfig
-from platoon_ros.core.follower import FALLBACK_MARGIN_M, HOLD_LIMIT_S
+from platoon_ros.core.delay import LinkConfig
+from platoon_ros.core.fields import bounds, key, settings
+from platoon_ros.core.follower import FollowerOptions
 from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
-from platoon_ros.core.leader import PROFILES, LeaderProfile
+from platoon_ros.core.leader import PROFILE_FIELDS, PROFILES, LeaderProfile
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS, initial_regulated_gap
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.potential import equilibrium_gap
@@ -80,17 +81,30 @@ class Scenario:
     limits: ActuatorLimits
     gains: FollowerGains
     terms: ControlTerms
-    v_max_mps: float
+    options: FollowerOptions
     leader: LeaderProfile
     sensors: SensorNoise
     links: LinkConfig
     controller: ControllerConfig = ControllerConfig()
     actuation_lag_s: float = 0.0
-    hold_limit_s: float = HOLD_LIMIT_S
-    fallback_margin_m: float = FALLBACK_MARGIN_M
     manoeuvres: dict = field(default_factory=dict)
     outside: tuple = ()
     events: tuple = ()
+
+    @property
+    def v_max_mps(self):
+        """Speed bound of Theorem 1's Lipschitz-like condition (m/s)."""
+        return self.options.v_max_mps
+
+    @property
+    def hold_limit_s(self):
+        """Oldest a held predecessor control may be before the autonomous law takes over (s)."""
+        return self.options.hold_limit_s
+
+    @property
+    def fallback_margin_m(self):
+        """How much larger the autonomous law's equilibrium gap is (m)."""
+        return self.options.fallback_margin_m
 
     @property
     def n_vehicles(self):
@@ -143,31 +157,13 @@ _TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_pe
              'controller', 'plant', 'manoeuvres', 'events'}
 _VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps', 'outside'}
 _LIMIT_KEYS = {'u_min_mps2', 'u_max_mps2', 'allow_reverse'}
-_FOLLOWER_KEYS = {'beta', 'sigma', 'potential_c', 'v_max_mps', 'feedforward', 'heterogeneity_compensation',
-                  'delay_compensation', 'printed_potential_sign', 'allow_beta_below_alpha', 'hold_limit_s',
-                  'fallback_margin_m'}
+#: The follower section: the paper's law's gains, terms and options.
+_FOLLOWER_SETTINGS = (FollowerGains, ControlTerms, FollowerOptions)
+_FOLLOWER_KEYS = {f.name for cls in _FOLLOWER_SETTINGS for f in settings(cls)}
 _SENSOR_KEYS = {'gap_std_m', 'rel_speed_std_mps', 'speed_std_mps'}
-_LINK_KEYS = {'delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'loss_probability',
-              'ge_p_good_to_bad', 'ge_p_bad_to_good', 'ge_loss_good', 'ge_loss_bad', 'spike_probability',
-              'spike_delay_s', 'reorder_probability', 'reorder_delay_s', 'duplicate_probability',
-              'duplicate_delay_s', 'outages_s'}
 _PLANT_KEYS = {'actuation_lag_s'}
-#: Each baseline's gains: section -> (gains dataclass, {field: bounds of _Fields.number}); the vehicle node
-#: declares one parameter per field (<section>.<field>) with these bounds.
-GAIN_FIELDS = {
-    'acc': (AccGains, {'headway_s': {'above': 0.0}, 'lambda_per_s': {'above': 0.0}, 'standstill_m': {'minimum': 0.0}}),
-    'ploeg': (PloegGains, {'headway_s': {'above': 0.0}, 'kp': {'above': 0.0}, 'kd': {'above': 0.0},
-                           'standstill_m': {'minimum': 0.0}}),
-    'path': (PathGains, {'c1': {'minimum': 0.0, 'maximum': 1.0}, 'xi': {'minimum': 1.0}, 'omega_n': {'above': 0.0},
-                         'spacing_m': {'above': 0.0}}),
-}
+#: The leader section's keys besides the profile's own (PROFILE_FIELDS); ``profile`` is LeaderProfile.kind.
 _LEADER_COMMON = {'profile', 'gear_ratio', 'wheel_radius_m'}
-_LEADER_KEYS = {
-    'constant': {'torque_nm'},
-    'pulses': {'low_nm', 'high_nm', 'pulses_s', 'ramp_s'},
-    'brake': {'torque_nm', 'brake_at_s', 'brake_torque_nm', 'ramp_s'},
-    'sinusoid': {'torque_nm', 'amplitude_nm', 'frequency_hz'},
-}
 
 
 class _Fields:
@@ -197,6 +193,8 @@ class _Fields:
             self.fail(field, f'expected {kind}, got {raw!r}')
         if not math.isfinite(raw):
             self.fail(field, f'expected a finite number, got {raw!r}')
+        if minimum is not None and maximum is not None and not minimum <= raw <= maximum:
+            self.fail(field, f'expected {kind} in [{minimum:g}, {maximum:g}], got {raw!r}')
         if minimum is not None and raw < minimum:
             self.fail(field, f'expected {kind} >= {minimum}, got {raw!r}')
         if above is not None and raw <= above:
@@ -219,6 +217,26 @@ class _Fields:
         if raw not in choices:
             self.fail(field, f'expected one of {list(choices)}, got {raw!r}')
         return raw
+
+    def setting(self, raw, field, spec):
+        """A value of dataclass field ``spec`` (platoon_ros.core.fields): checked by the type of its
+        default, its range, its choices."""
+        default = spec.default
+        if spec.metadata.get('windows'):
+            return _windows(self, raw, field, allow_empty=True)
+        if 'choices' in spec.metadata:
+            return self.choice(raw, field, spec.metadata['choices'])
+        if isinstance(default, bool):
+            return self.boolean(raw, field)
+        if isinstance(default, str):
+            return self.text(raw, field)
+        return self.number(raw, field, integer=isinstance(default, int), **bounds(spec))
+
+    def settings(self, cls, raw, section, skip=()):
+        """The values of ``cls``'s settings given in mapping ``raw`` (section ``section``, '' for
+        none), checked, by field name."""
+        return {spec.name: self.setting(raw[key(spec)], f'{section}.{key(spec)}' if section else key(spec), spec)
+                for spec in settings(cls) if key(spec) in raw and spec.name not in skip}
 
     def per_vehicle(self, raw, field, count, **bounds):
         """A number for every entry, or a list of ``count`` numbers."""
@@ -296,22 +314,13 @@ def scenario_from_dict(raw, source='<scenario>'):
     speeds = f.per_vehicle(veh['initial_speed_mps'], 'vehicles.initial_speed_mps', count, minimum=0.0)
 
     fol = f.mapping(raw['follower'], 'follower', _FOLLOWER_KEYS, required=('beta',))
-    beta = f.per_vehicle(fol['beta'], 'follower.beta', count - 1, above=0.0)
-    sigma = f.number(fol.get('sigma', 1.0), 'follower.sigma', above=0.0)
-    potential_c = f.number(fol.get('potential_c', 100.0), 'follower.potential_c', above=0.0)
-    v_max = f.number(fol.get('v_max_mps', 60.0), 'follower.v_max_mps', above=0.0)
-    terms = ControlTerms(
-        feedforward=f.boolean(fol.get('feedforward', True), 'follower.feedforward'),
-        heterogeneity_compensation=f.boolean(fol.get('heterogeneity_compensation', True),
-                                             'follower.heterogeneity_compensation'),
-        delay_compensation=f.boolean(fol.get('delay_compensation', True), 'follower.delay_compensation'),
-        printed_potential_sign=f.boolean(fol.get('printed_potential_sign', False),
-                                         'follower.printed_potential_sign'),
-    )
-    allow_low_beta = f.boolean(fol.get('allow_beta_below_alpha', False), 'follower.allow_beta_below_alpha')
-    hold_limit_s = f.number(fol.get('hold_limit_s', HOLD_LIMIT_S), 'follower.hold_limit_s', minimum=0.0)
-    fallback_margin_m = f.number(fol.get('fallback_margin_m', FALLBACK_MARGIN_M), 'follower.fallback_margin_m',
-                                 minimum=0.0)
+    beta_spec, = (spec for spec in settings(FollowerGains) if spec.name == 'beta')
+    beta = f.per_vehicle(fol['beta'], 'follower.beta', count - 1, **bounds(beta_spec))
+    gains = FollowerGains(beta=beta, **f.settings(FollowerGains, fol, 'follower', skip=('beta',)))
+    terms = ControlTerms(**f.settings(ControlTerms, fol, 'follower'))
+    options = FollowerOptions(**f.settings(FollowerOptions, fol, 'follower'))
+    sigma, potential_c, v_max = gains.sigma, gains.potential_c, options.v_max_mps
+    allow_low_beta = options.allow_beta_below_alpha
     alphas = lipschitz_constant(drag, v_max)
     if not allow_low_beta:
         for k in range(1, count):
@@ -360,19 +369,8 @@ def scenario_from_dict(raw, source='<scenario>'):
     plant = f.mapping(raw.get('plant', {}), 'plant', _PLANT_KEYS)
     actuation_lag_s = _actuation_lag(f, plant.get('actuation_lag_s', 0.0))
 
-    lnk = f.mapping(raw.get('links', {}), 'links', _LINK_KEYS)
-    link_values = {'delay_model': f.choice(lnk.get('delay_model', 'constant'), 'links.delay_model', DELAY_MODELS),
-                   'delay_s': f.number(lnk.get('delay_s', theta_s), 'links.delay_s')}
-    for key in sorted(_LINK_KEYS - {'delay_model', 'delay_s', 'outages_s'}):
-        if key in lnk:
-            link_values[key] = f.number(lnk[key], f'links.{key}')
-    if 'outages_s' in lnk:
-        link_values['outages_s'] = _windows(f, lnk['outages_s'], 'links.outages_s', allow_empty=True)
-    try:
-        links = LinkConfig(**link_values)
-    except ValueError as err:
-        key, _, message = str(err).partition(': ')
-        f.fail(f'links.{key}', message)
+    lnk = f.mapping(raw.get('links', {}), 'links', {key(spec) for spec in settings(LinkConfig)})
+    links = _dataclass(f, LinkConfig, {'delay_s': theta_s, **lnk}, 'links')
 
     outside = _outside(f, veh.get('outside', []), count)
     events = _events(f, raw.get('events', []), count, outside, duration_s, period_s, controller.law)
@@ -382,10 +380,10 @@ def scenario_from_dict(raw, source='<scenario>'):
         name=name, description=description, seed=seed, duration_s=duration_s, control_period_s=period_s,
         theta_s=theta_s, delay_periods=delay_periods, history=history, integration_substeps=substeps,
         model=VehicleModel(gamma, drag), initial_gaps_m=gaps, initial_speeds_mps=speeds, limits=limits,
-        gains=FollowerGains(beta=beta, sigma=sigma, potential_c=potential_c), terms=terms, v_max_mps=v_max,
+        gains=gains, terms=terms, options=options,
         leader=_leader(f, raw['leader']), sensors=sensors, links=links, controller=controller,
         actuation_lag_s=actuation_lag_s, manoeuvres=_manoeuvres(f, raw.get('manoeuvres', {})),
-        hold_limit_s=hold_limit_s, fallback_margin_m=fallback_margin_m, outside=outside, events=events,
+        outside=outside, events=events,
     )
 
 
@@ -502,14 +500,27 @@ def _manoeuvres(f, raw):
 
 
 def _controller(f, raw):
-    f.mapping(raw, 'controller', {'law'} | set(GAIN_FIELDS))
+    f.mapping(raw, 'controller', {'law'} | set(GAIN_SECTIONS))
     law = f.choice(raw.get('law', 'paper'), 'controller.law', LAWS)
-    gains = {}
-    for name, (cls, bounds) in GAIN_FIELDS.items():
-        section = f.mapping(raw.get(name, {}), f'controller.{name}', set(bounds))
-        gains[name] = cls(**{key: f.number(value, f'controller.{name}.{key}', **bounds[key])
-                             for key, value in section.items()})
+    gains = {name: _dataclass(f, cls, raw.get(name, {}), f'controller.{name}') for name, cls in GAIN_SECTIONS.items()}
     return ControllerConfig(law=law, **gains)
+
+
+def dataclass_from_dict(cls, raw, source='<settings>', section=''):
+    """Validate a raw mapping of the settings of dataclass ``cls`` (platoon_ros.core.fields: each
+    checked by its type, range and choices, then by ``cls`` itself) into a ``cls``; the fields not
+    given take their defaults. Raises :class:`ScenarioError` naming ``<section>.<field>``."""
+    return _dataclass(_Fields(source), cls, raw, section)
+
+
+def _dataclass(f, cls, raw, section):
+    f.mapping(raw, section, {key(spec) for spec in settings(cls)})
+    values = f.settings(cls, raw, section)
+    try:
+        return cls(**values)
+    except ValueError as err:  # the dataclass's own checks name the field first
+        name, _, message = str(err).partition(': ')
+        f.fail(f'{section}.{name}' if section else name, message)
 
 
 def controller_from_dict(raw, source='<controller>'):
@@ -527,8 +538,11 @@ def _actuation_lag(f, raw):
     return f.number(raw, 'plant.actuation_lag_s', minimum=0.0)
 
 
-def leader_from_dict(raw, source='<leader>'):
-    """Validate a raw ``leader`` mapping (the scenario's schema) into a :class:`LeaderProfile`."""
+def leader_from_dict(raw, source='<leader>', select=False):
+    """Validate a raw ``leader`` mapping (the scenario's schema) into a :class:`LeaderProfile`;
+    ``select``: ``raw`` holds every field (a node's parameters), of which only the profile's are used."""
+    if select and isinstance(raw, dict) and raw.get('profile') in PROFILE_FIELDS:
+        raw = {name: raw[name] for name in _LEADER_COMMON | set(PROFILE_FIELDS[raw['profile']])}
     return _leader(_Fields(source), raw)
 
 
@@ -536,18 +550,12 @@ def _leader(f, raw, field='leader'):
     if not isinstance(raw, dict):
         f.fail(field, f'expected a mapping, got {type(raw).__name__}')
     kind = f.choice(raw.get('profile'), f'{field}.profile', PROFILES)
-    own = _LEADER_KEYS[kind]
+    own = set(PROFILE_FIELDS[kind])
     f.mapping(raw, field, _LEADER_COMMON | own, required=tuple(sorted(own - {'ramp_s'})))
-    gear_ratio = f.number(raw.get('gear_ratio', 1.8), f'{field}.gear_ratio', above=0.0)
-    wheel_radius_m = f.number(raw.get('wheel_radius_m', 0.5), f'{field}.wheel_radius_m', above=0.0)
-    values = {}
-    for key in sorted(own - {'pulses_s'}):
-        if key in raw or key != 'ramp_s':
-            bounds = {'above': 0.0} if key in ('ramp_s', 'frequency_hz') else {}
-            values[key] = f.number(raw[key], f'{field}.{key}', **bounds)
-    if kind == 'pulses':
-        values['pulses_s'] = _windows(f, raw['pulses_s'], f'{field}.pulses_s')
-    return LeaderProfile(kind=kind, gear_ratio=gear_ratio, wheel_radius_m=wheel_radius_m, **values)
+    values = f.settings(LeaderProfile, raw, field, skip=('kind',))
+    if kind == 'pulses' and not values['pulses_s']:
+        f.fail(f'{field}.pulses_s', f'expected a list of [start_s, end_s] pairs, got {raw["pulses_s"]!r}')
+    return LeaderProfile(kind=kind, **values)
 
 
 def _windows(f, raw, field, allow_empty=False):

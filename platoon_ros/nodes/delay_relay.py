@@ -89,10 +89,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
-from platoon_ros.core.delay import DELAY_MODELS, LinkConfig, LinkModel, LinkStatistics
+from platoon_ros.core.delay import LinkConfig, LinkModel, LinkStatistics
 from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
 from platoon_ros.nodes import _cdr, interfaces
-from platoon_ros.nodes.parameters import ParameterError, declare
+from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
 
 NODE_NAME = 'delay_relay'
@@ -189,52 +189,6 @@ class DelayRelay(Node):
         self.message_type = declare(self, 'message_type', 'geometry_msgs/msg/AccelStamped',
                                     'type of input and output (a header, then the value in linear.x)',
                                     choices=tuple(interfaces.RELAY_MESSAGE_TYPES))
-        values = {
-            'delay_model': declare(self, 'delay_model', 'constant', 'delay distribution of the link',
-                                   choices=DELAY_MODELS),
-            'delay_s': declare(self, 'delay_s', 0.0, 'constant: the delay; uniform: the largest '
-                               'delay; normal: the mean delay (s)', 0.0, MAX_DURATION_S),
-            'jitter_s': declare(self, 'jitter_s', 0.0, 'uniform: delays in [delay_s - jitter_s, '
-                                'delay_s]; normal: standard deviation (s)', 0.0, MAX_DURATION_S),
-            'min_delay_s': declare(self, 'min_delay_s', 0.0, 'normal: smallest delay after '
-                                   'clipping (s)', 0.0, MAX_DURATION_S),
-            'max_delay_s': declare(self, 'max_delay_s', 1.0, 'normal: largest delay after '
-                                   'clipping (s)', 0.0, MAX_DURATION_S),
-            'loss_probability': declare(self, 'loss_probability', 0.0, 'probability that a '
-                                        'message is lost (i.i.d.)', 0.0, 1.0),
-            'ge_p_good_to_bad': declare(self, 'ge_p_good_to_bad', 0.0, 'bursty loss: probability '
-                                        'that the Gilbert-Elliott chain moves from good to bad at a '
-                                        'message (0: no bursty loss)', 0.0, 1.0),
-            'ge_p_bad_to_good': declare(self, 'ge_p_bad_to_good', 1.0, 'bursty loss: probability '
-                                        'of moving from bad to good (1/mean stay in bad, messages)',
-                                        0.0, 1.0),
-            'ge_loss_good': declare(self, 'ge_loss_good', 0.0, 'bursty loss: loss probability in '
-                                    'the good state', 0.0, 1.0),
-            'ge_loss_bad': declare(self, 'ge_loss_bad', 1.0, 'bursty loss: loss probability in the '
-                                   'bad state', 0.0, 1.0),
-            'spike_probability': declare(self, 'spike_probability', 0.0, 'probability that a '
-                                         'message\'s delay spikes', 0.0, 1.0),
-            'spike_delay_s': declare(self, 'spike_delay_s', 0.0, 'what a spike adds to the delay '
-                                     '(s)', 0.0, MAX_DURATION_S),
-            'reorder_probability': declare(self, 'reorder_probability', 0.0, 'probability that a '
-                                           'message is held back behind newer ones', 0.0, 1.0),
-            'reorder_delay_s': declare(self, 'reorder_delay_s', 0.0, 'what holding back adds to '
-                                       'the delay (s; > 0 if reorder_probability > 0)', 0.0,
-                                       MAX_DURATION_S),
-            'duplicate_probability': declare(self, 'duplicate_probability', 0.0, 'probability '
-                                             'that a message is delivered twice', 0.0, 1.0),
-            'duplicate_delay_s': declare(self, 'duplicate_delay_s', 0.0, 'what the copy\'s delay '
-                                         'adds to its own draw from the delay model (s)', 0.0,
-                                         MAX_DURATION_S),
-        }
-        # Declared by type: a [] default would be typed BYTE_ARRAY and refuse lists of doubles.
-        outages = declare(self, 'outages_s', Parameter.Type.DOUBLE_ARRAY, 'outage windows of link '
-                          'time [t1_0, t2_0, t1_1, t2_1, ...] (s): messages sent in [t1, t2) are '
-                          'lost; link time 0 is the first message') or []
-        if len(outages) % 2:
-            raise ParameterError(self.get_name(), 'outages_s', 'expected pairs [t1_0, t2_0, t1_1, '
-                                 f't2_1, ...] (s), got {len(outages)} values')
-        values['outages_s'] = tuple(zip(outages[::2], outages[1::2]))
         self.seed = declare(self, 'seed', 0, 'seed of the link model generator', 0, 2**31 - 1)
         link_name = declare(self, 'link_name', '', 'status name platoon/<link_name> on '
                             '/diagnostics; empty: link_<k-1>_<k> from the namespace /vehicle_<k>')
@@ -243,12 +197,8 @@ class DelayRelay(Node):
         if self.mode == 'realtime' and self.get_parameter('use_sim_time').value:
             raise ParameterError(self.get_name(), 'use_sim_time', 'expected false in realtime mode '
                                  '(the relay runs on the wall clock), got true')
-        try:
-            self.link_config = LinkConfig(**values)
-        except ValueError as error:
-            # The core's messages start with the name of the argument, which is the parameter's.
-            name, _, message = str(error).partition(': ')
-            raise ParameterError(self.get_name(), name, message) from None
+        # The link's fields, defaults and ranges are core.delay.LinkConfig's, validated as a scenario's links.
+        self.link_config = read_settings(self, LinkConfig)
         self.link_name = link_name or self._default_link_name()
         flat = declare(self, 'input_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
                        'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: none; '

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from platoon_ros.core import baselines as bl
+from platoon_ros.core.follower import LawConfig, follower_law
 from platoon_ros.core.metrics import string_gains
 from platoon_ros.core.plant import Plant
 from platoon_ros.core.sensors import Sensors
@@ -48,19 +49,20 @@ def test_the_predecessor_acceleration_is_reconstructed_from_its_command_and_own_
 
 def _followers(scenario):
     gamma, drag = scenario.model.gamma, scenario.model.drag
-    leader = VehicleModel(gamma[0], drag[0])
     followers = []
     for k in range(1, scenario.n_vehicles):
-        follower = bl.BaselineFollower(scenario.controller, VehicleModel(gamma[k], drag[k]), scenario.delay_periods,
-                                       scenario.control_period_s, scenario.history, leader=leader,
-                                       leader_speed0_mps=scenario.initial_speeds_mps[0])
-        follower.predecessor = VehicleModel(gamma[k - 1], drag[k - 1])
+        config = LawConfig(VehicleModel(gamma[k], drag[k]), scenario.delay_periods, scenario.control_period_s,
+                           scenario.history, scenario.controller, leader_speed0_mps=scenario.initial_speeds_mps[0])
+        follower = follower_law(config)
+        for role in follower.MODELS:
+            j = k - 1 if role == 'predecessor' else 0
+            follower.set_model(role, VehicleModel(gamma[j], drag[j]))
         followers.append(follower)
     return followers
 
 
 def chained_controls(scenario):
-    """Every vehicle's command, period by period, from one BaselineFollower per follower fed as a
+    """Every vehicle's command, period by period, from one comparison-law object per follower fed as a
     vehicle node is: the predecessor's command (and for path the leader's command and speed) keyed
     by the period it was computed in, the follower using the samples of period n - m."""
     plant = Plant(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model, scenario.limits,
@@ -73,13 +75,11 @@ def chained_controls(scenario):
         gaps, rel, speeds = sensors.read(plant.gaps(), plant.rel_speeds(), plant.v)
         u = [scenario.leader.control(n * scenario.control_period_s)]
         for k, follower in enumerate(followers, start=1):
-            if law != 'acc':
-                follower.add_predecessor_control(n, u[k - 1])
-                assert follower.has_inputs(n) or law == 'path'
-            if law == 'path':
-                follower.add_leader_state(n, u[0], speeds[0])
-                assert follower.has_inputs(n)
-            u.append(follower.control(n, gaps[k - 1], rel[k - 1], speeds[k])[0])
+            samples = {'predecessor': u[k - 1], 'leader_control': u[0], 'leader_speed': speeds[0]}
+            for link in follower.LINKS:
+                assert follower.add_sample(link, n, samples[link]) is None
+            assert follower.missing(n) == ()
+            u.append(follower.control(n, gaps[k - 1], rel[k - 1], speeds[k]).u)
         controls.append(u)
         plant.step(plant.apply_limits(np.array(u))[0], scenario.control_period_s)
     if law != 'acc':
@@ -117,38 +117,52 @@ def test_a_follower_holds_a_missing_sample_and_refuses_to_run_blind():
     scenario = shipped('compare_base', controller={'law': 'ploeg'}, theta_s=0.02)
     follower = _followers(scenario)[0]
     follower.predecessor = None
+    assert not follower.models_known()
     with pytest.raises(RuntimeError, match='predecessor model'):
         follower.control(0, 11.0, 0.0, 10.0)
     follower = _followers(scenario)[0]
     for n in range(4):
         if n != 2:
-            follower.add_predecessor_control(n, 50.0 + n)
+            follower.add_sample('predecessor', n, 50.0 + n)
+    modes = []
     for n in range(5):
-        assert follower.has_inputs(n) == (n != 4)
-        follower.control(n, 11.0, 0.0, 10.0)
+        assert follower.missing(n) == (() if n != 4 else ('predecessor',))
+        control = follower.control(n, 11.0, 0.0, 10.0)
+        assert math.isnan(control.u_local) and control.z == 11.0 and math.isfinite(control.accel)
+        modes.append(control.mode)
     assert follower.counts == {'received': 2, 'history': 2, 'held': 1, 'non_finite': 0, 'off_grid': 0, 'stale': 0,
                                'duplicate': 0, 'ahead': 0}
-    with pytest.raises(ValueError, match='law'):
-        bl.BaselineFollower(bl.ControllerConfig(), VehicleModel(0.0, 0.0), 0, 0.01, 'moving')
-    with pytest.raises(ValueError, match='leader'):
-        bl.BaselineFollower(bl.ControllerConfig(law='path'), VehicleModel(0.0, 0.0), 0, 0.01, 'moving')
+    assert modes == ['cooperative'] * 4 + ['holding'] and follower.status().values['predecessor_held'] == 1
+    with pytest.raises(ValueError, match='role'):
+        follower.set_model('leader', VehicleModel(0.0, 0.0))
 
+
+def test_acc_needs_no_link_and_no_model():
+    scenario = shipped('compare_base', controller={'law': 'acc'})
+    follower = _followers(scenario)[0]
+    assert (follower.LINKS, follower.MODELS, follower.models_known(), follower.missing(0)) == ((), (), True, ())
+    control = follower.control(0, 11.0, 0.5, 10.0)
+    assert control.source == 'no_link' and control.mode == 'cooperative'
+    assert control.accel == bl.acc_acceleration(11.0, 0.5, 10.0, scenario.controller.acc)
+    assert follower.status().message == 'controller acc' and 'predecessor_received' not in follower.status().values
 
 
 def test_bad_samples_are_rejected_and_counted_as_for_the_papers_law():
     """The checks of core/inputs.py LinkSamples, on the predecessor link and on both leader links."""
     scenario = shipped('compare_base', controller={'law': 'path'}, theta_s=0.02)
     follower = _followers(scenario)[0]
-    assert follower.add_predecessor_control(0, math.nan) == 'non_finite'
-    assert follower.add_predecessor_control(None, 1.0) == 'off_grid'
-    assert follower.add_predecessor_control(10**6, 1.0) == 'ahead'
-    assert follower.add_predecessor_control(0, 1.0) is None
-    assert follower.add_predecessor_control(0, 2.0) == 'duplicate'
-    assert follower.add_leader_state(0, 0.5, math.inf) == 'non_finite'
-    assert follower.add_leader_state(0, 0.5, 10.0) == 'duplicate'  # the command was stored; the speed is in now
+    assert follower.add_sample('predecessor', 0, math.nan) == 'non_finite'
+    assert follower.add_sample('predecessor', None, 1.0) == 'off_grid'
+    assert follower.add_sample('predecessor', 10**6, 1.0) == 'ahead'
+    assert follower.add_sample('predecessor', 0, 1.0) is None
+    assert follower.add_sample('predecessor', 0, 2.0) == 'duplicate'
+    assert follower.add_sample('leader_control', 0, 0.5) is None
+    assert follower.add_sample('leader_speed', 0, math.inf) == 'non_finite'
+    assert follower.add_sample('leader_control', 0, 0.5) == 'duplicate'
+    assert follower.add_sample('leader_speed', 0, 10.0) is None
     for n in range(3):
         follower.control(n, 11.0, 0.0, 10.0)
-    assert follower.add_predecessor_control(0, 1.0) == 'stale'
+    assert follower.add_sample('predecessor', 0, 1.0) == 'stale'
     counts = follower.counts
     assert (counts['non_finite'], counts['off_grid'], counts['ahead'], counts['duplicate'], counts['stale']) == \
         (1, 1, 1, 1, 1)

@@ -99,7 +99,7 @@ def test_retarget_restarts_the_history_and_the_link():
     sources = []
     for n in range(5, 9):
         assert follower.add_predecessor_control(n, 0.2) is None
-        sources.append(follower.control(n, 20.0, 0.0, 10.0)[4])
+        sources.append(follower.control(n, 20.0, 0.0, 10.0).source)
     assert sources == [HISTORY, HISTORY, RECEIVED, RECEIVED]
 
 

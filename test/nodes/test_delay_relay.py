@@ -486,7 +486,7 @@ def test_lockstep_overdue_control_is_released_on_receipt_late_if_a_tick_was_miss
     ({'ge_p_bad_to_good': 1.5}, 'ge_p_bad_to_good'),
     ({'reorder_probability': 0.1}, 'reorder_delay_s'),
     ({'outages_s': '[1.0, 2.0, 3.0]'}, 'outages_s'),
-    ({'outages_s': '[2.0, 1.0]'}, 'outages_s[0]'),
+    ({'outages_s': '[2.0, 1.0]'}, 'outages_s'),
 ])
 def test_bad_parameter_exits_non_zero_naming_it(process_group, parameters, named):
     relay = start_relay(process_group, **parameters)

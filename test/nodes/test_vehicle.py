@@ -226,14 +226,15 @@ def test_a_path_follower_checks_every_link_and_shows_its_law_and_counts(rclpy_co
     published = []
     node._diag_pub.publish = published.append
     try:
-        assert node.law == 'path' and node.links == ('predecessor', 'leader_control', 'leader_speed')
-        assert node.follower.config.path.c1 == 0.4
+        assert type(node.law).__name__ == 'PathFollower'
+        assert node.law.LINKS == ('predecessor', 'leader_control', 'leader_speed')
+        assert node.law.gains.c1 == 0.4 and node.law.MODELS == ('predecessor', 'leader')
         node.inputs.start(T0_NS)
         node._add_sample('leader_speed', PERIOD_NS, math.nan)
         node._add_sample('leader_control', PERIOD_NS // 2, 1.0)
         node._add_sample('predecessor', 0, 1.0)
         node._add_sample('predecessor', 0, 2.0)
-        assert node.follower.missing(0) == ('leader_control', 'leader_speed')
+        assert node.law.missing(0) == ('leader_control', 'leader_speed')
         node._publish_diagnostics(ifc.to_stamp(0), 0.0)
         status = published[-1].status[0]
         values = {kv.key: kv.value for kv in status.values}
