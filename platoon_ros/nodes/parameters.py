@@ -6,11 +6,11 @@ raises :class:`ParameterError` naming the parameter and what was expected, which
 ``main`` prints before exiting with status 2. The settings of core's dataclasses (platoon_ros.core.fields)
 are declared from their fields by :func:`declare_settings` and built, checked by the scenario schema's
 own code, by :func:`read_settings`: their names, defaults, descriptions and ranges are written once,
-in core.
+in core. :func:`parameter_rows` lists what a node declared, for the tables of docs/interfaces.md.
 """
 import math
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
 
@@ -109,3 +109,55 @@ def read_settings(node, cls, prefix='', values=None):
         raise ParameterError(node.get_name(), prefix + name,
                              err.message + (f' (at {bracket}{index})' if bracket else '')) from None
 
+
+#: The type names of the parameter tables (rcl_interfaces ParameterType -> docs/interfaces.md).
+TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool', ParameterType.PARAMETER_INTEGER: 'int',
+              ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string',
+              ParameterType.PARAMETER_INTEGER_ARRAY: 'int[]', ParameterType.PARAMETER_DOUBLE_ARRAY: 'double[]',
+              ParameterType.PARAMETER_STRING_ARRAY: 'string[]'}
+
+
+#: The parameters rclpy declares on every node.
+RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def parameter_rows(node):
+    """``(name, type, default, range, description)`` of every parameter ``node`` declared (but
+    rclpy's own), in declaration order, as text: the value it holds (its default, for a node built
+    without overrides; ``unset`` for one declared without), the descriptor's range or constraint."""
+    rows = []
+    for name, parameter in node.get_parameters_by_prefix('').items():  # in declaration order
+        if name in RCLPY_PARAMETERS:
+            continue
+        descriptor = node.describe_parameter(name)
+        rows.append((name, TYPE_NAMES[descriptor.type], _text(parameter.value), _range(descriptor),
+                     descriptor.description))
+    return rows
+
+
+def _text(value):
+    if value is None:
+        return 'unset'
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, str):
+        return value or "''"
+    if isinstance(value, float):
+        return f'{value:g}'
+    if isinstance(value, (int,)):
+        return str(value)
+    return '[' + ', '.join(_text(x) for x in value) + ']'
+
+
+def _range(descriptor):
+    if descriptor.additional_constraints:
+        return descriptor.additional_constraints.removeprefix('one of ')
+    for ranges in (descriptor.floating_point_range, descriptor.integer_range):
+        if ranges:
+            low, high = ranges[0].from_value, ranges[0].to_value
+            if math.isinf(high):
+                return f'>= {low:g}'
+            if math.isinf(low):
+                return f'<= {high:g}'
+            return f'[{low:g}, {high:g}]'
+    return ''

@@ -1,0 +1,85 @@
+"""The parameter tables of docs/interfaces.md against what the nodes declare, and the settings
+dataclasses of core against the parameters derived from them."""
+import re
+
+import pytest
+from rclpy.parameter import Parameter
+
+from platoon_ros.core.baselines import GAIN_SECTIONS
+from platoon_ros.core.controller import ControlTerms, FollowerGains
+from platoon_ros.core.delay import LinkConfig
+from platoon_ros.core.fields import key, settings
+from platoon_ros.core.follower import FollowerOptions
+from platoon_ros.core.leader import LeaderProfile
+from platoon_ros.nodes import parameter_tables
+from platoon_ros.nodes.delay_relay import DelayRelay
+from platoon_ros.nodes.parameters import ParameterError, _text, parameter_rows
+from platoon_ros.nodes.vehicle import VehicleNode
+
+
+def doc_table(text, node):
+    """The rows ``{name: (type, default, range, meaning)}`` of a node's table in the document."""
+    body = re.search(rf'<!-- parameters: {node} -->\n(.*?)\n<!-- end parameters: {node} -->', text, re.S).group(1)
+    rows = {}
+    for line in body.splitlines()[2:]:
+        cells = [cell.strip() for cell in re.split(r'(?<!\\)\|', line)[1:-1]]
+        rows[cells[0].strip('`')] = tuple(cells[1:])
+    return rows
+
+
+def test_the_documents_tables_are_what_the_nodes_declare(rclpy_context):
+    text = parameter_tables.DOC.read_text()
+    generated = parameter_tables.tables(rclpy_context)
+    assert parameter_tables.render(text, generated) == text, \
+        'docs/interfaces.md: parameter tables not current; run python -m platoon_ros.nodes.parameter_tables'
+    for node, instances in parameter_tables.INSTANCES.items():
+        documented = doc_table(text, node)
+        declared = {}
+        for _, cls, namespace, overrides in instances:
+            for name, kind, default, limits, description in parameter_tables.node_rows(rclpy_context, cls, namespace,
+                                                                                      overrides):
+                declared.setdefault(name, (kind, default, limits, description))
+        assert set(documented) == set(declared), node
+        for name, (kind, default, limits, description) in declared.items():
+            assert documented[name][:3] == (kind, default, limits), (node, name)
+            assert documented[name][3].endswith(description.replace('|', '\\|')), (node, name)
+
+
+@pytest.mark.parametrize('cls,prefix,instance', [
+    (LeaderProfile, 'leader.', ('leader', {'index': 0})),
+    (FollowerGains, '', ('follower', {})),
+    (ControlTerms, '', ('follower', {})),
+    (FollowerOptions, '', ('follower', {})),
+    *[(gains, f'{law}.', ('follower', {})) for law, gains in GAIN_SECTIONS.items()],
+    (LinkConfig, '', ('relay', {})),
+])
+def test_every_setting_is_a_parameter_with_the_dataclass_default(rclpy_context, cls, prefix, instance):
+    role, overrides = instance
+    node_class = DelayRelay if role == 'relay' else VehicleNode
+    rows = {row[0]: row for row in parameter_tables.node_rows(rclpy_context, node_class, '/vehicle_1', overrides)}
+    for spec in settings(cls):
+        name, kind, default, _, description = rows[prefix + key(spec)]
+        assert description.startswith(spec.metadata['description'])
+        if not spec.metadata.get('windows'):
+            assert default == _text(spec.default), name
+
+
+def test_a_bad_setting_names_its_parameter_and_the_open_bound_is_checked(rclpy_context):
+    for overrides, named, words in ((('sigma', 0.0),), 'sigma', 'expected a number > 0.0, got 0.0'), \
+                                   ((('leader.pulses_s', [1.0, 2.0, 3.0]), ('index', 0)), 'leader.pulses_s', 'pairs'), \
+                                   ((('path.xi', 0.5),), 'path.xi', 'expected a float >= 1.0'):
+        with pytest.raises(ParameterError, match=re.escape(words)) as err:
+            VehicleNode(context=rclpy_context, namespace='/vehicle_1',
+                        parameter_overrides=[Parameter(name, value=value) for name, value in overrides])
+        assert err.value.parameter == named
+
+
+def test_a_node_built_with_overrides_holds_them(rclpy_context):
+    node = VehicleNode(context=rclpy_context, namespace='/vehicle_0', parameter_overrides=[
+        Parameter('index', value=0), Parameter('leader.profile', value='brake'), Parameter('leader.ramp_s', value=2.5)])
+    try:
+        rows = {row[0]: row for row in parameter_rows(node)}
+        assert rows['leader.ramp_s'][2] == '2.5' and node.law.profile.ramp_s == 2.5
+        assert node.law.profile.kind == 'brake' and node.law.status().message == 'leader, profile brake'
+    finally:
+        node.destroy_node()
