@@ -152,8 +152,9 @@ class VehicleNode(Node):
             raise ParameterError(name, 'predecessor_schedule', f'expected lockstep mode (the schedule is in periods '
                                  f'of sim time), got mode {self.mode}')
         controller = self._read_controller()
-        leader_speed0 = declare(self, 'leader_initial_speed_mps', 10.0, "path: the leader's speed at t = 0, the "
-                                "leader links' history before t = theta (m/s)", 0.0, 1e4)
+        leader_speed0 = declare(self, 'leader_initial_speed_mps', LawConfig.leader_speed0_mps,
+                                "path: the leader's speed at t = 0, the leader links' history before t = theta (m/s)",
+                                0.0, 1e4)
         self.law = follower_law(LawConfig(self.model, delay_periods, period_s, history, controller, gains, terms,
                                           options, leader_speed0))
         if self.schedule is not None and not self.law.LANE_EVENTS:
