@@ -70,10 +70,8 @@ def run(args):
     try:
         spin(node)
     finally:
-        node.close()
         node.destroy_node()
-        rclpy.try_shutdown()
-    print(f'closed {node.config.output_dir}: {node.message_count} messages')
+        rclpy.try_shutdown()  # destroy_node finished the bag and said so
     return 0
 
 

@@ -24,7 +24,7 @@ from platoon_ros.bag.decode import message_class
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.writer import COMPRESSIONS, BagWriter
 from platoon_ros.nodes import interfaces as ifc
-from platoon_ros.nodes.spin import parse_node_args, spin
+from platoon_ros.nodes.spin import parse_node_args, run_nodes
 
 # Hidden topics (a name part starting with "_") are recorded only when named in ``topics``.
 _HIDDEN_PART = re.compile(r'(^|/)_')
@@ -210,26 +210,20 @@ class Recorder(Node):
         """Finish the bag (idempotent); works after the context was shut down."""
         self._writer.close()
 
+    def destroy_node(self) -> None:
+        """Finish the bag, say so on stdout, and destroy the node."""
+        self.close()
+        # Printed, not logged: the context is usually shut down by now, and /rosout with it.
+        print(f'recorder: closed {self.config.output_dir}: {self.message_count} messages', flush=True)
+        super().destroy_node()
+
 
 def main(args: list[str] | None = None) -> None:
-    """Run the recorder until SIGINT or SIGTERM, then finish the bag."""
+    """Run the recorder until SIGINT or SIGTERM, then finish the bag; exit status 2 (one line on
+    stderr) on a bad parameter."""
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
-    try:
-        node = Recorder()
-    except (ValueError, BagError) as exc:
-        print(f'recorder: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        spin(node)
-    finally:
-        node.close()
-        # Printed, not logged: the context is usually shut down by now, and /rosout with it.
-        print(f'recorder: closed {node.config.output_dir}: {node.message_count} messages',
-              flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
+    sys.exit(run_nodes(lambda nodes: nodes.append(Recorder()), bad_input=(ValueError, BagError)))
 
 
 if __name__ == '__main__':

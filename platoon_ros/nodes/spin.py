@@ -60,17 +60,26 @@ Signals
     While :func:`spin` runs in the main thread it therefore puts a Python handler for both
     signals underneath rclpy's: rclpy's handlers are uninstalled, the Python handlers installed,
     and rclpy's installed again with the same options, so that they chain to the Python ones.
-    The first signal is only recorded: the loop sees it after the current call (at most
+    A signal is only recorded: the loop sees it after the current call (at most
     :data:`SPIN_PERIOD_S`) and returns, rclpy having shut the context down meanwhile. No
     exception is raised through the executor: one that unwinds a callback run by
     EventsExecutor can leave the node's handle in use, and ``destroy_node`` then busy-waits
     forever (seen here: a vehicle node at 60 % of a core hours after SIGINT, in
     ``destroy_when_not_in_use``). Only if :func:`spin` is still running
-    :data:`ESCALATE_AFTER_S` later, because a callback is blocked, the signal is sent again and
-    this time raises in the main thread, which interrupts the wait and unwinds the callback.
-    The previous handlers are restored before :func:`spin` returns. Blocking inside C code that
-    never returns to Python cannot be interrupted this way. In another thread (tests),
-    :func:`spin` touches no signal handler.
+    :data:`ESCALATE_AFTER_S` after the first signal, because a callback is blocked, the signal
+    is sent again and this time raises in the main thread, which interrupts the wait and
+    unwinds the callback. Blocking inside C code that never returns to Python cannot be
+    interrupted this way. In another thread (tests), :func:`spin` touches no signal handler.
+    A plain :func:`spin` restores the previous handlers before it returns.
+
+    :func:`run_nodes`, a node process's main loop, installs the same handlers before it builds
+    the nodes and keeps them until the process exits: a terminal's Ctrl-C reaches every process
+    of its group and ``ros2 launch`` forwards a second SIGINT to each child milliseconds later,
+    and neither may interrupt the construction of a node or ``destroy_node`` (which raised
+    KeyboardInterrupt there before). Two SIGINTs 10 ms apart end every node executable with
+    exit status 0 and no traceback, while it starts and while it runs
+    (test/nodes/test_node_shutdown.py). A signal before ``main`` reaches :func:`run_nodes`
+    (while Python imports the modules) still ends the process the default way.
 """
 import argparse
 import os
@@ -107,23 +116,26 @@ class _SignalReceived(BaseException):
 
 
 class _SpinSignalHandlers:
-    """Python handlers for SIGINT and SIGTERM chained under rclpy's for the time of a spin.
+    """Python handlers for SIGINT and SIGTERM chained under rclpy's.
 
-    :attr:`received` lists the signals received while installed. The first one is only
-    recorded and arms the escalation; a second one (re-sent by the escalation, or the user's)
-    raises :class:`_SignalReceived`; none raises after :meth:`restore` has begun.
+    :attr:`received` lists the signals received while installed: each one only asks the run to
+    end (rclpy's handler shuts the context down), so a second signal right after the first (a
+    terminal's Ctrl-C to the process group, then ``ros2 launch`` forwarding its own) is recorded
+    like the first. While :meth:`spinning`, the first signal arms the escalation: if the spin is
+    still running :data:`ESCALATE_AFTER_S` later, the signal is re-sent and that one raises
+    :class:`_SignalReceived` in the main thread. Nothing raises outside a spin.
     """
 
     def __init__(self) -> None:
         self.received: list[int] = []
-        self._armed = False
+        self._spinning = False
+        self._raise_next = False
         self._escalation: threading.Timer | None = None
         self._previous: dict[int, object] = {}
         self._rclpy_options = rclpy.signals.get_current_signal_handlers_options()
 
     def install(self) -> None:
         """Put the Python handlers under rclpy's (see the module docstring)."""
-        self._armed = True
         rclpy.signals.uninstall_signal_handlers()
         for signum in _SIGNALS:
             self._previous[signum] = signal.signal(signum, self._handle)
@@ -131,29 +143,49 @@ class _SpinSignalHandlers:
 
     def restore(self) -> None:
         """Reinstate the Python handlers that were there before :meth:`install`."""
-        self._armed = False
-        if self._escalation is not None:
-            self._escalation.cancel()
+        self.stop_spinning()
         rclpy.signals.uninstall_signal_handlers()
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
         rclpy.signals.install_signal_handlers(self._rclpy_options)
 
+    def start_spinning(self) -> None:
+        """From now on a signal arms the escalation (a callback may block the spin)."""
+        self._spinning = True
+        if self.received:
+            self._arm(self.received[0])
+
+    def stop_spinning(self) -> None:
+        """The spin is over: no escalation, signals are only recorded."""
+        self._spinning = False
+        self._raise_next = False
+        if self._escalation is not None:
+            self._escalation.cancel()
+            self._escalation = None
+
     def _handle(self, signum: int, frame) -> None:
         self.received.append(signum)
-        if not self._armed:
-            return
-        if len(self.received) == 1:
+        if self._raise_next:
+            self._raise_next = False
+            raise _SignalReceived(signum)
+        if self._spinning:
+            self._arm(signum)
+
+    def _arm(self, signum: int) -> None:
+        if self._escalation is None:
             self._escalation = threading.Timer(ESCALATE_AFTER_S, self._escalate, args=(signum,))
             self._escalation.daemon = True
             self._escalation.start()
-        else:
-            self._armed = False
-            raise _SignalReceived(signum)
 
     def _escalate(self, signum: int) -> None:
-        if self._armed:
+        if self._spinning:
+            self._raise_next = True
             signal.pthread_kill(threading.main_thread().ident, signum)
+
+
+#: The handlers :func:`run_nodes` installed for the whole life of the process's nodes, if any:
+#: :func:`spin` then uses them instead of installing its own.
+_process_handlers: _SpinSignalHandlers | None = None
 
 
 def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None) -> None:
@@ -180,13 +212,18 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
     if own_executor:
         executor = EventsExecutor(context=context)
     in_main_thread = threading.current_thread() is threading.main_thread()
-    handlers = _SpinSignalHandlers() if in_main_thread else None
+    handlers = _process_handlers if in_main_thread else None
+    own_handlers = in_main_thread and handlers is None
+    if own_handlers:
+        handlers = _SpinSignalHandlers()
     try:
         for node in nodes:
             executor.add_node(node)
         try:
-            if handlers:
+            if own_handlers:
                 handlers.install()
+            if handlers:
+                handlers.start_spinning()
             # Every event of SPIN_PERIOD_S in one call (a future that never completes); it raises
             # ExternalShutdownException once the context is shut down, with EventsExecutor and
             # SingleThreadedExecutor alike.
@@ -200,8 +237,10 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
                     if context.ok():
                         raise
         finally:
-            if handlers:
+            if own_handlers:
                 handlers.restore()
+            elif handlers:
+                handlers.stop_spinning()
     except (_SignalReceived, KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -214,9 +253,15 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
 def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | tuple = ()) -> int:
     """Build a process's nodes, spin them until shutdown, destroy them and shut rclpy down.
 
-    A signal during start-up (before :func:`spin` took over) is a clean exit: it arrives as
-    KeyboardInterrupt or ExternalShutdownException, or as RCLError from a node being built on a
-    context the signal has just shut down.
+    The process's main loop (call it once, from ``main``, after ``rclpy.init``): from its call
+    on, SIGINT and SIGTERM only ask the run to end, during start-up, the spin and the cleanup
+    alike, and its handlers stay installed until the process exits, so that a second signal
+    right after the first (``ros2 launch`` forwarding the terminal's Ctrl-C) interrupts neither
+    the nodes' construction nor ``destroy_node``: the process exits with its status, without a
+    traceback; it returns with both signals ignored (Python's finalization would otherwise put
+    their default action back). A signal during start-up is a clean exit: the nodes built so far are destroyed
+    without spinning (building on a context the signal has just shut down raises RCLError,
+    which is that exit too).
 
     :param build: creates the nodes (after ``rclpy.init``) and appends each to the list it is
         given, so that those built before an error are destroyed too.
@@ -225,11 +270,20 @@ def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | 
     :return: the exit status: 2 for bad input, else the largest ``exit_code`` of the nodes
         (0 for a node without one).
     """
+    global _process_handlers
     nodes: list[Node] = []
     status = 0
     try:
+        if threading.current_thread() is threading.main_thread() and _process_handlers is None:
+            _process_handlers = _SpinSignalHandlers()
+            try:
+                _process_handlers.install()
+            except KeyboardInterrupt:  # SIGINT before the handlers were in: rclpy shut the context down
+                _process_handlers.received.append(signal.SIGINT)
+                _process_handlers.install()
         build(nodes)
-        spin(nodes)
+        if not (_process_handlers and _process_handlers.received):
+            spin(nodes)
     except bad_input as err:
         print(err, file=sys.stderr)
         status = 2
@@ -242,6 +296,11 @@ def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | 
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        if _process_handlers is not None:
+            # The process is about to exit: Python's finalization would put SIG_DFL back, and a
+            # signal then would kill the process (exit status -2) instead of being ignored.
+            for signum in _SIGNALS:
+                signal.signal(signum, signal.SIG_IGN)
     return status or max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
 
 

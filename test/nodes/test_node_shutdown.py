@@ -1,13 +1,19 @@
 """Every node of the graph exits within 2 s of SIGINT or SIGTERM, also while it waits for input
-that never comes (a follower without a predecessor, a plant without vehicles)."""
+that never comes (a follower without a predecessor, a plant without vehicles); and every node
+executable ends cleanly on two SIGINTs 10 ms apart (a terminal's Ctrl-C to the process group, then
+``ros2 launch`` forwarding its own), while it starts and while it runs."""
+import json
 import signal
 import sys
 import time
+from dataclasses import asdict
 
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from platoon_ros.cli.common import load
+from platoon_ros.cli.plan import node_plan
 from test.procs import wait_until
 
 pytestmark = pytest.mark.slow
@@ -20,12 +26,16 @@ NODES = {
 
 
 def topic_has_publisher(context, topic):
+    graph_condition(context, lambda node: node.count_publishers(topic) > 0, f'a publisher on {topic}')
+
+
+def graph_condition(context, condition, what, timeout_s=30.0):
+    """Wait until ``condition(node)`` holds for a probe node on the test's domain."""
     node = Node('shutdown_probe', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
-        wait_until(lambda: node.count_publishers(topic) > 0, 30.0, f'a publisher on {topic}',
-                   step=lambda: executor.spin_once(timeout_sec=0.05))
+        wait_until(lambda: condition(node), timeout_s, what, step=lambda: executor.spin_once(timeout_sec=0.01))
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -62,3 +72,40 @@ def test_bad_parameters_exit_2_naming_the_parameter(argv, words, process_group):
     child.wait(20.0)
     assert child.popen.returncode == 2, child.output_tail()
     assert words in child.stderr() and 'Traceback' not in child.stderr()
+
+
+#: Every node executable: (command after the interpreter, the node name that shows in the graph
+#: first, a topic it publishes once it runs).
+EXECUTABLES = {
+    'vehicle': (['-m', 'platoon_ros.nodes.vehicle', '--ros-args', '-r', '__ns:=/vehicle_1', '-p', 'index:=1'],
+                'vehicle', '/vehicle_1/model'),
+    'plant': (['-m', 'platoon_ros.nodes.plant', '--ros-args', '-p', 'vehicle_count:=3'], 'plant', '/vehicle_2/gap'),
+    'delay_relay': (['-m', 'platoon_ros.nodes.delay_relay', '--ros-args', '-r', '__ns:=/vehicle_1', '-p', 'mode:=lockstep'], 'delay_relay',
+                    '/diagnostics'),
+    'recorder': (['-m', 'platoon_ros.nodes.recorder', '--ros-args', '-p', 'output_dir:={tmp}/bag'], 'recorder',
+                 '/rosout'),
+    'composed': (['-m', 'platoon_ros.nodes.composed', '{tmp}/plan.json'], 'plant', '/clock'),
+}
+
+
+@pytest.mark.parametrize('moment', ['starting', 'running'])
+@pytest.mark.parametrize('which', sorted(EXECUTABLES))
+def test_two_sigints_10_ms_apart_end_every_executable_cleanly(which, moment, process_group, rclpy_context, tmp_path):
+    """Starting: as soon as the node is in the graph (its parameters, publishers and subscriptions are
+    being made); running: once it publishes (the composed plan runs paper_baseline in lockstep)."""
+    argv, node_name, topic = EXECUTABLES[which]
+    plan = node_plan(load('paper_baseline'), 'lockstep')
+    (tmp_path / 'plan.json').write_text(json.dumps([asdict(spec) for spec in plan]))
+    child = process_group.start(which, [sys.executable] + [arg.format(tmp=tmp_path) for arg in argv])
+    if moment == 'starting':
+        graph_condition(rclpy_context, lambda node: node_name in node.get_node_names(), f'{which} in the graph')
+    else:
+        graph_condition(rclpy_context, lambda node: any(
+            info.node_name == node_name for info in node.get_publishers_info_by_topic(topic)),
+            f'{which} publishing {topic}')
+    child.send_signal(signal.SIGINT)
+    time.sleep(0.01)  # the stimulus: launch forwards the second SIGINT milliseconds after the first
+    child.send_signal(signal.SIGINT)
+    assert child.wait(10.0) == 0, child.output_tail()
+    output = child.stderr() + child.stdout()
+    assert 'Traceback' not in output and 'KeyboardInterrupt' not in output, child.output_tail()
