@@ -16,6 +16,8 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+#: The file in the run directory with each process's command line and the run's ROS domain (JSON).
+COMMANDS_FILE = 'commands.json'
 #: How long a node gets to exit after SIGINT before it is killed (s).
 STOP_TIMEOUT_S = 5.0
 #: How long the recorder gets to finish its bag after SIGINT before it is killed (s): it writes the
@@ -45,6 +47,7 @@ class Launcher:
         self.composed = composed
         self.recorder = recorder
         self.processes = {}
+        self.commands = {}  # process name -> its command line
         self._logs = []
 
     def __enter__(self):
@@ -60,11 +63,13 @@ class Launcher:
         log_dir.mkdir(parents=True, exist_ok=True)
         log = open(log_dir / f'{name}.log', 'wb')
         self._logs.append(log)
+        self.commands[name] = command
         self.processes[name] = subprocess.Popen(command, env=self.env, stdout=log, stderr=subprocess.STDOUT,
                                                 stdin=subprocess.DEVNULL, start_new_session=True)
 
     def start(self):
-        """Write the parameter files and start every process, the recorder first."""
+        """Write the parameter files and start every process, the recorder first; then write
+        :data:`COMMANDS_FILE` (each process's command line and the ROS domain, for ``platoon rejoin``)."""
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if self.recorder is not None:
             self._spawn_node(self.recorder)
@@ -72,9 +77,12 @@ class Launcher:
             plan_file = self.run_dir / 'plan.json'
             plan_file.write_text(json.dumps([asdict(spec) for spec in self.plan], indent=1))
             self._spawn('composed', [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)])
-            return
-        for spec in self.plan:
-            self._spawn_node(spec)
+        else:
+            for spec in self.plan:
+                self._spawn_node(spec)
+        (self.run_dir / COMMANDS_FILE).write_text(json.dumps(
+            {'domain_id': int(self.env['ROS_DOMAIN_ID']), 'composed': self.composed, 'nodes': self.commands},
+            indent=1))
 
     def _spawn_node(self, spec):
         """Start one node as ``python -m <module> --ros-args ...``, named by its fully qualified name."""
@@ -97,9 +105,13 @@ class Launcher:
             if name not in except_for and proc.poll() is not None:
                 raise RunError(f'node {name} exited early with status {proc.returncode}:\n{self.log_tail(name)}')
 
-    def wait(self, name, timeout_s, poll_s=0.05, tolerated=()):
+    def wait(self, name, timeout_s, poll_s=0.05, tolerated=(), step=None):
         """Wait until process ``name`` exits, failing if another one exits first, unless it is one of
-        ``tolerated`` (said once on stderr: the run goes on without it); returns its status."""
+        ``tolerated`` (said once on stderr: the run goes on without it); returns its status.
+
+        :param step: called with ``poll_s`` between checks instead of sleeping (it takes about that
+            long; e.g. the run monitor's :meth:`~platoon_ros.cli.run.RunMonitor.watch`, which may raise
+            :class:`RunError` to stop the run)."""
         deadline = time.monotonic() + timeout_s
         proc = self.processes[name]
         gone = set()
@@ -113,7 +125,7 @@ class Launcher:
             if time.monotonic() > deadline:
                 raise RunError(f'the run did not end within {timeout_s:g} s; last lines of {name}:\n'
                                f'{self.log_tail(name)}')
-            time.sleep(poll_s)
+            (step or time.sleep)(poll_s)
         return proc.returncode
 
     def stop(self):

@@ -7,11 +7,14 @@ to end the run, stops every process (also on Ctrl-C and on failure) and prints t
 first and stopped last: the plant waits for it, so the bag holds the run from period 0 to its end.
 """
 import os
+import re
 import signal
 import sys
 import tempfile
 import time
-from contextlib import nullcontext
+import uuid
+from collections import Counter
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +26,7 @@ from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.core.health import run_health
 from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import read_raw
@@ -30,6 +34,15 @@ from platoon_ros.core.simulator import result_from_truth
 
 #: How long the graph may take to connect (s, wall).
 CONNECT_TIMEOUT_S = 60.0
+#: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s, wall).
+PROBE_S = 1.0
+#: How many leased domains ``platoon run`` tries before it gives up on finding one without foreign nodes.
+DOMAIN_ATTEMPTS = 3
+#: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).
+FOREIGN_CHECK_S = 1.0
+FOREIGN_GRACE_S = 3.0
+#: How long the end of the run may take to reach the nodes still there (s, wall).
+END_ACK_TIMEOUT_S = 1.0
 
 
 def add_parser(subparsers):
@@ -48,6 +61,9 @@ def add_parser(subparsers):
                    help='record the run into the new bag directory DIR (every platoon topic, /clock, /diagnostics)')
     p.add_argument('--timeout', type=float, metavar='S',
                    help='give up if the run has not ended after this long (s, wall); default from the duration')
+    p.add_argument('--strict', action='store_true',
+                   help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
+                        'a link message late, a control that missed its period)')
     p.set_defaults(run=run)
     return p
 
@@ -64,12 +80,18 @@ def run(args):
     run_dir = Path(args.run_dir) if args.run_dir else Path(tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
     if args.record and Path(args.record).exists():
         raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
+    statuses = {}
     result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
-                               scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout)
+                               scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout,
+                               statuses=statuses)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
     print(f'wall time {wall_s:.1f} s, real-time factor {report["duration_s"] / wall_s:.2f}')
+    health = run_health(statuses, scenario.n_vehicles) if args.mode == 'realtime' else None
+    if health is not None:
+        report['health'] = health.as_dict()
+        print(format_health(health))
     if args.json:
         print(f'summary: {write_json(args.json, report)}')
     if args.plots:
@@ -87,12 +109,40 @@ def run(args):
             print(f'platoon run: error: the bag is incomplete: {problem}', file=sys.stderr)
         if problems:
             return 1
+    if args.strict and health is not None and health.degraded:
+        print('platoon run: error: the run degraded (--strict)', file=sys.stderr)
+        return 1
     return 0
 
 
-def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None):
+def format_health(health):
+    """The one stdout line of a realtime run's health (platoon_ros.core.health)."""
+    if not health.degraded:
+        return ('health: ok: no period held, autonomous or braked by the watchdog, no link message late, '
+                'every control in its period')
+    parts = []
+    for counts, what in ((health.held, 'periods held'), (health.autonomous, 'periods autonomous'),
+                         (health.braked, 'periods braked by the watchdog'),
+                         (health.missed, 'controls missed their period')):
+        if counts:
+            parts.append(f'{sum(counts.values())} {what} (vehicles {sorted(counts)})')
+    if health.late:
+        parts.append(f'{sum(health.late.values())} link messages late ({", ".join(sorted(health.late))})')
+    if health.degraded_modes:
+        parts.append('still ' + ', '.join(f'{mode} (vehicle {k})' for k, mode in sorted(health.degraded_modes.items())))
+    if health.missing:
+        parts.append(f'no status from {", ".join(health.missing)}')
+    return 'health: DEGRADED: ' + '; '.join(parts)
+
+
+def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None,
+              statuses=None):
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
+
+    The run gets a new run id, given to every node (``run_id``, platoon_ros.nodes.membership); the
+    domain is one on which no node publishes platoon topics (:func:`clean_domain`), and a node this
+    run did not start that publishes on them while it runs stops it (:meth:`RunMonitor.watch`).
 
     :param mode: ``lockstep`` or ``realtime``.
     :param run_dir: where the parameter files, logs and ground truth go (created).
@@ -100,68 +150,178 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     :param record: a new bag directory to record the run into, or None.
     :param scenario_text: the scenario as YAML, published on /platoon/scenario for the run.
     :param timeout_s: give up after this long (s, wall); default from the duration.
-    :raises CliError: the graph did not connect, a node failed, or the run did not end in time.
+    :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
+        key/value pairs), for the run's health (platoon_ros.core.health); None: not kept.
+    :raises CliError: the graph did not connect, a node failed, a foreign node took part, or the run
+        did not end in time.
     """
     run_dir = Path(run_dir)
     truth_path = run_dir / 'ground_truth.npz'
     plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0)
+    run_id = uuid.uuid4().hex[:12]
+    for spec in plan:
+        spec.parameters['run_id'] = run_id
     recorder = recorder_spec(record) if record else None
     timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
-    domain = os.environ.get('ROS_DOMAIN_ID')
-    lease = nullcontext(int(domain)) if domain else allocate_domain_id()
-    with lease as held:
-        domain_id = held if isinstance(held, int) else held.domain_id
-        env = ros_environment(domain_id)
+    with clean_domain(run_id, scenario_text) as monitor:
+        env = ros_environment(monitor.domain_id)
         print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
-              f'ROS domain {domain_id}, run dir {run_dir}')
+              f'ROS domain {monitor.domain_id}, run {run_id}, run dir {run_dir}')
         started = time.monotonic()
-        monitor = RunMonitor(env, domain_id, scenario_text)
         try:
             with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
+                monitor.expect(plan + ([recorder] if recorder else []))
                 plant = 'composed' if composed else 'plant'
                 monitor.wait_for_start(launcher, plant)
                 # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
                 tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
                     if mode == 'realtime' and not composed else []
-                status = launcher.wait(plant, timeout_s, tolerated=tolerated)
+                status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
+                monitor.end()
                 if status != 0:
                     raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
         except RunError as err:
             raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
         finally:
-            monitor.close()
+            if statuses is not None:
+                statuses.update(monitor.statuses)
         wall_s = time.monotonic() - started
     return load_truth(scenario, truth_path, mode), wall_s
 
 
-class RunMonitor:
-    """The launcher's own node on the run's domain: it announces the scenario and sees the start.
+@contextmanager
+def clean_domain(run_id, scenario_text, attempts=DOMAIN_ATTEMPTS):
+    """A :class:`RunMonitor` of run ``run_id`` on a ROS domain where no other node publishes platoon
+    topics, closed on exit: ``ROS_DOMAIN_ID`` if set (a foreign publisher there is an error), else
+    a leased domain (platoon_ros.cli.ros_env), moving on to another one while foreign publishers are
+    found (a node left over from an earlier run, say), each said on stderr.
 
-    It publishes the scenario as YAML, latched on /platoon/scenario, for as long as the run lasts
-    (a recorder joining at any time records it), and :meth:`wait_for_start` waits for the plant's
-    /plant/start_time: the graph is connected.
+    :raises CliError: naming the foreign nodes, with ``ROS_DOMAIN_ID`` set or after ``attempts``
+        domains.
+    """
+    fixed = os.environ.get('ROS_DOMAIN_ID')
+    with ExitStack() as leases:
+        for _ in range(1 if fixed else attempts):
+            domain_id = int(fixed) if fixed else leases.enter_context(allocate_domain_id()).domain_id
+            monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
+            try:
+                foreign = monitor.foreign_publishers(settle_s=PROBE_S)
+                if not foreign:
+                    yield monitor
+                    return
+            finally:
+                monitor.close()
+            found = f'ROS domain {domain_id}: {_describe(foreign)}, not started by this run'
+            if fixed:
+                raise CliError(f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
+            print(f'platoon run: warning: {found}; moving to another ROS domain', file=sys.stderr)
+        raise CliError(f'{attempts} ROS domains in a row had nodes of other runs on them; the last: {found}')
+
+
+def _describe(foreign):
+    """``{fqn: topics}`` of foreign publishers as one phrase."""
+    return '; '.join(f'node {fqn} publishes {", ".join(topics[:3])}{", ..." if len(topics) > 3 else ""}'
+                     for fqn, topics in sorted(foreign.items()))
+
+
+class RunMonitor:
+    """The launcher's own node on the run's domain: it announces the run, sees the start, keeps the
+    nodes' statuses and watches for nodes the run did not start.
+
+    It publishes the scenario as YAML, latched on /platoon/scenario, and the run (its id,
+    ``running``, then ``ended``: :meth:`end`) latched on /platoon/run, for as long as the run lasts
+    (a recorder joining at any time records them; the nodes of the run follow /platoon/run,
+    platoon_ros.nodes.membership). :meth:`wait_for_start` waits for the plant's /plant/start_time:
+    the graph is connected. :meth:`watch` keeps the last /diagnostics status of each node in
+    :attr:`statuses` and stops the run when a node it did not start publishes platoon topics.
     """
 
-    def __init__(self, env, domain_id, scenario_yaml):
+    def __init__(self, env, domain_id, scenario_yaml, run_id):
         os.environ.update({k: env[k] for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION',
                                                'FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
                                                'ROS_AUTOMATIC_DISCOVERY_RANGE')})
         import rclpy
+        from diagnostic_msgs.msg import KeyValue
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.task import Future
         from std_msgs.msg import String
 
         from platoon_ros.nodes import interfaces as ifc
-        self._rclpy, self._ifc = rclpy, ifc
+        self._rclpy, self._ifc, self._key_value = rclpy, ifc, KeyValue
+        self.domain_id, self.run_id = domain_id, run_id
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id,
                    signal_handler_options=rclpy.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node('platoon_run', context=self.context)
+        self.node = rclpy.create_node(f'platoon_run_{run_id}', context=self.context)
+        self.fqn = self.node.get_fully_qualified_name()
         self.node.create_publisher(String, ifc.SCENARIO, ifc.LATCHED_QOS).publish(String(data=scenario_yaml))
+        self._run_pub = self.node.create_publisher(KeyValue, ifc.RUN, ifc.RUN_QOS)
+        self._run_pub.publish(KeyValue(key=run_id, value=ifc.RUN_RUNNING))
+        self._ended = False
         self._started = []
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, self._started.append,
                                       ifc.LATCHED_QOS)
+        self._allowed = Counter({self.fqn: 1})
+        self._ready = Counter()   # fqn -> announcements of this run (a restarted node announces again)
+        self.node.create_subscription(KeyValue, ifc.READY, self._on_ready, ifc.READY_QOS)
+        self.statuses = {}
+        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS, self._on_diagnostics,
+                                      ifc.DIAGNOSTICS_QOS)
+        self._suspects = {}       # fqn -> since when (s, monotonic) it has looked foreign
+        self._next_check_s = 0.0
+        self._record = re.compile(ifc.RECORD_REGEX)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._never = Future()  # spin() runs the callbacks of a given time: a future that never completes
+
+    def _on_ready(self, msg):
+        if msg.value == self.run_id:
+            self._ready[msg.key] += 1
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            self.statuses[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def spin(self, duration_s):
+        """Run the monitor's callbacks for ``duration_s`` (s)."""
+        self.executor.spin_until_future_complete(self._never, timeout_sec=duration_s)
+
+    def expect(self, specs):
+        """The nodes this run starts (NodeSpecs): they may publish platoon topics."""
+        self._allowed.update(spec.fqn for spec in specs)
+
+    def foreign_publishers(self, settle_s=0.0):
+        """``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in more
+        instances than this run started (or restarted: each instance says it is ready for this run),
+        after spinning ``settle_s`` (s) for discovery."""
+        if settle_s:
+            self.spin(settle_s)
+        instances = {}
+        for topic, _ in self.node.get_topic_names_and_types():
+            if not self._record.fullmatch(topic):
+                continue
+            for fqn, count in Counter(f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                                      for info in self.node.get_publishers_info_by_topic(topic)).items():
+                if count > max(self._allowed[fqn], self._ready[fqn]):
+                    instances.setdefault(fqn, []).append(topic)
+        return instances
+
+    def watch(self, duration_s=0.05):
+        """Spin for ``duration_s`` (s) and, once a second, look for foreign nodes; raise
+        :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S (its name
+        can be unknown for a moment while it is being discovered, and a restarted node's old
+        instance outlives it until its DDS lease ends)."""
+        self.spin(duration_s)
+        now = time.monotonic()
+        if now < self._next_check_s:
+            return
+        self._next_check_s = now + FOREIGN_CHECK_S
+        foreign = self.foreign_publishers()
+        self._suspects = {fqn: self._suspects.get(fqn, now) for fqn in foreign}
+        lasting = {fqn: topics for fqn, topics in foreign.items() if now - self._suspects[fqn] >= FOREIGN_GRACE_S}
+        if lasting:
+            raise RunError(f'{_describe(lasting)}: this run did not start it; stopping the run (a node left over '
+                           f'from another run, or restarted without platoon rejoin?)')
 
     def wait_for_start(self, launcher, plant, timeout_s=CONNECT_TIMEOUT_S):
         """Wait until the plant announces its start (or has already ended the run)."""
@@ -173,9 +333,19 @@ class RunMonitor:
             if time.monotonic() > deadline:
                 raise RunError(f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'
                                f'{launcher.log_tail(plant)}')
-            self.executor.spin_once(timeout_sec=0.05)
+            self.watch()
+
+    def end(self):
+        """Say on /platoon/run that the run has ended (once): the nodes that are still there leave."""
+        if self._ended:
+            return
+        self._ended = True
+        self._run_pub.publish(self._key_value(key=self.run_id, value=self._ifc.RUN_ENDED))
+        self._run_pub.wait_for_all_acked(self._rclpy.duration.Duration(seconds=END_ACK_TIMEOUT_S))
 
     def close(self):
+        """End the run if that was not said yet, and leave the domain."""
+        self.end()
         self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)

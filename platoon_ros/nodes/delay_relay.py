@@ -92,6 +92,7 @@ from rosgraph_msgs.msg import Clock
 from platoon_ros.core.delay import DELAY_MODELS, LinkConfig, LinkModel, LinkStatistics
 from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
 from platoon_ros.nodes import _cdr, interfaces
+from platoon_ros.nodes.membership import RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
 
@@ -132,6 +133,7 @@ class DelayRelay(Node):
             ``cli_args``, ``parameter_overrides``...), as the composed runner passes them."""
         super().__init__(NODE_NAME, **node_options)
         self._read_parameters()
+        self.membership = RunMembership(self)
         self.stats = LinkStatistics()
         self._link = LinkModel(self.link_config, self.seed)
         self._held: list[_Held] = []
@@ -179,6 +181,7 @@ class DelayRelay(Node):
             self.create_timer(self.stats_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f'{self.link_name}: {self.mode}, {self.link_config}, seed {self.seed}')
+        self.membership.announce_ready()
 
     # --- parameters -------------------------------------------------------------------------------
 

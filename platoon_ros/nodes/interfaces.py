@@ -12,9 +12,10 @@ and looks up ``t - theta`` as ``n - theta_ns // period_ns``: exact integer arith
 link's jitter.
 """
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, KeyValue
+from rclpy.duration import Duration
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Float64MultiArray, String
@@ -61,6 +62,16 @@ START_TIME = '/plant/start_time'
 #: std_msgs/String, latched, published by ``platoon run`` for the whole run: the scenario as YAML
 #: (``extends`` resolved, overrides applied), so a bag holds everything its report needs.
 SCENARIO = '/platoon/scenario'
+#: diagnostic_msgs/KeyValue, latched (RUN_QOS), published by ``platoon run`` for the whole run:
+#: ``key`` the run id, ``value`` RUN_RUNNING, then RUN_ENDED once the plant has ended the run. The
+#: nodes of a run follow it (platoon_ros.nodes.membership).
+RUN = '/platoon/run'
+RUN_RUNNING = 'running'
+RUN_ENDED = 'ended'
+#: diagnostic_msgs/KeyValue, latched (READY_QOS), once per node of a run when it has everything it
+#: needs to take part: ``key`` the node's fully qualified name, ``value`` its run id (empty outside
+#: ``platoon run``). The plant starts the run once every node of its ``ready_nodes`` has said so.
+READY = '/platoon/ready'
 #: rosgraph_msgs/Clock, plant in lockstep: sim time, advanced one period when every control is in.
 CLOCK = '/clock'
 #: diagnostic_msgs/DiagnosticArray: a status per vehicle (``platoon/vehicle_<k>``), per link
@@ -78,6 +89,7 @@ MESSAGE_TYPES = {
     PREDECESSOR_CONTROL: AccelStamped, LEADER_CONTROL: AccelStamped, LEADER_SPEED: TwistStamped,
     MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray, LEADER_MODEL: Float64MultiArray,
     GROUND_TRUTH: JointState, START_TIME: Clock, SCENARIO: String, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
+    RUN: KeyValue, READY: KeyValue,
 }
 
 # --- QoS ------------------------------------------------------------------------------------------
@@ -88,6 +100,17 @@ PERIODIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliabilit
 #: Latched facts (a vehicle's model, the run's start time): the last value for every late joiner.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: How long after its process stops asserting it (killed) the /platoon/run writer counts as gone (s).
+RUN_LEASE_S = 1.5
+#: /platoon/run: latched, with a liveliness lease, so that the nodes of a run learn that ``platoon
+#: run`` is gone even when it was killed and could not say that the run ended.
+RUN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL, liveliness=LivelinessPolicy.AUTOMATIC,
+                     liveliness_lease_duration=Duration(seconds=RUN_LEASE_S))
+#: /platoon/ready: latched, every announcement kept (one per node), so that a plant that matches
+#: late hears every node that is ready.
+READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /clock as the plant publishes it: reliable, so best-effort subscribers (rclpy's TimeSource) and
 #: reliable ones (the relays) both match.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,

@@ -24,7 +24,9 @@ lockstep the plant waits for every control, so a silent vehicle stops the run: a
 ``lockstep_timeout_s`` of wall time without the controls of the current period the plant ends the
 run with an error that names the vehicles it waits for, and exits with status 3.
 
-The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
+The run starts once every node of ``ready_nodes`` has said on /platoon/ready that it is ready for
+the plant's run (platoon_ros.nodes.membership: a vehicle once it knows the models its law needs, a
+relay once its topics exist), every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
 /clock, and ``recorders`` nodes, named ``recorder...``, to every platoon topic that has publishers
 and to /platoon/scenario, so that a bag holds every topic from period 0 and the scenario its report
 needs),
@@ -55,11 +57,14 @@ from platoon_ros.core.sensors import SensorNoise, Sensors
 from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.membership import RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
 # How often the plant checks, before the start, whether every subscriber is there (s, wall).
 READY_POLL_S = 0.05
+# How often the plant says which nodes it still waits for before the start (s, wall).
+READY_LOG_S = 5.0
 #: radiation_type of the gap readings (sensor_msgs/Range; a LIDAR is an infrared range finder).
 LIDAR_RADIATION = Range.INFRARED
 _RECORDED = re.compile(ifc.RECORD_REGEX)
@@ -73,6 +78,9 @@ class PlantNode(Node):
     def __init__(self, **node_options):
         super().__init__('plant', **node_options)
         self._read_parameters()
+        self.membership = RunMembership(self)
+        self._ready = self.membership.ready_nodes()
+        self._waiting_logged_s = time.monotonic()
         n = self.vehicle_count
         self.plant = Plant(self.y0, self.v0, self.model, self.limits, self.substeps, self.actuation_lag_s)
         self.sensors = Sensors(self.noise, self.seed)
@@ -176,6 +184,9 @@ class PlantNode(Node):
         self.output_path = declare(self, 'output_path', '', 'where to write the ground truth (.npz); empty: nowhere')
         self.clock_subscribers = declare(self, 'clock_subscribers', 0,
                                          'nodes that must subscribe to /clock before the run starts', 0, 100_000)
+        self.ready_nodes = set(declare(self, 'ready_nodes', Parameter.Type.STRING_ARRAY, 'nodes (fully qualified '
+                                       'names) that must say on /platoon/ready that they are ready, for this '
+                                       'run, before the run starts') or [])
         self.recorders = declare(self, 'recorders', 0, 'nodes besides the graph\'s own, named recorder..., '
                                  'that must subscribe to every platoon topic with publishers and to /platoon/scenario '
                                  'before the run starts (bag recorders of platoon run, which publishes the scenario)',
@@ -194,6 +205,13 @@ class PlantNode(Node):
 
     # --- start ----------------------------------------------------------------------------------------
     def _start_when_ready(self):
+        waiting = sorted(self.ready_nodes - self._ready)
+        if waiting:
+            if time.monotonic() - self._waiting_logged_s > READY_LOG_S:
+                self._waiting_logged_s = time.monotonic()
+                self.get_logger().info(f'waiting for {len(waiting)} node(s) to be ready: {", ".join(waiting[:5])}'
+                                       f'{", ..." if len(waiting) > 5 else ""}')
+            return
         readings = self._speed_pubs + self._gap_pubs + self._rate_pubs
         ready = all(p.get_subscription_count() >= 1 + self.recorders for p in readings)
         ready = ready and all(p.get_subscription_count() >= self.recorders

@@ -44,6 +44,7 @@ from platoon_ros.core.scenario import GAIN_FIELDS, ScenarioError, controller_fro
 from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.membership import RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
@@ -75,6 +76,7 @@ class VehicleNode(Node):
     def __init__(self, **node_options):
         super().__init__('vehicle', **node_options)
         self._read_parameters()
+        self.membership = RunMembership(self)
         self.inputs = PeriodInputs(self.period_ns, ('speed',) if self.is_leader else ('gap', 'rate', 'speed'))
         self._early_samples = []  # (link, stamp ns, value) received before t0 was known
         self.start_time_conflicts = 0
@@ -96,6 +98,7 @@ class VehicleNode(Node):
         # Per-period topics are read raw: the few fields needed, straight from the bytes (nodes/_cdr.py).
         self.create_subscription(ifc.MESSAGE_TYPES[ifc.SPEED], ifc.SPEED, self._on_speed, ifc.PERIODIC_QOS, raw=True)
         if self.is_leader:
+            self.membership.announce_ready()
             return
         self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP], ifc.GAP, self._on_gap, ifc.PERIODIC_QOS, raw=True)
         self.create_subscription(ifc.MESSAGE_TYPES[ifc.GAP_RATE], ifc.GAP_RATE, self._on_gap_rate, ifc.PERIODIC_QOS,
@@ -120,6 +123,7 @@ class VehicleNode(Node):
             self.create_subscription(Float64MultiArray, ifc.LEADER_MODEL, self._on_leader_model, ifc.LATCHED_QOS)
         if self.mode == 'lockstep':
             self.create_timer(1.0, self._check_stall, clock=rclpy.clock.Clock())
+        self._announce_if_ready()
 
     # --- parameters -------------------------------------------------------------------------------
     def _read_parameters(self):
@@ -312,6 +316,7 @@ class VehicleNode(Node):
             request_shutdown(self.context)
             return
         self.follower.predecessor = model
+        self._announce_if_ready()
         self._advance()
 
     def _on_scheduled_model(self, source, msg):
@@ -319,6 +324,7 @@ class VehicleNode(Node):
         if model is None:
             return
         self._scheduled_models[source] = model
+        self._announce_if_ready()
         self._advance()
 
     def _follow_schedule(self, n):
@@ -343,7 +349,19 @@ class VehicleNode(Node):
         if model is None:
             return
         self.follower.leader = model
+        self._announce_if_ready()
         self._advance()
+
+    def _announce_if_ready(self):
+        """Say that this follower is ready (platoon_ros.nodes.membership) once it knows every model
+        its law needs: with a predecessor schedule, those of every scheduled predecessor."""
+        if self.schedule is None:
+            known = self._models_known()
+        else:
+            known = (set(self._scheduled_models) >= {source for _, source in self.schedule if source >= 0}
+                     and (self.law != 'path' or self.follower.leader is not None))
+        if known:
+            self.membership.announce_ready()
 
     def _models_known(self):
         """Whether the models the law needs are in: the predecessor's (not acc), the leader's (path)."""
