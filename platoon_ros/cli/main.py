@@ -1,14 +1,14 @@
 """``platoon``: the project's command: simulate offline, compare controllers, run through the ROS graph,
-tune, record bags, play them back, replay a recorded controller, report on a recorded run."""
+restart a node of a running run, tune, record bags, play them back, replay a recorded controller, report on a recorded run."""
 import argparse
 import sys
 
 from platoon_ros.bag.errors import BagError
-from platoon_ros.cli import compare, play, record, replay, report, run, sim, tune
+from platoon_ros.cli import compare, play, record, rejoin, replay, report, run, sim, tune
 from platoon_ros.cli.common import CliError
 from platoon_ros.core.scenario import ScenarioError
 
-SUBCOMMANDS = (sim, compare, run, tune, record, play, replay, report)
+SUBCOMMANDS = (sim, compare, run, rejoin, tune, record, play, replay, report)
 
 
 def build_parser():

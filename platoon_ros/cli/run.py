@@ -41,7 +41,8 @@ DOMAIN_ATTEMPTS = 3
 #: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).
 FOREIGN_CHECK_S = 1.0
 FOREIGN_GRACE_S = 3.0
-#: How long the end of the run may take to reach the nodes still there (s, wall).
+#: How long the end of the run may take to reach the nodes still there before platoon run leaves the
+#: domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
 
 
@@ -341,11 +342,11 @@ class RunMonitor:
             return
         self._ended = True
         self._run_pub.publish(self._key_value(key=self.run_id, value=self._ifc.RUN_ENDED))
-        self._run_pub.wait_for_all_acked(self._rclpy.duration.Duration(seconds=END_ACK_TIMEOUT_S))
 
     def close(self):
-        """End the run if that was not said yet, and leave the domain."""
+        """End the run if that was not said yet, and leave the domain once the nodes have heard it."""
         self.end()
+        self._run_pub.wait_for_all_acked(self._rclpy.duration.Duration(seconds=END_ACK_TIMEOUT_S))
         self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)

@@ -1,5 +1,6 @@
-"""A vehicle node killed mid-run and restarted: the plant's watchdog brakes it, its follower degrades,
-nobody collides, the bag stays intact, and the restarted node rejoins the running platoon."""
+"""A vehicle node killed mid-run and restarted with ``platoon rejoin``: the plant's watchdog brakes it,
+its follower degrades, nobody collides, the bag stays intact, the restarted node rejoins the running
+platoon and leaves within 2 s of the run's end."""
 import json
 import os
 import signal
@@ -40,6 +41,15 @@ def process_of(params_file):
     raise AssertionError(f'no process runs with {params_file}')
 
 
+def _gone(pid):
+    """Whether process ``pid`` has exited (a zombie its parent has not reaped yet counts as gone)."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rsplit(')', 1)[1].split()[0] == 'Z'
+    except OSError:
+        return True
+
+
 def statuses(bag, name):
     """``(stamp s, values)`` of every /diagnostics status ``name`` in the bag."""
     found = []
@@ -64,16 +74,24 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
                f'the run to start\n{run.output_tail()}')
     started = time.monotonic()
     wait_until(lambda: time.monotonic() - started >= KILL_AT_S, KILL_AT_S + 1.0, 'the time to kill vehicle 3')
-    pid, argv, env = process_of(run_dir / 'params' / f'vehicle_{VICTIM}.vehicle.yaml')
+    pid, _, _ = process_of(run_dir / 'params' / f'vehicle_{VICTIM}.vehicle.yaml')
     os.kill(pid, signal.SIGKILL)
     killed_s = time.time()
     time.sleep(DOWN_S)  # vehicle 3 stays dead
-    restarted = process_group.start('vehicle_3_restarted', argv, env=env)
+    # README's restart: one command.
+    restarted = process_group.start('vehicle_3_restarted', PLATOON + ['rejoin', str(run_dir), f'vehicle_{VICTIM}.vehicle'])
     wait_until(lambda: 'joining the running platoon' in restarted.stderr() + restarted.stdout(), 20.0,
                f'the restarted vehicle to join\n{restarted.output_tail()}')
-    assert run.wait(DURATION_S + 60.0) == 0, run.output_tail(40)
+    # The restarted node leaves by itself within 2 s of the run's end (the plant's exit ends it).
+    plant_pid, _, _ = process_of(run_dir / 'params' / 'plant.yaml')
+    wait_until(lambda: _gone(plant_pid), DURATION_S + 60.0, f'the plant to end the run\n{run.output_tail()}')
+    ended_s = time.monotonic()
+    wait_until(lambda: not restarted.running(), 10.0, f'the restarted vehicle to leave\n{restarted.output_tail()}')
+    assert time.monotonic() - ended_s < 2.0
+    assert restarted.popen.returncode == 0 and 'ended; leaving' in restarted.stderr(), restarted.output_tail()
+    assert run.wait(60.0) == 0, run.output_tail(40)
     assert f'node vehicle_{VICTIM}.vehicle exited with status -9; the run goes on' in run.stderr()
-    assert process_group.stop(restarted) == 0, restarted.output_tail()
+    assert 'Traceback' not in restarted.stderr()
 
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0, summary
@@ -104,6 +122,7 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     t0_ns = min(stamps)
     periods = sorted({(s - t0_ns) // 10_000_000 for s in stamps})
     assert periods[-1] > restart_period + 100, (periods[-1], restart_period)
-    # And in between it published nothing: it was dead.
-    dead = [p for p in periods if restart_period - 0.9 * DOWN_S / 0.01 < p < restart_period - 10]
+    # And in between it published nothing: it was dead. (By the plant's wall times: on a loaded
+    # machine the plant's periods take longer than 10 ms.)
+    dead = [p for p in periods if killed_s + 0.1 < wall[min(p, len(wall) - 1)] < killed_s + DOWN_S - 0.1]
     assert not dead, dead[:10]

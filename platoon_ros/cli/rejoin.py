@@ -1,0 +1,76 @@
+"""``platoon rejoin RUN_DIR NODE``: restart a node of a running realtime ``platoon run`` (README, Faults).
+
+Runs the node in the foreground with the command line and ROS domain ``platoon run`` started it with
+(RUN_DIR/commands.json, written by the launcher), so with the same parameters and the same run id:
+the node joins the running platoon at the current period, and leaves by itself within 2 s of the
+run's end (platoon_ros.nodes.membership). Ctrl-C stops it. NODE is the node's process name in
+RUN_DIR/logs (``vehicle_3.vehicle``) or its fully qualified name (``/vehicle_3/vehicle``).
+"""
+import json
+import os
+from pathlib import Path
+
+import yaml
+
+from platoon_ros.cli.common import CliError
+from platoon_ros.cli.launcher import COMMANDS_FILE
+from platoon_ros.cli.ros_env import ros_environment
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser('rejoin', help='restart a node of a running realtime platoon run',
+                              description=__doc__)
+    p.add_argument('run_dir', metavar='RUN_DIR', help="the run's directory (platoon run --run-dir, or the one it printed)")
+    p.add_argument('node', metavar='NODE', help='the node: vehicle_3.vehicle or /vehicle_3/vehicle')
+    p.set_defaults(run=run)
+    return p
+
+
+def node_command(run_dir, node):
+    """``(argv, environment)`` of ``node`` of the run in ``run_dir``.
+
+    :raises CliError: no commands file, an unknown node, a composed run, a lockstep run, or the node
+        is still running.
+    """
+    path = Path(run_dir) / COMMANDS_FILE
+    if not path.is_file():
+        raise CliError(f'{run_dir}: no {COMMANDS_FILE}: not the run directory of a platoon run')
+    commands = json.loads(path.read_text())
+    if commands['composed']:
+        raise CliError(f'{run_dir}: a composed run: its nodes share one process; rejoin restarts a node of a run '
+                       'with one process per node')
+    name = node.strip('/').replace('/', '.')
+    if name not in commands['nodes']:
+        raise CliError(f'{run_dir}: no node {node}; expected one of {", ".join(sorted(commands["nodes"]))}')
+    argv = commands['nodes'][name]
+    params_file = argv[argv.index('--params-file') + 1]
+    parameters = yaml.safe_load(Path(params_file).read_text())['/**']['ros__parameters']
+    if parameters.get('mode') != 'realtime':
+        raise CliError(f'{node}: a {parameters.get("mode")} run: only a realtime run goes on without a node and '
+                       'takes it back')
+    running = _processes_with(params_file)
+    if running:
+        raise CliError(f'{node} is still running (pid {", ".join(map(str, running))})')
+    return argv, ros_environment(int(commands['domain_id']))
+
+
+def _processes_with(argument):
+    """PIDs of the processes whose command line holds ``argument`` (from /proc)."""
+    pids = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                args = f.read().decode(errors='replace').split('\0')
+        except OSError:
+            continue
+        if argument in args:
+            pids.append(int(entry))
+    return pids
+
+
+def run(args):
+    argv, env = node_command(args.run_dir, args.node)
+    print(f'rejoining: {" ".join(argv)} (ROS domain {env["ROS_DOMAIN_ID"]})', flush=True)
+    os.execve(argv[0], argv, env)

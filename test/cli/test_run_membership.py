@@ -1,0 +1,129 @@
+"""A run keeps to itself: ``platoon run`` refuses or leaves a domain with a foreign node on it and stops
+a run that a foreign node publishes into; a node of another run refuses to take part; the plant starts
+a realtime run only once every node is ready, and the run states its health."""
+import json
+import re
+import sys
+
+import numpy as np
+import pytest
+
+from platoon_ros.cli import run as run_cli
+from platoon_ros.cli.ros_env import DomainLease
+from test.cli.test_run_graph import PLATOON, RUN_TIMEOUT_S, platoon_run, scenario_file
+from test.procs import wait_until
+
+pytestmark = pytest.mark.slow
+
+def vehicle_argv(k, *params):
+    """A vehicle node started by hand in namespace /vehicle_<k>, as a leftover of an earlier run would be."""
+    return [sys.executable, '-m', 'platoon_ros.nodes.vehicle', '--ros-args', '-r', f'__ns:=/vehicle_{k}',
+            '-p', f'index:={k}', '-p', 'mode:=realtime', *params]
+
+
+def in_graph(context, fqn, topic):
+    """Wait until node ``fqn`` publishes ``topic`` on the test's domain."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    node = Node('membership_probe', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    namespace, name = fqn.rsplit('/', 1)
+    try:
+        wait_until(lambda: any(info.node_name == name and info.node_namespace == namespace
+                               for info in node.get_publishers_info_by_topic(topic)), 30.0,
+                   f'{fqn} publishing {topic}', step=lambda: executor.spin_once(timeout_sec=0.05))
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def test_a_foreign_node_on_the_given_domain_stops_platoon_run_before_it_starts(process_group, rclpy_context, tmp_path):
+    foreign = process_group.start('leftover', vehicle_argv(4))
+    in_graph(rclpy_context, '/vehicle_4/vehicle', '/vehicle_4/model')
+    run = process_group.start('run', PLATOON + ['run', 'paper_baseline', '--duration', '1', '--run-dir',
+                                                str(tmp_path / 'run')])
+    assert run.wait(60.0) != 0, run.output_tail()
+    assert re.search(r'ROS domain \d+: node /vehicle_4/vehicle publishes .*/vehicle_4/model.*, not started by this '
+                     r'run; stop them or choose another domain', run.stderr()), run.stderr()
+    assert not (tmp_path / 'run' / 'logs').exists(), 'no node of the run was started'
+    assert foreign.running()
+
+
+def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group, rclpy_context, ros_domain,
+                                                                     monkeypatch, capsys):
+    process_group.start('leftover', vehicle_argv(4))
+    in_graph(rclpy_context, '/vehicle_4/vehicle', '/vehicle_4/model')
+    # The first lease is the test's own domain, where the leftover runs; the next ones are real leases.
+    leases = iter([DomainLease(ros_domain, process_group.log_dir / 'not_a_lock')])
+    real = run_cli.allocate_domain_id
+    monkeypatch.setattr(run_cli, 'allocate_domain_id', lambda: next(leases, None) or real())
+    monkeypatch.delenv('ROS_DOMAIN_ID', raising=False)
+    with run_cli.clean_domain('0123456789ab', 'name: test') as monitor:
+        assert monitor.domain_id != ros_domain
+        assert not monitor.foreign_publishers()
+    err = capsys.readouterr().err
+    assert f'warning: ROS domain {ros_domain}: node /vehicle_4/vehicle publishes' in err, err
+    assert 'not started by this run; moving to another ROS domain' in err, err
+
+
+def test_a_foreign_node_publishing_into_a_running_run_stops_it_naming_the_node(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
+    run_dir = tmp_path / 'run'
+    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir)])
+    plant_log = run_dir / 'logs' / 'plant.log'
+    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
+               f'the run to start\n{run.output_tail()}')
+    intruder = process_group.start('intruder', vehicle_argv(9))  # no run id: started by hand
+    assert run.wait(30.0) != 0, run.output_tail()
+    assert 'node /vehicle_9/vehicle publishes' in run.stderr() and 'this run did not start it' in run.stderr(), \
+        run.output_tail()
+    assert intruder.running()  # it follows no run: only platoon run can tell
+
+
+def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
+    run_dir = tmp_path / 'run'
+    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir)])
+    plant_log = run_dir / 'logs' / 'plant.log'
+    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
+               f'the run to start\n{run.output_tail()}')
+    leftover = process_group.start('leftover', vehicle_argv(9, '-p', 'run_id:=an_older_run'))
+    assert leftover.wait(30.0) == 4, leftover.output_tail()
+    assert re.search(r'/platoon/run announces run [0-9a-f]{12}, not run an_older_run of this node: not taking part',
+                     leftover.stderr()), leftover.stderr()
+    assert 'Traceback' not in leftover.stderr()
+
+
+@pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
+def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'late_start', extends='paper_baseline', duration_s=10.0)
+    _, lockstep = platoon_run(process_group, tmp_path, 'lockstep', path)
+    run_dir = tmp_path / 'realtime'
+    child = process_group.start('realtime', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
+                                                       str(run_dir), '--json', str(run_dir / 'summary.json')],
+                                env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
+    assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
+    # The plant started the clock after vehicle 5 had blocked for 3 s (ROS log times, s).
+    hook_s = _log_time(run_dir / 'logs' / 'vehicle_5.vehicle.log', 'test hook PLATOON_TEST_READY_DELAY')
+    start_s = _log_time(run_dir / 'logs' / 'plant.log', 'run starts')
+    assert start_s - hook_s >= 3.0, (hook_s, start_s)
+    with np.load(run_dir / 'ground_truth.npz') as truth:
+        realtime = {key: truth[key] for key in ('y', 'silent_periods')}
+    final_gaps = realtime['y'][-1, :-1] - realtime['y'][-1, 1:]
+    lockstep_gaps = lockstep['y'][-1, :-1] - lockstep['y'][-1, 1:]
+    assert np.max(np.abs(final_gaps - lockstep_gaps)) < 0.05, (final_gaps, lockstep_gaps)
+    assert realtime['silent_periods'][5] == 0, 'the watchdog braked the late vehicle'
+    # The health is on stdout in one line and in the JSON summary.
+    health = json.loads((run_dir / 'summary.json').read_text())['health']
+    lines = [line for line in child.stdout().splitlines() if line.startswith('health: ')]
+    assert len(lines) == 1 and (lines[0].startswith('health: DEGRADED: ') == health['degraded']), lines
+    assert health['watchdog_braked_periods'] == 0, health
+
+
+def _log_time(log, words):
+    """The ROS log time (s) of the first line of ``log`` that holds ``words``."""
+    for line in log.read_text().splitlines():
+        if words in line:
+            return float(re.search(r'\[(\d+\.\d+)\]', line).group(1))
+    raise AssertionError(f'{log}: no line with {words!r}')
