@@ -34,8 +34,10 @@ from platoon_ros.core.simulator import result_from_truth
 
 #: How long the graph may take to connect (s, wall).
 CONNECT_TIMEOUT_S = 60.0
-#: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s, wall).
-PROBE_S = 1.0
+#: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s, wall):
+#: discovery takes milliseconds on a quiet machine, a second or more on a loaded one (the run's own
+#: check, :meth:`RunMonitor.watch`, catches what this misses).
+PROBE_S = 2.0
 #: How many leased domains ``platoon run`` tries before it gives up on finding one without foreign nodes.
 DOMAIN_ATTEMPTS = 3
 #: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).

@@ -14,7 +14,8 @@ latched for as long as it lives. Every node makes one :class:`RunMembership` in 
   2 s of the end. A vehicle restarted by hand (``platoon rejoin``) so never outlives its run.
 
 Every node says once that it is ready (:meth:`RunMembership.announce_ready`, on /platoon/ready:
-its name and run id) when it has what it needs to take part; the plant starts the run once every
+its name and run id) when it has what it needs to take part and has heard its run (so that it
+will hear the run's end, even on a loaded machine where discovery takes seconds); the plant starts the run once every
 node of its ``ready_nodes`` has (:meth:`RunMembership.ready_nodes`). Without a ``run_id`` (a node
 started by hand, ``ros2 launch``) a node follows no run and announces itself with an empty id.
 
@@ -55,6 +56,7 @@ class RunMembership:
                               'empty: none, the node follows no run')
         self.fqn = node.get_fully_qualified_name()
         self._ready_pub = None
+        self._want_ready = False
         self._ready: set[str] | None = None
         self._runs: dict[str, str] = {}
         self._left = False
@@ -75,6 +77,8 @@ class RunMembership:
                                         'not taking part (a node of another run, or on the wrong ROS domain)')
         elif own is not None:
             self._join_timer.cancel()
+            if self._want_ready:
+                self._publish_ready()
 
     def _on_liveliness(self, info) -> None:
         if info.alive_count == 0 and self.run_id in self._runs:
@@ -98,18 +102,30 @@ class RunMembership:
         request_shutdown(self.node.context)
 
     # --- readiness ----------------------------------------------------------------------------------
+    @property
+    def joined(self) -> bool:
+        """Whether the node has heard its run announced (always, without a ``run_id``): only then
+        will it hear the run's end."""
+        return not self.run_id or self.run_id in self._runs
+
     def announce_ready(self) -> None:
-        """Say on /platoon/ready that this node has everything it needs to take part (once; later
-        calls do nothing)."""
-        if self._ready_pub is not None:
+        """Say on /platoon/ready that this node has everything it needs to take part, as soon as it
+        has also heard its run (:attr:`joined`); once, later calls do nothing."""
+        if self._want_ready:
             return
+        self._want_ready = True
         delay_s = _test_ready_delay_s(self.fqn)
         if delay_s:
             self.node.get_logger().warning(f'test hook {READY_DELAY_VARIABLE}: blocking {delay_s:g} s before '
                                            'announcing that this node is ready')
             time.sleep(delay_s)
-        self._ready_pub = self.node.create_publisher(KeyValue, ifc.READY, ifc.READY_QOS)
-        self._ready_pub.publish(KeyValue(key=self.fqn, value=self.run_id))
+        if self.joined:
+            self._publish_ready()
+
+    def _publish_ready(self) -> None:
+        if self._ready_pub is None:
+            self._ready_pub = self.node.create_publisher(KeyValue, ifc.READY, ifc.READY_QOS)
+            self._ready_pub.publish(KeyValue(key=self.fqn, value=self.run_id))
 
     def ready_nodes(self) -> set[str]:
         """The fully qualified names of the nodes of this node's run that said they are ready; the

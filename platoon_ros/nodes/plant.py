@@ -24,9 +24,9 @@ lockstep the plant waits for every control, so a silent vehicle stops the run: a
 ``lockstep_timeout_s`` of wall time without the controls of the current period the plant ends the
 run with an error that names the vehicles it waits for, and exits with status 3.
 
-The run starts once every node of ``ready_nodes`` has said on /platoon/ready that it is ready for
-the plant's run (platoon_ros.nodes.membership: a vehicle once it knows the models its law needs, a
-relay once its topics exist), every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
+The run starts once the plant has heard its run on /platoon/run and every node of ``ready_nodes``
+has said on /platoon/ready that it is ready for the plant's run (platoon_ros.nodes.membership: a
+vehicle once it knows the models its law needs, a relay once its topics exist), every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
 /clock, and ``recorders`` nodes, named ``recorder...``, to every platoon topic that has publishers
 and to /platoon/scenario, so that a bag holds every topic from period 0 and the scenario its report
 needs),
@@ -205,12 +205,13 @@ class PlantNode(Node):
 
     # --- start ----------------------------------------------------------------------------------------
     def _start_when_ready(self):
-        waiting = sorted(self.ready_nodes - self._ready)
+        waiting = sorted(self.ready_nodes - self._ready) + ([] if self.membership.joined else [ifc.RUN])
         if waiting:
             if time.monotonic() - self._waiting_logged_s > READY_LOG_S:
                 self._waiting_logged_s = time.monotonic()
-                self.get_logger().info(f'waiting for {len(waiting)} node(s) to be ready: {", ".join(waiting[:5])}'
-                                       f'{", ..." if len(waiting) > 5 else ""}')
+                self.get_logger().info(f'not starting yet: waiting for {", ".join(waiting[:5])}'
+                                       f'{f" and {len(waiting) - 5} more" if len(waiting) > 5 else ""} '
+                                       f'(/platoon/ready, /platoon/run)')
             return
         readings = self._speed_pubs + self._gap_pubs + self._rate_pubs
         ready = all(p.get_subscription_count() >= 1 + self.recorders for p in readings)

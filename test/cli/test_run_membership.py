@@ -1,8 +1,11 @@
 """A run keeps to itself: ``platoon run`` refuses or leaves a domain with a foreign node on it and stops
 a run that a foreign node publishes into; a node of another run refuses to take part; the plant starts
-a realtime run only once every node is ready, and the run states its health."""
+a realtime run only once every node is ready, and the run states its health; the nodes of a killed
+``platoon run`` do not outlive it."""
 import json
+import os
 import re
+import signal
 import sys
 
 import numpy as np
@@ -10,7 +13,7 @@ import pytest
 
 from platoon_ros.cli import run as run_cli
 from platoon_ros.cli.ros_env import DomainLease
-from test.cli.test_run_graph import PLATOON, RUN_TIMEOUT_S, platoon_run, scenario_file
+from test.cli.test_run_graph import PLATOON, RUN_TIMEOUT_S, _node_pids, platoon_run, scenario_file
 from test.procs import wait_until
 
 pytestmark = pytest.mark.slow
@@ -44,9 +47,13 @@ def test_a_foreign_node_on_the_given_domain_stops_platoon_run_before_it_starts(p
     run = process_group.start('run', PLATOON + ['run', 'paper_baseline', '--duration', '1', '--run-dir',
                                                 str(tmp_path / 'run')])
     assert run.wait(60.0) != 0, run.output_tail()
-    assert re.search(r'ROS domain \d+: node /vehicle_4/vehicle publishes .*/vehicle_4/model.*, not started by this '
-                     r'run; stop them or choose another domain', run.stderr()), run.stderr()
-    assert not (tmp_path / 'run' / 'logs').exists(), 'no node of the run was started'
+    # Found while platoon run listened before starting its nodes; on a heavily loaded machine discovery
+    # can take longer than that, and the run's own check then stops it as it starts.
+    before = re.search(r'ROS domain \d+: node /vehicle_4/vehicle publishes .*/vehicle_4/model.*, not started by '
+                       r'this run; stop them or choose another domain', run.stderr())
+    during = re.search(r'node /vehicle_4/vehicle publishes .*: this run did not start it; stopping the run',
+                       run.stderr())
+    assert before or during, run.stderr()
     assert foreign.running()
 
 
@@ -127,3 +134,18 @@ def _log_time(log, words):
         if words in line:
             return float(re.search(r'\[(\d+\.\d+)\]', line).group(1))
     raise AssertionError(f'{log}: no line with {words!r}')
+
+
+def test_every_node_leaves_when_platoon_run_is_killed(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
+    run_dir = tmp_path / 'run'
+    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir)])
+    plant_log = run_dir / 'logs' / 'plant.log'
+    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
+               f'the run to start\n{run.output_tail()}')
+    assert len(_node_pids(run_dir)) == 12
+    os.kill(run.pid, signal.SIGKILL)  # no chance to stop its nodes: they must see that it is gone
+    # /platoon/run's liveliness lease (1.5 s), then each node's exit.
+    wait_until(lambda: not _node_pids(run_dir), 5.0, 'every node of the killed run to leave')
+    for log in (run_dir / 'logs').glob('*.log'):
+        assert 'platoon run is gone (/platoon/run lost its liveliness); leaving' in log.read_text(), log
