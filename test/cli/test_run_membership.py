@@ -104,7 +104,10 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
 
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, tmp_path):
-    path = scenario_file(tmp_path, 'late_start', extends='paper_baseline', duration_s=10.0)
+    # From equilibrium: the start's transient (2 m gaps, a stiff law at 10 ms) is not what this test is
+    # about, and on a loaded machine it would amplify every control that misses its period.
+    path = scenario_file(tmp_path, 'late_start', extends='paper_baseline', duration_s=10.0,
+                         vehicles={'initial_gap_m': 'equilibrium'})
     _, lockstep = platoon_run(process_group, tmp_path, 'lockstep', path)
     run_dir = tmp_path / 'realtime'
     child = process_group.start('realtime', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
