@@ -163,6 +163,23 @@ def _stop(processes, timeout_s):
             _signal_group(proc, signal.SIGKILL)  # children the node may have left in its group
 
 
+def processes_whose_command(matches):
+    """PIDs of the processes whose command line (a list of arguments) ``matches(args)`` (from /proc;
+    a zombie's is empty)."""
+    pids = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                args = f.read().decode(errors='replace').split('\0')
+        except OSError:
+            continue
+        if matches(args):
+            pids.append(int(entry))
+    return pids
+
+
 def _signal_group(proc, signum):
     try:
         os.killpg(proc.pid, signum)

@@ -13,14 +13,15 @@ from pathlib import Path
 import yaml
 
 from platoon_ros.cli.common import CliError
-from platoon_ros.cli.launcher import COMMANDS_FILE
+from platoon_ros.cli.launcher import COMMANDS_FILE, processes_whose_command
 from platoon_ros.cli.ros_env import ros_environment
 
 
 def add_parser(subparsers):
     p = subparsers.add_parser('rejoin', help='restart a node of a running realtime platoon run',
                               description=__doc__)
-    p.add_argument('run_dir', metavar='RUN_DIR', help="the run's directory (platoon run --run-dir, or the one it printed)")
+    p.add_argument('run_dir', metavar='RUN_DIR',
+                   help="the run's directory (platoon run --run-dir, or the one it printed)")
     p.add_argument('node', metavar='NODE', help='the node: vehicle_3.vehicle or /vehicle_3/vehicle')
     p.set_defaults(run=run)
     return p
@@ -48,26 +49,10 @@ def node_command(run_dir, node):
     if parameters.get('mode') != 'realtime':
         raise CliError(f'{node}: a {parameters.get("mode")} run: only a realtime run goes on without a node and '
                        'takes it back')
-    running = _processes_with(params_file)
+    running = processes_whose_command(lambda args: params_file in args)
     if running:
         raise CliError(f'{node} is still running (pid {", ".join(map(str, running))})')
     return argv, ros_environment(int(commands['domain_id']))
-
-
-def _processes_with(argument):
-    """PIDs of the processes whose command line holds ``argument`` (from /proc)."""
-    pids = []
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/cmdline', 'rb') as f:
-                args = f.read().decode(errors='replace').split('\0')
-        except OSError:
-            continue
-        if argument in args:
-            pids.append(int(entry))
-    return pids
 
 
 def run(args):

@@ -5,6 +5,13 @@ its own, waits until the graph is connected (the plant has announced its start),
 to end the run, stops every process (also on Ctrl-C and on failure) and prints the same summary as
 ``platoon sim``, computed from the plant's ground truth. ``--record DIR`` adds a recorder, started
 first and stopped last: the plant waits for it, so the bag holds the run from period 0 to its end.
+
+Each run has a run id, given to every node (platoon_ros.nodes.membership): a node of another run
+refuses to take part, and every node leaves within 2 s of the run's end. The run's domain is one
+without nodes of other runs (it moves to another leased domain, or stops under ROS_DOMAIN_ID), and
+a node it did not start that publishes platoon topics while it runs stops it (exit status 2). A
+realtime run ends its summary with one ``health:`` line (``--strict``: exit 1 if it degraded). To
+restart a killed node of a realtime run: ``platoon rejoin RUN_DIR NODE``.
 """
 import os
 import re

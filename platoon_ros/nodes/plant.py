@@ -24,9 +24,7 @@ lockstep the plant waits for every control, so a silent vehicle stops the run: a
 ``lockstep_timeout_s`` of wall time without the controls of the current period the plant ends the
 run with an error that names the vehicles it waits for, and exits with status 3.
 
-The run starts once the plant has heard its run on /platoon/run and every node of ``ready_nodes``
-has said on /platoon/ready that it is ready for the plant's run (platoon_ros.nodes.membership: a
-vehicle once it knows the models its law needs, a relay once its topics exist), every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
+The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
 /clock, and ``recorders`` nodes, named ``recorder...``, to every platoon topic that has publishers
 and to /platoon/scenario, so that a bag holds every topic from period 0 and the scenario its report
 needs),
@@ -34,6 +32,11 @@ publishing its start time ``t0`` latched on /plant/start_time. At the end (durat
 collision) the ground truth goes to ``output_path`` (.npz: t, y, v, u, u_applied every period, the
 wall time ``wall_s`` at which each period was applied, saturation, late controls, collision) and
 the process exits.
+
+Before the start the plant also waits until it has heard its run on /platoon/run and every node of
+``ready_nodes`` has said on /platoon/ready that it is ready for that run
+(platoon_ros.nodes.membership: a vehicle once it knows the models its law needs, a relay once its
+topics exist), so that a node slow to start delays the run instead of missing its first periods.
 """
 import math
 import re

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
+from platoon_ros.cli.launcher import processes_whose_command
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
 from test.core.scenarios import SCENARIO_DIR
@@ -155,15 +156,5 @@ def _started(run_dir):
 
 def _node_pids(run_dir):
     """PIDs of node processes whose command line names the run directory (from /proc)."""
-    pids = []
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/cmdline', 'rb') as f:
-                args = f.read().decode(errors='replace').split('\0')
-        except OSError:
-            continue
-        if any('platoon_ros.nodes' in a for a in args) and any(str(run_dir) in a for a in args):
-            pids.append(int(entry))
-    return pids
+    return processes_whose_command(lambda args: any('platoon_ros.nodes' in a for a in args)
+                                   and any(str(run_dir) in a for a in args))

@@ -41,6 +41,17 @@ def in_graph(context, fqn, topic):
         node.destroy_node()
 
 
+def started_realtime_run(process_group, tmp_path):
+    """``platoon run`` of a 60 s realtime paper_baseline, once the plant has started it: (child, run dir)."""
+    path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
+    run_dir = tmp_path / 'run'
+    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir)])
+    plant_log = run_dir / 'logs' / 'plant.log'
+    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
+               f'the run to start\n{run.output_tail()}')
+    return run, run_dir
+
+
 def test_a_foreign_node_on_the_given_domain_stops_platoon_run_before_it_starts(process_group, rclpy_context, tmp_path):
     foreign = process_group.start('leftover', vehicle_argv(4))
     in_graph(rclpy_context, '/vehicle_4/vehicle', '/vehicle_4/model')
@@ -75,12 +86,7 @@ def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group
 
 
 def test_a_foreign_node_publishing_into_a_running_run_stops_it_naming_the_node(process_group, tmp_path):
-    path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
-    run_dir = tmp_path / 'run'
-    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir)])
-    plant_log = run_dir / 'logs' / 'plant.log'
-    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
-               f'the run to start\n{run.output_tail()}')
+    run, run_dir = started_realtime_run(process_group, tmp_path)
     intruder = process_group.start('intruder', vehicle_argv(9))  # no run id: started by hand
     assert run.wait(30.0) != 0, run.output_tail()
     assert 'node /vehicle_9/vehicle publishes' in run.stderr() and 'this run did not start it' in run.stderr(), \
@@ -89,12 +95,7 @@ def test_a_foreign_node_publishing_into_a_running_run_stops_it_naming_the_node(p
 
 
 def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
-    path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
-    run_dir = tmp_path / 'run'
-    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir)])
-    plant_log = run_dir / 'logs' / 'plant.log'
-    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
-               f'the run to start\n{run.output_tail()}')
+    run, run_dir = started_realtime_run(process_group, tmp_path)
     leftover = process_group.start('leftover', vehicle_argv(9, '-p', 'run_id:=an_older_run'))
     assert leftover.wait(30.0) == 4, leftover.output_tail()
     assert re.search(r'/platoon/run announces run [0-9a-f]{12}, not run an_older_run of this node: not taking part',
@@ -140,12 +141,7 @@ def _log_time(log, words):
 
 
 def test_every_node_leaves_when_platoon_run_is_killed(process_group, tmp_path):
-    path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
-    run_dir = tmp_path / 'run'
-    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir)])
-    plant_log = run_dir / 'logs' / 'plant.log'
-    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
-               f'the run to start\n{run.output_tail()}')
+    run, run_dir = started_realtime_run(process_group, tmp_path)
     assert len(_node_pids(run_dir)) == 12
     os.kill(run.pid, signal.SIGKILL)  # no chance to stop its nodes: they must see that it is gone
     # /platoon/run's liveliness lease (1.5 s), then each node's exit.

@@ -79,7 +79,8 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     killed_s = time.time()
     time.sleep(DOWN_S)  # vehicle 3 stays dead
     # README's restart: one command.
-    restarted = process_group.start('vehicle_3_restarted', PLATOON + ['rejoin', str(run_dir), f'vehicle_{VICTIM}.vehicle'])
+    restarted = process_group.start('vehicle_3_restarted',
+                                    PLATOON + ['rejoin', str(run_dir), f'vehicle_{VICTIM}.vehicle'])
     wait_until(lambda: 'joining the running platoon' in restarted.stderr() + restarted.stdout(), 20.0,
                f'the restarted vehicle to join\n{restarted.output_tail()}')
     # The restarted node leaves by itself within 2 s of the run's end (the plant's exit ends it).
