@@ -3,6 +3,7 @@ its follower degrades, nobody collides, the bag stays intact, the restarted node
 platoon and leaves within 2 s of the run's end."""
 import json
 import os
+import re
 import signal
 import time
 
@@ -68,7 +69,8 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
                          vehicles={'initial_gap_m': 'equilibrium'})
     run_dir, bag = tmp_path / 'run', tmp_path / 'bag'
     run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir),
-                                                '--json', str(run_dir / 'summary.json'), '--record', str(bag)])
+                                                '--json', str(run_dir / 'summary.json'), '--record', str(bag),
+                                                '--strict'])
     plant_log = run_dir / 'logs' / 'plant.log'
     wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
                f'the run to start\n{run.output_tail()}')
@@ -90,11 +92,17 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     wait_until(lambda: not restarted.running(), 10.0, f'the restarted vehicle to leave\n{restarted.output_tail()}')
     assert time.monotonic() - ended_s < 2.0
     assert restarted.popen.returncode == 0 and 'ended; leaving' in restarted.stderr(), restarted.output_tail()
-    assert run.wait(60.0) == 0, run.output_tail(40)
+    # The run went on, and says that it degraded: --strict makes that exit status 1.
+    assert run.wait(60.0) == 1, run.output_tail(40)
+    assert 'platoon run: error: the run degraded (--strict)' in run.stderr(), run.output_tail(40)
+    health = [line for line in run.stdout().splitlines() if line.startswith('health: ')]
+    assert len(health) == 1 and health[0].startswith('health: DEGRADED: '), health
+    assert re.search(rf'\d+ periods braked by the watchdog \(vehicles \[[^]]*\b{VICTIM}\b', health[0]), health
     assert f'node vehicle_{VICTIM}.vehicle exited with status -9; the run goes on' in run.stderr()
     assert 'Traceback' not in restarted.stderr()
 
     summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['health']['degraded'] and summary['health']['watchdog_braked_by_vehicle'].get(str(VICTIM), 0) > 0
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0, summary
     with np.load(run_dir / 'ground_truth.npz') as truth:
         silent_periods = truth['silent_periods']
