@@ -287,7 +287,7 @@ def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | 
     except bad_input as err:
         print(err, file=sys.stderr)
         status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except (_SignalReceived, KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
         if rclpy.ok():
