@@ -84,6 +84,7 @@ from platoon_ros.core.delay import LinkConfig
 from platoon_ros.core.lane import schedule_from_flat
 from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
 from platoon_ros.nodes import _cdr, interfaces
+from platoon_ros.nodes.membership import RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
 
@@ -113,6 +114,7 @@ class DelayRelay(Node):
             ``cli_args``, ``parameter_overrides``...), as the composed runner passes them."""
         super().__init__(NODE_NAME, **node_options)
         self._read_parameters()
+        self.membership = RunMembership(self)
         if self.mode == 'lockstep':
             self.link = LockstepLink(self.link_config, self.seed, self.period_ns, self.theta_ns)
         else:
@@ -155,6 +157,7 @@ class DelayRelay(Node):
             self.create_timer(self.stats_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f'{self.link_name}: {self.mode}, {self.link_config}, seed {self.seed}')
+        self.membership.announce_ready()
 
     # --- parameters -------------------------------------------------------------------------------
 

@@ -39,6 +39,11 @@ publishing its start time ``t0`` latched on /plant/start_time. At the end (durat
 collision) the ground truth goes to ``output_path`` (.npz: t, y, v, u, u_applied every period, the
 wall time ``wall_s`` at which each period was applied, saturation, late controls, collision) and
 the process exits.
+
+Before the start the plant also waits until it has heard its run on /platoon/run and every node of
+``ready_nodes`` has said on /platoon/ready that it is ready for that run
+(platoon_ros.nodes.membership: a vehicle once it knows the models its law needs, a relay once its
+topics exist), so that a node slow to start delays the run instead of missing its first periods.
 """
 import math
 import re
@@ -63,11 +68,14 @@ from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.core.world import World
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.membership import RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
 # How often the plant checks, before the start, whether every subscriber is there (s, wall).
 READY_POLL_S = 0.05
+# How often the plant says which nodes it still waits for before the start (s, wall).
+READY_LOG_S = 5.0
 #: radiation_type of the gap readings (sensor_msgs/Range; a LIDAR is an infrared range finder).
 LIDAR_RADIATION = Range.INFRARED
 _RECORDED = re.compile(ifc.RECORD_REGEX)
@@ -81,6 +89,9 @@ class PlantNode(Node):
     def __init__(self, **node_options):
         super().__init__('plant', **node_options)
         self._read_parameters()
+        self.membership = RunMembership(self)
+        self._ready = self.membership.ready_nodes()
+        self._waiting_logged_s = time.monotonic()
         n = self.vehicle_count
         self.world = World(self.y0, self.v0, self.model, self.limits, self.period_s, self.substeps,
                            self.actuation_lag_s, self.noise, self.seed, self.lane, keep_truth=True)
@@ -192,6 +203,9 @@ class PlantNode(Node):
         self.output_path = declare(self, 'output_path', '', 'where to write the ground truth (.npz); empty: nowhere')
         self.clock_subscribers = declare(self, 'clock_subscribers', 0,
                                          'nodes that must subscribe to /clock before the run starts', 0, 100_000)
+        self.ready_nodes = set(declare(self, 'ready_nodes', Parameter.Type.STRING_ARRAY, 'nodes (fully qualified '
+                                       'names) that must say on /platoon/ready that they are ready, for this '
+                                       'run, before the run starts') or [])
         self.recorders = declare(self, 'recorders', 0, 'nodes besides the graph\'s own, named recorder..., '
                                  'that must subscribe to every platoon topic with publishers and to /platoon/scenario '
                                  'before the run starts (bag recorders of platoon run, which publishes the scenario)',
@@ -210,6 +224,14 @@ class PlantNode(Node):
 
     # --- start ----------------------------------------------------------------------------------------
     def _start_when_ready(self):
+        waiting = sorted(self.ready_nodes - self._ready) + ([] if self.membership.joined else [ifc.RUN])
+        if waiting:
+            if time.monotonic() - self._waiting_logged_s > READY_LOG_S:
+                self._waiting_logged_s = time.monotonic()
+                self.get_logger().info(f'not starting yet: waiting for {", ".join(waiting[:5])}'
+                                       f'{f" and {len(waiting) - 5} more" if len(waiting) > 5 else ""} '
+                                       f'(/platoon/ready, /platoon/run)')
+            return
         readings = self._speed_pubs + self._gap_pubs + self._rate_pubs
         ready = all(p.get_subscription_count() >= 1 + self.recorders for p in readings)
         ready = ready and all(p.get_subscription_count() >= self.recorders

@@ -47,6 +47,7 @@ from platoon_ros.core.scenario import ScenarioError, controller_from_dict, leade
 from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.membership import RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare, declare_settings, read_settings
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
@@ -70,6 +71,7 @@ class VehicleNode(Node):
     def __init__(self, **node_options):
         super().__init__('vehicle', **node_options)
         self._read_parameters()
+        self.membership = RunMembership(self)
         law = self.law
         self.inputs = PeriodInputs(self.period_ns, law.READINGS)
         self._early_samples = []  # (link, stamp ns, value) received before t0 was known
@@ -111,6 +113,7 @@ class VehicleNode(Node):
                                          ifc.LATCHED_QOS)
         if self.mode == 'lockstep' and law.LINKS:
             self.create_timer(1.0, self._check_stall, clock=rclpy.clock.Clock())
+        self._announce_if_ready()
 
     # --- parameters -------------------------------------------------------------------------------
     def _read_parameters(self):
@@ -264,6 +267,7 @@ class VehicleNode(Node):
             request_shutdown(self.context)
             return
         self.law.set_model(role, model)
+        self._announce_if_ready()
         self._advance()
 
     def _subscribe_scheduled_models(self):
@@ -282,7 +286,18 @@ class VehicleNode(Node):
         if model is None:
             return
         self._scheduled_models[source] = model
+        self._announce_if_ready()
         self._advance()
+
+    def _announce_if_ready(self):
+        """Say that this vehicle is ready (platoon_ros.nodes.membership) once it knows every model its
+        law needs: with a predecessor schedule, those of every scheduled predecessor."""
+        if self.schedule is None:
+            known = self.law.models_known()
+        else:
+            known = set(self._scheduled_models) >= {source for _, source in self.schedule if source >= 0}
+        if known:
+            self.membership.announce_ready()
 
     def _follow_schedule(self, n):
         """With a predecessor schedule: follow the predecessor it gives for period n (retargeting the
