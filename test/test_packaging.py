@@ -58,7 +58,8 @@ TEST_DEPENDS_WITHOUT_IMPORT = {
 # Whose imports are run-time (exec_depend) and test-only (test_depend) dependencies.
 RUNTIME_SOURCES = ('launch', 'platoon_ros')
 TEST_SOURCES = ('test',)
-LOCAL_MODULES = {PACKAGE, 'test'}
+# The repository's own modules: the package, the tests, and bench/'s scripts (a test reuses one).
+LOCAL_MODULES = {PACKAGE, 'test'} | {path.stem for path in (REPO / 'bench').glob('*.py')}
 COLCON_TIMEOUT_S = 600.0
 RUN_TIMEOUT_S = 60.0
 # Not part of the package: the venv, VCS data, build outputs and caches.
