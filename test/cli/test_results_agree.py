@@ -52,8 +52,6 @@ def test_run_and_report_give_the_summary_of_sim(process_group, tmp_path, capsys,
     assert differences(sim, run) == [], 'platoon run differs from platoon sim'
     printed = capsys.readouterr().out
     assert sim_lines(printed) in child.stdout(), 'platoon run prints the lines of platoon sim'
-    if status == 1 and 'the bag is incomplete' in child.stderr():
-        pytest.xfail('the recorder lost messages (issue 11, "Nothing lost": the plant does not wait for it yet)')
     assert status == 0, child.output_tail(40)
     assert main(['report', str(bag), '--json', str(tmp_path / 'report.json')]) == 0
     report = json.loads((tmp_path / 'report.json').read_text())
