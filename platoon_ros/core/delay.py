@@ -62,8 +62,9 @@ their sequence of fates.
 summarises the achieved delays (:func:`summarize_delays`: mean, p50, p99, max).
 """
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
@@ -454,3 +455,92 @@ class LinkStatistics:
         (not for deliveries out of order alone: jitter larger than the period does that)."""
         return (self.dropped > 0 or self.late > 0
                 or self.spiked + self.reordered + self.duplicated > 0)
+
+
+# --- a link's status on /diagnostics ---------------------------------------------------------------
+
+#: The counts of a link's status: its :class:`LinkStatistics`' (:data:`FAULT_COUNTS` among them),
+#: the copies its link holds (``held``) and the messages its relay refused (``rejected_encoding``).
+LINK_COUNTS = ('received', 'delivered', 'dropped', 'late', 'held', *FAULT_COUNTS, 'rejected_encoding')
+#: Its delay summaries over the latest deliveries (s): the achieved delays
+#: (:meth:`LinkStatistics.achieved_delays`) and achieved minus drawn (:meth:`LinkStatistics.delivery_errors`).
+LINK_DELAYS = ('delay_mean_s', 'delay_p50_s', 'delay_p99_s', 'delay_max_s',
+               'delivery_error_p50_s', 'delivery_error_p99_s', 'delivery_error_max_s')
+#: The DDS endpoints its relay is matched with, each optional (``clock_publishers`` only in lockstep).
+LINK_ENDPOINTS = ('input_publishers', 'output_subscribers', 'clock_publishers')
+#: Its configuration: every :class:`LinkConfig` field, then the relay's time ``mode`` and link ``seed``.
+LINK_SETTINGS = (*(f.name for f in fields(LinkConfig)), 'mode', 'seed')
+_OUTAGE = re.compile(r'\[([^,\[\]]+), ([^,\[\])]+)\)')
+
+
+class LinkStatus(NamedTuple):
+    """A link's status read back from its key/value pairs (:func:`parse_link_status`)."""
+
+    counts: dict      # LINK_COUNTS -> int
+    delays_s: dict    # LINK_DELAYS -> float (s; NaN before the first delivery)
+    endpoints: dict   # those of LINK_ENDPOINTS the status has -> int
+    config: LinkConfig
+    mode: str
+    seed: int
+
+
+def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, mode: str, seed: int,
+                       rejected_encoding: int = 0, endpoints: Mapping[str, int] | None = None) -> dict[str, str]:
+    """The key/value pairs of a link's /diagnostics status (``platoon/<link>``), as strings that
+    :func:`parse_link_status` reads back exactly (``str`` of each number: Python's shortest
+    round-trip form of a float).
+
+    :param stats: the link's statistics.
+    :param config: its configuration.
+    :param held: copies the link holds, not yet released.
+    :param mode: ``lockstep`` or ``realtime``.
+    :param seed: the link's seed.
+    :param rejected_encoding: messages the relay refused (not little-endian CDR).
+    :param endpoints: matched DDS endpoints by :data:`LINK_ENDPOINTS` name.
+    :returns: :data:`LINK_COUNTS`, the given endpoints, :data:`LINK_DELAYS` and :data:`LINK_SETTINGS`,
+        in that order.
+    """
+    unknown = set(endpoints or {}) - set(LINK_ENDPOINTS)
+    if unknown:
+        raise ValueError(f'endpoints: expected some of {LINK_ENDPOINTS}, got {sorted(unknown)}')
+    own = {'held': held, 'rejected_encoding': rejected_encoding}
+    achieved, errors = stats.achieved_delays(), stats.delivery_errors()
+    delays = {'delay_mean_s': achieved.mean_s, 'delay_p50_s': achieved.p50_s, 'delay_p99_s': achieved.p99_s,
+              'delay_max_s': achieved.max_s, 'delivery_error_p50_s': errors.p50_s,
+              'delivery_error_p99_s': errors.p99_s, 'delivery_error_max_s': errors.max_s}
+    settings = {f.name: getattr(config, f.name) for f in fields(LinkConfig)}
+    settings['outages_s'] = ' '.join(f'[{float(t1)!r}, {float(t2)!r})' for t1, t2 in config.outages_s)
+    values = {**{name: own[name] if name in own else getattr(stats, name) for name in LINK_COUNTS},
+              **{name: endpoints[name] for name in LINK_ENDPOINTS if name in (endpoints or {})},
+              **{name: delays[name] for name in LINK_DELAYS}, **settings, 'mode': mode, 'seed': seed}
+    return {key: str(value) for key, value in values.items()}
+
+
+def parse_link_status(values: Mapping[str, str]) -> LinkStatus:
+    """Read a link's status back from its key/value pairs (:func:`link_status_values`; values may
+    already be numbers, as a bag reader that parses them gives them).
+
+    :raises ValueError: naming the key that is missing or does not hold what it should, or the
+        configuration field that is out of range.
+    """
+    def read(key, kind):
+        if key not in values:
+            raise ValueError(f'{key}: missing from the link status (it has {sorted(values)})')
+        try:
+            return kind(str(values[key]))
+        except ValueError:
+            raise ValueError(f'{key}: expected {kind.__name__ if kind in (int, float) else "a value"}, got '
+                             f'{values[key]!r}') from None
+
+    def outages(text):
+        windows = _OUTAGE.findall(text)
+        if _OUTAGE.sub('', text).strip():
+            raise ValueError(text)
+        return tuple((float(t1), float(t2)) for t1, t2 in windows)
+
+    kinds = {f.name: {str: str, float: float}.get(f.type, outages) for f in fields(LinkConfig)}
+    config = {name: read(name, kind) for name, kind in kinds.items()}
+    return LinkStatus(counts={name: read(name, int) for name in LINK_COUNTS},
+                      delays_s={name: read(name, float) for name in LINK_DELAYS},
+                      endpoints={name: read(name, int) for name in LINK_ENDPOINTS if name in values},
+                      config=LinkConfig(**config), mode=read('mode', str), seed=read('seed', int))

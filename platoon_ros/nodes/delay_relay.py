@@ -80,7 +80,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
-from platoon_ros.core.delay import LinkConfig
+from platoon_ros.core.delay import LinkConfig, link_status_values, parse_link_status
 from platoon_ros.core.lane import schedule_from_flat
 from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
 from platoon_ros.nodes import _cdr, interfaces
@@ -274,42 +274,21 @@ class DelayRelay(Node):
     def diagnostic_status(self) -> DiagnosticStatus:
         """The link's status ``platoon/<link_name>`` as published on /diagnostics.
 
-        Besides the statistics it reports how many publishers the relay's ``input`` (and /clock
-        in lockstep) and how many subscribers its ``output`` are matched with, at the DDS level:
-        whether the link is connected.
+        Its values are platoon_ros.core.delay.link_status_values: the statistics, how many
+        publishers the relay's ``input`` (and /clock in lockstep) and how many subscribers its
+        ``output`` are matched with at the DDS level (whether the link is connected), and the
+        link's configuration.
         """
-        matched = {'input_publishers': sum(sub.get_publisher_count() for sub in self._inputs),
-                   'output_subscribers': self._output.get_subscription_count()}
+        endpoints = {'input_publishers': sum(sub.get_publisher_count() for sub in self._inputs),
+                     'output_subscribers': self._output.get_subscription_count()}
         if self._clock_input is not None:
-            matched['clock_publishers'] = self._clock_input.get_publisher_count()
+            endpoints['clock_publishers'] = self._clock_input.get_publisher_count()
         with self._lock:
             stats = self.link.stats
-            counts = {'received': stats.received, 'delivered': stats.delivered,
-                      'dropped': stats.dropped, 'late': stats.late, 'held': self.link.held,
-                      **stats.fault_counts(), 'rejected_encoding': self.rejected.count}
-            achieved = stats.achieved_delays()
-            errors = stats.delivery_errors()
-            degraded = stats.degraded or counts['rejected_encoding'] > 0
-        config = self.link_config
-        values = {
-            **counts, **matched,
-            'delay_mean_s': achieved.mean_s, 'delay_p50_s': achieved.p50_s,
-            'delay_p99_s': achieved.p99_s, 'delay_max_s': achieved.max_s,
-            'delivery_error_p50_s': errors.p50_s, 'delivery_error_p99_s': errors.p99_s,
-            'delivery_error_max_s': errors.max_s,
-            'mode': self.mode, 'delay_model': config.delay_model, 'delay_s': config.delay_s,
-            'jitter_s': config.jitter_s, 'min_delay_s': config.min_delay_s,
-            'max_delay_s': config.max_delay_s, 'loss_probability': config.loss_probability,
-            'ge_p_good_to_bad': config.ge_p_good_to_bad, 'ge_p_bad_to_good': config.ge_p_bad_to_good,
-            'ge_loss_good': config.ge_loss_good, 'ge_loss_bad': config.ge_loss_bad,
-            'spike_probability': config.spike_probability, 'spike_delay_s': config.spike_delay_s,
-            'reorder_probability': config.reorder_probability,
-            'reorder_delay_s': config.reorder_delay_s,
-            'duplicate_probability': config.duplicate_probability,
-            'duplicate_delay_s': config.duplicate_delay_s,
-            'outages_s': ' '.join(f'[{t1:g}, {t2:g})' for t1, t2 in config.outages_s),
-            'seed': self.seed,
-        }
+            values = link_status_values(stats, self.link_config, held=self.link.held, mode=self.mode,
+                                        seed=self.seed, rejected_encoding=self.rejected.count, endpoints=endpoints)
+            degraded = stats.degraded or self.rejected.count > 0
+        counts = parse_link_status(values).counts
         if degraded:
             faults = ''.join(f', {counts[name]} {name.replace("_", " ")}'
                              for name in ('spiked', 'reordered', 'duplicated', 'rejected_encoding') if counts[name])
@@ -320,8 +299,7 @@ class DelayRelay(Node):
         return DiagnosticStatus(
             level=level, name=f'platoon/{self.link_name}', message=message,
             hardware_id=self.link_name,
-            values=[KeyValue(key=key, value=f'{value:.9g}' if isinstance(value, float) else str(value))
-                    for key, value in values.items()])
+            values=[KeyValue(key=key, value=value) for key, value in values.items()])
 
     @property
     def stats(self):

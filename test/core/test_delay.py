@@ -1,12 +1,14 @@
 """platoon_ros.core.delay: link models and faults (bounds, rates, seeded reproducibility,
 fates of existing configurations kept, validation) and link statistics."""
 import math
+import re
 
 import numpy as np
 import pytest
 
-from platoon_ros.core.delay import (DELAY_MODELS, FAULT_COUNTS, Fate, LinkConfig, LinkModel,
-                                    LinkStatistics, summarize_delays)
+from platoon_ros.core.delay import (DELAY_MODELS, FAULT_COUNTS, LINK_COUNTS, LINK_DELAYS, LINK_ENDPOINTS,
+                                    LINK_SETTINGS, Fate, LinkConfig, LinkModel, LinkStatistics, link_status_values,
+                                    parse_link_status, summarize_delays)
 
 DRAWS = 20_000
 PERIOD_S = 0.01  # between the send times of consecutive messages in the fault tests
@@ -307,3 +309,68 @@ def test_link_statistics_count_each_fault_and_deliveries_out_of_order():
     assert stats.dropped == 1
     assert stats.fault_counts() == {'lost_random': 0, 'lost_burst': 1, 'lost_outage': 1, 'spiked': 1,
                                     'reordered': 1, 'duplicated': 1, 'out_of_order': 2}
+
+
+# --- a link's status on /diagnostics ----------------------------------------------------------------
+
+def _busy_link_statistics():
+    """Statistics of a faulty link: every count non-zero and different, delays with many digits."""
+    model = LinkModel(LinkConfig(delay_model='normal', delay_s=0.1, jitter_s=0.03, max_delay_s=0.3,
+                                 loss_probability=0.1, spike_probability=0.2, spike_delay_s=0.05,
+                                 reorder_probability=0.1, reorder_delay_s=0.02, duplicate_probability=0.1), seed=4)
+    stats = LinkStatistics()
+    for i in range(500):
+        fate = model.draw(i * 0.01)
+        stats.record_received(fate)
+        if not fate.lost:
+            stats.record_delivery(fate.delay_s + 1e-4 / 3, fate.delay_s, i % 7 == 0, (i * 37) % 500)
+    return stats
+
+
+def test_a_link_status_reads_back_exactly_what_the_relay_wrote():
+    config = LinkConfig(delay_model='uniform', delay_s=0.1 / 3, jitter_s=0.01, loss_probability=1 / 7,
+                        ge_p_good_to_bad=0.01, ge_p_bad_to_good=0.3, spike_probability=0.2, spike_delay_s=0.05,
+                        outages_s=((1.0 / 3, 2.5), (10.0, 10.125)))
+    stats = _busy_link_statistics()
+    values = link_status_values(stats, config, held=3, mode='lockstep', seed=1004, rejected_encoding=2,
+                                endpoints={'input_publishers': 1, 'output_subscribers': 2, 'clock_publishers': 1})
+    assert all(isinstance(value, str) for value in values.values())
+    assert list(values) == [*LINK_COUNTS, *LINK_ENDPOINTS, *LINK_DELAYS, *LINK_SETTINGS]
+    status = parse_link_status(values)
+    expected_counts = {'received': stats.received, 'delivered': stats.delivered, 'dropped': stats.dropped,
+                       'late': stats.late, 'held': 3, **stats.fault_counts(), 'rejected_encoding': 2}
+    assert status.counts == expected_counts and all(status.counts[name] > 0 for name in ('received', 'dropped',
+                                                                                           'late', 'spiked'))
+    achieved, errors = stats.achieved_delays(), stats.delivery_errors()
+    assert status.delays_s == {'delay_mean_s': achieved.mean_s, 'delay_p50_s': achieved.p50_s,
+                               'delay_p99_s': achieved.p99_s, 'delay_max_s': achieved.max_s,
+                               'delivery_error_p50_s': errors.p50_s, 'delivery_error_p99_s': errors.p99_s,
+                               'delivery_error_max_s': errors.max_s}
+    assert status.endpoints == {'input_publishers': 1, 'output_subscribers': 2, 'clock_publishers': 1}
+    assert status.config == config and (status.mode, status.seed) == ('lockstep', 1004)
+    # A bag reader that turned the values into numbers gives the same status.
+    numbers = {key: float(value) if key.endswith('_s') and key != 'outages_s' else value
+               for key, value in values.items()}
+    assert parse_link_status(numbers) == status
+
+
+def test_a_link_status_before_any_delivery_has_nan_delays_and_no_clock():
+    values = link_status_values(LinkStatistics(), LinkConfig(), held=0, mode='realtime', seed=0)
+    status = parse_link_status(values)
+    assert all(math.isnan(d) for d in status.delays_s.values()) and status.endpoints == {}
+    assert values['outages_s'] == '' and status.config == LinkConfig()
+
+
+@pytest.mark.parametrize('key, value, message', [
+    ('late', 'many', "late: expected int, got 'many'"),
+    ('delay_p99_s', '', "delay_p99_s: expected float, got ''"),
+    ('outages_s', '[1, 2] ', "outages_s: expected a value, got '[1, 2] '"),
+    ('loss_probability', '2.0', 'loss_probability: expected a probability in [0, 1], got 2.0'),
+])
+def test_a_bad_link_status_value_is_named(key, value, message):
+    values = link_status_values(LinkStatistics(), LinkConfig(), held=0, mode='realtime', seed=0)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        parse_link_status({**values, key: value})
+    del values[key]
+    with pytest.raises(ValueError, match=rf'{key}: missing from the link status'):
+        parse_link_status(values)
