@@ -2,8 +2,9 @@
 
 Prints, for paper_delay (10 ms period) in lockstep:
 
-- wall time per period (ms; median and 90th percentile of ``numpy.diff(wall_s)`` from the
-  plant's ground truth, the first WARMUP_PERIODS periods dropped), the real-time factor (sim time
+- wall time per period (ms; median and 90th percentile of ``numpy.diff(wall_s)``, the wall times at
+  which the plant published each period's ground truth, from its record (platoon_ros.cli.recorded.
+  plant_output), the first WARMUP_PERIODS periods dropped), the real-time factor (sim time
   / wall time over those periods) and the CPU time per period (ms, every process of the run,
   from /proc) of the real graph as ``platoon run`` starts it (platoon_ros.cli.plan.node_plan and
   platoon_ros.cli.launcher.Launcher), one process per node and composed, 6 vehicles;
@@ -48,12 +49,13 @@ import yaml
 
 import graph_probe
 from graph_probe import CpuSampler, ProbeConfig, RunError, run_probe, stop_on_termination, timing_from_wall
-from platoon_ros.cli.common import load
+from platoon_ros.cli.common import CliError, load
 from platoon_ros.cli.launcher import Launcher
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages
-from platoon_ros.cli.run import RunMonitor, scenario_yaml
+from platoon_ros.cli.recorded import plant_output
+from platoon_ros.cli.run import PLANT_OUTPUT, RunMonitor, scenario_yaml, truth_result
 from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
 
 SCENARIO = 'paper_delay'
@@ -107,7 +109,7 @@ def run_graph(scenario, composed, env, run_dir, record=None):
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    truth_path = run_dir / 'ground_truth.npz'
+    truth_path = run_dir / PLANT_OUTPUT
     plan = node_plan(scenario, 'lockstep', output_path=truth_path, recorders=int(record is not None))
     recorder = recorder_spec(run_dir / 'bag') if record is not None else None
     timeout_s = TIMEOUT_MARGIN_S + 0.1 * scenario.duration_s / scenario.control_period_s
@@ -122,18 +124,20 @@ def run_graph(scenario, composed, env, run_dir, record=None):
     finally:
         if monitor is not None:
             monitor.close()
-    if not truth_path.is_file():
-        raise RunError(f'the plant wrote no ground truth at {truth_path}')
-    with np.load(truth_path) as truth:
-        if truth['collision']:
-            print(f'  ({scenario.name}: collision at t = {float(truth["collision_time_s"]):.2f} s, '
-                  'timed until then)', file=sys.stderr)
-        if record is not None:
-            missing = missing_messages(BagReader(run_dir / 'bag'), scenario.n_vehicles, len(truth['t']) - 1, True)
-            if missing:
-                raise RunError(f'the bag is incomplete: {"; ".join(missing)}')
-        # The last entry is the end of the run (platoon_ros.nodes.plant._finish), not a period.
-        return timing_from_wall(truth['wall_s'][:-1], float(truth['period_s']), sampler.samples)
+    try:
+        truth = plant_output(truth_path, scenario).truth
+    except CliError as err:
+        raise RunError(str(err)) from None
+    result = truth_result(scenario, truth, 'lockstep')
+    if result.collision:
+        print(f'  ({scenario.name}: collision at t = {result.collision_time_s:.2f} s, timed until then)',
+              file=sys.stderr)
+    if record is not None:
+        missing = missing_messages(BagReader(run_dir / 'bag'), scenario.n_vehicles, len(truth.t) - 1, True)
+        if missing:
+            raise RunError(f'the bag is incomplete: {"; ".join(missing)}')
+    # The wall time at which the plant published each period's ground truth, period 0 at the start.
+    return timing_from_wall(truth.wall_s, scenario.control_period_s, sampler.samples)
 
 
 def probe_config(scenario, periods, **changes):

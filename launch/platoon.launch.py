@@ -3,8 +3,8 @@
 The same node plan as ``platoon run`` (platoon_ros.cli.plan): the plant, a vehicle per vehicle and a
 delay relay per link, with the same names, namespaces, parameters and remappings. Arguments:
 ``scenario`` (a name under config/scenarios or a YAML path), ``mode`` (lockstep or realtime),
-``duration`` (s, empty for the scenario's), ``output_path`` (the plant's ground-truth .npz, empty
-for none).
+``duration`` (s, empty for the scenario's), ``output_path`` (a new bag directory for the plant's record of the
+run, empty for none).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -30,6 +30,6 @@ def generate_launch_description():
         DeclareLaunchArgument('scenario', default_value='paper_delay', description='scenario name or YAML file'),
         DeclareLaunchArgument('mode', default_value='lockstep', description='lockstep or realtime'),
         DeclareLaunchArgument('duration', default_value='', description='override the duration (s)'),
-        DeclareLaunchArgument('output_path', default_value='', description="the plant's ground truth (.npz)"),
+        DeclareLaunchArgument('output_path', default_value='', description="new bag directory for the plant's record of the run"),
         OpaqueFunction(function=_plan_nodes),
     ])

@@ -23,6 +23,11 @@ def message_class(type_name: str) -> type:
                        f'({exc})') from exc
 
 
+def type_name(cls: type) -> str:
+    """``pkg/msg/Name`` of a ROS message class (imported from ``pkg.msg``): :func:`message_class` inverted."""
+    return f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}'
+
+
 def decode(message: BagMessage) -> Any:
     """Deserialize a recorded message with rclpy.
 

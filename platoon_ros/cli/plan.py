@@ -80,7 +80,7 @@ class NodeSpec:
 def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     """The nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
-    :param output_path: where the plant writes its ground truth (.npz); empty for nowhere.
+    :param output_path: the new bag directory the plant writes its record of the run into; empty for nowhere.
     :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every platoon
         topic before the plant starts the run.
     """

@@ -3,15 +3,23 @@ report`` share.
 
 A bag from ``platoon run --record`` holds the resolved scenario (latched on /platoon/scenario), the
 run's start time (/plant/start_time) and every per-period topic, each message stamped with the
-sample time it belongs to (platoon_ros.nodes.interfaces). Every error is a :class:`CliError` that
-names the bag and the topic or field, so the commands print one line and exit with status 2.
+sample time it belongs to (platoon_ros.nodes.interfaces). The plant's own record of a run (its
+``output_path``, which ``platoon run`` reads) is a bag of the same messages on /plant/start_time,
+/plant/ground_truth and /diagnostics: :func:`ground_truth` turns them into the run's ground truth for
+both (docs/architecture.md, "Results"). Every error is a :class:`CliError` that names the bag and the
+topic or field, so the commands print one line and exit with status 2.
 """
+import math
+from typing import NamedTuple
+
+import numpy as np
 import yaml
 
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError
+from platoon_ros.core.health import PLANT_STATUS
 from platoon_ros.core.scenario import scenario_from_dict
 from platoon_ros.nodes import interfaces as ifc
 
@@ -80,6 +88,105 @@ def run_periods(bag, scenario):
     status = last_statuses(decoded(bag, [ifc.DIAGNOSTICS])[ifc.DIAGNOSTICS]).get('platoon/plant')
     periods = None if status is None else status['values'].get('periods')
     return periods if isinstance(periods, int) else int(round(scenario.duration_s / scenario.control_period_s))
+
+
+class GroundTruth(NamedTuple):
+    """The ground truth of a run, one row per period from period 0 (the last row: the end of the run).
+
+    ``t`` (s), ``y`` (m) and ``v`` (m/s) of every vehicle, leader first; ``u`` the control each
+    vehicle commanded (m/s^2, before the actuator limits; NaN at the last row); ``wall_s`` the log
+    time of each row's message (s since the epoch: when the recorder wrote it, in the plant's own
+    record when the plant published it); ``warnings`` what is missing.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    wall_s: np.ndarray
+    warnings: list
+
+
+def ground_truth(bag, messages, scenario, t0_ns, period_ns):
+    """The :class:`GroundTruth` of the decoded /plant/ground_truth ``messages`` (as :func:`decoded`
+    gives them) over the gapless run of periods from period 0.
+
+    The message of period n carries ``position`` y(n), ``velocity`` v(n) and in ``effort`` the
+    controls commanded for period n - 1 (NaN at period 0: platoon_ros.nodes.plant), so row n's u is
+    the effort of period n + 1's message.
+
+    :raises CliError: naming the bag and the message if a message does not hold every vehicle of the
+        scenario, if period 0 is missing, or if period 0's effort is not NaN (a bag of an older plant,
+        whose effort was the applied, clipped u).
+    """
+    names = [f'vehicle_{k}' for k in range(scenario.n_vehicles)]
+    rows = {}
+    for record, msg in messages:
+        if list(msg.name) != names or not len(msg.position) == len(msg.velocity) == len(msg.effort) == len(names):
+            raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} at stamp {ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
+                           f'expected position, velocity and effort of {names[0]}..{names[-1]} (the scenario has '
+                           f'{len(names)} vehicles), got names {list(msg.name)} and {len(msg.position)}, '
+                           f'{len(msg.velocity)}, {len(msg.effort)} values')
+        rows[period_of(msg, t0_ns, period_ns)] = (msg.position, msg.velocity, msg.effort, record.log_time_ns)
+    if 0 not in rows:
+        raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows, default=None)}, not 0: the '
+                       'recording missed the start of the run (record it with `platoon run --record`)')
+    if not all(math.isnan(x) for x in rows[0][2]):
+        raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} of period 0: expected effort NaN (no control before the '
+                       f'start), got {list(rows[0][2])}: a bag of an older plant, whose effort is the applied u')
+    count = 0
+    while count in rows:
+        count += 1
+    warnings = []
+    later = [p for p in rows if p > count]
+    if later:
+        warnings.append(f'{ifc.GROUND_TRUTH}: period {count} is missing but {len(later)} later ones were '
+                        f'recorded (up to {max(later)}): the recording lost messages; the report covers '
+                        f'periods 0..{count - 1}')
+    t = np.arange(count) * scenario.control_period_s
+    y = np.array([rows[p][0] for p in range(count)], dtype=float)
+    v = np.array([rows[p][1] for p in range(count)], dtype=float)
+    u = np.array([rows[p][2] for p in range(1, count)] + [[math.nan] * len(names)], dtype=float)
+    wall_s = np.array([rows[p][3] for p in range(count)]) * 1e-9
+    return GroundTruth(t, y, v, u, wall_s, warnings)
+
+
+class PlantOutput(NamedTuple):
+    """The plant's own record of a run (its ``output_path``): the :class:`GroundTruth` and the values of
+    its final /diagnostics status ``platoon/plant`` (strings, as published: ``periods``, ``saturated``,
+    ``late_controls`` and ``silent_periods``, platoon_ros.nodes.plant)."""
+
+    truth: GroundTruth
+    status: dict
+
+    def per_vehicle(self, key):
+        """A per-vehicle list of the final status (``late_controls``, ``silent_periods``) as an array."""
+        return np.array(yaml.safe_load(self.status[key]), dtype=int)
+
+
+def plant_output(path, scenario):
+    """Read the plant's record at ``path`` (a bag: /plant/start_time, /plant/ground_truth every period,
+    its final status on /diagnostics) of a run of ``scenario``.
+
+    :raises CliError: if there is none, or it is not whole: a period missing, no final status, or
+        fewer periods than the final status says the run had.
+    """
+    bag = open_bag(path)
+    messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS])
+    require_topics(bag, [ifc.START_TIME, ifc.GROUND_TRUTH, ifc.DIAGNOSTICS], "reading the plant's record")
+    truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, start_time_ns(bag),
+                         ifc.seconds_to_ns(scenario.control_period_s))
+    status = None
+    for _, msg in messages[ifc.DIAGNOSTICS]:
+        status = {kv.key: kv.value for s in msg.status if s.name == PLANT_STATUS for kv in s.values} or status
+    if status is None or 'periods' not in status:
+        raise CliError(f'{bag.path}: no final {PLANT_STATUS} status on {ifc.DIAGNOSTICS}')
+    problems = truth.warnings + list(bag.recoveries)
+    if len(truth.t) != int(status['periods']) + 1:
+        problems.append(f'{len(truth.t)} periods of ground truth, the run had {int(status["periods"]) + 1}')
+    if problems:
+        raise CliError(f"{bag.path}: the plant's record is not whole: {'; '.join(map(str, problems))}")
+    return PlantOutput(truth, status)
 
 
 def period_of(msg, t0_ns, period_ns):

@@ -1,19 +1,22 @@
 """``platoon report BAG``: the metrics of a recorded run, from its bag alone.
 
-From the scenario on /platoon/scenario, the ground truth on /plant/ground_truth (positions and
-speeds every period), every vehicle's control and predecessor control, and /diagnostics:
+From the scenario on /platoon/scenario, the ground truth on /plant/ground_truth (positions, speeds
+and commanded controls every period), every vehicle's control and predecessor control, and
+/diagnostics:
 
 - the summary of ``platoon sim`` (platoon_ros.core.metrics.summary of
   platoon_ros.core.simulator.result_from_truth, the function ``platoon sim`` and ``platoon run``
-  use: the same keys from the same quantities, the recorded y, v and commanded u of every period,
+  use: the same keys from the same quantities, the recorded y, v and commanded u of every period
+  (read by platoon_ros.cli.recorded.ground_truth, as ``platoon run`` reads the plant's record),
   each follower paired with its lane predecessor; a lockstep run's bag gives the numbers of
   ``platoon sim``);
 - per follower (platoon_ros.core.metrics.follower_metrics): spacing error (regulated gap minus the
   equilibrium gap) RMS and max, relative speed and local control RMS and max, the L2 and peak norms
   of the spacing error, the string-stability gains against the predecessor and the head-to-tail
   ratio, Lyapunov-bound violations;
-- per link (the relay into follower k): the relay's achieved delays and its drops as of its last
-  /diagnostics status, and the predecessor controls that arrived against those its lane
+- per link (the relay into follower k): the relay's counts (received, delivered, dropped, late,
+  held, per fault) and achieved delays as of its last /diagnostics status (platoon_ros.core.delay.
+  parse_link_status), and the predecessor controls that arrived against those its lane
   predecessors sent;
 - message counts per topic.
 
@@ -28,16 +31,14 @@ import sys
 import numpy as np
 
 from platoon_ros.cli.common import CliError, format_summary, write_json
-from platoon_ros.cli.recorded import (decoded, last_statuses, open_bag, period_of, recorded_scenario,
+from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag, recorded_scenario,
                                       require_topics, start_time_ns)
+from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
 from platoon_ros.core.lane import predecessor_at, predecessor_schedules
 from platoon_ros.core.metrics import follower_metrics, summary
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.nodes import interfaces as ifc
 
-#: Values of a relay's /diagnostics status that the report keeps (platoon_ros.nodes.delay_relay).
-LINK_VALUES = ('received', 'delivered', 'dropped', 'late', 'held', 'delay_mean_s', 'delay_p50_s',
-               'delay_p99_s', 'delay_max_s')
 
 
 def add_parser(subparsers):
@@ -85,17 +86,11 @@ def build_report(path):
     t0_ns = start_time_ns(bag)
     period_ns = ifc.seconds_to_ns(scenario.control_period_s)
     messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics)
-    t, y, v, truth_warnings = _ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
-    warnings += truth_warnings
+    truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
+    warnings += truth.warnings
     controls = [_controls(messages[topic]) for topic in control_topics]
-    u = np.full((len(t), n), np.nan)
-    for k, by_stamp in enumerate(controls):
-        for stamp, value in by_stamp.items():
-            row = (stamp - t0_ns) // period_ns
-            if 0 <= row < len(t):
-                u[row, k] = value
     mode = 'lockstep' if ifc.CLOCK in bag.topics else 'realtime'
-    result = result_from_truth(scenario, t, y, v, u, mode=f'graph-{mode}')
+    result = result_from_truth(scenario, truth.t, truth.y, truth.v, truth.u, mode=f'graph-{mode}')
     diagnostics = last_statuses(messages[ifc.DIAGNOSTICS])
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
@@ -105,7 +100,7 @@ def build_report(path):
         'complete': not warnings,
         'warnings': warnings,
         'followers': follower_metrics(result, scenario),
-        'links': [_link(sent, _controls(messages[predecessor_topics[k - 1]]), diagnostics, k)
+        'links': [_link(bag, sent, _controls(messages[predecessor_topics[k - 1]]), diagnostics, k)
                   for k, sent in _sent_to_followers(scenario, controls, t0_ns, period_ns).items()],
         'plant_status': diagnostics.get('platoon/plant'),
         'topics': {name: {'type': info.type, 'messages': info.message_count}
@@ -113,36 +108,6 @@ def build_report(path):
         'messages': bag.message_count,
     })
     return report, result, scenario
-
-
-def _ground_truth(bag, messages, scenario, t0_ns, period_ns):
-    """``(t, y, v, warnings)`` from the decoded /plant/ground_truth ``messages``: t (s) = period *
-    control period, y (m) and v (m/s) of every vehicle, leader first, over the gapless run of periods
-    from period 0."""
-    names = [f'vehicle_{k}' for k in range(scenario.n_vehicles)]
-    rows = {}
-    for _, msg in messages:
-        if list(msg.name) != names or len(msg.position) != len(names) or len(msg.velocity) != len(names):
-            raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} at stamp {ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
-                           f'expected position and velocity of {names[0]}..{names[-1]} (the scenario has '
-                           f'{len(names)} vehicles), got names {list(msg.name)}')
-        rows[period_of(msg, t0_ns, period_ns)] = (msg.position, msg.velocity)
-    if 0 not in rows:
-        raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows)}, not 0: the recording '
-                       'missed the start of the run (record it with `platoon run --record`)')
-    count = 0
-    while count in rows:
-        count += 1
-    warnings = []
-    later = [p for p in rows if p > count]
-    if later:
-        warnings.append(f'{ifc.GROUND_TRUTH}: period {count} is missing but {len(later)} later ones were '
-                        f'recorded (up to {max(later)}): the recording lost messages; the report covers '
-                        f'periods 0..{count - 1}')
-    t = np.arange(count) * scenario.control_period_s
-    y = np.array([rows[p][0] for p in range(count)], dtype=float)
-    v = np.array([rows[p][1] for p in range(count)], dtype=float)
-    return t, y, v, warnings
 
 
 def _controls(messages):
@@ -162,11 +127,19 @@ def _sent_to_followers(scenario, controls, t0_ns, period_ns):
     return sent
 
 
-def _link(sent, received, diagnostics, k):
-    """Link k-1 -> k (the relay into follower k): the relay's last status, and of the controls
-    follower k's predecessors ``sent`` it those it ``received`` (each ``{stamp: u}``)."""
+def _link(bag, sent, received, diagnostics, k):
+    """Link k-1 -> k (the relay into follower k): the counts and delays of the relay's last status
+    (platoon_ros.core.delay.parse_link_status; None without one), and of the controls follower k's
+    predecessors ``sent`` it those it ``received`` (each ``{stamp: u}``)."""
     name = f'link_{k - 1}_{k}'
     status = diagnostics.get(f'platoon/{name}')
+    numbers = dict.fromkeys(LINK_COUNTS + LINK_DELAYS)
+    if status is not None:
+        try:
+            parsed = parse_link_status(status['values'])
+        except ValueError as err:
+            raise CliError(f'{bag.path}: {ifc.DIAGNOSTICS}: platoon/{name}: {err}') from None
+        numbers.update({**parsed.counts, **parsed.delays_s})
     link = {
         'link': name,
         'controls_sent': len(sent),
@@ -176,7 +149,7 @@ def _link(sent, received, diagnostics, k):
         'status_stamp_s': None if status is None else status['stamp_s'],
         'status_level': None if status is None else status['level'],
     }
-    link.update({key: None if status is None else status['values'].get(key) for key in LINK_VALUES})
+    link.update(numbers)
     return link
 
 

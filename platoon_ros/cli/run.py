@@ -4,8 +4,10 @@ Builds the node plan (platoon_ros.cli.plan), starts it over real DDS on loopback
 its own, waits until the graph is connected (the plant has announced its start), waits for the plant
 to end the run, stops every process (also on Ctrl-C and on failure) and prints the summary of
 ``platoon sim``: the same keys computed by the same function (platoon_ros.core.simulator.
-result_from_truth) from the plant's ground truth (y, v and the commanded u of every period), each
-follower paired with its lane predecessor; a lockstep run gives the numbers of ``platoon sim``.
+result_from_truth) from the plant's ground truth (y, v and the commanded u of every period, as the
+plant published them on /plant/ground_truth and wrote them to RUN_DIR/ground_truth, a bag read as
+``platoon report`` reads one), each follower paired with its lane predecessor; a lockstep run gives
+the numbers of ``platoon sim``.
 ``--record DIR`` adds a recorder, started first and stopped last: the plant waits for it, so the
 bag holds the run from period 0 to its end.
 
@@ -27,7 +29,6 @@ from collections import Counter
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
-import numpy as np
 import yaml
 
 from platoon_ros.bag.reader import BagReader
@@ -35,13 +36,16 @@ from platoon_ros.cli.common import CliError, format_summary, load, resolve_scena
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages
+from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
-from platoon_ros.core.health import run_health
+from platoon_ros.core.health import PLANT_STATUS, run_health
 from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
 
+#: The plant's record of the run in the run directory (its ``output_path``: a bag, platoon_ros.nodes.plant).
+PLANT_OUTPUT = 'ground_truth'
 #: How long the graph may take to connect (s, wall).
 CONNECT_TIMEOUT_S = 60.0
 #: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s, wall):
@@ -158,18 +162,20 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     run did not start that publishes on them while it runs stops it (:meth:`RunMonitor.watch`).
 
     :param mode: ``lockstep`` or ``realtime``.
-    :param run_dir: where the parameter files, logs and ground truth go (created).
+    :param run_dir: where the parameter files, logs and the plant's record (:data:`PLANT_OUTPUT`) go
+        (created).
     :param composed: every node in one process.
     :param record: a new bag directory to record the run into, or None.
     :param scenario_text: the scenario as YAML, published on /platoon/scenario for the run.
     :param timeout_s: give up after this long (s, wall); default from the duration.
     :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
-        key/value pairs), for the run's health (platoon_ros.core.health); None: not kept.
-    :raises CliError: the graph did not connect, a node failed, a foreign node took part, or the run
-        did not end in time.
+        key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one from
+        its record; None: not kept.
+    :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
+        did not end in time, or the plant's record is not whole.
     """
     run_dir = Path(run_dir)
-    truth_path = run_dir / 'ground_truth.npz'
+    truth_path = run_dir / PLANT_OUTPUT
     plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0)
     run_id = uuid.uuid4().hex[:12]
     for spec in plan:
@@ -199,7 +205,10 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
             if statuses is not None:
                 statuses.update(monitor.statuses)
         wall_s = time.monotonic() - started
-    return load_truth(scenario, truth_path, mode), wall_s
+    output = plant_output(truth_path, scenario)
+    if statuses is not None:
+        statuses[PLANT_STATUS] = output.status
+    return truth_result(scenario, output.truth, mode), wall_s
 
 
 @contextmanager
@@ -372,11 +381,8 @@ def scenario_yaml(name_or_path, scenario):
     return yaml.safe_dump(raw, sort_keys=False)
 
 
-def load_truth(scenario, path, mode):
-    """The plant's ground truth (.npz: ``t``, ``y``, ``v`` and the commanded ``u`` of every period) as a
-    SimResult: :func:`~platoon_ros.core.simulator.result_from_truth`, as ``platoon sim`` and ``platoon
-    report`` compute theirs."""
-    if not Path(path).is_file():
-        raise CliError(f'the plant wrote no ground truth at {path}')
-    with np.load(path) as truth:
-        return result_from_truth(scenario, truth['t'], truth['y'], truth['v'], truth['u'], mode=f'graph-{mode}')
+def truth_result(scenario, truth, mode):
+    """The SimResult of a graph run's ground truth (platoon_ros.cli.recorded.GroundTruth: y, v and the
+    commanded u of every period): :func:`~platoon_ros.core.simulator.result_from_truth`, as ``platoon
+    sim`` and ``platoon report`` compute theirs."""
+    return result_from_truth(scenario, truth.t, truth.y, truth.v, truth.u, mode=f'graph-{mode}')

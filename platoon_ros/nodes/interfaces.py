@@ -55,7 +55,8 @@ LEADER_MODEL = 'leader_model'
 
 # --- global ---------------------------------------------------------------------------------------
 #: sensor_msgs/JointState, plant: ground truth of every vehicle, one message per period:
-#: ``name`` vehicle_<k>, ``position`` y (m), ``velocity`` v (m/s), ``effort`` applied u (m/s^2).
+#: ``name`` vehicle_<k>, ``position`` y (m), ``velocity`` v (m/s), ``effort`` the u (m/s^2) commanded
+#: for the period before (before the actuator limits; NaN at period 0).
 GROUND_TRUTH = '/plant/ground_truth'
 #: rosgraph_msgs/Clock, plant, latched: ``t0`` of the run (ROS time).
 START_TIME = '/plant/start_time'

@@ -35,10 +35,13 @@ The run starts once every vehicle subscribes to its readings (and ``clock_subscr
 /clock, and ``recorders`` nodes, named ``recorder...``, to every platoon topic that has publishers
 and to /platoon/scenario, so that a bag holds every topic from period 0 and the scenario its report
 needs),
-publishing its start time ``t0`` latched on /plant/start_time. At the end (duration reached or
-collision) the ground truth goes to ``output_path`` (.npz: t, y, v, u, u_applied every period, the
-wall time ``wall_s`` at which each period was applied, saturation, late controls, collision) and
-the process exits.
+publishing its start time ``t0`` latched on /plant/start_time. The ground truth of period n,
+stamped t_n, carries y(n), v(n) and in ``effort`` the controls commanded for period n - 1 (before
+the actuator limits; NaN at period 0). At the end (duration reached or collision) the plant
+publishes its final status and, with ``output_path`` set, writes what it published on
+/plant/start_time, /plant/ground_truth and that status as a bag there (platoon_ros.bag.writer, each
+message's log time the wall time it was published), which ``platoon run`` reads as ``platoon
+report`` reads a recorded bag (platoon_ros.cli.recorded.ground_truth); then the process exits.
 
 Before the start the plant also waits until it has heard its run on /platoon/run and every node of
 ``ready_nodes`` has said on /platoon/ready that it is ready for that run
@@ -57,9 +60,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 
+from platoon_ros.bag import ros_qos
+from platoon_ros.bag.decode import type_name
+from platoon_ros.bag.writer import BagWriter
 from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.scenario import ScenarioError, actuation_lag_from_value
@@ -89,22 +96,26 @@ class PlantNode(Node):
     def __init__(self, **node_options):
         super().__init__('plant', **node_options)
         self._read_parameters()
+        if self.output_path and Path(self.output_path).exists():
+            raise ParameterError(self.get_name(), 'output_path', f'{self.output_path} already exists; expected a '
+                                 'new bag directory')
         self.membership = RunMembership(self)
         self._ready = self.membership.ready_nodes()
         self._waiting_logged_s = time.monotonic()
         n = self.vehicle_count
         self.world = World(self.y0, self.v0, self.model, self.limits, self.period_s, self.substeps,
-                           self.actuation_lag_s, self.noise, self.seed, self.lane, keep_truth=True)
+                           self.actuation_lag_s, self.noise, self.seed, self.lane)
         self.t0_ns = None
         self._controls = {}
-        self._latest = np.zeros(n)
+        self._latest = np.zeros(n)          # applied controls of the last period (m/s^2)
+        self._commanded = np.full(n, np.nan)  # commanded controls of the last period (m/s^2), for the ground truth
         self._late = np.zeros(n, dtype=int)
         self._newest = np.full(n, -1)       # period of each vehicle's newest control
         self._silent = np.zeros(n, dtype=bool)
         self._silent_periods = np.zeros(n, dtype=int)
         self._waiting_since = None          # lockstep: wall time (s) the current period began to wait
         self._next_status_period = 0
-        self._wall_s = []                   # wall time (s) at which each period was applied
+        self._published = []                # output_path: (topic, wall time (ns), bytes) of what goes into it
         self._recorded_ns = {}              # recorder -> stamp (ns) of the newest ground truth it holds
         self._held = False                  # lockstep: the current period waits for the recorders
         self._closing = False               # lockstep: the run ended, waiting for the recorders' last ack
@@ -200,7 +211,8 @@ class PlantNode(Node):
             gap_std_m=declare(self, 'gap_std_m', 0.0, 'LIDAR gap noise std (m)', 0.0, 1e3),
             rel_speed_std_mps=declare(self, 'rel_speed_std_mps', 0.0, 'LIDAR relative-speed noise std (m/s)', 0.0, 1e3),
             speed_std_mps=declare(self, 'speed_std_mps', 0.0, 'speedometer noise std (m/s)', 0.0, 1e3))
-        self.output_path = declare(self, 'output_path', '', 'where to write the ground truth (.npz); empty: nowhere')
+        self.output_path = declare(self, 'output_path', '', 'new bag directory for what the plant published on '
+                                   '/plant/start_time, /plant/ground_truth and its final status; empty: nowhere')
         self.clock_subscribers = declare(self, 'clock_subscribers', 0,
                                          'nodes that must subscribe to /clock before the run starts', 0, 100_000)
         self.ready_nodes = set(declare(self, 'ready_nodes', Parameter.Type.STRING_ARRAY, 'nodes (fully qualified '
@@ -248,7 +260,8 @@ class PlantNode(Node):
         else:
             now = self._wall.now().nanoseconds
             self.t0_ns = (now // self.period_ns + 1) * self.period_ns
-        self._start_pub.publish(Clock(clock=ifc.to_stamp(self.t0_ns)))
+        start = serialize_message(Clock(clock=ifc.to_stamp(self.t0_ns)))
+        self._publish_recorded(self._start_pub, ifc.START_TIME, start)
         self.get_logger().info(f'run starts: {self.vehicle_count} vehicles, {self.duration_s:g} s, {self.mode}')
         self._publish_period()
         if self.mode == 'realtime':
@@ -307,9 +320,16 @@ class PlantNode(Node):
         self._publish_truth()
 
     def _publish_truth(self):
+        """The ground truth of the current period: y, v and the controls commanded for the period before."""
         plant = self.world.plant
-        self._truth_pub.publish(_cdr.joint_state(self._stamp_ns(), self._names, plant.y.tolist(), plant.v.tolist(),
-                                                 self._latest.tolist()))
+        self._publish_recorded(self._truth_pub, ifc.GROUND_TRUTH, _cdr.joint_state(
+            self._stamp_ns(), self._names, plant.y.tolist(), plant.v.tolist(), self._commanded.tolist()))
+
+    def _publish_recorded(self, pub, topic, data):
+        """Publish the serialized message ``data`` on ``topic`` and, with ``output_path``, keep it for it."""
+        pub.publish(data)
+        if self.output_path:
+            self._published.append((topic, time.time_ns(), data))
 
     def _control_callback(self, k):
         def callback(data):
@@ -360,7 +380,7 @@ class PlantNode(Node):
     def _step(self, u):
         """One period of the world (platoon_ros.core.world) with the controls ``u``, then the next
         period's messages, in lockstep once the recorders hold enough (:meth:`_recorders_allow`)."""
-        self._wall_s.append(time.time_ns() * 1e-9)  # self._wall's time, without building an rclpy Time
+        self._commanded = u
         self._latest, events = self.world.step(u)
         for _, event, follower in events:
             if event.kind == MERGE:
@@ -449,10 +469,9 @@ class PlantNode(Node):
 
     # --- end ------------------------------------------------------------------------------------------
     def _finish(self, reason, wait_for_recorders=True):
-        """End the run: the final status, the ground truth file; then, in lockstep with recorders,
+        """End the run: the final status, the record at ``output_path``; then, in lockstep with recorders,
         wait until they hold the last period (``_close`` when they do) so that the bag is whole."""
         self.finished = True
-        self._wall_s.append(self._wall.now().nanoseconds * 1e-9)
         collision = self.world.collision
         failed = collision is not None or self.exit_code != 0
         level = DiagnosticStatus.ERROR if failed else DiagnosticStatus.OK
@@ -467,7 +486,7 @@ class PlantNode(Node):
             KeyValue(key='silent_periods', value=str(self._silent_periods.tolist()))])
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self._stamp()
-        self._diag_pub.publish(diag)
+        self._publish_recorded(self._diag_pub, ifc.DIAGNOSTICS, serialize_message(diag))
         if self.output_path:
             self._write_output()
         if wait_for_recorders and self._gated and self._recorded_period() < self.period:
@@ -483,15 +502,15 @@ class PlantNode(Node):
         request_shutdown(self.context)
 
     def _write_output(self):
-        path = Path(self.output_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        collision = self.world.collision
-        np.savez(path, **self.world.truth(), wall_s=np.array(self._wall_s),
-                 saturated=self.world.saturated, late_controls=self._late, silent_periods=self._silent_periods,
-                 collision=collision is not None,
-                 collision_time_s=collision.t_s if collision else np.nan,
-                 collision_follower=collision.follower if collision else -1,
-                 mode=self.mode, period_s=self.period_s)
+        """Write what the plant published on /plant/start_time, /plant/ground_truth and its final status
+        to the bag ``output_path``, in publication order, each with its wall time of publication."""
+        qos = {ifc.START_TIME: ifc.LATCHED_QOS, ifc.GROUND_TRUTH: ifc.PERIODIC_QOS,
+               ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS}
+        with BagWriter(self.output_path) as bag:
+            for topic, profile in qos.items():
+                bag.add_topic(topic, type_name(ifc.MESSAGE_TYPES[topic]), [ros_qos.to_bag_qos(profile)])
+            for topic, wall_ns, data in self._published:
+                bag.write(topic, data, wall_ns)
 
 
 def main(args=None):

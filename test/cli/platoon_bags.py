@@ -1,5 +1,6 @@
 """Bags of platoon runs written without a ROS graph, from the offline simulator, with the topics and
 stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon report`` and of bad input."""
+import math
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -12,22 +13,33 @@ from std_msgs.msg import Float64MultiArray, String
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.writer import BagWriter
 from platoon_ros.cli.run import scenario_yaml
+from platoon_ros.core.delay import LinkStatistics, link_status_values
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.nodes import interfaces as ifc
 
 #: Wall time of period 0 in the log times of the written bags (ns since the epoch).
 LOG_START_NS = 1_800_000_000_000_000_000
-#: Relay statistics the written bags carry on /diagnostics, for every link.
-LINK_STATISTICS = {'received': 100, 'delivered': 99, 'dropped': 1, 'late': 0, 'held': 0,
-                   'delay_mean_s': 0.2, 'delay_p50_s': 0.2, 'delay_p99_s': 0.2, 'delay_max_s': 0.25}
+#: Relay statistics the written bags carry on /diagnostics, for every link (:func:`link_statistics`).
+LINK_STATISTICS = {'received': 100, 'delivered': 99, 'dropped': 1, 'late': 0, 'held': 0, 'lost_random': 1,
+                   'delay_mean_s': 0.25, 'delay_p50_s': 0.25, 'delay_p99_s': 0.25, 'delay_max_s': 0.25}
+
+
+def link_statistics():
+    """A link's LinkStatistics with :data:`LINK_STATISTICS`: 100 messages received, 1 lost at random,
+    the other 99 delivered 0.25 s after they were sent, as drawn."""
+    stats = LinkStatistics()
+    stats.received, stats.dropped, stats.lost_random = 100, 1, 1
+    for i in range(99):
+        stats.record_delivery(0.25, 0.25, False, i)
+    return stats
 
 
 def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, ground_truth: bool = True,
                         scenario: bool = True, chunk_size_bytes: int = 1 << 20):
     """Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
 
-    Every period n: /clock, the ground truth (y, v of every vehicle), each vehicle's readings
+    Every period n: /clock, the ground truth (y, v of every vehicle and the u of period n - 1), each vehicle's readings
     (speed, gap, gap rate; noise-free) and control stamped ``n * period`` (no readings nor controls
     at the final state nor of a vehicle outside the lane), each follower's lane predecessor's
     control ``theta`` later; /plant/start_time
@@ -77,8 +89,9 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
         for row in range(rows):
             stamp = ifc.to_stamp(row * period_ns)
             write(ifc.CLOCK, Clock(clock=stamp))
+            commanded = result.u[row - 1] if row else [math.nan] * n  # the plant's effort: u of the period before
             truth = JointState(name=[f'vehicle_{k}' for k in range(n)], position=result.y[row].tolist(),
-                               velocity=result.v[row].tolist())
+                               velocity=result.v[row].tolist(), effort=list(map(float, commanded)))
             truth.header.stamp = stamp
             write(ifc.GROUND_TRUTH, truth)
             if row == rows - 1:
@@ -100,8 +113,9 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
                     ahead = result.predecessors[sent, k - 1]
                     if ahead >= 0:
                         write(predecessor[k - 1], _accel(ifc.to_stamp(sent * period_ns), result.u[sent, ahead]))
+        values = link_status_values(link_statistics(), sc.links, held=0, mode='lockstep', seed=sc.seed)
         statuses = [DiagnosticStatus(name=f'platoon/link_{k - 1}_{k}', values=[
-            KeyValue(key=key, value=str(value)) for key, value in LINK_STATISTICS.items()]) for k in range(1, n)]
+            KeyValue(key=key, value=value) for key, value in values.items()]) for k in range(1, n)]
         diagnostics = DiagnosticArray(status=statuses)
         diagnostics.header.stamp = ifc.to_stamp((rows - 1) * period_ns)
         write(ifc.DIAGNOSTICS, diagnostics)

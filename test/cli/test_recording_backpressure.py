@@ -21,6 +21,7 @@ from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from test.bag.children import recorded_so_far
 from test.cli.test_recorded_run import _pids
+from test.cli.test_run_graph import plant_record
 from test.core.scenarios import SCENARIO_DIR
 from test.procs import wait_until
 
@@ -107,8 +108,7 @@ def test_a_recorder_paused_for_seconds_mid_run_loses_nothing_and_holds_the_plant
         os.kill(recorder, signal.SIGCONT)
     assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
     assert_bag_complete(bag, scenario.n_vehicles, periods, scenario.delay_periods)
-    with np.load(run_dir / 'ground_truth.npz') as truth:
-        durations_s = np.diff(truth['wall_s'])
+    durations_s = np.diff(plant_record(run_dir, 'paper_delay').truth.wall_s)
     held_s = float(durations_s[durations_s > 0.5].sum())  # a period takes milliseconds when nothing waits
     assert held_s > 0.8 * PAUSE_S, f'the plant did not wait for the paused recorder (held {held_s:.2f} s)'
 

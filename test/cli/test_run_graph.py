@@ -8,12 +8,16 @@ import json
 import os
 import signal
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from platoon_ros.cli.common import load
 from platoon_ros.cli.launcher import processes_whose_command
+from platoon_ros.cli.recorded import plant_output
+from platoon_ros.cli.run import PLANT_OUTPUT
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
 from test.core.scenarios import SCENARIO_DIR
@@ -25,16 +29,21 @@ PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
 RUN_TIMEOUT_S = 240.0
 
 
+def plant_record(run_dir, scenario):
+    """The plant's record in ``run_dir`` (platoon_ros.cli.recorded.PlantOutput) of a run of ``scenario``
+    (a name or path)."""
+    return plant_output(Path(run_dir) / PLANT_OUTPUT, load(str(scenario)))
+
+
 def platoon_run(process_group, tmp_path, name, scenario, *options):
-    """Run ``platoon run`` to completion; returns (summary dict, ground truth dict)."""
+    """Run ``platoon run`` to completion; returns (summary dict, ground truth dict: t, y, v, u, wall_s
+    of platoon_ros.cli.recorded.GroundTruth)."""
     run_dir = tmp_path / name
     child = process_group.start(name, PLATOON + ['run', str(scenario), '--run-dir', str(run_dir),
                                                  '--json', str(run_dir / 'summary.json'), *options])
     child.wait(RUN_TIMEOUT_S)
     assert child.popen.returncode == 0, child.output_tail(40)
-    with np.load(run_dir / 'ground_truth.npz') as truth:
-        arrays = {key: truth[key] for key in truth.files}
-    return json.loads((run_dir / 'summary.json').read_text()), arrays
+    return json.loads((run_dir / 'summary.json').read_text()), plant_record(run_dir, scenario).truth._asdict()
 
 
 def scenario_file(tmp_path, name, **overrides):
@@ -126,8 +135,7 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     assert child.popen.returncode == 0, child.output_tail(40)
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0
-    with np.load(run_dir / 'ground_truth.npz') as truth:
-        wall = truth['wall_s']
+    wall = plant_record(run_dir, path).truth.wall_s
     assert wall[-1] - wall[0] >= 10.0 - 0.05, 'realtime runs on the wall clock'
     assert np.median(np.diff(wall)) == pytest.approx(0.01, abs=0.002)
     # Achieved relay delays (configured 0 s for paper_baseline) at p99, as each relay measured them.

@@ -23,6 +23,8 @@ import numpy as np
 import pytest
 
 from platoon_ros.cli.plan import node_plan
+from platoon_ros.cli.recorded import plant_output
+from platoon_ros.cli.run import truth_result
 from platoon_ros.cli.ros_env import host_environment, write_host_profile
 from test.core.scenarios import shipped
 from test.diagnostics_probe import read_statuses
@@ -75,7 +77,7 @@ def counts(status):
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, process_group, ros_domain, tmp_path):
     scenario = shipped('paper_baseline', duration_s=DURATION_S, vehicles__count=VEHICLES)
-    truth_path = tmp_path / 'ground_truth.npz'
+    truth_path = tmp_path / 'ground_truth'
     plan = node_plan(scenario, 'realtime', output_path=truth_path)
     envs = []
     for i, address in enumerate(hosts.addresses):
@@ -116,10 +118,9 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
     for name, child in nodes.items():
         assert child.running() or name == 'plant', f'{name} exited during the run\n{child.output_tail()}'
 
-    with np.load(truth_path) as truth:
-        collision, y = bool(truth['collision']), truth['y']
-        late = truth['late_controls']
-    assert not collision
+    record = plant_output(truth_path, scenario)
+    y, late = record.truth.y, record.per_vehicle('late_controls')
+    assert not truth_result(scenario, record.truth, 'realtime').collision
     assert np.min(y[:, :-1] - y[:, 1:]) > 0.0, 'every gap stays positive'
     # The plant heard nothing from vehicle_1 during the cut and applied its last control.
     assert late[CUT_HOST] >= 0.5 * CUT_S / scenario.control_period_s, late

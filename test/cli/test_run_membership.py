@@ -13,7 +13,8 @@ import pytest
 
 from platoon_ros.cli import run as run_cli
 from platoon_ros.cli.ros_env import DomainLease
-from test.cli.test_run_graph import PLATOON, RUN_TIMEOUT_S, _node_pids, platoon_run, scenario_file
+from test.cli.test_run_graph import (PLATOON, RUN_TIMEOUT_S, _node_pids, plant_record, platoon_run,
+                                     scenario_file)
 from test.procs import wait_until
 
 pytestmark = pytest.mark.slow
@@ -119,8 +120,8 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
     hook_s = _log_time(run_dir / 'logs' / 'vehicle_5.vehicle.log', 'test hook PLATOON_TEST_READY_DELAY')
     start_s = _log_time(run_dir / 'logs' / 'plant.log', 'run starts')
     assert start_s - hook_s >= 3.0, (hook_s, start_s)
-    with np.load(run_dir / 'ground_truth.npz') as truth:
-        realtime = {key: truth[key] for key in ('y', 'silent_periods')}
+    record = plant_record(run_dir, path)
+    realtime = {'y': record.truth.y, 'silent_periods': record.per_vehicle('silent_periods')}
     final_gaps = realtime['y'][-1, :-1] - realtime['y'][-1, 1:]
     lockstep_gaps = lockstep['y'][-1, :-1] - lockstep['y'][-1, 1:]
     assert np.max(np.abs(final_gaps - lockstep_gaps)) < 0.05, (final_gaps, lockstep_gaps)

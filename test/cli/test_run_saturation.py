@@ -11,6 +11,7 @@ import yaml
 
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from test.cli.test_run_graph import plant_record
 from test.core.scenarios import SCENARIO_DIR
 
 pytestmark = pytest.mark.slow
@@ -50,6 +51,6 @@ def test_a_vehicle_that_saturated_and_left_is_reported_alike_offline_and_in_the_
     run_report = json.loads((tmp_path / 'run.json').read_text())
     assert LEAVER in sim_report['saturated']
     assert run_report['saturated'] == sim_report['saturated']
-    with np.load(tmp_path / 'run' / 'ground_truth.npz') as truth:
-        assert np.array_equal(truth['saturated'], offline.saturated)
-        assert np.array_equal(truth['u'][:-1], offline.u[:-1]), 'the graph is the offline run bit for bit'
+    record = plant_record(tmp_path / 'run', path)
+    assert record.status['saturated'] == str(np.flatnonzero(offline.saturated).tolist())
+    assert np.array_equal(record.truth.u[:-1], offline.u[:-1]), 'the graph is the offline run bit for bit'

@@ -13,7 +13,7 @@ import pytest
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.nodes import interfaces as ifc
-from test.cli.test_run_graph import PLATOON, scenario_file
+from test.cli.test_run_graph import PLATOON, plant_record, scenario_file
 from test.procs import wait_until
 
 pytestmark = pytest.mark.slow
@@ -104,8 +104,8 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['health']['degraded'] and summary['health']['watchdog_braked_by_vehicle'].get(str(VICTIM), 0) > 0
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0, summary
-    with np.load(run_dir / 'ground_truth.npz') as truth:
-        silent_periods = truth['silent_periods']
+    record = plant_record(run_dir, path)
+    silent_periods = record.per_vehicle('silent_periods')
     # Vehicle 3 was silent for most of its down time; others at most briefly (a loaded machine).
     others = np.delete(silent_periods, VICTIM)
     assert silent_periods[VICTIM] > 0.5 * DOWN_S / 0.01 and others.max() < 0.25 * silent_periods[VICTIM], \
@@ -125,8 +125,7 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     assert 'cooperative' in modes[len(modes) - modes[::-1].index('autonomous'):], modes
     # The restarted node published controls again, for periods after its restart.
     stamps = [ifc.stamp_ns(decode(m).header.stamp) for m in reader.messages([f'/vehicle_{VICTIM}/control'])]
-    with np.load(run_dir / 'ground_truth.npz') as truth:
-        wall = truth['wall_s']
+    wall = record.truth.wall_s
     restart_period = int(np.searchsorted(wall, killed_s + DOWN_S))
     t0_ns = min(stamps)
     periods = sorted({(s - t0_ns) // 10_000_000 for s in stamps})
