@@ -22,10 +22,10 @@ last period: a recorder that falls behind holds the run instead of losing messag
 With ``actuation_lag_s`` tau > 0 each vehicle's applied input follows its (clipped) command through
 the core plant's first-order lag, as in the offline simulator.
 
-Watchdog. In realtime a vehicle whose newest control is more than ``watchdog_s`` older than the
-period (by its stamp) is *silent*: its node died, hangs or lost its link. The plant then applies
-``fail_safe_mps2`` to it (its own emergency controller braking it, with no reverse) until a fresh
-control comes, logs both changes and lists the silent vehicles on its /diagnostics status
+Watchdog (the rule is platoon_ros.core.watchdog's). In realtime a vehicle whose newest control is
+more than ``watchdog_s`` older than the period (by its stamp) is *silent*: its node died, hangs or
+lost its link. The plant then applies ``fail_safe_mps2`` to it (its own emergency controller braking
+it, with no reverse) until a fresh control comes, logs both changes and lists the silent vehicles on its /diagnostics status
 (``platoon/plant``, every ``diagnostics_period_s`` and at each change); the run goes on. In
 lockstep the plant waits for every control, so a silent vehicle stops the run: after
 ``lockstep_timeout_s`` of wall time without the controls of the current period the plant ends the
@@ -72,6 +72,7 @@ from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.scenario import ScenarioError, actuation_lag_from_value
 from platoon_ros.core.sensors import SensorNoise
 from platoon_ros.core.vehicle_model import VehicleModel
+from platoon_ros.core.watchdog import RealtimeControls
 from platoon_ros.core.world import World
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
@@ -109,10 +110,8 @@ class PlantNode(Node):
         self._controls = {}
         self._latest = np.zeros(n)          # applied controls of the last period (m/s^2)
         self._commanded = np.full(n, np.nan)  # commanded controls of the last period (m/s^2), for the ground truth
-        self._late = np.zeros(n, dtype=int)
-        self._newest = np.full(n, -1)       # period of each vehicle's newest control
-        self._silent = np.zeros(n, dtype=bool)
-        self._silent_periods = np.zeros(n, dtype=int)
+        # realtime: late controls held, silent vehicles braked (its counts stay 0 in lockstep)
+        self.realtime = RealtimeControls(n, self.period_s, self.watchdog_s, self.fail_safe_mps2)
         self._waiting_since = None          # lockstep: wall time (s) the current period began to wait
         self._next_status_period = 0
         self._published = []                # output_path: (topic, wall time (ns), bytes) of what goes into it
@@ -336,10 +335,8 @@ class PlantNode(Node):
             if self.t0_ns is None or self.finished:
                 return
             n = (_cdr.stamp_ns(data) - self.t0_ns) // self.period_ns
-            self._newest[k] = max(self._newest[k], n)
             if self.mode == 'realtime':
-                if n >= self.period:
-                    self._controls.setdefault(n, {})[k] = _cdr.vector_x(data)
+                self.realtime.offer(k, n, _cdr.vector_x(data), self.period)
                 return
             if n == self.period:
                 received = self._controls.setdefault(n, {})
@@ -353,26 +350,14 @@ class PlantNode(Node):
     def _realtime_tick(self):
         if self.finished:
             return
-        received = self._controls.pop(self.period, {})
-        u = self._latest.copy()
-        for k in range(self.vehicle_count):
-            if k in received:
-                u[k] = received[k]
-            else:
-                self._late[k] += 1
-        for old in [p for p in self._controls if p < self.period]:
-            del self._controls[old]
-        silent = (self.period - self._newest) * self.period_s > self.watchdog_s
-        changed = silent != self._silent
+        realtime = self.realtime
+        u, changed = realtime.controls(self.period, self._latest)
         for k in np.flatnonzero(changed):
-            if silent[k]:
+            if realtime.silent[k]:
                 self.get_logger().warning(f'vehicle {k} is silent: no control for {self.watchdog_s:g} s (its newest '
-                                          f'is of period {self._newest[k]}); applying {self.fail_safe_mps2:g} m/s^2')
+                                          f'is of period {realtime.newest[k]}); applying {self.fail_safe_mps2:g} m/s^2')
             else:
-                self.get_logger().info(f'vehicle {k} is back: control of period {self._newest[k]}')
-        self._silent = silent
-        self._silent_periods += silent
-        u[silent] = self.fail_safe_mps2
+                self.get_logger().info(f'vehicle {k} is back: control of period {realtime.newest[k]}')
         if changed.any() or self.period >= self._next_status_period:
             self._publish_status()
         self._step(u)
@@ -452,12 +437,12 @@ class PlantNode(Node):
 
     def _publish_status(self):
         """The platoon/plant status: periods, silent vehicles, late controls."""
-        silent = [int(k) for k in np.flatnonzero(self._silent)]
+        silent = [int(k) for k in np.flatnonzero(self.realtime.silent)]
         status = DiagnosticStatus(name='platoon/plant', hardware_id='plant', values=[
             KeyValue(key='period', value=str(self.period)),
             KeyValue(key='silent', value=str(silent)),
-            KeyValue(key='silent_periods', value=str(self._silent_periods.tolist())),
-            KeyValue(key='late_controls', value=str(self._late.tolist())),
+            KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist())),
+            KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
             KeyValue(key='rejected_encoding', value=str(self.rejected_encoding.count))])
         status.level = DiagnosticStatus.WARN if silent else DiagnosticStatus.OK
         status.message = (f'silent: {silent}, fail-safe {self.fail_safe_mps2:g} m/s^2' if silent
@@ -482,8 +467,8 @@ class PlantNode(Node):
         status = DiagnosticStatus(name='platoon/plant', level=level, message=reason, values=[
             KeyValue(key='periods', value=str(self.period)),
             KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(self.world.saturated)])),
-            KeyValue(key='late_controls', value=str(self._late.tolist())),
-            KeyValue(key='silent_periods', value=str(self._silent_periods.tolist()))])
+            KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
+            KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist()))])
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self._stamp()
         self._publish_recorded(self._diag_pub, ifc.DIAGNOSTICS, serialize_message(diag))
