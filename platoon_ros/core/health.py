@@ -17,6 +17,8 @@ import ast
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from platoon_ros.core.delay import parse_link_status
+
 #: Status names on /diagnostics (interfaces.DIAGNOSTICS).
 PLANT_STATUS = 'platoon/plant'
 VEHICLE_STATUS = 'platoon/vehicle_{k}'
@@ -96,11 +98,19 @@ def run_health(statuses: Mapping[str, Mapping[str, str]], n_vehicles: int) -> Ru
         autonomous[k] = _count(values, 'predecessor_autonomous', name)
         if values.get('mode', 'cooperative') != 'cooperative':
             modes[k] = values['mode']
-    late = {name: _count(values, 'late', name) for name, values in statuses.items() if name.startswith(LINK_PREFIXES)}
+    late = {name: _link_late(values, name) for name, values in statuses.items() if name.startswith(LINK_PREFIXES)}
     return RunHealth(held=_nonzero(held), autonomous=_nonzero(autonomous),
                      braked=_nonzero(_per_vehicle(plant, 'silent_periods', n_vehicles)), late=_nonzero(late),
                      missed=_nonzero(_per_vehicle(plant, 'late_controls', n_vehicles)), degraded_modes=modes,
                      missing=missing)
+
+
+def _link_late(values: Mapping[str, str], name: str) -> int:
+    """The ``late`` count of a link's status, read as every reader of it reads it (core.delay)."""
+    try:
+        return parse_link_status(values).counts['late']
+    except ValueError as error:
+        raise ValueError(f'{name}: {error}') from None
 
 
 def _count(values: Mapping[str, str], key: str, name: str) -> int:

@@ -1,7 +1,16 @@
 """platoon_ros.core.health: what degraded in a run, from the nodes' last /diagnostics statuses."""
 import pytest
 
+from platoon_ros.core.delay import LinkConfig, LinkStatistics, link_status_values
 from platoon_ros.core.health import run_health
+
+
+def link_status(late=0):
+    """A relay's status values (core.delay.link_status_values) after ``late`` late deliveries."""
+    stats = LinkStatistics()
+    for n in range(late):
+        stats.record_delivery(0.3, 0.2, True, n)
+    return link_status_values(stats, LinkConfig(delay_s=0.2), held=0, mode='realtime', seed=1)
 
 
 def statuses(**changes):
@@ -11,7 +20,7 @@ def statuses(**changes):
         'platoon/vehicle_0': {'period': '999'},
         'platoon/vehicle_1': {'mode': 'cooperative', 'predecessor_held': '0', 'predecessor_autonomous': '0'},
         'platoon/vehicle_2': {'mode': 'cooperative', 'predecessor_held': '0', 'predecessor_autonomous': '0'},
-        'platoon/link_0_1': {'late': '0'}, 'platoon/link_1_2': {'late': '0'},
+        'platoon/link_0_1': link_status(), 'platoon/link_1_2': link_status(),
     }
     for name, values in changes.items():
         base[name.replace('__', '/')] = {**base.get(name.replace('__', '/'), {}), **values}
@@ -28,7 +37,7 @@ def test_every_kind_of_degradation_is_counted_by_vehicle():
     health = run_health(statuses(platoon__vehicle_2={'predecessor_held': '14', 'predecessor_autonomous': '3',
                                                      'mode': 'autonomous'},
                                  platoon__plant={'late_controls': '[0, 5, 2]', 'silent_periods': '[0, 0, 116]'},
-                                 platoon__link_1_2={'late': '4'}), 3)
+                                 platoon__link_1_2=link_status(late=4)), 3)
     assert health.degraded
     assert (health.held, health.autonomous, health.braked, health.missed, health.late) == \
         ({2: 14}, {2: 3}, {2: 116}, {1: 5, 2: 2}, {'platoon/link_1_2': 4})
