@@ -53,7 +53,7 @@ from platoon_ros.cli.common import CliError, load
 from platoon_ros.cli.launcher import Launcher
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.plan import node_plan, recorder_spec
-from platoon_ros.cli.record import missing_messages
+from platoon_ros.cli.record import missing_messages, relay_lag_periods
 from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.run import PLANT_OUTPUT, RunMonitor, scenario_yaml, truth_result
 from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
@@ -134,7 +134,8 @@ def run_graph(scenario, composed, env, run_dir, record=None):
         print(f'  ({scenario.name}: collision at t = {result.collision_time_s:.2f} s, timed until then)',
               file=sys.stderr)
     if record is not None:
-        missing = missing_messages(BagReader(run_dir / 'bag'), scenario.n_vehicles, len(truth.t) - 1, True)
+        missing = missing_messages(BagReader(run_dir / 'bag'), scenario.n_vehicles, len(truth.t) - 1, True,
+                                   relay_lag_periods=relay_lag_periods(scenario, True))
         if missing:
             raise RunError(f'the bag is incomplete: {"; ".join(missing)}')
     # The wall time at which the plant published each period's ground truth, period 0 at the start.

@@ -79,7 +79,7 @@ def run(args):
 
 
 def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool,
-                     in_lane: list[int] | None = None) -> list[str]:
+                     in_lane: list[int] | None = None, relay_lag_periods: int | None = None) -> list[str]:
     """What the bag of a recorded run lacks, one line per topic; empty if it holds everything.
 
     A run of ``periods`` control periods publishes ``periods + 1`` ground-truth messages (the
@@ -95,6 +95,10 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
     :param lockstep: whether the run was in lockstep mode.
     :param in_lane: with lane events, per vehicle the number of those periods it drove in the lane
         (platoon_ros.core.lane); None: every vehicle, every period.
+    :param relay_lag_periods: m if every relay publishes each control once, within m periods, and no
+        watermark (:func:`relay_lag_periods`); then each follower's ``predecessor_control`` holds at
+        least the controls stamped before period ``periods - m``, which the relay released at a tick
+        before the plant's last period. None: the relays' outputs are not checked.
     """
     expected = {ifc.GROUND_TRUTH: periods + 1, ifc.START_TIME: 1, ifc.SCENARIO: 1}
     per_period = {ifc.GROUND_TRUTH}
@@ -108,7 +112,10 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
             expected[f'{ns}/{ifc.GAP_RATE}'] = driven
         if lockstep:
             expected[f'{ns}/{ifc.CONTROL}'] = driven
-        per_period.update(f'{ns}/{topic}' for topic in (ifc.SPEED, ifc.GAP, ifc.GAP_RATE, ifc.CONTROL))
+        if relay_lag_periods is not None and k > 0:
+            expected[f'{ns}/{ifc.PREDECESSOR_CONTROL}'] = max(0, periods - relay_lag_periods)
+        per_period.update(f'{ns}/{topic}' for topic in (ifc.SPEED, ifc.GAP, ifc.GAP_RATE, ifc.CONTROL,
+                                                         ifc.PREDECESSOR_CONTROL))
     problems = []
     for topic, count in expected.items():
         recorded = bag.topics[topic].message_count if topic in bag.topics else 0
@@ -118,6 +125,17 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
                 problem += f'; periods in the bag: {recorded_periods(bag, topic)}'
             problems.append(problem)
     return problems
+
+
+def relay_lag_periods(scenario, lockstep: bool) -> int | None:
+    """theta in periods if every relay of a run of ``scenario`` publishes each control exactly once,
+    at most theta after its stamp, and no watermark: lockstep, the paper's law, no lane events, links
+    that lose nothing, duplicate nothing and deliver within theta (core.delay.LinkConfig.always_within),
+    so that a watermark is never due (core.link.LockstepLink). None otherwise."""
+    if (lockstep and scenario.controller.law == 'paper' and not scenario.has_lane_events
+            and scenario.links.always_within(scenario.theta_s) and scenario.links.duplicate_probability == 0.0):
+        return scenario.delay_periods
+    return None
 
 
 def recorded_periods(bag: BagReader, topic: str) -> str:

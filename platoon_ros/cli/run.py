@@ -35,7 +35,7 @@ from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan, recorder_spec
-from platoon_ros.cli.record import missing_messages
+from platoon_ros.cli.record import missing_messages, relay_lag_periods
 from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.health import PLANT_STATUS, run_health
@@ -121,7 +121,9 @@ def run(args):
         periods = len(result.t) - 1
         in_lane = periods_in_lane(scenario.n_vehicles, scenario.outside, scenario.events, periods) \
             if scenario.has_lane_events else None
-        problems = missing_messages(bag, scenario.n_vehicles, periods, args.mode == 'lockstep', in_lane)
+        lockstep = args.mode == 'lockstep'
+        problems = missing_messages(bag, scenario.n_vehicles, periods, lockstep, in_lane,
+                                    relay_lag_periods=relay_lag_periods(scenario, lockstep))
         for problem in problems:
             print(f'platoon run: error: the bag is incomplete: {problem}', file=sys.stderr)
         if problems:

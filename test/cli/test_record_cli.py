@@ -67,6 +67,27 @@ def test_missing_messages_says_which_periods_the_bag_holds(tmp_path):
         '/vehicle_2/gap: 47 messages recorded, the run published 50; periods in the bag: 0-6, 9-29, 31-49']
 
 
+def test_missing_messages_checks_the_relayed_controls_when_every_link_delivers_each_once(tmp_path):
+    source, holed = tmp_path / 'bag', tmp_path / 'holed'
+    write_simulated_bag(source, SCENARIO_DIR / 'paper_delay.yaml', 0.5)
+    reader = BagReader(source)
+    scenario = record.recorded_scenario(reader)
+    lag = record.relay_lag_periods(scenario, lockstep=True)
+    assert lag == 20 and record.relay_lag_periods(scenario, lockstep=False) is None
+    assert record.missing_messages(reader, 6, 50, lockstep=True, relay_lag_periods=lag) == []
+    with BagWriter(holed) as writer:
+        for topic in reader.topics.values():
+            writer.add_topic(topic.name, topic.type, topic.offered_qos_profiles)
+        dropped = 0
+        for message in reader.messages():
+            if message.topic == '/vehicle_3/predecessor_control' and dropped < 5:
+                dropped += 1
+                continue
+            writer.write(message.topic, message.data, message.log_time_ns)
+    problems = record.missing_messages(BagReader(holed), 6, 50, lockstep=True, relay_lag_periods=lag)
+    assert len(problems) == 1 and problems[0].startswith('/vehicle_3/predecessor_control: ')
+
+
 @pytest.mark.slow
 def test_record_until_sigterm_gives_a_complete_split_bag(process_group, tmp_path):
     bag = tmp_path / 'bag'
