@@ -30,6 +30,7 @@ from platoon_ros.core.delay import link_seed
 from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import predecessor_schedules
 from platoon_ros.core.leader import PROFILE_FIELDS
+from platoon_ros.core.scenario import LEADER_COMMON, PlantSettings
 from platoon_ros.nodes import interfaces as ifc
 
 #: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
@@ -144,13 +145,12 @@ def _floats(values):
 def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
     return {
         'mode': mode, 'vehicle_count': sc.n_vehicles, 'control_period_s': sc.control_period_s,
-        'duration_s': sc.duration_s, 'integration_substeps': sc.integration_substeps, 'seed': sc.seed,
+        'duration_s': sc.duration_s, 'seed': sc.seed,
         'gamma': _floats(sc.model.gamma), 'drag': _floats(sc.model.drag),
         'initial_gaps_m': _floats(sc.initial_gaps_m), 'initial_speeds_mps': _floats(sc.initial_speeds_mps),
-        'u_min_mps2': sc.limits.u_min_mps2, 'u_max_mps2': sc.limits.u_max_mps2,
-        'allow_reverse': sc.limits.allow_reverse, 'actuation_lag_s': sc.actuation_lag_s,
-        'gap_std_m': sc.sensors.gap_std_m,
-        'rel_speed_std_mps': sc.sensors.rel_speed_std_mps, 'speed_std_mps': sc.sensors.speed_std_mps,
+        # The Scenario holds PlantSettings' values as its fields of the same names.
+        **{key(spec): getattr(sc, spec.name) for spec in settings(PlantSettings)},
+        **_settings_parameters(sc.limits), **_settings_parameters(sc.sensors),
         'output_path': str(output_path), 'clock_subscribers': clock_subscribers, 'recorders': recorders,
     }
 
@@ -177,8 +177,7 @@ def _vehicle_parameters(sc, mode, k):
               'gamma': float(sc.model.gamma[k]), 'drag': float(sc.model.drag[k])}
     if k == 0:
         leader = sc.leader
-        params.update(_settings_parameters(leader, 'leader.', {'profile', 'gear_ratio', 'wheel_radius_m',
-                                                                *PROFILE_FIELDS[leader.kind]}))
+        params.update(_settings_parameters(leader, 'leader.', LEADER_COMMON | set(PROFILE_FIELDS[leader.kind])))
         return params
     params.update(_settings_parameters(replace(sc.gains, beta=float(sc.gains.beta[k - 1]))))
     params.update(_settings_parameters(sc.terms))

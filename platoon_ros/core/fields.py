@@ -1,8 +1,9 @@
 """Fields declared once: a dataclass field with its description (unit included) and its range.
 
-A settings dataclass of core (the leader profile, the link, the gains of every law) declares each
-field with :func:`setting`; the scenario schema (:func:`platoon_ros.core.scenario.dataclass_from_dict`),
-the node parameters (:func:`platoon_ros.nodes.parameters.declare_dataclass`), the node plan
+A settings dataclass of core (the leader profile, the link, the gains of every law, the actuator
+limits, the sensor noise, the plant's integration) declares each field with :func:`setting`; the
+scenario schema (:func:`platoon_ros.core.scenario.dataclass_from_dict`), the node parameters
+(:func:`platoon_ros.nodes.parameters.declare_settings`), the node plan
 (platoon_ros.cli.plan) and the parameter tables of docs/interfaces.md are derived from it.
 
 Metadata keys: ``description`` (what, and in which unit), ``minimum`` / ``maximum`` (inclusive

@@ -17,16 +17,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platoon_ros.core.fields import setting
 from platoon_ros.core.vehicle_model import VehicleModel, resistance
 
 
 @dataclass(frozen=True)
 class ActuatorLimits:
-    """Bounds of the applied control (m/s^2) and whether a vehicle may roll backwards."""
+    """Bounds of the applied control (m/s^2) and whether a vehicle may roll backwards; validated on
+    construction (ValueError naming the field): ``u_min_mps2 < u_max_mps2``."""
 
-    u_min_mps2: float = -1.0e3
-    u_max_mps2: float = 1.0e3
-    allow_reverse: bool = False
+    u_min_mps2: float = setting(-1.0e3, 'lower actuator limit (m/s^2), less than u_max_mps2')
+    u_max_mps2: float = setting(1.0e3, 'upper actuator limit (m/s^2)')
+    allow_reverse: bool = setting(False, 'let a stopped vehicle roll backwards (without it a stopped vehicle stays '
+                                         'stopped)')
+
+    def __post_init__(self):
+        if not self.u_min_mps2 < self.u_max_mps2:
+            raise ValueError(f'u_min_mps2: expected less than u_max_mps2 = {self.u_max_mps2!r}, '
+                             f'got {self.u_min_mps2!r}')
 
     def clip(self, u):
         """The commands ``u`` (m/s^2) clipped to the limits; NaN stays NaN."""

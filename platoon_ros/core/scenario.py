@@ -41,7 +41,7 @@ import yaml
 from platoon_ros.core.baselines import GAIN_SECTIONS, LAWS, ControllerConfig, desired_gap
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.delay import LinkConfig
-from platoon_ros.core.fields import bounds, key, settings
+from platoon_ros.core.fields import bounds, key, setting, settings
 from platoon_ros.core.follower import FollowerOptions
 from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
 from platoon_ros.core.leader import PROFILE_FIELDS, PROFILES, LeaderProfile
@@ -50,6 +50,16 @@ from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.potential import equilibrium_gap
 from platoon_ros.core.sensors import SensorNoise
 from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    """How the plant integrates, besides its limits (ActuatorLimits): ``integration_substeps`` (a
+    top-level key of the scenario) and ``actuation_lag_s`` (``plant.actuation_lag_s``); the Scenario
+    holds them as its fields of the same names, the plant node declares them as parameters."""
+
+    integration_substeps: int = setting(1, 'RK4 steps per control period', minimum=1, maximum=10_000)
+    actuation_lag_s: float = setting(0.0, 'first-order actuation lag tau (s; 0: none)', minimum=0.0, maximum=60.0)
 
 
 class ScenarioError(ValueError):
@@ -86,7 +96,7 @@ class Scenario:
     sensors: SensorNoise
     links: LinkConfig
     controller: ControllerConfig = ControllerConfig()
-    actuation_lag_s: float = 0.0
+    actuation_lag_s: float = PlantSettings.actuation_lag_s
     manoeuvres: dict = field(default_factory=dict)
     outside: tuple = ()
     events: tuple = ()
@@ -156,14 +166,11 @@ _TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_pe
              'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors', 'links',
              'controller', 'plant', 'manoeuvres', 'events'}
 _VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps', 'outside'}
-_LIMIT_KEYS = {'u_min_mps2', 'u_max_mps2', 'allow_reverse'}
 #: The follower section: the paper's law's gains, terms and options.
 _FOLLOWER_SETTINGS = (FollowerGains, ControlTerms, FollowerOptions)
 _FOLLOWER_KEYS = {f.name for cls in _FOLLOWER_SETTINGS for f in settings(cls)}
-_SENSOR_KEYS = {'gap_std_m', 'rel_speed_std_mps', 'speed_std_mps'}
-_PLANT_KEYS = {'actuation_lag_s'}
 #: The leader section's keys besides the profile's own (PROFILE_FIELDS); ``profile`` is LeaderProfile.kind.
-_LEADER_COMMON = {'profile', 'gear_ratio', 'wheel_radius_m'}
+LEADER_COMMON = {'profile', 'gear_ratio', 'wheel_radius_m'}
 
 
 class _Fields:
@@ -304,7 +311,9 @@ def scenario_from_dict(raw, source='<scenario>'):
     if abs(delay_periods * period_s - theta_s) > 1e-9:
         f.fail('theta_s', f'expected a whole number of control periods ({period_s} s), got {theta_s}')
     history = f.choice(raw.get('history', 'frozen'), 'history', HISTORY_CONVENTIONS)
-    substeps = f.number(raw.get('integration_substeps', 1), 'integration_substeps', minimum=1, integer=True)
+    substeps_spec, lag_spec = settings(PlantSettings)
+    substeps = f.setting(raw.get('integration_substeps', substeps_spec.default), 'integration_substeps',
+                         substeps_spec)
 
     veh = f.mapping(raw['vehicles'], 'vehicles', _VEHICLE_KEYS, required=('count', 'gamma', 'drag',
                                                                        'initial_gap_m', 'initial_speed_mps'))
@@ -352,22 +361,10 @@ def scenario_from_dict(raw, source='<scenario>'):
                    f'{regulated[k]:.6g} m is not positive under history {history!r} (theta = {theta_s} s, '
                    f'speed {speeds[k + 1]} m/s); the potential is singular there')
 
-    lim = f.mapping(raw.get('limits', {}), 'limits', _LIMIT_KEYS)
-    limits = ActuatorLimits(
-        u_min_mps2=f.number(lim.get('u_min_mps2', ActuatorLimits.u_min_mps2), 'limits.u_min_mps2'),
-        u_max_mps2=f.number(lim.get('u_max_mps2', ActuatorLimits.u_max_mps2), 'limits.u_max_mps2'),
-        allow_reverse=f.boolean(lim.get('allow_reverse', False), 'limits.allow_reverse'),
-    )
-    if limits.u_min_mps2 >= limits.u_max_mps2:
-        f.fail('limits.u_min_mps2', f'expected less than limits.u_max_mps2 = {limits.u_max_mps2}, '
-                                   f'got {limits.u_min_mps2}')
-
-    sen = f.mapping(raw.get('sensors', {}), 'sensors', _SENSOR_KEYS)
-    sensors = SensorNoise(**{key: f.number(sen.get(key, 0.0), f'sensors.{key}', minimum=0.0)
-                             for key in sorted(_SENSOR_KEYS)})
-
-    plant = f.mapping(raw.get('plant', {}), 'plant', _PLANT_KEYS)
-    actuation_lag_s = _actuation_lag(f, plant.get('actuation_lag_s', 0.0))
+    limits = _dataclass(f, ActuatorLimits, raw.get('limits', {}), 'limits')
+    sensors = _dataclass(f, SensorNoise, raw.get('sensors', {}), 'sensors')
+    plant = f.mapping(raw.get('plant', {}), 'plant', {key(lag_spec)})
+    actuation_lag_s = f.setting(plant.get(key(lag_spec), lag_spec.default), 'plant.actuation_lag_s', lag_spec)
 
     lnk = f.mapping(raw.get('links', {}), 'links', {key(spec) for spec in settings(LinkConfig)})
     links = _dataclass(f, LinkConfig, {'delay_s': theta_s, **lnk}, 'links')
@@ -529,20 +526,11 @@ def controller_from_dict(raw, source='<controller>'):
     return _controller(_Fields(source), raw)
 
 
-def actuation_lag_from_value(raw, source='<plant>'):
-    """Validate ``plant.actuation_lag_s`` (s, a finite number >= 0) as the scenario's schema does."""
-    return _actuation_lag(_Fields(source), raw)
-
-
-def _actuation_lag(f, raw):
-    return f.number(raw, 'plant.actuation_lag_s', minimum=0.0)
-
-
 def leader_from_dict(raw, source='<leader>', select=False):
     """Validate a raw ``leader`` mapping (the scenario's schema) into a :class:`LeaderProfile`;
     ``select``: ``raw`` holds every field (a node's parameters), of which only the profile's are used."""
     if select and isinstance(raw, dict) and raw.get('profile') in PROFILE_FIELDS:
-        raw = {name: raw[name] for name in _LEADER_COMMON | set(PROFILE_FIELDS[raw['profile']])}
+        raw = {name: raw[name] for name in LEADER_COMMON | set(PROFILE_FIELDS[raw['profile']])}
     return _leader(_Fields(source), raw)
 
 
@@ -551,7 +539,7 @@ def _leader(f, raw, field='leader'):
         f.fail(field, f'expected a mapping, got {type(raw).__name__}')
     kind = f.choice(raw.get('profile'), f'{field}.profile', PROFILES)
     own = set(PROFILE_FIELDS[kind])
-    f.mapping(raw, field, _LEADER_COMMON | own, required=tuple(sorted(own - {'ramp_s'})))
+    f.mapping(raw, field, LEADER_COMMON | own, required=tuple(sorted(own - {'ramp_s'})))
     values = f.settings(LeaderProfile, raw, field, skip=('kind',))
     if kind == 'pulses' and not values['pulses_s']:
         f.fail(f'{field}.pulses_s', f'expected a list of [start_s, end_s] pairs, got {raw["pulses_s"]!r}')

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platoon_ros.core.fields import setting
+
 
 def lidar_range(gaps_m):
     """Gap readings at the LIDAR message's float32 resolution (m), as float64."""
@@ -22,9 +24,9 @@ def lidar_range(gaps_m):
 class SensorNoise:
     """Standard deviations of the reading noise: gap (m), relative speed (m/s), speed (m/s)."""
 
-    gap_std_m: float = 0.0
-    rel_speed_std_mps: float = 0.0
-    speed_std_mps: float = 0.0
+    gap_std_m: float = setting(0.0, 'LIDAR gap noise std (m)', minimum=0.0)
+    rel_speed_std_mps: float = setting(0.0, 'LIDAR relative-speed noise std (m/s)', minimum=0.0)
+    speed_std_mps: float = setting(0.0, 'speedometer noise std (m/s)', minimum=0.0)
 
     @property
     def enabled(self):

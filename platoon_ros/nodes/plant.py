@@ -62,14 +62,14 @@ from sensor_msgs.msg import JointState, Range
 
 from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
 from platoon_ros.core.plant import ActuatorLimits
-from platoon_ros.core.scenario import ScenarioError, actuation_lag_from_value
+from platoon_ros.core.scenario import PlantSettings
 from platoon_ros.core.sensors import SensorNoise
 from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.core.world import World
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.membership import RunMembership
-from platoon_ros.nodes.parameters import ParameterError, declare
+from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
 # How often the plant checks, before the start, whether every subscriber is there (s, wall).
@@ -145,12 +145,8 @@ class PlantNode(Node):
         self.period_s = declare(self, 'control_period_s', 0.01, 'control period (s)', 1e-6, 1.0)
         self.period_ns = ifc.seconds_to_ns(self.period_s)
         self.duration_s = declare(self, 'duration_s', 100.0, 'length of the run (s)', 1e-6, 1e9)
-        self.substeps = declare(self, 'integration_substeps', 1, 'RK4 steps per control period', 1, 10_000)
-        lag_s = declare(self, 'actuation_lag_s', 0.0, 'first-order actuation lag tau (s; 0: none)', 0.0, 60.0)
-        try:
-            self.actuation_lag_s = actuation_lag_from_value(lag_s, source=name)
-        except ScenarioError as err:
-            raise ParameterError(name, 'actuation_lag_s', err.message) from None
+        integration = read_settings(self, PlantSettings)
+        self.substeps, self.actuation_lag_s = integration.integration_substeps, integration.actuation_lag_s
         self.seed = declare(self, 'seed', 0, 'seed of the sensor noise', 0, 2**31 - 1)
 
         def per_vehicle(param, count, default, description, positive=False, minimum=0.0):
@@ -190,16 +186,8 @@ class PlantNode(Node):
             raise ParameterError(name, 'lane_events' if not set(bad) <= set(outside) else 'outside',
                                  f'expected follower indices 1..{n - 1}, got {bad[0]}')
         self.lane = Lane(n, outside, events) if (outside or events) else None
-        self.limits = ActuatorLimits(
-            u_min_mps2=declare(self, 'u_min_mps2', -1000.0, 'lower actuator limit (m/s^2)'),
-            u_max_mps2=declare(self, 'u_max_mps2', 1000.0, 'upper actuator limit (m/s^2)'),
-            allow_reverse=declare(self, 'allow_reverse', False, 'let a stopped vehicle roll backwards'))
-        if self.limits.u_min_mps2 >= self.limits.u_max_mps2:
-            raise ParameterError(name, 'u_min_mps2', f'expected less than u_max_mps2 = {self.limits.u_max_mps2}')
-        self.noise = SensorNoise(
-            gap_std_m=declare(self, 'gap_std_m', 0.0, 'LIDAR gap noise std (m)', 0.0, 1e3),
-            rel_speed_std_mps=declare(self, 'rel_speed_std_mps', 0.0, 'LIDAR relative-speed noise std (m/s)', 0.0, 1e3),
-            speed_std_mps=declare(self, 'speed_std_mps', 0.0, 'speedometer noise std (m/s)', 0.0, 1e3))
+        self.limits = read_settings(self, ActuatorLimits)
+        self.noise = read_settings(self, SensorNoise)
         self.output_path = declare(self, 'output_path', '', 'where to write the ground truth (.npz); empty: nowhere')
         self.clock_subscribers = declare(self, 'clock_subscribers', 0,
                                          'nodes that must subscribe to /clock before the run starts', 0, 100_000)

@@ -11,9 +11,13 @@ from platoon_ros.core.delay import LinkConfig
 from platoon_ros.core.fields import key, settings
 from platoon_ros.core.follower import FollowerOptions
 from platoon_ros.core.leader import LeaderProfile
+from platoon_ros.core.plant import ActuatorLimits
+from platoon_ros.core.scenario import PlantSettings
+from platoon_ros.core.sensors import SensorNoise
 from platoon_ros.nodes import parameter_tables
 from platoon_ros.nodes.delay_relay import DelayRelay
 from platoon_ros.nodes.parameters import ParameterError, _text, parameter_rows
+from platoon_ros.nodes.plant import PlantNode
 from platoon_ros.nodes.vehicle import VehicleNode
 
 
@@ -52,11 +56,15 @@ def test_the_documents_tables_are_what_the_nodes_declare(rclpy_context):
     (FollowerOptions, '', ('follower', {})),
     *[(gains, f'{law}.', ('follower', {})) for law, gains in GAIN_SECTIONS.items()],
     (LinkConfig, '', ('relay', {})),
+    (ActuatorLimits, '', ('plant', {})),
+    (SensorNoise, '', ('plant', {})),
+    (PlantSettings, '', ('plant', {})),
 ])
 def test_every_setting_is_a_parameter_with_the_dataclass_default(rclpy_context, cls, prefix, instance):
     role, overrides = instance
-    node_class = DelayRelay if role == 'relay' else VehicleNode
-    rows = {row[0]: row for row in parameter_tables.node_rows(rclpy_context, node_class, '/vehicle_1', overrides)}
+    node_class, namespace = {'relay': (DelayRelay, '/vehicle_1'), 'plant': (PlantNode, '/')}.get(
+        role, (VehicleNode, '/vehicle_1'))
+    rows = {row[0]: row for row in parameter_tables.node_rows(rclpy_context, node_class, namespace, overrides)}
     for spec in settings(cls):
         name, kind, default, _, description = rows[prefix + key(spec)]
         assert description.startswith(spec.metadata['description'])
@@ -72,6 +80,20 @@ def test_a_bad_setting_names_its_parameter_and_the_open_bound_is_checked(rclpy_c
             VehicleNode(context=rclpy_context, namespace='/vehicle_1',
                         parameter_overrides=[Parameter(name, value=value) for name, value in overrides])
         assert err.value.parameter == named
+
+
+@pytest.mark.parametrize('overrides,named,words', [
+    ((('u_min_mps2', 5.0), ('u_max_mps2', 1.0)), 'u_min_mps2', 'expected less than u_max_mps2 = 1.0, got 5.0'),
+    ((('speed_std_mps', -0.1),), 'speed_std_mps', '>= 0.0'),
+    ((('integration_substeps', 0),), 'integration_substeps', '[1, 10000]'),
+    ((('actuation_lag_s', -1.0),), 'actuation_lag_s', '[0.0, 60.0]'),
+])
+def test_a_bad_plant_setting_names_its_parameter(rclpy_context, overrides, named, words):
+    """The plant's settings are checked by their dataclasses (u_min_mps2 < u_max_mps2 in
+    ActuatorLimits) and ranges, as the scenario schema checks them."""
+    with pytest.raises(ParameterError, match=re.escape(words)) as err:
+        PlantNode(context=rclpy_context, parameter_overrides=[Parameter(name, value=value) for name, value in overrides])
+    assert err.value.parameter == named
 
 
 def test_a_node_built_with_overrides_holds_them(rclpy_context):
