@@ -5,6 +5,8 @@ import re
 import pytest
 from rclpy.parameter import Parameter
 
+from platoon_ros.cli.common import load
+from platoon_ros.cli.plan import node_plan
 from platoon_ros.core.baselines import GAIN_SECTIONS
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.delay import LinkConfig
@@ -70,6 +72,26 @@ def test_every_setting_is_a_parameter_with_the_dataclass_default(rclpy_context, 
         assert description.startswith(spec.metadata['description'])
         if not spec.metadata.get('windows'):
             assert default == _text(spec.default), name
+
+
+#: The plant parameters of a plan that wire the graph (how many nodes it waits for), not the plant.
+GRAPH_WIRING = {'clock_subscribers', 'ready_nodes'}
+
+
+def test_the_plants_defaults_are_paper_baselines_plant(rclpy_context):
+    """The plant's per-vehicle and run defaults (6 vehicles, gamma 0.011, drag 0.463, 2 m gaps,
+    10 m/s, 0.01 s for 100 s ...) are config/scenarios/paper_baseline.yaml's: every parameter the
+    plan gives that scenario's plant but the graph's wiring is the node's default."""
+    plant, = (spec for spec in node_plan(load('paper_baseline', None)) if spec.executable == 'plant')
+    node = PlantNode(context=rclpy_context)
+    try:
+        defaults = {name: parameter.value for name, parameter in node.get_parameters_by_prefix('').items()}
+    finally:
+        node.destroy_node()
+    assert set(plant.parameters) - GRAPH_WIRING <= set(defaults)
+    for name in set(plant.parameters) - GRAPH_WIRING:
+        default = defaults[name]
+        assert (list(default) if isinstance(plant.parameters[name], list) else default) == plant.parameters[name], name
 
 
 def test_a_bad_setting_names_its_parameter_and_the_open_bound_is_checked(rclpy_context):
