@@ -145,7 +145,7 @@ def _floats(values):
 def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
     return {
         'mode': mode, 'vehicle_count': sc.n_vehicles, 'control_period_s': sc.control_period_s,
-        'duration_s': sc.duration_s, 'seed': sc.seed,
+        'duration_s': sc.duration_s,
         'gamma': _floats(sc.model.gamma), 'drag': _floats(sc.model.drag),
         'initial_gaps_m': _floats(sc.initial_gaps_m), 'initial_speeds_mps': _floats(sc.initial_speeds_mps),
         # The Scenario holds PlantSettings' values as its fields of the same names.

@@ -2,20 +2,16 @@
 
 A scenario file (config/scenarios/*.yaml) holds::
 
-    name, description, seed, duration_s, control_period_s, theta_s, history, integration_substeps
-    vehicles:  count, gamma, drag, initial_gap_m, initial_speed_mps
-    limits:    u_min_mps2, u_max_mps2, allow_reverse
-    follower:  beta, sigma, potential_c, v_max_mps, feedforward, heterogeneity_compensation,
-               delay_compensation, printed_potential_sign, allow_beta_below_alpha, hold_limit_s,
-               fallback_margin_m
-    leader:    profile, gear_ratio, wheel_radius_m and the profile's own fields
-    sensors:   gap_std_m, rel_speed_std_mps, speed_std_mps
-    links:     delay_model, delay_s, jitter_s, min_delay_s, max_delay_s, loss_probability,
-               ge_p_good_to_bad, ge_p_bad_to_good, ge_loss_good, ge_loss_bad, spike_probability,
-               spike_delay_s, reorder_probability, reorder_delay_s, duplicate_probability,
-               duplicate_delay_s, outages_s
+    name, description, duration_s, control_period_s, theta_s, history,
+    seed and integration_substeps (PlantSettings)
+    vehicles:  count, gamma, drag, initial_gap_m, initial_speed_mps, outside
+    limits:    the settings of ActuatorLimits (platoon_ros.core.plant)
+    follower:  beta and the settings of FollowerGains, ControlTerms, FollowerOptions
+    leader:    profile, gear_ratio, wheel_radius_m and the profile's own fields (LeaderProfile)
+    sensors:   the settings of SensorNoise (platoon_ros.core.sensors)
+    links:     the settings of LinkConfig (platoon_ros.core.delay)
     controller: law (paper, acc, ploeg, path) and the baselines' gains: acc, ploeg, path mappings
-    plant:     actuation_lag_s
+    plant:     actuation_lag_s (PlantSettings)
     events:    a list of lane events, ``{at_s, leave: K}`` or ``{at_s, merge: K, behind: J}``
                (platoon_ros.core.lane); ``vehicles.outside`` lists the vehicles outside the lane at t = 0
     manoeuvres: name -> a leader mapping (alternative leader inputs, ``platoon compare --leader``)
@@ -54,12 +50,15 @@ from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
 
 @dataclass(frozen=True)
 class PlantSettings:
-    """How the plant integrates, besides its limits (ActuatorLimits): ``integration_substeps`` (a
-    top-level key of the scenario) and ``actuation_lag_s`` (``plant.actuation_lag_s``); the Scenario
-    holds them as its fields of the same names, the plant node declares them as parameters."""
+    """The plant's settings besides its limits (ActuatorLimits) and noise (SensorNoise):
+    ``integration_substeps`` and ``seed`` (top-level keys of the scenario) and ``actuation_lag_s``
+    (``plant.actuation_lag_s``); the Scenario holds them as its fields of the same names, the plant
+    node declares them as parameters."""
 
     integration_substeps: int = setting(1, 'RK4 steps per control period', minimum=1, maximum=10_000)
     actuation_lag_s: float = setting(0.0, 'first-order actuation lag tau (s; 0: none)', minimum=0.0, maximum=60.0)
+    seed: int = setting(0, 'seed of the sensor noise (the links derive theirs from it: seed*1000 + k)', minimum=0,
+                        maximum=2**31 - 1)
 
 
 class ScenarioError(ValueError):
@@ -303,7 +302,8 @@ def scenario_from_dict(raw, source='<scenario>'):
                                                           'follower', 'leader'))
     name = f.text(raw['name'], 'name')
     description = f.text(raw.get('description', ''), 'description')
-    seed = f.number(raw.get('seed', 0), 'seed', minimum=0, integer=True)
+    substeps_spec, lag_spec, seed_spec = settings(PlantSettings)
+    seed = f.setting(raw.get('seed', seed_spec.default), 'seed', seed_spec)
     duration_s = f.number(raw['duration_s'], 'duration_s', above=0.0)
     period_s = f.number(raw['control_period_s'], 'control_period_s', above=0.0, maximum=1.0)
     theta_s = f.number(raw.get('theta_s', 0.0), 'theta_s', minimum=0.0)
@@ -311,7 +311,6 @@ def scenario_from_dict(raw, source='<scenario>'):
     if abs(delay_periods * period_s - theta_s) > 1e-9:
         f.fail('theta_s', f'expected a whole number of control periods ({period_s} s), got {theta_s}')
     history = f.choice(raw.get('history', 'frozen'), 'history', HISTORY_CONVENTIONS)
-    substeps_spec, lag_spec = settings(PlantSettings)
     substeps = f.setting(raw.get('integration_substeps', substeps_spec.default), 'integration_substeps',
                          substeps_spec)
 

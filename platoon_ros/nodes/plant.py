@@ -145,9 +145,8 @@ class PlantNode(Node):
         self.period_s = declare(self, 'control_period_s', 0.01, 'control period (s)', 1e-6, 1.0)
         self.period_ns = ifc.seconds_to_ns(self.period_s)
         self.duration_s = declare(self, 'duration_s', 100.0, 'length of the run (s)', 1e-6, 1e9)
-        integration = read_settings(self, PlantSettings)
-        self.substeps, self.actuation_lag_s = integration.integration_substeps, integration.actuation_lag_s
-        self.seed = declare(self, 'seed', 0, 'seed of the sensor noise', 0, 2**31 - 1)
+        plant = read_settings(self, PlantSettings)
+        self.substeps, self.actuation_lag_s, self.seed = plant.integration_substeps, plant.actuation_lag_s, plant.seed
 
         def per_vehicle(param, count, default, description, positive=False, minimum=0.0):
             values = declare(self, param, [default] * count, description)

@@ -66,6 +66,7 @@ INVALID = [
     ('history', 'later', 'history', "one of ['frozen', 'moving']"),
     ('seed', 1.5, 'seed', 'integer'),
     ('seed', True, 'seed', 'integer'),
+    ('seed', 2**31, 'seed', 'expected an integer in [0, 2.14748e+09]'),
     ('colour', 'red', 'colour', 'unknown key'),
     ('vehicles.count', 1, 'vehicles.count', '>= 2'),
     ('vehicles.count', _DELETE, 'vehicles.count', 'missing'),

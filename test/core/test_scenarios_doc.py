@@ -28,8 +28,9 @@ def scenario_settings():
     fields = {f'{section}.{key(spec)}': spec for section, classes in SECTIONS for cls in classes
               for spec in settings(cls)}
     fields.update({f'leader.{key(spec)}': spec for spec in settings(LeaderProfile) if key(spec) in LEADER_COMMON})
-    substeps, lag = settings(PlantSettings)
-    fields.update({key(substeps): substeps, f'plant.{key(lag)}': lag})
+    # PlantSettings: actuation_lag_s in the plant section, the others at the top level.
+    fields.update({('plant.' if spec.name == 'actuation_lag_s' else '') + key(spec): spec
+                   for spec in settings(PlantSettings)})
     return fields
 
 
