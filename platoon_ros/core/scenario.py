@@ -56,7 +56,7 @@ class PlantSettings:
     node declares them as parameters."""
 
     integration_substeps: int = setting(1, 'RK4 steps per control period', minimum=1, maximum=10_000)
-    actuation_lag_s: float = setting(0.0, 'first-order actuation lag tau (s; 0: none)', minimum=0.0, maximum=60.0)
+    actuation_lag_s: float = setting(0.0, 'first-order actuation lag tau (s; 0: none)', minimum=0.0)
     seed: int = setting(0, 'seed of the sensor noise (the links derive theirs from it: seed*1000 + k)', minimum=0,
                         maximum=2**31 - 1)
 

@@ -120,7 +120,7 @@ INVALID = [
     ('controller', {'path': {'c1': 1.5}}, 'controller.path.c1', 'expected a number in [0, 1], got 1.5'),
     ('controller', {'path': {'omega_n': float('inf')}}, 'controller.path.omega_n', 'finite'),
     ('controller', {'path': []}, 'controller.path', 'expected a mapping'),
-    ('plant', {'actuation_lag_s': -0.1}, 'plant.actuation_lag_s', 'in [0, 60]'),
+    ('plant', {'actuation_lag_s': -0.1}, 'plant.actuation_lag_s', '>= 0.0'),
     ('plant', {'actuation_lag_s': True}, 'plant.actuation_lag_s', 'expected a number'),
     ('plant', {'lag': 0.1}, 'plant.lag', 'unknown key'),
     ('manoeuvres', {'wave': {'profile': 'sinusoid', 'torque_nm': 1.0, 'amplitude_nm': 1.0}},

@@ -108,7 +108,7 @@ def test_a_bad_setting_names_its_parameter_and_the_open_bound_is_checked(rclpy_c
     ((('u_min_mps2', 5.0), ('u_max_mps2', 1.0)), 'u_min_mps2', 'expected less than u_max_mps2 = 1.0, got 5.0'),
     ((('speed_std_mps', -0.1),), 'speed_std_mps', '>= 0.0'),
     ((('integration_substeps', 0),), 'integration_substeps', '[1, 10000]'),
-    ((('actuation_lag_s', -1.0),), 'actuation_lag_s', '[0.0, 60.0]'),
+    ((('actuation_lag_s', -1.0),), 'actuation_lag_s', 'expected a float >= 0.0'),
     ((('seed', -1),), 'seed', '[0, 2147483647]'),
 ])
 def test_a_bad_plant_setting_names_its_parameter(rclpy_context, overrides, named, words):
