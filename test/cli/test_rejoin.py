@@ -7,7 +7,9 @@ import pytest
 import yaml
 
 from platoon_ros.cli.common import CliError
+from platoon_ros.cli.launcher import processes_whose_command
 from platoon_ros.cli.rejoin import node_command
+from test.procs import wait_until
 
 
 def run_dir(tmp_path, mode='realtime', composed=False):
@@ -50,6 +52,9 @@ def test_refused_while_the_node_still_runs(tmp_path):
     params = argv[-1]
     sleeper = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(30)', params])
     try:
+        # Until the child has exec'd, its command line is still this process's.
+        wait_until(lambda: sleeper.pid in processes_whose_command(lambda args: params in args), 10.0,
+                   'the sleeper to show its command line')
         with pytest.raises(CliError, match=rf'vehicle_3.vehicle is still running \(pid [0-9, ]*\b{sleeper.pid}\b'):
             node_command(directory, 'vehicle_3.vehicle')
     finally:
