@@ -82,13 +82,17 @@ def parse_params(entries, parameters):
     parameter the plan holds as a float made a float (ROS parameters are typed).
 
     :param parameters: the node's planned parameters.
-    :raises CliError: for an entry that is not NAME=VALUE.
+    :raises CliError: for an entry that is not NAME=VALUE, or whose NAME is not one of the planned
+        parameters (a typo would otherwise replay the recorded controller and pass).
     """
     overrides = {}
     for entry in entries:
         name, sep, text = entry.partition('=')
         if not sep or not name or not text:
             raise CliError(f'--param {entry!r}: expected NAME=VALUE, e.g. beta=120')
+        if name not in parameters:
+            raise CliError(f'--param {entry!r}: the vehicle has no parameter {name!r}; expected one of '
+                           f'{", ".join(sorted(parameters))}')
         try:
             value = yaml.safe_load(text)
         except yaml.YAMLError as exc:

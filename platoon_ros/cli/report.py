@@ -94,6 +94,9 @@ def build_report(path):
     diagnostics = last_statuses(messages[ifc.DIAGNOSTICS])
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
+    elif 'periods' not in (diagnostics.get('platoon/plant') or {}).get('values', {}):  # the final status has them
+        warnings.append(f'the run did not end in this bag (no final platoon/plant status: interrupted?): it holds '
+                        f'{truth.t[-1]:g} s of the scenario\'s {scenario.duration_s:g} s')
     report = summary(scenario, result)
     report.update({
         'bag': str(bag.path),

@@ -3,6 +3,8 @@ stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon repor
 import math
 from pathlib import Path
 
+import numpy as np
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.serialization import serialize_message
@@ -36,7 +38,8 @@ def link_statistics():
 
 
 def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, ground_truth: bool = True,
-                        scenario: bool = True, chunk_size_bytes: int = 1 << 20):
+                        scenario: bool = True, chunk_size_bytes: int = 1 << 20,
+                        plant_status: bool = True):
     """Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
 
     Every period n: /clock, the ground truth (y, v of every vehicle and the u of period n - 1), each vehicle's readings
@@ -47,7 +50,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
     (:data:`LINK_STATISTICS`) at the end. The readings are not the float32 LIDAR model of the plant:
     a vehicle node replaying this bag computes other controls than the simulator's.
 
-    :param ground_truth: write /plant/ground_truth; ``scenario``: write /platoon/scenario.
+    :param ground_truth: write /plant/ground_truth; ``scenario``: write /platoon/scenario;
+        ``plant_status``: the plant's final status (without it, the bag of an interrupted run).
     :param chunk_size_bytes: the writer's chunk size (small ones leave many chunks to cut).
     :return: the :class:`~platoon_ros.core.simulator.SimResult` written.
     """
@@ -116,6 +120,11 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
         values = link_status_values(link_statistics(), sc.links, held=0, mode='lockstep', seed=sc.seed)
         statuses = [DiagnosticStatus(name=f'platoon/link_{k - 1}_{k}', values=[
             KeyValue(key=key, value=value) for key, value in values.items()]) for k in range(1, n)]
+        # The plant's final status, as it ends a run (nodes/plant.py): the periods it integrated.
+        statuses += [] if not plant_status else [DiagnosticStatus(name='platoon/plant', message='the run is complete', values=[
+            KeyValue(key='periods', value=str(rows - 1)),
+            KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(result.saturated)])),
+            KeyValue(key='late_controls', value=str([0] * n)), KeyValue(key='silent_periods', value=str([0] * n))])]
         diagnostics = DiagnosticArray(status=statuses)
         diagnostics.header.stamp = ifc.to_stamp((rows - 1) * period_ns)
         write(ifc.DIAGNOSTICS, diagnostics)

@@ -88,6 +88,8 @@ def test_replay_needs_a_vehicle_of_the_run_and_its_inputs(capsys, platoon_bag, t
             capsys, 'replay', str(platoon_bag), '--vehicle', k)
     assert "--param 'beta': expected NAME=VALUE" in fails(
         capsys, 'replay', str(platoon_bag), '--vehicle', '2', '--param', 'beta')
+    assert "--param 'betta=120': the vehicle has no parameter 'betta'; expected one of " in fails(
+        capsys, 'replay', str(platoon_bag), '--vehicle', '2', '--param', 'betta=120')
     samples = tmp_path / 'samples'
     write_sample_bag(samples, 10)
     assert 'no messages on /platoon/scenario' in fails(capsys, 'replay', str(samples), '--vehicle', '1')

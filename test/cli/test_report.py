@@ -37,6 +37,14 @@ def test_summary_is_the_summary_of_platoon_sim(baseline_bag):
     assert report['complete'] and report['warnings'] == []
 
 
+def test_the_bag_of_an_interrupted_run_is_incomplete(tmp_path):
+    write_simulated_bag(tmp_path / 'bag', SCENARIO_DIR / 'paper_baseline.yaml', 0.5, plant_status=False)
+    report, _, _ = build_report(tmp_path / 'bag')
+    assert not report['complete']
+    assert report['warnings'] == ["the run did not end in this bag (no final platoon/plant status: interrupted?): "
+                                  "it holds 0.5 s of the scenario's 0.5 s"]
+
+
 def test_followers(baseline_bag):
     path, result = baseline_bag
     report, _, scenario = build_report(path)
