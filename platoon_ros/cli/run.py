@@ -57,12 +57,6 @@ DOMAIN_ATTEMPTS = 3
 #: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).
 FOREIGN_CHECK_S = 1.0
 FOREIGN_GRACE_S = 3.0
-#: How long a publisher whose node is unknown (the name rmw gives before, or after, it knows a
-#: participant's nodes) may publish platoon topics (s, wall): longer than Fast DDS's default
-#: participant lease (20 s), after which the endpoints of a killed node's participant are gone. A
-#: node restarted with ``platoon rejoin`` after a SIGKILL overlaps its dead instance for that long.
-UNKNOWN_NODE_GRACE_S = 25.0
-UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 #: How long the end of the run may take to reach the nodes still there before platoon run leaves the
 #: domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
@@ -338,9 +332,9 @@ class RunMonitor:
 
     def watch(self, duration_s=0.05):
         """Spin for ``duration_s`` (s) and, once a second, look for foreign nodes; raise
-        :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S, or
-        UNKNOWN_NODE_GRACE_S while its node's name is unknown (a node being discovered, or a killed
-        node's participant until its DDS lease ends)."""
+        :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S (its name
+        can be unknown for a moment while it is being discovered, and a restarted node's old
+        instance outlives it until its DDS lease ends)."""
         self.spin(duration_s)
         now = time.monotonic()
         if now < self._next_check_s:
@@ -348,8 +342,7 @@ class RunMonitor:
         self._next_check_s = now + FOREIGN_CHECK_S
         foreign = self.foreign_publishers()
         self._suspects = {fqn: self._suspects.get(fqn, now) for fqn in foreign}
-        lasting = {fqn: topics for fqn, topics in foreign.items()
-                   if now - self._suspects[fqn] >= (UNKNOWN_NODE_GRACE_S if UNKNOWN_NODE in fqn else FOREIGN_GRACE_S)}
+        lasting = {fqn: topics for fqn, topics in foreign.items() if now - self._suspects[fqn] >= FOREIGN_GRACE_S}
         if lasting:
             raise RunError(f'{_describe(lasting)}: this run did not start it; stopping the run (a node left over '
                            f'from another run, or restarted without platoon rejoin?)')
