@@ -84,8 +84,9 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
 
     A run of ``periods`` control periods publishes ``periods + 1`` ground-truth messages (the
     last one is the state at the end), one reading of each kind per period and vehicle in the lane,
-    one latched model per vehicle, its start time and its scenario; in lockstep every vehicle in
-    the lane publishes one control per period (in realtime the last ones may not be computed).
+    one latched model per vehicle, its start time and its scenario; in lockstep /clock ticks once a
+    period (``periods + 1`` ticks) and every vehicle in the lane publishes one control per period (in
+    realtime the last ones may not be computed).
     Each line says how many messages of the topic are in the bag against how many the run
     published and, for a per-period topic, which periods the bag holds (:func:`recorded_periods`).
 
@@ -101,7 +102,9 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
         before the plant's last period. None: the relays' outputs are not checked.
     """
     expected = {ifc.GROUND_TRUTH: periods + 1, ifc.START_TIME: 1, ifc.SCENARIO: 1}
-    per_period = {ifc.GROUND_TRUTH}
+    per_period = {ifc.GROUND_TRUTH, ifc.CLOCK}
+    if lockstep:
+        expected[ifc.CLOCK] = periods + 1  # the plant's tick of every period, the last one's too
     for k in range(vehicles):
         ns = ifc.vehicle_namespace(k)
         driven = periods if in_lane is None else in_lane[k]

@@ -83,7 +83,7 @@ RECORDER_PROGRESS = '/recorder/progress'
 #: The lockstep plant with ``recorders`` starts period n only once they hold the ground truth of
 #: period n - W, W = :func:`recorder_window_periods` (1 to RECORDER_WINDOW_PERIODS). So at most W + 1
 #: periods of any per-period topic are published and not yet received by a recorder: 5 messages of
-#: /clock (CLOCK_QOS keeps 10), about 10 of any other (PERIODIC_QOS keeps 200), and a reliable
+#: /clock, about 10 of any other (CLOCK_QOS and PERIODIC_QOS keep 200), and a reliable
 #: writer never overwrites one a recorder has not received.
 RECORDER_WINDOW_PERIODS = 4
 #: W is also kept so that W periods of the whole graph's messages stay within this many, half of
@@ -137,8 +137,10 @@ RUN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=Relia
 READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /clock as the plant publishes it: reliable, so best-effort subscribers (rclpy's TimeSource) and
-#: reliable ones (the relays) both match.
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+#: reliable ones (the relays) both match. As deep as PERIODIC_QOS: a tick the shared-memory transport
+#: dropped is sent again only at the writer's next heartbeat, and with 10 kept a recorded run lost
+#: ticks the plant had overwritten by then (test_recording_backpressure).
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 #: /diagnostics, as diagnostic_updater publishes it.
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
