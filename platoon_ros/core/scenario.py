@@ -184,13 +184,13 @@ class _Fields:
     def mapping(self, raw, field, allowed, required=()):
         if not isinstance(raw, dict):
             self.fail(field, f'expected a mapping, got {type(raw).__name__}')
-        for key in raw:
-            if key not in allowed:
-                self.fail(f'{field}.{key}' if field else str(key),
+        for name in raw:
+            if name not in allowed:
+                self.fail(f'{field}.{name}' if field else str(name),
                           f'unknown key; expected one of {sorted(allowed)}')
-        for key in required:
-            if key not in raw:
-                self.fail(f'{field}.{key}' if field else key, 'missing (required)')
+        for name in required:
+            if name not in raw:
+                self.fail(f'{field}.{name}' if field else name, 'missing (required)')
         return raw
 
     def number(self, raw, field, minimum=None, above=None, maximum=None, integer=False):
@@ -256,11 +256,11 @@ class _Fields:
 def _merge(base, override):
     """Deep merge of two raw scenario mappings: mappings merge, other values are replaced."""
     merged = dict(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = _merge(merged[key], value)
+    for name, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(name), dict):
+            merged[name] = _merge(merged[name], value)
         else:
-            merged[key] = value
+            merged[name] = value
     return merged
 
 
