@@ -109,10 +109,15 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
 
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, tmp_path):
-    # From equilibrium: the start's transient (2 m gaps, a stiff law at 10 ms) is not what this test is
-    # about, and on a loaded machine it would amplify every control that misses its period.
+    # What this test is about is the wait for the late vehicle, not how the law degrades when twelve
+    # processes on two cores miss periods: at 10 ms, CI's runs missed enough predecessor controls for
+    # the autonomous law to take over for a few periods and leave a gap 0.15 m off. So: from equilibrium
+    # (no start transient), a 50 ms period (beta h = 1 as with the paper's beta = 100 at 10 ms; v_max
+    # 20 m/s keeps beta above alpha), and a held control may be 0.5 s old before the autonomous law
+    # takes over. The health line still names every hold.
     path = scenario_file(tmp_path, 'late_start', extends='paper_baseline', duration_s=10.0,
-                         vehicles={'initial_gap_m': 'equilibrium'})
+                         control_period_s=0.05, vehicles={'initial_gap_m': 'equilibrium'},
+                         follower={'beta': 20.0, 'v_max_mps': 20.0, 'hold_limit_s': 0.5})
     _, lockstep = platoon_run(process_group, tmp_path, 'lockstep', path)
     run_dir = tmp_path / 'realtime'
     child = process_group.start('realtime', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
@@ -127,11 +132,11 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
     realtime = {'y': record.truth.y, 'silent_periods': record.per_vehicle('silent_periods')}
     final_gaps = realtime['y'][-1, :-1] - realtime['y'][-1, 1:]
     lockstep_gaps = lockstep['y'][-1, :-1] - lockstep['y'][-1, 1:]
-    assert np.max(np.abs(final_gaps - lockstep_gaps)) < 0.05, (final_gaps, lockstep_gaps)
+    lines = [line for line in child.stdout().splitlines() if line.startswith('health: ')]
+    assert np.max(np.abs(final_gaps - lockstep_gaps)) < 0.05, (final_gaps, lockstep_gaps, lines)
     assert realtime['silent_periods'][5] == 0, 'the watchdog braked the late vehicle'
     # The health is on stdout in one line and in the JSON summary.
     health = json.loads((run_dir / 'summary.json').read_text())['health']
-    lines = [line for line in child.stdout().splitlines() if line.startswith('health: ')]
     assert len(lines) == 1 and (lines[0].startswith('health: DEGRADED: ') == health['degraded']), lines
     assert health['watchdog_braked_periods'] == 0, health
 
