@@ -31,6 +31,8 @@ from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import predecessor_schedules
 from platoon_ros.core.leader import PROFILE_FIELDS
 from platoon_ros.core.scenario import LEADER_COMMON, PlantSettings
+from platoon_ros.core.timing import CLOCK_KEYS, MODES, Timing
+from platoon_ros.core.vehicle_model import VehicleConstants
 from platoon_ros.nodes import interfaces as ifc
 
 #: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
@@ -85,8 +87,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every platoon
         topic before the plant starts the run.
     """
-    if mode not in ifc.MODES:
-        raise ValueError(f'mode: expected one of {ifc.MODES}, got {mode!r}')
+    if mode not in MODES:
+        raise ValueError(f'mode: expected one of {MODES}, got {mode!r}')
     n = scenario.n_vehicles
     path = scenario.controller.law == 'path'
     leader_ns = ifc.vehicle_namespace(0)
@@ -138,13 +140,18 @@ def recorder_spec(output_dir):
                                                   'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S})
 
 
+def _timing(sc, mode):
+    """The Timing of a run of scenario ``sc`` in ``mode``."""
+    return Timing(mode, sc.control_period_s, sc.theta_s, sc.history)
+
+
 def _floats(values):
     return [float(x) for x in values]
 
 
 def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
     return {
-        'mode': mode, 'vehicle_count': sc.n_vehicles, 'control_period_s': sc.control_period_s,
+        'vehicle_count': sc.n_vehicles, **_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS),
         'duration_s': sc.duration_s,
         'gamma': _floats(sc.model.gamma), 'drag': _floats(sc.model.drag),
         'initial_gaps_m': _floats(sc.initial_gaps_m), 'initial_speeds_mps': _floats(sc.initial_speeds_mps),
@@ -173,8 +180,8 @@ def _settings_parameters(settings_instance, prefix='', keys=None):
 
 
 def _vehicle_parameters(sc, mode, k):
-    params = {'index': k, 'mode': mode, 'control_period_s': sc.control_period_s, 'theta_s': sc.theta_s,
-              'gamma': float(sc.model.gamma[k]), 'drag': float(sc.model.drag[k])}
+    params = {'index': k, **_settings_parameters(_timing(sc, mode)),
+              **_settings_parameters(VehicleConstants(float(sc.model.gamma[k]), float(sc.model.drag[k])))}
     if k == 0:
         leader = sc.leader
         params.update(_settings_parameters(leader, 'leader.', LEADER_COMMON | set(PROFILE_FIELDS[leader.kind])))
@@ -184,7 +191,7 @@ def _vehicle_parameters(sc, mode, k):
     # The scenario was validated against Theorem 1 already.
     params.update(_settings_parameters(replace(sc.options, allow_beta_below_alpha=True)))
     controller = sc.controller
-    params.update({'history': sc.history, 'controller': controller.law})
+    params['controller'] = controller.law
     if controller.law != 'paper':
         params.update(_settings_parameters(getattr(controller, controller.law), f'{controller.law}.'))
         params['leader_initial_speed_mps'] = float(sc.initial_speeds_mps[0])
@@ -203,8 +210,8 @@ _RELAY_LINKS = {
 def _relay_parameters(sc, mode, k, link='predecessor'):
     links = sc.links
     name, seed_offset, message_type = _RELAY_LINKS[link]
-    params = {'mode': mode, 'link_name': name.format(j=k - 1, k=k), 'theta_s': sc.theta_s,
-              'control_period_s': sc.control_period_s,
+    params = {**_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS), 'link_name': name.format(j=k - 1, k=k),
+              'theta_s': sc.theta_s,
               'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31), **_settings_parameters(links)}
     if link != 'predecessor':
         params['message_type'] = message_type

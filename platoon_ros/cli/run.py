@@ -43,6 +43,7 @@ from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
+from platoon_ros.core.timing import MODES, Timing
 
 #: The plant's record of the run in the run directory (its ``output_path``: a bag, platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
@@ -67,7 +68,7 @@ def add_parser(subparsers):
                               description=__doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
-    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+    p.add_argument('--mode', choices=MODES, default=Timing.mode,
                    help='lockstep: the plant owns /clock and waits for every control (deterministic, default); '
                         'realtime: wall clock and timers')
     p.add_argument('--composed', action='store_true', help='run every node in one process')

@@ -41,10 +41,11 @@ from platoon_ros.core.fields import bounds, key, setting, settings
 from platoon_ros.core.follower import FollowerOptions
 from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
 from platoon_ros.core.leader import PROFILE_FIELDS, PROFILES, LeaderProfile
-from platoon_ros.core.measurements import HISTORY_CONVENTIONS, initial_regulated_gap
+from platoon_ros.core.measurements import initial_regulated_gap
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.potential import equilibrium_gap
 from platoon_ros.core.sensors import SensorNoise
+from platoon_ros.core.timing import Timing
 from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
 
 
@@ -161,6 +162,8 @@ class Scenario:
         return replace(self, duration_s=float(duration_s))
 
 
+#: The top-level keys of Timing's settings (the mode is the run's, not the scenario's).
+_TIMING_KEYS = ('control_period_s', 'theta_s', 'history')
 _TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
              'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors', 'links',
              'controller', 'plant', 'manoeuvres', 'events'}
@@ -305,12 +308,10 @@ def scenario_from_dict(raw, source='<scenario>'):
     substeps_spec, lag_spec, seed_spec = settings(PlantSettings)
     seed = f.setting(raw.get('seed', seed_spec.default), 'seed', seed_spec)
     duration_s = f.number(raw['duration_s'], 'duration_s', above=0.0)
-    period_s = f.number(raw['control_period_s'], 'control_period_s', above=0.0, maximum=1.0)
-    theta_s = f.number(raw.get('theta_s', 0.0), 'theta_s', minimum=0.0)
-    delay_periods = int(round(theta_s / period_s))
-    if abs(delay_periods * period_s - theta_s) > 1e-9:
-        f.fail('theta_s', f'expected a whole number of control periods ({period_s} s), got {theta_s}')
-    history = f.choice(raw.get('history', 'frozen'), 'history', HISTORY_CONVENTIONS)
+    # The scenario's timing keys are Timing's, but for the mode, which is the run's (platoon run --mode).
+    timing = _dataclass(f, Timing, {k: raw[k] for k in _TIMING_KEYS if k in raw}, '')
+    period_s, theta_s, history, delay_periods = (timing.control_period_s, timing.theta_s, timing.history,
+                                                 timing.delay_periods)
     substeps = f.setting(raw.get('integration_substeps', substeps_spec.default), 'integration_substeps',
                          substeps_spec)
 

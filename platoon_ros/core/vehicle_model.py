@@ -5,9 +5,22 @@ constant (1/m, acceleration per squared speed). The input ``u`` (m/s^2) is ``(et
 engine torque ``w`` (N m), gear ratio ``eta`` and wheel radius ``R`` (m): ``u = 3.6 * w`` for the
 paper's eta = 1.8, R = 0.5 m.
 """
+from dataclasses import dataclass
+
 import numpy as np
 
+from platoon_ros.core.fields import setting
+
 GRAVITY_MPS2 = 9.81
+
+
+@dataclass(frozen=True)
+class VehicleConstants:
+    """One vehicle's constants of ``f_k`` as settings (its node's parameters; the plant's per-vehicle
+    lists take these defaults)."""
+
+    gamma: float = setting(0.011, 'rolling-resistance coefficient gamma (-)', minimum=0.0, maximum=10.0)
+    drag: float = setting(0.463, 'air-drag constant (1/m)', minimum=0.0, maximum=100.0)
 
 
 class VehicleModel:

@@ -83,6 +83,7 @@ from rosgraph_msgs.msg import Clock
 from platoon_ros.core.delay import LinkConfig, link_status_values, parse_link_status
 from platoon_ros.core.lane import schedule_from_flat
 from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
+from platoon_ros.core.timing import CLOCK_KEYS, Timing
 from platoon_ros.nodes import _cdr, interfaces
 from platoon_ros.nodes.membership import RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
@@ -163,8 +164,8 @@ class DelayRelay(Node):
 
     def _read_parameters(self) -> None:
         """Declare, read and check every parameter; the one place where they are validated."""
-        self.mode = declare(self, 'mode', 'realtime', 'lockstep: sim time, messages released by '
-                            '/clock ticks; realtime: the wall clock', choices=interfaces.MODES)
+        timing = read_settings(self, Timing, keys=CLOCK_KEYS)
+        self.mode = timing.mode
         self.message_type = declare(self, 'message_type', 'geometry_msgs/msg/AccelStamped',
                                     'type of input and output (a header, then the value in linear.x)',
                                     choices=tuple(interfaces.RELAY_MESSAGE_TYPES))
@@ -182,9 +183,7 @@ class DelayRelay(Node):
         flat = declare(self, 'input_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
                        'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: none; '
                        'unset: the input topic') or []
-        self.period_ns = interfaces.seconds_to_ns(declare(
-            self, 'control_period_s', 0.01, 'control period (s), to read periods from stamps with input_schedule',
-            1e-6, 1.0))
+        self.period_ns = interfaces.seconds_to_ns(timing.control_period_s)
         try:
             self.input_schedule = schedule_from_flat(flat)
         except ValueError as error:

@@ -146,8 +146,6 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=R
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
 
-MODES = ('lockstep', 'realtime')
-
 #: What a delay relay may carry (its ``message_type`` parameter): a control or a speed reading, both
 #: a header then a 6-double vector, so the relay forwards the bytes and writes watermarks alike.
 RELAY_MESSAGE_TYPES = {'geometry_msgs/msg/AccelStamped': AccelStamped,

@@ -71,13 +71,15 @@ def _expected(default, low, high, choices):
     return f'expected a {kind}'
 
 
-def declare_settings(node, cls, prefix=''):
+def declare_settings(node, cls, prefix='', keys=None):
     """Declare each setting of dataclass ``cls`` (platoon_ros.core.fields) as parameter
     ``<prefix><key>``, its default, description and range from the field, and return
     ``{key: value}`` (a ``windows`` setting, flat ``[start_0, end_0, ...]`` as a parameter, as a list
-    of ``[start, end]`` pairs)."""
+    of ``[start, end]`` pairs); ``keys``: only those settings."""
     values = {}
     for spec in settings(cls):
+        if keys is not None and key(spec) not in keys:
+            continue
         name = prefix + key(spec)
         if spec.metadata.get('windows'):
             flat = [float(t) for window in spec.default for t in window]
@@ -97,11 +99,12 @@ def declare_settings(node, cls, prefix=''):
     return values
 
 
-def read_settings(node, cls, prefix='', values=None):
+def read_settings(node, cls, prefix='', values=None, keys=None):
     """The ``cls`` of the parameters :func:`declare_settings` declares (or of ``values``, a mapping
     of some of its keys), validated as the scenario schema validates that section
-    (:func:`platoon_ros.core.scenario.dataclass_from_dict`); a bad value raises ParameterError."""
-    values = declare_settings(node, cls, prefix) if values is None else values
+    (:func:`platoon_ros.core.scenario.dataclass_from_dict`); a bad value raises ParameterError.
+    ``keys``: only those settings are parameters, the others keep their defaults."""
+    values = declare_settings(node, cls, prefix, keys) if values is None else values
     try:
         return dataclass_from_dict(cls, values, node.get_name())
     except ScenarioError as err:  # its field is the key, with the index of a bad entry of a list

@@ -67,11 +67,13 @@ from sensor_msgs.msg import JointState, Range
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import type_name
 from platoon_ros.bag.writer import BagWriter
+from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.scenario import PlantSettings
 from platoon_ros.core.sensors import SensorNoise
-from platoon_ros.core.vehicle_model import VehicleModel
+from platoon_ros.core.timing import CLOCK_KEYS, Timing
+from platoon_ros.core.vehicle_model import VehicleConstants, VehicleModel
 from platoon_ros.core.watchdog import RealtimeControls
 from platoon_ros.core.world import World
 from platoon_ros.nodes import _cdr
@@ -151,14 +153,15 @@ class PlantNode(Node):
         name = self.get_name()
         n = declare(self, 'vehicle_count', 6, 'number of vehicles, leader included', 2, 100_000)
         self.vehicle_count = n
-        self.mode = declare(self, 'mode', 'lockstep', 'time mode of the graph', choices=ifc.MODES)
-        self.period_s = declare(self, 'control_period_s', 0.01, 'control period (s)', 1e-6, 1.0)
+        timing = read_settings(self, Timing, keys=CLOCK_KEYS)
+        self.mode, self.period_s = timing.mode, timing.control_period_s
         self.period_ns = ifc.seconds_to_ns(self.period_s)
         self.duration_s = declare(self, 'duration_s', 100.0, 'length of the run (s)', 1e-6, 1e9)
         plant = read_settings(self, PlantSettings)
         self.substeps, self.actuation_lag_s, self.seed = plant.integration_substeps, plant.actuation_lag_s, plant.seed
 
         def per_vehicle(param, count, default, description, positive=False, minimum=0.0):
+            """A list parameter of ``count`` values (or one for all), each >= ``minimum`` (or > 0)."""
             values = declare(self, param, [default] * count, description)
             if len(values) == 1:
                 values = values * count
@@ -170,8 +173,9 @@ class PlantNode(Node):
                                                   f'got {bad[0]}')
             return np.array(values, dtype=float)
 
-        self.model = VehicleModel(per_vehicle('gamma', n, 0.011, 'rolling-resistance coefficients (-), leader first'),
-                                  per_vehicle('drag', n, 0.463, 'air-drag constants (1/m), leader first'))
+        self.model = VehicleModel(*(per_vehicle(key(spec), n, spec.default,
+                                                f"{spec.metadata['description']} of each vehicle, leader first")
+                                    for spec in settings(VehicleConstants)))
         gaps = per_vehicle('initial_gaps_m', n - 1, 2.0, 'initial gaps of followers 1..n (m)', positive=True)
         self.v0 = per_vehicle('initial_speeds_mps', n, 10.0, 'initial speeds (m/s), leader first')
         self.y0 = -np.concatenate(([0.0], np.cumsum(gaps)))

@@ -35,16 +35,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from platoon_ros.core.baselines import GAIN_SECTIONS, LAWS
+from platoon_ros.core.baselines import GAIN_SECTIONS, LAWS, ControllerConfig
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.follower import FollowerOptions, LawConfig, follower_law
 from platoon_ros.core.inputs import PeriodInputs, period_of
 from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
 from platoon_ros.core.law import COOPERATIVE
 from platoon_ros.core.leader import Leader, LeaderProfile
-from platoon_ros.core.measurements import HISTORY_CONVENTIONS
 from platoon_ros.core.scenario import ScenarioError, controller_from_dict, leader_from_dict
-from platoon_ros.core.vehicle_model import VehicleModel
+from platoon_ros.core.timing import Timing
+from platoon_ros.core.vehicle_model import VehicleConstants, VehicleModel
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.membership import RunMembership
@@ -119,12 +119,9 @@ class VehicleNode(Node):
     def _read_parameters(self):
         name = self.get_name()
         self.index = declare(self, 'index', 1, 'position in the string, 0 = leader', 0, 100_000)
-        self.mode = declare(self, 'mode', 'lockstep', 'time mode of the graph', choices=ifc.MODES)
-        period_s = declare(self, 'control_period_s', 0.01, 'control period (s)', 1e-6, 1.0)
-        theta_s = declare(self, 'theta_s', 0.0, 'communication delay the law compensates (s), a whole number of '
-                          'control periods', 0.0, 60.0)
-        gamma = declare(self, 'gamma', 0.011, 'own rolling-resistance coefficient (-)', 0.0, 10.0)
-        drag = declare(self, 'drag', 0.463, 'own air-drag constant (1/m)', 0.0, 100.0)
+        timing = read_settings(self, Timing)
+        self.mode, period_s = timing.mode, timing.control_period_s
+        constants = read_settings(self, VehicleConstants)
         self.realtime_wait_s = declare(self, 'realtime_wait_s', 0.5 * period_s,
                                        "realtime: longest wait for the predecessor's control after the own "
                                        'readings are in (s; default: half the control period)', 0.0, 60.0)
@@ -133,13 +130,9 @@ class VehicleNode(Node):
         self.fail_safe_control_mps2 = declare(self, 'fail_safe_control_mps2', -5.0,
                                               'control published for a period whose law gives a non-finite value '
                                               '(m/s^2, a braking command)', -1e3, 0.0)
-        self.model = VehicleModel(gamma, drag)
+        self.model = VehicleModel(constants.gamma, constants.drag)
         self.period_s = period_s
         self.period_ns = ifc.seconds_to_ns(period_s)
-        delay_periods = int(round(theta_s / period_s))
-        if abs(delay_periods * period_s - theta_s) > 1e-9:
-            raise ParameterError(name, 'theta_s', f'expected a whole number of control periods '
-                                                  f'({period_s} s), got {theta_s}')
         self.frame_id = f'vehicle_{self.index}'
         self.schedule = None
         if self.index == 0:
@@ -148,7 +141,6 @@ class VehicleNode(Node):
         gains = read_settings(self, FollowerGains)
         terms = read_settings(self, ControlTerms)
         options = read_settings(self, FollowerOptions)
-        history = declare(self, 'history', 'frozen', 'convention for t in (-theta, 0]', choices=HISTORY_CONVENTIONS)
         flat = declare(self, 'predecessor_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
                        'predecessors over the run, [0, vehicle, from_period, vehicle, ...], vehicle -1 outside the '
                        'lane; unset: predecessor_model') or []
@@ -163,7 +155,7 @@ class VehicleNode(Node):
         leader_speed0 = declare(self, 'leader_initial_speed_mps', LawConfig.leader_speed0_mps,
                                 "path: the leader's speed at t = 0, the leader links' history before t = theta (m/s)",
                                 0.0, 1e4)
-        self.law = follower_law(LawConfig(self.model, delay_periods, period_s, history, controller, gains, terms,
+        self.law = follower_law(LawConfig(self.model, timing.delay_periods, period_s, timing.history, controller, gains, terms,
                                           options, leader_speed0))
         if self.schedule is not None and not self.law.LANE_EVENTS:
             raise ParameterError(name, 'predecessor_schedule', f"expected a law that follows lane events (paper), "
@@ -172,7 +164,7 @@ class VehicleNode(Node):
     def _read_controller(self):
         """The ``controller`` law and every comparison law's gains, validated as the scenario's
         ``controller`` section is (platoon_ros.core.scenario.controller_from_dict)."""
-        raw = {'law': declare(self, 'controller', 'paper', "control law: the paper's, or a comparison law "
+        raw = {'law': declare(self, 'controller', ControllerConfig.law, "control law: the paper's, or a comparison law "
                               '(platoon_ros.core.baselines)', choices=LAWS)}
         for section, cls in GAIN_SECTIONS.items():
             raw[section] = declare_settings(self, cls, f'{section}.')

@@ -1,0 +1,48 @@
+"""The time base of a run, shared by every node and the offline simulator: the time mode, the
+control period, the communication delay theta the law compensates and the convention for the
+time before the run (Section V).
+
+One declaration (:class:`Timing`, platoon_ros.core.fields) gives the scenario schema's checks,
+the ``mode``, ``control_period_s``, ``theta_s`` and ``history`` parameters of the nodes that need them and their rows in
+docs/interfaces.md; :func:`delay_periods` is the one rule that theta is a whole number of periods.
+"""
+from dataclasses import dataclass
+
+from platoon_ros.core.fields import setting
+from platoon_ros.core.measurements import HISTORY_CONVENTIONS
+
+#: lockstep: sim time, the plant advances once every node has answered a period (/clock);
+#: realtime: the wall clock, timers, the relays delaying in wall time.
+MODES = ('lockstep', 'realtime')
+#: The settings of a node that needs the clock but not theta (the plant, a relay).
+CLOCK_KEYS = ('mode', 'control_period_s')
+
+
+def delay_periods(theta_s, period_s):
+    """theta (s) in control periods of ``period_s`` (s): a whole number, or ValueError naming theta_s."""
+    periods = int(round(theta_s / period_s))
+    if abs(periods * period_s - theta_s) > 1e-9:
+        raise ValueError(f'theta_s: expected a whole number of control periods ({period_s} s), got {theta_s}')
+    return periods
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The time base of a run (module docstring)."""
+
+    mode: str = setting('lockstep', 'time mode of the graph: lockstep (sim time, /clock ticks) or realtime '
+                        '(the wall clock)', choices=MODES)
+    control_period_s: float = setting(0.01, 'control period h (s)', above=0.0, maximum=1.0)
+    theta_s: float = setting(0.0, 'communication delay theta the law compensates (s), a whole number of control '
+                             'periods', minimum=0.0)
+    history: str = setting('frozen', 'convention for t in (-theta, 0]: frozen (the initial measurements) or moving '
+                           '(the initial speeds driven back in time); platoon_ros.core.measurements',
+                           choices=HISTORY_CONVENTIONS)
+
+    def __post_init__(self):
+        delay_periods(self.theta_s, self.control_period_s)
+
+    @property
+    def delay_periods(self):
+        """theta in control periods."""
+        return delay_periods(self.theta_s, self.control_period_s)
