@@ -28,7 +28,8 @@ the payload is opaque (the serialized message in the relay, ``(period, u)`` offl
     delivery thread calls at their due times.
 :class:`ScheduledInput` (lane events)
     Which vehicle's controls a relay's link carries, period by period, taken in stamp order
-    across the sources, so that the link model draws as for one input.
+    across the sources, so that the link model draws as for one input; when the source changes
+    at period n, the copies the link still holds are dropped before tick n.
 """
 import heapq
 import itertools
@@ -241,6 +242,12 @@ class ScheduledInput:
         self.sources = sorted({source for _, source in self.schedule if source >= 0})
         self._expected = next_in_lane(self.schedule, 0)  # the next period to take; None: no more
         self._waiting: dict[int, tuple[int, object]] = {}
+
+    def retargets_at(self, n: int) -> bool:
+        """Whether the link carries another vehicle's controls from period n on than before it: then
+        what it holds of the old one is dropped before tick n (:meth:`Link.drop_held`), as the
+        offline string does when the follower retargets (platoon_ros.core.network)."""
+        return n > 0 and predecessor_at(self.schedule, n) != predecessor_at(self.schedule, n - 1)
 
     def offer(self, source: int, stamp_ns: int, payload) -> list[tuple[int, object]]:
         """A control of ``source`` stamped ``stamp_ns`` (ns): the ``(stamp_ns, payload)`` now to be

@@ -131,6 +131,7 @@ class DelayRelay(Node):
         # Controls and ticks are read raw and forwarded as the bytes received (nodes/_cdr.py);
         # bytes that are not little-endian CDR are refused and counted.
         self.rejected = _cdr.Rejections(self.get_logger())
+        self._schedule = None
         if not self.input_schedule:
             self._inputs = [self.create_subscription(
                 message_type, INPUT, self.rejected.guard(INPUT, self._on_input), interfaces.PERIODIC_QOS, raw=True)]
@@ -242,6 +243,8 @@ class DelayRelay(Node):
         """Lockstep: publish what the tick releases, then the watermarks it decides."""
         tick_ns = _cdr.stamp_ns(msg)
         with self._lock:
+            if self._schedule is not None and self._schedule.retargets_at(tick_ns // self.period_ns):
+                self.link.drop_held()
             output = self.link.on_tick(tick_ns)
         self._publish(output)
         if tick_ns >= self._next_stats_tick_ns:

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 import yaml
 
+from platoon_ros.cli.recorded import decoded, last_statuses, open_bag
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.nodes import interfaces as ifc
 from test.cli.summaries import differences
 from test.cli.test_run_graph import platoon_run
 from test.core.scenarios import SCENARIO_DIR
@@ -38,3 +40,11 @@ def test_a_lane_event_through_the_graph_is_the_offline_run(process_group, tmp_pa
     assert differences(summary(scenario, expected), run_summary) == []
     assert run_summary['collision'] is False and run_summary['min_gap_m'] > 0.0
     assert np.nanmin(expected.gaps_m) > 0.0
+    if '--record' in options:
+        # The relays drop the old predecessor's controls in flight as the offline links do: no vehicle
+        # receives one to reject as stale.
+        with open_bag(tmp_path / 'bag') as bag:
+            statuses = last_statuses(decoded(bag, [ifc.DIAGNOSTICS])[ifc.DIAGNOSTICS])
+        stale = {name: status['values']['predecessor_stale'] for name, status in statuses.items()
+                 if 'predecessor_stale' in status['values']}
+        assert len(stale) == scenario.n_vehicles - 1 and not any(stale.values()), stale

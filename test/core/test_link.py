@@ -147,3 +147,16 @@ def test_scheduled_input_takes_each_period_from_its_source_in_stamp_order():
     assert schedule.offer(2, 4 * P, 'outside the lane') == []
     assert schedule.offer(2, 6 * P, 'u2(6)') == [(6 * P, 'u2(6)')]
     assert schedule.offer(2, 6 * P, 'again') == []
+
+
+def test_a_scheduled_input_retargets_where_its_source_changes():
+    schedule = ScheduledInput(((0, 1), (3, -1), (5, 2), (8, 2)), P)
+    assert [n for n in range(10) if schedule.retargets_at(n)] == [3, 5]
+
+
+def test_a_link_that_drops_its_held_copies_releases_none_of_them():
+    link = LockstepLink(LinkConfig(delay_s=0.02), seed=0, period_ns=P, theta_ns=-1)
+    link.on_tick(0)
+    assert link.on_input(0, 'old source').released == []
+    link.drop_held()
+    assert link.held == 0 and link.on_tick(2 * P).released == []
