@@ -58,6 +58,12 @@ DOMAIN_ATTEMPTS = 3
 #: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).
 FOREIGN_CHECK_S = 1.0
 FOREIGN_GRACE_S = 3.0
+#: How long a publisher whose node name DDS has not resolved yet (rmw's ``_NODE_NAME_UNKNOWN_``: its
+#: participant's ROS discovery info is still on its way, seconds on a loaded machine, as with a vehicle
+#: restarted by platoon rejoin) may stay unnamed before it stops the run (s, wall).
+NAMELESS_GRACE_S = 10.0
+#: The node name rmw gives an endpoint whose node is not known yet.
+NAMELESS = '_NODE_NAME_UNKNOWN_'
 #: How long the end of the run may take to reach the nodes still there before platoon run leaves the
 #: domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
@@ -199,6 +205,7 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
                 tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
                     if mode == 'realtime' and not composed else []
                 status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
+                monitor.settle()
                 monitor.end()
                 if status != 0:
                     raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
@@ -333,9 +340,9 @@ class RunMonitor:
 
     def watch(self, duration_s=0.05):
         """Spin for ``duration_s`` (s) and, once a second, look for foreign nodes; raise
-        :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S (its name
-        can be unknown for a moment while it is being discovered, and a restarted node's old
-        instance outlives it until its DDS lease ends)."""
+        :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S, or
+        NAMELESS_GRACE_S while its name is unknown (it is being discovered; a restarted node's old
+        instance also outlives it until its DDS lease ends)."""
         self.spin(duration_s)
         now = time.monotonic()
         if now < self._next_check_s:
@@ -343,10 +350,20 @@ class RunMonitor:
         self._next_check_s = now + FOREIGN_CHECK_S
         foreign = self.foreign_publishers()
         self._suspects = {fqn: self._suspects.get(fqn, now) for fqn in foreign}
-        lasting = {fqn: topics for fqn, topics in foreign.items() if now - self._suspects[fqn] >= FOREIGN_GRACE_S}
+        lasting = {fqn: topics for fqn, topics in foreign.items()
+                   if now - self._suspects[fqn] >= (NAMELESS_GRACE_S if NAMELESS in fqn else FOREIGN_GRACE_S)}
         if lasting:
             raise RunError(f'{_describe(lasting)}: this run did not start it; stopping the run (a node left over '
                            f'from another run, or restarted without platoon rejoin?)')
+
+    def settle(self):
+        """At the end of the run: keep watching while a node still looks foreign, until it is known
+        to be the run's or gone (or :meth:`watch` raises), so that a run shorter than the grace does not
+        end with a foreign node unnoticed."""
+        self._next_check_s = 0.0
+        self.watch()
+        while self._suspects:
+            self.watch(FOREIGN_CHECK_S)
 
     def wait_for_start(self, launcher, plant, timeout_s=CONNECT_TIMEOUT_S):
         """Wait until the plant announces its start (or has already ended the run)."""

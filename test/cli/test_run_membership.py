@@ -42,9 +42,22 @@ def in_graph(context, fqn, topic):
         node.destroy_node()
 
 
+def calm_realtime_scenario(tmp_path, name, duration_s):
+    """paper_baseline for realtime runs on a loaded machine, where these tests are about membership, not
+    how the law degrades when twelve processes on two cores miss periods (at 10 ms from 2 m gaps, CI's
+    runs missed enough predecessor controls for the autonomous law to leave a gap 0.15 m off, and a run
+    under load collided in its stiff start): from equilibrium (no start transient), a 50 ms period
+    (beta h = 1 as with the paper's beta = 100 at 10 ms; v_max 20 m/s keeps beta above alpha), and a
+    held control may be 0.5 s old before the autonomous law takes over. The health line still names
+    every hold."""
+    return scenario_file(tmp_path, name, extends='paper_baseline', duration_s=duration_s, control_period_s=0.05,
+                         vehicles={'initial_gap_m': 'equilibrium'},
+                         follower={'beta': 20.0, 'v_max_mps': 20.0, 'hold_limit_s': 0.5})
+
+
 def started_realtime_run(process_group, tmp_path):
-    """``platoon run`` of a 60 s realtime paper_baseline, once the plant has started it: (child, run dir)."""
-    path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
+    """``platoon run`` of a 60 s calm realtime scenario, once the plant has started it: (child, run dir)."""
+    path = calm_realtime_scenario(tmp_path, 'long_rt', 60.0)
     run_dir = tmp_path / 'run'
     run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir)])
     plant_log = run_dir / 'logs' / 'plant.log'
@@ -109,15 +122,7 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
 
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, tmp_path):
-    # What this test is about is the wait for the late vehicle, not how the law degrades when twelve
-    # processes on two cores miss periods: at 10 ms, CI's runs missed enough predecessor controls for
-    # the autonomous law to take over for a few periods and leave a gap 0.15 m off. So: from equilibrium
-    # (no start transient), a 50 ms period (beta h = 1 as with the paper's beta = 100 at 10 ms; v_max
-    # 20 m/s keeps beta above alpha), and a held control may be 0.5 s old before the autonomous law
-    # takes over. The health line still names every hold.
-    path = scenario_file(tmp_path, 'late_start', extends='paper_baseline', duration_s=10.0,
-                         control_period_s=0.05, vehicles={'initial_gap_m': 'equilibrium'},
-                         follower={'beta': 20.0, 'v_max_mps': 20.0, 'hold_limit_s': 0.5})
+    path = calm_realtime_scenario(tmp_path, 'late_start', 10.0)
     _, lockstep = platoon_run(process_group, tmp_path, 'lockstep', path)
     run_dir = tmp_path / 'realtime'
     child = process_group.start('realtime', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
