@@ -136,9 +136,10 @@ class ProcessGroup:
         :param name: name of the child in this group (a file name stem); the name of a child that has
             exited gets a numbered suffix (``name.2``, a test rerun in a module-scoped group).
         :param argv: program and arguments.
-        :param env: variables to set on top of the group's environment.
+        :param env: variables to set on top of the group's environment; None unsets one.
         :param cwd: working directory; :attr:`log_dir` by default.
         """
+        environment = {key: value for key, value in {**self.env, **(env or {})}.items() if value is not None}
         if name in self.children:
             if self.children[name].running():
                 raise ValueError(f'a child named {name!r} is still running in this group')
@@ -148,7 +149,7 @@ class ProcessGroup:
         with open(stdout_path, 'wb') as stdout, open(stderr_path, 'wb') as stderr:
             popen = subprocess.Popen(
                 list(argv), stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr,
-                env={**self.env, **(env or {})}, cwd=cwd or self.log_dir,
+                env=environment, cwd=cwd or self.log_dir,
                 start_new_session=True)
         child = Child(name, popen, stdout_path, stderr_path)
         self.children[name] = child

@@ -125,8 +125,9 @@ PERIODIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliabilit
 #: Latched facts (a vehicle's model, the run's start time): the last value for every late joiner.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: How long after its process stops asserting it (killed) the /platoon/run writer counts as gone (s).
-RUN_LEASE_S = 1.5
+#: How long after its process stops asserting it (killed) the /platoon/run writer counts as gone (s):
+#: 1.5 s lapsed spuriously at load 48 (the asserting DDS thread got no CPU), and the run's nodes left it.
+RUN_LEASE_S = 3.0
 #: /platoon/run: latched, with a liveliness lease, so that the nodes of a run learn that ``platoon
 #: run`` is gone even when it was killed and could not say that the run ended.
 RUN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,

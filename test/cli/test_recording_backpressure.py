@@ -36,11 +36,11 @@ RUN_TIMEOUT_S = 600.0
 PAUSE_S = 5.0
 
 
-def recorded_run(process_group, out, scenario, *options, name='run', duration_s=20.0):
+def recorded_run(process_group, out, scenario, *options, name='run', duration_s=20.0, env=None):
     """Start ``platoon run SCENARIO --duration D --record out/bag``; returns (child, bag, run dir)."""
     bag, run_dir = out / 'bag', out / 'run'
     child = process_group.start(name, PLATOON + ['run', str(scenario), '--duration', str(duration_s), '--run-dir',
-                                                 str(run_dir), '--record', str(bag), *options])
+                                                 str(run_dir), '--record', str(bag), *options], env=env)
     return child, bag, run_dir
 
 
@@ -81,10 +81,12 @@ def busy_cores(process_group):
 
 
 def test_recorded_runs_on_a_loaded_machine_lose_nothing(process_group, tmp_path, busy_cores):
+    # The three runs at once beside the CPU hogs: 41 processes on two cores.
     scenario = load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(20.0)
     periods = round(scenario.duration_s / scenario.control_period_s)
-    for i in range(3):
-        child, bag, _ = recorded_run(process_group, tmp_path / f'run_{i}', 'paper_delay', name=f'run_{i}')
+    runs = [recorded_run(process_group, tmp_path / f'run_{i}', 'paper_delay', name=f'run_{i}',
+                         env={'ROS_DOMAIN_ID': None}) for i in range(3)]  # each leases its own
+    for child, bag, _ in runs:
         assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
         assert 'incomplete' not in child.stderr()
         assert_bag_complete(bag, scenario.n_vehicles, periods, scenario.delay_periods)

@@ -13,6 +13,7 @@ import pytest
 
 from platoon_ros.cli import run as run_cli
 from platoon_ros.cli.ros_env import DomainLease
+from platoon_ros.nodes import interfaces as ifc
 from test.cli.test_run_graph import (PLATOON, RUN_TIMEOUT_S, _node_pids, plant_record, platoon_run,
                                      scenario_file)
 from test.procs import wait_until
@@ -158,7 +159,7 @@ def test_every_node_leaves_when_platoon_run_is_killed(process_group, tmp_path):
     run, run_dir = started_realtime_run(process_group, tmp_path)
     assert len(_node_pids(run_dir)) == 12
     os.kill(run.pid, signal.SIGKILL)  # no chance to stop its nodes: they must see that it is gone
-    # /platoon/run's liveliness lease (1.5 s), then each node's exit.
-    wait_until(lambda: not _node_pids(run_dir), 5.0, 'every node of the killed run to leave')
+    # /platoon/run's liveliness lease (interfaces.RUN_LEASE_S), then each node's exit.
+    wait_until(lambda: not _node_pids(run_dir), ifc.RUN_LEASE_S + 3.0, 'every node of the killed run to leave')
     for log in (run_dir / 'logs').glob('*.log'):
         assert 'platoon run is gone (/platoon/run lost its liveliness); leaving' in log.read_text(), log
