@@ -26,7 +26,7 @@ import tempfile
 import time
 import uuid
 from collections import Counter
-from contextlib import ExitStack, contextmanager
+from contextlib import ExitStack
 from pathlib import Path
 
 import yaml
@@ -49,9 +49,10 @@ from platoon_ros.core.timing import MODES, Timing
 PLANT_OUTPUT = 'ground_truth'
 #: How long the graph may take to connect (s, wall).
 CONNECT_TIMEOUT_S = 60.0
-#: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s, wall):
-#: discovery takes milliseconds on a quiet machine, a second or more on a loaded one (the run's own
-#: check, :meth:`RunMonitor.watch`, catches what this misses).
+#: How long ``platoon run`` listens on a new domain for nodes of other runs before the plant may start
+#: (s, wall), while its own nodes start (which takes longer): discovery takes milliseconds on a quiet
+#: machine, a second or more on a loaded one (the run's own check, :meth:`RunMonitor.watch`, catches
+#: what this misses).
 PROBE_S = 2.0
 #: How many leased domains ``platoon run`` tries before it gives up on finding one without foreign nodes.
 DOMAIN_ATTEMPTS = 3
@@ -166,9 +167,11 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
 
-    The run gets a new run id, given to every node (``run_id``, platoon_ros.nodes.membership); the
-    domain is one on which no node publishes platoon topics (:func:`clean_domain`), and a node this
-    run did not start that publishes on them while it runs stops it (:meth:`RunMonitor.watch`).
+    The run gets a new run id, given to every node (``run_id``, platoon_ros.nodes.membership). Its
+    domain is ``ROS_DOMAIN_ID`` if set, else a leased one (platoon_ros.cli.ros_env); a node the run
+    did not start that publishes platoon topics there before the start (:meth:`RunMonitor.probe`)
+    makes it move to another leased domain (said on stderr; an error with ``ROS_DOMAIN_ID`` set or
+    after DOMAIN_ATTEMPTS domains), and one that does while it runs stops it (:meth:`RunMonitor.watch`).
 
     :param mode: ``lockstep`` or ``realtime``.
     :param run_dir: where the parameter files, logs and the plant's record (:data:`PLANT_OUTPUT`) go
@@ -191,63 +194,73 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
         spec.parameters['run_id'] = run_id
     recorder = recorder_spec(record) if record else None
     timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
-    with clean_domain(run_id, scenario_text) as monitor:
-        env = ros_environment(monitor.domain_id)
-        print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
-              f'ROS domain {monitor.domain_id}, run {run_id}, run dir {run_dir}')
-        started = time.monotonic()
-        try:
-            with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
-                monitor.expect(plan + ([recorder] if recorder else []))
-                plant = 'composed' if composed else 'plant'
-                monitor.wait_for_start(launcher, plant)
-                # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
-                tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
-                    if mode == 'realtime' and not composed else []
-                status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
-                monitor.settle()
-                monitor.end()
-                if status != 0:
-                    raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
-        except RunError as err:
-            raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
-        finally:
-            if statuses is not None:
-                statuses.update(monitor.statuses)
-        wall_s = time.monotonic() - started
+    fixed = os.environ.get('ROS_DOMAIN_ID')
+    with ExitStack() as leases:
+        for _ in range(1 if fixed else DOMAIN_ATTEMPTS):
+            domain_id = int(fixed) if fixed else leases.enter_context(allocate_domain_id()).domain_id
+            monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
+            try:
+                wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s)
+                break
+            except ForeignNodes as err:
+                found = f'ROS domain {domain_id}: {_describe(err.foreign)}, not started by this run'
+            except RunError as err:
+                raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
+            finally:
+                if statuses is not None:
+                    statuses.update(monitor.statuses)
+                monitor.close()
+            if fixed:
+                raise CliError(f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
+            print(f'platoon run: warning: {found}; moving to another ROS domain', file=sys.stderr)
+        else:
+            raise CliError(f'{DOMAIN_ATTEMPTS} ROS domains in a row had nodes of other runs on them; the last: {found}')
     output = plant_output(truth_path, scenario)
     if statuses is not None:
         statuses[PLANT_STATUS] = output.status
     return truth_result(scenario, output.truth, mode), wall_s
 
 
-@contextmanager
-def clean_domain(run_id, scenario_text, attempts=DOMAIN_ATTEMPTS):
-    """A :class:`RunMonitor` of run ``run_id`` on a ROS domain where no other node publishes platoon
-    topics, closed on exit: ``ROS_DOMAIN_ID`` if set (a foreign publisher there is an error), else
-    a leased domain (platoon_ros.cli.ros_env), moving on to another one while foreign publishers are
-    found (a node left over from an earlier run, say), each said on stderr.
+class ForeignNodes(Exception):
+    """Nodes this run did not start publish platoon topics on its domain before its start.
 
-    :raises CliError: naming the foreign nodes, with ``ROS_DOMAIN_ID`` set or after ``attempts``
-        domains.
+    :param foreign: ``{fqn: topics}`` (:meth:`RunMonitor.foreign_publishers`).
     """
-    fixed = os.environ.get('ROS_DOMAIN_ID')
-    with ExitStack() as leases:
-        for _ in range(1 if fixed else attempts):
-            domain_id = int(fixed) if fixed else leases.enter_context(allocate_domain_id()).domain_id
-            monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
-            try:
-                foreign = monitor.foreign_publishers(settle_s=PROBE_S)
-                if not foreign:
-                    yield monitor
-                    return
-            finally:
-                monitor.close()
-            found = f'ROS domain {domain_id}: {_describe(foreign)}, not started by this run'
-            if fixed:
-                raise CliError(f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
-            print(f'platoon run: warning: {found}; moving to another ROS domain', file=sys.stderr)
-        raise CliError(f'{attempts} ROS domains in a row had nodes of other runs on them; the last: {found}')
+
+    def __init__(self, foreign):
+        super().__init__(_describe(foreign))
+        self.foreign = foreign
+
+
+def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s):
+    """Run ``plan`` on ``monitor``'s domain; the wall time (s). Its nodes start at once, while the
+    monitor listens for nodes of other runs: the plant starts the run only once the monitor has said
+    that it is ready (the monitor is among its ``ready_nodes``), after :data:`PROBE_S` and once it sees
+    every node of the plan, so that a leftover of the same name as one of them shows as a second one.
+
+    :raises ForeignNodes: found before the start (the nodes are stopped; another domain may do).
+    :raises RunError: the graph did not connect, a node failed, a foreign node took part.
+    """
+    plant_spec = plan[0]
+    plant_spec.parameters['ready_nodes'] = [*plant_spec.parameters['ready_nodes'], monitor.fqn]
+    print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
+          f'ROS domain {monitor.domain_id}, run {monitor.run_id}, run dir {run_dir}')
+    env = ros_environment(monitor.domain_id)
+    started = time.monotonic()
+    with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
+        monitor.expect(plan + ([recorder] if recorder else []))
+        plant = 'composed' if composed else 'plant'
+        monitor.probe(launcher, plan)
+        monitor.wait_for_start(launcher, plant)
+        # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
+        tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
+            if mode == 'realtime' and not composed else []
+        status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
+        monitor.settle()
+        monitor.end()
+        if status != 0:
+            raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+    return time.monotonic() - started
 
 
 def _describe(foreign):
@@ -322,12 +335,9 @@ class RunMonitor:
         """The nodes this run starts (NodeSpecs): they may publish platoon topics."""
         self._allowed.update(spec.fqn for spec in specs)
 
-    def foreign_publishers(self, settle_s=0.0):
+    def foreign_publishers(self):
         """``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in more
-        instances than this run started (or restarted: each instance says it is ready for this run),
-        after spinning ``settle_s`` (s) for discovery."""
-        if settle_s:
-            self.spin(settle_s)
+        instances than this run started (or restarted: each instance says it is ready for this run)."""
         instances = {}
         for topic, _ in self.node.get_topic_names_and_types():
             if not self._record.fullmatch(topic):
@@ -364,6 +374,36 @@ class RunMonitor:
         self.watch()
         while self._suspects:
             self.watch(FOREIGN_CHECK_S)
+
+    def probe(self, launcher, plan, timeout_s=CONNECT_TIMEOUT_S):
+        """Before the start, while the nodes of ``plan`` start: listen for :data:`PROBE_S`, until each
+        of them has said it is ready and until every publisher's node is named (the run's own nodes are
+        nameless for a moment as they are discovered; for at most NAMELESS_GRACE_S), then say that this
+        monitor is ready (the plant waits for it) unless a node the run did not start publishes
+        platoon topics.
+
+        :raises ForeignNodes: naming those nodes.
+        :raises RunError: a node failed, or not every node was ready within ``timeout_s`` (s, wall).
+        """
+        expected = {spec.fqn for spec in plan if spec.fqn in plan[0].parameters['ready_nodes']}
+        earliest, deadline = time.monotonic() + PROBE_S, time.monotonic() + timeout_s
+        named_by = None
+        while True:
+            self.spin(0.05)
+            launcher.check_alive()
+            now = time.monotonic()
+            missing = sorted(fqn for fqn in expected if not self._ready[fqn])
+            if not missing and now >= earliest:
+                foreign = self.foreign_publishers()
+                named_by = named_by or now + NAMELESS_GRACE_S
+                if not any(NAMELESS in fqn for fqn in foreign) or now > named_by:
+                    break
+            if now > deadline:
+                raise RunError(f'the graph did not connect within {timeout_s:g} s: not ready: {", ".join(missing)}')
+        if foreign:
+            raise ForeignNodes(foreign)
+        self.node.create_publisher(self._key_value, self._ifc.READY, self._ifc.READY_QOS).publish(
+            self._key_value(key=self.fqn, value=self.run_id))
 
     def wait_for_start(self, launcher, plant, timeout_s=CONNECT_TIMEOUT_S):
         """Wait until the plant announces its start (or has already ended the run)."""

@@ -13,9 +13,11 @@ import pytest
 
 from platoon_ros.cli import run as run_cli
 from platoon_ros.cli.ros_env import DomainLease
+from platoon_ros.core.scenario import load_scenario
 from platoon_ros.nodes import interfaces as ifc
 from test.cli.test_run_graph import (PLATOON, RUN_TIMEOUT_S, _node_pids, plant_record, platoon_run,
                                      scenario_file)
+from test.core.scenarios import SCENARIO_DIR
 from test.procs import wait_until
 
 pytestmark = pytest.mark.slow
@@ -87,7 +89,7 @@ def test_a_foreign_node_on_the_given_domain_stops_platoon_run_before_it_starts(p
 
 
 def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group, rclpy_context, ros_domain,
-                                                                     monkeypatch, capsys):
+                                                                     monkeypatch, capsys, tmp_path):
     process_group.start('leftover', vehicle_argv(4))
     in_graph(rclpy_context, '/vehicle_4/vehicle', '/vehicle_4/model')
     # The first lease is the test's own domain, where the leftover runs; the next ones are real leases.
@@ -95,12 +97,14 @@ def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group
     real = run_cli.allocate_domain_id
     monkeypatch.setattr(run_cli, 'allocate_domain_id', lambda: next(leases, None) or real())
     monkeypatch.delenv('ROS_DOMAIN_ID', raising=False)
-    with run_cli.clean_domain('0123456789ab', 'name: test') as monitor:
-        assert monitor.domain_id != ros_domain
-        assert not monitor.foreign_publishers()
-    err = capsys.readouterr().err
+    scenario = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml').with_duration(0.5)
+    result, _ = run_cli.run_graph(scenario, 'lockstep', tmp_path / 'run', composed=True, scenario_text='name: test')
+    assert len(result.t) > 1
+    out, err = capsys.readouterr()
     assert f'warning: ROS domain {ros_domain}: node /vehicle_4/vehicle publishes' in err, err
     assert 'not started by this run; moving to another ROS domain' in err, err
+    domains = [int(d) for d in re.findall(r'ROS domain (\d+), run', out)]
+    assert domains[0] == ros_domain and len(domains) == 2 and domains[1] != ros_domain, out
 
 
 def test_a_foreign_node_publishing_into_a_running_run_stops_it_naming_the_node(process_group, tmp_path):
