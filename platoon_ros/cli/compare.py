@@ -16,14 +16,10 @@ import numpy as np
 
 from platoon_ros.cli.common import CliError, resolve_scenario, write_json
 from platoon_ros.core.baselines import LAWS, spacing_error
-from platoon_ros.core.metrics import rms, signal_norms, string_gains
+from platoon_ros.core.metrics import ERROR_FLOOR_M, rms, signal_norms, string_gains
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.core.vehicle_model import resistance
-
-# Spacing errors below this (m) are rounding (the paper's law from equilibrium, PATH at theta = 0):
-# string gains whose predecessor's peak error is smaller are not ratios of signals and are left out.
-ERROR_FLOOR_M = 1e-6
 
 
 def add_parser(subparsers):
@@ -123,7 +119,8 @@ def combination_metrics(scenario, result, settle_s=0.0):
     regulated gap minus the potential's minimum for the paper's law, the physical gap minus
     ``r + h*v_k`` or the constant spacing for the others), over the samples after ``settle_s``.
     ``string_gain_peak``/``_l2`` per follower 2..n (:func:`~platoon_ros.core.metrics.string_gains`;
-    None where the predecessor's peak error is below :data:`ERROR_FLOOR_M`, i.e. rounding),
+    None where the predecessor's peak error is below
+    :data:`~platoon_ros.core.metrics.ERROR_FLOOR_M`, i.e. rounding),
     ``head_to_tail`` the last follower's norm over the first's (likewise); ``control_effort_rms_mps2`` the RMS
     of the commanded acceleration ``u_k + f_k(v_k)`` of the followers (the resistance compensation
     left out, so the laws compare on what they ask beyond holding speed), over the samples whose
@@ -136,8 +133,6 @@ def combination_metrics(scenario, result, settle_s=0.0):
     dt_s = float(result.t[1] - result.t[0]) if len(result.t) > 1 else scenario.control_period_s
     gains_l2, gains_peak = string_gains(errors, dt_s)
     l2, peak = signal_norms(errors, dt_s)
-    noise = peak[:-1] < ERROR_FLOOR_M
-    gains_l2[noise], gains_peak[noise] = np.nan, np.nan
     own, _ = scenario.follower_models()
     effort = (result.u[:, 1:] + resistance(result.v[:, 1:], own))[:-1]
     with np.errstate(divide='ignore', invalid='ignore'):
@@ -227,7 +222,8 @@ def run(args, runner=None):
     from platoon_ros.report.plots import plot_comparison_errors, plot_string_gains
     labels = [f'{law}, theta {theta:g} s' for law, theta, _ in combinations]
     errors = [law_spacing_errors(sc, res) for (_, _, sc), res in zip(combinations, results)]
-    paths = [plot_comparison_errors([res.t for res in results], errors, labels, out / 'spacing_errors.png', title),
+    paths = [plot_comparison_errors([res.t for res in results], errors, labels, out / 'spacing_errors.png', title,
+                                    columns=len(delays)),
              plot_string_gains(rows, labels, out / 'string_gains.png', title)]
     print(f"table: {out / 'comparison.md'}\njson: {out / 'comparison.json'}")
     for p in paths:

@@ -35,7 +35,8 @@ from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open
                                       require_topics, start_time_ns)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
 from platoon_ros.core.lane import predecessor_at, predecessor_schedules
-from platoon_ros.core.metrics import follower_metrics, summary
+from platoon_ros.core.link import used_in_run
+from platoon_ros.core.metrics import STRING_STABLE_GAIN, follower_metrics, string_stable, summary
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.nodes import interfaces as ifc
 
@@ -98,12 +99,13 @@ def build_report(path):
         warnings.append(f'the run did not end in this bag (no final platoon/plant status: interrupted?): it holds '
                         f'{truth.t[-1]:g} s of the scenario\'s {scenario.duration_s:g} s')
     report = summary(scenario, result)
+    end = (t0_ns + ifc.seconds_to_ns(float(truth.t[-1])), ifc.seconds_to_ns(scenario.theta_s))
     report.update({
         'bag': str(bag.path),
         'complete': not warnings,
         'warnings': warnings,
         'followers': follower_metrics(result, scenario),
-        'links': [_link(bag, sent, _controls(messages[predecessor_topics[k - 1]]), diagnostics, k)
+        'links': [_link(bag, sent, _controls(messages[predecessor_topics[k - 1]]), diagnostics, k, end)
                   for k, sent in _sent_to_followers(scenario, controls, t0_ns, period_ns).items()],
         'plant_status': diagnostics.get('platoon/plant'),
         'topics': {name: {'type': info.type, 'messages': info.message_count}
@@ -130,10 +132,12 @@ def _sent_to_followers(scenario, controls, t0_ns, period_ns):
     return sent
 
 
-def _link(bag, sent, received, diagnostics, k):
+def _link(bag, sent, received, diagnostics, k, end):
     """Link k-1 -> k (the relay into follower k): the counts and delays of the relay's last status
     (platoon_ros.core.delay.parse_link_status; None without one), and of the controls follower k's
-    predecessors ``sent`` it those it ``received`` (each ``{stamp: u}``)."""
+    predecessors ``sent`` it those it ``received`` (each ``{stamp: u}``); of those not received,
+    how many follower k would have used during the run (platoon_ros.core.link.used_in_run with
+    ``end`` = (the last sample's stamp, theta), both ns): the others were still on their way."""
     name = f'link_{k - 1}_{k}'
     status = diagnostics.get(f'platoon/{name}')
     numbers = dict.fromkeys(LINK_COUNTS + LINK_DELAYS)
@@ -148,6 +152,8 @@ def _link(bag, sent, received, diagnostics, k):
         'controls_sent': len(sent),
         'controls_received': len(received),
         'controls_not_received': len(sent.keys() - received.keys()),
+        'controls_missing': sum(1 for stamp in sent.keys() - received.keys()
+                                if used_in_run(stamp, end[1], end[0])),
         'controls_altered': sum(1 for stamp, u in received.items() if sent.get(stamp) != u),
         'status_stamp_s': None if status is None else status['stamp_s'],
         'status_level': None if status is None else status['level'],
@@ -177,16 +183,36 @@ def format_report(report):
         lines.append(f'{i + 1:8d}  ' + '  '.join(fmt.format(values[i]) for _, values, fmt in columns))
     lines.append(f'head-to-tail ratio   L2 {followers["head_to_tail_l2"]:.4f}, '
                  f'peak {followers["head_to_tail_peak"]:.4f}')
+    for key, norm in (('string_gain_l2', 'L2'), ('string_gain_peak', 'peak')):
+        above = [f'{k} ({g:.4f})' for k, g in enumerate(followers[key], start=2)
+                 if np.isfinite(g) and not string_stable(g)]
+        lines.append(f'string gains ({norm}): ' + (
+            f'NOT string stable: above {STRING_STABLE_GAIN:g} at followers {", ".join(above)}'
+            if above else f'string stable (every known gain at most {STRING_STABLE_GAIN:g})'))
+    violations = followers['lyapunov_bound_violations']
+    if sum(violations):
+        last = max(t for t in followers['lyapunov_last_violation_s'] if t is not None)
+        lines.append(f'Lyapunov-bound violations: {sum(violations)} samples, '
+                     f'{sum(followers["lyapunov_violations_in_history"])} of them in t < theta, '
+                     f'the last at {last:g} s (the bound is that of the continuous-time, '
+                     f'delay-free loop; the page of --plots explains)')
     for link in report['links']:
         relay = ('no relay status recorded' if link['status_stamp_s'] is None else
                  f'relay at {link["status_stamp_s"]:.2f} s: {link["delivered"]} delivered, {link["dropped"]} dropped, '
                  f'{link["late"]} late, delay mean {_ms(link["delay_mean_s"])} p99 {_ms(link["delay_p99_s"])} '
                  f'max {_ms(link["delay_max_s"])} ms')
-        lines.append(f'{link["link"]}: {link["controls_received"]} of {link["controls_sent"]} controls arrived, '
-                     f'{link["controls_altered"]} altered; {relay}')
+        lines.append(f'{link["link"]}: {arrivals(link)}; {relay}')
     lines.append(f'bag {report["bag"]}: {report["messages"]} messages on {len(report["topics"])} topics'
                  + ('' if report['complete'] else ' (INCOMPLETE, see the warnings)'))
     return '\n'.join(lines)
+
+
+def arrivals(link):
+    """What became of the controls sent over a link of the report, in one phrase."""
+    pending = link['controls_not_received'] - link['controls_missing']
+    return (f'{link["controls_received"]} of {link["controls_sent"]} controls arrived '
+            f'({pending} still on their way at the end, {link["controls_missing"]} lost or late), '
+            f'{link["controls_altered"]} altered')
 
 
 def _ms(seconds):

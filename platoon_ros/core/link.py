@@ -38,6 +38,14 @@ from platoon_ros.core.delay import LinkConfig, LinkModel, LinkStatistics
 from platoon_ros.core.lane import next_in_lane, predecessor_at
 
 
+def used_in_run(stamp_ns, theta_ns, end_ns):
+    """Whether a follower uses the control stamped ``stamp_ns`` before a run's last sample at
+    ``end_ns``: the law takes ``u_{k-1}(t - theta)``, so at ``stamp + theta``; the last sample
+    computes no control, and a relay that delays by theta still holds those sent in the last
+    theta seconds when the run ends (all times integer ns)."""
+    return stamp_ns + theta_ns < end_ns
+
+
 class Held(NamedTuple):
     """A copy waiting for its due time; ordered (as a tuple, in the heap) by due time, then stamp,
     then arrival ``seq``, which is unique, so the later fields are never compared.

@@ -13,6 +13,23 @@ import numpy as np
 
 from platoon_ros.core.lyapunov import local_lyapunov, lyapunov_rate_bound
 
+#: A string is string stable in a norm when every gain ``||e_k|| / ||e_{k-1}||`` is at most this:
+#: a larger gain (even 1.0045) means that follower amplifies its predecessor's spacing error.
+STRING_STABLE_GAIN = 1.0
+#: Spacing errors (m) whose peak stays below this are rounding, not a signal (the paper's law
+#: started at its equilibrium keeps them near 1e-7 m, PATH at theta = 0 likewise): a string gain
+#: against a predecessor whose peak error is below it is no ratio of signals and is left out (NaN),
+#: and the plots draw such errors as a band, not as lines.
+ERROR_FLOOR_M = 1e-6
+#: How far the finite-difference rate of ``L_k`` may exceed Theorem 1's bound before a sample
+#: counts as a violation (m^2/s^3, the unit of ``dL_k/dt``).
+LYAPUNOV_TOLERANCE = 1e-6
+
+
+def string_stable(gain):
+    """Whether a string gain (NaN or None: unknown) shows string stability in its norm."""
+    return gain is not None and bool(np.isfinite(gain)) and gain <= STRING_STABLE_GAIN
+
 
 def summary(scenario, result):
     """Summary of a :class:`~platoon_ros.core.simulator.SimResult` as a JSON-ready dict: what
@@ -67,17 +84,19 @@ def string_gains(errors, dt_s, predecessors=None):
     """String-stability gains per follower k >= 2: ``||e_k|| / ||e_p||`` in the L2 and peak norms,
     p the vehicle ahead of k: k - 1, or ``predecessors[k - 1]`` (a lane order, -1 outside the lane).
 
-    A string is string stable (in that norm) when every gain is at most 1. Returns
-    ``(l2_gains, peak_gains)``, one entry per follower from the second on; NaN for a follower behind
-    the leader or outside the lane.
+    A string is string stable (in that norm) when every gain is at most
+    :data:`STRING_STABLE_GAIN`. Returns ``(l2_gains, peak_gains)``, one entry per follower from
+    the second on; NaN for a follower behind the leader or outside the lane, and where the
+    predecessor's peak error is below :data:`ERROR_FLOOR_M` (rounding, no signal to compare with).
     """
     l2, peak = signal_norms(errors, dt_s)
     count = len(l2)
     ahead = np.arange(count) if predecessors is None else np.asarray(predecessors, dtype=int)
     ahead = ahead[1:]  # followers 2..n: their predecessor's vehicle index
     column = np.maximum(ahead - 1, 0)
+    signal = (ahead >= 1) & (peak[column] >= ERROR_FLOOR_M)
     with np.errstate(divide='ignore', invalid='ignore'):
-        return tuple(np.where(ahead >= 1, norm[1:] / norm[column], np.nan) for norm in (l2, peak))
+        return tuple(np.where(signal, norm[1:] / norm[column], np.nan) for norm in (l2, peak))
 
 
 def lane_order(predecessors):
@@ -94,17 +113,30 @@ def lyapunov_series(result, scenario):
     return local_lyapunov(result.z_reg, result.zv_reg, scenario.gains.sigma, scenario.gains.potential_c)
 
 
-def lyapunov_bound_violations(result, scenario, tolerance=1e-6):
-    """Samples where the finite-difference rate of ``L_k`` exceeds Theorem 1's bound
-    ``(alpha_p - beta_k) * z_v^2`` (p the lane predecessor) by more than ``tolerance``; returns a
-    count per follower."""
+def lyapunov_violation_samples(result, scenario, tolerance=LYAPUNOV_TOLERANCE):
+    """Samples (boolean, intervals x followers) where the finite-difference rate of ``L_k`` over
+    the interval from sample i to i + 1 exceeds Theorem 1's bound ``(alpha_p - beta_k) * z_v^2``
+    (p the lane predecessor, z_v at the interval's middle) by more than ``tolerance``.
+
+    The bound is of the continuous-time, delay-free loop (NOTES.md); the run is sampled, so the
+    check flags where the two part: the first control period (the controls are held over it
+    while the gaps start far from equilibrium and L_k falls fastest), a few periods of the first
+    transient, and with theta > 0 every period of the first theta seconds, where the regulated
+    gap ``y_{k-1}(t - theta) - y_k(t)`` uses the history before t = 0 (``history: frozen``: the
+    position held while its speed is not zero) instead of a trajectory.
+    """
     lyap = lyapunov_series(result, scenario)
     dt = np.diff(result.t)[:, None]
     rate = np.diff(lyap, axis=0) / dt
     zv_mid = 0.5 * (result.zv_reg[1:] + result.zv_reg[:-1])
     alpha_predecessor = scenario.alphas()[np.maximum(result.predecessors[1:], 0)]
     bound = lyapunov_rate_bound(zv_mid, alpha_predecessor, scenario.gains.beta)
-    return np.sum(rate > bound + tolerance, axis=0)
+    return rate > bound + tolerance
+
+
+def lyapunov_bound_violations(result, scenario, tolerance=LYAPUNOV_TOLERANCE):
+    """The samples of :func:`lyapunov_violation_samples`, counted per follower."""
+    return np.sum(lyapunov_violation_samples(result, scenario, tolerance), axis=0)
 
 
 def rms(signal):
@@ -136,7 +168,10 @@ def follower_metrics(result, scenario):
       its lane predecessor at the end of the run; at most 1 everywhere is string stable in that norm).
     - ``head_to_tail_l2``, ``head_to_tail_peak``: the last follower's norm over the first's (in the
       lane order at the end of the run).
-    - ``lyapunov_bound_violations``: :func:`lyapunov_bound_violations`, samples per follower.
+    - ``lyapunov_bound_violations``: :func:`lyapunov_bound_violations`, samples per follower;
+      ``lyapunov_violations_in_history``: those of them in the first theta seconds (the regulated
+      gap still uses the history before t = 0); ``lyapunov_last_violation_s``: the time of the
+      last one (s; None without any).
     """
     dt_s = scenario.control_period_s
     errors = spacing_errors(result, scenario.equilibrium_gap_m)
@@ -144,6 +179,8 @@ def follower_metrics(result, scenario):
     final = result.predecessors[-1]
     gains_l2, gains_peak = string_gains(errors, dt_s, final)
     order = lane_order(final)
+    violations = lyapunov_violation_samples(result, scenario)
+    history = result.t[:-1] < scenario.theta_s - 0.5 * dt_s
     head_to_tail_l2 = head_to_tail_peak = float('nan')  # no follower in the lane at the end
     if len(order) > 1:
         first, last = order[1] - 1, order[-1] - 1
@@ -162,7 +199,10 @@ def follower_metrics(result, scenario):
         'string_gain_peak': _floats(gains_peak),
         'head_to_tail_l2': float(head_to_tail_l2),
         'head_to_tail_peak': float(head_to_tail_peak),
-        'lyapunov_bound_violations': [int(x) for x in lyapunov_bound_violations(result, scenario)],
+        'lyapunov_bound_violations': [int(x) for x in np.sum(violations, axis=0)],
+        'lyapunov_violations_in_history': [int(x) for x in np.sum(violations[history], axis=0)],
+        'lyapunov_last_violation_s': [float(result.t[np.flatnonzero(column)[-1]]) if column.any()
+                                      else None for column in violations.T],
     }
 
 

@@ -9,12 +9,26 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+from matplotlib.lines import Line2D  # noqa: E402, I100  (the backend must be chosen first)
+import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
+import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from platoon_ros.core.metrics import ERROR_FLOOR_M, STRING_STABLE_GAIN  # noqa: E402
+
+#: Resolution of every PNG (dots per inch): an 8 in wide figure is 800 px.
+DPI = 100
+#: At most about this many samples are drawn per line of a comparison panel (a panel is about
+#: 350 px wide: more only makes the PNG larger).
+PANEL_SAMPLES = 1500
+#: Colours of a PNG's palette.
+PNG_COLOURS = 128
 
 
 def _panels(title, rows):
-    fig, axes = plt.subplots(len(rows), 1, figsize=(8, 2.4 * len(rows)), sharex=True)
+    fig, axes = plt.subplots(len(rows), 1, figsize=(8, 2.4 * len(rows)), sharex=True,
+                             layout='constrained')
     fig.suptitle(title)
     for ax, (label, _) in zip(axes, rows):
         ax.set_ylabel(label)
@@ -24,28 +38,32 @@ def _panels(title, rows):
 
 
 def plot_absolute(t, y, v, u, path, title):
-    """Positions, speeds and controls of every vehicle (columns, leader first) over time ``t`` (s)."""
+    """Plot positions, speeds and controls of every vehicle (columns, leader first) over ``t`` (s)."""
     rows = [('y (m)', y), ('v (m/s)', v), ('u (m/s$^2$)', u)]
     fig, axes = _panels(title, rows)
     for ax, (_, data) in zip(axes, rows):
         for k in range(data.shape[1]):
-            ax.plot(t, data[:, k], lw=1, label=f'vehicle {k}')
+            ax.plot(t, data[:, k], lw=1, color=_colour(k), label=f'vehicle {k}')
     axes[0].legend(fontsize=7, ncol=3)
     return _save(fig, path)
 
 
 def plot_relative(t, gaps, rel_speeds, u_local, path, title, regulated_gaps=None):
-    """Gaps, relative speeds and local controls of every follower (columns 1..n) over ``t`` (s)."""
+    """Plot gaps, relative speeds and local controls of followers (columns 1..n) over ``t`` (s)."""
     rows = [('$z_k$ (m)', gaps), ('$z_k^v$ (m/s)', rel_speeds), ('$u_k^l$ (m/s$^2$)', u_local)]
     fig, axes = _panels(title, rows)
     for ax, (_, data) in zip(axes, rows):
         for k in range(data.shape[1]):
-            ax.plot(t, data[:, k], lw=1, label=f'follower {k + 1}')
+            ax.plot(t, data[:, k], lw=1, color=_colour(k + 1), label=f'follower {k + 1}')
     if regulated_gaps is not None:
         for k in range(regulated_gaps.shape[1]):
-            axes[0].plot(t, regulated_gaps[:, k], lw=0.8, ls='--', color=f'C{k}')
-        axes[0].set_title('solid: physical gap, dashed: regulated gap $y_{k-1}(t-\\theta) - y_k(t)$', fontsize=8)
-    axes[0].legend(fontsize=7, ncol=3)
+            axes[0].plot(t, regulated_gaps[:, k], lw=0.8, ls='--', color=_colour(k + 1))
+        handles, labels = axes[0].get_legend_handles_labels()
+        handles += [Line2D([], [], color='k', lw=1), Line2D([], [], color='k', lw=0.8, ls='--')]
+        labels += ['physical gap', 'regulated gap $y_{k-1}(t-\\theta) - y_k(t)$']
+        axes[0].legend(handles, labels, fontsize=7, ncol=4)
+    else:
+        axes[0].legend(fontsize=7, ncol=3)
     return _save(fig, path)
 
 
@@ -64,7 +82,7 @@ def plot_run(result, scenario, out_dir):
 
 def plot_tuning(report, path):
     """Cost against beta (1/s) of a tuning report (grid and refinement points)."""
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = plt.subplots(figsize=(6, 3.5), layout='constrained')
     grid = report['grid']
     ax.plot([e['beta'] for e in grid], [e['cost'] for e in grid], 'o-', label='grid')
     if report['refined']:
@@ -80,45 +98,97 @@ def plot_tuning(report, path):
     return _save(fig, path)
 
 
-def plot_comparison_errors(times, errors, labels, path, title):
+def plot_comparison_errors(times, errors, labels, path, title, columns=1):
     """Spacing errors (m) of every follower, one panel per combination of ``platoon compare``.
+
+    A panel whose errors all stay below :data:`~platoon_ros.core.metrics.ERROR_FLOOR_M` shows
+    that band and says so instead of drawing rounding noise as lines.
 
     :param times: per combination, the sample times (s).
     :param errors: per combination, samples x followers spacing errors (m).
     :param labels: per combination, a panel title.
+    :param columns: panels per row (``platoon compare``: one per delay), filled row by row.
     """
-    fig, axes = plt.subplots(len(errors), 1, figsize=(8, 1.9 * len(errors) + 0.6), sharex=True, squeeze=False)
+    rows = -(-len(errors) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(3.6 * columns + 1.0, 1.7 * rows + 1.0),
+                             sharex=True, squeeze=False, layout='constrained')
     fig.suptitle(title, fontsize=9)
-    for ax, t, e, label in zip(axes[:, 0], times, errors, labels):
-        for k in range(e.shape[1]):
-            ax.plot(t, e[:, k], lw=0.8, color=plt.cm.viridis(k / max(1, e.shape[1] - 1)))
+    for ax, t, e, label in zip(axes.flat, times, errors, labels):
         ax.set_title(label, fontsize=8)
-        ax.set_ylabel('e (m)')
         ax.grid(True, alpha=0.3)
-    axes[-1, 0].set_xlabel('t (s); colour: follower 1 (dark) to n (light)')
+        ax.tick_params(labelsize=7)
+        if np.nanmax(np.abs(e), initial=0.0) < ERROR_FLOOR_M:
+            ax.axhspan(-ERROR_FLOOR_M, ERROR_FLOOR_M, color='0.85')
+            ax.set_ylim(-2 * ERROR_FLOOR_M, 2 * ERROR_FLOOR_M)
+            ax.set_yticks([-ERROR_FLOOR_M, 0.0, ERROR_FLOOR_M],
+                          labels=[f'{-ERROR_FLOOR_M:g}', '0', f'{ERROR_FLOOR_M:g}'])
+            ax.text(0.5, 0.5, f'every |e| < {ERROR_FLOOR_M:g} m: rounding', ha='center',
+                    va='center', transform=ax.transAxes, fontsize=8)
+            continue
+        step = max(1, len(t) // PANEL_SAMPLES)
+        for k in range(e.shape[1]):
+            ax.plot(t[::step], e[::step, k], lw=0.8, color=_colour(k + 1))
+    for ax in axes.flat[len(errors):]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel('e (m)', fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel('t (s)', fontsize=8)
+    handles = [Line2D([], [], color=_colour(k + 1), lw=1) for k in range(errors[0].shape[1])]
+    fig.legend(handles, [f'follower {k + 1}' for k in range(len(handles))], loc='outside lower center',
+               ncol=len(handles), fontsize=7)
     return _save(fig, path)
 
 
 def plot_string_gains(rows, labels, path, title):
-    """Peak string-stability gains of followers 2..n for every combination (1 = the stability bound)."""
-    fig, ax = plt.subplots(figsize=(7, 3.8))
+    """Peak string-stability gains of followers 2..n of every combination that has any.
+
+    Colour by law, line style by delay; the dashed black line is the bound
+    (:data:`~platoon_ros.core.metrics.STRING_STABLE_GAIN`). Combinations without a gain (their
+    errors are rounding) are named below the plot instead of drawn.
+    """
+    fig, ax = plt.subplots(figsize=(8, 4), layout='constrained')
+    laws = list(dict.fromkeys(row['law'] for row in rows))
+    delays = list(dict.fromkeys(row['theta_s'] for row in rows))
+    styles = ('-', '--', ':', '-.')
+    markers = ('o', 's', '^', 'D')
+    empty = []
     for row, label in zip(rows, labels):
-        gains = [float('nan') if g is None else g for g in row['string_gain_peak']]
-        ax.plot(range(2, len(gains) + 2), gains, 'o-', ms=3, lw=1, label=label)
-    ax.axhline(1.0, color='k', lw=0.8, ls='--')
+        gains = np.array([np.nan if g is None else g for g in row['string_gain_peak']], dtype=float)
+        if not np.isfinite(gains).any():
+            empty.append(label)
+            continue
+        d = delays.index(row['theta_s'])
+        ax.plot(range(2, len(gains) + 2), gains, ls=styles[d % len(styles)],
+                marker=markers[d % len(markers)], ms=3, lw=1,
+                color=_colour(laws.index(row['law'])), label=label)
+    ax.axhline(STRING_STABLE_GAIN, color='k', lw=0.8, ls='--',
+               label=f'string stable at or below {STRING_STABLE_GAIN:g}')
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel('follower k')
     ax.set_ylabel('$\\|e_k\\|_\\infty / \\|e_{k-1}\\|_\\infty$')
-    ax.set_title(title, fontsize=8)
+    fig.suptitle(title, fontsize=8)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=6, ncol=2)
+    fig.legend(loc='outside right upper', fontsize=7)
+    if empty:
+        fig.supxlabel(f'no gain (errors below {ERROR_FLOOR_M:g} m, rounding): ' + '; '.join(empty),
+                      fontsize=7)
     return _save(fig, path)
 
 
+def _colour(i):
+    """The i-th colour of the plots: matplotlib's tab10, then tab20's lighter half."""
+    return plt.cm.tab10(i) if i < 10 else plt.cm.tab20((2 * i + 1) % 20)
+
+
 def _save(fig, path):
+    """Write ``fig`` as a PNG of at most PNG_COLOURS colours (a palette: a third of the bytes of
+    full colour, which antialiased lines over thousands of samples make large) and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.set_dpi(DPI)
+    fig.canvas.draw()
+    image = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert('RGB')
+    image.quantize(colors=PNG_COLOURS).save(path, optimize=True)
     plt.close(fig)
     return path

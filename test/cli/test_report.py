@@ -86,7 +86,8 @@ def test_json_plots_and_html(delay_bag, tmp_path, capsys):
     assert '<script' not in page
     text = capsys.readouterr().out
     assert f"min gap (m)          {report['min_gap_m']:.4f}" in text
-    assert 'link_4_5: 180 of 200 controls arrived, 0 altered; relay at 2.00 s: 99 delivered, 1 dropped' in text
+    assert ('link_4_5: 180 of 200 controls arrived (20 still on their way at the end, 0 lost or '
+            'late), 0 altered; relay at 2.00 s: 99 delivered, 1 dropped') in text
 
 
 def test_truncated_bag_is_reported_as_far_as_it_was_recovered(baseline_bag, tmp_path, capsys):

@@ -3,7 +3,8 @@ quantity of a ground truth (lane pairing, regulated gaps, local controls, satura
 import numpy as np
 import pytest
 
-from platoon_ros.core.metrics import follower_metrics, peak, rms, signal_norms, string_gains, summary
+from platoon_ros.core.metrics import (ERROR_FLOOR_M, STRING_STABLE_GAIN, follower_metrics, peak, rms,
+                                      signal_norms, string_gains, string_stable, summary)
 from platoon_ros.core import simulator
 from platoon_ros.core.simulator import result_from_truth, simulate_sampled
 from platoon_ros.core.vehicle_model import VehicleModel, resistance
@@ -155,3 +156,24 @@ def test_string_gains_are_against_the_lane_predecessor():
     assert metrics['head_to_tail_l2'] == pytest.approx(l2[4] / l2[0])
     without_lane = string_gains(np.array([[1.0, 2.0, 8.0]]), 1.0)
     assert [list(g) for g in without_lane] == [[2.0, 4.0], [2.0, 4.0]]
+
+
+def test_a_gain_above_one_however_little_is_not_string_stable():
+    assert string_stable(STRING_STABLE_GAIN) and string_stable(0.5)
+    assert not string_stable(1.0045) and not string_stable(float('nan')) and not string_stable(None)
+
+
+def test_string_gains_against_rounding_noise_are_left_out():
+    errors = np.array([[ERROR_FLOOR_M / 10, ERROR_FLOOR_M / 5, 1.0], [0.0, 0.0, 0.0]])
+    gains_l2, gains_peak = string_gains(errors, 0.01)
+    assert np.isnan(gains_l2).all() and np.isnan(gains_peak[0]) and np.isnan(gains_peak[1])
+
+
+def test_lyapunov_violations_are_split_at_theta():
+    scenario = shipped('paper_delay', duration_s=1.0)
+    metrics = follower_metrics(simulate_sampled(scenario), scenario)
+    in_history = metrics['lyapunov_violations_in_history']
+    # Every period of the first theta (the frozen history), and the few of the first transient.
+    assert in_history == [scenario.delay_periods] * scenario.n_followers
+    assert all(total >= h for total, h in zip(metrics['lyapunov_bound_violations'], in_history))
+    assert all(0.0 <= t < 1.0 for t in metrics['lyapunov_last_violation_s'])
