@@ -69,8 +69,12 @@ def subscription_callback(node, topic_end):
     return matches[0]
 
 
-def plant_feed(plan, scenario, period_ns):
-    plant = build(next(s for s in plan if s['executable'] == 'plant'))
+def plant_feed(plan, scenario, period_ns, markers_period_s=None):
+    """The plant of the plan (with ``markers_period_s`` instead of its default, if given)."""
+    spec = next(s for s in plan if s['executable'] == 'plant')
+    if markers_period_s is not None:
+        spec = {**spec, 'parameters': {**spec['parameters'], 'markers_period_s': markers_period_s}}
+    plant = build(spec)
     model, speeds = scenario.model, scenario.initial_speeds_mps
     hold = [float(model.gamma[k] * GRAVITY_MPS2 + model.drag[k] * speeds[k] ** 2) for k in range(scenario.n_vehicles)]
     callbacks = [subscription_callback(plant, f'/vehicle_{k}/control') for k in range(scenario.n_vehicles)]
@@ -191,6 +195,9 @@ def main(argv=None):
     work = tempfile.mkdtemp(prefix='bench_node_work_')
     rows = (('plant', lambda: plant_feed(plan, scenario, period_ns),
              lambda: probe_plant_feed(scenario, period_ns, work)),
+            ('plant, no scene', lambda: plant_feed(plan, scenario, period_ns, 0.0), None),
+            ('plant, a scene each period', lambda: plant_feed(plan, scenario, period_ns,
+                                                                scenario.control_period_s), None),
             ('leader (vehicle 0)', lambda: vehicle_feed(plan, 0, period_ns, scenario.delay_periods),
              lambda: probe_vehicle_feed(scenario, 0, period_ns, work)),
             (f'follower (vehicle {FOLLOWER})', lambda: vehicle_feed(plan, FOLLOWER, period_ns, scenario.delay_periods),
@@ -204,6 +211,8 @@ def main(argv=None):
             try:
                 for name, *builders in rows:
                     for side, builder in zip(('graph', 'probe'), builders):  # one node at a time
+                        if builder is None:
+                            continue  # a variant of the graph's node: no probe of its own
                         node, period, done = builder()
                         try:
                             feed(period, 0, WARMUP_PERIODS)
@@ -220,9 +229,12 @@ def main(argv=None):
           f'{args.repeat} runs of {args.periods} periods')
     print(f"{'node':<28} {'graph':>8} {'probe':>8} {'graph - probe':>14}")
     for name, *_ in rows:
-        graph, probe = results[name, 'graph'], results[name, 'probe']
+        graph, probe = results[name, 'graph'], results.get((name, 'probe'))
+        if probe is None:
+            print(f'{name:<28} {graph:8.1f}')
+            continue
         print(f'{name:<28} {graph:8.1f} {probe:8.1f} {graph - probe:14.1f}')
-    plant, leader, follower, relay = (name for name, *_ in rows)
+    plant, leader, follower, relay = (name for name, _, probe in rows if probe is not None)
 
     def string_total(side):
         return results[plant, side] + results[leader, side] + followers * (results[follower, side] + results[relay, side])

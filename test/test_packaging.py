@@ -42,6 +42,7 @@ DEPENDENCY_KEYS = {
     'mcap': 'python3-mcap-pip',
     'mcap_ros2': 'python3-mcap-ros2-support-pip',
     'numpy': 'python3-numpy',
+    'PIL': 'python3-pil',
     'pytest': 'python3-pytest',
     'rosbags': 'python3-rosbags-pip',
     'scipy': 'python3-scipy',

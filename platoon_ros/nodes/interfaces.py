@@ -19,6 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProf
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Float64MultiArray, Header, String
+from visualization_msgs.msg import MarkerArray
 
 # --- per vehicle, relative to its namespace -------------------------------------------------------
 #: sensor_msgs/Range, plant -> follower: ``range`` = LIDAR gap ``y_{k-1} - y_k`` (m).
@@ -58,6 +59,15 @@ LEADER_MODEL = 'leader_model'
 #: ``name`` vehicle_<k>, ``position`` y (m), ``velocity`` v (m/s), ``effort`` the u (m/s^2) commanded
 #: for the period before (before the actuator limits; NaN at period 0).
 GROUND_TRUTH = '/plant/ground_truth'
+#: visualization_msgs/MarkerArray, plant, latched (MARKERS_QOS), every ``markers_period_s`` of
+#: run time: the platoon as a 3D scene for RViz and Foxglove, in frame MARKER_FRAME; per vehicle
+#: k a CUBE (id k) ending at its position y_k, coloured by its state, and a TEXT_VIEW_FACING label
+#: (id n + k) ``vehicle_<k>: <state>`` (the rule: platoon_ros.core.scene), namespace MARKER_NS.
+MARKERS = '/plant/markers'
+#: The frame of MARKERS: x along the road (the positions y, m), z up.
+MARKER_FRAME = 'road'
+#: Marker.ns of the platoon's markers.
+MARKER_NS = 'platoon'
 #: rosgraph_msgs/Clock, plant, latched: ``t0`` of the run (ROS time).
 START_TIME = '/plant/start_time'
 #: std_msgs/String, latched, published by ``platoon run`` for the whole run: the scenario as YAML
@@ -114,7 +124,7 @@ MESSAGE_TYPES = {
     PREDECESSOR_CONTROL: AccelStamped, LEADER_CONTROL: AccelStamped, LEADER_SPEED: TwistStamped,
     MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray, LEADER_MODEL: Float64MultiArray,
     GROUND_TRUTH: JointState, START_TIME: Clock, SCENARIO: String, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
-    RECORDER_PROGRESS: Header, RUN: KeyValue, READY: KeyValue,
+    RECORDER_PROGRESS: Header, RUN: KeyValue, READY: KeyValue, MARKERS: MarkerArray,
 }
 
 # --- QoS ------------------------------------------------------------------------------------------
@@ -142,6 +152,11 @@ READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPo
 #: ticks the plant had overwritten by then (test_recording_backpressure).
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+#: /plant/markers: reliable, the newest scene for every viewer that joins late (RViz's and
+#: Foxglove's subscriptions, volatile or not, match it); a scene replaces the one before.
+MARKERS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /diagnostics, as diagnostic_updater publishes it.
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)

@@ -19,6 +19,12 @@ that many recorders have acknowledged on /recorder/progress the ground truth of 
 last period: a recorder that falls behind holds the run instead of losing messages
 (docs/architecture.md, "Recording").
 
+Scene. Every ``markers_period_s`` of run time the plant publishes the platoon as a
+visualization_msgs/MarkerArray on /plant/markers (a box per vehicle at its position, coloured by
+its state: the rule and the layout are platoon_ros.core.scene's, the message
+platoon_ros.nodes.markers'), for RViz's and Foxglove's 3D panels; the modes come from the
+vehicles' statuses on /diagnostics, the lane and the watchdog from the plant's own world.
+
 With ``actuation_lag_s`` tau > 0 each vehicle's applied input follows its (clipped) command through
 the core plant's first-order lag, as in the offline simulator.
 
@@ -70,12 +76,14 @@ from platoon_ros.bag.writer import BagWriter
 from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.scenario import PlantSettings
+from platoon_ros.core.scene import scene, status_mode, vehicle_states
 from platoon_ros.core.sensors import SensorNoise
 from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.core.watchdog import RealtimeControls
 from platoon_ros.core.world import World
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.markers import SceneMarkers
 from platoon_ros.nodes.membership import RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
@@ -133,6 +141,13 @@ class PlantNode(Node):
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
         self._clock_pub = self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
+        # The 3D scene (platoon_ros.core.scene) every markers_period_s, the modes from /diagnostics.
+        self._marker_every = max(1, round(self.markers_period_s / self.period_s)) if self.markers_period_s else 0
+        self._modes = {}
+        if self._marker_every:
+            self._scene = SceneMarkers(n)
+            self._marker_pub = self.create_publisher(ifc.MESSAGE_TYPES[ifc.MARKERS], ifc.MARKERS, ifc.MARKERS_QOS)
+            self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diagnostics, ifc.DIAGNOSTICS_QOS)
         self._gated = self.mode == 'lockstep' and self.recorders > 0
         # Per period: 3 readings per follower and the leader's speed, a control per vehicle, a
         # relayed control per relay, /clock and the ground truth.
@@ -199,6 +214,8 @@ class PlantNode(Node):
         self.noise = read_settings(self, SensorNoise)
         self.output_path = declare(self, 'output_path', '', 'new bag directory for what the plant published on '
                                    '/plant/start_time, /plant/ground_truth and its final status; empty: nowhere')
+        self.markers_period_s = declare(self, 'markers_period_s', 0.1, 'period of the 3D scene on /plant/markers, '
+                                        'of run time (s); 0: none', 0.0, 3600.0)
         self.clock_subscribers = declare(self, 'clock_subscribers', 0,
                                          'nodes that must subscribe to /clock before the run starts', 0, 100_000)
         self.ready_nodes = set(declare(self, 'ready_nodes', Parameter.Type.STRING_ARRAY, 'nodes (fully qualified '
@@ -287,6 +304,9 @@ class PlantNode(Node):
         stamp_ns = self._stamp_ns()
         if self._clock_pub is not None:
             self._clock_pub.publish(_cdr.clock(stamp_ns))
+        if self._marker_every and self.period % self._marker_every == 0:
+            states = vehicle_states(self._modes, self.world.in_lane, self.realtime.silent)
+            self._marker_pub.publish(self._scene.serialize(stamp_ns, scene(self.world.plant.y, states)))
         if self.period >= self.n_periods:
             self._publish_truth()
             self._finish('the run is complete')
@@ -316,6 +336,13 @@ class PlantNode(Node):
         pub.publish(data)
         if self.output_path:
             self._published.append((topic, time.time_ns(), data))
+
+    def _on_diagnostics(self, msg):
+        """Keep each vehicle's mode from its status, for the scene's colours."""
+        for status in msg.status:
+            found = status_mode(status.name, {kv.key: kv.value for kv in status.values})
+            if found is not None:
+                self._modes[found[0]] = found[1]
 
     def _control_callback(self, k):
         def callback(data):

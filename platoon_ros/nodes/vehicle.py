@@ -395,7 +395,7 @@ class VehicleNode(Node):
     def _publish_diagnostics(self, stamp, u):
         status = DiagnosticStatus(name=f'platoon/vehicle_{self.index}', hardware_id=self.frame_id)
         inputs = self.inputs
-        values = {'period': inputs.next_period, 'control_mps2': u}
+        values = {'period': inputs.next_period, 'control_mps2': u, 'mode': self.law.mode}
         values.update({f'rejected_{key}': count for key, count in inputs.rejected.items()})
         values.update({'rejected_encoding': self.rejected_encoding.count, 'substituted_readings': inputs.substituted,
                        'non_finite_controls': self.non_finite_controls, 'start_time_conflicts': self.start_time_conflicts})
