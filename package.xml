@@ -29,6 +29,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
@@ -38,6 +39,8 @@
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- The Foxglove WebSocket server of platoon run (platoon_ros/nodes/foxglove_bridge.py). -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <!-- Plugins nothing imports: pytest.ini's `timeout`, the tests' @pytest.mark.flaky. -->
@@ -46,6 +49,8 @@
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
+  <!-- test/foxglove_client.py: a Foxglove WebSocket client. -->
+  <test_depend>python3-websockets</test_depend>
   <!-- test/test_packaging.py builds the package with colcon. -->
   <test_depend>python3-colcon-common-extensions</test_depend>
 

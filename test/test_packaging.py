@@ -36,6 +36,8 @@ DEPENDENCY_KEYS = {
     'rosgraph_msgs': 'rosgraph_msgs',
     'sensor_msgs': 'sensor_msgs',
     'std_msgs': 'std_msgs',
+    'visualization_msgs': 'visualization_msgs',
+    'foxglove': 'python3-foxglove-sdk-pip',
     'hypothesis': 'python3-hypothesis',
     'lz4': 'python3-lz4',
     'matplotlib': 'python3-matplotlib',
@@ -47,6 +49,7 @@ DEPENDENCY_KEYS = {
     'rosbags': 'python3-rosbags-pip',
     'scipy': 'python3-scipy',
     'tqdm': 'python3-tqdm',
+    'websockets': 'python3-websockets',
     'yaml': 'python3-yaml',
     'zstandard': 'python3-zstandard',
 }

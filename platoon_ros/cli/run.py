@@ -57,6 +57,8 @@ DOMAIN_ATTEMPTS = 3
 #: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).
 FOREIGN_CHECK_S = 1.0
 FOREIGN_GRACE_S = 3.0
+#: The port of ``--foxglove`` without a value: Foxglove's default (its WebSocket connection's).
+FOXGLOVE_PORT = 8765
 #: How long the end of the run may take to reach the nodes still there before platoon run leaves the
 #: domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
@@ -81,6 +83,9 @@ def add_parser(subparsers):
     p.add_argument('--strict', action='store_true',
                    help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
                         'a link message late, a control that missed its period)')
+    p.add_argument('--foxglove', type=int, nargs='?', const=FOXGLOVE_PORT, metavar='PORT',
+                   help='serve the live graph to Foxglove (WebSocket on 127.0.0.1, port PORT, default '
+                        f'{FOXGLOVE_PORT}; in Foxglove: Open connection, Foxglove WebSocket)')
     p.set_defaults(run=run)
     return p
 
@@ -100,7 +105,7 @@ def run(args):
     statuses = {}
     result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
                                scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout,
-                               statuses=statuses)
+                               statuses=statuses, foxglove_port=args.foxglove)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
@@ -155,7 +160,7 @@ def format_health(health):
 
 
 def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None,
-              statuses=None):
+              statuses=None, foxglove_port=None):
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
 
@@ -173,6 +178,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
         key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one from
         its record; None: not kept.
+    :param foxglove_port: serve the live graph over the Foxglove WebSocket protocol on this port of
+        127.0.0.1 for as long as the run lasts (platoon_ros.nodes.foxglove_bridge); None: not.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -188,6 +195,7 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
         env = ros_environment(monitor.domain_id)
         print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
               f'ROS domain {monitor.domain_id}, run {run_id}, run dir {run_dir}')
+        bridge = None if foxglove_port is None else monitor.serve_foxglove(foxglove_port)
         started = time.monotonic()
         try:
             with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
@@ -204,6 +212,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
         except RunError as err:
             raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
         finally:
+            if bridge is not None:
+                bridge.close()
             if statuses is not None:
                 statuses.update(monitor.statuses)
         wall_s = time.monotonic() - started
@@ -305,6 +315,20 @@ class RunMonitor:
     def _on_diagnostics(self, msg):
         for status in msg.status:
             self.statuses[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def serve_foxglove(self, port):
+        """Serve the run's topics to Foxglove on ``port`` from this node while it spins (a
+        :class:`~platoon_ros.nodes.foxglove_bridge.FoxgloveBridge`, to close at the end).
+
+        :raises CliError: the port cannot be listened on.
+        """
+        from platoon_ros.nodes.foxglove_bridge import FoxgloveBridge
+        try:
+            bridge = FoxgloveBridge(self.node, port)
+        except OSError as err:
+            raise CliError(str(err)) from None
+        print(f'foxglove: {bridge.url} (in Foxglove: Open connection, Foxglove WebSocket)', flush=True)
+        return bridge
 
     def spin(self, duration_s):
         """Run the monitor's callbacks for ``duration_s`` (s)."""

@@ -1,0 +1,45 @@
+"""``platoon run --foxglove PORT``: a Foxglove WebSocket client receives the live graph's messages.
+
+The run is short (lockstep, every node in one process: the same on a loaded machine); the graph's
+topics exist, and are advertised, from its start-up on, so the client connects, sees
+/vehicle_1/gap advertised, subscribes and decodes a message of it while the run goes on.
+"""
+import math
+import socket
+import sys
+
+import pytest
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Range
+
+from test.foxglove_client import first_message
+
+pytestmark = pytest.mark.slow
+
+PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
+#: Long enough for the client to subscribe after the graph is up, short for the suite (s).
+DURATION_S = 4.0
+CLIENT_TIMEOUT_S = 90.0
+
+
+def free_port():
+    """A TCP port of 127.0.0.1 that nothing listens on now."""
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+def test_a_websocket_client_decodes_a_live_gap_message(process_group, tmp_path):
+    port = free_port()
+    child = process_group.start('run', PLATOON + [
+        'run', 'paper_baseline', '--composed', '--duration', str(DURATION_S),
+        '--run-dir', str(tmp_path / 'run'), '--foxglove', str(port)])
+    channel, log_time_ns, payload = first_message(f'ws://127.0.0.1:{port}', '/vehicle_1/gap',
+                                                  CLIENT_TIMEOUT_S)
+    assert (channel['encoding'], channel['schemaName'], channel['schemaEncoding']) == (
+        'cdr', 'sensor_msgs/msg/Range', 'ros2msg')
+    gap = deserialize_message(payload, Range)
+    assert gap.header.frame_id == 'vehicle_1/lidar' and math.isfinite(gap.range) and gap.range > 0
+    assert log_time_ns > 0
+    assert child.wait(120) == 0, child.output_tail(30)
+    assert f'foxglove: ws://127.0.0.1:{port}' in child.stdout()
