@@ -1,4 +1,5 @@
-"""Headless Chromium (Debian's ``chromium``) for the tests: what a page looks like in a browser.
+"""
+Headless Chromium (Debian's ``chromium``) for the tests: what a page looks like in a browser.
 
 :func:`check_page` loads a page with a small inline script that, once the page has loaded, writes
 what rendered into the DOM (every image's natural size, every table's rows and height), and reads
@@ -10,10 +11,10 @@ in the home or the temp directory, and loads only ``file://`` pages: no network.
 import html
 import json
 import os
+from pathlib import Path
 import re
 import shutil
 import subprocess
-from pathlib import Path
 
 import pytest
 
@@ -21,7 +22,7 @@ import pytest
 TIMEOUT_S = 120
 #: How long Chromium lets the page's own timers run before it dumps or shoots (ms, virtual time).
 VIRTUAL_TIME_MS = 5000
-_PROBE = '''<script>
+_PROBE = """<script>
 window.addEventListener('load', function () {
   var images = Array.prototype.map.call(document.images, function (img) {
     return {src: img.getAttribute('src'), complete: img.complete, width: img.naturalWidth,
@@ -36,18 +37,21 @@ window.addEventListener('load', function () {
   out.textContent = JSON.stringify({images: images, tables: tables});
   document.body.appendChild(out);
 });
-</script>'''
+</script>"""
 _RESULT = re.compile(r'<pre id="browser-check">(.*?)</pre>', re.S)
 
 
 def chromium():
-    """The chromium executable; the test is skipped without one, except under CI (.ci/run
-    installs it), where that is a failure."""
+    """
+    Return the chromium executable.
+
+    The test is skipped without one, except under CI (.ci/run installs it): a failure there.
+    """
     path = shutil.which('chromium')
     if path is None:
         if os.environ.get('CI'):
-            pytest.fail('chromium is not installed (.ci/run installs Debian\'s chromium)')
-        pytest.skip('Debian\'s chromium is not installed (apt-get install chromium)')
+            pytest.fail("chromium is not installed (.ci/run installs Debian's chromium)")
+        pytest.skip("Debian's chromium is not installed (apt-get install chromium)")
     return path
 
 
@@ -59,8 +63,8 @@ def _run(work_dir, *args):
            'XDG_CONFIG_HOME': str(work_dir / 'config'), 'XDG_CACHE_HOME': str(work_dir / 'cache')}
     command = [chromium(), '--headless', '--no-sandbox', '--disable-gpu', '--no-first-run',
                '--disable-breakpad', '--disable-extensions', '--allow-file-access-from-files',
-               f'--user-data-dir={work_dir / "profile"}', f'--virtual-time-budget={VIRTUAL_TIME_MS}',
-               *args]
+               f'--user-data-dir={work_dir / "profile"}',
+               f'--virtual-time-budget={VIRTUAL_TIME_MS}', *args]
     done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=TIMEOUT_S,
                           check=False)
     assert done.returncode == 0, f'chromium exited with {done.returncode}:\n{done.stderr[-2000:]}'
@@ -68,7 +72,8 @@ def _run(work_dir, *args):
 
 
 def check_page(page, work_dir):
-    """What rendered of the HTML file ``page``: ``{'images': [...], 'tables': [...]}``.
+    """
+    Return what rendered of the HTML file ``page``: ``{'images': [...], 'tables': [...]}``.
 
     Each image has ``src``, ``complete``, ``width`` and ``height`` (natural, px: 0 if it did not
     load); each table ``rows``, ``cells`` (td) and ``height`` (px). The page is loaded as a copy

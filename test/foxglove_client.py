@@ -1,4 +1,5 @@
-"""A minimal client of the Foxglove WebSocket protocol for the tests.
+"""
+A minimal client of the Foxglove WebSocket protocol for the tests.
 
 It offers the protocol's two subprotocol names: ``foxglove.sdk.v1``, which the foxglove-sdk
 server requires, and the older ``foxglove.websocket.v1``, with the same messages.
@@ -21,7 +22,7 @@ _MESSAGE_HEADER = struct.Struct('<BIQ')
 
 
 def connect_when_up(url, timeout_s):
-    """A connection to the server at ``url`` once it accepts one (bounded: ``timeout_s``)."""
+    """Connect to the server at ``url`` once it accepts (bounded: ``timeout_s``)."""
     deadline = time.monotonic() + timeout_s
     while True:
         try:
@@ -34,8 +35,11 @@ def connect_when_up(url, timeout_s):
 
 
 def first_message(url, topic, timeout_s):
-    """``(channel, log time (ns), payload bytes)`` of the first message of ``topic`` that the
-    server at ``url`` sends after this client subscribed to it."""
+    """
+    Subscribe to ``topic`` on the server at ``url`` and return its first message.
+
+    :returns: ``(channel, log time (ns), payload bytes)``.
+    """
     deadline = time.monotonic() + timeout_s
     with connect_when_up(url, timeout_s) as ws:
         channel = None
@@ -49,8 +53,8 @@ def first_message(url, topic, timeout_s):
                 if channel is None and message.get('op') == 'advertise':
                     channel = next((c for c in message['channels'] if c['topic'] == topic), None)
                     if channel is not None:
-                        ws.send(json.dumps({'op': 'subscribe',
-                                            'subscriptions': [{'id': 1, 'channelId': channel['id']}]}))
+                        subscription = {'id': 1, 'channelId': channel['id']}
+                        ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [subscription]}))
                 continue
             opcode, subscription, log_time_ns = _MESSAGE_HEADER.unpack_from(frame)
             if opcode == MESSAGE_DATA and subscription == 1:

@@ -222,8 +222,8 @@ def run(args, runner=None):
     from platoon_ros.report.plots import plot_comparison_errors, plot_string_gains
     labels = [f'{law}, theta {theta:g} s' for law, theta, _ in combinations]
     errors = [law_spacing_errors(sc, res) for (_, _, sc), res in zip(combinations, results)]
-    paths = [plot_comparison_errors([res.t for res in results], errors, labels, out / 'spacing_errors.png', title,
-                                    columns=len(delays)),
+    paths = [plot_comparison_errors([res.t for res in results], errors, labels,
+                                    out / 'spacing_errors.png', title, columns=len(delays)),
              plot_string_gains(rows, labels, out / 'string_gains.png', title)]
     print(f"table: {out / 'comparison.md'}\njson: {out / 'comparison.json'}")
     for p in paths:

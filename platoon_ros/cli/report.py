@@ -105,7 +105,8 @@ def build_report(path):
         'complete': not warnings,
         'warnings': warnings,
         'followers': follower_metrics(result, scenario),
-        'links': [_link(bag, sent, _controls(messages[predecessor_topics[k - 1]]), diagnostics, k, end)
+        'links': [_link(bag, sent, _controls(messages[predecessor_topics[k - 1]]), diagnostics, k,
+                        end)
                   for k, sent in _sent_to_followers(scenario, controls, t0_ns, period_ns).items()],
         'plant_status': diagnostics.get('platoon/plant'),
         'topics': {name: {'type': info.type, 'messages': info.message_count}

@@ -84,8 +84,9 @@ def add_parser(subparsers):
                    help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
                         'a link message late, a control that missed its period)')
     p.add_argument('--foxglove', type=int, nargs='?', const=FOXGLOVE_PORT, metavar='PORT',
-                   help='serve the live graph to Foxglove (WebSocket on 127.0.0.1, port PORT, default '
-                        f'{FOXGLOVE_PORT}; in Foxglove: Open connection, Foxglove WebSocket)')
+                   help='serve the live graph to Foxglove (WebSocket on 127.0.0.1, port PORT, '
+                        f'default {FOXGLOVE_PORT}; in Foxglove: Open connection, Foxglove '
+                        'WebSocket)')
     p.set_defaults(run=run)
     return p
 
@@ -327,7 +328,8 @@ class RunMonitor:
             bridge = FoxgloveBridge(self.node, port)
         except OSError as err:
             raise CliError(str(err)) from None
-        print(f'foxglove: {bridge.url} (in Foxglove: Open connection, Foxglove WebSocket)', flush=True)
+        print(f'foxglove: {bridge.url} (in Foxglove: Open connection, Foxglove WebSocket)',
+              flush=True)
         return bridge
 
     def spin(self, duration_s):

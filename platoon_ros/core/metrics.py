@@ -114,7 +114,7 @@ def lyapunov_series(result, scenario):
 
 
 def lyapunov_violation_samples(result, scenario, tolerance=LYAPUNOV_TOLERANCE):
-    """Samples (boolean, intervals x followers) where the finite-difference rate of ``L_k`` over
+    """Flag the samples (boolean, intervals x followers) where the finite-difference rate of L_k over
     the interval from sample i to i + 1 exceeds Theorem 1's bound ``(alpha_p - beta_k) * z_v^2``
     (p the lane predecessor, z_v at the interval's middle) by more than ``tolerance``.
 

@@ -1,4 +1,5 @@
-"""The platoon as a 3D scene for RViz and Foxglove: a box per vehicle, coloured by its state.
+"""
+The platoon as a 3D scene for RViz and Foxglove: a box per vehicle, coloured by its state.
 
 The plant node publishes the scene as a visualization_msgs/MarkerArray
 (platoon_ros.nodes.plant, on platoon_ros.nodes.interfaces.MARKERS); this module is the rule:
@@ -44,7 +45,8 @@ _VEHICLE_STATUS = re.compile('^' + re.escape(VEHICLE_STATUS).replace(r'\{k\}', r
 
 
 class VehicleBox(NamedTuple):
-    """One vehicle in the scene.
+    """
+    One vehicle in the scene.
 
     :param vehicle: its index (0 the leader).
     :param centre_m: the box's centre (x, y, z) in the road frame (m).
@@ -61,7 +63,8 @@ class VehicleBox(NamedTuple):
 
 
 def status_mode(name, values):
-    """``(k, mode)`` of a /diagnostics status of vehicle k that says its mode, else None.
+    """
+    ``(k, mode)`` of a /diagnostics status of vehicle k that says its mode, else None.
 
     :param name: the status name (``platoon/vehicle_<k>``).
     :param values: its key/value pairs (str -> str).
@@ -73,7 +76,8 @@ def status_mode(name, values):
 
 
 def vehicle_states(modes, in_lane, braked):
-    """Each vehicle's state (module docstring).
+    """
+    Each vehicle's state (module docstring).
 
     :param modes: vehicle -> its mode from its last status (vehicles without one are left out).
     :param in_lane: per vehicle, whether it is in the lane.
@@ -84,7 +88,7 @@ def vehicle_states(modes, in_lane, braked):
 
 
 def scene(positions_m, states):
-    """The boxes of the vehicles at ``positions_m`` (m, leader first) in ``states``."""
+    """Return the boxes of the vehicles at ``positions_m`` (m, leader first) in ``states``."""
     length, _, height = BOX_M
     return [VehicleBox(k, (float(y) - length / 2, 0.0, height / 2), STATE_COLOURS[state],
                        f'vehicle_{k}: {state}', (float(y) - length / 2, 0.0, LABEL_HEIGHT_M))

@@ -1,4 +1,5 @@
-"""Serve the live graph's topics over the Foxglove WebSocket protocol (the ``foxglove-sdk`` server).
+"""
+Serve the live graph's topics over the Foxglove WebSocket protocol (``foxglove-sdk``).
 
 ``platoon run --foxglove [PORT]`` adds this bridge to its own node's executor: every
 ``DISCOVERY_PERIOD_S`` it lists the graph's platoon topics (interfaces.RECORD_REGEX: every
@@ -32,8 +33,11 @@ QUEUE_DEPTH = 100
 
 
 class _Subscribers(foxglove.ServerListener):
-    """Which channels (by topic) clients subscribe to: the server's thread writes, the
-    executor's reads."""
+    """
+    Count the clients of each channel (by topic).
+
+    The server's thread writes, the executor's reads.
+    """
 
     def __init__(self):
         self._lock = threading.Lock()
@@ -48,13 +52,14 @@ class _Subscribers(foxglove.ServerListener):
             self._counts[channel.topic] = max(0, self._counts.get(channel.topic, 0) - 1)
 
     def topics(self):
-        """The topics at least one client subscribes to."""
+        """Return the topics at least one client subscribes to."""
         with self._lock:
             return {topic for topic, count in self._counts.items() if count}
 
 
 class FoxgloveBridge:
-    """The bridge of ``node``'s graph (an rclpy node spun by its caller) on ``port``.
+    """
+    The bridge of ``node``'s graph (an rclpy node spun by its caller) on ``port``.
 
     :raises OSError: the port cannot be listened on.
     """

@@ -1,11 +1,13 @@
-"""The platoon's scene (platoon_ros.core.scene) as a serialized visualization_msgs/MarkerArray.
+"""
+The platoon's scene (platoon_ros.core.scene) as a serialized visualization_msgs/MarkerArray.
 
 Per vehicle k a CUBE (id k) and a TEXT_VIEW_FACING label (id n + k), in
 platoon_ros.nodes.interfaces.MARKER_FRAME and MARKER_NS. rclpy takes about 1.5 ms to serialize
 such an array of 12 markers (a Marker has 19 fields, nested messages and sequences), so the plant
 publishes the bytes written here with one ``struct`` call, as platoon_ros.nodes._cdr does for the
 per-period messages: plain CDR, little endian, what rclpy writes (test/nodes/test_markers.py
-compares them field for field; rclpy leaves its padding bytes unset, these are 0), with the fields the scene does not use empty (points, colours, texture, mesh).
+compares them field for field; rclpy leaves its padding bytes unset, these are 0),
+with the fields the scene does not use empty (points, colours, texture, mesh).
 """
 import functools
 import struct
@@ -23,7 +25,7 @@ _WHITE = (1.0, 1.0, 1.0, 1.0)
 
 
 def _string(text):
-    """The CDR fields of a string: uint32 length with the NUL, then the bytes and the NUL."""
+    """Return the CDR fields of a string: uint32 length with the NUL, the bytes, the NUL."""
     data = text.encode() + b'\x00'
     return [('I', len(data)), (f'{len(data)}s', data)]
 
@@ -32,7 +34,7 @@ _EMPTY = _string('')
 
 
 def _marker(stamp, frame, ns, marker_id, kind, position, scale, colour, text):
-    """``(struct code, value)`` of every field of one Marker, in order."""
+    """Return ``(struct code, value)`` of every field of one Marker, in order."""
     sec, nanosec = stamp
     return [('i', sec), ('I', nanosec), *frame, *ns, ('i', marker_id), ('i', kind), ('i', ADD),
             *(('d', x) for x in position), ('d', 0.0), ('d', 0.0), ('d', 0.0), ('d', 1.0),
@@ -46,8 +48,11 @@ def _marker(stamp, frame, ns, marker_id, kind, position, scale, colour, text):
 
 @functools.cache
 def _layout(codes):
-    """The ``struct.Struct`` of fields with these codes, CDR-aligned (offsets after the
-    encapsulation header)."""
+    """
+    Return the ``struct.Struct`` of fields with these codes, CDR-aligned.
+
+    Offsets count from the end of the encapsulation header.
+    """
     fmt, offset = '<', 0
     for code in codes:
         if code[-1] == 's':
@@ -71,8 +76,12 @@ class SceneMarkers:
         self._ns = _string(ifc.MARKER_NS)
 
     def serialize(self, stamp_ns, boxes):
-        """The CDR bytes of the MarkerArray of ``boxes`` (platoon_ros.core.scene.scene), every
-        marker stamped ``stamp_ns`` (ns)."""
+        """
+        Return the CDR bytes of the MarkerArray of ``boxes``.
+
+        :param stamp_ns: the stamp of every marker (ns).
+        :param boxes: platoon_ros.core.scene.scene of the vehicles.
+        """
         stamp = divmod(stamp_ns, 1_000_000_000)
         cubes, labels = [], []
         for box in boxes:

@@ -141,13 +141,16 @@ class PlantNode(Node):
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
         self._clock_pub = self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
-        # The 3D scene (platoon_ros.core.scene) every markers_period_s, the modes from /diagnostics.
-        self._marker_every = max(1, round(self.markers_period_s / self.period_s)) if self.markers_period_s else 0
+        # The 3D scene (platoon_ros.core.scene) every markers_period_s; modes from /diagnostics.
+        self._marker_every = (max(1, round(self.markers_period_s / self.period_s))
+                              if self.markers_period_s else 0)
         self._modes = {}
         if self._marker_every:
             self._scene = SceneMarkers(n)
-            self._marker_pub = self.create_publisher(ifc.MESSAGE_TYPES[ifc.MARKERS], ifc.MARKERS, ifc.MARKERS_QOS)
-            self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diagnostics, ifc.DIAGNOSTICS_QOS)
+            self._marker_pub = self.create_publisher(ifc.MESSAGE_TYPES[ifc.MARKERS], ifc.MARKERS,
+                                                     ifc.MARKERS_QOS)
+            self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diagnostics,
+                                     ifc.DIAGNOSTICS_QOS)
         self._gated = self.mode == 'lockstep' and self.recorders > 0
         # Per period: 3 readings per follower and the leader's speed, a control per vehicle, a
         # relayed control per relay, /clock and the ground truth.
@@ -214,8 +217,8 @@ class PlantNode(Node):
         self.noise = read_settings(self, SensorNoise)
         self.output_path = declare(self, 'output_path', '', 'new bag directory for what the plant published on '
                                    '/plant/start_time, /plant/ground_truth and its final status; empty: nowhere')
-        self.markers_period_s = declare(self, 'markers_period_s', 0.1, 'period of the 3D scene on /plant/markers, '
-                                        'of run time (s); 0: none', 0.0, 3600.0)
+        self.markers_period_s = declare(self, 'markers_period_s', 0.1, 'period of the 3D scene '
+                                        'on /plant/markers, of run time (s); 0: none', 0.0, 3600.0)
         self.clock_subscribers = declare(self, 'clock_subscribers', 0,
                                          'nodes that must subscribe to /clock before the run starts', 0, 100_000)
         self.ready_nodes = set(declare(self, 'ready_nodes', Parameter.Type.STRING_ARRAY, 'nodes (fully qualified '
@@ -306,7 +309,8 @@ class PlantNode(Node):
             self._clock_pub.publish(_cdr.clock(stamp_ns))
         if self._marker_every and self.period % self._marker_every == 0:
             states = vehicle_states(self._modes, self.world.in_lane, self.realtime.silent)
-            self._marker_pub.publish(self._scene.serialize(stamp_ns, scene(self.world.plant.y, states)))
+            boxes = scene(self.world.plant.y, states)
+            self._marker_pub.publish(self._scene.serialize(stamp_ns, boxes))
         if self.period >= self.n_periods:
             self._publish_truth()
             self._finish('the run is complete')

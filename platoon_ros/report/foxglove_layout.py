@@ -1,4 +1,5 @@
-"""Write the Foxglove layout of a platoon bag or live run: config/foxglove_layout.json.
+"""
+Write the Foxglove layout of a platoon bag or live run: config/foxglove_layout.json.
 
 Four plots against the messages' header stamps (the sample times: sim time in lockstep) and two
 views: the gaps ``/vehicle_<k>/gap`` (``range``, m), the relative speeds ``/vehicle_<k>/gap_rate``
@@ -15,8 +16,8 @@ Layouts, Import from file.
 """
 import argparse
 import json
-import sys
 from pathlib import Path
+import sys
 
 from platoon_ros.nodes import interfaces as ifc
 
@@ -26,7 +27,7 @@ VEHICLES = 6
 
 
 def _plot(title, topics_fields, label):
-    """A Plot panel of ``(topic, field path)`` series against their header stamps."""
+    """Return a Plot panel of ``(topic, field path)`` series against their header stamps."""
     return {'title': title, 'paths': [
         {'value': f'{topic}.{field}', 'enabled': True, 'timestampMethod': 'headerStamp',
          'label': label.format(k=k)} for k, (topic, field) in topics_fields],
@@ -35,7 +36,7 @@ def _plot(title, topics_fields, label):
 
 
 def layout(vehicles=VEHICLES):
-    """The layout as a dict (Foxglove's layout file format)."""
+    """Return the layout as a dict (Foxglove's layout file format)."""
     followers = range(1, vehicles)
     ns = ifc.vehicle_namespace
     panels = {
@@ -70,7 +71,7 @@ def layout(vehicles=VEHICLES):
 
 
 def render(vehicles=VEHICLES):
-    """The layout file's text."""
+    """Return the layout file's text."""
     return json.dumps(layout(vehicles), indent=2) + '\n'
 
 

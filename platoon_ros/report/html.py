@@ -225,7 +225,7 @@ def _td(cell):
 
 
 def _cell(value):
-    """Show a value as HTML: floats with 6 significant digits, lists joined, None and NaN as '-'."""
+    """Show a value as HTML: floats to 6 significant digits, lists joined, None and NaN '-'."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return '-'
     if isinstance(value, float):

@@ -38,7 +38,7 @@ def _panels(title, rows):
 
 
 def plot_absolute(t, y, v, u, path, title):
-    """Plot positions, speeds and controls of every vehicle (columns, leader first) over ``t`` (s)."""
+    """Plot positions, speeds and controls of every vehicle (columns, leader first) over t (s)."""
     rows = [('y (m)', y), ('v (m/s)', v), ('u (m/s$^2$)', u)]
     fig, axes = _panels(title, rows)
     for ax, (_, data) in zip(axes, rows):
@@ -99,7 +99,7 @@ def plot_tuning(report, path):
 
 
 def plot_comparison_errors(times, errors, labels, path, title, columns=1):
-    """Spacing errors (m) of every follower, one panel per combination of ``platoon compare``.
+    """Plot the spacing errors (m) of every follower, a panel per combination of platoon compare.
 
     A panel whose errors all stay below :data:`~platoon_ros.core.metrics.ERROR_FLOOR_M` shows
     that band and says so instead of drawing rounding noise as lines.
@@ -135,13 +135,13 @@ def plot_comparison_errors(times, errors, labels, path, title, columns=1):
     for ax in axes[-1]:
         ax.set_xlabel('t (s)', fontsize=8)
     handles = [Line2D([], [], color=_colour(k + 1), lw=1) for k in range(errors[0].shape[1])]
-    fig.legend(handles, [f'follower {k + 1}' for k in range(len(handles))], loc='outside lower center',
-               ncol=len(handles), fontsize=7)
+    fig.legend(handles, [f'follower {k + 1}' for k in range(len(handles))],
+               loc='outside lower center', ncol=len(handles), fontsize=7)
     return _save(fig, path)
 
 
 def plot_string_gains(rows, labels, path, title):
-    """Peak string-stability gains of followers 2..n of every combination that has any.
+    """Plot the peak string-stability gains of followers 2..n of each combination with any.
 
     Colour by law, line style by delay; the dashed black line is the bound
     (:data:`~platoon_ros.core.metrics.STRING_STABLE_GAIN`). Combinations without a gain (their
@@ -154,7 +154,8 @@ def plot_string_gains(rows, labels, path, title):
     markers = ('o', 's', '^', 'D')
     empty = []
     for row, label in zip(rows, labels):
-        gains = np.array([np.nan if g is None else g for g in row['string_gain_peak']], dtype=float)
+        gains = np.array([np.nan if g is None else g for g in row['string_gain_peak']],
+                         dtype=float)
         if not np.isfinite(gains).any():
             empty.append(label)
             continue

@@ -54,8 +54,9 @@ def recorded_run(group, out, name, scenario):
     child = group.start(name, PLATOON + ['run', scenario, '--duration', str(DURATION_S), '--run-dir', str(out / 'run'),
                                          '--json', str(out / 'summary.json'), '--record', str(bag)])
     assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
-    # 41: the platoon topics of 6 vehicles, 5 relays, the plant (/plant/markers too) and platoon run
-    assert re.search(rf'bag: {re.escape(str(bag))}: \d+ messages on 41 topics', child.stdout()), child.stdout()
+    # 41: the topics of 6 vehicles, 5 relays, the plant (/plant/markers too) and platoon run
+    assert re.search(rf'bag: {re.escape(str(bag))}: \d+ messages on 41 topics',
+                     child.stdout()), child.stdout()
     return bag, json.loads((out / 'summary.json').read_text())
 
 

@@ -1,4 +1,5 @@
-"""``platoon run --foxglove PORT``: a Foxglove WebSocket client receives the live graph's messages.
+"""
+``platoon run --foxglove PORT``: a Foxglove WebSocket client receives the live graph's messages.
 
 The run is short (lockstep, every node in one process: the same on a loaded machine); the graph's
 topics exist, and are advertised, from its start-up on, so the client connects, sees
@@ -7,12 +8,11 @@ topics exist, and are advertised, from its start-up on, so the client connects, 
 import math
 import socket
 import sys
+from test.foxglove_client import first_message
 
 import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Range
-
-from test.foxglove_client import first_message
 
 pytestmark = pytest.mark.slow
 
@@ -23,7 +23,7 @@ CLIENT_TIMEOUT_S = 90.0
 
 
 def free_port():
-    """A TCP port of 127.0.0.1 that nothing listens on now."""
+    """Return a TCP port of 127.0.0.1 that nothing listens on now."""
     with socket.socket() as probe:
         probe.bind(('127.0.0.1', 0))
         return probe.getsockname()[1]

@@ -3,8 +3,8 @@ quantity of a ground truth (lane pairing, regulated gaps, local controls, satura
 import numpy as np
 import pytest
 
-from platoon_ros.core.metrics import (ERROR_FLOOR_M, STRING_STABLE_GAIN, follower_metrics, peak, rms,
-                                      signal_norms, string_gains, string_stable, summary)
+from platoon_ros.core.metrics import (ERROR_FLOOR_M, STRING_STABLE_GAIN, follower_metrics, peak,
+                                      rms, signal_norms, string_gains, string_stable, summary)
 from platoon_ros.core import simulator
 from platoon_ros.core.simulator import result_from_truth, simulate_sampled
 from platoon_ros.core.vehicle_model import VehicleModel, resistance
@@ -160,7 +160,8 @@ def test_string_gains_are_against_the_lane_predecessor():
 
 def test_a_gain_above_one_however_little_is_not_string_stable():
     assert string_stable(STRING_STABLE_GAIN) and string_stable(0.5)
-    assert not string_stable(1.0045) and not string_stable(float('nan')) and not string_stable(None)
+    assert not string_stable(1.0045)
+    assert not string_stable(float('nan')) and not string_stable(None)
 
 
 def test_string_gains_against_rounding_noise_are_left_out():

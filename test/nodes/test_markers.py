@@ -1,23 +1,27 @@
-"""platoon_ros.nodes.markers and platoon_ros.core.scene: the scene's MarkerArray bytes are what
-rclpy writes, and decode to the boxes and labels of the scene."""
+"""
+Test platoon_ros.nodes.markers and platoon_ros.core.scene.
+
+The scene's MarkerArray bytes are what rclpy writes, and decode to the boxes and labels of the
+scene.
+"""
 import numpy as np
+from platoon_ros.core.scene import BOX_M, scene, STATE_COLOURS, vehicle_states
+from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.markers import LABEL_SIZE_M, SceneMarkers
 from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
-from platoon_ros.core.scene import BOX_M, STATE_COLOURS, scene, vehicle_states
-from platoon_ros.nodes import interfaces as ifc
-from platoon_ros.nodes.markers import LABEL_SIZE_M, SceneMarkers
-
 
 def _rclpy_array(stamp_ns, boxes, vehicles):
-    """The same MarkerArray built field by field with rclpy's message classes."""
+    """Build the same MarkerArray field by field with rclpy's message classes."""
     markers = []
     for box in boxes:
         for marker_id, kind, position, scale, colour, text in (
                 (box.vehicle, Marker.CUBE, box.centre_m, BOX_M, box.colour, ''),
                 (vehicles + box.vehicle, Marker.TEXT_VIEW_FACING, box.label_m,
                  (0.0, 0.0, LABEL_SIZE_M), (1.0, 1.0, 1.0, 1.0), box.label)):
-            marker = Marker(ns=ifc.MARKER_NS, id=marker_id, type=kind, action=Marker.ADD, text=text)
+            marker = Marker(ns=ifc.MARKER_NS, id=marker_id, type=kind, action=Marker.ADD,
+                            text=text)
             marker.header.frame_id = ifc.MARKER_FRAME
             marker.header.stamp = ifc.to_stamp(stamp_ns)
             marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = position
@@ -30,7 +34,7 @@ def _rclpy_array(stamp_ns, boxes, vehicles):
 
 
 def test_the_bytes_are_what_rclpy_writes():
-    """Field for field and in length: rclpy leaves its padding bytes unset, so not byte for byte."""
+    """Compare field for field and in length (rclpy leaves its padding bytes unset)."""
     states = vehicle_states({0: 'leading', 1: 'cooperative', 3: 'holding'},
                             [True, True, False, True, True], [False, False, False, False, True])
     assert states == ['leading', 'cooperative', 'outside', 'holding', 'braked']

@@ -1,5 +1,9 @@
-"""platoon_ros.report.foxglove_layout: config/foxglove_layout.json is current, and every series it
-plots is a field of its topic's message type."""
+"""
+Test platoon_ros.report.foxglove_layout.
+
+config/foxglove_layout.json is current, and every series it plots is a field of its topic's
+message type.
+"""
 import json
 
 from platoon_ros.nodes import interfaces as ifc

@@ -1,23 +1,23 @@
-"""platoon_ros.report.html: what the page says about each number, and the page in a browser.
+"""
+platoon_ros.report.html: what the page says about each number, and the page in a browser.
 
 The browser test opens the report of a recorded run (a bag written from the offline simulator) in
 headless Chromium (test/browser.py): every image loaded, every table has rows and a height, and a
 screenshot is taken (kept in tmp_path; with PLATOON_REVIEW_DIR set also copied there, for a look).
 """
 import os
+from pathlib import Path
 import re
 import shutil
-from pathlib import Path
-
-import pytest
+from test.browser import check_page, screenshot
+from test.cli.platoon_bags import write_simulated_bag
+from test.core.scenarios import SCENARIO_DIR
 
 from platoon_ros.cli.main import main
 from platoon_ros.cli.report import build_report
 from platoon_ros.core.metrics import ERROR_FLOOR_M
 from platoon_ros.report.html import write_index
-from test.browser import check_page, screenshot
-from test.cli.platoon_bags import write_simulated_bag
-from test.core.scenarios import SCENARIO_DIR
+import pytest
 
 
 @pytest.fixture(scope='module')
@@ -57,7 +57,9 @@ def test_the_lyapunov_count_and_the_arrivals_are_explained(delay_report, tmp_pat
     assert 'continuous-time, delay-free loop' in page and 'the first theta = 0.2 s' in page
     # 200 sent, 180 arrived, the last 20 (the last theta) still in the relay: none lost.
     link = delay_report['links'][0]
-    assert (link['controls_sent'], link['controls_received'], link['controls_missing']) == (200, 180, 0)
+    sent_arrived_missing = (link['controls_sent'], link['controls_received'],
+                            link['controls_missing'])
+    assert sent_arrived_missing == (200, 180, 0)
     assert re.search(r'<td>link_0_1</td><td>200</td><td>180</td><td>20</td><td>0</td>', page)
     assert '<dt>on their way at the end</dt>' in page
 
@@ -71,11 +73,14 @@ def test_the_report_renders_in_a_browser(tmp_path, tmp_path_factory):
     browser = tmp_path_factory.mktemp('chr')  # short: Chromium's socket path must be
     rendered = check_page(out / 'index.html', browser)
     images = rendered['images']
-    assert [image['src'] for image in images] == ['paper_delay_absolute.png', 'paper_delay_relative.png']
-    assert all(image['complete'] and image['width'] > 0 and image['height'] > 0 for image in images), images
+    assert [image['src'] for image in images] == ['paper_delay_absolute.png',
+                                                  'paper_delay_relative.png']
+    assert all(image['complete'] and image['width'] > 0 and image['height'] > 0
+               for image in images), images
     tables = rendered['tables']
     assert len(tables) == 4  # summary, followers, links, topics
-    assert all(table['rows'] > 1 and table['cells'] > 0 and table['height'] > 0 for table in tables), tables
+    assert all(table['rows'] > 1 and table['cells'] > 0 and table['height'] > 0
+               for table in tables), tables
     png = screenshot(out / 'index.html', tmp_path / 'report.png', browser)
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 10_000
     review = os.environ.get('PLATOON_REVIEW_DIR')
