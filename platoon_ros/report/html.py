@@ -189,6 +189,8 @@ def _lyapunov_text(followers, theta_s):
                  f'gap y<sub>k-1</sub>(t - theta) - y<sub>k</sub>(t) still uses the history '
                  f'before t = 0 (frozen: a position held while its speed is not zero) instead '
                  f'of a trajectory')
+    text += ('. Later in a run they come from what Lemma 1 leaves out: a held or autonomous '
+             'predecessor control, actuator saturation, sensor noise, a lane event')
     text += f'. Here: {total} samples'
     if total:
         text += (f', {history} of them in t &lt; theta, the last at {max(last):.6g} s; along the '
