@@ -34,7 +34,8 @@ window.addEventListener('load', function () {
   });
   var out = document.createElement('pre');
   out.id = 'browser-check';
-  out.textContent = JSON.stringify({images: images, tables: tables});
+  var height = document.documentElement.scrollHeight;
+  out.textContent = JSON.stringify({images: images, tables: tables, height: height});
   document.body.appendChild(out);
 });
 </script>"""
@@ -76,7 +77,7 @@ def check_page(page, work_dir):
     Return what rendered of the HTML file ``page``: ``{'images': [...], 'tables': [...]}``.
 
     Each image has ``src``, ``complete``, ``width`` and ``height`` (natural, px: 0 if it did not
-    load); each table ``rows``, ``cells`` (td) and ``height`` (px). The page is loaded as a copy
+    load); each table ``rows``, ``cells`` (td) and ``height`` (px); ``height`` is the page's (px). The page is loaded as a copy
     in ``work_dir`` with the probe script and a ``<base>`` at the page's own directory, so that
     its relative image paths resolve as they do for the page itself.
     """

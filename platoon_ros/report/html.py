@@ -74,7 +74,7 @@ _STYLE = ('body{font-family:sans-serif;margin:2em;max-width:75em}'
           'table{border-collapse:collapse;margin:1em 0}'
           'td,th{border:1px solid #bbb;padding:.2em .6em;text-align:right}th{background:#eee}'
           'td:first-child,th:first-child{text-align:left}.warning{color:#a00;font-weight:bold}'
-          'td.unstable{background:#fdd;color:#a00;font-weight:bold}'
+          'td.unstable{background:#fdd;color:#a00;font-weight:bold;white-space:nowrap}'
           'dt{font-weight:bold;margin-top:.4em}img{max-width:100%}figure{margin:1em 0}')
 
 

@@ -81,7 +81,8 @@ def test_the_report_renders_in_a_browser(tmp_path, tmp_path_factory):
     assert len(tables) == 4  # summary, followers, links, topics
     assert all(table['rows'] > 1 and table['cells'] > 0 and table['height'] > 0
                for table in tables), tables
-    png = screenshot(out / 'index.html', tmp_path / 'report.png', browser)
+    png = screenshot(out / 'index.html', tmp_path / 'report.png', browser,
+                     height_px=rendered['height'])
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 10_000
     review = os.environ.get('PLATOON_REVIEW_DIR')
     if review:
