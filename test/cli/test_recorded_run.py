@@ -23,6 +23,7 @@ from platoon_ros.bag.writer import BagWriter
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.scene import BOX_M, STATE_COLOURS
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.nodes import interfaces as ifc
 from test.bag.children import recorded_so_far
@@ -87,6 +88,22 @@ def test_the_bag_holds_the_whole_run(baseline):
     assert counts[ifc.SCENARIO] == counts[ifc.START_TIME] == 1
     stamps = [decode(m).header.stamp for m in BagReader(bag).messages([ifc.GROUND_TRUTH])]
     assert [ifc.stamp_ns(s) for s in stamps] == [n * 10_000_000 for n in range(periods + 1)], 'period 0 to the end'
+
+
+def test_the_bag_holds_the_scene_every_tenth_period_at_the_ground_truth(baseline):
+    bag, _ = baseline
+    reader = BagReader(bag)
+    truth = {ifc.stamp_ns(msg.header.stamp): msg.position
+             for msg in map(decode, reader.messages([ifc.GROUND_TRUTH]))}
+    scenes = [decode(m) for m in reader.messages([ifc.MARKERS])]
+    every = round(0.1 / 0.01)  # markers_period_s, the plant's default
+    stamps = [ifc.stamp_ns(scene.markers[0].header.stamp) for scene in scenes]
+    assert stamps == [n * 10_000_000 for n in range(0, round(DURATION_S / 0.01) + 1, every)]
+    for stamp, scene in zip(stamps, scenes):
+        cubes, labels = scene.markers[:6], scene.markers[6:]
+        assert [m.pose.position.x for m in cubes] == [y - BOX_M[0] / 2 for y in truth[stamp]]
+        assert all(m.header.frame_id == ifc.MARKER_FRAME for m in scene.markers)
+        assert all(label.text.split(': ')[1] in STATE_COLOURS for label in labels), labels
 
 
 def test_mcap_and_rosbags_decode_every_message(baseline):
