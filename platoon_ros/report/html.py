@@ -1,4 +1,5 @@
-"""Write ``index.html`` of ``platoon report --plots DIR``.
+"""
+Write ``index.html`` of ``platoon report --plots DIR``.
 
 The page shows the plots and the numbers of a recorded run on one plain HTML page (no script),
 images referenced by paths relative to the page. Every number comes with what it means: the
@@ -9,7 +10,7 @@ import html
 import math
 from pathlib import Path
 
-from platoon_ros.core.metrics import ERROR_FLOOR_M, STRING_STABLE_GAIN, string_stable
+from platoon_ros.core.metrics import ERROR_FLOOR_M, string_stable, STRING_STABLE_GAIN
 
 #: Summary rows of the page: (key of platoon_ros.core.metrics.summary, label with unit).
 SUMMARY_ROWS = (
@@ -52,16 +53,16 @@ LINK_COLUMNS = (
     ('controls_sent', 'controls sent',
      'controls the predecessor published, one a control period (from the bag)'),
     ('controls_received', 'arrived',
-     'of those, the ones recorded on follower k\'s predecessor_control, after the relay'),
+     "of those, the ones recorded on follower k's predecessor_control, after the relay"),
     ('controls_on_their_way', 'on their way at the end',
-     'sent in the last theta seconds: follower k would use them only after the run\'s last '
+     "sent in the last theta seconds: follower k would use them only after the run's last "
      'sample, and the relay, delaying them by theta, still held them when the run ended'),
     ('controls_missing', 'lost or late',
-     'not arrived although follower k needed them during the run: dropped by the link\'s faults '
+     "not arrived although follower k needed them during the run: dropped by the link's faults "
      '(loss, outages) or later than the end; the follower then held the last one or drove '
      'autonomously'),
     ('controls_altered', 'altered', 'arrived with another value than sent (expected 0)'),
-    ('status_stamp_s', 'relay status at (s)', 'run time of the relay\'s last /diagnostics status'),
+    ('status_stamp_s', 'relay status at (s)', "run time of the relay's last /diagnostics status"),
     ('status_level', 'level', 'its level: 0 OK, 1 WARN, 2 ERROR'),
     ('delivered', 'delivered', 'messages the relay delivered, as it counts them'),
     ('dropped', 'dropped', 'messages its link model dropped'),
@@ -79,7 +80,8 @@ _STYLE = ('body{font-family:sans-serif;margin:2em;max-width:75em}'
 
 
 def write_index(report, images, out_dir):
-    """Write ``out_dir/index.html`` for a report of ``platoon report`` and return its path.
+    """
+    Write ``out_dir/index.html`` for a report of ``platoon report`` and return its path.
 
     :param report: the report dict (summary keys, ``followers``, ``links``, ``topics``,
         ``warnings``).
@@ -115,7 +117,7 @@ def write_index(report, images, out_dir):
 
 
 def _followers(followers, theta_s):
-    """The followers' table and what its numbers mean."""
+    """Return the followers' table and what its numbers mean."""
     count = len(followers['spacing_error_rms_m'])
     gains = {'string_gain_l2', 'string_gain_peak'}
     rows = []
@@ -135,7 +137,7 @@ def _followers(followers, theta_s):
         rows.append(row)
     parts = ['<h2>Followers</h2>',
              _table(['follower'] + [header for _, header, _ in FOLLOWER_COLUMNS], rows),
-             f'<p>Head-to-tail ratio (the last follower\'s norm of e over the first\'s): '
+             f"<p>Head-to-tail ratio (the last follower's norm of e over the first's): "
              f'L2 {_cell(followers["head_to_tail_l2"])}, '
              f'peak {_cell(followers["head_to_tail_peak"])}.</p>',
              '<dl>']
@@ -149,13 +151,13 @@ def _followers(followers, theta_s):
 
 
 def _gains_text(followers):
-    """What the string gains mean, and which followers they flag."""
-    text = (f'follower k\'s norm of e over its predecessor\'s (follower 1 has none: the leader '
+    """Return what the string gains mean, and which followers they flag."""
+    text = (f"follower k's norm of e over its predecessor's (follower 1 has none: the leader "
             f'has no spacing error). At most {STRING_STABLE_GAIN:g} for every follower: the '
             f'string is string stable in that norm, errors do not grow along it. Above '
             f'{STRING_STABLE_GAIN:g} (red, however little): that follower amplifies its '
-            f'predecessor\'s error, the string is not string stable in that norm. \'-\' where '
-            f'the predecessor\'s peak error is below {ERROR_FLOOR_M:g} m: rounding, no signal '
+            f"predecessor's error, the string is not string stable in that norm. '-' where "
+            f"the predecessor's peak error is below {ERROR_FLOOR_M:g} m: rounding, no signal "
             f'to compare with.')
     for key, norm in (('string_gain_l2', 'L2'), ('string_gain_peak', 'peak')):
         values = followers[key]
@@ -173,12 +175,12 @@ def _gains_text(followers):
 
 
 def _lyapunov_text(followers, theta_s):
-    """What the Lyapunov-bound violations are, and why this run has them."""
+    """Return what the Lyapunov-bound violations are, and why this run has them."""
     total = sum(followers['lyapunov_bound_violations'])
     history = sum(followers['lyapunov_violations_in_history'])
     last = [t for t in followers['lyapunov_last_violation_s'] if t is not None]
     text = ('samples where the rate of L<sub>k</sub> = V(z) + z<sub>v</sub><sup>2</sup>/2, '
-            'measured as its difference over one control period, exceeds Theorem 1\'s bound '
+            "measured as its difference over one control period, exceeds Theorem 1's bound "
             '(alpha<sub>k-1</sub> - beta<sub>k</sub>) z<sub>v</sub><sup>2</sup> (Lemma 1, '
             'corrected as in docs/experiments.md). The bound is that of the continuous-time, '
             'delay-free loop; this run is sampled, its controls held over each period, so the '
@@ -199,7 +201,7 @@ def _lyapunov_text(followers, theta_s):
 
 
 def _links(links):
-    """The links' table and what its numbers mean."""
+    """Return the links' table and what its numbers mean."""
     rows = []
     for link in links:
         shown = {**link, 'controls_on_their_way': link['controls_not_received']
@@ -213,7 +215,7 @@ def _links(links):
 
 
 def _table(headers, rows):
-    """An HTML table; headers are HTML, a cell is text or ``(css class, HTML)``."""
+    """Return an HTML table; headers are HTML, a cell is text or ``(css class, HTML)``."""
     head = ''.join(f'<th>{h}</th>' for h in headers)
     body = ''.join('<tr>' + ''.join(_td(c) for c in row) + '</tr>' for row in rows)
     return f'<table><tr>{head}</tr>{body}</table>'

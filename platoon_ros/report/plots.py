@@ -1,4 +1,5 @@
-"""PNG plots like the paper's figures, from a run's time series (matplotlib, Agg backend).
+"""
+PNG plots like the paper's figures, from a run's time series (matplotlib, Agg backend).
 
 Absolute plot: positions (m), speeds (m/s) and controls (m/s^2) of every vehicle. Relative plot:
 gaps z_k (m), relative speeds z_k^v (m/s) and local controls u_k^l (m/s^2) of every follower; with
@@ -72,10 +73,12 @@ def plot_run(result, scenario, out_dir):
     out_dir = Path(out_dir)
     delayed = scenario.theta_s > 0.0 and scenario.terms.delay_compensation
     return [
-        plot_absolute(result.t, result.y, result.v, result.u, out_dir / f'{scenario.name}_absolute.png',
+        plot_absolute(result.t, result.y, result.v, result.u,
+                      out_dir / f'{scenario.name}_absolute.png',
                       f'{scenario.name}: absolute values'),
         plot_relative(result.t, result.gaps_m, result.rel_speeds_mps, result.u_local,
-                      out_dir / f'{scenario.name}_relative.png', f'{scenario.name}: relative values',
+                      out_dir / f'{scenario.name}_relative.png',
+                      f'{scenario.name}: relative values',
                       regulated_gaps=result.z_reg if delayed else None),
     ]
 
@@ -86,9 +89,10 @@ def plot_tuning(report, path):
     grid = report['grid']
     ax.plot([e['beta'] for e in grid], [e['cost'] for e in grid], 'o-', label='grid')
     if report['refined']:
-        ax.plot([e['beta'] for e in report['refined']], [e['cost'] for e in report['refined']], 'x',
-                label='golden section')
-    ax.axvline(report['best_beta'], color='k', lw=0.8, ls='--', label=f"best beta = {report['best_beta']:.2f}")
+        ax.plot([e['beta'] for e in report['refined']], [e['cost'] for e in report['refined']],
+                'x', label='golden section')
+    ax.axvline(report['best_beta'], color='k', lw=0.8, ls='--',
+               label=f"best beta = {report['best_beta']:.2f}")
     ax.set_xlabel('beta (1/s)')
     ax.set_ylabel(f"cost {report['cost']}")
     ax.set_title(f"{report['scenario']}: {report['cost']} over {report['horizon_s']:g} s, "
@@ -99,7 +103,8 @@ def plot_tuning(report, path):
 
 
 def plot_comparison_errors(times, errors, labels, path, title, columns=1):
-    """Plot the spacing errors (m) of every follower, a panel per combination of platoon compare.
+    """
+    Plot the spacing errors (m) of every follower, a panel per combination of platoon compare.
 
     A panel whose errors all stay below :data:`~platoon_ros.core.metrics.ERROR_FLOOR_M` shows
     that band and says so instead of drawing rounding noise as lines.
@@ -141,7 +146,8 @@ def plot_comparison_errors(times, errors, labels, path, title, columns=1):
 
 
 def plot_string_gains(rows, labels, path, title):
-    """Plot the peak string-stability gains of followers 2..n of each combination with any.
+    """
+    Plot the peak string-stability gains of followers 2..n of each combination with any.
 
     Colour by law, line style by delay; the dashed black line is the bound
     (:data:`~platoon_ros.core.metrics.STRING_STABLE_GAIN`). Combinations without a gain (their
@@ -178,13 +184,17 @@ def plot_string_gains(rows, labels, path, title):
 
 
 def _colour(i):
-    """The i-th colour of the plots: matplotlib's tab10, then tab20's lighter half."""
+    """Return the i-th colour of the plots: matplotlib's tab10, then tab20's lighter half."""
     return plt.cm.tab10(i) if i < 10 else plt.cm.tab20((2 * i + 1) % 20)
 
 
 def _save(fig, path):
-    """Write ``fig`` as a PNG of at most PNG_COLOURS colours (a palette: a third of the bytes of
-    full colour, which antialiased lines over thousands of samples make large) and close it."""
+    """
+    Write ``fig`` as a PNG of at most PNG_COLOURS colours and close it.
+
+    A palette takes a third of the bytes of full colour, which antialiased lines over thousands
+    of samples make large.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.set_dpi(DPI)
