@@ -65,6 +65,8 @@ FOREIGN_GRACE_S = 3.0
 NAMELESS_GRACE_S = 10.0
 #: The node name rmw gives an endpoint whose node is not known yet.
 NAMELESS = '_NODE_NAME_UNKNOWN_'
+#: The port of ``--foxglove`` without a value: Foxglove's default (its WebSocket connection's).
+FOXGLOVE_PORT = 8765
 #: How long the end of the run may take to reach the nodes still there before platoon run leaves the
 #: domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
@@ -89,6 +91,10 @@ def add_parser(subparsers):
     p.add_argument('--strict', action='store_true',
                    help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
                         'a link message late, a control that missed its period)')
+    p.add_argument('--foxglove', type=int, nargs='?', const=FOXGLOVE_PORT, metavar='PORT',
+                   help='serve the live graph to Foxglove (WebSocket on 127.0.0.1, port PORT, '
+                        f'default {FOXGLOVE_PORT}; in Foxglove: Open connection, Foxglove '
+                        'WebSocket)')
     p.set_defaults(run=run)
     return p
 
@@ -108,7 +114,7 @@ def run(args):
     statuses = {}
     result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
                                scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout,
-                               statuses=statuses)
+                               statuses=statuses, foxglove_port=args.foxglove)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
@@ -163,7 +169,7 @@ def format_health(health):
 
 
 def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None,
-              statuses=None):
+              statuses=None, foxglove_port=None):
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
 
@@ -183,6 +189,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
         key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one from
         its record; None: not kept.
+    :param foxglove_port: serve the live graph over the Foxglove WebSocket protocol on this port of
+        127.0.0.1 for as long as the run lasts (platoon_ros.nodes.foxglove_bridge); None: not.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -200,7 +208,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
             domain_id = int(fixed) if fixed else leases.enter_context(allocate_domain_id()).domain_id
             monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
             try:
-                wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s)
+                wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s,
+                                        foxglove_port)
                 break
             except ForeignNodes as err:
                 found = f'ROS domain {domain_id}: {_describe(err.foreign)}, not started by this run'
@@ -232,7 +241,7 @@ class ForeignNodes(Exception):
         self.foreign = foreign
 
 
-def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s):
+def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s, foxglove_port=None):
     """Run ``plan`` on ``monitor``'s domain; the wall time (s). Its nodes start at once, while the
     monitor listens for nodes of other runs: the plant starts the run only once the monitor has said
     that it is ready (the monitor is among its ``ready_nodes``), after :data:`PROBE_S` and once it sees
@@ -246,20 +255,25 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, t
     print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
           f'ROS domain {monitor.domain_id}, run {monitor.run_id}, run dir {run_dir}')
     env = ros_environment(monitor.domain_id)
+    bridge = None if foxglove_port is None else monitor.serve_foxglove(foxglove_port)
     started = time.monotonic()
-    with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
-        monitor.expect(plan + ([recorder] if recorder else []))
-        plant = 'composed' if composed else 'plant'
-        monitor.probe(launcher, plan)
-        monitor.wait_for_start(launcher, plant)
-        # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
-        tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
-            if mode == 'realtime' and not composed else []
-        status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
-        monitor.settle()
-        monitor.end()
-        if status != 0:
-            raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+    try:
+        with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
+            monitor.expect(plan + ([recorder] if recorder else []))
+            plant = 'composed' if composed else 'plant'
+            monitor.probe(launcher, plan)
+            monitor.wait_for_start(launcher, plant)
+            # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
+            tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
+                if mode == 'realtime' and not composed else []
+            status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
+            monitor.settle()
+            monitor.end()
+            if status != 0:
+                raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+    finally:
+        if bridge is not None:
+            bridge.close()
     return time.monotonic() - started
 
 
@@ -326,6 +340,21 @@ class RunMonitor:
     def _on_diagnostics(self, msg):
         for status in msg.status:
             self.statuses[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def serve_foxglove(self, port):
+        """Serve the run's topics to Foxglove on ``port`` from this node while it spins (a
+        :class:`~platoon_ros.nodes.foxglove_bridge.FoxgloveBridge`, to close at the end).
+
+        :raises CliError: the port cannot be listened on.
+        """
+        from platoon_ros.nodes.foxglove_bridge import FoxgloveBridge
+        try:
+            bridge = FoxgloveBridge(self.node, port)
+        except OSError as err:
+            raise CliError(str(err)) from None
+        print(f'foxglove: {bridge.url} (in Foxglove: Open connection, Foxglove WebSocket)',
+              flush=True)
+        return bridge
 
     def spin(self, duration_s):
         """Run the monitor's callbacks for ``duration_s`` (s)."""
