@@ -39,6 +39,9 @@
   <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <!-- ROS 2's linter tests: test/test_flake8.py, test/test_pep257.py. -->
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
   <!-- Plugins nothing imports: pytest.ini's `timeout`, the tests' @pytest.mark.flaky. -->
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-pytest-rerunfailures-pip</test_depend>

@@ -25,7 +25,9 @@ PACKAGE = 'platoon_ros'
 # Import name (top-level module) -> its package.xml key: a ROS package by its name, a Python
 # library by its rosdep key (package.xml says why some keys end in -pip).
 DEPENDENCY_KEYS = {
+    'ament_flake8': 'ament_flake8',
     'ament_index_python': 'ament_index_python',
+    'ament_pep257': 'ament_pep257',
     'builtin_interfaces': 'builtin_interfaces',
     'diagnostic_msgs': 'diagnostic_msgs',
     'geometry_msgs': 'geometry_msgs',
