@@ -17,18 +17,18 @@ divide the messages taken by the CPU time (user + system) of that process's whol
 """
 import argparse
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from platoon_ros.cli.ros_env import (FASTDDS_PROFILE, allocate_domain_id,  # noqa: E402
-                                     config_path, ros_environment)
+from platoon_ros.cli.ros_env import (allocate_domain_id, config_path,  # noqa: E402
+                                     FASTDDS_PROFILE, ros_environment)
 
 STRING_TYPE = 'std_msgs/msg/String'
 
@@ -77,11 +77,10 @@ def publish(topics: list[str], rate_hz: float, duration_s: float, payload: int) 
 def count_only(topics: list[str]) -> int:
     """Floor process body: raw subscriptions like the recorder's that only count; prints
     ``received N`` every 0.5 s and at exit. Measures what rclpy alone costs per message."""
+    from platoon_ros.nodes.spin import spin
     import rclpy
     from rclpy.qos import QoSProfile
     from std_msgs.msg import String
-
-    from platoon_ros.nodes.spin import spin
 
     rclpy.init()
     node = rclpy.create_node('bench_counter')

@@ -38,25 +38,25 @@ Usage::
 (``graph_probe`` is imported from this file's directory, which Python puts first on sys.path.)
 """
 import argparse
+from pathlib import Path
 import shutil
 import sys
 import tempfile
 import time
-from pathlib import Path
-
-import numpy as np
-import yaml
 
 import graph_probe
-from graph_probe import CpuSampler, ProbeConfig, RunError, run_probe, stop_on_termination, timing_from_wall
+from graph_probe import (CpuSampler, ProbeConfig, run_probe, RunError, stop_on_termination,
+                         timing_from_wall)
+import numpy as np
+from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, load
 from platoon_ros.cli.launcher import Launcher
-from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
 from platoon_ros.cli.recorded import plant_output
-from platoon_ros.cli.run import PLANT_OUTPUT, RunMonitor, scenario_yaml, truth_result
 from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
+from platoon_ros.cli.run import PLANT_OUTPUT, RunMonitor, scenario_yaml, truth_result
+import yaml
 
 SCENARIO = 'paper_delay'
 #: Wall-clock allowance of a run beyond its periods at 100 ms each (s).

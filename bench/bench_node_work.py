@@ -35,13 +35,8 @@ import statistics
 import tempfile
 import time
 
-import rclpy
-
-import graph_probe
 from bench_graph import probe_config
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray
-
+import graph_probe
 from platoon_ros.cli.common import load
 from platoon_ros.cli.plan import node_plan
 from platoon_ros.cli.ros_env import allocate_domain_id
@@ -49,6 +44,9 @@ from platoon_ros.core.vehicle_model import GRAVITY_MPS2
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes.composed import build_nodes
 from platoon_ros.nodes.plant import LIDAR_RADIATION
+import rclpy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
 
 SCENARIO = 'paper_delay'
 WARMUP_PERIODS = 500

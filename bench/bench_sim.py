@@ -7,8 +7,8 @@ vehicle saturates (a long string started from 2 m gaps drives its rear to the ac
 NOTES.md). Run: ``make bench`` or ``python bench/bench_sim.py [--quick]``.
 """
 import argparse
-import time
 from pathlib import Path
+import time
 
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled

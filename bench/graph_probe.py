@@ -44,18 +44,17 @@ process. ``bench/bench_graph.py`` runs it beside ``platoon run``. The commands `
 """
 import argparse
 import dataclasses
+from dataclasses import dataclass
 import math
 import os
+from pathlib import Path
 import signal
 import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.nodes import _cdr
 
@@ -303,6 +302,9 @@ def _build_nodes(config, roles, output_path):
     """The probe nodes for ``roles`` (``('plant', 0)``, ``('vehicle', k)``, ``('relay', k)``)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import AccelStamped, TwistStamped
+    from platoon_ros.nodes import interfaces as ifc
+    from platoon_ros.nodes.plant import LIDAR_RADIATION
+    from platoon_ros.nodes.spin import request_shutdown
     from rclpy.clock import Clock as WallClock
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -310,10 +312,6 @@ def _build_nodes(config, roles, output_path):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState, Range
     from std_msgs.msg import String
-
-    from platoon_ros.nodes import interfaces as ifc
-    from platoon_ros.nodes.plant import LIDAR_RADIATION
-    from platoon_ros.nodes.spin import request_shutdown
 
     n_vehicles = config.vehicles
     period_ns = ifc.seconds_to_ns(config.period_s)
@@ -551,10 +549,9 @@ def all_roles(config):
 
 def _spin(nodes, config):
     """Spin ``nodes`` as ``config.spin`` says until their context is shut down."""
+    from platoon_ros.nodes.spin import spin
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
-
-    from platoon_ros.nodes.spin import spin
     if config.spin == 'nodes':
         spin(nodes)
         return

@@ -5,12 +5,11 @@ The test process joins ROS graphs itself (``rclpy_context``), so the loopback Fa
 suite stays on 127.0.0.1 even when pytest was started without ``scripts/ros_env.sh``.
 """
 import os
+from test.procs import ProcessGroup
 import warnings
 
-import pytest
-
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
-from test.procs import ProcessGroup
+import pytest
 
 _PROCESS_WIDE_ROS_VARS = (
     'AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',

@@ -6,16 +6,15 @@ once the subscription exists. Run it where a test cannot join the graph itself, 
 test host (test/hosts.py), and read its stdout file with :func:`read_statuses`.
 """
 import json
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
-
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
+import rclpy
+from rclpy.node import Node
 
 
 class DiagnosticsProbe(Node):

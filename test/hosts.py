@@ -12,12 +12,12 @@ every other host. :meth:`HostNetwork.close` kills whatever still runs inside a n
 deletes the namespaces (their veths go with them); namespaces left by a test process that died
 are deleted by the next :meth:`HostNetwork.create`.
 """
+from collections.abc import Sequence
 import os
 import re
 import shutil
 import signal
 import subprocess
-from collections.abc import Sequence
 
 from platoon_ros.cli.ros_env import pid_alive
 

@@ -8,14 +8,14 @@
   fails naming what it waited for.
 - :data:`SPIN_PROBE` is a minimal node built on ``platoon_ros.nodes.spin`` to start as a child.
 """
+from collections.abc import Callable, Mapping, Sequence
 import itertools
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
 from typing import TypeVar
 
 #: How long a child gets to exit after SIGINT before it is killed (s).

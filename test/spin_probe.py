@@ -12,12 +12,11 @@ Parameters (``--ros-args -p name:=value``):
 import sys
 import threading
 
+from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import Int64
-
-from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
 
 
 class SpinProbe(Node):

@@ -10,15 +10,14 @@ the path (the venv's editable install of this repository would otherwise shadow 
 """
 import ast
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import sys
+from test.procs import Child, ProcessGroup, wait_until
 import xml.etree.ElementTree as ElementTree
-from pathlib import Path
 
 import pytest
-
-from test.procs import Child, ProcessGroup, wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = 'platoon_ros'
@@ -307,11 +306,10 @@ def test_nodes_start_from_installed_executables_with_overrides_and_remappings(co
                                                                            rclpy_context, tmp_path):
     """``ros2 run platoon_ros <node> --ros-args ...`` as a user types it, against the colcon install."""
     from geometry_msgs.msg import AccelStamped
+    from platoon_ros.nodes import interfaces as ifc
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray
-
-    from platoon_ros.nodes import interfaces as ifc
 
     env = {**installed_env(colcon_prefix), 'ROS_DOMAIN_ID': str(ros_domain)}
     executables = ros2_run_executables(env['AMENT_PREFIX_PATH'])

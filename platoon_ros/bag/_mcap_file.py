@@ -9,17 +9,17 @@ the file as they come, Chunk records each followed by its MessageIndex records, 
 summary (schemas, channels, statistics, chunk and metadata indexes, summary offsets), Footer,
 magic. Nothing leaves memory until :meth:`McapFileWriter.flush_chunk` or :meth:`finish`.
 """
-import struct
-import zlib
 from array import array
+import struct
 from typing import BinaryIO
+import zlib
 
 import lz4.frame
-import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, McapRecord, Metadata,
                           MetadataIndex, Schema, Statistics, SummaryOffset)
+import zstandard
 
 MAGIC = b'\x89MCAP0\r\n'
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')  # opcode, length, channel, sequence, log, publish

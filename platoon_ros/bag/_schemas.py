@@ -12,8 +12,8 @@ with ``IDL: pkg/msg/Name`` headers, the root one included. This module does the 
 import functools
 import json
 import os
-import re
 from pathlib import Path
+import re
 
 from platoon_ros.bag.errors import BagError
 

@@ -2,11 +2,10 @@
 import importlib
 from typing import Any
 
-from rclpy.serialization import deserialize_message
-
 from platoon_ros.bag._schemas import split_type_name
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagMessage
+from rclpy.serialization import deserialize_message
 
 
 def message_class(type_name: str) -> type:

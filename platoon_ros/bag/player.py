@@ -9,18 +9,17 @@ playback position, so that ``use_sim_time`` nodes follow the replay; recorded ``
 messages are then not replayed. The player runs in the calling thread, needs no executor, and
 stops at the end of the bag (or loops), or within :data:`MAX_SLEEP_S` of its context's shutdown.
 """
-import time
 from dataclasses import dataclass, field
-
-from rclpy.duration import Duration
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
+import time
 
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import message_class
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 #: Longest single sleep (s): bounds how late the player notices a shutdown.
 MAX_SLEEP_S = 0.05

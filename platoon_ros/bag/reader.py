@@ -8,26 +8,25 @@ magic, a CRC mismatch, a chunk that does not decompress, a ``metadata.yaml`` tha
 raises :class:`BagError` naming the file and what is wrong. ROS-free: decoding to message
 objects is in :mod:`platoon_ros.bag.decode`.
 """
+from dataclasses import dataclass
 import heapq
 import io
+from pathlib import Path
 import re
 import struct
-from dataclasses import dataclass
-from pathlib import Path
 from types import TracebackType
 from typing import Any, Iterable, Iterator
 
-import yaml
-import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import CRCValidationError, breakup_chunk
-
-from platoon_ros.bag._metadata import QosProfile, qos_profiles_from_yaml
+from mcap.stream_reader import breakup_chunk, CRCValidationError
+from platoon_ros.bag._metadata import qos_profiles_from_yaml, QosProfile
 from platoon_ros.bag.errors import BagError
+import yaml
+import zstandard
 
 __all__ = ['BagError', 'BagMessage', 'BagReader', 'Recovery', 'TopicInfo']
 

@@ -6,12 +6,12 @@ only when every publisher offers it, so that it connects to all of them; a playe
 the recorded publishers offered when they all agreed on the policies that matter for
 compatibility, and the rclpy default otherwise.
 """
+from platoon_ros.bag._metadata import default_qos_profile
+from platoon_ros.bag._metadata import QosProfile as BagQos
 from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 from rclpy.topic_endpoint_info import TopicEndpointInfo
-
-from platoon_ros.bag._metadata import QosProfile as BagQos, default_qos_profile
 
 _DURATIONS = ('deadline', 'lifespan', 'liveliness_lease_duration')
 _POLICIES = {'history': HistoryPolicy, 'reliability': ReliabilityPolicy,

@@ -13,8 +13,8 @@ the start time), which are published once, survive a kill as soon as they are wr
 ``metadata.yaml`` and each file's summary section are written by :meth:`BagWriter.close`.
 """
 import os
-import time
 from pathlib import Path
+import time
 from types import TracebackType
 from typing import BinaryIO
 

@@ -7,14 +7,14 @@ own session so that its whole process group can be signalled, with stdout and st
 left; it runs on every exit path (a context manager), also on Ctrl-C and on failure. A recorder is
 started before the plan's nodes and stopped after them, so that it misses nothing of the run.
 """
+from dataclasses import asdict
 import json
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from dataclasses import asdict
-from pathlib import Path
 
 #: The file in the run directory with each process's command line and the run's ROS domain (JSON).
 COMMANDS_FILE = 'commands.json'

@@ -23,8 +23,6 @@ and stops after it; the plan's plant then waits for the recorder (``recorders``)
 """
 from dataclasses import dataclass, field, replace
 
-import yaml
-
 from platoon_ros.cli.common import CliError
 from platoon_ros.core.delay import link_seed
 from platoon_ros.core.fields import key, settings
@@ -32,6 +30,7 @@ from platoon_ros.core.lane import predecessor_schedules
 from platoon_ros.core.leader import PROFILE_FIELDS
 from platoon_ros.core.scenario import LEADER_COMMON, PlantSettings
 from platoon_ros.nodes import interfaces as ifc
+import yaml
 
 #: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
 EXECUTABLES = {

@@ -7,12 +7,11 @@ BAG. A truncated bag (a recorder that was killed) is played up to its last compl
 """
 import sys
 
-import rclpy
-
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.player import Player
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError
+import rclpy
 
 DEFAULT_CLOCK_HZ = 100.0
 

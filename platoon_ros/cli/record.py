@@ -9,9 +9,6 @@ loses at most the last half second.
 ``platoon run --record DIR`` records a run from its first period to its end instead, and checks
 the bag against the run (:func:`missing_messages`).
 """
-import rclpy
-from rclpy.parameter import Parameter
-
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import COMPRESSIONS
@@ -22,6 +19,8 @@ from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.recorder import Recorder
 from platoon_ros.nodes.spin import spin
+import rclpy
+from rclpy.parameter import Parameter
 
 
 def add_parser(subparsers):

@@ -13,8 +13,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-import yaml
-
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
@@ -22,6 +20,7 @@ from platoon_ros.cli.common import CliError
 from platoon_ros.core.health import PLANT_STATUS
 from platoon_ros.core.scenario import scenario_from_dict
 from platoon_ros.nodes import interfaces as ifc
+import yaml
 
 #: diagnostic_msgs/DiagnosticStatus levels by value.
 LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}

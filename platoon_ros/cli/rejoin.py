@@ -10,11 +10,10 @@ import json
 import os
 from pathlib import Path
 
-import yaml
-
 from platoon_ros.cli.common import CliError
 from platoon_ros.cli.launcher import COMMANDS_FILE, processes_whose_command
 from platoon_ros.cli.ros_env import ros_environment
+import yaml
 
 
 def add_parser(subparsers):

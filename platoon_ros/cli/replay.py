@@ -25,27 +25,26 @@ A lockstep recording replays exactly (the node computes each period from stamped
 realtime recording replays exactly where the vehicle had its predecessor's control in time; where
 it held the last one, the replay (lockstep, with the control that did arrive) differs.
 """
+from collections import Counter
 import os
 import signal
 import sys
 import tempfile
 import time
-from collections import Counter
-
-import rclpy
-import yaml
-from rclpy.executors import SingleThreadedExecutor
 
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import decode, message_class
 from platoon_ros.cli.common import CliError
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan
-from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_scenario, require_topics,
-                                      run_periods, start_time_ns)
+from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_scenario,
+                                      require_topics, run_periods, start_time_ns)
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.nodes import interfaces as ifc
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+import yaml
 
 #: Default largest accepted |replayed - recorded| control (m/s^2).
 DEFAULT_TOLERANCE_MPS2 = 1e-9

@@ -22,14 +22,14 @@ rmw_fastrtps append a shared-memory and a UDPv4 transport of its own to the prof
 sockets bound to 0.0.0.0 and to each interface's address, and may bind a user-data port on
 0.0.0.0. Every datagram the participants sent went to 127.0.0.1 (traced with strace).
 """
+from collections.abc import Iterable, Mapping
 import fcntl
 import ipaddress
 import os
+from pathlib import Path
 import sys
 import tempfile
 import time
-from collections.abc import Iterable, Mapping
-from pathlib import Path
 
 PACKAGE = 'platoon_ros'
 FASTDDS_PROFILE = 'fastdds_localhost.xml'

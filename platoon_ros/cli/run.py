@@ -18,18 +18,16 @@ a node it did not start that publishes platoon topics while it runs stops it (ex
 realtime run ends its summary with one ``health:`` line (``--strict``: exit 1 if it degraded). To
 restart a killed node of a realtime run: ``platoon rejoin RUN_DIR NODE``.
 """
+from collections import Counter
+from contextlib import contextmanager, ExitStack
 import os
+from pathlib import Path
 import re
 import signal
 import sys
 import tempfile
 import time
 import uuid
-from collections import Counter
-from contextlib import ExitStack, contextmanager
-from pathlib import Path
-
-import yaml
 
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
@@ -43,6 +41,7 @@ from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
+import yaml
 
 #: The plant's record of the run in the run directory (its ``output_path``: a bag, platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
@@ -264,13 +263,12 @@ class RunMonitor:
         os.environ.update({k: env[k] for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION',
                                                'FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
                                                'ROS_AUTOMATIC_DISCOVERY_RANGE')})
-        import rclpy
         from diagnostic_msgs.msg import KeyValue
+        from platoon_ros.nodes import interfaces as ifc
+        import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.task import Future
         from std_msgs.msg import String
-
-        from platoon_ros.nodes import interfaces as ifc
         self._rclpy, self._ifc, self._key_value = rclpy, ifc, KeyValue
         self.domain_id, self.run_id = domain_id, run_id
         self.context = rclpy.Context()

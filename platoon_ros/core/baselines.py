@@ -39,17 +39,16 @@ period (a vehicle node, behind the interface of platoon_ros.core.law); :class:`B
 every follower of a string at once (the offline simulator). Both call the same element-wise
 functions in the same order, so their controls agree to the bit.
 """
-import math
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
-
 from platoon_ros.core.fields import setting
-from platoon_ros.core.inputs import REJECTIONS, LinkSamples
-from platoon_ros.core.law import COOPERATIVE, HELD, HISTORY, HOLDING, MODE_OF, NO_LINK, RECEIVED, Control, LawStatus
-from platoon_ros.core.measurements import MeasurementHistory, history_control
-from platoon_ros.core.vehicle_model import VehicleModel, resistance
-
+from platoon_ros.core.inputs import LinkSamples, REJECTIONS
+from platoon_ros.core.law import (Control, COOPERATIVE, HELD, HISTORY, HOLDING, LawStatus, MODE_OF,
+                                  NO_LINK, RECEIVED)
+from platoon_ros.core.measurements import history_control, MeasurementHistory
+from platoon_ros.core.vehicle_model import resistance, VehicleModel
 
 
 @dataclass(frozen=True)

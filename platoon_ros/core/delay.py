@@ -61,14 +61,13 @@ their sequence of fates.
 :class:`LinkStatistics` counts what a relay did with the messages of a link, per fault, and
 summarises the achieved delays (:func:`summarize_delays`: mean, p50, p99, max).
 """
-import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
+import math
+import re
 from typing import NamedTuple
 
 import numpy as np
-
 from platoon_ros.core.fields import setting
 
 DELAY_MODELS = ('constant', 'uniform', 'normal')

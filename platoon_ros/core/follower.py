@@ -40,20 +40,19 @@ stamp off the period grid, a period not newer than the last one used (``stale``;
 but newer is kept, to be held), a second control for the same period (``duplicate``) or one more
 than MAX_AHEAD_PERIODS ahead is rejected and counted; it never reaches ``u_k``.
 """
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
-
 from platoon_ros.core.baselines import COMPARISON_LAWS, ControllerConfig
-from platoon_ros.core.controller import (ControlTerms, FollowerGains, autonomous_control, autonomous_gains,
-                                         follower_control, local_control)
+from platoon_ros.core.controller import (autonomous_control, autonomous_gains, ControlTerms,
+                                         follower_control, FollowerGains, local_control)
 from platoon_ros.core.fields import setting
-from platoon_ros.core.inputs import REJECTIONS, LinkSamples
-from platoon_ros.core.law import (AUTONOMOUS, COOPERATIVE, HELD, HISTORY, HOLDING, MODE_OF, RECEIVED, Control,
-                                  LawStatus)
-from platoon_ros.core.measurements import MeasurementHistory, history_control
-from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
+from platoon_ros.core.inputs import LinkSamples, REJECTIONS
+from platoon_ros.core.law import (AUTONOMOUS, Control, COOPERATIVE, HELD, HISTORY, HOLDING,
+                                  LawStatus, MODE_OF, RECEIVED)
+from platoon_ros.core.measurements import history_control, MeasurementHistory
+from platoon_ros.core.vehicle_model import lipschitz_constant, VehicleModel
 
 
 @dataclass(frozen=True)

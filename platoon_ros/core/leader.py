@@ -4,11 +4,11 @@
 The paper's reference (Section VI) is three smoothed rectangular pulses of w between 15 and 30 N m;
 their timing is not given, so the scenarios state it (config/scenarios, docs/experiments.md).
 """
-import math
 from dataclasses import dataclass
+import math
 
 from platoon_ros.core.fields import setting
-from platoon_ros.core.law import LEADING, NO_LINK, Control, LawStatus
+from platoon_ros.core.law import Control, LawStatus, LEADING, NO_LINK
 from platoon_ros.core.vehicle_model import torque_gain
 
 #: Each profile's own fields (the scenario's ``leader`` section states them; ``ramp_s`` may be left out).

@@ -11,14 +11,12 @@ held over a step it is solved exactly, ``u_act(t) = u_cmd + (u_act(0) - u_cmd) *
 RK4 evaluates that input at each stage's time. ``tau = 0`` is today's plant, arithmetic unchanged.
 At t = 0 ``u_act`` is the input that holds each vehicle's initial speed, ``-f_k(v_k(0))``.
 """
+from dataclasses import dataclass
 import math
 
-from dataclasses import dataclass
-
 import numpy as np
-
 from platoon_ros.core.fields import setting
-from platoon_ros.core.vehicle_model import VehicleModel, resistance
+from platoon_ros.core.vehicle_model import resistance, VehicleModel
 
 
 @dataclass(frozen=True)

@@ -27,25 +27,24 @@ simulator applies exactly theta_s, which the compensated law also sees through a
 long as no delay exceeds theta_s, and ignores the link faults (core.delay), which only the relays apply.
 docs/scenarios.md documents every field.
 """
-import math
 from dataclasses import dataclass, field, replace
+import math
 from pathlib import Path
 
 import numpy as np
-import yaml
-
-from platoon_ros.core.baselines import GAIN_SECTIONS, LAWS, ControllerConfig, desired_gap
+from platoon_ros.core.baselines import ControllerConfig, desired_gap, GAIN_SECTIONS, LAWS
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.delay import LinkConfig
 from platoon_ros.core.fields import bounds, key, setting, settings
 from platoon_ros.core.follower import FollowerOptions
-from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
-from platoon_ros.core.leader import PROFILE_FIELDS, PROFILES, LeaderProfile
+from platoon_ros.core.lane import Lane, LaneEvent, LEAVE, MERGE
+from platoon_ros.core.leader import LeaderProfile, PROFILE_FIELDS, PROFILES
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS, initial_regulated_gap
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.potential import equilibrium_gap
 from platoon_ros.core.sensors import SensorNoise
-from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
+from platoon_ros.core.vehicle_model import lipschitz_constant, VehicleModel
+import yaml
 
 
 @dataclass(frozen=True)

@@ -18,11 +18,10 @@ continuous (:func:`simulate_continuous`)
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-
 from platoon_ros.core.baselines import BaselineString
 from platoon_ros.core.controller import local_control, string_controls
 from platoon_ros.core.lane import MERGE, predecessor_schedules
-from platoon_ros.core.measurements import MeasurementHistory, history_control
+from platoon_ros.core.measurements import history_control, MeasurementHistory
 from platoon_ros.core.network import LinkedString
 from platoon_ros.core.plant import acceleration
 from platoon_ros.core.vehicle_model import VehicleModel

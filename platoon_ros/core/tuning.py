@@ -17,11 +17,10 @@ with period h is itself near instability once ``beta*h`` approaches 2 (beta = 20
 would measure the sampling rather than the law. With theta > 0 the sampled-data loop is used; keep
 ``beta_max * control_period_s`` well below 2 there.
 """
-import math
 from dataclasses import replace
+import math
 
 import numpy as np
-
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
 
 COSTS = ('g1', 'g2', 'g3')

@@ -22,8 +22,7 @@ erase an earlier saturation.
 from typing import NamedTuple
 
 import numpy as np
-
-from platoon_ros.core.lane import Lane, apply_events, true_readings
+from platoon_ros.core.lane import apply_events, Lane, true_readings
 from platoon_ros.core.plant import Plant
 from platoon_ros.core.sensors import SensorNoise, Sensors
 

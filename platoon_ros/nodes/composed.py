@@ -7,14 +7,13 @@ parameters and remappings as the separate processes. The plan comes as the JSON 
 import json
 import sys
 
-import rclpy
-from rclpy.parameter import Parameter
-
 from platoon_ros.nodes.delay_relay import DelayRelay
 from platoon_ros.nodes.parameters import ParameterError
 from platoon_ros.nodes.plant import PlantNode
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
 from platoon_ros.nodes.vehicle import VehicleNode
+import rclpy
+from rclpy.parameter import Parameter
 
 NODE_CLASSES = {'plant': PlantNode, 'vehicle': VehicleNode, 'delay_relay': DelayRelay}
 

@@ -74,19 +74,18 @@ import re
 import sys
 import threading
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
-
-from platoon_ros.core.delay import LinkConfig, link_status_values, parse_link_status
+from platoon_ros.core.delay import link_status_values, LinkConfig, parse_link_status
 from platoon_ros.core.lane import schedule_from_flat
 from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
 from platoon_ros.nodes import _cdr, interfaces
 from platoon_ros.nodes.membership import RunMembership
-from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
+from platoon_ros.nodes.parameters import declare, ParameterError, read_settings
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 
 NODE_NAME = 'delay_relay'
 #: Relative topic names; the launcher remaps them per link.

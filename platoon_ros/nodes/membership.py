@@ -26,14 +26,13 @@ callbacks wait) just before it announces that it is ready (test/cli/test_run_mem
 import os
 import time
 
-import rclpy
 from diagnostic_msgs.msg import KeyValue
-from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.node import Node
-
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.parameters import declare
 from platoon_ros.nodes.spin import request_shutdown
+import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
 
 #: How long a node with a ``run_id`` waits to hear its run announced before it refuses to take part
 #: (s, wall): discovery on a loaded machine, with the announcement latched before the nodes start.

@@ -10,17 +10,16 @@ description) and writes the tables between the markers ``<!-- parameters: NODE -
 join the ROS domain of the environment for as long as they are listed.
 """
 import argparse
+from pathlib import Path
 import re
 import sys
-from pathlib import Path
-
-import rclpy
-from rclpy.parameter import Parameter
 
 from platoon_ros.nodes.delay_relay import DelayRelay
 from platoon_ros.nodes.parameters import parameter_rows
 from platoon_ros.nodes.plant import PlantNode
 from platoon_ros.nodes.vehicle import VehicleNode
+import rclpy
+from rclpy.parameter import Parameter
 
 DOC = Path(__file__).resolve().parents[2] / 'docs' / 'interfaces.md'
 HEADER = ('parameter', 'type', 'default', 'range', 'meaning')

@@ -10,12 +10,11 @@ in core. :func:`parameter_rows` lists what a node declared, for the tables of do
 """
 import math
 
+from platoon_ros.core.fields import bounds, key, range_text, settings
+from platoon_ros.core.scenario import dataclass_from_dict, ScenarioError
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
-
-from platoon_ros.core.fields import bounds, key, range_text, settings
-from platoon_ros.core.scenario import ScenarioError, dataclass_from_dict
 
 
 class ParameterError(ValueError):

@@ -49,25 +49,18 @@ Before the start the plant also waits until it has heard its run on /platoon/run
 topics exist), so that a node slow to start delays the run instead of missing its first periods.
 """
 import math
+from pathlib import Path
 import re
 import sys
 import time
-from pathlib import Path
 
-import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.serialization import serialize_message
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, Range
-
+import numpy as np
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import type_name
 from platoon_ros.bag.writer import BagWriter
-from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
+from platoon_ros.core.lane import Lane, LaneEvent, LEAVE, MERGE
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.scenario import PlantSettings
 from platoon_ros.core.sensors import SensorNoise
@@ -77,8 +70,14 @@ from platoon_ros.core.world import World
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.membership import RunMembership
-from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
+from platoon_ros.nodes.parameters import declare, ParameterError, read_settings
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, Range
 
 # How often the plant checks, before the start, whether every subscriber is there (s, wall).
 READY_POLL_S = 0.05

@@ -11,23 +11,22 @@ publishes that message's stamp on /recorder/progress: how far it has recorded, w
 plant waits on (docs/architecture.md, "Recording"). SIGINT and SIGTERM close the bag (MCAP footer,
 ``metadata.yaml``); a SIGKILL loses at most the chunk not yet flushed (``chunk_interval_s``).
 """
+from dataclasses import dataclass
 import re
 import sys
 import time
-from dataclasses import dataclass
-
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import message_class
 from platoon_ros.bag.errors import BagError
-from platoon_ros.bag.writer import COMPRESSIONS, BagWriter
+from platoon_ros.bag.writer import BagWriter, COMPRESSIONS
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 # Hidden topics (a name part starting with "_") are recorded only when named in ``topics``.
 _HIDDEN_PART = re.compile(r'(^|/)_')

@@ -82,15 +82,15 @@ Signals
     (while Python imports the modules) still ends the process the default way.
 """
 import argparse
+from collections.abc import Callable, Iterable, Sequence
 import os
 import signal
 import sys
 import threading
-from collections.abc import Callable, Iterable, Sequence
 
 import rclpy
-from rclpy.context import Context
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.context import Context
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node

@@ -28,28 +28,27 @@ import math
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
-
 from platoon_ros.core.baselines import GAIN_SECTIONS, LAWS
 from platoon_ros.core.controller import ControlTerms, FollowerGains
-from platoon_ros.core.follower import FollowerOptions, LawConfig, follower_law
-from platoon_ros.core.inputs import PeriodInputs, period_of
+from platoon_ros.core.follower import follower_law, FollowerOptions, LawConfig
+from platoon_ros.core.inputs import period_of, PeriodInputs
 from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
 from platoon_ros.core.law import COOPERATIVE
 from platoon_ros.core.leader import Leader, LeaderProfile
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS
-from platoon_ros.core.scenario import ScenarioError, controller_from_dict, leader_from_dict
+from platoon_ros.core.scenario import controller_from_dict, leader_from_dict, ScenarioError
 from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.membership import RunMembership
-from platoon_ros.nodes.parameters import ParameterError, declare, declare_settings, read_settings
+from platoon_ros.nodes.parameters import declare, declare_settings, ParameterError, read_settings
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 # Realtime: a node that learns the start time this long after it joins the running platoon (s).
 JOIN_AFTER_S = 0.5

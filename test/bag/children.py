@@ -1,10 +1,10 @@
 """Child processes of the multi-process bag tests: the recorder node and the sample publisher."""
-import sys
 from pathlib import Path
+import sys
+from test.bag.samples import TOPICS
 
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
-from test.bag.samples import TOPICS
 
 PUBLISHER = Path(__file__).with_name('publisher_child.py')
 REPO = Path(__file__).resolve().parents[2]

@@ -11,16 +11,15 @@ usage: publisher_child.py --count N --rate HZ [--wait-subscribers S] [--topics T
 """
 import argparse
 import sys
+from test.bag.samples import sample_message, TOPICS
 import time
-
-import rclpy
-from rclpy.duration import Duration
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from platoon_ros.bag.decode import message_class
 from platoon_ros.nodes.spin import spin
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.utilities import remove_ros_args
-from test.bag.samples import TOPICS, sample_message
 
 LATCHED = '/diagnostics'
 

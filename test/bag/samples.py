@@ -4,13 +4,12 @@ from pathlib import Path
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
+from platoon_ros.bag._metadata import default_qos_profile
+from platoon_ros.bag.writer import BagWriter
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Range
 from std_msgs.msg import String
-
-from platoon_ros.bag._metadata import default_qos_profile
-from platoon_ros.bag.writer import BagWriter
 
 #: Topic name -> message type of the sample bag.
 TOPICS = {

@@ -1,16 +1,16 @@
 """A bag from BagWriter is read and fully decoded by the mcap library, rosbags and BagReader,
 with counts equal to metadata.yaml."""
-import pytest
-import yaml
+from test.bag.samples import sample_message, TOPICS, write_sample_bag
+
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rosbags.rosbag2 import Reader as RosbagsReader
-from rosbags.typesys import Stores, get_typestore
-
 from platoon_ros.bag._metadata import qos_profiles_from_yaml
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
-from test.bag.samples import TOPICS, sample_message, write_sample_bag
+import pytest
+from rosbags.rosbag2 import Reader as RosbagsReader
+from rosbags.typesys import get_typestore, Stores
+import yaml
 
 PER_TOPIC = 300
 

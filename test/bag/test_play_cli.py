@@ -1,10 +1,9 @@
 """``platoon play`` argument handling (the playback itself is in test_record_play.py)."""
 import argparse
 
-import pytest
-
 from platoon_ros.cli import play
 from platoon_ros.cli.common import CliError
+import pytest
 
 
 def parse(*argv: str) -> argparse.Namespace:

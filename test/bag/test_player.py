@@ -1,15 +1,14 @@
 """Player options in one process: topic selection, remapping, start offset, rate and loop."""
+from test.bag.samples import PERIOD_NS, write_sample_bag
+from test.procs import wait_until
 import threading
 
+from platoon_ros.bag.player import Player
+from platoon_ros.bag.reader import BagReader
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from std_msgs.msg import String
-
-from platoon_ros.bag.player import Player
-from platoon_ros.bag.reader import BagReader
-from test.bag.samples import PERIOD_NS, write_sample_bag
-from test.procs import wait_until
 
 PER_TOPIC = 20  # 120 messages 1 ms apart
 

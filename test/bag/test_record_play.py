@@ -2,13 +2,12 @@
 relative timing (rate 1), and /clock following the bag time."""
 import signal
 import statistics
-
-import pytest
+from test.bag.children import recorded_so_far, start_publisher, start_recorder
+from test.procs import wait_until
 
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
-from test.bag.children import recorded_so_far, start_publisher, start_recorder
-from test.procs import wait_until
+import pytest
 
 pytestmark = pytest.mark.slow
 TOPICS = ('/vehicle_1/accel', '/vehicle_1/twist', '/chatter')

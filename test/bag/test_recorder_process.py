@@ -1,14 +1,13 @@
 """The recorder as a child process over DDS: SIGINT or SIGTERM give a complete bag, SIGKILL a
 readable one."""
 import signal
-
-import pytest
+from test.bag.children import recorded_so_far, start_publisher, start_recorder
+from test.bag.samples import sample_message, TOPICS
+from test.procs import wait_until
 
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
-from test.bag.children import recorded_so_far, start_publisher, start_recorder
-from test.bag.samples import TOPICS, sample_message
-from test.procs import wait_until
+import pytest
 
 pytestmark = pytest.mark.slow
 

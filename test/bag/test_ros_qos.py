@@ -1,13 +1,12 @@
 """QoS conversions between rclpy and the bag, and rosbag2's request/offer adaptation rules."""
 from types import SimpleNamespace
 
-import yaml
+from platoon_ros.bag import ros_qos
+from platoon_ros.bag._metadata import default_qos_profile, qos_profiles_to_yaml
 from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
-
-from platoon_ros.bag import ros_qos
-from platoon_ros.bag._metadata import default_qos_profile, qos_profiles_to_yaml
+import yaml
 
 INFINITE = Duration(nanoseconds=2**63 - 1)
 

@@ -1,10 +1,9 @@
 """Schema texts are what rosbag2 writes: root first, then each dependency once, depth first."""
 import re
 
-import pytest
-
 from platoon_ros.bag import _schemas
 from platoon_ros.bag.errors import BagError
+import pytest
 
 SEPARATOR = '=' * 80
 

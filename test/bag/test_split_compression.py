@@ -1,14 +1,14 @@
 """Chunk compression (none, zstd, lz4) and splitting by size and by duration."""
-import pytest
+from test.bag.samples import PERIOD_NS, TOPICS, write_sample_bag
+
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rosbags.rosbag2 import Reader as RosbagsReader
-from rosbags.typesys import Stores, get_typestore
-
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import BagWriter
-from test.bag.samples import PERIOD_NS, TOPICS, write_sample_bag
+import pytest
+from rosbags.rosbag2 import Reader as RosbagsReader
+from rosbags.typesys import get_typestore, Stores
 
 
 @pytest.mark.parametrize('compression', ['none', 'zstd', 'lz4'])

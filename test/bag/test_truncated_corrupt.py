@@ -1,16 +1,14 @@
 """A file cut mid-chunk is read up to its last complete chunk; corrupt input is a clear BagError."""
 import shutil
+from test.bag.samples import sample_message, START_NS, TOPICS, write_sample_bag
 
-import pytest
 from mcap.reader import make_reader
-
+from platoon_ros.bag._metadata import default_qos_profile
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
-from rclpy.serialization import serialize_message
-
-from platoon_ros.bag._metadata import default_qos_profile
 from platoon_ros.bag.writer import BagWriter
-from test.bag.samples import START_NS, TOPICS, sample_message, write_sample_bag
+import pytest
+from rclpy.serialization import serialize_message
 
 
 @pytest.fixture

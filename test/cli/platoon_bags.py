@@ -3,22 +3,20 @@ stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon repor
 import math
 from pathlib import Path
 
-import numpy as np
-
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
+import numpy as np
+from platoon_ros.bag import ros_qos
+from platoon_ros.bag.writer import BagWriter
+from platoon_ros.cli.run import scenario_yaml
+from platoon_ros.core.delay import link_status_values, LinkStatistics
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.nodes import interfaces as ifc
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Float64MultiArray, String
-
-from platoon_ros.bag import ros_qos
-from platoon_ros.bag.writer import BagWriter
-from platoon_ros.cli.run import scenario_yaml
-from platoon_ros.core.delay import LinkStatistics, link_status_values
-from platoon_ros.core.scenario import load_scenario
-from platoon_ros.core.simulator import simulate_sampled
-from platoon_ros.nodes import interfaces as ifc
 
 #: Wall time of period 0 in the log times of the written bags (ns since the epoch).
 LOG_START_NS = 1_800_000_000_000_000_000

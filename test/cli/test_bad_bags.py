@@ -1,14 +1,14 @@
 """Bad input to ``platoon report``, ``replay`` and ``play``: exit status 2 and one line on stderr that
 names the bag and what is wrong, never a traceback."""
-import pytest
-from mcap.reader import make_reader
-
-from platoon_ros.bag.reader import BagReader
-from platoon_ros.bag.writer import BagWriter
-from platoon_ros.cli.main import main
 from test.bag.samples import write_sample_bag
 from test.cli.platoon_bags import write_simulated_bag
 from test.core.scenarios import SCENARIO_DIR
+
+from mcap.reader import make_reader
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.bag.writer import BagWriter
+from platoon_ros.cli.main import main
+import pytest
 
 BASELINE = SCENARIO_DIR / 'paper_baseline.yaml'
 

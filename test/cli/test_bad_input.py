@@ -7,13 +7,12 @@ import copy
 import math
 import subprocess
 import sys
-
-import pytest
-import yaml
+from test.core.scenarios import SCENARIO_DIR
 
 from platoon_ros.cli.main import main
 from platoon_ros.core.scenario import read_raw
-from test.core.scenarios import SCENARIO_DIR
+import pytest
+import yaml
 
 BASE = read_raw(SCENARIO_DIR / 'paper_baseline.yaml')
 

@@ -1,15 +1,14 @@
 """``platoon compare``: every combination runs, the table and JSON say what the laws did, the runner
 is pluggable, bad input is one clear line."""
 import json
+from test.core.scenarios import SCENARIO_DIR
 
 import numpy as np
-import pytest
-
 from platoon_ros.cli import compare
 from platoon_ros.cli.main import main
-from platoon_ros.core.scenario import ScenarioError, read_raw
+from platoon_ros.core.scenario import read_raw, ScenarioError
 from platoon_ros.core.simulator import simulate_sampled
-from test.core.scenarios import SCENARIO_DIR
+import pytest
 
 
 def test_compare_writes_table_json_and_plots(tmp_path, capsys):

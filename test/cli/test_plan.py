@@ -1,15 +1,14 @@
 """The node plan shared by ``platoon run`` and launch/platoon.launch.py."""
 import importlib.util
-import sys
-import types
 from pathlib import Path
-
-import pytest
-import yaml
+import sys
+from test.core.scenarios import SCENARIO_DIR
+import types
 
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
-from test.core.scenarios import SCENARIO_DIR
+import pytest
+import yaml
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'platoon.launch.py'
 

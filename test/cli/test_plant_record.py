@@ -1,13 +1,10 @@
 """The plant's record of a run (its ``output_path``, a bag) read back as ``platoon run`` reads it, with
 the reader ``platoon report`` uses (platoon_ros.cli.recorded.ground_truth, plant_output)."""
 import math
+from test.core.scenarios import shipped
 
-import numpy as np
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.serialization import serialize_message
-from rosgraph_msgs.msg import Clock
-
+import numpy as np
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import type_name
 from platoon_ros.bag.writer import BagWriter
@@ -16,7 +13,9 @@ from platoon_ros.cli.recorded import plant_output
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
-from test.core.scenarios import shipped
+import pytest
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
 
 T0_NS = 5_000_000_000          # the run's start time (ROS time, ns)
 WALL_NS = 1_800_000_000_000_000_000

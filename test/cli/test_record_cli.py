@@ -2,19 +2,18 @@
 ``platoon run --record`` makes of its bag."""
 import argparse
 import signal
-
-import pytest
-from rclpy.parameter import Parameter
+from test.bag.children import recorded_so_far, start_publisher
+from test.cli.platoon_bags import write_simulated_bag
+from test.core.scenarios import SCENARIO_DIR
+from test.procs import wait_until
 
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import BagWriter
 from platoon_ros.cli import record
 from platoon_ros.nodes import interfaces as ifc
-from test.bag.children import recorded_so_far, start_publisher
-from test.cli.platoon_bags import write_simulated_bag
-from test.core.scenarios import SCENARIO_DIR
-from test.procs import wait_until
+import pytest
+from rclpy.parameter import Parameter
 
 
 def parse(*argv):

@@ -9,14 +9,13 @@ import os
 import re
 import signal
 import sys
+from test.bag.children import recorded_so_far
+from test.cli.summaries import differences
+from test.core.scenarios import SCENARIO_DIR
+from test.procs import ProcessGroup, wait_until
 
-import pytest
-import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rosbags.rosbag2 import Reader as RosbagsReader
-from rosbags.typesys import Stores, get_typestore
-
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import BagWriter
@@ -25,10 +24,10 @@ from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.nodes import interfaces as ifc
-from test.bag.children import recorded_so_far
-from test.cli.summaries import differences
-from test.core.scenarios import SCENARIO_DIR
-from test.procs import ProcessGroup, wait_until
+import pytest
+from rosbags.rosbag2 import Reader as RosbagsReader
+from rosbags.typesys import get_typestore, Stores
+import yaml
 
 pytestmark = pytest.mark.slow
 

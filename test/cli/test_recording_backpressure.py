@@ -7,26 +7,25 @@ a message, platoon_ros.cli.record.missing_messages); each bag is then read back 
 every per-period topic holds each period once, in order, from period 0 to the end of the run.
 """
 import os
+from pathlib import Path
 import signal
 import sys
-import time
-from pathlib import Path
-
-import numpy as np
-import pytest
-
-from platoon_ros.bag.reader import BagReader
-from platoon_ros.core.scenario import load_scenario
-from platoon_ros.nodes import _cdr
-from platoon_ros.nodes import interfaces as ifc
 from test.bag.children import recorded_so_far
 from test.cli.test_recorded_run import _pids
 from test.cli.test_run_graph import plant_record
 from test.core.scenarios import SCENARIO_DIR
 from test.procs import wait_until
+import time
+
+import numpy as np
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.nodes import _cdr
+from platoon_ros.nodes import interfaces as ifc
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'bench'))
-from bench_graph import large_scenario  # noqa: E402  (bench/ is no package)
+from bench_graph import large_scenario  # noqa: E402, I100  (bench/ is no package)
 
 pytestmark = pytest.mark.slow
 

@@ -2,14 +2,13 @@
 import json
 import subprocess
 import sys
-
-import pytest
-import yaml
+from test.procs import wait_until
 
 from platoon_ros.cli.common import CliError
 from platoon_ros.cli.launcher import processes_whose_command
 from platoon_ros.cli.rejoin import node_command
-from test.procs import wait_until
+import pytest
+import yaml
 
 
 def run_dir(tmp_path, mode='realtime', composed=False):

@@ -3,16 +3,16 @@ test_recorded_run.py): the summary of ``platoon sim``, the per-follower and per-
 HTML page, and a truncated bag reported as far as it was recovered."""
 import json
 import re
-
-import numpy as np
-import pytest
-
-from platoon_ros.cli.main import main
-from platoon_ros.cli.report import build_report
-from platoon_ros.core.metrics import summary
 from test.cli.platoon_bags import LINK_STATISTICS, write_simulated_bag
 from test.cli.summaries import differences
 from test.core.scenarios import SCENARIO_DIR
+
+import numpy as np
+from platoon_ros.cli.main import main
+from platoon_ros.cli.report import build_report
+from platoon_ros.core.metrics import summary
+import pytest
+
 
 @pytest.fixture(scope='module')
 def baseline_bag(tmp_path_factory):

@@ -8,14 +8,13 @@ node classes as one process per node), recorded, on the test's own ROS domain.
 """
 import json
 import sys
-
-import pytest
-import yaml
+from test.cli.summaries import differences
+from test.core.scenarios import SCENARIO_DIR
 
 from platoon_ros.cli.main import main
 from platoon_ros.core.scenario import load_scenario
-from test.cli.summaries import differences
-from test.core.scenarios import SCENARIO_DIR
+import pytest
+import yaml
 
 pytestmark = pytest.mark.slow
 

@@ -1,18 +1,17 @@
 """platoon_ros.cli.ros_env: child environment, domain leases, config files, loopback Fast DDS."""
 import ipaddress
 import os
+from pathlib import Path
 import re
 import shutil
 import socket
 import subprocess
 import sys
-from pathlib import Path
-
-import pytest
+from test.procs import SPIN_PROBE, wait_until
 
 from platoon_ros.cli import ros_env
 from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
-from test.procs import SPIN_PROBE, wait_until
+import pytest
 
 REPO_CONFIG = Path(__file__).resolve().parents[2] / 'config'
 

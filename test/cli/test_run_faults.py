@@ -1,13 +1,13 @@
 """``platoon run`` through faulty links: lockstep runs under bursty loss and an outage publish what
 the offline simulator's emulated links give (core/network.py), bit for bit, and the followers say
 on /diagnostics that they degraded."""
-import numpy as np
-import pytest
+from test.cli.test_run_graph import oracle, PLATOON, platoon_run, scenario_file
 
+import numpy as np
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.nodes import interfaces as ifc
-from test.cli.test_run_graph import PLATOON, oracle, platoon_run, scenario_file
+import pytest
 
 pytestmark = pytest.mark.slow
 

@@ -6,22 +6,21 @@ process. The offline simulator is the oracle.
 """
 import json
 import os
+from pathlib import Path
 import signal
 import sys
-from pathlib import Path
+from test.core.scenarios import SCENARIO_DIR
+from test.procs import wait_until
 
 import numpy as np
-import pytest
-import yaml
-
 from platoon_ros.cli.common import load
 from platoon_ros.cli.launcher import processes_whose_command
 from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.run import PLANT_OUTPUT
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
-from test.core.scenarios import SCENARIO_DIR
-from test.procs import wait_until
+import pytest
+import yaml
 
 pytestmark = pytest.mark.slow
 
@@ -111,10 +110,9 @@ def test_composed_gives_the_same_lockstep_result(process_group, tmp_path):
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy_context):
     from diagnostic_msgs.msg import DiagnosticArray
+    from platoon_ros.nodes import interfaces as ifc
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-
-    from platoon_ros.nodes import interfaces as ifc
     path = scenario_file(tmp_path, 'baseline_rt', extends='paper_baseline', duration_s=10.0)
     links = {}
     node = Node('diagnostics_listener', context=rclpy_context)

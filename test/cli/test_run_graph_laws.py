@@ -8,15 +8,14 @@ classes); one runs one process per node.
 """
 import json
 import sys
+from test.cli.test_run_graph import PLATOON, platoon_run, RUN_TIMEOUT_S
+from test.core.scenarios import SCENARIO_DIR
 
 import numpy as np
-import pytest
-import yaml
-
 from platoon_ros.core.scenario import load_scenario, read_raw
 from platoon_ros.core.simulator import simulate_sampled
-from test.cli.test_run_graph import PLATOON, RUN_TIMEOUT_S, platoon_run
-from test.core.scenarios import SCENARIO_DIR
+import pytest
+import yaml
 
 pytestmark = pytest.mark.slow
 

@@ -15,21 +15,20 @@ platoon_ros.core.follower, on /diagnostics). When the link is back, reliable DDS
 was queued, vehicle_1 catches up, fresh controls reach vehicle_2, it is cooperative again and its
 degraded count stops growing. No collision.
 """
-import sys
-import time
 from pathlib import Path
-
-import numpy as np
-import pytest
-
-from platoon_ros.cli.plan import node_plan
-from platoon_ros.cli.recorded import plant_output
-from platoon_ros.cli.run import truth_result
-from platoon_ros.cli.ros_env import host_environment, write_host_profile
+import sys
 from test.core.scenarios import shipped
 from test.diagnostics_probe import read_statuses
 from test.hosts import HostNetwork, HostsUnavailable
 from test.procs import wait_until
+import time
+
+import numpy as np
+from platoon_ros.cli.plan import node_plan
+from platoon_ros.cli.recorded import plant_output
+from platoon_ros.cli.ros_env import host_environment, write_host_profile
+from platoon_ros.cli.run import truth_result
+import pytest
 
 pytestmark = pytest.mark.slow
 

@@ -3,17 +3,16 @@ publishes what the offline simulator computes, bit for bit. Only the vehicles ne
 reconfigure: the plant moves the vehicles, each vehicle node and its relay follow the predecessor
 schedule that ``platoon run`` derives from the scenario's events (docs/architecture.md)."""
 import shutil
-
-import numpy as np
-import pytest
-import yaml
-
-from platoon_ros.core.metrics import summary
-from platoon_ros.core.scenario import load_scenario
-from platoon_ros.core.simulator import simulate_sampled
 from test.cli.summaries import differences
 from test.cli.test_run_graph import platoon_run
 from test.core.scenarios import SCENARIO_DIR
+
+import numpy as np
+from platoon_ros.core.metrics import summary
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
+import pytest
+import yaml
 
 pytestmark = pytest.mark.slow
 

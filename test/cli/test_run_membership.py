@@ -7,15 +7,14 @@ import os
 import re
 import signal
 import sys
-
-import numpy as np
-import pytest
-
-from platoon_ros.cli import run as run_cli
-from platoon_ros.cli.ros_env import DomainLease
-from test.cli.test_run_graph import (PLATOON, RUN_TIMEOUT_S, _node_pids, plant_record, platoon_run,
+from test.cli.test_run_graph import (_node_pids, plant_record, PLATOON, platoon_run, RUN_TIMEOUT_S,
                                      scenario_file)
 from test.procs import wait_until
+
+import numpy as np
+from platoon_ros.cli import run as run_cli
+from platoon_ros.cli.ros_env import DomainLease
+import pytest
 
 pytestmark = pytest.mark.slow
 

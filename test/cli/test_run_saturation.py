@@ -4,15 +4,14 @@ over DDS) and ``platoon sim`` report the same vehicles."""
 import json
 import shutil
 import sys
-
-import numpy as np
-import pytest
-import yaml
-
-from platoon_ros.core.scenario import load_scenario
-from platoon_ros.core.simulator import simulate_sampled
 from test.cli.test_run_graph import plant_record
 from test.core.scenarios import SCENARIO_DIR
+
+import numpy as np
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
+import pytest
+import yaml
 
 pytestmark = pytest.mark.slow
 

@@ -4,9 +4,8 @@ import os
 import subprocess
 import sys
 
-import pytest
-
 from platoon_ros.cli.main import main
+import pytest
 
 REQUIRED = ('vehicles', 'duration_s', 'collision', 'min_gap_m', 'final_gaps_m', 'final_rel_speeds_mps',
             'max_abs_rel_speed_mps', 'saturated')

@@ -5,16 +5,15 @@ import json
 import os
 import re
 import signal
+from test.cli.test_run_graph import plant_record, PLATOON, scenario_file
+from test.procs import wait_until
 import time
 
 import numpy as np
-import pytest
-
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.nodes import interfaces as ifc
-from test.cli.test_run_graph import PLATOON, plant_record, scenario_file
-from test.procs import wait_until
+import pytest
 
 pytestmark = pytest.mark.slow
 

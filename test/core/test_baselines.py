@@ -1,18 +1,17 @@
 """The comparison laws: their equations, the per-follower class against the simulator bit for bit,
 and the string-stability behaviour the literature predicts."""
 import math
+from test.core.scenarios import shipped
 
 import numpy as np
-import pytest
-
 from platoon_ros.core import baselines as bl
-from platoon_ros.core.follower import LawConfig, follower_law
+from platoon_ros.core.follower import follower_law, LawConfig
 from platoon_ros.core.metrics import string_gains
 from platoon_ros.core.plant import Plant
 from platoon_ros.core.sensors import Sensors
 from platoon_ros.core.simulator import simulate_sampled
-from platoon_ros.core.vehicle_model import VehicleModel, resistance
-from test.core.scenarios import shipped
+from platoon_ros.core.vehicle_model import resistance, VehicleModel
+import pytest
 
 
 def test_acc_is_rajamani_6_18_as_plexe_writes_it():

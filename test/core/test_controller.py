@@ -1,10 +1,10 @@
 """The follower law: terms, switches, and one arithmetic for the nodes and the simulator."""
 import numpy as np
-import pytest
-
-from platoon_ros.core.controller import ControlTerms, FollowerGains, follower_control, local_control, string_controls
+from platoon_ros.core.controller import (ControlTerms, follower_control, FollowerGains,
+                                         local_control, string_controls)
 from platoon_ros.core.potential import potential_gradient
-from platoon_ros.core.vehicle_model import VehicleModel, resistance
+from platoon_ros.core.vehicle_model import resistance, VehicleModel
+import pytest
 
 OWN = VehicleModel(0.015, 0.5)
 PREV = VehicleModel(0.011, 0.45)

@@ -4,11 +4,10 @@ import math
 import re
 
 import numpy as np
+from platoon_ros.core.delay import (DELAY_MODELS, Fate, FAULT_COUNTS, LINK_COUNTS, LINK_DELAYS,
+                                    LINK_ENDPOINTS, LINK_SETTINGS, link_status_values, LinkConfig,
+                                    LinkModel, LinkStatistics, parse_link_status, summarize_delays)
 import pytest
-
-from platoon_ros.core.delay import (DELAY_MODELS, FAULT_COUNTS, LINK_COUNTS, LINK_DELAYS, LINK_ENDPOINTS,
-                                    LINK_SETTINGS, Fate, LinkConfig, LinkModel, LinkStatistics, link_status_values,
-                                    parse_link_status, summarize_delays)
 
 DRAWS = 20_000
 PERIOD_S = 0.01  # between the send times of consecutive messages in the fault tests

@@ -1,8 +1,7 @@
 """platoon_ros.core.health: what degraded in a run, from the nodes' last /diagnostics statuses."""
-import pytest
-
-from platoon_ros.core.delay import LinkConfig, LinkStatistics, link_status_values
+from platoon_ros.core.delay import link_status_values, LinkConfig, LinkStatistics
 from platoon_ros.core.health import run_health
+import pytest
 
 
 def link_status(late=0):

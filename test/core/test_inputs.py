@@ -1,13 +1,12 @@
 """A vehicle's input checks: what is rejected never reaches the law, and a bad reading cannot stall it."""
 import math
 
-import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
+import numpy as np
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.follower import Follower
-from platoon_ros.core.inputs import MAX_AHEAD_PERIODS, REJECTIONS, PeriodInputs, period_of
+from platoon_ros.core.inputs import MAX_AHEAD_PERIODS, period_of, PeriodInputs, REJECTIONS
 from platoon_ros.core.vehicle_model import VehicleModel
 
 PERIOD_NS = 10_000_000

@@ -1,17 +1,16 @@
 """Join and leave at run time (the paper's footnote on merging and exit): scenario events, the lane
 order, and the reconfiguration of only the vehicles next to the event."""
 from dataclasses import replace
+from test.core.scenarios import SCENARIO_DIR
 
 import numpy as np
-import pytest
-
 from platoon_ros.core.controller import ControlTerms, FollowerGains
-from platoon_ros.core.follower import HISTORY, RECEIVED, Follower
+from platoon_ros.core.follower import Follower, HISTORY, RECEIVED
 from platoon_ros.core.lane import Lane, LaneEvent
-from platoon_ros.core.scenario import ScenarioError, load_scenario, read_raw, scenario_from_dict
+from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict, ScenarioError
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.core.vehicle_model import VehicleModel
-from test.core.scenarios import SCENARIO_DIR
+import pytest
 
 #: Largest relative speed (m/s) between any two lane neighbours 40 s after the event.
 END_REL_SPEED_MPS = 0.05

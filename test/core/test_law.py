@@ -1,15 +1,14 @@
 """The law interface: every law class has its members, the table builds each law from one config,
 and each reports what applies to it (NaN otherwise)."""
-import math
 from dataclasses import replace
+import math
 
-import pytest
-
-from platoon_ros.core.baselines import LAWS, ControllerConfig
-from platoon_ros.core.follower import FOLLOWER_LAWS, FollowerOptions, LawConfig, follower_law
-from platoon_ros.core.law import LINKS, MODELS, Control, VehicleLaw
+from platoon_ros.core.baselines import ControllerConfig, LAWS
+from platoon_ros.core.follower import follower_law, FOLLOWER_LAWS, FollowerOptions, LawConfig
+from platoon_ros.core.law import Control, LINKS, MODELS, VehicleLaw
 from platoon_ros.core.leader import Leader, LeaderProfile
 from platoon_ros.core.vehicle_model import VehicleModel
+import pytest
 
 MEMBERS = [name for name in dir(VehicleLaw) if not name.startswith('_')] + list(VehicleLaw.__annotations__)
 MODEL = VehicleModel(0.011, 0.463)

@@ -1,7 +1,6 @@
 """Leader torque profiles."""
-import pytest
-
 from platoon_ros.core.leader import LeaderProfile, smooth_step
+import pytest
 
 
 def test_pulses_between_levels_with_smooth_edges():

@@ -1,8 +1,7 @@
 """The core link: releases on ticks and on receipt, lateness, copies, watermarks, lane schedules."""
-import pytest
-
 from platoon_ros.core.delay import LinkConfig
 from platoon_ros.core.link import LockstepLink, RealtimeLink, ScheduledInput
+import pytest
 
 P = 10_000_000  # control period (ns)
 

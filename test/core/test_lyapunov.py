@@ -1,13 +1,12 @@
 """Lemma 1 and Theorem 1 (A) as properties of delay-free trajectories."""
-import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
-from scipy.integrate import cumulative_simpson
-
+import numpy as np
 from platoon_ros.core.lyapunov import local_lyapunov, lyapunov_rate, lyapunov_rate_bound
 from platoon_ros.core.scenario import scenario_from_dict
 from platoon_ros.core.simulator import simulate_continuous
-from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
+from platoon_ros.core.vehicle_model import lipschitz_constant, VehicleModel
+from scipy.integrate import cumulative_simpson
 
 
 @st.composite

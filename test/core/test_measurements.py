@@ -1,9 +1,9 @@
 """The regulated measurements of Section V from on-board readings (eq. z-delayed-equiv-bis)."""
 import numpy as np
+from platoon_ros.core.measurements import (history_control, initial_regulated_gap,
+                                           MeasurementHistory)
+from platoon_ros.core.vehicle_model import resistance, VehicleModel
 import pytest
-
-from platoon_ros.core.measurements import MeasurementHistory, history_control, initial_regulated_gap
-from platoon_ros.core.vehicle_model import VehicleModel, resistance
 
 H = 0.01
 M = 20  # theta = 0.2 s

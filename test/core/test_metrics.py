@@ -1,13 +1,14 @@
 """platoon_ros.core.metrics and result_from_truth: norms, per-follower metrics, and every summary
 quantity of a ground truth (lane pairing, regulated gaps, local controls, saturation, collision)."""
-import numpy as np
-import pytest
-
-from platoon_ros.core.metrics import follower_metrics, peak, rms, signal_norms, string_gains, summary
-from platoon_ros.core import simulator
-from platoon_ros.core.simulator import result_from_truth, simulate_sampled
-from platoon_ros.core.vehicle_model import VehicleModel, resistance
 from test.core.scenarios import shipped
+
+import numpy as np
+from platoon_ros.core import simulator
+from platoon_ros.core.metrics import (follower_metrics, peak, rms, signal_norms, string_gains,
+                                      summary)
+from platoon_ros.core.simulator import result_from_truth, simulate_sampled
+from platoon_ros.core.vehicle_model import resistance, VehicleModel
+import pytest
 
 
 def test_rms_and_peak_skip_missing_samples():

@@ -1,11 +1,11 @@
 """The links offline: degraded modes under loss and outages, reproducible, recovering."""
-import numpy as np
-import pytest
+from test.core.scenarios import SCENARIO_DIR
 
-from platoon_ros.core.delay import LinkModel, link_seed
+import numpy as np
+from platoon_ros.core.delay import link_seed, LinkModel
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled
-from test.core.scenarios import SCENARIO_DIR
+import pytest
 
 #: Smallest physical gap paper_delay_bursty may reach (m); docs/experiments.md. paper_delay starts
 #: at 2 m gaps and its faultless minimum is that start.

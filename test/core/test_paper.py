@@ -1,9 +1,9 @@
 """The experiments of Section VI, with the corrections of NOTES.md."""
-import numpy as np
-import pytest
-
-from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
 from test.core.scenarios import shipped
+
+import numpy as np
+from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
+import pytest
 
 DELTA = np.sqrt(120.0)
 

@@ -1,9 +1,8 @@
 """The plant: RK4 with the control held, actuator limits, no reversing."""
 import numpy as np
+from platoon_ros.core.plant import acceleration, ActuatorLimits, Plant, rk4_step
+from platoon_ros.core.vehicle_model import resistance, VehicleModel
 import pytest
-
-from platoon_ros.core.plant import ActuatorLimits, Plant, acceleration, rk4_step
-from platoon_ros.core.vehicle_model import VehicleModel, resistance
 
 
 def test_acceleration_is_the_model_plus_input():

@@ -2,10 +2,9 @@
 import math
 
 import numpy as np
-import pytest
-
 from platoon_ros.core.potential import (equilibrium_gap, potential, potential_constant_for_gap,
                                         potential_derivative, potential_gradient, sigma_norm)
+import pytest
 
 
 def test_sigma_norm_values():

@@ -1,12 +1,11 @@
 """Scenario schema: every shipped scenario loads; invalid ones fail with the field and what was expected."""
 import copy
+from test.core.scenarios import SCENARIO_DIR
 
 import numpy as np
+from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict, ScenarioError
 import pytest
 import yaml
-
-from platoon_ros.core.scenario import ScenarioError, load_scenario, read_raw, scenario_from_dict
-from test.core.scenarios import SCENARIO_DIR
 
 PAPER = ['paper_baseline', 'paper_no_feedforward', 'paper_heterogeneous', 'paper_heterogeneous_uncompensated',
          'paper_delay', 'paper_delay_naive']

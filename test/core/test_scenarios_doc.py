@@ -1,7 +1,7 @@
 """docs/scenarios.md's field table against the settings dataclasses the schema reads: every setting
 has a row, and the row's default is the dataclass's."""
-import re
 from pathlib import Path
+import re
 
 from platoon_ros.core.baselines import GAIN_SECTIONS
 from platoon_ros.core.controller import ControlTerms, FollowerGains

@@ -1,10 +1,10 @@
 """The offline simulator: modes agree, runs are reproducible, collisions and saturation are reported."""
-import numpy as np
-import pytest
+from test.core.scenarios import shipped
 
+import numpy as np
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
-from test.core.scenarios import shipped
+import pytest
 
 
 def test_sampled_converges_to_continuous_as_the_period_shrinks():

@@ -1,9 +1,9 @@
 """Gain tuning of Section VI-A."""
-import numpy as np
-import pytest
-
-from platoon_ros.core.tuning import beta_grid, golden_section, stage_cost, tune
 from test.core.scenarios import shipped
+
+import numpy as np
+from platoon_ros.core.tuning import beta_grid, golden_section, stage_cost, tune
+import pytest
 
 
 def test_stage_costs():

@@ -1,8 +1,8 @@
 """The vehicle model of Section VI."""
 import numpy as np
+from platoon_ros.core.vehicle_model import (GRAVITY_MPS2, lipschitz_constant, resistance,
+                                            torque_gain, VehicleModel)
 import pytest
-
-from platoon_ros.core.vehicle_model import GRAVITY_MPS2, VehicleModel, lipschitz_constant, resistance, torque_gain
 
 
 def test_alpha_of_the_paper():

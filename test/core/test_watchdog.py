@@ -1,8 +1,7 @@
 """The realtime plant's controls: fresh ones applied, late ones held and counted, silent vehicles braked."""
 import numpy as np
-import pytest
-
 from platoon_ros.core.watchdog import RealtimeControls
+import pytest
 
 
 def test_a_control_in_time_is_applied_and_a_late_one_holds_the_previous():

@@ -1,8 +1,7 @@
 """The world of a run (platoon_ros.core.world): lockstep completeness, saturation bookkeeping with
 lane events, collisions, the ground-truth rows."""
 import numpy as np
-
-from platoon_ros.core.lane import LEAVE, Lane, LaneEvent
+from platoon_ros.core.lane import Lane, LaneEvent, LEAVE
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.core.world import World

@@ -3,14 +3,13 @@ message when deserialized (rclpy leaves alignment padding uninitialised, so byte
 there), and the readers decode rclpy's own bytes."""
 import struct
 
-import pytest
 from geometry_msgs.msg import AccelStamped, TwistStamped
+from platoon_ros.nodes import _cdr
+from platoon_ros.nodes.interfaces import to_stamp
+import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
-
-from platoon_ros.nodes import _cdr
-from platoon_ros.nodes.interfaces import to_stamp
 
 STAMPS = [0, 10_000_000, 1_797_182_402_515_284_756, 123_456_789_012]
 FRAMES = ['', 'v', 'vehicle_3', 'vehicle_12/lidar', 'abcdefg']

@@ -11,21 +11,20 @@ import os
 import shutil
 import signal
 import sys
+from test.procs import wait_until
 import threading
 import time
 
-import numpy as np
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped
+import numpy as np
+from platoon_ros.core.delay import LinkConfig, LinkModel
+from platoon_ros.nodes import interfaces
+import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
-
-from platoon_ros.core.delay import LinkConfig, LinkModel
-from platoon_ros.nodes import interfaces
-from test.procs import wait_until
 
 INPUT_TOPIC = '/vehicle_0/control'
 OUTPUT_TOPIC = '/vehicle_1/predecessor_control'

@@ -2,19 +2,18 @@
 that never comes (a follower without a predecessor, a plant without vehicles); and every node
 executable ends cleanly on two SIGINTs 10 ms apart (a terminal's Ctrl-C to the process group, then
 ``ros2 launch`` forwarding its own), while it starts and while it runs."""
+from dataclasses import asdict
 import json
 import signal
 import sys
+from test.procs import wait_until
 import time
-from dataclasses import asdict
-
-import pytest
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 
 from platoon_ros.cli.common import load
 from platoon_ros.cli.plan import node_plan
-from test.procs import wait_until
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 
 pytestmark = pytest.mark.slow
 

@@ -2,9 +2,6 @@
 dataclasses of core against the parameters derived from them."""
 import re
 
-import pytest
-from rclpy.parameter import Parameter
-
 from platoon_ros.cli.common import load
 from platoon_ros.cli.plan import node_plan
 from platoon_ros.core.baselines import GAIN_SECTIONS
@@ -18,9 +15,11 @@ from platoon_ros.core.scenario import PlantSettings
 from platoon_ros.core.sensors import SensorNoise
 from platoon_ros.nodes import parameter_tables
 from platoon_ros.nodes.delay_relay import DelayRelay
-from platoon_ros.nodes.parameters import ParameterError, _text, parameter_rows
+from platoon_ros.nodes.parameters import _text, parameter_rows, ParameterError
 from platoon_ros.nodes.plant import PlantNode
 from platoon_ros.nodes.vehicle import VehicleNode
+import pytest
+from rclpy.parameter import Parameter
 
 
 def doc_table(text, node):

@@ -1,8 +1,7 @@
 """The recorder's topic selection: by default every platoon topic, /clock and /diagnostics."""
+from platoon_ros.nodes.recorder import Recorder
 import pytest
 from rclpy.parameter import Parameter
-
-from platoon_ros.nodes.recorder import Recorder
 
 PLATOON_TOPICS = ('/vehicle_0/speed', '/vehicle_12/predecessor_control', '/vehicle_3/model', '/plant/ground_truth',
                   '/plant/start_time', '/platoon/scenario', '/clock', '/diagnostics')

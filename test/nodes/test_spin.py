@@ -1,16 +1,15 @@
 """platoon_ros.nodes.spin: delivery over real DDS, shutdown on signals and on request, --help."""
 import signal
+from test.procs import SPIN_PROBE, wait_until
 import threading
 import time
 
+from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import Int64
-
-from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
-from test.procs import SPIN_PROBE, wait_until
 
 EXIT_BUDGET_S = 2.0  # a node must be gone this long after SIGINT or SIGTERM
 DISCOVERY_TIMEOUT_S = 15.0  # a child starting and being discovered, on a busy 2-core machine

@@ -8,21 +8,20 @@ every bad message on /diagnostics.
 """
 import math
 import sys
+from test.procs import wait_until
 
-import numpy as np
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, TwistStamped
+import numpy as np
+from platoon_ros.core.inputs import REJECTIONS
+from platoon_ros.nodes import interfaces as ifc
+import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Range
 from std_msgs.msg import Float64MultiArray
-
-from platoon_ros.core.inputs import REJECTIONS
-from platoon_ros.nodes import interfaces as ifc
-from test.procs import wait_until
 
 NS = '/vehicle_1'
 PERIOD_NS = 10_000_000
@@ -218,9 +217,8 @@ def test_a_bad_predecessor_model_is_ignored_and_a_second_start_time_refused(proc
 
 def test_a_path_follower_checks_every_link_and_shows_its_law_and_counts(rclpy_context):
     """In process, no DDS traffic needed: the node's own link handling and its diagnostics status."""
-    from rclpy.parameter import Parameter
-
     from platoon_ros.nodes.vehicle import VehicleNode
+    from rclpy.parameter import Parameter
     node = VehicleNode(context=rclpy_context, namespace=NS, parameter_overrides=[
         Parameter('index', value=1), Parameter('controller', value='path'), Parameter('path.c1', value=0.4),
         Parameter('leader_initial_speed_mps', value=10.0)])
