@@ -110,18 +110,21 @@ def run_graph(scenario, composed, env, run_dir, record=None):
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     truth_path = run_dir / PLANT_OUTPUT
-    plan = node_plan(scenario, 'lockstep', output_path=truth_path, recorders=int(record is not None))
+    plan = node_plan(scenario, 'lockstep', output_path=truth_path,
+                     recorders=int(record is not None))
     recorder = recorder_spec(run_dir / 'bag') if record is not None else None
     timeout_s = TIMEOUT_MARGIN_S + 0.1 * scenario.duration_s / scenario.control_period_s
     # The nodes get no run_id (they take part in any run); the monitor publishes the scenario for the recorder.
-    monitor = RunMonitor(env, int(env['ROS_DOMAIN_ID']), record, 'bench') if record is not None else None
+    monitor = RunMonitor(env, int(env['ROS_DOMAIN_ID']), record,
+                         'bench') if record is not None else None
     try:
         with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher, \
                 CpuSampler(launcher.processes) as sampler:
             plant = 'composed' if composed else 'plant'
             status = launcher.wait(plant, timeout_s)
             if status != 0:
-                raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+                raise RunError(
+                    f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
     finally:
         if monitor is not None:
             monitor.close()
@@ -131,10 +134,12 @@ def run_graph(scenario, composed, env, run_dir, record=None):
         raise RunError(str(err)) from None
     result = truth_result(scenario, truth, 'lockstep')
     if result.collision:
-        print(f'  ({scenario.name}: collision at t = {result.collision_time_s:.2f} s, timed until then)',
-              file=sys.stderr)
+        print(
+            f'  ({scenario.name}: collision at t = {result.collision_time_s:.2f} s, timed until then)',
+            file=sys.stderr)
     if record is not None:
-        missing = missing_messages(BagReader(run_dir / 'bag'), scenario.n_vehicles, len(truth.t) - 1, True,
+        missing = missing_messages(BagReader(run_dir / 'bag'), scenario.n_vehicles,
+                                   len(truth.t) - 1, True,
                                    relay_lag_periods=relay_lag_periods(scenario, True))
         if missing:
             raise RunError(f'the bag is incomplete: {"; ".join(missing)}')
@@ -145,8 +150,9 @@ def run_graph(scenario, composed, env, run_dir, record=None):
 def probe_config(scenario, periods, **changes):
     """The probe of ``scenario``'s graph (vehicles, period, theta) for ``periods`` periods, with the
     graph's messaging (graph_probe.ProbeConfig's defaults) but for design ``changes`` (its fields)."""
-    return ProbeConfig(vehicles=scenario.n_vehicles, periods=periods, period_s=scenario.control_period_s,
-                       delay_periods=scenario.delay_periods, **changes)
+    return ProbeConfig(vehicles=scenario.n_vehicles, periods=periods,
+                       period_s=scenario.control_period_s, delay_periods=scenario.delay_periods,
+                       **changes)
 
 
 def _probe(config, composed, env, run_dir):
@@ -173,8 +179,9 @@ def _cells(runs):
     ok = [t for t in runs if not isinstance(t, str)]
     if not ok:
         return f'{runs[0][:44]:<44s}'
-    return (f'{_median(ok, "median_ms"):7.2f} {_median(ok, "p90_ms"):7.2f} {_median(ok, "realtime_factor"):6.2f} '
-            f'{_median(ok, "cpu_total_ms"):7.2f}    ')
+    return (
+        f'{_median(ok, "median_ms"):7.2f} {_median(ok, "p90_ms"):7.2f} {_median(ok, "realtime_factor"):6.2f} '
+        f'{_median(ok, "cpu_total_ms"):7.2f}    ')
 
 
 def _ratio(graphs, probes):
@@ -191,7 +198,8 @@ def _rows(args, work):
     """The rows of the main and the recorded table: ``(scenario, composed, source)`` (source: the
     scenario's name or file) for 6 vehicles per node and composed, then composed for each of
     ``args.sizes``."""
-    rows = [(load(SCENARIO, args.duration), False, SCENARIO), (load(SCENARIO, args.duration), True, SCENARIO)]
+    rows = [(load(SCENARIO, args.duration), False, SCENARIO),
+            (load(SCENARIO, args.duration), True, SCENARIO)]
     for count in args.sizes:
         path = str(large_scenario(count, work))
         rows.append((load(path, args.large_duration), True, path))
@@ -221,13 +229,15 @@ def main_table(args, env, work):
     """The graph beside its probe: 6 vehicles per node and composed, composed for ``args.sizes``;
     ``args.repeat`` interleaved rounds, medians printed."""
     rows = _rows(args, work)
-    print(f'{SCENARIO}, lockstep, {rows[0][0].control_period_s * 1e3:g} ms period. Medians over {args.repeat} '
-          f'interleaved rounds (a graph run, then its probe) of: wall ms per period (median, p90) after '
-          f'{graph_probe.WARMUP_PERIODS} warm-up periods; RTF = sim time / wall time; CPU = CPU ms per period, '
-          'all processes; graph/probe of the same round (range over the rounds).')
-    header = (f'{"layout":<21s} {"veh":>3s} {"nodes":>5s} {"periods":>7s} | {"graph: med":>10s} {"p90":>7s} '
-              f'{"RTF":>6s} {"CPU":>7s}    | {"probe: med":>10s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | '
-              'graph/probe')
+    print(
+        f'{SCENARIO}, lockstep, {rows[0][0].control_period_s * 1e3:g} ms period. Medians over {args.repeat} '
+        f'interleaved rounds (a graph run, then its probe) of: wall ms per period (median, p90) after '
+        f'{graph_probe.WARMUP_PERIODS} warm-up periods; RTF = sim time / wall time; CPU = CPU ms per period, '
+        'all processes; graph/probe of the same round (range over the rounds).')
+    header = (
+        f'{"layout":<21s} {"veh":>3s} {"nodes":>5s} {"periods":>7s} | {"graph: med":>10s} {"p90":>7s} '
+        f'{"RTF":>6s} {"CPU":>7s}    | {"probe: med":>10s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | '
+        'graph/probe')
     print(header)
     print('-' * len(header))
 
@@ -236,15 +246,17 @@ def main_table(args, env, work):
 
     def probe(row, round_, i):
         scenario, composed, _ = row
-        config = probe_config(scenario, int(round(scenario.duration_s / scenario.control_period_s)))
+        config = probe_config(scenario,
+                              int(round(scenario.duration_s / scenario.control_period_s)))
         return _probe(config, composed, env, work / f'probe_{i}_{round_}')
     results = _rounds(args, rows, [('', graph), ('probe ', probe)])
     for i, (scenario, composed, _) in enumerate(rows):
         periods = int(round(scenario.duration_s / scenario.control_period_s))
         n = scenario.n_vehicles
         graphs, probes = results[i]
-        print(f'{_layout(composed):<21s} {n:3d} {2 * n:5d} {periods:7d} | {_cells(graphs)} | {_cells(probes)} | '
-              f'{_ratio(graphs, probes)}', flush=True)
+        print(
+            f'{_layout(composed):<21s} {n:3d} {2 * n:5d} {periods:7d} | {_cells(graphs)} | {_cells(probes)} | '
+            f'{_ratio(graphs, probes)}', flush=True)
 
 
 def recorded_table(args, env, work):
@@ -253,12 +265,15 @@ def recorded_table(args, env, work):
     recorded one, medians printed, and the recorded run's wall time over the unrecorded one's
     (median and range over the rounds)."""
     rows = _rows(args, work)
-    print(f'\nrecorded runs, {SCENARIO}, lockstep: medians over {args.repeat} rounds (an unrecorded run, then a '
-          'recorded one) of wall ms per period (median, p90), RTF, CPU ms per period (the recorder included); '
-          'recorded/unrecorded = wall time of the same periods, recorded over unrecorded (range over the rounds); '
-          'each bag checked complete.')
-    header = (f'{"layout":<21s} {"veh":>3s} {"periods":>7s} | {"plain: med":>10s} {"p90":>7s} {"RTF":>6s} '
-              f'{"CPU":>7s}    | {"recorded: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | recorded/unrecorded')
+    print(
+        f'\nrecorded runs, {SCENARIO}, lockstep: medians over {args.repeat} rounds (an unrecorded run, then a '
+        'recorded one) of wall ms per period (median, p90), RTF, CPU ms per period (the recorder included); '
+        'recorded/unrecorded = wall time of the same periods, recorded over unrecorded (range over the rounds); '
+        'each bag checked complete.')
+    header = (
+        f'{"layout":<21s} {"veh":>3s} {"periods":>7s} | {"plain: med":>10s} {"p90":>7s} {"RTF":>6s} '
+        f'{"CPU":>7s}    | {"recorded: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | recorded/unrecorded'
+    )
     print(header)
     print('-' * len(header))
 
@@ -267,7 +282,8 @@ def recorded_table(args, env, work):
 
     def recorded(row, round_, i):
         scenario, composed, source = row
-        return run_graph(scenario, composed, env, work / f'recorded_{i}_{round_}', scenario_yaml(source, scenario))
+        return run_graph(scenario, composed, env, work / f'recorded_{i}_{round_}',
+                         scenario_yaml(source, scenario))
     results = _rounds(args, rows, [('', plain), ('recorded ', recorded)])
     for i, (scenario, composed, _) in enumerate(rows):
         periods = int(round(scenario.duration_s / scenario.control_period_s))
@@ -275,8 +291,9 @@ def recorded_table(args, env, work):
         ratios = [float(np.sum(r.wall_ms) / np.sum(p.wall_ms)) for p, r in zip(plains, recordeds)
                   if not isinstance(p, str) and not isinstance(r, str)]
         ratio = f'{float(np.median(ratios)):5.2f} ({min(ratios):.2f}-{max(ratios):.2f})' if ratios else '   -'
-        print(f'{_layout(composed):<21s} {scenario.n_vehicles:3d} {periods:7d} | {_cells(plains)} | '
-              f'{"":3s}{_cells(recordeds)} | {ratio}', flush=True)
+        print(
+            f'{_layout(composed):<21s} {scenario.n_vehicles:3d} {periods:7d} | {_cells(plains)} | '
+            f'{"":3s}{_cells(recordeds)} | {ratio}', flush=True)
 
 
 def variants_table(args, env, work):
@@ -284,9 +301,10 @@ def variants_table(args, env, work):
     scenario = load(SCENARIO)
     periods = {composed: int(round(duration / scenario.control_period_s))
                for composed, duration in ((False, args.duration), (True, args.composed_duration))}
-    print(f'\nprobe design variants, {SCENARIO} ({scenario.n_vehicles} vehicles), {periods[False]} periods per node, '
-          f'{periods[True]} composed; medians over {args.repeat} interleaved runs of: wall ms per period (median, '
-          'p90), RTF, CPU ms per period')
+    print(
+        f'\nprobe design variants, {SCENARIO} ({scenario.n_vehicles} vehicles), {periods[False]} periods per node, '
+        f'{periods[True]} composed; medians over {args.repeat} interleaved runs of: wall ms per period (median, '
+        'p90), RTF, CPU ms per period')
     cells = f'{"med":>7s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    '
     print(f'{"":<52s} | {"one process per node":<34s}| composed')
     header = f'{"variant (vs the real design)":<52s} | {cells}| {cells}'
@@ -297,31 +315,42 @@ def variants_table(args, env, work):
         for i, changes in enumerate(VARIANTS):
             for composed in (False, True):
                 config = probe_config(scenario, periods[composed], **changes)
-                timing = _attempt(f'variant {config.differences()}',
-                                  lambda: _probe(config, composed, env, work / f'variant_{i}_{int(composed)}_{round_}'))
+                timing = _attempt(
+                    f'variant {config.differences()}', lambda: _probe(
+                        config, composed, env, work / f'variant_{i}_{int(composed)}_{round_}'))
                 results.setdefault((i, composed), []).append(timing)
     for i, changes in enumerate(VARIANTS):
         name = ProbeConfig(**changes).differences() or 'none: the real graph\'s messaging'
-        cells = [_cells(results[(i, composed)]) if any(not isinstance(t, str) for t in results[(i, composed)])
-                 else f'{"failed":<13s}' + ' ' * 27 for composed in (False, True)]
+        cells = [
+            _cells(results[(i, composed)]) if any(
+                not isinstance(t, str)
+                for t in results[(i, composed)]) else f'{"failed":<13s}' + ' ' * 27
+            for composed in (False, True)
+        ]
         print(f'{name:<52s} | {cells[0]}| {cells[1]}', flush=True)
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--duration', type=float, default=5.0,
-                        help='sim time of the 6-vehicle runs and the per-node variants (s, default 5)')
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument(
+        '--duration', type=float, default=5.0,
+        help='sim time of the 6-vehicle runs and the per-node variants (s, default 5)')
     parser.add_argument('--large-duration', type=float, default=3.0,
                         help='sim time of the runs with --sizes vehicles (s, default 3)')
     parser.add_argument('--composed-duration', type=float, default=10.0,
                         help='sim time of the composed variants (s, default 10: they run fast)')
     parser.add_argument('--sizes', type=int, nargs='*', default=[20, 50],
                         help='vehicle counts of the composed runs beyond 6 (default 20 50)')
-    parser.add_argument('--variants', action='store_true', help='also print the probe design variants')
-    parser.add_argument('--recorded-only', action='store_true', help='print only the table of recorded runs')
-    parser.add_argument('--repeat', type=int, default=3, help='interleaved rounds of the table and of the variants '
+    parser.add_argument('--variants', action='store_true',
+                        help='also print the probe design variants')
+    parser.add_argument('--recorded-only', action='store_true',
+                        help='print only the table of recorded runs')
+    parser.add_argument('--repeat', type=int, default=3,
+                        help='interleaved rounds of the table and of the variants '
                         '(default 3)')
-    parser.add_argument('--keep', metavar='DIR', help='keep logs and run files here (default: a temp dir, removed)')
+    parser.add_argument('--keep', metavar='DIR',
+                        help='keep logs and run files here (default: a temp dir, removed)')
     args = parser.parse_args(argv)
     stop_on_termination()
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix='bench_graph_'))
@@ -330,7 +359,8 @@ def main(argv=None):
     try:
         with allocate_domain_id() as lease:
             env = ros_environment(lease.domain_id)
-            print(f'ROS domain {lease.domain_id}, run files in {work}' + ('' if args.keep else ' (removed at the end)'))
+            print(f'ROS domain {lease.domain_id}, run files in {work}' +
+                  ('' if args.keep else ' (removed at the end)'))
             if not args.recorded_only:
                 main_table(args, env, work)
             recorded_table(args, env, work)

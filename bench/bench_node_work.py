@@ -62,16 +62,22 @@ def subscription_callback(node, topic_end):
     """The callback of ``node``'s subscription whose topic ends with ``topic_end``."""
     matches = [sub.callback for sub in node.subscriptions if sub.topic_name.endswith(topic_end)]
     if len(matches) != 1:
-        raise LookupError(f'{node.get_fully_qualified_name()}: expected one subscription on *{topic_end}, '
-                          f'got {len(matches)}')
+        raise LookupError(
+            f'{node.get_fully_qualified_name()}: expected one subscription on *{topic_end}, '
+            f'got {len(matches)}')
     return matches[0]
 
 
 def plant_feed(plan, scenario, period_ns):
     plant = build(next(s for s in plan if s['executable'] == 'plant'))
     model, speeds = scenario.model, scenario.initial_speeds_mps
-    hold = [float(model.gamma[k] * GRAVITY_MPS2 + model.drag[k] * speeds[k] ** 2) for k in range(scenario.n_vehicles)]
-    callbacks = [subscription_callback(plant, f'/vehicle_{k}/control') for k in range(scenario.n_vehicles)]
+    hold = [
+        float(model.gamma[k] * GRAVITY_MPS2 + model.drag[k] * speeds[k]**2)
+        for k in range(scenario.n_vehicles)
+    ]
+    callbacks = [
+        subscription_callback(plant, f'/vehicle_{k}/control') for k in range(scenario.n_vehicles)
+    ]
     plant._ready_timer.cancel()  # started by hand: there is no subscriber to wait for
     plant.t0_ns = 0
     plant._publish_period()
@@ -93,7 +99,9 @@ def readings_period(vehicle, index, period_ns, delay_periods):
     own, lidar = f'vehicle_{index}', f'vehicle_{index}/lidar'
 
     def period(n):
-        sample = [(link, _cdr.stamped_vector((n - delay_periods) * period_ns, f'vehicle_{index - 1}', 0.0))]
+        sample = [(link,
+                   _cdr.stamped_vector((n - delay_periods) * period_ns, f'vehicle_{index - 1}',
+                                       0.0))]
         return (sample if n >= delay_periods else []) + [
             (speed, _cdr.stamped_vector(n * period_ns, own, 10.0)),
             (gap, _cdr.range_reading(n * period_ns, lidar, LIDAR_RADIATION, float('inf'), 10.95)),
@@ -110,16 +118,20 @@ def relay_period(relay, index, period_ns):
 
 
 def vehicle_feed(plan, index, period_ns, delay_periods):
-    spec = next(s for s in plan if s['executable'] == 'vehicle' and s['parameters']['index'] == index)
+    spec = next(s for s in plan
+                if s['executable'] == 'vehicle' and s['parameters']['index'] == index)
     vehicle = build(spec)
     subscription_callback(vehicle, '/plant/start_time')(Clock())
     if index > 0:
-        subscription_callback(vehicle, f'/vehicle_{index - 1}/model')(Float64MultiArray(data=[0.007, 0.4]))
-    return vehicle, readings_period(vehicle, index, period_ns, delay_periods), lambda: vehicle.inputs.next_period
+        subscription_callback(vehicle,
+                              f'/vehicle_{index - 1}/model')(Float64MultiArray(data=[0.007, 0.4]))
+    return vehicle, readings_period(vehicle, index, period_ns,
+                                    delay_periods), lambda: vehicle.inputs.next_period
 
 
 def relay_feed(plan, index, period_ns):
-    spec = next(s for s in plan if s['executable'] == 'delay_relay' and s['namespace'] == f'/vehicle_{index}')
+    spec = next(s for s in plan
+                if s['executable'] == 'delay_relay' and s['namespace'] == f'/vehicle_{index}')
     relay = build(spec)
     return relay, relay_period(relay, index, period_ns), lambda: relay.stats.received
 
@@ -135,18 +147,22 @@ def probe_node(scenario, role, index, work):
 
 def probe_plant_feed(scenario, period_ns, work):
     plant = probe_node(scenario, 'plant', 0, work)
-    callbacks = [subscription_callback(plant, f'/vehicle_{k}/control') for k in range(scenario.n_vehicles)]
+    callbacks = [
+        subscription_callback(plant, f'/vehicle_{k}/control') for k in range(scenario.n_vehicles)
+    ]
     plant.period = 0
     plant._publish_period()
 
     def period(n):
-        return [(callback, _cdr.stamped_vector(n * period_ns, f'vehicle_{k}', 0.0)) for k, callback in enumerate(callbacks)]
+        return [(callback, _cdr.stamped_vector(n * period_ns, f'vehicle_{k}', 0.0))
+                for k, callback in enumerate(callbacks)]
     return plant, period, lambda: plant.period
 
 
 def probe_vehicle_feed(scenario, index, period_ns, work):
     vehicle = probe_node(scenario, 'vehicle', index, work)
-    return vehicle, readings_period(vehicle, index, period_ns, scenario.delay_periods), lambda: vehicle._next
+    return vehicle, readings_period(vehicle, index, period_ns,
+                                    scenario.delay_periods), lambda: vehicle._next
 
 
 def probe_relay_feed(scenario, index, period_ns, work):
@@ -174,12 +190,15 @@ def feed(period, first, periods):
 def time_per_period_us(period, start, periods, repeat):
     """Median over ``repeat`` runs of ``periods`` periods (us per period); the periods go on
     counting from ``start`` (after the warm-up) so that each is a new one."""
-    return statistics.median(1e6 * feed(period, start + i * periods, periods) / periods for i in range(repeat))
+    return statistics.median(1e6 * feed(period, start + i * periods, periods) / periods
+                             for i in range(repeat))
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--periods', type=int, default=3000, help='periods per timed run (default 3000)')
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--periods', type=int, default=3000,
+                        help='periods per timed run (default 3000)')
     parser.add_argument('--repeat', type=int, default=5, help='timed runs per node (default 5)')
     args = parser.parse_args(argv)
     runs = WARMUP_PERIODS + args.periods * args.repeat
@@ -189,11 +208,14 @@ def main(argv=None):
     work = tempfile.mkdtemp(prefix='bench_node_work_')
     rows = (('plant', lambda: plant_feed(plan, scenario, period_ns),
              lambda: probe_plant_feed(scenario, period_ns, work)),
-            ('leader (vehicle 0)', lambda: vehicle_feed(plan, 0, period_ns, scenario.delay_periods),
+            ('leader (vehicle 0)',
+             lambda: vehicle_feed(plan, 0, period_ns, scenario.delay_periods),
              lambda: probe_vehicle_feed(scenario, 0, period_ns, work)),
-            (f'follower (vehicle {FOLLOWER})', lambda: vehicle_feed(plan, FOLLOWER, period_ns, scenario.delay_periods),
+            (f'follower (vehicle {FOLLOWER})',
+             lambda: vehicle_feed(plan, FOLLOWER, period_ns, scenario.delay_periods),
              lambda: probe_vehicle_feed(scenario, FOLLOWER, period_ns, work)),
-            (f'relay (link {FOLLOWER - 1} -> {FOLLOWER})', lambda: relay_feed(plan, FOLLOWER, period_ns),
+            (f'relay (link {FOLLOWER - 1} -> {FOLLOWER})',
+             lambda: relay_feed(plan, FOLLOWER, period_ns),
              lambda: probe_relay_feed(scenario, FOLLOWER, period_ns, work)))
     results = {}
     try:
@@ -205,8 +227,10 @@ def main(argv=None):
                         node, period, done = builder()
                         try:
                             feed(period, 0, WARMUP_PERIODS)
-                            results[name, side] = time_per_period_us(period, WARMUP_PERIODS, args.periods, args.repeat)
-                            check_progress(f'{side} {name}', done, WARMUP_PERIODS + args.periods * args.repeat)
+                            results[name, side] = time_per_period_us(period, WARMUP_PERIODS,
+                                                                     args.periods, args.repeat)
+                            check_progress(f'{side} {name}', done,
+                                           WARMUP_PERIODS + args.periods * args.repeat)
                         finally:
                             node.destroy_node()
             finally:
@@ -214,8 +238,9 @@ def main(argv=None):
     finally:
         shutil.rmtree(work, ignore_errors=True)
     followers = scenario.n_vehicles - 1
-    print(f'{SCENARIO}, lockstep, node callbacks called directly (no DDS delivery); us per period, median of '
-          f'{args.repeat} runs of {args.periods} periods')
+    print(
+        f'{SCENARIO}, lockstep, node callbacks called directly (no DDS delivery); us per period, median of '
+        f'{args.repeat} runs of {args.periods} periods')
     print(f"{'node':<28} {'graph':>8} {'probe':>8} {'graph - probe':>14}")
     for name, *_ in rows:
         graph, probe = results[name, 'graph'], results[name, 'probe']
@@ -223,10 +248,12 @@ def main(argv=None):
     plant, leader, follower, relay = (name for name, *_ in rows)
 
     def string_total(side):
-        return results[plant, side] + results[leader, side] + followers * (results[follower, side] + results[relay, side])
+        return results[plant, side] + results[
+            leader, side] + followers * (results[follower, side] + results[relay, side])
     graph, probe = string_total('graph'), string_total('probe')
-    print(f"{f'{scenario.n_vehicles} vehicles':<28} {graph:8.1f} {probe:8.1f} {graph - probe:14.1f}   "
-          f'(plant + leader + {followers} x (follower + relay))')
+    print(
+        f"{f'{scenario.n_vehicles} vehicles':<28} {graph:8.1f} {probe:8.1f} {graph - probe:14.1f}   "
+        f'(plant + leader + {followers} x (follower + relay))')
 
 if __name__ == '__main__':
     main()

@@ -31,7 +31,8 @@ def timed(function):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument('--quick', action='store_true', help='shorter runs (a smoke test of the script)')
+    parser.add_argument('--quick', action='store_true',
+                        help='shorter runs (a smoke test of the script)')
     args = parser.parse_args()
     scale = 0.1 if args.quick else 1.0
     print(f"{'case':<44} {'periods/s':>12} {'us/period':>10} {'wall (s)':>9} {'goal':>8}")
@@ -41,15 +42,17 @@ def main():
         result, wall = timed(lambda: simulate_sampled(scenario, record_every=1000))
         assert not result.collision and not result.saturated.any()
         goal = '< 5 s' if vehicles == 100 and not args.quick else ''
-        print(f'{f"sampled, {vehicles} vehicles x {scenario.duration_s:g} s at 1 ms":<44} {periods / wall:12.0f} '
-              f'{1e6 * wall / periods:10.1f} {wall:9.2f} {goal:>8}')
+        print(
+            f'{f"sampled, {vehicles} vehicles x {scenario.duration_s:g} s at 1 ms":<44} {periods / wall:12.0f} '
+            f'{1e6 * wall / periods:10.1f} {wall:9.2f} {goal:>8}')
     long_run = read_raw(BASELINE)
     long_run['duration_s'] = 20000.0 * scale
     scenario = scenario_from_dict(long_run, source='paper_baseline_20000s')
     result, wall = timed(lambda: simulate_continuous(scenario, sample_period_s=1.0))
     assert not result.collision
-    print(f'{f"continuous, paper_baseline {scenario.duration_s:g} s":<44} {"":>12} {"":>10} {wall:9.2f} '
-          f'{"< 30 s" if not args.quick else "":>8}')
+    print(
+        f'{f"continuous, paper_baseline {scenario.duration_s:g} s":<44} {"":>12} {"":>10} {wall:9.2f} '
+        f'{"< 30 s" if not args.quick else "":>8}')
 
 
 if __name__ == '__main__':

@@ -122,7 +122,8 @@ class ProbeConfig:
         if self.vehicles < 2:
             raise ValueError(f'vehicles: expected at least 2, got {self.vehicles}')
         if self.periods <= WARMUP_PERIODS + 1:
-            raise ValueError(f'periods: expected more than {WARMUP_PERIODS + 1}, got {self.periods}')
+            raise ValueError(
+                f'periods: expected more than {WARMUP_PERIODS + 1}, got {self.periods}')
         if self.delay_periods < 0:
             raise ValueError(f'delay_periods: expected >= 0, got {self.delay_periods}')
         for name, choices in CHOICES.items():
@@ -192,7 +193,8 @@ class FreshMessages:
         return msg
 
     def range(self, key, stamp, frame, value):
-        msg = self._range(radiation_type=self.radiation_type, min_range=0.0, max_range=math.inf, range=value)
+        msg = self._range(radiation_type=self.radiation_type, min_range=0.0, max_range=math.inf,
+                          range=value)
         msg.header.stamp, msg.header.frame_id = stamp, frame
         return msg
 
@@ -326,7 +328,8 @@ def _build_nodes(config, roles, output_path):
         periodic = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=reliability,
                               durability=DurabilityPolicy.VOLATILE)
     with_relays = config.relays == 'nodes'
-    clock_readers = (2 if config.relay_clock == 'sim_time' else 1) * (n_vehicles - 1) if with_relays else 0
+    clock_readers = (2 if config.relay_clock == 'sim_time' else 1) * (n_vehicles -
+                                                                      1) if with_relays else 0
 
     def diagnostics(name, count):
         status = DiagnosticStatus(name=name, hardware_id=name, message='probe', values=[
@@ -341,7 +344,8 @@ def _build_nodes(config, roles, output_path):
             super().__init__(name, namespace=namespace, **kwargs)
             self._ready_pub = self.create_publisher(String, READY_TOPIC, ifc.LATCHED_QOS)
             self._expected = []  # (publisher or subscription, least number of matched endpoints)
-            self._ready_timer = self.create_timer(READY_POLL_S, self._announce_when_matched, clock=WallClock())
+            self._ready_timer = self.create_timer(READY_POLL_S, self._announce_when_matched,
+                                                  clock=WallClock())
 
         def expect(self, endpoint, count):
             self._expected.append((endpoint, count))
@@ -367,28 +371,43 @@ def _build_nodes(config, roles, output_path):
             super().__init__('plant', '/')
             ns = [ifc.vehicle_namespace(k) for k in range(n_vehicles)]
             if config.readings == 3:
-                self._speed = [self.expect(self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', periodic), 1)
-                               for s in ns]
-                self._gap = [self.expect(self.create_publisher(Range, f'{s}/{ifc.GAP}', periodic), 1)
-                             for s in ns[1:]]
-                self._rate = [self.expect(self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', periodic), 1)
-                              for s in ns[1:]]
+                self._speed = [
+                    self.expect(self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', periodic),
+                                1) for s in ns
+                ]
+                self._gap = [
+                    self.expect(self.create_publisher(Range, f'{s}/{ifc.GAP}', periodic), 1)
+                    for s in ns[1:]
+                ]
+                self._rate = [
+                    self.expect(
+                        self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', periodic), 1)
+                    for s in ns[1:]
+                ]
             else:
-                self._merged = [self.expect(self.create_publisher(TwistStamped, f'{s}/{MERGED_READING}', periodic), 1)
-                                for s in ns]
+                self._merged = [
+                    self.expect(
+                        self.create_publisher(TwistStamped, f'{s}/{MERGED_READING}', periodic), 1)
+                    for s in ns
+                ]
             for s in ns:
-                self.expect(self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}', self._on_control, periodic,
-                                                     raw=raw), 1)
+                self.expect(
+                    self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}', self._on_control,
+                                             periodic, raw=raw), 1)
             self._truth = self.create_publisher(JointState, ifc.GROUND_TRUTH, periodic)
-            self._clock = self.expect(self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS), clock_readers)
+            self._clock = self.expect(self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS),
+                                      clock_readers)
             self._expected_ready = {f'{s}/vehicle' for s in ns}
             if with_relays:
                 self._expected_ready |= {f'{s}/delay_relay' for s in ns[1:]}
             self._ready = set()
             # One sample per node: a reader of depth 1 would keep only the last one that arrived.
-            ready_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=len(self._expected_ready),
-                                   reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.create_subscription(String, READY_TOPIC, lambda msg: self._ready.add(msg.data), ready_qos)
+            ready_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                                   depth=len(self._expected_ready),
+                                   reliability=ReliabilityPolicy.RELIABLE,
+                                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.create_subscription(String, READY_TOPIC, lambda msg: self._ready.add(msg.data),
+                                     ready_qos)
             self._names = [f'vehicle_{k}' for k in range(n_vehicles)]
             self._frames = [f'vehicle_{k}/lidar' for k in range(n_vehicles)]
             self.period = None
@@ -408,20 +427,25 @@ def _build_nodes(config, roles, output_path):
             self._clock.publish(codec.clock(self._clock, stamp))
             if config.readings == 1:
                 for k, pub in enumerate(self._merged):
-                    pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
+                    pub.publish(
+                        codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
             else:  # vehicle by vehicle, as the plant node
                 for k, pub in enumerate(self._speed):
-                    pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
+                    pub.publish(
+                        codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
                     if k == 0:
                         continue
                     gap_pub, rate_pub, frame = self._gap[k - 1], self._rate[k - 1], self._frames[k]
                     gap_pub.publish(codec.range(gap_pub, stamp, frame, value))
-                    rate_pub.publish(codec.stamped_vector(rate_pub, TwistStamped, stamp, frame, value))
-            self._truth.publish(codec.joint_state(self._truth, stamp, self._names, [value] * n_vehicles))
+                    rate_pub.publish(
+                        codec.stamped_vector(rate_pub, TwistStamped, stamp, frame, value))
+            self._truth.publish(
+                codec.joint_state(self._truth, stamp, self._names, [value] * n_vehicles))
 
         def _on_control(self, msg):
             codec.accel_x(msg)
-            if self.period is None or codec.stamp_ns(codec.header_stamp(msg)) != self.period * period_ns:
+            if self.period is None or codec.stamp_ns(
+                    codec.header_stamp(msg)) != self.period * period_ns:
                 return
             self._controls_in += 1
             if self._controls_in < n_vehicles:
@@ -430,7 +454,8 @@ def _build_nodes(config, roles, output_path):
             self.wall_s.append(time.time())
             self.period += 1
             if self.period == config.periods:
-                np.savez(output_path, wall_s=np.array(self.wall_s), period_s=config.period_s, config=repr(config))
+                np.savez(output_path, wall_s=np.array(self.wall_s), period_s=config.period_s,
+                         config=repr(config))
                 request_shutdown(self.context)
                 return
             self._publish_period()
@@ -445,22 +470,27 @@ def _build_nodes(config, roles, output_path):
             self._frame = f'vehicle_{k}'
             self._control = self.expect(self.create_publisher(AccelStamped, ifc.CONTROL, periodic),
                                         2 if k < n_vehicles - 1 else 1)
-            self._diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
+            self._diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS,
+                                               ifc.DIAGNOSTICS_QOS)
             if config.readings == 1:
                 topics = [(TwistStamped, MERGED_READING, codec.twist_x)]
             elif k == 0:
                 topics = [(TwistStamped, ifc.SPEED, codec.twist_x)]
             else:
-                topics = [(TwistStamped, ifc.SPEED, codec.twist_x), (Range, ifc.GAP, codec.range_value),
+                topics = [(TwistStamped, ifc.SPEED, codec.twist_x),
+                          (Range, ifc.GAP, codec.range_value),
                           (TwistStamped, ifc.GAP_RATE, codec.twist_x)]
             for msg_type, topic, read in topics:
-                self.expect(self.create_subscription(msg_type, topic, self._reading_callback(read), periodic,
-                                                     raw=raw), 1)
+                self.expect(
+                    self.create_subscription(msg_type, topic, self._reading_callback(read),
+                                             periodic, raw=raw), 1)
             self._readings_per_period = len(topics)
             if k > 0:
-                source = (ifc.PREDECESSOR_CONTROL if with_relays else f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}')
-                self.expect(self.create_subscription(AccelStamped, source, self._on_predecessor_control, periodic,
-                                                     raw=raw), 1)
+                source = (ifc.PREDECESSOR_CONTROL
+                          if with_relays else f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}')
+                self.expect(
+                    self.create_subscription(AccelStamped, source, self._on_predecessor_control,
+                                             periodic, raw=raw), 1)
             self._pending = {}         # period -> [readings in, stamp]
             self._predecessor = set()  # periods of the predecessor's controls that are in
             self._next = 0
@@ -492,8 +522,9 @@ def _build_nodes(config, roles, output_path):
                     return
                 self._predecessor.discard(needed)
                 del self._pending[n]
-                self._control.publish(codec.stamped_vector(self._control, AccelStamped, entry[1], self._frame,
-                                                           float(n)))
+                self._control.publish(
+                    codec.stamped_vector(self._control, AccelStamped, entry[1], self._frame,
+                                         float(n)))
                 if n % diagnostics_every == 0:
                     self._diag.publish(diagnostics(f'platoon/vehicle_{self.index}', n))
                 self._next = n + 1
@@ -504,13 +535,21 @@ def _build_nodes(config, roles, output_path):
 
         def __init__(self, k):
             overrides = [Parameter('use_sim_time', value=config.relay_clock == 'sim_time')]
-            super().__init__('delay_relay', ifc.vehicle_namespace(k), parameter_overrides=overrides)
-            self._output = self.expect(self.create_publisher(
-                AccelStamped, f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}', periodic), 1)
-            self.expect(self.create_subscription(AccelStamped, f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}',
-                                                 self._on_input, periodic, raw=raw), 1)
-            self.expect(self.create_subscription(Clock, ifc.CLOCK, self._on_clock, ifc.CLOCK_QOS, raw=raw), 1)
-            self._diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
+            super().__init__('delay_relay', ifc.vehicle_namespace(k),
+                             parameter_overrides=overrides)
+            self._output = self.expect(
+                self.create_publisher(AccelStamped,
+                                      f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}',
+                                      periodic), 1)
+            self.expect(
+                self.create_subscription(AccelStamped,
+                                         f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}',
+                                         self._on_input, periodic, raw=raw), 1)
+            self.expect(
+                self.create_subscription(Clock, ifc.CLOCK, self._on_clock, ifc.CLOCK_QOS, raw=raw),
+                1)
+            self._diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS,
+                                               ifc.DIAGNOSTICS_QOS)
             self._held = []  # (due ns, message) in arrival order, which is stamp order
             self._released = 0
             name = f'platoon/link_{k - 1}_{k}'
@@ -727,10 +766,13 @@ def run_probe(config, env, run_dir, composed=False, timeout_s=120.0):
     :param env: children's environment on a leased domain (platoon_ros.cli.ros_env).
     :raises RunError: if a process fails or the run does not end within ``timeout_s`` (s, wall).
     """
-    with ProbeLauncher(config, env, run_dir, composed) as launcher, CpuSampler(launcher.processes) as sampler:
+    with ProbeLauncher(config, env, run_dir,
+                       composed) as launcher, CpuSampler(launcher.processes) as sampler:
         status = launcher.wait(launcher.plant, timeout_s)
         if status != 0:
-            raise RunError(f'the probe plant exited with status {status}:\n{launcher.log_tail(launcher.plant)}')
+            raise RunError(
+                f'the probe plant exited with status {status}:\n{launcher.log_tail(launcher.plant)}'
+            )
     with np.load(launcher.output_path) as out:
         return timing_from_wall(out['wall_s'], float(out['period_s']), sampler.samples)
 
@@ -763,14 +805,17 @@ def _run_command(ns):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest='command', required=True)
-    run = sub.add_parser('run', help='run the probe graph on a leased ROS domain and print its timing')
+    run = sub.add_parser('run',
+                         help='run the probe graph on a leased ROS domain and print its timing')
     run.add_argument('--composed', action='store_true', help='all nodes in one process')
     run.add_argument('--run-dir', help='keep logs and the timing here (default: a new temp dir)')
     node = sub.add_parser('node', help='one probe node (started by run)')
     node.add_argument('--role', choices=('plant', 'vehicle', 'relay'), required=True)
-    node.add_argument('--index', type=int, default=0, help='vehicle index k (relay k links k-1 to k)')
+    node.add_argument('--index', type=int, default=0,
+                      help='vehicle index k (relay k links k-1 to k)')
     composed = sub.add_parser('composed', help='every probe node in this process (started by run)')
     for p in (run, node, composed):
         add_config_arguments(p)

@@ -17,19 +17,27 @@ from platoon_ros.cli.plan import node_plan
 
 def _plan_nodes(context):
     duration = LaunchConfiguration('duration').perform(context)
-    scenario = load(LaunchConfiguration('scenario').perform(context), float(duration) if duration else None)
+    scenario = load(
+        LaunchConfiguration('scenario').perform(context),
+        float(duration) if duration else None)
     plan = node_plan(scenario, LaunchConfiguration('mode').perform(context),
                      output_path=LaunchConfiguration('output_path').perform(context))
-    return [Node(package='platoon_ros', executable=spec.executable, name=spec.name, namespace=spec.namespace,
-                 parameters=[spec.parameters], remappings=spec.remappings, output='screen')
-            for spec in plan]
+    return [
+        Node(package='platoon_ros', executable=spec.executable, name=spec.name,
+             namespace=spec.namespace, parameters=[spec.parameters], remappings=spec.remappings,
+             output='screen') for spec in plan
+    ]
 
 
 def generate_launch_description():
     return LaunchDescription([
-        DeclareLaunchArgument('scenario', default_value='paper_delay', description='scenario name or YAML file'),
-        DeclareLaunchArgument('mode', default_value='lockstep', description='lockstep or realtime'),
-        DeclareLaunchArgument('duration', default_value='', description='override the duration (s)'),
-        DeclareLaunchArgument('output_path', default_value='', description="new bag directory for the plant's record of the run"),
+        DeclareLaunchArgument('scenario', default_value='paper_delay',
+                              description='scenario name or YAML file'),
+        DeclareLaunchArgument('mode', default_value='lockstep',
+                              description='lockstep or realtime'),
+        DeclareLaunchArgument('duration', default_value='',
+                              description='override the duration (s)'),
+        DeclareLaunchArgument('output_path', default_value='',
+                              description="new bag directory for the plant's record of the run"),
         OpaqueFunction(function=_plan_nodes),
     ])

@@ -22,15 +22,24 @@ class DiagnosticsProbe(Node):
 
     def __init__(self) -> None:
         super().__init__('diagnostics_probe')
-        self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self.on_diagnostics, ifc.DIAGNOSTICS_QOS)
+        self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self.on_diagnostics,
+                                 ifc.DIAGNOSTICS_QOS)
         print('listening', flush=True)
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         wall_s = time.time()
         for status in msg.status:
-            print(json.dumps({'wall_s': wall_s, 'name': status.name, 'level': int.from_bytes(status.level, 'little'),
-                              'message': status.message,
-                              'values': {kv.key: kv.value for kv in status.values}}), flush=True)
+            print(
+                json.dumps({
+                    'wall_s': wall_s,
+                    'name': status.name,
+                    'level': int.from_bytes(status.level, 'little'),
+                    'message': status.message,
+                    'values': {
+                        kv.key: kv.value
+                        for kv in status.values
+                    }
+                }), flush=True)
 
 
 def read_statuses(stdout_path: Path, name: str) -> list[dict]:

@@ -39,7 +39,8 @@ def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
     """Run ``ip *args``; on failure (``check``) raise naming the command and its stderr."""
     done = subprocess.run(['ip', *args], capture_output=True, text=True, timeout=IP_TIMEOUT_S)
     if check and done.returncode != 0:
-        raise RuntimeError(f"ip {' '.join(args)} failed ({done.returncode}): {done.stderr.strip()}")
+        raise RuntimeError(
+            f"ip {' '.join(args)} failed ({done.returncode}): {done.stderr.strip()}")
     return done
 
 

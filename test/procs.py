@@ -142,7 +142,8 @@ class ProcessGroup:
         if name in self.children:
             if self.children[name].running():
                 raise ValueError(f'a child named {name!r} is still running in this group')
-            name = next(f'{name}.{i}' for i in itertools.count(2) if f'{name}.{i}' not in self.children)
+            name = next(f'{name}.{i}' for i in itertools.count(2)
+                        if f'{name}.{i}' not in self.children)
         stdout_path = self.log_dir / f'{name}.stdout'
         stderr_path = self.log_dir / f'{name}.stderr'
         with open(stdout_path, 'wb') as stdout, open(stderr_path, 'wb') as stderr:

@@ -302,8 +302,8 @@ def test_tests_and_benchmarks_are_not_installed(colcon_prefix):
 
 
 @pytest.mark.slow
-def test_nodes_start_from_installed_executables_with_overrides_and_remappings(colcon_prefix, ros_domain,
-                                                                           rclpy_context, tmp_path):
+def test_nodes_start_from_installed_executables_with_overrides_and_remappings(
+        colcon_prefix, ros_domain, rclpy_context, tmp_path):
     """``ros2 run platoon_ros <node> --ros-args ...`` as a user types it, against the colcon install."""
     from geometry_msgs.msg import AccelStamped
     from platoon_ros.nodes import interfaces as ifc
@@ -322,23 +322,27 @@ def test_nodes_start_from_installed_executables_with_overrides_and_remappings(co
         models, relayed = [], []
         node.create_subscription(Float64MultiArray, '/car_1/model', models.append, ifc.LATCHED_QOS)
         node.create_subscription(AccelStamped, '/b/relayed', relayed.append, ifc.PERIODIC_QOS)
-        vehicle = group.start('vehicle', [str(executables['vehicle']), '--ros-args', '-r', '__ns:=/car_1',
-                                          '-p', 'index:=1', '-p', 'gamma:=0.02', '-p', 'beta:=60.0',
-                                          '-r', 'predecessor_model:=/lead/model'], cwd=tmp_path)
-        relay = group.start('relay', [str(executables['delay_relay']), '--ros-args', '-p', 'mode:=realtime',
-                                      '-p', 'delay_s:=0.05', '-p', 'link_name:=link_a_b', '-r', 'input:=/a/control',
-                                      '-r', 'output:=/b/relayed'],
-                            cwd=tmp_path)
+        vehicle = group.start('vehicle', [
+            str(executables['vehicle']), '--ros-args', '-r', '__ns:=/car_1', '-p', 'index:=1',
+            '-p', 'gamma:=0.02', '-p', 'beta:=60.0', '-r', 'predecessor_model:=/lead/model'
+        ], cwd=tmp_path)
+        relay = group.start('relay', [
+            str(executables['delay_relay']), '--ros-args', '-p', 'mode:=realtime', '-p',
+            'delay_s:=0.05', '-p', 'link_name:=link_a_b', '-r', 'input:=/a/control', '-r',
+            'output:=/b/relayed'
+        ], cwd=tmp_path)
         group.start('plant', [str(executables['plant']), '--ros-args', '-p', 'vehicle_count:=2',
                               '-p', 'namespace_prefix:=/truck_'], cwd=tmp_path)
         # Namespace and parameter override of the vehicle: its latched model.
         wait_until(lambda: models, 30.0, 'the model of /car_1', step=spin)
         assert list(models[-1].data) == pytest.approx([0.02, 0.463])
         # The plant's parameter override: its topics live under /truck_<k>.
-        wait_until(lambda: node.count_publishers('/truck_1/gap') == 1, 30.0, 'the plant on /truck_1/gap', step=spin)
+        wait_until(lambda: node.count_publishers('/truck_1/gap') == 1, 30.0,
+                   'the plant on /truck_1/gap', step=spin)
         # The relay's remappings: what goes into /a/control comes out of /b/relayed.
         control = node.create_publisher(AccelStamped, '/a/control', ifc.PERIODIC_QOS)
-        wait_until(lambda: node.count_subscribers('/a/control') == 1, 30.0, 'the relay on /a/control', step=spin)
+        wait_until(lambda: node.count_subscribers('/a/control') == 1, 30.0,
+                   'the relay on /a/control', step=spin)
         msg = AccelStamped()
         msg.header.stamp = node.get_clock().now().to_msg()
         msg.accel.linear.x = 4.25
@@ -349,7 +353,8 @@ def test_nodes_start_from_installed_executables_with_overrides_and_remappings(co
         # makes it refuse to drive (Theorem 1) and exit 2.
         lead = node.create_publisher(Float64MultiArray, '/lead/model', ifc.LATCHED_QOS)
         lead.publish(Float64MultiArray(data=[0.011, 0.6]))
-        wait_until(lambda: not vehicle.running(), 30.0, 'the vehicle to refuse its predecessor', step=spin)
+        wait_until(lambda: not vehicle.running(), 30.0, 'the vehicle to refuse its predecessor',
+                   step=spin)
         assert vehicle.popen.returncode == 2 and 'Theorem 1' in vehicle.stderr()
         assert relay.running()
     finally:

@@ -65,9 +65,9 @@ def format_summary(summary):
     lines = [
         f"scenario {summary['scenario']} ({summary['mode']}): {summary['vehicles']} vehicles, "
         f"{summary['duration_s']:g} s, theta {summary['theta_s']:g} s",
-        f"collision            {summary['collision']}"
-        + (f" (follower {summary['collision_follower']} at t = {summary['collision_time_s']:.3f} s)"
-           if summary['collision'] else ''),
+        f"collision            {summary['collision']}" +
+        (f" (follower {summary['collision_follower']} at t = {summary['collision_time_s']:.3f} s)"
+         if summary['collision'] else ''),
         f"min gap (m)          {summary['min_gap_m']:.4f}   (regulated {summary['min_regulated_gap_m']:.4f})",
         f"final gaps (m)       {row(summary['final_gaps_m'])}",
         f"regulated gaps (m)   {row(summary['final_regulated_gaps_m'])}   (equilibrium "

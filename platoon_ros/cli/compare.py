@@ -27,26 +27,34 @@ ERROR_FLOOR_M = 1e-6
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('compare', help='compare the controllers on one scenario (offline or --ros)',
+    p = subparsers.add_parser('compare',
+                              help='compare the controllers on one scenario (offline or --ros)',
                               description=__doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--controllers', default='paper,ploeg,path,acc', metavar='LAWS',
                    help=f'comma-separated laws, of {",".join(LAWS)} (default: all)')
-    p.add_argument('--delays', default='0', metavar='S,S', help='comma-separated theta_s values (s), each a whole '
-                                                                  'number of control periods (default 0)')
-    p.add_argument('--leader', metavar='NAME', help="a leader manoeuvre of the scenario's manoeuvres section "
-                                                    '(compare_base: pulses, sinusoid, brake)')
-    p.add_argument('--vehicles', type=int, metavar='N', help='vehicles, leader included (vehicles.count)')
-    p.add_argument('--lag', type=float, metavar='S', help='actuation lag tau (s, plant.actuation_lag_s)')
+    p.add_argument(
+        '--delays', default='0', metavar='S,S',
+        help='comma-separated theta_s values (s), each a whole '
+        'number of control periods (default 0)')
+    p.add_argument(
+        '--leader', metavar='NAME', help="a leader manoeuvre of the scenario's manoeuvres section "
+        '(compare_base: pulses, sinusoid, brake)')
+    p.add_argument('--vehicles', type=int, metavar='N',
+                   help='vehicles, leader included (vehicles.count)')
+    p.add_argument('--lag', type=float, metavar='S',
+                   help='actuation lag tau (s, plant.actuation_lag_s)')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
     p.add_argument('--settle', type=float, default=0.0, metavar='S',
                    help='leave the first S seconds out of the spacing-error metrics (default 0)')
     p.add_argument('--record-every', type=int, default=1, metavar='N',
                    help='keep every N-th control period for the metrics (default 1)')
-    p.add_argument('--ros', action='store_true',
-                   help='run each combination through the ROS graph (lockstep, composed) instead of offline')
-    p.add_argument('--out', default='compare_out', metavar='DIR',
-                   help='directory for comparison.md, comparison.json and the plots (default compare_out)')
+    p.add_argument(
+        '--ros', action='store_true',
+        help='run each combination through the ROS graph (lockstep, composed) instead of offline')
+    p.add_argument(
+        '--out', default='compare_out', metavar='DIR',
+        help='directory for comparison.md, comparison.json and the plots (default compare_out)')
     p.set_defaults(run=run)
     return p
 
@@ -67,7 +75,8 @@ def graph_runner(run_root, record_every=1, composed=True):
     runs = []
 
     def runner(scenario):
-        run_dir = Path(run_root) / f'{len(runs):02d}_{scenario.controller.law}_theta{scenario.theta_s:g}'
+        run_dir = Path(
+            run_root) / f'{len(runs):02d}_{scenario.controller.law}_theta{scenario.theta_s:g}'
         runs.append(run_dir)
         result, _ = run_graph(scenario, 'lockstep', run_dir, composed=composed)
         return every_nth_period(result, record_every)
@@ -81,7 +90,8 @@ def every_nth_period(result, n):
     return result.every_nth(n)
 
 
-def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=None, lag_s=None, duration_s=None):
+def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=None, lag_s=None,
+                          duration_s=None):
     """``[(law, theta_s, Scenario)]`` for every law and delay, from a raw scenario mapping.
 
     :param leader: name of a manoeuvre in the scenario's ``manoeuvres`` section, or None.
@@ -94,7 +104,8 @@ def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=Non
     if leader is not None:
         manoeuvres = raw.get('manoeuvres') or {}
         if leader not in manoeuvres:
-            raise CliError(f'--leader: {source} has no manoeuvre {leader!r}; it has {sorted(manoeuvres)}')
+            raise CliError(
+                f'--leader: {source} has no manoeuvre {leader!r}; it has {sorted(manoeuvres)}')
         base['leader'] = manoeuvres[leader]
     if vehicles is not None:
         base['vehicles'] = {**raw['vehicles'], 'count': vehicles}
@@ -105,7 +116,12 @@ def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=Non
     combinations = []
     for law in laws:
         for theta in delays_s:
-            one = {**base, 'theta_s': theta, 'controller': {**(base.get('controller') or {}), 'law': law}}
+            one = {
+                **base, 'theta_s': theta,
+                'controller': {
+                    **(base.get('controller') or {}), 'law': law
+                }
+            }
             combinations.append((law, theta, scenario_from_dict(one, source=source)))
     return combinations
 
@@ -113,7 +129,8 @@ def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=Non
 def law_spacing_errors(scenario, result):
     """Each follower's spacing error (m, samples x followers) relative to its law's desired gap."""
     regulated = result.z_reg if scenario.controller.law == 'paper' else result.gaps_m
-    return spacing_error(scenario.controller, regulated, result.v[:, 1:], scenario.equilibrium_gap_m)
+    return spacing_error(scenario.controller, regulated, result.v[:, 1:],
+                         scenario.equilibrium_gap_m)
 
 
 def combination_metrics(scenario, result, settle_s=0.0):
@@ -141,7 +158,8 @@ def combination_metrics(scenario, result, settle_s=0.0):
     own, _ = scenario.follower_models()
     effort = (result.u[:, 1:] + resistance(result.v[:, 1:], own))[:-1]
     with np.errstate(divide='ignore', invalid='ignore'):
-        head_l2, head_peak = (l2[-1] / l2[0], peak[-1] / peak[0]) if peak[0] >= ERROR_FLOOR_M else (np.nan, np.nan)
+        head_l2, head_peak = (l2[-1] / l2[0],
+                              peak[-1] / peak[0]) if peak[0] >= ERROR_FLOOR_M else (np.nan, np.nan)
     return {
         'law': law,
         'theta_s': scenario.theta_s,
@@ -159,7 +177,8 @@ def combination_metrics(scenario, result, settle_s=0.0):
         'spacing_error_max_per_follower_m': _floats(peak),
         'string_gain_peak': _floats(gains_peak),
         'string_gain_l2': _floats(gains_l2),
-        'max_string_gain_peak': _float(np.nanmax(gains_peak)) if np.any(np.isfinite(gains_peak)) else None,
+        'max_string_gain_peak': _float(np.nanmax(gains_peak))
+        if np.any(np.isfinite(gains_peak)) else None,
         'head_to_tail_peak': _float(head_peak),
         'head_to_tail_l2': _float(head_l2),
         'control_effort_rms_mps2': _float(rms(effort.ravel())),
@@ -173,7 +192,10 @@ def run_comparison(combinations, runner, settle_s=0.0):
     rows, results = [], []
     for _, _, scenario in combinations:
         result = runner(scenario)
-        rows.append({**combination_metrics(scenario, result, settle_s), 'runner': getattr(runner, 'name', 'custom')})
+        rows.append({
+            **combination_metrics(scenario, result, settle_s), 'runner': getattr(
+                runner, 'name', 'custom')
+        })
         results.append(result)
     return rows, results
 
@@ -181,19 +203,24 @@ def run_comparison(combinations, runner, settle_s=0.0):
 def markdown_table(rows):
     """The comparison table in Markdown, one row per combination."""
     def num(x, fmt='.3g'):
-        return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
-    lines = ['| law | theta (s) | collision | min gap (m) | spacing error RMS (m) | max (m) | string gains (peak, '
-             'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated | runner |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
+        return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(
+            x, fmt)
+
+    lines = [
+        '| law | theta (s) | collision | min gap (m) | spacing error RMS (m) | max (m) | string gains (peak, '
+        'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated | runner |',
+        '|---|---|---|---|---|---|---|---|---|---|---|'
+    ]
     for r in rows:
         collision = 'no'
         if r['collision']:
             collision = f"yes (follower {r['collision_follower']}, {r['collision_time_s']:.2f} s)"
         gains = ' '.join(num(g, '.3f') for g in r['string_gain_peak'])
-        lines.append(f"| {r['law']} | {r['theta_s']:g} | {collision} | {num(r['min_gap_m'], '.3f')} | "
-                     f"{num(r['spacing_error_rms_m'])} | {num(r['spacing_error_max_m'])} | {gains} | "
-                     f"{num(r['head_to_tail_peak'], '.3f')} | {num(r['control_effort_rms_mps2'])} | "
-                     f"{', '.join(map(str, r['saturated'])) or 'none'} | {r.get('runner', '-')} |")
+        lines.append(
+            f"| {r['law']} | {r['theta_s']:g} | {collision} | {num(r['min_gap_m'], '.3f')} | "
+            f"{num(r['spacing_error_rms_m'])} | {num(r['spacing_error_max_m'])} | {gains} | "
+            f"{num(r['head_to_tail_peak'], '.3f')} | {num(r['control_effort_rms_mps2'])} | "
+            f"{', '.join(map(str, r['saturated'])) or 'none'} | {r.get('runner', '-')} |")
     return '\n'.join(lines)
 
 
@@ -202,23 +229,26 @@ def run(args, runner=None):
     try:
         delays = [float(x) for x in args.delays.split(',') if x.strip()]
     except ValueError:
-        raise CliError(f'--delays: expected comma-separated numbers (s), got {args.delays!r}') from None
+        raise CliError(
+            f'--delays: expected comma-separated numbers (s), got {args.delays!r}') from None
     if not laws or not delays:
         raise CliError('--controllers and --delays need at least one value each')
     if args.record_every < 1:
         raise CliError(f'--record-every: expected an integer >= 1, got {args.record_every}')
     path = resolve_scenario(args.scenario)
     raw = read_raw(path)
-    combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles, args.lag,
-                                         args.duration)
+    combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles,
+                                         args.lag, args.duration)
     out = Path(args.out)
     if runner is None:
-        runner = graph_runner(out / 'runs', args.record_every) if args.ros else offline_runner(args.record_every)
+        runner = graph_runner(out / 'runs', args.record_every) if args.ros else offline_runner(
+            args.record_every)
     rows, results = run_comparison(combinations, runner, args.settle)
     table = markdown_table(rows)
     first = combinations[0][2]
-    title = (f"{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag {first.actuation_lag_s:g} s, "
-             f"{rows[0]['duration_s']:g} s, metrics after {args.settle:g} s")
+    title = (
+        f"{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag {first.actuation_lag_s:g} s, "
+        f"{rows[0]['duration_s']:g} s, metrics after {args.settle:g} s")
     print(title)
     print(table)
     out.mkdir(parents=True, exist_ok=True)
@@ -227,8 +257,11 @@ def run(args, runner=None):
     from platoon_ros.report.plots import plot_comparison_errors, plot_string_gains
     labels = [f'{law}, theta {theta:g} s' for law, theta, _ in combinations]
     errors = [law_spacing_errors(sc, res) for (_, _, sc), res in zip(combinations, results)]
-    paths = [plot_comparison_errors([res.t for res in results], errors, labels, out / 'spacing_errors.png', title),
-             plot_string_gains(rows, labels, out / 'string_gains.png', title)]
+    paths = [
+        plot_comparison_errors([res.t for res in results], errors, labels,
+                               out / 'spacing_errors.png', title),
+        plot_string_gains(rows, labels, out / 'string_gains.png', title)
+    ]
     print(f"table: {out / 'comparison.md'}\njson: {out / 'comparison.json'}")
     for p in paths:
         print(f'plot: {p}')

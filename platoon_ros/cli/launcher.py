@@ -64,8 +64,9 @@ class Launcher:
         log = open(log_dir / f'{name}.log', 'wb')
         self._logs.append(log)
         self.commands[name] = command
-        self.processes[name] = subprocess.Popen(command, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                                stdin=subprocess.DEVNULL, start_new_session=True)
+        self.processes[name] = subprocess.Popen(command, env=self.env, stdout=log,
+                                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                                start_new_session=True)
 
     def start(self):
         """Write the parameter files and start every process, the recorder first; then write
@@ -76,13 +77,19 @@ class Launcher:
         if self.composed:
             plan_file = self.run_dir / 'plan.json'
             plan_file.write_text(json.dumps([asdict(spec) for spec in self.plan], indent=1))
-            self._spawn('composed', [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)])
+            self._spawn('composed',
+                        [sys.executable, '-m', 'platoon_ros.nodes.composed',
+                         str(plan_file)])
         else:
             for spec in self.plan:
                 self._spawn_node(spec)
-        (self.run_dir / COMMANDS_FILE).write_text(json.dumps(
-            {'domain_id': int(self.env['ROS_DOMAIN_ID']), 'composed': self.composed, 'nodes': self.commands},
-            indent=1))
+        (self.run_dir / COMMANDS_FILE).write_text(
+            json.dumps(
+                {
+                    'domain_id': int(self.env['ROS_DOMAIN_ID']),
+                    'composed': self.composed,
+                    'nodes': self.commands
+                }, indent=1))
 
     def _spawn_node(self, spec):
         """Start one node as ``python -m <module> --ros-args ...``, named by its fully qualified name."""
@@ -103,7 +110,9 @@ class Launcher:
         """Raise :class:`RunError` if a process other than ``except_for`` has exited."""
         for name, proc in self.processes.items():
             if name not in except_for and proc.poll() is not None:
-                raise RunError(f'node {name} exited early with status {proc.returncode}:\n{self.log_tail(name)}')
+                raise RunError(
+                    f'node {name} exited early with status {proc.returncode}:\n{self.log_tail(name)}'
+                )
 
     def wait(self, name, timeout_s, poll_s=0.05, tolerated=(), step=None):
         """Wait until process ``name`` exits, failing if another one exits first, unless it is one of
@@ -119,12 +128,15 @@ class Launcher:
             for other in tolerated:
                 if other not in gone and self.processes[other].poll() is not None:
                     gone.add(other)
-                    print(f'platoon run: warning: node {other} exited with status '
-                          f'{self.processes[other].returncode}; the run goes on without it', file=sys.stderr)
+                    print(
+                        f'platoon run: warning: node {other} exited with status '
+                        f'{self.processes[other].returncode}; the run goes on without it',
+                        file=sys.stderr)
             self.check_alive(except_for=(name, *gone))
             if time.monotonic() > deadline:
-                raise RunError(f'the run did not end within {timeout_s:g} s; last lines of {name}:\n'
-                               f'{self.log_tail(name)}')
+                raise RunError(
+                    f'the run did not end within {timeout_s:g} s; last lines of {name}:\n'
+                    f'{self.log_tail(name)}')
             (step or time.sleep)(poll_s)
         return proc.returncode
 

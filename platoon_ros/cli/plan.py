@@ -89,13 +89,15 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     n = scenario.n_vehicles
     path = scenario.controller.law == 'path'
     leader_ns = ifc.vehicle_namespace(0)
-    plant = NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path, 0, recorders))
+    plant = NodeSpec('plant', 'plant', '/',
+                     _plant_parameters(scenario, mode, output_path, 0, recorders))
     plan = [plant]
     schedules = {}
     if scenario.has_lane_events:
         if mode != 'lockstep':
-            raise CliError(f'{scenario.name}: events: lane events run in lockstep only (the schedules are in '
-                           f'periods of sim time), got --mode {mode}')
+            raise CliError(
+                f'{scenario.name}: events: lane events run in lockstep only (the schedules are in '
+                f'periods of sim time), got --mode {mode}')
         schedules = {k: [int(x) for pair in schedule for x in pair] for k, schedule in
                      predecessor_schedules(n, scenario.outside, scenario.events).items()}
         plant.parameters.update({
@@ -105,10 +107,12 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
             plant.parameters['outside'] = [int(k) for k in scenario.outside]
     for k in range(n):
         ns = ifc.vehicle_namespace(k)
-        remappings = [] if k == 0 else [(ifc.PREDECESSOR_MODEL, f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]
+        remappings = [] if k == 0 else [(ifc.PREDECESSOR_MODEL,
+                                         f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]
         if k > 0 and path:
             remappings.append((ifc.LEADER_MODEL, f'{leader_ns}/{ifc.MODEL}'))
-        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings))
+        plan.append(
+            NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings))
         if k == 0:
             continue
         if schedules:
@@ -116,15 +120,19 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
         links = [('delay_relay', 'predecessor', f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}',
                   ifc.PREDECESSOR_CONTROL)]
         if path:
-            links += [('leader_control_relay', 'leader_control', f'{leader_ns}/{ifc.CONTROL}', ifc.LEADER_CONTROL),
-                      ('leader_speed_relay', 'leader_speed', f'{leader_ns}/{ifc.SPEED}', ifc.LEADER_SPEED)]
+            links += [('leader_control_relay', 'leader_control', f'{leader_ns}/{ifc.CONTROL}',
+                       ifc.LEADER_CONTROL),
+                      ('leader_speed_relay', 'leader_speed', f'{leader_ns}/{ifc.SPEED}',
+                       ifc.LEADER_SPEED)]
         for name, link, source, output in links:
-            plan.append(NodeSpec('delay_relay', name, ns, _relay_parameters(scenario, mode, k, link),
-                                 [('input', source), ('output', f'{ns}/{output}')]))
+            plan.append(
+                NodeSpec('delay_relay', name, ns, _relay_parameters(scenario, mode, k, link),
+                         [('input', source), ('output', f'{ns}/{output}')]))
             if schedules and link == 'predecessor':
                 plan[-1].parameters['input_schedule'] = schedules[k]
     if mode == 'lockstep':  # the plant waits until every relay hears /clock
-        plant.parameters['clock_subscribers'] = sum(spec.executable == 'delay_relay' for spec in plan)
+        plant.parameters['clock_subscribers'] = sum(spec.executable == 'delay_relay'
+                                                    for spec in plan)
     # ... and, in both modes, until every vehicle and relay has said it is ready (nodes/membership.py).
     plant.parameters['ready_nodes'] = [spec.fqn for spec in plan if spec is not plant]
     return plan
@@ -133,8 +141,10 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
 def recorder_spec(output_dir):
     """The recorder of a run: the default selection (every platoon topic, /clock, /diagnostics)
     into the new bag directory ``output_dir``, on wall-clock log times."""
-    return NodeSpec('recorder', 'recorder', '/', {'output_dir': str(output_dir),
-                                                  'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S})
+    return NodeSpec('recorder', 'recorder', '/', {
+        'output_dir': str(output_dir),
+        'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S
+    })
 
 
 def _floats(values):
@@ -143,14 +153,24 @@ def _floats(values):
 
 def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
     return {
-        'mode': mode, 'vehicle_count': sc.n_vehicles, 'control_period_s': sc.control_period_s,
+        'mode': mode,
+        'vehicle_count': sc.n_vehicles,
+        'control_period_s': sc.control_period_s,
         'duration_s': sc.duration_s,
-        'gamma': _floats(sc.model.gamma), 'drag': _floats(sc.model.drag),
-        'initial_gaps_m': _floats(sc.initial_gaps_m), 'initial_speeds_mps': _floats(sc.initial_speeds_mps),
+        'gamma': _floats(sc.model.gamma),
+        'drag': _floats(sc.model.drag),
+        'initial_gaps_m': _floats(sc.initial_gaps_m),
+        'initial_speeds_mps': _floats(sc.initial_speeds_mps),
         # The Scenario holds PlantSettings' values as its fields of the same names.
-        **{key(spec): getattr(sc, spec.name) for spec in settings(PlantSettings)},
-        **_settings_parameters(sc.limits), **_settings_parameters(sc.sensors),
-        'output_path': str(output_path), 'clock_subscribers': clock_subscribers, 'recorders': recorders,
+        **{
+            key(spec): getattr(sc, spec.name)
+            for spec in settings(PlantSettings)
+        },
+        **_settings_parameters(sc.limits),
+        **_settings_parameters(sc.sensors),
+        'output_path': str(output_path),
+        'clock_subscribers': clock_subscribers,
+        'recorders': recorders,
     }
 
 
@@ -172,11 +192,19 @@ def _settings_parameters(settings_instance, prefix='', keys=None):
 
 
 def _vehicle_parameters(sc, mode, k):
-    params = {'index': k, 'mode': mode, 'control_period_s': sc.control_period_s, 'theta_s': sc.theta_s,
-              'gamma': float(sc.model.gamma[k]), 'drag': float(sc.model.drag[k])}
+    params = {
+        'index': k,
+        'mode': mode,
+        'control_period_s': sc.control_period_s,
+        'theta_s': sc.theta_s,
+        'gamma': float(sc.model.gamma[k]),
+        'drag': float(sc.model.drag[k])
+    }
     if k == 0:
         leader = sc.leader
-        params.update(_settings_parameters(leader, 'leader.', LEADER_COMMON | set(PROFILE_FIELDS[leader.kind])))
+        params.update(
+            _settings_parameters(leader, 'leader.',
+                                 LEADER_COMMON | set(PROFILE_FIELDS[leader.kind])))
         return params
     params.update(_settings_parameters(replace(sc.gains, beta=float(sc.gains.beta[k - 1]))))
     params.update(_settings_parameters(sc.terms))
@@ -185,7 +213,8 @@ def _vehicle_parameters(sc, mode, k):
     controller = sc.controller
     params.update({'history': sc.history, 'controller': controller.law})
     if controller.law != 'paper':
-        params.update(_settings_parameters(getattr(controller, controller.law), f'{controller.law}.'))
+        params.update(
+            _settings_parameters(getattr(controller, controller.law), f'{controller.law}.'))
         params['leader_initial_speed_mps'] = float(sc.initial_speeds_mps[0])
     return params
 
@@ -202,9 +231,14 @@ _RELAY_LINKS = {
 def _relay_parameters(sc, mode, k, link='predecessor'):
     links = sc.links
     name, seed_offset, message_type = _RELAY_LINKS[link]
-    params = {'mode': mode, 'link_name': name.format(j=k - 1, k=k), 'theta_s': sc.theta_s,
-              'control_period_s': sc.control_period_s,
-              'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31), **_settings_parameters(links)}
+    params = {
+        'mode': mode,
+        'link_name': name.format(j=k - 1, k=k),
+        'theta_s': sc.theta_s,
+        'control_period_s': sc.control_period_s,
+        'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31),
+        **_settings_parameters(links)
+    }
     if link != 'predecessor':
         params['message_type'] = message_type
     return params

@@ -78,7 +78,8 @@ def run(args):
 
 
 def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool,
-                     in_lane: list[int] | None = None, relay_lag_periods: int | None = None) -> list[str]:
+                     in_lane: list[int] | None = None,
+                     relay_lag_periods: int | None = None) -> list[str]:
     """What the bag of a recorded run lacks, one line per topic; empty if it holds everything.
 
     A run of ``periods`` control periods publishes ``periods + 1`` ground-truth messages (the
@@ -116,8 +117,8 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
             expected[f'{ns}/{ifc.CONTROL}'] = driven
         if relay_lag_periods is not None and k > 0:
             expected[f'{ns}/{ifc.PREDECESSOR_CONTROL}'] = max(0, periods - relay_lag_periods)
-        per_period.update(f'{ns}/{topic}' for topic in (ifc.SPEED, ifc.GAP, ifc.GAP_RATE, ifc.CONTROL,
-                                                         ifc.PREDECESSOR_CONTROL))
+        per_period.update(f'{ns}/{topic}' for topic in (ifc.SPEED, ifc.GAP, ifc.GAP_RATE,
+                                                        ifc.CONTROL, ifc.PREDECESSOR_CONTROL))
     problems = []
     for topic, count in expected.items():
         recorded = bag.topics[topic].message_count if topic in bag.topics else 0
@@ -135,7 +136,8 @@ def relay_lag_periods(scenario, lockstep: bool) -> int | None:
     that lose nothing, duplicate nothing and deliver within theta (core.delay.LinkConfig.always_within),
     so that a watermark is never due (core.link.LockstepLink). None otherwise."""
     if (lockstep and scenario.controller.law == 'paper' and not scenario.has_lane_events
-            and scenario.links.always_within(scenario.theta_s) and scenario.links.duplicate_probability == 0.0):
+            and scenario.links.always_within(scenario.theta_s)
+            and scenario.links.duplicate_probability == 0.0):
         return scenario.delay_periods
     return None
 
@@ -145,7 +147,8 @@ def recorded_periods(bag: BagReader, topic: str) -> str:
     from their stamps, the run's start time (/plant/start_time) and control period (the scenario on
     /platoon/scenario); ``unknown`` if the bag lacks either."""
     try:
-        t0_ns, period_ns = start_time_ns(bag), ifc.seconds_to_ns(recorded_scenario(bag).control_period_s)
+        t0_ns, period_ns = start_time_ns(bag), ifc.seconds_to_ns(
+            recorded_scenario(bag).control_period_s)
     except (CliError, ScenarioError):
         return 'unknown'
     found = sorted({(_cdr.stamp_ns(m.data) - t0_ns) // period_ns for m in bag.messages([topic])})

@@ -86,7 +86,8 @@ def run_periods(bag, scenario):
     bag holds it, else the scenario's duration in periods (a bag cut before the end)."""
     status = last_statuses(decoded(bag, [ifc.DIAGNOSTICS])[ifc.DIAGNOSTICS]).get('platoon/plant')
     periods = None if status is None else status['values'].get('periods')
-    return periods if isinstance(periods, int) else int(round(scenario.duration_s / scenario.control_period_s))
+    return periods if isinstance(periods, int) else int(
+        round(scenario.duration_s / scenario.control_period_s))
 
 
 class GroundTruth(NamedTuple):
@@ -121,27 +122,34 @@ def ground_truth(bag, messages, scenario, t0_ns, period_ns):
     names = [f'vehicle_{k}' for k in range(scenario.n_vehicles)]
     rows = {}
     for record, msg in messages:
-        if list(msg.name) != names or not len(msg.position) == len(msg.velocity) == len(msg.effort) == len(names):
-            raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} at stamp {ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
-                           f'expected position, velocity and effort of {names[0]}..{names[-1]} (the scenario has '
-                           f'{len(names)} vehicles), got names {list(msg.name)} and {len(msg.position)}, '
-                           f'{len(msg.velocity)}, {len(msg.effort)} values')
-        rows[period_of(msg, t0_ns, period_ns)] = (msg.position, msg.velocity, msg.effort, record.log_time_ns)
+        if list(msg.name) != names or not len(msg.position) == len(msg.velocity) == len(
+                msg.effort) == len(names):
+            raise CliError(
+                f'{bag.path}: {ifc.GROUND_TRUTH} at stamp {ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
+                f'expected position, velocity and effort of {names[0]}..{names[-1]} (the scenario has '
+                f'{len(names)} vehicles), got names {list(msg.name)} and {len(msg.position)}, '
+                f'{len(msg.velocity)}, {len(msg.effort)} values')
+        rows[period_of(msg, t0_ns,
+                       period_ns)] = (msg.position, msg.velocity, msg.effort, record.log_time_ns)
     if 0 not in rows:
-        raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows, default=None)}, not 0: the '
-                       'recording missed the start of the run (record it with `platoon run --record`)')
+        raise CliError(
+            f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows, default=None)}, not 0: the '
+            'recording missed the start of the run (record it with `platoon run --record`)')
     if not all(math.isnan(x) for x in rows[0][2]):
-        raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} of period 0: expected effort NaN (no control before the '
-                       f'start), got {list(rows[0][2])}: a bag of an older plant, whose effort is the applied u')
+        raise CliError(
+            f'{bag.path}: {ifc.GROUND_TRUTH} of period 0: expected effort NaN (no control before the '
+            f'start), got {list(rows[0][2])}: a bag of an older plant, whose effort is the applied u'
+        )
     count = 0
     while count in rows:
         count += 1
     warnings = []
     later = [p for p in rows if p > count]
     if later:
-        warnings.append(f'{ifc.GROUND_TRUTH}: period {count} is missing but {len(later)} later ones were '
-                        f'recorded (up to {max(later)}): the recording lost messages; the report covers '
-                        f'periods 0..{count - 1}')
+        warnings.append(
+            f'{ifc.GROUND_TRUTH}: period {count} is missing but {len(later)} later ones were '
+            f'recorded (up to {max(later)}): the recording lost messages; the report covers '
+            f'periods 0..{count - 1}')
     t = np.arange(count) * scenario.control_period_s
     y = np.array([rows[p][0] for p in range(count)], dtype=float)
     v = np.array([rows[p][1] for p in range(count)], dtype=float)
@@ -172,19 +180,25 @@ def plant_output(path, scenario):
     """
     bag = open_bag(path)
     messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS])
-    require_topics(bag, [ifc.START_TIME, ifc.GROUND_TRUTH, ifc.DIAGNOSTICS], "reading the plant's record")
+    require_topics(bag, [ifc.START_TIME, ifc.GROUND_TRUTH, ifc.DIAGNOSTICS],
+                   "reading the plant's record")
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, start_time_ns(bag),
                          ifc.seconds_to_ns(scenario.control_period_s))
     status = None
     for _, msg in messages[ifc.DIAGNOSTICS]:
-        status = {kv.key: kv.value for s in msg.status if s.name == PLANT_STATUS for kv in s.values} or status
+        status = {
+            kv.key: kv.value
+            for s in msg.status if s.name == PLANT_STATUS for kv in s.values
+        } or status
     if status is None or 'periods' not in status:
         raise CliError(f'{bag.path}: no final {PLANT_STATUS} status on {ifc.DIAGNOSTICS}')
     problems = truth.warnings + list(bag.recoveries)
     if len(truth.t) != int(status['periods']) + 1:
-        problems.append(f'{len(truth.t)} periods of ground truth, the run had {int(status["periods"]) + 1}')
+        problems.append(
+            f'{len(truth.t)} periods of ground truth, the run had {int(status["periods"]) + 1}')
     if problems:
-        raise CliError(f"{bag.path}: the plant's record is not whole: {'; '.join(map(str, problems))}")
+        raise CliError(
+            f"{bag.path}: the plant's record is not whole: {'; '.join(map(str, problems))}")
     return PlantOutput(truth, status)
 
 

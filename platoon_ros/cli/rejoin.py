@@ -21,7 +21,8 @@ def add_parser(subparsers):
                               description=__doc__)
     p.add_argument('run_dir', metavar='RUN_DIR',
                    help="the run's directory (platoon run --run-dir, or the one it printed)")
-    p.add_argument('node', metavar='NODE', help='the node: vehicle_3.vehicle or /vehicle_3/vehicle')
+    p.add_argument('node', metavar='NODE',
+                   help='the node: vehicle_3.vehicle or /vehicle_3/vehicle')
     p.set_defaults(run=run)
     return p
 
@@ -37,17 +38,20 @@ def node_command(run_dir, node):
         raise CliError(f'{run_dir}: no {COMMANDS_FILE}: not the run directory of a platoon run')
     commands = json.loads(path.read_text())
     if commands['composed']:
-        raise CliError(f'{run_dir}: a composed run: its nodes share one process; rejoin restarts a node of a run '
-                       'with one process per node')
+        raise CliError(
+            f'{run_dir}: a composed run: its nodes share one process; rejoin restarts a node of a run '
+            'with one process per node')
     name = node.strip('/').replace('/', '.')
     if name not in commands['nodes']:
-        raise CliError(f'{run_dir}: no node {node}; expected one of {", ".join(sorted(commands["nodes"]))}')
+        raise CliError(
+            f'{run_dir}: no node {node}; expected one of {", ".join(sorted(commands["nodes"]))}')
     argv = commands['nodes'][name]
     params_file = argv[argv.index('--params-file') + 1]
     parameters = yaml.safe_load(Path(params_file).read_text())['/**']['ros__parameters']
     if parameters.get('mode') != 'realtime':
-        raise CliError(f'{node}: a {parameters.get("mode")} run: only a realtime run goes on without a node and '
-                       'takes it back')
+        raise CliError(
+            f'{node}: a {parameters.get("mode")} run: only a realtime run goes on without a node and '
+            'takes it back')
     running = processes_whose_command(lambda args: params_file in args)
     if running:
         raise CliError(f'{node} is still running (pid {", ".join(map(str, running))})')

@@ -58,18 +58,22 @@ STALL_TIMEOUT_S = 15.0
 QUEUE_DEPTH = 1000
 # The process-wide variables of the run's ROS environment that the in-process node needs (DDS on
 # loopback), as platoon run's own node sets them.
-_PROCESS_WIDE_VARIABLES = ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
-                           'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+_PROCESS_WIDE_VARIABLES = ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION',
+                           'FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
+                           'ROS_AUTOMATIC_DISCOVERY_RANGE')
 
 
 def add_parser(subparsers):
     """Add the ``replay`` subcommand to a ``platoon`` argparse subparsers object."""
-    p = subparsers.add_parser('replay', help="replay a vehicle's recorded inputs into the real node, compare "
-                                             'its controls', description=__doc__)
+    p = subparsers.add_parser(
+        'replay', help="replay a vehicle's recorded inputs into the real node, compare "
+        'its controls', description=__doc__)
     p.add_argument('bag', help='bag of a recorded run (platoon run --record)')
-    p.add_argument('--vehicle', type=int, required=True, metavar='K', help='vehicle index, 0 = leader')
-    p.add_argument('--tolerance', type=float, default=DEFAULT_TOLERANCE_MPS2, metavar='U',
-                   help=f'largest accepted control difference (m/s^2, default {DEFAULT_TOLERANCE_MPS2:g})')
+    p.add_argument('--vehicle', type=int, required=True, metavar='K',
+                   help='vehicle index, 0 = leader')
+    p.add_argument(
+        '--tolerance', type=float, default=DEFAULT_TOLERANCE_MPS2, metavar='U',
+        help=f'largest accepted control difference (m/s^2, default {DEFAULT_TOLERANCE_MPS2:g})')
     p.add_argument('--param', action='append', default=[], metavar='NAME=VALUE',
                    help='override a parameter of the vehicle node (repeatable), e.g. beta=120')
     p.set_defaults(run=run)
@@ -90,13 +94,16 @@ def parse_params(entries, parameters):
         if not sep or not name or not text:
             raise CliError(f'--param {entry!r}: expected NAME=VALUE, e.g. beta=120')
         if name not in parameters:
-            raise CliError(f'--param {entry!r}: the vehicle has no parameter {name!r}; expected one of '
-                           f'{", ".join(sorted(parameters))}')
+            raise CliError(
+                f'--param {entry!r}: the vehicle has no parameter {name!r}; expected one of '
+                f'{", ".join(sorted(parameters))}')
         try:
             value = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            raise CliError(f'--param {entry!r}: VALUE is not a YAML scalar or list ({exc})') from None
-        if isinstance(parameters.get(name), float) and isinstance(value, int) and not isinstance(value, bool):
+            raise CliError(
+                f'--param {entry!r}: VALUE is not a YAML scalar or list ({exc})') from None
+        if isinstance(parameters.get(name), float) and isinstance(
+                value, int) and not isinstance(value, bool):
             value = float(value)
         overrides[name] = value
     return overrides
@@ -133,11 +140,14 @@ def run(args):
         raise CliError(f'--tolerance must be >= 0 m/s^2, got {args.tolerance}')
     bag = open_bag(args.bag)
     for recovery in bag.recoveries:
-        print(f'platoon replay: warning: {recovery}; replaying what was recovered', file=sys.stderr)
+        print(f'platoon replay: warning: {recovery}; replaying what was recovered',
+              file=sys.stderr)
     scenario = recorded_scenario(bag)
     k = args.vehicle
     if not 0 <= k < scenario.n_vehicles:
-        raise CliError(f'--vehicle {k}: the recorded run {scenario.name} has vehicles 0..{scenario.n_vehicles - 1}')
+        raise CliError(
+            f'--vehicle {k}: the recorded run {scenario.name} has vehicles 0..{scenario.n_vehicles - 1}'
+        )
     control_topic = f'{ifc.vehicle_namespace(k)}/{ifc.CONTROL}'
     inputs = input_topics(k)
     require_topics(bag, [ifc.SCENARIO, control_topic] + inputs, f'replaying vehicle {k}')
@@ -155,16 +165,21 @@ def run(args):
     feed, last_period, missing = _feed(bag, k, t0_ns, period_ns, scenario.delay_periods)
     expected = sorted(s for s in recorded if (s - t0_ns) // period_ns <= last_period)
     if not expected:
-        raise CliError(f'{bag.path}: no period of vehicle {k} has both its control and its inputs recorded '
-                       f'({missing})')
+        raise CliError(
+            f'{bag.path}: no period of vehicle {k} has both its control and its inputs recorded '
+            f'({missing})')
     skipped = len(recorded) - len(expected)
     if skipped:
-        print(f'platoon replay: warning: {skipped} recorded controls after period {last_period} not compared: '
-              f'{missing}', file=sys.stderr)
-    print(f'replaying vehicle {k} of {scenario.name} from {bag.path}: {len(feed)} input messages, '
-          f'{len(expected)} controls to compare' + (f', overriding {overrides}' if overrides else ''), flush=True)
+        print(
+            f'platoon replay: warning: {skipped} recorded controls after period {last_period} not compared: '
+            f'{missing}', file=sys.stderr)
+    print(
+        f'replaying vehicle {k} of {scenario.name} from {bag.path}: {len(feed)} input messages, '
+        f'{len(expected)} controls to compare' +
+        (f', overriding {overrides}' if overrides else ''), flush=True)
     signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM stops the vehicle node as Ctrl-C does
-    with allocate_domain_id() as lease, tempfile.TemporaryDirectory(prefix='platoon_replay_') as run_dir:
+    with allocate_domain_id() as lease, tempfile.TemporaryDirectory(
+            prefix='platoon_replay_') as run_dir:
         topics = {topic: bag.topics[topic] for topic in inputs}
         with VehicleReplay(spec, topics, lease.domain_id, run_dir, t0_ns, period_ns) as replay:
             stalled = replay.run(feed, (expected[-1] - t0_ns) // period_ns)
@@ -202,8 +217,11 @@ def _feed(bag, k, t0_ns, period_ns, delay_periods):
     n = 0
     while True:
         lacking = {t: n for t in reading_inputs(k) if n not in present[t]}
-        lacking.update({t: n - delay_periods for t in predecessor
-                        if n >= delay_periods and n - delay_periods not in present[t] and n not in watermarks[t]})
+        lacking.update({
+            t: n - delay_periods
+            for t in predecessor if n >= delay_periods and n -
+            delay_periods not in present[t] and n not in watermarks[t]
+        })
         if lacking:
             break
         n += 1
@@ -246,9 +264,11 @@ class VehicleReplay:
                    signal_handler_options=rclpy.SignalHandlerOptions.NO)
         self.node = rclpy.create_node('platoon_replay', context=self._context)
         self.publishers = {
-            name: self.node.create_publisher(message_class(info.type), name,
-                                             ros_qos.playback_qos(info.offered_qos_profiles, QUEUE_DEPTH))
-            for name, info in self.topics.items()}
+            name: self.node.create_publisher(
+                message_class(info.type), name,
+                ros_qos.playback_qos(info.offered_qos_profiles, QUEUE_DEPTH))
+            for name, info in self.topics.items()
+        }
         control = f'{self.spec.namespace}/{ifc.CONTROL}'
         self.subscription = self.node.create_subscription(
             ifc.MESSAGE_TYPES[ifc.CONTROL], control, self._on_control, ifc.PERIODIC_QOS)
@@ -277,7 +297,8 @@ class VehicleReplay:
         inputs = Counter(n for n, _, _ in feed)
         sent = Counter()
         for n, topic, data in feed:
-            while self.next_period < n - WINDOW_PERIODS and sent[self.next_period] == inputs[self.next_period]:
+            while self.next_period < n - WINDOW_PERIODS and sent[self.next_period] == inputs[
+                    self.next_period]:
                 stalled = self._wait_for_period(self.next_period + 1)
                 if stalled:
                     return stalled
@@ -291,10 +312,13 @@ class VehicleReplay:
                    and self.subscription.get_publisher_count()):
             self._check_node()
             if time.monotonic() > deadline:
-                unmatched = [t for t, p in self.publishers.items() if not p.get_subscription_count()]
-                raise CliError(f'the vehicle node did not subscribe to {unmatched or "nothing"} or publish '
-                               f'control within {STARTUP_TIMEOUT_S:g} s; its log:\n'
-                               f'{self.launcher.log_tail(self.log_name)}')
+                unmatched = [
+                    t for t, p in self.publishers.items() if not p.get_subscription_count()
+                ]
+                raise CliError(
+                    f'the vehicle node did not subscribe to {unmatched or "nothing"} or publish '
+                    f'control within {STARTUP_TIMEOUT_S:g} s; its log:\n'
+                    f'{self.launcher.log_tail(self.log_name)}')
             self.executor.spin_once(timeout_sec=0.05)
 
     def _wait_for_period(self, period):
@@ -305,9 +329,10 @@ class VehicleReplay:
             if self.next_period != progress:
                 last_progress, progress = time.monotonic(), self.next_period
             elif time.monotonic() - last_progress > STALL_TIMEOUT_S:
-                return (f'the vehicle node published no control for period {self.next_period} within '
-                        f'{STALL_TIMEOUT_S:g} s (waiting for period {period - 1}); its log:\n'
-                        f'{self.launcher.log_tail(self.log_name, lines=5)}')
+                return (
+                    f'the vehicle node published no control for period {self.next_period} within '
+                    f'{STALL_TIMEOUT_S:g} s (waiting for period {period - 1}); its log:\n'
+                    f'{self.launcher.log_tail(self.log_name, lines=5)}')
             self.executor.spin_once(timeout_sec=0.05)
         return None
 
@@ -335,10 +360,14 @@ def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled,
         worst = max(compared, key=lambda s: abs(replayed[s] - recorded[s]))
         largest = abs(replayed[worst] - recorded[worst])
         n = (worst - t0_ns) // period_ns
-        print(f'{len(compared)} controls compared: largest |replayed - recorded| = {largest:.3g} m/s^2 at '
-              f'stamp {worst * 1e-9:.3f} s (period {n}): recorded {recorded[worst]!r}, replayed {replayed[worst]!r}')
+        print(
+            f'{len(compared)} controls compared: largest |replayed - recorded| = {largest:.3g} m/s^2 at '
+            f'stamp {worst * 1e-9:.3f} s (period {n}): recorded {recorded[worst]!r}, replayed {replayed[worst]!r}'
+        )
     if missing:
-        print(f'{len(missing)} recorded controls were not replayed (first at stamp {missing[0] * 1e-9:.3f} s)')
+        print(
+            f'{len(missing)} recorded controls were not replayed (first at stamp {missing[0] * 1e-9:.3f} s)'
+        )
     if incomplete:
         print(f'the bag is incomplete: {len(compared)} of the {due[0]} controls {due[1]}')
     ok = bool(compared) and not missing and not incomplete and largest <= tolerance

@@ -31,8 +31,8 @@ import sys
 import numpy as np
 
 from platoon_ros.cli.common import CliError, format_summary, write_json
-from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag, recorded_scenario,
-                                      require_topics, start_time_ns)
+from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag,
+                                      recorded_scenario, require_topics, start_time_ns)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
 from platoon_ros.core.lane import predecessor_at, predecessor_schedules
 from platoon_ros.core.metrics import follower_metrics, summary
@@ -81,11 +81,15 @@ def build_report(path):
     scenario = recorded_scenario(bag)
     n = scenario.n_vehicles
     control_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.CONTROL}' for k in range(n)]
-    predecessor_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}' for k in range(1, n)]
-    require_topics(bag, [ifc.SCENARIO, ifc.START_TIME, ifc.GROUND_TRUTH] + control_topics, 'a report')
+    predecessor_topics = [
+        f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}' for k in range(1, n)
+    ]
+    require_topics(bag, [ifc.SCENARIO, ifc.START_TIME, ifc.GROUND_TRUTH] + control_topics,
+                   'a report')
     t0_ns = start_time_ns(bag)
     period_ns = ifc.seconds_to_ns(scenario.control_period_s)
-    messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics)
+    messages = decoded(bag,
+                       [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics)
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
     warnings += truth.warnings
     controls = [_controls(messages[topic]) for topic in control_topics]
@@ -95,8 +99,9 @@ def build_report(path):
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
     elif 'periods' not in (diagnostics.get('platoon/plant') or {}).get('values', {}):  # the final status has them
-        warnings.append(f'the run did not end in this bag (no final platoon/plant status: interrupted?): it holds '
-                        f'{truth.t[-1]:g} s of the scenario\'s {scenario.duration_s:g} s')
+        warnings.append(
+            f'the run did not end in this bag (no final platoon/plant status: interrupted?): it holds '
+            f'{truth.t[-1]:g} s of the scenario\'s {scenario.duration_s:g} s')
     report = summary(scenario, result)
     report.update({
         'bag': str(bag.path),
@@ -124,9 +129,15 @@ def _sent_to_followers(scenario, controls, t0_ns, period_ns):
     """Per follower k, ``{stamp (ns): u}`` of the controls its lane predecessor sent it: for each
     period, those of the vehicle it followed then (platoon_ros.core.lane.predecessor_schedules)."""
     sent = {}
-    for k, schedule in sorted(predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events).items()):
-        sent[k] = {stamp: u for j in {p for _, p in schedule if p >= 0} for stamp, u in controls[j].items()
-                   if predecessor_at(schedule, (stamp - t0_ns) // period_ns) == j}
+    for k, schedule in sorted(
+            predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events).items()):
+        sent[k] = {
+            stamp: u
+            for j in {p
+                      for _, p in schedule if p >= 0}
+            for stamp, u in controls[j].items()
+            if predecessor_at(schedule, (stamp - t0_ns) // period_ns) == j
+        }
     return sent
 
 
@@ -171,21 +182,27 @@ def format_report(report):
         ('gain peak', [float('nan')] + followers['string_gain_peak'], '{:9.4f}'),
         ('Lyapunov', followers['lyapunov_bound_violations'], '{:8d}'),
     ]
-    lines = [format_summary(report), '',
-             'follower  ' + '  '.join(header for header, _, _ in columns) + '  (z_v m/s, u^l m/s^2)']
+    lines = [
+        format_summary(report), '',
+        'follower  ' + '  '.join(header for header, _, _ in columns) + '  (z_v m/s, u^l m/s^2)'
+    ]
     for i in range(count):
-        lines.append(f'{i + 1:8d}  ' + '  '.join(fmt.format(values[i]) for _, values, fmt in columns))
+        lines.append(f'{i + 1:8d}  ' +
+                     '  '.join(fmt.format(values[i]) for _, values, fmt in columns))
     lines.append(f'head-to-tail ratio   L2 {followers["head_to_tail_l2"]:.4f}, '
                  f'peak {followers["head_to_tail_peak"]:.4f}')
     for link in report['links']:
-        relay = ('no relay status recorded' if link['status_stamp_s'] is None else
-                 f'relay at {link["status_stamp_s"]:.2f} s: {link["delivered"]} delivered, {link["dropped"]} dropped, '
-                 f'{link["late"]} late, delay mean {_ms(link["delay_mean_s"])} p99 {_ms(link["delay_p99_s"])} '
-                 f'max {_ms(link["delay_max_s"])} ms')
-        lines.append(f'{link["link"]}: {link["controls_received"]} of {link["controls_sent"]} controls arrived, '
-                     f'{link["controls_altered"]} altered; {relay}')
-    lines.append(f'bag {report["bag"]}: {report["messages"]} messages on {len(report["topics"])} topics'
-                 + ('' if report['complete'] else ' (INCOMPLETE, see the warnings)'))
+        relay = (
+            'no relay status recorded' if link['status_stamp_s'] is None else
+            f'relay at {link["status_stamp_s"]:.2f} s: {link["delivered"]} delivered, {link["dropped"]} dropped, '
+            f'{link["late"]} late, delay mean {_ms(link["delay_mean_s"])} p99 {_ms(link["delay_p99_s"])} '
+            f'max {_ms(link["delay_max_s"])} ms')
+        lines.append(
+            f'{link["link"]}: {link["controls_received"]} of {link["controls_sent"]} controls arrived, '
+            f'{link["controls_altered"]} altered; {relay}')
+    lines.append(
+        f'bag {report["bag"]}: {report["messages"]} messages on {len(report["topics"])} topics' +
+        ('' if report['complete'] else ' (INCOMPLETE, see the warnings)'))
     return '\n'.join(lines)
 
 

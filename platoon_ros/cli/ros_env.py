@@ -231,7 +231,8 @@ def host_environment(domain_id: int, profile: Path,
     """
     profile = Path(profile).resolve()
     if not profile.is_file():
-        raise FileNotFoundError(f'Fast DDS host profile {profile} not found (write_host_profile writes one)')
+        raise FileNotFoundError(
+            f'Fast DDS host profile {profile} not found (write_host_profile writes one)')
     env = ros_environment(domain_id, base)
     env.update({
         'FASTDDS_DEFAULT_PROFILES_FILE': str(profile),
@@ -247,9 +248,11 @@ def _host_address(argument: str, address: str) -> str:
         ip = ipaddress.IPv4Address(address)
     except ValueError:
         raise ValueError(f'{argument}: expected an IPv4 address, got {address!r}') from None
-    if ip.is_loopback or ip.is_multicast or ip.is_unspecified or ip == ipaddress.IPv4Address('255.255.255.255'):
-        raise ValueError(f'{argument}: expected the unicast address of a network interface that joins the '
-                         f'hosts, got {address}')
+    if ip.is_loopback or ip.is_multicast or ip.is_unspecified or ip == ipaddress.IPv4Address(
+            '255.255.255.255'):
+        raise ValueError(
+            f'{argument}: expected the unicast address of a network interface that joins the '
+            f'hosts, got {address}')
     return str(ip)
 
 

@@ -62,24 +62,32 @@ END_ACK_TIMEOUT_S = 1.0
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('run', help='run a scenario through the ROS graph (one process per node)',
+    p = subparsers.add_parser('run',
+                              help='run a scenario through the ROS graph (one process per node)',
                               description=__doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
-    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
-                   help='lockstep: the plant owns /clock and waits for every control (deterministic, default); '
-                        'realtime: wall clock and timers')
+    p.add_argument(
+        '--mode', choices=('lockstep', 'realtime'), default='lockstep',
+        help='lockstep: the plant owns /clock and waits for every control (deterministic, default); '
+        'realtime: wall clock and timers')
     p.add_argument('--composed', action='store_true', help='run every node in one process')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
-    p.add_argument('--run-dir', metavar='DIR', help='keep parameter files, logs and the ground truth here')
-    p.add_argument('--record', metavar='DIR',
-                   help='record the run into the new bag directory DIR (every platoon topic, /clock, /diagnostics)')
-    p.add_argument('--timeout', type=float, metavar='S',
-                   help='give up if the run has not ended after this long (s, wall); default from the duration')
-    p.add_argument('--strict', action='store_true',
-                   help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
-                        'a link message late, a control that missed its period)')
+    p.add_argument('--run-dir', metavar='DIR',
+                   help='keep parameter files, logs and the ground truth here')
+    p.add_argument(
+        '--record', metavar='DIR', help=
+        'record the run into the new bag directory DIR (every platoon topic, /clock, /diagnostics)'
+    )
+    p.add_argument(
+        '--timeout', type=float, metavar='S',
+        help='give up if the run has not ended after this long (s, wall); default from the duration'
+    )
+    p.add_argument(
+        '--strict', action='store_true', help=
+        'realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
+        'a link message late, a control that missed its period)')
     p.set_defaults(run=run)
     return p
 
@@ -93,13 +101,16 @@ def run(args):
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, _interrupt)
     scenario = load(args.scenario, args.duration)
-    run_dir = Path(args.run_dir) if args.run_dir else Path(tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
+    run_dir = Path(args.run_dir) if args.run_dir else Path(
+        tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
     if args.record and Path(args.record).exists():
-        raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
+        raise CliError(
+            f'--record {args.record}: already exists; the recorder writes a new bag directory')
     statuses = {}
-    result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
-                               scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout,
-                               statuses=statuses)
+    result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed,
+                               record=args.record,
+                               scenario_text=scenario_yaml(args.scenario, scenario),
+                               timeout_s=args.timeout, statuses=statuses)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
@@ -136,8 +147,9 @@ def run(args):
 def format_health(health):
     """The one stdout line of a realtime run's health (platoon_ros.core.health)."""
     if not health.degraded:
-        return ('health: ok: no period held, autonomous or braked by the watchdog, no link message late, '
-                'every control in its period')
+        return (
+            'health: ok: no period held, autonomous or braked by the watchdog, no link message late, '
+            'every control in its period')
     parts = []
     for counts, what in ((health.held, 'periods held'), (health.autonomous, 'periods autonomous'),
                          (health.braked, 'periods braked by the watchdog'),
@@ -145,16 +157,18 @@ def format_health(health):
         if counts:
             parts.append(f'{sum(counts.values())} {what} (vehicles {sorted(counts)})')
     if health.late:
-        parts.append(f'{sum(health.late.values())} link messages late ({", ".join(sorted(health.late))})')
+        parts.append(
+            f'{sum(health.late.values())} link messages late ({", ".join(sorted(health.late))})')
     if health.degraded_modes:
-        parts.append('still ' + ', '.join(f'{mode} (vehicle {k})' for k, mode in sorted(health.degraded_modes.items())))
+        parts.append('still ' + ', '.join(f'{mode} (vehicle {k})'
+                                          for k, mode in sorted(health.degraded_modes.items())))
     if health.missing:
         parts.append(f'no status from {", ".join(health.missing)}')
     return 'health: DEGRADED: ' + '; '.join(parts)
 
 
-def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None,
-              statuses=None):
+def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='',
+              timeout_s=None, statuses=None):
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
 
@@ -182,7 +196,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     for spec in plan:
         spec.parameters['run_id'] = run_id
     recorder = recorder_spec(record) if record else None
-    timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
+    timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 +
+                              10.0 * scenario.duration_s)
     with clean_domain(run_id, scenario_text) as monitor:
         env = ros_environment(monitor.domain_id)
         print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
@@ -199,7 +214,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
                 status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
                 monitor.end()
                 if status != 0:
-                    raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+                    raise RunError(
+                        f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
         except RunError as err:
             raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
         finally:
@@ -225,7 +241,8 @@ def clean_domain(run_id, scenario_text, attempts=DOMAIN_ATTEMPTS):
     fixed = os.environ.get('ROS_DOMAIN_ID')
     with ExitStack() as leases:
         for _ in range(1 if fixed else attempts):
-            domain_id = int(fixed) if fixed else leases.enter_context(allocate_domain_id()).domain_id
+            domain_id = int(fixed) if fixed else leases.enter_context(
+                allocate_domain_id()).domain_id
             monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
             try:
                 foreign = monitor.foreign_publishers(settle_s=PROBE_S)
@@ -236,15 +253,18 @@ def clean_domain(run_id, scenario_text, attempts=DOMAIN_ATTEMPTS):
                 monitor.close()
             found = f'ROS domain {domain_id}: {_describe(foreign)}, not started by this run'
             if fixed:
-                raise CliError(f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
+                raise CliError(
+                    f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
             print(f'platoon run: warning: {found}; moving to another ROS domain', file=sys.stderr)
-        raise CliError(f'{attempts} ROS domains in a row had nodes of other runs on them; the last: {found}')
+        raise CliError(
+            f'{attempts} ROS domains in a row had nodes of other runs on them; the last: {found}')
 
 
 def _describe(foreign):
     """``{fqn: topics}`` of foreign publishers as one phrase."""
-    return '; '.join(f'node {fqn} publishes {", ".join(topics[:3])}{", ..." if len(topics) > 3 else ""}'
-                     for fqn, topics in sorted(foreign.items()))
+    return '; '.join(
+        f'node {fqn} publishes {", ".join(topics[:3])}{", ..." if len(topics) > 3 else ""}'
+        for fqn, topics in sorted(foreign.items()))
 
 
 class RunMonitor:
@@ -260,9 +280,11 @@ class RunMonitor:
     """
 
     def __init__(self, env, domain_id, scenario_yaml, run_id):
-        os.environ.update({k: env[k] for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION',
-                                               'FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                                               'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+        os.environ.update({
+            k: env[k]
+            for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
+                      'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+        })
         from diagnostic_msgs.msg import KeyValue
         from platoon_ros.nodes import interfaces as ifc
         import rclpy
@@ -276,19 +298,20 @@ class RunMonitor:
                    signal_handler_options=rclpy.SignalHandlerOptions.NO)
         self.node = rclpy.create_node(f'platoon_run_{run_id}', context=self.context)
         self.fqn = self.node.get_fully_qualified_name()
-        self.node.create_publisher(String, ifc.SCENARIO, ifc.LATCHED_QOS).publish(String(data=scenario_yaml))
+        self.node.create_publisher(String, ifc.SCENARIO,
+                                   ifc.LATCHED_QOS).publish(String(data=scenario_yaml))
         self._run_pub = self.node.create_publisher(KeyValue, ifc.RUN, ifc.RUN_QOS)
         self._run_pub.publish(KeyValue(key=run_id, value=ifc.RUN_RUNNING))
         self._ended = False
         self._started = []
-        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, self._started.append,
-                                      ifc.LATCHED_QOS)
+        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME,
+                                      self._started.append, ifc.LATCHED_QOS)
         self._allowed = Counter({self.fqn: 1})
         self._ready = Counter()   # fqn -> announcements of this run (a restarted node announces again)
         self.node.create_subscription(KeyValue, ifc.READY, self._on_ready, ifc.READY_QOS)
         self.statuses = {}
-        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS, self._on_diagnostics,
-                                      ifc.DIAGNOSTICS_QOS)
+        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS,
+                                      self._on_diagnostics, ifc.DIAGNOSTICS_QOS)
         self._suspects = {}       # fqn -> since when (s, monotonic) it has looked foreign
         self._next_check_s = 0.0
         self._record = re.compile(ifc.RECORD_REGEX)
@@ -322,8 +345,9 @@ class RunMonitor:
         for topic, _ in self.node.get_topic_names_and_types():
             if not self._record.fullmatch(topic):
                 continue
-            for fqn, count in Counter(f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-                                      for info in self.node.get_publishers_info_by_topic(topic)).items():
+            for fqn, count in Counter(
+                    f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                    for info in self.node.get_publishers_info_by_topic(topic)).items():
                 if count > max(self._allowed[fqn], self._ready[fqn]):
                     instances.setdefault(fqn, []).append(topic)
         return instances
@@ -340,10 +364,14 @@ class RunMonitor:
         self._next_check_s = now + FOREIGN_CHECK_S
         foreign = self.foreign_publishers()
         self._suspects = {fqn: self._suspects.get(fqn, now) for fqn in foreign}
-        lasting = {fqn: topics for fqn, topics in foreign.items() if now - self._suspects[fqn] >= FOREIGN_GRACE_S}
+        lasting = {
+            fqn: topics
+            for fqn, topics in foreign.items() if now - self._suspects[fqn] >= FOREIGN_GRACE_S
+        }
         if lasting:
-            raise RunError(f'{_describe(lasting)}: this run did not start it; stopping the run (a node left over '
-                           f'from another run, or restarted without platoon rejoin?)')
+            raise RunError(
+                f'{_describe(lasting)}: this run did not start it; stopping the run (a node left over '
+                f'from another run, or restarted without platoon rejoin?)')
 
     def wait_for_start(self, launcher, plant, timeout_s=CONNECT_TIMEOUT_S):
         """Wait until the plant announces its start (or has already ended the run)."""
@@ -353,8 +381,9 @@ class RunMonitor:
                 return  # the run was over before the announcement reached us (e.g. an early collision)
             launcher.check_alive()
             if time.monotonic() > deadline:
-                raise RunError(f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'
-                               f'{launcher.log_tail(plant)}')
+                raise RunError(
+                    f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'
+                    f'{launcher.log_tail(plant)}')
             self.watch()
 
     def end(self):

@@ -24,8 +24,9 @@ def add_parser(subparsers):
     p.add_argument('--mode', choices=('sampled', 'continuous'), default='sampled',
                    help='sampled-data loop as the ROS graph runs it (default), or the delay-free '
                         'continuous-time loop with an adaptive solver (long runs)')
-    p.add_argument('--sample-period', type=float, metavar='S',
-                   help='continuous mode: spacing of the output samples (s); default the control period')
+    p.add_argument(
+        '--sample-period', type=float, metavar='S',
+        help='continuous mode: spacing of the output samples (s); default the control period')
     p.add_argument('--record-every', type=int, default=1, metavar='N',
                    help='sampled mode: keep every N-th period in the time series (default 1)')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')

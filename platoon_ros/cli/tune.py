@@ -6,13 +6,18 @@ from platoon_ros.core.tuning import COSTS, tune
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('tune', help='grid-search the follower gain beta for a cost (Section VI-A)',
+    p = subparsers.add_parser('tune',
+                              help='grid-search the follower gain beta for a cost (Section VI-A)',
                               description=__doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
-    p.add_argument('--cost', choices=COSTS, required=True, help='stage cost g1, g2 or g3 of Section VI-A')
-    p.add_argument('--grid', type=int, default=10, metavar='N', help='grid points on [alpha, beta-max] (default 10)')
-    p.add_argument('--beta-max', type=float, default=200.0, metavar='B', help='upper end of the grid (1/s)')
-    p.add_argument('--refine', action='store_true', help='golden-section refinement around the best grid point')
+    p.add_argument('--cost', choices=COSTS, required=True,
+                   help='stage cost g1, g2 or g3 of Section VI-A')
+    p.add_argument('--grid', type=int, default=10, metavar='N',
+                   help='grid points on [alpha, beta-max] (default 10)')
+    p.add_argument('--beta-max', type=float, default=200.0, metavar='B',
+                   help='upper end of the grid (1/s)')
+    p.add_argument('--refine', action='store_true',
+                   help='golden-section refinement around the best grid point')
     p.add_argument('--duration', type=float, metavar='S', help='override the horizon (s)')
     p.add_argument('--json', metavar='FILE', help='write the table and best_beta as JSON')
     p.add_argument('--plot', metavar='FILE', help='write the cost-against-beta plot (PNG)')
@@ -22,15 +27,17 @@ def add_parser(subparsers):
 
 def run(args):
     scenario = load(args.scenario, args.duration)
-    print(f'{scenario.name}: cost {args.cost}, horizon {scenario.duration_s:g} s, leader {scenario.leader.kind}')
+    print(
+        f'{scenario.name}: cost {args.cost}, horizon {scenario.duration_s:g} s, leader {scenario.leader.kind}'
+    )
     print(f"{'beta (1/s)':>12} {'cost':>14}")
 
     def show(beta, cost):
         print(f'{beta:12.3f} {cost:14.6g}')
         sys.stdout.flush()
     try:
-        report = tune(scenario, args.cost, points=args.grid, beta_max=args.beta_max, refine=args.refine,
-                      on_evaluation=show)
+        report = tune(scenario, args.cost, points=args.grid, beta_max=args.beta_max,
+                      refine=args.refine, on_evaluation=show)
     except ValueError as err:
         raise CliError(str(err)) from None
     print(f"best_beta {report['best_beta']:.3f} (cost {report['best_cost']:.6g})")

@@ -111,7 +111,8 @@ def desired_gap(config, speed_mps, equilibrium_gap_m):
 def spacing_error(config, regulated_gap_m, speed_mps, equilibrium_gap_m):
     """Spacing error (m): the gap a law regulates (``SimResult.z_reg``: the regulated gap for the
     paper's law, the physical gap for the baselines) minus its :func:`desired_gap`."""
-    return np.asarray(regulated_gap_m, dtype=float) - desired_gap(config, speed_mps, equilibrium_gap_m)
+    return np.asarray(regulated_gap_m, dtype=float) - desired_gap(config, speed_mps,
+                                                                  equilibrium_gap_m)
 
 
 def linearising_command(accel_mps2, speed_mps, own):
@@ -169,7 +170,8 @@ def path_alphas(gains):
     ``1 - C1``, ``C1``, ``-(2 xi - C1 (xi + sqrt(xi^2 - 1))) omega_n``,
     ``-(xi + sqrt(xi^2 - 1)) omega_n C1``, ``-omega_n^2``."""
     root = math.sqrt(gains.xi * gains.xi - 1.0)
-    return (1.0 - gains.c1, gains.c1, -(2.0 * gains.xi - gains.c1 * (gains.xi + root)) * gains.omega_n,
+    return (1.0 - gains.c1, gains.c1,
+            -(2.0 * gains.xi - gains.c1 * (gains.xi + root)) * gains.omega_n,
             -(gains.xi + root) * gains.omega_n * gains.c1, -gains.omega_n * gains.omega_n)
 
 
@@ -216,8 +218,11 @@ class _LinkedFollower:
         self.mode = COOPERATIVE
         self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, **dict.fromkeys(REJECTIONS, 0)}
         self.leader_counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, **dict.fromkeys(REJECTIONS, 0)}
-        self._links = {'predecessor': LinkSamples(self.counts), 'leader_control': LinkSamples(self.leader_counts),
-                       'leader_speed': LinkSamples(self.leader_counts)}
+        self._links = {
+            'predecessor': LinkSamples(self.counts),
+            'leader_control': LinkSamples(self.leader_counts),
+            'leader_speed': LinkSamples(self.leader_counts)
+        }
         self._readings = None
         self._history_u = None
 
@@ -247,7 +252,8 @@ class _LinkedFollower:
     def set_model(self, role, model):
         """Learn the VehicleModel of the ``predecessor`` or the ``leader``."""
         if role not in self.MODELS:
-            raise ValueError(f'role: the {self.LAW} law needs the models of {self.MODELS}, got {role!r}')
+            raise ValueError(
+                f'role: the {self.LAW} law needs the models of {self.MODELS}, got {role!r}')
         setattr(self, role, model)
 
     def refusal(self, model):
@@ -285,11 +291,13 @@ class _LinkedFollower:
         """Push period n's readings; the first ones set the history before t = theta."""
         for role in self.MODELS:
             if getattr(self, role) is None:
-                raise RuntimeError(f'{type(self).__name__}.control() before the {role} model is known')
+                raise RuntimeError(
+                    f'{type(self).__name__}.control() before the {role} model is known')
         if self._readings is None:
-            self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m, rel_speed_mps, speed_mps,
-                                                self.history)
-            self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps, self.history)
+            self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m,
+                                                rel_speed_mps, speed_mps, self.history)
+            self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps,
+                                              self.history)
             self._start_history()
         self._readings.push(gap_m, rel_speed_mps, speed_mps)
 
@@ -302,7 +310,8 @@ class _LinkedFollower:
         _, rel_d, speed_d = self._readings.delayed()
         u_pred, source = self._take('predecessor', needed, self._history_u)
         self.counts[source] += 1
-        return reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor), source
+        return reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d),
+                                          self.predecessor), source
 
     def _control(self, n, u, gap_m, rel_speed_mps, accel, source, holding=False):
         """Period n's Control; the law is holding if the predecessor's sample or ``holding``."""
@@ -327,13 +336,14 @@ class AccFollower(_LinkedFollower):
     @classmethod
     def build(cls, config):
         """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
-        return cls(config.controller.acc, config.own, config.delay_periods, config.period_s, config.history)
+        return cls(config.controller.acc, config.own, config.delay_periods, config.period_s,
+                   config.history)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
         """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s)."""
         accel = acc_acceleration(gap_m, rel_speed_mps, speed_mps, self.gains)
-        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m, rel_speed_mps, accel,
-                             NO_LINK)
+        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m,
+                             rel_speed_mps, accel, NO_LINK)
 
 
 class PloegFollower(_LinkedFollower):
@@ -354,7 +364,8 @@ class PloegFollower(_LinkedFollower):
     @classmethod
     def build(cls, config):
         """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
-        return cls(config.controller.ploeg, config.own, config.delay_periods, config.period_s, config.history)
+        return cls(config.controller.ploeg, config.own, config.delay_periods, config.period_s,
+                   config.history)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
         """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
@@ -366,7 +377,8 @@ class PloegFollower(_LinkedFollower):
         drive = ploeg_drive(ploeg_spacing_error(gap_m, speed_mps, gains),
                             ploeg_spacing_error_rate(rel_speed_mps, accel, gains), a_pred, gains)
         self._accel = ploeg_update(accel, drive, self._decay)
-        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m, rel_speed_mps, accel, source)
+        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m,
+                             rel_speed_mps, accel, source)
 
 
 class PathFollower(_LinkedFollower):
@@ -378,7 +390,8 @@ class PathFollower(_LinkedFollower):
     LINKS = ('predecessor', 'leader_control', 'leader_speed')
     MODELS = ('predecessor', 'leader')
 
-    def __init__(self, gains, own, delay_periods, period_s, history, leader_speed0_mps, leader=None):
+    def __init__(self, gains, own, delay_periods, period_s, history, leader_speed0_mps,
+                 leader=None):
         """
         :param gains: PathGains; ``own`` to ``history`` as :class:`_LinkedFollower`'s.
         :param leader_speed0_mps: the leader's speed at t = 0 (m/s; the scenario's): the leader
@@ -396,8 +409,8 @@ class PathFollower(_LinkedFollower):
     @classmethod
     def build(cls, config):
         """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
-        return cls(config.controller.path, config.own, config.delay_periods, config.period_s, config.history,
-                   config.leader_speed0_mps)
+        return cls(config.controller.path, config.own, config.delay_periods, config.period_s,
+                   config.history, config.leader_speed0_mps)
 
     def _start_history(self):
         v0 = self.leader_speed0_mps
@@ -413,9 +426,10 @@ class PathFollower(_LinkedFollower):
         v_lead, source_v = self._take('leader_speed', needed, self._history_leader[1])
         self.leader_counts[HELD if HELD in (source_u, source_v) else source_u] += 1
         a_lead = reconstructed_acceleration(u_lead, v_lead, self.leader)
-        accel = path_acceleration(gap_m, rel_speed_mps, speed_mps, a_pred, a_lead, v_lead, self.gains, self._alphas)
-        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m, rel_speed_mps, accel, source,
-                             HELD in (source_u, source_v))
+        accel = path_acceleration(gap_m, rel_speed_mps, speed_mps, a_pred, a_lead, v_lead,
+                                  self.gains, self._alphas)
+        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m,
+                             rel_speed_mps, accel, source, HELD in (source_u, source_v))
 
 
 #: The comparison laws' classes by the name of ``controller.law``, and every law's name.
@@ -455,14 +469,17 @@ class BaselineString:
         self._u_ring = np.zeros((self.m + 1, n_followers))
         self._u_ring[:] = history_control(self.predecessor, rel_speed0_mps, speed0_mps, history)
         self._leader_ring = np.zeros((self.m + 1, 2))
-        self._leader_ring[:] = (history_control(self.leader, 0.0, leader_speed0_mps, history), leader_speed0_mps)
+        self._leader_ring[:] = (history_control(self.leader, 0.0, leader_speed0_mps,
+                                                history), leader_speed0_mps)
         if self.law == 'ploeg':
             self._decay = ploeg_decay(config.ploeg, period_s)
             self._accel = np.zeros(n_followers)
         if self.law == 'path':
             self._alphas = path_alphas(config.path)
             self._own_k = [VehicleModel(g, d) for g, d in zip(self.own.gamma, self.own.drag)]
-            self._predecessor_k = [VehicleModel(g, d) for g, d in zip(self.predecessor.gamma, self.predecessor.drag)]
+            self._predecessor_k = [
+                VehicleModel(g, d) for g, d in zip(self.predecessor.gamma, self.predecessor.drag)
+            ]
 
     def controls(self, n, readings, u_leader, leader_speed_mps):
         """Commands ``[u_0, ..., u_n]`` and desired accelerations ``a_1..a_n`` (m/s^2) of period n.
@@ -481,19 +498,23 @@ class BaselineString:
             accel = self._accel
             u = np.concatenate(([u_leader], linearising_command(accel, speed, self.own)))
             u_pred = u[:-1] if self.m == 0 else self._u_ring[slot]
-            a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
+            a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d),
+                                                self.predecessor)
             gains = self.config.ploeg
-            drive = ploeg_drive(ploeg_spacing_error(gap, speed, gains), ploeg_spacing_error_rate(rel, accel, gains),
-                                a_pred, gains)
+            drive = ploeg_drive(ploeg_spacing_error(gap, speed, gains),
+                                ploeg_spacing_error_rate(rel, accel, gains), a_pred, gains)
             self._accel = ploeg_update(accel, drive, self._decay)
         elif self.m == 0:
-            u, accel = self._path_in_order(gap, rel, speed, rel_d, speed_d, u_leader, leader_speed_mps)
+            u, accel = self._path_in_order(gap, rel, speed, rel_d, speed_d, u_leader,
+                                           leader_speed_mps)
         else:
             u_lead, v_lead = self._leader_ring[slot]
-            a_pred = reconstructed_acceleration(self._u_ring[slot], predecessor_speed(speed_d, rel_d),
+            a_pred = reconstructed_acceleration(self._u_ring[slot],
+                                                predecessor_speed(speed_d, rel_d),
                                                 self.predecessor)
             a_lead = reconstructed_acceleration(u_lead, v_lead, self.leader)
-            accel = path_acceleration(gap, rel, speed, a_pred, a_lead, v_lead, self.config.path, self._alphas)
+            accel = path_acceleration(gap, rel, speed, a_pred, a_lead, v_lead, self.config.path,
+                                      self._alphas)
             u = np.concatenate(([u_leader], linearising_command(accel, speed, self.own)))
         if self.m > 0:
             self._u_ring[n % (self.m + 1)] = u[:-1]
@@ -506,8 +527,9 @@ class BaselineString:
         u[0] = u_leader
         a_lead = reconstructed_acceleration(u[0], leader_speed_mps, self.leader)
         for k in range(len(gap)):
-            a_pred = reconstructed_acceleration(u[k], predecessor_speed(speed_d[k], rel_d[k]), self._predecessor_k[k])
-            accel[k] = path_acceleration(gap[k], rel[k], speed[k], a_pred, a_lead, leader_speed_mps, self.config.path,
-                                         self._alphas)
+            a_pred = reconstructed_acceleration(u[k], predecessor_speed(speed_d[k], rel_d[k]),
+                                                self._predecessor_k[k])
+            accel[k] = path_acceleration(gap[k], rel[k], speed[k], a_pred, a_lead,
+                                         leader_speed_mps, self.config.path, self._alphas)
             u[k + 1] = linearising_command(accel[k], speed[k], self._own_k[k])
         return u, accel

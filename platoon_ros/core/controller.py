@@ -25,7 +25,8 @@ class FollowerGains:
 
     beta: float = setting(100.0, 'relative-speed gain beta_k (1/s)', above=0.0)
     sigma: float = setting(1.0, 'constant of the sigma-norm (-)', above=0.0)
-    potential_c: float = setting(100.0, 'constant c of the potential V(s) = ln(s^2) + c/s^2 (-)', above=0.0)
+    potential_c: float = setting(100.0, 'constant c of the potential V(s) = ln(s^2) + c/s^2 (-)',
+                                 above=0.0)
 
 
 @dataclass(frozen=True)
@@ -45,9 +46,11 @@ class ControlTerms:
 
     feedforward: bool = setting(True, "add the predecessor's control u_{k-1}(t - theta)")
     heterogeneity_compensation: bool = setting(True, 'add -f_k(v_k) + f_{k-1}(v_k)')
-    delay_compensation: bool = setting(True, 'regulate the theta-shifted measurements of Section V')
-    printed_potential_sign: bool = setting(False, 'use + grad V as printed in eq. (ours-del): wrong, for the '
-                                                  'ablation')
+    delay_compensation: bool = setting(True,
+                                       'regulate the theta-shifted measurements of Section V')
+    printed_potential_sign: bool = setting(
+        False, 'use + grad V as printed in eq. (ours-del): wrong, for the '
+        'ablation')
 
 
 def local_control(z, z_v, v, own, predecessor, gains, terms):
@@ -104,7 +107,8 @@ def autonomous_gains(gains, margin_m):
     minimal ``margin_m`` (m, >= 0) beyond the cooperative equilibrium gap; ``beta`` and ``sigma``
     unchanged. The potential still grows without bound as the gap closes."""
     target_m = equilibrium_gap(gains.potential_c, gains.sigma) + margin_m
-    return FollowerGains(gains.beta, gains.sigma, float(potential_constant_for_gap(target_m, gains.sigma)))
+    return FollowerGains(gains.beta, gains.sigma,
+                         float(potential_constant_for_gap(target_m, gains.sigma)))
 
 
 def autonomous_control(gap_m, rel_speed_mps, v, own, predecessor, fallback_gains, terms):
@@ -114,6 +118,8 @@ def autonomous_control(gap_m, rel_speed_mps, v, own, predecessor, fallback_gains
     feed-forward term, with the potential of :func:`autonomous_gains`. It needs only the follower's
     own sensors and the predecessor's model, which is known before the run.
     """
-    return local_control(gap_m, rel_speed_mps, v, own, predecessor, fallback_gains,
-                         ControlTerms(feedforward=False, heterogeneity_compensation=terms.heterogeneity_compensation,
-                                      delay_compensation=False, printed_potential_sign=False))
+    return local_control(
+        gap_m, rel_speed_mps, v, own, predecessor, fallback_gains,
+        ControlTerms(feedforward=False,
+                     heterogeneity_compensation=terms.heterogeneity_compensation,
+                     delay_compensation=False, printed_potential_sign=False))

@@ -126,50 +126,68 @@ class LinkConfig:
     """
 
     delay_model: str = setting('constant', 'delay distribution of the link', choices=DELAY_MODELS)
-    delay_s: float = setting(0.0, 'constant: the delay; uniform: the largest delay; normal: the mean delay (s)',
-                             minimum=0.0, maximum=MAX_DELAY_S)
-    jitter_s: float = setting(0.0, 'uniform: delays in [delay_s - jitter_s, delay_s]; normal: standard deviation '
-                              '(s)', minimum=0.0, maximum=MAX_DELAY_S)
-    min_delay_s: float = setting(0.0, 'normal: smallest delay after clipping (s)', minimum=0.0, maximum=MAX_DELAY_S)
-    max_delay_s: float = setting(1.0, 'normal: largest delay after clipping (s)', minimum=0.0, maximum=MAX_DELAY_S)
-    loss_probability: float = setting(0.0, 'probability that a message is lost (i.i.d.)', minimum=0.0, maximum=1.0)
-    ge_p_good_to_bad: float = setting(0.0, 'bursty loss: probability that the Gilbert-Elliott chain moves from good '
-                                      'to bad at a message (0: no bursty loss)', minimum=0.0, maximum=1.0)
-    ge_p_bad_to_good: float = setting(1.0, 'bursty loss: probability of moving from bad to good (1/mean stay in '
-                                      'bad, messages)', minimum=0.0, maximum=1.0)
-    ge_loss_good: float = setting(0.0, 'bursty loss: loss probability in the good state', minimum=0.0, maximum=1.0)
-    ge_loss_bad: float = setting(1.0, 'bursty loss: loss probability in the bad state', minimum=0.0, maximum=1.0)
-    spike_probability: float = setting(0.0, "probability that a message's delay spikes", minimum=0.0, maximum=1.0)
-    spike_delay_s: float = setting(0.0, 'what a spike adds to the delay (s)', minimum=0.0, maximum=MAX_DELAY_S)
-    reorder_probability: float = setting(0.0, 'probability that a message is held back behind newer ones',
-                                         minimum=0.0, maximum=1.0)
-    reorder_delay_s: float = setting(0.0, 'what holding back adds to the delay (s; > 0 if reorder_probability > 0)',
-                                     minimum=0.0, maximum=MAX_DELAY_S)
-    duplicate_probability: float = setting(0.0, 'probability that a message is delivered twice', minimum=0.0,
-                                           maximum=1.0)
-    duplicate_delay_s: float = setting(0.0, "what the copy's delay adds to its own draw from the delay model (s)",
-                                       minimum=0.0, maximum=MAX_DELAY_S)
-    outages_s: tuple[tuple[float, float], ...] = setting(
-        (), 'outage windows of link time [t1_0, t2_0, t1_1, t2_1, ...] (s): messages sent in [t1, t2) are lost; '
-            'link time 0 is the first message', windows=True)
+    delay_s: float = setting(
+        0.0, 'constant: the delay; uniform: the largest delay; normal: the mean delay (s)',
+        minimum=0.0, maximum=MAX_DELAY_S)
+    jitter_s: float = setting(
+        0.0, 'uniform: delays in [delay_s - jitter_s, delay_s]; normal: standard deviation '
+        '(s)', minimum=0.0, maximum=MAX_DELAY_S)
+    min_delay_s: float = setting(0.0, 'normal: smallest delay after clipping (s)', minimum=0.0,
+                                 maximum=MAX_DELAY_S)
+    max_delay_s: float = setting(1.0, 'normal: largest delay after clipping (s)', minimum=0.0,
+                                 maximum=MAX_DELAY_S)
+    loss_probability: float = setting(0.0, 'probability that a message is lost (i.i.d.)',
+                                      minimum=0.0, maximum=1.0)
+    ge_p_good_to_bad: float = setting(
+        0.0, 'bursty loss: probability that the Gilbert-Elliott chain moves from good '
+        'to bad at a message (0: no bursty loss)', minimum=0.0, maximum=1.0)
+    ge_p_bad_to_good: float = setting(
+        1.0, 'bursty loss: probability of moving from bad to good (1/mean stay in '
+        'bad, messages)', minimum=0.0, maximum=1.0)
+    ge_loss_good: float = setting(0.0, 'bursty loss: loss probability in the good state',
+                                  minimum=0.0, maximum=1.0)
+    ge_loss_bad: float = setting(1.0, 'bursty loss: loss probability in the bad state',
+                                 minimum=0.0, maximum=1.0)
+    spike_probability: float = setting(0.0, "probability that a message's delay spikes",
+                                       minimum=0.0, maximum=1.0)
+    spike_delay_s: float = setting(0.0, 'what a spike adds to the delay (s)', minimum=0.0,
+                                   maximum=MAX_DELAY_S)
+    reorder_probability: float = setting(
+        0.0, 'probability that a message is held back behind newer ones', minimum=0.0, maximum=1.0)
+    reorder_delay_s: float = setting(
+        0.0, 'what holding back adds to the delay (s; > 0 if reorder_probability > 0)',
+        minimum=0.0, maximum=MAX_DELAY_S)
+    duplicate_probability: float = setting(0.0, 'probability that a message is delivered twice',
+                                           minimum=0.0, maximum=1.0)
+    duplicate_delay_s: float = setting(
+        0.0, "what the copy's delay adds to its own draw from the delay model (s)", minimum=0.0,
+        maximum=MAX_DELAY_S)
+    outages_s: tuple[tuple[float, float], ...] = setting((
+    ), 'outage windows of link time [t1_0, t2_0, t1_1, t2_1, ...] (s): messages sent in [t1, t2) are lost; '
+                                                         'link time 0 is the first message',
+                                                         windows=True)
 
     def __post_init__(self) -> None:
         if self.delay_model not in DELAY_MODELS:
-            raise ValueError(f'delay_model: expected one of {DELAY_MODELS}, got {self.delay_model!r}')
+            raise ValueError(
+                f'delay_model: expected one of {DELAY_MODELS}, got {self.delay_model!r}')
         for name in ('delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'spike_delay_s',
                      'reorder_delay_s', 'duplicate_delay_s'):
             _check_seconds(name, getattr(self, name))
         if self.max_delay_s < self.min_delay_s:
-            raise ValueError(f'max_delay_s: expected at least min_delay_s = {self.min_delay_s!r} s, '
-                             f'got {self.max_delay_s!r}')
+            raise ValueError(
+                f'max_delay_s: expected at least min_delay_s = {self.min_delay_s!r} s, '
+                f'got {self.max_delay_s!r}')
         if self.delay_model == 'uniform' and self.jitter_s > self.delay_s:
-            raise ValueError(f'jitter_s: expected at most delay_s = {self.delay_s!r} s for the uniform '
-                             f'model (delays in [delay_s - jitter_s, delay_s] are >= 0), '
-                             f'got {self.jitter_s!r}')
+            raise ValueError(
+                f'jitter_s: expected at most delay_s = {self.delay_s!r} s for the uniform '
+                f'model (delays in [delay_s - jitter_s, delay_s] are >= 0), '
+                f'got {self.jitter_s!r}')
         if self.delay_model == 'normal' and not self.min_delay_s <= self.delay_s <= self.max_delay_s:
-            raise ValueError(f'delay_s: expected the mean of the normal model within [min_delay_s, '
-                             f'max_delay_s] = [{self.min_delay_s!r}, {self.max_delay_s!r}] s, '
-                             f'got {self.delay_s!r}')
+            raise ValueError(
+                f'delay_s: expected the mean of the normal model within [min_delay_s, '
+                f'max_delay_s] = [{self.min_delay_s!r}, {self.max_delay_s!r}] s, '
+                f'got {self.delay_s!r}')
         for name in ('loss_probability', 'ge_p_good_to_bad', 'ge_p_bad_to_good', 'ge_loss_good',
                      'ge_loss_bad', 'spike_probability', 'reorder_probability',
                      'duplicate_probability'):
@@ -207,7 +225,8 @@ class LinkConfig:
         if not 0.0 <= mean_loss < 1.0:
             raise ValueError(f'mean_loss: expected a fraction in [0, 1), got {mean_loss!r}')
         if not (math.isfinite(mean_burst) and mean_burst >= 1.0):
-            raise ValueError(f'mean_burst: expected a finite number of messages >= 1, got {mean_burst!r}')
+            raise ValueError(
+                f'mean_burst: expected a finite number of messages >= 1, got {mean_burst!r}')
         p_bad_to_good = 1.0 / mean_burst
         p_good_to_bad = p_bad_to_good * mean_loss / (1.0 - mean_loss)
         if p_good_to_bad > 1.0:
@@ -290,7 +309,8 @@ class LinkModel:
         lost_random = bool(self._rng.random() < config.loss_probability)
         delay_s = self._delay_s()
         lost_burst = config.bursty_loss and self._burst_loss()
-        spiked = config.spike_probability > 0.0 and bool(self._rng.random() < config.spike_probability)
+        spiked = config.spike_probability > 0.0 and bool(
+            self._rng.random() < config.spike_probability)
         reordered = (config.reorder_probability > 0.0
                      and bool(self._rng.random() < config.reorder_probability))
         copy_delay_s = None
@@ -299,7 +319,8 @@ class LinkModel:
             delay_of_copy_s = self._delay_s() + config.duplicate_delay_s
             if duplicated:
                 copy_delay_s = delay_of_copy_s
-        lost_outage = bool(config.outages_s) and any(t1 <= sent_s < t2 for t1, t2 in config.outages_s)
+        lost_outage = bool(config.outages_s) and any(t1 <= sent_s < t2
+                                                     for t1, t2 in config.outages_s)
         lost = lost_random or lost_burst or lost_outage
         if spiked:
             delay_s += config.spike_delay_s
@@ -347,7 +368,8 @@ def summarize_delays(delays_s: Sequence[float] | np.ndarray) -> DelaySummary:
     """Mean, median, 99th percentile and maximum of ``delays_s`` (s)."""
     delays = np.asarray(delays_s, dtype=float)
     if delays.size == 0:
-        return DelaySummary(count=0, mean_s=math.nan, p50_s=math.nan, p99_s=math.nan, max_s=math.nan)
+        return DelaySummary(count=0, mean_s=math.nan, p50_s=math.nan, p99_s=math.nan,
+                            max_s=math.nan)
     p50, p99 = np.percentile(delays, [50.0, 99.0])
     return DelaySummary(count=int(delays.size), mean_s=float(delays.mean()), p50_s=float(p50),
                         p99_s=float(p99), max_s=float(delays.max()))
@@ -460,7 +482,8 @@ class LinkStatistics:
 
 #: The counts of a link's status: its :class:`LinkStatistics`' (:data:`FAULT_COUNTS` among them),
 #: the copies its link holds (``held``) and the messages its relay refused (``rejected_encoding``).
-LINK_COUNTS = ('received', 'delivered', 'dropped', 'late', 'held', *FAULT_COUNTS, 'rejected_encoding')
+LINK_COUNTS = ('received', 'delivered', 'dropped', 'late', 'held', *FAULT_COUNTS,
+               'rejected_encoding')
 #: Its delay summaries over the latest deliveries (s): the achieved delays
 #: (:meth:`LinkStatistics.achieved_delays`) and achieved minus drawn (:meth:`LinkStatistics.delivery_errors`).
 LINK_DELAYS = ('delay_mean_s', 'delay_p50_s', 'delay_p99_s', 'delay_max_s',
@@ -483,8 +506,9 @@ class LinkStatus(NamedTuple):
     seed: int
 
 
-def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, mode: str, seed: int,
-                       rejected_encoding: int = 0, endpoints: Mapping[str, int] | None = None) -> dict[str, str]:
+def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, mode: str,
+                       seed: int, rejected_encoding: int = 0,
+                       endpoints: Mapping[str, int] | None = None) -> dict[str, str]:
     """The key/value pairs of a link's /diagnostics status (``platoon/<link>``), as strings that
     :func:`parse_link_status` reads back exactly (``str`` of each number: Python's shortest
     round-trip form of a float).
@@ -504,14 +528,34 @@ def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, 
         raise ValueError(f'endpoints: expected some of {LINK_ENDPOINTS}, got {sorted(unknown)}')
     own = {'held': held, 'rejected_encoding': rejected_encoding}
     achieved, errors = stats.achieved_delays(), stats.delivery_errors()
-    delays = {'delay_mean_s': achieved.mean_s, 'delay_p50_s': achieved.p50_s, 'delay_p99_s': achieved.p99_s,
-              'delay_max_s': achieved.max_s, 'delivery_error_p50_s': errors.p50_s,
-              'delivery_error_p99_s': errors.p99_s, 'delivery_error_max_s': errors.max_s}
+    delays = {
+        'delay_mean_s': achieved.mean_s,
+        'delay_p50_s': achieved.p50_s,
+        'delay_p99_s': achieved.p99_s,
+        'delay_max_s': achieved.max_s,
+        'delivery_error_p50_s': errors.p50_s,
+        'delivery_error_p99_s': errors.p99_s,
+        'delivery_error_max_s': errors.max_s
+    }
     settings = {f.name: getattr(config, f.name) for f in fields(LinkConfig)}
-    settings['outages_s'] = ' '.join(f'[{float(t1)!r}, {float(t2)!r})' for t1, t2 in config.outages_s)
-    values = {**{name: own[name] if name in own else getattr(stats, name) for name in LINK_COUNTS},
-              **{name: endpoints[name] for name in LINK_ENDPOINTS if name in (endpoints or {})},
-              **{name: delays[name] for name in LINK_DELAYS}, **settings, 'mode': mode, 'seed': seed}
+    settings['outages_s'] = ' '.join(f'[{float(t1)!r}, {float(t2)!r})'
+                                     for t1, t2 in config.outages_s)
+    values = {
+        **{
+            name: own[name] if name in own else getattr(stats, name)
+            for name in LINK_COUNTS
+        },
+        **{
+            name: endpoints[name]
+            for name in LINK_ENDPOINTS if name in (endpoints or {})
+        },
+        **{
+            name: delays[name]
+            for name in LINK_DELAYS
+        },
+        **settings, 'mode': mode,
+        'seed': seed
+    }
     return {key: str(value) for key, value in values.items()}
 
 
@@ -528,8 +572,9 @@ def parse_link_status(values: Mapping[str, str]) -> LinkStatus:
         try:
             return kind(str(values[key]))
         except ValueError:
-            raise ValueError(f'{key}: expected {kind.__name__ if kind in (int, float) else "a value"}, got '
-                             f'{values[key]!r}') from None
+            raise ValueError(
+                f'{key}: expected {kind.__name__ if kind in (int, float) else "a value"}, got '
+                f'{values[key]!r}') from None
 
     def outages(text):
         windows = _OUTAGE.findall(text)
@@ -539,7 +584,11 @@ def parse_link_status(values: Mapping[str, str]) -> LinkStatus:
 
     kinds = {f.name: {str: str, float: float}.get(f.type, outages) for f in fields(LinkConfig)}
     config = {name: read(name, kind) for name, kind in kinds.items()}
-    return LinkStatus(counts={name: read(name, int) for name in LINK_COUNTS},
-                      delays_s={name: read(name, float) for name in LINK_DELAYS},
-                      endpoints={name: read(name, int) for name in LINK_ENDPOINTS if name in values},
-                      config=LinkConfig(**config), mode=read('mode', str), seed=read('seed', int))
+    return LinkStatus(
+        counts={name: read(name, int)
+                for name in LINK_COUNTS},
+        delays_s={name: read(name, float)
+                  for name in LINK_DELAYS},
+        endpoints={name: read(name, int)
+                   for name in LINK_ENDPOINTS if name in values}, config=LinkConfig(**config),
+        mode=read('mode', str), seed=read('seed', int))

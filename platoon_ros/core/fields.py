@@ -16,12 +16,23 @@ import dataclasses
 BOUNDS = ('minimum', 'above', 'maximum')
 
 
-def setting(default, description, *, minimum=None, above=None, maximum=None, choices=None, windows=False, name=None):
+def setting(default, description, *, minimum=None, above=None, maximum=None, choices=None,
+            windows=False, name=None):
     """A dataclass field with its description and range (module docstring); ``name``: its key in
     the scenario and as a parameter, when not the field's name."""
-    metadata = {'description': description, 'minimum': minimum, 'above': above, 'maximum': maximum,
-                'choices': None if choices is None else tuple(choices), 'windows': windows or None, 'key': name}
-    return dataclasses.field(default=default, metadata={k: v for k, v in metadata.items() if v is not None})
+    metadata = {
+        'description': description,
+        'minimum': minimum,
+        'above': above,
+        'maximum': maximum,
+        'choices': None if choices is None else tuple(choices),
+        'windows': windows or None,
+        'key': name
+    }
+    return dataclasses.field(default=default, metadata={
+        k: v
+        for k, v in metadata.items() if v is not None
+    })
 
 
 def settings(cls):

@@ -59,13 +59,17 @@ from platoon_ros.core.vehicle_model import lipschitz_constant, VehicleModel
 class FollowerOptions:
     """The paper's law besides its gains and terms: Theorem 1's check and the degraded modes."""
 
-    v_max_mps: float = setting(60.0, 'speed bound of the Lipschitz-like condition alpha_k = 2*drag_k*v_max (m/s)',
-                               above=0.0)
-    allow_beta_below_alpha: bool = setting(False, 'run even if beta_k <= alpha_{k-1} (Theorem 1 does not hold)')
-    hold_limit_s: float = setting(0.1, 'oldest a held predecessor control may be, relative to the one needed, '
-                                       'before the autonomous law takes over (s)', minimum=0.0)
-    fallback_margin_m: float = setting(5.0, 'how much larger the gap the autonomous law keeps is than the '
-                                            'cooperative equilibrium (m)', minimum=0.0)
+    v_max_mps: float = setting(
+        60.0, 'speed bound of the Lipschitz-like condition alpha_k = 2*drag_k*v_max (m/s)',
+        above=0.0)
+    allow_beta_below_alpha: bool = setting(
+        False, 'run even if beta_k <= alpha_{k-1} (Theorem 1 does not hold)')
+    hold_limit_s: float = setting(
+        0.1, 'oldest a held predecessor control may be, relative to the one needed, '
+        'before the autonomous law takes over (s)', minimum=0.0)
+    fallback_margin_m: float = setting(
+        5.0, 'how much larger the gap the autonomous law keeps is than the '
+        'cooperative equilibrium (m)', minimum=0.0)
 
 
 def theorem_1_refusal(beta, predecessor, v_max_mps):
@@ -74,8 +78,9 @@ def theorem_1_refusal(beta, predecessor, v_max_mps):
     alpha = lipschitz_constant(predecessor.drag, v_max_mps)
     if beta > alpha:
         return None
-    return (f'beta = {beta:g} <= alpha_(k-1) = 2*drag*v_max = {alpha:.4g} of the predecessor; Theorem 1 needs '
-            f'beta_k > alpha_(k-1)')
+    return (
+        f'beta = {beta:g} <= alpha_(k-1) = 2*drag*v_max = {alpha:.4g} of the predecessor; Theorem 1 needs '
+        f'beta_k > alpha_(k-1)')
 
 
 class Follower:
@@ -87,7 +92,8 @@ class Follower:
     MODELS = ('predecessor',)
     LANE_EVENTS = True
 
-    def __init__(self, own, gains, terms, delay_periods, period_s, history, hold_limit_s=FollowerOptions.hold_limit_s,
+    def __init__(self, own, gains, terms, delay_periods, period_s, history,
+                 hold_limit_s=FollowerOptions.hold_limit_s,
                  fallback_margin_m=FollowerOptions.fallback_margin_m, v_max_mps=None):
         """
         :param own: VehicleModel of this vehicle (gamma, drag).
@@ -112,7 +118,13 @@ class Follower:
         self.predecessor = None
         self._readings = None
         self._history_u = None
-        self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, AUTONOMOUS: 0, **dict.fromkeys(REJECTIONS, 0)}
+        self.counts = {
+            RECEIVED: 0,
+            HISTORY: 0,
+            HELD: 0,
+            AUTONOMOUS: 0,
+            **dict.fromkeys(REJECTIONS, 0)
+        }
         self._controls = LinkSamples(self.counts)
         self.next_period = 0
         self.origin_period = 0  # the predecessor's controls before it are the history control
@@ -128,14 +140,15 @@ class Follower:
     def build(cls, config):
         """The law of a :class:`LawConfig`."""
         options = config.options
-        return cls(config.own, config.gains, config.terms, config.delay_periods, config.period_s, config.history,
-                   options.hold_limit_s, options.fallback_margin_m,
+        return cls(config.own, config.gains, config.terms, config.delay_periods, config.period_s,
+                   config.history, options.hold_limit_s, options.fallback_margin_m,
                    None if options.allow_beta_below_alpha else options.v_max_mps)
 
     def set_model(self, role, model):
         """Learn the predecessor's VehicleModel (the paper's law needs no other)."""
         if role != 'predecessor':
-            raise ValueError(f"role: the paper's law needs only the predecessor's model, got {role!r}")
+            raise ValueError(
+                f"role: the paper's law needs only the predecessor's model, got {role!r}")
         self.predecessor = model
 
     def refusal(self, model):
@@ -217,9 +230,10 @@ class Follower:
         if self.predecessor is None:
             raise RuntimeError('Follower.control() before the predecessor model is known')
         if self._readings is None:
-            self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m, rel_speed_mps, speed_mps,
-                                                self.history)
-            self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps, self.history)
+            self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m,
+                                                rel_speed_mps, speed_mps, self.history)
+            self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps,
+                                              self.history)
         self._readings.push(gap_m, rel_speed_mps, speed_mps)
         if self.terms.delay_compensation:
             z, z_v = self._readings.regulated()
@@ -228,11 +242,12 @@ class Follower:
         u_prev, source = self._predecessor_control(self.needed_period(n))
         if source == AUTONOMOUS:
             z, z_v = np.float64(gap_m), np.float64(rel_speed_mps)
-            u_local = autonomous_control(z, z_v, speed_mps, self.own, self.predecessor, self.fallback_gains,
-                                         self.terms)
+            u_local = autonomous_control(z, z_v, speed_mps, self.own, self.predecessor,
+                                         self.fallback_gains, self.terms)
             u = u_local
         else:
-            u_local = local_control(z, z_v, speed_mps, self.own, self.predecessor, self.gains, self.terms)
+            u_local = local_control(z, z_v, speed_mps, self.own, self.predecessor, self.gains,
+                                    self.terms)
             u = follower_control(u_prev, u_local, self.terms)
         self.counts[source] += 1
         self._set_mode(n, source)
@@ -243,15 +258,21 @@ class Follower:
 
     def status(self):
         """The mode, since when and why, the predecessor link's counts and the last control."""
-        problems = () if self.mode == COOPERATIVE else (f'since period {self.mode_since}: {self.mode_reason}',)
+        problems = () if self.mode == COOPERATIVE else (
+            f'since period {self.mode_since}: {self.mode_reason}', )
         values = {'controller': 'paper', 'mode': self.mode, 'mode_since_period': self.mode_since,
                   'mode_reason': self.mode_reason, 'mode_changes': self.mode_changes}
         values.update({f'predecessor_{key}': value for key, value in self.counts.items()})
         if self.last is not None:
             last = self.last
-            values.update({'last_period': self._last_period, 'last_u': float(last.u),
-                           'last_u_local': float(last.u_local), 'last_z': float(last.z), 'last_z_v': float(last.z_v),
-                           'last_source': last.source})
+            values.update({
+                'last_period': self._last_period,
+                'last_u': float(last.u),
+                'last_u_local': float(last.u_local),
+                'last_z': float(last.z),
+                'last_z_v': float(last.z_v),
+                'last_source': last.source
+            })
         return LawStatus(self.mode, self.mode_reason, problems, values)
 
     def _predecessor_control(self, needed):
@@ -282,8 +303,9 @@ class Follower:
         elif held is None:
             reason = f'no predecessor control received up to period {needed}'
         else:
-            reason = (f'no predecessor control for period {needed}; the newest, of period {held[0]}, is older '
-                      f'than the hold limit of {self.hold_limit_periods} periods')
+            reason = (
+                f'no predecessor control for period {needed}; the newest, of period {held[0]}, is older '
+                f'than the hold limit of {self.hold_limit_periods} periods')
         self.mode, self.mode_since, self.mode_reason = mode, n, reason
         self.mode_changes += 1
 

@@ -49,19 +49,26 @@ class RunHealth:
     @property
     def degraded(self) -> bool:
         """Whether anything degraded, or a node's health is unknown."""
-        return bool(self.held or self.autonomous or self.braked or self.late or self.missed or self.degraded_modes
-                    or self.missing)
+        return bool(self.held or self.autonomous or self.braked or self.late or self.missed
+                    or self.degraded_modes or self.missing)
 
     def as_dict(self) -> dict:
         """The health as JSON-ready values: totals and, per kind, the counts by vehicle (or link)."""
-        return {'degraded': self.degraded,
-                'held_periods': sum(self.held.values()), 'autonomous_periods': sum(self.autonomous.values()),
-                'watchdog_braked_periods': sum(self.braked.values()),
-                'late_link_messages': sum(self.late.values()), 'missed_control_periods': sum(self.missed.values()),
-                'held_by_vehicle': _keys_str(self.held), 'autonomous_by_vehicle': _keys_str(self.autonomous),
-                'watchdog_braked_by_vehicle': _keys_str(self.braked), 'late_by_link': dict(self.late),
-                'missed_by_vehicle': _keys_str(self.missed), 'degraded_modes': _keys_str(self.degraded_modes),
-                'missing_statuses': list(self.missing)}
+        return {
+            'degraded': self.degraded,
+            'held_periods': sum(self.held.values()),
+            'autonomous_periods': sum(self.autonomous.values()),
+            'watchdog_braked_periods': sum(self.braked.values()),
+            'late_link_messages': sum(self.late.values()),
+            'missed_control_periods': sum(self.missed.values()),
+            'held_by_vehicle': _keys_str(self.held),
+            'autonomous_by_vehicle': _keys_str(self.autonomous),
+            'watchdog_braked_by_vehicle': _keys_str(self.braked),
+            'late_by_link': dict(self.late),
+            'missed_by_vehicle': _keys_str(self.missed),
+            'degraded_modes': _keys_str(self.degraded_modes),
+            'missing_statuses': list(self.missing)
+        }
 
 
 def run_health(statuses: Mapping[str, Mapping[str, str]], n_vehicles: int) -> RunHealth:
@@ -98,11 +105,15 @@ def run_health(statuses: Mapping[str, Mapping[str, str]], n_vehicles: int) -> Ru
         autonomous[k] = _count(values, 'predecessor_autonomous', name)
         if values.get('mode', 'cooperative') != 'cooperative':
             modes[k] = values['mode']
-    late = {name: _link_late(values, name) for name, values in statuses.items() if name.startswith(LINK_PREFIXES)}
+    late = {
+        name: _link_late(values, name)
+        for name, values in statuses.items() if name.startswith(LINK_PREFIXES)
+    }
     return RunHealth(held=_nonzero(held), autonomous=_nonzero(autonomous),
-                     braked=_nonzero(_per_vehicle(plant, 'silent_periods', n_vehicles)), late=_nonzero(late),
-                     missed=_nonzero(_per_vehicle(plant, 'late_controls', n_vehicles)), degraded_modes=modes,
-                     missing=missing)
+                     braked=_nonzero(_per_vehicle(plant, 'silent_periods',
+                                                  n_vehicles)), late=_nonzero(late),
+                     missed=_nonzero(_per_vehicle(plant, 'late_controls', n_vehicles)),
+                     degraded_modes=modes, missing=missing)
 
 
 def _link_late(values: Mapping[str, str], name: str) -> int:
@@ -129,7 +140,8 @@ def _per_vehicle(values: Mapping[str, str], key: str, n_vehicles: int) -> dict:
         if len(counts) != n_vehicles or not all(isinstance(c, int) for c in counts):
             raise ValueError
     except (ValueError, SyntaxError, TypeError):
-        raise ValueError(f'{PLANT_STATUS}: {key}: expected {n_vehicles} counts, got {values[key]!r}') from None
+        raise ValueError(
+            f'{PLANT_STATUS}: {key}: expected {n_vehicles} counts, got {values[key]!r}') from None
     return dict(enumerate(counts))
 
 

@@ -75,7 +75,8 @@ class Lane:
         """The events of ``period`` (and any earlier not yet applied), each applied to the order;
         returns ``[(index in events, event, follower before the event), ...]``."""
         applied = []
-        while self._next_event < len(self.events) and self.events[self._next_event].period <= period:
+        while self._next_event < len(
+                self.events) and self.events[self._next_event].period <= period:
             i, event = self._next_event, self.events[self._next_event]
             self._next_event += 1
             applied.append((i, event, self.apply(event)))
@@ -152,8 +153,11 @@ def schedule_from_flat(flat):
     :raises ValueError: unless it is pairs that start at period 0 with increasing periods.
     """
     flat = list(flat)
-    if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a for a, b in zip(flat[:-2:2], flat[2::2])):
-        raise ValueError(f'expected pairs [0, vehicle, from_period, vehicle, ...] with increasing periods, got {flat}')
+    if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a
+                                                       for a, b in zip(flat[:-2:2], flat[2::2])):
+        raise ValueError(
+            f'expected pairs [0, vehicle, from_period, vehicle, ...] with increasing periods, got {flat}'
+        )
     return tuple(zip(flat[::2], flat[1::2]))
 
 
@@ -181,6 +185,9 @@ def periods_in_lane(n_vehicles, outside, events, periods):
     counts = [periods]
     for k, schedule in sorted(predecessor_schedules(n_vehicles, outside, events).items()):
         edges = [start for start, _ in schedule[1:]] + [periods]
-        counts.append(sum(max(0, min(end, periods) - min(start, periods))
-                          for (start, predecessor), end in zip(schedule, edges) if predecessor >= 0))
+        counts.append(
+            sum(
+                max(0,
+                    min(end, periods) - min(start, periods))
+                for (start, predecessor), end in zip(schedule, edges) if predecessor >= 0))
     return counts

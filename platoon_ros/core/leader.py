@@ -74,13 +74,15 @@ class LeaderProfile:
         if self.kind == 'pulses':
             level = 0.0
             for start, end in self.pulses_s:
-                level = level + smooth_step((t - start) / self.ramp_s) - smooth_step((t - end) / self.ramp_s)
+                level = level + smooth_step((t - start) / self.ramp_s) - smooth_step(
+                    (t - end) / self.ramp_s)
             return self.low_nm + (self.high_nm - self.low_nm) * level
         if self.kind == 'brake':
             ramp = smooth_step((t - self.brake_at_s) / self.ramp_s)
             return self.torque_nm + (self.brake_torque_nm - self.torque_nm) * ramp
         if self.kind == 'sinusoid':
-            return self.torque_nm + self.amplitude_nm * math.sin(2.0 * math.pi * self.frequency_hz * t)
+            return self.torque_nm + self.amplitude_nm * math.sin(
+                2.0 * math.pi * self.frequency_hz * t)
         raise ValueError(f'leader.profile: expected one of {PROFILES}, got {self.kind!r}')
 
     def control(self, t):

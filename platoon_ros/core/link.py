@@ -91,16 +91,20 @@ class Link:
         self.stats.record_received(fate)
         if fate.lost:
             return []
-        delays_s = (fate.delay_s,) if fate.duplicate_delay_s is None else (fate.delay_s, fate.duplicate_delay_s)
+        delays_s = (fate.delay_s, ) if fate.duplicate_delay_s is None else (fate.delay_s,
+                                                                            fate.duplicate_delay_s)
         copies = []
         for delay_s in delays_s:
             delay_ns = int(round(delay_s * 1e9))
-            copies.append(Held(origin_ns + delay_ns, stamp_ns, next(self._arrivals), origin_ns, delay_ns, payload))
+            copies.append(
+                Held(origin_ns + delay_ns, stamp_ns, next(self._arrivals), origin_ns, delay_ns,
+                     payload))
         return copies
 
     def _release(self, held: Held, release_ns: int, late: bool):
         """Count the release of ``held`` at ``release_ns`` (ns) and return its payload."""
-        self.stats.record_delivery((release_ns - held.origin_ns) / 1e9, held.delay_ns / 1e9, late, held.stamp_ns)
+        self.stats.record_delivery((release_ns - held.origin_ns) / 1e9, held.delay_ns / 1e9, late,
+                                   held.stamp_ns)
         return held.payload
 
 
@@ -147,9 +151,13 @@ class LockstepLink(Link):
         released = []
         for held in self._copies(stamp_ns, stamp_ns, payload):
             if held.delay_ns == 0:
-                released.append(self._release(held, held.due_ns if latest is None else max(held.due_ns, latest), False))
+                released.append(
+                    self._release(held,
+                                  held.due_ns if latest is None else max(held.due_ns, latest),
+                                  False))
             elif latest is not None and held.due_ns <= latest:
-                released.append(self._release(held, latest, previous is not None and held.due_ns <= previous))
+                released.append(
+                    self._release(held, latest, previous is not None and held.due_ns <= previous))
             else:
                 heapq.heappush(self._held, held)
         if self._latest_input_ns is None or stamp_ns > self._latest_input_ns:
@@ -246,7 +254,8 @@ class ScheduledInput:
         """A control of ``source`` stamped ``stamp_ns`` (ns): the ``(stamp_ns, payload)`` now to be
         sent into the link, in stamp order (empty if it is not the link's or must wait)."""
         n = stamp_ns // self.period_ns
-        if predecessor_at(self.schedule, n) != source or self._expected is None or n < self._expected:
+        if predecessor_at(self.schedule,
+                          n) != source or self._expected is None or n < self._expected:
             return []
         self._waiting[n] = (stamp_ns, payload)
         ready = []

@@ -17,7 +17,8 @@ def local_lyapunov(z, z_v, sigma, c):
 def lyapunov_rate(v_predecessor, v, beta, predecessor):
     """Lemma 1 (corrected): ``dL_k/dt = z_v*(f_{k-1}(v_{k-1}) - f_{k-1}(v_k)) - beta*z_v^2``."""
     z_v = v_predecessor - v
-    return z_v * (resistance(v_predecessor, predecessor) - resistance(v, predecessor)) - beta * np.square(z_v)
+    return z_v * (resistance(v_predecessor, predecessor) -
+                  resistance(v, predecessor)) - beta * np.square(z_v)
 
 
 def lyapunov_rate_bound(z_v, alpha_predecessor, beta):

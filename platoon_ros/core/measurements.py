@@ -63,7 +63,8 @@ class MeasurementHistory:
     same arithmetic.
     """
 
-    def __init__(self, delay_periods, period_s, gap0_m, rel_speed0_mps, speed0_mps, history='frozen'):
+    def __init__(self, delay_periods, period_s, gap0_m, rel_speed0_mps, speed0_mps,
+                 history='frozen'):
         """
         :param delay_periods: theta in control periods (>= 0).
         :param period_s: control period (s).
@@ -79,7 +80,8 @@ class MeasurementHistory:
         size = self._m + 1
         speed0 = np.asarray(speed0_mps, dtype=float)
         self._gap = np.broadcast_to(np.asarray(gap0_m, dtype=float), (size,) + speed0.shape).copy()
-        self._rel_speed = np.broadcast_to(np.asarray(rel_speed0_mps, dtype=float), self._gap.shape).copy()
+        self._rel_speed = np.broadcast_to(np.asarray(rel_speed0_mps, dtype=float),
+                                          self._gap.shape).copy()
         self._speed = np.broadcast_to(speed0, self._gap.shape).copy()
         past_step_m = speed0 * self._period_s if history == 'moving' else np.zeros_like(speed0)
         self._displacement = np.broadcast_to(past_step_m, self._gap.shape).copy()
@@ -134,7 +136,8 @@ class MeasurementHistory:
         if self._count == 0:
             raise RuntimeError('MeasurementHistory.delayed() before any push()')
         delayed = self._count % (self._m + 1)
-        return self._gap[delayed].copy(), self._rel_speed[delayed].copy(), self._speed[delayed].copy()
+        return self._gap[delayed].copy(), self._rel_speed[delayed].copy(
+        ), self._speed[delayed].copy()
 
     def latest(self):
         """The latest readings ``(gap, rel_speed, speed)`` (m, m/s, m/s)."""

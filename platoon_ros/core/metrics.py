@@ -91,7 +91,8 @@ def lane_order(predecessors):
 
 def lyapunov_series(result, scenario):
     """``L_k(t) = V(||z||_sigma) + z_v^2/2`` (samples x followers) of the regulated measurements."""
-    return local_lyapunov(result.z_reg, result.zv_reg, scenario.gains.sigma, scenario.gains.potential_c)
+    return local_lyapunov(result.z_reg, result.zv_reg, scenario.gains.sigma,
+                          scenario.gains.potential_c)
 
 
 def lyapunov_bound_violations(result, scenario, tolerance=1e-6):
@@ -148,7 +149,8 @@ def follower_metrics(result, scenario):
     if len(order) > 1:
         first, last = order[1] - 1, order[-1] - 1
         with np.errstate(divide='ignore', invalid='ignore'):
-            head_to_tail_l2, head_to_tail_peak = l2[last] / l2[first], peak_norm[last] / peak_norm[first]
+            head_to_tail_l2, head_to_tail_peak = l2[last] / l2[first], peak_norm[last] / peak_norm[
+                first]
     return {
         'spacing_error_rms_m': _floats(rms(errors)),
         'spacing_error_max_m': _floats(peak(errors)),

@@ -27,18 +27,20 @@ class LinkedString:
 
     def __init__(self, scenario):
         if scenario.controller.law != 'paper':
-            raise ValueError(f'{scenario.name}: controller.law: links that lose or delay controls beyond theta '
-                             f'are emulated offline for the paper\'s law only, got {scenario.controller.law!r}')
+            raise ValueError(
+                f'{scenario.name}: controller.law: links that lose or delay controls beyond theta '
+                f'are emulated offline for the paper\'s law only, got {scenario.controller.law!r}')
         sc = scenario
         self.period_ns = int(round(sc.control_period_s * 1e9))
         gamma, drag = sc.model.gamma, sc.model.drag
         self.models = [VehicleModel(float(gamma[k]), float(drag[k])) for k in range(sc.n_vehicles)]
         self.followers = []
         for k in range(1, sc.n_vehicles):
-            follower = Follower(self.models[k],
-                                FollowerGains(float(sc.gains.beta[k - 1]), sc.gains.sigma, sc.gains.potential_c),
-                                sc.terms, sc.delay_periods, sc.control_period_s, sc.history, sc.hold_limit_s,
-                                sc.fallback_margin_m)
+            follower = Follower(
+                self.models[k],
+                FollowerGains(float(sc.gains.beta[k - 1]), sc.gains.sigma,
+                              sc.gains.potential_c), sc.terms, sc.delay_periods,
+                sc.control_period_s, sc.history, sc.hold_limit_s, sc.fallback_margin_m)
             follower.predecessor = self.models[k - 1]
             self.followers.append(follower)
         theta_ns = int(round(sc.theta_s * 1e9))
@@ -59,7 +61,8 @@ class LinkedString:
         for ahead, k in zip(order[:-1], order[1:]):
             i = k - 1  # follower k's link and law
             self._send(i, n, u[ahead])
-            u[k], u_local[i], z[i], z_v[i] = self.followers[i].control(n, gaps[i], rel[i], speeds[k])[:4]
+            u[k], u_local[i], z[i], z_v[i] = self.followers[i].control(
+                n, gaps[i], rel[i], speeds[k])[:4]
         return u, u_local, z, z_v
 
     def retarget(self, n, k, predecessor, reason=None):

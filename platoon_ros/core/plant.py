@@ -26,8 +26,9 @@ class ActuatorLimits:
 
     u_min_mps2: float = setting(-1.0e3, 'lower actuator limit (m/s^2), less than u_max_mps2')
     u_max_mps2: float = setting(1.0e3, 'upper actuator limit (m/s^2)')
-    allow_reverse: bool = setting(False, 'let a stopped vehicle roll backwards (without it a stopped vehicle stays '
-                                         'stopped)')
+    allow_reverse: bool = setting(
+        False, 'let a stopped vehicle roll backwards (without it a stopped vehicle stays '
+        'stopped)')
 
     def __post_init__(self):
         if not self.u_min_mps2 < self.u_max_mps2:
@@ -109,8 +110,8 @@ def rk4_step_lagged(y, v, u_act, u_cmd, model, dt_s, lag_s, allow_reverse):
         return lambda w: held - drag * (w * np.abs(w))
     y_next, v_next = _rk4_timed(y, v, *(smooth(u) for u in inputs), dt_s)
     if not (allow_reverse or min(v.min(), v_next.min()) > 0.0):
-        y_next, v_next = _rk4_timed(y, v, *((lambda w, u=u: acceleration(w, u, model, False)) for u in inputs),
-                                    dt_s)
+        y_next, v_next = _rk4_timed(
+            y, v, *((lambda w, u=u: acceleration(w, u, model, False)) for u in inputs), dt_s)
         v_next = np.maximum(v_next, 0.0)
     return y_next, v_next, inputs[2]
 
@@ -128,7 +129,8 @@ class Plant:
         :param actuation_lag_s: first-order actuation lag tau (s, >= 0; 0: none).
         """
         if not (math.isfinite(actuation_lag_s) and actuation_lag_s >= 0.0):
-            raise ValueError(f'actuation_lag_s: expected a finite number >= 0, got {actuation_lag_s!r}')
+            raise ValueError(
+                f'actuation_lag_s: expected a finite number >= 0, got {actuation_lag_s!r}')
         self.y = np.array(y0_m, dtype=float)
         self.v = np.array(v0_mps, dtype=float)
         self.model = model
@@ -160,11 +162,13 @@ class Plant:
         dt = period_s / self.substeps
         if self.actuation_lag_s > 0.0:
             for _ in range(self.substeps):
-                self.y, self.v, self.u_act = rk4_step_lagged(self.y, self.v, self.u_act, u_applied, self.model, dt,
-                                                             self.actuation_lag_s, self.limits.allow_reverse)
+                self.y, self.v, self.u_act = rk4_step_lagged(self.y, self.v, self.u_act, u_applied,
+                                                             self.model, dt, self.actuation_lag_s,
+                                                             self.limits.allow_reverse)
             return
         for _ in range(self.substeps):
-            self.y, self.v = rk4_step(self.y, self.v, u_applied, self.model, dt, self.limits.allow_reverse)
+            self.y, self.v = rk4_step(self.y, self.v, u_applied, self.model, dt,
+                                      self.limits.allow_reverse)
 
     def gaps(self):
         """Physical gaps ``y_{k-1} - y_k`` of followers 1..n (m)."""

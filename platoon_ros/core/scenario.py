@@ -54,10 +54,13 @@ class PlantSettings:
     (``plant.actuation_lag_s``); the Scenario holds them as its fields of the same names, the plant
     node declares them as parameters."""
 
-    integration_substeps: int = setting(1, 'RK4 steps per control period', minimum=1, maximum=10_000)
-    actuation_lag_s: float = setting(0.0, 'first-order actuation lag tau (s; 0: none)', minimum=0.0)
-    seed: int = setting(0, 'seed of the sensor noise (the links derive theirs from it: seed*1000 + k)', minimum=0,
-                        maximum=2**31 - 1)
+    integration_substeps: int = setting(1, 'RK4 steps per control period', minimum=1,
+                                        maximum=10_000)
+    actuation_lag_s: float = setting(0.0, 'first-order actuation lag tau (s; 0: none)',
+                                     minimum=0.0)
+    seed: int = setting(
+        0, 'seed of the sensor noise (the links derive theirs from it: seed*1000 + k)', minimum=0,
+        maximum=2**31 - 1)
 
 
 class ScenarioError(ValueError):
@@ -155,14 +158,18 @@ class Scenario:
 
     def with_duration(self, duration_s):
         """The same scenario with another duration (s)."""
-        if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0):
-            raise ScenarioError(self.name, 'duration_s', f'expected a finite number > 0, got {duration_s!r}')
+        if not (isinstance(duration_s,
+                           (int, float)) and math.isfinite(duration_s) and duration_s > 0):
+            raise ScenarioError(self.name, 'duration_s',
+                                f'expected a finite number > 0, got {duration_s!r}')
         return replace(self, duration_s=float(duration_s))
 
 
-_TOP_KEYS = {'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
-             'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors', 'links',
-             'controller', 'plant', 'manoeuvres', 'events'}
+_TOP_KEYS = {
+    'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
+    'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors',
+    'links', 'controller', 'plant', 'manoeuvres', 'events'
+}
 _VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps', 'outside'}
 #: The follower section: the paper's law's gains, terms and options.
 _FOLLOWER_SETTINGS = (FollowerGains, ControlTerms, FollowerOptions)
@@ -194,7 +201,9 @@ class _Fields:
 
     def number(self, raw, field, minimum=None, above=None, maximum=None, integer=False):
         kind = 'an integer' if integer else 'a number'
-        if isinstance(raw, bool) or not isinstance(raw, (int, float)) or (integer and not isinstance(raw, int)):
+        if isinstance(raw, bool) or not isinstance(raw,
+                                                   (int, float)) or (integer
+                                                                     and not isinstance(raw, int)):
             self.fail(field, f'expected {kind}, got {raw!r}')
         if not math.isfinite(raw):
             self.fail(field, f'expected a finite number, got {raw!r}')
@@ -240,14 +249,18 @@ class _Fields:
     def settings(self, cls, raw, section, skip=()):
         """The values of ``cls``'s settings given in mapping ``raw`` (section ``section``, '' for
         none), checked, by field name."""
-        return {spec.name: self.setting(raw[key(spec)], f'{section}.{key(spec)}' if section else key(spec), spec)
-                for spec in settings(cls) if key(spec) in raw and spec.name not in skip}
+        return {
+            spec.name: self.setting(raw[key(spec)],
+                                    f'{section}.{key(spec)}' if section else key(spec), spec)
+            for spec in settings(cls) if key(spec) in raw and spec.name not in skip
+        }
 
     def per_vehicle(self, raw, field, count, **bounds):
         """A number for every entry, or a list of ``count`` numbers."""
         if isinstance(raw, list):
             if len(raw) != count:
-                self.fail(field, f'expected {count} values (or one number for all), got {len(raw)}')
+                self.fail(field,
+                          f'expected {count} values (or one number for all), got {len(raw)}')
             return np.array([self.number(x, f'{field}[{i}]', **bounds) for i, x in enumerate(raw)])
         return np.full(count, self.number(raw, field, **bounds))
 
@@ -276,7 +289,8 @@ def read_raw(path, _seen=()):
     except yaml.YAMLError as err:
         raise ScenarioError(source, '(file)', f'not valid YAML: {_one_line(err)}') from None
     if not isinstance(raw, dict):
-        raise ScenarioError(source, '(file)', f'expected a mapping at the top level, got {type(raw).__name__}')
+        raise ScenarioError(source, '(file)',
+                            f'expected a mapping at the top level, got {type(raw).__name__}')
     base_name = raw.get('extends')
     if base_name is None:
         return raw
@@ -297,8 +311,9 @@ def load_scenario(path):
 def scenario_from_dict(raw, source='<scenario>'):
     """Validate a raw scenario mapping (``extends`` already resolved) into a :class:`Scenario`."""
     f = _Fields(source)
-    f.mapping(raw, '', _TOP_KEYS - {'extends'}, required=('name', 'duration_s', 'control_period_s', 'vehicles',
-                                                          'follower', 'leader'))
+    f.mapping(
+        raw, '', _TOP_KEYS - {'extends'},
+        required=('name', 'duration_s', 'control_period_s', 'vehicles', 'follower', 'leader'))
     name = f.text(raw['name'], 'name')
     description = f.text(raw.get('description', ''), 'description')
     substeps_spec, lag_spec, seed_spec = settings(PlantSettings)
@@ -308,17 +323,19 @@ def scenario_from_dict(raw, source='<scenario>'):
     theta_s = f.number(raw.get('theta_s', 0.0), 'theta_s', minimum=0.0)
     delay_periods = int(round(theta_s / period_s))
     if abs(delay_periods * period_s - theta_s) > 1e-9:
-        f.fail('theta_s', f'expected a whole number of control periods ({period_s} s), got {theta_s}')
+        f.fail('theta_s',
+               f'expected a whole number of control periods ({period_s} s), got {theta_s}')
     history = f.choice(raw.get('history', 'frozen'), 'history', HISTORY_CONVENTIONS)
-    substeps = f.setting(raw.get('integration_substeps', substeps_spec.default), 'integration_substeps',
-                         substeps_spec)
+    substeps = f.setting(raw.get('integration_substeps', substeps_spec.default),
+                         'integration_substeps', substeps_spec)
 
-    veh = f.mapping(raw['vehicles'], 'vehicles', _VEHICLE_KEYS, required=('count', 'gamma', 'drag',
-                                                                       'initial_gap_m', 'initial_speed_mps'))
+    veh = f.mapping(raw['vehicles'], 'vehicles', _VEHICLE_KEYS,
+                    required=('count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps'))
     count = f.number(veh['count'], 'vehicles.count', minimum=2, integer=True)
     gamma = f.per_vehicle(veh['gamma'], 'vehicles.gamma', count, minimum=0.0)
     drag = f.per_vehicle(veh['drag'], 'vehicles.drag', count, minimum=0.0)
-    speeds = f.per_vehicle(veh['initial_speed_mps'], 'vehicles.initial_speed_mps', count, minimum=0.0)
+    speeds = f.per_vehicle(veh['initial_speed_mps'], 'vehicles.initial_speed_mps', count,
+                           minimum=0.0)
 
     fol = f.mapping(raw['follower'], 'follower', _FOLLOWER_KEYS, required=('beta',))
     beta_spec, = (spec for spec in settings(FollowerGains) if spec.name == 'beta')
@@ -332,10 +349,11 @@ def scenario_from_dict(raw, source='<scenario>'):
     if not allow_low_beta:
         for k in range(1, count):
             if beta[k - 1] <= alphas[k - 1]:
-                f.fail('follower.beta' if np.ndim(fol['beta']) == 0 else f'follower.beta[{k - 1}]',
-                       f'vehicle {k} has beta = {beta[k - 1]:g} <= alpha_{k - 1} = 2*drag_{k - 1}*v_max = '
-                       f'{alphas[k - 1]:.4g}; Theorem 1 needs beta_k > alpha_(k-1). Set '
-                       f'follower.allow_beta_below_alpha: true to run it anyway')
+                f.fail(
+                    'follower.beta' if np.ndim(fol['beta']) == 0 else f'follower.beta[{k - 1}]',
+                    f'vehicle {k} has beta = {beta[k - 1]:g} <= alpha_{k - 1} = 2*drag_{k - 1}*v_max = '
+                    f'{alphas[k - 1]:.4g}; Theorem 1 needs beta_k > alpha_(k-1). Set '
+                    f'follower.allow_beta_below_alpha: true to run it anyway')
 
     controller = _controller(f, raw.get('controller', {}))
     compensated = theta_s > 0.0 and terms.delay_compensation and controller.law == 'paper'
@@ -343,8 +361,10 @@ def scenario_from_dict(raw, source='<scenario>'):
     if raw_gap == 'equilibrium' and controller.law != 'paper':
         gaps = desired_gap(controller, speeds[1:], 0.0)
         if np.any(gaps <= 0.0):
-            f.fail('vehicles.initial_gap_m', f'equilibrium: the {controller.law} law\'s desired gap at the initial '
-                                             f'speed is not positive ({gaps.min():g} m)')
+            f.fail(
+                'vehicles.initial_gap_m',
+                f'equilibrium: the {controller.law} law\'s desired gap at the initial '
+                f'speed is not positive ({gaps.min():g} m)')
     elif raw_gap == 'equilibrium':
         delta = equilibrium_gap(potential_c, sigma)
         headway = theta_s * speeds[1:] if (compensated and history == 'moving') else 0.0
@@ -354,31 +374,52 @@ def scenario_from_dict(raw, source='<scenario>'):
     if compensated:
         regulated = initial_regulated_gap(gaps, speeds[1:], theta_s, history)
         for k in np.flatnonzero(regulated <= 0.0):
-            f.fail('vehicles.initial_gap_m',
-                   f'vehicle {k + 1}: the initial regulated gap y_{k}(-theta) - y_{k + 1}(0) = '
-                   f'{regulated[k]:.6g} m is not positive under history {history!r} (theta = {theta_s} s, '
-                   f'speed {speeds[k + 1]} m/s); the potential is singular there')
+            f.fail(
+                'vehicles.initial_gap_m',
+                f'vehicle {k + 1}: the initial regulated gap y_{k}(-theta) - y_{k + 1}(0) = '
+                f'{regulated[k]:.6g} m is not positive under history {history!r} (theta = {theta_s} s, '
+                f'speed {speeds[k + 1]} m/s); the potential is singular there')
 
     limits = _dataclass(f, ActuatorLimits, raw.get('limits', {}), 'limits')
     sensors = _dataclass(f, SensorNoise, raw.get('sensors', {}), 'sensors')
     plant = f.mapping(raw.get('plant', {}), 'plant', {key(lag_spec)})
-    actuation_lag_s = f.setting(plant.get(key(lag_spec), lag_spec.default), 'plant.actuation_lag_s', lag_spec)
+    actuation_lag_s = f.setting(plant.get(key(lag_spec), lag_spec.default),
+                                'plant.actuation_lag_s', lag_spec)
 
     lnk = f.mapping(raw.get('links', {}), 'links', {key(spec) for spec in settings(LinkConfig)})
     links = _dataclass(f, LinkConfig, {'delay_s': theta_s, **lnk}, 'links')
 
     outside = _outside(f, veh.get('outside', []), count)
-    events = _events(f, raw.get('events', []), count, outside, duration_s, period_s, controller.law)
-    _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low_beta, theta_s, compensated)
+    events = _events(f, raw.get('events', []), count, outside, duration_s, period_s,
+                     controller.law)
+    _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low_beta, theta_s,
+                compensated)
 
     return Scenario(
-        name=name, description=description, seed=seed, duration_s=duration_s, control_period_s=period_s,
-        theta_s=theta_s, delay_periods=delay_periods, history=history, integration_substeps=substeps,
-        model=VehicleModel(gamma, drag), initial_gaps_m=gaps, initial_speeds_mps=speeds, limits=limits,
-        gains=gains, terms=terms, options=options,
-        leader=_leader(f, raw['leader']), sensors=sensors, links=links, controller=controller,
-        actuation_lag_s=actuation_lag_s, manoeuvres=_manoeuvres(f, raw.get('manoeuvres', {})),
-        outside=outside, events=events,
+        name=name,
+        description=description,
+        seed=seed,
+        duration_s=duration_s,
+        control_period_s=period_s,
+        theta_s=theta_s,
+        delay_periods=delay_periods,
+        history=history,
+        integration_substeps=substeps,
+        model=VehicleModel(gamma, drag),
+        initial_gaps_m=gaps,
+        initial_speeds_mps=speeds,
+        limits=limits,
+        gains=gains,
+        terms=terms,
+        options=options,
+        leader=_leader(f, raw['leader']),
+        sensors=sensors,
+        links=links,
+        controller=controller,
+        actuation_lag_s=actuation_lag_s,
+        manoeuvres=_manoeuvres(f, raw.get('manoeuvres', {})),
+        outside=outside,
+        events=events,
     )
 
 
@@ -407,12 +448,15 @@ def _events(f, raw, count, outside, duration_s, period_s, law):
     if not isinstance(raw, list):
         f.fail('events', f'expected a list of events, got {raw!r}')
     if raw and law != 'paper':
-        f.fail('events', f"lane events are implemented for the paper's law only, got controller.law {law!r}")
+        f.fail(
+            'events',
+            f"lane events are implemented for the paper's law only, got controller.law {law!r}")
     events = []
     for i, item in enumerate(raw):
         field = f'events[{i}]'
         if not isinstance(item, dict):
-            f.fail(field, f'expected a mapping {{at_s, leave}} or {{at_s, merge, behind}}, got {item!r}')
+            f.fail(field,
+                   f'expected a mapping {{at_s, leave}} or {{at_s, merge, behind}}, got {item!r}')
         kind = LEAVE if 'leave' in item else MERGE if 'merge' in item else None
         if kind is None:
             f.fail(field, 'expected a leave or a merge key')
@@ -420,23 +464,30 @@ def _events(f, raw, count, outside, duration_s, period_s, law):
                   required=('at_s',) if kind == LEAVE else ('at_s', 'behind'))
         at_s = f.number(item['at_s'], f'{field}.at_s', above=0.0)
         if at_s >= duration_s:
-            f.fail(f'{field}.at_s', f'expected a time inside the run (< duration_s = {duration_s:g} s), got {at_s:g}')
+            f.fail(
+                f'{field}.at_s',
+                f'expected a time inside the run (< duration_s = {duration_s:g} s), got {at_s:g}')
         period = int(round(at_s / period_s))
         if abs(period * period_s - at_s) > 1e-9:
-            f.fail(f'{field}.at_s', f'expected a whole number of control periods ({period_s} s), got {at_s:g}')
+            f.fail(f'{field}.at_s',
+                   f'expected a whole number of control periods ({period_s} s), got {at_s:g}')
         if events and period < events[-1].period:
-            f.fail(f'{field}.at_s', f'events must come in time order; the one before is at {events[-1].at_s:g} s')
-        vehicle = f.number(item[kind], f'{field}.{kind}', minimum=0, maximum=count - 1, integer=True)
+            f.fail(f'{field}.at_s',
+                   f'events must come in time order; the one before is at {events[-1].at_s:g} s')
+        vehicle = f.number(item[kind], f'{field}.{kind}', minimum=0, maximum=count - 1,
+                           integer=True)
         if vehicle == 0:
             f.fail(f'{field}.{kind}', 'the leader (vehicle 0) cannot leave or merge')
         behind = -1
         if kind == MERGE:
-            behind = f.number(item['behind'], f'{field}.behind', minimum=0, maximum=count - 1, integer=True)
+            behind = f.number(item['behind'], f'{field}.behind', minimum=0, maximum=count - 1,
+                              integer=True)
         events.append(LaneEvent(at_s, period, kind, vehicle, behind))
     return tuple(events)
 
 
-def _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low_beta, theta_s, compensated):
+def _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low_beta, theta_s,
+                compensated):
     """Replay the lane order through the events: who leaves is in the lane, who merges is outside
     and merges behind a lane vehicle with a follower, into a gap whose halves keep a positive
     regulated gap at the initial speeds; each new predecessor pair meets beta_k > alpha_(k-1)."""
@@ -450,21 +501,27 @@ def _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low
                 f.fail(f'{field}.leave', f'vehicle {k} is not in the lane at {event.at_s:g} s')
         else:
             if k in lane.order:
-                f.fail(f'{field}.merge', f'vehicle {k} is already in the lane at {event.at_s:g} s (list it in '
-                                         f'vehicles.outside, or let it leave first)')
+                f.fail(
+                    f'{field}.merge',
+                    f'vehicle {k} is already in the lane at {event.at_s:g} s (list it in '
+                    f'vehicles.outside, or let it leave first)')
             j = event.behind
             if j == k or j not in lane.order:
                 f.fail(f'{field}.behind', f'vehicle {j} is not in the lane at {event.at_s:g} s')
             follower = lane.follower_of(j)
             if follower is None:
-                f.fail(f'{field}.behind', f'vehicle {j} has no follower at {event.at_s:g} s: a merge needs a gap '
-                                          f'between two vehicles')
+                f.fail(
+                    f'{field}.behind',
+                    f'vehicle {j} has no follower at {event.at_s:g} s: a merge needs a gap '
+                    f'between two vehicles')
             half = 0.5 * (y[j] - y[follower])
             regulated = half - theta_s * speeds[follower] if compensated else half
             if regulated <= 0.0:
-                f.fail(f'{field}.behind', f'the gap behind vehicle {j} (initially {2 * half:.6g} m) is too small: '
-                                          f'each half leaves a regulated gap of {regulated:.6g} m at the initial '
-                                          f'speed, at or below the potential\'s singularity')
+                f.fail(
+                    f'{field}.behind',
+                    f'the gap behind vehicle {j} (initially {2 * half:.6g} m) is too small: '
+                    f'each half leaves a regulated gap of {regulated:.6g} m at the initial '
+                    f'speed, at or below the potential\'s singularity')
             y[k] = y[follower] + half
         changed = lane.apply(event)
         pred = lane.predecessors()
@@ -472,9 +529,11 @@ def _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low
             if v is None or allow_low_beta:
                 continue
             if beta[v - 1] <= alphas[pred[v - 1]]:
-                f.fail(f'{field}', f'vehicle {v} then follows vehicle {pred[v - 1]} with beta = {beta[v - 1]:g} <= '
-                                   f'alpha_{pred[v - 1]} = {alphas[pred[v - 1]]:.4g}; Theorem 1 needs beta_k > '
-                                   f'alpha of the predecessor')
+                f.fail(
+                    f'{field}',
+                    f'vehicle {v} then follows vehicle {pred[v - 1]} with beta = {beta[v - 1]:g} <= '
+                    f'alpha_{pred[v - 1]} = {alphas[pred[v - 1]]:.4g}; Theorem 1 needs beta_k > '
+                    f'alpha of the predecessor')
 
 
 def scenario_positions(gaps, outside, count):
@@ -490,14 +549,18 @@ def scenario_positions(gaps, outside, count):
 
 def _manoeuvres(f, raw):
     if not isinstance(raw, dict):
-        f.fail('manoeuvres', f'expected a mapping of name -> leader mapping, got {type(raw).__name__}')
+        f.fail('manoeuvres',
+               f'expected a mapping of name -> leader mapping, got {type(raw).__name__}')
     return {str(name): _leader(f, profile, f'manoeuvres.{name}') for name, profile in raw.items()}
 
 
 def _controller(f, raw):
     f.mapping(raw, 'controller', {'law'} | set(GAIN_SECTIONS))
     law = f.choice(raw.get('law', 'paper'), 'controller.law', LAWS)
-    gains = {name: _dataclass(f, cls, raw.get(name, {}), f'controller.{name}') for name, cls in GAIN_SECTIONS.items()}
+    gains = {
+        name: _dataclass(f, cls, raw.get(name, {}), f'controller.{name}')
+        for name, cls in GAIN_SECTIONS.items()
+    }
     return ControllerConfig(law=law, **gains)
 
 
@@ -540,7 +603,8 @@ def _leader(f, raw, field='leader'):
     f.mapping(raw, field, LEADER_COMMON | own, required=tuple(sorted(own - {'ramp_s'})))
     values = f.settings(LeaderProfile, raw, field, skip=('kind',))
     if kind == 'pulses' and not values['pulses_s']:
-        f.fail(f'{field}.pulses_s', f'expected a list of [start_s, end_s] pairs, got {raw["pulses_s"]!r}')
+        f.fail(f'{field}.pulses_s',
+               f'expected a list of [start_s, end_s] pairs, got {raw["pulses_s"]!r}')
     return LeaderProfile(kind=kind, **values)
 
 

@@ -65,7 +65,8 @@ class SimResult:
     extra: dict = field(default_factory=dict)
 
     #: The per-sample fields (thinned by :meth:`every_nth`).
-    SERIES = ('t', 'y', 'v', 'u', 'gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg', 'zv_reg')
+    SERIES = ('t', 'y', 'v', 'u', 'gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg',
+              'zv_reg')
 
     def every_nth(self, n):
         """This result with its time series at samples 0, n, 2n, ... and the last (statistics unchanged)."""
@@ -96,17 +97,20 @@ class SampledDataLoop:
         m = scenario.delay_periods
         gaps, rel, speeds = self.world.readings()
         self._first_reading = (gaps, rel, speeds)
-        self.history = MeasurementHistory(m, scenario.control_period_s, gaps, rel, speeds[1:], scenario.history)
+        self.history = MeasurementHistory(m, scenario.control_period_s, gaps, rel, speeds[1:],
+                                          scenario.history)
         self._u_history = np.zeros((m + 1, scenario.n_vehicles))
-        self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:], scenario.history)
+        self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:],
+                                                  scenario.history)
         self.network = None
-        if scenario.controller.law == 'paper' and (self.world.lane is not None
-                                                   or not scenario.links.always_within(scenario.theta_s)):
+        if scenario.controller.law == 'paper' and (
+                self.world.lane is not None or not scenario.links.always_within(scenario.theta_s)):
             self.network = LinkedString(scenario)
         self.baseline = None
         if scenario.controller.law != 'paper':
-            self.baseline = BaselineString(scenario.controller, scenario.model, m, scenario.control_period_s,
-                                           scenario.history, rel, speeds[1:], scenario.initial_speeds_mps[0])
+            self.baseline = BaselineString(scenario.controller, scenario.model, m,
+                                           scenario.control_period_s, scenario.history, rel,
+                                           speeds[1:], scenario.initial_speeds_mps[0])
 
     @property
     def period(self):
@@ -128,11 +132,12 @@ class SampledDataLoop:
             gaps, rel, speeds = self.world.readings()
         self.history.push(gaps, rel, speeds[1:])
         if self.baseline is not None:
-            u, accel = self.baseline.controls(self.period, self.history, sc.leader.control(self.t_s), speeds[0])
+            u, accel = self.baseline.controls(self.period, self.history,
+                                              sc.leader.control(self.t_s), speeds[0])
             return u, accel, gaps, rel
         if self.network is not None:
-            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel, speeds,
-                                         self.world.lane)
+            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel,
+                                         speeds, self.world.lane)
         if sc.terms.delay_compensation:
             z, z_v = self.history.regulated()
         else:
@@ -164,12 +169,15 @@ class SampledDataLoop:
         for i, event, follower in events:
             k = event.vehicle
             if event.kind == MERGE:
-                self.network.retarget(n, k, event.behind, f'merged behind vehicle {event.behind} at period {n}')
+                self.network.retarget(n, k, event.behind,
+                                      f'merged behind vehicle {event.behind} at period {n}')
                 self.network.retarget(n, follower, k, f'vehicle {k} merged ahead at period {n}')
                 check = (k, follower)
             elif follower is not None:
                 ahead = world.lane.predecessors()[follower - 1]
-                self.network.retarget(n, follower, ahead, f'vehicle {k} left at period {n}: following vehicle {ahead}')
+                self.network.retarget(
+                    n, follower, ahead,
+                    f'vehicle {k} left at period {n}: following vehicle {ahead}')
                 check = (follower,)
             else:
                 check = ()
@@ -178,8 +186,10 @@ class SampledDataLoop:
                 regulated = gaps[j - 1] - sc.theta_s * plant.v[j] if sc.delay_periods and sc.terms.delay_compensation \
                     else gaps[j - 1]
                 if not regulated > 0.0:
-                    raise ValueError(f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start with a '
-                                     f'regulated gap of {regulated:.6g} m, at or below the potential\'s singularity')
+                    raise ValueError(
+                        f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start with a '
+                        f'regulated gap of {regulated:.6g} m, at or below the potential\'s singularity'
+                    )
 
 
 def simulate_sampled(scenario, record_every=1, progress=False):
@@ -214,7 +224,8 @@ def simulate_sampled(scenario, record_every=1, progress=False):
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
     if world.lane is not None:
-        result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes) for f in loop.network.followers]
+        result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes)
+                                 for f in loop.network.followers]
     return result
 
 
@@ -233,7 +244,8 @@ def continuous_rhs(scenario):
         y, v = state[:nv], state[nv:]
         u, _ = controls(t, y, v)
         applied = scenario.limits.clip(u)
-        return np.concatenate((v, acceleration(v, applied, scenario.model, scenario.limits.allow_reverse)))
+        return np.concatenate(
+            (v, acceleration(v, applied, scenario.model, scenario.limits.allow_reverse)))
 
     return rhs, controls
 
@@ -249,11 +261,13 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     from scipy.integrate import solve_ivp
 
     if scenario.theta_s > 0.0:
-        raise ValueError(f'{scenario.name}: theta_s: the continuous mode is delay-free; got theta_s = '
-                         f'{scenario.theta_s} s (use the sampled-data mode for delays)')
+        raise ValueError(
+            f'{scenario.name}: theta_s: the continuous mode is delay-free; got theta_s = '
+            f'{scenario.theta_s} s (use the sampled-data mode for delays)')
     if scenario.sensors.enabled:
-        raise ValueError(f'{scenario.name}: sensors: the continuous mode has no sensor noise (use the '
-                         f'sampled-data mode)')
+        raise ValueError(
+            f'{scenario.name}: sensors: the continuous mode has no sensor noise (use the '
+            f'sampled-data mode)')
     rhs, controls = continuous_rhs(scenario)
     nv = scenario.n_vehicles
     dt = sample_period_s or scenario.control_period_s
@@ -271,10 +285,11 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     edges = np.linspace(0, n_samples - 1, min(n_samples, 200) + 1).astype(int)
     for a, b in zip(edges[:-1], edges[1:]):
         grid = t_eval[a:b + 1] if not chunks else t_eval[a + 1:b + 1]
-        sol = solve_ivp(rhs, (t0, t_eval[b]), state0, method='LSODA', t_eval=grid, rtol=rtol, atol=atol,
-                        events=collision)
+        sol = solve_ivp(rhs, (t0, t_eval[b]), state0, method='LSODA', t_eval=grid, rtol=rtol,
+                        atol=atol, events=collision)
         if sol.status < 0:
-            raise RuntimeError(f'{scenario.name}: the continuous integration failed: {sol.message}')
+            raise RuntimeError(
+                f'{scenario.name}: the continuous integration failed: {sol.message}')
         chunks.append(sol.y.T)
         state0, t0 = sol.y[:, -1], t_eval[b]
         if bar is not None:
@@ -298,8 +313,8 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     rel = v[:, :-1] - v[:, 1:]
     saturated = np.any(scenario.limits.saturated(u), axis=0)
     predecessors = np.broadcast_to(np.arange(nv - 1), gaps.shape)
-    result = SimResult('continuous', t, y, v, u, gaps, rel, predecessors, u_local, gaps, rel, gaps.min(axis=0),
-                       gaps.min(axis=0), float(np.max(np.abs(rel))), saturated)
+    result = SimResult('continuous', t, y, v, u, gaps, rel, predecessors, u_local, gaps, rel,
+                       gaps.min(axis=0), gaps.min(axis=0), float(np.max(np.abs(rel))), saturated)
     if t_hit is not None:
         result.collision, result.collision_time_s = True, t_hit
         result.collision_follower = int(np.argmin(gaps[-1])) + 1
@@ -346,7 +361,10 @@ def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
     rows, nf = len(t), scenario.n_followers
     schedules = predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events)
     kept = kept_rows(rows, keep_every)
-    series = {name: [] for name in ('gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg', 'zv_reg')}
+    series = {
+        name: []
+        for name in ('gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg', 'zv_reg')
+    }
     min_gaps, min_regulated = np.full(nf, np.nan), np.full(nf, np.nan)
     max_rel, saturated, hit = np.nan, np.zeros(scenario.n_vehicles, dtype=bool), None
     # In blocks of rows, so that a long run's temporaries stay small.
@@ -366,11 +384,13 @@ def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
         for name, values in series.items():
             values.append(block[name][rows_kept])
     series = {name: np.concatenate(values) for name, values in series.items()}
-    result = SimResult(mode, t[kept], y[kept], v[kept], u[kept], series['gaps_m'], series['rel_speeds_mps'],
-                       series['predecessors'], series['u_local'], series['z_reg'], series['zv_reg'], min_gaps,
-                       min_regulated, float(max_rel), saturated)
+    result = SimResult(mode, t[kept], y[kept], v[kept], u[kept], series['gaps_m'],
+                       series['rel_speeds_mps'], series['predecessors'], series['u_local'],
+                       series['z_reg'], series['zv_reg'], min_gaps, min_regulated, float(max_rel),
+                       saturated)
     if hit is not None:
-        result.collision, result.collision_time_s, result.collision_follower = True, float(t[hit[0]]), hit[1]
+        result.collision, result.collision_time_s, result.collision_follower = True, float(
+            t[hit[0]]), hit[1]
     return result
 
 
@@ -407,14 +427,16 @@ def _truth_block(scenario, schedules, y, v, u, a, b, rows):
     before = back < origin
     early = np.flatnonzero(before.any(axis=1))
     if len(early):
-        o, q, kk, ahead = origin[early], p[early], np.broadcast_to(k, (len(early), nf)), before[early]
+        o, q, kk, ahead = origin[early], p[early], np.broadcast_to(k,
+                                                                   (len(early), nf)), before[early]
         moving = (o > 0) | (scenario.history == 'moving')
         y_o, v_o, v_ko = y[o, q], v[o, q], v[o, kk]
         tau_s = (back[early] - o) * dt
         predecessor = VehicleModel(scenario.model.gamma[q], scenario.model.drag[q])
         u_history = np.where(moving, history_control(predecessor, v_o - v_ko, v_ko, 'moving'),
                              history_control(predecessor, v_o - v_ko, v_ko, 'frozen'))
-        y_delayed[early] = np.where(ahead, y_o + np.where(moving, v_o * tau_s, 0.0), y_delayed[early])
+        y_delayed[early] = np.where(ahead, y_o + np.where(moving, v_o * tau_s, 0.0),
+                                    y_delayed[early])
         v_delayed[early] = np.where(ahead, v_o, v_delayed[early])
         u_delayed[early] = np.where(ahead, u_history, u_delayed[early])
     paper = scenario.controller.law == 'paper'
@@ -423,7 +445,15 @@ def _truth_block(scenario, schedules, y, v, u, a, b, rows):
         zv_reg = np.where(inside, v_delayed - v_k, np.nan)
     else:
         z_reg, zv_reg = gaps, rel
-    u_local = applied[:, 1:] - u_delayed if paper and scenario.terms.feedforward else applied[:, 1:]
+    u_local = applied[:, 1:] - u_delayed if paper and scenario.terms.feedforward else applied[:,
+                                                                                              1:]
     saturated = np.any(scenario.limits.saturated(applied), axis=0)
-    return {'gaps_m': gaps, 'rel_speeds_mps': rel, 'predecessors': pred, 'u_local': u_local, 'z_reg': z_reg,
-            'zv_reg': zv_reg, 'saturated': saturated}
+    return {
+        'gaps_m': gaps,
+        'rel_speeds_mps': rel,
+        'predecessors': pred,
+        'u_local': u_local,
+        'z_reg': z_reg,
+        'zv_reg': zv_reg,
+        'saturated': saturated
+    }

@@ -104,7 +104,8 @@ def golden_section(f, lo, hi, tolerance):
     return best[0], best[1], evaluations
 
 
-def tune(scenario, cost, points=10, beta_max=200.0, refine=False, tolerance=0.5, on_evaluation=None):
+def tune(scenario, cost, points=10, beta_max=200.0, refine=False, tolerance=0.5,
+         on_evaluation=None):
     """Grid search (and optional golden-section refinement around the best grid cell) for beta.
 
     :param on_evaluation: called with ``(beta, cost)`` after every run (progress reporting).

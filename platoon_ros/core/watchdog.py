@@ -24,11 +24,13 @@ class RealtimeControls:
     :param fail_safe_mps2: control applied to a silent vehicle (m/s^2, <= 0).
     """
 
-    def __init__(self, n_vehicles: int, period_s: float, watchdog_s: float, fail_safe_mps2: float) -> None:
+    def __init__(self, n_vehicles: int, period_s: float, watchdog_s: float,
+                 fail_safe_mps2: float) -> None:
         if not watchdog_s > 0.0:
             raise ValueError(f'watchdog_s: expected a duration > 0 s, got {watchdog_s!r}')
         if not fail_safe_mps2 <= 0.0:
-            raise ValueError(f'fail_safe_mps2: expected a braking control <= 0 m/s^2, got {fail_safe_mps2!r}')
+            raise ValueError(
+                f'fail_safe_mps2: expected a braking control <= 0 m/s^2, got {fail_safe_mps2!r}')
         self.period_s = float(period_s)
         self.watchdog_s = float(watchdog_s)
         self.fail_safe_mps2 = float(fail_safe_mps2)

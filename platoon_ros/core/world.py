@@ -37,8 +37,8 @@ class Collision(NamedTuple):
 class World:
     """Plant, lane, sensors, saturation and collision detection of a run, period by period."""
 
-    def __init__(self, y0_m, v0_mps, model, limits, period_s, substeps=1, actuation_lag_s=0.0, noise=SensorNoise(),
-                 seed=0, lane=None, keep_truth=False):
+    def __init__(self, y0_m, v0_mps, model, limits, period_s, substeps=1, actuation_lag_s=0.0,
+                 noise=SensorNoise(), seed=0, lane=None, keep_truth=False):
         """
         :param y0_m: initial positions (m), leader first.
         :param v0_mps: initial speeds (m/s).
@@ -69,10 +69,11 @@ class World:
     @classmethod
     def from_scenario(cls, scenario, keep_truth=False):
         """The world of ``scenario`` at t = 0 (platoon_ros.core.scenario.Scenario)."""
-        lane = Lane(scenario.n_vehicles, scenario.outside, scenario.events) if scenario.has_lane_events else None
-        return cls(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model, scenario.limits,
-                   scenario.control_period_s, scenario.integration_substeps, scenario.actuation_lag_s,
-                   scenario.sensors, scenario.seed, lane, keep_truth)
+        lane = Lane(scenario.n_vehicles, scenario.outside,
+                    scenario.events) if scenario.has_lane_events else None
+        return cls(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model,
+                   scenario.limits, scenario.control_period_s, scenario.integration_substeps,
+                   scenario.actuation_lag_s, scenario.sensors, scenario.seed, lane, keep_truth)
 
     @property
     def t_s(self):

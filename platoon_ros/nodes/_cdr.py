@@ -87,15 +87,15 @@ def _joint_state_layout(names):
 def stamped_vector(stamp_ns, frame_id, x):
     """geometry_msgs/TwistStamped or AccelStamped with ``linear.x = x`` and every other field 0."""
     packer, frame = _vector_layout(frame_id)
-    return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame), frame,
-                       x, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
+                       len(frame), frame, x, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def range_reading(stamp_ns, frame_id, radiation_type, max_range, value):
     """sensor_msgs/Range with ``range = value`` (float32), ``min_range`` and ``field_of_view`` 0."""
     packer, frame = _range_layout(frame_id)
-    return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame), frame,
-                       radiation_type, 0.0, 0.0, max_range, value, 0.0)
+    return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
+                       len(frame), frame, radiation_type, 0.0, 0.0, max_range, value, 0.0)
 
 
 def joint_state(stamp_ns, names, position, velocity, effort):
@@ -103,8 +103,9 @@ def joint_state(stamp_ns, names, position, velocity, effort):
     float64 sequences (each as long as ``names``)."""
     packer, frame, strings = _joint_state_layout(names)
     count = len(names)
-    return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame), frame,
-                       count, *strings, count, *position, count, *velocity, count, *effort)
+    return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
+                       len(frame), frame, count, *strings, count, *position, count, *velocity,
+                       count, *effort)
 
 
 def clock(stamp_ns):
@@ -140,8 +141,9 @@ class Rejections:
             except EncodingError as error:
                 self.count += 1
                 if self.count == 1:
-                    self._logger.warning(f'{topic}: refused a message: {error}; counted as rejected_encoding on '
-                                       '/diagnostics, further ones are not logged')
+                    self._logger.warning(
+                        f'{topic}: refused a message: {error}; counted as rejected_encoding on '
+                        '/diagnostics, further ones are not logged')
         return guarded
 
 

@@ -27,7 +27,8 @@ def build_nodes(plan, nodes=None):
         for source, target in spec['remappings']:
             cli_args += ['-r', f'{source}:={target}']
         overrides = [Parameter(name, value=value) for name, value in spec['parameters'].items()]
-        nodes.append(NODE_CLASSES[spec['executable']](namespace=spec['namespace'], cli_args=cli_args,
+        nodes.append(NODE_CLASSES[spec['executable']](namespace=spec['namespace'],
+                                                      cli_args=cli_args,
                                                       parameter_overrides=overrides))
     return nodes
 

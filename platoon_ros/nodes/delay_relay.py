@@ -130,22 +130,29 @@ class DelayRelay(Node):
         # bytes that are not little-endian CDR are refused and counted.
         self.rejected = _cdr.Rejections(self.get_logger())
         if not self.input_schedule:
-            self._inputs = [self.create_subscription(
-                message_type, INPUT, self.rejected.guard(INPUT, self._on_input), interfaces.PERIODIC_QOS, raw=True)]
+            self._inputs = [
+                self.create_subscription(message_type, INPUT,
+                                         self.rejected.guard(INPUT, self._on_input),
+                                         interfaces.PERIODIC_QOS, raw=True)
+            ]
         else:
             self._schedule = ScheduledInput(self.input_schedule, self.period_ns)
             topics = {source: f'{interfaces.vehicle_namespace(source)}/{interfaces.CONTROL}'
                       for source in self._schedule.sources}
-            self._inputs = [self.create_subscription(
-                message_type, topic, self.rejected.guard(topic, functools.partial(self._on_scheduled_input, source)),
-                interfaces.PERIODIC_QOS, raw=True) for source, topic in topics.items()]
+            self._inputs = [
+                self.create_subscription(
+                    message_type, topic,
+                    self.rejected.guard(topic, functools.partial(self._on_scheduled_input,
+                                                                 source)), interfaces.PERIODIC_QOS,
+                    raw=True) for source, topic in topics.items()
+            ]
         self._clock_input = None
         self._delivery_thread = None
         self._next_stats_tick_ns = 0
         if self.mode == 'lockstep':
             self._clock_input = self.create_subscription(
-                Clock, interfaces.CLOCK, self.rejected.guard(interfaces.CLOCK, self._on_clock), interfaces.CLOCK_QOS,
-                raw=True)
+                Clock, interfaces.CLOCK, self.rejected.guard(interfaces.CLOCK, self._on_clock),
+                interfaces.CLOCK_QOS, raw=True)
             # Until the first tick the status (is the link matched?) goes out on the wall clock.
             self.create_timer(self.stats_period_s, self._publish_diagnostics_before_ticks,
                               clock=rclpy.clock.Clock())
@@ -164,37 +171,44 @@ class DelayRelay(Node):
         """Declare, read and check every parameter; the one place where they are validated."""
         self.mode = declare(self, 'mode', 'realtime', 'lockstep: sim time, messages released by '
                             '/clock ticks; realtime: the wall clock', choices=interfaces.MODES)
-        self.message_type = declare(self, 'message_type', 'geometry_msgs/msg/AccelStamped',
-                                    'type of input and output (a header, then the value in linear.x)',
-                                    choices=tuple(interfaces.RELAY_MESSAGE_TYPES))
+        self.message_type = declare(
+            self, 'message_type', 'geometry_msgs/msg/AccelStamped',
+            'type of input and output (a header, then the value in linear.x)',
+            choices=tuple(interfaces.RELAY_MESSAGE_TYPES))
         self.seed = declare(self, 'seed', 0, 'seed of the link model generator', 0, 2**31 - 1)
         link_name = declare(self, 'link_name', '', 'status name platoon/<link_name> on '
                             '/diagnostics; empty: link_<k-1>_<k> from the namespace /vehicle_<k>')
         self.stats_period_s = declare(self, 'stats_period_s', 1.0, 'period of the /diagnostics '
                                       'status on the node clock (s)', 0.001, 3600.0)
         if self.mode == 'realtime' and self.get_parameter('use_sim_time').value:
-            raise ParameterError(self.get_name(), 'use_sim_time', 'expected false in realtime mode '
-                                 '(the relay runs on the wall clock), got true')
+            raise ParameterError(
+                self.get_name(), 'use_sim_time', 'expected false in realtime mode '
+                '(the relay runs on the wall clock), got true')
         # The link's fields, defaults and ranges are core.delay.LinkConfig's, validated as a scenario's links.
         self.link_config = read_settings(self, LinkConfig)
         self.link_name = link_name or self._default_link_name()
-        flat = declare(self, 'input_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
-                       'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: none; '
-                       'unset: the input topic') or []
-        self.period_ns = interfaces.seconds_to_ns(declare(
-            self, 'control_period_s', 0.01, 'control period (s), to read periods from stamps with input_schedule',
-            1e-6, 1.0))
+        flat = declare(
+            self, 'input_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
+            'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: none; '
+            'unset: the input topic') or []
+        self.period_ns = interfaces.seconds_to_ns(
+            declare(self, 'control_period_s', 0.01,
+                    'control period (s), to read periods from stamps with input_schedule', 1e-6,
+                    1.0))
         try:
             self.input_schedule = schedule_from_flat(flat)
         except ValueError as error:
             raise ParameterError(self.get_name(), 'input_schedule', str(error)) from None
         if flat and self.mode != 'lockstep':
-            raise ParameterError(self.get_name(), 'input_schedule', 'expected lockstep mode (the schedule is in '
-                                 f'periods of sim time), got mode {self.mode}')
-        self.theta_ns = interfaces.seconds_to_ns(declare(
-            self, 'theta_s', -1.0, 'lockstep: the delay the follower compensates (s); a watermark goes out at a '
-            'tick only when the control stamped tick - theta_s has not been published by then; < 0: at every tick',
-            -1.0, MAX_DURATION_S))
+            raise ParameterError(
+                self.get_name(), 'input_schedule', 'expected lockstep mode (the schedule is in '
+                f'periods of sim time), got mode {self.mode}')
+        self.theta_ns = interfaces.seconds_to_ns(
+            declare(
+                self, 'theta_s', -1.0,
+                'lockstep: the delay the follower compensates (s); a watermark goes out at a '
+                'tick only when the control stamped tick - theta_s has not been published by then; < 0: at every tick',
+                -1.0, MAX_DURATION_S))
 
     def _default_link_name(self) -> str:
         """``link_<k-1>_<k>`` for the namespace ``/vehicle_<k>``, k >= 1."""
@@ -253,7 +267,8 @@ class DelayRelay(Node):
         for data in output.released:
             self._output.publish(data)
         for tick_ns in output.watermarks:
-            self._output.publish(_cdr.stamped_vector(tick_ns, interfaces.WATERMARK_FRAME, math.nan))
+            self._output.publish(_cdr.stamped_vector(tick_ns, interfaces.WATERMARK_FRAME,
+                                                     math.nan))
 
     def _deliver_on_time(self) -> None:
         """Realtime delivery thread: publish each held message at its due time, until stopped.
@@ -284,13 +299,15 @@ class DelayRelay(Node):
             endpoints['clock_publishers'] = self._clock_input.get_publisher_count()
         with self._lock:
             stats = self.link.stats
-            values = link_status_values(stats, self.link_config, held=self.link.held, mode=self.mode,
-                                        seed=self.seed, rejected_encoding=self.rejected.count, endpoints=endpoints)
+            values = link_status_values(stats, self.link_config, held=self.link.held,
+                                        mode=self.mode, seed=self.seed,
+                                        rejected_encoding=self.rejected.count, endpoints=endpoints)
             degraded = stats.degraded or self.rejected.count > 0
         counts = parse_link_status(values).counts
         if degraded:
             faults = ''.join(f', {counts[name]} {name.replace("_", " ")}'
-                             for name in ('spiked', 'reordered', 'duplicated', 'rejected_encoding') if counts[name])
+                             for name in ('spiked', 'reordered', 'duplicated', 'rejected_encoding')
+                             if counts[name])
             level, message = (DiagnosticStatus.WARN,
                               f'{counts["dropped"]} dropped, {counts["late"]} late{faults}')
         else:

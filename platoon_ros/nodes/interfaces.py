@@ -97,7 +97,8 @@ RECORDER_BACKLOG_MESSAGES = 256
 def recorder_window_periods(messages_per_period):
     """W of the recording backpressure for a graph that publishes ``messages_per_period`` messages a
     period: RECORDER_WINDOW_PERIODS, less for a large graph, at least 1 (period n waits for n - 1)."""
-    return max(1, min(RECORDER_WINDOW_PERIODS, RECORDER_BACKLOG_MESSAGES // max(1, messages_per_period)))
+    return max(
+        1, min(RECORDER_WINDOW_PERIODS, RECORDER_BACKLOG_MESSAGES // max(1, messages_per_period)))
 
 
 #: diagnostic_msgs/DiagnosticArray: a status per vehicle (``platoon/vehicle_<k>``), per link
@@ -111,27 +112,44 @@ DIAGNOSTICS = '/diagnostics'
 RECORD_REGEX = r'/vehicle_\d+/.+|/plant/.+|/platoon/.+|/clock|/diagnostics'
 
 MESSAGE_TYPES = {
-    GAP: Range, GAP_RATE: TwistStamped, SPEED: TwistStamped, CONTROL: AccelStamped,
-    PREDECESSOR_CONTROL: AccelStamped, LEADER_CONTROL: AccelStamped, LEADER_SPEED: TwistStamped,
-    MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray, LEADER_MODEL: Float64MultiArray,
-    GROUND_TRUTH: JointState, START_TIME: Clock, SCENARIO: String, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
-    RECORDER_PROGRESS: Header, RUN: KeyValue, READY: KeyValue,
+    GAP: Range,
+    GAP_RATE: TwistStamped,
+    SPEED: TwistStamped,
+    CONTROL: AccelStamped,
+    PREDECESSOR_CONTROL: AccelStamped,
+    LEADER_CONTROL: AccelStamped,
+    LEADER_SPEED: TwistStamped,
+    MODEL: Float64MultiArray,
+    PREDECESSOR_MODEL: Float64MultiArray,
+    LEADER_MODEL: Float64MultiArray,
+    GROUND_TRUTH: JointState,
+    START_TIME: Clock,
+    SCENARIO: String,
+    CLOCK: Clock,
+    DIAGNOSTICS: DiagnosticArray,
+    RECORDER_PROGRESS: Header,
+    RUN: KeyValue,
+    READY: KeyValue,
 }
 
 # --- QoS ------------------------------------------------------------------------------------------
 #: Per-period data (readings, controls, ground truth): reliable, and transient local so a node that
 #: matches late (start-up) still receives the periods it missed; deep enough for any start-up.
-PERIODIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
+PERIODIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                          reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Latched facts (a vehicle's model, the run's start time): the last value for every late joiner.
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: How long after its process stops asserting it (killed) the /platoon/run writer counts as gone (s).
 RUN_LEASE_S = 1.5
 #: /platoon/run: latched, with a liveliness lease, so that the nodes of a run learn that ``platoon
 #: run`` is gone even when it was killed and could not say that the run ended.
-RUN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL, liveliness=LivelinessPolicy.AUTOMATIC,
+RUN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     liveliness=LivelinessPolicy.AUTOMATIC,
                      liveliness_lease_duration=Duration(seconds=RUN_LEASE_S))
 #: /platoon/ready: latched, every announcement kept (one per node), so that a plant that matches
 #: late hears every node that is ready.
@@ -141,10 +159,12 @@ READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPo
 #: reliable ones (the relays) both match. As deep as PERIODIC_QOS: a tick the shared-memory transport
 #: dropped is sent again only at the writer's next heartbeat, and with 10 kept a recorded run lost
 #: ticks the plant had overwritten by then (test_recording_backpressure).
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                       reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 #: /diagnostics, as diagnostic_updater publishes it.
-DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                             reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
 
 MODES = ('lockstep', 'realtime')

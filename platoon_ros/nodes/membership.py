@@ -51,8 +51,9 @@ class RunMembership:
 
     def __init__(self, node: Node) -> None:
         self.node = node
-        self.run_id = declare(node, 'run_id', '', 'the platoon run this node belongs to (set by platoon run); '
-                              'empty: none, the node follows no run')
+        self.run_id = declare(
+            node, 'run_id', '', 'the platoon run this node belongs to (set by platoon run); '
+            'empty: none, the node follows no run')
         self.fqn = node.get_fully_qualified_name()
         self._ready_pub = None
         self._want_ready = False
@@ -61,9 +62,11 @@ class RunMembership:
         self._left = False
         if not self.run_id:
             return
-        node.create_subscription(KeyValue, ifc.RUN, self._on_run, ifc.RUN_QOS,
-                                 event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
-        self._join_timer = node.create_timer(JOIN_TIMEOUT_S, self._join_timed_out, clock=rclpy.clock.Clock())
+        node.create_subscription(
+            KeyValue, ifc.RUN, self._on_run, ifc.RUN_QOS,
+            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
+        self._join_timer = node.create_timer(JOIN_TIMEOUT_S, self._join_timed_out,
+                                             clock=rclpy.clock.Clock())
 
     # --- following the run --------------------------------------------------------------------------
     def _on_run(self, msg: KeyValue) -> None:
@@ -72,8 +75,10 @@ class RunMembership:
         if own == ifc.RUN_ENDED:
             self._leave(0, f'run {self.run_id} ended; leaving')
         elif own is None and msg.value == ifc.RUN_RUNNING:
-            self._leave(REFUSED_STATUS, f'{ifc.RUN} announces run {msg.key}, not run {self.run_id} of this node: '
-                                        'not taking part (a node of another run, or on the wrong ROS domain)')
+            self._leave(
+                REFUSED_STATUS,
+                f'{ifc.RUN} announces run {msg.key}, not run {self.run_id} of this node: '
+                'not taking part (a node of another run, or on the wrong ROS domain)')
         elif own is not None:
             self._join_timer.cancel()
             if self._want_ready:
@@ -81,7 +86,9 @@ class RunMembership:
 
     def _on_liveliness(self, info) -> None:
         if info.alive_count == 0 and self.run_id in self._runs:
-            self._leave(0, f'run {self.run_id}: platoon run is gone ({ifc.RUN} lost its liveliness); leaving')
+            self._leave(
+                0,
+                f'run {self.run_id}: platoon run is gone ({ifc.RUN} lost its liveliness); leaving')
 
     def _join_timed_out(self) -> None:
         self._join_timer.cancel()
@@ -115,8 +122,9 @@ class RunMembership:
         self._want_ready = True
         delay_s = _test_ready_delay_s(self.fqn)
         if delay_s:
-            self.node.get_logger().warning(f'test hook {READY_DELAY_VARIABLE}: blocking {delay_s:g} s before '
-                                           'announcing that this node is ready')
+            self.node.get_logger().warning(
+                f'test hook {READY_DELAY_VARIABLE}: blocking {delay_s:g} s before '
+                'announcing that this node is ready')
             time.sleep(delay_s)
         if self.joined:
             self._publish_ready()

@@ -25,17 +25,21 @@ DOC = Path(__file__).resolve().parents[2] / 'docs' / 'interfaces.md'
 HEADER = ('parameter', 'type', 'default', 'range', 'meaning')
 #: The nodes of each table: (title of the instance's rows, class, namespace, parameter overrides).
 INSTANCES = {
-    'vehicle': (('follower', VehicleNode, '/vehicle_1', {}), ('leader', VehicleNode, '/vehicle_0', {'index': 0})),
-    'plant': (('', PlantNode, '/', {}),),
-    'delay_relay': (('', DelayRelay, '/vehicle_1', {}),),
+    'vehicle': (('follower', VehicleNode, '/vehicle_1', {}), ('leader', VehicleNode, '/vehicle_0',
+                                                              {
+                                                                  'index': 0
+                                                              })),
+    'plant': (('', PlantNode, '/', {}), ),
+    'delay_relay': (('', DelayRelay, '/vehicle_1', {}), ),
 }
 
 
 def node_rows(context, cls, namespace, overrides):
     """The parameter rows of a node of class ``cls`` built in rclpy ``context`` and ``namespace``
     with ``overrides`` (name -> value)."""
-    node = cls(context=context, namespace=namespace,
-               parameter_overrides=[Parameter(name, value=value) for name, value in overrides.items()])
+    node = cls(
+        context=context, namespace=namespace,
+        parameter_overrides=[Parameter(name, value=value) for name, value in overrides.items()])
     try:
         return parameter_rows(node)
     finally:
@@ -64,7 +68,8 @@ def table(context, instances):
 def render(text, tables):
     """``text`` with each table put between its markers; ValueError if a node's markers are missing."""
     for node, body in tables.items():
-        pattern = re.compile(rf'(<!-- parameters: {node} -->\n).*?(\n<!-- end parameters: {node} -->)', re.S)
+        pattern = re.compile(
+            rf'(<!-- parameters: {node} -->\n).*?(\n<!-- end parameters: {node} -->)', re.S)
         if not pattern.search(text):
             raise ValueError(f'{node}: expected the markers <!-- parameters: {node} --> and '
                              f'<!-- end parameters: {node} --> in the document')
@@ -80,8 +85,10 @@ def tables(context):
 def main(args=None):
     """Write (or with ``--check`` compare) the parameter tables of the document."""
     parser = argparse.ArgumentParser(prog='parameter_tables', description=__doc__.split('\n\n')[0])
-    parser.add_argument('doc', nargs='?', type=Path, default=DOC, help='the document (default: %(default)s)')
-    parser.add_argument('--check', action='store_true', help='exit 1 if the document is not current')
+    parser.add_argument('doc', nargs='?', type=Path, default=DOC,
+                        help='the document (default: %(default)s)')
+    parser.add_argument('--check', action='store_true',
+                        help='exit 1 if the document is not current')
     options = parser.parse_args(args)
     context = rclpy.Context()
     rclpy.init(context=context)

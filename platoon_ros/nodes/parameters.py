@@ -36,26 +36,35 @@ def declare(node, name, default, description, low=None, high=None, choices=None,
     :param constraint: the range in words (``> 0``) where ``low`` and ``high`` cannot say it all;
         checked by the caller.
     """
-    descriptor = ParameterDescriptor(description=description, additional_constraints=constraint or '')
+    descriptor = ParameterDescriptor(description=description, additional_constraints=constraint
+                                     or '')
     if low is not None or high is not None:
         if isinstance(default, float):
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=-math.inf if low is None else float(low), to_value=math.inf if high is None else float(high))]
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=-math.inf if low is None else float(low),
+                                   to_value=math.inf if high is None else float(high))
+            ]
         elif isinstance(default, int) and not isinstance(default, bool):
-            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(low), to_value=int(high), step=1)
+            ]
     if choices is not None:
         descriptor.additional_constraints = 'one of ' + ', '.join(choices)
     try:
         value = node.declare_parameter(name, default, descriptor).value
     except (InvalidParameterValueException, InvalidParameterTypeException) as err:
-        raise ParameterError(node.get_name(), name, _expected(default, low, high, choices) + f' ({err})') from None
+        raise ParameterError(node.get_name(), name,
+                             _expected(default, low, high, choices) + f' ({err})') from None
     if isinstance(value, float) and not math.isfinite(value):
         raise ParameterError(node.get_name(), name, f'expected a finite number, got {value}')
-    if isinstance(value, (list, tuple)) and any(isinstance(x, float) and not math.isfinite(x) for x in value):
+    if isinstance(value, (list, tuple)) and any(
+            isinstance(x, float) and not math.isfinite(x) for x in value):
         raise ParameterError(node.get_name(), name, f'expected finite numbers, got {list(value)}')
     if choices is not None and value not in choices:
-        raise ParameterError(node.get_name(), name, f'expected one of {list(choices)}, got {value!r}')
-    return list(value) if isinstance(value, (list, tuple)) or type(value).__name__ == 'array' else value
+        raise ParameterError(node.get_name(), name,
+                             f'expected one of {list(choices)}, got {value!r}')
+    return list(value) if isinstance(value,
+                                     (list, tuple)) or type(value).__name__ == 'array' else value
 
 
 def _expected(default, low, high, choices):
@@ -80,12 +89,14 @@ def declare_settings(node, cls, prefix=''):
         name = prefix + key(spec)
         if spec.metadata.get('windows'):
             flat = [float(t) for window in spec.default for t in window]
-            edges = declare(node, name, flat or Parameter.Type.DOUBLE_ARRAY,
-                            spec.metadata['description'] + ', flat: [start_0, end_0, start_1, ...]',
-                            constraint=range_text(spec)) or []
+            edges = declare(
+                node, name, flat or Parameter.Type.DOUBLE_ARRAY, spec.metadata['description'] +
+                ', flat: [start_0, end_0, start_1, ...]', constraint=range_text(spec)) or []
             if len(edges) % 2:
-                raise ParameterError(node.get_name(), name, f'expected pairs [start_0, end_0, start_1, end_1, ...], '
-                                                           f'got {len(edges)} values')
+                raise ParameterError(
+                    node.get_name(), name,
+                    f'expected pairs [start_0, end_0, start_1, end_1, ...], '
+                    f'got {len(edges)} values')
             values[key(spec)] = [[edges[i], edges[i + 1]] for i in range(0, len(edges), 2)]
             continue
         limits = bounds(spec)
@@ -105,15 +116,20 @@ def read_settings(node, cls, prefix='', values=None):
         return dataclass_from_dict(cls, values, node.get_name())
     except ScenarioError as err:  # its field is the key, with the index of a bad entry of a list
         name, bracket, index = err.field.partition('[')
-        raise ParameterError(node.get_name(), prefix + name,
-                             err.message + (f' (at {bracket}{index})' if bracket else '')) from None
+        raise ParameterError(node.get_name(), prefix + name, err.message +
+                             (f' (at {bracket}{index})' if bracket else '')) from None
 
 
 #: The type names of the parameter tables (rcl_interfaces ParameterType -> docs/interfaces.md).
-TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool', ParameterType.PARAMETER_INTEGER: 'int',
-              ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string',
-              ParameterType.PARAMETER_INTEGER_ARRAY: 'int[]', ParameterType.PARAMETER_DOUBLE_ARRAY: 'double[]',
-              ParameterType.PARAMETER_STRING_ARRAY: 'string[]'}
+TYPE_NAMES = {
+    ParameterType.PARAMETER_BOOL: 'bool',
+    ParameterType.PARAMETER_INTEGER: 'int',
+    ParameterType.PARAMETER_DOUBLE: 'double',
+    ParameterType.PARAMETER_STRING: 'string',
+    ParameterType.PARAMETER_INTEGER_ARRAY: 'int[]',
+    ParameterType.PARAMETER_DOUBLE_ARRAY: 'double[]',
+    ParameterType.PARAMETER_STRING_ARRAY: 'string[]'
+}
 
 
 #: The parameters rclpy declares on every node.

@@ -97,8 +97,9 @@ class PlantNode(Node):
         super().__init__('plant', **node_options)
         self._read_parameters()
         if self.output_path and Path(self.output_path).exists():
-            raise ParameterError(self.get_name(), 'output_path', f'{self.output_path} already exists; expected a '
-                                 'new bag directory')
+            raise ParameterError(
+                self.get_name(), 'output_path', f'{self.output_path} already exists; expected a '
+                'new bag directory')
         self.membership = RunMembership(self)
         self._ready = self.membership.ready_nodes()
         self._waiting_logged_s = time.monotonic()
@@ -120,31 +121,44 @@ class PlantNode(Node):
         self.finished = False
         self.exit_code = 0
         ns = [f'{self.namespace_prefix}{k}' for k in range(n)]
-        self._speed_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', ifc.PERIODIC_QOS) for s in ns]
-        self._gap_pubs = [self.create_publisher(Range, f'{s}/{ifc.GAP}', ifc.PERIODIC_QOS) for s in ns[1:]]
-        self._rate_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS) for s in ns[1:]]
+        self._speed_pubs = [
+            self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', ifc.PERIODIC_QOS) for s in ns
+        ]
+        self._gap_pubs = [
+            self.create_publisher(Range, f'{s}/{ifc.GAP}', ifc.PERIODIC_QOS) for s in ns[1:]
+        ]
+        self._rate_pubs = [
+            self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS)
+            for s in ns[1:]
+        ]
         self.rejected_encoding = _cdr.Rejections(self.get_logger())  # controls that are not little-endian CDR
         for k, s in enumerate(ns):
-            self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}',
-                                     self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
-                                     ifc.PERIODIC_QOS, raw=True)
+            self.create_subscription(
+                AccelStamped, f'{s}/{ifc.CONTROL}',
+                self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
+                ifc.PERIODIC_QOS, raw=True)
         self._truth_pub = self.create_publisher(JointState, ifc.GROUND_TRUTH, ifc.PERIODIC_QOS)
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
-        self._clock_pub = self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
+        self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS,
+                                               ifc.DIAGNOSTICS_QOS)
+        self._clock_pub = self.create_publisher(Clock, ifc.CLOCK,
+                                                ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
         self._gated = self.mode == 'lockstep' and self.recorders > 0
         # Per period: 3 readings per follower and the leader's speed, a control per vehicle, a
         # relayed control per relay, /clock and the ground truth.
         self.recorder_window = ifc.recorder_window_periods(4 * n + self.clock_subscribers)
         if self._gated:
-            self.create_subscription(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS], ifc.RECORDER_PROGRESS,
-                                     self._on_recorder_progress, ifc.LATCHED_QOS, raw=True)
+            self.create_subscription(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS],
+                                     ifc.RECORDER_PROGRESS, self._on_recorder_progress,
+                                     ifc.LATCHED_QOS, raw=True)
         self._names = tuple(f'vehicle_{k}' for k in range(n))
         self._lidar_frames = [f'vehicle_{k}/lidar' for k in range(1, n)]
         self._wall = rclpy.clock.Clock()
-        self._ready_timer = self.create_timer(READY_POLL_S, self._start_when_ready, clock=self._wall)
+        self._ready_timer = self.create_timer(READY_POLL_S, self._start_when_ready,
+                                              clock=self._wall)
         if self.mode == 'lockstep':
-            self.create_timer(min(1.0, self.lockstep_timeout_s / 4), self._check_lockstep_progress, clock=self._wall)
+            self.create_timer(min(1.0, self.lockstep_timeout_s / 4), self._check_lockstep_progress,
+                              clock=self._wall)
 
     def _read_parameters(self):
         name = self.get_name()
@@ -162,72 +176,96 @@ class PlantNode(Node):
             if len(values) == 1:
                 values = values * count
             if len(values) != count:
-                raise ParameterError(name, param, f'expected {count} values (or one for all), got {len(values)}')
+                raise ParameterError(
+                    name, param, f'expected {count} values (or one for all), got {len(values)}')
             bad = [x for x in values if (x <= 0.0 if positive else x < minimum)]
             if bad:
-                raise ParameterError(name, param, f'expected values {"> 0" if positive else f">= {minimum}"}, '
-                                                  f'got {bad[0]}')
+                raise ParameterError(
+                    name, param, f'expected values {"> 0" if positive else f">= {minimum}"}, '
+                    f'got {bad[0]}')
             return np.array(values, dtype=float)
 
-        self.model = VehicleModel(per_vehicle('gamma', n, 0.011, 'rolling-resistance coefficients (-), leader first'),
-                                  per_vehicle('drag', n, 0.463, 'air-drag constants (1/m), leader first'))
-        gaps = per_vehicle('initial_gaps_m', n - 1, 2.0, 'initial gaps of followers 1..n (m)', positive=True)
+        self.model = VehicleModel(
+            per_vehicle('gamma', n, 0.011, 'rolling-resistance coefficients (-), leader first'),
+            per_vehicle('drag', n, 0.463, 'air-drag constants (1/m), leader first'))
+        gaps = per_vehicle('initial_gaps_m', n - 1, 2.0, 'initial gaps of followers 1..n (m)',
+                           positive=True)
         self.v0 = per_vehicle('initial_speeds_mps', n, 10.0, 'initial speeds (m/s), leader first')
         self.y0 = -np.concatenate(([0.0], np.cumsum(gaps)))
-        positions = declare(self, 'initial_positions_m', Parameter.Type.DOUBLE_ARRAY, 'initial positions (m), '
-                            'leader first; unset: from initial_gaps_m (set with vehicles outside the lane)') or []
+        positions = declare(
+            self, 'initial_positions_m', Parameter.Type.DOUBLE_ARRAY, 'initial positions (m), '
+            'leader first; unset: from initial_gaps_m (set with vehicles outside the lane)') or []
         if positions:
             if len(positions) != n:
-                raise ParameterError(name, 'initial_positions_m', f'expected {n} values, got {len(positions)}')
+                raise ParameterError(name, 'initial_positions_m',
+                                     f'expected {n} values, got {len(positions)}')
             self.y0 = np.array(positions, dtype=float)
-        outside = declare(self, 'outside', Parameter.Type.INTEGER_ARRAY, 'vehicles outside the lane at t = 0 '
+        outside = declare(self, 'outside', Parameter.Type.INTEGER_ARRAY,
+                          'vehicles outside the lane at t = 0 '
                           '(platoon_ros.core.lane)') or []
-        flat = declare(self, 'lane_events', Parameter.Type.INTEGER_ARRAY, 'lane events [period, vehicle, behind, '
-                       '...]: behind -1 for a vehicle that leaves, else the vehicle it merges behind') or []
+        flat = declare(
+            self, 'lane_events', Parameter.Type.INTEGER_ARRAY,
+            'lane events [period, vehicle, behind, '
+            '...]: behind -1 for a vehicle that leaves, else the vehicle it merges behind') or []
         if len(flat) % 3:
-            raise ParameterError(name, 'lane_events', f'expected triples [period, vehicle, behind, ...], got '
-                                                      f'{len(flat)} values')
-        events = [LaneEvent(at_s=p * self.period_s, period=p, kind=LEAVE if j < 0 else MERGE, vehicle=k, behind=j)
-                  for p, k, j in zip(flat[::3], flat[1::3], flat[2::3])]
+            raise ParameterError(
+                name, 'lane_events', f'expected triples [period, vehicle, behind, ...], got '
+                f'{len(flat)} values')
+        events = [
+            LaneEvent(at_s=p * self.period_s, period=p, kind=LEAVE if j < 0 else MERGE, vehicle=k,
+                      behind=j) for p, k, j in zip(flat[::3], flat[1::3], flat[2::3])
+        ]
         bad = [k for k in list(outside) + [e.vehicle for e in events] if not 0 < k < n]
         if bad:
-            raise ParameterError(name, 'lane_events' if not set(bad) <= set(outside) else 'outside',
+            raise ParameterError(name,
+                                 'lane_events' if not set(bad) <= set(outside) else 'outside',
                                  f'expected follower indices 1..{n - 1}, got {bad[0]}')
         self.lane = Lane(n, outside, events) if (outside or events) else None
         self.limits = read_settings(self, ActuatorLimits)
         self.noise = read_settings(self, SensorNoise)
-        self.output_path = declare(self, 'output_path', '', 'new bag directory for what the plant published on '
-                                   '/plant/start_time, /plant/ground_truth and its final status; empty: nowhere')
-        self.clock_subscribers = declare(self, 'clock_subscribers', 0,
-                                         'nodes that must subscribe to /clock before the run starts', 0, 100_000)
-        self.ready_nodes = set(declare(self, 'ready_nodes', Parameter.Type.STRING_ARRAY, 'nodes (fully qualified '
-                                       'names) that must say on /platoon/ready that they are ready, for this '
-                                       'run, before the run starts') or [])
-        self.recorders = declare(self, 'recorders', 0, 'nodes besides the graph\'s own, named recorder..., '
-                                 'that must subscribe to every platoon topic with publishers and to /platoon/scenario '
-                                 'before the run starts (bag recorders of platoon run, which publishes the scenario)',
-                                 0, 100)
+        self.output_path = declare(
+            self, 'output_path', '', 'new bag directory for what the plant published on '
+            '/plant/start_time, /plant/ground_truth and its final status; empty: nowhere')
+        self.clock_subscribers = declare(
+            self, 'clock_subscribers', 0,
+            'nodes that must subscribe to /clock before the run starts', 0, 100_000)
+        self.ready_nodes = set(
+            declare(
+                self, 'ready_nodes', Parameter.Type.STRING_ARRAY, 'nodes (fully qualified '
+                'names) that must say on /platoon/ready that they are ready, for this '
+                'run, before the run starts') or [])
+        self.recorders = declare(
+            self, 'recorders', 0, 'nodes besides the graph\'s own, named recorder..., '
+            'that must subscribe to every platoon topic with publishers and to /platoon/scenario '
+            'before the run starts (bag recorders of platoon run, which publishes the scenario)',
+            0, 100)
         self.namespace_prefix = declare(self, 'namespace_prefix', '/vehicle_',
                                         'vehicle k lives in <namespace_prefix><k>')
-        self.watchdog_s = declare(self, 'watchdog_s', 0.5, 'realtime: a vehicle whose newest control is this much '
-                                  'older than the period is silent and gets fail_safe_mps2 (s)', 1e-3, 3600.0)
-        self.fail_safe_mps2 = declare(self, 'fail_safe_mps2', -3.0, 'control applied to a silent vehicle (m/s^2, '
+        self.watchdog_s = declare(
+            self, 'watchdog_s', 0.5, 'realtime: a vehicle whose newest control is this much '
+            'older than the period is silent and gets fail_safe_mps2 (s)', 1e-3, 3600.0)
+        self.fail_safe_mps2 = declare(self, 'fail_safe_mps2', -3.0,
+                                      'control applied to a silent vehicle (m/s^2, '
                                       'braking)', -1e3, 0.0)
-        self.lockstep_timeout_s = declare(self, 'lockstep_timeout_s', 30.0, 'lockstep: wall time the plant waits '
-                                          'for the controls of a period before it ends the run (s)', 1e-3, 1e6)
-        self.diagnostics_period_s = declare(self, 'diagnostics_period_s', 1.0, 'period of the platoon/plant status '
-                                            'on /diagnostics, of run time (s)', 1e-3, 3600.0)
+        self.lockstep_timeout_s = declare(
+            self, 'lockstep_timeout_s', 30.0, 'lockstep: wall time the plant waits '
+            'for the controls of a period before it ends the run (s)', 1e-3, 1e6)
+        self.diagnostics_period_s = declare(
+            self, 'diagnostics_period_s', 1.0, 'period of the platoon/plant status '
+            'on /diagnostics, of run time (s)', 1e-3, 3600.0)
         self.n_periods = int(round(self.duration_s / self.period_s))
 
     # --- start ----------------------------------------------------------------------------------------
     def _start_when_ready(self):
-        waiting = sorted(self.ready_nodes - self._ready) + ([] if self.membership.joined else [ifc.RUN])
+        waiting = sorted(self.ready_nodes -
+                         self._ready) + ([] if self.membership.joined else [ifc.RUN])
         if waiting:
             if time.monotonic() - self._waiting_logged_s > READY_LOG_S:
                 self._waiting_logged_s = time.monotonic()
-                self.get_logger().info(f'not starting yet: waiting for {", ".join(waiting[:5])}'
-                                       f'{f" and {len(waiting) - 5} more" if len(waiting) > 5 else ""} '
-                                       f'(/platoon/ready, /platoon/run)')
+                self.get_logger().info(
+                    f'not starting yet: waiting for {", ".join(waiting[:5])}'
+                    f'{f" and {len(waiting) - 5} more" if len(waiting) > 5 else ""} '
+                    f'(/platoon/ready, /platoon/run)')
             return
         readings = self._speed_pubs + self._gap_pubs + self._rate_pubs
         ready = all(p.get_subscription_count() >= 1 + self.recorders for p in readings)
@@ -236,7 +274,8 @@ class PlantNode(Node):
         ready = ready and self.count_subscribers(ifc.SCENARIO) >= self.recorders
         ready = ready and (self.recorders == 0 or not self._topics_without_recorder())
         if self._clock_pub is not None:
-            ready = ready and self._clock_pub.get_subscription_count() >= self.clock_subscribers + self.recorders
+            ready = ready and self._clock_pub.get_subscription_count(
+            ) >= self.clock_subscribers + self.recorders
         if not ready:
             return
         self._ready_timer.cancel()
@@ -247,7 +286,8 @@ class PlantNode(Node):
             self.t0_ns = (now // self.period_ns + 1) * self.period_ns
         start = serialize_message(Clock(clock=ifc.to_stamp(self.t0_ns)))
         self._publish_recorded(self._start_pub, ifc.START_TIME, start)
-        self.get_logger().info(f'run starts: {self.vehicle_count} vehicles, {self.duration_s:g} s, {self.mode}')
+        self.get_logger().info(
+            f'run starts: {self.vehicle_count} vehicles, {self.duration_s:g} s, {self.mode}')
         self._publish_period()
         if self.mode == 'realtime':
             self.create_timer(self.period_s, self._realtime_tick, clock=self._wall)
@@ -260,7 +300,9 @@ class PlantNode(Node):
         for topic, _ in self.get_topic_names_and_types():
             if not _RECORDED.fullmatch(topic) or not self.count_publishers(topic):
                 continue
-            recorders = sum(info.node_name.startswith('recorder') for info in self.get_subscriptions_info_by_topic(topic))
+            recorders = sum(
+                info.node_name.startswith('recorder')
+                for info in self.get_subscriptions_info_by_topic(topic))
             if recorders < self.recorders:
                 missing.append(topic)
         return missing
@@ -300,15 +342,18 @@ class PlantNode(Node):
             if k == 0:
                 continue
             frame = self._lidar_frames[k - 1]
-            self._gap_pubs[k - 1].publish(_cdr.range_reading(stamp_ns, frame, LIDAR_RADIATION, math.inf, gaps[k - 1]))
+            self._gap_pubs[k - 1].publish(
+                _cdr.range_reading(stamp_ns, frame, LIDAR_RADIATION, math.inf, gaps[k - 1]))
             self._rate_pubs[k - 1].publish(_cdr.stamped_vector(stamp_ns, frame, rel[k - 1]))
         self._publish_truth()
 
     def _publish_truth(self):
         """The ground truth of the current period: y, v and the controls commanded for the period before."""
         plant = self.world.plant
-        self._publish_recorded(self._truth_pub, ifc.GROUND_TRUTH, _cdr.joint_state(
-            self._stamp_ns(), self._names, plant.y.tolist(), plant.v.tolist(), self._commanded.tolist()))
+        self._publish_recorded(
+            self._truth_pub, ifc.GROUND_TRUTH,
+            _cdr.joint_state(self._stamp_ns(), self._names, plant.y.tolist(), plant.v.tolist(),
+                             self._commanded.tolist()))
 
     def _publish_recorded(self, pub, topic, data):
         """Publish the serialized message ``data`` on ``topic`` and, with ``output_path``, keep it for it."""
@@ -340,10 +385,12 @@ class PlantNode(Node):
         u, changed = realtime.controls(self.period, self._latest)
         for k in np.flatnonzero(changed):
             if realtime.silent[k]:
-                self.get_logger().warning(f'vehicle {k} is silent: no control for {self.watchdog_s:g} s (its newest '
-                                          f'is of period {realtime.newest[k]}); applying {self.fail_safe_mps2:g} m/s^2')
+                self.get_logger().warning(
+                    f'vehicle {k} is silent: no control for {self.watchdog_s:g} s (its newest '
+                    f'is of period {realtime.newest[k]}); applying {self.fail_safe_mps2:g} m/s^2')
             else:
-                self.get_logger().info(f'vehicle {k} is back: control of period {realtime.newest[k]}')
+                self.get_logger().info(
+                    f'vehicle {k} is back: control of period {realtime.newest[k]}')
         if changed.any() or self.period >= self._next_status_period:
             self._publish_status()
         self._step(u)
@@ -355,15 +402,18 @@ class PlantNode(Node):
         self._latest, events = self.world.step(u)
         for _, event, follower in events:
             if event.kind == MERGE:
-                self.get_logger().info(f'period {self.period}: vehicle {event.vehicle} merges behind vehicle '
-                                       f'{event.behind}, ahead of vehicle {follower}')
+                self.get_logger().info(
+                    f'period {self.period}: vehicle {event.vehicle} merges behind vehicle '
+                    f'{event.behind}, ahead of vehicle {follower}')
             else:
-                self.get_logger().info(f'period {self.period}: vehicle {event.vehicle} leaves the lane')
+                self.get_logger().info(
+                    f'period {self.period}: vehicle {event.vehicle} leaves the lane')
         collision = self.world.collision
         if collision is not None:
             self._publish_truth()
-            self._finish(f'COLLISION: follower {collision.follower} reached its predecessor at t = '
-                         f'{collision.t_s:.3f} s')
+            self._finish(
+                f'COLLISION: follower {collision.follower} reached its predecessor at t = '
+                f'{collision.t_s:.3f} s')
             return
         if self._recorders_allow(self.period):
             self._publish_period()
@@ -400,16 +450,18 @@ class PlantNode(Node):
         if self.t0_ns is None or (self.finished and not self._closing):
             return
         now_s = self._wall.now().nanoseconds * 1e-9
-        if self._waiting_since is None or self._waiting_since[0] != (self.period, self._recorded_period()):
+        if self._waiting_since is None or self._waiting_since[0] != (self.period,
+                                                                     self._recorded_period()):
             self._waiting_since = ((self.period, self._recorded_period()), now_s)
             return
         if now_s - self._waiting_since[1] <= self.lockstep_timeout_s:
             return
         self.exit_code = 3
         if self._held or self._closing:
-            reason = (f'STALLED: the recorder(s) hold the ground truth up to period {self._recorded_period()} only, '
-                      f'period {self.period} waits for period {self.period - self.recorder_window} '
-                      f'(no progress for {self.lockstep_timeout_s:g} s of wall time)')
+            reason = (
+                f'STALLED: the recorder(s) hold the ground truth up to period {self._recorded_period()} only, '
+                f'period {self.period} waits for period {self.period - self.recorder_window} '
+                f'(no progress for {self.lockstep_timeout_s:g} s of wall time)')
             if self._closing:
                 self.get_logger().error(reason)
                 self._close()
@@ -418,8 +470,10 @@ class PlantNode(Node):
             return
         have = self._controls.get(self.period, {})
         missing = [k for k in range(self.vehicle_count) if k not in have and self.world.in_lane[k]]
-        self._finish(f'STALLED: no control of period {self.period} from vehicle(s) {missing} within '
-                     f'{self.lockstep_timeout_s:g} s of wall time; a lockstep run cannot go on without them')
+        self._finish(
+            f'STALLED: no control of period {self.period} from vehicle(s) {missing} within '
+            f'{self.lockstep_timeout_s:g} s of wall time; a lockstep run cannot go on without them'
+        )
 
     def _publish_status(self):
         """The platoon/plant status: periods, silent vehicles, late controls."""
@@ -436,7 +490,8 @@ class PlantNode(Node):
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self._stamp()
         self._diag_pub.publish(diag)
-        self._next_status_period = self.period + max(1, int(round(self.diagnostics_period_s / self.period_s)))
+        self._next_status_period = self.period + max(
+            1, int(round(self.diagnostics_period_s / self.period_s)))
 
     # --- end ------------------------------------------------------------------------------------------
     def _finish(self, reason, wait_for_recorders=True):
@@ -450,11 +505,14 @@ class PlantNode(Node):
             self.get_logger().error(reason)
         else:
             self.get_logger().info(reason)
-        status = DiagnosticStatus(name='platoon/plant', level=level, message=reason, values=[
-            KeyValue(key='periods', value=str(self.period)),
-            KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(self.world.saturated)])),
-            KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
-            KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist()))])
+        status = DiagnosticStatus(
+            name='platoon/plant', level=level, message=reason, values=[
+                KeyValue(key='periods', value=str(self.period)),
+                KeyValue(key='saturated',
+                         value=str([int(k) for k in np.flatnonzero(self.world.saturated)])),
+                KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
+                KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist()))
+            ])
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self._stamp()
         self._publish_recorded(self._diag_pub, ifc.DIAGNOSTICS, serialize_message(diag))
@@ -479,7 +537,8 @@ class PlantNode(Node):
                ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS}
         with BagWriter(self.output_path) as bag:
             for topic, profile in qos.items():
-                bag.add_topic(topic, type_name(ifc.MESSAGE_TYPES[topic]), [ros_qos.to_bag_qos(profile)])
+                bag.add_topic(topic, type_name(ifc.MESSAGE_TYPES[topic]),
+                              [ros_qos.to_bag_qos(profile)])
             for topic, wall_ns, data in self._published:
                 bag.write(topic, data, wall_ns)
 

@@ -85,9 +85,10 @@ class Recorder(Node):
             chunk_size_bytes=self.config.chunk_size_bytes,
             chunk_interval_s=self.config.chunk_interval_s)
         self._recorded: dict[str, object] = {}
-        self._progress = self.create_publisher(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS], ifc.RECORDER_PROGRESS,
-                                               ifc.LATCHED_QOS)
-        self._progress_msg = ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS](frame_id=self.get_fully_qualified_name())
+        self._progress = self.create_publisher(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS],
+                                               ifc.RECORDER_PROGRESS, ifc.LATCHED_QOS)
+        self._progress_msg = ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS](
+            frame_id=self.get_fully_qualified_name())
         self._refused: set[str] = set()
         self.get_logger().info(f'recording into {self._writer.path}')
         self.create_timer(self.config.discovery_period_s, self.discover)
@@ -233,7 +234,8 @@ class Recorder(Node):
         """Finish the bag, say so on stdout, and destroy the node."""
         self.close()
         # Printed, not logged: the context is usually shut down by now, and /rosout with it.
-        print(f'recorder: closed {self.config.output_dir}: {self.message_count} messages', flush=True)
+        print(f'recorder: closed {self.config.output_dir}: {self.message_count} messages',
+              flush=True)
         super().destroy_node()
 
 

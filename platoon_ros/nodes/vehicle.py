@@ -83,22 +83,24 @@ class VehicleNode(Node):
         self._deadline_timer = None
         self.exit_code = 0
         self._control_pub = self.create_publisher(AccelStamped, ifc.CONTROL, ifc.PERIODIC_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS,
+                                               ifc.DIAGNOSTICS_QOS)
         model_pub = self.create_publisher(Float64MultiArray, ifc.MODEL, ifc.LATCHED_QOS)
         model_pub.publish(Float64MultiArray(
             layout=_model_layout(), data=[float(self.model.gamma), float(self.model.drag)]))
         self._model_pub = model_pub
-        self.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, self._on_start_time,
-                                 ifc.LATCHED_QOS)
+        self.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME,
+                                 self._on_start_time, ifc.LATCHED_QOS)
         # Per-period topics are read raw: the few fields needed, straight from the bytes (nodes/_cdr.py);
         # bytes that are not little-endian CDR are refused and counted.
         self.rejected_encoding = _cdr.Rejections(self.get_logger())
         guard = self.rejected_encoding.guard
         for key in law.READINGS:
             topic, value_of = READING_TOPICS[key]
-            self.create_subscription(ifc.MESSAGE_TYPES[topic], topic,
-                                     guard(topic, functools.partial(self._on_reading, key, value_of)),
-                                     ifc.PERIODIC_QOS, raw=True)
+            self.create_subscription(
+                ifc.MESSAGE_TYPES[topic], topic,
+                guard(topic, functools.partial(self._on_reading, key, value_of)), ifc.PERIODIC_QOS,
+                raw=True)
         for link in law.LINKS:
             topic = LINK_TOPICS[link]
             self.create_subscription(ifc.MESSAGE_TYPES[topic], topic,
@@ -108,8 +110,8 @@ class VehicleNode(Node):
             if role == 'predecessor' and self.schedule is not None:
                 self._subscribe_scheduled_models()
             else:
-                self.create_subscription(Float64MultiArray, MODEL_TOPICS[role], functools.partial(self._on_model, role),
-                                         ifc.LATCHED_QOS)
+                self.create_subscription(Float64MultiArray, MODEL_TOPICS[role],
+                                         functools.partial(self._on_model, role), ifc.LATCHED_QOS)
         if self.mode == 'lockstep' and law.LINKS:
             self.create_timer(1.0, self._check_stall, clock=rclpy.clock.Clock())
         self._announce_if_ready()
@@ -120,18 +122,22 @@ class VehicleNode(Node):
         self.index = declare(self, 'index', 1, 'position in the string, 0 = leader', 0, 100_000)
         self.mode = declare(self, 'mode', 'lockstep', 'time mode of the graph', choices=ifc.MODES)
         period_s = declare(self, 'control_period_s', 0.01, 'control period (s)', 1e-6, 1.0)
-        theta_s = declare(self, 'theta_s', 0.0, 'communication delay the law compensates (s), a whole number of '
-                          'control periods', 0.0, 60.0)
+        theta_s = declare(
+            self, 'theta_s', 0.0, 'communication delay the law compensates (s), a whole number of '
+            'control periods', 0.0, 60.0)
         gamma = declare(self, 'gamma', 0.011, 'own rolling-resistance coefficient (-)', 0.0, 10.0)
         drag = declare(self, 'drag', 0.463, 'own air-drag constant (1/m)', 0.0, 100.0)
-        self.realtime_wait_s = declare(self, 'realtime_wait_s', 0.5 * period_s,
-                                       "realtime: longest wait for the predecessor's control after the own "
-                                       'readings are in (s; default: half the control period)', 0.0, 60.0)
-        self.diagnostics_period_s = declare(self, 'diagnostics_period_s', 1.0,
-                                            'period of the /diagnostics status, on the stamps\' clock (s)', 1e-3, 3600.0)
-        self.fail_safe_control_mps2 = declare(self, 'fail_safe_control_mps2', -5.0,
-                                              'control published for a period whose law gives a non-finite value '
-                                              '(m/s^2, a braking command)', -1e3, 0.0)
+        self.realtime_wait_s = declare(
+            self, 'realtime_wait_s', 0.5 * period_s,
+            "realtime: longest wait for the predecessor's control after the own "
+            'readings are in (s; default: half the control period)', 0.0, 60.0)
+        self.diagnostics_period_s = declare(
+            self, 'diagnostics_period_s', 1.0,
+            'period of the /diagnostics status, on the stamps\' clock (s)', 1e-3, 3600.0)
+        self.fail_safe_control_mps2 = declare(
+            self, 'fail_safe_control_mps2', -5.0,
+            'control published for a period whose law gives a non-finite value '
+            '(m/s^2, a braking command)', -1e3, 0.0)
         self.model = VehicleModel(gamma, drag)
         self.period_s = period_s
         self.period_ns = ifc.seconds_to_ns(period_s)
@@ -147,39 +153,51 @@ class VehicleNode(Node):
         gains = read_settings(self, FollowerGains)
         terms = read_settings(self, ControlTerms)
         options = read_settings(self, FollowerOptions)
-        history = declare(self, 'history', 'frozen', 'convention for t in (-theta, 0]', choices=HISTORY_CONVENTIONS)
-        flat = declare(self, 'predecessor_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
-                       'predecessors over the run, [0, vehicle, from_period, vehicle, ...], vehicle -1 outside the '
-                       'lane; unset: predecessor_model') or []
+        history = declare(self, 'history', 'frozen', 'convention for t in (-theta, 0]',
+                          choices=HISTORY_CONVENTIONS)
+        flat = declare(
+            self, 'predecessor_schedule', Parameter.Type.INTEGER_ARRAY,
+            'lane events (lockstep): the '
+            'predecessors over the run, [0, vehicle, from_period, vehicle, ...], vehicle -1 outside the '
+            'lane; unset: predecessor_model') or []
         try:
             self.schedule = schedule_from_flat(flat) or None
         except ValueError as error:
             raise ParameterError(name, 'predecessor_schedule', str(error)) from None
         if self.schedule is not None and self.mode != 'lockstep':
-            raise ParameterError(name, 'predecessor_schedule', f'expected lockstep mode (the schedule is in periods '
-                                 f'of sim time), got mode {self.mode}')
+            raise ParameterError(
+                name, 'predecessor_schedule',
+                f'expected lockstep mode (the schedule is in periods '
+                f'of sim time), got mode {self.mode}')
         controller = self._read_controller()
-        leader_speed0 = declare(self, 'leader_initial_speed_mps', LawConfig.leader_speed0_mps,
-                                "path: the leader's speed at t = 0, the leader links' history before t = theta (m/s)",
-                                0.0, 1e4)
-        self.law = follower_law(LawConfig(self.model, delay_periods, period_s, history, controller, gains, terms,
-                                          options, leader_speed0))
+        leader_speed0 = declare(
+            self, 'leader_initial_speed_mps', LawConfig.leader_speed0_mps,
+            "path: the leader's speed at t = 0, the leader links' history before t = theta (m/s)",
+            0.0, 1e4)
+        self.law = follower_law(
+            LawConfig(self.model, delay_periods, period_s, history, controller, gains, terms,
+                      options, leader_speed0))
         if self.schedule is not None and not self.law.LANE_EVENTS:
-            raise ParameterError(name, 'predecessor_schedule', f"expected a law that follows lane events (paper), "
-                                 f'got controller {controller.law}')
+            raise ParameterError(
+                name, 'predecessor_schedule', f"expected a law that follows lane events (paper), "
+                f'got controller {controller.law}')
 
     def _read_controller(self):
         """The ``controller`` law and every comparison law's gains, validated as the scenario's
         ``controller`` section is (platoon_ros.core.scenario.controller_from_dict)."""
-        raw = {'law': declare(self, 'controller', 'paper', "control law: the paper's, or a comparison law "
-                              '(platoon_ros.core.baselines)', choices=LAWS)}
+        raw = {
+            'law': declare(
+                self, 'controller', 'paper', "control law: the paper's, or a comparison law "
+                '(platoon_ros.core.baselines)', choices=LAWS)
+        }
         for section, cls in GAIN_SECTIONS.items():
             raw[section] = declare_settings(self, cls, f'{section}.')
         try:
             return controller_from_dict(raw, source=self.get_name())
         except ScenarioError as err:
             parameter = err.field.removeprefix('controller.')
-            raise ParameterError(self.get_name(), 'controller' if parameter == 'law' else parameter,
+            raise ParameterError(self.get_name(),
+                                 'controller' if parameter == 'law' else parameter,
                                  err.message) from None
 
     def _read_leader(self):
@@ -197,8 +215,9 @@ class VehicleNode(Node):
         t0_ns = ifc.stamp_ns(msg.clock)
         if not self.inputs.start(t0_ns):
             self.start_time_conflicts += 1
-            self.get_logger().error(f'ignoring a second start time {t0_ns} ns on {ifc.START_TIME}: the run started '
-                                    f'at {self.inputs.t0_ns} ns (two plants on this ROS domain?)')
+            self.get_logger().error(
+                f'ignoring a second start time {t0_ns} ns on {ifc.START_TIME}: the run started '
+                f'at {self.inputs.t0_ns} ns (two plants on this ROS domain?)')
             return
         if self.mode == 'realtime':
             self._join_if_running(t0_ns)
@@ -215,8 +234,9 @@ class VehicleNode(Node):
             return
         self.inputs.skip_to(current)
         self.law.join_at(current)
-        self.get_logger().warning(f'joining the running platoon at period {current} ({current * self.period_s:.2f} s '
-                                  'after its start)')
+        self.get_logger().warning(
+            f'joining the running platoon at period {current} ({current * self.period_s:.2f} s '
+            'after its start)')
 
     def _on_reading(self, key, value_of, data):
         """A reading ``key`` (platoon_ros.core.inputs): offer it and compute what is complete."""
@@ -242,16 +262,20 @@ class VehicleNode(Node):
         self._advance()
 
     def _add_sample(self, link, stamp, value):
-        reason = self.law.add_sample(link, period_of(stamp, self.inputs.t0_ns, self.period_ns), value)
+        reason = self.law.add_sample(link, period_of(stamp, self.inputs.t0_ns, self.period_ns),
+                                     value)
         if reason is not None:
-            self.get_logger().warning(f'rejected a {LINK_TOPICS[link]} sample stamped {stamp} ns ({reason})',
-                                      throttle_duration_sec=1.0)
+            self.get_logger().warning(
+                f'rejected a {LINK_TOPICS[link]} sample stamped {stamp} ns ({reason})',
+                throttle_duration_sec=1.0)
 
     def _model(self, msg, whose):
         """The VehicleModel of a ``model`` message, or None (logged) if it is not two finite values >= 0."""
         model = _model_of(msg)
         if model is None:
-            self.get_logger().error(f'ignoring {whose} model {list(msg.data)}: expected [gamma, drag], finite and >= 0')
+            self.get_logger().error(
+                f'ignoring {whose} model {list(msg.data)}: expected [gamma, drag], finite and >= 0'
+            )
         return model
 
     def _on_model(self, role, msg):
@@ -274,8 +298,10 @@ class VehicleNode(Node):
         self._scheduled_models = {}
         self._scheduled_source = None
         for source in sorted({source for _, source in self.schedule if source >= 0}):
-            self.create_subscription(Float64MultiArray, f'{ifc.vehicle_namespace(source)}/{ifc.MODEL}',
-                                     functools.partial(self._on_scheduled_model, source), ifc.LATCHED_QOS)
+            self.create_subscription(Float64MultiArray,
+                                     f'{ifc.vehicle_namespace(source)}/{ifc.MODEL}',
+                                     functools.partial(self._on_scheduled_model,
+                                                       source), ifc.LATCHED_QOS)
         if self.schedule[0][1] < 0:  # outside the lane at the start: no readings before it merges
             start = next_in_lane(self.schedule, 0)
             self.inputs.skip_to(2**62 if start is None else start)
@@ -294,7 +320,9 @@ class VehicleNode(Node):
         if self.schedule is None:
             known = self.law.models_known()
         else:
-            known = set(self._scheduled_models) >= {source for _, source in self.schedule if source >= 0}
+            known = set(
+                self._scheduled_models) >= {source
+                                            for _, source in self.schedule if source >= 0}
         if known:
             self.membership.announce_ready()
 
@@ -329,8 +357,9 @@ class VehicleNode(Node):
             missing = law.missing(n)
             if self.mode == 'lockstep':
                 # Each relay's watermark at t_n: what is not in by now will not come in time.
-                waiting = (tuple(link for link in missing if self._watermark_ns[link] < inputs.stamp_ns(n))
-                           if missing else ())
+                waiting = (tuple(link for link in missing
+                                 if self._watermark_ns[link] < inputs.stamp_ns(n)) if missing else
+                           ())
             else:
                 waiting = () if give_up or inputs.complete(n + 1) else missing
             self._waiting_for = waiting
@@ -355,9 +384,10 @@ class VehicleNode(Node):
             u = float(control.u)
             if not math.isfinite(u):
                 self.non_finite_controls += 1
-                self.get_logger().error(f'period {n}: the law gave {u} (readings {readings}); publishing the '
-                                        f'fail-safe control {self.fail_safe_control_mps2} m/s^2',
-                                        throttle_duration_sec=1.0)
+                self.get_logger().error(
+                    f'period {n}: the law gave {u} (readings {readings}); publishing the '
+                    f'fail-safe control {self.fail_safe_control_mps2} m/s^2',
+                    throttle_duration_sec=1.0)
                 u = self.fail_safe_control_mps2
             stamp = inputs.stamp_ns(n)
             self._control_pub.publish(_cdr.stamped_vector(stamp, self.frame_id, u))
@@ -396,10 +426,15 @@ class VehicleNode(Node):
         inputs = self.inputs
         values = {'period': inputs.next_period, 'control_mps2': u}
         values.update({f'rejected_{key}': count for key, count in inputs.rejected.items()})
-        values.update({'rejected_encoding': self.rejected_encoding.count, 'substituted_readings': inputs.substituted,
-                       'non_finite_controls': self.non_finite_controls, 'start_time_conflicts': self.start_time_conflicts})
+        values.update({
+            'rejected_encoding': self.rejected_encoding.count,
+            'substituted_readings': inputs.substituted,
+            'non_finite_controls': self.non_finite_controls,
+            'start_time_conflicts': self.start_time_conflicts
+        })
         problems = []
-        rejected = sum(inputs.rejected.values()) + self.rejected_encoding.count + self.start_time_conflicts
+        rejected = sum(
+            inputs.rejected.values()) + self.rejected_encoding.count + self.start_time_conflicts
         if rejected:
             problems.append(f'rejected {rejected} inputs')
         if self.non_finite_controls:

@@ -44,7 +44,8 @@ def plot_relative(t, gaps, rel_speeds, u_local, path, title, regulated_gaps=None
     if regulated_gaps is not None:
         for k in range(regulated_gaps.shape[1]):
             axes[0].plot(t, regulated_gaps[:, k], lw=0.8, ls='--', color=f'C{k}')
-        axes[0].set_title('solid: physical gap, dashed: regulated gap $y_{k-1}(t-\\theta) - y_k(t)$', fontsize=8)
+        axes[0].set_title(
+            'solid: physical gap, dashed: regulated gap $y_{k-1}(t-\\theta) - y_k(t)$', fontsize=8)
     axes[0].legend(fontsize=7, ncol=3)
     return _save(fig, path)
 
@@ -54,10 +55,12 @@ def plot_run(result, scenario, out_dir):
     out_dir = Path(out_dir)
     delayed = scenario.theta_s > 0.0 and scenario.terms.delay_compensation
     return [
-        plot_absolute(result.t, result.y, result.v, result.u, out_dir / f'{scenario.name}_absolute.png',
+        plot_absolute(result.t, result.y, result.v, result.u,
+                      out_dir / f'{scenario.name}_absolute.png',
                       f'{scenario.name}: absolute values'),
         plot_relative(result.t, result.gaps_m, result.rel_speeds_mps, result.u_local,
-                      out_dir / f'{scenario.name}_relative.png', f'{scenario.name}: relative values',
+                      out_dir / f'{scenario.name}_relative.png',
+                      f'{scenario.name}: relative values',
                       regulated_gaps=result.z_reg if delayed else None),
     ]
 
@@ -68,9 +71,10 @@ def plot_tuning(report, path):
     grid = report['grid']
     ax.plot([e['beta'] for e in grid], [e['cost'] for e in grid], 'o-', label='grid')
     if report['refined']:
-        ax.plot([e['beta'] for e in report['refined']], [e['cost'] for e in report['refined']], 'x',
-                label='golden section')
-    ax.axvline(report['best_beta'], color='k', lw=0.8, ls='--', label=f"best beta = {report['best_beta']:.2f}")
+        ax.plot([e['beta'] for e in report['refined']], [e['cost'] for e in report['refined']],
+                'x', label='golden section')
+    ax.axvline(report['best_beta'], color='k', lw=0.8, ls='--',
+               label=f"best beta = {report['best_beta']:.2f}")
     ax.set_xlabel('beta (1/s)')
     ax.set_ylabel(f"cost {report['cost']}")
     ax.set_title(f"{report['scenario']}: {report['cost']} over {report['horizon_s']:g} s, "
@@ -87,7 +91,8 @@ def plot_comparison_errors(times, errors, labels, path, title):
     :param errors: per combination, samples x followers spacing errors (m).
     :param labels: per combination, a panel title.
     """
-    fig, axes = plt.subplots(len(errors), 1, figsize=(8, 1.9 * len(errors) + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(len(errors), 1, figsize=(8, 1.9 * len(errors) + 0.6), sharex=True,
+                             squeeze=False)
     fig.suptitle(title, fontsize=9)
     for ax, t, e, label in zip(axes[:, 0], times, errors, labels):
         for k in range(e.shape[1]):

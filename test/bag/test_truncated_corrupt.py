@@ -120,7 +120,8 @@ def test_the_first_message_of_each_topic_is_on_disk_before_any_chunk_is_due(tmp_
     # The writer is still open: read what a SIGKILL would leave now.
     reader = BagReader(path)
     assert reader.truncated
-    assert [(m.topic, m.log_time_ns, m.data) for m in reader.messages()] == [('/chatter', START_NS, first)]
+    assert [(m.topic, m.log_time_ns, m.data)
+            for m in reader.messages()] == [('/chatter', START_NS, first)]
     # A new topic's first message flushes the chunk in progress with it.
     writer.write('/clock', serialize_message(sample_message('/clock', 2)), START_NS + 2)
     assert [m.log_time_ns - START_NS for m in BagReader(path).messages()] == [0, 1, 2]

@@ -21,8 +21,18 @@ from std_msgs.msg import Float64MultiArray, String
 #: Wall time of period 0 in the log times of the written bags (ns since the epoch).
 LOG_START_NS = 1_800_000_000_000_000_000
 #: Relay statistics the written bags carry on /diagnostics, for every link (:func:`link_statistics`).
-LINK_STATISTICS = {'received': 100, 'delivered': 99, 'dropped': 1, 'late': 0, 'held': 0, 'lost_random': 1,
-                   'delay_mean_s': 0.25, 'delay_p50_s': 0.25, 'delay_p99_s': 0.25, 'delay_max_s': 0.25}
+LINK_STATISTICS = {
+    'received': 100,
+    'delivered': 99,
+    'dropped': 1,
+    'late': 0,
+    'held': 0,
+    'lost_random': 1,
+    'delay_mean_s': 0.25,
+    'delay_p50_s': 0.25,
+    'delay_p99_s': 0.25,
+    'delay_max_s': 0.25
+}
 
 
 def link_statistics():
@@ -35,9 +45,9 @@ def link_statistics():
     return stats
 
 
-def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, ground_truth: bool = True,
-                        scenario: bool = True, chunk_size_bytes: int = 1 << 20,
-                        plant_status: bool = True):
+def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
+                        ground_truth: bool = True, scenario: bool = True,
+                        chunk_size_bytes: int = 1 << 20, plant_status: bool = True):
     """Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
 
     Every period n: /clock, the ground truth (y, v of every vehicle and the u of period n - 1), each vehicle's readings
@@ -71,12 +81,21 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
         types[ifc.GROUND_TRUTH] = 'sensor_msgs/msg/JointState'
     if scenario:
         types[ifc.SCENARIO] = 'std_msgs/msg/String'
-    qos = {ifc.CLOCK: ifc.CLOCK_QOS, ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS, ifc.START_TIME: ifc.LATCHED_QOS,
-           ifc.SCENARIO: ifc.LATCHED_QOS, **{f'{s}/{ifc.MODEL}': ifc.LATCHED_QOS for s in ns}}
+    qos = {
+        ifc.CLOCK: ifc.CLOCK_QOS,
+        ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS,
+        ifc.START_TIME: ifc.LATCHED_QOS,
+        ifc.SCENARIO: ifc.LATCHED_QOS,
+        **{
+            f'{s}/{ifc.MODEL}': ifc.LATCHED_QOS
+            for s in ns
+        }
+    }
     log_ns = LOG_START_NS
     with BagWriter(path, chunk_size_bytes=chunk_size_bytes) as writer:
         for topic, type_name in types.items():
-            writer.add_topic(topic, type_name, [ros_qos.to_bag_qos(qos.get(topic, ifc.PERIODIC_QOS))])
+            writer.add_topic(topic, type_name,
+                             [ros_qos.to_bag_qos(qos.get(topic, ifc.PERIODIC_QOS))])
 
         def write(topic, msg):
             nonlocal log_ns
@@ -86,14 +105,17 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
 
         write(ifc.SCENARIO, String(data=scenario_yaml(str(scenario_path), sc)))
         for k in range(n):
-            write(f'{ns[k]}/{ifc.MODEL}', Float64MultiArray(data=[float(sc.model.gamma[k]), float(sc.model.drag[k])]))
+            write(f'{ns[k]}/{ifc.MODEL}',
+                  Float64MultiArray(data=[float(sc.model.gamma[k]),
+                                          float(sc.model.drag[k])]))
         write(ifc.START_TIME, Clock(clock=ifc.to_stamp(0)))
         for row in range(rows):
             stamp = ifc.to_stamp(row * period_ns)
             write(ifc.CLOCK, Clock(clock=stamp))
             commanded = result.u[row - 1] if row else [math.nan] * n  # the plant's effort: u of the period before
-            truth = JointState(name=[f'vehicle_{k}' for k in range(n)], position=result.y[row].tolist(),
-                               velocity=result.v[row].tolist(), effort=list(map(float, commanded)))
+            truth = JointState(name=[f'vehicle_{k}' for k in range(n)],
+                               position=result.y[row].tolist(), velocity=result.v[row].tolist(),
+                               effort=list(map(float, commanded)))
             truth.header.stamp = stamp
             write(ifc.GROUND_TRUTH, truth)
             if row == rows - 1:
@@ -107,22 +129,31 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
                     gap = Range(range=float(result.gaps_m[row, k - 1]))
                     gap.header.stamp = stamp
                     write(f'{ns[k]}/{ifc.GAP}', gap)
-                    write(f'{ns[k]}/{ifc.GAP_RATE}', _twist(stamp, result.rel_speeds_mps[row, k - 1]))
+                    write(f'{ns[k]}/{ifc.GAP_RATE}',
+                          _twist(stamp, result.rel_speeds_mps[row, k - 1]))
                 write(controls[k], _accel(stamp, result.u[row, k]))
             sent = row - sc.delay_periods
             if sent >= 0:
                 for k in range(1, n):  # each relay forwards its follower's lane predecessor at the sent period
                     ahead = result.predecessors[sent, k - 1]
                     if ahead >= 0:
-                        write(predecessor[k - 1], _accel(ifc.to_stamp(sent * period_ns), result.u[sent, ahead]))
-        values = link_status_values(link_statistics(), sc.links, held=0, mode='lockstep', seed=sc.seed)
+                        write(predecessor[k - 1],
+                              _accel(ifc.to_stamp(sent * period_ns), result.u[sent, ahead]))
+        values = link_status_values(link_statistics(), sc.links, held=0, mode='lockstep',
+                                    seed=sc.seed)
         statuses = [DiagnosticStatus(name=f'platoon/link_{k - 1}_{k}', values=[
             KeyValue(key=key, value=value) for key, value in values.items()]) for k in range(1, n)]
         # The plant's final status, as it ends a run (nodes/plant.py): the periods it integrated.
-        statuses += [] if not plant_status else [DiagnosticStatus(name='platoon/plant', message='the run is complete', values=[
-            KeyValue(key='periods', value=str(rows - 1)),
-            KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(result.saturated)])),
-            KeyValue(key='late_controls', value=str([0] * n)), KeyValue(key='silent_periods', value=str([0] * n))])]
+        statuses += [] if not plant_status else [
+            DiagnosticStatus(
+                name='platoon/plant', message='the run is complete', values=[
+                    KeyValue(key='periods', value=str(rows - 1)),
+                    KeyValue(key='saturated', value=str(
+                        [int(k) for k in np.flatnonzero(result.saturated)])),
+                    KeyValue(key='late_controls', value=str([0] * n)),
+                    KeyValue(key='silent_periods', value=str([0] * n))
+                ])
+        ]
         diagnostics = DiagnosticArray(status=statuses)
         diagnostics.header.stamp = ifc.to_stamp((rows - 1) * period_ns)
         write(ifc.DIAGNOSTICS, diagnostics)

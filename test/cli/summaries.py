@@ -22,4 +22,6 @@ def _same(expected, actual, tolerance):
         return actual is None or (isinstance(actual, float) and math.isnan(actual))
     if isinstance(expected, bool) or not isinstance(expected, (int, float)):
         return actual == expected
-    return isinstance(actual, (int, float)) and not isinstance(actual, bool) and abs(actual - expected) <= tolerance
+    return isinstance(
+        actual,
+        (int, float)) and not isinstance(actual, bool) and abs(actual - expected) <= tolerance

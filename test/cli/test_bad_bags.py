@@ -49,11 +49,14 @@ def corrupt_bag(platoon_bag, tmp_path):
 
 @pytest.mark.parametrize('command', [['report'], ['replay', '--vehicle', '1'], ['play']])
 def test_not_a_bag(capsys, tmp_path, command):
-    assert 'no such bag directory' in fails(capsys, command[0], str(tmp_path / 'missing'), *command[1:])
-    assert 'not a bag (no metadata.yaml and no .mcap file)' in fails(capsys, command[0], str(tmp_path), *command[1:])
+    assert 'no such bag directory' in fails(capsys, command[0], str(tmp_path / 'missing'),
+                                            *command[1:])
+    assert 'not a bag (no metadata.yaml and no .mcap file)' in fails(capsys, command[0],
+                                                                     str(tmp_path), *command[1:])
     garbage = tmp_path / 'garbage.mcap'
     garbage.write_bytes(b'not an mcap file at all')
-    assert 'garbage.mcap: not an MCAP file' in fails(capsys, command[0], str(garbage), *command[1:])
+    assert 'garbage.mcap: not an MCAP file' in fails(capsys, command[0], str(garbage),
+                                                     *command[1:])
 
 
 @pytest.mark.parametrize('command', [['report'], ['replay', '--vehicle', '1']])
@@ -62,7 +65,8 @@ def test_corrupt_chunk(capsys, corrupt_bag, command):
 
 
 def test_play_of_a_corrupt_chunk(process_group, corrupt_bag):
-    child = process_group.start_python('play', '-m', 'platoon_ros.cli.main', 'play', str(corrupt_bag))
+    child = process_group.start_python('play', '-m', 'platoon_ros.cli.main', 'play',
+                                       str(corrupt_bag))
     assert child.wait(60) == 2, child.output_tail()
     errors = [line for line in child.stderr().splitlines() if line.startswith('platoon: error: ')]
     assert len(errors) == 1 and 'corrupt chunk' in errors[0], child.stderr()
@@ -72,11 +76,13 @@ def test_play_of_a_corrupt_chunk(process_group, corrupt_bag):
 def test_bag_without_ground_truth_or_scenario(capsys, tmp_path):
     no_truth = tmp_path / 'no_truth'
     write_simulated_bag(no_truth, BASELINE, 0.1, ground_truth=False)
-    assert 'no messages on /plant/ground_truth; a report needs' in fails(capsys, 'report', str(no_truth))
+    assert 'no messages on /plant/ground_truth; a report needs' in fails(
+        capsys, 'report', str(no_truth))
     no_scenario = tmp_path / 'no_scenario'
     write_simulated_bag(no_scenario, BASELINE, 0.1, scenario=False)
     for command in (['report'], ['replay', '--vehicle', '2']):
-        assert 'no messages on /platoon/scenario' in fails(capsys, command[0], str(no_scenario), *command[1:])
+        assert 'no messages on /platoon/scenario' in fails(capsys, command[0], str(no_scenario),
+                                                           *command[1:])
     samples = tmp_path / 'samples'
     write_sample_bag(samples, 10)
     assert 'samples: no messages on /platoon/scenario' in fails(capsys, 'report', str(samples))
@@ -92,7 +98,8 @@ def test_replay_needs_a_vehicle_of_the_run_and_its_inputs(capsys, platoon_bag, t
         capsys, 'replay', str(platoon_bag), '--vehicle', '2', '--param', 'betta=120')
     samples = tmp_path / 'samples'
     write_sample_bag(samples, 10)
-    assert 'no messages on /platoon/scenario' in fails(capsys, 'replay', str(samples), '--vehicle', '1')
+    assert 'no messages on /platoon/scenario' in fails(capsys, 'replay', str(samples), '--vehicle',
+                                                       '1')
 
 
 def test_replay_of_a_bag_without_predecessor_controls(capsys, tmp_path):

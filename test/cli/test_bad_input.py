@@ -56,7 +56,8 @@ SCENARIOS = [
     ('gamma negative', edited('vehicles.gamma', -0.01), 'vehicles.gamma'),
     ('drag inf', edited('vehicles.drag', math.inf), 'vehicles.drag'),
     ('gap negative', edited('vehicles.initial_gap_m', -2.0), 'vehicles.initial_gap_m'),
-    ('gap zero in a list', edited('vehicles.initial_gap_m', [2.0, 2.0, 0.0, 2.0, 2.0]), 'vehicles.initial_gap_m'),
+    ('gap zero in a list', edited('vehicles.initial_gap_m',
+                                  [2.0, 2.0, 0.0, 2.0, 2.0]), 'vehicles.initial_gap_m'),
     ('gap a word', edited('vehicles.initial_gap_m', 'far'), 'vehicles.initial_gap_m'),
     ('speed nan', edited('vehicles.initial_speed_mps', math.nan), 'vehicles.initial_speed_mps'),
     ('beta below alpha', edited('follower.beta', 20.0), 'follower.beta: vehicle 1 has beta = 20'),
@@ -65,9 +66,13 @@ SCENARIOS = [
     ('sigma negative', edited('follower.sigma', -1.0), 'follower.sigma'),
     ('feedforward a string', edited('follower.feedforward', 'yes please'), 'follower.feedforward'),
     ('hold limit negative', edited('follower.hold_limit_s', -0.1), 'follower.hold_limit_s'),
-    ('limits reversed', edited('limits', {'u_min_mps2': 5.0, 'u_max_mps2': -5.0}), 'limits'),
+    ('limits reversed', edited('limits', {
+        'u_min_mps2': 5.0,
+        'u_max_mps2': -5.0
+    }), 'limits'),
     ('leader profile unknown', edited('leader.profile', 'warp'), 'leader.profile'),
-    ('pulse ends before it starts', edited('leader.pulses_s', [[20.0, 10.0]]), 'leader.pulses_s[0][1]'),
+    ('pulse ends before it starts', edited('leader.pulses_s',
+                                           [[20.0, 10.0]]), 'leader.pulses_s[0][1]'),
     ('sensor noise negative', edited('sensors', {'gap_std_m': -0.1}), 'sensors.gap_std_m'),
     ('loss above one', edited('links', {'loss_probability': 1.5}), 'links.loss_probability'),
     ('outage reversed', edited('links', {'outages_s': [[3.0, 1.0]]}), 'links.outages_s[0][1]'),
@@ -78,7 +83,8 @@ SCENARIOS = [
 ]
 
 
-@pytest.mark.parametrize('text,words', [case[1:] for case in SCENARIOS], ids=[case[0] for case in SCENARIOS])
+@pytest.mark.parametrize('text,words', [case[1:] for case in SCENARIOS],
+                         ids=[case[0] for case in SCENARIOS])
 def test_a_malformed_scenario_is_one_clear_line_and_exit_2(tmp_path, capsys, text, words):
     path = tmp_path / 'bad.yaml'
     path.write_text(text)
@@ -108,13 +114,15 @@ PARAMETER_FILES = [
 
 @pytest.mark.parametrize('module,namespace,parameters,words', PARAMETER_FILES,
                          ids=[f'{c[0]}:{next(iter(c[2]))}' for c in PARAMETER_FILES])
-def test_a_malformed_parameter_file_stops_the_node_with_one_line_and_exit_2(tmp_path, ros_domain, module,
-                                                                         namespace, parameters, words):
+def test_a_malformed_parameter_file_stops_the_node_with_one_line_and_exit_2(
+        tmp_path, ros_domain, module, namespace, parameters, words):
     from platoon_ros.cli.ros_env import ros_environment
     params = tmp_path / 'params.yaml'
     params.write_text(yaml.safe_dump({'/**': {'ros__parameters': parameters}}))
-    done = subprocess.run([sys.executable, '-m', f'platoon_ros.nodes.{module}', '--ros-args', '-r',
-                           f'__ns:={namespace}', '--params-file', str(params)],
-                          env=ros_environment(ros_domain), capture_output=True, text=True, timeout=30)
+    done = subprocess.run([
+        sys.executable, '-m', f'platoon_ros.nodes.{module}', '--ros-args', '-r',
+        f'__ns:={namespace}', '--params-file',
+        str(params)
+    ], env=ros_environment(ros_domain), capture_output=True, text=True, timeout=30)
     assert done.returncode == 2, done.stderr
     assert words in done.stderr and 'Traceback' not in done.stderr, done.stderr

@@ -29,10 +29,13 @@ def test_plan_of_paper_delay():
     # Each vehicle gets its own model, never its predecessor's: that it learns from the latched topic.
     assert 'predecessor_drag' not in follower.parameters
     relay = next(s for s in plan if s.fqn == '/vehicle_3/delay_relay')
-    assert relay.remappings == [('input', '/vehicle_2/control'), ('output', '/vehicle_3/predecessor_control')]
+    assert relay.remappings == [('input', '/vehicle_2/control'),
+                                ('output', '/vehicle_3/predecessor_control')]
     assert relay.parameters['delay_s'] == 0.2 and relay.parameters['mode'] == 'lockstep'
     leader = next(s for s in plan if s.fqn == '/vehicle_0/vehicle').parameters
-    assert leader['leader.profile'] == 'pulses' and leader['leader.pulses_s'] == [10.0, 20.0, 35.0, 45.0, 60.0, 70.0]
+    assert leader['leader.profile'] == 'pulses' and leader['leader.pulses_s'] == [
+        10.0, 20.0, 35.0, 45.0, 60.0, 70.0
+    ]
     realtime = node_plan(scenario, 'realtime')
     assert realtime[0].parameters['clock_subscribers'] == 0
     assert all(s.parameters.get('use_sim_time', False) is False for s in realtime)
@@ -50,7 +53,9 @@ def test_recording_adds_a_recorder_that_the_plant_waits_for():
 def test_ros_arguments_and_params_file(tmp_path):
     spec = node_plan(load_scenario(SCENARIO_DIR / 'paper_baseline.yaml'))[3]
     args = spec.ros_arguments(tmp_path / 'p.yaml')
-    assert args[:5] == ['--ros-args', '-r', f'__node:={spec.name}', '-r', f'__ns:={spec.namespace}']
+    assert args[:5] == [
+        '--ros-args', '-r', f'__node:={spec.name}', '-r', f'__ns:={spec.namespace}'
+    ]
     params = yaml.safe_load(spec.params_yaml())
     assert params == {'/**': {'ros__parameters': spec.parameters}}
 
@@ -67,7 +72,12 @@ def test_launch_file_builds_the_same_nodes_as_the_plan(monkeypatch):
             self.args, self.kwargs = args, kwargs
 
     class LaunchConfiguration:
-        values = {'scenario': 'paper_delay', 'mode': 'realtime', 'duration': '12', 'output_path': ''}
+        values = {
+            'scenario': 'paper_delay',
+            'mode': 'realtime',
+            'duration': '12',
+            'output_path': ''
+        }
 
         def __init__(self, name):
             self.name = name
@@ -75,9 +85,13 @@ def test_launch_file_builds_the_same_nodes_as_the_plan(monkeypatch):
         def perform(self, context):
             return self.values[self.name]
 
-    fake = {'launch': types.ModuleType('launch'), 'launch.actions': types.ModuleType('launch.actions'),
-            'launch.substitutions': types.ModuleType('launch.substitutions'),
-            'launch_ros': types.ModuleType('launch_ros'), 'launch_ros.actions': types.ModuleType('launch_ros.actions')}
+    fake = {
+        'launch': types.ModuleType('launch'),
+        'launch.actions': types.ModuleType('launch.actions'),
+        'launch.substitutions': types.ModuleType('launch.substitutions'),
+        'launch_ros': types.ModuleType('launch_ros'),
+        'launch_ros.actions': types.ModuleType('launch_ros.actions')
+    }
     fake['launch'].LaunchDescription = lambda actions: actions
     fake['launch.actions'].DeclareLaunchArgument = Action
     fake['launch.actions'].OpaqueFunction = Action
@@ -92,7 +106,8 @@ def test_launch_file_builds_the_same_nodes_as_the_plan(monkeypatch):
     declared = {a.args[0] for a in actions[:-1]}
     assert declared == {'scenario', 'mode', 'duration', 'output_path'}
     nodes = actions[-1].kwargs['function'](context=None)
-    expected = node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(12.0), 'realtime')
+    expected = node_plan(
+        load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(12.0), 'realtime')
     assert [(n.kwargs['executable'], n.kwargs['namespace'], n.kwargs['name']) for n in nodes] == \
         [(s.executable, s.namespace, s.name) for s in expected]
     assert [n.kwargs['parameters'][0] for n in nodes] == [s.parameters for s in expected]
@@ -102,18 +117,30 @@ def test_launch_file_builds_the_same_nodes_as_the_plan(monkeypatch):
 
 def test_link_faults_reach_every_relay_with_its_own_seed():
     raw = read_raw(SCENARIO_DIR / 'paper_delay.yaml')
-    raw['links'] = {'ge_p_good_to_bad': 0.05, 'ge_p_bad_to_good': 0.2, 'duplicate_probability': 0.1,
-                    'outages_s': [[20.0, 21.0], [30.0, 30.5]]}
-    relays = [spec for spec in node_plan(scenario_from_dict(raw)) if spec.executable == 'delay_relay']
-    assert [relay.parameters['seed'] for relay in relays] == [raw.get('seed', 0) * 1000 + k for k in range(1, 6)]
+    raw['links'] = {
+        'ge_p_good_to_bad': 0.05,
+        'ge_p_bad_to_good': 0.2,
+        'duplicate_probability': 0.1,
+        'outages_s': [[20.0, 21.0], [30.0, 30.5]]
+    }
+    relays = [
+        spec for spec in node_plan(scenario_from_dict(raw)) if spec.executable == 'delay_relay'
+    ]
+    assert [relay.parameters['seed']
+            for relay in relays] == [raw.get('seed', 0) * 1000 + k for k in range(1, 6)]
     for relay in relays:
-        assert relay.parameters['ge_p_good_to_bad'] == 0.05 and relay.parameters['ge_p_bad_to_good'] == 0.2
-        assert relay.parameters['duplicate_probability'] == 0.1 and relay.parameters['spike_probability'] == 0.0
+        assert relay.parameters['ge_p_good_to_bad'] == 0.05 and relay.parameters[
+            'ge_p_bad_to_good'] == 0.2
+        assert relay.parameters['duplicate_probability'] == 0.1 and relay.parameters[
+            'spike_probability'] == 0.0
         assert relay.parameters['outages_s'] == [20.0, 21.0, 30.0, 30.5]
-        assert yaml.safe_load(relay.params_yaml())['/**']['ros__parameters']['outages_s'] == [20.0, 21.0, 30.0, 30.5]
+        assert yaml.safe_load(relay.params_yaml())['/**']['ros__parameters']['outages_s'] == [
+            20.0, 21.0, 30.0, 30.5
+        ]
     # No outages: no outages_s parameter (an empty list has no parameter type).
-    assert 'outages_s' not in next(s for s in node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml'))
-                                   if s.executable == 'delay_relay').parameters
+    assert 'outages_s' not in next(
+        s for s in node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml'))
+        if s.executable == 'delay_relay').parameters
 
 
 def test_a_path_plan_adds_two_leader_links_per_follower_with_the_law_and_its_gains():
@@ -130,8 +157,10 @@ def test_a_path_plan_adds_two_leader_links_per_follower_with_the_law_and_its_gai
     by_fqn = {spec.fqn: spec for spec in plan}
     control = by_fqn['/vehicle_3/leader_control_relay']
     speed = by_fqn['/vehicle_3/leader_speed_relay']
-    assert control.remappings == [('input', '/vehicle_0/control'), ('output', '/vehicle_3/leader_control')]
-    assert speed.remappings == [('input', '/vehicle_0/speed'), ('output', '/vehicle_3/leader_speed')]
+    assert control.remappings == [('input', '/vehicle_0/control'),
+                                  ('output', '/vehicle_3/leader_control')]
+    assert speed.remappings == [('input', '/vehicle_0/speed'),
+                                ('output', '/vehicle_3/leader_speed')]
     assert speed.parameters['message_type'] == 'geometry_msgs/msg/TwistStamped'
     assert control.parameters['message_type'] == 'geometry_msgs/msg/AccelStamped'
     assert 'message_type' not in by_fqn['/vehicle_3/delay_relay'].parameters
@@ -147,16 +176,22 @@ def test_a_path_plan_adds_two_leader_links_per_follower_with_the_law_and_its_gai
     assert follower.parameters['controller'] == 'path' and follower.parameters['path.c1'] == 0.4
     assert follower.parameters['path.xi'] == 1.0 and 'ploeg.kp' not in follower.parameters
     assert follower.parameters['leader_initial_speed_mps'] == float(scenario.initial_speeds_mps[0])
-    assert follower.remappings == [('predecessor_model', '/vehicle_2/model'), ('leader_model', '/vehicle_0/model')]
+    assert follower.remappings == [('predecessor_model', '/vehicle_2/model'),
+                                   ('leader_model', '/vehicle_0/model')]
     assert 'controller' not in by_fqn['/vehicle_0/vehicle'].parameters
 
 
 @pytest.mark.parametrize('law', ['acc', 'ploeg'])
 def test_acc_and_ploeg_plans_keep_one_relay_per_follower(law):
-    scenario = scenario_from_dict({**read_raw(SCENARIO_DIR / 'compare_base.yaml'), 'controller': {'law': law}})
+    scenario = scenario_from_dict({
+        **read_raw(SCENARIO_DIR / 'compare_base.yaml'), 'controller': {
+            'law': law
+        }
+    })
     plan = node_plan(scenario, 'lockstep')
     assert len(plan) == 1 + 2 * scenario.n_vehicles - 1
     follower = next(spec for spec in plan if spec.fqn == '/vehicle_1/vehicle').parameters
     assert follower['controller'] == law and f'{law}.headway_s' in follower
     assert plan[0].parameters['actuation_lag_s'] == 0.0
-    assert node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml'))[2].parameters['controller'] == 'paper'
+    assert node_plan(load_scenario(SCENARIO_DIR /
+                                   'paper_delay.yaml'))[2].parameters['controller'] == 'paper'

@@ -34,13 +34,20 @@ def write_record(path, scenario, result, periods=None, first_effort=None, status
             bag.add_topic(topic, type_name(ifc.MESSAGE_TYPES[topic]), [ros_qos.to_bag_qos(qos)])
         bag.write(ifc.START_TIME, serialize_message(Clock(clock=ifc.to_stamp(T0_NS))), WALL_NS)
         for p in (range(rows) if periods is None else periods):
-            effort = result.u[p - 1] if p else ([math.nan] * n if first_effort is None else first_effort)
-            bag.write(ifc.GROUND_TRUTH, _cdr.joint_state(T0_NS + p * period_ns, names, result.y[p].tolist(),
-                                                         result.v[p].tolist(), list(map(float, effort))),
-                      WALL_NS + (p + 1) * 1_000_000)
-        status = DiagnosticStatus(name='platoon/plant', values=[
-            KeyValue(key='periods', value=str(rows - 1 if status_periods is None else status_periods)),
-            KeyValue(key='late_controls', value=str([0] * n)), KeyValue(key='silent_periods', value=str([2] * n))])
+            effort = result.u[p - 1] if p else ([math.nan] *
+                                                n if first_effort is None else first_effort)
+            bag.write(
+                ifc.GROUND_TRUTH,
+                _cdr.joint_state(T0_NS + p * period_ns, names,
+                                 result.y[p].tolist(), result.v[p].tolist(),
+                                 list(map(float, effort))), WALL_NS + (p + 1) * 1_000_000)
+        status = DiagnosticStatus(
+            name='platoon/plant', values=[
+                KeyValue(key='periods',
+                         value=str(rows - 1 if status_periods is None else status_periods)),
+                KeyValue(key='late_controls', value=str([0] * n)),
+                KeyValue(key='silent_periods', value=str([2] * n))
+            ])
         bag.write(ifc.DIAGNOSTICS, serialize_message(DiagnosticArray(status=[status])),
                   WALL_NS + (rows + 1) * 1_000_000)
 
@@ -51,7 +58,8 @@ def run():
     return scenario, simulate_sampled(scenario)
 
 
-def test_the_record_gives_the_ground_truth_with_the_commanded_controls_of_every_period(run, tmp_path):
+def test_the_record_gives_the_ground_truth_with_the_commanded_controls_of_every_period(
+        run, tmp_path):
     scenario, result = run
     write_record(tmp_path / 'truth', scenario, result)
     record = plant_output(tmp_path / 'truth', scenario)
@@ -60,15 +68,19 @@ def test_the_record_gives_the_ground_truth_with_the_commanded_controls_of_every_
     assert np.array_equal(truth.v, result.v)
     # Row n's u is the effort of period n + 1's message: the controls commanded at period n.
     assert np.array_equal(truth.u[:-1], result.u[:-1]) and np.isnan(truth.u[-1]).all()
-    assert np.allclose(np.diff(truth.wall_s), 1e-3, rtol=0.0, atol=1e-6), 'the log time of each period'
-    assert record.per_vehicle('silent_periods').tolist() == [2] * scenario.n_vehicles and truth.warnings == []
+    assert np.allclose(np.diff(truth.wall_s), 1e-3, rtol=0.0,
+                       atol=1e-6), 'the log time of each period'
+    assert record.per_vehicle(
+        'silent_periods').tolist() == [2] * scenario.n_vehicles and truth.warnings == []
 
 
 def test_a_record_that_lost_a_period_or_ends_early_is_an_error(run, tmp_path):
     scenario, result = run
     rows = len(result.t)
     write_record(tmp_path / 'gap', scenario, result, periods=[p for p in range(rows) if p != 20])
-    with pytest.raises(CliError, match="the plant's record is not whole: /plant/ground_truth: period 20 is missing"):
+    with pytest.raises(
+            CliError,
+            match="the plant's record is not whole: /plant/ground_truth: period 20 is missing"):
         plant_output(tmp_path / 'gap', scenario)
     write_record(tmp_path / 'short', scenario, result, status_periods=rows + 9)
     with pytest.raises(CliError, match=f'{rows} periods of ground truth, the run had {rows + 10}'):

@@ -40,7 +40,8 @@ DURATION_S = 2.0
 def group(tmp_path_factory):
     """A process group on a ROS domain of its own for the module's runs, stopped at the end."""
     with allocate_domain_id() as lease:
-        processes = ProcessGroup(ros_environment(lease.domain_id), tmp_path_factory.mktemp('procs'))
+        processes = ProcessGroup(ros_environment(lease.domain_id),
+                                 tmp_path_factory.mktemp('procs'))
         try:
             yield processes
         finally:
@@ -50,16 +51,24 @@ def group(tmp_path_factory):
 def recorded_run(group, out, name, scenario):
     """``platoon run SCENARIO --duration 2 --record out/bag`` to completion; returns (bag, run summary)."""
     bag = out / 'bag'
-    child = group.start(name, PLATOON + ['run', scenario, '--duration', str(DURATION_S), '--run-dir', str(out / 'run'),
-                                         '--json', str(out / 'summary.json'), '--record', str(bag)])
+    child = group.start(
+        name, PLATOON + [
+            'run', scenario, '--duration',
+            str(DURATION_S), '--run-dir',
+            str(out / 'run'), '--json',
+            str(out / 'summary.json'), '--record',
+            str(bag)
+        ])
     assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
-    assert re.search(rf'bag: {re.escape(str(bag))}: \d+ messages on 40 topics', child.stdout()), child.stdout()
+    assert re.search(rf'bag: {re.escape(str(bag))}: \d+ messages on 40 topics',
+                     child.stdout()), child.stdout()
     return bag, json.loads((out / 'summary.json').read_text())
 
 
 @pytest.fixture(scope='module')
 def baseline(group, tmp_path_factory):
-    return recorded_run(group, tmp_path_factory.mktemp('baseline'), 'run_baseline', 'paper_baseline')
+    return recorded_run(group, tmp_path_factory.mktemp('baseline'), 'run_baseline',
+                        'paper_baseline')
 
 
 @pytest.fixture(scope='module')
@@ -69,8 +78,12 @@ def delay(group, tmp_path_factory):
 
 def metadata_counts(bag):
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    assert info['message_count'] == sum(t['message_count'] for t in info['topics_with_message_count'])
-    return {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
+    assert info['message_count'] == sum(t['message_count']
+                                        for t in info['topics_with_message_count'])
+    return {
+        t['topic_metadata']['name']: t['message_count']
+        for t in info['topics_with_message_count']
+    }
 
 
 def test_the_bag_holds_the_whole_run(baseline):
@@ -83,7 +96,8 @@ def test_the_bag_holds_the_whole_run(baseline):
         assert counts[f'/vehicle_{k}/model'] == 1
     assert counts[ifc.SCENARIO] == counts[ifc.START_TIME] == 1
     stamps = [decode(m).header.stamp for m in BagReader(bag).messages([ifc.GROUND_TRUTH])]
-    assert [ifc.stamp_ns(s) for s in stamps] == [n * 10_000_000 for n in range(periods + 1)], 'period 0 to the end'
+    assert [ifc.stamp_ns(s)
+            for s in stamps] == [n * 10_000_000 for n in range(periods + 1)], 'period 0 to the end'
 
 
 def test_mcap_and_rosbags_decode_every_message(baseline):
@@ -110,8 +124,11 @@ def test_mcap_and_rosbags_decode_every_message(baseline):
 def test_report_gives_the_metrics_of_platoon_sim(baseline, group, tmp_path):
     bag, run_summary = baseline
     out = tmp_path / 'report'
-    child = group.start('report', PLATOON + ['report', str(bag), '--json', str(out / 'report.json'),
-                                             '--plots', str(out)])
+    child = group.start(
+        'report', PLATOON +
+        ['report', str(bag), '--json',
+         str(out / 'report.json'), '--plots',
+         str(out)])
     assert child.wait(120) == 0, child.output_tail(40)
     report = json.loads((out / 'report.json').read_text())
     scenario = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml').with_duration(DURATION_S)
@@ -139,10 +156,13 @@ def test_replay_reproduces_the_recorded_controls_and_catches_a_changed_gain(dela
     bag, _ = delay
     same = group.start('replay_same', PLATOON + ['replay', str(bag), '--vehicle', '5'])
     assert same.wait(120) == 0, same.output_tail(20)
-    assert '200 controls compared: largest |replayed - recorded| = 0 m/s^2' in same.stdout(), same.stdout()
-    changed = group.start('replay_beta', PLATOON + ['replay', str(bag), '--vehicle', '5', '--param', 'beta=120'])
+    assert '200 controls compared: largest |replayed - recorded| = 0 m/s^2' in same.stdout(
+    ), same.stdout()
+    changed = group.start('replay_beta', PLATOON +
+                          ['replay', str(bag), '--vehicle', '5', '--param', 'beta=120'])
     assert changed.wait(120) == 1, changed.output_tail(20)
-    largest = float(re.search(r'largest \|replayed - recorded\| = (\S+) m/s\^2', changed.stdout()).group(1))
+    largest = float(
+        re.search(r'largest \|replayed - recorded\| = (\S+) m/s\^2', changed.stdout()).group(1))
     assert largest > 1.0 and 'FAIL: tolerance 1e-09 m/s^2' in changed.stdout()
 
 
@@ -183,18 +203,23 @@ def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group
     (cut / mcap.name).write_bytes(data[:len(data) // 2])
     child = group.start('replay_cut', PLATOON + ['replay', str(cut), '--vehicle', '5'])
     assert child.wait(120) == 1, child.output_tail(20)
-    compared = int(re.search(r'(\d+) controls compared: largest \|replayed - recorded\| = 0 m/s\^2',
-                             child.stdout()).group(1))
+    compared = int(
+        re.search(r'(\d+) controls compared: largest \|replayed - recorded\| = 0 m/s\^2',
+                  child.stdout()).group(1))
     assert 0 < compared < 200, child.stdout()
-    assert (f'the bag is incomplete: {compared} of the 200 controls vehicle 5 computed in the run (200 periods)'
-            in child.stdout()), child.stdout()
+    assert (
+        f'the bag is incomplete: {compared} of the 200 controls vehicle 5 computed in the run (200 periods)'
+        in child.stdout()), child.stdout()
     assert 'FAIL: tolerance 1e-09 m/s^2' in child.stdout() and 'truncated' in child.stderr()
 
 
 def start_long_run(group, tmp_path, name):
     """``platoon run paper_delay --record`` (100 s of sim time), once it records; returns (child, bag, run dir)."""
     bag, run_dir = tmp_path / 'bag', tmp_path / 'run'
-    child = group.start(name, PLATOON + ['run', 'paper_delay', '--run-dir', str(run_dir), '--record', str(bag)])
+    child = group.start(
+        name, PLATOON + ['run', 'paper_delay', '--run-dir',
+                         str(run_dir), '--record',
+                         str(bag)])
     wait_until(lambda: recorded_so_far(bag) > 2000 or not child.running(), 120,
                f'2000 messages recorded in {bag}\n{child.output_tail()}')
     assert child.running(), child.output_tail(40)
@@ -203,7 +228,10 @@ def start_long_run(group, tmp_path, name):
 
 def gapless_ground_truth(reader):
     """Periods of the recorded ground truth; asserts they are 0, 1, 2, ... with nothing missing."""
-    periods = [ifc.stamp_ns(decode(m).header.stamp) // 10_000_000 for m in reader.messages([ifc.GROUND_TRUTH])]
+    periods = [
+        ifc.stamp_ns(decode(m).header.stamp) // 10_000_000
+        for m in reader.messages([ifc.GROUND_TRUTH])
+    ]
     assert periods == list(range(len(periods))) and periods
     return periods
 

@@ -38,8 +38,14 @@ PAUSE_S = 5.0
 def recorded_run(process_group, out, scenario, *options, name='run', duration_s=20.0):
     """Start ``platoon run SCENARIO --duration D --record out/bag``; returns (child, bag, run dir)."""
     bag, run_dir = out / 'bag', out / 'run'
-    child = process_group.start(name, PLATOON + ['run', str(scenario), '--duration', str(duration_s), '--run-dir',
-                                                 str(run_dir), '--record', str(bag), *options])
+    child = process_group.start(
+        name, PLATOON + [
+            'run',
+            str(scenario), '--duration',
+            str(duration_s), '--run-dir',
+            str(run_dir), '--record',
+            str(bag), *options
+        ])
     return child, bag, run_dir
 
 
@@ -48,9 +54,11 @@ def periods_by_topic(bag):
     watermarks (``frame_id`` watermark) are left out."""
     found = {}
     for message in BagReader(bag).messages():
-        if message.topic in (ifc.START_TIME, ifc.SCENARIO, ifc.DIAGNOSTICS) or message.topic.endswith(ifc.MODEL):
+        if message.topic in (ifc.START_TIME, ifc.SCENARIO,
+                             ifc.DIAGNOSTICS) or message.topic.endswith(ifc.MODEL):
             continue
-        if message.topic.endswith(ifc.PREDECESSOR_CONTROL) and _cdr.frame_id(message.data) == ifc.WATERMARK_FRAME:
+        if message.topic.endswith(ifc.PREDECESSOR_CONTROL) and _cdr.frame_id(
+                message.data) == ifc.WATERMARK_FRAME:
             continue
         found.setdefault(message.topic, []).append(_cdr.stamp_ns(message.data) // 10_000_000)
     return found
@@ -69,7 +77,8 @@ def assert_bag_complete(bag, vehicles, periods, delay_periods):
         if k:
             relayed = found[f'{ns}/{ifc.PREDECESSOR_CONTROL}']
             assert relayed == list(range(len(relayed))), f'{ns}/{ifc.PREDECESSOR_CONTROL}: a gap'
-            assert len(relayed) >= periods - delay_periods, f'{ns}/{ifc.PREDECESSOR_CONTROL}: short'
+            assert len(
+                relayed) >= periods - delay_periods, f'{ns}/{ifc.PREDECESSOR_CONTROL}: short'
 
 
 @pytest.fixture
@@ -83,13 +92,15 @@ def test_recorded_runs_on_a_loaded_machine_lose_nothing(process_group, tmp_path,
     scenario = load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(20.0)
     periods = round(scenario.duration_s / scenario.control_period_s)
     for i in range(3):
-        child, bag, _ = recorded_run(process_group, tmp_path / f'run_{i}', 'paper_delay', name=f'run_{i}')
+        child, bag, _ = recorded_run(process_group, tmp_path / f'run_{i}', 'paper_delay',
+                                     name=f'run_{i}')
         assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
         assert 'incomplete' not in child.stderr()
         assert_bag_complete(bag, scenario.n_vehicles, periods, scenario.delay_periods)
 
 
-def test_a_recorder_paused_for_seconds_mid_run_loses_nothing_and_holds_the_plant(process_group, tmp_path):
+def test_a_recorder_paused_for_seconds_mid_run_loses_nothing_and_holds_the_plant(
+        process_group, tmp_path):
     scenario = load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(20.0)
     periods = round(scenario.duration_s / scenario.control_period_s)
     child, bag, run_dir = recorded_run(process_group, tmp_path, 'paper_delay')
@@ -102,7 +113,8 @@ def test_a_recorder_paused_for_seconds_mid_run_loses_nothing_and_holds_the_plant
         resume_at = time.monotonic() + PAUSE_S
         wait_until(lambda: not child.running() or time.monotonic() >= resume_at, PAUSE_S + 10,
                    'the pause to end, or the run to end without the recorder')
-        assert child.running(), f'the run ended while its recorder was paused\n{child.output_tail(40)}'
+        assert child.running(
+        ), f'the run ended while its recorder was paused\n{child.output_tail(40)}'
     finally:
         os.kill(recorder, signal.SIGCONT)
     assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)

@@ -15,10 +15,27 @@ def run_dir(tmp_path, mode='realtime', composed=False):
     """A run directory as the launcher leaves it, with vehicle_3.vehicle's parameter file."""
     params = tmp_path / 'params' / 'vehicle_3.vehicle.yaml'
     params.parent.mkdir(parents=True)
-    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'mode': mode, 'run_id': 'abc', 'index': 3}}}))
-    argv = [sys.executable, '-m', 'platoon_ros.nodes.vehicle', '--ros-args', '--params-file', str(params)]
-    (tmp_path / 'commands.json').write_text(json.dumps(
-        {'domain_id': 17, 'composed': composed, 'nodes': {'vehicle_3.vehicle': argv, 'plant': ['x']}}))
+    params.write_text(
+        yaml.safe_dump({'/**': {
+            'ros__parameters': {
+                'mode': mode,
+                'run_id': 'abc',
+                'index': 3
+            }
+        }}))
+    argv = [
+        sys.executable, '-m', 'platoon_ros.nodes.vehicle', '--ros-args', '--params-file',
+        str(params)
+    ]
+    (tmp_path / 'commands.json').write_text(
+        json.dumps({
+            'domain_id': 17,
+            'composed': composed,
+            'nodes': {
+                'vehicle_3.vehicle': argv,
+                'plant': ['x']
+            }
+        }))
     return tmp_path, argv
 
 
@@ -31,9 +48,14 @@ def test_the_command_and_domain_of_the_node(tmp_path, node):
 
 
 @pytest.mark.parametrize('kwargs,node,words', [
-    ({}, 'vehicle_9.vehicle', 'no node vehicle_9.vehicle; expected one of plant, vehicle_3.vehicle'),
-    ({'composed': True}, 'vehicle_3.vehicle', 'a composed run'),
-    ({'mode': 'lockstep'}, 'vehicle_3.vehicle', 'a lockstep run: only a realtime run'),
+    ({}, 'vehicle_9.vehicle',
+     'no node vehicle_9.vehicle; expected one of plant, vehicle_3.vehicle'),
+    ({
+        'composed': True
+    }, 'vehicle_3.vehicle', 'a composed run'),
+    ({
+        'mode': 'lockstep'
+    }, 'vehicle_3.vehicle', 'a lockstep run: only a realtime run'),
 ])
 def test_refused_with_a_clear_message(tmp_path, kwargs, node, words):
     directory, _ = run_dir(tmp_path, **kwargs)
@@ -52,9 +74,11 @@ def test_refused_while_the_node_still_runs(tmp_path):
     sleeper = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(30)', params])
     try:
         # Until the child has exec'd, its command line is still this process's.
-        wait_until(lambda: sleeper.pid in processes_whose_command(lambda args: params in args), 10.0,
-                   'the sleeper to show its command line')
-        with pytest.raises(CliError, match=rf'vehicle_3.vehicle is still running \(pid [0-9, ]*\b{sleeper.pid}\b'):
+        wait_until(lambda: sleeper.pid in processes_whose_command(lambda args: params in args),
+                   10.0, 'the sleeper to show its command line')
+        with pytest.raises(
+                CliError,
+                match=rf'vehicle_3.vehicle is still running \(pid [0-9, ]*\b{sleeper.pid}\b'):
             node_command(directory, 'vehicle_3.vehicle')
     finally:
         sleeper.kill()

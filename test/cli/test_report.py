@@ -17,7 +17,8 @@ import pytest
 @pytest.fixture(scope='module')
 def baseline_bag(tmp_path_factory):
     path = tmp_path_factory.mktemp('bags') / 'paper_baseline'
-    result = write_simulated_bag(path, SCENARIO_DIR / 'paper_baseline.yaml', 2.0, chunk_size_bytes=16_384)
+    result = write_simulated_bag(path, SCENARIO_DIR / 'paper_baseline.yaml', 2.0,
+                                 chunk_size_bytes=16_384)
     return path, result
 
 
@@ -38,21 +39,26 @@ def test_summary_is_the_summary_of_platoon_sim(baseline_bag):
 
 
 def test_the_bag_of_an_interrupted_run_is_incomplete(tmp_path):
-    write_simulated_bag(tmp_path / 'bag', SCENARIO_DIR / 'paper_baseline.yaml', 0.5, plant_status=False)
+    write_simulated_bag(tmp_path / 'bag', SCENARIO_DIR / 'paper_baseline.yaml', 0.5,
+                        plant_status=False)
     report, _, _ = build_report(tmp_path / 'bag')
     assert not report['complete']
-    assert report['warnings'] == ["the run did not end in this bag (no final platoon/plant status: interrupted?): "
-                                  "it holds 0.5 s of the scenario's 0.5 s"]
+    assert report['warnings'] == [
+        "the run did not end in this bag (no final platoon/plant status: interrupted?): "
+        "it holds 0.5 s of the scenario's 0.5 s"
+    ]
 
 
 def test_followers(baseline_bag):
     path, result = baseline_bag
     report, _, scenario = build_report(path)
     followers = report['followers']
-    assert len(followers['spacing_error_rms_m']) == len(followers['lyapunov_bound_violations']) == 5
+    assert len(followers['spacing_error_rms_m']) == len(
+        followers['lyapunov_bound_violations']) == 5
     assert len(followers['string_gain_l2']) == len(followers['string_gain_peak']) == 4
     errors = result.z_reg - scenario.equilibrium_gap_m
-    assert followers['spacing_error_max_m'] == pytest.approx(np.max(np.abs(errors), axis=0), abs=1e-6)
+    assert followers['spacing_error_max_m'] == pytest.approx(np.max(np.abs(errors), axis=0),
+                                                             abs=1e-6)
     assert followers['head_to_tail_l2'] == pytest.approx(
         followers['spacing_error_l2'][-1] / followers['spacing_error_l2'][0])
     assert followers['local_control_max_mps2'] == pytest.approx(
@@ -65,16 +71,23 @@ def test_links_and_topics(delay_bag):
     sent = len(result.t) - 1
     for k, link in enumerate(report['links'], start=1):
         assert link['link'] == f'link_{k - 1}_{k}'
-        assert (link['controls_sent'], link['controls_received'], link['controls_altered']) == (sent, sent - 20, 0)
+        assert (link['controls_sent'], link['controls_received'],
+                link['controls_altered']) == (sent, sent - 20, 0)
         assert {key: link[key] for key in LINK_STATISTICS} == LINK_STATISTICS
     assert report['topics']['/plant/ground_truth']['messages'] == len(result.t)
-    assert report['topics']['/vehicle_2/control'] == {'type': 'geometry_msgs/msg/AccelStamped', 'messages': sent}
+    assert report['topics']['/vehicle_2/control'] == {
+        'type': 'geometry_msgs/msg/AccelStamped',
+        'messages': sent
+    }
 
 
 def test_json_plots_and_html(delay_bag, tmp_path, capsys):
     path, _ = delay_bag
     out = tmp_path / 'report'
-    assert main(['report', str(path), '--json', str(out / 'report.json'), '--plots', str(out)]) == 0
+    assert main(['report',
+                 str(path), '--json',
+                 str(out / 'report.json'), '--plots',
+                 str(out)]) == 0
     report = json.loads((out / 'report.json').read_text())
     page = (out / 'index.html').read_text()
     images = re.findall(r'<img src="([^"]+)"', page)
@@ -103,7 +116,8 @@ def test_truncated_bag_is_reported_as_far_as_it_was_recovered(baseline_bag, tmp_
     periods = round(report['duration_s'] / 0.01)
     assert 0 < periods < len(result.t) - 1
     # What was recovered is the run up to there.
-    assert report['min_gaps_m'] == pytest.approx(np.min(result.gaps_m[:periods + 1], axis=0).tolist(), abs=0)
+    assert report['min_gaps_m'] == pytest.approx(
+        np.min(result.gaps_m[:periods + 1], axis=0).tolist(), abs=0)
 
 
 @pytest.mark.parametrize('base,event', [('paper_merge', {'at_s': 0.2, 'merge': 6, 'behind': 2}),
@@ -112,7 +126,8 @@ def test_a_lane_event_is_reported_in_lane_order_as_platoon_sim_gives_it(tmp_path
     for source in SCENARIO_DIR.glob('*.yaml'):
         (tmp_path / source.name).write_text(source.read_text())
     scenario_path = tmp_path / f'{base}_early.yaml'
-    scenario_path.write_text(f'extends: {base}\nname: {base}_early\nevents: [{json.dumps(event)}]\n')
+    scenario_path.write_text(
+        f'extends: {base}\nname: {base}_early\nevents: [{json.dumps(event)}]\n')
     result = write_simulated_bag(tmp_path / 'bag', scenario_path, 0.5)
     report, _, scenario = build_report(tmp_path / 'bag')
     assert differences(summary(scenario, result), report, tolerance=0.0) == []

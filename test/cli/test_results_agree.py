@@ -34,7 +34,8 @@ def short_duration_s(name):
 
 def test_paper_merge_and_paper_leave_are_covered_past_their_events():
     assert {'paper_merge', 'paper_leave'} <= set(SCENARIOS)
-    assert short_duration_s('paper_merge') > load_scenario(SCENARIO_DIR / 'paper_merge.yaml').events[0].at_s
+    assert short_duration_s('paper_merge') > load_scenario(SCENARIO_DIR /
+                                                           'paper_merge.yaml').events[0].at_s
 
 
 @pytest.mark.parametrize('name', SCENARIOS)
@@ -42,9 +43,13 @@ def test_run_and_report_give_the_summary_of_sim(process_group, tmp_path, capsys,
     duration = str(short_duration_s(name))
     assert main(['sim', name, '--duration', duration, '--json', str(tmp_path / 'sim.json')]) == 0
     bag = tmp_path / 'bag'
-    child = process_group.start('run', PLATOON + ['run', name, '--duration', duration, '--composed',
-                                                  '--run-dir', str(tmp_path / 'run'), '--record', str(bag),
-                                                  '--json', str(tmp_path / 'run.json')])
+    child = process_group.start(
+        'run', PLATOON + [
+            'run', name, '--duration', duration, '--composed', '--run-dir',
+            str(tmp_path / 'run'), '--record',
+            str(bag), '--json',
+            str(tmp_path / 'run.json')
+        ])
     status = child.wait(RUN_TIMEOUT_S)
     sim, run = (json.loads((tmp_path / f'{what}.json').read_text()) for what in ('sim', 'run'))
     assert (sim['mode'], run['mode']) == ('sampled', 'graph-lockstep'), child.output_tail(40)
@@ -57,7 +62,8 @@ def test_run_and_report_give_the_summary_of_sim(process_group, tmp_path, capsys,
     assert report['mode'] == 'graph-lockstep' and differences(sim, report) == [], \
         'platoon report differs from platoon sim'
     assert report['complete'] and report['warnings'] == []
-    assert sim_lines(capsys.readouterr().out) == sim_lines(printed), 'platoon report prints the lines of platoon sim'
+    assert sim_lines(capsys.readouterr().out) == sim_lines(
+        printed), 'platoon report prints the lines of platoon sim'
 
 
 def sim_lines(out):
@@ -65,22 +71,40 @@ def sim_lines(out):
     names the runner."""
     lines = out.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith('scenario ')) + 1
-    end = next(i for i in range(start, len(lines)) if lines[i].startswith('saturated vehicles')) + 1
+    end = next(i
+               for i in range(start, len(lines)) if lines[i].startswith('saturated vehicles')) + 1
     return '\n'.join(lines[start:end])
 
 
-def test_a_vehicle_that_saturated_and_then_left_is_saturated_in_sim_and_run(process_group, tmp_path):
+def test_a_vehicle_that_saturated_and_then_left_is_saturated_in_sim_and_run(
+        process_group, tmp_path):
     """Vehicle 3's command tops the 100 m/s^2 limit in its first periods, then it leaves at 1 s:
     saturation is of the periods a vehicle drove in the lane, whichever runner logged them."""
     scenario = tmp_path / 'leave_saturated.yaml'
     for source in SCENARIO_DIR.glob('*.yaml'):
         (tmp_path / source.name).write_text(source.read_text())
-    scenario.write_text(yaml.safe_dump({'extends': 'paper_leave', 'name': 'leave_saturated', 'duration_s': 2.0,
-                                        'events': [{'at_s': 1.0, 'leave': 3}],
-                                        'limits': {'u_min_mps2': -1000.0, 'u_max_mps2': 100.0}}))
+    scenario.write_text(
+        yaml.safe_dump({
+            'extends': 'paper_leave',
+            'name': 'leave_saturated',
+            'duration_s': 2.0,
+            'events': [{
+                'at_s': 1.0,
+                'leave': 3
+            }],
+            'limits': {
+                'u_min_mps2': -1000.0,
+                'u_max_mps2': 100.0
+            }
+        }))
     assert main(['sim', str(scenario), '--json', str(tmp_path / 'sim.json')]) == 0
-    child = process_group.start('run', PLATOON + ['run', str(scenario), '--composed', '--run-dir',
-                                                  str(tmp_path / 'run'), '--json', str(tmp_path / 'run.json')])
+    child = process_group.start(
+        'run', PLATOON + [
+            'run',
+            str(scenario), '--composed', '--run-dir',
+            str(tmp_path / 'run'), '--json',
+            str(tmp_path / 'run.json')
+        ])
     assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
     sim, run = (json.loads((tmp_path / f'{what}.json').read_text()) for what in ('sim', 'run'))
     assert 3 in sim['saturated'] and differences(sim, run) == []

@@ -339,8 +339,9 @@ def _addresses(element, path):
 
 def test_host_profile_uses_only_the_own_address_and_unicast_peers():
     import xml.etree.ElementTree as ET
-    root = ET.fromstring(ros_env.host_profile_xml('10.213.0.2', ['10.213.0.1', '10.213.0.2', '10.213.0.3'],
-                                                  participants_per_host=5))
+    root = ET.fromstring(
+        ros_env.host_profile_xml('10.213.0.2', ['10.213.0.1', '10.213.0.2', '10.213.0.3'],
+                                 participants_per_host=5))
     transports = root.findall('.//dds:transport_descriptor', FASTDDS_NS)
     assert [t.findtext('dds:type', namespaces=FASTDDS_NS) for t in transports] == ['UDPv4']
     (udp,) = transports
@@ -350,14 +351,17 @@ def test_host_profile_uses_only_the_own_address_and_unicast_peers():
     assert participant.get('is_default_profile') == 'true'
     rtps = participant.find('dds:rtps', FASTDDS_NS)
     assert rtps.findtext('dds:useBuiltinTransports', namespaces=FASTDDS_NS) == 'false'
-    assert _addresses(rtps, 'dds:userTransports/dds:transport_id') == [udp.findtext('dds:transport_id',
-                                                                                     namespaces=FASTDDS_NS)]
+    assert _addresses(rtps, 'dds:userTransports/dds:transport_id') == [
+        udp.findtext('dds:transport_id', namespaces=FASTDDS_NS)
+    ]
     builtin = rtps.find('dds:builtin', FASTDDS_NS)
     assert _addresses(builtin, 'dds:metatrafficUnicastLocatorList//dds:address') == ['10.213.0.2']
     assert builtin.find('dds:metatrafficMulticastLocatorList', FASTDDS_NS) is None
     # The own address first (the host's other processes), each peer once, no port: Fast DDS tries
     # the discovery port of each participant id below maxInitialPeersRange.
-    assert _addresses(builtin, 'dds:initialPeersList//dds:address') == ['10.213.0.2', '10.213.0.1', '10.213.0.3']
+    assert _addresses(builtin, 'dds:initialPeersList//dds:address') == [
+        '10.213.0.2', '10.213.0.1', '10.213.0.3'
+    ]
     assert root.findall('.//dds:port', FASTDDS_NS) == []
 
 
@@ -379,10 +383,12 @@ def test_host_profile_rejects_a_participant_count_beyond_fast_dds_ids():
 
 
 def test_host_environment_points_at_the_written_profile(tmp_path):
-    profile = ros_env.write_host_profile(tmp_path / 'hosts' / 'a.xml', '192.168.213.10', ['192.168.213.11'])
+    profile = ros_env.write_host_profile(tmp_path / 'hosts' / 'a.xml', '192.168.213.10',
+                                         ['192.168.213.11'])
     assert '192.168.213.11' in profile.read_text()
     env = ros_env.host_environment(9, profile, {'PATH': '/usr/bin'})
-    assert env['FASTDDS_DEFAULT_PROFILES_FILE'] == env['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(profile)
+    assert env['FASTDDS_DEFAULT_PROFILES_FILE'] == env['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(
+        profile)
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
     assert env['ROS_DOMAIN_ID'] == '9' and env['RMW_IMPLEMENTATION'] == 'rmw_fastrtps_cpp'
     with pytest.raises(FileNotFoundError, match='missing.xml not found'):

@@ -17,16 +17,23 @@ BURSTY = {'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.2, 'ge_p_good_
 
 @pytest.mark.parametrize('name,links', [
     ('bursty', BURSTY),
-    ('outage', {'outages_s': [[1.0, 1.6]], 'duplicate_probability': 0.1, 'duplicate_delay_s': 0.05}),
+    ('outage', {
+        'outages_s': [[1.0, 1.6]],
+        'duplicate_probability': 0.1,
+        'duplicate_delay_s': 0.05
+    }),
 ])
-def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_group, tmp_path, name, links):
-    path = scenario_file(tmp_path, name, extends='paper_delay', duration_s=3.0, seed=3, links=links)
+def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_group, tmp_path, name,
+                                                                     links):
+    path = scenario_file(tmp_path, name, extends='paper_delay', duration_s=3.0, seed=3,
+                         links=links)
     bag = tmp_path / f'{name}_bag'
     summary, truth = platoon_run(process_group, tmp_path, name, path, '--record', str(bag))
     expected = oracle(path)
     sources = expected.extra['link_sources']
     assert all(s['autonomous'] > 0 for s in sources), sources  # the faults made every follower degrade
-    assert np.array_equal(truth['u'][:-1], expected.u[:-1]), 'controls differ from the emulated links'
+    assert np.array_equal(truth['u'][:-1],
+                          expected.u[:-1]), 'controls differ from the emulated links'
     assert np.array_equal(truth['y'], expected.y)
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0
     # The bag says when and why each follower degraded.
@@ -41,6 +48,8 @@ def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_gro
         assert any(mode == 'autonomous' and 'no predecessor control for period' in reason for mode, reason in seen), \
             (name_, seen)
     # A degraded follower replays exactly too: the relay's watermarks are in the bag.
-    replay = process_group.start(f'replay_{name}', PLATOON + ['replay', str(bag), '--vehicle', '3'])
+    replay = process_group.start(f'replay_{name}',
+                                 PLATOON + ['replay', str(bag), '--vehicle', '3'])
     assert replay.wait(120) == 0, replay.output_tail(20)
-    assert '300 controls compared: largest |replayed - recorded| = 0 m/s^2' in replay.stdout(), replay.stdout()
+    assert '300 controls compared: largest |replayed - recorded| = 0 m/s^2' in replay.stdout(
+    ), replay.stdout()

@@ -38,11 +38,17 @@ def platoon_run(process_group, tmp_path, name, scenario, *options):
     """Run ``platoon run`` to completion; returns (summary dict, ground truth dict: t, y, v, u, wall_s
     of platoon_ros.cli.recorded.GroundTruth)."""
     run_dir = tmp_path / name
-    child = process_group.start(name, PLATOON + ['run', str(scenario), '--run-dir', str(run_dir),
-                                                 '--json', str(run_dir / 'summary.json'), *options])
+    child = process_group.start(
+        name, PLATOON + [
+            'run',
+            str(scenario), '--run-dir',
+            str(run_dir), '--json',
+            str(run_dir / 'summary.json'), *options
+        ])
     child.wait(RUN_TIMEOUT_S)
     assert child.popen.returncode == 0, child.output_tail(40)
-    return json.loads((run_dir / 'summary.json').read_text()), plant_record(run_dir, scenario).truth._asdict()
+    return json.loads(
+        (run_dir / 'summary.json').read_text()), plant_record(run_dir, scenario).truth._asdict()
 
 
 def scenario_file(tmp_path, name, **overrides):
@@ -69,13 +75,21 @@ def test_lockstep_baseline_reproduces_platoon_sim_at_every_period(process_group,
     gaps = truth['y'][:, :-1] - truth['y'][:, 1:]
     assert np.max(np.abs(gaps - expected.gaps_m)) < 1e-9
     assert np.array_equal(truth['u'][:-1], expected.u[:-1]), 'controls differ from the oracle'
-    assert summary['collision'] is False and summary['final_gaps_m'] == pytest.approx(list(expected.gaps_m[-1]))
+    assert summary['collision'] is False and summary['final_gaps_m'] == pytest.approx(
+        list(expected.gaps_m[-1]))
 
 
 def test_two_lockstep_runs_with_the_same_seed_publish_identical_controls(process_group, tmp_path):
-    path = scenario_file(tmp_path, 'noisy_jitter', extends='paper_delay', duration_s=2.0, seed=11,
-                         sensors={'gap_std_m': 0.02, 'rel_speed_std_mps': 0.02, 'speed_std_mps': 0.01},
-                         links={'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.1})
+    path = scenario_file(
+        tmp_path, 'noisy_jitter', extends='paper_delay', duration_s=2.0, seed=11, sensors={
+            'gap_std_m': 0.02,
+            'rel_speed_std_mps': 0.02,
+            'speed_std_mps': 0.01
+        }, links={
+            'delay_model': 'uniform',
+            'delay_s': 0.2,
+            'jitter_s': 0.1
+        })
     _, first = platoon_run(process_group, tmp_path, 'first', path)
     _, second = platoon_run(process_group, tmp_path, 'second', path)
     assert np.array_equal(first['u'], second['u'], equal_nan=True)
@@ -116,17 +130,27 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     path = scenario_file(tmp_path, 'baseline_rt', extends='paper_baseline', duration_s=10.0)
     links = {}
     node = Node('diagnostics_listener', context=rclpy_context)
-    node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, lambda msg: links.update(
-        {s.name: {kv.key: kv.value for kv in s.values} for s in msg.status if s.name.startswith('platoon/link_')}),
-        ifc.DIAGNOSTICS_QOS)
+    node.create_subscription(
+        DiagnosticArray, ifc.DIAGNOSTICS, lambda msg: links.update({
+            s.name: {
+                kv.key: kv.value
+                for kv in s.values
+            }
+            for s in msg.status if s.name.startswith('platoon/link_')
+        }), ifc.DIAGNOSTICS_QOS)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
     run_dir = tmp_path / 'realtime'
-    child = process_group.start('realtime', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
-                                                       str(run_dir), '--json', str(run_dir / 'summary.json')])
+    child = process_group.start(
+        'realtime', PLATOON + [
+            'run',
+            str(path), '--mode', 'realtime', '--run-dir',
+            str(run_dir), '--json',
+            str(run_dir / 'summary.json')
+        ])
     try:
-        wait_until(lambda: child.popen.poll() is not None, RUN_TIMEOUT_S, 'the realtime run to end',
-                   step=lambda: executor.spin_once(timeout_sec=0.05))
+        wait_until(lambda: child.popen.poll() is not None, RUN_TIMEOUT_S,
+                   'the realtime run to end', step=lambda: executor.spin_once(timeout_sec=0.05))
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -145,7 +169,9 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
 def test_the_launcher_stops_every_node_on_sigint_and_sigterm(process_group, tmp_path):
     for signum in (signal.SIGINT, signal.SIGTERM):
         run_dir = tmp_path / f'stopped_{signum.name}'
-        child = process_group.start(f'launcher_{signum.name}', PLATOON + ['run', 'paper_delay', '--run-dir', str(run_dir)])
+        child = process_group.start(
+            f'launcher_{signum.name}', PLATOON +
+            ['run', 'paper_delay', '--run-dir', str(run_dir)])
         wait_until(lambda: _started(run_dir), 60.0, 'the plant to start the run')
         nodes = _node_pids(run_dir)
         assert len(nodes) == 12

@@ -21,7 +21,12 @@ pytestmark = pytest.mark.slow
 
 GAMMA = [0.003, 0.007, 0.011, 0.015, 0.019, 0.023]
 DRAG = [0.3, 0.4, 0.45, 0.5, 0.6, 0.7]
-FAST_SINUSOID = {'profile': 'sinusoid', 'torque_nm': 15.0, 'amplitude_nm': 3.0, 'frequency_hz': 0.5}
+FAST_SINUSOID = {
+    'profile': 'sinusoid',
+    'torque_nm': 15.0,
+    'amplitude_nm': 3.0,
+    'frequency_hz': 0.5
+}
 
 
 def law_scenario(tmp_path, law, theta_s, lag_s=0.0, vehicles=6, **overrides):
@@ -33,7 +38,11 @@ def law_scenario(tmp_path, law, theta_s, lag_s=0.0, vehicles=6, **overrides):
     raw.update(name=name, duration_s=2.0, theta_s=theta_s, links={'delay_s': theta_s},
                plant={'actuation_lag_s': lag_s}, leader=FAST_SINUSOID, **overrides)
     raw['controller'] = {**raw['controller'], 'law': law}
-    raw['vehicles'] = {**raw['vehicles'], 'count': vehicles, 'gamma': GAMMA[:vehicles], 'drag': DRAG[:vehicles]}
+    raw['vehicles'] = {
+        **raw['vehicles'], 'count': vehicles,
+        'gamma': GAMMA[:vehicles],
+        'drag': DRAG[:vehicles]
+    }
     path = tmp_path / f'{name}.yaml'
     path.write_text(yaml.safe_dump(raw))
     return path
@@ -44,7 +53,8 @@ def assert_bit_for_bit(truth, path):
     assert truth['y'].shape == expected.y.shape == (201, load_scenario(path).n_vehicles)
     assert np.array_equal(truth['u'][:-1], expected.u[:-1]), 'controls differ from the oracle'
     assert np.array_equal(truth['y'], expected.y) and np.array_equal(truth['v'], expected.v)
-    assert np.ptp(expected.u[:, 1:]) > 0.05, 'the controls must move for the comparison to mean something'
+    assert np.ptp(
+        expected.u[:, 1:]) > 0.05, 'the controls must move for the comparison to mean something'
 
 
 @pytest.mark.parametrize('law,theta_s,lag_s', [
@@ -52,14 +62,16 @@ def assert_bit_for_bit(truth, path):
     ('ploeg', 0.0, 0.0), ('ploeg', 0.05, 0.1),
     ('path', 0.0, 0.0), ('path', 0.05, 0.1),
 ])
-def test_lockstep_composed_run_of_a_comparison_law_is_the_offline_run(process_group, tmp_path, law, theta_s, lag_s):
+def test_lockstep_composed_run_of_a_comparison_law_is_the_offline_run(
+        process_group, tmp_path, law, theta_s, lag_s):
     path = law_scenario(tmp_path, law, theta_s, lag_s)
     summary, truth = platoon_run(process_group, tmp_path, 'composed', path, '--composed')
     assert_bit_for_bit(truth, path)
     assert summary['collision'] is False
 
 
-def test_path_with_one_process_per_node_and_jittered_links_is_the_offline_run(process_group, tmp_path):
+def test_path_with_one_process_per_node_and_jittered_links_is_the_offline_run(
+        process_group, tmp_path):
     """Three relays per follower (predecessor, leader control, leader speed), each drawing its own
     delays below theta: the stamps and watermarks make the run exactly the offline one."""
     path = law_scenario(tmp_path, 'path', 0.05, 0.1, vehicles=4)
@@ -73,8 +85,11 @@ def test_path_with_one_process_per_node_and_jittered_links_is_the_offline_run(pr
 
 
 def test_compare_ros_agrees_with_the_offline_comparison(process_group, tmp_path):
-    options = ['compare', 'compare_base', '--controllers', 'paper,ploeg,path', '--delays', '0.05', '--leader', 'sinusoid',
-               '--duration', '3', '--vehicles', '4', '--settle', '0.5', '--record-every', '2']
+    options = [
+        'compare', 'compare_base', '--controllers', 'paper,ploeg,path', '--delays', '0.05',
+        '--leader', 'sinusoid', '--duration', '3', '--vehicles', '4', '--settle', '0.5',
+        '--record-every', '2'
+    ]
     offline_out, ros_out = tmp_path / 'offline', tmp_path / 'ros'
     for name, out, extra in (('offline', offline_out, []), ('ros', ros_out, ['--ros'])):
         child = process_group.start(name, PLATOON + options + ['--out', str(out)] + extra)
@@ -87,8 +102,9 @@ def test_compare_ros_agrees_with_the_offline_comparison(process_group, tmp_path)
     for a, b in zip(offline, ros):
         assert {**a, 'runner': 'ros-lockstep-composed'} == b, a['law']
     assert '| ros-lockstep-composed |' in (ros_out / 'comparison.md').read_text()
-    assert sorted(p.name for p in (ros_out / 'runs').iterdir()) == ['00_paper_theta0.05', '01_ploeg_theta0.05',
-                                                                 '02_path_theta0.05']
+    assert sorted(p.name for p in (ros_out / 'runs').iterdir()) == [
+        '00_paper_theta0.05', '01_ploeg_theta0.05', '02_path_theta0.05'
+    ]
 
 
 @pytest.mark.parametrize('parameters,named', [
@@ -106,4 +122,5 @@ def test_a_bad_controller_parameter_exits_2_naming_it(process_group, parameters,
     vehicle = process_group.start('vehicle', argv)
     assert vehicle.wait(15.0) == 2, vehicle.output_tail()
     err = vehicle.stderr()
-    assert f'vehicle: parameter {named}: expected' in err and 'Traceback' not in err, vehicle.output_tail()
+    assert f'vehicle: parameter {named}: expected' in err and 'Traceback' not in err, vehicle.output_tail(
+    )

@@ -44,7 +44,8 @@ WATCHED = CUT_HOST + 1
 RECOVERY_S = 2.0
 CONNECT_TIMEOUT_S = 60.0
 PROBE = str(Path(__file__).resolve().parents[1] / 'diagnostics_probe.py')
-_HOST_VARIABLES = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+_HOST_VARIABLES = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
+                   'ROS_AUTOMATIC_DISCOVERY_RANGE')
 
 
 @pytest.fixture
@@ -74,18 +75,21 @@ def counts(status):
 
 # hosts before process_group: the children are stopped before their namespaces are deleted.
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
-def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, process_group, ros_domain, tmp_path):
+def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, process_group,
+                                                                   ros_domain, tmp_path):
     scenario = shipped('paper_baseline', duration_s=DURATION_S, vehicles__count=VEHICLES)
     truth_path = tmp_path / 'ground_truth'
     plan = node_plan(scenario, 'realtime', output_path=truth_path)
     envs = []
     for i, address in enumerate(hosts.addresses):
-        profile = write_host_profile(tmp_path / 'profiles' / f'host_{i}.xml', address, hosts.addresses)
+        profile = write_host_profile(tmp_path / 'profiles' / f'host_{i}.xml', address,
+                                     hosts.addresses)
         env = host_environment(ros_domain, profile)
         envs.append({name: env[name] for name in _HOST_VARIABLES})
     (tmp_path / 'params').mkdir()
 
-    probe = process_group.start('diagnostics_probe', hosts.command(0, [sys.executable, PROBE]), env=envs[0])
+    probe = process_group.start('diagnostics_probe', hosts.command(0, [sys.executable, PROBE]),
+                                env=envs[0])
     wait_until(lambda: 'listening' in probe.stdout(), 30.0, 'the diagnostics probe to subscribe')
     nodes = {}
     for spec in plan:
@@ -93,17 +97,21 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
         params = tmp_path / 'params' / f'{name}.yaml'
         params.write_text(spec.params_yaml())
         argv = [sys.executable, '-m', spec.module, *spec.ros_arguments(params)]
-        nodes[name] = process_group.start(name, hosts.command(host_of(spec), argv), env=envs[host_of(spec)])
+        nodes[name] = process_group.start(name, hosts.command(host_of(spec), argv),
+                                          env=envs[host_of(spec)])
     plant = nodes['plant']
 
     def started():
         for name, child in nodes.items():
             assert child.running() or name == 'plant', child.output_tail()
         return 'run starts' in plant.stderr() + plant.stdout()
-    wait_until(started, CONNECT_TIMEOUT_S, 'the graph to connect across the hosts (the plant starts the run)')
+
+    wait_until(started, CONNECT_TIMEOUT_S,
+               'the graph to connect across the hosts (the plant starts the run)')
     start_s = time.time()
 
-    wait_until(lambda: time.time() >= start_s + CUT_AT_S, CUT_AT_S + 1.0, 'the time to cut the link')
+    wait_until(lambda: time.time() >= start_s + CUT_AT_S, CUT_AT_S + 1.0,
+               'the time to cut the link')
     cut_s = time.time()
     hosts.cut(CUT_HOST)
     try:
@@ -115,7 +123,8 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
 
     assert plant.wait(DURATION_S + 60.0) == 0, plant.output_tail(30)
     for name, child in nodes.items():
-        assert child.running() or name == 'plant', f'{name} exited during the run\n{child.output_tail()}'
+        assert child.running(
+        ) or name == 'plant', f'{name} exited during the run\n{child.output_tail()}'
 
     record = plant_output(truth_path, scenario)
     y, late = record.truth.y, record.per_vehicle('late_controls')
@@ -136,7 +145,8 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
     # Degraded during the cut: vehicle_2 held vehicle_1's last control, then drove autonomously.
     assert held_recovered - held_before >= 0.5 * cut_periods, (before[-1], after[0])
     during = [s for s in statuses if cut_s < s['wall_s'] < restored_s]
-    assert any(s['values']['mode'] == 'autonomous' for s in during), [s['values']['mode'] for s in during]
+    assert any(s['values']['mode'] == 'autonomous'
+               for s in during), [s['values']['mode'] for s in during]
     assert after[-1]['values']['mode'] == 'cooperative', after[-1]
     # Recovered: fresh controls flow again and the held count no longer grows (a few held periods
     # from a busy machine are tolerated).

@@ -21,11 +21,18 @@ pytestmark = pytest.mark.slow
     ('paper_leave', {'at_s': 1.0, 'leave': 3}, ()),
     ('paper_merge', {'at_s': 1.0, 'merge': 6, 'behind': 2}, ('--composed', '--record', 'BAG')),
 ])
-def test_a_lane_event_through_the_graph_is_the_offline_run(process_group, tmp_path, base, event, options):
+def test_a_lane_event_through_the_graph_is_the_offline_run(process_group, tmp_path, base, event,
+                                                           options):
     for source in SCENARIO_DIR.glob('*.yaml'):
         shutil.copy(source, tmp_path)
     path = tmp_path / f'{base}_short.yaml'
-    path.write_text(yaml.safe_dump({'extends': base, 'name': f'{base}_short', 'duration_s': 3.0, 'events': [event]}))
+    path.write_text(
+        yaml.safe_dump({
+            'extends': base,
+            'name': f'{base}_short',
+            'duration_s': 3.0,
+            'events': [event]
+        }))
     options = [str(tmp_path / 'bag') if option == 'BAG' else option for option in options]
     # With --record, platoon run also checks the bag: a vehicle outside the lane publishes nothing.
     run_summary, truth = platoon_run(process_group, tmp_path, base, path, *options)

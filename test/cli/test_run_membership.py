@@ -20,8 +20,10 @@ pytestmark = pytest.mark.slow
 
 def vehicle_argv(k, *params):
     """A vehicle node started by hand in namespace /vehicle_<k>, as a leftover of an earlier run would be."""
-    return [sys.executable, '-m', 'platoon_ros.nodes.vehicle', '--ros-args', '-r', f'__ns:=/vehicle_{k}',
-            '-p', f'index:={k}', '-p', 'mode:=realtime', *params]
+    return [
+        sys.executable, '-m', 'platoon_ros.nodes.vehicle', '--ros-args', '-r',
+        f'__ns:=/vehicle_{k}', '-p', f'index:={k}', '-p', 'mode:=realtime', *params
+    ]
 
 
 def in_graph(context, fqn, topic):
@@ -45,7 +47,9 @@ def started_realtime_run(process_group, tmp_path):
     """``platoon run`` of a 60 s realtime paper_baseline, once the plant has started it: (child, run dir)."""
     path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
     run_dir = tmp_path / 'run'
-    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir)])
+    run = process_group.start(
+        'run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
+                          str(run_dir)])
     plant_log = run_dir / 'logs' / 'plant.log'
     wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
                f'the run to start\n{run.output_tail()}')
@@ -55,24 +59,30 @@ def started_realtime_run(process_group, tmp_path):
 # Under heavy load (a full suite beside it) the run once missed the foreign node both before it started
 # and during its 12 s: an open defect of the foreign check (issue 11's note), hence the reruns.
 @pytest.mark.flaky(reruns=2)
-def test_a_foreign_node_on_the_given_domain_stops_platoon_run_before_it_starts(process_group, rclpy_context, tmp_path):
+def test_a_foreign_node_on_the_given_domain_stops_platoon_run_before_it_starts(
+        process_group, rclpy_context, tmp_path):
     foreign = process_group.start('leftover', vehicle_argv(4))
     in_graph(rclpy_context, '/vehicle_4/vehicle', '/vehicle_4/model')
-    run = process_group.start('run', PLATOON + ['run', 'paper_baseline', '--duration', '1', '--run-dir',
-                                                str(tmp_path / 'run')])
+    run = process_group.start(
+        'run',
+        PLATOON + ['run', 'paper_baseline', '--duration', '1', '--run-dir',
+                   str(tmp_path / 'run')])
     assert run.wait(60.0) != 0, run.output_tail()
     # Found while platoon run listened before starting its nodes; on a heavily loaded machine discovery
     # can take longer than that, and the run's own check then stops it as it starts.
-    before = re.search(r'ROS domain \d+: node /vehicle_4/vehicle publishes .*/vehicle_4/model.*, not started by '
-                       r'this run; stop them or choose another domain', run.stderr())
-    during = re.search(r'node /vehicle_4/vehicle publishes .*: this run did not start it; stopping the run',
-                       run.stderr())
+    before = re.search(
+        r'ROS domain \d+: node /vehicle_4/vehicle publishes .*/vehicle_4/model.*, not started by '
+        r'this run; stop them or choose another domain', run.stderr())
+    during = re.search(
+        r'node /vehicle_4/vehicle publishes .*: this run did not start it; stopping the run',
+        run.stderr())
     assert before or during, run.stderr()
     assert foreign.running()
 
 
-def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group, rclpy_context, ros_domain,
-                                                                     monkeypatch, capsys):
+def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group, rclpy_context,
+                                                                   ros_domain, monkeypatch,
+                                                                   capsys):
     process_group.start('leftover', vehicle_argv(4))
     in_graph(rclpy_context, '/vehicle_4/vehicle', '/vehicle_4/model')
     # The first lease is the test's own domain, where the leftover runs; the next ones are real leases.
@@ -88,7 +98,8 @@ def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group
     assert 'not started by this run; moving to another ROS domain' in err, err
 
 
-def test_a_foreign_node_publishing_into_a_running_run_stops_it_naming_the_node(process_group, tmp_path):
+def test_a_foreign_node_publishing_into_a_running_run_stops_it_naming_the_node(
+        process_group, tmp_path):
     run, run_dir = started_realtime_run(process_group, tmp_path)
     intruder = process_group.start('intruder', vehicle_argv(9))  # no run id: started by hand
     assert run.wait(30.0) != 0, run.output_tail()
@@ -101,8 +112,9 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
     run, run_dir = started_realtime_run(process_group, tmp_path)
     leftover = process_group.start('leftover', vehicle_argv(9, '-p', 'run_id:=an_older_run'))
     assert leftover.wait(30.0) == 4, leftover.output_tail()
-    assert re.search(r'/platoon/run announces run [0-9a-f]{12}, not run an_older_run of this node: not taking part',
-                     leftover.stderr()), leftover.stderr()
+    assert re.search(
+        r'/platoon/run announces run [0-9a-f]{12}, not run an_older_run of this node: not taking part',
+        leftover.stderr()), leftover.stderr()
     assert 'Traceback' not in leftover.stderr()
 
 
@@ -114,12 +126,17 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
                          vehicles={'initial_gap_m': 'equilibrium'})
     _, lockstep = platoon_run(process_group, tmp_path, 'lockstep', path)
     run_dir = tmp_path / 'realtime'
-    child = process_group.start('realtime', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
-                                                       str(run_dir), '--json', str(run_dir / 'summary.json')],
-                                env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
+    child = process_group.start(
+        'realtime', PLATOON + [
+            'run',
+            str(path), '--mode', 'realtime', '--run-dir',
+            str(run_dir), '--json',
+            str(run_dir / 'summary.json')
+        ], env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
     assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
     # The plant started the clock after vehicle 5 had blocked for 3 s (ROS log times, s).
-    hook_s = _log_time(run_dir / 'logs' / 'vehicle_5.vehicle.log', 'test hook PLATOON_TEST_READY_DELAY')
+    hook_s = _log_time(run_dir / 'logs' / 'vehicle_5.vehicle.log',
+                       'test hook PLATOON_TEST_READY_DELAY')
     start_s = _log_time(run_dir / 'logs' / 'plant.log', 'run starts')
     assert start_s - hook_s >= 3.0, (hook_s, start_s)
     record = plant_record(run_dir, path)
@@ -131,7 +148,8 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
     # The health is on stdout in one line and in the JSON summary.
     health = json.loads((run_dir / 'summary.json').read_text())['health']
     lines = [line for line in child.stdout().splitlines() if line.startswith('health: ')]
-    assert len(lines) == 1 and (lines[0].startswith('health: DEGRADED: ') == health['degraded']), lines
+    assert len(lines) == 1 and (lines[0].startswith('health: DEGRADED: ')
+                                == health['degraded']), lines
     assert health['watchdog_braked_periods'] == 0, health
 
 
@@ -150,4 +168,5 @@ def test_every_node_leaves_when_platoon_run_is_killed(process_group, tmp_path):
     # /platoon/run's liveliness lease (1.5 s), then each node's exit.
     wait_until(lambda: not _node_pids(run_dir), 5.0, 'every node of the killed run to leave')
     for log in (run_dir / 'logs').glob('*.log'):
-        assert 'platoon run is gone (/platoon/run lost its liveliness); leaving' in log.read_text(), log
+        assert 'platoon run is gone (/platoon/run lost its liveliness); leaving' in log.read_text(
+        ), log

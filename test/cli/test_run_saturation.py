@@ -26,24 +26,45 @@ def leaver_saturates(directory):
     for source in SCENARIO_DIR.glob('*.yaml'):
         shutil.copy(source, directory)
     path = directory / 'leave_saturated.yaml'
-    path.write_text(yaml.safe_dump({
-        'extends': 'paper_leave', 'name': 'leave_saturated', 'duration_s': 2.0,
-        'events': [{'at_s': 1.0, 'leave': LEAVER}],
-        'vehicles': {'initial_gap_m': [11.0, 11.0, 3.0, 11.0, 11.0]}, 'limits': {'u_min_mps2': -10.0}}))
+    path.write_text(
+        yaml.safe_dump({
+            'extends': 'paper_leave',
+            'name': 'leave_saturated',
+            'duration_s': 2.0,
+            'events': [{
+                'at_s': 1.0,
+                'leave': LEAVER
+            }],
+            'vehicles': {
+                'initial_gap_m': [11.0, 11.0, 3.0, 11.0, 11.0]
+            },
+            'limits': {
+                'u_min_mps2': -10.0
+            }
+        }))
     return path
 
 
-def test_a_vehicle_that_saturated_and_left_is_reported_alike_offline_and_in_the_graph(process_group, tmp_path):
+def test_a_vehicle_that_saturated_and_left_is_reported_alike_offline_and_in_the_graph(
+        process_group, tmp_path):
     path = leaver_saturates(tmp_path)
     scenario = load_scenario(path)
     offline = simulate_sampled(scenario)
     clipped = offline.u[:-1, LEAVER] < scenario.limits.u_min_mps2
     leave_period = scenario.events[0].period
-    assert clipped[:leave_period].any() and not clipped[leave_period:].any(), 'the scenario saturates the leaver early'
+    assert clipped[:leave_period].any(
+    ) and not clipped[leave_period:].any(), 'the scenario saturates the leaver early'
 
-    sim = process_group.start('sim', PLATOON + ['sim', str(path), '--json', str(tmp_path / 'sim.json')])
-    run = process_group.start('run', PLATOON + ['run', str(path), '--run-dir', str(tmp_path / 'run'),
-                                                '--json', str(tmp_path / 'run.json')])
+    sim = process_group.start(
+        'sim', PLATOON +
+        ['sim', str(path), '--json', str(tmp_path / 'sim.json')])
+    run = process_group.start(
+        'run', PLATOON + [
+            'run',
+            str(path), '--run-dir',
+            str(tmp_path / 'run'), '--json',
+            str(tmp_path / 'run.json')
+        ])
     assert sim.wait(120) == 0, sim.output_tail(20)
     assert run.wait(RUN_TIMEOUT_S) == 0, run.output_tail(40)
     sim_report = json.loads((tmp_path / 'sim.json').read_text())
@@ -52,4 +73,5 @@ def test_a_vehicle_that_saturated_and_left_is_reported_alike_offline_and_in_the_
     assert run_report['saturated'] == sim_report['saturated']
     record = plant_record(tmp_path / 'run', path)
     assert record.status['saturated'] == str(np.flatnonzero(offline.saturated).tolist())
-    assert np.array_equal(record.truth.u[:-1], offline.u[:-1]), 'the graph is the offline run bit for bit'
+    assert np.array_equal(record.truth.u[:-1],
+                          offline.u[:-1]), 'the graph is the offline run bit for bit'

@@ -7,16 +7,21 @@ import sys
 from platoon_ros.cli.main import main
 import pytest
 
-REQUIRED = ('vehicles', 'duration_s', 'collision', 'min_gap_m', 'final_gaps_m', 'final_rel_speeds_mps',
-            'max_abs_rel_speed_mps', 'saturated')
+REQUIRED = ('vehicles', 'duration_s', 'collision', 'min_gap_m', 'final_gaps_m',
+            'final_rel_speeds_mps', 'max_abs_rel_speed_mps', 'saturated')
 
 
 def test_sim_writes_summary_json_and_plots(tmp_path, capsys):
     out = tmp_path / 'summary.json'
-    assert main(['sim', 'paper_delay', '--duration', '3', '--json', str(out), '--plots', str(tmp_path / 'p')]) == 0
+    assert main([
+        'sim', 'paper_delay', '--duration', '3', '--json',
+        str(out), '--plots',
+        str(tmp_path / 'p')
+    ]) == 0
     summary = json.loads(out.read_text())
     assert all(key in summary for key in REQUIRED)
-    assert summary['vehicles'] == 6 and summary['duration_s'] == 3.0 and summary['collision'] is False
+    assert summary['vehicles'] == 6 and summary['duration_s'] == 3.0 and summary[
+        'collision'] is False
     pngs = sorted(p.name for p in (tmp_path / 'p').glob('*.png'))
     assert pngs == ['paper_delay_absolute.png', 'paper_delay_relative.png']
     assert all((tmp_path / 'p' / p).stat().st_size > 10_000 for p in pngs)
@@ -25,7 +30,9 @@ def test_sim_writes_summary_json_and_plots(tmp_path, capsys):
 
 def test_sim_continuous_mode(tmp_path):
     out = tmp_path / 's.json'
-    assert main(['sim', 'paper_baseline', '--mode', 'continuous', '--duration', '2', '--json', str(out)]) == 0
+    assert main(
+        ['sim', 'paper_baseline', '--mode', 'continuous', '--duration', '2', '--json',
+         str(out)]) == 0
     assert json.loads(out.read_text())['mode'] == 'continuous'
 
 
@@ -34,7 +41,8 @@ def test_sim_continuous_mode(tmp_path):
     (['sim', 'missing.yaml'], 'scenario file not found'),
     (['sim', 'paper_baseline', '--duration', '-5'], 'duration_s: expected a finite number > 0'),
     (['sim', 'paper_delay', '--mode', 'continuous'], 'the continuous mode is delay-free'),
-    (['tune', 'paper_baseline', '--cost', 'g1', '--beta-max', '10'], 'beta_max: expected more than alpha'),
+    (['tune', 'paper_baseline', '--cost', 'g1', '--beta-max', '10'
+      ], 'beta_max: expected more than alpha'),
 ])
 def test_bad_input_exits_2_with_one_clear_line(argv, words, capsys):
     assert main(argv) == 2
@@ -44,17 +52,21 @@ def test_bad_input_exits_2_with_one_clear_line(argv, words, capsys):
 
 def test_bad_scenario_file_names_the_field(tmp_path, capsys):
     bad = tmp_path / 'bad.yaml'
-    bad.write_text('name: bad\nduration_s: 10\ncontrol_period_s: 0.01\nvehicles: {count: 3, gamma: 0.01, '
-                   'drag: 0.4, initial_gap_m: 5, initial_speed_mps: 10}\nfollower: {beta: 20}\n'
-                   'leader: {profile: constant, torque_nm: 10}\n')
+    bad.write_text(
+        'name: bad\nduration_s: 10\ncontrol_period_s: 0.01\nvehicles: {count: 3, gamma: 0.01, '
+        'drag: 0.4, initial_gap_m: 5, initial_speed_mps: 10}\nfollower: {beta: 20}\n'
+        'leader: {profile: constant, torque_nm: 10}\n')
     assert main(['sim', str(bad)]) == 2
     assert 'bad.yaml: follower.beta: vehicle 1 has beta = 20' in capsys.readouterr().err
 
 
 def test_tune_prints_the_table_and_writes_best_beta(tmp_path, capsys):
     out = tmp_path / 'tune.json'
-    assert main(['tune', 'paper_baseline', '--cost', 'g2', '--grid', '3', '--duration', '10', '--json', str(out),
-                 '--plot', str(tmp_path / 'tune.png')]) == 0
+    assert main([
+        'tune', 'paper_baseline', '--cost', 'g2', '--grid', '3', '--duration', '10', '--json',
+        str(out), '--plot',
+        str(tmp_path / 'tune.png')
+    ]) == 0
     report = json.loads(out.read_text())
     assert len(report['grid']) == 3 and report['best_beta'] in [e['beta'] for e in report['grid']]
     assert report['horizon_s'] == 10.0 and report['leader'] == 'pulses'

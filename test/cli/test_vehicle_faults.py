@@ -34,7 +34,9 @@ def process_of(params_file):
             if str(params_file) not in argv:
                 continue
             with open(f'/proc/{entry}/environ', 'rb') as f:
-                env = dict(item.split('=', 1) for item in f.read().decode(errors='replace').split('\0') if '=' in item)
+                env = dict(
+                    item.split('=', 1) for item in f.read().decode(errors='replace').split('\0')
+                    if '=' in item)
         except OSError:
             continue
         return int(entry), argv, env
@@ -57,51 +59,67 @@ def statuses(bag, name):
         msg = decode(message)
         for status in msg.status:
             if status.name == name:
-                found.append((ifc.stamp_ns(msg.header.stamp) * 1e-9, {kv.key: kv.value for kv in status.values}))
+                found.append((ifc.stamp_ns(msg.header.stamp) * 1e-9, {
+                    kv.key: kv.value
+                    for kv in status.values
+                }))
     return found
 
 
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
-def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node_rejoins(process_group, tmp_path):
+def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node_rejoins(
+        process_group, tmp_path):
     # From equilibrium: the start's transient (2 m gaps) is not what this test is about.
     path = scenario_file(tmp_path, 'kill', extends='paper_baseline', duration_s=DURATION_S,
                          vehicles={'initial_gap_m': 'equilibrium'})
     run_dir, bag = tmp_path / 'run', tmp_path / 'bag'
-    run = process_group.start('run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir', str(run_dir),
-                                                '--json', str(run_dir / 'summary.json'), '--record', str(bag),
-                                                '--strict'])
+    run = process_group.start(
+        'run', PLATOON + [
+            'run',
+            str(path), '--mode', 'realtime', '--run-dir',
+            str(run_dir), '--json',
+            str(run_dir / 'summary.json'), '--record',
+            str(bag), '--strict'
+        ])
     plant_log = run_dir / 'logs' / 'plant.log'
     wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
                f'the run to start\n{run.output_tail()}')
     started = time.monotonic()
-    wait_until(lambda: time.monotonic() - started >= KILL_AT_S, KILL_AT_S + 1.0, 'the time to kill vehicle 3')
+    wait_until(lambda: time.monotonic() - started >= KILL_AT_S, KILL_AT_S + 1.0,
+               'the time to kill vehicle 3')
     pid, _, _ = process_of(run_dir / 'params' / f'vehicle_{VICTIM}.vehicle.yaml')
     os.kill(pid, signal.SIGKILL)
     killed_s = time.time()
     time.sleep(DOWN_S)  # vehicle 3 stays dead
     # README's restart: one command.
-    restarted = process_group.start('vehicle_3_restarted',
-                                    PLATOON + ['rejoin', str(run_dir), f'vehicle_{VICTIM}.vehicle'])
-    wait_until(lambda: 'joining the running platoon' in restarted.stderr() + restarted.stdout(), 20.0,
-               f'the restarted vehicle to join\n{restarted.output_tail()}')
+    restarted = process_group.start(
+        'vehicle_3_restarted',
+        PLATOON + ['rejoin', str(run_dir), f'vehicle_{VICTIM}.vehicle'])
+    wait_until(lambda: 'joining the running platoon' in restarted.stderr() + restarted.stdout(),
+               20.0, f'the restarted vehicle to join\n{restarted.output_tail()}')
     # The restarted node leaves by itself within 2 s of the run's end (the plant's exit ends it).
     plant_pid, _, _ = process_of(run_dir / 'params' / 'plant.yaml')
-    wait_until(lambda: _gone(plant_pid), DURATION_S + 60.0, f'the plant to end the run\n{run.output_tail()}')
+    wait_until(lambda: _gone(plant_pid), DURATION_S + 60.0,
+               f'the plant to end the run\n{run.output_tail()}')
     ended_s = time.monotonic()
-    wait_until(lambda: not restarted.running(), 10.0, f'the restarted vehicle to leave\n{restarted.output_tail()}')
+    wait_until(lambda: not restarted.running(), 10.0,
+               f'the restarted vehicle to leave\n{restarted.output_tail()}')
     assert time.monotonic() - ended_s < 2.0
-    assert restarted.popen.returncode == 0 and 'ended; leaving' in restarted.stderr(), restarted.output_tail()
+    assert restarted.popen.returncode == 0 and 'ended; leaving' in restarted.stderr(
+    ), restarted.output_tail()
     # The run went on, and says that it degraded: --strict makes that exit status 1.
     assert run.wait(60.0) == 1, run.output_tail(40)
     assert 'platoon run: error: the run degraded (--strict)' in run.stderr(), run.output_tail(40)
     health = [line for line in run.stdout().splitlines() if line.startswith('health: ')]
     assert len(health) == 1 and health[0].startswith('health: DEGRADED: '), health
-    assert re.search(rf'\d+ periods braked by the watchdog \(vehicles \[[^]]*\b{VICTIM}\b', health[0]), health
+    assert re.search(rf'\d+ periods braked by the watchdog \(vehicles \[[^]]*\b{VICTIM}\b',
+                     health[0]), health
     assert f'node vehicle_{VICTIM}.vehicle exited with status -9; the run goes on' in run.stderr()
     assert 'Traceback' not in restarted.stderr()
 
     summary = json.loads((run_dir / 'summary.json').read_text())
-    assert summary['health']['degraded'] and summary['health']['watchdog_braked_by_vehicle'].get(str(VICTIM), 0) > 0
+    assert summary['health']['degraded'] and summary['health']['watchdog_braked_by_vehicle'].get(
+        str(VICTIM), 0) > 0
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0, summary
     record = plant_record(run_dir, path)
     silent_periods = record.per_vehicle('silent_periods')
@@ -116,14 +134,19 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     for message in reader.messages():
         decode(message)
     # The plant said vehicle 3 went silent and came back.
-    plant = [values['silent'] for _, values in statuses(bag, 'platoon/plant') if 'silent' in values]
+    plant = [
+        values['silent'] for _, values in statuses(bag, 'platoon/plant') if 'silent' in values
+    ]
     assert f'[{VICTIM}]' in plant and plant[-1] == '[]', plant
     # Its follower degraded (held, then autonomous) and was cooperative again after the restart.
     modes = [values['mode'] for _, values in statuses(bag, f'platoon/vehicle_{VICTIM + 1}')]
     assert 'autonomous' in modes, modes
     assert 'cooperative' in modes[len(modes) - modes[::-1].index('autonomous'):], modes
     # The restarted node published controls again, for periods after its restart.
-    stamps = [ifc.stamp_ns(decode(m).header.stamp) for m in reader.messages([f'/vehicle_{VICTIM}/control'])]
+    stamps = [
+        ifc.stamp_ns(decode(m).header.stamp)
+        for m in reader.messages([f'/vehicle_{VICTIM}/control'])
+    ]
     wall = record.truth.wall_s
     restart_period = int(np.searchsorted(wall, killed_s + DOWN_S))
     t0_ns = min(stamps)
@@ -131,5 +154,8 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     assert periods[-1] > restart_period + 100, (periods[-1], restart_period)
     # And in between it published nothing: it was dead. (By the plant's wall times: on a loaded
     # machine the plant's periods take longer than 10 ms.)
-    dead = [p for p in periods if killed_s + 0.1 < wall[min(p, len(wall) - 1)] < killed_s + DOWN_S - 0.1]
+    dead = [
+        p for p in periods if killed_s + 0.1 < wall[min(p,
+                                                        len(wall) - 1)] < killed_s + DOWN_S - 0.1
+    ]
     assert not dead, dead[:10]

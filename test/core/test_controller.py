@@ -21,7 +21,8 @@ def test_local_control_is_eq_figurehelper_with_the_corrected_sign():
 def test_each_term_switches_off():
     z, z_v, v = 7.0, 0.3, 12.0
     full = local_control(z, z_v, v, OWN, PREV, GAINS, ControlTerms())
-    uncompensated = local_control(z, z_v, v, OWN, PREV, GAINS, ControlTerms(heterogeneity_compensation=False))
+    uncompensated = local_control(z, z_v, v, OWN, PREV, GAINS,
+                                  ControlTerms(heterogeneity_compensation=False))
     assert full - uncompensated == pytest.approx(resistance(v, PREV) - resistance(v, OWN))
     printed = local_control(z, z_v, v, OWN, PREV, GAINS, ControlTerms(printed_potential_sign=True))
     assert full - printed == pytest.approx(-2.0 * potential_gradient(z, 1.0, 100.0))

@@ -84,14 +84,20 @@ def test_loss_rate_is_close_to_the_probability(probability):
 # Fates drawn by the link model before the faults existed (seed 2024), delays as float.hex: the
 # faults' draws come after these and only when enabled, so these stay bit for bit.
 PINNED = [
-    (dict(delay_model='uniform', delay_s=0.2, jitter_s=0.05, loss_probability=0.3),
-     [(False, '0x1.49258ddb3ca80p-3'), (False, '0x1.8510b95b29d95p-3'),
-      (False, '0x1.41c3b8c13b3e0p-3'), (True, '0x1.45b76345aa98ep-3'),
-      (False, '0x1.4491aab74e376p-3'), (False, '0x1.725c705b1ebd7p-3')]),
-    (dict(delay_model='normal', delay_s=0.1, jitter_s=0.02, max_delay_s=0.15, loss_probability=0.1),
-     [(False, '0x1.100d94592c384p-3'), (False, '0x1.49e08bdc20bc9p-4'),
-      (False, '0x1.9f1acf48c7f2ap-4'), (True, '0x1.c350056926adfp-4'),
-      (False, '0x1.d71bedcd50c8cp-4'), (False, '0x1.5db0a7b5eadfdp-4')]),
+    (dict(delay_model='uniform', delay_s=0.2,
+          jitter_s=0.05, loss_probability=0.3), [(False, '0x1.49258ddb3ca80p-3'),
+                                                 (False, '0x1.8510b95b29d95p-3'),
+                                                 (False, '0x1.41c3b8c13b3e0p-3'),
+                                                 (True, '0x1.45b76345aa98ep-3'),
+                                                 (False, '0x1.4491aab74e376p-3'),
+                                                 (False, '0x1.725c705b1ebd7p-3')]),
+    (dict(delay_model='normal', delay_s=0.1, jitter_s=0.02,
+          max_delay_s=0.15, loss_probability=0.1), [(False, '0x1.100d94592c384p-3'),
+                                                    (False, '0x1.49e08bdc20bc9p-4'),
+                                                    (False, '0x1.9f1acf48c7f2ap-4'),
+                                                    (True, '0x1.c350056926adfp-4'),
+                                                    (False, '0x1.d71bedcd50c8cp-4'),
+                                                    (False, '0x1.5db0a7b5eadfdp-4')]),
 ]
 
 
@@ -99,10 +105,12 @@ PINNED = [
 def test_configurations_without_faults_keep_their_fates(arguments, pinned):
     drawn = fates(LinkConfig(**arguments), seed=2024, n=len(pinned))
     assert [(fate.lost, fate.delay_s.hex()) for fate in drawn] == pinned
-    assert all(fate.duplicate_delay_s is None and not (fate.spiked or fate.reordered or fate.lost_burst
-                                                         or fate.lost_outage) for fate in drawn)
+    assert all(fate.duplicate_delay_s is None
+               and not (fate.spiked or fate.reordered or fate.lost_burst or fate.lost_outage)
+               for fate in drawn)
     # An outage draws nothing: the other messages keep their fates.
-    with_outage = fates(LinkConfig(**arguments, outages_s=((0.015, 0.035),)), seed=2024, n=len(pinned))
+    with_outage = fates(LinkConfig(**arguments, outages_s=((0.015, 0.035), )), seed=2024,
+                        n=len(pinned))
     assert [fate.lost_outage for fate in with_outage] == [False, False, True, True, False, False]
     assert [fate.delay_s.hex() for fate in with_outage] == [delay for _, delay in pinned]
 
@@ -114,7 +122,8 @@ ALL_FAULTS = dict(delay_model='uniform', delay_s=0.05, jitter_s=0.02, loss_proba
 
 
 def test_faults_are_reproducible_bit_for_bit_from_the_seed():
-    first, second = fates(LinkConfig(**ALL_FAULTS), seed=9), fates(LinkConfig(**ALL_FAULTS), seed=9)
+    first, second = fates(LinkConfig(**ALL_FAULTS), seed=9), fates(LinkConfig(**ALL_FAULTS),
+                                                                   seed=9)
     assert first == second
     assert [f.delay_s.hex() for f in first] == [f.delay_s.hex() for f in second]
     other = fates(LinkConfig(**ALL_FAULTS), seed=10)
@@ -128,8 +137,8 @@ def test_faults_leave_the_i_i_d_losses_and_the_drawn_delays_alone():
     plain, faulty = fates(LinkConfig(**base), seed=4), fates(LinkConfig(**ALL_FAULTS), seed=4)
     assert [f.lost_random for f in plain] != [f.lost_random for f in faulty]  # draws interleave
     # ...but with the same faults and another probability of each, the base draws are the same.
-    changed = dict(ALL_FAULTS, ge_p_good_to_bad=0.3, spike_probability=0.5, reorder_probability=0.5,
-                   duplicate_probability=0.5)
+    changed = dict(ALL_FAULTS, ge_p_good_to_bad=0.3, spike_probability=0.5,
+                   reorder_probability=0.5, duplicate_probability=0.5)
     again = fates(LinkConfig(**changed), seed=4)
     assert [f.lost_random for f in faulty] == [f.lost_random for f in again]
     for a, b in zip(faulty, again):
@@ -146,7 +155,8 @@ def burst_lengths(lost: np.ndarray) -> np.ndarray:
 
 def test_bursty_loss_has_its_stationary_rate_and_mean_burst():
     config = LinkConfig.bursty(mean_loss=0.2, mean_burst=5.0)
-    assert config.ge_p_bad_to_good == pytest.approx(0.2) and config.ge_p_good_to_bad == pytest.approx(0.05)
+    assert config.ge_p_bad_to_good == pytest.approx(
+        0.2) and config.ge_p_good_to_bad == pytest.approx(0.05)
     assert (config.ge_loss_good, config.ge_loss_bad) == (0.0, 1.0) and config.bursty_loss
     n = 100_000
     drawn = fates(config, seed=3, n=n)
@@ -154,17 +164,20 @@ def test_bursty_loss_has_its_stationary_rate_and_mean_burst():
     assert (lost == np.array([fate.lost_burst for fate in drawn])).all()
     # Losses are correlated: the variance of the mean grows by (1 + l) / (1 - l), l = 1 - p_gb - p_bg.
     correlation = 1.0 - 0.05 - 0.2
-    assert lost.mean() == pytest.approx(0.2, abs=4 * math.sqrt(0.16 * (1 + correlation) / (1 - correlation) / n))
+    assert lost.mean() == pytest.approx(
+        0.2, abs=4 * math.sqrt(0.16 * (1 + correlation) / (1 - correlation) / n))
     bursts = burst_lengths(lost)
     # Burst lengths are geometric with mean 1 / p_bg = 5 and std sqrt(1 - p_bg) / p_bg.
-    assert bursts.mean() == pytest.approx(5.0, abs=4 * math.sqrt(0.8) / 0.2 / math.sqrt(bursts.size))
+    assert bursts.mean() == pytest.approx(5.0,
+                                          abs=4 * math.sqrt(0.8) / 0.2 / math.sqrt(bursts.size))
     # i.i.d. loss at the same rate has bursts of 1 / (1 - 0.2) = 1.25 messages on average.
     iid = np.array([fate.lost for fate in fates(LinkConfig(loss_probability=0.2), seed=3, n=n)])
     assert burst_lengths(iid).mean() == pytest.approx(1.25, abs=0.05)
 
 
 def test_gilbert_elliott_with_losses_in_both_states():
-    config = LinkConfig(ge_p_good_to_bad=0.1, ge_p_bad_to_good=0.3, ge_loss_good=0.05, ge_loss_bad=0.6)
+    config = LinkConfig(ge_p_good_to_bad=0.1, ge_p_bad_to_good=0.3, ge_loss_good=0.05,
+                        ge_loss_bad=0.6)
     lost = np.array([fate.lost_burst for fate in fates(config, seed=8, n=50_000)])
     bad_fraction = 0.1 / (0.1 + 0.3)
     assert lost.mean() == pytest.approx(bad_fraction * 0.6 + (1 - bad_fraction) * 0.05, abs=0.015)
@@ -209,7 +222,8 @@ def test_duplicates_have_their_own_delay_and_never_copy_a_lost_message():
                         duplicate_probability=0.3, duplicate_delay_s=0.1)
     drawn = fates(config)
     kept = [fate for fate in drawn if not fate.lost]
-    copies = np.array([fate.duplicate_delay_s for fate in kept if fate.duplicate_delay_s is not None])
+    copies = np.array(
+        [fate.duplicate_delay_s for fate in kept if fate.duplicate_delay_s is not None])
     assert all(fate.duplicate_delay_s is None for fate in drawn if fate.lost)
     assert copies.size / len(kept) == pytest.approx(0.3, abs=4 * math.sqrt(0.21 / len(kept)))
     assert copies.min() >= 0.11 and copies.max() <= 0.15 and copies.min() < 0.111
@@ -276,7 +290,8 @@ def test_summarize_delays():
     assert summary.max_s == 0.4
     empty = summarize_delays([])
     assert empty.count == 0
-    assert all(math.isnan(value) for value in (empty.mean_s, empty.p50_s, empty.p99_s, empty.max_s))
+    assert all(
+        math.isnan(value) for value in (empty.mean_s, empty.p50_s, empty.p99_s, empty.max_s))
 
 
 def test_link_statistics_count_and_summarise_the_latest_deliveries():
@@ -285,7 +300,8 @@ def test_link_statistics_count_and_summarise_the_latest_deliveries():
     for lost in (False, True, False, False, False):
         stats.record_received(Fate(lost=lost, delay_s=0.2, lost_random=lost))
     for stamp_ns, achieved_s in enumerate((0.5, 0.21, 0.2, 0.22)):
-        stats.record_delivery(achieved_s, drawn_delay_s=0.2, late=achieved_s > 0.4, stamp_ns=stamp_ns)
+        stats.record_delivery(achieved_s, drawn_delay_s=0.2, late=achieved_s > 0.4,
+                              stamp_ns=stamp_ns)
     assert (stats.received, stats.dropped, stats.delivered, stats.late) == (5, 1, 4, 1)
     assert stats.degraded
     assert stats.fault_counts() == dict.fromkeys(FAULT_COUNTS, 0) | {'lost_random': 1}
@@ -306,46 +322,76 @@ def test_link_statistics_count_each_fault_and_deliveries_out_of_order():
     for stamp_ns in (2, 3, 1, 3, 2, 4):
         stats.record_delivery(0.1, 0.1, late=False, stamp_ns=stamp_ns)
     assert stats.dropped == 1
-    assert stats.fault_counts() == {'lost_random': 0, 'lost_burst': 1, 'lost_outage': 1, 'spiked': 1,
-                                    'reordered': 1, 'duplicated': 1, 'out_of_order': 2}
+    assert stats.fault_counts() == {
+        'lost_random': 0,
+        'lost_burst': 1,
+        'lost_outage': 1,
+        'spiked': 1,
+        'reordered': 1,
+        'duplicated': 1,
+        'out_of_order': 2
+    }
 
 
 # --- a link's status on /diagnostics ----------------------------------------------------------------
 
 def _busy_link_statistics():
     """Statistics of a faulty link: every count non-zero and different, delays with many digits."""
-    model = LinkModel(LinkConfig(delay_model='normal', delay_s=0.1, jitter_s=0.03, max_delay_s=0.3,
-                                 loss_probability=0.1, spike_probability=0.2, spike_delay_s=0.05,
-                                 reorder_probability=0.1, reorder_delay_s=0.02, duplicate_probability=0.1), seed=4)
+    model = LinkModel(
+        LinkConfig(delay_model='normal', delay_s=0.1, jitter_s=0.03, max_delay_s=0.3,
+                   loss_probability=0.1, spike_probability=0.2, spike_delay_s=0.05,
+                   reorder_probability=0.1, reorder_delay_s=0.02, duplicate_probability=0.1),
+        seed=4)
     stats = LinkStatistics()
     for i in range(500):
         fate = model.draw(i * 0.01)
         stats.record_received(fate)
         if not fate.lost:
-            stats.record_delivery(fate.delay_s + 1e-4 / 3, fate.delay_s, i % 7 == 0, (i * 37) % 500)
+            stats.record_delivery(fate.delay_s + 1e-4 / 3, fate.delay_s, i % 7 == 0,
+                                  (i * 37) % 500)
     return stats
 
 
 def test_a_link_status_reads_back_exactly_what_the_relay_wrote():
-    config = LinkConfig(delay_model='uniform', delay_s=0.1 / 3, jitter_s=0.01, loss_probability=1 / 7,
-                        ge_p_good_to_bad=0.01, ge_p_bad_to_good=0.3, spike_probability=0.2, spike_delay_s=0.05,
+    config = LinkConfig(delay_model='uniform', delay_s=0.1 / 3, jitter_s=0.01,
+                        loss_probability=1 / 7, ge_p_good_to_bad=0.01, ge_p_bad_to_good=0.3,
+                        spike_probability=0.2, spike_delay_s=0.05,
                         outages_s=((1.0 / 3, 2.5), (10.0, 10.125)))
     stats = _busy_link_statistics()
-    values = link_status_values(stats, config, held=3, mode='lockstep', seed=1004, rejected_encoding=2,
-                                endpoints={'input_publishers': 1, 'output_subscribers': 2, 'clock_publishers': 1})
+    values = link_status_values(
+        stats, config, held=3, mode='lockstep', seed=1004, rejected_encoding=2, endpoints={
+            'input_publishers': 1,
+            'output_subscribers': 2,
+            'clock_publishers': 1
+        })
     assert all(isinstance(value, str) for value in values.values())
     assert list(values) == [*LINK_COUNTS, *LINK_ENDPOINTS, *LINK_DELAYS, *LINK_SETTINGS]
     status = parse_link_status(values)
-    expected_counts = {'received': stats.received, 'delivered': stats.delivered, 'dropped': stats.dropped,
-                       'late': stats.late, 'held': 3, **stats.fault_counts(), 'rejected_encoding': 2}
-    assert status.counts == expected_counts and all(status.counts[name] > 0 for name in ('received', 'dropped',
-                                                                                           'late', 'spiked'))
+    expected_counts = {
+        'received': stats.received,
+        'delivered': stats.delivered,
+        'dropped': stats.dropped,
+        'late': stats.late,
+        'held': 3,
+        **stats.fault_counts(), 'rejected_encoding': 2
+    }
+    assert status.counts == expected_counts and all(
+        status.counts[name] > 0 for name in ('received', 'dropped', 'late', 'spiked'))
     achieved, errors = stats.achieved_delays(), stats.delivery_errors()
-    assert status.delays_s == {'delay_mean_s': achieved.mean_s, 'delay_p50_s': achieved.p50_s,
-                               'delay_p99_s': achieved.p99_s, 'delay_max_s': achieved.max_s,
-                               'delivery_error_p50_s': errors.p50_s, 'delivery_error_p99_s': errors.p99_s,
-                               'delivery_error_max_s': errors.max_s}
-    assert status.endpoints == {'input_publishers': 1, 'output_subscribers': 2, 'clock_publishers': 1}
+    assert status.delays_s == {
+        'delay_mean_s': achieved.mean_s,
+        'delay_p50_s': achieved.p50_s,
+        'delay_p99_s': achieved.p99_s,
+        'delay_max_s': achieved.max_s,
+        'delivery_error_p50_s': errors.p50_s,
+        'delivery_error_p99_s': errors.p99_s,
+        'delivery_error_max_s': errors.max_s
+    }
+    assert status.endpoints == {
+        'input_publishers': 1,
+        'output_subscribers': 2,
+        'clock_publishers': 1
+    }
     assert status.config == config and (status.mode, status.seed) == ('lockstep', 1004)
     # A bag reader that turned the values into numbers gives the same status.
     numbers = {key: float(value) if key.endswith('_s') and key != 'outages_s' else value

@@ -15,11 +15,26 @@ def link_status(late=0):
 def statuses(**changes):
     """The statuses of a healthy 3-vehicle realtime run, with ``changes`` (name -> values) applied."""
     base = {
-        'platoon/plant': {'periods': '1000', 'late_controls': '[0, 0, 0]', 'silent_periods': '[0, 0, 0]'},
-        'platoon/vehicle_0': {'period': '999'},
-        'platoon/vehicle_1': {'mode': 'cooperative', 'predecessor_held': '0', 'predecessor_autonomous': '0'},
-        'platoon/vehicle_2': {'mode': 'cooperative', 'predecessor_held': '0', 'predecessor_autonomous': '0'},
-        'platoon/link_0_1': link_status(), 'platoon/link_1_2': link_status(),
+        'platoon/plant': {
+            'periods': '1000',
+            'late_controls': '[0, 0, 0]',
+            'silent_periods': '[0, 0, 0]'
+        },
+        'platoon/vehicle_0': {
+            'period': '999'
+        },
+        'platoon/vehicle_1': {
+            'mode': 'cooperative',
+            'predecessor_held': '0',
+            'predecessor_autonomous': '0'
+        },
+        'platoon/vehicle_2': {
+            'mode': 'cooperative',
+            'predecessor_held': '0',
+            'predecessor_autonomous': '0'
+        },
+        'platoon/link_0_1': link_status(),
+        'platoon/link_1_2': link_status(),
     }
     for name, values in changes.items():
         base[name.replace('__', '/')] = {**base.get(name.replace('__', '/'), {}), **values}
@@ -33,17 +48,23 @@ def test_a_healthy_run_is_not_degraded():
 
 
 def test_every_kind_of_degradation_is_counted_by_vehicle():
-    health = run_health(statuses(platoon__vehicle_2={'predecessor_held': '14', 'predecessor_autonomous': '3',
-                                                     'mode': 'autonomous'},
-                                 platoon__plant={'late_controls': '[0, 5, 2]', 'silent_periods': '[0, 0, 116]'},
-                                 platoon__link_1_2=link_status(late=4)), 3)
+    health = run_health(
+        statuses(
+            platoon__vehicle_2={
+                'predecessor_held': '14',
+                'predecessor_autonomous': '3',
+                'mode': 'autonomous'
+            }, platoon__plant={
+                'late_controls': '[0, 5, 2]',
+                'silent_periods': '[0, 0, 116]'
+            }, platoon__link_1_2=link_status(late=4)), 3)
     assert health.degraded
     assert (health.held, health.autonomous, health.braked, health.missed, health.late) == \
         ({2: 14}, {2: 3}, {2: 116}, {1: 5, 2: 2}, {'platoon/link_1_2': 4})
     assert health.degraded_modes == {2: 'autonomous'}
     summary = health.as_dict()
-    assert (summary['held_periods'], summary['watchdog_braked_periods'], summary['missed_control_periods'],
-            summary['late_link_messages']) == (14, 116, 7, 4)
+    assert (summary['held_periods'], summary['watchdog_braked_periods'],
+            summary['missed_control_periods'], summary['late_link_messages']) == (14, 116, 7, 4)
     assert summary['watchdog_braked_by_vehicle'] == {'2': 116}
 
 
@@ -55,8 +76,16 @@ def test_a_status_that_never_came_makes_the_health_unknown():
 
 
 @pytest.mark.parametrize('change,words', [
-    ({'platoon__vehicle_1': {'predecessor_held': 'many'}}, "platoon/vehicle_1: predecessor_held: expected a count"),
-    ({'platoon__plant': {'late_controls': '[0, 1]'}}, 'platoon/plant: late_controls: expected 3 counts'),
+    ({
+        'platoon__vehicle_1': {
+            'predecessor_held': 'many'
+        }
+    }, "platoon/vehicle_1: predecessor_held: expected a count"),
+    ({
+        'platoon__plant': {
+            'late_controls': '[0, 1]'
+        }
+    }, 'platoon/plant: late_controls: expected 3 counts'),
 ])
 def test_a_value_that_is_not_a_count_is_an_error_naming_it(change, words):
     with pytest.raises(ValueError, match=words):

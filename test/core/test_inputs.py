@@ -16,7 +16,11 @@ KEYS = ('gap', 'rate', 'speed')
 
 def full_period(inputs, n, gap=12.0, rate=0.0, speed=20.0):
     stamp = T0_NS + n * PERIOD_NS
-    return [inputs.offer(stamp, 'gap', gap), inputs.offer(stamp, 'rate', rate), inputs.offer(stamp, 'speed', speed)]
+    return [
+        inputs.offer(stamp, 'gap', gap),
+        inputs.offer(stamp, 'rate', rate),
+        inputs.offer(stamp, 'speed', speed)
+    ]
 
 
 def test_period_of_is_exact_on_the_grid_and_none_off_it():
@@ -35,7 +39,13 @@ def test_each_rejection_is_counted_and_the_accepted_values_are_taken():
     assert inputs.offer(T0_NS + PERIOD_NS, 'gap', float('nan')) == 'non_finite'
     assert inputs.take(0) == {'gap': 12.0, 'rate': 0.0, 'speed': 20.0}
     assert inputs.offer(T0_NS, 'speed', 21.0) == 'stale'
-    assert inputs.rejected == {'non_finite': 1, 'off_grid': 1, 'stale': 1, 'duplicate': 1, 'ahead': 1}
+    assert inputs.rejected == {
+        'non_finite': 1,
+        'off_grid': 1,
+        'stale': 1,
+        'duplicate': 1,
+        'ahead': 1
+    }
 
 
 def test_a_non_finite_reading_is_replaced_by_the_previous_periods_value():
@@ -69,8 +79,8 @@ def test_inputs_before_the_start_time_are_judged_once_it_is_known_and_a_second_o
 
 
 def make_follower(theta_periods=2):
-    follower = Follower(VehicleModel(0.011, 0.463), FollowerGains(beta=100.0), ControlTerms(), theta_periods,
-                        0.01, 'frozen')
+    follower = Follower(VehicleModel(0.011, 0.463), FollowerGains(beta=100.0), ControlTerms(),
+                        theta_periods, 0.01, 'frozen')
     follower.predecessor = VehicleModel(0.011, 0.463)
     return follower
 
@@ -96,13 +106,19 @@ _MESSAGES = st.lists(st.tuples(st.sampled_from(KEYS + ('control',)), st.integers
 
 
 def _value(kind, rng):
-    return {'ok': float(rng.normal(10.0, 5.0)), 'nan': math.nan, 'inf': math.inf, '-inf': -math.inf,
-            'huge': 1e300}[kind]
+    return {
+        'ok': float(rng.normal(10.0, 5.0)),
+        'nan': math.nan,
+        'inf': math.inf,
+        '-inf': -math.inf,
+        'huge': 1e300
+    }[kind]
 
 
 @settings(max_examples=150, deadline=None)
 @given(_MESSAGES, st.integers(0, 3), st.integers(0, 2**32 - 1))
-def test_random_out_of_order_and_non_finite_inputs_never_give_a_non_finite_law_input(messages, theta, seed):
+def test_random_out_of_order_and_non_finite_inputs_never_give_a_non_finite_law_input(
+        messages, theta, seed):
     """Whatever arrives, in whatever order, everything that reaches the law is finite and in order."""
     rng = np.random.default_rng(seed)
     inputs = PeriodInputs(PERIOD_NS, KEYS)
@@ -113,7 +129,8 @@ def test_random_out_of_order_and_non_finite_inputs_never_give_a_non_finite_law_i
         n = inputs.next_period + ahead
         stamp = T0_NS + n * PERIOD_NS + jitter
         if key == 'control':
-            reason = follower.add_predecessor_control(period_of(stamp, T0_NS, PERIOD_NS), _value(kind, rng))
+            reason = follower.add_predecessor_control(period_of(stamp, T0_NS, PERIOD_NS),
+                                                      _value(kind, rng))
             assert reason in (None,) + REJECTIONS
         else:
             reason = inputs.offer(stamp, key, _value(kind, rng))

@@ -29,7 +29,8 @@ def _lane_rel_speeds(result, i):
 
 
 def test_lane_order_follows_the_events():
-    lane = Lane(7, outside=(6,), events=(LaneEvent(1.0, 100, 'merge', 6, 2), LaneEvent(2.0, 200, 'leave', 4)))
+    lane = Lane(7, outside=(6, ), events=(LaneEvent(1.0, 100, 'merge', 6,
+                                                    2), LaneEvent(2.0, 200, 'leave', 4)))
     assert lane.predecessors().tolist() == [0, 1, 2, 3, 4, -1]
     assert [(i, follower) for i, _, follower in lane.due(100)] == [(0, 3)]
     assert lane.order == [0, 1, 2, 6, 3, 4, 5]
@@ -43,7 +44,8 @@ def test_leave_closes_the_string_and_reconfigures_only_the_follower():
     assert not result.collision
     assert np.all(result.min_gaps_m > 0.0) and np.nanmin(result.gaps_m) > 0.0
     # Ahead of the event nothing changes, bit for bit; behind it nothing before the event.
-    assert np.array_equal(result.y[:, :3], plain.y[:, :3]) and np.array_equal(result.u[:, :3], plain.u[:, :3])
+    assert np.array_equal(result.y[:, :3], plain.y[:, :3]) and np.array_equal(
+        result.u[:, :3], plain.u[:, :3])
     assert np.array_equal(result.u[:EVENT_PERIOD], plain.u[:EVENT_PERIOD])
     assert result.predecessors[-1].tolist() == [0, 1, -1, 2, 4]
     reasons = [mode[2] for mode in result.extra['modes']]
@@ -51,7 +53,8 @@ def test_leave_closes_the_string_and_reconfigures_only_the_follower():
     assert all(r == 'start' for k, r in enumerate(reasons) if k != 3)
     # The new string: velocity matching, and vehicle 4's regulated gap shrinking towards the others'.
     assert np.abs(_lane_rel_speeds(result, -1)).max() < END_REL_SPEED_MPS
-    assert np.isnan(result.rel_speeds_mps[-1, 2]) and np.nanmax(np.abs(result.rel_speeds_mps[-1])) < END_REL_SPEED_MPS
+    assert np.isnan(result.rel_speeds_mps[-1, 2]) and np.nanmax(np.abs(
+        result.rel_speeds_mps[-1])) < END_REL_SPEED_MPS
     z4 = result.z_reg[EVENT_PERIOD + 500:, 3]
     assert np.all(np.diff(z4[::100]) < 0.0) and z4[-1] > result.z_reg[-1, 4]
     # The leaving vehicle goes on at constant speed outside the lane.
@@ -63,7 +66,8 @@ def test_merge_opens_the_gap_and_reconfigures_only_the_merged_vehicle_and_its_fo
     _, plain = _run('paper_merge', events=())
     assert not result.collision
     assert np.all(result.min_gaps_m > 0.0) and np.nanmin(result.gaps_m) > 0.0
-    assert np.array_equal(result.y[:, :3], plain.y[:, :3]) and np.array_equal(result.u[:, :3], plain.u[:, :3])
+    assert np.array_equal(result.y[:, :3], plain.y[:, :3]) and np.array_equal(
+        result.u[:, :3], plain.u[:, :3])
     assert np.array_equal(result.u[:EVENT_PERIOD], plain.u[:EVENT_PERIOD])
     # Placed in the middle of the gap behind vehicle 2, at vehicle 3's speed.
     y, v = result.y[EVENT_PERIOD], result.v[EVENT_PERIOD]
@@ -87,7 +91,8 @@ def test_an_outside_vehicle_does_not_touch_the_lane():
 
 
 def test_retarget_restarts_the_history_and_the_link():
-    follower = Follower(VehicleModel(0.01, 0.4), FollowerGains(100.0, 1.0, 100.0), ControlTerms(), 2, 0.01, 'frozen')
+    follower = Follower(VehicleModel(0.01, 0.4), FollowerGains(100.0, 1.0, 100.0), ControlTerms(),
+                        2, 0.01, 'frozen')
     follower.predecessor = VehicleModel(0.01, 0.4)
     for n in range(5):
         follower.add_predecessor_control(n, 0.1)
@@ -140,7 +145,8 @@ def test_a_gap_too_small_for_a_merge_is_refused():
     assert err.value.field == 'events[0].behind'
 
 
-@pytest.mark.parametrize('outside, field', [([0], 'vehicles.outside[0]'), ([6, 6], 'vehicles.outside[1]'),
+@pytest.mark.parametrize('outside, field', [([0], 'vehicles.outside[0]'),
+                                            ([6, 6], 'vehicles.outside[1]'),
                                             (6, 'vehicles.outside')])
 def test_bad_outside_names_the_field(outside, field):
     raw = _raw()

@@ -10,13 +10,17 @@ from platoon_ros.core.leader import Leader, LeaderProfile
 from platoon_ros.core.vehicle_model import VehicleModel
 import pytest
 
-MEMBERS = [name for name in dir(VehicleLaw) if not name.startswith('_')] + list(VehicleLaw.__annotations__)
+MEMBERS = [name for name in dir(VehicleLaw) if not name.startswith('_')] + list(
+    VehicleLaw.__annotations__)
 MODEL = VehicleModel(0.011, 0.463)
 
 
 def laws():
     config = LawConfig(MODEL, 2, 0.01, 'moving', leader_speed0_mps=10.0)
-    built = {law: follower_law(replace(config, controller=ControllerConfig(law=law))) for law in LAWS}
+    built = {
+        law: follower_law(replace(config, controller=ControllerConfig(law=law)))
+        for law in LAWS
+    }
     return {**built, 'leader': Leader(LeaderProfile('constant', 1.8, 0.5, torque_nm=20.0), 0.01)}
 
 
@@ -26,7 +30,8 @@ def test_the_table_has_every_law_and_each_has_the_interface():
         missing = [member for member in MEMBERS if not hasattr(law, member)]
         assert not missing, (name, missing)
         assert set(law.LINKS) <= set(LINKS) and set(law.MODELS) <= set(MODELS)
-        assert law.LANE_EVENTS == (name == 'paper') and (hasattr(law, 'retarget') == law.LANE_EVENTS)
+        assert law.LANE_EVENTS == (name == 'paper') and (hasattr(law, 'retarget')
+                                                         == law.LANE_EVENTS)
 
 
 @pytest.mark.parametrize('name', [*LAWS, 'leader'])
@@ -53,7 +58,9 @@ def test_the_papers_law_refuses_a_predecessor_only_when_theorem_1_fails_and_is_c
     strict = follower_law(config)
     assert strict.refusal(VehicleModel(0.0, 0.1)) is None
     assert 'Theorem 1' in strict.refusal(VehicleModel(0.0, 1.0))  # alpha = 2 * 1.0 * 60 = 120 >= beta = 100
-    lax = follower_law(LawConfig(MODEL, 0, 0.01, 'frozen', options=FollowerOptions(allow_beta_below_alpha=True)))
+    lax = follower_law(
+        LawConfig(MODEL, 0, 0.01, 'frozen', options=FollowerOptions(allow_beta_below_alpha=True)))
     assert lax.refusal(VehicleModel(0.0, 1.0)) is None
-    assert follower_law(LawConfig(MODEL, 0, 0.01, 'frozen', controller=ControllerConfig(law='acc'))).refusal(
-        VehicleModel(0.0, 1.0)) is None
+    assert follower_law(LawConfig(MODEL, 0, 0.01, 'frozen',
+                                  controller=ControllerConfig(law='acc'))).refusal(
+                                      VehicleModel(0.0, 1.0)) is None

@@ -67,7 +67,8 @@ def test_a_reordered_message_goes_out_after_newer_ones_and_each_tick_in_stamp_or
     link = lockstep(delay_s=0.02, reorder_probability=0.3, reorder_delay_s=0.05)
     released, _ = run(link, 200)
     assert all(stamps == sorted(stamps) for stamps in released.values())
-    assert sorted(s for stamps in released.values() for s in stamps) == list(range(link.stats.delivered))
+    assert sorted(s for stamps in released.values()
+                  for s in stamps) == list(range(link.stats.delivered))
     assert link.stats.out_of_order > 0 and link.stats.reordered > 0
 
 
@@ -107,8 +108,8 @@ def test_outages_count_link_time_from_the_first_message():
 
 
 def test_same_seed_same_releases():
-    config = dict(delay_model='normal', delay_s=0.05, jitter_s=0.03, max_delay_s=0.2, loss_probability=0.1,
-                  duplicate_probability=0.2, theta_ns=5 * P)
+    config = dict(delay_model='normal', delay_s=0.05, jitter_s=0.03, max_delay_s=0.2,
+                  loss_probability=0.1, duplicate_probability=0.2, theta_ns=5 * P)
     first, second = run(lockstep(seed=3, **config), 300), run(lockstep(seed=3, **config), 300)
     assert first == second
     assert first != run(lockstep(seed=4, **config), 300)

@@ -15,14 +15,32 @@ def two_vehicle_strings(draw):
     gamma = [draw(st.floats(0.0, 0.03)), draw(st.floats(0.0, 0.03))]
     alpha = lipschitz_constant(drag[0], 60.0)
     return {
-        'name': 'lyapunov_property', 'duration_s': 4.0, 'control_period_s': 0.01,
-        'vehicles': {'count': 2, 'gamma': gamma, 'drag': drag,
-                     'initial_gap_m': draw(st.floats(1.0, 40.0)),
-                     'initial_speed_mps': [draw(st.floats(2.0, 30.0)), draw(st.floats(2.0, 30.0))]},
-        'limits': {'u_min_mps2': -1e9, 'u_max_mps2': 1e9, 'allow_reverse': True},
-        'follower': {'beta': alpha + draw(st.floats(1.0, 150.0)), 'v_max_mps': 60.0},
-        'leader': {'profile': 'sinusoid', 'torque_nm': draw(st.floats(5.0, 30.0)),
-                   'amplitude_nm': draw(st.floats(0.0, 10.0)), 'frequency_hz': draw(st.floats(0.05, 2.0))},
+        'name': 'lyapunov_property',
+        'duration_s': 4.0,
+        'control_period_s': 0.01,
+        'vehicles': {
+            'count': 2,
+            'gamma': gamma,
+            'drag': drag,
+            'initial_gap_m': draw(st.floats(1.0, 40.0)),
+            'initial_speed_mps': [draw(st.floats(2.0, 30.0)),
+                                  draw(st.floats(2.0, 30.0))]
+        },
+        'limits': {
+            'u_min_mps2': -1e9,
+            'u_max_mps2': 1e9,
+            'allow_reverse': True
+        },
+        'follower': {
+            'beta': alpha + draw(st.floats(1.0, 150.0)),
+            'v_max_mps': 60.0
+        },
+        'leader': {
+            'profile': 'sinusoid',
+            'torque_nm': draw(st.floats(5.0, 30.0)),
+            'amplitude_nm': draw(st.floats(0.0, 10.0)),
+            'frequency_hz': draw(st.floats(0.05, 2.0))
+        },
     }
 
 
@@ -44,4 +62,5 @@ def test_local_lyapunov_function_never_increases_and_obeys_the_bound(raw):
     assert np.all(rate <= bound + 1e-9)
     # Lemma 1 is the actual rate: its integral along the trajectory is the change of L_k.
     change = cumulative_simpson(rate, x=result.t, initial=0.0)
-    assert np.allclose(lyap - lyap[0], change, rtol=0.0, atol=2e-3 * max(1.0, abs(lyap[-1] - lyap[0])))
+    assert np.allclose(lyap - lyap[0], change, rtol=0.0,
+                       atol=2e-3 * max(1.0, abs(lyap[-1] - lyap[0])))

@@ -35,8 +35,10 @@ def test_follower_metrics_of_a_simulated_run():
     errors = result.z_reg - scenario.equilibrium_gap_m
     assert metrics['spacing_error_rms_m'] == pytest.approx(np.sqrt(np.mean(errors ** 2, axis=0)))
     assert metrics['spacing_error_max_m'] == pytest.approx(np.max(np.abs(errors), axis=0))
-    assert metrics['rel_speed_max_mps'] == pytest.approx(np.max(np.abs(result.rel_speeds_mps), axis=0))
-    assert metrics['local_control_rms_mps2'] == pytest.approx(np.sqrt(np.mean(result.u_local[:-1] ** 2, axis=0)))
+    assert metrics['rel_speed_max_mps'] == pytest.approx(
+        np.max(np.abs(result.rel_speeds_mps), axis=0))
+    assert metrics['local_control_rms_mps2'] == pytest.approx(
+        np.sqrt(np.mean(result.u_local[:-1]**2, axis=0)))
     l2, peaks = signal_norms(errors, scenario.control_period_s)
     assert metrics['head_to_tail_l2'] == pytest.approx(l2[-1] / l2[0])
     assert metrics['head_to_tail_peak'] == pytest.approx(peaks[-1] / peaks[0])
@@ -64,10 +66,14 @@ def test_followers_pair_with_their_lane_predecessors():
     scenario = _leave_scenario()
     t, y, v, u = _truth(scenario, 11)
     result = result_from_truth(scenario, t, y, v, u)
-    assert result.predecessors[4].tolist() == [0, 1, 2, 3, 4] and result.predecessors[5].tolist() == [0, 1, -1, 2, 4]
-    assert result.gaps_m[5].tolist() == pytest.approx([y[5, 0] - y[5, 1], y[5, 1] - y[5, 2], np.nan,
-                                                       y[5, 2] - y[5, 4], y[5, 4] - y[5, 5]], nan_ok=True)
-    assert result.rel_speeds_mps[-1].tolist() == pytest.approx([-1.0, -1.0, np.nan, -2.0, -1.0], nan_ok=True)
+    assert result.predecessors[4].tolist() == [
+        0, 1, 2, 3, 4
+    ] and result.predecessors[5].tolist() == [0, 1, -1, 2, 4]
+    assert result.gaps_m[5].tolist() == pytest.approx(
+        [y[5, 0] - y[5, 1], y[5, 1] - y[5, 2], np.nan, y[5, 2] - y[5, 4], y[5, 4] - y[5, 5]],
+        nan_ok=True)
+    assert result.rel_speeds_mps[-1].tolist() == pytest.approx([-1.0, -1.0, np.nan, -2.0, -1.0],
+                                                               nan_ok=True)
     assert np.isnan(result.z_reg[5:, 2]).all() and np.isnan(result.u_local[5:, 2]).all()
     assert result.min_gaps_m[3] == pytest.approx(np.min(result.gaps_m[:, 3]))
     # The summary pairs the same way: the final gap of follower 4 is to vehicle 2, follower 3 has none.
@@ -94,7 +100,8 @@ def test_regulated_gap_is_the_delayed_true_position_with_the_history_before():
     assert result.u_local[25, 3] == pytest.approx(u[25, 4] - u[5, 2])
     assert result.u_local[3, 0] == u[3, 1], 'frozen history: u_0 = 0 before t = 0'
     assert result.u_local[24, 3] == pytest.approx(
-        u[24, 4] + resistance(v[5, 2], VehicleModel(scenario.model.gamma[2], scenario.model.drag[2])))
+        u[24, 4] +
+        resistance(v[5, 2], VehicleModel(scenario.model.gamma[2], scenario.model.drag[2])))
     assert np.isnan(result.u_local[-1]).all(), 'the last control is not applied'
 
 
@@ -105,10 +112,12 @@ def test_saturation_counts_only_in_the_lane_and_collision_is_the_first_touching_
     assert not result_from_truth(scenario, t, y, v, u).saturated.any()
     u[4, 3] = -5.5  # before it left: saturated
     u[10, 1] = 100.0  # the last control is not applied
-    assert result_from_truth(scenario, t, y, v, u).saturated.tolist() == [False, False, False, True, False, False]
+    assert result_from_truth(scenario, t, y, v,
+                             u).saturated.tolist() == [False, False, False, True, False, False]
     y[8, 4] = y[8, 2]  # follower 4 reaches its lane predecessor (vehicle 2), not vehicle 3
     result = result_from_truth(scenario, t[:9], y[:9], v[:9], u[:9])
-    assert (result.collision, result.collision_time_s, result.collision_follower) == (True, t[8], 4)
+    assert (result.collision, result.collision_time_s, result.collision_follower) == (True, t[8],
+                                                                                      4)
 
 
 def test_a_collided_run_ends_at_its_collision():
@@ -134,14 +143,19 @@ def test_sampled_result_is_its_ground_truth_rebuilt():
 def test_the_result_does_not_depend_on_the_block_size(monkeypatch):
     """result_from_truth works through a long log in blocks of rows; a lane event and the delay's
     look-back across block edges give the same result as one block."""
-    scenario = shipped('paper_merge', duration_s=0.5, events=[{'at_s': 0.1, 'merge': 6, 'behind': 2}])
+    scenario = shipped('paper_merge', duration_s=0.5, events=[{
+        'at_s': 0.1,
+        'merge': 6,
+        'behind': 2
+    }])
     whole = simulate_sampled(scenario)
     monkeypatch.setattr(simulator, 'TRUTH_BLOCK_ROWS', 7)
     blocks = result_from_truth(scenario, whole.t, whole.y, whole.v, whole.u, mode='sampled')
     for name in whole.SERIES:
         assert np.array_equal(getattr(blocks, name), getattr(whole, name), equal_nan=True), name
     assert summary(scenario, blocks) == summary(scenario, whole)
-    thinned = result_from_truth(scenario, whole.t, whole.y, whole.v, whole.u, mode='sampled', keep_every=3)
+    thinned = result_from_truth(scenario, whole.t, whole.y, whole.v, whole.u, mode='sampled',
+                                keep_every=3)
     assert np.array_equal(thinned.z_reg, whole.z_reg[list(range(0, 51, 3)) + [50]], equal_nan=True)
 
 
@@ -151,8 +165,8 @@ def test_string_gains_are_against_the_lane_predecessor():
     metrics = follower_metrics(result, scenario)
     l2, _ = signal_norms(result.z_reg - scenario.equilibrium_gap_m, scenario.control_period_s)
     # Followers 2..5: 2 behind 1, 3 out of the lane, 4 behind 2, 5 behind 4.
-    assert metrics['string_gain_l2'] == pytest.approx([l2[1] / l2[0], np.nan, l2[3] / l2[1], l2[4] / l2[3]],
-                                                      nan_ok=True)
+    assert metrics['string_gain_l2'] == pytest.approx(
+        [l2[1] / l2[0], np.nan, l2[3] / l2[1], l2[4] / l2[3]], nan_ok=True)
     assert metrics['head_to_tail_l2'] == pytest.approx(l2[4] / l2[0])
     without_lane = string_gains(np.array([[1.0, 2.0, 8.0]]), 1.0)
     assert [list(g) for g in without_lane] == [[2.0, 4.0], [2.0, 4.0]]

@@ -32,7 +32,9 @@ def test_jitter_within_theta_gives_the_result_of_constant_theta_through_the_emul
 
 @pytest.mark.parametrize('seed', range(10))
 def test_bursty_loss_never_collides_and_keeps_the_documented_gap(seed):
-    scenario = scenario_from_dict({**read_raw(SCENARIO_DIR / 'paper_delay_bursty.yaml'), 'seed': seed})
+    scenario = scenario_from_dict({
+        **read_raw(SCENARIO_DIR / 'paper_delay_bursty.yaml'), 'seed': seed
+    })
     result = simulate_sampled(scenario, record_every=50)
     assert not result.collision
     assert result.min_gaps_m.min() > BURSTY_MIN_GAP_M, result.min_gaps_m

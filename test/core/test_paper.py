@@ -22,7 +22,8 @@ def test_sampled_data_decoupling_at_the_default_period():
     leaves about a millimetre (docs/experiments.md)."""
     baseline = simulate_sampled(shipped('paper_baseline', vehicles__initial_gap_m='equilibrium'))
     assert np.max(np.abs(baseline.gaps_m - DELTA)) < 1e-7
-    hetero = simulate_sampled(shipped('paper_heterogeneous', vehicles__initial_gap_m='equilibrium'))
+    hetero = simulate_sampled(shipped('paper_heterogeneous',
+                                      vehicles__initial_gap_m='equilibrium'))
     assert 1e-5 < np.max(np.abs(hetero.gaps_m - DELTA)) < 2e-3
 
 
@@ -33,7 +34,8 @@ def test_long_baseline_run_reaches_the_potential_minimum():
     result = simulate_continuous(scenario, sample_period_s=1.0)
     assert not result.collision and not result.saturated.any()
     assert np.max(np.abs(result.gaps_m[-1] - DELTA)) < 0.01
-    assert np.max(np.abs(result.gaps_m[100] - DELTA)) > 4.0, 'after 100 s the gaps are still far away'
+    assert np.max(np.abs(result.gaps_m[100] -
+                         DELTA)) > 4.0, 'after 100 s the gaps are still far away'
 
 
 def test_without_feedforward_velocities_do_not_agree_and_gaps_drift_apart():
@@ -72,11 +74,13 @@ def test_paper_delay_keeps_gaps_positive_and_converges():
 
 def test_delay_compensation_keeps_errors_independent_of_position_and_naive_does_not():
     """Started at equilibrium (history 'moving', regulated gaps at the minimum), leader pulsing."""
-    compensated = simulate_sampled(shipped('paper_delay', vehicles__initial_gap_m='equilibrium', history='moving'))
+    compensated = simulate_sampled(
+        shipped('paper_delay', vehicles__initial_gap_m='equilibrium', history='moving'))
     error = np.max(np.abs(compensated.z_reg - DELTA), axis=0)
     assert error.max() < 2e-3
     assert error[-1] <= 1.2 * error[0]
-    naive = simulate_sampled(shipped('paper_delay_naive', vehicles__initial_gap_m='equilibrium', history='moving'))
+    naive = simulate_sampled(
+        shipped('paper_delay_naive', vehicles__initial_gap_m='equilibrium', history='moving'))
     error_naive = np.max(np.abs(naive.z_reg - DELTA), axis=0)
     assert np.all(np.diff(error_naive) > 0.0), 'naive errors must grow along the string'
     assert error_naive[-1] > 1.5 * error_naive[0] > 100 * error.max()
@@ -84,12 +88,18 @@ def test_delay_compensation_keeps_errors_independent_of_position_and_naive_does_
 
 def test_printed_plus_sign_of_eq_ours_del_collides():
     """NOTES.md: eq. (ours-del) prints + grad V; its own closed loop needs the minus sign."""
-    ideal = dict(limits={'u_min_mps2': -1e12, 'u_max_mps2': 1e12, 'allow_reverse': True}, duration_s=5.0)
-    printed = simulate_sampled(shipped('paper_delay', follower__printed_potential_sign=True, **ideal))
+    ideal = dict(limits={
+        'u_min_mps2': -1e12,
+        'u_max_mps2': 1e12,
+        'allow_reverse': True
+    }, duration_s=5.0)
+    printed = simulate_sampled(
+        shipped('paper_delay', follower__printed_potential_sign=True, **ideal))
     assert printed.collision and printed.collision_time_s < 0.5
     corrected = simulate_sampled(shipped('paper_delay', **ideal))
     assert not corrected.collision
     # With the default actuator limits the physical gaps survive, but the regulated gap crosses the
     # potential's singularity: the controller's guarantee is gone.
-    limited = simulate_sampled(shipped('paper_delay', follower__printed_potential_sign=True, duration_s=5.0))
+    limited = simulate_sampled(
+        shipped('paper_delay', follower__printed_potential_sign=True, duration_s=5.0))
     assert limited.min_regulated_gaps_m.min() <= 0.0 and limited.saturated.any()

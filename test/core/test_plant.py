@@ -25,7 +25,8 @@ def test_rk4_is_exact_for_constant_acceleration_and_accurate_with_drag():
 
 
 def test_limits_clip_and_report_saturation():
-    plant = Plant([0.0, -5.0], [10.0, 10.0], VehicleModel(0.011, 0.463), ActuatorLimits(-50.0, 80.0))
+    plant = Plant([0.0, -5.0], [10.0, 10.0], VehicleModel(0.011, 0.463),
+                  ActuatorLimits(-50.0, 80.0))
     applied, saturated = plant.apply_limits(np.array([100.0, -20.0]))
     assert list(applied) == [80.0, -20.0]
     assert list(saturated) == [True, False]
@@ -59,7 +60,8 @@ def test_actuation_lag_follows_the_analytic_step_response():
     decay = np.exp(-t / tau)
     assert plant.u_act[0] == pytest.approx(u * (1 - decay), rel=1e-12)
     assert plant.v[0] == pytest.approx(v0 + u * (t - tau * (1 - decay)), rel=1e-10)
-    assert plant.y[0] == pytest.approx(v0 * t + u * (t * t / 2 - tau * t + tau * tau * (1 - decay)), rel=1e-10)
+    assert plant.y[0] == pytest.approx(
+        v0 * t + u * (t * t / 2 - tau * t + tau * tau * (1 - decay)), rel=1e-10)
 
 
 def test_lag_starts_at_the_input_holding_the_speed_and_zero_lag_is_todays_plant():

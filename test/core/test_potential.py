@@ -30,7 +30,8 @@ def test_gradient_matches_finite_differences(z, sigma, c):
     y_prev, y = z + 3.0, 3.0
     v_plus = potential(sigma_norm(y_prev - (y + h), sigma), c)
     v_minus = potential(sigma_norm(y_prev - (y - h), sigma), c)
-    assert potential_gradient(z, sigma, c) == pytest.approx((v_plus - v_minus) / (2 * h), rel=1e-6, abs=1e-7)
+    assert potential_gradient(z, sigma, c) == pytest.approx((v_plus - v_minus) / (2 * h), rel=1e-6,
+                                                            abs=1e-7)
 
 
 def test_gradient_sign_pulls_toward_the_minimum():

@@ -7,8 +7,10 @@ from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dic
 import pytest
 import yaml
 
-PAPER = ['paper_baseline', 'paper_no_feedforward', 'paper_heterogeneous', 'paper_heterogeneous_uncompensated',
-         'paper_delay', 'paper_delay_naive']
+PAPER = [
+    'paper_baseline', 'paper_no_feedforward', 'paper_heterogeneous',
+    'paper_heterogeneous_uncompensated', 'paper_delay', 'paper_delay_naive'
+]
 
 
 @pytest.mark.parametrize('name', PAPER)
@@ -25,15 +27,18 @@ def test_the_paper_settings_are_what_section_vi_says():
     assert list(delay.model.gamma) == [0.003, 0.007, 0.011, 0.015, 0.019, 0.023]
     assert not load_scenario(SCENARIO_DIR / 'paper_delay_naive.yaml').terms.delay_compensation
     assert not load_scenario(SCENARIO_DIR / 'paper_no_feedforward.yaml').terms.feedforward
-    assert not load_scenario(SCENARIO_DIR / 'paper_heterogeneous_uncompensated.yaml').terms.heterogeneity_compensation
+    assert not load_scenario(
+        SCENARIO_DIR / 'paper_heterogeneous_uncompensated.yaml').terms.heterogeneity_compensation
     base = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml')
-    assert base.alphas()[0] == pytest.approx(55.56) and base.equilibrium_gap_m == pytest.approx(10.954, abs=5e-4)
+    assert base.alphas()[0] == pytest.approx(55.56) and base.equilibrium_gap_m == pytest.approx(
+        10.954, abs=5e-4)
     assert base.leader.gain == pytest.approx(3.6)
 
 
 def test_equilibrium_start_and_positions():
-    sc = scenario_from_dict(_with(read_raw(SCENARIO_DIR / 'paper_baseline.yaml'), 'vehicles.initial_gap_m',
-                                  'equilibrium'))
+    sc = scenario_from_dict(
+        _with(read_raw(SCENARIO_DIR / 'paper_baseline.yaml'), 'vehicles.initial_gap_m',
+              'equilibrium'))
     assert np.allclose(sc.initial_gaps_m, np.sqrt(120.0))
     assert np.allclose(np.diff(-sc.initial_positions_m()), np.sqrt(120.0))
 
@@ -71,7 +76,8 @@ INVALID = [
     ('vehicles.count', _DELETE, 'vehicles.count', 'missing'),
     ('vehicles.drag', [0.3, 0.4], 'vehicles.drag', 'expected 6 values'),
     ('vehicles.drag', -0.4, 'vehicles.drag', '>= 0.0'),
-    ('vehicles.gamma', [0.003, 0.007, None, 0.015, 0.019, 0.023], 'vehicles.gamma[2]', 'expected a number'),
+    ('vehicles.gamma', [0.003, 0.007, None, 0.015, 0.019,
+                        0.023], 'vehicles.gamma[2]', 'expected a number'),
     ('vehicles.initial_gap_m', -2.0, 'vehicles.initial_gap_m', '> 0.0'),
     ('vehicles.initial_gap_m', [2.0, 2.0, 0.0, 2.0, 2.0], 'vehicles.initial_gap_m[2]', '> 0.0'),
     ('vehicles.initial_speed_mps', float('nan'), 'vehicles.initial_speed_mps', 'finite'),
@@ -82,7 +88,8 @@ INVALID = [
     ('follower.sigma', 0.0, 'follower.sigma', '> 0.0'),
     ('follower.feedforward', 'yes', 'follower.feedforward', 'true or false'),
     ('follower.gain', 3.0, 'follower.gain', 'unknown key'),
-    ('leader.profile', 'zigzag', 'leader.profile', "one of ['constant', 'pulses', 'brake', 'sinusoid']"),
+    ('leader.profile', 'zigzag', 'leader.profile',
+     "one of ['constant', 'pulses', 'brake', 'sinusoid']"),
     ('leader.pulses_s', [[10.0, 5.0]], 'leader.pulses_s[0][1]', '> 10.0'),
     ('leader.pulses_s', [[10.0]], 'leader.pulses_s[0]', '[start_s, end_s]'),
     ('leader.pulses_s', [], 'leader.pulses_s', 'list of [start_s, end_s] pairs'),
@@ -91,46 +98,137 @@ INVALID = [
     ('limits.u_min_mps2', 2000.0, 'limits.u_min_mps2', 'expected less than u_max_mps2 = 1000.0'),
     ('sensors.gap_std_m', -0.1, 'sensors.gap_std_m', '>= 0.0'),
     ('follower', 'beta=100', 'follower', 'expected a mapping'),
-    ('links', {'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.3}, 'links.jitter_s', 'at most delay_s'),
-    ('links', {'loss_probability': 1.5}, 'links.loss_probability', '[0, 1]'),
-    ('links', {'delay_model': 'pareto'}, 'links.delay_model', "one of ['constant', 'uniform', 'normal']"),
-    ('links', {'ge_p_bad_to_good': 1.5}, 'links.ge_p_bad_to_good', 'expected a number in [0, 1], got 1.5'),
-    ('links', {'ge_p_good_to_bad': -0.1}, 'links.ge_p_good_to_bad', '[0, 1]'),
-    ('links', {'ge_loss_bad': True}, 'links.ge_loss_bad', 'expected a number'),
-    ('links', {'spike_probability': 'often'}, 'links.spike_probability', 'expected a number'),
-    ('links', {'spike_delay_s': -1.0}, 'links.spike_delay_s', 'expected a number in [0, 60], got -1.0'),
-    ('links', {'reorder_probability': 0.1}, 'links.reorder_delay_s', 'duration > 0 s'),
-    ('links', {'duplicate_probability': float('nan')}, 'links.duplicate_probability', 'finite'),
-    ('links', {'duplicate_delay_s': float('inf')}, 'links.duplicate_delay_s', 'finite'),
-    ('links', {'outages_s': [[2.0, 1.0]]}, 'links.outages_s[0][1]', '> 2.0'),
-    ('links', {'outages_s': [[0.5, 1.0], [-1.0, 1.0]]}, 'links.outages_s[1][0]', '>= 0.0'),
-    ('links', {'outages_s': [[1.0]]}, 'links.outages_s[0]', '[start_s, end_s]'),
-    ('links', {'outages_s': 1.0}, 'links.outages_s', 'list of [start_s, end_s] pairs'),
-    ('links', {'burst': 5}, 'links.burst', 'unknown key'),
-    ('controller', {'law': 'pid'}, 'controller.law', "one of ['paper', 'acc', 'ploeg', 'path']"),
-    ('controller', {'law': 'acc', 'gain': 1.0}, 'controller.gain', 'unknown key'),
+    ('links', {
+        'delay_model': 'uniform',
+        'delay_s': 0.1,
+        'jitter_s': 0.3
+    }, 'links.jitter_s', 'at most delay_s'),
+    ('links', {
+        'loss_probability': 1.5
+    }, 'links.loss_probability', '[0, 1]'),
+    ('links', {
+        'delay_model': 'pareto'
+    }, 'links.delay_model', "one of ['constant', 'uniform', 'normal']"),
+    ('links', {
+        'ge_p_bad_to_good': 1.5
+    }, 'links.ge_p_bad_to_good', 'expected a number in [0, 1], got 1.5'),
+    ('links', {
+        'ge_p_good_to_bad': -0.1
+    }, 'links.ge_p_good_to_bad', '[0, 1]'),
+    ('links', {
+        'ge_loss_bad': True
+    }, 'links.ge_loss_bad', 'expected a number'),
+    ('links', {
+        'spike_probability': 'often'
+    }, 'links.spike_probability', 'expected a number'),
+    ('links', {
+        'spike_delay_s': -1.0
+    }, 'links.spike_delay_s', 'expected a number in [0, 60], got -1.0'),
+    ('links', {
+        'reorder_probability': 0.1
+    }, 'links.reorder_delay_s', 'duration > 0 s'),
+    ('links', {
+        'duplicate_probability': float('nan')
+    }, 'links.duplicate_probability', 'finite'),
+    ('links', {
+        'duplicate_delay_s': float('inf')
+    }, 'links.duplicate_delay_s', 'finite'),
+    ('links', {
+        'outages_s': [[2.0, 1.0]]
+    }, 'links.outages_s[0][1]', '> 2.0'),
+    ('links', {
+        'outages_s': [[0.5, 1.0], [-1.0, 1.0]]
+    }, 'links.outages_s[1][0]', '>= 0.0'),
+    ('links', {
+        'outages_s': [[1.0]]
+    }, 'links.outages_s[0]', '[start_s, end_s]'),
+    ('links', {
+        'outages_s': 1.0
+    }, 'links.outages_s', 'list of [start_s, end_s] pairs'),
+    ('links', {
+        'burst': 5
+    }, 'links.burst', 'unknown key'),
+    ('controller', {
+        'law': 'pid'
+    }, 'controller.law', "one of ['paper', 'acc', 'ploeg', 'path']"),
+    ('controller', {
+        'law': 'acc',
+        'gain': 1.0
+    }, 'controller.gain', 'unknown key'),
     ('controller', 'ploeg', 'controller', 'expected a mapping'),
-    ('controller', {'acc': {'headway_s': 0.0}}, 'controller.acc.headway_s', '> 0.0'),
-    ('controller', {'acc': {'headway': 1.0}}, 'controller.acc.headway', 'unknown key'),
-    ('controller', {'ploeg': {'kp': 'high'}}, 'controller.ploeg.kp', 'expected a number'),
-    ('controller', {'ploeg': {'kd': float('nan')}}, 'controller.ploeg.kd', 'finite'),
-    ('controller', {'ploeg': {'standstill_m': -1.0}}, 'controller.ploeg.standstill_m', '>= 0.0'),
-    ('controller', {'path': {'xi': 0.5}}, 'controller.path.xi', '>= 1.0'),
-    ('controller', {'path': {'c1': 1.5}}, 'controller.path.c1', 'expected a number in [0, 1], got 1.5'),
-    ('controller', {'path': {'omega_n': float('inf')}}, 'controller.path.omega_n', 'finite'),
-    ('controller', {'path': []}, 'controller.path', 'expected a mapping'),
-    ('plant', {'actuation_lag_s': -0.1}, 'plant.actuation_lag_s', '>= 0.0'),
-    ('plant', {'actuation_lag_s': True}, 'plant.actuation_lag_s', 'expected a number'),
-    ('plant', {'lag': 0.1}, 'plant.lag', 'unknown key'),
-    ('manoeuvres', {'wave': {'profile': 'sinusoid', 'torque_nm': 1.0, 'amplitude_nm': 1.0}},
-     'manoeuvres.wave.frequency_hz', 'missing'),
-    ('manoeuvres', {'hop': {'profile': 'pulses', 'low_nm': 1.0, 'high_nm': 2.0, 'pulses_s': [[3.0, 1.0]]}},
-     'manoeuvres.hop.pulses_s[0][1]', '> 3.0'),
+    ('controller', {
+        'acc': {
+            'headway_s': 0.0
+        }
+    }, 'controller.acc.headway_s', '> 0.0'),
+    ('controller', {
+        'acc': {
+            'headway': 1.0
+        }
+    }, 'controller.acc.headway', 'unknown key'),
+    ('controller', {
+        'ploeg': {
+            'kp': 'high'
+        }
+    }, 'controller.ploeg.kp', 'expected a number'),
+    ('controller', {
+        'ploeg': {
+            'kd': float('nan')
+        }
+    }, 'controller.ploeg.kd', 'finite'),
+    ('controller', {
+        'ploeg': {
+            'standstill_m': -1.0
+        }
+    }, 'controller.ploeg.standstill_m', '>= 0.0'),
+    ('controller', {
+        'path': {
+            'xi': 0.5
+        }
+    }, 'controller.path.xi', '>= 1.0'),
+    ('controller', {
+        'path': {
+            'c1': 1.5
+        }
+    }, 'controller.path.c1', 'expected a number in [0, 1], got 1.5'),
+    ('controller', {
+        'path': {
+            'omega_n': float('inf')
+        }
+    }, 'controller.path.omega_n', 'finite'),
+    ('controller', {
+        'path': []
+    }, 'controller.path', 'expected a mapping'),
+    ('plant', {
+        'actuation_lag_s': -0.1
+    }, 'plant.actuation_lag_s', '>= 0.0'),
+    ('plant', {
+        'actuation_lag_s': True
+    }, 'plant.actuation_lag_s', 'expected a number'),
+    ('plant', {
+        'lag': 0.1
+    }, 'plant.lag', 'unknown key'),
+    ('manoeuvres', {
+        'wave': {
+            'profile': 'sinusoid',
+            'torque_nm': 1.0,
+            'amplitude_nm': 1.0
+        }
+    }, 'manoeuvres.wave.frequency_hz', 'missing'),
+    ('manoeuvres', {
+        'hop': {
+            'profile': 'pulses',
+            'low_nm': 1.0,
+            'high_nm': 2.0,
+            'pulses_s': [[3.0, 1.0]]
+        }
+    }, 'manoeuvres.hop.pulses_s[0][1]', '> 3.0'),
     ('manoeuvres', [1, 2], 'manoeuvres', 'expected a mapping'),
 ]
 
 
-@pytest.mark.parametrize('dotted,value,field,words', INVALID, ids=[f'{i[0]}={i[1]!r}' for i in INVALID])
+@pytest.mark.parametrize('dotted,value,field,words', INVALID,
+                         ids=[f'{i[0]}={i[1]!r}' for i in INVALID])
 def test_invalid_scenarios_name_the_field(dotted, value, field, words):
     raw = _with(read_raw(SCENARIO_DIR / 'paper_heterogeneous.yaml'), dotted, value)
     with pytest.raises(ScenarioError) as err:
@@ -147,14 +245,16 @@ def test_controller_defaults_are_the_papers_law_and_plexes_gains():
     ploeg = scenario_from_dict(raw).controller
     assert (ploeg.law, ploeg.ploeg.headway_s, ploeg.ploeg.kp, ploeg.ploeg.kd, ploeg.ploeg.standstill_m) == \
         ('ploeg', 0.5, 0.2, 0.7, 2.0)
-    assert (ploeg.path.c1, ploeg.path.xi, ploeg.path.omega_n, ploeg.path.spacing_m) == (0.5, 1.0, 0.2, 5.0)
+    assert (ploeg.path.c1, ploeg.path.xi, ploeg.path.omega_n, ploeg.path.spacing_m) == (0.5, 1.0,
+                                                                                        0.2, 5.0)
     assert ploeg.acc.lambda_per_s == 0.1
 
 
-@pytest.mark.parametrize('law,gap', [('paper', np.sqrt(120.0)), ('acc', 2.0 + 1.2 * 10.0), ('ploeg', 7.0),
-                                     ('path', 5.0)])
+@pytest.mark.parametrize('law,gap', [('paper', np.sqrt(120.0)), ('acc', 2.0 + 1.2 * 10.0),
+                                     ('ploeg', 7.0), ('path', 5.0)])
 def test_an_equilibrium_start_is_each_laws_desired_gap(law, gap):
-    raw = _with(read_raw(SCENARIO_DIR / 'paper_baseline.yaml'), 'vehicles.initial_gap_m', 'equilibrium')
+    raw = _with(read_raw(SCENARIO_DIR / 'paper_baseline.yaml'), 'vehicles.initial_gap_m',
+                'equilibrium')
     sc = scenario_from_dict(_with(raw, 'controller', {'law': law}))
     assert np.allclose(sc.initial_gaps_m, gap)
 
@@ -202,12 +302,25 @@ def test_extends_and_file_errors(tmp_path):
 
 def test_link_faults_load_into_the_link_config():
     raw = read_raw(SCENARIO_DIR / 'paper_delay.yaml')
-    raw['links'] = {'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.1, 'ge_p_good_to_bad': 0.05,
-                    'ge_p_bad_to_good': 0.2, 'spike_probability': 0.01, 'spike_delay_s': 0.3,
-                    'reorder_probability': 0.02, 'reorder_delay_s': 0.05, 'duplicate_probability': 0.03,
-                    'duplicate_delay_s': 0.01, 'outages_s': [[20.0, 21.0]], 'ge_loss_good': 0, 'ge_loss_bad': 1}
+    raw['links'] = {
+        'delay_model': 'uniform',
+        'delay_s': 0.2,
+        'jitter_s': 0.1,
+        'ge_p_good_to_bad': 0.05,
+        'ge_p_bad_to_good': 0.2,
+        'spike_probability': 0.01,
+        'spike_delay_s': 0.3,
+        'reorder_probability': 0.02,
+        'reorder_delay_s': 0.05,
+        'duplicate_probability': 0.03,
+        'duplicate_delay_s': 0.01,
+        'outages_s': [[20.0, 21.0]],
+        'ge_loss_good': 0,
+        'ge_loss_bad': 1
+    }
     links = scenario_from_dict(raw).links
-    assert (links.ge_p_good_to_bad, links.ge_p_bad_to_good, links.ge_loss_good, links.ge_loss_bad) == (0.05, 0.2, 0.0, 1.0)
+    assert (links.ge_p_good_to_bad, links.ge_p_bad_to_good, links.ge_loss_good,
+            links.ge_loss_bad) == (0.05, 0.2, 0.0, 1.0)
     assert (links.spike_probability, links.spike_delay_s) == (0.01, 0.3)
     assert (links.reorder_probability, links.reorder_delay_s) == (0.02, 0.05)
     assert (links.duplicate_probability, links.duplicate_delay_s) == (0.03, 0.01)

@@ -20,14 +20,21 @@ SECTIONS = (('limits', (ActuatorLimits,)), ('sensors', (SensorNoise,)),
             ('follower', (FollowerGains, ControlTerms, FollowerOptions)), ('links', (LinkConfig,)),
             *((f'controller.{law}', (gains,)) for law, gains in GAIN_SECTIONS.items()))
 #: Defaults the schema sets besides the dataclass's (core/scenario.py): the doc says which.
-SCENARIO_DEFAULTS = {'follower.beta': 'required', 'links.delay_s': 'theta_s', 'leader.profile': 'required'}
+SCENARIO_DEFAULTS = {
+    'follower.beta': 'required',
+    'links.delay_s': 'theta_s',
+    'leader.profile': 'required'
+}
 
 
 def scenario_settings():
     """``{dotted scenario field: dataclasses.Field}`` of every setting the schema reads."""
     fields = {f'{section}.{key(spec)}': spec for section, classes in SECTIONS for cls in classes
               for spec in settings(cls)}
-    fields.update({f'leader.{key(spec)}': spec for spec in settings(LeaderProfile) if key(spec) in LEADER_COMMON})
+    fields.update({
+        f'leader.{key(spec)}': spec
+        for spec in settings(LeaderProfile) if key(spec) in LEADER_COMMON
+    })
     # PlantSettings: actuation_lag_s in the plant section, the others at the top level.
     fields.update({('plant.' if spec.name == 'actuation_lag_s' else '') + key(spec): spec
                    for spec in settings(PlantSettings)})

@@ -28,8 +28,8 @@ def test_golden_section_finds_a_minimum():
 
 
 def test_tune_reports_the_best_of_the_table_with_horizon_and_leader():
-    report = tune(shipped('paper_baseline', duration_s=20.0), 'g1', points=4, beta_max=200.0, refine=True,
-                  tolerance=5.0)
+    report = tune(shipped('paper_baseline', duration_s=20.0), 'g1', points=4, beta_max=200.0,
+                  refine=True, tolerance=5.0)
     costs = [e['cost'] for e in report['grid']]
     assert report['best_cost'] <= min(costs)
     assert report['horizon_s'] == 20.0 and report['leader'] == 'pulses'

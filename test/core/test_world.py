@@ -11,8 +11,8 @@ PERIOD_S = 0.01
 
 def three_vehicles(lane=None, keep_truth=False):
     """Leader, vehicles 1 and 2 at 10 m/s, 10 m apart, controls limited to [-5, 5] m/s^2."""
-    return World([0.0, -10.0, -20.0], [10.0] * 3, VehicleModel(np.zeros(3), np.zeros(3)), ActuatorLimits(-5.0, 5.0),
-                 PERIOD_S, lane=lane, keep_truth=keep_truth)
+    return World([0.0, -10.0, -20.0], [10.0] * 3, VehicleModel(np.zeros(3), np.zeros(3)),
+                 ActuatorLimits(-5.0, 5.0), PERIOD_S, lane=lane, keep_truth=keep_truth)
 
 
 def test_the_controls_of_a_period_are_complete_once_every_vehicle_in_the_lane_sent_one():
@@ -21,7 +21,10 @@ def test_the_controls_of_a_period_are_complete_once_every_vehicle_in_the_lane_se
     assert list(world.controls({0: 1.0, 1: 3.0, 2: 2.0})) == [1.0, 3.0, 2.0]
     world.step(np.zeros(3))
     assert list(world.in_lane) == [True, False, True]
-    assert list(world.controls({0: 1.0, 2: 2.0})) == [1.0, 0.0, 2.0], 'vehicle 1 left: 0, not needed'
+    assert list(world.controls({
+        0: 1.0,
+        2: 2.0
+    })) == [1.0, 0.0, 2.0], 'vehicle 1 left: 0, not needed'
     gaps, rel, speeds = world.readings()
     assert np.isnan(gaps[0]) and gaps[1] == world.plant.y[0] - world.plant.y[2]
 
@@ -43,7 +46,8 @@ def test_a_command_clipped_outside_the_lane_is_not_saturation():
 
 
 def test_a_collision_is_found_in_the_period_it_happens_and_named():
-    world = World([0.0, -0.05], [0.0, 10.0], VehicleModel(np.zeros(2), np.zeros(2)), ActuatorLimits(), PERIOD_S)
+    world = World([0.0, -0.05], [0.0, 10.0], VehicleModel(np.zeros(2), np.zeros(2)),
+                  ActuatorLimits(), PERIOD_S)
     assert world.collision is None
     world.step(np.zeros(2))
     assert world.collision == (PERIOD_S, 1)
@@ -56,5 +60,6 @@ def test_the_ground_truth_has_a_row_per_period_and_the_final_state():
     truth = world.truth()
     assert truth['t'].tolist() == [0.0, PERIOD_S, 2 * PERIOD_S, 3 * PERIOD_S]
     assert truth['y'].shape == (4, 3) and truth['y'][0].tolist() == [0.0, -10.0, -20.0]
-    assert truth['u'][0].tolist() == [9.0, 0.0, -1.0] and truth['u_applied'][0].tolist() == [5.0, 0.0, -1.0]
+    assert truth['u'][0].tolist() == [9.0, 0.0, -1.0
+                                      ] and truth['u_applied'][0].tolist() == [5.0, 0.0, -1.0]
     assert np.isnan(truth['u'][-1]).all() and truth['v'][-1].tolist() == world.plant.v.tolist()

@@ -35,7 +35,8 @@ def test_range(frame, stamp):
     value = struct.unpack('<f', struct.pack('<f', 10.954451150103322))[0]  # Range.range is a float32
     msg = Range(radiation_type=Range.INFRARED, min_range=0.0, max_range=float('inf'), range=value)
     msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame
-    data, theirs = _cdr.range_reading(stamp, frame, Range.INFRARED, float('inf'), msg.range), serialize_message(msg)
+    data, theirs = _cdr.range_reading(stamp, frame, Range.INFRARED, float('inf'),
+                                      msg.range), serialize_message(msg)
     assert len(data) == len(theirs) and deserialize_message(data, Range) == msg
     assert _cdr.stamp_ns(theirs) == stamp and _cdr.range_value(theirs) == msg.range
 
@@ -56,7 +57,8 @@ def test_joint_state(names, stamp):
     effort = [-(k + 1) / 7 for k in range(count)]
     msg = JointState(name=list(names), position=position, velocity=velocity, effort=effort)
     msg.header.stamp = to_stamp(stamp)
-    data, theirs = _cdr.joint_state(stamp, names, position, velocity, effort), serialize_message(msg)
+    data, theirs = _cdr.joint_state(stamp, names, position, velocity,
+                                    effort), serialize_message(msg)
     assert len(data) == len(theirs) and deserialize_message(data, JointState) == msg
     assert _cdr.stamp_ns(data) == stamp
 
@@ -78,7 +80,9 @@ def test_readers_refuse_anything_but_little_endian_cdr(identifier):
     clock = _with_identifier(serialize_message(Clock(clock=to_stamp(STAMPS[3]))), identifier)
     for read, data in ((_cdr.stamp_ns, twist), (_cdr.vector_x, twist), (_cdr.frame_id, twist),
                        (_cdr.range_value, readings), (_cdr.stamp_ns, clock)):
-        with pytest.raises(_cdr.EncodingError, match=f'expected the encapsulation header 00 01.*got {identifier.hex(" ")}'):
+        with pytest.raises(
+                _cdr.EncodingError,
+                match=f'expected the encapsulation header 00 01.*got {identifier.hex(" ")}'):
             read(data)
 
 
@@ -88,7 +92,8 @@ def test_the_options_bytes_do_not_change_the_reading():
     msg.accel.linear.x = 1.25
     data = serialize_message(msg)
     data = data[:2] + b'\x00\x03' + data[4:]  # 3 bytes of padding at the end, in XTypes' terms
-    assert (_cdr.stamp_ns(data), _cdr.vector_x(data), _cdr.frame_id(data)) == (STAMPS[3], 1.25, 'vehicle_3')
+    assert (_cdr.stamp_ns(data), _cdr.vector_x(data), _cdr.frame_id(data)) == (STAMPS[3], 1.25,
+                                                                               'vehicle_3')
 
 
 class _Logger:
@@ -104,7 +109,9 @@ def test_a_guarded_callback_counts_refused_messages_and_logs_the_first():
     rejections = _cdr.Rejections(logger)
     callback = rejections.guard('/vehicle_1/speed', lambda data: taken.append(_cdr.stamp_ns(data)))
     good = _cdr.stamped_vector(STAMPS[1], 'vehicle_1', 2.0)
-    for data in (good, _with_identifier(good, b'\x00\x00'), _with_identifier(good, b'\x00\x00'), good):
+    for data in (good, _with_identifier(good, b'\x00\x00'), _with_identifier(good,
+                                                                             b'\x00\x00'), good):
         callback(data)
     assert taken == [STAMPS[1], STAMPS[1]] and rejections.count == 2
-    assert len(logger.lines) == 1 and logger.lines[0].startswith('/vehicle_1/speed: refused a message: expected')
+    assert len(logger.lines) == 1 and logger.lines[0].startswith(
+        '/vehicle_1/speed: refused a message: expected')

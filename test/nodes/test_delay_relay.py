@@ -107,12 +107,14 @@ class LinkEnds:
         self.node = Node('link_ends', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self.controls = self.node.create_publisher(AccelStamped, INPUT_TOPIC, interfaces.PERIODIC_QOS)
+        self.controls = self.node.create_publisher(AccelStamped, INPUT_TOPIC,
+                                                   interfaces.PERIODIC_QOS)
         self.clock = self.node.create_publisher(Clock, interfaces.CLOCK, interfaces.CLOCK_QOS)
         self.output = self.node.create_subscription(
             AccelStamped, OUTPUT_TOPIC, self._on_output, interfaces.PERIODIC_QOS)
-        self.diagnostics = self.node.create_subscription(
-            DiagnosticArray, interfaces.DIAGNOSTICS, self._on_diagnostics, interfaces.DIAGNOSTICS_QOS)
+        self.diagnostics = self.node.create_subscription(DiagnosticArray, interfaces.DIAGNOSTICS,
+                                                         self._on_diagnostics,
+                                                         interfaces.DIAGNOSTICS_QOS)
         self.sent_stamps: list[int] = []
         self.received: list[tuple[int, float, int, int]] = []
         #: Lockstep watermarks: (stamp ns, how many controls had arrived before it).
@@ -156,7 +158,9 @@ class LinkEnds:
                     and self.diagnostics.get_publisher_count() >= 1
                     and int(self.status.get('input_publishers', 0)) >= 1
                     and int(self.status.get('clock_publishers', 1)) >= 1)
-        wait_until(connected, DISCOVERY_TIMEOUT_S, f'the relay connected; last status {self.status}'
+
+        wait_until(connected, DISCOVERY_TIMEOUT_S,
+                   f'the relay connected; last status {self.status}'
                    f'\n{relay.output_tail()}', step=self.advance if lockstep else self.spin_once)
 
     def publish_control(self, stamp_ns: int) -> None:
@@ -234,18 +238,22 @@ def test_realtime_constant_delay_is_met(process_group, ends):
                                   lambda s: s['delivered'] == str(count), relay)
     relay_errors_ms = [float(status[f'delivery_error_{q}_s']) * 1e3 for q in ('p50', 'p99', 'max')]
     # End to end: the relay's scheduling plus DDS and this process's Python executor.
-    errors_s = np.array([(received - stamp) / 1e9 - delay_s for stamp, _, received, _ in ends.received])
+    errors_s = np.array([(received - stamp) / 1e9 - delay_s
+                         for stamp, _, received, _ in ends.received])
     e2e_errors_ms = [q * 1e3 for q in (*np.percentile(errors_s, [50, 99]), errors_s.max())]
-    print('\nrealtime constant 0.2 s, {} controls at 100 Hz, SCHED_FIFO priority {}; achieved - 0.2 s '
-          'p50/p99/max: relay {:.3f}/{:.3f}/{:.3f} ms, end to end {:.3f}/{:.3f}/{:.3f} ms; relay CPU '
-          '{:.1%} of a core; load average {:.2f}'.format(count, REALTIME_PRIORITY, *relay_errors_ms,
-                                                         *e2e_errors_ms, cpu_share, os.getloadavg()[0]))
+    print(
+        '\nrealtime constant 0.2 s, {} controls at 100 Hz, SCHED_FIFO priority {}; achieved - 0.2 s '
+        'p50/p99/max: relay {:.3f}/{:.3f}/{:.3f} ms, end to end {:.3f}/{:.3f}/{:.3f} ms; relay CPU '
+        '{:.1%} of a core; load average {:.2f}'.format(count, REALTIME_PRIORITY, *relay_errors_ms,
+                                                       *e2e_errors_ms, cpu_share,
+                                                       os.getloadavg()[0]))
     assert relay_errors_ms[0] < TIMING_TOLERANCE_S * 1e3, status
     assert abs(float(status['delay_p50_s']) - delay_s) < TIMING_TOLERANCE_S, status
     assert errors_s.min() >= 0.0, 'a control was delivered before its due time'
     assert status['level'] == 0, status
     assert (status['received'], status['dropped'], status['late']) == (str(count), '0', '0')
-    assert (status['mode'], status['delay_model'], status['delay_s']) == ('realtime', 'constant', '0.2')
+    assert (status['mode'], status['delay_model'], status['delay_s']) == ('realtime', 'constant',
+                                                                          '0.2')
     assert process_group.stop(relay) == 0, relay.output_tail()
 
 
@@ -261,14 +269,18 @@ def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_
     drawn = np.array([next(fates).delay_s for _ in range(count)])
     assert drawn.min() >= 0.05 and drawn.max() <= 0.1
     assert drawn.min() < 0.052 and drawn.max() > 0.098
-    achieved_s = {int(value): (received - stamp) / 1e9 for stamp, value, received, _ in ends.received}
+    achieved_s = {
+        int(value): (received - stamp) / 1e9
+        for stamp, value, received, _ in ends.received
+    }
     assert sorted(achieved_s) == list(range(count))
     errors_s = np.array([achieved_s[i] for i in range(count)]) - drawn
     assert errors_s.min() >= 0.0, 'a control was delivered before its drawn delay'
 
     # Within the bounds, up to the scheduling error: relay side, achieved delay = wall time of
     # publication - receipt.
-    status = ends.wait_for_status(f'{count} delivered', lambda s: s['delivered'] == str(count), relay)
+    status = ends.wait_for_status(f'{count} delivered', lambda s: s['delivered'] == str(count),
+                                  relay)
     assert float(status['delivery_error_p50_s']) < TIMING_TOLERANCE_S, status
     assert 0.05 <= float(status['delay_p50_s']) <= 0.1, status
     assert float(status['delay_p99_s']) <= 0.1 + OUTLIER_TOLERANCE_S, status
@@ -292,7 +304,8 @@ def test_realtime_loss_drops_the_seeded_fifth_and_diagnostics_say_so(process_gro
                                   s['delivered'] == str(len(kept)), relay)
 
     dropped = count - len(kept)
-    assert abs(dropped / count - probability) < 4 * math.sqrt(probability * (1 - probability) / count)
+    assert abs(dropped / count - probability) < 4 * math.sqrt(probability *
+                                                              (1 - probability) / count)
     assert sorted(int(value) for _, value, _, _ in ends.received) == kept
     assert status['dropped'] == str(dropped)
     assert status['level'] == 1 and f'{dropped} dropped' in status['message'], status
@@ -330,7 +343,8 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
     has arrived. Returns ``[(stamp_ns - t0, value, tick index - n0)]`` in arrival order, where
     t0 = n0 * PERIOD_NS, and the relay's last status.
     """
-    relay = start_relay(process_group, name, mode='lockstep', seed=seed, stats_period_s=0.05, **link)
+    relay = start_relay(process_group, name, mode='lockstep', seed=seed, stats_period_s=0.05,
+                        **link)
     ends.wait_for_relay(relay, lockstep=True)
     n0 = ends.ticks
     due_by_tick: dict[int, int] = {}
@@ -346,8 +360,9 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
                    f'{expected} controls released by tick {n}\n{relay.output_tail()}',
                    step=ends.spin_once)
     delivered = sum(due_by_tick.values())
-    status = ends.wait_for_status(f'{delivered} delivered', lambda s: s['delivered'] == str(delivered),
-                                  relay, step=ends.advance)
+    status = ends.wait_for_status(f'{delivered} delivered',
+                                  lambda s: s['delivered'] == str(delivered), relay,
+                                  step=ends.advance)
     assert process_group.stop(relay) == 0, relay.output_tail()
     t0 = n0 * PERIOD_NS
     # Every control due by a watermark's stamp came before it; one watermark per tick with a control.
@@ -356,24 +371,30 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
         if stamp >= t0:
             due = sum(tick <= (stamp - t0) // PERIOD_NS for _, _, tick in releases)
             assert before >= due, f'watermark {stamp - t0} ns came after {before} controls, {due} were due'
-    watermarked = [(stamp - t0) // PERIOD_NS for stamp, _ in ends.watermarks if t0 <= stamp < t0 + count * PERIOD_NS]
+    watermarked = [(stamp - t0) // PERIOD_NS for stamp, _ in ends.watermarks
+                   if t0 <= stamp < t0 + count * PERIOD_NS]
     if 'theta_s' not in link:  # a watermark at every tick
         assert watermarked == list(range(count))
     else:  # only at the ticks whose control (stamped tick - theta) is lost or not released yet
         m = round(link['theta_s'] * 1e9) // PERIOD_NS
-        in_time = {stamp // PERIOD_NS for stamp, _, tick in releases if tick <= stamp // PERIOD_NS + m}
+        in_time = {
+            stamp // PERIOD_NS
+            for stamp, _, tick in releases if tick <= stamp // PERIOD_NS + m
+        }
         assert watermarked == [n for n in range(count) if n - m not in in_time]
     return [(stamp - t0, value, tick - n0) for stamp, value, _, tick in ends.received], status
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize('delay_s', [0.0, 0.025, 0.03])
-def test_lockstep_constant_delay_releases_at_the_first_tick_after_due(process_group, ends, delay_s):
+def test_lockstep_constant_delay_releases_at_the_first_tick_after_due(
+        process_group, ends, delay_s):
     count = 40
     released, status = run_lockstep(process_group, ends, 'relay', count, 0, delay_s=delay_s)
     delay_ticks = first_tick_at_or_after(interfaces.seconds_to_ns(delay_s))
     assert released == [(n * PERIOD_NS, float(n), n + delay_ticks) for n in range(count)]
-    assert (status['received'], status['delivered'], status['late']) == (str(count), str(count), '0')
+    assert (status['received'], status['delivered'], status['late']) == (str(count), str(count),
+                                                                         '0')
     assert float(status['delay_max_s']) == pytest.approx(delay_ticks * PERIOD_NS / 1e9)
     assert status['level'] == 0 and status['mode'] == 'lockstep'
 
@@ -397,12 +418,14 @@ def test_lockstep_seeded_jitter_is_released_in_stamp_order_and_reproducibly(
     expected = expected_releases(count, seed, **link)
     assert first == expected
     assert len({tick for _, _, tick in first}) < len(first), 'no tick released two controls'
-    assert [stamp for stamp, _, _ in first] != sorted(stamp for stamp, _, _ in first), 'no reordering'
+    assert [stamp for stamp, _, _ in first] != sorted(stamp
+                                                      for stamp, _, _ in first), 'no reordering'
     assert second == first
 
 
 @pytest.mark.slow
-def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(process_group, ends):
+def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(
+        process_group, ends):
     count, seed = 80, 21
     link = dict(delay_s=0.02, duplicate_probability=0.25, duplicate_delay_s=0.015,
                 reorder_probability=0.2, reorder_delay_s=0.035, outages_s=[0.3, 0.4])
@@ -433,9 +456,11 @@ def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(
 
 
 @pytest.mark.slow
-def test_lockstep_watermarks_go_out_only_when_the_control_theta_ago_is_missing(process_group, ends):
+def test_lockstep_watermarks_go_out_only_when_the_control_theta_ago_is_missing(
+        process_group, ends):
     count, seed = 80, 5
-    link = dict(delay_model='uniform', delay_s=0.03, jitter_s=0.03, loss_probability=0.2, theta_s=0.02)
+    link = dict(delay_model='uniform', delay_s=0.03, jitter_s=0.03, loss_probability=0.2,
+                theta_s=0.02)
     run_lockstep(process_group, ends, 'relay', count, seed, **link)  # asserts which ticks got one
     assert 5 < len([stamp for stamp, _ in ends.watermarks]) < count
 
@@ -486,13 +511,15 @@ def test_bytes_that_are_not_little_endian_cdr_are_refused_and_counted(process_gr
     ends.controls.publish(big_endian + serialize_message(control)[2:])
     ends.clock.publish(big_endian + serialize_message(Clock(clock=control.header.stamp))[2:])
     ends.publish_control(ends.ticks * PERIOD_NS)
-    wait_until(lambda: len(ends.received) >= 1, 5.0, f'the good control\n{relay.output_tail()}', step=ends.spin_once)
-    status = ends.wait_for_status('2 rejected_encoding', lambda s: s['rejected_encoding'] == '2', relay,
-                                  step=ends.advance)
+    wait_until(lambda: len(ends.received) >= 1, 5.0, f'the good control\n{relay.output_tail()}',
+               step=ends.spin_once)
+    status = ends.wait_for_status('2 rejected_encoding', lambda s: s['rejected_encoding'] == '2',
+                                  relay, step=ends.advance)
     assert (status['level'], status['received'], status['delivered']) == (1, '1', '1'), status
     assert '2 rejected encoding' in status['message'], status
     assert [stamp for stamp, _, _, _ in ends.received] == ends.sent_stamps
-    assert relay.stderr().count('refused a message: expected the encapsulation header 00 01') == 1, relay.output_tail()
+    assert relay.stderr().count(
+        'refused a message: expected the encapsulation header 00 01') == 1, relay.output_tail()
     assert process_group.stop(relay) == 0, relay.output_tail()
 
 

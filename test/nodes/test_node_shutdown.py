@@ -18,14 +18,17 @@ from rclpy.node import Node
 pytestmark = pytest.mark.slow
 
 NODES = {
-    'follower': ('platoon_ros.nodes.vehicle', ['-r', '__ns:=/vehicle_1', '-p', 'index:=1'], '/vehicle_1/model'),
-    'leader': ('platoon_ros.nodes.vehicle', ['-r', '__ns:=/vehicle_0', '-p', 'index:=0'], '/vehicle_0/model'),
+    'follower': ('platoon_ros.nodes.vehicle', ['-r', '__ns:=/vehicle_1', '-p',
+                                               'index:=1'], '/vehicle_1/model'),
+    'leader': ('platoon_ros.nodes.vehicle', ['-r', '__ns:=/vehicle_0', '-p',
+                                             'index:=0'], '/vehicle_0/model'),
     'plant': ('platoon_ros.nodes.plant', ['-p', 'vehicle_count:=3'], '/vehicle_2/gap'),
 }
 
 
 def topic_has_publisher(context, topic):
-    graph_condition(context, lambda node: node.count_publishers(topic) > 0, f'a publisher on {topic}')
+    graph_condition(context, lambda node: node.count_publishers(topic) > 0,
+                    f'a publisher on {topic}')
 
 
 def graph_condition(context, condition, what, timeout_s=30.0):
@@ -34,7 +37,8 @@ def graph_condition(context, condition, what, timeout_s=30.0):
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
-        wait_until(lambda: condition(node), timeout_s, what, step=lambda: executor.spin_once(timeout_sec=0.01))
+        wait_until(lambda: condition(node), timeout_s, what,
+                   step=lambda: executor.spin_once(timeout_sec=0.01))
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -42,7 +46,8 @@ def graph_condition(context, condition, what, timeout_s=30.0):
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 @pytest.mark.parametrize('which', sorted(NODES))
-def test_node_exits_within_2_s_of_the_signal_while_waiting(which, signum, process_group, rclpy_context):
+def test_node_exits_within_2_s_of_the_signal_while_waiting(which, signum, process_group,
+                                                           rclpy_context):
     module, ros_args, topic = NODES[which]
     child = process_group.start(which, [sys.executable, '-m', module, '--ros-args', *ros_args])
     topic_has_publisher(rclpy_context, topic)
@@ -55,15 +60,19 @@ def test_node_exits_within_2_s_of_the_signal_while_waiting(which, signum, proces
 
 
 @pytest.mark.parametrize('argv,words', [
-    (['platoon_ros.nodes.vehicle', '-p', 'mode:=fast'], "parameter mode: expected one of ['lockstep', 'realtime']"),
-    (['platoon_ros.nodes.vehicle', '-p', 'theta_s:=0.015'], 'parameter theta_s: expected a whole number'),
-    (['platoon_ros.nodes.vehicle', '-p', 'index:=0', '-p', 'leader.profile:=zigzag'], 'parameter leader.profile'),
+    (['platoon_ros.nodes.vehicle', '-p', 'mode:=fast'
+      ], "parameter mode: expected one of ['lockstep', 'realtime']"),
+    (['platoon_ros.nodes.vehicle', '-p', 'theta_s:=0.015'
+      ], 'parameter theta_s: expected a whole number'),
+    (['platoon_ros.nodes.vehicle', '-p', 'index:=0', '-p', 'leader.profile:=zigzag'
+      ], 'parameter leader.profile'),
     (['platoon_ros.nodes.vehicle', '-p', 'beta:=-3.0'], 'parameter beta'),
-    (['platoon_ros.nodes.plant', '-p', 'vehicle_count:=3', '-p', 'drag:=[0.4, 0.5]'],
-     'parameter drag: expected 3 values'),
-    (['platoon_ros.nodes.plant', '-p', 'initial_gaps_m:=[2.0, -1.0]', '-p', 'vehicle_count:=3'],
-     'parameter initial_gaps_m: expected values > 0'),
-    (['platoon_ros.nodes.plant', '-p', 'u_min_mps2:=5.0', '-p', 'u_max_mps2:=1.0'], 'parameter u_min_mps2'),
+    (['platoon_ros.nodes.plant', '-p', 'vehicle_count:=3', '-p', 'drag:=[0.4, 0.5]'
+      ], 'parameter drag: expected 3 values'),
+    (['platoon_ros.nodes.plant', '-p', 'initial_gaps_m:=[2.0, -1.0]', '-p', 'vehicle_count:=3'
+      ], 'parameter initial_gaps_m: expected values > 0'),
+    (['platoon_ros.nodes.plant', '-p', 'u_min_mps2:=5.0', '-p', 'u_max_mps2:=1.0'
+      ], 'parameter u_min_mps2'),
 ])
 def test_bad_parameters_exit_2_naming_the_parameter(argv, words, process_group):
     module, *params = argv
@@ -76,28 +85,35 @@ def test_bad_parameters_exit_2_naming_the_parameter(argv, words, process_group):
 #: Every node executable: (command after the interpreter, the node name that shows in the graph
 #: first, a topic it publishes once it runs).
 EXECUTABLES = {
-    'vehicle': (['-m', 'platoon_ros.nodes.vehicle', '--ros-args', '-r', '__ns:=/vehicle_1', '-p', 'index:=1'],
-                'vehicle', '/vehicle_1/model'),
-    'plant': (['-m', 'platoon_ros.nodes.plant', '--ros-args', '-p', 'vehicle_count:=3'], 'plant', '/vehicle_2/gap'),
-    'delay_relay': (['-m', 'platoon_ros.nodes.delay_relay', '--ros-args', '-r', '__ns:=/vehicle_1',
-                     '-p', 'mode:=lockstep'], 'delay_relay', '/diagnostics'),
-    'recorder': (['-m', 'platoon_ros.nodes.recorder', '--ros-args', '-p', 'output_dir:={tmp}/bag'], 'recorder',
-                 '/rosout'),
+    'vehicle': ([
+        '-m', 'platoon_ros.nodes.vehicle', '--ros-args', '-r', '__ns:=/vehicle_1', '-p', 'index:=1'
+    ], 'vehicle', '/vehicle_1/model'),
+    'plant': (['-m', 'platoon_ros.nodes.plant', '--ros-args', '-p',
+               'vehicle_count:=3'], 'plant', '/vehicle_2/gap'),
+    'delay_relay': ([
+        '-m', 'platoon_ros.nodes.delay_relay', '--ros-args', '-r', '__ns:=/vehicle_1', '-p',
+        'mode:=lockstep'
+    ], 'delay_relay', '/diagnostics'),
+    'recorder': (['-m', 'platoon_ros.nodes.recorder', '--ros-args', '-p',
+                  'output_dir:={tmp}/bag'], 'recorder', '/rosout'),
     'composed': (['-m', 'platoon_ros.nodes.composed', '{tmp}/plan.json'], 'plant', '/clock'),
 }
 
 
 @pytest.mark.parametrize('moment', ['starting', 'running'])
 @pytest.mark.parametrize('which', sorted(EXECUTABLES))
-def test_two_sigints_10_ms_apart_end_every_executable_cleanly(which, moment, process_group, rclpy_context, tmp_path):
+def test_two_sigints_10_ms_apart_end_every_executable_cleanly(which, moment, process_group,
+                                                              rclpy_context, tmp_path):
     """Starting: as soon as the node is in the graph (its parameters, publishers and subscriptions are
     being made); running: once it publishes (the composed plan runs paper_baseline in lockstep)."""
     argv, node_name, topic = EXECUTABLES[which]
     plan = node_plan(load('paper_baseline'), 'lockstep')
     (tmp_path / 'plan.json').write_text(json.dumps([asdict(spec) for spec in plan]))
-    child = process_group.start(which, [sys.executable] + [arg.format(tmp=tmp_path) for arg in argv])
+    child = process_group.start(which,
+                                [sys.executable] + [arg.format(tmp=tmp_path) for arg in argv])
     if moment == 'starting':
-        graph_condition(rclpy_context, lambda node: node_name in node.get_node_names(), f'{which} in the graph')
+        graph_condition(rclpy_context, lambda node: node_name in node.get_node_names(),
+                        f'{which} in the graph')
     else:
         graph_condition(rclpy_context, lambda node: any(
             info.node_name == node_name for info in node.get_publishers_info_by_topic(topic)),

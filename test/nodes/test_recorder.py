@@ -3,9 +3,11 @@ from platoon_ros.nodes.recorder import Recorder
 import pytest
 from rclpy.parameter import Parameter
 
-PLATOON_TOPICS = ('/vehicle_0/speed', '/vehicle_12/predecessor_control', '/vehicle_3/model', '/plant/ground_truth',
-                  '/plant/start_time', '/platoon/scenario', '/clock', '/diagnostics')
-OTHER_TOPICS = ('/rosout', '/parameter_events', '/chatter', '/vehicle_x/gap', '/plantation/gap', '/clock2')
+PLATOON_TOPICS = ('/vehicle_0/speed', '/vehicle_12/predecessor_control', '/vehicle_3/model',
+                  '/plant/ground_truth', '/plant/start_time', '/platoon/scenario', '/clock',
+                  '/diagnostics')
+OTHER_TOPICS = ('/rosout', '/parameter_events', '/chatter', '/vehicle_x/gap', '/plantation/gap',
+                '/clock2')
 
 
 @pytest.fixture
@@ -35,4 +37,5 @@ def test_explicit_selections(recorder):
     assert every.selects('/rosout') and every.selects('/plant/ground_truth')
     assert not every.selects('/vehicle_1/gap') and not every.selects('/_hidden/topic')
     named = recorder(topics=['/chatter', '/_hidden/topic']).config
-    assert named.selects('/chatter') and named.selects('/_hidden/topic') and not named.selects('/clock')
+    assert named.selects('/chatter') and named.selects(
+        '/_hidden/topic') and not named.selects('/clock')

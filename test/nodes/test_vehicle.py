@@ -29,7 +29,11 @@ T0_NS = 0
 DISCOVERY_TIMEOUT_S = 15.0
 STATUS_NAME = 'platoon/vehicle_1'
 WINDOW = 50  # periods the fuzzer may run ahead of the node
-READING_TOPICS = {'gap': (ifc.GAP, Range), 'rate': (ifc.GAP_RATE, TwistStamped), 'speed': (ifc.SPEED, TwistStamped)}
+READING_TOPICS = {
+    'gap': (ifc.GAP, Range),
+    'rate': (ifc.GAP_RATE, TwistStamped),
+    'speed': (ifc.SPEED, TwistStamped)
+}
 
 
 class Fuzzer:
@@ -43,12 +47,17 @@ class Fuzzer:
         pub = self.node.create_publisher
         self.start = pub(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
         self.model = pub(Float64MultiArray, f'{NS}/{ifc.PREDECESSOR_MODEL}', ifc.LATCHED_QOS)
-        self.readings = {key: pub(cls, f'{NS}/{topic}', ifc.PERIODIC_QOS) for key, (topic, cls) in READING_TOPICS.items()}
+        self.readings = {
+            key: pub(cls, f'{NS}/{topic}', ifc.PERIODIC_QOS)
+            for key, (topic, cls) in READING_TOPICS.items()
+        }
         self.control = pub(AccelStamped, f'{NS}/{ifc.PREDECESSOR_CONTROL}', ifc.PERIODIC_QOS)
         self.controls = []
         self.status = {}
-        self.node.create_subscription(AccelStamped, f'{NS}/{ifc.CONTROL}', self._on_control, ifc.PERIODIC_QOS)
-        self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diagnostics, ifc.DIAGNOSTICS_QOS)
+        self.node.create_subscription(AccelStamped, f'{NS}/{ifc.CONTROL}', self._on_control,
+                                      ifc.PERIODIC_QOS)
+        self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diagnostics,
+                                      ifc.DIAGNOSTICS_QOS)
 
     def _on_control(self, msg):
         self.controls.append((ifc.stamp_ns(msg.header.stamp), msg.accel.linear.x))
@@ -63,7 +72,8 @@ class Fuzzer:
 
     def connected(self):
         publishers = [self.start, self.model, self.control, *self.readings.values()]
-        return all(p.get_subscription_count() for p in publishers) and self.node.count_publishers(f'{NS}/control')
+        return all(p.get_subscription_count()
+                   for p in publishers) and self.node.count_publishers(f'{NS}/control')
 
     def send_reading(self, key, stamp_ns, value):
         if key == 'gap':
@@ -110,7 +120,8 @@ def fuzz_plan(periods, seed):
             value = {'gap': 12.0 + rng.normal(0.0, 0.05), 'rate': rng.normal(0.0, 0.01),
                      'speed': 20.0 + rng.normal(0.0, 0.01)}[key]
             if n >= 1 and rng.random() < 0.05:
-                period.append(('reading', key, stamp, float(rng.choice([math.nan, math.inf, -math.inf]))))
+                period.append(
+                    ('reading', key, stamp, float(rng.choice([math.nan, math.inf, -math.inf]))))
                 nan_only += 1
                 bad += 1
                 continue
@@ -149,14 +160,15 @@ def start_vehicle(process_group, *parameters):
 def test_random_bad_messages_never_reach_the_control(process_group, fuzzer, seed):
     periods = 300
     vehicle = start_vehicle(process_group, '-p', 'theta_s:=0.0')
-    wait_until(fuzzer.connected, DISCOVERY_TIMEOUT_S, f'the vehicle connected\n{vehicle.output_tail()}',
-               step=fuzzer.spin_once)
+    wait_until(fuzzer.connected, DISCOVERY_TIMEOUT_S,
+               f'the vehicle connected\n{vehicle.output_tail()}', step=fuzzer.spin_once)
     fuzzer.start.publish(Clock(clock=ifc.to_stamp(T0_NS)))
     fuzzer.model.publish(Float64MultiArray(data=[0.011, 0.463]))
     messages, bad, nan_only = fuzz_plan(periods, seed)
     for n, period in enumerate(messages):
         # At most WINDOW periods ahead of the node: the writers keep the last 200 samples per topic.
-        wait_until(lambda: len(fuzzer.controls) >= n - WINDOW, 30.0, f'the control of period {n - WINDOW}\n'
+        wait_until(lambda: len(fuzzer.controls) >= n - WINDOW, 30.0,
+                   f'the control of period {n - WINDOW}\n'
                    f'{vehicle.output_tail()}', step=fuzzer.spin_once)
         for message in period:
             if message[0] == 'reading':
@@ -164,7 +176,8 @@ def test_random_bad_messages_never_reach_the_control(process_group, fuzzer, seed
             else:
                 fuzzer.send_control(*message[1:])
     wait_until(lambda: len(fuzzer.controls) >= periods, 30.0,
-               f'{periods} controls (got {len(fuzzer.controls)})\n{vehicle.output_tail()}', step=fuzzer.spin_once)
+               f'{periods} controls (got {len(fuzzer.controls)})\n{vehicle.output_tail()}',
+               step=fuzzer.spin_once)
 
     stamps = [stamp for stamp, _ in fuzzer.controls]
     assert stamps == [T0_NS + n * PERIOD_NS for n in range(periods)]
@@ -180,17 +193,18 @@ def test_random_bad_messages_never_reach_the_control(process_group, fuzzer, seed
     for key in ('gap', 'rate', 'speed'):
         fuzzer.send_reading(key, T0_NS + periods * PERIOD_NS, 12.0 if key == 'gap' else 0.0)
     fuzzer.send_control(T0_NS + periods * PERIOD_NS, 0.0)
-    wait_until(lambda: counted(fuzzer.status), 10.0,
-               f'a status counting {bad} rejected inputs and {nan_only} substituted readings; last: {fuzzer.status}',
-               step=fuzzer.spin_once)
+    wait_until(
+        lambda: counted(fuzzer.status), 10.0,
+        f'a status counting {bad} rejected inputs and {nan_only} substituted readings; last: {fuzzer.status}',
+        step=fuzzer.spin_once)
     assert fuzzer.status['non_finite_controls'] == '0'
 
 
 @pytest.mark.slow
 def test_a_bad_predecessor_model_is_ignored_and_a_second_start_time_refused(process_group, fuzzer):
     vehicle = start_vehicle(process_group)
-    wait_until(fuzzer.connected, DISCOVERY_TIMEOUT_S, f'the vehicle connected\n{vehicle.output_tail()}',
-               step=fuzzer.spin_once)
+    wait_until(fuzzer.connected, DISCOVERY_TIMEOUT_S,
+               f'the vehicle connected\n{vehicle.output_tail()}', step=fuzzer.spin_once)
     fuzzer.start.publish(Clock(clock=ifc.to_stamp(T0_NS)))
     fuzzer.model.publish(Float64MultiArray(data=[0.011, math.nan]))
     wait_until(lambda: 'ignoring a predecessor model' in vehicle.stderr(), 10.0,
@@ -202,7 +216,8 @@ def test_a_bad_predecessor_model_is_ignored_and_a_second_start_time_refused(proc
         fuzzer.spin_once()
     assert fuzzer.controls == []  # no model yet: no control
     fuzzer.model.publish(Float64MultiArray(data=[0.011, 0.463]))
-    wait_until(lambda: fuzzer.controls, 10.0, f'the first control\n{vehicle.output_tail()}', step=fuzzer.spin_once)
+    wait_until(lambda: fuzzer.controls, 10.0, f'the first control\n{vehicle.output_tail()}',
+               step=fuzzer.spin_once)
     assert fuzzer.controls[0][0] == T0_NS and math.isfinite(fuzzer.controls[0][1])
     fuzzer.start.publish(Clock(clock=ifc.to_stamp(T0_NS + 10 * PERIOD_NS)))
     wait_until(lambda: 'ignoring a second start time' in vehicle.stderr(), 10.0,
@@ -210,8 +225,8 @@ def test_a_bad_predecessor_model_is_ignored_and_a_second_start_time_refused(proc
     for key in ('gap', 'rate', 'speed'):
         fuzzer.send_reading(key, T0_NS + PERIOD_NS, 12.0 if key == 'gap' else 20.0)
     fuzzer.send_control(T0_NS + PERIOD_NS, 0.0)
-    wait_until(lambda: len(fuzzer.controls) == 2, 10.0, f'period 1 on the first start time\n{vehicle.output_tail()}',
-               step=fuzzer.spin_once)
+    wait_until(lambda: len(fuzzer.controls) == 2, 10.0,
+               f'period 1 on the first start time\n{vehicle.output_tail()}', step=fuzzer.spin_once)
     assert fuzzer.controls[1][0] == T0_NS + PERIOD_NS
 
 
@@ -219,9 +234,13 @@ def test_a_path_follower_checks_every_link_and_shows_its_law_and_counts(rclpy_co
     """In process, no DDS traffic needed: the node's own link handling and its diagnostics status."""
     from platoon_ros.nodes.vehicle import VehicleNode
     from rclpy.parameter import Parameter
-    node = VehicleNode(context=rclpy_context, namespace=NS, parameter_overrides=[
-        Parameter('index', value=1), Parameter('controller', value='path'), Parameter('path.c1', value=0.4),
-        Parameter('leader_initial_speed_mps', value=10.0)])
+    node = VehicleNode(
+        context=rclpy_context, namespace=NS, parameter_overrides=[
+            Parameter('index', value=1),
+            Parameter('controller', value='path'),
+            Parameter('path.c1', value=0.4),
+            Parameter('leader_initial_speed_mps', value=10.0)
+        ])
     published = []
     node._diag_pub.publish = published.append
     try:
@@ -239,17 +258,19 @@ def test_a_path_follower_checks_every_link_and_shows_its_law_and_counts(rclpy_co
         values = {kv.key: kv.value for kv in status.values}
         assert values['controller'] == 'path' and status.message.startswith('controller path')
         assert values['leader_non_finite'] == '1' and values['leader_off_grid'] == '1'
-        assert values['predecessor_duplicate'] == '1' and 'rejected 3 link samples' in status.message
+        assert values[
+            'predecessor_duplicate'] == '1' and 'rejected 3 link samples' in status.message
         assert status.level == DiagnosticStatus.WARN
     finally:
         node.destroy_node()
 
 
 @pytest.mark.slow
-def test_readings_and_controls_that_are_not_little_endian_cdr_are_refused_and_counted(process_group, fuzzer):
+def test_readings_and_controls_that_are_not_little_endian_cdr_are_refused_and_counted(
+        process_group, fuzzer):
     vehicle = start_vehicle(process_group, '-p', 'theta_s:=0.0')
-    wait_until(fuzzer.connected, DISCOVERY_TIMEOUT_S, f'the vehicle connected\n{vehicle.output_tail()}',
-               step=fuzzer.spin_once)
+    wait_until(fuzzer.connected, DISCOVERY_TIMEOUT_S,
+               f'the vehicle connected\n{vehicle.output_tail()}', step=fuzzer.spin_once)
     fuzzer.start.publish(Clock(clock=ifc.to_stamp(T0_NS)))
     fuzzer.model.publish(Float64MultiArray(data=[0.011, 0.463]))
     speed, control = TwistStamped(), AccelStamped()
@@ -259,10 +280,12 @@ def test_readings_and_controls_that_are_not_little_endian_cdr_are_refused_and_co
     for key in ('gap', 'rate', 'speed'):
         fuzzer.send_reading(key, T0_NS, 12.0 if key == 'gap' else 20.0)
     fuzzer.send_control(T0_NS, 0.0)
-    wait_until(lambda: fuzzer.controls, 10.0, f'the first control\n{vehicle.output_tail()}', step=fuzzer.spin_once)
+    wait_until(lambda: fuzzer.controls, 10.0, f'the first control\n{vehicle.output_tail()}',
+               step=fuzzer.spin_once)
     assert fuzzer.controls[0][0] == T0_NS and math.isfinite(fuzzer.controls[0][1])
     wait_until(lambda: fuzzer.status.get('rejected_encoding') == '2', 10.0,
-               f'a status counting 2 refused messages; last: {fuzzer.status}', step=fuzzer.spin_once)
+               f'a status counting 2 refused messages; last: {fuzzer.status}',
+               step=fuzzer.spin_once)
     # Refused before they were read: no garbage stamp or value counted as any other rejection.
     assert all(fuzzer.status[f'{side}_{r}'] == '0' for side in ('rejected', 'predecessor') for r in REJECTIONS), \
         fuzzer.status
