@@ -135,7 +135,8 @@ def run_graph(scenario, composed, env, run_dir, record=None):
     result = truth_result(scenario, truth, 'lockstep')
     if result.collision:
         print(
-            f'  ({scenario.name}: collision at t = {result.collision_time_s:.2f} s, timed until then)',
+            f'  ({scenario.name}: collision at t = {result.collision_time_s:.2f} s, timed until '
+            'then)',
             file=sys.stderr)
     if record is not None:
         missing = missing_messages(BagReader(run_dir / 'bag'), scenario.n_vehicles,
@@ -180,7 +181,8 @@ def _cells(runs):
     if not ok:
         return f'{runs[0][:44]:<44s}'
     return (
-        f'{_median(ok, "median_ms"):7.2f} {_median(ok, "p90_ms"):7.2f} {_median(ok, "realtime_factor"):6.2f} '
+        f'{_median(ok, "median_ms"):7.2f} {_median(ok, "p90_ms"):7.2f} '
+        f'{_median(ok, "realtime_factor"):6.2f} '
         f'{_median(ok, "cpu_total_ms"):7.2f}    ')
 
 
@@ -230,13 +232,18 @@ def main_table(args, env, work):
     ``args.repeat`` interleaved rounds, medians printed."""
     rows = _rows(args, work)
     print(
-        f'{SCENARIO}, lockstep, {rows[0][0].control_period_s * 1e3:g} ms period. Medians over {args.repeat} '
-        f'interleaved rounds (a graph run, then its probe) of: wall ms per period (median, p90) after '
-        f'{graph_probe.WARMUP_PERIODS} warm-up periods; RTF = sim time / wall time; CPU = CPU ms per period, '
+        f'{SCENARIO}, lockstep, {rows[0][0].control_period_s * 1e3:g} ms period. Medians over '
+        f'{args.repeat} '
+        'interleaved rounds (a graph run, then its probe) of: wall ms per period (median, p90) '
+        'after '
+        f'{graph_probe.WARMUP_PERIODS} warm-up periods; RTF = sim time / wall time; CPU = CPU ms '
+        'per period, '
         'all processes; graph/probe of the same round (range over the rounds).')
     header = (
-        f'{"layout":<21s} {"veh":>3s} {"nodes":>5s} {"periods":>7s} | {"graph: med":>10s} {"p90":>7s} '
-        f'{"RTF":>6s} {"CPU":>7s}    | {"probe: med":>10s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | '
+        f'{"layout":<21s} {"veh":>3s} {"nodes":>5s} {"periods":>7s} | {"graph: med":>10s} '
+        f'{"p90":>7s} '
+        f'{"RTF":>6s} {"CPU":>7s}    | {"probe: med":>10s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    '
+        '| '
         'graph/probe')
     print(header)
     print('-' * len(header))
@@ -255,7 +262,8 @@ def main_table(args, env, work):
         n = scenario.n_vehicles
         graphs, probes = results[i]
         print(
-            f'{_layout(composed):<21s} {n:3d} {2 * n:5d} {periods:7d} | {_cells(graphs)} | {_cells(probes)} | '
+            f'{_layout(composed):<21s} {n:3d} {2 * n:5d} {periods:7d} | {_cells(graphs)} | '
+            f'{_cells(probes)} | '
             f'{_ratio(graphs, probes)}', flush=True)
 
 
@@ -266,13 +274,18 @@ def recorded_table(args, env, work):
     (median and range over the rounds)."""
     rows = _rows(args, work)
     print(
-        f'\nrecorded runs, {SCENARIO}, lockstep: medians over {args.repeat} rounds (an unrecorded run, then a '
-        'recorded one) of wall ms per period (median, p90), RTF, CPU ms per period (the recorder included); '
-        'recorded/unrecorded = wall time of the same periods, recorded over unrecorded (range over the rounds); '
+        f'\nrecorded runs, {SCENARIO}, lockstep: medians over {args.repeat} rounds (an unrecorded '
+        'run, then a '
+        'recorded one) of wall ms per period (median, p90), RTF, CPU ms per period (the recorder '
+        'included); '
+        'recorded/unrecorded = wall time of the same periods, recorded over unrecorded (range '
+        'over the rounds); '
         'each bag checked complete.')
     header = (
-        f'{"layout":<21s} {"veh":>3s} {"periods":>7s} | {"plain: med":>10s} {"p90":>7s} {"RTF":>6s} '
-        f'{"CPU":>7s}    | {"recorded: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | recorded/unrecorded'
+        f'{"layout":<21s} {"veh":>3s} {"periods":>7s} | {"plain: med":>10s} {"p90":>7s} '
+        f'{"RTF":>6s} '
+        f'{"CPU":>7s}    | {"recorded: med":>13s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    | '
+        'recorded/unrecorded'
     )
     print(header)
     print('-' * len(header))
@@ -302,8 +315,10 @@ def variants_table(args, env, work):
     periods = {composed: int(round(duration / scenario.control_period_s))
                for composed, duration in ((False, args.duration), (True, args.composed_duration))}
     print(
-        f'\nprobe design variants, {SCENARIO} ({scenario.n_vehicles} vehicles), {periods[False]} periods per node, '
-        f'{periods[True]} composed; medians over {args.repeat} interleaved runs of: wall ms per period (median, '
+        f'\nprobe design variants, {SCENARIO} ({scenario.n_vehicles} vehicles), {periods[False]} '
+        'periods per node, '
+        f'{periods[True]} composed; medians over {args.repeat} interleaved runs of: wall ms per '
+        'period (median, '
         'p90), RTF, CPU ms per period')
     cells = f'{"med":>7s} {"p90":>7s} {"RTF":>6s} {"CPU":>7s}    '
     print(f'{"":<52s} | {"one process per node":<34s}| composed')

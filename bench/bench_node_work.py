@@ -239,7 +239,8 @@ def main(argv=None):
         shutil.rmtree(work, ignore_errors=True)
     followers = scenario.n_vehicles - 1
     print(
-        f'{SCENARIO}, lockstep, node callbacks called directly (no DDS delivery); us per period, median of '
+        f'{SCENARIO}, lockstep, node callbacks called directly (no DDS delivery); us per period, '
+        'median of '
         f'{args.repeat} runs of {args.periods} periods')
     print(f"{'node':<28} {'graph':>8} {'probe':>8} {'graph - probe':>14}")
     for name, *_ in rows:
@@ -252,7 +253,8 @@ def main(argv=None):
             leader, side] + followers * (results[follower, side] + results[relay, side])
     graph, probe = string_total('graph'), string_total('probe')
     print(
-        f"{f'{scenario.n_vehicles} vehicles':<28} {graph:8.1f} {probe:8.1f} {graph - probe:14.1f}   "
+        f"{f'{scenario.n_vehicles} vehicles':<28} {graph:8.1f} {probe:8.1f} {graph - probe:14.1f} "
+        "  "
         f'(plant + leader + {followers} x (follower + relay))')
 
 if __name__ == '__main__':

@@ -43,7 +43,8 @@ def main():
         assert not result.collision and not result.saturated.any()
         goal = '< 5 s' if vehicles == 100 and not args.quick else ''
         print(
-            f'{f"sampled, {vehicles} vehicles x {scenario.duration_s:g} s at 1 ms":<44} {periods / wall:12.0f} '
+            f'{f"sampled, {vehicles} vehicles x {scenario.duration_s:g} s at 1 ms":<44} '
+            f'{periods / wall:12.0f} '
             f'{1e6 * wall / periods:10.1f} {wall:9.2f} {goal:>8}')
     long_run = read_raw(BASELINE)
     long_run['duration_s'] = 20000.0 * scale
@@ -51,7 +52,8 @@ def main():
     result, wall = timed(lambda: simulate_continuous(scenario, sample_period_s=1.0))
     assert not result.collision
     print(
-        f'{f"continuous, paper_baseline {scenario.duration_s:g} s":<44} {"":>12} {"":>10} {wall:9.2f} '
+        f'{f"continuous, paper_baseline {scenario.duration_s:g} s":<44} {"":>12} {"":>10} '
+        f'{wall:9.2f} '
         f'{"< 30 s" if not args.quick else "":>8}')
 
 

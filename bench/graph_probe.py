@@ -771,7 +771,8 @@ def run_probe(config, env, run_dir, composed=False, timeout_s=120.0):
         status = launcher.wait(launcher.plant, timeout_s)
         if status != 0:
             raise RunError(
-                f'the probe plant exited with status {status}:\n{launcher.log_tail(launcher.plant)}'
+                'the probe plant exited with status '
+                f'{status}:\n{launcher.log_tail(launcher.plant)}'
             )
     with np.load(launcher.output_path) as out:
         return timing_from_wall(out['wall_s'], float(out['period_s']), sampler.samples)

@@ -79,7 +79,8 @@ class HostNetwork:
         try:
             network._add_namespace(network.switch)
         except RuntimeError as err:
-            raise HostsUnavailable(f'cannot create a network namespace (needs root: CAP_SYS_ADMIN and CAP_NET_ADMIN): {err}') \
+            raise HostsUnavailable('cannot create a network namespace (needs root: CAP_SYS_ADMIN '
+                                   f'and CAP_NET_ADMIN): {err}') \
                 from None
         try:
             network._build()

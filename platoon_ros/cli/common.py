@@ -68,7 +68,8 @@ def format_summary(summary):
         f"collision            {summary['collision']}" +
         (f" (follower {summary['collision_follower']} at t = {summary['collision_time_s']:.3f} s)"
          if summary['collision'] else ''),
-        f"min gap (m)          {summary['min_gap_m']:.4f}   (regulated {summary['min_regulated_gap_m']:.4f})",
+        f"min gap (m)          {summary['min_gap_m']:.4f}   (regulated "
+        f"{summary['min_regulated_gap_m']:.4f})",
         f"final gaps (m)       {row(summary['final_gaps_m'])}",
         f"regulated gaps (m)   {row(summary['final_regulated_gaps_m'])}   (equilibrium "
         f"{summary['equilibrium_gap_m']:.4f})",

@@ -207,8 +207,10 @@ def markdown_table(rows):
             x, fmt)
 
     lines = [
-        '| law | theta (s) | collision | min gap (m) | spacing error RMS (m) | max (m) | string gains (peak, '
-        'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated | runner |',
+        '| law | theta (s) | collision | min gap (m) | spacing error RMS (m) | max (m) | string '
+        'gains (peak, '
+        'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated | runner '
+        '|',
         '|---|---|---|---|---|---|---|---|---|---|---|'
     ]
     for r in rows:
@@ -247,7 +249,8 @@ def run(args, runner=None):
     table = markdown_table(rows)
     first = combinations[0][2]
     title = (
-        f"{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag {first.actuation_lag_s:g} s, "
+        f"{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag "
+        f"{first.actuation_lag_s:g} s, "
         f"{rows[0]['duration_s']:g} s, metrics after {args.settle:g} s")
     print(title)
     print(table)

@@ -111,7 +111,8 @@ class Launcher:
         for name, proc in self.processes.items():
             if name not in except_for and proc.poll() is not None:
                 raise RunError(
-                    f'node {name} exited early with status {proc.returncode}:\n{self.log_tail(name)}'
+                    f'node {name} exited early with status '
+                    f'{proc.returncode}:\n{self.log_tail(name)}'
                 )
 
     def wait(self, name, timeout_s, poll_s=0.05, tolerated=(), step=None):

@@ -125,20 +125,23 @@ def ground_truth(bag, messages, scenario, t0_ns, period_ns):
         if list(msg.name) != names or not len(msg.position) == len(msg.velocity) == len(
                 msg.effort) == len(names):
             raise CliError(
-                f'{bag.path}: {ifc.GROUND_TRUTH} at stamp {ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
-                f'expected position, velocity and effort of {names[0]}..{names[-1]} (the scenario has '
-                f'{len(names)} vehicles), got names {list(msg.name)} and {len(msg.position)}, '
+                f'{bag.path}: {ifc.GROUND_TRUTH} at stamp '
+                f'{ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
+                f'expected position, velocity and effort of {names[0]}..{names[-1]} (the scenario '
+                f'has {len(names)} vehicles), got names {list(msg.name)} and {len(msg.position)}, '
                 f'{len(msg.velocity)}, {len(msg.effort)} values')
         rows[period_of(msg, t0_ns,
                        period_ns)] = (msg.position, msg.velocity, msg.effort, record.log_time_ns)
     if 0 not in rows:
         raise CliError(
-            f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows, default=None)}, not 0: the '
+            f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows, default=None)}, not 0: '
+            'the '
             'recording missed the start of the run (record it with `platoon run --record`)')
     if not all(math.isnan(x) for x in rows[0][2]):
         raise CliError(
-            f'{bag.path}: {ifc.GROUND_TRUTH} of period 0: expected effort NaN (no control before the '
-            f'start), got {list(rows[0][2])}: a bag of an older plant, whose effort is the applied u'
+            f'{bag.path}: {ifc.GROUND_TRUTH} of period 0: expected effort NaN (no control before '
+            f'the start), got {list(rows[0][2])}: a bag of an older plant, whose effort is the '
+            'applied u'
         )
     count = 0
     while count in rows:

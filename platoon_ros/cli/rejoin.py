@@ -39,7 +39,8 @@ def node_command(run_dir, node):
     commands = json.loads(path.read_text())
     if commands['composed']:
         raise CliError(
-            f'{run_dir}: a composed run: its nodes share one process; rejoin restarts a node of a run '
+            f'{run_dir}: a composed run: its nodes share one process; rejoin restarts a node of a '
+            'run '
             'with one process per node')
     name = node.strip('/').replace('/', '.')
     if name not in commands['nodes']:
@@ -50,7 +51,8 @@ def node_command(run_dir, node):
     parameters = yaml.safe_load(Path(params_file).read_text())['/**']['ros__parameters']
     if parameters.get('mode') != 'realtime':
         raise CliError(
-            f'{node}: a {parameters.get("mode")} run: only a realtime run goes on without a node and '
+            f'{node}: a {parameters.get("mode")} run: only a realtime run goes on without a node '
+            'and '
             'takes it back')
     running = processes_whose_command(lambda args: params_file in args)
     if running:

@@ -146,7 +146,8 @@ def run(args):
     k = args.vehicle
     if not 0 <= k < scenario.n_vehicles:
         raise CliError(
-            f'--vehicle {k}: the recorded run {scenario.name} has vehicles 0..{scenario.n_vehicles - 1}'
+            f'--vehicle {k}: the recorded run {scenario.name} has vehicles '
+            f'0..{scenario.n_vehicles - 1}'
         )
     control_topic = f'{ifc.vehicle_namespace(k)}/{ifc.CONTROL}'
     inputs = input_topics(k)
@@ -171,7 +172,8 @@ def run(args):
     skipped = len(recorded) - len(expected)
     if skipped:
         print(
-            f'platoon replay: warning: {skipped} recorded controls after period {last_period} not compared: '
+            f'platoon replay: warning: {skipped} recorded controls after period {last_period} not '
+            'compared: '
             f'{missing}', file=sys.stderr)
     print(
         f'replaying vehicle {k} of {scenario.name} from {bag.path}: {len(feed)} input messages, '
@@ -361,12 +363,15 @@ def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled,
         largest = abs(replayed[worst] - recorded[worst])
         n = (worst - t0_ns) // period_ns
         print(
-            f'{len(compared)} controls compared: largest |replayed - recorded| = {largest:.3g} m/s^2 at '
-            f'stamp {worst * 1e-9:.3f} s (period {n}): recorded {recorded[worst]!r}, replayed {replayed[worst]!r}'
+            f'{len(compared)} controls compared: largest |replayed - recorded| = {largest:.3g} '
+            'm/s^2 at '
+            f'stamp {worst * 1e-9:.3f} s (period {n}): recorded {recorded[worst]!r}, replayed '
+            f'{replayed[worst]!r}'
         )
     if missing:
         print(
-            f'{len(missing)} recorded controls were not replayed (first at stamp {missing[0] * 1e-9:.3f} s)'
+            f'{len(missing)} recorded controls were not replayed (first at stamp '
+            f'{missing[0] * 1e-9:.3f} s)'
         )
     if incomplete:
         print(f'the bag is incomplete: {len(compared)} of the {due[0]} controls {due[1]}')

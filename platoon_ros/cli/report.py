@@ -100,7 +100,8 @@ def build_report(path):
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
     elif 'periods' not in (diagnostics.get('platoon/plant') or {}).get('values', {}):  # the final status has them
         warnings.append(
-            f'the run did not end in this bag (no final platoon/plant status: interrupted?): it holds '
+            'the run did not end in this bag (no final platoon/plant status: interrupted?): it '
+            'holds '
             f'{truth.t[-1]:g} s of the scenario\'s {scenario.duration_s:g} s')
     report = summary(scenario, result)
     report.update({
@@ -194,11 +195,14 @@ def format_report(report):
     for link in report['links']:
         relay = (
             'no relay status recorded' if link['status_stamp_s'] is None else
-            f'relay at {link["status_stamp_s"]:.2f} s: {link["delivered"]} delivered, {link["dropped"]} dropped, '
-            f'{link["late"]} late, delay mean {_ms(link["delay_mean_s"])} p99 {_ms(link["delay_p99_s"])} '
+            f'relay at {link["status_stamp_s"]:.2f} s: {link["delivered"]} delivered, '
+            f'{link["dropped"]} dropped, '
+            f'{link["late"]} late, delay mean {_ms(link["delay_mean_s"])} p99 '
+            f'{_ms(link["delay_p99_s"])} '
             f'max {_ms(link["delay_max_s"])} ms')
         lines.append(
-            f'{link["link"]}: {link["controls_received"]} of {link["controls_sent"]} controls arrived, '
+            f'{link["link"]}: {link["controls_received"]} of {link["controls_sent"]} controls '
+            'arrived, '
             f'{link["controls_altered"]} altered; {relay}')
     lines.append(
         f'bag {report["bag"]}: {report["messages"]} messages on {len(report["topics"])} topics' +

@@ -69,7 +69,8 @@ def add_parser(subparsers):
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
     p.add_argument(
         '--mode', choices=('lockstep', 'realtime'), default='lockstep',
-        help='lockstep: the plant owns /clock and waits for every control (deterministic, default); '
+        help='lockstep: the plant owns /clock and waits for every control (deterministic, '
+             'default); '
         'realtime: wall clock and timers')
     p.add_argument('--composed', action='store_true', help='run every node in one process')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
@@ -82,11 +83,13 @@ def add_parser(subparsers):
     )
     p.add_argument(
         '--timeout', type=float, metavar='S',
-        help='give up if the run has not ended after this long (s, wall); default from the duration'
+        help='give up if the run has not ended after this long (s, wall); default from the '
+             'duration'
     )
     p.add_argument(
         '--strict', action='store_true', help=
-        'realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
+        'realtime: exit 1 if the run degraded (a period held, autonomous or braked by the '
+        'watchdog, '
         'a link message late, a control that missed its period)')
     p.set_defaults(run=run)
     return p
@@ -148,7 +151,8 @@ def format_health(health):
     """The one stdout line of a realtime run's health (platoon_ros.core.health)."""
     if not health.degraded:
         return (
-            'health: ok: no period held, autonomous or braked by the watchdog, no link message late, '
+            'health: ok: no period held, autonomous or braked by the watchdog, no link message '
+            'late, '
             'every control in its period')
     parts = []
     for counts, what in ((health.held, 'periods held'), (health.autonomous, 'periods autonomous'),
@@ -370,7 +374,8 @@ class RunMonitor:
         }
         if lasting:
             raise RunError(
-                f'{_describe(lasting)}: this run did not start it; stopping the run (a node left over '
+                f'{_describe(lasting)}: this run did not start it; stopping the run (a node left '
+                'over '
                 f'from another run, or restarted without platoon rejoin?)')
 
     def wait_for_start(self, launcher, plant, timeout_s=CONNECT_TIMEOUT_S):

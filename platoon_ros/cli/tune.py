@@ -28,7 +28,8 @@ def add_parser(subparsers):
 def run(args):
     scenario = load(args.scenario, args.duration)
     print(
-        f'{scenario.name}: cost {args.cost}, horizon {scenario.duration_s:g} s, leader {scenario.leader.kind}'
+        f'{scenario.name}: cost {args.cost}, horizon {scenario.duration_s:g} s, leader '
+        f'{scenario.leader.kind}'
     )
     print(f"{'beta (1/s)':>12} {'cost':>14}")
 

@@ -163,7 +163,8 @@ class LinkConfig:
         0.0, "what the copy's delay adds to its own draw from the delay model (s)", minimum=0.0,
         maximum=MAX_DELAY_S)
     outages_s: tuple[tuple[float, float], ...] = setting((
-    ), 'outage windows of link time [t1_0, t2_0, t1_1, t2_1, ...] (s): messages sent in [t1, t2) are lost; '
+    ), 'outage windows of link time [t1_0, t2_0, t1_1, t2_1, ...] (s): messages sent in [t1, t2) '
+       'are lost; '
                                                          'link time 0 is the first message',
                                                          windows=True)
 

@@ -79,7 +79,8 @@ def theorem_1_refusal(beta, predecessor, v_max_mps):
     if beta > alpha:
         return None
     return (
-        f'beta = {beta:g} <= alpha_(k-1) = 2*drag*v_max = {alpha:.4g} of the predecessor; Theorem 1 needs '
+        f'beta = {beta:g} <= alpha_(k-1) = 2*drag*v_max = {alpha:.4g} of the predecessor; Theorem '
+        '1 needs '
         f'beta_k > alpha_(k-1)')
 
 
@@ -304,7 +305,8 @@ class Follower:
             reason = f'no predecessor control received up to period {needed}'
         else:
             reason = (
-                f'no predecessor control for period {needed}; the newest, of period {held[0]}, is older '
+                f'no predecessor control for period {needed}; the newest, of period {held[0]}, is '
+                'older '
                 f'than the hold limit of {self.hold_limit_periods} periods')
         self.mode, self.mode_since, self.mode_reason = mode, n, reason
         self.mode_changes += 1

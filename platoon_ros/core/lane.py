@@ -156,7 +156,8 @@ def schedule_from_flat(flat):
     if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a
                                                        for a, b in zip(flat[:-2:2], flat[2::2])):
         raise ValueError(
-            f'expected pairs [0, vehicle, from_period, vehicle, ...] with increasing periods, got {flat}'
+            'expected pairs [0, vehicle, from_period, vehicle, ...] with increasing periods, got '
+            f'{flat}'
         )
     return tuple(zip(flat[::2], flat[1::2]))
 

@@ -351,7 +351,8 @@ def scenario_from_dict(raw, source='<scenario>'):
             if beta[k - 1] <= alphas[k - 1]:
                 f.fail(
                     'follower.beta' if np.ndim(fol['beta']) == 0 else f'follower.beta[{k - 1}]',
-                    f'vehicle {k} has beta = {beta[k - 1]:g} <= alpha_{k - 1} = 2*drag_{k - 1}*v_max = '
+                    f'vehicle {k} has beta = {beta[k - 1]:g} <= alpha_{k - 1} = '
+                    f'2*drag_{k - 1}*v_max = '
                     f'{alphas[k - 1]:.4g}; Theorem 1 needs beta_k > alpha_(k-1). Set '
                     f'follower.allow_beta_below_alpha: true to run it anyway')
 
@@ -377,7 +378,8 @@ def scenario_from_dict(raw, source='<scenario>'):
             f.fail(
                 'vehicles.initial_gap_m',
                 f'vehicle {k + 1}: the initial regulated gap y_{k}(-theta) - y_{k + 1}(0) = '
-                f'{regulated[k]:.6g} m is not positive under history {history!r} (theta = {theta_s} s, '
+                f'{regulated[k]:.6g} m is not positive under history {history!r} (theta = '
+                f'{theta_s} s, '
                 f'speed {speeds[k + 1]} m/s); the potential is singular there')
 
     limits = _dataclass(f, ActuatorLimits, raw.get('limits', {}), 'limits')
@@ -531,7 +533,8 @@ def _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low
             if beta[v - 1] <= alphas[pred[v - 1]]:
                 f.fail(
                     f'{field}',
-                    f'vehicle {v} then follows vehicle {pred[v - 1]} with beta = {beta[v - 1]:g} <= '
+                    f'vehicle {v} then follows vehicle {pred[v - 1]} with beta = {beta[v - 1]:g} '
+                    '<= '
                     f'alpha_{pred[v - 1]} = {alphas[pred[v - 1]]:.4g}; Theorem 1 needs beta_k > '
                     f'alpha of the predecessor')
 

@@ -187,8 +187,9 @@ class SampledDataLoop:
                     else gaps[j - 1]
                 if not regulated > 0.0:
                     raise ValueError(
-                        f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start with a '
-                        f'regulated gap of {regulated:.6g} m, at or below the potential\'s singularity'
+                        f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start '
+                        f'with a regulated gap of {regulated:.6g} m, at or below the potential\'s '
+                        'singularity'
                     )
 
 

@@ -189,7 +189,8 @@ class DelayRelay(Node):
         self.link_name = link_name or self._default_link_name()
         flat = declare(
             self, 'input_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
-            'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: none; '
+            'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: '
+            'none; '
             'unset: the input topic') or []
         self.period_ns = interfaces.seconds_to_ns(
             declare(self, 'control_period_s', 0.01,
@@ -207,7 +208,8 @@ class DelayRelay(Node):
             declare(
                 self, 'theta_s', -1.0,
                 'lockstep: the delay the follower compensates (s); a watermark goes out at a '
-                'tick only when the control stamped tick - theta_s has not been published by then; < 0: at every tick',
+                'tick only when the control stamped tick - theta_s has not been published by '
+                'then; < 0: at every tick',
                 -1.0, MAX_DURATION_S))
 
     def _default_link_name(self) -> str:

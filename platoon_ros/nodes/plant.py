@@ -459,7 +459,8 @@ class PlantNode(Node):
         self.exit_code = 3
         if self._held or self._closing:
             reason = (
-                f'STALLED: the recorder(s) hold the ground truth up to period {self._recorded_period()} only, '
+                'STALLED: the recorder(s) hold the ground truth up to period '
+                f'{self._recorded_period()} only, '
                 f'period {self.period} waits for period {self.period - self.recorder_window} '
                 f'(no progress for {self.lockstep_timeout_s:g} s of wall time)')
             if self._closing:

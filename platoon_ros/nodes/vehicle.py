@@ -158,7 +158,8 @@ class VehicleNode(Node):
         flat = declare(
             self, 'predecessor_schedule', Parameter.Type.INTEGER_ARRAY,
             'lane events (lockstep): the '
-            'predecessors over the run, [0, vehicle, from_period, vehicle, ...], vehicle -1 outside the '
+            'predecessors over the run, [0, vehicle, from_period, vehicle, ...], vehicle -1 '
+            'outside the '
             'lane; unset: predecessor_model') or []
         try:
             self.schedule = schedule_from_flat(flat) or None
@@ -417,8 +418,10 @@ class VehicleNode(Node):
         if waited > STALL_WARNING_S:
             topics = ', '.join(LINK_TOPICS[link] for link in self._waiting_for)
             self.get_logger().warning(
-                f'period {self.inputs.next_period}: still waiting for the {topics} sample of period '
-                f'{self.law.needed_period(self.inputs.next_period)} (check the relays and the vehicles they '
+                f'period {self.inputs.next_period}: still waiting for the {topics} sample of '
+                'period '
+                f'{self.law.needed_period(self.inputs.next_period)} (check the relays and the '
+                'vehicles they '
                 'carry)', throttle_duration_sec=STALL_WARNING_S)
 
     def _publish_diagnostics(self, stamp, u):

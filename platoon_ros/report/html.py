@@ -72,10 +72,11 @@ def write_index(report, images, out_dir):
     out_dir.mkdir(parents=True, exist_ok=True)
     name = html.escape(str(report['scenario']))
     parts = [
-        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{name}: platoon report</title>'
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{name}: platoon '
+        'report</title>'
         f'<style>{_STYLE}</style></head><body>', f'<h1>{name}: platoon report</h1>',
-        f'<p>From the bag <code>{html.escape(report["bag"])}</code>: {report["messages"]} messages on '
-        f'{len(report["topics"])} topics.</p>'
+        f'<p>From the bag <code>{html.escape(report["bag"])}</code>: {report["messages"]} '
+        f'messages on {len(report["topics"])} topics.</p>'
     ]
     parts += [f'<p class="warning">{html.escape(w)}</p>' for w in report['warnings']]
     parts.append('<h2>Summary</h2>')
@@ -93,13 +94,15 @@ def write_index(report, images, out_dir):
         rows.append(row)
     parts.append('<h2>Followers</h2>')
     parts.append(
-        '<p>Spacing error e = regulated gap - equilibrium gap; string gains: each follower\'s norm of e '
+        '<p>Spacing error e = regulated gap - equilibrium gap; string gains: each follower\'s '
+        'norm of e '
         'over its predecessor\'s (at most 1: string stable in that norm).</p>')
     parts.append(
         _table(['follower'] + [header for _, header in FOLLOWER_COLUMNS], rows,
                escape_header=False))
     parts.append(
-        f'<p>Head-to-tail ratio (last follower over the first): L2 {_cell(followers["head_to_tail_l2"])}, '
+        '<p>Head-to-tail ratio (last follower over the first): L2 '
+        f'{_cell(followers["head_to_tail_l2"])}, '
         f'peak {_cell(followers["head_to_tail_peak"])}.</p>')
     parts.append('<h2>Links</h2>')
     parts.append(

@@ -69,7 +69,8 @@ def test_missing_messages_says_which_periods_the_bag_holds(tmp_path):
             if period not in (7, 8, 30):
                 writer.write(message.topic, message.data, message.log_time_ns)
     assert record.missing_messages(BagReader(holed), 6, 50, lockstep=True) == [
-        '/vehicle_2/gap: 47 messages recorded, the run published 50; periods in the bag: 0-6, 9-29, 31-49'
+        '/vehicle_2/gap: 47 messages recorded, the run published 50; periods in the bag: 0-6, '
+        '9-29, 31-49'
     ]
 
 

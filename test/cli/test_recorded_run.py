@@ -208,7 +208,8 @@ def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group
                   child.stdout()).group(1))
     assert 0 < compared < 200, child.stdout()
     assert (
-        f'the bag is incomplete: {compared} of the 200 controls vehicle 5 computed in the run (200 periods)'
+        f'the bag is incomplete: {compared} of the 200 controls vehicle 5 computed in the run '
+        '(200 periods)'
         in child.stdout()), child.stdout()
     assert 'FAIL: tolerance 1e-09 m/s^2' in child.stdout() and 'truncated' in child.stderr()
 

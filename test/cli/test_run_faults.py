@@ -45,7 +45,8 @@ def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_gro
                 modes.setdefault(status.name, []).append((values['mode'], values['mode_reason']))
     assert sorted(modes) == [f'platoon/vehicle_{k}' for k in range(1, 6)]
     for name_, seen in modes.items():
-        assert any(mode == 'autonomous' and 'no predecessor control for period' in reason for mode, reason in seen), \
+        assert any(mode == 'autonomous' and 'no predecessor control for '
+                                            'period' in reason for mode, reason in seen), \
             (name_, seen)
     # A degraded follower replays exactly too: the relay's watermarks are in the bag.
     replay = process_group.start(f'replay_{name}',

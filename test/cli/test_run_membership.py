@@ -113,7 +113,8 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
     leftover = process_group.start('leftover', vehicle_argv(9, '-p', 'run_id:=an_older_run'))
     assert leftover.wait(30.0) == 4, leftover.output_tail()
     assert re.search(
-        r'/platoon/run announces run [0-9a-f]{12}, not run an_older_run of this node: not taking part',
+        r'/platoon/run announces run [0-9a-f]{12}, not run an_older_run of this node: not taking '
+        r'part',
         leftover.stderr()), leftover.stderr()
     assert 'Traceback' not in leftover.stderr()
 

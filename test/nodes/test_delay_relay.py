@@ -242,8 +242,9 @@ def test_realtime_constant_delay_is_met(process_group, ends):
                          for stamp, _, received, _ in ends.received])
     e2e_errors_ms = [q * 1e3 for q in (*np.percentile(errors_s, [50, 99]), errors_s.max())]
     print(
-        '\nrealtime constant 0.2 s, {} controls at 100 Hz, SCHED_FIFO priority {}; achieved - 0.2 s '
-        'p50/p99/max: relay {:.3f}/{:.3f}/{:.3f} ms, end to end {:.3f}/{:.3f}/{:.3f} ms; relay CPU '
+        '\nrealtime constant 0.2 s, {} controls at 100 Hz, SCHED_FIFO priority {}; achieved - 0.2 '
+        's p50/p99/max: relay {:.3f}/{:.3f}/{:.3f} ms, end to end {:.3f}/{:.3f}/{:.3f} ms; relay '
+        'CPU '
         '{:.1%} of a core; load average {:.2f}'.format(count, REALTIME_PRIORITY, *relay_errors_ms,
                                                        *e2e_errors_ms, cpu_share,
                                                        os.getloadavg()[0]))

@@ -195,7 +195,8 @@ def test_random_bad_messages_never_reach_the_control(process_group, fuzzer, seed
     fuzzer.send_control(T0_NS + periods * PERIOD_NS, 0.0)
     wait_until(
         lambda: counted(fuzzer.status), 10.0,
-        f'a status counting {bad} rejected inputs and {nan_only} substituted readings; last: {fuzzer.status}',
+        f'a status counting {bad} rejected inputs and {nan_only} substituted readings; last: '
+        f'{fuzzer.status}',
         step=fuzzer.spin_once)
     assert fuzzer.status['non_finite_controls'] == '0'
 
@@ -289,6 +290,7 @@ def test_readings_and_controls_that_are_not_little_endian_cdr_are_refused_and_co
     # Refused before they were read: no garbage stamp or value counted as any other rejection.
     assert all(fuzzer.status[f'{side}_{r}'] == '0' for side in ('rejected', 'predecessor') for r in REJECTIONS), \
         fuzzer.status
-    assert vehicle.stderr().count('refused a message: expected the encapsulation header 00 01') == 1, \
+    assert vehicle.stderr().count('refused a message: expected the encapsulation header 00 '
+                                  '01') == 1, \
         vehicle.output_tail()
     assert process_group.stop(vehicle) == 0, vehicle.output_tail()
