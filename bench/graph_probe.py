@@ -158,7 +158,7 @@ def config_from_args(ns):
     return ProbeConfig(**{f.name: getattr(ns, f.name) for f in dataclasses.fields(ProbeConfig)})
 
 
-# --- messages: built per publish, reused, or CDR bytes ---------------------------------------------
+# --- messages: built per publish, reused, or CDR bytes -------------------------------------------
 
 class FreshMessages:
     """Builds a new rclpy message for every publish and reads fields from received messages.
@@ -298,7 +298,7 @@ class CdrMessages:
 MESSAGE_CODECS = {'fresh': FreshMessages, 'reused': ReusedMessages, 'cdr': CdrMessages}
 
 
-# --- the nodes (rclpy is imported only in the node processes) ---------------------------------------
+# --- the nodes (rclpy is imported only in the node processes) ------------------------------------
 
 def _build_nodes(config, roles, output_path):
     """The probe nodes for ``roles`` (``('plant', 0)``, ``('vehicle', k)``, ``('relay', k)``)."""
@@ -623,7 +623,7 @@ def node_main(config, roles, output_path):
         rclpy.try_shutdown()
 
 
-# --- running and measuring -----------------------------------------------------------------------------
+# --- running and measuring -----------------------------------------------------------------------
 
 def process_cpu_ns(pid):
     """CPU time (ns) that process ``pid`` has used so far, summed over its live threads

@@ -349,8 +349,8 @@ def test_nodes_start_from_installed_executables_with_overrides_and_remappings(
         control.publish(msg)
         wait_until(lambda: relayed, 10.0, 'the relayed control on /b/relayed', step=spin)
         assert relayed[0].accel.linear.x == 4.25 and relayed[0].header.stamp == msg.header.stamp
-        # The vehicle's remapping: a predecessor model on /lead/model with alpha = 2*0.6*60 = 72 > beta = 60
-        # makes it refuse to drive (Theorem 1) and exit 2.
+        # The vehicle's remapping: a predecessor model on /lead/model with alpha = 2*0.6*60 = 72 >
+        # beta = 60 makes it refuse to drive (Theorem 1) and exit 2.
         lead = node.create_publisher(Float64MultiArray, '/lead/model', ifc.LATCHED_QOS)
         lead.publish(Float64MultiArray(data=[0.011, 0.6]))
         wait_until(lambda: not vehicle.running(), 30.0, 'the vehicle to refuse its predecessor',

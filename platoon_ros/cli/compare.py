@@ -22,7 +22,8 @@ from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.core.vehicle_model import resistance
 
 # Spacing errors below this (m) are rounding (the paper's law from equilibrium, PATH at theta = 0):
-# string gains whose predecessor's peak error is smaller are not ratios of signals and are left out.
+# string gains whose predecessor's peak error is smaller are not ratios of signals and are left
+# out.
 ERROR_FLOOR_M = 1e-6
 
 

@@ -133,7 +133,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     if mode == 'lockstep':  # the plant waits until every relay hears /clock
         plant.parameters['clock_subscribers'] = sum(spec.executable == 'delay_relay'
                                                     for spec in plan)
-    # ... and, in both modes, until every vehicle and relay has said it is ready (nodes/membership.py).
+    # ... and, in both modes, until every vehicle and relay has said it is ready
+    # (nodes/membership.py).
     plant.parameters['ready_nodes'] = [spec.fqn for spec in plan if spec is not plant]
     return plan
 

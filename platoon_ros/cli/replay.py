@@ -54,7 +54,8 @@ WINDOW_PERIODS = 10
 STARTUP_TIMEOUT_S = 60.0
 #: How long the vehicle node may publish no control while it has the inputs of its next period (s).
 STALL_TIMEOUT_S = 15.0
-#: KEEP_LAST depth of the input publishers (messages); the flow control keeps far fewer outstanding.
+#: KEEP_LAST depth of the input publishers (messages); the flow control keeps far fewer
+#: outstanding.
 QUEUE_DEPTH = 1000
 # The process-wide variables of the run's ROS environment that the in-process node needs (DDS on
 # loopback), as platoon run's own node sets them.
@@ -209,7 +210,8 @@ def _feed(bag, k, t0_ns, period_ns, delay_periods):
         msg = decode(record)
         stamp_period = period_of(msg, t0_ns, period_ns)
         if record.topic in predecessor and msg.header.frame_id == ifc.WATERMARK_FRAME:
-            # A lockstep relay's watermark: what period stamp_period decides on if a control is missing.
+            # A lockstep relay's watermark: what period stamp_period decides on if a control is
+            # missing.
             watermarks[record.topic].add(stamp_period)
             messages.append((stamp_period, record.topic, record.data))
             continue

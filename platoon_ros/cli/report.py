@@ -98,7 +98,8 @@ def build_report(path):
     diagnostics = last_statuses(messages[ifc.DIAGNOSTICS])
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
-    elif 'periods' not in (diagnostics.get('platoon/plant') or {}).get('values', {}):  # the final status has them
+    # the final status has them
+    elif 'periods' not in (diagnostics.get('platoon/plant') or {}).get('values', {}):
         warnings.append(
             'the run did not end in this bag (no final platoon/plant status: interrupted?): it '
             'holds '

@@ -43,21 +43,24 @@ from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
 import yaml
 
-#: The plant's record of the run in the run directory (its ``output_path``: a bag, platoon_ros.nodes.plant).
+#: The plant's record of the run in the run directory (its ``output_path``: a bag,
+#: platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
 #: How long the graph may take to connect (s, wall).
 CONNECT_TIMEOUT_S = 60.0
-#: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s, wall):
-#: discovery takes milliseconds on a quiet machine, a second or more on a loaded one (the run's own
-#: check, :meth:`RunMonitor.watch`, catches what this misses).
+#: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s,
+#: wall): discovery takes milliseconds on a quiet machine, a second or more on a loaded one (the
+#: run's own check, :meth:`RunMonitor.watch`, catches what this misses).
 PROBE_S = 2.0
-#: How many leased domains ``platoon run`` tries before it gives up on finding one without foreign nodes.
+#: How many leased domains ``platoon run`` tries before it gives up on finding one without foreign
+#: nodes.
 DOMAIN_ATTEMPTS = 3
-#: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).
+#: How often a running run looks for foreign nodes, and how long one must last to stop the run (s,
+#: wall).
 FOREIGN_CHECK_S = 1.0
 FOREIGN_GRACE_S = 3.0
-#: How long the end of the run may take to reach the nodes still there before platoon run leaves the
-#: domain (s, wall).
+#: How long the end of the run may take to reach the nodes still there before platoon run leaves
+#: the domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
 
 
@@ -212,7 +215,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
                 monitor.expect(plan + ([recorder] if recorder else []))
                 plant = 'composed' if composed else 'plant'
                 monitor.wait_for_start(launcher, plant)
-                # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
+                # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run
+                # goes on.
                 tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
                     if mode == 'realtime' and not composed else []
                 status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
@@ -311,7 +315,8 @@ class RunMonitor:
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME,
                                       self._started.append, ifc.LATCHED_QOS)
         self._allowed = Counter({self.fqn: 1})
-        self._ready = Counter()   # fqn -> announcements of this run (a restarted node announces again)
+        # fqn -> announcements of this run (a restarted node announces again)
+        self._ready = Counter()
         self.node.create_subscription(KeyValue, ifc.READY, self._on_ready, ifc.READY_QOS)
         self.statuses = {}
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS,
@@ -321,7 +326,8 @@ class RunMonitor:
         self._record = re.compile(ifc.RECORD_REGEX)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self._never = Future()  # spin() runs the callbacks of a given time: a future that never completes
+        # spin() runs the callbacks of a given time: a future that never completes
+        self._never = Future()
 
     def _on_ready(self, msg):
         if msg.value == self.run_id:
@@ -383,7 +389,8 @@ class RunMonitor:
         deadline = time.monotonic() + timeout_s
         while not self._started:
             if launcher.processes[plant].poll() == 0:
-                return  # the run was over before the announcement reached us (e.g. an early collision)
+                # the run was over before the announcement reached us (e.g. an early collision)
+                return
             launcher.check_alive()
             if time.monotonic() > deadline:
                 raise RunError(

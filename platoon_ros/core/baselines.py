@@ -435,7 +435,8 @@ class PathFollower(_LinkedFollower):
 #: The comparison laws' classes by the name of ``controller.law``, and every law's name.
 COMPARISON_LAWS = {cls.LAW: cls for cls in (AccFollower, PloegFollower, PathFollower)}
 LAWS = ('paper', *COMPARISON_LAWS)
-#: Each comparison law's gains dataclass (the ``controller`` section's mappings, ``<law>.<field>`` parameters).
+#: Each comparison law's gains dataclass (the ``controller`` section's mappings, ``<law>.<field>``
+#: parameters).
 GAIN_SECTIONS = {law: cls.GAINS for law, cls in COMPARISON_LAWS.items()}
 
 

@@ -479,19 +479,22 @@ class LinkStatistics:
                 or self.spiked + self.reordered + self.duplicated > 0)
 
 
-# --- a link's status on /diagnostics ---------------------------------------------------------------
+# --- a link's status on /diagnostics -------------------------------------------------------------
 
 #: The counts of a link's status: its :class:`LinkStatistics`' (:data:`FAULT_COUNTS` among them),
 #: the copies its link holds (``held``) and the messages its relay refused (``rejected_encoding``).
 LINK_COUNTS = ('received', 'delivered', 'dropped', 'late', 'held', *FAULT_COUNTS,
                'rejected_encoding')
 #: Its delay summaries over the latest deliveries (s): the achieved delays
-#: (:meth:`LinkStatistics.achieved_delays`) and achieved minus drawn (:meth:`LinkStatistics.delivery_errors`).
+#: (:meth:`LinkStatistics.achieved_delays`) and achieved minus drawn
+#: (:meth:`LinkStatistics.delivery_errors`).
 LINK_DELAYS = ('delay_mean_s', 'delay_p50_s', 'delay_p99_s', 'delay_max_s',
                'delivery_error_p50_s', 'delivery_error_p99_s', 'delivery_error_max_s')
-#: The DDS endpoints its relay is matched with, each optional (``clock_publishers`` only in lockstep).
+#: The DDS endpoints its relay is matched with, each optional (``clock_publishers`` only in
+#: lockstep).
 LINK_ENDPOINTS = ('input_publishers', 'output_subscribers', 'clock_publishers')
-#: Its configuration: every :class:`LinkConfig` field, then the relay's time ``mode`` and link ``seed``.
+#: Its configuration: every :class:`LinkConfig` field, then the relay's time ``mode`` and link
+#: ``seed``.
 LINK_SETTINGS = (*(f.name for f in fields(LinkConfig)), 'mode', 'seed')
 _OUTAGE = re.compile(r'\[([^,\[\]]+), ([^,\[\])]+)\)')
 

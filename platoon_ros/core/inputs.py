@@ -155,7 +155,8 @@ class LinkSamples:
     def __init__(self, counts):
         self.counts = counts
         self._values = {}
-        #: ``(period, value)``: the newest sample used or passed over, what a missing one is held at.
+        #: ``(period, value)``: the newest sample used or passed over, what a missing one is held
+        #: at.
         self.held = None
 
     def add(self, n, value, next_needed):

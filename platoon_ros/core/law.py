@@ -11,7 +11,8 @@ node picks its follower law from.
 """
 from typing import NamedTuple, Protocol
 
-#: How a law obtained the predecessor's control ``u_{k-1}(t - theta)`` for a period (Control.source).
+#: How a law obtained the predecessor's control ``u_{k-1}(t - theta)`` for a period
+#: (Control.source).
 RECEIVED, HISTORY, HELD, AUTONOMOUS = 'received', 'history', 'held', 'autonomous'
 #: Control.source of a law that uses no link sample (the leader, ACC).
 NO_LINK = 'no_link'

@@ -11,7 +11,8 @@ from platoon_ros.core.fields import setting
 from platoon_ros.core.law import Control, LawStatus, LEADING, NO_LINK
 from platoon_ros.core.vehicle_model import torque_gain
 
-#: Each profile's own fields (the scenario's ``leader`` section states them; ``ramp_s`` may be left out).
+#: Each profile's own fields (the scenario's ``leader`` section states them; ``ramp_s`` may be left
+#: out).
 PROFILE_FIELDS = {
     'constant': ('torque_nm',),
     'pulses': ('low_nm', 'high_nm', 'pulses_s', 'ramp_s'),

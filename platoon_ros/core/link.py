@@ -192,7 +192,8 @@ class LockstepLink(Link):
         if self._decided_ns is None:
             self._decided_ns = self._first_tick_ns - self.period_ns
         until_ns = min(self._latest_tick_ns, self._latest_input_ns)
-        if until_ns <= self._decided_ns:  # half of the calls: a tick before its control, or the converse
+        # half of the calls: a tick before its control, or the converse
+        if until_ns <= self._decided_ns:
             return []
         theta_ns, released, due = self.theta_ns, self._released, []
         for tick_ns in range(self._decided_ns + self.period_ns, until_ns + 1, self.period_ns):

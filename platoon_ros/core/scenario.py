@@ -174,7 +174,8 @@ _VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps',
 #: The follower section: the paper's law's gains, terms and options.
 _FOLLOWER_SETTINGS = (FollowerGains, ControlTerms, FollowerOptions)
 _FOLLOWER_KEYS = {f.name for cls in _FOLLOWER_SETTINGS for f in settings(cls)}
-#: The leader section's keys besides the profile's own (PROFILE_FIELDS); ``profile`` is LeaderProfile.kind.
+#: The leader section's keys besides the profile's own (PROFILE_FIELDS); ``profile`` is
+#: LeaderProfile.kind.
 LEADER_COMMON = {'profile', 'gear_ratio', 'wheel_radius_m'}
 
 

@@ -148,7 +148,8 @@ class SampledDataLoop:
         if m == 0:
             u = string_controls(u_leader, u_local, None, sc.terms)
         else:
-            # u_{k-1}(t - theta): the ring slot of period n - m; before t = theta the history control.
+            # u_{k-1}(t - theta): the ring slot of period n - m; before t = theta the history
+            # control.
             delayed = self._u_history[(self.period - m) % (m + 1)][:-1]
             u = string_controls(u_leader, u_local, delayed, sc.terms)
             self._u_history[self.period % (m + 1)] = u
@@ -418,8 +419,8 @@ def _truth_block(scenario, schedules, y, v, u, a, b, rows):
     y_k, v_k = y[a:b, 1:], v[a:b, 1:]
     gaps = np.where(inside, y[n, p] - y_k, np.nan)
     rel = np.where(inside, v[n, p] - v_k, np.nan)
-    # The predecessor m periods back (from o on p was k's predecessor, so in the lane: u_p(n - m) was
-    # applied, but at the last row) ...
+    # The predecessor m periods back (from o on p was k's predecessor, so in the lane: u_p(n - m)
+    # was applied, but at the last row) ...
     back = n - m
     j = np.maximum(back, 0)
     y_delayed, v_delayed, u_delayed = y[j, p], v[j, p], u[j, p]

@@ -34,11 +34,14 @@ class RealtimeControls:
         self.period_s = float(period_s)
         self.watchdog_s = float(watchdog_s)
         self.fail_safe_mps2 = float(fail_safe_mps2)
-        self.late = np.zeros(n_vehicles, dtype=int)            # periods applied without a fresh control
-        self.newest = np.full(n_vehicles, -1)                  # period of each vehicle's newest control
+        # periods applied without a fresh control
+        self.late = np.zeros(n_vehicles, dtype=int)
+        # period of each vehicle's newest control
+        self.newest = np.full(n_vehicles, -1)
         self.silent = np.zeros(n_vehicles, dtype=bool)
         self.silent_periods = np.zeros(n_vehicles, dtype=int)  # periods braked by the watchdog
-        self._pending: dict[int, dict[int, float]] = {}        # period -> vehicle -> control (m/s^2)
+        # period -> vehicle -> control (m/s^2)
+        self._pending: dict[int, dict[int, float]] = {}
 
     def offer(self, k: int, n: int, u_mps2: float, current_period: int) -> None:
         """Vehicle k's control of period n arrived while the plant stands at ``current_period``."""

@@ -128,7 +128,8 @@ class World:
     def _update(self):
         """True readings of the current period and the collision check (a gap <= 0 in the lane)."""
         self.true_gaps_m, self.true_rel_speeds_mps = true_readings(self.plant, self.lane)
-        if self.collision is None and np.fmin.reduce(self.true_gaps_m) <= 0.0:  # NaN: outside the lane
+        # NaN: outside the lane
+        if self.collision is None and np.fmin.reduce(self.true_gaps_m) <= 0.0:
             self.collision = Collision(self.t_s, int(np.nanargmin(self.true_gaps_m)) + 1)
 
     def _record(self, u, applied):

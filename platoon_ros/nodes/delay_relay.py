@@ -165,7 +165,7 @@ class DelayRelay(Node):
             f'{self.link_name}: {self.mode}, {self.link_config}, seed {self.seed}')
         self.membership.announce_ready()
 
-    # --- parameters -------------------------------------------------------------------------------
+    # --- parameters ------------------------------------------------------------------------------
 
     def _read_parameters(self) -> None:
         """Declare, read and check every parameter; the one place where they are validated."""
@@ -184,7 +184,8 @@ class DelayRelay(Node):
             raise ParameterError(
                 self.get_name(), 'use_sim_time', 'expected false in realtime mode '
                 '(the relay runs on the wall clock), got true')
-        # The link's fields, defaults and ranges are core.delay.LinkConfig's, validated as a scenario's links.
+        # The link's fields, defaults and ranges are core.delay.LinkConfig's, validated as a
+        # scenario's links.
         self.link_config = read_settings(self, LinkConfig)
         self.link_name = link_name or self._default_link_name()
         flat = declare(
@@ -229,7 +230,7 @@ class DelayRelay(Node):
             self._lock.notify()
         self._delivery_thread.join(timeout=1.0)
 
-    # --- messages ---------------------------------------------------------------------------------
+    # --- messages --------------------------------------------------------------------------------
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -285,7 +286,7 @@ class DelayRelay(Node):
                 if wait_s is None or wait_s > 0.0:
                     self._lock.wait(wait_s)
 
-    # --- diagnostics ------------------------------------------------------------------------------
+    # --- diagnostics -----------------------------------------------------------------------------
 
     def diagnostic_status(self) -> DiagnosticStatus:
         """The link's status ``platoon/<link_name>`` as published on /diagnostics.

@@ -21,13 +21,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Float64MultiArray, Header, String
 
-# --- per vehicle, relative to its namespace -------------------------------------------------------
+# --- per vehicle, relative to its namespace ------------------------------------------------------
 #: sensor_msgs/Range, plant -> follower: ``range`` = LIDAR gap ``y_{k-1} - y_k`` (m).
 GAP = 'gap'
 #: geometry_msgs/TwistStamped, plant -> follower: ``twist.linear.x`` = LIDAR relative speed
 #: ``v_{k-1} - v_k`` (m/s).
 GAP_RATE = 'gap_rate'
-#: geometry_msgs/TwistStamped, plant -> every vehicle: ``twist.linear.x`` = speedometer ``v_k`` (m/s).
+#: geometry_msgs/TwistStamped, plant -> every vehicle: ``twist.linear.x`` = speedometer ``v_k``
+#: (m/s).
 SPEED = 'speed'
 #: geometry_msgs/AccelStamped, vehicle -> plant and relay: ``accel.linear.x`` = control ``u_k``
 #: (m/s^2), stamped with the sample time it was computed for.
@@ -43,9 +44,9 @@ WATERMARK_FRAME = 'watermark'
 #: through a relay of its own), original stamp kept, with watermarks in lockstep as on
 #: PREDECESSOR_CONTROL.
 LEADER_CONTROL = 'leader_control'
-#: geometry_msgs/TwistStamped, relay -> PATH follower: the leader's speed reading ``v_0`` (its SPEED,
-#: through a relay of its own), original stamp kept, with watermarks in lockstep (a TwistStamped
-#: with the same header and NaN value: the same CDR layout as on PREDECESSOR_CONTROL).
+#: geometry_msgs/TwistStamped, relay -> PATH follower: the leader's speed reading ``v_0`` (its
+#: SPEED, through a relay of its own), original stamp kept, with watermarks in lockstep (a
+#: TwistStamped with the same header and NaN value: the same CDR layout as on PREDECESSOR_CONTROL).
 LEADER_SPEED = 'leader_speed'
 #: std_msgs/Float64MultiArray, latched: the vehicle's own model ``[gamma, drag]`` (-, 1/m).
 MODEL = 'model'
@@ -54,10 +55,10 @@ PREDECESSOR_MODEL = 'predecessor_model'
 #: The leader's MODEL topic as a PATH follower sees it (remapped to ``/vehicle_0/model``).
 LEADER_MODEL = 'leader_model'
 
-# --- global ---------------------------------------------------------------------------------------
+# --- global --------------------------------------------------------------------------------------
 #: sensor_msgs/JointState, plant: ground truth of every vehicle, one message per period:
-#: ``name`` vehicle_<k>, ``position`` y (m), ``velocity`` v (m/s), ``effort`` the u (m/s^2) commanded
-#: for the period before (before the actuator limits; NaN at period 0).
+#: ``name`` vehicle_<k>, ``position`` y (m), ``velocity`` v (m/s), ``effort`` the u (m/s^2)
+#: commanded for the period before (before the actuator limits; NaN at period 0).
 GROUND_TRUTH = '/plant/ground_truth'
 #: rosgraph_msgs/Clock, plant, latched: ``t0`` of the run (ROS time).
 START_TIME = '/plant/start_time'
@@ -76,21 +77,22 @@ RUN_ENDED = 'ended'
 READY = '/platoon/ready'
 #: rosgraph_msgs/Clock, plant in lockstep: sim time, advanced one period when every control is in.
 CLOCK = '/clock'
-#: std_msgs/Header, latched, each recorder -> the lockstep plant: how far the recorder has recorded.
-#: ``stamp`` is the sample time of the newest /plant/ground_truth message it has written, which
-#: implies every message of the periods before it (docs/architecture.md, "Recording"); ``frame_id``
-#: is the recorder's fully qualified node name. Outside RECORD_REGEX: not recorded itself.
+#: std_msgs/Header, latched, each recorder -> the lockstep plant: how far the recorder has
+#: recorded. ``stamp`` is the sample time of the newest /plant/ground_truth message it has written,
+#: which implies every message of the periods before it (docs/architecture.md, "Recording");
+#: ``frame_id`` is the recorder's fully qualified node name. Outside RECORD_REGEX: not recorded
+#: itself.
 RECORDER_PROGRESS = '/recorder/progress'
 #: The lockstep plant with ``recorders`` starts period n only once they hold the ground truth of
-#: period n - W, W = :func:`recorder_window_periods` (1 to RECORDER_WINDOW_PERIODS). So at most W + 1
-#: periods of any per-period topic are published and not yet received by a recorder: 5 messages of
-#: /clock, about 10 of any other (CLOCK_QOS and PERIODIC_QOS keep 200), and a reliable
+#: period n - W, W = :func:`recorder_window_periods` (1 to RECORDER_WINDOW_PERIODS). So at most W +
+#: 1 periods of any per-period topic are published and not yet received by a recorder: 5 messages
+#: of /clock, about 10 of any other (CLOCK_QOS and PERIODIC_QOS keep 200), and a reliable
 #: writer never overwrites one a recorder has not received.
 RECORDER_WINDOW_PERIODS = 4
 #: W is also kept so that W periods of the whole graph's messages stay within this many, half of
-#: what Fast DDS's shared-memory port of the recorder's participant queues by default (512): a fuller
-#: port drops a message at the transport, and reliability sends it again only at a heartbeat, seconds
-#: later, by when the writer may have overwritten it.
+#: what Fast DDS's shared-memory port of the recorder's participant queues by default (512): a
+#: fuller port drops a message at the transport, and reliability sends it again only at a
+#: heartbeat, seconds later, by when the writer may have overwritten it.
 RECORDER_BACKLOG_MESSAGES = 256
 
 
@@ -107,8 +109,9 @@ def recorder_window_periods(messages_per_period):
 DIAGNOSTICS = '/diagnostics'
 
 #: What a recorder records when it is given no selection (full-match regex of topic names): every
-#: per-vehicle topic (``/vehicle_<k>/...``), the plant's and ``platoon run``'s topics (``/plant/...``,
-#: ``/platoon/...``), /clock and /diagnostics. ``/rosout`` and ``/parameter_events`` are left out.
+#: per-vehicle topic (``/vehicle_<k>/...``), the plant's and ``platoon run``'s topics
+#: (``/plant/...``, ``/platoon/...``), /clock and /diagnostics. ``/rosout`` and
+#: ``/parameter_events`` are left out.
 RECORD_REGEX = r'/vehicle_\d+/.+|/plant/.+|/platoon/.+|/clock|/diagnostics'
 
 MESSAGE_TYPES = {
@@ -132,7 +135,7 @@ MESSAGE_TYPES = {
     READY: KeyValue,
 }
 
-# --- QoS ------------------------------------------------------------------------------------------
+# --- QoS -----------------------------------------------------------------------------------------
 #: Per-period data (readings, controls, ground truth): reliable, and transient local so a node that
 #: matches late (start-up) still receives the periods it missed; deep enough for any start-up.
 PERIODIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
@@ -142,7 +145,8 @@ PERIODIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: How long after its process stops asserting it (killed) the /platoon/run writer counts as gone (s).
+#: How long after its process stops asserting it (killed) the /platoon/run writer counts as gone
+#: (s).
 RUN_LEASE_S = 1.5
 #: /platoon/run: latched, with a liveliness lease, so that the nodes of a run learn that ``platoon
 #: run`` is gone even when it was killed and could not say that the run ended.
@@ -156,9 +160,9 @@ RUN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /clock as the plant publishes it: reliable, so best-effort subscribers (rclpy's TimeSource) and
-#: reliable ones (the relays) both match. As deep as PERIODIC_QOS: a tick the shared-memory transport
-#: dropped is sent again only at the writer's next heartbeat, and with 10 kept a recorded run lost
-#: ticks the plant had overwritten by then (test_recording_backpressure).
+#: reliable ones (the relays) both match. As deep as PERIODIC_QOS: a tick the shared-memory
+#: transport dropped is sent again only at the writer's next heartbeat, and with 10 kept a recorded
+#: run lost ticks the plant had overwritten by then (test_recording_backpressure).
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
@@ -169,8 +173,9 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 
 MODES = ('lockstep', 'realtime')
 
-#: What a delay relay may carry (its ``message_type`` parameter): a control or a speed reading, both
-#: a header then a 6-double vector, so the relay forwards the bytes and writes watermarks alike.
+#: What a delay relay may carry (its ``message_type`` parameter): a control or a speed reading,
+#: both a header then a 6-double vector, so the relay forwards the bytes and writes watermarks
+#: alike.
 RELAY_MESSAGE_TYPES = {'geometry_msgs/msg/AccelStamped': AccelStamped,
                        'geometry_msgs/msg/TwistStamped': TwistStamped}
 

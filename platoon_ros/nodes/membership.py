@@ -68,7 +68,7 @@ class RunMembership:
         self._join_timer = node.create_timer(JOIN_TIMEOUT_S, self._join_timed_out,
                                              clock=rclpy.clock.Clock())
 
-    # --- following the run --------------------------------------------------------------------------
+    # --- following the run -----------------------------------------------------------------------
     def _on_run(self, msg: KeyValue) -> None:
         self._runs[msg.key] = msg.value
         own = self._runs.get(self.run_id)
@@ -107,7 +107,7 @@ class RunMembership:
         self.node.exit_code = max(getattr(self.node, 'exit_code', 0), status)
         request_shutdown(self.node.context)
 
-    # --- readiness ----------------------------------------------------------------------------------
+    # --- readiness -------------------------------------------------------------------------------
     @property
     def joined(self) -> bool:
         """Whether the node has heard its run announced (always, without a ``run_id``): only then

@@ -109,15 +109,20 @@ class PlantNode(Node):
         self.t0_ns = None
         self._controls = {}
         self._latest = np.zeros(n)          # applied controls of the last period (m/s^2)
-        self._commanded = np.full(n, np.nan)  # commanded controls of the last period (m/s^2), for the ground truth
+        # commanded controls of the last period (m/s^2), for the ground truth
+        self._commanded = np.full(n, np.nan)
         # realtime: late controls held, silent vehicles braked (its counts stay 0 in lockstep)
         self.realtime = RealtimeControls(n, self.period_s, self.watchdog_s, self.fail_safe_mps2)
-        self._waiting_since = None          # lockstep: wall time (s) the current period began to wait
+        # lockstep: wall time (s) the current period began to wait
+        self._waiting_since = None
         self._next_status_period = 0
-        self._published = []                # output_path: (topic, wall time (ns), bytes) of what goes into it
-        self._recorded_ns = {}              # recorder -> stamp (ns) of the newest ground truth it holds
+        # output_path: (topic, wall time (ns), bytes) of what goes into it
+        self._published = []
+        # recorder -> stamp (ns) of the newest ground truth it holds
+        self._recorded_ns = {}
         self._held = False                  # lockstep: the current period waits for the recorders
-        self._closing = False               # lockstep: the run ended, waiting for the recorders' last ack
+        # lockstep: the run ended, waiting for the recorders' last ack
+        self._closing = False
         self.finished = False
         self.exit_code = 0
         ns = [f'{self.namespace_prefix}{k}' for k in range(n)]
@@ -131,7 +136,8 @@ class PlantNode(Node):
             self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS)
             for s in ns[1:]
         ]
-        self.rejected_encoding = _cdr.Rejections(self.get_logger())  # controls that are not little-endian CDR
+        # controls that are not little-endian CDR
+        self.rejected_encoding = _cdr.Rejections(self.get_logger())
         for k, s in enumerate(ns):
             self.create_subscription(
                 AccelStamped, f'{s}/{ifc.CONTROL}',
@@ -255,7 +261,7 @@ class PlantNode(Node):
             'on /diagnostics, of run time (s)', 1e-3, 3600.0)
         self.n_periods = int(round(self.duration_s / self.period_s))
 
-    # --- start ----------------------------------------------------------------------------------------
+    # --- start -----------------------------------------------------------------------------------
     def _start_when_ready(self):
         waiting = sorted(self.ready_nodes -
                          self._ready) + ([] if self.membership.joined else [ifc.RUN])
@@ -307,7 +313,7 @@ class PlantNode(Node):
                 missing.append(topic)
         return missing
 
-    # --- one period -----------------------------------------------------------------------------------
+    # --- one period ------------------------------------------------------------------------------
     @property
     def period(self):
         """Index of the current period (the world's)."""
@@ -372,7 +378,8 @@ class PlantNode(Node):
             if n == self.period:
                 received = self._controls.setdefault(n, {})
                 received[k] = _cdr.vector_x(data)
-                u = self.world.controls(received)  # every vehicle in the lane: step, 0 for the others
+                # every vehicle in the lane: step, 0 for the others
+                u = self.world.controls(received)
                 if u is not None:
                     del self._controls[n]
                     self._step(u)
@@ -420,7 +427,7 @@ class PlantNode(Node):
         else:
             self._held = True
 
-    # --- recording backpressure (lockstep, ``recorders`` > 0) --------------------------------------
+    # --- recording backpressure (lockstep, ``recorders`` > 0) ------------------------------------
     def _recorders_allow(self, n):
         """Whether period n may start: without a recording gate always; with one once ``recorders``
         recorders hold the ground truth of period ``n - recorder_window``
@@ -494,7 +501,7 @@ class PlantNode(Node):
         self._next_status_period = self.period + max(
             1, int(round(self.diagnostics_period_s / self.period_s)))
 
-    # --- end ------------------------------------------------------------------------------------------
+    # --- end -------------------------------------------------------------------------------------
     def _finish(self, reason, wait_for_recorders=True):
         """End the run: the final status, the record at ``output_path``; then, in lockstep with recorders,
         wait until they hold the last period (``_close`` when they do) so that the bag is whole."""

@@ -97,8 +97,8 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
-#: Length of one executor call (s): bounds how late :func:`spin` notices a signal or a shutdown that
-#: does not wake the executor.
+#: Length of one executor call (s): bounds how late :func:`spin` notices a signal or a shutdown
+#: that does not wake the executor.
 SPIN_PERIOD_S = 0.1
 #: How long after a signal :func:`spin` may still be running before the signal is re-sent to
 #: interrupt a blocked callback (s).
@@ -233,7 +233,8 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
                     executor.spin_until_future_complete(never, timeout_sec=SPIN_PERIOD_S)
                 except RCLError:
                     # A shutdown from rclpy's signal thread between context.ok() and the wait
-                    # makes SingleThreadedExecutor fail to build its wait set: that is the shutdown.
+                    # makes SingleThreadedExecutor fail to build its wait set: that is the
+                    # shutdown.
                     if context.ok():
                         raise
         finally:
@@ -278,7 +279,8 @@ def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | 
             _process_handlers = _SpinSignalHandlers()
             try:
                 _process_handlers.install()
-            except KeyboardInterrupt:  # SIGINT before the handlers were in: rclpy shut the context down
+            # SIGINT before the handlers were in: rclpy shut the context down
+            except KeyboardInterrupt:
                 _process_handlers.received.append(signal.SIGINT)
                 _process_handlers.install()
         build(nodes)

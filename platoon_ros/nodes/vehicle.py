@@ -54,7 +54,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 JOIN_AFTER_S = 0.5
 # A lockstep follower that waits longer than this for its predecessor's control says so (s, wall).
 STALL_WARNING_S = 5.0
-# The topic of each reading a law may need (platoon_ros.core.inputs keys), and how to read its value.
+# The topic of each reading a law may need (platoon_ros.core.inputs keys), and how to read its
+# value.
 READING_TOPICS = {'gap': (ifc.GAP, _cdr.range_value), 'rate': (ifc.GAP_RATE, _cdr.vector_x),
                   'speed': (ifc.SPEED, _cdr.vector_x)}
 # The topic and message type of each link a law may need (its relay's output).
@@ -76,7 +77,8 @@ class VehicleNode(Node):
         self._early_samples = []  # (link, stamp ns, value) received before t0 was known
         self.start_time_conflicts = 0
         self.non_finite_controls = 0
-        self._watermark_ns = dict.fromkeys(law.LINKS, -1)  # lockstep: each relay's newest watermark (ns)
+        # lockstep: each relay's newest watermark (ns)
+        self._watermark_ns = dict.fromkeys(law.LINKS, -1)
         self._waiting_for = ()
         self._next_diagnostics_ns = 0
         self._waiting_since = None
@@ -91,8 +93,8 @@ class VehicleNode(Node):
         self._model_pub = model_pub
         self.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME,
                                  self._on_start_time, ifc.LATCHED_QOS)
-        # Per-period topics are read raw: the few fields needed, straight from the bytes (nodes/_cdr.py);
-        # bytes that are not little-endian CDR are refused and counted.
+        # Per-period topics are read raw: the few fields needed, straight from the bytes
+        # (nodes/_cdr.py); bytes that are not little-endian CDR are refused and counted.
         self.rejected_encoding = _cdr.Rejections(self.get_logger())
         guard = self.rejected_encoding.guard
         for key in law.READINGS:
@@ -116,7 +118,7 @@ class VehicleNode(Node):
             self.create_timer(1.0, self._check_stall, clock=rclpy.clock.Clock())
         self._announce_if_ready()
 
-    # --- parameters -------------------------------------------------------------------------------
+    # --- parameters ------------------------------------------------------------------------------
     def _read_parameters(self):
         name = self.get_name()
         self.index = declare(self, 'index', 1, 'position in the string, 0 = leader', 0, 100_000)
@@ -211,7 +213,7 @@ class VehicleNode(Node):
             raise ParameterError(self.get_name(), f'leader.{err.field.removeprefix("leader.")}', err.message) \
                 from None
 
-    # --- callbacks ----------------------------------------------------------------------------------
+    # --- callbacks -------------------------------------------------------------------------------
     def _on_start_time(self, msg):
         t0_ns = ifc.stamp_ns(msg.clock)
         if not self.inputs.start(t0_ns):
@@ -344,7 +346,7 @@ class VehicleNode(Node):
         self._scheduled_source = source
         return True
 
-    # --- the law, period by period -----------------------------------------------------------------
+    # --- the law, period by period ---------------------------------------------------------------
     def _advance(self, give_up=False):
         """Compute every period whose inputs are in, in order. ``give_up``: the realtime wait for the
         link samples of the next period is over."""

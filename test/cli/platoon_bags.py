@@ -20,7 +20,8 @@ from std_msgs.msg import Float64MultiArray, String
 
 #: Wall time of period 0 in the log times of the written bags (ns since the epoch).
 LOG_START_NS = 1_800_000_000_000_000_000
-#: Relay statistics the written bags carry on /diagnostics, for every link (:func:`link_statistics`).
+#: Relay statistics the written bags carry on /diagnostics, for every link
+#: (:func:`link_statistics`).
 LINK_STATISTICS = {
     'received': 100,
     'delivered': 99,
@@ -112,7 +113,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
         for row in range(rows):
             stamp = ifc.to_stamp(row * period_ns)
             write(ifc.CLOCK, Clock(clock=stamp))
-            commanded = result.u[row - 1] if row else [math.nan] * n  # the plant's effort: u of the period before
+            # the plant's effort: u of the period before
+            commanded = result.u[row - 1] if row else [math.nan] * n
             truth = JointState(name=[f'vehicle_{k}' for k in range(n)],
                                position=result.y[row].tolist(), velocity=result.v[row].tolist(),
                                effort=list(map(float, commanded)))
@@ -120,7 +122,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
             write(ifc.GROUND_TRUTH, truth)
             if row == rows - 1:
                 break
-            inside = [True] + [p >= 0 for p in result.predecessors[row]]  # a vehicle outside the lane is silent
+            # a vehicle outside the lane is silent
+            inside = [True] + [p >= 0 for p in result.predecessors[row]]
             for k in range(n):
                 if not inside[k]:
                     continue
@@ -134,7 +137,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
                 write(controls[k], _accel(stamp, result.u[row, k]))
             sent = row - sc.delay_periods
             if sent >= 0:
-                for k in range(1, n):  # each relay forwards its follower's lane predecessor at the sent period
+                # each relay forwards its follower's lane predecessor at the sent period
+                for k in range(1, n):
                     ahead = result.predecessors[sent, k - 1]
                     if ahead >= 0:
                         write(predecessor[k - 1],

@@ -25,13 +25,16 @@ def test_compare_writes_table_json_and_plots(tmp_path, capsys):
     for r in rows:
         assert r['vehicles'] == 4 and r['leader'] == 'sinusoid' and not r['collision']
         assert len(r['string_gain_peak']) == 2 and len(r['spacing_error_max_per_follower_m']) == 3
-        assert r['control_effort_rms_mps2'] > 0.3  # the leader's 1.26 m/s^2 sinusoid reaches everyone
+        # the leader's 1.26 m/s^2 sinusoid reaches everyone
+        assert r['control_effort_rms_mps2'] > 0.3
     by = {(r['law'], r['theta_s']): r for r in rows}
     assert by[('paper', 0.0)]['spacing_error_max_m'] < 1e-6 and by[(
         'paper', 0.0)]['string_gain_peak'] == [None, None]
     assert by[('ploeg', 0.0)]['spacing_error_max_m'] < by[('ploeg', 0.2)]['spacing_error_max_m']
-    assert by[('acc', 0.0)]['spacing_error_rms_m'] == by[('acc', 0.2)]['spacing_error_rms_m']  # no communication
-    assert by[('paper', 0.2)]['min_gap_m'] > by[('paper', 0.0)]['min_gap_m'] + 1.9  # the theta*v headway
+    # no communication
+    assert by[('acc', 0.0)]['spacing_error_rms_m'] == by[('acc', 0.2)]['spacing_error_rms_m']
+    # the theta*v headway
+    assert by[('paper', 0.2)]['min_gap_m'] > by[('paper', 0.0)]['min_gap_m'] + 1.9
     assert by[('path', 0.0)]['min_gap_m'] == pytest.approx(5.0, abs=1e-6)
     table = (out / 'comparison.md').read_text()
     assert table.count('\n| ') == 8 + 1 and '| ploeg | 0.2 | no |' in table

@@ -26,7 +26,8 @@ def test_plan_of_paper_delay():
     assert follower.parameters['theta_s'] == 0.2 and follower.parameters['drag'] == 0.5
     assert follower.parameters['beta'] == 100.0 and follower.parameters['history'] == 'frozen'
     assert follower.remappings == [('predecessor_model', '/vehicle_2/model')]
-    # Each vehicle gets its own model, never its predecessor's: that it learns from the latched topic.
+    # Each vehicle gets its own model, never its predecessor's: that it learns from the latched
+    # topic.
     assert 'predecessor_drag' not in follower.parameters
     relay = next(s for s in plan if s.fqn == '/vehicle_3/delay_relay')
     assert relay.remappings == [('input', '/vehicle_2/control'),

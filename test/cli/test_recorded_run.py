@@ -134,12 +134,14 @@ def test_report_gives_the_metrics_of_platoon_sim(baseline, group, tmp_path):
     scenario = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml').with_duration(DURATION_S)
     expected = summary(scenario, simulate_sampled(scenario))
     assert report['mode'] == 'graph-lockstep' and differences(expected, report) == []
-    # From the bag alone the report finds what platoon run found from the plant's ground truth file.
+    # From the bag alone the report finds what platoon run found from the plant's ground truth
+    # file.
     assert {key: report[key] for key in run_summary if key != 'wall_time_s'} == {
         key: value for key, value in run_summary.items() if key != 'wall_time_s'}
     assert report['complete'] and report['warnings'] == []
     assert [link['controls_received'] for link in report['links']] == [200] * 5
-    assert [link['controls_altered'] for link in report['links']] == [0] * 5  # the watermarks are no controls
+    # the watermarks are no controls
+    assert [link['controls_altered'] for link in report['links']] == [0] * 5
     assert all(link['dropped'] == 0 and link['delay_max_s'] == 0.0 for link in report['links'])
     page = (out / 'index.html').read_text()
     for image in re.findall(r'<img src="([^"]+)"', page):
@@ -150,8 +152,9 @@ def test_report_gives_the_metrics_of_platoon_sim(baseline, group, tmp_path):
 
 
 @pytest.mark.flaky(reruns=2)  # OPEN: once in three full-suite runs the replayed vehicle published
-# nothing for period 0 within 15 s; it passed alone 9 of 9 times, also under load. Suspects: Fast DDS
-# shared-memory ports left by processes SIGKILLed earlier in the suite on the same (reused) domain id.
+# nothing for period 0 within 15 s; it passed alone 9 of 9 times, also under load. Suspects: Fast
+# DDS shared-memory ports left by processes SIGKILLed earlier in the suite on the same (reused)
+# domain id.
 def test_replay_reproduces_the_recorded_controls_and_catches_a_changed_gain(delay, group):
     bag, _ = delay
     same = group.start('replay_same', PLATOON + ['replay', str(bag), '--vehicle', '5'])

@@ -120,7 +120,8 @@ def test_a_recorder_paused_for_seconds_mid_run_loses_nothing_and_holds_the_plant
     assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
     assert_bag_complete(bag, scenario.n_vehicles, periods, scenario.delay_periods)
     durations_s = np.diff(plant_record(run_dir, 'paper_delay').truth.wall_s)
-    held_s = float(durations_s[durations_s > 0.5].sum())  # a period takes milliseconds when nothing waits
+    # a period takes milliseconds when nothing waits
+    held_s = float(durations_s[durations_s > 0.5].sum())
     assert held_s > 0.8 * PAUSE_S, f'the plant did not wait for the paused recorder (held {held_s:.2f} s)'
 
 

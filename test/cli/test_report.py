@@ -108,7 +108,8 @@ def test_truncated_bag_is_reported_as_far_as_it_was_recovered(baseline_bag, tmp_
     cut.mkdir()
     (mcap,) = path.glob('*.mcap')
     data = mcap.read_bytes()
-    (cut / mcap.name).write_bytes(data[:len(data) // 2])  # no metadata.yaml, no footer: as after a kill
+    # no metadata.yaml, no footer: as after a kill
+    (cut / mcap.name).write_bytes(data[:len(data) // 2])
     assert main(['report', str(cut), '--json', str(tmp_path / 'cut.json')]) == 0
     assert 'truncated, recovered' in capsys.readouterr().err
     report = json.loads((tmp_path / 'cut.json').read_text())

@@ -22,7 +22,8 @@ PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
 RUN_TIMEOUT_S = 240.0
 #: Sim time of a run without lane events, and after the last lane event (s).
 SHORT_S, AFTER_EVENT_S = 1.0, 0.5
-#: Every shipped scenario: the graph runs each in lockstep (``platoon run --mode lockstep``, the default).
+#: Every shipped scenario: the graph runs each in lockstep (``platoon run --mode lockstep``, the
+#: default).
 SCENARIOS = sorted(path.stem for path in SCENARIO_DIR.glob('*.yaml'))
 
 

@@ -31,7 +31,8 @@ def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_gro
     summary, truth = platoon_run(process_group, tmp_path, name, path, '--record', str(bag))
     expected = oracle(path)
     sources = expected.extra['link_sources']
-    assert all(s['autonomous'] > 0 for s in sources), sources  # the faults made every follower degrade
+    # the faults made every follower degrade
+    assert all(s['autonomous'] > 0 for s in sources), sources
     assert np.array_equal(truth['u'][:-1],
                           expected.u[:-1]), 'controls differ from the emulated links'
     assert np.array_equal(truth['y'], expected.y)

@@ -160,7 +160,8 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     wall = plant_record(run_dir, path).truth.wall_s
     assert wall[-1] - wall[0] >= 10.0 - 0.05, 'realtime runs on the wall clock'
     assert np.median(np.diff(wall)) == pytest.approx(0.01, abs=0.002)
-    # Achieved relay delays (configured 0 s for paper_baseline) at p99, as each relay measured them.
+    # Achieved relay delays (configured 0 s for paper_baseline) at p99, as each relay measured
+    # them.
     assert sorted(links) == [f'platoon/link_{k - 1}_{k}' for k in range(1, 6)]
     for name, values in links.items():
         assert float(values['delay_p99_s']) <= 0.002, (name, values)

@@ -56,8 +56,9 @@ def started_realtime_run(process_group, tmp_path):
     return run, run_dir
 
 
-# Under heavy load (a full suite beside it) the run once missed the foreign node both before it started
-# and during its 12 s: an open defect of the foreign check (issue 11's note), hence the reruns.
+# Under heavy load (a full suite beside it) the run once missed the foreign node both before it
+# started and during its 12 s: an open defect of the foreign check (issue 11's note), hence the
+# reruns.
 @pytest.mark.flaky(reruns=2)
 def test_a_foreign_node_on_the_given_domain_stops_platoon_run_before_it_starts(
         process_group, rclpy_context, tmp_path):
@@ -68,8 +69,8 @@ def test_a_foreign_node_on_the_given_domain_stops_platoon_run_before_it_starts(
         PLATOON + ['run', 'paper_baseline', '--duration', '1', '--run-dir',
                    str(tmp_path / 'run')])
     assert run.wait(60.0) != 0, run.output_tail()
-    # Found while platoon run listened before starting its nodes; on a heavily loaded machine discovery
-    # can take longer than that, and the run's own check then stops it as it starts.
+    # Found while platoon run listened before starting its nodes; on a heavily loaded machine
+    # discovery can take longer than that, and the run's own check then stops it as it starts.
     before = re.search(
         r'ROS domain \d+: node /vehicle_4/vehicle publishes .*/vehicle_4/model.*, not started by '
         r'this run; stop them or choose another domain', run.stderr())
@@ -85,7 +86,8 @@ def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group
                                                                    capsys):
     process_group.start('leftover', vehicle_argv(4))
     in_graph(rclpy_context, '/vehicle_4/vehicle', '/vehicle_4/model')
-    # The first lease is the test's own domain, where the leftover runs; the next ones are real leases.
+    # The first lease is the test's own domain, where the leftover runs; the next ones are real
+    # leases.
     leases = iter([DomainLease(ros_domain, process_group.log_dir / 'not_a_lock')])
     real = run_cli.allocate_domain_id
     monkeypatch.setattr(run_cli, 'allocate_domain_id', lambda: next(leases, None) or real())
@@ -121,8 +123,8 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
 
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, tmp_path):
-    # From equilibrium: the start's transient (2 m gaps, a stiff law at 10 ms) is not what this test is
-    # about, and on a loaded machine it would amplify every control that misses its period.
+    # From equilibrium: the start's transient (2 m gaps, a stiff law at 10 ms) is not what this
+    # test is about, and on a loaded machine it would amplify every control that misses its period.
     path = scenario_file(tmp_path, 'late_start', extends='paper_baseline', duration_s=10.0,
                          vehicles={'initial_gap_m': 'equilibrium'})
     _, lockstep = platoon_run(process_group, tmp_path, 'lockstep', path)

@@ -19,14 +19,16 @@ def test_acc_is_rajamani_6_18_as_plexe_writes_it():
     gap, rel, v = 20.0, -0.5, 12.0
     plexe = -1.0 / 1.5 * ((v - (v + rel)) + 0.1 * (-gap + 1.5 * v + 2))
     assert bl.acc_acceleration(gap, rel, v, gains) == pytest.approx(plexe, rel=1e-14)
-    assert bl.acc_acceleration(2.0 + 1.5 * v, 0.0, v, gains) == 0.0  # at the desired gap, matched speeds
+    # at the desired gap, matched speeds
+    assert bl.acc_acceleration(2.0 + 1.5 * v, 0.0, v, gains) == 0.0
 
 
 def test_path_alphas_with_plexe_defaults():
     assert bl.path_alphas(bl.PathGains()) == pytest.approx((0.5, 0.5, -0.3, -0.1, -0.04),
                                                            rel=1e-12)
     gains = bl.PathGains()
-    # at the constant spacing, all speeds and accelerations equal: no correction beyond the feed-forward
+    # at the constant spacing, all speeds and accelerations equal: no correction beyond the
+    # feed-forward
     assert bl.path_acceleration(5.0, 0.0, 11.0, 0.7, 0.7, 11.0, gains,
                                 bl.path_alphas(gains)) == pytest.approx(0.7)
 

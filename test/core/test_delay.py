@@ -162,7 +162,8 @@ def test_bursty_loss_has_its_stationary_rate_and_mean_burst():
     drawn = fates(config, seed=3, n=n)
     lost = np.array([fate.lost for fate in drawn])
     assert (lost == np.array([fate.lost_burst for fate in drawn])).all()
-    # Losses are correlated: the variance of the mean grows by (1 + l) / (1 - l), l = 1 - p_gb - p_bg.
+    # Losses are correlated: the variance of the mean grows by (1 + l) / (1 - l), l = 1 - p_gb -
+    # p_bg.
     correlation = 1.0 - 0.05 - 0.2
     assert lost.mean() == pytest.approx(
         0.2, abs=4 * math.sqrt(0.16 * (1 + correlation) / (1 - correlation) / n))
@@ -333,7 +334,7 @@ def test_link_statistics_count_each_fault_and_deliveries_out_of_order():
     }
 
 
-# --- a link's status on /diagnostics ----------------------------------------------------------------
+# --- a link's status on /diagnostics -------------------------------------------------------------
 
 def _busy_link_statistics():
     """Statistics of a faulty link: every count non-zero and different, delays with many digits."""

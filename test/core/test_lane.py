@@ -51,7 +51,8 @@ def test_leave_closes_the_string_and_reconfigures_only_the_follower():
     reasons = [mode[2] for mode in result.extra['modes']]
     assert reasons[3] == 'vehicle 3 left at period 2000: following vehicle 2'
     assert all(r == 'start' for k, r in enumerate(reasons) if k != 3)
-    # The new string: velocity matching, and vehicle 4's regulated gap shrinking towards the others'.
+    # The new string: velocity matching, and vehicle 4's regulated gap shrinking towards the
+    # others'.
     assert np.abs(_lane_rel_speeds(result, -1)).max() < END_REL_SPEED_MPS
     assert np.isnan(result.rel_speeds_mps[-1, 2]) and np.nanmax(np.abs(
         result.rel_speeds_mps[-1])) < END_REL_SPEED_MPS

@@ -57,7 +57,8 @@ def test_the_papers_law_refuses_a_predecessor_only_when_theorem_1_fails_and_is_c
     config = LawConfig(MODEL, 0, 0.01, 'frozen')
     strict = follower_law(config)
     assert strict.refusal(VehicleModel(0.0, 0.1)) is None
-    assert 'Theorem 1' in strict.refusal(VehicleModel(0.0, 1.0))  # alpha = 2 * 1.0 * 60 = 120 >= beta = 100
+    # alpha = 2 * 1.0 * 60 = 120 >= beta = 100
+    assert 'Theorem 1' in strict.refusal(VehicleModel(0.0, 1.0))
     lax = follower_law(
         LawConfig(MODEL, 0, 0.01, 'frozen', options=FollowerOptions(allow_beta_below_alpha=True)))
     assert lax.refusal(VehicleModel(0.0, 1.0)) is None

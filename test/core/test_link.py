@@ -131,7 +131,8 @@ def test_realtime_releases_zero_delay_on_receipt_and_the_rest_in_due_time_order(
     due = link.next_due_ns()
     assert due is not None and link.release_due(due - 1) == []
     released = link.release_due(10 ** 12)
-    assert sorted(released) == list(range(20)) and released != list(range(20))  # the jitter reorders and link.held == 0 and link.next_due_ns() is None
+    # the jitter reorders and link.held == 0 and link.next_due_ns() is None
+    assert sorted(released) == list(range(20)) and released != list(range(20))
     assert link.stats.late == 0 and link.stats.delivered == 20 and link.stats.out_of_order > 0
 
 

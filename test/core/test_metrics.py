@@ -76,7 +76,8 @@ def test_followers_pair_with_their_lane_predecessors():
                                                                nan_ok=True)
     assert np.isnan(result.z_reg[5:, 2]).all() and np.isnan(result.u_local[5:, 2]).all()
     assert result.min_gaps_m[3] == pytest.approx(np.min(result.gaps_m[:, 3]))
-    # The summary pairs the same way: the final gap of follower 4 is to vehicle 2, follower 3 has none.
+    # The summary pairs the same way: the final gap of follower 4 is to vehicle 2, follower 3 has
+    # none.
     final = summary(scenario, result)['final_gaps_m']
     assert np.isnan(final[2]) and final[3] == pytest.approx(y[-1, 2] - y[-1, 4])
 
@@ -87,7 +88,8 @@ def test_regulated_gap_is_the_delayed_true_position_with_the_history_before():
     assert m == 20 and scenario.history == 'frozen'
     t, y, v, u = _truth(scenario, 31)
     result = result_from_truth(scenario, t, y, v, u)
-    # Follower 1 since period 0: y_0(n - m) - y_1(n), before period 0 the scenario's frozen history.
+    # Follower 1 since period 0: y_0(n - m) - y_1(n), before period 0 the scenario's frozen
+    # history.
     assert result.z_reg[25, 0] == pytest.approx(y[5, 0] - y[25, 1])
     assert result.z_reg[3, 0] == pytest.approx(y[0, 0] - y[3, 1])
     # Follower 4 follows vehicle 2 from period 5: before it the moving history at period 5.

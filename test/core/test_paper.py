@@ -67,7 +67,8 @@ def test_paper_delay_keeps_gaps_positive_and_converges():
     assert zv[-1].max() < 0.5 * at_100 < 0.01
     z = result.z_reg
     assert np.all(z[-1] > z[np.searchsorted(result.t, 100.0)]) and np.all(z[-1] < DELTA)
-    # The physical gap settles about theta * v_{k-1} above the regulated one (time headway, Section V).
+    # The physical gap settles about theta * v_{k-1} above the regulated one (time headway, Section
+    # V).
     headway = result.gaps_m[-1] - z[-1]
     assert headway == pytest.approx(0.2 * result.v[-1, :-1], rel=0.02)
 

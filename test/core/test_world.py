@@ -35,7 +35,8 @@ def test_a_vehicle_that_saturated_and_left_the_lane_stays_saturated():
     assert list(applied) == [0.0, -5.0, 0.0]
     world.step(np.zeros(3))
     assert list(world.in_lane) == [True, False, True]
-    world.step(np.array([0.0, -9.0, 0.0]))  # outside the lane a command is not the vehicle's: not counted
+    # outside the lane a command is not the vehicle's: not counted
+    world.step(np.array([0.0, -9.0, 0.0]))
     assert list(world.saturated) == [False, True, False]
 
 

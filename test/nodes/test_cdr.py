@@ -32,7 +32,8 @@ def test_stamped_vector(cls, frame, stamp):
 @pytest.mark.parametrize('stamp', STAMPS)
 @pytest.mark.parametrize('frame', FRAMES)
 def test_range(frame, stamp):
-    value = struct.unpack('<f', struct.pack('<f', 10.954451150103322))[0]  # Range.range is a float32
+    # Range.range is a float32
+    value = struct.unpack('<f', struct.pack('<f', 10.954451150103322))[0]
     msg = Range(radiation_type=Range.INFRARED, min_range=0.0, max_range=float('inf'), range=value)
     msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame
     data, theirs = _cdr.range_reading(stamp, frame, Range.INFRARED, float('inf'),

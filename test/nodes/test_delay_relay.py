@@ -366,7 +366,8 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
                                   step=ends.advance)
     assert process_group.stop(relay) == 0, relay.output_tail()
     t0 = n0 * PERIOD_NS
-    # Every control due by a watermark's stamp came before it; one watermark per tick with a control.
+    # Every control due by a watermark's stamp came before it; one watermark per tick with a
+    # control.
     releases = expected_releases(count, seed, **link)
     for stamp, before in ends.watermarks:
         if stamp >= t0:

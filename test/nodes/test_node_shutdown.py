@@ -119,7 +119,8 @@ def test_two_sigints_10_ms_apart_end_every_executable_cleanly(which, moment, pro
             info.node_name == node_name for info in node.get_publishers_info_by_topic(topic)),
             f'{which} publishing {topic}')
     child.send_signal(signal.SIGINT)
-    time.sleep(0.01)  # the stimulus: launch forwards the second SIGINT milliseconds after the first
+    # the stimulus: launch forwards the second SIGINT milliseconds after the first
+    time.sleep(0.01)
     child.send_signal(signal.SIGINT)
     assert child.wait(10.0) == 0, child.output_tail()
     output = child.stderr() + child.stdout()

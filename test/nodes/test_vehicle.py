@@ -166,7 +166,8 @@ def test_random_bad_messages_never_reach_the_control(process_group, fuzzer, seed
     fuzzer.model.publish(Float64MultiArray(data=[0.011, 0.463]))
     messages, bad, nan_only = fuzz_plan(periods, seed)
     for n, period in enumerate(messages):
-        # At most WINDOW periods ahead of the node: the writers keep the last 200 samples per topic.
+        # At most WINDOW periods ahead of the node: the writers keep the last 200 samples per
+        # topic.
         wait_until(lambda: len(fuzzer.controls) >= n - WINDOW, 30.0,
                    f'the control of period {n - WINDOW}\n'
                    f'{vehicle.output_tail()}', step=fuzzer.spin_once)
