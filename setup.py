@@ -1,4 +1,8 @@
-"""ament_python build of platoon_ros: colcon installs executables to lib/platoon_ros (setup.cfg)."""
+"""
+ament_python build of platoon_ros.
+
+Colcon installs executables to lib/platoon_ros (setup.cfg).
+"""
 from glob import glob
 
 from setuptools import find_packages, setup

@@ -34,13 +34,17 @@ STRING_TYPE = 'std_msgs/msg/String'
 
 
 def cdr_string(text: str) -> bytes:
-    """The CDR (little endian) serialization of ``std_msgs/String(data=text)``."""
+    """Return the CDR (little endian) serialization of ``std_msgs/String(data=text)``."""
     data = text.encode() + b'\0'
     return b'\x00\x01\x00\x00' + len(data).to_bytes(4, 'little') + data
 
 
 def publish(topics: list[str], rate_hz: float, duration_s: float, payload: int) -> int:
-    """Publisher process body: see the module docstring. Prints ``published N``."""
+    """
+    Publisher process body: see the module docstring.
+
+    Prints ``published N``.
+    """
     import rclpy
     from rclpy.duration import Duration
     from rclpy.qos import QoSProfile
@@ -75,8 +79,11 @@ def publish(topics: list[str], rate_hz: float, duration_s: float, payload: int) 
 
 
 def count_only(topics: list[str]) -> int:
-    """Floor process body: raw subscriptions like the recorder's that only count; prints
-    ``received N`` every 0.5 s and at exit. Measures what rclpy alone costs per message."""
+    """
+    Floor process body: raw subscriptions like the recorder's that only count.
+
+    Prints ``received N`` every 0.5 s and at exit. Measures what rclpy alone costs per message.
+    """
     from platoon_ros.nodes.spin import spin
     import rclpy
     from rclpy.qos import QoSProfile
@@ -102,7 +109,11 @@ def count_only(topics: list[str]) -> int:
 
 
 def start(argv: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
-    """A child in its own session (so that its whole group can be signalled), output to log."""
+    """
+    Return a child in its own session (so that its whole group can be signalled).
+
+    Output to log.
+    """
     with open(log, 'wb') as out:
         return subprocess.Popen(argv, env=env, stdout=out, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, start_new_session=True)
@@ -162,7 +173,8 @@ def large_shm_profile(out: Path) -> Path:
 
 
 def record_run(args, work: Path, profile: Path | None, counter: bool = False) -> dict:
-    """Publishers + recorder processes; returns published/recorded counts and the messages.
+    """
+    Publishers + recorder processes; returns published/recorded counts and the messages.
 
     :param profile: Fast DDS profile file for every process; None keeps the project's.
     :param counter: run the counting subscriber of :func:`count_only` instead of the recorder
@@ -242,8 +254,12 @@ def record_run(args, work: Path, profile: Path | None, counter: bool = False) ->
 
 
 def drops_by_position(messages, topics: int, rounds: int) -> dict[str, int]:
-    """Missing sequence numbers per topic, counted before the first received one of the topic
-    ('start'), after its last ('end') or between ('middle')."""
+    """
+    Missing sequence numbers per topic.
+
+    Counted before the first received one of the topic ('start'), after its last ('end') or between
+    ('middle').
+    """
     seen: dict[str, list[int]] = {}
     for message in messages:
         topic, seq = message.data[8:].split(b' ', 2)[:2]

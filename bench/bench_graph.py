@@ -1,4 +1,5 @@
-"""bench_graph: lockstep speed of the platoon ROS graph beside its bare message probe.
+"""
+bench_graph: lockstep speed of the platoon ROS graph beside its bare message probe.
 
 Prints, for paper_delay (10 ms period) in lockstep:
 
@@ -31,9 +32,9 @@ fails is reported in its row, and the bench goes on. Nothing is asserted: this o
 
 Usage::
 
-    python bench/bench_graph.py [--duration 5] [--large-duration 3] [--sizes 20 50]
-                                [--variants] [--recorded-only] [--repeat 3] [--composed-duration 10]
-                                [--keep DIR]
+    python bench/bench_graph.py [--duration 5] [--large-duration 3] [--sizes 20 50] [--variants]
+                                [--recorded-only] [--repeat 3] [--composed-duration 10] [--keep
+                                DIR]
 
 (``graph_probe`` is imported from this file's directory, which Python puts first on sys.path.)
 """
@@ -98,12 +99,13 @@ def large_scenario(count, directory, base=SCENARIO):
 
 
 def run_graph(scenario, composed, env, run_dir, record=None):
-    """Run ``scenario`` through the real graph in lockstep and return its graph_probe.Timing.
+    """
+    Run ``scenario`` through the real graph in lockstep and return its graph_probe.Timing.
 
     :param env: the children's environment (platoon_ros.cli.ros_env.ros_environment).
-    :param record: None, or the scenario as YAML (platoon_ros.cli.run.scenario_yaml): record the run
-        as ``platoon run --record`` does (the scenario published on /platoon/scenario, a recorder
-        process that the plant waits for, run_dir/bag) and check the bag
+    :param record: None, or the scenario as YAML (platoon_ros.cli.run.scenario_yaml): record the
+        run as ``platoon run --record`` does (the scenario published on /platoon/scenario, a
+        recorder process that the plant waits for, run_dir/bag) and check the bag
         (platoon_ros.cli.record.missing_messages).
     :raises RunError: if a node fails, the run does not end in time or its bag lacks a message.
     """
@@ -150,8 +152,12 @@ def run_graph(scenario, composed, env, run_dir, record=None):
 
 
 def probe_config(scenario, periods, **changes):
-    """The probe of ``scenario``'s graph (vehicles, period, theta) for ``periods`` periods, with the
-    graph's messaging (graph_probe.ProbeConfig's defaults) but for design ``changes`` (its fields)."""
+    """
+    Return the probe of ``scenario``'s graph (vehicles, period, theta) for ``periods`` periods.
+
+    With the graph's messaging (graph_probe.ProbeConfig's defaults) but for design ``changes`` (its
+    fields).
+    """
     return ProbeConfig(vehicles=scenario.n_vehicles, periods=periods,
                        period_s=scenario.control_period_s, delay_periods=scenario.delay_periods,
                        **changes)
@@ -198,9 +204,12 @@ def _ratio(graphs, probes):
 
 
 def _rows(args, work):
-    """The rows of the main and the recorded table: ``(scenario, composed, source)`` (source: the
-    scenario's name or file) for 6 vehicles per node and composed, then composed for each of
-    ``args.sizes``."""
+    """
+    Return the rows of the main and the recorded table.
+
+    ``(scenario, composed, source)`` (source: the scenario's name or file) for 6 vehicles per node
+    and composed, then composed for each of ``args.sizes``.
+    """
     rows = [(load(SCENARIO, args.duration), False, SCENARIO),
             (load(SCENARIO, args.duration), True, SCENARIO)]
     for count in args.sizes:
@@ -214,10 +223,13 @@ def _layout(composed):
 
 
 def _rounds(args, rows, runs):
-    """``args.repeat`` rounds over ``rows``, in each round every row's ``runs`` one right after the
-    other (the rows interleaved: the machine's load moves); ``runs`` are ``(name, run)`` with
-    ``run(row, round_, i)`` returning a Timing. Returns per row, per run, the Timing
-    (or the failure) of every round."""
+    """
+    ``args.repeat`` rounds over ``rows``.
+
+    In each round every row's ``runs`` one right after the other (the rows interleaved: the
+    machine's load moves); ``runs`` are ``(name, run)`` with ``run(row, round_, i)`` returning a
+    Timing. Returns per row, per run, the Timing (or the failure) of every round.
+    """
     results = {i: [[] for _ in runs] for i in range(len(rows))}
     for round_ in range(args.repeat):
         for i, row in enumerate(rows):
@@ -229,8 +241,12 @@ def _rounds(args, rows, runs):
 
 
 def main_table(args, env, work):
-    """The graph beside its probe: 6 vehicles per node and composed, composed for ``args.sizes``;
-    ``args.repeat`` interleaved rounds, medians printed."""
+    """
+    Return the graph beside its probe.
+
+    6 vehicles per node and composed, composed for ``args.sizes``; ``args.repeat`` interleaved
+    rounds, medians printed.
+    """
     rows = _rows(args, work)
     print(
         f'{SCENARIO}, lockstep, {rows[0][0].control_period_s * 1e3:g} ms period. Medians over '
@@ -311,7 +327,11 @@ def recorded_table(args, env, work):
 
 
 def variants_table(args, env, work):
-    """The probe's design variants, per node and composed, median over ``args.repeat`` runs."""
+    """
+    Return the probe's design variants, per node and composed.
+
+    Median over ``args.repeat`` runs.
+    """
     scenario = load(SCENARIO)
     periods = {composed: int(round(duration / scenario.control_period_s))
                for composed, duration in ((False, args.duration), (True, args.composed_duration))}

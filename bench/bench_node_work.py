@@ -1,5 +1,7 @@
-"""bench_node_work: the Python work of each node per control period, without DDS in between,
-beside the same node of the bare probe (bench/graph_probe.py).
+"""
+bench_node_work: the Python work of each node per control period, without DDS in between.
+
+Beside the same node of the bare probe (bench/graph_probe.py).
 
 Builds the plant, a leader, a follower (vehicle 2) and a relay (link 1 -> 2) of paper_delay's
 lockstep plan (platoon_ros.cli.plan.node_plan) in this process, and feeds each one, period after
@@ -54,12 +56,12 @@ FOLLOWER = 2
 
 
 def build(spec):
-    """The node of one plan entry, as the composed runner builds it."""
+    """Return the node of one plan entry, as the composed runner builds it."""
     return build_nodes([spec])[0]
 
 
 def subscription_callback(node, topic_end):
-    """The callback of ``node``'s subscription whose topic ends with ``topic_end``."""
+    """Return the callback of ``node``'s subscription whose topic ends with ``topic_end``."""
     matches = [sub.callback for sub in node.subscriptions if sub.topic_name.endswith(topic_end)]
     if len(matches) != 1:
         raise LookupError(
@@ -110,7 +112,11 @@ def readings_period(vehicle, index, period_ns, delay_periods):
 
 
 def relay_period(relay, index, period_ns):
-    """The messages of period n for the relay of link index - 1 -> index: the tick, the control."""
+    """
+    Return the messages of period n for the relay of link index - 1 -> index.
+
+    The tick, the control.
+    """
     clock = subscription_callback(relay, '/clock')
     control = subscription_callback(relay, f'/vehicle_{index - 1}/control')
     return lambda n: [(clock, _cdr.clock(n * period_ns)),
@@ -137,8 +143,11 @@ def relay_feed(plan, index, period_ns):
 
 
 def probe_node(scenario, role, index, work):
-    """The probe's node ``role`` (plant, vehicle, relay) of vehicle ``index``, graph_probe's design
-    as bench_graph.py runs it, for more periods than the bench feeds."""
+    """
+    Return the probe's node ``role`` (plant, vehicle, relay) of vehicle ``index``.
+
+    graph_probe's design as bench_graph.py runs it, for more periods than the bench feeds.
+    """
     config = probe_config(scenario, 10 ** 9)
     [node] = graph_probe._build_nodes(config, [(role, index)], work)
     node._ready_timer.cancel()  # started by hand: there is no subscriber to wait for
@@ -178,8 +187,12 @@ def check_progress(name, done, periods):
 
 
 def feed(period, first, periods):
-    """Deliver periods ``first`` .. ``first + periods - 1``: every ``(callback, message)`` of
-    ``period(n)``, the messages serialized beforehand; returns the time it took (s)."""
+    """
+    Deliver periods ``first`` ..
+
+    ``first + periods - 1``: every ``(callback, message)`` of ``period(n)``, the messages
+    serialized beforehand; returns the time it took (s).
+    """
     calls = [call for n in range(first, first + periods) for call in period(n)]
     begin = time.perf_counter()
     for callback, message in calls:
@@ -188,8 +201,11 @@ def feed(period, first, periods):
 
 
 def time_per_period_us(period, start, periods, repeat):
-    """Median over ``repeat`` runs of ``periods`` periods (us per period); the periods go on
-    counting from ``start`` (after the warm-up) so that each is a new one."""
+    """
+    Median over ``repeat`` runs of ``periods`` periods (us per period).
+
+    The periods go on counting from ``start`` (after the warm-up) so that each is a new one.
+    """
     return statistics.median(1e6 * feed(period, start + i * periods, periods) / periods
                              for i in range(repeat))
 

@@ -1,6 +1,9 @@
-"""Offline simulator speed: prints a table of sampled-data periods per second for 6, 100 and 1000
-vehicles (1 ms control period), the wall time of 100 vehicles x 100 s at 1 ms (goal: under 5 s),
-and of a 20 000 s paper_baseline run in the continuous mode (goal: under 30 s).
+"""
+Offline simulator speed.
+
+Prints a table of sampled-data periods per second for 6, 100 and 1000 vehicles (1 ms control
+period), the wall time of 100 vehicles x 100 s at 1 ms (goal: under 5 s), and of a 20 000 s
+paper_baseline run in the continuous mode (goal: under 30 s).
 
 The strings are paper_baseline's vehicles scaled to n, started at the equilibrium gap so that no
 vehicle saturates (a long string started from 2 m gaps drives its rear to the actuator limits,

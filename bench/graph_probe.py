@@ -1,5 +1,7 @@
-"""graph_probe: the platoon graph's lockstep message traffic with no control work, to measure
-what the messaging design itself costs (wall ms per period, CPU ms per period).
+"""
+graph_probe: the platoon graph's lockstep message traffic with no control work.
+
+To measure what the messaging design itself costs (wall ms per period, CPU ms per period).
 
 The probe has the real graph's nodes (plant ``/plant``, vehicles ``/vehicle_<k>/vehicle``, relays
 ``/vehicle_<k>/delay_relay``), topics, message types and QoS (platoon_ros.nodes.interfaces), and
@@ -82,7 +84,8 @@ CHOICES = {
 
 @dataclass(frozen=True)
 class ProbeConfig:
-    """What the probe graph exchanges and how its nodes spin; the defaults are the real graph's.
+    """
+    What the probe graph exchanges and how its nodes spin; the defaults are the real graph's.
 
     :param vehicles: number of vehicles, leader included (followers = relays = vehicles - 1).
     :param periods: number of lockstep periods the plant runs.
@@ -131,7 +134,7 @@ class ProbeConfig:
                 raise ValueError(f'{name}: expected one of {choices}, got {getattr(self, name)!r}')
 
     def to_args(self):
-        """The command-line options that reproduce this configuration."""
+        """Return the command-line options that reproduce this configuration."""
         args = []
         for f in dataclasses.fields(self):
             args += [f'--{f.name.replace("_", "-")}', str(getattr(self, f.name))]
@@ -154,14 +157,16 @@ def add_config_arguments(parser):
 
 
 def config_from_args(ns):
-    """The :class:`ProbeConfig` of parsed :func:`add_config_arguments` options."""
+    """Return the :class:`ProbeConfig` of parsed :func:`add_config_arguments` options."""
     return ProbeConfig(**{f.name: getattr(ns, f.name) for f in dataclasses.fields(ProbeConfig)})
 
 
 # --- messages: built per publish, reused, or CDR bytes -------------------------------------------
 
 class FreshMessages:
-    """Builds a new rclpy message for every publish and reads fields from received messages.
+    """
+    Builds a new rclpy message for every publish and reads fields from received messages.
+
     ``stamp`` values are ``builtin_interfaces/Time``.
 
     :param radiation_type: ``radiation_type`` of the gap readings (sensor_msgs/Range).
@@ -186,7 +191,7 @@ class FreshMessages:
         return msg_type()
 
     def stamped_vector(self, key, msg_type, stamp, frame, x):
-        """A TwistStamped or AccelStamped with ``x`` in ``linear.x``."""
+        """Return a TwistStamped or AccelStamped with ``x`` in ``linear.x``."""
         msg = self._new(key, msg_type)
         msg.header.stamp, msg.header.frame_id = stamp, frame
         (msg.twist.linear if hasattr(msg, 'twist') else msg.accel.linear).x = x
@@ -337,8 +342,11 @@ def _build_nodes(config, roles, output_path):
         return DiagnosticArray(status=[status])
 
     class _ProbeNode(Node):
-        """Start-up common to the probe nodes: announce on READY_TOPIC once every endpoint
-        registered with :meth:`expect` is matched."""
+        """
+        Start-up common to the probe nodes.
+
+        Announce on READY_TOPIC once every endpoint registered with :meth:`expect` is matched.
+        """
 
         def __init__(self, name, namespace, **kwargs):
             super().__init__(name, namespace=namespace, **kwargs)
@@ -364,8 +372,11 @@ def _build_nodes(config, roles, output_path):
                 self._ready_pub.publish(String(data=self.get_fully_qualified_name()))
 
     class ProbePlant(_ProbeNode):
-        """Publishes a period's /clock, ground truth and readings; the next period once all
-        controls are in."""
+        """
+        Publishes a period's /clock, ground truth and readings.
+
+        The next period once all controls are in.
+        """
 
         def __init__(self):
             super().__init__('plant', '/')
@@ -530,8 +541,11 @@ def _build_nodes(config, roles, output_path):
                 self._next = n + 1
 
     class ProbeRelay(_ProbeNode):
-        """Holds ``/vehicle_<k-1>/control`` until the tick delay_periods after its stamp, then
-        republishes it on ``/vehicle_<k>/predecessor_control``."""
+        """
+        Holds ``/vehicle_<k-1>/control`` until the tick delay_periods after its stamp.
+
+        Then republishes it on ``/vehicle_<k>/predecessor_control``.
+        """
 
         def __init__(self, k):
             overrides = [Parameter('use_sim_time', value=config.relay_clock == 'sim_time')]
@@ -626,8 +640,11 @@ def node_main(config, roles, output_path):
 # --- running and measuring -----------------------------------------------------------------------
 
 def process_cpu_ns(pid):
-    """CPU time (ns) that process ``pid`` has used so far, summed over its live threads
-    (``/proc/<pid>/task/*/schedstat``); None if the process is gone."""
+    """
+    CPU time (ns) that process ``pid`` has used so far.
+
+    Summed over its live threads (``/proc/<pid>/task/*/schedstat``); None if the process is gone.
+    """
     total = 0
     try:
         tasks = os.listdir(f'/proc/{pid}/task')
@@ -643,15 +660,21 @@ def process_cpu_ns(pid):
 
 
 class CpuSampler:
-    """Samples the CPU time of a launcher's processes in a thread, every
-    :data:`CPU_SAMPLE_PERIOD_S` times the number of processes.
+    """
+    Samples the CPU time of a launcher's processes in a thread.
+
+    Every :data:`CPU_SAMPLE_PERIOD_S` times the number of processes.
 
     :attr:`samples` is a list of ``(wall time s, {process name: CPU ns})``; use it as a context
     manager around the run, then :func:`cpu_per_period`.
     """
 
     def __init__(self, processes):
-        """:param processes: name -> ``subprocess.Popen`` (a live dict, read at every sample)."""
+        """
+        Create the cpu sampler.
+
+        :param processes: name -> ``subprocess.Popen`` (a live dict, read at every sample).
+        """
         self.processes = processes
         self.samples = []
         self._stop = threading.Event()
@@ -674,7 +697,8 @@ class CpuSampler:
 
 
 def cpu_per_period(samples, wall_s, first=WARMUP_PERIODS):
-    """CPU ms per period of each process while periods ``first..`` ran.
+    """
+    CPU ms per period of each process while periods ``first..`` ran.
 
     Takes the first and the last sample taken while they ran, and the number of periods that went
     by between them (interpolated on ``wall_s``, the wall time at which each period ended).
@@ -695,7 +719,11 @@ def cpu_per_period(samples, wall_s, first=WARMUP_PERIODS):
 
 @dataclass
 class Timing:
-    """Wall time per period of one lockstep run (from the plant's ``wall_s``), and CPU per period."""
+    """
+    Wall time per period of one lockstep run (from the plant's ``wall_s``).
+
+    And CPU per period.
+    """
 
     wall_ms: np.ndarray   # wall ms per period, warm-up dropped
     period_s: float
@@ -729,7 +757,8 @@ def timing_from_wall(wall_s, period_s, samples, first=WARMUP_PERIODS):
 
 
 class ProbeLauncher(Launcher):
-    """The probe graph as OS processes: one per node, or one for all with ``composed``.
+    """
+    The probe graph as OS processes: one per node, or one for all with ``composed``.
 
     Stopping, logs and failure checks are platoon_ros.cli.launcher.Launcher's; the process that
     runs the plant is named ``plant`` (or ``composed``).
@@ -737,6 +766,8 @@ class ProbeLauncher(Launcher):
 
     def __init__(self, config, env, run_dir, composed=False):
         """
+        Create the probe launcher.
+
         :param config: the :class:`ProbeConfig`.
         :param env: children's environment (platoon_ros.cli.ros_env.ros_environment).
         :param run_dir: directory for the logs and the plant's ``probe_timing.npz``.
@@ -761,7 +792,8 @@ class ProbeLauncher(Launcher):
 
 
 def run_probe(config, env, run_dir, composed=False, timeout_s=120.0):
-    """Run the probe graph once and return its :class:`Timing`; every process is stopped on return.
+    """
+    Run the probe graph once and return its :class:`Timing`; every process is stopped on return.
 
     :param env: children's environment on a leased domain (platoon_ros.cli.ros_env).
     :raises RunError: if a process fails or the run does not end within ``timeout_s`` (s, wall).
@@ -779,8 +811,12 @@ def run_probe(config, env, run_dir, composed=False, timeout_s=120.0):
 
 
 def stop_on_termination():
-    """Make SIGTERM and SIGHUP raise KeyboardInterrupt, so that the launchers' ``with`` blocks
-    stop every process they started (as ``platoon run`` does)."""
+    """
+    Make SIGTERM and SIGHUP raise KeyboardInterrupt.
+
+    So that the launchers' ``with`` blocks stop every process they started (as ``platoon run``
+    does).
+    """
     def interrupt(signum, frame):
         raise KeyboardInterrupt(signal.Signals(signum).name)
     for signum in (signal.SIGTERM, signal.SIGHUP):

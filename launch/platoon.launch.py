@@ -1,10 +1,13 @@
-"""Launch a scenario as the platoon graph: ``ros2 launch platoon_ros platoon.launch.py scenario:=paper_delay``.
+"""
+Launch a scenario as the platoon graph.
 
-The same node plan as ``platoon run`` (platoon_ros.cli.plan): the plant, a vehicle per vehicle and a
-delay relay per link, with the same names, namespaces, parameters and remappings. Arguments:
+``ros2 launch platoon_ros platoon.launch.py scenario:=paper_delay``.
+
+The same node plan as ``platoon run`` (platoon_ros.cli.plan): the plant, a vehicle per vehicle and
+a delay relay per link, with the same names, namespaces, parameters and remappings. Arguments:
 ``scenario`` (a name under config/scenarios or a YAML path), ``mode`` (lockstep or realtime),
-``duration`` (s, empty for the scenario's), ``output_path`` (a new bag directory for the plant's record of the
-run, empty for none).
+``duration`` (s, empty for the scenario's), ``output_path`` (a new bag directory for the plant's
+record of the run, empty for none).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction

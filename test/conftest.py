@@ -1,4 +1,5 @@
-"""Fixtures shared by the suite: a ROS domain per test, child process groups, rclpy contexts.
+"""
+Fixtures shared by the suite: a ROS domain per test, child process groups, rclpy contexts.
 
 The test process joins ROS graphs itself (``rclpy_context``), so the loopback Fast DDS setup of
 ``ros_environment`` is put into its own environment here, before any test imports rclpy: the
@@ -27,7 +28,8 @@ def ros_domain():
 
 @pytest.fixture
 def process_group(ros_domain, tmp_path):
-    """A :class:`test.procs.ProcessGroup` on the test's ROS domain, logging under tmp_path.
+    """
+    Return a :class:`test.procs.ProcessGroup` on the test's ROS domain, logging under tmp_path.
 
     At teardown every child still running gets SIGINT, then SIGKILL after
     ``procs.STOP_TIMEOUT_S``; a child that had to be killed is reported as a warning.
@@ -44,7 +46,8 @@ def process_group(ros_domain, tmp_path):
 
 @pytest.fixture
 def rclpy_context(ros_domain):
-    """An initialised rclpy Context on the test's ROS domain, shut down after the test.
+    """
+    Return an initialised rclpy Context on the test's ROS domain, shut down after the test.
 
     No signal handlers are installed for it. Create nodes with ``Node(name, context=...)`` and
     executors with ``SingleThreadedExecutor(context=...)``, and destroy the nodes in the test.

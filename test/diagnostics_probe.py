@@ -1,4 +1,5 @@
-"""Test node that prints every /diagnostics status it receives as one JSON line on stdout.
+"""
+Test node that prints every /diagnostics status it receives as one JSON line on stdout.
 
 Each line is ``{"wall_s": ..., "name": ..., "level": ..., "message": ..., "values": {key: value}}``
 with ``wall_s`` the wall time of reception (``time.time()``); ``listening`` is printed first,
@@ -43,7 +44,7 @@ class DiagnosticsProbe(Node):
 
 
 def read_statuses(stdout_path: Path, name: str) -> list[dict]:
-    """The statuses named ``name`` in a probe's stdout file, in the order they arrived."""
+    """Return the statuses named ``name`` in a probe's stdout file, in the order they arrived."""
     statuses = []
     for line in Path(stdout_path).read_text(errors='replace').splitlines():
         if line.startswith('{'):

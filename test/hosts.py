@@ -1,4 +1,5 @@
-"""Test hosts: network namespaces joined by veth links to a bridge, created and removed by a test.
+"""
+Test hosts: network namespaces joined by veth links to a bridge, created and removed by a test.
 
 :class:`HostNetwork` creates, for the test process ``<pid>``::
 
@@ -48,7 +49,8 @@ def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
 
 
 class HostNetwork:
-    """``count`` test hosts on one switch; use :meth:`create`, and :meth:`close` on every path.
+    """
+    ``count`` test hosts on one switch; use :meth:`create`, and :meth:`close` on every path.
 
     :param prefix: the namespaces' common prefix, ``pt<pid>``.
     :param count: number of hosts.
@@ -65,7 +67,8 @@ class HostNetwork:
 
     @classmethod
     def create(cls, count: int, subnet: str = DEFAULT_SUBNET) -> 'HostNetwork':
-        """Create the switch and ``count`` hosts, each with its address and link up.
+        """
+        Create the switch and ``count`` hosts, each with its address and link up.
 
         :raises HostsUnavailable: if ``ip`` is missing or a namespace cannot be created (the
             reason, for a skip message); anything created so far is removed.
@@ -133,7 +136,11 @@ class HostNetwork:
         return bool(re.search(r'<[^>]*\bUP\b[^>]*>', flags))
 
     def close(self) -> None:
-        """Kill every process still inside the namespaces and delete them. Idempotent."""
+        """
+        Kill every process still inside the namespaces and delete them.
+
+        Idempotent.
+        """
         for namespace in reversed(self._created):
             _delete_namespace(namespace)
         self._created = []
@@ -157,7 +164,11 @@ def _delete_namespace(namespace: str) -> None:
 
 
 def remove_stale_namespaces() -> list[str]:
-    """Delete the ``pt<pid>_*`` namespaces of test processes that no longer run; returns their names."""
+    """
+    Delete the ``pt<pid>_*`` namespaces of test processes that no longer run.
+
+    Returns their names.
+    """
     listed = _ip('netns', 'list', check=False).stdout.split('\n')
     stale = []
     for line in listed:

@@ -1,4 +1,5 @@
-"""Helpers for tests that start child processes: a process group that always cleans up, and polling.
+"""
+Helpers for tests that start child processes: a process group that always cleans up, and polling.
 
 - :class:`ProcessGroup` starts each child in its own session with the run's ROS environment and
   captures its stdout and stderr in files; :meth:`ProcessGroup.stop_all` (called by the
@@ -33,7 +34,8 @@ T = TypeVar('T')
 
 def wait_until(predicate: Callable[[], T], timeout_s: float, what: str, *,
                step: Callable[[], object] | None = None) -> T:
-    """Evaluate ``predicate`` until it returns a truthy value, for at most ``timeout_s`` seconds.
+    """
+    Evaluate ``predicate`` until it returns a truthy value, for at most ``timeout_s`` seconds.
 
     :param predicate: the condition; evaluated at least once.
     :param timeout_s: how long to keep trying (s).
@@ -57,7 +59,8 @@ def wait_until(predicate: Callable[[], T], timeout_s: float, what: str, *,
 
 
 class Child:
-    """A child process of a :class:`ProcessGroup`, with its stdout and stderr in files.
+    """
+    A child process of a :class:`ProcessGroup`, with its stdout and stderr in files.
 
     :param name: unique name in its group; names the output files.
     :param popen: the running process (leader of its own process group).
@@ -89,7 +92,7 @@ class Child:
         return self.stderr_path.read_text(errors='replace')
 
     def output_tail(self, lines: int = 15) -> str:
-        """The last ``lines`` lines of stdout and of stderr, for assertion messages."""
+        """Return the last ``lines`` lines of stdout and of stderr, for assertion messages."""
         def tail(text: str) -> str:
             return '\n'.join(text.splitlines()[-lines:])
         return (f'--- {self.name} stdout ({self.stdout_path}) ---\n{tail(self.stdout())}\n'
@@ -100,7 +103,8 @@ class Child:
         self.popen.send_signal(signum)
 
     def wait(self, timeout_s: float) -> int:
-        """Wait at most ``timeout_s`` seconds for the child to exit and return its exit status.
+        """
+        Wait at most ``timeout_s`` seconds for the child to exit and return its exit status.
 
         :raises AssertionError: if it is still running then, with the tail of its output.
         """
@@ -113,7 +117,8 @@ class Child:
 
 
 class ProcessGroup:
-    """Child processes of one test, each in its own session, all stopped by :meth:`stop_all`.
+    """
+    Child processes of one test, each in its own session, all stopped by :meth:`stop_all`.
 
     :param env: environment of every child, usually ``ros_environment(domain_id)``; ROS_LOG_DIR
         is pointed into ``log_dir`` so that rcl's log files stay out of ``~/.ros``.
@@ -131,10 +136,11 @@ class ProcessGroup:
 
     def start(self, name: str, argv: Sequence[str], *, env: Mapping[str, str] | None = None,
               cwd: Path | None = None) -> Child:
-        """Start ``argv`` as child ``name`` in a new session; stdin is /dev/null.
+        """
+        Start ``argv`` as child ``name`` in a new session; stdin is /dev/null.
 
-        :param name: name of the child in this group (a file name stem); the name of a child that has
-            exited gets a numbered suffix (``name.2``, a test rerun in a module-scoped group).
+        :param name: name of the child in this group (a file name stem); the name of a child that
+            has exited gets a numbered suffix (``name.2``, a test rerun in a module-scoped group).
         :param argv: program and arguments.
         :param env: variables to set on top of the group's environment.
         :param cwd: working directory; :attr:`log_dir` by default.
@@ -165,10 +171,13 @@ class ProcessGroup:
         return child.popen.returncode
 
     def stop_all(self, timeout_s: float = STOP_TIMEOUT_S) -> None:
-        """Stop every child that is still running: SIGINT to each child's process group, up to
-        ``timeout_s`` seconds for all of them to exit, then SIGKILL to those groups (which also
-        ends any grandchild left in a group) and reap. Children killed after ignoring SIGINT are
-        added to :attr:`killed`."""
+        """
+        Stop every child that is still running.
+
+        SIGINT to each child's process group, up to ``timeout_s`` seconds for all of them to exit,
+        then SIGKILL to those groups (which also ends any grandchild left in a group) and reap.
+        Children killed after ignoring SIGINT are added to :attr:`killed`.
+        """
         self._stop(list(self.children.values()), timeout_s)
 
     def _stop(self, children: list[Child], timeout_s: float) -> None:

@@ -1,4 +1,5 @@
-"""Test node built on platoon_ros.nodes.spin: counts on ``count``, echoes ``ping`` to ``pong``.
+"""
+Test node built on platoon_ros.nodes.spin: counts on ``count``, echoes ``ping`` to ``pong``.
 
 Prints ``spinning`` to stdout from its first callback (so it is inside spin()), ``blocking``
 before a callback blocks, and ``spin returned`` when spin() has returned.

@@ -1,4 +1,5 @@
-"""ROS 2's flake8 check of an ament_python package, with ament_flake8's own configuration.
+"""
+ROS 2's flake8 check of an ament_python package, with ament_flake8's own configuration.
 
 ament_flake8 runs flake8 with the settings every ROS 2 package is held to (its
 ``configuration/ament_flake8.ini``: 99 columns, google import order, pep257 docstrings, single

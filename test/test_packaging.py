@@ -1,4 +1,5 @@
-"""The ament_python package as ROS users get it: package.xml, a colcon build, ``ros2 run``.
+"""
+The ament_python package as ROS users get it: package.xml, a colcon build, ``ros2 run``.
 
 package.xml declares exactly what launch/, platoon_ros/ and test/ import (derived with ``ast``,
 mapped to rosdep keys through DEPENDENCY_KEYS), and .gitignore hides no tracked file.
@@ -84,9 +85,12 @@ def console_scripts() -> dict[str, str]:
 
 
 def imports(root: Path, directories: tuple[str, ...]) -> dict[str, list[str]]:
-    """Top-level module -> the files (relative to root) of ``directories`` that import it, outside
-    the standard library and this package: every ``import x`` and ``from x import``, also inside
-    functions; relative imports are the package's own."""
+    """
+    Top-level module -> the files (relative to root) of ``directories`` that import it.
+
+    Outside the standard library and this package: every ``import x`` and ``from x import``, also
+    inside functions; relative imports are the package's own.
+    """
     found: dict[str, list[str]] = {}
     for directory in directories:
         for path in sorted((root / directory).rglob('*.py')):
@@ -104,9 +108,12 @@ def imports(root: Path, directories: tuple[str, ...]) -> dict[str, list[str]]:
 
 
 def dependency_problems(root: Path) -> list[str]:
-    """What package.xml of ``root`` gets wrong about the imports of its sources, one line each:
-    an import without a DEPENDENCY_KEYS entry or without its exec_depend (launch/, platoon_ros/) or
-    test_depend (imported only by test/), and a declared key that nothing needs."""
+    """
+    What package.xml of ``root`` gets wrong about the imports of its sources, one line each.
+
+    An import without a DEPENDENCY_KEYS entry or without its exec_depend (launch/, platoon_ros/) or
+    test_depend (imported only by test/), and a declared key that nothing needs.
+    """
     package_xml = ElementTree.parse(root / 'package.xml').getroot()
     declared = {tag: {element.text for element in package_xml.findall(tag)}
                 for tag in ('exec_depend', 'test_depend')}
@@ -233,8 +240,12 @@ def installed_env(prefix: Path) -> dict[str, str]:
 
 
 def ros2_run_executables(prefix_path: str) -> dict[str, Path]:
-    """What ``ros2 run platoon_ros NAME`` can run: the package's prefix from the ament index of
-    AMENT_PREFIX_PATH, then the executable files in ``<prefix>/lib/platoon_ros``."""
+    """
+    What ``ros2 run platoon_ros NAME`` can run.
+
+    The package's prefix from the ament index of AMENT_PREFIX_PATH, then the executable files in
+    ``<prefix>/lib/platoon_ros``.
+    """
     for prefix in prefix_path.split(os.pathsep):
         marker = Path(prefix) / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE
         if marker.is_file():
@@ -246,7 +257,7 @@ def ros2_run_executables(prefix_path: str) -> dict[str, Path]:
 
 @pytest.fixture
 def installed_group(colcon_prefix, tmp_path):
-    """A ProcessGroup whose children resolve platoon_ros to the colcon install."""
+    """Return a ProcessGroup whose children resolve platoon_ros to the colcon install."""
     group = ProcessGroup(installed_env(colcon_prefix), tmp_path / 'output')
     try:
         yield group
@@ -304,7 +315,11 @@ def test_tests_and_benchmarks_are_not_installed(colcon_prefix):
 @pytest.mark.slow
 def test_nodes_start_from_installed_executables_with_overrides_and_remappings(
         colcon_prefix, ros_domain, rclpy_context, tmp_path):
-    """``ros2 run platoon_ros <node> --ros-args ...`` as a user types it, against the colcon install."""
+    """
+    ``ros2 run platoon_ros <node> --ros-args ...`` as a user types it.
+
+    Against the colcon install.
+    """
     from geometry_msgs.msg import AccelStamped
     from platoon_ros.nodes import interfaces as ifc
     from rclpy.executors import SingleThreadedExecutor

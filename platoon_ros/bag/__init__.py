@@ -1,4 +1,5 @@
-"""Bags: MCAP files in the rosbag2 Jazzy layout that ``ros2 bag info/play`` accept.
+"""
+Bags: MCAP files in the rosbag2 Jazzy layout that ``ros2 bag info/play`` accept.
 
 - :mod:`~platoon_ros.bag.writer`: :class:`BagWriter` writes a bag directory (metadata.yaml,
   split ``.mcap`` files, zstd/lz4 chunks flushed often enough to survive a kill). ROS-free.

@@ -1,4 +1,5 @@
-"""A lean MCAP file writer: chunked, indexed, with a summary; the hot path packs by hand.
+"""
+A lean MCAP file writer: chunked, indexed, with a summary; the hot path packs by hand.
 
 ``mcap.writer.Writer`` builds a dataclass and several small writes per message (about 7 us
 here); this writer appends one packed header and the payload to a ``bytearray`` and one
@@ -36,7 +37,8 @@ def _record(record: McapRecord) -> bytes:
 
 
 class McapFileWriter:
-    """Writes one MCAP file to ``stream`` (which it does not close).
+    """
+    Writes one MCAP file to ``stream`` (which it does not close).
 
     :param stream: a binary file opened for writing, positioned at its start.
     :param compression: chunk compression, ``''`` (none), ``'zstd'`` or ``'lz4'``.

@@ -1,4 +1,5 @@
-"""rosbag2 Jazzy metadata: ``metadata.yaml`` (version 9) and the offered-QoS YAML of a channel.
+"""
+rosbag2 Jazzy metadata: ``metadata.yaml`` (version 9) and the offered-QoS YAML of a channel.
 
 A QoS profile is kept as the mapping rosbag2 9 serializes (``rosbag2_storage/qos.cpp``): policy
 names as lower-case strings (``keep_last``, ``reliable``, ``transient_local``, ``automatic``),
@@ -20,7 +21,11 @@ QosProfile = dict[str, Any]
 
 
 def default_qos_profile() -> QosProfile:
-    """The QoS that ``rclpy`` gives ``create_publisher(type, topic, 10)``, in rosbag2's form."""
+    """
+    Return the QoS that ``rclpy`` gives ``create_publisher(type, topic, 10)``.
+
+    In rosbag2's form.
+    """
     return {
         'history': 'keep_last',
         'depth': 10,
@@ -35,7 +40,8 @@ def default_qos_profile() -> QosProfile:
 
 
 def qos_profiles_to_yaml(profiles: list[QosProfile]) -> str:
-    """The ``offered_qos_profiles`` string of an MCAP channel: a YAML block sequence.
+    """
+    Return the ``offered_qos_profiles`` string of an MCAP channel: a YAML block sequence.
 
     :param profiles: one mapping per publisher, in the form of :func:`default_qos_profile`.
     """
@@ -45,7 +51,8 @@ def qos_profiles_to_yaml(profiles: list[QosProfile]) -> str:
 
 
 def qos_profiles_from_yaml(text: str) -> list[QosProfile]:
-    """Parse a channel's ``offered_qos_profiles`` string; ``''`` gives an empty list.
+    """
+    Parse a channel's ``offered_qos_profiles`` string; ``''`` gives an empty list.
 
     :param text: the YAML written by :func:`qos_profiles_to_yaml` or by rosbag2 9.
     :raises ValueError: if it is not a YAML sequence of mappings.
@@ -141,5 +148,5 @@ def dump_yaml(data: Any) -> str:
 
 
 def metadata_yaml(summary: BagSummary) -> str:
-    """The text of a bag's ``metadata.yaml``."""
+    """Return the text of a bag's ``metadata.yaml``."""
     return dump_yaml({'rosbag2_bagfile_information': bag_information(summary)})

@@ -1,4 +1,5 @@
-"""Message definitions and type hashes for MCAP schemas, read from the installed interface files.
+"""
+Message definitions and type hashes for MCAP schemas, read from the installed interface files.
 
 rosbag2 (``LocalMessageDefinitionSource``) stores each topic type as one self-contained
 ``ros2msg`` text: the root ``.msg`` file first, then every type it depends on, recursively and
@@ -33,7 +34,8 @@ _MAX_DEPTH = 50
 
 
 def split_type_name(type_name: str) -> tuple[str, str, str]:
-    """Split ``pkg/msg/Name`` or ``pkg/Name`` into (package, interface kind, name).
+    """
+    Split ``pkg/msg/Name`` or ``pkg/Name`` into (package, interface kind, name).
 
     :param type_name: a ROS interface type name.
     :raises BagError: if the name is not of either form.
@@ -50,7 +52,8 @@ def _prefixes() -> list[Path]:
 
 
 def find_interface_file(type_name: str, extension: str) -> Path | None:
-    """The first ``<prefix>/share/<pkg>/<kind>/<Name><extension>`` on ``AMENT_PREFIX_PATH``.
+    """
+    Return the first ``<prefix>/share/<pkg>/<kind>/<Name><extension>`` on ``AMENT_PREFIX_PATH``.
 
     :param type_name: ``pkg/msg/Name`` or ``pkg/Name``.
     :param extension: ``.msg``, ``.idl`` or ``.json``.
@@ -83,7 +86,8 @@ class _MissingDefinition(Exception):
 
 
 def _full_text(root: str, extension: str, header: str) -> str:
-    """Concatenate the ``extension`` files of ``root`` and its dependencies as rosbag2 does.
+    """
+    Concatenate the ``extension`` files of ``root`` and its dependencies as rosbag2 does.
 
     :raises _MissingDefinition: naming the first type whose file is not installed.
     """
@@ -110,7 +114,8 @@ def _full_text(root: str, extension: str, header: str) -> str:
 
 @functools.lru_cache(maxsize=None)
 def message_definition(type_name: str) -> tuple[str, str]:
-    """The self-contained definition of ``type_name`` as rosbag2 stores it in an MCAP schema.
+    """
+    Return the self-contained definition of ``type_name`` as rosbag2 stores it in an MCAP schema.
 
     :param type_name: ``pkg/msg/Name``.
     :return: (schema encoding ``ros2msg`` or ``ros2idl``, definition text).
@@ -133,7 +138,8 @@ def message_definition(type_name: str) -> tuple[str, str]:
 
 @functools.lru_cache(maxsize=None)
 def type_description_hash(type_name: str) -> str:
-    """The ``RIHS01_...`` type hash of ``type_name`` from its ``.json`` type description.
+    """
+    Return the ``RIHS01_...`` type hash of ``type_name`` from its ``.json`` type description.
 
     :param type_name: ``pkg/msg/Name``.
     :return: the hash string, or ``''`` when no ``.json`` file is installed (as rosbag2 records

@@ -9,7 +9,8 @@ from rclpy.serialization import deserialize_message
 
 
 def message_class(type_name: str) -> type:
-    """The Python class of ``pkg/msg/Name``, imported from ``pkg.msg``.
+    """
+    Return the Python class of ``pkg/msg/Name``, imported from ``pkg.msg``.
 
     :param type_name: ``pkg/msg/Name`` or ``pkg/Name``.
     :raises BagError: if the package or the class cannot be imported.
@@ -23,12 +24,17 @@ def message_class(type_name: str) -> type:
 
 
 def type_name(cls: type) -> str:
-    """``pkg/msg/Name`` of a ROS message class (imported from ``pkg.msg``): :func:`message_class` inverted."""
+    """
+    ``pkg/msg/Name`` of a ROS message class (imported from ``pkg.msg``).
+
+    :func:`message_class` inverted.
+    """
     return f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}'
 
 
 def decode(message: BagMessage) -> Any:
-    """Deserialize a recorded message with rclpy.
+    """
+    Deserialize a recorded message with rclpy.
 
     :param message: from :meth:`platoon_ros.bag.reader.BagReader.messages`.
     :raises BagError: if its type cannot be imported or its bytes do not deserialize.

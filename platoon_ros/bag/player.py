@@ -1,4 +1,5 @@
-"""Republish a bag's serialized messages with their recorded timing, optionally with /clock.
+"""
+Republish a bag's serialized messages with their recorded timing, optionally with /clock.
 
 Message ``i`` is published at ``start + (t_i - t_0 - offset) / rate`` on the monotonic clock,
 where ``t_i`` is its log time and ``t_0`` the bag's first; each topic gets a publisher of its
@@ -33,7 +34,8 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 @dataclass
 class PlayStats:
-    """What a :meth:`Player.play` did.
+    """
+    What a :meth:`Player.play` did.
 
     :param published: messages published (all loops), /clock excluded.
     :param per_topic: messages published per output topic.
@@ -52,7 +54,8 @@ class PlayStats:
 
 
 class Player:
-    """Plays one bag through publishers of ``node``.
+    """
+    Plays one bag through publishers of ``node``.
 
     :param node: the node that owns the publishers (not spun by the player).
     :param bag: the bag to play.
@@ -99,7 +102,8 @@ class Player:
         self._clock = node.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if clock_hz else None
 
     def wait_for_subscribers(self, timeout_s: float) -> bool:
-        """Wait until every publisher has a matched subscription, at most ``timeout_s`` s.
+        """
+        Wait until every publisher has a matched subscription, at most ``timeout_s`` s.
 
         :return: whether all were matched in time.
         """
@@ -163,7 +167,8 @@ class Player:
 
     def _wait(self, due: float, start: float, origin: int, next_clock: float,
               stats: PlayStats) -> float | None:
-        """Sleep until ``due`` (monotonic s), publishing /clock ticks on the way.
+        """
+        Sleep until ``due`` (monotonic s), publishing /clock ticks on the way.
 
         :return: the next /clock tick time, or None if the context was shut down.
         """

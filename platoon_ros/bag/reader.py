@@ -1,4 +1,5 @@
-"""Read a bag directory in the rosbag2 Jazzy MCAP layout, or a single ``.mcap`` file.
+"""
+Read a bag directory in the rosbag2 Jazzy MCAP layout, or a single ``.mcap`` file.
 
 Complete files are read through their summary (indexes, statistics) in log-time order. A file
 without its footer, as a killed recorder leaves it, is scanned record by record up to the last
@@ -40,7 +41,8 @@ _DATA_ERRORS = (McapError, CRCValidationError, zstandard.ZstdError, ValueError, 
 
 @dataclass(frozen=True)
 class BagMessage:
-    """One recorded message.
+    """
+    One recorded message.
 
     :param topic: topic name.
     :param type: ``pkg/msg/Name``.
@@ -58,7 +60,8 @@ class BagMessage:
 
 @dataclass(frozen=True)
 class TopicInfo:
-    """A recorded topic, from the MCAP channels of all files.
+    """
+    A recorded topic, from the MCAP channels of all files.
 
     :param message_count: messages present in the files (recovered ones for a truncated file).
     :param offered_qos_profiles: the publishers' QoS mappings, as rosbag2 9 stores them.
@@ -74,7 +77,8 @@ class TopicInfo:
 
 @dataclass(frozen=True)
 class Recovery:
-    """What was kept of a file that ends without its MCAP footer.
+    """
+    What was kept of a file that ends without its MCAP footer.
 
     :param path: the file.
     :param messages: messages recovered (all in complete chunks).
@@ -144,8 +148,11 @@ class _File:
                 self.bag_metadata = dict(record.metadata)  # the last one wins, as in rosbag2
 
     def _scan(self) -> Iterator[Schema | Channel | Message | Metadata | Chunk]:
-        """Complete records in file order, the contents of chunks after each chunk; stops at the
-        first incomplete record and leaves its offset in ``self._valid_bytes``."""
+        """
+        Complete records in file order, the contents of chunks after each chunk.
+
+        Stops at the first incomplete record and leaves its offset in ``self._valid_bytes``.
+        """
         with open(self.path, 'rb') as stream:
             stream.seek(len(MAGIC))
             offset = len(MAGIC)
@@ -237,7 +244,8 @@ class _File:
 
 
 class BagReader:
-    """Reads a bag: a rosbag2 directory (with or without ``metadata.yaml``) or one ``.mcap``.
+    """
+    Reads a bag: a rosbag2 directory (with or without ``metadata.yaml``) or one ``.mcap``.
 
     :param path: the bag directory or an ``.mcap`` file.
     :raises BagError: if the path is not a bag, or a file in it is corrupt.
@@ -277,7 +285,8 @@ class BagReader:
         return [f.bag_metadata for f in self._files if f.bag_metadata is not None]
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-        """Messages of all files merged in log-time order.
+        """
+        Messages of all files merged in log-time order.
 
         :param topics: topic names to keep; None keeps all.
         """

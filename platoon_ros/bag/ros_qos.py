@@ -1,4 +1,5 @@
-"""QoS between rclpy and the bag: record what publishers offer, choose what to request and offer.
+"""
+QoS between rclpy and the bag: record what publishers offer, choose what to request and offer.
 
 The rules are rosbag2's (``Rosbag2QoS::adapt_request_to_offers`` and
 ``adapt_offer_to_recorded_offers``): a recorder asks for reliable and transient-local delivery
@@ -39,7 +40,8 @@ def to_bag_qos(qos: QoSProfile) -> BagQos:
 
 
 def from_bag_qos(profile: BagQos, depth: int | None = None) -> QoSProfile:
-    """An rclpy profile from a recorded mapping; missing keys take the rclpy default's values.
+    """
+    Return an rclpy profile from a recorded mapping; missing keys take the rclpy default's values.
 
     :param profile: a mapping as :func:`to_bag_qos` returns it.
     :param depth: if given, KEEP_LAST with this depth replaces the recorded history.
@@ -66,7 +68,8 @@ def from_bag_qos(profile: BagQos, depth: int | None = None) -> QoSProfile:
 
 
 def subscription_qos(publishers: list[TopicEndpointInfo], depth: int) -> QoSProfile:
-    """The QoS a recorder requests so that it connects to every publisher of a topic.
+    """
+    Return the QoS a recorder requests so that it connects to every publisher of a topic.
 
     :param publishers: from ``get_publishers_info_by_topic``.
     :param depth: KEEP_LAST queue depth, messages.
@@ -83,7 +86,8 @@ def subscription_qos(publishers: list[TopicEndpointInfo], depth: int) -> QoSProf
 
 
 def playback_qos(recorded: list[BagQos], depth: int) -> QoSProfile:
-    """The QoS a player offers on a topic recorded with these publisher profiles.
+    """
+    Return the QoS a player offers on a topic recorded with these publisher profiles.
 
     :param recorded: the topic's ``offered_qos_profiles``.
     :param depth: KEEP_LAST queue depth, messages.

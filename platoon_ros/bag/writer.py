@@ -1,4 +1,5 @@
-"""Write a bag directory in the rosbag2 Jazzy layout: ``metadata.yaml`` plus ``<name>_N.mcap``.
+"""
+Write a bag directory in the rosbag2 Jazzy layout: ``metadata.yaml`` plus ``<name>_N.mcap``.
 
 Each MCAP file has profile ``ros2``, one ``ros2msg`` schema per type (the full text rosbag2
 would write, see :mod:`platoon_ros.bag._schemas`), one ``cdr`` channel per topic with the
@@ -28,8 +29,11 @@ COMPRESSIONS = {'none': '', 'zstd': 'zstd', 'lz4': 'lz4'}
 
 
 class _Topic:
-    """A topic's bag record, its channel id in the current file, its count in closed files and
-    whether a message of it has been written."""
+    """
+    A topic's bag record, its channel id in the current file.
+
+    Its count in closed files and whether a message of it has been written.
+    """
 
     __slots__ = ('record', 'channel_id', 'closed_count', 'written')
 
@@ -41,7 +45,8 @@ class _Topic:
 
 
 class BagWriter:
-    """Writes one bag directory; a context manager whose :meth:`close` is idempotent.
+    """
+    Writes one bag directory; a context manager whose :meth:`close` is idempotent.
 
     Not thread-safe: call it from one thread (a ROS executor's callbacks, for instance).
 
@@ -102,7 +107,8 @@ class BagWriter:
 
     def add_topic(self, name: str, type_name: str,
                   offered_qos_profiles: list[QosProfile] | None = None) -> None:
-        """Declare a topic before writing to it; declaring it again with its type does nothing.
+        """
+        Declare a topic before writing to it; declaring it again with its type does nothing.
 
         :param name: fully qualified topic name, e.g. ``/vehicle_1/gap``.
         :param type_name: ``pkg/msg/Name``; its definition must be installed (AMENT_PREFIX_PATH).
@@ -128,7 +134,8 @@ class BagWriter:
 
     def write(self, topic: str, data: bytes, log_time_ns: int,
               publish_time_ns: int | None = None, sequence: int = 0) -> None:
-        """Append one serialized message.
+        """
+        Append one serialized message.
 
         :param topic: a topic declared with :meth:`add_topic`.
         :param data: the CDR bytes of the message.
@@ -159,7 +166,8 @@ class BagWriter:
             self.flush()
 
     def flush_if_due(self) -> None:
-        """Flush if messages have waited ``chunk_interval_s`` since the last flush.
+        """
+        Flush if messages have waited ``chunk_interval_s`` since the last flush.
 
         Call it from a timer when messages may stop arriving, so that they reach the disk.
         """
@@ -168,8 +176,11 @@ class BagWriter:
             self.flush()
 
     def flush(self) -> None:
-        """Write the chunk in progress and hand everything to the operating system; then start
-        a new file if the current one has reached ``split_size_bytes``."""
+        """
+        Write the chunk in progress and hand everything to the operating system.
+
+        Then start a new file if the current one has reached ``split_size_bytes``.
+        """
         self._check_open()
         self._mcap.flush()
         self._last_flush = time.monotonic()
@@ -206,7 +217,7 @@ class BagWriter:
                           message_count=mcap.message_count)
 
     def _bag_summary(self) -> BagSummary:
-        """The whole bag so far: closed files, the current one if open, counts per topic."""
+        """Return the whole bag so far: closed files, the current one if open, counts per topic."""
         files = list(self._closed_files)
         if not self._closed:
             files.append(self._current_file())

@@ -58,8 +58,11 @@ def _finite(value):
 
 
 def format_summary(summary):
-    """Human-readable lines of a run summary (platoon_ros.core.metrics.summary): what ``platoon sim``,
-    ``platoon run`` and ``platoon report`` print."""
+    """
+    Human-readable lines of a run summary (platoon_ros.core.metrics.summary).
+
+    What ``platoon sim``, ``platoon run`` and ``platoon report`` print.
+    """
     def row(values, fmt='{:9.4f}'):
         return ' '.join(fmt.format(x) for x in values)
     lines = [

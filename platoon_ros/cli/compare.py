@@ -1,4 +1,5 @@
-"""``platoon compare SCENARIO``: every controller x delay combination of a scenario, one table.
+"""
+``platoon compare SCENARIO``: every controller x delay combination of a scenario, one table.
 
 Each combination is the scenario with ``controller.law`` and ``theta_s`` replaced (and optionally
 the leader manoeuvre, the number of vehicles, the actuation lag and the duration), validated like
@@ -61,7 +62,11 @@ def add_parser(subparsers):
 
 
 def offline_runner(record_every=1):
-    """A runner through the offline sampled-data simulator, keeping every ``record_every``-th period."""
+    """
+    Return a runner through the offline sampled-data simulator.
+
+    Keeping every ``record_every``-th period.
+    """
     def runner(scenario):
         return simulate_sampled(scenario, record_every=record_every)
     runner.name = 'offline'
@@ -69,9 +74,12 @@ def offline_runner(record_every=1):
 
 
 def graph_runner(run_root, record_every=1, composed=True):
-    """A runner through the ROS graph in lockstep (:func:`platoon_ros.cli.run.run_graph`), each run in
-    a directory of its own under ``run_root``; the ground truth is kept at the periods the offline
-    runner keeps (:func:`every_nth_period`)."""
+    """
+    Return a runner through the ROS graph in lockstep (:func:`platoon_ros.cli.run.run_graph`).
+
+    Each run in a directory of its own under ``run_root``; the ground truth is kept at the periods
+    the offline runner keeps (:func:`every_nth_period`).
+    """
     from platoon_ros.cli.run import run_graph
     runs = []
 
@@ -86,14 +94,18 @@ def graph_runner(run_root, record_every=1, composed=True):
 
 
 def every_nth_period(result, n):
-    """``result`` with its time series at periods 0, n, 2n, ... and the last, as
-    :func:`~platoon_ros.core.simulator.simulate_sampled` records them (statistics unchanged)."""
+    """
+    ``result`` with its time series at periods 0, n, 2n, ... and the last.
+
+    As :func:`~platoon_ros.core.simulator.simulate_sampled` records them (statistics unchanged).
+    """
     return result.every_nth(n)
 
 
 def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=None, lag_s=None,
                           duration_s=None):
-    """``[(law, theta_s, Scenario)]`` for every law and delay, from a raw scenario mapping.
+    """
+    ``[(law, theta_s, Scenario)]`` for every law and delay, from a raw scenario mapping.
 
     :param leader: name of a manoeuvre in the scenario's ``manoeuvres`` section, or None.
     Raises CliError for an unknown law or manoeuvre, ScenarioError for an invalid combination.
@@ -135,17 +147,19 @@ def law_spacing_errors(scenario, result):
 
 
 def combination_metrics(scenario, result, settle_s=0.0):
-    """The comparison's numbers for one run, as a JSON-ready dict.
+    """
+    Return the comparison's numbers for one run, as a JSON-ready dict.
 
     The spacing error is each law's own (:func:`~platoon_ros.core.baselines.spacing_error`: the
-    regulated gap minus the potential's minimum for the paper's law, the physical gap minus
-    ``r + h*v_k`` or the constant spacing for the others), over the samples after ``settle_s``.
+    regulated gap minus the potential's minimum for the paper's law, the physical gap minus ``r +
+    h*v_k`` or the constant spacing for the others), over the samples after ``settle_s``.
     ``string_gain_peak``/``_l2`` per follower 2..n (:func:`~platoon_ros.core.metrics.string_gains`;
     None where the predecessor's peak error is below :data:`ERROR_FLOOR_M`, i.e. rounding),
-    ``head_to_tail`` the last follower's norm over the first's (likewise); ``control_effort_rms_mps2`` the RMS
-    of the commanded acceleration ``u_k + f_k(v_k)`` of the followers (the resistance compensation
-    left out, so the laws compare on what they ask beyond holding speed), over the samples whose
-    command was applied: all but the last (the final state; a graph run has no command there).
+    ``head_to_tail`` the last follower's norm over the first's (likewise);
+    ``control_effort_rms_mps2`` the RMS of the commanded acceleration ``u_k + f_k(v_k)`` of the
+    followers (the resistance compensation left out, so the laws compare on what they ask beyond
+    holding speed), over the samples whose command was applied: all but the last (the final state;
+    a graph run has no command there).
     """
     law = scenario.controller.law
     errors = law_spacing_errors(scenario, result)
@@ -188,8 +202,12 @@ def combination_metrics(scenario, result, settle_s=0.0):
 
 
 def run_comparison(combinations, runner, settle_s=0.0):
-    """Run every ``(law, theta, scenario)`` through ``runner``; returns ``(rows, results)``, each row
-    naming the runner (its ``name`` attribute: ``offline``, ``ros-lockstep-composed``...)."""
+    """
+    Run every ``(law, theta, scenario)`` through ``runner``.
+
+    Returns ``(rows, results)``, each row naming the runner (its ``name`` attribute: ``offline``,
+    ``ros-lockstep-composed``...).
+    """
     rows, results = [], []
     for _, _, scenario in combinations:
         result = runner(scenario)
@@ -202,7 +220,7 @@ def run_comparison(combinations, runner, settle_s=0.0):
 
 
 def markdown_table(rows):
-    """The comparison table in Markdown, one row per combination."""
+    """Return the comparison table in Markdown, one row per combination."""
     def num(x, fmt='.3g'):
         return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(
             x, fmt)

@@ -1,4 +1,5 @@
-"""Starting a node plan as OS processes over real DDS, and always stopping them.
+"""
+Starting a node plan as OS processes over real DDS, and always stopping them.
 
 This project's stand-in for ``ros2 launch`` (not installable here): each node runs as
 ``python -m <module> --ros-args -r __node:=... -r __ns:=... --params-file ... -r from:=to``, in its
@@ -34,12 +35,15 @@ class Launcher:
 
     def __init__(self, plan, env, run_dir, composed=False, recorder=None):
         """
+        Create the launcher.
+
         :param plan: list of :class:`~platoon_ros.cli.plan.NodeSpec`.
         :param env: environment of the children (platoon_ros.cli.ros_env.ros_environment).
         :param run_dir: directory for parameter files and logs.
         :param composed: run every node in one process (platoon_ros.nodes.composed).
-        :param recorder: a recorder's NodeSpec (platoon_ros.cli.plan.recorder_spec), run in a process
-            of its own (also with ``composed``) named ``recorder``: started first, stopped last.
+        :param recorder: a recorder's NodeSpec (platoon_ros.cli.plan.recorder_spec), run in a
+            process of its own (also with ``composed``) named ``recorder``: started first, stopped
+            last.
         """
         self.plan = plan
         self.env = dict(env)
@@ -69,8 +73,12 @@ class Launcher:
                                                 start_new_session=True)
 
     def start(self):
-        """Write the parameter files and start every process, the recorder first; then write
-        :data:`COMMANDS_FILE` (each process's command line and the ROS domain, for ``platoon rejoin``)."""
+        """
+        Write the parameter files and start every process, the recorder first.
+
+        Then write :data:`COMMANDS_FILE` (each process's command line and the ROS domain, for
+        ``platoon rejoin``).
+        """
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if self.recorder is not None:
             self._spawn_node(self.recorder)
@@ -92,7 +100,11 @@ class Launcher:
                 }, indent=1))
 
     def _spawn_node(self, spec):
-        """Start one node as ``python -m <module> --ros-args ...``, named by its fully qualified name."""
+        """
+        Start one node as ``python -m <module> --ros-args ...``.
+
+        Named by its fully qualified name.
+        """
         params_dir = self.run_dir / 'params'
         params_dir.mkdir(parents=True, exist_ok=True)
         name = spec.fqn.strip('/').replace('/', '.')
@@ -101,7 +113,7 @@ class Launcher:
         self._spawn(name, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
 
     def log_tail(self, name, lines=15):
-        """The last lines of a process's log."""
+        """Return the last lines of a process's log."""
         path = self.run_dir / 'logs' / f'{name}.log'
         text = path.read_text(errors='replace') if path.exists() else ''
         return '\n'.join(text.splitlines()[-lines:])
@@ -116,12 +128,16 @@ class Launcher:
                 )
 
     def wait(self, name, timeout_s, poll_s=0.05, tolerated=(), step=None):
-        """Wait until process ``name`` exits, failing if another one exits first, unless it is one of
-        ``tolerated`` (said once on stderr: the run goes on without it); returns its status.
+        """
+        Wait until process ``name`` exits, failing if another one exits first.
+
+        Unless it is one of ``tolerated`` (said once on stderr: the run goes on without it);
+        returns its status.
 
         :param step: called with ``poll_s`` between checks instead of sleeping (it takes about that
-            long; e.g. the run monitor's :meth:`~platoon_ros.cli.run.RunMonitor.watch`, which may raise
-            :class:`RunError` to stop the run)."""
+            long; e.g. the run monitor's :meth:`~platoon_ros.cli.run.RunMonitor.watch`, which may
+            raise :class:`RunError` to stop the run).
+        """
         deadline = time.monotonic() + timeout_s
         proc = self.processes[name]
         gone = set()
@@ -142,8 +158,11 @@ class Launcher:
         return proc.returncode
 
     def stop(self):
-        """Stop every process: SIGINT to its process group, then SIGKILL after STOP_TIMEOUT_S; the
-        recorder only once the others are gone, with RECORDER_STOP_TIMEOUT_S to finish its bag."""
+        """
+        Stop every process: SIGINT to its process group, then SIGKILL after STOP_TIMEOUT_S.
+
+        The recorder only once the others are gone, with RECORDER_STOP_TIMEOUT_S to finish its bag.
+        """
         recorder = self.processes.get('recorder') if self.recorder is not None else None
         _stop([proc for proc in self.processes.values() if proc is not recorder], STOP_TIMEOUT_S)
         if recorder is not None:

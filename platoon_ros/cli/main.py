@@ -1,6 +1,9 @@
-"""``platoon``: the project's command: simulate offline, compare controllers, run through the ROS graph,
-restart a node of a running run, tune, record bags, play them back, replay a recorded controller,
-report on a recorded run."""
+"""
+``platoon``: the project's command.
+
+Simulate offline, compare controllers, run through the ROS graph, restart a node of a running run,
+tune, record bags, play them back, replay a recorded controller, report on a recorded run.
+"""
 import argparse
 import sys
 

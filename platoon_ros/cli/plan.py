@@ -1,19 +1,24 @@
-"""Node plan: a scenario turned into the nodes of the graph, each with its executable, name,
-namespace, parameters and remappings. ``platoon run`` starts it (one process per node, or all in
-one with ``--composed``); ``launch/platoon.launch.py`` builds the same plan for ROS's launch system.
+"""
+Node plan: a scenario turned into the nodes of the graph, each with its executable, name.
+
+Namespace, parameters and remappings. ``platoon run`` starts it (one process per node, or all in
+one with ``--composed``); ``launch/platoon.launch.py`` builds the same plan for ROS's launch
+system.
 
 The graph for n + 1 vehicles::
 
-    plant (/)  --gap, gap_rate, speed-->  vehicle (/vehicle_k)  --control-->  plant
-    vehicle (/vehicle_{k-1}) --control--> delay_relay (/vehicle_k) --predecessor_control--> vehicle (/vehicle_k)
-    vehicle (/vehicle_{k-1}) --model (latched)--> vehicle (/vehicle_k) as predecessor_model
+    plant (/)  --gap, gap_rate, speed-->  vehicle (/vehicle_k)  --control-->  plant vehicle
+    (/vehicle_{k-1}) --control--> delay_relay (/vehicle_k) --predecessor_control--> vehicle
+    (/vehicle_k) vehicle (/vehicle_{k-1}) --model (latched)--> vehicle (/vehicle_k) as
+    predecessor_model
 
 With ``controller.law: path`` each follower k also hears the leader, through two relays of its own
 in /vehicle_k (the same link configuration as the predecessor's, each its own seed)::
 
-    vehicle (/vehicle_0) --control--> leader_control_relay (/vehicle_k) --leader_control--> vehicle (/vehicle_k)
-    plant --/vehicle_0/speed--> leader_speed_relay (/vehicle_k) --leader_speed--> vehicle (/vehicle_k)
-    vehicle (/vehicle_0) --model (latched)--> vehicle (/vehicle_k) as leader_model
+    vehicle (/vehicle_0) --control--> leader_control_relay (/vehicle_k) --leader_control--> vehicle
+    (/vehicle_k) plant --/vehicle_0/speed--> leader_speed_relay (/vehicle_k) --leader_speed-->
+    vehicle (/vehicle_k) vehicle (/vehicle_0) --model (latched)--> vehicle (/vehicle_k) as
+    leader_model
 
 Every law keeps the predecessor relay; an acc follower does not listen to it (no communication),
 but the link's statistics stay in the run's diagnostics.
@@ -46,8 +51,12 @@ RECORDER_DISCOVERY_PERIOD_S = 0.1
 
 @dataclass
 class NodeSpec:
-    """One node of the plan: ``executable`` (a key of EXECUTABLES), node ``name``, ``namespace``,
-    ``parameters`` (name -> value) and ``remappings`` (from, to)."""
+    """
+    One node of the plan.
+
+    ``executable`` (a key of EXECUTABLES), node ``name``, ``namespace``, ``parameters`` (name ->
+    value) and ``remappings`` (from, to).
+    """
 
     executable: str
     name: str
@@ -65,7 +74,11 @@ class NodeSpec:
         return EXECUTABLES[self.executable]
 
     def ros_arguments(self, params_file):
-        """The ``--ros-args`` part of the node's command line, with its parameters in ``params_file``."""
+        """
+        Return the ``--ros-args`` part of the node's command line.
+
+        With its parameters in ``params_file``.
+        """
         args = ['--ros-args', '-r', f'__node:={self.name}', '-r', f'__ns:={self.namespace}',
                 '--params-file', str(params_file)]
         for source, target in self.remappings:
@@ -73,14 +86,16 @@ class NodeSpec:
         return args
 
     def params_yaml(self):
-        """The node's parameters as a ROS 2 parameter file (``/**: ros__parameters:``)."""
+        """Return the node's parameters as a ROS 2 parameter file (``/**: ros__parameters:``)."""
         return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
 
 
 def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
-    """The nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
+    """
+    Return the nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
-    :param output_path: the new bag directory the plant writes its record of the run into; empty for nowhere.
+    :param output_path: the new bag directory the plant writes its record of the run into; empty
+        for nowhere.
     :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every platoon
         topic before the plant starts the run.
     """
@@ -140,8 +155,12 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
 
 
 def recorder_spec(output_dir):
-    """The recorder of a run: the default selection (every platoon topic, /clock, /diagnostics)
-    into the new bag directory ``output_dir``, on wall-clock log times."""
+    """
+    Return the recorder of a run.
+
+    The default selection (every platoon topic, /clock, /diagnostics) into the new bag directory
+    ``output_dir``, on wall-clock log times.
+    """
     return NodeSpec('recorder', 'recorder', '/', {
         'output_dir': str(output_dir),
         'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S

@@ -1,4 +1,5 @@
-"""``platoon play BAG``: republish a recorded bag with its timing, optionally with /clock.
+"""
+``platoon play BAG``: republish a recorded bag with its timing, optionally with /clock.
 
 Each topic is published with its recorded type and the QoS its publishers offered; the
 recorded relative timing is kept, scaled by ``--rate``. ``--clock [HZ]`` also publishes
@@ -39,7 +40,8 @@ def add_parser(subparsers):
 
 
 def parse_remaps(remaps: list[str]) -> dict[str, str]:
-    """``['/a:=/b']`` -> ``{'/a': '/b'}``.
+    """
+    ``['/a:=/b']`` -> ``{'/a': '/b'}``.
 
     :raises CliError: for an entry that is not ``FROM:=TO`` with two topic names.
     """

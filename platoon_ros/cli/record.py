@@ -1,4 +1,5 @@
-"""``platoon record``: record the ROS graph into a bag (rosbag2 Jazzy layout, MCAP) until Ctrl-C.
+"""
+``platoon record``: record the ROS graph into a bag (rosbag2 Jazzy layout, MCAP) until Ctrl-C.
 
 Runs the recorder node (platoon_ros.nodes.recorder) in this process on the domain of
 ROS_DOMAIN_ID (``platoon run`` prints the domain it leased). Without ``--topics`` or ``--regex``
@@ -45,7 +46,7 @@ def add_parser(subparsers):
 
 
 def recorder_overrides(args):
-    """The recorder node's parameters for the command line ``args``."""
+    """Return the recorder node's parameters for the command line ``args``."""
     overrides = [
         Parameter('topic_regex', value=args.regex),
         Parameter('exclude_regex', value=args.exclude),
@@ -80,15 +81,16 @@ def run(args):
 def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool,
                      in_lane: list[int] | None = None,
                      relay_lag_periods: int | None = None) -> list[str]:
-    """What the bag of a recorded run lacks, one line per topic; empty if it holds everything.
+    """
+    What the bag of a recorded run lacks, one line per topic; empty if it holds everything.
 
-    A run of ``periods`` control periods publishes ``periods + 1`` ground-truth messages (the
-    last one is the state at the end), one reading of each kind per period and vehicle in the lane,
-    one latched model per vehicle, its start time and its scenario; in lockstep /clock ticks once a
-    period (``periods + 1`` ticks) and every vehicle in the lane publishes one control per period (in
-    realtime the last ones may not be computed).
-    Each line says how many messages of the topic are in the bag against how many the run
-    published and, for a per-period topic, which periods the bag holds (:func:`recorded_periods`).
+    A run of ``periods`` control periods publishes ``periods + 1`` ground-truth messages (the last
+    one is the state at the end), one reading of each kind per period and vehicle in the lane, one
+    latched model per vehicle, its start time and its scenario; in lockstep /clock ticks once a
+    period (``periods + 1`` ticks) and every vehicle in the lane publishes one control per period
+    (in realtime the last ones may not be computed). Each line says how many messages of the topic
+    are in the bag against how many the run published and, for a per-period topic, which periods
+    the bag holds (:func:`recorded_periods`).
 
     :param bag: the bag, read back after the recorder finished it.
     :param vehicles: vehicles of the run, leader included.
@@ -96,10 +98,10 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
     :param lockstep: whether the run was in lockstep mode.
     :param in_lane: with lane events, per vehicle the number of those periods it drove in the lane
         (platoon_ros.core.lane); None: every vehicle, every period.
-    :param relay_lag_periods: m if every relay publishes each control once, within m periods, and no
-        watermark (:func:`relay_lag_periods`); then each follower's ``predecessor_control`` holds at
-        least the controls stamped before period ``periods - m``, which the relay released at a tick
-        before the plant's last period. None: the relays' outputs are not checked.
+    :param relay_lag_periods: m if every relay publishes each control once, within m periods, and
+        no watermark (:func:`relay_lag_periods`); then each follower's ``predecessor_control``
+        holds at least the controls stamped before period ``periods - m``, which the relay released
+        at a tick before the plant's last period. None: the relays' outputs are not checked.
     """
     expected = {ifc.GROUND_TRUTH: periods + 1, ifc.START_TIME: 1, ifc.SCENARIO: 1}
     per_period = {ifc.GROUND_TRUTH, ifc.CLOCK}
@@ -131,10 +133,14 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
 
 
 def relay_lag_periods(scenario, lockstep: bool) -> int | None:
-    """theta in periods if every relay of a run of ``scenario`` publishes each control exactly once,
-    at most theta after its stamp, and no watermark: lockstep, the paper's law, no lane events, links
-    that lose nothing, duplicate nothing and deliver within theta (core.delay.LinkConfig.always_within),
-    so that a watermark is never due (core.link.LockstepLink). None otherwise."""
+    """
+    theta in periods if every relay of a run of ``scenario`` publishes each control exactly once.
+
+    At most theta after its stamp, and no watermark: lockstep, the paper's law, no lane events,
+    links that lose nothing, duplicate nothing and deliver within theta
+    (core.delay.LinkConfig.always_within), so that a watermark is never due
+    (core.link.LockstepLink). None otherwise.
+    """
     if (lockstep and scenario.controller.law == 'paper' and not scenario.has_lane_events
             and scenario.links.always_within(scenario.theta_s)
             and scenario.links.duplicate_probability == 0.0):
@@ -143,9 +149,12 @@ def relay_lag_periods(scenario, lockstep: bool) -> int | None:
 
 
 def recorded_periods(bag: BagReader, topic: str) -> str:
-    """The periods of a per-period topic's messages in the bag, as ranges (``0-1233, 1236-9999``),
-    from their stamps, the run's start time (/plant/start_time) and control period (the scenario on
-    /platoon/scenario); ``unknown`` if the bag lacks either."""
+    """
+    Return the periods of a per-period topic's messages in the bag.
+
+    As ranges (``0-1233, 1236-9999``), from their stamps, the run's start time (/plant/start_time)
+    and control period (the scenario on /platoon/scenario); ``unknown`` if the bag lacks either.
+    """
     try:
         t0_ns, period_ns = start_time_ns(bag), ifc.seconds_to_ns(
             recorded_scenario(bag).control_period_s)

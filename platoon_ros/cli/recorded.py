@@ -1,13 +1,15 @@
-"""Reading a recorded platoon run back from its bag: the pieces ``platoon replay`` and ``platoon
-report`` share.
+"""
+Reading a recorded platoon run back from its bag.
+
+The pieces ``platoon replay`` and ``platoon report`` share.
 
 A bag from ``platoon run --record`` holds the resolved scenario (latched on /platoon/scenario), the
 run's start time (/plant/start_time) and every per-period topic, each message stamped with the
 sample time it belongs to (platoon_ros.nodes.interfaces). The plant's own record of a run (its
 ``output_path``, which ``platoon run`` reads) is a bag of the same messages on /plant/start_time,
-/plant/ground_truth and /diagnostics: :func:`ground_truth` turns them into the run's ground truth for
-both (docs/architecture.md, "Results"). Every error is a :class:`CliError` that names the bag and the
-topic or field, so the commands print one line and exit with status 2.
+/plant/ground_truth and /diagnostics: :func:`ground_truth` turns them into the run's ground truth
+for both (docs/architecture.md, "Results"). Every error is a :class:`CliError` that names the bag
+and the topic or field, so the commands print one line and exit with status 2.
 """
 import math
 from typing import NamedTuple
@@ -27,8 +29,11 @@ LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 
 
 def open_bag(path):
-    """The bag at ``path`` (a rosbag2 directory or one .mcap file); truncated files are recovered
-    (see ``BagReader.recoveries``)."""
+    """
+    Return the bag at ``path`` (a rosbag2 directory or one .mcap file).
+
+    Truncated files are recovered (see ``BagReader.recoveries``).
+    """
     try:
         return BagReader(path)
     except BagError as exc:
@@ -36,7 +41,8 @@ def open_bag(path):
 
 
 def require_topics(bag, topics, purpose):
-    """Raise a CliError naming each of ``topics`` that the bag has no message of.
+    """
+    Raise a CliError naming each of ``topics`` that the bag has no message of.
 
     :param purpose: what they are needed for, e.g. ``'replaying vehicle 2'``.
     """
@@ -47,7 +53,8 @@ def require_topics(bag, topics, purpose):
 
 
 def recorded_scenario(bag):
-    """The scenario of the run: the last message on /platoon/scenario, validated.
+    """
+    Return the scenario of the run: the last message on /platoon/scenario, validated.
 
     :raises CliError: if it is not a YAML mapping; ScenarioError (naming the field) if it does not
         fit the schema.
@@ -72,8 +79,11 @@ def start_time_ns(bag):
 
 
 def decoded(bag, topics):
-    """Every message of ``topics`` in recorded order, decoded, in one pass over the bag:
-    ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not have."""
+    """
+    Every message of ``topics`` in recorded order, decoded, in one pass over the bag.
+
+    ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not have.
+    """
     found = {topic: [] for topic in topics}
     for record in bag.messages(topics):
         found[record.topic].append((record, decode(record)))
@@ -81,9 +91,13 @@ def decoded(bag, topics):
 
 
 def run_periods(bag, scenario):
-    """How many control periods the recorded run had: ``periods`` of the plant's last status on
-    /diagnostics (``platoon/plant``, which it publishes as it ends the run, also at a collision) if the
-    bag holds it, else the scenario's duration in periods (a bag cut before the end)."""
+    """
+    How many control periods the recorded run had.
+
+    ``periods`` of the plant's last status on /diagnostics (``platoon/plant``, which it publishes
+    as it ends the run, also at a collision) if the bag holds it, else the scenario's duration in
+    periods (a bag cut before the end).
+    """
     status = last_statuses(decoded(bag, [ifc.DIAGNOSTICS])[ifc.DIAGNOSTICS]).get('platoon/plant')
     periods = None if status is None else status['values'].get('periods')
     return periods if isinstance(periods, int) else int(
@@ -91,7 +105,8 @@ def run_periods(bag, scenario):
 
 
 class GroundTruth(NamedTuple):
-    """The ground truth of a run, one row per period from period 0 (the last row: the end of the run).
+    """
+    The ground truth of a run, one row per period from period 0 (the last row: the end of the run).
 
     ``t`` (s), ``y`` (m) and ``v`` (m/s) of every vehicle, leader first; ``u`` the control each
     vehicle commanded (m/s^2, before the actuator limits; NaN at the last row); ``wall_s`` the log
@@ -162,9 +177,13 @@ def ground_truth(bag, messages, scenario, t0_ns, period_ns):
 
 
 class PlantOutput(NamedTuple):
-    """The plant's own record of a run (its ``output_path``): the :class:`GroundTruth` and the values of
-    its final /diagnostics status ``platoon/plant`` (strings, as published: ``periods``, ``saturated``,
-    ``late_controls`` and ``silent_periods``, platoon_ros.nodes.plant)."""
+    """
+    The plant's own record of a run (its ``output_path``).
+
+    The :class:`GroundTruth` and the values of its final /diagnostics status ``platoon/plant``
+    (strings, as published: ``periods``, ``saturated``, ``late_controls`` and ``silent_periods``,
+    platoon_ros.nodes.plant).
+    """
 
     truth: GroundTruth
     status: dict
@@ -211,8 +230,11 @@ def period_of(msg, t0_ns, period_ns):
 
 
 def last_statuses(messages):
-    """The last status of each name in decoded /diagnostics ``messages``, as ``{name: {'stamp_s',
-    'level', 'message', 'values'}}`` (values as numbers where they parse)."""
+    """
+    Return the last status of each name in decoded /diagnostics ``messages``.
+
+    As ``{name: {'stamp_s', 'level', 'message', 'values'}}`` (values as numbers where they parse).
+    """
     statuses = {}
     for _, msg in messages:
         for status in msg.status:
@@ -226,7 +248,7 @@ def last_statuses(messages):
 
 
 def _number(text):
-    """A diagnostic value as an int or a float when it is one, else the text."""
+    """Return a diagnostic value as an int or a float when it is one, else the text."""
     for kind in (int, float):
         try:
             return kind(text)

@@ -1,9 +1,12 @@
-"""``platoon rejoin RUN_DIR NODE``: restart a node of a running realtime ``platoon run`` (README, Faults).
+"""
+``platoon rejoin RUN_DIR NODE``.
 
-Runs the node in the foreground with the command line and ROS domain ``platoon run`` started it with
-(RUN_DIR/commands.json, written by the launcher), so with the same parameters and the same run id:
-the node joins the running platoon at the current period, and leaves by itself within 2 s of the
-run's end (platoon_ros.nodes.membership). Ctrl-C stops it. NODE is the node's process name in
+Restart a node of a running realtime ``platoon run`` (README, Faults).
+
+Runs the node in the foreground with the command line and ROS domain ``platoon run`` started it
+with (RUN_DIR/commands.json, written by the launcher), so with the same parameters and the same run
+id: the node joins the running platoon at the current period, and leaves by itself within 2 s of
+the run's end (platoon_ros.nodes.membership). Ctrl-C stops it. NODE is the node's process name in
 RUN_DIR/logs (``vehicle_3.vehicle``) or its fully qualified name (``/vehicle_3/vehicle``).
 """
 import json
@@ -28,10 +31,11 @@ def add_parser(subparsers):
 
 
 def node_command(run_dir, node):
-    """``(argv, environment)`` of ``node`` of the run in ``run_dir``.
+    """
+    ``(argv, environment)`` of ``node`` of the run in ``run_dir``.
 
-    :raises CliError: no commands file, an unknown node, a composed run, a lockstep run, or the node
-        is still running.
+    :raises CliError: no commands file, an unknown node, a composed run, a lockstep run, or the
+        node is still running.
     """
     path = Path(run_dir) / COMMANDS_FILE
     if not path.is_file():

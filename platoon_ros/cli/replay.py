@@ -1,5 +1,8 @@
-"""``platoon replay BAG --vehicle K``: feed the real vehicle node the inputs it received in a recorded
-run and compare the controls it computes with the recorded ones.
+"""
+``platoon replay BAG --vehicle K``.
+
+Feed the real vehicle node the inputs it received in a recorded run and compare the controls it
+computes with the recorded ones.
 
 The vehicle node runs as a child process (``python -m platoon_ros.nodes.vehicle``) with the
 parameters the recorded run gave it, rebuilt from the scenario on /platoon/scenario with the run's
@@ -82,8 +85,11 @@ def add_parser(subparsers):
 
 
 def parse_params(entries, parameters):
-    """``['beta=120']`` -> ``{'beta': 120.0}``: each VALUE read as YAML, an integer given for a
-    parameter the plan holds as a float made a float (ROS parameters are typed).
+    """
+    ``['beta=120']`` -> ``{'beta': 120.0}``.
+
+    Each VALUE read as YAML, an integer given for a parameter the plan holds as a float made a
+    float (ROS parameters are typed).
 
     :param parameters: the node's planned parameters.
     :raises CliError: for an entry that is not NAME=VALUE, or whose NAME is not one of the planned
@@ -111,18 +117,26 @@ def parse_params(entries, parameters):
 
 
 def latched_inputs(k):
-    """The latched topics vehicle ``k`` listens to: the start time and its predecessor's model."""
+    """
+    Return the latched topics vehicle ``k`` listens to.
+
+    The start time and its predecessor's model.
+    """
     return [ifc.START_TIME] + ([f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}'] if k > 0 else [])
 
 
 def reading_inputs(k):
-    """Vehicle ``k``'s readings, one message of each per period: speed, and a follower's gap and gap rate."""
+    """
+    Vehicle ``k``'s readings, one message of each per period.
+
+    Speed, and a follower's gap and gap rate.
+    """
     ns = ifc.vehicle_namespace(k)
     return [f'{ns}/{ifc.SPEED}'] + ([f'{ns}/{ifc.GAP}', f'{ns}/{ifc.GAP_RATE}'] if k > 0 else [])
 
 
 def predecessor_inputs(k):
-    """A follower's predecessor control (through its relay); none for the leader."""
+    """Return a follower's predecessor control (through its relay); none for the leader."""
     return [f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}'] if k > 0 else []
 
 
@@ -191,10 +205,12 @@ def run(args):
 
 
 def _feed(bag, k, t0_ns, period_ns, delay_periods):
-    """Vehicle ``k``'s input messages to publish, in recorded order, up to the last period whose
-    inputs are all in the bag. Period n uses its readings and, for a follower with ``n >=
-    delay_periods``, the predecessor control stamped ``n - delay_periods`` or, when the link lost
-    it (lockstep), the relay's watermark stamped n.
+    """
+    Vehicle ``k``'s input messages to publish, in recorded order.
+
+    Up to the last period whose inputs are all in the bag. Period n uses its readings and, for a
+    follower with ``n >= delay_periods``, the predecessor control stamped ``n - delay_periods`` or,
+    when the link lost it (lockstep), the relay's watermark stamped n.
 
     :return: ``([(period that uses it, topic, bytes)], last_period, what period last_period + 1
         lacks)``; latched messages (start time, model) have period -1.
@@ -234,7 +250,8 @@ def _feed(bag, k, t0_ns, period_ns, delay_periods):
 
 
 class VehicleReplay:
-    """The vehicle node under replay (a child process) and the node that feeds it, on one ROS domain.
+    """
+    The vehicle node under replay (a child process) and the node that feeds it, on one ROS domain.
 
     A context manager: on exit the feeding node is destroyed and the child stopped (SIGINT, then
     SIGKILL), also on Ctrl-C and on failure. :attr:`controls` maps each control's stamp (ns) to
@@ -243,6 +260,8 @@ class VehicleReplay:
 
     def __init__(self, spec, topics, domain_id, run_dir, t0_ns, period_ns):
         """
+        Create the vehicle replay.
+
         :param spec: the vehicle's NodeSpec (parameters already overridden).
         :param topics: the input topics' TopicInfo from the bag, by name (types and offered QoS).
         :param domain_id: ROS domain of the replay.
@@ -326,7 +345,11 @@ class VehicleReplay:
             self.executor.spin_once(timeout_sec=0.05)
 
     def _wait_for_period(self, period):
-        """Spin until the node has published every control before ``period``; a message if it stalls."""
+        """
+        Spin until the node has published every control before ``period``.
+
+        A message if it stalls.
+        """
         last_progress, progress = time.monotonic(), self.next_period
         while self.next_period < period:
             self._check_node()
@@ -348,8 +371,10 @@ class VehicleReplay:
 
 
 def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled, due):
-    """Print the largest difference and return the exit status: 0 if every control of the run was
-    compared and within ``tolerance``, else 1.
+    """
+    Print the largest difference and return the exit status.
+
+    0 if every control of the run was compared and within ``tolerance``, else 1.
 
     :param due: ``(count, what)``: how many controls the vehicle computed in the run, and a phrase
         saying whose and what the bag lacks.

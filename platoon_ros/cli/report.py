@@ -1,4 +1,5 @@
-"""``platoon report BAG``: the metrics of a recorded run, from its bag alone.
+"""
+``platoon report BAG``: the metrics of a recorded run, from its bag alone.
 
 From the scenario on /platoon/scenario, the ground truth on /plant/ground_truth (positions, speeds
 and commanded controls every period), every vehicle's control and predecessor control, and
@@ -71,7 +72,8 @@ def run(args):
 
 
 def build_report(path):
-    """The report of the bag at ``path``: ``(report dict, SimResult, Scenario)``.
+    """
+    Return the report of the bag at ``path``: ``(report dict, SimResult, Scenario)``.
 
     :raises CliError: naming the bag and the topic or field, for anything that is not the bag of a
         recorded run.
@@ -121,15 +123,22 @@ def build_report(path):
 
 
 def _controls(messages):
-    """``{stamp (ns): accel.linear.x (m/s^2)}`` of decoded AccelStamped ``messages``, the relays'
-    watermarks left out."""
+    """
+    ``{stamp (ns): accel.linear.x (m/s^2)}`` of decoded AccelStamped ``messages``.
+
+    The relays' watermarks left out.
+    """
     return {ifc.stamp_ns(msg.header.stamp): msg.accel.linear.x for _, msg in messages
             if msg.header.frame_id != ifc.WATERMARK_FRAME}
 
 
 def _sent_to_followers(scenario, controls, t0_ns, period_ns):
-    """Per follower k, ``{stamp (ns): u}`` of the controls its lane predecessor sent it: for each
-    period, those of the vehicle it followed then (platoon_ros.core.lane.predecessor_schedules)."""
+    """
+    Per follower k, ``{stamp (ns): u}`` of the controls its lane predecessor sent it.
+
+    For each period, those of the vehicle it followed then
+    (platoon_ros.core.lane.predecessor_schedules).
+    """
     sent = {}
     for k, schedule in sorted(
             predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events).items()):
@@ -144,9 +153,13 @@ def _sent_to_followers(scenario, controls, t0_ns, period_ns):
 
 
 def _link(bag, sent, received, diagnostics, k):
-    """Link k-1 -> k (the relay into follower k): the counts and delays of the relay's last status
-    (platoon_ros.core.delay.parse_link_status; None without one), and of the controls follower k's
-    predecessors ``sent`` it those it ``received`` (each ``{stamp: u}``)."""
+    """
+    Link k-1 -> k (the relay into follower k).
+
+    The counts and delays of the relay's last status (platoon_ros.core.delay.parse_link_status;
+    None without one), and of the controls follower k's predecessors ``sent`` it those it
+    ``received`` (each ``{stamp: u}``).
+    """
     name = f'link_{k - 1}_{k}'
     status = diagnostics.get(f'platoon/{name}')
     numbers = dict.fromkeys(LINK_COUNTS + LINK_DELAYS)
@@ -170,7 +183,11 @@ def _link(bag, sent, received, diagnostics, k):
 
 
 def format_report(report):
-    """The report as text: the summary of ``platoon sim``, then followers, links and topics."""
+    """
+    Return the report as text.
+
+    The summary of ``platoon sim``, then followers, links and topics.
+    """
     followers = report['followers']
     count = len(followers['spacing_error_rms_m'])
     columns = [  # (header, values of followers 1..n, format); the string gains start at follower 2

@@ -1,4 +1,5 @@
-"""Environment, ROS domain ids and config files for the processes that make up a platoon run.
+"""
+Environment, ROS domain ids and config files for the processes that make up a platoon run.
 
 Everything here is plain Python (no rclpy import), so the launcher and the tests can prepare a
 child's environment before any ROS library is loaded.
@@ -50,7 +51,8 @@ _SOURCE_ROOT = Path(__file__).resolve().parents[2]
 
 
 def config_path(*parts: str) -> Path:
-    """Return the path of a file under the package's ``config/`` directory.
+    """
+    Return the path of a file under the package's ``config/`` directory.
 
     Looks in the source tree first (a checkout or an editable install), then in the installed
     share directory ``<prefix>/share/platoon_ros/config`` found through the ament index
@@ -94,7 +96,8 @@ def _has_ament_index(prefix_path: str) -> bool:
 
 
 def ros_environment(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Return the environment for a child process that joins ROS domain ``domain_id``.
+    """
+    Return the environment for a child process that joins ROS domain ``domain_id``.
 
     A copy of ``base`` (``os.environ`` by default) with:
 
@@ -141,7 +144,8 @@ HOST_PARTICIPANTS = 8
 
 def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
                      participants_per_host: int = HOST_PARTICIPANTS) -> str:
-    """A Fast DDS profile for the processes of one host of a platoon spread over several hosts.
+    """
+    Return a Fast DDS profile for the processes of one host of a platoon spread over several hosts.
 
     - One UDPv4 transport whitelisted to ``own_address``, builtin transports off: no shared
       memory (processes on hosts that share /dev/shm, such as network namespaces, would talk
@@ -220,7 +224,8 @@ def write_host_profile(path: Path, own_address: str, peer_addresses: Iterable[st
 
 def host_environment(domain_id: int, profile: Path,
                      base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """:func:`ros_environment` for a process on one host of a multi-host platoon.
+    """
+    :func:`ros_environment` for a process on one host of a multi-host platoon.
 
     The same as ``ros_environment(domain_id, base)`` but with FASTDDS_DEFAULT_PROFILES_FILE and
     FASTRTPS_DEFAULT_PROFILES_FILE set to ``profile`` (from :func:`write_host_profile`) and
@@ -257,7 +262,8 @@ def _host_address(argument: str, address: str) -> str:
 
 
 class DomainLease:
-    """A ROS domain id reserved for one run; a context manager that releases it on exit.
+    """
+    A ROS domain id reserved for one run; a context manager that releases it on exit.
 
     The reservation is the file ``<lock_dir>/domain_<id>.lock``, created with O_EXCL and holding
     the pid of the reserving process. A lock whose pid is no longer alive is stale and is
@@ -276,7 +282,11 @@ class DomainLease:
         self._pid = os.getpid()
 
     def release(self) -> None:
-        """Give the domain id back. Idempotent; leaves a lock that another process now holds."""
+        """
+        Give the domain id back.
+
+        Idempotent; leaves a lock that another process now holds.
+        """
         if _lock_owner(self.lock_path) == self._pid:
             self.lock_path.unlink(missing_ok=True)
 
@@ -292,7 +302,8 @@ class DomainLease:
 
 def allocate_domain_id(first: int = FIRST_DOMAIN_ID, last: int = LAST_DOMAIN_ID,
                        lock_dir: Path | None = None) -> DomainLease:
-    """Reserve the lowest ROS domain id in ``first..last`` that no live process holds.
+    """
+    Reserve the lowest ROS domain id in ``first..last`` that no live process holds.
 
     :param first: lowest id to hand out (inclusive).
     :param last: highest id to hand out (inclusive).
@@ -327,7 +338,8 @@ def _make_shared_dir(path: Path) -> None:
 
 
 def _try_lock(lock_path: Path) -> bool:
-    """Create ``lock_path`` holding this pid, reclaiming it first if it is stale.
+    """
+    Create ``lock_path`` holding this pid, reclaiming it first if it is stale.
 
     Creation is atomic (O_EXCL). Reclaiming (check, unlink, create) runs under an exclusive
     ``flock`` of the lock directory's ``.reclaim`` file, so two processes cannot both reclaim the
@@ -376,7 +388,7 @@ def _create_exclusive(lock_path: Path) -> bool:
 
 
 def _lock_owner(lock_path: Path) -> int | None:
-    """The pid written in a lock file, or None if it is missing or holds no pid (yet)."""
+    """Return the pid written in a lock file, or None if it is missing or holds no pid (yet)."""
     try:
         return int(lock_path.read_text().strip())
     except (FileNotFoundError, ValueError):

@@ -1,15 +1,15 @@
-"""``platoon run SCENARIO``: the scenario through the full ROS graph, one OS process per node.
+"""
+``platoon run SCENARIO``: the scenario through the full ROS graph, one OS process per node.
 
 Builds the node plan (platoon_ros.cli.plan), starts it over real DDS on loopback on a ROS domain of
-its own, waits until the graph is connected (the plant has announced its start), waits for the plant
-to end the run, stops every process (also on Ctrl-C and on failure) and prints the summary of
+its own, waits until the graph is connected (the plant has announced its start), waits for the
+plant to end the run, stops every process (also on Ctrl-C and on failure) and prints the summary of
 ``platoon sim``: the same keys computed by the same function (platoon_ros.core.simulator.
 result_from_truth) from the plant's ground truth (y, v and the commanded u of every period, as the
 plant published them on /plant/ground_truth and wrote them to RUN_DIR/ground_truth, a bag read as
 ``platoon report`` reads one), each follower paired with its lane predecessor; a lockstep run gives
-the numbers of ``platoon sim``.
-``--record DIR`` adds a recorder, started first and stopped last: the plant waits for it, so the
-bag holds the run from period 0 to its end.
+the numbers of ``platoon sim``. ``--record DIR`` adds a recorder, started first and stopped last:
+the plant waits for it, so the bag holds the run from period 0 to its end.
 
 Each run has a run id, given to every node (platoon_ros.nodes.membership): a node of another run
 refuses to take part, and every node leaves within 2 s of the run's end. The run's domain is one
@@ -151,7 +151,7 @@ def run(args):
 
 
 def format_health(health):
-    """The one stdout line of a realtime run's health (platoon_ros.core.health)."""
+    """Return the one stdout line of a realtime run's health (platoon_ros.core.health)."""
     if not health.degraded:
         return (
             'health: ok: no period held, autonomous or braked by the watchdog, no link message '
@@ -176,23 +176,26 @@ def format_health(health):
 
 def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='',
               timeout_s=None, statuses=None):
-    """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
-    truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
+    """
+    Run ``scenario`` through the ROS graph on a ROS domain of its own.
+
+    Returns the plant's ground truth as a SimResult and the wall time (s). What ``platoon run`` and
+    ``platoon compare --ros`` do.
 
     The run gets a new run id, given to every node (``run_id``, platoon_ros.nodes.membership); the
     domain is one on which no node publishes platoon topics (:func:`clean_domain`), and a node this
     run did not start that publishes on them while it runs stops it (:meth:`RunMonitor.watch`).
 
     :param mode: ``lockstep`` or ``realtime``.
-    :param run_dir: where the parameter files, logs and the plant's record (:data:`PLANT_OUTPUT`) go
-        (created).
+    :param run_dir: where the parameter files, logs and the plant's record (:data:`PLANT_OUTPUT`)
+        go (created).
     :param composed: every node in one process.
     :param record: a new bag directory to record the run into, or None.
     :param scenario_text: the scenario as YAML, published on /platoon/scenario for the run.
     :param timeout_s: give up after this long (s, wall); default from the duration.
     :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
-        key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one from
-        its record; None: not kept.
+        key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one
+        from its record; None: not kept.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -276,8 +279,11 @@ def _describe(foreign):
 
 
 class RunMonitor:
-    """The launcher's own node on the run's domain: it announces the run, sees the start, keeps the
-    nodes' statuses and watches for nodes the run did not start.
+    """
+    The launcher's own node on the run's domain.
+
+    It announces the run, sees the start, keeps the nodes' statuses and watches for nodes the run
+    did not start.
 
     It publishes the scenario as YAML, latched on /platoon/scenario, and the run (its id,
     ``running``, then ``ended``: :meth:`end`) latched on /platoon/run, for as long as the run lasts
@@ -342,7 +348,7 @@ class RunMonitor:
         self.executor.spin_until_future_complete(self._never, timeout_sec=duration_s)
 
     def expect(self, specs):
-        """The nodes this run starts (NodeSpecs): they may publish platoon topics."""
+        """Return the nodes this run starts (NodeSpecs): they may publish platoon topics."""
         self._allowed.update(spec.fqn for spec in specs)
 
     def foreign_publishers(self, settle_s=0.0):
@@ -363,10 +369,13 @@ class RunMonitor:
         return instances
 
     def watch(self, duration_s=0.05):
-        """Spin for ``duration_s`` (s) and, once a second, look for foreign nodes; raise
-        :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S (its name
-        can be unknown for a moment while it is being discovered, and a restarted node's old
-        instance outlives it until its DDS lease ends)."""
+        """
+        Spin for ``duration_s`` (s) and, once a second, look for foreign nodes.
+
+        Raise :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S
+        (its name can be unknown for a moment while it is being discovered, and a restarted node's
+        old instance outlives it until its DDS lease ends).
+        """
         self.spin(duration_s)
         now = time.monotonic()
         if now < self._next_check_s:
@@ -399,14 +408,22 @@ class RunMonitor:
             self.watch()
 
     def end(self):
-        """Say on /platoon/run that the run has ended (once): the nodes that are still there leave."""
+        """
+        Say on /platoon/run that the run has ended (once).
+
+        The nodes that are still there leave.
+        """
         if self._ended:
             return
         self._ended = True
         self._run_pub.publish(self._key_value(key=self.run_id, value=self._ifc.RUN_ENDED))
 
     def close(self):
-        """End the run if that was not said yet, and leave the domain once the nodes have heard it."""
+        """
+        End the run if that was not said yet.
+
+        And leave the domain once the nodes have heard it.
+        """
         self.end()
         self._run_pub.wait_for_all_acked(self._rclpy.duration.Duration(seconds=END_ACK_TIMEOUT_S))
         self.executor.shutdown()
@@ -415,7 +432,11 @@ class RunMonitor:
 
 
 def scenario_yaml(name_or_path, scenario):
-    """The scenario as one YAML document: ``extends`` resolved, the duration override applied."""
+    """
+    Return the scenario as one YAML document.
+
+    ``extends`` resolved, the duration override applied.
+    """
     raw = read_raw(resolve_scenario(name_or_path))
     raw.pop('extends', None)
     raw['duration_s'] = scenario.duration_s

@@ -1,11 +1,12 @@
-"""``platoon sim SCENARIO``: the whole string in one process (the offline simulator).
+"""
+``platoon sim SCENARIO``: the whole string in one process (the offline simulator).
 
 Prints the run's summary (platoon_ros.core.metrics.summary): collision, smallest physical and
 regulated gap, final gaps, regulated gaps, relative speeds and speeds, the largest relative speed,
 the saturated vehicles. Every key is computed from the run's ground truth (y, v and the commanded u
-of every period) by platoon_ros.core.simulator.result_from_truth, each follower paired with its lane
-predecessor: the function ``platoon run`` and ``platoon report`` use, so a lockstep graph run and
-its bag give the same numbers. The regulated gap is ``y_p(t - theta) - y_k(t)`` of the true
+of every period) by platoon_ros.core.simulator.result_from_truth, each follower paired with its
+lane predecessor: the function ``platoon run`` and ``platoon report`` use, so a lockstep graph run
+and its bag give the same numbers. The regulated gap is ``y_p(t - theta) - y_k(t)`` of the true
 positions (with delay compensation), not the law's noisy readings.
 """
 from platoon_ros.cli.common import format_summary, load, write_json

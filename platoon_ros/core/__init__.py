@@ -1,1 +1,5 @@
-"""ROS-free core: the paper's equations, the plant, scenarios and the offline simulator (numpy only)."""
+"""
+ROS-free core: the paper's equations, the plant.
+
+Scenarios and the offline simulator (numpy only).
+"""

@@ -1,4 +1,5 @@
-"""The comparison laws: ACC, Ploeg's CACC and the PATH CACC, on the paper's nonlinear vehicles.
+"""
+The comparison laws: ACC, Ploeg's CACC and the PATH CACC, on the paper's nonlinear vehicles.
 
 Each law computes a desired acceleration ``a_k`` (m/s^2); on the plant ``v' = f_k(v) + u`` the
 vehicle commands the feedback-linearising input ``u_k = a_k - f_k(v_k)`` with its own resistance
@@ -53,8 +54,12 @@ from platoon_ros.core.vehicle_model import resistance, VehicleModel
 
 @dataclass(frozen=True)
 class AccGains:
-    """ACC: time headway ``headway_s`` (h, s), ``lambda_per_s`` (lambda, 1/s; Plexe's default
-    0.1) and standstill distance ``standstill_m`` (r, m; Plexe's 2 m)."""
+    """
+    ACC: time headway ``headway_s`` (h, s).
+
+    ``lambda_per_s`` (lambda, 1/s; Plexe's default 0.1) and standstill distance ``standstill_m``
+    (r, m; Plexe's 2 m).
+    """
 
     headway_s: float = setting(1.2, 'ACC time headway h (s)', above=0.0)
     lambda_per_s: float = setting(0.1, 'ACC gain lambda (1/s)', above=0.0)
@@ -63,8 +68,11 @@ class AccGains:
 
 @dataclass(frozen=True)
 class PloegGains:
-    """Ploeg's CACC with Plexe's defaults: ``headway_s`` (h = 0.5 s), ``kp`` (0.2 1/s^2),
-    ``kd`` (0.7 1/s), ``standstill_m`` (r = 2 m)."""
+    """
+    Ploeg's CACC with Plexe's defaults.
+
+    ``headway_s`` (h = 0.5 s), ``kp`` (0.2 1/s^2), ``kd`` (0.7 1/s), ``standstill_m`` (r = 2 m).
+    """
 
     headway_s: float = setting(0.5, "Ploeg's time headway h (s)", above=0.0)
     kp: float = setting(0.2, "Ploeg's gain kp (1/s^2)", above=0.0)
@@ -74,8 +82,12 @@ class PloegGains:
 
 @dataclass(frozen=True)
 class PathGains:
-    """PATH CACC with Plexe's defaults: ``c1`` (0.5, -), ``xi`` (damping, 1, >= 1), ``omega_n``
-    (bandwidth, 0.2 rad/s) and the constant ``spacing_m`` (5 m)."""
+    """
+    PATH CACC with Plexe's defaults.
+
+    ``c1`` (0.5, -), ``xi`` (damping, 1, >= 1), ``omega_n`` (bandwidth, 0.2 rad/s) and the constant
+    ``spacing_m`` (5 m).
+    """
 
     c1: float = setting(0.5, 'PATH weight C1 of the leader (-)', minimum=0.0, maximum=1.0)
     xi: float = setting(1.0, 'PATH damping ratio xi (-)', minimum=1.0)
@@ -94,7 +106,8 @@ class ControllerConfig:
 
 
 def desired_gap(config, speed_mps, equilibrium_gap_m):
-    """The gap (m) each law regulates to at follower speed ``v_k`` (m/s).
+    """
+    Return the gap (m) each law regulates to at follower speed ``v_k`` (m/s).
 
     paper: the potential's minimum ``equilibrium_gap_m`` (a regulated gap, Section V); acc and
     ploeg: ``r + h*v_k``; path: the constant spacing.
@@ -109,8 +122,12 @@ def desired_gap(config, speed_mps, equilibrium_gap_m):
 
 
 def spacing_error(config, regulated_gap_m, speed_mps, equilibrium_gap_m):
-    """Spacing error (m): the gap a law regulates (``SimResult.z_reg``: the regulated gap for the
-    paper's law, the physical gap for the baselines) minus its :func:`desired_gap`."""
+    """
+    Spacing error (m).
+
+    The gap a law regulates (``SimResult.z_reg``: the regulated gap for the paper's law, the
+    physical gap for the baselines) minus its :func:`desired_gap`.
+    """
     return np.asarray(regulated_gap_m, dtype=float) - desired_gap(config, speed_mps,
                                                                   equilibrium_gap_m)
 
@@ -121,8 +138,12 @@ def linearising_command(accel_mps2, speed_mps, own):
 
 
 def reconstructed_acceleration(u_mps2, speed_mps, model):
-    """``a = u + f(v)`` (m/s^2): a vehicle's acceleration from its command ``u`` and speed ``v``
-    (m/s) through its model ``f`` (the predecessor's, or the leader's)."""
+    """
+    ``a = u + f(v)`` (m/s^2).
+
+    A vehicle's acceleration from its command ``u`` and speed ``v`` (m/s) through its model ``f``
+    (the predecessor's, or the leader's).
+    """
     return u_mps2 + resistance(speed_mps, model)
 
 
@@ -132,9 +153,12 @@ def predecessor_speed(speed_mps, rel_speed_mps):
 
 
 def acc_acceleration(gap_m, rel_speed_mps, speed_mps, gains):
-    """ACC desired acceleration (m/s^2), Rajamani eq. (6.18) / Plexe ``_acc``:
-    ``-(1/h) * (eps_dot + lambda*delta)`` with ``delta = -gap + r + h*v_k`` (m) and
-    ``eps_dot = -rel_speed = v_k - v_{k-1}`` (m/s)."""
+    """
+    ACC desired acceleration (m/s^2), Rajamani eq. (6.18) / Plexe ``_acc``.
+
+    ``-(1/h) * (eps_dot + lambda*delta)`` with ``delta = -gap + r + h*v_k`` (m) and ``eps_dot =
+    -rel_speed = v_k - v_{k-1}`` (m/s).
+    """
     delta = -gap_m + (gains.standstill_m + gains.headway_s * speed_mps)
     return -(-rel_speed_mps + gains.lambda_per_s * delta) / gains.headway_s
 
@@ -150,7 +174,7 @@ def ploeg_spacing_error_rate(rel_speed_mps, accel_mps2, gains):
 
 
 def ploeg_drive(error_m, error_rate_mps, predecessor_accel_mps2, gains):
-    """The input of Ploeg's filter, ``kp*e + kd*e_dot + u_{k-1}(t - theta)`` (m/s^2)."""
+    """Return the input of Ploeg's filter, ``kp*e + kd*e_dot + u_{k-1}(t - theta)`` (m/s^2)."""
     return (gains.kp * error_m + gains.kd * error_rate_mps) + predecessor_accel_mps2
 
 
@@ -160,15 +184,21 @@ def ploeg_decay(gains, period_s):
 
 
 def ploeg_update(accel_mps2, drive_mps2, decay):
-    """Exact zero-order-hold step of ``h du/dt = -u + drive``:
-    ``u[n+1] = exp(-T/h)*u[n] + (1 - exp(-T/h))*drive[n]`` (m/s^2)."""
+    """
+    Exact zero-order-hold step of ``h du/dt = -u + drive``.
+
+    ``u[n+1] = exp(-T/h)*u[n] + (1 - exp(-T/h))*drive[n]`` (m/s^2).
+    """
     return decay * accel_mps2 + (1.0 - decay) * drive_mps2
 
 
 def path_alphas(gains):
-    """``(alpha1, ..., alpha5)`` of the PATH CACC (Rajamani ch. 7, Plexe ``recomputeParameters``):
-    ``1 - C1``, ``C1``, ``-(2 xi - C1 (xi + sqrt(xi^2 - 1))) omega_n``,
-    ``-(xi + sqrt(xi^2 - 1)) omega_n C1``, ``-omega_n^2``."""
+    """
+    ``(alpha1, ..., alpha5)`` of the PATH CACC (Rajamani ch. 7, Plexe ``recomputeParameters``).
+
+    ``1 - C1``, ``C1``, ``-(2 xi - C1 (xi + sqrt(xi^2 - 1))) omega_n``, ``-(xi + sqrt(xi^2 - 1))
+    omega_n C1``, ``-omega_n^2``.
+    """
     root = math.sqrt(gains.xi * gains.xi - 1.0)
     return (1.0 - gains.c1, gains.c1,
             -(2.0 * gains.xi - gains.c1 * (gains.xi + root)) * gains.omega_n,
@@ -177,10 +207,13 @@ def path_alphas(gains):
 
 def path_acceleration(gap_m, rel_speed_mps, speed_mps, predecessor_accel_mps2, leader_accel_mps2,
                       leader_speed_mps, gains, alphas):
-    """PATH desired acceleration (m/s^2), Rajamani eq. (7.39) / Plexe ``_cacc``:
-    ``alpha1*a_{k-1} + alpha2*a_0 + alpha3*eps_dot + alpha4*(v_k - v_0) + alpha5*eps`` with
-    ``eps = -gap + spacing`` (m), ``eps_dot = v_k - v_{k-1} = -rel_speed`` (m/s); ``a_{k-1}``,
-    ``a_0``, ``v_0`` at ``t - theta``."""
+    """
+    PATH desired acceleration (m/s^2), Rajamani eq. (7.39) / Plexe ``_cacc``.
+
+    ``alpha1*a_{k-1} + alpha2*a_0 + alpha3*eps_dot + alpha4*(v_k - v_0) + alpha5*eps`` with ``eps =
+    -gap + spacing`` (m), ``eps_dot = v_k - v_{k-1} = -rel_speed`` (m/s); ``a_{k-1}``, ``a_0``,
+    ``v_0`` at ``t - theta``.
+    """
     a1, a2, a3, a4, a5 = alphas
     epsilon = -gap_m + gains.spacing_m
     return ((((a1 * predecessor_accel_mps2 + a2 * leader_accel_mps2) + a3 * (-rel_speed_mps))
@@ -188,13 +221,15 @@ def path_acceleration(gap_m, rel_speed_mps, speed_mps, predecessor_accel_mps2, l
 
 
 class _LinkedFollower:
-    """What the comparison laws share as :class:`~platoon_ros.core.law.VehicleLaw`\\ s: their links'
-    samples, the history before t = theta, the readings' buffers and the diagnostics.
+    """
+    What the comparison laws share as :class:`~platoon_ros.core.law.VehicleLaw`\\ s.
+
+    Their links' samples, the history before t = theta, the readings' buffers and the diagnostics.
 
     Per period ``n``, in order: feed the samples of period ``n - m`` of each link of :attr:`LINKS`
-    (:meth:`add_sample`), then call ``control`` with the period's own readings. With theta = 0
-    (m = 0) those are the same period's messages, so the string is computed leader first, as for
-    the paper's law. A missing sample is held at the newest one received (the history value if none).
+    (:meth:`add_sample`), then call ``control`` with the period's own readings. With theta = 0 (m =
+    0) those are the same period's messages, so the string is computed leader first, as for the
+    paper's law. A missing sample is held at the newest one received (the history value if none).
     """
 
     READINGS = ('gap', 'rate', 'speed')
@@ -203,6 +238,8 @@ class _LinkedFollower:
 
     def __init__(self, own, delay_periods, period_s, history):
         """
+        Create the linked follower.
+
         :param own: VehicleModel of this vehicle (``f_k``).
         :param delay_periods: theta in control periods (m >= 0).
         :param period_s: control period (s).
@@ -227,8 +264,12 @@ class _LinkedFollower:
         self._history_u = None
 
     def join_at(self, n):
-        """Start at period n of a run already going (a restarted node): the measurement history
-        before the first reading is the ``moving`` convention, as for the paper's law."""
+        """
+        Start at period n of a run already going (a restarted node).
+
+        The measurement history before the first reading is the ``moving`` convention, as for the
+        paper's law.
+        """
         self.next_period = n
         self.history = 'moving'
 
@@ -245,7 +286,7 @@ class _LinkedFollower:
         return self._links[link].add(n, value, self.needed_period(self.next_period))
 
     def missing(self, n):
-        """The links of :attr:`LINKS` whose sample period n needs is not in."""
+        """Return the links of :attr:`LINKS` whose sample period n needs is not in."""
         needed = self.needed_period(n)
         return tuple(link for link in self.LINKS if not self._links[link].has(needed))
 
@@ -277,8 +318,12 @@ class _LinkedFollower:
         return LawStatus(f'controller {self.LAW}', reason, problems, values)
 
     def _take(self, link, needed, history_value):
-        """The sample of ``link`` for period ``needed`` and how it was obtained: before t = theta the
-        history value, a missing one held at the newest earlier sample (the history value if none)."""
+        """
+        Return the sample of ``link`` for period ``needed`` and how it was obtained.
+
+        Before t = theta the history value, a missing one held at the newest earlier sample (the
+        history value if none).
+        """
         if needed < 0:
             return history_value, HISTORY
         samples = self._links[link]
@@ -329,13 +374,17 @@ class AccFollower(_LinkedFollower):
     MODELS = ()
 
     def __init__(self, gains, own, delay_periods, period_s, history):
-        """:param gains: AccGains; the other parameters as :class:`_LinkedFollower`'s."""
+        """
+        Create the acc follower.
+
+        :param gains: AccGains; the other parameters as :class:`_LinkedFollower`'s.
+        """
         super().__init__(own, delay_periods, period_s, history)
         self.gains = gains
 
     @classmethod
     def build(cls, config):
-        """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
+        """Return the law of a :class:`~platoon_ros.core.follower.LawConfig`."""
         return cls(config.controller.acc, config.own, config.delay_periods, config.period_s,
                    config.history)
 
@@ -355,7 +404,11 @@ class PloegFollower(_LinkedFollower):
     MODELS = ('predecessor',)
 
     def __init__(self, gains, own, delay_periods, period_s, history):
-        """:param gains: PloegGains; the other parameters as :class:`_LinkedFollower`'s."""
+        """
+        Create the ploeg follower.
+
+        :param gains: PloegGains; the other parameters as :class:`_LinkedFollower`'s.
+        """
         super().__init__(own, delay_periods, period_s, history)
         self.gains = gains
         self._decay = ploeg_decay(gains, self.period_s)
@@ -363,7 +416,7 @@ class PloegFollower(_LinkedFollower):
 
     @classmethod
     def build(cls, config):
-        """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
+        """Return the law of a :class:`~platoon_ros.core.follower.LawConfig`."""
         return cls(config.controller.ploeg, config.own, config.delay_periods, config.period_s,
                    config.history)
 
@@ -382,8 +435,11 @@ class PloegFollower(_LinkedFollower):
 
 
 class PathFollower(_LinkedFollower):
-    """The PATH CACC (module docstring): a :class:`~platoon_ros.core.law.VehicleLaw` that also hears
-    the leader's command and speed."""
+    """
+    The PATH CACC (module docstring).
+
+    A :class:`~platoon_ros.core.law.VehicleLaw` that also hears the leader's command and speed.
+    """
 
     LAW = 'path'
     GAINS = PathGains
@@ -393,6 +449,8 @@ class PathFollower(_LinkedFollower):
     def __init__(self, gains, own, delay_periods, period_s, history, leader_speed0_mps,
                  leader=None):
         """
+        Create the path follower.
+
         :param gains: PathGains; ``own`` to ``history`` as :class:`_LinkedFollower`'s.
         :param leader_speed0_mps: the leader's speed at t = 0 (m/s; the scenario's): the leader
             links' history before t = theta.
@@ -408,7 +466,7 @@ class PathFollower(_LinkedFollower):
 
     @classmethod
     def build(cls, config):
-        """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
+        """Return the law of a :class:`~platoon_ros.core.follower.LawConfig`."""
         return cls(config.controller.path, config.own, config.delay_periods, config.period_s,
                    config.history, config.leader_speed0_mps)
 
@@ -441,23 +499,27 @@ GAIN_SECTIONS = {law: cls.GAINS for law, cls in COMPARISON_LAWS.items()}
 
 
 class BaselineString:
-    """Every follower's comparison law at once, period by period (the offline simulator's path).
+    """
+    Every follower's comparison law at once, period by period (the offline simulator's path).
 
-    The arithmetic is that of :class:`AccFollower`, :class:`PloegFollower` and :class:`PathFollower`,
-    element-wise over the followers; with theta = 0
-    the path law, which needs the predecessor's command of the same period, is evaluated follower
-    after follower from the leader.
+    The arithmetic is that of :class:`AccFollower`, :class:`PloegFollower` and
+    :class:`PathFollower`, element-wise over the followers; with theta = 0 the path law, which
+    needs the predecessor's command of the same period, is evaluated follower after follower from
+    the leader.
     """
 
     def __init__(self, config, model, delay_periods, period_s, history, rel_speed0_mps, speed0_mps,
                  leader_speed0_mps):
         """
+        Create the baseline string.
+
         :param config: ControllerConfig with ``law`` acc, ploeg or path.
         :param model: VehicleModel of every vehicle (arrays, leader first).
         :param delay_periods: theta in control periods.
         :param period_s: control period (s).
         :param history: ``frozen`` or ``moving``.
-        :param rel_speed0_mps, speed0_mps: the followers' relative-speed and speed readings at t = 0.
+        :param rel_speed0_mps, speed0_mps: the followers' relative-speed and speed readings at t =
+            0.
         :param leader_speed0_mps: the leader's speed at t = 0 (the scenario's, m/s).
         """
         self.config = config
@@ -483,7 +545,8 @@ class BaselineString:
             ]
 
     def controls(self, n, readings, u_leader, leader_speed_mps):
-        """Commands ``[u_0, ..., u_n]`` and desired accelerations ``a_1..a_n`` (m/s^2) of period n.
+        """
+        Commands ``[u_0, ..., u_n]`` and desired accelerations ``a_1..a_n`` (m/s^2) of period n.
 
         :param readings: the followers' MeasurementHistory with period n's readings pushed.
         :param u_leader: the leader's command of period n (m/s^2).

@@ -1,4 +1,5 @@
-"""The follower control law of the paper, written once for the nodes and the offline simulator.
+"""
+The follower control law of the paper, written once for the nodes and the offline simulator.
 
 ``u_k = u_{k-1}(t - theta) + u_k^l`` with the local component of eq. (FigureHelper)
 
@@ -31,7 +32,8 @@ class FollowerGains:
 
 @dataclass(frozen=True)
 class ControlTerms:
-    """Which terms of the law are on (all but the printed sign by default).
+    """
+    Which terms of the law are on (all but the printed sign by default).
 
     feedforward
         Add the predecessor's control ``u_{k-1}(t - theta)`` (off: Proposition 4's ablation).
@@ -54,7 +56,8 @@ class ControlTerms:
 
 
 def local_control(z, z_v, v, own, predecessor, gains, terms):
-    """Local control ``u_k^l`` (m/s^2), eq. (FigureHelper) with the sign of NOTES.md.
+    """
+    Local control ``u_k^l`` (m/s^2), eq. (FigureHelper) with the sign of NOTES.md.
 
     Parameters
     ----------
@@ -77,7 +80,8 @@ def local_control(z, z_v, v, own, predecessor, gains, terms):
 
 
 def follower_control(u_predecessor, u_local, terms):
-    """``u_k = u_{k-1}(t - theta) + u_k^l`` (m/s^2), eq. (oursbis) / (ours-del).
+    """
+    ``u_k = u_{k-1}(t - theta) + u_k^l`` (m/s^2), eq. (oursbis) / (ours-del).
 
     Without feed-forward the predecessor's control is dropped: ``u_k = u_k^l``.
     """
@@ -87,7 +91,8 @@ def follower_control(u_predecessor, u_local, terms):
 
 
 def string_controls(u_leader, u_local, u_predecessor_delayed, terms):
-    """Controls ``[u_0, u_1, ..., u_n]`` of a whole string for one control period.
+    """
+    Controls ``[u_0, u_1, ..., u_n]`` of a whole string for one control period.
 
     With ``u_predecessor_delayed`` None (theta = 0) each follower adds its own local control to
     its predecessor's control of the same period, in order from the leader: the additions are the
@@ -103,20 +108,26 @@ def string_controls(u_leader, u_local, u_predecessor_delayed, terms):
 
 
 def autonomous_gains(gains, margin_m):
-    """Gains of the communication-free fallback law: the potential constant moved so that V is
-    minimal ``margin_m`` (m, >= 0) beyond the cooperative equilibrium gap; ``beta`` and ``sigma``
-    unchanged. The potential still grows without bound as the gap closes."""
+    """
+    Gains of the communication-free fallback law.
+
+    The potential constant moved so that V is minimal ``margin_m`` (m, >= 0) beyond the cooperative
+    equilibrium gap; ``beta`` and ``sigma`` unchanged. The potential still grows without bound as
+    the gap closes.
+    """
     target_m = equilibrium_gap(gains.potential_c, gains.sigma) + margin_m
     return FollowerGains(gains.beta, gains.sigma,
                          float(potential_constant_for_gap(target_m, gains.sigma)))
 
 
 def autonomous_control(gap_m, rel_speed_mps, v, own, predecessor, fallback_gains, terms):
-    """The law a follower applies without its predecessor's control (m/s^2): the local law
-    ``beta * z_v - grad V(z) (- f_k(v_k) + f_{k-1}(v_k))`` on the *instantaneous* gap and relative
-    speed (no theta-shifted measurements: nothing communicated needs synchronising), without the
-    feed-forward term, with the potential of :func:`autonomous_gains`. It needs only the follower's
-    own sensors and the predecessor's model, which is known before the run.
+    """
+    Return the law a follower applies without its predecessor's control (m/s^2).
+
+    The local law ``beta * z_v - grad V(z) (- f_k(v_k) + f_{k-1}(v_k))`` on the *instantaneous* gap
+    and relative speed (no theta-shifted measurements: nothing communicated needs synchronising),
+    without the feed-forward term, with the potential of :func:`autonomous_gains`. It needs only
+    the follower's own sensors and the predecessor's model, which is known before the run.
     """
     return local_control(
         gap_m, rel_speed_mps, v, own, predecessor, fallback_gains,

@@ -1,4 +1,7 @@
-"""Seeded models of the radio link that carries ``u_{k-1}`` to vehicle k (Section V), and its statistics.
+"""
+Seeded models of the radio link that carries ``u_{k-1}`` to vehicle k (Section V).
+
+And its statistics.
 
 A :class:`LinkModel` decides the fate of each message sent over the link: whether it is lost and,
 if not, after which delay (s) it arrives, and whether a second copy arrives too. Delay models
@@ -97,7 +100,8 @@ def _check_probability(name: str, value: float) -> None:
 
 @dataclass(frozen=True)
 class LinkConfig:
-    """What a link does to each message; validated on construction (ValueError naming the field).
+    """
+    What a link does to each message; validated on construction (ValueError naming the field).
 
     :param delay_model: one of :data:`DELAY_MODELS` (module docstring).
     :param delay_s: ``constant``: the delay; ``uniform``: the largest delay; ``normal``: the
@@ -120,7 +124,8 @@ class LinkConfig:
     :param reorder_delay_s: what holding back adds to the delay (s, > 0 when
         ``reorder_probability`` > 0).
     :param duplicate_probability: probability that a message arrives twice, in [0, 1].
-    :param duplicate_delay_s: what the copy's delay adds to its own draw from the delay model (s, >= 0).
+    :param duplicate_delay_s: what the copy's delay adds to its own draw from the delay model (s,
+        >= 0).
     :param outages_s: windows ``(t1, t2)`` of link time (s), 0 <= t1 < t2: messages sent in
         ``[t1, t2)`` are lost.
     """
@@ -210,18 +215,22 @@ class LinkConfig:
 
     @classmethod
     def bursty(cls, mean_loss: float, mean_burst: float, **fields) -> 'LinkConfig':
-        """A link with Gilbert's bursty loss: ``mean_loss`` of the messages lost, in bursts of
-        ``mean_burst`` consecutive messages on average (module docstring).
+        """
+        Return a link with Gilbert's bursty loss.
+
+        ``mean_loss`` of the messages lost, in bursts of ``mean_burst`` consecutive messages on
+        average (module docstring).
 
         Loss is certain in the bad state and impossible in the good one; the chain leaves the bad
-        state with p_bg = 1 / mean_burst and enters it with p_gb = p_bg * mean_loss / (1 - mean_loss),
-        so that its stationary bad fraction p_gb / (p_gb + p_bg) is ``mean_loss``.
+        state with p_bg = 1 / mean_burst and enters it with p_gb = p_bg * mean_loss / (1 -
+        mean_loss), so that its stationary bad fraction p_gb / (p_gb + p_bg) is ``mean_loss``.
 
         :param mean_loss: stationary fraction of lost messages, in [0, 1).
         :param mean_burst: mean number of consecutive lost messages, >= 1.
         :param fields: the other fields of the configuration (delay model, other faults).
         :raises ValueError: naming ``mean_loss`` or ``mean_burst``, if out of range or if p_gb
-            would exceed 1 (bursts too short for that much loss: mean_burst < mean_loss / (1 - mean_loss)).
+            would exceed 1 (bursts too short for that much loss: mean_burst < mean_loss / (1 -
+            mean_loss)).
         """
         if not 0.0 <= mean_loss < 1.0:
             raise ValueError(f'mean_loss: expected a fraction in [0, 1), got {mean_loss!r}')
@@ -243,8 +252,11 @@ class LinkConfig:
         return self.ge_p_good_to_bad > 0.0 or self.ge_loss_good > 0.0
 
     def always_within(self, theta_s: float) -> bool:
-        """Whether every message surely arrives, at most ``theta_s`` (s) after it was sent: no
-        loss of any kind, and no delay (with spikes and reordering) above ``theta_s``."""
+        """
+        Whether every message surely arrives, at most ``theta_s`` (s) after it was sent.
+
+        No loss of any kind, and no delay (with spikes and reordering) above ``theta_s``.
+        """
         if self.loss_probability > 0.0 or self.bursty_loss or self.outages_s:
             return False
         longest_s = self.max_delay_s if self.delay_model == 'normal' else self.delay_s
@@ -287,7 +299,8 @@ class Fate(NamedTuple):
 
 
 class LinkModel:
-    """Draws the :class:`Fate` of each message of one link, reproducibly from a seed.
+    """
+    Draws the :class:`Fate` of each message of one link, reproducibly from a seed.
 
     :param config: the link's :class:`LinkConfig`.
     :param seed: seed of the link's generator, an int >= 0.
@@ -302,7 +315,8 @@ class LinkModel:
         self._bad = False  # state of the Gilbert-Elliott chain; it starts good
 
     def draw(self, sent_s: float = 0.0) -> Fate:
-        """The fate of the next message; draws in the order of the module docstring.
+        """
+        Return the fate of the next message; draws in the order of the module docstring.
 
         :param sent_s: link time (s) at which the message is sent; only outages use it.
         """
@@ -353,7 +367,8 @@ class LinkModel:
 
 @dataclass(frozen=True)
 class DelaySummary:
-    """Summary of a set of delays (s); every statistic is NaN when ``count`` is 0.
+    """
+    Summary of a set of delays (s); every statistic is NaN when ``count`` is 0.
 
     Percentiles are numpy's default (linear interpolation between order statistics).
     """
@@ -377,9 +392,12 @@ def summarize_delays(delays_s: Sequence[float] | np.ndarray) -> DelaySummary:
 
 
 class _Window:
-    """The latest ``size`` values appended (floats), kept in a preallocated array, so that a
-    summary reads them without copying a deque of Python floats (the relay publishes one every
-    ``stats_period_s``)."""
+    """
+    The latest ``size`` values appended (floats), kept in a preallocated array.
+
+    So that a summary reads them without copying a deque of Python floats (the relay publishes one
+    every ``stats_period_s``).
+    """
 
     def __init__(self, size: int) -> None:
         self._data = np.empty(size)
@@ -390,12 +408,13 @@ class _Window:
         self._count += 1
 
     def values(self) -> np.ndarray:
-        """The values kept, in storage order (not time order once it wrapped)."""
+        """Return the values kept, in storage order (not time order once it wrapped)."""
         return self._data[:min(self._count, self._data.size)]
 
 
 class LinkStatistics:
-    """What a relay did with the messages of one link: counts since the start, recent delays.
+    """
+    What a relay did with the messages of one link: counts since the start, recent delays.
 
     Counts: ``received`` (every message that reached the relay), ``dropped`` (lost by the link
     model), ``delivered`` (publications onwards, copies included), ``late`` (delivered, but
@@ -441,7 +460,8 @@ class LinkStatistics:
 
     def record_delivery(self, achieved_delay_s: float, drawn_delay_s: float, late: bool,
                         stamp_ns: int) -> None:
-        """Count a publication of a message (an original or a copy).
+        """
+        Count a publication of a message (an original or a copy).
 
         :param achieved_delay_s: delivery time minus the message's origin (s).
         :param drawn_delay_s: the delay its :class:`Fate` asked for (s).
@@ -462,19 +482,26 @@ class LinkStatistics:
         return summarize_delays(self._achieved_s.values())
 
     def delivery_errors(self) -> DelaySummary:
-        """Summary of achieved minus drawn delay (s) of the latest deliveries: how much later than
-        asked the relay delivered (scheduling error in realtime, rounding up to a tick in
-        lockstep, lateness of overdue messages)."""
+        """
+        Summary of achieved minus drawn delay (s) of the latest deliveries.
+
+        How much later than asked the relay delivered (scheduling error in realtime, rounding up to
+        a tick in lockstep, lateness of overdue messages).
+        """
         return summarize_delays(self._errors_s.values())
 
     def fault_counts(self) -> dict[str, int]:
-        """The per-fault counts, by name (:data:`FAULT_COUNTS`)."""
+        """Return the per-fault counts, by name (:data:`FAULT_COUNTS`)."""
         return {name: getattr(self, name) for name in FAULT_COUNTS}
 
     @property
     def degraded(self) -> bool:
-        """True once any message was dropped, delivered late, spiked, held back or duplicated
-        (not for deliveries out of order alone: jitter larger than the period does that)."""
+        """
+        True once any message was dropped, delivered late, spiked.
+
+        Held back or duplicated (not for deliveries out of order alone: jitter larger than the
+        period does that).
+        """
         return (self.dropped > 0 or self.late > 0
                 or self.spiked + self.reordered + self.duplicated > 0)
 
@@ -513,9 +540,11 @@ class LinkStatus(NamedTuple):
 def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, mode: str,
                        seed: int, rejected_encoding: int = 0,
                        endpoints: Mapping[str, int] | None = None) -> dict[str, str]:
-    """The key/value pairs of a link's /diagnostics status (``platoon/<link>``), as strings that
-    :func:`parse_link_status` reads back exactly (``str`` of each number: Python's shortest
-    round-trip form of a float).
+    """
+    Return the key/value pairs of a link's /diagnostics status (``platoon/<link>``).
+
+    As strings that :func:`parse_link_status` reads back exactly (``str`` of each number: Python's
+    shortest round-trip form of a float).
 
     :param stats: the link's statistics.
     :param config: its configuration.
@@ -524,8 +553,8 @@ def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, 
     :param seed: the link's seed.
     :param rejected_encoding: messages the relay refused (not little-endian CDR).
     :param endpoints: matched DDS endpoints by :data:`LINK_ENDPOINTS` name.
-    :returns: :data:`LINK_COUNTS`, the given endpoints, :data:`LINK_DELAYS` and :data:`LINK_SETTINGS`,
-        in that order.
+    :returns: :data:`LINK_COUNTS`, the given endpoints, :data:`LINK_DELAYS` and
+        :data:`LINK_SETTINGS`, in that order.
     """
     unknown = set(endpoints or {}) - set(LINK_ENDPOINTS)
     if unknown:

@@ -1,4 +1,5 @@
-"""Fields declared once: a dataclass field with its description (unit included) and its range.
+"""
+Fields declared once: a dataclass field with its description (unit included) and its range.
 
 A settings dataclass of core (the leader profile, the link, the gains of every law, the actuator
 limits, the sensor noise, the plant's integration) declares each field with :func:`setting`; the
@@ -18,8 +19,11 @@ BOUNDS = ('minimum', 'above', 'maximum')
 
 def setting(default, description, *, minimum=None, above=None, maximum=None, choices=None,
             windows=False, name=None):
-    """A dataclass field with its description and range (module docstring); ``name``: its key in
-    the scenario and as a parameter, when not the field's name."""
+    """
+    Return a dataclass field with its description and range (module docstring); ``name``.
+
+    Its key in the scenario and as a parameter, when not the field's name.
+    """
     metadata = {
         'description': description,
         'minimum': minimum,
@@ -36,7 +40,11 @@ def setting(default, description, *, minimum=None, above=None, maximum=None, cho
 
 
 def settings(cls):
-    """The fields of dataclass ``cls`` declared with :func:`setting`, in declaration order."""
+    """
+    Return the fields of dataclass ``cls`` declared with :func:`setting`.
+
+    In declaration order.
+    """
     return [f for f in dataclasses.fields(cls) if 'description' in f.metadata]
 
 
@@ -46,13 +54,20 @@ def key(f):
 
 
 def bounds(f):
-    """The numeric bounds of field ``f``: ``{'minimum': ..., 'above': ..., 'maximum': ...}``, those set."""
+    """
+    Return the numeric bounds of field ``f``.
+
+    ``{'minimum': ..., 'above': ..., 'maximum': ...}``, those set.
+    """
     return {key: f.metadata[key] for key in BOUNDS if key in f.metadata}
 
 
 def range_text(f):
-    """Field ``f``'s range as docs/interfaces.md writes it: ``[0, 1]``, ``> 0``, ``>= 1``, a list of
-    choices, or empty."""
+    """
+    Field ``f``'s range as docs/interfaces.md writes it.
+
+    ``[0, 1]``, ``> 0``, ``>= 1``, a list of choices, or empty.
+    """
     if 'choices' in f.metadata:
         return ', '.join(f.metadata['choices'])
     if 'windows' in f.metadata:

@@ -1,5 +1,8 @@
-"""One follower's law over time, as a vehicle node runs it: readings and the predecessor's controls
-arrive as messages, keyed by control period; the law is evaluated once per period, in order.
+"""
+One follower's law over time, as a vehicle node runs it.
+
+Readings and the predecessor's controls arrive as messages, keyed by control period; the law is
+evaluated once per period, in order.
 
 :class:`Follower` is the paper's law behind the interface of :mod:`platoon_ros.core.law`;
 :data:`FOLLOWER_LAWS` is the table of every follower law by the name of ``controller.law`` (the
@@ -32,8 +35,8 @@ per period in :attr:`Follower.counts` and shown by :attr:`Follower.mode`:
     ``fallback_margin_m`` further back (a larger safety margin; it needs no communication).
 
 The follower returns to ``cooperative`` at the first period whose sample is there again. The mode,
-the period it began (:attr:`Follower.mode_since`), why (:attr:`Follower.mode_reason`) and the number
-of changes (:attr:`Follower.mode_changes`) are kept for diagnostics.
+the period it began (:attr:`Follower.mode_since`), why (:attr:`Follower.mode_reason`) and the
+number of changes (:attr:`Follower.mode_changes`) are kept for diagnostics.
 
 Bad predecessor controls (the checks of :mod:`platoon_ros.core.inputs`): a non-finite value, a
 stamp off the period grid, a period not newer than the last one used (``stale``; one that is late
@@ -97,16 +100,19 @@ class Follower:
                  hold_limit_s=FollowerOptions.hold_limit_s,
                  fallback_margin_m=FollowerOptions.fallback_margin_m, v_max_mps=None):
         """
+        Create the follower.
+
         :param own: VehicleModel of this vehicle (gamma, drag).
         :param gains: FollowerGains (beta, sigma, potential_c).
         :param terms: ControlTerms.
         :param delay_periods: theta in control periods.
         :param period_s: control period (s).
         :param history: ``frozen`` or ``moving`` (platoon_ros.core.measurements).
-        :param hold_limit_s: oldest a held predecessor control may be, relative to the one needed (s).
+        :param hold_limit_s: oldest a held predecessor control may be, relative to the one needed
+            (s).
         :param fallback_margin_m: how much larger the autonomous law's equilibrium gap is (m).
-        :param v_max_mps: speed bound (m/s) of Theorem 1's check of a predecessor (:meth:`refusal`);
-            None: no check.
+        :param v_max_mps: speed bound (m/s) of Theorem 1's check of a predecessor
+            (:meth:`refusal`); None: no check.
         """
         self.own = own
         self.gains = gains
@@ -139,7 +145,7 @@ class Follower:
 
     @classmethod
     def build(cls, config):
-        """The law of a :class:`LawConfig`."""
+        """Return the law of a :class:`LawConfig`."""
         options = config.options
         return cls(config.own, config.gains, config.terms, config.delay_periods, config.period_s,
                    config.history, options.hold_limit_s, options.fallback_margin_m,
@@ -164,15 +170,19 @@ class Follower:
         return self.predecessor is not None
 
     def join_at(self, n):
-        """Start at period n of a run already going (a restarted node): the measurement history
-        before the first reading is the ``moving`` convention (constant speeds), whatever the
-        configured one, since the string is not at rest at its t = 0."""
+        """
+        Start at period n of a run already going (a restarted node).
+
+        The measurement history before the first reading is the ``moving`` convention (constant
+        speeds), whatever the configured one, since the string is not at rest at its t = 0.
+        """
         self.next_period = n
         self.history = 'moving'
         self.mode_since, self.mode_reason = n, f'joined the running platoon at period {n}'
 
     def retarget(self, n, predecessor_model, reason=None):
-        """Follow another predecessor from period n on (a lane event, platoon_ros.core.lane).
+        """
+        Follow another predecessor from period n on (a lane event, platoon_ros.core.lane).
 
         The measurement history restarts from the first new reading with the ``moving`` convention
         (the regulated gaps would otherwise mix two predecessors), and the predecessor's controls
@@ -200,8 +210,11 @@ class Follower:
         return n - self.delay_periods
 
     def add_predecessor_control(self, n, u):
-        """Store the predecessor's control of period n (m/s^2; n None: a stamp off the period
-        grid). Returns None if stored, else why it was rejected (counted in :attr:`counts`)."""
+        """
+        Store the predecessor's control of period n (m/s^2; n None: a stamp off the period grid).
+
+        Returns None if stored, else why it was rejected (counted in :attr:`counts`).
+        """
         if n is not None and n < self.origin_period:
             self.counts['stale'] += 1
             return 'stale'
@@ -215,12 +228,20 @@ class Follower:
         return self.add_predecessor_control(n, value)
 
     def has_predecessor_control(self, n):
-        """True when period n can be computed cooperatively: the sample is in, or t < theta."""
+        """
+        Return True when period n can be computed cooperatively.
+
+        The sample is in, or t < theta.
+        """
         needed = self.needed_period(n)
         return needed < self.origin_period or self._controls.has(needed)
 
     def missing(self, n):
-        """The links whose sample period n needs is not in: ``('predecessor',)`` or ``()``."""
+        """
+        Return the links whose sample period n needs is not in.
+
+        ``('predecessor',)`` or ``()``.
+        """
         return () if self.has_predecessor_control(n) else ('predecessor',)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
@@ -258,7 +279,11 @@ class Follower:
         return self.last
 
     def status(self):
-        """The mode, since when and why, the predecessor link's counts and the last control."""
+        """
+        Return the mode, since when and why.
+
+        The predecessor link's counts and the last control.
+        """
         problems = () if self.mode == COOPERATIVE else (
             f'since period {self.mode_since}: {self.mode_reason}', )
         values = {'controller': 'paper', 'mode': self.mode, 'mode_since_period': self.mode_since,
@@ -314,7 +339,8 @@ class Follower:
 
 @dataclass(frozen=True)
 class LawConfig:
-    """Everything a follower's law, of any kind, is built from (:func:`follower_law`).
+    """
+    Everything a follower's law, of any kind, is built from (:func:`follower_law`).
 
     :param own: VehicleModel of the follower.
     :param delay_periods: theta in control periods.
@@ -343,5 +369,9 @@ FOLLOWER_LAWS = {'paper': Follower, **COMPARISON_LAWS}
 
 
 def follower_law(config):
-    """The law ``config.controller.law`` of one follower, built from a :class:`LawConfig`."""
+    """
+    Return the law ``config.controller.law`` of one follower.
+
+    Built from a :class:`LawConfig`.
+    """
     return FOLLOWER_LAWS[config.controller.law].build(config)

@@ -1,4 +1,5 @@
-"""The health of a run through the ROS graph: what degraded, counted from the nodes' own statuses.
+"""
+The health of a run through the ROS graph: what degraded, counted from the nodes' own statuses.
 
 A realtime run can degrade where the offline simulation cannot: a follower without its
 predecessor's control in time holds the newest one or drives autonomously
@@ -27,7 +28,8 @@ LINK_PREFIXES = ('platoon/link_', 'platoon/leader_control_', 'platoon/leader_spe
 
 @dataclass(frozen=True)
 class RunHealth:
-    """What degraded in a run; every count is in control periods (or messages) and names its vehicles.
+    """
+    What degraded in a run; every count is in control periods (or messages) and names its vehicles.
 
     :param held: follower -> periods it used a held predecessor control.
     :param autonomous: follower -> periods it drove autonomously.
@@ -53,7 +55,11 @@ class RunHealth:
                     or self.degraded_modes or self.missing)
 
     def as_dict(self) -> dict:
-        """The health as JSON-ready values: totals and, per kind, the counts by vehicle (or link)."""
+        """
+        Return the health as JSON-ready values.
+
+        Totals and, per kind, the counts by vehicle (or link).
+        """
         return {
             'degraded': self.degraded,
             'held_periods': sum(self.held.values()),
@@ -72,7 +78,8 @@ class RunHealth:
 
 
 def run_health(statuses: Mapping[str, Mapping[str, str]], n_vehicles: int) -> RunHealth:
-    """Add up what degraded in a run from the last /diagnostics status of each of its nodes.
+    """
+    Add up what degraded in a run from the last /diagnostics status of each of its nodes.
 
     Parameters
     ----------
@@ -117,7 +124,11 @@ def run_health(statuses: Mapping[str, Mapping[str, str]], n_vehicles: int) -> Ru
 
 
 def _link_late(values: Mapping[str, str], name: str) -> int:
-    """The ``late`` count of a link's status, read as every reader of it reads it (core.delay)."""
+    """
+    Return the ``late`` count of a link's status.
+
+    Read as every reader of it reads it (core.delay).
+    """
     try:
         return parse_link_status(values).counts['late']
     except ValueError as error:

@@ -1,11 +1,13 @@
-"""A vehicle's stamped inputs, gathered period by period: what may reach its control law.
+"""
+A vehicle's stamped inputs, gathered period by period: what may reach its control law.
 
-Readings (the speedometer; a follower's LIDAR gap and gap rate) and the predecessor's controls arrive
-as messages stamped with their sample time ``t0 + n * period`` (platoon_ros.nodes.interfaces). An
-input is *accepted* only if its value is finite, its stamp lies on that grid, its period has not been
-computed yet (readings) or is not in the past (controls), it is at most :data:`MAX_AHEAD_PERIODS`
-ahead of the next period to compute, and it is the first of its kind for its period. Anything else
-is rejected, counted by reason (:data:`REJECTIONS`), and never reaches ``u_k``:
+Readings (the speedometer; a follower's LIDAR gap and gap rate) and the predecessor's controls
+arrive as messages stamped with their sample time ``t0 + n * period``
+(platoon_ros.nodes.interfaces). An input is *accepted* only if its value is finite, its stamp lies
+on that grid, its period has not been computed yet (readings) or is not in the past (controls), it
+is at most :data:`MAX_AHEAD_PERIODS` ahead of the next period to compute, and it is the first of
+its kind for its period. Anything else is rejected, counted by reason (:data:`REJECTIONS`), and
+never reaches ``u_k``:
 
 ``non_finite``
     NaN or infinite value.
@@ -20,8 +22,9 @@ is rejected, counted by reason (:data:`REJECTIONS`), and never reaches ``u_k``:
 
 A period whose reading was rejected as non-finite is not stuck waiting for it: unless a valid one
 still comes, it is computed with that reading's value of the previous period, counted as
-``substituted`` (in period 0 there is nothing to substitute and the period waits for a valid one). Inputs that
-arrive before ``t0`` is known are kept and judged once it is (:meth:`PeriodInputs.start`).
+``substituted`` (in period 0 there is nothing to substitute and the period waits for a valid one).
+Inputs that arrive before ``t0`` is known are kept and judged once it is
+(:meth:`PeriodInputs.start`).
 """
 import math
 
@@ -32,14 +35,18 @@ MAX_AHEAD_PERIODS = 10_000
 
 
 def period_of(stamp_ns, t0_ns, period_ns):
-    """The period ``n`` of a stamp (ns) on the grid ``t0 + n * period``, or None off the grid
-    (between two sample times, or before ``t0``)."""
+    """
+    Return the period ``n`` of a stamp (ns) on the grid ``t0 + n * period``.
+
+    Or None off the grid (between two sample times, or before ``t0``).
+    """
     n, rest = divmod(stamp_ns - t0_ns, period_ns)
     return n if rest == 0 and n >= 0 else None
 
 
 class PeriodInputs:
-    """The readings of a vehicle, gathered by period, checked as the module docstring says.
+    """
+    The readings of a vehicle, gathered by period, checked as the module docstring says.
 
     :param period_ns: control period (ns).
     :param keys: the readings a period needs (``('speed',)`` for the leader, ``('gap', 'rate',
@@ -59,8 +66,11 @@ class PeriodInputs:
         self._bad = {}       # period -> keys rejected as non-finite for it
 
     def start(self, t0_ns):
-        """Set the start time ``t0`` (ns) and judge the inputs offered before it. Returns False,
-        and changes nothing, for a second start time different from the first."""
+        """
+        Set the start time ``t0`` (ns) and judge the inputs offered before it.
+
+        Returns False, and changes nothing, for a second start time different from the first.
+        """
         if self.t0_ns is not None:
             return self.t0_ns == t0_ns
         self.t0_ns = int(t0_ns)
@@ -70,8 +80,12 @@ class PeriodInputs:
         return True
 
     def offer(self, stamp_ns, key, value):
-        """Offer one reading ``key`` stamped ``stamp_ns`` (ns); returns None if accepted (or kept
-        until ``t0`` is known), else the reason it was rejected (one of :data:`REJECTIONS`)."""
+        """
+        Offer one reading ``key`` stamped ``stamp_ns`` (ns).
+
+        Returns None if accepted (or kept until ``t0`` is known), else the reason it was rejected
+        (one of :data:`REJECTIONS`).
+        """
         if self.t0_ns is None:
             self._early.append((stamp_ns, key, value))
             return None
@@ -112,8 +126,12 @@ class PeriodInputs:
         return all(key in have or (key in bad and key in self._last) for key in self.keys)
 
     def take(self, n):
-        """The readings ``{key: value}`` of period n, which must be :meth:`complete` and the next
-        period; afterwards readings of period n and earlier are stale."""
+        """
+        Return the readings ``{key: value}`` of period n.
+
+        Which must be :meth:`complete` and the next period; afterwards readings of period n and
+        earlier are stale.
+        """
         if n != self.next_period or not self.complete(n):
             raise ValueError(f'period {n}: expected the next complete period {self.next_period}')
         readings = self._pending.pop(n, {})
@@ -126,8 +144,11 @@ class PeriodInputs:
         return readings
 
     def skip_to(self, n):
-        """Start at period n (a vehicle that joins a running platoon): the readings of earlier
-        periods are dropped, and those still to come for them are stale."""
+        """
+        Start at period n (a vehicle that joins a running platoon).
+
+        The readings of earlier periods are dropped, and those still to come for them are stale.
+        """
         if n > self.next_period:
             for old in [p for p in self._pending if p < n]:
                 del self._pending[old]
@@ -136,20 +157,23 @@ class PeriodInputs:
             self.next_period = n
 
     def stamp_ns(self, n):
-        """The sample time of period n (ns)."""
+        """Return the sample time of period n (ns)."""
         return self.t0_ns + n * self.period_ns
 
 
 class LinkSamples:
-    """The samples one link brings, keyed by control period: a predecessor's controls, the leader's
-    command or speed (platoon_ros.core.follower, platoon_ros.core.baselines).
+    """
+    The samples one link brings, keyed by control period.
+
+    A predecessor's controls, the leader's command or speed (platoon_ros.core.follower,
+    platoon_ros.core.baselines).
 
     A sample is rejected, counted by reason in ``counts`` (a dict with the keys of
     :data:`REJECTIONS`, shared with the caller's own counts), and never used when its stamp is off
-    the period grid (``n`` None), its period is not newer than the newest one already used or passed
-    over (``stale``; a late one that is newer is kept, to be held), its period already has a sample
-    (``duplicate``), it is more than :data:`MAX_AHEAD_PERIODS` ahead of the next period needed, or its
-    value is not finite.
+    the period grid (``n`` None), its period is not newer than the newest one already used or
+    passed over (``stale``; a late one that is newer is kept, to be held), its period already has a
+    sample (``duplicate``), it is more than :data:`MAX_AHEAD_PERIODS` ahead of the next period
+    needed, or its value is not finite.
     """
 
     def __init__(self, counts):
@@ -160,8 +184,12 @@ class LinkSamples:
         self.held = None
 
     def add(self, n, value, next_needed):
-        """Store the sample of period ``n`` (None: off the grid), ``next_needed`` being the period the
-        next computation needs. Returns None if stored, else why it was rejected."""
+        """
+        Store the sample of period ``n`` (None: off the grid).
+
+        ``next_needed`` being the period the next computation needs. Returns None if stored, else
+        why it was rejected.
+        """
         if n is None:
             reason = 'off_grid'
         elif self.held is not None and n <= self.held[0]:
@@ -183,8 +211,12 @@ class LinkSamples:
         return needed < 0 or needed in self._values
 
     def take(self, needed):
-        """The sample of period ``needed`` (>= 0), or None if it is missing; samples of earlier periods
-        are dropped, the newest of them (or the one taken) becoming :attr:`held`."""
+        """
+        Return the sample of period ``needed`` (>= 0), or None if it is missing.
+
+        Samples of earlier periods are dropped, the newest of them (or the one taken) becoming
+        :attr:`held`.
+        """
         for old in [p for p in self._values if p < needed]:
             value = self._values.pop(old)
             if self.held is None or old > self.held[0]:

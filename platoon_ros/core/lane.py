@@ -1,4 +1,5 @@
-"""The lane: which vehicles drive in the string, in which order, and how it changes at run time.
+"""
+The lane: which vehicles drive in the string, in which order, and how it changes at run time.
 
 The paper's footnote on merging and exit: since each follower's law needs only its predecessor's
 model and control, a vehicle that leaves or merges reconfigures only the vehicles next to it.
@@ -30,7 +31,11 @@ LEAVE, MERGE = 'leave', 'merge'
 
 @dataclass(frozen=True)
 class LaneEvent:
-    """Vehicle ``vehicle`` leaves, or merges behind ``behind``, at the start of period ``period``."""
+    """
+    Vehicle ``vehicle`` leaves, or merges behind ``behind``.
+
+    At the start of period ``period``.
+    """
 
     at_s: float
     period: int
@@ -44,6 +49,8 @@ class Lane:
 
     def __init__(self, n_vehicles, outside=(), events=()):
         """
+        Create the lane.
+
         :param n_vehicles: number of vehicles, leader included.
         :param outside: vehicles outside the lane at the start.
         :param events: LaneEvents, in time order.
@@ -67,13 +74,17 @@ class Lane:
         return mask
 
     def follower_of(self, k):
-        """The vehicle behind k in the lane, or None."""
+        """Return the vehicle behind k in the lane, or None."""
         i = self.order.index(k)
         return self.order[i + 1] if i + 1 < len(self.order) else None
 
     def due(self, period):
-        """The events of ``period`` (and any earlier not yet applied), each applied to the order;
-        returns ``[(index in events, event, follower before the event), ...]``."""
+        """
+        Return the events of ``period`` (and any earlier not yet applied).
+
+        Each applied to the order; returns ``[(index in events, event, follower before the event),
+        ...]``.
+        """
         applied = []
         while self._next_event < len(
                 self.events) and self.events[self._next_event].period <= period:
@@ -83,8 +94,12 @@ class Lane:
         return applied
 
     def apply(self, event):
-        """Change the order for one event; returns the vehicle whose predecessor it changes
-        besides the merged one (the leaving vehicle's follower, J's old follower) or None."""
+        """
+        Change the order for one event.
+
+        Returns the vehicle whose predecessor it changes besides the merged one (the leaving
+        vehicle's follower, J's old follower) or None.
+        """
         if event.kind == LEAVE:
             follower = self.follower_of(event.vehicle)
             self.order.remove(event.vehicle)
@@ -94,8 +109,11 @@ class Lane:
         return follower
 
     def readings(self, y, v):
-        """True ``(gaps, rel_speeds)`` of followers 1..n to their lane predecessors (m, m/s): for
-        follower k, ``y_pred - y_k`` and ``v_pred - v_k``; NaN for a vehicle outside the lane."""
+        """
+        Return true ``(gaps, rel_speeds)`` of followers 1..n to their lane predecessors (m, m/s).
+
+        For follower k, ``y_pred - y_k`` and ``v_pred - v_k``; NaN for a vehicle outside the lane.
+        """
         pred = self.predecessors()
         inside = pred >= 0
         gaps = np.full(self.n_vehicles - 1, np.nan)
@@ -106,17 +124,25 @@ class Lane:
 
 
 def true_readings(plant, lane=None):
-    """True ``(gaps, rel_speeds)`` (m, m/s) of followers 1..n of a core Plant: to the vehicle ahead
-    in index order, or with a :class:`Lane` to the lane predecessor (NaN outside the lane)."""
+    """
+    Return true ``(gaps, rel_speeds)`` (m, m/s) of followers 1..n of a core Plant.
+
+    To the vehicle ahead in index order, or with a :class:`Lane` to the lane predecessor (NaN
+    outside the lane).
+    """
     if lane is None:
         return plant.gaps(), plant.rel_speeds()
     return lane.readings(plant.y, plant.v)
 
 
 def apply_events(lane, plant, n):
-    """Apply the lane events of period n to the lane order and to a core Plant: a merging vehicle is
-    placed with :func:`merge_state`, with its new follower's applied input. What the offline
-    simulator and the plant node both do; returns the events as :meth:`Lane.due` does."""
+    """
+    Apply the lane events of period n to the lane order and to a core Plant.
+
+    A merging vehicle is placed with :func:`merge_state`, with its new follower's applied input.
+    What the offline simulator and the plant node both do; returns the events as :meth:`Lane.due`
+    does.
+    """
     applied = lane.due(n)
     for _, event, follower in applied:
         if event.kind == MERGE:
@@ -127,15 +153,22 @@ def apply_events(lane, plant, n):
 
 
 def merge_state(y, v, behind, follower):
-    """Position and speed (m, m/s) of a vehicle merging behind ``behind``: the middle of the gap
-    to ``follower``, at the follower's speed."""
+    """
+    Position and speed (m, m/s) of a vehicle merging behind ``behind``.
+
+    The middle of the gap to ``follower``, at the follower's speed.
+    """
     return y[follower] + 0.5 * (y[behind] - y[follower]), v[follower]
 
 
 def predecessor_schedules(n_vehicles, outside, events):
-    """Per follower k = 1..n, its predecessors over the run as ``[(from_period, predecessor), ...]``
-    (predecessor -1: outside the lane), the lane replayed through ``events``: what a vehicle node
-    and its relay follow in the ROS graph."""
+    """
+    Per follower k = 1..n.
+
+    Its predecessors over the run as ``[(from_period, predecessor), ...]`` (predecessor -1: outside
+    the lane), the lane replayed through ``events``: what a vehicle node and its relay follow in
+    the ROS graph.
+    """
     lane = Lane(n_vehicles, outside, events)
     schedules = {k: [(0, int(p))] for k, p in enumerate(lane.predecessors(), start=1)}
     for event in lane.events:
@@ -163,7 +196,7 @@ def schedule_from_flat(flat):
 
 
 def predecessor_at(schedule, n):
-    """The predecessor a schedule of :func:`predecessor_schedules` gives for period n."""
+    """Return the predecessor a schedule of :func:`predecessor_schedules` gives for period n."""
     current = schedule[0][1]
     for start, predecessor in schedule:
         if start > n:

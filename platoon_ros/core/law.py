@@ -1,13 +1,14 @@
-"""The interface every vehicle's law has, as a vehicle node runs it period by period.
+"""
+The interface every vehicle's law has, as a vehicle node runs it period by period.
 
-A law takes, per control period n and in order, the period's own readings (:attr:`VehicleLaw.READINGS`)
-and the samples its links bring (:meth:`VehicleLaw.add_sample`, checked by
-:class:`platoon_ros.core.inputs.LinkSamples`), and gives a :class:`Control`; :meth:`VehicleLaw.status`
-says how it is doing, for /diagnostics. One class per law: the paper's
-(:class:`platoon_ros.core.follower.Follower`), the comparison laws (:mod:`platoon_ros.core.baselines`:
-``AccFollower``, ``PloegFollower``, ``PathFollower``) and the leader
-(:class:`platoon_ros.core.leader.Leader`). :data:`platoon_ros.core.follower.FOLLOWER_LAWS` is the table a
-node picks its follower law from.
+A law takes, per control period n and in order, the period's own readings
+(:attr:`VehicleLaw.READINGS`) and the samples its links bring (:meth:`VehicleLaw.add_sample`,
+checked by :class:`platoon_ros.core.inputs.LinkSamples`), and gives a :class:`Control`;
+:meth:`VehicleLaw.status` says how it is doing, for /diagnostics. One class per law: the paper's
+(:class:`platoon_ros.core.follower.Follower`), the comparison laws
+(:mod:`platoon_ros.core.baselines`: ``AccFollower``, ``PloegFollower``, ``PathFollower``) and the
+leader (:class:`platoon_ros.core.leader.Leader`). :data:`platoon_ros.core.follower.FOLLOWER_LAWS`
+is the table a node picks its follower law from.
 """
 from typing import NamedTuple, Protocol
 
@@ -27,7 +28,8 @@ MODELS = ('predecessor', 'leader')
 
 
 class Control(NamedTuple):
-    """What a law computes for one period; what does not apply to a law is NaN.
+    """
+    What a law computes for one period; what does not apply to a law is NaN.
 
     :param u: the command ``u_k`` (m/s^2) the vehicle publishes.
     :param u_local: the paper's local component ``u_k^l`` (m/s^2); NaN for the other laws.
@@ -51,7 +53,8 @@ class Control(NamedTuple):
 
 
 class LawStatus(NamedTuple):
-    """A law's state for /diagnostics.
+    """
+    A law's state for /diagnostics.
 
     :param message: one line: the paper's mode, ``controller <law>``, ``leader, profile <kind>``.
     :param reason: why the law is in its mode (logged when the mode changes).
@@ -82,14 +85,18 @@ class VehicleLaw(Protocol):
     mode: str
 
     def needed_period(self, n: int) -> int:
-        """The period of the link samples that period n uses (``n - theta / period``)."""
+        """Return the period of the link samples that period n uses (``n - theta / period``)."""
 
     def add_sample(self, link: str, n, value: float):
-        """Store ``link``'s sample of period n (None: a stamp off the period grid); None if stored,
-        else why it was rejected (platoon_ros.core.inputs.REJECTIONS), counted for :meth:`status`."""
+        """
+        Store ``link``'s sample of period n (None: a stamp off the period grid).
+
+        None if stored, else why it was rejected (platoon_ros.core.inputs.REJECTIONS), counted for
+        :meth:`status`.
+        """
 
     def missing(self, n: int) -> tuple:
-        """The links whose sample period n needs is not in."""
+        """Return the links whose sample period n needs is not in."""
 
     def set_model(self, role: str, model) -> None:
         """Learn the VehicleModel of the ``predecessor`` or the ``leader``."""
@@ -104,9 +111,12 @@ class VehicleLaw(Protocol):
         """Start at period n of a run already going (a restarted node)."""
 
     def control(self, n: int, *readings: float) -> Control:
-        """Period n's control from its readings (in :attr:`READINGS` order) and the link samples in.
-        Periods come in order, each once, when :meth:`missing` is empty or the samples are known
-        to be missing."""
+        """
+        Period n's control from its readings (in :attr:`READINGS` order) and the link samples in.
+
+        Periods come in order, each once, when :meth:`missing` is empty or the samples are known to
+        be missing.
+        """
 
     def status(self) -> LawStatus:
-        """The law's state for /diagnostics."""
+        """Return the law's state for /diagnostics."""

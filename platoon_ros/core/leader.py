@@ -1,5 +1,8 @@
-"""Leader input profiles: the engine torque ``w(t)`` (N m) of vehicle 0, turned into its control
-``u_0 = (eta/R) * w`` (m/s^2) by the torque gain of eq. (daciaLucianB).
+"""
+Leader input profiles.
+
+The engine torque ``w(t)`` (N m) of vehicle 0, turned into its control ``u_0 = (eta/R) * w``
+(m/s^2) by the torque gain of eq. (daciaLucianB).
 
 The paper's reference (Section VI) is three smoothed rectangular pulses of w between 15 and 30 N m;
 their timing is not given, so the scenarios state it (config/scenarios, docs/experiments.md).
@@ -92,8 +95,10 @@ class LeaderProfile:
 
 
 class Leader:
-    """Vehicle 0's law (a :class:`~platoon_ros.core.law.VehicleLaw` of its own, not a follower's):
-    the profile's control at each period's sample time; its speed reading only triggers the period.
+    """
+    Vehicle 0's law (a :class:`~platoon_ros.core.law.VehicleLaw` of its own, not a follower's).
+
+    The profile's control at each period's sample time; its speed reading only triggers the period.
 
     :param profile: LeaderProfile.
     :param period_s: control period (s).
@@ -110,11 +115,11 @@ class Leader:
         self.period_s = float(period_s)
 
     def needed_period(self, n):
-        """The leader needs no link sample: period n itself."""
+        """Return the leader needs no link sample: period n itself."""
         return n
 
     def add_sample(self, link, n, value):
-        """The leader has no links: always an error."""
+        """Return the leader has no links: always an error."""
         raise ValueError(f'link: the leader has no links, got {link!r}')
 
     def missing(self, n):
@@ -122,7 +127,7 @@ class Leader:
         return ()
 
     def set_model(self, role, model):
-        """The leader needs no other vehicle's model: always an error."""
+        """Return the leader needs no other vehicle's model: always an error."""
         raise ValueError(f"role: the leader needs no other vehicle's model, got {role!r}")
 
     def refusal(self, model):

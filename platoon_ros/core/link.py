@@ -1,5 +1,8 @@
-"""One link's messages between receipt and release: the rule of the delay relay
-(platoon_ros.nodes.delay_relay) and of the offline string (platoon_ros.core.network), in one place.
+"""
+One link's messages between receipt and release.
+
+The rule of the delay relay (platoon_ros.nodes.delay_relay) and of the offline string
+(platoon_ros.core.network), in one place.
 
 A :class:`Link` draws the :class:`~platoon_ros.core.delay.Fate` of every message that reaches it
 with a :class:`~platoon_ros.core.delay.LinkModel`, counts it in
@@ -39,8 +42,11 @@ from platoon_ros.core.lane import next_in_lane, predecessor_at
 
 
 class Held(NamedTuple):
-    """A copy waiting for its due time; ordered (as a tuple, in the heap) by due time, then stamp,
-    then arrival ``seq``, which is unique, so the later fields are never compared.
+    """
+    A copy waiting for its due time.
+
+    Ordered (as a tuple, in the heap) by due time, then stamp, then arrival ``seq``, which is
+    unique, so the later fields are never compared.
 
     :param due_ns: origin + delay (ns).
     :param stamp_ns: the message's stamp (ns).
@@ -59,7 +65,8 @@ class Held(NamedTuple):
 
 
 class Link:
-    """What a link of either clock shares: fates, statistics and the held copies (module docstring).
+    """
+    What a link of either clock shares: fates, statistics and the held copies (module docstring).
 
     :param config: the link's :class:`~platoon_ros.core.delay.LinkConfig`.
     :param seed: seed of its :class:`~platoon_ros.core.delay.LinkModel`, an int >= 0.
@@ -83,8 +90,11 @@ class Link:
         self._held = []
 
     def _copies(self, stamp_ns: int, origin_ns: int, payload) -> list[Held]:
-        """Draw the fate of a message that reached the link at ``origin_ns`` and count it; the
-        copies that arrive, original first (none if it is lost)."""
+        """
+        Draw the fate of a message that reached the link at ``origin_ns`` and count it.
+
+        The copies that arrive, original first (none if it is lost).
+        """
         if self._first_origin_ns is None:
             self._first_origin_ns = origin_ns
         fate = self.model.draw((origin_ns - self._first_origin_ns) / 1e9)
@@ -109,7 +119,8 @@ class Link:
 
 
 class Output(NamedTuple):
-    """What a :class:`LockstepLink` call gives out, to be published in this order.
+    """
+    What a :class:`LockstepLink` call gives out, to be published in this order.
 
     :param released: the payloads released, in release order.
     :param watermarks: the ticks (ns) for which a watermark is due, in tick order.
@@ -120,7 +131,8 @@ class Output(NamedTuple):
 
 
 class LockstepLink(Link):
-    """A link on the sim clock of /clock ticks (module docstring).
+    """
+    A link on the sim clock of /clock ticks (module docstring).
 
     :param config: the link's LinkConfig.
     :param seed: seed of its LinkModel, an int >= 0.
@@ -145,8 +157,12 @@ class LockstepLink(Link):
         return self._latest_tick_ns
 
     def on_input(self, stamp_ns: int, payload) -> Output:
-        """A message stamped ``stamp_ns`` (ns) reaches the link: its fate, then what goes out at
-        once (copies of delay 0, overdue copies) and the watermarks it decides."""
+        """
+        Return a message stamped ``stamp_ns`` (ns) reaches the link.
+
+        Its fate, then what goes out at once (copies of delay 0, overdue copies) and the watermarks
+        it decides.
+        """
         latest, previous = self._latest_tick_ns, self._previous_tick_ns
         released = []
         for held in self._copies(stamp_ns, stamp_ns, payload):
@@ -165,8 +181,11 @@ class LockstepLink(Link):
         return Output(released, self._watermarks())
 
     def on_tick(self, tick_ns: int) -> Output:
-        """The tick ``tick_ns`` (ns): every held copy due by then, in stamp order, and the
-        watermarks it decides."""
+        """
+        Return the tick ``tick_ns`` (ns).
+
+        Every held copy due by then, in stamp order, and the watermarks it decides.
+        """
         if self._first_tick_ns is None:
             self._first_tick_ns = tick_ns
         self._previous_tick_ns, self._latest_tick_ns = self._latest_tick_ns, tick_ns
@@ -185,8 +204,12 @@ class LockstepLink(Link):
         return super()._release(held, release_ns, late)
 
     def _watermarks(self) -> list[int]:
-        """Decide every tick up to min(latest tick, newest stamp): those at which the message
-        stamped tick - theta has not been released (with theta < 0: every one)."""
+        """
+        Decide every tick up to min(latest tick, newest stamp).
+
+        Those at which the message stamped tick - theta has not been released (with theta < 0:
+        every one).
+        """
         if self._latest_tick_ns is None or self._latest_input_ns is None:
             return []
         if self._decided_ns is None:
@@ -208,12 +231,18 @@ class LockstepLink(Link):
 
 
 class RealtimeLink(Link):
-    """A link on the wall clock (module docstring); the caller holds a lock around its calls if a
-    delivery thread shares it."""
+    """
+    A link on the wall clock (module docstring).
+
+    The caller holds a lock around its calls if a delivery thread shares it.
+    """
 
     def receive(self, stamp_ns: int, now_ns: int, payload) -> list:
-        """A message stamped ``stamp_ns`` reaches the link at ``now_ns`` (ns, its origin): the
-        payloads released at once (delay 0); the other copies are held."""
+        """
+        Return a message stamped ``stamp_ns`` reaches the link at ``now_ns`` (ns, its origin).
+
+        The payloads released at once (delay 0); the other copies are held.
+        """
         released = []
         for held in self._copies(stamp_ns, now_ns, payload):
             if held.delay_ns == 0:
@@ -227,7 +256,11 @@ class RealtimeLink(Link):
         return self._held[0].due_ns if self._held else None
 
     def release_due(self, now_ns: int) -> list:
-        """The payloads of every held copy due at or before ``now_ns`` (ns), in due-time order."""
+        """
+        Return the payloads of every held copy due at or before ``now_ns`` (ns).
+
+        In due-time order.
+        """
         released = []
         while self._held and self._held[0].due_ns <= now_ns:
             released.append(self._release(heapq.heappop(self._held), now_ns, False))
@@ -235,9 +268,12 @@ class RealtimeLink(Link):
 
 
 class ScheduledInput:
-    """The controls one link carries under lane events: in each period only those of the vehicle the
-    schedule gives (none while the follower is outside the lane), taken in stamp order across the
-    sources; a control that comes before those of earlier periods waits for them.
+    """
+    The controls one link carries under lane events.
+
+    In each period only those of the vehicle the schedule gives (none while the follower is outside
+    the lane), taken in stamp order across the sources; a control that comes before those of
+    earlier periods waits for them.
 
     :param schedule: ``((from_period, source), ...)`` (platoon_ros.core.lane.predecessor_schedules;
         source -1: none).
@@ -252,8 +288,12 @@ class ScheduledInput:
         self._waiting: dict[int, tuple[int, object]] = {}
 
     def offer(self, source: int, stamp_ns: int, payload) -> list[tuple[int, object]]:
-        """A control of ``source`` stamped ``stamp_ns`` (ns): the ``(stamp_ns, payload)`` now to be
-        sent into the link, in stamp order (empty if it is not the link's or must wait)."""
+        """
+        Return a control of ``source`` stamped ``stamp_ns`` (ns).
+
+        The ``(stamp_ns, payload)`` now to be sent into the link, in stamp order (empty if it is
+        not the link's or must wait).
+        """
         n = stamp_ns // self.period_ns
         if predecessor_at(self.schedule,
                           n) != source or self._expected is None or n < self._expected:

@@ -1,4 +1,5 @@
-"""Local Lyapunov function of a follower and its rate bound (Lemma 1, Theorem 1).
+"""
+Local Lyapunov function of a follower and its rate bound (Lemma 1, Theorem 1).
 
 NOTES.md: with ``L_k = V + z_v^2/2`` (not the paper's ``(V + z_v^2)/2``) Lemma 1 holds exactly:
 ``dL_k/dt = z_v*(f_{k-1}(v_{k-1}) - f_{k-1}(v_k)) - beta_k*z_v^2 <= (alpha_{k-1} - beta_k)*z_v^2``.

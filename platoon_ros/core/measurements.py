@@ -1,4 +1,5 @@
-"""The regulated measurements of Section V, built from a follower's own readings.
+"""
+The regulated measurements of Section V, built from a follower's own readings.
 
 With delay compensation a follower regulates eq. (z-delayed)
 
@@ -11,8 +12,8 @@ which it measures on board through eq. (z-delayed-equiv-bis):
     z_k^v(t) = rel_speed(t - theta) - v_k(t) + v_k(t - theta)
 
 from buffers of its LIDAR gap (m), relative speed (m/s) and speedometer (m/s) readings over the
-last ``theta`` seconds. Time is counted in whole control periods: ``theta = delay_periods * period``.
-The speed integral is the trapezoid rule over the readings.
+last ``theta`` seconds. Time is counted in whole control periods: ``theta = delay_periods *
+period``. The speed integral is the trapezoid rule over the readings.
 
 History before t = 0 (Proposition 5 takes every state constant on (-theta, 0]):
 
@@ -55,7 +56,8 @@ def history_control(predecessor, gap_rate0_mps, speed0_mps, history):
 
 
 class MeasurementHistory:
-    """Ring buffers of one or more followers' readings over the last theta (eq. z-delayed-equiv-bis).
+    """
+    Ring buffers of one or more followers' readings over the last theta (eq. z-delayed-equiv-bis).
 
     Readings are pushed once per control period, in order; :meth:`regulated` then returns the
     regulated gap (m) and relative speed (m/s) for the latest period. Works elementwise on arrays
@@ -66,6 +68,8 @@ class MeasurementHistory:
     def __init__(self, delay_periods, period_s, gap0_m, rel_speed0_mps, speed0_mps,
                  history='frozen'):
         """
+        Create the measurement history.
+
         :param delay_periods: theta in control periods (>= 0).
         :param period_s: control period (s).
         :param gap0_m: gap readings at t = 0 (m).
@@ -116,7 +120,8 @@ class MeasurementHistory:
         self._last_speed = speed.copy()
 
     def regulated(self):
-        """Regulated ``(z, z_v)`` (m, m/s) for the latest pushed period, eq. (z-delayed-equiv-bis).
+        """
+        Regulated ``(z, z_v)`` (m, m/s) for the latest pushed period, eq. (z-delayed-equiv-bis).
 
         With theta = 0 these are the latest readings themselves.
         """
@@ -140,6 +145,6 @@ class MeasurementHistory:
         ), self._speed[delayed].copy()
 
     def latest(self):
-        """The latest readings ``(gap, rel_speed, speed)`` (m, m/s, m/s)."""
+        """Return the latest readings ``(gap, rel_speed, speed)`` (m, m/s, m/s)."""
         latest = (self._count - 1) % (self._m + 1)
         return self._gap[latest].copy(), self._rel_speed[latest].copy(), self._speed[latest].copy()

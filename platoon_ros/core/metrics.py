@@ -1,5 +1,7 @@
-"""Metrics of a run, from its :class:`~platoon_ros.core.simulator.SimResult`: the offline
-simulator's, a graph run's and a recorded bag's are all
+"""
+Metrics of a run, from its :class:`~platoon_ros.core.simulator.SimResult`.
+
+The offline simulator's, a graph run's and a recorded bag's are all
 :func:`~platoon_ros.core.simulator.result_from_truth` of the run's ground truth.
 
 :func:`summary` gives the keys every run reports (``platoon sim``, ``platoon run``, ``platoon
@@ -15,8 +17,10 @@ from platoon_ros.core.lyapunov import local_lyapunov, lyapunov_rate_bound
 
 
 def summary(scenario, result):
-    """Summary of a :class:`~platoon_ros.core.simulator.SimResult` as a JSON-ready dict: what
-    ``platoon sim``, ``platoon run`` and ``platoon report`` print, each of
+    """
+    Summary of a :class:`~platoon_ros.core.simulator.SimResult` as a JSON-ready dict.
+
+    What ``platoon sim``, ``platoon run`` and ``platoon report`` print, each of
     :func:`~platoon_ros.core.simulator.result_from_truth` of the run's ground truth.
 
     Keys: ``scenario``, ``mode``, ``vehicles`` (n + 1), ``duration_s`` (simulated), ``theta_s``,
@@ -25,10 +29,10 @@ def summary(scenario, result):
     regulated gap: at or below zero the potential is singular), ``final_gaps_m`` (physical gaps
     ``y_p - y_k`` of followers 1..n to their lane predecessors p), ``final_regulated_gaps_m`` (the
     gaps the laws regulate: ``y_p(t - theta) - y_k(t)`` with delay compensation),
-    ``equilibrium_gap_m``, ``final_rel_speeds_mps``, ``final_speeds_mps``, ``max_abs_rel_speed_mps``,
-    ``saturated`` (indices of vehicles whose command hit an actuator limit while in the lane: the
-    theorems do not hold there). A follower outside the lane at the end has NaN final values
-    (null in JSON); one never in the lane NaN minima.
+    ``equilibrium_gap_m``, ``final_rel_speeds_mps``, ``final_speeds_mps``,
+    ``max_abs_rel_speed_mps``, ``saturated`` (indices of vehicles whose command hit an actuator
+    limit while in the lane: the theorems do not hold there). A follower outside the lane at the
+    end has NaN final values (null in JSON); one never in the lane NaN minima.
     """
     return {
         'scenario': scenario.name,
@@ -64,12 +68,15 @@ def signal_norms(signal, dt_s):
 
 
 def string_gains(errors, dt_s, predecessors=None):
-    """String-stability gains per follower k >= 2: ``||e_k|| / ||e_p||`` in the L2 and peak norms,
-    p the vehicle ahead of k: k - 1, or ``predecessors[k - 1]`` (a lane order, -1 outside the lane).
+    """
+    String-stability gains per follower k >= 2.
 
-    A string is string stable (in that norm) when every gain is at most 1. Returns
-    ``(l2_gains, peak_gains)``, one entry per follower from the second on; NaN for a follower behind
-    the leader or outside the lane.
+    ``||e_k|| / ||e_p||`` in the L2 and peak norms, p the vehicle ahead of k: k - 1, or
+    ``predecessors[k - 1]`` (a lane order, -1 outside the lane).
+
+    A string is string stable (in that norm) when every gain is at most 1. Returns ``(l2_gains,
+    peak_gains)``, one entry per follower from the second on; NaN for a follower behind the leader
+    or outside the lane.
     """
     l2, peak = signal_norms(errors, dt_s)
     count = len(l2)
@@ -81,7 +88,11 @@ def string_gains(errors, dt_s, predecessors=None):
 
 
 def lane_order(predecessors):
-    """The vehicle indices in lane order, leader first, from each follower's predecessor (-1 outside)."""
+    """
+    Return the vehicle indices in lane order, leader first.
+
+    From each follower's predecessor (-1 outside).
+    """
     order = [0]
     behind = {int(p): k for k, p in enumerate(predecessors, start=1) if p >= 0}
     while order[-1] in behind:
@@ -123,18 +134,22 @@ def peak(signal):
 
 
 def follower_metrics(result, scenario):
-    """Per-follower metrics of a run sampled every control period, as a JSON-ready dict.
+    """
+    Per-follower metrics of a run sampled every control period, as a JSON-ready dict.
 
     Lists run over followers 1..n unless said otherwise:
 
     - ``spacing_error_rms_m``, ``spacing_error_max_m``: RMS and ``max |e_k|`` of the spacing error
-      ``e_k = z_reg - delta`` (:func:`spacing_errors`: the regulated gap minus the equilibrium gap).
-    - ``rel_speed_rms_mps``, ``rel_speed_max_mps``: the same of the relative speed ``v_{k-1} - v_k``.
+      ``e_k = z_reg - delta`` (:func:`spacing_errors`: the regulated gap minus the equilibrium
+      gap).
+    - ``rel_speed_rms_mps``, ``rel_speed_max_mps``: the same of the relative speed ``v_{k-1} -
+      v_k``.
     - ``local_control_rms_mps2``, ``local_control_max_mps2``: the same of ``u_k^l``.
     - ``spacing_error_l2``, ``spacing_error_peak_m``: the norms of :func:`signal_norms` (L2 in
       m s^(1/2)).
     - ``string_gain_l2``, ``string_gain_peak``: :func:`string_gains`, followers 2..n (each against
-      its lane predecessor at the end of the run; at most 1 everywhere is string stable in that norm).
+      its lane predecessor at the end of the run; at most 1 everywhere is string stable in that
+      norm).
     - ``head_to_tail_l2``, ``head_to_tail_peak``: the last follower's norm over the first's (in the
       lane order at the end of the run).
     - ``lyapunov_bound_violations``: :func:`lyapunov_bound_violations`, samples per follower.
@@ -173,7 +188,7 @@ def _floats(values):
 
 
 def _nanmin(values):
-    """The smallest finite entry of ``values`` as a float (NaN if there is none)."""
+    """Return the smallest finite entry of ``values`` as a float (NaN if there is none)."""
     finite = np.asarray(values, dtype=float)
     finite = finite[np.isfinite(finite)]
     return float(finite.min()) if finite.size else float('nan')

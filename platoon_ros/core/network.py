@@ -1,5 +1,7 @@
-"""The string's radio links offline, as the lockstep graph has them: the oracle for runs whose links
-can lose a control or deliver it later than theta.
+"""
+The string's radio links offline, as the lockstep graph has them.
+
+The oracle for runs whose links can lose a control or deliver it later than theta.
 
 Each follower k runs the core :class:`~platoon_ros.core.follower.Follower` (what its vehicle node
 runs, so the degraded modes are the same), fed with the predecessor's controls through a
@@ -23,7 +25,11 @@ from platoon_ros.core.vehicle_model import VehicleModel
 
 
 class LinkedString:
-    """The followers of a paper-law scenario, each behind its emulated link, one period at a time."""
+    """
+    The followers of a paper-law scenario, each behind its emulated link.
+
+    One period at a time.
+    """
 
     def __init__(self, scenario):
         if scenario.controller.law != 'paper':
@@ -48,11 +54,15 @@ class LinkedString:
                       for k in range(1, sc.n_vehicles)]
 
     def controls(self, n, u_leader, gaps, rel, speeds, lane=None):
-        """Controls of period n (leader first) and the followers' ``(u_local, z, z_v)``, from the
-        period's readings (gaps and relative speeds of followers 1..n, speeds of every vehicle).
+        """
+        Controls of period n (leader first) and the followers' ``(u_local, z, z_v)``.
+
+        From the period's readings (gaps and relative speeds of followers 1..n, speeds of every
+        vehicle).
 
         With a :class:`~platoon_ros.core.lane.Lane` the followers compute in lane order, each fed
-        by its lane predecessor; a vehicle outside the lane gets control 0 and NaN for the rest."""
+        by its lane predecessor; a vehicle outside the lane gets control 0 and NaN for the rest.
+        """
         count = len(self.followers)
         u = np.zeros(count + 1)
         u_local, z, z_v = np.full(count, np.nan), np.full(count, np.nan), np.full(count, np.nan)
@@ -66,15 +76,22 @@ class LinkedString:
         return u, u_local, z, z_v
 
     def retarget(self, n, k, predecessor, reason=None):
-        """Follower k follows vehicle ``predecessor`` from period n on: its link drops what is in
-        flight (the old predecessor's controls, which a vehicle node rejects as stale) and its law
-        restarts (``Follower.retarget``)."""
+        """
+        Follower k follows vehicle ``predecessor`` from period n on.
+
+        Its link drops what is in flight (the old predecessor's controls, which a vehicle node
+        rejects as stale) and its law restarts (``Follower.retarget``).
+        """
         self.links[k - 1].drop_held()
         self.followers[k - 1].retarget(n, self.models[predecessor], reason)
 
     def _send(self, i, n, u):
-        """Tick n, then vehicle i's control of period n, into link i + 1; follower i + 1 gets what
-        the link releases (its watermarks are what the graph needs to know this; here they go unused)."""
+        """
+        Tick n, then vehicle i's control of period n, into link i + 1.
+
+        Follower i + 1 gets what the link releases (its watermarks are what the graph needs to know
+        this; here they go unused).
+        """
         link, follower, tick_ns = self.links[i], self.followers[i], n * self.period_ns
         for released in (link.on_tick(tick_ns).released, link.on_input(tick_ns, (n, u)).released):
             for stamp_period, value in released:

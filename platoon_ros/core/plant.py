@@ -1,5 +1,8 @@
-"""The physical world: every vehicle's nonlinear dynamics ``y' = v``, ``v' = f_k(v) + u`` integrated
-with a fixed-step RK4, the control held over each control period (sampled data).
+"""
+The physical world.
+
+Every vehicle's nonlinear dynamics ``y' = v``, ``v' = f_k(v) + u`` integrated with a fixed-step
+RK4, the control held over each control period (sampled data).
 
 A real plant has actuator limits and does not reverse (NOTES.md): the applied input is clipped to
 ``[u_min, u_max]`` (m/s^2), and with ``allow_reverse`` off a vehicle that comes to a standstill
@@ -21,8 +24,11 @@ from platoon_ros.core.vehicle_model import resistance, VehicleModel
 
 @dataclass(frozen=True)
 class ActuatorLimits:
-    """Bounds of the applied control (m/s^2) and whether a vehicle may roll backwards; validated on
-    construction (ValueError naming the field): ``u_min_mps2 < u_max_mps2``."""
+    """
+    Bounds of the applied control (m/s^2) and whether a vehicle may roll backwards.
+
+    Validated on construction (ValueError naming the field): ``u_min_mps2 < u_max_mps2``.
+    """
 
     u_min_mps2: float = setting(-1.0e3, 'lower actuator limit (m/s^2), less than u_max_mps2')
     u_max_mps2: float = setting(1.0e3, 'upper actuator limit (m/s^2)')
@@ -36,18 +42,25 @@ class ActuatorLimits:
                              f'got {self.u_min_mps2!r}')
 
     def clip(self, u):
-        """The commands ``u`` (m/s^2) clipped to the limits; NaN stays NaN."""
+        """Return the commands ``u`` (m/s^2) clipped to the limits; NaN stays NaN."""
         return np.minimum(np.maximum(u, self.u_min_mps2), self.u_max_mps2)
 
     def saturated(self, u):
-        """Per entry of ``u`` (m/s^2), whether the command lies outside the limits (False for NaN):
-        the one saturation rule of the plant node, the offline simulator and every run summary."""
+        """
+        Per entry of ``u`` (m/s^2), whether the command lies outside the limits (False for NaN).
+
+        The one saturation rule of the plant node, the offline simulator and every run summary.
+        """
         with np.errstate(invalid='ignore'):
             return (u < self.u_min_mps2) | (u > self.u_max_mps2)
 
 
 def acceleration(v, u, model, allow_reverse):
-    """``v' = f_k(v) + u`` (m/s^2); without reverse, zero at standstill when it would be negative."""
+    """
+    ``v' = f_k(v) + u`` (m/s^2).
+
+    Without reverse, zero at standstill when it would be negative.
+    """
     a = resistance(v, model) + u
     if allow_reverse:
         return a
@@ -73,11 +86,12 @@ def _rk4_timed(y, v, accel_start, accel_mid, accel_end, dt_s):
 
 
 def rk4_step(y, v, u, model, dt_s, allow_reverse):
-    """One RK4 step of length ``dt_s`` (s) with the input u held; returns new ``(y, v)`` (m, m/s).
+    """
+    One RK4 step of length ``dt_s`` (s) with the input u held; returns new ``(y, v)`` (m, m/s).
 
-    The acceleration is ``f_k(v) + u = (u - gamma*g) - drag*v*|v|`` with the held part computed once
-    per step. Without reverse, a step that starts at or ends below standstill for any vehicle is
-    taken again with the standstill rule of :func:`acceleration` in every stage and the speed
+    The acceleration is ``f_k(v) + u = (u - gamma*g) - drag*v*|v|`` with the held part computed
+    once per step. Without reverse, a step that starts at or ends below standstill for any vehicle
+    is taken again with the standstill rule of :func:`acceleration` in every stage and the speed
     floored at zero; otherwise the smooth model needs no such check.
     """
     held = u - model.rolling_mps2
@@ -96,7 +110,8 @@ def lagged_input(u_act, u_cmd, t_s, lag_s):
 
 
 def rk4_step_lagged(y, v, u_act, u_cmd, model, dt_s, lag_s, allow_reverse):
-    """One RK4 step (s) through the actuation lag ``lag_s`` (s > 0) with the command ``u_cmd`` held.
+    """
+    One RK4 step (s) through the actuation lag ``lag_s`` (s > 0) with the command ``u_cmd`` held.
 
     The lag is solved exactly (:func:`lagged_input`) and RK4 evaluates the applied input at the
     stage times 0, dt/2 and dt; returns new ``(y, v, u_act)`` (m, m/s, m/s^2). Standstill as in
@@ -117,10 +132,16 @@ def rk4_step_lagged(y, v, u_act, u_cmd, model, dt_s, lag_s, allow_reverse):
 
 
 class Plant:
-    """State of every vehicle (positions y in m, speeds v in m/s), advanced one period at a time."""
+    """
+    State of every vehicle (positions y in m, speeds v in m/s).
+
+    Advanced one period at a time.
+    """
 
     def __init__(self, y0_m, v0_mps, model, limits, substeps=1, actuation_lag_s=0.0):
         """
+        Create the plant.
+
         :param y0_m: initial positions (m), leader first.
         :param v0_mps: initial speeds (m/s).
         :param model: VehicleModel with one gamma and drag per vehicle.
@@ -140,7 +161,11 @@ class Plant:
         self.u_act = -resistance(self.v, model)
 
     def apply_limits(self, u):
-        """Clip commanded controls to the actuator limits; returns ``(u_applied, saturated_mask)``."""
+        """
+        Clip commanded controls to the actuator limits.
+
+        Returns ``(u_applied, saturated_mask)``.
+        """
         return self.limits.clip(u), self.limits.saturated(u)
 
     def step(self, u_applied, period_s, moving=None):

@@ -1,31 +1,30 @@
-"""Scenarios: one YAML schema for every experiment, validated with errors that name the field.
+"""
+Scenarios: one YAML schema for every experiment, validated with errors that name the field.
 
 A scenario file (config/scenarios/*.yaml) holds::
 
-    name, description, duration_s, control_period_s, theta_s, history,
-    seed and integration_substeps (PlantSettings)
-    vehicles:  count, gamma, drag, initial_gap_m, initial_speed_mps, outside
-    limits:    the settings of ActuatorLimits (platoon_ros.core.plant)
-    follower:  beta and the settings of FollowerGains, ControlTerms, FollowerOptions
-    leader:    profile, gear_ratio, wheel_radius_m and the profile's own fields (LeaderProfile)
-    sensors:   the settings of SensorNoise (platoon_ros.core.sensors)
-    links:     the settings of LinkConfig (platoon_ros.core.delay)
-    controller: law (paper, acc, ploeg, path) and the baselines' gains: acc, ploeg, path mappings
-    plant:     actuation_lag_s (PlantSettings)
-    events:    a list of lane events, ``{at_s, leave: K}`` or ``{at_s, merge: K, behind: J}``
-               (platoon_ros.core.lane); ``vehicles.outside`` lists the vehicles outside the lane at t = 0
-    manoeuvres: name -> a leader mapping (alternative leader inputs, ``platoon compare --leader``)
+    name, description, duration_s, control_period_s, theta_s, history, seed and
+    integration_substeps (PlantSettings) vehicles:  count, gamma, drag, initial_gap_m,
+    initial_speed_mps, outside limits:    the settings of ActuatorLimits (platoon_ros.core.plant)
+    follower:  beta and the settings of FollowerGains, ControlTerms, FollowerOptions leader:
+    profile, gear_ratio, wheel_radius_m and the profile's own fields (LeaderProfile) sensors:   the
+    settings of SensorNoise (platoon_ros.core.sensors) links:     the settings of LinkConfig
+    (platoon_ros.core.delay) controller: law (paper, acc, ploeg, path) and the baselines' gains:
+    acc, ploeg, path mappings plant:     actuation_lag_s (PlantSettings) events:    a list of lane
+    events, ``{at_s, leave: K}`` or ``{at_s, merge: K, behind: J}`` (platoon_ros.core.lane);
+    ``vehicles.outside`` lists the vehicles outside the lane at t = 0 manoeuvres: name -> a leader
+    mapping (alternative leader inputs, ``platoon compare --leader``)
 
 ``extends: other_name`` starts from another scenario of the same directory and overrides the keys
-given (mappings merge, everything else is replaced). Per-vehicle values (gamma, drag, speeds: n + 1,
-leader first; gaps and beta: one per follower) take a number for all or a list. ``initial_gap_m:
+given (mappings merge, everything else is replaced). Per-vehicle values (gamma, drag, speeds: n +
+1, leader first; gaps and beta: one per follower) take a number for all or a list. ``initial_gap_m:
 equilibrium`` starts every follower at its law's desired gap: the potential's minimum (as a
 regulated gap, see :mod:`platoon_ros.core.measurements`) for the paper's law,
 :func:`~platoon_ros.core.baselines.desired_gap` at the initial speed for the baselines. ``links``
 configures the delay relays of the ROS graph (default: a constant delay of theta_s); the offline
 simulator applies exactly theta_s, which the compensated law also sees through a jittering link as
-long as no delay exceeds theta_s, and ignores the link faults (core.delay), which only the relays apply.
-docs/scenarios.md documents every field.
+long as no delay exceeds theta_s, and ignores the link faults (core.delay), which only the relays
+apply. docs/scenarios.md documents every field.
 """
 from dataclasses import dataclass, field, replace
 import math
@@ -49,10 +48,13 @@ import yaml
 
 @dataclass(frozen=True)
 class PlantSettings:
-    """The plant's settings besides its limits (ActuatorLimits) and noise (SensorNoise):
+    """
+    The plant's settings besides its limits (ActuatorLimits) and noise (SensorNoise).
+
     ``integration_substeps`` and ``seed`` (top-level keys of the scenario) and ``actuation_lag_s``
     (``plant.actuation_lag_s``); the Scenario holds them as its fields of the same names, the plant
-    node declares them as parameters."""
+    node declares them as parameters.
+    """
 
     integration_substeps: int = setting(1, 'RK4 steps per control period', minimum=1,
                                         maximum=10_000)
@@ -75,7 +77,11 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario. Arrays run leader first (n + 1 vehicles, n followers)."""
+    """
+    A validated scenario.
+
+    Arrays run leader first (n + 1 vehicles, n followers).
+    """
 
     name: str
     description: str
@@ -138,10 +144,12 @@ class Scenario:
         return bool(self.events or self.outside)
 
     def initial_positions_m(self):
-        """Positions at t = 0 (m): the leader at 0, each follower its gap behind its predecessor.
+        """
+        Positions at t = 0 (m): the leader at 0, each follower its gap behind its predecessor.
 
-        With vehicles outside the lane, each lane vehicle is its gap behind the lane vehicle ahead of
-        it, and an outside vehicle k its gap behind the lane vehicle before it in index order."""
+        With vehicles outside the lane, each lane vehicle is its gap behind the lane vehicle ahead
+        of it, and an outside vehicle k its gap behind the lane vehicle before it in index order.
+        """
         if not self.outside:
             return -np.concatenate(([0.0], np.cumsum(self.initial_gaps_m)))
         return scenario_positions(self.initial_gaps_m, self.outside, self.n_vehicles)
@@ -157,7 +165,7 @@ class Scenario:
         return lipschitz_constant(self.model.drag, self.v_max_mps)
 
     def with_duration(self, duration_s):
-        """The same scenario with another duration (s)."""
+        """Return the same scenario with another duration (s)."""
         if not (isinstance(duration_s,
                            (int, float)) and math.isfinite(duration_s) and duration_s > 0):
             raise ScenarioError(self.name, 'duration_s',
@@ -234,8 +242,11 @@ class _Fields:
         return raw
 
     def setting(self, raw, field, spec):
-        """A value of dataclass field ``spec`` (platoon_ros.core.fields): checked by the type of its
-        default, its range, its choices."""
+        """
+        Return a value of dataclass field ``spec`` (platoon_ros.core.fields).
+
+        Checked by the type of its default, its range, its choices.
+        """
         default = spec.default
         if spec.metadata.get('windows'):
             return _windows(self, raw, field, allow_empty=True)
@@ -257,7 +268,7 @@ class _Fields:
         }
 
     def per_vehicle(self, raw, field, count, **bounds):
-        """A number for every entry, or a list of ``count`` numbers."""
+        """Return a number for every entry, or a list of ``count`` numbers."""
         if isinstance(raw, list):
             if len(raw) != count:
                 self.fail(field,
@@ -304,7 +315,11 @@ def read_raw(path, _seen=()):
 
 
 def load_scenario(path):
-    """Load and validate a scenario file. Raises :class:`ScenarioError`."""
+    """
+    Load and validate a scenario file.
+
+    Raises :class:`ScenarioError`.
+    """
     path = Path(path)
     return scenario_from_dict(read_raw(path), source=path.name)
 
@@ -427,7 +442,11 @@ def scenario_from_dict(raw, source='<scenario>'):
 
 
 def _one_line(err):
-    """A YAML error as one line: what is wrong and where (line and column, counted from 1)."""
+    """
+    Return a YAML error as one line.
+
+    What is wrong and where (line and column, counted from 1).
+    """
     mark = getattr(err, 'problem_mark', None)
     where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
     return f'{getattr(err, "problem", None) or err}{where}'
@@ -491,9 +510,13 @@ def _events(f, raw, count, outside, duration_s, period_s, law):
 
 def _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low_beta, theta_s,
                 compensated):
-    """Replay the lane order through the events: who leaves is in the lane, who merges is outside
-    and merges behind a lane vehicle with a follower, into a gap whose halves keep a positive
-    regulated gap at the initial speeds; each new predecessor pair meets beta_k > alpha_(k-1)."""
+    """
+    Replay the lane order through the events.
+
+    Who leaves is in the lane, who merges is outside and merges behind a lane vehicle with a
+    follower, into a gap whose halves keep a positive regulated gap at the initial speeds; each new
+    predecessor pair meets beta_k > alpha_(k-1).
+    """
     lane = Lane(count, outside)
     y = scenario_positions(gaps, outside, count)
     for i, event in enumerate(events):
@@ -592,8 +615,12 @@ def controller_from_dict(raw, source='<controller>'):
 
 
 def leader_from_dict(raw, source='<leader>', select=False):
-    """Validate a raw ``leader`` mapping (the scenario's schema) into a :class:`LeaderProfile`;
-    ``select``: ``raw`` holds every field (a node's parameters), of which only the profile's are used."""
+    """
+    Validate a raw ``leader`` mapping (the scenario's schema) into a :class:`LeaderProfile`.
+
+    ``select``: ``raw`` holds every field (a node's parameters), of which only the profile's are
+    used.
+    """
     if select and isinstance(raw, dict) and raw.get('profile') in PROFILE_FIELDS:
         raw = {name: raw[name] for name in LEADER_COMMON | set(PROFILE_FIELDS[raw['profile']])}
     return _leader(_Fields(source), raw)

@@ -1,8 +1,9 @@
-"""On-board sensors: relative LIDAR (gap in m, relative speed in m/s) and speedometer (m/s).
+"""
+On-board sensors: relative LIDAR (gap in m, relative speed in m/s) and speedometer (m/s).
 
 Readings are the true values plus optional zero-mean Gaussian noise drawn from a generator seeded
-by the scenario, one draw per vehicle and period in a fixed order, so the plant node and the offline
-simulator produce the same noisy readings for the same seed.
+by the scenario, one draw per vehicle and period in a fixed order, so the plant node and the
+offline simulator produce the same noisy readings for the same seed.
 
 The LIDAR gap travels as ``sensor_msgs/Range.range``, a float32: the gap reading is rounded to
 float32 here too (a resolution of about 1e-6 m at 10 m), so the offline simulator sees exactly what
@@ -39,6 +40,8 @@ class Sensors:
 
     def __init__(self, noise, seed):
         """
+        Create the sensors.
+
         :param noise: SensorNoise.
         :param seed: seed of the noise generator (int).
         """
@@ -46,8 +49,11 @@ class Sensors:
         self._rng = np.random.default_rng(seed)
 
     def read(self, gaps_m, rel_speeds_mps, speeds_mps):
-        """Readings ``(gap, rel_speed, speed)`` of one period; gaps and relative speeds are the
-        followers' (n), speeds every vehicle's (n + 1)."""
+        """
+        Readings ``(gap, rel_speed, speed)`` of one period.
+
+        Gaps and relative speeds are the followers' (n), speeds every vehicle's (n + 1).
+        """
         if not self.noise.enabled:
             return lidar_range(gaps_m), rel_speeds_mps, speeds_mps
         n = gaps_m.shape[0]

@@ -1,4 +1,5 @@
-"""Offline simulation of a whole string in one process: the oracle the distributed run must match.
+"""
+Offline simulation of a whole string in one process: the oracle the distributed run must match.
 
 Two modes:
 
@@ -69,7 +70,11 @@ class SimResult:
               'zv_reg')
 
     def every_nth(self, n):
-        """This result with its time series at samples 0, n, 2n, ... and the last (statistics unchanged)."""
+        """
+        This result with its time series at samples 0, n, 2n.
+
+        ... and the last (statistics unchanged).
+        """
         if n == 1:
             return self
         rows = kept_rows(len(self.t), n)
@@ -77,13 +82,17 @@ class SimResult:
 
 
 def kept_rows(count, every):
-    """Indices of the rows a series of ``count`` rows keeps when it keeps every ``every``-th: 0,
-    every, 2 every, ... and the last."""
+    """
+    Indices of the rows a series of ``count`` rows keeps when it keeps every ``every``-th.
+
+    0, every, 2 every, ... and the last.
+    """
     return np.unique(np.append(np.arange(0, count, every), count - 1))
 
 
 class SampledDataLoop:
-    """One control period at a time of the sampled-data closed loop (the ROS graph's arithmetic).
+    """
+    One control period at a time of the sampled-data closed loop (the ROS graph's arithmetic).
 
     :meth:`controls` reads the sensors and computes every vehicle's control for the current
     period; :meth:`advance` steps the :class:`~platoon_ros.core.world.World` (the plant node's
@@ -195,7 +204,8 @@ class SampledDataLoop:
 
 
 def simulate_sampled(scenario, record_every=1, progress=False):
-    """Run the sampled-data closed loop for ``scenario.duration_s``; returns a :class:`SimResult`.
+    """
+    Run the sampled-data closed loop for ``scenario.duration_s``; returns a :class:`SimResult`.
 
     The loop logs the ground truth of every period (t, y, v and the commanded u, as the plant node
     does) and stops at the end or at a collision; the result and every statistic are
@@ -331,14 +341,18 @@ def _progress(total, enabled, name):
 
 
 def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
-    """A :class:`SimResult` from a ground-truth log: the one computation behind every summary key of
-    ``platoon sim``, ``platoon run`` and ``platoon report``.
+    """
+    Return a :class:`SimResult` from a ground-truth log.
+
+    The one computation behind every summary key of ``platoon sim``, ``platoon run`` and ``platoon
+    report``.
 
     :param t: time (s) of every control period from 0, in order; the last row is the end of the run
         (the duration or a collision): its control is not applied and is ignored.
     :param y, v: positions (m) and speeds (m/s) of every vehicle at each row, leader first.
-    :param u: the control each vehicle commanded at each row (m/s^2, before the actuator limits; NaN
-        where there is none); ignored while the vehicle is outside the lane and at the last row.
+    :param u: the control each vehicle commanded at each row (m/s^2, before the actuator limits;
+        NaN where there is none); ignored while the vehicle is outside the lane and at the last
+        row.
     :param mode: the result's ``mode`` label.
     :param keep_every: keep every k-th row and the last in the result's time series (the statistics
         use every row).

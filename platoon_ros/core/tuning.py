@@ -1,4 +1,5 @@
-"""Gain tuning heuristic of Section VI-A: one beta shared by every follower, chosen on a grid.
+"""
+Gain tuning heuristic of Section VI-A: one beta shared by every follower, chosen on a grid.
 
 The cost of a run is a stage cost integrated over time (trapezoid rule over the control periods)
 and averaged over the followers, with ``z`` the physical gap (m), ``z_v`` the relative speed (m/s)
@@ -13,9 +14,9 @@ boundary of Theorem 1, included as in the paper). Which beta wins depends on the
 leader profile, so every result carries both.
 
 Delay-free scenarios are costed on the continuous-time loop, as in the paper: a sampled-data loop
-with period h is itself near instability once ``beta*h`` approaches 2 (beta = 200 at h = 10 ms), which
-would measure the sampling rather than the law. With theta > 0 the sampled-data loop is used; keep
-``beta_max * control_period_s`` well below 2 there.
+with period h is itself near instability once ``beta*h`` approaches 2 (beta = 200 at h = 10 ms),
+which would measure the sampling rather than the law. With theta > 0 the sampled-data loop is used;
+keep ``beta_max * control_period_s`` well below 2 there.
 """
 from dataclasses import replace
 import math
@@ -45,7 +46,7 @@ def run_cost(result, cost):
 
 
 def with_beta(scenario, beta):
-    """The scenario with every follower's gain set to ``beta`` (1/s)."""
+    """Return the scenario with every follower's gain set to ``beta`` (1/s)."""
     gains = replace(scenario.gains, beta=np.full(scenario.n_followers, float(beta)))
     return replace(scenario, gains=gains)
 
@@ -83,7 +84,11 @@ def beta_grid(scenario, points, beta_max):
 
 
 def golden_section(f, lo, hi, tolerance):
-    """Minimise a unimodal ``f`` on ``[lo, hi]`` by golden-section search; returns ``(x, f(x), evaluations)``."""
+    """
+    Minimise a unimodal ``f`` on ``[lo, hi]`` by golden-section search.
+
+    Returns ``(x, f(x), evaluations)``.
+    """
     ratio = (math.sqrt(5.0) - 1.0) / 2.0
     a, b = lo, hi
     c, d = b - ratio * (b - a), a + ratio * (b - a)
@@ -106,7 +111,8 @@ def golden_section(f, lo, hi, tolerance):
 
 def tune(scenario, cost, points=10, beta_max=200.0, refine=False, tolerance=0.5,
          on_evaluation=None):
-    """Grid search (and optional golden-section refinement around the best grid cell) for beta.
+    """
+    Grid search (and optional golden-section refinement around the best grid cell) for beta.
 
     :param on_evaluation: called with ``(beta, cost)`` after every run (progress reporting).
     Returns a dict: ``cost``, ``mode``, ``horizon_s``, ``leader`` (profile kind), ``grid`` (list of

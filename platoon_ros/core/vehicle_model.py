@@ -1,4 +1,5 @@
-"""Longitudinal vehicle model of Section VI: ``y' = v``, ``v' = f_k(v) + u``.
+"""
+Longitudinal vehicle model of Section VI: ``y' = v``, ``v' = f_k(v) + u``.
 
 ``gamma`` is the tyre rolling-resistance coefficient (dimensionless) and ``drag`` the air-drag
 constant (1/m, acceleration per squared speed). The input ``u`` (m/s^2) is ``(eta/R) * w`` with the
@@ -11,7 +12,8 @@ GRAVITY_MPS2 = 9.81
 
 
 class VehicleModel:
-    """Parameters of ``f_k``: ``gamma`` (rolling resistance, -) and ``drag`` (air drag, 1/m).
+    """
+    Parameters of ``f_k``: ``gamma`` (rolling resistance, -) and ``drag`` (air drag, 1/m).
 
     The fields may be floats (one vehicle) or arrays (a string of vehicles). ``rolling_mps2`` is
     the rolling-resistance deceleration ``gamma*g`` (m/s^2), computed once.
@@ -27,7 +29,8 @@ class VehicleModel:
 
 
 def resistance(v, model):
-    """``f_k(v) = -gamma*g - drag*v*|v|`` (m/s^2), eq. (daciaLucianB).
+    """
+    ``f_k(v) = -gamma*g - drag*v*|v|`` (m/s^2), eq. (daciaLucianB).
 
     The paper writes ``-drag*v^2``; ``v*|v|`` is the same for v >= 0 and keeps the drag opposing
     the motion if a vehicle ever reverses (NOTES.md).
@@ -36,8 +39,12 @@ def resistance(v, model):
 
 
 def lipschitz_constant(drag, v_max_mps):
-    """``alpha_k = 2*drag_k*v_max`` (1/s): ``f_k`` satisfies the Lipschitz-like condition (Lipsha)
-    for speeds ``|v| <= v_max``. Theorem 1 asks ``beta_k > alpha_{k-1}``."""
+    """
+    ``alpha_k = 2*drag_k*v_max`` (1/s).
+
+    ``f_k`` satisfies the Lipschitz-like condition (Lipsha) for speeds ``|v| <= v_max``. Theorem 1
+    asks ``beta_k > alpha_{k-1}``.
+    """
     return 2.0 * drag * v_max_mps
 
 

@@ -1,7 +1,8 @@
-"""The realtime plant's rule for the controls it applies: late controls held, silent vehicles braked.
+"""
+The realtime plant's rule for the controls it applies: late controls held, silent vehicles braked.
 
-In realtime the plant (platoon_ros.nodes.plant) ticks on the wall clock and cannot wait for a control.
-At the tick of period n it applies, per vehicle:
+In realtime the plant (platoon_ros.nodes.plant) ticks on the wall clock and cannot wait for a
+control. At the tick of period n it applies, per vehicle:
 
 - the vehicle's control stamped with period n, if it came in time;
 - otherwise the control it applied in the period before (the control is *late*, and counted);
@@ -15,7 +16,8 @@ import numpy as np
 
 
 class RealtimeControls:
-    """The controls of each realtime period (module docstring), with the counts the plant reports.
+    """
+    The controls of each realtime period (module docstring), with the counts the plant reports.
 
     :param n_vehicles: vehicles of the run, leader included.
     :param period_s: control period (s).

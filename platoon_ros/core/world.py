@@ -1,6 +1,8 @@
-"""The physical world of a run, one control period at a time: the plant (platoon_ros.core.plant),
-the lane with its events (platoon_ros.core.lane), the sensors (platoon_ros.core.sensors), the
-actuator saturation and collisions.
+"""
+The physical world of a run, one control period at a time.
+
+The plant (platoon_ros.core.plant), the lane with its events (platoon_ros.core.lane), the sensors
+(platoon_ros.core.sensors), the actuator saturation and collisions.
 
 The plant node and the offline simulator (platoon_ros.core.simulator.SampledDataLoop) both step a
 :class:`World`, so the plant's rule is written once. Per period ``n`` it gives
@@ -40,6 +42,8 @@ class World:
     def __init__(self, y0_m, v0_mps, model, limits, period_s, substeps=1, actuation_lag_s=0.0,
                  noise=SensorNoise(), seed=0, lane=None, keep_truth=False):
         """
+        Create the world.
+
         :param y0_m: initial positions (m), leader first.
         :param v0_mps: initial speeds (m/s).
         :param model: VehicleModel with one gamma and drag per vehicle.
@@ -68,7 +72,7 @@ class World:
 
     @classmethod
     def from_scenario(cls, scenario, keep_truth=False):
-        """The world of ``scenario`` at t = 0 (platoon_ros.core.scenario.Scenario)."""
+        """Return the world of ``scenario`` at t = 0 (platoon_ros.core.scenario.Scenario)."""
         lane = Lane(scenario.n_vehicles, scenario.outside,
                     scenario.events) if scenario.has_lane_events else None
         return cls(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model,
@@ -82,14 +86,21 @@ class World:
 
     @property
     def in_lane(self):
-        """Mask of the vehicles in the lane this period, leader first: those whose controls it needs
-        and that get readings (every vehicle without a lane)."""
+        """
+        Mask of the vehicles in the lane this period, leader first.
+
+        Those whose controls it needs and that get readings (every vehicle without a lane).
+        """
         return self._everyone if self._moving is None else self._moving
 
     def readings(self):
-        """The sensor readings of the current period, ``(gaps, rel_speeds, speeds)`` (m, m/s, m/s):
-        followers 1..n to their lane predecessors (NaN outside the lane), every vehicle's speed.
-        Draws the period's noise: call it once per period."""
+        """
+        Return the sensor readings of the current period.
+
+        ``(gaps, rel_speeds, speeds)`` (m, m/s, m/s): followers 1..n to their lane predecessors
+        (NaN outside the lane), every vehicle's speed. Draws the period's noise: call it once per
+        period.
+        """
         return self.sensors.read(self.true_gaps_m, self.true_rel_speeds_mps, self.plant.v)
 
     def controls(self, received):
@@ -141,9 +152,12 @@ class World:
         truth['u_applied'].append(applied)
 
     def truth(self):
-        """The ground truth kept so far (``keep_truth``), with the current state as its last row
-        (controls NaN: the run ends here): ``t`` (s), ``y`` (m), ``v`` (m/s), ``u`` commanded and
-        ``u_applied`` (m/s^2), one row per period, as arrays."""
+        """
+        Return the ground truth kept so far (``keep_truth``).
+
+        With the current state as its last row (controls NaN: the run ends here): ``t`` (s), ``y``
+        (m), ``v`` (m/s), ``u`` commanded and ``u_applied`` (m/s^2), one row per period, as arrays.
+        """
         n = self.plant.y.shape[0]
         rows = {key: list(values) for key, values in self._truth.items()}
         rows['t'].append(self.t_s)

@@ -1,10 +1,11 @@
-"""CDR bytes of the per-period messages, packed and read with ``struct``.
+"""
+CDR bytes of the per-period messages, packed and read with ``struct``.
 
 rclpy turns every received message into nested Python objects (Header, Time, Vector3, ...), about
 30 us per message here, and building one to publish costs another 10 us: at 10 ms periods and some
 40 messages per period that was most of the graph's CPU (bench/bench_graph.py). The nodes therefore
-publish the serialized bytes and subscribe with ``raw=True`` for the per-period topics, reading only
-the fields they use. The bytes are exactly what rclpy would send (plain CDR, little endian, as
+publish the serialized bytes and subscribe with ``raw=True`` for the per-period topics, reading
+only the fields they use. The bytes are exactly what rclpy would send (plain CDR, little endian, as
 rmw_fastrtps writes it; test/nodes/test_cdr.py compares them with ``rclpy.serialization``), so any
 other subscriber, a recorder or ``ros2 topic echo`` sees ordinary messages.
 
@@ -51,23 +52,33 @@ def _pad(offset, alignment):
 
 @functools.cache
 def _vector_layout(frame_id):
-    """``(Struct, frame bytes)`` of a Twist/AccelStamped with this frame_id: six float64 aligned to 8."""
+    """
+    ``(Struct, frame bytes)`` of a Twist/AccelStamped with this frame_id.
+
+    Six float64 aligned to 8.
+    """
     head, frame, offset = _header_format(frame_id)
     return struct.Struct(head + _pad(offset, 8) + '6d'), frame
 
 
 @functools.cache
 def _range_layout(frame_id):
-    """``(Struct, frame bytes)`` of a sensor_msgs/Range with this frame_id: uint8 radiation_type,
-    then five float32 from an offset aligned to 4."""
+    """
+    ``(Struct, frame bytes)`` of a sensor_msgs/Range with this frame_id.
+
+    Uint8 radiation_type, then five float32 from an offset aligned to 4.
+    """
     head, frame, offset = _header_format(frame_id)
     return struct.Struct(head + 'B' + _pad(offset + 1, 4) + '5f'), frame
 
 
 @functools.cache
 def _joint_state_layout(names):
-    """``(Struct, frame bytes, name fields)`` of a sensor_msgs/JointState with an empty frame_id,
-    these ``names`` (a tuple) and three float64 sequences as long."""
+    """
+    ``(Struct, frame bytes, name fields)`` of a sensor_msgs/JointState with an empty frame_id.
+
+    These ``names`` (a tuple) and three float64 sequences as long.
+    """
     head, frame, offset = _header_format('')
     fmt, strings = head + _pad(offset, 4) + 'I', []
     offset += -offset % 4 + 4
@@ -92,15 +103,22 @@ def stamped_vector(stamp_ns, frame_id, x):
 
 
 def range_reading(stamp_ns, frame_id, radiation_type, max_range, value):
-    """sensor_msgs/Range with ``range = value`` (float32), ``min_range`` and ``field_of_view`` 0."""
+    """
+    sensor_msgs/Range with ``range = value`` (float32).
+
+    ``min_range`` and ``field_of_view`` 0.
+    """
     packer, frame = _range_layout(frame_id)
     return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
                        len(frame), frame, radiation_type, 0.0, 0.0, max_range, value, 0.0)
 
 
 def joint_state(stamp_ns, names, position, velocity, effort):
-    """sensor_msgs/JointState with an empty frame_id, ``names`` (a tuple of str) and the three
-    float64 sequences (each as long as ``names``)."""
+    """
+    sensor_msgs/JointState with an empty frame_id.
+
+    ``names`` (a tuple of str) and the three float64 sequences (each as long as ``names``).
+    """
     packer, frame, strings = _joint_state_layout(names)
     count = len(names)
     return packer.pack(_ENCAPSULATION, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
@@ -123,7 +141,8 @@ def _refuse(data):
 
 
 class Rejections:
-    """The raw messages a node refused with :class:`EncodingError`: counted, the first one logged.
+    """
+    The raw messages a node refused with :class:`EncodingError`: counted, the first one logged.
 
     :param logger: the node's logger.
     """
@@ -156,7 +175,11 @@ def stamp_ns(data):
 
 
 def _after_header(data):
-    """Offset (after the encapsulation) just after the Header; refuses all but little-endian CDR."""
+    """
+    Offset (after the encapsulation) just after the Header.
+
+    Refuses all but little-endian CDR.
+    """
     identifier, length = _ID_FRAME_LENGTH.unpack_from(data)
     if identifier != _CDR_LE:
         _refuse(data)

@@ -1,4 +1,5 @@
-"""composed: every node of a node plan in one process and one executor (``platoon run --composed``).
+"""
+composed: every node of a node plan in one process and one executor (``platoon run --composed``).
 
 For large platoons: one process instead of one per node, the same node classes, names, namespaces,
 parameters and remappings as the separate processes. The plan comes as the JSON file that
@@ -19,8 +20,11 @@ NODE_CLASSES = {'plant': PlantNode, 'vehicle': VehicleNode, 'delay_relay': Delay
 
 
 def build_nodes(plan, nodes=None):
-    """Instantiate the plan's nodes (dicts with executable, name, namespace, parameters, remappings),
-    appending each to ``nodes`` as soon as it exists so that a failure half-way can clean up."""
+    """
+    Instantiate the plan's nodes (dicts with executable, name, namespace, parameters, remappings).
+
+    Appending each to ``nodes`` as soon as it exists so that a failure half-way can clean up.
+    """
     nodes = [] if nodes is None else nodes
     for spec in plan:
         cli_args = ['--ros-args', '-r', f"__node:={spec['name']}"]
@@ -34,7 +38,11 @@ def build_nodes(plan, nodes=None):
 
 
 def main(args=None):
-    """Run every node of the plan in this process until the plant ends the run, SIGINT or SIGTERM."""
+    """
+    Run every node of the plan in this process until the plant ends the run.
+
+    SIGINT or SIGTERM.
+    """
     argv = list(sys.argv if args is None else args)
     parse_node_args(__doc__ + '\nUsage: composed PLAN.json [--ros-args ...]', argv[:1] + argv[2:])
     if len(argv) < 2:

@@ -1,4 +1,5 @@
-"""Delay relay: emulates the radio link that carries vehicle k-1's control to vehicle k (Section V).
+"""
+Delay relay: emulates the radio link that carries vehicle k-1's control to vehicle k (Section V).
 
 Subscribes to ``input`` (the launcher remaps it to ``/vehicle_<k-1>/control``) and publishes
 every message it does not lose on ``output`` (remapped to ``/vehicle_<k>/predecessor_control``),
@@ -98,7 +99,8 @@ _VEHICLE_NAMESPACE = re.compile(r'/vehicle_(\d+)')
 
 
 class DelayRelay(Node):
-    """The relay of the module docstring: one node per link.
+    """
+    The relay of the module docstring: one node per link.
 
     :attr:`link` is the core link (platoon_ros.core.link: a LockstepLink or a RealtimeLink), the
     rule; the node moves bytes to and from it. Its :attr:`stats` are the link's
@@ -109,8 +111,12 @@ class DelayRelay(Node):
     """
 
     def __init__(self, **node_options) -> None:
-        """:param node_options: keyword arguments of ``rclpy.node.Node`` (``namespace``,
-            ``cli_args``, ``parameter_overrides``...), as the composed runner passes them."""
+        """
+        Create the delay relay.
+
+        :param node_options: keyword arguments of ``rclpy.node.Node`` (``namespace``,
+            ``cli_args``, ``parameter_overrides``...), as the composed runner passes them.
+        """
         super().__init__(NODE_NAME, **node_options)
         self._read_parameters()
         self.membership = RunMembership(self)
@@ -236,12 +242,20 @@ class DelayRelay(Node):
         return self.get_clock().now().nanoseconds
 
     def _on_input(self, msg: bytes) -> None:
-        """A message into the link: publish what it releases at once (and, in lockstep, the
-        watermarks it decides); the rest is held."""
+        """
+        Return a message into the link.
+
+        Publish what it releases at once (and, in lockstep, the watermarks it decides); the rest is
+        held.
+        """
         self._take(_cdr.stamp_ns(msg), msg)
 
     def _on_scheduled_input(self, source: int, msg: bytes) -> None:
-        """A control of ``source``: into the link when the lane schedule says so, in stamp order."""
+        """
+        Return a control of ``source``.
+
+        Into the link when the lane schedule says so, in stamp order.
+        """
         for stamp_ns, data in self._schedule.offer(source, _cdr.stamp_ns(msg), msg):
             self._take(stamp_ns, data)
 
@@ -266,7 +280,7 @@ class DelayRelay(Node):
             self._next_stats_tick_ns = tick_ns + interfaces.seconds_to_ns(self.stats_period_s)
 
     def _publish(self, output: Output) -> None:
-        """The released messages, then a watermark stamped with each tick that needs one."""
+        """Return the released messages, then a watermark stamped with each tick that needs one."""
         for data in output.released:
             self._output.publish(data)
         for tick_ns in output.watermarks:
@@ -274,8 +288,11 @@ class DelayRelay(Node):
                                                      math.nan))
 
     def _deliver_on_time(self) -> None:
-        """Realtime delivery thread: publish each held message at its due time, until stopped.
-        It publishes under the lock, so that no status counts a delivery not yet published."""
+        """
+        Realtime delivery thread: publish each held message at its due time, until stopped.
+
+        It publishes under the lock, so that no status counts a delivery not yet published.
+        """
         with self._lock:
             while not self._stopping:
                 now_ns = self._now_ns()
@@ -289,7 +306,8 @@ class DelayRelay(Node):
     # --- diagnostics -----------------------------------------------------------------------------
 
     def diagnostic_status(self) -> DiagnosticStatus:
-        """The link's status ``platoon/<link_name>`` as published on /diagnostics.
+        """
+        Return the link's status ``platoon/<link_name>`` as published on /diagnostics.
 
         Its values are platoon_ros.core.delay.link_status_values: the statistics, how many
         publishers the relay's ``input`` (and /clock in lockstep) and how many subscribers its
@@ -345,7 +363,11 @@ class DelayRelay(Node):
 
 
 def main(args=None) -> int:
-    """Run one relay until SIGINT or SIGTERM; exit status 2 (one line on stderr) on a bad parameter."""
+    """
+    Run one relay until SIGINT or SIGTERM.
+
+    Exit status 2 (one line on stderr) on a bad parameter.
+    """
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
     return run_nodes(lambda nodes: nodes.append(DelayRelay()), bad_input=ParameterError)

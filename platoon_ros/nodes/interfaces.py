@@ -1,4 +1,5 @@
-"""Topic names, message types, QoS profiles and time conventions of the platoon graph, defined once.
+"""
+Topic names, message types, QoS profiles and time conventions of the platoon graph, defined once.
 
 Per-vehicle topics are relative, so each vehicle's namespace (``/vehicle_<k>`` by default) and the
 usual remappings apply. docs/interfaces.md lists every topic with its publisher, subscribers and
@@ -181,7 +182,7 @@ RELAY_MESSAGE_TYPES = {'geometry_msgs/msg/AccelStamped': AccelStamped,
 
 
 def vehicle_namespace(k):
-    """Default namespace of vehicle k."""
+    """Return default namespace of vehicle k."""
     return f'/vehicle_{k}'
 
 

@@ -1,4 +1,5 @@
-"""Membership of a platoon run: which run a node belongs to, when it is ready, when it leaves.
+"""
+Membership of a platoon run: which run a node belongs to, when it is ready, when it leaves.
 
 ``platoon run`` gives every node of its plan the parameter ``run_id`` (new for each run) and
 announces the run on /platoon/run (interfaces.RUN: the run id and ``running``, then ``ended``),
@@ -13,11 +14,12 @@ latched for as long as it lives. Every node makes one :class:`RunMembership` in 
   its liveliness (``platoon run`` killed; interfaces.RUN_LEASE_S), it exits with status 0, within
   2 s of the end. A vehicle restarted by hand (``platoon rejoin``) so never outlives its run.
 
-Every node says once that it is ready (:meth:`RunMembership.announce_ready`, on /platoon/ready:
-its name and run id) when it has what it needs to take part and has heard its run (so that it
-will hear the run's end, even on a loaded machine where discovery takes seconds); the plant starts the run once every
-node of its ``ready_nodes`` has (:meth:`RunMembership.ready_nodes`). Without a ``run_id`` (a node
-started by hand, ``ros2 launch``) a node follows no run and announces itself with an empty id.
+Every node says once that it is ready (:meth:`RunMembership.announce_ready`, on /platoon/ready: its
+name and run id) when it has what it needs to take part and has heard its run (so that it will hear
+the run's end, even on a loaded machine where discovery takes seconds); the plant starts the run
+once every node of its ``ready_nodes`` has (:meth:`RunMembership.ready_nodes`). Without a
+``run_id`` (a node started by hand, ``ros2 launch``) a node follows no run and announces itself
+with an empty id.
 
 Test hook: the environment variable ``PLATOON_TEST_READY_DELAY=<node fqn>=<seconds>`` makes
 that one node block for that long (as a slow start-up would: its subscriptions exist, its
@@ -44,7 +46,8 @@ READY_DELAY_VARIABLE = 'PLATOON_TEST_READY_DELAY'
 
 
 class RunMembership:
-    """A node's membership of the run of its ``run_id`` parameter (module docstring).
+    """
+    A node's membership of the run of its ``run_id`` parameter (module docstring).
 
     :param node: the node; its ``exit_code`` attribute is set when it refuses a run.
     """
@@ -110,13 +113,19 @@ class RunMembership:
     # --- readiness -------------------------------------------------------------------------------
     @property
     def joined(self) -> bool:
-        """Whether the node has heard its run announced (always, without a ``run_id``): only then
-        will it hear the run's end."""
+        """
+        Whether the node has heard its run announced (always, without a ``run_id``).
+
+        Only then will it hear the run's end.
+        """
         return not self.run_id or self.run_id in self._runs
 
     def announce_ready(self) -> None:
-        """Say on /platoon/ready that this node has everything it needs to take part, as soon as it
-        has also heard its run (:attr:`joined`); once, later calls do nothing."""
+        """
+        Say on /platoon/ready that this node has everything it needs to take part.
+
+        As soon as it has also heard its run (:attr:`joined`); once, later calls do nothing.
+        """
         if self._want_ready:
             return
         self._want_ready = True
@@ -135,8 +144,11 @@ class RunMembership:
             self._ready_pub.publish(KeyValue(key=self.fqn, value=self.run_id))
 
     def ready_nodes(self) -> set[str]:
-        """The fully qualified names of the nodes of this node's run that said they are ready; the
-        set fills as their announcements arrive (the subscription is made on the first call)."""
+        """
+        Return the fully qualified names of the nodes of this node's run that said they are ready.
+
+        The set fills as their announcements arrive (the subscription is made on the first call).
+        """
         if self._ready is None:
             self._ready = set()
             self.node.create_subscription(KeyValue, ifc.READY, self._on_ready, ifc.READY_QOS)
@@ -148,6 +160,6 @@ class RunMembership:
 
 
 def _test_ready_delay_s(fqn: str) -> float:
-    """The test hook's delay for node ``fqn`` (s; 0 unless the hook names it)."""
+    """Return the test hook's delay for node ``fqn`` (s; 0 unless the hook names it)."""
     name, _, seconds = os.environ.get(READY_DELAY_VARIABLE, '').rpartition('=')
     return float(seconds) if name == fqn else 0.0

@@ -1,13 +1,16 @@
-"""parameter_tables: the parameter tables of docs/interfaces.md, generated from what the nodes declare.
+"""
+parameter_tables: the parameter tables of docs/interfaces.md.
+
+Generated from what the nodes declare.
 
 ``python -m platoon_ros.nodes.parameter_tables [--check] [DOC]`` builds the vehicle (a leader and a
 follower), the plant and the delay relay in this process with their default parameters, lists what
 each declared (:func:`platoon_ros.nodes.parameters.parameter_rows`: name, type, default, range,
-description) and writes the tables between the markers ``<!-- parameters: NODE -->`` and
-``<!-- end parameters: NODE -->`` of DOC (default: docs/interfaces.md of this checkout). With
-``--check`` it writes nothing and exits 1, naming the tables, if the document is not current
-(test/nodes/test_parameter_tables.py checks the same). Run it under ``source scripts/ros_env.sh``: the nodes
-join the ROS domain of the environment for as long as they are listed.
+description) and writes the tables between the markers ``<!-- parameters: NODE -->`` and ``<!-- end
+parameters: NODE -->`` of DOC (default: docs/interfaces.md of this checkout). With ``--check`` it
+writes nothing and exits 1, naming the tables, if the document is not current
+(test/nodes/test_parameter_tables.py checks the same). Run it under ``source scripts/ros_env.sh``:
+the nodes join the ROS domain of the environment for as long as they are listed.
 """
 import argparse
 from pathlib import Path
@@ -47,9 +50,13 @@ def node_rows(context, cls, namespace, overrides):
 
 
 def table(context, instances):
-    """The markdown table of one node's instances: each parameter once, in declaration order, its
-    default from the first instance (built without overrides); a parameter only some instances
-    declare says which in its meaning (``leader:``, ``follower:``)."""
+    """
+    Return the markdown table of one node's instances.
+
+    Each parameter once, in declaration order, its default from the first instance (built without
+    overrides); a parameter only some instances declare says which in its meaning (``leader:``,
+    ``follower:``).
+    """
     rows = {}
     seen = {}
     for title, cls, namespace, overrides in instances:
@@ -66,7 +73,11 @@ def table(context, instances):
 
 
 def render(text, tables):
-    """``text`` with each table put between its markers; ValueError if a node's markers are missing."""
+    """
+    ``text`` with each table put between its markers.
+
+    ValueError if a node's markers are missing.
+    """
     for node, body in tables.items():
         pattern = re.compile(
             rf'(<!-- parameters: {node} -->\n).*?(\n<!-- end parameters: {node} -->)', re.S)
@@ -78,7 +89,11 @@ def render(text, tables):
 
 
 def tables(context):
-    """The table of every node of :data:`INSTANCES`, built in the initialised rclpy ``context``."""
+    """
+    Return the table of every node of :data:`INSTANCES`.
+
+    Built in the initialised rclpy ``context``.
+    """
     return {node: table(context, instances) for node, instances in INSTANCES.items()}
 
 

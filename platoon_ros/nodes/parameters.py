@@ -1,12 +1,14 @@
-"""Declaring node parameters with descriptors, and one error type for bad values.
+"""
+Declaring node parameters with descriptors, and one error type for bad values.
 
-Each node declares its parameters in one place with :func:`declare` (a description, a type from
-the default, a range for numbers) and validates cross-parameter rules right after; a bad value
-raises :class:`ParameterError` naming the parameter and what was expected, which the node's
-``main`` prints before exiting with status 2. The settings of core's dataclasses (platoon_ros.core.fields)
-are declared from their fields by :func:`declare_settings` and built, checked by the scenario schema's
-own code, by :func:`read_settings`: their names, defaults, descriptions and ranges are written once,
-in core. :func:`parameter_rows` lists what a node declared, for the tables of docs/interfaces.md.
+Each node declares its parameters in one place with :func:`declare` (a description, a type from the
+default, a range for numbers) and validates cross-parameter rules right after; a bad value raises
+:class:`ParameterError` naming the parameter and what was expected, which the node's ``main``
+prints before exiting with status 2. The settings of core's dataclasses (platoon_ros.core.fields)
+are declared from their fields by :func:`declare_settings` and built, checked by the scenario
+schema's own code, by :func:`read_settings`: their names, defaults, descriptions and ranges are
+written once, in core. :func:`parameter_rows` lists what a node declared, for the tables of
+docs/interfaces.md.
 """
 import math
 
@@ -26,12 +28,14 @@ class ParameterError(ValueError):
 
 
 def declare(node, name, default, description, low=None, high=None, choices=None, constraint=None):
-    """Declare parameter ``name`` with a descriptor and return its value.
+    """
+    Declare parameter ``name`` with a descriptor and return its value.
 
     :param default: the default value; its type is the parameter's type (float, int, bool, str,
         or a list of floats); or a ``Parameter.Type`` for a parameter without default (its
         value is then None when unset).
-    :param low, high: inclusive range for a float or int parameter (shown by ``ros2 param describe``).
+    :param low, high: inclusive range for a float or int parameter (shown by ``ros2 param
+        describe``).
     :param choices: allowed values of a string parameter.
     :param constraint: the range in words (``> 0``) where ``low`` and ``high`` cannot say it all;
         checked by the caller.

@@ -1,8 +1,11 @@
-"""plant: the physical world of the platoon. It steps the core's World (platoon_ros.core.world, the
-offline simulator's too: the RK4 plant, the actuator limits and saturation, the lane and its
-events, the seeded sensor model, collisions) with each vehicle's latest control, publishes every
-vehicle's readings (speedometer, and the follower's LIDAR gap and relative speed) and the ground
-truth, and ends the run at its duration or at a collision (gap <= 0).
+"""
+plant: the physical world of the platoon.
+
+It steps the core's World (platoon_ros.core.world, the offline simulator's too: the RK4 plant, the
+actuator limits and saturation, the lane and its events, the seeded sensor model, collisions) with
+each vehicle's latest control, publishes every vehicle's readings (speedometer, and the follower's
+LIDAR gap and relative speed) and the ground truth, and ends the run at its duration or at a
+collision (gap <= 0).
 
 lockstep (sim time)
     The plant owns /clock. For period n it publishes /clock = t_n, the readings and the ground
@@ -24,12 +27,12 @@ the core plant's first-order lag, as in the offline simulator.
 
 Watchdog (the rule is platoon_ros.core.watchdog's). In realtime a vehicle whose newest control is
 more than ``watchdog_s`` older than the period (by its stamp) is *silent*: its node died, hangs or
-lost its link. The plant then applies ``fail_safe_mps2`` to it (its own emergency controller braking
-it, with no reverse) until a fresh control comes, logs both changes and lists the silent vehicles on its /diagnostics status
-(``platoon/plant``, every ``diagnostics_period_s`` and at each change); the run goes on. In
-lockstep the plant waits for every control, so a silent vehicle stops the run: after
-``lockstep_timeout_s`` of wall time without the controls of the current period the plant ends the
-run with an error that names the vehicles it waits for, and exits with status 3.
+lost its link. The plant then applies ``fail_safe_mps2`` to it (its own emergency controller
+braking it, with no reverse) until a fresh control comes, logs both changes and lists the silent
+vehicles on its /diagnostics status (``platoon/plant``, every ``diagnostics_period_s`` and at each
+change); the run goes on. In lockstep the plant waits for every control, so a silent vehicle stops
+the run: after ``lockstep_timeout_s`` of wall time without the controls of the current period the
+plant ends the run with an error that names the vehicles it waits for, and exits with status 3.
 
 The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
 /clock, and ``recorders`` nodes, named ``recorder...``, to every platoon topic that has publishers
@@ -326,10 +329,12 @@ class PlantNode(Node):
         return ifc.to_stamp(self._stamp_ns())
 
     def _publish_period(self):
-        """Publish /clock, the readings and the ground truth of the current period (the world's).
+        """
+        Publish /clock, the readings and the ground truth of the current period (the world's).
 
         The readings go out as serialized bytes (platoon_ros.nodes._cdr): the same messages,
-        without building Python message objects each period."""
+        without building Python message objects each period.
+        """
         self._held = False
         stamp_ns = self._stamp_ns()
         if self._clock_pub is not None:
@@ -354,7 +359,11 @@ class PlantNode(Node):
         self._publish_truth()
 
     def _publish_truth(self):
-        """The ground truth of the current period: y, v and the controls commanded for the period before."""
+        """
+        Return the ground truth of the current period.
+
+        Y, v and the controls commanded for the period before.
+        """
         plant = self.world.plant
         self._publish_recorded(
             self._truth_pub, ifc.GROUND_TRUTH,
@@ -362,7 +371,11 @@ class PlantNode(Node):
                              self._commanded.tolist()))
 
     def _publish_recorded(self, pub, topic, data):
-        """Publish the serialized message ``data`` on ``topic`` and, with ``output_path``, keep it for it."""
+        """
+        Publish the serialized message ``data`` on ``topic`` and, with ``output_path``.
+
+        Keep it for it.
+        """
         pub.publish(data)
         if self.output_path:
             self._published.append((topic, time.time_ns(), data))
@@ -403,8 +416,12 @@ class PlantNode(Node):
         self._step(u)
 
     def _step(self, u):
-        """One period of the world (platoon_ros.core.world) with the controls ``u``, then the next
-        period's messages, in lockstep once the recorders hold enough (:meth:`_recorders_allow`)."""
+        """
+        One period of the world (platoon_ros.core.world) with the controls ``u``.
+
+        Then the next period's messages, in lockstep once the recorders hold enough
+        (:meth:`_recorders_allow`).
+        """
         self._commanded = u
         self._latest, events = self.world.step(u)
         for _, event, follower in events:
@@ -429,10 +446,13 @@ class PlantNode(Node):
 
     # --- recording backpressure (lockstep, ``recorders`` > 0) ------------------------------------
     def _recorders_allow(self, n):
-        """Whether period n may start: without a recording gate always; with one once ``recorders``
-        recorders hold the ground truth of period ``n - recorder_window``
-        (platoon_ros.nodes.interfaces.recorder_window_periods), so that no publisher of the graph
-        overwrites a message a recorder has not received yet."""
+        """
+        Whether period n may start: without a recording gate always.
+
+        With one once ``recorders`` recorders hold the ground truth of period ``n -
+        recorder_window`` (platoon_ros.nodes.interfaces.recorder_window_periods), so that no
+        publisher of the graph overwrites a message a recorder has not received yet.
+        """
         if not self._gated:
             return True
         return self._recorded_period() >= n - self.recorder_window
@@ -452,8 +472,11 @@ class PlantNode(Node):
             self._close()
 
     def _check_lockstep_progress(self):
-        """Lockstep watchdog (wall clock): end the run if the current period waits too long, for
-        controls or for the recorders."""
+        """
+        Lockstep watchdog (wall clock).
+
+        End the run if the current period waits too long, for controls or for the recorders.
+        """
         if self.t0_ns is None or (self.finished and not self._closing):
             return
         now_s = self._wall.now().nanoseconds * 1e-9
@@ -484,7 +507,7 @@ class PlantNode(Node):
         )
 
     def _publish_status(self):
-        """The platoon/plant status: periods, silent vehicles, late controls."""
+        """Return the platoon/plant status: periods, silent vehicles, late controls."""
         silent = [int(k) for k in np.flatnonzero(self.realtime.silent)]
         status = DiagnosticStatus(name='platoon/plant', hardware_id='plant', values=[
             KeyValue(key='period', value=str(self.period)),
@@ -503,8 +526,12 @@ class PlantNode(Node):
 
     # --- end -------------------------------------------------------------------------------------
     def _finish(self, reason, wait_for_recorders=True):
-        """End the run: the final status, the record at ``output_path``; then, in lockstep with recorders,
-        wait until they hold the last period (``_close`` when they do) so that the bag is whole."""
+        """
+        End the run: the final status, the record at ``output_path``.
+
+        Then, in lockstep with recorders, wait until they hold the last period (``_close`` when
+        they do) so that the bag is whole.
+        """
         self.finished = True
         collision = self.world.collision
         failed = collision is not None or self.exit_code != 0
@@ -539,8 +566,12 @@ class PlantNode(Node):
         request_shutdown(self.context)
 
     def _write_output(self):
-        """Write what the plant published on /plant/start_time, /plant/ground_truth and its final status
-        to the bag ``output_path``, in publication order, each with its wall time of publication."""
+        """
+        Write what the plant published on /plant/start_time.
+
+        /plant/ground_truth and its final status to the bag ``output_path``, in publication order,
+        each with its wall time of publication.
+        """
         qos = {ifc.START_TIME: ifc.LATCHED_QOS, ifc.GROUND_TRUTH: ifc.PERIODIC_QOS,
                ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS}
         with BagWriter(self.output_path) as bag:
@@ -552,8 +583,11 @@ class PlantNode(Node):
 
 
 def main(args=None):
-    """Run the plant until the run ends, SIGINT or SIGTERM; exit status 2 (one line on stderr) on a
-    bad parameter, the node's ``exit_code`` otherwise."""
+    """
+    Run the plant until the run ends, SIGINT or SIGTERM.
+
+    Exit status 2 (one line on stderr) on a bad parameter, the node's ``exit_code`` otherwise.
+    """
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
     sys.exit(run_nodes(lambda nodes: nodes.append(PlantNode()), bad_input=ParameterError))

@@ -1,4 +1,5 @@
-"""Recorder node: writes the topics it discovers into a rosbag2-layout MCAP bag.
+"""
+Recorder node: writes the topics it discovers into a rosbag2-layout MCAP bag.
 
 Every ``discovery_period_s`` it lists the graph's topics and subscribes, with serialized
 (``raw``) callbacks, to each selected topic that has publishers (by default every topic of the
@@ -49,8 +50,12 @@ class RecorderConfig:
     queue_depth: int
 
     def selects(self, topic: str) -> bool:
-        """Whether ``topic`` is to be recorded: named in ``topics``, or visible and fully
-        matching ``topic_regex``; and not matching ``exclude_regex``."""
+        """
+        Whether ``topic`` is to be recorded.
+
+        Named in ``topics``, or visible and fully matching ``topic_regex``; and not matching
+        ``exclude_regex``.
+        """
         if self.exclude_regex is not None and self.exclude_regex.fullmatch(topic):
             return False
         if topic in self.topics:
@@ -60,7 +65,8 @@ class RecorderConfig:
 
 
 class Recorder(Node):
-    """Discovers topics and records them into one bag.
+    """
+    Discovers topics and records them into one bag.
 
     Parameters (all read once, at start):
     ``output_dir`` (bag directory, created; default ``rosbag2_<local date-time>``),
@@ -74,8 +80,12 @@ class Recorder(Node):
     """
 
     def __init__(self, **node_options) -> None:
-        """:param node_options: keyword arguments of ``rclpy.node.Node`` (``parameter_overrides``
-            for ``platoon record``, which runs the recorder in its own process)."""
+        """
+        Create the recorder.
+
+        :param node_options: keyword arguments of ``rclpy.node.Node`` (``parameter_overrides``
+            for ``platoon record``, which runs the recorder in its own process).
+        """
         super().__init__('recorder', **node_options)
         self.config = self._read_parameters()
         self._writer = BagWriter(
@@ -211,8 +221,12 @@ class Recorder(Node):
             f'{qos.reliability.name.lower()}/{qos.durability.name.lower()}')
 
     def _acknowledging(self, record):
-        """``record`` followed by the acknowledgement of what is now written: the ground truth's
-        stamp on RECORDER_PROGRESS (backpressure for the lockstep plant; docs/architecture.md)."""
+        """
+        ``record`` followed by the acknowledgement of what is now written.
+
+        The ground truth's stamp on RECORDER_PROGRESS (backpressure for the lockstep plant;
+        docs/architecture.md).
+        """
         progress, message = self._progress, self._progress_msg
 
         def record_and_acknowledge(data: bytes) -> None:
@@ -240,8 +254,11 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Run the recorder until SIGINT or SIGTERM, then finish the bag; exit status 2 (one line on
-    stderr) on a bad parameter."""
+    """
+    Run the recorder until SIGINT or SIGTERM, then finish the bag.
+
+    Exit status 2 (one line on stderr) on a bad parameter.
+    """
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
     sys.exit(run_nodes(lambda nodes: nodes.append(Recorder()), bad_input=(ValueError, BagError)))

@@ -1,4 +1,5 @@
-"""How every platoon_ros node spins, ends its run, and parses its command line.
+"""
+How every platoon_ros node spins, ends its run, and parses its command line.
 
 Every node's ``main`` follows ``demo_nodes_py``, with the start-up and shutdown cases in one place,
 :func:`run_nodes`::
@@ -108,7 +109,8 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class _SignalReceived(BaseException):
-    """Raised in the main thread by SIGINT or SIGTERM while :func:`spin` runs.
+    """
+    Raised in the main thread by SIGINT or SIGTERM while :func:`spin` runs.
 
     A BaseException, like KeyboardInterrupt, so that ``except Exception`` in a callback does not
     swallow it.
@@ -116,7 +118,8 @@ class _SignalReceived(BaseException):
 
 
 class _SpinSignalHandlers:
-    """Python handlers for SIGINT and SIGTERM chained under rclpy's.
+    """
+    Python handlers for SIGINT and SIGTERM chained under rclpy's.
 
     :attr:`received` lists the signals received while installed: each one only asks the run to
     end (rclpy's handler shuts the context down), so a second signal right after the first (a
@@ -156,7 +159,7 @@ class _SpinSignalHandlers:
             self._arm(self.received[0])
 
     def stop_spinning(self) -> None:
-        """The spin is over: no escalation, signals are only recorded."""
+        """Return the spin is over: no escalation, signals are only recorded."""
         self._spinning = False
         self._raise_next = False
         if self._escalation is not None:
@@ -189,7 +192,8 @@ _process_handlers: _SpinSignalHandlers | None = None
 
 
 def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None) -> None:
-    """Execute the nodes' callbacks until shutdown; return on SIGINT, SIGTERM or shutdown.
+    """
+    Execute the nodes' callbacks until shutdown; return on SIGINT, SIGTERM or shutdown.
 
     Returns at most about :data:`SPIN_PERIOD_S` after the nodes' context is shut down (a
     signal, :func:`request_shutdown`, ``rclpy.shutdown``), also when no message ever arrives
@@ -252,17 +256,18 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
 
 
 def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | tuple = ()) -> int:
-    """Build a process's nodes, spin them until shutdown, destroy them and shut rclpy down.
+    """
+    Build a process's nodes, spin them until shutdown, destroy them and shut rclpy down.
 
-    The process's main loop (call it once, from ``main``, after ``rclpy.init``): from its call
-    on, SIGINT and SIGTERM only ask the run to end, during start-up, the spin and the cleanup
-    alike, and its handlers stay installed until the process exits, so that a second signal
-    right after the first (``ros2 launch`` forwarding the terminal's Ctrl-C) interrupts neither
-    the nodes' construction nor ``destroy_node``: the process exits with its status, without a
-    traceback; it returns with both signals ignored (Python's finalization would otherwise put
-    their default action back). A signal during start-up is a clean exit: the nodes built so far are destroyed
-    without spinning (building on a context the signal has just shut down raises RCLError,
-    which is that exit too).
+    The process's main loop (call it once, from ``main``, after ``rclpy.init``): from its call on,
+    SIGINT and SIGTERM only ask the run to end, during start-up, the spin and the cleanup alike,
+    and its handlers stay installed until the process exits, so that a second signal right after
+    the first (``ros2 launch`` forwarding the terminal's Ctrl-C) interrupts neither the nodes'
+    construction nor ``destroy_node``: the process exits with its status, without a traceback; it
+    returns with both signals ignored (Python's finalization would otherwise put their default
+    action back). A signal during start-up is a clean exit: the nodes built so far are destroyed
+    without spinning (building on a context the signal has just shut down raises RCLError, which is
+    that exit too).
 
     :param build: creates the nodes (after ``rclpy.init``) and appends each to the list it is
         given, so that those built before an error are destroyed too.
@@ -307,7 +312,8 @@ def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | 
 
 
 def request_shutdown(context: Context | None = None) -> None:
-    """End the run of this process: shut ``context`` down so that :func:`spin` returns.
+    """
+    End the run of this process: shut ``context`` down so that :func:`spin` returns.
 
     Safe to call from a callback (e.g. a plant node whose scenario is over) or another thread,
     and more than once. Messages published just before may not reach their subscribers; a node
@@ -320,7 +326,8 @@ def request_shutdown(context: Context | None = None) -> None:
 
 
 def parse_node_args(description: str, argv: Sequence[str] | None = None) -> argparse.Namespace:
-    """Parse a node's command line without ROS arguments; ``--help`` prints usage and exits 0.
+    """
+    Parse a node's command line without ROS arguments; ``--help`` prints usage and exits 0.
 
     Call it before ``rclpy.init`` so that ``--help`` works without a ROS graph. Nodes take
     their settings as ROS parameters, so any argument other than ``--help`` and the ROS ones

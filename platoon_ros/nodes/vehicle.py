@@ -1,17 +1,18 @@
-"""vehicle: one vehicle of the platoon, the leader (index 0) or a follower (index k >= 1).
+"""
+vehicle: one vehicle of the platoon, the leader (index 0) or a follower (index k >= 1).
 
 The node moves messages to and from its law, a platoon_ros.core.law.VehicleLaw chosen once: the
 leader's profile (platoon_ros.core.leader.Leader) for index 0, else the follower law of its
-``controller`` parameter from platoon_ros.core.follower.FOLLOWER_LAWS: ``paper`` (default),
-``u_k = u_{k-1}(t - theta) + u_k^l`` (platoon_ros.core.follower), or a comparison law of
-platoon_ros.core.baselines (``acc``, ``ploeg``, ``path``, gains ``acc.*``, ``ploeg.*``, ``path.*``).
-Once per control period it publishes the law's control on ``control``, stamped with the sample
-time. Its inputs are the readings its law needs (a follower's ``gap``, ``gap_rate``, ``speed``; the
-leader's ``speed``, which triggers its period) and the links its law needs, each through a delay
-relay: the predecessor's control (``predecessor_control``; not acc) and, for path, the leader's
-control and speed (``leader_control``, ``leader_speed``) of the same period. It learns the models
-its law needs from latched ``model`` topics (``predecessor_model``, path also ``leader_model``) and
-publishes its own.
+``controller`` parameter from platoon_ros.core.follower.FOLLOWER_LAWS: ``paper`` (default), ``u_k =
+u_{k-1}(t - theta) + u_k^l`` (platoon_ros.core.follower), or a comparison law of
+platoon_ros.core.baselines (``acc``, ``ploeg``, ``path``, gains ``acc.*``, ``ploeg.*``,
+``path.*``). Once per control period it publishes the law's control on ``control``, stamped with
+the sample time. Its inputs are the readings its law needs (a follower's ``gap``, ``gap_rate``,
+``speed``; the leader's ``speed``, which triggers its period) and the links its law needs, each
+through a delay relay: the predecessor's control (``predecessor_control``; not acc) and, for path,
+the leader's control and speed (``leader_control``, ``leader_speed``) of the same period. It learns
+the models its law needs from latched ``model`` topics (``predecessor_model``, path also
+``leader_model``) and publishes its own.
 
 Periods are computed in order. In lockstep a follower waits for each link's sample of period
 ``n - theta/period`` until it has it or that relay's watermark for t_n says it will not come in
@@ -66,7 +67,11 @@ MODEL_TOPICS = {'predecessor': ifc.PREDECESSOR_MODEL, 'leader': ifc.LEADER_MODEL
 
 
 class VehicleNode(Node):
-    """One vehicle: parameters, its law (a core VehicleLaw), and the topics of platoon_ros.nodes.interfaces."""
+    """
+    One vehicle: parameters, its law (a core VehicleLaw).
+
+    And the topics of platoon_ros.nodes.interfaces.
+    """
 
     def __init__(self, **node_options):
         super().__init__('vehicle', **node_options)
@@ -186,8 +191,12 @@ class VehicleNode(Node):
                 f'got controller {controller.law}')
 
     def _read_controller(self):
-        """The ``controller`` law and every comparison law's gains, validated as the scenario's
-        ``controller`` section is (platoon_ros.core.scenario.controller_from_dict)."""
+        """
+        Return the ``controller`` law and every comparison law's gains.
+
+        Validated as the scenario's ``controller`` section is
+        (platoon_ros.core.scenario.controller_from_dict).
+        """
         raw = {
             'law': declare(
                 self, 'controller', 'paper', "control law: the paper's, or a comparison law "
@@ -204,8 +213,12 @@ class VehicleNode(Node):
                                  err.message) from None
 
     def _read_leader(self):
-        """The leader profile of the ``leader.*`` parameters, validated as the scenario's ``leader``
-        section is; only the chosen profile's fields are read."""
+        """
+        Return the leader profile of the ``leader.*`` parameters.
+
+        Validated as the scenario's ``leader`` section is; only the chosen profile's fields are
+        read.
+        """
         raw = declare_settings(self, LeaderProfile, 'leader.')
         try:
             return leader_from_dict(raw, source=self.get_name(), select=True)
@@ -230,8 +243,11 @@ class VehicleNode(Node):
         self._advance()
 
     def _join_if_running(self, t0_ns):
-        """Realtime: a node started (or restarted) after the run began starts at the current period,
-        from the current measurements, instead of replaying the readings it was sent since t0."""
+        """
+        Realtime: a node started (or restarted) after the run began starts at the current period.
+
+        From the current measurements, instead of replaying the readings it was sent since t0.
+        """
         current = (rclpy.clock.Clock().now().nanoseconds - t0_ns) // self.period_ns
         if current * self.period_s <= JOIN_AFTER_S:
             return
@@ -242,7 +258,11 @@ class VehicleNode(Node):
             'after its start)')
 
     def _on_reading(self, key, value_of, data):
-        """A reading ``key`` (platoon_ros.core.inputs): offer it and compute what is complete."""
+        """
+        Return a reading ``key`` (platoon_ros.core.inputs).
+
+        Offer it and compute what is complete.
+        """
         stamp = _cdr.stamp_ns(data)
         reason = self.inputs.offer(stamp, key, value_of(data))
         if reason is not None:
@@ -252,7 +272,7 @@ class VehicleNode(Node):
         self._advance()
 
     def _on_link_sample(self, link, data):
-        """A sample (or, in lockstep, a watermark) from the relay of ``link``."""
+        """Return a sample (or, in lockstep, a watermark) from the relay of ``link``."""
         stamp, value = _cdr.stamp_ns(data), _cdr.vector_x(data)
         if _cdr.frame_id(data) == ifc.WATERMARK_FRAME:
             self._watermark_ns[link] = max(self._watermark_ns[link], stamp)
@@ -273,7 +293,11 @@ class VehicleNode(Node):
                 throttle_duration_sec=1.0)
 
     def _model(self, msg, whose):
-        """The VehicleModel of a ``model`` message, or None (logged) if it is not two finite values >= 0."""
+        """
+        Return the VehicleModel of a ``model`` message.
+
+        Or None (logged) if it is not two finite values >= 0.
+        """
         model = _model_of(msg)
         if model is None:
             self.get_logger().error(
@@ -282,7 +306,11 @@ class VehicleNode(Node):
         return model
 
     def _on_model(self, role, msg):
-        """The latched model of the ``predecessor`` or the ``leader``; the law may refuse a predecessor."""
+        """
+        Return the latched model of the ``predecessor`` or the ``leader``.
+
+        The law may refuse a predecessor.
+        """
         model = self._model(msg, f'a {role}')
         if model is None:
             return
@@ -330,8 +358,12 @@ class VehicleNode(Node):
             self.membership.announce_ready()
 
     def _follow_schedule(self, n):
-        """With a predecessor schedule: follow the predecessor it gives for period n (retargeting the
-        law when it changes); False while that predecessor's model is not in yet."""
+        """
+        With a predecessor schedule.
+
+        Follow the predecessor it gives for period n (retargeting the law when it changes); False
+        while that predecessor's model is not in yet.
+        """
         source = predecessor_at(self.schedule, n)
         if source == self._scheduled_source:
             return True
@@ -348,8 +380,11 @@ class VehicleNode(Node):
 
     # --- the law, period by period ---------------------------------------------------------------
     def _advance(self, give_up=False):
-        """Compute every period whose inputs are in, in order. ``give_up``: the realtime wait for the
-        link samples of the next period is over."""
+        """
+        Compute every period whose inputs are in, in order.
+
+        ``give_up``: the realtime wait for the link samples of the next period is over.
+        """
         inputs, law = self.inputs, self.law
         while inputs.complete(inputs.next_period):
             n = inputs.next_period
@@ -460,16 +495,23 @@ def _model_layout():
 
 
 def _model_of(msg):
-    """The VehicleModel of a ``model`` message ``[gamma, drag]``, or None if it is not two finite
-    values >= 0."""
+    """
+    Return the VehicleModel of a ``model`` message ``[gamma, drag]``.
+
+    Or None if it is not two finite values >= 0.
+    """
     if len(msg.data) != 2 or not all(math.isfinite(x) and x >= 0.0 for x in msg.data):
         return None
     return VehicleModel(float(msg.data[0]), float(msg.data[1]))
 
 
 def main(args=None):
-    """Run one vehicle until SIGINT or SIGTERM; exit status 2 (one line on stderr) on a bad parameter
-    or a predecessor model it refuses to follow."""
+    """
+    Run one vehicle until SIGINT or SIGTERM.
+
+    Exit status 2 (one line on stderr) on a bad parameter or a predecessor model it refuses to
+    follow.
+    """
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
     sys.exit(run_nodes(lambda nodes: nodes.append(VehicleNode()), bad_input=ParameterError))

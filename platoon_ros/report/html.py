@@ -1,5 +1,9 @@
-"""``index.html`` of ``platoon report --plots DIR``: the plots and the numbers of a recorded run on one
-plain HTML page (no script), images referenced by paths relative to the page."""
+"""
+``index.html`` of ``platoon report --plots DIR``.
+
+The plots and the numbers of a recorded run on one plain HTML page (no script), images referenced
+by paths relative to the page.
+"""
 import html
 import math
 from pathlib import Path
@@ -63,9 +67,11 @@ _STYLE = (
 
 
 def write_index(report, images, out_dir):
-    """Write ``out_dir/index.html`` for a report of ``platoon report`` and return its path.
+    """
+    Write ``out_dir/index.html`` for a report of ``platoon report`` and return its path.
 
-    :param report: the report dict (summary keys, ``followers``, ``links``, ``topics``, ``warnings``).
+    :param report: the report dict (summary keys, ``followers``, ``links``, ``topics``,
+        ``warnings``).
     :param images: PNG files to show, referenced relative to ``out_dir``.
     """
     out_dir = Path(out_dir)
@@ -132,7 +138,11 @@ def _table(headers, rows, escape_header=True):
 
 
 def _cell(value):
-    """A value as the page shows it: floats with 6 significant digits, lists joined, None as '-'."""
+    """
+    Return a value as the page shows it.
+
+    Floats with 6 significant digits, lists joined, None as '-'.
+    """
     if value is None:
         return '-'
     if isinstance(value, float):

@@ -1,4 +1,5 @@
-"""PNG plots like the paper's figures, from a run's time series (matplotlib, Agg backend).
+"""
+PNG plots like the paper's figures, from a run's time series (matplotlib, Agg backend).
 
 Absolute plot: positions (m), speeds (m/s) and controls (m/s^2) of every vehicle. Relative plot:
 gaps z_k (m), relative speeds z_k^v (m/s) and local controls u_k^l (m/s^2) of every follower; with
@@ -85,7 +86,8 @@ def plot_tuning(report, path):
 
 
 def plot_comparison_errors(times, errors, labels, path, title):
-    """Spacing errors (m) of every follower, one panel per combination of ``platoon compare``.
+    """
+    Spacing errors (m) of every follower, one panel per combination of ``platoon compare``.
 
     :param times: per combination, the sample times (s).
     :param errors: per combination, samples x followers spacing errors (m).

@@ -11,8 +11,12 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def start_recorder(group, bag: Path, *params: str, name: str = 'recorder'):
-    """Start the recorder node writing ``bag``: discovery every 0.1 s, chunks flushed every
-    0.1 s, plus ROS parameters ``params`` given as ``'name:=value'``."""
+    """
+    Start the recorder node writing ``bag``.
+
+    Discovery every 0.1 s, chunks flushed every 0.1 s, plus ROS parameters ``params`` given as
+    ``'name:=value'``.
+    """
     return group.start_python(
         name, '-m', 'platoon_ros.nodes.recorder', '--ros-args',
         '-p', f'output_dir:={bag}', '-p', 'discovery_period_s:=0.1',

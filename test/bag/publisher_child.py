@@ -1,4 +1,5 @@
-"""Test child: publishes the sample topics (test/bag/samples.py) in rounds at a fixed rate.
+"""
+Test child: publishes the sample topics (test/bag/samples.py) in rounds at a fixed rate.
 
 Round ``i`` publishes ``sample_message(topic, i)`` on every topic (or those of ``--topics``),
 rounds ``1 / rate`` apart.

@@ -25,7 +25,7 @@ PERIOD_NS = 1_000_000  # one message every 1 ms, topics in turn
 
 
 def sample_message(topic: str, i: int):
-    """The ``i``-th message of ``topic``, with content that depends on ``i``."""
+    """Return the ``i``-th message of ``topic``, with content that depends on ``i``."""
     stamp = Time(sec=1_700_000_000 + i // 1000, nanosec=(i % 1000) * 1_000_000)
     if topic == '/vehicle_1/accel':
         msg = AccelStamped()
@@ -58,7 +58,8 @@ def sample_message(topic: str, i: int):
 
 
 def write_sample_bag(path: Path, per_topic: int, **writer_options) -> dict[str, list[bytes]]:
-    """Write ``per_topic`` messages on each of :data:`TOPICS`, interleaved 1 ms apart.
+    """
+    Write ``per_topic`` messages on each of :data:`TOPICS`, interleaved 1 ms apart.
 
     :param path: bag directory to create.
     :param writer_options: passed to :class:`BagWriter`.

@@ -1,5 +1,8 @@
-"""A bag from BagWriter is read and fully decoded by the mcap library, rosbags and BagReader,
-with counts equal to metadata.yaml."""
+"""
+A bag from BagWriter is read and fully decoded by the mcap library, rosbags and BagReader.
+
+With counts equal to metadata.yaml.
+"""
 from test.bag.samples import sample_message, TOPICS, write_sample_bag
 
 from mcap.reader import make_reader

@@ -14,7 +14,7 @@ PER_TOPIC = 20  # 120 messages 1 ms apart
 
 
 def subscribe(context, topic: str):
-    """A node receiving ``topic`` (std_msgs/String) in a background executor thread."""
+    """Return a node receiving ``topic`` (std_msgs/String) in a background executor thread."""
     node = Node('listener', context=context)
     received = []
     node.create_subscription(String, topic, lambda msg: received.append(msg.data),

@@ -1,5 +1,9 @@
-"""record -> play -> record over DDS: the same payloads per topic, in order, with the recorded
-relative timing (rate 1), and /clock following the bag time."""
+"""
+record -> play -> record over DDS.
+
+The same payloads per topic, in order, with the recorded relative timing (rate 1), and /clock
+following the bag time.
+"""
 import signal
 import statistics
 from test.bag.children import recorded_so_far, start_publisher, start_recorder

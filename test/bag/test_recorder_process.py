@@ -1,5 +1,8 @@
-"""The recorder as a child process over DDS: SIGINT or SIGTERM give a complete bag, SIGKILL a
-readable one."""
+"""
+The recorder as a child process over DDS.
+
+SIGINT or SIGTERM give a complete bag, SIGKILL a readable one.
+"""
 import signal
 from test.bag.children import recorded_so_far, start_publisher, start_recorder
 from test.bag.samples import sample_message, TOPICS
@@ -13,8 +16,11 @@ pytestmark = pytest.mark.slow
 
 
 def indices_per_topic(reader: BagReader) -> dict[str, list[int]]:
-    """For each topic the round numbers of its recorded messages, in order (decoded payloads are
-    compared to the sample message of that round)."""
+    """
+    For each topic the round numbers of its recorded messages.
+
+    In order (decoded payloads are compared to the sample message of that round).
+    """
     found: dict[str, list[int]] = {topic: [] for topic in TOPICS}
     for message in reader.messages():
         expected_round = len(found[message.topic])

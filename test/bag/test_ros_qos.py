@@ -12,7 +12,7 @@ INFINITE = Duration(nanoseconds=2**63 - 1)
 
 
 def offer(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE):
-    """A publisher endpoint as get_publishers_info_by_topic reports it (history unknown)."""
+    """Return a publisher endpoint as get_publishers_info_by_topic reports it (history unknown)."""
     return SimpleNamespace(qos_profile=QoSProfile(
         history=HistoryPolicy.UNKNOWN, depth=0, reliability=reliability, durability=durability,
         deadline=INFINITE, lifespan=INFINITE, liveliness=LivelinessPolicy.AUTOMATIC,

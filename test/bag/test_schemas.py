@@ -24,8 +24,12 @@ def msg_file(type_name: str) -> str:
 
 
 def expected_order(root: str) -> list[str]:
-    """Dependencies in rosbag2's order, derived independently: sorted per definition, depth first,
-    skipping the ones seen; field types parsed with a simple line-based reading of the .msg."""
+    """
+    Dependencies in rosbag2's order, derived independently.
+
+    Sorted per definition, depth first, skipping the ones seen; field types parsed with a simple
+    line-based reading of the .msg.
+    """
     seen: list[str] = []
 
     def fields(type_name: str) -> list[str]:

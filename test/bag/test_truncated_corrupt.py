@@ -1,4 +1,8 @@
-"""A file cut mid-chunk is read up to its last complete chunk; corrupt input is a clear BagError."""
+"""
+A file cut mid-chunk is read up to its last complete chunk.
+
+Corrupt input is a clear BagError.
+"""
 import shutil
 from test.bag.samples import sample_message, START_NS, TOPICS, write_sample_bag
 
@@ -21,7 +25,7 @@ def bag(tmp_path):
 
 
 def cut_copy(bag_path, tmp_path, length: int):
-    """A bag directory without metadata.yaml whose file is the first ``length`` bytes."""
+    """Return a bag directory without metadata.yaml whose file is the first ``length`` bytes."""
     out = tmp_path / 'cut'
     out.mkdir()
     data = (bag_path / 'bag_0.mcap').read_bytes()
@@ -109,7 +113,7 @@ def test_bad_directories(bag, tmp_path):
 
 
 def test_the_first_message_of_each_topic_is_on_disk_before_any_chunk_is_due(tmp_path):
-    """A latched fact, published once, survives a kill as soon as it is written."""
+    """Check that a latched fact, published once, survives a kill as soon as it is written."""
     path = tmp_path / 'live'
     writer = BagWriter(path, chunk_size_bytes=1 << 30, chunk_interval_s=3600.0)
     writer.add_topic('/chatter', TOPICS['/chatter'], [default_qos_profile()])

@@ -1,5 +1,9 @@
-"""Bags of platoon runs written without a ROS graph, from the offline simulator, with the topics and
-stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon report`` and of bad input."""
+"""
+Bags of platoon runs written without a ROS graph, from the offline simulator.
+
+With the topics and stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon
+report`` and of bad input.
+"""
 import math
 from pathlib import Path
 
@@ -37,8 +41,12 @@ LINK_STATISTICS = {
 
 
 def link_statistics():
-    """A link's LinkStatistics with :data:`LINK_STATISTICS`: 100 messages received, 1 lost at random,
-    the other 99 delivered 0.25 s after they were sent, as drawn."""
+    """
+    Return a link's LinkStatistics with :data:`LINK_STATISTICS`.
+
+    100 messages received, 1 lost at random, the other 99 delivered 0.25 s after they were sent, as
+    drawn.
+    """
     stats = LinkStatistics()
     stats.received, stats.dropped, stats.lost_random = 100, 1, 1
     for i in range(99):
@@ -49,15 +57,16 @@ def link_statistics():
 def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
                         ground_truth: bool = True, scenario: bool = True,
                         chunk_size_bytes: int = 1 << 20, plant_status: bool = True):
-    """Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
+    """
+    Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
 
-    Every period n: /clock, the ground truth (y, v of every vehicle and the u of period n - 1), each vehicle's readings
-    (speed, gap, gap rate; noise-free) and control stamped ``n * period`` (no readings nor controls
-    at the final state nor of a vehicle outside the lane), each follower's lane predecessor's
-    control ``theta`` later; /plant/start_time
-    (t0 = 0), the scenario YAML and each vehicle's model first, one /diagnostics status per link
-    (:data:`LINK_STATISTICS`) at the end. The readings are not the float32 LIDAR model of the plant:
-    a vehicle node replaying this bag computes other controls than the simulator's.
+    Every period n: /clock, the ground truth (y, v of every vehicle and the u of period n - 1),
+    each vehicle's readings (speed, gap, gap rate; noise-free) and control stamped ``n * period``
+    (no readings nor controls at the final state nor of a vehicle outside the lane), each
+    follower's lane predecessor's control ``theta`` later; /plant/start_time (t0 = 0), the scenario
+    YAML and each vehicle's model first, one /diagnostics status per link (:data:`LINK_STATISTICS`)
+    at the end. The readings are not the float32 LIDAR model of the plant: a vehicle node replaying
+    this bag computes other controls than the simulator's.
 
     :param ground_truth: write /plant/ground_truth; ``scenario``: write /platoon/scenario;
         ``plant_status``: the plant's final status (without it, the bag of an interrupted run).

@@ -1,5 +1,8 @@
-"""Bad input to ``platoon report``, ``replay`` and ``play``: exit status 2 and one line on stderr that
-names the bag and what is wrong, never a traceback."""
+"""
+Bad input to ``platoon report``, ``replay`` and ``play``.
+
+Exit status 2 and one line on stderr that names the bag and what is wrong, never a traceback.
+"""
 from test.bag.samples import write_sample_bag
 from test.cli.platoon_bags import write_simulated_bag
 from test.core.scenarios import SCENARIO_DIR
@@ -14,7 +17,11 @@ BASELINE = SCENARIO_DIR / 'paper_baseline.yaml'
 
 
 def fails(capsys, *argv):
-    """Run ``platoon *argv`` in this process; assert exit status 2 and return its one-line error."""
+    """
+    Run ``platoon *argv`` in this process.
+
+    Assert exit status 2 and return its one-line error.
+    """
     assert main(list(argv)) == 2
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if not line.startswith('platoon play: warning')]

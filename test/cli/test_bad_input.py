@@ -1,4 +1,7 @@
-"""Malformed scenario and parameter files: one clear line naming the field, exit status 2, no traceback.
+"""
+Malformed scenario and parameter files.
+
+One clear line naming the field, exit status 2, no traceback.
 
 The scenario cases go through ``platoon sim`` (in process); the node parameter files through the
 node executables, as ``ros2 run ... --ros-args --params-file`` would start them.

@@ -1,5 +1,8 @@
-"""``platoon compare``: every combination runs, the table and JSON say what the laws did, the runner
-is pluggable, bad input is one clear line."""
+"""
+``platoon compare``: every combination runs, the table and JSON say what the laws did.
+
+The runner is pluggable, bad input is one clear line.
+"""
 import json
 from test.core.scenarios import SCENARIO_DIR
 

@@ -67,7 +67,11 @@ def test_unknown_mode_is_refused():
 
 
 def test_launch_file_builds_the_same_nodes_as_the_plan(monkeypatch):
-    """launch and launch_ros are not installable here: minimal stand-ins record what the file builds."""
+    """
+    launch and launch_ros are not installable here.
+
+    Minimal stand-ins record what the file builds.
+    """
     class Action:
         def __init__(self, *args, **kwargs):
             self.args, self.kwargs = args, kwargs

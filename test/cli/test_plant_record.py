@@ -1,5 +1,8 @@
-"""The plant's record of a run (its ``output_path``, a bag) read back as ``platoon run`` reads it, with
-the reader ``platoon report`` uses (platoon_ros.cli.recorded.ground_truth, plant_output)."""
+"""
+The plant's record of a run (its ``output_path``, a bag) read back as ``platoon run`` reads it.
+
+With the reader ``platoon report`` uses (platoon_ros.cli.recorded.ground_truth, plant_output).
+"""
 import math
 from test.core.scenarios import shipped
 
@@ -22,9 +25,13 @@ WALL_NS = 1_800_000_000_000_000_000
 
 
 def write_record(path, scenario, result, periods=None, first_effort=None, status_periods=None):
-    """Write a plant record of ``result`` as the plant node does: /plant/start_time, the ground truth
-    of ``periods`` (default: every row; effort the u of the row before, NaN at period 0 unless
-    ``first_effort``), the final status saying ``status_periods`` (default: the last row)."""
+    """
+    Write a plant record of ``result`` as the plant node does.
+
+    /plant/start_time, the ground truth of ``periods`` (default: every row; effort the u of the row
+    before, NaN at period 0 unless ``first_effort``), the final status saying ``status_periods``
+    (default: the last row).
+    """
     n, period_ns = scenario.n_vehicles, ifc.seconds_to_ns(scenario.control_period_s)
     names = tuple(f'vehicle_{k}' for k in range(n))
     rows = len(result.t)

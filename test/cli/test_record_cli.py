@@ -1,5 +1,8 @@
-"""``platoon record``: options to recorder parameters, a recording finished by SIGTERM, and the check
-``platoon run --record`` makes of its bag."""
+"""
+``platoon record``: options to recorder parameters, a recording finished by SIGTERM.
+
+And the check ``platoon run --record`` makes of its bag.
+"""
 import argparse
 import signal
 from test.bag.children import recorded_so_far, start_publisher

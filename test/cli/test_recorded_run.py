@@ -1,8 +1,11 @@
-"""``platoon run --record`` over the real graph, and what reads its bag: independent readers,
-``platoon report`` against ``platoon sim``, ``platoon replay`` of the real vehicle node, and bags
-left by a Ctrl-C of the run and by a SIGKILL of the recorder.
+"""
+``platoon run --record`` over the real graph, and what reads its bag.
 
-Each run is short (2 s of sim time, 12 nodes plus the recorder, lockstep) and on its own ROS domain.
+Independent readers, ``platoon report`` against ``platoon sim``, ``platoon replay`` of the real
+vehicle node, and bags left by a Ctrl-C of the run and by a SIGKILL of the recorder.
+
+Each run is short (2 s of sim time, 12 nodes plus the recorder, lockstep) and on its own ROS
+domain.
 """
 import json
 import os
@@ -38,7 +41,11 @@ DURATION_S = 2.0
 
 @pytest.fixture(scope='module')
 def group(tmp_path_factory):
-    """A process group on a ROS domain of its own for the module's runs, stopped at the end."""
+    """
+    Return a process group on a ROS domain of its own for the module's runs.
+
+    Stopped at the end.
+    """
     with allocate_domain_id() as lease:
         processes = ProcessGroup(ros_environment(lease.domain_id),
                                  tmp_path_factory.mktemp('procs'))
@@ -49,7 +56,11 @@ def group(tmp_path_factory):
 
 
 def recorded_run(group, out, name, scenario):
-    """``platoon run SCENARIO --duration 2 --record out/bag`` to completion; returns (bag, run summary)."""
+    """
+    ``platoon run SCENARIO --duration 2 --record out/bag`` to completion.
+
+    Returns (bag, run summary).
+    """
     bag = out / 'bag'
     child = group.start(
         name, PLATOON + [
@@ -170,8 +181,11 @@ def test_replay_reproduces_the_recorded_controls_and_catches_a_changed_gain(dela
 
 
 def test_replay_does_not_depend_on_the_order_across_topics(delay, group, tmp_path):
-    """A recorder that falls behind takes each topic's backlog in turn; here vehicle 5's gaps are
-    logged 40 periods late, past the replay's flow-control window."""
+    """
+    Check that a recorder that falls behind takes each topic's backlog in turn.
+
+    Here vehicle 5's gaps are logged 40 periods late, past the replay's flow-control window.
+    """
     bag, _ = delay
     reader = BagReader(bag)
 
@@ -218,7 +232,11 @@ def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group
 
 
 def start_long_run(group, tmp_path, name):
-    """``platoon run paper_delay --record`` (100 s of sim time), once it records; returns (child, bag, run dir)."""
+    """
+    ``platoon run paper_delay --record`` (100 s of sim time), once it records.
+
+    Returns (child, bag, run dir).
+    """
     bag, run_dir = tmp_path / 'bag', tmp_path / 'run'
     child = group.start(
         name, PLATOON + ['run', 'paper_delay', '--run-dir',

@@ -36,7 +36,11 @@ PAUSE_S = 5.0
 
 
 def recorded_run(process_group, out, scenario, *options, name='run', duration_s=20.0):
-    """Start ``platoon run SCENARIO --duration D --record out/bag``; returns (child, bag, run dir)."""
+    """
+    Start ``platoon run SCENARIO --duration D --record out/bag``.
+
+    Returns (child, bag, run dir).
+    """
     bag, run_dir = out / 'bag', out / 'run'
     child = process_group.start(
         name, PLATOON + [
@@ -50,8 +54,11 @@ def recorded_run(process_group, out, scenario, *options, name='run', duration_s=
 
 
 def periods_by_topic(bag):
-    """Per topic, the period of each message in recorded order (stamps of lockstep runs: t0 = 0);
-    watermarks (``frame_id`` watermark) are left out."""
+    """
+    Per topic, the period of each message in recorded order (stamps of lockstep runs: t0 = 0).
+
+    Watermarks (``frame_id`` watermark) are left out.
+    """
     found = {}
     for message in BagReader(bag).messages():
         if message.topic in (ifc.START_TIME, ifc.SCENARIO,
@@ -65,8 +72,12 @@ def periods_by_topic(bag):
 
 
 def assert_bag_complete(bag, vehicles, periods, delay_periods):
-    """Every per-period topic holds each of its periods exactly once, in order, from period 0: the
-    plant's and the vehicles' to the end of the run, the relays' to the last control they released."""
+    """
+    Every per-period topic holds each of its periods exactly once, in order, from period 0.
+
+    The plant's and the vehicles' to the end of the run, the relays' to the last control they
+    released.
+    """
     found = periods_by_topic(bag)
     assert found[ifc.GROUND_TRUTH] == list(range(periods + 1))
     assert found[ifc.CLOCK] == list(range(periods + 1))
@@ -83,7 +94,7 @@ def assert_bag_complete(bag, vehicles, periods, delay_periods):
 
 @pytest.fixture
 def busy_cores(process_group):
-    """A CPU-bound process on each core for the test (stopped with the process group)."""
+    """Return a CPU-bound process on each core for the test (stopped with the process group)."""
     for i in range(os.cpu_count()):
         process_group.start_python(f'busy_{i}', '-c', 'while True: pass')
 

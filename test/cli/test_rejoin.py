@@ -1,4 +1,8 @@
-"""``platoon rejoin RUN_DIR NODE``: the command line of a node of a run, refused where it cannot work."""
+"""
+``platoon rejoin RUN_DIR NODE``.
+
+The command line of a node of a run, refused where it cannot work.
+"""
 import json
 import subprocess
 import sys
@@ -12,7 +16,11 @@ import yaml
 
 
 def run_dir(tmp_path, mode='realtime', composed=False):
-    """A run directory as the launcher leaves it, with vehicle_3.vehicle's parameter file."""
+    """
+    Return a run directory as the launcher leaves it.
+
+    With vehicle_3.vehicle's parameter file.
+    """
     params = tmp_path / 'params' / 'vehicle_3.vehicle.yaml'
     params.parent.mkdir(parents=True)
     params.write_text(

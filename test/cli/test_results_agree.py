@@ -1,6 +1,9 @@
-"""Every shipped scenario that runs in lockstep, through the ROS graph: ``platoon run`` prints the
-summary of ``platoon sim`` key for key, and ``platoon report`` of the run's bag gives it again (one
-computation, platoon_ros.core.simulator.result_from_truth, from the same ground truth).
+"""
+Every shipped scenario that runs in lockstep, through the ROS graph.
+
+``platoon run`` prints the summary of ``platoon sim`` key for key, and ``platoon report`` of the
+run's bag gives it again (one computation, platoon_ros.core.simulator.result_from_truth, from the
+same ground truth).
 
 The scenarios are discovered from config/scenarios. Each run is short (a second of sim time, or
 until half a second after its last lane event) and composed (every node in one process: the same
@@ -28,7 +31,7 @@ SCENARIOS = sorted(path.stem for path in SCENARIO_DIR.glob('*.yaml'))
 
 
 def short_duration_s(name):
-    """A duration that covers the scenario's lane events (s)."""
+    """Return a duration that covers the scenario's lane events (s)."""
     events = load_scenario(SCENARIO_DIR / f'{name}.yaml').events
     return max([SHORT_S] + [event.at_s + AFTER_EVENT_S for event in events])
 
@@ -68,8 +71,11 @@ def test_run_and_report_give_the_summary_of_sim(process_group, tmp_path, capsys,
 
 
 def sim_lines(out):
-    """The summary lines ``platoon sim`` printed (the first block of ``out``), without the line that
-    names the runner."""
+    """
+    Return the summary lines ``platoon sim`` printed (the first block of ``out``).
+
+    Without the line that names the runner.
+    """
     lines = out.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith('scenario ')) + 1
     end = next(i
@@ -79,8 +85,11 @@ def sim_lines(out):
 
 def test_a_vehicle_that_saturated_and_then_left_is_saturated_in_sim_and_run(
         process_group, tmp_path):
-    """Vehicle 3's command tops the 100 m/s^2 limit in its first periods, then it leaves at 1 s:
-    saturation is of the periods a vehicle drove in the lane, whichever runner logged them."""
+    """
+    Vehicle 3's command tops the 100 m/s^2 limit in its first periods, then it leaves at 1 s.
+
+    Saturation is of the periods a vehicle drove in the lane, whichever runner logged them.
+    """
     scenario = tmp_path / 'leave_saturated.yaml'
     for source in SCENARIO_DIR.glob('*.yaml'):
         (tmp_path / source.name).write_text(source.read_text())

@@ -35,7 +35,7 @@ with lease:
 
 
 def dead_pid() -> int:
-    """The pid of a process that has exited and been reaped."""
+    """Return the pid of a process that has exited and been reaped."""
     child = subprocess.Popen([sys.executable, '-c', 'pass'])
     child.wait(timeout=10)
     return child.pid
@@ -185,7 +185,11 @@ def test_default_lock_dir_is_shared_and_ids_avoid_zero():
 
 
 def _hold_leases(process_group, tmp_path, count, first, last):
-    """Start ``count`` processes that allocate at once; return their printed ids, then free them."""
+    """
+    Start ``count`` processes that allocate at once.
+
+    Return their printed ids, then free them.
+    """
     lock_dir, release = tmp_path / 'locks', tmp_path / 'release'
     lock_dir.mkdir(exist_ok=True)
     holders = [
@@ -237,7 +241,7 @@ SHM_ONLY_PROFILE = '''<?xml version="1.0" encoding="UTF-8" ?>
 
 
 def udp_bindings(pid: int) -> set[tuple[str, int]]:
-    """The (address, port) pairs that the UDP sockets of process ``pid`` are bound to."""
+    """Return the (address, port) pairs that the UDP sockets of process ``pid`` are bound to."""
     inodes = set()
     for fd in os.listdir(f'/proc/{pid}/fd'):
         try:

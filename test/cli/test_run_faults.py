@@ -1,6 +1,9 @@
-"""``platoon run`` through faulty links: lockstep runs under bursty loss and an outage publish what
-the offline simulator's emulated links give (core/network.py), bit for bit, and the followers say
-on /diagnostics that they degraded."""
+"""
+``platoon run`` through faulty links.
+
+Lockstep runs under bursty loss and an outage publish what the offline simulator's emulated links
+give (core/network.py), bit for bit, and the followers say on /diagnostics that they degraded.
+"""
 from test.cli.test_run_graph import oracle, PLATOON, platoon_run, scenario_file
 
 import numpy as np

@@ -1,4 +1,5 @@
-"""``platoon run``: the scenario through the real ROS graph over DDS on loopback, against the oracle.
+"""
+``platoon run``: the scenario through the real ROS graph over DDS on loopback, against the oracle.
 
 Each run starts 12 processes (plant, 6 vehicles, 5 delay relays) on the test's own ROS domain; the
 launcher waits for the graph to connect, waits for the plant to end the run and stops every
@@ -35,8 +36,12 @@ def plant_record(run_dir, scenario):
 
 
 def platoon_run(process_group, tmp_path, name, scenario, *options):
-    """Run ``platoon run`` to completion; returns (summary dict, ground truth dict: t, y, v, u, wall_s
-    of platoon_ros.cli.recorded.GroundTruth)."""
+    """
+    Run ``platoon run`` to completion.
+
+    Returns (summary dict, ground truth dict: t, y, v, u, wall_s of
+    platoon_ros.cli.recorded.GroundTruth).
+    """
     run_dir = tmp_path / name
     child = process_group.start(
         name, PLATOON + [
@@ -52,7 +57,7 @@ def platoon_run(process_group, tmp_path, name, scenario, *options):
 
 
 def scenario_file(tmp_path, name, **overrides):
-    """A scenario that extends a shipped one with top-level overrides (mappings merge)."""
+    """Return a scenario that extends a shipped one with top-level overrides (mappings merge)."""
     path = tmp_path / f'{name}.yaml'
     base = load_scenario(SCENARIO_DIR / f"{overrides.pop('extends')}.yaml")
     raw = {'extends': base.name, 'name': name, **overrides}

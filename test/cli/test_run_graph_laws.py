@@ -1,6 +1,8 @@
-"""The comparison laws (ACC, Ploeg's CACC, PATH CACC) through the ROS graph, against the offline
-simulator bit for bit; ``platoon compare --ros`` against the offline comparison; the vehicle node's
-controller parameters.
+"""
+The comparison laws (ACC, Ploeg's CACC, PATH CACC) through the ROS graph.
+
+Against the offline simulator bit for bit; ``platoon compare --ros`` against the offline
+comparison; the vehicle node's controller parameters.
 
 The graph runs are lockstep and short (2 s, 200 periods), on heterogeneous vehicles and a fast
 sinusoidal leader so that every control moves. Most run composed (one process, the same node
@@ -30,8 +32,11 @@ FAST_SINUSOID = {
 
 
 def law_scenario(tmp_path, law, theta_s, lag_s=0.0, vehicles=6, **overrides):
-    """compare_base with ``law``, theta = the links' constant delay, heterogeneous vehicles and the
-    fast sinusoid, 2 s; written as one self-contained YAML file."""
+    """
+    compare_base with ``law``, theta = the links' constant delay.
+
+    Heterogeneous vehicles and the fast sinusoid, 2 s; written as one self-contained YAML file.
+    """
     raw = read_raw(SCENARIO_DIR / 'compare_base.yaml')
     raw.pop('extends', None)
     name = f'{law}_theta{theta_s:g}_lag{lag_s:g}_n{vehicles}'
@@ -72,8 +77,12 @@ def test_lockstep_composed_run_of_a_comparison_law_is_the_offline_run(
 
 def test_path_with_one_process_per_node_and_jittered_links_is_the_offline_run(
         process_group, tmp_path):
-    """Three relays per follower (predecessor, leader control, leader speed), each drawing its own
-    delays below theta: the stamps and watermarks make the run exactly the offline one."""
+    """
+    Three relays per follower (predecessor, leader control, leader speed).
+
+    Each drawing its own delays below theta: the stamps and watermarks make the run exactly the
+    offline one.
+    """
     path = law_scenario(tmp_path, 'path', 0.05, 0.1, vehicles=4)
     raw = yaml.safe_load(path.read_text())
     raw['links'] = {'delay_model': 'uniform', 'delay_s': 0.05, 'jitter_s': 0.04}

@@ -1,4 +1,5 @@
-"""The platoon spread over separate hosts, and one host cut off mid-run (docs/hosts.md).
+"""
+The platoon spread over separate hosts, and one host cut off mid-run (docs/hosts.md).
 
 Four test hosts (network namespaces on one switch, test/hosts.py), each with its own Fast DDS
 profile (platoon_ros.cli.ros_env.write_host_profile: UDPv4 on the host's address only, no shared
@@ -50,7 +51,11 @@ _HOST_VARIABLES = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_F
 
 @pytest.fixture
 def hosts():
-    """VEHICLES test hosts, removed after the test (after process_group has stopped its children)."""
+    """
+    VEHICLES test hosts.
+
+    Removed after the test (after process_group has stopped its children).
+    """
     try:
         network = HostNetwork.create(VEHICLES)
     except HostsUnavailable as err:
@@ -62,7 +67,11 @@ def hosts():
 
 
 def host_of(spec):
-    """Where a node runs: the plant with the leader on host 0, vehicle_k and its relay on host k."""
+    """
+    Where a node runs.
+
+    The plant with the leader on host 0, vehicle_k and its relay on host k.
+    """
     return 0 if spec.namespace == '/' else int(spec.namespace.rsplit('_', 1)[1])
 
 

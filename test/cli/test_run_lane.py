@@ -1,7 +1,11 @@
-"""Lane events through the ROS graph: a vehicle leaves, a vehicle merges (lockstep), and the graph
-publishes what the offline simulator computes, bit for bit. Only the vehicles next to the event
-reconfigure: the plant moves the vehicles, each vehicle node and its relay follow the predecessor
-schedule that ``platoon run`` derives from the scenario's events (docs/architecture.md)."""
+"""
+Lane events through the ROS graph.
+
+A vehicle leaves, a vehicle merges (lockstep), and the graph publishes what the offline simulator
+computes, bit for bit. Only the vehicles next to the event reconfigure: the plant moves the
+vehicles, each vehicle node and its relay follow the predecessor schedule that ``platoon run``
+derives from the scenario's events (docs/architecture.md).
+"""
 import shutil
 from test.cli.summaries import differences
 from test.cli.test_run_graph import platoon_run

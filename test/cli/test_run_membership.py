@@ -1,7 +1,11 @@
-"""A run keeps to itself: ``platoon run`` refuses or leaves a domain with a foreign node on it and stops
-a run that a foreign node publishes into; a node of another run refuses to take part; the plant starts
-a realtime run only once every node is ready, and the run states its health; the nodes of a killed
-``platoon run`` do not outlive it."""
+"""
+A run keeps to itself.
+
+``platoon run`` refuses or leaves a domain with a foreign node on it and stops a run that a foreign
+node publishes into; a node of another run refuses to take part; the plant starts a realtime run
+only once every node is ready, and the run states its health; the nodes of a killed ``platoon run``
+do not outlive it.
+"""
 import json
 import os
 import re
@@ -19,7 +23,11 @@ import pytest
 pytestmark = pytest.mark.slow
 
 def vehicle_argv(k, *params):
-    """A vehicle node started by hand in namespace /vehicle_<k>, as a leftover of an earlier run would be."""
+    """
+    Return a vehicle node started by hand in namespace /vehicle_<k>.
+
+    As a leftover of an earlier run would be.
+    """
     return [
         sys.executable, '-m', 'platoon_ros.nodes.vehicle', '--ros-args', '-r',
         f'__ns:=/vehicle_{k}', '-p', f'index:={k}', '-p', 'mode:=realtime', *params
@@ -44,7 +52,11 @@ def in_graph(context, fqn, topic):
 
 
 def started_realtime_run(process_group, tmp_path):
-    """``platoon run`` of a 60 s realtime paper_baseline, once the plant has started it: (child, run dir)."""
+    """
+    ``platoon run`` of a 60 s realtime paper_baseline, once the plant has started it.
+
+    (child, run dir).
+    """
     path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
     run_dir = tmp_path / 'run'
     run = process_group.start(
@@ -157,7 +169,7 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
 
 
 def _log_time(log, words):
-    """The ROS log time (s) of the first line of ``log`` that holds ``words``."""
+    """Return the ROS log time (s) of the first line of ``log`` that holds ``words``."""
     for line in log.read_text().splitlines():
         if words in line:
             return float(re.search(r'\[(\d+\.\d+)\]', line).group(1))

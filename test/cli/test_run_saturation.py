@@ -1,6 +1,9 @@
-"""The saturation report of a vehicle that saturated and then left the lane: the plant node and the
-offline simulator step the same core World (platoon_ros.core.world), so ``platoon run`` (lockstep,
-over DDS) and ``platoon sim`` report the same vehicles."""
+"""
+The saturation report of a vehicle that saturated and then left the lane.
+
+The plant node and the offline simulator step the same core World (platoon_ros.core.world), so
+``platoon run`` (lockstep, over DDS) and ``platoon sim`` report the same vehicles.
+"""
 import json
 import shutil
 import sys
@@ -21,8 +24,12 @@ LEAVER = 3
 
 
 def leaver_saturates(directory):
-    """paper_leave for 2 s: vehicle 3 starts 3 m behind vehicle 2, brakes into the -10 m/s^2 limit
-    in its first periods, and leaves the lane at 1 s."""
+    """
+    paper_leave for 2 s.
+
+    Vehicle 3 starts 3 m behind vehicle 2, brakes into the -10 m/s^2 limit in its first periods,
+    and leaves the lane at 1 s.
+    """
     for source in SCENARIO_DIR.glob('*.yaml'):
         shutil.copy(source, directory)
     path = directory / 'leave_saturated.yaml'

@@ -1,6 +1,9 @@
-"""A vehicle node killed mid-run and restarted with ``platoon rejoin``: the plant's watchdog brakes it,
-its follower degrades, nobody collides, the bag stays intact, the restarted node rejoins the running
-platoon and leaves within 2 s of the run's end."""
+"""
+A vehicle node killed mid-run and restarted with ``platoon rejoin``.
+
+The plant's watchdog brakes it, its follower degrades, nobody collides, the bag stays intact, the
+restarted node rejoins the running platoon and leaves within 2 s of the run's end.
+"""
 import json
 import os
 import re

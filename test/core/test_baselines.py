@@ -1,5 +1,9 @@
-"""The comparison laws: their equations, the per-follower class against the simulator bit for bit,
-and the string-stability behaviour the literature predicts."""
+"""
+The comparison laws.
+
+Their equations, the per-follower class against the simulator bit for bit, and the string-stability
+behaviour the literature predicts.
+"""
 import math
 from test.core.scenarios import shipped
 
@@ -67,9 +71,13 @@ def _followers(scenario):
 
 
 def chained_controls(scenario):
-    """Every vehicle's command, period by period, from one comparison-law object per follower fed as a
-    vehicle node is: the predecessor's command (and for path the leader's command and speed) keyed
-    by the period it was computed in, the follower using the samples of period n - m."""
+    """
+    Every vehicle's command, period by period.
+
+    From one comparison-law object per follower fed as a vehicle node is: the predecessor's command
+    (and for path the leader's command and speed) keyed by the period it was computed in, the
+    follower using the samples of period n - m.
+    """
     plant = Plant(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model,
                   scenario.limits, scenario.integration_substeps, scenario.actuation_lag_s)
     sensors = Sensors(scenario.sensors, scenario.seed)
@@ -166,7 +174,11 @@ def test_acc_needs_no_link_and_no_model():
 
 
 def test_bad_samples_are_rejected_and_counted_as_for_the_papers_law():
-    """The checks of core/inputs.py LinkSamples, on the predecessor link and on both leader links."""
+    """
+    Check that the checks of core/inputs.py LinkSamples.
+
+    On the predecessor link and on both leader links.
+    """
     scenario = shipped('compare_base', controller={'law': 'path'}, theta_s=0.02)
     follower = _followers(scenario)[0]
     assert follower.add_sample('predecessor', 0, math.nan) == 'non_finite'
@@ -205,11 +217,14 @@ def _peak_gains(scenario, after_s):
 
 
 def test_ploeg_with_plexe_gains_is_string_stable_without_delay_and_loses_it_with_half_a_second():
-    """Ploeg's loop on a double integrator (the feedback-linearised car, no lag): spacing errors
-    propagate with ``Gamma(s) = (K(s) + s^2 e^{-theta s}) / ((1 + h s)(s^2 + K(s)))``,
-    ``K = kp + kd s``. At theta = 0 it is ``1 / (1 + h s)``, below 1 at every frequency; at the
-    leader's 0.2 Hz |Gamma| rises with theta through 1 at theta = 0.30 s (0.847 at 0, 1.089 at
-    0.5 s; over all frequencies the bound is lost above theta = 0.086 s, near 0.08 Hz)."""
+    """
+    Ploeg's loop on a double integrator (the feedback-linearised car, no lag).
+
+    Spacing errors propagate with ``Gamma(s) = (K(s) + s^2 e^{-theta s}) / ((1 + h s)(s^2 +
+    K(s)))``, ``K = kp + kd s``. At theta = 0 it is ``1 / (1 + h s)``, below 1 at every frequency;
+    at the leader's 0.2 Hz |Gamma| rises with theta through 1 at theta = 0.30 s (0.847 at 0, 1.089
+    at 0.5 s; over all frequencies the bound is lost above theta = 0.086 s, near 0.08 Hz).
+    """
     car = dict(leader={**SINUSOID, 'torque_nm': 0.0356, 'amplitude_nm': 0.35}, duration_s=40.0,
                controller={'law': 'ploeg'})
     stable, _ = _peak_gains(shipped('compare_car', **car), after_s=15.0)
@@ -224,9 +239,13 @@ def test_ploeg_with_plexe_gains_is_string_stable_without_delay_and_loses_it_with
 
 
 def test_acc_with_a_headway_below_twice_the_lag_amplifies_spacing_errors_along_the_string():
-    """Rajamani sec. 5.5: with a lag tau, ``delta_i / delta_{i-1} = (s + lambda) / (h tau s^3 + h s^2
-    + (1 + lambda h) s + lambda)``, string stable only for h >= 2 tau. h = 0.3 s, tau = 0.5 s:
-    |Gamma| = 1.18 at 0.2 Hz; h = 1.2 s >= 1 s keeps every gain below 1."""
+    """
+    Rajamani sec. 5.5.
+
+    With a lag tau, ``delta_i / delta_{i-1} = (s + lambda) / (h tau s^3 + h s^2 + (1 + lambda h) s
+    + lambda)``, string stable only for h >= 2 tau. h = 0.3 s, tau = 0.5 s: |Gamma| = 1.18 at 0.2
+    Hz; h = 1.2 s >= 1 s keeps every gain below 1.
+    """
     car = dict(leader={**SINUSOID, 'torque_nm': 0.0356, 'amplitude_nm': 0.35}, duration_s=40.0)
     short, peaks = _peak_gains(shipped('compare_car_short_headway', controller__law='acc', **car),
                                after_s=20.0)

@@ -13,7 +13,11 @@ def link_status(late=0):
 
 
 def statuses(**changes):
-    """The statuses of a healthy 3-vehicle realtime run, with ``changes`` (name -> values) applied."""
+    """
+    Return the statuses of a healthy 3-vehicle realtime run.
+
+    With ``changes`` (name -> values) applied.
+    """
     base = {
         'platoon/plant': {
             'periods': '1000',

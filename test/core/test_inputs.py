@@ -1,4 +1,8 @@
-"""A vehicle's input checks: what is rejected never reaches the law, and a bad reading cannot stall it."""
+"""
+A vehicle's input checks.
+
+What is rejected never reaches the law, and a bad reading cannot stall it.
+"""
 import math
 
 from hypothesis import given, settings
@@ -119,7 +123,11 @@ def _value(kind, rng):
 @given(_MESSAGES, st.integers(0, 3), st.integers(0, 2**32 - 1))
 def test_random_out_of_order_and_non_finite_inputs_never_give_a_non_finite_law_input(
         messages, theta, seed):
-    """Whatever arrives, in whatever order, everything that reaches the law is finite and in order."""
+    """
+    Whatever arrives, in whatever order.
+
+    Everything that reaches the law is finite and in order.
+    """
     rng = np.random.default_rng(seed)
     inputs = PeriodInputs(PERIOD_NS, KEYS)
     inputs.start(T0_NS)

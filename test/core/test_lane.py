@@ -1,5 +1,8 @@
-"""Join and leave at run time (the paper's footnote on merging and exit): scenario events, the lane
-order, and the reconfiguration of only the vehicles next to the event."""
+"""
+Join and leave at run time (the paper's footnote on merging and exit).
+
+Scenario events, the lane order, and the reconfiguration of only the vehicles next to the event.
+"""
 from dataclasses import replace
 from test.core.scenarios import SCENARIO_DIR
 

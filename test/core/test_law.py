@@ -1,5 +1,9 @@
-"""The law interface: every law class has its members, the table builds each law from one config,
-and each reports what applies to it (NaN otherwise)."""
+"""
+The law interface.
+
+Every law class has its members, the table builds each law from one config, and each reports what
+applies to it (NaN otherwise).
+"""
 from dataclasses import replace
 import math
 

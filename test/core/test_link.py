@@ -1,4 +1,8 @@
-"""The core link: releases on ticks and on receipt, lateness, copies, watermarks, lane schedules."""
+"""
+The core link.
+
+Releases on ticks and on receipt, lateness, copies, watermarks, lane schedules.
+"""
 from platoon_ros.core.delay import LinkConfig
 from platoon_ros.core.link import LockstepLink, RealtimeLink, ScheduledInput
 import pytest
@@ -11,8 +15,11 @@ def lockstep(theta_ns=-1, seed=0, **config):
 
 
 def run(link, periods):
-    """Tick n, then the control stamped n, as in a lockstep run: ``({period: stamps released},
-    [watermark periods])``; payloads are the stamps' periods."""
+    """
+    Tick n, then the control stamped n, as in a lockstep run.
+
+    ``({period: stamps released}, [watermark periods])``; payloads are the stamps' periods.
+    """
     released, watermarks = {}, []
     for n in range(periods):
         for output in (link.on_tick(n * P), link.on_input(n * P, n)):

@@ -1,5 +1,9 @@
-"""platoon_ros.core.metrics and result_from_truth: norms, per-follower metrics, and every summary
-quantity of a ground truth (lane pairing, regulated gaps, local controls, saturation, collision)."""
+"""
+platoon_ros.core.metrics and result_from_truth.
+
+Norms, per-follower metrics, and every summary quantity of a ground truth (lane pairing, regulated
+gaps, local controls, saturation, collision).
+"""
 from test.core.scenarios import shipped
 
 import numpy as np
@@ -53,8 +57,11 @@ def _leave_scenario(duration_s=0.1):
 
 
 def _truth(scenario, rows):
-    """A made-up ground truth: vehicle k at ``-12 k`` m, moving at ``10 + k`` m/s (so every pair
-    differs), every control 0."""
+    """
+    Return a made-up ground truth.
+
+    Vehicle k at ``-12 k`` m, moving at ``10 + k`` m/s (so every pair differs), every control 0.
+    """
     nv, dt = scenario.n_vehicles, scenario.control_period_s
     t = np.arange(rows) * dt
     v = np.tile(10.0 + np.arange(nv), (rows, 1))
@@ -131,8 +138,11 @@ def test_a_collided_run_ends_at_its_collision():
 
 
 def test_sampled_result_is_its_ground_truth_rebuilt():
-    """platoon sim's result is result_from_truth of its own log, so run and report, which rebuild it
-    from the graph's log, give the same numbers from the same log."""
+    """
+    platoon sim's result is result_from_truth of its own log, so run and report.
+
+    Which rebuild it from the graph's log, give the same numbers from the same log.
+    """
     scenario = shipped('paper_merge', duration_s=21.0)
     result = simulate_sampled(scenario)
     rebuilt = result_from_truth(scenario, result.t, result.y, result.v, result.u, mode='sampled')
@@ -143,8 +153,11 @@ def test_sampled_result_is_its_ground_truth_rebuilt():
 
 
 def test_the_result_does_not_depend_on_the_block_size(monkeypatch):
-    """result_from_truth works through a long log in blocks of rows; a lane event and the delay's
-    look-back across block edges give the same result as one block."""
+    """
+    result_from_truth works through a long log in blocks of rows.
+
+    A lane event and the delay's look-back across block edges give the same result as one block.
+    """
     scenario = shipped('paper_merge', duration_s=0.5, events=[{
         'at_s': 0.1,
         'merge': 6,

@@ -17,9 +17,12 @@ def test_started_at_equilibrium_the_gaps_stay_at_the_minimum_while_the_leader_pu
 
 
 def test_sampled_data_decoupling_at_the_default_period():
-    """Homogeneous: exact but for the float32 LIDAR reading (sensor_msgs/Range), about 1e-8 m.
-    Heterogeneous: the heterogeneity term is held over each 10 ms period while v_k moves, which
-    leaves about a millimetre (docs/experiments.md)."""
+    """
+    Homogeneous: exact but for the float32 LIDAR reading (sensor_msgs/Range).
+
+    About 1e-8 m. Heterogeneous: the heterogeneity term is held over each 10 ms period while v_k
+    moves, which leaves about a millimetre (docs/experiments.md).
+    """
     baseline = simulate_sampled(shipped('paper_baseline', vehicles__initial_gap_m='equilibrium'))
     assert np.max(np.abs(baseline.gaps_m - DELTA)) < 1e-7
     hetero = simulate_sampled(shipped('paper_heterogeneous',
@@ -29,7 +32,11 @@ def test_sampled_data_decoupling_at_the_default_period():
 
 @pytest.mark.slow
 def test_long_baseline_run_reaches_the_potential_minimum():
-    """Convergence to 10.954 m takes thousands of seconds (NOTES.md); the leader holds 15 N m after 70 s."""
+    """
+    Convergence to 10.954 m takes thousands of seconds (NOTES.md).
+
+    The leader holds 15 N m after 70 s.
+    """
     scenario = shipped('paper_baseline', duration_s=20000.0)
     result = simulate_continuous(scenario, sample_period_s=1.0)
     assert not result.collision and not result.saturated.any()

@@ -49,8 +49,12 @@ def test_a_stopped_vehicle_does_not_reverse_but_may_if_allowed():
 
 
 def test_actuation_lag_follows_the_analytic_step_response():
-    """No resistance, u_act(0) = 0, a command step u: v(t) = v0 + u*(t - tau*(1 - exp(-t/tau))),
-    y(t) = v0*t + u*(t^2/2 - tau*t + tau^2*(1 - exp(-t/tau)))."""
+    """
+    No resistance, u_act(0) = 0, a command step u.
+
+    v(t) = v0 + u*(t - tau*(1 - exp(-t/tau))), y(t) = v0*t + u*(t^2/2 - tau*t + tau^2*(1 -
+    exp(-t/tau))).
+    """
     tau, u, v0, dt = 0.5, 2.0, 10.0, 0.01
     plant = Plant([0.0], [v0], VehicleModel(0.0, 0.0), ActuatorLimits(), actuation_lag_s=tau)
     assert plant.u_act[0] == 0.0  # holds the speed: -f(v0) = 0 without resistance

@@ -1,4 +1,8 @@
-"""Scenario schema: every shipped scenario loads; invalid ones fail with the field and what was expected."""
+"""
+Scenario schema: every shipped scenario loads.
+
+Invalid ones fail with the field and what was expected.
+"""
 import copy
 from test.core.scenarios import SCENARIO_DIR
 

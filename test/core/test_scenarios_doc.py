@@ -1,5 +1,8 @@
-"""docs/scenarios.md's field table against the settings dataclasses the schema reads: every setting
-has a row, and the row's default is the dataclass's."""
+"""
+docs/scenarios.md's field table against the settings dataclasses the schema reads.
+
+Every setting has a row, and the row's default is the dataclass's.
+"""
 from pathlib import Path
 import re
 
@@ -42,8 +45,12 @@ def scenario_settings():
 
 
 def documented_defaults(text):
-    """``{dotted field: default cell}`` of the doc's field table; a row naming several fields
-    (```a.x`, `.y```) gives each its own entry of the comma-separated defaults, or the one for all."""
+    """
+    ``{dotted field: default cell}`` of the doc's field table.
+
+    A row naming several fields (```a.x`, `.y```) gives each its own entry of the comma-separated
+    defaults, or the one for all.
+    """
     rows = {}
     for line in text.splitlines():
         match = re.match(r'\| (`[^|]+`) \| ([^|]*) \|', line)

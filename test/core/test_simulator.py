@@ -1,4 +1,8 @@
-"""The offline simulator: modes agree, runs are reproducible, collisions and saturation are reported."""
+"""
+The offline simulator.
+
+Modes agree, runs are reproducible, collisions and saturation are reported.
+"""
 from test.core.scenarios import shipped
 
 import numpy as np

@@ -1,4 +1,8 @@
-"""The realtime plant's controls: fresh ones applied, late ones held and counted, silent vehicles braked."""
+"""
+The realtime plant's controls.
+
+Fresh ones applied, late ones held and counted, silent vehicles braked.
+"""
 import numpy as np
 from platoon_ros.core.watchdog import RealtimeControls
 import pytest

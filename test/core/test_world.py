@@ -1,5 +1,8 @@
-"""The world of a run (platoon_ros.core.world): lockstep completeness, saturation bookkeeping with
-lane events, collisions, the ground-truth rows."""
+"""
+The world of a run (platoon_ros.core.world).
+
+Lockstep completeness, saturation bookkeeping with lane events, collisions, the ground-truth rows.
+"""
 import numpy as np
 from platoon_ros.core.lane import Lane, LaneEvent, LEAVE
 from platoon_ros.core.plant import ActuatorLimits

@@ -1,6 +1,9 @@
-"""The hand-packed CDR of platoon_ros.nodes._cdr is what rclpy serializes: the same length, the same
-message when deserialized (rclpy leaves alignment padding uninitialised, so bytes may differ
-there), and the readers decode rclpy's own bytes."""
+"""
+The hand-packed CDR of platoon_ros.nodes._cdr is what rclpy serializes.
+
+The same length, the same message when deserialized (rclpy leaves alignment padding uninitialised,
+so bytes may differ there), and the readers decode rclpy's own bytes.
+"""
 import struct
 
 from geometry_msgs.msg import AccelStamped, TwistStamped

@@ -1,5 +1,8 @@
-"""platoon_ros.nodes.delay_relay over real DDS: timing in realtime, tick release in lockstep,
-loss, link faults, diagnostics, parameter errors, signals.
+"""
+platoon_ros.nodes.delay_relay over real DDS.
+
+Timing in realtime, tick release in lockstep, loss, link faults, diagnostics, parameter errors,
+signals.
 
 The relay runs as a child process on the test's ROS domain, namespaced and remapped as the
 launcher does for link 0 -> 1; the test process plays vehicle 0 (publishes controls), vehicle 1
@@ -66,8 +69,11 @@ LINK_PARAMETERS = ('delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_del
 
 
 def start_relay(process_group, name='relay', priority=0, **parameters):
-    """Start the relay for link 0 -> 1 with the given ROS parameters, under ``chrt -f
-    priority`` if ``priority`` > 0."""
+    """
+    Start the relay for link 0 -> 1 with the given ROS parameters.
+
+    Under ``chrt -f priority`` if ``priority`` > 0.
+    """
     ros_params = [arg for key, value in parameters.items() for arg in ('-p', f'{key}:={value}')]
     prefix = ['chrt', '-f', str(priority)] if priority > 0 else []
     return process_group.start(name, [
@@ -77,8 +83,12 @@ def start_relay(process_group, name='relay', priority=0, **parameters):
 
 
 def predicted_fates(seed, period_ns=PERIOD_NS, **parameters):
-    """The fates the relay will draw, from the same core model, for messages sent every
-    ``period_ns`` of link time: an iterator over Fate. ``outages_s`` is the parameter, flat."""
+    """
+    Return the fates the relay will draw, from the same core model.
+
+    For messages sent every ``period_ns`` of link time: an iterator over Fate. ``outages_s`` is the
+    parameter, flat.
+    """
     config = {key: value for key, value in parameters.items() if key in LINK_PARAMETERS}
     outages = config.pop('outages_s', [])
     config = LinkConfig(**config, outages_s=tuple(zip(outages[::2], outages[1::2])))
@@ -95,12 +105,13 @@ def cpu_seconds(pid):
 
 
 class LinkEnds:
-    """The relay's neighbours in the test process: vehicle 0, vehicle 1 and the plant's /clock.
+    """
+    The relay's neighbours in the test process: vehicle 0, vehicle 1 and the plant's /clock.
 
     Records the stamps of the controls it publishes, every relayed control as ``(stamp_ns,
-    accel.linear.x, receive wall time ns, tick index)``, every watermark apart, where the tick index is the number of
-    /clock ticks published before it arrived minus one, and the latest ``platoon/link_0_1``
-    status as a dict.
+    accel.linear.x, receive wall time ns, tick index)``, every watermark apart, where the tick
+    index is the number of /clock ticks published before it arrived minus one, and the latest
+    ``platoon/link_0_1`` status as a dict.
     """
 
     def __init__(self, context) -> None:
@@ -146,9 +157,12 @@ class LinkEnds:
         self.spin_once()
 
     def wait_for_relay(self, relay, lockstep=False) -> None:
-        """Wait until the link is connected in both directions: this side's endpoints matched
-        the relay's, and the relay's status says its input (and /clock) matched this side's.
-        In lockstep this publishes ticks meanwhile, as a plant would."""
+        """
+        Wait until the link is connected in both directions.
+
+        This side's endpoints matched the relay's, and the relay's status says its input (and
+        /clock) matched this side's. In lockstep this publishes ticks meanwhile, as a plant would.
+        """
         def connected():
             # In lockstep, the relay's own /clock subscription (it uses no TimeSource).
             clock_subscribers = 1 if lockstep else 0
@@ -177,8 +191,11 @@ class LinkEnds:
         self.ticks += 1
 
     def publish_at_rate(self, count: int, period_s: float) -> None:
-        """Publish ``count`` controls stamped with the wall time, one every ``period_s``, from a
-        timer of this node (driven by :meth:`spin_once`)."""
+        """
+        Publish ``count`` controls stamped with the wall time, one every ``period_s``.
+
+        From a timer of this node (driven by :meth:`spin_once`).
+        """
         def publish():
             if self.published >= count:
                 timer.cancel()
@@ -204,8 +221,11 @@ def ends(rclpy_context):
 
 
 def run_realtime(process_group, ends, count, period_s, **parameters):
-    """Start a realtime relay and publish ``count`` controls to it, one every ``period_s``;
-    return the relay."""
+    """
+    Start a realtime relay and publish ``count`` controls to it, one every ``period_s``.
+
+    Return the relay.
+    """
     relay = start_relay(process_group, priority=REALTIME_PRIORITY, mode='realtime',
                         stats_period_s=0.2, **parameters)
     ends.wait_for_relay(relay)
@@ -217,9 +237,13 @@ def run_realtime(process_group, ends, count, period_s, **parameters):
 
 @pytest.mark.slow
 def test_realtime_constant_delay_is_met(process_group, ends):
-    """The median scheduling error is asserted within 2 ms; the p99 is printed, not asserted: on
-    this shared 2-core machine it is 0.5-0.9 ms when quiet but rare 10 ms OS scheduling outliers
-    push it to 2-4 ms in some runs (docs/performance.md), and a speed target belongs to a benchmark."""
+    """
+    Check that the median scheduling error is asserted within 2 ms.
+
+    The p99 is printed, not asserted: on this shared 2-core machine it is 0.5-0.9 ms when quiet but
+    rare 10 ms OS scheduling outliers push it to 2-4 ms in some runs (docs/performance.md), and a
+    speed target belongs to a benchmark.
+    """
     count, delay_s = 600, 0.2
     relay = start_relay(process_group, priority=REALTIME_PRIORITY, mode='realtime',
                         delay_s=delay_s, stats_period_s=0.5)
@@ -320,9 +344,12 @@ def first_tick_at_or_after(due_ns):
 
 
 def expected_releases(count, seed, **link):
-    """What a lockstep relay driven by :func:`run_lockstep` releases, from the core model:
-    ``[(stamp_ns - t0, value, tick index - n0)]`` in release order (tick, then stamp, then
-    arrival: a copy after its original)."""
+    """
+    What a lockstep relay driven by :func:`run_lockstep` releases, from the core model.
+
+    ``[(stamp_ns - t0, value, tick index - n0)]`` in release order (tick, then stamp, then arrival:
+    a copy after its original).
+    """
     fates = predicted_fates(seed, **link)
     releases = []
     for n in range(count):
@@ -336,7 +363,8 @@ def expected_releases(count, seed, **link):
 
 
 def run_lockstep(process_group, ends, name, count, seed, **link):
-    """Drive a lockstep relay as the plant and vehicle 0 do and return what it released.
+    """
+    Drive a lockstep relay as the plant and vehicle 0 do and return what it released.
 
     After the warm-up ticks of :meth:`LinkEnds.wait_for_relay`, tick n0 + n publishes /clock
     ``(n0 + n) * PERIOD_NS`` and then, for n < count, the control stamped with it (value n); the

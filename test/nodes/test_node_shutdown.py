@@ -1,7 +1,10 @@
-"""Every node of the graph exits within 2 s of SIGINT or SIGTERM, also while it waits for input
-that never comes (a follower without a predecessor, a plant without vehicles); and every node
-executable ends cleanly on two SIGINTs 10 ms apart (a terminal's Ctrl-C to the process group, then
-``ros2 launch`` forwarding its own), while it starts and while it runs."""
+"""
+Every node of the graph exits within 2 s of SIGINT or SIGTERM.
+
+Also while it waits for input that never comes (a follower without a predecessor, a plant without
+vehicles); and every node executable ends cleanly on two SIGINTs 10 ms apart (a terminal's Ctrl-C
+to the process group, then ``ros2 launch`` forwarding its own), while it starts and while it runs.
+"""
 from dataclasses import asdict
 import json
 import signal

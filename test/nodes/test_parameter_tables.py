@@ -1,5 +1,8 @@
-"""The parameter tables of docs/interfaces.md against what the nodes declare, and the settings
-dataclasses of core against the parameters derived from them."""
+"""
+The parameter tables of docs/interfaces.md against what the nodes declare.
+
+And the settings dataclasses of core against the parameters derived from them.
+"""
 import re
 
 from platoon_ros.cli.common import load

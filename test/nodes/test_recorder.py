@@ -12,7 +12,11 @@ OTHER_TOPICS = ('/rosout', '/parameter_events', '/chatter', '/vehicle_x/gap', '/
 
 @pytest.fixture
 def recorder(rclpy_context, tmp_path):
-    """A recorder node with parameter overrides (name -> value); closed and destroyed after the test."""
+    """
+    Return a recorder node with parameter overrides (name -> value).
+
+    Closed and destroyed after the test.
+    """
     nodes = []
 
     def make(**parameters):

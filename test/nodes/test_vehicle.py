@@ -1,4 +1,5 @@
-"""platoon_ros.nodes.vehicle over real DDS, fed by this test in place of the plant and the relay.
+"""
+platoon_ros.nodes.vehicle over real DDS, fed by this test in place of the plant and the relay.
 
 A seeded fuzzer sends a follower its start time, its predecessor's model and, period by period, its
 readings and predecessor controls, interleaved with bad messages: non-finite values, stamps off the
@@ -37,8 +38,11 @@ READING_TOPICS = {
 
 
 class Fuzzer:
-    """The vehicle's world in this process: publishers of its inputs, a subscription to its control
-    and diagnostics."""
+    """
+    The vehicle's world in this process.
+
+    Publishers of its inputs, a subscription to its control and diagnostics.
+    """
 
     def __init__(self, context):
         self.node = Node('fuzzer', context=context)
@@ -103,12 +107,13 @@ def fuzzer(rclpy_context):
 
 
 def fuzz_plan(periods, seed):
-    """The messages to send, period by period, and how many of them are bad.
+    """
+    Return the messages to send, period by period, and how many of them are bad.
 
-    :return: ``(messages, bad, nan_only)``: ``messages[n]`` the messages sent with period n, in order,
-        each ``('reading', key, stamp, value)`` or ``('control', stamp, value)``; ``bad`` the number
-        the node must reject; ``nan_only`` the readings (of periods >= 1) that only ever come as NaN
-        or inf, which the node must replace by the previous period's value.
+    :return: ``(messages, bad, nan_only)``: ``messages[n]`` the messages sent with period n, in
+        order, each ``('reading', key, stamp, value)`` or ``('control', stamp, value)``; ``bad``
+        the number the node must reject; ``nan_only`` the readings (of periods >= 1) that only ever
+        come as NaN or inf, which the node must replace by the previous period's value.
     """
     rng = np.random.default_rng(seed)
     messages, bad, nan_only = [], 0, 0
@@ -233,7 +238,11 @@ def test_a_bad_predecessor_model_is_ignored_and_a_second_start_time_refused(proc
 
 
 def test_a_path_follower_checks_every_link_and_shows_its_law_and_counts(rclpy_context):
-    """In process, no DDS traffic needed: the node's own link handling and its diagnostics status."""
+    """
+    In process, no DDS traffic needed.
+
+    The node's own link handling and its diagnostics status.
+    """
     from platoon_ros.nodes.vehicle import VehicleNode
     from rclpy.parameter import Parameter
     node = VehicleNode(
