@@ -1,5 +1,8 @@
-"""Recorder throughput: N topics at R Hz from publisher processes over loopback DDS into the
-recorder node (a process), against the raw ``mcap`` writer and BagWriter on the same messages.
+"""
+Recorder throughput: topics from publisher processes into the recorder node.
+
+Recorder throughput: N topics at R Hz from publisher processes over loopback DDS into the recorder
+node (a process), against the raw ``mcap`` writer and BagWriter on the same messages.
 
     python bench/bench_bag.py [--topics 50] [--rate 1000] [--duration 10] [--publishers 2]
 
@@ -161,8 +164,12 @@ def on_disk(bag: Path) -> int:
 
 
 def large_shm_profile(out: Path) -> Path:
-    """The project's Fast DDS profile with larger shared-memory queues (8 MiB segment, 8192
-    port queue entries instead of 512 KiB and 512), written to ``out``."""
+    """
+    Write the project's Fast DDS profile with larger shared-memory queues.
+
+    The project's Fast DDS profile with larger shared-memory queues (8 MiB segment, 8192 port queue
+    entries instead of 512 KiB and 512), written to ``out``.
+    """
     text = config_path(FASTDDS_PROFILE).read_text()
     shm = '<type>SHM</type>'
     if shm not in text:

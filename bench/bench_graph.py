@@ -81,9 +81,13 @@ VARIANTS = (
 
 
 def large_scenario(count, directory, base=SCENARIO):
-    """Write ``<base>_<count>.yaml`` (``extends: base``, ``count`` vehicles, the base's per-vehicle
+    """
+    Write a scenario of ``count`` vehicles that extends ``base``.
+
+    Write ``<base>_<count>.yaml`` (``extends: base``, ``count`` vehicles, the base's per-vehicle
     gamma and drag repeated along the string) into ``directory`` beside copies of the shipped
-    scenarios it extends; return its path. (test/cli/test_recording_backpressure.py uses it too.)"""
+    scenarios it extends; return its path. (test/cli/test_recording_backpressure.py uses it too.)
+    """
     shipped = config_path('scenarios', f'{base}.yaml').parent
     for path in shipped.glob('*.yaml'):
         shutil.copy(path, directory)
@@ -194,8 +198,12 @@ def _cells(runs):
 
 
 def _ratio(graphs, probes):
-    """Median and range of graph/probe over the rounds in which neither failed (each graph run
-    against the probe run right after it)."""
+    """
+    Return the median and range of graph/probe over the rounds in which neither failed.
+
+    Median and range of graph/probe over the rounds in which neither failed (each graph run against
+    the probe run right after it).
+    """
     ratios = [g.median_ms / p.median_ms for g, p in zip(graphs, probes)
               if not isinstance(g, str) and not isinstance(p, str)]
     if not ratios:
@@ -285,10 +293,14 @@ def main_table(args, env, work):
 
 
 def recorded_table(args, env, work):
-    """Recorded against unrecorded runs (``platoon run --record``: a recorder process the lockstep
-    plant waits for), the rows of the main table; ``args.repeat`` rounds of an unrecorded run then a
-    recorded one, medians printed, and the recorded run's wall time over the unrecorded one's
-    (median and range over the rounds)."""
+    """
+    Return the table of recorded against unrecorded runs.
+
+    Recorded against unrecorded runs (``platoon run --record``: a recorder process the lockstep
+    plant waits for), the rows of the main table; ``args.repeat`` rounds of an unrecorded run then
+    a recorded one, medians printed, and the recorded run's wall time over the unrecorded one's
+    (median and range over the rounds).
+    """
     rows = _rows(args, work)
     print(
         f'\nrecorded runs, {SCENARIO}, lockstep: medians over {args.repeat} rounds (an unrecorded '

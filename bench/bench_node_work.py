@@ -91,8 +91,12 @@ def plant_feed(plan, scenario, period_ns):
 
 
 def readings_period(vehicle, index, period_ns, delay_periods):
-    """The messages of period n for ``vehicle`` (a leader's speed; a follower's predecessor control
-    of n - theta, speed, gap and relative speed)."""
+    """
+    Return the messages of period n for ``vehicle``.
+
+    The messages of period n for ``vehicle`` (a leader's speed; a follower's predecessor control of
+    n - theta, speed, gap and relative speed).
+    """
     speed = subscription_callback(vehicle, 'speed')
     if index == 0:
         return lambda n: [(speed, _cdr.stamped_vector(n * period_ns, 'vehicle_0', 10.0))]
@@ -180,8 +184,13 @@ def probe_relay_feed(scenario, index, period_ns, work):
 
 
 def check_progress(name, done, periods):
-    """Raise unless the node worked through all ``periods`` (``done()``: periods its plant stepped,
-    its vehicle computed, its relay took in): a node stuck waiting would time nothing but its checks."""
+    """
+    Raise unless the node worked through all ``periods``.
+
+    Raise unless the node worked through all ``periods`` (``done()``: periods its plant stepped,
+    its vehicle computed, its relay took in): a node stuck waiting would time nothing but its
+    checks.
+    """
     if done() != periods:
         raise RuntimeError(f'{name}: worked through {done()} of {periods} periods')
 

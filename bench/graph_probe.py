@@ -264,9 +264,12 @@ class ReusedMessages(FreshMessages):
 
 
 class CdrMessages:
-    """Publishes the nodes' own CDR bytes and reads fields straight from received bytes (``raw``
-    subscriptions) with platoon_ros.nodes._cdr, as the real nodes do. ``stamp`` values are
-    integer nanoseconds.
+    """
+    Messages as the nodes' own CDR bytes, read straight from received bytes.
+
+    Publishes the nodes' own CDR bytes and reads fields straight from received bytes (``raw``
+    subscriptions) with platoon_ros.nodes._cdr, as the real nodes do. ``stamp`` values are integer
+    nanoseconds.
 
     :param radiation_type: ``radiation_type`` of the gap readings (sensor_msgs/Range).
     """
@@ -306,7 +309,11 @@ MESSAGE_CODECS = {'fresh': FreshMessages, 'reused': ReusedMessages, 'cdr': CdrMe
 # --- the nodes (rclpy is imported only in the node processes) ------------------------------------
 
 def _build_nodes(config, roles, output_path):
-    """The probe nodes for ``roles`` (``('plant', 0)``, ``('vehicle', k)``, ``('relay', k)``)."""
+    """
+    Return the probe nodes for ``roles``.
+
+    The probe nodes for ``roles`` (``('plant', 0)``, ``('vehicle', k)``, ``('relay', k)``).
+    """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import AccelStamped, TwistStamped
     from platoon_ros.nodes import interfaces as ifc
@@ -472,8 +479,12 @@ def _build_nodes(config, roles, output_path):
             self._publish_period()
 
     class ProbeVehicle(_ProbeNode):
-        """Publishes ``control`` for period n once its readings of n (and, for a follower, the
-        predecessor's control of n - delay_periods) are in."""
+        """
+        A probe vehicle: publishes ``control`` for period n once its inputs of n are in.
+
+        Publishes ``control`` for period n once its readings of n (and, for a follower, the
+        predecessor's control of n - delay_periods) are in.
+        """
 
         def __init__(self, k):
             super().__init__('vehicle', ifc.vehicle_namespace(k))
@@ -749,7 +760,11 @@ class Timing:
 
 
 def timing_from_wall(wall_s, period_s, samples, first=WARMUP_PERIODS):
-    """A :class:`Timing` from the wall time at which each period ended (s) and CPU samples."""
+    """
+    Return a :class:`Timing` from the wall time at which each period ended.
+
+    A :class:`Timing` from the wall time at which each period ended (s) and CPU samples.
+    """
     wall_s = np.asarray(wall_s, dtype=float)
     if len(wall_s) < first + 2:
         raise RunError(f'only {len(wall_s)} periods ran, need more than {first + 1} to measure')

@@ -21,7 +21,11 @@ os.environ.update(
 
 @pytest.fixture
 def ros_domain():
-    """A ROS domain id that no other test or run on this machine uses until the test ends."""
+    """
+    Return a ROS domain id that no other test or run on this machine uses.
+
+    A ROS domain id that no other test or run on this machine uses until the test ends.
+    """
     with allocate_domain_id() as lease:
         yield lease.domain_id
 

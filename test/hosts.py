@@ -33,7 +33,12 @@ _NAME = re.compile(r'^pt(\d+)_(sw|h\d+)$')
 
 
 class HostsUnavailable(RuntimeError):
-    """Network namespaces cannot be created here (no ``ip``, or not root: no CAP_SYS_ADMIN, CAP_NET_ADMIN)."""
+    """
+    Network namespaces cannot be created here.
+
+    Network namespaces cannot be created here (no ``ip``, or not root: no CAP_SYS_ADMIN,
+    CAP_NET_ADMIN).
+    """
 
 
 def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -153,7 +158,11 @@ class HostNetwork:
 
 
 def _delete_namespace(namespace: str) -> None:
-    """SIGKILL the processes in ``namespace`` (a safety net: tests stop theirs first) and delete it."""
+    """
+    SIGKILL the processes in ``namespace`` and delete it.
+
+    SIGKILL the processes in ``namespace`` (a safety net: tests stop theirs first) and delete it.
+    """
     pids = _ip('netns', 'pids', namespace, check=False).stdout.split()
     for pid in pids:
         try:

@@ -100,8 +100,11 @@ class BagSummary:
 
 
 def bag_information(summary: BagSummary) -> dict[str, Any]:
-    """The mapping rosbag2 9 writes under ``rosbag2_bagfile_information`` (and, alone, into the
-    MCAP ``rosbag2`` metadata record as ``serialized_metadata``).
+    """
+    Return the mapping rosbag2 9 writes under ``rosbag2_bagfile_information``.
+
+    The mapping rosbag2 9 writes under ``rosbag2_bagfile_information`` (and, alone, into the MCAP
+    ``rosbag2`` metadata record as ``serialized_metadata``).
 
     The compression fields stay empty: they describe rosbag2's file or message compression,
     which ``ros2 bag play`` would undo; MCAP chunk compression is internal to each file.

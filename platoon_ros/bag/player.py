@@ -147,8 +147,12 @@ class Player:
         return self._finish(stats, lateness_sum)
 
     def close(self, ack_timeout_s: float = 2.0) -> None:
-        """Wait up to ``ack_timeout_s`` for reliable subscribers to acknowledge what was
-        published (unless the context is shut down), then destroy the publishers."""
+        """
+        Wait for reliable subscribers to acknowledge, then destroy the publishers.
+
+        Wait up to ``ack_timeout_s`` for reliable subscribers to acknowledge what was published
+        (unless the context is shut down), then destroy the publishers.
+        """
         deadline = time.monotonic() + ack_timeout_s
         for _, publisher in self._publishers.values():
             remaining = max(0.0, deadline - time.monotonic())

@@ -261,7 +261,7 @@ class BagReader:
 
     @property
     def files(self) -> list[Path]:
-        """The ``.mcap`` files of the bag, in order."""
+        """Return the ``.mcap`` files of the bag, in order."""
         return [f.path for f in self._files]
 
     @property
@@ -276,12 +276,12 @@ class BagReader:
 
     @property
     def truncated(self) -> bool:
-        """True when a file was cut short: what the recoveries list is all that was read."""
+        """Return True when a file was cut short: what the recoveries list is all that was read."""
         return bool(self.recoveries)
 
     @property
     def bag_metadata_records(self) -> list[dict[str, str]]:
-        """The ``rosbag2`` MCAP metadata record of each file that has one."""
+        """Return the ``rosbag2`` MCAP metadata record of each file that has one."""
         return [f.bag_metadata for f in self._files if f.bag_metadata is not None]
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:

@@ -23,8 +23,12 @@ _COMPATIBILITY_KEYS = ('reliability', 'durability', 'deadline', 'liveliness',
 
 
 def to_bag_qos(qos: QoSProfile) -> BagQos:
-    """An rclpy profile (e.g. a publisher's from ``get_publishers_info_by_topic``) in the form
-    rosbag2 9 stores; durations become ``{sec, nsec}``."""
+    """
+    Return an rclpy profile in the form rosbag2 9 stores.
+
+    An rclpy profile (e.g. a publisher's from ``get_publishers_info_by_topic``) in the form rosbag2
+    9 stores; durations become ``{sec, nsec}``.
+    """
     profile: BagQos = {
         'history': qos.history.name.lower(),
         'depth': int(qos.depth),

@@ -101,7 +101,7 @@ class BagWriter:
 
     @property
     def files(self) -> list[Path]:
-        """The ``.mcap`` files started so far, in order."""
+        """Return the ``.mcap`` files started so far, in order."""
         return [self.path / f.path for f in self._closed_files] + (
             [] if self._closed else [self.path / self._file_name])
 

@@ -196,8 +196,12 @@ def _stop(processes, timeout_s):
 
 
 def processes_whose_command(matches):
-    """PIDs of the processes whose command line (a list of arguments) ``matches(args)`` (from /proc;
-    a zombie's is empty)."""
+    """
+    Return the PIDs of the processes whose command line ``matches(args)``.
+
+    PIDs of the processes whose command line (a list of arguments) ``matches(args)`` (from /proc; a
+    zombie's is empty).
+    """
     pids = []
     for entry in os.listdir('/proc'):
         if not entry.isdigit():

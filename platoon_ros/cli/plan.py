@@ -195,9 +195,13 @@ def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
 
 
 def _settings_parameters(settings_instance, prefix='', keys=None):
-    """The node parameters ``<prefix><key>`` of a core settings dataclass instance
+    """
+    Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
+
+    The node parameters ``<prefix><key>`` of a core settings dataclass instance
     (platoon_ros.nodes.parameters.declare_settings declares them): a windows setting flat, left out
-    when empty (an empty list has no type in the YAML); ``keys``: only those."""
+    when empty (an empty list has no type in the YAML); ``keys``: only those.
+    """
     params = {}
     for spec in settings(type(settings_instance)):
         if keys is not None and key(spec) not in keys:

@@ -123,16 +123,19 @@ class GroundTruth(NamedTuple):
 
 
 def ground_truth(bag, messages, scenario, t0_ns, period_ns):
-    """The :class:`GroundTruth` of the decoded /plant/ground_truth ``messages`` (as :func:`decoded`
+    """
+    Return the :class:`GroundTruth` of the decoded /plant/ground_truth ``messages``.
+
+    The :class:`GroundTruth` of the decoded /plant/ground_truth ``messages`` (as :func:`decoded`
     gives them) over the gapless run of periods from period 0.
 
     The message of period n carries ``position`` y(n), ``velocity`` v(n) and in ``effort`` the
     controls commanded for period n - 1 (NaN at period 0: platoon_ros.nodes.plant), so row n's u is
     the effort of period n + 1's message.
 
-    :raises CliError: naming the bag and the message if a message does not hold every vehicle of the
-        scenario, if period 0 is missing, or if period 0's effort is not NaN (a bag of an older plant,
-        whose effort was the applied, clipped u).
+    :raises CliError: naming the bag and the message if a message does not hold every vehicle of
+        the scenario, if period 0 is missing, or if period 0's effort is not NaN (a bag of an older
+        plant, whose effort was the applied, clipped u).
     """
     names = [f'vehicle_{k}' for k in range(scenario.n_vehicles)]
     rows = {}
@@ -189,13 +192,20 @@ class PlantOutput(NamedTuple):
     status: dict
 
     def per_vehicle(self, key):
-        """A per-vehicle list of the final status (``late_controls``, ``silent_periods``) as an array."""
+        """
+        Return a per-vehicle list of the final status as an array.
+
+        A per-vehicle list of the final status (``late_controls``, ``silent_periods``) as an array.
+        """
         return np.array(yaml.safe_load(self.status[key]), dtype=int)
 
 
 def plant_output(path, scenario):
-    """Read the plant's record at ``path`` (a bag: /plant/start_time, /plant/ground_truth every period,
-    its final status on /diagnostics) of a run of ``scenario``.
+    """
+    Read the plant's record at ``path`` of a run of ``scenario``.
+
+    Read the plant's record at ``path`` (a bag: /plant/start_time, /plant/ground_truth every
+    period, its final status on /diagnostics) of a run of ``scenario``.
 
     :raises CliError: if there is none, or it is not whole: a period missing, no final status, or
         fewer periods than the final status says the run had.

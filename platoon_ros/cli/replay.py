@@ -313,9 +313,13 @@ class VehicleReplay:
         self.next_period = max(self.next_period, (stamp - self.t0_ns) // self.period_ns + 1)
 
     def run(self, feed, last_period):
-        """Publish ``feed`` (``(period that uses it, topic, bytes)``, in order) with the flow control
+        """
+        Publish ``feed`` with flow control, then wait for the control of ``last_period``.
+
+        Publish ``feed`` (``(period that uses it, topic, bytes)``, in order) with the flow control
         of the module docstring, then wait until the node has published the control of
-        ``last_period``; returns None, or why it stopped early (it stalled)."""
+        ``last_period``; returns None, or why it stopped early (it stalled).
+        """
         self._wait_connected()
         inputs = Counter(n for n, _, _ in feed)
         sent = Counter()

@@ -241,10 +241,13 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
 
 @contextmanager
 def clean_domain(run_id, scenario_text, attempts=DOMAIN_ATTEMPTS):
-    """A :class:`RunMonitor` of run ``run_id`` on a ROS domain where no other node publishes platoon
+    """
+    Return a :class:`RunMonitor` of run ``run_id`` on a domain free of platoon nodes.
+
+    A :class:`RunMonitor` of run ``run_id`` on a ROS domain where no other node publishes platoon
     topics, closed on exit: ``ROS_DOMAIN_ID`` if set (a foreign publisher there is an error), else
-    a leased domain (platoon_ros.cli.ros_env), moving on to another one while foreign publishers are
-    found (a node left over from an earlier run, say), each said on stderr.
+    a leased domain (platoon_ros.cli.ros_env), moving on to another one while foreign publishers
+    are found (a node left over from an earlier run, say), each said on stderr.
 
     :raises CliError: naming the foreign nodes, with ``ROS_DOMAIN_ID`` set or after ``attempts``
         domains.
@@ -352,9 +355,13 @@ class RunMonitor:
         self._allowed.update(spec.fqn for spec in specs)
 
     def foreign_publishers(self, settle_s=0.0):
-        """``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in more
-        instances than this run started (or restarted: each instance says it is ready for this run),
-        after spinning ``settle_s`` (s) for discovery."""
+        """
+        Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
+
+        ``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in
+        more instances than this run started (or restarted: each instance says it is ready for this
+        run), after spinning ``settle_s`` (s) for discovery.
+        """
         if settle_s:
             self.spin(settle_s)
         instances = {}
@@ -444,7 +451,11 @@ def scenario_yaml(name_or_path, scenario):
 
 
 def truth_result(scenario, truth, mode):
-    """The SimResult of a graph run's ground truth (platoon_ros.cli.recorded.GroundTruth: y, v and the
-    commanded u of every period): :func:`~platoon_ros.core.simulator.result_from_truth`, as ``platoon
-    sim`` and ``platoon report`` compute theirs."""
+    """
+    Return the SimResult of a graph run's ground truth.
+
+    The SimResult of a graph run's ground truth (platoon_ros.cli.recorded.GroundTruth: y, v and the
+    commanded u of every period): :func:`~platoon_ros.core.simulator.result_from_truth`, as
+    ``platoon sim`` and ``platoon report`` compute theirs.
+    """
     return result_from_truth(scenario, truth.t, truth.y, truth.v, truth.u, mode=f'graph-{mode}')

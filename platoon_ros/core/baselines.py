@@ -169,7 +169,11 @@ def ploeg_spacing_error(gap_m, speed_mps, gains):
 
 
 def ploeg_spacing_error_rate(rel_speed_mps, accel_mps2, gains):
-    """``e_dot = rel_speed - h*a_k`` (m/s) with ``a_k`` the follower's desired acceleration state."""
+    """
+    Return ``e_dot = rel_speed - h*a_k`` (m/s), Ploeg's spacing-error rate.
+
+    ``e_dot = rel_speed - h*a_k`` (m/s) with ``a_k`` the follower's desired acceleration state.
+    """
     return rel_speed_mps - gains.headway_s * accel_mps2
 
 
@@ -278,11 +282,15 @@ class _LinkedFollower:
         return n - self.delay_periods
 
     def add_sample(self, link, n, value):
-        """Store the sample of period n (None: a stamp off the grid) that ``link`` brings
-        (``predecessor``: ``u_{k-1}``; ``leader_control``: ``u_0``, m/s^2; ``leader_speed``: ``v_0``,
-        m/s). Returns None if stored, else why it was rejected (counted in :attr:`counts`, or in
-        :attr:`leader_counts` for both leader links): the checks of
-        :class:`~platoon_ros.core.inputs.LinkSamples`, as for the paper's law."""
+        """
+        Store the sample of period n that ``link`` brings.
+
+        Store the sample of period n (None: a stamp off the grid) that ``link`` brings
+        (``predecessor``: ``u_{k-1}``; ``leader_control``: ``u_0``, m/s^2; ``leader_speed``:
+        ``v_0``, m/s). Returns None if stored, else why it was rejected (counted in :attr:`counts`,
+        or in :attr:`leader_counts` for both leader links): the checks of
+        :class:`~platoon_ros.core.inputs.LinkSamples`, as for the paper's law.
+        """
         return self._links[link].add(n, value, self.needed_period(self.next_period))
 
     def missing(self, n):
@@ -347,11 +355,19 @@ class _LinkedFollower:
         self._readings.push(gap_m, rel_speed_mps, speed_mps)
 
     def _start_history(self):
-        """Set what a law keeps of the history before t = theta besides the predecessor's control."""
+        """
+        Set what a law keeps of the history before t = theta.
+
+        Set what a law keeps of the history before t = theta besides the predecessor's control.
+        """
 
     def _predecessor_accel(self, needed):
-        """``a_{k-1}(t - theta)`` (m/s^2) from the predecessor link's sample of period ``needed``
-        (counted) and the delayed readings; the source of the sample."""
+        """
+        Return ``a_{k-1}(t - theta)`` (m/s^2) and the source of the sample.
+
+        ``a_{k-1}(t - theta)`` (m/s^2) from the predecessor link's sample of period ``needed``
+        (counted) and the delayed readings; the source of the sample.
+        """
         _, rel_d, speed_d = self._readings.delayed()
         u_pred, source = self._take('predecessor', needed, self._history_u)
         self.counts[source] += 1
@@ -421,8 +437,12 @@ class PloegFollower(_LinkedFollower):
                    config.history)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
-        """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
-        predecessor's command of period n - m; ``accel`` is the filter's state ``a_k``."""
+        """
+        Return period n's :class:`~platoon_ros.core.law.Control` (Ploeg's law).
+
+        Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
+        predecessor's command of period n - m; ``accel`` is the filter's state ``a_k``.
+        """
         self._push(gap_m, rel_speed_mps, speed_mps)
         a_pred, source = self._predecessor_accel(self.needed_period(n))
         accel = self._accel
@@ -475,8 +495,12 @@ class PathFollower(_LinkedFollower):
         self._history_leader = (history_control(self.leader, 0.0, v0, self.history), v0)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
-        """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
-        predecessor's and leader's samples of period n - m; ``source`` is the predecessor link's."""
+        """
+        Return period n's :class:`~platoon_ros.core.law.Control` (the PATH law).
+
+        Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
+        predecessor's and leader's samples of period n - m; ``source`` is the predecessor link's.
+        """
         self._push(gap_m, rel_speed_mps, speed_mps)
         needed = self.needed_period(n)
         a_pred, source = self._predecessor_accel(needed)

@@ -273,7 +273,10 @@ def link_seed(seed: int, k: int) -> int:
 
 
 class Fate(NamedTuple):
-    """What the link does to one message (a NamedTuple: one is made per message, and a frozen
+    """
+    What the link does to one message.
+
+    What the link does to one message (a NamedTuple: one is made per message, and a frozen
     dataclass cost five times as much to build).
 
     :param lost: True if the message never arrives (for any of the reasons below).
@@ -447,7 +450,11 @@ class LinkStatistics:
         self._errors_s = _Window(window)
 
     def record_received(self, fate: Fate) -> None:
-        """Count a message that reached the relay and the :class:`Fate` the link model drew for it."""
+        """
+        Count a message that reached the relay and the :class:`Fate` drawn for it.
+
+        Count a message that reached the relay and the :class:`Fate` the link model drew for it.
+        """
         self.received += 1
         self.dropped += fate.lost
         self.lost_random += fate.lost_random
@@ -497,7 +504,7 @@ class LinkStatistics:
     @property
     def degraded(self) -> bool:
         """
-        True once any message was dropped, delivered late, spiked.
+        Return True once any message was dropped, delivered late, spiked.
 
         Held back or duplicated (not for deliveries out of order alone: jitter larger than the
         period does that).
@@ -593,7 +600,10 @@ def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, 
 
 
 def parse_link_status(values: Mapping[str, str]) -> LinkStatus:
-    """Read a link's status back from its key/value pairs (:func:`link_status_values`; values may
+    """
+    Read a link's status back from its key/value pairs.
+
+    Read a link's status back from its key/value pairs (:func:`link_status_values`; values may
     already be numbers, as a bag reader that parses them gives them).
 
     :raises ValueError: naming the key that is missing or does not hold what it should, or the

@@ -76,8 +76,12 @@ class FollowerOptions:
 
 
 def theorem_1_refusal(beta, predecessor, v_max_mps):
-    """Why a follower of gain ``beta`` (1/s) must not follow a predecessor of VehicleModel
-    ``predecessor``: ``beta <= alpha_{k-1} = 2*drag_{k-1}*v_max`` (Theorem 1), or None."""
+    """
+    Return why a follower of gain ``beta`` must not follow ``predecessor``, or None.
+
+    Why a follower of gain ``beta`` (1/s) must not follow a predecessor of VehicleModel
+    ``predecessor``: ``beta <= alpha_{k-1} = 2*drag_{k-1}*v_max`` (Theorem 1), or None.
+    """
     alpha = lipschitz_constant(predecessor.drag, v_max_mps)
     if beta > alpha:
         return None
@@ -88,8 +92,12 @@ def theorem_1_refusal(beta, predecessor, v_max_mps):
 
 
 class Follower:
-    """The paper's law of follower k over successive control periods (a
-    :class:`~platoon_ros.core.law.VehicleLaw`)."""
+    """
+    The paper's law of follower k over successive control periods.
+
+    The paper's law of follower k over successive control periods (a
+    :class:`~platoon_ros.core.law.VehicleLaw`).
+    """
 
     READINGS = ('gap', 'rate', 'speed')
     LINKS = ('predecessor',)
@@ -159,7 +167,11 @@ class Follower:
         self.predecessor = model
 
     def refusal(self, model):
-        """Theorem 1's check of a predecessor of VehicleModel ``model`` (None without ``v_max_mps``)."""
+        """
+        Return Theorem 1's check of a predecessor of VehicleModel ``model``.
+
+        Theorem 1's check of a predecessor of VehicleModel ``model`` (None without ``v_max_mps``).
+        """
         if self.v_max_mps is None:
             return None
         reason = theorem_1_refusal(self.gains.beta, model, self.v_max_mps)
@@ -221,8 +233,12 @@ class Follower:
         return self._controls.add(n, u, self.needed_period(self.next_period))
 
     def add_sample(self, link, n, value):
-        """:meth:`add_predecessor_control` under the name of the law interface (``link`` must be
-        ``'predecessor'``, the paper's law's only link)."""
+        """
+        Add a sample of the predecessor link (the law interface's name).
+
+        :meth:`add_predecessor_control` under the name of the law interface (``link`` must be
+        ``'predecessor'``, the paper's law's only link).
+        """
         if link != 'predecessor':
             raise ValueError(f"link: the paper's law has only the predecessor link, got {link!r}")
         return self.add_predecessor_control(n, value)
@@ -245,10 +261,14 @@ class Follower:
         return () if self.has_predecessor_control(n) else ('predecessor',)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
-        """Push period n's readings (m, m/s, m/s) and return its :class:`~platoon_ros.core.law.Control`:
-        ``u_k``, ``u_local``, the regulated ``z``, ``z_v``, the source of ``u_{k-1}`` (received,
-        history, held or autonomous) and the mode. Periods must come in order, each once; call it
-        when the sample is in or known to be missing."""
+        """
+        Push period n's readings and return its :class:`~platoon_ros.core.law.Control`.
+
+        Push period n's readings (m, m/s, m/s) and return its
+        :class:`~platoon_ros.core.law.Control`: ``u_k``, ``u_local``, the regulated ``z``, ``z_v``,
+        the source of ``u_{k-1}`` (received, history, held or autonomous) and the mode. Periods
+        must come in order, each once; call it when the sample is in or known to be missing.
+        """
         if self.predecessor is None:
             raise RuntimeError('Follower.control() before the predecessor model is known')
         if self._readings is None:

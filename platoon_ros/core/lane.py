@@ -180,7 +180,10 @@ def predecessor_schedules(n_vehicles, outside, events):
 
 
 def schedule_from_flat(flat):
-    """A schedule ``((from_period, predecessor), ...)`` from its flat parameter form ``[0, J, N, J',
+    """
+    Return a schedule ``((from_period, predecessor), ...)`` from its flat form.
+
+    A schedule ``((from_period, predecessor), ...)`` from its flat parameter form ``[0, J, N, J',
     ...]`` (what a vehicle node and its relay are given); ``()`` for an empty one.
 
     :raises ValueError: unless it is pairs that start at period 0 with increasing periods.
@@ -206,8 +209,12 @@ def predecessor_at(schedule, n):
 
 
 def next_in_lane(schedule, n):
-    """The first period >= n at which a schedule gives a predecessor (the vehicle is in the lane), or
-    None if it never does again."""
+    """
+    Return the first period >= n at which a schedule gives a predecessor, or None.
+
+    The first period >= n at which a schedule gives a predecessor (the vehicle is in the lane), or
+    None if it never does again.
+    """
     if predecessor_at(schedule, n) >= 0:
         return n
     later = [start for start, predecessor in schedule if start > n and predecessor >= 0]

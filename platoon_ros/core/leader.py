@@ -36,8 +36,12 @@ def smooth_step(x):
 
 @dataclass(frozen=True)
 class LeaderProfile:
-    """Torque profile of the leader (defaults: the paper's pulses, config/scenarios/paper_baseline.yaml,
-    with 1 s edges). Fields used depend on ``kind`` (:data:`PROFILE_FIELDS`):
+    """
+    Torque profile of the leader.
+
+    Torque profile of the leader (defaults: the paper's pulses,
+    config/scenarios/paper_baseline.yaml, with 1 s edges). Fields used depend on ``kind``
+    (:data:`PROFILE_FIELDS`):
 
     constant
         ``torque_nm``.

@@ -153,7 +153,7 @@ class LockstepLink(Link):
 
     @property
     def latest_tick_ns(self) -> int | None:
-        """The newest tick (ns), None before the first."""
+        """Return the newest tick (ns), None before the first."""
         return self._latest_tick_ns
 
     def on_input(self, stamp_ns: int, payload) -> Output:

@@ -43,7 +43,10 @@ def initial_regulated_gap(gap0_m, speed0_mps, theta_s, history):
 
 
 def history_control(predecessor, gap_rate0_mps, speed0_mps, history):
-    """The predecessor's control ``u_{k-1}(t)`` (m/s^2) for t in (-theta, 0] under a convention.
+    """
+    Return the predecessor's control ``u_{k-1}(t)`` (m/s^2) for t in (-theta, 0].
+
+    The predecessor's control ``u_{k-1}(t)`` (m/s^2) for t in (-theta, 0] under a convention.
 
     :param predecessor: VehicleModel of vehicle k-1 (``f_{k-1}``).
     :param gap_rate0_mps: the follower's relative-speed reading at t = 0 (m/s).
@@ -96,7 +99,7 @@ class MeasurementHistory:
 
     @property
     def count(self):
-        """Number of readings pushed so far."""
+        """Return number of readings pushed so far."""
         return self._count
 
     def push(self, gap_m, rel_speed_mps, speed_mps):
@@ -136,8 +139,12 @@ class MeasurementHistory:
         return z, z_v
 
     def delayed(self):
-        """The readings ``(gap, rel_speed, speed)`` (m, m/s, m/s) of period ``n - m`` for the latest
-        pushed period n: the t = 0 readings while ``n < m``, the latest ones when theta = 0."""
+        """
+        Return the readings ``(gap, rel_speed, speed)`` of period ``n - m``.
+
+        The readings ``(gap, rel_speed, speed)`` (m, m/s, m/s) of period ``n - m`` for the latest
+        pushed period n: the t = 0 readings while ``n < m``, the latest ones when theta = 0.
+        """
         if self._count == 0:
             raise RuntimeError('MeasurementHistory.delayed() before any push()')
         delayed = self._count % (self._m + 1)

@@ -62,7 +62,11 @@ def spacing_errors(result, equilibrium_gap_m):
 
 
 def signal_norms(signal, dt_s):
-    """L2 norm (``sqrt(integral e^2 dt)``) and peak norm (``max |e|``) of each column of ``signal``."""
+    """
+    Return the L2 norm and peak norm of each column of ``signal``.
+
+    L2 norm (``sqrt(integral e^2 dt)``) and peak norm (``max |e|``) of each column of ``signal``.
+    """
     signal = np.nan_to_num(signal)
     return np.sqrt(np.sum(np.square(signal), axis=0) * dt_s), np.max(np.abs(signal), axis=0)
 
@@ -101,15 +105,23 @@ def lane_order(predecessors):
 
 
 def lyapunov_series(result, scenario):
-    """``L_k(t) = V(||z||_sigma) + z_v^2/2`` (samples x followers) of the regulated measurements."""
+    """
+    Return ``L_k(t) = V(||z||_sigma) + z_v^2/2`` of the regulated measurements.
+
+    ``L_k(t) = V(||z||_sigma) + z_v^2/2`` (samples x followers) of the regulated measurements.
+    """
     return local_lyapunov(result.z_reg, result.zv_reg, scenario.gains.sigma,
                           scenario.gains.potential_c)
 
 
 def lyapunov_bound_violations(result, scenario, tolerance=1e-6):
-    """Samples where the finite-difference rate of ``L_k`` exceeds Theorem 1's bound
-    ``(alpha_p - beta_k) * z_v^2`` (p the lane predecessor) by more than ``tolerance``; returns a
-    count per follower."""
+    """
+    Count the samples per follower where ``L_k`` rises faster than Theorem 1's bound.
+
+    Samples where the finite-difference rate of ``L_k`` exceeds Theorem 1's bound ``(alpha_p -
+    beta_k) * z_v^2`` (p the lane predecessor) by more than ``tolerance``; returns a count per
+    follower.
+    """
     lyap = lyapunov_series(result, scenario)
     dt = np.diff(result.t)[:, None]
     rate = np.diff(lyap, axis=0) / dt
@@ -120,7 +132,11 @@ def lyapunov_bound_violations(result, scenario, tolerance=1e-6):
 
 
 def rms(signal):
-    """Root mean square of each column of ``signal`` over its finite samples (NaN if it has none)."""
+    """
+    Return the root mean square of each column of ``signal`` over its finite samples.
+
+    Root mean square of each column of ``signal`` over its finite samples (NaN if it has none).
+    """
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RuntimeWarning)  # an all-NaN column gives NaN
         return np.sqrt(np.nanmean(np.square(np.asarray(signal, dtype=float)), axis=0))

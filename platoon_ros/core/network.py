@@ -98,6 +98,10 @@ class LinkedString:
                 follower.add_predecessor_control(stamp_period, value)
 
     def sources(self):
-        """Per follower, how many periods used each source of ``u_{k-1}`` (received, history, held,
-        autonomous) and the rejected controls (duplicate, stale, ...)."""
+        """
+        Count, per follower, the periods that used each source of ``u_{k-1}``.
+
+        Per follower, how many periods used each source of ``u_{k-1}`` (received, history, held,
+        autonomous) and the rejected controls (duplicate, stale, ...).
+        """
         return [dict(f.counts) for f in self.followers]

@@ -104,8 +104,12 @@ def rk4_step(y, v, u, model, dt_s, allow_reverse):
 
 
 def lagged_input(u_act, u_cmd, t_s, lag_s):
-    """Applied input ``u_cmd + (u_act - u_cmd) * exp(-t/tau)`` (m/s^2) after ``t_s`` seconds of
-    the first-order lag ``d u_act/dt = (u_cmd - u_act) / tau`` with ``u_cmd`` held."""
+    """
+    Return the applied input (m/s^2) after ``t_s`` seconds of the first-order lag.
+
+    Applied input ``u_cmd + (u_act - u_cmd) * exp(-t/tau)`` (m/s^2) after ``t_s`` seconds of the
+    first-order lag ``d u_act/dt = (u_cmd - u_act) / tau`` with ``u_cmd`` held.
+    """
     return u_cmd + (u_act - u_cmd) * math.exp(-t_s / lag_s)
 
 
@@ -169,8 +173,11 @@ class Plant:
         return self.limits.clip(u), self.limits.saturated(u)
 
     def step(self, u_applied, period_s, moving=None):
-        """Advance every vehicle by one control period (s) with the command ``u_applied`` held (through
-        the actuation lag if there is one; without it ``u_act`` is not tracked).
+        """
+        Advance every vehicle by one control period with the command ``u_applied`` held.
+
+        Advance every vehicle by one control period (s) with the command ``u_applied`` held
+        (through the actuation lag if there is one; without it ``u_act`` is not tracked).
 
         :param moving: mask of the vehicles to integrate (default all); the others (outside the
             lane, platoon_ros.core.lane) go on at constant speed, ``y += v * period``.

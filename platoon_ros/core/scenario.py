@@ -125,12 +125,12 @@ class Scenario:
 
     @property
     def n_vehicles(self):
-        """Number of vehicles, leader included."""
+        """Return number of vehicles, leader included."""
         return self.initial_speeds_mps.shape[0]
 
     @property
     def n_followers(self):
-        """Number of followers."""
+        """Return number of followers."""
         return self.n_vehicles - 1
 
     @property
@@ -140,7 +140,7 @@ class Scenario:
 
     @property
     def has_lane_events(self):
-        """True when the lane order is not the index order for the whole run."""
+        """Return True when the lane order is not the index order for the whole run."""
         return bool(self.events or self.outside)
 
     def initial_positions_m(self):
@@ -259,8 +259,12 @@ class _Fields:
         return self.number(raw, field, integer=isinstance(default, int), **bounds(spec))
 
     def settings(self, cls, raw, section, skip=()):
-        """The values of ``cls``'s settings given in mapping ``raw`` (section ``section``, '' for
-        none), checked, by field name."""
+        """
+        Return the values of ``cls``'s settings given in mapping ``raw``, checked.
+
+        The values of ``cls``'s settings given in mapping ``raw`` (section ``section``, '' for
+        none), checked, by field name.
+        """
         return {
             spec.name: self.setting(raw[key(spec)],
                                     f'{section}.{key(spec)}' if section else key(spec), spec)
@@ -592,9 +596,13 @@ def _controller(f, raw):
 
 
 def dataclass_from_dict(cls, raw, source='<settings>', section=''):
-    """Validate a raw mapping of the settings of dataclass ``cls`` (platoon_ros.core.fields: each
+    """
+    Validate a raw mapping of the settings of dataclass ``cls`` into a ``cls``.
+
+    Validate a raw mapping of the settings of dataclass ``cls`` (platoon_ros.core.fields: each
     checked by its type, range and choices, then by ``cls`` itself) into a ``cls``; the fields not
-    given take their defaults. Raises :class:`ScenarioError` naming ``<section>.<field>``."""
+    given take their defaults. Raises :class:`ScenarioError` naming ``<section>.<field>``.
+    """
     return _dataclass(_Fields(source), cls, raw, section)
 
 
@@ -609,8 +617,12 @@ def _dataclass(f, cls, raw, section):
 
 
 def controller_from_dict(raw, source='<controller>'):
-    """Validate a raw ``controller`` mapping (the scenario's schema: ``law`` and the ``acc``,
-    ``ploeg``, ``path`` gains) into a :class:`~platoon_ros.core.baselines.ControllerConfig`."""
+    """
+    Validate a raw ``controller`` mapping into a ControllerConfig.
+
+    Validate a raw ``controller`` mapping (the scenario's schema: ``law`` and the ``acc``,
+    ``ploeg``, ``path`` gains) into a :class:`~platoon_ros.core.baselines.ControllerConfig`.
+    """
     return _controller(_Fields(source), raw)
 
 
@@ -640,7 +652,11 @@ def _leader(f, raw, field='leader'):
 
 
 def _windows(f, raw, field, allow_empty=False):
-    """A list of ``[start_s, end_s]`` pairs with 0 <= start < end (leader pulses, link outages)."""
+    """
+    Return a list of ``[start_s, end_s]`` pairs with 0 <= start < end.
+
+    A list of ``[start_s, end_s]`` pairs with 0 <= start < end (leader pulses, link outages).
+    """
     if not isinstance(raw, list) or not (raw or allow_empty):
         f.fail(field, f'expected a list of [start_s, end_s] pairs, got {raw!r}')
     windows = []

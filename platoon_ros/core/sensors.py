@@ -31,7 +31,7 @@ class SensorNoise:
 
     @property
     def enabled(self):
-        """True if any standard deviation is positive."""
+        """Return True if any standard deviation is positive."""
         return self.gap_std_m > 0.0 or self.rel_speed_std_mps > 0.0 or self.speed_std_mps > 0.0
 
 

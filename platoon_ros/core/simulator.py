@@ -31,18 +31,23 @@ from platoon_ros.core.world import World
 
 @dataclass
 class SimResult:
-    """A run's ground truth and every quantity its summary is computed from (:func:`result_from_truth`).
+    """
+    A run's ground truth and every quantity its summary is computed from.
+
+    A run's ground truth and every quantity its summary is computed from
+    (:func:`result_from_truth`).
 
     Time series, one row per kept sample: ``t`` (s); ``y`` positions (m), ``v`` speeds (m/s) and
     ``u`` commanded controls (m/s^2, before the actuator limits; not applied at the run's last
     sample nor while a vehicle is outside the lane) of every vehicle, leader first; per follower
     1..n, to its lane predecessor ``predecessors`` (vehicle index, -1 while outside the lane, where
-    the follower's entries are NaN): ``gaps_m`` the physical gap (m), ``rel_speeds_mps`` the relative speed (m/s),
-    ``z_reg``, ``zv_reg`` the regulated gap (m) and relative speed (m/s) and ``u_local`` the local
-    control ``u_k^l`` (m/s^2). Statistics over every period of the run: ``min_gaps_m`` (physical)
-    and ``min_regulated_gaps_m`` (what the potential sees: at or below zero it is singular) per
-    follower, ``max_abs_rel_speed_mps``, ``saturated`` per vehicle, ``collision`` with its time and
-    follower. ``extra``: what only the offline simulator knows (link sources, follower modes).
+    the follower's entries are NaN): ``gaps_m`` the physical gap (m), ``rel_speeds_mps`` the
+    relative speed (m/s), ``z_reg``, ``zv_reg`` the regulated gap (m) and relative speed (m/s) and
+    ``u_local`` the local control ``u_k^l`` (m/s^2). Statistics over every period of the run:
+    ``min_gaps_m`` (physical) and ``min_regulated_gaps_m`` (what the potential sees: at or below
+    zero it is singular) per follower, ``max_abs_rel_speed_mps``, ``saturated`` per vehicle,
+    ``collision`` with its time and follower. ``extra``: what only the offline simulator knows
+    (link sources, follower modes).
     """
 
     mode: str
@@ -165,15 +170,24 @@ class SampledDataLoop:
         return u, u_local, z, z_v
 
     def advance(self, u):
-        """Step the world (platoon_ros.core.world.World.step: actuator limits, saturation, one period,
-        lane events) with the controls ``u`` and retarget the followers the lane events reconfigure."""
+        """
+        Step the world with the controls ``u`` and retarget the followers.
+
+        Step the world (platoon_ros.core.world.World.step: actuator limits, saturation, one period,
+        lane events) with the controls ``u`` and retarget the followers the lane events
+        reconfigure.
+        """
         _, events = self.world.step(u)
         if events:
             self._retarget(events)
 
     def _retarget(self, events):
-        """Retarget the followers whose predecessor the lane events of the new period change
-        (platoon_ros.core.lane), and check that each starts with a positive regulated gap."""
+        """
+        Retarget the followers whose predecessor the lane events change.
+
+        Retarget the followers whose predecessor the lane events of the new period change
+        (platoon_ros.core.lane), and check that each starts with a positive regulated gap.
+        """
         world, sc = self.world, self.scenario
         plant, n = world.plant, world.period
         for i, event, follower in events:
@@ -242,7 +256,11 @@ def simulate_sampled(scenario, record_every=1, progress=False):
 
 
 def continuous_rhs(scenario):
-    """Right-hand side ``d[y, v]/dt`` of the delay-free continuous-time closed loop (eq. oursbis)."""
+    """
+    Return ``d[y, v]/dt`` of the delay-free continuous-time closed loop.
+
+    Right-hand side ``d[y, v]/dt`` of the delay-free continuous-time closed loop (eq. oursbis).
+    """
     own, predecessor = scenario.follower_models()
     nv = scenario.n_vehicles
 
@@ -263,12 +281,16 @@ def continuous_rhs(scenario):
 
 
 def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, progress=False):
-    """Integrate the delay-free continuous-time closed loop with scipy's LSODA (adaptive, stiff-aware).
+    """
+    Integrate the delay-free continuous-time closed loop with scipy's LSODA.
+
+    Integrate the delay-free continuous-time closed loop with scipy's LSODA (adaptive,
+    stiff-aware).
 
     :param sample_period_s: spacing of the returned samples (s); the control period by default.
     :param rtol, atol: solver tolerances (relative, absolute in m and m/s).
-    :param progress: show a progress bar (tqdm) on stderr.
-    Raises ``ValueError`` for a scenario with theta > 0 or sensor noise (use the sampled-data mode).
+    :param progress: show a progress bar (tqdm) on stderr. Raises ``ValueError`` for a scenario
+    with theta > 0 or sensor noise (use the sampled-data mode).
     """
     from scipy.integrate import solve_ivp
 
@@ -415,8 +437,13 @@ TRUTH_BLOCK_ROWS = 4096
 
 
 def _truth_block(scenario, schedules, y, v, u, a, b, rows):
-    """The per-row quantities of :func:`result_from_truth` for rows a..b-1 of a log of ``rows`` rows
-    (``saturated``: per vehicle, whether a command in these rows lay outside the limits in the lane)."""
+    """
+    Return the per-row quantities of :func:`result_from_truth` for rows a..b-1.
+
+    The per-row quantities of :func:`result_from_truth` for rows a..b-1 of a log of ``rows`` rows
+    (``saturated``: per vehicle, whether a command in these rows lay outside the limits in the
+    lane).
+    """
     nf, m, dt = scenario.n_followers, scenario.delay_periods, scenario.control_period_s
     n = np.arange(a, b)[:, None]
     pred = np.full((b - a, nf), -1, dtype=int)

@@ -59,7 +59,11 @@ def simulation_mode(scenario):
 
 
 def beta_cost(scenario, beta, cost):
-    """Cost of a run of ``scenario`` with every follower at gain ``beta`` (see :func:`simulation_mode`).
+    """
+    Return the cost of a run of ``scenario`` with every follower at gain ``beta``.
+
+    Cost of a run of ``scenario`` with every follower at gain ``beta`` (see
+    :func:`simulation_mode`).
 
     A run that collides costs ``inf``.
     """

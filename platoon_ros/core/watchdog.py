@@ -52,7 +52,10 @@ class RealtimeControls:
             self._pending.setdefault(n, {})[k] = u_mps2
 
     def controls(self, period: int, previous_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The controls to apply at ``period`` (m/s^2, per vehicle) and the mask of the vehicles whose
+        """
+        Return the controls to apply at ``period`` and the vehicles whose silence changed.
+
+        The controls to apply at ``period`` (m/s^2, per vehicle) and the mask of the vehicles whose
         silence began or ended at this period.
 
         :param previous_mps2: the controls applied in the period before (held for late vehicles).

@@ -104,8 +104,12 @@ class World:
         return self.sensors.read(self.true_gaps_m, self.true_rel_speeds_mps, self.plant.v)
 
     def controls(self, received):
-        """The control vector of the current period (m/s^2) from ``received`` (vehicle -> control)
-        once it holds every vehicle in the lane, 0 for the others; None while one is missing."""
+        """
+        Return the control vector of the current period (m/s^2), or None.
+
+        The control vector of the current period (m/s^2) from ``received`` (vehicle -> control)
+        once it holds every vehicle in the lane, 0 for the others; None while one is missing.
+        """
         inside = self.in_lane
         if len(received) < np.count_nonzero(inside):
             return None
@@ -116,11 +120,15 @@ class World:
         return u
 
     def step(self, u):
-        """Apply the commanded controls ``u`` (m/s^2, every vehicle) through the actuator limits and
-        integrate one period; then apply the lane events of the new period and look for a collision.
+        """
+        Apply the commanded controls ``u`` and integrate one period.
 
-        :returns: ``(applied, events)``: the applied controls (m/s^2) and the lane events of the new
-            period as :meth:`~platoon_ros.core.lane.Lane.due` gives them.
+        Apply the commanded controls ``u`` (m/s^2, every vehicle) through the actuator limits and
+        integrate one period; then apply the lane events of the new period and look for a
+        collision.
+
+        :returns: ``(applied, events)``: the applied controls (m/s^2) and the lane events of the
+            new period as :meth:`~platoon_ros.core.lane.Lane.due` gives them.
         """
         applied, saturated = self.plant.apply_limits(u)
         self.saturated |= saturated if self._moving is None else saturated & self._moving
@@ -137,7 +145,11 @@ class World:
         return applied, events
 
     def _update(self):
-        """True readings of the current period and the collision check (a gap <= 0 in the lane)."""
+        """
+        Compute the true readings of the current period and check for a collision.
+
+        True readings of the current period and the collision check (a gap <= 0 in the lane).
+        """
         self.true_gaps_m, self.true_rel_speeds_mps = true_readings(self.plant, self.lane)
         # NaN: outside the lane
         if self.collision is None and np.fmin.reduce(self.true_gaps_m) <= 0.0:

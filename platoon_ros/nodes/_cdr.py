@@ -38,9 +38,13 @@ _F32 = struct.Struct('<f')
 
 
 def _header_format(frame_id):
-    """``struct`` format (no alignment: ``<``) of the encapsulation and a Header whose frame_id is
+    """
+    Return the ``struct`` format of the encapsulation and a Header.
+
+    ``struct`` format (no alignment: ``<``) of the encapsulation and a Header whose frame_id is
     ``frame_id``, the frame_id bytes with their NUL, and the offset (after the encapsulation) just
-    after the Header."""
+    after the Header.
+    """
     frame = frame_id.encode() + b'\x00'
     return f'<4siII{len(frame)}s', frame, 12 + len(frame)
 
@@ -152,8 +156,12 @@ class Rejections:
         self._logger = logger
 
     def guard(self, topic, callback):
-        """``callback`` (of a raw subscription on ``topic``) that counts an EncodingError instead
-        of raising it; the readers raise before the callback changes anything."""
+        """
+        Wrap ``callback`` to count an EncodingError instead of raising it.
+
+        ``callback`` (of a raw subscription on ``topic``) that counts an EncodingError instead of
+        raising it; the readers raise before the callback changes anything.
+        """
         def guarded(data):
             try:
                 callback(data)

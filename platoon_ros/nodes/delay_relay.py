@@ -340,7 +340,7 @@ class DelayRelay(Node):
 
     @property
     def stats(self):
-        """The link's LinkStatistics."""
+        """Return the link's LinkStatistics."""
         return self.link.stats
 
     def _publish_diagnostics_before_ticks(self) -> None:

@@ -98,8 +98,12 @@ RECORDER_BACKLOG_MESSAGES = 256
 
 
 def recorder_window_periods(messages_per_period):
-    """W of the recording backpressure for a graph that publishes ``messages_per_period`` messages a
-    period: RECORDER_WINDOW_PERIODS, less for a large graph, at least 1 (period n waits for n - 1)."""
+    """
+    Return W of the recording backpressure for a graph of ``messages_per_period``.
+
+    W of the recording backpressure for a graph that publishes ``messages_per_period`` messages a
+    period: RECORDER_WINDOW_PERIODS, less for a large graph, at least 1 (period n waits for n - 1).
+    """
     return max(
         1, min(RECORDER_WINDOW_PERIODS, RECORDER_BACKLOG_MESSAGES // max(1, messages_per_period)))
 

@@ -38,8 +38,12 @@ INSTANCES = {
 
 
 def node_rows(context, cls, namespace, overrides):
-    """The parameter rows of a node of class ``cls`` built in rclpy ``context`` and ``namespace``
-    with ``overrides`` (name -> value)."""
+    """
+    Return the parameter rows of a node of class ``cls``.
+
+    The parameter rows of a node of class ``cls`` built in rclpy ``context`` and ``namespace`` with
+    ``overrides`` (name -> value).
+    """
     node = cls(
         context=context, namespace=namespace,
         parameter_overrides=[Parameter(name, value=value) for name, value in overrides.items()])

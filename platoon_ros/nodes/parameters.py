@@ -84,10 +84,14 @@ def _expected(default, low, high, choices):
 
 
 def declare_settings(node, cls, prefix=''):
-    """Declare each setting of dataclass ``cls`` (platoon_ros.core.fields) as parameter
-    ``<prefix><key>``, its default, description and range from the field, and return
-    ``{key: value}`` (a ``windows`` setting, flat ``[start_0, end_0, ...]`` as a parameter, as a list
-    of ``[start, end]`` pairs)."""
+    """
+    Declare each setting of dataclass ``cls`` as parameter ``<prefix><key>``.
+
+    Declare each setting of dataclass ``cls`` (platoon_ros.core.fields) as parameter
+    ``<prefix><key>``, its default, description and range from the field, and return ``{key:
+    value}`` (a ``windows`` setting, flat ``[start_0, end_0, ...]`` as a parameter, as a list of
+    ``[start, end]`` pairs).
+    """
     values = {}
     for spec in settings(cls):
         name = prefix + key(spec)
@@ -112,9 +116,13 @@ def declare_settings(node, cls, prefix=''):
 
 
 def read_settings(node, cls, prefix='', values=None):
-    """The ``cls`` of the parameters :func:`declare_settings` declares (or of ``values``, a mapping
-    of some of its keys), validated as the scenario schema validates that section
-    (:func:`platoon_ros.core.scenario.dataclass_from_dict`); a bad value raises ParameterError."""
+    """
+    Return the ``cls`` of the parameters :func:`declare_settings` declares, validated.
+
+    The ``cls`` of the parameters :func:`declare_settings` declares (or of ``values``, a mapping of
+    some of its keys), validated as the scenario schema validates that section
+    (:func:`platoon_ros.core.scenario.dataclass_from_dict`); a bad value raises ParameterError.
+    """
     values = declare_settings(node, cls, prefix) if values is None else values
     try:
         return dataclass_from_dict(cls, values, node.get_name())
@@ -141,9 +149,13 @@ RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
 def parameter_rows(node):
-    """``(name, type, default, range, description)`` of every parameter ``node`` declared (but
-    rclpy's own), in declaration order, as text: the value it holds (its default, for a node built
-    without overrides; ``unset`` for one declared without), the descriptor's range or constraint."""
+    """
+    Return ``(name, type, default, range, description)`` of every parameter, as text.
+
+    ``(name, type, default, range, description)`` of every parameter ``node`` declared (but rclpy's
+    own), in declaration order, as text: the value it holds (its default, for a node built without
+    overrides; ``unset`` for one declared without), the descriptor's range or constraint.
+    """
     rows = []
     for name, parameter in node.get_parameters_by_prefix('').items():  # in declaration order
         if name in RCLPY_PARAMETERS:

@@ -302,9 +302,14 @@ class PlantNode(Node):
             self.create_timer(self.period_s, self._realtime_tick, clock=self._wall)
 
     def _topics_without_recorder(self):
-        """The platoon topics (RECORD_REGEX) with publishers that fewer than ``recorders`` nodes named
-        ``recorder...`` subscribe to yet: a recorder that matched late would miss their first messages
-        beyond the publishers' history (a relay's output carries two messages a period in lockstep)."""
+        """
+        Return the platoon topics that too few recorders subscribe to yet.
+
+        The platoon topics (RECORD_REGEX) with publishers that fewer than ``recorders`` nodes named
+        ``recorder...`` subscribe to yet: a recorder that matched late would miss their first
+        messages beyond the publishers' history (a relay's output carries two messages a period in
+        lockstep).
+        """
         missing = []
         for topic, _ in self.get_topic_names_and_types():
             if not _RECORDED.fullmatch(topic) or not self.count_publishers(topic):
@@ -458,7 +463,12 @@ class PlantNode(Node):
         return self._recorded_period() >= n - self.recorder_window
 
     def _recorded_period(self):
-        """The newest period whose ground truth every one of ``recorders`` recorders holds (-1: none yet)."""
+        """
+        Return the newest period whose ground truth every recorder holds (-1: none yet).
+
+        The newest period whose ground truth every one of ``recorders`` recorders holds (-1: none
+        yet).
+        """
         if not self._gated or len(self._recorded_ns) < self.recorders or self.t0_ns is None:
             return -1
         newest = sorted(self._recorded_ns.values())[-self.recorders]

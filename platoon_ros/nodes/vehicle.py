@@ -346,8 +346,12 @@ class VehicleNode(Node):
         self._advance()
 
     def _announce_if_ready(self):
-        """Say that this vehicle is ready (platoon_ros.nodes.membership) once it knows every model its
-        law needs: with a predecessor schedule, those of every scheduled predecessor."""
+        """
+        Say that this vehicle is ready once it knows every model its law needs.
+
+        Say that this vehicle is ready (platoon_ros.nodes.membership) once it knows every model its
+        law needs: with a predecessor schedule, those of every scheduled predecessor.
+        """
         if self.schedule is None:
             known = self.law.models_known()
         else:

@@ -25,7 +25,11 @@ def _panels(title, rows):
 
 
 def plot_absolute(t, y, v, u, path, title):
-    """Positions, speeds and controls of every vehicle (columns, leader first) over time ``t`` (s)."""
+    """
+    Plot positions, speeds and controls of every vehicle over time ``t`` (s).
+
+    Positions, speeds and controls of every vehicle (columns, leader first) over time ``t`` (s).
+    """
     rows = [('y (m)', y), ('v (m/s)', v), ('u (m/s$^2$)', u)]
     fig, axes = _panels(title, rows)
     for ax, (_, data) in zip(axes, rows):
@@ -107,7 +111,11 @@ def plot_comparison_errors(times, errors, labels, path, title):
 
 
 def plot_string_gains(rows, labels, path, title):
-    """Peak string-stability gains of followers 2..n for every combination (1 = the stability bound)."""
+    """
+    Plot the peak string-stability gains of followers 2..n for every combination.
+
+    Peak string-stability gains of followers 2..n for every combination (1 = the stability bound).
+    """
     fig, ax = plt.subplots(figsize=(7, 3.8))
     for row, label in zip(rows, labels):
         gains = [float('nan') if g is None else g for g in row['string_gain_peak']]

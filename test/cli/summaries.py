@@ -6,10 +6,14 @@ TOLERANCE = 1e-9
 
 
 def differences(expected, actual, tolerance=TOLERANCE):
-    """The keys of ``expected`` (a summary, its NaN as None or NaN) whose value ``actual`` does not
+    """
+    Return the keys of ``expected`` whose value ``actual`` does not match.
+
+    The keys of ``expected`` (a summary, its NaN as None or NaN) whose value ``actual`` does not
     match: numbers within ``tolerance``, NaN/None where ``expected`` has NaN/None, lists element by
-    element, anything else equal. ``mode`` names the runner and is left out. Returns
-    ``[(key, expected value, actual value)]``."""
+    element, anything else equal. ``mode`` names the runner and is left out. Returns ``[(key,
+    expected value, actual value)]``.
+    """
     return [(key, value, actual.get(key, '<missing>')) for key, value in expected.items()
             if key != 'mode' and not _same(value, actual.get(key, '<missing>'), tolerance)]
 

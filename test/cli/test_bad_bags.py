@@ -39,8 +39,12 @@ def platoon_bag(tmp_path_factory):
 
 @pytest.fixture
 def corrupt_bag(platoon_bag, tmp_path):
-    """A copy of ``platoon_bag`` with a byte flipped in its largest chunk (complete file, CRC wrong),
-    one that holds messages of every topic (the first chunks hold each topic's first message only)."""
+    """
+    Return a copy of ``platoon_bag`` with a byte flipped in its largest chunk.
+
+    A copy of ``platoon_bag`` with a byte flipped in its largest chunk (complete file, CRC wrong),
+    one that holds messages of every topic (the first chunks hold each topic's first message only).
+    """
     path = tmp_path / 'corrupt'
     path.mkdir()
     for source in platoon_bag.iterdir():
@@ -110,7 +114,11 @@ def test_replay_needs_a_vehicle_of_the_run_and_its_inputs(capsys, platoon_bag, t
 
 
 def test_replay_of_a_bag_without_predecessor_controls(capsys, tmp_path):
-    """A bag recorded without the relays' output (say --exclude '.*predecessor_control')."""
+    """
+    Check the replay of a bag recorded without the relays' output.
+
+    A bag recorded without the relays' output (say --exclude '.*predecessor_control').
+    """
     full = tmp_path / 'full'
     write_simulated_bag(full, BASELINE, 0.1)
     reader = BagReader(full)

@@ -210,8 +210,12 @@ def test_replay_does_not_depend_on_the_order_across_topics(delay, group, tmp_pat
 
 
 def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group, tmp_path):
-    """A bag cut in the middle (a recorder killed mid-run) holds only some of the run's periods:
-    the replay compares those and exits 1, since the run had more."""
+    """
+    Check that the replay of a truncated bag compares what it holds and exits 1.
+
+    A bag cut in the middle (a recorder killed mid-run) holds only some of the run's periods: the
+    replay compares those and exits 1, since the run had more.
+    """
     bag, _ = delay
     (mcap,) = bag.glob('*.mcap')
     cut = tmp_path / 'cut'

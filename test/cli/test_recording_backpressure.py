@@ -1,10 +1,15 @@
-"""Recording backpressure: in lockstep the plant starts a period only once the recorder holds the
-ground truth of RECORDER_WINDOW_PERIODS periods before (platoon_ros.nodes.interfaces), so a recorded
-run loses nothing on a loaded machine, with a recorder paused for seconds, and with 50 vehicles.
+"""
+Recording backpressure: in lockstep the plant waits for the recorder.
 
-Every run is ``platoon run --record`` over real DDS (``platoon run`` itself exits 1 if the bag lacks
-a message, platoon_ros.cli.record.missing_messages); each bag is then read back topic by topic:
-every per-period topic holds each period once, in order, from period 0 to the end of the run.
+Recording backpressure: in lockstep the plant starts a period only once the recorder holds the
+ground truth of RECORDER_WINDOW_PERIODS periods before (platoon_ros.nodes.interfaces), so a
+recorded run loses nothing on a loaded machine, with a recorder paused for seconds, and with 50
+vehicles.
+
+Every run is ``platoon run --record`` over real DDS (``platoon run`` itself exits 1 if the bag
+lacks a message, platoon_ros.cli.record.missing_messages); each bag is then read back topic by
+topic: every per-period topic holds each period once, in order, from period 0 to the end of the
+run.
 """
 import os
 from pathlib import Path

@@ -1,6 +1,10 @@
-"""``platoon report`` on bags written from the offline simulator (the graph runs are in
+"""
+``platoon report`` on bags written from the offline simulator.
+
+``platoon report`` on bags written from the offline simulator (the graph runs are in
 test_recorded_run.py): the summary of ``platoon sim``, the per-follower and per-link numbers, the
-HTML page, and a truncated bag reported as far as it was recovered."""
+HTML page, and a truncated bag reported as far as it was recovered.
+"""
 import json
 import re
 from test.cli.platoon_bags import LINK_STATISTICS, write_simulated_bag

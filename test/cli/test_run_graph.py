@@ -30,8 +30,12 @@ RUN_TIMEOUT_S = 240.0
 
 
 def plant_record(run_dir, scenario):
-    """The plant's record in ``run_dir`` (platoon_ros.cli.recorded.PlantOutput) of a run of ``scenario``
-    (a name or path)."""
+    """
+    Return the plant's record in ``run_dir`` of a run of ``scenario``.
+
+    The plant's record in ``run_dir`` (platoon_ros.cli.recorded.PlantOutput) of a run of
+    ``scenario`` (a name or path).
+    """
     return plant_output(Path(run_dir) / PLANT_OUTPUT, load(str(scenario)))
 
 

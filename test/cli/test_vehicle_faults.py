@@ -47,7 +47,11 @@ def process_of(params_file):
 
 
 def _gone(pid):
-    """Whether process ``pid`` has exited (a zombie its parent has not reaped yet counts as gone)."""
+    """
+    Return whether process ``pid`` has exited (a zombie counts as gone).
+
+    Whether process ``pid`` has exited (a zombie its parent has not reaped yet counts as gone).
+    """
     try:
         with open(f'/proc/{pid}/stat') as f:
             return f.read().rsplit(')', 1)[1].split()[0] == 'Z'

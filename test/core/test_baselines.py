@@ -263,10 +263,14 @@ def test_acc_with_a_headway_below_twice_the_lag_amplifies_spacing_errors_along_t
 @pytest.mark.parametrize('count', [6, 20, 50])
 @pytest.mark.parametrize('theta', [0.0, 0.2])
 def test_the_papers_errors_do_not_depend_on_the_position_in_the_string(count, theta):
-    """From the equilibrium start each follower's regulated gap stays at the potential's minimum
+    """
+    Check that the paper's errors do not depend on the position in the string.
+
+    From the equilibrium start each follower's regulated gap stays at the potential's minimum
     whatever the leader does and however long the string (decoupling, Section IV-V): the regulated
     gap of the true positions, with theta too (the law's own trapezoid estimate of it is 2.3e-5 m
-    off, the same for every follower)."""
+    off, the same for every follower).
+    """
     scenario = shipped('compare_base', vehicles__count=count, theta_s=theta, duration_s=25.0,
                        leader=SINUSOID)
     result = simulate_sampled(scenario, record_every=10)

@@ -1,5 +1,9 @@
-"""platoon_ros.core.delay: link models and faults (bounds, rates, seeded reproducibility,
-fates of existing configurations kept, validation) and link statistics."""
+"""
+platoon_ros.core.delay: link models and faults, and link statistics.
+
+platoon_ros.core.delay: link models and faults (bounds, rates, seeded reproducibility, fates of
+existing configurations kept, validation) and link statistics.
+"""
 import math
 import re
 

@@ -5,7 +5,11 @@ import pytest
 
 
 def link_status(late=0):
-    """A relay's status values (core.delay.link_status_values) after ``late`` late deliveries."""
+    """
+    Return a relay's status values after ``late`` late deliveries.
+
+    A relay's status values (core.delay.link_status_values) after ``late`` late deliveries.
+    """
     stats = LinkStatistics()
     for n in range(late):
         stats.record_delivery(0.3, 0.2, True, n)

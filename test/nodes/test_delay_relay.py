@@ -41,8 +41,12 @@ PERIOD_NS = 10_000_000  # lockstep: sim time between /clock ticks
 
 
 def _may_use_sched_fifo(priority):
-    """Whether this process may put a thread under SCHED_FIFO at ``priority`` (tried on a
-    short-lived thread, whose policy dies with it)."""
+    """
+    Return whether this process may put a thread under SCHED_FIFO at ``priority``.
+
+    Whether this process may put a thread under SCHED_FIFO at ``priority`` (tried on a short-lived
+    thread, whose policy dies with it).
+    """
     permitted = []
 
     def probe():

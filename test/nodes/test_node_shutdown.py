@@ -107,8 +107,12 @@ EXECUTABLES = {
 @pytest.mark.parametrize('which', sorted(EXECUTABLES))
 def test_two_sigints_10_ms_apart_end_every_executable_cleanly(which, moment, process_group,
                                                               rclpy_context, tmp_path):
-    """Starting: as soon as the node is in the graph (its parameters, publishers and subscriptions are
-    being made); running: once it publishes (the composed plan runs paper_baseline in lockstep)."""
+    """
+    Check that two SIGINTs 10 ms apart end every executable cleanly.
+
+    Starting: as soon as the node is in the graph (its parameters, publishers and subscriptions are
+    being made); running: once it publishes (the composed plan runs paper_baseline in lockstep).
+    """
     argv, node_name, topic = EXECUTABLES[which]
     plan = node_plan(load('paper_baseline'), 'lockstep')
     (tmp_path / 'plan.json').write_text(json.dumps([asdict(spec) for spec in plan]))

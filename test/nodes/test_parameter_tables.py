@@ -26,7 +26,11 @@ from rclpy.parameter import Parameter
 
 
 def doc_table(text, node):
-    """The rows ``{name: (type, default, range, meaning)}`` of a node's table in the document."""
+    """
+    Return the rows ``{name: (type, default, range, meaning)}`` of a node's table.
+
+    The rows ``{name: (type, default, range, meaning)}`` of a node's table in the document.
+    """
     body = re.search(rf'<!-- parameters: {node} -->\n(.*?)\n<!-- end parameters: {node} -->', text,
                      re.S).group(1)
     rows = {}
@@ -86,9 +90,13 @@ GRAPH_WIRING = {'clock_subscribers', 'ready_nodes'}
 
 
 def test_the_plants_defaults_are_paper_baselines_plant(rclpy_context):
-    """The plant's per-vehicle and run defaults (6 vehicles, gamma 0.011, drag 0.463, 2 m gaps,
-    10 m/s, 0.01 s for 100 s ...) are config/scenarios/paper_baseline.yaml's: every parameter the
-    plan gives that scenario's plant but the graph's wiring is the node's default."""
+    """
+    Check that the plant's defaults are config/scenarios/paper_baseline.yaml's.
+
+    The plant's per-vehicle and run defaults (6 vehicles, gamma 0.011, drag 0.463, 2 m gaps, 10
+    m/s, 0.01 s for 100 s ...) are config/scenarios/paper_baseline.yaml's: every parameter the plan
+    gives that scenario's plant but the graph's wiring is the node's default.
+    """
     plant, = (spec for spec in node_plan(load('paper_baseline', None))
               if spec.executable == 'plant')
     node = PlantNode(context=rclpy_context)
@@ -127,8 +135,12 @@ def test_a_bad_setting_names_its_parameter_and_the_open_bound_is_checked(rclpy_c
     ((('seed', -1), ), 'seed', '[0, 2147483647]'),
 ])
 def test_a_bad_plant_setting_names_its_parameter(rclpy_context, overrides, named, words):
-    """The plant's settings are checked by their dataclasses (u_min_mps2 < u_max_mps2 in
-    ActuatorLimits) and ranges, as the scenario schema checks them."""
+    """
+    Check that a bad plant setting names its parameter.
+
+    The plant's settings are checked by their dataclasses (u_min_mps2 < u_max_mps2 in
+    ActuatorLimits) and ranges, as the scenario schema checks them.
+    """
     with pytest.raises(ParameterError, match=re.escape(words)) as err:
         PlantNode(context=rclpy_context,
                   parameter_overrides=[Parameter(name, value=value) for name, value in overrides])
