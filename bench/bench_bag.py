@@ -44,7 +44,7 @@ def cdr_string(text: str) -> bytes:
 
 def publish(topics: list[str], rate_hz: float, duration_s: float, payload: int) -> int:
     """
-    Publisher process body: see the module docstring.
+    Run a publisher process: see the module docstring.
 
     Prints ``published N``.
     """
@@ -181,7 +181,7 @@ def large_shm_profile(out: Path) -> Path:
 
 def record_run(args, work: Path, profile: Path | None, counter: bool = False) -> dict:
     """
-    Publishers + recorder processes; returns published/recorded counts and the messages.
+    Run the publishers and recorder processes; return published/recorded counts and messages.
 
     :param profile: Fast DDS profile file for every process; None keeps the project's.
     :param counter: run the counting subscriber of :func:`count_only` instead of the recorder

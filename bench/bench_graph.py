@@ -172,7 +172,7 @@ def _probe(config, composed, env, run_dir):
 
 
 def _attempt(what, run):
-    """``run()``'s Timing, or the first line of the reason it failed (printed in the table)."""
+    """Return ``run()``'s Timing, or the first line of the reason it failed (for the table)."""
     try:
         return run()
     except RunError as err:
@@ -332,7 +332,8 @@ def recorded_table(args, env, work):
         plains, recordeds = results[i]
         ratios = [float(np.sum(r.wall_ms) / np.sum(p.wall_ms)) for p, r in zip(plains, recordeds)
                   if not isinstance(p, str) and not isinstance(r, str)]
-        ratio = f'{float(np.median(ratios)):5.2f} ({min(ratios):.2f}-{max(ratios):.2f})' if ratios else '   -'
+        ratio = (f'{float(np.median(ratios)):5.2f} ({min(ratios):.2f}-{max(ratios):.2f})'
+                 if ratios else '   -')
         print(
             f'{_layout(composed):<21s} {scenario.n_vehicles:3d} {periods:7d} | {_cells(plains)} | '
             f'{"":3s}{_cells(recordeds)} | {ratio}', flush=True)
@@ -368,7 +369,7 @@ def variants_table(args, env, work):
                         config, composed, env, work / f'variant_{i}_{int(composed)}_{round_}'))
                 results.setdefault((i, composed), []).append(timing)
     for i, changes in enumerate(VARIANTS):
-        name = ProbeConfig(**changes).differences() or 'none: the real graph\'s messaging'
+        name = ProbeConfig(**changes).differences() or "none: the real graph's messaging"
         cells = [
             _cells(results[(i, composed)]) if any(
                 not isinstance(t, str)

@@ -279,8 +279,8 @@ def main(argv=None):
     graph, probe = string_total('graph'), string_total('probe')
     print(
         f"{f'{scenario.n_vehicles} vehicles':<28} {graph:8.1f} {probe:8.1f} {graph - probe:14.1f} "
-        "  "
-        f'(plant + leader + {followers} x (follower + relay))')
+        f'  (plant + leader + {followers} x (follower + relay))')
+
 
 if __name__ == '__main__':
     main()

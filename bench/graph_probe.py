@@ -197,7 +197,7 @@ class FreshMessages:
         (msg.twist.linear if hasattr(msg, 'twist') else msg.accel.linear).x = x
         return msg
 
-    def range(self, key, stamp, frame, value):
+    def range(self, key, stamp, frame, value):  # noqa: A003
         msg = self._range(radiation_type=self.radiation_type, min_range=0.0, max_range=math.inf,
                           range=value)
         msg.header.stamp, msg.header.frame_id = stamp, frame
@@ -243,7 +243,7 @@ class ReusedMessages(FreshMessages):
             msg = self._cache[key] = msg_type()
         return msg
 
-    def range(self, key, stamp, frame, value):
+    def range(self, key, stamp, frame, value):  # noqa: A003
         msg = self._cache.get(key)
         if msg is None:
             msg = self._cache[key] = super().range(key, stamp, frame, value)
@@ -288,7 +288,7 @@ class CdrMessages:
     def stamped_vector(self, key, msg_type, stamp, frame, x):
         return _cdr.stamped_vector(stamp, frame, x)
 
-    def range(self, key, stamp, frame, value):
+    def range(self, key, stamp, frame, value):  # noqa: A003
         return _cdr.range_reading(stamp, frame, self.radiation_type, math.inf, value)
 
     def clock(self, key, stamp):
@@ -336,7 +336,8 @@ def _build_nodes(config, roles, output_path):
     if config.qos == 'periodic':
         periodic = ifc.PERIODIC_QOS
     else:
-        reliability = ReliabilityPolicy.RELIABLE if config.qos == 'volatile' else ReliabilityPolicy.BEST_EFFORT
+        reliability = (ReliabilityPolicy.RELIABLE if config.qos == 'volatile'
+                       else ReliabilityPolicy.BEST_EFFORT)
         periodic = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=reliability,
                               durability=DurabilityPolicy.VOLATILE)
     with_relays = config.relays == 'nodes'
@@ -872,7 +873,7 @@ def main(argv=None):
     for p in (run, node, composed):
         add_config_arguments(p)
     for p in (node, composed):
-        p.add_argument('--output', required=True, help="where the plant writes wall_s (.npz)")
+        p.add_argument('--output', required=True, help='where the plant writes wall_s (.npz)')
     ns = parser.parse_args(argv)
     if ns.command == 'run':
         return _run_command(ns)

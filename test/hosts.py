@@ -49,7 +49,6 @@ def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
             f"ip {' '.join(args)} failed ({done.returncode}): {done.stderr.strip()}")
     return done
 
-
     return True
 
 

@@ -109,7 +109,7 @@ def imports(root: Path, directories: tuple[str, ...]) -> dict[str, list[str]]:
 
 def dependency_problems(root: Path) -> list[str]:
     """
-    What package.xml of ``root`` gets wrong about the imports of its sources, one line each.
+    Return what package.xml of ``root`` gets wrong about its sources' imports, a line each.
 
     An import without a DEPENDENCY_KEYS entry or without its exec_depend (launch/, platoon_ros/) or
     test_depend (imported only by test/), and a declared key that nothing needs.
@@ -241,7 +241,7 @@ def installed_env(prefix: Path) -> dict[str, str]:
 
 def ros2_run_executables(prefix_path: str) -> dict[str, Path]:
     """
-    What ``ros2 run platoon_ros NAME`` can run.
+    Return what ``ros2 run platoon_ros NAME`` can run.
 
     The package's prefix from the ament index of AMENT_PREFIX_PATH, then the executable files in
     ``<prefix>/lib/platoon_ros``.

@@ -70,7 +70,7 @@ class TopicRecord:
     """What the bag knows of one topic: the ``topic_metadata`` of rosbag2 plus a count."""
 
     name: str
-    type: str
+    type: str  # noqa: A003
     offered_qos_profiles: list[QosProfile]
     type_description_hash: str
     serialization_format: str = 'cdr'

@@ -1,9 +1,9 @@
-"""
+r"""
 Message definitions and type hashes for MCAP schemas, read from the installed interface files.
 
 rosbag2 (``LocalMessageDefinitionSource``) stores each topic type as one self-contained
 ``ros2msg`` text: the root ``.msg`` file first, then every type it depends on, recursively and
-once each, as ``\\n`` + 80 ``=`` + ``\\nMSG: pkg/Name\\n`` + that type's ``.msg`` text. The
+once each, as ``\n`` + 80 ``=`` + ``\nMSG: pkg/Name\n`` + that type's ``.msg`` text. The
 dependencies of one definition are visited in sorted order, depth first, and named as they are
 written in the field (``std_msgs/Header``; a bare ``Accel`` in geometry_msgs becomes
 ``geometry_msgs/Accel``). Types with no ``.msg`` fall back to the same layout in ``ros2idl``

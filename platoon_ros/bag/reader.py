@@ -52,7 +52,7 @@ class BagMessage:
     """
 
     topic: str
-    type: str
+    type: str  # noqa: A003
     log_time_ns: int
     data: bytes
     publish_time_ns: int
@@ -68,7 +68,7 @@ class TopicInfo:
     """
 
     name: str
-    type: str
+    type: str  # noqa: A003
     serialization_format: str
     offered_qos_profiles: list[QosProfile]
     type_description_hash: str
@@ -211,7 +211,7 @@ class _File:
                                  self._valid_bytes, self.size)
 
     def messages(self, topics: set[str] | None) -> Iterator[BagMessage]:
-        """This file's messages in log-time order (file order for a truncated file)."""
+        """Yield this file's messages in log-time order (file order for a truncated file)."""
         if self.recovery is None:
             yield from self._indexed_messages(topics)
             return

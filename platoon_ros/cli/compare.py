@@ -95,7 +95,7 @@ def graph_runner(run_root, record_every=1, composed=True):
 
 def every_nth_period(result, n):
     """
-    ``result`` with its time series at periods 0, n, 2n, ... and the last.
+    Return ``result`` with its time series at periods 0, n, 2n, ... and the last.
 
     As :func:`~platoon_ros.core.simulator.simulate_sampled` records them (statistics unchanged).
     """
@@ -268,8 +268,8 @@ def run(args, runner=None):
     table = markdown_table(rows)
     first = combinations[0][2]
     title = (
-        f"{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag "
-        f"{first.actuation_lag_s:g} s, "
+        f'{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag '
+        f'{first.actuation_lag_s:g} s, '
         f"{rows[0]['duration_s']:g} s, metrics after {args.settle:g} s")
     print(title)
     print(table)

@@ -82,7 +82,7 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
                      in_lane: list[int] | None = None,
                      relay_lag_periods: int | None = None) -> list[str]:
     """
-    What the bag of a recorded run lacks, one line per topic; empty if it holds everything.
+    Return what the bag of a recorded run lacks, one line per topic; empty if it has it all.
 
     A run of ``periods`` control periods publishes ``periods + 1`` ground-truth messages (the last
     one is the state at the end), one reading of each kind per period and vehicle in the lane, one
@@ -134,7 +134,7 @@ def missing_messages(bag: BagReader, vehicles: int, periods: int, lockstep: bool
 
 def relay_lag_periods(scenario, lockstep: bool) -> int | None:
     """
-    theta in periods if every relay of a run of ``scenario`` publishes each control exactly once.
+    Return theta in periods if every relay of a run of ``scenario`` publishes each control once.
 
     At most theta after its stamp, and no watermark: lockstep, the paper's law, no lane events,
     links that lose nothing, duplicate nothing and deliver within theta

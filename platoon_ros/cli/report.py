@@ -41,7 +41,6 @@ from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.nodes import interfaces as ifc
 
 
-
 def add_parser(subparsers):
     """Add the ``report`` subcommand to a ``platoon`` argparse subparsers object."""
     p = subparsers.add_parser('report', help='metrics, plots and an HTML page of a recorded run',
@@ -105,7 +104,7 @@ def build_report(path):
         warnings.append(
             'the run did not end in this bag (no final platoon/plant status: interrupted?): it '
             'holds '
-            f'{truth.t[-1]:g} s of the scenario\'s {scenario.duration_s:g} s')
+            f"{truth.t[-1]:g} s of the scenario's {scenario.duration_s:g} s")
     report = summary(scenario, result)
     report.update({
         'bag': str(bag.path),

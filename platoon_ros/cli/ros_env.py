@@ -173,7 +173,7 @@ def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
     initial_peers = '\n'.join(
         f'            <locator><udpv4><address>{address}</address></udpv4></locator>'
         for address in dict.fromkeys([own, *peers]))
-    return f'''<?xml version="1.0" encoding="UTF-8" ?>
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
 <!--
   platoon_ros cross-host Fast DDS profile for the host {own} (platoon_ros.cli.ros_env,
   docs/hosts.md). UDPv4 on {own} only, no shared memory, discovery by unicast to the
@@ -209,7 +209,7 @@ def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
     </participant>
   </profiles>
 </dds>
-'''
+"""
 
 
 def write_host_profile(path: Path, own_address: str, peer_addresses: Iterable[str],

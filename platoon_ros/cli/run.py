@@ -81,8 +81,9 @@ def add_parser(subparsers):
     p.add_argument('--run-dir', metavar='DIR',
                    help='keep parameter files, logs and the ground truth here')
     p.add_argument(
-        '--record', metavar='DIR', help=
-        'record the run into the new bag directory DIR (every platoon topic, /clock, /diagnostics)'
+        '--record', metavar='DIR',
+        help='record the run into the new bag directory DIR (every platoon topic, /clock, '
+             '/diagnostics)'
     )
     p.add_argument(
         '--timeout', type=float, metavar='S',
@@ -90,10 +91,9 @@ def add_parser(subparsers):
              'duration'
     )
     p.add_argument(
-        '--strict', action='store_true', help=
-        'realtime: exit 1 if the run degraded (a period held, autonomous or braked by the '
-        'watchdog, '
-        'a link message late, a control that missed its period)')
+        '--strict', action='store_true',
+        help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the '
+             'watchdog, a link message late, a control that missed its period)')
     p.set_defaults(run=run)
     return p
 
@@ -135,8 +135,8 @@ def run(args):
         bag = BagReader(args.record)
         print(f'bag: {args.record}: {bag.message_count} messages on {len(bag.topics)} topics')
         periods = len(result.t) - 1
-        in_lane = periods_in_lane(scenario.n_vehicles, scenario.outside, scenario.events, periods) \
-            if scenario.has_lane_events else None
+        in_lane = periods_in_lane(scenario.n_vehicles, scenario.outside, scenario.events,
+                                  periods) if scenario.has_lane_events else None
         lockstep = args.mode == 'lockstep'
         problems = missing_messages(bag, scenario.n_vehicles, periods, lockstep, in_lane,
                                     relay_lag_periods=relay_lag_periods(scenario, lockstep))
@@ -220,7 +220,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
                 monitor.wait_for_start(launcher, plant)
                 # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run
                 # goes on.
-                tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
+                tolerated = [name for name in launcher.processes
+                             if name not in (plant, 'recorder')] \
                     if mode == 'realtime' and not composed else []
                 status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
                 monitor.end()

@@ -139,7 +139,7 @@ def linearising_command(accel_mps2, speed_mps, own):
 
 def reconstructed_acceleration(u_mps2, speed_mps, model):
     """
-    ``a = u + f(v)`` (m/s^2).
+    Return ``a = u + f(v)`` (m/s^2).
 
     A vehicle's acceleration from its command ``u`` and speed ``v`` (m/s) through its model ``f``
     (the predecessor's, or the leader's).
@@ -225,8 +225,8 @@ def path_acceleration(gap_m, rel_speed_mps, speed_mps, predecessor_accel_mps2, l
 
 
 class _LinkedFollower:
-    """
-    What the comparison laws share as :class:`~platoon_ros.core.law.VehicleLaw`\\ s.
+    r"""
+    What the comparison laws share as :class:`~platoon_ros.core.law.VehicleLaw`\ s.
 
     Their links' samples, the history before t = theta, the readings' buffers and the diagnostics.
 
@@ -314,7 +314,7 @@ class _LinkedFollower:
         return all(getattr(self, role) is not None for role in self.MODELS)
 
     def status(self):
-        """``controller <law>``, the counts of its links and their rejections."""
+        """Return ``controller <law>``, the counts of its links and their rejections."""
         values = {'controller': self.LAW}
         if 'predecessor' in self.LINKS:
             values.update({f'predecessor_{key}': value for key, value in self.counts.items()})
@@ -322,7 +322,8 @@ class _LinkedFollower:
             values.update({f'leader_{key}': value for key, value in self.leader_counts.items()})
         rejected = sum(self.counts[key] + self.leader_counts[key] for key in REJECTIONS)
         problems = (f'rejected {rejected} link samples',) if rejected else ()
-        reason = 'a link sample is missing: holding the newest' if self.mode == HOLDING else 'the link samples are in'
+        reason = ('a link sample is missing: holding the newest' if self.mode == HOLDING
+                  else 'the link samples are in')
         return LawStatus(f'controller {self.LAW}', reason, problems, values)
 
     def _take(self, link, needed, history_value):

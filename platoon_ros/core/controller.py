@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from platoon_ros.core.fields import setting
-from platoon_ros.core.potential import equilibrium_gap, potential_constant_for_gap, potential_gradient
+from platoon_ros.core.potential import (equilibrium_gap, potential_constant_for_gap,
+                                        potential_gradient)
 from platoon_ros.core.vehicle_model import resistance
 
 
@@ -69,7 +70,10 @@ def local_control(z, z_v, v, own, predecessor, gains, terms):
     own, predecessor : VehicleModel
         Models of vehicle k and k-1 (``f_k`` and ``f_{k-1}``).
     gains : FollowerGains
+        The follower's gains (``beta``, ``sigma``, the potential constant).
     terms : ControlTerms
+        Which terms of the law are on (the ablations).
+
     """
     gradient = potential_gradient(z, gains.sigma, gains.potential_c)
     potential_term = gradient if terms.printed_potential_sign else -gradient
@@ -92,7 +96,7 @@ def follower_control(u_predecessor, u_local, terms):
 
 def string_controls(u_leader, u_local, u_predecessor_delayed, terms):
     """
-    Controls ``[u_0, u_1, ..., u_n]`` of a whole string for one control period.
+    Return the controls ``[u_0, u_1, ..., u_n]`` of a whole string for one control period.
 
     With ``u_predecessor_delayed`` None (theta = 0) each follower adds its own local control to
     its predecessor's control of the same period, in order from the leader: the additions are the

@@ -189,7 +189,8 @@ class LinkConfig:
                 f'jitter_s: expected at most delay_s = {self.delay_s!r} s for the uniform '
                 f'model (delays in [delay_s - jitter_s, delay_s] are >= 0), '
                 f'got {self.jitter_s!r}')
-        if self.delay_model == 'normal' and not self.min_delay_s <= self.delay_s <= self.max_delay_s:
+        if self.delay_model == 'normal' and \
+                not self.min_delay_s <= self.delay_s <= self.max_delay_s:
             raise ValueError(
                 f'delay_s: expected the mean of the normal model within [min_delay_s, '
                 f'max_delay_s] = [{self.min_delay_s!r}, {self.max_delay_s!r}] s, '

@@ -343,9 +343,11 @@ class Follower:
         if mode == COOPERATIVE:
             reason = f'the predecessor control of period {needed} is in'
         elif mode == HOLDING and held is None:
-            reason = f'no predecessor control received up to period {needed}: holding the history control'
+            reason = (f'no predecessor control received up to period {needed}: holding the '
+                      'history control')
         elif mode == HOLDING:
-            reason = f'no predecessor control for period {needed}: holding that of period {held[0]}'
+            reason = (f'no predecessor control for period {needed}: holding that of period '
+                      f'{held[0]}')
         elif held is None:
             reason = f'no predecessor control received up to period {needed}'
         else:

@@ -100,6 +100,7 @@ def run_health(statuses: Mapping[str, Mapping[str, str]], n_vehicles: int) -> Ru
     ------
     ValueError
         naming the status and key whose value is not a count.
+
     """
     expected = [PLANT_STATUS] + [VEHICLE_STATUS.format(k=k) for k in range(n_vehicles)]
     missing = tuple(name for name in expected if name not in statuses)

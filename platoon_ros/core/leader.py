@@ -139,7 +139,7 @@ class Leader:
         return None
 
     def models_known(self):
-        """True: the leader needs no model."""
+        """Return True: the leader needs no model."""
         return True
 
     def join_at(self, n):

@@ -35,7 +35,7 @@ class LinkedString:
         if scenario.controller.law != 'paper':
             raise ValueError(
                 f'{scenario.name}: controller.law: links that lose or delay controls beyond theta '
-                f'are emulated offline for the paper\'s law only, got {scenario.controller.law!r}')
+                f"are emulated offline for the paper's law only, got {scenario.controller.law!r}")
         sc = scenario
         self.period_ns = int(round(sc.control_period_s * 1e9))
         gamma, drag = sc.model.gamma, sc.model.drag
@@ -55,7 +55,7 @@ class LinkedString:
 
     def controls(self, n, u_leader, gaps, rel, speeds, lane=None):
         """
-        Controls of period n (leader first) and the followers' ``(u_local, z, z_v)``.
+        Return the controls of period n (leader first) and the followers' ``(u_local, z, z_v)``.
 
         From the period's readings (gaps and relative speeds of followers 1..n, speeds of every
         vehicle).

@@ -18,6 +18,7 @@ def sigma_norm(z, sigma):
         Gap ``y_{k-1} - y_k`` (m).
     sigma : float
         Strictly positive constant of the norm.
+
     """
     return (np.sqrt(1.0 + np.square(z)) - 1.0) / sigma
 

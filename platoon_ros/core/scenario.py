@@ -384,7 +384,7 @@ def scenario_from_dict(raw, source='<scenario>'):
         if np.any(gaps <= 0.0):
             f.fail(
                 'vehicles.initial_gap_m',
-                f'equilibrium: the {controller.law} law\'s desired gap at the initial '
+                f"equilibrium: the {controller.law} law's desired gap at the initial "
                 f'speed is not positive ({gaps.min():g} m)')
     elif raw_gap == 'equilibrium':
         delta = equilibrium_gap(potential_c, sigma)
@@ -551,7 +551,7 @@ def _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low
                     f'{field}.behind',
                     f'the gap behind vehicle {j} (initially {2 * half:.6g} m) is too small: '
                     f'each half leaves a regulated gap of {regulated:.6g} m at the initial '
-                    f'speed, at or below the potential\'s singularity')
+                    "speed, at or below the potential's singularity")
             y[k] = y[follower] + half
         changed = lane.apply(event)
         pred = lane.predecessors()

@@ -50,7 +50,7 @@ class Sensors:
 
     def read(self, gaps_m, rel_speeds_mps, speeds_mps):
         """
-        Readings ``(gap, rel_speed, speed)`` of one period.
+        Read ``(gap, rel_speed, speed)`` of one period.
 
         Gaps and relative speeds are the followers' (n), speeds every vehicle's (n + 1).
         """

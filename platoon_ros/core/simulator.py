@@ -76,7 +76,7 @@ class SimResult:
 
     def every_nth(self, n):
         """
-        This result with its time series at samples 0, n, 2n.
+        Return this result with its time series at samples 0, n, 2n.
 
         ... and the last (statistics unchanged).
         """
@@ -88,7 +88,7 @@ class SimResult:
 
 def kept_rows(count, every):
     """
-    Indices of the rows a series of ``count`` rows keeps when it keeps every ``every``-th.
+    Return the indices of the rows a series of ``count`` rows keeps, keeping every ``every``-th.
 
     0, every, 2 every, ... and the last.
     """
@@ -207,12 +207,12 @@ class SampledDataLoop:
                 check = ()
             gaps = world.true_gaps_m
             for j in check:
-                regulated = gaps[j - 1] - sc.theta_s * plant.v[j] if sc.delay_periods and sc.terms.delay_compensation \
-                    else gaps[j - 1]
+                regulated = gaps[j - 1] - sc.theta_s * plant.v[j] \
+                    if sc.delay_periods and sc.terms.delay_compensation else gaps[j - 1]
                 if not regulated > 0.0:
                     raise ValueError(
                         f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start '
-                        f'with a regulated gap of {regulated:.6g} m, at or below the potential\'s '
+                        f"with a regulated gap of {regulated:.6g} m, at or below the potential's "
                         'singularity'
                     )
 

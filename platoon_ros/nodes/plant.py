@@ -178,7 +178,8 @@ class PlantNode(Node):
         self.period_ns = ifc.seconds_to_ns(self.period_s)
         self.duration_s = declare(self, 'duration_s', 100.0, 'length of the run (s)', 1e-6, 1e9)
         plant = read_settings(self, PlantSettings)
-        self.substeps, self.actuation_lag_s, self.seed = plant.integration_substeps, plant.actuation_lag_s, plant.seed
+        self.substeps, self.actuation_lag_s, self.seed = (plant.integration_substeps,
+                                                          plant.actuation_lag_s, plant.seed)
 
         def per_vehicle(param, count, default, description, positive=False, minimum=0.0):
             values = declare(self, param, [default] * count, description)
@@ -244,7 +245,7 @@ class PlantNode(Node):
                 'names) that must say on /platoon/ready that they are ready, for this '
                 'run, before the run starts') or [])
         self.recorders = declare(
-            self, 'recorders', 0, 'nodes besides the graph\'s own, named recorder..., '
+            self, 'recorders', 0, "nodes besides the graph's own, named recorder..., "
             'that must subscribe to every platoon topic with publishers and to /platoon/scenario '
             'before the run starts (bag recorders of platoon run, which publishes the scenario)',
             0, 100)
@@ -324,7 +325,7 @@ class PlantNode(Node):
     # --- one period ------------------------------------------------------------------------------
     @property
     def period(self):
-        """Index of the current period (the world's)."""
+        """Return the world's current period index."""
         return self.world.period
 
     def _stamp_ns(self):

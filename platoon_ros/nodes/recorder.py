@@ -123,7 +123,7 @@ class Recorder(Node):
         # Declared by type: a [] default would be typed BYTE_ARRAY and refuse string lists.
         topics = self._declare(
             'topics', Parameter.Type.STRING_ARRAY, 'Topic names to record (fully qualified); '
-            'unset or empty, with topic_regex empty too: the platoon graph\'s topics, /clock '
+            "unset or empty, with topic_regex empty too: the platoon graph's topics, /clock "
             'and /diagnostics.') or []
         topic_regex = self._declare(
             'topic_regex', '', 'Record visible topics whose full name matches this regex (.* '

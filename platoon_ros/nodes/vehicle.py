@@ -140,7 +140,7 @@ class VehicleNode(Node):
             'readings are in (s; default: half the control period)', 0.0, 60.0)
         self.diagnostics_period_s = declare(
             self, 'diagnostics_period_s', 1.0,
-            'period of the /diagnostics status, on the stamps\' clock (s)', 1e-3, 3600.0)
+            "period of the /diagnostics status, on the stamps' clock (s)", 1e-3, 3600.0)
         self.fail_safe_control_mps2 = declare(
             self, 'fail_safe_control_mps2', -5.0,
             'control published for a period whose law gives a non-finite value '
@@ -187,7 +187,7 @@ class VehicleNode(Node):
                       options, leader_speed0))
         if self.schedule is not None and not self.law.LANE_EVENTS:
             raise ParameterError(
-                name, 'predecessor_schedule', f"expected a law that follows lane events (paper), "
+                name, 'predecessor_schedule', 'expected a law that follows lane events (paper), '
                 f'got controller {controller.law}')
 
     def _read_controller(self):
@@ -223,8 +223,8 @@ class VehicleNode(Node):
         try:
             return leader_from_dict(raw, source=self.get_name(), select=True)
         except ScenarioError as err:
-            raise ParameterError(self.get_name(), f'leader.{err.field.removeprefix("leader.")}', err.message) \
-                from None
+            raise ParameterError(self.get_name(), f'leader.{err.field.removeprefix("leader.")}',
+                                 err.message) from None
 
     # --- callbacks -------------------------------------------------------------------------------
     def _on_start_time(self, msg):
@@ -338,7 +338,7 @@ class VehicleNode(Node):
             self.inputs.skip_to(2**62 if start is None else start)
 
     def _on_scheduled_model(self, source, msg):
-        model = self._model(msg, f'vehicle {source}\'s')
+        model = self._model(msg, f"vehicle {source}'s")
         if model is None:
             return
         self._scheduled_models[source] = model

@@ -60,9 +60,11 @@ LINK_COLUMNS = (
     ('delay_max_s', 'max (s)'),
 )
 _STYLE = (
-    'body{font-family:sans-serif;margin:2em;max-width:75em}table{border-collapse:collapse;margin:1em 0}'
+    'body{font-family:sans-serif;margin:2em;max-width:75em}'
+    'table{border-collapse:collapse;margin:1em 0}'
     'td,th{border:1px solid #bbb;padding:.2em .6em;text-align:right}th{background:#eee}'
-    'td:first-child,th:first-child{text-align:left}.warning{color:#a00;font-weight:bold}img{max-width:100%}'
+    'td:first-child,th:first-child{text-align:left}.warning{color:#a00;font-weight:bold}'
+    'img{max-width:100%}'
 )
 
 
@@ -100,9 +102,8 @@ def write_index(report, images, out_dir):
         rows.append(row)
     parts.append('<h2>Followers</h2>')
     parts.append(
-        '<p>Spacing error e = regulated gap - equilibrium gap; string gains: each follower\'s '
-        'norm of e '
-        'over its predecessor\'s (at most 1: string stable in that norm).</p>')
+        "<p>Spacing error e = regulated gap - equilibrium gap; string gains: each follower's "
+        "norm of e over its predecessor's (at most 1: string stable in that norm).</p>")
     parts.append(
         _table(['follower'] + [header for _, header in FOLLOWER_COLUMNS], rows,
                escape_header=False))

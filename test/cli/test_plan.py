@@ -18,7 +18,8 @@ def test_plan_of_paper_delay():
     plan = node_plan(scenario, 'lockstep', output_path='/tmp/truth.npz')
     fqns = [spec.fqn for spec in plan]
     assert fqns[0] == '/plant' and len(plan) == 1 + 6 + 5
-    assert '/vehicle_3/vehicle' in fqns and '/vehicle_3/delay_relay' in fqns and '/vehicle_0/delay_relay' not in fqns
+    assert '/vehicle_3/vehicle' in fqns and '/vehicle_3/delay_relay' in fqns
+    assert '/vehicle_0/delay_relay' not in fqns
     plant = plan[0].parameters
     assert plant['vehicle_count'] == 6 and plant['drag'] == [0.3, 0.4, 0.45, 0.5, 0.6, 0.7]
     assert plant['clock_subscribers'] == 5 and plant['output_path'] == '/tmp/truth.npz'
@@ -42,7 +43,6 @@ def test_plan_of_paper_delay():
     assert all(s.parameters.get('use_sim_time', False) is False for s in realtime)
 
 
-
 def test_recording_adds_a_recorder_that_the_plant_waits_for():
     scenario = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml')
     assert node_plan(scenario)[0].parameters['recorders'] == 0
@@ -50,6 +50,7 @@ def test_recording_adds_a_recorder_that_the_plant_waits_for():
     recorder = recorder_spec('/tmp/bag')
     assert recorder.fqn == '/recorder' and recorder.module == 'platoon_ros.nodes.recorder'
     assert recorder.parameters == {'output_dir': '/tmp/bag', 'discovery_period_s': 0.1}
+
 
 def test_ros_arguments_and_params_file(tmp_path):
     spec = node_plan(load_scenario(SCENARIO_DIR / 'paper_baseline.yaml'))[3]
@@ -68,11 +69,12 @@ def test_unknown_mode_is_refused():
 
 def test_launch_file_builds_the_same_nodes_as_the_plan(monkeypatch):
     """
-    launch and launch_ros are not installable here.
+    The launch and launch_ros packages are not installable here.
 
     Minimal stand-ins record what the file builds.
     """
     class Action:
+
         def __init__(self, *args, **kwargs):
             self.args, self.kwargs = args, kwargs
 

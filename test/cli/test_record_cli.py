@@ -67,8 +67,8 @@ def test_missing_messages_says_which_periods_the_bag_holds(tmp_path):
         for topic in reader.topics.values():
             writer.add_topic(topic.name, topic.type, topic.offered_qos_profiles)
         for message in reader.messages():
-            period = ifc.stamp_ns(decode(message).header.stamp) // 10_000_000 if message.topic == '/vehicle_2/gap' \
-                else None
+            period = ifc.stamp_ns(decode(message).header.stamp) // 10_000_000 \
+                if message.topic == '/vehicle_2/gap' else None
             if period not in (7, 8, 30):
                 writer.write(message.topic, message.data, message.log_time_ns)
     assert record.missing_messages(BagReader(holed), 6, 50, lockstep=True) == [

@@ -297,7 +297,7 @@ def test_sigkill_of_the_recorder_leaves_a_bag_readable_to_its_last_chunk(group, 
 
 
 def _pids(argument):
-    """PIDs of the processes with ``argument`` on their command line (from /proc)."""
+    """Return the PIDs of the processes with ``argument`` on their command line (/proc)."""
     pids = []
     for entry in os.listdir('/proc'):
         try:

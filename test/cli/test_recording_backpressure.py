@@ -138,7 +138,8 @@ def test_a_recorder_paused_for_seconds_mid_run_loses_nothing_and_holds_the_plant
     durations_s = np.diff(plant_record(run_dir, 'paper_delay').truth.wall_s)
     # a period takes milliseconds when nothing waits
     held_s = float(durations_s[durations_s > 0.5].sum())
-    assert held_s > 0.8 * PAUSE_S, f'the plant did not wait for the paused recorder (held {held_s:.2f} s)'
+    assert held_s > 0.8 * PAUSE_S, \
+        f'the plant did not wait for the paused recorder (held {held_s:.2f} s)'
 
 
 def test_a_recorded_50_vehicle_composed_run_loses_nothing(process_group, tmp_path):

@@ -48,7 +48,7 @@ def test_the_bag_of_an_interrupted_run_is_incomplete(tmp_path):
     report, _, _ = build_report(tmp_path / 'bag')
     assert not report['complete']
     assert report['warnings'] == [
-        "the run did not end in this bag (no final platoon/plant status: interrupted?): "
+        'the run did not end in this bag (no final platoon/plant status: interrupted?): '
         "it holds 0.5 s of the scenario's 0.5 s"
     ]
 
@@ -103,7 +103,8 @@ def test_json_plots_and_html(delay_bag, tmp_path, capsys):
     assert '<script' not in page
     text = capsys.readouterr().out
     assert f"min gap (m)          {report['min_gap_m']:.4f}" in text
-    assert 'link_4_5: 180 of 200 controls arrived, 0 altered; relay at 2.00 s: 99 delivered, 1 dropped' in text
+    assert ('link_4_5: 180 of 200 controls arrived, 0 altered; relay at 2.00 s: 99 delivered, '
+            '1 dropped') in text
 
 
 def test_truncated_bag_is_reported_as_far_as_it_was_recovered(baseline_bag, tmp_path, capsys):

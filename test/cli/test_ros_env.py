@@ -17,7 +17,7 @@ REPO_CONFIG = Path(__file__).resolve().parents[2] / 'config'
 
 # A child that holds a lease from the lock directory argv[1] in argv[2]..argv[3], prints the id
 # (or 'none'), and keeps it until the file argv[4] exists (at most 20 s).
-HOLD_LEASE = '''
+HOLD_LEASE = """
 import sys, time
 from pathlib import Path
 from platoon_ros.cli.ros_env import allocate_domain_id
@@ -31,7 +31,7 @@ with lease:
     deadline = time.monotonic() + 20
     while not Path(sys.argv[4]).exists() and time.monotonic() < deadline:
         time.sleep(0.02)
-'''
+"""
 
 
 def dead_pid() -> int:
@@ -223,7 +223,7 @@ def test_only_one_of_concurrent_processes_reclaims_a_stale_lock(process_group, t
 
 # --- the Fast DDS profile ----------------------------------------------------------------------
 
-SHM_ONLY_PROFILE = '''<?xml version="1.0" encoding="UTF-8" ?>
+SHM_ONLY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -237,7 +237,7 @@ SHM_ONLY_PROFILE = '''<?xml version="1.0" encoding="UTF-8" ?>
     </participant>
   </profiles>
 </dds>
-'''
+"""
 
 
 def udp_bindings(pid: int) -> set[tuple[str, int]]:

@@ -197,6 +197,6 @@ def _started(run_dir):
 
 
 def _node_pids(run_dir):
-    """PIDs of node processes whose command line names the run directory (from /proc)."""
+    """Return the PIDs of node processes whose command line names the run directory."""
     return processes_whose_command(lambda args: any('platoon_ros.nodes' in a for a in args)
                                    and any(str(run_dir) in a for a in args))

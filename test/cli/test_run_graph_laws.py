@@ -90,7 +90,8 @@ def test_path_with_one_process_per_node_and_jittered_links_is_the_offline_run(
     _, truth = platoon_run(process_group, tmp_path, 'separate', path)
     assert_bit_for_bit(truth, path)
     logs = sorted(p.name for p in (tmp_path / 'separate' / 'logs').iterdir())
-    assert 'vehicle_3.leader_speed_relay.log' in logs and 'vehicle_3.leader_control_relay.log' in logs
+    assert 'vehicle_3.leader_speed_relay.log' in logs
+    assert 'vehicle_3.leader_control_relay.log' in logs
 
 
 def test_compare_ros_agrees_with_the_offline_comparison(process_group, tmp_path):
@@ -131,5 +132,5 @@ def test_a_bad_controller_parameter_exits_2_naming_it(process_group, parameters,
     vehicle = process_group.start('vehicle', argv)
     assert vehicle.wait(15.0) == 2, vehicle.output_tail()
     err = vehicle.stderr()
-    assert f'vehicle: parameter {named}: expected' in err and 'Traceback' not in err, vehicle.output_tail(
-    )
+    assert f'vehicle: parameter {named}: expected' in err and 'Traceback' not in err, \
+        vehicle.output_tail()

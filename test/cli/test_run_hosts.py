@@ -145,8 +145,9 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
     statuses = read_statuses(probe.stdout_path, f'platoon/vehicle_{WATCHED}')
     before = [s for s in statuses if s['wall_s'] < cut_s]
     after = [s for s in statuses if s['wall_s'] > restored_s + RECOVERY_S]
-    assert before and len(after) >= 2, f'diagnostics of vehicle_{WATCHED}: {len(before)} before the cut, ' \
-                                        f'{len(after)} after the recovery'
+    assert before and len(after) >= 2, \
+        f'diagnostics of vehicle_{WATCHED}: {len(before)} before the cut, ' \
+        f'{len(after)} after the recovery'
     held_before, received_before = counts(before[-1])
     held_recovered, received_recovered = counts(after[0])
     held_end, received_end = counts(after[-1])

@@ -22,6 +22,7 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
+
 def vehicle_argv(k, *params):
     """
     Return a vehicle node started by hand in namespace /vehicle_<k>.
@@ -117,7 +118,8 @@ def test_a_foreign_node_publishing_into_a_running_run_stops_it_naming_the_node(
     run, run_dir = started_realtime_run(process_group, tmp_path)
     intruder = process_group.start('intruder', vehicle_argv(9))  # no run id: started by hand
     assert run.wait(30.0) != 0, run.output_tail()
-    assert 'node /vehicle_9/vehicle publishes' in run.stderr() and 'this run did not start it' in run.stderr(), \
+    assert 'node /vehicle_9/vehicle publishes' in run.stderr() and \
+        'this run did not start it' in run.stderr(), \
         run.output_tail()
     assert intruder.running()  # it follows no run: only platoon run can tell
 

@@ -132,7 +132,8 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     silent_periods = record.per_vehicle('silent_periods')
     # Vehicle 3 was silent for most of its down time; others at most briefly (a loaded machine).
     others = np.delete(silent_periods, VICTIM)
-    assert silent_periods[VICTIM] > 0.5 * DOWN_S / 0.01 and others.max() < 0.25 * silent_periods[VICTIM], \
+    assert silent_periods[VICTIM] > 0.5 * DOWN_S / 0.01 and \
+        others.max() < 0.25 * silent_periods[VICTIM], \
         silent_periods
 
     # The bag is intact: every message decodes, the counts are metadata.yaml's.

@@ -194,7 +194,8 @@ def test_bad_samples_are_rejected_and_counted_as_for_the_papers_law():
         follower.control(n, 11.0, 0.0, 10.0)
     assert follower.add_sample('predecessor', 0, 1.0) == 'stale'
     counts = follower.counts
-    assert (counts['non_finite'], counts['off_grid'], counts['ahead'], counts['duplicate'], counts['stale']) == \
+    assert (counts['non_finite'], counts['off_grid'], counts['ahead'], counts['duplicate'],
+            counts['stale']) == \
         (1, 1, 1, 1, 1)
     assert counts['history'] == 2 and counts['received'] == 1
     assert follower.leader_counts['non_finite'] == 1 and follower.leader_counts['duplicate'] == 1
@@ -225,8 +226,16 @@ def test_ploeg_with_plexe_gains_is_string_stable_without_delay_and_loses_it_with
     at the leader's 0.2 Hz |Gamma| rises with theta through 1 at theta = 0.30 s (0.847 at 0, 1.089
     at 0.5 s; over all frequencies the bound is lost above theta = 0.086 s, near 0.08 Hz).
     """
-    car = dict(leader={**SINUSOID, 'torque_nm': 0.0356, 'amplitude_nm': 0.35}, duration_s=40.0,
-               controller={'law': 'ploeg'})
+    car = {
+        'leader': {
+            **SINUSOID, 'torque_nm': 0.0356,
+            'amplitude_nm': 0.35
+        },
+        'duration_s': 40.0,
+        'controller': {
+            'law': 'ploeg'
+        }
+    }
     stable, _ = _peak_gains(shipped('compare_car', **car), after_s=15.0)
     assert np.all(stable <= 1.0 + 1e-3) and np.all(stable > 0.8)
     unstable, peaks = _peak_gains(shipped('compare_car', theta_s=0.5, **car), after_s=15.0)
@@ -246,7 +255,7 @@ def test_acc_with_a_headway_below_twice_the_lag_amplifies_spacing_errors_along_t
     + lambda)``, string stable only for h >= 2 tau. h = 0.3 s, tau = 0.5 s: |Gamma| = 1.18 at 0.2
     Hz; h = 1.2 s >= 1 s keeps every gain below 1.
     """
-    car = dict(leader={**SINUSOID, 'torque_nm': 0.0356, 'amplitude_nm': 0.35}, duration_s=40.0)
+    car = {'leader': {**SINUSOID, 'torque_nm': 0.0356, 'amplitude_nm': 0.35}, 'duration_s': 40.0}
     short, peaks = _peak_gains(shipped('compare_car_short_headway', controller__law='acc', **car),
                                after_s=20.0)
     assert np.all(short > 1.1) and np.all(np.diff(peaks) > 0.0) and peaks[-1] > 1.5 * peaks[0]

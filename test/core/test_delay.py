@@ -25,7 +25,7 @@ def draws(config: LinkConfig, seed: int = 1, n: int = DRAWS):
 
 
 def fates(config: LinkConfig, seed: int = 1, n: int = DRAWS) -> list[Fate]:
-    """n fates of messages sent every PERIOD_S from link time 0."""
+    """Return n fates of messages sent every PERIOD_S from link time 0."""
     model = LinkModel(config, seed)
     return [model.draw(i * PERIOD_S) for i in range(n)]
 
@@ -72,7 +72,7 @@ def test_same_seed_gives_the_same_fates_bit_for_bit(model):
 
 
 def test_loss_does_not_change_the_delays_of_the_messages():
-    base = dict(delay_model='uniform', delay_s=0.2, jitter_s=0.1)
+    base = {'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.1}
     _, without_loss = draws(LinkConfig(**base), seed=5, n=1000)
     _, with_loss = draws(LinkConfig(**base, loss_probability=0.5), seed=5, n=1000)
     assert without_loss.tobytes() == with_loss.tobytes()
@@ -88,20 +88,23 @@ def test_loss_rate_is_close_to_the_probability(probability):
 # Fates drawn by the link model before the faults existed (seed 2024), delays as float.hex: the
 # faults' draws come after these and only when enabled, so these stay bit for bit.
 PINNED = [
-    (dict(delay_model='uniform', delay_s=0.2,
-          jitter_s=0.05, loss_probability=0.3), [(False, '0x1.49258ddb3ca80p-3'),
-                                                 (False, '0x1.8510b95b29d95p-3'),
-                                                 (False, '0x1.41c3b8c13b3e0p-3'),
-                                                 (True, '0x1.45b76345aa98ep-3'),
-                                                 (False, '0x1.4491aab74e376p-3'),
-                                                 (False, '0x1.725c705b1ebd7p-3')]),
-    (dict(delay_model='normal', delay_s=0.1, jitter_s=0.02,
-          max_delay_s=0.15, loss_probability=0.1), [(False, '0x1.100d94592c384p-3'),
-                                                    (False, '0x1.49e08bdc20bc9p-4'),
-                                                    (False, '0x1.9f1acf48c7f2ap-4'),
-                                                    (True, '0x1.c350056926adfp-4'),
-                                                    (False, '0x1.d71bedcd50c8cp-4'),
-                                                    (False, '0x1.5db0a7b5eadfdp-4')]),
+    ({
+        'delay_model': 'uniform',
+        'delay_s': 0.2,
+        'jitter_s': 0.05,
+        'loss_probability': 0.3
+    }, [(False, '0x1.49258ddb3ca80p-3'), (False, '0x1.8510b95b29d95p-3'),
+        (False, '0x1.41c3b8c13b3e0p-3'), (True, '0x1.45b76345aa98ep-3'),
+        (False, '0x1.4491aab74e376p-3'), (False, '0x1.725c705b1ebd7p-3')]),
+    ({
+        'delay_model': 'normal',
+        'delay_s': 0.1,
+        'jitter_s': 0.02,
+        'max_delay_s': 0.15,
+        'loss_probability': 0.1
+    }, [(False, '0x1.100d94592c384p-3'), (False, '0x1.49e08bdc20bc9p-4'),
+        (False, '0x1.9f1acf48c7f2ap-4'), (True, '0x1.c350056926adfp-4'),
+        (False, '0x1.d71bedcd50c8cp-4'), (False, '0x1.5db0a7b5eadfdp-4')]),
 ]
 
 
@@ -119,10 +122,21 @@ def test_configurations_without_faults_keep_their_fates(arguments, pinned):
     assert [fate.delay_s.hex() for fate in with_outage] == [delay for _, delay in pinned]
 
 
-ALL_FAULTS = dict(delay_model='uniform', delay_s=0.05, jitter_s=0.02, loss_probability=0.05,
-                  ge_p_good_to_bad=0.05, ge_p_bad_to_good=0.2, spike_probability=0.1,
-                  spike_delay_s=0.5, reorder_probability=0.1, reorder_delay_s=0.03,
-                  duplicate_probability=0.1, duplicate_delay_s=0.01, outages_s=((10.0, 11.0),))
+ALL_FAULTS = {
+    'delay_model': 'uniform',
+    'delay_s': 0.05,
+    'jitter_s': 0.02,
+    'loss_probability': 0.05,
+    'ge_p_good_to_bad': 0.05,
+    'ge_p_bad_to_good': 0.2,
+    'spike_probability': 0.1,
+    'spike_delay_s': 0.5,
+    'reorder_probability': 0.1,
+    'reorder_delay_s': 0.03,
+    'duplicate_probability': 0.1,
+    'duplicate_delay_s': 0.01,
+    'outages_s': ((10.0, 11.0), )
+}
 
 
 def test_faults_are_reproducible_bit_for_bit_from_the_seed():
@@ -137,7 +151,7 @@ def test_faults_are_reproducible_bit_for_bit_from_the_seed():
 
 
 def test_faults_leave_the_i_i_d_losses_and_the_drawn_delays_alone():
-    base = dict(delay_model='uniform', delay_s=0.05, jitter_s=0.02, loss_probability=0.05)
+    base = {'delay_model': 'uniform', 'delay_s': 0.05, 'jitter_s': 0.02, 'loss_probability': 0.05}
     plain, faulty = fates(LinkConfig(**base), seed=4), fates(LinkConfig(**ALL_FAULTS), seed=4)
     assert [f.lost_random for f in plain] != [f.lost_random for f in faulty]  # draws interleave
     # ...but with the same faults and another probability of each, the base draws are the same.
@@ -232,7 +246,7 @@ def test_duplicates_have_their_own_delay_and_never_copy_a_lost_message():
     assert all(fate.duplicate_delay_s is None for fate in drawn if fate.lost)
     assert copies.size / len(kept) == pytest.approx(0.3, abs=4 * math.sqrt(0.21 / len(kept)))
     assert copies.min() >= 0.11 and copies.max() <= 0.15 and copies.min() < 0.111
-    assert len({copy for copy in copies}) == copies.size  # each copy its own draw
+    assert len(set(copies)) == copies.size  # each copy its own draw
 
 
 def test_outages_lose_the_messages_sent_in_their_windows():
@@ -245,35 +259,35 @@ def test_outages_lose_the_messages_sent_in_their_windows():
 
 
 @pytest.mark.parametrize(('arguments', 'named'), [
-    (dict(delay_model='pareto'), 'delay_model'),
-    (dict(delay_s=-0.01), 'delay_s'),
-    (dict(delay_s=math.inf), 'delay_s'),
-    (dict(delay_s=math.nan), 'delay_s'),
-    (dict(jitter_s=-1.0), 'jitter_s'),
-    (dict(min_delay_s=-0.1), 'min_delay_s'),
-    (dict(min_delay_s=0.5, max_delay_s=0.4), 'max_delay_s'),
-    (dict(delay_model='uniform', delay_s=0.1, jitter_s=0.2), 'jitter_s'),
-    (dict(delay_model='normal', delay_s=0.5, max_delay_s=0.4), 'delay_s'),
-    (dict(delay_model='normal', delay_s=0.1, min_delay_s=0.2, max_delay_s=0.4), 'delay_s'),
-    (dict(loss_probability=1.5), 'loss_probability'),
-    (dict(loss_probability=-0.1), 'loss_probability'),
-    (dict(ge_p_good_to_bad=1.5), 'ge_p_good_to_bad'),
-    (dict(ge_p_bad_to_good=-0.2), 'ge_p_bad_to_good'),
-    (dict(ge_loss_good=math.nan), 'ge_loss_good'),
-    (dict(ge_loss_bad=2.0), 'ge_loss_bad'),
-    (dict(spike_probability=1.01), 'spike_probability'),
-    (dict(spike_delay_s=-0.5), 'spike_delay_s'),
-    (dict(spike_delay_s=math.inf), 'spike_delay_s'),
-    (dict(reorder_probability=-1.0), 'reorder_probability'),
-    (dict(reorder_probability=0.1, reorder_delay_s=0.0), 'reorder_delay_s'),
-    (dict(reorder_delay_s=math.nan), 'reorder_delay_s'),
-    (dict(duplicate_probability=3.0), 'duplicate_probability'),
-    (dict(duplicate_delay_s=-0.01), 'duplicate_delay_s'),
-    (dict(outages_s=((2.0, 1.0),)), r'outages_s\[0\]'),
-    (dict(outages_s=((0.0, 1.0), (-1.0, 1.0))), r'outages_s\[1\]'),
-    (dict(outages_s=((1.0, math.inf),)), r'outages_s\[0\]'),
-    (dict(outages_s=((1.0,),)), r'outages_s\[0\]'),
-    (dict(outages_s=(('a', 'b'),)), r'outages_s\[0\]'),
+    ({'delay_model': 'pareto'}, 'delay_model'),
+    ({'delay_s': -0.01}, 'delay_s'),
+    ({'delay_s': math.inf}, 'delay_s'),
+    ({'delay_s': math.nan}, 'delay_s'),
+    ({'jitter_s': -1.0}, 'jitter_s'),
+    ({'min_delay_s': -0.1}, 'min_delay_s'),
+    ({'min_delay_s': 0.5, 'max_delay_s': 0.4}, 'max_delay_s'),
+    ({'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.2}, 'jitter_s'),
+    ({'delay_model': 'normal', 'delay_s': 0.5, 'max_delay_s': 0.4}, 'delay_s'),
+    ({'delay_model': 'normal', 'delay_s': 0.1, 'min_delay_s': 0.2, 'max_delay_s': 0.4}, 'delay_s'),
+    ({'loss_probability': 1.5}, 'loss_probability'),
+    ({'loss_probability': -0.1}, 'loss_probability'),
+    ({'ge_p_good_to_bad': 1.5}, 'ge_p_good_to_bad'),
+    ({'ge_p_bad_to_good': -0.2}, 'ge_p_bad_to_good'),
+    ({'ge_loss_good': math.nan}, 'ge_loss_good'),
+    ({'ge_loss_bad': 2.0}, 'ge_loss_bad'),
+    ({'spike_probability': 1.01}, 'spike_probability'),
+    ({'spike_delay_s': -0.5}, 'spike_delay_s'),
+    ({'spike_delay_s': math.inf}, 'spike_delay_s'),
+    ({'reorder_probability': -1.0}, 'reorder_probability'),
+    ({'reorder_probability': 0.1, 'reorder_delay_s': 0.0}, 'reorder_delay_s'),
+    ({'reorder_delay_s': math.nan}, 'reorder_delay_s'),
+    ({'duplicate_probability': 3.0}, 'duplicate_probability'),
+    ({'duplicate_delay_s': -0.01}, 'duplicate_delay_s'),
+    ({'outages_s': ((2.0, 1.0),)}, r'outages_s\[0\]'),
+    ({'outages_s': ((0.0, 1.0), (-1.0, 1.0))}, r'outages_s\[1\]'),
+    ({'outages_s': ((1.0, math.inf),)}, r'outages_s\[0\]'),
+    ({'outages_s': ((1.0,),)}, r'outages_s\[0\]'),
+    ({'outages_s': (('a', 'b'),)}, r'outages_s\[0\]'),
 ])
 def test_invalid_configuration_names_the_argument(arguments, named):
     with pytest.raises(ValueError, match=f'^{named}: expected'):

@@ -88,7 +88,7 @@ def test_a_status_that_never_came_makes_the_health_unknown():
         'platoon__vehicle_1': {
             'predecessor_held': 'many'
         }
-    }, "platoon/vehicle_1: predecessor_held: expected a count"),
+    }, 'platoon/vehicle_1: predecessor_held: expected a count'),
     ({
         'platoon__plant': {
             'late_controls': '[0, 1]'

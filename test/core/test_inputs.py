@@ -99,7 +99,8 @@ def test_the_follower_rejects_bad_predecessor_controls():
     u, u_local, *_ = follower.control(0, 12.0, 0.0, 20.0)
     assert u == 0.5 + u_local
     assert follower.add_predecessor_control(0, 0.9) == 'stale'
-    assert {k: follower.counts[k] for k in ('non_finite', 'off_grid', 'ahead', 'duplicate', 'stale')} == \
+    assert {k: follower.counts[k]
+            for k in ('non_finite', 'off_grid', 'ahead', 'duplicate', 'stale')} == \
         dict.fromkeys(('non_finite', 'off_grid', 'ahead', 'duplicate', 'stale'), 1)
 
 

@@ -115,8 +115,15 @@ def test_outages_count_link_time_from_the_first_message():
 
 
 def test_same_seed_same_releases():
-    config = dict(delay_model='normal', delay_s=0.05, jitter_s=0.03, max_delay_s=0.2,
-                  loss_probability=0.1, duplicate_probability=0.2, theta_ns=5 * P)
+    config = {
+        'delay_model': 'normal',
+        'delay_s': 0.05,
+        'jitter_s': 0.03,
+        'max_delay_s': 0.2,
+        'loss_probability': 0.1,
+        'duplicate_probability': 0.2,
+        'theta_ns': 5 * P
+    }
     first, second = run(lockstep(seed=3, **config), 300), run(lockstep(seed=3, **config), 300)
     assert first == second
     assert first != run(lockstep(seed=4, **config), 300)

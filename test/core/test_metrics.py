@@ -139,7 +139,7 @@ def test_a_collided_run_ends_at_its_collision():
 
 def test_sampled_result_is_its_ground_truth_rebuilt():
     """
-    platoon sim's result is result_from_truth of its own log, so run and report.
+    Check that platoon sim's result is result_from_truth of its own log, so run and report.
 
     Which rebuild it from the graph's log, give the same numbers from the same log.
     """

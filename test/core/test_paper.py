@@ -96,11 +96,11 @@ def test_delay_compensation_keeps_errors_independent_of_position_and_naive_does_
 
 def test_printed_plus_sign_of_eq_ours_del_collides():
     """NOTES.md: eq. (ours-del) prints + grad V; its own closed loop needs the minus sign."""
-    ideal = dict(limits={
+    ideal = {'limits': {
         'u_min_mps2': -1e12,
         'u_max_mps2': 1e12,
         'allow_reverse': True
-    }, duration_s=5.0)
+    }, 'duration_s': 5.0}
     printed = simulate_sampled(
         shipped('paper_delay', follower__printed_potential_sign=True, **ideal))
     assert printed.collision and printed.collision_time_s < 0.5

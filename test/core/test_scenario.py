@@ -247,7 +247,8 @@ def test_controller_defaults_are_the_papers_law_and_plexes_gains():
     assert sc.controller.law == 'paper' and sc.actuation_lag_s == 0.0 and sc.manoeuvres == {}
     raw = _with(read_raw(SCENARIO_DIR / 'paper_baseline.yaml'), 'controller', {'law': 'ploeg'})
     ploeg = scenario_from_dict(raw).controller
-    assert (ploeg.law, ploeg.ploeg.headway_s, ploeg.ploeg.kp, ploeg.ploeg.kd, ploeg.ploeg.standstill_m) == \
+    assert (ploeg.law, ploeg.ploeg.headway_s, ploeg.ploeg.kp, ploeg.ploeg.kd,
+            ploeg.ploeg.standstill_m) == \
         ('ploeg', 0.5, 0.2, 0.7, 2.0)
     assert (ploeg.path.c1, ploeg.path.xi, ploeg.path.omega_n, ploeg.path.spacing_m) == (0.5, 1.0,
                                                                                         0.2, 5.0)

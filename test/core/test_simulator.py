@@ -25,11 +25,11 @@ def test_sampled_converges_to_continuous_as_the_period_shrinks():
 
 
 def test_runs_are_reproducible_bit_for_bit_also_with_noise():
-    noisy = dict(sensors={
+    noisy = {'sensors': {
         'gap_std_m': 0.01,
         'rel_speed_std_mps': 0.01,
         'speed_std_mps': 0.01
-    }, duration_s=10.0)
+    }, 'duration_s': 10.0}
     a = simulate_sampled(shipped('paper_delay', **noisy))
     b = simulate_sampled(shipped('paper_delay', **noisy))
     assert np.array_equal(a.u, b.u) and np.array_equal(a.y, b.y)

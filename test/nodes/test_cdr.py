@@ -68,7 +68,7 @@ def test_joint_state(names, stamp):
 
 
 def _with_identifier(data, identifier):
-    """``data`` with its encapsulation's representation identifier replaced."""
+    """Return ``data`` with its encapsulation's representation identifier replaced."""
     return identifier + data[2:]
 
 
@@ -101,6 +101,7 @@ def test_the_options_bytes_do_not_change_the_reading():
 
 
 class _Logger:
+
     def __init__(self):
         self.lines = []
 

@@ -289,7 +289,7 @@ def test_realtime_constant_delay_is_met(process_group, ends):
 @pytest.mark.slow
 def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_group, ends):
     count, seed = 500, 7
-    link = dict(delay_model='uniform', delay_s=0.1, jitter_s=0.05)
+    link = {'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.05}
     relay = run_realtime(process_group, ends, count, 0.01, seed=seed, **link)
     wait_until(lambda: len(ends.received) >= count, 10.0, f'{count} relayed controls\n'
                f'{relay.output_tail()}', step=ends.spin_once)
@@ -349,7 +349,7 @@ def first_tick_at_or_after(due_ns):
 
 def expected_releases(count, seed, **link):
     """
-    What a lockstep relay driven by :func:`run_lockstep` releases, from the core model.
+    Return what a lockstep relay driven by :func:`run_lockstep` releases (core model).
 
     ``[(stamp_ns - t0, value, tick index - n0)]`` in release order (tick, then stamp, then arrival:
     a copy after its original).
@@ -404,7 +404,8 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
     for stamp, before in ends.watermarks:
         if stamp >= t0:
             due = sum(tick <= (stamp - t0) // PERIOD_NS for _, _, tick in releases)
-            assert before >= due, f'watermark {stamp - t0} ns came after {before} controls, {due} were due'
+            assert before >= due, \
+                f'watermark {stamp - t0} ns came after {before} controls, {due} were due'
     watermarked = [(stamp - t0) // PERIOD_NS for stamp, _ in ends.watermarks
                    if t0 <= stamp < t0 + count * PERIOD_NS]
     if 'theta_s' not in link:  # a watermark at every tick
@@ -437,7 +438,7 @@ def test_lockstep_constant_delay_releases_at_the_first_tick_after_due(
 def test_lockstep_seeded_jitter_is_released_in_stamp_order_and_reproducibly(
         process_group, rclpy_context):
     count, seed = 60, 11
-    link = dict(delay_model='uniform', delay_s=0.05, jitter_s=0.045, loss_probability=0.1)
+    link = {'delay_model': 'uniform', 'delay_s': 0.05, 'jitter_s': 0.045, 'loss_probability': 0.1}
     runs = []
     for name in ('relay_first', 'relay_second'):
         # Fresh ends per run: the controls publisher is transient local and would replay the
@@ -461,8 +462,14 @@ def test_lockstep_seeded_jitter_is_released_in_stamp_order_and_reproducibly(
 def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(
         process_group, ends):
     count, seed = 80, 21
-    link = dict(delay_s=0.02, duplicate_probability=0.25, duplicate_delay_s=0.015,
-                reorder_probability=0.2, reorder_delay_s=0.035, outages_s=[0.3, 0.4])
+    link = {
+        'delay_s': 0.02,
+        'duplicate_probability': 0.25,
+        'duplicate_delay_s': 0.015,
+        'reorder_probability': 0.2,
+        'reorder_delay_s': 0.035,
+        'outages_s': [0.3, 0.4]
+    }
     released, status = run_lockstep(process_group, ends, 'relay', count, seed, **link)
 
     expected = expected_releases(count, seed, **link)
@@ -480,8 +487,8 @@ def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(
     assert out_of_order >= 5, 'too few controls out of order to show reordering'
     reordered = sum(fate.reordered for fate in fates if not fate.lost)
     assert {key: status[key] for key in ('received', 'delivered', 'dropped', 'lost_outage',
-                                          'lost_burst', 'lost_random', 'duplicated', 'reordered',
-                                          'spiked', 'out_of_order')} == {
+                                         'lost_burst', 'lost_random', 'duplicated', 'reordered',
+                                         'spiked', 'out_of_order')} == {
         'received': str(count), 'delivered': str(len(expected)), 'dropped': '10',
         'lost_outage': '10', 'lost_burst': '0', 'lost_random': '0', 'duplicated': str(len(copies)),
         'reordered': str(reordered), 'spiked': '0', 'out_of_order': str(out_of_order)}
@@ -493,8 +500,13 @@ def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(
 def test_lockstep_watermarks_go_out_only_when_the_control_theta_ago_is_missing(
         process_group, ends):
     count, seed = 80, 5
-    link = dict(delay_model='uniform', delay_s=0.03, jitter_s=0.03, loss_probability=0.2,
-                theta_s=0.02)
+    link = {
+        'delay_model': 'uniform',
+        'delay_s': 0.03,
+        'jitter_s': 0.03,
+        'loss_probability': 0.2,
+        'theta_s': 0.02
+    }
     run_lockstep(process_group, ends, 'relay', count, seed, **link)  # asserts which ticks got one
     assert 5 < len([stamp for stamp, _ in ends.watermarks]) < count
 

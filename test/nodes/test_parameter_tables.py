@@ -44,7 +44,8 @@ def test_the_documents_tables_are_what_the_nodes_declare(rclpy_context):
     text = parameter_tables.DOC.read_text()
     generated = parameter_tables.tables(rclpy_context)
     assert parameter_tables.render(text, generated) == text, \
-        'docs/interfaces.md: parameter tables not current; run python -m platoon_ros.nodes.parameter_tables'
+        ('docs/interfaces.md: parameter tables not current; run '
+         'python -m platoon_ros.nodes.parameter_tables')
     for node, instances in parameter_tables.INSTANCES.items():
         documented = doc_table(text, node)
         declared = {}
@@ -115,10 +116,10 @@ def test_the_plants_defaults_are_paper_baselines_plant(rclpy_context):
 
 
 def test_a_bad_setting_names_its_parameter_and_the_open_bound_is_checked(rclpy_context):
-    for overrides, named, words in ((('sigma', 0.0),), 'sigma', 'expected a number > 0.0, got '
-                                                                '0.0'), \
-                                   ((('leader.pulses_s', [1.0, 2.0, 3.0]), ('index', 0)), 'leader.pulses_s', 'pairs'), \
-                                   ((('path.xi', 0.5),), 'path.xi', 'expected a float >= 1.0'):
+    for overrides, named, words in (
+            ((('sigma', 0.0),), 'sigma', 'expected a number > 0.0, got 0.0'),
+            ((('leader.pulses_s', [1.0, 2.0, 3.0]), ('index', 0)), 'leader.pulses_s', 'pairs'),
+            ((('path.xi', 0.5),), 'path.xi', 'expected a float >= 1.0')):
         with pytest.raises(ParameterError, match=re.escape(words)) as err:
             VehicleNode(
                 context=rclpy_context, namespace='/vehicle_1',

@@ -298,7 +298,8 @@ def test_readings_and_controls_that_are_not_little_endian_cdr_are_refused_and_co
                f'a status counting 2 refused messages; last: {fuzzer.status}',
                step=fuzzer.spin_once)
     # Refused before they were read: no garbage stamp or value counted as any other rejection.
-    assert all(fuzzer.status[f'{side}_{r}'] == '0' for side in ('rejected', 'predecessor') for r in REJECTIONS), \
+    assert all(fuzzer.status[f'{side}_{r}'] == '0'
+               for side in ('rejected', 'predecessor') for r in REJECTIONS), \
         fuzzer.status
     assert vehicle.stderr().count('refused a message: expected the encapsulation header 00 '
                                   '01') == 1, \
