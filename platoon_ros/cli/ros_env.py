@@ -7,7 +7,8 @@ child's environment before any ROS library is loaded.
 - :func:`ros_environment` builds the environment of a child process: Fast DDS on loopback only
   (``config/fastdds_localhost.xml``), a given ROS domain id, a headless matplotlib.
 - :class:`DomainLease` (from :func:`allocate_domain_id`) reserves a ROS domain id that no other
-  run on this machine holds at the same time, so parallel test runs and demos cannot cross-talk.
+  run on this machine holds at the same time, so parallel test runs and demos cannot cross-talk:
+  an exclusive ``flock`` that the kernel releases when its process ends, however it ends.
 - :func:`config_path` finds a file under the package's ``config/`` directory, in the source tree
   or in the installed share directory.
 - :func:`host_profile_xml` / :func:`write_host_profile` and :func:`host_environment` are the
@@ -30,7 +31,6 @@ import os
 from pathlib import Path
 import sys
 import tempfile
-import time
 
 PACKAGE = 'platoon_ros'
 FASTDDS_PROFILE = 'fastdds_localhost.xml'
@@ -42,9 +42,6 @@ LAST_DOMAIN_ID = 100
 
 #: Where the domain lock files live: shared by every user and run on this machine.
 DEFAULT_LOCK_DIR = Path(tempfile.gettempdir()) / 'platoon_ros_domains'
-
-# A lock file that still holds no pid this long after creation was left by a crashed allocator (s).
-_UNWRITTEN_LOCK_S = 10.0
 
 # The repository root when this module runs from a source checkout or an editable install.
 _SOURCE_ROOT = Path(__file__).resolve().parents[2]
@@ -265,30 +262,45 @@ class DomainLease:
     """
     A ROS domain id reserved for one run; a context manager that releases it on exit.
 
-    The reservation is the file ``<lock_dir>/domain_<id>.lock``, created with O_EXCL and holding
-    the pid of the reserving process. A lock whose pid is no longer alive is stale and is
-    reclaimed by the next allocation. Use :func:`allocate_domain_id` to get one.
+    The reservation is an exclusive ``flock`` of the file ``<lock_dir>/domain_<id>.lock``, held on
+    a file descriptor that stays open for the lease's lifetime. The kernel drops the lock when the
+    descriptor is closed, which happens when the process exits however it ends (SIGKILL
+    included), so a lease never outlives its process and nothing has to be reclaimed. The file
+    names the holder's pid, for people only: the allocation looks at the lock, not at the pid. Use
+    :func:`allocate_domain_id` to get one.
 
-    The lease belongs to the process that allocated it: children started on the domain do not
-    hold it, so stop them before the allocating process exits.
+    The lease belongs to the process that allocated it: the descriptor is not inherited by the
+    children it starts (close-on-exec), so stop them before the allocating process exits.
 
     :param domain_id: the reserved ROS domain id.
     :param lock_path: the lock file that holds the reservation.
+    :param fd: the open descriptor that holds the ``flock`` (None: the lease holds no lock).
     """
 
-    def __init__(self, domain_id: int, lock_path: Path) -> None:
+    def __init__(self, domain_id: int, lock_path: Path, fd: int | None = None) -> None:
         self.domain_id = domain_id
         self.lock_path = lock_path
+        self._fd = fd
         self._pid = os.getpid()
 
     def release(self) -> None:
         """
         Give the domain id back.
 
-        Idempotent; leaves a lock that another process now holds.
+        Idempotent. The lock file is removed while the lock is still held (a process that opened
+        it meanwhile sees that and opens the new one), unless it no longer names this process.
         """
-        if _lock_owner(self.lock_path) == self._pid:
-            self.lock_path.unlink(missing_ok=True)
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        try:
+            if os.getpid() == self._pid and _lock_owner(self.lock_path) == self._pid and \
+                    os.stat(self.lock_path).st_ino == os.fstat(fd).st_ino:
+                self.lock_path.unlink()
+        except (FileNotFoundError, PermissionError):
+            pass  # gone already, or another user's file in the sticky directory
+        finally:
+            os.close(fd)  # releases the flock (in a forked child only its copy of the descriptor)
 
     def __enter__(self) -> 'DomainLease':
         return self
@@ -318,8 +330,9 @@ def allocate_domain_id(first: int = FIRST_DOMAIN_ID, last: int = LAST_DOMAIN_ID,
     _make_shared_dir(lock_dir)
     for domain_id in range(first, last + 1):
         lock_path = lock_dir / f'domain_{domain_id}.lock'
-        if _try_lock(lock_path):
-            return DomainLease(domain_id, lock_path)
+        fd = _try_lock(lock_path)
+        if fd is not None:
+            return DomainLease(domain_id, lock_path, fd)
     raise RuntimeError(
         f'no free ROS domain id in {first}..{last}: every lock in {lock_dir} is held by a live '
         'process')
@@ -337,62 +350,51 @@ def _make_shared_dir(path: Path) -> None:
         pass
 
 
-def _try_lock(lock_path: Path) -> bool:
+def _try_lock(lock_path: Path) -> int | None:
     """
-    Create ``lock_path`` holding this pid, reclaiming it first if it is stale.
+    Take the exclusive ``flock`` of ``lock_path`` without waiting.
 
-    Creation is atomic (O_EXCL). Reclaiming (check, unlink, create) runs under an exclusive
-    ``flock`` of the lock directory's ``.reclaim`` file, so two processes cannot both reclaim the
-    same stale lock; a plain creation racing a reclaim fails one of the two O_EXCL opens.
+    Return the descriptor that holds it, with this pid written into the file, or None if another
+    open descriptor (a live process) holds it. A file that its holder removed between this
+    process's open and lock is not the lease any more: the new one at the path is tried.
     """
-    if _create_exclusive(lock_path):
-        return True
-    # Read-only is enough for flock and works on a mutex file that another user created.
-    mutex_fd = os.open(lock_path.parent / '.reclaim', os.O_RDONLY | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(mutex_fd, fcntl.LOCK_EX)
-        if not _is_stale(lock_path):
-            return False
+    while True:
         try:
-            lock_path.unlink()
+            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except PermissionError as error:  # another user's file: flock works read-only too
+            try:
+                fd = os.open(lock_path, os.O_RDONLY | os.O_CLOEXEC)
+            except FileNotFoundError:
+                if not os.access(lock_path.parent, os.W_OK):
+                    raise error from None
+                continue  # its holder just removed it: create it
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            return None
+        try:
+            current = os.stat(lock_path).st_ino == os.fstat(fd).st_ino
         except FileNotFoundError:
-            pass
-        except PermissionError:
-            return False  # another user's lock in the sticky directory: leave it to them
-        return _create_exclusive(lock_path)
-    finally:
-        os.close(mutex_fd)  # also releases the flock
-
-
-def _is_stale(lock_path: Path) -> bool:
-    """Whether a lock's owner is dead, or it has held no pid for :data:`_UNWRITTEN_LOCK_S`."""
-    owner = _lock_owner(lock_path)
-    if owner is not None:
-        return not pid_alive(owner)
+            current = False
+        if current:
+            break
+        os.close(fd)
     try:
-        age_s = time.time() - lock_path.stat().st_mtime
-    except FileNotFoundError:
-        return True
-    return age_s > _UNWRITTEN_LOCK_S
-
-
-def _create_exclusive(lock_path: Path) -> bool:
-    """Create ``lock_path`` with O_EXCL and write this pid into it; False if it exists."""
-    try:
-        fd = os.open(lock_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-    except FileExistsError:
-        return False
-    with os.fdopen(fd, 'w') as lock_file:
-        lock_file.write(f'{os.getpid()}\n')
-    return True
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f'{os.getpid()}\n'.encode(), 0)
+    except OSError:
+        pass  # read-only descriptor of another user's file: the lock is what counts
+    return fd
 
 
 def _lock_owner(lock_path: Path) -> int | None:
-    """Return the pid written in a lock file, or None if it is missing or holds no pid (yet)."""
+    """Return the pid written in a lock file, or None if it is missing or holds no pid."""
     try:
-        return int(lock_path.read_text().strip())
-    except (FileNotFoundError, ValueError):
+        text = lock_path.read_text().strip()
+    except (FileNotFoundError, PermissionError):
         return None
+    return int(text) if text.isdigit() else None
 
 
 def pid_alive(pid: int) -> bool:

@@ -1,9 +1,11 @@
 """platoon_ros.cli.ros_env: child environment, domain leases, config files, loopback Fast DDS."""
+import fcntl
 import ipaddress
 import os
 from pathlib import Path
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -160,21 +162,25 @@ def test_stale_lock_of_a_dead_pid_is_reclaimed(tmp_path):
         assert stale.read_text().strip() == str(os.getpid())
 
 
-def test_lock_of_a_live_pid_is_not_reclaimed(tmp_path):
+def test_a_file_naming_a_live_pid_is_free_without_its_lock(tmp_path):
+    # What a SIGKILLed holder whose pid was reused leaves: the kernel dropped its lock.
     (tmp_path / 'domain_1.lock').write_text(f'{os.getppid()}\n')
-    with pytest.raises(RuntimeError):
-        allocate_domain_id(1, 1, lock_dir=tmp_path)
-
-
-def test_lock_without_pid_is_reclaimed_only_once_old(tmp_path):
-    unwritten = tmp_path / 'domain_1.lock'
-    unwritten.touch()
-    with pytest.raises(RuntimeError):
-        allocate_domain_id(1, 1, lock_dir=tmp_path)
-    old = unwritten.stat().st_mtime - ros_env._UNWRITTEN_LOCK_S - 1
-    os.utime(unwritten, (old, old))
     with allocate_domain_id(1, 1, lock_dir=tmp_path) as lease:
         assert lease.domain_id == 1
+        assert lease.lock_path.read_text().strip() == str(os.getpid())
+
+
+def test_an_empty_lock_file_is_free(tmp_path):
+    (tmp_path / 'domain_1.lock').touch()  # an allocator killed between open and write
+    with allocate_domain_id(1, 1, lock_dir=tmp_path) as lease:
+        assert lease.domain_id == 1
+
+
+def test_a_lease_is_not_inherited_by_a_child_process(tmp_path):
+    with allocate_domain_id(1, 1, lock_dir=tmp_path) as lease:
+        fd = lease._fd
+        assert not os.get_inheritable(fd)
+        assert fcntl.fcntl(fd, fcntl.F_GETFD) & fcntl.FD_CLOEXEC
 
 
 def test_default_lock_dir_is_shared_and_ids_avoid_zero():
@@ -211,6 +217,22 @@ def test_concurrent_processes_get_distinct_ids(process_group, tmp_path):
     granted = [int(i) for i in ids if i != 'none']
     assert sorted(granted) == list(range(1, 8)), ids
     assert ids.count('none') == 1
+
+
+@pytest.mark.slow
+def test_a_sigkilled_holder_releases_its_domain(process_group, tmp_path):
+    lock_dir = tmp_path / 'locks'
+    lock_dir.mkdir()
+    holder = process_group.start_python('holder', '-c', HOLD_LEASE, str(lock_dir), '1', '1',
+                                        str(tmp_path / 'never'))
+    assert wait_until(lambda: holder.stdout().strip(), 20.0, 'the holder printing its lease') == '1'
+    with pytest.raises(RuntimeError):
+        allocate_domain_id(1, 1, lock_dir=lock_dir)
+    holder.send_signal(signal.SIGKILL)
+    assert holder.wait(10.0) == -signal.SIGKILL
+    with allocate_domain_id(1, 1, lock_dir=lock_dir) as lease:
+        assert lease.domain_id == 1
+        assert lease.lock_path.read_text().strip() == str(os.getpid())
 
 
 @pytest.mark.slow
