@@ -225,7 +225,8 @@ def test_a_sigkilled_holder_releases_its_domain(process_group, tmp_path):
     lock_dir.mkdir()
     holder = process_group.start_python('holder', '-c', HOLD_LEASE, str(lock_dir), '1', '1',
                                         str(tmp_path / 'never'))
-    assert wait_until(lambda: holder.stdout().strip(), 20.0, 'the holder printing its lease') == '1'
+    printed = wait_until(lambda: holder.stdout().strip(), 20.0, 'the holder printing its lease')
+    assert printed == '1'
     with pytest.raises(RuntimeError):
         allocate_domain_id(1, 1, lock_dir=lock_dir)
     holder.send_signal(signal.SIGKILL)
