@@ -34,6 +34,8 @@ from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import predecessor_schedules
 from platoon_ros.core.leader import PROFILE_FIELDS
 from platoon_ros.core.scenario import LEADER_COMMON, PlantSettings
+from platoon_ros.core.timing import CLOCK_KEYS, MODES, Timing
+from platoon_ros.core.vehicle_model import VehicleConstants
 from platoon_ros.nodes import interfaces as ifc
 import yaml
 
@@ -99,8 +101,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every platoon
         topic before the plant starts the run.
     """
-    if mode not in ifc.MODES:
-        raise ValueError(f'mode: expected one of {ifc.MODES}, got {mode!r}')
+    if mode not in MODES:
+        raise ValueError(f'mode: expected one of {MODES}, got {mode!r}')
     n = scenario.n_vehicles
     path = scenario.controller.law == 'path'
     leader_ns = ifc.vehicle_namespace(0)
@@ -167,15 +169,19 @@ def recorder_spec(output_dir):
     })
 
 
+def _timing(sc, mode):
+    """Return the Timing of a run of scenario ``sc`` in ``mode``."""
+    return Timing(mode, sc.control_period_s, sc.theta_s, sc.history)
+
+
 def _floats(values):
     return [float(x) for x in values]
 
 
 def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
     return {
-        'mode': mode,
         'vehicle_count': sc.n_vehicles,
-        'control_period_s': sc.control_period_s,
+        **_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS),
         'duration_s': sc.duration_s,
         'gamma': _floats(sc.model.gamma),
         'drag': _floats(sc.model.drag),
@@ -218,11 +224,8 @@ def _settings_parameters(settings_instance, prefix='', keys=None):
 def _vehicle_parameters(sc, mode, k):
     params = {
         'index': k,
-        'mode': mode,
-        'control_period_s': sc.control_period_s,
-        'theta_s': sc.theta_s,
-        'gamma': float(sc.model.gamma[k]),
-        'drag': float(sc.model.drag[k])
+        **_settings_parameters(_timing(sc, mode)),
+        **_settings_parameters(VehicleConstants(float(sc.model.gamma[k]), float(sc.model.drag[k])))
     }
     if k == 0:
         leader = sc.leader
@@ -235,7 +238,7 @@ def _vehicle_parameters(sc, mode, k):
     # The scenario was validated against Theorem 1 already.
     params.update(_settings_parameters(replace(sc.options, allow_beta_below_alpha=True)))
     controller = sc.controller
-    params.update({'history': sc.history, 'controller': controller.law})
+    params['controller'] = controller.law
     if controller.law != 'paper':
         params.update(
             _settings_parameters(getattr(controller, controller.law), f'{controller.law}.'))
@@ -256,10 +259,9 @@ def _relay_parameters(sc, mode, k, link='predecessor'):
     links = sc.links
     name, seed_offset, message_type = _RELAY_LINKS[link]
     params = {
-        'mode': mode,
-        'link_name': name.format(j=k - 1, k=k),
+        **_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS), 'link_name': name.format(
+            j=k - 1, k=k),
         'theta_s': sc.theta_s,
-        'control_period_s': sc.control_period_s,
         'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31),
         **_settings_parameters(links)
     }

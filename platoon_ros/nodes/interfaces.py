@@ -151,8 +151,9 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: How long after its process stops asserting it (killed) the /platoon/run writer counts as gone
-#: (s).
-RUN_LEASE_S = 1.5
+#: (s): 1.5 s lapsed spuriously at load 48 (the asserting DDS thread got no CPU), and the run's
+#: nodes left it.
+RUN_LEASE_S = 3.0
 #: /platoon/run: latched, with a liveliness lease, so that the nodes of a run learn that ``platoon
 #: run`` is gone even when it was killed and could not say that the run ended.
 RUN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -175,8 +176,6 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
-
-MODES = ('lockstep', 'realtime')
 
 #: What a delay relay may carry (its ``message_type`` parameter): a control or a speed reading,
 #: both a header then a 6-double vector, so the relay forwards the bytes and writes watermarks

@@ -31,16 +31,16 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped
-from platoon_ros.core.baselines import GAIN_SECTIONS, LAWS
+from platoon_ros.core.baselines import ControllerConfig, GAIN_SECTIONS, LAWS
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.follower import follower_law, FollowerOptions, LawConfig
 from platoon_ros.core.inputs import period_of, PeriodInputs
 from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
 from platoon_ros.core.law import COOPERATIVE
 from platoon_ros.core.leader import Leader, LeaderProfile
-from platoon_ros.core.measurements import HISTORY_CONVENTIONS
 from platoon_ros.core.scenario import controller_from_dict, leader_from_dict, ScenarioError
-from platoon_ros.core.vehicle_model import VehicleModel
+from platoon_ros.core.timing import Timing
+from platoon_ros.core.vehicle_model import VehicleConstants, VehicleModel
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.membership import RunMembership
@@ -127,13 +127,9 @@ class VehicleNode(Node):
     def _read_parameters(self):
         name = self.get_name()
         self.index = declare(self, 'index', 1, 'position in the string, 0 = leader', 0, 100_000)
-        self.mode = declare(self, 'mode', 'lockstep', 'time mode of the graph', choices=ifc.MODES)
-        period_s = declare(self, 'control_period_s', 0.01, 'control period (s)', 1e-6, 1.0)
-        theta_s = declare(
-            self, 'theta_s', 0.0, 'communication delay the law compensates (s), a whole number of '
-            'control periods', 0.0, 60.0)
-        gamma = declare(self, 'gamma', 0.011, 'own rolling-resistance coefficient (-)', 0.0, 10.0)
-        drag = declare(self, 'drag', 0.463, 'own air-drag constant (1/m)', 0.0, 100.0)
+        timing = read_settings(self, Timing)
+        self.mode, period_s = timing.mode, timing.control_period_s
+        constants = read_settings(self, VehicleConstants)
         self.realtime_wait_s = declare(
             self, 'realtime_wait_s', 0.5 * period_s,
             "realtime: longest wait for the predecessor's control after the own "
@@ -145,13 +141,9 @@ class VehicleNode(Node):
             self, 'fail_safe_control_mps2', -5.0,
             'control published for a period whose law gives a non-finite value '
             '(m/s^2, a braking command)', -1e3, 0.0)
-        self.model = VehicleModel(gamma, drag)
+        self.model = VehicleModel(constants.gamma, constants.drag)
         self.period_s = period_s
         self.period_ns = ifc.seconds_to_ns(period_s)
-        delay_periods = int(round(theta_s / period_s))
-        if abs(delay_periods * period_s - theta_s) > 1e-9:
-            raise ParameterError(name, 'theta_s', f'expected a whole number of control periods '
-                                                  f'({period_s} s), got {theta_s}')
         self.frame_id = f'vehicle_{self.index}'
         self.schedule = None
         if self.index == 0:
@@ -160,8 +152,6 @@ class VehicleNode(Node):
         gains = read_settings(self, FollowerGains)
         terms = read_settings(self, ControlTerms)
         options = read_settings(self, FollowerOptions)
-        history = declare(self, 'history', 'frozen', 'convention for t in (-theta, 0]',
-                          choices=HISTORY_CONVENTIONS)
         flat = declare(
             self, 'predecessor_schedule', Parameter.Type.INTEGER_ARRAY,
             'lane events (lockstep): the '
@@ -183,8 +173,8 @@ class VehicleNode(Node):
             "path: the leader's speed at t = 0, the leader links' history before t = theta (m/s)",
             0.0, 1e4)
         self.law = follower_law(
-            LawConfig(self.model, delay_periods, period_s, history, controller, gains, terms,
-                      options, leader_speed0))
+            LawConfig(self.model, timing.delay_periods, period_s, timing.history, controller,
+                      gains, terms, options, leader_speed0))
         if self.schedule is not None and not self.law.LANE_EVENTS:
             raise ParameterError(
                 name, 'predecessor_schedule', 'expected a law that follows lane events (paper), '
@@ -199,7 +189,8 @@ class VehicleNode(Node):
         """
         raw = {
             'law': declare(
-                self, 'controller', 'paper', "control law: the paper's, or a comparison law "
+                self, 'controller', ControllerConfig.law,
+                "control law: the paper's, or a comparison law "
                 '(platoon_ros.core.baselines)', choices=LAWS)
         }
         for section, cls in GAIN_SECTIONS.items():

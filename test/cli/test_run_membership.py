@@ -18,6 +18,7 @@ from test.procs import wait_until
 import numpy as np
 from platoon_ros.cli import run as run_cli
 from platoon_ros.cli.ros_env import DomainLease
+from platoon_ros.nodes import interfaces as ifc
 import pytest
 
 pytestmark = pytest.mark.slow
@@ -52,13 +53,33 @@ def in_graph(context, fqn, topic):
         node.destroy_node()
 
 
+def calm_realtime_scenario(tmp_path, name, duration_s):
+    """
+    paper_baseline for realtime runs on a loaded machine, where these tests are about membership.
+
+    Not how the law degrades when twelve processes on two cores miss periods (at 10 ms from 2 m
+    gaps, CI's runs missed enough predecessor controls for the autonomous law to leave a gap 0.15 m
+    off, and a run under load collided in its stiff start): from equilibrium (no start transient),
+    a 50 ms period (beta h = 1 as with the paper's beta = 100 at 10 ms; v_max 20 m/s keeps beta
+    above alpha), and a held control may be 0.5 s old before the autonomous law takes over. The
+    health line still names every hold.
+    """
+    return scenario_file(tmp_path, name, extends='paper_baseline', duration_s=duration_s,
+                         control_period_s=0.05, vehicles={'initial_gap_m': 'equilibrium'},
+                         follower={
+                             'beta': 20.0,
+                             'v_max_mps': 20.0,
+                             'hold_limit_s': 0.5
+                         })
+
+
 def started_realtime_run(process_group, tmp_path):
     """
-    ``platoon run`` of a 60 s realtime paper_baseline, once the plant has started it.
+    ``platoon run`` of a 60 s calm realtime scenario, once the plant has started it.
 
     (child, run dir).
     """
-    path = scenario_file(tmp_path, 'long_rt', extends='paper_baseline', duration_s=60.0)
+    path = calm_realtime_scenario(tmp_path, 'long_rt', 60.0)
     run_dir = tmp_path / 'run'
     run = process_group.start(
         'run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
@@ -137,10 +158,7 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
 
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, tmp_path):
-    # From equilibrium: the start's transient (2 m gaps, a stiff law at 10 ms) is not what this
-    # test is about, and on a loaded machine it would amplify every control that misses its period.
-    path = scenario_file(tmp_path, 'late_start', extends='paper_baseline', duration_s=10.0,
-                         vehicles={'initial_gap_m': 'equilibrium'})
+    path = calm_realtime_scenario(tmp_path, 'late_start', 10.0)
     _, lockstep = platoon_run(process_group, tmp_path, 'lockstep', path)
     run_dir = tmp_path / 'realtime'
     child = process_group.start(
@@ -160,11 +178,11 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
     realtime = {'y': record.truth.y, 'silent_periods': record.per_vehicle('silent_periods')}
     final_gaps = realtime['y'][-1, :-1] - realtime['y'][-1, 1:]
     lockstep_gaps = lockstep['y'][-1, :-1] - lockstep['y'][-1, 1:]
-    assert np.max(np.abs(final_gaps - lockstep_gaps)) < 0.05, (final_gaps, lockstep_gaps)
+    lines = [line for line in child.stdout().splitlines() if line.startswith('health: ')]
+    assert np.max(np.abs(final_gaps - lockstep_gaps)) < 0.05, (final_gaps, lockstep_gaps, lines)
     assert realtime['silent_periods'][5] == 0, 'the watchdog braked the late vehicle'
     # The health is on stdout in one line and in the JSON summary.
     health = json.loads((run_dir / 'summary.json').read_text())['health']
-    lines = [line for line in child.stdout().splitlines() if line.startswith('health: ')]
     assert len(lines) == 1 and (lines[0].startswith('health: DEGRADED: ')
                                 == health['degraded']), lines
     assert health['watchdog_braked_periods'] == 0, health
@@ -182,8 +200,9 @@ def test_every_node_leaves_when_platoon_run_is_killed(process_group, tmp_path):
     run, run_dir = started_realtime_run(process_group, tmp_path)
     assert len(_node_pids(run_dir)) == 12
     os.kill(run.pid, signal.SIGKILL)  # no chance to stop its nodes: they must see that it is gone
-    # /platoon/run's liveliness lease (1.5 s), then each node's exit.
-    wait_until(lambda: not _node_pids(run_dir), 5.0, 'every node of the killed run to leave')
+    # /platoon/run's liveliness lease (interfaces.RUN_LEASE_S), then each node's exit.
+    wait_until(lambda: not _node_pids(run_dir), ifc.RUN_LEASE_S + 3.0,
+               'every node of the killed run to leave')
     for log in (run_dir / 'logs').glob('*.log'):
         assert 'platoon run is gone (/platoon/run lost its liveliness); leaving' in log.read_text(
         ), log
