@@ -1,5 +1,7 @@
-"""graph_probe: the platoon graph's lockstep message traffic with no control work, to measure
-what the messaging design itself costs (wall ms per period, CPU ms per period).
+"""
+graph_probe: the platoon graph's lockstep message traffic with no control work.
+
+To measure what the messaging design itself costs (wall ms per period, CPU ms per period).
 
 The probe has the real graph's nodes (plant ``/plant``, vehicles ``/vehicle_<k>/vehicle``, relays
 ``/vehicle_<k>/delay_relay``), topics, message types and QoS (platoon_ros.nodes.interfaces), and
@@ -44,18 +46,17 @@ process. ``bench/bench_graph.py`` runs it beside ``platoon run``. The commands `
 """
 import argparse
 import dataclasses
+from dataclasses import dataclass
 import math
 import os
+from pathlib import Path
 import signal
 import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.nodes import _cdr
 
@@ -83,7 +84,8 @@ CHOICES = {
 
 @dataclass(frozen=True)
 class ProbeConfig:
-    """What the probe graph exchanges and how its nodes spin; the defaults are the real graph's.
+    """
+    What the probe graph exchanges and how its nodes spin; the defaults are the real graph's.
 
     :param vehicles: number of vehicles, leader included (followers = relays = vehicles - 1).
     :param periods: number of lockstep periods the plant runs.
@@ -123,7 +125,8 @@ class ProbeConfig:
         if self.vehicles < 2:
             raise ValueError(f'vehicles: expected at least 2, got {self.vehicles}')
         if self.periods <= WARMUP_PERIODS + 1:
-            raise ValueError(f'periods: expected more than {WARMUP_PERIODS + 1}, got {self.periods}')
+            raise ValueError(
+                f'periods: expected more than {WARMUP_PERIODS + 1}, got {self.periods}')
         if self.delay_periods < 0:
             raise ValueError(f'delay_periods: expected >= 0, got {self.delay_periods}')
         for name, choices in CHOICES.items():
@@ -131,7 +134,7 @@ class ProbeConfig:
                 raise ValueError(f'{name}: expected one of {choices}, got {getattr(self, name)!r}')
 
     def to_args(self):
-        """The command-line options that reproduce this configuration."""
+        """Return the command-line options that reproduce this configuration."""
         args = []
         for f in dataclasses.fields(self):
             args += [f'--{f.name.replace("_", "-")}', str(getattr(self, f.name))]
@@ -154,14 +157,16 @@ def add_config_arguments(parser):
 
 
 def config_from_args(ns):
-    """The :class:`ProbeConfig` of parsed :func:`add_config_arguments` options."""
+    """Return the :class:`ProbeConfig` of parsed :func:`add_config_arguments` options."""
     return ProbeConfig(**{f.name: getattr(ns, f.name) for f in dataclasses.fields(ProbeConfig)})
 
 
-# --- messages: built per publish, reused, or CDR bytes ---------------------------------------------
+# --- messages: built per publish, reused, or CDR bytes -------------------------------------------
 
 class FreshMessages:
-    """Builds a new rclpy message for every publish and reads fields from received messages.
+    """
+    Builds a new rclpy message for every publish and reads fields from received messages.
+
     ``stamp`` values are ``builtin_interfaces/Time``.
 
     :param radiation_type: ``radiation_type`` of the gap readings (sensor_msgs/Range).
@@ -186,14 +191,15 @@ class FreshMessages:
         return msg_type()
 
     def stamped_vector(self, key, msg_type, stamp, frame, x):
-        """A TwistStamped or AccelStamped with ``x`` in ``linear.x``."""
+        """Return a TwistStamped or AccelStamped with ``x`` in ``linear.x``."""
         msg = self._new(key, msg_type)
         msg.header.stamp, msg.header.frame_id = stamp, frame
         (msg.twist.linear if hasattr(msg, 'twist') else msg.accel.linear).x = x
         return msg
 
-    def range(self, key, stamp, frame, value):
-        msg = self._range(radiation_type=self.radiation_type, min_range=0.0, max_range=math.inf, range=value)
+    def range(self, key, stamp, frame, value):  # noqa: A003
+        msg = self._range(radiation_type=self.radiation_type, min_range=0.0, max_range=math.inf,
+                          range=value)
         msg.header.stamp, msg.header.frame_id = stamp, frame
         return msg
 
@@ -237,7 +243,7 @@ class ReusedMessages(FreshMessages):
             msg = self._cache[key] = msg_type()
         return msg
 
-    def range(self, key, stamp, frame, value):
+    def range(self, key, stamp, frame, value):  # noqa: A003
         msg = self._cache.get(key)
         if msg is None:
             msg = self._cache[key] = super().range(key, stamp, frame, value)
@@ -258,9 +264,12 @@ class ReusedMessages(FreshMessages):
 
 
 class CdrMessages:
-    """Publishes the nodes' own CDR bytes and reads fields straight from received bytes (``raw``
-    subscriptions) with platoon_ros.nodes._cdr, as the real nodes do. ``stamp`` values are
-    integer nanoseconds.
+    """
+    Messages as the nodes' own CDR bytes, read straight from received bytes.
+
+    Publishes the nodes' own CDR bytes and reads fields straight from received bytes (``raw``
+    subscriptions) with platoon_ros.nodes._cdr, as the real nodes do. ``stamp`` values are integer
+    nanoseconds.
 
     :param radiation_type: ``radiation_type`` of the gap readings (sensor_msgs/Range).
     """
@@ -279,7 +288,7 @@ class CdrMessages:
     def stamped_vector(self, key, msg_type, stamp, frame, x):
         return _cdr.stamped_vector(stamp, frame, x)
 
-    def range(self, key, stamp, frame, value):
+    def range(self, key, stamp, frame, value):  # noqa: A003
         return _cdr.range_reading(stamp, frame, self.radiation_type, math.inf, value)
 
     def clock(self, key, stamp):
@@ -297,12 +306,19 @@ class CdrMessages:
 MESSAGE_CODECS = {'fresh': FreshMessages, 'reused': ReusedMessages, 'cdr': CdrMessages}
 
 
-# --- the nodes (rclpy is imported only in the node processes) ---------------------------------------
+# --- the nodes (rclpy is imported only in the node processes) ------------------------------------
 
 def _build_nodes(config, roles, output_path):
-    """The probe nodes for ``roles`` (``('plant', 0)``, ``('vehicle', k)``, ``('relay', k)``)."""
+    """
+    Return the probe nodes for ``roles``.
+
+    The probe nodes for ``roles`` (``('plant', 0)``, ``('vehicle', k)``, ``('relay', k)``).
+    """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import AccelStamped, TwistStamped
+    from platoon_ros.nodes import interfaces as ifc
+    from platoon_ros.nodes.plant import LIDAR_RADIATION
+    from platoon_ros.nodes.spin import request_shutdown
     from rclpy.clock import Clock as WallClock
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -310,10 +326,6 @@ def _build_nodes(config, roles, output_path):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState, Range
     from std_msgs.msg import String
-
-    from platoon_ros.nodes import interfaces as ifc
-    from platoon_ros.nodes.plant import LIDAR_RADIATION
-    from platoon_ros.nodes.spin import request_shutdown
 
     n_vehicles = config.vehicles
     period_ns = ifc.seconds_to_ns(config.period_s)
@@ -324,11 +336,13 @@ def _build_nodes(config, roles, output_path):
     if config.qos == 'periodic':
         periodic = ifc.PERIODIC_QOS
     else:
-        reliability = ReliabilityPolicy.RELIABLE if config.qos == 'volatile' else ReliabilityPolicy.BEST_EFFORT
+        reliability = (ReliabilityPolicy.RELIABLE if config.qos == 'volatile'
+                       else ReliabilityPolicy.BEST_EFFORT)
         periodic = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=reliability,
                               durability=DurabilityPolicy.VOLATILE)
     with_relays = config.relays == 'nodes'
-    clock_readers = (2 if config.relay_clock == 'sim_time' else 1) * (n_vehicles - 1) if with_relays else 0
+    clock_readers = (2 if config.relay_clock == 'sim_time' else 1) * (n_vehicles -
+                                                                      1) if with_relays else 0
 
     def diagnostics(name, count):
         status = DiagnosticStatus(name=name, hardware_id=name, message='probe', values=[
@@ -336,14 +350,18 @@ def _build_nodes(config, roles, output_path):
         return DiagnosticArray(status=[status])
 
     class _ProbeNode(Node):
-        """Start-up common to the probe nodes: announce on READY_TOPIC once every endpoint
-        registered with :meth:`expect` is matched."""
+        """
+        Start-up common to the probe nodes.
+
+        Announce on READY_TOPIC once every endpoint registered with :meth:`expect` is matched.
+        """
 
         def __init__(self, name, namespace, **kwargs):
             super().__init__(name, namespace=namespace, **kwargs)
             self._ready_pub = self.create_publisher(String, READY_TOPIC, ifc.LATCHED_QOS)
             self._expected = []  # (publisher or subscription, least number of matched endpoints)
-            self._ready_timer = self.create_timer(READY_POLL_S, self._announce_when_matched, clock=WallClock())
+            self._ready_timer = self.create_timer(READY_POLL_S, self._announce_when_matched,
+                                                  clock=WallClock())
 
         def expect(self, endpoint, count):
             self._expected.append((endpoint, count))
@@ -362,35 +380,53 @@ def _build_nodes(config, roles, output_path):
                 self._ready_pub.publish(String(data=self.get_fully_qualified_name()))
 
     class ProbePlant(_ProbeNode):
-        """Publishes a period's /clock, ground truth and readings; the next period once all
-        controls are in."""
+        """
+        Publishes a period's /clock, ground truth and readings.
+
+        The next period once all controls are in.
+        """
 
         def __init__(self):
             super().__init__('plant', '/')
             ns = [ifc.vehicle_namespace(k) for k in range(n_vehicles)]
             if config.readings == 3:
-                self._speed = [self.expect(self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', periodic), 1)
-                               for s in ns]
-                self._gap = [self.expect(self.create_publisher(Range, f'{s}/{ifc.GAP}', periodic), 1)
-                             for s in ns[1:]]
-                self._rate = [self.expect(self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', periodic), 1)
-                              for s in ns[1:]]
+                self._speed = [
+                    self.expect(self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', periodic),
+                                1) for s in ns
+                ]
+                self._gap = [
+                    self.expect(self.create_publisher(Range, f'{s}/{ifc.GAP}', periodic), 1)
+                    for s in ns[1:]
+                ]
+                self._rate = [
+                    self.expect(
+                        self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', periodic), 1)
+                    for s in ns[1:]
+                ]
             else:
-                self._merged = [self.expect(self.create_publisher(TwistStamped, f'{s}/{MERGED_READING}', periodic), 1)
-                                for s in ns]
+                self._merged = [
+                    self.expect(
+                        self.create_publisher(TwistStamped, f'{s}/{MERGED_READING}', periodic), 1)
+                    for s in ns
+                ]
             for s in ns:
-                self.expect(self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}', self._on_control, periodic,
-                                                     raw=raw), 1)
+                self.expect(
+                    self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}', self._on_control,
+                                             periodic, raw=raw), 1)
             self._truth = self.create_publisher(JointState, ifc.GROUND_TRUTH, periodic)
-            self._clock = self.expect(self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS), clock_readers)
+            self._clock = self.expect(self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS),
+                                      clock_readers)
             self._expected_ready = {f'{s}/vehicle' for s in ns}
             if with_relays:
                 self._expected_ready |= {f'{s}/delay_relay' for s in ns[1:]}
             self._ready = set()
             # One sample per node: a reader of depth 1 would keep only the last one that arrived.
-            ready_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=len(self._expected_ready),
-                                   reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.create_subscription(String, READY_TOPIC, lambda msg: self._ready.add(msg.data), ready_qos)
+            ready_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                                   depth=len(self._expected_ready),
+                                   reliability=ReliabilityPolicy.RELIABLE,
+                                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.create_subscription(String, READY_TOPIC, lambda msg: self._ready.add(msg.data),
+                                     ready_qos)
             self._names = [f'vehicle_{k}' for k in range(n_vehicles)]
             self._frames = [f'vehicle_{k}/lidar' for k in range(n_vehicles)]
             self.period = None
@@ -410,20 +446,25 @@ def _build_nodes(config, roles, output_path):
             self._clock.publish(codec.clock(self._clock, stamp))
             if config.readings == 1:
                 for k, pub in enumerate(self._merged):
-                    pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
+                    pub.publish(
+                        codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
             else:  # vehicle by vehicle, as the plant node
                 for k, pub in enumerate(self._speed):
-                    pub.publish(codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
+                    pub.publish(
+                        codec.stamped_vector(pub, TwistStamped, stamp, self._names[k], value))
                     if k == 0:
                         continue
                     gap_pub, rate_pub, frame = self._gap[k - 1], self._rate[k - 1], self._frames[k]
                     gap_pub.publish(codec.range(gap_pub, stamp, frame, value))
-                    rate_pub.publish(codec.stamped_vector(rate_pub, TwistStamped, stamp, frame, value))
-            self._truth.publish(codec.joint_state(self._truth, stamp, self._names, [value] * n_vehicles))
+                    rate_pub.publish(
+                        codec.stamped_vector(rate_pub, TwistStamped, stamp, frame, value))
+            self._truth.publish(
+                codec.joint_state(self._truth, stamp, self._names, [value] * n_vehicles))
 
         def _on_control(self, msg):
             codec.accel_x(msg)
-            if self.period is None or codec.stamp_ns(codec.header_stamp(msg)) != self.period * period_ns:
+            if self.period is None or codec.stamp_ns(
+                    codec.header_stamp(msg)) != self.period * period_ns:
                 return
             self._controls_in += 1
             if self._controls_in < n_vehicles:
@@ -432,14 +473,19 @@ def _build_nodes(config, roles, output_path):
             self.wall_s.append(time.time())
             self.period += 1
             if self.period == config.periods:
-                np.savez(output_path, wall_s=np.array(self.wall_s), period_s=config.period_s, config=repr(config))
+                np.savez(output_path, wall_s=np.array(self.wall_s), period_s=config.period_s,
+                         config=repr(config))
                 request_shutdown(self.context)
                 return
             self._publish_period()
 
     class ProbeVehicle(_ProbeNode):
-        """Publishes ``control`` for period n once its readings of n (and, for a follower, the
-        predecessor's control of n - delay_periods) are in."""
+        """
+        A probe vehicle: publishes ``control`` for period n once its inputs of n are in.
+
+        Publishes ``control`` for period n once its readings of n (and, for a follower, the
+        predecessor's control of n - delay_periods) are in.
+        """
 
         def __init__(self, k):
             super().__init__('vehicle', ifc.vehicle_namespace(k))
@@ -447,22 +493,27 @@ def _build_nodes(config, roles, output_path):
             self._frame = f'vehicle_{k}'
             self._control = self.expect(self.create_publisher(AccelStamped, ifc.CONTROL, periodic),
                                         2 if k < n_vehicles - 1 else 1)
-            self._diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
+            self._diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS,
+                                               ifc.DIAGNOSTICS_QOS)
             if config.readings == 1:
                 topics = [(TwistStamped, MERGED_READING, codec.twist_x)]
             elif k == 0:
                 topics = [(TwistStamped, ifc.SPEED, codec.twist_x)]
             else:
-                topics = [(TwistStamped, ifc.SPEED, codec.twist_x), (Range, ifc.GAP, codec.range_value),
+                topics = [(TwistStamped, ifc.SPEED, codec.twist_x),
+                          (Range, ifc.GAP, codec.range_value),
                           (TwistStamped, ifc.GAP_RATE, codec.twist_x)]
             for msg_type, topic, read in topics:
-                self.expect(self.create_subscription(msg_type, topic, self._reading_callback(read), periodic,
-                                                     raw=raw), 1)
+                self.expect(
+                    self.create_subscription(msg_type, topic, self._reading_callback(read),
+                                             periodic, raw=raw), 1)
             self._readings_per_period = len(topics)
             if k > 0:
-                source = (ifc.PREDECESSOR_CONTROL if with_relays else f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}')
-                self.expect(self.create_subscription(AccelStamped, source, self._on_predecessor_control, periodic,
-                                                     raw=raw), 1)
+                source = (ifc.PREDECESSOR_CONTROL
+                          if with_relays else f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}')
+                self.expect(
+                    self.create_subscription(AccelStamped, source, self._on_predecessor_control,
+                                             periodic, raw=raw), 1)
             self._pending = {}         # period -> [readings in, stamp]
             self._predecessor = set()  # periods of the predecessor's controls that are in
             self._next = 0
@@ -494,25 +545,37 @@ def _build_nodes(config, roles, output_path):
                     return
                 self._predecessor.discard(needed)
                 del self._pending[n]
-                self._control.publish(codec.stamped_vector(self._control, AccelStamped, entry[1], self._frame,
-                                                           float(n)))
+                self._control.publish(
+                    codec.stamped_vector(self._control, AccelStamped, entry[1], self._frame,
+                                         float(n)))
                 if n % diagnostics_every == 0:
                     self._diag.publish(diagnostics(f'platoon/vehicle_{self.index}', n))
                 self._next = n + 1
 
     class ProbeRelay(_ProbeNode):
-        """Holds ``/vehicle_<k-1>/control`` until the tick delay_periods after its stamp, then
-        republishes it on ``/vehicle_<k>/predecessor_control``."""
+        """
+        Holds ``/vehicle_<k-1>/control`` until the tick delay_periods after its stamp.
+
+        Then republishes it on ``/vehicle_<k>/predecessor_control``.
+        """
 
         def __init__(self, k):
             overrides = [Parameter('use_sim_time', value=config.relay_clock == 'sim_time')]
-            super().__init__('delay_relay', ifc.vehicle_namespace(k), parameter_overrides=overrides)
-            self._output = self.expect(self.create_publisher(
-                AccelStamped, f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}', periodic), 1)
-            self.expect(self.create_subscription(AccelStamped, f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}',
-                                                 self._on_input, periodic, raw=raw), 1)
-            self.expect(self.create_subscription(Clock, ifc.CLOCK, self._on_clock, ifc.CLOCK_QOS, raw=raw), 1)
-            self._diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
+            super().__init__('delay_relay', ifc.vehicle_namespace(k),
+                             parameter_overrides=overrides)
+            self._output = self.expect(
+                self.create_publisher(AccelStamped,
+                                      f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}',
+                                      periodic), 1)
+            self.expect(
+                self.create_subscription(AccelStamped,
+                                         f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}',
+                                         self._on_input, periodic, raw=raw), 1)
+            self.expect(
+                self.create_subscription(Clock, ifc.CLOCK, self._on_clock, ifc.CLOCK_QOS, raw=raw),
+                1)
+            self._diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS,
+                                               ifc.DIAGNOSTICS_QOS)
             self._held = []  # (due ns, message) in arrival order, which is stamp order
             self._released = 0
             name = f'platoon/link_{k - 1}_{k}'
@@ -551,10 +614,9 @@ def all_roles(config):
 
 def _spin(nodes, config):
     """Spin ``nodes`` as ``config.spin`` says until their context is shut down."""
+    from platoon_ros.nodes.spin import spin
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
-
-    from platoon_ros.nodes.spin import spin
     if config.spin == 'nodes':
         spin(nodes)
         return
@@ -587,11 +649,14 @@ def node_main(config, roles, output_path):
         rclpy.try_shutdown()
 
 
-# --- running and measuring -----------------------------------------------------------------------------
+# --- running and measuring -----------------------------------------------------------------------
 
 def process_cpu_ns(pid):
-    """CPU time (ns) that process ``pid`` has used so far, summed over its live threads
-    (``/proc/<pid>/task/*/schedstat``); None if the process is gone."""
+    """
+    CPU time (ns) that process ``pid`` has used so far.
+
+    Summed over its live threads (``/proc/<pid>/task/*/schedstat``); None if the process is gone.
+    """
     total = 0
     try:
         tasks = os.listdir(f'/proc/{pid}/task')
@@ -607,15 +672,21 @@ def process_cpu_ns(pid):
 
 
 class CpuSampler:
-    """Samples the CPU time of a launcher's processes in a thread, every
-    :data:`CPU_SAMPLE_PERIOD_S` times the number of processes.
+    """
+    Samples the CPU time of a launcher's processes in a thread.
+
+    Every :data:`CPU_SAMPLE_PERIOD_S` times the number of processes.
 
     :attr:`samples` is a list of ``(wall time s, {process name: CPU ns})``; use it as a context
     manager around the run, then :func:`cpu_per_period`.
     """
 
     def __init__(self, processes):
-        """:param processes: name -> ``subprocess.Popen`` (a live dict, read at every sample)."""
+        """
+        Create the cpu sampler.
+
+        :param processes: name -> ``subprocess.Popen`` (a live dict, read at every sample).
+        """
         self.processes = processes
         self.samples = []
         self._stop = threading.Event()
@@ -638,7 +709,8 @@ class CpuSampler:
 
 
 def cpu_per_period(samples, wall_s, first=WARMUP_PERIODS):
-    """CPU ms per period of each process while periods ``first..`` ran.
+    """
+    CPU ms per period of each process while periods ``first..`` ran.
 
     Takes the first and the last sample taken while they ran, and the number of periods that went
     by between them (interpolated on ``wall_s``, the wall time at which each period ended).
@@ -659,7 +731,11 @@ def cpu_per_period(samples, wall_s, first=WARMUP_PERIODS):
 
 @dataclass
 class Timing:
-    """Wall time per period of one lockstep run (from the plant's ``wall_s``), and CPU per period."""
+    """
+    Wall time per period of one lockstep run (from the plant's ``wall_s``).
+
+    And CPU per period.
+    """
 
     wall_ms: np.ndarray   # wall ms per period, warm-up dropped
     period_s: float
@@ -685,7 +761,11 @@ class Timing:
 
 
 def timing_from_wall(wall_s, period_s, samples, first=WARMUP_PERIODS):
-    """A :class:`Timing` from the wall time at which each period ended (s) and CPU samples."""
+    """
+    Return a :class:`Timing` from the wall time at which each period ended.
+
+    A :class:`Timing` from the wall time at which each period ended (s) and CPU samples.
+    """
     wall_s = np.asarray(wall_s, dtype=float)
     if len(wall_s) < first + 2:
         raise RunError(f'only {len(wall_s)} periods ran, need more than {first + 1} to measure')
@@ -693,7 +773,8 @@ def timing_from_wall(wall_s, period_s, samples, first=WARMUP_PERIODS):
 
 
 class ProbeLauncher(Launcher):
-    """The probe graph as OS processes: one per node, or one for all with ``composed``.
+    """
+    The probe graph as OS processes: one per node, or one for all with ``composed``.
 
     Stopping, logs and failure checks are platoon_ros.cli.launcher.Launcher's; the process that
     runs the plant is named ``plant`` (or ``composed``).
@@ -701,6 +782,8 @@ class ProbeLauncher(Launcher):
 
     def __init__(self, config, env, run_dir, composed=False):
         """
+        Create the probe launcher.
+
         :param config: the :class:`ProbeConfig`.
         :param env: children's environment (platoon_ros.cli.ros_env.ros_environment).
         :param run_dir: directory for the logs and the plant's ``probe_timing.npz``.
@@ -725,22 +808,31 @@ class ProbeLauncher(Launcher):
 
 
 def run_probe(config, env, run_dir, composed=False, timeout_s=120.0):
-    """Run the probe graph once and return its :class:`Timing`; every process is stopped on return.
+    """
+    Run the probe graph once and return its :class:`Timing`; every process is stopped on return.
 
     :param env: children's environment on a leased domain (platoon_ros.cli.ros_env).
     :raises RunError: if a process fails or the run does not end within ``timeout_s`` (s, wall).
     """
-    with ProbeLauncher(config, env, run_dir, composed) as launcher, CpuSampler(launcher.processes) as sampler:
+    with ProbeLauncher(config, env, run_dir,
+                       composed) as launcher, CpuSampler(launcher.processes) as sampler:
         status = launcher.wait(launcher.plant, timeout_s)
         if status != 0:
-            raise RunError(f'the probe plant exited with status {status}:\n{launcher.log_tail(launcher.plant)}')
+            raise RunError(
+                'the probe plant exited with status '
+                f'{status}:\n{launcher.log_tail(launcher.plant)}'
+            )
     with np.load(launcher.output_path) as out:
         return timing_from_wall(out['wall_s'], float(out['period_s']), sampler.samples)
 
 
 def stop_on_termination():
-    """Make SIGTERM and SIGHUP raise KeyboardInterrupt, so that the launchers' ``with`` blocks
-    stop every process they started (as ``platoon run`` does)."""
+    """
+    Make SIGTERM and SIGHUP raise KeyboardInterrupt.
+
+    So that the launchers' ``with`` blocks stop every process they started (as ``platoon run``
+    does).
+    """
     def interrupt(signum, frame):
         raise KeyboardInterrupt(signal.Signals(signum).name)
     for signum in (signal.SIGTERM, signal.SIGHUP):
@@ -766,19 +858,22 @@ def _run_command(ns):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest='command', required=True)
-    run = sub.add_parser('run', help='run the probe graph on a leased ROS domain and print its timing')
+    run = sub.add_parser('run',
+                         help='run the probe graph on a leased ROS domain and print its timing')
     run.add_argument('--composed', action='store_true', help='all nodes in one process')
     run.add_argument('--run-dir', help='keep logs and the timing here (default: a new temp dir)')
     node = sub.add_parser('node', help='one probe node (started by run)')
     node.add_argument('--role', choices=('plant', 'vehicle', 'relay'), required=True)
-    node.add_argument('--index', type=int, default=0, help='vehicle index k (relay k links k-1 to k)')
+    node.add_argument('--index', type=int, default=0,
+                      help='vehicle index k (relay k links k-1 to k)')
     composed = sub.add_parser('composed', help='every probe node in this process (started by run)')
     for p in (run, node, composed):
         add_config_arguments(p)
     for p in (node, composed):
-        p.add_argument('--output', required=True, help="where the plant writes wall_s (.npz)")
+        p.add_argument('--output', required=True, help='where the plant writes wall_s (.npz)')
     ns = parser.parse_args(argv)
     if ns.command == 'run':
         return _run_command(ns)

@@ -1,4 +1,5 @@
-"""Test node built on platoon_ros.nodes.spin: counts on ``count``, echoes ``ping`` to ``pong``.
+"""
+Test node built on platoon_ros.nodes.spin: counts on ``count``, echoes ``ping`` to ``pong``.
 
 Prints ``spinning`` to stdout from its first callback (so it is inside spin()), ``blocking``
 before a callback blocks, and ``spin returned`` when spin() has returned.
@@ -12,12 +13,11 @@ Parameters (``--ros-args -p name:=value``):
 import sys
 import threading
 
+from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import Int64
-
-from platoon_ros.nodes.spin import parse_node_args, request_shutdown, spin
 
 
 class SpinProbe(Node):

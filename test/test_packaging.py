@@ -1,4 +1,5 @@
-"""The ament_python package as ROS users get it: package.xml, a colcon build, ``ros2 run``.
+"""
+The ament_python package as ROS users get it: package.xml, a colcon build, ``ros2 run``.
 
 package.xml declares exactly what launch/, platoon_ros/ and test/ import (derived with ``ast``,
 mapped to rosdep keys through DEPENDENCY_KEYS), and .gitignore hides no tracked file.
@@ -10,22 +11,23 @@ the path (the venv's editable install of this repository would otherwise shadow 
 """
 import ast
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import sys
+from test.procs import Child, ProcessGroup, wait_until
 import xml.etree.ElementTree as ElementTree
-from pathlib import Path
 
 import pytest
-
-from test.procs import Child, ProcessGroup, wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = 'platoon_ros'
 # Import name (top-level module) -> its package.xml key: a ROS package by its name, a Python
 # library by its rosdep key (package.xml says why some keys end in -pip).
 DEPENDENCY_KEYS = {
+    'ament_flake8': 'ament_flake8',
     'ament_index_python': 'ament_index_python',
+    'ament_pep257': 'ament_pep257',
     'builtin_interfaces': 'builtin_interfaces',
     'diagnostic_msgs': 'diagnostic_msgs',
     'geometry_msgs': 'geometry_msgs',
@@ -87,9 +89,12 @@ def console_scripts() -> dict[str, str]:
 
 
 def imports(root: Path, directories: tuple[str, ...]) -> dict[str, list[str]]:
-    """Top-level module -> the files (relative to root) of ``directories`` that import it, outside
-    the standard library and this package: every ``import x`` and ``from x import``, also inside
-    functions; relative imports are the package's own."""
+    """
+    Top-level module -> the files (relative to root) of ``directories`` that import it.
+
+    Outside the standard library and this package: every ``import x`` and ``from x import``, also
+    inside functions; relative imports are the package's own.
+    """
     found: dict[str, list[str]] = {}
     for directory in directories:
         for path in sorted((root / directory).rglob('*.py')):
@@ -107,9 +112,12 @@ def imports(root: Path, directories: tuple[str, ...]) -> dict[str, list[str]]:
 
 
 def dependency_problems(root: Path) -> list[str]:
-    """What package.xml of ``root`` gets wrong about the imports of its sources, one line each:
-    an import without a DEPENDENCY_KEYS entry or without its exec_depend (launch/, platoon_ros/) or
-    test_depend (imported only by test/), and a declared key that nothing needs."""
+    """
+    Return what package.xml of ``root`` gets wrong about its sources' imports, a line each.
+
+    An import without a DEPENDENCY_KEYS entry or without its exec_depend (launch/, platoon_ros/) or
+    test_depend (imported only by test/), and a declared key that nothing needs.
+    """
     package_xml = ElementTree.parse(root / 'package.xml').getroot()
     declared = {tag: {element.text for element in package_xml.findall(tag)}
                 for tag in ('exec_depend', 'test_depend')}
@@ -236,8 +244,12 @@ def installed_env(prefix: Path) -> dict[str, str]:
 
 
 def ros2_run_executables(prefix_path: str) -> dict[str, Path]:
-    """What ``ros2 run platoon_ros NAME`` can run: the package's prefix from the ament index of
-    AMENT_PREFIX_PATH, then the executable files in ``<prefix>/lib/platoon_ros``."""
+    """
+    Return what ``ros2 run platoon_ros NAME`` can run.
+
+    The package's prefix from the ament index of AMENT_PREFIX_PATH, then the executable files in
+    ``<prefix>/lib/platoon_ros``.
+    """
     for prefix in prefix_path.split(os.pathsep):
         marker = Path(prefix) / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE
         if marker.is_file():
@@ -249,7 +261,7 @@ def ros2_run_executables(prefix_path: str) -> dict[str, Path]:
 
 @pytest.fixture
 def installed_group(colcon_prefix, tmp_path):
-    """A ProcessGroup whose children resolve platoon_ros to the colcon install."""
+    """Return a ProcessGroup whose children resolve platoon_ros to the colcon install."""
     group = ProcessGroup(installed_env(colcon_prefix), tmp_path / 'output')
     try:
         yield group
@@ -305,15 +317,18 @@ def test_tests_and_benchmarks_are_not_installed(colcon_prefix):
 
 
 @pytest.mark.slow
-def test_nodes_start_from_installed_executables_with_overrides_and_remappings(colcon_prefix, ros_domain,
-                                                                           rclpy_context, tmp_path):
-    """``ros2 run platoon_ros <node> --ros-args ...`` as a user types it, against the colcon install."""
+def test_nodes_start_from_installed_executables_with_overrides_and_remappings(
+        colcon_prefix, ros_domain, rclpy_context, tmp_path):
+    """
+    ``ros2 run platoon_ros <node> --ros-args ...`` as a user types it.
+
+    Against the colcon install.
+    """
     from geometry_msgs.msg import AccelStamped
+    from platoon_ros.nodes import interfaces as ifc
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray
-
-    from platoon_ros.nodes import interfaces as ifc
 
     env = {**installed_env(colcon_prefix), 'ROS_DOMAIN_ID': str(ros_domain)}
     executables = ros2_run_executables(env['AMENT_PREFIX_PATH'])
@@ -326,34 +341,39 @@ def test_nodes_start_from_installed_executables_with_overrides_and_remappings(co
         models, relayed = [], []
         node.create_subscription(Float64MultiArray, '/car_1/model', models.append, ifc.LATCHED_QOS)
         node.create_subscription(AccelStamped, '/b/relayed', relayed.append, ifc.PERIODIC_QOS)
-        vehicle = group.start('vehicle', [str(executables['vehicle']), '--ros-args', '-r', '__ns:=/car_1',
-                                          '-p', 'index:=1', '-p', 'gamma:=0.02', '-p', 'beta:=60.0',
-                                          '-r', 'predecessor_model:=/lead/model'], cwd=tmp_path)
-        relay = group.start('relay', [str(executables['delay_relay']), '--ros-args', '-p', 'mode:=realtime',
-                                      '-p', 'delay_s:=0.05', '-p', 'link_name:=link_a_b', '-r', 'input:=/a/control',
-                                      '-r', 'output:=/b/relayed'],
-                            cwd=tmp_path)
+        vehicle = group.start('vehicle', [
+            str(executables['vehicle']), '--ros-args', '-r', '__ns:=/car_1', '-p', 'index:=1',
+            '-p', 'gamma:=0.02', '-p', 'beta:=60.0', '-r', 'predecessor_model:=/lead/model'
+        ], cwd=tmp_path)
+        relay = group.start('relay', [
+            str(executables['delay_relay']), '--ros-args', '-p', 'mode:=realtime', '-p',
+            'delay_s:=0.05', '-p', 'link_name:=link_a_b', '-r', 'input:=/a/control', '-r',
+            'output:=/b/relayed'
+        ], cwd=tmp_path)
         group.start('plant', [str(executables['plant']), '--ros-args', '-p', 'vehicle_count:=2',
                               '-p', 'namespace_prefix:=/truck_'], cwd=tmp_path)
         # Namespace and parameter override of the vehicle: its latched model.
         wait_until(lambda: models, 30.0, 'the model of /car_1', step=spin)
         assert list(models[-1].data) == pytest.approx([0.02, 0.463])
         # The plant's parameter override: its topics live under /truck_<k>.
-        wait_until(lambda: node.count_publishers('/truck_1/gap') == 1, 30.0, 'the plant on /truck_1/gap', step=spin)
+        wait_until(lambda: node.count_publishers('/truck_1/gap') == 1, 30.0,
+                   'the plant on /truck_1/gap', step=spin)
         # The relay's remappings: what goes into /a/control comes out of /b/relayed.
         control = node.create_publisher(AccelStamped, '/a/control', ifc.PERIODIC_QOS)
-        wait_until(lambda: node.count_subscribers('/a/control') == 1, 30.0, 'the relay on /a/control', step=spin)
+        wait_until(lambda: node.count_subscribers('/a/control') == 1, 30.0,
+                   'the relay on /a/control', step=spin)
         msg = AccelStamped()
         msg.header.stamp = node.get_clock().now().to_msg()
         msg.accel.linear.x = 4.25
         control.publish(msg)
         wait_until(lambda: relayed, 10.0, 'the relayed control on /b/relayed', step=spin)
         assert relayed[0].accel.linear.x == 4.25 and relayed[0].header.stamp == msg.header.stamp
-        # The vehicle's remapping: a predecessor model on /lead/model with alpha = 2*0.6*60 = 72 > beta = 60
-        # makes it refuse to drive (Theorem 1) and exit 2.
+        # The vehicle's remapping: a predecessor model on /lead/model with alpha = 2*0.6*60 = 72 >
+        # beta = 60 makes it refuse to drive (Theorem 1) and exit 2.
         lead = node.create_publisher(Float64MultiArray, '/lead/model', ifc.LATCHED_QOS)
         lead.publish(Float64MultiArray(data=[0.011, 0.6]))
-        wait_until(lambda: not vehicle.running(), 30.0, 'the vehicle to refuse its predecessor', step=spin)
+        wait_until(lambda: not vehicle.running(), 30.0, 'the vehicle to refuse its predecessor',
+                   step=spin)
         assert vehicle.popen.returncode == 2 and 'Theorem 1' in vehicle.stderr()
         assert relay.running()
     finally:

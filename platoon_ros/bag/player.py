@@ -1,4 +1,5 @@
-"""Republish a bag's serialized messages with their recorded timing, optionally with /clock.
+"""
+Republish a bag's serialized messages with their recorded timing, optionally with /clock.
 
 Message ``i`` is published at ``start + (t_i - t_0 - offset) / rate`` on the monotonic clock,
 where ``t_i`` is its log time and ``t_0`` the bag's first; each topic gets a publisher of its
@@ -9,18 +10,17 @@ playback position, so that ``use_sim_time`` nodes follow the replay; recorded ``
 messages are then not replayed. The player runs in the calling thread, needs no executor, and
 stops at the end of the bag (or loops), or within :data:`MAX_SLEEP_S` of its context's shutdown.
 """
-import time
 from dataclasses import dataclass, field
-
-from rclpy.duration import Duration
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
+import time
 
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import message_class
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 #: Longest single sleep (s): bounds how late the player notices a shutdown.
 MAX_SLEEP_S = 0.05
@@ -34,7 +34,8 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 @dataclass
 class PlayStats:
-    """What a :meth:`Player.play` did.
+    """
+    What a :meth:`Player.play` did.
 
     :param published: messages published (all loops), /clock excluded.
     :param per_topic: messages published per output topic.
@@ -53,7 +54,8 @@ class PlayStats:
 
 
 class Player:
-    """Plays one bag through publishers of ``node``.
+    """
+    Plays one bag through publishers of ``node``.
 
     :param node: the node that owns the publishers (not spun by the player).
     :param bag: the bag to play.
@@ -100,7 +102,8 @@ class Player:
         self._clock = node.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if clock_hz else None
 
     def wait_for_subscribers(self, timeout_s: float) -> bool:
-        """Wait until every publisher has a matched subscription, at most ``timeout_s`` s.
+        """
+        Wait until every publisher has a matched subscription, at most ``timeout_s`` s.
 
         :return: whether all were matched in time.
         """
@@ -144,8 +147,12 @@ class Player:
         return self._finish(stats, lateness_sum)
 
     def close(self, ack_timeout_s: float = 2.0) -> None:
-        """Wait up to ``ack_timeout_s`` for reliable subscribers to acknowledge what was
-        published (unless the context is shut down), then destroy the publishers."""
+        """
+        Wait for reliable subscribers to acknowledge, then destroy the publishers.
+
+        Wait up to ``ack_timeout_s`` for reliable subscribers to acknowledge what was published
+        (unless the context is shut down), then destroy the publishers.
+        """
         deadline = time.monotonic() + ack_timeout_s
         for _, publisher in self._publishers.values():
             remaining = max(0.0, deadline - time.monotonic())
@@ -164,7 +171,8 @@ class Player:
 
     def _wait(self, due: float, start: float, origin: int, next_clock: float,
               stats: PlayStats) -> float | None:
-        """Sleep until ``due`` (monotonic s), publishing /clock ticks on the way.
+        """
+        Sleep until ``due`` (monotonic s), publishing /clock ticks on the way.
 
         :return: the next /clock tick time, or None if the context was shut down.
         """

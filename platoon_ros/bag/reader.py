@@ -1,4 +1,5 @@
-"""Read a bag directory in the rosbag2 Jazzy MCAP layout, or a single ``.mcap`` file.
+"""
+Read a bag directory in the rosbag2 Jazzy MCAP layout, or a single ``.mcap`` file.
 
 Complete files are read through their summary (indexes, statistics) in log-time order. A file
 without its footer, as a killed recorder leaves it, is scanned record by record up to the last
@@ -8,26 +9,25 @@ magic, a CRC mismatch, a chunk that does not decompress, a ``metadata.yaml`` tha
 raises :class:`BagError` naming the file and what is wrong. ROS-free: decoding to message
 objects is in :mod:`platoon_ros.bag.decode`.
 """
+from dataclasses import dataclass
 import heapq
 import io
+from pathlib import Path
 import re
 import struct
-from dataclasses import dataclass
-from pathlib import Path
 from types import TracebackType
 from typing import Any, Iterable, Iterator
 
-import yaml
-import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import CRCValidationError, breakup_chunk
-
-from platoon_ros.bag._metadata import QosProfile, qos_profiles_from_yaml
+from mcap.stream_reader import breakup_chunk, CRCValidationError
+from platoon_ros.bag._metadata import qos_profiles_from_yaml, QosProfile
 from platoon_ros.bag.errors import BagError
+import yaml
+import zstandard
 
 __all__ = ['BagError', 'BagMessage', 'BagReader', 'Recovery', 'TopicInfo']
 
@@ -41,7 +41,8 @@ _DATA_ERRORS = (McapError, CRCValidationError, zstandard.ZstdError, ValueError, 
 
 @dataclass(frozen=True)
 class BagMessage:
-    """One recorded message.
+    """
+    One recorded message.
 
     :param topic: topic name.
     :param type: ``pkg/msg/Name``.
@@ -51,7 +52,7 @@ class BagMessage:
     """
 
     topic: str
-    type: str
+    type: str  # noqa: A003
     log_time_ns: int
     data: bytes
     publish_time_ns: int
@@ -59,14 +60,15 @@ class BagMessage:
 
 @dataclass(frozen=True)
 class TopicInfo:
-    """A recorded topic, from the MCAP channels of all files.
+    """
+    A recorded topic, from the MCAP channels of all files.
 
     :param message_count: messages present in the files (recovered ones for a truncated file).
     :param offered_qos_profiles: the publishers' QoS mappings, as rosbag2 9 stores them.
     """
 
     name: str
-    type: str
+    type: str  # noqa: A003
     serialization_format: str
     offered_qos_profiles: list[QosProfile]
     type_description_hash: str
@@ -75,7 +77,8 @@ class TopicInfo:
 
 @dataclass(frozen=True)
 class Recovery:
-    """What was kept of a file that ends without its MCAP footer.
+    """
+    What was kept of a file that ends without its MCAP footer.
 
     :param path: the file.
     :param messages: messages recovered (all in complete chunks).
@@ -145,8 +148,11 @@ class _File:
                 self.bag_metadata = dict(record.metadata)  # the last one wins, as in rosbag2
 
     def _scan(self) -> Iterator[Schema | Channel | Message | Metadata | Chunk]:
-        """Complete records in file order, the contents of chunks after each chunk; stops at the
-        first incomplete record and leaves its offset in ``self._valid_bytes``."""
+        """
+        Complete records in file order, the contents of chunks after each chunk.
+
+        Stops at the first incomplete record and leaves its offset in ``self._valid_bytes``.
+        """
         with open(self.path, 'rb') as stream:
             stream.seek(len(MAGIC))
             offset = len(MAGIC)
@@ -205,7 +211,7 @@ class _File:
                                  self._valid_bytes, self.size)
 
     def messages(self, topics: set[str] | None) -> Iterator[BagMessage]:
-        """This file's messages in log-time order (file order for a truncated file)."""
+        """Yield this file's messages in log-time order (file order for a truncated file)."""
         if self.recovery is None:
             yield from self._indexed_messages(topics)
             return
@@ -238,7 +244,8 @@ class _File:
 
 
 class BagReader:
-    """Reads a bag: a rosbag2 directory (with or without ``metadata.yaml``) or one ``.mcap``.
+    """
+    Reads a bag: a rosbag2 directory (with or without ``metadata.yaml``) or one ``.mcap``.
 
     :param path: the bag directory or an ``.mcap`` file.
     :raises BagError: if the path is not a bag, or a file in it is corrupt.
@@ -254,7 +261,7 @@ class BagReader:
 
     @property
     def files(self) -> list[Path]:
-        """The ``.mcap`` files of the bag, in order."""
+        """Return the ``.mcap`` files of the bag, in order."""
         return [f.path for f in self._files]
 
     @property
@@ -269,16 +276,17 @@ class BagReader:
 
     @property
     def truncated(self) -> bool:
-        """True when a file was cut short: what the recoveries list is all that was read."""
+        """Return True when a file was cut short: what the recoveries list is all that was read."""
         return bool(self.recoveries)
 
     @property
     def bag_metadata_records(self) -> list[dict[str, str]]:
-        """The ``rosbag2`` MCAP metadata record of each file that has one."""
+        """Return the ``rosbag2`` MCAP metadata record of each file that has one."""
         return [f.bag_metadata for f in self._files if f.bag_metadata is not None]
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-        """Messages of all files merged in log-time order.
+        """
+        Messages of all files merged in log-time order.
 
         :param topics: topic names to keep; None keeps all.
         """

@@ -58,17 +58,21 @@ def _finite(value):
 
 
 def format_summary(summary):
-    """Human-readable lines of a run summary (platoon_ros.core.metrics.summary): what ``platoon sim``,
-    ``platoon run`` and ``platoon report`` print."""
+    """
+    Human-readable lines of a run summary (platoon_ros.core.metrics.summary).
+
+    What ``platoon sim``, ``platoon run`` and ``platoon report`` print.
+    """
     def row(values, fmt='{:9.4f}'):
         return ' '.join(fmt.format(x) for x in values)
     lines = [
         f"scenario {summary['scenario']} ({summary['mode']}): {summary['vehicles']} vehicles, "
         f"{summary['duration_s']:g} s, theta {summary['theta_s']:g} s",
-        f"collision            {summary['collision']}"
-        + (f" (follower {summary['collision_follower']} at t = {summary['collision_time_s']:.3f} s)"
-           if summary['collision'] else ''),
-        f"min gap (m)          {summary['min_gap_m']:.4f}   (regulated {summary['min_regulated_gap_m']:.4f})",
+        f"collision            {summary['collision']}" +
+        (f" (follower {summary['collision_follower']} at t = {summary['collision_time_s']:.3f} s)"
+         if summary['collision'] else ''),
+        f"min gap (m)          {summary['min_gap_m']:.4f}   (regulated "
+        f"{summary['min_regulated_gap_m']:.4f})",
         f"final gaps (m)       {row(summary['final_gaps_m'])}",
         f"regulated gaps (m)   {row(summary['final_regulated_gaps_m'])}   (equilibrium "
         f"{summary['equilibrium_gap_m']:.4f})",

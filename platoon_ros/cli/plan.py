@@ -1,19 +1,24 @@
-"""Node plan: a scenario turned into the nodes of the graph, each with its executable, name,
-namespace, parameters and remappings. ``platoon run`` starts it (one process per node, or all in
-one with ``--composed``); ``launch/platoon.launch.py`` builds the same plan for ROS's launch system.
+"""
+Node plan: a scenario turned into the nodes of the graph, each with its executable, name.
+
+Namespace, parameters and remappings. ``platoon run`` starts it (one process per node, or all in
+one with ``--composed``); ``launch/platoon.launch.py`` builds the same plan for ROS's launch
+system.
 
 The graph for n + 1 vehicles::
 
-    plant (/)  --gap, gap_rate, speed-->  vehicle (/vehicle_k)  --control-->  plant
-    vehicle (/vehicle_{k-1}) --control--> delay_relay (/vehicle_k) --predecessor_control--> vehicle (/vehicle_k)
-    vehicle (/vehicle_{k-1}) --model (latched)--> vehicle (/vehicle_k) as predecessor_model
+    plant (/)  --gap, gap_rate, speed-->  vehicle (/vehicle_k)  --control-->  plant vehicle
+    (/vehicle_{k-1}) --control--> delay_relay (/vehicle_k) --predecessor_control--> vehicle
+    (/vehicle_k) vehicle (/vehicle_{k-1}) --model (latched)--> vehicle (/vehicle_k) as
+    predecessor_model
 
 With ``controller.law: path`` each follower k also hears the leader, through two relays of its own
 in /vehicle_k (the same link configuration as the predecessor's, each its own seed)::
 
-    vehicle (/vehicle_0) --control--> leader_control_relay (/vehicle_k) --leader_control--> vehicle (/vehicle_k)
-    plant --/vehicle_0/speed--> leader_speed_relay (/vehicle_k) --leader_speed--> vehicle (/vehicle_k)
-    vehicle (/vehicle_0) --model (latched)--> vehicle (/vehicle_k) as leader_model
+    vehicle (/vehicle_0) --control--> leader_control_relay (/vehicle_k) --leader_control--> vehicle
+    (/vehicle_k) plant --/vehicle_0/speed--> leader_speed_relay (/vehicle_k) --leader_speed-->
+    vehicle (/vehicle_k) vehicle (/vehicle_0) --model (latched)--> vehicle (/vehicle_k) as
+    leader_model
 
 Every law keeps the predecessor relay; an acc follower does not listen to it (no communication),
 but the link's statistics stay in the run's diagnostics.
@@ -22,8 +27,6 @@ but the link's statistics stay in the run's diagnostics.
 and stops after it; the plan's plant then waits for the recorder (``recorders``).
 """
 from dataclasses import dataclass, field, replace
-
-import yaml
 
 from platoon_ros.cli.common import CliError
 from platoon_ros.core.delay import link_seed
@@ -34,6 +37,7 @@ from platoon_ros.core.scenario import LEADER_COMMON, PlantSettings
 from platoon_ros.core.timing import CLOCK_KEYS, MODES, Timing
 from platoon_ros.core.vehicle_model import VehicleConstants
 from platoon_ros.nodes import interfaces as ifc
+import yaml
 
 #: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
 EXECUTABLES = {
@@ -49,8 +53,12 @@ RECORDER_DISCOVERY_PERIOD_S = 0.1
 
 @dataclass
 class NodeSpec:
-    """One node of the plan: ``executable`` (a key of EXECUTABLES), node ``name``, ``namespace``,
-    ``parameters`` (name -> value) and ``remappings`` (from, to)."""
+    """
+    One node of the plan.
+
+    ``executable`` (a key of EXECUTABLES), node ``name``, ``namespace``, ``parameters`` (name ->
+    value) and ``remappings`` (from, to).
+    """
 
     executable: str
     name: str
@@ -68,7 +76,11 @@ class NodeSpec:
         return EXECUTABLES[self.executable]
 
     def ros_arguments(self, params_file):
-        """The ``--ros-args`` part of the node's command line, with its parameters in ``params_file``."""
+        """
+        Return the ``--ros-args`` part of the node's command line.
+
+        With its parameters in ``params_file``.
+        """
         args = ['--ros-args', '-r', f'__node:={self.name}', '-r', f'__ns:={self.namespace}',
                 '--params-file', str(params_file)]
         for source, target in self.remappings:
@@ -76,14 +88,16 @@ class NodeSpec:
         return args
 
     def params_yaml(self):
-        """The node's parameters as a ROS 2 parameter file (``/**: ros__parameters:``)."""
+        """Return the node's parameters as a ROS 2 parameter file (``/**: ros__parameters:``)."""
         return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
 
 
 def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
-    """The nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
+    """
+    Return the nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
-    :param output_path: the new bag directory the plant writes its record of the run into; empty for nowhere.
+    :param output_path: the new bag directory the plant writes its record of the run into; empty
+        for nowhere.
     :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every platoon
         topic before the plant starts the run.
     """
@@ -92,13 +106,15 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     n = scenario.n_vehicles
     path = scenario.controller.law == 'path'
     leader_ns = ifc.vehicle_namespace(0)
-    plant = NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path, 0, recorders))
+    plant = NodeSpec('plant', 'plant', '/',
+                     _plant_parameters(scenario, mode, output_path, 0, recorders))
     plan = [plant]
     schedules = {}
     if scenario.has_lane_events:
         if mode != 'lockstep':
-            raise CliError(f'{scenario.name}: events: lane events run in lockstep only (the schedules are in '
-                           f'periods of sim time), got --mode {mode}')
+            raise CliError(
+                f'{scenario.name}: events: lane events run in lockstep only (the schedules are in '
+                f'periods of sim time), got --mode {mode}')
         schedules = {k: [int(x) for pair in schedule for x in pair] for k, schedule in
                      predecessor_schedules(n, scenario.outside, scenario.events).items()}
         plant.parameters.update({
@@ -108,10 +124,12 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
             plant.parameters['outside'] = [int(k) for k in scenario.outside]
     for k in range(n):
         ns = ifc.vehicle_namespace(k)
-        remappings = [] if k == 0 else [(ifc.PREDECESSOR_MODEL, f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]
+        remappings = [] if k == 0 else [(ifc.PREDECESSOR_MODEL,
+                                         f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]
         if k > 0 and path:
             remappings.append((ifc.LEADER_MODEL, f'{leader_ns}/{ifc.MODEL}'))
-        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings))
+        plan.append(
+            NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings))
         if k == 0:
             continue
         if schedules:
@@ -119,29 +137,40 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
         links = [('delay_relay', 'predecessor', f'{ifc.vehicle_namespace(k - 1)}/{ifc.CONTROL}',
                   ifc.PREDECESSOR_CONTROL)]
         if path:
-            links += [('leader_control_relay', 'leader_control', f'{leader_ns}/{ifc.CONTROL}', ifc.LEADER_CONTROL),
-                      ('leader_speed_relay', 'leader_speed', f'{leader_ns}/{ifc.SPEED}', ifc.LEADER_SPEED)]
+            links += [('leader_control_relay', 'leader_control', f'{leader_ns}/{ifc.CONTROL}',
+                       ifc.LEADER_CONTROL),
+                      ('leader_speed_relay', 'leader_speed', f'{leader_ns}/{ifc.SPEED}',
+                       ifc.LEADER_SPEED)]
         for name, link, source, output in links:
-            plan.append(NodeSpec('delay_relay', name, ns, _relay_parameters(scenario, mode, k, link),
-                                 [('input', source), ('output', f'{ns}/{output}')]))
+            plan.append(
+                NodeSpec('delay_relay', name, ns, _relay_parameters(scenario, mode, k, link),
+                         [('input', source), ('output', f'{ns}/{output}')]))
             if schedules and link == 'predecessor':
                 plan[-1].parameters['input_schedule'] = schedules[k]
     if mode == 'lockstep':  # the plant waits until every relay hears /clock
-        plant.parameters['clock_subscribers'] = sum(spec.executable == 'delay_relay' for spec in plan)
-    # ... and, in both modes, until every vehicle and relay has said it is ready (nodes/membership.py).
+        plant.parameters['clock_subscribers'] = sum(spec.executable == 'delay_relay'
+                                                    for spec in plan)
+    # ... and, in both modes, until every vehicle and relay has said it is ready
+    # (nodes/membership.py).
     plant.parameters['ready_nodes'] = [spec.fqn for spec in plan if spec is not plant]
     return plan
 
 
 def recorder_spec(output_dir):
-    """The recorder of a run: the default selection (every platoon topic, /clock, /diagnostics)
-    into the new bag directory ``output_dir``, on wall-clock log times."""
-    return NodeSpec('recorder', 'recorder', '/', {'output_dir': str(output_dir),
-                                                  'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S})
+    """
+    Return the recorder of a run.
+
+    The default selection (every platoon topic, /clock, /diagnostics) into the new bag directory
+    ``output_dir``, on wall-clock log times.
+    """
+    return NodeSpec('recorder', 'recorder', '/', {
+        'output_dir': str(output_dir),
+        'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S
+    })
 
 
 def _timing(sc, mode):
-    """The Timing of a run of scenario ``sc`` in ``mode``."""
+    """Return the Timing of a run of scenario ``sc`` in ``mode``."""
     return Timing(mode, sc.control_period_s, sc.theta_s, sc.history)
 
 
@@ -151,21 +180,34 @@ def _floats(values):
 
 def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
     return {
-        'vehicle_count': sc.n_vehicles, **_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS),
+        'vehicle_count': sc.n_vehicles,
+        **_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS),
         'duration_s': sc.duration_s,
-        'gamma': _floats(sc.model.gamma), 'drag': _floats(sc.model.drag),
-        'initial_gaps_m': _floats(sc.initial_gaps_m), 'initial_speeds_mps': _floats(sc.initial_speeds_mps),
+        'gamma': _floats(sc.model.gamma),
+        'drag': _floats(sc.model.drag),
+        'initial_gaps_m': _floats(sc.initial_gaps_m),
+        'initial_speeds_mps': _floats(sc.initial_speeds_mps),
         # The Scenario holds PlantSettings' values as its fields of the same names.
-        **{key(spec): getattr(sc, spec.name) for spec in settings(PlantSettings)},
-        **_settings_parameters(sc.limits), **_settings_parameters(sc.sensors),
-        'output_path': str(output_path), 'clock_subscribers': clock_subscribers, 'recorders': recorders,
+        **{
+            key(spec): getattr(sc, spec.name)
+            for spec in settings(PlantSettings)
+        },
+        **_settings_parameters(sc.limits),
+        **_settings_parameters(sc.sensors),
+        'output_path': str(output_path),
+        'clock_subscribers': clock_subscribers,
+        'recorders': recorders,
     }
 
 
 def _settings_parameters(settings_instance, prefix='', keys=None):
-    """The node parameters ``<prefix><key>`` of a core settings dataclass instance
+    """
+    Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
+
+    The node parameters ``<prefix><key>`` of a core settings dataclass instance
     (platoon_ros.nodes.parameters.declare_settings declares them): a windows setting flat, left out
-    when empty (an empty list has no type in the YAML); ``keys``: only those."""
+    when empty (an empty list has no type in the YAML); ``keys``: only those.
+    """
     params = {}
     for spec in settings(type(settings_instance)):
         if keys is not None and key(spec) not in keys:
@@ -180,11 +222,16 @@ def _settings_parameters(settings_instance, prefix='', keys=None):
 
 
 def _vehicle_parameters(sc, mode, k):
-    params = {'index': k, **_settings_parameters(_timing(sc, mode)),
-              **_settings_parameters(VehicleConstants(float(sc.model.gamma[k]), float(sc.model.drag[k])))}
+    params = {
+        'index': k,
+        **_settings_parameters(_timing(sc, mode)),
+        **_settings_parameters(VehicleConstants(float(sc.model.gamma[k]), float(sc.model.drag[k])))
+    }
     if k == 0:
         leader = sc.leader
-        params.update(_settings_parameters(leader, 'leader.', LEADER_COMMON | set(PROFILE_FIELDS[leader.kind])))
+        params.update(
+            _settings_parameters(leader, 'leader.',
+                                 LEADER_COMMON | set(PROFILE_FIELDS[leader.kind])))
         return params
     params.update(_settings_parameters(replace(sc.gains, beta=float(sc.gains.beta[k - 1]))))
     params.update(_settings_parameters(sc.terms))
@@ -193,7 +240,8 @@ def _vehicle_parameters(sc, mode, k):
     controller = sc.controller
     params['controller'] = controller.law
     if controller.law != 'paper':
-        params.update(_settings_parameters(getattr(controller, controller.law), f'{controller.law}.'))
+        params.update(
+            _settings_parameters(getattr(controller, controller.law), f'{controller.law}.'))
         params['leader_initial_speed_mps'] = float(sc.initial_speeds_mps[0])
     return params
 
@@ -210,9 +258,13 @@ _RELAY_LINKS = {
 def _relay_parameters(sc, mode, k, link='predecessor'):
     links = sc.links
     name, seed_offset, message_type = _RELAY_LINKS[link]
-    params = {**_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS), 'link_name': name.format(j=k - 1, k=k),
-              'theta_s': sc.theta_s,
-              'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31), **_settings_parameters(links)}
+    params = {
+        **_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS), 'link_name': name.format(
+            j=k - 1, k=k),
+        'theta_s': sc.theta_s,
+        'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31),
+        **_settings_parameters(links)
+    }
     if link != 'predecessor':
         params['message_type'] = message_type
     return params

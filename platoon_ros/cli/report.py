@@ -1,4 +1,5 @@
-"""``platoon report BAG``: the metrics of a recorded run, from its bag alone.
+"""
+``platoon report BAG``: the metrics of a recorded run, from its bag alone.
 
 From the scenario on /platoon/scenario, the ground truth on /plant/ground_truth (positions, speeds
 and commanded controls every period), every vehicle's control and predecessor control, and
@@ -29,17 +30,15 @@ the report says so; a bag that is not one, or lacks the scenario or the ground t
 import sys
 
 import numpy as np
-
 from platoon_ros.cli.common import CliError, format_summary, write_json
-from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag, recorded_scenario,
-                                      require_topics, start_time_ns)
+from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag,
+                                      recorded_scenario, require_topics, start_time_ns)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
 from platoon_ros.core.lane import predecessor_at, predecessor_schedules
 from platoon_ros.core.link import used_in_run
-from platoon_ros.core.metrics import STRING_STABLE_GAIN, follower_metrics, string_stable, summary
+from platoon_ros.core.metrics import follower_metrics, string_stable, STRING_STABLE_GAIN, summary
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.nodes import interfaces as ifc
-
 
 
 def add_parser(subparsers):
@@ -72,7 +71,8 @@ def run(args):
 
 
 def build_report(path):
-    """The report of the bag at ``path``: ``(report dict, SimResult, Scenario)``.
+    """
+    Return the report of the bag at ``path``: ``(report dict, SimResult, Scenario)``.
 
     :raises CliError: naming the bag and the topic or field, for anything that is not the bag of a
         recorded run.
@@ -82,11 +82,15 @@ def build_report(path):
     scenario = recorded_scenario(bag)
     n = scenario.n_vehicles
     control_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.CONTROL}' for k in range(n)]
-    predecessor_topics = [f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}' for k in range(1, n)]
-    require_topics(bag, [ifc.SCENARIO, ifc.START_TIME, ifc.GROUND_TRUTH] + control_topics, 'a report')
+    predecessor_topics = [
+        f'{ifc.vehicle_namespace(k)}/{ifc.PREDECESSOR_CONTROL}' for k in range(1, n)
+    ]
+    require_topics(bag, [ifc.SCENARIO, ifc.START_TIME, ifc.GROUND_TRUTH] + control_topics,
+                   'a report')
     t0_ns = start_time_ns(bag)
     period_ns = ifc.seconds_to_ns(scenario.control_period_s)
-    messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics)
+    messages = decoded(bag,
+                       [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics)
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
     warnings += truth.warnings
     controls = [_controls(messages[topic]) for topic in control_topics]
@@ -95,9 +99,12 @@ def build_report(path):
     diagnostics = last_statuses(messages[ifc.DIAGNOSTICS])
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
-    elif 'periods' not in (diagnostics.get('platoon/plant') or {}).get('values', {}):  # the final status has them
-        warnings.append(f'the run did not end in this bag (no final platoon/plant status: interrupted?): it holds '
-                        f'{truth.t[-1]:g} s of the scenario\'s {scenario.duration_s:g} s')
+    # the final status has them
+    elif 'periods' not in (diagnostics.get('platoon/plant') or {}).get('values', {}):
+        warnings.append(
+            'the run did not end in this bag (no final platoon/plant status: interrupted?): it '
+            'holds '
+            f"{truth.t[-1]:g} s of the scenario's {scenario.duration_s:g} s")
     report = summary(scenario, result)
     end = (t0_ns + ifc.seconds_to_ns(float(truth.t[-1])), ifc.seconds_to_ns(scenario.theta_s))
     report.update({
@@ -117,28 +124,45 @@ def build_report(path):
 
 
 def _controls(messages):
-    """``{stamp (ns): accel.linear.x (m/s^2)}`` of decoded AccelStamped ``messages``, the relays'
-    watermarks left out."""
+    """
+    ``{stamp (ns): accel.linear.x (m/s^2)}`` of decoded AccelStamped ``messages``.
+
+    The relays' watermarks left out.
+    """
     return {ifc.stamp_ns(msg.header.stamp): msg.accel.linear.x for _, msg in messages
             if msg.header.frame_id != ifc.WATERMARK_FRAME}
 
 
 def _sent_to_followers(scenario, controls, t0_ns, period_ns):
-    """Per follower k, ``{stamp (ns): u}`` of the controls its lane predecessor sent it: for each
-    period, those of the vehicle it followed then (platoon_ros.core.lane.predecessor_schedules)."""
+    """
+    Per follower k, ``{stamp (ns): u}`` of the controls its lane predecessor sent it.
+
+    For each period, those of the vehicle it followed then
+    (platoon_ros.core.lane.predecessor_schedules).
+    """
     sent = {}
-    for k, schedule in sorted(predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events).items()):
-        sent[k] = {stamp: u for j in {p for _, p in schedule if p >= 0} for stamp, u in controls[j].items()
-                   if predecessor_at(schedule, (stamp - t0_ns) // period_ns) == j}
+    for k, schedule in sorted(
+            predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events).items()):
+        sent[k] = {
+            stamp: u
+            for j in {p
+                      for _, p in schedule if p >= 0}
+            for stamp, u in controls[j].items()
+            if predecessor_at(schedule, (stamp - t0_ns) // period_ns) == j
+        }
     return sent
 
 
 def _link(bag, sent, received, diagnostics, k, end):
-    """Link k-1 -> k (the relay into follower k): the counts and delays of the relay's last status
-    (platoon_ros.core.delay.parse_link_status; None without one), and of the controls follower k's
-    predecessors ``sent`` it those it ``received`` (each ``{stamp: u}``); of those not received,
-    how many follower k would have used during the run (platoon_ros.core.link.used_in_run with
-    ``end`` = (the last sample's stamp, theta), both ns): the others were still on their way."""
+    """
+    Link k-1 -> k (the relay into follower k).
+
+    The counts and delays of the relay's last status (platoon_ros.core.delay.parse_link_status;
+    None without one), and of the controls follower k's predecessors ``sent`` it those it
+    ``received`` (each ``{stamp: u}``); of those not received, how many follower k would have used
+    during the run (platoon_ros.core.link.used_in_run with ``end`` = (the last sample's stamp,
+    theta), both ns): the others were still on their way.
+    """
     name = f'link_{k - 1}_{k}'
     status = diagnostics.get(f'platoon/{name}')
     numbers = dict.fromkeys(LINK_COUNTS + LINK_DELAYS)
@@ -164,7 +188,11 @@ def _link(bag, sent, received, diagnostics, k, end):
 
 
 def format_report(report):
-    """The report as text: the summary of ``platoon sim``, then followers, links and topics."""
+    """
+    Return the report as text.
+
+    The summary of ``platoon sim``, then followers, links and topics.
+    """
     followers = report['followers']
     count = len(followers['spacing_error_rms_m'])
     columns = [  # (header, values of followers 1..n, format); the string gains start at follower 2
@@ -178,10 +206,13 @@ def format_report(report):
         ('gain peak', [float('nan')] + followers['string_gain_peak'], '{:9.4f}'),
         ('Lyapunov', followers['lyapunov_bound_violations'], '{:8d}'),
     ]
-    lines = [format_summary(report), '',
-             'follower  ' + '  '.join(header for header, _, _ in columns) + '  (z_v m/s, u^l m/s^2)']
+    lines = [
+        format_summary(report), '',
+        'follower  ' + '  '.join(header for header, _, _ in columns) + '  (z_v m/s, u^l m/s^2)'
+    ]
     for i in range(count):
-        lines.append(f'{i + 1:8d}  ' + '  '.join(fmt.format(values[i]) for _, values, fmt in columns))
+        lines.append(f'{i + 1:8d}  ' +
+                     '  '.join(fmt.format(values[i]) for _, values, fmt in columns))
     lines.append(f'head-to-tail ratio   L2 {followers["head_to_tail_l2"]:.4f}, '
                  f'peak {followers["head_to_tail_peak"]:.4f}')
     for key, norm in (('string_gain_l2', 'L2'), ('string_gain_peak', 'peak')):
@@ -198,18 +229,22 @@ def format_report(report):
                      f'the last at {last:g} s (the bound is that of the continuous-time, '
                      f'delay-free loop; the page of --plots explains)')
     for link in report['links']:
-        relay = ('no relay status recorded' if link['status_stamp_s'] is None else
-                 f'relay at {link["status_stamp_s"]:.2f} s: {link["delivered"]} delivered, {link["dropped"]} dropped, '
-                 f'{link["late"]} late, delay mean {_ms(link["delay_mean_s"])} p99 {_ms(link["delay_p99_s"])} '
-                 f'max {_ms(link["delay_max_s"])} ms')
+        relay = (
+            'no relay status recorded' if link['status_stamp_s'] is None else
+            f'relay at {link["status_stamp_s"]:.2f} s: {link["delivered"]} delivered, '
+            f'{link["dropped"]} dropped, '
+            f'{link["late"]} late, delay mean {_ms(link["delay_mean_s"])} p99 '
+            f'{_ms(link["delay_p99_s"])} '
+            f'max {_ms(link["delay_max_s"])} ms')
         lines.append(f'{link["link"]}: {arrivals(link)}; {relay}')
-    lines.append(f'bag {report["bag"]}: {report["messages"]} messages on {len(report["topics"])} topics'
-                 + ('' if report['complete'] else ' (INCOMPLETE, see the warnings)'))
+    lines.append(
+        f'bag {report["bag"]}: {report["messages"]} messages on {len(report["topics"])} topics' +
+        ('' if report['complete'] else ' (INCOMPLETE, see the warnings)'))
     return '\n'.join(lines)
 
 
 def arrivals(link):
-    """What became of the controls sent over a link of the report, in one phrase."""
+    """Say what became of the controls sent over a link of the report, in one phrase."""
     pending = link['controls_not_received'] - link['controls_missing']
     return (f'{link["controls_received"]} of {link["controls_sent"]} controls arrived '
             f'({pending} still on their way at the end, {link["controls_missing"]} lost or late), '

@@ -1,4 +1,5 @@
-"""The comparison laws: ACC, Ploeg's CACC and the PATH CACC, on the paper's nonlinear vehicles.
+"""
+The comparison laws: ACC, Ploeg's CACC and the PATH CACC, on the paper's nonlinear vehicles.
 
 Each law computes a desired acceleration ``a_k`` (m/s^2); on the plant ``v' = f_k(v) + u`` the
 vehicle commands the feedback-linearising input ``u_k = a_k - f_k(v_k)`` with its own resistance
@@ -39,23 +40,26 @@ period (a vehicle node, behind the interface of platoon_ros.core.law); :class:`B
 every follower of a string at once (the offline simulator). Both call the same element-wise
 functions in the same order, so their controls agree to the bit.
 """
-import math
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
-
 from platoon_ros.core.fields import setting
-from platoon_ros.core.inputs import REJECTIONS, LinkSamples
-from platoon_ros.core.law import COOPERATIVE, HELD, HISTORY, HOLDING, MODE_OF, NO_LINK, RECEIVED, Control, LawStatus
-from platoon_ros.core.measurements import MeasurementHistory, history_control
-from platoon_ros.core.vehicle_model import VehicleModel, resistance
-
+from platoon_ros.core.inputs import LinkSamples, REJECTIONS
+from platoon_ros.core.law import (Control, COOPERATIVE, HELD, HISTORY, HOLDING, LawStatus, MODE_OF,
+                                  NO_LINK, RECEIVED)
+from platoon_ros.core.measurements import history_control, MeasurementHistory
+from platoon_ros.core.vehicle_model import resistance, VehicleModel
 
 
 @dataclass(frozen=True)
 class AccGains:
-    """ACC: time headway ``headway_s`` (h, s), ``lambda_per_s`` (lambda, 1/s; Plexe's default
-    0.1) and standstill distance ``standstill_m`` (r, m; Plexe's 2 m)."""
+    """
+    ACC: time headway ``headway_s`` (h, s).
+
+    ``lambda_per_s`` (lambda, 1/s; Plexe's default 0.1) and standstill distance ``standstill_m``
+    (r, m; Plexe's 2 m).
+    """
 
     headway_s: float = setting(1.2, 'ACC time headway h (s)', above=0.0)
     lambda_per_s: float = setting(0.1, 'ACC gain lambda (1/s)', above=0.0)
@@ -64,8 +68,11 @@ class AccGains:
 
 @dataclass(frozen=True)
 class PloegGains:
-    """Ploeg's CACC with Plexe's defaults: ``headway_s`` (h = 0.5 s), ``kp`` (0.2 1/s^2),
-    ``kd`` (0.7 1/s), ``standstill_m`` (r = 2 m)."""
+    """
+    Ploeg's CACC with Plexe's defaults.
+
+    ``headway_s`` (h = 0.5 s), ``kp`` (0.2 1/s^2), ``kd`` (0.7 1/s), ``standstill_m`` (r = 2 m).
+    """
 
     headway_s: float = setting(0.5, "Ploeg's time headway h (s)", above=0.0)
     kp: float = setting(0.2, "Ploeg's gain kp (1/s^2)", above=0.0)
@@ -75,8 +82,12 @@ class PloegGains:
 
 @dataclass(frozen=True)
 class PathGains:
-    """PATH CACC with Plexe's defaults: ``c1`` (0.5, -), ``xi`` (damping, 1, >= 1), ``omega_n``
-    (bandwidth, 0.2 rad/s) and the constant ``spacing_m`` (5 m)."""
+    """
+    PATH CACC with Plexe's defaults.
+
+    ``c1`` (0.5, -), ``xi`` (damping, 1, >= 1), ``omega_n`` (bandwidth, 0.2 rad/s) and the constant
+    ``spacing_m`` (5 m).
+    """
 
     c1: float = setting(0.5, 'PATH weight C1 of the leader (-)', minimum=0.0, maximum=1.0)
     xi: float = setting(1.0, 'PATH damping ratio xi (-)', minimum=1.0)
@@ -95,7 +106,8 @@ class ControllerConfig:
 
 
 def desired_gap(config, speed_mps, equilibrium_gap_m):
-    """The gap (m) each law regulates to at follower speed ``v_k`` (m/s).
+    """
+    Return the gap (m) each law regulates to at follower speed ``v_k`` (m/s).
 
     paper: the potential's minimum ``equilibrium_gap_m`` (a regulated gap, Section V); acc and
     ploeg: ``r + h*v_k``; path: the constant spacing.
@@ -110,9 +122,14 @@ def desired_gap(config, speed_mps, equilibrium_gap_m):
 
 
 def spacing_error(config, regulated_gap_m, speed_mps, equilibrium_gap_m):
-    """Spacing error (m): the gap a law regulates (``SimResult.z_reg``: the regulated gap for the
-    paper's law, the physical gap for the baselines) minus its :func:`desired_gap`."""
-    return np.asarray(regulated_gap_m, dtype=float) - desired_gap(config, speed_mps, equilibrium_gap_m)
+    """
+    Spacing error (m).
+
+    The gap a law regulates (``SimResult.z_reg``: the regulated gap for the paper's law, the
+    physical gap for the baselines) minus its :func:`desired_gap`.
+    """
+    return np.asarray(regulated_gap_m, dtype=float) - desired_gap(config, speed_mps,
+                                                                  equilibrium_gap_m)
 
 
 def linearising_command(accel_mps2, speed_mps, own):
@@ -121,8 +138,12 @@ def linearising_command(accel_mps2, speed_mps, own):
 
 
 def reconstructed_acceleration(u_mps2, speed_mps, model):
-    """``a = u + f(v)`` (m/s^2): a vehicle's acceleration from its command ``u`` and speed ``v``
-    (m/s) through its model ``f`` (the predecessor's, or the leader's)."""
+    """
+    Return ``a = u + f(v)`` (m/s^2).
+
+    A vehicle's acceleration from its command ``u`` and speed ``v`` (m/s) through its model ``f``
+    (the predecessor's, or the leader's).
+    """
     return u_mps2 + resistance(speed_mps, model)
 
 
@@ -132,9 +153,12 @@ def predecessor_speed(speed_mps, rel_speed_mps):
 
 
 def acc_acceleration(gap_m, rel_speed_mps, speed_mps, gains):
-    """ACC desired acceleration (m/s^2), Rajamani eq. (6.18) / Plexe ``_acc``:
-    ``-(1/h) * (eps_dot + lambda*delta)`` with ``delta = -gap + r + h*v_k`` (m) and
-    ``eps_dot = -rel_speed = v_k - v_{k-1}`` (m/s)."""
+    """
+    ACC desired acceleration (m/s^2), Rajamani eq. (6.18) / Plexe ``_acc``.
+
+    ``-(1/h) * (eps_dot + lambda*delta)`` with ``delta = -gap + r + h*v_k`` (m) and ``eps_dot =
+    -rel_speed = v_k - v_{k-1}`` (m/s).
+    """
     delta = -gap_m + (gains.standstill_m + gains.headway_s * speed_mps)
     return -(-rel_speed_mps + gains.lambda_per_s * delta) / gains.headway_s
 
@@ -145,12 +169,16 @@ def ploeg_spacing_error(gap_m, speed_mps, gains):
 
 
 def ploeg_spacing_error_rate(rel_speed_mps, accel_mps2, gains):
-    """``e_dot = rel_speed - h*a_k`` (m/s) with ``a_k`` the follower's desired acceleration state."""
+    """
+    Return ``e_dot = rel_speed - h*a_k`` (m/s), Ploeg's spacing-error rate.
+
+    ``e_dot = rel_speed - h*a_k`` (m/s) with ``a_k`` the follower's desired acceleration state.
+    """
     return rel_speed_mps - gains.headway_s * accel_mps2
 
 
 def ploeg_drive(error_m, error_rate_mps, predecessor_accel_mps2, gains):
-    """The input of Ploeg's filter, ``kp*e + kd*e_dot + u_{k-1}(t - theta)`` (m/s^2)."""
+    """Return the input of Ploeg's filter, ``kp*e + kd*e_dot + u_{k-1}(t - theta)`` (m/s^2)."""
     return (gains.kp * error_m + gains.kd * error_rate_mps) + predecessor_accel_mps2
 
 
@@ -160,26 +188,36 @@ def ploeg_decay(gains, period_s):
 
 
 def ploeg_update(accel_mps2, drive_mps2, decay):
-    """Exact zero-order-hold step of ``h du/dt = -u + drive``:
-    ``u[n+1] = exp(-T/h)*u[n] + (1 - exp(-T/h))*drive[n]`` (m/s^2)."""
+    """
+    Exact zero-order-hold step of ``h du/dt = -u + drive``.
+
+    ``u[n+1] = exp(-T/h)*u[n] + (1 - exp(-T/h))*drive[n]`` (m/s^2).
+    """
     return decay * accel_mps2 + (1.0 - decay) * drive_mps2
 
 
 def path_alphas(gains):
-    """``(alpha1, ..., alpha5)`` of the PATH CACC (Rajamani ch. 7, Plexe ``recomputeParameters``):
-    ``1 - C1``, ``C1``, ``-(2 xi - C1 (xi + sqrt(xi^2 - 1))) omega_n``,
-    ``-(xi + sqrt(xi^2 - 1)) omega_n C1``, ``-omega_n^2``."""
+    """
+    ``(alpha1, ..., alpha5)`` of the PATH CACC (Rajamani ch. 7, Plexe ``recomputeParameters``).
+
+    ``1 - C1``, ``C1``, ``-(2 xi - C1 (xi + sqrt(xi^2 - 1))) omega_n``, ``-(xi + sqrt(xi^2 - 1))
+    omega_n C1``, ``-omega_n^2``.
+    """
     root = math.sqrt(gains.xi * gains.xi - 1.0)
-    return (1.0 - gains.c1, gains.c1, -(2.0 * gains.xi - gains.c1 * (gains.xi + root)) * gains.omega_n,
+    return (1.0 - gains.c1, gains.c1,
+            -(2.0 * gains.xi - gains.c1 * (gains.xi + root)) * gains.omega_n,
             -(gains.xi + root) * gains.omega_n * gains.c1, -gains.omega_n * gains.omega_n)
 
 
 def path_acceleration(gap_m, rel_speed_mps, speed_mps, predecessor_accel_mps2, leader_accel_mps2,
                       leader_speed_mps, gains, alphas):
-    """PATH desired acceleration (m/s^2), Rajamani eq. (7.39) / Plexe ``_cacc``:
-    ``alpha1*a_{k-1} + alpha2*a_0 + alpha3*eps_dot + alpha4*(v_k - v_0) + alpha5*eps`` with
-    ``eps = -gap + spacing`` (m), ``eps_dot = v_k - v_{k-1} = -rel_speed`` (m/s); ``a_{k-1}``,
-    ``a_0``, ``v_0`` at ``t - theta``."""
+    """
+    PATH desired acceleration (m/s^2), Rajamani eq. (7.39) / Plexe ``_cacc``.
+
+    ``alpha1*a_{k-1} + alpha2*a_0 + alpha3*eps_dot + alpha4*(v_k - v_0) + alpha5*eps`` with ``eps =
+    -gap + spacing`` (m), ``eps_dot = v_k - v_{k-1} = -rel_speed`` (m/s); ``a_{k-1}``, ``a_0``,
+    ``v_0`` at ``t - theta``.
+    """
     a1, a2, a3, a4, a5 = alphas
     epsilon = -gap_m + gains.spacing_m
     return ((((a1 * predecessor_accel_mps2 + a2 * leader_accel_mps2) + a3 * (-rel_speed_mps))
@@ -187,13 +225,15 @@ def path_acceleration(gap_m, rel_speed_mps, speed_mps, predecessor_accel_mps2, l
 
 
 class _LinkedFollower:
-    """What the comparison laws share as :class:`~platoon_ros.core.law.VehicleLaw`\\ s: their links'
-    samples, the history before t = theta, the readings' buffers and the diagnostics.
+    r"""
+    What the comparison laws share as :class:`~platoon_ros.core.law.VehicleLaw`\ s.
+
+    Their links' samples, the history before t = theta, the readings' buffers and the diagnostics.
 
     Per period ``n``, in order: feed the samples of period ``n - m`` of each link of :attr:`LINKS`
-    (:meth:`add_sample`), then call ``control`` with the period's own readings. With theta = 0
-    (m = 0) those are the same period's messages, so the string is computed leader first, as for
-    the paper's law. A missing sample is held at the newest one received (the history value if none).
+    (:meth:`add_sample`), then call ``control`` with the period's own readings. With theta = 0 (m =
+    0) those are the same period's messages, so the string is computed leader first, as for the
+    paper's law. A missing sample is held at the newest one received (the history value if none).
     """
 
     READINGS = ('gap', 'rate', 'speed')
@@ -202,6 +242,8 @@ class _LinkedFollower:
 
     def __init__(self, own, delay_periods, period_s, history):
         """
+        Create the linked follower.
+
         :param own: VehicleModel of this vehicle (``f_k``).
         :param delay_periods: theta in control periods (m >= 0).
         :param period_s: control period (s).
@@ -217,14 +259,21 @@ class _LinkedFollower:
         self.mode = COOPERATIVE
         self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, **dict.fromkeys(REJECTIONS, 0)}
         self.leader_counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, **dict.fromkeys(REJECTIONS, 0)}
-        self._links = {'predecessor': LinkSamples(self.counts), 'leader_control': LinkSamples(self.leader_counts),
-                       'leader_speed': LinkSamples(self.leader_counts)}
+        self._links = {
+            'predecessor': LinkSamples(self.counts),
+            'leader_control': LinkSamples(self.leader_counts),
+            'leader_speed': LinkSamples(self.leader_counts)
+        }
         self._readings = None
         self._history_u = None
 
     def join_at(self, n):
-        """Start at period n of a run already going (a restarted node): the measurement history
-        before the first reading is the ``moving`` convention, as for the paper's law."""
+        """
+        Start at period n of a run already going (a restarted node).
+
+        The measurement history before the first reading is the ``moving`` convention, as for the
+        paper's law.
+        """
         self.next_period = n
         self.history = 'moving'
 
@@ -233,22 +282,27 @@ class _LinkedFollower:
         return n - self.delay_periods
 
     def add_sample(self, link, n, value):
-        """Store the sample of period n (None: a stamp off the grid) that ``link`` brings
-        (``predecessor``: ``u_{k-1}``; ``leader_control``: ``u_0``, m/s^2; ``leader_speed``: ``v_0``,
-        m/s). Returns None if stored, else why it was rejected (counted in :attr:`counts`, or in
-        :attr:`leader_counts` for both leader links): the checks of
-        :class:`~platoon_ros.core.inputs.LinkSamples`, as for the paper's law."""
+        """
+        Store the sample of period n that ``link`` brings.
+
+        Store the sample of period n (None: a stamp off the grid) that ``link`` brings
+        (``predecessor``: ``u_{k-1}``; ``leader_control``: ``u_0``, m/s^2; ``leader_speed``:
+        ``v_0``, m/s). Returns None if stored, else why it was rejected (counted in :attr:`counts`,
+        or in :attr:`leader_counts` for both leader links): the checks of
+        :class:`~platoon_ros.core.inputs.LinkSamples`, as for the paper's law.
+        """
         return self._links[link].add(n, value, self.needed_period(self.next_period))
 
     def missing(self, n):
-        """The links of :attr:`LINKS` whose sample period n needs is not in."""
+        """Return the links of :attr:`LINKS` whose sample period n needs is not in."""
         needed = self.needed_period(n)
         return tuple(link for link in self.LINKS if not self._links[link].has(needed))
 
     def set_model(self, role, model):
         """Learn the VehicleModel of the ``predecessor`` or the ``leader``."""
         if role not in self.MODELS:
-            raise ValueError(f'role: the {self.LAW} law needs the models of {self.MODELS}, got {role!r}')
+            raise ValueError(
+                f'role: the {self.LAW} law needs the models of {self.MODELS}, got {role!r}')
         setattr(self, role, model)
 
     def refusal(self, model):
@@ -260,7 +314,7 @@ class _LinkedFollower:
         return all(getattr(self, role) is not None for role in self.MODELS)
 
     def status(self):
-        """``controller <law>``, the counts of its links and their rejections."""
+        """Return ``controller <law>``, the counts of its links and their rejections."""
         values = {'controller': self.LAW}
         if 'predecessor' in self.LINKS:
             values.update({f'predecessor_{key}': value for key, value in self.counts.items()})
@@ -268,12 +322,17 @@ class _LinkedFollower:
             values.update({f'leader_{key}': value for key, value in self.leader_counts.items()})
         rejected = sum(self.counts[key] + self.leader_counts[key] for key in REJECTIONS)
         problems = (f'rejected {rejected} link samples',) if rejected else ()
-        reason = 'a link sample is missing: holding the newest' if self.mode == HOLDING else 'the link samples are in'
+        reason = ('a link sample is missing: holding the newest' if self.mode == HOLDING
+                  else 'the link samples are in')
         return LawStatus(f'controller {self.LAW}', reason, problems, values)
 
     def _take(self, link, needed, history_value):
-        """The sample of ``link`` for period ``needed`` and how it was obtained: before t = theta the
-        history value, a missing one held at the newest earlier sample (the history value if none)."""
+        """
+        Return the sample of ``link`` for period ``needed`` and how it was obtained.
+
+        Before t = theta the history value, a missing one held at the newest earlier sample (the
+        history value if none).
+        """
         if needed < 0:
             return history_value, HISTORY
         samples = self._links[link]
@@ -286,24 +345,35 @@ class _LinkedFollower:
         """Push period n's readings; the first ones set the history before t = theta."""
         for role in self.MODELS:
             if getattr(self, role) is None:
-                raise RuntimeError(f'{type(self).__name__}.control() before the {role} model is known')
+                raise RuntimeError(
+                    f'{type(self).__name__}.control() before the {role} model is known')
         if self._readings is None:
-            self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m, rel_speed_mps, speed_mps,
-                                                self.history)
-            self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps, self.history)
+            self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m,
+                                                rel_speed_mps, speed_mps, self.history)
+            self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps,
+                                              self.history)
             self._start_history()
         self._readings.push(gap_m, rel_speed_mps, speed_mps)
 
     def _start_history(self):
-        """Set what a law keeps of the history before t = theta besides the predecessor's control."""
+        """
+        Set what a law keeps of the history before t = theta.
+
+        Set what a law keeps of the history before t = theta besides the predecessor's control.
+        """
 
     def _predecessor_accel(self, needed):
-        """``a_{k-1}(t - theta)`` (m/s^2) from the predecessor link's sample of period ``needed``
-        (counted) and the delayed readings; the source of the sample."""
+        """
+        Return ``a_{k-1}(t - theta)`` (m/s^2) and the source of the sample.
+
+        ``a_{k-1}(t - theta)`` (m/s^2) from the predecessor link's sample of period ``needed``
+        (counted) and the delayed readings; the source of the sample.
+        """
         _, rel_d, speed_d = self._readings.delayed()
         u_pred, source = self._take('predecessor', needed, self._history_u)
         self.counts[source] += 1
-        return reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor), source
+        return reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d),
+                                          self.predecessor), source
 
     def _control(self, n, u, gap_m, rel_speed_mps, accel, source, holding=False):
         """Period n's Control; the law is holding if the predecessor's sample or ``holding``."""
@@ -321,20 +391,25 @@ class AccFollower(_LinkedFollower):
     MODELS = ()
 
     def __init__(self, gains, own, delay_periods, period_s, history):
-        """:param gains: AccGains; the other parameters as :class:`_LinkedFollower`'s."""
+        """
+        Create the acc follower.
+
+        :param gains: AccGains; the other parameters as :class:`_LinkedFollower`'s.
+        """
         super().__init__(own, delay_periods, period_s, history)
         self.gains = gains
 
     @classmethod
     def build(cls, config):
-        """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
-        return cls(config.controller.acc, config.own, config.delay_periods, config.period_s, config.history)
+        """Return the law of a :class:`~platoon_ros.core.follower.LawConfig`."""
+        return cls(config.controller.acc, config.own, config.delay_periods, config.period_s,
+                   config.history)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
         """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s)."""
         accel = acc_acceleration(gap_m, rel_speed_mps, speed_mps, self.gains)
-        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m, rel_speed_mps, accel,
-                             NO_LINK)
+        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m,
+                             rel_speed_mps, accel, NO_LINK)
 
 
 class PloegFollower(_LinkedFollower):
@@ -346,7 +421,11 @@ class PloegFollower(_LinkedFollower):
     MODELS = ('predecessor',)
 
     def __init__(self, gains, own, delay_periods, period_s, history):
-        """:param gains: PloegGains; the other parameters as :class:`_LinkedFollower`'s."""
+        """
+        Create the ploeg follower.
+
+        :param gains: PloegGains; the other parameters as :class:`_LinkedFollower`'s.
+        """
         super().__init__(own, delay_periods, period_s, history)
         self.gains = gains
         self._decay = ploeg_decay(gains, self.period_s)
@@ -354,12 +433,17 @@ class PloegFollower(_LinkedFollower):
 
     @classmethod
     def build(cls, config):
-        """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
-        return cls(config.controller.ploeg, config.own, config.delay_periods, config.period_s, config.history)
+        """Return the law of a :class:`~platoon_ros.core.follower.LawConfig`."""
+        return cls(config.controller.ploeg, config.own, config.delay_periods, config.period_s,
+                   config.history)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
-        """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
-        predecessor's command of period n - m; ``accel`` is the filter's state ``a_k``."""
+        """
+        Return period n's :class:`~platoon_ros.core.law.Control` (Ploeg's law).
+
+        Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
+        predecessor's command of period n - m; ``accel`` is the filter's state ``a_k``.
+        """
         self._push(gap_m, rel_speed_mps, speed_mps)
         a_pred, source = self._predecessor_accel(self.needed_period(n))
         accel = self._accel
@@ -367,20 +451,27 @@ class PloegFollower(_LinkedFollower):
         drive = ploeg_drive(ploeg_spacing_error(gap_m, speed_mps, gains),
                             ploeg_spacing_error_rate(rel_speed_mps, accel, gains), a_pred, gains)
         self._accel = ploeg_update(accel, drive, self._decay)
-        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m, rel_speed_mps, accel, source)
+        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m,
+                             rel_speed_mps, accel, source)
 
 
 class PathFollower(_LinkedFollower):
-    """The PATH CACC (module docstring): a :class:`~platoon_ros.core.law.VehicleLaw` that also hears
-    the leader's command and speed."""
+    """
+    The PATH CACC (module docstring).
+
+    A :class:`~platoon_ros.core.law.VehicleLaw` that also hears the leader's command and speed.
+    """
 
     LAW = 'path'
     GAINS = PathGains
     LINKS = ('predecessor', 'leader_control', 'leader_speed')
     MODELS = ('predecessor', 'leader')
 
-    def __init__(self, gains, own, delay_periods, period_s, history, leader_speed0_mps, leader=None):
+    def __init__(self, gains, own, delay_periods, period_s, history, leader_speed0_mps,
+                 leader=None):
         """
+        Create the path follower.
+
         :param gains: PathGains; ``own`` to ``history`` as :class:`_LinkedFollower`'s.
         :param leader_speed0_mps: the leader's speed at t = 0 (m/s; the scenario's): the leader
             links' history before t = theta.
@@ -396,17 +487,21 @@ class PathFollower(_LinkedFollower):
 
     @classmethod
     def build(cls, config):
-        """The law of a :class:`~platoon_ros.core.follower.LawConfig`."""
-        return cls(config.controller.path, config.own, config.delay_periods, config.period_s, config.history,
-                   config.leader_speed0_mps)
+        """Return the law of a :class:`~platoon_ros.core.follower.LawConfig`."""
+        return cls(config.controller.path, config.own, config.delay_periods, config.period_s,
+                   config.history, config.leader_speed0_mps)
 
     def _start_history(self):
         v0 = self.leader_speed0_mps
         self._history_leader = (history_control(self.leader, 0.0, v0, self.history), v0)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
-        """Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
-        predecessor's and leader's samples of period n - m; ``source`` is the predecessor link's."""
+        """
+        Return period n's :class:`~platoon_ros.core.law.Control` (the PATH law).
+
+        Period n's :class:`~platoon_ros.core.law.Control` from its readings (m, m/s, m/s) and the
+        predecessor's and leader's samples of period n - m; ``source`` is the predecessor link's.
+        """
         self._push(gap_m, rel_speed_mps, speed_mps)
         needed = self.needed_period(n)
         a_pred, source = self._predecessor_accel(needed)
@@ -414,36 +509,42 @@ class PathFollower(_LinkedFollower):
         v_lead, source_v = self._take('leader_speed', needed, self._history_leader[1])
         self.leader_counts[HELD if HELD in (source_u, source_v) else source_u] += 1
         a_lead = reconstructed_acceleration(u_lead, v_lead, self.leader)
-        accel = path_acceleration(gap_m, rel_speed_mps, speed_mps, a_pred, a_lead, v_lead, self.gains, self._alphas)
-        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m, rel_speed_mps, accel, source,
-                             HELD in (source_u, source_v))
+        accel = path_acceleration(gap_m, rel_speed_mps, speed_mps, a_pred, a_lead, v_lead,
+                                  self.gains, self._alphas)
+        return self._control(n, linearising_command(accel, speed_mps, self.own), gap_m,
+                             rel_speed_mps, accel, source, HELD in (source_u, source_v))
 
 
 #: The comparison laws' classes by the name of ``controller.law``, and every law's name.
 COMPARISON_LAWS = {cls.LAW: cls for cls in (AccFollower, PloegFollower, PathFollower)}
 LAWS = ('paper', *COMPARISON_LAWS)
-#: Each comparison law's gains dataclass (the ``controller`` section's mappings, ``<law>.<field>`` parameters).
+#: Each comparison law's gains dataclass (the ``controller`` section's mappings, ``<law>.<field>``
+#: parameters).
 GAIN_SECTIONS = {law: cls.GAINS for law, cls in COMPARISON_LAWS.items()}
 
 
 class BaselineString:
-    """Every follower's comparison law at once, period by period (the offline simulator's path).
+    """
+    Every follower's comparison law at once, period by period (the offline simulator's path).
 
-    The arithmetic is that of :class:`AccFollower`, :class:`PloegFollower` and :class:`PathFollower`,
-    element-wise over the followers; with theta = 0
-    the path law, which needs the predecessor's command of the same period, is evaluated follower
-    after follower from the leader.
+    The arithmetic is that of :class:`AccFollower`, :class:`PloegFollower` and
+    :class:`PathFollower`, element-wise over the followers; with theta = 0 the path law, which
+    needs the predecessor's command of the same period, is evaluated follower after follower from
+    the leader.
     """
 
     def __init__(self, config, model, delay_periods, period_s, history, rel_speed0_mps, speed0_mps,
                  leader_speed0_mps):
         """
+        Create the baseline string.
+
         :param config: ControllerConfig with ``law`` acc, ploeg or path.
         :param model: VehicleModel of every vehicle (arrays, leader first).
         :param delay_periods: theta in control periods.
         :param period_s: control period (s).
         :param history: ``frozen`` or ``moving``.
-        :param rel_speed0_mps, speed0_mps: the followers' relative-speed and speed readings at t = 0.
+        :param rel_speed0_mps, speed0_mps: the followers' relative-speed and speed readings at t =
+            0.
         :param leader_speed0_mps: the leader's speed at t = 0 (the scenario's, m/s).
         """
         self.config = config
@@ -456,17 +557,21 @@ class BaselineString:
         self._u_ring = np.zeros((self.m + 1, n_followers))
         self._u_ring[:] = history_control(self.predecessor, rel_speed0_mps, speed0_mps, history)
         self._leader_ring = np.zeros((self.m + 1, 2))
-        self._leader_ring[:] = (history_control(self.leader, 0.0, leader_speed0_mps, history), leader_speed0_mps)
+        self._leader_ring[:] = (history_control(self.leader, 0.0, leader_speed0_mps,
+                                                history), leader_speed0_mps)
         if self.law == 'ploeg':
             self._decay = ploeg_decay(config.ploeg, period_s)
             self._accel = np.zeros(n_followers)
         if self.law == 'path':
             self._alphas = path_alphas(config.path)
             self._own_k = [VehicleModel(g, d) for g, d in zip(self.own.gamma, self.own.drag)]
-            self._predecessor_k = [VehicleModel(g, d) for g, d in zip(self.predecessor.gamma, self.predecessor.drag)]
+            self._predecessor_k = [
+                VehicleModel(g, d) for g, d in zip(self.predecessor.gamma, self.predecessor.drag)
+            ]
 
     def controls(self, n, readings, u_leader, leader_speed_mps):
-        """Commands ``[u_0, ..., u_n]`` and desired accelerations ``a_1..a_n`` (m/s^2) of period n.
+        """
+        Commands ``[u_0, ..., u_n]`` and desired accelerations ``a_1..a_n`` (m/s^2) of period n.
 
         :param readings: the followers' MeasurementHistory with period n's readings pushed.
         :param u_leader: the leader's command of period n (m/s^2).
@@ -482,19 +587,23 @@ class BaselineString:
             accel = self._accel
             u = np.concatenate(([u_leader], linearising_command(accel, speed, self.own)))
             u_pred = u[:-1] if self.m == 0 else self._u_ring[slot]
-            a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d), self.predecessor)
+            a_pred = reconstructed_acceleration(u_pred, predecessor_speed(speed_d, rel_d),
+                                                self.predecessor)
             gains = self.config.ploeg
-            drive = ploeg_drive(ploeg_spacing_error(gap, speed, gains), ploeg_spacing_error_rate(rel, accel, gains),
-                                a_pred, gains)
+            drive = ploeg_drive(ploeg_spacing_error(gap, speed, gains),
+                                ploeg_spacing_error_rate(rel, accel, gains), a_pred, gains)
             self._accel = ploeg_update(accel, drive, self._decay)
         elif self.m == 0:
-            u, accel = self._path_in_order(gap, rel, speed, rel_d, speed_d, u_leader, leader_speed_mps)
+            u, accel = self._path_in_order(gap, rel, speed, rel_d, speed_d, u_leader,
+                                           leader_speed_mps)
         else:
             u_lead, v_lead = self._leader_ring[slot]
-            a_pred = reconstructed_acceleration(self._u_ring[slot], predecessor_speed(speed_d, rel_d),
+            a_pred = reconstructed_acceleration(self._u_ring[slot],
+                                                predecessor_speed(speed_d, rel_d),
                                                 self.predecessor)
             a_lead = reconstructed_acceleration(u_lead, v_lead, self.leader)
-            accel = path_acceleration(gap, rel, speed, a_pred, a_lead, v_lead, self.config.path, self._alphas)
+            accel = path_acceleration(gap, rel, speed, a_pred, a_lead, v_lead, self.config.path,
+                                      self._alphas)
             u = np.concatenate(([u_leader], linearising_command(accel, speed, self.own)))
         if self.m > 0:
             self._u_ring[n % (self.m + 1)] = u[:-1]
@@ -507,8 +616,9 @@ class BaselineString:
         u[0] = u_leader
         a_lead = reconstructed_acceleration(u[0], leader_speed_mps, self.leader)
         for k in range(len(gap)):
-            a_pred = reconstructed_acceleration(u[k], predecessor_speed(speed_d[k], rel_d[k]), self._predecessor_k[k])
-            accel[k] = path_acceleration(gap[k], rel[k], speed[k], a_pred, a_lead, leader_speed_mps, self.config.path,
-                                         self._alphas)
+            a_pred = reconstructed_acceleration(u[k], predecessor_speed(speed_d[k], rel_d[k]),
+                                                self._predecessor_k[k])
+            accel[k] = path_acceleration(gap[k], rel[k], speed[k], a_pred, a_lead,
+                                         leader_speed_mps, self.config.path, self._alphas)
             u[k + 1] = linearising_command(accel[k], speed[k], self._own_k[k])
         return u, accel

@@ -1,5 +1,8 @@
-"""One follower's law over time, as a vehicle node runs it: readings and the predecessor's controls
-arrive as messages, keyed by control period; the law is evaluated once per period, in order.
+"""
+One follower's law over time, as a vehicle node runs it.
+
+Readings and the predecessor's controls arrive as messages, keyed by control period; the law is
+evaluated once per period, in order.
 
 :class:`Follower` is the paper's law behind the interface of :mod:`platoon_ros.core.law`;
 :data:`FOLLOWER_LAWS` is the table of every follower law by the name of ``controller.law`` (the
@@ -32,75 +35,92 @@ per period in :attr:`Follower.counts` and shown by :attr:`Follower.mode`:
     ``fallback_margin_m`` further back (a larger safety margin; it needs no communication).
 
 The follower returns to ``cooperative`` at the first period whose sample is there again. The mode,
-the period it began (:attr:`Follower.mode_since`), why (:attr:`Follower.mode_reason`) and the number
-of changes (:attr:`Follower.mode_changes`) are kept for diagnostics.
+the period it began (:attr:`Follower.mode_since`), why (:attr:`Follower.mode_reason`) and the
+number of changes (:attr:`Follower.mode_changes`) are kept for diagnostics.
 
 Bad predecessor controls (the checks of :mod:`platoon_ros.core.inputs`): a non-finite value, a
 stamp off the period grid, a period not newer than the last one used (``stale``; one that is late
 but newer is kept, to be held), a second control for the same period (``duplicate``) or one more
 than MAX_AHEAD_PERIODS ahead is rejected and counted; it never reaches ``u_k``.
 """
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
-
 from platoon_ros.core.baselines import COMPARISON_LAWS, ControllerConfig
-from platoon_ros.core.controller import (ControlTerms, FollowerGains, autonomous_control, autonomous_gains,
-                                         follower_control, local_control)
+from platoon_ros.core.controller import (autonomous_control, autonomous_gains, ControlTerms,
+                                         follower_control, FollowerGains, local_control)
 from platoon_ros.core.fields import setting
-from platoon_ros.core.inputs import REJECTIONS, LinkSamples
-from platoon_ros.core.law import (AUTONOMOUS, COOPERATIVE, HELD, HISTORY, HOLDING, MODE_OF, RECEIVED, Control,
-                                  LawStatus)
-from platoon_ros.core.measurements import MeasurementHistory, history_control
-from platoon_ros.core.vehicle_model import VehicleModel, lipschitz_constant
+from platoon_ros.core.inputs import LinkSamples, REJECTIONS
+from platoon_ros.core.law import (AUTONOMOUS, Control, COOPERATIVE, HELD, HISTORY, HOLDING,
+                                  LawStatus, MODE_OF, RECEIVED)
+from platoon_ros.core.measurements import history_control, MeasurementHistory
+from platoon_ros.core.vehicle_model import lipschitz_constant, VehicleModel
 
 
 @dataclass(frozen=True)
 class FollowerOptions:
     """The paper's law besides its gains and terms: Theorem 1's check and the degraded modes."""
 
-    v_max_mps: float = setting(60.0, 'speed bound of the Lipschitz-like condition alpha_k = 2*drag_k*v_max (m/s)',
-                               above=0.0)
-    allow_beta_below_alpha: bool = setting(False, 'run even if beta_k <= alpha_{k-1} (Theorem 1 does not hold)')
-    hold_limit_s: float = setting(0.1, 'oldest a held predecessor control may be, relative to the one needed, '
-                                       'before the autonomous law takes over (s)', minimum=0.0)
-    fallback_margin_m: float = setting(5.0, 'how much larger the gap the autonomous law keeps is than the '
-                                            'cooperative equilibrium (m)', minimum=0.0)
+    v_max_mps: float = setting(
+        60.0, 'speed bound of the Lipschitz-like condition alpha_k = 2*drag_k*v_max (m/s)',
+        above=0.0)
+    allow_beta_below_alpha: bool = setting(
+        False, 'run even if beta_k <= alpha_{k-1} (Theorem 1 does not hold)')
+    hold_limit_s: float = setting(
+        0.1, 'oldest a held predecessor control may be, relative to the one needed, '
+        'before the autonomous law takes over (s)', minimum=0.0)
+    fallback_margin_m: float = setting(
+        5.0, 'how much larger the gap the autonomous law keeps is than the '
+        'cooperative equilibrium (m)', minimum=0.0)
 
 
 def theorem_1_refusal(beta, predecessor, v_max_mps):
-    """Why a follower of gain ``beta`` (1/s) must not follow a predecessor of VehicleModel
-    ``predecessor``: ``beta <= alpha_{k-1} = 2*drag_{k-1}*v_max`` (Theorem 1), or None."""
+    """
+    Return why a follower of gain ``beta`` must not follow ``predecessor``, or None.
+
+    Why a follower of gain ``beta`` (1/s) must not follow a predecessor of VehicleModel
+    ``predecessor``: ``beta <= alpha_{k-1} = 2*drag_{k-1}*v_max`` (Theorem 1), or None.
+    """
     alpha = lipschitz_constant(predecessor.drag, v_max_mps)
     if beta > alpha:
         return None
-    return (f'beta = {beta:g} <= alpha_(k-1) = 2*drag*v_max = {alpha:.4g} of the predecessor; Theorem 1 needs '
-            f'beta_k > alpha_(k-1)')
+    return (
+        f'beta = {beta:g} <= alpha_(k-1) = 2*drag*v_max = {alpha:.4g} of the predecessor; Theorem '
+        '1 needs '
+        f'beta_k > alpha_(k-1)')
 
 
 class Follower:
-    """The paper's law of follower k over successive control periods (a
-    :class:`~platoon_ros.core.law.VehicleLaw`)."""
+    """
+    The paper's law of follower k over successive control periods.
+
+    The paper's law of follower k over successive control periods (a
+    :class:`~platoon_ros.core.law.VehicleLaw`).
+    """
 
     READINGS = ('gap', 'rate', 'speed')
     LINKS = ('predecessor',)
     MODELS = ('predecessor',)
     LANE_EVENTS = True
 
-    def __init__(self, own, gains, terms, delay_periods, period_s, history, hold_limit_s=FollowerOptions.hold_limit_s,
+    def __init__(self, own, gains, terms, delay_periods, period_s, history,
+                 hold_limit_s=FollowerOptions.hold_limit_s,
                  fallback_margin_m=FollowerOptions.fallback_margin_m, v_max_mps=None):
         """
+        Create the follower.
+
         :param own: VehicleModel of this vehicle (gamma, drag).
         :param gains: FollowerGains (beta, sigma, potential_c).
         :param terms: ControlTerms.
         :param delay_periods: theta in control periods.
         :param period_s: control period (s).
         :param history: ``frozen`` or ``moving`` (platoon_ros.core.measurements).
-        :param hold_limit_s: oldest a held predecessor control may be, relative to the one needed (s).
+        :param hold_limit_s: oldest a held predecessor control may be, relative to the one needed
+            (s).
         :param fallback_margin_m: how much larger the autonomous law's equilibrium gap is (m).
-        :param v_max_mps: speed bound (m/s) of Theorem 1's check of a predecessor (:meth:`refusal`);
-            None: no check.
+        :param v_max_mps: speed bound (m/s) of Theorem 1's check of a predecessor
+            (:meth:`refusal`); None: no check.
         """
         self.own = own
         self.gains = gains
@@ -113,7 +133,13 @@ class Follower:
         self.predecessor = None
         self._readings = None
         self._history_u = None
-        self.counts = {RECEIVED: 0, HISTORY: 0, HELD: 0, AUTONOMOUS: 0, **dict.fromkeys(REJECTIONS, 0)}
+        self.counts = {
+            RECEIVED: 0,
+            HISTORY: 0,
+            HELD: 0,
+            AUTONOMOUS: 0,
+            **dict.fromkeys(REJECTIONS, 0)
+        }
         self._controls = LinkSamples(self.counts)
         self.next_period = 0
         self.origin_period = 0  # the predecessor's controls before it are the history control
@@ -127,20 +153,25 @@ class Follower:
 
     @classmethod
     def build(cls, config):
-        """The law of a :class:`LawConfig`."""
+        """Return the law of a :class:`LawConfig`."""
         options = config.options
-        return cls(config.own, config.gains, config.terms, config.delay_periods, config.period_s, config.history,
-                   options.hold_limit_s, options.fallback_margin_m,
+        return cls(config.own, config.gains, config.terms, config.delay_periods, config.period_s,
+                   config.history, options.hold_limit_s, options.fallback_margin_m,
                    None if options.allow_beta_below_alpha else options.v_max_mps)
 
     def set_model(self, role, model):
         """Learn the predecessor's VehicleModel (the paper's law needs no other)."""
         if role != 'predecessor':
-            raise ValueError(f"role: the paper's law needs only the predecessor's model, got {role!r}")
+            raise ValueError(
+                f"role: the paper's law needs only the predecessor's model, got {role!r}")
         self.predecessor = model
 
     def refusal(self, model):
-        """Theorem 1's check of a predecessor of VehicleModel ``model`` (None without ``v_max_mps``)."""
+        """
+        Return Theorem 1's check of a predecessor of VehicleModel ``model``.
+
+        Theorem 1's check of a predecessor of VehicleModel ``model`` (None without ``v_max_mps``).
+        """
         if self.v_max_mps is None:
             return None
         reason = theorem_1_refusal(self.gains.beta, model, self.v_max_mps)
@@ -151,15 +182,19 @@ class Follower:
         return self.predecessor is not None
 
     def join_at(self, n):
-        """Start at period n of a run already going (a restarted node): the measurement history
-        before the first reading is the ``moving`` convention (constant speeds), whatever the
-        configured one, since the string is not at rest at its t = 0."""
+        """
+        Start at period n of a run already going (a restarted node).
+
+        The measurement history before the first reading is the ``moving`` convention (constant
+        speeds), whatever the configured one, since the string is not at rest at its t = 0.
+        """
         self.next_period = n
         self.history = 'moving'
         self.mode_since, self.mode_reason = n, f'joined the running platoon at period {n}'
 
     def retarget(self, n, predecessor_model, reason=None):
-        """Follow another predecessor from period n on (a lane event, platoon_ros.core.lane).
+        """
+        Follow another predecessor from period n on (a lane event, platoon_ros.core.lane).
 
         The measurement history restarts from the first new reading with the ``moving`` convention
         (the regulated gaps would otherwise mix two predecessors), and the predecessor's controls
@@ -187,40 +222,60 @@ class Follower:
         return n - self.delay_periods
 
     def add_predecessor_control(self, n, u):
-        """Store the predecessor's control of period n (m/s^2; n None: a stamp off the period
-        grid). Returns None if stored, else why it was rejected (counted in :attr:`counts`)."""
+        """
+        Store the predecessor's control of period n (m/s^2; n None: a stamp off the period grid).
+
+        Returns None if stored, else why it was rejected (counted in :attr:`counts`).
+        """
         if n is not None and n < self.origin_period:
             self.counts['stale'] += 1
             return 'stale'
         return self._controls.add(n, u, self.needed_period(self.next_period))
 
     def add_sample(self, link, n, value):
-        """:meth:`add_predecessor_control` under the name of the law interface (``link`` must be
-        ``'predecessor'``, the paper's law's only link)."""
+        """
+        Add a sample of the predecessor link (the law interface's name).
+
+        :meth:`add_predecessor_control` under the name of the law interface (``link`` must be
+        ``'predecessor'``, the paper's law's only link).
+        """
         if link != 'predecessor':
             raise ValueError(f"link: the paper's law has only the predecessor link, got {link!r}")
         return self.add_predecessor_control(n, value)
 
     def has_predecessor_control(self, n):
-        """True when period n can be computed cooperatively: the sample is in, or t < theta."""
+        """
+        Return True when period n can be computed cooperatively.
+
+        The sample is in, or t < theta.
+        """
         needed = self.needed_period(n)
         return needed < self.origin_period or self._controls.has(needed)
 
     def missing(self, n):
-        """The links whose sample period n needs is not in: ``('predecessor',)`` or ``()``."""
+        """
+        Return the links whose sample period n needs is not in.
+
+        ``('predecessor',)`` or ``()``.
+        """
         return () if self.has_predecessor_control(n) else ('predecessor',)
 
     def control(self, n, gap_m, rel_speed_mps, speed_mps):
-        """Push period n's readings (m, m/s, m/s) and return its :class:`~platoon_ros.core.law.Control`:
-        ``u_k``, ``u_local``, the regulated ``z``, ``z_v``, the source of ``u_{k-1}`` (received,
-        history, held or autonomous) and the mode. Periods must come in order, each once; call it
-        when the sample is in or known to be missing."""
+        """
+        Push period n's readings and return its :class:`~platoon_ros.core.law.Control`.
+
+        Push period n's readings (m, m/s, m/s) and return its
+        :class:`~platoon_ros.core.law.Control`: ``u_k``, ``u_local``, the regulated ``z``, ``z_v``,
+        the source of ``u_{k-1}`` (received, history, held or autonomous) and the mode. Periods
+        must come in order, each once; call it when the sample is in or known to be missing.
+        """
         if self.predecessor is None:
             raise RuntimeError('Follower.control() before the predecessor model is known')
         if self._readings is None:
-            self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m, rel_speed_mps, speed_mps,
-                                                self.history)
-            self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps, self.history)
+            self._readings = MeasurementHistory(self.delay_periods, self.period_s, gap_m,
+                                                rel_speed_mps, speed_mps, self.history)
+            self._history_u = history_control(self.predecessor, rel_speed_mps, speed_mps,
+                                              self.history)
         self._readings.push(gap_m, rel_speed_mps, speed_mps)
         if self.terms.delay_compensation:
             z, z_v = self._readings.regulated()
@@ -229,11 +284,12 @@ class Follower:
         u_prev, source = self._predecessor_control(self.needed_period(n))
         if source == AUTONOMOUS:
             z, z_v = np.float64(gap_m), np.float64(rel_speed_mps)
-            u_local = autonomous_control(z, z_v, speed_mps, self.own, self.predecessor, self.fallback_gains,
-                                         self.terms)
+            u_local = autonomous_control(z, z_v, speed_mps, self.own, self.predecessor,
+                                         self.fallback_gains, self.terms)
             u = u_local
         else:
-            u_local = local_control(z, z_v, speed_mps, self.own, self.predecessor, self.gains, self.terms)
+            u_local = local_control(z, z_v, speed_mps, self.own, self.predecessor, self.gains,
+                                    self.terms)
             u = follower_control(u_prev, u_local, self.terms)
         self.counts[source] += 1
         self._set_mode(n, source)
@@ -243,16 +299,26 @@ class Follower:
         return self.last
 
     def status(self):
-        """The mode, since when and why, the predecessor link's counts and the last control."""
-        problems = () if self.mode == COOPERATIVE else (f'since period {self.mode_since}: {self.mode_reason}',)
+        """
+        Return the mode, since when and why.
+
+        The predecessor link's counts and the last control.
+        """
+        problems = () if self.mode == COOPERATIVE else (
+            f'since period {self.mode_since}: {self.mode_reason}', )
         values = {'controller': 'paper', 'mode': self.mode, 'mode_since_period': self.mode_since,
                   'mode_reason': self.mode_reason, 'mode_changes': self.mode_changes}
         values.update({f'predecessor_{key}': value for key, value in self.counts.items()})
         if self.last is not None:
             last = self.last
-            values.update({'last_period': self._last_period, 'last_u': float(last.u),
-                           'last_u_local': float(last.u_local), 'last_z': float(last.z), 'last_z_v': float(last.z_v),
-                           'last_source': last.source})
+            values.update({
+                'last_period': self._last_period,
+                'last_u': float(last.u),
+                'last_u_local': float(last.u_local),
+                'last_z': float(last.z),
+                'last_z_v': float(last.z_v),
+                'last_source': last.source
+            })
         return LawStatus(self.mode, self.mode_reason, problems, values)
 
     def _predecessor_control(self, needed):
@@ -277,21 +343,26 @@ class Follower:
         if mode == COOPERATIVE:
             reason = f'the predecessor control of period {needed} is in'
         elif mode == HOLDING and held is None:
-            reason = f'no predecessor control received up to period {needed}: holding the history control'
+            reason = (f'no predecessor control received up to period {needed}: holding the '
+                      'history control')
         elif mode == HOLDING:
-            reason = f'no predecessor control for period {needed}: holding that of period {held[0]}'
+            reason = (f'no predecessor control for period {needed}: holding that of period '
+                      f'{held[0]}')
         elif held is None:
             reason = f'no predecessor control received up to period {needed}'
         else:
-            reason = (f'no predecessor control for period {needed}; the newest, of period {held[0]}, is older '
-                      f'than the hold limit of {self.hold_limit_periods} periods')
+            reason = (
+                f'no predecessor control for period {needed}; the newest, of period {held[0]}, is '
+                'older '
+                f'than the hold limit of {self.hold_limit_periods} periods')
         self.mode, self.mode_since, self.mode_reason = mode, n, reason
         self.mode_changes += 1
 
 
 @dataclass(frozen=True)
 class LawConfig:
-    """Everything a follower's law, of any kind, is built from (:func:`follower_law`).
+    """
+    Everything a follower's law, of any kind, is built from (:func:`follower_law`).
 
     :param own: VehicleModel of the follower.
     :param delay_periods: theta in control periods.
@@ -320,5 +391,9 @@ FOLLOWER_LAWS = {'paper': Follower, **COMPARISON_LAWS}
 
 
 def follower_law(config):
-    """The law ``config.controller.law`` of one follower, built from a :class:`LawConfig`."""
+    """
+    Return the law ``config.controller.law`` of one follower.
+
+    Built from a :class:`LawConfig`.
+    """
     return FOLLOWER_LAWS[config.controller.law].build(config)

@@ -1,5 +1,8 @@
-"""One link's messages between receipt and release: the rule of the delay relay
-(platoon_ros.nodes.delay_relay) and of the offline string (platoon_ros.core.network), in one place.
+"""
+One link's messages between receipt and release.
+
+The rule of the delay relay (platoon_ros.nodes.delay_relay) and of the offline string
+(platoon_ros.core.network), in one place.
 
 A :class:`Link` draws the :class:`~platoon_ros.core.delay.Fate` of every message that reaches it
 with a :class:`~platoon_ros.core.delay.LinkModel`, counts it in
@@ -40,16 +43,22 @@ from platoon_ros.core.lane import next_in_lane, predecessor_at
 
 
 def used_in_run(stamp_ns, theta_ns, end_ns):
-    """Whether a follower uses the control stamped ``stamp_ns`` before a run's last sample at
-    ``end_ns``: the law takes ``u_{k-1}(t - theta)``, so at ``stamp + theta``; the last sample
-    computes no control, and a relay that delays by theta still holds those sent in the last
-    theta seconds when the run ends (all times integer ns)."""
+    """
+    Tell whether a follower uses the control stamped ``stamp_ns`` before the run ends.
+
+    The law takes ``u_{k-1}(t - theta)``, so at ``stamp + theta``; the last sample, at
+    ``end_ns``, computes no control, and a relay that delays by theta still holds those sent in
+    the last theta seconds when the run ends (all times integer ns).
+    """
     return stamp_ns + theta_ns < end_ns
 
 
 class Held(NamedTuple):
-    """A copy waiting for its due time; ordered (as a tuple, in the heap) by due time, then stamp,
-    then arrival ``seq``, which is unique, so the later fields are never compared.
+    """
+    A copy waiting for its due time.
+
+    Ordered (as a tuple, in the heap) by due time, then stamp, then arrival ``seq``, which is
+    unique, so the later fields are never compared.
 
     :param due_ns: origin + delay (ns).
     :param stamp_ns: the message's stamp (ns).
@@ -68,7 +77,8 @@ class Held(NamedTuple):
 
 
 class Link:
-    """What a link of either clock shares: fates, statistics and the held copies (module docstring).
+    """
+    What a link of either clock shares: fates, statistics and the held copies (module docstring).
 
     :param config: the link's :class:`~platoon_ros.core.delay.LinkConfig`.
     :param seed: seed of its :class:`~platoon_ros.core.delay.LinkModel`, an int >= 0.
@@ -92,29 +102,37 @@ class Link:
         self._held = []
 
     def _copies(self, stamp_ns: int, origin_ns: int, payload) -> list[Held]:
-        """Draw the fate of a message that reached the link at ``origin_ns`` and count it; the
-        copies that arrive, original first (none if it is lost)."""
+        """
+        Draw the fate of a message that reached the link at ``origin_ns`` and count it.
+
+        The copies that arrive, original first (none if it is lost).
+        """
         if self._first_origin_ns is None:
             self._first_origin_ns = origin_ns
         fate = self.model.draw((origin_ns - self._first_origin_ns) / 1e9)
         self.stats.record_received(fate)
         if fate.lost:
             return []
-        delays_s = (fate.delay_s,) if fate.duplicate_delay_s is None else (fate.delay_s, fate.duplicate_delay_s)
+        delays_s = (fate.delay_s, ) if fate.duplicate_delay_s is None else (fate.delay_s,
+                                                                            fate.duplicate_delay_s)
         copies = []
         for delay_s in delays_s:
             delay_ns = int(round(delay_s * 1e9))
-            copies.append(Held(origin_ns + delay_ns, stamp_ns, next(self._arrivals), origin_ns, delay_ns, payload))
+            copies.append(
+                Held(origin_ns + delay_ns, stamp_ns, next(self._arrivals), origin_ns, delay_ns,
+                     payload))
         return copies
 
     def _release(self, held: Held, release_ns: int, late: bool):
         """Count the release of ``held`` at ``release_ns`` (ns) and return its payload."""
-        self.stats.record_delivery((release_ns - held.origin_ns) / 1e9, held.delay_ns / 1e9, late, held.stamp_ns)
+        self.stats.record_delivery((release_ns - held.origin_ns) / 1e9, held.delay_ns / 1e9, late,
+                                   held.stamp_ns)
         return held.payload
 
 
 class Output(NamedTuple):
-    """What a :class:`LockstepLink` call gives out, to be published in this order.
+    """
+    What a :class:`LockstepLink` call gives out, to be published in this order.
 
     :param released: the payloads released, in release order.
     :param watermarks: the ticks (ns) for which a watermark is due, in tick order.
@@ -125,7 +143,8 @@ class Output(NamedTuple):
 
 
 class LockstepLink(Link):
-    """A link on the sim clock of /clock ticks (module docstring).
+    """
+    A link on the sim clock of /clock ticks (module docstring).
 
     :param config: the link's LinkConfig.
     :param seed: seed of its LinkModel, an int >= 0.
@@ -146,19 +165,27 @@ class LockstepLink(Link):
 
     @property
     def latest_tick_ns(self) -> int | None:
-        """The newest tick (ns), None before the first."""
+        """Return the newest tick (ns), None before the first."""
         return self._latest_tick_ns
 
     def on_input(self, stamp_ns: int, payload) -> Output:
-        """A message stamped ``stamp_ns`` (ns) reaches the link: its fate, then what goes out at
-        once (copies of delay 0, overdue copies) and the watermarks it decides."""
+        """
+        Return a message stamped ``stamp_ns`` (ns) reaches the link.
+
+        Its fate, then what goes out at once (copies of delay 0, overdue copies) and the watermarks
+        it decides.
+        """
         latest, previous = self._latest_tick_ns, self._previous_tick_ns
         released = []
         for held in self._copies(stamp_ns, stamp_ns, payload):
             if held.delay_ns == 0:
-                released.append(self._release(held, held.due_ns if latest is None else max(held.due_ns, latest), False))
+                released.append(
+                    self._release(held,
+                                  held.due_ns if latest is None else max(held.due_ns, latest),
+                                  False))
             elif latest is not None and held.due_ns <= latest:
-                released.append(self._release(held, latest, previous is not None and held.due_ns <= previous))
+                released.append(
+                    self._release(held, latest, previous is not None and held.due_ns <= previous))
             else:
                 heapq.heappush(self._held, held)
         if self._latest_input_ns is None or stamp_ns > self._latest_input_ns:
@@ -166,8 +193,11 @@ class LockstepLink(Link):
         return Output(released, self._watermarks())
 
     def on_tick(self, tick_ns: int) -> Output:
-        """The tick ``tick_ns`` (ns): every held copy due by then, in stamp order, and the
-        watermarks it decides."""
+        """
+        Return the tick ``tick_ns`` (ns).
+
+        Every held copy due by then, in stamp order, and the watermarks it decides.
+        """
         if self._first_tick_ns is None:
             self._first_tick_ns = tick_ns
         self._previous_tick_ns, self._latest_tick_ns = self._latest_tick_ns, tick_ns
@@ -186,14 +216,19 @@ class LockstepLink(Link):
         return super()._release(held, release_ns, late)
 
     def _watermarks(self) -> list[int]:
-        """Decide every tick up to min(latest tick, newest stamp): those at which the message
-        stamped tick - theta has not been released (with theta < 0: every one)."""
+        """
+        Decide every tick up to min(latest tick, newest stamp).
+
+        Those at which the message stamped tick - theta has not been released (with theta < 0:
+        every one).
+        """
         if self._latest_tick_ns is None or self._latest_input_ns is None:
             return []
         if self._decided_ns is None:
             self._decided_ns = self._first_tick_ns - self.period_ns
         until_ns = min(self._latest_tick_ns, self._latest_input_ns)
-        if until_ns <= self._decided_ns:  # half of the calls: a tick before its control, or the converse
+        # half of the calls: a tick before its control, or the converse
+        if until_ns <= self._decided_ns:
             return []
         theta_ns, released, due = self.theta_ns, self._released, []
         for tick_ns in range(self._decided_ns + self.period_ns, until_ns + 1, self.period_ns):
@@ -208,12 +243,18 @@ class LockstepLink(Link):
 
 
 class RealtimeLink(Link):
-    """A link on the wall clock (module docstring); the caller holds a lock around its calls if a
-    delivery thread shares it."""
+    """
+    A link on the wall clock (module docstring).
+
+    The caller holds a lock around its calls if a delivery thread shares it.
+    """
 
     def receive(self, stamp_ns: int, now_ns: int, payload) -> list:
-        """A message stamped ``stamp_ns`` reaches the link at ``now_ns`` (ns, its origin): the
-        payloads released at once (delay 0); the other copies are held."""
+        """
+        Return a message stamped ``stamp_ns`` reaches the link at ``now_ns`` (ns, its origin).
+
+        The payloads released at once (delay 0); the other copies are held.
+        """
         released = []
         for held in self._copies(stamp_ns, now_ns, payload):
             if held.delay_ns == 0:
@@ -227,7 +268,11 @@ class RealtimeLink(Link):
         return self._held[0].due_ns if self._held else None
 
     def release_due(self, now_ns: int) -> list:
-        """The payloads of every held copy due at or before ``now_ns`` (ns), in due-time order."""
+        """
+        Return the payloads of every held copy due at or before ``now_ns`` (ns).
+
+        In due-time order.
+        """
         released = []
         while self._held and self._held[0].due_ns <= now_ns:
             released.append(self._release(heapq.heappop(self._held), now_ns, False))
@@ -235,9 +280,12 @@ class RealtimeLink(Link):
 
 
 class ScheduledInput:
-    """The controls one link carries under lane events: in each period only those of the vehicle the
-    schedule gives (none while the follower is outside the lane), taken in stamp order across the
-    sources; a control that comes before those of earlier periods waits for them.
+    """
+    The controls one link carries under lane events.
+
+    In each period only those of the vehicle the schedule gives (none while the follower is outside
+    the lane), taken in stamp order across the sources; a control that comes before those of
+    earlier periods waits for them.
 
     :param schedule: ``((from_period, source), ...)`` (platoon_ros.core.lane.predecessor_schedules;
         source -1: none).
@@ -252,16 +300,24 @@ class ScheduledInput:
         self._waiting: dict[int, tuple[int, object]] = {}
 
     def retargets_at(self, n: int) -> bool:
-        """Whether the link carries another vehicle's controls from period n on than before it: then
-        what it holds of the old one is dropped before tick n (:meth:`Link.drop_held`), as the
-        offline string does when the follower retargets (platoon_ros.core.network)."""
+        """
+        Whether the link carries another vehicle's controls from period n on than before it.
+
+        Then what it holds of the old one is dropped before tick n (:meth:`Link.drop_held`), as the
+        offline string does when the follower retargets (platoon_ros.core.network).
+        """
         return n > 0 and predecessor_at(self.schedule, n) != predecessor_at(self.schedule, n - 1)
 
     def offer(self, source: int, stamp_ns: int, payload) -> list[tuple[int, object]]:
-        """A control of ``source`` stamped ``stamp_ns`` (ns): the ``(stamp_ns, payload)`` now to be
-        sent into the link, in stamp order (empty if it is not the link's or must wait)."""
+        """
+        Return a control of ``source`` stamped ``stamp_ns`` (ns).
+
+        The ``(stamp_ns, payload)`` now to be sent into the link, in stamp order (empty if it is
+        not the link's or must wait).
+        """
         n = stamp_ns // self.period_ns
-        if predecessor_at(self.schedule, n) != source or self._expected is None or n < self._expected:
+        if predecessor_at(self.schedule,
+                          n) != source or self._expected is None or n < self._expected:
             return []
         self._waiting[n] = (stamp_ns, payload)
         ready = []

@@ -1,5 +1,7 @@
-"""Metrics of a run, from its :class:`~platoon_ros.core.simulator.SimResult`: the offline
-simulator's, a graph run's and a recorded bag's are all
+"""
+Metrics of a run, from its :class:`~platoon_ros.core.simulator.SimResult`.
+
+The offline simulator's, a graph run's and a recorded bag's are all
 :func:`~platoon_ros.core.simulator.result_from_truth` of the run's ground truth.
 
 :func:`summary` gives the keys every run reports (``platoon sim``, ``platoon run``, ``platoon
@@ -32,8 +34,10 @@ def string_stable(gain):
 
 
 def summary(scenario, result):
-    """Summary of a :class:`~platoon_ros.core.simulator.SimResult` as a JSON-ready dict: what
-    ``platoon sim``, ``platoon run`` and ``platoon report`` print, each of
+    """
+    Summary of a :class:`~platoon_ros.core.simulator.SimResult` as a JSON-ready dict.
+
+    What ``platoon sim``, ``platoon run`` and ``platoon report`` print, each of
     :func:`~platoon_ros.core.simulator.result_from_truth` of the run's ground truth.
 
     Keys: ``scenario``, ``mode``, ``vehicles`` (n + 1), ``duration_s`` (simulated), ``theta_s``,
@@ -42,10 +46,10 @@ def summary(scenario, result):
     regulated gap: at or below zero the potential is singular), ``final_gaps_m`` (physical gaps
     ``y_p - y_k`` of followers 1..n to their lane predecessors p), ``final_regulated_gaps_m`` (the
     gaps the laws regulate: ``y_p(t - theta) - y_k(t)`` with delay compensation),
-    ``equilibrium_gap_m``, ``final_rel_speeds_mps``, ``final_speeds_mps``, ``max_abs_rel_speed_mps``,
-    ``saturated`` (indices of vehicles whose command hit an actuator limit while in the lane: the
-    theorems do not hold there). A follower outside the lane at the end has NaN final values
-    (null in JSON); one never in the lane NaN minima.
+    ``equilibrium_gap_m``, ``final_rel_speeds_mps``, ``final_speeds_mps``,
+    ``max_abs_rel_speed_mps``, ``saturated`` (indices of vehicles whose command hit an actuator
+    limit while in the lane: the theorems do not hold there). A follower outside the lane at the
+    end has NaN final values (null in JSON); one never in the lane NaN minima.
     """
     return {
         'scenario': scenario.name,
@@ -75,14 +79,21 @@ def spacing_errors(result, equilibrium_gap_m):
 
 
 def signal_norms(signal, dt_s):
-    """L2 norm (``sqrt(integral e^2 dt)``) and peak norm (``max |e|``) of each column of ``signal``."""
+    """
+    Return the L2 norm and peak norm of each column of ``signal``.
+
+    L2 norm (``sqrt(integral e^2 dt)``) and peak norm (``max |e|``) of each column of ``signal``.
+    """
     signal = np.nan_to_num(signal)
     return np.sqrt(np.sum(np.square(signal), axis=0) * dt_s), np.max(np.abs(signal), axis=0)
 
 
 def string_gains(errors, dt_s, predecessors=None):
-    """String-stability gains per follower k >= 2: ``||e_k|| / ||e_p||`` in the L2 and peak norms,
-    p the vehicle ahead of k: k - 1, or ``predecessors[k - 1]`` (a lane order, -1 outside the lane).
+    """
+    String-stability gains per follower k >= 2.
+
+    ``||e_k|| / ||e_p||`` in the L2 and peak norms, p the vehicle ahead of k: k - 1, or
+    ``predecessors[k - 1]`` (a lane order, -1 outside the lane).
 
     A string is string stable (in that norm) when every gain is at most
     :data:`STRING_STABLE_GAIN`. Returns ``(l2_gains, peak_gains)``, one entry per follower from
@@ -100,7 +111,11 @@ def string_gains(errors, dt_s, predecessors=None):
 
 
 def lane_order(predecessors):
-    """The vehicle indices in lane order, leader first, from each follower's predecessor (-1 outside)."""
+    """
+    Return the vehicle indices in lane order, leader first.
+
+    From each follower's predecessor (-1 outside).
+    """
     order = [0]
     behind = {int(p): k for k, p in enumerate(predecessors, start=1) if p >= 0}
     while order[-1] in behind:
@@ -109,12 +124,20 @@ def lane_order(predecessors):
 
 
 def lyapunov_series(result, scenario):
-    """``L_k(t) = V(||z||_sigma) + z_v^2/2`` (samples x followers) of the regulated measurements."""
-    return local_lyapunov(result.z_reg, result.zv_reg, scenario.gains.sigma, scenario.gains.potential_c)
+    """
+    Return ``L_k(t) = V(||z||_sigma) + z_v^2/2`` of the regulated measurements.
+
+    ``L_k(t) = V(||z||_sigma) + z_v^2/2`` (samples x followers) of the regulated measurements.
+    """
+    return local_lyapunov(result.z_reg, result.zv_reg, scenario.gains.sigma,
+                          scenario.gains.potential_c)
 
 
 def lyapunov_violation_samples(result, scenario, tolerance=LYAPUNOV_TOLERANCE):
-    """Flag the samples (boolean, intervals x followers) where the finite-difference rate of L_k over
+    """
+    Flag the samples where L_k rises faster than Theorem 1 allows.
+
+    Boolean, intervals x followers: where the finite-difference rate of L_k over
     the interval from sample i to i + 1 exceeds Theorem 1's bound ``(alpha_p - beta_k) * z_v^2``
     (p the lane predecessor, z_v at the interval's middle) by more than ``tolerance``.
 
@@ -135,12 +158,20 @@ def lyapunov_violation_samples(result, scenario, tolerance=LYAPUNOV_TOLERANCE):
 
 
 def lyapunov_bound_violations(result, scenario, tolerance=LYAPUNOV_TOLERANCE):
-    """The samples of :func:`lyapunov_violation_samples`, counted per follower."""
+    """
+    Count the samples per follower where ``L_k`` rises faster than Theorem 1's bound.
+
+    The samples of :func:`lyapunov_violation_samples`, counted per follower.
+    """
     return np.sum(lyapunov_violation_samples(result, scenario, tolerance), axis=0)
 
 
 def rms(signal):
-    """Root mean square of each column of ``signal`` over its finite samples (NaN if it has none)."""
+    """
+    Return the root mean square of each column of ``signal`` over its finite samples.
+
+    Root mean square of each column of ``signal`` over its finite samples (NaN if it has none).
+    """
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RuntimeWarning)  # an all-NaN column gives NaN
         return np.sqrt(np.nanmean(np.square(np.asarray(signal, dtype=float)), axis=0))
@@ -154,18 +185,22 @@ def peak(signal):
 
 
 def follower_metrics(result, scenario):
-    """Per-follower metrics of a run sampled every control period, as a JSON-ready dict.
+    """
+    Per-follower metrics of a run sampled every control period, as a JSON-ready dict.
 
     Lists run over followers 1..n unless said otherwise:
 
     - ``spacing_error_rms_m``, ``spacing_error_max_m``: RMS and ``max |e_k|`` of the spacing error
-      ``e_k = z_reg - delta`` (:func:`spacing_errors`: the regulated gap minus the equilibrium gap).
-    - ``rel_speed_rms_mps``, ``rel_speed_max_mps``: the same of the relative speed ``v_{k-1} - v_k``.
+      ``e_k = z_reg - delta`` (:func:`spacing_errors`: the regulated gap minus the equilibrium
+      gap).
+    - ``rel_speed_rms_mps``, ``rel_speed_max_mps``: the same of the relative speed ``v_{k-1} -
+      v_k``.
     - ``local_control_rms_mps2``, ``local_control_max_mps2``: the same of ``u_k^l``.
     - ``spacing_error_l2``, ``spacing_error_peak_m``: the norms of :func:`signal_norms` (L2 in
       m s^(1/2)).
     - ``string_gain_l2``, ``string_gain_peak``: :func:`string_gains`, followers 2..n (each against
-      its lane predecessor at the end of the run; at most 1 everywhere is string stable in that norm).
+      its lane predecessor at the end of the run; at most 1 everywhere is string stable in that
+      norm).
     - ``head_to_tail_l2``, ``head_to_tail_peak``: the last follower's norm over the first's (in the
       lane order at the end of the run).
     - ``lyapunov_bound_violations``: :func:`lyapunov_bound_violations`, samples per follower;
@@ -185,7 +220,8 @@ def follower_metrics(result, scenario):
     if len(order) > 1:
         first, last = order[1] - 1, order[-1] - 1
         with np.errstate(divide='ignore', invalid='ignore'):
-            head_to_tail_l2, head_to_tail_peak = l2[last] / l2[first], peak_norm[last] / peak_norm[first]
+            head_to_tail_l2, head_to_tail_peak = l2[last] / l2[first], peak_norm[last] / peak_norm[
+                first]
     return {
         'spacing_error_rms_m': _floats(rms(errors)),
         'spacing_error_max_m': _floats(peak(errors)),
@@ -211,7 +247,7 @@ def _floats(values):
 
 
 def _nanmin(values):
-    """The smallest finite entry of ``values`` as a float (NaN if there is none)."""
+    """Return the smallest finite entry of ``values`` as a float (NaN if there is none)."""
     finite = np.asarray(values, dtype=float)
     finite = finite[np.isfinite(finite)]
     return float(finite.min()) if finite.size else float('nan')

@@ -1,4 +1,5 @@
-"""Offline simulation of a whole string in one process: the oracle the distributed run must match.
+"""
+Offline simulation of a whole string in one process: the oracle the distributed run must match.
 
 Two modes:
 
@@ -18,11 +19,10 @@ continuous (:func:`simulate_continuous`)
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-
 from platoon_ros.core.baselines import BaselineString
 from platoon_ros.core.controller import local_control, string_controls
 from platoon_ros.core.lane import MERGE, predecessor_schedules
-from platoon_ros.core.measurements import MeasurementHistory, history_control
+from platoon_ros.core.measurements import history_control, MeasurementHistory
 from platoon_ros.core.network import LinkedString
 from platoon_ros.core.plant import acceleration
 from platoon_ros.core.vehicle_model import VehicleModel
@@ -31,18 +31,23 @@ from platoon_ros.core.world import World
 
 @dataclass
 class SimResult:
-    """A run's ground truth and every quantity its summary is computed from (:func:`result_from_truth`).
+    """
+    A run's ground truth and every quantity its summary is computed from.
+
+    A run's ground truth and every quantity its summary is computed from
+    (:func:`result_from_truth`).
 
     Time series, one row per kept sample: ``t`` (s); ``y`` positions (m), ``v`` speeds (m/s) and
     ``u`` commanded controls (m/s^2, before the actuator limits; not applied at the run's last
     sample nor while a vehicle is outside the lane) of every vehicle, leader first; per follower
     1..n, to its lane predecessor ``predecessors`` (vehicle index, -1 while outside the lane, where
-    the follower's entries are NaN): ``gaps_m`` the physical gap (m), ``rel_speeds_mps`` the relative speed (m/s),
-    ``z_reg``, ``zv_reg`` the regulated gap (m) and relative speed (m/s) and ``u_local`` the local
-    control ``u_k^l`` (m/s^2). Statistics over every period of the run: ``min_gaps_m`` (physical)
-    and ``min_regulated_gaps_m`` (what the potential sees: at or below zero it is singular) per
-    follower, ``max_abs_rel_speed_mps``, ``saturated`` per vehicle, ``collision`` with its time and
-    follower. ``extra``: what only the offline simulator knows (link sources, follower modes).
+    the follower's entries are NaN): ``gaps_m`` the physical gap (m), ``rel_speeds_mps`` the
+    relative speed (m/s), ``z_reg``, ``zv_reg`` the regulated gap (m) and relative speed (m/s) and
+    ``u_local`` the local control ``u_k^l`` (m/s^2). Statistics over every period of the run:
+    ``min_gaps_m`` (physical) and ``min_regulated_gaps_m`` (what the potential sees: at or below
+    zero it is singular) per follower, ``max_abs_rel_speed_mps``, ``saturated`` per vehicle,
+    ``collision`` with its time and follower. ``extra``: what only the offline simulator knows
+    (link sources, follower modes).
     """
 
     mode: str
@@ -66,10 +71,15 @@ class SimResult:
     extra: dict = field(default_factory=dict)
 
     #: The per-sample fields (thinned by :meth:`every_nth`).
-    SERIES = ('t', 'y', 'v', 'u', 'gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg', 'zv_reg')
+    SERIES = ('t', 'y', 'v', 'u', 'gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg',
+              'zv_reg')
 
     def every_nth(self, n):
-        """This result with its time series at samples 0, n, 2n, ... and the last (statistics unchanged)."""
+        """
+        Return this result with its time series at samples 0, n, 2n.
+
+        ... and the last (statistics unchanged).
+        """
         if n == 1:
             return self
         rows = kept_rows(len(self.t), n)
@@ -77,13 +87,17 @@ class SimResult:
 
 
 def kept_rows(count, every):
-    """Indices of the rows a series of ``count`` rows keeps when it keeps every ``every``-th: 0,
-    every, 2 every, ... and the last."""
+    """
+    Return the indices of the rows a series of ``count`` rows keeps, keeping every ``every``-th.
+
+    0, every, 2 every, ... and the last.
+    """
     return np.unique(np.append(np.arange(0, count, every), count - 1))
 
 
 class SampledDataLoop:
-    """One control period at a time of the sampled-data closed loop (the ROS graph's arithmetic).
+    """
+    One control period at a time of the sampled-data closed loop (the ROS graph's arithmetic).
 
     :meth:`controls` reads the sensors and computes every vehicle's control for the current
     period; :meth:`advance` steps the :class:`~platoon_ros.core.world.World` (the plant node's
@@ -97,17 +111,20 @@ class SampledDataLoop:
         m = scenario.delay_periods
         gaps, rel, speeds = self.world.readings()
         self._first_reading = (gaps, rel, speeds)
-        self.history = MeasurementHistory(m, scenario.control_period_s, gaps, rel, speeds[1:], scenario.history)
+        self.history = MeasurementHistory(m, scenario.control_period_s, gaps, rel, speeds[1:],
+                                          scenario.history)
         self._u_history = np.zeros((m + 1, scenario.n_vehicles))
-        self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:], scenario.history)
+        self._u_history[:, :-1] = history_control(self.predecessor, rel, speeds[1:],
+                                                  scenario.history)
         self.network = None
-        if scenario.controller.law == 'paper' and (self.world.lane is not None
-                                                   or not scenario.links.always_within(scenario.theta_s)):
+        if scenario.controller.law == 'paper' and (
+                self.world.lane is not None or not scenario.links.always_within(scenario.theta_s)):
             self.network = LinkedString(scenario)
         self.baseline = None
         if scenario.controller.law != 'paper':
-            self.baseline = BaselineString(scenario.controller, scenario.model, m, scenario.control_period_s,
-                                           scenario.history, rel, speeds[1:], scenario.initial_speeds_mps[0])
+            self.baseline = BaselineString(scenario.controller, scenario.model, m,
+                                           scenario.control_period_s, scenario.history, rel,
+                                           speeds[1:], scenario.initial_speeds_mps[0])
 
     @property
     def period(self):
@@ -129,11 +146,12 @@ class SampledDataLoop:
             gaps, rel, speeds = self.world.readings()
         self.history.push(gaps, rel, speeds[1:])
         if self.baseline is not None:
-            u, accel = self.baseline.controls(self.period, self.history, sc.leader.control(self.t_s), speeds[0])
+            u, accel = self.baseline.controls(self.period, self.history,
+                                              sc.leader.control(self.t_s), speeds[0])
             return u, accel, gaps, rel
         if self.network is not None:
-            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel, speeds,
-                                         self.world.lane)
+            return self.network.controls(self.period, sc.leader.control(self.t_s), gaps, rel,
+                                         speeds, self.world.lane)
         if sc.terms.delay_compensation:
             z, z_v = self.history.regulated()
         else:
@@ -144,47 +162,64 @@ class SampledDataLoop:
         if m == 0:
             u = string_controls(u_leader, u_local, None, sc.terms)
         else:
-            # u_{k-1}(t - theta): the ring slot of period n - m; before t = theta the history control.
+            # u_{k-1}(t - theta): the ring slot of period n - m; before t = theta the history
+            # control.
             delayed = self._u_history[(self.period - m) % (m + 1)][:-1]
             u = string_controls(u_leader, u_local, delayed, sc.terms)
             self._u_history[self.period % (m + 1)] = u
         return u, u_local, z, z_v
 
     def advance(self, u):
-        """Step the world (platoon_ros.core.world.World.step: actuator limits, saturation, one period,
-        lane events) with the controls ``u`` and retarget the followers the lane events reconfigure."""
+        """
+        Step the world with the controls ``u`` and retarget the followers.
+
+        Step the world (platoon_ros.core.world.World.step: actuator limits, saturation, one period,
+        lane events) with the controls ``u`` and retarget the followers the lane events
+        reconfigure.
+        """
         _, events = self.world.step(u)
         if events:
             self._retarget(events)
 
     def _retarget(self, events):
-        """Retarget the followers whose predecessor the lane events of the new period change
-        (platoon_ros.core.lane), and check that each starts with a positive regulated gap."""
+        """
+        Retarget the followers whose predecessor the lane events change.
+
+        Retarget the followers whose predecessor the lane events of the new period change
+        (platoon_ros.core.lane), and check that each starts with a positive regulated gap.
+        """
         world, sc = self.world, self.scenario
         plant, n = world.plant, world.period
         for i, event, follower in events:
             k = event.vehicle
             if event.kind == MERGE:
-                self.network.retarget(n, k, event.behind, f'merged behind vehicle {event.behind} at period {n}')
+                self.network.retarget(n, k, event.behind,
+                                      f'merged behind vehicle {event.behind} at period {n}')
                 self.network.retarget(n, follower, k, f'vehicle {k} merged ahead at period {n}')
                 check = (k, follower)
             elif follower is not None:
                 ahead = world.lane.predecessors()[follower - 1]
-                self.network.retarget(n, follower, ahead, f'vehicle {k} left at period {n}: following vehicle {ahead}')
+                self.network.retarget(
+                    n, follower, ahead,
+                    f'vehicle {k} left at period {n}: following vehicle {ahead}')
                 check = (follower,)
             else:
                 check = ()
             gaps = world.true_gaps_m
             for j in check:
-                regulated = gaps[j - 1] - sc.theta_s * plant.v[j] if sc.delay_periods and sc.terms.delay_compensation \
-                    else gaps[j - 1]
+                regulated = gaps[j - 1] - sc.theta_s * plant.v[j] \
+                    if sc.delay_periods and sc.terms.delay_compensation else gaps[j - 1]
                 if not regulated > 0.0:
-                    raise ValueError(f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start with a '
-                                     f'regulated gap of {regulated:.6g} m, at or below the potential\'s singularity')
+                    raise ValueError(
+                        f'{sc.name}: events[{i}]: at {event.at_s:g} s vehicle {j} would start '
+                        f"with a regulated gap of {regulated:.6g} m, at or below the potential's "
+                        'singularity'
+                    )
 
 
 def simulate_sampled(scenario, record_every=1, progress=False):
-    """Run the sampled-data closed loop for ``scenario.duration_s``; returns a :class:`SimResult`.
+    """
+    Run the sampled-data closed loop for ``scenario.duration_s``; returns a :class:`SimResult`.
 
     The loop logs the ground truth of every period (t, y, v and the commanded u, as the plant node
     does) and stops at the end or at a collision; the result and every statistic are
@@ -215,12 +250,17 @@ def simulate_sampled(scenario, record_every=1, progress=False):
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
     if world.lane is not None:
-        result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes) for f in loop.network.followers]
+        result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes)
+                                 for f in loop.network.followers]
     return result
 
 
 def continuous_rhs(scenario):
-    """Right-hand side ``d[y, v]/dt`` of the delay-free continuous-time closed loop (eq. oursbis)."""
+    """
+    Return ``d[y, v]/dt`` of the delay-free continuous-time closed loop.
+
+    Right-hand side ``d[y, v]/dt`` of the delay-free continuous-time closed loop (eq. oursbis).
+    """
     own, predecessor = scenario.follower_models()
     nv = scenario.n_vehicles
 
@@ -234,27 +274,34 @@ def continuous_rhs(scenario):
         y, v = state[:nv], state[nv:]
         u, _ = controls(t, y, v)
         applied = scenario.limits.clip(u)
-        return np.concatenate((v, acceleration(v, applied, scenario.model, scenario.limits.allow_reverse)))
+        return np.concatenate(
+            (v, acceleration(v, applied, scenario.model, scenario.limits.allow_reverse)))
 
     return rhs, controls
 
 
 def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, progress=False):
-    """Integrate the delay-free continuous-time closed loop with scipy's LSODA (adaptive, stiff-aware).
+    """
+    Integrate the delay-free continuous-time closed loop with scipy's LSODA.
+
+    Integrate the delay-free continuous-time closed loop with scipy's LSODA (adaptive,
+    stiff-aware).
 
     :param sample_period_s: spacing of the returned samples (s); the control period by default.
     :param rtol, atol: solver tolerances (relative, absolute in m and m/s).
-    :param progress: show a progress bar (tqdm) on stderr.
-    Raises ``ValueError`` for a scenario with theta > 0 or sensor noise (use the sampled-data mode).
+    :param progress: show a progress bar (tqdm) on stderr. Raises ``ValueError`` for a scenario
+    with theta > 0 or sensor noise (use the sampled-data mode).
     """
     from scipy.integrate import solve_ivp
 
     if scenario.theta_s > 0.0:
-        raise ValueError(f'{scenario.name}: theta_s: the continuous mode is delay-free; got theta_s = '
-                         f'{scenario.theta_s} s (use the sampled-data mode for delays)')
+        raise ValueError(
+            f'{scenario.name}: theta_s: the continuous mode is delay-free; got theta_s = '
+            f'{scenario.theta_s} s (use the sampled-data mode for delays)')
     if scenario.sensors.enabled:
-        raise ValueError(f'{scenario.name}: sensors: the continuous mode has no sensor noise (use the '
-                         f'sampled-data mode)')
+        raise ValueError(
+            f'{scenario.name}: sensors: the continuous mode has no sensor noise (use the '
+            f'sampled-data mode)')
     rhs, controls = continuous_rhs(scenario)
     nv = scenario.n_vehicles
     dt = sample_period_s or scenario.control_period_s
@@ -272,10 +319,11 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     edges = np.linspace(0, n_samples - 1, min(n_samples, 200) + 1).astype(int)
     for a, b in zip(edges[:-1], edges[1:]):
         grid = t_eval[a:b + 1] if not chunks else t_eval[a + 1:b + 1]
-        sol = solve_ivp(rhs, (t0, t_eval[b]), state0, method='LSODA', t_eval=grid, rtol=rtol, atol=atol,
-                        events=collision)
+        sol = solve_ivp(rhs, (t0, t_eval[b]), state0, method='LSODA', t_eval=grid, rtol=rtol,
+                        atol=atol, events=collision)
         if sol.status < 0:
-            raise RuntimeError(f'{scenario.name}: the continuous integration failed: {sol.message}')
+            raise RuntimeError(
+                f'{scenario.name}: the continuous integration failed: {sol.message}')
         chunks.append(sol.y.T)
         state0, t0 = sol.y[:, -1], t_eval[b]
         if bar is not None:
@@ -299,8 +347,8 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     rel = v[:, :-1] - v[:, 1:]
     saturated = np.any(scenario.limits.saturated(u), axis=0)
     predecessors = np.broadcast_to(np.arange(nv - 1), gaps.shape)
-    result = SimResult('continuous', t, y, v, u, gaps, rel, predecessors, u_local, gaps, rel, gaps.min(axis=0),
-                       gaps.min(axis=0), float(np.max(np.abs(rel))), saturated)
+    result = SimResult('continuous', t, y, v, u, gaps, rel, predecessors, u_local, gaps, rel,
+                       gaps.min(axis=0), gaps.min(axis=0), float(np.max(np.abs(rel))), saturated)
     if t_hit is not None:
         result.collision, result.collision_time_s = True, t_hit
         result.collision_follower = int(np.argmin(gaps[-1])) + 1
@@ -315,14 +363,18 @@ def _progress(total, enabled, name):
 
 
 def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
-    """A :class:`SimResult` from a ground-truth log: the one computation behind every summary key of
-    ``platoon sim``, ``platoon run`` and ``platoon report``.
+    """
+    Return a :class:`SimResult` from a ground-truth log.
+
+    The one computation behind every summary key of ``platoon sim``, ``platoon run`` and ``platoon
+    report``.
 
     :param t: time (s) of every control period from 0, in order; the last row is the end of the run
         (the duration or a collision): its control is not applied and is ignored.
     :param y, v: positions (m) and speeds (m/s) of every vehicle at each row, leader first.
-    :param u: the control each vehicle commanded at each row (m/s^2, before the actuator limits; NaN
-        where there is none); ignored while the vehicle is outside the lane and at the last row.
+    :param u: the control each vehicle commanded at each row (m/s^2, before the actuator limits;
+        NaN where there is none); ignored while the vehicle is outside the lane and at the last
+        row.
     :param mode: the result's ``mode`` label.
     :param keep_every: keep every k-th row and the last in the result's time series (the statistics
         use every row).
@@ -347,7 +399,10 @@ def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
     rows, nf = len(t), scenario.n_followers
     schedules = predecessor_schedules(scenario.n_vehicles, scenario.outside, scenario.events)
     kept = kept_rows(rows, keep_every)
-    series = {name: [] for name in ('gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg', 'zv_reg')}
+    series = {
+        name: []
+        for name in ('gaps_m', 'rel_speeds_mps', 'predecessors', 'u_local', 'z_reg', 'zv_reg')
+    }
     min_gaps, min_regulated = np.full(nf, np.nan), np.full(nf, np.nan)
     max_rel, saturated, hit = np.nan, np.zeros(scenario.n_vehicles, dtype=bool), None
     # In blocks of rows, so that a long run's temporaries stay small.
@@ -367,11 +422,13 @@ def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
         for name, values in series.items():
             values.append(block[name][rows_kept])
     series = {name: np.concatenate(values) for name, values in series.items()}
-    result = SimResult(mode, t[kept], y[kept], v[kept], u[kept], series['gaps_m'], series['rel_speeds_mps'],
-                       series['predecessors'], series['u_local'], series['z_reg'], series['zv_reg'], min_gaps,
-                       min_regulated, float(max_rel), saturated)
+    result = SimResult(mode, t[kept], y[kept], v[kept], u[kept], series['gaps_m'],
+                       series['rel_speeds_mps'], series['predecessors'], series['u_local'],
+                       series['z_reg'], series['zv_reg'], min_gaps, min_regulated, float(max_rel),
+                       saturated)
     if hit is not None:
-        result.collision, result.collision_time_s, result.collision_follower = True, float(t[hit[0]]), hit[1]
+        result.collision, result.collision_time_s, result.collision_follower = True, float(
+            t[hit[0]]), hit[1]
     return result
 
 
@@ -380,8 +437,13 @@ TRUTH_BLOCK_ROWS = 4096
 
 
 def _truth_block(scenario, schedules, y, v, u, a, b, rows):
-    """The per-row quantities of :func:`result_from_truth` for rows a..b-1 of a log of ``rows`` rows
-    (``saturated``: per vehicle, whether a command in these rows lay outside the limits in the lane)."""
+    """
+    Return the per-row quantities of :func:`result_from_truth` for rows a..b-1.
+
+    The per-row quantities of :func:`result_from_truth` for rows a..b-1 of a log of ``rows`` rows
+    (``saturated``: per vehicle, whether a command in these rows lay outside the limits in the
+    lane).
+    """
     nf, m, dt = scenario.n_followers, scenario.delay_periods, scenario.control_period_s
     n = np.arange(a, b)[:, None]
     pred = np.full((b - a, nf), -1, dtype=int)
@@ -398,8 +460,8 @@ def _truth_block(scenario, schedules, y, v, u, a, b, rows):
     y_k, v_k = y[a:b, 1:], v[a:b, 1:]
     gaps = np.where(inside, y[n, p] - y_k, np.nan)
     rel = np.where(inside, v[n, p] - v_k, np.nan)
-    # The predecessor m periods back (from o on p was k's predecessor, so in the lane: u_p(n - m) was
-    # applied, but at the last row) ...
+    # The predecessor m periods back (from o on p was k's predecessor, so in the lane: u_p(n - m)
+    # was applied, but at the last row) ...
     back = n - m
     j = np.maximum(back, 0)
     y_delayed, v_delayed, u_delayed = y[j, p], v[j, p], u[j, p]
@@ -408,14 +470,16 @@ def _truth_block(scenario, schedules, y, v, u, a, b, rows):
     before = back < origin
     early = np.flatnonzero(before.any(axis=1))
     if len(early):
-        o, q, kk, ahead = origin[early], p[early], np.broadcast_to(k, (len(early), nf)), before[early]
+        o, q, kk, ahead = origin[early], p[early], np.broadcast_to(k,
+                                                                   (len(early), nf)), before[early]
         moving = (o > 0) | (scenario.history == 'moving')
         y_o, v_o, v_ko = y[o, q], v[o, q], v[o, kk]
         tau_s = (back[early] - o) * dt
         predecessor = VehicleModel(scenario.model.gamma[q], scenario.model.drag[q])
         u_history = np.where(moving, history_control(predecessor, v_o - v_ko, v_ko, 'moving'),
                              history_control(predecessor, v_o - v_ko, v_ko, 'frozen'))
-        y_delayed[early] = np.where(ahead, y_o + np.where(moving, v_o * tau_s, 0.0), y_delayed[early])
+        y_delayed[early] = np.where(ahead, y_o + np.where(moving, v_o * tau_s, 0.0),
+                                    y_delayed[early])
         v_delayed[early] = np.where(ahead, v_o, v_delayed[early])
         u_delayed[early] = np.where(ahead, u_history, u_delayed[early])
     paper = scenario.controller.law == 'paper'
@@ -424,7 +488,15 @@ def _truth_block(scenario, schedules, y, v, u, a, b, rows):
         zv_reg = np.where(inside, v_delayed - v_k, np.nan)
     else:
         z_reg, zv_reg = gaps, rel
-    u_local = applied[:, 1:] - u_delayed if paper and scenario.terms.feedforward else applied[:, 1:]
+    u_local = applied[:, 1:] - u_delayed if paper and scenario.terms.feedforward else applied[:,
+                                                                                              1:]
     saturated = np.any(scenario.limits.saturated(applied), axis=0)
-    return {'gaps_m': gaps, 'rel_speeds_mps': rel, 'predecessors': pred, 'u_local': u_local, 'z_reg': z_reg,
-            'zv_reg': zv_reg, 'saturated': saturated}
+    return {
+        'gaps_m': gaps,
+        'rel_speeds_mps': rel,
+        'predecessors': pred,
+        'u_local': u_local,
+        'z_reg': z_reg,
+        'zv_reg': zv_reg,
+        'saturated': saturated
+    }

@@ -1,6 +1,8 @@
-"""The physical world of a run, one control period at a time: the plant (platoon_ros.core.plant),
-the lane with its events (platoon_ros.core.lane), the sensors (platoon_ros.core.sensors), the
-actuator saturation and collisions.
+"""
+The physical world of a run, one control period at a time.
+
+The plant (platoon_ros.core.plant), the lane with its events (platoon_ros.core.lane), the sensors
+(platoon_ros.core.sensors), the actuator saturation and collisions.
 
 The plant node and the offline simulator (platoon_ros.core.simulator.SampledDataLoop) both step a
 :class:`World`, so the plant's rule is written once. Per period ``n`` it gives
@@ -22,8 +24,7 @@ erase an earlier saturation.
 from typing import NamedTuple
 
 import numpy as np
-
-from platoon_ros.core.lane import Lane, apply_events, true_readings
+from platoon_ros.core.lane import apply_events, Lane, true_readings
 from platoon_ros.core.plant import Plant
 from platoon_ros.core.sensors import SensorNoise, Sensors
 
@@ -38,9 +39,11 @@ class Collision(NamedTuple):
 class World:
     """Plant, lane, sensors, saturation and collision detection of a run, period by period."""
 
-    def __init__(self, y0_m, v0_mps, model, limits, period_s, substeps=1, actuation_lag_s=0.0, noise=SensorNoise(),
-                 seed=0, lane=None, keep_truth=False):
+    def __init__(self, y0_m, v0_mps, model, limits, period_s, substeps=1, actuation_lag_s=0.0,
+                 noise=SensorNoise(), seed=0, lane=None, keep_truth=False):
         """
+        Create the world.
+
         :param y0_m: initial positions (m), leader first.
         :param v0_mps: initial speeds (m/s).
         :param model: VehicleModel with one gamma and drag per vehicle.
@@ -69,11 +72,12 @@ class World:
 
     @classmethod
     def from_scenario(cls, scenario, keep_truth=False):
-        """The world of ``scenario`` at t = 0 (platoon_ros.core.scenario.Scenario)."""
-        lane = Lane(scenario.n_vehicles, scenario.outside, scenario.events) if scenario.has_lane_events else None
-        return cls(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model, scenario.limits,
-                   scenario.control_period_s, scenario.integration_substeps, scenario.actuation_lag_s,
-                   scenario.sensors, scenario.seed, lane, keep_truth)
+        """Return the world of ``scenario`` at t = 0 (platoon_ros.core.scenario.Scenario)."""
+        lane = Lane(scenario.n_vehicles, scenario.outside,
+                    scenario.events) if scenario.has_lane_events else None
+        return cls(scenario.initial_positions_m(), scenario.initial_speeds_mps, scenario.model,
+                   scenario.limits, scenario.control_period_s, scenario.integration_substeps,
+                   scenario.actuation_lag_s, scenario.sensors, scenario.seed, lane, keep_truth)
 
     @property
     def t_s(self):
@@ -82,19 +86,30 @@ class World:
 
     @property
     def in_lane(self):
-        """Mask of the vehicles in the lane this period, leader first: those whose controls it needs
-        and that get readings (every vehicle without a lane)."""
+        """
+        Mask of the vehicles in the lane this period, leader first.
+
+        Those whose controls it needs and that get readings (every vehicle without a lane).
+        """
         return self._everyone if self._moving is None else self._moving
 
     def readings(self):
-        """The sensor readings of the current period, ``(gaps, rel_speeds, speeds)`` (m, m/s, m/s):
-        followers 1..n to their lane predecessors (NaN outside the lane), every vehicle's speed.
-        Draws the period's noise: call it once per period."""
+        """
+        Return the sensor readings of the current period.
+
+        ``(gaps, rel_speeds, speeds)`` (m, m/s, m/s): followers 1..n to their lane predecessors
+        (NaN outside the lane), every vehicle's speed. Draws the period's noise: call it once per
+        period.
+        """
         return self.sensors.read(self.true_gaps_m, self.true_rel_speeds_mps, self.plant.v)
 
     def controls(self, received):
-        """The control vector of the current period (m/s^2) from ``received`` (vehicle -> control)
-        once it holds every vehicle in the lane, 0 for the others; None while one is missing."""
+        """
+        Return the control vector of the current period (m/s^2), or None.
+
+        The control vector of the current period (m/s^2) from ``received`` (vehicle -> control)
+        once it holds every vehicle in the lane, 0 for the others; None while one is missing.
+        """
         inside = self.in_lane
         if len(received) < np.count_nonzero(inside):
             return None
@@ -105,11 +120,15 @@ class World:
         return u
 
     def step(self, u):
-        """Apply the commanded controls ``u`` (m/s^2, every vehicle) through the actuator limits and
-        integrate one period; then apply the lane events of the new period and look for a collision.
+        """
+        Apply the commanded controls ``u`` and integrate one period.
 
-        :returns: ``(applied, events)``: the applied controls (m/s^2) and the lane events of the new
-            period as :meth:`~platoon_ros.core.lane.Lane.due` gives them.
+        Apply the commanded controls ``u`` (m/s^2, every vehicle) through the actuator limits and
+        integrate one period; then apply the lane events of the new period and look for a
+        collision.
+
+        :returns: ``(applied, events)``: the applied controls (m/s^2) and the lane events of the
+            new period as :meth:`~platoon_ros.core.lane.Lane.due` gives them.
         """
         applied, saturated = self.plant.apply_limits(u)
         self.saturated |= saturated if self._moving is None else saturated & self._moving
@@ -126,9 +145,14 @@ class World:
         return applied, events
 
     def _update(self):
-        """True readings of the current period and the collision check (a gap <= 0 in the lane)."""
+        """
+        Compute the true readings of the current period and check for a collision.
+
+        True readings of the current period and the collision check (a gap <= 0 in the lane).
+        """
         self.true_gaps_m, self.true_rel_speeds_mps = true_readings(self.plant, self.lane)
-        if self.collision is None and np.fmin.reduce(self.true_gaps_m) <= 0.0:  # NaN: outside the lane
+        # NaN: outside the lane
+        if self.collision is None and np.fmin.reduce(self.true_gaps_m) <= 0.0:
             self.collision = Collision(self.t_s, int(np.nanargmin(self.true_gaps_m)) + 1)
 
     def _record(self, u, applied):
@@ -140,9 +164,12 @@ class World:
         truth['u_applied'].append(applied)
 
     def truth(self):
-        """The ground truth kept so far (``keep_truth``), with the current state as its last row
-        (controls NaN: the run ends here): ``t`` (s), ``y`` (m), ``v`` (m/s), ``u`` commanded and
-        ``u_applied`` (m/s^2), one row per period, as arrays."""
+        """
+        Return the ground truth kept so far (``keep_truth``).
+
+        With the current state as its last row (controls NaN: the run ends here): ``t`` (s), ``y``
+        (m), ``v`` (m/s), ``u`` commanded and ``u_applied`` (m/s^2), one row per period, as arrays.
+        """
         n = self.plant.y.shape[0]
         rows = {key: list(values) for key, values in self._truth.items()}
         rows['t'].append(self.t_s)

@@ -1,8 +1,11 @@
-"""plant: the physical world of the platoon. It steps the core's World (platoon_ros.core.world, the
-offline simulator's too: the RK4 plant, the actuator limits and saturation, the lane and its
-events, the seeded sensor model, collisions) with each vehicle's latest control, publishes every
-vehicle's readings (speedometer, and the follower's LIDAR gap and relative speed) and the ground
-truth, and ends the run at its duration or at a collision (gap <= 0).
+"""
+plant: the physical world of the platoon.
+
+It steps the core's World (platoon_ros.core.world, the offline simulator's too: the RK4 plant, the
+actuator limits and saturation, the lane and its events, the seeded sensor model, collisions) with
+each vehicle's latest control, publishes every vehicle's readings (speedometer, and the follower's
+LIDAR gap and relative speed) and the ground truth, and ends the run at its duration or at a
+collision (gap <= 0).
 
 lockstep (sim time)
     The plant owns /clock. For period n it publishes /clock = t_n, the readings and the ground
@@ -30,12 +33,12 @@ the core plant's first-order lag, as in the offline simulator.
 
 Watchdog (the rule is platoon_ros.core.watchdog's). In realtime a vehicle whose newest control is
 more than ``watchdog_s`` older than the period (by its stamp) is *silent*: its node died, hangs or
-lost its link. The plant then applies ``fail_safe_mps2`` to it (its own emergency controller braking
-it, with no reverse) until a fresh control comes, logs both changes and lists the silent vehicles on its /diagnostics status
-(``platoon/plant``, every ``diagnostics_period_s`` and at each change); the run goes on. In
-lockstep the plant waits for every control, so a silent vehicle stops the run: after
-``lockstep_timeout_s`` of wall time without the controls of the current period the plant ends the
-run with an error that names the vehicles it waits for, and exits with status 3.
+lost its link. The plant then applies ``fail_safe_mps2`` to it (its own emergency controller
+braking it, with no reverse) until a fresh control comes, logs both changes and lists the silent
+vehicles on its /diagnostics status (``platoon/plant``, every ``diagnostics_period_s`` and at each
+change); the run goes on. In lockstep the plant waits for every control, so a silent vehicle stops
+the run: after ``lockstep_timeout_s`` of wall time without the controls of the current period the
+plant ends the run with an error that names the vehicles it waits for, and exits with status 3.
 
 The run starts once every vehicle subscribes to its readings (and ``clock_subscribers`` nodes to
 /clock, and ``recorders`` nodes, named ``recorder...``, to every platoon topic that has publishers
@@ -55,26 +58,19 @@ Before the start the plant also waits until it has heard its run on /platoon/run
 topics exist), so that a node slow to start delays the run instead of missing its first periods.
 """
 import math
+from pathlib import Path
 import re
 import sys
 import time
-from pathlib import Path
 
-import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.serialization import serialize_message
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, Range
-
+import numpy as np
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import type_name
 from platoon_ros.bag.writer import BagWriter
 from platoon_ros.core.fields import key, settings
-from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
+from platoon_ros.core.lane import Lane, LaneEvent, LEAVE, MERGE
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.scenario import PlantSettings
 from platoon_ros.core.scene import scene, status_mode, vehicle_states
@@ -87,8 +83,14 @@ from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.markers import SceneMarkers
 from platoon_ros.nodes.membership import RunMembership
-from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
+from platoon_ros.nodes.parameters import declare, ParameterError, read_settings
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, Range
 
 # How often the plant checks, before the start, whether every subscriber is there (s, wall).
 READY_POLL_S = 0.05
@@ -108,8 +110,9 @@ class PlantNode(Node):
         super().__init__('plant', **node_options)
         self._read_parameters()
         if self.output_path and Path(self.output_path).exists():
-            raise ParameterError(self.get_name(), 'output_path', f'{self.output_path} already exists; expected a '
-                                 'new bag directory')
+            raise ParameterError(
+                self.get_name(), 'output_path', f'{self.output_path} already exists; expected a '
+                'new bag directory')
         self.membership = RunMembership(self)
         self._ready = self.membership.ready_nodes()
         self._waiting_logged_s = time.monotonic()
@@ -119,30 +122,46 @@ class PlantNode(Node):
         self.t0_ns = None
         self._controls = {}
         self._latest = np.zeros(n)          # applied controls of the last period (m/s^2)
-        self._commanded = np.full(n, np.nan)  # commanded controls of the last period (m/s^2), for the ground truth
+        # commanded controls of the last period (m/s^2), for the ground truth
+        self._commanded = np.full(n, np.nan)
         # realtime: late controls held, silent vehicles braked (its counts stay 0 in lockstep)
         self.realtime = RealtimeControls(n, self.period_s, self.watchdog_s, self.fail_safe_mps2)
-        self._waiting_since = None          # lockstep: wall time (s) the current period began to wait
+        # lockstep: wall time (s) the current period began to wait
+        self._waiting_since = None
         self._next_status_period = 0
-        self._published = []                # output_path: (topic, wall time (ns), bytes) of what goes into it
-        self._recorded_ns = {}              # recorder -> stamp (ns) of the newest ground truth it holds
+        # output_path: (topic, wall time (ns), bytes) of what goes into it
+        self._published = []
+        # recorder -> stamp (ns) of the newest ground truth it holds
+        self._recorded_ns = {}
         self._held = False                  # lockstep: the current period waits for the recorders
-        self._closing = False               # lockstep: the run ended, waiting for the recorders' last ack
+        # lockstep: the run ended, waiting for the recorders' last ack
+        self._closing = False
         self.finished = False
         self.exit_code = 0
         ns = [f'{self.namespace_prefix}{k}' for k in range(n)]
-        self._speed_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', ifc.PERIODIC_QOS) for s in ns]
-        self._gap_pubs = [self.create_publisher(Range, f'{s}/{ifc.GAP}', ifc.PERIODIC_QOS) for s in ns[1:]]
-        self._rate_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS) for s in ns[1:]]
-        self.rejected_encoding = _cdr.Rejections(self.get_logger())  # controls that are not little-endian CDR
+        self._speed_pubs = [
+            self.create_publisher(TwistStamped, f'{s}/{ifc.SPEED}', ifc.PERIODIC_QOS) for s in ns
+        ]
+        self._gap_pubs = [
+            self.create_publisher(Range, f'{s}/{ifc.GAP}', ifc.PERIODIC_QOS) for s in ns[1:]
+        ]
+        self._rate_pubs = [
+            self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS)
+            for s in ns[1:]
+        ]
+        # controls that are not little-endian CDR
+        self.rejected_encoding = _cdr.Rejections(self.get_logger())
         for k, s in enumerate(ns):
-            self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}',
-                                     self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
-                                     ifc.PERIODIC_QOS, raw=True)
+            self.create_subscription(
+                AccelStamped, f'{s}/{ifc.CONTROL}',
+                self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
+                ifc.PERIODIC_QOS, raw=True)
         self._truth_pub = self.create_publisher(JointState, ifc.GROUND_TRUTH, ifc.PERIODIC_QOS)
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
-        self._clock_pub = self.create_publisher(Clock, ifc.CLOCK, ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
+        self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS,
+                                               ifc.DIAGNOSTICS_QOS)
+        self._clock_pub = self.create_publisher(Clock, ifc.CLOCK,
+                                                ifc.CLOCK_QOS) if self.mode == 'lockstep' else None
         # The 3D scene (platoon_ros.core.scene) every markers_period_s; modes from /diagnostics.
         self._marker_every = (max(1, round(self.markers_period_s / self.period_s))
                               if self.markers_period_s else 0)
@@ -158,14 +177,17 @@ class PlantNode(Node):
         # relayed control per relay, /clock and the ground truth.
         self.recorder_window = ifc.recorder_window_periods(4 * n + self.clock_subscribers)
         if self._gated:
-            self.create_subscription(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS], ifc.RECORDER_PROGRESS,
-                                     self._on_recorder_progress, ifc.LATCHED_QOS, raw=True)
+            self.create_subscription(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS],
+                                     ifc.RECORDER_PROGRESS, self._on_recorder_progress,
+                                     ifc.LATCHED_QOS, raw=True)
         self._names = tuple(f'vehicle_{k}' for k in range(n))
         self._lidar_frames = [f'vehicle_{k}/lidar' for k in range(1, n)]
         self._wall = rclpy.clock.Clock()
-        self._ready_timer = self.create_timer(READY_POLL_S, self._start_when_ready, clock=self._wall)
+        self._ready_timer = self.create_timer(READY_POLL_S, self._start_when_ready,
+                                              clock=self._wall)
         if self.mode == 'lockstep':
-            self.create_timer(min(1.0, self.lockstep_timeout_s / 4), self._check_lockstep_progress, clock=self._wall)
+            self.create_timer(min(1.0, self.lockstep_timeout_s / 4), self._check_lockstep_progress,
+                              clock=self._wall)
 
     def _read_parameters(self):
         name = self.get_name()
@@ -176,83 +198,112 @@ class PlantNode(Node):
         self.period_ns = ifc.seconds_to_ns(self.period_s)
         self.duration_s = declare(self, 'duration_s', 100.0, 'length of the run (s)', 1e-6, 1e9)
         plant = read_settings(self, PlantSettings)
-        self.substeps, self.actuation_lag_s, self.seed = plant.integration_substeps, plant.actuation_lag_s, plant.seed
+        self.substeps, self.actuation_lag_s, self.seed = (
+            plant.integration_substeps, plant.actuation_lag_s, plant.seed)
 
         def per_vehicle(param, count, default, description, positive=False, minimum=0.0):
-            """A list parameter of ``count`` values (or one for all), each >= ``minimum`` (or > 0)."""
+            """
+            Return a list parameter of ``count`` values (or one for all).
+
+            Each >= ``minimum`` (or > 0).
+            """
             values = declare(self, param, [default] * count, description)
             if len(values) == 1:
                 values = values * count
             if len(values) != count:
-                raise ParameterError(name, param, f'expected {count} values (or one for all), got {len(values)}')
+                raise ParameterError(
+                    name, param, f'expected {count} values (or one for all), got {len(values)}')
             bad = [x for x in values if (x <= 0.0 if positive else x < minimum)]
             if bad:
-                raise ParameterError(name, param, f'expected values {"> 0" if positive else f">= {minimum}"}, '
-                                                  f'got {bad[0]}')
+                raise ParameterError(
+                    name, param, f'expected values {"> 0" if positive else f">= {minimum}"}, '
+                    f'got {bad[0]}')
             return np.array(values, dtype=float)
 
-        self.model = VehicleModel(*(per_vehicle(key(spec), n, spec.default,
-                                                f"{spec.metadata['description']} of each vehicle, leader first")
-                                    for spec in settings(VehicleConstants)))
-        gaps = per_vehicle('initial_gaps_m', n - 1, 2.0, 'initial gaps of followers 1..n (m)', positive=True)
+        self.model = VehicleModel(
+            *(per_vehicle(key(spec), n, spec.default,
+                          f"{spec.metadata['description']} of each vehicle, leader first")
+              for spec in settings(VehicleConstants)))
+        gaps = per_vehicle('initial_gaps_m', n - 1, 2.0, 'initial gaps of followers 1..n (m)',
+                           positive=True)
         self.v0 = per_vehicle('initial_speeds_mps', n, 10.0, 'initial speeds (m/s), leader first')
         self.y0 = -np.concatenate(([0.0], np.cumsum(gaps)))
-        positions = declare(self, 'initial_positions_m', Parameter.Type.DOUBLE_ARRAY, 'initial positions (m), '
-                            'leader first; unset: from initial_gaps_m (set with vehicles outside the lane)') or []
+        positions = declare(
+            self, 'initial_positions_m', Parameter.Type.DOUBLE_ARRAY, 'initial positions (m), '
+            'leader first; unset: from initial_gaps_m (set with vehicles outside the lane)') or []
         if positions:
             if len(positions) != n:
-                raise ParameterError(name, 'initial_positions_m', f'expected {n} values, got {len(positions)}')
+                raise ParameterError(name, 'initial_positions_m',
+                                     f'expected {n} values, got {len(positions)}')
             self.y0 = np.array(positions, dtype=float)
-        outside = declare(self, 'outside', Parameter.Type.INTEGER_ARRAY, 'vehicles outside the lane at t = 0 '
+        outside = declare(self, 'outside', Parameter.Type.INTEGER_ARRAY,
+                          'vehicles outside the lane at t = 0 '
                           '(platoon_ros.core.lane)') or []
-        flat = declare(self, 'lane_events', Parameter.Type.INTEGER_ARRAY, 'lane events [period, vehicle, behind, '
-                       '...]: behind -1 for a vehicle that leaves, else the vehicle it merges behind') or []
+        flat = declare(
+            self, 'lane_events', Parameter.Type.INTEGER_ARRAY,
+            'lane events [period, vehicle, behind, '
+            '...]: behind -1 for a vehicle that leaves, else the vehicle it merges behind') or []
         if len(flat) % 3:
-            raise ParameterError(name, 'lane_events', f'expected triples [period, vehicle, behind, ...], got '
-                                                      f'{len(flat)} values')
-        events = [LaneEvent(at_s=p * self.period_s, period=p, kind=LEAVE if j < 0 else MERGE, vehicle=k, behind=j)
-                  for p, k, j in zip(flat[::3], flat[1::3], flat[2::3])]
+            raise ParameterError(
+                name, 'lane_events', f'expected triples [period, vehicle, behind, ...], got '
+                f'{len(flat)} values')
+        events = [
+            LaneEvent(at_s=p * self.period_s, period=p, kind=LEAVE if j < 0 else MERGE, vehicle=k,
+                      behind=j) for p, k, j in zip(flat[::3], flat[1::3], flat[2::3])
+        ]
         bad = [k for k in list(outside) + [e.vehicle for e in events] if not 0 < k < n]
         if bad:
-            raise ParameterError(name, 'lane_events' if not set(bad) <= set(outside) else 'outside',
+            raise ParameterError(name,
+                                 'lane_events' if not set(bad) <= set(outside) else 'outside',
                                  f'expected follower indices 1..{n - 1}, got {bad[0]}')
         self.lane = Lane(n, outside, events) if (outside or events) else None
         self.limits = read_settings(self, ActuatorLimits)
         self.noise = read_settings(self, SensorNoise)
-        self.output_path = declare(self, 'output_path', '', 'new bag directory for what the plant published on '
-                                   '/plant/start_time, /plant/ground_truth and its final status; empty: nowhere')
+        self.output_path = declare(
+            self, 'output_path', '', 'new bag directory for what the plant published on '
+            '/plant/start_time, /plant/ground_truth and its final status; empty: nowhere')
         self.markers_period_s = declare(self, 'markers_period_s', 0.1, 'period of the 3D scene '
                                         'on /plant/markers, of run time (s); 0: none', 0.0, 3600.0)
-        self.clock_subscribers = declare(self, 'clock_subscribers', 0,
-                                         'nodes that must subscribe to /clock before the run starts', 0, 100_000)
-        self.ready_nodes = set(declare(self, 'ready_nodes', Parameter.Type.STRING_ARRAY, 'nodes (fully qualified '
-                                       'names) that must say on /platoon/ready that they are ready, for this '
-                                       'run, before the run starts') or [])
-        self.recorders = declare(self, 'recorders', 0, 'nodes besides the graph\'s own, named recorder..., '
-                                 'that must subscribe to every platoon topic with publishers and to /platoon/scenario '
-                                 'before the run starts (bag recorders of platoon run, which publishes the scenario)',
-                                 0, 100)
+        self.clock_subscribers = declare(
+            self, 'clock_subscribers', 0,
+            'nodes that must subscribe to /clock before the run starts', 0, 100_000)
+        self.ready_nodes = set(
+            declare(
+                self, 'ready_nodes', Parameter.Type.STRING_ARRAY, 'nodes (fully qualified '
+                'names) that must say on /platoon/ready that they are ready, for this '
+                'run, before the run starts') or [])
+        self.recorders = declare(
+            self, 'recorders', 0, "nodes besides the graph's own, named recorder..., "
+            'that must subscribe to every platoon topic with publishers and to /platoon/scenario '
+            'before the run starts (bag recorders of platoon run, which publishes the scenario)',
+            0, 100)
         self.namespace_prefix = declare(self, 'namespace_prefix', '/vehicle_',
                                         'vehicle k lives in <namespace_prefix><k>')
-        self.watchdog_s = declare(self, 'watchdog_s', 0.5, 'realtime: a vehicle whose newest control is this much '
-                                  'older than the period is silent and gets fail_safe_mps2 (s)', 1e-3, 3600.0)
-        self.fail_safe_mps2 = declare(self, 'fail_safe_mps2', -3.0, 'control applied to a silent vehicle (m/s^2, '
+        self.watchdog_s = declare(
+            self, 'watchdog_s', 0.5, 'realtime: a vehicle whose newest control is this much '
+            'older than the period is silent and gets fail_safe_mps2 (s)', 1e-3, 3600.0)
+        self.fail_safe_mps2 = declare(self, 'fail_safe_mps2', -3.0,
+                                      'control applied to a silent vehicle (m/s^2, '
                                       'braking)', -1e3, 0.0)
-        self.lockstep_timeout_s = declare(self, 'lockstep_timeout_s', 30.0, 'lockstep: wall time the plant waits '
-                                          'for the controls of a period before it ends the run (s)', 1e-3, 1e6)
-        self.diagnostics_period_s = declare(self, 'diagnostics_period_s', 1.0, 'period of the platoon/plant status '
-                                            'on /diagnostics, of run time (s)', 1e-3, 3600.0)
+        self.lockstep_timeout_s = declare(
+            self, 'lockstep_timeout_s', 30.0, 'lockstep: wall time the plant waits '
+            'for the controls of a period before it ends the run (s)', 1e-3, 1e6)
+        self.diagnostics_period_s = declare(
+            self, 'diagnostics_period_s', 1.0, 'period of the platoon/plant status '
+            'on /diagnostics, of run time (s)', 1e-3, 3600.0)
         self.n_periods = int(round(self.duration_s / self.period_s))
 
-    # --- start ----------------------------------------------------------------------------------------
+    # --- start -----------------------------------------------------------------------------------
     def _start_when_ready(self):
-        waiting = sorted(self.ready_nodes - self._ready) + ([] if self.membership.joined else [ifc.RUN])
+        waiting = sorted(self.ready_nodes -
+                         self._ready) + ([] if self.membership.joined else [ifc.RUN])
         if waiting:
             if time.monotonic() - self._waiting_logged_s > READY_LOG_S:
                 self._waiting_logged_s = time.monotonic()
-                self.get_logger().info(f'not starting yet: waiting for {", ".join(waiting[:5])}'
-                                       f'{f" and {len(waiting) - 5} more" if len(waiting) > 5 else ""} '
-                                       f'(/platoon/ready, /platoon/run)')
+                self.get_logger().info(
+                    f'not starting yet: waiting for {", ".join(waiting[:5])}'
+                    f'{f" and {len(waiting) - 5} more" if len(waiting) > 5 else ""} '
+                    f'(/platoon/ready, /platoon/run)')
             return
         readings = self._speed_pubs + self._gap_pubs + self._rate_pubs
         ready = all(p.get_subscription_count() >= 1 + self.recorders for p in readings)
@@ -261,7 +312,8 @@ class PlantNode(Node):
         ready = ready and self.count_subscribers(ifc.SCENARIO) >= self.recorders
         ready = ready and (self.recorders == 0 or not self._topics_without_recorder())
         if self._clock_pub is not None:
-            ready = ready and self._clock_pub.get_subscription_count() >= self.clock_subscribers + self.recorders
+            ready = ready and self._clock_pub.get_subscription_count(
+            ) >= self.clock_subscribers + self.recorders
         if not ready:
             return
         self._ready_timer.cancel()
@@ -272,28 +324,36 @@ class PlantNode(Node):
             self.t0_ns = (now // self.period_ns + 1) * self.period_ns
         start = serialize_message(Clock(clock=ifc.to_stamp(self.t0_ns)))
         self._publish_recorded(self._start_pub, ifc.START_TIME, start)
-        self.get_logger().info(f'run starts: {self.vehicle_count} vehicles, {self.duration_s:g} s, {self.mode}')
+        self.get_logger().info(
+            f'run starts: {self.vehicle_count} vehicles, {self.duration_s:g} s, {self.mode}')
         self._publish_period()
         if self.mode == 'realtime':
             self.create_timer(self.period_s, self._realtime_tick, clock=self._wall)
 
     def _topics_without_recorder(self):
-        """The platoon topics (RECORD_REGEX) with publishers that fewer than ``recorders`` nodes named
-        ``recorder...`` subscribe to yet: a recorder that matched late would miss their first messages
-        beyond the publishers' history (a relay's output carries two messages a period in lockstep)."""
+        """
+        Return the platoon topics that too few recorders subscribe to yet.
+
+        The platoon topics (RECORD_REGEX) with publishers that fewer than ``recorders`` nodes named
+        ``recorder...`` subscribe to yet: a recorder that matched late would miss their first
+        messages beyond the publishers' history (a relay's output carries two messages a period in
+        lockstep).
+        """
         missing = []
         for topic, _ in self.get_topic_names_and_types():
             if not _RECORDED.fullmatch(topic) or not self.count_publishers(topic):
                 continue
-            recorders = sum(info.node_name.startswith('recorder') for info in self.get_subscriptions_info_by_topic(topic))
+            recorders = sum(
+                info.node_name.startswith('recorder')
+                for info in self.get_subscriptions_info_by_topic(topic))
             if recorders < self.recorders:
                 missing.append(topic)
         return missing
 
-    # --- one period -----------------------------------------------------------------------------------
+    # --- one period ------------------------------------------------------------------------------
     @property
     def period(self):
-        """Index of the current period (the world's)."""
+        """Return the current period's index, the world's."""
         return self.world.period
 
     def _stamp_ns(self):
@@ -303,10 +363,12 @@ class PlantNode(Node):
         return ifc.to_stamp(self._stamp_ns())
 
     def _publish_period(self):
-        """Publish /clock, the readings and the ground truth of the current period (the world's).
+        """
+        Publish /clock, the readings and the ground truth of the current period (the world's).
 
         The readings go out as serialized bytes (platoon_ros.nodes._cdr): the same messages,
-        without building Python message objects each period."""
+        without building Python message objects each period.
+        """
         self._held = False
         stamp_ns = self._stamp_ns()
         if self._clock_pub is not None:
@@ -329,18 +391,29 @@ class PlantNode(Node):
             if k == 0:
                 continue
             frame = self._lidar_frames[k - 1]
-            self._gap_pubs[k - 1].publish(_cdr.range_reading(stamp_ns, frame, LIDAR_RADIATION, math.inf, gaps[k - 1]))
+            self._gap_pubs[k - 1].publish(
+                _cdr.range_reading(stamp_ns, frame, LIDAR_RADIATION, math.inf, gaps[k - 1]))
             self._rate_pubs[k - 1].publish(_cdr.stamped_vector(stamp_ns, frame, rel[k - 1]))
         self._publish_truth()
 
     def _publish_truth(self):
-        """The ground truth of the current period: y, v and the controls commanded for the period before."""
+        """
+        Return the ground truth of the current period.
+
+        Y, v and the controls commanded for the period before.
+        """
         plant = self.world.plant
-        self._publish_recorded(self._truth_pub, ifc.GROUND_TRUTH, _cdr.joint_state(
-            self._stamp_ns(), self._names, plant.y.tolist(), plant.v.tolist(), self._commanded.tolist()))
+        self._publish_recorded(
+            self._truth_pub, ifc.GROUND_TRUTH,
+            _cdr.joint_state(self._stamp_ns(), self._names, plant.y.tolist(), plant.v.tolist(),
+                             self._commanded.tolist()))
 
     def _publish_recorded(self, pub, topic, data):
-        """Publish the serialized message ``data`` on ``topic`` and, with ``output_path``, keep it for it."""
+        """
+        Publish the serialized message ``data`` on ``topic`` and, with ``output_path``.
+
+        Keep it for it.
+        """
         pub.publish(data)
         if self.output_path:
             self._published.append((topic, time.time_ns(), data))
@@ -363,7 +436,8 @@ class PlantNode(Node):
             if n == self.period:
                 received = self._controls.setdefault(n, {})
                 received[k] = _cdr.vector_x(data)
-                u = self.world.controls(received)  # every vehicle in the lane: step, 0 for the others
+                # every vehicle in the lane: step, 0 for the others
+                u = self.world.controls(received)
                 if u is not None:
                     del self._controls[n]
                     self._step(u)
@@ -376,48 +450,65 @@ class PlantNode(Node):
         u, changed = realtime.controls(self.period, self._latest)
         for k in np.flatnonzero(changed):
             if realtime.silent[k]:
-                self.get_logger().warning(f'vehicle {k} is silent: no control for {self.watchdog_s:g} s (its newest '
-                                          f'is of period {realtime.newest[k]}); applying {self.fail_safe_mps2:g} m/s^2')
+                self.get_logger().warning(
+                    f'vehicle {k} is silent: no control for {self.watchdog_s:g} s (its newest '
+                    f'is of period {realtime.newest[k]}); applying {self.fail_safe_mps2:g} m/s^2')
             else:
-                self.get_logger().info(f'vehicle {k} is back: control of period {realtime.newest[k]}')
+                self.get_logger().info(
+                    f'vehicle {k} is back: control of period {realtime.newest[k]}')
         if changed.any() or self.period >= self._next_status_period:
             self._publish_status()
         self._step(u)
 
     def _step(self, u):
-        """One period of the world (platoon_ros.core.world) with the controls ``u``, then the next
-        period's messages, in lockstep once the recorders hold enough (:meth:`_recorders_allow`)."""
+        """
+        One period of the world (platoon_ros.core.world) with the controls ``u``.
+
+        Then the next period's messages, in lockstep once the recorders hold enough
+        (:meth:`_recorders_allow`).
+        """
         self._commanded = u
         self._latest, events = self.world.step(u)
         for _, event, follower in events:
             if event.kind == MERGE:
-                self.get_logger().info(f'period {self.period}: vehicle {event.vehicle} merges behind vehicle '
-                                       f'{event.behind}, ahead of vehicle {follower}')
+                self.get_logger().info(
+                    f'period {self.period}: vehicle {event.vehicle} merges behind vehicle '
+                    f'{event.behind}, ahead of vehicle {follower}')
             else:
-                self.get_logger().info(f'period {self.period}: vehicle {event.vehicle} leaves the lane')
+                self.get_logger().info(
+                    f'period {self.period}: vehicle {event.vehicle} leaves the lane')
         collision = self.world.collision
         if collision is not None:
             self._publish_truth()
-            self._finish(f'COLLISION: follower {collision.follower} reached its predecessor at t = '
-                         f'{collision.t_s:.3f} s')
+            self._finish(
+                f'COLLISION: follower {collision.follower} reached its predecessor at t = '
+                f'{collision.t_s:.3f} s')
             return
         if self._recorders_allow(self.period):
             self._publish_period()
         else:
             self._held = True
 
-    # --- recording backpressure (lockstep, ``recorders`` > 0) --------------------------------------
+    # --- recording backpressure (lockstep, ``recorders`` > 0) ------------------------------------
     def _recorders_allow(self, n):
-        """Whether period n may start: without a recording gate always; with one once ``recorders``
-        recorders hold the ground truth of period ``n - recorder_window``
-        (platoon_ros.nodes.interfaces.recorder_window_periods), so that no publisher of the graph
-        overwrites a message a recorder has not received yet."""
+        """
+        Whether period n may start: without a recording gate always.
+
+        With one once ``recorders`` recorders hold the ground truth of period ``n -
+        recorder_window`` (platoon_ros.nodes.interfaces.recorder_window_periods), so that no
+        publisher of the graph overwrites a message a recorder has not received yet.
+        """
         if not self._gated:
             return True
         return self._recorded_period() >= n - self.recorder_window
 
     def _recorded_period(self):
-        """The newest period whose ground truth every one of ``recorders`` recorders holds (-1: none yet)."""
+        """
+        Return the newest period whose ground truth every recorder holds (-1: none yet).
+
+        The newest period whose ground truth every one of ``recorders`` recorders holds (-1: none
+        yet).
+        """
         if not self._gated or len(self._recorded_ns) < self.recorders or self.t0_ns is None:
             return -1
         newest = sorted(self._recorded_ns.values())[-self.recorders]
@@ -431,21 +522,27 @@ class PlantNode(Node):
             self._close()
 
     def _check_lockstep_progress(self):
-        """Lockstep watchdog (wall clock): end the run if the current period waits too long, for
-        controls or for the recorders."""
+        """
+        Lockstep watchdog (wall clock).
+
+        End the run if the current period waits too long, for controls or for the recorders.
+        """
         if self.t0_ns is None or (self.finished and not self._closing):
             return
         now_s = self._wall.now().nanoseconds * 1e-9
-        if self._waiting_since is None or self._waiting_since[0] != (self.period, self._recorded_period()):
+        if self._waiting_since is None or self._waiting_since[0] != (self.period,
+                                                                     self._recorded_period()):
             self._waiting_since = ((self.period, self._recorded_period()), now_s)
             return
         if now_s - self._waiting_since[1] <= self.lockstep_timeout_s:
             return
         self.exit_code = 3
         if self._held or self._closing:
-            reason = (f'STALLED: the recorder(s) hold the ground truth up to period {self._recorded_period()} only, '
-                      f'period {self.period} waits for period {self.period - self.recorder_window} '
-                      f'(no progress for {self.lockstep_timeout_s:g} s of wall time)')
+            reason = (
+                'STALLED: the recorder(s) hold the ground truth up to period '
+                f'{self._recorded_period()} only, '
+                f'period {self.period} waits for period {self.period - self.recorder_window} '
+                f'(no progress for {self.lockstep_timeout_s:g} s of wall time)')
             if self._closing:
                 self.get_logger().error(reason)
                 self._close()
@@ -454,11 +551,13 @@ class PlantNode(Node):
             return
         have = self._controls.get(self.period, {})
         missing = [k for k in range(self.vehicle_count) if k not in have and self.world.in_lane[k]]
-        self._finish(f'STALLED: no control of period {self.period} from vehicle(s) {missing} within '
-                     f'{self.lockstep_timeout_s:g} s of wall time; a lockstep run cannot go on without them')
+        self._finish(
+            f'STALLED: no control of period {self.period} from vehicle(s) {missing} within '
+            f'{self.lockstep_timeout_s:g} s of wall time; a lockstep run cannot go on without them'
+        )
 
     def _publish_status(self):
-        """The platoon/plant status: periods, silent vehicles, late controls."""
+        """Return the platoon/plant status: periods, silent vehicles, late controls."""
         silent = [int(k) for k in np.flatnonzero(self.realtime.silent)]
         status = DiagnosticStatus(name='platoon/plant', hardware_id='plant', values=[
             KeyValue(key='period', value=str(self.period)),
@@ -472,12 +571,17 @@ class PlantNode(Node):
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self._stamp()
         self._diag_pub.publish(diag)
-        self._next_status_period = self.period + max(1, int(round(self.diagnostics_period_s / self.period_s)))
+        self._next_status_period = self.period + max(
+            1, int(round(self.diagnostics_period_s / self.period_s)))
 
-    # --- end ------------------------------------------------------------------------------------------
+    # --- end -------------------------------------------------------------------------------------
     def _finish(self, reason, wait_for_recorders=True):
-        """End the run: the final status, the record at ``output_path``; then, in lockstep with recorders,
-        wait until they hold the last period (``_close`` when they do) so that the bag is whole."""
+        """
+        End the run: the final status, the record at ``output_path``.
+
+        Then, in lockstep with recorders, wait until they hold the last period (``_close`` when
+        they do) so that the bag is whole.
+        """
         self.finished = True
         collision = self.world.collision
         failed = collision is not None or self.exit_code != 0
@@ -486,11 +590,14 @@ class PlantNode(Node):
             self.get_logger().error(reason)
         else:
             self.get_logger().info(reason)
-        status = DiagnosticStatus(name='platoon/plant', level=level, message=reason, values=[
-            KeyValue(key='periods', value=str(self.period)),
-            KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(self.world.saturated)])),
-            KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
-            KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist()))])
+        status = DiagnosticStatus(
+            name='platoon/plant', level=level, message=reason, values=[
+                KeyValue(key='periods', value=str(self.period)),
+                KeyValue(key='saturated',
+                         value=str([int(k) for k in np.flatnonzero(self.world.saturated)])),
+                KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
+                KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist()))
+            ])
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self._stamp()
         self._publish_recorded(self._diag_pub, ifc.DIAGNOSTICS, serialize_message(diag))
@@ -509,20 +616,28 @@ class PlantNode(Node):
         request_shutdown(self.context)
 
     def _write_output(self):
-        """Write what the plant published on /plant/start_time, /plant/ground_truth and its final status
-        to the bag ``output_path``, in publication order, each with its wall time of publication."""
+        """
+        Write what the plant published on /plant/start_time.
+
+        /plant/ground_truth and its final status to the bag ``output_path``, in publication order,
+        each with its wall time of publication.
+        """
         qos = {ifc.START_TIME: ifc.LATCHED_QOS, ifc.GROUND_TRUTH: ifc.PERIODIC_QOS,
                ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS}
         with BagWriter(self.output_path) as bag:
             for topic, profile in qos.items():
-                bag.add_topic(topic, type_name(ifc.MESSAGE_TYPES[topic]), [ros_qos.to_bag_qos(profile)])
+                bag.add_topic(topic, type_name(ifc.MESSAGE_TYPES[topic]),
+                              [ros_qos.to_bag_qos(profile)])
             for topic, wall_ns, data in self._published:
                 bag.write(topic, data, wall_ns)
 
 
 def main(args=None):
-    """Run the plant until the run ends, SIGINT or SIGTERM; exit status 2 (one line on stderr) on a
-    bad parameter, the node's ``exit_code`` otherwise."""
+    """
+    Run the plant until the run ends, SIGINT or SIGTERM.
+
+    Exit status 2 (one line on stderr) on a bad parameter, the node's ``exit_code`` otherwise.
+    """
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
     sys.exit(run_nodes(lambda nodes: nodes.append(PlantNode()), bad_input=ParameterError))

@@ -39,7 +39,11 @@ def _panels(title, rows):
 
 
 def plot_absolute(t, y, v, u, path, title):
-    """Plot positions, speeds and controls of every vehicle (columns, leader first) over t (s)."""
+    """
+    Plot positions, speeds and controls of every vehicle over time ``t`` (s).
+
+    Plot positions, speeds and controls of every vehicle (columns, leader first) over t (s).
+    """
     rows = [('y (m)', y), ('v (m/s)', v), ('u (m/s$^2$)', u)]
     fig, axes = _panels(title, rows)
     for ax, (_, data) in zip(axes, rows):
@@ -147,6 +151,8 @@ def plot_comparison_errors(times, errors, labels, path, title, columns=1):
 
 def plot_string_gains(rows, labels, path, title):
     """
+    Plot the peak string-stability gains of followers 2..n for every combination.
+
     Plot the peak string-stability gains of followers 2..n of each combination with any.
 
     Colour by law, line style by delay; the dashed black line is the bound

@@ -1,4 +1,5 @@
-"""Test child: publishes the sample topics (test/bag/samples.py) in rounds at a fixed rate.
+"""
+Test child: publishes the sample topics (test/bag/samples.py) in rounds at a fixed rate.
 
 Round ``i`` publishes ``sample_message(topic, i)`` on every topic (or those of ``--topics``),
 rounds ``1 / rate`` apart.
@@ -11,16 +12,15 @@ usage: publisher_child.py --count N --rate HZ [--wait-subscribers S] [--topics T
 """
 import argparse
 import sys
+from test.bag.samples import sample_message, TOPICS
 import time
-
-import rclpy
-from rclpy.duration import Duration
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from platoon_ros.bag.decode import message_class
 from platoon_ros.nodes.spin import spin
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.utilities import remove_ros_args
-from test.bag.samples import TOPICS, sample_message
 
 LATCHED = '/diagnostics'
 

@@ -1,19 +1,18 @@
 """QoS conversions between rclpy and the bag, and rosbag2's request/offer adaptation rules."""
 from types import SimpleNamespace
 
-import yaml
+from platoon_ros.bag import ros_qos
+from platoon_ros.bag._metadata import default_qos_profile, qos_profiles_to_yaml
 from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
-
-from platoon_ros.bag import ros_qos
-from platoon_ros.bag._metadata import default_qos_profile, qos_profiles_to_yaml
+import yaml
 
 INFINITE = Duration(nanoseconds=2**63 - 1)
 
 
 def offer(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE):
-    """A publisher endpoint as get_publishers_info_by_topic reports it (history unknown)."""
+    """Return a publisher endpoint as get_publishers_info_by_topic reports it (history unknown)."""
     return SimpleNamespace(qos_profile=QoSProfile(
         history=HistoryPolicy.UNKNOWN, depth=0, reliability=reliability, durability=durability,
         deadline=INFINITE, lifespan=INFINITE, liveliness=LivelinessPolicy.AUTOMATIC,

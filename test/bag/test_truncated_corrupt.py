@@ -1,16 +1,18 @@
-"""A file cut mid-chunk is read up to its last complete chunk; corrupt input is a clear BagError."""
+"""
+A file cut mid-chunk is read up to its last complete chunk.
+
+Corrupt input is a clear BagError.
+"""
 import shutil
+from test.bag.samples import sample_message, START_NS, TOPICS, write_sample_bag
 
-import pytest
 from mcap.reader import make_reader
-
+from platoon_ros.bag._metadata import default_qos_profile
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
-from rclpy.serialization import serialize_message
-
-from platoon_ros.bag._metadata import default_qos_profile
 from platoon_ros.bag.writer import BagWriter
-from test.bag.samples import START_NS, TOPICS, sample_message, write_sample_bag
+import pytest
+from rclpy.serialization import serialize_message
 
 
 @pytest.fixture
@@ -23,7 +25,7 @@ def bag(tmp_path):
 
 
 def cut_copy(bag_path, tmp_path, length: int):
-    """A bag directory without metadata.yaml whose file is the first ``length`` bytes."""
+    """Return a bag directory without metadata.yaml whose file is the first ``length`` bytes."""
     out = tmp_path / 'cut'
     out.mkdir()
     data = (bag_path / 'bag_0.mcap').read_bytes()
@@ -111,7 +113,7 @@ def test_bad_directories(bag, tmp_path):
 
 
 def test_the_first_message_of_each_topic_is_on_disk_before_any_chunk_is_due(tmp_path):
-    """A latched fact, published once, survives a kill as soon as it is written."""
+    """Check that a latched fact, published once, survives a kill as soon as it is written."""
     path = tmp_path / 'live'
     writer = BagWriter(path, chunk_size_bytes=1 << 30, chunk_interval_s=3600.0)
     writer.add_topic('/chatter', TOPICS['/chatter'], [default_qos_profile()])
@@ -122,7 +124,8 @@ def test_the_first_message_of_each_topic_is_on_disk_before_any_chunk_is_due(tmp_
     # The writer is still open: read what a SIGKILL would leave now.
     reader = BagReader(path)
     assert reader.truncated
-    assert [(m.topic, m.log_time_ns, m.data) for m in reader.messages()] == [('/chatter', START_NS, first)]
+    assert [(m.topic, m.log_time_ns, m.data)
+            for m in reader.messages()] == [('/chatter', START_NS, first)]
     # A new topic's first message flushes the chunk in progress with it.
     writer.write('/clock', serialize_message(sample_message('/clock', 2)), START_NS + 2)
     assert [m.log_time_ns - START_NS for m in BagReader(path).messages()] == [0, 1, 2]

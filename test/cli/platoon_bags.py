@@ -1,35 +1,52 @@
-"""Bags of platoon runs written without a ROS graph, from the offline simulator, with the topics and
-stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon report`` and of bad input."""
+"""
+Bags of platoon runs written without a ROS graph, from the offline simulator.
+
+With the topics and stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon
+report`` and of bad input.
+"""
 import math
 from pathlib import Path
 
-import numpy as np
-
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
+import numpy as np
+from platoon_ros.bag import ros_qos
+from platoon_ros.bag.writer import BagWriter
+from platoon_ros.cli.run import scenario_yaml
+from platoon_ros.core.delay import link_status_values, LinkStatistics
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.nodes import interfaces as ifc
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Float64MultiArray, String
 
-from platoon_ros.bag import ros_qos
-from platoon_ros.bag.writer import BagWriter
-from platoon_ros.cli.run import scenario_yaml
-from platoon_ros.core.delay import LinkStatistics, link_status_values
-from platoon_ros.core.scenario import load_scenario
-from platoon_ros.core.simulator import simulate_sampled
-from platoon_ros.nodes import interfaces as ifc
-
 #: Wall time of period 0 in the log times of the written bags (ns since the epoch).
 LOG_START_NS = 1_800_000_000_000_000_000
-#: Relay statistics the written bags carry on /diagnostics, for every link (:func:`link_statistics`).
-LINK_STATISTICS = {'received': 100, 'delivered': 99, 'dropped': 1, 'late': 0, 'held': 0, 'lost_random': 1,
-                   'delay_mean_s': 0.25, 'delay_p50_s': 0.25, 'delay_p99_s': 0.25, 'delay_max_s': 0.25}
+#: Relay statistics the written bags carry on /diagnostics, for every link
+#: (:func:`link_statistics`).
+LINK_STATISTICS = {
+    'received': 100,
+    'delivered': 99,
+    'dropped': 1,
+    'late': 0,
+    'held': 0,
+    'lost_random': 1,
+    'delay_mean_s': 0.25,
+    'delay_p50_s': 0.25,
+    'delay_p99_s': 0.25,
+    'delay_max_s': 0.25
+}
 
 
 def link_statistics():
-    """A link's LinkStatistics with :data:`LINK_STATISTICS`: 100 messages received, 1 lost at random,
-    the other 99 delivered 0.25 s after they were sent, as drawn."""
+    """
+    Return a link's LinkStatistics with :data:`LINK_STATISTICS`.
+
+    100 messages received, 1 lost at random, the other 99 delivered 0.25 s after they were sent, as
+    drawn.
+    """
     stats = LinkStatistics()
     stats.received, stats.dropped, stats.lost_random = 100, 1, 1
     for i in range(99):
@@ -37,18 +54,19 @@ def link_statistics():
     return stats
 
 
-def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, ground_truth: bool = True,
-                        scenario: bool = True, chunk_size_bytes: int = 1 << 20,
-                        plant_status: bool = True):
-    """Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
+def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
+                        ground_truth: bool = True, scenario: bool = True,
+                        chunk_size_bytes: int = 1 << 20, plant_status: bool = True):
+    """
+    Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
 
-    Every period n: /clock, the ground truth (y, v of every vehicle and the u of period n - 1), each vehicle's readings
-    (speed, gap, gap rate; noise-free) and control stamped ``n * period`` (no readings nor controls
-    at the final state nor of a vehicle outside the lane), each follower's lane predecessor's
-    control ``theta`` later; /plant/start_time
-    (t0 = 0), the scenario YAML and each vehicle's model first, one /diagnostics status per link
-    (:data:`LINK_STATISTICS`) at the end. The readings are not the float32 LIDAR model of the plant:
-    a vehicle node replaying this bag computes other controls than the simulator's.
+    Every period n: /clock, the ground truth (y, v of every vehicle and the u of period n - 1),
+    each vehicle's readings (speed, gap, gap rate; noise-free) and control stamped ``n * period``
+    (no readings nor controls at the final state nor of a vehicle outside the lane), each
+    follower's lane predecessor's control ``theta`` later; /plant/start_time (t0 = 0), the scenario
+    YAML and each vehicle's model first, one /diagnostics status per link (:data:`LINK_STATISTICS`)
+    at the end. The readings are not the float32 LIDAR model of the plant: a vehicle node replaying
+    this bag computes other controls than the simulator's.
 
     :param ground_truth: write /plant/ground_truth; ``scenario``: write /platoon/scenario;
         ``plant_status``: the plant's final status (without it, the bag of an interrupted run).
@@ -73,12 +91,21 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
         types[ifc.GROUND_TRUTH] = 'sensor_msgs/msg/JointState'
     if scenario:
         types[ifc.SCENARIO] = 'std_msgs/msg/String'
-    qos = {ifc.CLOCK: ifc.CLOCK_QOS, ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS, ifc.START_TIME: ifc.LATCHED_QOS,
-           ifc.SCENARIO: ifc.LATCHED_QOS, **{f'{s}/{ifc.MODEL}': ifc.LATCHED_QOS for s in ns}}
+    qos = {
+        ifc.CLOCK: ifc.CLOCK_QOS,
+        ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS,
+        ifc.START_TIME: ifc.LATCHED_QOS,
+        ifc.SCENARIO: ifc.LATCHED_QOS,
+        **{
+            f'{s}/{ifc.MODEL}': ifc.LATCHED_QOS
+            for s in ns
+        }
+    }
     log_ns = LOG_START_NS
     with BagWriter(path, chunk_size_bytes=chunk_size_bytes) as writer:
         for topic, type_name in types.items():
-            writer.add_topic(topic, type_name, [ros_qos.to_bag_qos(qos.get(topic, ifc.PERIODIC_QOS))])
+            writer.add_topic(topic, type_name,
+                             [ros_qos.to_bag_qos(qos.get(topic, ifc.PERIODIC_QOS))])
 
         def write(topic, msg):
             nonlocal log_ns
@@ -88,19 +115,24 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
 
         write(ifc.SCENARIO, String(data=scenario_yaml(str(scenario_path), sc)))
         for k in range(n):
-            write(f'{ns[k]}/{ifc.MODEL}', Float64MultiArray(data=[float(sc.model.gamma[k]), float(sc.model.drag[k])]))
+            write(f'{ns[k]}/{ifc.MODEL}',
+                  Float64MultiArray(data=[float(sc.model.gamma[k]),
+                                          float(sc.model.drag[k])]))
         write(ifc.START_TIME, Clock(clock=ifc.to_stamp(0)))
         for row in range(rows):
             stamp = ifc.to_stamp(row * period_ns)
             write(ifc.CLOCK, Clock(clock=stamp))
-            commanded = result.u[row - 1] if row else [math.nan] * n  # the plant's effort: u of the period before
-            truth = JointState(name=[f'vehicle_{k}' for k in range(n)], position=result.y[row].tolist(),
-                               velocity=result.v[row].tolist(), effort=list(map(float, commanded)))
+            # the plant's effort: u of the period before
+            commanded = result.u[row - 1] if row else [math.nan] * n
+            truth = JointState(name=[f'vehicle_{k}' for k in range(n)],
+                               position=result.y[row].tolist(), velocity=result.v[row].tolist(),
+                               effort=list(map(float, commanded)))
             truth.header.stamp = stamp
             write(ifc.GROUND_TRUTH, truth)
             if row == rows - 1:
                 break
-            inside = [True] + [p >= 0 for p in result.predecessors[row]]  # a vehicle outside the lane is silent
+            # a vehicle outside the lane is silent
+            inside = [True] + [p >= 0 for p in result.predecessors[row]]
             for k in range(n):
                 if not inside[k]:
                     continue
@@ -109,22 +141,32 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
                     gap = Range(range=float(result.gaps_m[row, k - 1]))
                     gap.header.stamp = stamp
                     write(f'{ns[k]}/{ifc.GAP}', gap)
-                    write(f'{ns[k]}/{ifc.GAP_RATE}', _twist(stamp, result.rel_speeds_mps[row, k - 1]))
+                    write(f'{ns[k]}/{ifc.GAP_RATE}',
+                          _twist(stamp, result.rel_speeds_mps[row, k - 1]))
                 write(controls[k], _accel(stamp, result.u[row, k]))
             sent = row - sc.delay_periods
             if sent >= 0:
-                for k in range(1, n):  # each relay forwards its follower's lane predecessor at the sent period
+                # each relay forwards its follower's lane predecessor at the sent period
+                for k in range(1, n):
                     ahead = result.predecessors[sent, k - 1]
                     if ahead >= 0:
-                        write(predecessor[k - 1], _accel(ifc.to_stamp(sent * period_ns), result.u[sent, ahead]))
-        values = link_status_values(link_statistics(), sc.links, held=0, mode='lockstep', seed=sc.seed)
+                        write(predecessor[k - 1],
+                              _accel(ifc.to_stamp(sent * period_ns), result.u[sent, ahead]))
+        values = link_status_values(link_statistics(), sc.links, held=0, mode='lockstep',
+                                    seed=sc.seed)
         statuses = [DiagnosticStatus(name=f'platoon/link_{k - 1}_{k}', values=[
             KeyValue(key=key, value=value) for key, value in values.items()]) for k in range(1, n)]
         # The plant's final status, as it ends a run (nodes/plant.py): the periods it integrated.
-        statuses += [] if not plant_status else [DiagnosticStatus(name='platoon/plant', message='the run is complete', values=[
-            KeyValue(key='periods', value=str(rows - 1)),
-            KeyValue(key='saturated', value=str([int(k) for k in np.flatnonzero(result.saturated)])),
-            KeyValue(key='late_controls', value=str([0] * n)), KeyValue(key='silent_periods', value=str([0] * n))])]
+        statuses += [] if not plant_status else [
+            DiagnosticStatus(
+                name='platoon/plant', message='the run is complete', values=[
+                    KeyValue(key='periods', value=str(rows - 1)),
+                    KeyValue(key='saturated', value=str(
+                        [int(k) for k in np.flatnonzero(result.saturated)])),
+                    KeyValue(key='late_controls', value=str([0] * n)),
+                    KeyValue(key='silent_periods', value=str([0] * n))
+                ])
+        ]
         diagnostics = DiagnosticArray(status=statuses)
         diagnostics.header.stamp = ifc.to_stamp((rows - 1) * period_ns)
         write(ifc.DIAGNOSTICS, diagnostics)

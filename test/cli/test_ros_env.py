@@ -1,24 +1,25 @@
 """platoon_ros.cli.ros_env: child environment, domain leases, config files, loopback Fast DDS."""
+import fcntl
 import ipaddress
 import os
+from pathlib import Path
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import sys
-from pathlib import Path
-
-import pytest
+from test.procs import SPIN_PROBE, wait_until
 
 from platoon_ros.cli import ros_env
 from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
-from test.procs import SPIN_PROBE, wait_until
+import pytest
 
 REPO_CONFIG = Path(__file__).resolve().parents[2] / 'config'
 
 # A child that holds a lease from the lock directory argv[1] in argv[2]..argv[3], prints the id
 # (or 'none'), and keeps it until the file argv[4] exists (at most 20 s).
-HOLD_LEASE = '''
+HOLD_LEASE = """
 import sys, time
 from pathlib import Path
 from platoon_ros.cli.ros_env import allocate_domain_id
@@ -32,11 +33,11 @@ with lease:
     deadline = time.monotonic() + 20
     while not Path(sys.argv[4]).exists() and time.monotonic() < deadline:
         time.sleep(0.02)
-'''
+"""
 
 
 def dead_pid() -> int:
-    """The pid of a process that has exited and been reaped."""
+    """Return the pid of a process that has exited and been reaped."""
     child = subprocess.Popen([sys.executable, '-c', 'pass'])
     child.wait(timeout=10)
     return child.pid
@@ -161,21 +162,25 @@ def test_stale_lock_of_a_dead_pid_is_reclaimed(tmp_path):
         assert stale.read_text().strip() == str(os.getpid())
 
 
-def test_lock_of_a_live_pid_is_not_reclaimed(tmp_path):
+def test_a_file_naming_a_live_pid_is_free_without_its_lock(tmp_path):
+    # What a SIGKILLed holder whose pid was reused leaves: the kernel dropped its lock.
     (tmp_path / 'domain_1.lock').write_text(f'{os.getppid()}\n')
-    with pytest.raises(RuntimeError):
-        allocate_domain_id(1, 1, lock_dir=tmp_path)
-
-
-def test_lock_without_pid_is_reclaimed_only_once_old(tmp_path):
-    unwritten = tmp_path / 'domain_1.lock'
-    unwritten.touch()
-    with pytest.raises(RuntimeError):
-        allocate_domain_id(1, 1, lock_dir=tmp_path)
-    old = unwritten.stat().st_mtime - ros_env._UNWRITTEN_LOCK_S - 1
-    os.utime(unwritten, (old, old))
     with allocate_domain_id(1, 1, lock_dir=tmp_path) as lease:
         assert lease.domain_id == 1
+        assert lease.lock_path.read_text().strip() == str(os.getpid())
+
+
+def test_an_empty_lock_file_is_free(tmp_path):
+    (tmp_path / 'domain_1.lock').touch()  # an allocator killed between open and write
+    with allocate_domain_id(1, 1, lock_dir=tmp_path) as lease:
+        assert lease.domain_id == 1
+
+
+def test_a_lease_is_not_inherited_by_a_child_process(tmp_path):
+    with allocate_domain_id(1, 1, lock_dir=tmp_path) as lease:
+        fd = lease._fd
+        assert not os.get_inheritable(fd)
+        assert fcntl.fcntl(fd, fcntl.F_GETFD) & fcntl.FD_CLOEXEC
 
 
 def test_default_lock_dir_is_shared_and_ids_avoid_zero():
@@ -186,7 +191,11 @@ def test_default_lock_dir_is_shared_and_ids_avoid_zero():
 
 
 def _hold_leases(process_group, tmp_path, count, first, last):
-    """Start ``count`` processes that allocate at once; return their printed ids, then free them."""
+    """
+    Start ``count`` processes that allocate at once.
+
+    Return their printed ids, then free them.
+    """
     lock_dir, release = tmp_path / 'locks', tmp_path / 'release'
     lock_dir.mkdir(exist_ok=True)
     holders = [
@@ -211,6 +220,23 @@ def test_concurrent_processes_get_distinct_ids(process_group, tmp_path):
 
 
 @pytest.mark.slow
+def test_a_sigkilled_holder_releases_its_domain(process_group, tmp_path):
+    lock_dir = tmp_path / 'locks'
+    lock_dir.mkdir()
+    holder = process_group.start_python('holder', '-c', HOLD_LEASE, str(lock_dir), '1', '1',
+                                        str(tmp_path / 'never'))
+    printed = wait_until(lambda: holder.stdout().strip(), 20.0, 'the holder printing its lease')
+    assert printed == '1'
+    with pytest.raises(RuntimeError):
+        allocate_domain_id(1, 1, lock_dir=lock_dir)
+    holder.send_signal(signal.SIGKILL)
+    assert holder.wait(10.0) == -signal.SIGKILL
+    with allocate_domain_id(1, 1, lock_dir=lock_dir) as lease:
+        assert lease.domain_id == 1
+        assert lease.lock_path.read_text().strip() == str(os.getpid())
+
+
+@pytest.mark.slow
 def test_only_one_of_concurrent_processes_reclaims_a_stale_lock(process_group, tmp_path):
     (tmp_path / 'locks').mkdir()
     (tmp_path / 'locks' / 'domain_1.lock').write_text(f'{dead_pid()}\n')
@@ -220,7 +246,7 @@ def test_only_one_of_concurrent_processes_reclaims_a_stale_lock(process_group, t
 
 # --- the Fast DDS profile ----------------------------------------------------------------------
 
-SHM_ONLY_PROFILE = '''<?xml version="1.0" encoding="UTF-8" ?>
+SHM_ONLY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -234,11 +260,11 @@ SHM_ONLY_PROFILE = '''<?xml version="1.0" encoding="UTF-8" ?>
     </participant>
   </profiles>
 </dds>
-'''
+"""
 
 
 def udp_bindings(pid: int) -> set[tuple[str, int]]:
-    """The (address, port) pairs that the UDP sockets of process ``pid`` are bound to."""
+    """Return the (address, port) pairs that the UDP sockets of process ``pid`` are bound to."""
     inodes = set()
     for fd in os.listdir(f'/proc/{pid}/fd'):
         try:
@@ -340,8 +366,9 @@ def _addresses(element, path):
 
 def test_host_profile_uses_only_the_own_address_and_unicast_peers():
     import xml.etree.ElementTree as ET
-    root = ET.fromstring(ros_env.host_profile_xml('10.213.0.2', ['10.213.0.1', '10.213.0.2', '10.213.0.3'],
-                                                  participants_per_host=5))
+    root = ET.fromstring(
+        ros_env.host_profile_xml('10.213.0.2', ['10.213.0.1', '10.213.0.2', '10.213.0.3'],
+                                 participants_per_host=5))
     transports = root.findall('.//dds:transport_descriptor', FASTDDS_NS)
     assert [t.findtext('dds:type', namespaces=FASTDDS_NS) for t in transports] == ['UDPv4']
     (udp,) = transports
@@ -351,14 +378,17 @@ def test_host_profile_uses_only_the_own_address_and_unicast_peers():
     assert participant.get('is_default_profile') == 'true'
     rtps = participant.find('dds:rtps', FASTDDS_NS)
     assert rtps.findtext('dds:useBuiltinTransports', namespaces=FASTDDS_NS) == 'false'
-    assert _addresses(rtps, 'dds:userTransports/dds:transport_id') == [udp.findtext('dds:transport_id',
-                                                                                     namespaces=FASTDDS_NS)]
+    assert _addresses(rtps, 'dds:userTransports/dds:transport_id') == [
+        udp.findtext('dds:transport_id', namespaces=FASTDDS_NS)
+    ]
     builtin = rtps.find('dds:builtin', FASTDDS_NS)
     assert _addresses(builtin, 'dds:metatrafficUnicastLocatorList//dds:address') == ['10.213.0.2']
     assert builtin.find('dds:metatrafficMulticastLocatorList', FASTDDS_NS) is None
     # The own address first (the host's other processes), each peer once, no port: Fast DDS tries
     # the discovery port of each participant id below maxInitialPeersRange.
-    assert _addresses(builtin, 'dds:initialPeersList//dds:address') == ['10.213.0.2', '10.213.0.1', '10.213.0.3']
+    assert _addresses(builtin, 'dds:initialPeersList//dds:address') == [
+        '10.213.0.2', '10.213.0.1', '10.213.0.3'
+    ]
     assert root.findall('.//dds:port', FASTDDS_NS) == []
 
 
@@ -380,10 +410,12 @@ def test_host_profile_rejects_a_participant_count_beyond_fast_dds_ids():
 
 
 def test_host_environment_points_at_the_written_profile(tmp_path):
-    profile = ros_env.write_host_profile(tmp_path / 'hosts' / 'a.xml', '192.168.213.10', ['192.168.213.11'])
+    profile = ros_env.write_host_profile(tmp_path / 'hosts' / 'a.xml', '192.168.213.10',
+                                         ['192.168.213.11'])
     assert '192.168.213.11' in profile.read_text()
     env = ros_env.host_environment(9, profile, {'PATH': '/usr/bin'})
-    assert env['FASTDDS_DEFAULT_PROFILES_FILE'] == env['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(profile)
+    assert env['FASTDDS_DEFAULT_PROFILES_FILE'] == env['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(
+        profile)
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
     assert env['ROS_DOMAIN_ID'] == '9' and env['RMW_IMPLEMENTATION'] == 'rmw_fastrtps_cpp'
     with pytest.raises(FileNotFoundError, match='missing.xml not found'):

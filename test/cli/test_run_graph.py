@@ -1,4 +1,5 @@
-"""``platoon run``: the scenario through the real ROS graph over DDS on loopback, against the oracle.
+"""
+``platoon run``: the scenario through the real ROS graph over DDS on loopback, against the oracle.
 
 Each run starts 12 processes (plant, 6 vehicles, 5 delay relays) on the test's own ROS domain; the
 launcher waits for the graph to connect, waits for the plant to end the run and stops every
@@ -6,22 +7,21 @@ process. The offline simulator is the oracle.
 """
 import json
 import os
+from pathlib import Path
 import signal
 import sys
-from pathlib import Path
+from test.core.scenarios import SCENARIO_DIR
+from test.procs import wait_until
 
 import numpy as np
-import pytest
-import yaml
-
 from platoon_ros.cli.common import load
 from platoon_ros.cli.launcher import processes_whose_command
 from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.run import PLANT_OUTPUT
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
-from test.core.scenarios import SCENARIO_DIR
-from test.procs import wait_until
+import pytest
+import yaml
 
 pytestmark = pytest.mark.slow
 
@@ -30,24 +30,38 @@ RUN_TIMEOUT_S = 240.0
 
 
 def plant_record(run_dir, scenario):
-    """The plant's record in ``run_dir`` (platoon_ros.cli.recorded.PlantOutput) of a run of ``scenario``
-    (a name or path)."""
+    """
+    Return the plant's record in ``run_dir`` of a run of ``scenario``.
+
+    The plant's record in ``run_dir`` (platoon_ros.cli.recorded.PlantOutput) of a run of
+    ``scenario`` (a name or path).
+    """
     return plant_output(Path(run_dir) / PLANT_OUTPUT, load(str(scenario)))
 
 
 def platoon_run(process_group, tmp_path, name, scenario, *options):
-    """Run ``platoon run`` to completion; returns (summary dict, ground truth dict: t, y, v, u, wall_s
-    of platoon_ros.cli.recorded.GroundTruth)."""
+    """
+    Run ``platoon run`` to completion.
+
+    Returns (summary dict, ground truth dict: t, y, v, u, wall_s of
+    platoon_ros.cli.recorded.GroundTruth).
+    """
     run_dir = tmp_path / name
-    child = process_group.start(name, PLATOON + ['run', str(scenario), '--run-dir', str(run_dir),
-                                                 '--json', str(run_dir / 'summary.json'), *options])
+    child = process_group.start(
+        name, PLATOON + [
+            'run',
+            str(scenario), '--run-dir',
+            str(run_dir), '--json',
+            str(run_dir / 'summary.json'), *options
+        ])
     child.wait(RUN_TIMEOUT_S)
     assert child.popen.returncode == 0, child.output_tail(40)
-    return json.loads((run_dir / 'summary.json').read_text()), plant_record(run_dir, scenario).truth._asdict()
+    return json.loads(
+        (run_dir / 'summary.json').read_text()), plant_record(run_dir, scenario).truth._asdict()
 
 
 def scenario_file(tmp_path, name, **overrides):
-    """A scenario that extends a shipped one with top-level overrides (mappings merge)."""
+    """Return a scenario that extends a shipped one with top-level overrides (mappings merge)."""
     path = tmp_path / f'{name}.yaml'
     base = load_scenario(SCENARIO_DIR / f"{overrides.pop('extends')}.yaml")
     raw = {'extends': base.name, 'name': name, **overrides}
@@ -70,13 +84,21 @@ def test_lockstep_baseline_reproduces_platoon_sim_at_every_period(process_group,
     gaps = truth['y'][:, :-1] - truth['y'][:, 1:]
     assert np.max(np.abs(gaps - expected.gaps_m)) < 1e-9
     assert np.array_equal(truth['u'][:-1], expected.u[:-1]), 'controls differ from the oracle'
-    assert summary['collision'] is False and summary['final_gaps_m'] == pytest.approx(list(expected.gaps_m[-1]))
+    assert summary['collision'] is False and summary['final_gaps_m'] == pytest.approx(
+        list(expected.gaps_m[-1]))
 
 
 def test_two_lockstep_runs_with_the_same_seed_publish_identical_controls(process_group, tmp_path):
-    path = scenario_file(tmp_path, 'noisy_jitter', extends='paper_delay', duration_s=2.0, seed=11,
-                         sensors={'gap_std_m': 0.02, 'rel_speed_std_mps': 0.02, 'speed_std_mps': 0.01},
-                         links={'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.1})
+    path = scenario_file(
+        tmp_path, 'noisy_jitter', extends='paper_delay', duration_s=2.0, seed=11, sensors={
+            'gap_std_m': 0.02,
+            'rel_speed_std_mps': 0.02,
+            'speed_std_mps': 0.01
+        }, links={
+            'delay_model': 'uniform',
+            'delay_s': 0.2,
+            'jitter_s': 0.1
+        })
     _, first = platoon_run(process_group, tmp_path, 'first', path)
     _, second = platoon_run(process_group, tmp_path, 'second', path)
     assert np.array_equal(first['u'], second['u'], equal_nan=True)
@@ -111,24 +133,33 @@ def test_composed_gives_the_same_lockstep_result(process_group, tmp_path):
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy_context):
     from diagnostic_msgs.msg import DiagnosticArray
+    from platoon_ros.nodes import interfaces as ifc
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-
-    from platoon_ros.nodes import interfaces as ifc
     path = scenario_file(tmp_path, 'baseline_rt', extends='paper_baseline', duration_s=10.0)
     links = {}
     node = Node('diagnostics_listener', context=rclpy_context)
-    node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, lambda msg: links.update(
-        {s.name: {kv.key: kv.value for kv in s.values} for s in msg.status if s.name.startswith('platoon/link_')}),
-        ifc.DIAGNOSTICS_QOS)
+    node.create_subscription(
+        DiagnosticArray, ifc.DIAGNOSTICS, lambda msg: links.update({
+            s.name: {
+                kv.key: kv.value
+                for kv in s.values
+            }
+            for s in msg.status if s.name.startswith('platoon/link_')
+        }), ifc.DIAGNOSTICS_QOS)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
     run_dir = tmp_path / 'realtime'
-    child = process_group.start('realtime', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
-                                                       str(run_dir), '--json', str(run_dir / 'summary.json')])
+    child = process_group.start(
+        'realtime', PLATOON + [
+            'run',
+            str(path), '--mode', 'realtime', '--run-dir',
+            str(run_dir), '--json',
+            str(run_dir / 'summary.json')
+        ])
     try:
-        wait_until(lambda: child.popen.poll() is not None, RUN_TIMEOUT_S, 'the realtime run to end',
-                   step=lambda: executor.spin_once(timeout_sec=0.05))
+        wait_until(lambda: child.popen.poll() is not None, RUN_TIMEOUT_S,
+                   'the realtime run to end', step=lambda: executor.spin_once(timeout_sec=0.05))
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -138,7 +169,8 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     wall = plant_record(run_dir, path).truth.wall_s
     assert wall[-1] - wall[0] >= 10.0 - 0.05, 'realtime runs on the wall clock'
     assert np.median(np.diff(wall)) == pytest.approx(0.01, abs=0.002)
-    # Achieved relay delays (configured 0 s for paper_baseline) at p99, as each relay measured them.
+    # Achieved relay delays (configured 0 s for paper_baseline) at p99, as each relay measured
+    # them.
     assert sorted(links) == [f'platoon/link_{k - 1}_{k}' for k in range(1, 6)]
     for name, values in links.items():
         assert float(values['delay_p99_s']) <= 0.002, (name, values)
@@ -147,7 +179,9 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
 def test_the_launcher_stops_every_node_on_sigint_and_sigterm(process_group, tmp_path):
     for signum in (signal.SIGINT, signal.SIGTERM):
         run_dir = tmp_path / f'stopped_{signum.name}'
-        child = process_group.start(f'launcher_{signum.name}', PLATOON + ['run', 'paper_delay', '--run-dir', str(run_dir)])
+        child = process_group.start(
+            f'launcher_{signum.name}', PLATOON +
+            ['run', 'paper_delay', '--run-dir', str(run_dir)])
         wait_until(lambda: _started(run_dir), 60.0, 'the plant to start the run')
         nodes = _node_pids(run_dir)
         assert len(nodes) == 12
@@ -163,6 +197,6 @@ def _started(run_dir):
 
 
 def _node_pids(run_dir):
-    """PIDs of node processes whose command line names the run directory (from /proc)."""
+    """Return the PIDs of node processes whose command line names the run directory."""
     return processes_whose_command(lambda args: any('platoon_ros.nodes' in a for a in args)
                                    and any(str(run_dir) in a for a in args))

@@ -1,4 +1,5 @@
-"""The platoon spread over separate hosts, and one host cut off mid-run (docs/hosts.md).
+"""
+The platoon spread over separate hosts, and one host cut off mid-run (docs/hosts.md).
 
 Four test hosts (network namespaces on one switch, test/hosts.py), each with its own Fast DDS
 profile (platoon_ros.cli.ros_env.write_host_profile: UDPv4 on the host's address only, no shared
@@ -15,21 +16,20 @@ platoon_ros.core.follower, on /diagnostics). When the link is back, reliable DDS
 was queued, vehicle_1 catches up, fresh controls reach vehicle_2, it is cooperative again and its
 degraded count stops growing. No collision.
 """
-import sys
-import time
 from pathlib import Path
-
-import numpy as np
-import pytest
-
-from platoon_ros.cli.plan import node_plan
-from platoon_ros.cli.recorded import plant_output
-from platoon_ros.cli.run import truth_result
-from platoon_ros.cli.ros_env import host_environment, write_host_profile
+import sys
 from test.core.scenarios import shipped
 from test.diagnostics_probe import read_statuses
 from test.hosts import HostNetwork, HostsUnavailable
 from test.procs import wait_until
+import time
+
+import numpy as np
+from platoon_ros.cli.plan import node_plan
+from platoon_ros.cli.recorded import plant_output
+from platoon_ros.cli.ros_env import host_environment, write_host_profile
+from platoon_ros.cli.run import truth_result
+import pytest
 
 pytestmark = pytest.mark.slow
 
@@ -45,12 +45,17 @@ WATCHED = CUT_HOST + 1
 RECOVERY_S = 2.0
 CONNECT_TIMEOUT_S = 60.0
 PROBE = str(Path(__file__).resolve().parents[1] / 'diagnostics_probe.py')
-_HOST_VARIABLES = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+_HOST_VARIABLES = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
+                   'ROS_AUTOMATIC_DISCOVERY_RANGE')
 
 
 @pytest.fixture
 def hosts():
-    """VEHICLES test hosts, removed after the test (after process_group has stopped its children)."""
+    """
+    VEHICLES test hosts.
+
+    Removed after the test (after process_group has stopped its children).
+    """
     try:
         network = HostNetwork.create(VEHICLES)
     except HostsUnavailable as err:
@@ -62,7 +67,11 @@ def hosts():
 
 
 def host_of(spec):
-    """Where a node runs: the plant with the leader on host 0, vehicle_k and its relay on host k."""
+    """
+    Where a node runs.
+
+    The plant with the leader on host 0, vehicle_k and its relay on host k.
+    """
     return 0 if spec.namespace == '/' else int(spec.namespace.rsplit('_', 1)[1])
 
 
@@ -75,18 +84,21 @@ def counts(status):
 
 # hosts before process_group: the children are stopped before their namespaces are deleted.
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
-def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, process_group, ros_domain, tmp_path):
+def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, process_group,
+                                                                   ros_domain, tmp_path):
     scenario = shipped('paper_baseline', duration_s=DURATION_S, vehicles__count=VEHICLES)
     truth_path = tmp_path / 'ground_truth'
     plan = node_plan(scenario, 'realtime', output_path=truth_path)
     envs = []
     for i, address in enumerate(hosts.addresses):
-        profile = write_host_profile(tmp_path / 'profiles' / f'host_{i}.xml', address, hosts.addresses)
+        profile = write_host_profile(tmp_path / 'profiles' / f'host_{i}.xml', address,
+                                     hosts.addresses)
         env = host_environment(ros_domain, profile)
         envs.append({name: env[name] for name in _HOST_VARIABLES})
     (tmp_path / 'params').mkdir()
 
-    probe = process_group.start('diagnostics_probe', hosts.command(0, [sys.executable, PROBE]), env=envs[0])
+    probe = process_group.start('diagnostics_probe', hosts.command(0, [sys.executable, PROBE]),
+                                env=envs[0])
     wait_until(lambda: 'listening' in probe.stdout(), 30.0, 'the diagnostics probe to subscribe')
     nodes = {}
     for spec in plan:
@@ -94,17 +106,21 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
         params = tmp_path / 'params' / f'{name}.yaml'
         params.write_text(spec.params_yaml())
         argv = [sys.executable, '-m', spec.module, *spec.ros_arguments(params)]
-        nodes[name] = process_group.start(name, hosts.command(host_of(spec), argv), env=envs[host_of(spec)])
+        nodes[name] = process_group.start(name, hosts.command(host_of(spec), argv),
+                                          env=envs[host_of(spec)])
     plant = nodes['plant']
 
     def started():
         for name, child in nodes.items():
             assert child.running() or name == 'plant', child.output_tail()
         return 'run starts' in plant.stderr() + plant.stdout()
-    wait_until(started, CONNECT_TIMEOUT_S, 'the graph to connect across the hosts (the plant starts the run)')
+
+    wait_until(started, CONNECT_TIMEOUT_S,
+               'the graph to connect across the hosts (the plant starts the run)')
     start_s = time.time()
 
-    wait_until(lambda: time.time() >= start_s + CUT_AT_S, CUT_AT_S + 1.0, 'the time to cut the link')
+    wait_until(lambda: time.time() >= start_s + CUT_AT_S, CUT_AT_S + 1.0,
+               'the time to cut the link')
     cut_s = time.time()
     hosts.cut(CUT_HOST)
     try:
@@ -116,7 +132,8 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
 
     assert plant.wait(DURATION_S + 60.0) == 0, plant.output_tail(30)
     for name, child in nodes.items():
-        assert child.running() or name == 'plant', f'{name} exited during the run\n{child.output_tail()}'
+        assert child.running(
+        ) or name == 'plant', f'{name} exited during the run\n{child.output_tail()}'
 
     record = plant_output(truth_path, scenario)
     y, late = record.truth.y, record.per_vehicle('late_controls')
@@ -128,8 +145,9 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
     statuses = read_statuses(probe.stdout_path, f'platoon/vehicle_{WATCHED}')
     before = [s for s in statuses if s['wall_s'] < cut_s]
     after = [s for s in statuses if s['wall_s'] > restored_s + RECOVERY_S]
-    assert before and len(after) >= 2, f'diagnostics of vehicle_{WATCHED}: {len(before)} before the cut, ' \
-                                        f'{len(after)} after the recovery'
+    assert before and len(after) >= 2, \
+        f'diagnostics of vehicle_{WATCHED}: {len(before)} before the cut, ' \
+        f'{len(after)} after the recovery'
     held_before, received_before = counts(before[-1])
     held_recovered, received_recovered = counts(after[0])
     held_end, received_end = counts(after[-1])
@@ -137,7 +155,8 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
     # Degraded during the cut: vehicle_2 held vehicle_1's last control, then drove autonomously.
     assert held_recovered - held_before >= 0.5 * cut_periods, (before[-1], after[0])
     during = [s for s in statuses if cut_s < s['wall_s'] < restored_s]
-    assert any(s['values']['mode'] == 'autonomous' for s in during), [s['values']['mode'] for s in during]
+    assert any(s['values']['mode'] == 'autonomous'
+               for s in during), [s['values']['mode'] for s in during]
     assert after[-1]['values']['mode'] == 'cooperative', after[-1]
     # Recovered: fresh controls flow again and the held count no longer grows (a few held periods
     # from a busy machine are tolerated).

@@ -1,8 +1,11 @@
-"""The core link: releases on ticks and on receipt, lateness, copies, watermarks, lane schedules."""
-import pytest
+"""
+The core link.
 
+Releases on ticks and on receipt, lateness, copies, watermarks, lane schedules.
+"""
 from platoon_ros.core.delay import LinkConfig
 from platoon_ros.core.link import LockstepLink, RealtimeLink, ScheduledInput
+import pytest
 
 P = 10_000_000  # control period (ns)
 
@@ -12,8 +15,11 @@ def lockstep(theta_ns=-1, seed=0, **config):
 
 
 def run(link, periods):
-    """Tick n, then the control stamped n, as in a lockstep run: ``({period: stamps released},
-    [watermark periods])``; payloads are the stamps' periods."""
+    """
+    Tick n, then the control stamped n, as in a lockstep run.
+
+    ``({period: stamps released}, [watermark periods])``; payloads are the stamps' periods.
+    """
     released, watermarks = {}, []
     for n in range(periods):
         for output in (link.on_tick(n * P), link.on_input(n * P, n)):
@@ -68,7 +74,8 @@ def test_a_reordered_message_goes_out_after_newer_ones_and_each_tick_in_stamp_or
     link = lockstep(delay_s=0.02, reorder_probability=0.3, reorder_delay_s=0.05)
     released, _ = run(link, 200)
     assert all(stamps == sorted(stamps) for stamps in released.values())
-    assert sorted(s for stamps in released.values() for s in stamps) == list(range(link.stats.delivered))
+    assert sorted(s for stamps in released.values()
+                  for s in stamps) == list(range(link.stats.delivered))
     assert link.stats.out_of_order > 0 and link.stats.reordered > 0
 
 
@@ -108,8 +115,15 @@ def test_outages_count_link_time_from_the_first_message():
 
 
 def test_same_seed_same_releases():
-    config = dict(delay_model='normal', delay_s=0.05, jitter_s=0.03, max_delay_s=0.2, loss_probability=0.1,
-                  duplicate_probability=0.2, theta_ns=5 * P)
+    config = {
+        'delay_model': 'normal',
+        'delay_s': 0.05,
+        'jitter_s': 0.03,
+        'max_delay_s': 0.2,
+        'loss_probability': 0.1,
+        'duplicate_probability': 0.2,
+        'theta_ns': 5 * P
+    }
     first, second = run(lockstep(seed=3, **config), 300), run(lockstep(seed=3, **config), 300)
     assert first == second
     assert first != run(lockstep(seed=4, **config), 300)
@@ -131,7 +145,8 @@ def test_realtime_releases_zero_delay_on_receipt_and_the_rest_in_due_time_order(
     due = link.next_due_ns()
     assert due is not None and link.release_due(due - 1) == []
     released = link.release_due(10 ** 12)
-    assert sorted(released) == list(range(20)) and released != list(range(20))  # the jitter reorders and link.held == 0 and link.next_due_ns() is None
+    # the jitter reorders and link.held == 0 and link.next_due_ns() is None
+    assert sorted(released) == list(range(20)) and released != list(range(20))
     assert link.stats.late == 0 and link.stats.delivered == 20 and link.stats.out_of_order > 0
 
 

@@ -2,10 +2,9 @@
 import math
 
 import numpy as np
-import pytest
-
 from platoon_ros.core.potential import (equilibrium_gap, potential, potential_constant_for_gap,
                                         potential_derivative, potential_gradient, sigma_norm)
+import pytest
 
 
 def test_sigma_norm_values():
@@ -31,7 +30,8 @@ def test_gradient_matches_finite_differences(z, sigma, c):
     y_prev, y = z + 3.0, 3.0
     v_plus = potential(sigma_norm(y_prev - (y + h), sigma), c)
     v_minus = potential(sigma_norm(y_prev - (y - h), sigma), c)
-    assert potential_gradient(z, sigma, c) == pytest.approx((v_plus - v_minus) / (2 * h), rel=1e-6, abs=1e-7)
+    assert potential_gradient(z, sigma, c) == pytest.approx((v_plus - v_minus) / (2 * h), rel=1e-6,
+                                                            abs=1e-7)
 
 
 def test_gradient_sign_pulls_toward_the_minimum():

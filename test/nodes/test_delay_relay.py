@@ -1,5 +1,8 @@
-"""platoon_ros.nodes.delay_relay over real DDS: timing in realtime, tick release in lockstep,
-loss, link faults, diagnostics, parameter errors, signals.
+"""
+platoon_ros.nodes.delay_relay over real DDS.
+
+Timing in realtime, tick release in lockstep, loss, link faults, diagnostics, parameter errors,
+signals.
 
 The relay runs as a child process on the test's ROS domain, namespaced and remapped as the
 launcher does for link 0 -> 1; the test process plays vehicle 0 (publishes controls), vehicle 1
@@ -11,21 +14,20 @@ import os
 import shutil
 import signal
 import sys
+from test.procs import wait_until
 import threading
 import time
 
-import numpy as np
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped
+import numpy as np
+from platoon_ros.core.delay import LinkConfig, LinkModel
+from platoon_ros.nodes import interfaces
+import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
-
-from platoon_ros.core.delay import LinkConfig, LinkModel
-from platoon_ros.nodes import interfaces
-from test.procs import wait_until
 
 INPUT_TOPIC = '/vehicle_0/control'
 OUTPUT_TOPIC = '/vehicle_1/predecessor_control'
@@ -39,8 +41,12 @@ PERIOD_NS = 10_000_000  # lockstep: sim time between /clock ticks
 
 
 def _may_use_sched_fifo(priority):
-    """Whether this process may put a thread under SCHED_FIFO at ``priority`` (tried on a
-    short-lived thread, whose policy dies with it)."""
+    """
+    Return whether this process may put a thread under SCHED_FIFO at ``priority``.
+
+    Whether this process may put a thread under SCHED_FIFO at ``priority`` (tried on a short-lived
+    thread, whose policy dies with it).
+    """
     permitted = []
 
     def probe():
@@ -67,8 +73,11 @@ LINK_PARAMETERS = ('delay_model', 'delay_s', 'jitter_s', 'min_delay_s', 'max_del
 
 
 def start_relay(process_group, name='relay', priority=0, **parameters):
-    """Start the relay for link 0 -> 1 with the given ROS parameters, under ``chrt -f
-    priority`` if ``priority`` > 0."""
+    """
+    Start the relay for link 0 -> 1 with the given ROS parameters.
+
+    Under ``chrt -f priority`` if ``priority`` > 0.
+    """
     ros_params = [arg for key, value in parameters.items() for arg in ('-p', f'{key}:={value}')]
     prefix = ['chrt', '-f', str(priority)] if priority > 0 else []
     return process_group.start(name, [
@@ -78,8 +87,12 @@ def start_relay(process_group, name='relay', priority=0, **parameters):
 
 
 def predicted_fates(seed, period_ns=PERIOD_NS, **parameters):
-    """The fates the relay will draw, from the same core model, for messages sent every
-    ``period_ns`` of link time: an iterator over Fate. ``outages_s`` is the parameter, flat."""
+    """
+    Return the fates the relay will draw, from the same core model.
+
+    For messages sent every ``period_ns`` of link time: an iterator over Fate. ``outages_s`` is the
+    parameter, flat.
+    """
     config = {key: value for key, value in parameters.items() if key in LINK_PARAMETERS}
     outages = config.pop('outages_s', [])
     config = LinkConfig(**config, outages_s=tuple(zip(outages[::2], outages[1::2])))
@@ -96,24 +109,27 @@ def cpu_seconds(pid):
 
 
 class LinkEnds:
-    """The relay's neighbours in the test process: vehicle 0, vehicle 1 and the plant's /clock.
+    """
+    The relay's neighbours in the test process: vehicle 0, vehicle 1 and the plant's /clock.
 
     Records the stamps of the controls it publishes, every relayed control as ``(stamp_ns,
-    accel.linear.x, receive wall time ns, tick index)``, every watermark apart, where the tick index is the number of
-    /clock ticks published before it arrived minus one, and the latest ``platoon/link_0_1``
-    status as a dict.
+    accel.linear.x, receive wall time ns, tick index)``, every watermark apart, where the tick
+    index is the number of /clock ticks published before it arrived minus one, and the latest
+    ``platoon/link_0_1`` status as a dict.
     """
 
     def __init__(self, context) -> None:
         self.node = Node('link_ends', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self.controls = self.node.create_publisher(AccelStamped, INPUT_TOPIC, interfaces.PERIODIC_QOS)
+        self.controls = self.node.create_publisher(AccelStamped, INPUT_TOPIC,
+                                                   interfaces.PERIODIC_QOS)
         self.clock = self.node.create_publisher(Clock, interfaces.CLOCK, interfaces.CLOCK_QOS)
         self.output = self.node.create_subscription(
             AccelStamped, OUTPUT_TOPIC, self._on_output, interfaces.PERIODIC_QOS)
-        self.diagnostics = self.node.create_subscription(
-            DiagnosticArray, interfaces.DIAGNOSTICS, self._on_diagnostics, interfaces.DIAGNOSTICS_QOS)
+        self.diagnostics = self.node.create_subscription(DiagnosticArray, interfaces.DIAGNOSTICS,
+                                                         self._on_diagnostics,
+                                                         interfaces.DIAGNOSTICS_QOS)
         self.sent_stamps: list[int] = []
         self.received: list[tuple[int, float, int, int]] = []
         #: Lockstep watermarks: (stamp ns, how many controls had arrived before it).
@@ -145,9 +161,12 @@ class LinkEnds:
         self.spin_once()
 
     def wait_for_relay(self, relay, lockstep=False) -> None:
-        """Wait until the link is connected in both directions: this side's endpoints matched
-        the relay's, and the relay's status says its input (and /clock) matched this side's.
-        In lockstep this publishes ticks meanwhile, as a plant would."""
+        """
+        Wait until the link is connected in both directions.
+
+        This side's endpoints matched the relay's, and the relay's status says its input (and
+        /clock) matched this side's. In lockstep this publishes ticks meanwhile, as a plant would.
+        """
         def connected():
             # In lockstep, the relay's own /clock subscription (it uses no TimeSource).
             clock_subscribers = 1 if lockstep else 0
@@ -157,7 +176,9 @@ class LinkEnds:
                     and self.diagnostics.get_publisher_count() >= 1
                     and int(self.status.get('input_publishers', 0)) >= 1
                     and int(self.status.get('clock_publishers', 1)) >= 1)
-        wait_until(connected, DISCOVERY_TIMEOUT_S, f'the relay connected; last status {self.status}'
+
+        wait_until(connected, DISCOVERY_TIMEOUT_S,
+                   f'the relay connected; last status {self.status}'
                    f'\n{relay.output_tail()}', step=self.advance if lockstep else self.spin_once)
 
     def publish_control(self, stamp_ns: int) -> None:
@@ -174,8 +195,11 @@ class LinkEnds:
         self.ticks += 1
 
     def publish_at_rate(self, count: int, period_s: float) -> None:
-        """Publish ``count`` controls stamped with the wall time, one every ``period_s``, from a
-        timer of this node (driven by :meth:`spin_once`)."""
+        """
+        Publish ``count`` controls stamped with the wall time, one every ``period_s``.
+
+        From a timer of this node (driven by :meth:`spin_once`).
+        """
         def publish():
             if self.published >= count:
                 timer.cancel()
@@ -201,8 +225,11 @@ def ends(rclpy_context):
 
 
 def run_realtime(process_group, ends, count, period_s, **parameters):
-    """Start a realtime relay and publish ``count`` controls to it, one every ``period_s``;
-    return the relay."""
+    """
+    Start a realtime relay and publish ``count`` controls to it, one every ``period_s``.
+
+    Return the relay.
+    """
     relay = start_relay(process_group, priority=REALTIME_PRIORITY, mode='realtime',
                         stats_period_s=0.2, **parameters)
     ends.wait_for_relay(relay)
@@ -214,9 +241,13 @@ def run_realtime(process_group, ends, count, period_s, **parameters):
 
 @pytest.mark.slow
 def test_realtime_constant_delay_is_met(process_group, ends):
-    """The median scheduling error is asserted within 2 ms; the p99 is printed, not asserted: on
-    this shared 2-core machine it is 0.5-0.9 ms when quiet but rare 10 ms OS scheduling outliers
-    push it to 2-4 ms in some runs (docs/performance.md), and a speed target belongs to a benchmark."""
+    """
+    Check that the median scheduling error is asserted within 2 ms.
+
+    The p99 is printed, not asserted: on this shared 2-core machine it is 0.5-0.9 ms when quiet but
+    rare 10 ms OS scheduling outliers push it to 2-4 ms in some runs (docs/performance.md), and a
+    speed target belongs to a benchmark.
+    """
     count, delay_s = 600, 0.2
     relay = start_relay(process_group, priority=REALTIME_PRIORITY, mode='realtime',
                         delay_s=delay_s, stats_period_s=0.5)
@@ -235,25 +266,30 @@ def test_realtime_constant_delay_is_met(process_group, ends):
                                   lambda s: s['delivered'] == str(count), relay)
     relay_errors_ms = [float(status[f'delivery_error_{q}_s']) * 1e3 for q in ('p50', 'p99', 'max')]
     # End to end: the relay's scheduling plus DDS and this process's Python executor.
-    errors_s = np.array([(received - stamp) / 1e9 - delay_s for stamp, _, received, _ in ends.received])
+    errors_s = np.array([(received - stamp) / 1e9 - delay_s
+                         for stamp, _, received, _ in ends.received])
     e2e_errors_ms = [q * 1e3 for q in (*np.percentile(errors_s, [50, 99]), errors_s.max())]
-    print('\nrealtime constant 0.2 s, {} controls at 100 Hz, SCHED_FIFO priority {}; achieved - 0.2 s '
-          'p50/p99/max: relay {:.3f}/{:.3f}/{:.3f} ms, end to end {:.3f}/{:.3f}/{:.3f} ms; relay CPU '
-          '{:.1%} of a core; load average {:.2f}'.format(count, REALTIME_PRIORITY, *relay_errors_ms,
-                                                         *e2e_errors_ms, cpu_share, os.getloadavg()[0]))
+    print(
+        '\nrealtime constant 0.2 s, {} controls at 100 Hz, SCHED_FIFO priority {}; achieved - 0.2 '
+        's p50/p99/max: relay {:.3f}/{:.3f}/{:.3f} ms, end to end {:.3f}/{:.3f}/{:.3f} ms; relay '
+        'CPU '
+        '{:.1%} of a core; load average {:.2f}'.format(count, REALTIME_PRIORITY, *relay_errors_ms,
+                                                       *e2e_errors_ms, cpu_share,
+                                                       os.getloadavg()[0]))
     assert relay_errors_ms[0] < TIMING_TOLERANCE_S * 1e3, status
     assert abs(float(status['delay_p50_s']) - delay_s) < TIMING_TOLERANCE_S, status
     assert errors_s.min() >= 0.0, 'a control was delivered before its due time'
     assert status['level'] == 0, status
     assert (status['received'], status['dropped'], status['late']) == (str(count), '0', '0')
-    assert (status['mode'], status['delay_model'], status['delay_s']) == ('realtime', 'constant', '0.2')
+    assert (status['mode'], status['delay_model'], status['delay_s']) == ('realtime', 'constant',
+                                                                          '0.2')
     assert process_group.stop(relay) == 0, relay.output_tail()
 
 
 @pytest.mark.slow
 def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_group, ends):
     count, seed = 500, 7
-    link = dict(delay_model='uniform', delay_s=0.1, jitter_s=0.05)
+    link = {'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.05}
     relay = run_realtime(process_group, ends, count, 0.01, seed=seed, **link)
     wait_until(lambda: len(ends.received) >= count, 10.0, f'{count} relayed controls\n'
                f'{relay.output_tail()}', step=ends.spin_once)
@@ -262,14 +298,18 @@ def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_
     drawn = np.array([next(fates).delay_s for _ in range(count)])
     assert drawn.min() >= 0.05 and drawn.max() <= 0.1
     assert drawn.min() < 0.052 and drawn.max() > 0.098
-    achieved_s = {int(value): (received - stamp) / 1e9 for stamp, value, received, _ in ends.received}
+    achieved_s = {
+        int(value): (received - stamp) / 1e9
+        for stamp, value, received, _ in ends.received
+    }
     assert sorted(achieved_s) == list(range(count))
     errors_s = np.array([achieved_s[i] for i in range(count)]) - drawn
     assert errors_s.min() >= 0.0, 'a control was delivered before its drawn delay'
 
     # Within the bounds, up to the scheduling error: relay side, achieved delay = wall time of
     # publication - receipt.
-    status = ends.wait_for_status(f'{count} delivered', lambda s: s['delivered'] == str(count), relay)
+    status = ends.wait_for_status(f'{count} delivered', lambda s: s['delivered'] == str(count),
+                                  relay)
     assert float(status['delivery_error_p50_s']) < TIMING_TOLERANCE_S, status
     assert 0.05 <= float(status['delay_p50_s']) <= 0.1, status
     assert float(status['delay_p99_s']) <= 0.1 + OUTLIER_TOLERANCE_S, status
@@ -293,7 +333,8 @@ def test_realtime_loss_drops_the_seeded_fifth_and_diagnostics_say_so(process_gro
                                   s['delivered'] == str(len(kept)), relay)
 
     dropped = count - len(kept)
-    assert abs(dropped / count - probability) < 4 * math.sqrt(probability * (1 - probability) / count)
+    assert abs(dropped / count - probability) < 4 * math.sqrt(probability *
+                                                              (1 - probability) / count)
     assert sorted(int(value) for _, value, _, _ in ends.received) == kept
     assert status['dropped'] == str(dropped)
     assert status['level'] == 1 and f'{dropped} dropped' in status['message'], status
@@ -307,9 +348,12 @@ def first_tick_at_or_after(due_ns):
 
 
 def expected_releases(count, seed, **link):
-    """What a lockstep relay driven by :func:`run_lockstep` releases, from the core model:
-    ``[(stamp_ns - t0, value, tick index - n0)]`` in release order (tick, then stamp, then
-    arrival: a copy after its original)."""
+    """
+    Return what a lockstep relay driven by :func:`run_lockstep` releases (core model).
+
+    ``[(stamp_ns - t0, value, tick index - n0)]`` in release order (tick, then stamp, then arrival:
+    a copy after its original).
+    """
     fates = predicted_fates(seed, **link)
     releases = []
     for n in range(count):
@@ -323,7 +367,8 @@ def expected_releases(count, seed, **link):
 
 
 def run_lockstep(process_group, ends, name, count, seed, **link):
-    """Drive a lockstep relay as the plant and vehicle 0 do and return what it released.
+    """
+    Drive a lockstep relay as the plant and vehicle 0 do and return what it released.
 
     After the warm-up ticks of :meth:`LinkEnds.wait_for_relay`, tick n0 + n publishes /clock
     ``(n0 + n) * PERIOD_NS`` and then, for n < count, the control stamped with it (value n); the
@@ -331,7 +376,8 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
     has arrived. Returns ``[(stamp_ns - t0, value, tick index - n0)]`` in arrival order, where
     t0 = n0 * PERIOD_NS, and the relay's last status.
     """
-    relay = start_relay(process_group, name, mode='lockstep', seed=seed, stats_period_s=0.05, **link)
+    relay = start_relay(process_group, name, mode='lockstep', seed=seed, stats_period_s=0.05,
+                        **link)
     ends.wait_for_relay(relay, lockstep=True)
     n0 = ends.ticks
     due_by_tick: dict[int, int] = {}
@@ -347,34 +393,43 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
                    f'{expected} controls released by tick {n}\n{relay.output_tail()}',
                    step=ends.spin_once)
     delivered = sum(due_by_tick.values())
-    status = ends.wait_for_status(f'{delivered} delivered', lambda s: s['delivered'] == str(delivered),
-                                  relay, step=ends.advance)
+    status = ends.wait_for_status(f'{delivered} delivered',
+                                  lambda s: s['delivered'] == str(delivered), relay,
+                                  step=ends.advance)
     assert process_group.stop(relay) == 0, relay.output_tail()
     t0 = n0 * PERIOD_NS
-    # Every control due by a watermark's stamp came before it; one watermark per tick with a control.
+    # Every control due by a watermark's stamp came before it; one watermark per tick with a
+    # control.
     releases = expected_releases(count, seed, **link)
     for stamp, before in ends.watermarks:
         if stamp >= t0:
             due = sum(tick <= (stamp - t0) // PERIOD_NS for _, _, tick in releases)
-            assert before >= due, f'watermark {stamp - t0} ns came after {before} controls, {due} were due'
-    watermarked = [(stamp - t0) // PERIOD_NS for stamp, _ in ends.watermarks if t0 <= stamp < t0 + count * PERIOD_NS]
+            assert before >= due, \
+                f'watermark {stamp - t0} ns came after {before} controls, {due} were due'
+    watermarked = [(stamp - t0) // PERIOD_NS for stamp, _ in ends.watermarks
+                   if t0 <= stamp < t0 + count * PERIOD_NS]
     if 'theta_s' not in link:  # a watermark at every tick
         assert watermarked == list(range(count))
     else:  # only at the ticks whose control (stamped tick - theta) is lost or not released yet
         m = round(link['theta_s'] * 1e9) // PERIOD_NS
-        in_time = {stamp // PERIOD_NS for stamp, _, tick in releases if tick <= stamp // PERIOD_NS + m}
+        in_time = {
+            stamp // PERIOD_NS
+            for stamp, _, tick in releases if tick <= stamp // PERIOD_NS + m
+        }
         assert watermarked == [n for n in range(count) if n - m not in in_time]
     return [(stamp - t0, value, tick - n0) for stamp, value, _, tick in ends.received], status
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize('delay_s', [0.0, 0.025, 0.03])
-def test_lockstep_constant_delay_releases_at_the_first_tick_after_due(process_group, ends, delay_s):
+def test_lockstep_constant_delay_releases_at_the_first_tick_after_due(
+        process_group, ends, delay_s):
     count = 40
     released, status = run_lockstep(process_group, ends, 'relay', count, 0, delay_s=delay_s)
     delay_ticks = first_tick_at_or_after(interfaces.seconds_to_ns(delay_s))
     assert released == [(n * PERIOD_NS, float(n), n + delay_ticks) for n in range(count)]
-    assert (status['received'], status['delivered'], status['late']) == (str(count), str(count), '0')
+    assert (status['received'], status['delivered'], status['late']) == (str(count), str(count),
+                                                                         '0')
     assert float(status['delay_max_s']) == pytest.approx(delay_ticks * PERIOD_NS / 1e9)
     assert status['level'] == 0 and status['mode'] == 'lockstep'
 
@@ -383,7 +438,7 @@ def test_lockstep_constant_delay_releases_at_the_first_tick_after_due(process_gr
 def test_lockstep_seeded_jitter_is_released_in_stamp_order_and_reproducibly(
         process_group, rclpy_context):
     count, seed = 60, 11
-    link = dict(delay_model='uniform', delay_s=0.05, jitter_s=0.045, loss_probability=0.1)
+    link = {'delay_model': 'uniform', 'delay_s': 0.05, 'jitter_s': 0.045, 'loss_probability': 0.1}
     runs = []
     for name in ('relay_first', 'relay_second'):
         # Fresh ends per run: the controls publisher is transient local and would replay the
@@ -398,15 +453,23 @@ def test_lockstep_seeded_jitter_is_released_in_stamp_order_and_reproducibly(
     expected = expected_releases(count, seed, **link)
     assert first == expected
     assert len({tick for _, _, tick in first}) < len(first), 'no tick released two controls'
-    assert [stamp for stamp, _, _ in first] != sorted(stamp for stamp, _, _ in first), 'no reordering'
+    assert [stamp for stamp, _, _ in first] != sorted(stamp
+                                                      for stamp, _, _ in first), 'no reordering'
     assert second == first
 
 
 @pytest.mark.slow
-def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(process_group, ends):
+def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(
+        process_group, ends):
     count, seed = 80, 21
-    link = dict(delay_s=0.02, duplicate_probability=0.25, duplicate_delay_s=0.015,
-                reorder_probability=0.2, reorder_delay_s=0.035, outages_s=[0.3, 0.4])
+    link = {
+        'delay_s': 0.02,
+        'duplicate_probability': 0.25,
+        'duplicate_delay_s': 0.015,
+        'reorder_probability': 0.2,
+        'reorder_delay_s': 0.035,
+        'outages_s': [0.3, 0.4]
+    }
     released, status = run_lockstep(process_group, ends, 'relay', count, seed, **link)
 
     expected = expected_releases(count, seed, **link)
@@ -424,8 +487,8 @@ def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(
     assert out_of_order >= 5, 'too few controls out of order to show reordering'
     reordered = sum(fate.reordered for fate in fates if not fate.lost)
     assert {key: status[key] for key in ('received', 'delivered', 'dropped', 'lost_outage',
-                                          'lost_burst', 'lost_random', 'duplicated', 'reordered',
-                                          'spiked', 'out_of_order')} == {
+                                         'lost_burst', 'lost_random', 'duplicated', 'reordered',
+                                         'spiked', 'out_of_order')} == {
         'received': str(count), 'delivered': str(len(expected)), 'dropped': '10',
         'lost_outage': '10', 'lost_burst': '0', 'lost_random': '0', 'duplicated': str(len(copies)),
         'reordered': str(reordered), 'spiked': '0', 'out_of_order': str(out_of_order)}
@@ -434,9 +497,16 @@ def test_lockstep_duplicates_reordering_and_an_outage_are_the_core_models_fates(
 
 
 @pytest.mark.slow
-def test_lockstep_watermarks_go_out_only_when_the_control_theta_ago_is_missing(process_group, ends):
+def test_lockstep_watermarks_go_out_only_when_the_control_theta_ago_is_missing(
+        process_group, ends):
     count, seed = 80, 5
-    link = dict(delay_model='uniform', delay_s=0.03, jitter_s=0.03, loss_probability=0.2, theta_s=0.02)
+    link = {
+        'delay_model': 'uniform',
+        'delay_s': 0.03,
+        'jitter_s': 0.03,
+        'loss_probability': 0.2,
+        'theta_s': 0.02
+    }
     run_lockstep(process_group, ends, 'relay', count, seed, **link)  # asserts which ticks got one
     assert 5 < len([stamp for stamp, _ in ends.watermarks]) < count
 
@@ -487,13 +557,15 @@ def test_bytes_that_are_not_little_endian_cdr_are_refused_and_counted(process_gr
     ends.controls.publish(big_endian + serialize_message(control)[2:])
     ends.clock.publish(big_endian + serialize_message(Clock(clock=control.header.stamp))[2:])
     ends.publish_control(ends.ticks * PERIOD_NS)
-    wait_until(lambda: len(ends.received) >= 1, 5.0, f'the good control\n{relay.output_tail()}', step=ends.spin_once)
-    status = ends.wait_for_status('2 rejected_encoding', lambda s: s['rejected_encoding'] == '2', relay,
-                                  step=ends.advance)
+    wait_until(lambda: len(ends.received) >= 1, 5.0, f'the good control\n{relay.output_tail()}',
+               step=ends.spin_once)
+    status = ends.wait_for_status('2 rejected_encoding', lambda s: s['rejected_encoding'] == '2',
+                                  relay, step=ends.advance)
     assert (status['level'], status['received'], status['delivered']) == (1, '1', '1'), status
     assert '2 rejected encoding' in status['message'], status
     assert [stamp for stamp, _, _, _ in ends.received] == ends.sent_stamps
-    assert relay.stderr().count('refused a message: expected the encapsulation header 00 01') == 1, relay.output_tail()
+    assert relay.stderr().count(
+        'refused a message: expected the encapsulation header 00 01') == 1, relay.output_tail()
     assert process_group.stop(relay) == 0, relay.output_tail()
 
 

@@ -1,17 +1,22 @@
 """The recorder's topic selection: by default every platoon topic, /clock and /diagnostics."""
+from platoon_ros.nodes.recorder import Recorder
 import pytest
 from rclpy.parameter import Parameter
 
-from platoon_ros.nodes.recorder import Recorder
-
-PLATOON_TOPICS = ('/vehicle_0/speed', '/vehicle_12/predecessor_control', '/vehicle_3/model', '/plant/ground_truth',
-                  '/plant/start_time', '/platoon/scenario', '/clock', '/diagnostics')
-OTHER_TOPICS = ('/rosout', '/parameter_events', '/chatter', '/vehicle_x/gap', '/plantation/gap', '/clock2')
+PLATOON_TOPICS = ('/vehicle_0/speed', '/vehicle_12/predecessor_control', '/vehicle_3/model',
+                  '/plant/ground_truth', '/plant/start_time', '/platoon/scenario', '/clock',
+                  '/diagnostics')
+OTHER_TOPICS = ('/rosout', '/parameter_events', '/chatter', '/vehicle_x/gap', '/plantation/gap',
+                '/clock2')
 
 
 @pytest.fixture
 def recorder(rclpy_context, tmp_path):
-    """A recorder node with parameter overrides (name -> value); closed and destroyed after the test."""
+    """
+    Return a recorder node with parameter overrides (name -> value).
+
+    Closed and destroyed after the test.
+    """
     nodes = []
 
     def make(**parameters):
@@ -36,4 +41,5 @@ def test_explicit_selections(recorder):
     assert every.selects('/rosout') and every.selects('/plant/ground_truth')
     assert not every.selects('/vehicle_1/gap') and not every.selects('/_hidden/topic')
     named = recorder(topics=['/chatter', '/_hidden/topic']).config
-    assert named.selects('/chatter') and named.selects('/_hidden/topic') and not named.selects('/clock')
+    assert named.selects('/chatter') and named.selects(
+        '/_hidden/topic') and not named.selects('/clock')
