@@ -78,8 +78,8 @@ def check_page(page, work_dir):
 
     Each image has ``src``, ``complete``, ``width`` and ``height`` (natural, px: 0 if it did not
     load); each table ``rows``, ``cells`` (td) and ``height`` (px); ``height`` is the page's (px).
-    The page is loaded as a copy in ``work_dir`` with the probe script and a ``<base>`` at the page's own directory, so that
-    its relative image paths resolve as they do for the page itself.
+    The page is loaded as a copy in ``work_dir`` with the probe script and a ``<base>`` at the
+    page's own directory, so that its relative image paths resolve as they do for the page itself.
     """
     page = Path(page).resolve()
     text = page.read_text(encoding='utf-8')
