@@ -75,23 +75,43 @@ class Launcher:
             self._spawn_node(self.recorder)
         if self.composed:
             plan_file = self.run_dir / 'plan.json'
-            plan_file.write_text(json.dumps([asdict(spec) for spec in self.plan], indent=1))
+            plan_file.write_text(json.dumps([asdict(spec) for spec in self.plan if not spec.external],
+                                            indent=1))
             self._spawn('composed', [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)])
         else:
             for spec in self.plan:
-                self._spawn_node(spec)
+                if not spec.external:
+                    self._spawn_node(spec)
+        self._write_commands()
+
+    def _write_commands(self):
         (self.run_dir / COMMANDS_FILE).write_text(json.dumps(
             {'domain_id': int(self.env['ROS_DOMAIN_ID']), 'composed': self.composed, 'nodes': self.commands},
             indent=1))
 
     def _spawn_node(self, spec):
         """Start one node as ``python -m <module> --ros-args ...``, named by its fully qualified name."""
+        params_file = self.write_params(spec)
+        self._spawn(params_file.stem, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
+
+    def write_params(self, spec):
+        """Write the parameter file of node ``spec`` (``params/<fqn with dots>.yaml``); its path."""
         params_dir = self.run_dir / 'params'
         params_dir.mkdir(parents=True, exist_ok=True)
-        name = spec.fqn.strip('/').replace('/', '.')
-        params_file = params_dir / f'{name}.yaml'
+        params_file = params_dir / f"{spec.fqn.strip('/').replace('/', '.')}.yaml"
         params_file.write_text(spec.params_yaml())
-        self._spawn(name, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
+        return params_file
+
+    def spawn(self, name, command):
+        """Start ``command`` (a list) as process ``name`` of the run, stopped with the others (an
+        external vehicle's node, platoon_ros.cli.external)."""
+        self._spawn(name, list(command))
+        self._write_commands()
+
+    @property
+    def plant_name(self):
+        """The name of the process the plant runs in."""
+        return 'composed' if self.composed else 'plant'
 
     def log_tail(self, name, lines=15):
         """The last lines of a process's log."""

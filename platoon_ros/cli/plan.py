@@ -55,6 +55,8 @@ class NodeSpec:
     namespace: str
     parameters: dict
     remappings: list = field(default_factory=list)
+    #: Started by the user, not by the launcher (``platoon run --external``, platoon_ros.cli.external).
+    external: bool = False
 
     @property
     def fqn(self):
@@ -78,16 +80,24 @@ class NodeSpec:
         return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
 
 
-def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
+def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=()):
     """The nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
     :param output_path: the new bag directory the plant writes its record of the run into; empty for nowhere.
     :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every platoon
         topic before the plant starts the run.
+    :param external: followers whose vehicle node the user starts (their NodeSpecs are marked
+        ``external``; the plant waits for them like for any vehicle).
     """
     if mode not in ifc.MODES:
         raise ValueError(f'mode: expected one of {ifc.MODES}, got {mode!r}')
     n = scenario.n_vehicles
+    for k in external:
+        if not 1 <= k < n:
+            raise CliError(f'--external {k}: expected a follower, 1..{n - 1} in {scenario.name}')
+    if external and scenario.has_lane_events:
+        raise CliError(f'--external: {scenario.name} has lane events; an external vehicle follows '
+                       'one predecessor for the whole run')
     path = scenario.controller.law == 'path'
     leader_ns = ifc.vehicle_namespace(0)
     plant = NodeSpec('plant', 'plant', '/', _plant_parameters(scenario, mode, output_path, 0, recorders))
@@ -109,7 +119,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
         remappings = [] if k == 0 else [(ifc.PREDECESSOR_MODEL, f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]
         if k > 0 and path:
             remappings.append((ifc.LEADER_MODEL, f'{leader_ns}/{ifc.MODEL}'))
-        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings))
+        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings,
+                             external=k in external))
         if k == 0:
             continue
         if schedules:

@@ -33,6 +33,7 @@ import yaml
 
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
+from platoon_ros.cli.external import EXTERNAL_TIMEOUT_S, External
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
@@ -81,6 +82,12 @@ def add_parser(subparsers):
     p.add_argument('--strict', action='store_true',
                    help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
                         'a link message late, a control that missed its period)')
+    p.add_argument('--external', type=External.parse, metavar='K[,K...]',
+                   help='leave the vehicle nodes of these followers to nodes you start '
+                        '(docs/controller_contract.md); prints what they must do')
+    p.add_argument('--external-timeout', type=float, default=EXTERNAL_TIMEOUT_S, metavar='S',
+                   help='how long to wait for the external nodes to be ready (s, wall; default '
+                        '%(default)g)')
     p.set_defaults(run=run)
     return p
 
@@ -98,9 +105,10 @@ def run(args):
     if args.record and Path(args.record).exists():
         raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
     statuses = {}
+    external = External(dict.fromkeys(args.external), args.external_timeout) if args.external else None
     result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
                                scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout,
-                               statuses=statuses)
+                               statuses=statuses, external=external)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
@@ -128,6 +136,10 @@ def run(args):
             print(f'platoon run: error: the bag is incomplete: {problem}', file=sys.stderr)
         if problems:
             return 1
+    for problem in external.problems if external else ():
+        print(f'platoon run: error: {problem}', file=sys.stderr)
+    if external and external.problems:
+        return 1
     if args.strict and health is not None and health.degraded:
         print('platoon run: error: the run degraded (--strict)', file=sys.stderr)
         return 1
@@ -155,7 +167,7 @@ def format_health(health):
 
 
 def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None,
-              statuses=None):
+              statuses=None, external=None):
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
 
@@ -173,12 +185,14 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
         key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one from
         its record; None: not kept.
+    :param external: the run's external vehicles (platoon_ros.cli.external.External), or None.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
     run_dir = Path(run_dir)
     truth_path = run_dir / PLANT_OUTPUT
-    plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0)
+    plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0,
+                     external=tuple(external.vehicles) if external else ())
     run_id = uuid.uuid4().hex[:12]
     for spec in plan:
         spec.parameters['run_id'] = run_id
@@ -192,13 +206,18 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
         try:
             with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
                 monitor.expect(plan + ([recorder] if recorder else []))
+                if external:
+                    started += external.join(plan, scenario, env, monitor, launcher)
                 plant = 'composed' if composed else 'plant'
                 monitor.wait_for_start(launcher, plant)
                 # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
                 tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
                     if mode == 'realtime' and not composed else []
-                status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
+                status = launcher.wait(plant, timeout_s, tolerated=tolerated,
+                                       step=external.watch(monitor, mode, launcher) if external else monitor.watch)
                 monitor.end()
+                if external:
+                    external.finish(monitor, launcher)
                 if status != 0:
                     raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
         except RunError as err:

@@ -69,6 +69,7 @@ from platoon_ros.bag.decode import type_name
 from platoon_ros.bag.writer import BagWriter
 from platoon_ros.core.lane import LEAVE, MERGE, Lane, LaneEvent
 from platoon_ros.core.plant import ActuatorLimits
+from platoon_ros.core.protocol import CONTROL_FAULTS, control_fault, fault_text
 from platoon_ros.core.scenario import PlantSettings
 from platoon_ros.core.sensors import SensorNoise
 from platoon_ros.core.vehicle_model import VehicleModel
@@ -125,6 +126,7 @@ class PlantNode(Node):
         self._gap_pubs = [self.create_publisher(Range, f'{s}/{ifc.GAP}', ifc.PERIODIC_QOS) for s in ns[1:]]
         self._rate_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS) for s in ns[1:]]
         self.rejected_encoding = _cdr.Rejections(self.get_logger())  # controls that are not little-endian CDR
+        self.refused_controls = dict.fromkeys(CONTROL_FAULTS, 0)  # controls against the protocol
         for k, s in enumerate(ns):
             self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}',
                                      self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
@@ -321,18 +323,36 @@ class PlantNode(Node):
         def callback(data):
             if self.t0_ns is None or self.finished:
                 return
-            n = (_cdr.stamp_ns(data) - self.t0_ns) // self.period_ns
+            stamp, value = _cdr.stamp_ns(data), _cdr.vector_x(data)
+            fault = control_fault(stamp, value, self.t0_ns, self.period_ns, self.period)
+            if fault is not None:
+                self._refuse(k, stamp, value, fault)
+                return
+            n = (stamp - self.t0_ns) // self.period_ns
             if self.mode == 'realtime':
-                self.realtime.offer(k, n, _cdr.vector_x(data), self.period)
+                self.realtime.offer(k, n, value, self.period)
                 return
             if n == self.period:
                 received = self._controls.setdefault(n, {})
-                received[k] = _cdr.vector_x(data)
+                received[k] = value
                 u = self.world.controls(received)  # every vehicle in the lane: step, 0 for the others
                 if u is not None:
                     del self._controls[n]
                     self._step(u)
         return callback
+
+    def _refuse(self, k, stamp, value, fault):
+        """A control the protocol refuses (platoon_ros.core.protocol): in lockstep the run ends at
+        once (exit status 3), in realtime it is counted and the watchdog treats the vehicle as
+        one that sent nothing."""
+        self.refused_controls[fault] += 1
+        text = fault_text(k, stamp, value, fault)
+        if self.mode == 'lockstep':
+            self.exit_code = 3
+            self._finish(f'PROTOCOL: {text}; a lockstep run cannot go on without its control of '
+                         f'period {self.period}')
+            return
+        self.get_logger().error(text, throttle_duration_sec=1.0)
 
     def _realtime_tick(self):
         if self.finished:
@@ -430,8 +450,11 @@ class PlantNode(Node):
             KeyValue(key='silent', value=str(silent)),
             KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist())),
             KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
-            KeyValue(key='rejected_encoding', value=str(self.rejected_encoding.count))])
-        status.level = DiagnosticStatus.WARN if silent else DiagnosticStatus.OK
+            KeyValue(key='rejected_encoding', value=str(self.rejected_encoding.count)),
+            *(KeyValue(key=f'refused_{fault}', value=str(count))
+              for fault, count in self.refused_controls.items())])
+        refused = sum(self.refused_controls.values())
+        status.level = DiagnosticStatus.WARN if silent or refused else DiagnosticStatus.OK
         status.message = (f'silent: {silent}, fail-safe {self.fail_safe_mps2:g} m/s^2' if silent
                           else f'running, period {self.period}')
         diag = DiagnosticArray(status=[status])
