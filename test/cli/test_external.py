@@ -1,0 +1,72 @@
+"""``platoon run --external K``: a vehicle node that is not platoon_ros's takes follower K's place.
+
+The external node (test/cli/external_paper_node.py) is written from docs/controller_contract.md
+alone and started from the command line ``platoon run`` prints, as a user would.
+"""
+import json
+import shlex
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from platoon_ros.cli.launcher import processes_whose_command
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
+from test.cli.test_run_graph import PLATOON, plant_record, RUN_TIMEOUT_S, scenario_file
+from test.procs import wait_until
+
+pytestmark = pytest.mark.slow
+
+PAPER_NODE = Path(__file__).with_name('external_paper_node.py')
+#: The start of the command line ``platoon run --external`` prints for the user's node.
+COMMAND_PREFIX = 'ros2 run YOUR_PACKAGE YOUR_EXECUTABLE '
+
+
+def printed_ros_args(child):
+    """The ``--ros-args ...`` of the command line ``platoon run`` printed for the external node."""
+    def find():
+        for line in child.stdout().splitlines():
+            if line.strip().startswith(COMMAND_PREFIX):
+                return shlex.split(line.strip()[len(COMMAND_PREFIX):])
+        return None
+    return wait_until(find, 60.0, 'the external vehicle command line on stdout',
+                      step=lambda: child.popen.poll() is None or pytest.fail(child.output_tail(40)))
+
+
+def start_external_run(process_group, tmp_path, path, *options, node=(), name='run'):
+    """``platoon run PATH --external 3`` and, once it says how, the node ``node`` (argv) as
+    vehicle 3; returns both children."""
+    run_dir = tmp_path / name
+    run = process_group.start(name, PLATOON + [
+        'run', str(path), '--external', '3', '--run-dir', str(run_dir),
+        '--json', str(run_dir / 'summary.json'), *options])
+    vehicle = None
+    if node:
+        vehicle = process_group.start(f'{name}_vehicle_3', [*node, *printed_ros_args(run)])
+    return run, vehicle, run_dir
+
+
+def test_an_external_paper_law_node_gives_the_built_in_lockstep_run(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'delay_2s', extends='paper_delay', duration_s=2.0)
+    run, vehicle, run_dir = start_external_run(process_group, tmp_path, path,
+                                               node=[sys.executable, str(PAPER_NODE)])
+    assert run.wait(RUN_TIMEOUT_S) == 0, run.output_tail(40)
+    assert vehicle.wait(10.0) == 0, vehicle.output_tail()
+    assert 'external vehicle 3: start its node now' in run.stdout()
+    truth = plant_record(run_dir, path).truth
+    expected = simulate_sampled(load_scenario(path))
+    assert truth.y.shape == expected.y.shape
+    assert np.max(np.abs(truth.y - expected.y)) < 1e-9
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['collision'] is False
+
+
+def test_an_external_node_that_never_starts_ends_the_run_with_a_clear_message(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'delay_1s', extends='paper_delay', duration_s=1.0)
+    run, _, run_dir = start_external_run(process_group, tmp_path, path, '--external-timeout', '3')
+    assert run.wait(RUN_TIMEOUT_S) != 0
+    assert 'external vehicle 3: no node has published /vehicle_3/model' in run.stderr()
+    assert '--external-timeout' in run.stderr()
+    assert not processes_whose_command(lambda args: str(run_dir) in ' '.join(args)), 'orphans left'
