@@ -20,6 +20,7 @@ from test.procs import wait_until
 pytestmark = pytest.mark.slow
 
 PAPER_NODE = Path(__file__).with_name('external_paper_node.py')
+EXAMPLE = Path(__file__).resolve().parents[2] / 'examples' / 'platoon_cacc'
 #: The start of the command line ``platoon run --external`` prints for the user's node.
 COMMAND_PREFIX = 'ros2 run YOUR_PACKAGE YOUR_EXECUTABLE '
 
@@ -70,3 +71,33 @@ def test_an_external_node_that_never_starts_ends_the_run_with_a_clear_message(pr
     assert 'external vehicle 3: no node has published /vehicle_3/model' in run.stderr()
     assert '--external-timeout' in run.stderr()
     assert not processes_whose_command(lambda args: str(run_dir) in ' '.join(args)), 'orphans left'
+
+
+@pytest.fixture(scope='module')
+def cacc_script(tmp_path_factory):
+    """examples/platoon_cacc installed as a user would (pip, into its own target): its ``cacc``
+    console script and the environment that finds the package."""
+    import subprocess
+    target = tmp_path_factory.mktemp('cacc_install')
+    subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps', '--no-build-isolation',
+                    '--disable-pip-version-check', '--target', str(target), str(EXAMPLE)],
+                   check=True, capture_output=True, timeout=120)
+    return target / 'bin' / 'cacc', {'PYTHONPATH': str(target)}
+
+
+def test_the_example_cacc_completes_paper_delay_in_lockstep_without_collision(process_group, tmp_path,
+                                                                             cacc_script):
+    script, env = cacc_script
+    path = scenario_file(tmp_path, 'delay_3s', extends='paper_delay', duration_s=3.0)
+    run_dir = tmp_path / 'run'
+    run = process_group.start('run', PLATOON + [
+        'run', str(path), '--external', '3', '--run-dir', str(run_dir),
+        '--json', str(run_dir / 'summary.json')])
+    vehicle = process_group.start('cacc', [str(script), *printed_ros_args(run)], env=env)
+    assert run.wait(RUN_TIMEOUT_S) == 0, run.output_tail(40)
+    assert vehicle.wait(10.0) == 0, vehicle.output_tail()
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['collision'] is False and summary['min_gap_m'] > 0.0
+    # The CACC, not the paper's law, drove vehicle 3: the run differs from the oracle's.
+    truth = plant_record(run_dir, path).truth
+    assert np.max(np.abs(truth.y[:, 3] - simulate_sampled(load_scenario(path)).y[:, 3])) > 1e-3
