@@ -19,6 +19,7 @@ import shlex
 import time
 
 from platoon_ros.cli.launcher import RunError
+from platoon_ros.core.protocol import Observation
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.vehicle import LINK_TOPICS, READING_TOPICS
 
@@ -27,6 +28,8 @@ EXTERNAL_TIMEOUT_S = 120.0
 #: How long after the run's end an external node may still be on the domain (s, wall): a node of a
 #: run leaves within 2 s of its end (platoon_ros.nodes.membership), plus discovery.
 LEAVE_S = 3.0
+#: How long a lockstep run goes on after an external node it saw has left the graph (s, wall).
+GONE_S = 2.0
 #: The environment variables a node needs to join the run's domain on loopback
 #: (platoon_ros.cli.ros_env.ros_environment).
 ENV_VARIABLES = ('ROS_DOMAIN_ID', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
@@ -42,11 +45,14 @@ class External:
         ``--ros-args`` of the run are appended, started and stopped with the run), or None: the
         user starts it, from what :meth:`join` prints.
     :param timeout_s: how long to wait for every external node to be ready (s, wall).
+    :param plant_parameters: parameters of the plant to override (``platoon check`` shortens
+        ``lockstep_timeout_s``).
     """
 
-    def __init__(self, vehicles, timeout_s=EXTERNAL_TIMEOUT_S):
+    def __init__(self, vehicles, timeout_s=EXTERNAL_TIMEOUT_S, plant_parameters=None):
         self.vehicles = dict(vehicles)
         self.timeout_s = float(timeout_s)
+        self.plant_parameters = dict(plant_parameters or {})
         #: What the external nodes did wrong at the end of the run, one line each.
         self.problems = []
         self._specs = {}
@@ -56,6 +62,12 @@ class External:
         self._last_stamp_ns = None
         self._ended = False
         self._after_end = {}
+        self._staying_at_end = ()
+        self._run_id = None
+        self._period_ns = 0
+        self._delay_periods = 0
+        self._last_period = 0
+        self._seen = {}  # k -> {'readings': {stamp: ns}, 'controls': [...], 'samples', 'watermarks'}
 
     @staticmethod
     def parse(text):
@@ -67,6 +79,13 @@ class External:
         if len(set(indices)) != len(indices):
             raise ValueError(f'expected each vehicle once, got {text!r}')
         return indices
+
+    def prepare(self, plan):
+        """Apply :attr:`plant_parameters` to the plan's plant; returns the plan."""
+        for spec in plan:
+            if spec.executable == 'plant':
+                spec.parameters.update(self.plant_parameters)
+        return plan
 
     def join(self, plan, scenario, env, monitor, launcher):
         """Write each external node's parameter file, print its instructions or start its command,
@@ -82,16 +101,19 @@ class External:
                                  ifc.READY_QOS)
         period_ns = ifc.seconds_to_ns(scenario.control_period_s)
         last = round(scenario.duration_s / scenario.control_period_s) - 1
+        self._period_ns, self._last_period = period_ns, last
+        self._delay_periods = scenario.delay_periods
         node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME,
                                  lambda msg: self._on_start(msg, last * period_ns),
                                  ifc.LATCHED_QOS)
-        run_id = monitor.run_id
+        run_id = self._run_id = monitor.run_id
         for k, spec in sorted(self._specs.items()):
             node.create_subscription(ifc.MESSAGE_TYPES[ifc.MODEL], f'{spec.namespace}/{ifc.MODEL}',
                                      lambda msg, k=k: self._models.add(k), ifc.LATCHED_QOS)
             node.create_subscription(ifc.MESSAGE_TYPES[ifc.CONTROL],
                                      f'{spec.namespace}/{ifc.CONTROL}',
                                      lambda msg, k=k: self._on_control(k, msg), ifc.PERIODIC_QOS)
+            self._observe(node, k, spec.namespace)
             params_file = launcher.write_params(spec)
             arguments = spec.ros_arguments(params_file)
             command = self.vehicles.get(k)
@@ -107,6 +129,41 @@ class External:
             monitor.watch()
         return time.monotonic() - started
 
+    def _observe(self, node, k, ns):
+        """Keep when each input of vehicle k and each of its controls is seen (:meth:`observation`)."""
+        seen = self._seen[k] = {'readings': {}, 'controls': [], 'samples': {}, 'watermarks': []}
+
+        def reading(msg):
+            seen['readings'][ifc.stamp_ns(msg.header.stamp)] = time.monotonic_ns()
+
+        def sample(msg):
+            stamp = ifc.stamp_ns(msg.header.stamp)
+            if msg.header.frame_id == ifc.WATERMARK_FRAME:
+                seen['watermarks'].append((stamp, time.monotonic_ns()))
+            else:
+                seen['samples'].setdefault(stamp, time.monotonic_ns())
+        for topic, _ in READING_TOPICS.values():
+            node.create_subscription(ifc.MESSAGE_TYPES[topic], f'{ns}/{topic}', reading,
+                                     ifc.PERIODIC_QOS)
+        topic = LINK_TOPICS['predecessor']
+        node.create_subscription(ifc.MESSAGE_TYPES[topic], f'{ns}/{topic}', sample,
+                                 ifc.PERIODIC_QOS)
+
+    def observation(self, k, outcome=''):
+        """What was seen of external vehicle k in the run (platoon_ros.core.protocol.Observation),
+        the run having ended with ``outcome`` (empty: completed)."""
+        seen = self._seen.get(k, {'readings': {}, 'controls': [], 'samples': {}, 'watermarks': []})
+        t0, period = self._t0_ns, self._period_ns
+        readings = {(stamp - t0) // period: at for stamp, at in seen['readings'].items()
+                    if t0 is not None and stamp >= t0 and (stamp - t0) % period == 0}
+        samples = {(stamp - t0) // period: at for stamp, at in seen['samples'].items()
+                   if t0 is not None and (stamp - t0) % period == 0}
+        spec = self._specs.get(k)
+        ready = spec is not None and k in self._models and (spec.fqn, self._run_id) in self._ready
+        return Observation(period, self._delay_periods, self._last_period, t0, readings,
+                           list(seen['controls']), samples, list(seen['watermarks']), ready,
+                           k not in self._staying_at_end, outcome)
+
     def _on_ready(self, msg):
         self._ready.add((msg.key, msg.value))
 
@@ -116,6 +173,8 @@ class External:
 
     def _on_control(self, k, msg):
         stamp = ifc.stamp_ns(msg.header.stamp)
+        if k in self._seen:
+            self._seen[k]['controls'].append((stamp, msg.accel.linear.x, time.monotonic_ns()))
         if self._ended or (self._last_stamp_ns is not None and stamp > self._last_stamp_ns):
             self._after_end.setdefault(k, []).append(stamp)
 
@@ -147,17 +206,23 @@ class External:
         """A step for the launcher's wait: the monitor's watch, and in lockstep an end to the run as
         soon as an external node has left the graph (the plant cannot step without its control);
         in realtime the plant's watchdog brakes its vehicle and the run goes on."""
+        gone_since = {}  # k -> since when (s, monotonic) a node seen in the graph is not in it
+
         def step(poll_s):
             monitor.watch(poll_s)
-            if mode != 'lockstep':
+            if mode != 'lockstep' or launcher.processes[launcher.plant_name].poll() is not None:
                 return
             present = set(monitor.node.get_node_names_and_namespaces())
+            now = time.monotonic()
             for k, spec in self._specs.items():
-                if (spec.name, spec.namespace) not in present and \
-                        launcher.processes[launcher.plant_name].poll() is None:
-                    raise RunError(f'external vehicle {k}: its node {spec.fqn} left the ROS graph '
-                                   'before the end of the run; a lockstep run cannot go on '
-                                   'without its controls')
+                if (spec.name, spec.namespace) in present:
+                    gone_since[k] = None
+                elif k in gone_since:
+                    since = gone_since[k] = gone_since[k] or now
+                    if now - since > GONE_S:
+                        raise RunError(f'external vehicle {k}: its node {spec.fqn} left the ROS '
+                                       'graph before the end of the run; a lockstep run cannot '
+                                       'go on without its controls')
         return step
 
     def finish(self, monitor, launcher):
@@ -170,6 +235,7 @@ class External:
         while staying and time.monotonic() < deadline:
             monitor.watch()
             staying = self._staying(monitor, launcher)
+        self._staying_at_end = tuple(staying)
         for k in staying:
             self.problems.append(f'external vehicle {k}: its node {self._specs[k].fqn} was still '
                                  f'running {LEAVE_S:g} s after the run ended; a node must leave '

@@ -1,15 +1,15 @@
 """``platoon``: the project's command: simulate offline, compare controllers, run through the ROS graph,
-restart a node of a running run, tune, record bags, play them back, replay a recorded controller,
+check a vehicle node of yours against the contract, restart a node of a running run, tune, record bags, play them back, replay a recorded controller,
 report on a recorded run."""
 import argparse
 import sys
 
 from platoon_ros.bag.errors import BagError
-from platoon_ros.cli import compare, play, record, rejoin, replay, report, run, sim, tune
+from platoon_ros.cli import check, compare, play, record, rejoin, replay, report, run, sim, tune
 from platoon_ros.cli.common import CliError
 from platoon_ros.core.scenario import ScenarioError
 
-SUBCOMMANDS = (sim, compare, run, rejoin, tune, record, play, replay, report)
+SUBCOMMANDS = (sim, compare, run, check, rejoin, tune, record, play, replay, report)
 
 
 def build_parser():

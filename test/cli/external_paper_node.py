@@ -8,7 +8,7 @@ predecessor control that is missing (its watermark came, or the realtime wait is
 
 The ``fault`` parameter breaks the node on purpose, for ``platoon check``'s tests:
 ``skip_every_10th`` (no control for periods 9, 19, ...), ``own_clock`` (controls stamped with the
-node's clock), ``nan`` (a NaN control from period 50 on), ``never_ready`` (never says it is
+node's clock), ``publish_nan`` (a NaN control from period 50 on), ``never_ready`` (never says it is
 ready), ``linger`` (stays after the run's end and keeps publishing controls).
 """
 import math
@@ -37,7 +37,7 @@ RUN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=RELIABLE,
                  liveliness=LivelinessPolicy.AUTOMATIC,
                  liveliness_lease_duration=Duration(seconds=1.5))
 READY = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=RELIABLE, durability=LOCAL)
-FAULTS = ('', 'skip_every_10th', 'own_clock', 'nan', 'never_ready', 'linger')
+FAULTS = ('', 'skip_every_10th', 'own_clock', 'publish_nan', 'never_ready', 'linger')
 
 
 def stamp_ns(stamp):
@@ -198,7 +198,7 @@ class PaperVehicle(Node):
             self.next_n = n + 1
             if self.fault == 'skip_every_10th' and n % 10 == 9:
                 continue
-            if self.fault == 'nan' and n >= 50:
+            if self.fault == 'publish_nan' and n >= 50:
                 u = math.nan
             self.publish(n, u)
 
