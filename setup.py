@@ -31,5 +31,7 @@ setup(
             'recorder = platoon_ros.nodes.recorder:main',
             'delay_relay = platoon_ros.nodes.delay_relay:main',
         ],
+        # The ``platoon`` fixture for the tests of a user's controller (platoon_ros.pytest_plugin).
+        'pytest11': ['platoon = platoon_ros.pytest_plugin'],
     },
 )

@@ -18,7 +18,9 @@ run (:attr:`External.problems`, an error of ``platoon run``).
 import shlex
 import time
 
+from platoon_ros.cli.common import CliError
 from platoon_ros.cli.launcher import RunError
+from platoon_ros.cli.plan import replace_law
 from platoon_ros.core.protocol import Observation
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.vehicle import LINK_TOPICS, READING_TOPICS
@@ -47,12 +49,15 @@ class External:
     :param timeout_s: how long to wait for every external node to be ready (s, wall).
     :param plant_parameters: parameters of the plant to override (``platoon check`` shortens
         ``lockstep_timeout_s``).
+    :param laws: followers that run another built-in law than their scenario's (follower index ->
+        law, platoon_ros.cli.plan.replace_law; the pytest fixture).
     """
 
-    def __init__(self, vehicles, timeout_s=EXTERNAL_TIMEOUT_S, plant_parameters=None):
+    def __init__(self, vehicles, timeout_s=EXTERNAL_TIMEOUT_S, plant_parameters=None, laws=None):
         self.vehicles = dict(vehicles)
         self.timeout_s = float(timeout_s)
         self.plant_parameters = dict(plant_parameters or {})
+        self.laws = dict(laws or {})
         #: What the external nodes did wrong at the end of the run, one line each.
         self.problems = []
         self._specs = {}
@@ -80,11 +85,16 @@ class External:
             raise ValueError(f'expected each vehicle once, got {text!r}')
         return indices
 
-    def prepare(self, plan):
-        """Apply :attr:`plant_parameters` to the plan's plant; returns the plan."""
+    def prepare(self, plan, scenario):
+        """Apply :attr:`plant_parameters` to the plan's plant and :attr:`laws` to its followers;
+        returns the plan."""
         for spec in plan:
             if spec.executable == 'plant':
                 spec.parameters.update(self.plant_parameters)
+        for k, law in self.laws.items():
+            if k in self.vehicles:
+                raise CliError(f'vehicle {k}: either external or replaced by a law, not both')
+            replace_law(plan, scenario, k, law)
         return plan
 
     def join(self, plan, scenario, env, monitor, launcher):

@@ -142,6 +142,28 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=(
     return plan
 
 
+#: The laws a follower of a run may be given instead of its scenario's (:func:`replace_law`): those
+#: that need no link beyond the predecessor's.
+REPLACEMENT_LAWS = ('paper', 'acc', 'ploeg')
+
+
+def replace_law(plan, scenario, k, law):
+    """Give follower k of ``plan`` the built-in ``law`` instead of its scenario's, with the gains of
+    the scenario's ``controller`` section."""
+    if law not in REPLACEMENT_LAWS:
+        raise CliError(f'vehicle {k}: law {law!r}: expected one of {REPLACEMENT_LAWS}')
+    if scenario.controller.law == 'path':
+        raise CliError(f'vehicle {k}: {scenario.name} runs path; a replaced law needs its relays')
+    spec = next((spec for spec in plan if spec.executable == 'vehicle'
+                 and spec.parameters['index'] == k and k > 0), None)
+    if spec is None:
+        raise CliError(f'vehicle {k}: expected a follower, 1..{scenario.n_vehicles - 1}')
+    spec.parameters['controller'] = law
+    if law != 'paper':
+        spec.parameters.update(_settings_parameters(getattr(scenario.controller, law), f'{law}.'))
+        spec.parameters['leader_initial_speed_mps'] = float(scenario.initial_speeds_mps[0])
+
+
 def recorder_spec(output_dir):
     """The recorder of a run: the default selection (every platoon topic, /clock, /diagnostics)
     into the new bag directory ``output_dir``, on wall-clock log times."""

@@ -193,7 +193,7 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     truth_path = run_dir / PLANT_OUTPUT
     plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0,
                      external=tuple(external.vehicles) if external else ())
-    plan = external.prepare(plan) if external else plan
+    plan = external.prepare(plan, scenario) if external else plan
     run_id = uuid.uuid4().hex[:12]
     for spec in plan:
         spec.parameters['run_id'] = run_id

@@ -192,8 +192,11 @@ class PaperVehicle(Node):
                 self.wait_timer = None
             give_up = False
             del self.readings[t_n]
-            if needed >= 0 and needed in self.samples:
-                self.held = self.samples.pop(needed)
+            older = [p for p in self.samples if p <= needed]
+            if older:  # the sample of period needed, else the newest before it: held
+                self.held = self.samples[max(older)]
+            for p in older:
+                del self.samples[p]
             u = self.law(have['gap'], have['rate'], have['speed'], self.held)
             self.next_n = n + 1
             if self.fault == 'skip_every_10th' and n % 10 == 9:

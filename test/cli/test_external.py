@@ -77,12 +77,14 @@ def test_an_external_node_that_never_starts_ends_the_run_with_a_clear_message(pr
 def cacc_script(tmp_path_factory):
     """examples/platoon_cacc installed as a user would (pip, into its own target): its ``cacc``
     console script and the environment that finds the package."""
+    import shutil
     import subprocess
     target = tmp_path_factory.mktemp('cacc_install')
+    source = shutil.copytree(EXAMPLE, target / 'src')  # setuptools builds in the source tree
     subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps', '--no-build-isolation',
-                    '--disable-pip-version-check', '--target', str(target), str(EXAMPLE)],
+                    '--disable-pip-version-check', '--target', str(target / 'lib'), str(source)],
                    check=True, capture_output=True, timeout=120)
-    return target / 'bin' / 'cacc', {'PYTHONPATH': str(target)}
+    return target / 'lib' / 'bin' / 'cacc', {'PYTHONPATH': str(target / 'lib')}
 
 
 def test_the_example_cacc_completes_paper_delay_in_lockstep_without_collision(process_group, tmp_path,

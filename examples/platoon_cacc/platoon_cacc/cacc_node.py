@@ -193,15 +193,24 @@ class CaccNode(Node):
                 self.wait_timer = None
             give_up = False
             del self.readings[t_n]
-            if needed >= 0 and needed in self.samples:
-                self.held_u = self.samples.pop(needed)
-            elif needed >= 0:
-                self.held_periods += 1
+            if needed >= 0:
+                self.take_sample(needed)
             u = self.control(readings['gap'], readings['rate'], readings['speed'])
             self.next_period = n + 1
             self.publish(t_n, u if math.isfinite(u) else -5.0)
             if n % round(1.0 / self.period_s) == 0:
                 self.publish_status(t_n, u)
+
+    def take_sample(self, needed):
+        """Use the predecessor control of period ``needed``; if it is missing, hold the newest one
+        received before it (counted). Older samples are dropped."""
+        if needed not in self.samples:
+            self.held_periods += 1
+        older = [p for p in self.samples if p <= needed]
+        if older:
+            self.held_u = self.samples[max(older)]
+        for p in older:
+            del self.samples[p]
 
     def wait_over(self):
         self.destroy_timer(self.wait_timer)
