@@ -37,8 +37,9 @@
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- The `platoon` fixture for users' tests (platoon_ros/pytest_plugin.py, entry point pytest11). -->
+  <exec_depend>python3-pytest</exec_depend>
 
-  <test_depend>python3-pytest</test_depend>
   <!-- Plugins nothing imports: pytest.ini's `timeout`, the tests' @pytest.mark.flaky. -->
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-pytest-rerunfailures-pip</test_depend>

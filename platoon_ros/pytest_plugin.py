@@ -95,7 +95,8 @@ class Platoon:
         bag = run_dir / 'bag'
         runner = External(external or {}, external_timeout_s, laws=laws)
         try:
-            result, _ = run_graph(sc, mode, run_dir, composed=composed, record=bag, external=runner,
+            result, _ = run_graph(sc, mode, run_dir, composed=composed, record=bag,
+                                  external=runner,
                                   scenario_text=yaml.safe_dump(raw, sort_keys=False))
         except CliError as err:
             raise PlatoonRunError(f'{sc.name}: {err}') from None

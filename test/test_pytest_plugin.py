@@ -51,10 +51,12 @@ def test_a_throwaway_project_tests_its_controller_with_the_fixture(tmp_path, ros
     shutil.copy(CONTROLLER, project / 'my_cacc.py')
     (project / 'test_my_cacc.py').write_text(USER_TEST)
     venv = tmp_path / 'venv'
-    subprocess.run([sys.executable, '-m', 'venv', '--without-pip', str(venv)], check=True, timeout=60)
+    subprocess.run([sys.executable, '-m', 'venv', '--without-pip', str(venv)], check=True,
+                   timeout=60)
     python = venv / 'bin' / 'python'
-    site = subprocess.run([str(python), '-c', 'import sysconfig; print(sysconfig.get_path("purelib"))'],
-                          check=True, capture_output=True, text=True).stdout.strip()
+    site = subprocess.run(
+        [str(python), '-c', 'import sysconfig; print(sysconfig.get_path("purelib"))'],
+        check=True, capture_output=True, text=True).stdout.strip()
     Path(site, 'repository_venv.pth').write_text(sysconfig.get_path('purelib') + '\n')
     source = tmp_path / 'platoon_ros_src'  # setuptools builds in the source tree: a copy of it
     shutil.copytree(REPO, source, ignore=NOT_SOURCES)
@@ -72,6 +74,7 @@ def test_a_throwaway_project_tests_its_controller_with_the_fixture(tmp_path, ros
         group.stop_all()
     assert status == 0, child.output_tail(60)
     assert '2 passed' in child.stdout()
-    installed = subprocess.run([str(python), '-c', 'import platoon_ros; print(platoon_ros.__file__)'],
-                               capture_output=True, text=True, cwd=tmp_path).stdout
+    installed = subprocess.run(
+        [str(python), '-c', 'import platoon_ros; print(platoon_ros.__file__)'],
+        capture_output=True, text=True, cwd=tmp_path).stdout
     assert installed.startswith(str(venv)), f'the project used {installed}, not its own install'

@@ -37,7 +37,8 @@ HARNESS = {
     'constant_delay': ('theta = 0.2 s, every link delays 0.2 s, leader sinusoid',
                        {'theta_s': 0.2, 'links': {'delay_s': 0.2}}),
     'jitter': ('theta = 0.2 s, delays uniform in [0, 0.2] s, leader sinusoid',
-               {'theta_s': 0.2, 'links': {'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.2}}),
+               {'theta_s': 0.2,
+                'links': {'delay_model': 'uniform', 'delay_s': 0.2, 'jitter_s': 0.2}}),
     'loss_bursts': ('theta = 0.2 s, bursts of loss (Gilbert-Elliott, mean burst 5), sinusoid',
                     {'theta_s': 0.2, 'links': {'delay_s': 0.2, 'ge_p_good_to_bad': 0.1,
                                                'ge_p_bad_to_good': 0.2}}),
@@ -61,7 +62,8 @@ def add_parser(subparsers):
     p.add_argument('--duration', type=float, default=3.0, metavar='S',
                    help='length of each run (s, default %(default)g)')
     p.add_argument('--timeout', type=float, default=30.0, metavar='S',
-                   help='how long to wait for your node to be ready (s, wall; default %(default)g)')
+                   help='how long to wait for your node to be ready (s, wall; '
+                        'default %(default)g)')
     p.add_argument('--out', default='check_out', metavar='DIR',
                    help='directory for check.md, check.json, the plots and the runs '
                         '(default %(default)s)')
@@ -156,8 +158,9 @@ def run(args):
             continue
         paper = simulate_sampled(scenario)
         for law, res in (('external', result), ('paper', paper)):
+            whose = 'yours' if law == 'external' else 'built-in'
             row = {**combination_metrics(scenario, res), 'law': law,
-                   'runner': f'{name}, {"yours" if law == "external" else "built-in"} as vehicle {k}'}
+                   'runner': f'{name}, {whose} as vehicle {k}'}
             rows.append(row)
             results.append((scenario, res))
             labels.append(f'{name}: {"yours" if law == "external" else "paper"}')

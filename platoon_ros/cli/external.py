@@ -72,7 +72,7 @@ class External:
         self._period_ns = 0
         self._delay_periods = 0
         self._last_period = 0
-        self._seen = {}  # k -> {'readings': {stamp: ns}, 'controls': [...], 'samples', 'watermarks'}
+        self._seen = {}  # k -> what was seen of it when (:meth:`_observe`)
 
     @staticmethod
     def parse(text):
@@ -140,7 +140,7 @@ class External:
         return time.monotonic() - started
 
     def _observe(self, node, k, ns):
-        """Keep when each input of vehicle k and each of its controls is seen (:meth:`observation`)."""
+        """Keep when each input and each control of vehicle k is seen (:meth:`observation`)."""
         seen = self._seen[k] = {'readings': {}, 'controls': [], 'samples': {}, 'watermarks': []}
 
         def reading(msg):
@@ -213,8 +213,8 @@ class External:
         return '\n'.join(lines)
 
     def watch(self, monitor, mode, launcher):
-        """A step for the launcher's wait: the monitor's watch, and in lockstep an end to the run as
-        soon as an external node has left the graph (the plant cannot step without its control);
+        """A step for the launcher's wait: the monitor's watch, and in lockstep an end to the run
+        as soon as an external node has left the graph (the plant cannot step without its control);
         in realtime the plant's watchdog brakes its vehicle and the run goes on."""
         gone_since = {}  # k -> since when (s, monotonic) a node seen in the graph is not in it
 
@@ -249,11 +249,12 @@ class External:
         for k in staying:
             self.problems.append(f'external vehicle {k}: its node {self._specs[k].fqn} was still '
                                  f'running {LEAVE_S:g} s after the run ended; a node must leave '
-                                 f'when {ifc.RUN} says {ifc.RUN_ENDED} (docs/controller_contract.md)')
+                                 f'when {ifc.RUN} says {ifc.RUN_ENDED} '
+                                 '(docs/controller_contract.md)')
         for k, stamps in sorted(self._after_end.items()):
             self.problems.append(f'external vehicle {k}: published {len(stamps)} controls after '
-                                 f'the run (stamps {stamps[0]} to {stamps[-1]} ns; the last period '
-                                 f'is stamped {self._last_stamp_ns} ns)')
+                                 f'the run (stamps {stamps[0]} to {stamps[-1]} ns; the last '
+                                 f'period is stamped {self._last_stamp_ns} ns)')
 
     def _staying(self, monitor, launcher):
         present = set(monitor.node.get_node_names_and_namespaces())
@@ -286,7 +287,8 @@ def instructions(k, spec, arguments, env, timeout_s, run_id):
     return '\n'.join([
         f'external vehicle {k}: start its node now; waiting {timeout_s:g} s for it '
         '(docs/controller_contract.md)',
-        f'  ROS domain {env["ROS_DOMAIN_ID"]}, namespace {ns}, node name {spec.name}, run {run_id}',
+        f'  ROS domain {env["ROS_DOMAIN_ID"]}, namespace {ns}, node name {spec.name}, '
+        f'run {run_id}',
         f'  subscribe to: {", ".join(subscribes)}',
         f'  publish: {", ".join(publishes)}',
         f'  parameters ({", ".join(CONTRACT_PARAMETERS)}, ...): {params}',

@@ -75,8 +75,8 @@ class Launcher:
             self._spawn_node(self.recorder)
         if self.composed:
             plan_file = self.run_dir / 'plan.json'
-            plan_file.write_text(json.dumps([asdict(spec) for spec in self.plan if not spec.external],
-                                            indent=1))
+            started = [asdict(spec) for spec in self.plan if not spec.external]
+            plan_file.write_text(json.dumps(started, indent=1))
             self._spawn('composed', [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)])
         else:
             for spec in self.plan:
@@ -92,10 +92,11 @@ class Launcher:
     def _spawn_node(self, spec):
         """Start one node as ``python -m <module> --ros-args ...``, named by its fully qualified name."""
         params_file = self.write_params(spec)
-        self._spawn(params_file.stem, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
+        self._spawn(params_file.stem,
+                    [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
 
     def write_params(self, spec):
-        """Write the parameter file of node ``spec`` (``params/<fqn with dots>.yaml``); its path."""
+        """Write the parameter file of node ``spec`` (``params/<fqn, dotted>.yaml``); its path."""
         params_dir = self.run_dir / 'params'
         params_dir.mkdir(parents=True, exist_ok=True)
         params_file = params_dir / f"{spec.fqn.strip('/').replace('/', '.')}.yaml"

@@ -55,7 +55,7 @@ class NodeSpec:
     namespace: str
     parameters: dict
     remappings: list = field(default_factory=list)
-    #: Started by the user, not by the launcher (``platoon run --external``, platoon_ros.cli.external).
+    #: Started by the user, not by the launcher (``--external``, platoon_ros.cli.external).
     external: bool = False
 
     @property
@@ -119,8 +119,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=(
         remappings = [] if k == 0 else [(ifc.PREDECESSOR_MODEL, f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]
         if k > 0 and path:
             remappings.append((ifc.LEADER_MODEL, f'{leader_ns}/{ifc.MODEL}'))
-        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings,
-                             external=k in external))
+        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k),
+                             remappings, external=k in external))
         if k == 0:
             continue
         if schedules:
@@ -148,8 +148,8 @@ REPLACEMENT_LAWS = ('paper', 'acc', 'ploeg')
 
 
 def replace_law(plan, scenario, k, law):
-    """Give follower k of ``plan`` the built-in ``law`` instead of its scenario's, with the gains of
-    the scenario's ``controller`` section."""
+    """Give follower k of ``plan`` the built-in ``law`` instead of its scenario's, with the gains
+    of the scenario's ``controller`` section."""
     if law not in REPLACEMENT_LAWS:
         raise CliError(f'vehicle {k}: law {law!r}: expected one of {REPLACEMENT_LAWS}')
     if scenario.controller.law == 'path':

@@ -105,7 +105,9 @@ def run(args):
     if args.record and Path(args.record).exists():
         raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
     statuses = {}
-    external = External(dict.fromkeys(args.external), args.external_timeout) if args.external else None
+    external = None
+    if args.external:
+        external = External(dict.fromkeys(args.external), args.external_timeout)
     result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
                                scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout,
                                statuses=statuses, external=external)
@@ -214,8 +216,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
                 # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
                 tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
                     if mode == 'realtime' and not composed else []
-                status = launcher.wait(plant, timeout_s, tolerated=tolerated,
-                                       step=external.watch(monitor, mode, launcher) if external else monitor.watch)
+                step = external.watch(monitor, mode, launcher) if external else monitor.watch
+                status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
                 monitor.end()
                 if external:
                     external.finish(monitor, launcher)

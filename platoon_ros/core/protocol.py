@@ -98,7 +98,7 @@ RULES = {
     'stamps_on_grid': 'every control stamped t0 + n * period, of a period whose readings it had',
     'one_per_period': 'never two controls for one period',
     'finite_controls': 'no NaN or infinite control',
-    'missing_samples': 'decided every period whose predecessor sample was missing at its watermark',
+    'missing_samples': 'decided each period whose predecessor sample was missing at its watermark',
     'after_end': 'no control after the last period, and left within the time allowed',
 }
 
@@ -189,9 +189,9 @@ def _missing_samples(obs, published, by_period):
             undecided.append(n)
     if undecided:
         return ProtocolCheck('missing_samples', False, (
-            f'period {_periods_text(undecided, obs.period_ns)}: its predecessor sample was missing '
-            'and the watermark said it would not come, but no control followed: decide without the '
-            'sample at the watermark'))
+            f'period {_periods_text(undecided, obs.period_ns)}: its predecessor sample was '
+            'missing and the watermark said it would not come, but no control followed: decide '
+            'without the sample at the watermark'))
     return ProtocolCheck('missing_samples', True,
                          f'{len(missing)} periods decided without their sample at the watermark'
                          if missing else 'not exercised: no sample was missing')

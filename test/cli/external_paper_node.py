@@ -94,8 +94,8 @@ class PaperVehicle(Node):
         self.exit_code = 0
         self.wait_timer = None
         self.control_pub = self.create_publisher(AccelStamped, 'control', PERIODIC)
-        model = Float64MultiArray(data=[float(self.gamma), float(self.drag)], layout=MultiArrayLayout(
-            dim=[MultiArrayDimension(label='gamma,drag', size=2, stride=2)]))
+        layout = MultiArrayLayout(dim=[MultiArrayDimension(label='gamma,drag', size=2, stride=2)])
+        model = Float64MultiArray(data=[float(self.gamma), float(self.drag)], layout=layout)
         self.model_pub = self.create_publisher(Float64MultiArray, 'model', LATCHED)
         self.model_pub.publish(model)
         self.ready_pub = self.create_publisher(KeyValue, '/platoon/ready', READY)

@@ -1,4 +1,4 @@
-"""``platoon check -- COMMAND``: a user's vehicle node in the harness, judged by the protocol rules.
+"""``platoon check -- COMMAND``: a user's vehicle node in the harness, judged by the protocol.
 
 The nodes are test/cli/external_paper_node.py, correct or broken on purpose (its ``fault``
 parameter, given through the command's own ``--ros-args``): each broken one must fail the rule it
@@ -20,16 +20,21 @@ CHECK_TIMEOUT_S = 180.0
 
 def platoon_check(process_group, tmp_path, *options, fault=''):
     """``platoon check OPTIONS -- python external_paper_node.py``; returns (exit status, JSON)."""
-    node = [sys.executable, str(PAPER_NODE)] + (['--ros-args', '-p', f'fault:={fault}'] if fault else [])
+    node = [sys.executable, str(PAPER_NODE)]
+    if fault:
+        node += ['--ros-args', '-p', f'fault:={fault}']
     out = tmp_path / 'check'
-    child = process_group.start('check', PLATOON + ['check', '--out', str(out), *options, '--', *node])
+    child = process_group.start('check', PLATOON + ['check', '--out', str(out), *options,
+                                                    '--', *node])
     status = child.wait(CHECK_TIMEOUT_S)
     assert (out / 'check.json').exists(), child.output_tail(40)
-    assert not processes_whose_command(lambda args: str(PAPER_NODE) in ' '.join(args)), 'orphans left'
+    orphans = processes_whose_command(lambda args: str(PAPER_NODE) in ' '.join(args))
+    assert not orphans, 'orphans left'
     return status, json.loads((out / 'check.json').read_text()), child
 
 
-def test_a_node_that_keeps_the_contract_passes_and_is_compared_with_the_paper(process_group, tmp_path):
+def test_a_node_that_keeps_the_contract_passes_and_is_compared_with_the_paper(process_group,
+                                                                             tmp_path):
     status, report, child = platoon_check(process_group, tmp_path, '--scenarios', 'loss_bursts',
                                           '--duration', '2')
     assert status == 0, child.output_tail(40)
@@ -50,8 +55,8 @@ def test_a_node_that_keeps_the_contract_passes_and_is_compared_with_the_paper(pr
     ('never_ready', 'ready', 'said on /platoon/ready'),
     ('linger', 'after_end', 'still running after the run ended'),
 ])
-def test_a_broken_node_fails_the_rule_it_breaks_with_the_reason(process_group, tmp_path, fault, rule,
-                                                                 words):
+def test_a_broken_node_fails_the_rule_it_breaks_with_the_reason(process_group, tmp_path, fault,
+                                                                 rule, words):
     status, report, child = platoon_check(process_group, tmp_path, '--scenarios', 'constant_delay',
                                           '--duration', '1', '--timeout', '8', fault=fault)
     assert status == 1, child.output_tail(40)

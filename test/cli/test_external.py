@@ -32,8 +32,11 @@ def printed_ros_args(child):
             if line.strip().startswith(COMMAND_PREFIX):
                 return shlex.split(line.strip()[len(COMMAND_PREFIX):])
         return None
+    def still_running():
+        if child.popen.poll() is not None:
+            pytest.fail(child.output_tail(40))
     return wait_until(find, 60.0, 'the external vehicle command line on stdout',
-                      step=lambda: child.popen.poll() is None or pytest.fail(child.output_tail(40)))
+                      step=still_running)
 
 
 def start_external_run(process_group, tmp_path, path, *options, node=(), name='run'):
@@ -64,7 +67,8 @@ def test_an_external_paper_law_node_gives_the_built_in_lockstep_run(process_grou
     assert summary['collision'] is False
 
 
-def test_an_external_node_that_never_starts_ends_the_run_with_a_clear_message(process_group, tmp_path):
+def test_an_external_node_that_never_starts_ends_the_run_with_a_clear_message(process_group,
+                                                                             tmp_path):
     path = scenario_file(tmp_path, 'delay_1s', extends='paper_delay', duration_s=1.0)
     run, _, run_dir = start_external_run(process_group, tmp_path, path, '--external-timeout', '3')
     assert run.wait(RUN_TIMEOUT_S) != 0
@@ -81,14 +85,15 @@ def cacc_script(tmp_path_factory):
     import subprocess
     target = tmp_path_factory.mktemp('cacc_install')
     source = shutil.copytree(EXAMPLE, target / 'src')  # setuptools builds in the source tree
-    subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps', '--no-build-isolation',
-                    '--disable-pip-version-check', '--target', str(target / 'lib'), str(source)],
+    subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps',
+                    '--no-build-isolation', '--disable-pip-version-check',
+                    '--target', str(target / 'lib'), str(source)],
                    check=True, capture_output=True, timeout=120)
     return target / 'lib' / 'bin' / 'cacc', {'PYTHONPATH': str(target / 'lib')}
 
 
-def test_the_example_cacc_completes_paper_delay_in_lockstep_without_collision(process_group, tmp_path,
-                                                                             cacc_script):
+def test_the_example_cacc_completes_paper_delay_in_lockstep_without_collision(
+        process_group, tmp_path, cacc_script):
     script, env = cacc_script
     path = scenario_file(tmp_path, 'delay_3s', extends='paper_delay', duration_s=3.0)
     run_dir = tmp_path / 'run'

@@ -41,7 +41,8 @@ def test_a_node_that_answers_every_period_passes_every_rule_with_its_latency():
 
 def test_each_broken_behaviour_fails_its_rule_naming_the_period():
     skipping = [a for a in answers() if a[0] // PERIOD_NS != 9]
-    assert 'no control for period 9' in verdicts(observation(skipping))['answered_every_period'].reason
+    answered = verdicts(observation(skipping))['answered_every_period']
+    assert 'no control for period 9' in answered.reason
     own_clock = answers()[:3] + [(1_766_000_000_123_456_789, 1.0, 0)]
     assert 'off_grid' in verdicts(observation(own_clock))['stamps_on_grid'].reason
     nan = answers()[:5] + [(5 * PERIOD_NS, math.nan, 0)] + answers()[6:]
@@ -50,18 +51,21 @@ def test_each_broken_behaviour_fails_its_rule_naming_the_period():
     assert 'period 2' in verdicts(observation(twice))['one_per_period'].reason
     lingering = answers() + [(12 * PERIOD_NS, 0.0, 0)]
     check = verdicts(observation(lingering, left=False))['after_end']
-    assert not check.passed and 'after the last period 9' in check.reason and 'still running' in check.reason
+    assert not check.passed and 'after the last period 9' in check.reason
+    assert 'still running' in check.reason
 
 
 def test_a_period_missing_its_sample_at_the_watermark_must_still_be_answered():
     samples = {n: 0 for n in range(10) if n != 3}
     marks = [(5 * PERIOD_NS, 10)]  # period 5 needs period 3's sample (theta = 2 periods)
     decided = verdicts(observation(answers(), delay_periods=2, samples=samples, watermarks=marks))
-    assert decided['missing_samples'].passed and '1 periods decided' in decided['missing_samples'].reason
+    assert decided['missing_samples'].passed
+    assert '1 periods decided' in decided['missing_samples'].reason
     stalled = [a for a in answers() if a[0] < 5 * PERIOD_NS]
     waiting = verdicts(observation(stalled, delay_periods=2, samples=samples, watermarks=marks,
                                    outcome='STALLED: no control of period 5'))
-    assert not waiting['missing_samples'].passed and 'period 5' in waiting['missing_samples'].reason
+    assert not waiting['missing_samples'].passed
+    assert 'period 5' in waiting['missing_samples'].reason
     assert 'STALLED' in waiting['answered_every_period'].reason
 
 

@@ -8,8 +8,9 @@ the desired acceleration is
     a_des = a_{k-1}(t - theta) + kp*e + kd*de/dt
 
 where ``a_{k-1}`` is the predecessor's acceleration, ``u_{k-1} + f_{k-1}(v_{k-1})``, from its
-communicated control and model. The command cancels the own resistance: ``u = a_des - f_k(v)``. A predecessor control that is missing (its watermark came in
-lockstep; half a period passed in realtime) is held at the newest one received.
+communicated control and model. The command cancels the own resistance: ``u = a_des - f_k(v)``.
+A predecessor control that is missing (its watermark came in lockstep; half a period passed in
+realtime) is held at the newest one received before it.
 
 Start it with the command line ``platoon run SCENARIO --external K`` prints, or let ``platoon
 check -- ros2 run platoon_cacc cacc`` start it.
@@ -93,7 +94,8 @@ class CaccNode(Node):
         self.control_pub = self.create_publisher(AccelStamped, 'control', PERIODIC)
         self.model_pub = self.create_publisher(Float64MultiArray, 'model', LATCHED)
         self.model_pub.publish(Float64MultiArray(
-            layout=MultiArrayLayout(dim=[MultiArrayDimension(label='gamma,drag', size=2, stride=2)]),
+            layout=MultiArrayLayout(
+                dim=[MultiArrayDimension(label='gamma,drag', size=2, stride=2)]),
             data=[float(self.gamma), float(self.drag)]))
         self.ready_pub = self.create_publisher(KeyValue, '/platoon/ready', READY)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS)
@@ -238,7 +240,8 @@ class CaccNode(Node):
         status = DiagnosticStatus(name=f'platoon/vehicle_{self.index}', message='cacc',
                                   hardware_id=f'vehicle_{self.index}', values=[
                                       KeyValue(key='mode', value='cooperative'),
-                                      KeyValue(key='predecessor_held', value=str(self.held_periods)),
+                                      KeyValue(key='predecessor_held',
+                                               value=str(self.held_periods)),
                                       KeyValue(key='predecessor_autonomous', value='0'),
                                       KeyValue(key='control_mps2', value=str(u))])
         msg = DiagnosticArray(status=[status])
