@@ -21,7 +21,10 @@ import time
 from platoon_ros.cli.common import CliError
 from platoon_ros.cli.launcher import RunError
 from platoon_ros.cli.plan import replace_law
+from platoon_ros.core.fields import key, settings
 from platoon_ros.core.protocol import Observation
+from platoon_ros.core.timing import Timing
+from platoon_ros.core.vehicle_model import VehicleConstants
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.vehicle import LINK_TOPICS, READING_TOPICS
 
@@ -36,8 +39,10 @@ GONE_S = 2.0
 #: (platoon_ros.cli.ros_env.ros_environment).
 ENV_VARIABLES = ('ROS_DOMAIN_ID', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
                  'ROS_AUTOMATIC_DISCOVERY_RANGE')
-#: The parameters every external controller needs (the others are the built-in laws').
-CONTRACT_PARAMETERS = ('run_id', 'index', 'mode', 'control_period_s', 'theta_s', 'gamma', 'drag')
+#: The parameters every external controller needs (the others are the built-in laws'): the run, the
+#: position, the time base and the own model (docs/controller_contract.md).
+CONTRACT_PARAMETERS = ('run_id', 'index', *(key(f) for f in settings(Timing)),
+                       *(key(f) for f in settings(VehicleConstants)))
 
 
 class External:

@@ -31,6 +31,8 @@ from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import predecessor_schedules
 from platoon_ros.core.leader import PROFILE_FIELDS
 from platoon_ros.core.scenario import LEADER_COMMON, PlantSettings
+from platoon_ros.core.timing import CLOCK_KEYS, MODES, Timing
+from platoon_ros.core.vehicle_model import VehicleConstants
 from platoon_ros.nodes import interfaces as ifc
 
 #: Executable name (``ros2 run platoon_ros <name>``) -> Python module with its ``main``.
@@ -89,8 +91,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=(
     :param external: followers whose vehicle node the user starts (their NodeSpecs are marked
         ``external``; the plant waits for them like for any vehicle).
     """
-    if mode not in ifc.MODES:
-        raise ValueError(f'mode: expected one of {ifc.MODES}, got {mode!r}')
+    if mode not in MODES:
+        raise ValueError(f'mode: expected one of {MODES}, got {mode!r}')
     n = scenario.n_vehicles
     for k in external:
         if not 1 <= k < n:
@@ -158,10 +160,7 @@ def replace_law(plan, scenario, k, law):
                  and spec.parameters['index'] == k and k > 0), None)
     if spec is None:
         raise CliError(f'vehicle {k}: expected a follower, 1..{scenario.n_vehicles - 1}')
-    spec.parameters['controller'] = law
-    if law != 'paper':
-        spec.parameters.update(_settings_parameters(getattr(scenario.controller, law), f'{law}.'))
-        spec.parameters['leader_initial_speed_mps'] = float(scenario.initial_speeds_mps[0])
+    spec.parameters.update(_law_parameters(scenario, law))
 
 
 def recorder_spec(output_dir):
@@ -171,13 +170,18 @@ def recorder_spec(output_dir):
                                                   'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S})
 
 
+def _timing(sc, mode):
+    """The Timing of a run of scenario ``sc`` in ``mode``."""
+    return Timing(mode, sc.control_period_s, sc.theta_s, sc.history)
+
+
 def _floats(values):
     return [float(x) for x in values]
 
 
 def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
     return {
-        'mode': mode, 'vehicle_count': sc.n_vehicles, 'control_period_s': sc.control_period_s,
+        'vehicle_count': sc.n_vehicles, **_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS),
         'duration_s': sc.duration_s,
         'gamma': _floats(sc.model.gamma), 'drag': _floats(sc.model.drag),
         'initial_gaps_m': _floats(sc.initial_gaps_m), 'initial_speeds_mps': _floats(sc.initial_speeds_mps),
@@ -206,8 +210,8 @@ def _settings_parameters(settings_instance, prefix='', keys=None):
 
 
 def _vehicle_parameters(sc, mode, k):
-    params = {'index': k, 'mode': mode, 'control_period_s': sc.control_period_s, 'theta_s': sc.theta_s,
-              'gamma': float(sc.model.gamma[k]), 'drag': float(sc.model.drag[k])}
+    params = {'index': k, **_settings_parameters(_timing(sc, mode)),
+              **_settings_parameters(VehicleConstants(float(sc.model.gamma[k]), float(sc.model.drag[k])))}
     if k == 0:
         leader = sc.leader
         params.update(_settings_parameters(leader, 'leader.', LEADER_COMMON | set(PROFILE_FIELDS[leader.kind])))
@@ -216,10 +220,15 @@ def _vehicle_parameters(sc, mode, k):
     params.update(_settings_parameters(sc.terms))
     # The scenario was validated against Theorem 1 already.
     params.update(_settings_parameters(replace(sc.options, allow_beta_below_alpha=True)))
-    controller = sc.controller
-    params.update({'history': sc.history, 'controller': controller.law})
-    if controller.law != 'paper':
-        params.update(_settings_parameters(getattr(controller, controller.law), f'{controller.law}.'))
+    params.update(_law_parameters(sc, sc.controller.law))
+    return params
+
+
+def _law_parameters(sc, law):
+    """A follower's parameters that choose its ``law``, with the gains of the scenario's section."""
+    params = {'controller': law}
+    if law != 'paper':
+        params.update(_settings_parameters(getattr(sc.controller, law), f'{law}.'))
         params['leader_initial_speed_mps'] = float(sc.initial_speeds_mps[0])
     return params
 
@@ -236,8 +245,8 @@ _RELAY_LINKS = {
 def _relay_parameters(sc, mode, k, link='predecessor'):
     links = sc.links
     name, seed_offset, message_type = _RELAY_LINKS[link]
-    params = {'mode': mode, 'link_name': name.format(j=k - 1, k=k), 'theta_s': sc.theta_s,
-              'control_period_s': sc.control_period_s,
+    params = {**_settings_parameters(_timing(sc, mode), keys=CLOCK_KEYS), 'link_name': name.format(j=k - 1, k=k),
+              'theta_s': sc.theta_s,
               'seed': (link_seed(sc.seed, k) + seed_offset) % (1 << 31), **_settings_parameters(links)}
     if link != 'predecessor':
         params['message_type'] = message_type
