@@ -108,5 +108,5 @@ class Platoon:
 
 @pytest.fixture
 def platoon(tmp_path):
-    """A :class:`Platoon` whose runs go under the test's ``tmp_path``."""
+    """Provide a :class:`Platoon` whose runs go under the test's ``tmp_path``."""
     return Platoon(tmp_path / 'platoon')

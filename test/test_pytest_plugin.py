@@ -6,11 +6,11 @@ pip-installed (the venv sees the repository venv's libraries, rclpy among them, 
 file, instead of downloading them again). Its pytest finds the fixture through the ``pytest11``
 entry point and passes, in lockstep and with a 0.3 s delay on every link.
 """
+from pathlib import Path
 import shutil
 import subprocess
 import sys
 import sysconfig
-from pathlib import Path
 
 import pytest
 
@@ -24,7 +24,7 @@ CONTROLLER = REPO / 'examples' / 'platoon_cacc' / 'platoon_cacc' / 'cacc_node.py
 INSTALL_TIMEOUT_S = 300.0
 PYTEST_TIMEOUT_S = 300.0
 
-USER_TEST = '''
+USER_TEST = """
 import sys
 from pathlib import Path
 
@@ -41,7 +41,7 @@ def test_my_cacc(platoon, delay_s):
     assert not run.summary['collision']
     assert run.traces['y'].shape == (201, 6) and isinstance(run.traces['gaps_m'], np.ndarray)
     assert (run.bag / 'metadata.yaml').exists()
-'''
+"""
 
 
 def test_a_throwaway_project_tests_its_controller_with_the_fixture(tmp_path, ros_domain):

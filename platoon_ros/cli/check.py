@@ -1,5 +1,4 @@
-"""``platoon check -- COMMAND...``: a vehicle node of yours against the contract, then beside the
-paper's law.
+"""``platoon check -- COMMAND...``: your vehicle node against the contract and the paper's law.
 
 COMMAND starts your node (``ros2 run my_pkg my_node``, ``python my_node.py``); ``platoon check``
 appends the ``--ros-args`` of each run (docs/controller_contract.md) and starts it as follower
@@ -15,8 +14,8 @@ collisions, saturation (platoon_ros.cli.compare's metrics). ``--out`` gets check
 and the plots. Exit status 0 only if every protocol check of every scenario passes.
 """
 import argparse
-import re
 from pathlib import Path
+import re
 
 import numpy as np
 import yaml
@@ -74,7 +73,7 @@ def add_parser(subparsers):
 
 
 def harness_scenarios(names, duration_s):
-    """``[(name, description, Scenario)]`` of the harness scenarios ``names``."""
+    """Build the harness scenarios ``names``: ``[(name, description, Scenario, YAML)]``."""
     unknown = [name for name in names if name not in HARNESS]
     if unknown or not names:
         raise CliError(f'--scenarios: expected some of {list(HARNESS)}, got {names}')
@@ -104,7 +103,7 @@ def harness_scenarios(names, duration_s):
 
 
 def check_one(name, scenario, text, command, k, out, timeout_s):
-    """One harness run of the node: ``(entry for the report, graph result or None)``."""
+    """Run the node in one harness scenario; return the report's entry and the result (or None)."""
     from platoon_ros.cli.run import run_graph
     external = External({k: command}, timeout_s,
                         plant_parameters={'lockstep_timeout_s': LOCKSTEP_TIMEOUT_S})
@@ -126,8 +125,11 @@ def check_one(name, scenario, text, command, k, out, timeout_s):
 
 
 def _first_lines(text):
-    """What ended a run, from its error: the plant's verdict (``STALLED: ...``, ``PROTOCOL: ...``)
-    if the log tail has one, else the error's first line."""
+    """Say what ended a run, from its error.
+
+    The plant's verdict (``STALLED: ...``, ``PROTOCOL: ...``) if the log tail has one, else the
+    error's first line.
+    """
     verdict = re.search(r'\b(?:STALLED|PROTOCOL|COLLISION): .*', text)
     first = text.strip().splitlines()[0] if text.strip() else 'the run failed'
     return f'{first.rstrip(":")}: {verdict.group(0)}' if verdict else first
@@ -174,7 +176,7 @@ def run(args):
     print(f'report: {out / "check.md"}\njson: {out / "check.json"}')
     if rows:
         from platoon_ros.report.plots import plot_comparison_errors, plot_string_gains
-        title = f'platoon check: your node as vehicle {k} beside the paper\'s law'
+        title = f"platoon check: your node as vehicle {k} beside the paper's law"
         errors = [law_spacing_errors(sc, res) for sc, res in results]
         for path in (plot_comparison_errors([res.t for _, res in results], errors, labels,
                                             out / 'spacing_errors.png', title),
@@ -186,7 +188,7 @@ def run(args):
 
 
 def protocol_markdown(entries, command, k):
-    """The protocol table: one row per scenario, each rule's verdict, the latency."""
+    """Write the protocol table: one row per scenario, each rule's verdict, the latency."""
     lines = [f'# platoon check: `{" ".join(command)}` as vehicle {k}', '',
              '| scenario | result | ' + ' | '.join(RULES) + ' | latency p50 / p99 / max (ms) |',
              '|---|---|' + '---|' * len(RULES) + '---|']
@@ -206,9 +208,9 @@ def protocol_markdown(entries, command, k):
 
 
 def performance_markdown(rows):
-    """The performance table (platoon compare's), your node's runs beside the paper's law's."""
+    """Write the performance table (platoon compare's): your node's runs beside the paper's."""
     if not rows:
         return '## Performance\n\nNo run completed.'
-    return ('## Performance beside the paper\'s law\n\nSpacing errors are the paper\'s: the '
-            'regulated gap minus the potential\'s minimum, for every follower.\n\n'
+    return ("## Performance beside the paper's law\n\nSpacing errors are the paper's: the "
+            "regulated gap minus the potential's minimum, for every follower.\n\n"
             + markdown_table(rows))

@@ -81,7 +81,7 @@ class External:
 
     @staticmethod
     def parse(text):
-        """The follower indices of ``--external K[,K...]``."""
+        """Parse the follower indices of ``--external K[,K...]``."""
         try:
             indices = [int(part) for part in text.split(',')]
         except ValueError:
@@ -91,8 +91,10 @@ class External:
         return indices
 
     def prepare(self, plan, scenario):
-        """Apply :attr:`plant_parameters` to the plan's plant and :attr:`laws` to its followers;
-        returns the plan."""
+        """Apply :attr:`plant_parameters` to the plan's plant and :attr:`laws` to its followers.
+
+        :return: the plan.
+        """
         for spec in plan:
             if spec.executable == 'plant':
                 spec.parameters.update(self.plant_parameters)
@@ -103,9 +105,11 @@ class External:
         return plan
 
     def join(self, plan, scenario, env, monitor, launcher):
-        """Write each external node's parameter file, print its instructions or start its command,
-        and wait (spinning ``monitor``, a platoon_ros.cli.run.RunMonitor) until every one has
-        published its model and said that it is ready; returns the time waited (s).
+        """Bring in every external node and wait until each is ready; return the time waited (s).
+
+        Writes each node's parameter file, prints its instructions or starts its command, and
+        spins ``monitor`` (a platoon_ros.cli.run.RunMonitor) until every node has published its
+        model and said that it is ready.
 
         :raises RunError: a node not ready within ``timeout_s``, or its command exited first.
         """
@@ -165,8 +169,10 @@ class External:
                                  ifc.PERIODIC_QOS)
 
     def observation(self, k, outcome=''):
-        """What was seen of external vehicle k in the run (platoon_ros.core.protocol.Observation),
-        the run having ended with ``outcome`` (empty: completed)."""
+        """Return what was seen of external vehicle k (platoon_ros.core.protocol.Observation).
+
+        :param outcome: how the run ended (empty: completed).
+        """
         seen = self._seen.get(k, {'readings': {}, 'controls': [], 'samples': {}, 'watermarks': []})
         t0, period = self._t0_ns, self._period_ns
         readings = {(stamp - t0) // period: at for stamp, at in seen['readings'].items()
@@ -218,9 +224,12 @@ class External:
         return '\n'.join(lines)
 
     def watch(self, monitor, mode, launcher):
-        """A step for the launcher's wait: the monitor's watch, and in lockstep an end to the run
-        as soon as an external node has left the graph (the plant cannot step without its control);
-        in realtime the plant's watchdog brakes its vehicle and the run goes on."""
+        """Return a step for the launcher's wait: the monitor's watch, and a check of the nodes.
+
+        In lockstep the run ends once an external node has left the graph for :data:`GONE_S`
+        (the plant cannot step without its control); in realtime the plant's watchdog brakes its
+        vehicle and the run goes on.
+        """
         gone_since = {}  # k -> since when (s, monotonic) a node seen in the graph is not in it
 
         def step(poll_s):
@@ -241,9 +250,11 @@ class External:
         return step
 
     def finish(self, monitor, launcher):
-        """After the run's end (said on /platoon/run): wait up to :data:`LEAVE_S` for every
-        external node to leave, and note in :attr:`problems` the ones that did not, and those that
-        published controls after the run: stamped after its last period, or sent once it ended."""
+        """Wait up to :data:`LEAVE_S` after the run's end for every external node to leave.
+
+        :attr:`problems` gets the nodes that did not, and those that published controls after the
+        run: stamped after its last period, or sent once it ended.
+        """
         self._ended = True
         deadline = time.monotonic() + LEAVE_S
         staying = self._staying(monitor, launcher)
@@ -274,13 +285,15 @@ class External:
 
 
 def process_name(k):
-    """The launcher's name of the process of external vehicle k's command."""
+    """Name the launcher's process of external vehicle k's command."""
     return f'external_{k}'
 
 
 def instructions(k, spec, arguments, env, timeout_s, run_id):
-    """What ``platoon run --external`` prints for follower k: where its node must be, what it must
-    use, and a command line that starts it."""
+    """Write what ``platoon run --external`` prints for follower k.
+
+    Where its node must be, what it must use, and a command line that starts it.
+    """
     ns = spec.namespace
     subscribes = [f'{ns}/{topic}' for topic, _ in READING_TOPICS.values()]
     subscribes += [f'{ns}/{LINK_TOPICS["predecessor"]}', ifc.START_TIME, ifc.RUN]

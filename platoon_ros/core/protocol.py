@@ -28,7 +28,7 @@ CONTROL_FAULTS = {
 
 def control_fault(stamp_ns: int, value: float, t0_ns: int, period_ns: int,
                   current_period: int) -> str | None:
-    """Why the plant refuses a control, or None if it takes it.
+    """Say why the plant refuses a control, or None if it takes it.
 
     :param stamp_ns: the control's ``header.stamp`` (ns).
     :param value: its ``accel.linear.x`` (m/s^2).
@@ -49,7 +49,7 @@ def control_fault(stamp_ns: int, value: float, t0_ns: int, period_ns: int,
 
 
 def fault_text(vehicle: int, stamp_ns: int, value: float, fault: str) -> str:
-    """One line naming a refused control and what the node should do instead."""
+    """Name a refused control and what the node should do instead, in one line."""
     return (f'vehicle {vehicle} sent a control stamped {stamp_ns} ns with value {value!r}, '
             f'refused ({fault}): {CONTROL_FAULTS[fault]}')
 
@@ -109,7 +109,7 @@ def _periods_text(periods, period_ns, limit=3):
 
 
 def judge_run(obs: Observation) -> list[ProtocolCheck]:
-    """Every rule of :data:`RULES` on one run of an external vehicle, in order."""
+    """Judge one run of an external vehicle by every rule of :data:`RULES`, in order."""
     if not obs.ready or obs.t0_ns is None:
         reason = ('not ready' if not obs.ready else 'ready, but the run never started') + (
             f': {obs.outcome}' if obs.outcome else '')
@@ -169,8 +169,11 @@ def judge_run(obs: Observation) -> list[ProtocolCheck]:
 
 
 def _missing_samples(obs, published, by_period):
-    """The ``missing_samples`` rule: every period whose predecessor sample had not come when the
-    relay's watermark for it did must still be answered."""
+    """Judge the ``missing_samples`` rule.
+
+    Every period whose predecessor sample had not come when the relay's watermark for it did must
+    still be answered.
+    """
     if not obs.watermarks:
         return ProtocolCheck('missing_samples', True, 'not exercised: no sample was missing')
     marks = sorted(obs.watermarks)
@@ -198,7 +201,7 @@ def _missing_samples(obs, published, by_period):
 
 
 def latency_s(obs: Observation):
-    """Per answered period, the time from its readings to its control (s), in period order."""
+    """Return the time from readings to control (s) of every answered period, in order."""
     if obs.t0_ns is None:
         return []
     seen = {}

@@ -14,9 +14,9 @@ ready), ``linger`` (stays after the run's end and keeps publishing controls).
 import math
 import sys
 
-import rclpy
 from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
+import rclpy
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
@@ -41,17 +41,17 @@ FAULTS = ('', 'skip_every_10th', 'own_clock', 'publish_nan', 'never_ready', 'lin
 
 
 def stamp_ns(stamp):
-    """Integer nanoseconds of a builtin_interfaces/Time."""
+    """Return the integer nanoseconds of a builtin_interfaces/Time."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def resistance(v, gamma, drag):
-    """f(v) = -gamma*g - drag*v*|v| (m/s^2), the contract's vehicle model."""
+    """Return f(v) = -gamma*g - drag*v*|v| (m/s^2), the contract's vehicle model."""
     return -(gamma * GRAVITY_MPS2 + drag * (v * abs(v)))
 
 
 def potential_gradient(z, sigma, c):
-    """grad_{y_k} V(||z||_sigma) for V(s) = ln(s^2) + c/s^2 (the paper, eq. apfLucian)."""
+    """Return grad_{y_k} V(||z||_sigma) for V(s) = ln(s^2) + c/s^2 (the paper, eq. apfLucian)."""
     root = math.sqrt(1.0 + z * z)
     s = (root - 1.0) / sigma
     return -(2.0 / s - 2.0 * c / (s * s * s)) * z / (sigma * root)
@@ -135,7 +135,7 @@ class PaperVehicle(Node):
         self.done = True
 
     def linger(self):
-        """The ``linger`` fault: a control stamped after the run, every 10 ms."""
+        """Publish a control stamped after the run (the ``linger`` fault), every 10 ms."""
         self.next_n += 1
         self.publish(self.next_n, 0.0)
 
@@ -211,8 +211,11 @@ class PaperVehicle(Node):
         self.advance(give_up=True)
 
     def law(self, gap, rate, speed, u_prev):
-        """u_k = u_{k-1}(t - theta) + beta*z_v - grad V(z) - f_k(v_k) + f_{k-1}(v_k), with the
-        theta-shifted z, z_v of Section V (history frozen: the past stood still at t = 0)."""
+        """Compute u_k = u_{k-1}(t - theta) + beta*z_v - grad V(z) - f_k(v_k) + f_{k-1}(v_k).
+
+        z, z_v are the theta-shifted measurements of Section V (history frozen: the past stood
+        still at t = 0).
+        """
         n = len(self.history)
         self.history.append((gap, rate, speed))
         step = 0.0 if n == 0 else 0.5 * (self.history[n - 1][2] + speed) * self.period_s

@@ -33,8 +33,8 @@ def platoon_check(process_group, tmp_path, *options, fault=''):
     return status, json.loads((out / 'check.json').read_text()), child
 
 
-def test_a_node_that_keeps_the_contract_passes_and_is_compared_with_the_paper(process_group,
-                                                                             tmp_path):
+def test_a_node_that_keeps_the_contract_passes_and_is_compared_with_the_paper(
+        process_group, tmp_path):
     status, report, child = platoon_check(process_group, tmp_path, '--scenarios', 'loss_bursts',
                                           '--duration', '2')
     assert status == 0, child.output_tail(40)
@@ -55,10 +55,12 @@ def test_a_node_that_keeps_the_contract_passes_and_is_compared_with_the_paper(pr
     ('never_ready', 'ready', 'said on /platoon/ready'),
     ('linger', 'after_end', 'still running after the run ended'),
 ])
-def test_a_broken_node_fails_the_rule_it_breaks_with_the_reason(process_group, tmp_path, fault,
-                                                                 rule, words):
+def test_a_broken_node_fails_the_rule_it_breaks_with_the_reason(
+        process_group, tmp_path, fault, rule, words):
+    # A node that never says it is ready is waited for 8 s; the others get a loaded machine's time.
+    timeout_s = '8' if fault == 'never_ready' else '60'
     status, report, child = platoon_check(process_group, tmp_path, '--scenarios', 'constant_delay',
-                                          '--duration', '1', '--timeout', '8', fault=fault)
+                                          '--duration', '1', '--timeout', timeout_s, fault=fault)
     assert status == 1, child.output_tail(40)
     checks = {c['rule']: c for c in report['scenarios'][0]['checks']}
     assert not checks[rule]['passed'] and words in checks[rule]['reason'], checks[rule]

@@ -4,9 +4,9 @@ The external node (test/cli/external_paper_node.py) is written from docs/control
 alone and started from the command line ``platoon run`` prints, as a user would.
 """
 import json
+from pathlib import Path
 import shlex
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +14,7 @@ import pytest
 from platoon_ros.cli.launcher import processes_whose_command
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
-from test.cli.test_run_graph import PLATOON, plant_record, RUN_TIMEOUT_S, scenario_file
+from test.cli.test_run_graph import plant_record, PLATOON, RUN_TIMEOUT_S, scenario_file
 from test.procs import wait_until
 
 pytestmark = pytest.mark.slow
@@ -32,6 +32,7 @@ def printed_ros_args(child):
             if line.strip().startswith(COMMAND_PREFIX):
                 return shlex.split(line.strip()[len(COMMAND_PREFIX):])
         return None
+
     def still_running():
         if child.popen.poll() is not None:
             pytest.fail(child.output_tail(40))
@@ -67,8 +68,8 @@ def test_an_external_paper_law_node_gives_the_built_in_lockstep_run(process_grou
     assert summary['collision'] is False
 
 
-def test_an_external_node_that_never_starts_ends_the_run_with_a_clear_message(process_group,
-                                                                             tmp_path):
+def test_an_external_node_that_never_starts_ends_the_run_with_a_clear_message(
+        process_group, tmp_path):
     path = scenario_file(tmp_path, 'delay_1s', extends='paper_delay', duration_s=1.0)
     run, _, run_dir = start_external_run(process_group, tmp_path, path, '--external-timeout', '3')
     assert run.wait(RUN_TIMEOUT_S) != 0

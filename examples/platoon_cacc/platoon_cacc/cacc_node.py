@@ -18,10 +18,10 @@ check -- ros2 run platoon_cacc cacc`` start it.
 import math
 import sys
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
@@ -50,12 +50,12 @@ REFUSED_STATUS = 4
 
 
 def stamp_ns(stamp):
-    """Integer nanoseconds of a builtin_interfaces/Time."""
+    """Return the integer nanoseconds of a builtin_interfaces/Time."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def resistance(v_mps, gamma, drag):
-    """f(v) = -gamma*g - drag*v*|v| (m/s^2), the contract's vehicle model."""
+    """Return f(v) = -gamma*g - drag*v*|v| (m/s^2), the contract's vehicle model."""
     return -(gamma * GRAVITY_MPS2 + drag * (v_mps * abs(v_mps)))
 
 
@@ -204,8 +204,10 @@ class CaccNode(Node):
                 self.publish_status(t_n, u)
 
     def take_sample(self, needed):
-        """Use the predecessor control of period ``needed``; if it is missing, hold the newest one
-        received before it (counted). Older samples are dropped."""
+        """Use the predecessor control of period ``needed``, or hold the newest one before it.
+
+        A held period is counted; samples of earlier periods are dropped.
+        """
         if needed not in self.samples:
             self.held_periods += 1
         older = [p for p in self.samples if p <= needed]
@@ -220,7 +222,7 @@ class CaccNode(Node):
         self.advance(give_up=True)
 
     def control(self, gap_m, rate_mps, speed_mps):
-        """The period's command u_k (m/s^2): the CACC's acceleration, the own resistance undone."""
+        """Compute the period's command u_k (m/s^2): the CACC's acceleration, resistance undone."""
         a_pred = self.held_u + resistance(speed_mps + rate_mps, *self.predecessor)
         accel = 0.0 if self.last_speed is None else (speed_mps - self.last_speed) / self.period_s
         self.last_speed = speed_mps
