@@ -31,8 +31,9 @@ from platoon_ros.nodes.vehicle import LINK_TOPICS, READING_TOPICS
 #: How long ``platoon run`` waits for an external node to be ready, by default (s, wall).
 EXTERNAL_TIMEOUT_S = 120.0
 #: How long after the run's end an external node may still be on the domain (s, wall): a node of a
-#: run leaves within 2 s of its end (platoon_ros.nodes.membership), plus discovery.
-LEAVE_S = 3.0
+#: run leaves within 2 s of its end (platoon_ros.nodes.membership) on a quiet machine; a loaded
+#: one (a load average of 40 on 2 cores) took 5 s to deliver the end and tear a node down.
+LEAVE_S = 10.0
 #: How long a lockstep run goes on after an external node it saw has left the graph (s, wall).
 GONE_S = 2.0
 #: The environment variables a node needs to join the run's domain on loopback
