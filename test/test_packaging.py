@@ -65,7 +65,9 @@ RUN_TIMEOUT_S = 60.0
 # Not part of the package: the venv, VCS data, build outputs and caches.
 NOT_SOURCES = shutil.ignore_patterns(
     '.venv', '.git', 'build', 'install', 'log', 'out', '__pycache__', '*.egg-info',
-    '.pytest_cache', '.hypothesis')
+    '.pytest_cache', '.hypothesis', 'examples')
+#: The example package of an external controller, built beside the package (its own package.xml).
+EXAMPLE = REPO / 'examples' / 'platoon_cacc'
 
 
 def console_scripts() -> dict[str, str]:
@@ -204,6 +206,7 @@ def colcon_prefix(tmp_path_factory):
     """Install prefix of ``platoon_ros`` built by colcon in a temporary workspace."""
     workspace = tmp_path_factory.mktemp('colcon_ws')
     shutil.copytree(REPO, workspace / 'src' / PACKAGE, ignore=NOT_SOURCES)
+    shutil.copytree(EXAMPLE, workspace / 'src' / EXAMPLE.name, ignore=NOT_SOURCES)
     group = ProcessGroup({**os.environ, 'COLCON_HOME': str(workspace / 'colcon_home')},
                          workspace / 'output')
     try:
@@ -262,6 +265,18 @@ def test_every_console_script_runs_with_help_from_the_install(installed_group, t
                                 RUN_TIMEOUT_S, cwd=tmp_path)
         assert run.popen.returncode == 0, f'{name} --help failed\n{run.output_tail()}'
         assert run.stdout().startswith('usage:'), f'{name} --help printed:\n{run.stdout()}'
+
+
+@pytest.mark.slow
+def test_the_example_controller_builds_with_colcon_for_ros2_run(colcon_prefix, tmp_path):
+    prefix = colcon_prefix.parent / EXAMPLE.name
+    script = prefix / 'lib' / EXAMPLE.name / 'cacc'
+    assert script.is_file() and os.access(script, os.X_OK), 'ros2 run platoon_cacc cacc: no script'
+    env = installed_env(prefix)
+    probe = subprocess.run(
+        [sys.executable, '-c', 'import platoon_cacc.cacc_node as m; print(m.__file__)'],
+        env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    assert probe.returncode == 0 and probe.stdout.startswith(str(prefix)), probe.stderr
 
 
 @pytest.mark.slow

@@ -111,6 +111,7 @@ class PaperVehicle(Node):
         self.create_subscription(KeyValue, '/platoon/run', self.on_run, RUN,
                                  event_callbacks=SubscriptionEventCallbacks(
                                      liveliness=self.on_liveliness))
+        self.join_timer = self.create_timer(20.0, self.join_timed_out)
 
     # --- membership -------------------------------------------------------------------------
     def on_run(self, msg):
@@ -121,6 +122,12 @@ class PaperVehicle(Node):
             self.announce()
         elif not self.joined and msg.value == 'running':
             self.get_logger().error(f'run {msg.key} is not my run {self.run_id}')
+            self.leave(4)
+
+    def join_timed_out(self):
+        self.destroy_timer(self.join_timer)
+        if not self.joined:
+            self.get_logger().error(f'run {self.run_id} was not announced within 20 s')
             self.leave(4)
 
     def on_liveliness(self, info):

@@ -47,6 +47,7 @@ DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability
                          durability=DurabilityPolicy.VOLATILE)
 WATERMARK = 'watermark'
 REFUSED_STATUS = 4
+JOIN_TIMEOUT_S = 20.0  # how long to wait for the own run on /platoon/run (s, wall)
 
 
 def stamp_ns(stamp):
@@ -108,6 +109,7 @@ class CaccNode(Node):
         self.create_subscription(KeyValue, '/platoon/run', self.on_run, RUN,
                                  event_callbacks=SubscriptionEventCallbacks(
                                      liveliness=self.on_run_liveliness))
+        self.join_timer = self.create_timer(JOIN_TIMEOUT_S, self.join_timed_out)
 
     def _param(self, name, default, description):
         return self.declare_parameter(
@@ -123,6 +125,12 @@ class CaccNode(Node):
         elif not self.joined and msg.value == 'running':
             self.leave(REFUSED_STATUS, f'/platoon/run announces run {msg.key}, not mine '
                                        f'({self.run_id}): not taking part')
+
+    def join_timed_out(self):
+        self.destroy_timer(self.join_timer)
+        if not self.joined:
+            self.leave(REFUSED_STATUS, f'run {self.run_id} was not announced on /platoon/run '
+                                       f'within {JOIN_TIMEOUT_S:g} s: not taking part')
 
     def on_run_liveliness(self, info):
         if info.alive_count == 0 and self.joined:
