@@ -161,3 +161,28 @@ def test_acc_and_ploeg_plans_keep_one_relay_per_follower(law):
     assert follower['controller'] == law and f'{law}.headway_s' in follower
     assert plan[0].parameters['actuation_lag_s'] == 0.0
     assert node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml'))[2].parameters['controller'] == 'paper'
+
+
+def test_an_external_vehicle_stays_in_the_plan_for_the_plant_to_wait_for():
+    scenario = load_scenario(SCENARIO_DIR / 'paper_delay.yaml')
+    plan = node_plan(scenario, 'lockstep', external=(3,))
+    external = [spec for spec in plan if spec.external]
+    assert [spec.fqn for spec in external] == ['/vehicle_3/vehicle']
+    assert '/vehicle_3/vehicle' in plan[0].parameters['ready_nodes']
+    assert external[0].parameters == next(
+        spec for spec in node_plan(scenario, 'lockstep') if spec.fqn == '/vehicle_3/vehicle').parameters
+    from platoon_ros.cli.common import CliError
+    with pytest.raises(CliError, match='--external 0: expected a follower, 1..5'):
+        node_plan(scenario, 'lockstep', external=(0,))
+
+
+def test_a_replaced_law_takes_the_gains_of_the_scenarios_controller_section():
+    from platoon_ros.cli.common import CliError
+    from platoon_ros.cli.plan import replace_law
+    scenario = load_scenario(SCENARIO_DIR / 'compare_base.yaml')
+    plan = node_plan(scenario, 'lockstep')
+    replace_law(plan, scenario, 2, 'ploeg')
+    vehicle = next(spec for spec in plan if spec.fqn == '/vehicle_2/vehicle').parameters
+    assert vehicle['controller'] == 'ploeg' and vehicle['ploeg.kd'] == 0.7
+    with pytest.raises(CliError, match="law 'path'"):
+        replace_law(plan, scenario, 2, 'path')
