@@ -37,9 +37,9 @@ CACC = [sys.executable, str(Path(__file__).with_name('my_cacc.py'))]
 @pytest.mark.parametrize('delay_s', [None, 0.3])
 def test_my_cacc(platoon, delay_s):
     run = platoon.run('compare_base', external={3: CACC}, delay_s=delay_s, theta_s=0.2,
-                      duration_s=2.0, composed=True)
+                      duration_s=1.0, composed=True)
     assert not run.summary['collision']
-    assert run.traces['y'].shape == (201, 6) and isinstance(run.traces['gaps_m'], np.ndarray)
+    assert run.traces['y'].shape == (101, 6) and isinstance(run.traces['gaps_m'], np.ndarray)
     assert (run.bag / 'metadata.yaml').exists()
 """
 

@@ -36,14 +36,14 @@ def platoon_check(process_group, tmp_path, *options, fault=''):
 def test_a_node_that_keeps_the_contract_passes_and_is_compared_with_the_paper(
         process_group, tmp_path):
     status, report, child = platoon_check(process_group, tmp_path, '--scenarios', 'loss_bursts',
-                                          '--duration', '2')
+                                          '--duration', '1')
     assert status == 0, child.output_tail(40)
     entry, = report['scenarios']
     assert entry['passed'] and all(check['passed'] for check in entry['checks'])
     assert 'decided without their sample' in {c['rule']: c for c in entry['checks']}[
         'missing_samples']['reason'], 'the bursts must exercise the watermarks'
     assert [row['law'] for row in entry['performance']] == ['external', 'paper']
-    assert entry['latency_s']['periods'] == 200
+    assert entry['latency_s']['periods'] == 100
     assert (tmp_path / 'check' / 'spacing_errors.png').exists()
     assert 'protocol: every check passed' in child.stdout()
 

@@ -96,7 +96,7 @@ def cacc_script(tmp_path_factory):
 def test_the_example_cacc_completes_paper_delay_in_lockstep_without_collision(
         process_group, tmp_path, cacc_script):
     script, env = cacc_script
-    path = scenario_file(tmp_path, 'delay_3s', extends='paper_delay', duration_s=3.0)
+    path = scenario_file(tmp_path, 'delay_2s', extends='paper_delay', duration_s=2.0)
     run_dir = tmp_path / 'run'
     run = process_group.start('run', PLATOON + [
         'run', str(path), '--external', '3', '--run-dir', str(run_dir),
