@@ -35,7 +35,7 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=RELIA
                      durability=LOCAL)
 RUN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=RELIABLE, durability=LOCAL,
                  liveliness=LivelinessPolicy.AUTOMATIC,
-                 liveliness_lease_duration=Duration(seconds=1.5))
+                 liveliness_lease_duration=Duration(seconds=3.0))
 READY = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=RELIABLE, durability=LOCAL)
 FAULTS = ('', 'skip_every_10th', 'own_clock', 'publish_nan', 'never_ready', 'linger')
 

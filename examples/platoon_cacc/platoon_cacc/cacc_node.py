@@ -41,7 +41,7 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=_RELI
                      durability=_LOCAL)
 RUN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=_RELIABLE,
                  durability=_LOCAL, liveliness=LivelinessPolicy.AUTOMATIC,
-                 liveliness_lease_duration=Duration(seconds=1.5))
+                 liveliness_lease_duration=Duration(seconds=3.0))
 READY = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=_RELIABLE, durability=_LOCAL)
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=_RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
