@@ -41,8 +41,9 @@
   <exec_depend>python3-mcap-pip</exec_depend>
   <!-- The Foxglove WebSocket server of platoon run (platoon_ros/nodes/foxglove_bridge.py). -->
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <!-- The `platoon` fixture for users' tests (platoon_ros/pytest_plugin.py, entry point pytest11). -->
+  <exec_depend>python3-pytest</exec_depend>
 
-  <test_depend>python3-pytest</test_depend>
   <!-- ROS 2's linter tests: test/test_flake8.py, test/test_pep257.py. -->
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

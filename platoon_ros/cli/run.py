@@ -31,6 +31,7 @@ import uuid
 
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
+from platoon_ros.cli.external import External, EXTERNAL_TIMEOUT_S
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
@@ -107,6 +108,12 @@ def add_parser(subparsers):
                    help='serve the live graph to Foxglove (WebSocket on 127.0.0.1, port PORT, '
                         f'default {FOXGLOVE_PORT}; in Foxglove: Open connection, Foxglove '
                         'WebSocket)')
+    p.add_argument('--external', type=External.parse, metavar='K[,K...]',
+                   help='leave the vehicle nodes of these followers to nodes you start '
+                        '(docs/controller_contract.md); prints what they must do')
+    p.add_argument('--external-timeout', type=float, default=EXTERNAL_TIMEOUT_S, metavar='S',
+                   help='how long to wait for the external nodes to be ready (s, wall; default '
+                        '%(default)g)')
     p.set_defaults(run=run)
     return p
 
@@ -126,11 +133,14 @@ def run(args):
         raise CliError(
             f'--record {args.record}: already exists; the recorder writes a new bag directory')
     statuses = {}
+    external = None
+    if args.external:
+        external = External(dict.fromkeys(args.external), args.external_timeout)
     result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed,
                                record=args.record,
-                               scenario_text=scenario_yaml(args.scenario,
-                                                           scenario), timeout_s=args.timeout,
-                               statuses=statuses, foxglove_port=args.foxglove)
+                               scenario_text=scenario_yaml(args.scenario, scenario),
+                               timeout_s=args.timeout, statuses=statuses,
+                               foxglove_port=args.foxglove, external=external)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
@@ -160,6 +170,10 @@ def run(args):
             print(f'platoon run: error: the bag is incomplete: {problem}', file=sys.stderr)
         if problems:
             return 1
+    for problem in external.problems if external else ():
+        print(f'platoon run: error: {problem}', file=sys.stderr)
+    if external and external.problems:
+        return 1
     if args.strict and health is not None and health.degraded:
         print('platoon run: error: the run degraded (--strict)', file=sys.stderr)
         return 1
@@ -191,7 +205,7 @@ def format_health(health):
 
 
 def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='',
-              timeout_s=None, statuses=None, foxglove_port=None):
+              timeout_s=None, statuses=None, foxglove_port=None, external=None):
     """
     Run ``scenario`` through the ROS graph on a ROS domain of its own.
 
@@ -217,12 +231,15 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
         from its record; None: not kept.
     :param foxglove_port: serve the live graph over the Foxglove WebSocket protocol on this port of
         127.0.0.1 for as long as the run lasts (platoon_ros.nodes.foxglove_bridge); None: not.
+    :param external: the run's external vehicles (platoon_ros.cli.external.External), or None.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
     run_dir = Path(run_dir)
     truth_path = run_dir / PLANT_OUTPUT
-    plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0)
+    plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0,
+                     external=tuple(external.vehicles) if external else ())
+    plan = external.prepare(plan, scenario) if external else plan
     run_id = uuid.uuid4().hex[:12]
     for spec in plan:
         spec.parameters['run_id'] = run_id
@@ -237,7 +254,7 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
             monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
             try:
                 wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed,
-                                        timeout_s, foxglove_port)
+                                        timeout_s, foxglove_port, external)
                 break
             except ForeignNodes as err:
                 found = (f'ROS domain {domain_id}: {_describe(err.foreign)}, not started by this '
@@ -276,7 +293,7 @@ class ForeignNodes(Exception):
 
 
 def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s,
-                   foxglove_port=None):
+                   foxglove_port=None, external=None):
     """
     Run ``plan`` on ``monitor``'s domain; the wall time (s).
 
@@ -298,6 +315,8 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, t
     try:
         with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
             monitor.expect(plan + ([recorder] if recorder else []))
+            if external:
+                started += external.join(plan, scenario, env, monitor, launcher)
             plant = 'composed' if composed else 'plant'
             monitor.probe(launcher, plan)
             monitor.wait_for_start(launcher, plant)
@@ -305,9 +324,12 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, t
             # on.
             tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
                 if mode == 'realtime' and not composed else []
-            status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
+            step = external.watch(monitor, mode, launcher) if external else monitor.watch
+            status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
             monitor.settle()
             monitor.end()
+            if external:
+                external.finish(monitor, launcher)
             if status != 0:
                 raise RunError(
                     f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
@@ -416,6 +438,8 @@ class RunMonitor:
 
     def foreign_publishers(self):
         """
+        Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
+
         Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
 
         ``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in
@@ -560,6 +584,8 @@ def scenario_yaml(name_or_path, scenario):
 
 def truth_result(scenario, truth, mode):
     """
+    Return the SimResult of a graph run's ground truth.
+
     Return the SimResult of a graph run's ground truth.
 
     The SimResult of a graph run's ground truth (platoon_ros.cli.recorded.GroundTruth: y, v and the
