@@ -69,7 +69,7 @@ def graph_runner(run_root, record_every=1, composed=True):
     def runner(scenario):
         run_dir = Path(run_root) / f'{len(runs):02d}_{scenario.controller.law}_theta{scenario.theta_s:g}'
         runs.append(run_dir)
-        result, _ = run_graph(scenario, 'lockstep', run_dir, composed=composed)
+        result, _ = run_graph(scenario, 'lockstep', run_dir, containers=1 if composed else 0)
         return every_nth_period(result, record_every)
     runner.name = f'ros-lockstep{"-composed" if composed else ""}'
     return runner

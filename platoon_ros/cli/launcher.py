@@ -3,9 +3,12 @@
 This project's stand-in for ``ros2 launch`` (not installable here): each node runs as
 ``python -m <module> --ros-args -r __node:=... -r __ns:=... --params-file ... -r from:=to``, in its
 own session so that its whole process group can be signalled, with stdout and stderr in
-``<run_dir>/logs/<node>.log``. :meth:`Launcher.stop` sends SIGINT, waits, then SIGKILLs what is
-left; it runs on every exit path (a context manager), also on Ctrl-C and on failure. A recorder is
-started before the plan's nodes and stopped after them, so that it misses nothing of the run.
+``<run_dir>/logs/<node>.log``; or the plan goes into containers (platoon_ros.nodes.composed, like
+ROS component containers), each a process holding several nodes: ``container_<i>`` with its share
+of the plan in ``<run_dir>/container_<i>.json`` (``composed`` and ``plan.json`` for one).
+:meth:`Launcher.stop` sends SIGINT, waits, then SIGKILLs what is left; it runs on every exit path
+(a context manager), also on Ctrl-C and on failure. A recorder is started before the plan's nodes
+and stopped after them, so that it misses nothing of the run.
 """
 import json
 import os
@@ -16,8 +19,13 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-#: The file in the run directory with each process's command line and the run's ROS domain (JSON).
+from platoon_ros.cli.discovery import CLIENT_VARIABLES
+from platoon_ros.cli.plan import container_names, container_plans, node_process_name, SUPER_CLIENTS
+
+#: The file in the run directory with each process's command line, the run's ROS domain and its
+#: discovery (the variables of DISCOVERY_VARIABLES that its nodes have) (JSON).
 COMMANDS_FILE = 'commands.json'
+DISCOVERY_VARIABLES = (*CLIENT_VARIABLES, 'ROS_AUTOMATIC_DISCOVERY_RANGE')
 #: How long a node gets to exit after SIGINT before it is killed (s).
 STOP_TIMEOUT_S = 5.0
 #: How long the recorder gets to finish its bag after SIGINT before it is killed (s): it writes the
@@ -30,24 +38,31 @@ class RunError(RuntimeError):
 
 
 class Launcher:
-    """One OS process per node of ``plan`` (or one for all with ``composed``)."""
+    """One OS process per node of ``plan``, or the plan in ``containers`` processes."""
 
-    def __init__(self, plan, env, run_dir, composed=False, recorder=None):
-        """
+    def __init__(self, plan, env, run_dir, containers=0, recorder=None, super_env=None):
+        """Prepare the run's processes; :meth:`start` starts them.
+
         :param plan: list of :class:`~platoon_ros.cli.plan.NodeSpec`.
         :param env: environment of the children (platoon_ros.cli.ros_env.ros_environment).
         :param run_dir: directory for parameter files and logs.
-        :param composed: run every node in one process (platoon_ros.nodes.composed).
+        :param containers: 0: one process per node; N: the plan in N processes
+            (platoon_ros.cli.plan.container_plans, platoon_ros.nodes.composed).
         :param recorder: a recorder's NodeSpec (platoon_ros.cli.plan.recorder_spec), run in a process
-            of its own (also with ``composed``) named ``recorder``: started first, stopped last.
+            of its own (also in containers) named ``recorder``: started first, stopped last.
+        :param super_env: the environment of the processes that look at the whole graph (the
+            recorder, the plant's; a discovery server's super clients, platoon_ros.cli.discovery);
+            None: ``env``.
         """
         self.plan = plan
         self.env = dict(env)
+        self.super_env = dict(env if super_env is None else super_env)
         self.run_dir = Path(run_dir)
-        self.composed = composed
+        self.containers = containers
         self.recorder = recorder
         self.processes = {}
         self.commands = {}  # process name -> its command line
+        self._peak_mib = {}
         self._logs = []
 
     def __enter__(self):
@@ -58,13 +73,18 @@ class Launcher:
         self.stop()
         return False
 
-    def _spawn(self, name, command):
+    @property
+    def composed(self):
+        """Whether the nodes share processes (containers)."""
+        return self.containers > 0
+
+    def _spawn(self, name, command, env):
         log_dir = self.run_dir / 'logs'
         log_dir.mkdir(parents=True, exist_ok=True)
         log = open(log_dir / f'{name}.log', 'wb')
         self._logs.append(log)
         self.commands[name] = command
-        self.processes[name] = subprocess.Popen(command, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+        self.processes[name] = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT,
                                                 stdin=subprocess.DEVNULL, start_new_session=True)
 
     def start(self):
@@ -74,24 +94,58 @@ class Launcher:
         if self.recorder is not None:
             self._spawn_node(self.recorder)
         if self.composed:
-            plan_file = self.run_dir / 'plan.json'
-            plan_file.write_text(json.dumps([asdict(spec) for spec in self.plan], indent=1))
-            self._spawn('composed', [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)])
+            for name, specs in container_names(container_plans(self.plan, self.containers)):
+                plan_file = self.run_dir / (f'{name}.json' if self.containers > 1 else 'plan.json')
+                plan_file.write_text(json.dumps([asdict(spec) for spec in specs], indent=1))
+                self._spawn(name, [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)],
+                            self._env_of(specs))
         else:
             for spec in self.plan:
                 self._spawn_node(spec)
         (self.run_dir / COMMANDS_FILE).write_text(json.dumps(
-            {'domain_id': int(self.env['ROS_DOMAIN_ID']), 'composed': self.composed, 'nodes': self.commands},
-            indent=1))
+            {'domain_id': int(self.env['ROS_DOMAIN_ID']), 'composed': self.composed,
+             'containers': self.containers, 'discovery': {k: self.env[k] for k in DISCOVERY_VARIABLES if k in self.env},
+             'nodes': self.commands}, indent=1))
+
+    def _env_of(self, specs):
+        """The environment of a process holding ``specs``: a super client's if one of them looks at
+        the whole graph (platoon_ros.cli.plan.SUPER_CLIENTS)."""
+        return self.super_env if any(spec.executable in SUPER_CLIENTS for spec in specs) else self.env
 
     def _spawn_node(self, spec):
         """Start one node as ``python -m <module> --ros-args ...``, named by its fully qualified name."""
         params_dir = self.run_dir / 'params'
         params_dir.mkdir(parents=True, exist_ok=True)
-        name = spec.fqn.strip('/').replace('/', '.')
+        name = node_process_name(spec)
         params_file = params_dir / f'{name}.yaml'
         params_file.write_text(spec.params_yaml())
-        self._spawn(name, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
+        self._spawn(name, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file), self._env_of([spec]))
+
+    def process_of(self, fqn):
+        """The name of the process that holds the node ``fqn``."""
+        if not self.composed:
+            return fqn.strip('/').replace('/', '.')
+        for name, specs in container_names(container_plans(self.plan, self.containers)):
+            if any(spec.fqn == fqn for spec in specs):
+                return name
+        raise KeyError(fqn)
+
+    def sample_memory(self):
+        """Read the peak resident memory (VmHWM) of each running process into :meth:`resident_mib`."""
+        for name, proc in self.processes.items():
+            if proc.poll() is not None:
+                continue
+            try:
+                with open(f'/proc/{proc.pid}/status') as f:
+                    fields = dict(line.split(':', 1) for line in f if ':' in line)
+                size_mib = int(fields['VmHWM'].split()[0]) / 1024.0
+            except (OSError, KeyError, ValueError):
+                continue  # it exited meanwhile
+            self._peak_mib[name] = max(size_mib, self._peak_mib.get(name, 0.0))
+
+    def resident_mib(self):
+        """The largest peak resident memory (MiB) :meth:`sample_memory` saw of each process, by name."""
+        return dict(self._peak_mib)
 
     def log_tail(self, name, lines=15):
         """The last lines of a process's log."""

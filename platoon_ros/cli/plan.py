@@ -43,6 +43,10 @@ EXECUTABLES = {
 
 #: How often the recorder of a run looks for new topics (s): the plant waits for it to subscribe.
 RECORDER_DISCOVERY_PERIOD_S = 0.1
+#: Executables that look at the whole ROS graph, not only at their own topics: the recorder finds
+#: every topic, the plant checks that the recorders subscribe to every topic. With a discovery
+#: server they are super clients (platoon_ros.cli.discovery).
+SUPER_CLIENTS = frozenset({'plant', 'recorder'})
 
 
 @dataclass
@@ -129,6 +133,42 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     # ... and, in both modes, until every vehicle and relay has said it is ready (nodes/membership.py).
     plant.parameters['ready_nodes'] = [spec.fqn for spec in plan if spec is not plant]
     return plan
+
+
+def node_process_name(spec):
+    """The name of the process of one node run on its own: its fully qualified name, dotted."""
+    return spec.fqn.strip('/').replace('/', '.')
+
+
+def container_plans(plan, count):
+    """The plan in ``count`` containers (lists of NodeSpecs, none empty): the nodes of one namespace
+    (vehicle_k with its relays; the plant in /) stay together, in plan order, the namespaces split
+    into runs of about equal node count, a vehicle and the relay that feeds it in one process.
+
+    :raises ValueError: ``count`` below 1 or above the plan's namespaces.
+    """
+    units = {}
+    for spec in plan:
+        units.setdefault(spec.namespace, []).append(spec)
+    units = list(units.values())
+    if not 1 <= count <= len(units):
+        raise ValueError(f'containers: expected 1..{len(units)} for a plan of {len(units)} namespaces, got {count}')
+    containers, filled, j = [[] for _ in range(count)], 0, 0
+    for i, unit in enumerate(units):
+        # A unit goes to the container whose share (1 / count of the nodes) it starts in, leaving at
+        # least one unit for every later container and skipping none.
+        share = max(int(filled * count / len(plan)), count - (len(units) - i))
+        j = min(share, j + 1) if i else 0
+        containers[j].extend(unit)
+        filled += len(unit)
+    return containers
+
+
+def container_names(containers):
+    """``(process name, specs)`` of each container: ``composed`` for one, else ``container_<i>``."""
+    if len(containers) == 1:
+        return [('composed', containers[0])]
+    return [(f'container_{i}', specs) for i, specs in enumerate(containers)]
 
 
 def recorder_spec(output_dir):

@@ -52,7 +52,9 @@ def node_command(run_dir, node):
     running = processes_whose_command(lambda args: params_file in args)
     if running:
         raise CliError(f'{node} is still running (pid {", ".join(map(str, running))})')
-    return argv, ros_environment(int(commands['domain_id']))
+    env = ros_environment(int(commands['domain_id']))
+    env.update(commands.get('discovery', {}))  # a discovery server's client, as the run's nodes are
+    return argv, env
 
 
 def run(args):

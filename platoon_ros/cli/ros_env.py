@@ -140,7 +140,7 @@ HOST_PARTICIPANTS = 8
 
 
 def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
-                     participants_per_host: int = HOST_PARTICIPANTS) -> str:
+                     participants_per_host: int = HOST_PARTICIPANTS, discovery_server: bool = False) -> str:
     """A Fast DDS profile for the processes of one host of a platoon spread over several hosts.
 
     - One UDPv4 transport whitelisted to ``own_address``, builtin transports off: no shared
@@ -151,12 +151,17 @@ def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
       participant ids 0 .. ``participants_per_host - 1``. With a metatraffic locator set, Fast
       DDS adds no multicast locator, so nothing is sent to 239.255.0.1.
 
+    - With ``discovery_server``: no initial peers; the processes are clients of a discovery server
+      (platoon_ros.cli.discovery, ROS_DISCOVERY_SERVER from :func:`host_environment`), which
+      connects any number of participants per host.
+
     Use it with ``ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT`` (:func:`host_environment`):
     LOCALHOST would add rmw_fastrtps's own shared-memory transport, SUBNET its multicast.
 
     :param own_address: this host's IPv4 address on the network that joins the hosts.
     :param peer_addresses: the other hosts' IPv4 addresses (``own_address`` may be among them).
     :param participants_per_host: most DDS participants (one per node process) on any host.
+    :param discovery_server: discovery through a server instead of the initial peers.
     :return: the profile as an XML document.
     :raises ValueError: naming the argument, for an address that is not a unicast IPv4 address
         other than loopback, or a participant count outside 1..120.
@@ -169,11 +174,16 @@ def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
     initial_peers = '\n'.join(
         f'            <locator><udpv4><address>{address}</address></udpv4></locator>'
         for address in dict.fromkeys([own, *peers]))
+    initial_peers = '' if discovery_server else f'''
+          <initialPeersList>
+{initial_peers}
+          </initialPeersList>'''
+    how = 'clients of a discovery server' if discovery_server else 'discovery by unicast to the\n  initial peers'
     return f'''<?xml version="1.0" encoding="UTF-8" ?>
 <!--
   platoon_ros cross-host Fast DDS profile for the host {own} (platoon_ros.cli.ros_env,
-  docs/hosts.md). UDPv4 on {own} only, no shared memory, discovery by unicast to the
-  initial peers. Use with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT.
+  docs/hosts.md). UDPv4 on {own} only, no shared memory, {how}.
+  Use with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -196,10 +206,7 @@ def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
         <builtin>
           <metatrafficUnicastLocatorList>
             <locator><udpv4><address>{own}</address></udpv4></locator>
-          </metatrafficUnicastLocatorList>
-          <initialPeersList>
-{initial_peers}
-          </initialPeersList>
+          </metatrafficUnicastLocatorList>{initial_peers}
         </builtin>
       </rtps>
     </participant>
@@ -209,23 +216,25 @@ def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
 
 
 def write_host_profile(path: Path, own_address: str, peer_addresses: Iterable[str],
-                       participants_per_host: int = HOST_PARTICIPANTS) -> Path:
+                       participants_per_host: int = HOST_PARTICIPANTS, discovery_server: bool = False) -> Path:
     """Write :func:`host_profile_xml` to ``path`` (parents created) and return the path."""
     path = Path(path)
-    xml = host_profile_xml(own_address, peer_addresses, participants_per_host)
+    xml = host_profile_xml(own_address, peer_addresses, participants_per_host, discovery_server)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(xml)
     return path
 
 
-def host_environment(domain_id: int, profile: Path,
-                     base: Mapping[str, str] | None = None) -> dict[str, str]:
+def host_environment(domain_id: int, profile: Path, base: Mapping[str, str] | None = None,
+                     discovery_server: str | None = None, super_client: bool = False) -> dict[str, str]:
     """:func:`ros_environment` for a process on one host of a multi-host platoon.
 
     The same as ``ros_environment(domain_id, base)`` but with FASTDDS_DEFAULT_PROFILES_FILE and
     FASTRTPS_DEFAULT_PROFILES_FILE set to ``profile`` (from :func:`write_host_profile`) and
     ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT, so that rmw_fastrtps adds no transport and no
-    peer of its own to the profile's.
+    peer of its own to the profile's. With ``discovery_server`` (``address:port``, a profile
+    written with ``discovery_server``) ROS_DISCOVERY_SERVER too, and ROS_SUPER_CLIENT=TRUE for a
+    ``super_client`` (a process that looks at the whole graph: platoon_ros.cli.discovery).
 
     :raises FileNotFoundError: if ``profile`` does not exist.
     """
@@ -238,6 +247,12 @@ def host_environment(domain_id: int, profile: Path,
         'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile),
         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
     })
+    for name in ('ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT'):
+        env.pop(name, None)
+    if discovery_server:
+        env['ROS_DISCOVERY_SERVER'] = discovery_server
+        if super_client:
+            env['ROS_SUPER_CLIENT'] = 'TRUE'
     return env
 
 

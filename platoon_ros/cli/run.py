@@ -17,7 +17,16 @@ without nodes of other runs (it moves to another leased domain, or stops under R
 a node it did not start that publishes platoon topics while it runs stops it (exit status 2). A
 realtime run ends its summary with one ``health:`` line (``--strict``: exit 1 if it degraded). To
 restart a killed node of a realtime run: ``platoon rejoin RUN_DIR NODE``.
+
+Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
+process holding several nodes; ``--composed`` is one). By default a plan of more than
+:data:`PER_NODE_LIMIT` nodes runs in one container per core, a smaller one a process per node.
+Discovery (platoon_ros.cli.discovery): simple discovery connects at most 32 participants on one
+host, so a run with more (or ``--discovery server``) starts a Fast DDS discovery server of its own,
+and stops it with the run; the start line says which. The run prints its start-up (launch to
+period 0), the real-time factor from period 0 to the end and the resident memory of its processes.
 """
+import argparse
 import os
 import re
 import signal
@@ -33,8 +42,9 @@ import yaml
 
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
+from platoon_ros.cli.discovery import choose, CLIENT_VARIABLES, Discovery, DiscoveryServer, server_port
 from platoon_ros.cli.launcher import Launcher, RunError
-from platoon_ros.cli.plan import node_plan, recorder_spec
+from platoon_ros.cli.plan import container_plans, node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
 from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
@@ -46,8 +56,15 @@ from platoon_ros.core.simulator import result_from_truth
 
 #: The plant's record of the run in the run directory (its ``output_path``: a bag, platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
-#: How long the graph may take to connect (s, wall).
+#: How long the graph may take to connect (s, wall), and how much longer for each process of the run:
+#: on 2 cores each process takes about a second of CPU to start (Python, rclpy, discovery).
 CONNECT_TIMEOUT_S = 60.0
+CONNECT_PER_PROCESS_S = 1.5
+#: How often a run reads its processes' peak resident memory (s, wall).
+MEMORY_SAMPLE_S = 1.0
+#: The largest plan (nodes) that runs a process per node by default; a larger one runs in one
+#: container per core.
+PER_NODE_LIMIT = 28
 #: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s, wall):
 #: discovery takes milliseconds on a quiet machine, a second or more on a loaded one (the run's own
 #: check, :meth:`RunMonitor.watch`, catches what this misses).
@@ -70,7 +87,17 @@ def add_parser(subparsers):
     p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
                    help='lockstep: the plant owns /clock and waits for every control (deterministic, default); '
                         'realtime: wall clock and timers')
-    p.add_argument('--composed', action='store_true', help='run every node in one process')
+    processes = p.add_mutually_exclusive_group()
+    processes.add_argument('--composed', action='store_const', dest='containers', const=1,
+                           help='run every node in one process (--containers 1)')
+    processes.add_argument('--containers', type=_positive, metavar='N',
+                           help='run the nodes in N processes, each an executor holding several nodes')
+    processes.add_argument('--per-node', action='store_const', dest='containers', const=0,
+                           help=f'one process per node (the default up to {PER_NODE_LIMIT} nodes; '
+                                'above, one container per core)')
+    p.add_argument('--discovery', choices=('auto', 'simple', 'server'), default='auto',
+                   help='simple: Fast DDS simple discovery on loopback (at most 32 processes); server: a discovery '
+                        'server of the run\'s own; auto (default): the server when the run has more than 28 processes')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
     p.add_argument('--run-dir', metavar='DIR', help='keep parameter files, logs and the ground truth here')
@@ -85,6 +112,17 @@ def add_parser(subparsers):
     return p
 
 
+def _positive(text):
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}')
+    return value
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
@@ -97,14 +135,16 @@ def run(args):
     run_dir = Path(args.run_dir) if args.run_dir else Path(tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
     if args.record and Path(args.record).exists():
         raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
-    statuses = {}
-    result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
+    statuses, timing = {}, {}
+    result, wall_s = run_graph(scenario, args.mode, run_dir, containers=args.containers, record=args.record,
                                scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout,
-                               statuses=statuses)
+                               statuses=statuses, discovery=args.discovery, timing=timing)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
+    report.update(timing)
     print(format_summary(report))
     print(f'wall time {wall_s:.1f} s, real-time factor {report["duration_s"] / wall_s:.2f}')
+    print(format_timing(report['duration_s'], timing))
     health = run_health(statuses, scenario.n_vehicles) if args.mode == 'realtime' else None
     if health is not None:
         report['health'] = health.as_dict()
@@ -134,6 +174,24 @@ def run(args):
     return 0
 
 
+def format_timing(duration_s, timing):
+    """The stdout line of a run's start-up, real-time factor after it and resident memory."""
+    run_s = timing['run_wall_s']
+    line = (f'start-up {timing["startup_s"]:.1f} s (launch to period 0), then real-time factor '
+            f'{duration_s / run_s:.2f}' if run_s > 0 else f'start-up {timing["startup_s"]:.1f} s')
+    rss = sorted(timing['resident_mib'].values())
+    if rss:
+        line += (f'; resident memory of {len(rss)} processes: median {rss[len(rss) // 2]:.0f} MiB, '
+                 f'max {rss[-1]:.0f} MiB, total {sum(rss) / 1024:.2f} GiB')
+    return line
+
+
+def default_containers(plan_size, cpus=None):
+    """The processes of a plan of ``plan_size`` nodes by default: 0 (one per node) up to
+    PER_NODE_LIMIT nodes, else one container per core."""
+    return 0 if plan_size <= PER_NODE_LIMIT else max(1, min(cpus or os.cpu_count() or 1, plan_size))
+
+
 def format_health(health):
     """The one stdout line of a realtime run's health (platoon_ros.core.health)."""
     if not health.degraded:
@@ -154,8 +212,8 @@ def format_health(health):
     return 'health: DEGRADED: ' + '; '.join(parts)
 
 
-def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None,
-              statuses=None):
+def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_text='', timeout_s=None,
+              statuses=None, discovery='auto', timing=None):
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
 
@@ -166,13 +224,18 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     :param mode: ``lockstep`` or ``realtime``.
     :param run_dir: where the parameter files, logs and the plant's record (:data:`PLANT_OUTPUT`) go
         (created).
-    :param composed: every node in one process.
+    :param containers: 0: one process per node; N: the plan in N containers (1: composed); None:
+        :func:`default_containers`.
     :param record: a new bag directory to record the run into, or None.
     :param scenario_text: the scenario as YAML, published on /platoon/scenario for the run.
     :param timeout_s: give up after this long (s, wall); default from the duration.
     :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
         key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one from
         its record; None: not kept.
+    :param discovery: ``auto``, ``simple`` or ``server`` (platoon_ros.cli.discovery.choose).
+    :param timing: a dict to fill with ``startup_s`` (launch to period 0), ``run_wall_s`` (period 0
+        to the end), ``resident_mib`` (each process's peak resident memory, MiB, at the end),
+        ``processes`` and ``discovery``; None: not kept.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -184,20 +247,48 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
         spec.parameters['run_id'] = run_id
     recorder = recorder_spec(record) if record else None
     timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
-    with clean_domain(run_id, scenario_text) as monitor:
-        env = ros_environment(monitor.domain_id)
-        print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
-              f'ROS domain {monitor.domain_id}, run {run_id}, run dir {run_dir}')
+    containers = default_containers(len(plan)) if containers is None else containers
+    if containers:
+        try:
+            processes = len(container_plans(plan, containers))
+        except ValueError as err:
+            raise CliError(f'--containers {containers}: {err}') from None
+    else:
+        processes = len(plan)
+    try:  # the run's processes, the recorder and the monitor
+        kind = choose(discovery, processes + (1 if record else 0) + 1)
+    except ValueError as err:
+        raise CliError(f'--{err}') from None
+    how = f'{containers} container{"s" if containers > 1 else ""}' if containers else 'a process per node'
+    with clean_domain(run_id, scenario_text, kind, run_dir / 'logs') as monitor:
+        env = monitor.discovery.environment(ros_environment(monitor.domain_id))
+        super_env = monitor.discovery.environment(env, super_client=True)
+        print(f'{scenario.name}: {len(plan)} nodes in {how}, {mode}, ROS domain {monitor.domain_id}, '
+              f'{monitor.discovery.describe()}, run {run_id}, run dir {run_dir}', flush=True)
         started = time.monotonic()
         try:
-            with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
+            with Launcher(plan, env, run_dir, containers=containers, recorder=recorder,
+                          super_env=super_env) as launcher:
                 monitor.expect(plan + ([recorder] if recorder else []))
-                plant = 'composed' if composed else 'plant'
-                monitor.wait_for_start(launcher, plant)
+                plant = launcher.process_of(plan[0].fqn)
+                monitor.wait_for_start(launcher, plant, CONNECT_TIMEOUT_S + CONNECT_PER_PROCESS_S * processes)
+                period0 = time.monotonic()
                 # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
                 tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
-                    if mode == 'realtime' and not composed else []
-                status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
+                    if mode == 'realtime' and not containers else []
+                launcher.sample_memory()
+                sampled = [time.monotonic()]
+
+                def step(duration_s):
+                    monitor.watch(duration_s)
+                    if time.monotonic() - sampled[0] >= MEMORY_SAMPLE_S:
+                        sampled[0] = time.monotonic()
+                        launcher.sample_memory()
+                status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
+                ended = time.monotonic()
+                if timing is not None:
+                    timing.update(startup_s=period0 - started, run_wall_s=ended - period0, processes=processes,
+                                  discovery=monitor.discovery.kind, resident_mib=launcher.resident_mib())
                 monitor.end()
                 if status != 0:
                     raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
@@ -214,11 +305,16 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
 
 
 @contextmanager
-def clean_domain(run_id, scenario_text, attempts=DOMAIN_ATTEMPTS):
+def clean_domain(run_id, scenario_text, discovery='simple', log_dir=None, attempts=DOMAIN_ATTEMPTS):
     """A :class:`RunMonitor` of run ``run_id`` on a ROS domain where no other node publishes platoon
     topics, closed on exit: ``ROS_DOMAIN_ID`` if set (a foreign publisher there is an error), else
     a leased domain (platoon_ros.cli.ros_env), moving on to another one while foreign publishers are
     found (a node left over from an earlier run, say), each said on stderr.
+
+    With ``discovery`` ``server`` a discovery server on the domain's port (platoon_ros.cli.
+    discovery) runs from before the monitor joins until after it has left, its output in
+    ``<log_dir>/discovery_server.log``; the monitor is its super client and its
+    :attr:`RunMonitor.discovery` says how the run's processes join.
 
     :raises CliError: naming the foreign nodes, with ``ROS_DOMAIN_ID`` set or after ``attempts``
         domains.
@@ -227,7 +323,23 @@ def clean_domain(run_id, scenario_text, attempts=DOMAIN_ATTEMPTS):
     with ExitStack() as leases:
         for _ in range(1 if fixed else attempts):
             domain_id = int(fixed) if fixed else leases.enter_context(allocate_domain_id()).domain_id
-            monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
+            how = Discovery(discovery, port=server_port(domain_id) if discovery == 'server' else 0)
+            server = None
+            if discovery == 'server':
+                server = DiscoveryServer(how, ros_environment(domain_id),
+                                         Path(log_dir or tempfile.gettempdir()) / 'discovery_server.log')
+                try:
+                    server.start()
+                except (OSError, RuntimeError) as err:
+                    raise CliError(str(err)) from None
+            try:
+                monitor = RunMonitor(how.environment(ros_environment(domain_id), super_client=True), domain_id,
+                                     scenario_text, run_id)
+                monitor.discovery = how
+            except BaseException:
+                if server is not None:
+                    server.stop()
+                raise
             try:
                 foreign = monitor.foreign_publishers(settle_s=PROBE_S)
                 if not foreign:
@@ -235,6 +347,8 @@ def clean_domain(run_id, scenario_text, attempts=DOMAIN_ATTEMPTS):
                     return
             finally:
                 monitor.close()
+                if server is not None:
+                    server.stop()
             found = f'ROS domain {domain_id}: {_describe(foreign)}, not started by this run'
             if fixed:
                 raise CliError(f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
@@ -264,6 +378,11 @@ class RunMonitor:
         os.environ.update({k: env[k] for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION',
                                                'FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
                                                'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+        for name in CLIENT_VARIABLES:  # the discovery of this run's domain, none other
+            os.environ.pop(name, None)
+            if name in env:
+                os.environ[name] = env[name]
+        self.discovery = Discovery('simple')
         import rclpy
         from diagnostic_msgs.msg import KeyValue
         from rclpy.executors import SingleThreadedExecutor
@@ -287,6 +406,7 @@ class RunMonitor:
                                       ifc.LATCHED_QOS)
         self._allowed = Counter({self.fqn: 1})
         self._ready = Counter()   # fqn -> announcements of this run (a restarted node announces again)
+        self._expected_ready = []
         self.node.create_subscription(KeyValue, ifc.READY, self._on_ready, ifc.READY_QOS)
         self.statuses = {}
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS, self._on_diagnostics,
@@ -311,8 +431,14 @@ class RunMonitor:
         self.executor.spin_until_future_complete(self._never, timeout_sec=duration_s)
 
     def expect(self, specs):
-        """The nodes this run starts (NodeSpecs): they may publish platoon topics."""
+        """The nodes this run starts (NodeSpecs): they may publish platoon topics; the plant's
+        ``ready_nodes`` must say they are ready before the run starts."""
         self._allowed.update(spec.fqn for spec in specs)
+        self._expected_ready = [fqn for spec in specs for fqn in spec.parameters.get('ready_nodes', [])]
+
+    def not_ready(self):
+        """The nodes the plant waits for that have not said on /platoon/ready that they are ready."""
+        return [fqn for fqn in self._expected_ready if not self._ready[fqn]]
 
     def foreign_publishers(self, settle_s=0.0):
         """``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in more
@@ -355,8 +481,13 @@ class RunMonitor:
                 return  # the run was over before the announcement reached us (e.g. an early collision)
             launcher.check_alive()
             if time.monotonic() > deadline:
-                raise RunError(f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'
-                               f'{launcher.log_tail(plant)}')
+                missing = self.not_ready()
+                waiting = (f'{len(missing)} of {len(self._expected_ready)} nodes have not said they are ready '
+                           f'(their endpoints are not all matched): {", ".join(missing[:10])}'
+                           f'{" ..." if len(missing) > 10 else ""}' if missing else
+                           'every node said it is ready; the plant waits for its own endpoints')
+                raise RunError(f'the graph did not connect within {timeout_s:g} s: {waiting}; last lines of '
+                               f'{plant}:\n{launcher.log_tail(plant)}')
             self.watch()
 
     def end(self):

@@ -84,7 +84,7 @@ from platoon_ros.core.delay import LinkConfig, link_status_values, parse_link_st
 from platoon_ros.core.lane import schedule_from_flat
 from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
 from platoon_ros.nodes import _cdr, interfaces
-from platoon_ros.nodes.membership import RunMembership
+from platoon_ros.nodes.membership import READY_POLL_S, RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
 
@@ -157,7 +157,14 @@ class DelayRelay(Node):
             self.create_timer(self.stats_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f'{self.link_name}: {self.mode}, {self.link_config}, seed {self.seed}')
-        self.membership.announce_ready()
+        self._ready_timer = self.create_timer(READY_POLL_S, self._announce_when_matched, clock=rclpy.clock.Clock())
+
+    def _announce_when_matched(self) -> None:
+        """Say that this relay is ready (platoon_ros.nodes.membership) once each of its inputs has a
+        publisher; the vehicle it feeds says so once it hears the relay's output."""
+        if all(sub.get_publisher_count() for sub in self._inputs):
+            self._ready_timer.cancel()
+            self.membership.announce_ready()
 
     # --- parameters -------------------------------------------------------------------------------
 

@@ -38,6 +38,8 @@ from platoon_ros.nodes.spin import request_shutdown
 #: How long a node with a ``run_id`` waits to hear its run announced before it refuses to take part
 #: (s, wall): discovery on a loaded machine, with the announcement latched before the nodes start.
 JOIN_TIMEOUT_S = 20.0
+#: How often a node that waits for its endpoints to match before it says it is ready checks them (s, wall).
+READY_POLL_S = 0.05
 #: Exit status of a node that refuses to take part in a run that is not its own.
 REFUSED_STATUS = 4
 #: The test hook's environment variable (module docstring).

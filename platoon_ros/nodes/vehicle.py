@@ -47,7 +47,7 @@ from platoon_ros.core.scenario import ScenarioError, controller_from_dict, leade
 from platoon_ros.core.vehicle_model import VehicleModel
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
-from platoon_ros.nodes.membership import RunMembership
+from platoon_ros.nodes.membership import READY_POLL_S, RunMembership
 from platoon_ros.nodes.parameters import ParameterError, declare, declare_settings, read_settings
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
 
@@ -100,11 +100,10 @@ class VehicleNode(Node):
             self.create_subscription(ifc.MESSAGE_TYPES[topic], topic,
                                      guard(topic, functools.partial(self._on_reading, key, value_of)),
                                      ifc.PERIODIC_QOS, raw=True)
-        for link in law.LINKS:
-            topic = LINK_TOPICS[link]
-            self.create_subscription(ifc.MESSAGE_TYPES[topic], topic,
-                                     guard(topic, functools.partial(self._on_link_sample, link)),
-                                     ifc.PERIODIC_QOS, raw=True)
+        self._link_subs = [self.create_subscription(ifc.MESSAGE_TYPES[LINK_TOPICS[link]], LINK_TOPICS[link],
+                                                    guard(LINK_TOPICS[link],
+                                                          functools.partial(self._on_link_sample, link)),
+                                                    ifc.PERIODIC_QOS, raw=True) for link in law.LINKS]
         for role in law.MODELS:
             if role == 'predecessor' and self.schedule is not None:
                 self._subscribe_scheduled_models()
@@ -113,6 +112,7 @@ class VehicleNode(Node):
                                          ifc.LATCHED_QOS)
         if self.mode == 'lockstep' and law.LINKS:
             self.create_timer(1.0, self._check_stall, clock=rclpy.clock.Clock())
+        self._ready_timer = self.create_timer(READY_POLL_S, self._announce_if_ready, clock=rclpy.clock.Clock())
         self._announce_if_ready()
 
     # --- parameters -------------------------------------------------------------------------------
@@ -291,12 +291,14 @@ class VehicleNode(Node):
 
     def _announce_if_ready(self):
         """Say that this vehicle is ready (platoon_ros.nodes.membership) once it knows every model its
-        law needs: with a predecessor schedule, those of every scheduled predecessor."""
+        law needs (with a predecessor schedule, those of every scheduled predecessor) and each link it
+        listens to has a publisher (its relay is matched); polled until then."""
         if self.schedule is None:
             known = self.law.models_known()
         else:
             known = set(self._scheduled_models) >= {source for _, source in self.schedule if source >= 0}
-        if known:
+        if known and all(sub.get_publisher_count() for sub in self._link_subs):
+            self._ready_timer.cancel()
             self.membership.announce_ready()
 
     def _follow_schedule(self, n):

@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from platoon_ros.cli.plan import node_plan, recorder_spec
+from platoon_ros.cli.plan import container_names, container_plans, node_plan, recorder_spec
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
-from test.core.scenarios import SCENARIO_DIR
+from test.core.scenarios import SCENARIO_DIR, shipped
 
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'platoon.launch.py'
 
@@ -161,3 +161,19 @@ def test_acc_and_ploeg_plans_keep_one_relay_per_follower(law):
     assert follower['controller'] == law and f'{law}.headway_s' in follower
     assert plan[0].parameters['actuation_lag_s'] == 0.0
     assert node_plan(load_scenario(SCENARIO_DIR / 'paper_delay.yaml'))[2].parameters['controller'] == 'paper'
+
+
+def test_containers_keep_each_namespace_together_in_plan_order_and_share_the_nodes():
+    plan = node_plan(shipped('paper_baseline', vehicles__count=20))
+    for count in (1, 2, 3, 7, 20):
+        containers = container_plans(plan, count)
+        assert len(containers) == count and all(containers)
+        assert [spec.fqn for c in containers for spec in c] == [spec.fqn for spec in plan]
+        homes = {spec.namespace: i for i, c in enumerate(containers) for spec in c}
+        assert all(homes[spec.namespace] == i for i, c in enumerate(containers) for spec in c)
+        sizes = [len(c) for c in containers]
+        assert max(sizes) - min(sizes) <= 3, sizes
+    assert [name for name, _ in container_names(container_plans(plan, 2))] == ['container_0', 'container_1']
+    assert [name for name, _ in container_names(container_plans(plan, 1))] == ['composed']
+    with pytest.raises(ValueError, match='containers: expected 1..21'):
+        container_plans(plan, 22)

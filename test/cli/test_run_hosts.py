@@ -2,9 +2,10 @@
 
 Four test hosts (network namespaces on one switch, test/hosts.py), each with its own Fast DDS
 profile (platoon_ros.cli.ros_env.write_host_profile: UDPv4 on the host's address only, no shared
-memory, unicast discovery)::
+memory), every process a client of one discovery server on host 0 (platoon_ros.cli.discovery, as
+``platoon run`` uses for a large plan; the plant a super client)::
 
-    host 0  10.213.0.1  plant, vehicle_0 (leader), the diagnostics probe
+    host 0  10.213.0.1  the discovery server, plant, vehicle_0 (leader), the diagnostics probe
     host k  10.213.0.k+1  vehicle_k and its delay relay (k = 1, 2, 3)
 
 The run is realtime (in lockstep the plant would wait forever for the cut vehicle's control).
@@ -15,6 +16,7 @@ platoon_ros.core.follower, on /diagnostics). When the link is back, reliable DDS
 was queued, vehicle_1 catches up, fresh controls reach vehicle_2, it is cooperative again and its
 degraded count stops growing. No collision.
 """
+import os
 import sys
 import time
 from pathlib import Path
@@ -22,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from platoon_ros.cli.plan import node_plan
+from platoon_ros.cli.discovery import Discovery, DiscoveryServer, server_command, server_port
+from platoon_ros.cli.plan import node_plan, SUPER_CLIENTS
 from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.run import truth_result
 from platoon_ros.cli.ros_env import host_environment, write_host_profile
@@ -45,7 +48,8 @@ WATCHED = CUT_HOST + 1
 RECOVERY_S = 2.0
 CONNECT_TIMEOUT_S = 60.0
 PROBE = str(Path(__file__).resolve().parents[1] / 'diagnostics_probe.py')
-_HOST_VARIABLES = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+_HOST_VARIABLES = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                   'ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT')
 
 
 @pytest.fixture
@@ -79,13 +83,23 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
     scenario = shipped('paper_baseline', duration_s=DURATION_S, vehicles__count=VEHICLES)
     truth_path = tmp_path / 'ground_truth'
     plan = node_plan(scenario, 'realtime', output_path=truth_path)
-    envs = []
+    discovery = Discovery('server', hosts.address(0), server_port(ros_domain))
+    envs, super_envs = [], []
     for i, address in enumerate(hosts.addresses):
-        profile = write_host_profile(tmp_path / 'profiles' / f'host_{i}.xml', address, hosts.addresses)
-        env = host_environment(ros_domain, profile)
-        envs.append({name: env[name] for name in _HOST_VARIABLES})
+        profile = write_host_profile(tmp_path / 'profiles' / f'host_{i}.xml', address, hosts.addresses,
+                                     discovery_server=True)
+        for kind, into in ((False, envs), (True, super_envs)):
+            env = host_environment(ros_domain, profile, discovery_server=discovery.server, super_client=kind)
+            into.append({name: env[name] for name in _HOST_VARIABLES if name in env})
     (tmp_path / 'params').mkdir()
+    server = DiscoveryServer(discovery, {**os.environ, **envs[0]}, tmp_path / 'discovery_server.log',
+                             hosts.command(0, server_command(discovery.address, discovery.port)))
+    with server:
+        run_across_hosts(hosts, process_group, tmp_path, scenario, plan, truth_path, envs, super_envs)
 
+
+def run_across_hosts(hosts, process_group, tmp_path, scenario, plan, truth_path, envs, super_envs):
+    """Start the plan on the hosts, cut host CUT_HOST off and back, and check the run."""
     probe = process_group.start('diagnostics_probe', hosts.command(0, [sys.executable, PROBE]), env=envs[0])
     wait_until(lambda: 'listening' in probe.stdout(), 30.0, 'the diagnostics probe to subscribe')
     nodes = {}
@@ -94,7 +108,8 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
         params = tmp_path / 'params' / f'{name}.yaml'
         params.write_text(spec.params_yaml())
         argv = [sys.executable, '-m', spec.module, *spec.ros_arguments(params)]
-        nodes[name] = process_group.start(name, hosts.command(host_of(spec), argv), env=envs[host_of(spec)])
+        host_envs = super_envs if spec.executable in SUPER_CLIENTS else envs
+        nodes[name] = process_group.start(name, hosts.command(host_of(spec), argv), env=host_envs[host_of(spec)])
     plant = nodes['plant']
 
     def started():
