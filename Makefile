@@ -41,6 +41,7 @@ bench: $(STAMP)
 	$(ENV) python bench/bench_graph.py
 	$(ENV) python bench/bench_node_work.py
 	$(ENV) python bench/bench_bag.py
+	$(ENV) python bench/bench_scale.py
 
 clean:
 	rm -rf $(VENV) build install log out .pytest_cache

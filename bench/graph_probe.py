@@ -708,7 +708,7 @@ class ProbeLauncher(Launcher):
         """
         run_dir = Path(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
-        super().__init__([], env, run_dir, composed)
+        super().__init__([], env, run_dir, containers=int(composed))
         self.config = config
         self.output_path = run_dir / 'probe_timing.npz'
         self.plant = 'composed' if composed else 'plant'

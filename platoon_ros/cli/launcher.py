@@ -78,7 +78,9 @@ class Launcher:
         """Whether the nodes share processes (containers)."""
         return self.containers > 0
 
-    def _spawn(self, name, command, env):
+    def _spawn(self, name, command, env=None):
+        """Start ``command`` as process ``name`` (in ``env``, by default the run's)."""
+        env = self.env if env is None else env
         log_dir = self.run_dir / 'logs'
         log_dir.mkdir(parents=True, exist_ok=True)
         log = open(log_dir / f'{name}.log', 'wb')

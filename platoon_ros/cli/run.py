@@ -74,6 +74,8 @@ DOMAIN_ATTEMPTS = 3
 #: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).
 FOREIGN_CHECK_S = 1.0
 FOREIGN_GRACE_S = 3.0
+#: What rmw_fastrtps names the node of an endpoint whose participant's node names it has not heard yet.
+NAMELESS_NODE = '_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_'
 #: How long the end of the run may take to reach the nodes still there before platoon run leaves the
 #: domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
@@ -467,6 +469,11 @@ class RunMonitor:
             return
         self._next_check_s = now + FOREIGN_CHECK_S
         foreign = self.foreign_publishers()
+        if not self._started:
+            # While the graph starts, a discovery server tells the monitor of endpoints seconds before
+            # their nodes' names arrive (ros_discovery_info; 40 processes and more on a loaded machine):
+            # a nameless publisher is a suspect once the run has started.
+            foreign.pop(NAMELESS_NODE, None)
         self._suspects = {fqn: self._suspects.get(fqn, now) for fqn in foreign}
         lasting = {fqn: topics for fqn, topics in foreign.items() if now - self._suspects[fqn] >= FOREIGN_GRACE_S}
         if lasting:

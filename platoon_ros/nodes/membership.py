@@ -10,8 +10,8 @@ latched for as long as it lives. Every node makes one :class:`RunMembership` in 
   an error naming both runs (a node left over from an earlier run, restarted with the wrong
   command, or started on the wrong ROS domain);
 - leaves when its run ends: when /platoon/run says ``ended``, or when that topic's writer loses
-  its liveliness (``platoon run`` killed; interfaces.RUN_LEASE_S), it exits with status 0, within
-  2 s of the end. A vehicle restarted by hand (``platoon rejoin``) so never outlives its run.
+  its liveliness (``platoon run`` killed; interfaces.RUN_LEASE_S) and has not regained it
+  :data:`GONE_CONFIRM_S` later, it exits with status 0, within 3 s of the end. A vehicle restarted by hand (``platoon rejoin``) so never outlives its run.
 
 Every node says once that it is ready (:meth:`RunMembership.announce_ready`, on /platoon/ready:
 its name and run id) when it has what it needs to take part and has heard its run (so that it
@@ -40,6 +40,10 @@ from platoon_ros.nodes.spin import request_shutdown
 JOIN_TIMEOUT_S = 20.0
 #: How often a node that waits for its endpoints to match before it says it is ready checks them (s, wall).
 READY_POLL_S = 0.05
+#: How long /platoon/run's writer must stay without liveliness after its lease lapsed before a node
+#: concludes that ``platoon run`` is gone (s, wall): on a machine loaded far beyond its cores (a
+#: hundred node processes starting) an assertion of a living ``platoon run`` came late once.
+GONE_CONFIRM_S = 1.0
 #: Exit status of a node that refuses to take part in a run that is not its own.
 REFUSED_STATUS = 4
 #: The test hook's environment variable (module docstring).
@@ -62,6 +66,8 @@ class RunMembership:
         self._ready: set[str] | None = None
         self._runs: dict[str, str] = {}
         self._left = False
+        self._alive = False
+        self._gone_timer = None
         if not self.run_id:
             return
         node.create_subscription(KeyValue, ifc.RUN, self._on_run, ifc.RUN_QOS,
@@ -83,7 +89,15 @@ class RunMembership:
                 self._publish_ready()
 
     def _on_liveliness(self, info) -> None:
-        if info.alive_count == 0 and self.run_id in self._runs:
+        self._alive = info.alive_count > 0
+        if not self._alive and self.run_id in self._runs and self._gone_timer is None:
+            self._gone_timer = self.node.create_timer(GONE_CONFIRM_S, self._confirm_gone, clock=rclpy.clock.Clock())
+
+    def _confirm_gone(self) -> None:
+        """Leave if /platoon/run's writer is still not alive GONE_CONFIRM_S after its lease lapsed."""
+        self.node.destroy_timer(self._gone_timer)
+        self._gone_timer = None
+        if not self._alive:
             self._leave(0, f'run {self.run_id}: platoon run is gone ({ifc.RUN} lost its liveliness); leaving')
 
     def _join_timed_out(self) -> None:

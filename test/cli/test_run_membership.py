@@ -148,7 +148,8 @@ def test_every_node_leaves_when_platoon_run_is_killed(process_group, tmp_path):
     run, run_dir = started_realtime_run(process_group, tmp_path)
     assert len(_node_pids(run_dir)) == 12
     os.kill(run.pid, signal.SIGKILL)  # no chance to stop its nodes: they must see that it is gone
-    # /platoon/run's liveliness lease (1.5 s), then each node's exit.
-    wait_until(lambda: not _node_pids(run_dir), 5.0, 'every node of the killed run to leave')
+    # /platoon/run's liveliness lease (1.5 s) and its confirmation (membership.GONE_CONFIRM_S), then
+    # each node's exit.
+    wait_until(lambda: not _node_pids(run_dir), 8.0, 'every node of the killed run to leave')
     for log in (run_dir / 'logs').glob('*.log'):
         assert 'platoon run is gone (/platoon/run lost its liveliness); leaving' in log.read_text(), log

@@ -1,0 +1,95 @@
+"""bench_scale: start-up, real-time factor and resident memory of large platoons in lockstep.
+
+For paper_baseline with theta 0.2 s on every link (a scenario that extends it with
+``vehicles.count``, in a temporary directory) and each vehicle count of ``--vehicles``, runs
+``platoon run``'s graph (platoon_ros.cli.run.run_graph: the same plan, discovery and processes)
+one process per node, ``--composed`` and ``--containers 2``, and prints one row each:
+
+- start-up: wall time from the launch of the first process to period 0 (the plant's start), s;
+- the real-time factor from period 0 to the end of the run (simulated time / wall time);
+- resident memory: the median peak resident set (VmHWM) of the vehicle node processes (one
+  process per node), or of the containers, and the run's total over its node processes, MiB;
+- which discovery the run used (simple or the discovery server).
+
+The machine's load average (``os.getloadavg``) is printed beside each row: on a shared machine
+the numbers move with it. Nothing is asserted: this only prints (docs/performance.md).
+
+Usage::
+
+    python bench/bench_scale.py [--vehicles 6 14 20 50] [--layouts per-node composed containers2]
+                                [--duration 5]
+"""
+import argparse
+import contextlib
+import io
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from platoon_ros.cli.common import CliError, load
+from platoon_ros.cli.ros_env import config_path
+from platoon_ros.cli.run import run_graph
+
+#: Layout name -> ``containers`` of run_graph (0: one process per node).
+LAYOUTS = {'per-node': 0, 'composed': 1, 'containers2': 2}
+
+
+def scenario(work, vehicles, duration_s):
+    """paper_baseline with ``vehicles`` vehicles and theta 0.2 s, written into ``work``."""
+    shutil.copy(config_path('scenarios', 'paper_baseline.yaml'), work / 'paper_baseline.yaml')
+    path = work / f'scale_{vehicles}.yaml'
+    path.write_text(yaml.safe_dump({'extends': 'paper_baseline', 'name': f'scale_{vehicles}', 'theta_s': 0.2,
+                                    'duration_s': duration_s, 'vehicles': {'count': vehicles}}))
+    return load(str(path))
+
+
+def row(work, vehicles, layout, duration_s):
+    """One run: a dict of the table's columns, or of its error."""
+    timing = {}
+    run_dir = work / f'run_{vehicles}_{layout}'
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # the run's start line
+            run_graph(scenario(work, vehicles, duration_s), 'lockstep', run_dir, containers=LAYOUTS[layout],
+                      timing=timing)
+    except CliError as err:
+        return {'error': str(err).splitlines()[0][:120]}
+    finally:
+        shutil.rmtree(run_dir, ignore_errors=True)
+    rss = timing['resident_mib']
+    vehicles_rss = [size for name, size in rss.items() if name.endswith('.vehicle')] or list(rss.values())
+    return {'startup_s': timing['startup_s'], 'rtf': duration_s / timing['run_wall_s'],
+            'rss_mib': float(np.median(vehicles_rss)), 'total_mib': sum(rss.values()),
+            'processes': timing['processes'], 'discovery': timing['discovery']}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--vehicles', type=int, nargs='+', default=[6, 14, 20, 50])
+    parser.add_argument('--layouts', nargs='+', choices=sorted(LAYOUTS), default=list(LAYOUTS))
+    parser.add_argument('--duration', type=float, default=5.0, help='simulated time of each run (s)')
+    args = parser.parse_args(argv)
+    print(f'lockstep paper_baseline, theta 0.2 s, {args.duration:g} s simulated per run, {os.cpu_count()} cores')
+    print('| vehicles | layout | processes | discovery | start-up to period 0 (s) | real-time factor | '
+          'resident per vehicle process or container (MiB) | total resident (MiB) | load average (1 min) |')
+    print('|---|---|---|---|---|---|---|---|---|')
+    with tempfile.TemporaryDirectory(prefix='platoon_bench_scale_') as work:
+        for vehicles in args.vehicles:
+            for layout in args.layouts:
+                result = row(Path(work), vehicles, layout, args.duration)
+                load_1 = os.getloadavg()[0]
+                if 'error' in result:
+                    print(f'| {vehicles} | {layout} | | | failed: {result["error"]} | | | | {load_1:.1f} |')
+                else:
+                    print(f'| {vehicles} | {layout} | {result["processes"]} | {result["discovery"]} | '
+                          f'{result["startup_s"]:.1f} | {result["rtf"]:.2f} | {result["rss_mib"]:.0f} | '
+                          f'{result["total_mib"]:.0f} | {load_1:.1f} |', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
