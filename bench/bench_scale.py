@@ -7,8 +7,10 @@ one process per node, ``--composed`` and ``--containers 2``, and prints one row 
 
 - start-up: wall time from the launch of the first process to period 0 (the plant's start), s;
 - the real-time factor from period 0 to the end of the run (simulated time / wall time);
-- resident memory: the median peak resident set (VmHWM) of the vehicle node processes (one
-  process per node), or of the containers, and the run's total over its node processes, MiB;
+- memory: the median peak resident set (VmHWM, shared libraries counted in each process) and the
+  median proportional set (Pss, shared pages divided among the processes that map them) of the
+  vehicle node processes (one process per node) or of the containers, and the run's total Pss,
+  MiB;
 - which discovery the run used (simple or the discovery server).
 
 The machine's load average (``os.getloadavg``) is printed beside each row: on a shared machine
@@ -60,11 +62,12 @@ def row(work, vehicles, layout, duration_s):
         return {'error': str(err).splitlines()[0][:120]}
     finally:
         shutil.rmtree(run_dir, ignore_errors=True)
-    rss = timing['resident_mib']
-    vehicles_rss = [size for name, size in rss.items() if name.endswith('.vehicle')] or list(rss.values())
+    rss, pss = timing['resident_mib'], timing['proportional_mib']
+    vehicles = [name for name in rss if name.endswith('.vehicle')] or list(rss)
     return {'startup_s': timing['startup_s'], 'rtf': duration_s / timing['run_wall_s'],
-            'rss_mib': float(np.median(vehicles_rss)), 'total_mib': sum(rss.values()),
-            'processes': timing['processes'], 'discovery': timing['discovery']}
+            'rss_mib': float(np.median([rss[name] for name in vehicles])),
+            'pss_mib': float(np.median([pss[name] for name in vehicles if name in pss])),
+            'total_mib': sum(pss.values()), 'processes': timing['processes'], 'discovery': timing['discovery']}
 
 
 def main(argv=None):
@@ -75,19 +78,20 @@ def main(argv=None):
     args = parser.parse_args(argv)
     print(f'lockstep paper_baseline, theta 0.2 s, {args.duration:g} s simulated per run, {os.cpu_count()} cores')
     print('| vehicles | layout | processes | discovery | start-up to period 0 (s) | real-time factor | '
-          'resident per vehicle process or container (MiB) | total resident (MiB) | load average (1 min) |')
-    print('|---|---|---|---|---|---|---|---|---|')
+          'RSS per vehicle process or container (MiB) | Pss per vehicle process or container (MiB) | '
+          'total Pss (MiB) | load average (1 min) |')
+    print('|---|---|---|---|---|---|---|---|---|---|')
     with tempfile.TemporaryDirectory(prefix='platoon_bench_scale_') as work:
         for vehicles in args.vehicles:
             for layout in args.layouts:
                 result = row(Path(work), vehicles, layout, args.duration)
                 load_1 = os.getloadavg()[0]
                 if 'error' in result:
-                    print(f'| {vehicles} | {layout} | | | failed: {result["error"]} | | | | {load_1:.1f} |')
+                    print(f'| {vehicles} | {layout} | | | failed: {result["error"]} | | | | | {load_1:.1f} |')
                 else:
                     print(f'| {vehicles} | {layout} | {result["processes"]} | {result["discovery"]} | '
                           f'{result["startup_s"]:.1f} | {result["rtf"]:.2f} | {result["rss_mib"]:.0f} | '
-                          f'{result["total_mib"]:.0f} | {load_1:.1f} |', flush=True)
+                          f'{result["pss_mib"]:.0f} | {result["total_mib"]:.0f} | {load_1:.1f} |', flush=True)
     return 0
 
 

@@ -26,8 +26,11 @@ from platoon_ros.cli.plan import container_names, container_plans, node_process_
 #: discovery (the variables of DISCOVERY_VARIABLES that its nodes have) (JSON).
 COMMANDS_FILE = 'commands.json'
 DISCOVERY_VARIABLES = (*CLIENT_VARIABLES, 'ROS_AUTOMATIC_DISCOVERY_RANGE')
-#: How long a node gets to exit after SIGINT before it is killed (s).
+#: How long a node gets to exit after SIGINT before it is killed (s), and how much longer the
+#: processes get for each one of them (a hundred exiting at once on 2 cores take their time; a process
+#: killed inside Fast DDS's shared-memory transport can leave a port locked for the others).
 STOP_TIMEOUT_S = 5.0
+STOP_PER_PROCESS_S = 0.1
 #: How long the recorder gets to finish its bag after SIGINT before it is killed (s): it writes the
 #: last chunk, each file's summary and metadata.yaml.
 RECORDER_STOP_TIMEOUT_S = 20.0
@@ -63,6 +66,7 @@ class Launcher:
         self.processes = {}
         self.commands = {}  # process name -> its command line
         self._peak_mib = {}
+        self._pss_mib = {}
         self._logs = []
 
     def __enter__(self):
@@ -133,17 +137,23 @@ class Launcher:
         raise KeyError(fqn)
 
     def sample_memory(self):
-        """Read the peak resident memory (VmHWM) of each running process into :meth:`resident_mib`."""
+        """Read the peak resident memory (VmHWM) and the proportional set size (Pss: shared pages
+        divided among the processes that map them) of each running process, for :meth:`resident_mib`
+        and :meth:`proportional_mib`."""
         for name, proc in self.processes.items():
             if proc.poll() is not None:
                 continue
             try:
-                with open(f'/proc/{proc.pid}/status') as f:
-                    fields = dict(line.split(':', 1) for line in f if ':' in line)
-                size_mib = int(fields['VmHWM'].split()[0]) / 1024.0
+                peak_mib = _proc_kib(f'/proc/{proc.pid}/status', 'VmHWM') / 1024.0
+                pss_mib = _proc_kib(f'/proc/{proc.pid}/smaps_rollup', 'Pss') / 1024.0
             except (OSError, KeyError, ValueError):
                 continue  # it exited meanwhile
-            self._peak_mib[name] = max(size_mib, self._peak_mib.get(name, 0.0))
+            self._peak_mib[name] = max(peak_mib, self._peak_mib.get(name, 0.0))
+            self._pss_mib[name] = max(pss_mib, self._pss_mib.get(name, 0.0))
+
+    def proportional_mib(self):
+        """The largest proportional set size (MiB) :meth:`sample_memory` saw of each process, by name."""
+        return dict(self._pss_mib)
 
     def resident_mib(self):
         """The largest peak resident memory (MiB) :meth:`sample_memory` saw of each process, by name."""
@@ -188,7 +198,8 @@ class Launcher:
         """Stop every process: SIGINT to its process group, then SIGKILL after STOP_TIMEOUT_S; the
         recorder only once the others are gone, with RECORDER_STOP_TIMEOUT_S to finish its bag."""
         recorder = self.processes.get('recorder') if self.recorder is not None else None
-        _stop([proc for proc in self.processes.values() if proc is not recorder], STOP_TIMEOUT_S)
+        others = [proc for proc in self.processes.values() if proc is not recorder]
+        _stop(others, STOP_TIMEOUT_S + STOP_PER_PROCESS_S * len(others))
         if recorder is not None:
             _stop([recorder], RECORDER_STOP_TIMEOUT_S)
         for log in self._logs:
@@ -234,6 +245,15 @@ def processes_whose_command(matches):
         if matches(args):
             pids.append(int(entry))
     return pids
+
+
+def _proc_kib(path, field):
+    """A ``field: <n> kB`` line of a /proc file, in KiB."""
+    with open(path) as f:
+        for line in f:
+            if line.startswith(field + ':'):
+                return int(line.split()[1])
+    raise KeyError(field)
 
 
 def _signal_group(proc, signum):

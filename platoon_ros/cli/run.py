@@ -61,7 +61,7 @@ PLANT_OUTPUT = 'ground_truth'
 CONNECT_TIMEOUT_S = 60.0
 CONNECT_PER_PROCESS_S = 1.5
 #: How often a run reads its processes' peak resident memory (s, wall).
-MEMORY_SAMPLE_S = 1.0
+MEMORY_SAMPLE_S = 2.0
 #: The largest plan (nodes) that runs a process per node by default; a larger one runs in one
 #: container per core.
 PER_NODE_LIMIT = 28
@@ -183,8 +183,10 @@ def format_timing(duration_s, timing):
             f'{duration_s / run_s:.2f}' if run_s > 0 else f'start-up {timing["startup_s"]:.1f} s')
     rss = sorted(timing['resident_mib'].values())
     if rss:
+        pss = sum(timing['proportional_mib'].values())
         line += (f'; resident memory of {len(rss)} processes: median {rss[len(rss) // 2]:.0f} MiB, '
-                 f'max {rss[-1]:.0f} MiB, total {sum(rss) / 1024:.2f} GiB')
+                 f'max {rss[-1]:.0f} MiB (shared libraries counted in each; proportional set, total '
+                 f'{pss / 1024:.2f} GiB)')
     return line
 
 
@@ -236,8 +238,8 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
         its record; None: not kept.
     :param discovery: ``auto``, ``simple`` or ``server`` (platoon_ros.cli.discovery.choose).
     :param timing: a dict to fill with ``startup_s`` (launch to period 0), ``run_wall_s`` (period 0
-        to the end), ``resident_mib`` (each process's peak resident memory, MiB, at the end),
-        ``processes`` and ``discovery``; None: not kept.
+        to the end), ``resident_mib`` and ``proportional_mib`` (each process's peak resident memory
+        and proportional set size, MiB), ``processes`` and ``discovery``; None: not kept.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -245,8 +247,6 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     truth_path = run_dir / PLANT_OUTPUT
     plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0)
     run_id = uuid.uuid4().hex[:12]
-    for spec in plan:
-        spec.parameters['run_id'] = run_id
     recorder = recorder_spec(record) if record else None
     timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
     containers = default_containers(len(plan)) if containers is None else containers
@@ -261,6 +261,9 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
         kind = choose(discovery, processes + (1 if record else 0) + 1)
     except ValueError as err:
         raise CliError(f'--{err}') from None
+    connect_timeout_s = CONNECT_TIMEOUT_S + CONNECT_PER_PROCESS_S * processes
+    for spec in plan:  # a node waits for its run as long as platoon run waits for the graph
+        spec.parameters.update(run_id=run_id, join_timeout_s=connect_timeout_s)
     how = f'{containers} container{"s" if containers > 1 else ""}' if containers else 'a process per node'
     with clean_domain(run_id, scenario_text, kind, run_dir / 'logs') as monitor:
         env = monitor.discovery.environment(ros_environment(monitor.domain_id))
@@ -270,10 +273,10 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
         started = time.monotonic()
         try:
             with Launcher(plan, env, run_dir, containers=containers, recorder=recorder,
-                          super_env=super_env) as launcher:
+                          super_env=super_env) as launcher, _ending(monitor):
                 monitor.expect(plan + ([recorder] if recorder else []))
                 plant = launcher.process_of(plan[0].fqn)
-                monitor.wait_for_start(launcher, plant, CONNECT_TIMEOUT_S + CONNECT_PER_PROCESS_S * processes)
+                monitor.wait_for_start(launcher, plant, connect_timeout_s)
                 period0 = time.monotonic()
                 # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
                 tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
@@ -290,7 +293,8 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
                 ended = time.monotonic()
                 if timing is not None:
                     timing.update(startup_s=period0 - started, run_wall_s=ended - period0, processes=processes,
-                                  discovery=monitor.discovery.kind, resident_mib=launcher.resident_mib())
+                                  discovery=monitor.discovery.kind, resident_mib=launcher.resident_mib(),
+                                  proportional_mib=launcher.proportional_mib())
                 monitor.end()
                 if status != 0:
                     raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
@@ -304,6 +308,16 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     if statuses is not None:
         statuses[PLANT_STATUS] = output.status
     return truth_result(scenario, output.truth, mode), wall_s
+
+
+@contextmanager
+def _ending(monitor):
+    """End the run on /platoon/run on leaving the block, also on failure: inside the launcher's
+    block, so that the nodes hear it and leave by themselves before they are stopped."""
+    try:
+        yield
+    finally:
+        monitor.end()
 
 
 @contextmanager

@@ -6,7 +6,7 @@ latched for as long as it lives. Every node makes one :class:`RunMembership` in 
 ``__init__``; with a ``run_id`` the node
 
 - takes part in that run only: if /platoon/run announces another run and not its own, or does
-  not announce its own within :data:`JOIN_TIMEOUT_S`, it exits with :data:`REFUSED_STATUS` and
+  not announce its own within ``join_timeout_s`` (:data:`JOIN_TIMEOUT_S`), it exits with :data:`REFUSED_STATUS` and
   an error naming both runs (a node left over from an earlier run, restarted with the wrong
   command, or started on the wrong ROS domain);
 - leaves when its run ends: when /platoon/run says ``ended``, or when that topic's writer loses
@@ -68,11 +68,14 @@ class RunMembership:
         self._left = False
         self._alive = False
         self._gone_timer = None
+        self.join_timeout_s = declare(node, 'join_timeout_s', JOIN_TIMEOUT_S, 'how long the node waits to hear '
+                                      'its run announced on /platoon/run before it refuses to take part (s, '
+                                      'wall); platoon run gives a large plan longer', 1.0, 3600.0)
         if not self.run_id:
             return
         node.create_subscription(KeyValue, ifc.RUN, self._on_run, ifc.RUN_QOS,
                                  event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
-        self._join_timer = node.create_timer(JOIN_TIMEOUT_S, self._join_timed_out, clock=rclpy.clock.Clock())
+        self._join_timer = node.create_timer(self.join_timeout_s, self._join_timed_out, clock=rclpy.clock.Clock())
 
     # --- following the run --------------------------------------------------------------------------
     def _on_run(self, msg: KeyValue) -> None:
@@ -104,7 +107,7 @@ class RunMembership:
         self._join_timer.cancel()
         if self.run_id not in self._runs:
             self._leave(REFUSED_STATUS, f'run {self.run_id} was not announced on {ifc.RUN} within '
-                                        f'{JOIN_TIMEOUT_S:g} s: not taking part (is it over?)')
+                                        f'{self.join_timeout_s:g} s: not taking part (is it over?)')
 
     def _leave(self, status: int, reason: str) -> None:
         if self._left:
