@@ -18,6 +18,10 @@ that look at the whole graph (the run's own monitor, the recorder, the plant, wh
 every topic is recorded) are super clients: the server tells them about every endpoint. The
 server listens on 127.0.0.1 at :func:`server_port` of the run's leased ROS domain (a port inside
 the domain's range that no participant uses), so parallel runs on other domains never share one.
+It reaches the clients over UDPv4 only (config/fastdds_localhost_udp.xml): a 50-vehicle run
+once stalled at the start with every process idle and a fresh client discovering nothing, the
+kind of hang Fast DDS 2.14 has when a sender meets a shared-memory port that a killed process
+left locked (a run's monitor was seen blocked so in ``SharedMemManager::Port::regenerate_port``).
 
 :class:`DiscoveryServer` runs the server for as long as the run: it dies with ``platoon run``
 (PR_SET_PDEATHSIG, also on SIGKILL), and is stopped after the nodes on every other path.
@@ -33,6 +37,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from platoon_ros.cli.ros_env import config_path
+
 #: Participants (processes) that simple discovery on loopback connects, rmw_fastrtps's LOCALHOST
 #: ``maxInitialPeersRange`` (module docstring).
 SIMPLE_PARTICIPANTS = 32
@@ -45,6 +51,8 @@ CHOICES = ('auto', 'simple', 'server')
 SERVER_EXECUTABLE = 'fast-discovery-server'
 #: Where a server listens on one host: loopback.
 LOOPBACK = '127.0.0.1'
+#: The server's Fast DDS profile on loopback (config/): UDPv4 on 127.0.0.1, no shared memory.
+LOOPBACK_SERVER_PROFILE = 'fastdds_localhost_udp.xml'
 #: What the server prints once it listens.
 SERVER_RUNNING = 'Server is running'
 #: How long the server may take to listen (s, wall).
@@ -127,11 +135,14 @@ def server_command(address, port):
     return [found, '-i', '0', '-l', address, '-p', str(int(port))]
 
 
-def server_environment(env):
-    """``env`` for the server executable of a pip install: its Fast DDS library is in
-    ``<prefix>/lib`` and that library's own dependencies in ``ros_fastrtps.libs`` of site-packages
-    (rclpy finds them through its extension's RPATH; the executable has none)."""
+def server_environment(env, profile=None):
+    """``env`` for the server executable: with ``profile`` (a Fast DDS profile file) as its default
+    profile; and for a pip install, its Fast DDS library is in ``<prefix>/lib`` and that library's
+    own dependencies in ``ros_fastrtps.libs`` of site-packages (rclpy finds them through its
+    extension's RPATH; the executable has none)."""
     env = {k: v for k, v in env.items() if k not in CLIENT_VARIABLES}
+    if profile is not None:
+        env['FASTDDS_DEFAULT_PROFILES_FILE'] = env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
     candidates = [Path(sys.prefix) / 'lib', Path(sysconfig.get_paths()['purelib']) / 'ros_fastrtps.libs']
     extra = [str(path) for path in candidates if path.is_dir()]
     env['LD_LIBRARY_PATH'] = os.pathsep.join(extra + [p for p in env.get('LD_LIBRARY_PATH', '').split(os.pathsep)
@@ -156,12 +167,17 @@ class DiscoveryServer:
     :param log_path: the file for its output.
     :param command: the command line that starts it; by default :func:`server_command`, wrapped
         for another host (``ip netns exec ...``) by the caller.
+    :param profile: its Fast DDS profile; by default the environment's, on loopback
+        :data:`LOOPBACK_SERVER_PROFILE` (UDPv4 only: a shared-memory port that a killed process
+        left locked blocks Fast DDS 2.14's sender for good, and the server talks to every client).
     """
 
-    def __init__(self, discovery, env, log_path, command=None):
+    def __init__(self, discovery, env, log_path, command=None, profile=None):
         self.discovery = discovery
         self.command = list(command or server_command(discovery.address, discovery.port))
-        self.env = server_environment(env)
+        if profile is None and discovery.address == LOOPBACK:
+            profile = config_path(LOOPBACK_SERVER_PROFILE)
+        self.env = server_environment(env, profile)
         self.log_path = Path(log_path)
         self.process = None
 
