@@ -1,10 +1,10 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
-  Fast DDS profile of platoon_ros's discovery server on one host (platoon_ros/cli/discovery.py):
-  UDPv4 bound to 127.0.0.1 only, no shared memory, builtin transports off. The server reaches
-  every client through UDP, so a shared-memory port left locked by a killed process (Fast DDS 2.14
-  then blocks the sender in SharedMemManager::Port::regenerate_port) cannot stop the discovery of
-  the whole run; the clients keep fastdds_localhost.xml.
+  Fast DDS profile of a platoon_ros run with a discovery server on one host (platoon_ros/cli/
+  discovery.py): UDPv4 bound to 127.0.0.1 only, no shared memory, builtin transports off. Its
+  processes and its server use it instead of fastdds_localhost.xml: Fast DDS 2.14's shared-memory
+  transport blocked a 50-vehicle run for good, regenerating a port it took for a zombie under a
+  lock nobody released.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>

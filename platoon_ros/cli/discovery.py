@@ -18,10 +18,13 @@ that look at the whole graph (the run's own monitor, the recorder, the plant, wh
 every topic is recorded) are super clients: the server tells them about every endpoint. The
 server listens on 127.0.0.1 at :func:`server_port` of the run's leased ROS domain (a port inside
 the domain's range that no participant uses), so parallel runs on other domains never share one.
-It reaches the clients over UDPv4 only (config/fastdds_localhost_udp.xml): a 50-vehicle run
-once stalled at the start with every process idle and a fresh client discovering nothing, the
-kind of hang Fast DDS 2.14 has when a sender meets a shared-memory port that a killed process
-left locked (a run's monitor was seen blocked so in ``SharedMemManager::Port::regenerate_port``).
+Such a run's processes, and its server, talk UDPv4 on 127.0.0.1 only, without shared memory
+(config/fastdds_localhost_udp.xml): 50-vehicle runs with a process per node stalled at the start,
+every process idle, ``platoon run``'s own monitor blocked for good in Fast DDS 2.14's
+``SharedMemManager::Port::regenerate_port`` (seen with gdb, twice) on a port's lock: the
+shared-memory transport takes a port whose listener it believes dead (killed, or on a machine
+loaded 30 times over its cores too slow to show it lives) for a zombie and regenerates it under
+a lock that nobody releases. ``fastdds shm clean`` removes the zombies of dead processes first.
 
 :class:`DiscoveryServer` runs the server for as long as the run: it dies with ``platoon run``
 (PR_SET_PDEATHSIG, also on SIGKILL), and is stopped after the nodes on every other path.
@@ -51,8 +54,9 @@ CHOICES = ('auto', 'simple', 'server')
 SERVER_EXECUTABLE = 'fast-discovery-server'
 #: Where a server listens on one host: loopback.
 LOOPBACK = '127.0.0.1'
-#: The server's Fast DDS profile on loopback (config/): UDPv4 on 127.0.0.1, no shared memory.
-LOOPBACK_SERVER_PROFILE = 'fastdds_localhost_udp.xml'
+#: The Fast DDS profile of a discovery-server run on loopback (config/): UDPv4 on 127.0.0.1, no
+#: shared memory (module docstring).
+LOOPBACK_UDP_PROFILE = 'fastdds_localhost_udp.xml'
 #: What the server prints once it listens.
 SERVER_RUNNING = 'Server is running'
 #: How long the server may take to listen (s, wall).
@@ -106,10 +110,14 @@ class Discovery:
         ROS_DISCOVERY_SERVER, ROS_SUPER_CLIENT for a ``super_client`` and
         ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT (with LOCALHOST rmw_fastrtps adds transports
         and peers of its own, and a super client then discovers nothing: measured with rmw_fastrtps
-        8.4.3); the profile's transports keep the traffic on loopback. Simple: without them."""
+        8.4.3); on loopback the profile LOOPBACK_UDP_PROFILE (UDPv4 on 127.0.0.1 only, no shared
+        memory). Simple: without them."""
         env = {k: v for k, v in env.items() if k not in CLIENT_VARIABLES}
         if self.kind == 'server':
             env.update({'ROS_DISCOVERY_SERVER': self.server, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT'})
+            if self.address == LOOPBACK:
+                env['FASTDDS_DEFAULT_PROFILES_FILE'] = env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(
+                    config_path(LOOPBACK_UDP_PROFILE))
             if super_client:
                 env['ROS_SUPER_CLIENT'] = 'TRUE'
         return env
@@ -150,6 +158,23 @@ def server_environment(env, profile=None):
     return env
 
 
+def clean_shared_memory():
+    """Remove Fast DDS's zombie shared-memory ports and segments (``fastdds shm clean``: those whose
+    owner is dead, of any run on this machine) and say what it cleaned, or why it could not.
+
+    A killed process leaves its port behind, and the next participant that takes the same port
+    (the same participant id on the same ROS domain: a later run's) blocks for good regenerating it
+    (Fast DDS 2.14, ``SharedMemManager::Port::regenerate_port``): a large run hit it at its start.
+    """
+    tool = Path(sys.prefix) / 'tools' / 'fastdds' / 'fastdds.py'
+    command = [sys.executable, str(tool)] if tool.is_file() else [shutil.which('fastdds') or 'fastdds']
+    try:
+        done = subprocess.run([*command, 'shm', 'clean'], capture_output=True, text=True, timeout=60.0)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return f'fastdds shm clean failed: {err}'
+    return ' '.join(done.stdout.split()) or f'fastdds shm clean: exit {done.returncode} {done.stderr.strip()}'
+
+
 def _die_with_parent(parent_pid):
     """In the child before exec: receive SIGKILL when the parent dies (also if it already has)."""
     def preexec():
@@ -168,15 +193,14 @@ class DiscoveryServer:
     :param command: the command line that starts it; by default :func:`server_command`, wrapped
         for another host (``ip netns exec ...``) by the caller.
     :param profile: its Fast DDS profile; by default the environment's, on loopback
-        :data:`LOOPBACK_SERVER_PROFILE` (UDPv4 only: a shared-memory port that a killed process
-        left locked blocks Fast DDS 2.14's sender for good, and the server talks to every client).
+        :data:`LOOPBACK_UDP_PROFILE` (module docstring).
     """
 
     def __init__(self, discovery, env, log_path, command=None, profile=None):
         self.discovery = discovery
         self.command = list(command or server_command(discovery.address, discovery.port))
         if profile is None and discovery.address == LOOPBACK:
-            profile = config_path(LOOPBACK_SERVER_PROFILE)
+            profile = config_path(LOOPBACK_UDP_PROFILE)
         self.env = server_environment(env, profile)
         self.log_path = Path(log_path)
         self.process = None

@@ -42,7 +42,8 @@ import yaml
 
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
-from platoon_ros.cli.discovery import choose, CLIENT_VARIABLES, Discovery, DiscoveryServer, server_port
+from platoon_ros.cli.discovery import (choose, clean_shared_memory, CLIENT_VARIABLES, Discovery, DiscoveryServer,
+                                       server_port)
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import container_plans, node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
@@ -342,6 +343,7 @@ def clean_domain(run_id, scenario_text, discovery='simple', log_dir=None, attemp
             how = Discovery(discovery, port=server_port(domain_id) if discovery == 'server' else 0)
             server = None
             if discovery == 'server':
+                print(f'shared memory: {clean_shared_memory()}', flush=True)
                 server = DiscoveryServer(how, ros_environment(domain_id),
                                          Path(log_dir or tempfile.gettempdir()) / 'discovery_server.log')
                 try:
