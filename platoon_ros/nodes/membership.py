@@ -6,12 +6,12 @@ latched for as long as it lives. Every node makes one :class:`RunMembership` in 
 ``__init__``; with a ``run_id`` the node
 
 - takes part in that run only: if /platoon/run announces another run and not its own, or does
-  not announce its own within ``join_timeout_s`` (:data:`JOIN_TIMEOUT_S`), it exits with :data:`REFUSED_STATUS` and
-  an error naming both runs (a node left over from an earlier run, restarted with the wrong
-  command, or started on the wrong ROS domain);
+  not announce its own within ``join_timeout_s`` (:data:`JOIN_TIMEOUT_S` by default), it exits
+  with :data:`REFUSED_STATUS` and an error naming both runs (a node left over from an earlier
+  run, restarted with the wrong command, or started on the wrong ROS domain);
 - leaves when its run ends: when /platoon/run says ``ended``, or when that topic's writer loses
-  its liveliness (``platoon run`` killed; interfaces.RUN_LEASE_S) and has not regained it
-  :data:`GONE_CONFIRM_S` later, it exits with status 0, within 3 s of the end. A vehicle restarted by hand (``platoon rejoin``) so never outlives its run.
+  its liveliness (``platoon run`` killed; interfaces.RUN_LEASE_S), it exits with status 0, within
+  2 s of the end. A vehicle restarted by hand (``platoon rejoin``) so never outlives its run.
 
 Every node says once that it is ready (:meth:`RunMembership.announce_ready`, on /platoon/ready:
 its name and run id) when it has what it needs to take part and has heard its run (so that it
@@ -38,12 +38,9 @@ from platoon_ros.nodes.spin import request_shutdown
 #: How long a node with a ``run_id`` waits to hear its run announced before it refuses to take part
 #: (s, wall): discovery on a loaded machine, with the announcement latched before the nodes start.
 JOIN_TIMEOUT_S = 20.0
-#: How often a node that waits for its endpoints to match before it says it is ready checks them (s, wall).
+#: How often a node that waits for its endpoints to match before it says it is ready checks them
+#: (s, wall).
 READY_POLL_S = 0.05
-#: How long /platoon/run's writer must stay without liveliness after its lease lapsed before a node
-#: concludes that ``platoon run`` is gone (s, wall): on a machine loaded far beyond its cores (a
-#: hundred node processes starting) an assertion of a living ``platoon run`` came late once.
-GONE_CONFIRM_S = 1.0
 #: Exit status of a node that refuses to take part in a run that is not its own.
 REFUSED_STATUS = 4
 #: The test hook's environment variable (module docstring).
@@ -66,16 +63,16 @@ class RunMembership:
         self._ready: set[str] | None = None
         self._runs: dict[str, str] = {}
         self._left = False
-        self._alive = False
-        self._gone_timer = None
-        self.join_timeout_s = declare(node, 'join_timeout_s', JOIN_TIMEOUT_S, 'how long the node waits to hear '
-                                      'its run announced on /platoon/run before it refuses to take part (s, '
-                                      'wall); platoon run gives a large plan longer', 1.0, 3600.0)
+        self.join_timeout_s = declare(node, 'join_timeout_s', JOIN_TIMEOUT_S,
+                                      'how long the node waits to hear its run announced on /platoon/run '
+                                      'before it refuses to take part (s, wall); platoon run gives a large '
+                                      'plan longer', 1.0, 3600.0)
         if not self.run_id:
             return
         node.create_subscription(KeyValue, ifc.RUN, self._on_run, ifc.RUN_QOS,
                                  event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
-        self._join_timer = node.create_timer(self.join_timeout_s, self._join_timed_out, clock=rclpy.clock.Clock())
+        self._join_timer = node.create_timer(self.join_timeout_s, self._join_timed_out,
+                                             clock=rclpy.clock.Clock())
 
     # --- following the run --------------------------------------------------------------------------
     def _on_run(self, msg: KeyValue) -> None:
@@ -92,15 +89,7 @@ class RunMembership:
                 self._publish_ready()
 
     def _on_liveliness(self, info) -> None:
-        self._alive = info.alive_count > 0
-        if not self._alive and self.run_id in self._runs and self._gone_timer is None:
-            self._gone_timer = self.node.create_timer(GONE_CONFIRM_S, self._confirm_gone, clock=rclpy.clock.Clock())
-
-    def _confirm_gone(self) -> None:
-        """Leave if /platoon/run's writer is still not alive GONE_CONFIRM_S after its lease lapsed."""
-        self.node.destroy_timer(self._gone_timer)
-        self._gone_timer = None
-        if not self._alive:
+        if info.alive_count == 0 and self.run_id in self._runs:
             self._leave(0, f'run {self.run_id}: platoon run is gone ({ifc.RUN} lost its liveliness); leaving')
 
     def _join_timed_out(self) -> None:
