@@ -116,8 +116,9 @@ def run_graph(scenario, composed, env, run_dir, record=None):
     # The nodes get no run_id (they take part in any run); the monitor publishes the scenario for the recorder.
     monitor = RunMonitor(env, int(env['ROS_DOMAIN_ID']), record, 'bench') if record is not None else None
     try:
-        with Launcher(plan, env, run_dir, containers=int(composed), recorder=recorder) as launcher, \
-                CpuSampler(launcher.processes) as sampler:
+        with Launcher(
+            plan, env, run_dir, containers=int(composed), recorder=recorder
+        ) as launcher, CpuSampler(launcher.processes) as sampler:
             plant = 'composed' if composed else 'plant'
             status = launcher.wait(plant, timeout_s)
             if status != 0:

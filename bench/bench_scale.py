@@ -21,6 +21,7 @@ Usage::
     python bench/bench_scale.py [--vehicles 6 14 20 50] [--layouts per-node composed containers2]
                                 [--duration 5]
 """
+
 import argparse
 import contextlib
 import io
@@ -45,8 +46,17 @@ def scenario(work, vehicles, duration_s):
     """paper_baseline with ``vehicles`` vehicles and theta 0.2 s, written into ``work``."""
     shutil.copy(config_path('scenarios', 'paper_baseline.yaml'), work / 'paper_baseline.yaml')
     path = work / f'scale_{vehicles}.yaml'
-    path.write_text(yaml.safe_dump({'extends': 'paper_baseline', 'name': f'scale_{vehicles}', 'theta_s': 0.2,
-                                    'duration_s': duration_s, 'vehicles': {'count': vehicles}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                'extends': 'paper_baseline',
+                'name': f'scale_{vehicles}',
+                'theta_s': 0.2,
+                'duration_s': duration_s,
+                'vehicles': {'count': vehicles},
+            }
+        )
+    )
     return load(str(path))
 
 
@@ -56,30 +66,49 @@ def row(work, vehicles, layout, duration_s):
     run_dir = work / f'run_{vehicles}_{layout}'
     try:
         with contextlib.redirect_stdout(io.StringIO()):  # the run's start line
-            run_graph(scenario(work, vehicles, duration_s), 'lockstep', run_dir, containers=LAYOUTS[layout],
-                      timing=timing)
+            run_graph(
+                scenario(work, vehicles, duration_s),
+                'lockstep',
+                run_dir,
+                containers=LAYOUTS[layout],
+                timing=timing,
+            )
     except CliError as err:
         return {'error': str(err).splitlines()[0][:120]}
     finally:
         shutil.rmtree(run_dir, ignore_errors=True)
     rss, pss = timing['resident_mib'], timing['proportional_mib']
     vehicles = [name for name in rss if name.endswith('.vehicle')] or list(rss)
-    return {'startup_s': timing['startup_s'], 'rtf': duration_s / timing['run_wall_s'],
-            'rss_mib': float(np.median([rss[name] for name in vehicles])),
-            'pss_mib': float(np.median([pss[name] for name in vehicles if name in pss])),
-            'total_mib': sum(pss.values()), 'processes': timing['processes'], 'discovery': timing['discovery']}
+    return {
+        'startup_s': timing['startup_s'],
+        'rtf': duration_s / timing['run_wall_s'],
+        'rss_mib': float(np.median([rss[name] for name in vehicles])),
+        'pss_mib': float(np.median([pss[name] for name in vehicles if name in pss])),
+        'total_mib': sum(pss.values()),
+        'processes': timing['processes'],
+        'discovery': timing['discovery'],
+    }
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument('--vehicles', type=int, nargs='+', default=[6, 14, 20, 50])
     parser.add_argument('--layouts', nargs='+', choices=sorted(LAYOUTS), default=list(LAYOUTS))
-    parser.add_argument('--duration', type=float, default=5.0, help='simulated time of each run (s)')
+    parser.add_argument(
+        '--duration', type=float, default=5.0, help='simulated time of each run (s)'
+    )
     args = parser.parse_args(argv)
-    print(f'lockstep paper_baseline, theta 0.2 s, {args.duration:g} s simulated per run, {os.cpu_count()} cores')
-    print('| vehicles | layout | processes | discovery | start-up to period 0 (s) | real-time factor | '
-          'RSS per vehicle process or container (MiB) | Pss per vehicle process or container (MiB) | '
-          'total Pss (MiB) | load average (1 min) |')
+    print(
+        f'lockstep paper_baseline, theta 0.2 s, {args.duration:g} s simulated per run, '
+        f'{os.cpu_count()} cores'
+    )
+    print(
+        '| vehicles | layout | processes | discovery | start-up to period 0 (s) | '
+        'real-time factor | RSS per vehicle process or container (MiB) | '
+        'Pss per vehicle process or container (MiB) | total Pss (MiB) | load average (1 min) |'
+    )
     print('|---|---|---|---|---|---|---|---|---|---|')
     with tempfile.TemporaryDirectory(prefix='platoon_bench_scale_') as work:
         for vehicles in args.vehicles:
@@ -87,11 +116,19 @@ def main(argv=None):
                 result = row(Path(work), vehicles, layout, args.duration)
                 load_1 = os.getloadavg()[0]
                 if 'error' in result:
-                    print(f'| {vehicles} | {layout} | | | failed: {result["error"]} | | | | | {load_1:.1f} |')
+                    print(
+                        f'| {vehicles} | {layout} | | | failed: {result["error"]} | | | | | '
+                        f'{load_1:.1f} |'
+                    )
                 else:
-                    print(f'| {vehicles} | {layout} | {result["processes"]} | {result["discovery"]} | '
-                          f'{result["startup_s"]:.1f} | {result["rtf"]:.2f} | {result["rss_mib"]:.0f} | '
-                          f'{result["pss_mib"]:.0f} | {result["total_mib"]:.0f} | {load_1:.1f} |', flush=True)
+                    print(
+                        f'| {vehicles} | {layout} | {result["processes"]} | '
+                        f'{result["discovery"]} | {result["startup_s"]:.1f} | '
+                        f'{result["rtf"]:.2f} | '
+                        f'{result["rss_mib"]:.0f} | '
+                        f'{result["pss_mib"]:.0f} | {result["total_mib"]:.0f} | {load_1:.1f} |',
+                        flush=True,
+                    )
     return 0
 
 

@@ -10,6 +10,7 @@ of the plan in ``<run_dir>/container_<i>.json`` (``composed`` and ``plan.json`` 
 (a context manager), also on Ctrl-C and on failure. A recorder is started before the plan's nodes
 and stopped after them, so that it misses nothing of the run.
 """
+
 import json
 import os
 import signal
@@ -27,8 +28,8 @@ from platoon_ros.cli.plan import container_names, container_plans, node_process_
 COMMANDS_FILE = 'commands.json'
 DISCOVERY_VARIABLES = (*CLIENT_VARIABLES, 'ROS_AUTOMATIC_DISCOVERY_RANGE')
 #: How long a node gets to exit after SIGINT before it is killed (s), and how much longer the
-#: processes get for each one of them (a hundred exiting at once on 2 cores take their time; a process
-#: killed inside Fast DDS's shared-memory transport can leave a port locked for the others).
+#: processes get for each one of them (a hundred exiting at once on 2 cores take their time; a
+#: process killed inside Fast DDS's shared-memory transport can leave a port locked for others).
 STOP_TIMEOUT_S = 5.0
 STOP_PER_PROCESS_S = 0.1
 #: How long the recorder gets to finish its bag after SIGINT before it is killed (s): it writes the
@@ -90,8 +91,14 @@ class Launcher:
         log = open(log_dir / f'{name}.log', 'wb')
         self._logs.append(log)
         self.commands[name] = command
-        self.processes[name] = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                                stdin=subprocess.DEVNULL, start_new_session=True)
+        self.processes[name] = subprocess.Popen(
+            command,
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
 
     def start(self):
         """Write the parameter files and start every process, the recorder first; then write
@@ -103,20 +110,33 @@ class Launcher:
             for name, specs in container_names(container_plans(self.plan, self.containers)):
                 plan_file = self.run_dir / (f'{name}.json' if self.containers > 1 else 'plan.json')
                 plan_file.write_text(json.dumps([asdict(spec) for spec in specs], indent=1))
-                self._spawn(name, [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)],
-                            self._env_of(specs))
+                self._spawn(
+                    name,
+                    [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)],
+                    self._env_of(specs),
+                )
         else:
             for spec in self.plan:
                 self._spawn_node(spec)
-        (self.run_dir / COMMANDS_FILE).write_text(json.dumps(
-            {'domain_id': int(self.env['ROS_DOMAIN_ID']), 'composed': self.composed,
-             'containers': self.containers, 'discovery': {k: self.env[k] for k in DISCOVERY_VARIABLES if k in self.env},
-             'nodes': self.commands}, indent=1))
+        (self.run_dir / COMMANDS_FILE).write_text(
+            json.dumps(
+                {
+                    'domain_id': int(self.env['ROS_DOMAIN_ID']),
+                    'composed': self.composed,
+                    'containers': self.containers,
+                    'discovery': {k: self.env[k] for k in DISCOVERY_VARIABLES if k in self.env},
+                    'nodes': self.commands,
+                },
+                indent=1,
+            )
+        )
 
     def _env_of(self, specs):
         """The environment of a process holding ``specs``: a super client's if one of them looks at
         the whole graph (platoon_ros.cli.plan.SUPER_CLIENTS)."""
-        return self.super_env if any(spec.executable in SUPER_CLIENTS for spec in specs) else self.env
+        return (
+            self.super_env if any(spec.executable in SUPER_CLIENTS for spec in specs) else self.env
+        )
 
     def _spawn_node(self, spec):
         """Start one node as ``python -m <module> --ros-args ...``, named by its fully qualified name."""
@@ -125,7 +145,11 @@ class Launcher:
         name = node_process_name(spec)
         params_file = params_dir / f'{name}.yaml'
         params_file.write_text(spec.params_yaml())
-        self._spawn(name, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file), self._env_of([spec]))
+        self._spawn(
+            name,
+            [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file),
+            self._env_of([spec]),
+        )
 
     def process_of(self, fqn):
         """The name of the process that holds the node ``fqn``."""
@@ -138,8 +162,8 @@ class Launcher:
 
     def sample_memory(self):
         """Read the peak resident memory (VmHWM) and the proportional set size (Pss: shared pages
-        divided among the processes that map them) of each running process, for :meth:`resident_mib`
-        and :meth:`proportional_mib`."""
+        divided among the processes that map them) of each running process, for
+        :meth:`resident_mib` and :meth:`proportional_mib`."""
         for name, proc in self.processes.items():
             if proc.poll() is not None:
                 continue
@@ -152,11 +176,11 @@ class Launcher:
             self._pss_mib[name] = max(pss_mib, self._pss_mib.get(name, 0.0))
 
     def proportional_mib(self):
-        """The largest proportional set size (MiB) :meth:`sample_memory` saw of each process, by name."""
+        """The largest proportional set size (MiB) :meth:`sample_memory` saw, by process name."""
         return dict(self._pss_mib)
 
     def resident_mib(self):
-        """The largest peak resident memory (MiB) :meth:`sample_memory` saw of each process, by name."""
+        """The largest peak resident memory (MiB) :meth:`sample_memory` saw, by process name."""
         return dict(self._peak_mib)
 
     def log_tail(self, name, lines=15):

@@ -143,9 +143,11 @@ def node_process_name(spec):
 
 
 def container_plans(plan, count):
-    """The plan in ``count`` containers (lists of NodeSpecs, none empty): the nodes of one namespace
-    (vehicle_k with its relays; the plant in /) stay together, in plan order, the namespaces split
-    into runs of about equal node count, a vehicle and the relay that feeds it in one process.
+    """The plan in ``count`` containers (lists of NodeSpecs, none empty).
+
+    The nodes of one namespace (vehicle_k with its relays; the plant in /) stay together, in plan
+    order, the namespaces split into runs of about equal node count: a vehicle and the relay that
+    feeds it in one process.
 
     :raises ValueError: ``count`` below 1 or above the plan's namespaces.
     """
@@ -154,11 +156,14 @@ def container_plans(plan, count):
         units.setdefault(spec.namespace, []).append(spec)
     units = list(units.values())
     if not 1 <= count <= len(units):
-        raise ValueError(f'containers: expected 1..{len(units)} for a plan of {len(units)} namespaces, got {count}')
+        raise ValueError(
+            f'containers: expected 1..{len(units)} for a plan of {len(units)} namespaces, '
+            f'got {count}'
+        )
     containers, filled, j = [[] for _ in range(count)], 0, 0
     for i, unit in enumerate(units):
-        # A unit goes to the container whose share (1 / count of the nodes) it starts in, leaving at
-        # least one unit for every later container and skipping none.
+        # A unit goes to the container whose share (1 / count of the nodes) it starts in,
+        # leaving at least one unit for every later container and skipping none.
         share = max(int(filled * count / len(plan)), count - (len(units) - i))
         j = min(share, j + 1) if i else 0
         containers[j].extend(unit)
@@ -167,7 +172,7 @@ def container_plans(plan, count):
 
 
 def container_names(containers):
-    """``(process name, specs)`` of each container: ``composed`` for one, else ``container_<i>``."""
+    """``(process name, specs)`` of each container: ``composed`` for one, else ``container_i``."""
     if len(containers) == 1:
         return [('composed', containers[0])]
     return [(f'container_{i}', specs) for i, specs in enumerate(containers)]

@@ -53,7 +53,9 @@ def node_command(run_dir, node):
     if running:
         raise CliError(f'{node} is still running (pid {", ".join(map(str, running))})')
     env = ros_environment(int(commands['domain_id']))
-    env.update(commands.get('discovery', {}))  # a discovery server's client, as the run's nodes are
+    env.update(
+        commands.get('discovery', {})
+    )  # a discovery server's client, as the run's nodes are
     return argv, env
 
 

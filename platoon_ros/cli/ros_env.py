@@ -139,8 +139,12 @@ def ros_environment(domain_id: int, base: Mapping[str, str] | None = None) -> di
 HOST_PARTICIPANTS = 8
 
 
-def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
-                     participants_per_host: int = HOST_PARTICIPANTS, discovery_server: bool = False) -> str:
+def host_profile_xml(
+    own_address: str,
+    peer_addresses: Iterable[str],
+    participants_per_host: int = HOST_PARTICIPANTS,
+    discovery_server: bool = False,
+) -> str:
     """A Fast DDS profile for the processes of one host of a platoon spread over several hosts.
 
     - One UDPv4 transport whitelisted to ``own_address``, builtin transports off: no shared
@@ -174,11 +178,19 @@ def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
     initial_peers = '\n'.join(
         f'            <locator><udpv4><address>{address}</address></udpv4></locator>'
         for address in dict.fromkeys([own, *peers]))
-    initial_peers = '' if discovery_server else f'''
+    initial_peers = (
+        ''
+        if discovery_server
+        else f'''
           <initialPeersList>
 {initial_peers}
           </initialPeersList>'''
-    how = 'clients of a discovery server' if discovery_server else 'discovery by unicast to the\n  initial peers'
+    )
+    how = (
+        'clients of a discovery server'
+        if discovery_server
+        else 'discovery by unicast to the\n  initial peers'
+    )
     return f'''<?xml version="1.0" encoding="UTF-8" ?>
 <!--
   platoon_ros cross-host Fast DDS profile for the host {own} (platoon_ros.cli.ros_env,
@@ -215,8 +227,13 @@ def host_profile_xml(own_address: str, peer_addresses: Iterable[str],
 '''
 
 
-def write_host_profile(path: Path, own_address: str, peer_addresses: Iterable[str],
-                       participants_per_host: int = HOST_PARTICIPANTS, discovery_server: bool = False) -> Path:
+def write_host_profile(
+    path: Path,
+    own_address: str,
+    peer_addresses: Iterable[str],
+    participants_per_host: int = HOST_PARTICIPANTS,
+    discovery_server: bool = False,
+) -> Path:
     """Write :func:`host_profile_xml` to ``path`` (parents created) and return the path."""
     path = Path(path)
     xml = host_profile_xml(own_address, peer_addresses, participants_per_host, discovery_server)
@@ -225,8 +242,13 @@ def write_host_profile(path: Path, own_address: str, peer_addresses: Iterable[st
     return path
 
 
-def host_environment(domain_id: int, profile: Path, base: Mapping[str, str] | None = None,
-                     discovery_server: str | None = None, super_client: bool = False) -> dict[str, str]:
+def host_environment(
+    domain_id: int,
+    profile: Path,
+    base: Mapping[str, str] | None = None,
+    discovery_server: str | None = None,
+    super_client: bool = False,
+) -> dict[str, str]:
     """:func:`ros_environment` for a process on one host of a multi-host platoon.
 
     The same as ``ros_environment(domain_id, base)`` but with FASTDDS_DEFAULT_PROFILES_FILE and

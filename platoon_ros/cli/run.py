@@ -26,6 +26,7 @@ host, so a run with more (or ``--discovery server``) starts a Fast DDS discovery
 and stops it with the run; the start line says which. The run prints its start-up (launch to
 period 0), the real-time factor from period 0 to the end and the resident memory of its processes.
 """
+
 import argparse
 import os
 import re
@@ -42,8 +43,14 @@ import yaml
 
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
-from platoon_ros.cli.discovery import (choose, clean_shared_memory, CLIENT_VARIABLES, Discovery, DiscoveryServer,
-                                       server_port)
+from platoon_ros.cli.discovery import (
+    choose,
+    clean_shared_memory,
+    CLIENT_VARIABLES,
+    Discovery,
+    DiscoveryServer,
+    server_port,
+)
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import container_plans, node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
@@ -58,8 +65,8 @@ from platoon_ros.core.timing import MODES, Timing
 
 #: The plant's record of the run in the run directory (its ``output_path``: a bag, platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
-#: How long the graph may take to connect (s, wall), and how much longer for each process of the run:
-#: on 2 cores each process takes about a second of CPU to start (Python, rclpy, discovery).
+#: How long the graph may take to connect (s, wall), and how much longer for each process of the
+#: run: on 2 cores each process takes about a second of CPU to start (Python, rclpy, discovery).
 CONNECT_TIMEOUT_S = 60.0
 CONNECT_PER_PROCESS_S = 1.5
 #: How often a run reads its processes' peak resident memory (s, wall).
@@ -96,16 +103,35 @@ def add_parser(subparsers):
                    help='lockstep: the plant owns /clock and waits for every control (deterministic, default); '
                         'realtime: wall clock and timers')
     processes = p.add_mutually_exclusive_group()
-    processes.add_argument('--composed', action='store_const', dest='containers', const=1,
-                           help='run every node in one process (--containers 1)')
-    processes.add_argument('--containers', type=_positive, metavar='N',
-                           help='run the nodes in N processes, each an executor holding several nodes')
-    processes.add_argument('--per-node', action='store_const', dest='containers', const=0,
-                           help=f'one process per node (the default up to {PER_NODE_LIMIT} nodes; '
-                                'above, one container per core)')
-    p.add_argument('--discovery', choices=('auto', 'simple', 'server'), default='auto',
-                   help='simple: Fast DDS simple discovery on loopback (at most 32 processes); server: a discovery '
-                        'server of the run\'s own; auto (default): the server when the run has more than 28 processes')
+    processes.add_argument(
+        '--composed',
+        action='store_const',
+        dest='containers',
+        const=1,
+        help='run every node in one process (--containers 1)',
+    )
+    processes.add_argument(
+        '--containers',
+        type=_positive,
+        metavar='N',
+        help='run the nodes in N processes, each an executor holding several nodes',
+    )
+    processes.add_argument(
+        '--per-node',
+        action='store_const',
+        dest='containers',
+        const=0,
+        help=f'one process per node (the default up to {PER_NODE_LIMIT} nodes; '
+        'above, one container per core)',
+    )
+    p.add_argument(
+        '--discovery',
+        choices=('auto', 'simple', 'server'),
+        default='auto',
+        help='simple: Fast DDS simple discovery on loopback (at most 32 processes); server: a '
+        'discovery server of the run\'s own; auto (default): the server when the run has more '
+        'than 28 processes',
+    )
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
     p.add_argument('--run-dir', metavar='DIR', help='keep parameter files, logs and the ground truth here')
@@ -144,9 +170,18 @@ def run(args):
     if args.record and Path(args.record).exists():
         raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
     statuses, timing = {}, {}
-    result, wall_s = run_graph(scenario, args.mode, run_dir, containers=args.containers, record=args.record,
-                               scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout,
-                               statuses=statuses, discovery=args.discovery, timing=timing)
+    result, wall_s = run_graph(
+        scenario,
+        args.mode,
+        run_dir,
+        containers=args.containers,
+        record=args.record,
+        scenario_text=scenario_yaml(args.scenario, scenario),
+        timeout_s=args.timeout,
+        statuses=statuses,
+        discovery=args.discovery,
+        timing=timing,
+    )
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     report.update(timing)
@@ -185,21 +220,29 @@ def run(args):
 def format_timing(duration_s, timing):
     """The stdout line of a run's start-up, real-time factor after it and resident memory."""
     run_s = timing['run_wall_s']
-    line = (f'start-up {timing["startup_s"]:.1f} s (launch to period 0), then real-time factor '
-            f'{duration_s / run_s:.2f}' if run_s > 0 else f'start-up {timing["startup_s"]:.1f} s')
+    line = (
+        f'start-up {timing["startup_s"]:.1f} s (launch to period 0), then real-time factor '
+        f'{duration_s / run_s:.2f}'
+        if run_s > 0
+        else f'start-up {timing["startup_s"]:.1f} s'
+    )
     rss = sorted(timing['resident_mib'].values())
     if rss:
         pss = sum(timing['proportional_mib'].values())
-        line += (f'; resident memory of {len(rss)} processes: median {rss[len(rss) // 2]:.0f} MiB, '
-                 f'max {rss[-1]:.0f} MiB (shared libraries counted in each; proportional set, total '
-                 f'{pss / 1024:.2f} GiB)')
+        line += (
+            f'; resident memory of {len(rss)} processes: median {rss[len(rss) // 2]:.0f} MiB, '
+            f'max {rss[-1]:.0f} MiB (shared libraries counted in each; proportional set, total '
+            f'{pss / 1024:.2f} GiB)'
+        )
     return line
 
 
 def default_containers(plan_size, cpus=None):
     """The processes of a plan of ``plan_size`` nodes by default: 0 (one per node) up to
     PER_NODE_LIMIT nodes, else one container per core."""
-    return 0 if plan_size <= PER_NODE_LIMIT else max(1, min(cpus or os.cpu_count() or 1, plan_size))
+    return (
+        0 if plan_size <= PER_NODE_LIMIT else max(1, min(cpus or os.cpu_count() or 1, plan_size))
+    )
 
 
 def format_health(health):
@@ -222,8 +265,18 @@ def format_health(health):
     return 'health: DEGRADED: ' + '; '.join(parts)
 
 
-def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_text='', timeout_s=None,
-              statuses=None, discovery='auto', timing=None):
+def run_graph(
+    scenario,
+    mode,
+    run_dir,
+    containers=None,
+    record=None,
+    scenario_text='',
+    timeout_s=None,
+    statuses=None,
+    discovery='auto',
+    timing=None,
+):
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
 
@@ -270,23 +323,35 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     connect_timeout_s = CONNECT_TIMEOUT_S + CONNECT_PER_PROCESS_S * processes
     for spec in plan:  # a node waits for its run as long as platoon run waits for the graph
         spec.parameters.update(run_id=run_id, join_timeout_s=connect_timeout_s)
-    how = f'{containers} container{"s" if containers > 1 else ""}' if containers else 'a process per node'
+    how = (
+        f'{containers} container{"s" if containers > 1 else ""}'
+        if containers
+        else 'a process per node'
+    )
     with clean_domain(run_id, scenario_text, kind, run_dir / 'logs') as monitor:
         env = monitor.discovery.environment(ros_environment(monitor.domain_id))
         super_env = monitor.discovery.environment(env, super_client=True)
-        print(f'{scenario.name}: {len(plan)} nodes in {how}, {mode}, ROS domain {monitor.domain_id}, '
-              f'{monitor.discovery.describe()}, run {run_id}, run dir {run_dir}', flush=True)
+        print(
+            f'{scenario.name}: {len(plan)} nodes in {how}, {mode}, '
+            f'ROS domain {monitor.domain_id}, {monitor.discovery.describe()}, run {run_id}, '
+            f'run dir {run_dir}',
+            flush=True,
+        )
         started = time.monotonic()
         try:
-            with Launcher(plan, env, run_dir, containers=containers, recorder=recorder,
-                          super_env=super_env) as launcher, _ending(monitor):
+            with Launcher(
+                plan, env, run_dir, containers=containers, recorder=recorder, super_env=super_env
+            ) as launcher, _ending(monitor):
                 monitor.expect(plan + ([recorder] if recorder else []))
                 plant = launcher.process_of(plan[0].fqn)
                 monitor.wait_for_start(launcher, plant, connect_timeout_s)
                 period0 = time.monotonic()
                 # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
-                tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
-                    if mode == 'realtime' and not containers else []
+                tolerated = (
+                    [name for name in launcher.processes if name not in (plant, 'recorder')]
+                    if mode == 'realtime' and not containers
+                    else []
+                )
                 launcher.sample_memory()
                 sampled = [time.monotonic()]
 
@@ -295,12 +360,18 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
                     if time.monotonic() - sampled[0] >= MEMORY_SAMPLE_S:
                         sampled[0] = time.monotonic()
                         launcher.sample_memory()
+
                 status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
                 ended = time.monotonic()
                 if timing is not None:
-                    timing.update(startup_s=period0 - started, run_wall_s=ended - period0, processes=processes,
-                                  discovery=monitor.discovery.kind, resident_mib=launcher.resident_mib(),
-                                  proportional_mib=launcher.proportional_mib())
+                    timing.update(
+                        startup_s=period0 - started,
+                        run_wall_s=ended - period0,
+                        processes=processes,
+                        discovery=monitor.discovery.kind,
+                        resident_mib=launcher.resident_mib(),
+                        proportional_mib=launcher.proportional_mib(),
+                    )
                 monitor.settle()
                 monitor.end()
                 if status != 0:
@@ -328,7 +399,9 @@ def _ending(monitor):
 
 
 @contextmanager
-def clean_domain(run_id, scenario_text, discovery='simple', log_dir=None, attempts=DOMAIN_ATTEMPTS):
+def clean_domain(
+    run_id, scenario_text, discovery='simple', log_dir=None, attempts=DOMAIN_ATTEMPTS
+):
     """A :class:`RunMonitor` of run ``run_id`` on a ROS domain where no other node publishes platoon
     topics, closed on exit: ``ROS_DOMAIN_ID`` if set (a foreign publisher there is an error), else
     a leased domain (platoon_ros.cli.ros_env), moving on to another one while foreign publishers are
@@ -350,15 +423,22 @@ def clean_domain(run_id, scenario_text, discovery='simple', log_dir=None, attemp
             server = None
             if discovery == 'server':
                 print(f'shared memory: {clean_shared_memory()}', flush=True)
-                server = DiscoveryServer(how, ros_environment(domain_id),
-                                         Path(log_dir or tempfile.gettempdir()) / 'discovery_server.log')
+                server = DiscoveryServer(
+                    how,
+                    ros_environment(domain_id),
+                    Path(log_dir or tempfile.gettempdir()) / 'discovery_server.log',
+                )
                 try:
                     server.start()
                 except (OSError, RuntimeError) as err:
                     raise CliError(str(err)) from None
             try:
-                monitor = RunMonitor(how.environment(ros_environment(domain_id), super_client=True), domain_id,
-                                     scenario_text, run_id)
+                monitor = RunMonitor(
+                    how.environment(ros_environment(domain_id), super_client=True),
+                    domain_id,
+                    scenario_text,
+                    run_id,
+                )
                 monitor.discovery = how
             except BaseException:
                 if server is not None:
@@ -458,10 +538,12 @@ class RunMonitor:
         """The nodes this run starts (NodeSpecs): they may publish platoon topics; the plant's
         ``ready_nodes`` must say they are ready before the run starts."""
         self._allowed.update(spec.fqn for spec in specs)
-        self._expected_ready = [fqn for spec in specs for fqn in spec.parameters.get('ready_nodes', [])]
+        self._expected_ready = [
+            fqn for spec in specs for fqn in spec.parameters.get('ready_nodes', [])
+        ]
 
     def not_ready(self):
-        """The nodes the plant waits for that have not said on /platoon/ready that they are ready."""
+        """The nodes the plant waits for that have not said on /platoon/ready they are ready."""
         return [fqn for fqn in self._expected_ready if not self._ready[fqn]]
 
     def foreign_publishers(self, settle_s=0.0):
@@ -492,9 +574,9 @@ class RunMonitor:
         self._next_check_s = now + FOREIGN_CHECK_S
         foreign = self.foreign_publishers()
         if not self._started:
-            # While the graph starts, a discovery server tells the monitor of endpoints seconds before
-            # their nodes' names arrive (ros_discovery_info; 40 processes and more on a loaded machine):
-            # a nameless publisher is a suspect once the run has started.
+            # While the graph starts, a discovery server tells the monitor of endpoints seconds
+            # before their nodes' names arrive (ros_discovery_info; 40 processes and more on a
+            # loaded machine): a nameless publisher is a suspect once the run has started.
             foreign = {fqn: topics for fqn, topics in foreign.items() if NAMELESS not in fqn}
         self._suspects = {fqn: self._suspects.get(fqn, now) for fqn in foreign}
         lasting = {fqn: topics for fqn, topics in foreign.items()
@@ -521,12 +603,18 @@ class RunMonitor:
             launcher.check_alive()
             if time.monotonic() > deadline:
                 missing = self.not_ready()
-                waiting = (f'{len(missing)} of {len(self._expected_ready)} nodes have not said they are ready '
-                           f'(their endpoints are not all matched): {", ".join(missing[:10])}'
-                           f'{" ..." if len(missing) > 10 else ""}' if missing else
-                           'every node said it is ready; the plant waits for its own endpoints')
-                raise RunError(f'the graph did not connect within {timeout_s:g} s: {waiting}; last lines of '
-                               f'{plant}:\n{launcher.log_tail(plant)}')
+                waiting = (
+                    f'{len(missing)} of {len(self._expected_ready)} nodes have not said they are '
+                    'ready '
+                    f'(their endpoints are not all matched): {", ".join(missing[:10])}'
+                    f'{" ..." if len(missing) > 10 else ""}'
+                    if missing
+                    else 'every node said it is ready; the plant waits for its own endpoints'
+                )
+                raise RunError(
+                    f'the graph did not connect within {timeout_s:g} s: {waiting}; last lines of '
+                    f'{plant}:\n{launcher.log_tail(plant)}'
+                )
             self.watch()
 
     def end(self):

@@ -159,11 +159,14 @@ class DelayRelay(Node):
             self.create_timer(self.stats_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f'{self.link_name}: {self.mode}, {self.link_config}, seed {self.seed}')
-        self._ready_timer = self.create_timer(READY_POLL_S, self._announce_when_matched, clock=rclpy.clock.Clock())
+        self._ready_timer = self.create_timer(
+            READY_POLL_S, self._announce_when_matched, clock=rclpy.clock.Clock()
+        )
 
     def _announce_when_matched(self) -> None:
-        """Say that this relay is ready (platoon_ros.nodes.membership) once each of its inputs has a
-        publisher; the vehicle it feeds says so once it hears the relay's output."""
+        """Say that this relay is ready (platoon_ros.nodes.membership) once its inputs are matched.
+
+        The vehicle it feeds says so once it hears the relay's output."""
         if all(sub.get_publisher_count() for sub in self._inputs):
             self._ready_timer.cancel()
             self.membership.announce_ready()

@@ -23,6 +23,7 @@ Test hook: the environment variable ``PLATOON_TEST_READY_DELAY=<node fqn>=<secon
 that one node block for that long (as a slow start-up would: its subscriptions exist, its
 callbacks wait) just before it announces that it is ready (test/cli/test_run_membership.py).
 """
+
 import os
 import time
 
@@ -63,16 +64,23 @@ class RunMembership:
         self._ready: set[str] | None = None
         self._runs: dict[str, str] = {}
         self._left = False
-        self.join_timeout_s = declare(node, 'join_timeout_s', JOIN_TIMEOUT_S,
-                                      'how long the node waits to hear its run announced on /platoon/run '
-                                      'before it refuses to take part (s, wall); platoon run gives a large '
-                                      'plan longer', 1.0, 3600.0)
+        self.join_timeout_s = declare(
+            node,
+            'join_timeout_s',
+            JOIN_TIMEOUT_S,
+            'how long the node waits to hear its run announced on /platoon/run '
+            'before it refuses to take part (s, wall); platoon run gives a large '
+            'plan longer',
+            1.0,
+            3600.0,
+        )
         if not self.run_id:
             return
         node.create_subscription(KeyValue, ifc.RUN, self._on_run, ifc.RUN_QOS,
                                  event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
-        self._join_timer = node.create_timer(self.join_timeout_s, self._join_timed_out,
-                                             clock=rclpy.clock.Clock())
+        self._join_timer = node.create_timer(
+            self.join_timeout_s, self._join_timed_out, clock=rclpy.clock.Clock()
+        )
 
     # --- following the run --------------------------------------------------------------------------
     def _on_run(self, msg: KeyValue) -> None:
@@ -95,8 +103,11 @@ class RunMembership:
     def _join_timed_out(self) -> None:
         self._join_timer.cancel()
         if self.run_id not in self._runs:
-            self._leave(REFUSED_STATUS, f'run {self.run_id} was not announced on {ifc.RUN} within '
-                                        f'{self.join_timeout_s:g} s: not taking part (is it over?)')
+            self._leave(
+                REFUSED_STATUS,
+                f'run {self.run_id} was not announced on {ifc.RUN} within '
+                f'{self.join_timeout_s:g} s: not taking part (is it over?)',
+            )
 
     def _leave(self, status: int, reason: str) -> None:
         if self._left:

@@ -128,9 +128,15 @@ class PlantNode(Node):
         self._rate_pubs = [self.create_publisher(TwistStamped, f'{s}/{ifc.GAP_RATE}', ifc.PERIODIC_QOS) for s in ns[1:]]
         self.rejected_encoding = _cdr.Rejections(self.get_logger())  # controls that are not little-endian CDR
         self._control_subs = [
-            self.create_subscription(AccelStamped, f'{s}/{ifc.CONTROL}',
-                                     self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
-                                     ifc.PERIODIC_QOS, raw=True) for k, s in enumerate(ns)]
+            self.create_subscription(
+                AccelStamped,
+                f'{s}/{ifc.CONTROL}',
+                self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
+                ifc.PERIODIC_QOS,
+                raw=True,
+            )
+            for k, s in enumerate(ns)
+        ]
         self._truth_pub = self.create_publisher(JointState, ifc.GROUND_TRUTH, ifc.PERIODIC_QOS)
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, ifc.DIAGNOSTICS_QOS)
@@ -238,8 +244,10 @@ class PlantNode(Node):
         if unmatched:
             if time.monotonic() - self._waiting_logged_s > READY_LOG_S:
                 self._waiting_logged_s = time.monotonic()
-                self.get_logger().info(f'not starting yet: endpoints not matched: {", ".join(unmatched[:5])}'
-                                       f'{f" and {len(unmatched) - 5} more" if len(unmatched) > 5 else ""}')
+                self.get_logger().info(
+                    f'not starting yet: endpoints not matched: {", ".join(unmatched[:5])}'
+                    f'{f" and {len(unmatched) - 5} more" if len(unmatched) > 5 else ""}'
+                )
             return
         self._ready_timer.cancel()
         if self.mode == 'lockstep':
@@ -258,13 +266,22 @@ class PlantNode(Node):
         """What the plant's endpoints still wait for before the run starts, one phrase each: a
         vehicle's readings without their vehicle (and recorders), a control without its vehicle,
         /clock without every relay, a topic without its recorders."""
-        wanted = [(p, 1 + self.recorders) for p in self._speed_pubs + self._gap_pubs + self._rate_pubs]
+        wanted = [
+            (p, 1 + self.recorders) for p in self._speed_pubs + self._gap_pubs + self._rate_pubs
+        ]
         wanted += [(p, self.recorders) for p in (self._truth_pub, self._start_pub, self._diag_pub)]
         if self._clock_pub is not None:
             wanted.append((self._clock_pub, self.clock_subscribers + self.recorders))
-        missing = [f'{p.topic_name} has {p.get_subscription_count()} of {count} subscribers'
-                   for p, count in wanted if p.get_subscription_count() < count]
-        missing += [f'{sub.topic_name} has no publisher' for sub in self._control_subs if not sub.get_publisher_count()]
+        missing = [
+            f'{p.topic_name} has {p.get_subscription_count()} of {count} subscribers'
+            for p, count in wanted
+            if p.get_subscription_count() < count
+        ]
+        missing += [
+            f'{sub.topic_name} has no publisher'
+            for sub in self._control_subs
+            if not sub.get_publisher_count()
+        ]
         if self.count_subscribers(ifc.SCENARIO) < self.recorders:
             missing.append(f'{ifc.SCENARIO} has fewer than {self.recorders} subscribers')
         if self.recorders and not missing:

@@ -100,10 +100,16 @@ class VehicleNode(Node):
             self.create_subscription(ifc.MESSAGE_TYPES[topic], topic,
                                      guard(topic, functools.partial(self._on_reading, key, value_of)),
                                      ifc.PERIODIC_QOS, raw=True)
-        self._link_subs = [self.create_subscription(ifc.MESSAGE_TYPES[LINK_TOPICS[link]], LINK_TOPICS[link],
-                                                    guard(LINK_TOPICS[link],
-                                                          functools.partial(self._on_link_sample, link)),
-                                                    ifc.PERIODIC_QOS, raw=True) for link in law.LINKS]
+        self._link_subs = [
+            self.create_subscription(
+                ifc.MESSAGE_TYPES[LINK_TOPICS[link]],
+                LINK_TOPICS[link],
+                guard(LINK_TOPICS[link], functools.partial(self._on_link_sample, link)),
+                ifc.PERIODIC_QOS,
+                raw=True,
+            )
+            for link in law.LINKS
+        ]
         for role in law.MODELS:
             if role == 'predecessor' and self.schedule is not None:
                 self._subscribe_scheduled_models()
@@ -112,7 +118,9 @@ class VehicleNode(Node):
                                          ifc.LATCHED_QOS)
         if self.mode == 'lockstep' and law.LINKS:
             self.create_timer(1.0, self._check_stall, clock=rclpy.clock.Clock())
-        self._ready_timer = self.create_timer(READY_POLL_S, self._announce_if_ready, clock=rclpy.clock.Clock())
+        self._ready_timer = self.create_timer(
+            READY_POLL_S, self._announce_if_ready, clock=rclpy.clock.Clock()
+        )
         self._announce_if_ready()
 
     # --- parameters -------------------------------------------------------------------------------
@@ -282,9 +290,11 @@ class VehicleNode(Node):
         self._advance()
 
     def _announce_if_ready(self):
-        """Say that this vehicle is ready (platoon_ros.nodes.membership) once it knows every model its
-        law needs (with a predecessor schedule, those of every scheduled predecessor) and each link it
-        listens to has a publisher (its relay is matched); polled until then."""
+        """Say that this vehicle is ready (platoon_ros.nodes.membership) when it can take part.
+
+        That is once it knows every model its law needs (with a predecessor schedule, those of
+        every scheduled predecessor) and each link it listens to has a publisher (its relay is
+        matched); polled until then."""
         if self.schedule is None:
             known = self.law.models_known()
         else:

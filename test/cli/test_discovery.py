@@ -1,4 +1,5 @@
 """Which discovery a run takes, where its server listens, and how a participant joins it."""
+
 import pytest
 
 from platoon_ros.cli import discovery
@@ -28,7 +29,11 @@ def test_the_server_port_is_in_the_domain_range_below_its_first_participant():
 
 
 def test_a_client_environment_names_the_server_and_a_simple_one_drops_it():
-    base = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_SUPER_CLIENT': 'TRUE', 'PATH': '/bin'}
+    base = {
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'ROS_SUPER_CLIENT': 'TRUE',
+        'PATH': '/bin',
+    }
     served = Discovery('server', port=7652)
     client = served.environment(base)
     assert client['ROS_DISCOVERY_SERVER'] == '127.0.0.1:7652'
@@ -45,5 +50,7 @@ def test_the_server_command_is_the_shipped_executable():
     command = discovery.server_command('127.0.0.1', 7652)
     assert command[0].endswith(discovery.SERVER_EXECUTABLE)
     assert command[1:] == ['-i', '0', '-l', '127.0.0.1', '-p', '7652']
-    env = discovery.server_environment({'ROS_DISCOVERY_SERVER': 'x', 'LD_LIBRARY_PATH': '/opt/lib'})
+    env = discovery.server_environment(
+        {'ROS_DISCOVERY_SERVER': 'x', 'LD_LIBRARY_PATH': '/opt/lib'}
+    )
     assert 'ROS_DISCOVERY_SERVER' not in env and env['LD_LIBRARY_PATH'].endswith('/opt/lib')

@@ -173,7 +173,10 @@ def test_containers_keep_each_namespace_together_in_plan_order_and_share_the_nod
         assert all(homes[spec.namespace] == i for i, c in enumerate(containers) for spec in c)
         sizes = [len(c) for c in containers]
         assert max(sizes) - min(sizes) <= 3, sizes
-    assert [name for name, _ in container_names(container_plans(plan, 2))] == ['container_0', 'container_1']
+    assert [name for name, _ in container_names(container_plans(plan, 2))] == [
+        'container_0',
+        'container_1',
+    ]
     assert [name for name, _ in container_names(container_plans(plan, 1))] == ['composed']
     with pytest.raises(ValueError, match='containers: expected 1..21'):
         container_plans(plan, 22)

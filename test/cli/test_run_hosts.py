@@ -16,6 +16,7 @@ platoon_ros.core.follower, on /diagnostics). When the link is back, reliable DDS
 was queued, vehicle_1 catches up, fresh controls reach vehicle_2, it is cooperative again and its
 degraded count stops growing. No collision.
 """
+
 import os
 import sys
 import time
@@ -48,8 +49,13 @@ WATCHED = CUT_HOST + 1
 RECOVERY_S = 2.0
 CONNECT_TIMEOUT_S = 60.0
 PROBE = str(Path(__file__).resolve().parents[1] / 'diagnostics_probe.py')
-_HOST_VARIABLES = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                   'ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT')
+_HOST_VARIABLES = (
+    'FASTDDS_DEFAULT_PROFILES_FILE',
+    'FASTRTPS_DEFAULT_PROFILES_FILE',
+    'ROS_AUTOMATIC_DISCOVERY_RANGE',
+    'ROS_DISCOVERY_SERVER',
+    'ROS_SUPER_CLIENT',
+)
 
 
 @pytest.fixture
@@ -86,16 +92,28 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
     discovery = Discovery('server', hosts.address(0), server_port(ros_domain))
     envs, super_envs = [], []
     for i, address in enumerate(hosts.addresses):
-        profile = write_host_profile(tmp_path / 'profiles' / f'host_{i}.xml', address, hosts.addresses,
-                                     discovery_server=True)
+        profile = write_host_profile(
+            tmp_path / 'profiles' / f'host_{i}.xml',
+            address,
+            hosts.addresses,
+            discovery_server=True,
+        )
         for kind, into in ((False, envs), (True, super_envs)):
-            env = host_environment(ros_domain, profile, discovery_server=discovery.server, super_client=kind)
+            env = host_environment(
+                ros_domain, profile, discovery_server=discovery.server, super_client=kind
+            )
             into.append({name: env[name] for name in _HOST_VARIABLES if name in env})
     (tmp_path / 'params').mkdir()
-    server = DiscoveryServer(discovery, {**os.environ, **envs[0]}, tmp_path / 'discovery_server.log',
-                             hosts.command(0, server_command(discovery.address, discovery.port)))
+    server = DiscoveryServer(
+        discovery,
+        {**os.environ, **envs[0]},
+        tmp_path / 'discovery_server.log',
+        hosts.command(0, server_command(discovery.address, discovery.port)),
+    )
     with server:
-        run_across_hosts(hosts, process_group, tmp_path, scenario, plan, truth_path, envs, super_envs)
+        run_across_hosts(
+            hosts, process_group, tmp_path, scenario, plan, truth_path, envs, super_envs
+        )
 
 
 def run_across_hosts(hosts, process_group, tmp_path, scenario, plan, truth_path, envs, super_envs):
@@ -109,7 +127,9 @@ def run_across_hosts(hosts, process_group, tmp_path, scenario, plan, truth_path,
         params.write_text(spec.params_yaml())
         argv = [sys.executable, '-m', spec.module, *spec.ros_arguments(params)]
         host_envs = super_envs if spec.executable in SUPER_CLIENTS else envs
-        nodes[name] = process_group.start(name, hosts.command(host_of(spec), argv), env=host_envs[host_of(spec)])
+        nodes[name] = process_group.start(
+            name, hosts.command(host_of(spec), argv), env=host_envs[host_of(spec)]
+        )
     plant = nodes['plant']
 
     def started():
