@@ -2,8 +2,8 @@
 
 For paper_baseline with theta 0.2 s on every link (a scenario that extends it with
 ``vehicles.count``, in a temporary directory) and each vehicle count of ``--vehicles``, runs
-``platoon run``'s graph (platoon_ros.cli.run.run_graph: the same plan, discovery and processes)
-one process per node, ``--composed`` and ``--containers 2``, and prints one row each:
+``platoon run`` (a process per run, its ``--json`` read back) one process per node
+(``--per-node``), ``--composed`` and ``--containers 2``, and prints one row each:
 
 - start-up: wall time from the launch of the first process to period 0 (the plant's start), s;
 - the real-time factor from period 0 to the end of the run (simulated time / wall time);
@@ -23,10 +23,10 @@ Usage::
 """
 
 import argparse
-import contextlib
-import io
+import json
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -34,16 +34,20 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from platoon_ros.cli.common import CliError, load
 from platoon_ros.cli.ros_env import config_path
-from platoon_ros.cli.run import run_graph
 
-#: Layout name -> ``containers`` of run_graph (0: one process per node).
-LAYOUTS = {'per-node': 0, 'composed': 1, 'containers2': 2}
+#: Layout name -> its options of ``platoon run``.
+LAYOUTS = {
+    'per-node': ['--per-node'],
+    'composed': ['--composed'],
+    'containers2': ['--containers', '2'],
+}
+#: How long one run may take (s, wall).
+RUN_TIMEOUT_S = 900.0
 
 
 def scenario(work, vehicles, duration_s):
-    """paper_baseline with ``vehicles`` vehicles and theta 0.2 s, written into ``work``."""
+    """paper_baseline with ``vehicles`` vehicles and theta 0.2 s, written into ``work``: its path."""
     shutil.copy(config_path('scenarios', 'paper_baseline.yaml'), work / 'paper_baseline.yaml')
     path = work / f'scale_{vehicles}.yaml'
     path.write_text(
@@ -57,33 +61,43 @@ def scenario(work, vehicles, duration_s):
             }
         )
     )
-    return load(str(path))
+    return path
 
 
 def row(work, vehicles, layout, duration_s):
-    """One run: a dict of the table's columns, or of its error."""
-    timing = {}
+    """One ``platoon run`` (a process of its own, as a user starts it): the table's columns, or
+    its error."""
     run_dir = work / f'run_{vehicles}_{layout}'
+    summary = work / f'summary_{vehicles}_{layout}.json'
+    path = scenario(work, vehicles, duration_s)
+    command = [
+        sys.executable,
+        '-m',
+        'platoon_ros.cli.main',
+        'run',
+        str(path),
+        *LAYOUTS[layout],
+        '--run-dir',
+        str(run_dir),
+        '--json',
+        str(summary),
+    ]
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # the run's start line
-            run_graph(
-                scenario(work, vehicles, duration_s),
-                'lockstep',
-                run_dir,
-                containers=LAYOUTS[layout],
-                timing=timing,
-            )
-    except CliError as err:
-        return {'error': str(err).splitlines()[0][:120]}
+        done = subprocess.run(command, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        return {'error': f'no end within {RUN_TIMEOUT_S:g} s'}
     finally:
         shutil.rmtree(run_dir, ignore_errors=True)
+    if done.returncode != 0:
+        return {'error': (done.stderr.strip().splitlines() or ['?'])[0][:120]}
+    timing = json.loads(summary.read_text())
     rss, pss = timing['resident_mib'], timing['proportional_mib']
-    vehicles = [name for name in rss if name.endswith('.vehicle')] or list(rss)
+    names = [name for name in rss if name.endswith('.vehicle')] or list(rss)
     return {
         'startup_s': timing['startup_s'],
         'rtf': duration_s / timing['run_wall_s'],
-        'rss_mib': float(np.median([rss[name] for name in vehicles])),
-        'pss_mib': float(np.median([pss[name] for name in vehicles if name in pss])),
+        'rss_mib': float(np.median([rss[name] for name in names])),
+        'pss_mib': float(np.median([pss[name] for name in names if name in pss])),
         'total_mib': sum(pss.values()),
         'processes': timing['processes'],
         'discovery': timing['discovery'],
