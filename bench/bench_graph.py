@@ -84,6 +84,8 @@ def large_scenario(count, directory, base=SCENARIO):
     """
     Write a scenario of ``count`` vehicles that extends ``base``.
 
+    Write a scenario of ``count`` vehicles that extends ``base``.
+
     Write ``<base>_<count>.yaml`` (``extends: base``, ``count`` vehicles, the base's per-vehicle
     gamma and drag repeated along the string) into ``directory`` beside copies of the shipped
     scenarios it extends; return its path. (test/cli/test_recording_backpressure.py uses it too.)
@@ -125,8 +127,9 @@ def run_graph(scenario, composed, env, run_dir, record=None):
     monitor = RunMonitor(env, int(env['ROS_DOMAIN_ID']), record,
                          'bench') if record is not None else None
     try:
-        with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher, \
-                CpuSampler(launcher.processes) as sampler:
+        with Launcher(
+            plan, env, run_dir, containers=int(composed), recorder=recorder
+        ) as launcher, CpuSampler(launcher.processes) as sampler:
             plant = 'composed' if composed else 'plant'
             status = launcher.wait(plant, timeout_s)
             if status != 0:
@@ -199,6 +202,8 @@ def _cells(runs):
 
 def _ratio(graphs, probes):
     """
+    Return the median and range of graph/probe over the rounds in which neither failed.
+
     Return the median and range of graph/probe over the rounds in which neither failed.
 
     Median and range of graph/probe over the rounds in which neither failed (each graph run against
@@ -294,6 +299,8 @@ def main_table(args, env, work):
 
 def recorded_table(args, env, work):
     """
+    Return the table of recorded against unrecorded runs.
+
     Return the table of recorded against unrecorded runs.
 
     Recorded against unrecorded runs (``platoon run --record``: a recorder process the lockstep

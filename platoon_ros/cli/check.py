@@ -109,7 +109,7 @@ def check_one(name, scenario, text, command, k, out, timeout_s):
                         plant_parameters={'lockstep_timeout_s': LOCKSTEP_TIMEOUT_S})
     outcome, result = '', None
     try:
-        result, _ = run_graph(scenario, 'lockstep', out / 'runs' / name, composed=True,
+        result, _ = run_graph(scenario, 'lockstep', out / 'runs' / name, containers=1,
                               scenario_text=text, external=external)
     except CliError as err:
         outcome = _first_lines(str(err))

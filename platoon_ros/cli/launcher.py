@@ -4,10 +4,14 @@ Starting a node plan as OS processes over real DDS, and always stopping them.
 This project's stand-in for ``ros2 launch`` (not installable here): each node runs as
 ``python -m <module> --ros-args -r __node:=... -r __ns:=... --params-file ... -r from:=to``, in its
 own session so that its whole process group can be signalled, with stdout and stderr in
-``<run_dir>/logs/<node>.log``. :meth:`Launcher.stop` sends SIGINT, waits, then SIGKILLs what is
-left; it runs on every exit path (a context manager), also on Ctrl-C and on failure. A recorder is
-started before the plan's nodes and stopped after them, so that it misses nothing of the run.
+``<run_dir>/logs/<node>.log``; or the plan goes into containers (platoon_ros.nodes.composed, like
+ROS component containers), each a process holding several nodes: ``container_<i>`` with its share
+of the plan in ``<run_dir>/container_<i>.json`` (``composed`` and ``plan.json`` for one).
+:meth:`Launcher.stop` sends SIGINT, waits, then SIGKILLs what is left; it runs on every exit path
+(a context manager), also on Ctrl-C and on failure. A recorder is started before the plan's nodes
+and stopped after them, so that it misses nothing of the run.
 """
+
 from dataclasses import asdict
 import json
 import os
@@ -17,10 +21,18 @@ import subprocess
 import sys
 import time
 
-#: The file in the run directory with each process's command line and the run's ROS domain (JSON).
+from platoon_ros.cli.discovery import CLIENT_VARIABLES
+from platoon_ros.cli.plan import container_names, container_plans, node_process_name, SUPER_CLIENTS
+
+#: The file in the run directory with each process's command line, the run's ROS domain and its
+#: discovery (the variables of DISCOVERY_VARIABLES that its nodes have) (JSON).
 COMMANDS_FILE = 'commands.json'
-#: How long a node gets to exit after SIGINT before it is killed (s).
+DISCOVERY_VARIABLES = (*CLIENT_VARIABLES, 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+#: How long a node gets to exit after SIGINT before it is killed (s), and how much longer the
+#: processes get for each one of them (a hundred exiting at once on 2 cores take their time; a
+#: process killed inside Fast DDS's shared-memory transport can leave a port locked for others).
 STOP_TIMEOUT_S = 5.0
+STOP_PER_PROCESS_S = 0.1
 #: How long the recorder gets to finish its bag after SIGINT before it is killed (s): it writes the
 #: last chunk, each file's summary and metadata.yaml.
 RECORDER_STOP_TIMEOUT_S = 20.0
@@ -31,27 +43,34 @@ class RunError(RuntimeError):
 
 
 class Launcher:
-    """One OS process per node of ``plan`` (or one for all with ``composed``)."""
+    """One OS process per node of ``plan``, or the plan in ``containers`` processes."""
 
-    def __init__(self, plan, env, run_dir, composed=False, recorder=None):
+    def __init__(self, plan, env, run_dir, containers=0, recorder=None, super_env=None):
         """
-        Create the launcher.
+        Prepare the run's processes; :meth:`start` starts them.
 
         :param plan: list of :class:`~platoon_ros.cli.plan.NodeSpec`.
         :param env: environment of the children (platoon_ros.cli.ros_env.ros_environment).
         :param run_dir: directory for parameter files and logs.
-        :param composed: run every node in one process (platoon_ros.nodes.composed).
+        :param containers: 0: one process per node; N: the plan in N processes
+            (platoon_ros.cli.plan.container_plans, platoon_ros.nodes.composed).
         :param recorder: a recorder's NodeSpec (platoon_ros.cli.plan.recorder_spec), run in a
-            process of its own (also with ``composed``) named ``recorder``: started first, stopped
+            process of its own (also in containers) named ``recorder``: started first, stopped
             last.
+        :param super_env: the environment of the processes that look at the whole graph (the
+            recorder, the plant's; a discovery server's super clients, platoon_ros.cli.discovery);
+            None: ``env``.
         """
         self.plan = plan
         self.env = dict(env)
+        self.super_env = dict(env if super_env is None else super_env)
         self.run_dir = Path(run_dir)
-        self.composed = composed
+        self.containers = containers
         self.recorder = recorder
         self.processes = {}
         self.commands = {}  # process name -> its command line
+        self._peak_mib = {}
+        self._pss_mib = {}
         self._logs = []
 
     def __enter__(self):
@@ -62,15 +81,27 @@ class Launcher:
         self.stop()
         return False
 
-    def _spawn(self, name, command):
+    @property
+    def composed(self):
+        """Whether the nodes share processes (containers)."""
+        return self.containers > 0
+
+    def _spawn(self, name, command, env=None):
+        """Start ``command`` as process ``name`` (in ``env``, by default the run's)."""
+        env = self.env if env is None else env
         log_dir = self.run_dir / 'logs'
         log_dir.mkdir(parents=True, exist_ok=True)
         log = open(log_dir / f'{name}.log', 'wb')
         self._logs.append(log)
         self.commands[name] = command
-        self.processes[name] = subprocess.Popen(command, env=self.env, stdout=log,
-                                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                                start_new_session=True)
+        self.processes[name] = subprocess.Popen(
+            command,
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
 
     def start(self):
         """
@@ -82,17 +113,19 @@ class Launcher:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if self.recorder is not None:
             self._spawn_node(self.recorder)
+        started = [spec for spec in self.plan if not spec.external]  # platoon_ros.cli.external
         if self.composed:
-            plan_file = self.run_dir / 'plan.json'
-            started = [asdict(spec) for spec in self.plan if not spec.external]
-            plan_file.write_text(json.dumps(started, indent=1))
-            self._spawn('composed',
-                        [sys.executable, '-m', 'platoon_ros.nodes.composed',
-                         str(plan_file)])
+            for name, specs in container_names(container_plans(started, self.containers)):
+                plan_file = self.run_dir / (f'{name}.json' if self.containers > 1 else 'plan.json')
+                plan_file.write_text(json.dumps([asdict(spec) for spec in specs], indent=1))
+                self._spawn(
+                    name,
+                    [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)],
+                    self._env_of(specs),
+                )
         else:
-            for spec in self.plan:
-                if not spec.external:
-                    self._spawn_node(spec)
+            for spec in started:
+                self._spawn_node(spec)
         self._write_commands()
 
     def _write_commands(self):
@@ -101,8 +134,24 @@ class Launcher:
                 {
                     'domain_id': int(self.env['ROS_DOMAIN_ID']),
                     'composed': self.composed,
-                    'nodes': self.commands
-                }, indent=1))
+                    'containers': self.containers,
+                    'discovery': {k: self.env[k] for k in DISCOVERY_VARIABLES if k in self.env},
+                    'nodes': self.commands,
+                },
+                indent=1,
+            )
+        )
+
+    def _env_of(self, specs):
+        """
+        Return the environment of a process holding ``specs``.
+
+        A super client's if one of them looks at the whole graph
+        (platoon_ros.cli.plan.SUPER_CLIENTS).
+        """
+        return (
+            self.super_env if any(spec.executable in SUPER_CLIENTS for spec in specs) else self.env
+        )
 
     def _spawn_node(self, spec):
         """
@@ -111,14 +160,17 @@ class Launcher:
         Named by its fully qualified name.
         """
         params_file = self.write_params(spec)
-        self._spawn(params_file.stem,
-                    [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
+        self._spawn(
+            params_file.stem,
+            [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file),
+            self._env_of([spec]),
+        )
 
     def write_params(self, spec):
         """Write the parameter file of node ``spec`` (``params/<fqn, dotted>.yaml``); its path."""
         params_dir = self.run_dir / 'params'
         params_dir.mkdir(parents=True, exist_ok=True)
-        params_file = params_dir / f"{spec.fqn.strip('/').replace('/', '.')}.yaml"
+        params_file = params_dir / f'{node_process_name(spec)}.yaml'
         params_file.write_text(spec.params_yaml())
         return params_file
 
@@ -134,7 +186,50 @@ class Launcher:
     @property
     def plant_name(self):
         """Return the name of the process the plant runs in."""
-        return 'composed' if self.composed else 'plant'
+        return self.process_of('/plant')
+
+    def process_of(self, fqn):
+        """Return the name of the process that holds the node ``fqn``."""
+        if not self.composed:
+            return fqn.strip('/').replace('/', '.')
+        for name, specs in container_names(container_plans(self.plan, self.containers)):
+            if any(spec.fqn == fqn for spec in specs):
+                return name
+        raise KeyError(fqn)
+
+    def sample_memory(self):
+        """
+        Read the peak resident memory and the proportional set size of each running process.
+
+        VmHWM, and Pss (shared pages divided among the processes that map them), for
+        :meth:`resident_mib` and :meth:`proportional_mib`.
+        """
+        for name, proc in self.processes.items():
+            if proc.poll() is not None:
+                continue
+            try:
+                peak_mib = _proc_kib(f'/proc/{proc.pid}/status', 'VmHWM') / 1024.0
+                pss_mib = _proc_kib(f'/proc/{proc.pid}/smaps_rollup', 'Pss') / 1024.0
+            except (OSError, KeyError, ValueError):
+                continue  # it exited meanwhile
+            self._peak_mib[name] = max(peak_mib, self._peak_mib.get(name, 0.0))
+            self._pss_mib[name] = max(pss_mib, self._pss_mib.get(name, 0.0))
+
+    def proportional_mib(self):
+        """
+        Return the largest proportional set size (MiB) :meth:`sample_memory` saw.
+
+        By process name.
+        """
+        return dict(self._pss_mib)
+
+    def resident_mib(self):
+        """
+        Return the largest peak resident memory (MiB) :meth:`sample_memory` saw.
+
+        By process name.
+        """
+        return dict(self._peak_mib)
 
     def log_tail(self, name, lines=15):
         """Return the last lines of a process's log."""
@@ -188,7 +283,8 @@ class Launcher:
         The recorder only once the others are gone, with RECORDER_STOP_TIMEOUT_S to finish its bag.
         """
         recorder = self.processes.get('recorder') if self.recorder is not None else None
-        _stop([proc for proc in self.processes.values() if proc is not recorder], STOP_TIMEOUT_S)
+        others = [proc for proc in self.processes.values() if proc is not recorder]
+        _stop(others, STOP_TIMEOUT_S + STOP_PER_PROCESS_S * len(others))
         if recorder is not None:
             _stop([recorder], RECORDER_STOP_TIMEOUT_S)
         for log in self._logs:
@@ -223,8 +319,6 @@ def processes_whose_command(matches):
     """
     Return the PIDs of the processes whose command line ``matches(args)``.
 
-    Return the PIDs of the processes whose command line ``matches(args)``.
-
     PIDs of the processes whose command line (a list of arguments) ``matches(args)`` (from /proc; a
     zombie's is empty).
     """
@@ -240,6 +334,15 @@ def processes_whose_command(matches):
         if matches(args):
             pids.append(int(entry))
     return pids
+
+
+def _proc_kib(path, field):
+    """Return a ``field: <n> kB`` line of a /proc file, in KiB."""
+    with open(path) as f:
+        for line in f:
+            if line.startswith(field + ':'):
+                return int(line.split()[1])
+    raise KeyError(field)
 
 
 def _signal_group(proc, signum):

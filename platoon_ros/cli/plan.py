@@ -49,6 +49,10 @@ EXECUTABLES = {
 
 #: How often the recorder of a run looks for new topics (s): the plant waits for it to subscribe.
 RECORDER_DISCOVERY_PERIOD_S = 0.1
+#: Executables that look at the whole ROS graph, not only at their own topics: the recorder finds
+#: every topic, the plant checks that the recorders subscribe to every topic. With a discovery
+#: server they are super clients (platoon_ros.cli.discovery).
+SUPER_CLIENTS = frozenset({'plant', 'recorder'})
 
 
 @dataclass
@@ -188,6 +192,52 @@ def replace_law(plan, scenario, k, law):
     spec.parameters.update(_law_parameters(scenario, law))
 
 
+def node_process_name(spec):
+    """
+    Return the name of the process of one node run on its own.
+
+    Its fully qualified name, dotted.
+    """
+    return spec.fqn.strip('/').replace('/', '.')
+
+
+def container_plans(plan, count):
+    """
+    Return the plan in ``count`` containers (lists of NodeSpecs, none empty).
+
+    The nodes of one namespace (vehicle_k with its relays; the plant in /) stay together, in plan
+    order, the namespaces split into runs of about equal node count: a vehicle and the relay that
+    feeds it in one process.
+
+    :raises ValueError: ``count`` below 1 or above the plan's namespaces.
+    """
+    units = {}
+    for spec in plan:
+        units.setdefault(spec.namespace, []).append(spec)
+    units = list(units.values())
+    if not 1 <= count <= len(units):
+        raise ValueError(
+            f'containers: expected 1..{len(units)} for a plan of {len(units)} namespaces, '
+            f'got {count}'
+        )
+    containers, filled, j = [[] for _ in range(count)], 0, 0
+    for i, unit in enumerate(units):
+        # A unit goes to the container whose share (1 / count of the nodes) it starts in,
+        # leaving at least one unit for every later container and skipping none.
+        share = max(int(filled * count / len(plan)), count - (len(units) - i))
+        j = min(share, j + 1) if i else 0
+        containers[j].extend(unit)
+        filled += len(unit)
+    return containers
+
+
+def container_names(containers):
+    """``(process name, specs)`` of each container: ``composed`` for one, else ``container_i``."""
+    if len(containers) == 1:
+        return [('composed', containers[0])]
+    return [(f'container_{i}', specs) for i, specs in enumerate(containers)]
+
+
 def recorder_spec(output_dir):
     """
     Return the recorder of a run.
@@ -234,6 +284,8 @@ def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
 
 def _settings_parameters(settings_instance, prefix='', keys=None):
     """
+    Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
+
     Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
 
     Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.

@@ -17,9 +17,18 @@ without nodes of other runs (it moves to another leased domain, or stops under R
 a node it did not start that publishes platoon topics while it runs stops it (exit status 2). A
 realtime run ends its summary with one ``health:`` line (``--strict``: exit 1 if it degraded). To
 restart a killed node of a realtime run: ``platoon rejoin RUN_DIR NODE``.
+
+Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
+process holding several nodes; ``--composed`` is one). By default a plan of more than
+:data:`PER_NODE_LIMIT` nodes runs in one container per core, a smaller one a process per node.
+Discovery (platoon_ros.cli.discovery): simple discovery connects at most 32 participants on one
+host, so a run with more (or ``--discovery server``) starts a Fast DDS discovery server of its own,
+and stops it with the run; the start line says which. The run prints its start-up (launch to
+period 0), the real-time factor from period 0 to the end and the resident memory of its processes.
 """
+import argparse
 from collections import Counter
-from contextlib import ExitStack
+from contextlib import contextmanager, ExitStack
 import os
 from pathlib import Path
 import re
@@ -27,13 +36,22 @@ import signal
 import sys
 import tempfile
 import time
+from typing import NamedTuple
 import uuid
 
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
+from platoon_ros.cli.discovery import (
+    choose,
+    clean_shared_memory,
+    CLIENT_VARIABLES,
+    Discovery,
+    DiscoveryServer,
+    server_port,
+)
 from platoon_ros.cli.external import External, EXTERNAL_TIMEOUT_S
 from platoon_ros.cli.launcher import Launcher, RunError
-from platoon_ros.cli.plan import node_plan, recorder_spec
+from platoon_ros.cli.plan import container_plans, node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
 from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
@@ -48,8 +66,15 @@ import yaml
 #: The plant's record of the run in the run directory (its ``output_path``: a bag,
 #: platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
-#: How long the graph may take to connect (s, wall).
+#: How long the graph may take to connect (s, wall), and how much longer for each process of the
+#: run: on 2 cores each process takes about a second of CPU to start (Python, rclpy, discovery).
 CONNECT_TIMEOUT_S = 60.0
+CONNECT_PER_PROCESS_S = 1.5
+#: How often a run reads its processes' peak resident memory (s, wall).
+MEMORY_SAMPLE_S = 2.0
+#: The largest plan (nodes) that runs a process per node by default; a larger one runs in one
+#: container per core.
+PER_NODE_LIMIT = 28
 #: How long ``platoon run`` listens on a new domain for nodes of other runs before the plant may
 #: start (s, wall), while its own nodes start (which takes longer): discovery takes milliseconds on
 #: a quiet machine, a second or more on a loaded one (the run's own check,
@@ -86,7 +111,36 @@ def add_parser(subparsers):
         help='lockstep: the plant owns /clock and waits for every control (deterministic, '
              'default); '
         'realtime: wall clock and timers')
-    p.add_argument('--composed', action='store_true', help='run every node in one process')
+    processes = p.add_mutually_exclusive_group()
+    processes.add_argument(
+        '--composed',
+        action='store_const',
+        dest='containers',
+        const=1,
+        help='run every node in one process (--containers 1)',
+    )
+    processes.add_argument(
+        '--containers',
+        type=_positive,
+        metavar='N',
+        help='run the nodes in N processes, each an executor holding several nodes',
+    )
+    processes.add_argument(
+        '--per-node',
+        action='store_const',
+        dest='containers',
+        const=0,
+        help=f'one process per node (the default up to {PER_NODE_LIMIT} nodes; '
+        'above, one container per core)',
+    )
+    p.add_argument(
+        '--discovery',
+        choices=('auto', 'simple', 'server'),
+        default='auto',
+        help='simple: Fast DDS simple discovery on loopback (at most 32 processes); server: a '
+        "discovery server of the run's own; auto (default): the server when the run has more "
+        'than 28 processes',
+    )
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
     p.add_argument('--run-dir', metavar='DIR',
@@ -118,6 +172,17 @@ def add_parser(subparsers):
     return p
 
 
+def _positive(text):
+    """Return an argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}')
+    return value
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
@@ -132,19 +197,22 @@ def run(args):
     if args.record and Path(args.record).exists():
         raise CliError(
             f'--record {args.record}: already exists; the recorder writes a new bag directory')
-    statuses = {}
+    statuses, timing = {}, {}
     external = None
     if args.external:
         external = External(dict.fromkeys(args.external), args.external_timeout)
-    result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed,
+    result, wall_s = run_graph(scenario, args.mode, run_dir, containers=args.containers,
                                record=args.record,
                                scenario_text=scenario_yaml(args.scenario, scenario),
                                timeout_s=args.timeout, statuses=statuses,
-                               foxglove_port=args.foxglove, external=external)
+                               foxglove_port=args.foxglove, external=external,
+                               discovery=args.discovery, timing=timing)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
+    report.update(timing)
     print(format_summary(report))
     print(f'wall time {wall_s:.1f} s, real-time factor {report["duration_s"] / wall_s:.2f}')
+    print(format_timing(report['duration_s'], timing))
     health = run_health(statuses, scenario.n_vehicles) if args.mode == 'realtime' else None
     if health is not None:
         report['health'] = health.as_dict()
@@ -180,6 +248,41 @@ def run(args):
     return 0
 
 
+def format_timing(duration_s, timing):
+    """
+    Return the stdout line of a run's start-up.
+
+    Real-time factor after it and resident memory.
+    """
+    run_s = timing['run_wall_s']
+    line = (
+        f'start-up {timing["startup_s"]:.1f} s (launch to period 0), then real-time factor '
+        f'{duration_s / run_s:.2f}'
+        if run_s > 0
+        else f'start-up {timing["startup_s"]:.1f} s'
+    )
+    rss = sorted(timing['resident_mib'].values())
+    if rss:
+        pss = sum(timing['proportional_mib'].values())
+        line += (
+            f'; resident memory of {len(rss)} processes: median {rss[len(rss) // 2]:.0f} MiB, '
+            f'max {rss[-1]:.0f} MiB (shared libraries counted in each; proportional set, total '
+            f'{pss / 1024:.2f} GiB)'
+        )
+    return line
+
+
+def default_containers(plan_size, cpus=None):
+    """
+    Return the processes of a plan of ``plan_size`` nodes by default.
+
+    0 (one per node) up to PER_NODE_LIMIT nodes, else one container per core.
+    """
+    return (
+        0 if plan_size <= PER_NODE_LIMIT else max(1, min(cpus or os.cpu_count() or 1, plan_size))
+    )
+
+
 def format_health(health):
     """Return the one stdout line of a realtime run's health (platoon_ros.core.health)."""
     if not health.degraded:
@@ -204,8 +307,9 @@ def format_health(health):
     return 'health: DEGRADED: ' + '; '.join(parts)
 
 
-def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='',
-              timeout_s=None, statuses=None, foxglove_port=None, external=None):
+def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_text='',
+              timeout_s=None, statuses=None, foxglove_port=None, external=None, discovery='auto',
+              timing=None):
     """
     Run ``scenario`` through the ROS graph on a ROS domain of its own.
 
@@ -222,7 +326,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     :param mode: ``lockstep`` or ``realtime``.
     :param run_dir: where the parameter files, logs and the plant's record (:data:`PLANT_OUTPUT`)
         go (created).
-    :param composed: every node in one process.
+    :param containers: 0: one process per node; N: the plan in N containers (1: composed); None:
+        :func:`default_containers`.
     :param record: a new bag directory to record the run into, or None.
     :param scenario_text: the scenario as YAML, published on /platoon/scenario for the run.
     :param timeout_s: give up after this long (s, wall); default from the duration.
@@ -232,6 +337,10 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     :param foxglove_port: serve the live graph over the Foxglove WebSocket protocol on this port of
         127.0.0.1 for as long as the run lasts (platoon_ros.nodes.foxglove_bridge); None: not.
     :param external: the run's external vehicles (platoon_ros.cli.external.External), or None.
+    :param discovery: ``auto``, ``simple`` or ``server`` (platoon_ros.cli.discovery.choose).
+    :param timing: a dict to fill with ``startup_s`` (launch to period 0), ``run_wall_s`` (period 0
+        to the end), ``resident_mib`` and ``proportional_mib`` (each process's peak resident memory
+        and proportional set size, MiB), ``processes`` and ``discovery``; None: not kept.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -241,30 +350,49 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
                      external=tuple(external.vehicles) if external else ())
     plan = external.prepare(plan, scenario) if external else plan
     run_id = uuid.uuid4().hex[:12]
-    for spec in plan:
-        spec.parameters['run_id'] = run_id
     recorder = recorder_spec(record) if record else None
     timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 +
                               10.0 * scenario.duration_s)
+    containers = default_containers(len(plan)) if containers is None else containers
+    if containers:
+        try:
+            processes = len(container_plans(plan, containers))
+        except ValueError as err:
+            raise CliError(f'--containers {containers}: {err}') from None
+    else:
+        processes = len(plan)
+    try:  # the run's processes, the recorder and the monitor
+        kind = choose(discovery, processes + (1 if record else 0) + 1)
+    except ValueError as err:
+        raise CliError(f'--{err}') from None
+    connect_timeout_s = CONNECT_TIMEOUT_S + CONNECT_PER_PROCESS_S * processes
+    for spec in plan:  # a node waits for its run as long as platoon run waits for the graph
+        spec.parameters.update(run_id=run_id, join_timeout_s=connect_timeout_s)
+    layout = Layout(containers, processes, connect_timeout_s)
     fixed = os.environ.get('ROS_DOMAIN_ID')
     with ExitStack() as leases:
         for _ in range(1 if fixed else DOMAIN_ATTEMPTS):
             domain_id = int(fixed) if fixed else leases.enter_context(
                 allocate_domain_id()).domain_id
-            monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
             try:
-                wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed,
-                                        timeout_s, foxglove_port, external)
+                with discovery_of(kind, domain_id, run_dir / 'logs') as how:
+                    monitor = RunMonitor(
+                        how.environment(ros_environment(domain_id), super_client=True), domain_id,
+                        scenario_text, run_id)
+                    monitor.discovery = how
+                    try:
+                        wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir,
+                                                layout, timeout_s, foxglove_port, external, timing)
+                    finally:
+                        if statuses is not None:
+                            statuses.update(monitor.statuses)
+                        monitor.close()
                 break
             except ForeignNodes as err:
                 found = (f'ROS domain {domain_id}: {_describe(err.foreign)}, not started by this '
                          'run')
             except RunError as err:
                 raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
-            finally:
-                if statuses is not None:
-                    statuses.update(monitor.statuses)
-                monitor.close()
             if fixed:
                 raise CliError(
                     f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
@@ -292,8 +420,61 @@ class ForeignNodes(Exception):
         self.foreign = foreign
 
 
-def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s,
-                   foxglove_port=None, external=None):
+class Layout(NamedTuple):
+    """
+    How a run's nodes are placed.
+
+    :param containers: 0: one process per node; N: the plan in N containers.
+    :param processes: how many processes the plan runs in.
+    :param connect_timeout_s: how long the graph may take to connect (s, wall).
+    """
+
+    containers: int
+    processes: int
+    connect_timeout_s: float
+
+
+@contextmanager
+def discovery_of(kind, domain_id, log_dir):
+    """
+    Yield the Discovery of a run on ``domain_id``; with ``kind`` ``server``, its server running.
+
+    The discovery server (platoon_ros.cli.discovery) listens on the domain's port from before the
+    monitor joins until after it has left, its output in ``<log_dir>/discovery_server.log``.
+    """
+    how = Discovery(kind, port=server_port(domain_id) if kind == 'server' else 0)
+    if kind != 'server':
+        yield how
+        return
+    print(f'shared memory: {clean_shared_memory()}', flush=True)
+    server = DiscoveryServer(how, ros_environment(domain_id),
+                             Path(log_dir) / 'discovery_server.log')
+    try:
+        server.start()
+    except (OSError, RuntimeError) as err:
+        raise CliError(str(err)) from None
+    try:
+        yield how
+    finally:
+        server.stop()
+
+
+@contextmanager
+def _ending(monitor):
+    """
+    End the run on /platoon/run on leaving the block, also on failure.
+
+    Inside the launcher's block, so that the nodes hear it and leave by themselves before they are
+    stopped.
+    """
+    try:
+        yield
+    finally:
+        monitor.end()
+
+
+def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, layout, timeout_s,
+                   foxglove_port=None, external=None, timing=None):
     """
     Run ``plan`` on ``monitor``'s domain; the wall time (s).
 
@@ -307,25 +488,45 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, t
     """
     plant_spec = plan[0]
     plant_spec.parameters['ready_nodes'] = [*plant_spec.parameters['ready_nodes'], monitor.fqn]
-    print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
-          f'ROS domain {monitor.domain_id}, run {monitor.run_id}, run dir {run_dir}')
-    env = ros_environment(monitor.domain_id)
+    containers = layout.containers
+    how = (f'{containers} container{"s" if containers > 1 else ""}' if containers
+           else 'a process per node')
+    env = monitor.discovery.environment(ros_environment(monitor.domain_id))
+    super_env = monitor.discovery.environment(env, super_client=True)
+    print(f'{scenario.name}: {len(plan)} nodes in {how}, {mode}, ROS domain {monitor.domain_id}, '
+          f'{monitor.discovery.describe()}, run {monitor.run_id}, run dir {run_dir}', flush=True)
     bridge = None if foxglove_port is None else monitor.serve_foxglove(foxglove_port)
     started = time.monotonic()
     try:
-        with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
+        with Launcher(plan, env, run_dir, containers=containers, recorder=recorder,
+                      super_env=super_env) as launcher, _ending(monitor):
             monitor.expect(plan + ([recorder] if recorder else []))
             if external:
                 started += external.join(plan, scenario, env, monitor, launcher)
-            plant = 'composed' if composed else 'plant'
-            monitor.probe(launcher, plan)
-            monitor.wait_for_start(launcher, plant)
+            plant = launcher.process_of(plan[0].fqn)
+            monitor.probe(launcher, plan, layout.connect_timeout_s)
+            monitor.wait_for_start(launcher, plant, layout.connect_timeout_s)
+            period0 = time.monotonic()
             # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes
             # on.
             tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
-                if mode == 'realtime' and not composed else []
-            step = external.watch(monitor, mode, launcher) if external else monitor.watch
+                if mode == 'realtime' and not containers else []
+            watch = external.watch(monitor, mode, launcher) if external else monitor.watch
+            launcher.sample_memory()
+            sampled = [time.monotonic()]
+
+            def step(duration_s):
+                watch(duration_s)
+                if time.monotonic() - sampled[0] >= MEMORY_SAMPLE_S:
+                    sampled[0] = time.monotonic()
+                    launcher.sample_memory()
+
             status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
+            if timing is not None:
+                timing.update(startup_s=period0 - started, run_wall_s=time.monotonic() - period0,
+                              processes=layout.processes, discovery=monitor.discovery.kind,
+                              resident_mib=launcher.resident_mib(),
+                              proportional_mib=launcher.proportional_mib())
             monitor.settle()
             monitor.end()
             if external:
@@ -367,6 +568,11 @@ class RunMonitor:
             for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
                       'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
         })
+        for name in CLIENT_VARIABLES:  # the discovery of this run's domain, none other
+            os.environ.pop(name, None)
+            if name in env:
+                os.environ[name] = env[name]
+        self.discovery = Discovery('simple')
         from diagnostic_msgs.msg import KeyValue
         from platoon_ros.nodes import interfaces as ifc
         import rclpy
@@ -391,6 +597,7 @@ class RunMonitor:
         self._allowed = Counter({self.fqn: 1})
         # fqn -> announcements of this run (a restarted node announces again)
         self._ready = Counter()
+        self._expected_ready = []
         self.node.create_subscription(KeyValue, ifc.READY, self._on_ready, ifc.READY_QOS)
         self.statuses = {}
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS,
@@ -433,11 +640,24 @@ class RunMonitor:
         self.executor.spin_until_future_complete(self._never, timeout_sec=duration_s)
 
     def expect(self, specs):
-        """Return the nodes this run starts (NodeSpecs): they may publish platoon topics."""
+        """
+        Take the nodes this run starts (NodeSpecs): they may publish platoon topics.
+
+        The plant's ``ready_nodes`` must say they are ready before the run starts.
+        """
         self._allowed.update(spec.fqn for spec in specs)
+        self._expected_ready = [
+            fqn for spec in specs for fqn in spec.parameters.get('ready_nodes', [])
+        ]
+
+    def not_ready(self):
+        """Return the nodes the plant waits for that have not said on /platoon/ready so."""
+        return [fqn for fqn in self._expected_ready if not self._ready[fqn]]
 
     def foreign_publishers(self):
         """
+        Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
+
         Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
 
         Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
@@ -471,6 +691,11 @@ class RunMonitor:
             return
         self._next_check_s = now + FOREIGN_CHECK_S
         foreign = self.foreign_publishers()
+        if not self._started:
+            # While the graph starts, a discovery server tells the monitor of endpoints seconds
+            # before their nodes' names arrive (ros_discovery_info; 40 processes and more on a
+            # loaded machine): a nameless publisher is a suspect once the run has started.
+            foreign = {fqn: topics for fqn, topics in foreign.items() if NAMELESS not in fqn}
         self._suspects = {fqn: self._suspects.get(fqn, now) for fqn in foreign}
         lasting = {
             fqn: topics
@@ -502,8 +727,9 @@ class RunMonitor:
 
         Listen for :data:`PROBE_S`, until each of them has said it is ready and until every
         publisher's node is named (the run's own nodes are nameless for a moment as they are
-        discovered; for at most NAMELESS_GRACE_S), then say that this monitor is ready (the plant
-        waits for it) unless a node the run did not start publishes platoon topics.
+        discovered; for at most NAMELESS_GRACE_S, the rest is :meth:`watch`'s), then say that this
+        monitor is ready (the plant waits for it) unless a node the run did not start publishes
+        platoon topics.
 
         :raises ForeignNodes: naming those nodes.
         :raises RunError: a node failed, or not every node was ready within ``timeout_s`` (s,
@@ -527,6 +753,9 @@ class RunMonitor:
                     f'the graph did not connect within {timeout_s:g} s: not ready: '
                     f'{", ".join(missing)}'
                 )
+        # A publisher still nameless (a discovery server can tell of endpoints long before their
+        # names, with many processes) is left to :meth:`watch`, once the run has started.
+        foreign = {fqn: topics for fqn, topics in foreign.items() if NAMELESS not in fqn}
         if foreign:
             raise ForeignNodes(foreign)
         self.node.create_publisher(self._key_value, self._ifc.READY, self._ifc.READY_QOS).publish(
@@ -541,9 +770,18 @@ class RunMonitor:
                 return
             launcher.check_alive()
             if time.monotonic() > deadline:
+                missing = self.not_ready()
+                waiting = (
+                    f'{len(missing)} of {len(self._expected_ready)} nodes have not said they are '
+                    f'ready (their endpoints are not all matched): {", ".join(missing[:10])}'
+                    f'{" ..." if len(missing) > 10 else ""}'
+                    if missing
+                    else 'every node said it is ready; the plant waits for its own endpoints'
+                )
                 raise RunError(
-                    f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'
-                    f'{launcher.log_tail(plant)}')
+                    f'the graph did not connect within {timeout_s:g} s: {waiting}; last lines of '
+                    f'{plant}:\n{launcher.log_tail(plant)}'
+                )
             self.watch()
 
     def end(self):
@@ -584,6 +822,8 @@ def scenario_yaml(name_or_path, scenario):
 
 def truth_result(scenario, truth, mode):
     """
+    Return the SimResult of a graph run's ground truth.
+
     Return the SimResult of a graph run's ground truth.
 
     Return the SimResult of a graph run's ground truth.

@@ -81,7 +81,7 @@ from platoon_ros.core.lane import schedule_from_flat
 from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
 from platoon_ros.core.timing import CLOCK_KEYS, Timing
 from platoon_ros.nodes import _cdr, interfaces
-from platoon_ros.nodes.membership import RunMembership
+from platoon_ros.nodes.membership import READY_POLL_S, RunMembership
 from platoon_ros.nodes.parameters import declare, ParameterError, read_settings
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
 import rclpy
@@ -171,7 +171,19 @@ class DelayRelay(Node):
             self.create_timer(self.stats_period_s, self._publish_diagnostics)
         self.get_logger().info(
             f'{self.link_name}: {self.mode}, {self.link_config}, seed {self.seed}')
-        self.membership.announce_ready()
+        self._ready_timer = self.create_timer(
+            READY_POLL_S, self._announce_when_matched, clock=rclpy.clock.Clock()
+        )
+
+    def _announce_when_matched(self) -> None:
+        """
+        Say that this relay is ready (platoon_ros.nodes.membership) once its inputs are matched.
+
+        The vehicle it feeds says so once it hears the relay's output.
+        """
+        if all(sub.get_publisher_count() for sub in self._inputs):
+            self._ready_timer.cancel()
+            self.membership.announce_ready()
 
     # --- parameters ------------------------------------------------------------------------------
 

@@ -7,9 +7,9 @@ latched for as long as it lives. Every node makes one :class:`RunMembership` in 
 ``__init__``; with a ``run_id`` the node
 
 - takes part in that run only: if /platoon/run announces another run and not its own, or does
-  not announce its own within :data:`JOIN_TIMEOUT_S`, it exits with :data:`REFUSED_STATUS` and
-  an error naming both runs (a node left over from an earlier run, restarted with the wrong
-  command, or started on the wrong ROS domain);
+  not announce its own within ``join_timeout_s`` (:data:`JOIN_TIMEOUT_S` by default), it exits
+  with :data:`REFUSED_STATUS` and an error naming both runs (a node left over from an earlier
+  run, restarted with the wrong command, or started on the wrong ROS domain);
 - leaves when its run ends: when /platoon/run says ``ended``, or when that topic's writer loses
   its liveliness (``platoon run`` killed; interfaces.RUN_LEASE_S), it exits with status 0, within
   2 s of the end. A vehicle restarted by hand (``platoon rejoin``) so never outlives its run.
@@ -25,6 +25,7 @@ Test hook: the environment variable ``PLATOON_TEST_READY_DELAY=<node fqn>=<secon
 that one node block for that long (as a slow start-up would: its subscriptions exist, its
 callbacks wait) just before it announces that it is ready (test/cli/test_run_membership.py).
 """
+
 import os
 import time
 
@@ -39,6 +40,9 @@ from rclpy.node import Node
 #: How long a node with a ``run_id`` waits to hear its run announced before it refuses to take part
 #: (s, wall): discovery on a loaded machine, with the announcement latched before the nodes start.
 JOIN_TIMEOUT_S = 20.0
+#: How often a node that waits for its endpoints to match before it says it is ready checks them
+#: (s, wall).
+READY_POLL_S = 0.05
 #: Exit status of a node that refuses to take part in a run that is not its own.
 REFUSED_STATUS = 4
 #: The test hook's environment variable (module docstring).
@@ -63,12 +67,21 @@ class RunMembership:
         self._ready: set[str] | None = None
         self._runs: dict[str, str] = {}
         self._left = False
+        self.join_timeout_s = declare(
+            node,
+            'join_timeout_s',
+            JOIN_TIMEOUT_S,
+            'how long the node waits to hear its run announced on /platoon/run '
+            'before it refuses to take part (s, wall); platoon run gives a large plan longer',
+            1.0,
+            3600.0,
+        )
         if not self.run_id:
             return
         node.create_subscription(
             KeyValue, ifc.RUN, self._on_run, ifc.RUN_QOS,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness))
-        self._join_timer = node.create_timer(JOIN_TIMEOUT_S, self._join_timed_out,
+        self._join_timer = node.create_timer(self.join_timeout_s, self._join_timed_out,
                                              clock=rclpy.clock.Clock())
 
     # --- following the run -----------------------------------------------------------------------
@@ -96,8 +109,11 @@ class RunMembership:
     def _join_timed_out(self) -> None:
         self._join_timer.cancel()
         if self.run_id not in self._runs:
-            self._leave(REFUSED_STATUS, f'run {self.run_id} was not announced on {ifc.RUN} within '
-                                        f'{JOIN_TIMEOUT_S:g} s: not taking part (is it over?)')
+            self._leave(
+                REFUSED_STATUS,
+                f'run {self.run_id} was not announced on {ifc.RUN} within '
+                f'{self.join_timeout_s:g} s: not taking part (is it over?)',
+            )
 
     def _leave(self, status: int, reason: str) -> None:
         if self._left:

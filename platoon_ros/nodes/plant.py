@@ -153,11 +153,13 @@ class PlantNode(Node):
         # controls that are not little-endian CDR
         self.rejected_encoding = _cdr.Rejections(self.get_logger())
         self.refused_controls = dict.fromkeys(CONTROL_FAULTS, 0)  # controls against the protocol
-        for k, s in enumerate(ns):
+        self._control_subs = [
             self.create_subscription(
                 AccelStamped, f'{s}/{ifc.CONTROL}',
                 self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
                 ifc.PERIODIC_QOS, raw=True)
+            for k, s in enumerate(ns)
+        ]
         self._truth_pub = self.create_publisher(JointState, ifc.GROUND_TRUTH, ifc.PERIODIC_QOS)
         self._start_pub = self.create_publisher(Clock, ifc.START_TIME, ifc.LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS,
@@ -307,16 +309,14 @@ class PlantNode(Node):
                     f'{f" and {len(waiting) - 5} more" if len(waiting) > 5 else ""} '
                     f'(/platoon/ready, /platoon/run)')
             return
-        readings = self._speed_pubs + self._gap_pubs + self._rate_pubs
-        ready = all(p.get_subscription_count() >= 1 + self.recorders for p in readings)
-        ready = ready and all(p.get_subscription_count() >= self.recorders
-                              for p in (self._truth_pub, self._start_pub, self._diag_pub))
-        ready = ready and self.count_subscribers(ifc.SCENARIO) >= self.recorders
-        ready = ready and (self.recorders == 0 or not self._topics_without_recorder())
-        if self._clock_pub is not None:
-            ready = ready and self._clock_pub.get_subscription_count(
-            ) >= self.clock_subscribers + self.recorders
-        if not ready:
+        unmatched = self._unmatched()
+        if unmatched:
+            if time.monotonic() - self._waiting_logged_s > READY_LOG_S:
+                self._waiting_logged_s = time.monotonic()
+                self.get_logger().info(
+                    f'not starting yet: endpoints not matched: {", ".join(unmatched[:5])}'
+                    f'{f" and {len(unmatched) - 5} more" if len(unmatched) > 5 else ""}'
+                )
             return
         self._ready_timer.cancel()
         if self.mode == 'lockstep':
@@ -332,8 +332,39 @@ class PlantNode(Node):
         if self.mode == 'realtime':
             self.create_timer(self.period_s, self._realtime_tick, clock=self._wall)
 
+    def _unmatched(self):
+        """
+        Say what the plant's endpoints still wait for before the run starts, one phrase each.
+
+        A vehicle's readings without their vehicle (and recorders), a control without its vehicle,
+        /clock without every relay, a topic without its recorders.
+        """
+        wanted = [
+            (p, 1 + self.recorders) for p in self._speed_pubs + self._gap_pubs + self._rate_pubs
+        ]
+        wanted += [(p, self.recorders) for p in (self._truth_pub, self._start_pub, self._diag_pub)]
+        if self._clock_pub is not None:
+            wanted.append((self._clock_pub, self.clock_subscribers + self.recorders))
+        missing = [
+            f'{p.topic_name} has {p.get_subscription_count()} of {count} subscribers'
+            for p, count in wanted
+            if p.get_subscription_count() < count
+        ]
+        missing += [
+            f'{sub.topic_name} has no publisher'
+            for sub in self._control_subs
+            if not sub.get_publisher_count()
+        ]
+        if self.count_subscribers(ifc.SCENARIO) < self.recorders:
+            missing.append(f'{ifc.SCENARIO} has fewer than {self.recorders} subscribers')
+        if self.recorders and not missing:
+            missing = [f'{topic} is not recorded yet' for topic in self._topics_without_recorder()]
+        return missing
+
     def _topics_without_recorder(self):
         """
+        Return the platoon topics that too few recorders subscribe to yet.
+
         Return the platoon topics that too few recorders subscribe to yet.
 
         Return the platoon topics that too few recorders subscribe to yet.
@@ -529,6 +560,8 @@ class PlantNode(Node):
 
     def _recorded_period(self):
         """
+        Return the newest period whose ground truth every recorder holds (-1: none yet).
+
         Return the newest period whose ground truth every recorder holds (-1: none yet).
 
         Return the newest period whose ground truth every recorder holds (-1: none yet).

@@ -2,10 +2,10 @@
 import importlib.util
 from pathlib import Path
 import sys
-from test.core.scenarios import SCENARIO_DIR
+from test.core.scenarios import SCENARIO_DIR, shipped
 import types
 
-from platoon_ros.cli.plan import node_plan, recorder_spec
+from platoon_ros.cli.plan import container_names, container_plans, node_plan, recorder_spec
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 import pytest
 import yaml
@@ -227,3 +227,22 @@ def test_a_replaced_law_takes_the_gains_of_the_scenarios_controller_section():
     assert vehicle['controller'] == 'ploeg' and vehicle['ploeg.kd'] == 0.7
     with pytest.raises(CliError, match="law 'path'"):
         replace_law(plan, scenario, 2, 'path')
+
+
+def test_containers_keep_each_namespace_together_in_plan_order_and_share_the_nodes():
+    plan = node_plan(shipped('paper_baseline', vehicles__count=20))
+    for count in (1, 2, 3, 7, 20):
+        containers = container_plans(plan, count)
+        assert len(containers) == count and all(containers)
+        assert [spec.fqn for c in containers for spec in c] == [spec.fqn for spec in plan]
+        homes = {spec.namespace: i for i, c in enumerate(containers) for spec in c}
+        assert all(homes[spec.namespace] == i for i, c in enumerate(containers) for spec in c)
+        sizes = [len(c) for c in containers]
+        assert max(sizes) - min(sizes) <= 3, sizes
+    assert [name for name, _ in container_names(container_plans(plan, 2))] == [
+        'container_0',
+        'container_1',
+    ]
+    assert [name for name, _ in container_names(container_plans(plan, 1))] == ['composed']
+    with pytest.raises(ValueError, match='containers: expected 1..21'):
+        container_plans(plan, 22)

@@ -129,13 +129,13 @@ def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group
     monkeypatch.setattr(run_cli, 'allocate_domain_id', lambda: next(leases, None) or real())
     monkeypatch.delenv('ROS_DOMAIN_ID', raising=False)
     scenario = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml').with_duration(0.5)
-    result, _ = run_cli.run_graph(scenario, 'lockstep', tmp_path / 'run', composed=True,
+    result, _ = run_cli.run_graph(scenario, 'lockstep', tmp_path / 'run', containers=1,
                                   scenario_text='name: test')
     assert len(result.t) > 1
     out, err = capsys.readouterr()
     assert f'warning: ROS domain {ros_domain}: node /vehicle_4/vehicle publishes' in err, err
     assert 'not started by this run; moving to another ROS domain' in err, err
-    domains = [int(d) for d in re.findall(r'ROS domain (\d+), run', out)]
+    domains = [int(d) for d in re.findall(r'in [^,]*, lockstep, ROS domain (\d+),', out)]
     assert domains[0] == ros_domain and len(domains) == 2 and domains[1] != ros_domain, out
 
 
