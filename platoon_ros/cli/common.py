@@ -12,7 +12,8 @@ class CliError(Exception):
 
 
 def scenario_dirs():
-    """Directories searched for scenario names: the source tree's, then the installed share's."""
+    """Directories searched for scenario names, and for the scenario a file ``extends`` when none
+    of that name is next to it: the source tree's, then the installed share's."""
     return [directory / 'scenarios' for directory in config_dirs()]
 
 
@@ -33,7 +34,7 @@ def resolve_scenario(name_or_path):
 
 def load(name_or_path, duration_s=None):
     """Load a scenario by name or path, with an optional duration override (s)."""
-    scenario = load_scenario(resolve_scenario(name_or_path))
+    scenario = load_scenario(resolve_scenario(name_or_path), scenario_dirs())
     if duration_s is not None:
         scenario = scenario.with_duration(duration_s)
     return scenario

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from platoon_ros.cli.common import CliError, resolve_scenario, write_json
+from platoon_ros.cli.common import CliError, resolve_scenario, scenario_dirs, write_json
 from platoon_ros.core.baselines import LAWS, spacing_error
 from platoon_ros.core.metrics import rms, signal_norms, string_gains
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
@@ -208,7 +208,7 @@ def run(args, runner=None):
     if args.record_every < 1:
         raise CliError(f'--record-every: expected an integer >= 1, got {args.record_every}')
     path = resolve_scenario(args.scenario)
-    raw = read_raw(path)
+    raw = read_raw(path, scenario_dirs())
     combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles, args.lag,
                                          args.duration)
     out = Path(args.out)

@@ -32,7 +32,8 @@ from pathlib import Path
 import yaml
 
 from platoon_ros.bag.reader import BagReader
-from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
+from platoon_ros.cli.common import (CliError, format_summary, load, resolve_scenario, scenario_dirs,
+                                    write_json)
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
@@ -377,7 +378,7 @@ class RunMonitor:
 
 def scenario_yaml(name_or_path, scenario):
     """The scenario as one YAML document: ``extends`` resolved, the duration override applied."""
-    raw = read_raw(resolve_scenario(name_or_path))
+    raw = read_raw(resolve_scenario(name_or_path), scenario_dirs())
     raw.pop('extends', None)
     raw['duration_s'] = scenario.duration_s
     return yaml.safe_dump(raw, sort_keys=False)

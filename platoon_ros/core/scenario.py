@@ -16,8 +16,9 @@ A scenario file (config/scenarios/*.yaml) holds::
                (platoon_ros.core.lane); ``vehicles.outside`` lists the vehicles outside the lane at t = 0
     manoeuvres: name -> a leader mapping (alternative leader inputs, ``platoon compare --leader``)
 
-``extends: other_name`` starts from another scenario of the same directory and overrides the keys
-given (mappings merge, everything else is replaced). Per-vehicle values (gamma, drag, speeds: n + 1,
+``extends: other_name`` starts from another scenario and overrides the keys given (mappings merge,
+everything else is replaced): ``other_name.yaml`` next to the file if there is one, else in the
+library directories the caller names (the package's config/scenarios for the ``platoon`` command). Per-vehicle values (gamma, drag, speeds: n + 1,
 leader first; gaps and beta: one per follower) take a number for all or a list. ``initial_gap_m:
 equilibrium`` starts every follower at its law's desired gap: the potential's minimum (as a
 regulated gap, see :mod:`platoon_ros.core.measurements`) for the paper's law,
@@ -264,11 +265,20 @@ def _merge(base, override):
     return merged
 
 
-def read_raw(path, _seen=()):
-    """Read a scenario file and resolve ``extends`` (relative to the file's directory)."""
+def read_raw(path, library=(), _seen=()):
+    """Read a scenario file and resolve ``extends``.
+
+    The name given to ``extends`` is looked up as ``<name>.yaml`` next to the file first, then in
+    each directory of ``library`` in order (the package's scenarios: a user's file outside
+    config/scenarios can extend a shipped one).
+
+    :param library: directories searched after the file's own for the scenario it extends.
+    :raises ScenarioError: for a missing or invalid file, a cycle, or an ``extends`` name found
+        in none of those places (naming each).
+    """
     path = Path(path)
     source = path.name
-    if path in _seen:
+    if path.resolve() in _seen:
         raise ScenarioError(source, 'extends', f'cycle through {[p.name for p in _seen]}')
     try:
         raw = yaml.safe_load(path.read_text())
@@ -281,18 +291,26 @@ def read_raw(path, _seen=()):
     base_name = raw.get('extends')
     if base_name is None:
         return raw
-    if not isinstance(base_name, str):
+    if not isinstance(base_name, str) or not base_name or '/' in base_name:
         raise ScenarioError(source, 'extends', f'expected a scenario name, got {base_name!r}')
-    base = read_raw(path.parent / f'{base_name}.yaml', _seen + (path,))
+    candidates = list(dict.fromkeys(Path(d) / f'{base_name}.yaml' for d in (path.parent, *library)))
+    found = next((c for c in candidates if c.is_file()), None)
+    if found is None:
+        raise ScenarioError(source, 'extends', f'no scenario {base_name!r}: looked for '
+                            f'{" and ".join(str(c) for c in candidates)}')
+    base = read_raw(found, library, _seen + (path.resolve(),))
     base.pop('extends', None)
     override = {k: v for k, v in raw.items() if k != 'extends'}
     return _merge(base, override)
 
 
-def load_scenario(path):
-    """Load and validate a scenario file. Raises :class:`ScenarioError`."""
+def load_scenario(path, library=()):
+    """Load and validate a scenario file (``library``: as for :func:`read_raw`).
+
+    :raises ScenarioError: naming the file and the field.
+    """
     path = Path(path)
-    return scenario_from_dict(read_raw(path), source=path.name)
+    return scenario_from_dict(read_raw(path, library), source=path.name)
 
 
 def scenario_from_dict(raw, source='<scenario>'):

@@ -24,6 +24,20 @@ def test_sim_writes_summary_json_and_plots(tmp_path, capsys):
     assert 'min gap (m)' in capsys.readouterr().out
 
 
+def test_a_users_file_outside_config_extends_a_shipped_scenario(tmp_path, capsys):
+    mine = tmp_path / 'mine.yaml'
+    mine.write_text('extends: paper_delay\nname: mine\nduration_s: 0.5\n')
+    out = tmp_path / 'summary.json'
+    assert main(['sim', str(mine), '--json', str(out)]) == 0
+    summary = json.loads(out.read_text())
+    assert summary['scenario'] == 'mine' and summary['theta_s'] == 0.2 and summary['duration_s'] == 0.5
+    mine.write_text('extends: paper_dleay\nname: mine\n')
+    assert main(['sim', str(mine)]) == 2
+    error = capsys.readouterr().err
+    assert f"extends: no scenario 'paper_dleay': looked for {tmp_path / 'paper_dleay.yaml'} and " in error
+    assert 'config/scenarios/paper_dleay.yaml' in error
+
+
 def test_sim_continuous_mode(tmp_path):
     out = tmp_path / 's.json'
     assert main(['sim', 'paper_baseline', '--mode', 'continuous', '--duration', '2', '--json', str(out)]) == 0

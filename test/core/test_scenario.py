@@ -182,6 +182,27 @@ def test_initial_regulated_gap_must_be_positive():
     assert err.value.field == 'vehicles.initial_gap_m'
 
 
+def test_extends_looks_next_to_the_file_first_then_in_the_library(tmp_path):
+    own, library = tmp_path / 'own', tmp_path / 'library'
+    own.mkdir()
+    library.mkdir()
+    (library / 'base.yaml').write_text((SCENARIO_DIR / 'paper_baseline.yaml').read_text())
+    (own / 'mine.yaml').write_text(yaml.safe_dump({'extends': 'base', 'name': 'mine'}))
+    assert load_scenario(own / 'mine.yaml', [library]).gains.beta[0] == 100.0
+    local = read_raw(SCENARIO_DIR / 'paper_baseline.yaml')
+    local['follower']['beta'] = 150.0
+    (own / 'base.yaml').write_text(yaml.safe_dump(local))
+    assert load_scenario(own / 'mine.yaml', [library]).gains.beta[0] == 150.0, 'the file next to it wins'
+
+
+def test_extends_of_a_name_found_nowhere_names_both_places(tmp_path):
+    (tmp_path / 'mine.yaml').write_text(yaml.safe_dump({'extends': 'nowhere', 'name': 'mine'}))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(tmp_path / 'mine.yaml', [SCENARIO_DIR])
+    assert err.value.field == 'extends'
+    assert str(tmp_path / 'nowhere.yaml') in str(err.value) and str(SCENARIO_DIR / 'nowhere.yaml') in str(err.value)
+
+
 def test_extends_and_file_errors(tmp_path):
     (tmp_path / 'base.yaml').write_text((SCENARIO_DIR / 'paper_baseline.yaml').read_text())
     (tmp_path / 'child.yaml').write_text(yaml.safe_dump({'extends': 'base', 'name': 'child',
