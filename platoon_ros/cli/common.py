@@ -1,14 +1,26 @@
 """Shared pieces of the ``platoon`` subcommands: scenario lookup, JSON output, summary printing."""
+import argparse
 import json
 import math
 from pathlib import Path
 
 from platoon_ros.cli.ros_env import config_dirs
 from platoon_ros.core.scenario import load_scenario
+from platoon_ros.help_text import plain
 
 
 class CliError(Exception):
     """A bad command line or input file: printed as one line, exit code 2, no traceback."""
+
+
+def add_subcommand(subparsers, name, summary, doc):
+    """Add the ``platoon`` subcommand ``name``: ``summary`` in the command list, ``doc`` (its
+    module docstring) as its ``--help`` description in plain words, paragraphs kept; its own usage
+    on every error of its command line (platoon_ros.cli.main)."""
+    parser = subparsers.add_parser(name, help=summary, description=plain(doc),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.set_defaults(parser=parser)
+    return parser
 
 
 def scenario_dirs():

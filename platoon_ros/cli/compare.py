@@ -1,20 +1,19 @@
 """``platoon compare SCENARIO``: every controller x delay combination of a scenario, one table.
 
-Each combination is the scenario with ``controller.law`` and ``theta_s`` replaced (and optionally
-the leader manoeuvre, the number of vehicles, the actuation lag and the duration), validated like
-any scenario, run by a *runner* ``runner(scenario) -> SimResult`` and summarised by
-:func:`combination_metrics`. The runner is the offline sampled-data simulator by default; with
-``--ros`` each combination goes through the ROS graph (``platoon run``'s machinery, lockstep, every
-node in one process: the same node classes and arithmetic as one process per node, only faster),
-its result the plant's ground truth. Each row names its runner. The table goes to stdout and, with
-the JSON and the plots, to ``--out`` (with ``--ros`` also each run's directory, ``runs/``).
+Each combination is the scenario with its control law (``--controllers``) and delay theta_s
+(``--delays``) replaced, and optionally the leader manoeuvre, the number of vehicles, the actuation
+lag and the duration. Each runs offline by default; with ``--ros`` through the ROS graph (lockstep,
+every node in one process). The table (collision, smallest gap, spacing errors, string gains,
+control effort, saturation; each row names how it ran) goes to stdout and, with the JSON and the
+plots, to ``--out`` (with ``--ros`` also each run's directory, ``runs/``).
 """
 import math
 from pathlib import Path
 
 import numpy as np
 
-from platoon_ros.cli.common import CliError, resolve_scenario, scenario_dirs, write_json
+from platoon_ros.cli.common import (add_subcommand, CliError, resolve_scenario, scenario_dirs,
+                                    write_json)
 from platoon_ros.core.baselines import LAWS, spacing_error
 from platoon_ros.core.metrics import rms, signal_norms, string_gains
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
@@ -27,8 +26,8 @@ ERROR_FLOOR_M = 1e-6
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('compare', help='compare the controllers on one scenario (offline or --ros)',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'compare',
+                       'compare the controllers on one scenario (offline or --ros)', __doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--controllers', default='paper,ploeg,path,acc', metavar='LAWS',
                    help=f'comma-separated laws, of {",".join(LAWS)} (default: all)')

@@ -1,6 +1,9 @@
-"""``platoon``: the project's command: simulate offline, compare controllers, run through the ROS graph,
-restart a node of a running run, tune, record bags, play them back, replay a recorded controller,
-report on a recorded run."""
+"""``platoon``: the project's command.
+
+Simulate offline, compare controllers, run through the ROS graph, restart a node of a running run,
+tune, record bags, play them back, replay a recorded controller, report on a recorded run.
+``platoon COMMAND --help`` tells more about each command.
+"""
 import argparse
 import sys
 
@@ -8,12 +11,15 @@ from platoon_ros.bag.errors import BagError
 from platoon_ros.cli import compare, play, record, rejoin, replay, report, run, sim, tune
 from platoon_ros.cli.common import CliError
 from platoon_ros.core.scenario import ScenarioError
+from platoon_ros.help_text import plain
 
 SUBCOMMANDS = (sim, compare, run, rejoin, tune, record, play, replay, report)
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog='platoon', description=__doc__)
+    """The ``platoon`` argument parser, one subparser per command."""
+    parser = argparse.ArgumentParser(prog='platoon', description=plain(__doc__),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     subparsers = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     for module in SUBCOMMANDS:
         module.add_parser(subparsers)
@@ -22,7 +28,9 @@ def build_parser():
 
 def main(argv=None):
     """Entry point: returns the exit code (0 ok, 1 run failed, 2 bad input)."""
-    args = build_parser().parse_args(argv)
+    args, unknown = build_parser().parse_known_args(argv)
+    if unknown:  # the command's own usage, not platoon's
+        args.parser.error(f'unrecognized arguments: {" ".join(unknown)}')
     try:
         return args.run(args)
     except (CliError, ScenarioError, BagError) as err:

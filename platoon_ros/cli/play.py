@@ -12,15 +12,14 @@ import rclpy
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.player import Player
 from platoon_ros.bag.reader import BagReader
-from platoon_ros.cli.common import CliError
+from platoon_ros.cli.common import add_subcommand, CliError
 
 DEFAULT_CLOCK_HZ = 100.0
 
 
 def add_parser(subparsers):
     """Add the ``play`` subcommand to a ``platoon`` argparse subparsers object."""
-    p = subparsers.add_parser('play', help='replay a recorded bag onto the ROS graph',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'play', 'replay a recorded bag onto the ROS graph', __doc__)
     p.add_argument('bag', help='bag directory (metadata.yaml + .mcap files) or one .mcap file')
     p.add_argument('--rate', type=float, default=1.0, metavar='R',
                    help='playback speed factor (default 1)')

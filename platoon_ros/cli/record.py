@@ -1,13 +1,15 @@
 """``platoon record``: record the ROS graph into a bag (rosbag2 Jazzy layout, MCAP) until Ctrl-C.
 
-Runs the recorder node (platoon_ros.nodes.recorder) in this process on the domain of
-ROS_DOMAIN_ID (``platoon run`` prints the domain it leased). Without ``--topics`` or ``--regex``
-it records every platoon topic (``/vehicle_<k>/...``, ``/plant/...``, ``/platoon/...``), /clock and
-/diagnostics. Ctrl-C or SIGTERM finishes the bag (MCAP summaries, ``metadata.yaml``); a SIGKILL
-loses at most the last half second.
+Records on the domain of ROS_DOMAIN_ID (``platoon run`` prints the domain it leased). Without
+``--topics`` or ``--regex`` it records every platoon topic (``/vehicle_<k>/...``, ``/plant/...``,
+``/platoon/...``), /clock and /diagnostics. Log times are receive times; ``--use-sim-time`` makes
+them the time of the last /clock message received, as rosbag2's ``--use-sim-time`` does. On a
+terminal it shows how many messages it has recorded on stderr (``--quiet``: none). Ctrl-C or
+SIGTERM finishes the bag (MCAP summaries, ``metadata.yaml``); a SIGKILL loses at most the last
+half second.
 
 ``platoon run --record DIR`` records a run from its first period to its end instead, and checks
-the bag against the run (:func:`missing_messages`).
+the bag against the run.
 """
 import rclpy
 from rclpy.parameter import Parameter
@@ -15,7 +17,7 @@ from rclpy.parameter import Parameter
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import COMPRESSIONS
-from platoon_ros.cli.common import CliError
+from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.cli.recorded import recorded_scenario, start_time_ns
 from platoon_ros.core.scenario import ScenarioError
 from platoon_ros.nodes import _cdr
@@ -26,8 +28,7 @@ from platoon_ros.nodes.spin import spin
 
 def add_parser(subparsers):
     """Add the ``record`` subcommand to a ``platoon`` argparse subparsers object."""
-    p = subparsers.add_parser('record', help='record the ROS graph into a bag until Ctrl-C',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'record', 'record the ROS graph into a bag until Ctrl-C', __doc__)
     p.add_argument('--output', '-o', metavar='DIR',
                    help='bag directory to create (default rosbag2_<date-time>)')
     p.add_argument('--topics', nargs='+', metavar='TOPIC', default=[],

@@ -1,10 +1,10 @@
-"""``platoon rejoin RUN_DIR NODE``: restart a node of a running realtime ``platoon run`` (README, Faults).
+"""``platoon rejoin RUN_DIR NODE``: restart a node of a running realtime ``platoon run``.
 
-Runs the node in the foreground with the command line and ROS domain ``platoon run`` started it with
-(RUN_DIR/commands.json, written by the launcher), so with the same parameters and the same run id:
-the node joins the running platoon at the current period, and leaves by itself within 2 s of the
-run's end (platoon_ros.nodes.membership). Ctrl-C stops it. NODE is the node's process name in
-RUN_DIR/logs (``vehicle_3.vehicle``) or its fully qualified name (``/vehicle_3/vehicle``).
+Runs the node in the foreground with the command line and ROS domain ``platoon run`` started it
+with (RUN_DIR/commands.json), so with the same parameters and the same run id: the node joins the
+running platoon at the current period, and leaves by itself within 2 s of the run's end. Ctrl-C
+stops it. NODE is the node's process name in RUN_DIR/logs (``vehicle_3.vehicle``) or its fully
+qualified name (``/vehicle_3/vehicle``). README.md, "Faults", shows an example.
 """
 import json
 import os
@@ -12,14 +12,14 @@ from pathlib import Path
 
 import yaml
 
-from platoon_ros.cli.common import CliError
+from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.cli.launcher import COMMANDS_FILE, processes_whose_command
 from platoon_ros.cli.ros_env import ros_environment
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('rejoin', help='restart a node of a running realtime platoon run',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'rejoin', 'restart a node of a running realtime platoon run',
+                       __doc__)
     p.add_argument('run_dir', metavar='RUN_DIR',
                    help="the run's directory (platoon run --run-dir, or the one it printed)")
     p.add_argument('node', metavar='NODE', help='the node: vehicle_3.vehicle or /vehicle_3/vehicle')

@@ -1,29 +1,19 @@
-"""``platoon replay BAG --vehicle K``: feed the real vehicle node the inputs it received in a recorded
-run and compare the controls it computes with the recorded ones.
+"""``platoon replay BAG --vehicle K``: run a recorded vehicle's controller again and check it.
 
-The vehicle node runs as a child process (``python -m platoon_ros.nodes.vehicle``) with the
-parameters the recorded run gave it, rebuilt from the scenario on /platoon/scenario with the run's
-node plan (platoon_ros.cli.plan.node_plan), ``--param NAME=VALUE`` overriding any of them, in
-lockstep mode, on a ROS domain leased for the replay, without the plant. This process republishes,
-on the recorded topic names, with the recorded QoS and as the recorded bytes, in recorded order:
-/plant/start_time, the predecessor's latched model (/vehicle_<K-1>/model) and vehicle K's gap,
-gap_rate, speed and predecessor_control. Flow control: once every input of the node's next period
-has been sent, it sends nothing used more than :data:`WINDOW_PERIODS` periods later until the node
-has published that period's control, and it gives up when the node publishes nothing for
-:data:`STALL_TIMEOUT_S` although it has all it needs. (The recorded order across topics is the
-recorder's processing order: a backlog of one topic can come tens of periods after another's, so
-the window counts only once the node can make progress, and never deadlocks.)
+Starts the real vehicle node of vehicle K (0 = the leader) with the parameters the recorded run
+gave it, rebuilt from the scenario recorded in the bag (``--param NAME=VALUE`` changes one, e.g. to
+try another gain), feeds it the inputs it received in the run (its readings, its predecessor's
+controls, the start time, its predecessor's model) as they were recorded, and compares each control
+it computes with the recorded one. The replay runs on a ROS domain of its own, without the plant or
+the other vehicles; it takes a few seconds.
 
-Each control the node publishes on /vehicle_<K>/control is matched by stamp with the recorded one;
-the largest difference decides: exit status 0 within ``--tolerance`` (default 1e-9 m/s^2), 1
-beyond it or when periods are missing: fewer controls compared than the vehicle computed in the run
-(every period it drove in the lane, of the plant's final ``periods`` on /diagnostics or, without
-it, of the scenario's duration), 2 for bad input (no bag, a bag without the needed topics, a bad
-vehicle index or parameter). A truncated bag is replayed as far as it was recovered, and fails.
+Exit status: 0 if every control is within ``--tolerance`` of the recorded one; 1 if one differs by
+more, or if the bag lacks periods the vehicle computed in the run (a truncated bag is replayed as far
+as it goes, and fails); 2 for bad input (no bag, a bag without the topics needed, a bad vehicle
+index or parameter).
 
-A lockstep recording replays exactly (the node computes each period from stamped inputs only). A
-realtime recording replays exactly where the vehicle had its predecessor's control in time; where
-it held the last one, the replay (lockstep, with the control that did arrive) differs.
+A lockstep recording replays exactly. A realtime recording replays exactly where the vehicle had
+its predecessor's control in time; where it held the last one, the replay differs.
 """
 import os
 import signal
@@ -38,7 +28,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import decode, message_class
-from platoon_ros.cli.common import CliError
+from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan
 from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_scenario, require_topics,
@@ -65,8 +55,9 @@ _PROCESS_WIDE_VARIABLES = ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_D
 
 def add_parser(subparsers):
     """Add the ``replay`` subcommand to a ``platoon`` argparse subparsers object."""
-    p = subparsers.add_parser('replay', help="replay a vehicle's recorded inputs into the real node, compare "
-                                             'its controls', description=__doc__)
+    p = add_subcommand(subparsers, 'replay',
+                       "replay a vehicle's recorded inputs into the real node, compare its controls",
+                       __doc__)
     p.add_argument('bag', help='bag of a recorded run (platoon run --record)')
     p.add_argument('--vehicle', type=int, required=True, metavar='K', help='vehicle index, 0 = leader')
     p.add_argument('--tolerance', type=float, default=DEFAULT_TOLERANCE_MPS2, metavar='U',
@@ -214,6 +205,21 @@ def _feed(bag, k, t0_ns, period_ns, delay_periods):
 
 class VehicleReplay:
     """The vehicle node under replay (a child process) and the node that feeds it, on one ROS domain.
+
+    The vehicle node runs as ``python -m platoon_ros.nodes.vehicle`` with the parameters of the
+    run's node plan (platoon_ros.cli.plan.node_plan), in lockstep mode. This process republishes, on
+    the recorded topic names, with the recorded QoS and as the recorded bytes, in recorded order:
+    /plant/start_time, the predecessor's latched model (/vehicle_<K-1>/model) and vehicle K's gap,
+    gap_rate, speed and predecessor_control. Flow control: once every input of the node's next
+    period has been sent, it sends nothing used more than :data:`WINDOW_PERIODS` periods later
+    until the node has published that period's control, and it gives up when the node publishes
+    nothing for :data:`STALL_TIMEOUT_S` although it has all it needs. (The recorded order across
+    topics is the recorder's processing order: a backlog of one topic can come tens of periods
+    after another's, so the window counts only once the node can make progress, and never
+    deadlocks.) Each control the node publishes on /vehicle_<K>/control is matched by stamp with
+    the recorded one; fewer controls compared than the vehicle computed in the run (every period
+    it drove in the lane, of the plant's final ``periods`` on /diagnostics or, without it, of the
+    scenario's duration) fail the replay.
 
     A context manager: on exit the feeding node is destroyed and the child stopped (SIGINT, then
     SIGKILL), also on Ctrl-C and on failure. :attr:`controls` maps each control's stamp (ns) to

@@ -1,23 +1,15 @@
 """``platoon report BAG``: the metrics of a recorded run, from its bag alone.
 
-From the scenario on /platoon/scenario, the ground truth on /plant/ground_truth (positions, speeds
-and commanded controls every period), every vehicle's control and predecessor control, and
-/diagnostics:
+From the scenario, the ground truth, every vehicle's control and predecessor control, and the
+/diagnostics recorded in the bag:
 
-- the summary of ``platoon sim`` (platoon_ros.core.metrics.summary of
-  platoon_ros.core.simulator.result_from_truth, the function ``platoon sim`` and ``platoon run``
-  use: the same keys from the same quantities, the recorded y, v and commanded u of every period
-  (read by platoon_ros.cli.recorded.ground_truth, as ``platoon run`` reads the plant's record),
-  each follower paired with its lane predecessor; a lockstep run's bag gives the numbers of
-  ``platoon sim``);
-- per follower (platoon_ros.core.metrics.follower_metrics): spacing error (regulated gap minus the
-  equilibrium gap) RMS and max, relative speed and local control RMS and max, the L2 and peak norms
-  of the spacing error, the string-stability gains against the predecessor and the head-to-tail
-  ratio, Lyapunov-bound violations;
+- the summary of ``platoon sim``, computed the same way (a lockstep run's bag gives the numbers
+  of ``platoon sim``);
+- per follower: spacing error (regulated gap minus the equilibrium gap) RMS and max, relative
+  speed and local control RMS and max, the string-stability gains against the predecessor and the
+  head-to-tail ratio, Lyapunov-bound violations;
 - per link (the relay into follower k): the relay's counts (received, delivered, dropped, late,
-  held, per fault) and achieved delays as of its last /diagnostics status (platoon_ros.core.delay.
-  parse_link_status), and the predecessor controls that arrived against those its lane
-  predecessors sent;
+  held) and achieved delays, and how many of the controls its predecessors sent arrived;
 - message counts per topic.
 
 ``--json FILE`` writes all of it (the summary keys at the top level, as ``platoon sim --json``);
@@ -30,7 +22,7 @@ import sys
 
 import numpy as np
 
-from platoon_ros.cli.common import CliError, format_summary, write_json
+from platoon_ros.cli.common import add_subcommand, CliError, format_summary, write_json
 from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag, recorded_scenario,
                                       require_topics, start_time_ns)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
@@ -43,8 +35,8 @@ from platoon_ros.nodes import interfaces as ifc
 
 def add_parser(subparsers):
     """Add the ``report`` subcommand to a ``platoon`` argparse subparsers object."""
-    p = subparsers.add_parser('report', help='metrics, plots and an HTML page of a recorded run',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'report', 'metrics, plots and an HTML page of a recorded run',
+                       __doc__)
     p.add_argument('bag', help='bag of a recorded run (platoon run --record)')
     p.add_argument('--json', metavar='FILE', help='write the report as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots and index.html into DIR')

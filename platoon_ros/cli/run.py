@@ -1,22 +1,23 @@
 """``platoon run SCENARIO``: the scenario through the full ROS graph, one OS process per node.
 
-Builds the node plan (platoon_ros.cli.plan), starts it over real DDS on loopback on a ROS domain of
-its own, waits until the graph is connected (the plant has announced its start), waits for the plant
-to end the run, stops every process (also on Ctrl-C and on failure) and prints the summary of
-``platoon sim``: the same keys computed by the same function (platoon_ros.core.simulator.
-result_from_truth) from the plant's ground truth (y, v and the commanded u of every period, as the
-plant published them on /plant/ground_truth and wrote them to RUN_DIR/ground_truth, a bag read as
-``platoon report`` reads one), each follower paired with its lane predecessor; a lockstep run gives
-the numbers of ``platoon sim``.
-``--record DIR`` adds a recorder, started first and stopped last: the plant waits for it, so the
-bag holds the run from period 0 to its end.
+Starts the graph over real DDS on loopback on a ROS domain of its own, waits until it is connected,
+waits for the plant to end the run, stops every process (also on Ctrl-C and on failure) and prints
+the summary of ``platoon sim``, computed the same way from the plant's ground truth: a lockstep run
+gives the numbers of ``platoon sim``. On a terminal it shows its progress on stderr (``--quiet``:
+none).
 
-Each run has a run id, given to every node (platoon_ros.nodes.membership): a node of another run
-refuses to take part, and every node leaves within 2 s of the run's end. The run's domain is one
-without nodes of other runs (it moves to another leased domain, or stops under ROS_DOMAIN_ID), and
-a node it did not start that publishes platoon topics while it runs stops it (exit status 2). A
-realtime run ends its summary with one ``health:`` line (``--strict``: exit 1 if it degraded). To
-restart a killed node of a realtime run: ``platoon rejoin RUN_DIR NODE``.
+The run's files (parameter files, node logs, the plant's record ``ground_truth``) go into a
+temporary run directory, removed at the end; ``--run-dir DIR`` puts them into DIR and keeps them,
+``--keep`` keeps the temporary one. A run that fails keeps its run directory and says where it is.
+``--record DIR`` records the run into a new bag DIR, from period 0 to its end (in lockstep with sim
+time as log time).
+
+Each run has a run id, given to every node: a node of another run refuses to take part, and every
+node leaves within 2 s of the run's end. The run's domain is one without nodes of other runs (it
+moves to another leased domain, or stops under ROS_DOMAIN_ID), and a node it did not start that
+publishes platoon topics while it runs stops it (exit status 2). A realtime run ends its summary
+with one ``health:`` line (``--strict``: exit 1 if it degraded). To restart a killed node of a
+realtime run: ``platoon rejoin RUN_DIR NODE``.
 """
 import os
 import re
@@ -32,8 +33,8 @@ from pathlib import Path
 import yaml
 
 from platoon_ros.bag.reader import BagReader
-from platoon_ros.cli.common import (CliError, format_summary, load, resolve_scenario, scenario_dirs,
-                                    write_json)
+from platoon_ros.cli.common import (add_subcommand, CliError, format_summary, load,
+                                    resolve_scenario, scenario_dirs, write_json)
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan, recorder_spec
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
@@ -64,8 +65,8 @@ END_ACK_TIMEOUT_S = 1.0
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('run', help='run a scenario through the ROS graph (one process per node)',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'run',
+                       'run a scenario through the ROS graph (one process per node)', __doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
     p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',

@@ -1,14 +1,12 @@
 """``platoon sim SCENARIO``: the whole string in one process (the offline simulator).
 
-Prints the run's summary (platoon_ros.core.metrics.summary): collision, smallest physical and
-regulated gap, final gaps, regulated gaps, relative speeds and speeds, the largest relative speed,
-the saturated vehicles. Every key is computed from the run's ground truth (y, v and the commanded u
-of every period) by platoon_ros.core.simulator.result_from_truth, each follower paired with its lane
-predecessor: the function ``platoon run`` and ``platoon report`` use, so a lockstep graph run and
-its bag give the same numbers. The regulated gap is ``y_p(t - theta) - y_k(t)`` of the true
-positions (with delay compensation), not the law's noisy readings.
+Prints the run's summary: collision, smallest physical and regulated gap, final gaps, regulated
+gaps, relative speeds and speeds, the largest relative speed, the saturated vehicles. ``platoon
+run`` and ``platoon report`` compute the same summary by the same function from the ground truth
+of their runs, so a lockstep graph run and its bag give the same numbers. The regulated gap is ``y_p(t - theta) - y_k(t)`` of
+the true positions (with delay compensation), not the law's noisy readings.
 """
-from platoon_ros.cli.common import format_summary, load, write_json
+from platoon_ros.cli.common import add_subcommand, format_summary, load, write_json
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
 
@@ -17,8 +15,8 @@ PROGRESS_PERIODS = 200_000
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('sim', help='simulate a scenario offline (one process, no ROS)',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'sim', 'simulate a scenario offline (one process, no ROS)',
+                       __doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
     p.add_argument('--mode', choices=('sampled', 'continuous'), default='sampled',

@@ -1,13 +1,13 @@
 """``platoon tune SCENARIO --cost g1|g2|g3``: the beta-tuning heuristic of Section VI-A."""
 import sys
 
-from platoon_ros.cli.common import CliError, load, write_json
+from platoon_ros.cli.common import add_subcommand, CliError, load, write_json
 from platoon_ros.core.tuning import COSTS, tune
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('tune', help='grid-search the follower gain beta for a cost (Section VI-A)',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'tune',
+                       'grid-search the follower gain beta for a cost (Section VI-A)', __doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--cost', choices=COSTS, required=True, help='stage cost g1, g2 or g3 of Section VI-A')
     p.add_argument('--grid', type=int, default=10, metavar='N', help='grid points on [alpha, beta-max] (default 10)')

@@ -97,6 +97,8 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
+from platoon_ros.help_text import plain
+
 #: Length of one executor call (s): bounds how late :func:`spin` notices a signal or a shutdown that
 #: does not wake the executor.
 SPIN_PERIOD_S = 0.1
@@ -332,7 +334,7 @@ def parse_node_args(description: str, argv: Sequence[str] | None = None) -> argp
     argv = list(sys.argv if argv is None else argv)
     parser = argparse.ArgumentParser(
         prog=os.path.basename(argv[0]) if argv else None,
-        description=description,
+        description=plain(description),
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog='ROS arguments follow --ros-args, e.g. '
                '--ros-args -r __ns:=/vehicle_1 -p name:=value --params-file params.yaml')

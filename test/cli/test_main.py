@@ -1,0 +1,62 @@
+"""The ``platoon`` command line: help texts in plain words, each command's usage on its errors."""
+import re
+
+import pytest
+
+from platoon_ros.cli.main import build_parser, main
+from platoon_ros.help_text import plain
+
+#: reStructuredText markup that must not reach a help text: roles and double-backquoted literals.
+RST = re.compile(r':[a-z]+:`|``')
+
+
+def commands():
+    """Every ``platoon`` subcommand, by name."""
+    parser = build_parser()
+    (action,) = [a for a in parser._actions if a.dest == 'command']
+    return action.choices
+
+
+def test_plain_drops_roles_and_literals():
+    text = plain('``platoon run SCENARIO``: see :func:`~platoon_ros.cli.run.run_graph` and\n'
+                 '    :data:`platoon_ros.nodes.interfaces.CLOCK`, :meth:`the monitor <RunMonitor.watch>`.')
+    assert text == ('platoon run SCENARIO: see run_graph and\n'
+                    'platoon_ros.nodes.interfaces.CLOCK, the monitor.')
+
+
+def test_the_help_of_platoon_has_no_markup(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(['--help'])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith('usage: platoon') and not RST.search(out), out
+
+
+@pytest.mark.parametrize('name', sorted(commands()))
+def test_every_command_has_a_help_in_plain_words(name, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([name, '--help'])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f'usage: platoon {name}'), out
+    assert not RST.search(out), f'platoon {name} --help shows markup: {RST.findall(out)}\n{out}'
+    assert 'platoon_ros.' not in out.split('options:')[0], 'no module paths: a user\'s help'
+    assert '\n\n' in out.split('options:')[0], 'the paragraphs of the description are kept'
+
+
+@pytest.mark.parametrize('name', sorted(commands()))
+def test_a_bad_option_prints_the_usage_of_its_command(name, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([name, 'x', '--no-such-option', '2'])
+    assert done.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f'usage: platoon {name} '), err
+    assert f'platoon {name}: error:' in err, err
+
+
+def test_platoon_run_with_an_unknown_option_shows_runs_usage(capsys):
+    with pytest.raises(SystemExit):
+        main(['run', 'paper_delay', '--speed', '2'])
+    err = capsys.readouterr().err
+    assert err.startswith('usage: platoon run [-h]'), err
+    assert err.rstrip().endswith('platoon run: error: unrecognized arguments: --speed 2'), err
