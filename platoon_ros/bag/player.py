@@ -10,6 +10,7 @@ messages are then not replayed. The player runs in the calling thread, needs no 
 stops at the end of the bag (or loops), or within :data:`MAX_SLEEP_S` of its context's shutdown.
 """
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from rclpy.duration import Duration
@@ -64,13 +65,15 @@ class Player:
     :param start_offset_s: skip the bag's first seconds (bag time).
     :param remap: output topic name for recorded names, ``{'/from': '/to'}``.
     :param queue_depth: KEEP_LAST depth of the publishers (messages).
+    :param on_published: called with no arguments after each message is published (progress);
+        None: nothing is called.
     :raises BagError: for a bad argument, or a recorded type that cannot be imported.
     """
 
     def __init__(self, node: Node, bag: BagReader, *, rate: float = 1.0, clock_hz: float = 0.0,
                  topics: list[str] | None = None, loop: bool = False,
                  start_offset_s: float = 0.0, remap: dict[str, str] | None = None,
-                 queue_depth: int = 1000) -> None:
+                 queue_depth: int = 1000, on_published: Callable[[], None] | None = None) -> None:
         if rate <= 0:
             raise BagError(f'rate must be > 0, got {rate}')
         if clock_hz < 0:
@@ -98,6 +101,12 @@ class Player:
             self._publishers[topic.name] = (
                 output, node.create_publisher(message_class(topic.type), output, qos))
         self._clock = node.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if clock_hz else None
+        self._on_published = on_published
+
+    @property
+    def message_count(self) -> int:
+        """Messages one pass over the bag publishes (the skipped start included)."""
+        return sum(self._bag.topics[name].message_count for name in self._topics)
 
     def wait_for_subscribers(self, timeout_s: float) -> bool:
         """Wait until every publisher has a matched subscription, at most ``timeout_s`` s.
@@ -138,6 +147,8 @@ class Player:
                 stats.max_lateness_s = max(stats.max_lateness_s, lateness)
                 stats.published += 1
                 stats.per_topic[output] += 1
+                if self._on_published is not None:
+                    self._on_published()
             stats.loops += 1
             if not self._loop:
                 break

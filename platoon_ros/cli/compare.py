@@ -14,6 +14,7 @@ import numpy as np
 
 from platoon_ros.cli.common import (add_subcommand, CliError, resolve_scenario, scenario_dirs,
                                     write_json)
+from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.baselines import LAWS, spacing_error
 from platoon_ros.core.metrics import rms, signal_norms, string_gains
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
@@ -46,6 +47,7 @@ def add_parser(subparsers):
                    help='run each combination through the ROS graph (lockstep, composed) instead of offline')
     p.add_argument('--out', default='compare_out', metavar='DIR',
                    help='directory for comparison.md, comparison.json and the plots (default compare_out)')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
@@ -72,6 +74,18 @@ def graph_runner(run_root, record_every=1, composed=True):
         return every_nth_period(result, record_every)
     runner.name = f'ros-lockstep{"-composed" if composed else ""}'
     return runner
+
+
+def counted(runner, bar):
+    """``runner`` that moves the progress ``bar`` one step per run (clearing it during the run, which
+    may print)."""
+    def runner_counted(scenario):
+        bar.clear()
+        result = runner(scenario)
+        bar.update()
+        return result
+    runner_counted.name = getattr(runner, 'name', 'custom')
+    return runner_counted
 
 
 def every_nth_period(result, n):
@@ -213,7 +227,8 @@ def run(args, runner=None):
     out = Path(args.out)
     if runner is None:
         runner = graph_runner(out / 'runs', args.record_every) if args.ros else offline_runner(args.record_every)
-    rows, results = run_comparison(combinations, runner, args.settle)
+    with progress(args, len(combinations), 'runs', combinations[0][2].name) as bar:
+        rows, results = run_comparison(combinations, counted(runner, bar), args.settle)
     table = markdown_table(rows)
     first = combinations[0][2]
     title = (f"{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag {first.actuation_lag_s:g} s, "

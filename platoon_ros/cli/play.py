@@ -13,6 +13,7 @@ from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.player import Player
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import add_subcommand, CliError
+from platoon_ros.cli.progress import add_quiet_option, progress
 
 DEFAULT_CLOCK_HZ = 100.0
 
@@ -34,6 +35,7 @@ def add_parser(subparsers):
     p.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                    help='before playing, wait up to S seconds for every topic to have a '
                         'subscriber')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
@@ -52,6 +54,13 @@ def parse_remaps(remaps: list[str]) -> dict[str, str]:
     return mapping
 
 
+def _step(bar):
+    """One message further; with ``--loop``, the bar starts again after each pass."""
+    if bar.n >= bar.total:
+        bar.reset()
+    bar.update()
+
+
 def run(args) -> int:
     """Play the bag; return 0 when it was played to the end."""
     remap = parse_remaps(args.remap)
@@ -66,21 +75,26 @@ def run(args) -> int:
     rclpy.init()
     node = rclpy.create_node('player')
     player = None
+    bar = progress(args, unit='messages', desc=f'playing {bag.path.name}')
     try:
         try:
             player = Player(node, bag, rate=args.rate, clock_hz=args.clock, topics=args.topics,
-                            loop=args.loop, start_offset_s=args.start_offset, remap=remap)
+                            loop=args.loop, start_offset_s=args.start_offset, remap=remap,
+                            on_published=None if bar.disable else lambda: _step(bar))
         except BagError as exc:
             raise CliError(str(exc)) from exc
+        bar.reset(total=player.message_count)
         if args.wait_for_subscribers and not player.wait_for_subscribers(
                 args.wait_for_subscribers):
             print(f'platoon play: warning: not every topic had a subscriber after '
                   f'{args.wait_for_subscribers:g} s; playing anyway', file=sys.stderr)
         stats = player.play()
+        bar.close()
         print(f'played {stats.published} messages on {len(stats.per_topic)} topics '
               f'({stats.loops} pass(es), {stats.clock_ticks} /clock ticks); lateness mean '
               f'{stats.mean_lateness_s * 1e3:.3f} ms, max {stats.max_lateness_s * 1e3:.3f} ms')
     finally:
+        bar.close()
         if player is not None:
             player.close()
         node.destroy_node()

@@ -18,6 +18,7 @@ from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import COMPRESSIONS
 from platoon_ros.cli.common import add_subcommand, CliError
+from platoon_ros.cli.progress import add_quiet_option, echo, progress, REDRAW_S
 from platoon_ros.cli.recorded import recorded_scenario, start_time_ns
 from platoon_ros.core.scenario import ScenarioError
 from platoon_ros.nodes import _cdr
@@ -42,6 +43,9 @@ def add_parser(subparsers):
                    help='start a new .mcap file once one holds BYTES (default 0: never)')
     p.add_argument('--split-duration', type=float, default=0.0, metavar='S',
                    help='start a new .mcap file once one spans S seconds (default 0: never)')
+    p.add_argument('--use-sim-time', action='store_true',
+                   help='log times from /clock (sim time) instead of the receive times')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
@@ -55,6 +59,8 @@ def recorder_overrides(args):
         Parameter('split_size_bytes', value=args.split_size),
         Parameter('split_duration_s', value=float(args.split_duration)),
     ]
+    if args.use_sim_time:
+        overrides.append(Parameter('use_sim_time', value=True))
     if args.output:
         overrides.append(Parameter('output_dir', value=args.output))
     if args.topics:
@@ -70,10 +76,14 @@ def run(args):
     except (ValueError, BagError) as exc:
         rclpy.try_shutdown()
         raise CliError(f'record: {exc}') from None
-    print(f'recording into {node.config.output_dir} (Ctrl-C to stop)', flush=True)
+    bar = progress(args, unit='messages', desc='recorded')
+    echo(bar, f'recording into {node.config.output_dir} (Ctrl-C to stop)')
+    if not bar.disable:
+        node.create_timer(REDRAW_S, lambda: bar.update(node.message_count - bar.n))
     try:
         spin(node)
     finally:
+        bar.close()
         node.destroy_node()
         rclpy.try_shutdown()  # destroy_node finished the bag and said so
     return 0

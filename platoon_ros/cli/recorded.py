@@ -72,12 +72,19 @@ def start_time_ns(bag):
     return ifc.stamp_ns(message.clock)
 
 
-def decoded(bag, topics):
+def decoded(bag, topics, bar=None):
     """Every message of ``topics`` in recorded order, decoded, in one pass over the bag:
-    ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not have."""
+    ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not have.
+
+    :param bar: a progress bar (platoon_ros.cli.progress) to count the messages on, or None.
+    """
     found = {topic: [] for topic in topics}
+    if bar is not None:
+        bar.reset(total=sum(bag.topics[t].message_count for t in topics if t in bag.topics))
     for record in bag.messages(topics):
         found[record.topic].append((record, decode(record)))
+        if bar is not None:
+            bar.update()
     return found
 
 

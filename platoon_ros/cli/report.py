@@ -23,6 +23,7 @@ import sys
 import numpy as np
 
 from platoon_ros.cli.common import add_subcommand, CliError, format_summary, write_json
+from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag, recorded_scenario,
                                       require_topics, start_time_ns)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
@@ -40,13 +41,15 @@ def add_parser(subparsers):
     p.add_argument('bag', help='bag of a recorded run (platoon run --record)')
     p.add_argument('--json', metavar='FILE', help='write the report as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots and index.html into DIR')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
 
 def run(args):
     """Report on the bag; return 0 (bad input raises CliError)."""
-    report, result, scenario = build_report(args.bag)
+    with progress(args, unit='messages', desc='reading the bag') as bar:
+        report, result, scenario = build_report(args.bag, None if bar.disable else bar)
     for warning in report['warnings']:
         print(f'platoon report: warning: {warning}', file=sys.stderr)
     print(format_report(report))
@@ -62,8 +65,10 @@ def run(args):
     return 0
 
 
-def build_report(path):
+def build_report(path, bar=None):
     """The report of the bag at ``path``: ``(report dict, SimResult, Scenario)``.
+
+    :param bar: a progress bar to count the messages read on, or None.
 
     :raises CliError: naming the bag and the topic or field, for anything that is not the bag of a
         recorded run.
@@ -77,7 +82,8 @@ def build_report(path):
     require_topics(bag, [ifc.SCENARIO, ifc.START_TIME, ifc.GROUND_TRUTH] + control_topics, 'a report')
     t0_ns = start_time_ns(bag)
     period_ns = ifc.seconds_to_ns(scenario.control_period_s)
-    messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics)
+    messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics,
+                       bar)
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
     warnings += truth.warnings
     controls = [_controls(messages[topic]) for topic in control_topics]

@@ -21,6 +21,7 @@ realtime run: ``platoon rejoin RUN_DIR NODE``.
 """
 import os
 import re
+import shutil
 import signal
 import sys
 import tempfile
@@ -37,6 +38,7 @@ from platoon_ros.cli.common import (add_subcommand, CliError, format_summary, lo
                                     resolve_scenario, scenario_dirs, write_json)
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan, recorder_spec
+from platoon_ros.cli.progress import add_quiet_option, echo, progress
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
 from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
@@ -48,6 +50,9 @@ from platoon_ros.core.simulator import result_from_truth
 
 #: The plant's record of the run in the run directory (its ``output_path``: a bag, platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
+#: The progress bar of a run: periods, time left, real-time factor.
+RUN_BAR = ('{desc} {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt}{unit} [{elapsed}<{remaining}'
+           '{postfix}]')
 #: How long the graph may take to connect (s, wall).
 CONNECT_TIMEOUT_S = 60.0
 #: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s, wall):
@@ -75,7 +80,11 @@ def add_parser(subparsers):
     p.add_argument('--composed', action='store_true', help='run every node in one process')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
-    p.add_argument('--run-dir', metavar='DIR', help='keep parameter files, logs and the ground truth here')
+    p.add_argument('--run-dir', metavar='DIR',
+                   help='put the parameter files, node logs and the ground truth into DIR and keep them '
+                        '(default: a temporary directory, removed at the end)')
+    p.add_argument('--keep', action='store_true',
+                   help='keep the temporary run directory (a failed run keeps it anyway)')
     p.add_argument('--record', metavar='DIR',
                    help='record the run into the new bag directory DIR (every platoon topic, /clock, /diagnostics)')
     p.add_argument('--timeout', type=float, metavar='S',
@@ -83,6 +92,7 @@ def add_parser(subparsers):
     p.add_argument('--strict', action='store_true',
                    help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
                         'a link message late, a control that missed its period)')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
@@ -92,17 +102,59 @@ def _interrupt(signum, frame):
 
 
 def run(args):
+    """Run the scenario through the graph; return 0, or 1 if the run failed its checks."""
     # SIGTERM and SIGHUP end the run like Ctrl-C, so the launcher always stops its processes.
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, _interrupt)
     scenario = load(args.scenario, args.duration)
-    run_dir = Path(args.run_dir) if args.run_dir else Path(tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
     if args.record and Path(args.record).exists():
         raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
+    text = scenario_yaml(args.scenario, scenario)
+    with run_directory(args.run_dir, scenario.name, args.keep) as directory:
+        status = run_checked(args, scenario, text, directory.path)
+        directory.failed = status != 0
+        return status
+
+
+class RunDirectory:
+    """The run directory of a ``platoon run`` (:func:`run_directory`): ``path``, and whether the
+    run ``failed`` (True until the run says otherwise)."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.failed = True
+
+
+@contextmanager
+def run_directory(given, scenario_name, keep=False):
+    """The :class:`RunDirectory` of ``platoon run``: ``given`` (created by the run, kept), else a
+    new temporary one (``platoon_<scenario>_XXXX`` in the system temp directory), removed at the
+    end unless ``keep``, or the run failed once its nodes had started (their logs are there): then
+    it is kept and said so on stderr. Ctrl-C is not a failure; any other exception is."""
+    if given:
+        yield RunDirectory(given)
+        return
+    directory = RunDirectory(tempfile.mkdtemp(prefix=f'platoon_{scenario_name}_'))
+    try:
+        yield directory
+    except KeyboardInterrupt:
+        directory.failed = False
+        raise
+    finally:
+        if keep or (directory.failed and (directory.path / 'logs').is_dir()):
+            print(f'platoon run: the run directory is kept: {directory.path}', file=sys.stderr)
+        else:
+            shutil.rmtree(directory.path, ignore_errors=True)
+
+
+def run_checked(args, scenario, text, run_dir):
+    """The run of ``platoon run`` in ``run_dir``: the summary printed, the bag checked; the exit status."""
     statuses = {}
-    result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
-                               scenario_text=scenario_yaml(args.scenario, scenario), timeout_s=args.timeout,
-                               statuses=statuses)
+    with progress(args, round(scenario.duration_s / scenario.control_period_s), 'periods',
+                  scenario.name, RUN_BAR) as bar:
+        result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
+                                   scenario_text=text, timeout_s=args.timeout, statuses=statuses,
+                                   progress=bar)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
@@ -157,7 +209,7 @@ def format_health(health):
 
 
 def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None,
-              statuses=None):
+              statuses=None, progress=None):
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
 
@@ -175,6 +227,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
         key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one from
         its record; None: not kept.
+    :param progress: a progress bar (platoon_ros.cli.progress) to move to the plant's period (from
+        its /diagnostics status, once a second of run time), with the real-time factor; or None.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -188,8 +242,12 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
     with clean_domain(run_id, scenario_text) as monitor:
         env = ros_environment(monitor.domain_id)
-        print(f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
-              f'ROS domain {monitor.domain_id}, run {run_id}, run dir {run_dir}')
+        header = (f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
+                  f'ROS domain {monitor.domain_id}, run {run_id}, run dir {run_dir}')
+        if progress is None:
+            print(header, flush=True)
+        else:
+            echo(progress, header)
         started = time.monotonic()
         try:
             with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
@@ -199,7 +257,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
                 # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
                 tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
                     if mode == 'realtime' and not composed else []
-                status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=monitor.watch)
+                step = monitor.watch if progress is None else _showing(monitor, progress, scenario)
+                status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
                 monitor.end()
                 if status != 0:
                     raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
@@ -213,6 +272,27 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     if statuses is not None:
         statuses[PLANT_STATUS] = output.status
     return truth_result(scenario, output.truth, mode), wall_s
+
+
+def _showing(monitor, bar, scenario):
+    """``monitor.watch``, then ``bar`` moved to the plant's period with the real-time factor since
+    the first period seen (run time over wall time: the start-up left out)."""
+    first = None  # (period, monotonic s) when the run was first seen going
+
+    def step(duration_s):
+        nonlocal first
+        monitor.watch(duration_s)
+        period = monitor.period(scenario.control_period_s)
+        if period is None or period <= bar.n:
+            return
+        now = time.monotonic()
+        if first is None:
+            first = (period, now)
+        elif now > first[1]:
+            factor = (period - first[0]) * scenario.control_period_s / (now - first[1])
+            bar.set_postfix_str(f'real-time factor {factor:.2f}', refresh=False)
+        bar.update(period - bar.n)
+    return step
 
 
 @contextmanager
@@ -269,10 +349,13 @@ class RunMonitor:
         import rclpy
         from diagnostic_msgs.msg import KeyValue
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.task import Future
         from std_msgs.msg import String
 
+        from platoon_ros.nodes import _cdr
         from platoon_ros.nodes import interfaces as ifc
+        self._stamp_ns = _cdr.stamp_ns
         self._rclpy, self._ifc, self._key_value = rclpy, ifc, KeyValue
         self.domain_id, self.run_id = domain_id, run_id
         self.context = rclpy.Context()
@@ -293,6 +376,11 @@ class RunMonitor:
         self.statuses = {}
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS, self._on_diagnostics,
                                       ifc.DIAGNOSTICS_QOS)
+        # The lockstep plant's sim time, for the progress: best effort, the newest tick only, so
+        # that it never holds the plant back.
+        self.clock_ns = None
+        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.CLOCK], ifc.CLOCK, self._on_clock,
+                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
         self._suspects = {}       # fqn -> since when (s, monotonic) it has looked foreign
         self._next_check_s = 0.0
         self._record = re.compile(ifc.RECORD_REGEX)
@@ -303,6 +391,17 @@ class RunMonitor:
     def _on_ready(self, msg):
         if msg.value == self.run_id:
             self._ready[msg.key] += 1
+
+    def _on_clock(self, data):
+        self.clock_ns = self._stamp_ns(data)
+
+    def period(self, period_s):
+        """The plant's current period as last heard: from /clock in lockstep, from its status on
+        /diagnostics (once a second of run time) in realtime; None before either."""
+        if self.clock_ns is not None:
+            return self.clock_ns // self._ifc.seconds_to_ns(period_s)
+        period = (self.statuses.get(PLANT_STATUS) or {}).get('period')
+        return None if period is None else int(period)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:

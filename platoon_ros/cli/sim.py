@@ -6,12 +6,11 @@ run`` and ``platoon report`` compute the same summary by the same function from 
 of their runs, so a lockstep graph run and its bag give the same numbers. The regulated gap is ``y_p(t - theta) - y_k(t)`` of
 the true positions (with delay compensation), not the law's noisy readings.
 """
-from platoon_ros.cli.common import add_subcommand, format_summary, load, write_json
+from platoon_ros.cli.common import add_subcommand, CliError, format_summary, load, write_json
+from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
 
-# Runs longer than this many control periods (or samples) show a progress bar.
-PROGRESS_PERIODS = 200_000
 
 
 def add_parser(subparsers):
@@ -28,24 +27,23 @@ def add_parser(subparsers):
                    help='sampled mode: keep every N-th period in the time series (default 1)')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
 
 def run(args):
     scenario = load(args.scenario, args.duration)
-    if args.mode == 'sampled':
-        periods = scenario.duration_s / scenario.control_period_s
-        result = simulate_sampled(scenario, record_every=max(1, args.record_every),
-                                  progress=periods > PROGRESS_PERIODS)
-    else:
-        try:
-            samples = scenario.duration_s / (args.sample_period or scenario.control_period_s)
-            result = simulate_continuous(scenario, sample_period_s=args.sample_period,
-                                         progress=samples > PROGRESS_PERIODS / 10)
-        except ValueError as err:
-            from platoon_ros.cli.common import CliError
-            raise CliError(str(err)) from None
+    with progress(args, desc=scenario.name,
+                  unit='periods' if args.mode == 'sampled' else 'samples') as bar:
+        if args.mode == 'sampled':
+            result = simulate_sampled(scenario, record_every=max(1, args.record_every), progress=bar)
+        else:
+            try:
+                result = simulate_continuous(scenario, sample_period_s=args.sample_period,
+                                             progress=bar)
+            except ValueError as err:
+                raise CliError(str(err)) from None
     report = summary(scenario, result)
     print(format_summary(report))
     if args.json:

@@ -1,7 +1,6 @@
 """``platoon tune SCENARIO --cost g1|g2|g3``: the beta-tuning heuristic of Section VI-A."""
-import sys
-
 from platoon_ros.cli.common import add_subcommand, CliError, load, write_json
+from platoon_ros.cli.progress import add_quiet_option, echo, progress
 from platoon_ros.core.tuning import COSTS, tune
 
 
@@ -16,6 +15,7 @@ def add_parser(subparsers):
     p.add_argument('--duration', type=float, metavar='S', help='override the horizon (s)')
     p.add_argument('--json', metavar='FILE', help='write the table and best_beta as JSON')
     p.add_argument('--plot', metavar='FILE', help='write the cost-against-beta plot (PNG)')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
@@ -25,14 +25,17 @@ def run(args):
     print(f'{scenario.name}: cost {args.cost}, horizon {scenario.duration_s:g} s, leader {scenario.leader.kind}')
     print(f"{'beta (1/s)':>12} {'cost':>14}")
 
-    def show(beta, cost):
-        print(f'{beta:12.3f} {cost:14.6g}')
-        sys.stdout.flush()
-    try:
-        report = tune(scenario, args.cost, points=args.grid, beta_max=args.beta_max, refine=args.refine,
-                      on_evaluation=show)
-    except ValueError as err:
-        raise CliError(str(err)) from None
+    with progress(args, args.grid, 'runs', f'{scenario.name} {args.cost}') as bar:
+        def show(beta, cost):
+            if bar.n >= bar.total:  # the refinement's evaluations, after the grid's
+                bar.total += 1
+            bar.update()
+            echo(bar, f'{beta:12.3f} {cost:14.6g}')
+        try:
+            report = tune(scenario, args.cost, points=args.grid, beta_max=args.beta_max,
+                          refine=args.refine, on_evaluation=show)
+        except ValueError as err:
+            raise CliError(str(err)) from None
     print(f"best_beta {report['best_beta']:.3f} (cost {report['best_cost']:.6g})")
     if args.json:
         print(f'report: {write_json(args.json, report)}')

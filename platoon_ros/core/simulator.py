@@ -183,7 +183,7 @@ class SampledDataLoop:
                                      f'regulated gap of {regulated:.6g} m, at or below the potential\'s singularity')
 
 
-def simulate_sampled(scenario, record_every=1, progress=False):
+def simulate_sampled(scenario, record_every=1, progress=None):
     """Run the sampled-data closed loop for ``scenario.duration_s``; returns a :class:`SimResult`.
 
     The loop logs the ground truth of every period (t, y, v and the commanded u, as the plant node
@@ -191,12 +191,12 @@ def simulate_sampled(scenario, record_every=1, progress=False):
     :func:`result_from_truth` of that log, as for a graph run.
 
     :param record_every: keep every k-th period in the time series (statistics use every period).
-    :param progress: show a progress bar (tqdm) on stderr.
+    :param progress: a progress bar (``update(n)``, ``total``) to count the periods on, or None.
     """
     loop = SampledDataLoop(scenario)
     n_periods = int(round(scenario.duration_s / scenario.control_period_s))
     y, v, u = (np.full((n_periods + 1, scenario.n_vehicles), np.nan) for _ in range(3))
-    bar = _progress(n_periods, progress, scenario.name)
+    bar = _progress(progress, n_periods)
     world = loop.world
     for n in range(n_periods + 1):
         y[n], v[n] = world.plant.y, world.plant.v
@@ -206,8 +206,6 @@ def simulate_sampled(scenario, record_every=1, progress=False):
         loop.advance(u[n])
         if bar is not None and n % 1000 == 999:
             bar.update(1000)
-    if bar is not None:
-        bar.close()
     rows = n + 1
     t = np.arange(rows) * scenario.control_period_s
     result = result_from_truth(scenario, t, y[:rows], v[:rows], u[:rows], mode='sampled',
@@ -239,12 +237,12 @@ def continuous_rhs(scenario):
     return rhs, controls
 
 
-def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, progress=False):
+def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, progress=None):
     """Integrate the delay-free continuous-time closed loop with scipy's LSODA (adaptive, stiff-aware).
 
     :param sample_period_s: spacing of the returned samples (s); the control period by default.
     :param rtol, atol: solver tolerances (relative, absolute in m and m/s).
-    :param progress: show a progress bar (tqdm) on stderr.
+    :param progress: a progress bar (``update(n)``, ``total``) to count the samples on, or None.
     Raises ``ValueError`` for a scenario with theta > 0 or sensor noise (use the sampled-data mode).
     """
     from scipy.integrate import solve_ivp
@@ -265,7 +263,7 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
         return float(np.min(state[:nv - 1] - state[1:nv]))
     collision.terminal = True
 
-    bar = _progress(n_samples, progress, scenario.name)
+    bar = _progress(progress, n_samples)
     state0 = np.concatenate((scenario.initial_positions_m(), scenario.initial_speeds_mps))
     chunks, t0, t_hit = [], 0.0, None
     # Integrate in chunks so the progress bar moves and memory stays bounded on very long runs.
@@ -284,8 +282,6 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
             t_hit = float(sol.t_events[0][0])
             chunks.append(sol.y_events[0])
             break
-    if bar is not None:
-        bar.close()
     states = np.vstack(chunks)
     t = t_eval[:states.shape[0]].copy()
     if t_hit is not None:
@@ -307,11 +303,11 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     return result
 
 
-def _progress(total, enabled, name):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-    return tqdm(total=total, desc=name, unit='period', leave=False, mininterval=0.5)
+def _progress(bar, total):
+    """``bar`` with its ``total`` set, or None."""
+    if bar is not None:
+        bar.total = total
+    return bar
 
 
 def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
