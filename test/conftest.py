@@ -3,9 +3,16 @@
 The test process joins ROS graphs itself (``rclpy_context``), so the loopback Fast DDS setup of
 ``ros_environment`` is put into its own environment here, before any test imports rclpy: the
 suite stays on 127.0.0.1 even when pytest was started without ``scripts/ros_env.sh``.
+
+The suite writes only under pytest's tmp_path: a session that leaves new ``platoon_*`` or
+``launch_params_*`` entries in the system temp directory fails, naming them (the domain leases'
+``platoon_ros_domains`` excepted). Another platoon command running on the machine meanwhile shows
+up there too.
 """
 import os
+import tempfile
 import warnings
+from pathlib import Path
 
 import pytest
 
@@ -17,6 +24,39 @@ _PROCESS_WIDE_ROS_VARS = (
     'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
 os.environ.update(
     {name: value for name, value in ros_environment(0).items() if name in _PROCESS_WIDE_ROS_VARS})
+
+
+#: What the suite must not leave in the system temp directory (glob patterns), and what may stay.
+LEFT_BEHIND = ('platoon_*', 'launch_params_*')
+SHARED = ('platoon_ros_domains',)
+_TEMP_BEFORE = pytest.StashKey[set]()
+
+
+def temp_entries():
+    """The :data:`LEFT_BEHIND` entries of the system temp directory, :data:`SHARED` ones left out."""
+    temp = Path(tempfile.gettempdir())
+    return {path for pattern in LEFT_BEHIND for path in temp.glob(pattern) if path.name not in SHARED}
+
+
+def pytest_sessionstart(session):
+    session.stash[_TEMP_BEFORE] = temp_entries()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionfinish(session, exitstatus):
+    """Fail the session if it left new entries in the temp directory (before pytest's own
+    clean-up of tmp_path runs, which depends on the exit status)."""
+    if _TEMP_BEFORE not in session.stash:
+        return
+    left = sorted(temp_entries() - session.stash[_TEMP_BEFORE])
+    if left:
+        reporter = session.config.pluginmanager.get_plugin('terminalreporter')
+        message = (f'the test session left {len(left)} entries in {tempfile.gettempdir()} (tests '
+                   f'write under tmp_path): {", ".join(p.name for p in left)}')
+        if reporter is not None:
+            reporter.ensure_newline()
+            reporter.write_line(f'ERROR: {message}', red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 @pytest.fixture
