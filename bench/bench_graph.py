@@ -111,7 +111,7 @@ def run_graph(scenario, composed, env, run_dir, record=None):
     run_dir.mkdir(parents=True, exist_ok=True)
     truth_path = run_dir / PLANT_OUTPUT
     plan = node_plan(scenario, 'lockstep', output_path=truth_path, recorders=int(record is not None))
-    recorder = recorder_spec(run_dir / 'bag') if record is not None else None
+    recorder = recorder_spec(run_dir / 'bag', 'lockstep') if record is not None else None
     timeout_s = TIMEOUT_MARGIN_S + 0.1 * scenario.duration_s / scenario.control_period_s
     # The nodes get no run_id (they take part in any run); the monitor publishes the scenario for the recorder.
     monitor = RunMonitor(env, int(env['ROS_DOMAIN_ID']), record, 'bench') if record is not None else None

@@ -132,7 +132,8 @@ class BagWriter:
 
         :param topic: a topic declared with :meth:`add_topic`.
         :param data: the CDR bytes of the message.
-        :param log_time_ns: receive time, ns since the epoch (rosbag2's ``recv_timestamp``).
+        :param log_time_ns: receive time (rosbag2's ``recv_timestamp``), ns: since the epoch, or
+            sim time for a recorder under ``use_sim_time``.
         :param publish_time_ns: send time, ns since the epoch; None uses ``log_time_ns``.
         :param sequence: publisher sequence number, 0 if unknown.
         :raises BagError: if the topic was not declared or the writer is closed.

@@ -238,7 +238,7 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     run_id = uuid.uuid4().hex[:12]
     for spec in plan:
         spec.parameters['run_id'] = run_id
-    recorder = recorder_spec(record) if record else None
+    recorder = recorder_spec(record, mode) if record else None
     timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
     with clean_domain(run_id, scenario_text) as monitor:
         env = ros_environment(monitor.domain_id)

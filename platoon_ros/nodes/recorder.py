@@ -4,9 +4,12 @@ Every ``discovery_period_s`` it lists the graph's topics and subscribes, with se
 (``raw``) callbacks, to each selected topic that has publishers (by default every topic of the
 platoon graph, /clock and /diagnostics: :data:`platoon_ros.nodes.interfaces.RECORD_REGEX`),
 with a QoS that connects to all of them (:func:`platoon_ros.bag.ros_qos.subscription_qos`); the
-publishers' offered QoS go into the bag. Log time is the receive time on the node clock (sim
-time under use_sim_time). The executor takes serialized messages without their message info, so
-the publish time recorded is the log time. After writing each /plant/ground_truth message it
+publishers' offered QoS go into the bag. Log time is the receive time on the node clock: the
+system clock, or under ``use_sim_time`` (as rosbag2's ``--use-sim-time``) the time of the last
+/clock message received, 0 before the first (``platoon run --record`` sets it in lockstep, so a
+lockstep run's bag spans 0 to the run's duration). The executor takes serialized messages without
+their message info, so the publish time recorded is the log time. Discovery and flushing run on
+the system clock whatever the node clock. After writing each /plant/ground_truth message it
 publishes that message's stamp on /recorder/progress: how far it has recorded, which the lockstep
 plant waits on (docs/architecture.md, "Recording"). SIGINT and SIGTERM close the bag (MCAP footer,
 ``metadata.yaml``); a SIGKILL loses at most the chunk not yet flushed (``chunk_interval_s``).
@@ -90,9 +93,12 @@ class Recorder(Node):
                                                ifc.LATCHED_QOS)
         self._progress_msg = ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS](frame_id=self.get_fully_qualified_name())
         self._refused: set[str] = set()
+        self._clock_ns = 0  # the newest /clock message recorded (ns)
         self.get_logger().info(f'recording into {self._writer.path}')
-        self.create_timer(self.config.discovery_period_s, self.discover)
-        self.create_timer(self.config.chunk_interval_s / 2, self._writer.flush_if_due)
+        # On the system clock: under use_sim_time, /clock starts only once every topic is recorded.
+        wall = rclpy.clock.Clock()
+        self.create_timer(self.config.discovery_period_s, self.discover, clock=wall)
+        self.create_timer(self.config.chunk_interval_s / 2, self._writer.flush_if_due, clock=wall)
         self.discover()
 
     @property
@@ -127,7 +133,7 @@ class Recorder(Node):
             '0: never.', integer_range=[IntegerRange(from_value=0, to_value=2**62, step=1)])
         split_duration = self._declare(
             'split_duration_s', 0.0, 'Start a new .mcap file once one spans this many seconds '
-            'of log time; 0: never.',
+            'of log time (sim time under use_sim_time); 0: never.',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)])
         chunk_size = self._declare(
             'chunk_size_bytes', 1 << 20, 'Write a chunk to disk once it holds this many bytes.',
@@ -192,10 +198,15 @@ class Recorder(Node):
         qos = ros_qos.subscription_qos(publishers, self.config.queue_depth)
         write = self._writer.write
         if self.get_parameter('use_sim_time').value:
-            clock = self.get_clock()
+            sim_now_ns = self._sim_now_ns
 
-            def record(data: bytes) -> None:
-                write(topic, data, clock.now().nanoseconds)
+            if topic == ifc.CLOCK:
+                def record(data: bytes) -> None:
+                    self._clock_ns = max(self._clock_ns, _cdr.stamp_ns(data))
+                    write(topic, data, sim_now_ns())
+            else:
+                def record(data: bytes) -> None:
+                    write(topic, data, sim_now_ns())
         else:
             # Without sim time the node clock reads the system clock; time_ns() reads the same
             # value in 0.1 us instead of the 3.5 us of Clock.now(), per message.
@@ -209,6 +220,12 @@ class Recorder(Node):
         self.get_logger().info(
             f'recording {topic} [{type_name}] from {len(publishers)} publisher(s), '
             f'{qos.reliability.name.lower()}/{qos.durability.name.lower()}')
+
+    def _sim_now_ns(self) -> int:
+        """Sim time (ns) under use_sim_time: the node clock (the last /clock message its time
+        source received), or the last /clock message recorded if that is later: the recorded
+        ticks are reliable, the time source's subscription is best effort and can miss one."""
+        return max(self._clock_ns, self.get_clock().now().nanoseconds)
 
     def _acknowledging(self, record):
         """``record`` followed by the acknowledgement of what is now written: the ground truth's

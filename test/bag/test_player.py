@@ -1,6 +1,10 @@
-"""Player options in one process: topic selection, remapping, start offset, rate and loop."""
+"""Player options in one process: topic selection, remapping, start offset, rate and loop; a
+lockstep run's bag played in its simulated duration."""
 import threading
+import time
 
+import pytest
+import yaml
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -8,7 +12,10 @@ from std_msgs.msg import String
 
 from platoon_ros.bag.player import Player
 from platoon_ros.bag.reader import BagReader
+from platoon_ros.nodes import interfaces as ifc
 from test.bag.samples import PERIOD_NS, write_sample_bag
+from test.cli.platoon_bags import write_simulated_bag
+from test.core.scenarios import SCENARIO_DIR
 from test.procs import wait_until
 
 PER_TOPIC = 20  # 120 messages 1 ms apart
@@ -77,3 +84,30 @@ def test_loop_replays_until_shutdown(rclpy_context, tmp_path):
         executor.shutdown()
         listener.destroy_node()
         node.destroy_node()
+
+
+@pytest.mark.slow
+def test_a_lockstep_bag_plays_at_rate_1_in_its_simulated_duration(rclpy_context, tmp_path):
+    """paper_delay, 100 s, with the log times the recorder gives a lockstep run (sim time,
+    test/cli/test_recorded_run.py checks them on a real run): the bag spans 0 to 100 s, and played
+    at rate 1 (its /clock, with no graph listening) it takes 100 s, +- 2 %."""
+    duration_ns = 100_000_000_000
+    write_simulated_bag(tmp_path / 'bag', SCENARIO_DIR / 'paper_delay.yaml', duration_ns / 1e9,
+                        vehicles=False)
+    bag = BagReader(tmp_path / 'bag')
+    times = [message.log_time_ns for message in bag.messages()]
+    assert (times[0], times[-1]) == (0, duration_ns)
+    info = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['starting_time']['nanoseconds_since_epoch'] == 0
+    assert info['duration']['nanoseconds'] == duration_ns
+    node = Node('player', context=rclpy_context)
+    try:
+        player = Player(node, bag, rate=1.0, topics=[ifc.CLOCK])
+        started = time.monotonic()
+        stats = player.play()
+        played_s = time.monotonic() - started
+        player.close()
+    finally:
+        node.destroy_node()
+    assert stats.published == 10_001
+    assert played_s == pytest.approx(duration_ns / 1e9, rel=0.02)

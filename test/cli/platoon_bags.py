@@ -1,5 +1,6 @@
-"""Bags of platoon runs written without a ROS graph, from the offline simulator, with the topics and
-stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon report`` and of bad input."""
+"""Bags of platoon runs written without a ROS graph, from the offline simulator, with the topics,
+stamps and log times a bag of ``platoon run --record`` (lockstep) has: for quick tests of ``platoon
+report`` and of bad input."""
 import math
 from pathlib import Path
 
@@ -20,8 +21,6 @@ from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.nodes import interfaces as ifc
 
-#: Wall time of period 0 in the log times of the written bags (ns since the epoch).
-LOG_START_NS = 1_800_000_000_000_000_000
 #: Relay statistics the written bags carry on /diagnostics, for every link (:func:`link_statistics`).
 LINK_STATISTICS = {'received': 100, 'delivered': 99, 'dropped': 1, 'late': 0, 'held': 0, 'lost_random': 1,
                    'delay_mean_s': 0.25, 'delay_p50_s': 0.25, 'delay_p99_s': 0.25, 'delay_max_s': 0.25}
@@ -39,7 +38,7 @@ def link_statistics():
 
 def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, ground_truth: bool = True,
                         scenario: bool = True, chunk_size_bytes: int = 1 << 20,
-                        plant_status: bool = True):
+                        plant_status: bool = True, vehicles: bool = True):
     """Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
 
     Every period n: /clock, the ground truth (y, v of every vehicle and the u of period n - 1), each vehicle's readings
@@ -47,12 +46,16 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
     at the final state nor of a vehicle outside the lane), each follower's lane predecessor's
     control ``theta`` later; /plant/start_time
     (t0 = 0), the scenario YAML and each vehicle's model first, one /diagnostics status per link
-    (:data:`LINK_STATISTICS`) at the end. The readings are not the float32 LIDAR model of the plant:
-    a vehicle node replaying this bag computes other controls than the simulator's.
+    (:data:`LINK_STATISTICS`) at the end. Log times are sim time, as the recorder of a lockstep run
+    writes them: the stamp of the last /clock written (0 before the first). The readings are not the
+    float32 LIDAR model of the plant: a vehicle node replaying this bag computes other controls than
+    the simulator's.
 
     :param ground_truth: write /plant/ground_truth; ``scenario``: write /platoon/scenario;
         ``plant_status``: the plant's final status (without it, the bag of an interrupted run).
     :param chunk_size_bytes: the writer's chunk size (small ones leave many chunks to cut).
+    :param vehicles: write the vehicles' readings, controls and predecessor controls (without
+        them: /clock, the ground truth and the latched topics only, a bag quick to write).
     :return: the :class:`~platoon_ros.core.simulator.SimResult` written.
     """
     sc = load_scenario(scenario_path).with_duration(duration_s)
@@ -75,15 +78,16 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
         types[ifc.SCENARIO] = 'std_msgs/msg/String'
     qos = {ifc.CLOCK: ifc.CLOCK_QOS, ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS, ifc.START_TIME: ifc.LATCHED_QOS,
            ifc.SCENARIO: ifc.LATCHED_QOS, **{f'{s}/{ifc.MODEL}': ifc.LATCHED_QOS for s in ns}}
-    log_ns = LOG_START_NS
+    log_ns = 0  # sim time: the last /clock written
     with BagWriter(path, chunk_size_bytes=chunk_size_bytes) as writer:
         for topic, type_name in types.items():
             writer.add_topic(topic, type_name, [ros_qos.to_bag_qos(qos.get(topic, ifc.PERIODIC_QOS))])
 
         def write(topic, msg):
             nonlocal log_ns
+            if topic == ifc.CLOCK:
+                log_ns = ifc.stamp_ns(msg.clock)
             if topic in types:
-                log_ns += 1000
                 writer.write(topic, serialize_message(msg), log_ns)
 
         write(ifc.SCENARIO, String(data=scenario_yaml(str(scenario_path), sc)))
@@ -98,8 +102,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
                                velocity=result.v[row].tolist(), effort=list(map(float, commanded)))
             truth.header.stamp = stamp
             write(ifc.GROUND_TRUTH, truth)
-            if row == rows - 1:
-                break
+            if row == rows - 1 or not vehicles:
+                continue
             inside = [True] + [p >= 0 for p in result.predecessors[row]]  # a vehicle outside the lane is silent
             for k in range(n):
                 if not inside[k]:

@@ -87,6 +87,23 @@ def test_the_bag_holds_the_whole_run(baseline):
     assert [ifc.stamp_ns(s) for s in stamps] == [n * 10_000_000 for n in range(periods + 1)], 'period 0 to the end'
 
 
+def test_a_lockstep_bag_has_sim_time_as_log_time(baseline):
+    """The recorder of a lockstep run logs each message at the sim time of the last /clock: the bag
+    spans 0 to the run's duration (so ``platoon play --rate 1`` takes that long, test/bag/
+    test_player.py), each per-period message within a second of its stamp."""
+    bag, _ = baseline
+    reader = BagReader(bag)
+    times = [message.log_time_ns for message in reader.messages()]
+    duration_ns = round(DURATION_S * 1e9)
+    assert (times[0], times[-1]) == (0, duration_ns)
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert (info['starting_time']['nanoseconds_since_epoch'], info['duration']['nanoseconds']) == (0, duration_ns)
+    for message in reader.messages([ifc.GROUND_TRUTH, ifc.CLOCK, '/vehicle_5/gap', '/vehicle_5/control']):
+        stamp_ns = ifc.stamp_ns(decode(message).clock if message.topic == ifc.CLOCK
+                                else decode(message).header.stamp)
+        assert abs(message.log_time_ns - stamp_ns) < 1_000_000_000, (message.topic, stamp_ns)
+
+
 def test_mcap_and_rosbags_decode_every_message(baseline):
     bag, _ = baseline
     expected = metadata_counts(bag)

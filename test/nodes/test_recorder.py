@@ -1,8 +1,16 @@
-"""The recorder's topic selection: by default every platoon topic, /clock and /diagnostics."""
+"""The recorder's topic selection (by default every platoon topic, /clock and /diagnostics) and its
+log times under use_sim_time."""
 import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.recorder import Recorder
+from test.procs import wait_until
 
 PLATOON_TOPICS = ('/vehicle_0/speed', '/vehicle_12/predecessor_control', '/vehicle_3/model', '/plant/ground_truth',
                   '/plant/start_time', '/platoon/scenario', '/clock', '/diagnostics')
@@ -37,3 +45,31 @@ def test_explicit_selections(recorder):
     assert not every.selects('/vehicle_1/gap') and not every.selects('/_hidden/topic')
     named = recorder(topics=['/chatter', '/_hidden/topic']).config
     assert named.selects('/chatter') and named.selects('/_hidden/topic') and not named.selects('/clock')
+
+
+def test_under_use_sim_time_log_times_are_the_last_clock(recorder, rclpy_context):
+    """Messages before the first /clock are logged at 0, later ones at the last /clock; discovery
+    runs on the system clock meanwhile (sim time stands still until /clock starts)."""
+    node = recorder(topics=['/clock', '/chatter'], use_sim_time=True, discovery_period_s=0.05)
+    talker = Node('talker', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    try:
+        chatter = talker.create_publisher(String, '/chatter', ifc.LATCHED_QOS)
+        clock = talker.create_publisher(Clock, '/clock', ifc.CLOCK_QOS)
+
+        def spin_until(condition, what):
+            wait_until(lambda: executor.spin_once(timeout_sec=0.01) or condition(), 20, what)
+        chatter.publish(String(data='before'))
+        spin_until(lambda: node.message_count == 1 and clock.get_subscription_count() >= 1,
+                   'the recorder subscribed to /chatter and /clock')
+        clock.publish(Clock(clock=ifc.to_stamp(5_000_000_000)))
+        spin_until(lambda: node.message_count == 2, 'the /clock tick recorded')
+        chatter.publish(String(data='after'))
+        spin_until(lambda: node.message_count == 3, 'the second /chatter recorded')
+    finally:
+        executor.shutdown()
+        talker.destroy_node()
+    node.close()
+    logged = [(m.topic, m.log_time_ns) for m in BagReader(node.config.output_dir).messages()]
+    assert logged == [('/chatter', 0), ('/clock', 5_000_000_000), ('/chatter', 5_000_000_000)]
