@@ -4,6 +4,8 @@ from pathlib import Path
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / 'config' / 'scenarios'
+#: Scenarios of a user's own, outside config/scenarios, that README.md runs.
+EXAMPLE_DIR = Path(__file__).resolve().parents[2] / 'examples'
 
 
 def shipped(name, **overrides):

@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
+from platoon_ros.core.scenario import read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
-from test.core.scenarios import shipped
+from test.core.scenarios import EXAMPLE_DIR, SCENARIO_DIR, shipped
 
 DELTA = np.sqrt(120.0)
 
@@ -76,7 +77,14 @@ def test_delay_compensation_keeps_errors_independent_of_position_and_naive_does_
     error = np.max(np.abs(compensated.z_reg - DELTA), axis=0)
     assert error.max() < 2e-3
     assert error[-1] <= 1.2 * error[0]
-    naive = simulate_sampled(shipped('paper_delay_naive', vehicles__initial_gap_m='equilibrium', history='moving'))
+    # The example README.md runs: paper_delay_naive with exactly these two changes.
+    example = read_raw(EXAMPLE_DIR / 'paper_delay_naive_from_equilibrium.yaml', [SCENARIO_DIR])
+    expected = read_raw(SCENARIO_DIR / 'paper_delay_naive.yaml')
+    expected['history'], expected['vehicles']['initial_gap_m'] = 'moving', 'equilibrium'
+    assert {k: v for k, v in example.items() if k not in ('name', 'description')} == {
+        k: v for k, v in expected.items() if k not in ('name', 'description')}
+    naive = simulate_sampled(scenario_from_dict(example))
+    assert not naive.saturated.any()
     error_naive = np.max(np.abs(naive.z_reg - DELTA), axis=0)
     assert np.all(np.diff(error_naive) > 0.0), 'naive errors must grow along the string'
     assert error_naive[-1] > 1.5 * error_naive[0] > 100 * error.max()
