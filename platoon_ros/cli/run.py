@@ -47,6 +47,7 @@ from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
+from platoon_ros.core.timing import MODES, Timing
 
 #: The plant's record of the run in the run directory (its ``output_path``: a bag, platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
@@ -64,6 +65,12 @@ DOMAIN_ATTEMPTS = 3
 #: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).
 FOREIGN_CHECK_S = 1.0
 FOREIGN_GRACE_S = 3.0
+#: How long a publisher whose node name DDS has not resolved yet (rmw's ``_NODE_NAME_UNKNOWN_``: its
+#: participant's ROS discovery info is still on its way, seconds on a loaded machine, as with a vehicle
+#: restarted by platoon rejoin) may stay unnamed before it stops the run (s, wall).
+NAMELESS_GRACE_S = 10.0
+#: The node name rmw gives an endpoint whose node is not known yet.
+NAMELESS = '_NODE_NAME_UNKNOWN_'
 #: How long the end of the run may take to reach the nodes still there before platoon run leaves the
 #: domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
@@ -74,7 +81,7 @@ def add_parser(subparsers):
                        'run a scenario through the ROS graph (one process per node)', __doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
-    p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+    p.add_argument('--mode', choices=MODES, default=Timing.mode,
                    help='lockstep: the plant owns /clock and waits for every control (deterministic, default); '
                         'realtime: wall clock and timers')
     p.add_argument('--composed', action='store_true', help='run every node in one process')
@@ -259,6 +266,7 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
                     if mode == 'realtime' and not composed else []
                 step = monitor.watch if progress is None else _showing(monitor, progress, scenario)
                 status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
+                monitor.settle()
                 monitor.end()
                 if status != 0:
                     raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
@@ -433,9 +441,9 @@ class RunMonitor:
 
     def watch(self, duration_s=0.05):
         """Spin for ``duration_s`` (s) and, once a second, look for foreign nodes; raise
-        :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S (its name
-        can be unknown for a moment while it is being discovered, and a restarted node's old
-        instance outlives it until its DDS lease ends)."""
+        :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S, or
+        NAMELESS_GRACE_S while its name is unknown (it is being discovered; a restarted node's old
+        instance also outlives it until its DDS lease ends)."""
         self.spin(duration_s)
         now = time.monotonic()
         if now < self._next_check_s:
@@ -443,10 +451,20 @@ class RunMonitor:
         self._next_check_s = now + FOREIGN_CHECK_S
         foreign = self.foreign_publishers()
         self._suspects = {fqn: self._suspects.get(fqn, now) for fqn in foreign}
-        lasting = {fqn: topics for fqn, topics in foreign.items() if now - self._suspects[fqn] >= FOREIGN_GRACE_S}
+        lasting = {fqn: topics for fqn, topics in foreign.items()
+                   if now - self._suspects[fqn] >= (NAMELESS_GRACE_S if NAMELESS in fqn else FOREIGN_GRACE_S)}
         if lasting:
             raise RunError(f'{_describe(lasting)}: this run did not start it; stopping the run (a node left over '
                            f'from another run, or restarted without platoon rejoin?)')
+
+    def settle(self):
+        """At the end of the run: keep watching while a node still looks foreign, until it is known
+        to be the run's or gone (or :meth:`watch` raises), so that a run shorter than the grace does not
+        end with a foreign node unnoticed."""
+        self._next_check_s = 0.0
+        self.watch()
+        while self._suspects:
+            self.watch(FOREIGN_CHECK_S)
 
     def wait_for_start(self, launcher, plant, timeout_s=CONNECT_TIMEOUT_S):
         """Wait until the plant announces its start (or has already ended the run)."""
