@@ -33,9 +33,10 @@ _TEMP_BEFORE = pytest.StashKey[set]()
 
 
 def temp_entries():
-    """The :data:`LEFT_BEHIND` entries of the system temp directory, :data:`SHARED` ones left out."""
+    """Return the LEFT_BEHIND entries of the system temp directory, the SHARED ones left out."""
     temp = Path(tempfile.gettempdir())
-    return {path for pattern in LEFT_BEHIND for path in temp.glob(pattern) if path.name not in SHARED}
+    return {path for pattern in LEFT_BEHIND for path in temp.glob(pattern)
+            if path.name not in SHARED}
 
 
 def pytest_sessionstart(session):

@@ -77,8 +77,8 @@ def graph_runner(run_root, record_every=1, composed=True):
 
 
 def counted(runner, bar):
-    """``runner`` that moves the progress ``bar`` one step per run (clearing it during the run, which
-    may print)."""
+    """``runner`` that moves the progress ``bar`` one step per run (clearing it during the run,
+    which may print)."""
     def runner_counted(scenario):
         bar.clear()
         result = runner(scenario)

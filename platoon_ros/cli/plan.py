@@ -138,9 +138,9 @@ def recorder_spec(output_dir, mode):
     /diagnostics) into the new bag directory ``output_dir``; in lockstep with ``use_sim_time``, so
     that log times are the plant's sim time (as ``ros2 bag record --use-sim-time``), in realtime
     on receive times (wall clock)."""
-    return NodeSpec('recorder', 'recorder', '/', {'output_dir': str(output_dir),
-                                                  'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S,
-                                                  'use_sim_time': mode == 'lockstep'})
+    return NodeSpec('recorder', 'recorder', '/', {
+        'output_dir': str(output_dir), 'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S,
+        'use_sim_time': mode == 'lockstep'})
 
 
 def _timing(sc, mode):

@@ -29,7 +29,8 @@ from platoon_ros.nodes.spin import spin
 
 def add_parser(subparsers):
     """Add the ``record`` subcommand to a ``platoon`` argparse subparsers object."""
-    p = add_subcommand(subparsers, 'record', 'record the ROS graph into a bag until Ctrl-C', __doc__)
+    p = add_subcommand(subparsers, 'record', 'record the ROS graph into a bag until Ctrl-C',
+                       __doc__)
     p.add_argument('--output', '-o', metavar='DIR',
                    help='bag directory to create (default rosbag2_<date-time>)')
     p.add_argument('--topics', nargs='+', metavar='TOPIC', default=[],

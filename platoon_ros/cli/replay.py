@@ -8,8 +8,8 @@ it computes with the recorded one. The replay runs on a ROS domain of its own, w
 the other vehicles; it takes a few seconds.
 
 Exit status: 0 if every control is within ``--tolerance`` of the recorded one; 1 if one differs by
-more, or if the bag lacks periods the vehicle computed in the run (a truncated bag is replayed as far
-as it goes, and fails); 2 for bad input (no bag, a bag without the topics needed, a bad vehicle
+more, or if the bag lacks periods the vehicle computed in the run (a truncated bag is replayed as
+far as it goes, and fails); 2 for bad input (no bag, a bag without the topics needed, a bad vehicle
 index or parameter).
 
 A lockstep recording replays exactly. A realtime recording replays exactly where the vehicle had
@@ -56,7 +56,8 @@ _PROCESS_WIDE_VARIABLES = ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_D
 def add_parser(subparsers):
     """Add the ``replay`` subcommand to a ``platoon`` argparse subparsers object."""
     p = add_subcommand(subparsers, 'replay',
-                       "replay a vehicle's recorded inputs into the real node, compare its controls",
+                       "replay a vehicle's recorded inputs into the real node, compare its "
+                       'controls',
                        __doc__)
     p.add_argument('bag', help='bag of a recorded run (platoon run --record)')
     p.add_argument('--vehicle', type=int, required=True, metavar='K', help='vehicle index, 0 = leader')
@@ -207,11 +208,11 @@ class VehicleReplay:
     """The vehicle node under replay (a child process) and the node that feeds it, on one ROS domain.
 
     The vehicle node runs as ``python -m platoon_ros.nodes.vehicle`` with the parameters of the
-    run's node plan (platoon_ros.cli.plan.node_plan), in lockstep mode. This process republishes, on
-    the recorded topic names, with the recorded QoS and as the recorded bytes, in recorded order:
-    /plant/start_time, the predecessor's latched model (/vehicle_<K-1>/model) and vehicle K's gap,
-    gap_rate, speed and predecessor_control. Flow control: once every input of the node's next
-    period has been sent, it sends nothing used more than :data:`WINDOW_PERIODS` periods later
+    run's node plan (platoon_ros.cli.plan.node_plan), in lockstep mode. This process republishes,
+    on the recorded topic names, with the recorded QoS and as the recorded bytes, in recorded
+    order: /plant/start_time, the predecessor's latched model (/vehicle_<K-1>/model) and vehicle
+    K's gap, gap_rate, speed and predecessor_control. Flow control: once every input of the node's
+    next period has been sent, it sends nothing used more than :data:`WINDOW_PERIODS` periods later
     until the node has published that period's control, and it gives up when the node publishes
     nothing for :data:`STALL_TIMEOUT_S` although it has all it needs. (The recorded order across
     topics is the recorder's processing order: a backlog of one topic can come tens of periods

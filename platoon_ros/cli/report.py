@@ -82,8 +82,8 @@ def build_report(path, bar=None):
     require_topics(bag, [ifc.SCENARIO, ifc.START_TIME, ifc.GROUND_TRUTH] + control_topics, 'a report')
     t0_ns = start_time_ns(bag)
     period_ns = ifc.seconds_to_ns(scenario.control_period_s)
-    messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics,
-                       bar)
+    topics = [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics
+    messages = decoded(bag, topics, bar)
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
     warnings += truth.warnings
     controls = [_controls(messages[topic]) for topic in control_topics]

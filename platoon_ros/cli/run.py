@@ -88,8 +88,8 @@ def add_parser(subparsers):
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
     p.add_argument('--run-dir', metavar='DIR',
-                   help='put the parameter files, node logs and the ground truth into DIR and keep them '
-                        '(default: a temporary directory, removed at the end)')
+                   help='put the parameter files, node logs and the ground truth into DIR and '
+                        'keep them (default: a temporary directory, removed at the end)')
     p.add_argument('--keep', action='store_true',
                    help='keep the temporary run directory (a failed run keeps it anyway)')
     p.add_argument('--record', metavar='DIR',
@@ -155,13 +155,13 @@ def run_directory(given, scenario_name, keep=False):
 
 
 def run_checked(args, scenario, text, run_dir):
-    """The run of ``platoon run`` in ``run_dir``: the summary printed, the bag checked; the exit status."""
+    """Run the graph in ``run_dir``, print the summary, check the bag; return the exit status."""
     statuses = {}
     with progress(args, round(scenario.duration_s / scenario.control_period_s), 'periods',
                   scenario.name, RUN_BAR) as bar:
-        result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed, record=args.record,
-                                   scenario_text=text, timeout_s=args.timeout, statuses=statuses,
-                                   progress=bar)
+        result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed,
+                                   record=args.record, scenario_text=text, timeout_s=args.timeout,
+                                   statuses=statuses, progress=bar)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
@@ -387,8 +387,9 @@ class RunMonitor:
         # The lockstep plant's sim time, for the progress: best effort, the newest tick only, so
         # that it never holds the plant back.
         self.clock_ns = None
+        newest = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.CLOCK], ifc.CLOCK, self._on_clock,
-                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+                                      newest, raw=True)
         self._suspects = {}       # fqn -> since when (s, monotonic) it has looked foreign
         self._next_check_s = 0.0
         self._record = re.compile(ifc.RECORD_REGEX)

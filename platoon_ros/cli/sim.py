@@ -3,8 +3,9 @@
 Prints the run's summary: collision, smallest physical and regulated gap, final gaps, regulated
 gaps, relative speeds and speeds, the largest relative speed, the saturated vehicles. ``platoon
 run`` and ``platoon report`` compute the same summary by the same function from the ground truth
-of their runs, so a lockstep graph run and its bag give the same numbers. The regulated gap is ``y_p(t - theta) - y_k(t)`` of
-the true positions (with delay compensation), not the law's noisy readings.
+of their runs, so a lockstep graph run and its bag give the same numbers. The regulated gap is
+``y_p(t - theta) - y_k(t)`` of the true positions (with delay compensation), not the law's noisy
+readings. On a terminal it shows its progress on stderr (``--quiet``: none).
 """
 from platoon_ros.cli.common import add_subcommand, CliError, format_summary, load, write_json
 from platoon_ros.cli.progress import add_quiet_option, progress
@@ -37,7 +38,8 @@ def run(args):
     with progress(args, desc=scenario.name,
                   unit='periods' if args.mode == 'sampled' else 'samples') as bar:
         if args.mode == 'sampled':
-            result = simulate_sampled(scenario, record_every=max(1, args.record_every), progress=bar)
+            result = simulate_sampled(scenario, record_every=max(1, args.record_every),
+                                      progress=bar)
         else:
             try:
                 result = simulate_continuous(scenario, sample_period_s=args.sample_period,

@@ -18,15 +18,15 @@ A scenario file (config/scenarios/*.yaml) holds::
 
 ``extends: other_name`` starts from another scenario and overrides the keys given (mappings merge,
 everything else is replaced): ``other_name.yaml`` next to the file if there is one, else in the
-library directories the caller names (the package's config/scenarios for the ``platoon`` command). Per-vehicle values (gamma, drag, speeds: n + 1,
-leader first; gaps and beta: one per follower) take a number for all or a list. ``initial_gap_m:
-equilibrium`` starts every follower at its law's desired gap: the potential's minimum (as a
-regulated gap, see :mod:`platoon_ros.core.measurements`) for the paper's law,
-:func:`~platoon_ros.core.baselines.desired_gap` at the initial speed for the baselines. ``links``
-configures the delay relays of the ROS graph (default: a constant delay of theta_s); the offline
-simulator applies exactly theta_s, which the compensated law also sees through a jittering link as
-long as no delay exceeds theta_s, and ignores the link faults (core.delay), which only the relays apply.
-docs/scenarios.md documents every field.
+library directories the caller names (the package's config/scenarios for the ``platoon`` command).
+Per-vehicle values (gamma, drag, speeds: n + 1, leader first; gaps and beta: one per follower) take
+a number for all or a list. ``initial_gap_m: equilibrium`` starts every follower at its law's
+desired gap: the potential's minimum (as a regulated gap, see :mod:`platoon_ros.core.measurements`)
+for the paper's law, :func:`~platoon_ros.core.baselines.desired_gap` at the initial speed for the
+baselines. ``links`` configures the delay relays of the ROS graph (default: a constant delay of
+theta_s); the offline simulator applies exactly theta_s, which the compensated law also sees
+through a jittering link as long as no delay exceeds theta_s, and ignores the link faults
+(core.delay), which only the relays apply. docs/scenarios.md documents every field.
 """
 import math
 from dataclasses import dataclass, field, replace
@@ -296,7 +296,8 @@ def read_raw(path, library=(), _seen=()):
         return raw
     if not isinstance(base_name, str) or not base_name or '/' in base_name:
         raise ScenarioError(source, 'extends', f'expected a scenario name, got {base_name!r}')
-    candidates = list(dict.fromkeys(Path(d) / f'{base_name}.yaml' for d in (path.parent, *library)))
+    places = (path.parent, *library)
+    candidates = list(dict.fromkeys(Path(d) / f'{base_name}.yaml' for d in places))
     found = next((c for c in candidates if c.is_file()), None)
     if found is None:
         raise ScenarioError(source, 'extends', f'no scenario {base_name!r}: looked for '

@@ -97,7 +97,8 @@ def test_a_lockstep_bag_plays_at_rate_1_in_its_simulated_duration(rclpy_context,
     bag = BagReader(tmp_path / 'bag')
     times = [message.log_time_ns for message in bag.messages()]
     assert (times[0], times[-1]) == (0, duration_ns)
-    info = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    metadata = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())
+    info = metadata['rosbag2_bagfile_information']
     assert info['starting_time']['nanoseconds_since_epoch'] == 0
     assert info['duration']['nanoseconds'] == duration_ns
     node = Node('player', context=rclpy_context)

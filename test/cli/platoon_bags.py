@@ -46,10 +46,10 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *, g
     at the final state nor of a vehicle outside the lane), each follower's lane predecessor's
     control ``theta`` later; /plant/start_time
     (t0 = 0), the scenario YAML and each vehicle's model first, one /diagnostics status per link
-    (:data:`LINK_STATISTICS`) at the end. Log times are sim time, as the recorder of a lockstep run
-    writes them: the stamp of the last /clock written (0 before the first). The readings are not the
-    float32 LIDAR model of the plant: a vehicle node replaying this bag computes other controls than
-    the simulator's.
+    (:data:`LINK_STATISTICS`) at the end. Log times are sim time, as the recorder of a lockstep
+    run writes them: the stamp of the last /clock written (0 before the first). The readings are
+    not the float32 LIDAR model of the plant: a vehicle node replaying this bag computes other
+    controls than the simulator's.
 
     :param ground_truth: write /plant/ground_truth; ``scenario``: write /platoon/scenario;
         ``plant_status``: the plant's final status (without it, the bag of an interrupted run).

@@ -46,8 +46,10 @@ def test_recording_adds_a_recorder_that_the_plant_waits_for():
     assert node_plan(scenario, recorders=1)[0].parameters['recorders'] == 1
     recorder = recorder_spec('/tmp/bag', 'lockstep')
     assert recorder.fqn == '/recorder' and recorder.module == 'platoon_ros.nodes.recorder'
-    assert recorder.parameters == {'output_dir': '/tmp/bag', 'discovery_period_s': 0.1, 'use_sim_time': True}
-    assert recorder_spec('/tmp/bag', 'realtime').parameters['use_sim_time'] is False, 'receive times'
+    assert recorder.parameters == {'output_dir': '/tmp/bag', 'discovery_period_s': 0.1,
+                                   'use_sim_time': True}
+    realtime = recorder_spec('/tmp/bag', 'realtime')
+    assert realtime.parameters['use_sim_time'] is False, 'receive times'
 
 def test_ros_arguments_and_params_file(tmp_path):
     spec = node_plan(load_scenario(SCENARIO_DIR / 'paper_baseline.yaml'))[3]

@@ -1,5 +1,5 @@
-"""Progress on stderr: shown on a terminal (a pseudo-terminal here), not in a pipe nor with --quiet;
-stdout the same either way."""
+"""Progress on stderr: shown on a terminal (a pseudo-terminal here), not in a pipe nor with
+--quiet; stdout the same either way."""
 import os
 import pty
 import select

@@ -97,8 +97,10 @@ def test_a_lockstep_bag_has_sim_time_as_log_time(baseline):
     duration_ns = round(DURATION_S * 1e9)
     assert (times[0], times[-1]) == (0, duration_ns)
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    assert (info['starting_time']['nanoseconds_since_epoch'], info['duration']['nanoseconds']) == (0, duration_ns)
-    for message in reader.messages([ifc.GROUND_TRUTH, ifc.CLOCK, '/vehicle_5/gap', '/vehicle_5/control']):
+    assert info['starting_time']['nanoseconds_since_epoch'] == 0
+    assert info['duration']['nanoseconds'] == duration_ns
+    per_period = [ifc.GROUND_TRUTH, ifc.CLOCK, '/vehicle_5/gap', '/vehicle_5/control']
+    for message in reader.messages(per_period):
         stamp_ns = ifc.stamp_ns(decode(message).clock if message.topic == ifc.CLOCK
                                 else decode(message).header.stamp)
         assert abs(message.log_time_ns - stamp_ns) < 1_000_000_000, (message.topic, stamp_ns)

@@ -38,7 +38,8 @@ def test_an_unknown_option_leaves_nothing(temp):
 
 def test_the_temporary_run_directory_is_removed_after_a_run(temp):
     with run_directory(None, 'paper_delay') as directory:
-        assert directory.path.parent == temp and directory.path.name.startswith('platoon_paper_delay_')
+        assert directory.path.parent == temp
+        assert directory.path.name.startswith('platoon_paper_delay_')
         (directory.path / 'logs').mkdir()
         directory.failed = False
     assert list(temp.iterdir()) == []
@@ -63,7 +64,8 @@ def test_a_failed_run_and_keep_keep_it_and_say_where(temp, capsys):
         kept.failed = False
     assert sorted(temp.iterdir()) == sorted([failed.path, exit_1.path, kept.path])
     err = capsys.readouterr().err
-    assert all(f'platoon run: the run directory is kept: {d.path}' in err for d in (failed, exit_1, kept))
+    for directory in (failed, exit_1, kept):
+        assert f'platoon run: the run directory is kept: {directory.path}' in err
 
 
 def test_a_given_run_directory_is_kept(temp, tmp_path):

@@ -30,11 +30,12 @@ def test_a_users_file_outside_config_extends_a_shipped_scenario(tmp_path, capsys
     out = tmp_path / 'summary.json'
     assert main(['sim', str(mine), '--json', str(out)]) == 0
     summary = json.loads(out.read_text())
-    assert summary['scenario'] == 'mine' and summary['theta_s'] == 0.2 and summary['duration_s'] == 0.5
+    assert (summary['scenario'], summary['theta_s'], summary['duration_s']) == ('mine', 0.2, 0.5)
     mine.write_text('extends: paper_dleay\nname: mine\n')
     assert main(['sim', str(mine)]) == 2
     error = capsys.readouterr().err
-    assert f"extends: no scenario 'paper_dleay': looked for {tmp_path / 'paper_dleay.yaml'} and " in error
+    looked_for = f"extends: no scenario 'paper_dleay': looked for {tmp_path / 'paper_dleay.yaml'}"
+    assert looked_for in error
     assert 'config/scenarios/paper_dleay.yaml' in error
 
 

@@ -192,7 +192,8 @@ def test_extends_looks_next_to_the_file_first_then_in_the_library(tmp_path):
     local = read_raw(SCENARIO_DIR / 'paper_baseline.yaml')
     local['follower']['beta'] = 150.0
     (own / 'base.yaml').write_text(yaml.safe_dump(local))
-    assert load_scenario(own / 'mine.yaml', [library]).gains.beta[0] == 150.0, 'the file next to it wins'
+    mine = load_scenario(own / 'mine.yaml', [library])
+    assert mine.gains.beta[0] == 150.0, 'the file next to it wins'
 
 
 def test_extends_of_a_name_found_nowhere_names_both_places(tmp_path):
@@ -200,7 +201,8 @@ def test_extends_of_a_name_found_nowhere_names_both_places(tmp_path):
     with pytest.raises(ScenarioError) as err:
         load_scenario(tmp_path / 'mine.yaml', [SCENARIO_DIR])
     assert err.value.field == 'extends'
-    assert str(tmp_path / 'nowhere.yaml') in str(err.value) and str(SCENARIO_DIR / 'nowhere.yaml') in str(err.value)
+    for place in (tmp_path, SCENARIO_DIR):
+        assert str(place / 'nowhere.yaml') in str(err.value)
 
 
 def test_extends_and_file_errors(tmp_path):
