@@ -45,8 +45,10 @@ def pytest_sessionstart(session):
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_sessionfinish(session, exitstatus):
-    """Fail the session if it left new entries in the temp directory (before pytest's own
-    clean-up of tmp_path runs, which depends on the exit status)."""
+    """Fail the session if it left new entries in the temp directory.
+
+    This runs before pytest's own clean-up of tmp_path, which depends on the exit status.
+    """
     if _TEMP_BEFORE not in session.stash:
         return
     left = sorted(temp_entries() - session.stash[_TEMP_BEFORE])

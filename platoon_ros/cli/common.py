@@ -14,9 +14,12 @@ class CliError(Exception):
 
 
 def add_subcommand(subparsers, name, summary, doc):
-    """Add the ``platoon`` subcommand ``name``: ``summary`` in the command list, ``doc`` (its
-    module docstring) as its ``--help`` description in plain words, paragraphs kept; its own usage
-    on every error of its command line (platoon_ros.cli.main)."""
+    """Add the ``platoon`` subcommand ``name`` and return its parser.
+
+    ``summary`` goes into the command list, ``doc`` (its module docstring) becomes its ``--help``
+    description in plain words, paragraphs kept; every error of its command line shows its own
+    usage (platoon_ros.cli.main).
+    """
     parser = subparsers.add_parser(name, help=summary, description=plain(doc),
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.set_defaults(parser=parser)
@@ -24,8 +27,11 @@ def add_subcommand(subparsers, name, summary, doc):
 
 
 def scenario_dirs():
-    """Directories searched for scenario names, and for the scenario a file ``extends`` when none
-    of that name is next to it: the source tree's, then the installed share's."""
+    """Return the directories of the package's scenarios: the source tree's, the installed share's.
+
+    They are searched for scenario names, and for the scenario a file ``extends`` when none of
+    that name is next to it.
+    """
     return [directory / 'scenarios' for directory in config_dirs()]
 
 

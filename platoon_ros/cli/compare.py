@@ -77,8 +77,10 @@ def graph_runner(run_root, record_every=1, composed=True):
 
 
 def counted(runner, bar):
-    """``runner`` that moves the progress ``bar`` one step per run (clearing it during the run,
-    which may print)."""
+    """Return ``runner`` moving the progress ``bar`` one step per run.
+
+    The bar is cleared during each run, which may print.
+    """
     def runner_counted(scenario):
         bar.clear()
         result = runner(scenario)

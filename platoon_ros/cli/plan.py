@@ -134,10 +134,12 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
 
 
 def recorder_spec(output_dir, mode):
-    """The recorder of a run in ``mode``: the default selection (every platoon topic, /clock,
-    /diagnostics) into the new bag directory ``output_dir``; in lockstep with ``use_sim_time``, so
-    that log times are the plant's sim time (as ``ros2 bag record --use-sim-time``), in realtime
-    on receive times (wall clock)."""
+    """Return the recorder of a run in ``mode``, into the new bag directory ``output_dir``.
+
+    It records the default selection (every platoon topic, /clock, /diagnostics); in lockstep with
+    ``use_sim_time``, so that log times are the plant's sim time (as ``ros2 bag record
+    --use-sim-time``), in realtime on receive times (wall clock).
+    """
     return NodeSpec('recorder', 'recorder', '/', {
         'output_dir': str(output_dir), 'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S,
         'use_sim_time': mode == 'lockstep'})

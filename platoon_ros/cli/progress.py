@@ -22,8 +22,9 @@ def add_quiet_option(parser):
 
 
 def progress(args, total=None, unit='it', desc=None, bar_format=None):
-    """A progress bar on stderr for the command line ``args``; disabled (every call a no-op) when
-    stderr is not a terminal or with ``--quiet``.
+    """Return a progress bar on stderr for the command line ``args``.
+
+    It is disabled (every call a no-op) when stderr is not a terminal or with ``--quiet``.
 
     :param total: the count at the end (None: unknown, the bar shows the count and rate only).
     :param unit: what is counted (``period``, ``run``, ``s``...).

@@ -73,8 +73,10 @@ def start_time_ns(bag):
 
 
 def decoded(bag, topics, bar=None):
-    """Every message of ``topics`` in recorded order, decoded, in one pass over the bag:
-    ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not have.
+    """Decode every message of ``topics``, in recorded order, in one pass over the bag.
+
+    Returns ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not
+    have.
 
     :param bar: a progress bar (platoon_ros.cli.progress) to count the messages on, or None.
     """

@@ -66,7 +66,7 @@ def run(args):
 
 
 def build_report(path, bar=None):
-    """The report of the bag at ``path``: ``(report dict, SimResult, Scenario)``.
+    """Return the report of the bag at ``path``: ``(report dict, SimResult, Scenario)``.
 
     :param bar: a progress bar to count the messages read on, or None.
 

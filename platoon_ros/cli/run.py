@@ -124,8 +124,10 @@ def run(args):
 
 
 class RunDirectory:
-    """The run directory of a ``platoon run`` (:func:`run_directory`): ``path``, and whether the
-    run ``failed`` (True until the run says otherwise)."""
+    """The run directory of a ``platoon run`` (:func:`run_directory`).
+
+    ``path`` is where it is, ``failed`` whether the run failed (True until the run says otherwise).
+    """
 
     def __init__(self, path):
         self.path = Path(path)
@@ -134,10 +136,13 @@ class RunDirectory:
 
 @contextmanager
 def run_directory(given, scenario_name, keep=False):
-    """The :class:`RunDirectory` of ``platoon run``: ``given`` (created by the run, kept), else a
-    new temporary one (``platoon_<scenario>_XXXX`` in the system temp directory), removed at the
-    end unless ``keep``, or the run failed once its nodes had started (their logs are there): then
-    it is kept and said so on stderr. Ctrl-C is not a failure; any other exception is."""
+    """Yield the :class:`RunDirectory` of ``platoon run``; remove a temporary one at the end.
+
+    It is ``given`` (created by the run, kept), else a new temporary one
+    (``platoon_<scenario>_XXXX`` in the system temp directory), removed at the end unless ``keep``,
+    or the run failed once its nodes had started (their logs are there): then it is kept and said
+    so on stderr. Ctrl-C is not a failure; any other exception is.
+    """
     if given:
         yield RunDirectory(given)
         return
@@ -283,8 +288,11 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
 
 
 def _showing(monitor, bar, scenario):
-    """``monitor.watch``, then ``bar`` moved to the plant's period with the real-time factor since
-    the first period seen (run time over wall time: the start-up left out)."""
+    """Return a step of ``launcher.wait``: ``monitor.watch``, then ``bar`` moved.
+
+    The bar goes to the plant's period, with the real-time factor since the first period seen (run
+    time over wall time: the start-up left out).
+    """
     first = None  # (period, monotonic s) when the run was first seen going
 
     def step(duration_s):
@@ -405,8 +413,11 @@ class RunMonitor:
         self.clock_ns = self._stamp_ns(data)
 
     def period(self, period_s):
-        """The plant's current period as last heard: from /clock in lockstep, from its status on
-        /diagnostics (once a second of run time) in realtime; None before either."""
+        """Return the plant's current period as last heard, None before any.
+
+        It comes from /clock in lockstep, from the plant's status on /diagnostics (once a second of
+        run time) in realtime.
+        """
         if self.clock_ns is not None:
             return self.clock_ns // self._ifc.seconds_to_ns(period_s)
         period = (self.statuses.get(PLANT_STATUS) or {}).get('period')

@@ -222,9 +222,12 @@ class Recorder(Node):
             f'{qos.reliability.name.lower()}/{qos.durability.name.lower()}')
 
     def _sim_now_ns(self) -> int:
-        """Sim time (ns) under use_sim_time: the node clock (the last /clock message its time
-        source received), or the last /clock message recorded if that is later: the recorded
-        ticks are reliable, the time source's subscription is best effort and can miss one."""
+        """Return the sim time (ns) under use_sim_time.
+
+        It is the node clock's (the last /clock message its time source received), or the last
+        /clock message recorded if that is later: the recorded ticks are reliable, the time
+        source's subscription is best effort and can miss one.
+        """
         return max(self._clock_ns, self.get_clock().now().nanoseconds)
 
     def _acknowledging(self, record):
