@@ -6,8 +6,8 @@ suite stays on 127.0.0.1 even when pytest was started without ``scripts/ros_env.
 
 The suite writes only under pytest's tmp_path: a session that leaves new ``platoon_*`` or
 ``launch_params_*`` entries in the system temp directory fails, naming them (the domain leases'
-``platoon_ros_domains`` excepted). Another platoon command running on the machine meanwhile shows
-up there too.
+``platoon_ros_domains`` excepted, and those a process still running names: another run on the
+machine, not this session's).
 """
 import os
 import tempfile
@@ -39,6 +39,25 @@ def temp_entries():
             if path.name not in SHARED}
 
 
+def in_use(path):
+    """Return whether a running process names ``path`` on its command line or works in it.
+
+    Such an entry belongs to a run still going on the machine (another suite, a benchmark), not to
+    this session, which has stopped every process it started by its end.
+    """
+    for proc in Path('/proc').iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cmdline = (proc / 'cmdline').read_bytes().decode(errors='replace')
+            cwd = os.readlink(proc / 'cwd')
+        except OSError:  # gone, or not ours to read
+            continue
+        if str(path) in cmdline or cwd == str(path) or cwd.startswith(f'{path}/'):
+            return True
+    return False
+
+
 def pytest_sessionstart(session):
     session.stash[_TEMP_BEFORE] = temp_entries()
 
@@ -51,7 +70,7 @@ def pytest_sessionfinish(session, exitstatus):
     """
     if _TEMP_BEFORE not in session.stash:
         return
-    left = sorted(temp_entries() - session.stash[_TEMP_BEFORE])
+    left = sorted(p for p in temp_entries() - session.stash[_TEMP_BEFORE] if not in_use(p))
     if left:
         reporter = session.config.pluginmanager.get_plugin('terminalreporter')
         message = (f'the test session left {len(left)} entries in {tempfile.gettempdir()} (tests '
