@@ -6,10 +6,12 @@ suite stays on 127.0.0.1 even when pytest was started without ``scripts/ros_env.
 
 The suite writes only under pytest's tmp_path: a session that leaves new ``platoon_*`` or
 ``launch_params_*`` entries in the system temp directory fails, naming them (the domain leases'
-``platoon_ros_domains`` excepted, and those a process still running names: another run on the
-machine, not this session's).
+``platoon_ros_domains`` excepted, and those of another run on the machine: named by a running
+process, or the run directory of another checkout).
 """
+import json
 import os
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -39,12 +41,19 @@ def temp_entries():
             if path.name not in SHARED}
 
 
-def in_use(path):
-    """Return whether a running process names ``path`` on its command line or works in it.
+def foreign(path):
+    """Return whether ``path`` belongs to another run on the machine, not to this session.
 
-    Such an entry belongs to a run still going on the machine (another suite, a benchmark), not to
-    this session, which has stopped every process it started by its end.
+    It does if a running process names it on its command line or works in it (this session has
+    stopped every process it started by its end), or if it is the run directory of a ``platoon
+    run`` from another checkout (its commands.json starts the nodes with another interpreter).
     """
+    try:
+        commands = json.loads((path / 'commands.json').read_text())
+        if any(argv[0] != sys.executable for argv in commands['nodes'].values()):
+            return True
+    except (OSError, ValueError, KeyError, TypeError, IndexError):
+        pass
     for proc in Path('/proc').iterdir():
         if not proc.name.isdigit():
             continue
@@ -70,13 +79,13 @@ def pytest_sessionfinish(session, exitstatus):
     """
     if _TEMP_BEFORE not in session.stash:
         return
-    left = sorted(p for p in temp_entries() - session.stash[_TEMP_BEFORE] if not in_use(p))
+    left = sorted(p for p in temp_entries() - session.stash[_TEMP_BEFORE] if not foreign(p))
     if left:
         reporter = session.config.pluginmanager.get_plugin('terminalreporter')
         message = (f'the test session left {len(left)} entries in {tempfile.gettempdir()} (tests '
                    f'write under tmp_path): {", ".join(p.name for p in left)}')
         if reporter is not None:
-            reporter.ensure_newline()
+            reporter.write_line('')
             reporter.write_line(f'ERROR: {message}', red=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
