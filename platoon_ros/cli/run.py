@@ -28,7 +28,7 @@ import tempfile
 import time
 import uuid
 from collections import Counter
-from contextlib import ExitStack, contextmanager
+from contextlib import contextmanager, ExitStack
 from pathlib import Path
 
 import yaml
@@ -56,9 +56,10 @@ RUN_BAR = ('{desc} {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt}{unit} [{elapsed
            '{postfix}]')
 #: How long the graph may take to connect (s, wall).
 CONNECT_TIMEOUT_S = 60.0
-#: How long ``platoon run`` listens on a new domain for nodes of other runs before it uses it (s, wall):
-#: discovery takes milliseconds on a quiet machine, a second or more on a loaded one (the run's own
-#: check, :meth:`RunMonitor.watch`, catches what this misses).
+#: How long ``platoon run`` listens on a new domain for nodes of other runs before the plant may start
+#: (s, wall), while its own nodes start (which takes longer): discovery takes milliseconds on a quiet
+#: machine, a second or more on a loaded one (the run's own check, :meth:`RunMonitor.watch`, catches
+#: what this misses).
 PROBE_S = 2.0
 #: How many leased domains ``platoon run`` tries before it gives up on finding one without foreign nodes.
 DOMAIN_ATTEMPTS = 3
@@ -71,6 +72,8 @@ FOREIGN_GRACE_S = 3.0
 NAMELESS_GRACE_S = 10.0
 #: The node name rmw gives an endpoint whose node is not known yet.
 NAMELESS = '_NODE_NAME_UNKNOWN_'
+#: The port of ``--foxglove`` without a value: Foxglove's default (its WebSocket connection's).
+FOXGLOVE_PORT = 8765
 #: How long the end of the run may take to reach the nodes still there before platoon run leaves the
 #: domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
@@ -99,6 +102,10 @@ def add_parser(subparsers):
     p.add_argument('--strict', action='store_true',
                    help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
                         'a link message late, a control that missed its period)')
+    p.add_argument('--foxglove', type=int, nargs='?', const=FOXGLOVE_PORT, metavar='PORT',
+                   help='serve the live graph to Foxglove (WebSocket on 127.0.0.1, port PORT, '
+                        f'default {FOXGLOVE_PORT}; in Foxglove: Open connection, Foxglove '
+                        'WebSocket)')
     add_quiet_option(p)
     p.set_defaults(run=run)
     return p
@@ -166,7 +173,8 @@ def run_checked(args, scenario, text, run_dir):
                   scenario.name, RUN_BAR) as bar:
         result, wall_s = run_graph(scenario, args.mode, run_dir, composed=args.composed,
                                    record=args.record, scenario_text=text, timeout_s=args.timeout,
-                                   statuses=statuses, progress=bar)
+                                   statuses=statuses, progress=bar,
+                                   foxglove_port=args.foxglove)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     print(format_summary(report))
@@ -221,13 +229,15 @@ def format_health(health):
 
 
 def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None,
-              statuses=None, progress=None):
+              statuses=None, progress=None, foxglove_port=None):
     """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
     truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
 
-    The run gets a new run id, given to every node (``run_id``, platoon_ros.nodes.membership); the
-    domain is one on which no node publishes platoon topics (:func:`clean_domain`), and a node this
-    run did not start that publishes on them while it runs stops it (:meth:`RunMonitor.watch`).
+    The run gets a new run id, given to every node (``run_id``, platoon_ros.nodes.membership). Its
+    domain is ``ROS_DOMAIN_ID`` if set, else a leased one (platoon_ros.cli.ros_env); a node the run
+    did not start that publishes platoon topics there before the start (:meth:`RunMonitor.probe`)
+    makes it move to another leased domain (said on stderr; an error with ``ROS_DOMAIN_ID`` set or
+    after DOMAIN_ATTEMPTS domains), and one that does while it runs stops it (:meth:`RunMonitor.watch`).
 
     :param mode: ``lockstep`` or ``realtime``.
     :param run_dir: where the parameter files, logs and the plant's record (:data:`PLANT_OUTPUT`) go
@@ -240,7 +250,9 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
         key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one from
         its record; None: not kept.
     :param progress: a progress bar (platoon_ros.cli.progress) to move to the plant's period (from
-        its /diagnostics status, once a second of run time), with the real-time factor; or None.
+        /clock in lockstep, its /diagnostics status in realtime), with the real-time factor; or None.
+    :param foxglove_port: serve the live graph over the Foxglove WebSocket protocol on this port of
+        127.0.0.1 for as long as the run lasts (platoon_ros.nodes.foxglove_bridge); None: not.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -252,35 +264,28 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
         spec.parameters['run_id'] = run_id
     recorder = recorder_spec(record, mode) if record else None
     timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
-    with clean_domain(run_id, scenario_text) as monitor:
-        env = ros_environment(monitor.domain_id)
-        header = (f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
-                  f'ROS domain {monitor.domain_id}, run {run_id}, run dir {run_dir}')
-        if progress is None:
-            print(header, flush=True)
+    fixed = os.environ.get('ROS_DOMAIN_ID')
+    with ExitStack() as leases:
+        for _ in range(1 if fixed else DOMAIN_ATTEMPTS):
+            domain_id = int(fixed) if fixed else leases.enter_context(allocate_domain_id()).domain_id
+            monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
+            try:
+                wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s,
+                                        foxglove_port, progress)
+                break
+            except ForeignNodes as err:
+                found = f'ROS domain {domain_id}: {_describe(err.foreign)}, not started by this run'
+            except RunError as err:
+                raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
+            finally:
+                if statuses is not None:
+                    statuses.update(monitor.statuses)
+                monitor.close()
+            if fixed:
+                raise CliError(f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
+            print(f'platoon run: warning: {found}; moving to another ROS domain', file=sys.stderr)
         else:
-            echo(progress, header)
-        started = time.monotonic()
-        try:
-            with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
-                monitor.expect(plan + ([recorder] if recorder else []))
-                plant = 'composed' if composed else 'plant'
-                monitor.wait_for_start(launcher, plant)
-                # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
-                tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
-                    if mode == 'realtime' and not composed else []
-                step = monitor.watch if progress is None else _showing(monitor, progress, scenario)
-                status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
-                monitor.settle()
-                monitor.end()
-                if status != 0:
-                    raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
-        except RunError as err:
-            raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
-        finally:
-            if statuses is not None:
-                statuses.update(monitor.statuses)
-        wall_s = time.monotonic() - started
+            raise CliError(f'{DOMAIN_ATTEMPTS} ROS domains in a row had nodes of other runs on them; the last: {found}')
     output = plant_output(truth_path, scenario)
     if statuses is not None:
         statuses[PLANT_STATUS] = output.status
@@ -311,33 +316,57 @@ def _showing(monitor, bar, scenario):
     return step
 
 
-@contextmanager
-def clean_domain(run_id, scenario_text, attempts=DOMAIN_ATTEMPTS):
-    """A :class:`RunMonitor` of run ``run_id`` on a ROS domain where no other node publishes platoon
-    topics, closed on exit: ``ROS_DOMAIN_ID`` if set (a foreign publisher there is an error), else
-    a leased domain (platoon_ros.cli.ros_env), moving on to another one while foreign publishers are
-    found (a node left over from an earlier run, say), each said on stderr.
+class ForeignNodes(Exception):
+    """Nodes this run did not start publish platoon topics on its domain before its start.
 
-    :raises CliError: naming the foreign nodes, with ``ROS_DOMAIN_ID`` set or after ``attempts``
-        domains.
+    :param foreign: ``{fqn: topics}`` (:meth:`RunMonitor.foreign_publishers`).
     """
-    fixed = os.environ.get('ROS_DOMAIN_ID')
-    with ExitStack() as leases:
-        for _ in range(1 if fixed else attempts):
-            domain_id = int(fixed) if fixed else leases.enter_context(allocate_domain_id()).domain_id
-            monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
-            try:
-                foreign = monitor.foreign_publishers(settle_s=PROBE_S)
-                if not foreign:
-                    yield monitor
-                    return
-            finally:
-                monitor.close()
-            found = f'ROS domain {domain_id}: {_describe(foreign)}, not started by this run'
-            if fixed:
-                raise CliError(f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
-            print(f'platoon run: warning: {found}; moving to another ROS domain', file=sys.stderr)
-        raise CliError(f'{attempts} ROS domains in a row had nodes of other runs on them; the last: {found}')
+
+    def __init__(self, foreign):
+        super().__init__(_describe(foreign))
+        self.foreign = foreign
+
+
+def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s, foxglove_port=None,
+                   progress=None):
+    """Run ``plan`` on ``monitor``'s domain; the wall time (s). Its nodes start at once, while the
+    monitor listens for nodes of other runs: the plant starts the run only once the monitor has said
+    that it is ready (the monitor is among its ``ready_nodes``), after :data:`PROBE_S` and once it sees
+    every node of the plan, so that a leftover of the same name as one of them shows as a second one.
+
+    :raises ForeignNodes: found before the start (the nodes are stopped; another domain may do).
+    :raises RunError: the graph did not connect, a node failed, a foreign node took part.
+    """
+    plant_spec = plan[0]
+    plant_spec.parameters['ready_nodes'] = [*plant_spec.parameters['ready_nodes'], monitor.fqn]
+    header = (f'{scenario.name}: {len(plan)} nodes, {mode}{" composed" if composed else ""}, '
+              f'ROS domain {monitor.domain_id}, run {monitor.run_id}, run dir {run_dir}')
+    if progress is None:
+        print(header, flush=True)
+    else:
+        echo(progress, header)
+    env = ros_environment(monitor.domain_id)
+    bridge = None if foxglove_port is None else monitor.serve_foxglove(foxglove_port)
+    started = time.monotonic()
+    try:
+        with Launcher(plan, env, run_dir, composed=composed, recorder=recorder) as launcher:
+            monitor.expect(plan + ([recorder] if recorder else []))
+            plant = 'composed' if composed else 'plant'
+            monitor.probe(launcher, plan)
+            monitor.wait_for_start(launcher, plant)
+            # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
+            tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
+                if mode == 'realtime' and not composed else []
+            step = monitor.watch if progress is None else _showing(monitor, progress, scenario)
+            status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
+            monitor.settle()
+            monitor.end()
+            if status != 0:
+                raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+    finally:
+        if bridge is not None:
+            bridge.close()
+    return time.monotonic() - started
 
 
 def _describe(foreign):
@@ -427,6 +456,21 @@ class RunMonitor:
         for status in msg.status:
             self.statuses[status.name] = {kv.key: kv.value for kv in status.values}
 
+    def serve_foxglove(self, port):
+        """Serve the run's topics to Foxglove on ``port`` from this node while it spins (a
+        :class:`~platoon_ros.nodes.foxglove_bridge.FoxgloveBridge`, to close at the end).
+
+        :raises CliError: the port cannot be listened on.
+        """
+        from platoon_ros.nodes.foxglove_bridge import FoxgloveBridge
+        try:
+            bridge = FoxgloveBridge(self.node, port)
+        except OSError as err:
+            raise CliError(str(err)) from None
+        print(f'foxglove: {bridge.url} (in Foxglove: Open connection, Foxglove WebSocket)',
+              flush=True)
+        return bridge
+
     def spin(self, duration_s):
         """Run the monitor's callbacks for ``duration_s`` (s)."""
         self.executor.spin_until_future_complete(self._never, timeout_sec=duration_s)
@@ -435,12 +479,9 @@ class RunMonitor:
         """The nodes this run starts (NodeSpecs): they may publish platoon topics."""
         self._allowed.update(spec.fqn for spec in specs)
 
-    def foreign_publishers(self, settle_s=0.0):
+    def foreign_publishers(self):
         """``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in more
-        instances than this run started (or restarted: each instance says it is ready for this run),
-        after spinning ``settle_s`` (s) for discovery."""
-        if settle_s:
-            self.spin(settle_s)
+        instances than this run started (or restarted: each instance says it is ready for this run)."""
         instances = {}
         for topic, _ in self.node.get_topic_names_and_types():
             if not self._record.fullmatch(topic):
@@ -477,6 +518,36 @@ class RunMonitor:
         self.watch()
         while self._suspects:
             self.watch(FOREIGN_CHECK_S)
+
+    def probe(self, launcher, plan, timeout_s=CONNECT_TIMEOUT_S):
+        """Before the start, while the nodes of ``plan`` start: listen for :data:`PROBE_S`, until each
+        of them has said it is ready and until every publisher's node is named (the run's own nodes are
+        nameless for a moment as they are discovered; for at most NAMELESS_GRACE_S), then say that this
+        monitor is ready (the plant waits for it) unless a node the run did not start publishes
+        platoon topics.
+
+        :raises ForeignNodes: naming those nodes.
+        :raises RunError: a node failed, or not every node was ready within ``timeout_s`` (s, wall).
+        """
+        expected = {spec.fqn for spec in plan if spec.fqn in plan[0].parameters['ready_nodes']}
+        earliest, deadline = time.monotonic() + PROBE_S, time.monotonic() + timeout_s
+        named_by = None
+        while True:
+            self.spin(0.05)
+            launcher.check_alive()
+            now = time.monotonic()
+            missing = sorted(fqn for fqn in expected if not self._ready[fqn])
+            if not missing and now >= earliest:
+                foreign = self.foreign_publishers()
+                named_by = named_by or now + NAMELESS_GRACE_S
+                if not any(NAMELESS in fqn for fqn in foreign) or now > named_by:
+                    break
+            if now > deadline:
+                raise RunError(f'the graph did not connect within {timeout_s:g} s: not ready: {", ".join(missing)}')
+        if foreign:
+            raise ForeignNodes(foreign)
+        self.node.create_publisher(self._key_value, self._ifc.READY, self._ifc.READY_QOS).publish(
+            self._key_value(key=self.fqn, value=self.run_id))
 
     def wait_for_start(self, launcher, plant, timeout_s=CONNECT_TIMEOUT_S):
         """Wait until the plant announces its start (or has already ended the run)."""

@@ -23,6 +23,7 @@ from platoon_ros.bag.writer import BagWriter
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.scene import BOX_M, STATE_COLOURS
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.nodes import interfaces as ifc
 from test.bag.children import recorded_so_far
@@ -54,7 +55,9 @@ def recorded_run(group, out, name, scenario):
     child = group.start(name, PLATOON + ['run', scenario, '--duration', str(DURATION_S), '--run-dir', str(out / 'run'),
                                          '--json', str(out / 'summary.json'), '--record', str(bag)])
     assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
-    assert re.search(rf'bag: {re.escape(str(bag))}: \d+ messages on 40 topics', child.stdout()), child.stdout()
+    # 41: the topics of 6 vehicles, 5 relays, the plant (/plant/markers too) and platoon run
+    assert re.search(rf'bag: {re.escape(str(bag))}: \d+ messages on 41 topics',
+                     child.stdout()), child.stdout()
     return bag, json.loads((out / 'summary.json').read_text())
 
 
@@ -104,6 +107,22 @@ def test_a_lockstep_bag_has_sim_time_as_log_time(baseline):
         stamp_ns = ifc.stamp_ns(decode(message).clock if message.topic == ifc.CLOCK
                                 else decode(message).header.stamp)
         assert abs(message.log_time_ns - stamp_ns) < 1_000_000_000, (message.topic, stamp_ns)
+
+
+def test_the_bag_holds_the_scene_every_tenth_period_at_the_ground_truth(baseline):
+    bag, _ = baseline
+    reader = BagReader(bag)
+    truth = {ifc.stamp_ns(msg.header.stamp): msg.position
+             for msg in map(decode, reader.messages([ifc.GROUND_TRUTH]))}
+    scenes = [decode(m) for m in reader.messages([ifc.MARKERS])]
+    every = round(0.1 / 0.01)  # markers_period_s, the plant's default
+    stamps = [ifc.stamp_ns(scene.markers[0].header.stamp) for scene in scenes]
+    assert stamps == [n * 10_000_000 for n in range(0, round(DURATION_S / 0.01) + 1, every)]
+    for stamp, scene in zip(stamps, scenes):
+        cubes, labels = scene.markers[:6], scene.markers[6:]
+        assert [m.pose.position.x for m in cubes] == [y - BOX_M[0] / 2 for y in truth[stamp]]
+        assert all(m.header.frame_id == ifc.MARKER_FRAME for m in scene.markers)
+        assert all(label.text.split(': ')[1] in STATE_COLOURS for label in labels), labels
 
 
 def test_mcap_and_rosbags_decode_every_message(baseline):
