@@ -1,5 +1,8 @@
-"""Recorder throughput: N topics at R Hz from publisher processes over loopback DDS into the
-recorder node (a process), against the raw ``mcap`` writer and BagWriter on the same messages.
+"""
+Recorder throughput: topics from publisher processes into the recorder node.
+
+Recorder throughput: N topics at R Hz from publisher processes over loopback DDS into the recorder
+node (a process), against the raw ``mcap`` writer and BagWriter on the same messages.
 
     python bench/bench_bag.py [--topics 50] [--rate 1000] [--duration 10] [--publishers 2]
 
@@ -17,30 +20,34 @@ divide the messages taken by the CPU time (user + system) of that process's whol
 """
 import argparse
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from platoon_ros.cli.ros_env import (FASTDDS_PROFILE, allocate_domain_id,  # noqa: E402
-                                     config_path, ros_environment)
+from platoon_ros.cli.ros_env import (allocate_domain_id, config_path,  # noqa: E402
+                                     FASTDDS_PROFILE, ros_environment)
 
 STRING_TYPE = 'std_msgs/msg/String'
 
 
 def cdr_string(text: str) -> bytes:
-    """The CDR (little endian) serialization of ``std_msgs/String(data=text)``."""
+    """Return the CDR (little endian) serialization of ``std_msgs/String(data=text)``."""
     data = text.encode() + b'\0'
     return b'\x00\x01\x00\x00' + len(data).to_bytes(4, 'little') + data
 
 
 def publish(topics: list[str], rate_hz: float, duration_s: float, payload: int) -> int:
-    """Publisher process body: see the module docstring. Prints ``published N``."""
+    """
+    Run a publisher process: see the module docstring.
+
+    Prints ``published N``.
+    """
     import rclpy
     from rclpy.duration import Duration
     from rclpy.qos import QoSProfile
@@ -75,13 +82,15 @@ def publish(topics: list[str], rate_hz: float, duration_s: float, payload: int) 
 
 
 def count_only(topics: list[str]) -> int:
-    """Floor process body: raw subscriptions like the recorder's that only count; prints
-    ``received N`` every 0.5 s and at exit. Measures what rclpy alone costs per message."""
+    """
+    Floor process body: raw subscriptions like the recorder's that only count.
+
+    Prints ``received N`` every 0.5 s and at exit. Measures what rclpy alone costs per message.
+    """
+    from platoon_ros.nodes.spin import spin
     import rclpy
     from rclpy.qos import QoSProfile
     from std_msgs.msg import String
-
-    from platoon_ros.nodes.spin import spin
 
     rclpy.init()
     node = rclpy.create_node('bench_counter')
@@ -103,7 +112,11 @@ def count_only(topics: list[str]) -> int:
 
 
 def start(argv: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
-    """A child in its own session (so that its whole group can be signalled), output to log."""
+    """
+    Return a child in its own session (so that its whole group can be signalled).
+
+    Output to log.
+    """
     with open(log, 'wb') as out:
         return subprocess.Popen(argv, env=env, stdout=out, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, start_new_session=True)
@@ -151,8 +164,12 @@ def on_disk(bag: Path) -> int:
 
 
 def large_shm_profile(out: Path) -> Path:
-    """The project's Fast DDS profile with larger shared-memory queues (8 MiB segment, 8192
-    port queue entries instead of 512 KiB and 512), written to ``out``."""
+    """
+    Write the project's Fast DDS profile with larger shared-memory queues.
+
+    The project's Fast DDS profile with larger shared-memory queues (8 MiB segment, 8192 port queue
+    entries instead of 512 KiB and 512), written to ``out``.
+    """
     text = config_path(FASTDDS_PROFILE).read_text()
     shm = '<type>SHM</type>'
     if shm not in text:
@@ -163,7 +180,8 @@ def large_shm_profile(out: Path) -> Path:
 
 
 def record_run(args, work: Path, profile: Path | None, counter: bool = False) -> dict:
-    """Publishers + recorder processes; returns published/recorded counts and the messages.
+    """
+    Run the publishers and recorder processes; return published/recorded counts and messages.
 
     :param profile: Fast DDS profile file for every process; None keeps the project's.
     :param counter: run the counting subscriber of :func:`count_only` instead of the recorder
@@ -243,8 +261,12 @@ def record_run(args, work: Path, profile: Path | None, counter: bool = False) ->
 
 
 def drops_by_position(messages, topics: int, rounds: int) -> dict[str, int]:
-    """Missing sequence numbers per topic, counted before the first received one of the topic
-    ('start'), after its last ('end') or between ('middle')."""
+    """
+    Missing sequence numbers per topic.
+
+    Counted before the first received one of the topic ('start'), after its last ('end') or between
+    ('middle').
+    """
     seen: dict[str, list[int]] = {}
     for message in messages:
         topic, seq = message.data[8:].split(b' ', 2)[:2]

@@ -1,4 +1,5 @@
-"""Help texts from docstrings: the reStructuredText markup of the source left out.
+"""
+Help texts from docstrings: the reStructuredText markup of the source left out.
 
 The modules of the ``platoon`` command and of the node executables keep their docstrings in
 reStructuredText (``literal``, ``:func:`name```) for readers of the source; ``--help`` shows the
@@ -18,7 +19,8 @@ def _role(match: re.Match) -> str:
 
 
 def plain(doc: str) -> str:
-    """Return ``doc`` without its reStructuredText markup, dedented, without outer blank lines.
+    """
+    Return ``doc`` without its reStructuredText markup, dedented, without outer blank lines.
 
     Roles (``:func:``, ``:data:``...) become their text (the last part of a ``~`` target),
     double-backquoted literals their content.

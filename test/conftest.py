@@ -1,4 +1,5 @@
-"""Fixtures shared by the suite: a ROS domain per test, child process groups, rclpy contexts.
+"""
+Fixtures shared by the suite: a ROS domain per test, child process groups, rclpy contexts.
 
 The test process joins ROS graphs itself (``rclpy_context``), so the loopback Fast DDS setup of
 ``ros_environment`` is put into its own environment here, before any test imports rclpy: the
@@ -11,15 +12,14 @@ process, or the run directory of another checkout).
 """
 import json
 import os
+from pathlib import Path
 import sys
 import tempfile
+from test.procs import ProcessGroup
 import warnings
-from pathlib import Path
-
-import pytest
 
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
-from test.procs import ProcessGroup
+import pytest
 
 _PROCESS_WIDE_ROS_VARS = (
     'AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
@@ -42,7 +42,8 @@ def temp_entries():
 
 
 def foreign(path):
-    """Return whether ``path`` belongs to another run on the machine, not to this session.
+    """
+    Return whether ``path`` belongs to another run on the machine, not to this session.
 
     It does if a running process names it on its command line or works in it (this session has
     stopped every process it started by its end), or if it is the run directory of a ``platoon
@@ -73,7 +74,8 @@ def pytest_sessionstart(session):
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_sessionfinish(session, exitstatus):
-    """Fail the session if it left new entries in the temp directory.
+    """
+    Fail the session if it left new entries in the temp directory.
 
     This runs before pytest's own clean-up of tmp_path, which depends on the exit status.
     """
@@ -92,14 +94,19 @@ def pytest_sessionfinish(session, exitstatus):
 
 @pytest.fixture
 def ros_domain():
-    """A ROS domain id that no other test or run on this machine uses until the test ends."""
+    """
+    Return a ROS domain id that no other test or run on this machine uses.
+
+    A ROS domain id that no other test or run on this machine uses until the test ends.
+    """
     with allocate_domain_id() as lease:
         yield lease.domain_id
 
 
 @pytest.fixture
 def process_group(ros_domain, tmp_path):
-    """A :class:`test.procs.ProcessGroup` on the test's ROS domain, logging under tmp_path.
+    """
+    Return a :class:`test.procs.ProcessGroup` on the test's ROS domain, logging under tmp_path.
 
     At teardown every child still running gets SIGINT, then SIGKILL after
     ``procs.STOP_TIMEOUT_S``; a child that had to be killed is reported as a warning.
@@ -116,7 +123,8 @@ def process_group(ros_domain, tmp_path):
 
 @pytest.fixture
 def rclpy_context(ros_domain):
-    """An initialised rclpy Context on the test's ROS domain, shut down after the test.
+    """
+    Return an initialised rclpy Context on the test's ROS domain, shut down after the test.
 
     No signal handlers are installed for it. Create nodes with ``Node(name, context=...)`` and
     executors with ``SingleThreadedExecutor(context=...)``, and destroy the nodes in the test.

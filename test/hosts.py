@@ -1,4 +1,5 @@
-"""Test hosts: network namespaces joined by veth links to a bridge, created and removed by a test.
+"""
+Test hosts: network namespaces joined by veth links to a bridge, created and removed by a test.
 
 :class:`HostNetwork` creates, for the test process ``<pid>``::
 
@@ -12,12 +13,12 @@ every other host. :meth:`HostNetwork.close` kills whatever still runs inside a n
 deletes the namespaces (their veths go with them); namespaces left by a test process that died
 are deleted by the next :meth:`HostNetwork.create`.
 """
+from collections.abc import Sequence
 import os
 import re
 import shutil
 import signal
 import subprocess
-from collections.abc import Sequence
 
 from platoon_ros.cli.ros_env import pid_alive
 
@@ -32,22 +33,28 @@ _NAME = re.compile(r'^pt(\d+)_(sw|h\d+)$')
 
 
 class HostsUnavailable(RuntimeError):
-    """Network namespaces cannot be created here (no ``ip``, or not root: no CAP_SYS_ADMIN, CAP_NET_ADMIN)."""
+    """
+    Network namespaces cannot be created here.
+
+    Network namespaces cannot be created here (no ``ip``, or not root: no CAP_SYS_ADMIN,
+    CAP_NET_ADMIN).
+    """
 
 
 def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
     """Run ``ip *args``; on failure (``check``) raise naming the command and its stderr."""
     done = subprocess.run(['ip', *args], capture_output=True, text=True, timeout=IP_TIMEOUT_S)
     if check and done.returncode != 0:
-        raise RuntimeError(f"ip {' '.join(args)} failed ({done.returncode}): {done.stderr.strip()}")
+        raise RuntimeError(
+            f"ip {' '.join(args)} failed ({done.returncode}): {done.stderr.strip()}")
     return done
-
 
     return True
 
 
 class HostNetwork:
-    """``count`` test hosts on one switch; use :meth:`create`, and :meth:`close` on every path.
+    """
+    ``count`` test hosts on one switch; use :meth:`create`, and :meth:`close` on every path.
 
     :param prefix: the namespaces' common prefix, ``pt<pid>``.
     :param count: number of hosts.
@@ -64,7 +71,8 @@ class HostNetwork:
 
     @classmethod
     def create(cls, count: int, subnet: str = DEFAULT_SUBNET) -> 'HostNetwork':
-        """Create the switch and ``count`` hosts, each with its address and link up.
+        """
+        Create the switch and ``count`` hosts, each with its address and link up.
 
         :raises HostsUnavailable: if ``ip`` is missing or a namespace cannot be created (the
             reason, for a skip message); anything created so far is removed.
@@ -78,7 +86,8 @@ class HostNetwork:
         try:
             network._add_namespace(network.switch)
         except RuntimeError as err:
-            raise HostsUnavailable(f'cannot create a network namespace (needs root: CAP_SYS_ADMIN and CAP_NET_ADMIN): {err}') \
+            raise HostsUnavailable('cannot create a network namespace (needs root: CAP_SYS_ADMIN '
+                                   f'and CAP_NET_ADMIN): {err}') \
                 from None
         try:
             network._build()
@@ -131,7 +140,11 @@ class HostNetwork:
         return bool(re.search(r'<[^>]*\bUP\b[^>]*>', flags))
 
     def close(self) -> None:
-        """Kill every process still inside the namespaces and delete them. Idempotent."""
+        """
+        Kill every process still inside the namespaces and delete them.
+
+        Idempotent.
+        """
         for namespace in reversed(self._created):
             _delete_namespace(namespace)
         self._created = []
@@ -144,7 +157,11 @@ class HostNetwork:
 
 
 def _delete_namespace(namespace: str) -> None:
-    """SIGKILL the processes in ``namespace`` (a safety net: tests stop theirs first) and delete it."""
+    """
+    SIGKILL the processes in ``namespace`` and delete it.
+
+    SIGKILL the processes in ``namespace`` (a safety net: tests stop theirs first) and delete it.
+    """
     pids = _ip('netns', 'pids', namespace, check=False).stdout.split()
     for pid in pids:
         try:
@@ -155,7 +172,11 @@ def _delete_namespace(namespace: str) -> None:
 
 
 def remove_stale_namespaces() -> list[str]:
-    """Delete the ``pt<pid>_*`` namespaces of test processes that no longer run; returns their names."""
+    """
+    Delete the ``pt<pid>_*`` namespaces of test processes that no longer run.
+
+    Returns their names.
+    """
     listed = _ip('netns', 'list', check=False).stdout.split('\n')
     stale = []
     for line in listed:

@@ -1,4 +1,5 @@
-"""A lean MCAP file writer: chunked, indexed, with a summary; the hot path packs by hand.
+"""
+A lean MCAP file writer: chunked, indexed, with a summary; the hot path packs by hand.
 
 ``mcap.writer.Writer`` builds a dataclass and several small writes per message (about 7 us
 here); this writer appends one packed header and the payload to a ``bytearray`` and one
@@ -9,17 +10,17 @@ the file as they come, Chunk records each followed by its MessageIndex records, 
 summary (schemas, channels, statistics, chunk and metadata indexes, summary offsets), Footer,
 magic. Nothing leaves memory until :meth:`McapFileWriter.flush_chunk` or :meth:`finish`.
 """
-import struct
-import zlib
 from array import array
+import struct
 from typing import BinaryIO
+import zlib
 
 import lz4.frame
-import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, McapRecord, Metadata,
                           MetadataIndex, Schema, Statistics, SummaryOffset)
+import zstandard
 
 MAGIC = b'\x89MCAP0\r\n'
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')  # opcode, length, channel, sequence, log, publish
@@ -36,7 +37,8 @@ def _record(record: McapRecord) -> bytes:
 
 
 class McapFileWriter:
-    """Writes one MCAP file to ``stream`` (which it does not close).
+    """
+    Writes one MCAP file to ``stream`` (which it does not close).
 
     :param stream: a binary file opened for writing, positioned at its start.
     :param compression: chunk compression, ``''`` (none), ``'zstd'`` or ``'lz4'``.

@@ -14,7 +14,8 @@ class CliError(Exception):
 
 
 def add_subcommand(subparsers, name, summary, doc):
-    """Add the ``platoon`` subcommand ``name`` and return its parser.
+    """
+    Add the ``platoon`` subcommand ``name`` and return its parser.
 
     ``summary`` goes into the command list, ``doc`` (its module docstring) becomes its ``--help``
     description in plain words, paragraphs kept; every error of its command line shows its own
@@ -27,7 +28,8 @@ def add_subcommand(subparsers, name, summary, doc):
 
 
 def scenario_dirs():
-    """Return the directories of the package's scenarios: the source tree's, the installed share's.
+    """
+    Return the directories of the package's scenarios: the source tree's, the installed share's.
 
     They are searched for scenario names, and for the scenario a file ``extends`` when none of
     that name is next to it.
@@ -77,17 +79,21 @@ def _finite(value):
 
 
 def format_summary(summary):
-    """Human-readable lines of a run summary (platoon_ros.core.metrics.summary): what ``platoon sim``,
-    ``platoon run`` and ``platoon report`` print."""
+    """
+    Human-readable lines of a run summary (platoon_ros.core.metrics.summary).
+
+    What ``platoon sim``, ``platoon run`` and ``platoon report`` print.
+    """
     def row(values, fmt='{:9.4f}'):
         return ' '.join(fmt.format(x) for x in values)
     lines = [
         f"scenario {summary['scenario']} ({summary['mode']}): {summary['vehicles']} vehicles, "
         f"{summary['duration_s']:g} s, theta {summary['theta_s']:g} s",
-        f"collision            {summary['collision']}"
-        + (f" (follower {summary['collision_follower']} at t = {summary['collision_time_s']:.3f} s)"
-           if summary['collision'] else ''),
-        f"min gap (m)          {summary['min_gap_m']:.4f}   (regulated {summary['min_regulated_gap_m']:.4f})",
+        f"collision            {summary['collision']}" +
+        (f" (follower {summary['collision_follower']} at t = {summary['collision_time_s']:.3f} s)"
+         if summary['collision'] else ''),
+        f"min gap (m)          {summary['min_gap_m']:.4f}   (regulated "
+        f"{summary['min_regulated_gap_m']:.4f})",
         f"final gaps (m)       {row(summary['final_gaps_m'])}",
         f"regulated gaps (m)   {row(summary['final_regulated_gaps_m'])}   (equilibrium "
         f"{summary['equilibrium_gap_m']:.4f})",

@@ -1,4 +1,5 @@
-"""``platoon compare SCENARIO``: every controller x delay combination of a scenario, one table.
+"""
+``platoon compare SCENARIO``: every controller x delay combination of a scenario, one table.
 
 Each combination is the scenario with its control law (``--controllers``) and delay theta_s
 (``--delays``) replaced, and optionally the leader manoeuvre, the number of vehicles, the actuation
@@ -28,28 +29,39 @@ def add_parser(subparsers):
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--controllers', default='paper,ploeg,path,acc', metavar='LAWS',
                    help=f'comma-separated laws, of {",".join(LAWS)} (default: all)')
-    p.add_argument('--delays', default='0', metavar='S,S', help='comma-separated theta_s values (s), each a whole '
-                                                                  'number of control periods (default 0)')
-    p.add_argument('--leader', metavar='NAME', help="a leader manoeuvre of the scenario's manoeuvres section "
-                                                    '(compare_base: pulses, sinusoid, brake)')
-    p.add_argument('--vehicles', type=int, metavar='N', help='vehicles, leader included (vehicles.count)')
-    p.add_argument('--lag', type=float, metavar='S', help='actuation lag tau (s, plant.actuation_lag_s)')
+    p.add_argument(
+        '--delays', default='0', metavar='S,S',
+        help='comma-separated theta_s values (s), each a whole '
+        'number of control periods (default 0)')
+    p.add_argument(
+        '--leader', metavar='NAME', help="a leader manoeuvre of the scenario's manoeuvres section "
+        '(compare_base: pulses, sinusoid, brake)')
+    p.add_argument('--vehicles', type=int, metavar='N',
+                   help='vehicles, leader included (vehicles.count)')
+    p.add_argument('--lag', type=float, metavar='S',
+                   help='actuation lag tau (s, plant.actuation_lag_s)')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
     p.add_argument('--settle', type=float, default=0.0, metavar='S',
                    help='leave the first S seconds out of the spacing-error metrics (default 0)')
     p.add_argument('--record-every', type=int, default=1, metavar='N',
                    help='keep every N-th control period for the metrics (default 1)')
-    p.add_argument('--ros', action='store_true',
-                   help='run each combination through the ROS graph (lockstep, composed) instead of offline')
-    p.add_argument('--out', default='compare_out', metavar='DIR',
-                   help='directory for comparison.md, comparison.json and the plots (default compare_out)')
+    p.add_argument(
+        '--ros', action='store_true',
+        help='run each combination through the ROS graph (lockstep, composed) instead of offline')
+    p.add_argument(
+        '--out', default='compare_out', metavar='DIR',
+        help='directory for comparison.md, comparison.json and the plots (default compare_out)')
     add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
 
 def offline_runner(record_every=1):
-    """A runner through the offline sampled-data simulator, keeping every ``record_every``-th period."""
+    """
+    Return a runner through the offline sampled-data simulator.
+
+    Keeping every ``record_every``-th period.
+    """
     def runner(scenario):
         return simulate_sampled(scenario, record_every=record_every)
     runner.name = 'offline'
@@ -57,14 +69,18 @@ def offline_runner(record_every=1):
 
 
 def graph_runner(run_root, record_every=1, composed=True):
-    """A runner through the ROS graph in lockstep (:func:`platoon_ros.cli.run.run_graph`), each run in
-    a directory of its own under ``run_root``; the ground truth is kept at the periods the offline
-    runner keeps (:func:`every_nth_period`)."""
+    """
+    Return a runner through the ROS graph in lockstep (:func:`platoon_ros.cli.run.run_graph`).
+
+    Each run in a directory of its own under ``run_root``; the ground truth is kept at the periods
+    the offline runner keeps (:func:`every_nth_period`).
+    """
     from platoon_ros.cli.run import run_graph
     runs = []
 
     def runner(scenario):
-        run_dir = Path(run_root) / f'{len(runs):02d}_{scenario.controller.law}_theta{scenario.theta_s:g}'
+        run_dir = Path(
+            run_root) / f'{len(runs):02d}_{scenario.controller.law}_theta{scenario.theta_s:g}'
         runs.append(run_dir)
         result, _ = run_graph(scenario, 'lockstep', run_dir, composed=composed)
         return every_nth_period(result, record_every)
@@ -73,7 +89,8 @@ def graph_runner(run_root, record_every=1, composed=True):
 
 
 def counted(runner, bar):
-    """Return ``runner`` moving the progress ``bar`` one step per run.
+    """
+    Return ``runner`` moving the progress ``bar`` one step per run.
 
     The bar is cleared during each run, which may print.
     """
@@ -87,13 +104,18 @@ def counted(runner, bar):
 
 
 def every_nth_period(result, n):
-    """``result`` with its time series at periods 0, n, 2n, ... and the last, as
-    :func:`~platoon_ros.core.simulator.simulate_sampled` records them (statistics unchanged)."""
+    """
+    Keep ``result``'s time series at periods 0, n, 2n, ... and the last.
+
+    As :func:`~platoon_ros.core.simulator.simulate_sampled` records them (statistics unchanged).
+    """
     return result.every_nth(n)
 
 
-def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=None, lag_s=None, duration_s=None):
-    """``[(law, theta_s, Scenario)]`` for every law and delay, from a raw scenario mapping.
+def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=None, lag_s=None,
+                          duration_s=None):
+    """
+    ``[(law, theta_s, Scenario)]`` for every law and delay, from a raw scenario mapping.
 
     :param leader: name of a manoeuvre in the scenario's ``manoeuvres`` section, or None.
     Raises CliError for an unknown law or manoeuvre, ScenarioError for an invalid combination.
@@ -105,7 +127,8 @@ def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=Non
     if leader is not None:
         manoeuvres = raw.get('manoeuvres') or {}
         if leader not in manoeuvres:
-            raise CliError(f'--leader: {source} has no manoeuvre {leader!r}; it has {sorted(manoeuvres)}')
+            raise CliError(
+                f'--leader: {source} has no manoeuvre {leader!r}; it has {sorted(manoeuvres)}')
         base['leader'] = manoeuvres[leader]
     if vehicles is not None:
         base['vehicles'] = {**raw['vehicles'], 'count': vehicles}
@@ -116,7 +139,12 @@ def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=Non
     combinations = []
     for law in laws:
         for theta in delays_s:
-            one = {**base, 'theta_s': theta, 'controller': {**(base.get('controller') or {}), 'law': law}}
+            one = {
+                **base, 'theta_s': theta,
+                'controller': {
+                    **(base.get('controller') or {}), 'law': law
+                }
+            }
             combinations.append((law, theta, scenario_from_dict(one, source=source)))
     return combinations
 
@@ -124,22 +152,24 @@ def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=Non
 def law_spacing_errors(scenario, result):
     """Each follower's spacing error (m, samples x followers) relative to its law's desired gap."""
     regulated = result.z_reg if scenario.controller.law == 'paper' else result.gaps_m
-    return spacing_error(scenario.controller, regulated, result.v[:, 1:], scenario.equilibrium_gap_m)
+    return spacing_error(scenario.controller, regulated, result.v[:, 1:],
+                         scenario.equilibrium_gap_m)
 
 
 def combination_metrics(scenario, result, settle_s=0.0):
-    """The comparison's numbers for one run, as a JSON-ready dict.
+    """
+    Return the comparison's numbers for one run, as a JSON-ready dict.
 
     The spacing error is each law's own (:func:`~platoon_ros.core.baselines.spacing_error`: the
-    regulated gap minus the potential's minimum for the paper's law, the physical gap minus
-    ``r + h*v_k`` or the constant spacing for the others), over the samples after ``settle_s``.
+    regulated gap minus the potential's minimum for the paper's law, the physical gap minus ``r +
+    h*v_k`` or the constant spacing for the others), over the samples after ``settle_s``.
     ``string_gain_peak``/``_l2`` per follower 2..n (:func:`~platoon_ros.core.metrics.string_gains`;
     None where the predecessor's peak error is below
-    :data:`~platoon_ros.core.metrics.ERROR_FLOOR_M`, i.e. rounding),
-    ``head_to_tail`` the last follower's norm over the first's (likewise); ``control_effort_rms_mps2`` the RMS
-    of the commanded acceleration ``u_k + f_k(v_k)`` of the followers (the resistance compensation
-    left out, so the laws compare on what they ask beyond holding speed), over the samples whose
-    command was applied: all but the last (the final state; a graph run has no command there).
+    :data:`~platoon_ros.core.metrics.ERROR_FLOOR_M`, i.e. rounding), ``head_to_tail`` the last
+    follower's norm over the first's (likewise); ``control_effort_rms_mps2`` the RMS of the
+    commanded acceleration ``u_k + f_k(v_k)`` of the followers (the resistance compensation left
+    out, so the laws compare on what they ask beyond holding speed), over the samples whose command
+    was applied: all but the last (the final state; a graph run has no command there).
     """
     law = scenario.controller.law
     errors = law_spacing_errors(scenario, result)
@@ -151,7 +181,8 @@ def combination_metrics(scenario, result, settle_s=0.0):
     own, _ = scenario.follower_models()
     effort = (result.u[:, 1:] + resistance(result.v[:, 1:], own))[:-1]
     with np.errstate(divide='ignore', invalid='ignore'):
-        head_l2, head_peak = (l2[-1] / l2[0], peak[-1] / peak[0]) if peak[0] >= ERROR_FLOOR_M else (np.nan, np.nan)
+        head_l2, head_peak = (l2[-1] / l2[0],
+                              peak[-1] / peak[0]) if peak[0] >= ERROR_FLOOR_M else (np.nan, np.nan)
     return {
         'law': law,
         'theta_s': scenario.theta_s,
@@ -169,7 +200,8 @@ def combination_metrics(scenario, result, settle_s=0.0):
         'spacing_error_max_per_follower_m': _floats(peak),
         'string_gain_peak': _floats(gains_peak),
         'string_gain_l2': _floats(gains_l2),
-        'max_string_gain_peak': _float(np.nanmax(gains_peak)) if np.any(np.isfinite(gains_peak)) else None,
+        'max_string_gain_peak': _float(np.nanmax(gains_peak))
+        if np.any(np.isfinite(gains_peak)) else None,
         'head_to_tail_peak': _float(head_peak),
         'head_to_tail_l2': _float(head_l2),
         'control_effort_rms_mps2': _float(rms(effort.ravel())),
@@ -178,32 +210,46 @@ def combination_metrics(scenario, result, settle_s=0.0):
 
 
 def run_comparison(combinations, runner, settle_s=0.0):
-    """Run every ``(law, theta, scenario)`` through ``runner``; returns ``(rows, results)``, each row
-    naming the runner (its ``name`` attribute: ``offline``, ``ros-lockstep-composed``...)."""
+    """
+    Run every ``(law, theta, scenario)`` through ``runner``.
+
+    Returns ``(rows, results)``, each row naming the runner (its ``name`` attribute: ``offline``,
+    ``ros-lockstep-composed``...).
+    """
     rows, results = [], []
     for _, _, scenario in combinations:
         result = runner(scenario)
-        rows.append({**combination_metrics(scenario, result, settle_s), 'runner': getattr(runner, 'name', 'custom')})
+        rows.append({
+            **combination_metrics(scenario, result, settle_s), 'runner': getattr(
+                runner, 'name', 'custom')
+        })
         results.append(result)
     return rows, results
 
 
 def markdown_table(rows):
-    """The comparison table in Markdown, one row per combination."""
+    """Return the comparison table in Markdown, one row per combination."""
     def num(x, fmt='.3g'):
-        return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
-    lines = ['| law | theta (s) | collision | min gap (m) | spacing error RMS (m) | max (m) | string gains (peak, '
-             'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated | runner |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
+        return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(
+            x, fmt)
+
+    lines = [
+        '| law | theta (s) | collision | min gap (m) | spacing error RMS (m) | max (m) | string '
+        'gains (peak, '
+        'followers 2..n) | head-to-tail (peak) | control effort RMS (m/s^2) | saturated | runner '
+        '|',
+        '|---|---|---|---|---|---|---|---|---|---|---|'
+    ]
     for r in rows:
         collision = 'no'
         if r['collision']:
             collision = f"yes (follower {r['collision_follower']}, {r['collision_time_s']:.2f} s)"
         gains = ' '.join(num(g, '.3f') for g in r['string_gain_peak'])
-        lines.append(f"| {r['law']} | {r['theta_s']:g} | {collision} | {num(r['min_gap_m'], '.3f')} | "
-                     f"{num(r['spacing_error_rms_m'])} | {num(r['spacing_error_max_m'])} | {gains} | "
-                     f"{num(r['head_to_tail_peak'], '.3f')} | {num(r['control_effort_rms_mps2'])} | "
-                     f"{', '.join(map(str, r['saturated'])) or 'none'} | {r.get('runner', '-')} |")
+        lines.append(
+            f"| {r['law']} | {r['theta_s']:g} | {collision} | {num(r['min_gap_m'], '.3f')} | "
+            f"{num(r['spacing_error_rms_m'])} | {num(r['spacing_error_max_m'])} | {gains} | "
+            f"{num(r['head_to_tail_peak'], '.3f')} | {num(r['control_effort_rms_mps2'])} | "
+            f"{', '.join(map(str, r['saturated'])) or 'none'} | {r.get('runner', '-')} |")
     return '\n'.join(lines)
 
 
@@ -212,24 +258,28 @@ def run(args, runner=None):
     try:
         delays = [float(x) for x in args.delays.split(',') if x.strip()]
     except ValueError:
-        raise CliError(f'--delays: expected comma-separated numbers (s), got {args.delays!r}') from None
+        raise CliError(
+            f'--delays: expected comma-separated numbers (s), got {args.delays!r}') from None
     if not laws or not delays:
         raise CliError('--controllers and --delays need at least one value each')
     if args.record_every < 1:
         raise CliError(f'--record-every: expected an integer >= 1, got {args.record_every}')
     path = resolve_scenario(args.scenario)
     raw = read_raw(path, scenario_dirs())
-    combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles, args.lag,
-                                         args.duration)
+    combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles,
+                                         args.lag, args.duration)
     out = Path(args.out)
     if runner is None:
-        runner = graph_runner(out / 'runs', args.record_every) if args.ros else offline_runner(args.record_every)
+        runner = graph_runner(out / 'runs', args.record_every) if args.ros else offline_runner(
+            args.record_every)
     with progress(args, len(combinations), 'runs', combinations[0][2].name) as bar:
         rows, results = run_comparison(combinations, counted(runner, bar), args.settle)
     table = markdown_table(rows)
     first = combinations[0][2]
-    title = (f"{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag {first.actuation_lag_s:g} s, "
-             f"{rows[0]['duration_s']:g} s, metrics after {args.settle:g} s")
+    title = (
+        f'{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag '
+        f'{first.actuation_lag_s:g} s, '
+        f"{rows[0]['duration_s']:g} s, metrics after {args.settle:g} s")
     print(title)
     print(table)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,5 @@
-"""Starting a node plan as OS processes over real DDS, and always stopping them.
+"""
+Starting a node plan as OS processes over real DDS, and always stopping them.
 
 This project's stand-in for ``ros2 launch`` (not installable here): each node runs as
 ``python -m <module> --ros-args -r __node:=... -r __ns:=... --params-file ... -r from:=to``, in its
@@ -7,14 +8,14 @@ own session so that its whole process group can be signalled, with stdout and st
 left; it runs on every exit path (a context manager), also on Ctrl-C and on failure. A recorder is
 started before the plan's nodes and stopped after them, so that it misses nothing of the run.
 """
+from dataclasses import asdict
 import json
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from dataclasses import asdict
-from pathlib import Path
 
 #: The file in the run directory with each process's command line and the run's ROS domain (JSON).
 COMMANDS_FILE = 'commands.json'
@@ -34,12 +35,15 @@ class Launcher:
 
     def __init__(self, plan, env, run_dir, composed=False, recorder=None):
         """
+        Create the launcher.
+
         :param plan: list of :class:`~platoon_ros.cli.plan.NodeSpec`.
         :param env: environment of the children (platoon_ros.cli.ros_env.ros_environment).
         :param run_dir: directory for parameter files and logs.
         :param composed: run every node in one process (platoon_ros.nodes.composed).
-        :param recorder: a recorder's NodeSpec (platoon_ros.cli.plan.recorder_spec), run in a process
-            of its own (also with ``composed``) named ``recorder``: started first, stopped last.
+        :param recorder: a recorder's NodeSpec (platoon_ros.cli.plan.recorder_spec), run in a
+            process of its own (also with ``composed``) named ``recorder``: started first, stopped
+            last.
         """
         self.plan = plan
         self.env = dict(env)
@@ -64,28 +68,43 @@ class Launcher:
         log = open(log_dir / f'{name}.log', 'wb')
         self._logs.append(log)
         self.commands[name] = command
-        self.processes[name] = subprocess.Popen(command, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                                stdin=subprocess.DEVNULL, start_new_session=True)
+        self.processes[name] = subprocess.Popen(command, env=self.env, stdout=log,
+                                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                                start_new_session=True)
 
     def start(self):
-        """Write the parameter files and start every process, the recorder first; then write
-        :data:`COMMANDS_FILE` (each process's command line and the ROS domain, for ``platoon rejoin``)."""
+        """
+        Write the parameter files and start every process, the recorder first.
+
+        Then write :data:`COMMANDS_FILE` (each process's command line and the ROS domain, for
+        ``platoon rejoin``).
+        """
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if self.recorder is not None:
             self._spawn_node(self.recorder)
         if self.composed:
             plan_file = self.run_dir / 'plan.json'
             plan_file.write_text(json.dumps([asdict(spec) for spec in self.plan], indent=1))
-            self._spawn('composed', [sys.executable, '-m', 'platoon_ros.nodes.composed', str(plan_file)])
+            self._spawn('composed',
+                        [sys.executable, '-m', 'platoon_ros.nodes.composed',
+                         str(plan_file)])
         else:
             for spec in self.plan:
                 self._spawn_node(spec)
-        (self.run_dir / COMMANDS_FILE).write_text(json.dumps(
-            {'domain_id': int(self.env['ROS_DOMAIN_ID']), 'composed': self.composed, 'nodes': self.commands},
-            indent=1))
+        (self.run_dir / COMMANDS_FILE).write_text(
+            json.dumps(
+                {
+                    'domain_id': int(self.env['ROS_DOMAIN_ID']),
+                    'composed': self.composed,
+                    'nodes': self.commands
+                }, indent=1))
 
     def _spawn_node(self, spec):
-        """Start one node as ``python -m <module> --ros-args ...``, named by its fully qualified name."""
+        """
+        Start one node as ``python -m <module> --ros-args ...``.
+
+        Named by its fully qualified name.
+        """
         params_dir = self.run_dir / 'params'
         params_dir.mkdir(parents=True, exist_ok=True)
         name = spec.fqn.strip('/').replace('/', '.')
@@ -94,7 +113,7 @@ class Launcher:
         self._spawn(name, [sys.executable, '-m', spec.module] + spec.ros_arguments(params_file))
 
     def log_tail(self, name, lines=15):
-        """The last lines of a process's log."""
+        """Return the last lines of a process's log."""
         path = self.run_dir / 'logs' / f'{name}.log'
         text = path.read_text(errors='replace') if path.exists() else ''
         return '\n'.join(text.splitlines()[-lines:])
@@ -103,15 +122,22 @@ class Launcher:
         """Raise :class:`RunError` if a process other than ``except_for`` has exited."""
         for name, proc in self.processes.items():
             if name not in except_for and proc.poll() is not None:
-                raise RunError(f'node {name} exited early with status {proc.returncode}:\n{self.log_tail(name)}')
+                raise RunError(
+                    f'node {name} exited early with status '
+                    f'{proc.returncode}:\n{self.log_tail(name)}'
+                )
 
     def wait(self, name, timeout_s, poll_s=0.05, tolerated=(), step=None):
-        """Wait until process ``name`` exits, failing if another one exits first, unless it is one of
-        ``tolerated`` (said once on stderr: the run goes on without it); returns its status.
+        """
+        Wait until process ``name`` exits, failing if another one exits first.
+
+        Unless it is one of ``tolerated`` (said once on stderr: the run goes on without it);
+        returns its status.
 
         :param step: called with ``poll_s`` between checks instead of sleeping (it takes about that
-            long; e.g. the run monitor's :meth:`~platoon_ros.cli.run.RunMonitor.watch`, which may raise
-            :class:`RunError` to stop the run)."""
+            long; e.g. the run monitor's :meth:`~platoon_ros.cli.run.RunMonitor.watch`, which may
+            raise :class:`RunError` to stop the run).
+        """
         deadline = time.monotonic() + timeout_s
         proc = self.processes[name]
         gone = set()
@@ -119,18 +145,24 @@ class Launcher:
             for other in tolerated:
                 if other not in gone and self.processes[other].poll() is not None:
                     gone.add(other)
-                    print(f'platoon run: warning: node {other} exited with status '
-                          f'{self.processes[other].returncode}; the run goes on without it', file=sys.stderr)
+                    print(
+                        f'platoon run: warning: node {other} exited with status '
+                        f'{self.processes[other].returncode}; the run goes on without it',
+                        file=sys.stderr)
             self.check_alive(except_for=(name, *gone))
             if time.monotonic() > deadline:
-                raise RunError(f'the run did not end within {timeout_s:g} s; last lines of {name}:\n'
-                               f'{self.log_tail(name)}')
+                raise RunError(
+                    f'the run did not end within {timeout_s:g} s; last lines of {name}:\n'
+                    f'{self.log_tail(name)}')
             (step or time.sleep)(poll_s)
         return proc.returncode
 
     def stop(self):
-        """Stop every process: SIGINT to its process group, then SIGKILL after STOP_TIMEOUT_S; the
-        recorder only once the others are gone, with RECORDER_STOP_TIMEOUT_S to finish its bag."""
+        """
+        Stop every process: SIGINT to its process group, then SIGKILL after STOP_TIMEOUT_S.
+
+        The recorder only once the others are gone, with RECORDER_STOP_TIMEOUT_S to finish its bag.
+        """
         recorder = self.processes.get('recorder') if self.recorder is not None else None
         _stop([proc for proc in self.processes.values() if proc is not recorder], STOP_TIMEOUT_S)
         if recorder is not None:
@@ -164,8 +196,12 @@ def _stop(processes, timeout_s):
 
 
 def processes_whose_command(matches):
-    """PIDs of the processes whose command line (a list of arguments) ``matches(args)`` (from /proc;
-    a zombie's is empty)."""
+    """
+    Return the PIDs of the processes whose command line ``matches(args)``.
+
+    PIDs of the processes whose command line (a list of arguments) ``matches(args)`` (from /proc; a
+    zombie's is empty).
+    """
     pids = []
     for entry in os.listdir('/proc'):
         if not entry.isdigit():

@@ -1,4 +1,5 @@
-"""``platoon``: the project's command.
+"""
+``platoon``: the project's command.
 
 Simulate offline, compare controllers, run through the ROS graph, restart a node of a running run,
 tune, record bags, play them back, replay a recorded controller, report on a recorded run.
@@ -17,7 +18,7 @@ SUBCOMMANDS = (sim, compare, run, rejoin, tune, record, play, replay, report)
 
 
 def build_parser():
-    """The ``platoon`` argument parser, one subparser per command."""
+    """Return the ``platoon`` argument parser, one subparser per command."""
     parser = argparse.ArgumentParser(prog='platoon', description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     subparsers = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')

@@ -1,4 +1,5 @@
-"""Progress of the long ``platoon`` commands: one bar on stderr, only on a terminal.
+"""
+Progress of the long ``platoon`` commands: one bar on stderr, only on a terminal.
 
 ``run``, ``tune``, ``compare``, ``play``, ``report`` and ``record`` show one (tqdm) while they work
 when stderr is a terminal, and nothing when it is not (a pipe, a file, a test) or with ``--quiet``.
@@ -22,7 +23,8 @@ def add_quiet_option(parser):
 
 
 def progress(args, total=None, unit='it', desc=None, bar_format=None):
-    """Return a progress bar on stderr for the command line ``args``.
+    """
+    Return a progress bar on stderr for the command line ``args``.
 
     It is disabled (every call a no-op) when stderr is not a terminal or with ``--quiet``.
 

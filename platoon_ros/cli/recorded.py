@@ -1,20 +1,20 @@
-"""Reading a recorded platoon run back from its bag: the pieces ``platoon replay`` and ``platoon
-report`` share.
+"""
+Reading a recorded platoon run back from its bag.
+
+The pieces ``platoon replay`` and ``platoon report`` share.
 
 A bag from ``platoon run --record`` holds the resolved scenario (latched on /platoon/scenario), the
 run's start time (/plant/start_time) and every per-period topic, each message stamped with the
 sample time it belongs to (platoon_ros.nodes.interfaces). The plant's own record of a run (its
 ``output_path``, which ``platoon run`` reads) is a bag of the same messages on /plant/start_time,
-/plant/ground_truth and /diagnostics: :func:`ground_truth` turns them into the run's ground truth for
-both (docs/architecture.md, "Results"). Every error is a :class:`CliError` that names the bag and the
-topic or field, so the commands print one line and exit with status 2.
+/plant/ground_truth and /diagnostics: :func:`ground_truth` turns them into the run's ground truth
+for both (docs/architecture.md, "Results"). Every error is a :class:`CliError` that names the bag
+and the topic or field, so the commands print one line and exit with status 2.
 """
 import math
 from typing import NamedTuple
 
 import numpy as np
-import yaml
-
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
@@ -22,14 +22,18 @@ from platoon_ros.cli.common import CliError
 from platoon_ros.core.health import PLANT_STATUS
 from platoon_ros.core.scenario import scenario_from_dict
 from platoon_ros.nodes import interfaces as ifc
+import yaml
 
 #: diagnostic_msgs/DiagnosticStatus levels by value.
 LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 
 
 def open_bag(path):
-    """The bag at ``path`` (a rosbag2 directory or one .mcap file); truncated files are recovered
-    (see ``BagReader.recoveries``)."""
+    """
+    Return the bag at ``path`` (a rosbag2 directory or one .mcap file).
+
+    Truncated files are recovered (see ``BagReader.recoveries``).
+    """
     try:
         return BagReader(path)
     except BagError as exc:
@@ -37,7 +41,8 @@ def open_bag(path):
 
 
 def require_topics(bag, topics, purpose):
-    """Raise a CliError naming each of ``topics`` that the bag has no message of.
+    """
+    Raise a CliError naming each of ``topics`` that the bag has no message of.
 
     :param purpose: what they are needed for, e.g. ``'replaying vehicle 2'``.
     """
@@ -48,7 +53,8 @@ def require_topics(bag, topics, purpose):
 
 
 def recorded_scenario(bag):
-    """The scenario of the run: the last message on /platoon/scenario, validated.
+    """
+    Return the scenario of the run: the last message on /platoon/scenario, validated.
 
     :raises CliError: if it is not a YAML mapping; ScenarioError (naming the field) if it does not
         fit the schema.
@@ -73,7 +79,8 @@ def start_time_ns(bag):
 
 
 def decoded(bag, topics, bar=None):
-    """Decode every message of ``topics``, in recorded order, in one pass over the bag.
+    """
+    Decode every message of ``topics``, in recorded order, in one pass over the bag.
 
     Returns ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not
     have.
@@ -91,16 +98,22 @@ def decoded(bag, topics, bar=None):
 
 
 def run_periods(bag, scenario):
-    """How many control periods the recorded run had: ``periods`` of the plant's last status on
-    /diagnostics (``platoon/plant``, which it publishes as it ends the run, also at a collision) if the
-    bag holds it, else the scenario's duration in periods (a bag cut before the end)."""
+    """
+    How many control periods the recorded run had.
+
+    ``periods`` of the plant's last status on /diagnostics (``platoon/plant``, which it publishes
+    as it ends the run, also at a collision) if the bag holds it, else the scenario's duration in
+    periods (a bag cut before the end).
+    """
     status = last_statuses(decoded(bag, [ifc.DIAGNOSTICS])[ifc.DIAGNOSTICS]).get('platoon/plant')
     periods = None if status is None else status['values'].get('periods')
-    return periods if isinstance(periods, int) else int(round(scenario.duration_s / scenario.control_period_s))
+    return periods if isinstance(periods, int) else int(
+        round(scenario.duration_s / scenario.control_period_s))
 
 
 class GroundTruth(NamedTuple):
-    """The ground truth of a run, one row per period from period 0 (the last row: the end of the run).
+    """
+    The ground truth of a run, one row per period from period 0 (the last row: the end of the run).
 
     ``t`` (s), ``y`` (m) and ``v`` (m/s) of every vehicle, leader first; ``u`` the control each
     vehicle commanded (m/s^2, before the actuator limits; NaN at the last row); ``wall_s`` the log
@@ -117,41 +130,54 @@ class GroundTruth(NamedTuple):
 
 
 def ground_truth(bag, messages, scenario, t0_ns, period_ns):
-    """The :class:`GroundTruth` of the decoded /plant/ground_truth ``messages`` (as :func:`decoded`
+    """
+    Return the :class:`GroundTruth` of the decoded /plant/ground_truth ``messages``.
+
+    The :class:`GroundTruth` of the decoded /plant/ground_truth ``messages`` (as :func:`decoded`
     gives them) over the gapless run of periods from period 0.
 
     The message of period n carries ``position`` y(n), ``velocity`` v(n) and in ``effort`` the
     controls commanded for period n - 1 (NaN at period 0: platoon_ros.nodes.plant), so row n's u is
     the effort of period n + 1's message.
 
-    :raises CliError: naming the bag and the message if a message does not hold every vehicle of the
-        scenario, if period 0 is missing, or if period 0's effort is not NaN (a bag of an older plant,
-        whose effort was the applied, clipped u).
+    :raises CliError: naming the bag and the message if a message does not hold every vehicle of
+        the scenario, if period 0 is missing, or if period 0's effort is not NaN (a bag of an older
+        plant, whose effort was the applied, clipped u).
     """
     names = [f'vehicle_{k}' for k in range(scenario.n_vehicles)]
     rows = {}
     for record, msg in messages:
-        if list(msg.name) != names or not len(msg.position) == len(msg.velocity) == len(msg.effort) == len(names):
-            raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} at stamp {ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
-                           f'expected position, velocity and effort of {names[0]}..{names[-1]} (the scenario has '
-                           f'{len(names)} vehicles), got names {list(msg.name)} and {len(msg.position)}, '
-                           f'{len(msg.velocity)}, {len(msg.effort)} values')
-        rows[period_of(msg, t0_ns, period_ns)] = (msg.position, msg.velocity, msg.effort, record.log_time_ns)
+        if list(msg.name) != names or not len(msg.position) == len(msg.velocity) == len(
+                msg.effort) == len(names):
+            raise CliError(
+                f'{bag.path}: {ifc.GROUND_TRUTH} at stamp '
+                f'{ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
+                f'expected position, velocity and effort of {names[0]}..{names[-1]} (the scenario '
+                f'has {len(names)} vehicles), got names {list(msg.name)} and {len(msg.position)}, '
+                f'{len(msg.velocity)}, {len(msg.effort)} values')
+        rows[period_of(msg, t0_ns,
+                       period_ns)] = (msg.position, msg.velocity, msg.effort, record.log_time_ns)
     if 0 not in rows:
-        raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows, default=None)}, not 0: the '
-                       'recording missed the start of the run (record it with `platoon run --record`)')
+        raise CliError(
+            f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows, default=None)}, not 0: '
+            'the '
+            'recording missed the start of the run (record it with `platoon run --record`)')
     if not all(math.isnan(x) for x in rows[0][2]):
-        raise CliError(f'{bag.path}: {ifc.GROUND_TRUTH} of period 0: expected effort NaN (no control before the '
-                       f'start), got {list(rows[0][2])}: a bag of an older plant, whose effort is the applied u')
+        raise CliError(
+            f'{bag.path}: {ifc.GROUND_TRUTH} of period 0: expected effort NaN (no control before '
+            f'the start), got {list(rows[0][2])}: a bag of an older plant, whose effort is the '
+            'applied u'
+        )
     count = 0
     while count in rows:
         count += 1
     warnings = []
     later = [p for p in rows if p > count]
     if later:
-        warnings.append(f'{ifc.GROUND_TRUTH}: period {count} is missing but {len(later)} later ones were '
-                        f'recorded (up to {max(later)}): the recording lost messages; the report covers '
-                        f'periods 0..{count - 1}')
+        warnings.append(
+            f'{ifc.GROUND_TRUTH}: period {count} is missing but {len(later)} later ones were '
+            f'recorded (up to {max(later)}): the recording lost messages; the report covers '
+            f'periods 0..{count - 1}')
     t = np.arange(count) * scenario.control_period_s
     y = np.array([rows[p][0] for p in range(count)], dtype=float)
     v = np.array([rows[p][1] for p in range(count)], dtype=float)
@@ -161,40 +187,57 @@ def ground_truth(bag, messages, scenario, t0_ns, period_ns):
 
 
 class PlantOutput(NamedTuple):
-    """The plant's own record of a run (its ``output_path``): the :class:`GroundTruth` and the values of
-    its final /diagnostics status ``platoon/plant`` (strings, as published: ``periods``, ``saturated``,
-    ``late_controls`` and ``silent_periods``, platoon_ros.nodes.plant)."""
+    """
+    The plant's own record of a run (its ``output_path``).
+
+    The :class:`GroundTruth` and the values of its final /diagnostics status ``platoon/plant``
+    (strings, as published: ``periods``, ``saturated``, ``late_controls`` and ``silent_periods``,
+    platoon_ros.nodes.plant).
+    """
 
     truth: GroundTruth
     status: dict
 
     def per_vehicle(self, key):
-        """A per-vehicle list of the final status (``late_controls``, ``silent_periods``) as an array."""
+        """
+        Return a per-vehicle list of the final status as an array.
+
+        A per-vehicle list of the final status (``late_controls``, ``silent_periods``) as an array.
+        """
         return np.array(yaml.safe_load(self.status[key]), dtype=int)
 
 
 def plant_output(path, scenario):
-    """Read the plant's record at ``path`` (a bag: /plant/start_time, /plant/ground_truth every period,
-    its final status on /diagnostics) of a run of ``scenario``.
+    """
+    Read the plant's record at ``path`` of a run of ``scenario``.
+
+    Read the plant's record at ``path`` (a bag: /plant/start_time, /plant/ground_truth every
+    period, its final status on /diagnostics) of a run of ``scenario``.
 
     :raises CliError: if there is none, or it is not whole: a period missing, no final status, or
         fewer periods than the final status says the run had.
     """
     bag = open_bag(path)
     messages = decoded(bag, [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS])
-    require_topics(bag, [ifc.START_TIME, ifc.GROUND_TRUTH, ifc.DIAGNOSTICS], "reading the plant's record")
+    require_topics(bag, [ifc.START_TIME, ifc.GROUND_TRUTH, ifc.DIAGNOSTICS],
+                   "reading the plant's record")
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, start_time_ns(bag),
                          ifc.seconds_to_ns(scenario.control_period_s))
     status = None
     for _, msg in messages[ifc.DIAGNOSTICS]:
-        status = {kv.key: kv.value for s in msg.status if s.name == PLANT_STATUS for kv in s.values} or status
+        status = {
+            kv.key: kv.value
+            for s in msg.status if s.name == PLANT_STATUS for kv in s.values
+        } or status
     if status is None or 'periods' not in status:
         raise CliError(f'{bag.path}: no final {PLANT_STATUS} status on {ifc.DIAGNOSTICS}')
     problems = truth.warnings + list(bag.recoveries)
     if len(truth.t) != int(status['periods']) + 1:
-        problems.append(f'{len(truth.t)} periods of ground truth, the run had {int(status["periods"]) + 1}')
+        problems.append(
+            f'{len(truth.t)} periods of ground truth, the run had {int(status["periods"]) + 1}')
     if problems:
-        raise CliError(f"{bag.path}: the plant's record is not whole: {'; '.join(map(str, problems))}")
+        raise CliError(
+            f"{bag.path}: the plant's record is not whole: {'; '.join(map(str, problems))}")
     return PlantOutput(truth, status)
 
 
@@ -204,8 +247,11 @@ def period_of(msg, t0_ns, period_ns):
 
 
 def last_statuses(messages):
-    """The last status of each name in decoded /diagnostics ``messages``, as ``{name: {'stamp_s',
-    'level', 'message', 'values'}}`` (values as numbers where they parse)."""
+    """
+    Return the last status of each name in decoded /diagnostics ``messages``.
+
+    As ``{name: {'stamp_s', 'level', 'message', 'values'}}`` (values as numbers where they parse).
+    """
     statuses = {}
     for _, msg in messages:
         for status in msg.status:
@@ -219,7 +265,7 @@ def last_statuses(messages):
 
 
 def _number(text):
-    """A diagnostic value as an int or a float when it is one, else the text."""
+    """Return a diagnostic value as an int or a float when it is one, else the text."""
     for kind in (int, float):
         try:
             return kind(text)

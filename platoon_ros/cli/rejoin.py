@@ -1,4 +1,5 @@
-"""``platoon rejoin RUN_DIR NODE``: restart a node of a running realtime ``platoon run``.
+"""
+``platoon rejoin RUN_DIR NODE``: restart a node of a running realtime ``platoon run``.
 
 Runs the node in the foreground with the command line and ROS domain ``platoon run`` started it
 with (RUN_DIR/commands.json), so with the same parameters and the same run id: the node joins the
@@ -10,11 +11,10 @@ import json
 import os
 from pathlib import Path
 
-import yaml
-
 from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.cli.launcher import COMMANDS_FILE, processes_whose_command
 from platoon_ros.cli.ros_env import ros_environment
+import yaml
 
 
 def add_parser(subparsers):
@@ -22,33 +22,40 @@ def add_parser(subparsers):
                        __doc__)
     p.add_argument('run_dir', metavar='RUN_DIR',
                    help="the run's directory (platoon run --run-dir, or the one it printed)")
-    p.add_argument('node', metavar='NODE', help='the node: vehicle_3.vehicle or /vehicle_3/vehicle')
+    p.add_argument('node', metavar='NODE',
+                   help='the node: vehicle_3.vehicle or /vehicle_3/vehicle')
     p.set_defaults(run=run)
     return p
 
 
 def node_command(run_dir, node):
-    """``(argv, environment)`` of ``node`` of the run in ``run_dir``.
+    """
+    ``(argv, environment)`` of ``node`` of the run in ``run_dir``.
 
-    :raises CliError: no commands file, an unknown node, a composed run, a lockstep run, or the node
-        is still running.
+    :raises CliError: no commands file, an unknown node, a composed run, a lockstep run, or the
+        node is still running.
     """
     path = Path(run_dir) / COMMANDS_FILE
     if not path.is_file():
         raise CliError(f'{run_dir}: no {COMMANDS_FILE}: not the run directory of a platoon run')
     commands = json.loads(path.read_text())
     if commands['composed']:
-        raise CliError(f'{run_dir}: a composed run: its nodes share one process; rejoin restarts a node of a run '
-                       'with one process per node')
+        raise CliError(
+            f'{run_dir}: a composed run: its nodes share one process; rejoin restarts a node of a '
+            'run '
+            'with one process per node')
     name = node.strip('/').replace('/', '.')
     if name not in commands['nodes']:
-        raise CliError(f'{run_dir}: no node {node}; expected one of {", ".join(sorted(commands["nodes"]))}')
+        raise CliError(
+            f'{run_dir}: no node {node}; expected one of {", ".join(sorted(commands["nodes"]))}')
     argv = commands['nodes'][name]
     params_file = argv[argv.index('--params-file') + 1]
     parameters = yaml.safe_load(Path(params_file).read_text())['/**']['ros__parameters']
     if parameters.get('mode') != 'realtime':
-        raise CliError(f'{node}: a {parameters.get("mode")} run: only a realtime run goes on without a node and '
-                       'takes it back')
+        raise CliError(
+            f'{node}: a {parameters.get("mode")} run: only a realtime run goes on without a node '
+            'and '
+            'takes it back')
     running = processes_whose_command(lambda args: params_file in args)
     if running:
         raise CliError(f'{node} is still running (pid {", ".join(map(str, running))})')

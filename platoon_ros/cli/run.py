@@ -1,4 +1,5 @@
-"""``platoon run SCENARIO``: the scenario through the full ROS graph, one OS process per node.
+"""
+``platoon run SCENARIO``: the scenario through the full ROS graph, one OS process per node.
 
 Starts the graph over real DDS on loopback on a ROS domain of its own, waits until it is connected,
 waits for the plant to end the run, stops every process (also on Ctrl-C and on failure) and prints
@@ -19,7 +20,10 @@ publishes platoon topics while it runs stops it (exit status 2). A realtime run 
 with one ``health:`` line (``--strict``: exit 1 if it degraded). To restart a killed node of a
 realtime run: ``platoon rejoin RUN_DIR NODE``.
 """
+from collections import Counter
+from contextlib import contextmanager, ExitStack
 import os
+from pathlib import Path
 import re
 import shutil
 import signal
@@ -27,11 +31,6 @@ import sys
 import tempfile
 import time
 import uuid
-from collections import Counter
-from contextlib import contextmanager, ExitStack
-from pathlib import Path
-
-import yaml
 
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import (add_subcommand, CliError, format_summary, load,
@@ -48,34 +47,38 @@ from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.core.timing import MODES, Timing
+import yaml
 
-#: The plant's record of the run in the run directory (its ``output_path``: a bag, platoon_ros.nodes.plant).
+#: The plant's record of the run in the run directory (its ``output_path``: a bag,
+#: platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
 #: The progress bar of a run: periods, time left, real-time factor.
 RUN_BAR = ('{desc} {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt}{unit} [{elapsed}<{remaining}'
            '{postfix}]')
 #: How long the graph may take to connect (s, wall).
 CONNECT_TIMEOUT_S = 60.0
-#: How long ``platoon run`` listens on a new domain for nodes of other runs before the plant may start
-#: (s, wall), while its own nodes start (which takes longer): discovery takes milliseconds on a quiet
-#: machine, a second or more on a loaded one (the run's own check, :meth:`RunMonitor.watch`, catches
-#: what this misses).
+#: How long ``platoon run`` listens on a new domain for nodes of other runs before the plant may
+#: start (s, wall), while its own nodes start (which takes longer): discovery takes milliseconds on
+#: a quiet machine, a second or more on a loaded one (the run's own check,
+#: :meth:`RunMonitor.watch`, catches what this misses).
 PROBE_S = 2.0
-#: How many leased domains ``platoon run`` tries before it gives up on finding one without foreign nodes.
+#: How many leased domains ``platoon run`` tries before it gives up on finding one without foreign
+#: nodes.
 DOMAIN_ATTEMPTS = 3
-#: How often a running run looks for foreign nodes, and how long one must last to stop the run (s, wall).
+#: How often a running run looks for foreign nodes, and how long one must last to stop the run (s,
+#: wall).
 FOREIGN_CHECK_S = 1.0
 FOREIGN_GRACE_S = 3.0
-#: How long a publisher whose node name DDS has not resolved yet (rmw's ``_NODE_NAME_UNKNOWN_``: its
-#: participant's ROS discovery info is still on its way, seconds on a loaded machine, as with a vehicle
-#: restarted by platoon rejoin) may stay unnamed before it stops the run (s, wall).
+#: How long a publisher whose node name DDS has not resolved yet (rmw's ``_NODE_NAME_UNKNOWN_``:
+#: its participant's ROS discovery info is still on its way, seconds on a loaded machine, as with a
+#: vehicle restarted by platoon rejoin) may stay unnamed before it stops the run (s, wall).
 NAMELESS_GRACE_S = 10.0
 #: The node name rmw gives an endpoint whose node is not known yet.
 NAMELESS = '_NODE_NAME_UNKNOWN_'
 #: The port of ``--foxglove`` without a value: Foxglove's default (its WebSocket connection's).
 FOXGLOVE_PORT = 8765
-#: How long the end of the run may take to reach the nodes still there before platoon run leaves the
-#: domain (s, wall).
+#: How long the end of the run may take to reach the nodes still there before platoon run leaves
+#: the domain (s, wall).
 END_ACK_TIMEOUT_S = 1.0
 
 
@@ -84,9 +87,11 @@ def add_parser(subparsers):
                        'run a scenario through the ROS graph (one process per node)', __doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
-    p.add_argument('--mode', choices=MODES, default=Timing.mode,
-                   help='lockstep: the plant owns /clock and waits for every control (deterministic, default); '
-                        'realtime: wall clock and timers')
+    p.add_argument(
+        '--mode', choices=MODES, default=Timing.mode,
+        help='lockstep: the plant owns /clock and waits for every control (deterministic, '
+             'default); '
+        'realtime: wall clock and timers')
     p.add_argument('--composed', action='store_true', help='run every node in one process')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
@@ -95,13 +100,19 @@ def add_parser(subparsers):
                         'keep them (default: a temporary directory, removed at the end)')
     p.add_argument('--keep', action='store_true',
                    help='keep the temporary run directory (a failed run keeps it anyway)')
-    p.add_argument('--record', metavar='DIR',
-                   help='record the run into the new bag directory DIR (every platoon topic, /clock, /diagnostics)')
-    p.add_argument('--timeout', type=float, metavar='S',
-                   help='give up if the run has not ended after this long (s, wall); default from the duration')
-    p.add_argument('--strict', action='store_true',
-                   help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the watchdog, '
-                        'a link message late, a control that missed its period)')
+    p.add_argument(
+        '--record', metavar='DIR',
+        help='record the run into the new bag directory DIR (every platoon topic, /clock, '
+             '/diagnostics)')
+    p.add_argument(
+        '--timeout', type=float, metavar='S',
+        help='give up if the run has not ended after this long (s, wall); default from the '
+             'duration'
+    )
+    p.add_argument(
+        '--strict', action='store_true',
+        help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the '
+             'watchdog, a link message late, a control that missed its period)')
     p.add_argument('--foxglove', type=int, nargs='?', const=FOXGLOVE_PORT, metavar='PORT',
                    help='serve the live graph to Foxglove (WebSocket on 127.0.0.1, port PORT, '
                         f'default {FOXGLOVE_PORT}; in Foxglove: Open connection, Foxglove '
@@ -122,7 +133,8 @@ def run(args):
         signal.signal(signum, _interrupt)
     scenario = load(args.scenario, args.duration)
     if args.record and Path(args.record).exists():
-        raise CliError(f'--record {args.record}: already exists; the recorder writes a new bag directory')
+        raise CliError(
+            f'--record {args.record}: already exists; the recorder writes a new bag directory')
     text = scenario_yaml(args.scenario, scenario)
     with run_directory(args.run_dir, scenario.name, args.keep) as directory:
         status = run_checked(args, scenario, text, directory.path)
@@ -131,7 +143,8 @@ def run(args):
 
 
 class RunDirectory:
-    """The run directory of a ``platoon run`` (:func:`run_directory`).
+    """
+    The run directory of a ``platoon run`` (:func:`run_directory`).
 
     ``path`` is where it is, ``failed`` whether the run failed (True until the run says otherwise).
     """
@@ -143,7 +156,8 @@ class RunDirectory:
 
 @contextmanager
 def run_directory(given, scenario_name, keep=False):
-    """Yield the :class:`RunDirectory` of ``platoon run``; remove a temporary one at the end.
+    """
+    Yield the :class:`RunDirectory` of ``platoon run``; remove a temporary one at the end.
 
     It is ``given`` (created by the run, kept), else a new temporary one
     (``platoon_<scenario>_XXXX`` in the system temp directory), removed at the end unless ``keep``,
@@ -193,8 +207,10 @@ def run_checked(args, scenario, text, run_dir):
         bag = BagReader(args.record)
         print(f'bag: {args.record}: {bag.message_count} messages on {len(bag.topics)} topics')
         periods = len(result.t) - 1
-        in_lane = periods_in_lane(scenario.n_vehicles, scenario.outside, scenario.events, periods) \
-            if scenario.has_lane_events else None
+        in_lane = None
+        if scenario.has_lane_events:
+            in_lane = periods_in_lane(scenario.n_vehicles, scenario.outside, scenario.events,
+                                      periods)
         lockstep = args.mode == 'lockstep'
         problems = missing_messages(bag, scenario.n_vehicles, periods, lockstep, in_lane,
                                     relay_lag_periods=relay_lag_periods(scenario, lockstep))
@@ -209,10 +225,12 @@ def run_checked(args, scenario, text, run_dir):
 
 
 def format_health(health):
-    """The one stdout line of a realtime run's health (platoon_ros.core.health)."""
+    """Return the one stdout line of a realtime run's health (platoon_ros.core.health)."""
     if not health.degraded:
-        return ('health: ok: no period held, autonomous or braked by the watchdog, no link message late, '
-                'every control in its period')
+        return (
+            'health: ok: no period held, autonomous or braked by the watchdog, no link message '
+            'late, '
+            'every control in its period')
     parts = []
     for counts, what in ((health.held, 'periods held'), (health.autonomous, 'periods autonomous'),
                          (health.braked, 'periods braked by the watchdog'),
@@ -220,37 +238,44 @@ def format_health(health):
         if counts:
             parts.append(f'{sum(counts.values())} {what} (vehicles {sorted(counts)})')
     if health.late:
-        parts.append(f'{sum(health.late.values())} link messages late ({", ".join(sorted(health.late))})')
+        parts.append(
+            f'{sum(health.late.values())} link messages late ({", ".join(sorted(health.late))})')
     if health.degraded_modes:
-        parts.append('still ' + ', '.join(f'{mode} (vehicle {k})' for k, mode in sorted(health.degraded_modes.items())))
+        parts.append('still ' + ', '.join(f'{mode} (vehicle {k})'
+                                          for k, mode in sorted(health.degraded_modes.items())))
     if health.missing:
         parts.append(f'no status from {", ".join(health.missing)}')
     return 'health: DEGRADED: ' + '; '.join(parts)
 
 
-def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='', timeout_s=None,
-              statuses=None, progress=None, foxglove_port=None):
-    """Run ``scenario`` through the ROS graph on a ROS domain of its own; returns the plant's ground
-    truth as a SimResult and the wall time (s). What ``platoon run`` and ``platoon compare --ros`` do.
+def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_text='',
+              timeout_s=None, statuses=None, progress=None, foxglove_port=None):
+    """
+    Run ``scenario`` through the ROS graph on a ROS domain of its own.
+
+    Returns the plant's ground truth as a SimResult and the wall time (s). What ``platoon run`` and
+    ``platoon compare --ros`` do.
 
     The run gets a new run id, given to every node (``run_id``, platoon_ros.nodes.membership). Its
     domain is ``ROS_DOMAIN_ID`` if set, else a leased one (platoon_ros.cli.ros_env); a node the run
     did not start that publishes platoon topics there before the start (:meth:`RunMonitor.probe`)
     makes it move to another leased domain (said on stderr; an error with ``ROS_DOMAIN_ID`` set or
-    after DOMAIN_ATTEMPTS domains), and one that does while it runs stops it (:meth:`RunMonitor.watch`).
+    after DOMAIN_ATTEMPTS domains), and one that does while it runs stops it
+    (:meth:`RunMonitor.watch`).
 
     :param mode: ``lockstep`` or ``realtime``.
-    :param run_dir: where the parameter files, logs and the plant's record (:data:`PLANT_OUTPUT`) go
-        (created).
+    :param run_dir: where the parameter files, logs and the plant's record (:data:`PLANT_OUTPUT`)
+        go (created).
     :param composed: every node in one process.
     :param record: a new bag directory to record the run into, or None.
     :param scenario_text: the scenario as YAML, published on /platoon/scenario for the run.
     :param timeout_s: give up after this long (s, wall); default from the duration.
     :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
-        key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one from
-        its record; None: not kept.
+        key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one
+        from its record; None: not kept.
     :param progress: a progress bar (platoon_ros.cli.progress) to move to the plant's period (from
-        /clock in lockstep, its /diagnostics status in realtime), with the real-time factor; or None.
+        /clock in lockstep, its /diagnostics status in realtime), with the real-time factor; or
+        None.
     :param foxglove_port: serve the live graph over the Foxglove WebSocket protocol on this port of
         127.0.0.1 for as long as the run lasts (platoon_ros.nodes.foxglove_bridge); None: not.
     :raises CliError: the graph did not connect, a node failed, a foreign node took part, the run
@@ -263,18 +288,21 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
     for spec in plan:
         spec.parameters['run_id'] = run_id
     recorder = recorder_spec(record, mode) if record else None
-    timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 + 10.0 * scenario.duration_s)
+    timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 +
+                              10.0 * scenario.duration_s)
     fixed = os.environ.get('ROS_DOMAIN_ID')
     with ExitStack() as leases:
         for _ in range(1 if fixed else DOMAIN_ATTEMPTS):
-            domain_id = int(fixed) if fixed else leases.enter_context(allocate_domain_id()).domain_id
+            domain_id = int(fixed) if fixed else leases.enter_context(
+                allocate_domain_id()).domain_id
             monitor = RunMonitor(ros_environment(domain_id), domain_id, scenario_text, run_id)
             try:
-                wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s,
-                                        foxglove_port, progress)
+                wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed,
+                                        timeout_s, foxglove_port, progress)
                 break
             except ForeignNodes as err:
-                found = f'ROS domain {domain_id}: {_describe(err.foreign)}, not started by this run'
+                found = (f'ROS domain {domain_id}: {_describe(err.foreign)}, not started by this '
+                         'run')
             except RunError as err:
                 raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
             finally:
@@ -282,10 +310,14 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
                     statuses.update(monitor.statuses)
                 monitor.close()
             if fixed:
-                raise CliError(f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
+                raise CliError(
+                    f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
             print(f'platoon run: warning: {found}; moving to another ROS domain', file=sys.stderr)
         else:
-            raise CliError(f'{DOMAIN_ATTEMPTS} ROS domains in a row had nodes of other runs on them; the last: {found}')
+            raise CliError(
+                f'{DOMAIN_ATTEMPTS} ROS domains in a row had nodes of other runs on them; the '
+                f'last: {found}'
+            )
     output = plant_output(truth_path, scenario)
     if statuses is not None:
         statuses[PLANT_STATUS] = output.status
@@ -293,7 +325,8 @@ def run_graph(scenario, mode, run_dir, composed=False, record=None, scenario_tex
 
 
 def _showing(monitor, bar, scenario):
-    """Return a step of ``launcher.wait``: ``monitor.watch``, then ``bar`` moved.
+    """
+    Return a step of ``launcher.wait``: ``monitor.watch``, then ``bar`` moved.
 
     The bar goes to the plant's period, with the real-time factor since the first period seen (run
     time over wall time: the start-up left out).
@@ -317,7 +350,8 @@ def _showing(monitor, bar, scenario):
 
 
 class ForeignNodes(Exception):
-    """Nodes this run did not start publish platoon topics on its domain before its start.
+    """
+    Nodes this run did not start publish platoon topics on its domain before its start.
 
     :param foreign: ``{fqn: topics}`` (:meth:`RunMonitor.foreign_publishers`).
     """
@@ -327,12 +361,15 @@ class ForeignNodes(Exception):
         self.foreign = foreign
 
 
-def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s, foxglove_port=None,
-                   progress=None):
-    """Run ``plan`` on ``monitor``'s domain; the wall time (s). Its nodes start at once, while the
-    monitor listens for nodes of other runs: the plant starts the run only once the monitor has said
-    that it is ready (the monitor is among its ``ready_nodes``), after :data:`PROBE_S` and once it sees
-    every node of the plan, so that a leftover of the same name as one of them shows as a second one.
+def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, timeout_s,
+                   foxglove_port=None, progress=None):
+    """
+    Run ``plan`` on ``monitor``'s domain; the wall time (s).
+
+    Its nodes start at once, while the monitor listens for nodes of other runs: the plant starts
+    the run only once the monitor has said that it is ready (the monitor is among its
+    ``ready_nodes``), after :data:`PROBE_S` and once it sees every node of the plan, so that a
+    leftover of the same name as one of them shows as a second one.
 
     :raises ForeignNodes: found before the start (the nodes are stopped; another domain may do).
     :raises RunError: the graph did not connect, a node failed, a foreign node took part.
@@ -354,7 +391,8 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, t
             plant = 'composed' if composed else 'plant'
             monitor.probe(launcher, plan)
             monitor.wait_for_start(launcher, plant)
-            # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes on.
+            # In realtime the plant's watchdog brakes a vehicle whose node is gone and the run goes
+            # on.
             tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
                 if mode == 'realtime' and not composed else []
             step = monitor.watch if progress is None else _showing(monitor, progress, scenario)
@@ -362,7 +400,8 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, t
             monitor.settle()
             monitor.end()
             if status != 0:
-                raise RunError(f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
+                raise RunError(
+                    f'the plant exited with status {status}:\n{launcher.log_tail(plant)}')
     finally:
         if bridge is not None:
             bridge.close()
@@ -371,13 +410,17 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, composed, t
 
 def _describe(foreign):
     """``{fqn: topics}`` of foreign publishers as one phrase."""
-    return '; '.join(f'node {fqn} publishes {", ".join(topics[:3])}{", ..." if len(topics) > 3 else ""}'
-                     for fqn, topics in sorted(foreign.items()))
+    return '; '.join(
+        f'node {fqn} publishes {", ".join(topics[:3])}{", ..." if len(topics) > 3 else ""}'
+        for fqn, topics in sorted(foreign.items()))
 
 
 class RunMonitor:
-    """The launcher's own node on the run's domain: it announces the run, sees the start, keeps the
-    nodes' statuses and watches for nodes the run did not start.
+    """
+    The launcher's own node on the run's domain.
+
+    It announces the run, sees the start, keeps the nodes' statuses and watches for nodes the run
+    did not start.
 
     It publishes the scenario as YAML, latched on /platoon/scenario, and the run (its id,
     ``running``, then ``ended``: :meth:`end`) latched on /platoon/run, for as long as the run lasts
@@ -388,18 +431,19 @@ class RunMonitor:
     """
 
     def __init__(self, env, domain_id, scenario_yaml, run_id):
-        os.environ.update({k: env[k] for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION',
-                                               'FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                                               'ROS_AUTOMATIC_DISCOVERY_RANGE')})
-        import rclpy
+        os.environ.update({
+            k: env[k]
+            for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
+                      'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+        })
         from diagnostic_msgs.msg import KeyValue
+        from platoon_ros.nodes import _cdr
+        from platoon_ros.nodes import interfaces as ifc
+        import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.task import Future
         from std_msgs.msg import String
-
-        from platoon_ros.nodes import _cdr
-        from platoon_ros.nodes import interfaces as ifc
         self._stamp_ns = _cdr.stamp_ns
         self._rclpy, self._ifc, self._key_value = rclpy, ifc, KeyValue
         self.domain_id, self.run_id = domain_id, run_id
@@ -408,19 +452,21 @@ class RunMonitor:
                    signal_handler_options=rclpy.SignalHandlerOptions.NO)
         self.node = rclpy.create_node(f'platoon_run_{run_id}', context=self.context)
         self.fqn = self.node.get_fully_qualified_name()
-        self.node.create_publisher(String, ifc.SCENARIO, ifc.LATCHED_QOS).publish(String(data=scenario_yaml))
+        self.node.create_publisher(String, ifc.SCENARIO,
+                                   ifc.LATCHED_QOS).publish(String(data=scenario_yaml))
         self._run_pub = self.node.create_publisher(KeyValue, ifc.RUN, ifc.RUN_QOS)
         self._run_pub.publish(KeyValue(key=run_id, value=ifc.RUN_RUNNING))
         self._ended = False
         self._started = []
-        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME, self._started.append,
-                                      ifc.LATCHED_QOS)
+        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME,
+                                      self._started.append, ifc.LATCHED_QOS)
         self._allowed = Counter({self.fqn: 1})
-        self._ready = Counter()   # fqn -> announcements of this run (a restarted node announces again)
+        # fqn -> announcements of this run (a restarted node announces again)
+        self._ready = Counter()
         self.node.create_subscription(KeyValue, ifc.READY, self._on_ready, ifc.READY_QOS)
         self.statuses = {}
-        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS, self._on_diagnostics,
-                                      ifc.DIAGNOSTICS_QOS)
+        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS,
+                                      self._on_diagnostics, ifc.DIAGNOSTICS_QOS)
         # The lockstep plant's sim time, for the progress: best effort, the newest tick only, so
         # that it never holds the plant back.
         self.clock_ns = None
@@ -432,7 +478,8 @@ class RunMonitor:
         self._record = re.compile(ifc.RECORD_REGEX)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self._never = Future()  # spin() runs the callbacks of a given time: a future that never completes
+        # spin() runs the callbacks of a given time: a future that never completes
+        self._never = Future()
 
     def _on_ready(self, msg):
         if msg.value == self.run_id:
@@ -442,7 +489,8 @@ class RunMonitor:
         self.clock_ns = self._stamp_ns(data)
 
     def period(self, period_s):
-        """Return the plant's current period as last heard, None before any.
+        """
+        Return the plant's current period as last heard, None before any.
 
         It comes from /clock in lockstep, from the plant's status on /diagnostics (once a second of
         run time) in realtime.
@@ -457,8 +505,10 @@ class RunMonitor:
             self.statuses[status.name] = {kv.key: kv.value for kv in status.values}
 
     def serve_foxglove(self, port):
-        """Serve the run's topics to Foxglove on ``port`` from this node while it spins (a
-        :class:`~platoon_ros.nodes.foxglove_bridge.FoxgloveBridge`, to close at the end).
+        """
+        Serve the run's topics to Foxglove on ``port`` from this node while it spins.
+
+        Returns a :class:`~platoon_ros.nodes.foxglove_bridge.FoxgloveBridge`, to close at the end.
 
         :raises CliError: the port cannot be listened on.
         """
@@ -476,27 +526,36 @@ class RunMonitor:
         self.executor.spin_until_future_complete(self._never, timeout_sec=duration_s)
 
     def expect(self, specs):
-        """The nodes this run starts (NodeSpecs): they may publish platoon topics."""
+        """Return the nodes this run starts (NodeSpecs): they may publish platoon topics."""
         self._allowed.update(spec.fqn for spec in specs)
 
     def foreign_publishers(self):
-        """``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in more
-        instances than this run started (or restarted: each instance says it is ready for this run)."""
+        """
+        Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
+
+        ``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in
+        more instances than this run started (or restarted: each instance says it is ready for this
+        run).
+        """
         instances = {}
         for topic, _ in self.node.get_topic_names_and_types():
             if not self._record.fullmatch(topic):
                 continue
-            for fqn, count in Counter(f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-                                      for info in self.node.get_publishers_info_by_topic(topic)).items():
+            for fqn, count in Counter(
+                    f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                    for info in self.node.get_publishers_info_by_topic(topic)).items():
                 if count > max(self._allowed[fqn], self._ready[fqn]):
                     instances.setdefault(fqn, []).append(topic)
         return instances
 
     def watch(self, duration_s=0.05):
-        """Spin for ``duration_s`` (s) and, once a second, look for foreign nodes; raise
-        :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S, or
-        NAMELESS_GRACE_S while its name is unknown (it is being discovered; a restarted node's old
-        instance also outlives it until its DDS lease ends)."""
+        """
+        Spin for ``duration_s`` (s) and, once a second, look for foreign nodes.
+
+        Raise :class:`RunError` naming one that has published platoon topics for FOREIGN_GRACE_S,
+        or NAMELESS_GRACE_S while its name is unknown (it is being discovered; a restarted node's
+        old instance also outlives it until its DDS lease ends).
+        """
         self.spin(duration_s)
         now = time.monotonic()
         if now < self._next_check_s:
@@ -504,30 +563,42 @@ class RunMonitor:
         self._next_check_s = now + FOREIGN_CHECK_S
         foreign = self.foreign_publishers()
         self._suspects = {fqn: self._suspects.get(fqn, now) for fqn in foreign}
-        lasting = {fqn: topics for fqn, topics in foreign.items()
-                   if now - self._suspects[fqn] >= (NAMELESS_GRACE_S if NAMELESS in fqn else FOREIGN_GRACE_S)}
+        lasting = {
+            fqn: topics
+            for fqn, topics in foreign.items() if now -
+            self._suspects[fqn] >= (NAMELESS_GRACE_S if NAMELESS in fqn else FOREIGN_GRACE_S)
+        }
         if lasting:
-            raise RunError(f'{_describe(lasting)}: this run did not start it; stopping the run (a node left over '
-                           f'from another run, or restarted without platoon rejoin?)')
+            raise RunError(
+                f'{_describe(lasting)}: this run did not start it; stopping the run (a node left '
+                'over '
+                f'from another run, or restarted without platoon rejoin?)')
 
     def settle(self):
-        """At the end of the run: keep watching while a node still looks foreign, until it is known
-        to be the run's or gone (or :meth:`watch` raises), so that a run shorter than the grace does not
-        end with a foreign node unnoticed."""
+        """
+        At the end of the run.
+
+        Keep watching while a node still looks foreign, until it is known to be the run's or gone
+        (or :meth:`watch` raises), so that a run shorter than the grace does not end with a foreign
+        node unnoticed.
+        """
         self._next_check_s = 0.0
         self.watch()
         while self._suspects:
             self.watch(FOREIGN_CHECK_S)
 
     def probe(self, launcher, plan, timeout_s=CONNECT_TIMEOUT_S):
-        """Before the start, while the nodes of ``plan`` start: listen for :data:`PROBE_S`, until each
-        of them has said it is ready and until every publisher's node is named (the run's own nodes are
-        nameless for a moment as they are discovered; for at most NAMELESS_GRACE_S), then say that this
-        monitor is ready (the plant waits for it) unless a node the run did not start publishes
-        platoon topics.
+        """
+        Before the start, while the nodes of ``plan`` start.
+
+        Listen for :data:`PROBE_S`, until each of them has said it is ready and until every
+        publisher's node is named (the run's own nodes are nameless for a moment as they are
+        discovered; for at most NAMELESS_GRACE_S), then say that this monitor is ready (the plant
+        waits for it) unless a node the run did not start publishes platoon topics.
 
         :raises ForeignNodes: naming those nodes.
-        :raises RunError: a node failed, or not every node was ready within ``timeout_s`` (s, wall).
+        :raises RunError: a node failed, or not every node was ready within ``timeout_s`` (s,
+            wall).
         """
         expected = {spec.fqn for spec in plan if spec.fqn in plan[0].parameters['ready_nodes']}
         earliest, deadline = time.monotonic() + PROBE_S, time.monotonic() + timeout_s
@@ -543,7 +614,10 @@ class RunMonitor:
                 if not any(NAMELESS in fqn for fqn in foreign) or now > named_by:
                     break
             if now > deadline:
-                raise RunError(f'the graph did not connect within {timeout_s:g} s: not ready: {", ".join(missing)}')
+                raise RunError(
+                    f'the graph did not connect within {timeout_s:g} s: not ready: '
+                    f'{", ".join(missing)}'
+                )
         if foreign:
             raise ForeignNodes(foreign)
         self.node.create_publisher(self._key_value, self._ifc.READY, self._ifc.READY_QOS).publish(
@@ -554,22 +628,32 @@ class RunMonitor:
         deadline = time.monotonic() + timeout_s
         while not self._started:
             if launcher.processes[plant].poll() == 0:
-                return  # the run was over before the announcement reached us (e.g. an early collision)
+                # the run was over before the announcement reached us (e.g. an early collision)
+                return
             launcher.check_alive()
             if time.monotonic() > deadline:
-                raise RunError(f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'
-                               f'{launcher.log_tail(plant)}')
+                raise RunError(
+                    f'the graph did not connect within {timeout_s:g} s; last lines of {plant}:\n'
+                    f'{launcher.log_tail(plant)}')
             self.watch()
 
     def end(self):
-        """Say on /platoon/run that the run has ended (once): the nodes that are still there leave."""
+        """
+        Say on /platoon/run that the run has ended (once).
+
+        The nodes that are still there leave.
+        """
         if self._ended:
             return
         self._ended = True
         self._run_pub.publish(self._key_value(key=self.run_id, value=self._ifc.RUN_ENDED))
 
     def close(self):
-        """End the run if that was not said yet, and leave the domain once the nodes have heard it."""
+        """
+        End the run if that was not said yet.
+
+        And leave the domain once the nodes have heard it.
+        """
         self.end()
         self._run_pub.wait_for_all_acked(self._rclpy.duration.Duration(seconds=END_ACK_TIMEOUT_S))
         self.executor.shutdown()
@@ -578,7 +662,11 @@ class RunMonitor:
 
 
 def scenario_yaml(name_or_path, scenario):
-    """The scenario as one YAML document: ``extends`` resolved, the duration override applied."""
+    """
+    Return the scenario as one YAML document.
+
+    ``extends`` resolved, the duration override applied.
+    """
     raw = read_raw(resolve_scenario(name_or_path), scenario_dirs())
     raw.pop('extends', None)
     raw['duration_s'] = scenario.duration_s
@@ -586,7 +674,11 @@ def scenario_yaml(name_or_path, scenario):
 
 
 def truth_result(scenario, truth, mode):
-    """The SimResult of a graph run's ground truth (platoon_ros.cli.recorded.GroundTruth: y, v and the
-    commanded u of every period): :func:`~platoon_ros.core.simulator.result_from_truth`, as ``platoon
-    sim`` and ``platoon report`` compute theirs."""
+    """
+    Return the SimResult of a graph run's ground truth.
+
+    The SimResult of a graph run's ground truth (platoon_ros.cli.recorded.GroundTruth: y, v and the
+    commanded u of every period): :func:`~platoon_ros.core.simulator.result_from_truth`, as
+    ``platoon sim`` and ``platoon report`` compute theirs.
+    """
     return result_from_truth(scenario, truth.t, truth.y, truth.v, truth.u, mode=f'graph-{mode}')

@@ -1,4 +1,5 @@
-"""``platoon sim SCENARIO``: the whole string in one process (the offline simulator).
+"""
+``platoon sim SCENARIO``: the whole string in one process (the offline simulator).
 
 Prints the run's summary: collision, smallest physical and regulated gap, final gaps, regulated
 gaps, relative speeds and speeds, the largest relative speed, the saturated vehicles. ``platoon
@@ -13,7 +14,6 @@ from platoon_ros.core.metrics import summary
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
 
 
-
 def add_parser(subparsers):
     p = add_subcommand(subparsers, 'sim', 'simulate a scenario offline (one process, no ROS)',
                        __doc__)
@@ -22,8 +22,9 @@ def add_parser(subparsers):
     p.add_argument('--mode', choices=('sampled', 'continuous'), default='sampled',
                    help='sampled-data loop as the ROS graph runs it (default), or the delay-free '
                         'continuous-time loop with an adaptive solver (long runs)')
-    p.add_argument('--sample-period', type=float, metavar='S',
-                   help='continuous mode: spacing of the output samples (s); default the control period')
+    p.add_argument(
+        '--sample-period', type=float, metavar='S',
+        help='continuous mode: spacing of the output samples (s); default the control period')
     p.add_argument('--record-every', type=int, default=1, metavar='N',
                    help='sampled mode: keep every N-th period in the time series (default 1)')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')

@@ -1,4 +1,5 @@
-"""The follower control law of the paper, written once for the nodes and the offline simulator.
+"""
+The follower control law of the paper, written once for the nodes and the offline simulator.
 
 ``u_k = u_{k-1}(t - theta) + u_k^l`` with the local component of eq. (FigureHelper)
 
@@ -15,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from platoon_ros.core.fields import setting
-from platoon_ros.core.potential import equilibrium_gap, potential_constant_for_gap, potential_gradient
+from platoon_ros.core.potential import (equilibrium_gap, potential_constant_for_gap,
+                                        potential_gradient)
 from platoon_ros.core.vehicle_model import resistance
 
 
@@ -25,12 +27,14 @@ class FollowerGains:
 
     beta: float = setting(100.0, 'relative-speed gain beta_k (1/s)', above=0.0)
     sigma: float = setting(1.0, 'constant of the sigma-norm (-)', above=0.0)
-    potential_c: float = setting(100.0, 'constant c of the potential V(s) = ln(s^2) + c/s^2 (-)', above=0.0)
+    potential_c: float = setting(100.0, 'constant c of the potential V(s) = ln(s^2) + c/s^2 (-)',
+                                 above=0.0)
 
 
 @dataclass(frozen=True)
 class ControlTerms:
-    """Which terms of the law are on (all but the printed sign by default).
+    """
+    Which terms of the law are on (all but the printed sign by default).
 
     feedforward
         Add the predecessor's control ``u_{k-1}(t - theta)`` (off: Proposition 4's ablation).
@@ -45,13 +49,16 @@ class ControlTerms:
 
     feedforward: bool = setting(True, "add the predecessor's control u_{k-1}(t - theta)")
     heterogeneity_compensation: bool = setting(True, 'add -f_k(v_k) + f_{k-1}(v_k)')
-    delay_compensation: bool = setting(True, 'regulate the theta-shifted measurements of Section V')
-    printed_potential_sign: bool = setting(False, 'use + grad V as printed in eq. (ours-del): wrong, for the '
-                                                  'ablation')
+    delay_compensation: bool = setting(True,
+                                       'regulate the theta-shifted measurements of Section V')
+    printed_potential_sign: bool = setting(
+        False, 'use + grad V as printed in eq. (ours-del): wrong, for the '
+        'ablation')
 
 
 def local_control(z, z_v, v, own, predecessor, gains, terms):
-    """Local control ``u_k^l`` (m/s^2), eq. (FigureHelper) with the sign of NOTES.md.
+    """
+    Local control ``u_k^l`` (m/s^2), eq. (FigureHelper) with the sign of NOTES.md.
 
     Parameters
     ----------
@@ -63,7 +70,10 @@ def local_control(z, z_v, v, own, predecessor, gains, terms):
     own, predecessor : VehicleModel
         Models of vehicle k and k-1 (``f_k`` and ``f_{k-1}``).
     gains : FollowerGains
+        The follower's gains (``beta``, ``sigma``, the potential constant).
     terms : ControlTerms
+        Which terms of the law are on (the ablations).
+
     """
     gradient = potential_gradient(z, gains.sigma, gains.potential_c)
     potential_term = gradient if terms.printed_potential_sign else -gradient
@@ -74,7 +84,8 @@ def local_control(z, z_v, v, own, predecessor, gains, terms):
 
 
 def follower_control(u_predecessor, u_local, terms):
-    """``u_k = u_{k-1}(t - theta) + u_k^l`` (m/s^2), eq. (oursbis) / (ours-del).
+    """
+    ``u_k = u_{k-1}(t - theta) + u_k^l`` (m/s^2), eq. (oursbis) / (ours-del).
 
     Without feed-forward the predecessor's control is dropped: ``u_k = u_k^l``.
     """
@@ -84,7 +95,8 @@ def follower_control(u_predecessor, u_local, terms):
 
 
 def string_controls(u_leader, u_local, u_predecessor_delayed, terms):
-    """Controls ``[u_0, u_1, ..., u_n]`` of a whole string for one control period.
+    """
+    Return the controls ``[u_0, u_1, ..., u_n]`` of a whole string for one control period.
 
     With ``u_predecessor_delayed`` None (theta = 0) each follower adds its own local control to
     its predecessor's control of the same period, in order from the leader: the additions are the
@@ -100,20 +112,29 @@ def string_controls(u_leader, u_local, u_predecessor_delayed, terms):
 
 
 def autonomous_gains(gains, margin_m):
-    """Gains of the communication-free fallback law: the potential constant moved so that V is
-    minimal ``margin_m`` (m, >= 0) beyond the cooperative equilibrium gap; ``beta`` and ``sigma``
-    unchanged. The potential still grows without bound as the gap closes."""
+    """
+    Gains of the communication-free fallback law.
+
+    The potential constant moved so that V is minimal ``margin_m`` (m, >= 0) beyond the cooperative
+    equilibrium gap; ``beta`` and ``sigma`` unchanged. The potential still grows without bound as
+    the gap closes.
+    """
     target_m = equilibrium_gap(gains.potential_c, gains.sigma) + margin_m
-    return FollowerGains(gains.beta, gains.sigma, float(potential_constant_for_gap(target_m, gains.sigma)))
+    return FollowerGains(gains.beta, gains.sigma,
+                         float(potential_constant_for_gap(target_m, gains.sigma)))
 
 
 def autonomous_control(gap_m, rel_speed_mps, v, own, predecessor, fallback_gains, terms):
-    """The law a follower applies without its predecessor's control (m/s^2): the local law
-    ``beta * z_v - grad V(z) (- f_k(v_k) + f_{k-1}(v_k))`` on the *instantaneous* gap and relative
-    speed (no theta-shifted measurements: nothing communicated needs synchronising), without the
-    feed-forward term, with the potential of :func:`autonomous_gains`. It needs only the follower's
-    own sensors and the predecessor's model, which is known before the run.
     """
-    return local_control(gap_m, rel_speed_mps, v, own, predecessor, fallback_gains,
-                         ControlTerms(feedforward=False, heterogeneity_compensation=terms.heterogeneity_compensation,
-                                      delay_compensation=False, printed_potential_sign=False))
+    Return the law a follower applies without its predecessor's control (m/s^2).
+
+    The local law ``beta * z_v - grad V(z) (- f_k(v_k) + f_{k-1}(v_k))`` on the *instantaneous* gap
+    and relative speed (no theta-shifted measurements: nothing communicated needs synchronising),
+    without the feed-forward term, with the potential of :func:`autonomous_gains`. It needs only
+    the follower's own sensors and the predecessor's model, which is known before the run.
+    """
+    return local_control(
+        gap_m, rel_speed_mps, v, own, predecessor, fallback_gains,
+        ControlTerms(feedforward=False,
+                     heterogeneity_compensation=terms.heterogeneity_compensation,
+                     delay_compensation=False, printed_potential_sign=False))

@@ -1,4 +1,7 @@
-"""Seeded models of the radio link that carries ``u_{k-1}`` to vehicle k (Section V), and its statistics.
+"""
+Seeded models of the radio link that carries ``u_{k-1}`` to vehicle k (Section V).
+
+And its statistics.
 
 A :class:`LinkModel` decides the fate of each message sent over the link: whether it is lost and,
 if not, after which delay (s) it arrives, and whether a second copy arrives too. Delay models
@@ -61,14 +64,13 @@ their sequence of fates.
 :class:`LinkStatistics` counts what a relay did with the messages of a link, per fault, and
 summarises the achieved delays (:func:`summarize_delays`: mean, p50, p99, max).
 """
-import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
+import math
+import re
 from typing import NamedTuple
 
 import numpy as np
-
 from platoon_ros.core.fields import setting
 
 DELAY_MODELS = ('constant', 'uniform', 'normal')
@@ -98,7 +100,8 @@ def _check_probability(name: str, value: float) -> None:
 
 @dataclass(frozen=True)
 class LinkConfig:
-    """What a link does to each message; validated on construction (ValueError naming the field).
+    """
+    What a link does to each message; validated on construction (ValueError naming the field).
 
     :param delay_model: one of :data:`DELAY_MODELS` (module docstring).
     :param delay_s: ``constant``: the delay; ``uniform``: the largest delay; ``normal``: the
@@ -121,56 +124,77 @@ class LinkConfig:
     :param reorder_delay_s: what holding back adds to the delay (s, > 0 when
         ``reorder_probability`` > 0).
     :param duplicate_probability: probability that a message arrives twice, in [0, 1].
-    :param duplicate_delay_s: what the copy's delay adds to its own draw from the delay model (s, >= 0).
+    :param duplicate_delay_s: what the copy's delay adds to its own draw from the delay model (s,
+        >= 0).
     :param outages_s: windows ``(t1, t2)`` of link time (s), 0 <= t1 < t2: messages sent in
         ``[t1, t2)`` are lost.
     """
 
     delay_model: str = setting('constant', 'delay distribution of the link', choices=DELAY_MODELS)
-    delay_s: float = setting(0.0, 'constant: the delay; uniform: the largest delay; normal: the mean delay (s)',
-                             minimum=0.0, maximum=MAX_DELAY_S)
-    jitter_s: float = setting(0.0, 'uniform: delays in [delay_s - jitter_s, delay_s]; normal: standard deviation '
-                              '(s)', minimum=0.0, maximum=MAX_DELAY_S)
-    min_delay_s: float = setting(0.0, 'normal: smallest delay after clipping (s)', minimum=0.0, maximum=MAX_DELAY_S)
-    max_delay_s: float = setting(1.0, 'normal: largest delay after clipping (s)', minimum=0.0, maximum=MAX_DELAY_S)
-    loss_probability: float = setting(0.0, 'probability that a message is lost (i.i.d.)', minimum=0.0, maximum=1.0)
-    ge_p_good_to_bad: float = setting(0.0, 'bursty loss: probability that the Gilbert-Elliott chain moves from good '
-                                      'to bad at a message (0: no bursty loss)', minimum=0.0, maximum=1.0)
-    ge_p_bad_to_good: float = setting(1.0, 'bursty loss: probability of moving from bad to good (1/mean stay in '
-                                      'bad, messages)', minimum=0.0, maximum=1.0)
-    ge_loss_good: float = setting(0.0, 'bursty loss: loss probability in the good state', minimum=0.0, maximum=1.0)
-    ge_loss_bad: float = setting(1.0, 'bursty loss: loss probability in the bad state', minimum=0.0, maximum=1.0)
-    spike_probability: float = setting(0.0, "probability that a message's delay spikes", minimum=0.0, maximum=1.0)
-    spike_delay_s: float = setting(0.0, 'what a spike adds to the delay (s)', minimum=0.0, maximum=MAX_DELAY_S)
-    reorder_probability: float = setting(0.0, 'probability that a message is held back behind newer ones',
-                                         minimum=0.0, maximum=1.0)
-    reorder_delay_s: float = setting(0.0, 'what holding back adds to the delay (s; > 0 if reorder_probability > 0)',
-                                     minimum=0.0, maximum=MAX_DELAY_S)
-    duplicate_probability: float = setting(0.0, 'probability that a message is delivered twice', minimum=0.0,
-                                           maximum=1.0)
-    duplicate_delay_s: float = setting(0.0, "what the copy's delay adds to its own draw from the delay model (s)",
-                                       minimum=0.0, maximum=MAX_DELAY_S)
-    outages_s: tuple[tuple[float, float], ...] = setting(
-        (), 'outage windows of link time [t1_0, t2_0, t1_1, t2_1, ...] (s): messages sent in [t1, t2) are lost; '
-            'link time 0 is the first message', windows=True)
+    delay_s: float = setting(
+        0.0, 'constant: the delay; uniform: the largest delay; normal: the mean delay (s)',
+        minimum=0.0, maximum=MAX_DELAY_S)
+    jitter_s: float = setting(
+        0.0, 'uniform: delays in [delay_s - jitter_s, delay_s]; normal: standard deviation '
+        '(s)', minimum=0.0, maximum=MAX_DELAY_S)
+    min_delay_s: float = setting(0.0, 'normal: smallest delay after clipping (s)', minimum=0.0,
+                                 maximum=MAX_DELAY_S)
+    max_delay_s: float = setting(1.0, 'normal: largest delay after clipping (s)', minimum=0.0,
+                                 maximum=MAX_DELAY_S)
+    loss_probability: float = setting(0.0, 'probability that a message is lost (i.i.d.)',
+                                      minimum=0.0, maximum=1.0)
+    ge_p_good_to_bad: float = setting(
+        0.0, 'bursty loss: probability that the Gilbert-Elliott chain moves from good '
+        'to bad at a message (0: no bursty loss)', minimum=0.0, maximum=1.0)
+    ge_p_bad_to_good: float = setting(
+        1.0, 'bursty loss: probability of moving from bad to good (1/mean stay in '
+        'bad, messages)', minimum=0.0, maximum=1.0)
+    ge_loss_good: float = setting(0.0, 'bursty loss: loss probability in the good state',
+                                  minimum=0.0, maximum=1.0)
+    ge_loss_bad: float = setting(1.0, 'bursty loss: loss probability in the bad state',
+                                 minimum=0.0, maximum=1.0)
+    spike_probability: float = setting(0.0, "probability that a message's delay spikes",
+                                       minimum=0.0, maximum=1.0)
+    spike_delay_s: float = setting(0.0, 'what a spike adds to the delay (s)', minimum=0.0,
+                                   maximum=MAX_DELAY_S)
+    reorder_probability: float = setting(
+        0.0, 'probability that a message is held back behind newer ones', minimum=0.0, maximum=1.0)
+    reorder_delay_s: float = setting(
+        0.0, 'what holding back adds to the delay (s; > 0 if reorder_probability > 0)',
+        minimum=0.0, maximum=MAX_DELAY_S)
+    duplicate_probability: float = setting(0.0, 'probability that a message is delivered twice',
+                                           minimum=0.0, maximum=1.0)
+    duplicate_delay_s: float = setting(
+        0.0, "what the copy's delay adds to its own draw from the delay model (s)", minimum=0.0,
+        maximum=MAX_DELAY_S)
+    outages_s: tuple[tuple[float, float], ...] = setting((
+    ), 'outage windows of link time [t1_0, t2_0, t1_1, t2_1, ...] (s): messages sent in [t1, t2) '
+       'are lost; '
+                                                         'link time 0 is the first message',
+                                                         windows=True)
 
     def __post_init__(self) -> None:
         if self.delay_model not in DELAY_MODELS:
-            raise ValueError(f'delay_model: expected one of {DELAY_MODELS}, got {self.delay_model!r}')
+            raise ValueError(
+                f'delay_model: expected one of {DELAY_MODELS}, got {self.delay_model!r}')
         for name in ('delay_s', 'jitter_s', 'min_delay_s', 'max_delay_s', 'spike_delay_s',
                      'reorder_delay_s', 'duplicate_delay_s'):
             _check_seconds(name, getattr(self, name))
         if self.max_delay_s < self.min_delay_s:
-            raise ValueError(f'max_delay_s: expected at least min_delay_s = {self.min_delay_s!r} s, '
-                             f'got {self.max_delay_s!r}')
+            raise ValueError(
+                f'max_delay_s: expected at least min_delay_s = {self.min_delay_s!r} s, '
+                f'got {self.max_delay_s!r}')
         if self.delay_model == 'uniform' and self.jitter_s > self.delay_s:
-            raise ValueError(f'jitter_s: expected at most delay_s = {self.delay_s!r} s for the uniform '
-                             f'model (delays in [delay_s - jitter_s, delay_s] are >= 0), '
-                             f'got {self.jitter_s!r}')
-        if self.delay_model == 'normal' and not self.min_delay_s <= self.delay_s <= self.max_delay_s:
-            raise ValueError(f'delay_s: expected the mean of the normal model within [min_delay_s, '
-                             f'max_delay_s] = [{self.min_delay_s!r}, {self.max_delay_s!r}] s, '
-                             f'got {self.delay_s!r}')
+            raise ValueError(
+                f'jitter_s: expected at most delay_s = {self.delay_s!r} s for the uniform '
+                f'model (delays in [delay_s - jitter_s, delay_s] are >= 0), '
+                f'got {self.jitter_s!r}')
+        if self.delay_model == 'normal' and \
+                not self.min_delay_s <= self.delay_s <= self.max_delay_s:
+            raise ValueError(
+                f'delay_s: expected the mean of the normal model within [min_delay_s, '
+                f'max_delay_s] = [{self.min_delay_s!r}, {self.max_delay_s!r}] s, '
+                f'got {self.delay_s!r}')
         for name in ('loss_probability', 'ge_p_good_to_bad', 'ge_p_bad_to_good', 'ge_loss_good',
                      'ge_loss_bad', 'spike_probability', 'reorder_probability',
                      'duplicate_probability'):
@@ -192,23 +216,28 @@ class LinkConfig:
 
     @classmethod
     def bursty(cls, mean_loss: float, mean_burst: float, **fields) -> 'LinkConfig':
-        """A link with Gilbert's bursty loss: ``mean_loss`` of the messages lost, in bursts of
-        ``mean_burst`` consecutive messages on average (module docstring).
+        """
+        Return a link with Gilbert's bursty loss.
+
+        ``mean_loss`` of the messages lost, in bursts of ``mean_burst`` consecutive messages on
+        average (module docstring).
 
         Loss is certain in the bad state and impossible in the good one; the chain leaves the bad
-        state with p_bg = 1 / mean_burst and enters it with p_gb = p_bg * mean_loss / (1 - mean_loss),
-        so that its stationary bad fraction p_gb / (p_gb + p_bg) is ``mean_loss``.
+        state with p_bg = 1 / mean_burst and enters it with p_gb = p_bg * mean_loss / (1 -
+        mean_loss), so that its stationary bad fraction p_gb / (p_gb + p_bg) is ``mean_loss``.
 
         :param mean_loss: stationary fraction of lost messages, in [0, 1).
         :param mean_burst: mean number of consecutive lost messages, >= 1.
         :param fields: the other fields of the configuration (delay model, other faults).
         :raises ValueError: naming ``mean_loss`` or ``mean_burst``, if out of range or if p_gb
-            would exceed 1 (bursts too short for that much loss: mean_burst < mean_loss / (1 - mean_loss)).
+            would exceed 1 (bursts too short for that much loss: mean_burst < mean_loss / (1 -
+            mean_loss)).
         """
         if not 0.0 <= mean_loss < 1.0:
             raise ValueError(f'mean_loss: expected a fraction in [0, 1), got {mean_loss!r}')
         if not (math.isfinite(mean_burst) and mean_burst >= 1.0):
-            raise ValueError(f'mean_burst: expected a finite number of messages >= 1, got {mean_burst!r}')
+            raise ValueError(
+                f'mean_burst: expected a finite number of messages >= 1, got {mean_burst!r}')
         p_bad_to_good = 1.0 / mean_burst
         p_good_to_bad = p_bad_to_good * mean_loss / (1.0 - mean_loss)
         if p_good_to_bad > 1.0:
@@ -224,8 +253,11 @@ class LinkConfig:
         return self.ge_p_good_to_bad > 0.0 or self.ge_loss_good > 0.0
 
     def always_within(self, theta_s: float) -> bool:
-        """Whether every message surely arrives, at most ``theta_s`` (s) after it was sent: no
-        loss of any kind, and no delay (with spikes and reordering) above ``theta_s``."""
+        """
+        Whether every message surely arrives, at most ``theta_s`` (s) after it was sent.
+
+        No loss of any kind, and no delay (with spikes and reordering) above ``theta_s``.
+        """
         if self.loss_probability > 0.0 or self.bursty_loss or self.outages_s:
             return False
         longest_s = self.max_delay_s if self.delay_model == 'normal' else self.delay_s
@@ -242,7 +274,10 @@ def link_seed(seed: int, k: int) -> int:
 
 
 class Fate(NamedTuple):
-    """What the link does to one message (a NamedTuple: one is made per message, and a frozen
+    """
+    What the link does to one message.
+
+    What the link does to one message (a NamedTuple: one is made per message, and a frozen
     dataclass cost five times as much to build).
 
     :param lost: True if the message never arrives (for any of the reasons below).
@@ -268,7 +303,8 @@ class Fate(NamedTuple):
 
 
 class LinkModel:
-    """Draws the :class:`Fate` of each message of one link, reproducibly from a seed.
+    """
+    Draws the :class:`Fate` of each message of one link, reproducibly from a seed.
 
     :param config: the link's :class:`LinkConfig`.
     :param seed: seed of the link's generator, an int >= 0.
@@ -283,7 +319,8 @@ class LinkModel:
         self._bad = False  # state of the Gilbert-Elliott chain; it starts good
 
     def draw(self, sent_s: float = 0.0) -> Fate:
-        """The fate of the next message; draws in the order of the module docstring.
+        """
+        Return the fate of the next message; draws in the order of the module docstring.
 
         :param sent_s: link time (s) at which the message is sent; only outages use it.
         """
@@ -291,7 +328,8 @@ class LinkModel:
         lost_random = bool(self._rng.random() < config.loss_probability)
         delay_s = self._delay_s()
         lost_burst = config.bursty_loss and self._burst_loss()
-        spiked = config.spike_probability > 0.0 and bool(self._rng.random() < config.spike_probability)
+        spiked = config.spike_probability > 0.0 and bool(
+            self._rng.random() < config.spike_probability)
         reordered = (config.reorder_probability > 0.0
                      and bool(self._rng.random() < config.reorder_probability))
         copy_delay_s = None
@@ -300,7 +338,8 @@ class LinkModel:
             delay_of_copy_s = self._delay_s() + config.duplicate_delay_s
             if duplicated:
                 copy_delay_s = delay_of_copy_s
-        lost_outage = bool(config.outages_s) and any(t1 <= sent_s < t2 for t1, t2 in config.outages_s)
+        lost_outage = bool(config.outages_s) and any(t1 <= sent_s < t2
+                                                     for t1, t2 in config.outages_s)
         lost = lost_random or lost_burst or lost_outage
         if spiked:
             delay_s += config.spike_delay_s
@@ -332,7 +371,8 @@ class LinkModel:
 
 @dataclass(frozen=True)
 class DelaySummary:
-    """Summary of a set of delays (s); every statistic is NaN when ``count`` is 0.
+    """
+    Summary of a set of delays (s); every statistic is NaN when ``count`` is 0.
 
     Percentiles are numpy's default (linear interpolation between order statistics).
     """
@@ -348,16 +388,20 @@ def summarize_delays(delays_s: Sequence[float] | np.ndarray) -> DelaySummary:
     """Mean, median, 99th percentile and maximum of ``delays_s`` (s)."""
     delays = np.asarray(delays_s, dtype=float)
     if delays.size == 0:
-        return DelaySummary(count=0, mean_s=math.nan, p50_s=math.nan, p99_s=math.nan, max_s=math.nan)
+        return DelaySummary(count=0, mean_s=math.nan, p50_s=math.nan, p99_s=math.nan,
+                            max_s=math.nan)
     p50, p99 = np.percentile(delays, [50.0, 99.0])
     return DelaySummary(count=int(delays.size), mean_s=float(delays.mean()), p50_s=float(p50),
                         p99_s=float(p99), max_s=float(delays.max()))
 
 
 class _Window:
-    """The latest ``size`` values appended (floats), kept in a preallocated array, so that a
-    summary reads them without copying a deque of Python floats (the relay publishes one every
-    ``stats_period_s``)."""
+    """
+    The latest ``size`` values appended (floats), kept in a preallocated array.
+
+    So that a summary reads them without copying a deque of Python floats (the relay publishes one
+    every ``stats_period_s``).
+    """
 
     def __init__(self, size: int) -> None:
         self._data = np.empty(size)
@@ -368,12 +412,13 @@ class _Window:
         self._count += 1
 
     def values(self) -> np.ndarray:
-        """The values kept, in storage order (not time order once it wrapped)."""
+        """Return the values kept, in storage order (not time order once it wrapped)."""
         return self._data[:min(self._count, self._data.size)]
 
 
 class LinkStatistics:
-    """What a relay did with the messages of one link: counts since the start, recent delays.
+    """
+    What a relay did with the messages of one link: counts since the start, recent delays.
 
     Counts: ``received`` (every message that reached the relay), ``dropped`` (lost by the link
     model), ``delivered`` (publications onwards, copies included), ``late`` (delivered, but
@@ -406,7 +451,11 @@ class LinkStatistics:
         self._errors_s = _Window(window)
 
     def record_received(self, fate: Fate) -> None:
-        """Count a message that reached the relay and the :class:`Fate` the link model drew for it."""
+        """
+        Count a message that reached the relay and the :class:`Fate` drawn for it.
+
+        Count a message that reached the relay and the :class:`Fate` the link model drew for it.
+        """
         self.received += 1
         self.dropped += fate.lost
         self.lost_random += fate.lost_random
@@ -419,7 +468,8 @@ class LinkStatistics:
 
     def record_delivery(self, achieved_delay_s: float, drawn_delay_s: float, late: bool,
                         stamp_ns: int) -> None:
-        """Count a publication of a message (an original or a copy).
+        """
+        Count a publication of a message (an original or a copy).
 
         :param achieved_delay_s: delivery time minus the message's origin (s).
         :param drawn_delay_s: the delay its :class:`Fate` asked for (s).
@@ -440,35 +490,46 @@ class LinkStatistics:
         return summarize_delays(self._achieved_s.values())
 
     def delivery_errors(self) -> DelaySummary:
-        """Summary of achieved minus drawn delay (s) of the latest deliveries: how much later than
-        asked the relay delivered (scheduling error in realtime, rounding up to a tick in
-        lockstep, lateness of overdue messages)."""
+        """
+        Summary of achieved minus drawn delay (s) of the latest deliveries.
+
+        How much later than asked the relay delivered (scheduling error in realtime, rounding up to
+        a tick in lockstep, lateness of overdue messages).
+        """
         return summarize_delays(self._errors_s.values())
 
     def fault_counts(self) -> dict[str, int]:
-        """The per-fault counts, by name (:data:`FAULT_COUNTS`)."""
+        """Return the per-fault counts, by name (:data:`FAULT_COUNTS`)."""
         return {name: getattr(self, name) for name in FAULT_COUNTS}
 
     @property
     def degraded(self) -> bool:
-        """True once any message was dropped, delivered late, spiked, held back or duplicated
-        (not for deliveries out of order alone: jitter larger than the period does that)."""
+        """
+        Return True once any message was dropped, delivered late, spiked.
+
+        Held back or duplicated (not for deliveries out of order alone: jitter larger than the
+        period does that).
+        """
         return (self.dropped > 0 or self.late > 0
                 or self.spiked + self.reordered + self.duplicated > 0)
 
 
-# --- a link's status on /diagnostics ---------------------------------------------------------------
+# --- a link's status on /diagnostics -------------------------------------------------------------
 
 #: The counts of a link's status: its :class:`LinkStatistics`' (:data:`FAULT_COUNTS` among them),
 #: the copies its link holds (``held``) and the messages its relay refused (``rejected_encoding``).
-LINK_COUNTS = ('received', 'delivered', 'dropped', 'late', 'held', *FAULT_COUNTS, 'rejected_encoding')
+LINK_COUNTS = ('received', 'delivered', 'dropped', 'late', 'held', *FAULT_COUNTS,
+               'rejected_encoding')
 #: Its delay summaries over the latest deliveries (s): the achieved delays
-#: (:meth:`LinkStatistics.achieved_delays`) and achieved minus drawn (:meth:`LinkStatistics.delivery_errors`).
+#: (:meth:`LinkStatistics.achieved_delays`) and achieved minus drawn
+#: (:meth:`LinkStatistics.delivery_errors`).
 LINK_DELAYS = ('delay_mean_s', 'delay_p50_s', 'delay_p99_s', 'delay_max_s',
                'delivery_error_p50_s', 'delivery_error_p99_s', 'delivery_error_max_s')
-#: The DDS endpoints its relay is matched with, each optional (``clock_publishers`` only in lockstep).
+#: The DDS endpoints its relay is matched with, each optional (``clock_publishers`` only in
+#: lockstep).
 LINK_ENDPOINTS = ('input_publishers', 'output_subscribers', 'clock_publishers')
-#: Its configuration: every :class:`LinkConfig` field, then the relay's time ``mode`` and link ``seed``.
+#: Its configuration: every :class:`LinkConfig` field, then the relay's time ``mode`` and link
+#: ``seed``.
 LINK_SETTINGS = (*(f.name for f in fields(LinkConfig)), 'mode', 'seed')
 _OUTAGE = re.compile(r'\[([^,\[\]]+), ([^,\[\])]+)\)')
 
@@ -484,11 +545,14 @@ class LinkStatus(NamedTuple):
     seed: int
 
 
-def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, mode: str, seed: int,
-                       rejected_encoding: int = 0, endpoints: Mapping[str, int] | None = None) -> dict[str, str]:
-    """The key/value pairs of a link's /diagnostics status (``platoon/<link>``), as strings that
-    :func:`parse_link_status` reads back exactly (``str`` of each number: Python's shortest
-    round-trip form of a float).
+def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, mode: str,
+                       seed: int, rejected_encoding: int = 0,
+                       endpoints: Mapping[str, int] | None = None) -> dict[str, str]:
+    """
+    Return the key/value pairs of a link's /diagnostics status (``platoon/<link>``).
+
+    As strings that :func:`parse_link_status` reads back exactly (``str`` of each number: Python's
+    shortest round-trip form of a float).
 
     :param stats: the link's statistics.
     :param config: its configuration.
@@ -497,27 +561,50 @@ def link_status_values(stats: LinkStatistics, config: LinkConfig, *, held: int, 
     :param seed: the link's seed.
     :param rejected_encoding: messages the relay refused (not little-endian CDR).
     :param endpoints: matched DDS endpoints by :data:`LINK_ENDPOINTS` name.
-    :returns: :data:`LINK_COUNTS`, the given endpoints, :data:`LINK_DELAYS` and :data:`LINK_SETTINGS`,
-        in that order.
+    :returns: :data:`LINK_COUNTS`, the given endpoints, :data:`LINK_DELAYS` and
+        :data:`LINK_SETTINGS`, in that order.
     """
     unknown = set(endpoints or {}) - set(LINK_ENDPOINTS)
     if unknown:
         raise ValueError(f'endpoints: expected some of {LINK_ENDPOINTS}, got {sorted(unknown)}')
     own = {'held': held, 'rejected_encoding': rejected_encoding}
     achieved, errors = stats.achieved_delays(), stats.delivery_errors()
-    delays = {'delay_mean_s': achieved.mean_s, 'delay_p50_s': achieved.p50_s, 'delay_p99_s': achieved.p99_s,
-              'delay_max_s': achieved.max_s, 'delivery_error_p50_s': errors.p50_s,
-              'delivery_error_p99_s': errors.p99_s, 'delivery_error_max_s': errors.max_s}
+    delays = {
+        'delay_mean_s': achieved.mean_s,
+        'delay_p50_s': achieved.p50_s,
+        'delay_p99_s': achieved.p99_s,
+        'delay_max_s': achieved.max_s,
+        'delivery_error_p50_s': errors.p50_s,
+        'delivery_error_p99_s': errors.p99_s,
+        'delivery_error_max_s': errors.max_s
+    }
     settings = {f.name: getattr(config, f.name) for f in fields(LinkConfig)}
-    settings['outages_s'] = ' '.join(f'[{float(t1)!r}, {float(t2)!r})' for t1, t2 in config.outages_s)
-    values = {**{name: own[name] if name in own else getattr(stats, name) for name in LINK_COUNTS},
-              **{name: endpoints[name] for name in LINK_ENDPOINTS if name in (endpoints or {})},
-              **{name: delays[name] for name in LINK_DELAYS}, **settings, 'mode': mode, 'seed': seed}
+    settings['outages_s'] = ' '.join(f'[{float(t1)!r}, {float(t2)!r})'
+                                     for t1, t2 in config.outages_s)
+    values = {
+        **{
+            name: own[name] if name in own else getattr(stats, name)
+            for name in LINK_COUNTS
+        },
+        **{
+            name: endpoints[name]
+            for name in LINK_ENDPOINTS if name in (endpoints or {})
+        },
+        **{
+            name: delays[name]
+            for name in LINK_DELAYS
+        },
+        **settings, 'mode': mode,
+        'seed': seed
+    }
     return {key: str(value) for key, value in values.items()}
 
 
 def parse_link_status(values: Mapping[str, str]) -> LinkStatus:
-    """Read a link's status back from its key/value pairs (:func:`link_status_values`; values may
+    """
+    Read a link's status back from its key/value pairs.
+
+    Read a link's status back from its key/value pairs (:func:`link_status_values`; values may
     already be numbers, as a bag reader that parses them gives them).
 
     :raises ValueError: naming the key that is missing or does not hold what it should, or the
@@ -529,8 +616,9 @@ def parse_link_status(values: Mapping[str, str]) -> LinkStatus:
         try:
             return kind(str(values[key]))
         except ValueError:
-            raise ValueError(f'{key}: expected {kind.__name__ if kind in (int, float) else "a value"}, got '
-                             f'{values[key]!r}') from None
+            raise ValueError(
+                f'{key}: expected {kind.__name__ if kind in (int, float) else "a value"}, got '
+                f'{values[key]!r}') from None
 
     def outages(text):
         windows = _OUTAGE.findall(text)
@@ -540,7 +628,11 @@ def parse_link_status(values: Mapping[str, str]) -> LinkStatus:
 
     kinds = {f.name: {str: str, float: float}.get(f.type, outages) for f in fields(LinkConfig)}
     config = {name: read(name, kind) for name, kind in kinds.items()}
-    return LinkStatus(counts={name: read(name, int) for name in LINK_COUNTS},
-                      delays_s={name: read(name, float) for name in LINK_DELAYS},
-                      endpoints={name: read(name, int) for name in LINK_ENDPOINTS if name in values},
-                      config=LinkConfig(**config), mode=read('mode', str), seed=read('seed', int))
+    return LinkStatus(
+        counts={name: read(name, int)
+                for name in LINK_COUNTS},
+        delays_s={name: read(name, float)
+                  for name in LINK_DELAYS},
+        endpoints={name: read(name, int)
+                   for name in LINK_ENDPOINTS if name in values}, config=LinkConfig(**config),
+        mode=read('mode', str), seed=read('seed', int))

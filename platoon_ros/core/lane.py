@@ -1,4 +1,5 @@
-"""The lane: which vehicles drive in the string, in which order, and how it changes at run time.
+"""
+The lane: which vehicles drive in the string, in which order, and how it changes at run time.
 
 The paper's footnote on merging and exit: since each follower's law needs only its predecessor's
 model and control, a vehicle that leaves or merges reconfigures only the vehicles next to it.
@@ -30,7 +31,11 @@ LEAVE, MERGE = 'leave', 'merge'
 
 @dataclass(frozen=True)
 class LaneEvent:
-    """Vehicle ``vehicle`` leaves, or merges behind ``behind``, at the start of period ``period``."""
+    """
+    Vehicle ``vehicle`` leaves, or merges behind ``behind``.
+
+    At the start of period ``period``.
+    """
 
     at_s: float
     period: int
@@ -44,6 +49,8 @@ class Lane:
 
     def __init__(self, n_vehicles, outside=(), events=()):
         """
+        Create the lane.
+
         :param n_vehicles: number of vehicles, leader included.
         :param outside: vehicles outside the lane at the start.
         :param events: LaneEvents, in time order.
@@ -67,23 +74,32 @@ class Lane:
         return mask
 
     def follower_of(self, k):
-        """The vehicle behind k in the lane, or None."""
+        """Return the vehicle behind k in the lane, or None."""
         i = self.order.index(k)
         return self.order[i + 1] if i + 1 < len(self.order) else None
 
     def due(self, period):
-        """The events of ``period`` (and any earlier not yet applied), each applied to the order;
-        returns ``[(index in events, event, follower before the event), ...]``."""
+        """
+        Return the events of ``period`` (and any earlier not yet applied).
+
+        Each applied to the order; returns ``[(index in events, event, follower before the event),
+        ...]``.
+        """
         applied = []
-        while self._next_event < len(self.events) and self.events[self._next_event].period <= period:
+        while self._next_event < len(
+                self.events) and self.events[self._next_event].period <= period:
             i, event = self._next_event, self.events[self._next_event]
             self._next_event += 1
             applied.append((i, event, self.apply(event)))
         return applied
 
     def apply(self, event):
-        """Change the order for one event; returns the vehicle whose predecessor it changes
-        besides the merged one (the leaving vehicle's follower, J's old follower) or None."""
+        """
+        Change the order for one event.
+
+        Returns the vehicle whose predecessor it changes besides the merged one (the leaving
+        vehicle's follower, J's old follower) or None.
+        """
         if event.kind == LEAVE:
             follower = self.follower_of(event.vehicle)
             self.order.remove(event.vehicle)
@@ -93,8 +109,11 @@ class Lane:
         return follower
 
     def readings(self, y, v):
-        """True ``(gaps, rel_speeds)`` of followers 1..n to their lane predecessors (m, m/s): for
-        follower k, ``y_pred - y_k`` and ``v_pred - v_k``; NaN for a vehicle outside the lane."""
+        """
+        Return true ``(gaps, rel_speeds)`` of followers 1..n to their lane predecessors (m, m/s).
+
+        For follower k, ``y_pred - y_k`` and ``v_pred - v_k``; NaN for a vehicle outside the lane.
+        """
         pred = self.predecessors()
         inside = pred >= 0
         gaps = np.full(self.n_vehicles - 1, np.nan)
@@ -105,17 +124,25 @@ class Lane:
 
 
 def true_readings(plant, lane=None):
-    """True ``(gaps, rel_speeds)`` (m, m/s) of followers 1..n of a core Plant: to the vehicle ahead
-    in index order, or with a :class:`Lane` to the lane predecessor (NaN outside the lane)."""
+    """
+    Return true ``(gaps, rel_speeds)`` (m, m/s) of followers 1..n of a core Plant.
+
+    To the vehicle ahead in index order, or with a :class:`Lane` to the lane predecessor (NaN
+    outside the lane).
+    """
     if lane is None:
         return plant.gaps(), plant.rel_speeds()
     return lane.readings(plant.y, plant.v)
 
 
 def apply_events(lane, plant, n):
-    """Apply the lane events of period n to the lane order and to a core Plant: a merging vehicle is
-    placed with :func:`merge_state`, with its new follower's applied input. What the offline
-    simulator and the plant node both do; returns the events as :meth:`Lane.due` does."""
+    """
+    Apply the lane events of period n to the lane order and to a core Plant.
+
+    A merging vehicle is placed with :func:`merge_state`, with its new follower's applied input.
+    What the offline simulator and the plant node both do; returns the events as :meth:`Lane.due`
+    does.
+    """
     applied = lane.due(n)
     for _, event, follower in applied:
         if event.kind == MERGE:
@@ -126,15 +153,22 @@ def apply_events(lane, plant, n):
 
 
 def merge_state(y, v, behind, follower):
-    """Position and speed (m, m/s) of a vehicle merging behind ``behind``: the middle of the gap
-    to ``follower``, at the follower's speed."""
+    """
+    Position and speed (m, m/s) of a vehicle merging behind ``behind``.
+
+    The middle of the gap to ``follower``, at the follower's speed.
+    """
     return y[follower] + 0.5 * (y[behind] - y[follower]), v[follower]
 
 
 def predecessor_schedules(n_vehicles, outside, events):
-    """Per follower k = 1..n, its predecessors over the run as ``[(from_period, predecessor), ...]``
-    (predecessor -1: outside the lane), the lane replayed through ``events``: what a vehicle node
-    and its relay follow in the ROS graph."""
+    """
+    Per follower k = 1..n.
+
+    Its predecessors over the run as ``[(from_period, predecessor), ...]`` (predecessor -1: outside
+    the lane), the lane replayed through ``events``: what a vehicle node and its relay follow in
+    the ROS graph.
+    """
     lane = Lane(n_vehicles, outside, events)
     schedules = {k: [(0, int(p))] for k, p in enumerate(lane.predecessors(), start=1)}
     for event in lane.events:
@@ -146,19 +180,26 @@ def predecessor_schedules(n_vehicles, outside, events):
 
 
 def schedule_from_flat(flat):
-    """A schedule ``((from_period, predecessor), ...)`` from its flat parameter form ``[0, J, N, J',
+    """
+    Return a schedule ``((from_period, predecessor), ...)`` from its flat form.
+
+    A schedule ``((from_period, predecessor), ...)`` from its flat parameter form ``[0, J, N, J',
     ...]`` (what a vehicle node and its relay are given); ``()`` for an empty one.
 
     :raises ValueError: unless it is pairs that start at period 0 with increasing periods.
     """
     flat = list(flat)
-    if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a for a, b in zip(flat[:-2:2], flat[2::2])):
-        raise ValueError(f'expected pairs [0, vehicle, from_period, vehicle, ...] with increasing periods, got {flat}')
+    if len(flat) % 2 or (flat and flat[0] != 0) or any(b <= a
+                                                       for a, b in zip(flat[:-2:2], flat[2::2])):
+        raise ValueError(
+            'expected pairs [0, vehicle, from_period, vehicle, ...] with increasing periods, got '
+            f'{flat}'
+        )
     return tuple(zip(flat[::2], flat[1::2]))
 
 
 def predecessor_at(schedule, n):
-    """The predecessor a schedule of :func:`predecessor_schedules` gives for period n."""
+    """Return the predecessor a schedule of :func:`predecessor_schedules` gives for period n."""
     current = schedule[0][1]
     for start, predecessor in schedule:
         if start > n:
@@ -168,8 +209,12 @@ def predecessor_at(schedule, n):
 
 
 def next_in_lane(schedule, n):
-    """The first period >= n at which a schedule gives a predecessor (the vehicle is in the lane), or
-    None if it never does again."""
+    """
+    Return the first period >= n at which a schedule gives a predecessor, or None.
+
+    The first period >= n at which a schedule gives a predecessor (the vehicle is in the lane), or
+    None if it never does again.
+    """
     if predecessor_at(schedule, n) >= 0:
         return n
     later = [start for start, predecessor in schedule if start > n and predecessor >= 0]
@@ -181,6 +226,9 @@ def periods_in_lane(n_vehicles, outside, events, periods):
     counts = [periods]
     for k, schedule in sorted(predecessor_schedules(n_vehicles, outside, events).items()):
         edges = [start for start, _ in schedule[1:]] + [periods]
-        counts.append(sum(max(0, min(end, periods) - min(start, periods))
-                          for (start, predecessor), end in zip(schedule, edges) if predecessor >= 0))
+        counts.append(
+            sum(
+                max(0,
+                    min(end, periods) - min(start, periods))
+                for (start, predecessor), end in zip(schedule, edges) if predecessor >= 0))
     return counts

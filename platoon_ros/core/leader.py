@@ -1,17 +1,21 @@
-"""Leader input profiles: the engine torque ``w(t)`` (N m) of vehicle 0, turned into its control
-``u_0 = (eta/R) * w`` (m/s^2) by the torque gain of eq. (daciaLucianB).
+"""
+Leader input profiles.
+
+The engine torque ``w(t)`` (N m) of vehicle 0, turned into its control ``u_0 = (eta/R) * w``
+(m/s^2) by the torque gain of eq. (daciaLucianB).
 
 The paper's reference (Section VI) is three smoothed rectangular pulses of w between 15 and 30 N m;
 their timing is not given, so the scenarios state it (config/scenarios, docs/experiments.md).
 """
-import math
 from dataclasses import dataclass
+import math
 
 from platoon_ros.core.fields import setting
-from platoon_ros.core.law import LEADING, NO_LINK, Control, LawStatus
+from platoon_ros.core.law import Control, LawStatus, LEADING, NO_LINK
 from platoon_ros.core.vehicle_model import torque_gain
 
-#: Each profile's own fields (the scenario's ``leader`` section states them; ``ramp_s`` may be left out).
+#: Each profile's own fields (the scenario's ``leader`` section states them; ``ramp_s`` may be left
+#: out).
 PROFILE_FIELDS = {
     'constant': ('torque_nm',),
     'pulses': ('low_nm', 'high_nm', 'pulses_s', 'ramp_s'),
@@ -32,8 +36,12 @@ def smooth_step(x):
 
 @dataclass(frozen=True)
 class LeaderProfile:
-    """Torque profile of the leader (defaults: the paper's pulses, config/scenarios/paper_baseline.yaml,
-    with 1 s edges). Fields used depend on ``kind`` (:data:`PROFILE_FIELDS`):
+    """
+    Torque profile of the leader.
+
+    Torque profile of the leader (defaults: the paper's pulses,
+    config/scenarios/paper_baseline.yaml, with 1 s edges). Fields used depend on ``kind``
+    (:data:`PROFILE_FIELDS`):
 
     constant
         ``torque_nm``.
@@ -74,13 +82,15 @@ class LeaderProfile:
         if self.kind == 'pulses':
             level = 0.0
             for start, end in self.pulses_s:
-                level = level + smooth_step((t - start) / self.ramp_s) - smooth_step((t - end) / self.ramp_s)
+                level = level + smooth_step((t - start) / self.ramp_s) - smooth_step(
+                    (t - end) / self.ramp_s)
             return self.low_nm + (self.high_nm - self.low_nm) * level
         if self.kind == 'brake':
             ramp = smooth_step((t - self.brake_at_s) / self.ramp_s)
             return self.torque_nm + (self.brake_torque_nm - self.torque_nm) * ramp
         if self.kind == 'sinusoid':
-            return self.torque_nm + self.amplitude_nm * math.sin(2.0 * math.pi * self.frequency_hz * t)
+            return self.torque_nm + self.amplitude_nm * math.sin(
+                2.0 * math.pi * self.frequency_hz * t)
         raise ValueError(f'leader.profile: expected one of {PROFILES}, got {self.kind!r}')
 
     def control(self, t):
@@ -89,8 +99,10 @@ class LeaderProfile:
 
 
 class Leader:
-    """Vehicle 0's law (a :class:`~platoon_ros.core.law.VehicleLaw` of its own, not a follower's):
-    the profile's control at each period's sample time; its speed reading only triggers the period.
+    """
+    Vehicle 0's law (a :class:`~platoon_ros.core.law.VehicleLaw` of its own, not a follower's).
+
+    The profile's control at each period's sample time; its speed reading only triggers the period.
 
     :param profile: LeaderProfile.
     :param period_s: control period (s).
@@ -107,11 +119,11 @@ class Leader:
         self.period_s = float(period_s)
 
     def needed_period(self, n):
-        """The leader needs no link sample: period n itself."""
+        """Return the leader needs no link sample: period n itself."""
         return n
 
     def add_sample(self, link, n, value):
-        """The leader has no links: always an error."""
+        """Return the leader has no links: always an error."""
         raise ValueError(f'link: the leader has no links, got {link!r}')
 
     def missing(self, n):
@@ -119,7 +131,7 @@ class Leader:
         return ()
 
     def set_model(self, role, model):
-        """The leader needs no other vehicle's model: always an error."""
+        """Return the leader needs no other vehicle's model: always an error."""
         raise ValueError(f"role: the leader needs no other vehicle's model, got {role!r}")
 
     def refusal(self, model):
@@ -127,7 +139,7 @@ class Leader:
         return None
 
     def models_known(self):
-        """True: the leader needs no model."""
+        """Return True: the leader needs no model."""
         return True
 
     def join_at(self, n):

@@ -1,4 +1,5 @@
-"""The regulated measurements of Section V, built from a follower's own readings.
+"""
+The regulated measurements of Section V, built from a follower's own readings.
 
 With delay compensation a follower regulates eq. (z-delayed)
 
@@ -11,8 +12,8 @@ which it measures on board through eq. (z-delayed-equiv-bis):
     z_k^v(t) = rel_speed(t - theta) - v_k(t) + v_k(t - theta)
 
 from buffers of its LIDAR gap (m), relative speed (m/s) and speedometer (m/s) readings over the
-last ``theta`` seconds. Time is counted in whole control periods: ``theta = delay_periods * period``.
-The speed integral is the trapezoid rule over the readings.
+last ``theta`` seconds. Time is counted in whole control periods: ``theta = delay_periods *
+period``. The speed integral is the trapezoid rule over the readings.
 
 History before t = 0 (Proposition 5 takes every state constant on (-theta, 0]):
 
@@ -42,7 +43,10 @@ def initial_regulated_gap(gap0_m, speed0_mps, theta_s, history):
 
 
 def history_control(predecessor, gap_rate0_mps, speed0_mps, history):
-    """The predecessor's control ``u_{k-1}(t)`` (m/s^2) for t in (-theta, 0] under a convention.
+    """
+    Return the predecessor's control ``u_{k-1}(t)`` (m/s^2) for t in (-theta, 0].
+
+    The predecessor's control ``u_{k-1}(t)`` (m/s^2) for t in (-theta, 0] under a convention.
 
     :param predecessor: VehicleModel of vehicle k-1 (``f_{k-1}``).
     :param gap_rate0_mps: the follower's relative-speed reading at t = 0 (m/s).
@@ -55,7 +59,8 @@ def history_control(predecessor, gap_rate0_mps, speed0_mps, history):
 
 
 class MeasurementHistory:
-    """Ring buffers of one or more followers' readings over the last theta (eq. z-delayed-equiv-bis).
+    """
+    Ring buffers of one or more followers' readings over the last theta (eq. z-delayed-equiv-bis).
 
     Readings are pushed once per control period, in order; :meth:`regulated` then returns the
     regulated gap (m) and relative speed (m/s) for the latest period. Works elementwise on arrays
@@ -63,8 +68,11 @@ class MeasurementHistory:
     same arithmetic.
     """
 
-    def __init__(self, delay_periods, period_s, gap0_m, rel_speed0_mps, speed0_mps, history='frozen'):
+    def __init__(self, delay_periods, period_s, gap0_m, rel_speed0_mps, speed0_mps,
+                 history='frozen'):
         """
+        Create the measurement history.
+
         :param delay_periods: theta in control periods (>= 0).
         :param period_s: control period (s).
         :param gap0_m: gap readings at t = 0 (m).
@@ -79,7 +87,8 @@ class MeasurementHistory:
         size = self._m + 1
         speed0 = np.asarray(speed0_mps, dtype=float)
         self._gap = np.broadcast_to(np.asarray(gap0_m, dtype=float), (size,) + speed0.shape).copy()
-        self._rel_speed = np.broadcast_to(np.asarray(rel_speed0_mps, dtype=float), self._gap.shape).copy()
+        self._rel_speed = np.broadcast_to(np.asarray(rel_speed0_mps, dtype=float),
+                                          self._gap.shape).copy()
         self._speed = np.broadcast_to(speed0, self._gap.shape).copy()
         past_step_m = speed0 * self._period_s if history == 'moving' else np.zeros_like(speed0)
         self._displacement = np.broadcast_to(past_step_m, self._gap.shape).copy()
@@ -90,7 +99,7 @@ class MeasurementHistory:
 
     @property
     def count(self):
-        """Number of readings pushed so far."""
+        """Return number of readings pushed so far."""
         return self._count
 
     def push(self, gap_m, rel_speed_mps, speed_mps):
@@ -114,7 +123,8 @@ class MeasurementHistory:
         self._last_speed = speed.copy()
 
     def regulated(self):
-        """Regulated ``(z, z_v)`` (m, m/s) for the latest pushed period, eq. (z-delayed-equiv-bis).
+        """
+        Regulated ``(z, z_v)`` (m, m/s) for the latest pushed period, eq. (z-delayed-equiv-bis).
 
         With theta = 0 these are the latest readings themselves.
         """
@@ -129,14 +139,19 @@ class MeasurementHistory:
         return z, z_v
 
     def delayed(self):
-        """The readings ``(gap, rel_speed, speed)`` (m, m/s, m/s) of period ``n - m`` for the latest
-        pushed period n: the t = 0 readings while ``n < m``, the latest ones when theta = 0."""
+        """
+        Return the readings ``(gap, rel_speed, speed)`` of period ``n - m``.
+
+        The readings ``(gap, rel_speed, speed)`` (m, m/s, m/s) of period ``n - m`` for the latest
+        pushed period n: the t = 0 readings while ``n < m``, the latest ones when theta = 0.
+        """
         if self._count == 0:
             raise RuntimeError('MeasurementHistory.delayed() before any push()')
         delayed = self._count % (self._m + 1)
-        return self._gap[delayed].copy(), self._rel_speed[delayed].copy(), self._speed[delayed].copy()
+        return self._gap[delayed].copy(), self._rel_speed[delayed].copy(
+        ), self._speed[delayed].copy()
 
     def latest(self):
-        """The latest readings ``(gap, rel_speed, speed)`` (m, m/s, m/s)."""
+        """Return the latest readings ``(gap, rel_speed, speed)`` (m, m/s, m/s)."""
         latest = (self._count - 1) % (self._m + 1)
         return self._gap[latest].copy(), self._rel_speed[latest].copy(), self._speed[latest].copy()

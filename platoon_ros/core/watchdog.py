@@ -1,7 +1,8 @@
-"""The realtime plant's rule for the controls it applies: late controls held, silent vehicles braked.
+"""
+The realtime plant's rule for the controls it applies: late controls held, silent vehicles braked.
 
-In realtime the plant (platoon_ros.nodes.plant) ticks on the wall clock and cannot wait for a control.
-At the tick of period n it applies, per vehicle:
+In realtime the plant (platoon_ros.nodes.plant) ticks on the wall clock and cannot wait for a
+control. At the tick of period n it applies, per vehicle:
 
 - the vehicle's control stamped with period n, if it came in time;
 - otherwise the control it applied in the period before (the control is *late*, and counted);
@@ -15,7 +16,8 @@ import numpy as np
 
 
 class RealtimeControls:
-    """The controls of each realtime period (module docstring), with the counts the plant reports.
+    """
+    The controls of each realtime period (module docstring), with the counts the plant reports.
 
     :param n_vehicles: vehicles of the run, leader included.
     :param period_s: control period (s).
@@ -24,19 +26,24 @@ class RealtimeControls:
     :param fail_safe_mps2: control applied to a silent vehicle (m/s^2, <= 0).
     """
 
-    def __init__(self, n_vehicles: int, period_s: float, watchdog_s: float, fail_safe_mps2: float) -> None:
+    def __init__(self, n_vehicles: int, period_s: float, watchdog_s: float,
+                 fail_safe_mps2: float) -> None:
         if not watchdog_s > 0.0:
             raise ValueError(f'watchdog_s: expected a duration > 0 s, got {watchdog_s!r}')
         if not fail_safe_mps2 <= 0.0:
-            raise ValueError(f'fail_safe_mps2: expected a braking control <= 0 m/s^2, got {fail_safe_mps2!r}')
+            raise ValueError(
+                f'fail_safe_mps2: expected a braking control <= 0 m/s^2, got {fail_safe_mps2!r}')
         self.period_s = float(period_s)
         self.watchdog_s = float(watchdog_s)
         self.fail_safe_mps2 = float(fail_safe_mps2)
-        self.late = np.zeros(n_vehicles, dtype=int)            # periods applied without a fresh control
-        self.newest = np.full(n_vehicles, -1)                  # period of each vehicle's newest control
+        # periods applied without a fresh control
+        self.late = np.zeros(n_vehicles, dtype=int)
+        # period of each vehicle's newest control
+        self.newest = np.full(n_vehicles, -1)
         self.silent = np.zeros(n_vehicles, dtype=bool)
         self.silent_periods = np.zeros(n_vehicles, dtype=int)  # periods braked by the watchdog
-        self._pending: dict[int, dict[int, float]] = {}        # period -> vehicle -> control (m/s^2)
+        # period -> vehicle -> control (m/s^2)
+        self._pending: dict[int, dict[int, float]] = {}
 
     def offer(self, k: int, n: int, u_mps2: float, current_period: int) -> None:
         """Vehicle k's control of period n arrived while the plant stands at ``current_period``."""
@@ -45,7 +52,10 @@ class RealtimeControls:
             self._pending.setdefault(n, {})[k] = u_mps2
 
     def controls(self, period: int, previous_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The controls to apply at ``period`` (m/s^2, per vehicle) and the mask of the vehicles whose
+        """
+        Return the controls to apply at ``period`` and the vehicles whose silence changed.
+
+        The controls to apply at ``period`` (m/s^2, per vehicle) and the mask of the vehicles whose
         silence began or ended at this period.
 
         :param previous_mps2: the controls applied in the period before (held for late vehicles).

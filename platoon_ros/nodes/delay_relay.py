@@ -1,4 +1,5 @@
-"""Delay relay: emulates the radio link that carries vehicle k-1's control to vehicle k (Section V).
+"""
+Delay relay: emulates the radio link that carries vehicle k-1's control to vehicle k (Section V).
 
 Subscribes to ``input`` (the launcher remaps it to ``/vehicle_<k-1>/control``) and publishes
 every message it does not lose on ``output`` (remapped to ``/vehicle_<k>/predecessor_control``),
@@ -74,20 +75,19 @@ import re
 import sys
 import threading
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
-
-from platoon_ros.core.delay import LinkConfig, link_status_values, parse_link_status
+from platoon_ros.core.delay import link_status_values, LinkConfig, parse_link_status
 from platoon_ros.core.lane import schedule_from_flat
 from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
 from platoon_ros.core.timing import CLOCK_KEYS, Timing
 from platoon_ros.nodes import _cdr, interfaces
 from platoon_ros.nodes.membership import RunMembership
-from platoon_ros.nodes.parameters import ParameterError, declare, read_settings
+from platoon_ros.nodes.parameters import declare, ParameterError, read_settings
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 
 NODE_NAME = 'delay_relay'
 #: Relative topic names; the launcher remaps them per link.
@@ -100,7 +100,8 @@ _VEHICLE_NAMESPACE = re.compile(r'/vehicle_(\d+)')
 
 
 class DelayRelay(Node):
-    """The relay of the module docstring: one node per link.
+    """
+    The relay of the module docstring: one node per link.
 
     :attr:`link` is the core link (platoon_ros.core.link: a LockstepLink or a RealtimeLink), the
     rule; the node moves bytes to and from it. Its :attr:`stats` are the link's
@@ -111,8 +112,12 @@ class DelayRelay(Node):
     """
 
     def __init__(self, **node_options) -> None:
-        """:param node_options: keyword arguments of ``rclpy.node.Node`` (``namespace``,
-            ``cli_args``, ``parameter_overrides``...), as the composed runner passes them."""
+        """
+        Create the delay relay.
+
+        :param node_options: keyword arguments of ``rclpy.node.Node`` (``namespace``,
+            ``cli_args``, ``parameter_overrides``...), as the composed runner passes them.
+        """
         super().__init__(NODE_NAME, **node_options)
         self._read_parameters()
         self.membership = RunMembership(self)
@@ -133,22 +138,29 @@ class DelayRelay(Node):
         self.rejected = _cdr.Rejections(self.get_logger())
         self._schedule = None
         if not self.input_schedule:
-            self._inputs = [self.create_subscription(
-                message_type, INPUT, self.rejected.guard(INPUT, self._on_input), interfaces.PERIODIC_QOS, raw=True)]
+            self._inputs = [
+                self.create_subscription(message_type, INPUT,
+                                         self.rejected.guard(INPUT, self._on_input),
+                                         interfaces.PERIODIC_QOS, raw=True)
+            ]
         else:
             self._schedule = ScheduledInput(self.input_schedule, self.period_ns)
             topics = {source: f'{interfaces.vehicle_namespace(source)}/{interfaces.CONTROL}'
                       for source in self._schedule.sources}
-            self._inputs = [self.create_subscription(
-                message_type, topic, self.rejected.guard(topic, functools.partial(self._on_scheduled_input, source)),
-                interfaces.PERIODIC_QOS, raw=True) for source, topic in topics.items()]
+            self._inputs = [
+                self.create_subscription(
+                    message_type, topic,
+                    self.rejected.guard(topic, functools.partial(self._on_scheduled_input,
+                                                                 source)), interfaces.PERIODIC_QOS,
+                    raw=True) for source, topic in topics.items()
+            ]
         self._clock_input = None
         self._delivery_thread = None
         self._next_stats_tick_ns = 0
         if self.mode == 'lockstep':
             self._clock_input = self.create_subscription(
-                Clock, interfaces.CLOCK, self.rejected.guard(interfaces.CLOCK, self._on_clock), interfaces.CLOCK_QOS,
-                raw=True)
+                Clock, interfaces.CLOCK, self.rejected.guard(interfaces.CLOCK, self._on_clock),
+                interfaces.CLOCK_QOS, raw=True)
             # Until the first tick the status (is the link matched?) goes out on the wall clock.
             self.create_timer(self.stats_period_s, self._publish_diagnostics_before_ticks,
                               clock=rclpy.clock.Clock())
@@ -161,41 +173,50 @@ class DelayRelay(Node):
             f'{self.link_name}: {self.mode}, {self.link_config}, seed {self.seed}')
         self.membership.announce_ready()
 
-    # --- parameters -------------------------------------------------------------------------------
+    # --- parameters ------------------------------------------------------------------------------
 
     def _read_parameters(self) -> None:
         """Declare, read and check every parameter; the one place where they are validated."""
         timing = read_settings(self, Timing, keys=CLOCK_KEYS)
         self.mode = timing.mode
-        self.message_type = declare(self, 'message_type', 'geometry_msgs/msg/AccelStamped',
-                                    'type of input and output (a header, then the value in linear.x)',
-                                    choices=tuple(interfaces.RELAY_MESSAGE_TYPES))
+        self.message_type = declare(
+            self, 'message_type', 'geometry_msgs/msg/AccelStamped',
+            'type of input and output (a header, then the value in linear.x)',
+            choices=tuple(interfaces.RELAY_MESSAGE_TYPES))
         self.seed = declare(self, 'seed', 0, 'seed of the link model generator', 0, 2**31 - 1)
         link_name = declare(self, 'link_name', '', 'status name platoon/<link_name> on '
                             '/diagnostics; empty: link_<k-1>_<k> from the namespace /vehicle_<k>')
         self.stats_period_s = declare(self, 'stats_period_s', 1.0, 'period of the /diagnostics '
                                       'status on the node clock (s)', 0.001, 3600.0)
         if self.mode == 'realtime' and self.get_parameter('use_sim_time').value:
-            raise ParameterError(self.get_name(), 'use_sim_time', 'expected false in realtime mode '
-                                 '(the relay runs on the wall clock), got true')
-        # The link's fields, defaults and ranges are core.delay.LinkConfig's, validated as a scenario's links.
+            raise ParameterError(
+                self.get_name(), 'use_sim_time', 'expected false in realtime mode '
+                '(the relay runs on the wall clock), got true')
+        # The link's fields, defaults and ranges are core.delay.LinkConfig's, validated as a
+        # scenario's links.
         self.link_config = read_settings(self, LinkConfig)
         self.link_name = link_name or self._default_link_name()
-        flat = declare(self, 'input_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
-                       'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: none; '
-                       'unset: the input topic') or []
+        flat = declare(
+            self, 'input_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
+            'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: '
+            'none; '
+            'unset: the input topic') or []
         self.period_ns = interfaces.seconds_to_ns(timing.control_period_s)
         try:
             self.input_schedule = schedule_from_flat(flat)
         except ValueError as error:
             raise ParameterError(self.get_name(), 'input_schedule', str(error)) from None
         if flat and self.mode != 'lockstep':
-            raise ParameterError(self.get_name(), 'input_schedule', 'expected lockstep mode (the schedule is in '
-                                 f'periods of sim time), got mode {self.mode}')
-        self.theta_ns = interfaces.seconds_to_ns(declare(
-            self, 'theta_s', -1.0, 'lockstep: the delay the follower compensates (s); a watermark goes out at a '
-            'tick only when the control stamped tick - theta_s has not been published by then; < 0: at every tick',
-            -1.0, MAX_DURATION_S))
+            raise ParameterError(
+                self.get_name(), 'input_schedule', 'expected lockstep mode (the schedule is in '
+                f'periods of sim time), got mode {self.mode}')
+        self.theta_ns = interfaces.seconds_to_ns(
+            declare(
+                self, 'theta_s', -1.0,
+                'lockstep: the delay the follower compensates (s); a watermark goes out at a '
+                'tick only when the control stamped tick - theta_s has not been published by '
+                'then; < 0: at every tick',
+                -1.0, MAX_DURATION_S))
 
     def _default_link_name(self) -> str:
         """``link_<k-1>_<k>`` for the namespace ``/vehicle_<k>``, k >= 1."""
@@ -214,18 +235,26 @@ class DelayRelay(Node):
             self._lock.notify()
         self._delivery_thread.join(timeout=1.0)
 
-    # --- messages ---------------------------------------------------------------------------------
+    # --- messages --------------------------------------------------------------------------------
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
     def _on_input(self, msg: bytes) -> None:
-        """A message into the link: publish what it releases at once (and, in lockstep, the
-        watermarks it decides); the rest is held."""
+        """
+        Return a message into the link.
+
+        Publish what it releases at once (and, in lockstep, the watermarks it decides); the rest is
+        held.
+        """
         self._take(_cdr.stamp_ns(msg), msg)
 
     def _on_scheduled_input(self, source: int, msg: bytes) -> None:
-        """A control of ``source``: into the link when the lane schedule says so, in stamp order."""
+        """
+        Return a control of ``source``.
+
+        Into the link when the lane schedule says so, in stamp order.
+        """
         for stamp_ns, data in self._schedule.offer(source, _cdr.stamp_ns(msg), msg):
             self._take(stamp_ns, data)
 
@@ -243,7 +272,8 @@ class DelayRelay(Node):
         """Lockstep: publish what the tick releases, then the watermarks it decides."""
         tick_ns = _cdr.stamp_ns(msg)
         with self._lock:
-            if self._schedule is not None and self._schedule.retargets_at(tick_ns // self.period_ns):
+            if self._schedule is not None and self._schedule.retargets_at(
+                    tick_ns // self.period_ns):
                 self.link.drop_held()
             output = self.link.on_tick(tick_ns)
         self._publish(output)
@@ -252,15 +282,19 @@ class DelayRelay(Node):
             self._next_stats_tick_ns = tick_ns + interfaces.seconds_to_ns(self.stats_period_s)
 
     def _publish(self, output: Output) -> None:
-        """The released messages, then a watermark stamped with each tick that needs one."""
+        """Return the released messages, then a watermark stamped with each tick that needs one."""
         for data in output.released:
             self._output.publish(data)
         for tick_ns in output.watermarks:
-            self._output.publish(_cdr.stamped_vector(tick_ns, interfaces.WATERMARK_FRAME, math.nan))
+            self._output.publish(_cdr.stamped_vector(tick_ns, interfaces.WATERMARK_FRAME,
+                                                     math.nan))
 
     def _deliver_on_time(self) -> None:
-        """Realtime delivery thread: publish each held message at its due time, until stopped.
-        It publishes under the lock, so that no status counts a delivery not yet published."""
+        """
+        Realtime delivery thread: publish each held message at its due time, until stopped.
+
+        It publishes under the lock, so that no status counts a delivery not yet published.
+        """
         with self._lock:
             while not self._stopping:
                 now_ns = self._now_ns()
@@ -271,10 +305,11 @@ class DelayRelay(Node):
                 if wait_s is None or wait_s > 0.0:
                     self._lock.wait(wait_s)
 
-    # --- diagnostics ------------------------------------------------------------------------------
+    # --- diagnostics -----------------------------------------------------------------------------
 
     def diagnostic_status(self) -> DiagnosticStatus:
-        """The link's status ``platoon/<link_name>`` as published on /diagnostics.
+        """
+        Return the link's status ``platoon/<link_name>`` as published on /diagnostics.
 
         Its values are platoon_ros.core.delay.link_status_values: the statistics, how many
         publishers the relay's ``input`` (and /clock in lockstep) and how many subscribers its
@@ -287,13 +322,15 @@ class DelayRelay(Node):
             endpoints['clock_publishers'] = self._clock_input.get_publisher_count()
         with self._lock:
             stats = self.link.stats
-            values = link_status_values(stats, self.link_config, held=self.link.held, mode=self.mode,
-                                        seed=self.seed, rejected_encoding=self.rejected.count, endpoints=endpoints)
+            values = link_status_values(stats, self.link_config, held=self.link.held,
+                                        mode=self.mode, seed=self.seed,
+                                        rejected_encoding=self.rejected.count, endpoints=endpoints)
             degraded = stats.degraded or self.rejected.count > 0
         counts = parse_link_status(values).counts
         if degraded:
             faults = ''.join(f', {counts[name]} {name.replace("_", " ")}'
-                             for name in ('spiked', 'reordered', 'duplicated', 'rejected_encoding') if counts[name])
+                             for name in ('spiked', 'reordered', 'duplicated', 'rejected_encoding')
+                             if counts[name])
             level, message = (DiagnosticStatus.WARN,
                               f'{counts["dropped"]} dropped, {counts["late"]} late{faults}')
         else:
@@ -305,7 +342,7 @@ class DelayRelay(Node):
 
     @property
     def stats(self):
-        """The link's LinkStatistics."""
+        """Return the link's LinkStatistics."""
         return self.link.stats
 
     def _publish_diagnostics_before_ticks(self) -> None:
@@ -328,7 +365,11 @@ class DelayRelay(Node):
 
 
 def main(args=None) -> int:
-    """Run one relay until SIGINT or SIGTERM; exit status 2 (one line on stderr) on a bad parameter."""
+    """
+    Run one relay until SIGINT or SIGTERM.
+
+    Exit status 2 (one line on stderr) on a bad parameter.
+    """
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
     return run_nodes(lambda nodes: nodes.append(DelayRelay()), bad_input=ParameterError)

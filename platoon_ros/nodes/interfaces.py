@@ -1,4 +1,5 @@
-"""Topic names, message types, QoS profiles and time conventions of the platoon graph, defined once.
+"""
+Topic names, message types, QoS profiles and time conventions of the platoon graph, defined once.
 
 Per-vehicle topics are relative, so each vehicle's namespace (``/vehicle_<k>`` by default) and the
 usual remappings apply. docs/interfaces.md lists every topic with its publisher, subscribers and
@@ -13,21 +14,23 @@ link's jitter.
 """
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, KeyValue
-from rclpy.duration import Duration
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Float64MultiArray, Header, String
 from visualization_msgs.msg import MarkerArray
 
-# --- per vehicle, relative to its namespace -------------------------------------------------------
+# --- per vehicle, relative to its namespace ------------------------------------------------------
 #: sensor_msgs/Range, plant -> follower: ``range`` = LIDAR gap ``y_{k-1} - y_k`` (m).
 GAP = 'gap'
 #: geometry_msgs/TwistStamped, plant -> follower: ``twist.linear.x`` = LIDAR relative speed
 #: ``v_{k-1} - v_k`` (m/s).
 GAP_RATE = 'gap_rate'
-#: geometry_msgs/TwistStamped, plant -> every vehicle: ``twist.linear.x`` = speedometer ``v_k`` (m/s).
+#: geometry_msgs/TwistStamped, plant -> every vehicle: ``twist.linear.x`` = speedometer ``v_k``
+#: (m/s).
 SPEED = 'speed'
 #: geometry_msgs/AccelStamped, vehicle -> plant and relay: ``accel.linear.x`` = control ``u_k``
 #: (m/s^2), stamped with the sample time it was computed for.
@@ -43,9 +46,9 @@ WATERMARK_FRAME = 'watermark'
 #: through a relay of its own), original stamp kept, with watermarks in lockstep as on
 #: PREDECESSOR_CONTROL.
 LEADER_CONTROL = 'leader_control'
-#: geometry_msgs/TwistStamped, relay -> PATH follower: the leader's speed reading ``v_0`` (its SPEED,
-#: through a relay of its own), original stamp kept, with watermarks in lockstep (a TwistStamped
-#: with the same header and NaN value: the same CDR layout as on PREDECESSOR_CONTROL).
+#: geometry_msgs/TwistStamped, relay -> PATH follower: the leader's speed reading ``v_0`` (its
+#: SPEED, through a relay of its own), original stamp kept, with watermarks in lockstep (a
+#: TwistStamped with the same header and NaN value: the same CDR layout as on PREDECESSOR_CONTROL).
 LEADER_SPEED = 'leader_speed'
 #: std_msgs/Float64MultiArray, latched: the vehicle's own model ``[gamma, drag]`` (-, 1/m).
 MODEL = 'model'
@@ -54,10 +57,10 @@ PREDECESSOR_MODEL = 'predecessor_model'
 #: The leader's MODEL topic as a PATH follower sees it (remapped to ``/vehicle_0/model``).
 LEADER_MODEL = 'leader_model'
 
-# --- global ---------------------------------------------------------------------------------------
+# --- global --------------------------------------------------------------------------------------
 #: sensor_msgs/JointState, plant: ground truth of every vehicle, one message per period:
-#: ``name`` vehicle_<k>, ``position`` y (m), ``velocity`` v (m/s), ``effort`` the u (m/s^2) commanded
-#: for the period before (before the actuator limits; NaN at period 0).
+#: ``name`` vehicle_<k>, ``position`` y (m), ``velocity`` v (m/s), ``effort`` the u (m/s^2)
+#: commanded for the period before (before the actuator limits; NaN at period 0).
 GROUND_TRUTH = '/plant/ground_truth'
 #: visualization_msgs/MarkerArray, plant, latched (MARKERS_QOS), every ``markers_period_s`` of
 #: run time: the platoon as a 3D scene for RViz and Foxglove, in frame MARKER_FRAME; per vehicle
@@ -85,28 +88,34 @@ RUN_ENDED = 'ended'
 READY = '/platoon/ready'
 #: rosgraph_msgs/Clock, plant in lockstep: sim time, advanced one period when every control is in.
 CLOCK = '/clock'
-#: std_msgs/Header, latched, each recorder -> the lockstep plant: how far the recorder has recorded.
-#: ``stamp`` is the sample time of the newest /plant/ground_truth message it has written, which
-#: implies every message of the periods before it (docs/architecture.md, "Recording"); ``frame_id``
-#: is the recorder's fully qualified node name. Outside RECORD_REGEX: not recorded itself.
+#: std_msgs/Header, latched, each recorder -> the lockstep plant: how far the recorder has
+#: recorded. ``stamp`` is the sample time of the newest /plant/ground_truth message it has written,
+#: which implies every message of the periods before it (docs/architecture.md, "Recording");
+#: ``frame_id`` is the recorder's fully qualified node name. Outside RECORD_REGEX: not recorded
+#: itself.
 RECORDER_PROGRESS = '/recorder/progress'
 #: The lockstep plant with ``recorders`` starts period n only once they hold the ground truth of
-#: period n - W, W = :func:`recorder_window_periods` (1 to RECORDER_WINDOW_PERIODS). So at most W + 1
-#: periods of any per-period topic are published and not yet received by a recorder: 5 messages of
-#: /clock, about 10 of any other (CLOCK_QOS and PERIODIC_QOS keep 200), and a reliable
+#: period n - W, W = :func:`recorder_window_periods` (1 to RECORDER_WINDOW_PERIODS). So at most W +
+#: 1 periods of any per-period topic are published and not yet received by a recorder: 5 messages
+#: of /clock, about 10 of any other (CLOCK_QOS and PERIODIC_QOS keep 200), and a reliable
 #: writer never overwrites one a recorder has not received.
 RECORDER_WINDOW_PERIODS = 4
 #: W is also kept so that W periods of the whole graph's messages stay within this many, half of
-#: what Fast DDS's shared-memory port of the recorder's participant queues by default (512): a fuller
-#: port drops a message at the transport, and reliability sends it again only at a heartbeat, seconds
-#: later, by when the writer may have overwritten it.
+#: what Fast DDS's shared-memory port of the recorder's participant queues by default (512): a
+#: fuller port drops a message at the transport, and reliability sends it again only at a
+#: heartbeat, seconds later, by when the writer may have overwritten it.
 RECORDER_BACKLOG_MESSAGES = 256
 
 
 def recorder_window_periods(messages_per_period):
-    """W of the recording backpressure for a graph that publishes ``messages_per_period`` messages a
-    period: RECORDER_WINDOW_PERIODS, less for a large graph, at least 1 (period n waits for n - 1)."""
-    return max(1, min(RECORDER_WINDOW_PERIODS, RECORDER_BACKLOG_MESSAGES // max(1, messages_per_period)))
+    """
+    Return W of the recording backpressure for a graph of ``messages_per_period``.
+
+    W of the recording backpressure for a graph that publishes ``messages_per_period`` messages a
+    period: RECORDER_WINDOW_PERIODS, less for a large graph, at least 1 (period n waits for n - 1).
+    """
+    return max(
+        1, min(RECORDER_WINDOW_PERIODS, RECORDER_BACKLOG_MESSAGES // max(1, messages_per_period)))
 
 
 #: diagnostic_msgs/DiagnosticArray: a status per vehicle (``platoon/vehicle_<k>``), per link
@@ -115,43 +124,64 @@ def recorder_window_periods(messages_per_period):
 DIAGNOSTICS = '/diagnostics'
 
 #: What a recorder records when it is given no selection (full-match regex of topic names): every
-#: per-vehicle topic (``/vehicle_<k>/...``), the plant's and ``platoon run``'s topics (``/plant/...``,
-#: ``/platoon/...``), /clock and /diagnostics. ``/rosout`` and ``/parameter_events`` are left out.
+#: per-vehicle topic (``/vehicle_<k>/...``), the plant's and ``platoon run``'s topics
+#: (``/plant/...``, ``/platoon/...``), /clock and /diagnostics. ``/rosout`` and
+#: ``/parameter_events`` are left out.
 RECORD_REGEX = r'/vehicle_\d+/.+|/plant/.+|/platoon/.+|/clock|/diagnostics'
 
 MESSAGE_TYPES = {
-    GAP: Range, GAP_RATE: TwistStamped, SPEED: TwistStamped, CONTROL: AccelStamped,
-    PREDECESSOR_CONTROL: AccelStamped, LEADER_CONTROL: AccelStamped, LEADER_SPEED: TwistStamped,
-    MODEL: Float64MultiArray, PREDECESSOR_MODEL: Float64MultiArray, LEADER_MODEL: Float64MultiArray,
-    GROUND_TRUTH: JointState, START_TIME: Clock, SCENARIO: String, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray,
-    RECORDER_PROGRESS: Header, RUN: KeyValue, READY: KeyValue, MARKERS: MarkerArray,
+    GAP: Range,
+    GAP_RATE: TwistStamped,
+    SPEED: TwistStamped,
+    CONTROL: AccelStamped,
+    PREDECESSOR_CONTROL: AccelStamped,
+    LEADER_CONTROL: AccelStamped,
+    LEADER_SPEED: TwistStamped,
+    MODEL: Float64MultiArray,
+    PREDECESSOR_MODEL: Float64MultiArray,
+    LEADER_MODEL: Float64MultiArray,
+    GROUND_TRUTH: JointState,
+    START_TIME: Clock,
+    SCENARIO: String,
+    CLOCK: Clock,
+    DIAGNOSTICS: DiagnosticArray,
+    RECORDER_PROGRESS: Header,
+    RUN: KeyValue,
+    READY: KeyValue,
+    MARKERS: MarkerArray,
 }
 
-# --- QoS ------------------------------------------------------------------------------------------
+# --- QoS -----------------------------------------------------------------------------------------
 #: Per-period data (readings, controls, ground truth): reliable, and transient local so a node that
 #: matches late (start-up) still receives the periods it missed; deep enough for any start-up.
-PERIODIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
+PERIODIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                          reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Latched facts (a vehicle's model, the run's start time): the last value for every late joiner.
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: How long after its process stops asserting it (killed) the /platoon/run writer counts as gone (s):
-#: 1.5 s lapsed spuriously at load 48 (the asserting DDS thread got no CPU), and the run's nodes left it.
+#: How long after its process stops asserting it (killed) the /platoon/run writer counts as gone
+#: (s): 1.5 s lapsed spuriously at load 48 (the asserting DDS thread got no CPU), and the run's
+#: nodes left it.
 RUN_LEASE_S = 3.0
 #: /platoon/run: latched, with a liveliness lease, so that the nodes of a run learn that ``platoon
 #: run`` is gone even when it was killed and could not say that the run ended.
-RUN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL, liveliness=LivelinessPolicy.AUTOMATIC,
+RUN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     liveliness=LivelinessPolicy.AUTOMATIC,
                      liveliness_lease_duration=Duration(seconds=RUN_LEASE_S))
 #: /platoon/ready: latched, every announcement kept (one per node), so that a plant that matches
 #: late hears every node that is ready.
 READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /clock as the plant publishes it: reliable, so best-effort subscribers (rclpy's TimeSource) and
-#: reliable ones (the relays) both match. As deep as PERIODIC_QOS: a tick the shared-memory transport
-#: dropped is sent again only at the writer's next heartbeat, and with 10 kept a recorded run lost
-#: ticks the plant had overwritten by then (test_recording_backpressure).
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
+#: reliable ones (the relays) both match. As deep as PERIODIC_QOS: a tick the shared-memory
+#: transport dropped is sent again only at the writer's next heartbeat, and with 10 kept a recorded
+#: run lost ticks the plant had overwritten by then (test_recording_backpressure).
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                       reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 #: /plant/markers: reliable, the newest scene for every viewer that joins late (RViz's and
 #: Foxglove's subscriptions, volatile or not, match it); a scene replaces the one before.
@@ -159,17 +189,19 @@ MARKERS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /diagnostics, as diagnostic_updater publishes it.
-DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                             reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
 
-#: What a delay relay may carry (its ``message_type`` parameter): a control or a speed reading, both
-#: a header then a 6-double vector, so the relay forwards the bytes and writes watermarks alike.
+#: What a delay relay may carry (its ``message_type`` parameter): a control or a speed reading,
+#: both a header then a 6-double vector, so the relay forwards the bytes and writes watermarks
+#: alike.
 RELAY_MESSAGE_TYPES = {'geometry_msgs/msg/AccelStamped': AccelStamped,
                        'geometry_msgs/msg/TwistStamped': TwistStamped}
 
 
 def vehicle_namespace(k):
-    """Default namespace of vehicle k."""
+    """Return default namespace of vehicle k."""
     return f'/vehicle_{k}'
 
 

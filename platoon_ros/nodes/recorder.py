@@ -1,4 +1,5 @@
-"""Recorder node: writes the topics it discovers into a rosbag2-layout MCAP bag.
+"""
+Recorder node: writes the topics it discovers into a rosbag2-layout MCAP bag.
 
 Every ``discovery_period_s`` it lists the graph's topics and subscribes, with serialized
 (``raw``) callbacks, to each selected topic that has publishers (by default every topic of the
@@ -14,23 +15,22 @@ publishes that message's stamp on /recorder/progress: how far it has recorded, w
 plant waits on (docs/architecture.md, "Recording"). SIGINT and SIGTERM close the bag (MCAP footer,
 ``metadata.yaml``); a SIGKILL loses at most the chunk not yet flushed (``chunk_interval_s``).
 """
+from dataclasses import dataclass
 import re
 import sys
 import time
-from dataclasses import dataclass
-
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import message_class
 from platoon_ros.bag.errors import BagError
-from platoon_ros.bag.writer import COMPRESSIONS, BagWriter
+from platoon_ros.bag.writer import BagWriter, COMPRESSIONS
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 # Hidden topics (a name part starting with "_") are recorded only when named in ``topics``.
 _HIDDEN_PART = re.compile(r'(^|/)_')
@@ -53,8 +53,12 @@ class RecorderConfig:
     queue_depth: int
 
     def selects(self, topic: str) -> bool:
-        """Whether ``topic`` is to be recorded: named in ``topics``, or visible and fully
-        matching ``topic_regex``; and not matching ``exclude_regex``."""
+        """
+        Whether ``topic`` is to be recorded.
+
+        Named in ``topics``, or visible and fully matching ``topic_regex``; and not matching
+        ``exclude_regex``.
+        """
         if self.exclude_regex is not None and self.exclude_regex.fullmatch(topic):
             return False
         if topic in self.topics:
@@ -64,7 +68,8 @@ class RecorderConfig:
 
 
 class Recorder(Node):
-    """Discovers topics and records them into one bag.
+    """
+    Discovers topics and records them into one bag.
 
     Parameters (all read once, at start):
     ``output_dir`` (bag directory, created; default ``rosbag2_<local date-time>``),
@@ -78,8 +83,12 @@ class Recorder(Node):
     """
 
     def __init__(self, **node_options) -> None:
-        """:param node_options: keyword arguments of ``rclpy.node.Node`` (``parameter_overrides``
-            for ``platoon record``, which runs the recorder in its own process)."""
+        """
+        Create the recorder.
+
+        :param node_options: keyword arguments of ``rclpy.node.Node`` (``parameter_overrides``
+            for ``platoon record``, which runs the recorder in its own process).
+        """
         super().__init__('recorder', **node_options)
         self.config = self._read_parameters()
         self._writer = BagWriter(
@@ -89,9 +98,10 @@ class Recorder(Node):
             chunk_size_bytes=self.config.chunk_size_bytes,
             chunk_interval_s=self.config.chunk_interval_s)
         self._recorded: dict[str, object] = {}
-        self._progress = self.create_publisher(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS], ifc.RECORDER_PROGRESS,
-                                               ifc.LATCHED_QOS)
-        self._progress_msg = ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS](frame_id=self.get_fully_qualified_name())
+        self._progress = self.create_publisher(ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS],
+                                               ifc.RECORDER_PROGRESS, ifc.LATCHED_QOS)
+        self._progress_msg = ifc.MESSAGE_TYPES[ifc.RECORDER_PROGRESS](
+            frame_id=self.get_fully_qualified_name())
         self._refused: set[str] = set()
         self._clock_ns = 0  # the newest /clock message recorded (ns)
         self.get_logger().info(f'recording into {self._writer.path}')
@@ -119,7 +129,7 @@ class Recorder(Node):
         # Declared by type: a [] default would be typed BYTE_ARRAY and refuse string lists.
         topics = self._declare(
             'topics', Parameter.Type.STRING_ARRAY, 'Topic names to record (fully qualified); '
-            'unset or empty, with topic_regex empty too: the platoon graph\'s topics, /clock '
+            "unset or empty, with topic_regex empty too: the platoon graph's topics, /clock "
             'and /diagnostics.') or []
         topic_regex = self._declare(
             'topic_regex', '', 'Record visible topics whose full name matches this regex (.* '
@@ -222,7 +232,8 @@ class Recorder(Node):
             f'{qos.reliability.name.lower()}/{qos.durability.name.lower()}')
 
     def _sim_now_ns(self) -> int:
-        """Return the sim time (ns) under use_sim_time.
+        """
+        Return the sim time (ns) under use_sim_time.
 
         It is the node clock's (the last /clock message its time source received), or the last
         /clock message recorded if that is later: the recorded ticks are reliable, the time
@@ -231,8 +242,12 @@ class Recorder(Node):
         return max(self._clock_ns, self.get_clock().now().nanoseconds)
 
     def _acknowledging(self, record):
-        """``record`` followed by the acknowledgement of what is now written: the ground truth's
-        stamp on RECORDER_PROGRESS (backpressure for the lockstep plant; docs/architecture.md)."""
+        """
+        ``record`` followed by the acknowledgement of what is now written.
+
+        The ground truth's stamp on RECORDER_PROGRESS (backpressure for the lockstep plant;
+        docs/architecture.md).
+        """
         progress, message = self._progress, self._progress_msg
 
         def record_and_acknowledge(data: bytes) -> None:
@@ -254,13 +269,17 @@ class Recorder(Node):
         """Finish the bag, say so on stdout, and destroy the node."""
         self.close()
         # Printed, not logged: the context is usually shut down by now, and /rosout with it.
-        print(f'recorder: closed {self.config.output_dir}: {self.message_count} messages', flush=True)
+        print(f'recorder: closed {self.config.output_dir}: {self.message_count} messages',
+              flush=True)
         super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:
-    """Run the recorder until SIGINT or SIGTERM, then finish the bag; exit status 2 (one line on
-    stderr) on a bad parameter."""
+    """
+    Run the recorder until SIGINT or SIGTERM, then finish the bag.
+
+    Exit status 2 (one line on stderr) on a bad parameter.
+    """
     parse_node_args(__doc__, args)
     rclpy.init(args=args)
     sys.exit(run_nodes(lambda nodes: nodes.append(Recorder()), bad_input=(ValueError, BagError)))

@@ -1,18 +1,22 @@
 """Child processes of the multi-process bag tests: the recorder node and the sample publisher."""
-import sys
 from pathlib import Path
+import sys
+from test.bag.samples import TOPICS
 
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
-from test.bag.samples import TOPICS
 
 PUBLISHER = Path(__file__).with_name('publisher_child.py')
 REPO = Path(__file__).resolve().parents[2]
 
 
 def start_recorder(group, bag: Path, *params: str, name: str = 'recorder'):
-    """Start the recorder node writing ``bag``: discovery every 0.1 s, chunks flushed every
-    0.1 s, plus ROS parameters ``params`` given as ``'name:=value'``."""
+    """
+    Start the recorder node writing ``bag``.
+
+    Discovery every 0.1 s, chunks flushed every 0.1 s, plus ROS parameters ``params`` given as
+    ``'name:=value'``.
+    """
     return group.start_python(
         name, '-m', 'platoon_ros.nodes.recorder', '--ros-args',
         '-p', f'output_dir:={bag}', '-p', 'discovery_period_s:=0.1',

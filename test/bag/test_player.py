@@ -1,28 +1,26 @@
-"""Player options in one process: topic selection, remapping, start offset, rate and loop; a
-lockstep run's bag played in its simulated duration."""
-import threading
-import time
-
-import pytest
-import yaml
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.qos import QoSProfile
-from std_msgs.msg import String
-
-from platoon_ros.bag.player import Player
-from platoon_ros.bag.reader import BagReader
-from platoon_ros.nodes import interfaces as ifc
+"""Player options in one process: topic selection, remapping, start offset, rate and loop."""
 from test.bag.samples import PERIOD_NS, write_sample_bag
 from test.cli.platoon_bags import write_simulated_bag
 from test.core.scenarios import SCENARIO_DIR
 from test.procs import wait_until
+import threading
+import time
+
+from platoon_ros.bag.player import Player
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.nodes import interfaces as ifc
+import pytest
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from std_msgs.msg import String
+import yaml
 
 PER_TOPIC = 20  # 120 messages 1 ms apart
 
 
 def subscribe(context, topic: str):
-    """A node receiving ``topic`` (std_msgs/String) in a background executor thread."""
+    """Return a node receiving ``topic`` (std_msgs/String) in a background executor thread."""
     node = Node('listener', context=context)
     received = []
     node.create_subscription(String, topic, lambda msg: received.append(msg.data),
@@ -88,9 +86,13 @@ def test_loop_replays_until_shutdown(rclpy_context, tmp_path):
 
 @pytest.mark.slow
 def test_a_lockstep_bag_plays_at_rate_1_in_its_simulated_duration(rclpy_context, tmp_path):
-    """paper_delay, 100 s, with the log times the recorder gives a lockstep run (sim time,
-    test/cli/test_recorded_run.py checks them on a real run): the bag spans 0 to 100 s, and played
-    at rate 1 (its /clock, with no graph listening) it takes 100 s, +- 2 %."""
+    """
+    Play a 100 s lockstep bag of paper_delay at rate 1: it takes 100 s, +- 2 %.
+
+    The bag has the log times the recorder gives a lockstep run (sim time;
+    test/cli/test_recorded_run.py checks them on a real run): it spans 0 to 100 s. Its /clock is
+    played, with no graph listening.
+    """
     duration_ns = 100_000_000_000
     write_simulated_bag(tmp_path / 'bag', SCENARIO_DIR / 'paper_delay.yaml', duration_ns / 1e9,
                         vehicles=False)

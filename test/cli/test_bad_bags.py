@@ -1,20 +1,27 @@
-"""Bad input to ``platoon report``, ``replay`` and ``play``: exit status 2 and one line on stderr that
-names the bag and what is wrong, never a traceback."""
-import pytest
-from mcap.reader import make_reader
+"""
+Bad input to ``platoon report``, ``replay`` and ``play``.
 
-from platoon_ros.bag.reader import BagReader
-from platoon_ros.bag.writer import BagWriter
-from platoon_ros.cli.main import main
+Exit status 2 and one line on stderr that names the bag and what is wrong, never a traceback.
+"""
 from test.bag.samples import write_sample_bag
 from test.cli.platoon_bags import write_simulated_bag
 from test.core.scenarios import SCENARIO_DIR
+
+from mcap.reader import make_reader
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.bag.writer import BagWriter
+from platoon_ros.cli.main import main
+import pytest
 
 BASELINE = SCENARIO_DIR / 'paper_baseline.yaml'
 
 
 def fails(capsys, *argv):
-    """Run ``platoon *argv`` in this process; assert exit status 2 and return its one-line error."""
+    """
+    Run ``platoon *argv`` in this process.
+
+    Assert exit status 2 and return its one-line error.
+    """
     assert main(list(argv)) == 2
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if not line.startswith('platoon play: warning')]
@@ -32,8 +39,12 @@ def platoon_bag(tmp_path_factory):
 
 @pytest.fixture
 def corrupt_bag(platoon_bag, tmp_path):
-    """A copy of ``platoon_bag`` with a byte flipped in its largest chunk (complete file, CRC wrong),
-    one that holds messages of every topic (the first chunks hold each topic's first message only)."""
+    """
+    Return a copy of ``platoon_bag`` with a byte flipped in its largest chunk.
+
+    A copy of ``platoon_bag`` with a byte flipped in its largest chunk (complete file, CRC wrong),
+    one that holds messages of every topic (the first chunks hold each topic's first message only).
+    """
     path = tmp_path / 'corrupt'
     path.mkdir()
     for source in platoon_bag.iterdir():
@@ -49,11 +60,14 @@ def corrupt_bag(platoon_bag, tmp_path):
 
 @pytest.mark.parametrize('command', [['report'], ['replay', '--vehicle', '1'], ['play']])
 def test_not_a_bag(capsys, tmp_path, command):
-    assert 'no such bag directory' in fails(capsys, command[0], str(tmp_path / 'missing'), *command[1:])
-    assert 'not a bag (no metadata.yaml and no .mcap file)' in fails(capsys, command[0], str(tmp_path), *command[1:])
+    assert 'no such bag directory' in fails(capsys, command[0], str(tmp_path / 'missing'),
+                                            *command[1:])
+    assert 'not a bag (no metadata.yaml and no .mcap file)' in fails(capsys, command[0],
+                                                                     str(tmp_path), *command[1:])
     garbage = tmp_path / 'garbage.mcap'
     garbage.write_bytes(b'not an mcap file at all')
-    assert 'garbage.mcap: not an MCAP file' in fails(capsys, command[0], str(garbage), *command[1:])
+    assert 'garbage.mcap: not an MCAP file' in fails(capsys, command[0], str(garbage),
+                                                     *command[1:])
 
 
 @pytest.mark.parametrize('command', [['report'], ['replay', '--vehicle', '1']])
@@ -62,7 +76,8 @@ def test_corrupt_chunk(capsys, corrupt_bag, command):
 
 
 def test_play_of_a_corrupt_chunk(process_group, corrupt_bag):
-    child = process_group.start_python('play', '-m', 'platoon_ros.cli.main', 'play', str(corrupt_bag))
+    child = process_group.start_python('play', '-m', 'platoon_ros.cli.main', 'play',
+                                       str(corrupt_bag))
     assert child.wait(60) == 2, child.output_tail()
     errors = [line for line in child.stderr().splitlines() if line.startswith('platoon: error: ')]
     assert len(errors) == 1 and 'corrupt chunk' in errors[0], child.stderr()
@@ -72,11 +87,13 @@ def test_play_of_a_corrupt_chunk(process_group, corrupt_bag):
 def test_bag_without_ground_truth_or_scenario(capsys, tmp_path):
     no_truth = tmp_path / 'no_truth'
     write_simulated_bag(no_truth, BASELINE, 0.1, ground_truth=False)
-    assert 'no messages on /plant/ground_truth; a report needs' in fails(capsys, 'report', str(no_truth))
+    assert 'no messages on /plant/ground_truth; a report needs' in fails(
+        capsys, 'report', str(no_truth))
     no_scenario = tmp_path / 'no_scenario'
     write_simulated_bag(no_scenario, BASELINE, 0.1, scenario=False)
     for command in (['report'], ['replay', '--vehicle', '2']):
-        assert 'no messages on /platoon/scenario' in fails(capsys, command[0], str(no_scenario), *command[1:])
+        assert 'no messages on /platoon/scenario' in fails(capsys, command[0], str(no_scenario),
+                                                           *command[1:])
     samples = tmp_path / 'samples'
     write_sample_bag(samples, 10)
     assert 'samples: no messages on /platoon/scenario' in fails(capsys, 'report', str(samples))
@@ -92,11 +109,16 @@ def test_replay_needs_a_vehicle_of_the_run_and_its_inputs(capsys, platoon_bag, t
         capsys, 'replay', str(platoon_bag), '--vehicle', '2', '--param', 'betta=120')
     samples = tmp_path / 'samples'
     write_sample_bag(samples, 10)
-    assert 'no messages on /platoon/scenario' in fails(capsys, 'replay', str(samples), '--vehicle', '1')
+    assert 'no messages on /platoon/scenario' in fails(capsys, 'replay', str(samples), '--vehicle',
+                                                       '1')
 
 
 def test_replay_of_a_bag_without_predecessor_controls(capsys, tmp_path):
-    """A bag recorded without the relays' output (say --exclude '.*predecessor_control')."""
+    """
+    Check the replay of a bag recorded without the relays' output.
+
+    A bag recorded without the relays' output (say --exclude '.*predecessor_control').
+    """
     full = tmp_path / 'full'
     write_simulated_bag(full, BASELINE, 0.1)
     reader = BagReader(full)

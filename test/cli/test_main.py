@@ -1,10 +1,9 @@
 """The ``platoon`` command line: help texts in plain words, each command's usage on its errors."""
 import re
 
-import pytest
-
 from platoon_ros.cli.main import build_parser, main
 from platoon_ros.help_text import plain
+import pytest
 
 #: reStructuredText markup that must not reach a help text: roles and double-backquoted literals.
 RST = re.compile(r':[a-z]+:`|``')
@@ -41,7 +40,7 @@ def test_every_command_has_a_help_in_plain_words(name, capsys):
     out = capsys.readouterr().out
     assert out.startswith(f'usage: platoon {name}'), out
     assert not RST.search(out), f'platoon {name} --help shows markup: {RST.findall(out)}\n{out}'
-    assert 'platoon_ros.' not in out.split('options:')[0], 'no module paths: a user\'s help'
+    assert 'platoon_ros.' not in out.split('options:')[0], "no module paths: a user's help"
     assert '\n\n' in out.split('options:')[0], 'the paragraphs of the description are kept'
 
 

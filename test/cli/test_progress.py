@@ -1,15 +1,17 @@
-"""Progress on stderr: shown on a terminal (a pseudo-terminal here), not in a pipe nor with
---quiet; stdout the same either way."""
+"""
+Progress on stderr: shown on a terminal, not in a pipe nor with --quiet.
+
+The terminal is a pseudo-terminal; stdout is the same either way.
+"""
 import os
 import pty
 import select
 import subprocess
 import sys
-
-import pytest
-
 from test.cli.platoon_bags import write_simulated_bag
 from test.core.scenarios import SCENARIO_DIR
+
+import pytest
 
 PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
 TIMEOUT_S = 120.0
@@ -17,8 +19,11 @@ TUNE = ['tune', 'paper_baseline', '--cost', 'g1', '--grid', '2', '--duration', '
 
 
 def on_a_terminal(argv):
-    """Run ``platoon ARGV`` with stderr on a pseudo-terminal; returns (status, stdout, what the
-    terminal showed)."""
+    """
+    Run ``platoon ARGV`` with stderr on a pseudo-terminal.
+
+    Returns (status, stdout, what the terminal showed).
+    """
     master, slave = pty.openpty()
     child = subprocess.Popen(PLATOON + argv, stdout=subprocess.PIPE, stderr=slave,
                              stdin=subprocess.DEVNULL)

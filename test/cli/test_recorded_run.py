@@ -1,22 +1,24 @@
-"""``platoon run --record`` over the real graph, and what reads its bag: independent readers,
-``platoon report`` against ``platoon sim``, ``platoon replay`` of the real vehicle node, and bags
-left by a Ctrl-C of the run and by a SIGKILL of the recorder.
+"""
+``platoon run --record`` over the real graph, and what reads its bag.
 
-Each run is short (2 s of sim time, 12 nodes plus the recorder, lockstep) and on its own ROS domain.
+Independent readers, ``platoon report`` against ``platoon sim``, ``platoon replay`` of the real
+vehicle node, and bags left by a Ctrl-C of the run and by a SIGKILL of the recorder.
+
+Each run is short (2 s of sim time, 12 nodes plus the recorder, lockstep) and on its own ROS
+domain.
 """
 import json
 import os
 import re
 import signal
 import sys
+from test.bag.children import recorded_so_far
+from test.cli.summaries import differences
+from test.core.scenarios import SCENARIO_DIR
+from test.procs import ProcessGroup, wait_until
 
-import pytest
-import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rosbags.rosbag2 import Reader as RosbagsReader
-from rosbags.typesys import Stores, get_typestore
-
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import BagWriter
@@ -26,10 +28,10 @@ from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.scene import BOX_M, STATE_COLOURS
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.nodes import interfaces as ifc
-from test.bag.children import recorded_so_far
-from test.cli.summaries import differences
-from test.core.scenarios import SCENARIO_DIR
-from test.procs import ProcessGroup, wait_until
+import pytest
+from rosbags.rosbag2 import Reader as RosbagsReader
+from rosbags.typesys import get_typestore, Stores
+import yaml
 
 pytestmark = pytest.mark.slow
 
@@ -40,9 +42,14 @@ DURATION_S = 2.0
 
 @pytest.fixture(scope='module')
 def group(tmp_path_factory):
-    """A process group on a ROS domain of its own for the module's runs, stopped at the end."""
+    """
+    Return a process group on a ROS domain of its own for the module's runs.
+
+    Stopped at the end.
+    """
     with allocate_domain_id() as lease:
-        processes = ProcessGroup(ros_environment(lease.domain_id), tmp_path_factory.mktemp('procs'))
+        processes = ProcessGroup(ros_environment(lease.domain_id),
+                                 tmp_path_factory.mktemp('procs'))
         try:
             yield processes
         finally:
@@ -50,10 +57,20 @@ def group(tmp_path_factory):
 
 
 def recorded_run(group, out, name, scenario):
-    """``platoon run SCENARIO --duration 2 --record out/bag`` to completion; returns (bag, run summary)."""
+    """
+    ``platoon run SCENARIO --duration 2 --record out/bag`` to completion.
+
+    Returns (bag, run summary).
+    """
     bag = out / 'bag'
-    child = group.start(name, PLATOON + ['run', scenario, '--duration', str(DURATION_S), '--run-dir', str(out / 'run'),
-                                         '--json', str(out / 'summary.json'), '--record', str(bag)])
+    child = group.start(
+        name, PLATOON + [
+            'run', scenario, '--duration',
+            str(DURATION_S), '--run-dir',
+            str(out / 'run'), '--json',
+            str(out / 'summary.json'), '--record',
+            str(bag)
+        ])
     assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
     # 41: the topics of 6 vehicles, 5 relays, the plant (/plant/markers too) and platoon run
     assert re.search(rf'bag: {re.escape(str(bag))}: \d+ messages on 41 topics',
@@ -63,7 +80,8 @@ def recorded_run(group, out, name, scenario):
 
 @pytest.fixture(scope='module')
 def baseline(group, tmp_path_factory):
-    return recorded_run(group, tmp_path_factory.mktemp('baseline'), 'run_baseline', 'paper_baseline')
+    return recorded_run(group, tmp_path_factory.mktemp('baseline'), 'run_baseline',
+                        'paper_baseline')
 
 
 @pytest.fixture(scope='module')
@@ -73,8 +91,12 @@ def delay(group, tmp_path_factory):
 
 def metadata_counts(bag):
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    assert info['message_count'] == sum(t['message_count'] for t in info['topics_with_message_count'])
-    return {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
+    assert info['message_count'] == sum(t['message_count']
+                                        for t in info['topics_with_message_count'])
+    return {
+        t['topic_metadata']['name']: t['message_count']
+        for t in info['topics_with_message_count']
+    }
 
 
 def test_the_bag_holds_the_whole_run(baseline):
@@ -87,13 +109,17 @@ def test_the_bag_holds_the_whole_run(baseline):
         assert counts[f'/vehicle_{k}/model'] == 1
     assert counts[ifc.SCENARIO] == counts[ifc.START_TIME] == 1
     stamps = [decode(m).header.stamp for m in BagReader(bag).messages([ifc.GROUND_TRUTH])]
-    assert [ifc.stamp_ns(s) for s in stamps] == [n * 10_000_000 for n in range(periods + 1)], 'period 0 to the end'
+    assert [ifc.stamp_ns(s)
+            for s in stamps] == [n * 10_000_000 for n in range(periods + 1)], 'period 0 to the end'
 
 
 def test_a_lockstep_bag_has_sim_time_as_log_time(baseline):
-    """The recorder of a lockstep run logs each message at the sim time of the last /clock: the bag
-    spans 0 to the run's duration (so ``platoon play --rate 1`` takes that long, test/bag/
-    test_player.py), each per-period message within a second of its stamp."""
+    """
+    Check that the recorder of a lockstep run logs each message at the sim time of the last /clock.
+
+    The bag spans 0 to the run's duration (so ``platoon play --rate 1`` takes that long,
+    test/bag/test_player.py), each per-period message within a second of its stamp.
+    """
     bag, _ = baseline
     reader = BagReader(bag)
     times = [message.log_time_ns for message in reader.messages()]
@@ -149,19 +175,24 @@ def test_mcap_and_rosbags_decode_every_message(baseline):
 def test_report_gives_the_metrics_of_platoon_sim(baseline, group, tmp_path):
     bag, run_summary = baseline
     out = tmp_path / 'report'
-    child = group.start('report', PLATOON + ['report', str(bag), '--json', str(out / 'report.json'),
-                                             '--plots', str(out)])
+    child = group.start(
+        'report', PLATOON +
+        ['report', str(bag), '--json',
+         str(out / 'report.json'), '--plots',
+         str(out)])
     assert child.wait(120) == 0, child.output_tail(40)
     report = json.loads((out / 'report.json').read_text())
     scenario = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml').with_duration(DURATION_S)
     expected = summary(scenario, simulate_sampled(scenario))
     assert report['mode'] == 'graph-lockstep' and differences(expected, report) == []
-    # From the bag alone the report finds what platoon run found from the plant's ground truth file.
+    # From the bag alone the report finds what platoon run found from the plant's ground truth
+    # file.
     assert {key: report[key] for key in run_summary if key != 'wall_time_s'} == {
         key: value for key, value in run_summary.items() if key != 'wall_time_s'}
     assert report['complete'] and report['warnings'] == []
     assert [link['controls_received'] for link in report['links']] == [200] * 5
-    assert [link['controls_altered'] for link in report['links']] == [0] * 5  # the watermarks are no controls
+    # the watermarks are no controls
+    assert [link['controls_altered'] for link in report['links']] == [0] * 5
     assert all(link['dropped'] == 0 and link['delay_max_s'] == 0.0 for link in report['links'])
     page = (out / 'index.html').read_text()
     for image in re.findall(r'<img src="([^"]+)"', page):
@@ -172,22 +203,29 @@ def test_report_gives_the_metrics_of_platoon_sim(baseline, group, tmp_path):
 
 
 @pytest.mark.flaky(reruns=2)  # OPEN: once in three full-suite runs the replayed vehicle published
-# nothing for period 0 within 15 s; it passed alone 9 of 9 times, also under load. Suspects: Fast DDS
-# shared-memory ports left by processes SIGKILLed earlier in the suite on the same (reused) domain id.
+# nothing for period 0 within 15 s; it passed alone 9 of 9 times, also under load. Suspects: Fast
+# DDS shared-memory ports left by processes SIGKILLed earlier in the suite on the same (reused)
+# domain id.
 def test_replay_reproduces_the_recorded_controls_and_catches_a_changed_gain(delay, group):
     bag, _ = delay
     same = group.start('replay_same', PLATOON + ['replay', str(bag), '--vehicle', '5'])
     assert same.wait(120) == 0, same.output_tail(20)
-    assert '200 controls compared: largest |replayed - recorded| = 0 m/s^2' in same.stdout(), same.stdout()
-    changed = group.start('replay_beta', PLATOON + ['replay', str(bag), '--vehicle', '5', '--param', 'beta=120'])
+    assert '200 controls compared: largest |replayed - recorded| = 0 m/s^2' in same.stdout(
+    ), same.stdout()
+    changed = group.start('replay_beta', PLATOON +
+                          ['replay', str(bag), '--vehicle', '5', '--param', 'beta=120'])
     assert changed.wait(120) == 1, changed.output_tail(20)
-    largest = float(re.search(r'largest \|replayed - recorded\| = (\S+) m/s\^2', changed.stdout()).group(1))
+    largest = float(
+        re.search(r'largest \|replayed - recorded\| = (\S+) m/s\^2', changed.stdout()).group(1))
     assert largest > 1.0 and 'FAIL: tolerance 1e-09 m/s^2' in changed.stdout()
 
 
 def test_replay_does_not_depend_on_the_order_across_topics(delay, group, tmp_path):
-    """A recorder that falls behind takes each topic's backlog in turn; here vehicle 5's gaps are
-    logged 40 periods late, past the replay's flow-control window."""
+    """
+    Check that a recorder that falls behind takes each topic's backlog in turn.
+
+    Here vehicle 5's gaps are logged 40 periods late, past the replay's flow-control window.
+    """
     bag, _ = delay
     reader = BagReader(bag)
 
@@ -212,8 +250,12 @@ def test_replay_does_not_depend_on_the_order_across_topics(delay, group, tmp_pat
 
 
 def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group, tmp_path):
-    """A bag cut in the middle (a recorder killed mid-run) holds only some of the run's periods:
-    the replay compares those and exits 1, since the run had more."""
+    """
+    Check that the replay of a truncated bag compares what it holds and exits 1.
+
+    A bag cut in the middle (a recorder killed mid-run) holds only some of the run's periods: the
+    replay compares those and exits 1, since the run had more.
+    """
     bag, _ = delay
     (mcap,) = bag.glob('*.mcap')
     cut = tmp_path / 'cut'
@@ -222,18 +264,28 @@ def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group
     (cut / mcap.name).write_bytes(data[:len(data) // 2])
     child = group.start('replay_cut', PLATOON + ['replay', str(cut), '--vehicle', '5'])
     assert child.wait(120) == 1, child.output_tail(20)
-    compared = int(re.search(r'(\d+) controls compared: largest \|replayed - recorded\| = 0 m/s\^2',
-                             child.stdout()).group(1))
+    compared = int(
+        re.search(r'(\d+) controls compared: largest \|replayed - recorded\| = 0 m/s\^2',
+                  child.stdout()).group(1))
     assert 0 < compared < 200, child.stdout()
-    assert (f'the bag is incomplete: {compared} of the 200 controls vehicle 5 computed in the run (200 periods)'
-            in child.stdout()), child.stdout()
+    assert (
+        f'the bag is incomplete: {compared} of the 200 controls vehicle 5 computed in the run '
+        '(200 periods)'
+        in child.stdout()), child.stdout()
     assert 'FAIL: tolerance 1e-09 m/s^2' in child.stdout() and 'truncated' in child.stderr()
 
 
 def start_long_run(group, tmp_path, name):
-    """``platoon run paper_delay --record`` (100 s of sim time), once it records; returns (child, bag, run dir)."""
+    """
+    ``platoon run paper_delay --record`` (100 s of sim time), once it records.
+
+    Returns (child, bag, run dir).
+    """
     bag, run_dir = tmp_path / 'bag', tmp_path / 'run'
-    child = group.start(name, PLATOON + ['run', 'paper_delay', '--run-dir', str(run_dir), '--record', str(bag)])
+    child = group.start(
+        name, PLATOON + ['run', 'paper_delay', '--run-dir',
+                         str(run_dir), '--record',
+                         str(bag)])
     wait_until(lambda: recorded_so_far(bag) > 2000 or not child.running(), 120,
                f'2000 messages recorded in {bag}\n{child.output_tail()}')
     assert child.running(), child.output_tail(40)
@@ -242,7 +294,10 @@ def start_long_run(group, tmp_path, name):
 
 def gapless_ground_truth(reader):
     """Periods of the recorded ground truth; asserts they are 0, 1, 2, ... with nothing missing."""
-    periods = [ifc.stamp_ns(decode(m).header.stamp) // 10_000_000 for m in reader.messages([ifc.GROUND_TRUTH])]
+    periods = [
+        ifc.stamp_ns(decode(m).header.stamp) // 10_000_000
+        for m in reader.messages([ifc.GROUND_TRUTH])
+    ]
     assert periods == list(range(len(periods))) and periods
     return periods
 
@@ -282,7 +337,7 @@ def test_sigkill_of_the_recorder_leaves_a_bag_readable_to_its_last_chunk(group, 
 
 
 def _pids(argument):
-    """PIDs of the processes with ``argument`` on their command line (from /proc)."""
+    """Return the PIDs of the processes with ``argument`` on their command line (from /proc)."""
     pids = []
     for entry in os.listdir('/proc'):
         try:

@@ -1,16 +1,19 @@
-"""Where ``platoon run`` keeps its files: a temporary run directory removed at the end unless
-``--keep`` or a failure after the nodes started; nothing at all when its arguments are refused."""
-import tempfile
+"""
+Where ``platoon run`` keeps its files.
 
-import pytest
+A temporary run directory, removed at the end unless ``--keep`` or a failure after the nodes
+started; nothing at all when its arguments are refused.
+"""
+import tempfile
 
 from platoon_ros.cli.main import main
 from platoon_ros.cli.run import run_directory
+import pytest
 
 
 @pytest.fixture
 def temp(tmp_path, monkeypatch):
-    """The system temp directory, for this test: an empty directory under tmp_path."""
+    """Make the system temp directory, for this test, an empty directory under tmp_path."""
     path = tmp_path / 'temp'
     path.mkdir()
     monkeypatch.setattr(tempfile, 'tempdir', str(path))

@@ -9,7 +9,7 @@ EXAMPLE_DIR = Path(__file__).resolve().parents[2] / 'examples'
 
 
 def shipped(name, **overrides):
-    """A shipped scenario with overrides: ``section__key=value`` or ``key=value``."""
+    """Return a shipped scenario with overrides: ``section__key=value`` or ``key=value``."""
     raw = read_raw(SCENARIO_DIR / f'{name}.yaml')
     for key, value in overrides.items():
         section, _, field = key.partition('__')

@@ -1,11 +1,11 @@
 """The links offline: degraded modes under loss and outages, reproducible, recovering."""
-import numpy as np
-import pytest
+from test.core.scenarios import SCENARIO_DIR
 
-from platoon_ros.core.delay import LinkModel, link_seed
+import numpy as np
+from platoon_ros.core.delay import link_seed, LinkModel
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled
-from test.core.scenarios import SCENARIO_DIR
+import pytest
 
 #: Smallest physical gap paper_delay_bursty may reach (m); docs/experiments.md. paper_delay starts
 #: at 2 m gaps and its faultless minimum is that start.
@@ -32,7 +32,9 @@ def test_jitter_within_theta_gives_the_result_of_constant_theta_through_the_emul
 
 @pytest.mark.parametrize('seed', range(10))
 def test_bursty_loss_never_collides_and_keeps_the_documented_gap(seed):
-    scenario = scenario_from_dict({**read_raw(SCENARIO_DIR / 'paper_delay_bursty.yaml'), 'seed': seed})
+    scenario = scenario_from_dict({
+        **read_raw(SCENARIO_DIR / 'paper_delay_bursty.yaml'), 'seed': seed
+    })
     result = simulate_sampled(scenario, record_every=50)
     assert not result.collision
     assert result.min_gaps_m.min() > BURSTY_MIN_GAP_M, result.min_gaps_m

@@ -1,9 +1,8 @@
 """The plant: RK4 with the control held, actuator limits, no reversing."""
 import numpy as np
+from platoon_ros.core.plant import acceleration, ActuatorLimits, Plant, rk4_step
+from platoon_ros.core.vehicle_model import resistance, VehicleModel
 import pytest
-
-from platoon_ros.core.plant import ActuatorLimits, Plant, acceleration, rk4_step
-from platoon_ros.core.vehicle_model import VehicleModel, resistance
 
 
 def test_acceleration_is_the_model_plus_input():
@@ -26,7 +25,8 @@ def test_rk4_is_exact_for_constant_acceleration_and_accurate_with_drag():
 
 
 def test_limits_clip_and_report_saturation():
-    plant = Plant([0.0, -5.0], [10.0, 10.0], VehicleModel(0.011, 0.463), ActuatorLimits(-50.0, 80.0))
+    plant = Plant([0.0, -5.0], [10.0, 10.0], VehicleModel(0.011, 0.463),
+                  ActuatorLimits(-50.0, 80.0))
     applied, saturated = plant.apply_limits(np.array([100.0, -20.0]))
     assert list(applied) == [80.0, -20.0]
     assert list(saturated) == [True, False]
@@ -49,8 +49,12 @@ def test_a_stopped_vehicle_does_not_reverse_but_may_if_allowed():
 
 
 def test_actuation_lag_follows_the_analytic_step_response():
-    """No resistance, u_act(0) = 0, a command step u: v(t) = v0 + u*(t - tau*(1 - exp(-t/tau))),
-    y(t) = v0*t + u*(t^2/2 - tau*t + tau^2*(1 - exp(-t/tau)))."""
+    """
+    No resistance, u_act(0) = 0, a command step u.
+
+    v(t) = v0 + u*(t - tau*(1 - exp(-t/tau))), y(t) = v0*t + u*(t^2/2 - tau*t + tau^2*(1 -
+    exp(-t/tau))).
+    """
     tau, u, v0, dt = 0.5, 2.0, 10.0, 0.01
     plant = Plant([0.0], [v0], VehicleModel(0.0, 0.0), ActuatorLimits(), actuation_lag_s=tau)
     assert plant.u_act[0] == 0.0  # holds the speed: -f(v0) = 0 without resistance
@@ -60,7 +64,8 @@ def test_actuation_lag_follows_the_analytic_step_response():
     decay = np.exp(-t / tau)
     assert plant.u_act[0] == pytest.approx(u * (1 - decay), rel=1e-12)
     assert plant.v[0] == pytest.approx(v0 + u * (t - tau * (1 - decay)), rel=1e-10)
-    assert plant.y[0] == pytest.approx(v0 * t + u * (t * t / 2 - tau * t + tau * tau * (1 - decay)), rel=1e-10)
+    assert plant.y[0] == pytest.approx(
+        v0 * t + u * (t * t / 2 - tau * t + tau * tau * (1 - decay)), rel=1e-10)
 
 
 def test_lag_starts_at_the_input_holding_the_speed_and_zero_lag_is_todays_plant():

@@ -1,7 +1,10 @@
-"""docs/scenarios.md's field table against the settings dataclasses the schema reads: every setting
-has a row, and the row's default is the dataclass's."""
-import re
+"""
+docs/scenarios.md's field table against the settings dataclasses the schema reads.
+
+Every setting has a row, and the row's default is the dataclass's.
+"""
 from pathlib import Path
+import re
 
 from platoon_ros.core.baselines import GAIN_SECTIONS
 from platoon_ros.core.controller import ControlTerms, FollowerGains
@@ -20,14 +23,21 @@ SECTIONS = (('limits', (ActuatorLimits,)), ('sensors', (SensorNoise,)),
             ('follower', (FollowerGains, ControlTerms, FollowerOptions)), ('links', (LinkConfig,)),
             *((f'controller.{law}', (gains,)) for law, gains in GAIN_SECTIONS.items()))
 #: Defaults the schema sets besides the dataclass's (core/scenario.py): the doc says which.
-SCENARIO_DEFAULTS = {'follower.beta': 'required', 'links.delay_s': 'theta_s', 'leader.profile': 'required'}
+SCENARIO_DEFAULTS = {
+    'follower.beta': 'required',
+    'links.delay_s': 'theta_s',
+    'leader.profile': 'required'
+}
 
 
 def scenario_settings():
     """``{dotted scenario field: dataclasses.Field}`` of every setting the schema reads."""
     fields = {f'{section}.{key(spec)}': spec for section, classes in SECTIONS for cls in classes
               for spec in settings(cls)}
-    fields.update({f'leader.{key(spec)}': spec for spec in settings(LeaderProfile) if key(spec) in LEADER_COMMON})
+    fields.update({
+        f'leader.{key(spec)}': spec
+        for spec in settings(LeaderProfile) if key(spec) in LEADER_COMMON
+    })
     # PlantSettings: actuation_lag_s in the plant section, the others at the top level.
     fields.update({('plant.' if spec.name == 'actuation_lag_s' else '') + key(spec): spec
                    for spec in settings(PlantSettings)})
@@ -35,8 +45,12 @@ def scenario_settings():
 
 
 def documented_defaults(text):
-    """``{dotted field: default cell}`` of the doc's field table; a row naming several fields
-    (```a.x`, `.y```) gives each its own entry of the comma-separated defaults, or the one for all."""
+    """
+    ``{dotted field: default cell}`` of the doc's field table.
+
+    A row naming several fields (```a.x`, `.y```) gives each its own entry of the comma-separated
+    defaults, or the one for all.
+    """
     rows = {}
     for line in text.splitlines():
         match = re.match(r'\| (`[^|]+`) \| ([^|]*) \|', line)

@@ -1,8 +1,11 @@
-"""The realtime plant's controls: fresh ones applied, late ones held and counted, silent vehicles braked."""
-import numpy as np
-import pytest
+"""
+The realtime plant's controls.
 
+Fresh ones applied, late ones held and counted, silent vehicles braked.
+"""
+import numpy as np
 from platoon_ros.core.watchdog import RealtimeControls
+import pytest
 
 
 def test_a_control_in_time_is_applied_and_a_late_one_holds_the_previous():

@@ -1,16 +1,18 @@
-"""The hand-packed CDR of platoon_ros.nodes._cdr is what rclpy serializes: the same length, the same
-message when deserialized (rclpy leaves alignment padding uninitialised, so bytes may differ
-there), and the readers decode rclpy's own bytes."""
+"""
+The hand-packed CDR of platoon_ros.nodes._cdr is what rclpy serializes.
+
+The same length, the same message when deserialized (rclpy leaves alignment padding uninitialised,
+so bytes may differ there), and the readers decode rclpy's own bytes.
+"""
 import struct
 
-import pytest
 from geometry_msgs.msg import AccelStamped, TwistStamped
+from platoon_ros.nodes import _cdr
+from platoon_ros.nodes.interfaces import to_stamp
+import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
-
-from platoon_ros.nodes import _cdr
-from platoon_ros.nodes.interfaces import to_stamp
 
 STAMPS = [0, 10_000_000, 1_797_182_402_515_284_756, 123_456_789_012]
 FRAMES = ['', 'v', 'vehicle_3', 'vehicle_12/lidar', 'abcdefg']
@@ -33,10 +35,12 @@ def test_stamped_vector(cls, frame, stamp):
 @pytest.mark.parametrize('stamp', STAMPS)
 @pytest.mark.parametrize('frame', FRAMES)
 def test_range(frame, stamp):
-    value = struct.unpack('<f', struct.pack('<f', 10.954451150103322))[0]  # Range.range is a float32
+    # Range.range is a float32
+    value = struct.unpack('<f', struct.pack('<f', 10.954451150103322))[0]
     msg = Range(radiation_type=Range.INFRARED, min_range=0.0, max_range=float('inf'), range=value)
     msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame
-    data, theirs = _cdr.range_reading(stamp, frame, Range.INFRARED, float('inf'), msg.range), serialize_message(msg)
+    data, theirs = _cdr.range_reading(stamp, frame, Range.INFRARED, float('inf'),
+                                      msg.range), serialize_message(msg)
     assert len(data) == len(theirs) and deserialize_message(data, Range) == msg
     assert _cdr.stamp_ns(theirs) == stamp and _cdr.range_value(theirs) == msg.range
 
@@ -57,13 +61,14 @@ def test_joint_state(names, stamp):
     effort = [-(k + 1) / 7 for k in range(count)]
     msg = JointState(name=list(names), position=position, velocity=velocity, effort=effort)
     msg.header.stamp = to_stamp(stamp)
-    data, theirs = _cdr.joint_state(stamp, names, position, velocity, effort), serialize_message(msg)
+    data, theirs = _cdr.joint_state(stamp, names, position, velocity,
+                                    effort), serialize_message(msg)
     assert len(data) == len(theirs) and deserialize_message(data, JointState) == msg
     assert _cdr.stamp_ns(data) == stamp
 
 
 def _with_identifier(data, identifier):
-    """``data`` with its encapsulation's representation identifier replaced."""
+    """Return ``data`` with its encapsulation's representation identifier replaced."""
     return identifier + data[2:]
 
 
@@ -79,7 +84,9 @@ def test_readers_refuse_anything_but_little_endian_cdr(identifier):
     clock = _with_identifier(serialize_message(Clock(clock=to_stamp(STAMPS[3]))), identifier)
     for read, data in ((_cdr.stamp_ns, twist), (_cdr.vector_x, twist), (_cdr.frame_id, twist),
                        (_cdr.range_value, readings), (_cdr.stamp_ns, clock)):
-        with pytest.raises(_cdr.EncodingError, match=f'expected the encapsulation header 00 01.*got {identifier.hex(" ")}'):
+        with pytest.raises(
+                _cdr.EncodingError,
+                match=f'expected the encapsulation header 00 01.*got {identifier.hex(" ")}'):
             read(data)
 
 
@@ -89,10 +96,12 @@ def test_the_options_bytes_do_not_change_the_reading():
     msg.accel.linear.x = 1.25
     data = serialize_message(msg)
     data = data[:2] + b'\x00\x03' + data[4:]  # 3 bytes of padding at the end, in XTypes' terms
-    assert (_cdr.stamp_ns(data), _cdr.vector_x(data), _cdr.frame_id(data)) == (STAMPS[3], 1.25, 'vehicle_3')
+    assert (_cdr.stamp_ns(data), _cdr.vector_x(data), _cdr.frame_id(data)) == (STAMPS[3], 1.25,
+                                                                               'vehicle_3')
 
 
 class _Logger:
+
     def __init__(self):
         self.lines = []
 
@@ -105,7 +114,9 @@ def test_a_guarded_callback_counts_refused_messages_and_logs_the_first():
     rejections = _cdr.Rejections(logger)
     callback = rejections.guard('/vehicle_1/speed', lambda data: taken.append(_cdr.stamp_ns(data)))
     good = _cdr.stamped_vector(STAMPS[1], 'vehicle_1', 2.0)
-    for data in (good, _with_identifier(good, b'\x00\x00'), _with_identifier(good, b'\x00\x00'), good):
+    for data in (good, _with_identifier(good, b'\x00\x00'), _with_identifier(good,
+                                                                             b'\x00\x00'), good):
         callback(data)
     assert taken == [STAMPS[1], STAMPS[1]] and rejections.count == 2
-    assert len(logger.lines) == 1 and logger.lines[0].startswith('/vehicle_1/speed: refused a message: expected')
+    assert len(logger.lines) == 1 and logger.lines[0].startswith(
+        '/vehicle_1/speed: refused a message: expected')

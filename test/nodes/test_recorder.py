@@ -1,5 +1,9 @@
-"""The recorder's topic selection (by default every platoon topic, /clock and /diagnostics) and its
-log times under use_sim_time."""
+"""The recorder's topic selection and its log times under use_sim_time."""
+from test.procs import wait_until
+
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.recorder import Recorder
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -7,19 +11,20 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from platoon_ros.bag.reader import BagReader
-from platoon_ros.nodes import interfaces as ifc
-from platoon_ros.nodes.recorder import Recorder
-from test.procs import wait_until
-
-PLATOON_TOPICS = ('/vehicle_0/speed', '/vehicle_12/predecessor_control', '/vehicle_3/model', '/plant/ground_truth',
-                  '/plant/start_time', '/platoon/scenario', '/clock', '/diagnostics')
-OTHER_TOPICS = ('/rosout', '/parameter_events', '/chatter', '/vehicle_x/gap', '/plantation/gap', '/clock2')
+PLATOON_TOPICS = ('/vehicle_0/speed', '/vehicle_12/predecessor_control', '/vehicle_3/model',
+                  '/plant/ground_truth', '/plant/start_time', '/platoon/scenario', '/clock',
+                  '/diagnostics')
+OTHER_TOPICS = ('/rosout', '/parameter_events', '/chatter', '/vehicle_x/gap', '/plantation/gap',
+                '/clock2')
 
 
 @pytest.fixture
 def recorder(rclpy_context, tmp_path):
-    """A recorder node with parameter overrides (name -> value); closed and destroyed after the test."""
+    """
+    Return a recorder node with parameter overrides (name -> value).
+
+    Closed and destroyed after the test.
+    """
     nodes = []
 
     def make(**parameters):
@@ -44,12 +49,16 @@ def test_explicit_selections(recorder):
     assert every.selects('/rosout') and every.selects('/plant/ground_truth')
     assert not every.selects('/vehicle_1/gap') and not every.selects('/_hidden/topic')
     named = recorder(topics=['/chatter', '/_hidden/topic']).config
-    assert named.selects('/chatter') and named.selects('/_hidden/topic') and not named.selects('/clock')
+    assert named.selects('/chatter') and named.selects(
+        '/_hidden/topic') and not named.selects('/clock')
 
 
 def test_under_use_sim_time_log_times_are_the_last_clock(recorder, rclpy_context):
-    """Messages before the first /clock are logged at 0, later ones at the last /clock; discovery
-    runs on the system clock meanwhile (sim time stands still until /clock starts)."""
+    """
+    Log messages before the first /clock at 0, later ones at the last /clock.
+
+    Discovery runs on the system clock meanwhile (sim time stands still until /clock starts).
+    """
     node = recorder(topics=['/clock', '/chatter'], use_sim_time=True, discovery_period_s=0.05)
     talker = Node('talker', context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
