@@ -13,7 +13,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 # What is checked: every Python source of the repository (not the venv or build outputs).
-CHECKED = ('platoon_ros', 'launch', 'test', 'bench', 'setup.py')
+CHECKED = ('platoon_ros', 'launch', 'test', 'bench', 'examples', 'setup.py')
 
 
 @pytest.mark.flake8

@@ -65,6 +65,8 @@ class NodeSpec:
     namespace: str
     parameters: dict
     remappings: list = field(default_factory=list)
+    #: Started by the user, not by the launcher (``--external``, platoon_ros.cli.external).
+    external: bool = False
 
     @property
     def fqn(self):
@@ -92,7 +94,7 @@ class NodeSpec:
         return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
 
 
-def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
+def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=()):
     """
     Return the nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
@@ -100,10 +102,18 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
         for nowhere.
     :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every platoon
         topic before the plant starts the run.
+    :param external: followers whose vehicle node the user starts (their NodeSpecs are marked
+        ``external``; the plant waits for them like for any vehicle).
     """
     if mode not in MODES:
         raise ValueError(f'mode: expected one of {MODES}, got {mode!r}')
     n = scenario.n_vehicles
+    for k in external:
+        if not 1 <= k < n:
+            raise CliError(f'--external {k}: expected a follower, 1..{n - 1} in {scenario.name}')
+    if external and scenario.has_lane_events:
+        raise CliError(f'--external: {scenario.name} has lane events; an external vehicle follows '
+                       'one predecessor for the whole run')
     path = scenario.controller.law == 'path'
     leader_ns = ifc.vehicle_namespace(0)
     plant = NodeSpec('plant', 'plant', '/',
@@ -128,8 +138,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
                                          f'{ifc.vehicle_namespace(k - 1)}/{ifc.MODEL}')]
         if k > 0 and path:
             remappings.append((ifc.LEADER_MODEL, f'{leader_ns}/{ifc.MODEL}'))
-        plan.append(
-            NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k), remappings))
+        plan.append(NodeSpec('vehicle', 'vehicle', ns, _vehicle_parameters(scenario, mode, k),
+                             remappings, external=k in external))
         if k == 0:
             continue
         if schedules:
@@ -154,6 +164,28 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0):
     # (nodes/membership.py).
     plant.parameters['ready_nodes'] = [spec.fqn for spec in plan if spec is not plant]
     return plan
+
+
+#: The laws a follower of a run may be given instead of its scenario's (:func:`replace_law`): those
+#: that need no link beyond the predecessor's.
+REPLACEMENT_LAWS = ('paper', 'acc', 'ploeg')
+
+
+def replace_law(plan, scenario, k, law):
+    """
+    Give follower k of ``plan`` the built-in ``law`` instead of its scenario's.
+
+    With the gains of the scenario's ``controller`` section.
+    """
+    if law not in REPLACEMENT_LAWS:
+        raise CliError(f'vehicle {k}: law {law!r}: expected one of {REPLACEMENT_LAWS}')
+    if scenario.controller.law == 'path':
+        raise CliError(f'vehicle {k}: {scenario.name} runs path; a replaced law needs its relays')
+    spec = next((spec for spec in plan if spec.executable == 'vehicle'
+                 and spec.parameters['index'] == k and k > 0), None)
+    if spec is None:
+        raise CliError(f'vehicle {k}: expected a follower, 1..{scenario.n_vehicles - 1}')
+    spec.parameters.update(_law_parameters(scenario, law))
 
 
 def recorder_spec(output_dir, mode):
@@ -206,6 +238,8 @@ def _settings_parameters(settings_instance, prefix='', keys=None):
     """
     Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
 
+    Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
+
     The node parameters ``<prefix><key>`` of a core settings dataclass instance
     (platoon_ros.nodes.parameters.declare_settings declares them): a windows setting flat, left out
     when empty (an empty list has no type in the YAML); ``keys``: only those.
@@ -239,11 +273,19 @@ def _vehicle_parameters(sc, mode, k):
     params.update(_settings_parameters(sc.terms))
     # The scenario was validated against Theorem 1 already.
     params.update(_settings_parameters(replace(sc.options, allow_beta_below_alpha=True)))
-    controller = sc.controller
-    params['controller'] = controller.law
-    if controller.law != 'paper':
-        params.update(
-            _settings_parameters(getattr(controller, controller.law), f'{controller.law}.'))
+    params.update(_law_parameters(sc, sc.controller.law))
+    return params
+
+
+def _law_parameters(sc, law):
+    """
+    Return a follower's parameters that choose its ``law``.
+
+    With the gains of the scenario's section.
+    """
+    params = {'controller': law}
+    if law != 'paper':
+        params.update(_settings_parameters(getattr(sc.controller, law), f'{law}.'))
         params['leader_initial_speed_mps'] = float(sc.initial_speeds_mps[0])
     return params
 

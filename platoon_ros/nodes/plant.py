@@ -72,6 +72,7 @@ from platoon_ros.bag.writer import BagWriter
 from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import Lane, LaneEvent, LEAVE, MERGE
 from platoon_ros.core.plant import ActuatorLimits
+from platoon_ros.core.protocol import control_fault, CONTROL_FAULTS, fault_text
 from platoon_ros.core.scenario import PlantSettings
 from platoon_ros.core.scene import scene, status_mode, vehicle_states
 from platoon_ros.core.sensors import SensorNoise
@@ -151,6 +152,7 @@ class PlantNode(Node):
         ]
         # controls that are not little-endian CDR
         self.rejected_encoding = _cdr.Rejections(self.get_logger())
+        self.refused_controls = dict.fromkeys(CONTROL_FAULTS, 0)  # controls against the protocol
         for k, s in enumerate(ns):
             self.create_subscription(
                 AccelStamped, f'{s}/{ifc.CONTROL}',
@@ -334,6 +336,8 @@ class PlantNode(Node):
         """
         Return the platoon topics that too few recorders subscribe to yet.
 
+        Return the platoon topics that too few recorders subscribe to yet.
+
         The platoon topics (RECORD_REGEX) with publishers that fewer than ``recorders`` nodes named
         ``recorder...`` subscribe to yet: a recorder that matched late would miss their first
         messages beyond the publishers' history (a relay's output carries two messages a period in
@@ -429,19 +433,40 @@ class PlantNode(Node):
         def callback(data):
             if self.t0_ns is None or self.finished:
                 return
-            n = (_cdr.stamp_ns(data) - self.t0_ns) // self.period_ns
+            stamp, value = _cdr.stamp_ns(data), _cdr.vector_x(data)
+            fault = control_fault(stamp, value, self.t0_ns, self.period_ns, self.period)
+            if fault is not None:
+                self._refuse(k, stamp, value, fault)
+                return
+            n = (stamp - self.t0_ns) // self.period_ns
             if self.mode == 'realtime':
-                self.realtime.offer(k, n, _cdr.vector_x(data), self.period)
+                self.realtime.offer(k, n, value, self.period)
                 return
             if n == self.period:
                 received = self._controls.setdefault(n, {})
-                received[k] = _cdr.vector_x(data)
+                received[k] = value
                 # every vehicle in the lane: step, 0 for the others
                 u = self.world.controls(received)
                 if u is not None:
                     del self._controls[n]
                     self._step(u)
         return callback
+
+    def _refuse(self, k, stamp, value, fault):
+        """
+        Return a control the protocol refuses (platoon_ros.core.protocol).
+
+        In lockstep the run ends at once (exit status 3), in realtime it is counted and the
+        watchdog treats the vehicle as one that sent nothing.
+        """
+        self.refused_controls[fault] += 1
+        text = fault_text(k, stamp, value, fault)
+        if self.mode == 'lockstep':
+            self.exit_code = 3
+            self._finish(f'PROTOCOL: {text}; a lockstep run cannot go on without its control of '
+                         f'period {self.period}')
+            return
+        self.get_logger().error(text, throttle_duration_sec=1.0)
 
     def _realtime_tick(self):
         if self.finished:
@@ -506,6 +531,8 @@ class PlantNode(Node):
         """
         Return the newest period whose ground truth every recorder holds (-1: none yet).
 
+        Return the newest period whose ground truth every recorder holds (-1: none yet).
+
         The newest period whose ground truth every one of ``recorders`` recorders holds (-1: none
         yet).
         """
@@ -564,8 +591,11 @@ class PlantNode(Node):
             KeyValue(key='silent', value=str(silent)),
             KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist())),
             KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
-            KeyValue(key='rejected_encoding', value=str(self.rejected_encoding.count))])
-        status.level = DiagnosticStatus.WARN if silent else DiagnosticStatus.OK
+            KeyValue(key='rejected_encoding', value=str(self.rejected_encoding.count)),
+            *(KeyValue(key=f'refused_{fault}', value=str(count))
+              for fault, count in self.refused_controls.items())])
+        refused = sum(self.refused_controls.values())
+        status.level = DiagnosticStatus.WARN if silent or refused else DiagnosticStatus.OK
         status.message = (f'silent: {silent}, fail-safe {self.fail_safe_mps2:g} m/s^2' if silent
                           else f'running, period {self.period}')
         diag = DiagnosticArray(status=[status])

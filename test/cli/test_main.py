@@ -47,7 +47,7 @@ def test_every_command_has_a_help_in_plain_words(name, capsys):
 @pytest.mark.parametrize('name', sorted(commands()))
 def test_a_bad_option_prints_the_usage_of_its_command(name, capsys):
     with pytest.raises(SystemExit) as done:
-        main([name, 'x', '--no-such-option', '2'])
+        main([name, '--no-such-option', '2'])
     assert done.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith(f'usage: platoon {name} '), err
