@@ -86,6 +86,8 @@ def large_scenario(count, directory, base=SCENARIO):
 
     Write a scenario of ``count`` vehicles that extends ``base``.
 
+    Write a scenario of ``count`` vehicles that extends ``base``.
+
     Write ``<base>_<count>.yaml`` (``extends: base``, ``count`` vehicles, the base's per-vehicle
     gamma and drag repeated along the string) into ``directory`` beside copies of the shipped
     scenarios it extends; return its path. (test/cli/test_recording_backpressure.py uses it too.)
@@ -120,7 +122,7 @@ def run_graph(scenario, composed, env, run_dir, record=None):
     truth_path = run_dir / PLANT_OUTPUT
     plan = node_plan(scenario, 'lockstep', output_path=truth_path,
                      recorders=int(record is not None))
-    recorder = recorder_spec(run_dir / 'bag') if record is not None else None
+    recorder = recorder_spec(run_dir / 'bag', 'lockstep') if record is not None else None
     timeout_s = TIMEOUT_MARGIN_S + 0.1 * scenario.duration_s / scenario.control_period_s
     # The nodes get no run_id (they take part in any run); the monitor publishes the scenario for
     # the recorder.
@@ -202,6 +204,8 @@ def _cells(runs):
 
 def _ratio(graphs, probes):
     """
+    Return the median and range of graph/probe over the rounds in which neither failed.
+
     Return the median and range of graph/probe over the rounds in which neither failed.
 
     Return the median and range of graph/probe over the rounds in which neither failed.
@@ -299,6 +303,8 @@ def main_table(args, env, work):
 
 def recorded_table(args, env, work):
     """
+    Return the table of recorded against unrecorded runs.
+
     Return the table of recorded against unrecorded runs.
 
     Return the table of recorded against unrecorded runs.

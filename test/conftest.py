@@ -4,8 +4,17 @@ Fixtures shared by the suite: a ROS domain per test, child process groups, rclpy
 The test process joins ROS graphs itself (``rclpy_context``), so the loopback Fast DDS setup of
 ``ros_environment`` is put into its own environment here, before any test imports rclpy: the
 suite stays on 127.0.0.1 even when pytest was started without ``scripts/ros_env.sh``.
+
+The suite writes only under pytest's tmp_path: a session that leaves new ``platoon_*`` or
+``launch_params_*`` entries in the system temp directory fails, naming them (the domain leases'
+``platoon_ros_domains`` excepted, and those of another run on the machine: named by a running
+process, or the run directory of another checkout).
 """
+import json
 import os
+from pathlib import Path
+import sys
+import tempfile
 from test.procs import ProcessGroup
 import warnings
 
@@ -19,9 +28,75 @@ os.environ.update(
     {name: value for name, value in ros_environment(0).items() if name in _PROCESS_WIDE_ROS_VARS})
 
 
+#: What the suite must not leave in the system temp directory (glob patterns), and what may stay.
+LEFT_BEHIND = ('platoon_*', 'launch_params_*')
+SHARED = ('platoon_ros_domains',)
+_TEMP_BEFORE = pytest.StashKey[set]()
+
+
+def temp_entries():
+    """Return the LEFT_BEHIND entries of the system temp directory, the SHARED ones left out."""
+    temp = Path(tempfile.gettempdir())
+    return {path for pattern in LEFT_BEHIND for path in temp.glob(pattern)
+            if path.name not in SHARED}
+
+
+def foreign(path):
+    """
+    Return whether ``path`` belongs to another run on the machine, not to this session.
+
+    It does if a running process names it on its command line or works in it (this session has
+    stopped every process it started by its end), or if it is the run directory of a ``platoon
+    run`` from another checkout (its commands.json starts the nodes with another interpreter).
+    """
+    try:
+        commands = json.loads((path / 'commands.json').read_text())
+        if any(argv[0] != sys.executable for argv in commands['nodes'].values()):
+            return True
+    except (OSError, ValueError, KeyError, TypeError, IndexError):
+        pass
+    for proc in Path('/proc').iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cmdline = (proc / 'cmdline').read_bytes().decode(errors='replace')
+            cwd = os.readlink(proc / 'cwd')
+        except OSError:  # gone, or not ours to read
+            continue
+        if str(path) in cmdline or cwd == str(path) or cwd.startswith(f'{path}/'):
+            return True
+    return False
+
+
+def pytest_sessionstart(session):
+    session.stash[_TEMP_BEFORE] = temp_entries()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionfinish(session, exitstatus):
+    """
+    Fail the session if it left new entries in the temp directory.
+
+    This runs before pytest's own clean-up of tmp_path, which depends on the exit status.
+    """
+    if _TEMP_BEFORE not in session.stash:
+        return
+    left = sorted(p for p in temp_entries() - session.stash[_TEMP_BEFORE] if not foreign(p))
+    if left:
+        reporter = session.config.pluginmanager.get_plugin('terminalreporter')
+        message = (f'the test session left {len(left)} entries in {tempfile.gettempdir()} (tests '
+                   f'write under tmp_path): {", ".join(p.name for p in left)}')
+        if reporter is not None:
+            reporter.write_line('')
+            reporter.write_line(f'ERROR: {message}', red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
 @pytest.fixture
 def ros_domain():
     """
+    Return a ROS domain id that no other test or run on this machine uses.
+
     Return a ROS domain id that no other test or run on this machine uses.
 
     A ROS domain id that no other test or run on this machine uses until the test ends.

@@ -4,14 +4,14 @@
 COMMAND starts your node (``ros2 run my_pkg my_node``, ``python my_node.py``); ``platoon check``
 appends the ``--ros-args`` of each run (docs/controller_contract.md) and starts it as follower
 ``--vehicle`` of a short platoon, once per harness scenario: a constant delay, jitter, bursts of
-loss, an outage, theta = 0 and 0.2 s, a leader manoeuvre (:data:`HARNESS`). Each run is lockstep
-through the ROS graph (every other node in one process) and is judged by the protocol rules of
-platoon_ros.core.protocol (``judge_run``): answered every period, stamps on the grid and of the
+loss, an outage, theta = 0 and 0.2 s, a leader manoeuvre (``--scenarios``). Each run is lockstep
+through the ROS graph (every other node in one process) and is judged by the protocol rules of the
+contract: answered every period, stamps on the grid and of the
 right period, one control per period, no non-finite control, periods decided when a sample is
 missing at its watermark, nothing after the run's end; the latency from readings to control is
 reported per period. Then the performance of your node beside the paper's law on the same
 scenario (offline, the lockstep graph's oracle): spacing error RMS and peak, string gains,
-collisions, saturation (platoon_ros.cli.compare's metrics). ``--out`` gets check.md, check.json
+collisions, saturation (the metrics of ``platoon compare``). ``--out`` gets check.md, check.json
 and the plots. Exit status 0 only if every protocol check of every scenario passes.
 """
 import argparse
@@ -19,7 +19,7 @@ from pathlib import Path
 import re
 
 import numpy as np
-from platoon_ros.cli.common import CliError, resolve_scenario, write_json
+from platoon_ros.cli.common import add_subcommand, CliError, resolve_scenario, write_json
 from platoon_ros.cli.compare import combination_metrics, law_spacing_errors, markdown_table
 from platoon_ros.cli.external import External
 from platoon_ros.core.protocol import judge_run, latency_s, RULES
@@ -51,9 +51,8 @@ LOCKSTEP_TIMEOUT_S = 3.0
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('check', help='check a vehicle node of yours against the contract',
-                              description=__doc__,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = add_subcommand(subparsers, 'check', 'check a vehicle node of yours against the contract',
+                       __doc__)
     p.add_argument('--vehicle', type=int, default=2, metavar='K',
                    help='the follower your node drives, 1..3 (default %(default)s)')
     p.add_argument('--scenarios', default=','.join(HARNESS), metavar='NAMES',

@@ -1,18 +1,39 @@
 """Shared pieces of the ``platoon`` subcommands: scenario lookup, JSON output, summary printing."""
+import argparse
 import json
 import math
 from pathlib import Path
 
 from platoon_ros.cli.ros_env import config_dirs
 from platoon_ros.core.scenario import load_scenario
+from platoon_ros.help_text import plain
 
 
 class CliError(Exception):
     """A bad command line or input file: printed as one line, exit code 2, no traceback."""
 
 
+def add_subcommand(subparsers, name, summary, doc):
+    """
+    Add the ``platoon`` subcommand ``name`` and return its parser.
+
+    ``summary`` goes into the command list, ``doc`` (its module docstring) becomes its ``--help``
+    description in plain words, paragraphs kept; every error of its command line shows its own
+    usage (platoon_ros.cli.main).
+    """
+    parser = subparsers.add_parser(name, help=summary, description=plain(doc),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.set_defaults(parser=parser)
+    return parser
+
+
 def scenario_dirs():
-    """Directories searched for scenario names: the source tree's, then the installed share's."""
+    """
+    Return the directories of the package's scenarios: the source tree's, the installed share's.
+
+    They are searched for scenario names, and for the scenario a file ``extends`` when none of
+    that name is next to it.
+    """
     return [directory / 'scenarios' for directory in config_dirs()]
 
 
@@ -33,7 +54,7 @@ def resolve_scenario(name_or_path):
 
 def load(name_or_path, duration_s=None):
     """Load a scenario by name or path, with an optional duration override (s)."""
-    scenario = load_scenario(resolve_scenario(name_or_path))
+    scenario = load_scenario(resolve_scenario(name_or_path), scenario_dirs())
     if duration_s is not None:
         scenario = scenario.with_duration(duration_s)
     return scenario

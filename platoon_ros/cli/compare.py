@@ -1,21 +1,21 @@
 """
 ``platoon compare SCENARIO``: every controller x delay combination of a scenario, one table.
 
-Each combination is the scenario with ``controller.law`` and ``theta_s`` replaced (and optionally
-the leader manoeuvre, the number of vehicles, the actuation lag and the duration), validated like
-any scenario, run by a *runner* ``runner(scenario) -> SimResult`` and summarised by
-:func:`combination_metrics`. The runner is the offline sampled-data simulator by default; with
-``--ros`` each combination goes through the ROS graph (``platoon run``'s machinery, lockstep, every
-node in one process: the same node classes and arithmetic as one process per node, only faster),
-its result the plant's ground truth. Each row names its runner. The table goes to stdout and, with
-the JSON and the plots, to ``--out`` (with ``--ros`` also each run's directory, ``runs/``).
+Each combination is the scenario with its control law (``--controllers``) and delay theta_s
+(``--delays``) replaced, and optionally the leader manoeuvre, the number of vehicles, the actuation
+lag and the duration. Each runs offline by default; with ``--ros`` through the ROS graph (lockstep,
+every node in one process). The table (collision, smallest gap, spacing errors, string gains,
+control effort, saturation; each row names how it ran) goes to stdout and, with the JSON and the
+plots, to ``--out`` (with ``--ros`` also each run's directory, ``runs/``).
 """
 import math
 from pathlib import Path
 
 import numpy as np
 
-from platoon_ros.cli.common import CliError, resolve_scenario, write_json
+from platoon_ros.cli.common import (add_subcommand, CliError, resolve_scenario, scenario_dirs,
+                                    write_json)
+from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.baselines import LAWS, spacing_error
 from platoon_ros.core.metrics import ERROR_FLOOR_M, rms, signal_norms, string_gains
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
@@ -24,9 +24,8 @@ from platoon_ros.core.vehicle_model import resistance
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('compare',
-                              help='compare the controllers on one scenario (offline or --ros)',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'compare',
+                       'compare the controllers on one scenario (offline or --ros)', __doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--controllers', default='paper,ploeg,path,acc', metavar='LAWS',
                    help=f'comma-separated laws, of {",".join(LAWS)} (default: all)')
@@ -52,6 +51,7 @@ def add_parser(subparsers):
     p.add_argument(
         '--out', default='compare_out', metavar='DIR',
         help='directory for comparison.md, comparison.json and the plots (default compare_out)')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
@@ -86,6 +86,21 @@ def graph_runner(run_root, record_every=1, composed=True):
         return every_nth_period(result, record_every)
     runner.name = f'ros-lockstep{"-composed" if composed else ""}'
     return runner
+
+
+def counted(runner, bar):
+    """
+    Return ``runner`` moving the progress ``bar`` one step per run.
+
+    The bar is cleared during each run, which may print.
+    """
+    def runner_counted(scenario):
+        bar.clear()
+        result = runner(scenario)
+        bar.update()
+        return result
+    runner_counted.name = getattr(runner, 'name', 'custom')
+    return runner_counted
 
 
 def every_nth_period(result, n):
@@ -250,14 +265,15 @@ def run(args, runner=None):
     if args.record_every < 1:
         raise CliError(f'--record-every: expected an integer >= 1, got {args.record_every}')
     path = resolve_scenario(args.scenario)
-    raw = read_raw(path)
+    raw = read_raw(path, scenario_dirs())
     combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles,
                                          args.lag, args.duration)
     out = Path(args.out)
     if runner is None:
         runner = graph_runner(out / 'runs', args.record_every) if args.ros else offline_runner(
             args.record_every)
-    rows, results = run_comparison(combinations, runner, args.settle)
+    with progress(args, len(combinations), 'runs', combinations[0][2].name) as bar:
+        rows, results = run_comparison(combinations, counted(runner, bar), args.settle)
     table = markdown_table(rows)
     first = combinations[0][2]
     title = (

@@ -238,16 +238,18 @@ def container_names(containers):
     return [(f'container_{i}', specs) for i, specs in enumerate(containers)]
 
 
-def recorder_spec(output_dir):
+def recorder_spec(output_dir, mode):
     """
-    Return the recorder of a run.
+    Return the recorder of a run in ``mode``, into the new bag directory ``output_dir``.
 
-    The default selection (every platoon topic, /clock, /diagnostics) into the new bag directory
-    ``output_dir``, on wall-clock log times.
+    It records the default selection (every platoon topic, /clock, /diagnostics); in lockstep with
+    ``use_sim_time``, so that log times are the plant's sim time (as ``ros2 bag record
+    --use-sim-time``), in realtime on receive times (wall clock).
     """
     return NodeSpec('recorder', 'recorder', '/', {
         'output_dir': str(output_dir),
-        'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S
+        'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S,
+        'use_sim_time': mode == 'lockstep',
     })
 
 
@@ -284,6 +286,8 @@ def _plant_parameters(sc, mode, output_path, clock_subscribers, recorders):
 
 def _settings_parameters(settings_instance, prefix='', keys=None):
     """
+    Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
+
     Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
 
     Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.

@@ -78,15 +78,22 @@ def start_time_ns(bag):
     return ifc.stamp_ns(message.clock)
 
 
-def decoded(bag, topics):
+def decoded(bag, topics, bar=None):
     """
-    Every message of ``topics`` in recorded order, decoded, in one pass over the bag.
+    Decode every message of ``topics``, in recorded order, in one pass over the bag.
 
-    ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not have.
+    Returns ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not
+    have.
+
+    :param bar: a progress bar (platoon_ros.cli.progress) to count the messages on, or None.
     """
     found = {topic: [] for topic in topics}
+    if bar is not None:
+        bar.reset(total=sum(bag.topics[t].message_count for t in topics if t in bag.topics))
     for record in bag.messages(topics):
         found[record.topic].append((record, decode(record)))
+        if bar is not None:
+            bar.update()
     return found
 
 
@@ -124,6 +131,8 @@ class GroundTruth(NamedTuple):
 
 def ground_truth(bag, messages, scenario, t0_ns, period_ns):
     """
+    Return the :class:`GroundTruth` of the decoded /plant/ground_truth ``messages``.
+
     Return the :class:`GroundTruth` of the decoded /plant/ground_truth ``messages``.
 
     The :class:`GroundTruth` of the decoded /plant/ground_truth ``messages`` (as :func:`decoded`
@@ -195,6 +204,8 @@ class PlantOutput(NamedTuple):
         """
         Return a per-vehicle list of the final status as an array.
 
+        Return a per-vehicle list of the final status as an array.
+
         A per-vehicle list of the final status (``late_controls``, ``silent_periods``) as an array.
         """
         return np.array(yaml.safe_load(self.status[key]), dtype=int)
@@ -202,6 +213,8 @@ class PlantOutput(NamedTuple):
 
 def plant_output(path, scenario):
     """
+    Read the plant's record at ``path`` of a run of ``scenario``.
+
     Read the plant's record at ``path`` of a run of ``scenario``.
 
     Read the plant's record at ``path`` (a bag: /plant/start_time, /plant/ground_truth every

@@ -1,24 +1,16 @@
 """
 ``platoon report BAG``: the metrics of a recorded run, from its bag alone.
 
-From the scenario on /platoon/scenario, the ground truth on /plant/ground_truth (positions, speeds
-and commanded controls every period), every vehicle's control and predecessor control, and
-/diagnostics:
+From the scenario, the ground truth, every vehicle's control and predecessor control, and the
+/diagnostics recorded in the bag:
 
-- the summary of ``platoon sim`` (platoon_ros.core.metrics.summary of
-  platoon_ros.core.simulator.result_from_truth, the function ``platoon sim`` and ``platoon run``
-  use: the same keys from the same quantities, the recorded y, v and commanded u of every period
-  (read by platoon_ros.cli.recorded.ground_truth, as ``platoon run`` reads the plant's record),
-  each follower paired with its lane predecessor; a lockstep run's bag gives the numbers of
-  ``platoon sim``);
-- per follower (platoon_ros.core.metrics.follower_metrics): spacing error (regulated gap minus the
-  equilibrium gap) RMS and max, relative speed and local control RMS and max, the L2 and peak norms
-  of the spacing error, the string-stability gains against the predecessor and the head-to-tail
-  ratio, Lyapunov-bound violations;
+- the summary of ``platoon sim``, computed the same way (a lockstep run's bag gives the numbers
+  of ``platoon sim``);
+- per follower: spacing error (regulated gap minus the equilibrium gap) RMS and max, relative
+  speed and local control RMS and max, the string-stability gains against the predecessor and the
+  head-to-tail ratio, Lyapunov-bound violations;
 - per link (the relay into follower k): the relay's counts (received, delivered, dropped, late,
-  held, per fault) and achieved delays as of its last /diagnostics status (platoon_ros.core.delay.
-  parse_link_status), and the predecessor controls that arrived against those its lane
-  predecessors sent;
+  held) and achieved delays, and how many of the controls its predecessors sent arrived;
 - message counts per topic.
 
 ``--json FILE`` writes all of it (the summary keys at the top level, as ``platoon sim --json``);
@@ -30,7 +22,8 @@ the report says so; a bag that is not one, or lacks the scenario or the ground t
 import sys
 
 import numpy as np
-from platoon_ros.cli.common import CliError, format_summary, write_json
+from platoon_ros.cli.common import add_subcommand, CliError, format_summary, write_json
+from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag,
                                       recorded_scenario, require_topics, start_time_ns)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
@@ -43,18 +36,20 @@ from platoon_ros.nodes import interfaces as ifc
 
 def add_parser(subparsers):
     """Add the ``report`` subcommand to a ``platoon`` argparse subparsers object."""
-    p = subparsers.add_parser('report', help='metrics, plots and an HTML page of a recorded run',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'report', 'metrics, plots and an HTML page of a recorded run',
+                       __doc__)
     p.add_argument('bag', help='bag of a recorded run (platoon run --record)')
     p.add_argument('--json', metavar='FILE', help='write the report as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots and index.html into DIR')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
 
 def run(args):
     """Report on the bag; return 0 (bad input raises CliError)."""
-    report, result, scenario = build_report(args.bag)
+    with progress(args, unit='messages', desc='reading the bag') as bar:
+        report, result, scenario = build_report(args.bag, None if bar.disable else bar)
     for warning in report['warnings']:
         print(f'platoon report: warning: {warning}', file=sys.stderr)
     print(format_report(report))
@@ -70,9 +65,11 @@ def run(args):
     return 0
 
 
-def build_report(path):
+def build_report(path, bar=None):
     """
     Return the report of the bag at ``path``: ``(report dict, SimResult, Scenario)``.
+
+    :param bar: a progress bar to count the messages read on, or None.
 
     :raises CliError: naming the bag and the topic or field, for anything that is not the bag of a
         recorded run.
@@ -89,8 +86,8 @@ def build_report(path):
                    'a report')
     t0_ns = start_time_ns(bag)
     period_ns = ifc.seconds_to_ns(scenario.control_period_s)
-    messages = decoded(bag,
-                       [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics)
+    topics = [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics
+    messages = decoded(bag, topics, bar)
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
     warnings += truth.warnings
     controls = [_controls(messages[topic]) for topic in control_topics]

@@ -1,30 +1,31 @@
 """
 ``platoon run SCENARIO``: the scenario through the full ROS graph, one OS process per node.
 
-Builds the node plan (platoon_ros.cli.plan), starts it over real DDS on loopback on a ROS domain of
-its own, waits until the graph is connected (the plant has announced its start), waits for the
-plant to end the run, stops every process (also on Ctrl-C and on failure) and prints the summary of
-``platoon sim``: the same keys computed by the same function (platoon_ros.core.simulator.
-result_from_truth) from the plant's ground truth (y, v and the commanded u of every period, as the
-plant published them on /plant/ground_truth and wrote them to RUN_DIR/ground_truth, a bag read as
-``platoon report`` reads one), each follower paired with its lane predecessor; a lockstep run gives
-the numbers of ``platoon sim``. ``--record DIR`` adds a recorder, started first and stopped last:
-the plant waits for it, so the bag holds the run from period 0 to its end.
+Starts the graph over real DDS on loopback on a ROS domain of its own, waits until it is connected,
+waits for the plant to end the run, stops every process (also on Ctrl-C and on failure) and prints
+the summary of ``platoon sim``, computed the same way from the plant's ground truth: a lockstep run
+gives the numbers of ``platoon sim``. On a terminal it shows its progress on stderr (``--quiet``:
+none).
 
-Each run has a run id, given to every node (platoon_ros.nodes.membership): a node of another run
-refuses to take part, and every node leaves within 2 s of the run's end. The run's domain is one
-without nodes of other runs (it moves to another leased domain, or stops under ROS_DOMAIN_ID), and
-a node it did not start that publishes platoon topics while it runs stops it (exit status 2). A
-realtime run ends its summary with one ``health:`` line (``--strict``: exit 1 if it degraded). To
-restart a killed node of a realtime run: ``platoon rejoin RUN_DIR NODE``.
+The run's files (parameter files, node logs, the plant's record ``ground_truth``) go into a
+temporary run directory, removed at the end; ``--run-dir DIR`` puts them into DIR and keeps them,
+``--keep`` keeps the temporary one. A run that fails keeps its run directory and says where it is.
+``--record DIR`` records the run into a new bag DIR, from period 0 to its end (in lockstep with sim
+time as log time).
 
+Each run has a run id, given to every node: a node of another run refuses to take part, and every
+node leaves within 2 s of the run's end. The run's domain is one without nodes of other runs (it
+moves to another leased domain, or stops under ROS_DOMAIN_ID), and a node it did not start that
+publishes platoon topics while it runs stops it (exit status 2). A realtime run ends its summary
+with one ``health:`` line (``--strict``: exit 1 if it degraded). To restart a killed node of a
+realtime run: ``platoon rejoin RUN_DIR NODE``.
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
-process holding several nodes; ``--composed`` is one). By default a plan of more than
-:data:`PER_NODE_LIMIT` nodes runs in one container per core, a smaller one a process per node.
-Discovery (platoon_ros.cli.discovery): simple discovery connects at most 32 participants on one
-host, so a run with more (or ``--discovery server``) starts a Fast DDS discovery server of its own,
-and stops it with the run; the start line says which. The run prints its start-up (launch to
-period 0), the real-time factor from period 0 to the end and the resident memory of its processes.
+process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)
+runs in one container per core, a smaller one a process per node. Discovery: simple discovery connects
+at most 32 participants on one host, so a run with more (or ``--discovery server``) starts a Fast
+DDS discovery server of its own, and stops it with the run; the start line says which. The run
+prints its start-up (launch to period 0), the real-time factor from period 0 to the end and the
+resident memory of its processes.
 """
 import argparse
 from collections import Counter
@@ -32,6 +33,7 @@ from contextlib import contextmanager, ExitStack
 import os
 from pathlib import Path
 import re
+import shutil
 import signal
 import sys
 import tempfile
@@ -40,7 +42,8 @@ from typing import NamedTuple
 import uuid
 
 from platoon_ros.bag.reader import BagReader
-from platoon_ros.cli.common import CliError, format_summary, load, resolve_scenario, write_json
+from platoon_ros.cli.common import (add_subcommand, CliError, format_summary, load,
+                                    resolve_scenario, scenario_dirs, write_json)
 from platoon_ros.cli.discovery import (
     choose,
     clean_shared_memory,
@@ -52,6 +55,7 @@ from platoon_ros.cli.discovery import (
 from platoon_ros.cli.external import External, EXTERNAL_TIMEOUT_S
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import container_plans, node_plan, recorder_spec
+from platoon_ros.cli.progress import add_quiet_option, echo, progress
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
 from platoon_ros.cli.recorded import plant_output
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
@@ -66,6 +70,9 @@ import yaml
 #: The plant's record of the run in the run directory (its ``output_path``: a bag,
 #: platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
+#: The progress bar of a run: periods, time left, real-time factor.
+RUN_BAR = ('{desc} {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt}{unit} [{elapsed}<{remaining}'
+           '{postfix}]')
 #: How long the graph may take to connect (s, wall), and how much longer for each process of the
 #: run: on 2 cores each process takes about a second of CPU to start (Python, rclpy, discovery).
 CONNECT_TIMEOUT_S = 60.0
@@ -101,9 +108,8 @@ END_ACK_TIMEOUT_S = 1.0
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('run',
-                              help='run a scenario through the ROS graph (one process per node)',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'run',
+                       'run a scenario through the ROS graph (one process per node)', __doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
     p.add_argument(
@@ -144,7 +150,10 @@ def add_parser(subparsers):
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
     p.add_argument('--run-dir', metavar='DIR',
-                   help='keep parameter files, logs and the ground truth here')
+                   help='put the parameter files, node logs and the ground truth into DIR and '
+                        'keep them (default: a temporary directory, removed at the end)')
+    p.add_argument('--keep', action='store_true',
+                   help='keep the temporary run directory (a failed run keeps it anyway)')
     p.add_argument(
         '--record', metavar='DIR',
         help='record the run into the new bag directory DIR (every platoon topic, /clock, '
@@ -168,6 +177,7 @@ def add_parser(subparsers):
     p.add_argument('--external-timeout', type=float, default=EXTERNAL_TIMEOUT_S, metavar='S',
                    help='how long to wait for the external nodes to be ready (s, wall; default '
                         '%(default)g)')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
@@ -188,25 +198,72 @@ def _interrupt(signum, frame):
 
 
 def run(args):
+    """Run the scenario through the graph; return 0, or 1 if the run failed its checks."""
     # SIGTERM and SIGHUP end the run like Ctrl-C, so the launcher always stops its processes.
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, _interrupt)
     scenario = load(args.scenario, args.duration)
-    run_dir = Path(args.run_dir) if args.run_dir else Path(
-        tempfile.mkdtemp(prefix=f'platoon_{scenario.name}_'))
     if args.record and Path(args.record).exists():
         raise CliError(
             f'--record {args.record}: already exists; the recorder writes a new bag directory')
+    text = scenario_yaml(args.scenario, scenario)
+    with run_directory(args.run_dir, scenario.name, args.keep) as directory:
+        status = run_checked(args, scenario, text, directory.path)
+        directory.failed = status != 0
+        return status
+
+
+class RunDirectory:
+    """
+    The run directory of a ``platoon run`` (:func:`run_directory`).
+
+    ``path`` is where it is, ``failed`` whether the run failed (True until the run says otherwise).
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.failed = True
+
+
+@contextmanager
+def run_directory(given, scenario_name, keep=False):
+    """
+    Yield the :class:`RunDirectory` of ``platoon run``; remove a temporary one at the end.
+
+    It is ``given`` (created by the run, kept), else a new temporary one
+    (``platoon_<scenario>_XXXX`` in the system temp directory), removed at the end unless ``keep``,
+    or the run failed once its nodes had started (their logs are there): then it is kept and said
+    so on stderr. Ctrl-C is not a failure; any other exception is.
+    """
+    if given:
+        yield RunDirectory(given)
+        return
+    directory = RunDirectory(tempfile.mkdtemp(prefix=f'platoon_{scenario_name}_'))
+    try:
+        yield directory
+    except KeyboardInterrupt:
+        directory.failed = False
+        raise
+    finally:
+        if keep or (directory.failed and (directory.path / 'logs').is_dir()):
+            print(f'platoon run: the run directory is kept: {directory.path}', file=sys.stderr)
+        else:
+            shutil.rmtree(directory.path, ignore_errors=True)
+
+
+def run_checked(args, scenario, text, run_dir):
+    """Run the graph in ``run_dir``, print the summary, check the bag; return the exit status."""
     statuses, timing = {}, {}
     external = None
     if args.external:
         external = External(dict.fromkeys(args.external), args.external_timeout)
-    result, wall_s = run_graph(scenario, args.mode, run_dir, containers=args.containers,
-                               record=args.record,
-                               scenario_text=scenario_yaml(args.scenario, scenario),
-                               timeout_s=args.timeout, statuses=statuses,
-                               foxglove_port=args.foxglove, external=external,
-                               discovery=args.discovery, timing=timing)
+    with progress(args, round(scenario.duration_s / scenario.control_period_s), 'periods',
+                  scenario.name, RUN_BAR) as bar:
+        result, wall_s = run_graph(scenario, args.mode, run_dir, containers=args.containers,
+                                   record=args.record, scenario_text=text, timeout_s=args.timeout,
+                                   statuses=statuses, progress=bar,
+                                   foxglove_port=args.foxglove, external=external,
+                                   discovery=args.discovery, timing=timing)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
     report.update(timing)
@@ -308,8 +365,8 @@ def format_health(health):
 
 
 def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_text='',
-              timeout_s=None, statuses=None, foxglove_port=None, external=None, discovery='auto',
-              timing=None):
+              timeout_s=None, statuses=None, progress=None, foxglove_port=None, external=None,
+              discovery='auto', timing=None):
     """
     Run ``scenario`` through the ROS graph on a ROS domain of its own.
 
@@ -334,6 +391,9 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     :param statuses: a dict to fill with the last /diagnostics status of each node (name -> its
         key/value pairs), for the run's health (platoon_ros.core.health), the plant's final one
         from its record; None: not kept.
+    :param progress: a progress bar (platoon_ros.cli.progress) to move to the plant's period (from
+        /clock in lockstep, its /diagnostics status in realtime), with the real-time factor; or
+        None.
     :param foxglove_port: serve the live graph over the Foxglove WebSocket protocol on this port of
         127.0.0.1 for as long as the run lasts (platoon_ros.nodes.foxglove_bridge); None: not.
     :param external: the run's external vehicles (platoon_ros.cli.external.External), or None.
@@ -350,7 +410,7 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
                      external=tuple(external.vehicles) if external else ())
     plan = external.prepare(plan, scenario) if external else plan
     run_id = uuid.uuid4().hex[:12]
-    recorder = recorder_spec(record) if record else None
+    recorder = recorder_spec(record, mode) if record else None
     timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 +
                               10.0 * scenario.duration_s)
     containers = default_containers(len(plan)) if containers is None else containers
@@ -382,7 +442,8 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
                     monitor.discovery = how
                     try:
                         wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir,
-                                                layout, timeout_s, foxglove_port, external, timing)
+                                                layout, timeout_s, foxglove_port, external, timing,
+                                                progress)
                     finally:
                         if statuses is not None:
                             statuses.update(monitor.statuses)
@@ -406,6 +467,31 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     if statuses is not None:
         statuses[PLANT_STATUS] = output.status
     return truth_result(scenario, output.truth, mode), wall_s
+
+
+def _showing(watch, monitor, bar, scenario):
+    """
+    Return a step of ``launcher.wait``: ``watch``, then ``bar`` moved.
+
+    The bar goes to the plant's period, with the real-time factor since the first period seen (run
+    time over wall time: the start-up left out).
+    """
+    first = None  # (period, monotonic s) when the run was first seen going
+
+    def step(duration_s):
+        nonlocal first
+        watch(duration_s)
+        period = monitor.period(scenario.control_period_s)
+        if period is None or period <= bar.n:
+            return
+        now = time.monotonic()
+        if first is None:
+            first = (period, now)
+        elif now > first[1]:
+            factor = (period - first[0]) * scenario.control_period_s / (now - first[1])
+            bar.set_postfix_str(f'real-time factor {factor:.2f}', refresh=False)
+        bar.update(period - bar.n)
+    return step
 
 
 class ForeignNodes(Exception):
@@ -474,7 +560,7 @@ def _ending(monitor):
 
 
 def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, layout, timeout_s,
-                   foxglove_port=None, external=None, timing=None):
+                   foxglove_port=None, external=None, timing=None, progress=None):
     """
     Run ``plan`` on ``monitor``'s domain; the wall time (s).
 
@@ -493,8 +579,13 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, layout, tim
            else 'a process per node')
     env = monitor.discovery.environment(ros_environment(monitor.domain_id))
     super_env = monitor.discovery.environment(env, super_client=True)
-    print(f'{scenario.name}: {len(plan)} nodes in {how}, {mode}, ROS domain {monitor.domain_id}, '
-          f'{monitor.discovery.describe()}, run {monitor.run_id}, run dir {run_dir}', flush=True)
+    header = (
+        f'{scenario.name}: {len(plan)} nodes in {how}, {mode}, ROS domain {monitor.domain_id}, '
+        f'{monitor.discovery.describe()}, run {monitor.run_id}, run dir {run_dir}')
+    if progress is None:
+        print(header, flush=True)
+    else:
+        echo(progress, header)
     bridge = None if foxglove_port is None else monitor.serve_foxglove(foxglove_port)
     started = time.monotonic()
     try:
@@ -512,6 +603,8 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, layout, tim
             tolerated = [name for name in launcher.processes if name not in (plant, 'recorder')] \
                 if mode == 'realtime' and not containers else []
             watch = external.watch(monitor, mode, launcher) if external else monitor.watch
+            if progress is not None:
+                watch = _showing(watch, monitor, progress, scenario)
             launcher.sample_memory()
             sampled = [time.monotonic()]
 
@@ -574,11 +667,14 @@ class RunMonitor:
                 os.environ[name] = env[name]
         self.discovery = Discovery('simple')
         from diagnostic_msgs.msg import KeyValue
+        from platoon_ros.nodes import _cdr
         from platoon_ros.nodes import interfaces as ifc
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.task import Future
         from std_msgs.msg import String
+        self._stamp_ns = _cdr.stamp_ns
         self._rclpy, self._ifc, self._key_value = rclpy, ifc, KeyValue
         self.domain_id, self.run_id = domain_id, run_id
         self.context = rclpy.Context()
@@ -602,6 +698,12 @@ class RunMonitor:
         self.statuses = {}
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS,
                                       self._on_diagnostics, ifc.DIAGNOSTICS_QOS)
+        # The lockstep plant's sim time, for the progress: best effort, the newest tick only, so
+        # that it never holds the plant back.
+        self.clock_ns = None
+        newest = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.CLOCK], ifc.CLOCK, self._on_clock,
+                                      newest, raw=True)
         self._suspects = {}       # fqn -> since when (s, monotonic) it has looked foreign
         self._next_check_s = 0.0
         self._record = re.compile(ifc.RECORD_REGEX)
@@ -613,6 +715,21 @@ class RunMonitor:
     def _on_ready(self, msg):
         if msg.value == self.run_id:
             self._ready[msg.key] += 1
+
+    def _on_clock(self, data):
+        self.clock_ns = self._stamp_ns(data)
+
+    def period(self, period_s):
+        """
+        Return the plant's current period as last heard, None before any.
+
+        It comes from /clock in lockstep, from the plant's status on /diagnostics (once a second of
+        run time) in realtime.
+        """
+        if self.clock_ns is not None:
+            return self.clock_ns // self._ifc.seconds_to_ns(period_s)
+        period = (self.statuses.get(PLANT_STATUS) or {}).get('period')
+        return None if period is None else int(period)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -656,6 +773,8 @@ class RunMonitor:
 
     def foreign_publishers(self):
         """
+        Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
+
         Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
 
         Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
@@ -814,7 +933,7 @@ def scenario_yaml(name_or_path, scenario):
 
     ``extends`` resolved, the duration override applied.
     """
-    raw = read_raw(resolve_scenario(name_or_path))
+    raw = read_raw(resolve_scenario(name_or_path), scenario_dirs())
     raw.pop('extends', None)
     raw['duration_s'] = scenario.duration_s
     return yaml.safe_dump(raw, sort_keys=False)
@@ -822,6 +941,8 @@ def scenario_yaml(name_or_path, scenario):
 
 def truth_result(scenario, truth, mode):
     """
+    Return the SimResult of a graph run's ground truth.
+
     Return the SimResult of a graph run's ground truth.
 
     Return the SimResult of a graph run's ground truth.

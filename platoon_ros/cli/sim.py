@@ -1,25 +1,22 @@
 """
 ``platoon sim SCENARIO``: the whole string in one process (the offline simulator).
 
-Prints the run's summary (platoon_ros.core.metrics.summary): collision, smallest physical and
-regulated gap, final gaps, regulated gaps, relative speeds and speeds, the largest relative speed,
-the saturated vehicles. Every key is computed from the run's ground truth (y, v and the commanded u
-of every period) by platoon_ros.core.simulator.result_from_truth, each follower paired with its
-lane predecessor: the function ``platoon run`` and ``platoon report`` use, so a lockstep graph run
-and its bag give the same numbers. The regulated gap is ``y_p(t - theta) - y_k(t)`` of the true
-positions (with delay compensation), not the law's noisy readings.
+Prints the run's summary: collision, smallest physical and regulated gap, final gaps, regulated
+gaps, relative speeds and speeds, the largest relative speed, the saturated vehicles. ``platoon
+run`` and ``platoon report`` compute the same summary by the same function from the ground truth
+of their runs, so a lockstep graph run and its bag give the same numbers. The regulated gap is
+``y_p(t - theta) - y_k(t)`` of the true positions (with delay compensation), not the law's noisy
+readings. On a terminal it shows its progress on stderr (``--quiet``: none).
 """
-from platoon_ros.cli.common import format_summary, load, write_json
+from platoon_ros.cli.common import add_subcommand, CliError, format_summary, load, write_json
+from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
 
-# Runs longer than this many control periods (or samples) show a progress bar.
-PROGRESS_PERIODS = 200_000
-
 
 def add_parser(subparsers):
-    p = subparsers.add_parser('sim', help='simulate a scenario offline (one process, no ROS)',
-                              description=__doc__)
+    p = add_subcommand(subparsers, 'sim', 'simulate a scenario offline (one process, no ROS)',
+                       __doc__)
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
     p.add_argument('--mode', choices=('sampled', 'continuous'), default='sampled',
@@ -32,24 +29,24 @@ def add_parser(subparsers):
                    help='sampled mode: keep every N-th period in the time series (default 1)')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
+    add_quiet_option(p)
     p.set_defaults(run=run)
     return p
 
 
 def run(args):
     scenario = load(args.scenario, args.duration)
-    if args.mode == 'sampled':
-        periods = scenario.duration_s / scenario.control_period_s
-        result = simulate_sampled(scenario, record_every=max(1, args.record_every),
-                                  progress=periods > PROGRESS_PERIODS)
-    else:
-        try:
-            samples = scenario.duration_s / (args.sample_period or scenario.control_period_s)
-            result = simulate_continuous(scenario, sample_period_s=args.sample_period,
-                                         progress=samples > PROGRESS_PERIODS / 10)
-        except ValueError as err:
-            from platoon_ros.cli.common import CliError
-            raise CliError(str(err)) from None
+    with progress(args, desc=scenario.name,
+                  unit='periods' if args.mode == 'sampled' else 'samples') as bar:
+        if args.mode == 'sampled':
+            result = simulate_sampled(scenario, record_every=max(1, args.record_every),
+                                      progress=bar)
+        else:
+            try:
+                result = simulate_continuous(scenario, sample_period_s=args.sample_period,
+                                             progress=bar)
+            except ValueError as err:
+                raise CliError(str(err)) from None
     report = summary(scenario, result)
     print(format_summary(report))
     if args.json:

@@ -34,6 +34,8 @@ class SimResult:
     """
     A run's ground truth and every quantity its summary is computed from.
 
+    A run's ground truth and every quantity its summary is computed from.
+
     A run's ground truth and every quantity its summary is computed from
     (:func:`result_from_truth`).
 
@@ -173,6 +175,8 @@ class SampledDataLoop:
         """
         Step the world with the controls ``u`` and retarget the followers.
 
+        Step the world with the controls ``u`` and retarget the followers.
+
         Step the world (platoon_ros.core.world.World.step: actuator limits, saturation, one period,
         lane events) with the controls ``u`` and retarget the followers the lane events
         reconfigure.
@@ -183,6 +187,8 @@ class SampledDataLoop:
 
     def _retarget(self, events):
         """
+        Retarget the followers whose predecessor the lane events change.
+
         Retarget the followers whose predecessor the lane events change.
 
         Retarget the followers whose predecessor the lane events of the new period change
@@ -217,7 +223,7 @@ class SampledDataLoop:
                     )
 
 
-def simulate_sampled(scenario, record_every=1, progress=False):
+def simulate_sampled(scenario, record_every=1, progress=None):
     """
     Run the sampled-data closed loop for ``scenario.duration_s``; returns a :class:`SimResult`.
 
@@ -226,12 +232,12 @@ def simulate_sampled(scenario, record_every=1, progress=False):
     :func:`result_from_truth` of that log, as for a graph run.
 
     :param record_every: keep every k-th period in the time series (statistics use every period).
-    :param progress: show a progress bar (tqdm) on stderr.
+    :param progress: a progress bar (``update(n)``, ``total``) to count the periods on, or None.
     """
     loop = SampledDataLoop(scenario)
     n_periods = int(round(scenario.duration_s / scenario.control_period_s))
     y, v, u = (np.full((n_periods + 1, scenario.n_vehicles), np.nan) for _ in range(3))
-    bar = _progress(n_periods, progress, scenario.name)
+    bar = _progress(progress, n_periods)
     world = loop.world
     for n in range(n_periods + 1):
         y[n], v[n] = world.plant.y, world.plant.v
@@ -241,8 +247,6 @@ def simulate_sampled(scenario, record_every=1, progress=False):
         loop.advance(u[n])
         if bar is not None and n % 1000 == 999:
             bar.update(1000)
-    if bar is not None:
-        bar.close()
     rows = n + 1
     t = np.arange(rows) * scenario.control_period_s
     result = result_from_truth(scenario, t, y[:rows], v[:rows], u[:rows], mode='sampled',
@@ -257,6 +261,8 @@ def simulate_sampled(scenario, record_every=1, progress=False):
 
 def continuous_rhs(scenario):
     """
+    Return ``d[y, v]/dt`` of the delay-free continuous-time closed loop.
+
     Return ``d[y, v]/dt`` of the delay-free continuous-time closed loop.
 
     Right-hand side ``d[y, v]/dt`` of the delay-free continuous-time closed loop (eq. oursbis).
@@ -280,17 +286,18 @@ def continuous_rhs(scenario):
     return rhs, controls
 
 
-def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, progress=False):
+def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, progress=None):
     """
     Integrate the delay-free continuous-time closed loop with scipy's LSODA.
 
-    Integrate the delay-free continuous-time closed loop with scipy's LSODA (adaptive,
-    stiff-aware).
+    Integrate the delay-free continuous-time closed loop with scipy's LSODA.
+
+    Adaptive, stiff-aware. Raises ``ValueError`` for a scenario with theta > 0 or sensor noise (use
+    the sampled-data mode).
 
     :param sample_period_s: spacing of the returned samples (s); the control period by default.
     :param rtol, atol: solver tolerances (relative, absolute in m and m/s).
-    :param progress: show a progress bar (tqdm) on stderr. Raises ``ValueError`` for a scenario
-    with theta > 0 or sensor noise (use the sampled-data mode).
+    :param progress: a progress bar (``update(n)``, ``total``) to count the samples on, or None.
     """
     from scipy.integrate import solve_ivp
 
@@ -312,7 +319,7 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
         return float(np.min(state[:nv - 1] - state[1:nv]))
     collision.terminal = True
 
-    bar = _progress(n_samples, progress, scenario.name)
+    bar = _progress(progress, n_samples)
     state0 = np.concatenate((scenario.initial_positions_m(), scenario.initial_speeds_mps))
     chunks, t0, t_hit = [], 0.0, None
     # Integrate in chunks so the progress bar moves and memory stays bounded on very long runs.
@@ -332,8 +339,6 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
             t_hit = float(sol.t_events[0][0])
             chunks.append(sol.y_events[0])
             break
-    if bar is not None:
-        bar.close()
     states = np.vstack(chunks)
     t = t_eval[:states.shape[0]].copy()
     if t_hit is not None:
@@ -355,11 +360,11 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     return result
 
 
-def _progress(total, enabled, name):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-    return tqdm(total=total, desc=name, unit='period', leave=False, mininterval=0.5)
+def _progress(bar, total):
+    """Return ``bar`` with its ``total`` set, or None."""
+    if bar is not None:
+        bar.total = total
+    return bar
 
 
 def result_from_truth(scenario, t, y, v, u, mode='graph', keep_every=1):
@@ -438,6 +443,8 @@ TRUTH_BLOCK_ROWS = 4096
 
 def _truth_block(scenario, schedules, y, v, u, a, b, rows):
     """
+    Return the per-row quantities of :func:`result_from_truth` for rows a..b-1.
+
     Return the per-row quantities of :func:`result_from_truth` for rows a..b-1.
 
     The per-row quantities of :func:`result_from_truth` for rows a..b-1 of a log of ``rows`` rows

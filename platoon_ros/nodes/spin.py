@@ -89,6 +89,7 @@ import signal
 import sys
 import threading
 
+from platoon_ros.help_text import plain
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.context import Context
@@ -341,7 +342,7 @@ def parse_node_args(description: str, argv: Sequence[str] | None = None) -> argp
     argv = list(sys.argv if argv is None else argv)
     parser = argparse.ArgumentParser(
         prog=os.path.basename(argv[0]) if argv else None,
-        description=description,
+        description=plain(description),
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog='ROS arguments follow --ros-args, e.g. '
                '--ros-args -r __ns:=/vehicle_1 -p name:=value --params-file params.yaml')

@@ -1,8 +1,8 @@
 """
 Bags of platoon runs written without a ROS graph, from the offline simulator.
 
-With the topics and stamps a bag of ``platoon run --record`` has: for quick tests of ``platoon
-report`` and of bad input.
+With the topics, stamps and log times a bag of ``platoon run --record`` (lockstep) has: for quick
+tests of ``platoon report`` and of bad input.
 """
 import math
 from pathlib import Path
@@ -22,8 +22,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Float64MultiArray, String
 
-#: Wall time of period 0 in the log times of the written bags (ns since the epoch).
-LOG_START_NS = 1_800_000_000_000_000_000
 #: Relay statistics the written bags carry on /diagnostics, for every link
 #: (:func:`link_statistics`).
 LINK_STATISTICS = {
@@ -56,7 +54,8 @@ def link_statistics():
 
 def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
                         ground_truth: bool = True, scenario: bool = True,
-                        chunk_size_bytes: int = 1 << 20, plant_status: bool = True):
+                        chunk_size_bytes: int = 1 << 20, plant_status: bool = True,
+                        vehicles: bool = True):
     """
     Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
 
@@ -65,12 +64,15 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
     (no readings nor controls at the final state nor of a vehicle outside the lane), each
     follower's lane predecessor's control ``theta`` later; /plant/start_time (t0 = 0), the scenario
     YAML and each vehicle's model first, one /diagnostics status per link (:data:`LINK_STATISTICS`)
-    at the end. The readings are not the float32 LIDAR model of the plant: a vehicle node replaying
-    this bag computes other controls than the simulator's.
+    at the end. Log times are sim time, as the recorder of a lockstep run writes them: the stamp of
+    the last /clock written (0 before the first). The readings are not the float32 LIDAR model of
+    the plant: a vehicle node replaying this bag computes other controls than the simulator's.
 
     :param ground_truth: write /plant/ground_truth; ``scenario``: write /platoon/scenario;
         ``plant_status``: the plant's final status (without it, the bag of an interrupted run).
     :param chunk_size_bytes: the writer's chunk size (small ones leave many chunks to cut).
+    :param vehicles: write the vehicles' readings, controls and predecessor controls (without
+        them: /clock, the ground truth and the latched topics only, a bag quick to write).
     :return: the :class:`~platoon_ros.core.simulator.SimResult` written.
     """
     sc = load_scenario(scenario_path).with_duration(duration_s)
@@ -101,7 +103,7 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
             for s in ns
         }
     }
-    log_ns = LOG_START_NS
+    log_ns = 0  # sim time: the last /clock written
     with BagWriter(path, chunk_size_bytes=chunk_size_bytes) as writer:
         for topic, type_name in types.items():
             writer.add_topic(topic, type_name,
@@ -109,8 +111,9 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
 
         def write(topic, msg):
             nonlocal log_ns
+            if topic == ifc.CLOCK:
+                log_ns = ifc.stamp_ns(msg.clock)
             if topic in types:
-                log_ns += 1000
                 writer.write(topic, serialize_message(msg), log_ns)
 
         write(ifc.SCENARIO, String(data=scenario_yaml(str(scenario_path), sc)))
@@ -129,8 +132,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
                                effort=list(map(float, commanded)))
             truth.header.stamp = stamp
             write(ifc.GROUND_TRUTH, truth)
-            if row == rows - 1:
-                break
+            if row == rows - 1 or not vehicles:
+                continue
             # a vehicle outside the lane is silent
             inside = [True] + [p >= 0 for p in result.predecessors[row]]
             for k in range(n):

@@ -113,6 +113,28 @@ def test_the_bag_holds_the_whole_run(baseline):
             for s in stamps] == [n * 10_000_000 for n in range(periods + 1)], 'period 0 to the end'
 
 
+def test_a_lockstep_bag_has_sim_time_as_log_time(baseline):
+    """
+    Check that the recorder of a lockstep run logs each message at the sim time of the last /clock.
+
+    The bag spans 0 to the run's duration (so ``platoon play --rate 1`` takes that long,
+    test/bag/test_player.py), each per-period message within a second of its stamp.
+    """
+    bag, _ = baseline
+    reader = BagReader(bag)
+    times = [message.log_time_ns for message in reader.messages()]
+    duration_ns = round(DURATION_S * 1e9)
+    assert (times[0], times[-1]) == (0, duration_ns)
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['starting_time']['nanoseconds_since_epoch'] == 0
+    assert info['duration']['nanoseconds'] == duration_ns
+    per_period = [ifc.GROUND_TRUTH, ifc.CLOCK, '/vehicle_5/gap', '/vehicle_5/control']
+    for message in reader.messages(per_period):
+        stamp_ns = ifc.stamp_ns(decode(message).clock if message.topic == ifc.CLOCK
+                                else decode(message).header.stamp)
+        assert abs(message.log_time_ns - stamp_ns) < 1_000_000_000, (message.topic, stamp_ns)
+
+
 def test_the_bag_holds_the_scene_every_tenth_period_at_the_ground_truth(baseline):
     bag, _ = baseline
     reader = BagReader(bag)
@@ -229,6 +251,8 @@ def test_replay_does_not_depend_on_the_order_across_topics(delay, group, tmp_pat
 
 def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group, tmp_path):
     """
+    Check that the replay of a truncated bag compares what it holds and exits 1.
+
     Check that the replay of a truncated bag compares what it holds and exits 1.
 
     A bag cut in the middle (a recorder killed mid-run) holds only some of the run's periods: the
