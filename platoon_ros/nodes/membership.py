@@ -43,6 +43,9 @@ JOIN_TIMEOUT_S = 20.0
 #: How often a node that waits for its endpoints to match before it says it is ready checks them
 #: (s, wall).
 READY_POLL_S = 0.05
+#: How long /platoon/run may stay without liveliness while the process that started the node is
+#: still there (a lease lapsed on a loaded machine) before the node leaves (s, wall).
+RUN_GONE_S = 10.0
 #: Exit status of a node that refuses to take part in a run that is not its own.
 REFUSED_STATUS = 4
 #: The test hook's environment variable (module docstring).
@@ -67,6 +70,8 @@ class RunMembership:
         self._ready: set[str] | None = None
         self._runs: dict[str, str] = {}
         self._left = False
+        self._parent_pid = os.getppid()  # platoon run, for a node it started
+        self._gone_timer = None
         self.join_timeout_s = declare(
             node,
             'join_timeout_s',
@@ -101,10 +106,35 @@ class RunMembership:
                 self._publish_ready()
 
     def _on_liveliness(self, info) -> None:
-        if info.alive_count == 0 and self.run_id in self._runs:
-            self._leave(
-                0,
-                f'run {self.run_id}: platoon run is gone ({ifc.RUN} lost its liveliness); leaving')
+        """
+        Leave when platoon run is gone.
+
+        That is when /platoon/run lost its liveliness and the process that started this node is
+        gone too, or the liveliness stays lost for RUN_GONE_S.
+
+        On a heavily loaded machine the lease can lapse while platoon run still runs (its DDS
+        thread got no CPU in time); the liveliness then comes back.
+        """
+        if info.alive_count and self._gone_timer is not None:
+            self._gone_timer.cancel()
+            self._gone_timer = None
+            self.node.get_logger().warning(f'{ifc.RUN} is alive again: staying in the run')
+            return
+        if info.alive_count or self.run_id not in self._runs:
+            return
+        if os.getppid() != self._parent_pid:
+            self._leave(0, f'run {self.run_id}: platoon run is gone ({ifc.RUN} lost its '
+                        'liveliness); leaving')
+        elif self._gone_timer is None:
+            self.node.get_logger().warning(
+                f'{ifc.RUN} lost its liveliness but the process that started this node is still '
+                f'there: leaving unless it comes back within {RUN_GONE_S:g} s')
+            self._gone_timer = self.node.create_timer(RUN_GONE_S, self._gone,
+                                                      clock=rclpy.clock.Clock())
+
+    def _gone(self) -> None:
+        self._leave(0, f'run {self.run_id}: platoon run is gone ({ifc.RUN} lost its liveliness '
+                    f'for {RUN_GONE_S:g} s); leaving')
 
     def _join_timed_out(self) -> None:
         self._join_timer.cancel()

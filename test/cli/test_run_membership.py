@@ -211,3 +211,23 @@ def test_every_node_leaves_when_platoon_run_is_killed(process_group, tmp_path):
     for log in (run_dir / 'logs').glob('*.log'):
         assert 'platoon run is gone (/platoon/run lost its liveliness); leaving' in log.read_text(
         ), log
+
+
+def test_a_lapse_of_the_runs_liveliness_while_platoon_run_lives_does_not_end_it(
+        process_group, tmp_path):
+    # A stopped platoon run asserts no liveliness, as a starved one on a loaded machine: its nodes
+    # wait (membership.RUN_GONE_S) as long as the process that started them is there.
+    run, run_dir = started_realtime_run(process_group, tmp_path)
+    os.kill(run.pid, signal.SIGSTOP)
+    try:
+        vehicle_log = run_dir / 'logs' / 'vehicle_2.vehicle.log'
+        lapse = 'lost its liveliness but the process that started this node is still there'
+        wait_until(lambda: lapse in vehicle_log.read_text(), ifc.RUN_LEASE_S + 10.0,
+                   'the lapse to be noticed')
+    finally:
+        os.kill(run.pid, signal.SIGCONT)
+    wait_until(lambda: 'is alive again: staying in the run' in vehicle_log.read_text(), 10.0,
+               'the liveliness to come back')
+    assert len(_node_pids(run_dir)) == 12
+    os.kill(run.pid, signal.SIGINT)
+    assert run.wait(30.0) is not None
