@@ -323,7 +323,7 @@ def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, p
     state0 = np.concatenate((scenario.initial_positions_m(), scenario.initial_speeds_mps))
     chunks, t0, t_hit = [], 0.0, None
     # Integrate in chunks so the progress bar moves and memory stays bounded on very long runs.
-    edges = np.linspace(0, n_samples - 1, min(n_samples, 200) + 1).astype(int)
+    edges = np.unique(np.linspace(0, n_samples - 1, min(n_samples, 200) + 1).astype(int))
     for a, b in zip(edges[:-1], edges[1:]):
         grid = t_eval[a:b + 1] if not chunks else t_eval[a + 1:b + 1]
         sol = solve_ivp(rhs, (t0, t_eval[b]), state0, method='LSODA', t_eval=grid, rtol=rtol,

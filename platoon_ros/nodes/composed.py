@@ -44,10 +44,12 @@ def main(args=None):
     SIGINT or SIGTERM.
     """
     argv = list(sys.argv if args is None else args)
-    parse_node_args(__doc__ + '\nUsage: composed PLAN.json [--ros-args ...]', argv[:1] + argv[2:])
-    if len(argv) < 2:
+    usage = __doc__ + '\nUsage: composed PLAN.json [--ros-args ...]'
+    if len(argv) < 2 or argv[1].startswith('-'):
+        parse_node_args(usage, argv)  # prints the usage for --help
         print('composed: expected the plan file (JSON) as the first argument', file=sys.stderr)
         sys.exit(2)
+    parse_node_args(usage, argv[:1] + argv[2:])
     with open(argv[1]) as f:
         plan = json.load(f)
     rclpy.init(args=argv)

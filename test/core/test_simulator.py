@@ -79,3 +79,9 @@ def test_summary_keys_and_record_every():
 def test_continuous_mode_refuses_delays():
     with pytest.raises(ValueError, match='theta_s'):
         simulate_continuous(shipped('paper_delay'))
+
+
+def test_a_continuous_run_of_fewer_samples_than_its_chunks_has_every_sample():
+    # 101 samples in up to 200 chunks: chunk edges repeat, and an empty chunk must not be solved.
+    result = simulate_continuous(shipped('paper_baseline', duration_s=1.0))
+    assert len(result.t) == 101 and np.all(np.diff(result.t) > 0)

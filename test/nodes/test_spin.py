@@ -174,3 +174,15 @@ def test_parse_node_args_ignores_ros_args_and_rejects_others(capsys):
         parse_node_args('d', ['node', '--gain', '2.0'])
     assert exit_info.value.code == 2
     assert 'unrecognized arguments: --gain 2.0' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(('argv', 'code', 'says'), [
+    (['composed', '--help'], 0, 'Usage: composed PLAN.json'),
+    (['composed'], 2, 'composed: expected the plan file (JSON) as the first argument'),
+])
+def test_the_container_explains_its_usage_without_a_traceback(capsys, argv, code, says):
+    from platoon_ros.nodes import composed
+    with pytest.raises(SystemExit) as exit_info:
+        composed.main(argv)
+    assert exit_info.value.code == code
+    assert says in ''.join(capsys.readouterr())
