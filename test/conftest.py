@@ -68,6 +68,15 @@ def foreign(path):
     return False
 
 
+def pytest_configure(config):
+    """
+    Put the ROS log files of this process and of its children under pytest's base temp directory.
+
+    rcl writes one file per process, into ~/.ros/log unless ROS_LOG_DIR says otherwise.
+    """
+    os.environ.setdefault('ROS_LOG_DIR', str(config._tmp_path_factory.getbasetemp() / 'ros_log'))
+
+
 def pytest_sessionstart(session):
     session.stash[_TEMP_BEFORE] = temp_entries()
 

@@ -19,12 +19,13 @@ moves to another leased domain, or stops under ROS_DOMAIN_ID), and a node it did
 publishes platoon topics while it runs stops it (exit status 2). A realtime run ends its summary
 with one ``health:`` line (``--strict``: exit 1 if it degraded). To restart a killed node of a
 realtime run: ``platoon rejoin RUN_DIR NODE``.
+
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
 process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)
-runs in one container per core, a smaller one a process per node. Discovery: simple discovery connects
-at most 32 participants on one host, so a run with more (or ``--discovery server``) starts a Fast
-DDS discovery server of its own, and stops it with the run; the start line says which. The run
-prints its start-up (launch to period 0), the real-time factor from period 0 to the end and the
+runs in one container per core, a smaller one a process per node. Discovery: simple discovery
+connects at most 32 participants on one host, so a run with more (or ``--discovery server``) starts
+a Fast DDS discovery server of its own, and stops it with the run; the start line says which. The
+run prints its start-up (launch to period 0), the real-time factor from period 0 to the end and the
 resident memory of its processes.
 """
 import argparse
@@ -437,8 +438,8 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
             try:
                 with discovery_of(kind, domain_id, run_dir / 'logs') as how:
                     monitor = RunMonitor(
-                        how.environment(ros_environment(domain_id), super_client=True), domain_id,
-                        scenario_text, run_id)
+                        how.environment(ros_environment(domain_id, _logging(run_dir)),
+                                        super_client=True), domain_id, scenario_text, run_id)
                     monitor.discovery = how
                     try:
                         wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir,
@@ -492,6 +493,17 @@ def _showing(watch, monitor, bar, scenario):
             bar.set_postfix_str(f'real-time factor {factor:.2f}', refresh=False)
         bar.update(period - bar.n)
     return step
+
+
+def _logging(run_dir):
+    """
+    Return the environment of a run's processes with their ROS log files in the run directory.
+
+    ``RUN_DIR/logs/ros`` (rcl writes a file per process, into ~/.ros/log by default), unless
+    ROS_LOG_DIR says where.
+    """
+    log_dir = os.environ.get('ROS_LOG_DIR', str(run_dir / 'logs' / 'ros'))
+    return {**os.environ, 'ROS_LOG_DIR': log_dir}
 
 
 class ForeignNodes(Exception):
@@ -577,7 +589,7 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, layout, tim
     containers = layout.containers
     how = (f'{containers} container{"s" if containers > 1 else ""}' if containers
            else 'a process per node')
-    env = monitor.discovery.environment(ros_environment(monitor.domain_id))
+    env = monitor.discovery.environment(ros_environment(monitor.domain_id, _logging(run_dir)))
     super_env = monitor.discovery.environment(env, super_client=True)
     header = (
         f'{scenario.name}: {len(plan)} nodes in {how}, {mode}, ROS domain {monitor.domain_id}, '
@@ -659,7 +671,8 @@ class RunMonitor:
         os.environ.update({
             k: env[k]
             for k in ('AMENT_PREFIX_PATH', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
-                      'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+                      'FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                      'ROS_LOG_DIR')
         })
         for name in CLIENT_VARIABLES:  # the discovery of this run's domain, none other
             os.environ.pop(name, None)
