@@ -97,7 +97,7 @@ def row(work, vehicles, layout, duration_s):
         shutil.rmtree(run_dir, ignore_errors=True)
     if done.returncode != 0:
         return {'error': (done.stderr.strip().splitlines() or ['?'])[0][:120]}
-    timing = json.loads(summary.read_text())
+    timing = json.loads(summary.read_text())['timing']
     rss, pss = timing['resident_mib'], timing['proportional_mib']
     names = [name for name in rss if name.endswith('.vehicle')] or list(rss)
     return {

@@ -68,6 +68,7 @@ def foreign(path):
     return False
 
 
+@pytest.hookimpl(trylast=True)  # after pytest's tmp_path plugin has configured its factory
 def pytest_configure(config):
     """
     Put the ROS log files of this process and of its children under pytest's base temp directory.

@@ -267,7 +267,7 @@ def run_checked(args, scenario, text, run_dir):
                                    discovery=args.discovery, timing=timing)
     report = summary(scenario, result)
     report['wall_time_s'] = wall_s
-    report.update(timing)
+    report['timing'] = timing  # start-up, run wall time, memory: the run's, not a metric
     print(format_summary(report))
     print(f'wall time {wall_s:.1f} s, real-time factor {report["duration_s"] / wall_s:.2f}')
     print(format_timing(report['duration_s'], timing))

@@ -187,8 +187,9 @@ def test_report_gives_the_metrics_of_platoon_sim(baseline, group, tmp_path):
     assert report['mode'] == 'graph-lockstep' and differences(expected, report) == []
     # From the bag alone the report finds what platoon run found from the plant's ground truth
     # file.
-    assert {key: report[key] for key in run_summary if key != 'wall_time_s'} == {
-        key: value for key, value in run_summary.items() if key != 'wall_time_s'}
+    run_only = ('wall_time_s', 'timing')
+    assert {key: report[key] for key in run_summary if key not in run_only} == {
+        key: value for key, value in run_summary.items() if key not in run_only}
     assert report['complete'] and report['warnings'] == []
     assert [link['controls_received'] for link in report['links']] == [200] * 5
     # the watermarks are no controls

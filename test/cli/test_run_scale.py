@@ -95,7 +95,8 @@ def test_20_and_50_vehicles_one_process_per_node_and_in_two_containers_equal_pla
         summary, truth = platoon_run(
             process_group, tmp_path, f'per_node_{vehicles}', path, '--per-node'
         )
-        assert summary['discovery'] == 'server' and summary['processes'] == 2 * vehicles
+        timing = summary['timing']
+        assert timing['discovery'] == 'server' and timing['processes'] == 2 * vehicles
         assert np.array_equal(
             final_gaps(truth), oracle(path).gaps_m[-1]
         ), 'final gaps differ from platoon sim'
@@ -105,7 +106,7 @@ def test_20_and_50_vehicles_one_process_per_node_and_in_two_containers_equal_pla
     summary, contained = platoon_run(
         process_group, tmp_path, 'containers_50', path, '--containers', '2'
     )
-    assert summary['processes'] == 2
+    assert summary['timing']['processes'] == 2
     assert np.array_equal(contained['y'], truth['y'])
     assert np.array_equal(contained['u'], truth['u'], equal_nan=True)
 
