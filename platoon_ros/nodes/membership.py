@@ -10,9 +10,11 @@ latched for as long as it lives. Every node makes one :class:`RunMembership` in 
   not announce its own within ``join_timeout_s`` (:data:`JOIN_TIMEOUT_S` by default), it exits
   with :data:`REFUSED_STATUS` and an error naming both runs (a node left over from an earlier
   run, restarted with the wrong command, or started on the wrong ROS domain);
-- leaves when its run ends: when /platoon/run says ``ended``, or when that topic's writer loses
-  its liveliness (``platoon run`` killed; interfaces.RUN_LEASE_S), it exits with status 0, within
-  2 s of the end. A vehicle restarted by hand (``platoon rejoin``) so never outlives its run.
+- leaves when its run ends: when /platoon/run says ``ended`` (within 2 s of the end), or when that
+  topic's writer loses its liveliness (``platoon run`` killed; interfaces.RUN_LEASE_S) and the
+  process that started the node is gone too, or the liveliness stays lost for :data:`RUN_GONE_S`
+  (a starved ``platoon run`` on a loaded machine gets it back), it exits with status 0. A vehicle
+  restarted by hand (``platoon rejoin``) so never outlives its run.
 
 Every node says once that it is ready (:meth:`RunMembership.announce_ready`, on /platoon/ready: its
 name and run id) when it has what it needs to take part and has heard its run (so that it will hear
