@@ -7,6 +7,7 @@ recorded controller, report on a recorded run.
 ``platoon COMMAND --help`` tells more about each command.
 """
 import argparse
+import os
 import sys
 
 from platoon_ros.bag.errors import BagError
@@ -41,6 +42,9 @@ def main(argv=None):
     except KeyboardInterrupt:
         print('platoon: interrupted', file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout closed early (``platoon report BAG | head``): not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == '__main__':

@@ -1,5 +1,7 @@
 """The ``platoon`` command line: help texts in plain words, each command's usage on its errors."""
 import re
+import subprocess
+import sys
 
 from platoon_ros.cli.main import build_parser, main
 from platoon_ros.help_text import plain
@@ -60,3 +62,12 @@ def test_platoon_run_with_an_unknown_option_shows_runs_usage(capsys):
     err = capsys.readouterr().err
     assert err.startswith('usage: platoon run [-h]'), err
     assert err.rstrip().endswith('platoon run: error: unrecognized arguments: --speed 2'), err
+
+
+def test_output_cut_short_by_the_reader_is_no_error():
+    # ``platoon sim ... | head -0``: the reader has closed the pipe before the first line comes.
+    proc = subprocess.Popen([sys.executable, '-m', 'platoon_ros.cli.main', 'sim', 'paper_delay',
+                             '--duration', '0.1'], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and b'Traceback' not in err and b'BrokenPipe' not in err, err
