@@ -43,7 +43,7 @@ from platoon_ros.core.measurements import initial_regulated_gap
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.potential import equilibrium_gap
 from platoon_ros.core.sensors import SensorNoise
-from platoon_ros.core.timing import Timing
+from platoon_ros.core.timing import duration_problem, Timing
 from platoon_ros.core.vehicle_model import lipschitz_constant, VehicleModel
 import yaml
 
@@ -168,10 +168,9 @@ class Scenario:
 
     def with_duration(self, duration_s):
         """Return the same scenario with another duration (s)."""
-        if not (isinstance(duration_s,
-                           (int, float)) and math.isfinite(duration_s) and duration_s > 0):
-            raise ScenarioError(self.name, 'duration_s',
-                                f'expected a finite number > 0, got {duration_s!r}')
+        problem = duration_problem(duration_s, self.control_period_s)
+        if problem is not None:
+            raise ScenarioError(self.name, 'duration_s', problem)
         return replace(self, duration_s=float(duration_s))
 
 
@@ -366,6 +365,9 @@ def scenario_from_dict(raw, source='<scenario>'):
     timing = _dataclass(f, Timing, {k: raw[k] for k in _TIMING_KEYS if k in raw}, '')
     period_s, theta_s, history, delay_periods = (timing.control_period_s, timing.theta_s,
                                                  timing.history, timing.delay_periods)
+    problem = duration_problem(duration_s, period_s)
+    if problem is not None:
+        f.fail('duration_s', problem)
     substeps = f.setting(raw.get('integration_substeps', substeps_spec.default),
                          'integration_substeps', substeps_spec)
 

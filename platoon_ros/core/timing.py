@@ -10,6 +10,7 @@ and their rows in docs/interfaces.md; :func:`delay_periods` is the one rule that
 number of periods.
 """
 from dataclasses import dataclass
+import math
 
 from platoon_ros.core.fields import setting
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS
@@ -32,6 +33,26 @@ def delay_periods(theta_s, period_s):
         raise ValueError(
             f'theta_s: expected a whole number of control periods ({period_s} s), got {theta_s}')
     return periods
+
+
+#: The most control periods a run may have: 10^7 (28 h at 10 ms), past which its arrays do not fit.
+MAX_PERIODS = 10_000_000
+
+
+def duration_problem(duration_s, period_s):
+    """
+    Say what is wrong with a run of ``duration_s`` (s) at control period ``period_s`` (s), or None.
+
+    It must be finite, at least one period and at most :data:`MAX_PERIODS` periods.
+    """
+    if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0):
+        return f'expected a finite number > 0, got {duration_s!r}'
+    if duration_s < period_s * (1.0 - 1e-9):
+        return f'expected at least one control period ({period_s:g} s), got {duration_s:g}'
+    if duration_s / period_s > MAX_PERIODS:
+        return (f'expected at most {MAX_PERIODS} control periods ({MAX_PERIODS * period_s:g} s), '
+                f'got {duration_s:g}')
+    return None
 
 
 @dataclass(frozen=True)
