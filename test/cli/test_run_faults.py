@@ -45,9 +45,9 @@ def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_gro
     for message in BagReader(bag).messages([ifc.DIAGNOSTICS]):
         for status in decode(message).status:
             values = {kv.key: kv.value for kv in status.values}
-            if status.name.startswith('platoon/vehicle_') and 'mode' in values:
+            if status.name.startswith('platoon/vehicle_') and 'mode_reason' in values:
                 modes.setdefault(status.name, []).append((values['mode'], values['mode_reason']))
-    assert sorted(modes) == [f'platoon/vehicle_{k}' for k in range(1, 6)]
+    assert sorted(modes) == [f'platoon/vehicle_{k}' for k in range(1, 6)]  # the followers
     for name_, seen in modes.items():
         assert any(mode == 'autonomous' and 'no predecessor control for '
                                             'period' in reason for mode, reason in seen), \
