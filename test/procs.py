@@ -163,7 +163,7 @@ class ProcessGroup:
             popen = subprocess.Popen(
                 list(argv), stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr,
                 env=environment, cwd=cwd or self.log_dir,
-                start_new_session=True)
+                start_new_session=True, preexec_fn=_default_sigint)
         child = Child(name, popen, stdout_path, stderr_path)
         self.children[name] = child
         return child
@@ -204,6 +204,16 @@ class ProcessGroup:
             except subprocess.TimeoutExpired:
                 # Unkillable (uninterruptible sleep): nothing more a test can do.
                 pass
+
+
+def _default_sigint() -> None:
+    """
+    In the child before exec: SIGINT does its default again (Ctrl-C, a test's SIGINT).
+
+    A pytest started in the background of a shell (``cmd &``) inherits SIGINT ignored, and so would
+    every child; Python then installs no KeyboardInterrupt handler.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _signal_group(pgid: int, signum: int) -> None:
