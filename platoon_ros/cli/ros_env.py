@@ -325,7 +325,9 @@ class DomainLease:
         Give the domain id back.
 
         Idempotent. The lock file is removed while the lock is still held (a process that opened
-        it meanwhile sees that and opens the new one), unless it no longer names this process.
+        it meanwhile sees that and opens the new one), unless it no longer names this process; the
+        directory too once it is empty, so that nothing stays behind in the temp directory (a
+        process about to create a lock in it makes it again, :func:`_try_lock`).
         """
         fd, self._fd = self._fd, None
         if fd is None:
@@ -338,6 +340,10 @@ class DomainLease:
             pass  # gone already, or another user's file in the sticky directory
         finally:
             os.close(fd)  # releases the flock (in a forked child only its copy of the descriptor)
+        try:
+            self.lock_path.parent.rmdir()
+        except OSError:
+            pass  # other leases in it, or another user's directory
 
     def __enter__(self) -> 'DomainLease':
         return self
@@ -398,6 +404,9 @@ def _try_lock(lock_path: Path) -> int | None:
     while True:
         try:
             fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except FileNotFoundError:  # the last lease of the directory removed it meanwhile
+            _make_shared_dir(lock_path.parent)
+            continue
         except PermissionError as error:  # another user's file: flock works read-only too
             try:
                 fd = os.open(lock_path, os.O_RDONLY | os.O_CLOEXEC)

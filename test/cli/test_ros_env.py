@@ -420,3 +420,14 @@ def test_host_environment_points_at_the_written_profile(tmp_path):
     assert env['ROS_DOMAIN_ID'] == '9' and env['RMW_IMPLEMENTATION'] == 'rmw_fastrtps_cpp'
     with pytest.raises(FileNotFoundError, match='missing.xml not found'):
         ros_env.host_environment(9, tmp_path / 'missing.xml')
+
+
+def test_the_last_lease_removes_the_lock_directory_and_the_next_one_makes_it_again(tmp_path):
+    lock_dir = tmp_path / 'domains'
+    with allocate_domain_id(lock_dir=lock_dir) as first:
+        with allocate_domain_id(lock_dir=lock_dir) as second:
+            assert second.domain_id != first.domain_id
+        assert lock_dir.is_dir(), 'a lease is still in it'
+    assert not lock_dir.exists(), 'nothing stays behind in the temp directory'
+    with allocate_domain_id(lock_dir=lock_dir) as again:
+        assert again.lock_path.exists()
