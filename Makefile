@@ -28,13 +28,16 @@ demo: $(STAMP)
 		--record $(OUT)/bag
 	$(ENV) platoon report $(OUT)/bag --plots $(OUT)/report --json $(OUT)/report/report.json
 
-# The whole suite, slow multi-process tests included (CI runs this).
+# The whole suite, slow multi-process tests included (CI runs this), on two pytest workers
+# (pytest-xdist): a wall-bound test (a rate-1 play, a realtime run) runs beside a CPU-bound one.
+# Every test leases its own ROS domain, so the workers' graphs never meet.
+PYTEST_WORKERS ?= 2
 test: $(STAMP)
-	$(ENV) python -m pytest
+	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal
 
 # The quick loop: everything but the tests marked slow.
 test-quick: $(STAMP)
-	$(ENV) python -m pytest -m "not slow"
+	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -m "not slow"
 
 bench: $(STAMP)
 	$(ENV) python bench/bench_sim.py

@@ -50,6 +50,7 @@
   <!-- Plugins nothing imports: pytest.ini's `timeout`, the tests' @pytest.mark.flaky. -->
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-pytest-rerunfailures-pip</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>

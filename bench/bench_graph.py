@@ -39,6 +39,7 @@ Usage::
 (``graph_probe`` is imported from this file's directory, which Python puts first on sys.path.)
 """
 import argparse
+import os
 from pathlib import Path
 import shutil
 import sys
@@ -420,7 +421,9 @@ def main(argv=None):
     started = time.monotonic()
     try:
         with allocate_domain_id() as lease:
-            env = ros_environment(lease.domain_id)
+            # rcl's log files go to the work directory, not ~/.ros/log (RunMonitor takes them too).
+            env = ros_environment(lease.domain_id,
+                                  {**os.environ, 'ROS_LOG_DIR': str(work / 'ros_log')})
             print(f'ROS domain {lease.domain_id}, run files in {work}' +
                   ('' if args.keep else ' (removed at the end)'))
             if not args.recorded_only:

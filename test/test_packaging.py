@@ -59,6 +59,7 @@ DEPENDENCY_KEYS = {
 TEST_DEPENDS_WITHOUT_IMPORT = {
     'python3-pytest-timeout': "pytest.ini's timeout",
     'python3-pytest-rerunfailures-pip': '@pytest.mark.flaky(reruns=...)',
+    'python3-pytest-xdist': "the Makefile's pytest -n 2",
     'python3-colcon-common-extensions': "this file's colcon build",
 }
 # Whose imports are run-time (exec_depend) and test-only (test_depend) dependencies.

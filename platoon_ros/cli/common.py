@@ -6,6 +6,7 @@ from pathlib import Path
 
 from platoon_ros.cli.ros_env import config_dirs
 from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import kept_rows
 from platoon_ros.help_text import plain
 
 
@@ -25,6 +26,21 @@ def add_subcommand(subparsers, name, summary, doc):
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.set_defaults(parser=parser)
     return parser
+
+
+def record_every(text):
+    """
+    Return ``--record-every N`` as an int.
+
+    Core's rule (platoon_ros.core.simulator.kept_rows) says what N may be; its error becomes
+    argparse's, naming the option.
+    """
+    try:
+        every = int(text)
+        kept_rows(1, every)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}') from None
+    return every
 
 
 def scenario_dirs():

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from platoon_ros.cli.common import (add_subcommand, CliError, resolve_scenario, scenario_dirs,
-                                    write_json)
+from platoon_ros.cli.common import (add_subcommand, CliError, record_every, resolve_scenario,
+                                    scenario_dirs, write_json)
 from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.baselines import LAWS, spacing_error
 from platoon_ros.core.metrics import ERROR_FLOOR_M, rms, signal_norms, string_gains
@@ -43,7 +43,7 @@ def add_parser(subparsers):
     p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
     p.add_argument('--settle', type=float, default=0.0, metavar='S',
                    help='leave the first S seconds out of the spacing-error metrics (default 0)')
-    p.add_argument('--record-every', type=int, default=1, metavar='N',
+    p.add_argument('--record-every', type=record_every, default=1, metavar='N',
                    help='keep every N-th control period for the metrics (default 1)')
     p.add_argument(
         '--ros', action='store_true',
@@ -262,8 +262,6 @@ def run(args, runner=None):
             f'--delays: expected comma-separated numbers (s), got {args.delays!r}') from None
     if not laws or not delays:
         raise CliError('--controllers and --delays need at least one value each')
-    if args.record_every < 1:
-        raise CliError(f'--record-every: expected an integer >= 1, got {args.record_every}')
     path = resolve_scenario(args.scenario)
     raw = read_raw(path, scenario_dirs())
     combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles,

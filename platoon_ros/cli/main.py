@@ -10,27 +10,39 @@ import argparse
 import os
 import sys
 
-from platoon_ros.bag.errors import BagError
-from platoon_ros.cli import check, compare, play, record, rejoin, replay, report, run, sim, tune
-from platoon_ros.cli.common import CliError
-from platoon_ros.core.scenario import ScenarioError
-from platoon_ros.help_text import plain
-
-SUBCOMMANDS = (sim, compare, run, check, rejoin, tune, record, play, replay, report)
+# Only the standard library at import: the console script imports this module before main() runs,
+# and a Ctrl-C during the imports of numpy and rclpy is then an interruption like any other.
 
 
 def build_parser():
     """Return the ``platoon`` argument parser, one subparser per command."""
+    from platoon_ros.cli import (check, compare, play, record, rejoin, replay, report, run, sim,
+                                 tune)
+    from platoon_ros.help_text import plain
     parser = argparse.ArgumentParser(prog='platoon', description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     subparsers = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
-    for module in SUBCOMMANDS:
+    for module in (sim, compare, run, check, rejoin, tune, record, play, replay, report):
         module.add_parser(subparsers)
     return parser
 
 
 def main(argv=None):
-    """Entry point: returns the exit code (0 ok, 1 run failed, 2 bad input)."""
+    """Entry point: returns the exit code (0 ok, 1 run failed, 2 bad input, 130 interrupted)."""
+    try:
+        return _run(argv)
+    except KeyboardInterrupt:
+        print('platoon: interrupted', file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # stdout closed early (``platoon report BAG | head``): not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
+def _run(argv):
+    from platoon_ros.bag.errors import BagError
+    from platoon_ros.cli.common import CliError
+    from platoon_ros.core.scenario import ScenarioError
     args, unknown = build_parser().parse_known_args(argv)
     if unknown:  # the command's own usage, not platoon's
         args.parser.error(f'unrecognized arguments: {" ".join(unknown)}')
@@ -39,12 +51,6 @@ def main(argv=None):
     except (CliError, ScenarioError, BagError) as err:
         print(f'platoon: error: {err}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print('platoon: interrupted', file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # stdout closed early (``platoon report BAG | head``): not an error
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
 
 
 if __name__ == '__main__':

@@ -78,6 +78,11 @@ def start_time_ns(bag):
     return ifc.stamp_ns(message.clock)
 
 
+def recorded_mode(bag):
+    """Return the recorded run's mode: lockstep if the bag has the plant's /clock, or realtime."""
+    return 'lockstep' if ifc.CLOCK in bag.topics else 'realtime'
+
+
 def decoded(bag, topics, bar=None):
     """
     Decode every message of ``topics``, in recorded order, in one pass over the bag.

@@ -28,8 +28,9 @@ from platoon_ros.bag.decode import decode, message_class
 from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import node_plan
-from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_scenario,
-                                      require_topics, run_periods, start_time_ns)
+from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_mode,
+                                      recorded_scenario, require_topics, run_periods,
+                                      start_time_ns)
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.nodes import interfaces as ifc
@@ -193,7 +194,8 @@ def run(args):
         with VehicleReplay(spec, topics, lease.domain_id, run_dir, t0_ns, period_ns) as replay:
             stalled = replay.run(feed, (expected[-1] - t0_ns) // period_ns)
     return _compare(recorded, replay.controls, expected, t0_ns, period_ns, args.tolerance, stalled,
-                    (due, f'vehicle {k} computed in the run ({periods} periods); {missing}'))
+                    (due, f'vehicle {k} computed in the run ({periods} periods); {missing}'),
+                    recorded_mode(bag))
 
 
 def _feed(bag, k, t0_ns, period_ns, delay_periods):
@@ -383,14 +385,17 @@ class VehicleReplay:
             raise CliError(f'replay: {err}') from None
 
 
-def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled, due):
+def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled, due, mode):
     """
     Print the largest difference and return the exit status.
 
-    0 if every control of the run was compared and within ``tolerance``, else 1.
+    0 if every control of the run was compared and within ``tolerance``, else 1. Stamps are
+    printed in run time (s from period 0, ``t0_ns``).
 
     :param due: ``(count, what)``: how many controls the vehicle computed in the run, and a phrase
         saying whose and what the bag lacks.
+    :param mode: the recorded run's mode (platoon_ros.cli.recorded.recorded_mode): a realtime
+        run's differences get their likely reason.
     """
     missing = [s for s in expected if s not in replayed]
     compared = [s for s in expected if s in replayed]
@@ -405,16 +410,22 @@ def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled,
         print(
             f'{len(compared)} controls compared: largest |replayed - recorded| = {largest:.3g} '
             'm/s^2 at '
-            f'stamp {worst * 1e-9:.3f} s (period {n}): recorded {recorded[worst]!r}, replayed '
+            f't = {(worst - t0_ns) * 1e-9:.3f} s (period {n}): recorded {recorded[worst]!r}, '
+            'replayed '
             f'{replayed[worst]!r}'
         )
     if missing:
         print(
-            f'{len(missing)} recorded controls were not replayed (first at stamp '
-            f'{missing[0] * 1e-9:.3f} s)'
+            f'{len(missing)} recorded controls were not replayed (the first at t = '
+            f'{(missing[0] - t0_ns) * 1e-9:.3f} s)'
         )
     if incomplete:
         print(f'the bag is incomplete: {len(compared)} of the {due[0]} controls {due[1]}')
     ok = bool(compared) and not missing and not incomplete and largest <= tolerance
     print(f'{"PASS" if ok else "FAIL"}: tolerance {tolerance:g} m/s^2')
+    if not ok and mode == 'realtime' and largest > tolerance:
+        print("(a realtime recording: where the vehicle held its predecessor's last control, "
+              'drove autonomously or read a reading late, the replay, which gives it every input '
+              "on time, differs; the run's health line says where it degraded. A lockstep "
+              'recording replays exactly.)')
     return 0 if ok else 1

@@ -25,7 +25,8 @@ import numpy as np
 from platoon_ros.cli.common import add_subcommand, CliError, format_summary, write_json
 from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag,
-                                      recorded_scenario, require_topics, start_time_ns)
+                                      recorded_mode, recorded_scenario, require_topics,
+                                      start_time_ns)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
 from platoon_ros.core.lane import predecessor_at, predecessor_schedules
 from platoon_ros.core.link import used_in_run
@@ -91,8 +92,8 @@ def build_report(path, bar=None):
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
     warnings += truth.warnings
     controls = [_controls(messages[topic]) for topic in control_topics]
-    mode = 'lockstep' if ifc.CLOCK in bag.topics else 'realtime'
-    result = result_from_truth(scenario, truth.t, truth.y, truth.v, truth.u, mode=f'graph-{mode}')
+    result = result_from_truth(scenario, truth.t, truth.y, truth.v, truth.u,
+                               mode=f'graph-{recorded_mode(bag)}')
     diagnostics = last_statuses(messages[ifc.DIAGNOSTICS])
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
@@ -110,7 +111,7 @@ def build_report(path, bar=None):
         'warnings': warnings,
         'followers': follower_metrics(result, scenario),
         'links': [_link(bag, sent, _controls(messages[predecessor_topics[k - 1]]), diagnostics, k,
-                        end)
+                        t0_ns, end)
                   for k, sent in _sent_to_followers(scenario, controls, t0_ns, period_ns).items()],
         'plant_status': diagnostics.get('platoon/plant'),
         'topics': {name: {'type': info.type, 'messages': info.message_count}
@@ -150,7 +151,7 @@ def _sent_to_followers(scenario, controls, t0_ns, period_ns):
     return sent
 
 
-def _link(bag, sent, received, diagnostics, k, end):
+def _link(bag, sent, received, diagnostics, k, t0_ns, end):
     """
     Link k-1 -> k (the relay into follower k).
 
@@ -158,7 +159,8 @@ def _link(bag, sent, received, diagnostics, k, end):
     None without one), and of the controls follower k's predecessors ``sent`` it those it
     ``received`` (each ``{stamp: u}``); of those not received, how many follower k would have used
     during the run (platoon_ros.core.link.used_in_run with ``end`` = (the last sample's stamp,
-    theta), both ns): the others were still on their way.
+    theta), both ns): the others were still on their way. ``status_stamp_s``: the status's stamp
+    in run time (s from period 0, ``t0_ns``; a realtime relay stamps with the wall clock).
     """
     name = f'link_{k - 1}_{k}'
     status = diagnostics.get(f'platoon/{name}')
@@ -177,7 +179,7 @@ def _link(bag, sent, received, diagnostics, k, end):
         'controls_missing': sum(1 for stamp in sent.keys() - received.keys()
                                 if used_in_run(stamp, end[1], end[0])),
         'controls_altered': sum(1 for stamp, u in received.items() if sent.get(stamp) != u),
-        'status_stamp_s': None if status is None else status['stamp_s'],
+        'status_stamp_s': None if status is None else status['stamp_s'] - t0_ns * 1e-9,
         'status_level': None if status is None else status['level'],
     }
     link.update(numbers)
@@ -192,24 +194,24 @@ def format_report(report):
     """
     followers = report['followers']
     count = len(followers['spacing_error_rms_m'])
-    columns = [  # (header, values of followers 1..n, format); the string gains start at follower 2
-        ('e rms (m)', followers['spacing_error_rms_m'], '{:9.4f}'),
-        ('e max (m)', followers['spacing_error_max_m'], '{:9.4f}'),
-        ('z_v rms', followers['rel_speed_rms_mps'], '{:7.4f}'),
-        ('z_v max', followers['rel_speed_max_mps'], '{:7.4f}'),
-        ('u^l rms', followers['local_control_rms_mps2'], '{:7.3f}'),
-        ('u^l max', followers['local_control_max_mps2'], '{:7.3f}'),
-        ('gain L2', [float('nan')] + followers['string_gain_l2'], '{:7.4f}'),
-        ('gain peak', [float('nan')] + followers['string_gain_peak'], '{:9.4f}'),
-        ('Lyapunov', followers['lyapunov_bound_violations'], '{:8d}'),
+    columns = [  # (header, values of followers 1..n, decimals); string gains start at follower 2
+        ('e rms (m)', followers['spacing_error_rms_m'], 4),
+        ('e max (m)', followers['spacing_error_max_m'], 4),
+        ('z_v rms', followers['rel_speed_rms_mps'], 4),
+        ('z_v max', followers['rel_speed_max_mps'], 4),
+        ('u^l rms', followers['local_control_rms_mps2'], 3),
+        ('u^l max', followers['local_control_max_mps2'], 3),
+        ('gain L2', [float('nan')] + followers['string_gain_l2'], 4),
+        ('gain peak', [float('nan')] + followers['string_gain_peak'], 4),
+        ('Lyapunov', followers['lyapunov_bound_violations'], 0),
     ]
     lines = [
         format_summary(report), '',
         'follower  ' + '  '.join(header for header, _, _ in columns) + '  (z_v m/s, u^l m/s^2)'
     ]
     for i in range(count):
-        lines.append(f'{i + 1:8d}  ' +
-                     '  '.join(fmt.format(values[i]) for _, values, fmt in columns))
+        lines.append(f'{i + 1:8d}  ' + '  '.join(
+            _cell(values[i], len(header), decimals) for header, values, decimals in columns))
     lines.append(f'head-to-tail ratio   L2 {followers["head_to_tail_l2"]:.4f}, '
                  f'peak {followers["head_to_tail_peak"]:.4f}')
     for key, norm in (('string_gain_l2', 'L2'), ('string_gain_peak', 'peak')):
@@ -246,6 +248,16 @@ def arrivals(link):
     return (f'{link["controls_received"]} of {link["controls_sent"]} controls arrived '
             f'({pending} still on their way at the end, {link["controls_missing"]} lost or late), '
             f'{link["controls_altered"]} altered')
+
+
+def _cell(value, width, decimals):
+    """
+    Return ``value`` in a column ``width`` characters wide with ``decimals`` decimals.
+
+    In exponent notation when it would not fit (a diverged run's 1e13), so the columns stay.
+    """
+    text = f'{value:{width}.{decimals}f}'
+    return text if len(text) <= width else f'{value:{width}.{max(width - 7, 1)}e}'
 
 
 def _ms(seconds):

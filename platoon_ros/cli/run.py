@@ -358,8 +358,9 @@ def format_health(health):
         parts.append(
             f'{sum(health.late.values())} link messages late ({", ".join(sorted(health.late))})')
     if health.degraded_modes:
-        parts.append('still ' + ', '.join(f'{mode} (vehicle {k})'
-                                          for k, mode in sorted(health.degraded_modes.items())))
+        modes = sorted(health.degraded_modes.items())
+        parts.append('at its last status ' + ', '.join(
+            f'vehicle {k} still in mode {mode}' for k, mode in modes) + ' (not cooperative)')
     if health.missing:
         parts.append(f'no status from {", ".join(health.missing)}')
     return 'health: DEGRADED: ' + '; '.join(parts)

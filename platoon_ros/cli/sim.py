@@ -8,7 +8,8 @@ of their runs, so a lockstep graph run and its bag give the same numbers. The re
 ``y_p(t - theta) - y_k(t)`` of the true positions (with delay compensation), not the law's noisy
 readings. On a terminal it shows its progress on stderr (``--quiet``: none).
 """
-from platoon_ros.cli.common import add_subcommand, CliError, format_summary, load, write_json
+from platoon_ros.cli.common import (add_subcommand, CliError, format_summary, load, record_every,
+                                    write_json)
 from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
@@ -25,7 +26,7 @@ def add_parser(subparsers):
     p.add_argument(
         '--sample-period', type=float, metavar='S',
         help='continuous mode: spacing of the output samples (s); default the control period')
-    p.add_argument('--record-every', type=int, default=1, metavar='N',
+    p.add_argument('--record-every', type=record_every, default=1, metavar='N',
                    help='sampled mode: keep every N-th period in the time series (default 1)')
     p.add_argument('--json', metavar='FILE', help='write the summary as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots like the paper figures')
@@ -39,7 +40,7 @@ def run(args):
     with progress(args, desc=scenario.name,
                   unit='periods' if args.mode == 'sampled' else 'samples') as bar:
         if args.mode == 'sampled':
-            result = simulate_sampled(scenario, record_every=max(1, args.record_every),
+            result = simulate_sampled(scenario, record_every=args.record_every,
                                       progress=bar)
         else:
             try:

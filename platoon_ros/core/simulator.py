@@ -93,7 +93,11 @@ def kept_rows(count, every):
     Return the indices of the rows a series of ``count`` rows keeps, keeping every ``every``-th.
 
     0, every, 2 every, ... and the last.
+
+    :raises ValueError: if ``every`` is not an integer >= 1 (``record_every``).
     """
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ValueError(f'record_every: expected an integer >= 1, got {every!r}')
     return np.unique(np.append(np.arange(0, count, every), count - 1))
 
 
@@ -231,7 +235,8 @@ def simulate_sampled(scenario, record_every=1, progress=None):
     does) and stops at the end or at a collision; the result and every statistic are
     :func:`result_from_truth` of that log, as for a graph run.
 
-    :param record_every: keep every k-th period in the time series (statistics use every period).
+    :param record_every: keep every k-th period in the time series (statistics use every period);
+        an integer >= 1.
     :param progress: a progress bar (``update(n)``, ``total``) to count the periods on, or None.
     """
     loop = SampledDataLoop(scenario)
@@ -250,7 +255,7 @@ def simulate_sampled(scenario, record_every=1, progress=None):
     rows = n + 1
     t = np.arange(rows) * scenario.control_period_s
     result = result_from_truth(scenario, t, y[:rows], v[:rows], u[:rows], mode='sampled',
-                               keep_every=max(1, int(record_every)))
+                               keep_every=record_every)
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
     if world.lane is not None:

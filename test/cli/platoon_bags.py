@@ -55,7 +55,7 @@ def link_statistics():
 def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
                         ground_truth: bool = True, scenario: bool = True,
                         chunk_size_bytes: int = 1 << 20, plant_status: bool = True,
-                        vehicles: bool = True):
+                        vehicles: bool = True, t0_ns: int = 0):
     """
     Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
 
@@ -73,6 +73,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
     :param chunk_size_bytes: the writer's chunk size (small ones leave many chunks to cut).
     :param vehicles: write the vehicles' readings, controls and predecessor controls (without
         them: /clock, the ground truth and the latched topics only, a bag quick to write).
+    :param t0_ns: the stamp of period 0 (ns; /plant/start_time): 0 as in lockstep, or a wall time
+        as a realtime run stamps.
     :return: the :class:`~platoon_ros.core.simulator.SimResult` written.
     """
     sc = load_scenario(scenario_path).with_duration(duration_s)
@@ -121,9 +123,9 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
             write(f'{ns[k]}/{ifc.MODEL}',
                   Float64MultiArray(data=[float(sc.model.gamma[k]),
                                           float(sc.model.drag[k])]))
-        write(ifc.START_TIME, Clock(clock=ifc.to_stamp(0)))
+        write(ifc.START_TIME, Clock(clock=ifc.to_stamp(t0_ns)))
         for row in range(rows):
-            stamp = ifc.to_stamp(row * period_ns)
+            stamp = ifc.to_stamp(t0_ns + row * period_ns)
             write(ifc.CLOCK, Clock(clock=stamp))
             # the plant's effort: u of the period before
             commanded = result.u[row - 1] if row else [math.nan] * n
@@ -154,7 +156,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
                     ahead = result.predecessors[sent, k - 1]
                     if ahead >= 0:
                         write(predecessor[k - 1],
-                              _accel(ifc.to_stamp(sent * period_ns), result.u[sent, ahead]))
+                              _accel(ifc.to_stamp(t0_ns + sent * period_ns),
+                                     result.u[sent, ahead]))
         values = link_status_values(link_statistics(), sc.links, held=0, mode='lockstep',
                                     seed=sc.seed)
         statuses = [DiagnosticStatus(name=f'platoon/link_{k - 1}_{k}', values=[
@@ -171,7 +174,7 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
                 ])
         ]
         diagnostics = DiagnosticArray(status=statuses)
-        diagnostics.header.stamp = ifc.to_stamp((rows - 1) * period_ns)
+        diagnostics.header.stamp = ifc.to_stamp(t0_ns + (rows - 1) * period_ns)
         write(ifc.DIAGNOSTICS, diagnostics)
     return result
 

@@ -129,3 +129,14 @@ def test_a_malformed_parameter_file_stops_the_node_with_one_line_and_exit_2(
     ], env=ros_environment(ros_domain), capture_output=True, text=True, timeout=30)
     assert done.returncode == 2, done.stderr
     assert words in done.stderr and 'Traceback' not in done.stderr, done.stderr
+
+
+@pytest.mark.parametrize('command', [['sim', 'paper_delay'],
+                                     ['compare', 'paper_delay', '--delays', '0.1']])
+@pytest.mark.parametrize('every', ['0', '-2', '1.5'])
+def test_record_every_below_1_is_refused_naming_the_option(capsys, command, every):
+    with pytest.raises(SystemExit) as exit_:
+        main([*command, '--record-every', every])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert f'--record-every: expected an integer >= 1, got {every!r}' in err, err

@@ -1,7 +1,11 @@
 """The ``platoon`` command line: help texts in plain words, each command's usage on its errors."""
+import os
 import re
+import signal
 import subprocess
 import sys
+from test.procs import wait_until
+import time
 
 from platoon_ros.cli.main import build_parser, main
 from platoon_ros.help_text import plain
@@ -71,3 +75,29 @@ def test_output_cut_short_by_the_reader_is_no_error():
     proc.stdout.close()
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0 and b'Traceback' not in err and b'BrokenPipe' not in err, err
+
+
+def _maps(pid):
+    try:
+        with open(f'/proc/{pid}/maps') as f:
+            return f.read()
+    except OSError:  # ended
+        return None
+
+
+@pytest.mark.parametrize('loading', ['numpy/', 'rclpy/'])
+def test_ctrl_c_while_platoon_imports_is_an_interruption_without_traceback(loading):
+    # The console script a user runs, interrupted once it has begun to load numpy (then rclpy):
+    # the SIGINT lands in the imports.
+    script = os.path.join(os.path.dirname(sys.executable), 'platoon')
+    proc = subprocess.Popen([script, 'sim', 'paper_delay', '--duration', '30', '--quiet'],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        wait_until(lambda: loading in (_maps(proc.pid) or loading), 30, f'{loading} mapped',
+                   step=lambda: time.sleep(0.001))
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert err.decode() == 'platoon: interrupted\n', err

@@ -13,7 +13,7 @@ from test.core.scenarios import SCENARIO_DIR
 
 import numpy as np
 from platoon_ros.cli.main import main
-from platoon_ros.cli.report import build_report
+from platoon_ros.cli.report import build_report, format_report
 from platoon_ros.core.metrics import summary
 import pytest
 
@@ -105,6 +105,30 @@ def test_json_plots_and_html(delay_bag, tmp_path, capsys):
     assert f"min gap (m)          {report['min_gap_m']:.4f}" in text
     assert ('link_4_5: 180 of 200 controls arrived (20 still on their way at the end, 0 lost or '
             'late), 0 altered; relay at 2.00 s: 99 delivered, 1 dropped') in text
+
+
+def test_a_wall_clock_stamped_bag_gives_relay_status_times_from_period_0(tmp_path, capsys):
+    # A realtime run stamps with the wall clock: period 0 at t0.
+    t0_ns = 1_766_000_000 * 10**9
+    path = tmp_path / 'realtime'
+    write_simulated_bag(path, SCENARIO_DIR / 'paper_delay.yaml', 2.0, t0_ns=t0_ns)
+    report, _, _ = build_report(path)
+    assert [link['status_stamp_s'] for link in report['links']] == pytest.approx([2.0] * 5)
+    assert main(['report', str(path)]) == 0
+    assert 'relay at 2.00 s: 99 delivered' in capsys.readouterr().out
+
+
+def test_the_follower_table_keeps_its_columns_for_a_diverged_run(delay_bag):
+    report, _, _ = build_report(delay_bag[0])
+    report['followers']['local_control_rms_mps2'][2] = 1.234e13
+    report['followers']['spacing_error_max_m'][0] = -5.0e9
+    text = format_report(report)
+    header = next(line for line in text.splitlines() if line.startswith('follower  '))
+    rows = [line for line in text.splitlines() if re.match(r' {7}[1-5]  ', line)]
+    assert len(rows) == 5
+    widths = [len(header.split('  (')[0])] + [len(row) for row in rows]
+    assert len(set(widths)) == 1, text
+    assert '1.2e+13' in rows[2] and '-5.00e+09' in rows[0]
 
 
 def test_truncated_bag_is_reported_as_far_as_it_was_recovered(baseline_bag, tmp_path, capsys):

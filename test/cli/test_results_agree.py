@@ -55,6 +55,7 @@ def test_run_and_report_give_the_summary_of_sim(process_group, tmp_path, capsys,
             str(tmp_path / 'run.json')
         ])
     status = child.wait(RUN_TIMEOUT_S)
+    assert (tmp_path / 'run.json').is_file(), f'exit status {status}\n{child.output_tail(40)}'
     sim, run = (json.loads((tmp_path / f'{what}.json').read_text()) for what in ('sim', 'run'))
     assert (sim['mode'], run['mode']) == ('sampled', 'graph-lockstep'), child.output_tail(40)
     assert differences(sim, run) == [], 'platoon run differs from platoon sim'

@@ -60,7 +60,14 @@ def _with(raw, dotted, value):
     return raw
 
 
-_DELETE = object()
+class _Delete:
+    """The value of a case that deletes its key (the test id says 'deleted')."""
+
+    def __repr__(self):
+        return 'deleted'
+
+
+_DELETE = _Delete()
 
 # (field to change, new value, field named in the error, words the message must contain)
 INVALID = [

@@ -76,6 +76,12 @@ def test_summary_keys_and_record_every():
     assert report['min_gap_m'] == pytest.approx(full.gaps_m.min())
 
 
+@pytest.mark.parametrize('every', [0, -1, 2.0, True])
+def test_record_every_must_be_an_integer_of_at_least_1(every):
+    with pytest.raises(ValueError, match='record_every: expected an integer >= 1'):
+        simulate_sampled(shipped('paper_delay', duration_s=0.1), record_every=every)
+
+
 def test_continuous_mode_refuses_delays():
     with pytest.raises(ValueError, match='theta_s'):
         simulate_continuous(shipped('paper_delay'))
