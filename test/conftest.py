@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 import sys
 import tempfile
-from test.procs import ProcessGroup
+from test.procs import ProcessGroup, REALTIME_NICENESS
 import warnings
 
 from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
@@ -116,14 +116,17 @@ def ros_domain():
 
 
 @pytest.fixture
-def process_group(ros_domain, tmp_path):
+def process_group(request, ros_domain, tmp_path):
     """
     Return a :class:`test.procs.ProcessGroup` on the test's ROS domain, logging under tmp_path.
 
     At teardown every child still running gets SIGINT, then SIGKILL after
-    ``procs.STOP_TIMEOUT_S``; a child that had to be killed is reported as a warning.
+    ``procs.STOP_TIMEOUT_S``; a child that had to be killed is reported as a warning. The children
+    of a test marked ``realtime`` run at :data:`REALTIME_NICENESS`.
     """
-    group = ProcessGroup(ros_environment(ros_domain), tmp_path / 'procs')
+    realtime = request.node.get_closest_marker('realtime') is not None
+    group = ProcessGroup(ros_environment(ros_domain), tmp_path / 'procs',
+                         niceness=REALTIME_NICENESS if realtime else 0)
     try:
         yield group
     finally:

@@ -130,6 +130,7 @@ def test_composed_gives_the_same_lockstep_result(process_group, tmp_path):
     assert np.array_equal(separate['u'], composed['u'], equal_nan=True)
 
 
+@pytest.mark.realtime
 @pytest.mark.flaky(reruns=2)  # wall-clock timing from 2 m gaps (a stiff start) on 2 shared cores
 def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy_context):
     from diagnostic_msgs.msg import DiagnosticArray

@@ -92,6 +92,7 @@ def counts(status):
 
 
 # hosts before process_group: the children are stopped before their namespaces are deleted.
+@pytest.mark.realtime
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, process_group,
                                                                    ros_domain, tmp_path):

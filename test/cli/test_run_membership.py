@@ -161,6 +161,7 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
     assert 'Traceback' not in leftover.stderr()
 
 
+@pytest.mark.realtime
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, tmp_path):
     path = calm_realtime_scenario(tmp_path, 'late_start', 10.0)

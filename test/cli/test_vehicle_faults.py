@@ -73,6 +73,7 @@ def statuses(bag, name):
     return found
 
 
+@pytest.mark.realtime
 @pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node_rejoins(
         process_group, tmp_path):

@@ -135,6 +135,9 @@ class LinkEnds:
         #: Lockstep watermarks: (stamp ns, how many controls had arrived before it).
         self.watermarks: list[tuple[int, int]] = []
         self.status: dict[str, str] = {}
+        #: The stamp of the latest status (ns): in lockstep the relay's latest /clock tick, 0
+        #: before it has heard one.
+        self.status_stamp_ns = 0
         self.ticks = 0
         self.published = 0
 
@@ -149,6 +152,7 @@ class LinkEnds:
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name == STATUS_NAME:
+                self.status_stamp_ns = interfaces.stamp_ns(msg.header.stamp)
                 self.status = {'level': status.level[0], 'message': status.message,
                                **{value.key: value.value for value in status.values}}
 
@@ -165,7 +169,10 @@ class LinkEnds:
         Wait until the link is connected in both directions.
 
         This side's endpoints matched the relay's, and the relay's status says its input (and
-        /clock) matched this side's. In lockstep this publishes ticks meanwhile, as a plant would.
+        /clock) matched this side's. In lockstep this publishes ticks meanwhile, as a plant would,
+        until the relay's status is stamped with one of them (it hears /clock: a match on the
+        relay's side alone is not enough, the ticks published before this side had matched the
+        relay are lost, and a delay-0 run would be over before the first tick reached it).
         """
         def connected():
             # In lockstep, the relay's own /clock subscription (it uses no TimeSource).
@@ -175,7 +182,8 @@ class LinkEnds:
                     and self.output.get_publisher_count() >= 1
                     and self.diagnostics.get_publisher_count() >= 1
                     and int(self.status.get('input_publishers', 0)) >= 1
-                    and int(self.status.get('clock_publishers', 1)) >= 1)
+                    and int(self.status.get('clock_publishers', 1)) >= 1
+                    and (not lockstep or self.status_stamp_ns > 0))
 
         wait_until(connected, DISCOVERY_TIMEOUT_S,
                    f'the relay connected; last status {self.status}'
@@ -421,9 +429,6 @@ def run_lockstep(process_group, ends, name, count, seed, **link):
 
 
 @pytest.mark.slow
-# Open defect (closing note): as the session's first relay test, the delay-0 case now and then
-# receives no watermark at all while every release arrives; a rerun passes.
-@pytest.mark.flaky(reruns=2)
 @pytest.mark.parametrize('delay_s', [0.0, 0.025, 0.03])
 def test_lockstep_constant_delay_releases_at_the_first_tick_after_due(
         process_group, ends, delay_s):
