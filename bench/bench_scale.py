@@ -12,7 +12,10 @@ For paper_baseline with theta 0.2 s on every link (a scenario that extends it wi
   median proportional set (Pss, shared pages divided among the processes that map them) of the
   vehicle node processes (one process per node) or of the containers, and the run's total Pss,
   MiB;
-- which discovery the run used (simple or the discovery server).
+- which discovery the run used (simple or the discovery server);
+- whether the run's final gaps equal those of ``platoon sim`` of the same scenario bit for bit
+  (``platoon_ros.core.simulator.simulate_sampled``, compared as the float64 values of the two
+  summaries): every layout computes the same lockstep run.
 
 The machine's load average (``os.getloadavg``) is printed beside each row: on a shared machine
 the numbers move with it. Nothing is asserted: this only prints (docs/performance.md).
@@ -34,6 +37,9 @@ import tempfile
 
 import numpy as np
 from platoon_ros.cli.ros_env import config_path
+from platoon_ros.core.metrics import summary
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
 import yaml
 
 #: Layout name -> its options of ``platoon run``.
@@ -75,7 +81,7 @@ def row(work, vehicles, layout, duration_s):
     The table's columns, or its error.
     """
     run_dir = work / f'run_{vehicles}_{layout}'
-    summary = work / f'summary_{vehicles}_{layout}.json'
+    summary_path = work / f'summary_{vehicles}_{layout}.json'
     path = scenario(work, vehicles, duration_s)
     command = [
         sys.executable,
@@ -87,7 +93,7 @@ def row(work, vehicles, layout, duration_s):
         '--run-dir',
         str(run_dir),
         '--json',
-        str(summary),
+        str(summary_path),
     ]
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
@@ -97,7 +103,8 @@ def row(work, vehicles, layout, duration_s):
         shutil.rmtree(run_dir, ignore_errors=True)
     if done.returncode != 0:
         return {'error': (done.stderr.strip().splitlines() or ['?'])[0][:120]}
-    timing = json.loads(summary.read_text())['timing']
+    report = json.loads(summary_path.read_text())
+    timing = report['timing']
     rss, pss = timing['resident_mib'], timing['proportional_mib']
     names = [name for name in rss if name.endswith('.vehicle')] or list(rss)
     return {
@@ -108,7 +115,14 @@ def row(work, vehicles, layout, duration_s):
         'total_mib': sum(pss.values()),
         'processes': timing['processes'],
         'discovery': timing['discovery'],
+        'final_gaps_m': report['final_gaps_m'],
     }
+
+
+def sim_final_gaps(path):
+    """Return the final gaps (m) of ``platoon sim`` of the scenario file ``path``."""
+    scenario = load_scenario(path)
+    return summary(scenario, simulate_sampled(scenario))['final_gaps_m']
 
 
 def main(argv=None):
@@ -128,25 +142,28 @@ def main(argv=None):
     print(
         '| vehicles | layout | processes | discovery | start-up to period 0 (s) | '
         'real-time factor | RSS per vehicle process or container (MiB) | '
-        'Pss per vehicle process or container (MiB) | total Pss (MiB) | load average (1 min) |'
+        'Pss per vehicle process or container (MiB) | total Pss (MiB) | load average (1 min) | '
+        'final gaps = platoon sim |'
     )
-    print('|---|---|---|---|---|---|---|---|---|---|')
+    print('|---|---|---|---|---|---|---|---|---|---|---|')
     with tempfile.TemporaryDirectory(prefix='platoon_bench_scale_') as work:
         for vehicles in args.vehicles:
+            oracle = sim_final_gaps(scenario(Path(work), vehicles, args.duration))
             for layout in args.layouts:
                 result = row(Path(work), vehicles, layout, args.duration)
                 load_1 = os.getloadavg()[0]
                 if 'error' in result:
                     print(
                         f'| {vehicles} | {layout} | | | failed: {result["error"]} | | | | | '
-                        f'{load_1:.1f} |'
+                        f'{load_1:.1f} | |'
                     )
                 else:
                     print(
                         f'| {vehicles} | {layout} | {result["processes"]} | '
                         f'{result["discovery"]} | {result["startup_s"]:.1f} | '
                         f'{result["rtf"]:.2f} | {result["rss_mib"]:.0f} | '
-                        f'{result["pss_mib"]:.0f} | {result["total_mib"]:.0f} | {load_1:.1f} |',
+                        f'{result["pss_mib"]:.0f} | {result["total_mib"]:.0f} | {load_1:.1f} | '
+                        f'{"yes" if result["final_gaps_m"] == oracle else "NO"} |',
                         flush=True,
                     )
     return 0

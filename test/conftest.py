@@ -115,18 +115,38 @@ def ros_domain():
         yield lease.domain_id
 
 
+@pytest.fixture(autouse=True)
+def realtime_priority(request):
+    """
+    Run a test marked ``realtime`` at niceness REALTIME_NICENESS (test.procs), and its children.
+
+    Before any other fixture of the test: the threads that rclpy starts for it and the processes
+    it starts inherit the niceness of the test's thread (Linux keeps one per thread). Without root
+    the test runs at the niceness it has. Restored after the test.
+    """
+    if request.node.get_closest_marker('realtime') is None:
+        yield
+        return
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, REALTIME_NICENESS)
+    except PermissionError:
+        pass
+    try:
+        yield
+    finally:
+        os.setpriority(os.PRIO_PROCESS, 0, before)
+
+
 @pytest.fixture
-def process_group(request, ros_domain, tmp_path):
+def process_group(ros_domain, tmp_path):
     """
     Return a :class:`test.procs.ProcessGroup` on the test's ROS domain, logging under tmp_path.
 
     At teardown every child still running gets SIGINT, then SIGKILL after
-    ``procs.STOP_TIMEOUT_S``; a child that had to be killed is reported as a warning. The children
-    of a test marked ``realtime`` run at :data:`REALTIME_NICENESS`.
+    ``procs.STOP_TIMEOUT_S``; a child that had to be killed is reported as a warning.
     """
-    realtime = request.node.get_closest_marker('realtime') is not None
-    group = ProcessGroup(ros_environment(ros_domain), tmp_path / 'procs',
-                         niceness=REALTIME_NICENESS if realtime else 0)
+    group = ProcessGroup(ros_environment(ros_domain), tmp_path / 'procs')
     try:
         yield group
     finally:

@@ -10,7 +10,6 @@ Helpers for tests that start child processes: a process group that always cleans
 - :data:`SPIN_PROBE` is a minimal node built on ``platoon_ros.nodes.spin`` to start as a child.
 """
 from collections.abc import Callable, Mapping, Sequence
-import functools
 import itertools
 import os
 from pathlib import Path
@@ -26,9 +25,9 @@ STOP_TIMEOUT_S = 5.0
 KILL_TIMEOUT_S = 5.0
 #: Polling period of :func:`wait_until` when no ``step`` is given (s).
 POLL_INTERVAL_S = 0.02
-#: The niceness of the children of a test marked ``realtime`` (``nice``; test/conftest.py): their
-#: wall-clock timing goes before the CPU-bound lockstep runs that the other pytest worker (make
-#: test's -n 2) runs beside them. Without root they keep the default.
+#: The niceness (``nice``) of a test marked ``realtime`` and of its children (test/conftest.py):
+#: their wall-clock timing goes before the CPU-bound lockstep runs that the other pytest worker
+#: (make test's -n 2) runs beside them. Without root they keep the default.
 REALTIME_NICENESS = -10
 
 #: Test node built on ``spin()``: ``python SPIN_PROBE --ros-args -p name:=value`` (its docstring).
@@ -129,12 +128,9 @@ class ProcessGroup:
         is pointed into ``log_dir`` so that rcl's log files stay out of ``~/.ros``.
     :param log_dir: directory for the children's output files (created); also their default
         working directory.
-    :param niceness: the children's scheduling niceness (``nice``; below 0, which needs root:
-        before the CPU-bound tests that another pytest worker runs beside them); 0 leaves it.
     """
 
-    def __init__(self, env: Mapping[str, str], log_dir: Path, niceness: int = 0) -> None:
-        self.niceness = niceness
+    def __init__(self, env: Mapping[str, str], log_dir: Path) -> None:
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = {**env, 'ROS_LOG_DIR': str(self.log_dir / 'ros_log')}
@@ -171,8 +167,7 @@ class ProcessGroup:
             popen = subprocess.Popen(
                 list(argv), stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr,
                 env=environment, cwd=cwd or self.log_dir,
-                start_new_session=True,
-                preexec_fn=functools.partial(_prepare_child, self.niceness))
+                start_new_session=True, preexec_fn=_default_sigint)
         child = Child(name, popen, stdout_path, stderr_path)
         self.children[name] = child
         return child
@@ -215,20 +210,14 @@ class ProcessGroup:
                 pass
 
 
-def _prepare_child(niceness: int) -> None:
+def _default_sigint() -> None:
     """
-    In the child before exec: SIGINT does its default again, and the niceness is ``niceness``.
+    In the child before exec: SIGINT does its default again (Ctrl-C, a test's SIGINT).
 
     A pytest started in the background of a shell (``cmd &``) inherits SIGINT ignored, and so would
-    every child; Python then installs no KeyboardInterrupt handler. A niceness that the user may
-    not take (below 0 without root) is left as it is.
+    every child; Python then installs no KeyboardInterrupt handler.
     """
     signal.signal(signal.SIGINT, signal.SIG_DFL)
-    if niceness:
-        try:
-            os.setpriority(os.PRIO_PROCESS, 0, niceness)
-        except PermissionError:
-            pass
 
 
 def _signal_group(pgid: int, signum: int) -> None:

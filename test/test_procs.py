@@ -1,4 +1,4 @@
-"""The suite's child processes (test/procs.py): SIGINT at its default, the niceness asked for."""
+"""The suite's child processes (test/procs.py): SIGINT at its default, the niceness of the test."""
 import os
 import signal
 import sys
@@ -12,28 +12,30 @@ SHOW = ('import os, signal; '
 
 
 def shown(group, name):
+    """Return the niceness of a child of ``group`` and whether Python handles its SIGINT."""
     child = group.start(name, [sys.executable, '-c', SHOW])
     assert child.wait(30) == 0, child.output_tail()
     niceness, handler = child.stdout().split()
     return int(niceness), handler == 'True'
 
 
-@pytest.mark.parametrize('niceness', [0, 5, -10])
-def test_children_get_the_niceness_and_the_default_sigint_handler(tmp_path, niceness):
+def test_children_get_python_s_sigint_handler_also_when_pytest_ignores_sigint(tmp_path):
     group = ProcessGroup(os.environ, tmp_path)
-    group.niceness = niceness
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as under a background shell job
     try:
-        got, handler = shown(group, 'show')
+        _, handler = shown(group, 'show')
     finally:
         signal.signal(signal.SIGINT, previous)
         group.stop_all()
-    allowed = niceness >= 0 or os.geteuid() == 0
-    assert got == (niceness if allowed else os.getpriority(os.PRIO_PROCESS, 0))
     assert handler, 'SIGINT is ignored in the child'
 
 
 @pytest.mark.realtime
-def test_the_children_of_a_realtime_test_run_at_the_raised_priority(process_group):
-    got, _ = shown(process_group, 'show')
-    assert got == (REALTIME_NICENESS if os.geteuid() == 0 else 0)
+def test_a_realtime_test_and_its_children_run_at_the_raised_priority(process_group):
+    expected = REALTIME_NICENESS if os.geteuid() == 0 else 0
+    assert os.getpriority(os.PRIO_PROCESS, 0) == expected
+    assert shown(process_group, 'show')[0] == expected
+
+
+def test_the_children_of_other_tests_run_at_the_test_s_priority(process_group):
+    assert shown(process_group, 'show')[0] == os.getpriority(os.PRIO_PROCESS, 0)

@@ -27,6 +27,7 @@ def by_topic(reader: BagReader, topics) -> dict[str, list]:
     return found
 
 
+@pytest.mark.realtime  # the player's timing, beside the other pytest worker's lockstep runs
 def test_replay_keeps_payloads_order_and_timing(process_group, tmp_path):
     original, replayed = tmp_path / 'original', tmp_path / 'replayed'
     regex = 'topic_regex:=/vehicle_1/(accel|twist)|/chatter'

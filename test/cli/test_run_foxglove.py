@@ -1,9 +1,11 @@
 """
 ``platoon run --foxglove PORT``: a Foxglove WebSocket client receives the live graph's messages.
 
-The run is short (lockstep, every node in one process: the same on a loaded machine); the graph's
-topics exist, and are advertised, from its start-up on, so the client connects, sees
-/vehicle_1/gap advertised, subscribes and decodes a message of it while the run goes on.
+The run is short and realtime (every node in one process): it lasts its duration in wall time
+however loaded the machine is (a lockstep run of a few seconds was over, at a load of 15, before
+the client had subscribed). The graph's topics exist, and are advertised, from its start-up on,
+so the client connects, sees /vehicle_1/gap advertised, subscribes and decodes a message of it
+while the run goes on.
 """
 import math
 import socket
@@ -17,8 +19,8 @@ from sensor_msgs.msg import Range
 pytestmark = pytest.mark.slow
 
 PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
-#: Long enough for the client to subscribe after the graph is up, short for the suite (s).
-DURATION_S = 4.0
+#: Long enough for the client to subscribe after the graph is up, short for the suite (s, wall).
+DURATION_S = 5.0
 CLIENT_TIMEOUT_S = 90.0
 
 
@@ -29,10 +31,12 @@ def free_port():
         return probe.getsockname()[1]
 
 
+@pytest.mark.realtime
 def test_a_websocket_client_decodes_a_live_gap_message(process_group, tmp_path):
     port = free_port()
     child = process_group.start('run', PLATOON + [
-        'run', 'paper_baseline', '--composed', '--duration', str(DURATION_S),
+        'run', 'paper_baseline', '--composed', '--mode', 'realtime', '--duration',
+        str(DURATION_S),
         '--run-dir', str(tmp_path / 'run'), '--foxglove', str(port)])
     channel, log_time_ns, payload = first_message(f'ws://127.0.0.1:{port}', '/vehicle_1/gap',
                                                   CLIENT_TIMEOUT_S)

@@ -248,6 +248,7 @@ def run_realtime(process_group, ends, count, period_s, **parameters):
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_realtime_constant_delay_is_met(process_group, ends):
     """
     Check that the median scheduling error is asserted within 2 ms.
@@ -295,6 +296,7 @@ def test_realtime_constant_delay_is_met(process_group, ends):
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_group, ends):
     count, seed = 500, 7
     link = {'delay_model': 'uniform', 'delay_s': 0.1, 'jitter_s': 0.05}
@@ -331,6 +333,7 @@ def test_realtime_uniform_jitter_follows_the_seeded_draws_within_bounds(process_
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_realtime_loss_drops_the_seeded_fifth_and_diagnostics_say_so(process_group, ends):
     count, seed, probability = 1000, 3, 0.2
     relay = run_realtime(process_group, ends, count, 0.005, seed=seed, delay_s=0.01,
