@@ -7,6 +7,7 @@ from pathlib import Path
 from platoon_ros.cli.ros_env import config_dirs
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import kept_rows
+from platoon_ros.core.timing import duration_problem
 from platoon_ros.help_text import plain
 
 
@@ -69,9 +70,17 @@ def resolve_scenario(name_or_path):
 
 
 def load(name_or_path, duration_s=None):
-    """Load a scenario by name or path, with an optional duration override (s)."""
+    """
+    Load a scenario by name or path, with an optional duration override (s, ``--duration``).
+
+    :raises CliError: naming ``--duration`` if the scenario refuses the duration (core's rule,
+        platoon_ros.core.timing.duration_problem).
+    """
     scenario = load_scenario(resolve_scenario(name_or_path), scenario_dirs())
     if duration_s is not None:
+        problem = duration_problem(duration_s, scenario.control_period_s)
+        if problem is not None:
+            raise CliError(f'--duration {duration_s:g}: {problem}')
         scenario = scenario.with_duration(duration_s)
     return scenario
 
@@ -118,3 +127,28 @@ def format_summary(summary):
         f"saturated vehicles   {summary['saturated'] or 'none'}",
     ]
     return '\n'.join(lines)
+
+
+def format_health(health):
+    """Return the one line of a realtime run's health (platoon_ros.core.health): run and report."""
+    if not health.degraded:
+        return (
+            'health: ok: no period held, autonomous or braked by the watchdog, no link message '
+            'late, '
+            'every control in its period')
+    parts = []
+    for counts, what in ((health.held, 'periods held'), (health.autonomous, 'periods autonomous'),
+                         (health.braked, 'periods braked by the watchdog'),
+                         (health.missed, 'controls missed their period')):
+        if counts:
+            parts.append(f'{sum(counts.values())} {what} (vehicles {sorted(counts)})')
+    if health.late:
+        parts.append(
+            f'{sum(health.late.values())} link messages late ({", ".join(sorted(health.late))})')
+    if health.degraded_modes:
+        modes = sorted(health.degraded_modes.items())
+        parts.append('at its last status ' + ', '.join(
+            f'vehicle {k} still in mode {mode}' for k, mode in modes) + ' (not cooperative)')
+    if health.missing:
+        parts.append(f'no status from {", ".join(health.missing)}')
+    return 'health: DEGRADED: ' + '; '.join(parts)

@@ -275,6 +275,17 @@ def last_statuses(messages):
     return statuses
 
 
+def status_values(messages):
+    """
+    Return the key/value pairs of the last status of each name in decoded /diagnostics messages.
+
+    As ``{name: {key: value}}``, the values as text: what ``platoon run`` keeps of each status it
+    hears, the input of platoon_ros.core.health.run_health.
+    """
+    return {status.name: {kv.key: kv.value for kv in status.values}
+            for _, msg in messages for status in msg.status}
+
+
 def _number(text):
     """Return a diagnostic value as an int or a float when it is one, else the text."""
     for kind in (int, float):

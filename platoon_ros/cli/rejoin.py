@@ -14,6 +14,7 @@ from pathlib import Path
 from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.cli.launcher import COMMANDS_FILE, processes_whose_command
 from platoon_ros.cli.ros_env import ros_environment
+from platoon_ros.nodes.membership import JOIN_TIMEOUT_S
 import yaml
 
 
@@ -49,8 +50,7 @@ def node_command(run_dir, node):
         raise CliError(
             f'{run_dir}: no node {node}; expected one of {", ".join(sorted(commands["nodes"]))}')
     argv = commands['nodes'][name]
-    params_file = argv[argv.index('--params-file') + 1]
-    parameters = yaml.safe_load(Path(params_file).read_text())['/**']['ros__parameters']
+    params_file, parameters = node_parameters(argv)
     if parameters.get('mode') != 'realtime':
         raise CliError(
             f'{node}: a {parameters.get("mode")} run: only a realtime run goes on without a node '
@@ -66,7 +66,17 @@ def node_command(run_dir, node):
     return argv, env
 
 
+def node_parameters(argv):
+    """Return ``(parameter file, its parameters)`` of a node's command line ``argv``."""
+    params_file = argv[argv.index('--params-file') + 1]
+    return params_file, yaml.safe_load(Path(params_file).read_text())['/**']['ros__parameters']
+
+
 def run(args):
     argv, env = node_command(args.run_dir, args.node)
+    parameters = node_parameters(argv)[1]
     print(f'rejoining: {" ".join(argv)} (ROS domain {env["ROS_DOMAIN_ID"]})', flush=True)
+    print(f'the node waits up to {parameters.get("join_timeout_s", JOIN_TIMEOUT_S):g} s to hear '
+          f'run {parameters.get("run_id")} announced; if the run is over, it says so and exits',
+          flush=True)
     os.execve(argv[0], argv, env)

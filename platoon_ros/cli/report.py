@@ -22,12 +22,14 @@ the report says so; a bag that is not one, or lacks the scenario or the ground t
 import sys
 
 import numpy as np
-from platoon_ros.cli.common import add_subcommand, CliError, format_summary, write_json
+from platoon_ros.cli.common import (add_subcommand, CliError, format_health, format_summary,
+                                    write_json)
 from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag,
                                       recorded_mode, recorded_scenario, require_topics,
-                                      start_time_ns)
+                                      start_time_ns, status_values)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
+from platoon_ros.core.health import run_health
 from platoon_ros.core.lane import predecessor_at, predecessor_schedules
 from platoon_ros.core.link import used_in_run
 from platoon_ros.core.metrics import follower_metrics, string_stable, STRING_STABLE_GAIN, summary
@@ -104,6 +106,9 @@ def build_report(path, bar=None):
             'holds '
             f"{truth.t[-1]:g} s of the scenario's {scenario.duration_s:g} s")
     report = summary(scenario, result)
+    if recorded_mode(bag) == 'realtime':  # as platoon run says it, from the same statuses
+        health = run_health(status_values(messages[ifc.DIAGNOSTICS]), scenario.n_vehicles)
+        report['health'] = {**health.as_dict(), 'line': format_health(health)}
     end = (t0_ns + ifc.seconds_to_ns(float(truth.t[-1])), ifc.seconds_to_ns(scenario.theta_s))
     report.update({
         'bag': str(bag.path),
@@ -206,7 +211,7 @@ def format_report(report):
         ('Lyapunov', followers['lyapunov_bound_violations'], 0),
     ]
     lines = [
-        format_summary(report), '',
+        format_summary(report), *([report['health']['line']] if 'health' in report else []), '',
         'follower  ' + '  '.join(header for header, _, _ in columns) + '  (z_v m/s, u^l m/s^2)'
     ]
     for i in range(count):
@@ -226,7 +231,7 @@ def format_report(report):
         lines.append(f'Lyapunov-bound violations: {sum(violations)} samples, '
                      f'{sum(followers["lyapunov_violations_in_history"])} of them in t < theta, '
                      f'the last at {last:g} s (the bound is that of the continuous-time, '
-                     f'delay-free loop; the page of --plots explains)')
+                     f'delay-free loop; the HTML page that --plots DIR writes explains it)')
     for link in report['links']:
         relay = (
             'no relay status recorded' if link['status_stamp_s'] is None else

@@ -17,8 +17,15 @@ Each run has a run id, given to every node: a node of another run refuses to tak
 node leaves within 2 s of the run's end. The run's domain is one without nodes of other runs (it
 moves to another leased domain, or stops under ROS_DOMAIN_ID), and a node it did not start that
 publishes platoon topics while it runs stops it (exit status 2). A realtime run ends its summary
-with one ``health:`` line (``--strict``: exit 1 if it degraded). To restart a killed node of a
-realtime run: ``platoon rejoin RUN_DIR NODE``.
+with one ``health:`` line. To restart a killed node of a realtime run: ``platoon rejoin RUN_DIR
+NODE``.
+
+Exit status: 0 when the run ran and its checks passed; a collision is a result of the scenario
+(the summary's ``collision`` line, as in ``platoon sim``), not a failure, unless ``--strict``. 1
+when a check failed: a recorded bag incomplete, an external node that broke the protocol, or with
+``--strict`` a collision or a realtime run that degraded. 2 for bad input, a run that could not
+start or whose node failed (the plant's ``STALLED:`` or ``PROTOCOL:`` verdicts among them, with the
+node's log), and a node on the run's domain that it did not start. 130 after Ctrl-C.
 
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
 process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)
@@ -43,7 +50,7 @@ from typing import NamedTuple
 import uuid
 
 from platoon_ros.bag.reader import BagReader
-from platoon_ros.cli.common import (add_subcommand, CliError, format_summary, load,
+from platoon_ros.cli.common import (add_subcommand, CliError, format_health, format_summary, load,
                                     resolve_scenario, scenario_dirs, write_json)
 from platoon_ros.cli.discovery import (
     choose,
@@ -166,8 +173,9 @@ def add_parser(subparsers):
     )
     p.add_argument(
         '--strict', action='store_true',
-        help='realtime: exit 1 if the run degraded (a period held, autonomous or braked by the '
-             'watchdog, a link message late, a control that missed its period)')
+        help='exit 1 if a vehicle collided, or if a realtime run degraded (a period held, '
+             'autonomous or braked by the watchdog, a link message late, a control that missed '
+             'its period)')
     p.add_argument('--foxglove', type=int, nargs='?', const=FOXGLOVE_PORT, metavar='PORT',
                    help='serve the live graph to Foxglove (WebSocket on 127.0.0.1, port PORT, '
                         f'default {FOXGLOVE_PORT}; in Foxglove: Open connection, Foxglove '
@@ -273,8 +281,8 @@ def run_checked(args, scenario, text, run_dir):
     print(format_timing(report['duration_s'], timing))
     health = run_health(statuses, scenario.n_vehicles) if args.mode == 'realtime' else None
     if health is not None:
-        report['health'] = health.as_dict()
-        print(format_health(health))
+        report['health'] = {**health.as_dict(), 'line': format_health(health)}
+        print(report['health']['line'])
     if args.json:
         print(f'summary: {write_json(args.json, report)}')
     if args.plots:
@@ -302,6 +310,10 @@ def run_checked(args, scenario, text, run_dir):
         return 1
     if args.strict and health is not None and health.degraded:
         print('platoon run: error: the run degraded (--strict)', file=sys.stderr)
+        return 1
+    if args.strict and report['collision']:
+        print(f'platoon run: error: follower {report["collision_follower"]} collided at t = '
+              f'{report["collision_time_s"]:.3f} s (--strict)', file=sys.stderr)
         return 1
     return 0
 
@@ -339,31 +351,6 @@ def default_containers(plan_size, cpus=None):
     return (
         0 if plan_size <= PER_NODE_LIMIT else max(1, min(cpus or os.cpu_count() or 1, plan_size))
     )
-
-
-def format_health(health):
-    """Return the one stdout line of a realtime run's health (platoon_ros.core.health)."""
-    if not health.degraded:
-        return (
-            'health: ok: no period held, autonomous or braked by the watchdog, no link message '
-            'late, '
-            'every control in its period')
-    parts = []
-    for counts, what in ((health.held, 'periods held'), (health.autonomous, 'periods autonomous'),
-                         (health.braked, 'periods braked by the watchdog'),
-                         (health.missed, 'controls missed their period')):
-        if counts:
-            parts.append(f'{sum(counts.values())} {what} (vehicles {sorted(counts)})')
-    if health.late:
-        parts.append(
-            f'{sum(health.late.values())} link messages late ({", ".join(sorted(health.late))})')
-    if health.degraded_modes:
-        modes = sorted(health.degraded_modes.items())
-        parts.append('at its last status ' + ', '.join(
-            f'vehicle {k} still in mode {mode}' for k, mode in modes) + ' (not cooperative)')
-    if health.missing:
-        parts.append(f'no status from {", ".join(health.missing)}')
-    return 'health: DEGRADED: ' + '; '.join(parts)
 
 
 def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_text='',

@@ -55,7 +55,7 @@ def link_statistics():
 def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
                         ground_truth: bool = True, scenario: bool = True,
                         chunk_size_bytes: int = 1 << 20, plant_status: bool = True,
-                        vehicles: bool = True, t0_ns: int = 0):
+                        vehicles: bool = True, t0_ns: int = 0, clock: bool = True):
     """
     Simulate ``scenario_path`` for ``duration_s`` and write the run as a recorded bag at ``path``.
 
@@ -75,6 +75,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
         them: /clock, the ground truth and the latched topics only, a bag quick to write).
     :param t0_ns: the stamp of period 0 (ns; /plant/start_time): 0 as in lockstep, or a wall time
         as a realtime run stamps.
+    :param clock: write /clock (a lockstep run's bag); without it the bag is a realtime run's
+        (platoon_ros.cli.recorded.recorded_mode).
     :return: the :class:`~platoon_ros.core.simulator.SimResult` written.
     """
     sc = load_scenario(scenario_path).with_duration(duration_s)
@@ -91,6 +93,8 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
              **{f'{s}/{ifc.GAP}': 'sensor_msgs/msg/Range' for s in ns[1:]},
              **{f'{s}/{ifc.GAP_RATE}': 'geometry_msgs/msg/TwistStamped' for s in ns[1:]},
              **{topic: 'geometry_msgs/msg/AccelStamped' for topic in controls + predecessor}}
+    if not clock:
+        del types[ifc.CLOCK]
     if ground_truth:
         types[ifc.GROUND_TRUTH] = 'sensor_msgs/msg/JointState'
     if scenario:

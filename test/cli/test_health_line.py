@@ -1,5 +1,5 @@
-"""The one stdout line of a realtime run's health (platoon_ros.cli.run.format_health)."""
-from platoon_ros.cli.run import format_health
+"""The one stdout line of a realtime run's health (platoon_ros.cli.common.format_health)."""
+from platoon_ros.cli.common import format_health
 from platoon_ros.core.health import RunHealth
 
 

@@ -107,15 +107,31 @@ def test_json_plots_and_html(delay_bag, tmp_path, capsys):
             'late), 0 altered; relay at 2.00 s: 99 delivered, 1 dropped') in text
 
 
-def test_a_wall_clock_stamped_bag_gives_relay_status_times_from_period_0(tmp_path, capsys):
-    # A realtime run stamps with the wall clock: period 0 at t0.
+def test_a_realtime_bag_gives_times_from_period_0_and_the_run_s_health_line(tmp_path, capsys):
+    # A realtime run stamps with the wall clock (period 0 at t0) and has no /clock.
     t0_ns = 1_766_000_000 * 10**9
     path = tmp_path / 'realtime'
-    write_simulated_bag(path, SCENARIO_DIR / 'paper_delay.yaml', 2.0, t0_ns=t0_ns)
+    write_simulated_bag(path, SCENARIO_DIR / 'paper_delay.yaml', 2.0, t0_ns=t0_ns, clock=False)
     report, _, _ = build_report(path)
+    assert report['mode'] == 'graph-realtime'
     assert [link['status_stamp_s'] for link in report['links']] == pytest.approx([2.0] * 5)
+    # The bag holds the plant's and the links' statuses, none of the vehicles': platoon run's
+    # health line (platoon_ros.core.health.run_health) says so.
+    health = report['health']
+    assert health['degraded'] and health['missing_statuses'] == [
+        f'platoon/vehicle_{k}' for k in range(6)]
     assert main(['report', str(path)]) == 0
-    assert 'relay at 2.00 s: 99 delivered' in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert 'relay at 2.00 s: 99 delivered' in out
+    assert f"\n{health['line']}\n" in out and health['line'].startswith('health: DEGRADED: ')
+    assert 'no status from platoon/vehicle_0' in health['line']
+
+
+def test_a_lockstep_bag_has_no_health_line(delay_bag, capsys):
+    report, _, _ = build_report(delay_bag[0])
+    assert 'health' not in report
+    assert main(['report', str(delay_bag[0])]) == 0
+    assert 'health:' not in capsys.readouterr().out
 
 
 def test_the_follower_table_keeps_its_columns_for_a_diverged_run(delay_bag):

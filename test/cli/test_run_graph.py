@@ -122,6 +122,22 @@ def test_paper_delay_through_the_relays_matches_the_offline_delayed_run(process_
     assert np.array_equal(jittered['y'], truth['y'])
 
 
+def test_strict_makes_a_collision_exit_1_after_the_summary(process_group, tmp_path):
+    # The potential with the sign as printed in the paper pushes the followers into their
+    # predecessors: follower 1 collides at 0.52 s (platoon sim says the same).
+    path = scenario_file(tmp_path, 'crash', extends='paper_baseline', duration_s=2.0,
+                         follower={'printed_potential_sign': True})
+    expected = oracle(path)
+    assert expected.collision and expected.collision_follower == 1
+    child = process_group.start('strict', PLATOON + [
+        'run', str(path), '--composed', '--strict', '--run-dir', str(tmp_path / 'strict')])
+    assert child.wait(RUN_TIMEOUT_S) == 1, child.output_tail(40)
+    assert f'collision            True (follower 1 at t = {expected.collision_time_s:.3f} s)' \
+        in child.stdout()
+    assert (f'platoon run: error: follower 1 collided at t = {expected.collision_time_s:.3f} s '
+            '(--strict)') in child.stderr(), child.output_tail(40)
+
+
 def test_composed_gives_the_same_lockstep_result(process_group, tmp_path):
     path = scenario_file(tmp_path, 'delay_2s', extends='paper_delay', duration_s=2.0)
     _, separate = platoon_run(process_group, tmp_path, 'separate', path)

@@ -54,7 +54,8 @@ def test_sim_continuous_mode(tmp_path):
 @pytest.mark.parametrize('argv,words', [
     (['sim', 'no_such_scenario'], "unknown scenario 'no_such_scenario'"),
     (['sim', 'missing.yaml'], 'scenario file not found'),
-    (['sim', 'paper_baseline', '--duration', '-5'], 'duration_s: expected a finite number > 0'),
+    (['sim', 'paper_baseline', '--duration', '-5'], '--duration -5: expected a finite number > 0'),
+    (['sim', 'paper_baseline', '--duration', '0.001'], '--duration 0.001: expected at least one'),
     (['sim', 'paper_delay', '--mode', 'continuous'], 'the continuous mode is delay-free'),
     (['tune', 'paper_baseline', '--cost', 'g1', '--beta-max', '10'
       ], 'beta_max: expected more than alpha'),
