@@ -29,6 +29,7 @@ import fcntl
 import ipaddress
 import os
 from pathlib import Path
+import random
 import sys
 import tempfile
 
@@ -42,6 +43,8 @@ LAST_DOMAIN_ID = 100
 
 #: Where the domain lock files live: shared by every user and run on this machine.
 DEFAULT_LOCK_DIR = Path(tempfile.gettempdir()) / 'platoon_ros_domains'
+#: The file of DEFAULT_LOCK_DIR that names the id the next lease starts its search at.
+NEXT_FILE = 'next'
 
 # The repository root when this module runs from a source checkout or an editable install.
 _SOURCE_ROOT = Path(__file__).resolve().parents[2]
@@ -340,8 +343,11 @@ class DomainLease:
             pass  # gone already, or another user's file in the sticky directory
         finally:
             os.close(fd)  # releases the flock (in a forked child only its copy of the descriptor)
+        lock_dir = self.lock_path.parent
         try:
-            self.lock_path.parent.rmdir()
+            if not any(lock_dir.glob('domain_*.lock')):  # the last lease: nothing stays behind
+                (lock_dir / NEXT_FILE).unlink()
+            lock_dir.rmdir()
         except OSError:
             pass  # other leases in it, or another user's directory
 
@@ -358,7 +364,13 @@ class DomainLease:
 def allocate_domain_id(first: int = FIRST_DOMAIN_ID, last: int = LAST_DOMAIN_ID,
                        lock_dir: Path | None = None) -> DomainLease:
     """
-    Reserve the lowest ROS domain id in ``first..last`` that no live process holds.
+    Reserve a ROS domain id in ``first..last`` that no live process holds.
+
+    The first free one after the id handed out last on this machine (``<lock_dir>/next``, kept
+    while any lease is held; without it, from a random id), so that a domain just given back is
+    the last to be handed out again: the discovery data of a process that ended without saying so
+    (SIGKILL) stays in Fast DDS for its participant's lease duration, and a run started on the same
+    domain within it would take that process for a foreign node.
 
     :param first: lowest id to hand out (inclusive).
     :param last: highest id to hand out (inclusive).
@@ -371,14 +383,40 @@ def allocate_domain_id(first: int = FIRST_DOMAIN_ID, last: int = LAST_DOMAIN_ID,
         raise ValueError(f'need 0 <= first <= last <= 232, got first={first}, last={last}')
     lock_dir = DEFAULT_LOCK_DIR if lock_dir is None else Path(lock_dir)
     _make_shared_dir(lock_dir)
-    for domain_id in range(first, last + 1):
+    count = last - first + 1
+    start = _next_domain_id(lock_dir, first, last)
+    for i in range(count):
+        domain_id = first + (start - first + i) % count
         lock_path = lock_dir / f'domain_{domain_id}.lock'
         fd = _try_lock(lock_path)
         if fd is not None:
+            _write_next(lock_dir, first + (domain_id - first + 1) % count)
             return DomainLease(domain_id, lock_path, fd)
     raise RuntimeError(
         f'no free ROS domain id in {first}..{last}: every lock in {lock_dir} is held by a live '
         'process')
+
+
+def _next_domain_id(lock_dir: Path, first: int, last: int) -> int:
+    """Return the id the next lease starts at: ``<lock_dir>/next`` if in range, else at random."""
+    try:
+        next_id = int((lock_dir / NEXT_FILE).read_text())
+    except (OSError, ValueError):
+        next_id = -1
+    # Not a run's randomness: only where the search for a free domain starts.
+    return next_id if first <= next_id <= last else random.SystemRandom().randint(first, last)
+
+
+def _write_next(lock_dir: Path, next_id: int) -> None:
+    """
+    Write ``next_id`` into ``<lock_dir>/next``.
+
+    A reader that meets it half written starts from a random id (:func:`_next_domain_id`).
+    """
+    try:
+        (lock_dir / NEXT_FILE).write_text(f'{next_id}\n')
+    except OSError:
+        pass  # another user's file in the sticky directory: the search then starts elsewhere
 
 
 def _make_shared_dir(path: Path) -> None:

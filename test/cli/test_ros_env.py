@@ -128,15 +128,21 @@ def test_config_path_needs_a_name():
 
 # --- domain leases -----------------------------------------------------------------------------
 
-def test_lease_holds_the_lowest_free_id_until_released(tmp_path):
+def test_a_lease_holds_its_id_and_the_next_one_starts_after_it(tmp_path):
+    def after(domain_id):
+        return 3 + (domain_id - 3 + 1) % 3
+
     with allocate_domain_id(3, 5, lock_dir=tmp_path) as first:
-        assert first.domain_id == 3
+        assert 3 <= first.domain_id <= 5
         assert first.lock_path.read_text().strip() == str(os.getpid())
         with allocate_domain_id(3, 5, lock_dir=tmp_path) as second:
-            assert second.domain_id == 4
+            assert second.domain_id == after(first.domain_id)
         assert not second.lock_path.exists()
+        # The id just given back is the last to be handed out again (ghosts of its processes).
         with allocate_domain_id(3, 5, lock_dir=tmp_path) as third:
-            assert third.domain_id == 4
+            assert third.domain_id == after(second.domain_id)
+        with allocate_domain_id(3, 5, lock_dir=tmp_path) as fourth:  # 3 ids, 2 held
+            assert fourth.domain_id == second.domain_id
     assert not first.lock_path.exists()
     first.release()  # idempotent
 
