@@ -71,6 +71,29 @@ CLIENT_VARIABLES = ('ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT')
 _PR_SET_PDEATHSIG = 1
 
 
+#: The first bytes of a Fast DDS GUID prefix (eProsima's vendor id), then 2 bytes of host id and
+#: the participant's process id, little-endian, cut to its low 16 bits.
+_FASTDDS_VENDOR = b'\x01\x0f'
+
+
+def participant_pid16(gid):
+    """
+    Return the low 16 bits of the process id of the participant of an endpoint, or None.
+
+    ``gid``: the endpoint's GID as rclpy gives it (``TopicEndpointInfo.endpoint_gid``: with
+    rmw_fastrtps the 16-byte GUID, whose prefix names the process); None for another vendor's.
+    """
+    gid = bytes(gid)
+    if len(gid) < 6 or gid[:2] != _FASTDDS_VENDOR:
+        return None
+    return int.from_bytes(gid[4:6], 'little')
+
+
+def live_pid16s():
+    """Return the low 16 bits of the process id of every process alive on this machine."""
+    return {int(entry) & 0xFFFF for entry in os.listdir('/proc') if entry.isdigit()}
+
+
 def choose(requested, participants):
     """
     Return the discovery (``simple`` or ``server``) for a run of ``participants`` DDS participants.

@@ -58,6 +58,8 @@ from platoon_ros.cli.discovery import (
     CLIENT_VARIABLES,
     Discovery,
     DiscoveryServer,
+    live_pid16s,
+    participant_pid16,
     server_port,
 )
 from platoon_ros.cli.external import External, EXTERNAL_TIMEOUT_S
@@ -592,6 +594,7 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, layout, tim
         with Launcher(plan, env, run_dir, containers=containers, recorder=recorder,
                       super_env=super_env) as launcher, _ending(monitor):
             monitor.expect(plan + ([recorder] if recorder else []))
+            monitor.own_pids = lambda: [os.getpid(), *(p.pid for p in launcher.processes.values())]
             if external:
                 started += external.join(plan, scenario, env, monitor, launcher)
             plant = launcher.process_of(plan[0].fqn)
@@ -692,6 +695,8 @@ class RunMonitor:
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME,
                                       self._started.append, ifc.LATCHED_QOS)
         self._allowed = Counter({self.fqn: 1})
+        #: The process ids of this run: this one, and the launcher's (:meth:`expect`).
+        self.own_pids = lambda: [os.getpid()]
         # fqn -> announcements of this run (a restarted node announces again)
         self._ready = Counter()
         self._expected_ready = []
@@ -776,23 +781,28 @@ class RunMonitor:
         """
         Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
 
-        Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
-
-        Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
-
-        Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
-
-        ``{fqn: topics}`` of the nodes that publish platoon topics (interfaces.RECORD_REGEX) in
-        more instances than this run started (or restarted: each instance says it is ready for this
-        run).
+        Those that publish platoon topics (interfaces.RECORD_REGEX) in more instances than this
+        run started (or restarted: each instance says it is ready for this run). A publisher
+        whose node is not named yet counts only if its participant's process (its GUID,
+        platoon_ros.cli.discovery.participant_pid16) is alive and none of :attr:`own_pids`: a
+        node of this run being discovered is not foreign, nor what Fast DDS still knows of a
+        process that has ended (until its participant's lease runs out; it takes no part).
         """
         instances = {}
+        alive = None
         for topic, _ in self.node.get_topic_names_and_types():
             if not self._record.fullmatch(topic):
                 continue
-            for fqn, count in Counter(
-                    f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-                    for info in self.node.get_publishers_info_by_topic(topic)).items():
+            names = []
+            for info in self.node.get_publishers_info_by_topic(topic):
+                if info.node_name == NAMELESS:
+                    pid16 = participant_pid16(info.endpoint_gid)
+                    alive = live_pid16s() if alive is None else alive
+                    if pid16 is not None and (pid16 not in alive or pid16 in {
+                            pid & 0xFFFF for pid in self.own_pids()}):
+                        continue
+                names.append(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
+            for fqn, count in Counter(names).items():
                 if count > max(self._allowed[fqn], self._ready[fqn]):
                     instances.setdefault(fqn, []).append(topic)
         return instances

@@ -1,8 +1,12 @@
 """Which discovery a run takes, where its server listens, and how a participant joins it."""
 
+import os
+
 from platoon_ros.cli import discovery
 from platoon_ros.cli.discovery import Discovery
 import pytest
+from rclpy.node import Node
+from std_msgs.msg import String
 
 
 def test_auto_takes_the_server_once_simple_discovery_would_leave_too_few_participants_free():
@@ -53,3 +57,17 @@ def test_the_server_command_is_the_shipped_executable():
         {'ROS_DISCOVERY_SERVER': 'x', 'LD_LIBRARY_PATH': '/opt/lib'}
     )
     assert 'ROS_DISCOVERY_SERVER' not in env and env['LD_LIBRARY_PATH'].endswith('/opt/lib')
+
+
+def test_an_endpoint_s_guid_names_its_process(rclpy_context):
+    # What platoon run uses to tell a node of its own being discovered, and the discovery data of
+    # a process that has ended, from a foreign node (cli/run.py, RunMonitor.foreign_publishers).
+    node = Node('guid_probe', context=rclpy_context)
+    try:
+        node.create_publisher(String, '/guid_probe', 1)
+        (info,) = node.get_publishers_info_by_topic('/guid_probe')
+        assert discovery.participant_pid16(info.endpoint_gid) == os.getpid() & 0xFFFF
+    finally:
+        node.destroy_node()
+    assert os.getpid() & 0xFFFF in discovery.live_pid16s()
+    assert discovery.participant_pid16(bytes(16)) is None, 'not a Fast DDS GUID'
