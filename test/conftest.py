@@ -10,6 +10,7 @@ The suite writes only under pytest's tmp_path: a session that leaves new ``plato
 ``platoon_ros_domains`` excepted, and those of another run on the machine: named by a running
 process, or the run directory of another checkout).
 """
+import fcntl
 import json
 import os
 from pathlib import Path
@@ -116,26 +117,36 @@ def ros_domain():
 
 
 @pytest.fixture(autouse=True)
-def realtime_priority(request):
+def realtime_priority(request, tmp_path_factory):
     """
-    Run a test marked ``realtime`` at niceness REALTIME_NICENESS (test.procs), and its children.
+    Give a test marked ``realtime`` the machine: a raised priority, and no CPU hog beside it.
 
-    Before any other fixture of the test: the threads that rclpy starts for it and the processes
-    it starts inherit the niceness of the test's thread (Linux keeps one per thread). Without root
-    the test runs at the niceness it has. Restored after the test.
+    It runs at niceness REALTIME_NICENESS (test.procs) with its children, from before any other
+    fixture of the test: the threads that rclpy starts for it and the processes it starts
+    inherit the niceness of the test's thread (Linux keeps one per thread); without root it keeps
+    the niceness it has. A ``realtime`` test and one marked ``loads_machine`` (CPU hogs on every
+    core) hold one exclusive lock of the session's pytest workers for their duration, so they never
+    run at the same time; every other test runs beside them.
     """
-    if request.node.get_closest_marker('realtime') is None:
+    realtime = request.node.get_closest_marker('realtime') is not None
+    if not realtime and request.node.get_closest_marker('loads_machine') is None:
         yield
         return
-    before = os.getpriority(os.PRIO_PROCESS, 0)
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, REALTIME_NICENESS)
-    except PermissionError:
-        pass
-    try:
-        yield
-    finally:
-        os.setpriority(os.PRIO_PROCESS, 0, before)
+    # The session's directory, shared by its xdist workers (each has a basetemp in it).
+    root = tmp_path_factory.getbasetemp()
+    root = root.parent if os.environ.get('PYTEST_XDIST_WORKER') else root
+    with open(root / 'machine.lock', 'a') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        before = os.getpriority(os.PRIO_PROCESS, 0)
+        if realtime:
+            try:
+                os.setpriority(os.PRIO_PROCESS, 0, REALTIME_NICENESS)
+            except PermissionError:
+                pass
+        try:
+            yield
+        finally:
+            os.setpriority(os.PRIO_PROCESS, 0, before)
 
 
 @pytest.fixture
