@@ -76,17 +76,18 @@ _PR_SET_PDEATHSIG = 1
 _FASTDDS_VENDOR = b'\x01\x0f'
 
 
-def participant_pid16(gid):
+def participant_process(gid):
     """
-    Return the low 16 bits of the process id of the participant of an endpoint, or None.
+    Return ``(host id, low 16 bits of the process id)`` of the participant of an endpoint, or None.
 
     ``gid``: the endpoint's GID as rclpy gives it (``TopicEndpointInfo.endpoint_gid``: with
-    rmw_fastrtps the 16-byte GUID, whose prefix names the process); None for another vendor's.
+    rmw_fastrtps the 16-byte GUID, whose prefix names the host and the process); None for
+    another vendor's.
     """
     gid = bytes(gid)
     if len(gid) < 6 or gid[:2] != _FASTDDS_VENDOR:
         return None
-    return int.from_bytes(gid[4:6], 'little')
+    return gid[2:4], int.from_bytes(gid[4:6], 'little')
 
 
 def live_pid16s():

@@ -59,7 +59,7 @@ from platoon_ros.cli.discovery import (
     Discovery,
     DiscoveryServer,
     live_pid16s,
-    participant_pid16,
+    participant_process,
     server_port,
 )
 from platoon_ros.cli.external import External, EXTERNAL_TIMEOUT_S
@@ -689,6 +689,11 @@ class RunMonitor:
         self.node.create_publisher(String, ifc.SCENARIO,
                                    ifc.LATCHED_QOS).publish(String(data=scenario_yaml))
         self._run_pub = self.node.create_publisher(KeyValue, ifc.RUN, ifc.RUN_QOS)
+        # This host's id in Fast DDS GUIDs, from this node's own publisher (None: another RMW).
+        own = next((participant_process(info.endpoint_gid)
+                    for info in self.node.get_publishers_info_by_topic(ifc.RUN)
+                    if info.node_name == self.node.get_name()), None)
+        self._host = None if own is None else own[0]
         self._run_pub.publish(KeyValue(key=run_id, value=ifc.RUN_RUNNING))
         self._ended = False
         self._started = []
@@ -783,10 +788,11 @@ class RunMonitor:
 
         Those that publish platoon topics (interfaces.RECORD_REGEX) in more instances than this
         run started (or restarted: each instance says it is ready for this run). A publisher
-        whose node is not named yet counts only if its participant's process (its GUID,
-        platoon_ros.cli.discovery.participant_pid16) is alive and none of :attr:`own_pids`: a
-        node of this run being discovered is not foreign, nor what Fast DDS still knows of a
-        process that has ended (until its participant's lease runs out; it takes no part).
+        whose node is not named yet counts only if its participant's process on this host (its
+        GUID, platoon_ros.cli.discovery.participant_process) is alive and none of
+        :attr:`own_pids`: a node of this run being discovered is not foreign, nor what Fast DDS
+        still knows of a process that has ended (until its participant's lease runs out; it takes
+        no part). One on another host counts after its grace, as before it is named.
         """
         instances = {}
         alive = None
@@ -795,11 +801,11 @@ class RunMonitor:
                 continue
             names = []
             for info in self.node.get_publishers_info_by_topic(topic):
-                if info.node_name == NAMELESS:
-                    pid16 = participant_pid16(info.endpoint_gid)
+                process = participant_process(info.endpoint_gid)
+                if info.node_name == NAMELESS and process is not None and process[0] == self._host:
                     alive = live_pid16s() if alive is None else alive
-                    if pid16 is not None and (pid16 not in alive or pid16 in {
-                            pid & 0xFFFF for pid in self.own_pids()}):
+                    if process[1] not in alive or process[1] in {
+                            pid & 0xFFFF for pid in self.own_pids()}:
                         continue
                 names.append(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
             for fqn, count in Counter(names).items():

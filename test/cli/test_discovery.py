@@ -66,8 +66,9 @@ def test_an_endpoint_s_guid_names_its_process(rclpy_context):
     try:
         node.create_publisher(String, '/guid_probe', 1)
         (info,) = node.get_publishers_info_by_topic('/guid_probe')
-        assert discovery.participant_pid16(info.endpoint_gid) == os.getpid() & 0xFFFF
+        host, pid16 = discovery.participant_process(info.endpoint_gid)
+        assert pid16 == os.getpid() & 0xFFFF and len(host) == 2
     finally:
         node.destroy_node()
     assert os.getpid() & 0xFFFF in discovery.live_pid16s()
-    assert discovery.participant_pid16(bytes(16)) is None, 'not a Fast DDS GUID'
+    assert discovery.participant_process(bytes(16)) is None, 'not a Fast DDS GUID'
