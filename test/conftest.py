@@ -10,7 +10,6 @@ The suite writes only under pytest's tmp_path: a session that leaves new ``plato
 ``platoon_ros_domains`` excepted, and those of another run on the machine: named by a running
 process, or the run directory of another checkout).
 """
-import fcntl
 import json
 import os
 from pathlib import Path
@@ -117,36 +116,26 @@ def ros_domain():
 
 
 @pytest.fixture(autouse=True)
-def realtime_priority(request, tmp_path_factory):
+def realtime_priority(request):
     """
-    Give a test marked ``realtime`` the machine: a raised priority, and no CPU hog beside it.
+    Run a test marked ``realtime`` at niceness REALTIME_NICENESS (test.procs), and its children.
 
-    It runs at niceness REALTIME_NICENESS (test.procs) with its children, from before any other
-    fixture of the test: the threads that rclpy starts for it and the processes it starts
-    inherit the niceness of the test's thread (Linux keeps one per thread); without root it keeps
-    the niceness it has. A ``realtime`` test and one marked ``loads_machine`` (CPU hogs on every
-    core) hold one exclusive lock of the session's pytest workers for their duration, so they never
-    run at the same time; every other test runs beside them.
+    Before any other fixture of the test: the threads that rclpy starts for it and the processes
+    it starts inherit the niceness of the test's thread (Linux keeps one per thread). Without root
+    the test runs at the niceness it has. Restored after the test.
     """
-    realtime = request.node.get_closest_marker('realtime') is not None
-    if not realtime and request.node.get_closest_marker('loads_machine') is None:
+    if request.node.get_closest_marker('realtime') is None:
         yield
         return
-    # The session's directory, shared by its xdist workers (each has a basetemp in it).
-    root = tmp_path_factory.getbasetemp()
-    root = root.parent if os.environ.get('PYTEST_XDIST_WORKER') else root
-    with open(root / 'machine.lock', 'a') as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        before = os.getpriority(os.PRIO_PROCESS, 0)
-        if realtime:
-            try:
-                os.setpriority(os.PRIO_PROCESS, 0, REALTIME_NICENESS)
-            except PermissionError:
-                pass
-        try:
-            yield
-        finally:
-            os.setpriority(os.PRIO_PROCESS, 0, before)
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, REALTIME_NICENESS)
+    except PermissionError:
+        pass
+    try:
+        yield
+    finally:
+        os.setpriority(os.PRIO_PROCESS, 0, before)
 
 
 @pytest.fixture

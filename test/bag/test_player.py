@@ -85,6 +85,7 @@ def test_loop_replays_until_shutdown(rclpy_context, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_a_lockstep_bag_plays_at_rate_1_in_its_simulated_duration(rclpy_context, tmp_path):
     """
     Play a 100 s lockstep bag of paper_delay at rate 1: it takes 100 s, +- 2 %.

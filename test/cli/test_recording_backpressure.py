@@ -104,7 +104,6 @@ def busy_cores(process_group):
         process_group.start_python(f'busy_{i}', '-c', 'while True: pass')
 
 
-@pytest.mark.loads_machine
 def test_recorded_runs_on_a_loaded_machine_lose_nothing(process_group, tmp_path, busy_cores):
     # The three runs at once beside the CPU hogs: 41 processes on two cores.
     scenario = load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(20.0)
