@@ -6,7 +6,7 @@ from pathlib import Path
 
 from platoon_ros.cli.ros_env import config_dirs
 from platoon_ros.core.scenario import load_scenario
-from platoon_ros.core.simulator import kept_rows
+from platoon_ros.core.simulator import check_record_every
 from platoon_ros.core.timing import duration_problem
 from platoon_ros.help_text import plain
 
@@ -33,12 +33,12 @@ def record_every(text):
     """
     Return ``--record-every N`` as an int.
 
-    Core's rule (platoon_ros.core.simulator.kept_rows) says what N may be; its error becomes
-    argparse's, naming the option.
+    Core's rule (platoon_ros.core.simulator.check_record_every) says what N may be; its error
+    becomes argparse's, naming the option.
     """
     try:
         every = int(text)
-        kept_rows(1, every)
+        check_record_every(every)
     except ValueError:
         raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}') from None
     return every

@@ -94,8 +94,8 @@ def build_report(path, bar=None):
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
     warnings += truth.warnings
     controls = [_controls(messages[topic]) for topic in control_topics]
-    result = result_from_truth(scenario, truth.t, truth.y, truth.v, truth.u,
-                               mode=f'graph-{recorded_mode(bag)}')
+    mode = recorded_mode(bag)
+    result = result_from_truth(scenario, truth.t, truth.y, truth.v, truth.u, mode=f'graph-{mode}')
     diagnostics = last_statuses(messages[ifc.DIAGNOSTICS])
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')
@@ -106,7 +106,7 @@ def build_report(path, bar=None):
             'holds '
             f"{truth.t[-1]:g} s of the scenario's {scenario.duration_s:g} s")
     report = summary(scenario, result)
-    if recorded_mode(bag) == 'realtime':  # as platoon run says it, from the same statuses
+    if mode == 'realtime':  # as platoon run says it, from the same statuses
         health = run_health(status_values(messages[ifc.DIAGNOSTICS]), scenario.n_vehicles)
         report['health'] = {**health.as_dict(), 'line': format_health(health)}
     end = (t0_ns + ifc.seconds_to_ns(float(truth.t[-1])), ifc.seconds_to_ns(scenario.theta_s))

@@ -593,8 +593,7 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, layout, tim
     try:
         with Launcher(plan, env, run_dir, containers=containers, recorder=recorder,
                       super_env=super_env) as launcher, _ending(monitor):
-            monitor.expect(plan + ([recorder] if recorder else []))
-            monitor.own_pids = lambda: [os.getpid(), *(p.pid for p in launcher.processes.values())]
+            monitor.expect(plan + ([recorder] if recorder else []), launcher.processes)
             if external:
                 started += external.join(plan, scenario, env, monitor, launcher)
             plant = launcher.process_of(plan[0].fqn)
@@ -700,8 +699,7 @@ class RunMonitor:
         self.node.create_subscription(ifc.MESSAGE_TYPES[ifc.START_TIME], ifc.START_TIME,
                                       self._started.append, ifc.LATCHED_QOS)
         self._allowed = Counter({self.fqn: 1})
-        #: The process ids of this run: this one, and the launcher's (:meth:`expect`).
-        self.own_pids = lambda: [os.getpid()]
+        self._processes = {}  # the launcher's (:meth:`expect`)
         # fqn -> announcements of this run (a restarted node announces again)
         self._ready = Counter()
         self._expected_ready = []
@@ -767,12 +765,14 @@ class RunMonitor:
         """Run the monitor's callbacks for ``duration_s`` (s)."""
         self.executor.spin_until_future_complete(self._never, timeout_sec=duration_s)
 
-    def expect(self, specs):
+    def expect(self, specs, processes):
         """
-        Take the nodes this run starts (NodeSpecs): they may publish platoon topics.
+        Take the nodes (NodeSpecs) and processes this run starts: they may publish platoon topics.
 
-        The plant's ``ready_nodes`` must say they are ready before the run starts.
+        The plant's ``ready_nodes`` must say they are ready before the run starts. ``processes``:
+        the launcher's ``{name: Popen}``, read at each check (platoon rejoin's are not in it).
         """
+        self._processes = processes
         self._allowed.update(spec.fqn for spec in specs)
         self._expected_ready = [
             fqn for spec in specs for fqn in spec.parameters.get('ready_nodes', [])
@@ -789,13 +789,13 @@ class RunMonitor:
         Those that publish platoon topics (interfaces.RECORD_REGEX) in more instances than this
         run started (or restarted: each instance says it is ready for this run). A publisher
         whose node is not named yet counts only if its participant's process on this host (its
-        GUID, platoon_ros.cli.discovery.participant_process) is alive and none of
-        :attr:`own_pids`: a node of this run being discovered is not foreign, nor what Fast DDS
+        GUID, platoon_ros.cli.discovery.participant_process) is alive and none of this run's
+        (:meth:`expect`): a node of this run being discovered is not foreign, nor what Fast DDS
         still knows of a process that has ended (until its participant's lease runs out; it takes
         no part). One on another host counts after its grace, as before it is named.
         """
         instances = {}
-        alive = None
+        alive = own = None  # low 16 bits of pids, read once a call when a publisher is nameless
         for topic, _ in self.node.get_topic_names_and_types():
             if not self._record.fullmatch(topic):
                 continue
@@ -803,9 +803,11 @@ class RunMonitor:
             for info in self.node.get_publishers_info_by_topic(topic):
                 process = participant_process(info.endpoint_gid)
                 if info.node_name == NAMELESS and process is not None and process[0] == self._host:
-                    alive = live_pid16s() if alive is None else alive
-                    if process[1] not in alive or process[1] in {
-                            pid & 0xFFFF for pid in self.own_pids()}:
+                    if alive is None:
+                        alive = live_pid16s()
+                        own = {pid & 0xFFFF for pid in [os.getpid(), *(
+                            proc.pid for proc in self._processes.values())]}
+                    if process[1] not in alive or process[1] in own:
                         continue
                 names.append(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
             for fqn, count in Counter(names).items():

@@ -88,16 +88,21 @@ class SimResult:
         return replace(self, **{name: getattr(self, name)[rows] for name in self.SERIES})
 
 
+def check_record_every(every):
+    """Raise ValueError if ``every`` (``record_every``: keep every k-th row) is not an int >= 1."""
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ValueError(f'record_every: expected an integer >= 1, got {every!r}')
+
+
 def kept_rows(count, every):
     """
     Return the indices of the rows a series of ``count`` rows keeps, keeping every ``every``-th.
 
     0, every, 2 every, ... and the last.
 
-    :raises ValueError: if ``every`` is not an integer >= 1 (``record_every``).
+    :raises ValueError: if ``every`` is not an integer >= 1 (:func:`check_record_every`).
     """
-    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
-        raise ValueError(f'record_every: expected an integer >= 1, got {every!r}')
+    check_record_every(every)
     return np.unique(np.append(np.arange(0, count, every), count - 1))
 
 
@@ -238,7 +243,9 @@ def simulate_sampled(scenario, record_every=1, progress=None):
     :param record_every: keep every k-th period in the time series (statistics use every period);
         an integer >= 1.
     :param progress: a progress bar (``update(n)``, ``total``) to count the periods on, or None.
+    :raises ValueError: a bad ``record_every``, before anything is simulated.
     """
+    check_record_every(record_every)
     loop = SampledDataLoop(scenario)
     n_periods = int(round(scenario.duration_s / scenario.control_period_s))
     y, v, u = (np.full((n_periods + 1, scenario.n_vehicles), np.nan) for _ in range(3))
