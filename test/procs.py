@@ -19,6 +19,8 @@ import sys
 import time
 from typing import TypeVar
 
+from platoon_ros.cli.launcher import share_niceness
+
 #: How long a child gets to exit after SIGINT before it is killed (s).
 STOP_TIMEOUT_S = 5.0
 #: How long to wait for a killed child to be reaped (s).
@@ -27,7 +29,8 @@ KILL_TIMEOUT_S = 5.0
 POLL_INTERVAL_S = 0.02
 #: The niceness (``nice``) of a test marked ``realtime`` and of its children (test/conftest.py):
 #: their wall-clock timing goes before the CPU-bound lockstep runs that the other pytest worker
-#: (make test's -n 2) runs beside them. Without root they keep the default.
+#: (make test's -n 2) runs beside them. Without root they keep the default. Each child's session
+#: gets it too (platoon_ros.cli.launcher.share_niceness).
 REALTIME_NICENESS = -10
 
 #: Test node built on ``spin()``: ``python SPIN_PROBE --ros-args -p name:=value`` (its docstring).
@@ -168,6 +171,7 @@ class ProcessGroup:
                 list(argv), stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr,
                 env=environment, cwd=cwd or self.log_dir,
                 start_new_session=True, preexec_fn=_default_sigint)
+        share_niceness(popen.pid)  # a realtime test's niceness, in the child's new session
         child = Child(name, popen, stdout_path, stderr_path)
         self.children[name] = child
         return child

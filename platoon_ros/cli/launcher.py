@@ -10,6 +10,11 @@ of the plan in ``<run_dir>/container_<i>.json`` (``composed`` and ``plan.json`` 
 :meth:`Launcher.stop` sends SIGINT, waits, then SIGKILLs what is left; it runs on every exit path
 (a context manager), also on Ctrl-C and on failure. A recorder is started before the plan's nodes
 and stopped after them, so that it misses nothing of the run.
+
+Each session gets the niceness of ``platoon run`` (:func:`share_niceness`): Linux shares the CPU
+out between sessions (autogroups) before it weighs the niceness of processes, and a new session
+starts at 0, so without it ``nice -n -10 platoon run`` would not raise its nodes over the processes
+of other sessions.
 """
 
 from dataclasses import asdict
@@ -102,6 +107,7 @@ class Launcher:
             stdin=subprocess.DEVNULL,
             start_new_session=True,
         )
+        share_niceness(self.processes[name].pid)
 
     def start(self):
         """
@@ -313,6 +319,30 @@ def _stop(processes, timeout_s):
             proc.wait(timeout=STOP_TIMEOUT_S)
         else:
             _signal_group(proc, signal.SIGKILL)  # children the node may have left in its group
+
+
+def share_niceness(pid):
+    """
+    Give the session that process ``pid`` leads the niceness of the calling thread.
+
+    With ``kernel.sched_autogroup_enabled`` Linux first shares the CPU out equally between sessions
+    (each an autogroup, with a niceness of its own that starts at 0), then between the processes of
+    a session by their niceness. A process started in a session of its own at niceness -10 thus
+    gets no more CPU than one at 0 in another session, unless its session is at -10 as well.
+    Nothing to do at niceness 0; no effect without autogroups (no ``/proc/<pid>/autogroup``) or
+    once ``pid`` has exited.
+
+    :return: whether the session's niceness was set.
+    """
+    niceness = os.getpriority(os.PRIO_PROCESS, 0)
+    if niceness == 0:
+        return False
+    try:
+        with open(f'/proc/{pid}/autogroup', 'w') as f:
+            f.write(str(niceness))
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return True
 
 
 def processes_whose_command(matches):

@@ -263,16 +263,15 @@ def last_statuses(messages):
 
     As ``{name: {'stamp_s', 'level', 'message', 'values'}}`` (values as numbers where they parse).
     """
-    statuses = {}
-    for _, msg in messages:
-        for status in msg.status:
-            statuses[status.name] = {
-                'stamp_s': ifc.stamp_ns(msg.header.stamp) * 1e-9,
-                'level': LEVELS.get(ord(status.level), str(ord(status.level))),  # a ROS byte field
-                'message': status.message,
-                'values': {kv.key: _number(kv.value) for kv in status.values},
-            }
-    return statuses
+    return {
+        name: {
+            'stamp_s': ifc.stamp_ns(stamp) * 1e-9,
+            'level': LEVELS.get(ord(status.level), str(ord(status.level))),  # a ROS byte field
+            'message': status.message,
+            'values': {kv.key: _number(kv.value) for kv in status.values},
+        }
+        for name, (stamp, status) in _last_of_each_name(messages).items()
+    }
 
 
 def status_values(messages):
@@ -282,7 +281,13 @@ def status_values(messages):
     As ``{name: {key: value}}``, the values as text: what ``platoon run`` keeps of each status it
     hears, the input of platoon_ros.core.health.run_health.
     """
-    return {status.name: {kv.key: kv.value for kv in status.values}
+    return {name: {kv.key: kv.value for kv in status.values}
+            for name, (_, status) in _last_of_each_name(messages).items()}
+
+
+def _last_of_each_name(messages):
+    """Return ``{name: (header stamp, status)}`` of the last status of each name (bag order)."""
+    return {status.name: (msg.header.stamp, status)
             for _, msg in messages for status in msg.status}
 
 

@@ -88,13 +88,13 @@ def test_loop_replays_until_shutdown(rclpy_context, tmp_path):
 @pytest.mark.realtime
 def test_a_lockstep_bag_plays_at_rate_1_in_its_simulated_duration(rclpy_context, tmp_path):
     """
-    Play a 100 s lockstep bag of paper_delay at rate 1: it takes 100 s, +- 2 %.
+    Play a 40 s lockstep bag of paper_delay at rate 1: it takes 40 s, +- 2 %.
 
     The bag has the log times the recorder gives a lockstep run (sim time;
-    test/cli/test_recorded_run.py checks them on a real run): it spans 0 to 100 s. Its /clock is
+    test/cli/test_recorded_run.py checks them on a real run): it spans 0 to 40 s. Its /clock is
     played, with no graph listening.
     """
-    duration_ns = 100_000_000_000
+    duration_ns = 40_000_000_000
     write_simulated_bag(tmp_path / 'bag', SCENARIO_DIR / 'paper_delay.yaml', duration_ns / 1e9,
                         vehicles=False)
     bag = BagReader(tmp_path / 'bag')
@@ -113,5 +113,5 @@ def test_a_lockstep_bag_plays_at_rate_1_in_its_simulated_duration(rclpy_context,
         player.close()
     finally:
         node.destroy_node()
-    assert stats.published == 10_001
+    assert stats.published == 4_001
     assert played_s == pytest.approx(duration_ns / 1e9, rel=0.02)

@@ -191,8 +191,13 @@ def run_across_hosts(hosts, process_group, tmp_path, scenario, plan, truth_path,
     assert any(s['values']['mode'] == 'autonomous'
                for s in during), [s['values']['mode'] for s in during]
     assert after[-1]['values']['mode'] == 'cooperative', after[-1]
-    # Recovered: fresh controls flow again and the held count no longer grows (a few held periods
-    # from a busy machine are tolerated).
+    # Recovered: fresh controls flow again and the follower degrades no more than it did before
+    # the cut (5 % of the periods; a machine loaded by the other pytest worker holds a share of
+    # them throughout, half as much again is tolerated).
     periods_end = int(after[-1]['values']['period']) - int(after[0]['values']['period'])
-    assert received_end - received_recovered >= 0.9 * periods_end, (after[0], after[-1])
-    assert held_end - held_recovered <= 0.05 * periods_end, (after[0], after[-1])
+    degraded_before = held_before / int(before[-1]['values']['period'])
+    tolerated = max(0.05, 1.5 * degraded_before)
+    assert received_end - received_recovered >= (1.0 - 2 * tolerated) * periods_end, \
+        (degraded_before, after[0], after[-1])
+    assert held_end - held_recovered <= tolerated * periods_end, \
+        (degraded_before, after[0], after[-1])

@@ -6,6 +6,7 @@ restarted node rejoins the running platoon and leaves within 2 s of the run's en
 """
 import json
 import os
+from pathlib import Path
 import re
 import signal
 from test.cli.test_run_graph import plant_record, PLATOON, scenario_file
@@ -20,10 +21,14 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
-DURATION_S = 16.0
+#: The run's length (s): a restarted node needs about 6 s to join on a quiet machine (its process,
+#: then discovery of the running graph), 12 s under the other pytest worker's load.
+DURATION_S = 22.0
 KILL_AT_S = 4.0
 DOWN_S = 2.0  # how long vehicle 3 stays dead (the deliberate outage)
 VICTIM = 3
+#: How long the restarted node gets to say that it joins (s, wall).
+JOIN_TIMEOUT_S = 30.0
 
 
 def process_of(params_file):
@@ -96,6 +101,10 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     wait_until(lambda: time.monotonic() - started >= KILL_AT_S, KILL_AT_S + 1.0,
                'the time to kill vehicle 3')
     pid, _, _ = process_of(run_dir / 'params' / f'vehicle_{VICTIM}.vehicle.yaml')
+    # platoon run gave the node's session its own niceness, the test's (launcher.share_niceness).
+    autogroup = Path(f'/proc/{pid}/autogroup')
+    if autogroup.is_file():
+        assert autogroup.read_text().split()[-1] == str(os.getpriority(os.PRIO_PROCESS, 0))
     os.kill(pid, signal.SIGKILL)
     killed_s = time.time()
     time.sleep(DOWN_S)  # vehicle 3 stays dead
@@ -104,7 +113,7 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
         'vehicle_3_restarted',
         PLATOON + ['rejoin', str(run_dir), f'vehicle_{VICTIM}.vehicle'])
     wait_until(lambda: 'joining the running platoon' in restarted.stderr() + restarted.stdout(),
-               20.0, f'the restarted vehicle to join\n{restarted.output_tail()}')
+               JOIN_TIMEOUT_S, f'the restarted vehicle to join\n{restarted.output_tail()}')
     # The restarted node leaves by itself within 2 s of the run's end (the plant's exit ends it).
     plant_pid, _, _ = process_of(run_dir / 'params' / 'plant.yaml')
     wait_until(lambda: _gone(plant_pid), DURATION_S + 60.0,
