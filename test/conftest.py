@@ -104,13 +104,7 @@ def pytest_sessionfinish(session, exitstatus):
 
 @pytest.fixture
 def ros_domain():
-    """
-    Return a ROS domain id that no other test or run on this machine uses.
-
-    Return a ROS domain id that no other test or run on this machine uses.
-
-    A ROS domain id that no other test or run on this machine uses until the test ends.
-    """
+    """Return a ROS domain id that no other test or run on this machine uses during the test."""
     with allocate_domain_id() as lease:
         yield lease.domain_id
 

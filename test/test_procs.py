@@ -1,5 +1,6 @@
 """The suite's child processes (test/procs.py): SIGINT at its default, the niceness of the test."""
 import os
+from pathlib import Path
 import signal
 import sys
 from test.procs import ProcessGroup, REALTIME_NICENESS
@@ -9,9 +10,6 @@ import pytest
 SHOW = ('import os, signal; '
         'print(os.getpriority(os.PRIO_PROCESS, 0), signal.getsignal(signal.SIGINT) is '
         'signal.default_int_handler)')
-
-AUTOGROUP = ('from pathlib import Path; path = Path("/proc/self/autogroup"); '
-             'print(path.read_text().split()[-1] if path.is_file() else "none")')
 
 
 def shown(group, name):
@@ -38,10 +36,12 @@ def test_a_realtime_test_and_its_children_run_at_the_raised_priority(process_gro
     expected = REALTIME_NICENESS if os.geteuid() == 0 else 0
     assert os.getpriority(os.PRIO_PROCESS, 0) == expected
     assert shown(process_group, 'show')[0] == expected
-    # The child's session too: Linux shares the CPU out by session first (autogroups).
-    child = process_group.start('autogroup', [sys.executable, '-c', AUTOGROUP])
-    assert child.wait(30) == 0, child.output_tail()
-    assert child.stdout().split()[-1] in (str(expected), 'none'), child.stdout()
+    # The child's session too, once start() returns: Linux shares the CPU out by session first
+    # (autogroups).
+    child = process_group.start('autogroup', [sys.executable, '-c', 'import time; time.sleep(60)'])
+    autogroup = Path(f'/proc/{child.pid}/autogroup')
+    if autogroup.is_file():
+        assert autogroup.read_text().split()[-1] == str(expected), autogroup.read_text()
 
 
 def test_the_children_of_other_tests_run_at_the_test_s_priority(process_group):
