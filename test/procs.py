@@ -214,6 +214,16 @@ class ProcessGroup:
                 pass
 
 
+def session_niceness(pid: int) -> int | None:
+    """
+    Return the niceness of the session (Linux autogroup) of process ``pid``.
+
+    From ``/proc/<pid>/autogroup`` (``/autogroup-7 nice -10``); None without autogroups.
+    """
+    path = Path(f'/proc/{pid}/autogroup')
+    return int(path.read_text().split()[-1]) if path.is_file() else None
+
+
 def _default_sigint() -> None:
     """
     In the child before exec: SIGINT does its default again (Ctrl-C, a test's SIGINT).

@@ -1,9 +1,8 @@
 """The suite's child processes (test/procs.py): SIGINT at its default, the niceness of the test."""
 import os
-from pathlib import Path
 import signal
 import sys
-from test.procs import ProcessGroup, REALTIME_NICENESS
+from test.procs import ProcessGroup, REALTIME_NICENESS, session_niceness
 
 import pytest
 
@@ -39,9 +38,7 @@ def test_a_realtime_test_and_its_children_run_at_the_raised_priority(process_gro
     # The child's session too, once start() returns: Linux shares the CPU out by session first
     # (autogroups).
     child = process_group.start('autogroup', [sys.executable, '-c', 'import time; time.sleep(60)'])
-    autogroup = Path(f'/proc/{child.pid}/autogroup')
-    if autogroup.is_file():
-        assert autogroup.read_text().split()[-1] == str(expected), autogroup.read_text()
+    assert session_niceness(child.pid) in (expected, None)
 
 
 def test_the_children_of_other_tests_run_at_the_test_s_priority(process_group):

@@ -31,7 +31,7 @@ def add_parser(subparsers):
 
 def node_command(run_dir, node):
     """
-    ``(argv, environment)`` of ``node`` of the run in ``run_dir``.
+    ``(argv, environment, parameters)`` of ``node`` of the run in ``run_dir``.
 
     :raises CliError: no commands file, an unknown node, a composed run, a lockstep run, or the
         node is still running.
@@ -63,7 +63,7 @@ def node_command(run_dir, node):
     env.update(
         commands.get('discovery', {})
     )  # a discovery server's client, as the run's nodes are
-    return argv, env
+    return argv, env, parameters
 
 
 def node_parameters(argv):
@@ -73,8 +73,7 @@ def node_parameters(argv):
 
 
 def run(args):
-    argv, env = node_command(args.run_dir, args.node)
-    parameters = node_parameters(argv)[1]
+    argv, env, parameters = node_command(args.run_dir, args.node)
     print(f'rejoining: {" ".join(argv)} (ROS domain {env["ROS_DOMAIN_ID"]})', flush=True)
     print(f'the node waits up to {parameters.get("join_timeout_s", JOIN_TIMEOUT_S):g} s to hear '
           f'run {parameters.get("run_id")} announced; if the run is over, it says so and exits',

@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+from test.procs import session_niceness
 import threading
 
 from platoon_ros.cli.launcher import share_niceness
@@ -15,11 +16,6 @@ import pytest
 
 pytestmark = pytest.mark.skipif(not Path('/proc/self/autogroup').is_file(),
                                 reason='this kernel has no autogroups')
-
-
-def autogroup_niceness(pid):
-    """Return the niceness of the session (autogroup) of ``pid`` (``/autogroup-7 nice -10``)."""
-    return int(Path(f'/proc/{pid}/autogroup').read_text().split()[-1])
 
 
 def started_at(niceness):
@@ -46,7 +42,7 @@ def test_a_new_session_gets_the_niceness_of_the_thread_that_started_it():
     child, shared = started_at(7)  # raising the niceness needs no privilege
     try:
         assert shared
-        assert autogroup_niceness(child.pid) == 7
+        assert session_niceness(child.pid) == 7
     finally:
         child.communicate(timeout=30)
 
@@ -55,6 +51,6 @@ def test_at_niceness_0_the_session_is_left_as_it_starts():
     child, shared = started_at(0)
     try:
         assert not shared
-        assert autogroup_niceness(child.pid) == 0
+        assert session_niceness(child.pid) == 0
     finally:
         child.communicate(timeout=30)

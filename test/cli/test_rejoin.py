@@ -50,8 +50,9 @@ def run_dir(tmp_path, mode='realtime', composed=False):
 @pytest.mark.parametrize('node', ['vehicle_3.vehicle', '/vehicle_3/vehicle'])
 def test_the_command_and_domain_of_the_node(tmp_path, node):
     directory, argv = run_dir(tmp_path)
-    command, env = node_command(directory, node)
+    command, env, parameters = node_command(directory, node)
     assert command == argv and env['ROS_DOMAIN_ID'] == '17'
+    assert parameters['mode'] == 'realtime'
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
 
 

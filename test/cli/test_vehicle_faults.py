@@ -6,11 +6,10 @@ restarted node rejoins the running platoon and leaves within 2 s of the run's en
 """
 import json
 import os
-from pathlib import Path
 import re
 import signal
 from test.cli.test_run_graph import plant_record, PLATOON, scenario_file
-from test.procs import wait_until
+from test.procs import session_niceness, wait_until
 import time
 
 import numpy as np
@@ -102,9 +101,7 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
                'the time to kill vehicle 3')
     pid, _, _ = process_of(run_dir / 'params' / f'vehicle_{VICTIM}.vehicle.yaml')
     # platoon run gave the node's session its own niceness, the test's (launcher.share_niceness).
-    autogroup = Path(f'/proc/{pid}/autogroup')
-    if autogroup.is_file():
-        assert autogroup.read_text().split()[-1] == str(os.getpriority(os.PRIO_PROCESS, 0))
+    assert session_niceness(pid) in (os.getpriority(os.PRIO_PROCESS, 0), None)
     os.kill(pid, signal.SIGKILL)
     killed_s = time.time()
     time.sleep(DOWN_S)  # vehicle 3 stays dead
