@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 ENV := source scripts/ros_env.sh &&
 OUT ?= out/demo
 
-.PHONY: venv demo test test-quick bench clean
+.PHONY: venv demo test test-extended test-quick bench clean
 
 venv: $(STAMP)
 
@@ -28,16 +28,21 @@ demo: $(STAMP)
 		--record $(OUT)/bag
 	$(ENV) platoon report $(OUT)/bag --plots $(OUT)/report --json $(OUT)/report/report.json
 
-# The whole suite, slow multi-process tests included (CI runs this), on two pytest workers
+# The suite, slow multi-process tests included (CI runs this), on two pytest workers
 # (pytest-xdist): a wall-bound test (a rate-1 play, a realtime run) runs beside a CPU-bound one.
 # Every test leases its own ROS domain, so the workers' graphs never meet.
+# The tests marked extended repeat another test's path (50 vehicles, more scenarios, CPU hogs on
+# every core beside the run): `make test-extended`, which CI runs after `make test`.
 PYTEST_WORKERS ?= 2
 test: $(STAMP)
-	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal
+	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -m "not extended"
+
+test-extended: $(STAMP)
+	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -m extended
 
 # The quick loop: everything but the tests marked slow.
 test-quick: $(STAMP)
-	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -m "not slow"
+	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -m "not slow and not extended"
 
 bench: $(STAMP)
 	$(ENV) python bench/bench_sim.py

@@ -104,6 +104,7 @@ def busy_cores(process_group):
         process_group.start_python(f'busy_{i}', '-c', 'while True: pass')
 
 
+@pytest.mark.extended  # CPU hogs on every core: beside no wall-clock test
 def test_recorded_runs_on_a_loaded_machine_lose_nothing(process_group, tmp_path, busy_cores):
     # The three runs at once beside the CPU hogs: 41 processes on two cores.
     scenario = load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(20.0)
@@ -143,6 +144,7 @@ def test_a_recorder_paused_for_seconds_mid_run_loses_nothing_and_holds_the_plant
         f'the plant did not wait for the paused recorder (held {held_s:.2f} s)'
 
 
+@pytest.mark.extended  # the 6-vehicle tests' path at 50 vehicles
 def test_a_recorded_50_vehicle_composed_run_loses_nothing(process_group, tmp_path):
     path = large_scenario(50, tmp_path, base='paper_baseline')
     scenario = load_scenario(path).with_duration(5.0)

@@ -28,6 +28,16 @@ SHORT_S, AFTER_EVENT_S = 1.0, 0.5
 #: Every shipped scenario: the graph runs each in lockstep (``platoon run --mode lockstep``, the
 #: default).
 SCENARIOS = sorted(path.stem for path in SCENARIO_DIR.glob('*.yaml'))
+#: The scenarios of ``make test``: no delay, the compensated delay, faulty links, a heterogeneous
+#: string. The others take the same path with other parameters (``make test-extended``); a lane event
+#: through the graph is test_run_lane's.
+MAIN_TIER = ('paper_baseline', 'paper_delay', 'paper_delay_bursty', 'paper_heterogeneous')
+
+
+def tiered(names):
+    """Return pytest params of ``names``: those outside MAIN_TIER marked ``extended``."""
+    return [name if name in MAIN_TIER else pytest.param(name, marks=pytest.mark.extended)
+            for name in names]
 
 
 def short_duration_s(name):
@@ -42,7 +52,11 @@ def test_paper_merge_and_paper_leave_are_covered_past_their_events():
                                                            'paper_merge.yaml').events[0].at_s
 
 
-@pytest.mark.parametrize('name', SCENARIOS)
+def test_the_main_tier_names_shipped_scenarios():
+    assert set(MAIN_TIER) <= set(SCENARIOS)
+
+
+@pytest.mark.parametrize('name', tiered(SCENARIOS))
 def test_run_and_report_give_the_summary_of_sim(process_group, tmp_path, capsys, name):
     duration = str(short_duration_s(name))
     assert main(['sim', name, '--duration', duration, '--json', str(tmp_path / 'sim.json')]) == 0

@@ -89,6 +89,7 @@ def final_gaps(truth):
     return y[:-1] - y[1:]
 
 
+@pytest.mark.extended  # test_run_graph's bit-for-bit path at 20 vehicles
 def test_20_vehicles_one_process_per_node_equal_platoon_sim(process_group, tmp_path):
     path = large(tmp_path, 20)
     summary, truth = platoon_run(process_group, tmp_path, 'per_node_20', path, '--per-node')
@@ -100,6 +101,7 @@ def test_20_vehicles_one_process_per_node_equal_platoon_sim(process_group, tmp_p
         'the discovery server outlived the run'
 
 
+@pytest.mark.extended  # the same at 50 vehicles in two containers
 def test_50_vehicles_in_two_containers_equal_the_composed_run_and_platoon_sim(
         process_group, tmp_path):
     path = large(tmp_path, 50)
