@@ -4,7 +4,7 @@ bench_node_work: the Python work of each node per control period, without DDS in
 Beside the same node of the bare probe (bench/graph_probe.py).
 
 Builds the plant, a leader, a follower (vehicle 2) and a relay (link 1 -> 2) of paper_delay's
-lockstep plan (platoon_ros.cli.plan.node_plan) in this process, and feeds each one, period after
+lockstep plan (platoon_ros.graph.plan.node_plan) in this process, and feeds each one, period after
 period, the serialized messages it gets in a run (built beforehand, not timed), by calling its
 subscription callbacks directly:
 
@@ -40,8 +40,8 @@ import time
 from bench_graph import probe_config
 import graph_probe
 from platoon_ros.cli.common import load
-from platoon_ros.cli.plan import node_plan
-from platoon_ros.cli.ros_env import allocate_domain_id
+from platoon_ros.graph.plan import node_plan
+from platoon_ros.graph.ros_env import allocate_domain_id
 from platoon_ros.core.vehicle_model import GRAVITY_MPS2
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes.composed import build_nodes

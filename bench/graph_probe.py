@@ -28,14 +28,14 @@ Nothing is computed: no dynamics, no control law, no link model; readings and co
 the period index. The messaging is the nodes' own, not a copy: topics, types and QoS from
 platoon_ros.nodes.interfaces, the CDR bytes packed and read by platoon_ros.nodes._cdr, every
 process spun by platoon_ros.nodes.spin.spin (EventsExecutor, every event of 0.1 s per call) and
-started in the environment of platoon_ros.cli.ros_env.ros_environment (the shipped Fast DDS
+started in the environment of platoon_ros.graph.ros_env.ros_environment (the shipped Fast DDS
 profile config/fastdds_localhost.xml), unless a design variant (:class:`ProbeConfig`) says
 otherwise. Latched start-up facts of the real graph
 (/plant/start_time, ``model``) are left out; instead every node announces on the latched
 /probe/ready once all its endpoints are matched, and the plant starts when every node has, so
 that volatile QoS variants lose no message.
 
-Usage (on a ROS domain leased with platoon_ros.cli.ros_env.allocate_domain_id)::
+Usage (on a ROS domain leased with platoon_ros.graph.ros_env.allocate_domain_id)::
 
     python bench/graph_probe.py run [--composed] [--vehicles 6] [--periods 500] [--readings 3]
         [--qos periodic] [--relay-clock own] [--relays nodes] [--messages cdr] [--spin nodes]
@@ -57,7 +57,7 @@ import threading
 import time
 
 import numpy as np
-from platoon_ros.cli.launcher import Launcher, RunError
+from platoon_ros.graph.launcher import Launcher, RunError
 from platoon_ros.nodes import _cdr
 
 #: Periods dropped at the start of every measurement (start-up transients).
@@ -784,7 +784,7 @@ class ProbeLauncher(Launcher):
     """
     The probe graph as OS processes: one per node, or one for all with ``composed``.
 
-    Stopping, logs and failure checks are platoon_ros.cli.launcher.Launcher's; the process that
+    Stopping, logs and failure checks are platoon_ros.graph.launcher.Launcher's; the process that
     runs the plant is named ``plant`` (or ``composed``).
     """
 
@@ -793,7 +793,7 @@ class ProbeLauncher(Launcher):
         Create the probe launcher.
 
         :param config: the :class:`ProbeConfig`.
-        :param env: children's environment (platoon_ros.cli.ros_env.ros_environment).
+        :param env: children's environment (platoon_ros.graph.ros_env.ros_environment).
         :param run_dir: directory for the logs and the plant's ``probe_timing.npz``.
         :param composed: all nodes in one process.
         """
@@ -819,7 +819,7 @@ def run_probe(config, env, run_dir, composed=False, timeout_s=120.0):
     """
     Run the probe graph once and return its :class:`Timing`; every process is stopped on return.
 
-    :param env: children's environment on a leased domain (platoon_ros.cli.ros_env).
+    :param env: children's environment on a leased domain (platoon_ros.graph.ros_env).
     :raises RunError: if a process fails or the run does not end within ``timeout_s`` (s, wall).
     """
     with ProbeLauncher(config, env, run_dir,
@@ -849,7 +849,7 @@ def stop_on_termination():
 
 def _run_command(ns):
     """``run``: the probe on a leased domain; prints its timing."""
-    from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
+    from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
     stop_on_termination()
     config = config_from_args(ns)
     run_dir = Path(ns.run_dir) if ns.run_dir else Path(tempfile.mkdtemp(prefix='graph_probe_'))

@@ -78,7 +78,7 @@ class Platoon:
         """
         # Imported here, so that loading the plugin costs a test session nothing.
         from platoon_ros.cli.common import CliError, resolve_scenario
-        from platoon_ros.cli.external import External
+        from platoon_ros.graph.external import External
         from platoon_ros.cli.run import run_graph
         from platoon_ros.core.metrics import summary
         from platoon_ros.core.scenario import read_raw, scenario_from_dict

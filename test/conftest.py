@@ -18,7 +18,7 @@ import tempfile
 from test.procs import ProcessGroup, REALTIME_NICENESS
 import warnings
 
-from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
 import pytest
 
 _PROCESS_WIDE_ROS_VARS = (

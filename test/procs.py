@@ -19,7 +19,7 @@ import sys
 import time
 from typing import TypeVar
 
-from platoon_ros.cli.launcher import share_niceness
+from platoon_ros.graph.launcher import share_niceness
 
 #: How long a child gets to exit after SIGINT before it is killed (s).
 STOP_TIMEOUT_S = 5.0
@@ -30,7 +30,7 @@ POLL_INTERVAL_S = 0.02
 #: The niceness (``nice``) of a test marked ``realtime`` and of its children (test/conftest.py):
 #: their wall-clock timing goes before the CPU-bound lockstep runs that the other pytest worker
 #: (make test's -n 2) runs beside them. Without root they keep the default. Each child's session
-#: gets it too (platoon_ros.cli.launcher.share_niceness).
+#: gets it too (platoon_ros.graph.launcher.share_niceness).
 REALTIME_NICENESS = -10
 
 #: Test node built on ``spin()``: ``python SPIN_PROBE --ros-args -p name:=value`` (its docstring).

@@ -300,7 +300,7 @@ def test_the_example_controller_builds_with_colcon_for_ros2_run(colcon_prefix, t
 def test_installed_package_is_the_one_imported_and_finds_its_config(
         colcon_prefix, installed_group, tmp_path):
     probe = ('import platoon_ros\n'
-             'from platoon_ros.cli.ros_env import config_path\n'
+             'from platoon_ros.graph.ros_env import config_path\n'
              'print(platoon_ros.__file__)\n'
              'print(config_path("fastdds_localhost.xml"))\n')
     run = run_to_completion(installed_group, 'import_probe', [sys.executable, '-c', probe],

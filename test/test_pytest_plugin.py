@@ -45,7 +45,7 @@ def test_my_cacc(platoon, delay_s):
 
 
 def test_a_throwaway_project_tests_its_controller_with_the_fixture(tmp_path, ros_domain):
-    from platoon_ros.cli.ros_env import ros_environment
+    from platoon_ros.graph.ros_env import ros_environment
     project = tmp_path / 'my_project'
     project.mkdir()
     shutil.copy(CONTROLLER, project / 'my_cacc.py')

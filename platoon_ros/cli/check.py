@@ -20,8 +20,8 @@ import re
 
 import numpy as np
 from platoon_ros.cli.common import add_subcommand, CliError, resolve_scenario, write_json
-from platoon_ros.cli.compare import combination_metrics, law_spacing_errors, markdown_table
-from platoon_ros.cli.external import External
+from platoon_ros.graph.compare import combination_metrics, law_spacing_errors, markdown_table
+from platoon_ros.graph.external import External
 from platoon_ros.core.protocol import judge_run, latency_s, RULES
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled

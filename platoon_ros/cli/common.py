@@ -4,7 +4,7 @@ import json
 import math
 from pathlib import Path
 
-from platoon_ros.cli.ros_env import config_dirs
+from platoon_ros.graph.ros_env import config_dirs
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import check_record_every
 from platoon_ros.core.timing import duration_problem

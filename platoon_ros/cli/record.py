@@ -17,7 +17,7 @@ from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import COMPRESSIONS
 from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.cli.progress import add_quiet_option, echo, progress, REDRAW_S
-from platoon_ros.cli.recorded import recorded_scenario, start_time_ns
+from platoon_ros.graph.recorded import recorded_scenario, start_time_ns
 from platoon_ros.core.scenario import ScenarioError
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc

@@ -12,8 +12,8 @@ import os
 from pathlib import Path
 
 from platoon_ros.cli.common import add_subcommand, CliError
-from platoon_ros.cli.launcher import COMMANDS_FILE, processes_whose_command
-from platoon_ros.cli.ros_env import ros_environment
+from platoon_ros.graph.launcher import COMMANDS_FILE, processes_whose_command
+from platoon_ros.graph.ros_env import ros_environment
 from platoon_ros.nodes.membership import JOIN_TIMEOUT_S
 import yaml
 

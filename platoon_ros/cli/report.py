@@ -25,7 +25,7 @@ import numpy as np
 from platoon_ros.cli.common import (add_subcommand, CliError, format_health, format_summary,
                                     write_json)
 from platoon_ros.cli.progress import add_quiet_option, progress
-from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag,
+from platoon_ros.graph.recorded import (decoded, ground_truth, last_statuses, open_bag,
                                       recorded_mode, recorded_scenario, require_topics,
                                       start_time_ns, status_values)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status

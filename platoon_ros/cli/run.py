@@ -52,7 +52,7 @@ import uuid
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import (add_subcommand, CliError, format_health, format_summary, load,
                                     resolve_scenario, scenario_dirs, write_json)
-from platoon_ros.cli.discovery import (
+from platoon_ros.graph.discovery import (
     choose,
     clean_shared_memory,
     CLIENT_VARIABLES,
@@ -62,13 +62,13 @@ from platoon_ros.cli.discovery import (
     participant_process,
     server_port,
 )
-from platoon_ros.cli.external import External, EXTERNAL_TIMEOUT_S
-from platoon_ros.cli.launcher import Launcher, RunError
-from platoon_ros.cli.plan import container_plans, node_plan, recorder_spec
+from platoon_ros.graph.external import External, EXTERNAL_TIMEOUT_S
+from platoon_ros.graph.launcher import Launcher, RunError
+from platoon_ros.graph.plan import container_plans, node_plan, recorder_spec
 from platoon_ros.cli.progress import add_quiet_option, echo, progress
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
-from platoon_ros.cli.recorded import plant_output
-from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.graph.recorded import plant_output
+from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.health import PLANT_STATUS, run_health
 from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.core.metrics import summary
@@ -365,7 +365,7 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     ``platoon compare --ros`` do.
 
     The run gets a new run id, given to every node (``run_id``, platoon_ros.nodes.membership). Its
-    domain is ``ROS_DOMAIN_ID`` if set, else a leased one (platoon_ros.cli.ros_env); a node the run
+    domain is ``ROS_DOMAIN_ID`` if set, else a leased one (platoon_ros.graph.ros_env); a node the run
     did not start that publishes platoon topics there before the start (:meth:`RunMonitor.probe`)
     makes it move to another leased domain (said on stderr; an error with ``ROS_DOMAIN_ID`` set or
     after DOMAIN_ATTEMPTS domains), and one that does while it runs stops it
@@ -387,8 +387,8 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
         None.
     :param foxglove_port: serve the live graph over the Foxglove WebSocket protocol on this port of
         127.0.0.1 for as long as the run lasts (platoon_ros.nodes.foxglove_bridge); None: not.
-    :param external: the run's external vehicles (platoon_ros.cli.external.External), or None.
-    :param discovery: ``auto``, ``simple`` or ``server`` (platoon_ros.cli.discovery.choose).
+    :param external: the run's external vehicles (platoon_ros.graph.external.External), or None.
+    :param discovery: ``auto``, ``simple`` or ``server`` (platoon_ros.graph.discovery.choose).
     :param timing: a dict to fill with ``startup_s`` (launch to period 0), ``run_wall_s`` (period 0
         to the end), ``resident_mib`` and ``proportional_mib`` (each process's peak resident memory
         and proportional set size, MiB), ``processes`` and ``discovery``; None: not kept.
@@ -527,7 +527,7 @@ def discovery_of(kind, domain_id, log_dir):
     """
     Yield the Discovery of a run on ``domain_id``; with ``kind`` ``server``, its server running.
 
-    The discovery server (platoon_ros.cli.discovery) listens on the domain's port from before the
+    The discovery server (platoon_ros.graph.discovery) listens on the domain's port from before the
     monitor joins until after it has left, its output in ``<log_dir>/discovery_server.log``.
     """
     how = Discovery(kind, port=server_port(domain_id) if kind == 'server' else 0)
@@ -789,7 +789,7 @@ class RunMonitor:
         Those that publish platoon topics (interfaces.RECORD_REGEX) in more instances than this
         run started (or restarted: each instance says it is ready for this run). A publisher
         whose node is not named yet counts only if its participant's process on this host (its
-        GUID, platoon_ros.cli.discovery.participant_process) is alive and none of this run's
+        GUID, platoon_ros.graph.discovery.participant_process) is alive and none of this run's
         (:meth:`expect`): a node of this run being discovered is not foreign, nor what Fast DDS
         still knows of a process that has ended (until its participant's lease runs out; it takes
         no part). One on another host counts after its grace, as before it is named.
@@ -968,7 +968,7 @@ def truth_result(scenario, truth, mode):
 
     Return the SimResult of a graph run's ground truth.
 
-    The SimResult of a graph run's ground truth (platoon_ros.cli.recorded.GroundTruth: y, v and the
+    The SimResult of a graph run's ground truth (platoon_ros.graph.recorded.GroundTruth: y, v and the
     commanded u of every period): :func:`~platoon_ros.core.simulator.result_from_truth`, as
     ``platoon sim`` and ``platoon report`` compute theirs.
     """

@@ -5,7 +5,7 @@ A settings dataclass of core (the leader profile, the link, the gains of every l
 limits, the sensor noise, the plant's integration) declares each field with :func:`setting`; the
 scenario schema (:func:`platoon_ros.core.scenario.dataclass_from_dict`), the node parameters
 (:func:`platoon_ros.nodes.parameters.declare_settings`), the node plan
-(platoon_ros.cli.plan) and the parameter tables of docs/interfaces.md are derived from it.
+(platoon_ros.graph.plan) and the parameter tables of docs/interfaces.md are derived from it.
 
 Metadata keys: ``description`` (what, and in which unit), ``minimum`` / ``maximum`` (inclusive
 bounds), ``above`` (an exclusive lower bound), ``choices`` (allowed strings) and ``windows``

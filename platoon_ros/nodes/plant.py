@@ -50,7 +50,7 @@ the actuator limits; NaN at period 0). At the end (duration reached or collision
 publishes its final status and, with ``output_path`` set, writes what it published on
 /plant/start_time, /plant/ground_truth and that status as a bag there (platoon_ros.bag.writer, each
 message's log time the wall time it was published), which ``platoon run`` reads as ``platoon
-report`` reads a recorded bag (platoon_ros.cli.recorded.ground_truth); then the process exits.
+report`` reads a recorded bag (platoon_ros.graph.recorded.ground_truth); then the process exits.
 
 Before the start the plant also waits until it has heard its run on /platoon/run and every node of
 ``ready_nodes`` has said on /platoon/ready that it is ready for that run

@@ -76,7 +76,7 @@ def write_simulated_bag(path: Path, scenario_path: Path, duration_s: float, *,
     :param t0_ns: the stamp of period 0 (ns; /plant/start_time): 0 as in lockstep, or a wall time
         as a realtime run stamps.
     :param clock: write /clock (a lockstep run's bag); without it the bag is a realtime run's
-        (platoon_ros.cli.recorded.recorded_mode).
+        (platoon_ros.graph.recorded.recorded_mode).
     :return: the :class:`~platoon_ros.core.simulator.SimResult` written.
     """
     sc = load_scenario(scenario_path).with_duration(duration_s)

@@ -119,7 +119,7 @@ PARAMETER_FILES = [
                          ids=[f'{c[0]}:{next(iter(c[2]))}' for c in PARAMETER_FILES])
 def test_a_malformed_parameter_file_stops_the_node_with_one_line_and_exit_2(
         tmp_path, ros_domain, module, namespace, parameters, words):
-    from platoon_ros.cli.ros_env import ros_environment
+    from platoon_ros.graph.ros_env import ros_environment
     params = tmp_path / 'params.yaml'
     params.write_text(yaml.safe_dump({'/**': {'ros__parameters': parameters}}))
     done = subprocess.run([

@@ -10,7 +10,7 @@ import sys
 from test.cli.test_external import PAPER_NODE
 from test.cli.test_run_graph import PLATOON
 
-from platoon_ros.cli.launcher import processes_whose_command
+from platoon_ros.graph.launcher import processes_whose_command
 import pytest
 
 pytestmark = pytest.mark.slow

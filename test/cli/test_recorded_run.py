@@ -22,7 +22,7 @@ from mcap_ros2.decoder import DecoderFactory
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import BagWriter
-from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.scene import BOX_M, STATE_COLOURS

@@ -15,8 +15,8 @@ from test.procs import wait_until
 
 import numpy as np
 from platoon_ros.cli.common import load
-from platoon_ros.cli.launcher import processes_whose_command
-from platoon_ros.cli.recorded import plant_output
+from platoon_ros.graph.launcher import processes_whose_command
+from platoon_ros.graph.recorded import plant_output
 from platoon_ros.cli.run import PLANT_OUTPUT
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
@@ -33,7 +33,7 @@ def plant_record(run_dir, scenario):
     """
     Return the plant's record in ``run_dir`` of a run of ``scenario``.
 
-    The plant's record in ``run_dir`` (platoon_ros.cli.recorded.PlantOutput) of a run of
+    The plant's record in ``run_dir`` (platoon_ros.graph.recorded.PlantOutput) of a run of
     ``scenario`` (a name or path).
     """
     return plant_output(Path(run_dir) / PLANT_OUTPUT, load(str(scenario)))
@@ -44,7 +44,7 @@ def platoon_run(process_group, tmp_path, name, scenario, *options):
     Run ``platoon run`` to completion.
 
     Returns (summary dict, ground truth dict: t, y, v, u, wall_s of
-    platoon_ros.cli.recorded.GroundTruth).
+    platoon_ros.graph.recorded.GroundTruth).
     """
     run_dir = tmp_path / name
     child = process_group.start(

@@ -3,7 +3,7 @@ Large plans: one process per node for 20 vehicles through a discovery server.
 
 50 vehicles in two containers and in one, and the discovery server's life with ``platoon run``.
 
-Simple discovery on loopback connects 32 participants (platoon_ros.cli.discovery); a 20-vehicle
+Simple discovery on loopback connects 32 participants (platoon_ros.graph.discovery); a 20-vehicle
 run has 40 node processes. Lockstep runs of a second of simulated time, each compared bit for bit
 with ``platoon sim`` (final gaps) and with each other (every period). A 50-vehicle run of one
 process per node (100 processes) did not reach period 0 on this 2-core machine under load (issue
@@ -18,8 +18,8 @@ from test.cli.test_run_graph import (_node_pids, _started, oracle, plant_record,
 from test.procs import wait_until
 
 import numpy as np
-from platoon_ros.cli.discovery import SERVER_EXECUTABLE, server_port
-from platoon_ros.cli.launcher import processes_whose_command
+from platoon_ros.graph.discovery import SERVER_EXECUTABLE, server_port
+from platoon_ros.graph.launcher import processes_whose_command
 import pytest
 
 pytestmark = pytest.mark.slow

@@ -4,7 +4,7 @@ import json
 import subprocess
 import sys
 
-from platoon_ros.cli.plan import EXECUTABLES
+from platoon_ros.graph.plan import EXECUTABLES
 
 #: Modules no node process needs: plotting, the report, scipy, the offline simulator and tuner,
 #: the command line.

@@ -6,7 +6,7 @@ And the settings dataclasses of core against the parameters derived from them.
 import re
 
 from platoon_ros.cli.common import load
-from platoon_ros.cli.plan import node_plan
+from platoon_ros.graph.plan import node_plan
 from platoon_ros.core.baselines import GAIN_SECTIONS
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.delay import LinkConfig

@@ -160,7 +160,7 @@ def host_profile_xml(
       DDS adds no multicast locator, so nothing is sent to 239.255.0.1.
 
     - With ``discovery_server``: no initial peers; the processes are clients of a discovery server
-      (platoon_ros.cli.discovery, ROS_DISCOVERY_SERVER from :func:`host_environment`), which
+      (platoon_ros.graph.discovery, ROS_DISCOVERY_SERVER from :func:`host_environment`), which
       connects any number of participants per host.
 
     Use it with ``ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT`` (:func:`host_environment`):
@@ -197,7 +197,7 @@ def host_profile_xml(
     )
     return f"""<?xml version="1.0" encoding="UTF-8" ?>
 <!--
-  platoon_ros cross-host Fast DDS profile for the host {own} (platoon_ros.cli.ros_env,
+  platoon_ros cross-host Fast DDS profile for the host {own} (platoon_ros.graph.ros_env,
   docs/hosts.md). UDPv4 on {own} only, no shared memory, {how}.
   Use with ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT.
 -->
@@ -261,7 +261,7 @@ def host_environment(
     ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT, so that rmw_fastrtps adds no transport and no
     peer of its own to the profile's. With ``discovery_server`` (``address:port``, a profile
     written with ``discovery_server``) ROS_DISCOVERY_SERVER too, and ROS_SUPER_CLIENT=TRUE for a
-    ``super_client`` (a process that looks at the whole graph: platoon_ros.cli.discovery).
+    ``super_client`` (a process that looks at the whole graph: platoon_ros.graph.discovery).
 
     :raises FileNotFoundError: if ``profile`` does not exist.
     """

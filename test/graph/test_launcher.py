@@ -1,5 +1,5 @@
 """
-How ``platoon run`` starts its processes (platoon_ros/cli/launcher.py).
+How ``platoon run`` starts its processes (platoon_ros/graph/launcher.py).
 
 Each in a session of its own, the session at the niceness of the thread that started it (Linux
 autogroups).
@@ -11,7 +11,7 @@ import sys
 from test.procs import session_niceness
 import threading
 
-from platoon_ros.cli.launcher import share_niceness
+from platoon_ros.graph.launcher import share_niceness
 import pytest
 
 pytestmark = pytest.mark.skipif(not Path('/proc/self/autogroup').is_file(),

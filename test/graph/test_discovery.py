@@ -2,8 +2,8 @@
 
 import os
 
-from platoon_ros.cli import discovery
-from platoon_ros.cli.discovery import Discovery
+from platoon_ros.graph import discovery
+from platoon_ros.graph.discovery import Discovery
 import pytest
 from rclpy.node import Node
 from std_msgs.msg import String

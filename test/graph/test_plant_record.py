@@ -1,7 +1,7 @@
 """
 The plant's record of a run (its ``output_path``, a bag) read back as ``platoon run`` reads it.
 
-With the reader ``platoon report`` uses (platoon_ros.cli.recorded.ground_truth, plant_output).
+With the reader ``platoon report`` uses (platoon_ros.graph.recorded.ground_truth, plant_output).
 """
 import math
 from test.core.scenarios import shipped
@@ -12,7 +12,7 @@ from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import type_name
 from platoon_ros.bag.writer import BagWriter
 from platoon_ros.cli.common import CliError
-from platoon_ros.cli.recorded import plant_output
+from platoon_ros.graph.recorded import plant_output
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc

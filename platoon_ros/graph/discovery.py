@@ -2,7 +2,7 @@
 How the participants of a run find each other: Fast DDS simple discovery, or a discovery server.
 
 Every node process (or container) is one DDS participant. With the loopback set-up of
-platoon_ros.cli.ros_env (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) a participant announces itself
+platoon_ros.graph.ros_env (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) a participant announces itself
 by unicast to 127.0.0.1 only, on the discovery ports of participant ids 0 .. 31: rmw_fastrtps
 8.4 gives the UDPv4 transport it adds for LOCALHOST ``maxInitialPeersRange = 32``
 (rmw_fastrtps_shared_cpp/src/participant.cpp), and our profile's transport has Fast DDS's default
@@ -42,7 +42,7 @@ import sys
 import sysconfig
 import time
 
-from platoon_ros.cli.ros_env import config_path
+from platoon_ros.graph.ros_env import config_path
 
 #: Participants (processes) that simple discovery on loopback connects, rmw_fastrtps's LOCALHOST
 #: ``maxInitialPeersRange`` (module docstring).

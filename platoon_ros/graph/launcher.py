@@ -26,8 +26,8 @@ import subprocess
 import sys
 import time
 
-from platoon_ros.cli.discovery import CLIENT_VARIABLES
-from platoon_ros.cli.plan import container_names, container_plans, node_process_name, SUPER_CLIENTS
+from platoon_ros.graph.discovery import CLIENT_VARIABLES
+from platoon_ros.graph.plan import container_names, container_plans, node_process_name, SUPER_CLIENTS
 
 #: The file in the run directory with each process's command line, the run's ROS domain and its
 #: discovery (the variables of DISCOVERY_VARIABLES that its nodes have) (JSON).
@@ -54,16 +54,16 @@ class Launcher:
         """
         Prepare the run's processes; :meth:`start` starts them.
 
-        :param plan: list of :class:`~platoon_ros.cli.plan.NodeSpec`.
-        :param env: environment of the children (platoon_ros.cli.ros_env.ros_environment).
+        :param plan: list of :class:`~platoon_ros.graph.plan.NodeSpec`.
+        :param env: environment of the children (platoon_ros.graph.ros_env.ros_environment).
         :param run_dir: directory for parameter files and logs.
         :param containers: 0: one process per node; N: the plan in N processes
-            (platoon_ros.cli.plan.container_plans, platoon_ros.nodes.composed).
-        :param recorder: a recorder's NodeSpec (platoon_ros.cli.plan.recorder_spec), run in a
+            (platoon_ros.graph.plan.container_plans, platoon_ros.nodes.composed).
+        :param recorder: a recorder's NodeSpec (platoon_ros.graph.plan.recorder_spec), run in a
             process of its own (also in containers) named ``recorder``: started first, stopped
             last.
         :param super_env: the environment of the processes that look at the whole graph (the
-            recorder, the plant's; a discovery server's super clients, platoon_ros.cli.discovery);
+            recorder, the plant's; a discovery server's super clients, platoon_ros.graph.discovery);
             None: ``env``.
         """
         self.plan = plan
@@ -119,7 +119,7 @@ class Launcher:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if self.recorder is not None:
             self._spawn_node(self.recorder)
-        started = [spec for spec in self.plan if not spec.external]  # platoon_ros.cli.external
+        started = [spec for spec in self.plan if not spec.external]  # platoon_ros.graph.external
         if self.composed:
             for name, specs in container_names(container_plans(started, self.containers)):
                 plan_file = self.run_dir / (f'{name}.json' if self.containers > 1 else 'plan.json')
@@ -153,7 +153,7 @@ class Launcher:
         Return the environment of a process holding ``specs``.
 
         A super client's if one of them looks at the whole graph
-        (platoon_ros.cli.plan.SUPER_CLIENTS).
+        (platoon_ros.graph.plan.SUPER_CLIENTS).
         """
         return (
             self.super_env if any(spec.executable in SUPER_CLIENTS for spec in specs) else self.env
@@ -184,7 +184,7 @@ class Launcher:
         """
         Start ``command`` (a list) as process ``name`` of the run.
 
-        Stopped with the others (an external vehicle's node, platoon_ros.cli.external).
+        Stopped with the others (an external vehicle's node, platoon_ros.graph.external).
         """
         self._spawn(name, list(command))
         self._write_commands()

@@ -20,8 +20,8 @@ import shlex
 import time
 
 from platoon_ros.cli.common import CliError
-from platoon_ros.cli.launcher import RunError
-from platoon_ros.cli.plan import replace_law
+from platoon_ros.graph.launcher import RunError
+from platoon_ros.graph.plan import replace_law
 from platoon_ros.core.fields import key, settings
 from platoon_ros.core.protocol import Observation
 from platoon_ros.core.timing import Timing
@@ -38,7 +38,7 @@ LEAVE_S = 10.0
 #: How long a lockstep run goes on after an external node it saw has left the graph (s, wall).
 GONE_S = 2.0
 #: The environment variables a node needs to join the run's domain on loopback
-#: (platoon_ros.cli.ros_env.ros_environment).
+#: (platoon_ros.graph.ros_env.ros_environment).
 ENV_VARIABLES = ('ROS_DOMAIN_ID', 'RMW_IMPLEMENTATION', 'FASTDDS_DEFAULT_PROFILES_FILE',
                  'ROS_AUTOMATIC_DISCOVERY_RANGE')
 #: The parameters every external controller needs (the others are the built-in laws'): the run, the
@@ -58,7 +58,7 @@ class External:
     :param plant_parameters: parameters of the plant to override (``platoon check`` shortens
         ``lockstep_timeout_s``).
     :param laws: followers that run another built-in law than their scenario's (follower index ->
-        law, platoon_ros.cli.plan.replace_law; the pytest fixture).
+        law, platoon_ros.graph.plan.replace_law; the pytest fixture).
     """
 
     def __init__(self, vehicles, timeout_s=EXTERNAL_TIMEOUT_S, plant_parameters=None, laws=None):

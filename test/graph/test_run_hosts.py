@@ -2,8 +2,8 @@
 The platoon spread over separate hosts, and one host cut off mid-run (docs/hosts.md).
 
 Four test hosts (network namespaces on one switch, test/hosts.py), each with its own Fast DDS
-profile (platoon_ros.cli.ros_env.write_host_profile: UDPv4 on the host's address only, no shared
-memory), every process a client of one discovery server on host 0 (platoon_ros.cli.discovery, as
+profile (platoon_ros.graph.ros_env.write_host_profile: UDPv4 on the host's address only, no shared
+memory), every process a client of one discovery server on host 0 (platoon_ros.graph.discovery, as
 ``platoon run`` uses for a large plan; the plant a super client)::
 
     host 0  10.213.0.1  the discovery server, plant, vehicle_0 (leader), the diagnostics probe
@@ -28,10 +28,10 @@ from test.procs import wait_until
 import time
 
 import numpy as np
-from platoon_ros.cli.discovery import Discovery, DiscoveryServer, server_command, server_port
-from platoon_ros.cli.plan import node_plan, SUPER_CLIENTS
-from platoon_ros.cli.recorded import plant_output
-from platoon_ros.cli.ros_env import host_environment, write_host_profile
+from platoon_ros.graph.discovery import Discovery, DiscoveryServer, server_command, server_port
+from platoon_ros.graph.plan import node_plan, SUPER_CLIENTS
+from platoon_ros.graph.recorded import plant_output
+from platoon_ros.graph.ros_env import host_environment, write_host_profile
 from platoon_ros.cli.run import truth_result
 import pytest
 

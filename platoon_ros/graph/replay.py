@@ -26,12 +26,12 @@ import time
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import decode, message_class
 from platoon_ros.cli.common import add_subcommand, CliError
-from platoon_ros.cli.launcher import Launcher, RunError
-from platoon_ros.cli.plan import node_plan
-from platoon_ros.cli.recorded import (decoded, open_bag, period_of, recorded_mode,
+from platoon_ros.graph.launcher import Launcher, RunError
+from platoon_ros.graph.plan import node_plan
+from platoon_ros.graph.recorded import (decoded, open_bag, period_of, recorded_mode,
                                       recorded_scenario, require_topics, run_periods,
                                       start_time_ns)
-from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.nodes import interfaces as ifc
 import rclpy
@@ -248,7 +248,7 @@ class VehicleReplay:
     The vehicle node under replay (a child process) and the node that feeds it, on one ROS domain.
 
     The vehicle node runs as ``python -m platoon_ros.nodes.vehicle`` with the parameters of the
-    run's node plan (platoon_ros.cli.plan.node_plan), in lockstep mode. This process republishes,
+    run's node plan (platoon_ros.graph.plan.node_plan), in lockstep mode. This process republishes,
     on the recorded topic names, with the recorded QoS and as the recorded bytes, in recorded
     order: /plant/start_time, the predecessor's latched model (/vehicle_<K-1>/model) and vehicle
     K's gap, gap_rate, speed and predecessor_control. Flow control: once every input of the node's
@@ -394,7 +394,7 @@ def _compare(recorded, replayed, expected, t0_ns, period_ns, tolerance, stalled,
 
     :param due: ``(count, what)``: how many controls the vehicle computed in the run, and a phrase
         saying whose and what the bag lacks.
-    :param mode: the recorded run's mode (platoon_ros.cli.recorded.recorded_mode): a realtime
+    :param mode: the recorded run's mode (platoon_ros.graph.recorded.recorded_mode): a realtime
         run's differences get their likely reason.
     """
     missing = [s for s in expected if s not in replayed]

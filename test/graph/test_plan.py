@@ -5,7 +5,7 @@ import sys
 from test.core.scenarios import SCENARIO_DIR, shipped
 import types
 
-from platoon_ros.cli.plan import container_names, container_plans, node_plan, recorder_spec
+from platoon_ros.graph.plan import container_names, container_plans, node_plan, recorder_spec
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 import pytest
 import yaml
@@ -222,7 +222,7 @@ def test_an_external_vehicle_stays_in_the_plan_for_the_plant_to_wait_for():
 
 def test_a_replaced_law_takes_the_gains_of_the_scenarios_controller_section():
     from platoon_ros.cli.common import CliError
-    from platoon_ros.cli.plan import replace_law
+    from platoon_ros.graph.plan import replace_law
     scenario = load_scenario(SCENARIO_DIR / 'compare_base.yaml')
     plan = node_plan(scenario, 'lockstep')
     replace_law(plan, scenario, 2, 'ploeg')

@@ -51,7 +51,7 @@ EXECUTABLES = {
 RECORDER_DISCOVERY_PERIOD_S = 0.1
 #: Executables that look at the whole ROS graph, not only at their own topics: the recorder finds
 #: every topic, the plant checks that the recorders subscribe to every topic. With a discovery
-#: server they are super clients (platoon_ros.cli.discovery).
+#: server they are super clients (platoon_ros.graph.discovery).
 SUPER_CLIENTS = frozenset({'plant', 'recorder'})
 
 
@@ -69,7 +69,7 @@ class NodeSpec:
     namespace: str
     parameters: dict
     remappings: list = field(default_factory=list)
-    #: Started by the user, not by the launcher (``--external``, platoon_ros.cli.external).
+    #: Started by the user, not by the launcher (``--external``, platoon_ros.graph.external).
     external: bool = False
 
     @property

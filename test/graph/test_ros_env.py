@@ -1,4 +1,4 @@
-"""platoon_ros.cli.ros_env: child environment, domain leases, config files, loopback Fast DDS."""
+"""platoon_ros.graph.ros_env: child environment, domain leases, config files, loopback Fast DDS."""
 import fcntl
 import ipaddress
 import os
@@ -11,8 +11,8 @@ import subprocess
 import sys
 from test.procs import SPIN_PROBE, wait_until
 
-from platoon_ros.cli import ros_env
-from platoon_ros.cli.ros_env import allocate_domain_id, config_path, ros_environment
+from platoon_ros.graph import ros_env
+from platoon_ros.graph.ros_env import allocate_domain_id, config_path, ros_environment
 import pytest
 
 REPO_CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -22,7 +22,7 @@ REPO_CONFIG = Path(__file__).resolve().parents[2] / 'config'
 HOLD_LEASE = """
 import sys, time
 from pathlib import Path
-from platoon_ros.cli.ros_env import allocate_domain_id
+from platoon_ros.graph.ros_env import allocate_domain_id
 try:
     lease = allocate_domain_id(int(sys.argv[2]), int(sys.argv[3]), lock_dir=Path(sys.argv[1]))
 except RuntimeError:
