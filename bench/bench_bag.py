@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from platoon_ros.graph.ros_env import (allocate_domain_id, config_path,  # noqa: E402
-                                     FASTDDS_PROFILE, ros_environment)
+                                       FASTDDS_PROFILE, ros_environment)
 
 STRING_TYPE = 'std_msgs/msg/String'
 

@@ -4,11 +4,12 @@ bench_graph: lockstep speed of the platoon ROS graph beside its bare message pro
 Prints, for paper_delay (10 ms period) in lockstep:
 
 - wall time per period (ms; median and 90th percentile of ``numpy.diff(wall_s)``, the wall times at
-  which the plant published each period's ground truth, from its record (platoon_ros.graph.recorded.
-  plant_output), the first WARMUP_PERIODS periods dropped), the real-time factor (sim time
-  / wall time over those periods) and the CPU time per period (ms, every process of the run,
-  from /proc) of the real graph as ``platoon run`` starts it (platoon_ros.graph.plan.node_plan and
-  platoon_ros.graph.launcher.Launcher), one process per node and composed, 6 vehicles;
+  which the plant published each period's ground truth, from its record
+  (platoon_ros.graph.recorded.plant_output), the first WARMUP_PERIODS periods dropped), the
+  real-time factor (sim time / wall time over those periods) and the CPU time per period (ms, every
+  process of the run, from /proc) of the real graph as ``platoon run`` starts it
+  (platoon_ros.graph.plan.node_plan and platoon_ros.graph.launcher.Launcher), one process per node
+  and composed, 6 vehicles;
 - the same for ``--composed`` with 20 and 50 vehicles (a scenario that ``extends: paper_delay``
   with ``vehicles.count`` and the per-vehicle lists adapted, in a temporary directory);
 - beside each, the bare probe (bench/graph_probe.py: the same messages, no control work) run
@@ -51,13 +52,16 @@ from graph_probe import (CpuSampler, ProbeConfig, run_probe, RunError, stop_on_t
                          timing_from_wall)
 import numpy as np
 from platoon_ros.bag.reader import BagReader
-from platoon_ros.cli.common import CliError, load
+from platoon_ros.graph.completeness import missing_messages, relay_lag_periods
+from platoon_ros.graph.errors import GraphError
 from platoon_ros.graph.launcher import Launcher
+from platoon_ros.graph.monitor import RunMonitor
 from platoon_ros.graph.plan import node_plan, recorder_spec
-from platoon_ros.cli.record import missing_messages, relay_lag_periods
 from platoon_ros.graph.recorded import plant_output
+from platoon_ros.graph.result import truth_result
 from platoon_ros.graph.ros_env import allocate_domain_id, config_path, ros_environment
-from platoon_ros.cli.run import PLANT_OUTPUT, RunMonitor, scenario_yaml, truth_result
+from platoon_ros.graph.runner import PLANT_OUTPUT
+from platoon_ros.graph.scenarios import load, scenario_yaml
 import yaml
 
 SCENARIO = 'paper_delay'
@@ -111,11 +115,11 @@ def run_graph(scenario, composed, env, run_dir, record=None):
     """
     Run ``scenario`` through the real graph in lockstep and return its graph_probe.Timing.
 
-    :param env: the children's environment (platoon_ros.graph.ros_env.ros_environment).
-    :param record: None, or the scenario as YAML (platoon_ros.cli.run.scenario_yaml): record the
-        run as ``platoon run --record`` does (the scenario published on /platoon/scenario, a
-        recorder process that the plant waits for, run_dir/bag) and check the bag
-        (platoon_ros.cli.record.missing_messages).
+    :param env: the children's environment (platoon_ros.graph.ros_env.ros_environment). :param
+    record: None, or the scenario as YAML (platoon_ros.graph.scenarios.scenario_yaml): record the
+    run as ``platoon run --record`` does (the scenario published on /platoon/scenario, a recorder
+    process that the plant waits for, run_dir/bag) and check the bag
+    (platoon_ros.graph.completeness.missing_messages).
     :raises RunError: if a node fails, the run does not end in time or its bag lacks a message.
     """
     run_dir = Path(run_dir)
@@ -143,7 +147,7 @@ def run_graph(scenario, composed, env, run_dir, record=None):
             monitor.close()
     try:
         truth = plant_output(truth_path, scenario).truth
-    except CliError as err:
+    except GraphError as err:
         raise RunError(str(err)) from None
     result = truth_result(scenario, truth, 'lockstep')
     if result.collision:

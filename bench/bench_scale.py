@@ -36,10 +36,10 @@ import sys
 import tempfile
 
 import numpy as np
-from platoon_ros.graph.ros_env import config_path
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.ros_env import config_path
 import yaml
 
 #: Layout name -> its options of ``platoon run``.

@@ -3,8 +3,8 @@ Launch a scenario as the platoon graph.
 
 ``ros2 launch platoon_ros platoon.launch.py scenario:=paper_delay``.
 
-The same node plan as ``platoon run`` (platoon_ros.graph.plan): the plant, a vehicle per vehicle and
-a delay relay per link, with the same names, namespaces, parameters and remappings. Arguments:
+The same node plan as ``platoon run`` (platoon_ros.graph.plan): the plant, a vehicle per vehicle
+and a delay relay per link, with the same names, namespaces, parameters and remappings. Arguments:
 ``scenario`` (a name under config/scenarios or a YAML path), ``mode`` (lockstep or realtime),
 ``duration`` (s, empty for the scenario's), ``output_path`` (a new bag directory for the plant's
 record of the run, empty for none).
@@ -14,8 +14,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from platoon_ros.cli.common import load
 from platoon_ros.graph.plan import node_plan
+from platoon_ros.graph.scenarios import load
 
 
 def _plan_nodes(context):

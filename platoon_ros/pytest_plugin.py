@@ -9,13 +9,14 @@ Installed with the package (entry point ``pytest11``), so a test in any reposito
         assert not run.summary['collision']
         assert run.traces['gaps_m'][:, 2].min() > 1.0
 
-:meth:`Platoon.run` runs a scenario through the ROS graph (``platoon run``'s machinery: lockstep or
-realtime, recorded into a bag) with chosen followers external (your node's command, started with
-the run's ``--ros-args``; docs/controller_contract.md) or given another built-in law, and the
-scenario's link faults overridden. It returns a :class:`PlatoonRun`: the summary of ``platoon
-run``, the per-period traces as numpy arrays, the bag's path and the run directory. A run that
-fails (your node never ready, a lockstep run stalled, a refused control) raises
-:class:`PlatoonRunError` with the reason. Every process a run starts is stopped before it returns.
+:meth:`Platoon.run` runs a scenario through the ROS graph (:func:`platoon_ros.graph.run`, what
+``platoon run`` calls: lockstep or realtime, recorded into a bag) with chosen followers external
+(your node's command, started with the run's ``--ros-args``; docs/controller_contract.md) or given
+another built-in law, and the scenario's link faults overridden. It returns a :class:`PlatoonRun`:
+the summary of ``platoon run``, the per-period traces as numpy arrays, the bag's path and the run
+directory. A run that fails (your node never ready, a lockstep run stalled, a refused control)
+raises :class:`PlatoonRunError` with the reason. Every process a run starts is stopped before it
+returns.
 """
 from pathlib import Path
 from typing import NamedTuple
@@ -77,12 +78,10 @@ class Platoon:
             at its end.
         """
         # Imported here, so that loading the plugin costs a test session nothing.
-        from platoon_ros.cli.common import CliError, resolve_scenario
-        from platoon_ros.graph.external import External
-        from platoon_ros.cli.run import run_graph
-        from platoon_ros.core.metrics import summary
+        from platoon_ros import graph
         from platoon_ros.core.scenario import read_raw, scenario_from_dict
-        from platoon_ros.core.simulator import SimResult
+        from platoon_ros.graph.external import External
+        from platoon_ros.graph.scenarios import resolve_scenario
         path = resolve_scenario(scenario)
         raw = read_raw(path)
         raw.pop('extends', None)
@@ -98,15 +97,14 @@ class Platoon:
         bag = run_dir / 'bag'
         runner = External(external or {}, external_timeout_s, laws=laws)
         try:
-            result, _ = run_graph(sc, mode, run_dir, containers=1 if composed else None,
-                                  record=bag, external=runner,
-                                  scenario_text=yaml.safe_dump(raw, sort_keys=False))
-        except CliError as err:
+            result = graph.run(sc, mode, layout='composed' if composed else None, record=bag,
+                               external=runner, run_dir=run_dir,
+                               scenario_text=yaml.safe_dump(raw, sort_keys=False))
+        except graph.GraphError as err:
             raise PlatoonRunError(f'{sc.name}: {err}') from None
-        if runner.problems:
-            raise PlatoonRunError(f'{sc.name}: ' + '; '.join(runner.problems))
-        traces = {name: getattr(result, name) for name in SimResult.SERIES}
-        return PlatoonRun(summary(sc, result), traces, bag, run_dir)
+        if result.external_problems:
+            raise PlatoonRunError(f'{sc.name}: ' + '; '.join(result.external_problems))
+        return PlatoonRun(result.summary, result.traces, bag, run_dir)
 
 
 @pytest.fixture

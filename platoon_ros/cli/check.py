@@ -19,12 +19,14 @@ from pathlib import Path
 import re
 
 import numpy as np
-from platoon_ros.cli.common import add_subcommand, CliError, resolve_scenario, write_json
-from platoon_ros.graph.compare import combination_metrics, law_spacing_errors, markdown_table
-from platoon_ros.graph.external import External
+from platoon_ros.cli.common import add_subcommand, CliError, write_json
 from platoon_ros.core.protocol import judge_run, latency_s, RULES
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph import GraphError, run as run_through_graph
+from platoon_ros.graph.compare import combination_metrics, law_spacing_errors, markdown_table
+from platoon_ros.graph.external import External
+from platoon_ros.graph.scenarios import resolve_scenario
 import yaml
 
 #: The scenario every harness scenario starts from, and what each changes.
@@ -103,14 +105,14 @@ def harness_scenarios(names, duration_s):
 
 def check_one(name, scenario, text, command, k, out, timeout_s):
     """Run the node in one harness scenario; return the report's entry and the result (or None)."""
-    from platoon_ros.cli.run import run_graph
     external = External({k: command}, timeout_s,
                         plant_parameters={'lockstep_timeout_s': LOCKSTEP_TIMEOUT_S})
     outcome, result = '', None
     try:
-        result, _ = run_graph(scenario, 'lockstep', out / 'runs' / name, containers=1,
-                              scenario_text=text, external=external)
-    except CliError as err:
+        result = run_through_graph(scenario, 'lockstep', layout='composed',
+                                   run_dir=out / 'runs' / name, scenario_text=text,
+                                   external=external).sim_result
+    except GraphError as err:
         outcome = _first_lines(str(err))
     checks = judge_run(external.observation(k, outcome))
     latency = np.asarray(latency_s(external.observation(k, outcome)))

@@ -1,13 +1,10 @@
-"""Shared pieces of the ``platoon`` subcommands: scenario lookup, JSON output, summary printing."""
+"""Shared pieces of the ``platoon`` subcommands: options, JSON output, summary printing."""
 import argparse
 import json
 import math
 from pathlib import Path
 
-from platoon_ros.graph.ros_env import config_dirs
-from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import check_record_every
-from platoon_ros.core.timing import duration_problem
 from platoon_ros.help_text import plain
 
 
@@ -42,47 +39,6 @@ def record_every(text):
     except ValueError:
         raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}') from None
     return every
-
-
-def scenario_dirs():
-    """
-    Return the directories of the package's scenarios: the source tree's, the installed share's.
-
-    They are searched for scenario names, and for the scenario a file ``extends`` when none of
-    that name is next to it.
-    """
-    return [directory / 'scenarios' for directory in config_dirs()]
-
-
-def resolve_scenario(name_or_path):
-    """Path of a scenario given as a file path or as a name under config/scenarios/."""
-    path = Path(name_or_path)
-    if path.suffix in ('.yaml', '.yml') or path.exists():
-        if not path.is_file():
-            raise CliError(f'scenario file not found: {path}')
-        return path
-    for directory in scenario_dirs():
-        candidate = directory / f'{name_or_path}.yaml'
-        if candidate.is_file():
-            return candidate
-    known = sorted({p.stem for d in scenario_dirs() if d.is_dir() for p in d.glob('*.yaml')})
-    raise CliError(f'unknown scenario {name_or_path!r}: expected a YAML file or one of {known}')
-
-
-def load(name_or_path, duration_s=None):
-    """
-    Load a scenario by name or path, with an optional duration override (s, ``--duration``).
-
-    :raises CliError: naming ``--duration`` if the scenario refuses the duration (core's rule,
-        platoon_ros.core.timing.duration_problem).
-    """
-    scenario = load_scenario(resolve_scenario(name_or_path), scenario_dirs())
-    if duration_s is not None:
-        problem = duration_problem(duration_s, scenario.control_period_s)
-        if problem is not None:
-            raise CliError(f'--duration {duration_s:g}: {problem}')
-        scenario = scenario.with_duration(duration_s)
-    return scenario
 
 
 def write_json(path, data):

@@ -43,12 +43,13 @@ def _run(argv):
     from platoon_ros.bag.errors import BagError
     from platoon_ros.cli.common import CliError
     from platoon_ros.core.scenario import ScenarioError
+    from platoon_ros.graph.errors import GraphError
     args, unknown = build_parser().parse_known_args(argv)
     if unknown:  # the command's own usage, not platoon's
         args.parser.error(f'unrecognized arguments: {" ".join(unknown)}')
     try:
         return args.run(args)
-    except (CliError, ScenarioError, BagError) as err:
+    except (CliError, GraphError, ScenarioError, BagError) as err:
         print(f'platoon: error: {err}', file=sys.stderr)
         return 2
 

@@ -25,15 +25,15 @@ import numpy as np
 from platoon_ros.cli.common import (add_subcommand, CliError, format_health, format_summary,
                                     write_json)
 from platoon_ros.cli.progress import add_quiet_option, progress
-from platoon_ros.graph.recorded import (decoded, ground_truth, last_statuses, open_bag,
-                                      recorded_mode, recorded_scenario, require_topics,
-                                      start_time_ns, status_values)
 from platoon_ros.core.delay import LINK_COUNTS, LINK_DELAYS, parse_link_status
 from platoon_ros.core.health import run_health
 from platoon_ros.core.lane import predecessor_at, predecessor_schedules
 from platoon_ros.core.link import used_in_run
 from platoon_ros.core.metrics import follower_metrics, string_stable, STRING_STABLE_GAIN, summary
 from platoon_ros.core.simulator import result_from_truth
+from platoon_ros.graph.recorded import (decoded, ground_truth, last_statuses, open_bag,
+                                        recorded_mode, recorded_scenario, require_topics,
+                                        start_time_ns, status_values)
 from platoon_ros.nodes import interfaces as ifc
 
 

@@ -8,11 +8,12 @@ of their runs, so a lockstep graph run and its bag give the same numbers. The re
 ``y_p(t - theta) - y_k(t)`` of the true positions (with delay compensation), not the law's noisy
 readings. On a terminal it shows its progress on stderr (``--quiet``: none).
 """
-from platoon_ros.cli.common import (add_subcommand, CliError, format_summary, load, record_every,
+from platoon_ros.cli.common import (add_subcommand, CliError, format_summary, record_every,
                                     write_json)
 from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
+from platoon_ros.graph.scenarios import load
 
 
 def add_parser(subparsers):

@@ -1,7 +1,8 @@
 """``platoon tune SCENARIO --cost g1|g2|g3``: the beta-tuning heuristic of Section VI-A."""
-from platoon_ros.cli.common import add_subcommand, CliError, load, write_json
+from platoon_ros.cli.common import add_subcommand, CliError, write_json
 from platoon_ros.cli.progress import add_quiet_option, echo, progress
 from platoon_ros.core.tuning import COSTS, tune
+from platoon_ros.graph.scenarios import load
 
 
 def add_parser(subparsers):

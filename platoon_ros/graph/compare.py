@@ -1,59 +1,22 @@
 """
-``platoon compare SCENARIO``: every controller x delay combination of a scenario, one table.
+The comparison study of ``platoon compare`` (and ``platoon check``'s performance table).
 
-Each combination is the scenario with its control law (``--controllers``) and delay theta_s
-(``--delays``) replaced, and optionally the leader manoeuvre, the number of vehicles, the actuation
-lag and the duration. Each runs offline by default; with ``--ros`` through the ROS graph (lockstep,
-every node in one process). The table (collision, smallest gap, spacing errors, string gains,
-control effort, saturation; each row names how it ran) goes to stdout and, with the JSON and the
-plots, to ``--out`` (with ``--ros`` also each run's directory, ``runs/``).
+Every controller x delay combination of a scenario (:func:`combination_scenarios`), each run by a
+runner, offline (:func:`offline_runner`) or through the ROS graph in lockstep
+(:func:`graph_runner`), and its metrics as one table row (:func:`combination_metrics`,
+:func:`markdown_table`).
 """
 import math
 from pathlib import Path
 
 import numpy as np
 
-from platoon_ros.cli.common import (add_subcommand, CliError, record_every, resolve_scenario,
-                                    scenario_dirs, write_json)
-from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.baselines import LAWS, spacing_error
 from platoon_ros.core.metrics import ERROR_FLOOR_M, rms, signal_norms, string_gains
-from platoon_ros.core.scenario import read_raw, scenario_from_dict
+from platoon_ros.core.scenario import scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.core.vehicle_model import resistance
-
-
-def add_parser(subparsers):
-    p = add_subcommand(subparsers, 'compare',
-                       'compare the controllers on one scenario (offline or --ros)', __doc__)
-    p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
-    p.add_argument('--controllers', default='paper,ploeg,path,acc', metavar='LAWS',
-                   help=f'comma-separated laws, of {",".join(LAWS)} (default: all)')
-    p.add_argument(
-        '--delays', default='0', metavar='S,S',
-        help='comma-separated theta_s values (s), each a whole '
-        'number of control periods (default 0)')
-    p.add_argument(
-        '--leader', metavar='NAME', help="a leader manoeuvre of the scenario's manoeuvres section "
-        '(compare_base: pulses, sinusoid, brake)')
-    p.add_argument('--vehicles', type=int, metavar='N',
-                   help='vehicles, leader included (vehicles.count)')
-    p.add_argument('--lag', type=float, metavar='S',
-                   help='actuation lag tau (s, plant.actuation_lag_s)')
-    p.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
-    p.add_argument('--settle', type=float, default=0.0, metavar='S',
-                   help='leave the first S seconds out of the spacing-error metrics (default 0)')
-    p.add_argument('--record-every', type=record_every, default=1, metavar='N',
-                   help='keep every N-th control period for the metrics (default 1)')
-    p.add_argument(
-        '--ros', action='store_true',
-        help='run each combination through the ROS graph (lockstep, composed) instead of offline')
-    p.add_argument(
-        '--out', default='compare_out', metavar='DIR',
-        help='directory for comparison.md, comparison.json and the plots (default compare_out)')
-    add_quiet_option(p)
-    p.set_defaults(run=run)
-    return p
+from platoon_ros.graph.errors import GraphError
 
 
 def offline_runner(record_every=1):
@@ -70,12 +33,12 @@ def offline_runner(record_every=1):
 
 def graph_runner(run_root, record_every=1, composed=True):
     """
-    Return a runner through the ROS graph in lockstep (:func:`platoon_ros.cli.run.run_graph`).
+    Return a runner through the ROS graph in lockstep (:func:`platoon_ros.graph.runner.run_graph`).
 
     Each run in a directory of its own under ``run_root``; the ground truth is kept at the periods
     the offline runner keeps (:func:`every_nth_period`).
     """
-    from platoon_ros.cli.run import run_graph
+    from platoon_ros.graph.runner import run_graph
     runs = []
 
     def runner(scenario):
@@ -86,21 +49,6 @@ def graph_runner(run_root, record_every=1, composed=True):
         return every_nth_period(result, record_every)
     runner.name = f'ros-lockstep{"-composed" if composed else ""}'
     return runner
-
-
-def counted(runner, bar):
-    """
-    Return ``runner`` moving the progress ``bar`` one step per run.
-
-    The bar is cleared during each run, which may print.
-    """
-    def runner_counted(scenario):
-        bar.clear()
-        result = runner(scenario)
-        bar.update()
-        return result
-    runner_counted.name = getattr(runner, 'name', 'custom')
-    return runner_counted
 
 
 def every_nth_period(result, n):
@@ -118,16 +66,16 @@ def combination_scenarios(raw, source, laws, delays_s, leader=None, vehicles=Non
     ``[(law, theta_s, Scenario)]`` for every law and delay, from a raw scenario mapping.
 
     :param leader: name of a manoeuvre in the scenario's ``manoeuvres`` section, or None.
-    Raises CliError for an unknown law or manoeuvre, ScenarioError for an invalid combination.
+    Raises GraphError for an unknown law or manoeuvre, ScenarioError for an invalid combination.
     """
     for law in laws:
         if law not in LAWS:
-            raise CliError(f'--controllers: unknown law {law!r}; expected some of {list(LAWS)}')
+            raise GraphError(f'--controllers: unknown law {law!r}; expected some of {list(LAWS)}')
     base = dict(raw)
     if leader is not None:
         manoeuvres = raw.get('manoeuvres') or {}
         if leader not in manoeuvres:
-            raise CliError(
+            raise GraphError(
                 f'--leader: {source} has no manoeuvre {leader!r}; it has {sorted(manoeuvres)}')
         base['leader'] = manoeuvres[leader]
     if vehicles is not None:
@@ -251,48 +199,6 @@ def markdown_table(rows):
             f"{num(r['head_to_tail_peak'], '.3f')} | {num(r['control_effort_rms_mps2'])} | "
             f"{', '.join(map(str, r['saturated'])) or 'none'} | {r.get('runner', '-')} |")
     return '\n'.join(lines)
-
-
-def run(args, runner=None):
-    laws = [x.strip() for x in args.controllers.split(',') if x.strip()]
-    try:
-        delays = [float(x) for x in args.delays.split(',') if x.strip()]
-    except ValueError:
-        raise CliError(
-            f'--delays: expected comma-separated numbers (s), got {args.delays!r}') from None
-    if not laws or not delays:
-        raise CliError('--controllers and --delays need at least one value each')
-    path = resolve_scenario(args.scenario)
-    raw = read_raw(path, scenario_dirs())
-    combinations = combination_scenarios(raw, path.name, laws, delays, args.leader, args.vehicles,
-                                         args.lag, args.duration)
-    out = Path(args.out)
-    if runner is None:
-        runner = graph_runner(out / 'runs', args.record_every) if args.ros else offline_runner(
-            args.record_every)
-    with progress(args, len(combinations), 'runs', combinations[0][2].name) as bar:
-        rows, results = run_comparison(combinations, counted(runner, bar), args.settle)
-    table = markdown_table(rows)
-    first = combinations[0][2]
-    title = (
-        f'{first.name}: leader {first.leader.kind}, {first.n_vehicles} vehicles, lag '
-        f'{first.actuation_lag_s:g} s, '
-        f"{rows[0]['duration_s']:g} s, metrics after {args.settle:g} s")
-    print(title)
-    print(table)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'comparison.md').write_text(f'{title}\n\n{table}\n')
-    write_json(out / 'comparison.json', {'scenario': first.name, 'combinations': rows})
-    from platoon_ros.report.plots import plot_comparison_errors, plot_string_gains
-    labels = [f'{law}, theta {theta:g} s' for law, theta, _ in combinations]
-    errors = [law_spacing_errors(sc, res) for (_, _, sc), res in zip(combinations, results)]
-    paths = [plot_comparison_errors([res.t for res in results], errors, labels,
-                                    out / 'spacing_errors.png', title, columns=len(delays)),
-             plot_string_gains(rows, labels, out / 'string_gains.png', title)]
-    print(f"table: {out / 'comparison.md'}\njson: {out / 'comparison.json'}")
-    for p in paths:
-        print(f'plot: {p}')
-    return 0
 
 
 def _float(x):

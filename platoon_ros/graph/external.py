@@ -19,13 +19,13 @@ run (:attr:`External.problems`, an error of ``platoon run``).
 import shlex
 import time
 
-from platoon_ros.cli.common import CliError
-from platoon_ros.graph.launcher import RunError
-from platoon_ros.graph.plan import replace_law
 from platoon_ros.core.fields import key, settings
 from platoon_ros.core.protocol import Observation
 from platoon_ros.core.timing import Timing
 from platoon_ros.core.vehicle_model import VehicleConstants
+from platoon_ros.graph.errors import GraphError
+from platoon_ros.graph.launcher import RunError
+from platoon_ros.graph.plan import replace_law
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.vehicle import LINK_TOPICS, READING_TOPICS
 
@@ -104,7 +104,7 @@ class External:
                 spec.parameters.update(self.plant_parameters)
         for k, law in self.laws.items():
             if k in self.vehicles:
-                raise CliError(f'vehicle {k}: either external or replaced by a law, not both')
+                raise GraphError(f'vehicle {k}: either external or replaced by a law, not both')
             replace_law(plan, scenario, k, law)
         return plan
 
@@ -113,8 +113,8 @@ class External:
         Bring in every external node and wait until each is ready; return the time waited (s).
 
         Writes each node's parameter file, prints its instructions or starts its command, and
-        spins ``monitor`` (a platoon_ros.cli.run.RunMonitor) until every node has published its
-        model and said that it is ready.
+        spins ``monitor`` (a platoon_ros.graph.monitor.RunMonitor) until every node has published
+        its model and said that it is ready.
 
         :raises RunError: a node not ready within ``timeout_s``, or its command exited first.
         """

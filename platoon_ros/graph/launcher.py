@@ -27,7 +27,8 @@ import sys
 import time
 
 from platoon_ros.graph.discovery import CLIENT_VARIABLES
-from platoon_ros.graph.plan import container_names, container_plans, node_process_name, SUPER_CLIENTS
+from platoon_ros.graph.plan import (container_names, container_plans, node_process_name,
+                                    SUPER_CLIENTS)
 
 #: The file in the run directory with each process's command line, the run's ROS domain and its
 #: discovery (the variables of DISCOVERY_VARIABLES that its nodes have) (JSON).
@@ -63,8 +64,8 @@ class Launcher:
             process of its own (also in containers) named ``recorder``: started first, stopped
             last.
         :param super_env: the environment of the processes that look at the whole graph (the
-            recorder, the plant's; a discovery server's super clients, platoon_ros.graph.discovery);
-            None: ``env``.
+            recorder, the plant's; a discovery server's super clients,
+            platoon_ros.graph.discovery); None: ``env``.
         """
         self.plan = plan
         self.env = dict(env)
@@ -260,8 +261,8 @@ class Launcher:
         returns its status.
 
         :param step: called with ``poll_s`` between checks instead of sleeping (it takes about that
-            long; e.g. the run monitor's :meth:`~platoon_ros.cli.run.RunMonitor.watch`, which may
-            raise :class:`RunError` to stop the run).
+            long; e.g. the run monitor's :meth:`~platoon_ros.graph.monitor.RunMonitor.watch`,
+            which may raise :class:`RunError` to stop the run).
         """
         deadline = time.monotonic() + timeout_s
         proc = self.processes[name]

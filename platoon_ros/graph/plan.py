@@ -28,7 +28,6 @@ and stops after it; the plan's plant then waits for the recorder (``recorders``)
 """
 from dataclasses import dataclass, field, replace
 
-from platoon_ros.cli.common import CliError
 from platoon_ros.core.delay import link_seed
 from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import predecessor_schedules
@@ -36,6 +35,7 @@ from platoon_ros.core.leader import PROFILE_FIELDS
 from platoon_ros.core.scenario import LEADER_COMMON, PlantSettings
 from platoon_ros.core.timing import CLOCK_KEYS, MODES, Timing
 from platoon_ros.core.vehicle_model import VehicleConstants
+from platoon_ros.graph.errors import GraphError
 from platoon_ros.nodes import interfaces as ifc
 import yaml
 
@@ -114,10 +114,10 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=(
     n = scenario.n_vehicles
     for k in external:
         if not 1 <= k < n:
-            raise CliError(f'--external {k}: expected a follower, 1..{n - 1} in {scenario.name}')
+            raise GraphError(f'--external {k}: expected a follower, 1..{n - 1} in {scenario.name}')
     if external and scenario.has_lane_events:
-        raise CliError(f'--external: {scenario.name} has lane events; an external vehicle follows '
-                       'one predecessor for the whole run')
+        raise GraphError(f'--external: {scenario.name} has lane events; an external vehicle '
+                         'follows one predecessor for the whole run')
     path = scenario.controller.law == 'path'
     leader_ns = ifc.vehicle_namespace(0)
     plant = NodeSpec('plant', 'plant', '/',
@@ -126,7 +126,7 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=(
     schedules = {}
     if scenario.has_lane_events:
         if mode != 'lockstep':
-            raise CliError(
+            raise GraphError(
                 f'{scenario.name}: events: lane events run in lockstep only (the schedules are in '
                 f'periods of sim time), got --mode {mode}')
         schedules = {k: [int(x) for pair in schedule for x in pair] for k, schedule in
@@ -182,13 +182,14 @@ def replace_law(plan, scenario, k, law):
     With the gains of the scenario's ``controller`` section.
     """
     if law not in REPLACEMENT_LAWS:
-        raise CliError(f'vehicle {k}: law {law!r}: expected one of {REPLACEMENT_LAWS}')
+        raise GraphError(f'vehicle {k}: law {law!r}: expected one of {REPLACEMENT_LAWS}')
     if scenario.controller.law == 'path':
-        raise CliError(f'vehicle {k}: {scenario.name} runs path; a replaced law needs its relays')
+        raise GraphError(
+            f'vehicle {k}: {scenario.name} runs path; a replaced law needs its relays')
     spec = next((spec for spec in plan if spec.executable == 'vehicle'
                  and spec.parameters['index'] == k and k > 0), None)
     if spec is None:
-        raise CliError(f'vehicle {k}: expected a follower, 1..{scenario.n_vehicles - 1}')
+        raise GraphError(f'vehicle {k}: expected a follower, 1..{scenario.n_vehicles - 1}')
     spec.parameters.update(_law_parameters(scenario, law))
 
 

@@ -8,7 +8,7 @@ run's start time (/plant/start_time) and every per-period topic, each message st
 sample time it belongs to (platoon_ros.nodes.interfaces). The plant's own record of a run (its
 ``output_path``, which ``platoon run`` reads) is a bag of the same messages on /plant/start_time,
 /plant/ground_truth and /diagnostics: :func:`ground_truth` turns them into the run's ground truth
-for both (docs/architecture.md, "Results"). Every error is a :class:`CliError` that names the bag
+for both (docs/architecture.md, "Results"). Every error is a :class:`GraphError` that names the bag
 and the topic or field, so the commands print one line and exit with status 2.
 """
 import math
@@ -18,9 +18,9 @@ import numpy as np
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
-from platoon_ros.cli.common import CliError
 from platoon_ros.core.health import PLANT_STATUS
 from platoon_ros.core.scenario import scenario_from_dict
+from platoon_ros.graph.errors import GraphError
 from platoon_ros.nodes import interfaces as ifc
 import yaml
 
@@ -37,37 +37,37 @@ def open_bag(path):
     try:
         return BagReader(path)
     except BagError as exc:
-        raise CliError(str(exc)) from None
+        raise GraphError(str(exc)) from None
 
 
 def require_topics(bag, topics, purpose):
     """
-    Raise a CliError naming each of ``topics`` that the bag has no message of.
+    Raise a GraphError naming each of ``topics`` that the bag has no message of.
 
     :param purpose: what they are needed for, e.g. ``'replaying vehicle 2'``.
     """
     missing = [t for t in topics if t not in bag.topics or bag.topics[t].message_count == 0]
     if missing:
-        raise CliError(f'{bag.path}: no messages on {", ".join(missing)}; {purpose} needs '
-                       f'{", ".join(topics)} (record the run with `platoon run --record`)')
+        raise GraphError(f'{bag.path}: no messages on {", ".join(missing)}; {purpose} needs '
+                         f'{", ".join(topics)} (record the run with `platoon run --record`)')
 
 
 def recorded_scenario(bag):
     """
     Return the scenario of the run: the last message on /platoon/scenario, validated.
 
-    :raises CliError: if it is not a YAML mapping; ScenarioError (naming the field) if it does not
-        fit the schema.
+    :raises GraphError: if it is not a YAML mapping; ScenarioError (naming the field) if it does
+        not fit the schema.
     """
     require_topics(bag, [ifc.SCENARIO], 'reading the scenario of the run')
     _, message = decoded(bag, [ifc.SCENARIO])[ifc.SCENARIO][-1]
     try:
         raw = yaml.safe_load(message.data)
     except yaml.YAMLError as exc:
-        raise CliError(f'{bag.path}: {ifc.SCENARIO}: not a YAML document ({exc})') from None
+        raise GraphError(f'{bag.path}: {ifc.SCENARIO}: not a YAML document ({exc})') from None
     if not isinstance(raw, dict):
-        raise CliError(f'{bag.path}: {ifc.SCENARIO}: expected a YAML mapping (a scenario), got '
-                       f'{type(raw).__name__}')
+        raise GraphError(f'{bag.path}: {ifc.SCENARIO}: expected a YAML mapping (a scenario), got '
+                         f'{type(raw).__name__}')
     return scenario_from_dict(raw, source=f'{bag.path} {ifc.SCENARIO}')
 
 
@@ -90,7 +90,7 @@ def decoded(bag, topics, bar=None):
     Returns ``{topic: [(BagMessage, message), ...]}``, an empty list for a topic the bag does not
     have.
 
-    :param bar: a progress bar (platoon_ros.cli.progress) to count the messages on, or None.
+    :param bar: a progress bar (tqdm's interface) to count the messages on, or None.
     """
     found = {topic: [] for topic in topics}
     if bar is not None:
@@ -147,7 +147,7 @@ def ground_truth(bag, messages, scenario, t0_ns, period_ns):
     controls commanded for period n - 1 (NaN at period 0: platoon_ros.nodes.plant), so row n's u is
     the effort of period n + 1's message.
 
-    :raises CliError: naming the bag and the message if a message does not hold every vehicle of
+    :raises GraphError: naming the bag and the message if a message does not hold every vehicle of
         the scenario, if period 0 is missing, or if period 0's effort is not NaN (a bag of an older
         plant, whose effort was the applied, clipped u).
     """
@@ -156,7 +156,7 @@ def ground_truth(bag, messages, scenario, t0_ns, period_ns):
     for record, msg in messages:
         if list(msg.name) != names or not len(msg.position) == len(msg.velocity) == len(
                 msg.effort) == len(names):
-            raise CliError(
+            raise GraphError(
                 f'{bag.path}: {ifc.GROUND_TRUTH} at stamp '
                 f'{ifc.stamp_ns(msg.header.stamp) * 1e-9:.3f} s: '
                 f'expected position, velocity and effort of {names[0]}..{names[-1]} (the scenario '
@@ -165,12 +165,12 @@ def ground_truth(bag, messages, scenario, t0_ns, period_ns):
         rows[period_of(msg, t0_ns,
                        period_ns)] = (msg.position, msg.velocity, msg.effort, record.log_time_ns)
     if 0 not in rows:
-        raise CliError(
+        raise GraphError(
             f'{bag.path}: {ifc.GROUND_TRUTH} starts at period {min(rows, default=None)}, not 0: '
             'the '
             'recording missed the start of the run (record it with `platoon run --record`)')
     if not all(math.isnan(x) for x in rows[0][2]):
-        raise CliError(
+        raise GraphError(
             f'{bag.path}: {ifc.GROUND_TRUTH} of period 0: expected effort NaN (no control before '
             f'the start), got {list(rows[0][2])}: a bag of an older plant, whose effort is the '
             'applied u'
@@ -225,7 +225,7 @@ def plant_output(path, scenario):
     Read the plant's record at ``path`` (a bag: /plant/start_time, /plant/ground_truth every
     period, its final status on /diagnostics) of a run of ``scenario``.
 
-    :raises CliError: if there is none, or it is not whole: a period missing, no final status, or
+    :raises GraphError: if there is none, or it is not whole: a period missing, no final status, or
         fewer periods than the final status says the run had.
     """
     bag = open_bag(path)
@@ -241,13 +241,13 @@ def plant_output(path, scenario):
             for s in msg.status if s.name == PLANT_STATUS for kv in s.values
         } or status
     if status is None or 'periods' not in status:
-        raise CliError(f'{bag.path}: no final {PLANT_STATUS} status on {ifc.DIAGNOSTICS}')
+        raise GraphError(f'{bag.path}: no final {PLANT_STATUS} status on {ifc.DIAGNOSTICS}')
     problems = truth.warnings + list(bag.recoveries)
     if len(truth.t) != int(status['periods']) + 1:
         problems.append(
             f'{len(truth.t)} periods of ground truth, the run had {int(status["periods"]) + 1}')
     if problems:
-        raise CliError(
+        raise GraphError(
             f"{bag.path}: the plant's record is not whole: {'; '.join(map(str, problems))}")
     return PlantOutput(truth, status)
 

@@ -12,10 +12,10 @@ from geometry_msgs.msg import AccelStamped, TwistStamped
 import numpy as np
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.writer import BagWriter
-from platoon_ros.cli.run import scenario_yaml
 from platoon_ros.core.delay import link_status_values, LinkStatistics
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.scenarios import scenario_yaml
 from platoon_ros.nodes import interfaces as ifc
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock

@@ -7,10 +7,10 @@ import json
 from test.core.scenarios import SCENARIO_DIR
 
 import numpy as np
-from platoon_ros.graph import compare
 from platoon_ros.cli.main import main
 from platoon_ros.core.scenario import read_raw, ScenarioError
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph import compare
 import pytest
 
 

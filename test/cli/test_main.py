@@ -23,7 +23,7 @@ def commands():
 
 
 def test_plain_drops_roles_and_literals():
-    text = plain('``platoon run SCENARIO``: see :func:`~platoon_ros.cli.run.run_graph` and\n'
+    text = plain('``platoon run SCENARIO``: see :func:`~platoon_ros.graph.runner.run_graph` and\n'
                  '    :data:`platoon_ros.nodes.interfaces.CLOCK`, '
                  ':meth:`the monitor <RunMonitor.watch>`.')
     assert text == ('platoon run SCENARIO: see run_graph and\n'

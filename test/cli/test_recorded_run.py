@@ -22,11 +22,11 @@ from mcap_ros2.decoder import DecoderFactory
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import BagWriter
-from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.scene import BOX_M, STATE_COLOURS
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.nodes import interfaces as ifc
 import pytest
 from rosbags.rosbag2 import Reader as RosbagsReader

@@ -7,9 +7,9 @@ recorded run loses nothing on a loaded machine, with a recorder paused for secon
 vehicles.
 
 Every run is ``platoon run --record`` over real DDS (``platoon run`` itself exits 1 if the bag
-lacks a message, platoon_ros.cli.record.missing_messages); each bag is then read back topic by
-topic: every per-period topic holds each period once, in order, from period 0 to the end of the
-run.
+lacks a message, platoon_ros.graph.completeness.missing_messages); each bag is then read back
+topic by topic: every per-period topic holds each period once, in order, from period 0 to the end
+of the run.
 """
 import os
 from pathlib import Path

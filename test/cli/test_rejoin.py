@@ -9,8 +9,8 @@ import sys
 from test.procs import wait_until
 
 from platoon_ros.cli.common import CliError
-from platoon_ros.graph.launcher import processes_whose_command
 from platoon_ros.cli.rejoin import node_command
+from platoon_ros.graph.launcher import processes_whose_command
 import pytest
 import yaml
 

@@ -7,7 +7,7 @@ started; nothing at all when its arguments are refused.
 import tempfile
 
 from platoon_ros.cli.main import main
-from platoon_ros.cli.run import run_directory
+from platoon_ros.graph.run_dir import run_directory
 import pytest
 
 

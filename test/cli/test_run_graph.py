@@ -14,12 +14,12 @@ from test.core.scenarios import SCENARIO_DIR
 from test.procs import wait_until
 
 import numpy as np
-from platoon_ros.cli.common import load
-from platoon_ros.graph.launcher import processes_whose_command
-from platoon_ros.graph.recorded import plant_output
-from platoon_ros.cli.run import PLANT_OUTPUT
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.launcher import processes_whose_command
+from platoon_ros.graph.recorded import plant_output
+from platoon_ros.graph.runner import PLANT_OUTPUT
+from platoon_ros.graph.scenarios import load
 import pytest
 import yaml
 

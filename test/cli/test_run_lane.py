@@ -12,10 +12,10 @@ from test.cli.test_run_graph import platoon_run
 from test.core.scenarios import SCENARIO_DIR
 
 import numpy as np
-from platoon_ros.graph.recorded import decoded, last_statuses, open_bag
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.recorded import decoded, last_statuses, open_bag
 from platoon_ros.nodes import interfaces as ifc
 import pytest
 import yaml

@@ -12,9 +12,9 @@ from test.cli.test_run_graph import plant_record, PLATOON, RUN_TIMEOUT_S, scenar
 from test.procs import wait_until
 
 import numpy as np
-from platoon_ros.graph.launcher import processes_whose_command
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.launcher import processes_whose_command
 import pytest
 
 pytestmark = pytest.mark.slow

@@ -5,8 +5,8 @@ import sys
 from test.core.scenarios import SCENARIO_DIR, shipped
 import types
 
-from platoon_ros.graph.plan import container_names, container_plans, node_plan, recorder_spec
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
+from platoon_ros.graph.plan import container_names, container_plans, node_plan, recorder_spec
 import pytest
 import yaml
 
@@ -215,20 +215,20 @@ def test_an_external_vehicle_stays_in_the_plan_for_the_plant_to_wait_for():
     assert '/vehicle_3/vehicle' in plan[0].parameters['ready_nodes']
     assert external[0].parameters == next(spec for spec in node_plan(scenario, 'lockstep')
                                           if spec.fqn == '/vehicle_3/vehicle').parameters
-    from platoon_ros.cli.common import CliError
-    with pytest.raises(CliError, match='--external 0: expected a follower, 1..5'):
+    from platoon_ros.graph.errors import GraphError
+    with pytest.raises(GraphError, match='--external 0: expected a follower, 1..5'):
         node_plan(scenario, 'lockstep', external=(0,))
 
 
 def test_a_replaced_law_takes_the_gains_of_the_scenarios_controller_section():
-    from platoon_ros.cli.common import CliError
+    from platoon_ros.graph.errors import GraphError
     from platoon_ros.graph.plan import replace_law
     scenario = load_scenario(SCENARIO_DIR / 'compare_base.yaml')
     plan = node_plan(scenario, 'lockstep')
     replace_law(plan, scenario, 2, 'ploeg')
     vehicle = next(spec for spec in plan if spec.fqn == '/vehicle_2/vehicle').parameters
     assert vehicle['controller'] == 'ploeg' and vehicle['ploeg.kd'] == 0.7
-    with pytest.raises(CliError, match="law 'path'"):
+    with pytest.raises(GraphError, match="law 'path'"):
         replace_law(plan, scenario, 2, 'path')
 
 

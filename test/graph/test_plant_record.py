@@ -11,9 +11,9 @@ import numpy as np
 from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import type_name
 from platoon_ros.bag.writer import BagWriter
-from platoon_ros.cli.common import CliError
-from platoon_ros.graph.recorded import plant_output
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.errors import GraphError
+from platoon_ros.graph.recorded import plant_output
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 import pytest
@@ -86,16 +86,17 @@ def test_a_record_that_lost_a_period_or_ends_early_is_an_error(run, tmp_path):
     rows = len(result.t)
     write_record(tmp_path / 'gap', scenario, result, periods=[p for p in range(rows) if p != 20])
     with pytest.raises(
-            CliError,
+            GraphError,
             match="the plant's record is not whole: /plant/ground_truth: period 20 is missing"):
         plant_output(tmp_path / 'gap', scenario)
     write_record(tmp_path / 'short', scenario, result, status_periods=rows + 9)
-    with pytest.raises(CliError, match=f'{rows} periods of ground truth, the run had {rows + 10}'):
+    with pytest.raises(GraphError,
+                       match=f'{rows} periods of ground truth, the run had {rows + 10}'):
         plant_output(tmp_path / 'short', scenario)
 
 
 def test_an_older_plants_effort_is_refused(run, tmp_path):
     scenario, result = run
     write_record(tmp_path / 'old', scenario, result, first_effort=[0.0] * scenario.n_vehicles)
-    with pytest.raises(CliError, match='period 0: expected effort NaN'):
+    with pytest.raises(GraphError, match='period 0: expected effort NaN'):
         plant_output(tmp_path / 'old', scenario)

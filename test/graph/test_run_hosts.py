@@ -31,8 +31,8 @@ import numpy as np
 from platoon_ros.graph.discovery import Discovery, DiscoveryServer, server_command, server_port
 from platoon_ros.graph.plan import node_plan, SUPER_CLIENTS
 from platoon_ros.graph.recorded import plant_output
+from platoon_ros.graph.result import truth_result
 from platoon_ros.graph.ros_env import host_environment, write_host_profile
-from platoon_ros.cli.run import truth_result
 import pytest
 
 pytestmark = pytest.mark.slow

@@ -17,9 +17,9 @@ from test.core.scenarios import SCENARIO_DIR
 from test.procs import wait_until
 
 import numpy as np
-from platoon_ros.cli import run as run_cli
-from platoon_ros.graph.ros_env import DomainLease
 from platoon_ros.core.scenario import load_scenario
+from platoon_ros.graph import runner
+from platoon_ros.graph.ros_env import DomainLease
 from platoon_ros.nodes import interfaces as ifc
 import pytest
 
@@ -125,12 +125,12 @@ def test_platoon_run_moves_off_a_leased_domain_with_a_foreign_node(process_group
     # The first lease is the test's own domain, where the leftover runs; the next ones are real
     # leases.
     leases = iter([DomainLease(ros_domain, process_group.log_dir / 'not_a_lock')])
-    real = run_cli.allocate_domain_id
-    monkeypatch.setattr(run_cli, 'allocate_domain_id', lambda: next(leases, None) or real())
+    real = runner.allocate_domain_id
+    monkeypatch.setattr(runner, 'allocate_domain_id', lambda: next(leases, None) or real())
     monkeypatch.delenv('ROS_DOMAIN_ID', raising=False)
     scenario = load_scenario(SCENARIO_DIR / 'paper_baseline.yaml').with_duration(0.5)
-    result, _ = run_cli.run_graph(scenario, 'lockstep', tmp_path / 'run', containers=1,
-                                  scenario_text='name: test')
+    result, _ = runner.run_graph(scenario, 'lockstep', tmp_path / 'run', containers=1,
+                                 scenario_text='name: test')
     assert len(result.t) > 1
     out, err = capsys.readouterr()
     assert f'warning: ROS domain {ros_domain}: node /vehicle_4/vehicle publishes' in err, err

@@ -12,8 +12,8 @@ import sys
 from test.procs import wait_until
 import time
 
-from platoon_ros.cli.common import load
 from platoon_ros.graph.plan import node_plan
+from platoon_ros.graph.scenarios import load
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node

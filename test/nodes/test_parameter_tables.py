@@ -5,8 +5,6 @@ And the settings dataclasses of core against the parameters derived from them.
 """
 import re
 
-from platoon_ros.cli.common import load
-from platoon_ros.graph.plan import node_plan
 from platoon_ros.core.baselines import GAIN_SECTIONS
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.delay import LinkConfig
@@ -16,6 +14,8 @@ from platoon_ros.core.leader import LeaderProfile
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.scenario import PlantSettings
 from platoon_ros.core.sensors import SensorNoise
+from platoon_ros.graph.plan import node_plan
+from platoon_ros.graph.scenarios import load
 from platoon_ros.nodes import parameter_tables
 from platoon_ros.nodes.delay_relay import DelayRelay
 from platoon_ros.nodes.parameters import _text, parameter_rows, ParameterError

@@ -1,5 +1,5 @@
-"""The verdict of ``platoon replay`` (platoon_ros.graph.replay._compare): exit status, words."""
-from platoon_ros.graph.replay import _compare
+"""The verdict of ``platoon replay`` (platoon_ros.cli.replay._compare): exit status, words."""
+from platoon_ros.cli.replay import _compare
 
 T0_NS = 1_766_000_000 * 10**9  # a realtime run's period 0: a wall time
 PERIOD_NS = 10_000_000
