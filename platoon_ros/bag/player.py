@@ -18,6 +18,7 @@ from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import message_class
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
+import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -31,6 +32,23 @@ SPIN_WAIT_S = 0.0002
 CLOCK_TOPIC = '/clock'
 # rclpy's TimeSource subscribes to /clock best-effort with depth 1; rosbag2 offers the same.
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def player_node(name='player'):
+    """
+    Initialise rclpy and return a node named ``name`` for a :class:`Player` to publish from.
+
+    The one node of a process that plays a bag (``platoon play``); end it with
+    :func:`close_player_node`.
+    """
+    rclpy.init()
+    return rclpy.create_node(name)
+
+
+def close_player_node(node):
+    """Destroy a node of :func:`player_node` and shut rclpy down."""
+    node.destroy_node()
+    rclpy.try_shutdown()
 
 
 @dataclass

@@ -9,11 +9,10 @@ BAG. A truncated bag (a recorder that was killed) is played up to its last compl
 import sys
 
 from platoon_ros.bag.errors import BagError
-from platoon_ros.bag.player import Player
+from platoon_ros.bag.player import close_player_node, Player, player_node
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.cli.progress import add_quiet_option, progress
-import rclpy
 
 DEFAULT_CLOCK_HZ = 100.0
 
@@ -73,8 +72,7 @@ def run(args) -> int:
         raise CliError(str(exc)) from exc
     for recovery in bag.recoveries:
         print(f'platoon play: warning: {recovery}', file=sys.stderr)
-    rclpy.init()
-    node = rclpy.create_node('player')
+    node = player_node()
     player = None
     bar = progress(args, unit='messages', desc=f'playing {bag.path.name}')
     try:
@@ -98,6 +96,5 @@ def run(args) -> int:
         bar.close()
         if player is not None:
             player.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        close_player_node(node)
     return 0

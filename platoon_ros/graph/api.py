@@ -72,7 +72,7 @@ def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_
         text = scenario_text or ''
     else:
         name = scenario
-        scenario = load(name, duration_s)
+        scenario = load(name, duration_s, option='duration_s')
         text = scenario_text or scenario_yaml(name, scenario)
     if record is not None and Path(record).exists():
         raise GraphError(

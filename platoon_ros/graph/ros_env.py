@@ -16,7 +16,7 @@ child's environment before any ROS library is loaded.
   address only, discovery by unicast to the other hosts, no shared memory and no multicast.
 
 What the loopback setup does (rmw_fastrtps_cpp 8.4.3, Fast DDS 2.14; see
-test/cli/test_ros_env.py): the profile takes effect, its UDPv4 transport is whitelisted to
+test/graph/test_ros_env.py): the profile takes effect, its UDPv4 transport is whitelisted to
 127.0.0.1 and binds the participant's RTPS discovery port there (with a shared-memory-only
 control profile that port is bound on 0.0.0.0). ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST makes
 rmw_fastrtps append a shared-memory and a UDPv4 transport of its own to the profile's, with

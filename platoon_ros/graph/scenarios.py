@@ -33,18 +33,19 @@ def resolve_scenario(name_or_path):
     raise GraphError(f'unknown scenario {name_or_path!r}: expected a YAML file or one of {known}')
 
 
-def load(name_or_path, duration_s=None):
+def load(name_or_path, duration_s=None, option='--duration'):
     """
     Load a scenario by name or path, with an optional duration override (s, ``--duration``).
 
-    :raises GraphError: naming ``--duration`` if the scenario refuses the duration (core's rule,
+    :param option: what the caller calls the duration, in the error (``duration_s`` from Python).
+    :raises GraphError: naming ``option`` if the scenario refuses the duration (core's rule,
         platoon_ros.core.timing.duration_problem).
     """
     scenario = load_scenario(resolve_scenario(name_or_path), scenario_dirs())
     if duration_s is not None:
         problem = duration_problem(duration_s, scenario.control_period_s)
         if problem is not None:
-            raise GraphError(f'--duration {duration_s:g}: {problem}')
+            raise GraphError(f'{option} {duration_s:g}: {problem}')
         scenario = scenario.with_duration(duration_s)
     return scenario
 

@@ -25,7 +25,7 @@ with an empty id.
 
 Test hook: the environment variable ``PLATOON_TEST_READY_DELAY=<node fqn>=<seconds>`` makes
 that one node block for that long (as a slow start-up would: its subscriptions exist, its
-callbacks wait) just before it announces that it is ready (test/cli/test_run_membership.py).
+callbacks wait) just before it announces that it is ready (test/graph/test_run_membership.py).
 """
 
 import os

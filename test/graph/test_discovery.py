@@ -61,7 +61,7 @@ def test_the_server_command_is_the_shipped_executable():
 
 def test_an_endpoint_s_guid_names_its_process(rclpy_context):
     # What platoon run uses to tell a node of its own being discovered, and the discovery data of
-    # a process that has ended, from a foreign node (cli/run.py, RunMonitor.foreign_publishers).
+    # a process that has ended, from a foreign node (graph/foreign.py, ForeignWatch.publishers).
     node = Node('guid_probe', context=rclpy_context)
     try:
         node.create_publisher(String, '/guid_probe', 1)
