@@ -2,8 +2,8 @@
 An external vehicle node with the paper's law, written from docs/controller_contract.md alone.
 
 It uses rclpy and common_interfaces only, nothing of platoon_ros: the proof that the contract page
-is enough (test/graph/test_external.py runs it as vehicle 3 of paper_delay and compares the run with
-the built-in vehicle's). The law is eq. (ours-del) of the paper with the sign correction of
+is enough (test/graph/test_external.py runs it as vehicle 3 of paper_delay and compares the run
+with the built-in vehicle's). The law is eq. (ours-del) of the paper with the sign correction of
 NOTES.md and the delay compensation of Section V, history ``frozen``, cooperative mode only: a
 predecessor control that is missing (its watermark came, or the realtime wait is over) is held.
 

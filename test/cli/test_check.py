@@ -7,8 +7,8 @@ breaks, with the reason, and leave no process behind. Runs are short (1 to 2 s o
 """
 import json
 import sys
-from test.graph.test_external import PAPER_NODE
 from test.cli.test_run_graph import PLATOON
+from test.graph.test_external import PAPER_NODE
 
 from platoon_ros.graph.launcher import processes_whose_command
 import pytest

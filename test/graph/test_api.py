@@ -21,7 +21,7 @@ import pytest
 
 @pytest.mark.slow
 def test_a_lockstep_run_from_python_gives_the_summary_of_platoon_sim(tmp_path, ros_domain,
-                                                                      monkeypatch):
+                                                                     monkeypatch):
     monkeypatch.setenv('ROS_DOMAIN_ID', str(ros_domain))
     result = graph.run('paper_delay', mode='lockstep', layout='composed', duration_s=2.0,
                        run_dir=tmp_path / 'run')
@@ -55,7 +55,7 @@ def test_the_fixture_and_platoon_run_json_give_the_same_summary(process_group, t
 
 @pytest.mark.parametrize('options, words', [
     ({'mode': 'fast'}, "mode: expected one of lockstep, realtime, got 'fast'"),
-    ({'layout': 'spread'}, "layout: expected per-node, composed, an integer >= 0"),
+    ({'layout': 'spread'}, 'layout: expected per-node, composed, an integer >= 0'),
     ({'layout': -1}, 'layout: expected per-node, composed, an integer >= 0'),
     ({'duration_s': -1.0}, 'duration_s -1: expected a finite number > 0'),
 ])
