@@ -8,8 +8,16 @@ roles (monitor, ready, foreign, clock, diagnostics, live_view), external vehicle
 run itself (runner, run_dir), a run read back from its bag (recorded, completeness), the replay of
 a recorded vehicle (replay) and the comparison study (compare).
 """
-from platoon_ros.graph.api import run
-from platoon_ros.graph.errors import GraphError
-from platoon_ros.graph.result import RunResult
+import importlib
 
-__all__ = ['GraphError', 'run', 'RunResult']
+#: The names of the API, by module: imported on first use, so that importing one module of the
+#: package (``platoon_ros.graph.ros_env`` in a node's test, the launch file) loads no more.
+_API = {'run': 'api', 'GraphError': 'errors', 'RunResult': 'result'}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name):
+    if name not in _API:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    return getattr(importlib.import_module(f'{__name__}.{_API[name]}'), name)
