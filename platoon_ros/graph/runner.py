@@ -190,8 +190,8 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, layout, tim
 
     Its nodes start at once, while the monitor listens for nodes of other runs: the plant starts
     the run only once the monitor has said that it is ready (the monitor is among its
-    ``ready_nodes``), after :data:`PROBE_S` and once it sees every node of the plan, so that a
-    leftover of the same name as one of them shows as a second one.
+    ``ready_nodes``), after platoon_ros.graph.monitor.PROBE_S and once it sees every node of the
+    plan, so that a leftover of the same name as one of them shows as a second one.
 
     :raises ForeignNodes: found before the start (the nodes are stopped; another domain may do).
     :raises RunError: the graph did not connect, a node failed, a foreign node took part.
