@@ -19,7 +19,7 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
-PAPER_NODE = Path(__file__).with_name('external_paper_node.py')
+PAPER_NODE = Path(__file__).parents[1] / 'cli' / 'external_paper_node.py'
 EXAMPLE = Path(__file__).resolve().parents[2] / 'examples' / 'platoon_cacc'
 #: The start of the command line ``platoon run --external`` prints for the user's node.
 COMMAND_PREFIX = 'ros2 run YOUR_PACKAGE YOUR_EXECUTABLE '
