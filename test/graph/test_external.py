@@ -12,14 +12,14 @@ from test.cli.test_run_graph import plant_record, PLATOON, RUN_TIMEOUT_S, scenar
 from test.procs import wait_until
 
 import numpy as np
-from platoon_ros.cli.launcher import processes_whose_command
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.launcher import processes_whose_command
 import pytest
 
 pytestmark = pytest.mark.slow
 
-PAPER_NODE = Path(__file__).with_name('external_paper_node.py')
+PAPER_NODE = Path(__file__).parents[1] / 'cli' / 'external_paper_node.py'
 EXAMPLE = Path(__file__).resolve().parents[2] / 'examples' / 'platoon_cacc'
 #: The start of the command line ``platoon run --external`` prints for the user's node.
 COMMAND_PREFIX = 'ros2 run YOUR_PACKAGE YOUR_EXECUTABLE '
