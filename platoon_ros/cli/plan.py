@@ -98,10 +98,12 @@ class NodeSpec:
         return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
 
 
-def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=()):
+def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=(), pace=1.0):
     """
     Return the nodes of a run of ``scenario`` in time ``mode`` (``lockstep`` or ``realtime``).
 
+    :param pace: simulated seconds per wall second of a realtime run (platoon_ros.core.pacing),
+        given to every node that keeps time.
     :param output_path: the new bag directory the plant writes its record of the run into; empty
         for nowhere.
     :param recorders: recorder nodes (:func:`recorder_spec`) that must subscribe to every platoon
@@ -111,6 +113,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=(
     """
     if mode not in MODES:
         raise ValueError(f'mode: expected one of {MODES}, got {mode!r}')
+    pace = Timing(mode, scenario.control_period_s, scenario.theta_s, scenario.history,
+                  pace).pace
     n = scenario.n_vehicles
     for k in external:
         if not 1 <= k < n:
@@ -167,6 +171,8 @@ def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=(
     # ... and, in both modes, until every vehicle and relay has said it is ready
     # (nodes/membership.py).
     plant.parameters['ready_nodes'] = [spec.fqn for spec in plan if spec is not plant]
+    for spec in plan:
+        spec.parameters['pace'] = float(pace)
     return plan
 
 
@@ -238,18 +244,20 @@ def container_names(containers):
     return [(f'container_{i}', specs) for i, specs in enumerate(containers)]
 
 
-def recorder_spec(output_dir, mode):
+def recorder_spec(output_dir, mode, pace=1.0):
     """
     Return the recorder of a run in ``mode``, into the new bag directory ``output_dir``.
 
     It records the default selection (every platoon topic, /clock, /diagnostics); in lockstep with
     ``use_sim_time``, so that log times are the plant's sim time (as ``ros2 bag record
-    --use-sim-time``), in realtime on receive times (wall clock).
+    --use-sim-time``), in realtime on receive times (wall clock; at ``pace`` < 1 the run's
+    simulated time).
     """
     return NodeSpec('recorder', 'recorder', '/', {
         'output_dir': str(output_dir),
         'discovery_period_s': RECORDER_DISCOVERY_PERIOD_S,
         'use_sim_time': mode == 'lockstep',
+        'pace': float(pace),
     })
 
 

@@ -25,7 +25,15 @@ Exit status: 0 when the run ran and its checks passed; a collision is a result o
 when a check failed: a recorded bag incomplete, an external node that broke the protocol, or with
 ``--strict`` a collision or a realtime run that degraded. 2 for bad input, a run that could not
 start or whose node failed (the plant's ``STALLED:`` or ``PROTOCOL:`` verdicts among them, with the
-node's log), and a node on the run's domain that it did not start. 130 after Ctrl-C.
+node's log), and a node on the run's domain that it did not start. 5 for a realtime run that is
+INVALID: its clock slipped (ticks or readings later than half a period of simulated time in more
+than 1 % of the periods), so it measured the machine, not the controller; also without
+``--strict``. 130 after Ctrl-C.
+
+Pace (realtime): every timing of the run runs at ``--pace R`` simulated seconds per wall second
+(platoon_ros.core.pacing). ``--pace auto`` (the default) measures the pace this machine holds for
+this plan with a short lockstep calibration before the run (platoon_ros.cli.pace), prints it and
+runs at it; an explicit pace above it is refused, unless ``--force-pace``.
 
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
 process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)
@@ -64,6 +72,7 @@ from platoon_ros.cli.discovery import (
 )
 from platoon_ros.cli.external import External, EXTERNAL_TIMEOUT_S
 from platoon_ros.cli.launcher import Launcher, RunError
+from platoon_ros.cli.pace import choose_pace, pace_argument
 from platoon_ros.cli.plan import container_plans, node_plan, recorder_spec
 from platoon_ros.cli.progress import add_quiet_option, echo, progress
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
@@ -72,6 +81,7 @@ from platoon_ros.cli.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.core.health import PLANT_STATUS, run_health
 from platoon_ros.core.lane import periods_in_lane
 from platoon_ros.core.metrics import summary
+from platoon_ros.core.pacing import EXIT_INVALID, pace_verdict
 from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.core.timing import MODES, Timing
@@ -188,6 +198,12 @@ def add_parser(subparsers):
     p.add_argument('--external-timeout', type=float, default=EXTERNAL_TIMEOUT_S, metavar='S',
                    help='how long to wait for the external nodes to be ready (s, wall; default '
                         '%(default)g)')
+    p.add_argument('--pace', type=pace_argument, default='auto', metavar='R',
+                   help='realtime: simulated seconds per wall second, 0 < R <= 1, or auto '
+                        '(default): the highest pace a short lockstep calibration of this plan '
+                        'says this machine holds; a run that slipped is INVALID (exit 5)')
+    p.add_argument('--force-pace', action='store_true',
+                   help='run at --pace R even where the calibration would refuse it (and skip it)')
     add_quiet_option(p)
     p.set_defaults(run=run)
     return p
@@ -268,17 +284,34 @@ def run_checked(args, scenario, text, run_dir):
     external = None
     if args.external:
         external = External(dict.fromkeys(args.external), args.external_timeout)
+    pace, calibrated = 1.0, None
+    if args.mode == 'realtime':
+        pace, calibrated = choose_pace(args.pace, args.force_pace, scenario, args.containers,
+                                       run_graph)
+    elif args.force_pace or args.pace != 'auto':
+        raise CliError(f'--pace: expected a realtime run (--mode realtime), got --mode '
+                       f'{args.mode}')
     with progress(args, round(scenario.duration_s / scenario.control_period_s), 'periods',
                   scenario.name, RUN_BAR) as bar:
         result, wall_s = run_graph(scenario, args.mode, run_dir, containers=args.containers,
                                    record=args.record, scenario_text=text, timeout_s=args.timeout,
                                    statuses=statuses, progress=bar,
                                    foxglove_port=args.foxglove, external=external,
-                                   discovery=args.discovery, timing=timing)
+                                   discovery=args.discovery, timing=timing, pace=pace)
     report = summary(scenario, result)
+    verdict = pace_verdict(statuses, scenario.control_period_s, calibrated)
     report['wall_time_s'] = wall_s
     report['timing'] = timing  # start-up, run wall time, memory: the run's, not a metric
+    if verdict is not None:
+        report['pace'] = verdict.as_dict()
+    if verdict is not None and verdict.invalid and report['collision']:
+        report['collision_cause'] = 'machine'
     print(format_summary(report))
+    if verdict is not None:
+        print(verdict.line())
+        if verdict.invalid and report['collision']:
+            print("collision cause       the machine's: the run slipped, it measured the machine, "
+                  'not the controller')
     print(f'wall time {wall_s:.1f} s, real-time factor {report["duration_s"] / wall_s:.2f}')
     print(format_timing(report['duration_s'], timing))
     health = run_health(statuses, scenario.n_vehicles) if args.mode == 'realtime' else None
@@ -310,6 +343,9 @@ def run_checked(args, scenario, text, run_dir):
         print(f'platoon run: error: {problem}', file=sys.stderr)
     if external and external.problems:
         return 1
+    if verdict is not None and verdict.invalid:
+        print(f'platoon run: error: {verdict.line()}', file=sys.stderr)
+        return EXIT_INVALID
     if args.strict and health is not None and health.degraded:
         print('platoon run: error: the run degraded (--strict)', file=sys.stderr)
         return 1
@@ -357,7 +393,7 @@ def default_containers(plan_size, cpus=None):
 
 def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_text='',
               timeout_s=None, statuses=None, progress=None, foxglove_port=None, external=None,
-              discovery='auto', timing=None):
+              discovery='auto', timing=None, pace=1.0):
     """
     Run ``scenario`` through the ROS graph on a ROS domain of its own.
 
@@ -389,6 +425,7 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
         127.0.0.1 for as long as the run lasts (platoon_ros.nodes.foxglove_bridge); None: not.
     :param external: the run's external vehicles (platoon_ros.cli.external.External), or None.
     :param discovery: ``auto``, ``simple`` or ``server`` (platoon_ros.cli.discovery.choose).
+    :param pace: a realtime run's simulated seconds per wall second (platoon_ros.core.pacing).
     :param timing: a dict to fill with ``startup_s`` (launch to period 0), ``run_wall_s`` (period 0
         to the end), ``resident_mib`` and ``proportional_mib`` (each process's peak resident memory
         and proportional set size, MiB), ``processes`` and ``discovery``; None: not kept.
@@ -398,11 +435,11 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     run_dir = Path(run_dir)
     truth_path = run_dir / PLANT_OUTPUT
     plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0,
-                     external=tuple(external.vehicles) if external else ())
+                     external=tuple(external.vehicles) if external else (), pace=pace)
     plan = external.prepare(plan, scenario) if external else plan
     run_id = uuid.uuid4().hex[:12]
-    recorder = recorder_spec(record, mode) if record else None
-    timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 +
+    recorder = recorder_spec(record, mode, pace) if record else None
+    timeout_s = timeout_s or (scenario.duration_s / pace + 60.0 if mode == 'realtime' else 120.0 +
                               10.0 * scenario.duration_s)
     containers = default_containers(len(plan)) if containers is None else containers
     if containers:

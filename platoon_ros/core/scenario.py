@@ -174,7 +174,8 @@ class Scenario:
         return replace(self, duration_s=float(duration_s))
 
 
-#: The top-level keys of Timing's settings (the mode is the run's, not the scenario's).
+#: The top-level keys of Timing's settings (the mode and the pace are the run's, not the
+#: scenario's).
 _TIMING_KEYS = ('control_period_s', 'theta_s', 'history')
 _TOP_KEYS = {
     'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
@@ -360,8 +361,8 @@ def scenario_from_dict(raw, source='<scenario>'):
     substeps_spec, lag_spec, seed_spec = settings(PlantSettings)
     seed = f.setting(raw.get('seed', seed_spec.default), 'seed', seed_spec)
     duration_s = f.number(raw['duration_s'], 'duration_s', above=0.0)
-    # The scenario's timing keys are Timing's, but for the mode, which is the run's (platoon run
-    # --mode).
+    # The scenario's timing keys are Timing's, but for the mode and the pace, which are the run's
+    # (platoon run --mode, --pace).
     timing = _dataclass(f, Timing, {k: raw[k] for k in _TIMING_KEYS if k in raw}, '')
     period_s, theta_s, history, delay_periods = (timing.control_period_s, timing.theta_s,
                                                  timing.history, timing.delay_periods)

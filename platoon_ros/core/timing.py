@@ -1,11 +1,12 @@
 """
 The time base of a run, shared by every node and the offline simulator.
 
-The time mode, the control period, the communication delay theta the law compensates and the
-convention for the time before the run (Section V).
+The time mode, the control period, the communication delay theta the law compensates, the
+convention for the time before the run (Section V) and the pace of a realtime run
+(platoon_ros.core.pacing).
 
 One declaration (:class:`Timing`, platoon_ros.core.fields) gives the scenario schema's checks, the
-``mode``, ``control_period_s``, ``theta_s`` and ``history`` parameters of the nodes that need them
+``mode``, ``control_period_s``, ``theta_s``, ``history`` and ``pace`` parameters of the nodes that need them
 and their rows in docs/interfaces.md; :func:`delay_periods` is the one rule that theta is a whole
 number of periods.
 """
@@ -14,12 +15,13 @@ import math
 
 from platoon_ros.core.fields import setting
 from platoon_ros.core.measurements import HISTORY_CONVENTIONS
+from platoon_ros.core.pacing import check_pace
 
 #: lockstep: sim time, the plant advances once every node has answered a period (/clock);
 #: realtime: the wall clock, timers, the relays delaying in wall time.
 MODES = ('lockstep', 'realtime')
 #: The settings of a node that needs the clock but not theta (the plant, a relay).
-CLOCK_KEYS = ('mode', 'control_period_s')
+CLOCK_KEYS = ('mode', 'control_period_s', 'pace')
 
 
 def delay_periods(theta_s, period_s):
@@ -70,9 +72,17 @@ class Timing:
         'frozen', 'convention for t in (-theta, 0]: frozen (the initial measurements) or moving '
         '(the initial speeds driven back in time); platoon_ros.core.measurements',
         choices=HISTORY_CONVENTIONS)
+    pace: float = setting(
+        1.0, 'realtime: simulated seconds per wall second, 0 < pace <= 1 (1: the wall clock); '
+        'every timing of the run runs at this pace (platoon_ros.core.pacing)', above=0.0,
+        maximum=1.0)
 
     def __post_init__(self):
         delay_periods(self.theta_s, self.control_period_s)
+        check_pace(self.pace)
+        if self.pace != 1.0 and self.mode != 'realtime':
+            raise ValueError(f'pace: expected 1 in {self.mode} mode (a pace is of realtime '
+                             f'runs), got {self.pace!r}')
 
     @property
     def delay_periods(self):

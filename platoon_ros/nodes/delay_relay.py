@@ -34,6 +34,11 @@ the relay received (s): the stamp of vehicle k-1's first control is the run's st
     delay = wall time of publication - origin. The follower still finds u_{k-1}(t - theta) by
     the stamp; a delay that, with the sender's latency, exceeds theta makes it wait or hold.
 
+    At ``pace`` R < 1 (platoon_ros.core.pacing) the origin, the due times and the delays are in
+    simulated time, from the wall clock and the run's start on /plant/start_time: a delay d takes
+    d / R of wall time (a message that comes before the start is known waits for it, its origin
+    the wall time it came).
+
     Timing is at the mercy of the OS scheduler: where it matters, start the relay under
     ``chrt -f 10`` (ROS launch: ``prefix='chrt -f 10'``; it needs CAP_SYS_NICE or
     RLIMIT_RTPRIO); docs/performance.md has the measurements.
@@ -79,6 +84,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from platoon_ros.core.delay import link_status_values, LinkConfig, parse_link_status
 from platoon_ros.core.lane import schedule_from_flat
 from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
+from platoon_ros.core.pacing import PacedClock
 from platoon_ros.core.timing import CLOCK_KEYS, Timing
 from platoon_ros.nodes import _cdr, interfaces
 from platoon_ros.nodes.membership import READY_POLL_S, RunMembership
@@ -155,6 +161,10 @@ class DelayRelay(Node):
                     raw=True) for source, topic in topics.items()
             ]
         self._clock_input = None
+        self._before_start = []  # paced: (wall ns, stamp ns, bytes) taken before t0 was known
+        if not self.clock.known:
+            self.create_subscription(Clock, interfaces.START_TIME, self._on_start_time,
+                                     interfaces.LATCHED_QOS)
         self._delivery_thread = None
         self._next_stats_tick_ns = 0
         if self.mode == 'lockstep':
@@ -191,6 +201,7 @@ class DelayRelay(Node):
         """Declare, read and check every parameter; the one place where they are validated."""
         timing = read_settings(self, Timing, keys=CLOCK_KEYS)
         self.mode = timing.mode
+        self.clock = PacedClock(timing.pace)
         self.message_type = declare(
             self, 'message_type', 'geometry_msgs/msg/AccelStamped',
             'type of input and output (a header, then the value in linear.x)',
@@ -250,7 +261,20 @@ class DelayRelay(Node):
     # --- messages --------------------------------------------------------------------------------
 
     def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
+        """Return the node clock's time (ns); paced, the simulated time (the start known)."""
+        return self.clock.sim_ns(self.get_clock().now().nanoseconds)
+
+    def _on_start_time(self, msg) -> None:
+        """Paced: the run's start anchors the clock; take what came before it."""
+        with self._lock:
+            if self.clock.t0_ns is not None:
+                return
+            self.clock.t0_ns = interfaces.stamp_ns(msg.clock)
+            early, self._before_start = self._before_start, []
+            released = [out for wall_ns, stamp_ns, data in early
+                        for out in self.link.receive(stamp_ns, self.clock.sim_ns(wall_ns), data)]
+            self._lock.notify()
+        self._publish(Output(released, []))
 
     def _on_input(self, msg: bytes) -> None:
         """
@@ -275,6 +299,9 @@ class DelayRelay(Node):
         with self._lock:
             if self.mode == 'lockstep':
                 output = self.link.on_input(stamp_ns, msg)
+            elif not self.clock.known:
+                self._before_start.append((self.get_clock().now().nanoseconds, stamp_ns, msg))
+                return
             else:
                 output = Output(self.link.receive(stamp_ns, self._now_ns(), msg), [])
                 self._lock.notify()
@@ -309,11 +336,15 @@ class DelayRelay(Node):
         """
         with self._lock:
             while not self._stopping:
+                if not self.clock.known:
+                    self._lock.wait()
+                    continue
                 now_ns = self._now_ns()
                 for data in self.link.release_due(now_ns):
                     self._output.publish(data)
                 due_ns = self.link.next_due_ns()
-                wait_s = None if due_ns is None else (due_ns - self._now_ns()) / 1e9
+                wait_s = (None if due_ns is None
+                          else self.clock.wall_s((due_ns - self._now_ns()) / 1e9))
                 if wait_s is None or wait_s > 0.0:
                     self._lock.wait(wait_s)
 
@@ -366,7 +397,8 @@ class DelayRelay(Node):
         if self.mode == 'lockstep':
             array.header.stamp = interfaces.to_stamp(self.link.latest_tick_ns or 0)
         else:
-            array.header.stamp = self.get_clock().now().to_msg()
+            array.header.stamp = interfaces.to_stamp(
+                self._now_ns() if self.clock.known else self.get_clock().now().nanoseconds)
         self._diagnostics.publish(array)
 
     def destroy_node(self) -> None:

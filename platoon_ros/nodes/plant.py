@@ -11,10 +11,14 @@ lockstep (sim time)
     The plant owns /clock. For period n it publishes /clock = t_n, the readings and the ground
     truth stamped t_n, then waits until every vehicle's control stamped t_n is in; only then it
     integrates one period and moves on. A run is deterministic and as fast as the graph allows.
-realtime (wall time)
-    A wall timer ticks every control period: the plant integrates the last period with the
-    newest control each vehicle sent (a control that missed its period is counted as late and the
-    previous one held), then publishes the readings stamped ``t0 + n * period``.
+realtime (wall time at ``pace`` R, platoon_ros.core.pacing)
+    The plant ticks on the absolute grid of wall times t0 + n * period / R: each tick integrates
+    the last period with the newest control each vehicle sent (a control that missed its period is
+    counted as late and the previous one held), then publishes the readings stamped ``t0 + n *
+    period`` (simulated time). A tick computes from the clock which period is due, so a late tick
+    does not shift the grid: the periods it missed are stepped at once. How late each tick came
+    against its grid point (simulated time) is the run's slip (core.pacing.Slip, in the final
+    status: ``slip_*``, with ``tick_wall_s``, the wall time from period 0 to the last period).
 
 Recording backpressure. In lockstep with ``recorders`` > 0 the plant starts period n only once
 that many recorders have acknowledged on /recorder/progress the ground truth of period n - W
@@ -71,6 +75,7 @@ from platoon_ros.bag.decode import type_name
 from platoon_ros.bag.writer import BagWriter
 from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import Lane, LaneEvent, LEAVE, MERGE
+from platoon_ros.core.pacing import PacedClock, Slip
 from platoon_ros.core.plant import ActuatorLimits
 from platoon_ros.core.protocol import control_fault, CONTROL_FAULTS, fault_text
 from platoon_ros.core.scenario import PlantSettings
@@ -121,6 +126,11 @@ class PlantNode(Node):
         self.world = World(self.y0, self.v0, self.model, self.limits, self.period_s, self.substeps,
                            self.actuation_lag_s, self.noise, self.seed, self.lane)
         self.t0_ns = None
+        self.clock = PacedClock(self.pace)
+        self.slip = Slip(self.period_ns)    # realtime: how late the ticks came (simulated time)
+        self._period0_wall_ns = None        # realtime: wall time of period 0 and of the last tick
+        self._last_tick_wall_ns = None
+        self._early_ns = self.period_ns // 100
         self._controls = {}
         self._latest = np.zeros(n)          # applied controls of the last period (m/s^2)
         # commanded controls of the last period (m/s^2), for the ground truth
@@ -198,7 +208,7 @@ class PlantNode(Node):
         n = declare(self, 'vehicle_count', 6, 'number of vehicles, leader included', 2, 100_000)
         self.vehicle_count = n
         timing = read_settings(self, Timing, keys=CLOCK_KEYS)
-        self.mode, self.period_s = timing.mode, timing.control_period_s
+        self.mode, self.period_s, self.pace = timing.mode, timing.control_period_s, timing.pace
         self.period_ns = ifc.seconds_to_ns(self.period_s)
         self.duration_s = declare(self, 'duration_s', 100.0, 'length of the run (s)', 1e-6, 1e9)
         plant = read_settings(self, PlantSettings)
@@ -322,15 +332,20 @@ class PlantNode(Node):
         if self.mode == 'lockstep':
             self.t0_ns = 0
         else:
-            now = self._wall.now().nanoseconds
-            self.t0_ns = (now // self.period_ns + 1) * self.period_ns
+            # The tick timer's grid is the run's: t0 is the grid point one period before its first
+            # tick, and tick n comes at wall t0 + n * period / pace.
+            tick = self.create_timer(self.period_s / self.pace, self._realtime_tick,
+                                     clock=self._wall)
+            self.t0_ns = (self._wall.now().nanoseconds + tick.time_until_next_call()
+                          - ifc.seconds_to_ns(self.period_s / self.pace))
+            self.clock.t0_ns = self.t0_ns
+            self._period0_wall_ns = time.time_ns()
         start = serialize_message(Clock(clock=ifc.to_stamp(self.t0_ns)))
         self._publish_recorded(self._start_pub, ifc.START_TIME, start)
         self.get_logger().info(
-            f'run starts: {self.vehicle_count} vehicles, {self.duration_s:g} s, {self.mode}')
+            f'run starts: {self.vehicle_count} vehicles, {self.duration_s:g} s, {self.mode}'
+            f'{f", pace {self.pace:g}" if self.mode == "realtime" else ""}')
         self._publish_period()
-        if self.mode == 'realtime':
-            self.create_timer(self.period_s, self._realtime_tick, clock=self._wall)
 
     def _unmatched(self):
         """
@@ -451,7 +466,9 @@ class PlantNode(Node):
         """
         pub.publish(data)
         if self.output_path:
-            self._published.append((topic, time.time_ns(), data))
+            wall_ns = time.time_ns()
+            self._published.append((topic, self.clock.sim_ns(wall_ns) if self.clock.known
+                                    else wall_ns, data))
 
     def _on_diagnostics(self, msg):
         """Keep each vehicle's mode from its status, for the scene's colours."""
@@ -500,8 +517,16 @@ class PlantNode(Node):
         self.get_logger().error(text, throttle_duration_sec=1.0)
 
     def _realtime_tick(self):
-        if self.finished:
-            return
+        """Step every period the grid says is due by now (one when the tick is on time)."""
+        now_wall_ns = time.time_ns()
+        now_ns = self.clock.sim_ns(now_wall_ns)
+        # A tick may come a hair before its grid point (rounding of the timer's period in ns).
+        while not self.finished and self._stamp_ns() + self.period_ns <= now_ns + self._early_ns:
+            self.slip.add(now_ns - (self._stamp_ns() + self.period_ns))
+            self._last_tick_wall_ns = now_wall_ns
+            self._realtime_step()
+
+    def _realtime_step(self):
         realtime = self.realtime
         u, changed = realtime.controls(self.period, self._latest)
         for k in np.flatnonzero(changed):
@@ -659,7 +684,8 @@ class PlantNode(Node):
                 KeyValue(key='saturated',
                          value=str([int(k) for k in np.flatnonzero(self.world.saturated)])),
                 KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
-                KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist()))
+                KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist())),
+                *self._pace_values()
             ])
         diag = DiagnosticArray(status=[status])
         diag.header.stamp = self._stamp()
@@ -670,6 +696,15 @@ class PlantNode(Node):
             self._closing = True  # _on_recorder_progress closes, or the lockstep watchdog gives up
             return
         self._close()
+
+    def _pace_values(self):
+        """Return the final status's pace, slip and tick wall time (realtime only)."""
+        if self.mode != 'realtime' or self._period0_wall_ns is None:
+            return []
+        last = self._last_tick_wall_ns or self._period0_wall_ns
+        values = {'pace': f'{self.pace:g}', **self.slip.values(),
+                  'tick_wall_s': f'{(last - self._period0_wall_ns) * 1e-9:.6f}'}
+        return [KeyValue(key=k, value=v) for k, v in values.items()]
 
     def _close(self):
         """Wait (bounded) until the last messages are acknowledged, then shut down."""
@@ -683,7 +718,7 @@ class PlantNode(Node):
         Write what the plant published on /plant/start_time.
 
         /plant/ground_truth and its final status to the bag ``output_path``, in publication order,
-        each with its wall time of publication.
+        each with its time of publication (simulated time in a paced run).
         """
         qos = {ifc.START_TIME: ifc.LATCHED_QOS, ifc.GROUND_TRUTH: ifc.PERIODIC_QOS,
                ifc.DIAGNOSTICS: ifc.DIAGNOSTICS_QOS}

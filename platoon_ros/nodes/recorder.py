@@ -8,7 +8,10 @@ with a QoS that connects to all of them (:func:`platoon_ros.bag.ros_qos.subscrip
 publishers' offered QoS go into the bag. Log time is the receive time on the node clock: the
 system clock, or under ``use_sim_time`` (as rosbag2's ``--use-sim-time``) the time of the last
 /clock message received, 0 before the first (``platoon run --record`` sets it in lockstep, so a
-lockstep run's bag spans 0 to the run's duration). The executor takes serialized messages without
+lockstep run's bag spans 0 to the run's duration). With ``pace`` R < 1 (a paced realtime run,
+platoon_ros.core.pacing) log times are the run's simulated time, from the start on
+/plant/start_time (wall time before it), so that ``platoon play --rate 1`` shows the run's own time
+axis. The executor takes serialized messages without
 their message info, so the publish time recorded is the log time. Discovery and flushing run on
 the system clock whatever the node clock. After writing each /plant/ground_truth message it
 publishes that message's stamp on /recorder/progress: how far it has recorded, which the lockstep
@@ -24,6 +27,7 @@ from platoon_ros.bag import ros_qos
 from platoon_ros.bag.decode import message_class
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.writer import BagWriter, COMPRESSIONS
+from platoon_ros.core.pacing import check_pace, PacedClock
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
 from platoon_ros.nodes.spin import parse_node_args, run_nodes
@@ -51,6 +55,7 @@ class RecorderConfig:
     chunk_interval_s: float
     discovery_period_s: float
     queue_depth: int
+    pace: float
 
     def selects(self, topic: str) -> bool:
         """
@@ -104,6 +109,7 @@ class Recorder(Node):
             frame_id=self.get_fully_qualified_name())
         self._refused: set[str] = set()
         self._clock_ns = 0  # the newest /clock message recorded (ns)
+        self._paced = PacedClock(self.config.pace)  # anchored when /plant/start_time is recorded
         self.get_logger().info(f'recording into {self._writer.path}')
         # On the system clock: under use_sim_time, /clock starts only once every topic is recorded.
         wall = rclpy.clock.Clock()
@@ -158,7 +164,14 @@ class Recorder(Node):
         queue_depth = self._declare(
             'queue_depth', 1000, 'Subscription queue depth (KEEP_LAST), messages.',
             integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)])
+        pace = self._declare(
+            'pace', 1.0, 'Pace of a paced realtime run (simulated s per wall s, 0 < pace <= 1): '
+            'log times in its simulated time; 1: the system clock.')
 
+        try:
+            pace = check_pace(pace)
+        except ValueError as exc:
+            raise ValueError(f'parameter {exc}') from None
         if compression not in COMPRESSIONS:
             raise ValueError(f'parameter compression: {compression!r} is not one of '
                              f'{sorted(COMPRESSIONS)}')
@@ -180,7 +193,7 @@ class Recorder(Node):
             exclude_regex=patterns['exclude_regex'], compression=compression,
             split_size_bytes=split_size, split_duration_s=split_duration,
             chunk_size_bytes=chunk_size, chunk_interval_s=chunk_interval,
-            discovery_period_s=discovery_period, queue_depth=queue_depth)
+            discovery_period_s=discovery_period, queue_depth=queue_depth, pace=pace)
 
     def discover(self) -> None:
         """Subscribe to the selected topics that appeared since the last call."""
@@ -217,6 +230,14 @@ class Recorder(Node):
             else:
                 def record(data: bytes) -> None:
                     write(topic, data, sim_now_ns())
+        elif self.config.pace != 1.0:
+            paced = self._paced
+
+            def record(data: bytes) -> None:
+                if topic == ifc.START_TIME and paced.t0_ns is None:
+                    paced.t0_ns = _cdr.stamp_ns(data)
+                wall_ns = time.time_ns()
+                write(topic, data, wall_ns if paced.t0_ns is None else paced.sim_ns(wall_ns))
         else:
             # Without sim time the node clock reads the system clock; time_ns() reads the same
             # value in 0.1 us instead of the 3.5 us of Clock.now(), per message.

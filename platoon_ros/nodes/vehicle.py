@@ -18,7 +18,10 @@ Periods are computed in order. In lockstep a follower waits for each link's samp
 ``n - theta/period`` until it has it or that relay's watermark for t_n says it will not come in
 time (the plant waits for every control and the relays' releases follow the ticks, so this is
 deterministic). In realtime it waits for them at most ``realtime_wait_s`` after its own readings
-are in (or until the next period's readings are). What a law does without a sample (the paper's
+are in (or until the next period's readings are); at ``pace`` R < 1 (platoon_ros.core.pacing) every
+duration is simulated time, from the run's start on /plant/start_time (the wait takes
+``realtime_wait_s / R`` of wall time), and how late its speed readings come against their stamps is
+its slip (``slip_*`` on /diagnostics). What a law does without a sample (the paper's
 holds the last one for up to ``hold_limit_s``, then drives autonomously; a comparison law holds the
 newest) is the law's; its mode, when it began and why are on /diagnostics, published at once when
 the mode changes, and in the log. Every reading goes through the checks of
@@ -38,6 +41,7 @@ from platoon_ros.core.inputs import period_of, PeriodInputs
 from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
 from platoon_ros.core.law import COOPERATIVE
 from platoon_ros.core.leader import Leader, LeaderProfile
+from platoon_ros.core.pacing import PacedClock, Slip
 from platoon_ros.core.scenario import controller_from_dict, leader_from_dict, ScenarioError
 from platoon_ros.core.timing import Timing
 from platoon_ros.core.vehicle_model import VehicleConstants, VehicleModel
@@ -134,6 +138,7 @@ class VehicleNode(Node):
         self.index = declare(self, 'index', 1, 'position in the string, 0 = leader', 0, 100_000)
         timing = read_settings(self, Timing)
         self.mode, period_s = timing.mode, timing.control_period_s
+        self.clock = PacedClock(timing.pace)
         constants = read_settings(self, VehicleConstants)
         self.realtime_wait_s = declare(
             self, 'realtime_wait_s', 0.5 * period_s,
@@ -149,6 +154,8 @@ class VehicleNode(Node):
         self.model = VehicleModel(constants.gamma, constants.drag)
         self.period_s = period_s
         self.period_ns = ifc.seconds_to_ns(period_s)
+        # realtime: how late (simulated time) the own speed readings came against their stamps
+        self.slip = Slip(self.period_ns)
         self.frame_id = f'vehicle_{self.index}'
         self.schedule = None
         if self.index == 0:
@@ -232,6 +239,7 @@ class VehicleNode(Node):
                 f'at {self.inputs.t0_ns} ns (two plants on this ROS domain?)')
             return
         if self.mode == 'realtime':
+            self.clock.t0_ns = t0_ns
             self._join_if_running(t0_ns)
         for link, stamp, value in self._early_samples:
             self._add_sample(link, stamp, value)
@@ -244,7 +252,7 @@ class VehicleNode(Node):
 
         From the current measurements, instead of replaying the readings it was sent since t0.
         """
-        current = (rclpy.clock.Clock().now().nanoseconds - t0_ns) // self.period_ns
+        current = (self.clock.sim_ns(time.time_ns()) - t0_ns) // self.period_ns
         if current * self.period_s <= JOIN_AFTER_S:
             return
         self.inputs.skip_to(current)
@@ -260,6 +268,8 @@ class VehicleNode(Node):
         Offer it and compute what is complete.
         """
         stamp = _cdr.stamp_ns(data)
+        if key == 'speed' and self.mode == 'realtime' and self.clock.t0_ns is not None:
+            self.slip.add(self.clock.sim_ns(time.time_ns()) - stamp)
         reason = self.inputs.offer(stamp, key, value_of(data))
         if reason is not None:
             self.get_logger().warning(f'rejected a {key} reading stamped {stamp} ns ({reason})',
@@ -409,7 +419,8 @@ class VehicleNode(Node):
                     self._waiting_since = time.monotonic()  # s, for the stall warning
                     if self.mode == 'realtime':
                         self._deadline_timer = self.create_timer(
-                            self.realtime_wait_s, self._wait_is_over, clock=rclpy.clock.Clock())
+                            self.clock.wall_s(self.realtime_wait_s), self._wait_is_over,
+                            clock=rclpy.clock.Clock())
                 return
             give_up = False
             self._waiting_since = None
@@ -475,6 +486,8 @@ class VehicleNode(Node):
             'non_finite_controls': self.non_finite_controls,
             'start_time_conflicts': self.start_time_conflicts
         })
+        if self.mode == 'realtime':
+            values.update(self.slip.values())
         problems = []
         rejected = sum(
             inputs.rejected.values()) + self.rejected_encoding.count + self.start_time_conflicts

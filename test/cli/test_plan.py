@@ -50,9 +50,21 @@ def test_recording_adds_a_recorder_that_the_plant_waits_for():
     recorder = recorder_spec('/tmp/bag', 'lockstep')
     assert recorder.fqn == '/recorder' and recorder.module == 'platoon_ros.nodes.recorder'
     assert recorder.parameters == {'output_dir': '/tmp/bag', 'discovery_period_s': 0.1,
-                                   'use_sim_time': True}
+                                   'use_sim_time': True, 'pace': 1.0}
     realtime = recorder_spec('/tmp/bag', 'realtime')
     assert realtime.parameters['use_sim_time'] is False, 'receive times'
+    assert recorder_spec('/tmp/bag', 'realtime', 0.4).parameters['pace'] == 0.4, 'paced log times'
+
+
+def test_a_paced_plan_gives_every_node_its_pace():
+    scenario = load_scenario(SCENARIO_DIR / 'paper_delay.yaml')
+    plan = node_plan(scenario, 'realtime', pace=0.25)
+    assert {spec.parameters['pace'] for spec in plan} == {0.25}
+    assert {spec.parameters['pace'] for spec in node_plan(scenario, 'realtime')} == {1.0}
+    with pytest.raises(ValueError, match='pace: expected 1 in lockstep'):
+        node_plan(scenario, 'lockstep', pace=0.5)
+    with pytest.raises(ValueError, match='pace'):
+        node_plan(scenario, 'realtime', pace=1.5)
 
 
 def test_ros_arguments_and_params_file(tmp_path):
