@@ -9,6 +9,7 @@ import os
 import re
 import signal
 from test.cli.test_run_graph import plant_record, PLATOON, scenario_file
+from test.machine import graph_pace, scaled
 from test.procs import session_niceness, wait_until
 import time
 
@@ -20,14 +21,15 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
-#: The run's length (s): a restarted node needs about 6 s to join on a quiet machine (its process,
-#: then discovery of the running graph), 12 s under the other pytest worker's load.
-DURATION_S = 22.0
+#: Simulated time (s) of the kill, of the deliberate outage (vehicle 3 stays dead), and of the run
+#: after the restarted node has joined.
 KILL_AT_S = 4.0
-DOWN_S = 2.0  # how long vehicle 3 stays dead (the deliberate outage)
+DOWN_S = 2.0
+AFTER_JOIN_S = 2.0
 VICTIM = 3
-#: How long the restarted node gets to say that it joins (s, wall).
-JOIN_TIMEOUT_S = 30.0
+#: A restarted node needs about 6 s of wall time to join on the reference machine (its process,
+#: then discovery of the running graph); it is given three times that, on this machine's speed.
+JOIN_S = 6.0
 
 
 def process_of(params_file):
@@ -78,11 +80,14 @@ def statuses(bag, name):
 
 
 @pytest.mark.realtime
-@pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node_rejoins(
         process_group, tmp_path):
+    # Paced at what this machine holds; the run lasts until well after the rejoin, whose wall time
+    # is the machine's (simulated time: pace times wall time).
+    pace = graph_pace()
+    duration_s = KILL_AT_S + DOWN_S + pace * scaled(JOIN_S) + AFTER_JOIN_S
     # From equilibrium: the start's transient (2 m gaps) is not what this test is about.
-    path = scenario_file(tmp_path, 'kill', extends='paper_baseline', duration_s=DURATION_S,
+    path = scenario_file(tmp_path, 'kill', extends='paper_baseline', duration_s=duration_s,
                          vehicles={'initial_gap_m': 'equilibrium'})
     run_dir, bag = tmp_path / 'run', tmp_path / 'bag'
     run = process_group.start(
@@ -91,29 +96,29 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
             str(path), '--mode', 'realtime', '--run-dir',
             str(run_dir), '--json',
             str(run_dir / 'summary.json'), '--record',
-            str(bag), '--strict'
+            str(bag), '--strict', '--pace', str(pace), '--force-pace'
         ])
     plant_log = run_dir / 'logs' / 'plant.log'
-    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
-               f'the run to start\n{run.output_tail()}')
+    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(),
+               scaled(120.0), f'the run to start\n{run.output_tail()}')
     started = time.monotonic()
-    wait_until(lambda: time.monotonic() - started >= KILL_AT_S, KILL_AT_S + 1.0,
+    wait_until(lambda: time.monotonic() - started >= KILL_AT_S / pace, KILL_AT_S / pace + 1.0,
                'the time to kill vehicle 3')
     pid, _, _ = process_of(run_dir / 'params' / f'vehicle_{VICTIM}.vehicle.yaml')
     # platoon run gave the node's session its own niceness, the test's (launcher.share_niceness).
     assert session_niceness(pid) in (os.getpriority(os.PRIO_PROCESS, 0), None)
     os.kill(pid, signal.SIGKILL)
     killed_s = time.time()
-    time.sleep(DOWN_S)  # vehicle 3 stays dead
+    time.sleep(DOWN_S / pace)  # vehicle 3 stays dead
     # README's restart: one command.
     restarted = process_group.start(
         'vehicle_3_restarted',
         PLATOON + ['rejoin', str(run_dir), f'vehicle_{VICTIM}.vehicle'])
     wait_until(lambda: 'joining the running platoon' in restarted.stderr() + restarted.stdout(),
-               JOIN_TIMEOUT_S, f'the restarted vehicle to join\n{restarted.output_tail()}')
+               3 * scaled(JOIN_S), f'the restarted vehicle to join\n{restarted.output_tail()}')
     # The restarted node leaves by itself within 2 s of the run's end (the plant's exit ends it).
     plant_pid, _, _ = process_of(run_dir / 'params' / 'plant.yaml')
-    wait_until(lambda: _gone(plant_pid), DURATION_S + 60.0,
+    wait_until(lambda: _gone(plant_pid), duration_s / pace + scaled(60.0),
                f'the plant to end the run\n{run.output_tail()}')
     ended_s = time.monotonic()
     wait_until(lambda: not restarted.running(), 10.0,
@@ -162,15 +167,18 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
         ifc.stamp_ns(decode(m).header.stamp)
         for m in reader.messages([f'/vehicle_{VICTIM}/control'])
     ]
-    wall = record.truth.wall_s
-    restart_period = int(np.searchsorted(wall, killed_s + DOWN_S))
     t0_ns = min(stamps)
     periods = sorted({(s - t0_ns) // 10_000_000 for s in stamps})
+    # The plant's record is in simulated time (a paced run): the kill and the restart in it.
+    sim_s = record.truth.wall_s
+
+    def simulated(wall_s):
+        return t0_ns * 1e-9 + (wall_s - t0_ns * 1e-9) * pace
+    killed_sim_s, restart_sim_s = simulated(killed_s), simulated(killed_s + DOWN_S / pace)
+    restart_period = int(np.searchsorted(sim_s, restart_sim_s))
     assert periods[-1] > restart_period + 100, (periods[-1], restart_period)
-    # And in between it published nothing: it was dead. (By the plant's wall times: on a loaded
-    # machine the plant's periods take longer than 10 ms.)
-    dead = [
-        p for p in periods if killed_s + 0.1 < wall[min(p,
-                                                        len(wall) - 1)] < killed_s + DOWN_S - 0.1
-    ]
+    # And in between it published nothing: it was dead. (By the plant's log times: a period late
+    # on a loaded machine is logged when it was published.)
+    dead = [p for p in periods
+            if killed_sim_s + 0.1 < sim_s[min(p, len(sim_s) - 1)] < restart_sim_s - 0.1]
     assert not dead, dead[:10]

@@ -1,0 +1,60 @@
+"""
+The speed of the machine the suite runs on, measured once per test process.
+
+Wall-clock waits of the tests (a node's join, a rejoin, an external node taking part) are given for
+the reference machine of docs/performance.md; :func:`slowness` says how much slower this one is
+right now (a short timing probe of the offline simulator, bench/bench_sim.py's 6-vehicle case,
+against its microseconds per period there), and :func:`scaled` stretches a wait by it. A wait only
+bounds a condition (test.procs.wait_until): on a fast machine the test is no slower.
+:func:`graph_pace` is the pace a realtime run of the graph holds here, for tests that must choose
+their run's length or waits before it starts.
+"""
+import functools
+import statistics
+import time
+
+from test.core.scenarios import SCENARIO_DIR
+
+from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
+from platoon_ros.core.simulator import simulate_sampled
+
+#: bench_sim.py's 6 vehicles at 1 ms on the reference day (us per period; docs/performance.md).
+REFERENCE_US_PER_PERIOD = 51.8
+#: Periods of one probe (1 ms each), and how many probes (the median counts).
+PROBE_PERIODS, PROBES = 1000, 3
+
+
+@functools.cache
+def slowness():
+    """Return this machine's slowness against the reference (>= 1; 1: as fast or faster)."""
+    raw = read_raw(SCENARIO_DIR / 'paper_baseline.yaml')  # bench_sim.py's scaled_baseline(6)
+    raw['vehicles'].update(initial_gap_m='equilibrium')
+    raw.update(control_period_s=0.001, duration_s=PROBE_PERIODS * 0.001)
+    scenario = scenario_from_dict(raw, source='slowness_probe')
+    times = []
+    for _ in range(PROBES):
+        start = time.perf_counter()
+        simulate_sampled(scenario, record_every=PROBE_PERIODS)
+        times.append(time.perf_counter() - start)
+    us_per_period = 1e6 * statistics.median(times) / PROBE_PERIODS
+    return max(1.0, us_per_period / REFERENCE_US_PER_PERIOD)
+
+
+def scaled(timeout_s):
+    """Return the wall-clock wait ``timeout_s`` (s, on the reference machine) on this machine."""
+    return timeout_s * slowness()
+
+
+@functools.cache
+def graph_pace():
+    """
+    Return the pace (simulated s per wall s) this machine holds for a realtime paper_baseline run.
+
+    One process per node, measured once per test process the way ``platoon run --pace auto``
+    measures it (platoon_ros.cli.pace: a short lockstep calibration, with its margin), for a test
+    that must know its pace before it starts the run (its duration or its waits depend on it).
+    """
+    from platoon_ros.cli.pace import calibrate, pace_of_rate
+    from platoon_ros.cli.run import run_graph
+    return pace_of_rate(calibrate(load_scenario(SCENARIO_DIR / 'paper_baseline.yaml'), 0,
+                                  run_graph))
