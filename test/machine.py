@@ -11,9 +11,8 @@ their run's length or waits before it starts.
 """
 import functools
 import statistics
-import time
-
 from test.core.scenarios import SCENARIO_DIR
+import time
 
 from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled

@@ -6,9 +6,9 @@ convention for the time before the run (Section V) and the pace of a realtime ru
 (platoon_ros.core.pacing).
 
 One declaration (:class:`Timing`, platoon_ros.core.fields) gives the scenario schema's checks, the
-``mode``, ``control_period_s``, ``theta_s``, ``history`` and ``pace`` parameters of the nodes that need them
-and their rows in docs/interfaces.md; :func:`delay_periods` is the one rule that theta is a whole
-number of periods.
+``mode``, ``control_period_s``, ``theta_s``, ``history`` and ``pace`` parameters of the nodes that
+need them and their rows in docs/interfaces.md; :func:`delay_periods` is the one rule that theta is
+a whole number of periods.
 """
 from dataclasses import dataclass
 import math

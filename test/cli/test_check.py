@@ -9,13 +9,18 @@ import json
 import sys
 from test.cli.test_external import PAPER_NODE
 from test.cli.test_run_graph import PLATOON
+from test.machine import scaled
 
 from platoon_ros.cli.launcher import processes_whose_command
 import pytest
 
 pytestmark = pytest.mark.slow
 
+#: How long a check may take (s, wall, on the reference machine; test.machine scales it).
 CHECK_TIMEOUT_S = 180.0
+#: How long the harness waits for the external node to be ready (s, wall, reference machine): the
+#: node's process and its discovery of the graph take longer on a slow or loaded machine.
+READY_TIMEOUT_S = 30.0
 
 
 def platoon_check(process_group, tmp_path, *options, fault=''):
@@ -26,7 +31,7 @@ def platoon_check(process_group, tmp_path, *options, fault=''):
     out = tmp_path / 'check'
     child = process_group.start('check', PLATOON + ['check', '--out', str(out), *options,
                                                     '--', *node])
-    status = child.wait(CHECK_TIMEOUT_S)
+    status = child.wait(scaled(CHECK_TIMEOUT_S))
     assert (out / 'check.json').exists(), child.output_tail(40)
     orphans = processes_whose_command(lambda args: str(PAPER_NODE) in ' '.join(args))
     assert not orphans, 'orphans left'
@@ -36,7 +41,8 @@ def platoon_check(process_group, tmp_path, *options, fault=''):
 def test_a_node_that_keeps_the_contract_passes_and_is_compared_with_the_paper(
         process_group, tmp_path):
     status, report, child = platoon_check(process_group, tmp_path, '--scenarios', 'loss_bursts',
-                                          '--duration', '1')
+                                          '--duration', '1',
+                                          '--timeout', f'{scaled(READY_TIMEOUT_S):.0f}')
     assert status == 0, child.output_tail(40)
     entry, = report['scenarios']
     assert entry['passed'] and all(check['passed'] for check in entry['checks'])
@@ -58,7 +64,7 @@ def test_a_node_that_keeps_the_contract_passes_and_is_compared_with_the_paper(
 def test_a_broken_node_fails_the_rule_it_breaks_with_the_reason(
         process_group, tmp_path, fault, rule, words):
     # A node that never says it is ready is waited for 8 s; the others get a loaded machine's time.
-    timeout_s = '8' if fault == 'never_ready' else '60'
+    timeout_s = '8' if fault == 'never_ready' else f'{scaled(2 * READY_TIMEOUT_S):.0f}'
     status, report, child = platoon_check(process_group, tmp_path, '--scenarios', 'constant_delay',
                                           '--duration', '1', '--timeout', timeout_s, fault=fault)
     assert status == 1, child.output_tail(40)

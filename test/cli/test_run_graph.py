@@ -11,6 +11,7 @@ from pathlib import Path
 import signal
 import sys
 from test.core.scenarios import SCENARIO_DIR
+from test.machine import scaled
 from test.procs import wait_until
 
 import numpy as np
@@ -147,7 +148,6 @@ def test_composed_gives_the_same_lockstep_result(process_group, tmp_path):
 
 
 @pytest.mark.realtime
-@pytest.mark.flaky(reruns=2)  # wall-clock timing from 2 m gaps (a stiff start) on 2 shared cores
 def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy_context):
     from diagnostic_msgs.msg import DiagnosticArray
     from platoon_ros.nodes import interfaces as ifc
@@ -175,7 +175,8 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
             str(run_dir / 'summary.json')
         ])
     try:
-        wait_until(lambda: child.popen.poll() is not None, RUN_TIMEOUT_S,
+        # At the pace this machine holds (--pace auto): its wall time is the machine's.
+        wait_until(lambda: child.popen.poll() is not None, scaled(RUN_TIMEOUT_S),
                    'the realtime run to end', step=lambda: executor.spin_once(timeout_sec=0.05))
     finally:
         executor.shutdown()
@@ -183,9 +184,14 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     assert child.popen.returncode == 0, child.output_tail(40)
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0
-    wall = plant_record(run_dir, path).truth.wall_s
-    assert wall[-1] - wall[0] >= 10.0 - 0.05, 'realtime runs on the wall clock'
-    assert np.median(np.diff(wall)) == pytest.approx(0.01, abs=0.002)
+    pace = summary['pace']
+    assert f"so this machine holds pace {pace['pace']:g}" in child.stdout(), 'the chosen pace'
+    assert not pace['invalid'], pace
+    assert pace['tick_real_time_factor'] == pytest.approx(pace['pace'], rel=0.01), 'on its grid'
+    # The plant's record is in the run's simulated time, at the pace of the wall clock.
+    sim = plant_record(run_dir, path).truth.wall_s
+    assert sim[-1] - sim[0] >= 10.0 - 0.05
+    assert np.median(np.diff(sim)) == pytest.approx(0.01, abs=0.002)
     # Achieved relay delays (configured 0 s for paper_baseline) at p99, as each relay measured
     # them.
     assert sorted(links) == [f'platoon/link_{k - 1}_{k}' for k in range(1, 6)]

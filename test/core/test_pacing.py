@@ -1,5 +1,5 @@
-"""The paced clock of a realtime run, its slip and the verdict on a run (platoon_ros.core.pacing)."""
-from platoon_ros.core.pacing import (check_pace, PacedClock, pace_verdict, Slip, SLIP_TOLERANCE)
+"""The paced clock of a realtime run, its slip and a run's verdict (platoon_ros.core.pacing)."""
+from platoon_ros.core.pacing import check_pace, pace_verdict, PacedClock, Slip, SLIP_TOLERANCE
 from platoon_ros.core.timing import Timing
 import pytest
 
