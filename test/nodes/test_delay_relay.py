@@ -618,3 +618,40 @@ def test_relay_holding_messages_exits_promptly_on_signal(process_group, ends, mo
     assert time.monotonic() - sent_at < EXIT_BUDGET_S
     assert returncode == 0, relay.output_tail()
     assert 'Traceback' not in relay.stderr(), relay.output_tail()
+
+
+@pytest.mark.slow
+@pytest.mark.realtime
+def test_a_relay_paced_at_half_delays_by_twice_its_delay_in_wall_time(process_group, ends):
+    """At pace 0.5 a 0.1 s delay of simulated time takes 0.2 s of wall time (core.pacing)."""
+    count, delay_s, pace = 50, 0.1, 0.5
+    relay = start_relay(process_group, priority=REALTIME_PRIORITY, mode='realtime', pace=pace,
+                        delay_s=delay_s, stats_period_s=0.2)
+    ends.wait_for_relay(relay)
+    start = ends.node.create_publisher(Clock, interfaces.START_TIME, interfaces.LATCHED_QOS)
+    t0_ns = time.time_ns()
+    start.publish(Clock(clock=interfaces.to_stamp(t0_ns)))
+    wait_until(lambda: start.get_subscription_count() >= 1, DISCOVERY_TIMEOUT_S,
+               'the relay subscribed to the start', step=ends.spin_once)
+    sent_wall_ns = []
+
+    def publish():
+        if ends.published >= count:
+            timer.cancel()
+            return
+        now_ns = time.time_ns()
+        sent_wall_ns.append(now_ns)
+        ends.publish_control(t0_ns + (now_ns - t0_ns) // 2)  # the simulated time of now
+    timer = ends.node.create_timer(0.02, publish)
+    wait_until(lambda: len(ends.received) >= count, 2 * count * 0.02 + 15.0,
+               f'{count} relayed controls\n{relay.output_tail()}', step=ends.spin_once)
+    assert [stamp for stamp, _, _, _ in ends.received] == ends.sent_stamps, 'stamps changed'
+    wall_delays_s = np.array([(received - sent) / 1e9 for (_, _, received, _), sent
+                              in zip(ends.received, sent_wall_ns)])
+    assert wall_delays_s.min() >= delay_s / pace - 0.001, 'delivered before its paced due time'
+    assert np.median(wall_delays_s) == pytest.approx(delay_s / pace, abs=OUTLIER_TOLERANCE_S)
+    # The relay's own measure is in simulated time: the configured delay.
+    status = ends.wait_for_status(f'{count} delivered',
+                                  lambda s: s['delivered'] == str(count), relay)
+    assert abs(float(status['delay_p50_s']) - delay_s) < TIMING_TOLERANCE_S, status
+    assert process_group.stop(relay) == 0, relay.output_tail()
