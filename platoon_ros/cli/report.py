@@ -33,6 +33,7 @@ from platoon_ros.core.health import run_health
 from platoon_ros.core.lane import predecessor_at, predecessor_schedules
 from platoon_ros.core.link import used_in_run
 from platoon_ros.core.metrics import follower_metrics, string_stable, STRING_STABLE_GAIN, summary
+from platoon_ros.core.pacing import pace_verdict
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.nodes import interfaces as ifc
 
@@ -107,8 +108,12 @@ def build_report(path, bar=None):
             f"{truth.t[-1]:g} s of the scenario's {scenario.duration_s:g} s")
     report = summary(scenario, result)
     if mode == 'realtime':  # as platoon run says it, from the same statuses
-        health = run_health(status_values(messages[ifc.DIAGNOSTICS]), scenario.n_vehicles)
+        statuses = status_values(messages[ifc.DIAGNOSTICS])
+        health = run_health(statuses, scenario.n_vehicles)
         report['health'] = {**health.as_dict(), 'line': format_health(health)}
+        verdict = pace_verdict(statuses, scenario.control_period_s)
+        if verdict is not None:
+            report['pace'] = {**verdict.as_dict(), 'line': verdict.line()}
     end = (t0_ns + ifc.seconds_to_ns(float(truth.t[-1])), ifc.seconds_to_ns(scenario.theta_s))
     report.update({
         'bag': str(bag.path),
@@ -211,7 +216,8 @@ def format_report(report):
         ('Lyapunov', followers['lyapunov_bound_violations'], 0),
     ]
     lines = [
-        format_summary(report), *([report['health']['line']] if 'health' in report else []), '',
+        format_summary(report), *([report['pace']['line']] if 'pace' in report else []),
+        *([report['health']['line']] if 'health' in report else []), '',
         'follower  ' + '  '.join(header for header, _, _ in columns) + '  (z_v m/s, u^l m/s^2)'
     ]
     for i in range(count):
