@@ -151,6 +151,13 @@ def process_group(ros_domain, tmp_path):
 
 
 @pytest.fixture
+def busy_cores(process_group):
+    """Start a CPU-bound process on each core for the test (stopped with the process group)."""
+    for i in range(os.cpu_count()):
+        process_group.start_python(f'busy_{i}', '-c', 'while True: pass')
+
+
+@pytest.fixture
 def rclpy_context(ros_domain):
     """
     Return an initialised rclpy Context on the test's ROS domain, shut down after the test.

@@ -97,13 +97,6 @@ def assert_bag_complete(bag, vehicles, periods, delay_periods):
                 relayed) >= periods - delay_periods, f'{ns}/{ifc.PREDECESSOR_CONTROL}: short'
 
 
-@pytest.fixture
-def busy_cores(process_group):
-    """Return a CPU-bound process on each core for the test (stopped with the process group)."""
-    for i in range(os.cpu_count()):
-        process_group.start_python(f'busy_{i}', '-c', 'while True: pass')
-
-
 def test_recorded_runs_on_a_loaded_machine_lose_nothing(process_group, tmp_path, busy_cores):
     # The three runs at once beside the CPU hogs: 41 processes on two cores.
     scenario = load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(20.0)

@@ -14,6 +14,7 @@ import sys
 from test.cli.test_run_graph import (_node_pids, plant_record, PLATOON, platoon_run, RUN_TIMEOUT_S,
                                      scenario_file)
 from test.core.scenarios import SCENARIO_DIR
+from test.machine import scaled
 from test.procs import wait_until
 
 import numpy as np
@@ -87,8 +88,9 @@ def started_realtime_run(process_group, tmp_path):
         'run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
                           str(run_dir)])
     plant_log = run_dir / 'logs' / 'plant.log'
-    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(), 120.0,
-               f'the run to start\n{run.output_tail()}')
+    # After the calibration of --pace auto, on this machine's speed.
+    wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(),
+               scaled(120.0), f'the run to start\n{run.output_tail()}')
     return run, run_dir
 
 
@@ -143,7 +145,7 @@ def test_a_foreign_node_publishing_into_a_running_run_stops_it_naming_the_node(
         process_group, tmp_path):
     run, run_dir = started_realtime_run(process_group, tmp_path)
     intruder = process_group.start('intruder', vehicle_argv(9))  # no run id: started by hand
-    assert run.wait(30.0) != 0, run.output_tail()
+    assert run.wait(scaled(30.0)) != 0, run.output_tail()
     assert 'node /vehicle_9/vehicle publishes' in run.stderr() and \
         'this run did not start it' in run.stderr(), \
         run.output_tail()
@@ -153,7 +155,7 @@ def test_a_foreign_node_publishing_into_a_running_run_stops_it_naming_the_node(
 def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
     run, run_dir = started_realtime_run(process_group, tmp_path)
     leftover = process_group.start('leftover', vehicle_argv(9, '-p', 'run_id:=an_older_run'))
-    assert leftover.wait(30.0) == 4, leftover.output_tail()
+    assert leftover.wait(scaled(30.0)) == 4, leftover.output_tail()
     assert re.search(
         r'/platoon/run announces run [0-9a-f]{12}, not run an_older_run of this node: not taking '
         r'part',
@@ -162,7 +164,6 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
 
 
 @pytest.mark.realtime
-@pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, tmp_path):
     path = calm_realtime_scenario(tmp_path, 'late_start', 10.0)
     _, lockstep = platoon_run(process_group, tmp_path, 'lockstep', path)
@@ -174,7 +175,7 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
             str(run_dir), '--json',
             str(run_dir / 'summary.json')
         ], env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
-    assert child.wait(RUN_TIMEOUT_S) == 0, child.output_tail(40)
+    assert child.wait(scaled(RUN_TIMEOUT_S)) == 0, child.output_tail(40)  # at --pace auto
     # The plant started the clock after vehicle 5 had blocked for 3 s (ROS log times, s).
     hook_s = _log_time(run_dir / 'logs' / 'vehicle_5.vehicle.log',
                        'test hook PLATOON_TEST_READY_DELAY')
