@@ -58,7 +58,7 @@ class Platoon:
 
     def run(self, scenario, external=None, laws=None, delay_s=None, links=None,
             mode='lockstep', duration_s=None, theta_s=None, composed=False,
-            external_timeout_s=EXTERNAL_TIMEOUT_S):
+            external_timeout_s=EXTERNAL_TIMEOUT_S, pace='auto'):
         """
         Run ``scenario`` through the ROS graph and return a :class:`PlatoonRun`.
 
@@ -73,12 +73,16 @@ class Platoon:
         :param theta_s: the delay the laws compensate (s); default the scenario's.
         :param composed: run the built-in nodes in one process (faster to start).
         :param external_timeout_s: how long to wait for the external nodes to be ready (s).
+        :param pace: realtime: simulated seconds per wall second, 0 < pace <= 1, run as given; or
+            ``auto``: the pace ``platoon run --pace auto`` measures for this run's plan
+            (platoon_ros.cli.pace).
         :raises PlatoonRunError: the run did not complete, or an external node broke the contract
             at its end.
         """
         # Imported here, so that loading the plugin costs a test session nothing.
         from platoon_ros.cli.common import CliError, resolve_scenario
         from platoon_ros.cli.external import External
+        from platoon_ros.cli.pace import choose_pace
         from platoon_ros.cli.run import run_graph
         from platoon_ros.core.metrics import summary
         from platoon_ros.core.scenario import read_raw, scenario_from_dict
@@ -97,10 +101,15 @@ class Platoon:
         run_dir = self.root / f'{self._runs:02d}_{sc.name}'
         bag = run_dir / 'bag'
         runner = External(external or {}, external_timeout_s, laws=laws)
+        containers = 1 if composed else None
         try:
-            result, _ = run_graph(sc, mode, run_dir, containers=1 if composed else None,
+            if mode == 'realtime':
+                pace, _ = choose_pace(pace, pace != 'auto', sc, containers, run_graph,
+                                      say=lambda line: None)
+            result, _ = run_graph(sc, mode, run_dir, containers=containers,
                                   record=bag, external=runner,
-                                  scenario_text=yaml.safe_dump(raw, sort_keys=False))
+                                  scenario_text=yaml.safe_dump(raw, sort_keys=False),
+                                  pace=pace if mode == 'realtime' else 1.0)
         except CliError as err:
             raise PlatoonRunError(f'{sc.name}: {err}') from None
         if runner.problems:

@@ -11,6 +11,7 @@ import math
 import socket
 import sys
 from test.foxglove_client import first_message
+from test.machine import scaled
 
 import pytest
 from rclpy.serialization import deserialize_message
@@ -39,11 +40,11 @@ def test_a_websocket_client_decodes_a_live_gap_message(process_group, tmp_path):
         str(DURATION_S),
         '--run-dir', str(tmp_path / 'run'), '--foxglove', str(port)])
     channel, log_time_ns, payload = first_message(f'ws://127.0.0.1:{port}', '/vehicle_1/gap',
-                                                  CLIENT_TIMEOUT_S)
+                                                  scaled(CLIENT_TIMEOUT_S))
     assert (channel['encoding'], channel['schemaName'], channel['schemaEncoding']) == (
         'cdr', 'sensor_msgs/msg/Range', 'ros2msg')
     gap = deserialize_message(payload, Range)
     assert gap.header.frame_id == 'vehicle_1/lidar' and math.isfinite(gap.range) and gap.range > 0
     assert log_time_ns > 0
-    assert child.wait(120) == 0, child.output_tail(30)
+    assert child.wait(scaled(120)) == 0, child.output_tail(30)  # at --pace auto
     assert f'foxglove: ws://127.0.0.1:{port}' in child.stdout()
