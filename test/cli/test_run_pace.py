@@ -25,7 +25,7 @@ def test_an_explicit_pace_above_the_calibration_is_refused_with_the_pace_that_ho
                                                       '--pace', '1', '--quiet'])
     assert child.wait(scaled(RUN_TIMEOUT_S)) == 2, child.output_tail(40)
     assert 'pace: calibration (lockstep, 0.5 s)' in child.stdout(), child.output_tail(40)
-    assert 'platoon run: error: --pace 1: this machine holds pace ' in child.stderr()
+    assert 'error: --pace 1: this machine holds pace ' in child.stderr(), child.stderr()
     assert 'insist with --force-pace' in child.stderr()
 
 

@@ -82,9 +82,11 @@ def statuses(bag, name):
 @pytest.mark.realtime
 def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node_rejoins(
         process_group, tmp_path):
-    # Paced at what this machine holds; the run lasts until well after the rejoin, whose wall time
-    # is the machine's (simulated time: pace times wall time).
-    pace = graph_pace()
+    # Paced at half what this machine holds for the plan: the restarted node's process start and
+    # discovery mid-run are load beyond the plan's (at the full pace, 1.1 % of vehicle 5's readings
+    # came late: INVALID). The run lasts until well after the rejoin, whose wall time is the
+    # machine's (simulated time: pace times wall time).
+    pace = graph_pace() / 2
     duration_s = KILL_AT_S + DOWN_S + pace * scaled(JOIN_S) + AFTER_JOIN_S
     # From equilibrium: the start's transient (2 m gaps) is not what this test is about.
     path = scenario_file(tmp_path, 'kill', extends='paper_baseline', duration_s=duration_s,
