@@ -304,6 +304,7 @@ def run_checked(args, scenario, text, run_dir):
     report['timing'] = timing  # start-up, run wall time, memory: the run's, not a metric
     if verdict is not None:
         report['pace'] = verdict.as_dict()
+        timing['tick_wall_s'] = float(statuses[PLANT_STATUS]['tick_wall_s'])
     if verdict is not None and verdict.invalid and report['collision']:
         report['collision_cause'] = 'machine'
     print(format_summary(report))
@@ -369,6 +370,9 @@ def format_timing(duration_s, timing):
         if run_s > 0
         else f'start-up {timing["startup_s"]:.1f} s'
     )
+    if 'tick_wall_s' in timing:  # realtime: period 0 to the last period, then the run's end
+        ticks_s = timing['tick_wall_s']
+        line += f' ({ticks_s:.1f} s of ticks, then {run_s - ticks_s:.1f} s to the end of the run)'
     rss = sorted(timing['resident_mib'].values())
     if rss:
         pss = sum(timing['proportional_mib'].values())
