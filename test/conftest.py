@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 import sys
 import tempfile
+from test.machine import scaled
 from test.procs import ProcessGroup, REALTIME_NICENESS
 import warnings
 
@@ -76,6 +77,23 @@ def pytest_configure(config):
     rcl writes one file per process, into ~/.ros/log unless ROS_LOG_DIR says otherwise.
     """
     os.environ.setdefault('ROS_LOG_DIR', str(config._tmp_path_factory.getbasetemp() / 'ros_log'))
+
+
+def pytest_collection_modifyitems(config, items):
+    """
+    Give each ``realtime`` test pytest-timeout's limit scaled by the machine's speed.
+
+    pytest.ini's ``timeout`` is for the reference machine; a paced run lasts its simulated time over
+    the pace this machine holds (test.machine), so its bound stretches with it. The speed is
+    measured only when such a test is selected.
+    """
+    realtime = [item for item in items if item.get_closest_marker('realtime') is not None
+                and item.get_closest_marker('timeout') is None]
+    if not realtime or not config.getini('timeout'):
+        return
+    limit_s = scaled(float(config.getini('timeout')))
+    for item in realtime:
+        item.add_marker(pytest.mark.timeout(limit_s))
 
 
 def pytest_sessionstart(session):
