@@ -83,8 +83,8 @@ def pytest_collection_modifyitems(config, items):
     """
     Give each ``realtime`` test pytest-timeout's limit scaled by the machine's speed.
 
-    pytest.ini's ``timeout`` is for the reference machine; a paced run lasts its simulated time over
-    the pace this machine holds (test.machine), so its bound stretches with it. The speed is
+    pytest.ini's ``timeout`` is for the reference machine; a paced run lasts its simulated time
+    over the pace this machine holds (test.machine), so its bound stretches with it. The speed is
     measured only when such a test is selected.
     """
     realtime = [item for item in items if item.get_closest_marker('realtime') is not None
