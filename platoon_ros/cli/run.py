@@ -31,9 +31,9 @@ than 1 % of the periods), so it measured the machine, not the controller; also w
 ``--strict``. 130 after Ctrl-C.
 
 Pace (realtime): every timing of the run runs at ``--pace R`` simulated seconds per wall second
-(platoon_ros.core.pacing). ``--pace auto`` (the default) measures the pace this machine holds for
-this plan with a short lockstep calibration before the run (platoon_ros.cli.pace), prints it and
-runs at it; an explicit pace above it is refused, unless ``--force-pace``.
+(docs/architecture.md, "Time"). ``--pace auto`` (the default) measures the pace this machine holds
+for this plan with a short lockstep calibration before the run, prints it and runs at it; an
+explicit pace above it is refused, unless ``--force-pace``.
 
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
 process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)
