@@ -11,10 +11,12 @@ their run's length or waits before it starts.
 """
 import functools
 import statistics
+import subprocess
+import sys
 from test.core.scenarios import SCENARIO_DIR
 import time
 
-from platoon_ros.core.scenario import load_scenario, read_raw, scenario_from_dict
+from platoon_ros.core.scenario import read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled
 
 #: bench_sim.py's 6 vehicles at 1 ms on the reference day (us per period; docs/performance.md).
@@ -53,7 +55,20 @@ def graph_pace():
     measures it (platoon_ros.cli.pace: a short lockstep calibration, with its margin), for a test
     that must know its pace before it starts the run (its duration or its waits depend on it).
     """
-    from platoon_ros.cli.pace import calibrate, pace_of_rate
-    from platoon_ros.cli.run import run_graph
-    return pace_of_rate(calibrate(load_scenario(SCENARIO_DIR / 'paper_baseline.yaml'), 0,
-                                  run_graph))
+    # In a process of its own: the test process stays out of DDS (a run's teardown in-process can
+    # hang), and the calibration is stopped if it does not end in time.
+    result = subprocess.run([sys.executable, '-c', _CALIBRATION], capture_output=True, text=True,
+                            timeout=scaled(CALIBRATION_TIMEOUT_S), check=False)
+    assert result.returncode == 0, f'the pace calibration failed:\n{result.stderr[-2000:]}'
+    return float(result.stdout.split()[-1])
+
+
+#: How long the calibration may take on the reference machine (s, wall).
+CALIBRATION_TIMEOUT_S = 60.0
+_CALIBRATION = f"""
+from platoon_ros.cli.pace import calibrate, pace_of_rate
+from platoon_ros.cli.run import run_graph
+from platoon_ros.core.scenario import load_scenario
+print(pace_of_rate(calibrate(load_scenario({str(SCENARIO_DIR / 'paper_baseline.yaml')!r}), 0,
+                             run_graph)))
+"""
