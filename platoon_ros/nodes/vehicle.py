@@ -154,8 +154,11 @@ class VehicleNode(Node):
         self.model = VehicleModel(constants.gamma, constants.drag)
         self.period_s = period_s
         self.period_ns = ifc.seconds_to_ns(period_s)
-        # realtime: how late (simulated time) the own speed readings came against their stamps
+        # realtime: how late (simulated time) the own speed readings came against their stamps,
+        # from the period the node started at (a node that joins a running platoon is first sent
+        # the history of its topics: late by design, not by the machine)
         self.slip = Slip(self.period_ns)
+        self._slip_from_ns = None
         self.frame_id = f'vehicle_{self.index}'
         self.schedule = None
         if self.index == 0:
@@ -241,6 +244,7 @@ class VehicleNode(Node):
         if self.mode == 'realtime':
             self.clock.t0_ns = t0_ns
             self._join_if_running(t0_ns)
+            self._slip_from_ns = self.inputs.stamp_ns(self.inputs.next_period)
         for link, stamp, value in self._early_samples:
             self._add_sample(link, stamp, value)
         self._early_samples = []
@@ -268,7 +272,7 @@ class VehicleNode(Node):
         Offer it and compute what is complete.
         """
         stamp = _cdr.stamp_ns(data)
-        if key == 'speed' and self.mode == 'realtime' and self.clock.t0_ns is not None:
+        if key == 'speed' and self._slip_from_ns is not None and stamp >= self._slip_from_ns:
             self.slip.add(self.clock.sim_ns(time.time_ns()) - stamp)
         reason = self.inputs.offer(stamp, key, value_of(data))
         if reason is not None:
