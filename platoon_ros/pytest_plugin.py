@@ -59,7 +59,7 @@ class Platoon:
 
     def run(self, scenario, external=None, laws=None, delay_s=None, links=None,
             mode='lockstep', duration_s=None, theta_s=None, composed=False,
-            external_timeout_s=EXTERNAL_TIMEOUT_S):
+            external_timeout_s=EXTERNAL_TIMEOUT_S, pace='auto'):
         """
         Run ``scenario`` through the ROS graph and return a :class:`PlatoonRun`.
 
@@ -74,8 +74,12 @@ class Platoon:
         :param theta_s: the delay the laws compensate (s); default the scenario's.
         :param composed: run the built-in nodes in one process (faster to start).
         :param external_timeout_s: how long to wait for the external nodes to be ready (s).
-        :raises PlatoonRunError: the run did not complete, or an external node broke the contract
-            at its end.
+        :param pace: realtime: simulated seconds per wall second, 0 < pace <= 1, run as given; or
+            ``auto``: the pace ``platoon run --pace auto`` measures for this run's plan
+            (platoon_ros.graph.pace).
+        :raises PlatoonRunError: the run did not complete, an external node broke the contract at
+            its end, or a realtime run slipped (INVALID: it measured the machine, not the
+            controller).
         """
         # Imported here, so that loading the plugin costs a test session nothing.
         from platoon_ros import graph
@@ -99,11 +103,15 @@ class Platoon:
         try:
             result = graph.run(sc, mode, layout='composed' if composed else None, record=bag,
                                external=runner, run_dir=run_dir,
-                               scenario_text=yaml.safe_dump(raw, sort_keys=False))
+                               scenario_text=yaml.safe_dump(raw, sort_keys=False),
+                               pace=pace if mode == 'realtime' else 'auto',
+                               force_pace=mode == 'realtime' and pace != 'auto')
         except graph.GraphError as err:
             raise PlatoonRunError(f'{sc.name}: {err}') from None
         if result.external_problems:
             raise PlatoonRunError(f'{sc.name}: ' + '; '.join(result.external_problems))
+        if result.pace is not None and result.pace.invalid:
+            raise PlatoonRunError(f'{sc.name}: {result.pace.line()}')
         return PlatoonRun(result.summary, result.traces, bag, run_dir)
 
 

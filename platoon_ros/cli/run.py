@@ -25,7 +25,15 @@ Exit status: 0 when the run ran and its checks passed; a collision is a result o
 when a check failed: a recorded bag incomplete, an external node that broke the protocol, or with
 ``--strict`` a collision or a realtime run that degraded. 2 for bad input, a run that could not
 start or whose node failed (the plant's ``STALLED:`` or ``PROTOCOL:`` verdicts among them, with the
-node's log), and a node on the run's domain that it did not start. 130 after Ctrl-C.
+node's log), and a node on the run's domain that it did not start. 5 for a realtime run that is
+INVALID: its clock slipped (ticks or readings later than half a period of simulated time in more
+than 1 % of the periods), so it measured the machine, not the controller; also without
+``--strict``. 130 after Ctrl-C.
+
+Pace (realtime): every timing of the run runs at ``--pace R`` simulated seconds per wall second
+(docs/architecture.md, "Time"). ``--pace auto`` (the default) measures the pace this machine holds
+for this plan with a short lockstep calibration before the run, prints it and runs at it; an
+explicit pace above it is refused, unless ``--force-pace``.
 
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
 process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)
@@ -44,11 +52,13 @@ from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import (add_subcommand, CliError, format_health, format_summary,
                                     write_json)
 from platoon_ros.cli.progress import add_quiet_option, echo, progress
+from platoon_ros.core.pacing import EXIT_INVALID
 from platoon_ros.core.timing import MODES, Timing
-from platoon_ros.graph import run as run_through_graph
+from platoon_ros.graph import GraphError, run as run_through_graph
 from platoon_ros.graph.external import External, EXTERNAL_TIMEOUT_S
 from platoon_ros.graph.layout import PER_NODE_LIMIT
 from platoon_ros.graph.live_view import FOXGLOVE_PORT
+from platoon_ros.graph.pace import pace_value
 from platoon_ros.graph.run_dir import run_directory
 from platoon_ros.graph.scenarios import load, scenario_yaml
 
@@ -128,6 +138,12 @@ def add_parser(subparsers):
     p.add_argument('--external-timeout', type=float, default=EXTERNAL_TIMEOUT_S, metavar='S',
                    help='how long to wait for the external nodes to be ready (s, wall; default '
                         '%(default)g)')
+    p.add_argument('--pace', type=_pace, default='auto', metavar='R',
+                   help='realtime: simulated seconds per wall second, 0 < R <= 1, or auto '
+                        '(default): the highest pace a short lockstep calibration of this plan '
+                        'says this machine holds; a run that slipped is INVALID (exit 5)')
+    p.add_argument('--force-pace', action='store_true',
+                   help='run at --pace R even where the calibration would refuse it (and skip it)')
     add_quiet_option(p)
     p.set_defaults(run=run)
     return p
@@ -142,6 +158,16 @@ def _positive(text):
     if value < 1:
         raise argparse.ArgumentTypeError(f'expected an integer >= 1, got {text!r}')
     return value
+
+
+def _pace(text):
+    """Return an argparse type: ``auto`` or a pace in (0, 1]."""
+    try:
+        return pace_value(text)
+    except GraphError:
+        raise argparse.ArgumentTypeError(
+            f'expected auto or simulated seconds per wall second in (0, 1], got {text!r}'
+        ) from None
 
 
 def _interrupt(signum, frame):
@@ -169,18 +195,34 @@ def run_checked(args, scenario, text, run_dir):
     external = None
     if args.external:
         external = External(dict.fromkeys(args.external), args.external_timeout)
+    if args.mode != 'realtime' and (args.force_pace or args.pace != 'auto'):
+        raise CliError(f'--pace: expected a realtime run (--mode realtime), got --mode '
+                       f'{args.mode}')
+    if args.force_pace and args.pace == 'auto':
+        raise CliError('--force-pace: expected an explicit --pace R to insist on, got auto')
     with progress(args, round(scenario.duration_s / scenario.control_period_s), 'periods',
                   scenario.name, RUN_BAR) as bar:
         outcome = run_through_graph(scenario, args.mode, layout=args.containers,
                                     record=args.record, external=external, run_dir=run_dir,
                                     scenario_text=text, timeout_s=args.timeout,
                                     foxglove_port=args.foxglove, discovery=args.discovery,
-                                    progress=bar, say=lambda line: echo(bar, line))
+                                    progress=bar, say=lambda line: echo(bar, line),
+                                    pace=args.pace, force_pace=args.force_pace)
     wall_s, timing, health = outcome.wall_s, outcome.timing, outcome.health
+    verdict = outcome.pace
     report = dict(outcome.summary)
     report['wall_time_s'] = wall_s
     report['timing'] = timing  # start-up, run wall time, memory: the run's, not a metric
+    if verdict is not None:
+        report['pace'] = verdict.as_dict()
+        if verdict.invalid and report['collision']:
+            report['collision_cause'] = 'machine'
     print(format_summary(report))
+    if verdict is not None:
+        print(verdict.line())
+        if verdict.invalid and report['collision']:
+            print("collision cause       the machine's: the run slipped, it measured the machine, "
+                  'not the controller')
     print(f'wall time {wall_s:.1f} s, real-time factor {report["duration_s"] / wall_s:.2f}')
     print(format_timing(report['duration_s'], timing))
     if health is not None:
@@ -203,6 +245,9 @@ def run_checked(args, scenario, text, run_dir):
         print(f'platoon run: error: {problem}', file=sys.stderr)
     if outcome.external_problems:
         return 1
+    if verdict is not None and verdict.invalid:
+        print(f'platoon run: error: {verdict.line()}', file=sys.stderr)
+        return EXIT_INVALID
     if args.strict and health is not None and health.degraded:
         print('platoon run: error: the run degraded (--strict)', file=sys.stderr)
         return 1
@@ -226,6 +271,9 @@ def format_timing(duration_s, timing):
         if run_s > 0
         else f'start-up {timing["startup_s"]:.1f} s'
     )
+    if 'tick_wall_s' in timing:  # realtime: period 0 to the last period, then the run's end
+        ticks_s = timing['tick_wall_s']
+        line += f' ({ticks_s:.1f} s of ticks, then {run_s - ticks_s:.1f} s to the end of the run)'
     rss = sorted(timing['resident_mib'].values())
     if rss:
         pss = sum(timing['proportional_mib'].values())

@@ -10,14 +10,16 @@ What ``platoon run``, the pytest fixture and ``platoon compare --ros`` call::
 from pathlib import Path
 
 from platoon_ros.bag.reader import BagReader
-from platoon_ros.core.health import run_health
+from platoon_ros.core.health import PLANT_STATUS, run_health
 from platoon_ros.core.metrics import summary
+from platoon_ros.core.pacing import pace_verdict
 from platoon_ros.core.scenario import Scenario
 from platoon_ros.core.simulator import SimResult
 from platoon_ros.core.timing import MODES
 from platoon_ros.graph.completeness import bag_problems
 from platoon_ros.graph.errors import GraphError
 from platoon_ros.graph.external import External
+from platoon_ros.graph.pace import choose_pace, pace_value
 from platoon_ros.graph.result import RunResult
 from platoon_ros.graph.run_dir import run_directory
 from platoon_ros.graph.runner import run_graph
@@ -29,7 +31,7 @@ LAYOUTS = {'per-node': 0, 'composed': 1}
 
 def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_dir=None,
         keep=False, duration_s=None, scenario_text=None, timeout_s=None, foxglove_port=None,
-        discovery='auto', progress=None, say=None):
+        discovery='auto', progress=None, say=None, pace='auto', force_pace=False):
     """
     Run ``scenario`` through the ROS graph and return its :class:`~.result.RunResult`.
 
@@ -55,13 +57,22 @@ def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_
     :param discovery: ``auto``, ``simple`` or ``server`` (platoon_ros.graph.discovery.choose).
     :param progress: a progress bar with tqdm's interface to move to the plant's period, or None.
     :param say: prints the run's stdout lines (None: ``print``).
+    :param pace: realtime: simulated seconds per wall second, 0 < pace <= 1, or ``auto``: the
+        highest pace a short lockstep calibration of this plan says the machine holds
+        (platoon_ros.graph.pace); an explicit pace above it is refused. Lockstep: ``auto`` only.
+    :param force_pace: run at the explicit ``pace`` without the calibration. Whether the run kept
+        its pace is the result's ``pace`` verdict either way (INVALID if it slipped).
     :raises GraphError: bad input (naming the parameter), or the run did not complete: the graph
-        did not connect, a node failed, a foreign node took part, the run did not end in time.
+        did not connect, a node failed, a foreign node took part, the run did not end in time, or
+        a pace above what the calibration measured without ``force_pace``.
     :raises ScenarioError: the scenario is not valid (naming the field).
     """
     if mode not in MODES:
         raise GraphError(f'mode: expected one of {", ".join(MODES)}, got {mode!r}')
     containers = _containers(layout)
+    pace = pace_value(pace)
+    if mode != 'realtime' and (force_pace or pace != 'auto'):
+        raise GraphError(f'pace: expected a realtime run (mode realtime), got mode {mode}')
     if isinstance(scenario, Scenario):
         if duration_s is not None:
             raise GraphError('duration_s: give it with a scenario name or file, not a Scenario '
@@ -80,14 +91,21 @@ def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_
     if external is not None and not isinstance(external, External):
         external = External(dict(external))
     statuses, timing = {}, {}
+    run_pace, calibrated = 1.0, None
     with run_directory(run_dir, scenario.name, keep) as directory:
+        if mode == 'realtime':
+            run_pace, calibrated = choose_pace(pace, force_pace, scenario, containers,
+                                               directory.path, say=say or print)
         result, wall_s = run_graph(scenario, mode, directory.path, containers=containers,
                                    record=record, scenario_text=text, timeout_s=timeout_s,
                                    statuses=statuses, progress=progress,
                                    foxglove_port=foxglove_port, external=external,
-                                   discovery=discovery, timing=timing, say=say)
+                                   discovery=discovery, timing=timing, say=say, pace=run_pace)
         directory.failed = False
         kept = directory.path if run_dir or keep else None
+    verdict = pace_verdict(statuses, scenario.control_period_s, calibrated)
+    if verdict is not None:
+        timing['tick_wall_s'] = float(statuses[PLANT_STATUS]['tick_wall_s'])
     problems = []
     if record is not None:
         problems = bag_problems(BagReader(record), scenario, mode, len(result.t) - 1)
@@ -97,7 +115,8 @@ def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_
         health=run_health(statuses, scenario.n_vehicles) if mode == 'realtime' else None,
         timing=timing, wall_s=wall_s, bag=None if record is None else Path(record),
         run_dir=kept, bag_problems=problems,
-        external_problems=list(external.problems) if external else [], sim_result=result)
+        external_problems=list(external.problems) if external else [], sim_result=result,
+        pace=verdict)
 
 
 def _containers(layout):

@@ -3,6 +3,7 @@ from pathlib import Path
 from typing import NamedTuple, Optional
 
 from platoon_ros.core.health import RunHealth
+from platoon_ros.core.pacing import PaceVerdict
 from platoon_ros.core.simulator import result_from_truth, SimResult
 
 
@@ -18,7 +19,8 @@ class RunResult(NamedTuple):
     :param health: a realtime run's health (core.health.RunHealth); None in lockstep.
     :param timing: ``startup_s`` (launch to period 0, s), ``run_wall_s`` (period 0 to the end,
         s), ``resident_mib`` and ``proportional_mib`` (each process's peak memory, MiB),
-        ``processes`` and ``discovery``.
+        ``processes`` and ``discovery``; realtime: ``tick_wall_s`` (period 0 to the last period,
+        s).
     :param wall_s: the run's wall time, launch to end (s).
     :param bag: the recorded bag's directory, or None (not recorded).
     :param run_dir: the run directory (logs, parameter files, the plant's record), or None (a
@@ -27,6 +29,8 @@ class RunResult(NamedTuple):
         whole or not recorded.
     :param external_problems: where an external node broke the contract at the run's end.
     :param sim_result: the ground truth as a core.simulator.SimResult (for the plots).
+    :param pace: a realtime run's pace verdict (core.pacing.PaceVerdict: its pace, whether it
+        slipped and is INVALID, the pace that would have held); None in lockstep.
     """
 
     summary: dict
@@ -39,6 +43,7 @@ class RunResult(NamedTuple):
     bag_problems: list
     external_problems: list
     sim_result: SimResult
+    pace: Optional[PaceVerdict]
 
 
 def truth_result(scenario, truth, mode):

@@ -37,7 +37,7 @@ DOMAIN_ATTEMPTS = 3
 
 def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_text='',
               timeout_s=None, statuses=None, progress=None, foxglove_port=None, external=None,
-              discovery='auto', timing=None, say=None):
+              discovery='auto', timing=None, say=None, pace=1.0):
     """
     Run ``scenario`` through the ROS graph on a ROS domain of its own.
 
@@ -74,17 +74,18 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
         and proportional set size, MiB), ``processes`` and ``discovery``; None: not kept.
     :param say: prints a line of the run's on stdout (its start line); None: ``print``. The
         command line's draws it above its progress bar.
+    :param pace: a realtime run's simulated seconds per wall second (platoon_ros.core.pacing).
     :raises GraphError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
     run_dir = Path(run_dir)
     truth_path = run_dir / PLANT_OUTPUT
     plan = node_plan(scenario, mode, output_path=truth_path, recorders=1 if record else 0,
-                     external=tuple(external.vehicles) if external else ())
+                     external=tuple(external.vehicles) if external else (), pace=pace)
     plan = external.prepare(plan, scenario) if external else plan
     run_id = uuid.uuid4().hex[:12]
-    recorder = recorder_spec(record, mode) if record else None
-    timeout_s = timeout_s or (scenario.duration_s + 60.0 if mode == 'realtime' else 120.0 +
+    recorder = recorder_spec(record, mode, pace) if record else None
+    timeout_s = timeout_s or (scenario.duration_s / pace + 60.0 if mode == 'realtime' else 120.0 +
                               10.0 * scenario.duration_s)
     layout = choose_layout(plan, containers)
     try:  # the run's processes, the recorder and the monitor

@@ -11,7 +11,6 @@ lacks a message, platoon_ros.graph.completeness.missing_messages); each bag is t
 topic by topic: every per-period topic holds each period once, in order, from period 0 to the end
 of the run.
 """
-import os
 from pathlib import Path
 import signal
 import sys
@@ -95,13 +94,6 @@ def assert_bag_complete(bag, vehicles, periods, delay_periods):
             assert relayed == list(range(len(relayed))), f'{ns}/{ifc.PREDECESSOR_CONTROL}: a gap'
             assert len(
                 relayed) >= periods - delay_periods, f'{ns}/{ifc.PREDECESSOR_CONTROL}: short'
-
-
-@pytest.fixture
-def busy_cores(process_group):
-    """Return a CPU-bound process on each core for the test (stopped with the process group)."""
-    for i in range(os.cpu_count()):
-        process_group.start_python(f'busy_{i}', '-c', 'while True: pass')
 
 
 @pytest.mark.extended  # CPU hogs on every core: beside no wall-clock test
