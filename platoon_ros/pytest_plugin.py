@@ -28,7 +28,17 @@ EXTERNAL_TIMEOUT_S = 60.0
 
 
 class PlatoonRunError(AssertionError):
-    """A platoon run that did not complete; the message says why."""
+    """
+    A platoon run that did not complete; the message says why.
+
+    :attr:`status` is the exit status ``platoon run`` would have given (the table of
+    platoon_ros.cli.exit_status: 1 a check failed, 2 bad input, 3 a refused control, 4 the run
+    failed).
+    """
+
+    def __init__(self, message: str, status: int) -> None:
+        super().__init__(message)
+        self.status = status
 
 
 class PlatoonRun(NamedTuple):
@@ -78,6 +88,7 @@ class Platoon:
         """
         # Imported here, so that loading the plugin costs a test session nothing.
         from platoon_ros.cli.common import CliError, resolve_scenario
+        from platoon_ros.cli.exit_status import ExitStatus, status_of
         from platoon_ros.cli.external import External
         from platoon_ros.cli.run import run_graph
         from platoon_ros.core.metrics import summary
@@ -102,9 +113,10 @@ class Platoon:
                                   record=bag, external=runner,
                                   scenario_text=yaml.safe_dump(raw, sort_keys=False))
         except CliError as err:
-            raise PlatoonRunError(f'{sc.name}: {err}') from None
+            raise PlatoonRunError(f'{sc.name}: {err}', status_of(err)) from None
         if runner.problems:
-            raise PlatoonRunError(f'{sc.name}: ' + '; '.join(runner.problems))
+            raise PlatoonRunError(f'{sc.name}: ' + '; '.join(runner.problems),
+                                  ExitStatus.CHECK_FAILED)
         traces = {name: getattr(result, name) for name in SimResult.SERIES}
         return PlatoonRun(summary(sc, result), traces, bag, run_dir)
 

@@ -12,7 +12,8 @@ missing at its watermark, nothing after the run's end; the latency from readings
 reported per period. Then the performance of your node beside the paper's law on the same
 scenario (offline, the lockstep graph's oracle): spacing error RMS and peak, string gains,
 collisions, saturation (the metrics of ``platoon compare``). ``--out`` gets check.md, check.json
-and the plots. Exit status 0 only if every protocol check of every scenario passes.
+and the plots. Exit status 0 only if every protocol check of every scenario passes, 1 if one fails
+(the exit status table below).
 """
 import argparse
 from pathlib import Path
@@ -21,6 +22,7 @@ import re
 import numpy as np
 from platoon_ros.cli.common import add_subcommand, CliError, resolve_scenario, write_json
 from platoon_ros.cli.compare import combination_metrics, law_spacing_errors, markdown_table
+from platoon_ros.cli.exit_status import ExitStatus, help_epilog
 from platoon_ros.cli.external import External
 from platoon_ros.core.protocol import judge_run, latency_s, RULES
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
@@ -67,6 +69,7 @@ def add_parser(subparsers):
                         '(default %(default)s)')
     p.add_argument('command', nargs=argparse.REMAINDER,
                    help='after --: the command that starts your node')
+    p.epilog = help_epilog()
     p.set_defaults(run=run)
     return p
 
@@ -106,16 +109,18 @@ def check_one(name, scenario, text, command, k, out, timeout_s):
     from platoon_ros.cli.run import run_graph
     external = External({k: command}, timeout_s,
                         plant_parameters={'lockstep_timeout_s': LOCKSTEP_TIMEOUT_S})
-    outcome, result = '', None
+    outcome, result, log = '', None, ''
     try:
         result, _ = run_graph(scenario, 'lockstep', out / 'runs' / name, containers=1,
                               scenario_text=text, external=external)
     except CliError as err:
         outcome = _first_lines(str(err))
+        if 'exited early' in outcome:  # the node's last words: what the first line cannot say
+            log = str(err).strip().partition('\n')[2]
     checks = judge_run(external.observation(k, outcome))
     latency = np.asarray(latency_s(external.observation(k, outcome)))
     entry = {'scenario': name, 'passed': all(c.passed for c in checks),
-             'checks': [c._asdict() for c in checks], 'outcome': outcome,
+             'checks': [c._asdict() for c in checks], 'outcome': outcome, 'log_tail': log,
              'latency_s': {'periods': int(latency.size),
                            **({key: float(f(latency)) for key, f in (
                                ('p50', np.median), ('p99', lambda x: np.percentile(x, 99)),
@@ -156,6 +161,9 @@ def run(args):
         for check in entry['checks']:
             if not check['passed']:
                 print(f'  {check["rule"]}: {check["reason"]}')
+        if entry['log_tail']:
+            print('  last lines of its log:\n' + '\n'.join(
+                f'    {line}' for line in entry['log_tail'].splitlines()))
         if result is None:
             continue
         paper = simulate_sampled(scenario)
@@ -184,7 +192,7 @@ def run(args):
             print(f'plot: {path}')
     failed = [entry['scenario'] for entry in entries if not entry['passed']]
     print(f'protocol: {"every check passed" if passed else "FAILED in " + ", ".join(failed)}')
-    return 0 if passed else 1
+    return ExitStatus.OK if passed else ExitStatus.CHECK_FAILED
 
 
 def protocol_markdown(entries, command, k):

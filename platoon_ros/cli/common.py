@@ -129,8 +129,13 @@ def format_summary(summary):
     return '\n'.join(lines)
 
 
-def format_health(health):
-    """Return the one line of a realtime run's health (platoon_ros.core.health): run and report."""
+def format_health(health, external=()):
+    """
+    Return the one line of a realtime run's health (platoon_ros.core.health): run and report.
+
+    :param external: the run's external vehicles (``--external``): each count they take part in
+        says theirs apart, ``(vehicles [0, 1, 2, 4, 5]; external vehicle 3: 150)``.
+    """
     if not health.degraded:
         return (
             'health: ok: no period held, autonomous or braked by the watchdog, no link message '
@@ -141,7 +146,11 @@ def format_health(health):
                          (health.braked, 'periods braked by the watchdog'),
                          (health.missed, 'controls missed their period')):
         if counts:
-            parts.append(f'{sum(counts.values())} {what} (vehicles {sorted(counts)})')
+            built_in = sorted(k for k in counts if k not in external)
+            theirs = [f'external vehicle {k}: {counts[k]}' for k in sorted(counts)
+                      if k in external]
+            whose = ([f'vehicles {built_in}'] if built_in else []) + theirs
+            parts.append(f'{sum(counts.values())} {what} ({"; ".join(whose)})')
     if health.late:
         parts.append(
             f'{sum(health.late.values())} link messages late ({", ".join(sorted(health.late))})')

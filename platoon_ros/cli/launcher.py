@@ -7,7 +7,8 @@ own session so that its whole process group can be signalled, with stdout and st
 ``<run_dir>/logs/<node>.log``; or the plan goes into containers (platoon_ros.nodes.composed, like
 ROS component containers), each a process holding several nodes: ``container_<i>`` with its share
 of the plan in ``<run_dir>/container_<i>.json`` (``composed`` and ``plan.json`` for one).
-:meth:`Launcher.stop` sends SIGINT, waits, then SIGKILLs what is left; it runs on every exit path
+:meth:`Launcher.stop` sends SIGINT, waits, then SIGTERM, then SIGKILLs what is left (a bounded
+escalation, as ``ros2 launch``'s); it runs on every exit path
 (a context manager), also on Ctrl-C and on failure. A recorder is started before the plan's nodes
 and stopped after them, so that it misses nothing of the run.
 
@@ -38,6 +39,8 @@ DISCOVERY_VARIABLES = (*CLIENT_VARIABLES, 'ROS_AUTOMATIC_DISCOVERY_RANGE')
 #: process killed inside Fast DDS's shared-memory transport can leave a port locked for others).
 STOP_TIMEOUT_S = 5.0
 STOP_PER_PROCESS_S = 0.1
+#: How long the processes still there get after SIGTERM, and after SIGKILL (s).
+TERM_TIMEOUT_S = 2.0
 #: How long the recorder gets to finish its bag after SIGINT before it is killed (s): it writes the
 #: last chunk, each file's summary and metadata.yaml.
 RECORDER_STOP_TIMEOUT_S = 20.0
@@ -284,7 +287,7 @@ class Launcher:
 
     def stop(self):
         """
-        Stop every process: SIGINT to its process group, then SIGKILL after STOP_TIMEOUT_S.
+        Stop every process: SIGINT to its process group, SIGTERM after STOP_TIMEOUT_S, then SIGKILL.
 
         The recorder only once the others are gone, with RECORDER_STOP_TIMEOUT_S to finish its bag.
         """
@@ -303,22 +306,28 @@ class Launcher:
 
 
 def _stop(processes, timeout_s):
-    """SIGINT to each process group, up to ``timeout_s`` for all to exit, then SIGKILL."""
+    """
+    Stop the processes as ``ros2 launch`` does, in bounded time; never raises.
+
+    SIGINT to each process group, up to ``timeout_s`` for all to exit, then SIGTERM and up to
+    :data:`TERM_TIMEOUT_S`, then SIGKILL (and up to :data:`TERM_TIMEOUT_S` for the kernel to reap
+    them). At most ``timeout_s + 2 * TERM_TIMEOUT_S`` in all.
+    """
+    for signum, wait_s in ((signal.SIGINT, timeout_s), (signal.SIGTERM, TERM_TIMEOUT_S),
+                           (signal.SIGKILL, TERM_TIMEOUT_S)):
+        for proc in processes:
+            if proc.poll() is None:
+                _signal_group(proc, signum)
+        deadline = time.monotonic() + wait_s
+        for proc in processes:
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        if all(proc.poll() is not None for proc in processes):
+            break
     for proc in processes:
-        if proc.poll() is None:
-            _signal_group(proc, signal.SIGINT)
-    deadline = time.monotonic() + timeout_s
-    for proc in processes:
-        try:
-            proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            pass
-    for proc in processes:
-        if proc.poll() is None:
-            _signal_group(proc, signal.SIGKILL)
-            proc.wait(timeout=STOP_TIMEOUT_S)
-        else:
-            _signal_group(proc, signal.SIGKILL)  # children the node may have left in its group
+        _signal_group(proc, signal.SIGKILL)  # children the node may have left in its group
 
 
 def share_niceness(pid):

@@ -28,20 +28,23 @@ def build_parser():
 
 
 def main(argv=None):
-    """Entry point: returns the exit code (0 ok, 1 run failed, 2 bad input, 130 interrupted)."""
+    """Entry point: returns the exit status (platoon_ros.cli.exit_status.TABLE)."""
     try:
-        return _run(argv)
+        status = _run(argv)
     except KeyboardInterrupt:
         print('platoon: interrupted', file=sys.stderr)
-        return 130
+        status = 130
     except BrokenPipeError:  # stdout closed early (``platoon report BAG | head``): not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    from platoon_ros.nodes.shutdown import exit_status
+    return exit_status(status)  # os._exit after a teardown left behind (a DDS deadlock)
 
 
 def _run(argv):
     from platoon_ros.bag.errors import BagError
     from platoon_ros.cli.common import CliError
+    from platoon_ros.cli.exit_status import status_of
     from platoon_ros.core.scenario import ScenarioError
     args, unknown = build_parser().parse_known_args(argv)
     if unknown:  # the command's own usage, not platoon's
@@ -50,7 +53,7 @@ def _run(argv):
         return args.run(args)
     except (CliError, ScenarioError, BagError) as err:
         print(f'platoon: error: {err}', file=sys.stderr)
-        return 2
+        return status_of(err)  # the table of platoon_ros.cli.exit_status
 
 
 if __name__ == '__main__':

@@ -94,8 +94,22 @@ class NodeSpec:
         return args
 
     def params_yaml(self):
-        """Return the node's parameters as a ROS 2 parameter file (``/**: ros__parameters:``)."""
-        return yaml.safe_dump({'/**': {'ros__parameters': self.parameters}}, sort_keys=True)
+        """
+        Return the node's parameters as a ROS 2 parameter file (``/**: ros__parameters:``).
+
+        Every string is quoted, so that each value keeps its type: rcl's parser reads an unquoted
+        ``run_id: 006643240259`` as a double, which a node that declares it a string refuses.
+        """
+        return yaml.dump({'/**': {'ros__parameters': self.parameters}}, Dumper=_QuotingDumper,
+                         sort_keys=True)
+
+
+class _QuotingDumper(yaml.SafeDumper):
+    """A YAML dumper that writes every string single-quoted (ROS parameter files)."""
+
+
+_QuotingDumper.add_representer(
+    str, lambda dumper, text: dumper.represent_scalar('tag:yaml.org,2002:str', text, style="'"))
 
 
 def node_plan(scenario, mode='lockstep', output_path='', recorders=0, external=()):

@@ -20,12 +20,10 @@ publishes platoon topics while it runs stops it (exit status 2). A realtime run 
 with one ``health:`` line. To restart a killed node of a realtime run: ``platoon rejoin RUN_DIR
 NODE``.
 
-Exit status: 0 when the run ran and its checks passed; a collision is a result of the scenario
-(the summary's ``collision`` line, as in ``platoon sim``), not a failure, unless ``--strict``. 1
-when a check failed: a recorded bag incomplete, an external node that broke the protocol, or with
-``--strict`` a collision or a realtime run that degraded. 2 for bad input, a run that could not
-start or whose node failed (the plant's ``STALLED:`` or ``PROTOCOL:`` verdicts among them, with the
-node's log), and a node on the run's domain that it did not start. 130 after Ctrl-C.
+Exit status: the table below (the same for ``platoon check`` and the ``platoon`` fixture). The
+DDS teardown is bounded: the summary (and ``--json``) comes out even when it deadlocks, and
+``platoon run`` ends within about 20 s of its run's end, whatever DDS does
+(docs/controller_contract.md, "Shutting down").
 
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
 process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)
@@ -62,6 +60,7 @@ from platoon_ros.cli.discovery import (
     participant_process,
     server_port,
 )
+from platoon_ros.cli.exit_status import help_epilog, RunFailed
 from platoon_ros.cli.external import External, EXTERNAL_TIMEOUT_S
 from platoon_ros.cli.launcher import Launcher, RunError
 from platoon_ros.cli.plan import container_plans, node_plan, recorder_spec
@@ -75,6 +74,7 @@ from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import read_raw
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.core.timing import MODES, Timing
+from platoon_ros.nodes import shutdown
 import yaml
 
 #: The plant's record of the run in the run directory (its ``output_path``: a bag,
@@ -189,6 +189,7 @@ def add_parser(subparsers):
                    help='how long to wait for the external nodes to be ready (s, wall; default '
                         '%(default)g)')
     add_quiet_option(p)
+    p.epilog = help_epilog()
     p.set_defaults(run=run)
     return p
 
@@ -283,7 +284,8 @@ def run_checked(args, scenario, text, run_dir):
     print(format_timing(report['duration_s'], timing))
     health = run_health(statuses, scenario.n_vehicles) if args.mode == 'realtime' else None
     if health is not None:
-        report['health'] = {**health.as_dict(), 'line': format_health(health)}
+        report['health'] = {**health.as_dict(),
+                            'line': format_health(health, args.external or ())}
         print(report['health']['line'])
     if args.json:
         print(f'summary: {write_json(args.json, report)}')
@@ -438,19 +440,20 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
                     finally:
                         if statuses is not None:
                             statuses.update(monitor.statuses)
-                        monitor.close()
+                        # bounded: a DDS teardown that deadlocks is left behind (nodes.shutdown)
+                        shutdown.within(monitor.close, "the run monitor's DDS teardown")
                 break
             except ForeignNodes as err:
                 found = (f'ROS domain {domain_id}: {_describe(err.foreign)}, not started by this '
                          'run')
             except RunError as err:
-                raise CliError(f'{err}\n(logs in {run_dir / "logs"})') from None
+                raise RunFailed.of(f'{err}\n(logs in {run_dir / "logs"})') from None
             if fixed:
-                raise CliError(
+                raise RunFailed(
                     f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
             print(f'platoon run: warning: {found}; moving to another ROS domain', file=sys.stderr)
         else:
-            raise CliError(
+            raise RunFailed(
                 f'{DOMAIN_ATTEMPTS} ROS domains in a row had nodes of other runs on them; the '
                 f'last: {found}'
             )

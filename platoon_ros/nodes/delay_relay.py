@@ -369,10 +369,14 @@ class DelayRelay(Node):
             array.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(array)
 
-    def destroy_node(self) -> None:
-        """Stop the realtime delivery thread (held messages are discarded), then destroy."""
+    def stop(self) -> None:
+        """Stop the realtime delivery thread (held messages are discarded); idempotent."""
         if self._delivery_thread is not None:
             self._stop_delivery_thread()
+
+    def destroy_node(self) -> None:
+        """Stop (:meth:`stop`: nothing publishes any more), then destroy."""
+        self.stop()
         super().destroy_node()
 
 

@@ -90,6 +90,7 @@ class Recorder(Node):
             for ``platoon record``, which runs the recorder in its own process).
         """
         super().__init__('recorder', **node_options)
+        self._stopped = False
         self.config = self._read_parameters()
         self._writer = BagWriter(
             self.config.output_dir, compression=self.config.compression,
@@ -265,12 +266,19 @@ class Recorder(Node):
         """Finish the bag (idempotent); works after the context was shut down."""
         self._writer.close()
 
-    def destroy_node(self) -> None:
-        """Finish the bag, say so on stdout, and destroy the node."""
+    def stop(self) -> None:
+        """Finish the bag and say so on stdout, once (the ordered shutdown's first step)."""
+        if self._stopped:
+            return
+        self._stopped = True
         self.close()
-        # Printed, not logged: the context is usually shut down by now, and /rosout with it.
+        # Printed, not logged: /rosout may be gone by now.
         print(f'recorder: closed {self.config.output_dir}: {self.message_count} messages',
               flush=True)
+
+    def destroy_node(self) -> None:
+        """Finish the bag (:meth:`stop`), then destroy the node."""
+        self.stop()
         super().destroy_node()
 
 

@@ -74,7 +74,10 @@ Signals
     A plain :func:`spin` restores the previous handlers before it returns.
 
     :func:`run_nodes`, a node process's main loop, installs the same handlers before it builds
-    the nodes and keeps them until the process exits: a terminal's Ctrl-C reaches every process
+    the nodes, without rclpy's above them (``SignalHandlerOptions.NO``: a signal does not shut the
+    context down under a running callback or a relay's delivery thread, which then failed with
+    "publisher's context is invalid"; the process's ordered shutdown does it once the spin has
+    returned), and keeps them until the process exits: a terminal's Ctrl-C reaches every process
     of its group and ``ros2 launch`` forwards a second SIGINT to each child milliseconds later,
     and neither may interrupt the construction of a node or ``destroy_node`` (which raised
     KeyboardInterrupt there before). Two SIGINTs 10 ms apart end every node executable with
@@ -90,12 +93,14 @@ import sys
 import threading
 
 from platoon_ros.help_text import plain
+from platoon_ros.nodes import shutdown
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.context import Context
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
@@ -130,13 +135,22 @@ class _SpinSignalHandlers:
     :class:`_SignalReceived` in the main thread. Nothing raises outside a spin.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, rclpy_options: SignalHandlerOptions | None = None) -> None:
+        """
+        Prepare the handlers.
+
+        :param rclpy_options: rclpy's handlers to chain over them; None: those installed now.
+            ``SignalHandlerOptions.NO`` (:func:`run_nodes`): none, so a signal does not shut the
+            context down under the nodes; the spin returns and the process's ordered shutdown
+            does it.
+        """
         self.received: list[int] = []
         self._spinning = False
         self._raise_next = False
         self._escalation: threading.Timer | None = None
         self._previous: dict[int, object] = {}
-        self._rclpy_options = rclpy.signals.get_current_signal_handlers_options()
+        self._rclpy_options = (rclpy.signals.get_current_signal_handlers_options()
+                               if rclpy_options is None else rclpy_options)
 
     def install(self) -> None:
         """Put the Python handlers under rclpy's (see the module docstring)."""
@@ -258,7 +272,7 @@ def spin(node_or_nodes: Node | Iterable[Node], executor: Executor | None = None)
 
 def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | tuple = ()) -> int:
     """
-    Build a process's nodes, spin them until shutdown, destroy them and shut rclpy down.
+    Build a process's nodes, spin them until shutdown, then shut down in order, in bounded time.
 
     The process's main loop (call it once, from ``main``, after ``rclpy.init``): from its call on,
     SIGINT and SIGTERM only ask the run to end, during start-up, the spin and the cleanup alike,
@@ -269,6 +283,14 @@ def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | 
     action back). A signal during start-up is a clean exit: the nodes built so far are destroyed
     without spinning (building on a context the signal has just shut down raises RCLError, which is
     that exit too).
+
+    rclpy's own signal handlers are not chained here: a signal does not shut the context down under
+    running callbacks and threads. The shutdown is one ordered step once the spin has returned (no
+    callback runs any more): each node's timers are cancelled and its ``stop()`` is called if it
+    has one (the relay's delivery threads, the recorder's bag), then, within
+    :data:`~platoon_ros.nodes.shutdown.TEARDOWN_TIMEOUT_S`, every node is destroyed (its
+    publishers with it) and the context shut down; a DDS teardown that does not return in time is
+    left behind and the process exits with its status anyway (platoon_ros.nodes.shutdown).
 
     :param build: creates the nodes (after ``rclpy.init``) and appends each to the list it is
         given, so that those built before an error are destroyed too.
@@ -282,7 +304,7 @@ def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | 
     status = 0
     try:
         if threading.current_thread() is threading.main_thread() and _process_handlers is None:
-            _process_handlers = _SpinSignalHandlers()
+            _process_handlers = _SpinSignalHandlers(SignalHandlerOptions.NO)
             try:
                 _process_handlers.install()
             # SIGINT before the handlers were in: rclpy shut the context down
@@ -302,14 +324,37 @@ def run_nodes(build: Callable[[list[Node]], None], bad_input: type[Exception] | 
             raise
     finally:
         for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+            stop_node(node)
+        status = status or max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
+        shutdown.within(lambda: destroy_all(nodes), 'the DDS teardown of its nodes')
         if _process_handlers is not None:
             # The process is about to exit: Python's finalization would put SIG_DFL back, and a
             # signal then would kill the process (exit status -2) instead of being ignored.
             for signum in _SIGNALS:
                 signal.signal(signum, signal.SIG_IGN)
-    return status or max((getattr(node, 'exit_code', 0) for node in nodes), default=0)
+    return shutdown.exit_status(status)
+
+
+def stop_node(node: Node) -> None:
+    """
+    Stop what a node does by itself: cancel its timers, call its ``stop()`` if it has one.
+
+    The first step of the ordered shutdown (:func:`run_nodes`), once no callback runs: a node's
+    ``stop()`` ends its own threads and files (idempotent), so that nothing publishes once its
+    publishers are destroyed.
+    """
+    for timer in node.timers:
+        timer.cancel()
+    stop = getattr(node, 'stop', None)
+    if stop is not None:
+        stop()
+
+
+def destroy_all(nodes: Iterable[Node]) -> None:
+    """Destroy the nodes (their publishers, subscriptions, timers), then shut rclpy down."""
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()
 
 
 def request_shutdown(context: Context | None = None) -> None:
