@@ -69,7 +69,7 @@ def add_parser(subparsers):
                         '(default %(default)s)')
     p.add_argument('command', nargs=argparse.REMAINDER,
                    help='after --: the command that starts your node')
-    p.epilog = help_epilog()
+    p.epilog = help_epilog('check')
     p.set_defaults(run=run)
     return p
 

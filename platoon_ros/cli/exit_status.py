@@ -7,6 +7,7 @@ exceptions that carry a status out of a run (:class:`RunFailed`, :class:`Protoco
 """
 from enum import IntEnum
 import re
+import textwrap
 
 from platoon_ros.cli.common import CliError
 
@@ -30,20 +31,22 @@ TABLE = {
     ExitStatus.CHECK_FAILED: ('the run ran but a check failed: the bag incomplete, an external '
                               'node that stayed after the end or sent controls after the last '
                               'period, --strict with a collision or a degraded realtime run',
-                              'a rule failed in some scenario', 'status 1: the same checks'),
+                              'a rule failed in some scenario (a refused control, a failed or '
+                              'stalled run among them)', 'status 1: the same checks'),
     ExitStatus.BAD_INPUT: ('bad input: the command line, the scenario, an output path; nothing '
-                           'was started', 'the same', 'status 2 (a bad scenario or override)'),
+                           'was started', 'bad input: the command line, no command after --',
+                           'status 2 (a bad scenario or override)'),
     ExitStatus.PROTOCOL: ("the plant refused a vehicle's control (PROTOCOL: off the grid, ahead "
-                          'of its readings, not finite; lockstep)', '- (the rules say it: 1)',
+                          'of its readings, not finite; lockstep)', '-',
                           'status 3'),
     ExitStatus.RUN_FAILED: ('the run failed: a node exited early (the last lines of its log '
                             'shown), the graph did not connect, a lockstep run STALLED, a node '
                             'it did not start took part, the run did not end in time',
-                            '- (the rules say it: 1)', 'status 4'),
+                            '-', 'status 4'),
     ExitStatus.INVALID: ('reserved: the run slipped behind its pace (INVALID)', '-',
                          'status 5'),
-    ExitStatus.INTERRUPTED: ('Ctrl-C, SIGTERM or SIGHUP (every process stopped)', 'the same',
-                             '-'),
+    ExitStatus.INTERRUPTED: ('Ctrl-C, SIGTERM or SIGHUP (every process stopped)',
+                             'Ctrl-C, SIGTERM or SIGHUP (every process stopped)', '-'),
 }
 
 
@@ -70,11 +73,14 @@ def status_of(err: Exception) -> int:
     return int(getattr(err, 'status', ExitStatus.BAD_INPUT))
 
 
-def help_epilog() -> str:
-    """Return the table for ``--help``: one line per status, run's meaning then check's."""
-    lines = ['exit status:']
-    for status, (run, check, _) in TABLE.items():
-        lines.append(f'  {int(status):>3}  run: {run}; check: {check}')
+def help_epilog(command: str) -> str:
+    """Return the table for the ``--help`` of ``command`` (``run`` or ``check``), wrapped."""
+    column = {'run': 0, 'check': 1}[command]
+    lines = ['exit status (the same table for platoon run, platoon check and the fixture):']
+    for status, cells in TABLE.items():
+        if cells[column] != '-':
+            lines += textwrap.wrap(cells[column], 79, initial_indent=f'  {int(status):>3}  ',
+                                   subsequent_indent=' ' * 7)
     return '\n'.join(lines)
 
 

@@ -189,7 +189,7 @@ def add_parser(subparsers):
                    help='how long to wait for the external nodes to be ready (s, wall; default '
                         '%(default)g)')
     add_quiet_option(p)
-    p.epilog = help_epilog()
+    p.epilog = help_epilog('run')
     p.set_defaults(run=run)
     return p
 

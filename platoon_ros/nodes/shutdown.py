@@ -59,12 +59,13 @@ def within(teardown: Callable[[], None], what: str, timeout_s: float = TEARDOWN_
             failure.append(err)
 
     thread = threading.Thread(target=run, name='teardown', daemon=True)
-    faulthandler.dump_traceback_later(timeout_s + HARD_EXIT_AFTER_S, exit=True)
+    hard_exit = _arm_hard_exit(timeout_s + HARD_EXIT_AFTER_S)
     try:
         thread.start()
         thread.join(timeout_s)
     finally:
-        faulthandler.cancel_dump_traceback_later()
+        if hard_exit:
+            faulthandler.cancel_dump_traceback_later()
     if thread.is_alive():
         abandoned.append(what)
         print(f'{_program()}: {what} did not end within {timeout_s:g} s; leaving without it',
@@ -90,6 +91,15 @@ def exit_status(status: int) -> int:
                 pass  # closed: nothing to flush
         os._exit(status)
     return status
+
+
+def _arm_hard_exit(after_s: float) -> bool:
+    """Have faulthandler end the process after ``after_s`` (s); False without a real stderr."""
+    try:
+        faulthandler.dump_traceback_later(after_s, exit=True, file=sys.__stderr__)
+    except (AttributeError, ValueError, OSError):  # no stderr file (an embedding, a capture)
+        return False
+    return True
 
 
 def _program() -> str:
