@@ -3,17 +3,22 @@ Every node of the graph exits within 2 s of SIGINT or SIGTERM.
 
 Also while it waits for input that never comes (a follower without a predecessor, a plant without
 vehicles); and every node executable ends cleanly on two SIGINTs 10 ms apart (a terminal's Ctrl-C
-to the process group, then ``ros2 launch`` forwarding its own), while it starts and while it runs.
+to the process group, then ``ros2 launch`` forwarding its own), while it starts and while it runs,
+also a whole realtime graph mid-run (delivery threads, timers, the recorder): no traceback, no
+FATAL line, nothing published into a context that is gone.
 """
 from dataclasses import asdict
 import json
+import os
 import signal
+import subprocess
 import sys
 from test.procs import wait_until
 import time
 
 from platoon_ros.cli.common import load
 from platoon_ros.cli.plan import node_plan
+from geometry_msgs.msg import AccelStamped
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -132,3 +137,63 @@ def test_two_sigints_10_ms_apart_end_every_executable_cleanly(which, moment, pro
     assert child.wait(10.0) == 0, child.output_tail()
     output = child.stderr() + child.stdout()
     assert 'Traceback' not in output and 'KeyboardInterrupt' not in output, child.output_tail()
+
+
+#: What no node may print on its way out: a traceback, an executor's FATAL log, a publish into a
+#: context that is gone (delay_relay's delivery thread, the plant's tick before the ordered
+#: shutdown).
+UNCLEAN = ('Traceback', 'FATAL', 'KeyboardInterrupt', 'context is invalid')
+
+
+@pytest.mark.parametrize('containers', [0, 1], ids=['per_node', 'composed'])
+def test_two_sigints_10_ms_apart_end_a_running_realtime_graph_cleanly(containers, ros_domain,
+                                                                      rclpy_context, tmp_path):
+    """
+    Check a realtime graph, mid-run, after two SIGINTs 10 ms apart to every process group.
+
+    A delayed link (0.2 s, so that the relays' delivery threads hold messages) and a recorder: every
+    executable (plant, vehicle, delay_relay, recorder; or all of them in one container) exits 0
+    and prints nothing unclean.
+    """
+    from platoon_ros.cli.check import harness_scenarios
+    from platoon_ros.cli.launcher import Launcher
+    from platoon_ros.cli.plan import recorder_spec
+    from platoon_ros.cli.ros_env import ros_environment
+    scenario = harness_scenarios(['constant_delay'], 120.0)[0][2]
+    plan = node_plan(scenario, 'realtime')
+    launcher = Launcher(plan, ros_environment(ros_domain), tmp_path / 'run', containers=containers,
+                        recorder=recorder_spec(tmp_path / 'bag', 'realtime'))
+    with launcher:
+        relayed = []
+        node = Node('shutdown_probe', context=rclpy_context)
+        node.create_subscription(AccelStamped, '/vehicle_3/predecessor_control',
+                                 relayed.append, 200)
+        executor = SingleThreadedExecutor(context=rclpy_context)
+        executor.add_node(node)
+        try:
+            # a second of relayed controls: the run is going, the relays' threads deliver
+            wait_until(lambda: len(relayed) >= 100 or launcher.check_alive(), 180.0,
+                       'controls relayed to vehicle 3',
+                       step=lambda: executor.spin_once(timeout_sec=0.01))
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+        processes = dict(launcher.processes)
+        for proc in processes.values():
+            os.killpg(proc.pid, signal.SIGINT)
+        # the stimulus: launch forwards the second SIGINT milliseconds after the first
+        time.sleep(0.01)
+        for proc in processes.values():
+            os.killpg(proc.pid, signal.SIGINT)
+        codes = {}
+        for name, proc in processes.items():
+            try:
+                codes[name] = proc.wait(30.0)
+            except subprocess.TimeoutExpired:
+                codes[name] = None
+    logs = {name: launcher.log_tail(name, lines=10_000) for name in processes}
+    assert codes == dict.fromkeys(processes, 0), {
+        name: logs[name][-2000:] for name, code in codes.items() if code != 0}
+    unclean = {name: [line for line in log.splitlines() if any(w in line for w in UNCLEAN)]
+               for name, log in logs.items()}
+    assert not any(unclean.values()), unclean
