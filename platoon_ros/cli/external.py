@@ -16,12 +16,14 @@ ends. :meth:`External.finish` checks that it does, within :data:`LEAVE_S` of the
 is still there then, or has published controls after the run's last period, is a problem of the
 run (:attr:`External.problems`, an error of ``platoon run``).
 """
+import os
 import shlex
+import sys
 import time
 
 from platoon_ros.cli.common import CliError
-from platoon_ros.cli.launcher import RunError
-from platoon_ros.cli.plan import replace_law
+from platoon_ros.cli.launcher import processes_whose_command, RunError, share_niceness
+from platoon_ros.cli.plan import node_process_name, replace_law
 from platoon_ros.core.fields import key, settings
 from platoon_ros.core.protocol import Observation
 from platoon_ros.core.timing import Timing
@@ -102,6 +104,8 @@ class External:
         for spec in plan:
             if spec.executable == 'plant':
                 spec.parameters.update(self.plant_parameters)
+            elif spec.external:  # the node knows the last period: N - 1, N = duration / period
+                spec.parameters['duration_s'] = scenario.duration_s
         for k, law in self.laws.items():
             if k in self.vehicles:
                 raise CliError(f'vehicle {k}: either external or replaced by a law, not both')
@@ -151,7 +155,28 @@ class External:
             if time.monotonic() > deadline:
                 raise RunError(self._not_ready(run_id, launcher))
             monitor.watch()
+        for k, spec in sorted(self._specs.items()):
+            if self.vehicles.get(k) is None:
+                self._share_niceness(k, launcher)
         return time.monotonic() - started
+
+    def _share_niceness(self, k, launcher):
+        """
+        Give the session of vehicle k's node, started by the user, the niceness of the run.
+
+        As the launcher does for the processes it starts (platoon_ros.cli.launcher.share_niceness):
+        the node is found by its parameter file on its command line.
+        """
+        params = str(launcher.run_dir / 'params' / f'{node_process_name(self._specs[k])}.yaml')
+        for pid in processes_whose_command(lambda args: params in args):
+            try:
+                if share_niceness(pid):
+                    print(f'external vehicle {k}: its session (process {pid}) now runs at the '
+                          f'niceness of platoon run, {os.getpriority(os.PRIO_PROCESS, 0)}',
+                          flush=True)
+            except PermissionError as err:
+                print(f'platoon run: warning: external vehicle {k}: cannot give its session the '
+                      f'niceness of the run: {err}', file=sys.stderr)
 
     def _observe(self, node, k, ns):
         """Keep when each input and each control of vehicle k is seen (:meth:`observation`)."""
