@@ -1,5 +1,5 @@
 """
-The exit statuses of ``platoon run`` and ``platoon check``, and of the ``platoon`` fixture's errors.
+The exit statuses of ``platoon run``, ``platoon check`` and the ``platoon`` fixture's errors.
 
 One table (:data:`TABLE`), shown by ``--help`` (:func:`help_epilog`), README and
 docs/controller_contract.md (test/cli/test_exit_status.py checks that both carry it), and the
@@ -57,7 +57,7 @@ class RunFailed(CliError):
 
     @staticmethod
     def of(message: str) -> 'RunFailed':
-        """Return the error for ``message``: :class:`ProtocolRefused` if the plant said PROTOCOL."""
+        """Return the error of ``message``: :class:`ProtocolRefused` if it says PROTOCOL."""
         refused = re.search(r'\bPROTOCOL: ', message) is not None
         return (ProtocolRefused if refused else RunFailed)(message)
 
@@ -86,7 +86,8 @@ def help_epilog(command: str) -> str:
 
 def markdown_table() -> str:
     """Return the table as Markdown (README and docs/controller_contract.md carry it)."""
-    lines = ['| status | `platoon run` | `platoon check` | the fixture (`PlatoonRunError.status`) |',
+    lines = ['| status | `platoon run` | `platoon check` | the fixture '
+             '(`PlatoonRunError.status`) |',
              '|---|---|---|---|']
     for status, cells in TABLE.items():
         lines.append(f'| {int(status)} | ' + ' | '.join(cells) + ' |')

@@ -287,7 +287,7 @@ class Launcher:
 
     def stop(self):
         """
-        Stop every process: SIGINT to its process group, SIGTERM after STOP_TIMEOUT_S, then SIGKILL.
+        Stop every process: SIGINT to its process group, SIGTERM after STOP_TIMEOUT_S, SIGKILL.
 
         The recorder only once the others are gone, with RECORDER_STOP_TIMEOUT_S to finish its bag.
         """

@@ -30,7 +30,7 @@ BROKEN = [sys.executable, '-c', 'import sys; print("my node broke: no law", file
 
 
 def paper_node(fault):
-    """The paper-law external node, broken by ``fault`` (its parameter)."""
+    """Return the command of the paper-law external node, broken by ``fault``."""
     return [sys.executable, str(PAPER_NODE), '--ros-args', '-p', f'fault:={fault}']
 
 

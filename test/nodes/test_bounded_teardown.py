@@ -11,10 +11,10 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 from test.cli.test_run_graph import PLATOON
 from test.nodes.test_node_shutdown import topic_has_publisher
 from test.procs import wait_until
+import textwrap
 import threading
 import time
 
@@ -106,17 +106,16 @@ def test_a_node_whose_destroy_never_returns_exits_0_within_the_bound(process_gro
 
 
 def write_sitecustomize(directory):
-    """A ``sitecustomize`` that makes every vehicle's destroy and the run monitor's close block."""
+    """Write a ``sitecustomize`` that makes the vehicles' destroy and the monitor's close block."""
     directory.mkdir()
-    (directory / 'sitecustomize.py').write_text(textwrap.dedent('''\
-        """Test only: the built-in vehicles' destroy_node and the run monitor's close block."""
-        import threading
-        ''') + NEVER + textwrap.dedent('''\
+    (directory / 'sitecustomize.py').write_text(
+        '"""Test only: the vehicles\' destroy_node and the run monitor\'s close block."""\n'
+        'import threading\n' + NEVER + textwrap.dedent("""\
         from platoon_ros.cli import run
         from platoon_ros.nodes import vehicle
         vehicle.VehicleNode.destroy_node = never
         run.RunMonitor.close = never
-        '''))
+        """))
 
 
 @pytest.mark.slow
@@ -135,7 +134,7 @@ def test_platoon_run_whose_teardowns_never_return_prints_its_summary_and_exits_i
     def said(path, words):
         return path.exists() and words in path.read_text(errors='replace')
     wait_until(lambda: said(container_log, 'did not end within') or run.popen.poll() is not None,
-               240.0, "the container leaving its teardown behind")
+               240.0, 'the container leaving its teardown behind')
     assert said(container_log, 'did not end within'), run.output_tail(40)
     node_left = time.monotonic()
     wait_until(lambda: "the run monitor's DDS teardown did not end" in run.stderr()
@@ -150,4 +149,3 @@ def test_platoon_run_whose_teardowns_never_return_prints_its_summary_and_exits_i
     assert json.loads(summary.read_text())['collision'] is False
     assert processes_whose_command(lambda args: any(str(run_dir) in arg for arg in args)) == []
     assert 'Traceback' not in run.stderr() + container_log.read_text(errors='replace')
-

@@ -16,9 +16,9 @@ import sys
 from test.procs import wait_until
 import time
 
+from geometry_msgs.msg import AccelStamped
 from platoon_ros.cli.common import load
 from platoon_ros.cli.plan import node_plan
-from geometry_msgs.msg import AccelStamped
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -151,8 +151,8 @@ def test_two_sigints_10_ms_apart_end_a_running_realtime_graph_cleanly(containers
     """
     Check a realtime graph, mid-run, after two SIGINTs 10 ms apart to every process group.
 
-    A delayed link (0.2 s, so that the relays' delivery threads hold messages) and a recorder: every
-    executable (plant, vehicle, delay_relay, recorder; or all of them in one container) exits 0
+    A delayed link (0.2 s, so that the relays' delivery threads hold messages) and a recorder:
+    every executable (plant, vehicle, delay_relay, recorder; or all of them in one container) exits 0
     and prints nothing unclean.
     """
     from platoon_ros.cli.check import harness_scenarios

@@ -11,24 +11,35 @@ the desired acceleration is
 where ``a_{k-1}`` is the predecessor's acceleration, ``u_{k-1} + f_{k-1}(v_{k-1})``, from its
 communicated control and model. The command cancels the own resistance: ``u = a_des - f_k(v)``.
 A predecessor control that is missing (its watermark came in lockstep; half a period passed in
-realtime) is held at the newest one received before it.
+realtime) is held at the newest one received before it. In realtime it follows the contract's
+skip-ahead rule (a period whose readings are lost is given up once a later one's are in; a node
+started late joins at the current period), publishes nothing after the run's last period
+(``duration_s``), and shuts down in the contract's order, in bounded time: a signal only asks
+for the end, then its timers stop, then the node and the context go, within
+``TEARDOWN_TIMEOUT_S`` or the process leaves without them.
 
 Start it with the command line ``platoon run SCENARIO --external K`` prints, or let ``platoon
 check -- ros2 run platoon_cacc cacc`` start it.
 """
 import math
+import os
+import signal
 import sys
+import threading
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
+from rclpy.clock import Clock as WallClock
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile
 from rclpy.qos import ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Range
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
@@ -48,7 +59,12 @@ DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability
                          durability=DurabilityPolicy.VOLATILE)
 WATERMARK = 'watermark'
 REFUSED_STATUS = 4
-JOIN_TIMEOUT_S = 20.0  # how long to wait for the own run on /platoon/run (s, wall)
+JOIN_TIMEOUT_S = 20.0  # how long to wait for the own run on /platoon/run, by default (s, wall)
+JOIN_LATE_S = 0.5  # realtime: a node started this long after t0 joins at the current period (s)
+STOP_CHECK_S = 0.1  # how often the spin looks at the signals received (s, wall)
+TEARDOWN_TIMEOUT_S = 5.0  # the deadline of destroying the node and the context (s, wall)
+#: The signals received (SIGINT, SIGTERM): each only asks the node to end.
+STOP_REQUESTED = []
 
 
 def stamp_ns(stamp):
@@ -77,7 +93,12 @@ class CaccNode(Node):
         self.standstill_m = self._param('cacc.standstill_m', 2.0, 'standstill distance r (m)')
         self.kp = self._param('cacc.kp', 1.0, 'spacing-error gain kp (1/s^2)')
         self.kd = self._param('cacc.kd', 2.0, 'spacing-error-rate gain kd (1/s)')
+        duration_s = self._param('duration_s', 0.0, "the run's length (s); 0: not known")
+        self.join_timeout_s = self._param('join_timeout_s', JOIN_TIMEOUT_S,
+                                          'how long to wait for the own run (s)')
         self.period_ns = round(self.period_s * 1e9)
+        # the run's last period: no control after it (None: not known)
+        self.last_period = round(duration_s / self.period_s) - 1 if duration_s > 0 else None
         self.delay_periods = round(theta_s / self.period_s)
         self.t0_ns = None
         self.next_period = 0
@@ -90,7 +111,9 @@ class CaccNode(Node):
         self.joined = False
         self.ready_sent = False
         self.held_periods = 0
+        self.skipped_periods = 0  # realtime: periods given up, their readings lost
         self.done = False
+        self.finished = Future()  # done once the node leaves (the spin returns)
         self.exit_code = 0
         self.wait_timer = None
         self.control_pub = self.create_publisher(AccelStamped, 'control', PERIODIC)
@@ -110,7 +133,9 @@ class CaccNode(Node):
         self.create_subscription(KeyValue, '/platoon/run', self.on_run, RUN,
                                  event_callbacks=SubscriptionEventCallbacks(
                                      liveliness=self.on_run_liveliness))
-        self.join_timer = self.create_timer(JOIN_TIMEOUT_S, self.join_timed_out)
+        self.join_timer = self.create_timer(self.join_timeout_s, self.join_timed_out)
+        # wakes the spin so that a signal (a Python handler) is seen within STOP_CHECK_S
+        self.create_timer(STOP_CHECK_S, self.check_stop, clock=WallClock())
 
     def _param(self, name, default, description):
         return self.declare_parameter(
@@ -131,15 +156,22 @@ class CaccNode(Node):
         self.destroy_timer(self.join_timer)
         if not self.joined:
             self.leave(REFUSED_STATUS, f'run {self.run_id} was not announced on /platoon/run '
-                                       f'within {JOIN_TIMEOUT_S:g} s: not taking part')
+                                       f'within {self.join_timeout_s:g} s: not taking part')
 
     def on_run_liveliness(self, info):
         if info.alive_count == 0 and self.joined:
             self.leave(0, 'platoon run is gone')
 
     def leave(self, status, reason):
+        if self.done:
+            return
         (self.get_logger().error if status else self.get_logger().info)(f'leaving: {reason}')
         self.exit_code, self.done = status, True
+        self.finished.set_result(status)
+
+    def check_stop(self):
+        if STOP_REQUESTED:
+            self.leave(0, f'signal {signal.Signals(STOP_REQUESTED[0]).name}')
 
     def announce_ready(self):
         if self.joined and self.predecessor is not None and not self.ready_sent:
@@ -157,6 +189,9 @@ class CaccNode(Node):
     def on_start_time(self, msg):
         if self.t0_ns is None:
             self.t0_ns = stamp_ns(msg.clock)
+            late_ns = WallClock().now().nanoseconds - self.t0_ns
+            if self.mode == 'realtime' and late_ns > JOIN_LATE_S * 1e9:
+                self.skip_to(late_ns // self.period_ns)  # join at the current period
             self.advance()
 
     def on_gap(self, msg):
@@ -169,8 +204,10 @@ class CaccNode(Node):
         self.add_reading(msg.header.stamp, 'speed', msg.twist.linear.x)
 
     def add_reading(self, stamp, key, value):
-        if math.isfinite(value):
-            self.readings.setdefault(stamp_ns(stamp), {}).setdefault(key, value)
+        stamp = stamp_ns(stamp)
+        stale = self.t0_ns is not None and stamp < self.t0_ns + self.next_period * self.period_ns
+        if math.isfinite(value) and not stale:
+            self.readings.setdefault(stamp, {}).setdefault(key, value)
         self.advance()
 
     def on_sample(self, msg):
@@ -187,9 +224,16 @@ class CaccNode(Node):
         """Compute every period whose readings are in, in order, each once."""
         while self.t0_ns is not None and self.predecessor is not None and not self.done:
             n = self.next_period
+            if self.last_period is not None and n > self.last_period:
+                return  # the run is over: nothing after its last period
             t_n = self.t0_ns + n * self.period_ns
             readings = self.readings.get(t_n, {})
             if len(readings) < 3:
+                complete = [t for t, r in self.readings.items() if t > t_n and len(r) == 3]
+                if self.mode == 'realtime' and complete:
+                    # the skip-ahead rule: a later period is in, this one's readings are lost
+                    self.skip_to((min(complete) - self.t0_ns) // self.period_ns)
+                    continue
                 return
             needed = n - self.delay_periods
             if needed >= 0 and needed not in self.samples and not give_up:
@@ -211,6 +255,19 @@ class CaccNode(Node):
             self.publish(t_n, u if math.isfinite(u) else -5.0)
             if n % round(1.0 / self.period_s) == 0:
                 self.publish_status(t_n, u)
+
+    def skip_to(self, n):
+        """Realtime: give up the periods before n (their readings are lost or in the past)."""
+        if n <= self.next_period:
+            return
+        self.skipped_periods += n - self.next_period
+        self.next_period = n
+        first_ns = self.t0_ns + n * self.period_ns
+        for stamp in [t for t in self.readings if t < first_ns]:
+            del self.readings[stamp]
+        if self.wait_timer is not None:
+            self.destroy_timer(self.wait_timer)
+            self.wait_timer = None
 
     def take_sample(self, needed):
         """
@@ -255,6 +312,8 @@ class CaccNode(Node):
                                       KeyValue(key='predecessor_held',
                                                value=str(self.held_periods)),
                                       KeyValue(key='predecessor_autonomous', value='0'),
+                                      KeyValue(key='skipped_periods',
+                                               value=str(self.skipped_periods)),
                                       KeyValue(key='control_mps2', value=str(u))])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
@@ -262,18 +321,42 @@ class CaccNode(Node):
 
 
 def main(args=None):
-    """Spin until the run ends; exit status 4 if the node refused a run not its own."""
-    rclpy.init(args=args)
-    node = CaccNode()
+    """
+    Spin until the run ends or a signal; exit status 4 if the node refused a run not its own.
+
+    The contract's shutdown: SIGINT and SIGTERM only ask for the end (rclpy's own handlers are
+    off, so the context is not shut down under a running callback); once the spin has returned the
+    timers stop, then the node is destroyed and the context shut down, within TEARDOWN_TIMEOUT_S:
+    a DDS teardown that does not return is left behind (flush, ``os._exit`` with the status).
+    """
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda signum, frame: STOP_REQUESTED.append(signum))
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node, code = None, 0
     try:
-        while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        node = CaccNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin_until_future_complete(node.finished)
+        code = node.exit_code
+        executor.shutdown()
+    except ExternalShutdownException:
         pass
     finally:
-        code = node.exit_code
-        node.destroy_node()
-        rclpy.try_shutdown()
+        if node is not None:
+            for timer in node.timers:
+                timer.cancel()
+        teardown = threading.Thread(target=lambda: (node and node.destroy_node(),
+                                                    rclpy.try_shutdown()), daemon=True)
+        teardown.start()
+        teardown.join(TEARDOWN_TIMEOUT_S)
+        for signum in (signal.SIGINT, signal.SIGTERM):  # Python's exit would restore SIG_DFL
+            signal.signal(signum, signal.SIG_IGN)
+        if teardown.is_alive():
+            print(f'cacc: the DDS teardown did not end within {TEARDOWN_TIMEOUT_S:g} s; leaving '
+                  'without it', file=sys.stderr, flush=True)
+            sys.stdout.flush()
+            os._exit(code)
     sys.exit(code)
 
 
