@@ -55,9 +55,8 @@ def test_pip_install_gives_a_working_platoon_command_and_fixture(tmp_path, ros_d
         status = user.wait(RUN_TIMEOUT_S)
     finally:
         group.stop_all()
-    assert status == 0, user.output_tail(60)
-    assert '2 passed' in user.stdout()
-    installed = subprocess.run([python, '-c', 'import platoon_ros, rclpy; '
-                                'print(platoon_ros.__file__, rclpy.__file__)'],
-                               capture_output=True, text=True, cwd=tmp_path).stdout
-    assert installed.count(str(venv)) == 2, f'the project used {installed}, not its own install'
+    assert status == 0 and '2 passed' in user.stdout(), user.output_tail(60)
+    where = subprocess.run([python, '-c', 'import platoon_ros, rclpy\n'
+                            'for m in (platoon_ros, rclpy):\n    print(m.__file__)'],
+                           capture_output=True, text=True, cwd=tmp_path).stdout.split()
+    assert len(where) == 2 and all(p.startswith(str(venv)) for p in where), where

@@ -70,30 +70,19 @@ def test_0_a_run_that_passes(process_group, tmp_path):
 
 
 @pytest.mark.slow
-def test_1_an_external_node_that_stays_after_the_end(process_group, tmp_path):
+@pytest.mark.parametrize('status, node, options, words', [
+    (ExitStatus.CHECK_FAILED, paper_node('linger'), (), 'was still running'),
+    (ExitStatus.PROTOCOL, paper_node('publish_nan'), (), 'PROTOCOL: vehicle 3'),
+    (ExitStatus.RUN_FAILED, BROKEN, ('--external-timeout', '5'),
+     'external vehicle 3: no node has published'),
+], ids=['1_a_node_that_stays_after_the_end', '3_a_refused_control', '4_a_run_that_failed'])
+def test_an_external_run_ends_with_the_status_of_the_table(process_group, tmp_path, status, node,
+                                                           options, words):
     path = scenario_file(tmp_path, 'base_1s', extends='compare_base', duration_s=1.0)
-    run, vehicle, _ = start_external_run(process_group, tmp_path, path, '--composed',
-                                         node=paper_node('linger'))
-    assert run.wait(RUN_TIMEOUT_S) == ExitStatus.CHECK_FAILED, run.output_tail(40)
-    assert 'was still running' in run.stderr()
-
-
-@pytest.mark.slow
-def test_3_a_refused_control(process_group, tmp_path):
-    path = scenario_file(tmp_path, 'base_1s', extends='compare_base', duration_s=1.0)
-    run, vehicle, _ = start_external_run(process_group, tmp_path, path, '--composed',
-                                         node=paper_node('publish_nan'))
-    assert run.wait(RUN_TIMEOUT_S) == ExitStatus.PROTOCOL, run.output_tail(40)
-    assert 'PROTOCOL: vehicle 3' in run.stderr()
-
-
-@pytest.mark.slow
-def test_4_a_run_that_failed(process_group, tmp_path):
-    path = scenario_file(tmp_path, 'base_1s', extends='compare_base', duration_s=1.0)
-    run, vehicle, _ = start_external_run(process_group, tmp_path, path, '--composed',
-                                         '--external-timeout', '5', node=BROKEN)
-    assert run.wait(RUN_TIMEOUT_S) == ExitStatus.RUN_FAILED, run.output_tail(40)
-    assert 'external vehicle 3: no node has published' in run.stderr()
+    run, _, _ = start_external_run(process_group, tmp_path, path, '--composed', *options,
+                                   node=node)
+    assert run.wait(RUN_TIMEOUT_S) == status, run.output_tail(40)
+    assert words in run.stderr()
 
 
 @pytest.mark.slow
