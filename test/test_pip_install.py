@@ -17,10 +17,10 @@ from test.test_pytest_plugin import CONTROLLER, USER_TEST
 
 import pytest
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1500)]
 
 REPO = Path(__file__).resolve().parents[1]
-INSTALL_TIMEOUT_S = 600.0
+INSTALL_TIMEOUT_S = 900.0
 RUN_TIMEOUT_S = 300.0
 
 
