@@ -16,14 +16,14 @@ time as log time).
 Each run has a run id, given to every node: a node of another run refuses to take part, and every
 node leaves within 2 s of the run's end. The run's domain is one without nodes of other runs (it
 moves to another leased domain, or stops under ROS_DOMAIN_ID), and a node it did not start that
-publishes platoon topics while it runs stops it (exit status 2). A realtime run ends its summary
+publishes platoon topics while it runs stops it (exit status 4). A realtime run ends its summary
 with one ``health:`` line. To restart a killed node of a realtime run: ``platoon rejoin RUN_DIR
 NODE``.
 
 Exit status: the table below (the same for ``platoon check`` and the ``platoon`` fixture). The
 DDS teardown is bounded: the summary (and ``--json``) comes out even when it deadlocks, and
-``platoon run`` ends within about 20 s of its run's end, whatever DDS does
-(docs/controller_contract.md, "Shutting down").
+``platoon run`` ends in bounded time after its run's end, whatever DDS does
+(docs/controller_contract.md, "Shutting down", states the bound).
 
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
 process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)
