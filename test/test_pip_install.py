@@ -41,9 +41,9 @@ def test_pip_install_gives_a_working_platoon_command_and_fixture(tmp_path, ros_d
     shutil.copy(CONTROLLER, project / 'my_cacc.py')
     (project / 'test_my_cacc.py').write_text(USER_TEST)
     # the user's shell: their venv's bin first, no variable of this repository's venv
-    env = {**ros_environment(ros_domain, base={'PATH': f'{venv}/bin:/usr/bin:/bin',
-                                              'HOME': str(tmp_path)}),
-           'AMENT_PREFIX_PATH': None, 'VIRTUAL_ENV': str(venv)}
+    shell = {'PATH': f'{venv}/bin:/usr/bin:/bin', 'HOME': str(tmp_path)}
+    env = {**ros_environment(ros_domain, base=shell), 'AMENT_PREFIX_PATH': None,
+           'VIRTUAL_ENV': str(venv)}
     group = ProcessGroup({k: v for k, v in env.items() if v is not None}, tmp_path / 'procs')
     try:
         sim = group.start('sim', [str(venv / 'bin' / 'platoon'), 'sim', 'paper_baseline',

@@ -86,8 +86,7 @@ def test_a_period_whose_reading_is_lost_is_given_up_once_a_later_one_is_in(
     assert periods == [1, 2], child.output_tail()
 
 
-def test_two_sigints_10_ms_apart_end_the_example_cleanly_within_2_s(process_group,
-                                                                     rclpy_context):
+def test_two_sigints_10_ms_apart_end_the_example_cleanly_within_2_s(process_group, rclpy_context):
     child = process_group.start('cacc', [*CACC, *ARGS])
     graph_condition(rclpy_context, lambda node: node.count_publishers('/vehicle_1/model') > 0,
                     'the node publishing its model')

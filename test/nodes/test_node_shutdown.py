@@ -152,8 +152,8 @@ def test_two_sigints_10_ms_apart_end_a_running_realtime_graph_cleanly(containers
     Check a realtime graph, mid-run, after two SIGINTs 10 ms apart to every process group.
 
     A delayed link (0.2 s, so that the relays' delivery threads hold messages) and a recorder:
-    every executable (plant, vehicle, delay_relay, recorder; or all of them in one container) exits 0
-    and prints nothing unclean.
+    every executable (plant, vehicle, delay_relay, recorder; or all of them in one container)
+    exits 0 and prints nothing unclean.
     """
     from platoon_ros.cli.check import harness_scenarios
     from platoon_ros.cli.launcher import Launcher
