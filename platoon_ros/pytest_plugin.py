@@ -29,7 +29,17 @@ EXTERNAL_TIMEOUT_S = 60.0
 
 
 class PlatoonRunError(AssertionError):
-    """A platoon run that did not complete; the message says why."""
+    """
+    A platoon run that did not complete; the message says why.
+
+    :attr:`status` is the exit status ``platoon run`` would have given (the table of
+    platoon_ros.graph.exit_status: 1 a check failed, 2 bad input, 3 a refused control, 4 the run
+    failed, 5 a realtime run that slipped, INVALID).
+    """
+
+    def __init__(self, message: str, status: int) -> None:
+        super().__init__(message)
+        self.status = status
 
 
 class PlatoonRun(NamedTuple):
@@ -83,6 +93,7 @@ class Platoon:
         """
         # Imported here, so that loading the plugin costs a test session nothing.
         from platoon_ros import graph
+        from platoon_ros.graph.exit_status import ExitStatus, status_of
         from platoon_ros.core.scenario import read_raw, scenario_from_dict
         from platoon_ros.graph.external import External
         from platoon_ros.graph.scenarios import resolve_scenario
@@ -107,11 +118,12 @@ class Platoon:
                                pace=pace if mode == 'realtime' else 'auto',
                                force_pace=mode == 'realtime' and pace != 'auto')
         except graph.GraphError as err:
-            raise PlatoonRunError(f'{sc.name}: {err}') from None
+            raise PlatoonRunError(f'{sc.name}: {err}', status_of(err)) from None
         if result.external_problems:
-            raise PlatoonRunError(f'{sc.name}: ' + '; '.join(result.external_problems))
+            raise PlatoonRunError(f'{sc.name}: ' + '; '.join(result.external_problems),
+                                  ExitStatus.CHECK_FAILED)
         if result.pace is not None and result.pace.invalid:
-            raise PlatoonRunError(f'{sc.name}: {result.pace.line()}')
+            raise PlatoonRunError(f'{sc.name}: {result.pace.line()}', ExitStatus.INVALID)
         return PlatoonRun(result.summary, result.traces, bag, run_dir)
 
 

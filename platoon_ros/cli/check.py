@@ -12,7 +12,8 @@ missing at its watermark, nothing after the run's end; the latency from readings
 reported per period. Then the performance of your node beside the paper's law on the same
 scenario (offline, the lockstep graph's oracle): spacing error RMS and peak, string gains,
 collisions, saturation (the metrics of ``platoon compare``). ``--out`` gets check.md, check.json
-and the plots. Exit status 0 only if every protocol check of every scenario passes.
+and the plots. Exit status 0 only if every protocol check of every scenario passes, 1 if one fails
+(the exit status table below).
 """
 import argparse
 from pathlib import Path
@@ -25,6 +26,7 @@ from platoon_ros.core.scenario import read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.graph import GraphError, run as run_through_graph
 from platoon_ros.graph.compare import combination_metrics, law_spacing_errors, markdown_table
+from platoon_ros.graph.exit_status import ExitStatus, help_epilog
 from platoon_ros.graph.external import External
 from platoon_ros.graph.scenarios import resolve_scenario
 import yaml
@@ -69,6 +71,7 @@ def add_parser(subparsers):
                         '(default %(default)s)')
     p.add_argument('command', nargs=argparse.REMAINDER,
                    help='after --: the command that starts your node')
+    p.epilog = help_epilog('check')
     p.set_defaults(run=run)
     return p
 
@@ -107,17 +110,19 @@ def check_one(name, scenario, text, command, k, out, timeout_s):
     """Run the node in one harness scenario; return the report's entry and the result (or None)."""
     external = External({k: command}, timeout_s,
                         plant_parameters={'lockstep_timeout_s': LOCKSTEP_TIMEOUT_S})
-    outcome, result = '', None
+    outcome, result, log = '', None, ''
     try:
         result = run_through_graph(scenario, 'lockstep', layout='composed',
                                    run_dir=out / 'runs' / name, scenario_text=text,
                                    external=external).sim_result
     except GraphError as err:
         outcome = _first_lines(str(err))
+        if 'exited early' in outcome:  # the node's last words: what the first line cannot say
+            log = str(err).strip().partition('\n')[2]
     checks = judge_run(external.observation(k, outcome))
     latency = np.asarray(latency_s(external.observation(k, outcome)))
     entry = {'scenario': name, 'passed': all(c.passed for c in checks),
-             'checks': [c._asdict() for c in checks], 'outcome': outcome,
+             'checks': [c._asdict() for c in checks], 'outcome': outcome, 'log_tail': log,
              'latency_s': {'periods': int(latency.size),
                            **({key: float(f(latency)) for key, f in (
                                ('p50', np.median), ('p99', lambda x: np.percentile(x, 99)),
@@ -158,6 +163,9 @@ def run(args):
         for check in entry['checks']:
             if not check['passed']:
                 print(f'  {check["rule"]}: {check["reason"]}')
+        if entry['log_tail']:
+            print('  last lines of its log:\n' + '\n'.join(
+                f'    {line}' for line in entry['log_tail'].splitlines()))
         if result is None:
             continue
         paper = simulate_sampled(scenario)
@@ -186,7 +194,7 @@ def run(args):
             print(f'plot: {path}')
     failed = [entry['scenario'] for entry in entries if not entry['passed']]
     print(f'protocol: {"every check passed" if passed else "FAILED in " + ", ".join(failed)}')
-    return 0 if passed else 1
+    return ExitStatus.OK if passed else ExitStatus.CHECK_FAILED
 
 
 def protocol_markdown(entries, command, k):

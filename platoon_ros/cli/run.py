@@ -16,19 +16,16 @@ time as log time).
 Each run has a run id, given to every node: a node of another run refuses to take part, and every
 node leaves within 2 s of the run's end. The run's domain is one without nodes of other runs (it
 moves to another leased domain, or stops under ROS_DOMAIN_ID), and a node it did not start that
-publishes platoon topics while it runs stops it (exit status 2). A realtime run ends its summary
+publishes platoon topics while it runs stops it (exit status 4). A realtime run ends its summary
 with one ``health:`` line. To restart a killed node of a realtime run: ``platoon rejoin RUN_DIR
 NODE``.
 
-Exit status: 0 when the run ran and its checks passed; a collision is a result of the scenario
-(the summary's ``collision`` line, as in ``platoon sim``), not a failure, unless ``--strict``. 1
-when a check failed: a recorded bag incomplete, an external node that broke the protocol, or with
-``--strict`` a collision or a realtime run that degraded. 2 for bad input, a run that could not
-start or whose node failed (the plant's ``STALLED:`` or ``PROTOCOL:`` verdicts among them, with the
-node's log), and a node on the run's domain that it did not start. 5 for a realtime run that is
-INVALID: its clock slipped (ticks or readings later than half a period of simulated time in more
-than 1 % of the periods), so it measured the machine, not the controller; also without
-``--strict``. 130 after Ctrl-C.
+Exit status: the table below (the same for ``platoon check`` and the ``platoon`` fixture); 5 for a
+realtime run that is INVALID: its clock slipped (ticks or readings later than half a period of
+simulated time in more than 1 % of the periods), so it measured the machine, not the controller.
+The DDS teardown is bounded: the summary (and ``--json``) comes out even when it deadlocks, and
+``platoon run`` ends in bounded time after its run's end, whatever DDS does
+(docs/controller_contract.md, "Shutting down", states the bound).
 
 Pace (realtime): every timing of the run runs at ``--pace R`` simulated seconds per wall second
 (docs/architecture.md, "Time"). ``--pace auto`` (the default) measures the pace this machine holds
@@ -52,9 +49,9 @@ from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import (add_subcommand, CliError, format_health, format_summary,
                                     write_json)
 from platoon_ros.cli.progress import add_quiet_option, echo, progress
-from platoon_ros.core.pacing import EXIT_INVALID
 from platoon_ros.core.timing import MODES, Timing
 from platoon_ros.graph import GraphError, run as run_through_graph
+from platoon_ros.graph.exit_status import ExitStatus, help_epilog
 from platoon_ros.graph.external import External, EXTERNAL_TIMEOUT_S
 from platoon_ros.graph.layout import PER_NODE_LIMIT
 from platoon_ros.graph.live_view import FOXGLOVE_PORT
@@ -145,6 +142,7 @@ def add_parser(subparsers):
     p.add_argument('--force-pace', action='store_true',
                    help='run at --pace R even where the calibration would refuse it (and skip it)')
     add_quiet_option(p)
+    p.epilog = help_epilog('run')
     p.set_defaults(run=run)
     return p
 
@@ -226,7 +224,8 @@ def run_checked(args, scenario, text, run_dir):
     print(f'wall time {wall_s:.1f} s, real-time factor {report["duration_s"] / wall_s:.2f}')
     print(format_timing(report['duration_s'], timing))
     if health is not None:
-        report['health'] = {**health.as_dict(), 'line': format_health(health)}
+        report['health'] = {**health.as_dict(),
+                            'line': format_health(health, args.external or ())}
         print(report['health']['line'])
     if args.json:
         print(f'summary: {write_json(args.json, report)}')
@@ -247,7 +246,7 @@ def run_checked(args, scenario, text, run_dir):
         return 1
     if verdict is not None and verdict.invalid:
         print(f'platoon run: error: {verdict.line()}', file=sys.stderr)
-        return EXIT_INVALID
+        return ExitStatus.INVALID
     if args.strict and health is not None and health.degraded:
         print('platoon run: error: the run degraded (--strict)', file=sys.stderr)
         return 1

@@ -116,8 +116,6 @@ class Slip:
 
 #: A run is INVALID when more than this share of a node's clock-driven events slipped.
 SLIP_TOLERANCE = 0.01
-#: The exit status of ``platoon run`` for an INVALID run (the machine did not hold the pace).
-EXIT_INVALID = 5
 
 
 @dataclass(frozen=True)

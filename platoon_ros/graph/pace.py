@@ -34,8 +34,8 @@ def pace_value(value, option='pace'):
     try:
         return check_pace(float(value))
     except (TypeError, ValueError):
-        raise GraphError(f'{option}: expected auto or simulated seconds per wall second in (0, 1], '
-                         f'got {value!r}') from None
+        raise GraphError(f'{option}: expected auto or simulated seconds per wall second in '
+                         f'(0, 1], got {value!r}') from None
 
 
 def pace_of_rate(factor):

@@ -17,6 +17,7 @@ from platoon_ros.graph.clock import showing
 from platoon_ros.graph.discovery import (choose, clean_shared_memory, Discovery, DiscoveryServer,
                                          server_port)
 from platoon_ros.graph.errors import GraphError
+from platoon_ros.graph.exit_status import RunFailed
 from platoon_ros.graph.foreign import describe, ForeignNodes
 from platoon_ros.graph.launcher import Launcher, RunError
 from platoon_ros.graph.layout import choose_layout
@@ -25,6 +26,7 @@ from platoon_ros.graph.plan import node_plan, recorder_spec
 from platoon_ros.graph.recorded import plant_output
 from platoon_ros.graph.result import truth_result
 from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.nodes import shutdown
 
 #: The plant's record of the run in the run directory (its ``output_path``: a bag,
 #: platoon_ros.nodes.plant).
@@ -112,19 +114,20 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
                     finally:
                         if statuses is not None:
                             statuses.update(monitor.statuses)
-                        monitor.close()
+                        # bounded: a DDS teardown that deadlocks is left behind (nodes.shutdown)
+                        shutdown.within(monitor.close, "the run monitor's DDS teardown")
                 break
             except ForeignNodes as err:
                 found = (f'ROS domain {domain_id}: {describe(err.foreign)}, not started by this '
                          'run')
             except RunError as err:
-                raise GraphError(f'{err}\n(logs in {run_dir / "logs"})') from None
+                raise RunFailed.of(f'{err}\n(logs in {run_dir / "logs"})') from None
             if fixed:
-                raise GraphError(
+                raise RunFailed(
                     f'{found}; stop them or choose another domain (ROS_DOMAIN_ID={fixed})')
             print(f'platoon run: warning: {found}; moving to another ROS domain', file=sys.stderr)
         else:
-            raise GraphError(
+            raise RunFailed(
                 f'{DOMAIN_ATTEMPTS} ROS domains in a row had nodes of other runs on them; the '
                 f'last: {found}'
             )

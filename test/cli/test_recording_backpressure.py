@@ -11,6 +11,7 @@ lacks a message, platoon_ros.graph.completeness.missing_messages); each bag is t
 topic by topic: every per-period topic holds each period once, in order, from period 0 to the end
 of the run.
 """
+import os
 from pathlib import Path
 import signal
 import sys

@@ -29,8 +29,8 @@ SHORT_S, AFTER_EVENT_S = 1.0, 0.5
 #: default).
 SCENARIOS = sorted(path.stem for path in SCENARIO_DIR.glob('*.yaml'))
 #: The scenarios of ``make test``: no delay, the compensated delay, faulty links, a heterogeneous
-#: string. The others take the same path with other parameters (``make test-extended``); a lane event
-#: through the graph is test_run_lane's.
+#: string. The others take the same path with other parameters (``make test-extended``); a lane
+#: event through the graph is test_run_lane's.
 MAIN_TIER = ('paper_baseline', 'paper_delay', 'paper_delay_bursty', 'paper_heterogeneous')
 
 

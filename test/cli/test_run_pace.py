@@ -4,13 +4,14 @@ Paced realtime runs at the edge of capacity: refused before the start, or INVALI
 An explicit ``--pace`` that the calibration says this machine cannot hold is refused, naming the
 pace that would; a run forced past its capacity (``--force-pace``) beside a CPU-bound process on
 each core slips, and says so: INVALID on stdout, in its JSON and in ``platoon report`` of its bag,
-with its own exit status (platoon_ros.core.pacing.EXIT_INVALID) and the pace that would have held.
+with its own exit status (platoon_ros.graph.exit_status.ExitStatus.INVALID) and the pace that
+would have held.
 """
 import json
 from test.cli.test_run_graph import PLATOON, RUN_TIMEOUT_S, scenario_file
 from test.machine import scaled
 
-from platoon_ros.core.pacing import EXIT_INVALID
+from platoon_ros.graph.exit_status import ExitStatus
 import pytest
 
 pytestmark = pytest.mark.slow
@@ -39,7 +40,7 @@ def test_a_run_forced_past_its_capacity_is_invalid_and_its_report_says_so(
     child = process_group.start('forced', PLATOON + [
         'run', str(path), '--mode', 'realtime', '--pace', '1', '--force-pace', '--run-dir',
         str(run_dir), '--json', str(run_dir / 'summary.json'), '--record', str(bag), '--quiet'])
-    assert child.wait(scaled(RUN_TIMEOUT_S)) == EXIT_INVALID, child.output_tail(40)
+    assert child.wait(scaled(RUN_TIMEOUT_S)) == ExitStatus.INVALID, child.output_tail(40)
     assert 'pace: calibration' not in child.stdout(), 'an insisted pace is not calibrated'
     assert 'INVALID: the machine did not hold pace 1: ' in child.stdout(), child.output_tail(40)
     assert 'platoon run: error: INVALID' in child.stderr()
