@@ -20,10 +20,11 @@ $(STAMP): requirements.txt setup.py package.xml
 	touch $(STAMP)
 
 # paper_delay offline (the oracle), then through the full ROS graph (12 processes, lockstep) recorded
-# into $(OUT)/bag, then the report of that bag ($(OUT)/report/index.html). A new bag each time.
+# into $(OUT)/bag, then the report of that bag ($(OUT)/report/index.html). Each demo replaces the
+# last one's outputs: the bag and the run directory (which platoon run wants new) are removed first.
 demo: $(STAMP)
 	$(ENV) platoon sim paper_delay --json $(OUT)/sim_summary.json --plots $(OUT)/sim_plots
-	rm -rf $(OUT)/bag
+	rm -rf $(OUT)/bag $(OUT)/run
 	$(ENV) platoon run paper_delay --json $(OUT)/run_summary.json --plots $(OUT)/run_plots --run-dir $(OUT)/run \
 		--record $(OUT)/bag
 	$(ENV) platoon report $(OUT)/bag --plots $(OUT)/report --json $(OUT)/report/report.json

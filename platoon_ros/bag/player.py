@@ -2,7 +2,9 @@
 Republish a bag's serialized messages with their recorded timing, optionally with /clock.
 
 Message ``i`` is published at ``start + (t_i - t_0 - offset) / rate`` on the monotonic clock,
-where ``t_i`` is its log time and ``t_0`` the bag's first; each topic gets a publisher of its
+where ``t_i`` is its log time, ``t_0`` the bag's first and ``start`` the time the first message at
+or after ``t_0 + offset`` is read (what comes before the offset is skipped unread, by the chunk
+index, so the offset costs no timing); each topic gets a publisher of its
 recorded type with the QoS its publishers offered
 (:func:`platoon_ros.bag.ros_qos.playback_qos`). With ``clock_hz`` the player also publishes
 ``rosgraph_msgs/Clock`` on ``/clock`` at that rate (wall time), carrying the bag time of the
@@ -28,6 +30,9 @@ MAX_SLEEP_S = 0.05
 #: The last part of a wait (s) is spent polling the clock instead of sleeping, for sub-0.1 ms
 #: publish times; at most this much CPU time per message.
 SPIN_WAIT_S = 0.0002
+#: How far behind its schedule a message may be published (s, wall) before the player says, while
+#: it plays, that the machine cannot keep the rate (``on_behind``).
+BEHIND_S = 0.5
 CLOCK_TOPIC = '/clock'
 # rclpy's TimeSource subscribes to /clock best-effort with depth 1; rosbag2 offers the same.
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -69,13 +74,17 @@ class Player:
     :param queue_depth: KEEP_LAST depth of the publishers (messages).
     :param on_published: called with no arguments after each message is published (progress);
         None: nothing is called.
+    :param on_behind: called once per pass, with the lateness (s, wall) and the message's bag time
+        (s after the bag's first message), when a message is published more than
+        :data:`BEHIND_S` after its time: the machine does not keep the rate. None: not called.
     :raises BagError: for a bad argument, or a recorded type that cannot be imported.
     """
 
     def __init__(self, node: Node, bag: BagReader, *, rate: float = 1.0, clock_hz: float = 0.0,
                  topics: list[str] | None = None, loop: bool = False,
                  start_offset_s: float = 0.0, remap: dict[str, str] | None = None,
-                 queue_depth: int = 1000, on_published: Callable[[], None] | None = None) -> None:
+                 queue_depth: int = 1000, on_published: Callable[[], None] | None = None,
+                 on_behind: Callable[[float, float], None] | None = None) -> None:
         if rate <= 0:
             raise BagError(f'rate must be > 0, got {rate}')
         if clock_hz < 0:
@@ -104,11 +113,24 @@ class Player:
                 output, node.create_publisher(message_class(topic.type), output, qos))
         self._clock = node.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if clock_hz else None
         self._on_published = on_published
+        self._on_behind = on_behind
+        self._message_count = None
 
     @property
     def message_count(self) -> int:
-        """Messages one pass over the bag publishes (the skipped start included)."""
-        return sum(self._bag.topics[name].message_count for name in self._topics)
+        """
+        Messages one pass over the bag publishes: those from the start offset on.
+
+        With an offset they are counted once (a read of the bag from the offset).
+        """
+        if self._message_count is None:
+            origin = self._origin()
+            if origin is None or not self._start_offset_ns:
+                self._message_count = sum(
+                    self._bag.topics[name].message_count for name in self._topics)
+            else:
+                self._message_count = sum(1 for _ in self._bag.messages(self._topics, origin))
+        return self._message_count
 
     def wait_for_subscribers(self, timeout_s: float) -> bool:
         """
@@ -129,16 +151,15 @@ class Player:
         """Publish the bag (repeatedly with ``loop``); return when done or shut down."""
         stats = PlayStats(per_topic={output: 0 for output, _ in self._publishers.values()})
         lateness_sum = 0.0
-        first = self._first_log_time()
-        if first is None:
+        origin = self._origin()
+        if origin is None:
             return stats
-        origin = first + self._start_offset_ns
         while self._node.context.ok():
-            start = time.monotonic()
-            next_clock = start
-            for message in self._bag.messages(self._topics):
-                if message.log_time_ns < origin:
-                    continue
+            start = next_clock = None
+            behind_said = self._on_behind is None
+            for message in self._bag.messages(self._topics, origin):
+                if start is None:  # the bag's time starts when its first message is at hand
+                    start = next_clock = time.monotonic()
                 due = start + (message.log_time_ns - origin) / 1e9 / self._rate
                 next_clock = self._wait(due, start, origin, next_clock, stats)
                 if next_clock is None:
@@ -146,6 +167,10 @@ class Player:
                 output, publisher = self._publishers[message.topic]
                 publisher.publish(message.data)
                 lateness = time.monotonic() - due
+                if lateness > BEHIND_S and not behind_said:
+                    behind_said = True
+                    self._on_behind(lateness, (message.log_time_ns - origin) / 1e9
+                                    + self._start_offset_ns / 1e9)
                 lateness_sum += lateness
                 stats.max_lateness_s = max(stats.max_lateness_s, lateness)
                 stats.published += 1
@@ -177,9 +202,10 @@ class Player:
             self._node.destroy_publisher(self._clock)
             self._clock = None
 
-    def _first_log_time(self) -> int | None:
+    def _origin(self) -> int | None:
+        """Log time (ns) the play starts at: the first message's plus the offset; None: empty."""
         for message in self._bag.messages(self._topics):
-            return message.log_time_ns
+            return message.log_time_ns + self._start_offset_ns
         return None
 
     def _wait(self, due: float, start: float, origin: int, next_clock: float,

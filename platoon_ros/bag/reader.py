@@ -210,21 +210,30 @@ class _File:
         self.recovery = Recovery(self.path, sum(self.counts.values()), chunks,
                                  self._valid_bytes, self.size)
 
-    def messages(self, topics: set[str] | None) -> Iterator[BagMessage]:
-        """Yield this file's messages in log-time order (file order for a truncated file)."""
+    def messages(self, topics: set[str] | None, start_ns: int | None = None
+                 ) -> Iterator[BagMessage]:
+        """
+        Yield this file's messages in log-time order (file order for a truncated file).
+
+        :param start_ns: leave out the messages logged before this time (ns); a complete file
+            skips the chunks that end before it unread (its chunk index).
+        """
         if self.recovery is None:
-            yield from self._indexed_messages(topics)
+            yield from self._indexed_messages(topics, start_ns)
             return
         for record in self._scan():
             if isinstance(record, Message):
                 message = self._message(record)
-                if topics is None or message.topic in topics:
+                if (topics is None or message.topic in topics) and (
+                        start_ns is None or message.log_time_ns >= start_ns):
                     yield message
 
-    def _indexed_messages(self, topics: set[str] | None) -> Iterator[BagMessage]:
+    def _indexed_messages(self, topics: set[str] | None, start_ns: int | None
+                          ) -> Iterator[BagMessage]:
         with open(self.path, 'rb') as stream:
             reader = SeekingReader(stream, validate_crcs=True)
-            iterator = reader.iter_messages(topics=topics, log_time_order=True)
+            iterator = reader.iter_messages(topics=topics, start_time=start_ns,
+                                            log_time_order=True)
             while True:
                 try:
                     _, _, record = next(iterator)
@@ -284,14 +293,17 @@ class BagReader:
         """Return the ``rosbag2`` MCAP metadata record of each file that has one."""
         return [f.bag_metadata for f in self._files if f.bag_metadata is not None]
 
-    def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+    def messages(self, topics: Iterable[str] | None = None,
+                 start_ns: int | None = None) -> Iterator[BagMessage]:
         """
         Messages of all files merged in log-time order.
 
         :param topics: topic names to keep; None keeps all.
+        :param start_ns: leave out the messages logged before this log time (ns); None: none.
+            What precedes it is skipped by the files' chunk indexes, not read.
         """
         wanted = None if topics is None else set(topics)
-        yield from heapq.merge(*(f.messages(wanted) for f in self._files),
+        yield from heapq.merge(*(f.messages(wanted, start_ns) for f in self._files),
                                key=lambda m: m.log_time_ns)
 
     def __enter__(self) -> 'BagReader':

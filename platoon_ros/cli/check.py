@@ -22,6 +22,7 @@ import numpy as np
 from platoon_ros.cli.common import add_subcommand, CliError, resolve_scenario, write_json
 from platoon_ros.cli.compare import combination_metrics, law_spacing_errors, markdown_table
 from platoon_ros.cli.external import External
+from platoon_ros.cli.outputs import check_output, DIRECTORY, replaced
 from platoon_ros.core.protocol import judge_run, latency_s, RULES
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
 from platoon_ros.core.simulator import simulate_sampled
@@ -136,6 +137,7 @@ def _first_lines(text):
 
 
 def run(args):
+    check_output('--out', args.out, DIRECTORY)
     command = args.command[1:] if args.command[:1] == ['--'] else args.command
     if not command:
         raise CliError('expected the command that starts your node after --, e.g. '
@@ -147,6 +149,7 @@ def run(args):
     if not 1 <= k < n:
         raise CliError(f'--vehicle {k}: expected a follower, 1..{n - 1}')
     out = Path(args.out)
+    replaced(out / 'runs')
     entries, rows, results, labels = [], [], [], []
     for name, description, scenario, text in scenarios:
         entry, result = check_one(name, scenario, text, command, k, out, args.timeout)

@@ -113,7 +113,7 @@ def format_summary(summary):
         return ' '.join(fmt.format(x) for x in values)
     lines = [
         f"scenario {summary['scenario']} ({summary['mode']}): {summary['vehicles']} vehicles, "
-        f"{summary['duration_s']:g} s, theta {summary['theta_s']:g} s",
+        f"{summary['duration_s']:g} s{_early_end(summary)}, theta {summary['theta_s']:g} s",
         f"collision            {summary['collision']}" +
         (f" (follower {summary['collision_follower']} at t = {summary['collision_time_s']:.3f} s)"
          if summary['collision'] else ''),
@@ -127,6 +127,21 @@ def format_summary(summary):
         f"saturated vehicles   {summary['saturated'] or 'none'}",
     ]
     return '\n'.join(lines)
+
+
+def _early_end(summary):
+    """
+    Return why and when a run ended before its scenario's end (`` (stopped at ...)``), or ''.
+
+    A collision ends a run (the plant stops, as the offline simulator does); a bag may hold less
+    than the run (a recorder stopped early).
+    """
+    planned_s = summary.get('scenario_duration_s')
+    if planned_s is None or summary['duration_s'] >= planned_s - 1e-9:
+        return ''
+    why = (f": follower {summary['collision_follower']} collided at t = "
+           f"{summary['collision_time_s']:.3f} s" if summary['collision'] else '')
+    return f" (stopped at {summary['duration_s']:g} s of {planned_s:g} s{why})"
 
 
 def format_health(health):

@@ -15,6 +15,7 @@ import numpy as np
 
 from platoon_ros.cli.common import (add_subcommand, CliError, record_every, resolve_scenario,
                                     scenario_dirs, write_json)
+from platoon_ros.cli.outputs import check_output, DIRECTORY, replaced
 from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.baselines import LAWS, spacing_error
 from platoon_ros.core.metrics import ERROR_FLOOR_M, rms, signal_norms, string_gains
@@ -254,6 +255,7 @@ def markdown_table(rows):
 
 
 def run(args, runner=None):
+    check_output('--out', args.out, DIRECTORY)
     laws = [x.strip() for x in args.controllers.split(',') if x.strip()]
     try:
         delays = [float(x) for x in args.delays.split(',') if x.strip()]
@@ -268,8 +270,8 @@ def run(args, runner=None):
                                          args.lag, args.duration)
     out = Path(args.out)
     if runner is None:
-        runner = graph_runner(out / 'runs', args.record_every) if args.ros else offline_runner(
-            args.record_every)
+        runner = (graph_runner(replaced(out / 'runs'), args.record_every) if args.ros
+                  else offline_runner(args.record_every))
     with progress(args, len(combinations), 'runs', combinations[0][2].name) as bar:
         rows, results = run_comparison(combinations, counted(runner, bar), args.settle)
     table = markdown_table(rows)

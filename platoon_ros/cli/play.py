@@ -5,14 +5,18 @@ Each topic is published with its recorded type and the QoS its publishers offere
 recorded relative timing is kept, scaled by ``--rate``. ``--clock [HZ]`` also publishes
 /clock (default 100 Hz) so that nodes with ``use_sim_time`` follow the replay; put it after
 BAG. A truncated bag (a recorder that was killed) is played up to its last complete chunk.
+``--start-offset S`` plays from S seconds into the bag with the bag's timing from there; the
+progress counts the messages it plays. A rate the machine cannot keep is said on stderr as soon as
+a message is half a second late (the last line gives the lateness of the whole play).
 """
 import sys
 
 from platoon_ros.bag.errors import BagError
-from platoon_ros.bag.player import Player
+from platoon_ros.bag.player import BEHIND_S, Player
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.cli.progress import add_quiet_option, progress
+from platoon_ros.cli.ros_env import command_rcl_arguments
 import rclpy
 
 DEFAULT_CLOCK_HZ = 100.0
@@ -73,15 +77,23 @@ def run(args) -> int:
         raise CliError(str(exc)) from exc
     for recovery in bag.recoveries:
         print(f'platoon play: warning: {recovery}', file=sys.stderr)
-    rclpy.init()
+    rclpy.init(args=command_rcl_arguments())
     node = rclpy.create_node('player')
     player = None
     bar = progress(args, unit='messages', desc=f'playing {bag.path.name}')
+
+    def behind(lateness_s, bag_time_s):
+        bar.clear()
+        print(f'platoon play: warning: {lateness_s:.2f} s behind the bag at {bag_time_s:.1f} s '
+              f'of it (more than {BEHIND_S:g} s): this machine does not keep --rate '
+              f'{args.rate:g}; the messages go out as fast as it can', file=sys.stderr,
+              flush=True)
     try:
         try:
             player = Player(node, bag, rate=args.rate, clock_hz=args.clock, topics=args.topics,
                             loop=args.loop, start_offset_s=args.start_offset, remap=remap,
-                            on_published=None if bar.disable else lambda: _step(bar))
+                            on_published=None if bar.disable else lambda: _step(bar),
+                            on_behind=behind)
         except BagError as exc:
             raise CliError(str(exc)) from exc
         bar.reset(total=player.message_count)

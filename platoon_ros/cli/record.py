@@ -16,8 +16,10 @@ from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.bag.writer import COMPRESSIONS
 from platoon_ros.cli.common import add_subcommand, CliError
+from platoon_ros.cli.outputs import check_output, NEW_DIRECTORY
 from platoon_ros.cli.progress import add_quiet_option, echo, progress, REDRAW_S
 from platoon_ros.cli.recorded import recorded_scenario, start_time_ns
+from platoon_ros.cli.ros_env import command_rcl_arguments
 from platoon_ros.core.scenario import ScenarioError
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
@@ -71,7 +73,9 @@ def recorder_overrides(args):
 
 def run(args):
     """Record until Ctrl-C or SIGTERM; return 0 once the bag is finished."""
-    rclpy.init()
+    if args.output:
+        check_output('--output', args.output, NEW_DIRECTORY)
+    rclpy.init(args=command_rcl_arguments())
     try:
         node = Recorder(parameter_overrides=recorder_overrides(args))
     except (ValueError, BagError) as exc:

@@ -24,6 +24,7 @@ import sys
 import numpy as np
 from platoon_ros.cli.common import (add_subcommand, CliError, format_health, format_summary,
                                     write_json)
+from platoon_ros.cli.outputs import check_outputs, DIRECTORY, FILE
 from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.cli.recorded import (decoded, ground_truth, last_statuses, open_bag,
                                       recorded_mode, recorded_scenario, require_topics,
@@ -51,6 +52,7 @@ def add_parser(subparsers):
 
 def run(args):
     """Report on the bag; return 0 (bad input raises CliError)."""
+    check_outputs(('--json', args.json, FILE), ('--plots', args.plots, DIRECTORY))
     with progress(args, unit='messages', desc='reading the bag') as bar:
         report, result, scenario = build_report(args.bag, None if bar.disable else bar)
     for warning in report['warnings']:

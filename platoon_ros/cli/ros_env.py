@@ -137,6 +137,21 @@ def ros_environment(domain_id: int, base: Mapping[str, str] | None = None) -> di
     return env
 
 
+def command_rcl_arguments(env: Mapping[str, str] | None = None) -> list[str]:
+    """
+    Return the ``rclpy.init`` arguments of a ``platoon`` command's own ROS process (record, play).
+
+    rcl writes a log file per process, into ``~/.ros/log`` unless ROS_LOG_DIR says where. Without
+    ROS_LOG_DIR (in ``env``, ``os.environ`` by default) the command's process writes none
+    (``--disable-external-lib-logs``; its log messages still reach stderr), so that nothing of it
+    stays in the home directory; with it, rcl's own behaviour (no arguments).
+    """
+    env = os.environ if env is None else env
+    if env.get('ROS_LOG_DIR'):
+        return []
+    return ['platoon', '--ros-args', '--disable-external-lib-logs']
+
+
 #: Default of ``participants_per_host`` in :func:`host_profile_xml`: DDS participants (node
 #: processes) on one host that the others must discover.
 HOST_PARTICIPANTS = 8

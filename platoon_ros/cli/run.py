@@ -64,6 +64,7 @@ from platoon_ros.cli.discovery import (
 )
 from platoon_ros.cli.external import External, EXTERNAL_TIMEOUT_S
 from platoon_ros.cli.launcher import Launcher, RunError
+from platoon_ros.cli.outputs import check_outputs, DIRECTORY, FILE, NEW_DIRECTORY
 from platoon_ros.cli.plan import container_plans, node_plan, recorder_spec
 from platoon_ros.cli.progress import add_quiet_option, echo, progress
 from platoon_ros.cli.record import missing_messages, relay_lag_periods
@@ -214,9 +215,9 @@ def run(args):
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, _interrupt)
     scenario = load(args.scenario, args.duration)
-    if args.record and Path(args.record).exists():
-        raise CliError(
-            f'--record {args.record}: already exists; the recorder writes a new bag directory')
+    check_outputs(('--json', args.json, FILE), ('--plots', args.plots, DIRECTORY),
+                  ('--record', args.record, NEW_DIRECTORY),
+                  ('--run-dir', args.run_dir, NEW_DIRECTORY))
     text = scenario_yaml(args.scenario, scenario)
     with run_directory(args.run_dir, scenario.name, args.keep) as directory:
         status = run_checked(args, scenario, text, directory.path)
@@ -534,7 +535,10 @@ def discovery_of(kind, domain_id, log_dir):
     if kind != 'server':
         yield how
         return
-    print(f'shared memory: {clean_shared_memory()}', flush=True)
+    # What the clean-up did, said as what it is: a line of fastdds's own would read as the run's.
+    print('shared memory: the Fast DDS ports that dead processes left (a new participant would '
+          f'block on them) removed before the discovery server starts: {clean_shared_memory()}',
+          flush=True)
     server = DiscoveryServer(how, ros_environment(domain_id),
                              Path(log_dir) / 'discovery_server.log')
     try:

@@ -10,6 +10,7 @@ readings. On a terminal it shows its progress on stderr (``--quiet``: none).
 """
 from platoon_ros.cli.common import (add_subcommand, CliError, format_summary, load, record_every,
                                     write_json)
+from platoon_ros.cli.outputs import check_outputs, DIRECTORY, FILE
 from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.metrics import summary
 from platoon_ros.core.simulator import simulate_continuous, simulate_sampled
@@ -36,6 +37,7 @@ def add_parser(subparsers):
 
 
 def run(args):
+    check_outputs(('--json', args.json, FILE), ('--plots', args.plots, DIRECTORY))
     scenario = load(args.scenario, args.duration)
     with progress(args, desc=scenario.name,
                   unit='periods' if args.mode == 'sampled' else 'samples') as bar:

@@ -1,5 +1,6 @@
 """``platoon tune SCENARIO --cost g1|g2|g3``: the beta-tuning heuristic of Section VI-A."""
 from platoon_ros.cli.common import add_subcommand, CliError, load, write_json
+from platoon_ros.cli.outputs import check_outputs, FILE
 from platoon_ros.cli.progress import add_quiet_option, echo, progress
 from platoon_ros.core.tuning import COSTS, tune
 
@@ -25,6 +26,7 @@ def add_parser(subparsers):
 
 
 def run(args):
+    check_outputs(('--json', args.json, FILE), ('--plot', args.plot, FILE))
     scenario = load(args.scenario, args.duration)
     print(
         f'{scenario.name}: cost {args.cost}, horizon {scenario.duration_s:g} s, leader '
@@ -44,6 +46,14 @@ def run(args):
         except ValueError as err:
             raise CliError(str(err)) from None
     print(f"best_beta {report['best_beta']:.3f} (cost {report['best_cost']:.6g})")
+    if report['grid_edge'] == 'alpha':
+        alpha = report['grid'][0]['beta']
+        print(f'note: the optimum lies at the lower edge of the grid, alpha = {alpha:.3f} 1/s, below '
+              'which Theorem 1 does not hold: the cost still falls towards it. --refine looks '
+              'closer to alpha; another horizon (--duration) moves the optimum')
+    elif report['grid_edge'] == 'beta_max':
+        print(f'note: the optimum lies at the upper edge of the grid, --beta-max {args.beta_max:g}: '
+              'the cost may fall further; raise --beta-max (and --grid) to look beyond it')
     if args.json:
         print(f'report: {write_json(args.json, report)}')
     if args.plot:

@@ -40,7 +40,8 @@ def summary(scenario, result):
     What ``platoon sim``, ``platoon run`` and ``platoon report`` print, each of
     :func:`~platoon_ros.core.simulator.result_from_truth` of the run's ground truth.
 
-    Keys: ``scenario``, ``mode``, ``vehicles`` (n + 1), ``duration_s`` (simulated), ``theta_s``,
+    Keys: ``scenario``, ``mode``, ``vehicles`` (n + 1), ``duration_s`` (simulated: shorter than
+    ``scenario_duration_s`` when a collision ended the run, or a bag holds less), ``theta_s``,
     ``collision`` (bool), ``collision_time_s``, ``collision_follower``, ``min_gap_m`` (over every
     period and follower), ``min_gaps_m`` (per follower), ``min_regulated_gap_m`` (the smallest
     regulated gap: at or below zero the potential is singular), ``final_gaps_m`` (physical gaps
@@ -56,6 +57,7 @@ def summary(scenario, result):
         'mode': result.mode,
         'vehicles': scenario.n_vehicles,
         'duration_s': float(result.t[-1]),
+        'scenario_duration_s': scenario.duration_s,
         'theta_s': scenario.theta_s,
         'collision': bool(result.collision),
         'collision_time_s': None if not result.collision else float(result.collision_time_s),

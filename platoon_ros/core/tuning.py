@@ -120,7 +120,9 @@ def tune(scenario, cost, points=10, beta_max=200.0, refine=False, tolerance=0.5,
 
     :param on_evaluation: called with ``(beta, cost)`` after every run (progress reporting).
     Returns a dict: ``cost``, ``mode``, ``horizon_s``, ``leader`` (profile kind), ``grid`` (list of
-    ``{beta, cost}``), ``refined`` (list, empty without refinement), ``best_beta``, ``best_cost``.
+    ``{beta, cost}``), ``refined`` (list, empty without refinement), ``best_beta``, ``best_cost``,
+    ``grid_edge`` (:func:`grid_edge`: ``'alpha'`` or ``'beta_max'`` when the best beta lies at
+    that end of the grid, within ``tolerance``; None inside it).
     """
     if cost not in COSTS:
         raise ValueError(f'cost: expected one of {COSTS}, got {cost!r}')
@@ -151,4 +153,20 @@ def tune(scenario, cost, points=10, beta_max=200.0, refine=False, tolerance=0.5,
         'refined': [{'beta': float(b), 'cost': float(c)} for b, c in refined],
         'best_beta': float(best_beta),
         'best_cost': float(best_cost),
+        'grid_edge': grid_edge(float(best_beta), float(grid[0]), float(grid[-1]), tolerance),
     }
+
+
+def grid_edge(best_beta, low, high, tolerance):
+    """
+    Return which end of the grid ``[low, high]`` (1/s) the best beta lies at, or None.
+
+    ``'alpha'`` within ``tolerance`` (1/s) of ``low`` (alpha: Theorem 1 needs beta > alpha, so the
+    grid cannot go lower), ``'beta_max'`` within it of ``high``: the cost may fall further beyond
+    it, and the optimum is that of the grid, not of the cost.
+    """
+    if best_beta - low <= tolerance:
+        return 'alpha'
+    if high - best_beta <= tolerance:
+        return 'beta_max'
+    return None
