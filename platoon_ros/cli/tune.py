@@ -48,12 +48,13 @@ def run(args):
     print(f"best_beta {report['best_beta']:.3f} (cost {report['best_cost']:.6g})")
     if report['grid_edge'] == 'alpha':
         alpha = report['grid'][0]['beta']
-        print(f'note: the optimum lies at the lower edge of the grid, alpha = {alpha:.3f} 1/s, below '
-              'which Theorem 1 does not hold: the cost still falls towards it. --refine looks '
-              'closer to alpha; another horizon (--duration) moves the optimum')
+        print(f'note: the optimum lies at the lower edge of the grid, alpha = {alpha:.3f} 1/s, '
+              'below which Theorem 1 does not hold: the cost still falls towards it. --refine '
+              'looks closer to alpha; another horizon (--duration) moves the optimum')
     elif report['grid_edge'] == 'beta_max':
-        print(f'note: the optimum lies at the upper edge of the grid, --beta-max {args.beta_max:g}: '
-              'the cost may fall further; raise --beta-max (and --grid) to look beyond it')
+        print('note: the optimum lies at the upper edge of the grid, --beta-max '
+              f'{args.beta_max:g}: the cost may fall further; raise --beta-max (and --grid) to '
+              'look beyond it')
     if args.json:
         print(f'report: {write_json(args.json, report)}')
     if args.plot:
