@@ -54,8 +54,7 @@ def check_output(option, path, kind):
     if kind not in KINDS:
         raise ValueError(f'kind must be one of {KINDS}, got {kind!r}')
     path = Path(path)
-    expected = f'expected {"a " if kind == FILE else ""}{kind}' + (
-        ' (it is replaced if it exists)' if kind == FILE else '')
+    expected = f'expected a {kind}' + (' (it is replaced if it exists)' if kind == FILE else '')
     if path.is_symlink() and not path.exists():
         raise CliError(f'{option} {path}: a broken symbolic link; {expected}')
     if path.exists():
