@@ -7,6 +7,9 @@ VENV := .venv
 STAMP := $(VENV)/.installed
 ENV := source scripts/ros_env.sh &&
 OUT ?= out/demo
+# The demo's scenario length (s); empty: the scenario's own (100 s). The tests shorten it.
+DURATION ?=
+DEMO_DURATION := $(if $(DURATION),--duration $(DURATION))
 
 .PHONY: venv demo test test-quick bench clean
 
@@ -23,10 +26,10 @@ $(STAMP): requirements.txt setup.py package.xml
 # into $(OUT)/bag, then the report of that bag ($(OUT)/report/index.html). Each demo replaces the
 # last one's outputs: the bag and the run directory (which platoon run wants new) are removed first.
 demo: $(STAMP)
-	$(ENV) platoon sim paper_delay --json $(OUT)/sim_summary.json --plots $(OUT)/sim_plots
+	$(ENV) platoon sim paper_delay $(DEMO_DURATION) --json $(OUT)/sim_summary.json --plots $(OUT)/sim_plots
 	rm -rf $(OUT)/bag $(OUT)/run
-	$(ENV) platoon run paper_delay --json $(OUT)/run_summary.json --plots $(OUT)/run_plots --run-dir $(OUT)/run \
-		--record $(OUT)/bag
+	$(ENV) platoon run paper_delay $(DEMO_DURATION) --json $(OUT)/run_summary.json --plots $(OUT)/run_plots \
+		--run-dir $(OUT)/run --record $(OUT)/bag
 	$(ENV) platoon report $(OUT)/bag --plots $(OUT)/report --json $(OUT)/report/report.json
 
 # The whole suite, slow multi-process tests included (CI runs this), on two pytest workers
