@@ -4,8 +4,9 @@ README.md and docs/*.md stand alone: every repository path and link they name ex
 A path is a word that starts with one of the repository's top directories (``docs/``,
 ``config/``, ``platoon_ros/``...) or with ``../`` (outside the clone: always wrong), taken up to
 the first character that cannot be in a path; a link is a Markdown ``[text](target)`` that is not
-a URL. Names with a placeholder (``<name>``, ``{k}``, ``NAME``) or a glob are checked to match at
-least one file. Only what git tracks counts: a file that a command writes (out/, check_out/) does
+a URL; a scenario file is the ``X.yaml`` of a ``platoon COMMAND X.yaml`` command line. Names
+with a placeholder (``<name>``, ``{k}``, ``NAME``) or a glob are checked to match at least one
+file. Only what git tracks counts: a file that a command writes (out/, check_out/) does
 not make a path true.
 """
 from pathlib import Path
@@ -22,6 +23,8 @@ TOP = ('docs', 'config', 'platoon_ros', 'examples', 'test', 'bench', 'scripts', 
 PATH = re.compile(r'(?<![\w./-])((?:\.\./|(?:' + '|'.join(re.escape(t) for t in TOP) +
                   r')/)[\w./*<>{}-]*)')
 LINK = re.compile(r'\[[^\]]*\]\(([^)\s]+)\)')
+#: A scenario file that a ``platoon`` command line of the documents runs.
+SCENARIO_FILE = re.compile(r'\bplatoon [a-z]+ ([\w./-]+\.ya?ml)\b')
 #: A placeholder or a glob in a path: it stands for any one name.
 WILDCARD = re.compile(r'(<[^>]*>|\{[^}]*\}|\b[A-Z]{2,}\b|\*)')
 
@@ -36,7 +39,7 @@ def tracked():
 
 def named_paths(text):
     """Return the repository paths and link targets that ``text`` names."""
-    found = {match.rstrip('.,:;)') for match in PATH.findall(text)}
+    found = {match.rstrip('.,:;)') for match in PATH.findall(text) + SCENARIO_FILE.findall(text)}
     for target in LINK.findall(text):
         if not re.match(r'[a-z]+:', target) and not target.startswith('#'):
             found.add(target.split('#')[0])
@@ -66,7 +69,8 @@ def test_every_path_a_document_names_exists_in_the_clone(document):
 def test_the_check_finds_a_missing_path_and_one_outside():
     files, dirs = tracked()
     names = named_paths('see `../shared/paper/NOTES.md`, docs/nothing_here.md and '
-                        '[the guide](docs/paper.md#corrections); config/scenarios/<name>.yaml.')
-    assert names == ['../shared/paper/NOTES.md', 'config/scenarios/<name>.yaml',
+                        '[the guide](docs/paper.md#corrections); config/scenarios/<name>.yaml; '
+                        '`platoon run big.yaml --per-node`')
+    assert names == ['../shared/paper/NOTES.md', 'big.yaml', 'config/scenarios/<name>.yaml',
                      'docs/nothing_here.md', 'docs/paper.md']
-    assert [exists(name, files, dirs) for name in names[1:]] == [True, False, True]
+    assert [exists(name, files, dirs) for name in names[1:]] == [False, True, False, True]

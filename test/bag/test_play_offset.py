@@ -32,7 +32,7 @@ def lockstep_bag(tmp_path_factory):
 
 
 def play(context, path, **options):
-    """Play the bag at ``path`` once; return (stats, player, bar) with the bar counted as play's."""
+    """Play the bag at ``path`` once; return (stats, player, bar), the bar counted as play's."""
     node = Node('player', context=context)
     bar = _Bar(unit=' messages', file=io.StringIO())  # drawn into a string, counted as on stderr
     steps = []
