@@ -25,7 +25,7 @@ LATENESS_FLOOR_S = 1e-3
 
 @pytest.fixture(scope='module')
 def lockstep_bag(tmp_path_factory):
-    """A 10 s lockstep bag of paper_delay (sim time log times, every vehicle topic)."""
+    """Return a 10 s lockstep bag of paper_delay (sim time log times, every vehicle topic)."""
     path = tmp_path_factory.mktemp('offset') / 'bag'
     write_simulated_bag(path, SCENARIO_DIR / 'paper_delay.yaml', DURATION_S)
     return path

@@ -40,7 +40,7 @@ CASES = [(command, option, kind, bad) for command, (_, _, options) in COMMANDS.i
 
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory):
-    """A recorded run's bag for ``platoon report`` (1 s of paper_delay, no vehicle topics)."""
+    """Return a recorded run's bag for ``platoon report`` (1 s of paper_delay, no vehicles)."""
     path = tmp_path_factory.mktemp('outputs') / 'bag'
     write_simulated_bag(path, SCENARIO_DIR / 'paper_delay.yaml', 1.0, vehicles=False)
     return path
@@ -72,8 +72,8 @@ def wrong_kind(tmp_path, kind):
 @pytest.mark.parametrize('command, option, kind, bad', CASES,
                          ids=[f'{c}-{o}-{b}' for c, o, _, b in CASES])
 def test_a_bad_output_is_refused_before_anything_starts(command, option, kind, bad, bag,
-                                                         nothing_starts, tmp_path, monkeypatch,
-                                                         capsys):
+                                                        nothing_starts, tmp_path, monkeypatch,
+                                                        capsys):
     monkeypatch.chdir(tmp_path)
     value = UNWRITABLE if bad == 'unwritable' else wrong_kind(tmp_path, kind)
     before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob('*'))
