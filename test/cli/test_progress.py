@@ -3,6 +3,7 @@ Progress on stderr: shown on a terminal, not in a pipe nor with --quiet.
 
 The terminal is a pseudo-terminal; stdout is the same either way.
 """
+import io
 import os
 import pty
 import select
@@ -11,6 +12,8 @@ import sys
 from test.cli.platoon_bags import write_simulated_bag
 from test.core.scenarios import SCENARIO_DIR
 
+from platoon_ros.cli.progress import (_Bar, ESTIMATE_AFTER_FRACTION, ESTIMATE_AFTER_S,
+                                      estimated_rate)
 import pytest
 
 PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
@@ -82,3 +85,31 @@ def test_quiet_shows_nothing_on_a_terminal(bag):
     status, out, shown = on_a_terminal(['report', str(bag), '--quiet'])
     assert status == 0 and 'head-to-tail' in out
     assert shown.strip() == '', shown
+
+
+def test_an_estimate_waits_for_time_and_progress_after_the_first_step():
+    first = (2, 100.0)  # 2 steps counted at 100 s, e.g. after a 14 s start-up
+    assert estimated_rate(None, 0, 800, 100.0) == 0.0
+    assert estimated_rate(first, 2, 800, 100.0 + ESTIMATE_AFTER_S + 60) == 0.0, 'nothing since'
+    soon = ESTIMATE_AFTER_S / 2
+    assert estimated_rate(first, 402, 800, 100.0 + soon) == 0.0, 'too soon'
+    few = int(ESTIMATE_AFTER_FRACTION * 800) - 1
+    assert estimated_rate(first, 2 + few, 800, 100.0 + ESTIMATE_AFTER_S) == 0.0, 'too few'
+    assert estimated_rate(first, 202, 800, 110.0) == pytest.approx(20.0)  # from the first step
+    assert estimated_rate(first, 52, None, 110.0) == pytest.approx(5.0)
+
+
+def test_a_bar_shows_no_time_left_during_start_up():
+    shown = io.StringIO()
+    clock = [0.0]
+    bar = _Bar(total=800, file=shown, mininterval=0, ncols=100)
+    bar._time = lambda: clock[0]
+    clock[0] = 14.0  # a start-up of 14 s, then the first two periods
+    bar.update(2)
+    bar.refresh()
+    assert '<?' in shown.getvalue().rsplit('\r', 1)[-1]
+    clock[0] = 24.0  # 200 periods in 10 s: 20 periods/s, 598 periods left
+    bar.update(200)
+    bar.refresh()
+    assert '<00:29' in shown.getvalue().rsplit('\r', 1)[-1]
+    bar.close()

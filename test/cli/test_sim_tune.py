@@ -90,6 +90,38 @@ def test_tune_prints_the_table_and_writes_best_beta(tmp_path, capsys):
     assert 'best_beta' in capsys.readouterr().out
 
 
+def test_tune_says_when_its_optimum_lies_at_an_end_of_the_grid(capsys, monkeypatch):
+    assert main(['tune', 'paper_baseline', '--cost', 'g2', '--grid', '3', '--duration', '5']) == 0
+    out = capsys.readouterr().out
+    assert 'best_beta 200.000' in out
+    assert ('note: the optimum lies at the upper edge of the grid, --beta-max 200: the cost may '
+            'fall further; raise --beta-max') in out
+    # at alpha (g2 and g3 over 100 s), from the report of such a grid: the grid cannot go lower
+    from platoon_ros.cli import tune as tune_cli
+    monkeypatch.setattr(tune_cli, 'tune', lambda *args, **kwargs: {
+        'grid': [{'beta': 55.56, 'cost': 1.0}, {'beta': 200.0, 'cost': 2.0}], 'refined': [],
+        'best_beta': 55.56, 'best_cost': 1.0, 'grid_edge': 'alpha'})
+    assert main(['tune', 'paper_baseline', '--cost', 'g2', '--grid', '2']) == 0
+    out = capsys.readouterr().out
+    assert 'note: the optimum lies at the lower edge of the grid, alpha = 55.560 1/s' in out
+    assert '--refine' in out and '--duration' in out
+
+
+def test_a_run_a_collision_ended_says_when_and_why(tmp_path, capsys):
+    scenario = tmp_path / 'printed.yaml'
+    scenario.write_text(
+        'extends: paper_delay\nfollower:\n  printed_potential_sign: true\nlimits:\n'
+        '  u_min_mps2: -1000000000000.0\n  u_max_mps2: 1000000000000.0\n  allow_reverse: true\n')
+    assert main(['sim', str(scenario), '--duration', '5', '--json', str(tmp_path / 's.json')]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first == ('scenario paper_delay (sampled): 6 vehicles, 0.11 s (stopped at 0.11 s of '
+                     '5 s: follower 1 collided at t = 0.110 s), theta 0.2 s'), first
+    report = json.loads((tmp_path / 's.json').read_text())
+    assert report['duration_s'] < report['scenario_duration_s'] == 5.0
+    assert main(['sim', 'paper_delay', '--duration', '1']) == 0
+    assert 'stopped' not in capsys.readouterr().out
+
+
 def test_the_platoon_command_is_installed():
     exe = os.path.join(os.path.dirname(sys.executable), 'platoon')
     done = subprocess.run([exe, 'sim', '--help'], capture_output=True, text=True, timeout=60)

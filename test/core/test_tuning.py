@@ -2,7 +2,7 @@
 from test.core.scenarios import shipped
 
 import numpy as np
-from platoon_ros.core.tuning import beta_grid, golden_section, stage_cost, tune
+from platoon_ros.core.tuning import beta_grid, golden_section, grid_edge, stage_cost, tune
 import pytest
 
 
@@ -36,3 +36,12 @@ def test_tune_reports_the_best_of_the_table_with_horizon_and_leader():
     assert report['refined'] and all(np.isfinite(e['cost']) for e in report['refined'])
     # g1 penalises velocity disagreement and effort: the paper finds larger beta better.
     assert costs[-1] < costs[0]
+
+
+def test_an_optimum_at_an_end_of_the_grid_is_said():
+    assert grid_edge(55.6, 55.56, 200.0, 0.5) == 'alpha'
+    assert grid_edge(199.7, 55.56, 200.0, 0.5) == 'beta_max'
+    assert grid_edge(120.0, 55.56, 200.0, 0.5) is None
+    # over 5 s g2 is lowest at the grid's upper end (over 100 s at alpha: docs/experiments.md)
+    report = tune(shipped('paper_baseline', duration_s=5.0), 'g2', points=3)
+    assert report['best_beta'] == 200.0 and report['grid_edge'] == 'beta_max'
