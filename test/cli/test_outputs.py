@@ -12,7 +12,7 @@ from test.core.scenarios import SCENARIO_DIR
 from platoon_ros.cli import check, compare, record, report, run, sim, tune
 from platoon_ros.cli.common import CliError
 from platoon_ros.cli.main import main
-from platoon_ros.cli.outputs import check_output, DIRECTORY, FILE, NEW_DIRECTORY
+from platoon_ros.cli.outputs import check_output, DIRECTORY, FILE, NEW_DIRECTORY, replaced
 import pytest
 
 #: A path no one can make: /proc takes no new entries, not even root's.
@@ -113,3 +113,11 @@ def test_a_path_below_a_file_and_a_broken_link_are_refused(tmp_path):
 def test_an_unknown_kind_is_a_programming_error():
     with pytest.raises(ValueError, match='kind must be one of'):
         check_output('--json', 'x.json', 'folder')
+
+
+def test_the_runs_of_an_earlier_command_under_out_are_replaced(tmp_path):
+    runs = tmp_path / 'out' / 'runs'
+    (runs / '00_paper_theta0').mkdir(parents=True)
+    (runs / '00_paper_theta0' / 'ground_truth').mkdir()
+    assert replaced(runs) == runs and not runs.exists() and (tmp_path / 'out').is_dir()
+    assert replaced(tmp_path / 'never_made') == tmp_path / 'never_made'
