@@ -134,6 +134,9 @@ def test_strict_makes_a_collision_exit_1_after_the_summary(process_group, tmp_pa
     assert child.wait(RUN_TIMEOUT_S) == 1, child.output_tail(40)
     assert f'collision            True (follower 1 at t = {expected.collision_time_s:.3f} s)' \
         in child.stdout()
+    # the summary's first line says the run stopped early, when and why
+    assert (f'(stopped at {expected.t[-1]:g} s of 2 s: follower 1 collided at t = '
+            f'{expected.collision_time_s:.3f} s)') in child.stdout(), child.output_tail(40)
     assert (f'platoon run: error: follower 1 collided at t = {expected.collision_time_s:.3f} s '
             '(--strict)') in child.stderr(), child.output_tail(40)
 
