@@ -343,9 +343,11 @@ class DomainLease:
         Give the domain id back.
 
         Idempotent. The lock file is removed while the lock is still held (a process that opened
-        it meanwhile sees that and opens the new one), unless it no longer names this process; the
-        directory too once it is empty, so that nothing stays behind in the temp directory (a
-        process about to create a lock in it makes it again, :func:`_try_lock`).
+        it meanwhile sees that and opens the new one), unless it no longer names this process; so
+        are the other lock files nobody holds (:func:`_remove_stale_locks`: a SIGKILLed
+        holder's), and the directory too once it is empty, so that nothing stays behind in the
+        temp directory (a process about to create a lock in it makes it again,
+        :func:`_try_lock`).
         """
         fd, self._fd = self._fd, None
         if fd is None:
@@ -359,6 +361,7 @@ class DomainLease:
         finally:
             os.close(fd)  # releases the flock (in a forked child only its copy of the descriptor)
         lock_dir = self.lock_path.parent
+        _remove_stale_locks(lock_dir, self.lock_path)
         try:
             if not any(lock_dir.glob('domain_*.lock')):  # the last lease: nothing stays behind
                 (lock_dir / NEXT_FILE).unlink()
@@ -485,6 +488,30 @@ def _try_lock(lock_path: Path) -> int | None:
     except OSError:
         pass  # read-only descriptor of another user's file: the lock is what counts
     return fd
+
+
+def _remove_stale_locks(lock_dir: Path, own: Path) -> None:
+    """
+    Remove the lock files of ``lock_dir`` but ``own`` that no live process holds (a killed one's).
+
+    Each is removed while this process holds its lock, as :meth:`DomainLease.release` removes its
+    own: an allocator that opened it meanwhile finds it gone after its lock and opens a new one.
+    """
+    for lock_path in lock_dir.glob('domain_*.lock'):
+        if lock_path == own:
+            continue
+        try:
+            fd = os.open(lock_path, os.O_RDONLY | os.O_CLOEXEC)
+        except OSError:
+            continue  # removed meanwhile, or not readable
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            if os.stat(lock_path).st_ino == os.fstat(fd).st_ino:
+                lock_path.unlink()
+        except OSError:
+            pass  # held by a live process, gone meanwhile, or another user's file
+        finally:
+            os.close(fd)
 
 
 def _lock_owner(lock_path: Path) -> int | None:

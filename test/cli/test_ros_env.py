@@ -437,3 +437,13 @@ def test_the_last_lease_removes_the_lock_directory_and_the_next_one_makes_it_aga
     assert not lock_dir.exists(), 'nothing stays behind in the temp directory'
     with allocate_domain_id(lock_dir=lock_dir) as again:
         assert again.lock_path.exists()
+
+
+def test_the_last_lease_also_removes_the_locks_of_killed_holders(tmp_path):
+    lock_dir = tmp_path / 'domains'
+    lock_dir.mkdir()
+    (lock_dir / 'domain_7.lock').write_text(f'{dead_pid()}\n')  # a SIGKILLed run's, unlocked
+    with allocate_domain_id(1, 3, lock_dir=lock_dir) as lease:
+        assert (lock_dir / 'domain_7.lock').exists()
+        held = lease.lock_path
+    assert not held.exists() and not lock_dir.exists(), 'nothing stays behind'
