@@ -15,7 +15,9 @@ the bag against the run.
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.writer import COMPRESSIONS
 from platoon_ros.cli.common import add_subcommand, CliError
+from platoon_ros.cli.outputs import check_output, NEW_DIRECTORY
 from platoon_ros.cli.progress import add_quiet_option, echo, progress, REDRAW_S
+from platoon_ros.graph.ros_env import command_rcl_arguments
 from platoon_ros.nodes.recorder import Recorder
 from platoon_ros.nodes.spin import spin
 import rclpy
@@ -66,7 +68,9 @@ def recorder_overrides(args):
 
 def run(args):
     """Record until Ctrl-C or SIGTERM; return 0 once the bag is finished."""
-    rclpy.init()
+    if args.output:
+        check_output('--output', args.output, NEW_DIRECTORY)
+    rclpy.init(args=command_rcl_arguments())
     try:
         node = Recorder(parameter_overrides=recorder_overrides(args))
     except (ValueError, BagError) as exc:

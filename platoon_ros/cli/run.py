@@ -41,13 +41,13 @@ run prints its start-up (launch to period 0), the real-time factor from period 0
 resident memory of its processes.
 """
 import argparse
-from pathlib import Path
 import signal
 import sys
 
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.common import (add_subcommand, CliError, format_health, format_summary,
                                     write_json)
+from platoon_ros.cli.outputs import check_outputs, DIRECTORY, FILE, NEW_DIRECTORY
 from platoon_ros.cli.progress import add_quiet_option, echo, progress
 from platoon_ros.core.timing import MODES, Timing
 from platoon_ros.graph import GraphError, run as run_through_graph
@@ -178,9 +178,9 @@ def run(args):
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, _interrupt)
     scenario = load(args.scenario, args.duration)
-    if args.record and Path(args.record).exists():
-        raise CliError(
-            f'--record {args.record}: already exists; the recorder writes a new bag directory')
+    check_outputs(('--json', args.json, FILE), ('--plots', args.plots, DIRECTORY),
+                  ('--record', args.record, NEW_DIRECTORY),
+                  ('--run-dir', args.run_dir, NEW_DIRECTORY))
     text = scenario_yaml(args.scenario, scenario)
     with run_directory(args.run_dir, scenario.name, args.keep) as directory:
         status = run_checked(args, scenario, text, directory.path)

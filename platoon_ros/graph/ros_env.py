@@ -137,6 +137,21 @@ def ros_environment(domain_id: int, base: Mapping[str, str] | None = None) -> di
     return env
 
 
+def command_rcl_arguments(env: Mapping[str, str] | None = None) -> list[str]:
+    """
+    Return the ``rclpy.init`` arguments of a ``platoon`` command's own ROS process (record, play).
+
+    rcl writes a log file per process, into ``~/.ros/log`` unless ROS_LOG_DIR says where. Without
+    ROS_LOG_DIR (in ``env``, ``os.environ`` by default) the command's process writes none
+    (``--disable-external-lib-logs``; its log messages still reach stderr), so that nothing of it
+    stays in the home directory; with it, rcl's own behaviour (no arguments).
+    """
+    env = os.environ if env is None else env
+    if env.get('ROS_LOG_DIR'):
+        return []
+    return ['platoon', '--ros-args', '--disable-external-lib-logs']
+
+
 #: Default of ``participants_per_host`` in :func:`host_profile_xml`: DDS participants (node
 #: processes) on one host that the others must discover.
 HOST_PARTICIPANTS = 8
@@ -328,9 +343,11 @@ class DomainLease:
         Give the domain id back.
 
         Idempotent. The lock file is removed while the lock is still held (a process that opened
-        it meanwhile sees that and opens the new one), unless it no longer names this process; the
-        directory too once it is empty, so that nothing stays behind in the temp directory (a
-        process about to create a lock in it makes it again, :func:`_try_lock`).
+        it meanwhile sees that and opens the new one), unless it no longer names this process; so
+        are the other lock files nobody holds (:func:`_remove_stale_locks`: a SIGKILLed
+        holder's), and the directory too once it is empty, so that nothing stays behind in the
+        temp directory (a process about to create a lock in it makes it again,
+        :func:`_try_lock`).
         """
         fd, self._fd = self._fd, None
         if fd is None:
@@ -344,6 +361,7 @@ class DomainLease:
         finally:
             os.close(fd)  # releases the flock (in a forked child only its copy of the descriptor)
         lock_dir = self.lock_path.parent
+        _remove_stale_locks(lock_dir, self.lock_path)
         try:
             if not any(lock_dir.glob('domain_*.lock')):  # the last lease: nothing stays behind
                 (lock_dir / NEXT_FILE).unlink()
@@ -470,6 +488,30 @@ def _try_lock(lock_path: Path) -> int | None:
     except OSError:
         pass  # read-only descriptor of another user's file: the lock is what counts
     return fd
+
+
+def _remove_stale_locks(lock_dir: Path, own: Path) -> None:
+    """
+    Remove the lock files of ``lock_dir`` but ``own`` that no live process holds (a killed one's).
+
+    Each is removed while this process holds its lock, as :meth:`DomainLease.release` removes its
+    own: an allocator that opened it meanwhile finds it gone after its lock and opens a new one.
+    """
+    for lock_path in lock_dir.glob('domain_*.lock'):
+        if lock_path == own:
+            continue
+        try:
+            fd = os.open(lock_path, os.O_RDONLY | os.O_CLOEXEC)
+        except OSError:
+            continue  # removed meanwhile, or not readable
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            if os.stat(lock_path).st_ino == os.fstat(fd).st_ino:
+                lock_path.unlink()
+        except OSError:
+            pass  # held by a live process, gone meanwhile, or another user's file
+        finally:
+            os.close(fd)
 
 
 def _lock_owner(lock_path: Path) -> int | None:

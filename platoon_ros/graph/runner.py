@@ -160,7 +160,10 @@ def discovery_of(kind, domain_id, log_dir):
     if kind != 'server':
         yield how
         return
-    print(f'shared memory: {clean_shared_memory()}', flush=True)
+    # What the clean-up did, said as what it is: a line of fastdds's own would read as the run's.
+    print('shared memory: the Fast DDS ports that dead processes left (a new participant would '
+          f'block on them) removed before the discovery server starts: {clean_shared_memory()}',
+          flush=True)
     server = DiscoveryServer(how, ros_environment(domain_id),
                              Path(log_dir) / 'discovery_server.log')
     try:

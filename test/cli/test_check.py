@@ -33,7 +33,9 @@ def platoon_check(process_group, tmp_path, *options, fault=''):
                                                     '--', *node])
     status = child.wait(scaled(CHECK_TIMEOUT_S))
     assert (out / 'check.json').exists(), child.output_tail(40)
-    orphans = processes_whose_command(lambda args: str(PAPER_NODE) in ' '.join(args))
+    # this check's node: its parameter file is under --out (another test's node is not an orphan)
+    orphans = processes_whose_command(lambda args: str(PAPER_NODE) in ' '.join(args)
+                                      and str(out) in ' '.join(args))
     assert not orphans, 'orphans left'
     return status, json.loads((out / 'check.json').read_text()), child
 
