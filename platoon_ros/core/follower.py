@@ -34,7 +34,15 @@ per period in :attr:`Follower.counts` and shown by :attr:`Follower.mode`:
     the local law on its own instantaneous readings with the potential's minimum moved
     ``fallback_margin_m`` further back (a larger safety margin; it needs no communication).
 
-The follower returns to ``cooperative`` at the first period whose sample is there again. The mode,
+The follower returns to ``cooperative`` at the first period whose sample is there again.
+
+The own-sensor check (``detector``, off by default; :mod:`platoon_ros.core.detector`): every period
+the follower compares the received ``u_{k-1}`` with the predecessor's speed its own sensors see.
+When the windowed residual goes beyond its threshold the predecessor's control is *distrusted*: a
+detection is counted (:attr:`Follower.detections`), the follower drops the feed-forward and drives
+on its own sensors with the autonomous law above (source ``autonomous``, the mode reason says the
+residual), whatever the link delivers, until the residual has stayed below the threshold for
+``detector_recovery_s``; then it returns to cooperative. The mode,
 the period it began (:attr:`Follower.mode_since`), why (:attr:`Follower.mode_reason`) and the
 number of changes (:attr:`Follower.mode_changes`) are kept for diagnostics.
 
@@ -50,6 +58,7 @@ import numpy as np
 from platoon_ros.core.baselines import COMPARISON_LAWS, ControllerConfig
 from platoon_ros.core.controller import (autonomous_control, autonomous_gains, ControlTerms,
                                          follower_control, FollowerGains, local_control)
+from platoon_ros.core.detector import Detector
 from platoon_ros.core.fields import setting
 from platoon_ros.core.inputs import LinkSamples, REJECTIONS
 from platoon_ros.core.law import (AUTONOMOUS, Control, COOPERATIVE, HELD, HISTORY, HOLDING,
@@ -73,6 +82,22 @@ class FollowerOptions:
     fallback_margin_m: float = setting(
         5.0, 'how much larger the gap the autonomous law keeps is than the '
         'cooperative equilibrium (m)', minimum=0.0)
+    detector: bool = setting(
+        False, "check u_(k-1) against the predecessor's motion the own sensors see, and drive "
+        'autonomously while it fails (platoon_ros.core.detector)')
+    detector_window_s: float = setting(0.5, "the own-sensor check's window (s)", above=0.0)
+    detector_z: float = setting(
+        6.0, "the check's threshold in standard deviations of the residual's sensor noise",
+        above=0.0)
+    detector_floor_mps2: float = setting(
+        0.05, "what the check's threshold adds for the model's error without noise (m/s^2)",
+        minimum=0.0)
+    detector_recovery_s: float = setting(
+        5.0, 'how long the residual must stay below the threshold before the follower trusts '
+        'u_(k-1) again (s)', minimum=0.0)
+    detector_speed_std_mps: float = setting(
+        0.0, "std of the predecessor's speed estimate, own speed + relative speed (m/s); the "
+        'scenario derives it from its sensors unless given', minimum=0.0)
 
 
 def theorem_1_refusal(beta, predecessor, v_max_mps):
@@ -106,7 +131,8 @@ class Follower:
 
     def __init__(self, own, gains, terms, delay_periods, period_s, history,
                  hold_limit_s=FollowerOptions.hold_limit_s,
-                 fallback_margin_m=FollowerOptions.fallback_margin_m, v_max_mps=None):
+                 fallback_margin_m=FollowerOptions.fallback_margin_m, v_max_mps=None,
+                 detector=None):
         """
         Create the follower.
 
@@ -121,6 +147,8 @@ class Follower:
         :param fallback_margin_m: how much larger the autonomous law's equilibrium gap is (m).
         :param v_max_mps: speed bound (m/s) of Theorem 1's check of a predecessor
             (:meth:`refusal`); None: no check.
+        :param detector: FollowerOptions whose ``detector_*`` settings configure the own-sensor
+            check (module docstring); None: no check.
         """
         self.own = own
         self.gains = gains
@@ -150,6 +178,13 @@ class Follower:
         self.v_max_mps = v_max_mps
         self.last = None  # the Control of the last period computed
         self._last_period = None
+        self.detector_options = detector
+        self.detector = None  # built once the predecessor's model is known
+        self.distrusted = False
+        #: The own-sensor check's detections: ``(period, residual m/s^2, threshold m/s^2)``.
+        self.detections = []
+        self._low_periods = 0
+        self._reason = None  # the mode reason the check gives this period, if any
 
     @classmethod
     def build(cls, config):
@@ -157,7 +192,8 @@ class Follower:
         options = config.options
         return cls(config.own, config.gains, config.terms, config.delay_periods, config.period_s,
                    config.history, options.hold_limit_s, options.fallback_margin_m,
-                   None if options.allow_beta_below_alpha else options.v_max_mps)
+                   None if options.allow_beta_below_alpha else options.v_max_mps,
+                   options if options.detector else None)
 
     def set_model(self, role, model):
         """Learn the predecessor's VehicleModel (the paper's law needs no other)."""
@@ -212,6 +248,8 @@ class Follower:
         self._readings = None
         self._history_u = None
         self._controls = LinkSamples(self.counts)
+        self.detector = None
+        self.distrusted, self._low_periods = False, 0
         if self.mode != COOPERATIVE:
             self.mode_changes += 1
         self.mode = COOPERATIVE
@@ -282,6 +320,8 @@ class Follower:
         else:
             z, z_v = np.float64(gap_m), np.float64(rel_speed_mps)
         u_prev, source = self._predecessor_control(self.needed_period(n))
+        if self.detector_options is not None:
+            source = self._check(n, speed_mps, rel_speed_mps, u_prev, source)
         if source == AUTONOMOUS:
             z, z_v = np.float64(gap_m), np.float64(rel_speed_mps)
             u_local = autonomous_control(z, z_v, speed_mps, self.own, self.predecessor,
@@ -309,6 +349,17 @@ class Follower:
         values = {'controller': 'paper', 'mode': self.mode, 'mode_since_period': self.mode_since,
                   'mode_reason': self.mode_reason, 'mode_changes': self.mode_changes}
         values.update({f'predecessor_{key}': value for key, value in self.counts.items()})
+        if self.detector_options is not None:
+            verdict = self.detector.verdict if self.detector is not None else None
+            values.update({
+                'detector_distrusted': self.distrusted,
+                'detector_detections': len(self.detections),
+                'detector_residual_mps2': math.nan if verdict is None else verdict.residual_mps2,
+                'detector_threshold_mps2': math.nan if verdict is None else
+                verdict.threshold_mps2,
+                'detector_last_detection_period': self.detections[-1][0] if self.detections
+                else -1,
+            })
         if self.last is not None:
             last = self.last
             values.update({
@@ -320,6 +371,42 @@ class Follower:
                 'last_source': last.source
             })
         return LawStatus(self.mode, self.mode_reason, problems, values)
+
+    def _check(self, n, speed_mps, rel_speed_mps, u_prev, source):
+        """
+        Run the own-sensor check of period n; return the source to use.
+
+        ``autonomous`` while ``u_{k-1}`` is distrusted (module docstring).
+        """
+        options = self.detector_options
+        if self.detector is None:
+            self.detector = Detector(self.predecessor, self.period_s, self.delay_periods,
+                                     options.detector_window_s, options.detector_z,
+                                     options.detector_floor_mps2, options.detector_speed_std_mps)
+        detector = self.detector
+        detector.add_speed(n, speed_mps, rel_speed_mps)
+        if source == RECEIVED:
+            detector.add_control(self.needed_period(n), u_prev)
+        verdict = detector.decide(n)
+        self._reason = None
+        if verdict.alarm:
+            self._low_periods = 0
+            if not self.distrusted:
+                self.distrusted = True
+                self.detections.append((n, verdict.residual_mps2, verdict.threshold_mps2))
+                self._reason = (f'u_(k-1) distrusted at period {n}: the own-sensor residual '
+                                f'{verdict.residual_mps2:.4g} m/s^2 is beyond its threshold '
+                                f'{verdict.threshold_mps2:.4g} m/s^2')
+        elif self.distrusted:
+            self._low_periods = self._low_periods + 1 if verdict.residual_mps2 == \
+                verdict.residual_mps2 else 0  # NaN: the window cannot decide
+            if self._low_periods * self.period_s >= options.detector_recovery_s - 1e-9:
+                self.distrusted = False
+                self._reason = (f'the own-sensor residual stayed below its threshold for '
+                                f'{options.detector_recovery_s:g} s')
+        if self.distrusted and source in (RECEIVED, HELD):
+            return AUTONOMOUS
+        return source
 
     def _predecessor_control(self, needed):
         if needed < self.origin_period:
@@ -340,7 +427,11 @@ class Follower:
             return
         needed = self.needed_period(n)
         held = self._controls.held
-        if mode == COOPERATIVE:
+        if self._reason is not None and (mode == AUTONOMOUS) == self.distrusted:
+            reason = self._reason
+        elif self.distrusted:
+            reason = self._reason or 'u_(k-1) distrusted by the own-sensor check'
+        elif mode == COOPERATIVE:
             reason = f'the predecessor control of period {needed} is in'
         elif mode == HOLDING and held is None:
             reason = (f'no predecessor control received up to period {needed}: holding the '

@@ -12,6 +12,11 @@ integer ns) is due at its *origin* + d. Link time, for the outages, is the origi
 of the first message the link received (s). Times are integer nanoseconds of the caller's clock;
 the payload is opaque (the serialized message in the relay, ``(period, u)`` offline).
 
+Attacks (platoon_ros.core.attack): a link given a ``forge`` callable passes every message that
+reaches it through ``forge(stamp_ns, payload)`` before its fate is drawn, so that the original and
+its duplicate carry the same forged value; the relay and the offline string give one that applies
+the link's :class:`~platoon_ros.core.attack.Tamper` to the value in their payload.
+
 :class:`LockstepLink` (sim time: /clock ticks)
     The origin is the message's stamp. A tick t releases, in stamp order (a copy after its
     original), every held copy due at or before t: due times round up to the next tick. A copy
@@ -82,10 +87,13 @@ class Link:
 
     :param config: the link's :class:`~platoon_ros.core.delay.LinkConfig`.
     :param seed: seed of its :class:`~platoon_ros.core.delay.LinkModel`, an int >= 0.
+    :param forge: ``forge(stamp_ns, payload) -> payload``, what an attack makes of each message
+        (module docstring); None: the values pass unchanged.
     """
 
-    def __init__(self, config: LinkConfig, seed: int) -> None:
+    def __init__(self, config: LinkConfig, seed: int, forge=None) -> None:
         self.config = config
+        self.forge = forge
         self.model = LinkModel(config, seed)
         self.stats = LinkStatistics()
         self._held: list[Held] = []
@@ -109,6 +117,8 @@ class Link:
         """
         if self._first_origin_ns is None:
             self._first_origin_ns = origin_ns
+        if self.forge is not None:
+            payload = self.forge(stamp_ns, payload)
         fate = self.model.draw((origin_ns - self._first_origin_ns) / 1e9)
         self.stats.record_received(fate)
         if fate.lost:
@@ -150,10 +160,12 @@ class LockstepLink(Link):
     :param seed: seed of its LinkModel, an int >= 0.
     :param period_ns: control period (ns): the step between ticks and between stamps.
     :param theta_ns: the delay the follower compensates (ns); < 0: a watermark at every tick.
+    :param forge: what an attack makes of each message (:class:`Link`), or None.
     """
 
-    def __init__(self, config: LinkConfig, seed: int, period_ns: int, theta_ns: int) -> None:
-        super().__init__(config, seed)
+    def __init__(self, config: LinkConfig, seed: int, period_ns: int, theta_ns: int,
+                 forge=None) -> None:
+        super().__init__(config, seed, forge)
         self.period_ns = int(period_ns)
         self.theta_ns = int(theta_ns)
         self._first_tick_ns: int | None = None

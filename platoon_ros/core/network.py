@@ -13,10 +13,13 @@ string leader first; link k gets the tick of period n, then vehicle k-1's contro
 and follower k gets every control the link releases in these two steps before it computes its own.
 
 The arithmetic per follower is the vehicle node's, so a lockstep graph run publishes the same
-controls bit for bit.
+controls bit for bit. The scenario's attacks (platoon_ros.core.attack) forge the values inside each
+link, with the relay's rule (:func:`forged_pair`), and each follower runs the own-sensor check when
+the scenario's ``follower.detector`` is on.
 """
 import numpy as np
 
+from platoon_ros.core.attack import attack_seed, Tamper
 from platoon_ros.core.controller import FollowerGains
 from platoon_ros.core.delay import link_seed
 from platoon_ros.core.follower import Follower
@@ -46,12 +49,15 @@ class LinkedString:
                 self.models[k],
                 FollowerGains(float(sc.gains.beta[k - 1]), sc.gains.sigma,
                               sc.gains.potential_c), sc.terms, sc.delay_periods,
-                sc.control_period_s, sc.history, sc.hold_limit_s, sc.fallback_margin_m)
+                sc.control_period_s, sc.history, sc.hold_limit_s, sc.fallback_margin_m,
+                detector=sc.options if sc.options.detector else None)
             follower.predecessor = self.models[k - 1]
             self.followers.append(follower)
         theta_ns = int(round(sc.theta_s * 1e9))
-        self.links = [LockstepLink(sc.links, link_seed(sc.seed, k), self.period_ns, theta_ns)
-                      for k in range(1, sc.n_vehicles)]
+        self.tampers = [link_tamper(sc, k) for k in range(1, sc.n_vehicles)]
+        self.links = [LockstepLink(sc.links, link_seed(sc.seed, k), self.period_ns, theta_ns,
+                                   None if tamper is None else forged_pair(tamper))
+                      for k, tamper in zip(range(1, sc.n_vehicles), self.tampers)]
 
     def controls(self, n, u_leader, gaps, rel, speeds, lane=None):
         """
@@ -97,6 +103,10 @@ class LinkedString:
             for stamp_period, value in released:
                 follower.add_predecessor_control(stamp_period, value)
 
+    def detections(self):
+        """Per follower, its own-sensor check's detections ``(period, residual, threshold)``."""
+        return [list(f.detections) for f in self.followers]
+
     def sources(self):
         """
         Count, per follower, the periods that used each source of ``u_{k-1}``.
@@ -105,3 +115,16 @@ class LinkedString:
         autonomous) and the rejected controls (duplicate, stale, ...).
         """
         return [dict(f.counts) for f in self.followers]
+
+
+def link_tamper(scenario, k):
+    """Return the :class:`~platoon_ros.core.attack.Tamper` of follower k's link, None if none."""
+    attacks = [a for a in scenario.attacks if a.link == k]
+    return Tamper(attacks, attack_seed(link_seed(scenario.seed, k))) if attacks else None
+
+
+def forged_pair(tamper):
+    """The link's ``forge`` of an offline payload ``(period, u)``: the value through ``tamper``."""
+    def forge(stamp_ns, payload):
+        return payload[0], tamper.value(stamp_ns, payload[1])
+    return forge

@@ -14,6 +14,8 @@ A scenario file (config/scenarios/*.yaml) holds::
     events, ``{at_s, leave: K}`` or ``{at_s, merge: K, behind: J}`` (platoon_ros.core.lane);
     ``vehicles.outside`` lists the vehicles outside the lane at t = 0 manoeuvres: name -> a leader
     mapping (alternative leader inputs, ``platoon compare --leader``)
+    attacks:   a list of attacks on the links' values, ``{kind, link, start_s, duration_s, value,
+    lag_s, noise_std_mps2}`` (platoon_ros.core.attack)
 
 ``extends: other_name`` starts from another scenario and overrides the keys given (mappings merge,
 everything else is replaced): ``other_name.yaml`` next to the file if there is one, else in the
@@ -32,9 +34,11 @@ import math
 from pathlib import Path
 
 import numpy as np
+from platoon_ros.core.attack import Attack
 from platoon_ros.core.baselines import ControllerConfig, desired_gap, GAIN_SECTIONS, LAWS
 from platoon_ros.core.controller import ControlTerms, FollowerGains
 from platoon_ros.core.delay import LinkConfig
+from platoon_ros.core.detector import detector_speed_std
 from platoon_ros.core.fields import bounds, key, setting, settings
 from platoon_ros.core.follower import FollowerOptions
 from platoon_ros.core.lane import Lane, LaneEvent, LEAVE, MERGE
@@ -109,6 +113,7 @@ class Scenario:
     manoeuvres: dict = field(default_factory=dict)
     outside: tuple = ()
     events: tuple = ()
+    attacks: tuple = ()
 
     @property
     def v_max_mps(self):
@@ -179,7 +184,7 @@ _TIMING_KEYS = ('control_period_s', 'theta_s', 'history')
 _TOP_KEYS = {
     'name', 'description', 'extends', 'seed', 'duration_s', 'control_period_s', 'theta_s',
     'history', 'integration_substeps', 'vehicles', 'limits', 'follower', 'leader', 'sensors',
-    'links', 'controller', 'plant', 'manoeuvres', 'events'
+    'links', 'controller', 'plant', 'manoeuvres', 'events', 'attacks'
 }
 _VEHICLE_KEYS = {'count', 'gamma', 'drag', 'initial_gap_m', 'initial_speed_mps', 'outside'}
 #: The follower section: the paper's law's gains, terms and options.
@@ -385,6 +390,9 @@ def scenario_from_dict(raw, source='<scenario>'):
     gains = FollowerGains(beta=beta, **f.settings(FollowerGains, fol, 'follower', skip=('beta',)))
     terms = ControlTerms(**f.settings(ControlTerms, fol, 'follower'))
     options = FollowerOptions(**f.settings(FollowerOptions, fol, 'follower'))
+    sensors = _dataclass(f, SensorNoise, raw.get('sensors', {}), 'sensors')
+    if 'detector_speed_std_mps' not in fol:
+        options = replace(options, detector_speed_std_mps=detector_speed_std(sensors))
     sigma, potential_c, v_max = gains.sigma, gains.potential_c, options.v_max_mps
     allow_low_beta = options.allow_beta_below_alpha
     alphas = lipschitz_constant(drag, v_max)
@@ -425,7 +433,6 @@ def scenario_from_dict(raw, source='<scenario>'):
                 f'speed {speeds[k + 1]} m/s); the potential is singular there')
 
     limits = _dataclass(f, ActuatorLimits, raw.get('limits', {}), 'limits')
-    sensors = _dataclass(f, SensorNoise, raw.get('sensors', {}), 'sensors')
     plant = f.mapping(raw.get('plant', {}), 'plant', {key(lag_spec)})
     actuation_lag_s = f.setting(plant.get(key(lag_spec), lag_spec.default),
                                 'plant.actuation_lag_s', lag_spec)
@@ -438,6 +445,7 @@ def scenario_from_dict(raw, source='<scenario>'):
                      controller.law)
     _check_lane(f, events, outside, count, gaps, speeds, beta, alphas, allow_low_beta, theta_s,
                 compensated)
+    attacks = _attacks(f, raw.get('attacks', []), count, controller.law)
 
     return Scenario(
         name=name,
@@ -464,7 +472,25 @@ def scenario_from_dict(raw, source='<scenario>'):
         manoeuvres=_manoeuvres(f, raw.get('manoeuvres', {})),
         outside=outside,
         events=events,
+        attacks=attacks,
     )
+
+
+def _attacks(f, raw, count, law):
+    """Return the scenario's :class:`~platoon_ros.core.attack.Attack` s, each checked."""
+    if not isinstance(raw, list):
+        f.fail('attacks', f'expected a list of attack mappings, got {raw!r}')
+    if raw and law != 'paper':
+        f.fail('attacks', "expected no attacks: they forge u_(k-1), which only the paper's law "
+               f'uses, and controller.law is {law!r}')
+    attacks = []
+    for i, item in enumerate(raw):
+        attack = _dataclass(f, Attack, item, f'attacks[{i}]')
+        if attack.link >= count:
+            f.fail(f'attacks[{i}].link', f'expected a follower in [1, {count - 1}], got '
+                   f'{attack.link}')
+        attacks.append(attack)
+    return tuple(attacks)
 
 
 def _one_line(err):

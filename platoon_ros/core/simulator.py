@@ -129,7 +129,8 @@ class SampledDataLoop:
                                                   scenario.history)
         self.network = None
         if scenario.controller.law == 'paper' and (
-                self.world.lane is not None or not scenario.links.always_within(scenario.theta_s)):
+                self.world.lane is not None or not scenario.links.always_within(scenario.theta_s)
+                or scenario.attacks or scenario.options.detector):
             self.network = LinkedString(scenario)
         self.baseline = None
         if scenario.controller.law != 'paper':
@@ -265,6 +266,7 @@ def simulate_sampled(scenario, record_every=1, progress=None):
                                keep_every=record_every)
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
+        result.extra['detections'] = loop.network.detections()
     if world.lane is not None:
         result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes)
                                  for f in loop.network.followers]
