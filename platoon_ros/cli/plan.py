@@ -29,6 +29,7 @@ and stops after it; the plan's plant then waits for the recorder (``recorders``)
 from dataclasses import dataclass, field, replace
 
 from platoon_ros.cli.common import CliError
+from platoon_ros.core.attack import to_text
 from platoon_ros.core.delay import link_seed
 from platoon_ros.core.fields import key, settings
 from platoon_ros.core.lane import predecessor_schedules
@@ -365,4 +366,6 @@ def _relay_parameters(sc, mode, k, link='predecessor'):
     }
     if link != 'predecessor':
         params['message_type'] = message_type
+    elif any(attack.link == k for attack in sc.attacks):
+        params['attacks'] = to_text(attack for attack in sc.attacks if attack.link == k)
     return params

@@ -200,6 +200,14 @@ def vector_x(data):
     return _F64.unpack_from(data, 4 + offset + (-offset % 8))[0]
 
 
+def with_vector_x(data, x):
+    """The serialized TwistStamped / AccelStamped ``data`` with ``linear.x`` replaced by ``x``."""
+    offset = _after_header(data)
+    out = bytearray(data)
+    _F64.pack_into(out, 4 + offset + (-offset % 8), x)
+    return bytes(out)
+
+
 def range_value(data):
     """``range`` of a serialized sensor_msgs/Range (m)."""
     offset = _after_header(data) + 1

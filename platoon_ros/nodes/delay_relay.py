@@ -56,6 +56,11 @@ for a tick) and is never late. A message due later than theta after its stamp is
 any other, at its due time; what to do with a predecessor control that is missing or arrives
 after the follower needed it is the follower's business.
 
+Attacks (``attacks``, empty by default; platoon_ros.core.attack): the relay is then the compromised
+link. Each control that reaches it has its value (``linear.x``) forged by the link's
+:class:`~platoon_ros.core.attack.Tamper` (seeded from ``seed``) before its fate is drawn, inside the
+core link, as the offline string forges it; the other bytes are kept.
+
 Bytes that are not plain little-endian CDR (nodes/_cdr.py) are refused: counted as
 ``rejected_encoding`` in the status below, the first one logged.
 
@@ -76,6 +81,7 @@ import sys
 import threading
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from platoon_ros.core.attack import attack_seed, from_text, Tamper
 from platoon_ros.core.delay import link_status_values, LinkConfig, parse_link_status
 from platoon_ros.core.lane import schedule_from_flat
 from platoon_ros.core.link import LockstepLink, Output, RealtimeLink, ScheduledInput
@@ -121,10 +127,17 @@ class DelayRelay(Node):
         super().__init__(NODE_NAME, **node_options)
         self._read_parameters()
         self.membership = RunMembership(self)
+        forge = None
+        if self.attacks:
+            tamper = Tamper(self.attacks, attack_seed(self.seed))
+
+            def forge(stamp_ns, data):
+                return _cdr.with_vector_x(data, tamper.value(stamp_ns, _cdr.vector_x(data)))
         if self.mode == 'lockstep':
-            self.link = LockstepLink(self.link_config, self.seed, self.period_ns, self.theta_ns)
+            self.link = LockstepLink(self.link_config, self.seed, self.period_ns, self.theta_ns,
+                                     forge)
         else:
-            self.link = RealtimeLink(self.link_config, self.seed)
+            self.link = RealtimeLink(self.link_config, self.seed, forge)
         # Guards the link; the realtime delivery thread waits on it.
         self._lock = threading.Condition()
         self._stopping = False
@@ -208,6 +221,14 @@ class DelayRelay(Node):
         # scenario's links.
         self.link_config = read_settings(self, LinkConfig)
         self.link_name = link_name or self._default_link_name()
+        text = declare(
+            self, 'attacks', '', 'attacks on the values of the link, '
+            'kind,start_s,duration_s,value,lag_s,noise_std_mps2;... (platoon_ros.core.attack); '
+            'empty: none')
+        try:
+            self.attacks = from_text(text, link=1)
+        except ValueError as error:
+            raise ParameterError(self.get_name(), 'attacks', str(error)) from None
         flat = declare(
             self, 'input_schedule', Parameter.Type.INTEGER_ARRAY, 'lane events (lockstep): the '
             'vehicles whose controls the link carries, [from_period, vehicle, ...]; vehicle -1: '

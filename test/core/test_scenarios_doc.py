@@ -26,7 +26,8 @@ SECTIONS = (('limits', (ActuatorLimits,)), ('sensors', (SensorNoise,)),
 SCENARIO_DEFAULTS = {
     'follower.beta': 'required',
     'links.delay_s': 'theta_s',
-    'leader.profile': 'required'
+    'leader.profile': 'required',
+    'follower.detector_speed_std_mps': 'sensors'
 }
 
 
