@@ -77,9 +77,14 @@ class Attack:
         """Link time the attack ends (s, excluded)."""
         return self.start_s + self.duration_s
 
-    def active(self, t_s: float) -> bool:
-        """Whether the attack forges the message sent at link time ``t_s`` (s)."""
-        return self.start_s <= t_s < self.end_s
+    def active(self, t_ns: int) -> bool:
+        """
+        Whether the attack forges the message sent at link time ``t_ns`` (integer ns).
+
+        The window's ends are rounded to integer ns, so that a run on the period grid forges the
+        periods ``[start_s, start_s + duration_s)`` whatever the floats' rounding.
+        """
+        return round(self.start_s * 1e9) <= t_ns < round(self.end_s * 1e9)
 
 
 def attack_seed(link_seed: int) -> np.random.SeedSequence:
@@ -147,11 +152,12 @@ class Tamper:
         """Return the value the link carries for the true control ``u`` stamped ``stamp_ns``."""
         if self._first_ns is None:
             self._first_ns = stamp_ns
-        t_s = (stamp_ns - self._first_ns) / 1e9
+        t_ns = stamp_ns - self._first_ns
+        t_s = t_ns / 1e9
         before = self._values[-1] if self._values else None
         self._remember(t_s, float(u))
         for i, attack in enumerate(self.attacks):
-            if attack.active(t_s):
+            if attack.active(t_ns):
                 if i not in self._at_start:
                     self._at_start[i] = float(u) if before is None else before
                 forged = self._forge(attack, self._at_start[i], t_s, float(u))
