@@ -1,0 +1,41 @@
+"""
+``platoon run`` with an attacked link and the own-sensor check on.
+
+The relay forges the link's values inside the core link, as the offline string does, and the
+followers run the same check: a lockstep run publishes what ``platoon sim`` computes, bit for bit,
+and the attacked follower says on /diagnostics that it distrusts its predecessor's control.
+"""
+from test.cli.test_run_graph import oracle, platoon_run, scenario_file
+
+import numpy as np
+from platoon_ros.bag.decode import decode
+from platoon_ros.bag.reader import BagReader
+from platoon_ros.nodes import interfaces as ifc
+import pytest
+
+pytestmark = pytest.mark.slow
+
+NOISE = {'gap_std_m': 0.02, 'rel_speed_std_mps': 0.02, 'speed_std_mps': 0.02}
+
+
+def test_a_lockstep_run_under_attack_matches_the_offline_study(process_group, tmp_path):
+    path = scenario_file(tmp_path, 'attacked', extends='paper_delay', duration_s=3.0, seed=2,
+                         sensors=NOISE, follower={'detector': True},
+                         attacks=[{'kind': 'bias', 'link': 3, 'start_s': 1.5, 'duration_s': 1.0,
+                                   'value': 5.0}])
+    bag = tmp_path / 'attacked_bag'
+    summary, truth = platoon_run(process_group, tmp_path, 'attacked', path, '--record', str(bag))
+    expected = oracle(path)
+    detections = expected.extra['detections']
+    assert [len(d) for d in detections] == [0, 0, 1, 0, 0], detections
+    assert 150 <= detections[2][0][0] <= 250  # after the attack's start (period 150) and theta
+    assert np.array_equal(truth['u'][:-1], expected.u[:-1]), 'controls differ from the oracle'
+    assert np.array_equal(truth['y'], expected.y)
+    seen = {}
+    for message in BagReader(bag).messages([ifc.DIAGNOSTICS]):
+        for status in decode(message).status:
+            values = {kv.key: kv.value for kv in status.values}
+            if 'detector_detections' in values:
+                seen[status.name] = max(seen.get(status.name, 0),
+                                        int(values['detector_detections']))
+    assert seen == {f'platoon/vehicle_{k}': int(k == 3) for k in range(1, 6)}, seen
