@@ -151,4 +151,7 @@ def format_health(health):
             f'vehicle {k} still in mode {mode}' for k, mode in modes) + ' (not cooperative)')
     if health.missing:
         parts.append(f'no status from {", ".join(health.missing)}')
+    if health.detections:
+        parts.append(f'{sum(health.detections.values())} detections of a distrusted u_(k-1) '
+                     f'(vehicles {sorted(health.detections)})')
     return 'health: DEGRADED: ' + '; '.join(parts)

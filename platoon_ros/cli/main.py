@@ -1,7 +1,7 @@
 """
 ``platoon``: the project's command.
 
-Simulate offline, compare controllers, run through the ROS graph, check a vehicle node of yours
+Simulate offline, compare controllers, study attacks on the links, run through the ROS graph, check a vehicle node of yours
 against the contract, restart a node of a running run, tune, record bags, play them back, replay a
 recorded controller, report on a recorded run.
 ``platoon COMMAND --help`` tells more about each command.
@@ -16,13 +16,13 @@ import sys
 
 def build_parser():
     """Return the ``platoon`` argument parser, one subparser per command."""
-    from platoon_ros.cli import (check, compare, play, record, rejoin, replay, report, run, sim,
-                                 tune)
+    from platoon_ros.cli import (attack, check, compare, play, record, rejoin, replay, report, run,
+                                 sim, tune)
     from platoon_ros.help_text import plain
     parser = argparse.ArgumentParser(prog='platoon', description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     subparsers = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
-    for module in (sim, compare, run, check, rejoin, tune, record, play, replay, report):
+    for module in (sim, compare, attack, run, check, rejoin, tune, record, play, replay, report):
         module.add_parser(subparsers)
     return parser
 

@@ -37,6 +37,8 @@ class RunHealth:
     :param late: link status name -> messages the relay delivered after their due time.
     :param missed: vehicle -> periods whose control did not reach the plant in time.
     :param degraded_modes: follower -> its mode at its last status, if not cooperative.
+    :param detections: follower -> times its own-sensor check distrusted ``u_{k-1}``
+        (``detector_detections``, platoon_ros.core.detector).
     :param missing: the statuses that never came (the health of those nodes is unknown).
     """
 
@@ -47,12 +49,13 @@ class RunHealth:
     missed: dict = field(default_factory=dict)
     degraded_modes: dict = field(default_factory=dict)
     missing: tuple = ()
+    detections: dict = field(default_factory=dict)
 
     @property
     def degraded(self) -> bool:
         """Whether anything degraded, or a node's health is unknown."""
         return bool(self.held or self.autonomous or self.braked or self.late or self.missed
-                    or self.degraded_modes or self.missing)
+                    or self.degraded_modes or self.missing or self.detections)
 
     def as_dict(self) -> dict:
         """
@@ -73,7 +76,9 @@ class RunHealth:
             'late_by_link': dict(self.late),
             'missed_by_vehicle': _keys_str(self.missed),
             'degraded_modes': _keys_str(self.degraded_modes),
-            'missing_statuses': list(self.missing)
+            'missing_statuses': list(self.missing),
+            'detections': sum(self.detections.values()),
+            'detections_by_vehicle': _keys_str(self.detections)
         }
 
 
@@ -86,7 +91,8 @@ def run_health(statuses: Mapping[str, Mapping[str, str]], n_vehicles: int) -> Ru
     statuses
         Status name -> its key/value pairs (strings, as on /diagnostics): ``platoon/plant``
         (``late_controls`` and ``silent_periods``, a list per vehicle), ``platoon/vehicle_<k>``
-        (``predecessor_held``, ``predecessor_autonomous``, ``mode``), and each link's
+        (``predecessor_held``, ``predecessor_autonomous``, ``mode``, ``detector_detections``
+        with the own-sensor check on), and each link's
         ``platoon/link_<j>_<k>`` / ``platoon/leader_*`` (``late``).
     n_vehicles
         Vehicles of the run, leader included.
@@ -105,12 +111,13 @@ def run_health(statuses: Mapping[str, Mapping[str, str]], n_vehicles: int) -> Ru
     expected = [PLANT_STATUS] + [VEHICLE_STATUS.format(k=k) for k in range(n_vehicles)]
     missing = tuple(name for name in expected if name not in statuses)
     plant = statuses.get(PLANT_STATUS, {})
-    held, autonomous, modes = {}, {}, {}
+    held, autonomous, modes, detections = {}, {}, {}, {}
     for k in range(1, n_vehicles):
         name = VEHICLE_STATUS.format(k=k)
         values = statuses.get(name, {})
         held[k] = _count(values, 'predecessor_held', name)
         autonomous[k] = _count(values, 'predecessor_autonomous', name)
+        detections[k] = _count(values, 'detector_detections', name)
         if values.get('mode', 'cooperative') != 'cooperative':
             modes[k] = values['mode']
     late = {
@@ -121,7 +128,7 @@ def run_health(statuses: Mapping[str, Mapping[str, str]], n_vehicles: int) -> Ru
                      braked=_nonzero(_per_vehicle(plant, 'silent_periods',
                                                   n_vehicles)), late=_nonzero(late),
                      missed=_nonzero(_per_vehicle(plant, 'late_controls', n_vehicles)),
-                     degraded_modes=modes, missing=missing)
+                     degraded_modes=modes, missing=missing, detections=_nonzero(detections))
 
 
 def _link_late(values: Mapping[str, str], name: str) -> int:

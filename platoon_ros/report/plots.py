@@ -209,3 +209,31 @@ def _save(fig, path):
     image.quantize(colors=PNG_COLOURS).save(path, optimize=True)
     plt.close(fig)
     return path
+
+
+def plot_attack_gaps(study, link, path, title):
+    """
+    Plot the attacked follower's physical gap (m), a panel per attack of ``platoon attack``.
+
+    Undefended and defended runs in one panel; the attack's window shaded, each detection a tick.
+
+    :param study: ``[(Outcome, SimResult), ...]`` of platoon_ros.core.attack_study.run_study.
+    :param link: the attacked follower k.
+    """
+    pairs = [study[i:i + 2] for i in range(0, len(study), 2)]
+    fig, axes = plt.subplots(len(pairs), 1, figsize=(8, 1.8 * len(pairs) + 0.8), sharex=True,
+                             squeeze=False, layout='constrained')
+    fig.suptitle(title, fontsize=8)
+    for ax, pair in zip(axes[:, 0], pairs):
+        for (row, result), colour in zip(pair, (_colour(3), _colour(2))):
+            label = 'detector on' if row.defended else 'detector off'
+            ax.plot(result.t, result.gaps_m[:, link - 1], lw=0.8, color=colour, label=label)
+            for n, _, _ in (result.extra.get('detections') or [[]] * link)[link - 1]:
+                ax.axvline(n * (result.t[1] - result.t[0]), color=colour, lw=0.6, ls=':')
+        ax.set_title(pair[0][0].attack, fontsize=8)
+        ax.set_ylabel('gap (m)', fontsize=8)
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=7)
+    axes[-1, 0].set_xlabel('t (s)', fontsize=8)
+    axes[0, 0].legend(fontsize=7, loc='lower left')
+    return _save(fig, path)

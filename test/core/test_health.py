@@ -98,3 +98,12 @@ def test_a_status_that_never_came_makes_the_health_unknown():
 def test_a_value_that_is_not_a_count_is_an_error_naming_it(change, words):
     with pytest.raises(ValueError, match=words):
         run_health(statuses(**change), 3)
+
+
+def test_detections_of_the_own_sensor_check_are_counted_per_vehicle():
+    from platoon_ros.cli.common import format_health
+    health = run_health(statuses(platoon__vehicle_2={'detector_detections': '2'}), 3)
+    assert health.degraded and health.detections == {2: 2}
+    assert health.as_dict()['detections_by_vehicle'] == {'2': 2}
+    assert '2 detections of a distrusted u_(k-1) (vehicles [2])' in format_health(health)
+    assert run_health(statuses(), 3).detections == {}

@@ -1,0 +1,110 @@
+"""
+``platoon attack SCENARIO...``: the attack suite against the undefended and the defended law.
+
+Each attack of ``--attacks`` (bias, scale, ramp, replay, freeze, collision; docs/attacks.md) on
+follower ``--link``'s incoming link, from ``--start`` for ``--length`` seconds, runs offline with
+the own-sensor check off and on, every scenario given its sensors' noise ``--noise`` (the engine is
+platoon_ros.core.attack_study; a lockstep ``platoon run`` of the same scenario gives the same
+row). The table (collision, smallest gap from the attack's start, detection delay, detections,
+false alarms) goes to stdout and, with the JSON and one plot per scenario of the attacked
+follower's gap, to ``--out``.
+"""
+import math
+from pathlib import Path
+
+from platoon_ros.cli.common import (add_subcommand, CliError, resolve_scenario, scenario_dirs,
+                                    write_json)
+from platoon_ros.cli.progress import add_quiet_option, progress
+from platoon_ros.core.attack import KINDS
+from platoon_ros.core.attack_study import run_study, STUDY_NOISE, suite, with_noise
+from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.sensors import SensorNoise
+
+
+def add_parser(subparsers):
+    p = add_subcommand(subparsers, 'attack',
+                       'the attack suite against the undefended and the defended law (offline)',
+                       __doc__)
+    p.add_argument('scenarios', nargs='+', metavar='SCENARIO',
+                   help='scenario names (config/scenarios) or YAML files, paper law')
+    p.add_argument('--attacks', default=','.join(KINDS), metavar='KINDS',
+                   help=f'comma-separated kinds, of {",".join(KINDS)} (default: all)')
+    p.add_argument('--link', type=int, default=3, metavar='K',
+                   help='the follower whose incoming link is attacked (default 3)')
+    p.add_argument('--start', type=float, default=20.0, metavar='S',
+                   help="the attacks' start (s, default 20: the leader's first braking)")
+    p.add_argument('--length', type=float, default=10.0, metavar='S',
+                   help="the attacks' duration (s, default 10)")
+    p.add_argument('--duration', type=float, metavar='S',
+                   help="the runs' duration (s; default: the attacks' end + 10 s)")
+    p.add_argument('--noise', type=float, default=STUDY_NOISE.speed_std_mps, metavar='STD',
+                   help='std of every reading: gap (m), relative speed and speed (m/s) '
+                   f'(default {STUDY_NOISE.speed_std_mps:g})')
+    p.add_argument('--seed', type=int, metavar='N', help="the noise's seed (default: the "
+                   "scenario's)")
+    p.add_argument('--out', default='attack_out', metavar='DIR',
+                   help='directory for attacks.md, attacks.json and the plots (default '
+                   'attack_out)')
+    add_quiet_option(p)
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args):
+    kinds = [x.strip() for x in args.attacks.split(',') if x.strip()]
+    try:
+        attacks = suite(kinds, args.link, args.start, args.length)
+    except ValueError as err:
+        raise CliError(f'--attacks/--link/--start/--length: {err}') from None
+    if not (math.isfinite(args.noise) and args.noise >= 0.0):
+        raise CliError(f'--noise: expected a std >= 0, got {args.noise!r}')
+    noise = SensorNoise(args.noise, args.noise, args.noise)
+    duration_s = args.duration or args.start + args.length + 10.0
+    scenarios = []
+    for name in args.scenarios:
+        scenario = load_scenario(resolve_scenario(name), scenario_dirs())
+        if scenario.controller.law != 'paper':
+            raise CliError(f'{name}: controller.law: attacks forge u_(k-1), which only the '
+                           f"paper's law uses; got {scenario.controller.law!r}")
+        if not 1 <= args.link < scenario.n_vehicles:
+            raise CliError(f'--link: expected a follower of {scenario.name} in [1, '
+                           f'{scenario.n_vehicles - 1}], got {args.link}')
+        scenarios.append(with_noise(scenario.with_duration(duration_s), noise, args.seed))
+    out = Path(args.out)
+    rows, plots = [], []
+    with progress(args, 2 * len(attacks) * len(scenarios), 'runs', 'attack') as bar:
+        for scenario in scenarios:
+            study = run_study(scenario, attacks, progress=bar.update)
+            rows += [row for row, _ in study]
+            plots.append((scenario, study))
+    title = (f'attacks on link {args.link - 1} -> {args.link} from {args.start:g} s for '
+             f'{args.length:g} s; reading noise {args.noise:g}; {duration_s:g} s runs')
+    table = markdown_table(rows)
+    print(title)
+    print(table)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'attacks.md').write_text(f'{title}\n\n{table}\n')
+    write_json(out / 'attacks.json', {'title': title, 'rows': [row.__dict__ for row in rows]})
+    from platoon_ros.report.plots import plot_attack_gaps
+    print(f"table: {out / 'attacks.md'}\njson: {out / 'attacks.json'}")
+    for scenario, study in plots:
+        path = plot_attack_gaps(study, args.link, out / f'{scenario.name}_gaps.png',
+                                f'{scenario.name}: {title}')
+        print(f'plot: {path}')
+    return 0
+
+
+def markdown_table(rows):
+    """Return the study's table in Markdown, one row per scenario, attack and defence."""
+    def num(x, fmt='.3g'):
+        return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(
+            x, fmt)
+
+    lines = ['| scenario | attack | detector | collision | min gap (m) | detection delay (s) | '
+             'detections | false alarms |', '|---|---|---|---|---|---|---|---|']
+    for r in rows:
+        collision = f'yes ({r.collision_time_s:.2f} s)' if r.collision else 'no'
+        lines.append(f"| {r.scenario} | {r.attack} | {'on' if r.defended else 'off'} | "
+                     f'{collision} | {num(r.min_gap_m, ".3f")} | '
+                     f'{num(r.detection_delay_s, ".2f")} | {r.detections} | {r.false_alarms} |')
+    return '\n'.join(lines)
