@@ -1,0 +1,67 @@
+"""
+The attack study (platoon_ros.core.attack_study): the undefended and the defended law under attack.
+
+The collision-induction attack collides without the own-sensor check and not with it; every attack
+of the suite on paper_delay and paper_delay_bursty, both ways, in one table, meets the goals of
+docs/experiments.md (slow); no clean scenario of config/scenarios raises a false alarm over ten
+seeds of sensor noise (slow).
+"""
+from pathlib import Path
+
+import pytest
+
+from platoon_ros.core.attack import Attack
+from platoon_ros.core.attack_study import (false_alarms, run_study, STUDY_NOISE, suite,
+                                           SUITE_VALUES, with_noise)
+from platoon_ros.core.scenario import load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[2] / 'config' / 'scenarios'
+
+
+def scenario(name, duration_s):
+    return with_noise(load_scenario(SCENARIOS / f'{name}.yaml').with_duration(duration_s),
+                      STUDY_NOISE)
+
+
+def test_collision_induction_collides_undefended_and_not_defended():
+    attack = Attack(kind='collision', link=3, start_s=5.0, duration_s=4.0,
+                    value=SUITE_VALUES['collision'])
+    (off, _), (on, _) = run_study(scenario('paper_delay', 9.0), [attack])
+    assert off.collision and not off.defended and off.detections == 0
+    assert on.defended and not on.collision and on.min_gap_m > 1.0
+    assert on.detection_delay_s is not None and on.detection_delay_s <= 1.0
+    assert on.false_alarms == 0
+
+
+def test_the_suite_names_its_kinds():
+    assert [a.kind for a in suite(('bias', 'ramp'), link=2)] == ['bias', 'ramp']
+    with pytest.raises(ValueError, match='^kinds: expected some of'):
+        suite(('shove', ))
+
+
+#: The goals of docs/experiments.md: detection within this long after the start (s).
+GOAL_S = {'bias': 1.0, 'scale': 1.0, 'freeze': 1.0, 'replay': 1.0, 'collision': 1.0, 'ramp': 3.0}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', ['paper_delay', 'paper_delay_bursty'])
+def test_every_attack_is_detected_in_time_and_never_collides_defended(name):
+    rows = [row for row, _ in run_study(scenario(name, 36.0), suite())]
+    defended = [row for row in rows if row.defended]
+    assert [row.attack for row in defended] == list(GOAL_S) and len(rows) == 12
+    for row in defended:
+        assert not row.collision, row
+        assert row.detection_delay_s is not None and row.detection_delay_s <= GOAL_S[row.attack], \
+            row
+        assert row.false_alarms == 0, row
+    assert any(row.collision for row in rows if not row.defended)
+
+
+@pytest.mark.slow
+def test_no_false_alarm_on_the_clean_scenarios_over_ten_seeds():
+    scenarios = [load_scenario(path) for path in sorted(SCENARIOS.glob('*.yaml'))]
+    clean = [sc.with_duration(min(sc.duration_s, 32.0)) for sc in scenarios
+             if sc.controller.law == 'paper' and not sc.attacks and sc.actuation_lag_s == 0.0]
+    counts = false_alarms(clean, range(10))
+    assert len(counts) == len(clean) >= 10
+    assert all(count == 0 for seeds in counts.values() for count in seeds), counts
