@@ -1,9 +1,9 @@
 """
 ``platoon``: the project's command.
 
-Simulate offline, compare controllers, study attacks on the links, run through the ROS graph, check a vehicle node of yours
-against the contract, restart a node of a running run, tune, record bags, play them back, replay a
-recorded controller, report on a recorded run.
+Simulate offline, compare controllers, study attacks on the links, run through the ROS graph,
+check a vehicle node of yours against the contract, restart a node of a running run, tune, record
+bags, play them back, replay a recorded controller, report on a recorded run.
 ``platoon COMMAND --help`` tells more about each command.
 """
 import argparse

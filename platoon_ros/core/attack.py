@@ -4,9 +4,9 @@ Attacks on the value of ``u_{k-1}`` a link carries: a compromised relay, or a fo
 The link models of :mod:`platoon_ros.core.delay` lose, delay, duplicate and reorder; an
 :class:`Attack` changes the value of the predecessor's control (m/s^2) before the link's fate is
 drawn, so that every copy carries the forged value. One :class:`Tamper` per link applies the
-scenario's attacks on that link (``attacks:`` of a scenario, docs/scenarios.md); the delay relay and
-the offline network emulation hold it inside their :class:`~platoon_ros.core.link.Link`, so that a
-lockstep run forges exactly what the offline simulator forges.
+scenario's attacks on that link (``attacks:`` of a scenario, docs/scenarios.md); the delay relay
+and the offline network emulation hold it inside their :class:`~platoon_ros.core.link.Link`, so
+that a lockstep run forges exactly what the offline simulator forges.
 
 Kinds (:data:`KINDS`), each active for link time t in ``[start_s, start_s + duration_s)`` (link
 time: the message's stamp minus the stamp of the first message the link received, run time in a
@@ -88,13 +88,15 @@ class Attack:
 
 
 def attack_seed(link_seed: int) -> np.random.SeedSequence:
-    """The seed of a link's attack generator: a stream of its own beside the link model's."""
+    """Return the seed of a link's attack generator: a stream beside the link model's own."""
     return np.random.SeedSequence([int(link_seed), 0xA77AC])
 
 
 def to_text(attacks) -> str:
     """
-    The relay's ``attacks`` parameter: ``kind,start_s,duration_s,value,lag_s,noise_std_mps2;...``.
+    Return the relay's ``attacks`` parameter.
+
+    ``kind,start_s,duration_s,value,lag_s,noise_std_mps2;...``, one group per attack.
 
     Floats in Python's round-trip form, so :func:`from_text` gives the same attacks bit for bit.
     """

@@ -23,9 +23,10 @@ rel_speed_std^2)`` (:func:`detector_speed_std`; the scenario derives ``detector_
 from its ``sensors`` unless given). Linearised, the noise e_i of ``v_hat(i)`` enters ``r`` as
 ``sum_i c_i e_i / (|S| dt)`` with ``c_i = [i - 1 in S] - rho_i [i in S]`` and ``rho_i =
 exp(-2*drag*v_hat(i)*dt)`` the sensitivity of one step of the drag dynamics to its initial
-speed (0 for a step at standstill, where the plant floors the speed); contiguous increments telescope, so a window of R runs of received controls has
-``sum c_i^2`` of about 2R. Hence ``std(r) = sigma_v * sqrt(sum c_i^2) / (|S| dt)``, computed
-every period from the window actually used (losses included), and the alarm is::
+speed (0 for a step at standstill, where the plant floors the speed); contiguous increments
+telescope, so a window of R runs of received controls has ``sum c_i^2`` of about 2R. Hence
+``std(r) = sigma_v * sqrt(sum c_i^2) / (|S| dt)``, computed every period from the window actually
+used (losses included), and the alarm is::
 
     |r| > z * std(r) + floor
 
@@ -44,9 +45,10 @@ freeze while the predecessor cruises: harmless as long as it lasts).
 
 Assumptions: the predecessor applies the control it sends (no actuation lag, no saturation by its
 actuator limits), its plant does not reverse (the standstill rule of platoon_ros.core.plant, which
-the step above follows; every scenario of config/scenarios has ``limits.allow_reverse: false``), its model is the one it announced, and the reading noise is as
-configured. A vehicle whose actuator saturates or that has an actuation lag violates them; its
-follower should run without the detector (``detector: false``, the default).
+the step above follows; every scenario of config/scenarios has ``limits.allow_reverse: false``),
+its model is the one it announced, and the reading noise is as configured. A vehicle whose
+actuator saturates or that has an actuation lag violates them; its follower should run without the
+detector (``detector: false``, the default).
 
 :class:`Detector` keeps the window with running sums: O(1) per period.
 """
@@ -113,13 +115,13 @@ class Detector:
         self.verdict = Verdict(math.nan, math.nan, 0, False)
 
     def add_control(self, j, u):
-        """The predecessor's control of period j (m/s^2), as received and about to be used."""
+        """Add the predecessor's control of period j (m/s^2), as received and about to be used."""
         self._controls[j] = float(u)
         if j in self._speeds and j + 1 in self._speeds:
             self._complete(j)
 
     def add_speed(self, n, speed_mps, rel_speed_mps):
-        """Period n's own speed and relative speed (m/s): the predecessor's speed estimate."""
+        """Add period n's own speed and relative speed (m/s): the predecessor's speed estimate."""
         self._speeds[n] = float(speed_mps) + float(rel_speed_mps)
         if n - 1 in self._controls and n - 1 in self._speeds:
             self._complete(n - 1)

@@ -124,7 +124,7 @@ def link_tamper(scenario, k):
 
 
 def forged_pair(tamper):
-    """The link's ``forge`` of an offline payload ``(period, u)``: the value through ``tamper``."""
+    """Return the link's ``forge`` of an offline payload ``(period, u)``: its value forged."""
     def forge(stamp_ns, payload):
         return payload[0], tamper.value(stamp_ns, payload[1])
     return forge

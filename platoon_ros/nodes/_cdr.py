@@ -201,7 +201,7 @@ def vector_x(data):
 
 
 def with_vector_x(data, x):
-    """The serialized TwistStamped / AccelStamped ``data`` with ``linear.x`` replaced by ``x``."""
+    """Return the serialized Twist/AccelStamped ``data`` with ``linear.x`` replaced by ``x``."""
     offset = _after_header(data)
     out = bytearray(data)
     _F64.pack_into(out, 4 + offset + (-offset % 8), x)

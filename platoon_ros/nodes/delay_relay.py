@@ -58,8 +58,8 @@ after the follower needed it is the follower's business.
 
 Attacks (``attacks``, empty by default; platoon_ros.core.attack): the relay is then the compromised
 link. Each control that reaches it has its value (``linear.x``) forged by the link's
-:class:`~platoon_ros.core.attack.Tamper` (seeded from ``seed``) before its fate is drawn, inside the
-core link, as the offline string forges it; the other bytes are kept.
+:class:`~platoon_ros.core.attack.Tamper` (seeded from ``seed``) before its fate is drawn, inside
+the core link, as the offline string forges it; the other bytes are kept.
 
 Bytes that are not plain little-endian CDR (nodes/_cdr.py) are refused: counted as
 ``rejected_encoding`` in the status below, the first one logged.
@@ -127,12 +127,7 @@ class DelayRelay(Node):
         super().__init__(NODE_NAME, **node_options)
         self._read_parameters()
         self.membership = RunMembership(self)
-        forge = None
-        if self.attacks:
-            tamper = Tamper(self.attacks, attack_seed(self.seed))
-
-            def forge(stamp_ns, data):
-                return _cdr.with_vector_x(data, tamper.value(stamp_ns, _cdr.vector_x(data)))
+        forge = _forge(Tamper(self.attacks, attack_seed(self.seed))) if self.attacks else None
         if self.mode == 'lockstep':
             self.link = LockstepLink(self.link_config, self.seed, self.period_ns, self.theta_ns,
                                      forge)
@@ -395,6 +390,13 @@ class DelayRelay(Node):
         if self._delivery_thread is not None:
             self._stop_delivery_thread()
         super().destroy_node()
+
+
+def _forge(tamper):
+    """Return the link's ``forge`` of serialized controls: ``linear.x`` through ``tamper``."""
+    def forge(stamp_ns, data):
+        return _cdr.with_vector_x(data, tamper.value(stamp_ns, _cdr.vector_x(data)))
+    return forge
 
 
 def main(args=None) -> int:

@@ -2,34 +2,33 @@
 import re
 
 import numpy as np
-import pytest
-
 from platoon_ros.core.attack import Attack, attack_seed, from_text, Tamper, to_text
 from platoon_ros.core.delay import LinkConfig
 from platoon_ros.core.link import LockstepLink
 from platoon_ros.core.network import forged_pair
+import pytest
 
 PERIOD_NS = 10_000_000
 
 
 def forged(attack, values, seed=0):
-    """The values a Tamper with ``attack`` carries for ``values`` sent every 10 ms from t = 0."""
+    """Return what a Tamper with ``attack`` carries for ``values`` sent every 10 ms from t = 0."""
     tamper = Tamper([attack], attack_seed(seed))
     return np.array([tamper.value(n * PERIOD_NS, u) for n, u in enumerate(values)]), tamper
 
 
 def test_each_kind_forges_only_inside_its_window():
     u = np.arange(100, dtype=float)  # 1 m/s^2 more every period
-    window = dict(start_s=0.2, duration_s=0.3)  # periods 20..49
+    window = {'start_s': 0.2, 'duration_s': 0.3}  # periods 20..49
     inside = np.zeros(100, dtype=bool)
     inside[20:50] = True
     cases = {
-        'bias': (dict(value=2.0), u + 2.0),
-        'scale': (dict(value=1.5), u * 1.5),
-        'ramp': (dict(value=10.0), u + 10.0 * (np.arange(100) * 0.01 - 0.2)),
-        'replay': (dict(lag_s=0.1), u - 10.0),
+        'bias': ({'value': 2.0}, u + 2.0),
+        'scale': ({'value': 1.5}, u * 1.5),
+        'ramp': ({'value': 10.0}, u + 10.0 * (np.arange(100) * 0.01 - 0.2)),
+        'replay': ({'lag_s': 0.1}, u - 10.0),
         'freeze': ({}, np.full(100, 19.0)),
-        'collision': (dict(value=5.0), 2.0 * 19.0 - u + 5.0),
+        'collision': ({'value': 5.0}, 2.0 * 19.0 - u + 5.0),
     }
     for kind, (extra, expected) in cases.items():
         out, tamper = forged(Attack(kind=kind, **window, **extra), u)

@@ -8,12 +8,11 @@ seeds of sensor noise (slow).
 """
 from pathlib import Path
 
-import pytest
-
 from platoon_ros.core.attack import Attack
 from platoon_ros.core.attack_study import (false_alarms, run_study, STUDY_NOISE, suite,
                                            SUITE_VALUES, with_noise)
 from platoon_ros.core.scenario import load_scenario
+import pytest
 
 SCENARIOS = Path(__file__).resolve().parents[2] / 'config' / 'scenarios'
 

@@ -2,19 +2,18 @@
 import math
 
 import numpy as np
-import pytest
-
 from platoon_ros.core.detector import Detector, detector_speed_std
 from platoon_ros.core.plant import rk4_step
 from platoon_ros.core.sensors import SensorNoise
 from platoon_ros.core.vehicle_model import VehicleModel
+import pytest
 
 DT = 0.01
 MODEL = VehicleModel(0.011, 0.45)
 
 
 def truth(periods, u_of, v0=12.0):
-    """The predecessor's true speeds (m/s) under controls ``u_of(n)`` (m/s^2), the plant's RK4."""
+    """Return the predecessor's true speeds (m/s) under controls ``u_of(n)`` (m/s^2) and those."""
     y, v = np.zeros(1), np.array([v0])
     speeds, controls = [], []
     for n in range(periods):
