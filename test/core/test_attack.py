@@ -1,4 +1,5 @@
 """Attacks on a link's values (platoon_ros.core.attack), applied inside the core link."""
+from pathlib import Path
 import re
 
 import numpy as np
@@ -6,6 +7,7 @@ from platoon_ros.core.attack import Attack, attack_seed, from_text, Tamper, to_t
 from platoon_ros.core.delay import LinkConfig
 from platoon_ros.core.link import LockstepLink
 from platoon_ros.core.network import forged_pair
+from platoon_ros.core.scenario import read_raw, scenario_from_dict, ScenarioError
 import pytest
 
 PERIOD_NS = 10_000_000
@@ -78,3 +80,31 @@ def test_the_link_forges_before_the_fate_so_a_duplicate_carries_the_forged_value
     out = link.on_input(0, (0, 2.0)).released + link.on_tick(0).released
     assert out == [(0, 3.0), (0, 3.0)]
     assert link.stats.duplicated == 1
+
+
+SCENARIOS = Path(__file__).resolve().parents[2] / 'config' / 'scenarios'
+
+
+@pytest.mark.parametrize('attacks, law, field', [
+    ([{'kind': 'bias', 'link': 6}], 'paper', 'attacks[0].link'),
+    ([{'kind': 'drift'}], 'paper', 'attacks[0].kind'),
+    ([{'kind': 'bias', 'duration_s': 0.0}], 'paper', 'attacks[0].duration_s'),
+    ([{'kind': 'bias', 'when': 1.0}], 'paper', 'attacks[0].when'),
+    ({'kind': 'bias'}, 'paper', 'attacks'),
+    ([{'kind': 'bias'}], 'acc', 'attacks'),
+])
+def test_a_scenario_refuses_bad_attacks_naming_the_field(attacks, law, field):
+    raw = read_raw(SCENARIOS / 'paper_delay.yaml')
+    raw['attacks'], raw['controller'] = attacks, {'law': law}
+    with pytest.raises(ScenarioError) as error:
+        scenario_from_dict(raw)
+    assert error.value.field == field
+
+
+def test_a_scenario_reads_its_attacks_and_derives_the_detector_noise():
+    raw = read_raw(SCENARIOS / 'paper_delay.yaml')
+    raw['attacks'] = [{'kind': 'ramp', 'link': 2, 'start_s': 3.0, 'value': 0.5}]
+    raw['sensors'] = {'speed_std_mps': 0.03, 'rel_speed_std_mps': 0.04}
+    scenario = scenario_from_dict(raw)
+    assert scenario.attacks == (Attack(kind='ramp', link=2, start_s=3.0, value=0.5), )
+    assert scenario.options.detector_speed_std_mps == pytest.approx(0.05)
