@@ -3,9 +3,8 @@
 
 Each attack of ``--attacks`` (bias, scale, ramp, replay, freeze, collision; docs/attacks.md) on
 follower ``--link``'s incoming link, from ``--start`` for ``--length`` seconds, runs offline with
-the own-sensor check off and on, every scenario given its sensors' noise ``--noise`` (the engine is
-platoon_ros.core.attack_study; a lockstep ``platoon run`` of the same scenario gives the same
-row). The table (collision, smallest gap from the attack's start, detection delay, detections,
+the own-sensor check off and on, every scenario given its sensors' noise ``--noise`` (a lockstep
+``platoon run`` of the same scenario gives the same row). The table (collision, smallest gap from the attack's start, detection delay, detections,
 false alarms) goes to stdout and, with the JSON and one plot per scenario of the attacked
 follower's gap, to ``--out``.
 """
