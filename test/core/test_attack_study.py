@@ -43,24 +43,32 @@ GOAL_S = {'bias': 1.0, 'scale': 1.0, 'freeze': 1.0, 'replay': 1.0, 'collision': 
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize('kind', list(GOAL_S))
 @pytest.mark.parametrize('name', ['paper_delay', 'paper_delay_bursty'])
-def test_every_attack_is_detected_in_time_and_never_collides_defended(name):
-    rows = [row for row, _ in run_study(scenario(name, 36.0), suite())]
-    defended = [row for row in rows if row.defended]
-    assert [row.attack for row in defended] == list(GOAL_S) and len(rows) == 12
-    for row in defended:
-        assert not row.collision, row
-        assert row.detection_delay_s is not None and row.detection_delay_s <= GOAL_S[row.attack], \
-            row
-        assert row.false_alarms == 0, row
-    assert any(row.collision for row in rows if not row.defended)
+def test_every_attack_is_detected_in_time_and_never_collides_defended(name, kind):
+    (off, _), (on, _) = run_study(scenario(name, 36.0), suite((kind, )))
+    assert (off.attack, off.defended, on.attack, on.defended) == (kind, False, kind, True)
+    assert not on.collision, on
+    assert on.detection_delay_s is not None and on.detection_delay_s <= GOAL_S[kind], on
+    assert on.false_alarms == 0 and off.detections == 0, (on, off)
+    assert off.collision == (kind == 'collision'), off
+
+
+def clean_scenarios():
+    """The scenarios of config/scenarios the check applies to (paper's law, no actuation lag)."""
+    scenarios = [load_scenario(path) for path in sorted(SCENARIOS.glob('*.yaml'))]
+    return [sc.name for sc in scenarios
+            if sc.controller.law == 'paper' and not sc.attacks and sc.actuation_lag_s == 0.0]
+
+
+def test_every_shipped_scenario_but_the_lagged_one_is_checked_for_false_alarms():
+    assert len(clean_scenarios()) == len(list(SCENARIOS.glob('*.yaml'))) - 1 >= 10
 
 
 @pytest.mark.slow
-def test_no_false_alarm_on_the_clean_scenarios_over_ten_seeds():
-    scenarios = [load_scenario(path) for path in sorted(SCENARIOS.glob('*.yaml'))]
-    clean = [sc.with_duration(min(sc.duration_s, 32.0)) for sc in scenarios
-             if sc.controller.law == 'paper' and not sc.attacks and sc.actuation_lag_s == 0.0]
-    counts = false_alarms(clean, range(10))
-    assert len(counts) == len(clean) >= 10
-    assert all(count == 0 for seeds in counts.values() for count in seeds), counts
+@pytest.mark.timeout(1200)
+@pytest.mark.parametrize('name', clean_scenarios())
+def test_no_false_alarm_on_a_clean_scenario_over_ten_seeds(name):
+    clean = load_scenario(SCENARIOS / f'{name}.yaml')
+    counts = false_alarms([clean.with_duration(min(clean.duration_s, 32.0))], range(10))
+    assert counts == {name: [0] * 10}, counts
