@@ -4,9 +4,9 @@
 Each attack of ``--attacks`` (bias, scale, ramp, replay, freeze, collision; docs/attacks.md) on
 follower ``--link``'s incoming link, from ``--start`` for ``--length`` seconds, runs offline with
 the own-sensor check off and on, every scenario given its sensors' noise ``--noise`` (a lockstep
-``platoon run`` of the same scenario gives the same row). The table (collision, smallest gap from the attack's start, detection delay, detections,
-false alarms) goes to stdout and, with the JSON and one plot per scenario of the attacked
-follower's gap, to ``--out``.
+``platoon run`` of the same scenario gives the same row). The table (collision, smallest gap from
+the attack's start, detection delay, detections, false alarms) goes to stdout and, with the JSON
+and one plot per scenario of the attacked follower's gap, to ``--out``.
 """
 import math
 from pathlib import Path
@@ -20,6 +20,16 @@ from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.sensors import SensorNoise
 
 
+#: The options that take a number: flag, default, metavar, help.
+_NUMBER_OPTIONS = (
+    ('--start', 20.0, 'S', "the attacks' start (s, default 20: the leader's first braking)"),
+    ('--length', 10.0, 'S', "the attacks' duration (s, default 10)"),
+    ('--duration', None, 'S', "the runs' duration (s; default: the attacks' end + 10 s)"),
+    ('--noise', STUDY_NOISE.speed_std_mps, 'STD', 'std of every reading: gap (m), relative speed '
+     f'and speed (m/s) (default {STUDY_NOISE.speed_std_mps:g})'),
+)
+
+
 def add_parser(subparsers):
     p = add_subcommand(subparsers, 'attack',
                        'the attack suite against the undefended and the defended law (offline)',
@@ -30,17 +40,10 @@ def add_parser(subparsers):
                    help=f'comma-separated kinds, of {",".join(KINDS)} (default: all)')
     p.add_argument('--link', type=int, default=3, metavar='K',
                    help='the follower whose incoming link is attacked (default 3)')
-    p.add_argument('--start', type=float, default=20.0, metavar='S',
-                   help="the attacks' start (s, default 20: the leader's first braking)")
-    p.add_argument('--length', type=float, default=10.0, metavar='S',
-                   help="the attacks' duration (s, default 10)")
-    p.add_argument('--duration', type=float, metavar='S',
-                   help="the runs' duration (s; default: the attacks' end + 10 s)")
-    p.add_argument('--noise', type=float, default=STUDY_NOISE.speed_std_mps, metavar='STD',
-                   help='std of every reading: gap (m), relative speed and speed (m/s) '
-                   f'(default {STUDY_NOISE.speed_std_mps:g})')
-    p.add_argument('--seed', type=int, metavar='N', help="the noise's seed (default: the "
-                   "scenario's)")
+    for flag, default, metavar, text in _NUMBER_OPTIONS:
+        p.add_argument(flag, type=float, default=default, metavar=metavar, help=text)
+    p.add_argument('--seed', type=int, metavar='N',
+                   help="the noise's seed (default: the scenario's)")
     p.add_argument('--out', default='attack_out', metavar='DIR',
                    help='directory for attacks.md, attacks.json and the plots (default '
                    'attack_out)')

@@ -55,7 +55,7 @@ def test_every_attack_is_detected_in_time_and_never_collides_defended(name, kind
 
 
 def clean_scenarios():
-    """The scenarios of config/scenarios the check applies to (paper's law, no actuation lag)."""
+    """Return the names of the scenarios the check applies to (paper law, no actuation lag)."""
     scenarios = [load_scenario(path) for path in sorted(SCENARIOS.glob('*.yaml'))]
     return [sc.name for sc in scenarios
             if sc.controller.law == 'paper' and not sc.attacks and sc.actuation_lag_s == 0.0]
