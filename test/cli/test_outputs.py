@@ -9,7 +9,7 @@ working directory. In process (``platoon_ros.cli.main.main``), in a working dire
 from test.cli.platoon_bags import write_simulated_bag
 from test.core.scenarios import SCENARIO_DIR
 
-from platoon_ros.cli import check, compare, record, report, run, sim, tune
+from platoon_ros.cli import attack, check, compare, record, report, run, sim, tune
 from platoon_ros.cli.common import CliError
 from platoon_ros.cli.main import main
 from platoon_ros.cli.outputs import check_output, DIRECTORY, FILE, NEW_DIRECTORY, replaced
@@ -33,6 +33,8 @@ COMMANDS = {
     'check': (['check', '--scenarios', 'no_delay', '--duration', '1'], ['--', 'true'],
               [('--out', DIRECTORY)]),
     'record': (['record'], [], [('--output', NEW_DIRECTORY)]),
+    'attack': (['attack', 'paper_delay', '--attacks', 'bias', '--duration', '1'], [],
+               [('--out', DIRECTORY)]),
 }
 CASES = [(command, option, kind, bad) for command, (_, _, options) in COMMANDS.items()
          for option, kind in options for bad in ('unwritable', 'wrong kind')]
@@ -53,7 +55,7 @@ def nothing_starts(monkeypatch):
         raise AssertionError('the command started before it checked its outputs')
     for module, name in ((run, 'run_through_graph'), (sim, 'simulate_sampled'),
                          (tune, 'tune'), (report, 'build_report'), (compare, 'run_comparison'),
-                         (check, 'check_one'), (record, 'Recorder')):
+                         (check, 'check_one'), (record, 'Recorder'), (attack, 'run_study')):
         monkeypatch.setattr(module, name, started)
 
 
