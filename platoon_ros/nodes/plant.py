@@ -107,6 +107,10 @@ LIDAR_RADIATION = Range.INFRARED
 _RECORDED = re.compile(ifc.RECORD_REGEX)
 # How long the plant waits for the last messages to be acknowledged before it exits (s).
 FINAL_ACK_TIMEOUT_S = 2.0
+#: The longest one realtime tick may spend stepping the periods it missed (s, wall); the next tick
+#: steps the rest. The executor stays responsive meanwhile: controls that arrive are used, and a
+#: signal is noticed before platoon_ros.nodes.spin's escalation would interrupt the callback.
+CATCH_UP_S = 0.2
 
 
 class PlantNode(Node):
@@ -517,14 +521,22 @@ class PlantNode(Node):
         self.get_logger().error(text, throttle_duration_sec=1.0)
 
     def _realtime_tick(self):
-        """Step every period the grid says is due by now (one when the tick is on time)."""
+        """
+        Step every period the grid says is due by now (one when the tick is on time).
+
+        At most :data:`CATCH_UP_S` of wall time per tick: a machine that fell behind catches up
+        over several ticks.
+        """
         now_wall_ns = time.time_ns()
         now_ns = self.clock.sim_ns(now_wall_ns)
+        deadline_ns = time.monotonic_ns() + int(CATCH_UP_S * 1e9)
         # A tick may come a hair before its grid point (rounding of the timer's period in ns).
         while not self.finished and self._stamp_ns() + self.period_ns <= now_ns + self._early_ns:
             self.slip.add(now_ns - (self._stamp_ns() + self.period_ns))
             self._last_tick_wall_ns = now_wall_ns
             self._realtime_step()
+            if time.monotonic_ns() > deadline_ns:
+                break
 
     def _realtime_step(self):
         realtime = self.realtime

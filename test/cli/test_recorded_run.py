@@ -15,6 +15,7 @@ import sys
 from test.bag.children import recorded_so_far
 from test.cli.summaries import differences
 from test.core.scenarios import SCENARIO_DIR
+from test.machine import scaled
 from test.procs import ProcessGroup, wait_until
 
 from mcap.reader import make_reader
@@ -26,6 +27,7 @@ from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.scene import BOX_M, STATE_COLOURS
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.exit_status import ExitStatus
 from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
 from platoon_ros.nodes import interfaces as ifc
 import pytest
@@ -325,7 +327,7 @@ def test_sigkill_of_the_recorder_leaves_a_bag_readable_to_its_last_chunk(group, 
     (recorder,) = _pids(f'{run_dir}/params/recorder.yaml')
     flushed = recorded_so_far(bag)
     os.kill(recorder, signal.SIGKILL)
-    assert child.wait(60) == 2, child.output_tail(40)
+    assert child.wait(scaled(60.0)) == ExitStatus.RUN_FAILED, child.output_tail(40)
     assert 'node recorder exited early with status -9' in child.stderr()
     reader = BagReader(bag)
     assert reader.metadata is None and reader.truncated

@@ -14,6 +14,7 @@ import os
 import shutil
 import signal
 import sys
+from test.machine import scaled
 from test.procs import wait_until
 import threading
 import time
@@ -342,6 +343,9 @@ def test_realtime_loss_drops_the_seeded_fifth_and_diagnostics_say_so(process_gro
     kept = [index for index in range(count) if not next(fates).lost]
     status = ends.wait_for_status(f'{count} received', lambda s: s['received'] == str(count) and
                                   s['delivered'] == str(len(kept)), relay)
+    # the status can come before the last deliveries reach this subscriber
+    wait_until(lambda: len(ends.received) >= len(kept), scaled(10.0),
+               f'{len(kept)} relayed controls', step=ends.spin_once)
 
     dropped = count - len(kept)
     assert abs(dropped / count - probability) < 4 * math.sqrt(probability *
