@@ -3,20 +3,25 @@
 
 Each attack of ``--attacks`` (bias, scale, ramp, replay, freeze, collision; docs/attacks.md) on
 follower ``--link``'s incoming link, from ``--start`` for ``--length`` seconds, runs offline with
-the own-sensor check off and on, every scenario given its sensors' noise ``--noise`` (a lockstep
-``platoon run`` of the same scenario gives the same row). The table (collision, smallest gap from
-the attack's start, detection delay, detections, false alarms) goes to stdout and, with the JSON
-and one plot per scenario of the attacked follower's gap, to ``--out``.
+the own-sensor check off and on, every scenario given its sensors' noise ``--noise``; with
+``--ros`` each row runs through the ROS graph in lockstep instead (composed; each run's directory
+under ``--out``'s ``runs/``), which gives the same rows bit for bit. The table
+(collision, smallest gap from the attack's start, detection delay, detections, false alarms, how
+the row ran) goes to stdout and, with the JSON and one plot per scenario of the attacked
+follower's gap, to ``--out``.
 """
 import math
 from pathlib import Path
 
 from platoon_ros.cli.common import add_subcommand, CliError, write_json
-from platoon_ros.cli.outputs import check_output, DIRECTORY
+from platoon_ros.cli.compare import counted
+from platoon_ros.cli.outputs import check_output, DIRECTORY, replaced
 from platoon_ros.cli.progress import add_quiet_option, progress
 from platoon_ros.core.attack import KINDS
-from platoon_ros.core.attack_study import run_study, STUDY_NOISE, suite, with_noise
+from platoon_ros.core.attack_study import (offline_runner, run_study, STUDY_NOISE, suite,
+                                           with_noise)
 from platoon_ros.core.sensors import SensorNoise
+from platoon_ros.graph.compare import study_runner
 from platoon_ros.graph.scenarios import load
 
 
@@ -32,7 +37,8 @@ _NUMBER_OPTIONS = (
 
 def add_parser(subparsers):
     p = add_subcommand(subparsers, 'attack',
-                       'the attack suite against the undefended and the defended law (offline)',
+                       'the attack suite against the undefended and the defended law (offline '
+                       'or --ros)',
                        __doc__)
     p.add_argument('scenarios', nargs='+', metavar='SCENARIO',
                    help='scenario names (config/scenarios) or YAML files, paper law')
@@ -44,6 +50,9 @@ def add_parser(subparsers):
         p.add_argument(flag, type=float, default=default, metavar=metavar, help=text)
     p.add_argument('--seed', type=int, metavar='N',
                    help="the noise's seed (default: the scenario's)")
+    p.add_argument('--ros', action='store_true',
+                   help='run each row through the ROS graph (lockstep, composed) instead of '
+                   'offline')
     p.add_argument('--out', default='attack_out', metavar='DIR',
                    help='directory for attacks.md, attacks.json and the plots (default '
                    'attack_out)')
@@ -74,14 +83,16 @@ def run(args):
                            f'{scenario.n_vehicles - 1}], got {args.link}')
         scenarios.append(with_noise(scenario.with_duration(duration_s), noise, args.seed))
     out = Path(args.out)
+    runner = study_runner(replaced(out / 'runs')) if args.ros else offline_runner
     rows, plots = [], []
     with progress(args, 2 * len(attacks) * len(scenarios), 'runs', 'attack') as bar:
         for scenario in scenarios:
-            study = run_study(scenario, attacks, progress=bar.update)
+            study = run_study(scenario, attacks, runner=counted(runner, bar))
             rows += [row for row, _ in study]
             plots.append((scenario, study))
     title = (f'attacks on link {args.link - 1} -> {args.link} from {args.start:g} s for '
-             f'{args.length:g} s; reading noise {args.noise:g}; {duration_s:g} s runs')
+             f'{args.length:g} s; reading noise {args.noise:g}; {duration_s:g} s runs '
+             f'({runner.name})')
     table = markdown_table(rows)
     print(title)
     print(table)
@@ -104,10 +115,11 @@ def markdown_table(rows):
             x, fmt)
 
     lines = ['| scenario | attack | detector | collision | min gap (m) | detection delay (s) | '
-             'detections | false alarms |', '|---|---|---|---|---|---|---|---|']
+             'detections | false alarms | runner |', '|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         collision = f'yes ({r.collision_time_s:.2f} s)' if r.collision else 'no'
         lines.append(f"| {r.scenario} | {r.attack} | {'on' if r.defended else 'off'} | "
                      f'{collision} | {num(r.min_gap_m, ".3f")} | '
-                     f'{num(r.detection_delay_s, ".2f")} | {r.detections} | {r.false_alarms} |')
+                     f'{num(r.detection_delay_s, ".2f")} | {r.detections} | {r.false_alarms} | '
+                     f'{r.runner} |')
     return '\n'.join(lines)

@@ -7,6 +7,10 @@ another), and the own-sensor check off (undefended) or on (defended, ``follower.
 runs in :func:`~platoon_ros.core.simulator.simulate_sampled`, whose emulated links forge as the
 lockstep relays do (so ``platoon run`` of the same scenario gives the same row).
 
+A runner (:func:`run_study`'s ``runner``) may run each row another way: ``platoon attack --ros``
+runs them through the ROS graph in lockstep (platoon_ros.graph.run), which gives the same rows; the
+row says how it ran (``runner``).
+
 A row (:class:`Outcome`): collision (and when), the smallest physical gap from the attack's start
 on (m), the detection delay (s: the first detection at the attacked follower at or after the
 start, minus the start; None if none), and the false alarms (detections at another follower, or
@@ -70,10 +74,15 @@ class Outcome:
     detection_delay_s: float | None
     detections: int
     false_alarms: int
+    runner: str = 'offline'
 
 
-def outcome(scenario, attack, defended, result):
-    """Return the :class:`Outcome` of ``result``, the run of ``study_scenario(...)``."""
+def outcome(scenario, attack, defended, result, runner='offline'):
+    """
+    Return the :class:`Outcome` of ``result``, the run of ``study_scenario(...)``.
+
+    ``runner``: how it ran (the runner's ``name``).
+    """
     start_s = 0.0 if attack is None else attack.start_s
     after = result.t >= start_s - 1e-9
     gaps = result.gaps_m[after]
@@ -93,10 +102,19 @@ def outcome(scenario, attack, defended, result):
                    defended=bool(defended), collision=bool(result.collision),
                    collision_time_s=float(result.collision_time_s) if result.collision else None,
                    min_gap_m=min_gap, detection_delay_s=delay,
-                   detections=sum(len(found) for found in detections), false_alarms=false)
+                   detections=sum(len(found) for found in detections), false_alarms=false,
+                   runner=runner)
 
 
-def run_study(scenario, attacks, progress=None):
+def offline_runner(scenario):
+    """Run one row offline: :func:`~platoon_ros.core.simulator.simulate_sampled`."""
+    return simulate_sampled(scenario)
+
+
+offline_runner.name = 'offline'
+
+
+def run_study(scenario, attacks, progress=None, runner=offline_runner):
     """
     Return the outcomes and results of every attack, undefended then defended.
 
@@ -105,13 +123,16 @@ def run_study(scenario, attacks, progress=None):
     :param scenario: the (noisy) scenario the attacks are added to (its own attacks are replaced).
     :param attacks: the :class:`Attack` s.
     :param progress: called once per run done, or None.
+    :param runner: runs one row's scenario, returning its SimResult (with ``extra['detections']``
+        when the check is on); its ``name`` attribute goes into the row (default: offline).
     """
     rows = []
+    name = getattr(runner, 'name', 'custom')
     for attack in attacks:
         for defended in (False, True):
             variant = study_scenario(scenario, attack, defended)
-            result = simulate_sampled(variant)
-            rows.append((outcome(variant, attack, defended, result), result))
+            result = runner(variant)
+            rows.append((outcome(variant, attack, defended, result, name), result))
             if progress is not None:
                 progress()
     return rows

@@ -90,7 +90,7 @@ def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_
             f'record {record}: already exists; the recorder writes a new bag directory')
     if external is not None and not isinstance(external, External):
         external = External(dict(external))
-    statuses, timing = {}, {}
+    statuses, timing, detections = {}, {}, {}
     run_pace, calibrated = 1.0, None
     with run_directory(run_dir, scenario.name, keep) as directory:
         if mode == 'realtime':
@@ -100,12 +100,16 @@ def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_
                                    record=record, scenario_text=text, timeout_s=timeout_s,
                                    statuses=statuses, progress=progress,
                                    foxglove_port=foxglove_port, external=external,
-                                   discovery=discovery, timing=timing, say=say, pace=run_pace)
+                                   discovery=discovery, timing=timing, say=say, pace=run_pace,
+                                   detections=detections)
         directory.failed = False
         kept = directory.path if run_dir or keep else None
     verdict = pace_verdict(statuses, scenario.control_period_s, calibrated)
     if verdict is not None:
         timing['tick_wall_s'] = float(statuses[PLANT_STATUS]['tick_wall_s'])
+    if scenario.options.detector:  # as the offline simulator gives them (core.network)
+        result.extra['detections'] = [detections.get(f'platoon/vehicle_{k}', [])
+                                      for k in range(1, scenario.n_vehicles)]
     problems = []
     if record is not None:
         problems = bag_problems(BagReader(record), scenario, mode, len(result.t) - 1)

@@ -4,7 +4,8 @@ The comparison study of ``platoon compare`` (and ``platoon check``'s performance
 Every controller x delay combination of a scenario (:func:`combination_scenarios`), each run by a
 runner, offline (:func:`offline_runner`) or through the ROS graph in lockstep
 (:func:`graph_runner`), and its metrics as one table row (:func:`combination_metrics`,
-:func:`markdown_table`).
+:func:`markdown_table`). :func:`study_runner` runs the attack study's rows (``platoon attack
+--ros``) through the graph likewise.
 """
 import math
 from pathlib import Path
@@ -48,6 +49,28 @@ def graph_runner(run_root, record_every=1, composed=True):
         result, _ = run_graph(scenario, 'lockstep', run_dir, containers=1 if composed else 0)
         return every_nth_period(result, record_every)
     runner.name = f'ros-lockstep{"-composed" if composed else ""}'
+    return runner
+
+
+def study_runner(run_root, layout='composed'):
+    """
+    Return a runner of the attack study's rows through the ROS graph in lockstep.
+
+    Through the library's :func:`platoon_ros.graph.run` (``layout`` as it takes it), each run in a
+    directory of its own under ``run_root``; returns the run's SimResult, whose
+    ``extra['detections']`` (the followers' own-sensor detections, from /diagnostics) the study's
+    rows count (platoon_ros.core.attack_study.run_study).
+    """
+    from platoon_ros.graph.api import run
+    runs = []
+
+    def runner(scenario):
+        attack = scenario.attacks[0].kind if scenario.attacks else 'none'
+        detector = 'on' if scenario.options.detector else 'off'
+        run_dir = Path(run_root) / f'{len(runs):02d}_{scenario.name}_{attack}_detector_{detector}'
+        runs.append(run_dir)
+        return run(scenario, 'lockstep', layout=layout, run_dir=run_dir).sim_result
+    runner.name = f'ros-lockstep{"-composed" if layout == "composed" else ""}'
     return runner
 
 

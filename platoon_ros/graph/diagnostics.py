@@ -1,4 +1,9 @@
-"""The run monitor's diagnostics: the last /diagnostics status of each node of the run."""
+"""
+The run monitor's diagnostics: the last /diagnostics status of each node of the run.
+
+And each follower's own-sensor detections, from the statuses that report them.
+"""
+import math
 
 
 class Diagnostics:
@@ -8,15 +13,46 @@ class Diagnostics:
     ``statuses``: name (``platoon/plant``, ``platoon/vehicle_1``...) -> its key/value pairs, as
     text; what the run's health is computed from (platoon_ros.core.health).
 
+    ``detections``: name -> the own-sensor detections its statuses reported, ``[(period, residual
+    (m/s^2), threshold (m/s^2))]`` in order (:meth:`detections_of`).
+
     :param node: the run monitor's rclpy node.
     """
 
     def __init__(self, node):
         from platoon_ros.nodes import interfaces as ifc
         self.statuses = {}
+        self.detections = {}
         node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS,
                                  self._on_diagnostics, ifc.DIAGNOSTICS_QOS)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
-            self.statuses[status.name] = {kv.key: kv.value for kv in status.values}
+            values = {kv.key: kv.value for kv in status.values}
+            self.statuses[status.name] = values
+            found = detections_of(values)
+            if found is not None:
+                seen = self.detections.setdefault(status.name, [])
+                if not seen or seen[-1][0] < found[0]:
+                    seen.append(found)
+
+
+def detections_of(values):
+    """
+    Return the newest detection a follower's status reports, ``(period, residual, threshold)``.
+
+    None if it reports none (no ``detector_last_detection_period`` >= 0). A follower publishes its
+    status at once when its mode changes, as it does at a detection (it drops the feed-forward), so
+    each detection is reported in the status of its own period, with its residual and threshold
+    (the check's values of that period: NaN if the status is of a later period). A detection while
+    the follower is autonomous already (a lost link) changes no mode: it is reported by the next
+    periodic status, within ``diagnostics_period_s`` (and lost if the run ends first); the next
+    detection can only come ``detector_recovery_s`` later (5 s, longer than the 1 s period).
+    """
+    period = int(values.get('detector_last_detection_period', -1))
+    if period < 0:
+        return None
+    own = int(values.get('period', -1)) == period + 1  # published right after period `period`
+    residual, threshold = (float(values.get(name, math.nan)) if own else math.nan
+                           for name in ('detector_residual_mps2', 'detector_threshold_mps2'))
+    return period, residual, threshold

@@ -28,7 +28,10 @@ class RunResult(NamedTuple):
     :param bag_problems: what the bag lacks, one line per topic (graph.completeness); empty if
         whole or not recorded.
     :param external_problems: where an external node broke the contract at the run's end.
-    :param sim_result: the ground truth as a core.simulator.SimResult (for the plots).
+    :param sim_result: the ground truth as a core.simulator.SimResult (for the plots); with the
+        own-sensor check on (``follower.detector``), its ``extra['detections']`` lists each
+        follower's detections as the offline simulator does, from their /diagnostics statuses
+        (platoon_ros.graph.diagnostics.detections_of).
     :param pace: a realtime run's pace verdict (core.pacing.PaceVerdict: its pace, whether it
         slipped and is INVALID, the pace that would have held); None in lockstep.
     """

@@ -39,7 +39,7 @@ DOMAIN_ATTEMPTS = 3
 
 def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_text='',
               timeout_s=None, statuses=None, progress=None, foxglove_port=None, external=None,
-              discovery='auto', timing=None, say=None, pace=1.0):
+              discovery='auto', timing=None, say=None, pace=1.0, detections=None):
     """
     Run ``scenario`` through the ROS graph on a ROS domain of its own.
 
@@ -77,6 +77,9 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     :param say: prints a line of the run's on stdout (its start line); None: ``print``. The
         command line's draws it above its progress bar.
     :param pace: a realtime run's simulated seconds per wall second (platoon_ros.core.pacing).
+    :param detections: a dict to fill with the own-sensor detections each follower reported on
+        /diagnostics (name -> ``[(period, residual, threshold)]``,
+        platoon_ros.graph.diagnostics.detections_of); None: not kept.
     :raises GraphError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -114,6 +117,8 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
                     finally:
                         if statuses is not None:
                             statuses.update(monitor.statuses)
+                        if detections is not None:
+                            detections.update(monitor.diagnostics.detections)
                         # bounded: a DDS teardown that deadlocks is left behind (nodes.shutdown)
                         shutdown.within(monitor.close, "the run monitor's DDS teardown")
                 break

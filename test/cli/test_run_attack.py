@@ -3,13 +3,17 @@
 
 The relay forges the link's values inside the core link, as the offline string does, and the
 followers run the same check: a lockstep run publishes what ``platoon sim`` computes, bit for bit,
-and the attacked follower says on /diagnostics that it distrusts its predecessor's control.
+and the attacked follower says on /diagnostics that it distrusts its predecessor's control. So
+``platoon attack --ros`` gives the offline study's rows.
 """
+import json
+
 from test.cli.test_run_graph import oracle, platoon_run, scenario_file
 
 import numpy as np
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
+from platoon_ros.cli.main import main
 from platoon_ros.nodes import interfaces as ifc
 import pytest
 
@@ -39,3 +43,25 @@ def test_a_lockstep_run_under_attack_matches_the_offline_study(process_group, tm
                 seen[status.name] = max(seen.get(status.name, 0),
                                         int(values['detector_detections']))
     assert seen == {f'platoon/vehicle_{k}': int(k == 3) for k in range(1, 6)}, seen
+
+
+def test_platoon_attack_through_the_graph_gives_the_offline_rows(tmp_path, ros_domain,
+                                                                 monkeypatch, capsys):
+    """One attack, undefended and defended, through the graph: the offline rows, bit for bit."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(ros_domain))
+    argv = ['attack', 'paper_delay', '--attacks', 'bias', '--start', '1.5', '--length', '1',
+            '--duration', '3', '--seed', '2', '--quiet']
+    rows = {}
+    for how in ('offline', 'ros'):
+        out = tmp_path / how
+        assert main([*argv, '--out', str(out), *(['--ros'] if how == 'ros' else [])]) == 0
+        rows[how] = json.loads((out / 'attacks.json').read_text())['rows']
+    assert [row.pop('runner') for row in rows['offline']] == ['offline'] * 2
+    assert [row.pop('runner') for row in rows['ros']] == ['ros-lockstep-composed'] * 2
+    assert rows['ros'] == rows['offline']
+    undefended, defended = rows['offline']
+    assert undefended['detection_delay_s'] is None and undefended['detections'] == 0
+    assert defended['detection_delay_s'] is not None and defended['false_alarms'] == 0
+    assert 'ros-lockstep-composed' in capsys.readouterr().out  # the table says how each row ran
+    assert sorted(path.name for path in (tmp_path / 'ros' / 'runs').iterdir()) == [
+        '00_paper_delay_bias_detector_off', '01_paper_delay_bias_detector_on']

@@ -12,6 +12,7 @@ from platoon_ros.core.attack import Attack
 from platoon_ros.core.attack_study import (false_alarms, run_study, STUDY_NOISE, suite,
                                            SUITE_VALUES, with_noise)
 from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
 import pytest
 
 SCENARIOS = Path(__file__).resolve().parents[2] / 'config' / 'scenarios'
@@ -30,6 +31,23 @@ def test_collision_induction_collides_undefended_and_not_defended():
     assert on.defended and not on.collision and on.min_gap_m > 1.0
     assert on.detection_delay_s is not None and on.detection_delay_s <= 1.0
     assert on.false_alarms == 0
+
+
+def test_the_runner_is_a_parameter_and_each_row_names_it():
+    seen = []
+
+    def runner(variant):
+        seen.append((variant.attacks[0].kind, variant.options.detector))
+        return simulate_sampled(variant)
+    runner.name = 'probe'
+    attack = Attack(kind='bias', link=3, start_s=1.0, duration_s=1.0, value=5.0)
+    base = scenario('paper_delay', 2.5)
+    rows = [row for row, _ in run_study(base, [attack], runner=runner)]
+    assert seen == [('bias', False), ('bias', True)]
+    assert [row.runner for row in rows] == ['probe', 'probe']
+    offline = [row for row, _ in run_study(base, [attack])]
+    assert [row.runner for row in offline] == ['offline', 'offline']
+    assert [row.__dict__ | {'runner': 'probe'} for row in offline] == [row.__dict__ for row in rows]
 
 
 def test_the_suite_names_its_kinds():
