@@ -47,7 +47,8 @@ def test_the_runner_is_a_parameter_and_each_row_names_it():
     assert [row.runner for row in rows] == ['probe', 'probe']
     offline = [row for row, _ in run_study(base, [attack])]
     assert [row.runner for row in offline] == ['offline', 'offline']
-    assert [row.__dict__ | {'runner': 'probe'} for row in offline] == [row.__dict__ for row in rows]
+    assert [row.__dict__ | {'runner': 'probe'} for row in offline] == [
+        row.__dict__ for row in rows]
 
 
 def test_the_suite_names_its_kinds():
