@@ -17,7 +17,8 @@ from test.test_pytest_plugin import CONTROLLER, USER_TEST
 
 import pytest
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(1500)]
+# extended: test_pytest_plugin's path again, in a fresh venv that pip fills from the registry
+pytestmark = [pytest.mark.slow, pytest.mark.extended, pytest.mark.timeout(1500)]
 
 REPO = Path(__file__).resolve().parents[1]
 INSTALL_TIMEOUT_S = 900.0

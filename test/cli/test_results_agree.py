@@ -12,7 +12,7 @@ node classes as one process per node), recorded, on the test's own ROS domain.
 import json
 import sys
 from test.cli.summaries import differences
-from test.core.scenarios import SCENARIO_DIR
+from test.core.scenarios import MAIN_TIER, SCENARIO_DIR, tiered
 
 from platoon_ros.cli.main import main
 from platoon_ros.core.scenario import load_scenario
@@ -28,16 +28,8 @@ SHORT_S, AFTER_EVENT_S = 1.0, 0.5
 #: Every shipped scenario: the graph runs each in lockstep (``platoon run --mode lockstep``, the
 #: default).
 SCENARIOS = sorted(path.stem for path in SCENARIO_DIR.glob('*.yaml'))
-#: The scenarios of ``make test``: no delay, the compensated delay, faulty links, a heterogeneous
-#: string. The others take the same path with other parameters (``make test-extended``); a lane
-#: event through the graph is test_run_lane's.
-MAIN_TIER = ('paper_baseline', 'paper_delay', 'paper_delay_bursty', 'paper_heterogeneous')
-
-
-def tiered(names):
-    """Return pytest params of ``names``: those outside MAIN_TIER marked ``extended``."""
-    return [name if name in MAIN_TIER else pytest.param(name, marks=pytest.mark.extended)
-            for name in names]
+# make test runs test.core.scenarios.MAIN_TIER of them, make test-extended the others; a lane event
+# through the graph is test_run_lane's.
 
 
 def short_duration_s(name):

@@ -2,10 +2,21 @@
 from pathlib import Path
 
 from platoon_ros.core.scenario import read_raw, scenario_from_dict
+import pytest
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / 'config' / 'scenarios'
 #: Scenarios of a user's own, outside config/scenarios, that README.md runs.
 EXAMPLE_DIR = Path(__file__).resolve().parents[2] / 'examples'
+#: The scenarios a test of every shipped scenario takes in ``make test``: no delay, the compensated
+#: delay, faulty links, a heterogeneous string. The others take the same path with other
+#: parameters (``make test-extended``).
+MAIN_TIER = ('paper_baseline', 'paper_delay', 'paper_delay_bursty', 'paper_heterogeneous')
+
+
+def tiered(names):
+    """Return pytest params of ``names``: those outside MAIN_TIER marked ``extended``."""
+    return [name if name in MAIN_TIER else pytest.param(name, marks=pytest.mark.extended)
+            for name in names]
 
 
 def shipped(name, **overrides):

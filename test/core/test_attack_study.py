@@ -4,9 +4,11 @@ The attack study (platoon_ros.core.attack_study): the undefended and the defende
 The collision-induction attack collides without the own-sensor check and not with it; every attack
 of the suite on paper_delay and paper_delay_bursty, both ways, in one table, meets the goals of
 docs/experiments.md (slow); no clean scenario of config/scenarios raises a false alarm over ten
-seeds of sensor noise (slow).
+seeds of sensor noise (slow: test.core.scenarios.MAIN_TIER's in make test, the others in make
+test-extended).
 """
 from pathlib import Path
+from test.core.scenarios import tiered
 
 from platoon_ros.core.attack import Attack
 from platoon_ros.core.attack_study import (false_alarms, run_study, STUDY_NOISE, suite,
@@ -86,7 +88,7 @@ def test_every_shipped_scenario_but_the_lagged_one_is_checked_for_false_alarms()
 
 @pytest.mark.slow
 @pytest.mark.timeout(1200)
-@pytest.mark.parametrize('name', clean_scenarios())
+@pytest.mark.parametrize('name', tiered(clean_scenarios()))  # the others: make test-extended
 def test_no_false_alarm_on_a_clean_scenario_over_ten_seeds(name):
     clean = load_scenario(SCENARIOS / f'{name}.yaml')
     counts = false_alarms([clean.with_duration(min(clean.duration_s, 32.0))], range(10))

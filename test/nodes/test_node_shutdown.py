@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+from test.machine import scaled
 from test.procs import wait_until
 import time
 
@@ -61,8 +62,10 @@ def test_node_exits_within_2_s_of_the_signal_while_waiting(which, signum, proces
     topic_has_publisher(rclpy_context, topic)
     sent = time.monotonic()
     child.send_signal(signum)
-    child.wait(5.0)
-    assert time.monotonic() - sent < 2.0, f'{which} took too long to exit:\n{child.output_tail()}'
+    # 2 s on the reference machine (test.machine.scaled: this machine's speed)
+    child.wait(scaled(5.0))
+    assert time.monotonic() - sent < scaled(2.0), \
+        f'{which} took too long to exit:\n{child.output_tail()}'
     assert child.popen.returncode in (0, -signum), child.output_tail()
     assert 'Traceback' not in child.stderr()
 
