@@ -58,3 +58,37 @@ def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_gro
     assert replay.wait(120) == 0, replay.output_tail(20)
     assert '300 controls compared: largest |replayed - recorded| = 0 m/s^2' in replay.stdout(
     ), replay.stdout()
+
+
+@pytest.mark.realtime
+def test_a_paced_realtime_outage_loses_the_controls_sent_in_its_window_of_simulated_time(
+        process_group, tmp_path):
+    """
+    Every link down for 0.5 s of simulated time, realtime at ``--pace auto``.
+
+    The window is in the run's simulated time (the stamps' clock), not the wall clock: each relay
+    loses exactly the 50 controls of periods 200 to 249, whatever the pace, and every follower
+    holds, then drives autonomously (hold_limit_s 0.1 s), and comes back.
+    """
+    path = scenario_file(tmp_path, 'outage_rt', extends='paper_delay', duration_s=4.0,
+                         links={'outages_s': [[2.0, 2.5]]})
+    bag = tmp_path / 'bag'
+    summary, _ = platoon_run(process_group, tmp_path, 'outage_rt', path, '--mode', 'realtime',
+                             '--record', str(bag), '--quiet')
+    assert not summary['pace']['invalid'], summary['pace']
+    assert summary['collision'] is False and summary['min_gap_m'] > 0.0
+    links, modes = {}, {}
+    for message in BagReader(bag).messages([ifc.DIAGNOSTICS]):
+        for status in decode(message).status:
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name.startswith('platoon/link_'):
+                links[status.name] = values  # the last status of each relay counts
+            elif status.name.startswith('platoon/vehicle_') and 'mode' in values:
+                modes.setdefault(status.name, []).append(values['mode'])
+    assert sorted(links) == [f'platoon/link_{k - 1}_{k}' for k in range(1, 6)]
+    for name, values in links.items():
+        assert values['lost_outage'] == '50', (name, values)
+    assert sorted(summary['health']['autonomous_by_vehicle']) == ['1', '2', '3', '4', '5'], \
+        summary['health']['line']
+    for name, seen in modes.items():
+        assert seen[-1] == 'cooperative', (name, seen)

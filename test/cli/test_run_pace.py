@@ -1,5 +1,10 @@
 """
-Paced realtime runs at the edge of capacity: refused before the start, or INVALID after it.
+Paced realtime runs: platoon sim's run at the pace the calibration chose, or refused, or INVALID.
+
+paper_delay at ``--pace auto`` (one process per node and composed, quiet and beside a CPU-bound
+process on each core) is the run ``platoon sim`` gives: no collision, no vehicle saturated, final
+gaps within 0.05 m, at most 1 % of the controls late; its bag plays at ``--rate 1`` in the run's
+simulated duration.
 
 An explicit ``--pace`` that the calibration says this machine cannot hold is refused, naming the
 pace that would; a run forced past its capacity (``--force-pace``) beside a CPU-bound process on
@@ -10,8 +15,14 @@ would have held.
 import json
 from test.cli.test_run_graph import PLATOON, RUN_TIMEOUT_S, scenario_file
 from test.machine import scaled
+from test.procs import wait_until
+import time
 
+import numpy as np
+from platoon_ros.core import metrics
+from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.graph.exit_status import ExitStatus
+from platoon_ros.graph.scenarios import load
 import pytest
 
 pytestmark = pytest.mark.slow
@@ -52,3 +63,127 @@ def test_a_run_forced_past_its_capacity_is_invalid_and_its_report_says_so(
     assert report.wait(scaled(60.0)) == 0, report.output_tail(40)
     assert 'INVALID: the machine did not hold pace 1: ' in report.stdout()
     assert json.loads((tmp_path / 'report.json').read_text())['pace']['invalid'] is True
+
+
+#: The issue's run: paper_delay from its stiff start (2 m gaps), long enough to settle, so that
+#: final gaps compare with platoon sim's.
+PAPER_DELAY_S = 20.0
+#: A paced run is platoon sim's run: final gaps within this of sim's (m) ...
+GAP_TOLERANCE_M = 0.05
+#: ... and at most this share of the controls missing their period.
+MISSED_SHARE = 0.01
+
+
+def paced_paper_delay(process_group, tmp_path, layout, *options):
+    """
+    Run paper_delay for :data:`PAPER_DELAY_S` realtime at ``--pace auto`` in ``layout``.
+
+    Return (its summary dict, its stdout). Its wall time is the machine's: the calibration, the
+    start-up, then PAPER_DELAY_S over the pace it chose (about 20 s / 0.25 on a 2-core machine
+    that is 6x slower than the reference, minutes beside CPU hogs).
+    """
+    run_dir = tmp_path / layout
+    child = process_group.start(layout, PLATOON + [
+        'run', 'paper_delay', '--mode', 'realtime', '--duration', f'{PAPER_DELAY_S:g}',
+        '--run-dir', str(run_dir), '--json', str(run_dir / 'summary.json'), '--quiet',
+        *(['--composed'] if layout == 'composed' else []), *options])
+    assert child.wait(scaled(RUN_TIMEOUT_S)) == 0, child.output_tail(40)
+    return json.loads((run_dir / 'summary.json').read_text()), child.stdout()
+
+
+def assert_platoon_sims_run(summary, stdout):
+    """Assert that a paced paper_delay run is platoon sim's, at the pace it printed."""
+    pace = summary['pace']
+    assert f"so this machine holds pace {pace['pace']:g}" in stdout, 'the chosen pace printed'
+    assert not pace['invalid'], pace
+    scenario = load('paper_delay').with_duration(PAPER_DELAY_S)
+    sim = metrics.summary(scenario, simulate_sampled(scenario))
+    assert summary['collision'] is False and summary['min_gap_m'] > 0.0, summary
+    assert summary['saturated'] == sim['saturated'] == [], 'the same saturated set as sim: none'
+    assert np.max(np.abs(np.subtract(summary['final_gaps_m'], sim['final_gaps_m']))) <= \
+        GAP_TOLERANCE_M, (summary['final_gaps_m'], sim['final_gaps_m'])
+    controls = round(PAPER_DELAY_S / scenario.control_period_s) * scenario.n_vehicles
+    assert summary['health']['missed_control_periods'] <= MISSED_SHARE * controls, \
+        summary['health']['line']
+
+
+def played_span(rclpy_context, process_group, bag):
+    """
+    Play ``bag`` with ``platoon play --rate 1``; return (bag time, wall time) of what arrived (s).
+
+    Both spans are those of the /plant/ground_truth messages a subscriber of the test received:
+    the bag's times of the first and the last of them apart, and their arrivals (the play's
+    process start and discovery stay out of it).
+    """
+    from platoon_ros.nodes import interfaces as ifc
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    arrivals = []
+    node = Node('play_listener', context=rclpy_context)
+    # Volatile: the player's transient local history would come in a burst at the match.
+    qos = QoSProfile(depth=ifc.PERIODIC_QOS.depth, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+    node.create_subscription(JointState, ifc.GROUND_TRUTH, lambda msg: arrivals.append(
+        (ifc.stamp_ns(msg.header.stamp) * 1e-9, time.monotonic())), qos)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    try:
+        player = process_group.start('play', PLATOON + ['play', str(bag), '--rate', '1',
+                                                        '--quiet'])
+        wait_until(lambda: player.popen.poll() is not None, scaled(RUN_TIMEOUT_S),
+                   'the play to end', step=lambda: executor.spin_once(timeout_sec=0.01))
+        executor.spin_once(timeout_sec=0.5)  # what is still on its way
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    assert player.popen.returncode == 0, player.output_tail(20)
+    assert len(arrivals) > 1, player.output_tail(20)
+    (first_s, first_wall_s), (last_s, last_wall_s) = arrivals[0], arrivals[-1]
+    return last_s - first_s, last_wall_s - first_wall_s
+
+
+@pytest.mark.realtime
+def test_paper_delay_at_the_auto_pace_composed_is_platoon_sims_run_and_its_bag_plays_at_rate_1(
+        process_group, tmp_path, rclpy_context):
+    """
+    20 s of paper_delay, composed, at ``--pace auto``: platoon sim's run; its bag plays in 20 s.
+
+    Composed in this tier, the cheaper layout (fewer processes, a higher pace: about 1.5 min of
+    wall time on a 6x slower machine); one process per node repeats the path in the extended
+    tier. The bag's log times are in simulated time, so ``platoon play --rate 1`` takes the run's
+    simulated duration, within 2 %.
+    """
+    bag = tmp_path / 'bag'
+    summary, stdout = paced_paper_delay(process_group, tmp_path, 'composed', '--record', str(bag))
+    assert_platoon_sims_run(summary, stdout)
+    bag_s, wall_s = played_span(rclpy_context, process_group, bag)
+    assert bag_s >= 0.9 * PAPER_DELAY_S, 'nearly every ground truth message arrived'
+    assert wall_s == pytest.approx(bag_s, rel=0.02)
+
+
+@pytest.mark.realtime
+@pytest.mark.extended  # repeats the composed test's path, in a process per node
+def test_paper_delay_at_the_auto_pace_in_a_process_per_node_is_platoon_sims_run(
+        process_group, tmp_path):
+    """
+    20 s of paper_delay, one process per node, at ``--pace auto``: platoon sim's run.
+
+    Twelve processes (about 2 min of wall time on a 6x slower machine: the pace is lower).
+    """
+    assert_platoon_sims_run(*paced_paper_delay(process_group, tmp_path, 'per_node'))
+
+
+@pytest.mark.realtime
+@pytest.mark.extended  # CPU hogs on every core: beside no other wall-clock test
+@pytest.mark.parametrize('layout', ['per_node', 'composed'])
+def test_paper_delay_at_the_auto_pace_beside_cpu_hogs_is_platoon_sims_run(
+        process_group, tmp_path, busy_cores, layout):
+    """
+    20 s of paper_delay beside a CPU-bound process on each core: the calibration sees the hogs.
+
+    The pace it chooses is lower than on a quiet machine (its wall time: several minutes), and the
+    run at it is still platoon sim's.
+    """
+    assert_platoon_sims_run(*paced_paper_delay(process_group, tmp_path, layout))
