@@ -207,19 +207,25 @@ class Launcher:
                 return name
         raise KeyError(fqn)
 
-    def sample_memory(self):
+    def sample_memory(self, proportional=True):
         """
         Read the peak resident memory and the proportional set size of each running process.
 
         VmHWM, and Pss (shared pages divided among the processes that map them), for
         :meth:`resident_mib` and :meth:`proportional_mib`.
+
+        :param proportional: also read Pss. VmHWM (/proc/PID/status) is a high-water mark the
+            kernel keeps and cheap to read; Pss (/proc/PID/smaps_rollup) makes the kernel walk
+            every mapping of the process, about 2 ms of CPU per process on a 2-core machine, while
+            the run's nodes wait for that CPU: read it less often.
         """
         for name, proc in self.processes.items():
             if proc.poll() is not None:
                 continue
             try:
                 peak_mib = _proc_kib(f'/proc/{proc.pid}/status', 'VmHWM') / 1024.0
-                pss_mib = _proc_kib(f'/proc/{proc.pid}/smaps_rollup', 'Pss') / 1024.0
+                pss_mib = (_proc_kib(f'/proc/{proc.pid}/smaps_rollup', 'Pss') / 1024.0
+                           if proportional else 0.0)
             except (OSError, KeyError, ValueError):
                 continue  # it exited meanwhile
             self._peak_mib[name] = max(peak_mib, self._peak_mib.get(name, 0.0))

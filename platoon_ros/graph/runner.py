@@ -31,8 +31,17 @@ from platoon_ros.nodes import shutdown
 #: The plant's record of the run in the run directory (its ``output_path``: a bag,
 #: platoon_ros.nodes.plant).
 PLANT_OUTPUT = 'ground_truth'
-#: How often a run reads its processes' peak resident memory (s, wall).
+#: How often a run reads its processes' peak resident memory (s, wall) ...
 MEMORY_SAMPLE_S = 2.0
+#: ... and their proportional set size, which costs the machine more to read
+#: (Launcher.sample_memory; read at period 0 too, when a node process has nearly all its memory).
+PROPORTIONAL_SAMPLE_S = 10.0
+#: How often ``platoon run`` checks its processes and the monitor's roles while a run goes (s,
+#: wall): in lockstep its run's wall time ends at that check; in realtime (the ticks' real-time
+#: factor is the plant's own) nothing it watches needs more than a few checks a second (the
+#: foreign-node watch looks once a second, the progress moves once a second of run time), and
+#: each check wakes the monitor's Python executor on a machine the nodes need.
+POLL_S = {'lockstep': 0.05, 'realtime': 0.2}
 #: How many leased domains a run tries before it gives up on finding one without foreign nodes.
 DOMAIN_ATTEMPTS = 3
 
@@ -234,15 +243,19 @@ def _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir, layout, tim
             if progress is not None:
                 watch = showing(watch, monitor.clock, progress, scenario.control_period_s)
             launcher.sample_memory()
-            sampled = [time.monotonic()]
+            sampled = [time.monotonic()] * 2  # when resident, when proportional
 
             def step(duration_s):
                 watch(duration_s)
-                if time.monotonic() - sampled[0] >= MEMORY_SAMPLE_S:
-                    sampled[0] = time.monotonic()
-                    launcher.sample_memory()
+                now = time.monotonic()
+                if now - sampled[0] >= MEMORY_SAMPLE_S:
+                    proportional = now - sampled[1] >= PROPORTIONAL_SAMPLE_S
+                    sampled[0] = now
+                    sampled[1] = now if proportional else sampled[1]
+                    launcher.sample_memory(proportional=proportional)
 
-            status = launcher.wait(plant, timeout_s, tolerated=tolerated, step=step)
+            status = launcher.wait(plant, timeout_s, poll_s=POLL_S[mode], tolerated=tolerated,
+                                   step=step)
             if timing is not None:
                 timing.update(startup_s=period0 - started, run_wall_s=time.monotonic() - period0,
                               processes=layout.processes, discovery=monitor.discovery.kind,

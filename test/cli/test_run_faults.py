@@ -2,9 +2,11 @@
 ``platoon run`` through faulty links.
 
 Lockstep runs under bursty loss and an outage publish what the offline simulator's emulated links
-give (core/network.py), bit for bit, and the followers say on /diagnostics that they degraded.
+give (core/network.py), bit for bit, and the followers say on /diagnostics that they degraded. A
+paced realtime run keeps an outage's window in simulated time.
 """
 from test.cli.test_run_graph import oracle, PLATOON, platoon_run, scenario_file
+from test.machine import graph_pace
 
 import numpy as np
 from platoon_ros.bag.decode import decode
@@ -64,17 +66,22 @@ def test_lockstep_runs_through_faulty_links_match_the_emulated_links(process_gro
 def test_a_paced_realtime_outage_loses_the_controls_sent_in_its_window_of_simulated_time(
         process_group, tmp_path):
     """
-    Every link down for 0.5 s of simulated time, realtime at ``--pace auto``.
+    Every link down for 0.5 s of simulated time, in a paced realtime run.
 
     The window is in the run's simulated time (the stamps' clock), not the wall clock: each relay
     loses exactly the 50 controls of periods 200 to 249, whatever the pace, and every follower
-    holds, then drives autonomously (hold_limit_s 0.1 s), and comes back.
+    holds, then drives autonomously (hold_limit_s 0.1 s), and comes back. At half the pace the
+    calibration gives (test.machine.graph_pace), as the killed-vehicle test runs: at the full
+    pace, a run beside another engineer's suite (load 14 on 2 cores) slipped in 1.8 % of vehicle
+    3's periods, INVALID (the machine's).
     """
     path = scenario_file(tmp_path, 'outage_rt', extends='paper_delay', duration_s=4.0,
                          links={'outages_s': [[2.0, 2.5]]})
     bag = tmp_path / 'bag'
+    pace = graph_pace() / 2
     summary, _ = platoon_run(process_group, tmp_path, 'outage_rt', path, '--mode', 'realtime',
-                             '--record', str(bag), '--quiet')
+                             '--pace', f'{pace:g}', '--force-pace', '--record', str(bag),
+                             '--quiet')
     assert not summary['pace']['invalid'], summary['pace']
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0
     links, modes = {}, {}
@@ -83,12 +90,13 @@ def test_a_paced_realtime_outage_loses_the_controls_sent_in_its_window_of_simula
             values = {kv.key: kv.value for kv in status.values}
             if status.name.startswith('platoon/link_'):
                 links[status.name] = values  # the last status of each relay counts
-            elif status.name.startswith('platoon/vehicle_') and 'mode' in values:
-                modes.setdefault(status.name, []).append(values['mode'])
+            elif status.name.startswith('platoon/vehicle_') and 'mode_reason' in values:
+                modes.setdefault(status.name, []).append(values['mode'])  # a follower's
     assert sorted(links) == [f'platoon/link_{k - 1}_{k}' for k in range(1, 6)]
     for name, values in links.items():
         assert values['lost_outage'] == '50', (name, values)
     assert sorted(summary['health']['autonomous_by_vehicle']) == ['1', '2', '3', '4', '5'], \
         summary['health']['line']
+    assert sorted(modes) == [f'platoon/vehicle_{k}' for k in range(1, 6)]
     for name, seen in modes.items():
         assert seen[-1] == 'cooperative', (name, seen)

@@ -4,7 +4,7 @@ Paced realtime runs: platoon sim's run at the pace the calibration chose, or ref
 paper_delay at ``--pace auto`` (one process per node and composed, quiet and beside a CPU-bound
 process on each core) is the run ``platoon sim`` gives: no collision, no vehicle saturated, final
 gaps within 0.05 m, at most 1 % of the controls late; its bag plays at ``--rate 1`` in the run's
-simulated duration.
+simulated duration. These 20 s runs take minutes of wall time each: they are in the extended tier.
 
 An explicit ``--pace`` that the calibration says this machine cannot hold is refused, naming the
 pace that would; a run forced past its capacity (``--force-pace``) beside a CPU-bound process on
@@ -145,15 +145,17 @@ def played_span(rclpy_context, process_group, bag):
 
 
 @pytest.mark.realtime
+@pytest.mark.extended  # minutes of wall time: see the docstring
 def test_paper_delay_at_the_auto_pace_composed_is_platoon_sims_run_and_its_bag_plays_at_rate_1(
         process_group, tmp_path, rclpy_context):
     """
     20 s of paper_delay, composed, at ``--pace auto``: platoon sim's run; its bag plays in 20 s.
 
-    Composed in this tier, the cheaper layout (fewer processes, a higher pace: about 1.5 min of
-    wall time on a 6x slower machine); one process per node repeats the path in the extended
-    tier. The bag's log times are in simulated time, so ``platoon play --rate 1`` takes the run's
-    simulated duration, within 2 %.
+    The issue's 20 s from the stiff start, so that the final gaps compare with sim's: at the pace
+    a 2-core machine holds (0.25-0.35 quiet) that is 1-1.5 min of wall time, and 20 s more to play
+    the bag, too long for the main tier (whose paced runs, paper_baseline in test_run_graph.py
+    and the faults, are shorter). The bag's log times are in simulated time, so ``platoon play
+    --rate 1`` takes the run's simulated duration, within 2 %.
     """
     bag = tmp_path / 'bag'
     summary, stdout = paced_paper_delay(process_group, tmp_path, 'composed', '--record', str(bag))
@@ -164,13 +166,13 @@ def test_paper_delay_at_the_auto_pace_composed_is_platoon_sims_run_and_its_bag_p
 
 
 @pytest.mark.realtime
-@pytest.mark.extended  # repeats the composed test's path, in a process per node
+@pytest.mark.extended  # minutes of wall time, as the composed one
 def test_paper_delay_at_the_auto_pace_in_a_process_per_node_is_platoon_sims_run(
         process_group, tmp_path):
     """
     20 s of paper_delay, one process per node, at ``--pace auto``: platoon sim's run.
 
-    Twelve processes (about 2 min of wall time on a 6x slower machine: the pace is lower).
+    Twelve processes (about 1.5-2 min of wall time on a 2-core machine: the pace is lower).
     """
     assert_platoon_sims_run(*paced_paper_delay(process_group, tmp_path, 'per_node'))
 
