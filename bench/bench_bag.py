@@ -30,8 +30,8 @@ import time
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from platoon_ros.graph.ros_env import (allocate_domain_id, config_path,  # noqa: E402
-                                       FASTDDS_PROFILE, ros_environment)
+from platoon_ros.graph.domains import allocate_domain_id  # noqa: E402
+from platoon_ros.graph.ros_env import config_path, FASTDDS_PROFILE, ros_environment  # noqa: E402
 
 STRING_TYPE = 'std_msgs/msg/String'
 

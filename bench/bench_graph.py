@@ -27,7 +27,7 @@ With ``--variants`` it also prints the probe's design variants (one changed desi
 row, see graph_probe.ProbeConfig), one process per node and composed, median over ``--repeat``
 interleaved runs: what each change would gain.
 
-Every run uses a ROS domain of its own (platoon_ros.graph.ros_env.allocate_domain_id) and is
+Every run uses a ROS domain of its own (platoon_ros.graph.domains.allocate_domain_id) and is
 stopped (SIGINT, then SIGKILL) when it ends, fails or the bench is interrupted. A run that
 fails is reported in its row, and the bench goes on. Nothing is asserted: this only prints.
 
@@ -53,13 +53,14 @@ from graph_probe import (CpuSampler, ProbeConfig, run_probe, RunError, stop_on_t
 import numpy as np
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.graph.completeness import missing_messages, relay_lag_periods
+from platoon_ros.graph.domains import allocate_domain_id
 from platoon_ros.graph.errors import GraphError
 from platoon_ros.graph.launcher import Launcher
 from platoon_ros.graph.monitor import RunMonitor
 from platoon_ros.graph.plan import node_plan, recorder_spec
 from platoon_ros.graph.recorded import plant_output
 from platoon_ros.graph.result import truth_result
-from platoon_ros.graph.ros_env import allocate_domain_id, config_path, ros_environment
+from platoon_ros.graph.ros_env import config_path, ros_environment
 from platoon_ros.graph.runner import PLANT_OUTPUT
 from platoon_ros.graph.scenarios import load, scenario_yaml
 import yaml

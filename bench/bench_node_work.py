@@ -40,8 +40,8 @@ import time
 from bench_graph import probe_config
 import graph_probe
 from platoon_ros.core.vehicle_model import GRAVITY_MPS2
+from platoon_ros.graph.domains import allocate_domain_id
 from platoon_ros.graph.plan import node_plan
-from platoon_ros.graph.ros_env import allocate_domain_id
 from platoon_ros.graph.scenarios import load
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes.composed import build_nodes

@@ -35,7 +35,7 @@ otherwise. Latched start-up facts of the real graph
 /probe/ready once all its endpoints are matched, and the plant starts when every node has, so
 that volatile QoS variants lose no message.
 
-Usage (on a ROS domain leased with platoon_ros.graph.ros_env.allocate_domain_id)::
+Usage (on a ROS domain leased with platoon_ros.graph.domains.allocate_domain_id)::
 
     python bench/graph_probe.py run [--composed] [--vehicles 6] [--periods 500] [--readings 3]
         [--qos periodic] [--relay-clock own] [--relays nodes] [--messages cdr] [--spin nodes]
@@ -849,7 +849,8 @@ def stop_on_termination():
 
 def _run_command(ns):
     """``run``: the probe on a leased domain; prints its timing."""
-    from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
+    from platoon_ros.graph.domains import allocate_domain_id
+    from platoon_ros.graph.ros_env import ros_environment
     stop_on_termination()
     config = config_from_args(ns)
     run_dir = Path(ns.run_dir) if ns.run_dir else Path(tempfile.mkdtemp(prefix='graph_probe_'))

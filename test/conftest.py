@@ -19,7 +19,8 @@ from test.machine import scaled
 from test.procs import ProcessGroup, REALTIME_NICENESS
 import warnings
 
-from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.graph.domains import allocate_domain_id
+from platoon_ros.graph.ros_env import ros_environment
 import pytest
 
 _PROCESS_WIDE_ROS_VARS = (

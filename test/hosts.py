@@ -20,7 +20,7 @@ import shutil
 import signal
 import subprocess
 
-from platoon_ros.graph.ros_env import pid_alive
+from platoon_ros.graph.domains import pid_alive
 
 #: The /24 the hosts' addresses come from: private, and only ever on veths inside the namespaces.
 DEFAULT_SUBNET = '10.213.0'

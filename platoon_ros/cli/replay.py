@@ -22,11 +22,11 @@ import tempfile
 
 from platoon_ros.cli.common import add_subcommand, CliError
 from platoon_ros.core.lane import periods_in_lane
+from platoon_ros.graph.domains import allocate_domain_id
 from platoon_ros.graph.plan import node_plan
 from platoon_ros.graph.recorded import (decoded, open_bag, recorded_mode, recorded_scenario,
                                         require_topics, run_periods, start_time_ns)
 from platoon_ros.graph.replay import input_feed, input_topics, VehicleReplay
-from platoon_ros.graph.ros_env import allocate_domain_id
 from platoon_ros.nodes import interfaces as ifc
 import yaml
 

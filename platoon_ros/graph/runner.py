@@ -16,6 +16,7 @@ from platoon_ros.core.health import PLANT_STATUS
 from platoon_ros.graph.clock import showing
 from platoon_ros.graph.discovery import (choose, clean_shared_memory, Discovery, DiscoveryServer,
                                          server_port)
+from platoon_ros.graph.domains import allocate_domain_id
 from platoon_ros.graph.errors import GraphError
 from platoon_ros.graph.exit_status import RunFailed
 from platoon_ros.graph.foreign import describe, ForeignNodes
@@ -25,7 +26,7 @@ from platoon_ros.graph.monitor import RunMonitor
 from platoon_ros.graph.plan import node_plan, recorder_spec
 from platoon_ros.graph.recorded import plant_output
 from platoon_ros.graph.result import truth_result
-from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.graph.ros_env import ros_environment
 from platoon_ros.nodes import shutdown
 
 #: The plant's record of the run in the run directory (its ``output_path``: a bag,
@@ -56,7 +57,7 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     ``platoon compare --ros`` do.
 
     The run gets a new run id, given to every node (``run_id``, platoon_ros.nodes.membership). Its
-    domain is ``ROS_DOMAIN_ID`` if set, else a leased one (platoon_ros.graph.ros_env); a node the
+    domain is ``ROS_DOMAIN_ID`` if set, else a leased one (platoon_ros.graph.domains); a node the
     run did not start that publishes platoon topics there before the start
     (:meth:`RunMonitor.probe`) makes it move to another leased domain (said on stderr; an error
     with ``ROS_DOMAIN_ID`` set or after DOMAIN_ATTEMPTS domains), and one that does while it runs

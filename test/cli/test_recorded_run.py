@@ -27,8 +27,9 @@ from platoon_ros.core.metrics import summary
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.scene import BOX_M, STATE_COLOURS
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.domains import allocate_domain_id
 from platoon_ros.graph.exit_status import ExitStatus
-from platoon_ros.graph.ros_env import allocate_domain_id, ros_environment
+from platoon_ros.graph.ros_env import ros_environment
 from platoon_ros.nodes import interfaces as ifc
 import pytest
 from rosbags.rosbag2 import Reader as RosbagsReader

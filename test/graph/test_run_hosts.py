@@ -9,8 +9,10 @@ memory), every process a client of one discovery server on host 0 (platoon_ros.g
     host 0  10.213.0.1  the discovery server, plant, vehicle_0 (leader), the diagnostics probe
     host k  10.213.0.k+1  vehicle_k and its delay relay (k = 1, 2, 3)
 
-The run is realtime (in lockstep the plant would wait forever for the cut vehicle's control).
-Mid-run host 1 loses its link for CUT_S: vehicle_1 gets no readings and the plant applies its last
+The run is realtime (in lockstep the plant would wait forever for the cut vehicle's control), at
+the pace this machine holds (test.machine.graph_pace: every node's timing in simulated time, which
+runs at that pace of the wall clock). Mid-run host 1 loses its link for CUT_S of simulated time
+(CUT_S / pace of wall time): vehicle_1 gets no readings and the plant applies its last
 control; vehicle_2 still gets its readings from the plant but no control of vehicle_1: it holds
 the last one for hold_limit_s, then drives autonomously (the degraded modes of
 platoon_ros.core.follower, on /diagnostics). When the link is back, reliable DDS delivers what
@@ -24,6 +26,7 @@ import sys
 from test.core.scenarios import shipped
 from test.diagnostics_probe import read_statuses
 from test.hosts import HostNetwork, HostsUnavailable
+from test.machine import graph_pace, scaled
 from test.procs import wait_until
 import time
 
@@ -38,15 +41,17 @@ import pytest
 pytestmark = pytest.mark.slow
 
 VEHICLES = 4
-DURATION_S = 14.0
-#: When host 1 is cut, after the plant's start (s, wall), and for how long (s).
-CUT_AT_S = 5.0
-CUT_S = 1.5
+#: The run's length, when host 1 is cut (after the plant's start) and for how long (s, simulated).
+DURATION_S = 8.0
+CUT_AT_S = 3.0
+CUT_S = 1.0
 CUT_HOST = 1
 #: The follower whose predecessor (vehicle CUT_HOST) is cut off.
 WATCHED = CUT_HOST + 1
-#: Time after the link is back that vehicle_1's backlog takes to drain (s, wall).
+#: Time after the link is back that vehicle_1's backlog takes to drain (s, wall on the reference
+#: machine: reliable DDS resends what the link lost).
 RECOVERY_S = 2.0
+#: How long the graph may take to connect across the hosts (s, wall on the reference machine).
 CONNECT_TIMEOUT_S = 60.0
 PROBE = str(Path(__file__).resolve().parents[1] / 'diagnostics_probe.py')
 _HOST_VARIABLES = (
@@ -93,12 +98,12 @@ def counts(status):
 
 # hosts before process_group: the children are stopped before their namespaces are deleted.
 @pytest.mark.realtime
-@pytest.mark.flaky(reruns=2)  # wall-clock timing on a shared 2-core machine
 def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, process_group,
                                                                    ros_domain, tmp_path):
     scenario = shipped('paper_baseline', duration_s=DURATION_S, vehicles__count=VEHICLES)
     truth_path = tmp_path / 'ground_truth'
-    plan = node_plan(scenario, 'realtime', output_path=truth_path)
+    pace = graph_pace()
+    plan = node_plan(scenario, 'realtime', output_path=truth_path, pace=pace)
     discovery = Discovery('server', hosts.address(0), server_port(ros_domain))
     envs, super_envs = [], []
     for i, address in enumerate(hosts.addresses):
@@ -122,12 +127,13 @@ def test_a_host_cut_off_mid_run_degrades_its_follower_and_recovers(hosts, proces
     )
     with server:
         run_across_hosts(
-            hosts, process_group, tmp_path, scenario, plan, truth_path, envs, super_envs
+            hosts, process_group, tmp_path, scenario, plan, pace, truth_path, envs, super_envs
         )
 
 
-def run_across_hosts(hosts, process_group, tmp_path, scenario, plan, truth_path, envs, super_envs):
-    """Start the plan on the hosts, cut host CUT_HOST off and back, and check the run."""
+def run_across_hosts(hosts, process_group, tmp_path, scenario, plan, pace, truth_path, envs,
+                     super_envs):
+    """Start the plan at ``pace`` on the hosts, cut host CUT_HOST off and back, check the run."""
     probe = process_group.start('diagnostics_probe', hosts.command(0, [sys.executable, PROBE]),
                                 env=envs[0])
     wait_until(lambda: 'listening' in probe.stdout(), 30.0, 'the diagnostics probe to subscribe')
@@ -148,22 +154,22 @@ def run_across_hosts(hosts, process_group, tmp_path, scenario, plan, truth_path,
             assert child.running() or name == 'plant', child.output_tail()
         return 'run starts' in plant.stderr() + plant.stdout()
 
-    wait_until(started, CONNECT_TIMEOUT_S,
+    wait_until(started, scaled(CONNECT_TIMEOUT_S),
                'the graph to connect across the hosts (the plant starts the run)')
     start_s = time.time()
 
-    wait_until(lambda: time.time() >= start_s + CUT_AT_S, CUT_AT_S + 1.0,
+    wait_until(lambda: time.time() >= start_s + CUT_AT_S / pace, CUT_AT_S / pace + 1.0,
                'the time to cut the link')
     cut_s = time.time()
     hosts.cut(CUT_HOST)
     try:
         assert not hosts.link_up(CUT_HOST)
-        time.sleep(CUT_S)  # the deliberate outage
+        time.sleep(CUT_S / pace)  # the deliberate outage (s, wall)
     finally:
         hosts.restore(CUT_HOST)
     restored_s = time.time()
 
-    assert plant.wait(DURATION_S + 60.0) == 0, plant.output_tail(30)
+    assert plant.wait(DURATION_S / pace + scaled(60.0)) == 0, plant.output_tail(30)
     for name, child in nodes.items():
         assert child.running(
         ) or name == 'plant', f'{name} exited during the run\n{child.output_tail()}'
@@ -177,7 +183,7 @@ def run_across_hosts(hosts, process_group, tmp_path, scenario, plan, truth_path,
 
     statuses = read_statuses(probe.stdout_path, f'platoon/vehicle_{WATCHED}')
     before = [s for s in statuses if s['wall_s'] < cut_s]
-    after = [s for s in statuses if s['wall_s'] > restored_s + RECOVERY_S]
+    after = [s for s in statuses if s['wall_s'] > restored_s + scaled(RECOVERY_S)]
     assert before and len(after) >= 2, \
         f'diagnostics of vehicle_{WATCHED}: {len(before)} before the cut, ' \
         f'{len(after)} after the recovery'

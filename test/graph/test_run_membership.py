@@ -20,7 +20,7 @@ from test.procs import wait_until
 import numpy as np
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.graph import runner
-from platoon_ros.graph.ros_env import DomainLease
+from platoon_ros.graph.domains import DomainLease
 from platoon_ros.nodes import interfaces as ifc
 import pytest
 
