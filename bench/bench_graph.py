@@ -90,10 +90,6 @@ def large_scenario(count, directory, base=SCENARIO):
     """
     Write a scenario of ``count`` vehicles that extends ``base``.
 
-    Write a scenario of ``count`` vehicles that extends ``base``.
-
-    Write a scenario of ``count`` vehicles that extends ``base``.
-
     Write ``<base>_<count>.yaml`` (``extends: base``, ``count`` vehicles, the base's per-vehicle
     gamma and drag repeated along the string) into ``directory`` beside copies of the shipped
     scenarios it extends; return its path. (test/cli/test_recording_backpressure.py uses it too.)
@@ -212,10 +208,6 @@ def _ratio(graphs, probes):
     """
     Return the median and range of graph/probe over the rounds in which neither failed.
 
-    Return the median and range of graph/probe over the rounds in which neither failed.
-
-    Return the median and range of graph/probe over the rounds in which neither failed.
-
     Median and range of graph/probe over the rounds in which neither failed (each graph run against
     the probe run right after it).
     """
@@ -309,10 +301,6 @@ def main_table(args, env, work):
 
 def recorded_table(args, env, work):
     """
-    Return the table of recorded against unrecorded runs.
-
-    Return the table of recorded against unrecorded runs.
-
     Return the table of recorded against unrecorded runs.
 
     Recorded against unrecorded runs (``platoon run --record``: a recorder process the lockstep

@@ -102,7 +102,7 @@ def main(argv=None):
             scenario = (load('paper_delay') if count == 6 else
                         load(str(large_scenario(count, work))))
             scenario = scenario.with_duration(args.duration)
-            for containers in ((0, 1) if count == 6 else (1,)):
+            for containers in (0, 1):
                 row(scenario, containers, args, work)
 
 

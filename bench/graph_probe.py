@@ -267,8 +267,6 @@ class CdrMessages:
     """
     Messages as the nodes' own CDR bytes, read straight from received bytes.
 
-    Messages as the nodes' own CDR bytes, read straight from received bytes.
-
     Publishes the nodes' own CDR bytes and reads fields straight from received bytes (``raw``
     subscriptions) with platoon_ros.nodes._cdr, as the real nodes do. ``stamp`` values are integer
     nanoseconds.
@@ -312,8 +310,6 @@ MESSAGE_CODECS = {'fresh': FreshMessages, 'reused': ReusedMessages, 'cdr': CdrMe
 
 def _build_nodes(config, roles, output_path):
     """
-    Return the probe nodes for ``roles``.
-
     Return the probe nodes for ``roles``.
 
     The probe nodes for ``roles`` (``('plant', 0)``, ``('vehicle', k)``, ``('relay', k)``).
@@ -485,8 +481,6 @@ def _build_nodes(config, roles, output_path):
 
     class ProbeVehicle(_ProbeNode):
         """
-        A probe vehicle: publishes ``control`` for period n once its inputs of n are in.
-
         A probe vehicle: publishes ``control`` for period n once its inputs of n are in.
 
         Publishes ``control`` for period n once its readings of n (and, for a follower, the
@@ -768,8 +762,6 @@ class Timing:
 
 def timing_from_wall(wall_s, period_s, samples, first=WARMUP_PERIODS):
     """
-    Return a :class:`Timing` from the wall time at which each period ended.
-
     Return a :class:`Timing` from the wall time at which each period ended.
 
     A :class:`Timing` from the wall time at which each period ended (s) and CPU samples.

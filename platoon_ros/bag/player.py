@@ -206,8 +206,6 @@ class Player:
         """
         Wait for reliable subscribers to acknowledge, then destroy the publishers.
 
-        Wait for reliable subscribers to acknowledge, then destroy the publishers.
-
         Wait up to ``ack_timeout_s`` for reliable subscribers to acknowledge what was published
         (unless the context is shut down), then destroy the publishers.
         """

@@ -271,8 +271,6 @@ class _Fields:
         """
         Return the values of ``cls``'s settings given in mapping ``raw``, checked.
 
-        Return the values of ``cls``'s settings given in mapping ``raw``, checked.
-
         The values of ``cls``'s settings given in mapping ``raw`` (section ``section``, '' for
         none), checked, by field name.
         """
@@ -648,8 +646,6 @@ def dataclass_from_dict(cls, raw, source='<settings>', section=''):
     """
     Validate a raw mapping of the settings of dataclass ``cls`` into a ``cls``.
 
-    Validate a raw mapping of the settings of dataclass ``cls`` into a ``cls``.
-
     Validate a raw mapping of the settings of dataclass ``cls`` (platoon_ros.core.fields: each
     checked by its type, range and choices, then by ``cls`` itself) into a ``cls``; the fields not
     given take their defaults. Raises :class:`ScenarioError` naming ``<section>.<field>``.
@@ -669,8 +665,6 @@ def _dataclass(f, cls, raw, section):
 
 def controller_from_dict(raw, source='<controller>'):
     """
-    Validate a raw ``controller`` mapping into a ControllerConfig.
-
     Validate a raw ``controller`` mapping into a ControllerConfig.
 
     Validate a raw ``controller`` mapping (the scenario's schema: ``law`` and the ``acc``,
@@ -706,8 +700,6 @@ def _leader(f, raw, field='leader'):
 
 def _windows(f, raw, field, allow_empty=False):
     """
-    Return a list of ``[start_s, end_s]`` pairs with 0 <= start < end.
-
     Return a list of ``[start_s, end_s]`` pairs with 0 <= start < end.
 
     A list of ``[start_s, end_s]`` pairs with 0 <= start < end (leader pulses, link outages).

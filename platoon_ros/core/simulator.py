@@ -34,8 +34,6 @@ class SimResult:
     """
     A run's ground truth and every quantity its summary is computed from.
 
-    A run's ground truth and every quantity its summary is computed from.
-
     A run's ground truth and every quantity its summary is computed from
     (:func:`result_from_truth`).
 
@@ -185,8 +183,6 @@ class SampledDataLoop:
         """
         Step the world with the controls ``u`` and retarget the followers.
 
-        Step the world with the controls ``u`` and retarget the followers.
-
         Step the world (platoon_ros.core.world.World.step: actuator limits, saturation, one period,
         lane events) with the controls ``u`` and retarget the followers the lane events
         reconfigure.
@@ -197,8 +193,6 @@ class SampledDataLoop:
 
     def _retarget(self, events):
         """
-        Retarget the followers whose predecessor the lane events change.
-
         Retarget the followers whose predecessor the lane events change.
 
         Retarget the followers whose predecessor the lane events of the new period change
@@ -277,8 +271,6 @@ def continuous_rhs(scenario):
     """
     Return ``d[y, v]/dt`` of the delay-free continuous-time closed loop.
 
-    Return ``d[y, v]/dt`` of the delay-free continuous-time closed loop.
-
     Right-hand side ``d[y, v]/dt`` of the delay-free continuous-time closed loop (eq. oursbis).
     """
     own, predecessor = scenario.follower_models()
@@ -302,8 +294,6 @@ def continuous_rhs(scenario):
 
 def simulate_continuous(scenario, sample_period_s=None, rtol=1e-10, atol=1e-9, progress=None):
     """
-    Integrate the delay-free continuous-time closed loop with scipy's LSODA.
-
     Integrate the delay-free continuous-time closed loop with scipy's LSODA.
 
     Adaptive, stiff-aware. Raises ``ValueError`` for a scenario with theta > 0 or sensor noise (use
@@ -457,8 +447,6 @@ TRUTH_BLOCK_ROWS = 4096
 
 def _truth_block(scenario, schedules, y, v, u, a, b, rows):
     """
-    Return the per-row quantities of :func:`result_from_truth` for rows a..b-1.
-
     Return the per-row quantities of :func:`result_from_truth` for rows a..b-1.
 
     The per-row quantities of :func:`result_from_truth` for rows a..b-1 of a log of ``rows`` rows

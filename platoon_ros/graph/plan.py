@@ -312,12 +312,6 @@ def _settings_parameters(settings_instance, prefix='', keys=None):
     """
     Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
 
-    Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
-
-    Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
-
-    Return the node parameters ``<prefix><key>`` of a core settings dataclass instance.
-
     The node parameters ``<prefix><key>`` of a core settings dataclass instance
     (platoon_ros.nodes.parameters.declare_settings declares them): a windows setting flat, left out
     when empty (an empty list has no type in the YAML); ``keys``: only those.

@@ -138,8 +138,6 @@ def ground_truth(bag, messages, scenario, t0_ns, period_ns):
     """
     Return the :class:`GroundTruth` of the decoded /plant/ground_truth ``messages``.
 
-    Return the :class:`GroundTruth` of the decoded /plant/ground_truth ``messages``.
-
     The :class:`GroundTruth` of the decoded /plant/ground_truth ``messages`` (as :func:`decoded`
     gives them) over the gapless run of periods from period 0.
 
@@ -209,8 +207,6 @@ class PlantOutput(NamedTuple):
         """
         Return a per-vehicle list of the final status as an array.
 
-        Return a per-vehicle list of the final status as an array.
-
         A per-vehicle list of the final status (``late_controls``, ``silent_periods``) as an array.
         """
         return np.array(yaml.safe_load(self.status[key]), dtype=int)
@@ -218,8 +214,6 @@ class PlantOutput(NamedTuple):
 
 def plant_output(path, scenario):
     """
-    Read the plant's record at ``path`` of a run of ``scenario``.
-
     Read the plant's record at ``path`` of a run of ``scenario``.
 
     Read the plant's record at ``path`` (a bag: /plant/start_time, /plant/ground_truth every

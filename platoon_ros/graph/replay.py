@@ -191,8 +191,6 @@ class VehicleReplay:
         """
         Publish ``feed`` with flow control, then wait for the control of ``last_period``.
 
-        Publish ``feed`` with flow control, then wait for the control of ``last_period``.
-
         Publish ``feed`` (``(period that uses it, topic, bytes)``, in order) with the flow control
         of the module docstring, then wait until the node has published the control of
         ``last_period``; returns None, or why it stopped early (it stalled).

@@ -384,10 +384,6 @@ class PlantNode(Node):
         """
         Return the platoon topics that too few recorders subscribe to yet.
 
-        Return the platoon topics that too few recorders subscribe to yet.
-
-        Return the platoon topics that too few recorders subscribe to yet.
-
         The platoon topics (RECORD_REGEX) with publishers that fewer than ``recorders`` nodes named
         ``recorder...`` subscribe to yet: a recorder that matched late would miss their first
         messages beyond the publishers' history (a relay's output carries two messages a period in
@@ -597,10 +593,6 @@ class PlantNode(Node):
 
     def _recorded_period(self):
         """
-        Return the newest period whose ground truth every recorder holds (-1: none yet).
-
-        Return the newest period whose ground truth every recorder holds (-1: none yet).
-
         Return the newest period whose ground truth every recorder holds (-1: none yet).
 
         The newest period whose ground truth every one of ``recorders`` recorders holds (-1: none

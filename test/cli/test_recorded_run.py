@@ -257,8 +257,6 @@ def test_replay_of_a_truncated_bag_fails_naming_the_missing_periods(delay, group
     """
     Check that the replay of a truncated bag compares what it holds and exits 1.
 
-    Check that the replay of a truncated bag compares what it holds and exits 1.
-
     A bag cut in the middle (a recorder killed mid-run) holds only some of the run's periods: the
     replay compares those and exits 1, since the run had more.
     """
