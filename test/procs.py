@@ -170,7 +170,7 @@ class ProcessGroup:
             popen = subprocess.Popen(
                 list(argv), stdin=subprocess.DEVNULL, stdout=stdout, stderr=stderr,
                 env=environment, cwd=cwd or self.log_dir,
-                start_new_session=True, preexec_fn=_default_sigint)
+                start_new_session=True, preexec_fn=default_sigint)
         share_niceness(popen.pid)  # a realtime test's niceness, in the child's new session
         child = Child(name, popen, stdout_path, stderr_path)
         self.children[name] = child
@@ -224,7 +224,7 @@ def session_niceness(pid: int) -> int | None:
     return int(path.read_text().split()[-1]) if path.is_file() else None
 
 
-def _default_sigint() -> None:
+def default_sigint() -> None:
     """
     In the child before exec: SIGINT does its default again (Ctrl-C, a test's SIGINT).
 

@@ -5,7 +5,8 @@ In realtime the plant (platoon_ros.nodes.plant) ticks on the wall clock and cann
 control. At the tick of period n it applies, per vehicle:
 
 - the vehicle's control stamped with period n, if it came in time;
-- otherwise the control it applied in the period before (the control is *late*, and counted);
+- otherwise the control it applied in the period before (the control is *late*, and counted;
+  before period 0 the plant gives the control that holds the vehicle's initial speed);
 - ``fail_safe_mps2`` (braking) instead, while the vehicle is *silent*: its newest control, of any
   period, is more than ``watchdog_s`` older than period n (its node died, hangs or lost its link).
   A fresh control ends the silence.

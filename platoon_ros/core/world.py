@@ -27,6 +27,7 @@ import numpy as np
 from platoon_ros.core.lane import apply_events, Lane, true_readings
 from platoon_ros.core.plant import Plant
 from platoon_ros.core.sensors import SensorNoise, Sensors
+from platoon_ros.core.vehicle_model import resistance
 
 
 class Collision(NamedTuple):
@@ -102,6 +103,16 @@ class World:
         period.
         """
         return self.sensors.read(self.true_gaps_m, self.true_rel_speeds_mps, self.plant.v)
+
+    def cruise_controls(self):
+        """
+        Return the controls that hold every vehicle's current speed (m/s^2): ``-f_k(v_k)``.
+
+        What the vehicles applied before period 0 (they cruise at their initial speeds), which the
+        realtime plant holds for a vehicle whose control misses period 0 (core.watchdog). 0 for a
+        vehicle outside the lane (it stands).
+        """
+        return np.where(self.in_lane, -resistance(self.plant.v, self.plant.model), 0.0)
 
     def controls(self, received):
         """

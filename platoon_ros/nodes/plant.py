@@ -14,7 +14,8 @@ lockstep (sim time)
 realtime (wall time at ``pace`` R, platoon_ros.core.pacing)
     The plant ticks on the absolute grid of wall times t0 + n * period / R: each tick integrates
     the last period with the newest control each vehicle sent (a control that missed its period is
-    counted as late and the previous one held), then publishes the readings stamped ``t0 + n *
+    counted as late and the previous one held; before period 0, the control that holds the
+    vehicle's initial speed), then publishes the readings stamped ``t0 + n *
     period`` (simulated time). A tick computes from the clock which period is due, so a late tick
     does not shift the grid: the periods it missed are stepped at once. How late each tick came
     against its grid point (simulated time) is the run's slip (core.pacing.Slip, in the final
@@ -136,7 +137,10 @@ class PlantNode(Node):
         self._last_tick_wall_ns = None
         self._early_ns = self.period_ns // 100
         self._controls = {}
-        self._latest = np.zeros(n)          # applied controls of the last period (m/s^2)
+        # Applied controls of the last period (m/s^2). Before period 0 every vehicle cruises at its
+        # initial speed: a realtime vehicle whose control misses period 0 holds that cruise (a held
+        # 0 would coast it for a period, a jolt the string then carries for seconds).
+        self._latest = self.world.cruise_controls()
         # commanded controls of the last period (m/s^2), for the ground truth
         self._commanded = np.full(n, np.nan)
         # realtime: late controls held, silent vehicles braked (its counts stay 0 in lockstep)

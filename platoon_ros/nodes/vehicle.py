@@ -57,6 +57,10 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 # Realtime: a node that learns the start time this long after it joins the running platoon (s).
 JOIN_AFTER_S = 0.5
+# ... counts its slip from this long after the period it joined at (s, simulated): the first
+# readings of a node that joins mid-run come late by its own start (a new process, its first
+# callbacks, discovery), which is the rejoin's cost, not the machine losing the run's pace.
+JOIN_SLIP_SETTLE_S = 0.5
 # A lockstep follower that waits longer than this for its predecessor's control says so (s, wall).
 STALL_WARNING_S = 5.0
 # The topic of each reading a law may need (platoon_ros.core.inputs keys), and how to read its
@@ -243,8 +247,9 @@ class VehicleNode(Node):
             return
         if self.mode == 'realtime':
             self.clock.t0_ns = t0_ns
-            self._join_if_running(t0_ns)
-            self._slip_from_ns = self.inputs.stamp_ns(self.inputs.next_period)
+            settle = (round(JOIN_SLIP_SETTLE_S / self.period_s) if self._join_if_running(t0_ns)
+                      else 0)
+            self._slip_from_ns = self.inputs.stamp_ns(self.inputs.next_period + settle)
         for link, stamp, value in self._early_samples:
             self._add_sample(link, stamp, value)
         self._early_samples = []
@@ -255,15 +260,17 @@ class VehicleNode(Node):
         Realtime: a node started (or restarted) after the run began starts at the current period.
 
         From the current measurements, instead of replaying the readings it was sent since t0.
+        Returns whether it joined.
         """
         current = (self.clock.sim_ns(time.time_ns()) - t0_ns) // self.period_ns
         if current * self.period_s <= JOIN_AFTER_S:
-            return
+            return False
         self.inputs.skip_to(current)
         self.law.join_at(current)
         self.get_logger().warning(
             f'joining the running platoon at period {current} ({current * self.period_s:.2f} s '
             'after its start)')
+        return True
 
     def _on_reading(self, key, value_of, data):
         """

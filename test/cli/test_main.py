@@ -4,7 +4,7 @@ import re
 import signal
 import subprocess
 import sys
-from test.procs import wait_until
+from test.procs import default_sigint, wait_until
 import time
 
 from platoon_ros.cli.main import build_parser, main
@@ -91,7 +91,8 @@ def test_ctrl_c_while_platoon_imports_is_an_interruption_without_traceback(loadi
     # the SIGINT lands in the imports.
     script = os.path.join(os.path.dirname(sys.executable), 'platoon')
     proc = subprocess.Popen([script, 'sim', 'paper_delay', '--duration', '30', '--quiet'],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            preexec_fn=default_sigint)  # even under a pytest that ignores it
     try:
         wait_until(lambda: loading in (_maps(proc.pid) or loading), 30, f'{loading} mapped',
                    step=lambda: time.sleep(0.001))

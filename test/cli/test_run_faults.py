@@ -68,9 +68,12 @@ def test_a_paced_realtime_outage_loses_the_controls_sent_in_its_window_of_simula
     """
     Every link down for 0.5 s of simulated time, in a paced realtime run.
 
-    The window is in the run's simulated time (the stamps' clock), not the wall clock: each relay
-    loses exactly the 50 controls of periods 200 to 249, whatever the pace, and every follower
-    holds, then drives autonomously (hold_limit_s 0.1 s), and comes back. At half the pace the
+    The window is in the run's simulated time, not the wall clock: each relay loses the controls it
+    receives within the 0.5 s of the window by its paced clock (the origin of a realtime message
+    is when the relay received it, platoon_ros.nodes.delay_relay), whatever the pace: the 50 of
+    periods 200 to 249, one more or less where a control sent at an edge of the window came a
+    few ms late (a loaded machine: link_4_5 lost 49 once). Every follower holds, then drives
+    autonomously (hold_limit_s 0.1 s), and comes back. At half the pace the
     calibration gives (test.machine.graph_pace), as the killed-vehicle test runs: at the full
     pace, a run beside another engineer's suite (load 14 on 2 cores) slipped in 1.8 % of vehicle
     3's periods, INVALID (the machine's).
@@ -94,7 +97,7 @@ def test_a_paced_realtime_outage_loses_the_controls_sent_in_its_window_of_simula
                 modes.setdefault(status.name, []).append(values['mode'])  # a follower's
     assert sorted(links) == [f'platoon/link_{k - 1}_{k}' for k in range(1, 6)]
     for name, values in links.items():
-        assert values['lost_outage'] == '50', (name, values)
+        assert 49 <= int(values['lost_outage']) <= 51, (name, values)
     assert sorted(summary['health']['autonomous_by_vehicle']) == ['1', '2', '3', '4', '5'], \
         summary['health']['line']
     assert sorted(modes) == [f'platoon/vehicle_{k}' for k in range(1, 6)]

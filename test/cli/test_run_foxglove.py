@@ -3,15 +3,18 @@
 
 The run is short and realtime (every node in one process): it lasts its duration in wall time
 however loaded the machine is (a lockstep run of a few seconds was over, at a load of 15, before
-the client had subscribed). The graph's topics exist, and are advertised, from its start-up on,
-so the client connects, sees /vehicle_1/gap advertised, subscribes and decodes a message of it
-while the run goes on.
+the client had subscribed). It runs at half the pace this machine holds for one process per node
+(test.machine.graph_pace; composed is the cheaper layout): at ``--pace auto`` the live view's
+serving is load beyond the calibrated plan, and beside other engineers' work (load 24) a run
+slipped, INVALID, which is the machine's and not what this test is about. The graph's topics
+exist, and are advertised, from its start-up on, so the client connects, sees /vehicle_1/gap
+advertised, subscribes and decodes a message of it while the run goes on.
 """
 import math
 import socket
 import sys
 from test.foxglove_client import first_message
-from test.machine import scaled
+from test.machine import graph_pace, scaled
 
 import pytest
 from rclpy.serialization import deserialize_message
@@ -20,7 +23,8 @@ from sensor_msgs.msg import Range
 pytestmark = pytest.mark.slow
 
 PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
-#: Long enough for the client to subscribe after the graph is up, short for the suite (s, wall).
+#: Long enough for the client to subscribe after the graph is up, short for the suite (s,
+#: simulated: DURATION_S / pace of wall time).
 DURATION_S = 5.0
 CLIENT_TIMEOUT_S = 90.0
 
@@ -34,10 +38,10 @@ def free_port():
 
 @pytest.mark.realtime
 def test_a_websocket_client_decodes_a_live_gap_message(process_group, tmp_path):
-    port = free_port()
+    port, pace = free_port(), graph_pace() / 2
     child = process_group.start('run', PLATOON + [
         'run', 'paper_baseline', '--composed', '--mode', 'realtime', '--duration',
-        str(DURATION_S),
+        str(DURATION_S), '--pace', f'{pace:g}', '--force-pace',
         '--run-dir', str(tmp_path / 'run'), '--foxglove', str(port)])
     channel, log_time_ns, payload = first_message(f'ws://127.0.0.1:{port}', '/vehicle_1/gap',
                                                   scaled(CLIENT_TIMEOUT_S))
@@ -46,5 +50,5 @@ def test_a_websocket_client_decodes_a_live_gap_message(process_group, tmp_path):
     gap = deserialize_message(payload, Range)
     assert gap.header.frame_id == 'vehicle_1/lidar' and math.isfinite(gap.range) and gap.range > 0
     assert log_time_ns > 0
-    assert child.wait(scaled(120)) == 0, child.output_tail(30)  # at --pace auto
+    assert child.wait(DURATION_S / pace + scaled(60)) == 0, child.output_tail(30)
     assert f'foxglove: ws://127.0.0.1:{port}' in child.stdout()

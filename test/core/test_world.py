@@ -32,6 +32,22 @@ def test_the_controls_of_a_period_are_complete_once_every_vehicle_in_the_lane_se
     assert np.isnan(gaps[0]) and gaps[1] == world.plant.y[0] - world.plant.y[2]
 
 
+def test_the_cruise_controls_hold_every_speed_where_no_control_coasts_the_vehicles_down():
+    # paper_baseline's vehicles at 10 m/s: f_k(v) = -(0.011 g + 0.463 * 10^2), about -46.4 m/s^2.
+    model = VehicleModel(np.full(3, 0.011), np.full(3, 0.463))
+    worlds = [World([0.0, -10.0, -20.0], [10.0] * 3, model, ActuatorLimits(-100.0, 100.0),
+                    PERIOD_S) for _ in range(2)]
+    cruise = worlds[0].cruise_controls()
+    assert np.allclose(cruise, 0.011 * 9.81 + 0.463 * 100.0, rtol=1e-3)
+    worlds[0].step(cruise)
+    worlds[1].step(np.zeros(3))
+    assert list(worlds[0].plant.v) == [10.0] * 3
+    assert np.all(worlds[1].plant.v < 10.0 - 0.4), worlds[1].plant.v  # 10 ms of coasting
+    outside = World([0.0, -10.0, -20.0], [10.0] * 3, model, ActuatorLimits(-100.0, 100.0),
+                    PERIOD_S, lane=Lane(3, outside=[2]))
+    assert outside.cruise_controls()[2] == 0.0 and outside.cruise_controls()[1] > 0.0
+
+
 def test_a_vehicle_that_saturated_and_left_the_lane_stays_saturated():
     world = three_vehicles(Lane(3, events=[LaneEvent(at_s=0.02, period=2, kind=LEAVE, vehicle=1)]))
     applied, _ = world.step(np.array([0.0, -9.0, 0.0]))
