@@ -7,8 +7,9 @@ the own-sensor check off and on, every scenario given its sensors' noise ``--noi
 ``--ros`` each row runs through the ROS graph in lockstep instead (composed; each run's directory
 under ``--out``'s ``runs/``), which gives the same rows bit for bit. The table
 (collision, smallest gap from the attack's start, detection delay, detections, false alarms, how
-the row ran) goes to stdout and, with the JSON and one plot per scenario of the attacked
-follower's gap, to ``--out``.
+the row ran) goes to stdout and, with the JSON, one plot per scenario of the attacked follower's
+gap and one per defended row of every follower's own-sensor residual and threshold
+(``<scenario>_<attack>_residuals.png``), to ``--out``.
 """
 import math
 from pathlib import Path
@@ -99,12 +100,22 @@ def run(args):
     out.mkdir(parents=True, exist_ok=True)
     (out / 'attacks.md').write_text(f'{title}\n\n{table}\n')
     write_json(out / 'attacks.json', {'title': title, 'rows': [row.__dict__ for row in rows]})
-    from platoon_ros.report.plots import plot_attack_gaps
+    from platoon_ros.report.plots import plot_attack_gaps, plot_residuals
     print(f"table: {out / 'attacks.md'}\njson: {out / 'attacks.json'}")
     for scenario, study in plots:
         path = plot_attack_gaps(study, args.link, out / f'{scenario.name}_gaps.png',
                                 f'{scenario.name}: {title}')
         print(f'plot: {path}')
+        for (row, result), attack in zip(study[1::2], attacks):  # the defended rows
+            residuals = result.extra.get('residuals')
+            if residuals is None:
+                continue
+            path = plot_residuals(
+                residuals, result.extra.get('detections'), scenario.control_period_s,
+                out / f'{scenario.name}_{row.attack}_residuals.png',
+                f'{scenario.name}, {row.attack} attack on link {args.link - 1} -> {args.link}: '
+                f'the own-sensor check ({runner.name})', (attack, ))
+            print(f'plot: {path}')
     return 0
 
 

@@ -15,7 +15,8 @@ From the scenario, the ground truth, every vehicle's control and predecessor con
 
 ``--json FILE`` writes all of it (the summary keys at the top level, as ``platoon sim --json``);
 ``--plots DIR`` writes the paper-style PNG plots and an ``index.html`` that shows them with the
-numbers. A truncated bag (a recorder that was killed) is reported as far as it was recovered, and
+numbers; a lockstep run with the own-sensor check on also gets its residual plot, each follower's
+check replayed from the bag (platoon_ros.graph.recorded.replayed_residuals). A truncated bag (a recorder that was killed) is reported as far as it was recovered, and
 the report says so; a bag that is not one, or lacks the scenario or the ground truth, is an error
 (exit status 2).
 """
@@ -34,8 +35,9 @@ from platoon_ros.core.metrics import follower_metrics, string_stable, STRING_STA
 from platoon_ros.core.pacing import pace_verdict
 from platoon_ros.core.simulator import result_from_truth
 from platoon_ros.graph.recorded import (decoded, ground_truth, last_statuses, open_bag,
-                                        recorded_mode, recorded_scenario, require_topics,
-                                        start_time_ns, status_values)
+                                        recorded_mode, recorded_scenario, replayed_residuals,
+                                        require_topics, residual_topics, start_time_ns,
+                                        status_values)
 from platoon_ros.nodes import interfaces as ifc
 
 
@@ -93,12 +95,22 @@ def build_report(path, bar=None):
     t0_ns = start_time_ns(bag)
     period_ns = ifc.seconds_to_ns(scenario.control_period_s)
     topics = [ifc.GROUND_TRUTH, ifc.DIAGNOSTICS] + control_topics + predecessor_topics
+    mode = recorded_mode(bag)
+    replay = scenario.options.detector and mode == 'lockstep'
+    if replay:
+        topics += [topic for topic in residual_topics(scenario) if topic not in topics]
     messages = decoded(bag, topics, bar)
     truth = ground_truth(bag, messages[ifc.GROUND_TRUTH], scenario, t0_ns, period_ns)
     warnings += truth.warnings
     controls = [_controls(messages[topic]) for topic in control_topics]
-    mode = recorded_mode(bag)
     result = result_from_truth(scenario, truth.t, truth.y, truth.v, truth.u, mode=f'graph-{mode}')
+    if replay:
+        residuals, detections, problem = replayed_residuals(scenario, messages, t0_ns, period_ns,
+                                                            len(truth.t))
+        if problem is None:
+            result.extra.update(residuals=residuals, detections=detections)
+        else:
+            warnings.append(f'no residual plot: {problem}')
     diagnostics = last_statuses(messages[ifc.DIAGNOSTICS])
     if not diagnostics:
         warnings.append(f'no {ifc.DIAGNOSTICS} recorded: relay delays and drops are unknown')

@@ -50,11 +50,16 @@ its model is the one it announced, and the reading noise is as configured. A veh
 actuator saturates or that has an actuation lag violates them; its follower should run without the
 detector (``detector: false``, the default).
 
-:class:`Detector` keeps the window with running sums: O(1) per period.
+:class:`Detector` keeps the window with running sums: O(1) per period. :class:`ResidualLog` keeps
+each follower's verdict of every period of a run, the trace its residual plot draws
+(:class:`Residuals`).
 """
+from array import array
 from collections import deque
 import math
 from typing import NamedTuple
+
+import numpy as np
 
 
 def detector_speed_std(noise) -> float:
@@ -202,3 +207,43 @@ class Detector:
             if len(store) > 4 * (self.window + self.delay_periods + 1):
                 for old in [p for p in store if p < n]:
                     del store[old]
+
+
+class Residuals(NamedTuple):
+    """
+    The check's statistic of every period of a run: rows are periods 0, 1, ..., columns followers.
+
+    :param residual_mps2: the windowed innovation r of each follower (m/s^2); NaN where its check
+        did not decide (a window too short, the follower outside the lane, the check off).
+    :param threshold_mps2: its threshold (m/s^2), NaN as the residual.
+    """
+
+    residual_mps2: np.ndarray
+    threshold_mps2: np.ndarray
+
+
+class ResidualLog:
+    """
+    Collects the :class:`Verdict` of each follower, period by period, into :class:`Residuals`.
+
+    Two doubles per follower and period (a 100 s run at 10 ms: 160 kB per follower).
+
+    :param followers: how many followers a row has.
+    """
+
+    def __init__(self, followers):
+        self.followers = int(followers)
+        self._residual = array('d')
+        self._threshold = array('d')
+
+    def add(self, verdicts):
+        """Append the next period's row: one Verdict or None (did not decide) per follower."""
+        for verdict in verdicts:
+            self._residual.append(math.nan if verdict is None else verdict.residual_mps2)
+            self._threshold.append(math.nan if verdict is None else verdict.threshold_mps2)
+
+    def residuals(self):
+        """Return the rows so far as :class:`Residuals` (periods x followers arrays)."""
+        shape = (-1, self.followers)
+        return Residuals(np.array(self._residual).reshape(shape),
+                         np.array(self._threshold).reshape(shape))

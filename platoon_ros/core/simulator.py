@@ -47,7 +47,10 @@ class SimResult:
     ``min_gaps_m`` (physical) and ``min_regulated_gaps_m`` (what the potential sees: at or below
     zero it is singular) per follower, ``max_abs_rel_speed_mps``, ``saturated`` per vehicle,
     ``collision`` with its time and follower. ``extra``: what only the offline simulator knows
-    (link sources, follower modes).
+    (link sources, follower modes) and, with the own-sensor check on, each follower's detections
+    (``detections``) and its check's residual and threshold of every period (``residuals``, a
+    :class:`~platoon_ros.core.detector.Residuals`: every period of the run, not thinned by
+    ``record_every``).
     """
 
     mode: str
@@ -261,6 +264,8 @@ def simulate_sampled(scenario, record_every=1, progress=None):
     if loop.network is not None:
         result.extra['link_sources'] = loop.network.sources()
         result.extra['detections'] = loop.network.detections()
+        if scenario.options.detector:
+            result.extra['residuals'] = loop.network.residuals()
     if world.lane is not None:
         result.extra['modes'] = [(f.mode, f.mode_since, f.mode_reason, f.mode_changes)
                                  for f in loop.network.followers]

@@ -18,7 +18,10 @@ import numpy as np
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.errors import BagError
 from platoon_ros.bag.reader import BagReader
+from platoon_ros.core.detector import Residuals
 from platoon_ros.core.health import PLANT_STATUS
+from platoon_ros.core.inputs import period_of as grid_period
+from platoon_ros.core.network import replay_follower
 from platoon_ros.core.scenario import scenario_from_dict
 from platoon_ros.graph.errors import GraphError
 from platoon_ros.nodes import interfaces as ifc
@@ -293,3 +296,61 @@ def _number(text):
         except ValueError:
             pass
     return text
+
+
+#: The reading topics a follower's law takes, by its reading's key (platoon_ros.core.follower).
+READING_TOPICS = {'gap': ifc.GAP, 'rate': ifc.GAP_RATE, 'speed': ifc.SPEED}
+
+
+def residual_topics(scenario):
+    """The topics :func:`replayed_residuals` reads: each follower's readings, links and control."""
+    return [f'{ifc.vehicle_namespace(k)}/{name}' for k in range(1, scenario.n_vehicles)
+            for name in (*READING_TOPICS.values(), ifc.PREDECESSOR_CONTROL, ifc.CONTROL)]
+
+
+def replayed_residuals(scenario, messages, t0_ns, period_ns, rows):
+    """
+    Return each follower's own-sensor check of every period of a lockstep run, from its bag.
+
+    ``(Residuals, detections, problem)``. A follower publishes its check's residual only in its
+    periodic /diagnostics status (every ``diagnostics_period_s``); the per-period trace is computed
+    again here from what the bag holds anyway, each follower's readings and the predecessor
+    controls and watermarks its relay gave it, by the follower's own core law
+    (platoon_ros.core.network.replay_follower): no topic of its own, no cost during the run, and
+    exact in lockstep, where the order of those messages decides what the law had at each period.
+    The replayed controls are checked against the recorded ones: where one differs (a bag that
+    lacks messages) there is no trace, and ``problem`` says why (None when the trace is whole).
+    A realtime run's follower stops waiting on the wall clock, which the bag does not hold: the
+    caller replays lockstep runs only.
+
+    :param messages: :func:`decoded` messages of at least :func:`residual_topics`.
+    :param rows: the run's periods (its ground truth's rows).
+    :return: Residuals (rows x followers, m/s^2), per follower ``[(period, residual, threshold)]``
+        as the offline simulator gives them, and the problem; (None, None, problem) if any.
+    """
+    count = scenario.n_vehicles - 1
+    residual, threshold = np.full((rows, count), np.nan), np.full((rows, count), np.nan)
+    detections = []
+    for k in range(1, count + 1):
+        space = ifc.vehicle_namespace(k)
+        readings = {}
+        for key, name in READING_TOPICS.items():
+            for _, msg in messages[f'{space}/{name}']:
+                n = grid_period(ifc.stamp_ns(msg.header.stamp), t0_ns, period_ns)
+                value = msg.range if key == 'gap' else msg.twist.linear.x
+                if n is not None:
+                    readings.setdefault(n, []).append((key, value))
+        link = [(grid_period(ifc.stamp_ns(msg.header.stamp), t0_ns, period_ns), msg.accel.linear.x,
+                 msg.header.frame_id == ifc.WATERMARK_FRAME)
+                for _, msg in messages[f'{space}/{ifc.PREDECESSOR_CONTROL}']]
+        replayed = replay_follower(scenario, k, rows, readings, link)
+        published = {period_of(msg, t0_ns, period_ns): msg.accel.linear.x
+                     for _, msg in messages[f'{space}/{ifc.CONTROL}']}
+        for n, u in sorted(published.items()):
+            if 0 <= n < rows and not replayed.u[n] == u:  # NaN: not replayed
+                return None, None, (
+                    f"vehicle_{k}'s law replayed over its recorded inputs gives "
+                    f'{replayed.u[n]!r} m/s^2 at period {n}, it published {u!r}')
+        residual[:, k - 1], threshold[:, k - 1] = replayed.residual_mps2, replayed.threshold_mps2
+        detections.append(replayed.detections)
+    return Residuals(residual, threshold), detections, None

@@ -3,7 +3,9 @@ PNG plots like the paper's figures, from a run's time series (matplotlib, Agg ba
 
 Absolute plot: positions (m), speeds (m/s) and controls (m/s^2) of every vehicle. Relative plot:
 gaps z_k (m), relative speeds z_k^v (m/s) and local controls u_k^l (m/s^2) of every follower; with
-delay compensation the regulated gap is drawn dashed beside the physical one.
+delay compensation the regulated gap is drawn dashed beside the physical one. Residual plot (a run
+with the own-sensor check on): each follower's |residual| and threshold (m/s^2) of
+platoon_ros.core.detector, its detections and the attacks on its link.
 """
 from pathlib import Path
 
@@ -11,6 +13,7 @@ import matplotlib
 
 matplotlib.use('Agg')
 from matplotlib.lines import Line2D  # noqa: E402, I100  (the backend must be chosen first)
+from matplotlib.patches import Patch  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
@@ -73,10 +76,15 @@ def plot_relative(t, gaps, rel_speeds, u_local, path, title, regulated_gaps=None
 
 
 def plot_run(result, scenario, out_dir):
-    """Both plots of a :class:`~platoon_ros.core.simulator.SimResult`; returns the PNG paths."""
+    """
+    The plots of a :class:`~platoon_ros.core.simulator.SimResult`; returns the PNG paths.
+
+    Absolute and relative values, and the residual plot when the result has the own-sensor
+    check's trace (``extra['residuals']``).
+    """
     out_dir = Path(out_dir)
     delayed = scenario.theta_s > 0.0 and scenario.terms.delay_compensation
-    return [
+    paths = [
         plot_absolute(result.t, result.y, result.v, result.u,
                       out_dir / f'{scenario.name}_absolute.png',
                       f'{scenario.name}: absolute values'),
@@ -85,6 +93,59 @@ def plot_run(result, scenario, out_dir):
                       f'{scenario.name}: relative values',
                       regulated_gaps=result.z_reg if delayed else None),
     ]
+    if result.extra.get('residuals') is not None:
+        paths.append(plot_residuals(result.extra['residuals'], result.extra.get('detections'),
+                                    scenario.control_period_s,
+                                    out_dir / f'{scenario.name}_residuals.png',
+                                    f"{scenario.name}: the own-sensor check of u_(k-1)",
+                                    scenario.attacks))
+    return paths
+
+
+def plot_residuals(residuals, detections, period_s, path, title, attacks=()):
+    """
+    Plot each follower's |residual| and threshold (m/s^2) over time (s), a panel per follower.
+
+    Log scale: a clean noise-free run's residual is rounding (1e-14 m/s^2), an attack's can be
+    1e6. Each detection is a marker on the residual and a dotted line; each attack on the
+    follower's link is shaded from its start over its duration (run time).
+
+    :param residuals: a :class:`~platoon_ros.core.detector.Residuals`, row n the period n.
+    :param detections: per follower, ``[(period, residual, threshold)]``; None: none known.
+    :param period_s: the control period (s).
+    :param attacks: the run's :class:`~platoon_ros.core.attack.Attack` s.
+    """
+    residual, threshold = np.abs(residuals.residual_mps2), residuals.threshold_mps2
+    residual = np.where(residual > 0.0, residual, np.nan)  # log scale: an exact 0 is a gap
+    t = np.arange(residual.shape[0]) * period_s
+    followers = residual.shape[1]
+    fig, axes = plt.subplots(followers, 1, figsize=(8, 1.4 * followers + 1.2), sharex=True,
+                             squeeze=False, layout='constrained')
+    fig.suptitle(title, fontsize=9)
+    marked = 'k'
+    for i, ax in enumerate(axes[:, 0]):
+        for attack in attacks:
+            if attack.link == i + 1:
+                ax.axvspan(attack.start_s, min(attack.start_s + attack.duration_s, t[-1]),
+                           color='0.88')
+        ax.plot(t, residual[:, i], lw=0.7, color=_colour(i + 1))
+        ax.plot(t, threshold[:, i], lw=0.8, ls='--', color='k')
+        for n, _, _ in (detections or [[]] * followers)[i]:
+            if n < len(t):
+                ax.axvline(t[n], color=marked, lw=0.8, ls=':')
+                ax.plot(t[n], residual[n, i], 'v', ms=6, color=marked)
+        ax.set_yscale('log')
+        ax.set_ylabel(f'follower {i + 1}', fontsize=8)
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=7)
+    fig.supylabel('|residual|, threshold (m/s$^2$)', fontsize=8)
+    handles = [Line2D([], [], color='0.5', lw=0.7), Line2D([], [], color='k', lw=0.8, ls='--'),
+               Line2D([], [], color=marked, ls=':', marker='v', ms=6),
+               Patch(color='0.88')]
+    fig.legend(handles, ['|residual| (colour of the follower)', 'threshold', 'detection',
+                         'attack on its link'], loc='outside lower center', ncol=4, fontsize=7)
+    axes[-1, 0].set_xlabel('t (s)', fontsize=8)
+    return _save(fig, path)
 
 
 def plot_tuning(report, path):

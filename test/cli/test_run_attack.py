@@ -4,7 +4,9 @@
 The relay forges the link's values inside the core link, as the offline string does, and the
 followers run the same check: a lockstep run publishes what ``platoon sim`` computes, bit for bit,
 and the attacked follower says on /diagnostics that it distrusts its predecessor's control. So
-``platoon attack --ros`` gives the offline study's rows.
+``platoon attack --ros`` gives the offline study's rows. The report of the run's bag replays each
+follower's check (platoon_ros.graph.recorded.replayed_residuals): the residual of every period is
+the offline one, bit for bit, and its plot is on the report's page.
 """
 import json
 
@@ -14,6 +16,7 @@ import numpy as np
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
 from platoon_ros.cli.main import main
+from platoon_ros.cli.report import build_report
 from platoon_ros.nodes import interfaces as ifc
 import pytest
 
@@ -43,6 +46,20 @@ def test_a_lockstep_run_under_attack_matches_the_offline_study(process_group, tm
                 seen[status.name] = max(seen.get(status.name, 0),
                                         int(values['detector_detections']))
     assert seen == {f'platoon/vehicle_{k}': int(k == 3) for k in range(1, 6)}, seen
+    report, result, _ = build_report(bag)
+    assert report['complete'], report['warnings']
+    replayed, offline = result.extra['residuals'], expected.extra['residuals']
+    assert replayed.residual_mps2.shape == offline.residual_mps2.shape == (301, 5)
+    # every period the graph computed (not the last row: the run ends before its control)
+    assert np.array_equal(replayed.residual_mps2[:-1], offline.residual_mps2[:-1], equal_nan=True)
+    assert np.array_equal(replayed.threshold_mps2[:-1], offline.threshold_mps2[:-1],
+                          equal_nan=True)
+    assert np.isfinite(replayed.residual_mps2[100:-1]).all()  # the window decides after 0.25 s
+    assert result.extra['detections'] == detections
+    plots = tmp_path / 'report'
+    assert main(['report', str(bag), '--plots', str(plots), '--quiet']) == 0
+    assert (plots / 'attacked_residuals.png').stat().st_size > 0
+    assert '<img src="attacked_residuals.png"' in (plots / 'index.html').read_text()
 
 
 def test_platoon_attack_through_the_graph_gives_the_offline_rows(tmp_path, ros_domain,
