@@ -18,8 +18,9 @@ link, with the relay's rule (:func:`forged_pair`), and each follower runs the ow
 the scenario's ``follower.detector`` is on; its verdict of every period is kept
 (:meth:`LinkedString.residuals`).
 
-:func:`replay_follower` runs one follower's law again over the inputs a lockstep graph run recorded,
-in the order its vehicle node takes them: the same controls and the same check, period by period.
+:func:`replay_follower` runs one follower's law again over the inputs a lockstep graph run
+recorded, in the order its vehicle node takes them: the same controls and the same check, period
+by period.
 """
 import numpy as np
 from platoon_ros.core.attack import attack_seed, Tamper
@@ -88,7 +89,7 @@ class LinkedString:
 
     def residuals(self):
         """
-        The own-sensor check's residual and threshold of every period computed so far.
+        Return the own-sensor check's residual and threshold of every period computed so far.
 
         A :class:`~platoon_ros.core.detector.Residuals` (periods x followers), None with the check
         off.

@@ -20,6 +20,7 @@ from platoon_ros.graph.completeness import bag_problems
 from platoon_ros.graph.errors import GraphError
 from platoon_ros.graph.external import External
 from platoon_ros.graph.pace import choose_pace, pace_value
+from platoon_ros.graph.recorded import bag_residuals
 from platoon_ros.graph.result import RunResult
 from platoon_ros.graph.run_dir import run_directory
 from platoon_ros.graph.runner import run_graph
@@ -112,7 +113,14 @@ def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_
                                       for k in range(1, scenario.n_vehicles)]
     problems = []
     if record is not None:
-        problems = bag_problems(BagReader(record), scenario, mode, len(result.t) - 1)
+        bag = BagReader(record)
+        problems = bag_problems(bag, scenario, mode, len(result.t) - 1)
+        if mode == 'lockstep' and scenario.options.detector and not problems:
+            residuals, _, problem = bag_residuals(bag, scenario, len(result.t))
+            if problem is None:  # the check's trace of every period (its residual plot)
+                result.extra['residuals'] = residuals
+            else:
+                problems.append(f'no residual trace: {problem}')
     return RunResult(
         summary=summary(scenario, result),
         traces={name: getattr(result, name) for name in SimResult.SERIES},

@@ -303,7 +303,7 @@ READING_TOPICS = {'gap': ifc.GAP, 'rate': ifc.GAP_RATE, 'speed': ifc.SPEED}
 
 
 def residual_topics(scenario):
-    """The topics :func:`replayed_residuals` reads: each follower's readings, links and control."""
+    """Return the topics :func:`replayed_residuals` reads: each follower's inputs and control."""
     return [f'{ifc.vehicle_namespace(k)}/{name}' for k in range(1, scenario.n_vehicles)
             for name in (*READING_TOPICS.values(), ifc.PREDECESSOR_CONTROL, ifc.CONTROL)]
 
@@ -350,7 +350,14 @@ def replayed_residuals(scenario, messages, t0_ns, period_ns, rows):
             if 0 <= n < rows and not replayed.u[n] == u:  # NaN: not replayed
                 return None, None, (
                     f"vehicle_{k}'s law replayed over its recorded inputs gives "
-                    f'{replayed.u[n]!r} m/s^2 at period {n}, it published {u!r}')
+                    f'{float(replayed.u[n])!r} m/s^2 at period {n}, it published {u!r}')
         residual[:, k - 1], threshold[:, k - 1] = replayed.residual_mps2, replayed.threshold_mps2
         detections.append(replayed.detections)
     return Residuals(residual, threshold), detections, None
+
+
+def bag_residuals(bag, scenario, rows):
+    """Return :func:`replayed_residuals` of the bag of a lockstep run of ``rows`` periods."""
+    messages = decoded(bag, residual_topics(scenario))
+    return replayed_residuals(scenario, messages, start_time_ns(bag),
+                              ifc.seconds_to_ns(scenario.control_period_s), rows)

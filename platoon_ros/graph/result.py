@@ -25,13 +25,16 @@ class RunResult(NamedTuple):
     :param bag: the recorded bag's directory, or None (not recorded).
     :param run_dir: the run directory (logs, parameter files, the plant's record), or None (a
         temporary one, removed).
-    :param bag_problems: what the bag lacks, one line per topic (graph.completeness); empty if
-        whole or not recorded.
+    :param bag_problems: what the bag lacks, one line per topic (graph.completeness), and why a
+        lockstep bag gives no residual trace (below); empty if whole or not recorded.
     :param external_problems: where an external node broke the contract at the run's end.
     :param sim_result: the ground truth as a core.simulator.SimResult (for the plots); with the
         own-sensor check on (``follower.detector``), its ``extra['detections']`` lists each
         follower's detections as the offline simulator does, from their /diagnostics statuses
-        (platoon_ros.graph.diagnostics.detections_of).
+        (platoon_ros.graph.diagnostics.detections_of), and a lockstep run recorded into a bag
+        its ``extra['residuals']``, the check's residual and threshold of every period replayed
+        from the bag (platoon_ros.graph.recorded.replayed_residuals), as the offline simulator
+        gives them.
     :param pace: a realtime run's pace verdict (core.pacing.PaceVerdict: its pace, whether it
         slipped and is INVALID, the pace that would have held); None in lockstep.
     """

@@ -71,6 +71,13 @@ LINK_COLUMNS = (
     ('delay_p50_s', 'p50 (s)', 'median'), ('delay_p99_s', 'p99 (s)', '99th percentile'),
     ('delay_max_s', 'max (s)', 'largest'),
 )
+#: What the residual plot (platoon_ros.report.plots.plot_residuals) shows, under it.
+RESIDUAL_CAPTION = (
+    "<figcaption>The own-sensor check of u<sub>k-1</sub> (docs/attacks.md): each follower's "
+    '|residual| r, the mean over its window of what the predecessor did minus what its control '
+    'says it did, and the threshold (m/s<sup>2</sup>, log scale); a detection (triangle) where '
+    "r passes the threshold, an attack on the follower's link shaded. Replayed from the bag by "
+    "the follower's own law, exact for a lockstep run.</figcaption>")
 _STYLE = ('body{font-family:sans-serif;margin:2em;max-width:75em}'
           'table{border-collapse:collapse;margin:1em 0}'
           'td,th{border:1px solid #bbb;padding:.2em .6em;text-align:right}th{background:#eee}'
@@ -104,8 +111,9 @@ def write_index(report, images, out_dir):
     parts.append('<h2>Plots</h2>')
     for image in images:
         relative = Path(image).resolve().relative_to(out_dir.resolve()).as_posix()
+        caption = RESIDUAL_CAPTION if Path(image).stem.endswith('_residuals') else ''
         parts.append(f'<figure><img src="{html.escape(relative)}" '
-                     f'alt="{html.escape(Path(image).stem)}"></figure>')
+                     f'alt="{html.escape(Path(image).stem)}">{caption}</figure>')
     parts.append('<h2>Topics</h2>')
     parts.append(_table(['topic', 'type', 'messages'],
                         [[html.escape(topic), html.escape(info['type']), str(info['messages'])]

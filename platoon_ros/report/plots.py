@@ -77,7 +77,7 @@ def plot_relative(t, gaps, rel_speeds, u_local, path, title, regulated_gaps=None
 
 def plot_run(result, scenario, out_dir):
     """
-    The plots of a :class:`~platoon_ros.core.simulator.SimResult`; returns the PNG paths.
+    Write the plots of a :class:`~platoon_ros.core.simulator.SimResult`; return the PNG paths.
 
     Absolute and relative values, and the residual plot when the result has the own-sensor
     check's trace (``extra['residuals']``).
@@ -97,7 +97,7 @@ def plot_run(result, scenario, out_dir):
         paths.append(plot_residuals(result.extra['residuals'], result.extra.get('detections'),
                                     scenario.control_period_s,
                                     out_dir / f'{scenario.name}_residuals.png',
-                                    f"{scenario.name}: the own-sensor check of u_(k-1)",
+                                    f'{scenario.name}: the own-sensor check of u_(k-1)',
                                     scenario.attacks))
     return paths
 

@@ -1,10 +1,19 @@
-"""The own-sensor check of u_(k-1) (platoon_ros.core.detector): its residual and its threshold."""
+"""
+The own-sensor check of u_(k-1) (platoon_ros.core.detector): its residual and its threshold.
+
+And its trace over a run (SimResult.extra['residuals'], what the residual plot draws).
+"""
 import math
+from test.core.scenarios import SCENARIO_DIR
 
 import numpy as np
+from platoon_ros.core.attack import Attack
+from platoon_ros.core.attack_study import STUDY_NOISE, study_scenario, with_noise
 from platoon_ros.core.detector import Detector, detector_speed_std
 from platoon_ros.core.plant import rk4_step
+from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.sensors import SensorNoise
+from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.core.vehicle_model import VehicleModel
 import pytest
 
@@ -83,3 +92,35 @@ def test_a_reset_forgets_the_window():
     assert detector.decide(99).alarm
     detector.reset(MODEL)
     assert detector.decide(100).increments == 0 and not detector.decide(100).alarm
+
+
+def _attack_study_run(attack):
+    """paper_delay at the study's noise for 6 s, the check on, ``attack`` (or None) on link 3."""
+    base = with_noise(load_scenario(SCENARIO_DIR / 'paper_delay.yaml').with_duration(6.0),
+                      STUDY_NOISE)
+    scenario = study_scenario(base, attack, True)
+    return scenario, simulate_sampled(scenario, record_every=10)
+
+
+def test_a_bias_attack_s_residual_crosses_its_threshold_after_the_attack_s_start():
+    attack = Attack(kind='bias', link=3, start_s=3.0, duration_s=2.0, value=2.0)
+    scenario, result = _attack_study_run(attack)
+    trace = result.extra['residuals']
+    assert trace.residual_mps2.shape == trace.threshold_mps2.shape == (601, 5)  # not thinned
+    above = np.abs(trace.residual_mps2) > trace.threshold_mps2  # NaN: False
+    crossed = np.flatnonzero(above[:, 2])
+    start = round(attack.start_s / scenario.control_period_s)
+    # theta (20 periods) for the forged control to arrive, then the window's mean passes it
+    assert start + 20 < crossed[0] < start + 20 + 50, crossed[:5]
+    assert result.extra['detections'][2][0][0] == crossed[0]
+    assert not above[:start].any() and not np.delete(above, 2, axis=1).any()
+    assert np.isfinite(trace.residual_mps2[50:]).all()  # decided once half the window is in
+
+
+def test_a_clean_run_s_residual_stays_below_its_threshold():
+    _, result = _attack_study_run(None)
+    trace = result.extra['residuals']
+    decided = np.isfinite(trace.residual_mps2)
+    assert decided[50:].all() and not decided[:20].any()  # theta + half the window: undecided
+    assert (np.abs(trace.residual_mps2[decided]) < trace.threshold_mps2[decided]).all()
+    assert result.extra['detections'] == [[]] * 5
