@@ -16,7 +16,7 @@ From the scenario, the ground truth, every vehicle's control and predecessor con
 ``--json FILE`` writes all of it (the summary keys at the top level, as ``platoon sim --json``);
 ``--plots DIR`` writes the paper-style PNG plots and an ``index.html`` that shows them with the
 numbers; a lockstep run with the own-sensor check on also gets its residual plot, each follower's
-check replayed from the bag (platoon_ros.graph.recorded.replayed_residuals). A truncated bag (a
+check replayed from the bag (its recorded readings and predecessor controls). A truncated bag (a
 recorder that was killed) is reported as far as it was recovered, and the report says so; a bag
 that is not one, or lacks the scenario or the ground truth, is an error (exit status 2).
 """

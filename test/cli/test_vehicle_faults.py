@@ -16,6 +16,7 @@ import time
 import numpy as np
 from platoon_ros.bag.decode import decode
 from platoon_ros.bag.reader import BagReader
+from platoon_ros.graph.exit_status import ExitStatus
 from platoon_ros.nodes import interfaces as ifc
 import pytest
 
@@ -128,9 +129,17 @@ def test_a_killed_vehicle_is_braked_its_follower_degrades_and_the_restarted_node
     assert time.monotonic() - ended_s < 2.0
     assert restarted.popen.returncode == 0 and 'ended; leaving' in restarted.stderr(
     ), restarted.output_tail()
-    # The run went on, and says that it degraded: --strict makes that exit status 1.
-    assert run.wait(60.0) == 1, run.output_tail(40)
-    assert 'platoon run: error: the run degraded (--strict)' in run.stderr(), run.output_tail(40)
+    # The run went on, and says that it degraded: --strict makes that exit status 1. Or, on a
+    # loaded machine, it says that it slipped (INVALID, exit status 5, which comes first): the
+    # restart's process start and discovery are load beyond the plan's, and beside the other
+    # pytest worker the followers' readings came late in a few % of the periods around it even at
+    # half the calibrated pace. That is the machine's, and said so; what this test is about (the
+    # watchdog, the follower's modes, the rejoin) is checked below either way.
+    status = run.wait(60.0)
+    assert status in (ExitStatus.CHECK_FAILED, ExitStatus.INVALID), run.output_tail(40)
+    said = ('platoon run: error: the run degraded (--strict)' if status == ExitStatus.CHECK_FAILED
+            else 'platoon run: error: INVALID: the machine did not hold pace')
+    assert said in run.stderr(), run.output_tail(40)
     health = [line for line in run.stdout().splitlines() if line.startswith('health: ')]
     assert len(health) == 1 and health[0].startswith('health: DEGRADED: '), health
     assert re.search(rf'\d+ periods braked by the watchdog \(vehicles \[[^]]*\b{VICTIM}\b',

@@ -74,7 +74,8 @@ def test_emulated_links_are_reproducible():
 
 
 class _RecordingString(LinkedString):
-    """The offline string that also keeps what a bag of its lockstep run would hold per follower.
+    """
+    The offline string that also keeps what a bag of its lockstep run would hold per follower.
 
     Its readings by period, and its relay's messages in publishing order: each call's releases,
     then its watermarks (platoon_ros.core.link).
