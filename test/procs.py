@@ -7,7 +7,8 @@ Helpers for tests that start child processes: a process group that always cleans
   SIGINT, then SIGKILL.
 - :func:`wait_until` is the only way tests wait: it polls a condition with a bounded timeout and
   fails naming what it waited for.
-- :data:`SPIN_PROBE` is a minimal node built on ``platoon_ros.nodes.spin`` to start as a child.
+- :data:`SPIN_PROBE` is a minimal node built on ``platoon_ros.nodes.spin`` to start as a child;
+  :data:`FOREIGN_PUBLISHER` a node outside any run's plan that forges a link's controls.
 """
 from collections.abc import Callable, Mapping, Sequence
 import itertools
@@ -35,6 +36,8 @@ REALTIME_NICENESS = -10
 
 #: Test node built on ``spin()``: ``python SPIN_PROBE --ros-args -p name:=value`` (its docstring).
 SPIN_PROBE = Path(__file__).with_name('spin_probe.py')
+#: Test node outside any run's plan that publishes forged controls on a link topic (its docstring).
+FOREIGN_PUBLISHER = Path(__file__).with_name('foreign_publisher.py')
 
 T = TypeVar('T')
 

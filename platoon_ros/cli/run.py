@@ -16,9 +16,11 @@ time as log time).
 Each run has a run id, given to every node: a node of another run refuses to take part, and every
 node leaves within 2 s of the run's end. The run's domain is one without nodes of other runs (it
 moves to another leased domain, or stops under ROS_DOMAIN_ID), and a node it did not start that
-publishes platoon topics while it runs stops it (exit status 4). A realtime run ends its summary
-with one ``health:`` line. To restart a killed node of a realtime run: ``platoon rejoin RUN_DIR
-NODE``.
+publishes platoon topics while it runs stops it (exit status 4), except the topics whose nodes
+refuse publishers outside the run's plan (the plant's controls, the followers' links): their
+messages are refused, and the summary's ``refused messages`` line counts them per node. A realtime
+run ends its summary with one ``health:`` line. To restart a killed node of a realtime run:
+``platoon rejoin RUN_DIR NODE``.
 
 Exit status: the table below (the same for ``platoon check`` and the ``platoon`` fixture); 5 for a
 realtime run that is INVALID: its clock slipped (ticks or readings later than half a period of
@@ -223,6 +225,9 @@ def run_checked(args, scenario, text, run_dir):
                   'not the controller')
     print(f'wall time {wall_s:.1f} s, real-time factor {report["duration_s"] / wall_s:.2f}')
     print(format_timing(report['duration_s'], timing))
+    if outcome.refused:
+        report['refused_messages'] = outcome.refused
+        print(format_refused(outcome.refused))
     if health is not None:
         report['health'] = {**health.as_dict(),
                             'line': format_health(health, args.external or ())}
@@ -255,6 +260,14 @@ def run_checked(args, scenario, text, run_dir):
               f'{report["collision_time_s"]:.3f} s (--strict)', file=sys.stderr)
         return 1
     return 0
+
+
+def format_refused(refused):
+    """One line: the messages the nodes refused from publishers outside the run's plan."""
+    per_node = ', '.join(f'{name.rpartition("/")[2]} {count}'
+                         for name, count in sorted(refused.items()))
+    return (f'refused messages     {sum(refused.values())} from publishers outside the '
+            f"run's plan ({per_node})")
 
 
 def format_timing(duration_s, timing):

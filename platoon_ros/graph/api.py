@@ -17,6 +17,7 @@ from platoon_ros.core.scenario import Scenario
 from platoon_ros.core.simulator import SimResult
 from platoon_ros.core.timing import MODES
 from platoon_ros.graph.completeness import bag_problems
+from platoon_ros.graph.diagnostics import refused_messages
 from platoon_ros.graph.errors import GraphError
 from platoon_ros.graph.external import External
 from platoon_ros.graph.pace import choose_pace, pace_value
@@ -120,7 +121,7 @@ def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_
         timing=timing, wall_s=wall_s, bag=None if record is None else Path(record),
         run_dir=kept, bag_problems=problems,
         external_problems=list(external.problems) if external else [], sim_result=result,
-        pace=verdict)
+        pace=verdict, refused=refused_messages(statuses))
 
 
 def _containers(layout):

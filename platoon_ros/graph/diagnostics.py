@@ -56,3 +56,24 @@ def detections_of(values):
     residual, threshold = (float(values.get(name, math.nan)) if own else math.nan
                            for name in ('detector_residual_mps2', 'detector_threshold_mps2'))
     return period, residual, threshold
+
+
+def refused_messages(statuses):
+    """
+    Return how many messages each node refused from publishers outside the run's plan.
+
+    ``{status name: count}`` of the nodes that refused any (platoon_ros.nodes.admission), from the
+    last statuses of :class:`Diagnostics`: the plant's ``foreign_controls`` (a list per vehicle),
+    a follower's ``foreign_<link topic>``.
+    """
+    refused = {}
+    for name, values in statuses.items():
+        count = 0
+        for key, value in values.items():
+            if key == 'foreign_controls':
+                count += sum(int(n) for n in value.strip('[]').split(',') if n.strip())
+            elif key.startswith('foreign_'):
+                count += int(value)
+        if count:
+            refused[name] = count
+    return refused

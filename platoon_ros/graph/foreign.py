@@ -2,7 +2,11 @@
 The run monitor's foreign-node watch: nodes this run did not start that publish platoon topics.
 
 Before the start such a node makes the run move to another domain (:class:`ForeignNodes`); while it
-runs, one that lasts FOREIGN_GRACE_S (NAMELESS_GRACE_S while its name is unknown) stops it.
+runs, one that lasts FOREIGN_GRACE_S (NAMELESS_GRACE_S while its name is unknown) stops it. Except
+on the inputs the run's own nodes refuse from it (platoon_ros.nodes.admission: the controls the
+plant takes, the links of the built-in followers): there its messages are refused and counted
+(the run's summary says how many), so a publisher of those topics only (a ``ros2 topic pub`` on a
+vehicle's ``predecessor_control``) neither moves nor stops the run.
 """
 from collections import Counter
 import os
@@ -57,6 +61,7 @@ class ForeignWatch:
         self._node, self._ready = node, ready
         self._allowed = Counter({node.get_fully_qualified_name(): 1})
         self._processes = {}  # the launcher's (:meth:`allow`)
+        self._admitted = set()  # topics whose nodes refuse foreign publishers (:meth:`allow`)
         self._record = re.compile(ifc.RECORD_REGEX)
         # This host's id in Fast DDS GUIDs, from the node's own publisher (None: another RMW).
         own = next((participant_process(info.endpoint_gid)
@@ -75,15 +80,17 @@ class ForeignWatch:
         """
         self._processes = processes
         self._allowed.update(spec.fqn for spec in specs)
+        self._admitted = admitted_topics(specs)
 
     def publishers(self):
         """
         Return ``{fqn: topics}`` of the nodes of platoon topics that this run did not start.
 
-        Those that publish platoon topics (interfaces.RECORD_REGEX) in more instances than this
-        run started (or restarted: each instance says it is ready for this run). A publisher
-        whose node is not named yet counts only if its participant's process on this host (its
-        GUID, platoon_ros.graph.discovery.participant_process) is alive and none of this run's
+        Those that publish platoon topics (interfaces.RECORD_REGEX; not those of
+        :func:`admitted_topics`) in more instances than this run started (or restarted: each
+        instance says it is ready for this run). A publisher whose node is not named yet counts
+        only if its participant's process on this host (its GUID,
+        platoon_ros.graph.discovery.participant_process) is alive and none of this run's
         (:meth:`allow`): a node of this run being discovered is not foreign, nor what Fast DDS
         still knows of a process that has ended (until its participant's lease runs out; it takes
         no part). One on another host counts after its grace, as before it is named.
@@ -91,7 +98,7 @@ class ForeignWatch:
         instances = {}
         alive = own = None  # low 16 bits of pids, read once a call when a publisher is nameless
         for topic, _ in self._node.get_topic_names_and_types():
-            if not self._record.fullmatch(topic):
+            if not self._record.fullmatch(topic) or topic in self._admitted:
                 continue
             names = []
             for info in self._node.get_publishers_info_by_topic(topic):
@@ -142,3 +149,18 @@ class ForeignWatch:
     def check_now(self):
         """Make the next :meth:`check` look, whenever it comes."""
         self._next_check_s = 0.0
+
+
+def admitted_topics(specs):
+    """
+    Return the topics of the plan (NodeSpecs) whose subscribers refuse publishers outside the run.
+
+    Each vehicle's ``control`` (the plant's input) and the links of each vehicle the run starts
+    (platoon_ros.nodes.vehicle.LINK_TOPICS; an external vehicle's node is not platoon_ros's).
+    """
+    from platoon_ros.nodes import interfaces as ifc
+    from platoon_ros.nodes.vehicle import LINK_TOPICS
+    vehicles = [spec for spec in specs if spec.executable == 'vehicle']
+    return ({f'{spec.namespace}/{ifc.CONTROL}' for spec in vehicles}
+            | {f'{spec.namespace}/{topic}' for spec in vehicles if not spec.external
+               for topic in LINK_TOPICS.values()})

@@ -32,6 +32,8 @@ class RunResult(NamedTuple):
         own-sensor check on (``follower.detector``), its ``extra['detections']`` lists each
         follower's detections as the offline simulator does, from their /diagnostics statuses
         (platoon_ros.graph.diagnostics.detections_of).
+    :param refused: the messages each node refused from publishers outside the run's plan,
+        ``{status name: count}`` of those that refused any (graph.diagnostics.refused_messages).
     :param pace: a realtime run's pace verdict (core.pacing.PaceVerdict: its pace, whether it
         slipped and is INVALID, the pace that would have held); None in lockstep.
     """
@@ -47,6 +49,7 @@ class RunResult(NamedTuple):
     external_problems: list
     sim_result: SimResult
     pace: Optional[PaceVerdict]
+    refused: dict
 
 
 def truth_result(scenario, truth, mode):

@@ -60,6 +60,9 @@ Before the start the plant also waits until it has heard its run on /platoon/run
 ``ready_nodes`` has said on /platoon/ready that it is ready for that run
 (platoon_ros.nodes.membership: a vehicle once it knows the models its law needs, a relay once its
 topics exist), so that a node slow to start delays the run instead of missing its first periods.
+In a run (a ``run_id``) the controls are taken only from the run's own DDS participants
+(platoon_ros.nodes.admission): the messages of any other publisher are refused, counted per vehicle
+on /diagnostics (``foreign_controls``, also in the final status).
 """
 import math
 from pathlib import Path
@@ -87,6 +90,7 @@ from platoon_ros.core.watchdog import RealtimeControls
 from platoon_ros.core.world import World
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.admission import RunAdmission
 from platoon_ros.nodes.markers import SceneMarkers
 from platoon_ros.nodes.membership import RunMembership
 from platoon_ros.nodes.parameters import declare, ParameterError, read_settings
@@ -167,8 +171,10 @@ class PlantNode(Node):
         # controls that are not little-endian CDR
         self.rejected_encoding = _cdr.Rejections(self.get_logger())
         self.refused_controls = dict.fromkeys(CONTROL_FAULTS, 0)  # controls against the protocol
+        # The controls only from the run's own participants (platoon_ros.nodes.admission).
+        self.admission = RunAdmission(self, self.membership.run_id)
         self._control_subs = [
-            self.create_subscription(
+            self.admission.subscribe(
                 AccelStamped, f'{s}/{ifc.CONTROL}',
                 self.rejected_encoding.guard(f'{s}/{ifc.CONTROL}', self._control_callback(k)),
                 ifc.PERIODIC_QOS, raw=True)
@@ -654,9 +660,10 @@ class PlantNode(Node):
             KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist())),
             KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
             KeyValue(key='rejected_encoding', value=str(self.rejected_encoding.count)),
+            KeyValue(key='foreign_controls', value=str(self._foreign_controls())),
             *(KeyValue(key=f'refused_{fault}', value=str(count))
               for fault, count in self.refused_controls.items())])
-        refused = sum(self.refused_controls.values())
+        refused = sum(self.refused_controls.values()) + sum(self._foreign_controls())
         status.level = DiagnosticStatus.WARN if silent or refused else DiagnosticStatus.OK
         status.message = (f'silent: {silent}, fail-safe {self.fail_safe_mps2:g} m/s^2' if silent
                           else f'running, period {self.period}')
@@ -689,6 +696,7 @@ class PlantNode(Node):
                          value=str([int(k) for k in np.flatnonzero(self.world.saturated)])),
                 KeyValue(key='late_controls', value=str(self.realtime.late.tolist())),
                 KeyValue(key='silent_periods', value=str(self.realtime.silent_periods.tolist())),
+                KeyValue(key='foreign_controls', value=str(self._foreign_controls())),
                 *self._pace_values()
             ])
         diag = DiagnosticArray(status=[status])
@@ -700,6 +708,10 @@ class PlantNode(Node):
             self._closing = True  # _on_recorder_progress closes, or the lockstep watchdog gives up
             return
         self._close()
+
+    def _foreign_controls(self):
+        """Return the controls refused per vehicle: from publishers outside the run's plan."""
+        return [self.admission.refused(sub.topic_name) for sub in self._control_subs]
 
     def _pace_values(self):
         """Return the final status's pace, slip and tick wall time (realtime only)."""
@@ -732,6 +744,11 @@ class PlantNode(Node):
                               [ros_qos.to_bag_qos(profile)])
             for topic, wall_ns, data in self._published:
                 bag.write(topic, data, wall_ns)
+
+    def destroy_node(self):
+        """Destroy the admitted control subscriptions, then the node."""
+        self.admission.destroy()
+        super().destroy_node()
 
 
 def main(args=None):

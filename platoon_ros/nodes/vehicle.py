@@ -25,7 +25,10 @@ its slip (``slip_*`` on /diagnostics). What a law does without a sample (the pap
 holds the last one for up to ``hold_limit_s``, then drives autonomously; a comparison law holds the
 newest) is the law's; its mode, when it began and why are on /diagnostics, published at once when
 the mode changes, and in the log. Every reading goes through the checks of
-platoon_ros.core.inputs.PeriodInputs, every link's samples through those of LinkSamples.
+platoon_ros.core.inputs.PeriodInputs, every link's samples through those of LinkSamples. In a
+run (a ``run_id``) the links are taken only from the run's own DDS participants
+(platoon_ros.nodes.admission); the messages of any other publisher are refused, counted per link
+on /diagnostics (``foreign_<link topic>``).
 """
 import functools
 import math
@@ -47,6 +50,7 @@ from platoon_ros.core.timing import Timing
 from platoon_ros.core.vehicle_model import VehicleConstants, VehicleModel
 from platoon_ros.nodes import _cdr
 from platoon_ros.nodes import interfaces as ifc
+from platoon_ros.nodes.admission import RunAdmission
 from platoon_ros.nodes.membership import READY_POLL_S, RunMembership
 from platoon_ros.nodes.parameters import declare, declare_settings, ParameterError, read_settings
 from platoon_ros.nodes.spin import parse_node_args, request_shutdown, run_nodes
@@ -112,8 +116,10 @@ class VehicleNode(Node):
                 ifc.MESSAGE_TYPES[topic], topic,
                 guard(topic, functools.partial(self._on_reading, key, value_of)), ifc.PERIODIC_QOS,
                 raw=True)
+        # The links only from the run's own participants (platoon_ros.nodes.admission).
+        self.admission = RunAdmission(self, self.membership.run_id)
         self._link_subs = [
-            self.create_subscription(
+            self.admission.subscribe(
                 ifc.MESSAGE_TYPES[LINK_TOPICS[link]], LINK_TOPICS[link],
                 guard(LINK_TOPICS[link], functools.partial(self._on_link_sample, link)),
                 ifc.PERIODIC_QOS, raw=True)
@@ -490,6 +496,9 @@ class VehicleNode(Node):
             'non_finite_controls': self.non_finite_controls,
             'start_time_conflicts': self.start_time_conflicts
         })
+        foreign = {LINK_TOPICS[link]: self.admission.refused(sub.topic_name)
+                   for link, sub in zip(self.law.LINKS, self._link_subs)}
+        values.update({f'foreign_{topic}': count for topic, count in foreign.items()})
         if self.mode == 'realtime':
             values.update(self.slip.values())
         problems = []
@@ -497,6 +506,9 @@ class VehicleNode(Node):
             inputs.rejected.values()) + self.rejected_encoding.count + self.start_time_conflicts
         if rejected:
             problems.append(f'rejected {rejected} inputs')
+        if sum(foreign.values()):
+            problems.append(f'refused {sum(foreign.values())} link messages from publishers '
+                            "outside the run's plan")
         if self.non_finite_controls:
             problems.append(f'fail-safe control in {self.non_finite_controls} periods')
         law = self.law.status()
@@ -508,6 +520,11 @@ class VehicleNode(Node):
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = stamp
         self._diag_pub.publish(msg)
+
+    def destroy_node(self):
+        """Destroy the admitted link subscriptions, then the node."""
+        self.admission.destroy()
+        super().destroy_node()
 
 
 def _model_layout():

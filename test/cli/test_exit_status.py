@@ -61,7 +61,8 @@ def test_5_is_a_realtime_run_that_slipped_also_without_strict(monkeypatch, capsy
                          timing={'startup_s': 1.0, 'run_wall_s': 2.0, 'resident_mib': {},
                                  'proportional_mib': {}},
                          wall_s=3.0, bag=None, run_dir=None, bag_problems=[],
-                         external_problems=[], sim_result=None, pace=slipped)
+                         external_problems=[], sim_result=None, pace=slipped,
+                         refused={})
     monkeypatch.setattr(cli_run, 'run_through_graph', run_through_graph)
     monkeypatch.setattr(cli_run, 'format_summary', lambda report: 'summary')
     status = main(['run', 'paper_baseline', '--mode', 'realtime', '--pace', '1', '--force-pace',

@@ -3,7 +3,9 @@ import math
 from types import SimpleNamespace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from platoon_ros.graph.diagnostics import detections_of, Diagnostics
+from platoon_ros.graph.diagnostics import detections_of, Diagnostics, refused_messages
+from platoon_ros.graph.foreign import admitted_topics
+from platoon_ros.graph.plan import NodeSpec
 
 
 class _Node:
@@ -53,3 +55,27 @@ def test_each_detection_is_kept_once_in_order_with_the_last_status_of_each_node(
     assert diagnostics.detections == {name: [(200, 0.9, 0.6), (900, -0.7, 0.6)]}
     assert diagnostics.statuses[name]['period'] == '901'
     assert set(diagnostics.statuses) == {name, 'platoon/plant'}
+
+
+def test_refused_messages_count_the_foreign_keys_of_the_plant_and_the_followers():
+    statuses = {
+        'platoon/plant': {'period': '600', 'foreign_controls': '[0, 0, 4, 0]',
+                          'refused_ahead': '2'},
+        'platoon/vehicle_3': {'foreign_predecessor_control': '40', 'rejected_encoding': '1'},
+        'platoon/vehicle_1': {'foreign_predecessor_control': '0'},
+        'platoon/link_1': {'dropped': '3'},
+    }
+    assert refused_messages(statuses) == {'platoon/plant': 4, 'platoon/vehicle_3': 40}
+    assert refused_messages({'platoon/plant': {'foreign_controls': '[]'}}) == {}
+
+
+def test_the_admitted_topics_are_the_controls_and_the_built_in_followers_links():
+    specs = [NodeSpec('plant', 'plant', '/plant', {}),
+             NodeSpec('vehicle', 'vehicle', '/vehicle_0', {}),
+             NodeSpec('vehicle', 'vehicle', '/vehicle_1', {}),
+             NodeSpec('vehicle', 'vehicle', '/vehicle_2', {}, external=True),
+             NodeSpec('delay_relay', 'delay_relay', '/vehicle_1', {})]
+    links = ('predecessor_control', 'leader_control', 'leader_speed')
+    assert admitted_topics(specs) == (
+        {f'/vehicle_{k}/control' for k in range(3)}
+        | {f'/vehicle_{k}/{link}' for k in (0, 1) for link in links})
