@@ -29,10 +29,12 @@ Who sent a message
 Which participants are the run's
     The ready announcements on /platoon/ready (key: the node's fully qualified name, value: its run
     id), taken the same way: the participant that published one with this node's run id is the
-    run's, from then on. A message from any other participant is held, in order, for at most
-    :data:`HOLD_S` (a planned node's ready announcement may reach this node after its first data,
-    on another topic: not refused then, delivered when the announcement comes), then refused: not
-    delivered, counted per topic (:attr:`Admission.refused`), the first one of each topic logged.
+    run's, from then on; a node takes part only once each admitted input has a publisher of the
+    run (:meth:`RunAdmission.has_run_publisher`). A message from any other participant is held, in
+    order, for at most :data:`HOLD_S` (a node restarted mid-run may send data before its ready
+    announcement reaches this node: not refused then, delivered when the announcement comes), then
+    refused: not delivered, counted per topic (:attr:`Admission.refused`), the first one of each
+    topic logged.
     A node without a ``run_id`` (started by hand, ``ros2 launch``, ``platoon replay``) follows no
     run and admits every publisher: its inputs are plain rclpy subscriptions.
 """
@@ -52,9 +54,12 @@ from rclpy.type_support import check_is_valid_msg_type
 from rclpy.waitable import NumberOfEntities, Waitable
 
 #: How long a message from a participant that has not (yet) said it is ready for the run is held
-#: before it is refused (s, wall): its ready announcement, latched, reaches a subscriber with the
-#: participant's other endpoints, at most seconds after its first data on a loaded machine.
-HOLD_S = 5.0
+#: before it is refused (s, wall). At the start no planned message is held: a vehicle says it is
+#: ready, and the plant starts the run, only once each of their admitted inputs has a publisher
+#: of the run (:meth:`RunAdmission.has_run_publisher`). Later, a node restarted by platoon rejoin
+#: may send data a moment before its ready announcement (latched, matched with its other
+#: endpoints) arrives.
+HOLD_S = 2.0
 #: At most this many messages are held per node; beyond, the oldest is refused at once.
 MAX_HELD = 1000
 #: How often a node refuses the messages it has held for HOLD_S when none arrives (s, wall).
@@ -252,6 +257,18 @@ class RunAdmission:
         subscription = GidSubscription(self.node, msg_type, topic, offer, qos, raw)
         self._subscriptions.append(subscription)
         return subscription
+
+    def has_run_publisher(self, subscription) -> bool:
+        """
+        Return whether a publisher of the subscription's topic belongs to the run.
+
+        One whose participant said it is ready for the run (always true without a run): what a
+        node waits for before it takes part, so that none of the run's first messages is held.
+        """
+        if self.admission is None:
+            return subscription.get_publisher_count() > 0
+        return any(participant_of(bytes(info.endpoint_gid)) in self.admission.members
+                   for info in self.node.get_publishers_info_by_topic(subscription.topic_name))
 
     def refused(self, topic: str) -> int:
         """Return how many messages of ``topic`` (its full name) were refused."""

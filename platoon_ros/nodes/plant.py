@@ -361,8 +361,9 @@ class PlantNode(Node):
         """
         Say what the plant's endpoints still wait for before the run starts, one phrase each.
 
-        A vehicle's readings without their vehicle (and recorders), a control without its vehicle,
-        /clock without every relay, a topic without its recorders.
+        A vehicle's readings without their vehicle (and recorders), a control without its vehicle
+        (one that said it is ready for the run: platoon_ros.nodes.admission), /clock without every
+        relay, a topic without its recorders.
         """
         wanted = [
             (p, 1 + self.recorders) for p in self._speed_pubs + self._gap_pubs + self._rate_pubs
@@ -376,9 +377,9 @@ class PlantNode(Node):
             if p.get_subscription_count() < count
         ]
         missing += [
-            f'{sub.topic_name} has no publisher'
+            f'{sub.topic_name} has no publisher of the run'
             for sub in self._control_subs
-            if not sub.get_publisher_count()
+            if not self.admission.has_run_publisher(sub)
         ]
         if self.count_subscribers(ifc.SCENARIO) < self.recorders:
             missing.append(f'{ifc.SCENARIO} has fewer than {self.recorders} subscribers')

@@ -368,15 +368,15 @@ class VehicleNode(Node):
         Say that this vehicle is ready (platoon_ros.nodes.membership) when it can take part.
 
         That is once it knows every model its law needs (with a predecessor schedule, those of
-        every scheduled predecessor) and each link it listens to has a publisher (its relay is
-        matched); polled until then.
+        every scheduled predecessor) and each link it listens to has a publisher of the run (its
+        relay is matched and has said it is ready, platoon_ros.nodes.admission); polled until then.
         """
         if self.schedule is None:
             known = self.law.models_known()
         else:
             known = set(self._scheduled_models) >= {
                 source for _, source in self.schedule if source >= 0}
-        if known and all(sub.get_publisher_count() for sub in self._link_subs):
+        if known and all(self.admission.has_run_publisher(sub) for sub in self._link_subs):
             self._ready_timer.cancel()
             self.membership.announce_ready()
 

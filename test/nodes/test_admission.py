@@ -191,10 +191,12 @@ def test_only_the_runs_participants_are_delivered(rclpy_context, ros_domain, exe
             foreign_pub.publish(_control(n, -99.0))
         wait_until(lambda: gate.admission.held == 5, DISCOVERY_TIMEOUT_S, '5 messages held',
                    step=spin)
+        assert not gate.has_run_publisher(sub)  # two publishers, neither of the run yet
         own.create_publisher(KeyValue, ifc.READY, ifc.READY_QOS).publish(
             KeyValue(key='/vehicle', value='run1'))
         wait_until(lambda: got == [1.0], DISCOVERY_TIMEOUT_S, 'the held own message',
                    step=spin)
+        assert gate.has_run_publisher(sub)
         own_pub.publish(_control(1, 2.0))
         wait_until(lambda: gate.refused('/vehicle_1/control') == 4, DISCOVERY_TIMEOUT_S,
                    '4 refused', step=spin)
