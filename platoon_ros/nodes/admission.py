@@ -235,6 +235,7 @@ class RunAdmission:
         self.admission = (Admission(run_id, node.get_logger().warning, hold_s) if run_id
                           else None)
         self._subscriptions: list[GidSubscription] = []
+        self._with_run_publisher: set[str] = set()  # topics (:meth:`has_run_publisher`)
         if self.admission is not None:
             self._subscriptions.append(GidSubscription(
                 node, KeyValue, ifc.READY,
@@ -267,8 +268,12 @@ class RunAdmission:
         """
         if self.admission is None:
             return subscription.get_publisher_count() > 0
-        return any(participant_of(bytes(info.endpoint_gid)) in self.admission.members
-                   for info in self.node.get_publishers_info_by_topic(subscription.topic_name))
+        topic = subscription.topic_name
+        if topic not in self._with_run_publisher and any(
+                participant_of(bytes(info.endpoint_gid)) in self.admission.members
+                for info in self.node.get_publishers_info_by_topic(topic)):
+            self._with_run_publisher.add(topic)  # once found, not looked up again
+        return topic in self._with_run_publisher
 
     def refused(self, topic: str) -> int:
         """Return how many messages of ``topic`` (its full name) were refused."""
