@@ -35,6 +35,8 @@ class RunResult(NamedTuple):
         its ``extra['residuals']``, the check's residual and threshold of every period replayed
         from the bag (platoon_ros.graph.recorded.replayed_residuals), as the offline simulator
         gives them.
+    :param refused: the messages each node refused from publishers outside the run's plan,
+        ``{status name: count}`` of those that refused any (graph.diagnostics.refused_messages).
     :param pace: a realtime run's pace verdict (core.pacing.PaceVerdict: its pace, whether it
         slipped and is INVALID, the pace that would have held); None in lockstep.
     """
@@ -50,6 +52,7 @@ class RunResult(NamedTuple):
     external_problems: list
     sim_result: SimResult
     pace: Optional[PaceVerdict]
+    refused: dict
 
 
 def truth_result(scenario, truth, mode):
