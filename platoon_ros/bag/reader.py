@@ -232,7 +232,7 @@ class _File:
                           ) -> Iterator[BagMessage]:
         with open(self.path, 'rb') as stream:
             reader = SeekingReader(stream, validate_crcs=True)
-            iterator = reader.iter_messages(topics=topics, start_time=start_ns,
+            iterator = reader.iter_messages(topics=topics, starting_at=start_ns,
                                             log_time_order=True)
             while True:
                 try:

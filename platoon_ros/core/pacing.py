@@ -159,9 +159,10 @@ class PaceVerdict:
             return (f'pace {self.pace:g}: held (latest tick or reading '
                     f'{self.slip_max_s * 1e3:.1f} ms late{rtf})')
         name, (n, count) = worst
-        return (f'INVALID: the machine did not hold pace {self.pace:g}: {name} came late in {n} '
-                f'of {count} periods (up to {self.slip_max_s * 1e3:.1f} ms of simulated '
-                f'time{rtf}); '
+        events = 'ticks' if name.endswith('plant') else 'readings'  # what a node times (Slip)
+        return (f'INVALID: the machine did not hold pace {self.pace:g}: {n} of the {count} '
+                f'{events} of {name} came late (up to {self.slip_max_s * 1e3:.1f} ms of '
+                f'simulated time{rtf}); '
                 f'pace {self.held_pace:.2g} would have held')
 
 

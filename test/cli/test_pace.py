@@ -46,7 +46,7 @@ def test_an_explicit_pace_is_checked_refused_above_capacity_unless_insisted(
         lockstep_at, tmp_path):
     runs = lockstep_at(0.8)
     assert choose_pace(0.3, False, load('paper_delay'), 0, tmp_path, print) == (0.3, 0.4)
-    refusal = r'pace 0.9: this machine holds pace 0.4 .* pace 0.4, or insist with force_pace'
+    refusal = r'pace 0.9: this machine holds pace 0.4 .* pace 0.4, or insist with --force-pace'
     with pytest.raises(GraphError, match=refusal):
         choose_pace(0.9, False, load('paper_delay'), 0, tmp_path, print)
     assert len(runs) == 2
