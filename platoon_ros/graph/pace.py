@@ -85,5 +85,6 @@ def choose_pace(requested, force, scenario, containers, run_dir, say=print):
     if requested > capacity:
         raise GraphError(f'pace {requested:g}: this machine holds pace {capacity:g} for this plan '
                          f'(calibration: lockstep real-time factor {factor:.2f}); run at pace '
-                         f'{capacity:g}, or insist with --force-pace (force_pace=True from Python)')
+                         f'{capacity:g}, or insist with --force-pace '
+                         '(from Python: force_pace=True)')
     return requested, capacity

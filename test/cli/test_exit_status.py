@@ -70,7 +70,8 @@ def test_5_is_a_realtime_run_that_slipped_also_without_strict(monkeypatch, capsy
     assert status == ExitStatus.INVALID
     assert runs == [('realtime', 1.0, True)]
     out, err = capsys.readouterr()
-    assert 'INVALID: the machine did not hold pace 1: 30 of the 100 ticks of plant came late' in out
+    assert ('INVALID: the machine did not hold pace 1: 30 of the 100 ticks of plant came late'
+            in out)
     assert 'platoon run: error: INVALID' in err
 
 

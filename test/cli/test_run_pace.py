@@ -38,7 +38,7 @@ def test_an_explicit_pace_above_the_calibration_is_refused_with_the_pace_that_ho
     assert child.wait(scaled(RUN_TIMEOUT_S)) == 2, child.output_tail(40)
     assert 'pace: calibration (lockstep, 0.5 s)' in child.stdout(), child.output_tail(40)
     assert 'error: pace 1: this machine holds pace ' in child.stderr(), child.stderr()
-    assert 'insist with --force-pace (force_pace=True from Python)' in child.stderr()
+    assert 'insist with --force-pace (from Python: force_pace=True)' in child.stderr()
 
 
 @pytest.mark.realtime
