@@ -41,8 +41,10 @@ PYTEST_WORKERS ?= 2
 test: $(STAMP)
 	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -m "not extended"
 
+# One worker: its tests load the machine by design (CPU hogs on every core, 50 vehicles), each
+# alone: a hog test beside another worker's 50-vehicle run measured that pair, not the hogs.
 test-extended: $(STAMP)
-	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -m extended
+	$(ENV) python -m pytest -p no:xdist -m extended
 
 # The quick loop: everything but the tests marked slow.
 test-quick: $(STAMP)
