@@ -30,6 +30,8 @@ def build_parser():
 def main(argv=None):
     """Entry point: returns the exit status (platoon_ros.graph.exit_status.TABLE)."""
     try:
+        from platoon_ros.graph import interrupts
+        interrupts.install()  # a Ctrl-C in a finalizer is not lost
         status = _run(argv)
     except KeyboardInterrupt:
         print('platoon: interrupted', file=sys.stderr)

@@ -27,6 +27,7 @@ import subprocess
 import sys
 import time
 
+from platoon_ros.graph import interrupts
 from platoon_ros.graph.discovery import CLIENT_VARIABLES
 from platoon_ros.graph.plan import (container_names, container_plans, node_process_name,
                                     SUPER_CLIENTS)
@@ -290,6 +291,7 @@ class Launcher:
                     f'the run did not end within {timeout_s:g} s; last lines of {name}:\n'
                     f'{self.log_tail(name)}')
             (step or time.sleep)(poll_s)
+            interrupts.raise_pending()
         return proc.returncode
 
     def stop(self):

@@ -10,6 +10,7 @@ diagnostics (:mod:`~platoon_ros.graph.diagnostics`) and the live view
 import os
 import time
 
+from platoon_ros.graph import interrupts
 from platoon_ros.graph.clock import Clock
 from platoon_ros.graph.diagnostics import Diagnostics
 from platoon_ros.graph.discovery import CLIENT_VARIABLES, Discovery
@@ -106,8 +107,9 @@ class RunMonitor:
         return serve_foxglove(self.node, port)
 
     def spin(self, duration_s):
-        """Run the monitor's callbacks for ``duration_s`` (s)."""
+        """Run the monitor's callbacks for ``duration_s`` (s); raise a pending Ctrl-C."""
         self.executor.spin_until_future_complete(self._never, timeout_sec=duration_s)
+        interrupts.raise_pending()
 
     def expect(self, specs, processes):
         """
