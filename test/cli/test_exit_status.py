@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 import signal
 import sys
+from test.cli.fake_graph import run_through_graph_giving
 from test.cli.test_run_graph import PLATOON, RUN_TIMEOUT_S, scenario_file
 from test.graph.test_external import EXAMPLE, PAPER_NODE, start_external_run
 from test.procs import wait_until
@@ -21,7 +22,6 @@ from platoon_ros.cli.main import main
 from platoon_ros.core.pacing import PaceVerdict
 from platoon_ros.graph.exit_status import ExitStatus, help_epilog, markdown_table, TABLE
 from platoon_ros.graph.plan import NodeSpec
-from platoon_ros.graph.result import RunResult
 from platoon_ros.pytest_plugin import Platoon, PlatoonRunError
 import pytest
 import yaml
@@ -52,18 +52,8 @@ def test_5_is_a_realtime_run_that_slipped_also_without_strict(monkeypatch, capsy
     slipped = PaceVerdict(pace=1.0, slipped={'plant': (30, 100)}, slip_max_s=0.02, tick_rtf=0.6,
                           held_pace=0.5)
     runs = []
-
-    def run_through_graph(scenario, mode, **options):
-        runs.append((mode, options['pace'], options['force_pace']))
-        summary = {'scenario': scenario.name, 'duration_s': scenario.duration_s,
-                   'collision': False, 'min_gap_m': 5.0}
-        return RunResult(summary=summary, traces={}, health=None,
-                         timing={'startup_s': 1.0, 'run_wall_s': 2.0, 'resident_mib': {},
-                                 'proportional_mib': {}},
-                         wall_s=3.0, bag=None, run_dir=None, bag_problems=[],
-                         external_problems=[], sim_result=None, pace=slipped,
-                         refused={})
-    monkeypatch.setattr(cli_run, 'run_through_graph', run_through_graph)
+    monkeypatch.setattr(cli_run, 'run_through_graph',
+                        run_through_graph_giving(pace=slipped, calls=runs))
     monkeypatch.setattr(cli_run, 'format_summary', lambda report: 'summary')
     status = main(['run', 'paper_baseline', '--mode', 'realtime', '--pace', '1', '--force-pace',
                    '--quiet'])
