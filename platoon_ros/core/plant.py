@@ -162,7 +162,11 @@ class Plant:
         self.limits = limits
         self.substeps = int(substeps)
         self.actuation_lag_s = float(actuation_lag_s)
-        self.u_act = -resistance(self.v, model)
+        self.u_act = self.cruise_controls()  # the actuators hold the initial speeds
+
+    def cruise_controls(self):
+        """Return the controls that hold every vehicle's current speed (m/s^2): ``-f_k(v_k)``."""
+        return -resistance(self.v, self.model)
 
     def apply_limits(self, u):
         """

@@ -27,7 +27,6 @@ import numpy as np
 from platoon_ros.core.lane import apply_events, Lane, true_readings
 from platoon_ros.core.plant import Plant
 from platoon_ros.core.sensors import SensorNoise, Sensors
-from platoon_ros.core.vehicle_model import resistance
 
 
 class Collision(NamedTuple):
@@ -112,7 +111,7 @@ class World:
         realtime plant holds for a vehicle whose control misses period 0 (core.watchdog). 0 for a
         vehicle outside the lane (it stands).
         """
-        return np.where(self.in_lane, -resistance(self.plant.v, self.plant.model), 0.0)
+        return np.where(self.in_lane, self.plant.cruise_controls(), 0.0)
 
     def controls(self, received):
         """
