@@ -253,8 +253,8 @@ class VehicleNode(Node):
             return
         if self.mode == 'realtime':
             self.clock.t0_ns = t0_ns
-            settle = (round(JOIN_SLIP_SETTLE_S / self.period_s) if self._join_if_running(t0_ns)
-                      else 0)
+            joined = self._join_if_running(t0_ns)
+            settle = round(JOIN_SLIP_SETTLE_S / self.period_s) if joined else 0
             self._slip_from_ns = self.inputs.stamp_ns(self.inputs.next_period + settle)
         for link, stamp, value in self._early_samples:
             self._add_sample(link, stamp, value)
