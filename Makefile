@@ -33,13 +33,14 @@ demo: $(STAMP)
 	$(ENV) platoon report $(OUT)/bag --plots $(OUT)/report --json $(OUT)/report/report.json
 
 # The suite, slow multi-process tests included (CI runs this), on two pytest workers
-# (pytest-xdist): a wall-bound test (a rate-1 play, a realtime run) runs beside a CPU-bound one.
+# (pytest-xdist, --dist loadgroup): the tests marked realtime (a rate-1 play, a paced run) all run
+# on one worker, one after another (test/conftest.py), beside the other worker's CPU-bound ones.
 # Every test leases its own ROS domain, so the workers' graphs never meet.
 # The tests marked extended repeat another test's path (50 vehicles, more scenarios, CPU hogs on
 # every core beside the run): `make test-extended`, which CI runs after `make test`.
 PYTEST_WORKERS ?= 2
 test: $(STAMP)
-	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -m "not extended"
+	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup -m "not extended"
 
 # One worker: its tests load the machine by design (CPU hogs on every core, 50 vehicles), each
 # alone: a hog test beside another worker's 50-vehicle run measured that pair, not the hogs.
@@ -48,7 +49,7 @@ test-extended: $(STAMP)
 
 # The quick loop: everything but the tests marked slow.
 test-quick: $(STAMP)
-	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -m "not slow and not extended"
+	$(ENV) python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup -m "not slow and not extended"
 
 bench: $(STAMP)
 	$(ENV) python bench/bench_sim.py

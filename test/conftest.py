@@ -80,20 +80,31 @@ def pytest_configure(config):
     os.environ.setdefault('ROS_LOG_DIR', str(config._tmp_path_factory.getbasetemp() / 'ros_log'))
 
 
+#: The pytest-xdist group of the ``realtime`` tests (``--dist loadgroup``: one worker runs them all).
+WALL_CLOCK_GROUP = 'wall_clock'
+
+
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist reads the xdist_group marks
 def pytest_collection_modifyitems(config, items):
     """
-    Give each ``realtime`` test pytest-timeout's limit scaled by the machine's speed.
+    Put the ``realtime`` tests on one worker, and give each pytest-timeout's limit scaled.
 
+    One after another: each runs its processes at REALTIME_NICENESS, so two of them at once would
+    compete at that priority for the 2 cores, and each measured the other (a paced outage run
+    slipped to a real-time factor of 0.20 at pace 0.225 beside the killed-run test). Beside one of
+    them the other worker runs a lockstep or offline test, whose results do not depend on time.
     pytest.ini's ``timeout`` is for the reference machine; a paced run lasts its simulated time
     over the pace this machine holds (test.machine), so its bound stretches with it. The speed is
     measured only when such a test is selected.
     """
-    realtime = [item for item in items if item.get_closest_marker('realtime') is not None
-                and item.get_closest_marker('timeout') is None]
-    if not realtime or not config.getini('timeout'):
+    realtime = [item for item in items if item.get_closest_marker('realtime') is not None]
+    for item in realtime:
+        item.add_marker(pytest.mark.xdist_group(WALL_CLOCK_GROUP))
+    unbounded = [item for item in realtime if item.get_closest_marker('timeout') is None]
+    if not unbounded or not config.getini('timeout'):
         return
     limit_s = scaled(float(config.getini('timeout')))
-    for item in realtime:
+    for item in unbounded:
         item.add_marker(pytest.mark.timeout(limit_s))
 
 

@@ -203,12 +203,14 @@ def _log_time(log, words):
     raise AssertionError(f'{log}: no line with {words!r}')
 
 
+@pytest.mark.realtime  # the lease is wall time: not beside another realtime test's processes
 def test_every_node_leaves_when_platoon_run_is_killed(process_group, tmp_path):
     run, run_dir = started_realtime_run(process_group, tmp_path)
     assert len(_node_pids(run_dir)) == 12
     os.kill(run.pid, signal.SIGKILL)  # no chance to stop its nodes: they must see that it is gone
-    # /platoon/run's liveliness lease (interfaces.RUN_LEASE_S), then each node's exit.
-    wait_until(lambda: not _node_pids(run_dir), ifc.RUN_LEASE_S + 3.0,
+    # /platoon/run's liveliness lease (interfaces.RUN_LEASE_S), then each node's exit (12 rclpy
+    # shutdowns at once: 3 s on the reference machine).
+    wait_until(lambda: not _node_pids(run_dir), ifc.RUN_LEASE_S + scaled(3.0),
                'every node of the killed run to leave')
     for log in (run_dir / 'logs').glob('*.log'):
         assert 'platoon run is gone (/platoon/run lost its liveliness); leaving' in log.read_text(
