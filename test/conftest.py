@@ -80,7 +80,7 @@ def pytest_configure(config):
     os.environ.setdefault('ROS_LOG_DIR', str(config._tmp_path_factory.getbasetemp() / 'ros_log'))
 
 
-#: The pytest-xdist group of the ``realtime`` tests (``--dist loadgroup``: one worker runs them all).
+#: The pytest-xdist group of the ``realtime`` tests (``--dist loadgroup``: one worker runs them).
 WALL_CLOCK_GROUP = 'wall_clock'
 
 

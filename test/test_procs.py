@@ -1,7 +1,12 @@
-"""The suite's child processes (test/procs.py): SIGINT at its default, the niceness of the test."""
+"""
+The suite's child processes (test/procs.py): SIGINT at its default, the niceness of the test.
+
+And test.cli.test_run_graph.unless_invalid, which repeats a realtime run once if it ended INVALID.
+"""
 import os
 import signal
 import sys
+from test.cli.test_run_graph import unless_invalid
 from test.procs import ProcessGroup, REALTIME_NICENESS, session_niceness
 
 import pytest
@@ -43,3 +48,23 @@ def test_a_realtime_test_and_its_children_run_at_the_raised_priority(process_gro
 
 def test_the_children_of_other_tests_run_at_the_test_s_priority(process_group):
     assert shown(process_group, 'show')[0] == os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def exiting(group, status):
+    """Return a ``start(attempt)`` for unless_invalid whose run ``attempt`` exits ``status[i]``."""
+    def start(attempt):
+        return group.start(f'run_{attempt}',
+                           [sys.executable, '-c', f'raise SystemExit({status[attempt]})'])
+    return start
+
+
+@pytest.mark.parametrize('status, ended', [((0,), (0, 0)), ((1,), (1, 0)), ((5, 0), (0, 1))])
+def test_a_run_is_repeated_only_if_it_ended_invalid(process_group, status, ended):
+    child, attempt = unless_invalid(exiting(process_group, status), lambda child: child.wait(30))
+    assert (child.popen.returncode, attempt) == ended
+    assert sorted(process_group.children) == [f'run_{i}' for i in range(len(status))]
+
+
+def test_a_second_invalid_run_fails_the_test_with_both_runs(process_group):
+    with pytest.raises(AssertionError, match='INVALID twice; the first run:'):
+        unless_invalid(exiting(process_group, (5, 5)), lambda child: child.wait(30))

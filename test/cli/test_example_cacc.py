@@ -8,7 +8,7 @@ watchdog never brakes. The node runs as a script, started as a user would.
 import json
 import signal
 import sys
-from test.cli.test_run_graph import RUN_TIMEOUT_S, scenario_file
+from test.cli.test_run_graph import RUN_TIMEOUT_S, scenario_file, unless_invalid
 from test.graph.test_external import EXAMPLE, start_external_run
 from test.machine import graph_pace, scaled
 from test.nodes.test_node_shutdown import graph_condition
@@ -103,16 +103,23 @@ def test_two_sigints_10_ms_apart_end_the_example_cleanly_within_2_s(process_grou
 
 
 @pytest.mark.realtime
+@pytest.mark.extended  # the external node's lockstep runs above are the contract's path
 def test_a_realtime_run_with_the_example_as_vehicle_3_is_never_braked(process_group, tmp_path):
     path = scenario_file(tmp_path, 'base_rt', extends='compare_base', duration_s=5.0,
                          theta_s=0.2)
     # At half the pace the calibration holds (test.machine.graph_pace): the example's own process,
     # its discovery and the other worker's tests are load beyond the calibrated plan's, and the
     # test is of the contract, not of the machine's capacity (a slipped run would exit 5).
-    run, vehicle, run_dir = start_external_run(process_group, tmp_path, path, '--mode',
-                                               'realtime', '--pace', f'{graph_pace() / 2:g}',
-                                               '--force-pace', node=CACC)
-    assert run.wait(scaled(RUN_TIMEOUT_S)) == 0, run.output_tail(40)
+    runs = {}
+
+    def start(attempt):
+        runs[attempt] = start_external_run(process_group, tmp_path, path, '--mode', 'realtime',
+                                           '--pace', f'{graph_pace() / 2:g}', '--force-pace',
+                                           node=CACC, name=f'run_{attempt}')
+        return runs[attempt][0]
+    run, attempt = unless_invalid(start, lambda child: child.wait(scaled(RUN_TIMEOUT_S)))
+    assert run.popen.returncode == 0, run.output_tail(40)
+    _, vehicle, run_dir = runs[attempt]
     assert vehicle.wait(10.0) == 0, vehicle.output_tail()
     health = json.loads((run_dir / 'summary.json').read_text())['health']
     assert '3' not in health['watchdog_braked_by_vehicle'], health['line']

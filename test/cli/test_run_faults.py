@@ -5,7 +5,8 @@ Lockstep runs under bursty loss and an outage publish what the offline simulator
 give (core/network.py), bit for bit, and the followers say on /diagnostics that they degraded. A
 paced realtime run keeps an outage's window in simulated time.
 """
-from test.cli.test_run_graph import oracle, PLATOON, platoon_run, scenario_file
+from test.cli.test_run_graph import (oracle, paced_platoon_run, PLATOON, platoon_run,
+                                     scenario_file)
 from test.machine import graph_pace
 
 import numpy as np
@@ -80,11 +81,10 @@ def test_a_paced_realtime_outage_loses_the_controls_sent_in_its_window_of_simula
     """
     path = scenario_file(tmp_path, 'outage_rt', extends='paper_delay', duration_s=4.0,
                          links={'outages_s': [[2.0, 2.5]]})
-    bag = tmp_path / 'bag'
     pace = graph_pace() / 2
-    summary, _ = platoon_run(process_group, tmp_path, 'outage_rt', path, '--mode', 'realtime',
-                             '--pace', f'{pace:g}', '--force-pace', '--record', str(bag),
-                             '--quiet')
+    summary, _, bag = paced_platoon_run(process_group, tmp_path, 'outage_rt', path, '--mode',
+                                        'realtime', '--pace', f'{pace:g}', '--force-pace',
+                                        '--quiet', record=True)
     assert not summary['pace']['invalid'], summary['pace']
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0
     links, modes = {}, {}

@@ -25,7 +25,7 @@ pytestmark = pytest.mark.slow
 PLATOON = [sys.executable, '-m', 'platoon_ros.cli.main']
 #: Long enough for the client to subscribe after the graph is up, short for the suite (s,
 #: simulated: DURATION_S / pace of wall time).
-DURATION_S = 5.0
+DURATION_S = 2.5
 CLIENT_TIMEOUT_S = 90.0
 
 

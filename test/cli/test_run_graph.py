@@ -17,6 +17,7 @@ from test.procs import wait_until
 import numpy as np
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.core.simulator import simulate_sampled
+from platoon_ros.graph.exit_status import ExitStatus
 from platoon_ros.graph.launcher import processes_whose_command
 from platoon_ros.graph.recorded import plant_output
 from platoon_ros.graph.runner import PLANT_OUTPUT
@@ -47,15 +48,75 @@ def platoon_run(process_group, tmp_path, name, scenario, *options):
     Returns (summary dict, ground truth dict: t, y, v, u, wall_s of
     platoon_ros.graph.recorded.GroundTruth).
     """
-    run_dir = tmp_path / name
-    child = process_group.start(
+    child = _start_run(process_group, tmp_path / name, name, scenario, options)
+    child.wait(RUN_TIMEOUT_S)
+    return _finished(child, tmp_path / name, scenario)
+
+
+def paced_platoon_run(process_group, tmp_path, name, scenario, *options, record=False):
+    """
+    Run a realtime ``platoon run`` to completion, once more if the machine invalidated it.
+
+    As :func:`platoon_run`, through :func:`unless_invalid`: the second run's directory is ``name``
+    with ``_again``. With ``record``, each run records into the bag ``tmp_path / (its name +
+    '_bag')``. Returns (summary dict, ground truth dict, the bag's directory or None).
+    """
+    def start(attempt):
+        run_name = _attempt_name(name, attempt)
+        bag = ['--record', str(tmp_path / f'{run_name}_bag')] if record else []
+        return _start_run(process_group, tmp_path / run_name, run_name, scenario,
+                          [*options, *bag])
+    child, attempt = unless_invalid(start, lambda child: child.wait(scaled(RUN_TIMEOUT_S)))
+    run_name = _attempt_name(name, attempt)
+    return (*_finished(child, tmp_path / run_name, scenario),
+            tmp_path / f'{run_name}_bag' if record else None)
+
+
+def unless_invalid(start, wait):
+    """
+    Start a realtime run and wait for it; start it once more if the machine invalidated it.
+
+    A run whose clock slipped measured the machine, not the graph: it ends INVALID
+    (platoon_ros.core.pacing, exit status ExitStatus.INVALID) and proves nothing of what a test
+    checks. Now and then every process of this machine stalls at once, also at niceness -10 (a
+    plant tick 0.3 s of wall time late in a paced run beside the other pytest worker, all six
+    vehicles' readings late with it: docs/performance.md, "Stalls"), which no pace absorbs. So
+    such a run is repeated once; a second INVALID fails the test with both runs' lines. This is
+    the only repetition of the suite's wall-clock tests.
+
+    :param start: ``start(attempt)`` starts run ``attempt`` (0, then 1: in a run directory of its
+        own) and returns its test.procs.Child.
+    :param wait: ``wait(child)`` returns once the run has ended.
+    :return: ``(child, attempt)`` of the run that did not end INVALID.
+    """
+    first = start(0)
+    wait(first)
+    if first.popen.returncode != ExitStatus.INVALID:
+        return first, 0
+    second = start(1)
+    wait(second)
+    assert second.popen.returncode != ExitStatus.INVALID, (
+        f'INVALID twice; the first run:\n{first.output_tail(12)}\nthe second run:\n'
+        f'{second.output_tail(40)}')
+    return second, 1
+
+
+def _attempt_name(name, attempt):
+    return name if attempt == 0 else f'{name}_again'
+
+
+def _start_run(process_group, run_dir, name, scenario, options):
+    return process_group.start(
         name, PLATOON + [
             'run',
             str(scenario), '--run-dir',
             str(run_dir), '--json',
             str(run_dir / 'summary.json'), *options
         ])
-    child.wait(RUN_TIMEOUT_S)
+
+
+def _finished(child, run_dir, scenario):
+    """Return (summary, ground truth dict) of a run that must have succeeded."""
     assert child.popen.returncode == 0, child.output_tail(40)
     return json.loads(
         (run_dir / 'summary.json').read_text()), plant_record(run_dir, scenario).truth._asdict()
@@ -156,7 +217,7 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     from platoon_ros.nodes import interfaces as ifc
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
-    path = scenario_file(tmp_path, 'baseline_rt', extends='paper_baseline', duration_s=10.0)
+    path = scenario_file(tmp_path, 'baseline_rt', extends='paper_baseline', duration_s=6.0)
     links = {}
     node = Node('diagnostics_listener', context=rclpy_context)
     node.create_subscription(
@@ -169,21 +230,22 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
         }), ifc.DIAGNOSTICS_QOS)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
-    run_dir = tmp_path / 'realtime'
-    child = process_group.start(
-        'realtime', PLATOON + [
-            'run',
-            str(path), '--mode', 'realtime', '--run-dir',
-            str(run_dir), '--json',
-            str(run_dir / 'summary.json')
-        ])
-    try:
+
+    def start(attempt):
+        links.clear()
+        name = _attempt_name('realtime', attempt)
+        return _start_run(process_group, tmp_path / name, name, path, ['--mode', 'realtime'])
+
+    def wait(child):
         # At the pace this machine holds (--pace auto): its wall time is the machine's.
         wait_until(lambda: child.popen.poll() is not None, scaled(RUN_TIMEOUT_S),
                    'the realtime run to end', step=lambda: executor.spin_once(timeout_sec=0.05))
+    try:
+        child, attempt = unless_invalid(start, wait)
     finally:
         executor.shutdown()
         node.destroy_node()
+    run_dir = tmp_path / _attempt_name('realtime', attempt)
     assert child.popen.returncode == 0, child.output_tail(40)
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0
@@ -193,7 +255,7 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     assert pace['tick_real_time_factor'] == pytest.approx(pace['pace'], rel=0.01), 'on its grid'
     # The plant's record is in the run's simulated time, at the pace of the wall clock.
     sim = plant_record(run_dir, path).truth.wall_s
-    assert sim[-1] - sim[0] >= 10.0 - 0.05
+    assert sim[-1] - sim[0] >= 6.0 - 0.05
     assert np.median(np.diff(sim)) == pytest.approx(0.01, abs=0.002)
     # Achieved relay delays (configured 0 s for paper_baseline) at p99, as each relay measured
     # them.

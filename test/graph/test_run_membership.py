@@ -11,14 +11,15 @@ import os
 import re
 import signal
 import sys
-from test.cli.test_run_graph import (_node_pids, plant_record, PLATOON, platoon_run, RUN_TIMEOUT_S,
-                                     scenario_file)
+from test.cli.test_run_graph import (_node_pids, plant_record, PLATOON, RUN_TIMEOUT_S,
+                                     scenario_file, unless_invalid)
 from test.core.scenarios import SCENARIO_DIR
-from test.machine import scaled
+from test.machine import graph_pace, scaled
 from test.procs import wait_until
 
 import numpy as np
 from platoon_ros.core.scenario import load_scenario
+from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.graph import runner
 from platoon_ros.graph.domains import DomainLease
 from platoon_ros.nodes import interfaces as ifc
@@ -80,15 +81,16 @@ def started_realtime_run(process_group, tmp_path):
     """
     ``platoon run`` of a 60 s calm realtime scenario, once the plant has started it.
 
-    (child, run dir).
+    At the pace test.machine.graph_pace measured once (insisted on: no calibration of its own):
+    these tests are of the run's membership, not of its pace. (child, run dir).
     """
     path = calm_realtime_scenario(tmp_path, 'long_rt', 60.0)
     run_dir = tmp_path / 'run'
     run = process_group.start(
-        'run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
-                          str(run_dir)])
+        'run', PLATOON + ['run', str(path), '--mode', 'realtime', '--pace', f'{graph_pace():g}',
+                          '--force-pace', '--run-dir', str(run_dir)])
     plant_log = run_dir / 'logs' / 'plant.log'
-    # After the calibration of --pace auto, on this machine's speed.
+    # On this machine's speed.
     wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(),
                scaled(120.0), f'the run to start\n{run.output_tail()}')
     return run, run_dir
@@ -166,16 +168,20 @@ def test_a_node_of_another_run_refuses_to_take_part(process_group, tmp_path):
 @pytest.mark.realtime
 def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, tmp_path):
     path = calm_realtime_scenario(tmp_path, 'late_start', 10.0)
-    _, lockstep = platoon_run(process_group, tmp_path, 'lockstep', path)
-    run_dir = tmp_path / 'realtime'
-    child = process_group.start(
-        'realtime', PLATOON + [
-            'run',
-            str(path), '--mode', 'realtime', '--run-dir',
-            str(run_dir), '--json',
-            str(run_dir / 'summary.json')
-        ], env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
-    assert child.wait(scaled(RUN_TIMEOUT_S)) == 0, child.output_tail(40)  # at --pace auto
+    offline = simulate_sampled(load_scenario(path))  # what a lockstep run gives, bit for bit
+
+    def start(attempt):
+        run_dir = tmp_path / f'realtime_{attempt}'
+        return process_group.start(
+            run_dir.name, PLATOON + [
+                'run',
+                str(path), '--mode', 'realtime', '--run-dir',
+                str(run_dir), '--json',
+                str(run_dir / 'summary.json')
+            ], env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
+    child, attempt = unless_invalid(start, lambda child: child.wait(scaled(RUN_TIMEOUT_S)))
+    assert child.popen.returncode == 0, child.output_tail(40)  # at --pace auto
+    run_dir = tmp_path / f'realtime_{attempt}'
     # The plant started the clock after vehicle 5 had blocked for 3 s (ROS log times, s).
     hook_s = _log_time(run_dir / 'logs' / 'vehicle_5.vehicle.log',
                        'test hook PLATOON_TEST_READY_DELAY')
@@ -184,9 +190,9 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
     record = plant_record(run_dir, path)
     realtime = {'y': record.truth.y, 'silent_periods': record.per_vehicle('silent_periods')}
     final_gaps = realtime['y'][-1, :-1] - realtime['y'][-1, 1:]
-    lockstep_gaps = lockstep['y'][-1, :-1] - lockstep['y'][-1, 1:]
+    offline_gaps = offline.y[-1, :-1] - offline.y[-1, 1:]
     lines = [line for line in child.stdout().splitlines() if line.startswith('health: ')]
-    assert np.max(np.abs(final_gaps - lockstep_gaps)) < 0.05, (final_gaps, lockstep_gaps, lines)
+    assert np.max(np.abs(final_gaps - offline_gaps)) < 0.05, (final_gaps, offline_gaps, lines)
     assert realtime['silent_periods'][5] == 0, 'the watchdog braked the late vehicle'
     # The health is on stdout in one line and in the JSON summary.
     health = json.loads((run_dir / 'summary.json').read_text())['health']
