@@ -7,10 +7,11 @@ import pytest
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / 'config' / 'scenarios'
 #: Scenarios of a user's own, outside config/scenarios, that README.md runs.
 EXAMPLE_DIR = Path(__file__).resolve().parents[2] / 'examples'
-#: The scenarios a test of every shipped scenario takes in ``make test``: no delay, the compensated
-#: delay, faulty links, a heterogeneous string. The others take the same path with other
-#: parameters (``make test-extended``).
-MAIN_TIER = ('paper_baseline', 'paper_delay', 'paper_delay_bursty', 'paper_heterogeneous')
+#: The scenarios a test of every shipped scenario takes in ``make test``: the compensated delay and
+#: a heterogeneous string. The others take the same path with other parameters (``make
+#: test-extended``); no delay and faulty links have lockstep tests of their own in ``make test``
+#: (test/cli/test_run_graph.py, test/cli/test_run_faults.py).
+MAIN_TIER = ('paper_delay', 'paper_heterogeneous')
 
 
 def tiered(names):
