@@ -4,13 +4,15 @@ bench_pace: the highest pace a realtime run holds on this machine, beside the lo
 For paper_delay (10 ms period) with 6 and 20 vehicles (``--sizes``), one process per node and
 composed, it measures the lockstep real-time factor F after start-up (platoon_ros.graph.pace's
 calibration, ``--calibration`` s of simulated time), then runs realtime (platoon_ros.graph.runner's
-run_graph) at paces from ``--pace-from`` up in steps of ``--step`` (default: from
-platoon_ros.graph.pace.pace_of_rate(F), the pace ``--pace auto`` chooses) until one does not hold,
-and prints the highest that held: not INVALID (platoon_ros.core.pacing), at most 1 % of the
-controls missing their period, final gaps within 0.05 m of ``platoon sim``. The last column is
-that pace over F (goal: at least 0.5). The machine's speed (bench_sim.py's microseconds per period
-for 6 vehicles at 1 ms) heads the table, so that tables of different days compare. Nothing is
-asserted: this only prints. (bench_graph and bench_sim are imported from this file's directory.)
+run_graph) from ``--pace-from`` (default: platoon_ros.graph.pace.pace_of_rate(F), the pace
+``--pace auto`` tries first) in steps of ``--step``: up while it holds, or, if that first pace did
+not hold, down until one holds (or none down to one step did). It prints the highest that held:
+not INVALID (platoon_ros.core.pacing), at most 1 % of the controls missing their period, final gaps
+within 0.05 m of ``platoon sim``, and what the pace one step above it said. The table's ``/ F``
+column is that pace over F (goal: at least 0.5). The machine's speed (bench_sim.py's microseconds
+per period for 6 vehicles at 1 ms) heads the table, so that tables of different days compare.
+Nothing is asserted: this only prints. (bench_graph and bench_sim are imported from this file's
+directory.)
 
 Usage::
 
@@ -60,21 +62,44 @@ def attempt(scenario, containers, pace, sim_gaps):
     return held, ('INVALID, ' if verdict.invalid else '') + why
 
 
+def tried(scenario, containers, pace, sim_gaps):
+    """Return :func:`attempt` at ``pace``, said on stdout."""
+    ok, why = attempt(scenario, containers, round(pace, 4), sim_gaps)
+    print(f'    pace {pace:.2f}: {"holds" if ok else "does not hold"} ({why})', flush=True)
+    return ok, f'{pace:.2f}: {why}'
+
+
+def highest_held(scenario, containers, start, step, sim_gaps):
+    """
+    Return ``(pace, note)``: the highest pace that held (module docstring; None: none did).
+
+    ``note`` is what the pace one step above it said ('' at pace 1).
+    """
+    ok, note = tried(scenario, containers, start, sim_gaps)
+    if not ok:
+        pace = start - step
+        while pace >= step - 1e-9:
+            ok, why = tried(scenario, containers, pace, sim_gaps)
+            if ok:
+                return pace, note
+            pace, note = pace - step, why
+        return None, note
+    held, pace = start, start + step
+    while pace <= 1.0 + 1e-9:
+        ok, why = tried(scenario, containers, pace, sim_gaps)
+        if not ok:
+            return held, why
+        held, pace = pace, pace + step
+    return held, ''
+
+
 def row(scenario, containers, args, work):
-    """Print one row: F, the highest pace that held, what the first that did not said."""
+    """Print one row: F, the highest pace that held, what the pace above it said."""
     factor = calibrate(scenario.with_duration(args.calibration), containers, Path(work))
     sim = simulate_sampled(scenario)
     sim_gaps = sim.y[-1, :-1] - sim.y[-1, 1:]
-    pace = args.pace_from or pace_of_rate(factor)
-    held, note = None, ''
-    while pace <= 1.0 + 1e-9:
-        ok, why = attempt(scenario, containers, round(pace, 4), sim_gaps)
-        print(f'    pace {pace:.2f}: {"holds" if ok else "does not hold"} ({why})', flush=True)
-        if not ok:
-            note = why
-            break
-        held = pace
-        pace += args.step
+    held, note = highest_held(scenario, containers, args.pace_from or pace_of_rate(factor),
+                              args.step, sim_gaps)
     layout = 'composed' if containers else 'one process per node'
     ratio = '' if held is None else f'{held / factor:.2f}'
     print(f'{scenario.n_vehicles:>8} {layout:<22} {factor:9.2f} '
@@ -96,7 +121,7 @@ def main(argv=None):
     print(f'machine: {1e6 * wall_s / 1000:.0f} us per period (bench_sim, 6 vehicles at 1 ms), '
           f'{time.strftime("%Y-%m-%d %H:%M")}')
     print(f'{"vehicles":>8} {"processes":<22} {"lockstep":>9} {"held pace":>9} {"/ F":>8}   '
-          'first pace that did not hold')
+          'the pace above it')
     with tempfile.TemporaryDirectory(prefix='platoon_bench_pace_') as work:
         for count in args.sizes:
             scenario = (load('paper_delay') if count == 6 else

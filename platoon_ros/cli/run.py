@@ -31,8 +31,11 @@ The DDS teardown is bounded: the summary (and ``--json``) comes out even when it
 
 Pace (realtime): every timing of the run runs at ``--pace R`` simulated seconds per wall second
 (docs/architecture.md, "Time"). ``--pace auto`` (the default) measures the pace this machine holds
-for this plan with a short lockstep calibration before the run, prints it and runs at it; an
-explicit pace above it is refused, unless ``--force-pace``.
+for this plan before the run (a short lockstep calibration, then short realtime warm-ups that
+check that pace, lower if it slipped: platoon_ros.graph.pace), prints each step and runs at the
+pace that held; an explicit pace is refused above the lockstep's pace, and else checked by the
+warm-ups and refused, with the pace that held, if it did not hold itself, unless
+``--force-pace``.
 
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
 process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)
@@ -139,8 +142,9 @@ def add_parser(subparsers):
                         '%(default)g)')
     p.add_argument('--pace', type=_pace, default='auto', metavar='R',
                    help='realtime: simulated seconds per wall second, 0 < R <= 1, or auto '
-                        '(default): the highest pace a short lockstep calibration of this plan '
-                        'says this machine holds; a run that slipped is INVALID (exit 5)')
+                        '(default): the pace a short calibration of this plan (lockstep, then '
+                        'realtime warm-ups) says this machine holds; a run that slipped is '
+                        'INVALID (exit 5)')
     p.add_argument('--force-pace', action='store_true',
                    help='run at --pace R even where the calibration would refuse it (and skip it)')
     add_quiet_option(p)

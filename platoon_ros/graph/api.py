@@ -60,13 +60,14 @@ def run(scenario, mode='lockstep', layout=None, record=None, external=None, run_
     :param progress: a progress bar with tqdm's interface to move to the plant's period, or None.
     :param say: prints the run's stdout lines (None: ``print``).
     :param pace: realtime: simulated seconds per wall second, 0 < pace <= 1, or ``auto``: the
-        highest pace a short lockstep calibration of this plan says the machine holds
-        (platoon_ros.graph.pace); an explicit pace above it is refused. Lockstep: ``auto`` only.
+        pace a short calibration of this plan (lockstep, then realtime warm-ups that check it;
+        platoon_ros.graph.pace) says the machine holds; an explicit pace is refused above the
+        lockstep's pace or if its warm-up did not hold. Lockstep: ``auto`` only.
     :param force_pace: run at the explicit ``pace`` without the calibration. Whether the run kept
         its pace is the result's ``pace`` verdict either way (INVALID if it slipped).
     :raises GraphError: bad input (naming the parameter), or the run did not complete: the graph
         did not connect, a node failed, a foreign node took part, the run did not end in time, or
-        a pace above what the calibration measured without ``force_pace``.
+        no pace held in the calibration, or an explicit one did not, without ``force_pace``.
     :raises ScenarioError: the scenario is not valid (naming the field).
     """
     if mode not in MODES:

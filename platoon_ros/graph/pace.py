@@ -1,27 +1,63 @@
 """
 The pace of a realtime run: ``auto`` measures it, an explicit one is checked.
 
-Capacity is measured by a calibration before the run's period 0: a short lockstep run of the same
-plan (the same scenario, the same processes; :data:`CALIBRATION_S` of simulated time), whose
-real-time factor F after start-up is what the graph can do with a barrier. An asynchronous run
-needs headroom, so the pace this machine holds is ``min(1, MARGIN * F)``, rounded down to
-:data:`PACE_STEP` (at least one step). ``auto`` runs at it; an explicit pace above it is refused
-with the pace that would hold, unless forced (which skips the calibration: the user insists, and
-the run's own slip says afterwards whether it held; platoon_ros.core.pacing).
+Capacity is measured by a calibration before the run's period 0, in two steps, each a short run
+of the same plan (the same scenario, the same processes) in the run's :data:`CALIBRATION_DIR`
+(removed once measured):
+
+1. A lockstep run of :data:`CALIBRATION_S` of simulated time, whose real-time factor F after
+   start-up is what the graph can do with a barrier. An asynchronous run needs headroom, so the
+   first pace to try is ``min(1, MARGIN * F)``, rounded down to :data:`PACE_STEP` (at least one
+   step).
+2. Warm-ups: realtime runs at the pace to try, whose ticks last :data:`WARMUP_WALL_S` of wall time
+   and at least :data:`WARMUP_PERIODS` control periods. Lockstep measures throughput; a graph that
+   stalls for 100 ms and more beside CPU-bound processes (docs/performance.md, "Beside CPU
+   hogs") it does not see, a paced run does. A pace held if its warm-up is not INVALID
+   (platoon_ros.core.pacing) and at most :data:`WARMUP_LATE_SHARE` of its controls missed their
+   period: half a run's 1 %, since a short run measures a share with noise.
+   If it did not, the next pace to try is :data:`BACKOFF` of it, stepped (at least a step lower);
+   at most :data:`WARMUPS` warm-ups.
+
+``auto`` runs at the pace that held. An explicit pace above the lockstep's is refused at once
+(the warm-ups only go lower), naming it; one at or below it is checked by warm-ups from it: it
+runs if it held itself, else it is refused with the pace that did. If none held, the run is
+refused naming the paces tried (a run never goes at a pace that was not checked). Forced, an
+explicit pace skips the calibration: the user insists, and the run's own slip says afterwards
+whether it held.
 """
+from dataclasses import dataclass
 import math
 import shutil
 
-from platoon_ros.core.pacing import check_pace
+from platoon_ros.core.health import run_health
+from platoon_ros.core.pacing import check_pace, pace_verdict, PaceVerdict
 from platoon_ros.graph.errors import GraphError
 from platoon_ros.graph.runner import run_graph
 
-#: Simulated time of the calibration run (s), at most the scenario's duration.
+#: Simulated time of the lockstep run (s), at most the scenario's duration.
 CALIBRATION_S = 2.0
-#: The share of the lockstep real-time factor a realtime run is given.
+#: The share of the lockstep real-time factor the first warm-up is given.
 MARGIN = 0.5
 #: Paces are rounded down to a multiple of this (simulated s per wall s).
 PACE_STEP = 0.05
+#: A warm-up's ticks last this long (s of wall time) ...
+WARMUP_WALL_S = 4.0
+#: ... and at least this many control periods (at most the scenario's duration): a run's first
+#: periods, its processes' first callbacks, come late by a count of their own (23-42 controls of
+#: paper_delay, one process per node, at pace 0.3 or 0.15 on a quiet machine, whatever the run's
+#: length; docs/performance.md), which a shorter warm-up would take for a slip.
+WARMUP_PERIODS = 400
+#: At most this many warm-ups, each at a lower pace than the one before ...
+WARMUPS = 3
+#: ... this share of it. Not the pace a slipped run's verdict says would have held: that one is
+#: from its latest reading, a single stall, and was 2-7 times below what held beside CPU hogs
+#: (docs/performance.md, "The warm-up"); nor half, which steps 0.15 down to 0.05.
+BACKOFF = 2 / 3
+#: A pace held if at most this share of its warm-up's controls missed their period: half a run's
+#: 1 % (beside CPU hogs a warm-up with 0.88 % of its controls late held at 1 %, and the run after
+#: it slipped in 1.15 % of a vehicle's readings: INVALID). Its slip is judged as a run's
+#: (core.pacing.SLIP_TOLERANCE): half of a node's 300-400 readings is one or two, noise.
+WARMUP_LATE_SHARE = 0.005
 
 #: The calibration's run directory, inside the run's own (removed once measured).
 CALIBRATION_DIR = 'pace_calibration'
@@ -38,11 +74,16 @@ def pace_value(value, option='pace'):
                          f'(0, 1], got {value!r}') from None
 
 
+def stepped(pace):
+    """Return ``pace`` rounded down to a multiple of :data:`PACE_STEP`, in [PACE_STEP, 1]."""
+    return max(PACE_STEP, min(1.0, round(math.floor(pace / PACE_STEP + 1e-9) * PACE_STEP, 6)))
+
+
 def pace_of_rate(factor):
     """Return the pace a lockstep real-time factor ``factor`` allows: MARGIN * factor, stepped."""
     if not (math.isfinite(factor) and factor > 0):
         raise ValueError(f'factor: expected a real-time factor > 0, got {factor!r}')
-    return max(PACE_STEP, min(1.0, math.floor(MARGIN * factor / PACE_STEP) * PACE_STEP))
+    return stepped(MARGIN * factor)
 
 
 def calibrate(scenario, containers, run_dir):
@@ -55,36 +96,115 @@ def calibrate(scenario, containers, run_dir):
     """
     short = scenario.with_duration(min(scenario.duration_s, CALIBRATION_S))
     timing = {}
-    calibration_dir = run_dir / CALIBRATION_DIR
-    run_graph(short, 'lockstep', calibration_dir, containers=containers, timing=timing,
-              say=lambda line: None)
-    shutil.rmtree(calibration_dir, ignore_errors=True)
+    _calibration_run(short, 'lockstep', containers, run_dir, timing=timing)
     return short.duration_s / timing['run_wall_s']
+
+
+@dataclass(frozen=True)
+class WarmUp:
+    """
+    What a warm-up at a pace measured (module docstring).
+
+    :param pace: its pace (simulated s per wall s).
+    :param duration_s: its simulated duration (s).
+    :param verdict: whether it kept its pace (platoon_ros.core.pacing).
+    :param late: its controls that missed their period (the plant's ``late_controls``).
+    :param controls: its controls: periods times vehicles.
+    """
+
+    pace: float
+    duration_s: float
+    verdict: PaceVerdict
+    late: int
+    controls: int
+
+    @property
+    def held(self) -> bool:
+        """Whether it was not INVALID and at most :data:`WARMUP_LATE_SHARE` of controls late."""
+        return not self.verdict.invalid and self.late <= WARMUP_LATE_SHARE * self.controls
+
+    def next_pace(self):
+        """Return the pace to try after this one did not hold, or None: none lower to try."""
+        lower = stepped(BACKOFF * self.pace)
+        return lower if lower < self.pace else None
+
+    def line(self) -> str:
+        """Return its stdout line: what ran, what it measured."""
+        return (f'pace: warm-up at {self.pace:g} (realtime, {self.duration_s:g} s): '
+                f'{"held" if self.held else "did not hold"}: {self.verdict.line()}; '
+                f'{self.late} of {self.controls} controls late')
+
+
+def warm_up(scenario, containers, run_dir, pace):
+    """Return the :class:`WarmUp` of ``scenario``'s plan at ``pace`` (as :func:`calibrate`)."""
+    period_s = scenario.control_period_s
+    periods = max(WARMUP_PERIODS, math.ceil(WARMUP_WALL_S * pace / period_s - 1e-9))
+    short = scenario.with_duration(min(scenario.duration_s, periods * period_s))
+    statuses = {}
+    result = _calibration_run(short, 'realtime', containers, run_dir, statuses=statuses,
+                              pace=pace)
+    verdict = pace_verdict(statuses, period_s)
+    if verdict is None:
+        raise GraphError(f'pace: the warm-up at pace {pace:g} ended without the pace verdict '
+                         "of the plant's final status")
+    late = sum(run_health(statuses, short.n_vehicles).missed.values())
+    return WarmUp(pace, short.duration_s, verdict, late, (len(result.t) - 1) * short.n_vehicles)
+
+
+def search(first, scenario, containers, run_dir, say):
+    """Return the warm-ups from pace ``first`` down (module docstring): the last held, or none."""
+    warm_ups, pace = [], first
+    while pace is not None and len(warm_ups) < WARMUPS:
+        warm_ups.append(warm_up(scenario, containers, run_dir, pace))
+        say(warm_ups[-1].line())
+        pace = None if warm_ups[-1].held else warm_ups[-1].next_pace()
+    return warm_ups
 
 
 def choose_pace(requested, force, scenario, containers, run_dir, say=print):
     """
-    Return ``(pace, calibrated)`` of a realtime run: the pace to run at, the measured one or None.
+    Return ``(pace, calibrated)`` of a realtime run: the pace to run at, the one that held or None.
 
     :param requested: ``auto`` or a pace in (0, 1].
     :param force: run at ``requested`` without the calibration.
     :param run_dir: the run's directory (the calibration's goes inside, :func:`calibrate`).
-    :param say: where the calibration's line goes.
-    :raises GraphError: an explicit pace above what the calibration measured, without ``force``.
+    :param say: where the calibration's lines go (one per run it made, then its outcome).
+    :raises GraphError: no pace held, or an explicit pace did not, without ``force``.
     """
     if force:
         if requested == 'auto':
             raise GraphError('force_pace: expected an explicit pace to insist on, got auto')
         return requested, None
     factor = calibrate(scenario, containers, run_dir)
-    capacity = pace_of_rate(factor)
+    first = pace_of_rate(factor)
     say(f'pace: calibration (lockstep, {min(scenario.duration_s, CALIBRATION_S):g} s): real-time '
-        f'factor {factor:.2f}, so this machine holds pace {capacity:g} (margin {MARGIN:g})')
-    if requested == 'auto':
-        return capacity, capacity
-    if requested > capacity:
-        raise GraphError(f'pace {requested:g}: this machine holds pace {capacity:g} for this plan '
-                         f'(calibration: lockstep real-time factor {factor:.2f}); run at pace '
-                         f'{capacity:g}, or insist with --force-pace '
+        f'factor {factor:.2f}, so pace {first:g} to try first (margin {MARGIN:g})')
+    if requested != 'auto' and requested > first:
+        raise GraphError(f'pace {requested:g}: this machine holds pace {first:g} at most for this '
+                         f'plan (lockstep real-time factor {factor:.2f}, margin {MARGIN:g}); run '
+                         f'at --pace auto or at most {first:g}, or insist with --force-pace '
                          '(from Python: force_pace=True)')
-    return requested, capacity
+    tried = search(first if requested == 'auto' else requested, scenario, containers, run_dir,
+                   say)
+    measured = (f'lockstep real-time factor {factor:.2f}, warm-ups at '
+                f'{", ".join(f"{w.pace:g}" for w in tried)}')
+    if not tried[-1].held:
+        raise GraphError(f'pace {requested if requested == "auto" else f"{requested:g}"}: this '
+                         f'machine held none of the paces tried for this plan ({measured}); '
+                         'insist on one with --force-pace (from Python: force_pace=True)')
+    held = tried[-1].pace
+    say(f'pace: so this machine holds pace {held:g} for this plan ({measured})')
+    if requested not in ('auto', held):
+        raise GraphError(f'pace {requested:g}: this machine holds pace {held:g} for this plan '
+                         f'({measured}); run at pace {held:g}, or insist with --force-pace '
+                         '(from Python: force_pace=True)')
+    return held, held
+
+
+def _calibration_run(scenario, mode, containers, run_dir, **options):
+    """Return the result of ``scenario`` run quietly in ``run_dir``'s :data:`CALIBRATION_DIR`."""
+    calibration_dir = run_dir / CALIBRATION_DIR
+    result, _ = run_graph(scenario, mode, calibration_dir, containers=containers,
+                          say=lambda line: None, **options)
+    shutil.rmtree(calibration_dir, ignore_errors=True)
+    return result

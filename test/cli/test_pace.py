@@ -1,5 +1,9 @@
 """--pace and --force-pace of platoon run, and the capacity rule of platoon_ros.graph.pace."""
+from types import SimpleNamespace
+
+import numpy as np
 from platoon_ros.cli.main import main
+from platoon_ros.core.health import PLANT_STATUS
 from platoon_ros.graph import GraphError
 from platoon_ros.graph import pace as pacing
 from platoon_ros.graph.pace import CALIBRATION_DIR, choose_pace, pace_of_rate, pace_value
@@ -7,18 +11,54 @@ from platoon_ros.graph.scenarios import load
 import pytest
 
 
-@pytest.fixture
-def lockstep_at(monkeypatch):
-    """Return a function that makes the calibration's lockstep run go at a real-time factor."""
-    runs = []
+class Machine:
+    """
+    A stand-in for the calibration's runs (no DDS): lockstep at a real-time factor, realtime held.
 
-    def at(factor):
-        def run_graph(scenario, mode, run_dir, containers=None, timing=None, say=None):
-            run_dir.mkdir(parents=True)
-            runs.append((scenario.duration_s, mode, containers, run_dir.name))
-            timing['run_wall_s'] = scenario.duration_s / factor
-        monkeypatch.setattr(pacing, 'run_graph', run_graph)
-        return runs
+    Up to ``holds`` a warm-up keeps its pace; above it, ``slipped`` of its ticks came up to
+    ``slip_s`` (s) late and ``late`` of each vehicle's controls missed their period (shares).
+    """
+
+    def __init__(self, factor, holds=1.0, slipped=0.05, slip_s=0.005, late=0.0):
+        self.factor, self.holds = factor, holds
+        self.slipped, self.slip_s, self.late = slipped, slip_s, late
+        self.runs = []
+
+    def run_graph(self, scenario, mode, run_dir, containers=None, timing=None, say=None,
+                  statuses=None, pace=1.0):
+        """Record the run as (duration s, mode, pace, containers, run dir), measure as above."""
+        run_dir.mkdir(parents=True)
+        self.runs.append((scenario.duration_s, mode, pace, containers, run_dir.name))
+        periods = round(scenario.duration_s / scenario.control_period_s)
+        if mode == 'lockstep':
+            timing['run_wall_s'] = scenario.duration_s / self.factor
+        else:
+            statuses[PLANT_STATUS] = self.plant_status(pace, periods, scenario.n_vehicles)
+        return SimpleNamespace(t=np.zeros(periods + 1)), 1.0
+
+    def plant_status(self, pace, periods, n_vehicles):
+        """Return the plant's final status of a warm-up at ``pace`` of ``periods``."""
+        over = pace > self.holds + 1e-9
+        late = round(self.late * periods) if over else 0
+        return {'pace': str(pace), 'periods': str(periods),
+                'tick_wall_s': str(periods * 0.01 / pace), 'slip_events': str(periods),
+                'slipped': str(round(self.slipped * periods) if over else 0),
+                'slip_max_s': str(self.slip_s if over else 0.001),
+                'late_controls': str([late] * n_vehicles)}
+
+    @property
+    def paces(self):
+        """Return the paces of the warm-ups so far."""
+        return [pace for _, mode, pace, _, _ in self.runs if mode == 'realtime']
+
+
+@pytest.fixture
+def machine(monkeypatch):
+    """Return a function that makes the calibration's runs those of a :class:`Machine`."""
+    def at(*args, **kwargs):
+        stand_in = Machine(*args, **kwargs)
+        monkeypatch.setattr(pacing, 'run_graph', stand_in.run_graph)
+        return stand_in
     return at
 
 
@@ -32,28 +72,83 @@ def test_the_pace_is_half_the_lockstep_rate_in_steps_at_most_one():
         pace_of_rate(0.0)
 
 
-def test_auto_calibrates_the_same_plan_in_lockstep_for_two_seconds_in_the_run_directory(
-        lockstep_at, tmp_path):
-    runs = lockstep_at(0.8)
+def test_auto_calibrates_in_lockstep_then_checks_that_pace_in_a_realtime_warm_up(
+        machine, tmp_path):
+    quiet = machine(0.8)
     said = []
     assert choose_pace('auto', False, load('paper_delay'), 1, tmp_path, said.append) == (0.4, 0.4)
-    assert runs == [(2.0, 'lockstep', 1, CALIBRATION_DIR)]
-    assert 'real-time factor 0.80, so this machine holds pace 0.4' in said[0]
+    # 2 s of lockstep, then at least 400 periods at pace 0.4, in the run directory.
+    assert quiet.runs == [(2.0, 'lockstep', 1.0, 1, CALIBRATION_DIR),
+                          (4.0, 'realtime', 0.4, 1, CALIBRATION_DIR)]
+    assert 'real-time factor 0.80, so pace 0.4 to try first' in said[0]
+    assert said[1].startswith('pace: warm-up at 0.4 (realtime, 4 s): held: pace 0.4: held')
+    assert 'so this machine holds pace 0.4 for this plan' in said[2]
+    assert len(said) == 3
     assert not (tmp_path / CALIBRATION_DIR).exists(), 'the calibration leaves nothing'
 
 
-def test_an_explicit_pace_is_checked_refused_above_capacity_unless_insisted(
-        lockstep_at, tmp_path):
-    runs = lockstep_at(0.8)
-    assert choose_pace(0.3, False, load('paper_delay'), 0, tmp_path, print) == (0.3, 0.4)
-    refusal = r'pace 0.9: this machine holds pace 0.4 .* pace 0.4, or insist with --force-pace'
+def test_a_warm_up_that_slips_tries_two_thirds_of_its_pace_stepped(machine, tmp_path):
+    # Beside CPU hogs: lockstep 0.6, yet only 0.1 holds: 0.3, then 0.2, then 0.133 stepped.
+    hogs = machine(0.6, holds=0.1)
+    said = []
+    assert choose_pace('auto', False, load('paper_delay'), 0, tmp_path, said.append) == (0.1, 0.1)
+    assert hogs.paces == [0.3, 0.2, 0.1]
+    assert [line.split(':')[2].strip() for line in said[1:4]] == [
+        'did not hold', 'did not hold', 'held']
+    assert 'INVALID: the machine did not hold pace 0.3' in said[1]
+    assert 'so this machine holds pace 0.1 for this plan' in said[4]
+    assert [duration for duration, *_ in hogs.runs] == [2.0, 4.0, 4.0, 4.0], '400 periods each'
+
+
+def test_a_warm_up_with_more_than_half_a_percent_of_its_controls_late_did_not_hold(
+        machine, tmp_path):
+    late = machine(0.8, holds=0.25, slipped=0.0, late=0.0075)
+    said = []
+    chosen = choose_pace('auto', False, load('paper_delay'), 0, tmp_path, said.append)
+    assert chosen == (0.25, 0.25)
+    assert late.paces == [0.4, 0.25], 'not INVALID, yet it did not hold: a run allows 1 %'
+    assert 'did not hold: pace 0.4: held' in said[1] and '18 of 2400 controls late' in said[1]
+
+
+def test_no_pace_held_is_refused_naming_the_paces_measured(machine, tmp_path):
+    hogs = machine(0.6, holds=0.01)
+    refusal = (r'pace auto: this machine held none of the paces tried for this plan \(lockstep '
+               r'real-time factor 0.60, warm-ups at 0.3, 0.2, 0.1\); insist on one with '
+               r'--force-pace')
+    with pytest.raises(GraphError, match=refusal):
+        choose_pace('auto', False, load('paper_delay'), 0, tmp_path, print)
+    assert hogs.paces == [0.3, 0.2, 0.1], 'at most three warm-ups'
+
+
+def test_the_warm_ups_end_at_the_lowest_pace(machine, tmp_path):
+    slow = machine(0.1, holds=0.01)
+    with pytest.raises(GraphError, match=r'warm-ups at 0.05\)'):
+        choose_pace('auto', False, load('paper_delay'), 0, tmp_path, print)
+    assert slow.paces == [0.05], 'no pace below one step'
+
+
+def test_an_explicit_pace_is_checked_refused_with_the_pace_that_held_unless_insisted(
+        machine, tmp_path):
+    quiet = machine(0.8)
+    assert choose_pace(0.3, False, load('paper_delay'), 0, tmp_path, print) == (0.3, 0.3)
+    assert quiet.paces == [0.3], 'its own warm-up'
+    refusal = (r'pace 0.9: this machine holds pace 0.4 at most .* at --pace auto or at most 0.4, '
+               r'or insist with --force-pace')
     with pytest.raises(GraphError, match=refusal):
         choose_pace(0.9, False, load('paper_delay'), 0, tmp_path, print)
-    assert len(runs) == 2
+    assert quiet.paces == [0.3], "above the lockstep's pace: refused without a warm-up"
     assert choose_pace(0.9, True, load('paper_delay'), 0, tmp_path, print) == (0.9, None)
-    assert len(runs) == 2, 'an insisted pace is not calibrated'
+    assert len(quiet.runs) == 3, 'an insisted pace is not calibrated'
     with pytest.raises(GraphError, match='force_pace: expected an explicit pace'):
         choose_pace('auto', True, load('paper_delay'), 0, tmp_path, print)
+
+
+def test_an_explicit_pace_that_slipped_is_refused_with_the_lower_one_that_held(
+        machine, tmp_path):
+    hogs = machine(0.8, holds=0.2)
+    with pytest.raises(GraphError, match=r'pace 0.3: this machine holds pace 0.2 for this plan'):
+        choose_pace(0.3, False, load('paper_delay'), 0, tmp_path, print)
+    assert hogs.paces == [0.3, 0.2]
 
 
 @pytest.mark.parametrize('value', [0, 1.5, 'fast', None, float('nan')])
@@ -78,3 +173,9 @@ def test_a_bad_pace_is_refused_before_anything_runs(capsys, argv, words):
         status = exit_.code
     assert status == 2
     assert words in capsys.readouterr().err
+
+
+def test_a_warm_up_is_at_most_the_scenario(machine, tmp_path):
+    short = machine(0.8)
+    choose_pace('auto', False, load('paper_delay').with_duration(3.0), 0, tmp_path, print)
+    assert [duration for duration, *_ in short.runs] == [2.0, 3.0]

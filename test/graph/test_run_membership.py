@@ -14,7 +14,7 @@ import sys
 from test.cli.test_run_graph import (_node_pids, plant_record, PLATOON, platoon_run, RUN_TIMEOUT_S,
                                      scenario_file)
 from test.core.scenarios import SCENARIO_DIR
-from test.machine import scaled
+from test.machine import graph_pace, scaled
 from test.procs import wait_until
 
 import numpy as np
@@ -80,15 +80,17 @@ def started_realtime_run(process_group, tmp_path):
     """
     ``platoon run`` of a 60 s calm realtime scenario, once the plant has started it.
 
-    (child, run dir).
+    (child, run dir). At the pace this machine holds (test.machine.graph_pace, measured once per
+    test process), insisted on: what these tests need is a running realtime graph, not its own
+    calibration.
     """
     path = calm_realtime_scenario(tmp_path, 'long_rt', 60.0)
     run_dir = tmp_path / 'run'
     run = process_group.start(
         'run', PLATOON + ['run', str(path), '--mode', 'realtime', '--run-dir',
-                          str(run_dir)])
+                          str(run_dir), '--pace', f'{graph_pace():g}', '--force-pace'])
     plant_log = run_dir / 'logs' / 'plant.log'
-    # After the calibration of --pace auto, on this machine's speed.
+    # On this machine's speed.
     wait_until(lambda: plant_log.exists() and 'run starts' in plant_log.read_text(),
                scaled(120.0), f'the run to start\n{run.output_tail()}')
     return run, run_dir
@@ -173,9 +175,11 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
             'run',
             str(path), '--mode', 'realtime', '--run-dir',
             str(run_dir), '--json',
-            str(run_dir / 'summary.json')
+            str(run_dir / 'summary.json'), '--pace', f'{graph_pace():g}', '--force-pace'
         ], env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
-    assert child.wait(scaled(RUN_TIMEOUT_S)) == 0, child.output_tail(40)  # at --pace auto
+    # At the pace this machine holds (test.machine.graph_pace), insisted on: the calibration's own
+    # runs would each wait for the late vehicle too, and the auto pace is not what this tests.
+    assert child.wait(scaled(RUN_TIMEOUT_S)) == 0, child.output_tail(40)
     # The plant started the clock after vehicle 5 had blocked for 3 s (ROS log times, s).
     hook_s = _log_time(run_dir / 'logs' / 'vehicle_5.vehicle.log',
                        'test hook PLATOON_TEST_READY_DELAY')
