@@ -5,7 +5,8 @@ paper_delay at ``--pace auto`` (one process per node and composed, quiet and bes
 process on each core) is the run ``platoon sim`` gives: no collision, no vehicle saturated, final
 gaps within 0.05 m, at most 1 % of the controls late; its bag plays at ``--rate 1`` in the run's
 simulated duration. These 20 s runs take minutes of wall time each: they are in the extended tier.
-Beside the CPU-bound processes it is not yet (an open defect of issue 21, marked xfail below).
+Beside the CPU-bound processes it is, composed; one process per node most times, not yet every
+time (an open defect of issue 21, marked xfail below).
 
 An explicit ``--pace`` that the calibration says this machine cannot hold is refused, naming the
 pace that would; a run forced past its capacity (``--force-pace``) beside a CPU-bound process on
@@ -180,19 +181,26 @@ def test_paper_delay_at_the_auto_pace_in_a_process_per_node_is_platoon_sims_run(
 
 @pytest.mark.realtime
 @pytest.mark.extended  # CPU hogs on every core: beside no other wall-clock test
-@pytest.mark.parametrize('layout', ['per_node', 'composed'])
-# OPEN (issue 21): beside equal-priority CPU hogs the calibration is optimistic
-# (docs/performance.md, "Beside CPU hogs"): lockstep still reaches 0.6 and 0.3 is chosen, then the
-# run slipped in 4-5 % of the readings (composed, INVALID) or held late controls into a saturation
-# in the stiff start (per node). The run says so (INVALID, exit 5); the auto pace that holds here
-# is not found yet.
-@pytest.mark.xfail(reason='open: the auto pace beside CPU hogs (issue 21)', strict=False)
+@pytest.mark.parametrize('layout', [
+    # OPEN (issue 21), one process per node: lockstep alone is optimistic beside equal-priority
+    # CPU hogs (docs/performance.md, "Beside CPU hogs"); the realtime warm-ups after it
+    # (platoon_ros.graph.pace; "The warm-up") find a pace that holds most times, not every time.
+    # With the kept rule (2/3 steps, at most 0.5 % of a warm-up's controls late), two runs in a
+    # row (2026-12-22): passed at 0.1 (0.25 INVALID, 0.15 with 0.63 % late), then refused, no
+    # pace held (0.35 and 0.2 INVALID, 0.1 not INVALID but 14 of 2400 controls late, 0.58 %: a
+    # run's start costs 5-14 late controls at 0.1). With a run's own 1 % for the warm-up it
+    # passed twice at 0.1. Composed passed twice in a row at 0.2 with the kept rule.
+    pytest.param('per_node', marks=pytest.mark.xfail(
+        reason='open: the auto pace beside CPU hogs, one process per node (issue 21)',
+        strict=False)),
+    'composed'])
 def test_paper_delay_at_the_auto_pace_beside_cpu_hogs_is_platoon_sims_run(
         process_group, tmp_path, busy_cores, layout):
     """
     20 s of paper_delay beside a CPU-bound process on each core: the calibration sees the hogs.
 
-    The pace it chooses is lower than on a quiet machine (its wall time: several minutes), and the
-    run at it is still platoon sim's.
+    Lockstep does not (its real-time factor stays near the quiet one's); the realtime warm-ups do
+    (platoon_ros.graph.pace): the pace that held in them is lower than on a quiet machine (0.1-0.2
+    on this 2-core machine: several minutes of wall time), and the run at it is platoon sim's.
     """
     assert_platoon_sims_run(*paced_paper_delay(process_group, tmp_path, layout))
