@@ -77,17 +77,21 @@ def calm_realtime_scenario(tmp_path, name, duration_s):
                          })
 
 
+#: The pace of :func:`started_realtime_run` (simulated s per wall s): low enough for any day.
+MEMBERSHIP_PACE = 0.1
+
+
 def started_realtime_run(process_group, tmp_path):
     """
     ``platoon run`` of a 60 s calm realtime scenario, once the plant has started it.
 
-    At the pace test.machine.graph_pace measured once (insisted on: no calibration of its own):
-    these tests are of the run's membership, not of its pace. (child, run dir).
+    At pace MEMBERSHIP_PACE, insisted on (no calibration): these tests are of the run's
+    membership, not of its timing, and stop the run long before its end. (child, run dir).
     """
     path = calm_realtime_scenario(tmp_path, 'long_rt', 60.0)
     run_dir = tmp_path / 'run'
     run = process_group.start(
-        'run', PLATOON + ['run', str(path), '--mode', 'realtime', '--pace', f'{graph_pace():g}',
+        'run', PLATOON + ['run', str(path), '--mode', 'realtime', '--pace', f'{MEMBERSHIP_PACE:g}',
                           '--force-pace', '--run-dir', str(run_dir)])
     plant_log = run_dir / 'logs' / 'plant.log'
     # On this machine's speed.
@@ -177,10 +181,12 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
                 'run',
                 str(path), '--mode', 'realtime', '--run-dir',
                 str(run_dir), '--json',
-                str(run_dir / 'summary.json')
+                str(run_dir / 'summary.json'), '--pace', f'{graph_pace():g}', '--force-pace'
             ], env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
+    # At the pace this machine holds (test.machine.graph_pace), insisted on: the calibration's own
+    # runs would each wait for the late vehicle too, and the auto pace is not what this tests.
     child, attempt = unless_invalid(start, lambda child: child.wait(scaled(RUN_TIMEOUT_S)))
-    assert child.popen.returncode == 0, child.output_tail(40)  # at --pace auto
+    assert child.popen.returncode == 0, child.output_tail(40)
     run_dir = tmp_path / f'realtime_{attempt}'
     # The plant started the clock after vehicle 5 had blocked for 3 s (ROS log times, s).
     hook_s = _log_time(run_dir / 'logs' / 'vehicle_5.vehicle.log',
