@@ -32,10 +32,9 @@ The DDS teardown is bounded: the summary (and ``--json``) comes out even when it
 Pace (realtime): every timing of the run runs at ``--pace R`` simulated seconds per wall second
 (docs/architecture.md, "Time"). ``--pace auto`` (the default) measures the pace this machine holds
 for this plan before the run (a short lockstep calibration, then short realtime warm-ups that
-check that pace, lower if it slipped: platoon_ros.graph.pace), prints each step and runs at the
-pace that held; an explicit pace is refused above the lockstep's pace, and else checked by the
-warm-ups and refused, with the pace that held, if it did not hold itself, unless
-``--force-pace``.
+check that pace, lower if it slipped), prints each step and runs at the pace that held; an
+explicit pace is refused above the lockstep's pace, and else checked by the warm-ups and refused,
+with the pace that held, if it did not hold itself, unless ``--force-pace``.
 
 Processes: one per node (``--per-node``), or the plan in containers (``--containers N``, each a
 process holding several nodes; ``--composed`` is one). By default a large plan (see --per-node)

@@ -11,7 +11,7 @@ from pathlib import Path
 import signal
 import sys
 from test.core.scenarios import SCENARIO_DIR
-from test.machine import scaled
+from test.machine import graph_pace, scaled
 from test.procs import wait_until
 
 import numpy as np
@@ -231,13 +231,19 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
 
+    # At the pace this machine holds (test.machine.graph_pace: --pace auto's calibration, once per
+    # test process), insisted on; the runs at --pace auto itself, the chosen pace printed, are
+    # test/cli/test_run_pace.py's (extended tier: their warm-ups cost 20-60 s of wall time each).
+    pace = graph_pace()
+
     def start(attempt):
         links.clear()
         name = _attempt_name('realtime', attempt)
-        return _start_run(process_group, tmp_path / name, name, path, ['--mode', 'realtime'])
+        return _start_run(process_group, tmp_path / name, name, path,
+                          ['--mode', 'realtime', '--pace', f'{pace:g}', '--force-pace'])
 
     def wait(child):
-        # At the pace this machine holds (--pace auto): its wall time is the machine's.
+        # Its wall time is the machine's.
         wait_until(lambda: child.popen.poll() is not None, scaled(RUN_TIMEOUT_S),
                    'the realtime run to end', step=lambda: executor.spin_once(timeout_sec=0.05))
     try:
@@ -249,10 +255,9 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     assert child.popen.returncode == 0, child.output_tail(40)
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['collision'] is False and summary['min_gap_m'] > 0.0
-    pace = summary['pace']
-    assert f"so this machine holds pace {pace['pace']:g}" in child.stdout(), 'the chosen pace'
-    assert not pace['invalid'], pace
-    assert pace['tick_real_time_factor'] == pytest.approx(pace['pace'], rel=0.01), 'on its grid'
+    verdict = summary['pace']
+    assert verdict['pace'] == pace and not verdict['invalid'], verdict
+    assert verdict['tick_real_time_factor'] == pytest.approx(pace, rel=0.01), 'on its grid'
     # The plant's record is in the run's simulated time, at the pace of the wall clock.
     sim = plant_record(run_dir, path).truth.wall_s
     assert sim[-1] - sim[0] >= 6.0 - 0.05
