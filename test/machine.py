@@ -51,10 +51,13 @@ def graph_pace():
     """
     Return the pace (simulated s per wall s) this machine holds for a realtime paper_baseline run.
 
-    One process per node, measured once per test process the way ``platoon run --pace auto``
-    measures it (platoon_ros.graph.pace: a short lockstep calibration, then realtime warm-ups that
-    check its pace), for a test that must know its pace before it starts the run (its duration or
-    its waits depend on it).
+    One process per node, measured once per test process by the first step of ``platoon run
+    --pace auto``'s calibration (platoon_ros.graph.pace: a short lockstep run, the pace its margin
+    gives), for a test that must know its pace before it starts the run (its duration or its waits
+    depend on it). Not its realtime warm-ups: beside the other pytest worker they refused every
+    pace at times (a fresh clone's make test: lockstep real-time factor 0.51, warm-ups at 0.25,
+    0.15 and 0.1 did not hold), and they cost 20-60 s each. A paced test's run that slipped is
+    INVALID and says so (test.cli.test_run_graph.unless_invalid repeats it once).
     """
     # In a process of its own: the test process stays out of DDS (a run's teardown in-process can
     # hang), and the calibration is stopped if it does not end in time.
@@ -64,15 +67,14 @@ def graph_pace():
     return float(result.stdout.split()[-1])
 
 
-#: How long the calibration may take on the reference machine (s, wall: a lockstep run and up to
-#: three warm-ups, each with its start-up).
-CALIBRATION_TIMEOUT_S = 120.0
+#: How long the calibration may take on the reference machine (s, wall).
+CALIBRATION_TIMEOUT_S = 60.0
 _CALIBRATION = f"""
 from pathlib import Path
 import tempfile
 from platoon_ros.core.scenario import load_scenario
-from platoon_ros.graph.pace import choose_pace
+from platoon_ros.graph.pace import calibrate, pace_of_rate
 with tempfile.TemporaryDirectory(prefix='platoon_test_pace_') as run_dir:
-    scenario = load_scenario({str(SCENARIO_DIR / 'paper_baseline.yaml')!r})
-    print(choose_pace('auto', False, scenario, 0, Path(run_dir), say=lambda line: None)[0])
+    print(pace_of_rate(calibrate(load_scenario({str(SCENARIO_DIR / 'paper_baseline.yaml')!r}), 0,
+                                 Path(run_dir))))
 """

@@ -231,7 +231,7 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
 
-    # At the pace this machine holds (test.machine.graph_pace: --pace auto's calibration, once per
+    # At the pace this machine holds (test.machine.graph_pace: --pace auto's lockstep calibration,
     # test process), insisted on; the runs at --pace auto itself, the chosen pace printed, are
     # test/cli/test_run_pace.py's (extended tier: their warm-ups cost 20-60 s of wall time each).
     pace = graph_pace()
