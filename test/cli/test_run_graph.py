@@ -232,8 +232,8 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     executor.add_node(node)
 
     # At the pace this machine holds (test.machine.graph_pace: --pace auto's lockstep calibration,
-    # test process), insisted on; the runs at --pace auto itself, the chosen pace printed, are
-    # test/cli/test_run_pace.py's (extended tier: their warm-ups cost 20-60 s of wall time each).
+    # once per test process), insisted on; the runs at --pace auto itself, the chosen pace
+    # printed, are test/cli/test_run_pace.py's (extended tier: their warm-ups cost 20-60 s each).
     pace = graph_pace()
 
     def start(attempt):
