@@ -26,7 +26,7 @@ import time
 from bench_graph import large_scenario
 from bench_sim import scaled_baseline, timed
 import numpy as np
-from platoon_ros.core.health import PLANT_STATUS
+from platoon_ros.core.health import run_health
 from platoon_ros.core.pacing import pace_verdict
 from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.graph import GraphError
@@ -51,7 +51,7 @@ def attempt(scenario, containers, pace, sim_gaps):
             return False, f'failed: {str(err).splitlines()[0]}'
     verdict = pace_verdict(statuses, scenario.control_period_s)
     periods = len(result.t) - 1
-    late = sum(int(x) for x in statuses[PLANT_STATUS]['late_controls'].strip('[]').split(','))
+    late = sum(run_health(statuses, scenario.n_vehicles).missed.values())  # as graph.pace counts
     late_share = late / (periods * scenario.n_vehicles)
     gaps = result.y[-1, :-1] - result.y[-1, 1:]
     gap_error = float(np.max(np.abs(gaps - sim_gaps)))

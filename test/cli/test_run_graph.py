@@ -48,7 +48,7 @@ def platoon_run(process_group, tmp_path, name, scenario, *options):
     Returns (summary dict, ground truth dict: t, y, v, u, wall_s of
     platoon_ros.graph.recorded.GroundTruth).
     """
-    child = _start_run(process_group, tmp_path / name, name, scenario, options)
+    child = start_run(process_group, tmp_path / name, name, scenario, options)
     child.wait(RUN_TIMEOUT_S)
     return _finished(child, tmp_path / name, scenario)
 
@@ -64,8 +64,8 @@ def paced_platoon_run(process_group, tmp_path, name, scenario, *options, record=
     def start(attempt):
         run_name = _attempt_name(name, attempt)
         bag = ['--record', str(tmp_path / f'{run_name}_bag')] if record else []
-        return _start_run(process_group, tmp_path / run_name, run_name, scenario,
-                          [*options, *bag])
+        return start_run(process_group, tmp_path / run_name, run_name, scenario,
+                         [*options, *bag])
     child, attempt = unless_invalid(start, lambda child: child.wait(scaled(RUN_TIMEOUT_S)))
     run_name = _attempt_name(name, attempt)
     return (*_finished(child, tmp_path / run_name, scenario),
@@ -105,14 +105,15 @@ def _attempt_name(name, attempt):
     return name if attempt == 0 else f'{name}_again'
 
 
-def _start_run(process_group, run_dir, name, scenario, options):
+def start_run(process_group, run_dir, name, scenario, options, env=None):
+    """Start ``platoon run scenario *options`` as child ``name``; its files in ``run_dir``."""
     return process_group.start(
         name, PLATOON + [
             'run',
             str(scenario), '--run-dir',
             str(run_dir), '--json',
             str(run_dir / 'summary.json'), *options
-        ])
+        ], env=env)
 
 
 def _finished(child, run_dir, scenario):
@@ -239,8 +240,8 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     def start(attempt):
         links.clear()
         name = _attempt_name('realtime', attempt)
-        return _start_run(process_group, tmp_path / name, name, path,
-                          ['--mode', 'realtime', '--pace', f'{pace:g}', '--force-pace'])
+        return start_run(process_group, tmp_path / name, name, path,
+                         ['--mode', 'realtime', '--pace', f'{pace:g}', '--force-pace'])
 
     def wait(child):
         # Its wall time is the machine's.

@@ -12,7 +12,7 @@ import re
 import signal
 import sys
 from test.cli.test_run_graph import (_node_pids, plant_record, PLATOON, RUN_TIMEOUT_S,
-                                     scenario_file, unless_invalid)
+                                     scenario_file, start_run, unless_invalid)
 from test.core.scenarios import SCENARIO_DIR
 from test.machine import graph_pace, scaled
 from test.procs import wait_until
@@ -176,13 +176,9 @@ def test_a_realtime_run_waits_for_a_vehicle_that_starts_3_s_late(process_group, 
 
     def start(attempt):
         run_dir = tmp_path / f'realtime_{attempt}'
-        return process_group.start(
-            run_dir.name, PLATOON + [
-                'run',
-                str(path), '--mode', 'realtime', '--run-dir',
-                str(run_dir), '--json',
-                str(run_dir / 'summary.json'), '--pace', f'{graph_pace():g}', '--force-pace'
-            ], env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
+        return start_run(process_group, run_dir, run_dir.name, path,
+                         ['--mode', 'realtime', '--pace', f'{graph_pace():g}', '--force-pace'],
+                         env={'PLATOON_TEST_READY_DELAY': '/vehicle_5/vehicle=3'})
     # At the pace this machine holds (test.machine.graph_pace), insisted on: the calibration's own
     # runs would each wait for the late vehicle too, and the auto pace is not what this tests.
     child, attempt = unless_invalid(start, lambda child: child.wait(scaled(RUN_TIMEOUT_S)))
