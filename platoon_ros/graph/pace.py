@@ -59,6 +59,8 @@ BACKOFF = 2 / 3
 #: (core.pacing.SLIP_TOLERANCE): half of a node's 300-400 readings is one or two, noise.
 WARMUP_LATE_SHARE = 0.005
 
+#: How a refusal names the way to insist, on the command line and from Python.
+_FORCE = '--force-pace (from Python: force_pace=True)'
 #: The calibration's run directory, inside the run's own (removed once measured).
 CALIBRATION_DIR = 'pace_calibration'
 
@@ -182,8 +184,7 @@ def choose_pace(requested, force, scenario, containers, run_dir, say=print):
     if requested != 'auto' and requested > first:
         raise GraphError(f'pace {requested:g}: this machine holds pace {first:g} at most for this '
                          f'plan (lockstep real-time factor {factor:.2f}, margin {MARGIN:g}); run '
-                         f'at --pace auto or at most {first:g}, or insist with --force-pace '
-                         '(from Python: force_pace=True)')
+                         f'at --pace auto or at most {first:g}, or insist with {_FORCE}')
     tried = search(first if requested == 'auto' else requested, scenario, containers, run_dir,
                    say)
     measured = (f'lockstep real-time factor {factor:.2f}, warm-ups at '
@@ -191,13 +192,12 @@ def choose_pace(requested, force, scenario, containers, run_dir, say=print):
     if not tried[-1].held:
         raise GraphError(f'pace {requested if requested == "auto" else f"{requested:g}"}: this '
                          f'machine held none of the paces tried for this plan ({measured}); '
-                         'insist on one with --force-pace (from Python: force_pace=True)')
+                         f'insist on one with {_FORCE}')
     held = tried[-1].pace
     say(f'pace: so this machine holds pace {held:g} for this plan ({measured})')
     if requested not in ('auto', held):
         raise GraphError(f'pace {requested:g}: this machine holds pace {held:g} for this plan '
-                         f'({measured}); run at pace {held:g}, or insist with --force-pace '
-                         '(from Python: force_pace=True)')
+                         f'({measured}); run at pace {held:g}, or insist with {_FORCE}')
     return held, held
 
 
