@@ -22,6 +22,12 @@ import math
 
 #: A tick or a reading later than this many control periods (of simulated time) slipped.
 SLIP_MARGIN_PERIODS = 0.5
+#: A vehicle counts the slip of its readings from this long after the period it started at (s,
+#: simulated), at the run's start as when it joins a running platoon: its first readings come late
+#: by its process's first callbacks (paper_delay, one process per node, pace 0.3, quiet machine:
+#: 3-6 of each follower's first 25 readings slipped, none after; a joiner's start adds
+#: discovery), which is a start's cost, not the machine losing the run's pace.
+SLIP_SETTLE_S = 0.5
 
 
 def check_pace(pace):

@@ -16,6 +16,10 @@ class Diagnostics:
     ``detections``: name -> the own-sensor detections its statuses reported, ``[(period, residual
     (m/s^2), threshold (m/s^2))]`` in order (:meth:`detections_of`).
 
+    ``settled``: with ``settle_period`` set (a period index), name -> the first status of that name
+    whose ``period`` is at least it: the counts of a run's start, which a warm-up leaves out of its
+    own (platoon_ros.graph.pace).
+
     :param node: the run monitor's rclpy node.
     """
 
@@ -23,6 +27,8 @@ class Diagnostics:
         from platoon_ros.nodes import interfaces as ifc
         self.statuses = {}
         self.detections = {}
+        self.settle_period = None
+        self.settled = {}
         node.create_subscription(ifc.MESSAGE_TYPES[ifc.DIAGNOSTICS], ifc.DIAGNOSTICS,
                                  self._on_diagnostics, ifc.DIAGNOSTICS_QOS)
 
@@ -30,11 +36,22 @@ class Diagnostics:
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
             self.statuses[status.name] = values
+            if (self.settle_period is not None and status.name not in self.settled
+                    and _period(values) >= self.settle_period):
+                self.settled[status.name] = values
             found = detections_of(values)
             if found is not None:
                 seen = self.detections.setdefault(status.name, [])
                 if not seen or seen[-1][0] < found[0]:
                     seen.append(found)
+
+
+def _period(values):
+    """Return a status's ``period`` as an int, -1 if it has none that is one."""
+    try:
+        return int(values.get('period', -1))
+    except ValueError:
+        return -1
 
 
 def detections_of(values):

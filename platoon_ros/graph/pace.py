@@ -13,10 +13,20 @@ of the same plan (the same scenario, the same processes) in the run's :data:`CAL
    and at least :data:`WARMUP_PERIODS` control periods. Lockstep measures throughput; a graph that
    stalls for 100 ms and more beside CPU-bound processes (docs/performance.md, "Beside CPU
    hogs") it does not see, a paced run does. A pace held if its warm-up is not INVALID
-   (platoon_ros.core.pacing) and at most :data:`WARMUP_LATE_SHARE` of its controls missed their
-   period: half a run's 1 %, since a short run measures a share with noise.
-   If it did not, the next pace to try is :data:`BACKOFF` of it, stepped (at least a step lower);
-   at most :data:`WARMUPS` warm-ups.
+   (platoon_ros.core.pacing), at most :data:`WARMUP_LATE_SHARE` of its controls after its start
+   missed their period (half a run's 1 %, since a short run measures a share with noise), and
+   at most :data:`WARMUP_HELD_SHARE` of its followers' periods after their start held a
+   predecessor control that the scenario's links did not lose (more than ``platoon sim`` of the
+   warm-up held). A held period is a control too late for its follower's period: a relay's
+   delay counts from when the control reached it, so each sender's latency, its own wait for its
+   predecessor's control included, adds up along the string (nodes/delay_relay.py), in simulated
+   time the wall latency times the pace; the offline run has none, and the two part there
+   (paper_delay, one process per node, at 0.6 of a lockstep 1.84: the warm-up's controls on
+   time, the run's followers held 10 % of their periods, the tail most, and saturated). Its
+   start is left out, as the run's verdict leaves it out of the slip (core.pacing's
+   SLIP_SETTLE_S): the counts from each node's first status at or after that settle, which a
+   run's start costs once, whatever its length. If it did not, the next pace to try is
+   :data:`BACKOFF` of it, stepped (at least a step lower); at most :data:`WARMUPS` warm-ups.
 
 ``auto`` runs at the pace that held. An explicit pace above the lockstep's is refused at once
 (the warm-ups only go lower), naming it; one at or below it is checked by warm-ups from it: it
@@ -29,8 +39,10 @@ from dataclasses import dataclass
 import math
 import shutil
 
-from platoon_ros.core.health import run_health
-from platoon_ros.core.pacing import check_pace, pace_verdict, PaceVerdict
+from platoon_ros.core.health import PLANT_STATUS, run_health, VEHICLE_STATUS
+from platoon_ros.core.law import HELD
+from platoon_ros.core.pacing import check_pace, pace_verdict, PaceVerdict, SLIP_SETTLE_S
+from platoon_ros.core.simulator import simulate_sampled
 from platoon_ros.graph.errors import GraphError
 from platoon_ros.graph.runner import run_graph
 
@@ -42,10 +54,9 @@ MARGIN = 0.5
 PACE_STEP = 0.05
 #: A warm-up's ticks last this long (s of wall time) ...
 WARMUP_WALL_S = 4.0
-#: ... and at least this many control periods (at most the scenario's duration): a run's first
-#: periods, its processes' first callbacks, come late by a count of their own (23-42 controls of
-#: paper_delay, one process per node, at pace 0.3 or 0.15 on a quiet machine, whatever the run's
-#: length; docs/performance.md), which a shorter warm-up would take for a slip.
+#: ... and at least this many control periods (at most the scenario's duration): a node's slip is
+#: judged on its 300-odd readings after the start's settle, the late controls on the plant's
+#: 1800-odd after its status of period 100 (6 vehicles, 10 ms).
 WARMUP_PERIODS = 400
 #: At most this many warm-ups, each at a lower pace than the one before ...
 WARMUPS = 3
@@ -58,6 +69,12 @@ BACKOFF = 2 / 3
 #: it slipped in 1.15 % of a vehicle's readings: INVALID). Its slip is judged as a run's
 #: (core.pacing.SLIP_TOLERANCE): half of a node's 300-400 readings is one or two, noise.
 WARMUP_LATE_SHARE = 0.005
+#: A pace held if at most this share of its warm-up's follower periods held a predecessor control
+#: the links did not lose: a run's 1 %. Held periods move the gaps, not the run's validity: 1.5 %
+#: of 5000 (paper_delay, 10 s at pace 0.6, one process per node) left every vehicle unsaturated,
+#: the final gaps within 0.005 m of sim; from 2.7 % on, six runs of nine saturated a vehicle
+#: (docs/performance.md, "A run's start and its held periods").
+WARMUP_HELD_SHARE = 0.01
 
 #: How a refusal names the way to insist, on the command line and from Python.
 _FORCE = '--force-pace (from Python: force_pace=True)'
@@ -110,8 +127,14 @@ class WarmUp:
     :param pace: its pace (simulated s per wall s).
     :param duration_s: its simulated duration (s).
     :param verdict: whether it kept its pace (platoon_ros.core.pacing).
-    :param late: its controls that missed their period (the plant's ``late_controls``).
-    :param controls: its controls: periods times vehicles.
+    :param late: its controls after its start that missed their period (the plant's
+        ``late_controls``, those of its status of period ``since`` left out).
+    :param controls: its controls after its start: periods from ``since`` times vehicles.
+    :param held_periods: its followers' periods after their start that held a predecessor
+        control, less those of ``platoon sim`` of the warm-up (its links' losses).
+    :param follower_periods: its followers' periods after their start (each from its first status
+        at or after the settle to its last).
+    :param since: the period the plant's counts start at (0: the whole warm-up).
     """
 
     pace: float
@@ -119,11 +142,15 @@ class WarmUp:
     verdict: PaceVerdict
     late: int
     controls: int
+    held_periods: int = 0
+    follower_periods: int = 0
+    since: int = 0
 
     @property
     def held(self) -> bool:
-        """Whether it was not INVALID and at most :data:`WARMUP_LATE_SHARE` of controls late."""
-        return not self.verdict.invalid and self.late <= WARMUP_LATE_SHARE * self.controls
+        """Whether not INVALID, nor more late controls or held periods than allowed."""
+        return (not self.verdict.invalid and self.late <= WARMUP_LATE_SHARE * self.controls
+                and self.held_periods <= WARMUP_HELD_SHARE * self.follower_periods)
 
     def next_pace(self):
         """Return the pace to try after this one did not hold, or None: none lower to try."""
@@ -134,7 +161,9 @@ class WarmUp:
         """Return its stdout line: what ran, what it measured."""
         return (f'pace: warm-up at {self.pace:g} (realtime, {self.duration_s:g} s): '
                 f'{"held" if self.held else "did not hold"}: {self.verdict.line()}; '
-                f'{self.late} of {self.controls} controls late')
+                f'{self.late} of {self.controls} controls late'
+                f'{f" from period {self.since}" if self.since else ""}, {self.held_periods} of '
+                f'{self.follower_periods} follower periods held')
 
 
 def warm_up(scenario, containers, run_dir, pace):
@@ -142,15 +171,44 @@ def warm_up(scenario, containers, run_dir, pace):
     period_s = scenario.control_period_s
     periods = max(WARMUP_PERIODS, math.ceil(WARMUP_WALL_S * pace / period_s - 1e-9))
     short = scenario.with_duration(min(scenario.duration_s, periods * period_s))
-    statuses = {}
+    statuses, settled = {}, {}
     result = _calibration_run(short, 'realtime', containers, run_dir, statuses=statuses,
-                              pace=pace)
+                              pace=pace, settled=(round(SLIP_SETTLE_S / period_s), settled))
     verdict = pace_verdict(statuses, period_s)
     if verdict is None:
         raise GraphError(f'pace: the warm-up at pace {pace:g} ended without the pace verdict '
                          "of the plant's final status")
-    late = sum(run_health(statuses, short.n_vehicles).missed.values())
-    return WarmUp(pace, short.duration_s, verdict, late, (len(result.t) - 1) * short.n_vehicles)
+    n = short.n_vehicles
+    late = sum(run_health(statuses, n).missed.values())
+    start = settled.get(PLANT_STATUS)  # none in a warm-up shorter than its settle: all judged
+    since = int(start['period']) if start else 0
+    if start:
+        late -= sum(run_health({PLANT_STATUS: start}, n).missed.values())
+    held, follower_periods = _held_since(statuses, settled, n)
+    return WarmUp(pace, short.duration_s, verdict, late, (len(result.t) - 1 - since) * n,
+                  max(0, held - _held_offline(short)), follower_periods, since)
+
+
+def _held_since(statuses, settled, n_vehicles):
+    """
+    Return (periods held, periods) of the followers from their settled statuses to their last.
+
+    A follower without a settled status (a warm-up shorter than its settle) counts from period 0.
+    """
+    held = periods = 0
+    for k in range(1, n_vehicles):
+        name = VEHICLE_STATUS.format(k=k)
+        last, first = statuses.get(name, {}), settled.get(name, {})
+        held += (run_health({name: last}, n_vehicles).held.get(k, 0)
+                 - run_health({name: first}, n_vehicles).held.get(k, 0))
+        periods += max(0, int(last.get('period', 0)) - int(first.get('period', 0)))
+    return held, periods
+
+
+def _held_offline(scenario):
+    """Return how many periods ``platoon sim`` of ``scenario`` held a predecessor control."""
+    sources = simulate_sampled(scenario).extra.get('link_sources', [])
+    return sum(counts.get(HELD, 0) for counts in sources)
 
 
 def search(first, scenario, containers, run_dir, say):

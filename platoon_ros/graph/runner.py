@@ -49,7 +49,7 @@ DOMAIN_ATTEMPTS = 3
 
 def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_text='',
               timeout_s=None, statuses=None, progress=None, foxglove_port=None, external=None,
-              discovery='auto', timing=None, say=None, pace=1.0, detections=None):
+              discovery='auto', timing=None, say=None, pace=1.0, detections=None, settled=None):
     """
     Run ``scenario`` through the ROS graph on a ROS domain of its own.
 
@@ -90,6 +90,9 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
     :param detections: a dict to fill with the own-sensor detections each follower reported on
         /diagnostics (name -> ``[(period, residual, threshold)]``,
         platoon_ros.graph.diagnostics.detections_of); None: not kept.
+    :param settled: a pair (period, dict): fill the dict with the first /diagnostics status of each
+        node at or after that period (name -> its key/value pairs; a warm-up's counts leave out
+        those of its start, platoon_ros.graph.pace); None: not kept.
     :raises GraphError: the graph did not connect, a node failed, a foreign node took part, the run
         did not end in time, or the plant's record is not whole.
     """
@@ -120,6 +123,8 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
                         how.environment(ros_environment(domain_id, _logging(run_dir)),
                                         super_client=True), domain_id, scenario_text, run_id)
                     monitor.discovery = how
+                    if settled is not None:
+                        monitor.diagnostics.settle_period = settled[0]
                     try:
                         wall_s = _run_on_domain(monitor, scenario, mode, plan, recorder, run_dir,
                                                 layout, timeout_s, foxglove_port, external, timing,
@@ -129,6 +134,8 @@ def run_graph(scenario, mode, run_dir, containers=None, record=None, scenario_te
                             statuses.update(monitor.statuses)
                         if detections is not None:
                             detections.update(monitor.diagnostics.detections)
+                        if settled is not None:
+                            settled[1].update(monitor.diagnostics.settled)
                         # bounded: a DDS teardown that deadlocks is left behind (nodes.shutdown)
                         shutdown.within(monitor.close, "the run monitor's DDS teardown")
                 break

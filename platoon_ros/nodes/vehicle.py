@@ -44,7 +44,7 @@ from platoon_ros.core.inputs import period_of, PeriodInputs
 from platoon_ros.core.lane import next_in_lane, predecessor_at, schedule_from_flat
 from platoon_ros.core.law import COOPERATIVE
 from platoon_ros.core.leader import Leader, LeaderProfile
-from platoon_ros.core.pacing import PacedClock, Slip
+from platoon_ros.core.pacing import PacedClock, Slip, SLIP_SETTLE_S
 from platoon_ros.core.scenario import controller_from_dict, leader_from_dict, ScenarioError
 from platoon_ros.core.timing import Timing
 from platoon_ros.core.vehicle_model import VehicleConstants, VehicleModel
@@ -61,10 +61,6 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 # Realtime: a node that learns the start time this long after it joins the running platoon (s).
 JOIN_AFTER_S = 0.5
-# ... counts its slip from this long after the period it joined at (s, simulated): the first
-# readings of a node that joins mid-run come late by its own start (a new process, its first
-# callbacks, discovery), which is the rejoin's cost, not the machine losing the run's pace.
-JOIN_SLIP_SETTLE_S = 0.5
 # A lockstep follower that waits longer than this for its predecessor's control says so (s, wall).
 STALL_WARNING_S = 5.0
 # The topic of each reading a law may need (platoon_ros.core.inputs keys), and how to read its
@@ -165,8 +161,8 @@ class VehicleNode(Node):
         self.period_s = period_s
         self.period_ns = ifc.seconds_to_ns(period_s)
         # realtime: how late (simulated time) the own speed readings came against their stamps,
-        # from the period the node started at (a node that joins a running platoon is first sent
-        # the history of its topics: late by design, not by the machine)
+        # from SLIP_SETTLE_S after the period the node started at (a node that joins a running
+        # platoon is first sent the history of its topics: late by design, not by the machine)
         self.slip = Slip(self.period_ns)
         self._slip_from_ns = None
         self.frame_id = f'vehicle_{self.index}'
@@ -253,8 +249,8 @@ class VehicleNode(Node):
             return
         if self.mode == 'realtime':
             self.clock.t0_ns = t0_ns
-            joined = self._join_if_running(t0_ns)
-            settle = round(JOIN_SLIP_SETTLE_S / self.period_s) if joined else 0
+            self._join_if_running(t0_ns)
+            settle = round(SLIP_SETTLE_S / self.period_s)
             self._slip_from_ns = self.inputs.stamp_ns(self.inputs.next_period + settle)
         for link, stamp, value in self._early_samples:
             self._add_sample(link, stamp, value)
@@ -266,17 +262,15 @@ class VehicleNode(Node):
         Realtime: a node started (or restarted) after the run began starts at the current period.
 
         From the current measurements, instead of replaying the readings it was sent since t0.
-        Returns whether it joined.
         """
         current = (self.clock.sim_ns(time.time_ns()) - t0_ns) // self.period_ns
         if current * self.period_s <= JOIN_AFTER_S:
-            return False
+            return
         self.inputs.skip_to(current)
         self.law.join_at(current)
         self.get_logger().warning(
             f'joining the running platoon at period {current} ({current * self.period_s:.2f} s '
             'after its start)')
-        return True
 
     def _on_reading(self, key, value_of, data):
         """

@@ -17,15 +17,24 @@ class Machine:
 
     Up to ``holds`` a warm-up keeps its pace; above it, ``slipped`` of its ticks came up to
     ``slip_s`` (s) late and ``late`` of each vehicle's controls missed their period (shares).
+    Each vehicle's first ``start_late`` controls came late whatever the pace, before the plant's
+    status of period ``STATUS_PERIOD`` (a run's start). Each follower held a predecessor control
+    in ``held`` of its periods after that status, plus ``links_held`` periods in all whatever the
+    pace (its links' losses).
     """
 
-    def __init__(self, factor, holds=1.0, slipped=0.05, slip_s=0.005, late=0.0):
+    #: The period of the first status of each node after the start's settle (1 s at 10 ms).
+    STATUS_PERIOD = 100
+
+    def __init__(self, factor, holds=1.0, slipped=0.05, slip_s=0.005, late=0.0, start_late=0,
+                 held=0.0, links_held=0):
         self.factor, self.holds = factor, holds
         self.slipped, self.slip_s, self.late = slipped, slip_s, late
+        self.start_late, self.held, self.links_held = start_late, held, links_held
         self.runs = []
 
     def run_graph(self, scenario, mode, run_dir, containers=None, timing=None, say=None,
-                  statuses=None, pace=1.0):
+                  statuses=None, pace=1.0, settled=None):
         """Record the run as (duration s, mode, pace, containers, run dir), measure as above."""
         run_dir.mkdir(parents=True)
         self.runs.append((scenario.duration_s, mode, pace, containers, run_dir.name))
@@ -33,13 +42,24 @@ class Machine:
         if mode == 'lockstep':
             timing['run_wall_s'] = scenario.duration_s / self.factor
         else:
-            statuses[PLANT_STATUS] = self.plant_status(pace, periods, scenario.n_vehicles)
+            assert settled[0] == 50, "the vehicles' slip settle: 0.5 s"
+            n = scenario.n_vehicles
+            statuses[PLANT_STATUS] = self.plant_status(pace, periods, n)
+            settled[1][PLANT_STATUS] = {'period': str(self.STATUS_PERIOD),
+                                        'late_controls': str([self.start_late] * n)}
+            over = pace > self.holds + 1e-9
+            held = round(self.held * (periods - self.STATUS_PERIOD)) if over else 0
+            for k in range(1, n):
+                name = f'platoon/vehicle_{k}'
+                statuses[name] = {'period': str(periods), 'predecessor_held': str(
+                    held + (self.links_held if k == 1 else 0))}
+                settled[1][name] = {'period': str(self.STATUS_PERIOD), 'predecessor_held': '0'}
         return SimpleNamespace(t=np.zeros(periods + 1)), 1.0
 
     def plant_status(self, pace, periods, n_vehicles):
         """Return the plant's final status of a warm-up at ``pace`` of ``periods``."""
         over = pace > self.holds + 1e-9
-        late = round(self.late * periods) if over else 0
+        late = self.start_late + (round(self.late * (periods - self.STATUS_PERIOD)) if over else 0)
         return {'pace': str(pace), 'periods': str(periods),
                 'tick_wall_s': str(periods * 0.01 / pace), 'slip_events': str(periods),
                 'slipped': str(round(self.slipped * periods) if over else 0),
@@ -107,7 +127,42 @@ def test_a_warm_up_with_more_than_half_a_percent_of_its_controls_late_did_not_ho
     chosen = choose_pace('auto', False, load('paper_delay'), 0, tmp_path, said.append)
     assert chosen == (0.25, 0.25)
     assert late.paces == [0.4, 0.25], 'not INVALID, yet it did not hold: a run allows 1 %'
-    assert 'did not hold: pace 0.4: held' in said[1] and '18 of 2400 controls late' in said[1]
+    assert 'did not hold: pace 0.4: held' in said[1]
+    assert '12 of 1800 controls late from period 100' in said[1], '2 of 300 periods, 6 vehicles'
+
+
+def test_a_warm_up_leaves_the_late_controls_of_its_start_out_of_its_share(machine, tmp_path):
+    # 4 of each vehicle's first 100 controls late (24 of 2400: 1 %), none after: its start's cost.
+    start = machine(0.8, start_late=4)
+    said = []
+    assert choose_pace('auto', False, load('paper_delay'), 0, tmp_path, said.append) == (0.4, 0.4)
+    assert start.paces == [0.4]
+    assert said[1].startswith('pace: warm-up at 0.4 (realtime, 4 s): held: ')
+    assert said[1].endswith(
+        '; 0 of 1800 controls late from period 100, 0 of 1500 follower periods held')
+
+
+def test_a_warm_up_whose_followers_held_their_predecessor_control_did_not_hold(
+        machine, tmp_path):
+    # Controls on time, yet 1.2 % of the followers' periods without the predecessor's in time.
+    held = machine(0.8, holds=0.25, slipped=0.0, held=0.012)
+    said = []
+    chosen = choose_pace('auto', False, load('paper_delay'), 0, tmp_path, said.append)
+    assert chosen == (0.25, 0.25)
+    assert held.paces == [0.4, 0.25]
+    assert 'did not hold: pace 0.4: held' in said[1]
+    assert '0 of 1800 controls late from period 100, 20 of 1500 follower periods held' in said[1]
+
+
+def test_the_periods_held_by_the_scenarios_own_lost_links_are_not_the_machines(machine, tmp_path):
+    bursty = load('paper_delay_bursty')
+    lost = pacing._held_offline(bursty.with_duration(4.0))
+    assert lost > 0.01 * 1500, "platoon sim's own held periods would not hold"
+    links = machine(0.8, links_held=lost)
+    said = []
+    assert choose_pace('auto', False, bursty, 0, tmp_path, said.append) == (0.4, 0.4)
+    assert links.paces == [0.4]
+    assert said[1].endswith(', 0 of 1500 follower periods held')
 
 
 def test_no_pace_held_is_refused_naming_the_paces_measured(machine, tmp_path):

@@ -219,16 +219,15 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     path = scenario_file(tmp_path, 'baseline_rt', extends='paper_baseline', duration_s=6.0)
-    links = {}
+    links, vehicles = {}, {}
     node = Node('diagnostics_listener', context=rclpy_context)
-    node.create_subscription(
-        DiagnosticArray, ifc.DIAGNOSTICS, lambda msg: links.update({
-            s.name: {
-                kv.key: kv.value
-                for kv in s.values
-            }
-            for s in msg.status if s.name.startswith('platoon/link_')
-        }), ifc.DIAGNOSTICS_QOS)
+
+    def keep(msg):
+        for status in msg.status:
+            for kept, prefix in ((links, 'platoon/link_'), (vehicles, 'platoon/vehicle_')):
+                if status.name.startswith(prefix):
+                    kept[status.name] = {kv.key: kv.value for kv in status.values}
+    node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, keep, ifc.DIAGNOSTICS_QOS)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
 
@@ -239,6 +238,7 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
 
     def start(attempt):
         links.clear()
+        vehicles.clear()
         name = _attempt_name('realtime', attempt)
         return start_run(process_group, tmp_path / name, name, path,
                          ['--mode', 'realtime', '--pace', f'{pace:g}', '--force-pace'])
@@ -268,6 +268,13 @@ def test_realtime_baseline_runs_without_collision(process_group, tmp_path, rclpy
     assert sorted(links) == [f'platoon/link_{k - 1}_{k}' for k in range(1, 6)]
     for name, values in links.items():
         assert float(values['delay_p99_s']) <= 0.002, (name, values)
+    # Each vehicle counts its readings' slip from 0.5 s (50 periods) after its start: a start's
+    # first callbacks are not the machine losing the pace (core.pacing.SLIP_SETTLE_S). A reading
+    # lost on the way is not counted either.
+    assert sorted(vehicles) == [f'platoon/vehicle_{k}' for k in range(6)]
+    for name, values in vehicles.items():
+        from_settle = int(values['period']) - 50
+        assert from_settle - 5 <= int(values['slip_events']) <= from_settle, (name, values)
 
 
 def test_the_launcher_stops_every_node_on_sigint_and_sigterm(process_group, tmp_path):

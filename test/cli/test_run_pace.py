@@ -4,9 +4,10 @@ Paced realtime runs: platoon sim's run at the pace the calibration chose, or ref
 paper_delay at ``--pace auto`` (one process per node and composed, quiet and beside a CPU-bound
 process on each core) is the run ``platoon sim`` gives: no collision, no vehicle saturated, final
 gaps within 0.05 m, at most 1 % of the controls late; its bag plays at ``--rate 1`` in the run's
-simulated duration. These 20 s runs take minutes of wall time each: they are in the extended tier.
-Beside the CPU-bound processes it is, composed; one process per node most times, not yet every
-time (an open defect of issue 21, marked xfail below).
+simulated duration. These 20 s runs take minutes of wall time each (3-5 min at the pace 0.1 that
+held beside the CPU hogs): they are in the extended tier. Beside the CPU-bound processes it is,
+composed; one process per node passed the last two times, not every time before (an open
+defect of issue 21, marked xfail below).
 
 An explicit ``--pace`` that the calibration says this machine cannot hold is refused, naming the
 pace that would; a run forced past its capacity (``--force-pace``) beside a CPU-bound process on
@@ -74,6 +75,10 @@ PAPER_DELAY_S = 20.0
 GAP_TOLERANCE_M = 0.05
 #: ... and at most this share of the controls missing their period.
 MISSED_SHARE = 0.01
+#: How long a run at ``--pace auto`` may take (s of wall time on the reference machine, scaled):
+#: the calibration, three warm-ups and PAPER_DELAY_S at the lowest pace they can reach, 0.05
+#: (400 s of ticks; 0.1 on this machine, quiet, when 0.3 and 0.2 held too many periods).
+AUTO_TIMEOUT_S = 600.0
 
 
 def paced_paper_delay(process_group, tmp_path, layout, *options):
@@ -89,7 +94,7 @@ def paced_paper_delay(process_group, tmp_path, layout, *options):
         'run', 'paper_delay', '--mode', 'realtime', '--duration', f'{PAPER_DELAY_S:g}',
         '--run-dir', str(run_dir), '--json', str(run_dir / 'summary.json'), '--quiet',
         *(['--composed'] if layout == 'composed' else []), *options])
-    assert child.wait(scaled(RUN_TIMEOUT_S)) == 0, child.output_tail(40)
+    assert child.wait(scaled(AUTO_TIMEOUT_S)) == 0, child.output_tail(40)
     return json.loads((run_dir / 'summary.json').read_text()), child.stdout()
 
 
@@ -189,7 +194,9 @@ def test_paper_delay_at_the_auto_pace_in_a_process_per_node_is_platoon_sims_run(
     # row (2026-12-22): passed at 0.1 (0.25 INVALID, 0.15 with 0.63 % late), then refused, no
     # pace held (0.35 and 0.2 INVALID, 0.1 not INVALID but 14 of 2400 controls late, 0.58 %: a
     # run's start costs 5-14 late controls at 0.1). With a run's own 1 % for the warm-up it
-    # passed twice at 0.1. Composed passed twice in a row at 0.2 with the kept rule.
+    # passed twice at 0.1. Composed passed twice in a row at 0.2 with the kept rule. Since a
+    # warm-up leaves its start out of its counts and counts held periods (graph/pace.py), it
+    # passed twice (the second, as composed, at 0.1 after 0.3 and 0.2 INVALID: 311 s).
     pytest.param('per_node', marks=pytest.mark.xfail(
         reason='open: the auto pace beside CPU hogs, one process per node (issue 21)',
         strict=False)),

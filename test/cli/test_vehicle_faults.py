@@ -23,8 +23,9 @@ import pytest
 pytestmark = pytest.mark.slow
 
 #: Simulated time (s) of the kill, of the deliberate outage (vehicle 3 stays dead), and of the run
-#: after the restarted node has joined.
-KILL_AT_S = 4.0
+#: after the restarted node has joined. The run starts at equilibrium: the kill needs only the
+#: start behind it (its slip settle, 0.5 s), and each simulated second costs 1 / pace of wall time.
+KILL_AT_S = 2.0
 DOWN_S = 2.0
 AFTER_JOIN_S = 2.0
 VICTIM = 3

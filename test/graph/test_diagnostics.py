@@ -57,6 +57,30 @@ def test_each_detection_is_kept_once_in_order_with_the_last_status_of_each_node(
     assert set(diagnostics.statuses) == {name, 'platoon/plant'}
 
 
+def test_the_first_status_of_each_node_from_the_settle_period_is_kept():
+    node = _Node()
+    diagnostics = Diagnostics(node)
+    diagnostics.settle_period = 50
+    for status in [_status('platoon/plant', period=0, late_controls=[1, 1]),
+                   _status('platoon/vehicle_1', period=25, slipped=3),
+                   _status('platoon/plant', period=100, late_controls=[4, 5]),
+                   _status('platoon/vehicle_1', period=51, slipped=4),
+                   _status('platoon/plant', period=200, late_controls=[4, 6]),
+                   _status('foreign/node', period='soon')]:
+        node.callback(DiagnosticArray(status=[status]))
+    assert diagnostics.settled == {
+        'platoon/plant': {'period': '100', 'late_controls': '[4, 5]'},
+        'platoon/vehicle_1': {'period': '51', 'slipped': '4'}}, 'a period that is no number: none'
+    assert diagnostics.statuses['platoon/plant']['period'] == '200'
+
+
+def test_no_status_is_kept_from_a_settle_without_its_period():
+    node = _Node()
+    diagnostics = Diagnostics(node)
+    node.callback(DiagnosticArray(status=[_status('platoon/plant', period=100)]))
+    assert diagnostics.settled == {}
+
+
 def test_refused_messages_count_the_foreign_keys_of_the_plant_and_the_followers():
     statuses = {
         'platoon/plant': {'period': '600', 'foreign_controls': '[0, 0, 4, 0]',
