@@ -10,9 +10,11 @@ bounds a condition (test.procs.wait_until): on a fast machine the test is no slo
 their run's length or waits before it starts.
 """
 import functools
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 from test.core.scenarios import SCENARIO_DIR
 import time
 
@@ -58,23 +60,41 @@ def graph_pace():
     pace at times (a fresh clone's make test: lockstep real-time factor 0.51, warm-ups at 0.25,
     0.15 and 0.1 did not hold), and they cost 20-60 s each. A paced test's run that slipped is
     INVALID and says so (test.cli.test_run_graph.unless_invalid repeats it once).
+
+    A calibration whose run monitor's DDS teardown hung holding the interpreter lock
+    (platoon_ros.nodes.shutdown: faulthandler ends the process, its stacks on stderr, before it
+    could print what it measured; seen once in a fresh clone's make test, in rclpy's
+    ``destroy_publisher``) is measured again, once.
     """
-    # In a process of its own: the test process stays out of DDS (a run's teardown in-process can
-    # hang), and the calibration is stopped if it does not end in time.
-    result = subprocess.run([sys.executable, '-c', _CALIBRATION], capture_output=True, text=True,
-                            timeout=scaled(CALIBRATION_TIMEOUT_S), check=False)
+    for attempt in range(2):
+        # In a process of its own: the test process stays out of DDS (a run's teardown in-process
+        # can hang), and the calibration is stopped if it does not end in time. Its run directory
+        # is removed here, also when the process was ended before it could.
+        run_dir = tempfile.mkdtemp(prefix='platoon_test_pace_')
+        try:
+            result = subprocess.run([sys.executable, '-c', _CALIBRATION, run_dir],
+                                    capture_output=True, text=True,
+                                    timeout=scaled(CALIBRATION_TIMEOUT_S), check=False)
+        finally:
+            shutil.rmtree(run_dir, ignore_errors=True)
+        if result.returncode == 0 or not _teardown_hung(result.stderr):
+            break
     assert result.returncode == 0, f'the pace calibration failed:\n{result.stderr[-2000:]}'
     return float(result.stdout.split()[-1])
+
+
+def _teardown_hung(stderr):
+    """Whether a process was ended by platoon_ros.nodes.shutdown's hard exit (its stacks)."""
+    return 'Timeout (' in stderr and 'platoon_ros/nodes/shutdown.py' in stderr
 
 
 #: How long the calibration may take on the reference machine (s, wall).
 CALIBRATION_TIMEOUT_S = 60.0
 _CALIBRATION = f"""
 from pathlib import Path
-import tempfile
+import sys
 from platoon_ros.core.scenario import load_scenario
 from platoon_ros.graph.pace import calibrate, pace_of_rate
-with tempfile.TemporaryDirectory(prefix='platoon_test_pace_') as run_dir:
-    print(pace_of_rate(calibrate(load_scenario({str(SCENARIO_DIR / 'paper_baseline.yaml')!r}), 0,
-                                 Path(run_dir))))
+print(pace_of_rate(calibrate(load_scenario({str(SCENARIO_DIR / 'paper_baseline.yaml')!r}), 0,
+                             Path(sys.argv[1]))))
 """
