@@ -15,4 +15,4 @@ def test_only_a_process_ended_by_the_bounded_teardowns_hard_exit_is_a_hung_teard
         'timeout_s=0.1)\n')], capture_output=True, text=True, timeout=60, check=False)
     assert hung.returncode == 1 and _teardown_hung(hung.stderr), hung.stderr
     assert not _teardown_hung('Traceback (most recent call last):\n  ...\nValueError: pace')
-    assert not _teardown_hung('platoon: the run monitor did not end within 5 s; leaving without it')
+    assert not _teardown_hung('platoon: the run monitor did not end within 5 s; leaving')
