@@ -161,8 +161,8 @@ class WarmUp:
         """Return its stdout line: what ran, what it measured."""
         return (f'pace: warm-up at {self.pace:g} (realtime, {self.duration_s:g} s): '
                 f'{"held" if self.held else "did not hold"}: {self.verdict.line()}; '
-                f'{self.late} of {self.controls} controls late'
-                f'{f" from period {self.since}" if self.since else ""}, {self.held_periods} of '
+                f'{f"after its start (from period {self.since}), " if self.since else ""}'
+                f'{self.late} of {self.controls} controls late, {self.held_periods} of '
                 f'{self.follower_periods} follower periods held')
 
 

@@ -128,7 +128,8 @@ def test_a_warm_up_with_more_than_half_a_percent_of_its_controls_late_did_not_ho
     assert chosen == (0.25, 0.25)
     assert late.paces == [0.4, 0.25], 'not INVALID, yet it did not hold: a run allows 1 %'
     assert 'did not hold: pace 0.4: held' in said[1]
-    assert '12 of 1800 controls late from period 100' in said[1], '2 of 300 periods, 6 vehicles'
+    # 2 of each vehicle's 300 periods after its start, 6 vehicles.
+    assert 'after its start (from period 100), 12 of 1800 controls late' in said[1]
 
 
 def test_a_warm_up_leaves_the_late_controls_of_its_start_out_of_its_share(machine, tmp_path):
@@ -138,8 +139,8 @@ def test_a_warm_up_leaves_the_late_controls_of_its_start_out_of_its_share(machin
     assert choose_pace('auto', False, load('paper_delay'), 0, tmp_path, said.append) == (0.4, 0.4)
     assert start.paces == [0.4]
     assert said[1].startswith('pace: warm-up at 0.4 (realtime, 4 s): held: ')
-    assert said[1].endswith(
-        '; 0 of 1800 controls late from period 100, 0 of 1500 follower periods held')
+    assert said[1].endswith('; after its start (from period 100), 0 of 1800 controls late, '
+                            '0 of 1500 follower periods held')
 
 
 def test_a_warm_up_whose_followers_held_their_predecessor_control_did_not_hold(
@@ -151,7 +152,7 @@ def test_a_warm_up_whose_followers_held_their_predecessor_control_did_not_hold(
     assert chosen == (0.25, 0.25)
     assert held.paces == [0.4, 0.25]
     assert 'did not hold: pace 0.4: held' in said[1]
-    assert '0 of 1800 controls late from period 100, 20 of 1500 follower periods held' in said[1]
+    assert '0 of 1800 controls late, 20 of 1500 follower periods held' in said[1]
 
 
 def test_the_periods_held_by_the_scenarios_own_lost_links_are_not_the_machines(machine, tmp_path):
