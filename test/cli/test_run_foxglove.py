@@ -16,6 +16,7 @@ import sys
 from test.foxglove_client import first_message
 from test.machine import graph_pace, scaled
 
+from platoon_ros.graph.exit_status import ExitStatus
 import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Range
@@ -50,5 +51,8 @@ def test_a_websocket_client_decodes_a_live_gap_message(process_group, tmp_path):
     gap = deserialize_message(payload, Range)
     assert gap.header.frame_id == 'vehicle_1/lidar' and math.isfinite(gap.range) and gap.range > 0
     assert log_time_ns > 0
-    assert child.wait(DURATION_S / pace + scaled(60)) == 0, child.output_tail(30)
+    # The live view is what this tests: a run the machine slipped ends INVALID (its own status),
+    # served as any other (once in make test: 3 of a vehicle's 187 readings late at pace 0.1).
+    assert child.wait(DURATION_S / pace + scaled(60)) in (0, ExitStatus.INVALID), \
+        child.output_tail(30)
     assert f'foxglove: ws://127.0.0.1:{port}' in child.stdout()

@@ -6,6 +6,7 @@ import re
 import shutil
 import socket
 import sys
+from test.machine import scaled
 from test.procs import SPIN_PROBE, wait_until
 
 from platoon_ros.graph import ros_env
@@ -194,7 +195,8 @@ def test_participants_with_the_profile_talk_and_send_only_to_loopback(
     counts = []
     node.create_subscription(Int64, 'count', lambda m: counts.append(m.data), 10)
     try:
-        wait_until(lambda: len(counts) >= 20, 20.0, f'20 counts\n{talker.output_tail()}',
+        # Under strace, on this machine's speed (it took more than 20 s once in make test).
+        wait_until(lambda: len(counts) >= 20, scaled(20.0), f'20 counts\n{talker.output_tail()}',
                    step=lambda: executor.spin_once(timeout_sec=0.02))
     finally:
         executor.shutdown()
